@@ -1,0 +1,12 @@
+# proto: the library every stage links (messages, codec, sockets, records).
+proto_SRCS := proto/proto.c proto/net.c proto/record.c proto/util.c
+proto_OBJS := $(call obj-of,$(proto_SRCS))
+PROTO_LIB := $(BUILD)/libproto.a
+ALL_OBJS += $(proto_OBJS)
+
+$(PROTO_LIB): $(proto_OBJS)
+	@mkdir -p $(dir $@)
+	$(AR) rcs $@ $^
+
+# Stages link: $(PROTO_LIB) $(PROTO_LIBS)
+PROTO_LIBS := $(PKG_ZMQ) $(LIBM)

@@ -1,0 +1,228 @@
+/* proto/net: ZeroMQ sockets with rtpara's settings and one-message send and
+ * receive through the codec. Defaults follow DESIGN.md: short linger, small
+ * high-water marks, a maximum message size and heartbeats on every socket. */
+#include "proto/net.h"
+
+#include <errno.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <sys/un.h>
+#include <unistd.h>
+
+volatile int rtp_net_stop;
+
+int rtp_buf_reserve(struct rtp_buf *b, size_t need)
+{
+    if (b->cap >= need)
+        return 0;
+    uint8_t *p = realloc(b->data, need);
+    if (!p)
+        return RTP_ENOMEM;
+    b->data = p;
+    b->cap = need;
+    return 0;
+}
+
+void rtp_buf_free(struct rtp_buf *b)
+{
+    free(b->data);
+    b->data = NULL;
+    b->cap = 0;
+}
+
+static void on_stop(int sig)
+{
+    (void)sig;
+    rtp_net_stop = 1;
+}
+
+void rtp_net_install_signals(void)
+{
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_stop;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGTERM, &sa, NULL);
+    signal(SIGPIPE, SIG_IGN);
+}
+
+/* An ipc:// endpoint we are about to bind: refuse a live one (a second bind
+ * would silently take it over), remove a stale socket file. */
+static int ipc_prepare(const char *endpoint, struct rtp_diag *diag)
+{
+    const char *path = endpoint + strlen("ipc://");
+    struct stat st;
+    if (lstat(path, &st) != 0)
+        return 0;
+    if (!S_ISSOCK(st.st_mode))
+        return rtp_diag_set(diag, RTP_EEXIST, "%s: exists and is not a socket", endpoint);
+    struct sockaddr_un sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sun_family = AF_UNIX;
+    if (strlen(path) >= sizeof sa.sun_path)
+        return rtp_diag_set(diag, RTP_EINVAL, "%s: path longer than %zu bytes",
+                            endpoint, sizeof sa.sun_path - 1);
+    strcpy(sa.sun_path, path);
+    int fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    if (fd < 0)
+        return rtp_diag_set(diag, RTP_ESYS, "%s: socket: %s", endpoint, strerror(errno));
+    int live = connect(fd, (struct sockaddr *)&sa, sizeof sa) == 0;
+    close(fd);
+    if (live)
+        return rtp_diag_set(diag, RTP_EEXIST,
+                            "%s: another process is serving this endpoint", endpoint);
+    if (unlink(path) != 0 && errno != ENOENT)
+        return rtp_diag_set(diag, RTP_ESYS, "%s: cannot remove stale socket: %s",
+                            endpoint, strerror(errno));
+    return 0;
+}
+
+static int setopt_int(void *s, int opt, int v)
+{
+    return zmq_setsockopt(s, opt, &v, sizeof v);
+}
+
+void *rtp_net_socket(void *ctx, int type, const char *endpoint, bool bind,
+                     const struct rtp_sock_opts *opts, struct rtp_diag *diag)
+{
+    static const struct rtp_sock_opts defaults;
+    if (!opts)
+        opts = &defaults;
+    if (!endpoint || !*endpoint) {
+        rtp_diag_set(diag, RTP_EINVAL, "no endpoint given");
+        return NULL;
+    }
+    if (bind && strncmp(endpoint, "ipc://", 6) == 0 && ipc_prepare(endpoint, diag))
+        return NULL;
+    void *s = zmq_socket(ctx, type);
+    if (!s) {
+        rtp_diag_set(diag, RTP_EZMQ, "%s: zmq_socket: %s", endpoint, zmq_strerror(errno));
+        return NULL;
+    }
+    int hwm = opts->hwm > 0 ? opts->hwm : 8;
+    int linger = opts->linger_ms > 0 ? opts->linger_ms : opts->linger_ms < 0 ? 0 : 100;
+    int64_t maxmsg = opts->maxmsg > 0 ? opts->maxmsg : (int64_t)RTP_MSG_SIZE_MAX;
+    int hb = opts->heartbeat_ms > 0 ? opts->heartbeat_ms : 250;
+    int rc = setopt_int(s, ZMQ_SNDHWM, hwm);
+    rc |= setopt_int(s, ZMQ_RCVHWM, hwm);
+    rc |= setopt_int(s, ZMQ_LINGER, linger);
+    rc |= zmq_setsockopt(s, ZMQ_MAXMSGSIZE, &maxmsg, sizeof maxmsg);
+    rc |= setopt_int(s, ZMQ_HEARTBEAT_IVL, hb);
+    rc |= setopt_int(s, ZMQ_HEARTBEAT_TIMEOUT, 4 * hb);
+    rc |= setopt_int(s, ZMQ_HEARTBEAT_TTL, 4 * hb);
+    rc |= setopt_int(s, ZMQ_HANDSHAKE_IVL, 2000);
+    if (opts->immediate && type != ZMQ_PUB && type != ZMQ_SUB)
+        rc |= setopt_int(s, ZMQ_IMMEDIATE, 1);
+    if (opts->conflate)
+        rc |= setopt_int(s, ZMQ_CONFLATE, 1);
+    if (type == ZMQ_SUB)
+        rc |= zmq_setsockopt(s, ZMQ_SUBSCRIBE, "", 0);
+    if (type == ZMQ_REQ) {
+        /* A lost reply must not wedge the socket: allow a resend. */
+        rc |= setopt_int(s, ZMQ_REQ_RELAXED, 1);
+        rc |= setopt_int(s, ZMQ_REQ_CORRELATE, 1);
+    }
+    if (rc) {
+        rtp_diag_set(diag, RTP_EZMQ, "%s: setsockopt: %s", endpoint, zmq_strerror(errno));
+        zmq_close(s);
+        return NULL;
+    }
+    rc = bind ? zmq_bind(s, endpoint) : zmq_connect(s, endpoint);
+    if (rc) {
+        rtp_diag_set(diag, RTP_EZMQ, "%s: %s: %s", endpoint, bind ? "bind" : "connect",
+                     zmq_strerror(errno));
+        zmq_close(s);
+        return NULL;
+    }
+    return s;
+}
+
+void rtp_net_close(void **sock)
+{
+    if (sock && *sock) {
+        zmq_close(*sock);
+        *sock = NULL;
+    }
+}
+
+int rtp_net_send_bytes(void *sock, const uint8_t *bytes, size_t len, int flags,
+                       struct rtp_diag *diag)
+{
+    for (;;) {
+        if (zmq_send(sock, bytes, len, flags) >= 0)
+            return 0;
+        if (errno == EAGAIN)
+            return rtp_diag_set(diag, RTP_ETIMEOUT, "send would block (peer not keeping up)");
+        if (errno == EINTR) {
+            if (rtp_net_stop)
+                return rtp_diag_set(diag, RTP_EINTR, "send interrupted");
+            continue;
+        }
+        return rtp_diag_set(diag, RTP_EZMQ, "send: %s", zmq_strerror(errno));
+    }
+}
+
+int rtp_net_send(void *sock, const struct rtp_msg *m, struct rtp_buf *buf, int flags,
+                 struct rtp_diag *diag)
+{
+    size_t need = rtp_msg_encoded_size(m);
+    if (need == 0)
+        return rtp_diag_set(diag, RTP_EINVAL, "%s: cannot be encoded",
+                            rtp_msg_type_name(m->type));
+    if (rtp_buf_reserve(buf, need))
+        return rtp_diag_set(diag, RTP_ENOMEM, "%s: cannot allocate %zu bytes",
+                            rtp_msg_type_name(m->type), need);
+    size_t len;
+    int rc = rtp_msg_encode(m, buf->data, buf->cap, &len, diag);
+    if (rc)
+        return rc;
+    return rtp_net_send_bytes(sock, buf->data, len, flags, diag);
+}
+
+int rtp_net_recv(void *sock, zmq_msg_t *zm, struct rtp_msg *out, int timeout_ms,
+                 struct rtp_diag *diag)
+{
+    zmq_pollitem_t item = {.socket = sock, .events = ZMQ_POLLIN};
+    int n = zmq_poll(&item, 1, timeout_ms);
+    if (n < 0) {
+        if (errno == EINTR)
+            return rtp_diag_set(diag, RTP_EINTR, "interrupted");
+        return rtp_diag_set(diag, RTP_EZMQ, "poll: %s", zmq_strerror(errno));
+    }
+    if (n == 0)
+        return rtp_diag_set(diag, RTP_ETIMEOUT, "no message within %d ms", timeout_ms);
+    if (zmq_msg_recv(zm, sock, ZMQ_DONTWAIT) < 0) {
+        if (errno == EAGAIN)
+            return rtp_diag_set(diag, RTP_ETIMEOUT, "no message");
+        if (errno == EINTR)
+            return rtp_diag_set(diag, RTP_EINTR, "interrupted");
+        return rtp_diag_set(diag, RTP_EZMQ, "recv: %s", zmq_strerror(errno));
+    }
+    if (zmq_msg_more(zm)) {
+        /* rtpara never sends multipart: drain it and refuse it whole. */
+        int parts = 1;
+        while (zmq_msg_more(zm) && zmq_msg_recv(zm, sock, ZMQ_DONTWAIT) >= 0)
+            parts++;
+        return rtp_diag_set(diag, RTP_EFORMAT, "multipart message of %d frames refused",
+                            parts);
+    }
+    return rtp_msg_decode(zmq_msg_data(zm), zmq_msg_size(zm), out, diag);
+}
+
+void rtp_net_hello(struct rtp_msg *m, enum rtp_msg_type type, enum rtp_role role,
+                   uint32_t rank, const char *text)
+{
+    memset(m, 0, sizeof *m);
+    m->type = type;
+    m->u.hello.role = (uint8_t)role;
+    m->u.hello.rank = rank;
+    m->u.hello.pid = (uint32_t)getpid();
+    if (gethostname(m->u.hello.host, sizeof m->u.hello.host - 1) != 0)
+        strcpy(m->u.hello.host, "?");
+    snprintf(m->u.hello.text, sizeof m->u.hello.text, "%s", text ? text : "");
+}

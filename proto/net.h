@@ -1,0 +1,70 @@
+/* proto/net: ZeroMQ sockets with rtpara's settings (linger, high-water
+ * marks, maximum message size, heartbeats) and one-message send/receive
+ * through the codec. Every stage opens its sockets here. */
+#ifndef RTP_NET_H
+#define RTP_NET_H
+
+#include <zmq.h>
+
+#include "proto/proto.h"
+
+/* A reusable byte buffer: sized once, grown rarely, never per frame. */
+struct rtp_buf {
+    uint8_t *data;
+    size_t cap;
+};
+
+/* Ensures cap >= need. Returns 0 or RTP_ENOMEM. */
+int rtp_buf_reserve(struct rtp_buf *b, size_t need);
+void rtp_buf_free(struct rtp_buf *b);
+
+/* Options for rtp_net_socket; the zero value means rtpara's defaults:
+ * HWM 8 messages, linger 100 ms, max message RTP_MSG_SIZE_MAX, heartbeat
+ * every 250 ms with a 1000 ms timeout, no receive timeout. */
+struct rtp_sock_opts {
+    int hwm;          /* send and receive high-water mark, messages */
+    int linger_ms;    /* 0 means 100; use -1 for "drop at once" */
+    int64_t maxmsg;   /* bytes */
+    int heartbeat_ms; /* ZMQ_HEARTBEAT_IVL; TIMEOUT = 4x */
+    bool immediate;   /* ZMQ_IMMEDIATE: queue only to live peers */
+    bool conflate;    /* keep only the newest message (SUB of FRAME_REQ) */
+};
+
+/* Opens a socket of `type` (ZMQ_PUB, ...), binds or connects it to
+ * endpoint, subscribing to everything for ZMQ_SUB. For an ipc:// bind it
+ * refuses to take over a live endpoint (another process answers there) and
+ * removes a stale socket file. Returns the socket or NULL with diag set. */
+void *rtp_net_socket(void *ctx, int type, const char *endpoint, bool bind,
+                     const struct rtp_sock_opts *opts, struct rtp_diag *diag);
+
+/* Closes *sock (NULL-safe) and sets it to NULL. */
+void rtp_net_close(void **sock);
+
+/* Encodes m into buf and sends it as one frame. flags: 0 or ZMQ_DONTWAIT.
+ * Returns 0, RTP_ETIMEOUT when DONTWAIT would block, or an error. */
+int rtp_net_send(void *sock, const struct rtp_msg *m, struct rtp_buf *buf,
+                 int flags, struct rtp_diag *diag);
+
+/* Sends raw, already encoded bytes as one frame. */
+int rtp_net_send_bytes(void *sock, const uint8_t *bytes, size_t len,
+                       int flags, struct rtp_diag *diag);
+
+/* Receives one message, waiting at most timeout_ms (-1: forever, 0: poll).
+ * zm must be initialised by the caller (zmq_msg_init) and holds the bytes
+ * that out's pointers refer to until the next call or zmq_msg_close.
+ * Multipart messages are drained and rejected. Returns 0, RTP_ETIMEOUT,
+ * RTP_EINTR (a signal), or the decoder's error (diag names the field). */
+int rtp_net_recv(void *sock, zmq_msg_t *zm, struct rtp_msg *out,
+                 int timeout_ms, struct rtp_diag *diag);
+
+/* Fills a HELLO/BYE message for this process. */
+void rtp_net_hello(struct rtp_msg *m, enum rtp_msg_type type,
+                   enum rtp_role role, uint32_t rank, const char *text);
+
+/* Set by the stages' SIGINT/SIGTERM handlers; polled by their loops. */
+extern volatile int rtp_net_stop;
+/* Installs handlers for SIGINT, SIGTERM (set rtp_net_stop) and ignores
+ * SIGPIPE. */
+void rtp_net_install_signals(void);
+
+#endif

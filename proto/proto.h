@@ -1,0 +1,349 @@
+/* proto: the messages every rtpara stage shares, their wire encoding and
+ * validation. Encode and decode are pure functions on bytes; nothing here
+ * touches a socket. docs/PROTOCOL.md describes the same bytes for outsiders. */
+#ifndef RTP_PROTO_H
+#define RTP_PROTO_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+/* ---- errors ------------------------------------------------------------ */
+
+enum {
+    RTP_OK = 0,
+#define RTP_ERR(name, text) RTP_##name##_INDEX,
+#include "proto/errors.def"
+#undef RTP_ERR
+};
+enum rtp_err {
+    RTP_EOK = 0,
+#define RTP_ERR(name, text) RTP_##name = -RTP_##name##_INDEX,
+#include "proto/errors.def"
+#undef RTP_ERR
+};
+
+/* Text for a code returned by any rtp_ function (0 or negative). */
+const char *rtp_strerror(int code);
+
+/* A diagnostic for the user: names the field and the value. */
+struct rtp_diag {
+    char msg[256];
+};
+
+/* printf into diag (NULL-safe); returns code so callers can `return`. */
+int rtp_diag_set(struct rtp_diag *diag, int code, const char *fmt, ...)
+    __attribute__((format(printf, 3, 4)));
+
+/* ---- enums ------------------------------------------------------------- */
+
+enum rtp_msg_type {
+    RTP_MSG_UNKNOWN = 0,
+    RTP_MSG_HELLO,
+    RTP_MSG_BYE,
+    RTP_MSG_HEARTBEAT,
+    RTP_MSG_VOLUME_INFO_REQ,
+    RTP_MSG_VOLUME_INFO,
+    RTP_MSG_BRICK_REQ,
+    RTP_MSG_BRICK,
+    RTP_MSG_FRAME_REQ,
+    RTP_MSG_FRAMELET,
+    RTP_MSG_FRAME,
+    RTP_MSG_ERROR,
+    RTP_MSG_COUNT
+};
+
+enum rtp_role {
+    RTP_ROLE_UNKNOWN = 0,
+    RTP_ROLE_LOADER,
+    RTP_ROLE_RAYCASTER,
+    RTP_ROLE_COMPOSITOR,
+    RTP_ROLE_VIEWER,
+    RTP_ROLE_TOOL,
+    RTP_ROLE_COUNT
+};
+
+enum rtp_voxel {
+    RTP_VOXEL_UNKNOWN = 0,
+    RTP_VOXEL_U8,
+    RTP_VOXEL_I8,
+    RTP_VOXEL_U16,
+    RTP_VOXEL_I16,
+    RTP_VOXEL_F32,
+    RTP_VOXEL_COUNT
+};
+
+enum rtp_xfer {
+    RTP_XFER_UNKNOWN = 0,
+    RTP_XFER_SHM,    /* descriptor into the loader's shared-memory segment */
+    RTP_XFER_INLINE, /* voxels inside the message */
+    RTP_XFER_COUNT
+};
+
+enum rtp_shade {
+    RTP_SHADE_UNKNOWN = 0,
+    RTP_SHADE_PHONG,
+    RTP_SHADE_NORMALS,
+    RTP_SHADE_DEPTH,
+    RTP_SHADE_CURV_MEAN,
+    RTP_SHADE_CURV_GAUSS,
+    RTP_SHADE_CURV_2D,
+    RTP_SHADE_CURV_RAW, /* like CURV_2D, and the framelet carries k1, k2 */
+    RTP_SHADE_COUNT
+};
+
+enum rtp_filter {
+    RTP_FILTER_UNKNOWN = 0,
+    RTP_FILTER_CUBIC,     /* B-spline through 8 trilinear fetches */
+    RTP_FILTER_TRILINEAR, /* plain hardware trilinear */
+    RTP_FILTER_COUNT
+};
+
+enum rtp_decomp {
+    RTP_DECOMP_UNKNOWN = 0,
+    RTP_DECOMP_SCREEN,
+    RTP_DECOMP_OBJECT,
+    RTP_DECOMP_COUNT
+};
+
+/* Names for the enums above ("phong", "screen", "u16", ...); NULL if out of
+ * range. rtp_*_parse returns the UNKNOWN value for an unknown name. */
+const char *rtp_msg_type_name(int t);
+const char *rtp_role_name(int r);
+const char *rtp_voxel_name(int v);
+const char *rtp_shade_name(int s);
+const char *rtp_filter_name(int f);
+const char *rtp_decomp_name(int d);
+enum rtp_voxel rtp_voxel_parse(const char *s);
+enum rtp_shade rtp_shade_parse(const char *s);
+enum rtp_filter rtp_filter_parse(const char *s);
+enum rtp_decomp rtp_decomp_parse(const char *s);
+enum rtp_role rtp_role_parse(const char *s);
+/* Bytes per voxel of a type, 0 for an unknown one. */
+size_t rtp_voxel_size(enum rtp_voxel v);
+
+/* ---- limits (checked by the decoder) ----------------------------------- */
+
+#define RTP_MAGIC 0x31505452u /* bytes "RTP1" */
+#define RTP_VERSION 1
+#define RTP_HEADER_SIZE 16
+#define RTP_STR_MAX 255         /* a string field, bytes, no NUL inside */
+#define RTP_ERROR_TEXT_MAX 1023 /* ERROR text */
+#define RTP_VOLUME_DIM_MAX 16384
+#define RTP_IMAGE_DIM_MAX 8192
+#define RTP_ASSIGN_MAX 256
+#define RTP_HITS_MAX 8
+#define RTP_HIST_BINS_MAX 4096
+#define RTP_MSG_SIZE_MAX ((size_t)1 << 30) /* whole message, bytes */
+#define RTP_SHM_NAME_MAX 63
+
+/* ---- messages ---------------------------------------------------------- */
+/* Strings are NUL-terminated in the structs, u16 length + bytes on the wire.
+ * Bulk arrays point into the decoded buffer (no copy; not aligned: use
+ * memcpy) or, for encoding, into the caller's memory. */
+
+struct rtp_hello { /* HELLO (ready), BYE */
+    uint8_t role;  /* enum rtp_role */
+    uint32_t rank; /* raycaster rank; 0 for singletons */
+    uint32_t pid;
+    char host[RTP_STR_MAX + 1];
+    char text[RTP_STR_MAX + 1]; /* free text: program name, BYE reason */
+};
+
+struct rtp_heartbeat {
+    uint8_t role;
+    uint32_t rank;
+    uint64_t seq;
+    uint64_t time_us; /* sender's CLOCK_MONOTONIC */
+};
+
+struct rtp_volume_info_req {
+    uint32_t req_id;
+};
+
+struct rtp_volume_info {
+    uint32_t req_id;
+    char source[RTP_STR_MAX + 1]; /* the file it came from */
+    char format[32];              /* "seed-raw", "raw", "nrrd", "nifti1", ... */
+    uint32_t sizes[3];            /* whole volume, voxels */
+    uint32_t expected[3];         /* displayed region size (-s, clamped) */
+    uint8_t orig_type;            /* enum rtp_voxel, as in the file */
+    uint8_t orig_bits;
+    uint8_t served_type; /* enum rtp_voxel, as served (U8 when quantized) */
+    uint8_t served_bits;
+    float spacing[3];   /* world units per voxel, > 0 */
+    double range[2];    /* data min, max in the file's units */
+    double scale;       /* data value = offset + scale * served value */
+    double offset;
+    uint32_t nbins;     /* histogram of served values over [vmin, vmax] */
+    double hist_lo;     /* served-value range the bins cover */
+    double hist_hi;
+    const uint8_t *hist; /* nbins little-endian u32 counts */
+};
+
+struct rtp_brick_req {
+    uint32_t req_id;
+    uint32_t origin[3]; /* the inner box, voxels of the whole volume */
+    uint32_t size[3];
+    uint32_t ghost;     /* extra voxels on every side, clamped at faces */
+    uint8_t xfer;       /* enum rtp_xfer wanted */
+};
+
+struct rtp_brick {
+    uint32_t req_id;
+    uint8_t xfer;          /* enum rtp_xfer */
+    uint8_t type;          /* enum rtp_voxel of the voxels */
+    uint32_t origin[3];    /* delivered box, ghosts included, clamped */
+    uint32_t size[3];
+    uint32_t inner_origin[3]; /* requested box, clamped to the volume */
+    uint32_t inner_size[3];
+    uint64_t generation;   /* changes when the loader reloads */
+    /* RTP_XFER_SHM: voxel (x,y,z) of the delivered box is at
+     * offset + x*voxel_size + y*stride_y + z*stride_z in the segment. */
+    char shm_name[RTP_SHM_NAME_MAX + 1];
+    uint64_t shm_size;
+    uint64_t offset;
+    uint64_t stride_y;
+    uint64_t stride_z;
+    /* RTP_XFER_INLINE: size[0]*size[1]*size[2] voxels, x fastest. */
+    uint64_t nbytes;
+    const uint8_t *voxels;
+};
+
+struct rtp_assign {
+    uint32_t rank;
+    /* screen: x, y, w, h of the tile (pixels, y down from the top);
+     * object: origin x, y, z and size x, y, z of the brick (voxels). */
+    uint32_t box[6];
+};
+
+#define RTP_FRAME_NO_SKIP 0x01u /* disable empty-space skipping */
+#define RTP_FRAME_LOWRES 0x02u  /* a preview while the user drags */
+
+struct rtp_frame_req {
+    uint64_t frame_id;
+    float eye[3], center[3], up[3];
+    float fov_deg;            /* vertical, (0, 180) */
+    uint32_t width, height;   /* whole image */
+    float iso;                /* in the data's own units */
+    uint32_t nth;             /* 1..RTP_HITS_MAX */
+    uint8_t shade;            /* enum rtp_shade */
+    uint8_t filter;           /* enum rtp_filter */
+    uint8_t decomp;           /* enum rtp_decomp */
+    uint8_t flags;            /* RTP_FRAME_* */
+    float step;               /* voxels, (0, 8] */
+    uint32_t region_origin[3]; /* displayed region, voxels */
+    uint32_t region_size[3];
+    uint32_t deadline_ms;     /* compositor waits at most this long */
+    uint32_t nassign;
+    struct rtp_assign assign[RTP_ASSIGN_MAX];
+};
+
+struct rtp_framelet {
+    uint64_t frame_id;
+    uint32_t rank;
+    uint8_t decomp;  /* enum rtp_decomp */
+    uint8_t nlayers; /* hits per pixel carried, 1..RTP_HITS_MAX */
+    uint8_t has_curv;
+    uint32_t width, height; /* whole image */
+    uint32_t x, y, w, h;    /* the rectangle carried (whole image for bricks) */
+    float render_ms;
+    /* layer-major: layer l of bgr at bgr + l*w*h*3, rows top first;
+     * depth: nlayers*w*h f32 (distance eye->hit, +inf = no hit);
+     * curv: nlayers*w*h*2 f32 (k1, k2) when has_curv. */
+    const uint8_t *bgr;
+    const uint8_t *depth;
+    const uint8_t *curv;
+};
+
+struct rtp_rank_time {
+    uint32_t rank;
+    float render_ms;
+};
+
+#define RTP_FRAME_DEGRADED 0x01u
+
+struct rtp_frame {
+    uint64_t frame_id;
+    uint32_t width, height;
+    uint8_t flags; /* RTP_FRAME_DEGRADED */
+    uint8_t has_curv;
+    float composite_ms;
+    float total_ms; /* compositor: first framelet in to frame out */
+    uint32_t nranks;
+    struct rtp_rank_time ranks[RTP_ASSIGN_MAX];
+    uint32_t nmissing;
+    uint32_t missing[RTP_ASSIGN_MAX];
+    const uint8_t *bgr;   /* w*h*3 */
+    const uint8_t *depth; /* w*h f32 */
+    const uint8_t *curv;  /* w*h*2 f32 when has_curv */
+};
+
+struct rtp_error_msg {
+    int32_t code; /* an RTP_E* code */
+    uint8_t role;
+    uint32_t rank;
+    char text[RTP_ERROR_TEXT_MAX + 1];
+};
+
+struct rtp_msg {
+    enum rtp_msg_type type;
+    union {
+        struct rtp_hello hello; /* HELLO and BYE */
+        struct rtp_heartbeat heartbeat;
+        struct rtp_volume_info_req volume_info_req;
+        struct rtp_volume_info volume_info;
+        struct rtp_brick_req brick_req;
+        struct rtp_brick brick;
+        struct rtp_frame_req frame_req;
+        struct rtp_framelet framelet;
+        struct rtp_frame frame;
+        struct rtp_error_msg error;
+    } u;
+};
+
+/* ---- codec ------------------------------------------------------------- */
+
+/* Decodes one whole message from buf[0..len). Checks magic, version, type,
+ * the length field against len, every count and size against the bytes
+ * given, every enum and dimension against its range, and that camera values
+ * are finite. Pointers in *out point into buf. Returns 0 or a negative
+ * RTP_E* code with diag saying which field had which value. */
+int rtp_msg_decode(const uint8_t *buf, size_t len, struct rtp_msg *out,
+                   struct rtp_diag *diag);
+
+/* Checks a decoded or about-to-be-encoded message for consistency (ranges,
+ * finite values, tiles inside the image, ...). Used by decode and encode. */
+int rtp_msg_validate(const struct rtp_msg *m, struct rtp_diag *diag);
+
+/* Bytes rtp_msg_encode will write for m. */
+size_t rtp_msg_encoded_size(const struct rtp_msg *m);
+
+/* Encodes m into buf (capacity cap); *len gets the bytes written. Validates
+ * first. Returns 0, RTP_ETRUNC when cap is too small, or RTP_EINVAL. */
+int rtp_msg_encode(const struct rtp_msg *m, uint8_t *buf, size_t cap,
+                   size_t *len, struct rtp_diag *diag);
+
+/* Reads only the 16-byte header: type and payload length. */
+int rtp_msg_peek(const uint8_t *buf, size_t len, enum rtp_msg_type *type,
+                 uint32_t *payload_len, struct rtp_diag *diag);
+
+/* Byte sizes of a framelet's / frame's bulk parts. */
+size_t rtp_framelet_pixels_size(const struct rtp_framelet *f);
+size_t rtp_frame_pixels_size(const struct rtp_frame *f);
+
+/* ---- small helpers every stage uses ------------------------------------ */
+
+/* Monotonic time in microseconds. */
+uint64_t rtp_now_us(void);
+
+/* Parses "XxYxZ" (or "X,Y,Z") into three u32 > 0. Returns 0 or RTP_EINVAL. */
+int rtp_parse_dims3(const char *s, uint32_t out[3]);
+/* Parses "X,Y,Z" floats (finite). */
+int rtp_parse_vec3(const char *s, float out[3]);
+/* Parses "WxH". */
+int rtp_parse_dims2(const char *s, uint32_t out[2]);
+/* Parses "true|false|yes|no|1|0|on|off". */
+int rtp_parse_bool(const char *s, bool *out);
+
+#endif

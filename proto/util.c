@@ -1,0 +1,86 @@
+/* proto/util: small helpers every stage uses: the clock and the parsers for
+ * command-line values ("512x512x128", "1,2,3", "true"). */
+#include "proto/proto.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+#include <time.h>
+
+uint64_t rtp_now_us(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (uint64_t)ts.tv_sec * 1000000u + (uint64_t)ts.tv_nsec / 1000u;
+}
+
+/* Parses n unsigned integers > 0 separated by 'x' or ','. */
+static int parse_dims(const char *s, uint32_t *out, int n)
+{
+    if (!s)
+        return RTP_EINVAL;
+    const char *p = s;
+    for (int i = 0; i < n; i++) {
+        if (*p < '0' || *p > '9')
+            return RTP_EINVAL;
+        errno = 0;
+        char *end;
+        unsigned long v = strtoul(p, &end, 10);
+        if (errno || v == 0 || v > UINT32_MAX)
+            return RTP_EINVAL;
+        out[i] = (uint32_t)v;
+        p = end;
+        if (i < n - 1) {
+            if (*p != 'x' && *p != 'X' && *p != ',')
+                return RTP_EINVAL;
+            p++;
+        }
+    }
+    return *p ? RTP_EINVAL : 0;
+}
+
+int rtp_parse_dims3(const char *s, uint32_t out[3]) { return parse_dims(s, out, 3); }
+int rtp_parse_dims2(const char *s, uint32_t out[2]) { return parse_dims(s, out, 2); }
+
+int rtp_parse_vec3(const char *s, float out[3])
+{
+    if (!s)
+        return RTP_EINVAL;
+    const char *p = s;
+    for (int i = 0; i < 3; i++) {
+        errno = 0;
+        char *end;
+        float v = strtof(p, &end);
+        if (end == p || errno || !isfinite(v))
+            return RTP_EINVAL;
+        out[i] = v;
+        p = end;
+        if (i < 2) {
+            if (*p != ',')
+                return RTP_EINVAL;
+            p++;
+        }
+    }
+    return *p ? RTP_EINVAL : 0;
+}
+
+int rtp_parse_bool(const char *s, bool *out)
+{
+    static const char *const yes[] = {"true", "yes", "1", "on"};
+    static const char *const no[] = {"false", "no", "0", "off"};
+    if (!s)
+        return RTP_EINVAL;
+    for (size_t i = 0; i < 4; i++) {
+        if (strcasecmp(s, yes[i]) == 0) {
+            *out = true;
+            return 0;
+        }
+        if (strcasecmp(s, no[i]) == 0) {
+            *out = false;
+            return 0;
+        }
+    }
+    return RTP_EINVAL;
+}

@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# Runs rtpara's tests and prints one closing line "N passed, N failed".
+# Usage: run-tests.sh BINDIR PROG... -- SCRIPT...
+# Every test prints TAP-style lines ("ok - name" / "not ok - name"); a test
+# that exits non-zero without any "not ok" line counts as one failure.
+set -u
+bindir=$1; shift
+progs=(); scripts=()
+while [ $# -gt 0 ] && [ "$1" != "--" ]; do progs+=("$1"); shift; done
+[ $# -gt 0 ] && shift
+scripts=("$@")
+root=$(cd "$(dirname "$0")/.." && pwd)
+export RTP_ROOT=$root RTP_BIN=$root/$bindir
+export RTP_TMP=${RTP_TMP:-$(mktemp -d /tmp/rtp-test.XXXXXX)}
+pass=0; fail=0
+filter=${RTP_TEST_FILTER:-}
+run_one() {
+    local name=$1; shift
+    [ -n "$filter" ] && [[ $name != *$filter* ]] && return
+    local log=$RTP_TMP/$(echo "$name" | tr '/' '_').log
+    local t0=$SECONDS
+    "$@" >"$log" 2>&1
+    local rc=$?
+    local p f
+    p=$(grep -c '^ok ' "$log"); f=$(grep -c '^not ok ' "$log")
+    if [ $rc -ne 0 ] && [ "$f" -eq 0 ]; then f=1; fi
+    if [ "$p" -eq 0 ] && [ "$f" -eq 0 ]; then f=1; echo "not ok - $name ran no test" >>"$log"; fi
+    pass=$((pass + p)); fail=$((fail + f))
+    printf '%-44s %3d passed %3d failed %4ds\n' "$name" "$p" "$f" $((SECONDS - t0))
+    if [ "$f" -gt 0 ]; then
+        grep -B3 -A12 '^not ok ' "$log" | head -60 | sed 's/^/    | /'
+        [ $rc -ne 0 ] && tail -20 "$log" | sed 's/^/    | /'
+    fi
+}
+for p in "${progs[@]}"; do
+    if [ -n "${RTP_MEMCHECK:-}" ]; then
+        run_one "$p" valgrind -q --error-exitcode=99 --leak-check=full \
+            --errors-for-leak-kinds=definite "$p"
+    else
+        run_one "$p" "$p"
+    fi
+done
+for s in "${scripts[@]}"; do run_one "$s" bash "$s"; done
+echo "$pass passed, $fail failed"
+[ "$fail" -eq 0 ]
