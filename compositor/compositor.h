@@ -1,0 +1,107 @@
+/* compositor: merges the framelets of one frame into a FRAME — tile placement
+ * (screen space) or per-pixel nearest depth with an n-th hit merge (object
+ * space). The merge core (composite.c) is pure; run.c puts it on sockets. */
+#ifndef RTP_COMPOSITOR_H
+#define RTP_COMPOSITOR_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "proto/proto.h"
+
+/* ---- the process ------------------------------------------------------- */
+
+/* Zero value: defaults (endpoints are required). */
+struct rtp_compositor_desc {
+    const char *framereq_ep; /* SUB connect: FRAME_REQ from the viewer */
+    const char *bind_ep;     /* PULL bind: FRAMELETs from the raycasters */
+    const char *frame_ep;    /* PUSH connect: FRAME to the viewer */
+    const char *ctl_ep;      /* PUSH connect: HELLO/HEARTBEAT/BYE */
+    uint32_t max_msg_mb;     /* largest framelet accepted; 0: 256 MiB */
+    int verbose;             /* 1: one line per frame on stderr */
+};
+
+/* Runs until SIGINT/SIGTERM. Returns 0 or a negative RTP_E* code with diag
+ * naming the endpoint and the reason. */
+int rtp_compositor_run(const struct rtp_compositor_desc *desc,
+                       struct rtp_diag *diag);
+
+/* ---- the merge core ---------------------------------------------------- */
+
+/* Frames being collected at once. A FRAME_REQ that finds every slot busy
+ * forces the oldest frame out, degraded. */
+#define RTP_COMP_SLOTS 3
+
+/* rtp_comp_add_framelet results that are not errors. */
+#define RTP_COMP_ACCEPTED 0
+#define RTP_COMP_LATE 1    /* frame already sent: dropped by frame id */
+#define RTP_COMP_UNKNOWN 2 /* no FRAME_REQ seen for this frame id yet */
+
+struct rtp_comp_slot {
+    bool used;
+    struct rtp_frame_req req;
+    uint64_t t_start_us; /* deadline clock: first framelet or head of queue */
+    bool clock_started;
+    uint64_t t_first_us; /* first framelet in */
+    uint32_t nreceived;
+    bool got[RTP_ASSIGN_MAX]; /* by assignment index */
+    float render_ms[RTP_ASSIGN_MAX];
+    float composite_ms;
+    /* Output planes, width*height, and for object space with nth > 1 the
+     * per-pixel hit lists (nth entries per pixel, nearest first). */
+    uint8_t *bgr;
+    float *depth;
+    float *curv;
+    float *ldepth;
+    uint8_t *lbgr;
+    float *lcurv;
+    size_t cap_px;   /* pixels the planes hold */
+    size_t cap_list; /* list entries the lists hold */
+};
+
+/* Called for every frame that goes out, oldest id first. f and its planes
+ * are valid during the call only. A non-zero return is passed back. */
+typedef int (*rtp_comp_emit_fn)(void *user, const struct rtp_frame *f);
+
+struct rtp_comp {
+    struct rtp_comp_slot slot[RTP_COMP_SLOTS];
+    uint64_t last_sent_id;
+    bool sent_any;
+    rtp_comp_emit_fn emit;
+    void *user;
+    struct rtp_frame out;
+    /* counters for the log */
+    uint64_t n_frames, n_degraded, n_late, n_bad;
+};
+
+/* Sets up an empty compositor that emits through emit(user, frame). */
+void rtp_comp_init(struct rtp_comp *c, rtp_comp_emit_fn emit, void *user);
+/* Frees every buffer; c may be reused after rtp_comp_init. */
+void rtp_comp_fini(struct rtp_comp *c);
+
+/* Registers the FRAME_REQ of a new frame (older or repeated ids are
+ * ignored). Buffers grow here when the image grows, never per frame.
+ * Returns 0, RTP_ENOMEM, or the emit callback's result. */
+int rtp_comp_add_req(struct rtp_comp *c, const struct rtp_frame_req *req,
+                     uint64_t now_us, struct rtp_diag *diag);
+
+/* Merges one framelet. Returns RTP_COMP_ACCEPTED, RTP_COMP_LATE,
+ * RTP_COMP_UNKNOWN, or a negative code when the framelet contradicts its
+ * FRAME_REQ (diag names the rank, the field and the value). A frame that
+ * becomes complete is emitted, after any older frame still waiting (those go
+ * out degraded: a newer complete frame supersedes them). */
+int rtp_comp_add_framelet(struct rtp_comp *c, const struct rtp_framelet *fl,
+                          uint64_t now_us, struct rtp_diag *diag);
+
+/* Emits the oldest frame, degraded, when its deadline has passed (and so on
+ * for the next). Returns 0 or the emit callback's result. */
+int rtp_comp_tick(struct rtp_comp *c, uint64_t now_us);
+
+/* Microseconds until the oldest frame's deadline (0 when passed), or -1
+ * when no frame is waiting. */
+int64_t rtp_comp_wait_us(const struct rtp_comp *c, uint64_t now_us);
+
+/* Emits every waiting frame, degraded (used on shutdown). */
+int rtp_comp_flush(struct rtp_comp *c);
+
+#endif

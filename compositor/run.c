@@ -1,0 +1,241 @@
+/* compositor/run: rtp-compositor's sockets and loop — SUB to FRAME_REQ, PULL
+ * framelets, PUSH frames, PUSH HELLO/HEARTBEAT/BYE on ctl — around the merge
+ * core of composite.c. */
+#include <errno.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "compositor/compositor.h"
+#include "proto/net.h"
+
+#define HEARTBEAT_US 250000u
+#define UNKNOWN_WAIT_MS 50 /* how long a framelet waits for its FRAME_REQ */
+
+struct run {
+    const struct rtp_compositor_desc *desc;
+    void *sub, *pull, *push, *ctl;
+    struct rtp_buf out_buf, ctl_buf;
+    struct rtp_comp comp;
+    bool hello_sent;
+    uint64_t hb_seq;
+    uint64_t warned_push;
+};
+
+static int emit_frame(void *user, const struct rtp_frame *f)
+{
+    struct run *r = user;
+    struct rtp_msg m;
+    struct rtp_diag d = {{0}};
+    m.type = RTP_MSG_FRAME;
+    m.u.frame = *f;
+    int rc = rtp_net_send(r->push, &m, &r->out_buf, ZMQ_DONTWAIT, &d);
+    if (rc) {
+        /* The viewer is gone or slow: drop, never block the loop. */
+        if (r->warned_push++ == 0)
+            fprintf(stderr, "rtp-compositor: frame %llu not sent to %s: %s\n",
+                    (unsigned long long)f->frame_id, r->desc->frame_ep,
+                    d.msg[0] ? d.msg : rtp_strerror(rc));
+    } else {
+        r->warned_push = 0;
+    }
+    if (r->desc->verbose) {
+        fprintf(stderr, "rtp-compositor: frame %llu%s composite %.2f ms total %.2f ms",
+                (unsigned long long)f->frame_id,
+                f->flags & RTP_FRAME_DEGRADED ? " DEGRADED" : "", f->composite_ms,
+                f->total_ms);
+        for (uint32_t i = 0; i < f->nmissing; i++)
+            fprintf(stderr, "%s%u", i ? "," : " missing ", f->missing[i]);
+        fputc('\n', stderr);
+    }
+    return 0;
+}
+
+static void send_ctl(struct run *r, enum rtp_msg_type type, const char *text)
+{
+    struct rtp_msg m;
+    struct rtp_diag d = {{0}};
+    if (type == RTP_MSG_HEARTBEAT) {
+        m.type = RTP_MSG_HEARTBEAT;
+        m.u.heartbeat.role = RTP_ROLE_COMPOSITOR;
+        m.u.heartbeat.rank = 0;
+        m.u.heartbeat.seq = r->hb_seq++;
+        m.u.heartbeat.time_us = rtp_now_us();
+    } else {
+        rtp_net_hello(&m, type, RTP_ROLE_COMPOSITOR, 0, text);
+    }
+    int rc = rtp_net_send(r->ctl, &m, &r->ctl_buf, ZMQ_DONTWAIT, &d);
+    if (type == RTP_MSG_HELLO && rc == 0)
+        r->hello_sent = true;
+}
+
+/* Handles whatever waits on the SUB; returns after at most timeout_ms. */
+static int on_sub(struct run *r, int timeout_ms, struct rtp_diag *diag)
+{
+    zmq_msg_t zm;
+    struct rtp_msg m;
+    struct rtp_diag d = {{0}};
+    zmq_msg_init(&zm);
+    int rc = rtp_net_recv(r->sub, &zm, &m, timeout_ms, &d);
+    if (rc == RTP_ETIMEOUT || rc == RTP_EINTR) {
+        rc = 0;
+        goto out;
+    }
+    if (rc) {
+        fprintf(stderr, "rtp-compositor: bad message from %s dropped: %s\n",
+                r->desc->framereq_ep, d.msg[0] ? d.msg : rtp_strerror(rc));
+        rc = 0;
+        goto out;
+    }
+    /* Anything on the SUB proves the subscription is live. */
+    if (!r->hello_sent)
+        send_ctl(r, RTP_MSG_HELLO, "rtp-compositor");
+    if (m.type == RTP_MSG_FRAME_REQ) {
+        rc = rtp_comp_add_req(&r->comp, &m.u.frame_req, rtp_now_us(), diag);
+        if (rc)
+            goto out;
+    }
+    rc = 1;
+out:
+    zmq_msg_close(&zm);
+    return rc;
+}
+
+static int on_pull(struct run *r, struct rtp_diag *diag)
+{
+    zmq_msg_t zm;
+    struct rtp_msg m;
+    struct rtp_diag d = {{0}};
+    zmq_msg_init(&zm);
+    int rc = rtp_net_recv(r->pull, &zm, &m, 0, &d);
+    if (rc == RTP_ETIMEOUT || rc == RTP_EINTR) {
+        rc = 0;
+        goto out;
+    }
+    if (rc || m.type != RTP_MSG_FRAMELET) {
+        fprintf(stderr, "rtp-compositor: bad message on %s dropped: %s\n",
+                r->desc->bind_ep,
+                rc ? (d.msg[0] ? d.msg : rtp_strerror(rc)) : "not a FRAMELET");
+        rc = 0;
+        goto out;
+    }
+    rc = rtp_comp_add_framelet(&r->comp, &m.u.framelet, rtp_now_us(), &d);
+    /* Its FRAME_REQ may still wait on the SUB: read that first, once. */
+    for (int tries = 0; rc == RTP_COMP_UNKNOWN && tries < 4; tries++) {
+        int s = on_sub(r, UNKNOWN_WAIT_MS / 4, diag);
+        if (s < 0) {
+            rc = s;
+            goto out;
+        }
+        rc = rtp_comp_add_framelet(&r->comp, &m.u.framelet, rtp_now_us(), &d);
+    }
+    if (rc == RTP_COMP_UNKNOWN) {
+        fprintf(stderr, "rtp-compositor: framelet of frame %llu from rank %u "
+                        "dropped: no FRAME_REQ for it\n",
+                (unsigned long long)m.u.framelet.frame_id, m.u.framelet.rank);
+    } else if (rc == RTP_ENOMEM) {
+        rtp_diag_set(diag, rc, "%s", d.msg);
+        goto out;
+    } else if (rc < 0) {
+        fprintf(stderr, "rtp-compositor: %s: dropped\n", d.msg);
+    } else if (rc == RTP_COMP_LATE && r->desc->verbose) {
+        fprintf(stderr, "rtp-compositor: late framelet of frame %llu from rank %u "
+                        "dropped\n",
+                (unsigned long long)m.u.framelet.frame_id, m.u.framelet.rank);
+    }
+    rc = 0;
+out:
+    zmq_msg_close(&zm);
+    return rc;
+}
+
+int rtp_compositor_run(const struct rtp_compositor_desc *desc, struct rtp_diag *diag)
+{
+    struct run r;
+    memset(&r, 0, sizeof r);
+    r.desc = desc;
+    int rc = 0;
+    if (!desc->framereq_ep || !desc->bind_ep || !desc->frame_ep || !desc->ctl_ep)
+        return rtp_diag_set(diag, RTP_EINVAL,
+                            "--framereq, --bind, --frame and --ctl are required");
+    void *ctx = zmq_ctx_new();
+    if (!ctx)
+        return rtp_diag_set(diag, RTP_EZMQ, "zmq_ctx_new: %s", zmq_strerror(errno));
+    struct rtp_sock_opts big = {0};
+    big.maxmsg = (int64_t)(desc->max_msg_mb ? desc->max_msg_mb : 256) << 20;
+    struct rtp_sock_opts ctl_opts = {0};
+    ctl_opts.immediate = true;
+    r.sub = rtp_net_socket(ctx, ZMQ_SUB, desc->framereq_ep, false, NULL, diag);
+    if (!r.sub)
+        goto out_close;
+    r.pull = rtp_net_socket(ctx, ZMQ_PULL, desc->bind_ep, true, &big, diag);
+    if (!r.pull)
+        goto out_close;
+    r.push = rtp_net_socket(ctx, ZMQ_PUSH, desc->frame_ep, false, NULL, diag);
+    if (!r.push)
+        goto out_close;
+    r.ctl = rtp_net_socket(ctx, ZMQ_PUSH, desc->ctl_ep, false, &ctl_opts, diag);
+    if (!r.ctl)
+        goto out_close;
+    rtp_comp_init(&r.comp, emit_frame, &r);
+    uint64_t next_hb = rtp_now_us() + HEARTBEAT_US;
+    while (!rtp_net_stop) {
+        uint64_t now = rtp_now_us();
+        if (now >= next_hb) {
+            if (r.hello_sent)
+                send_ctl(&r, RTP_MSG_HEARTBEAT, NULL);
+            next_hb = now + HEARTBEAT_US;
+        }
+        rc = rtp_comp_tick(&r.comp, now);
+        if (rc)
+            goto out_comp;
+        int64_t wait = (int64_t)(next_hb - now);
+        int64_t dl = rtp_comp_wait_us(&r.comp, now);
+        if (dl >= 0 && dl < wait)
+            wait = dl;
+        zmq_pollitem_t items[2] = {
+            {r.sub, 0, ZMQ_POLLIN, 0},
+            {r.pull, 0, ZMQ_POLLIN, 0},
+        };
+        int n = zmq_poll(items, 2, (long)((wait + 999) / 1000));
+        if (n < 0) {
+            if (errno == EINTR)
+                continue;
+            rc = rtp_diag_set(diag, RTP_EZMQ, "zmq_poll: %s", zmq_strerror(errno));
+            goto out_comp;
+        }
+        /* FRAME_REQs first, so a framelet finds its frame. */
+        if (items[0].revents & ZMQ_POLLIN) {
+            while ((rc = on_sub(&r, 0, diag)) == 1)
+                ;
+            if (rc < 0)
+                goto out_comp;
+        }
+        if (items[1].revents & ZMQ_POLLIN) {
+            rc = on_pull(&r, diag);
+            if (rc < 0)
+                goto out_comp;
+        }
+    }
+    rc = 0;
+out_comp:
+    if (r.ctl)
+        send_ctl(&r, RTP_MSG_BYE, rc ? "error" : "stopped");
+    if (desc->verbose)
+        fprintf(stderr, "rtp-compositor: %llu frames, %llu degraded, %llu late and "
+                        "%llu bad framelets dropped\n",
+                (unsigned long long)r.comp.n_frames,
+                (unsigned long long)r.comp.n_degraded,
+                (unsigned long long)r.comp.n_late, (unsigned long long)r.comp.n_bad);
+    rtp_comp_fini(&r.comp);
+out_close:
+    if (!rc && (!r.sub || !r.pull || !r.push || !r.ctl))
+        rc = RTP_EZMQ;
+    rtp_net_close(&r.ctl);
+    rtp_net_close(&r.push);
+    rtp_net_close(&r.pull);
+    rtp_net_close(&r.sub);
+    rtp_buf_free(&r.out_buf);
+    rtp_buf_free(&r.ctl_buf);
+    zmq_ctx_term(ctx);
+    return rc;
+}
