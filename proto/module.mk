@@ -10,3 +10,10 @@ $(PROTO_LIB): $(proto_OBJS)
 
 # Stages link: $(PROTO_LIB) $(PROTO_LIBS)
 PROTO_LIBS := $(PKG_ZMQ) $(LIBM)
+
+test_proto_OBJS := $(call obj-of,tests/proto/test_proto.c)
+ALL_OBJS += $(test_proto_OBJS)
+$(BIN)/test-proto: $(test_proto_OBJS) $(PROTO_LIB)
+	@mkdir -p $(BIN)
+	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PROTO_LIBS)
+CHECK_PROGS += $(BIN)/test-proto
