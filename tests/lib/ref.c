@@ -1,0 +1,609 @@
+/* ref: the reference renderer of tests/lib/ref.h. Each piece follows one
+ * paragraph of docs/CONVENTIONS.md, in double precision, with the plain
+ * 64-tap B-spline sum so it shares nothing with the shaders' 8-fetch path. */
+#include "tests/lib/ref.h"
+
+#include <math.h>
+#include <string.h>
+
+/* ---- reconstruction ---------------------------------------------------- */
+
+static void spacing_of(const struct rtp_ref_volume *vol, double s[3])
+{
+    bool zero = !vol->spacing[0] && !vol->spacing[1] && !vol->spacing[2];
+    for (int a = 0; a < 3; a++)
+        s[a] = zero ? 1.0 : vol->spacing[a];
+}
+
+/* Block-relative index of whole-volume index i on axis a, clamped. */
+static long tap_index(struct rtp_ref_volume *vol, int a, long i)
+{
+    long n = vol->sizes[a];
+    bool whole = !vol->dims[0] && !vol->dims[1] && !vol->dims[2];
+    long o = whole ? 0 : vol->origin[a];
+    long m = whole ? n : vol->dims[a];
+    if (i < 0)
+        i = 0;
+    if (i > n - 1)
+        i = n - 1;
+    if (i < o || i >= o + m) {
+        vol->outside++;
+        i = i < o ? o : o + m - 1;
+    }
+    return i - o;
+}
+
+static size_t block_dim(const struct rtp_ref_volume *vol, int a)
+{
+    bool whole = !vol->dims[0] && !vol->dims[1] && !vol->dims[2];
+    return whole ? vol->sizes[a] : vol->dims[a];
+}
+
+static float voxel(const struct rtp_ref_volume *vol, long x, long y, long z)
+{
+    size_t nx = block_dim(vol, 0), ny = block_dim(vol, 1);
+    return vol->data[((size_t)z * ny + (size_t)y) * nx + (size_t)x];
+}
+
+/* Cubic B-spline weights and derivatives for fraction a of taps i-1..i+2. */
+static void bspline_weights(double a, double w[4], double d1[4], double d2[4])
+{
+    double b = 1.0 - a;
+    w[0] = b * b * b / 6.0;
+    w[1] = (3.0 * a * a * a - 6.0 * a * a + 4.0) / 6.0;
+    w[2] = (-3.0 * a * a * a + 3.0 * a * a + 3.0 * a + 1.0) / 6.0;
+    w[3] = a * a * a / 6.0;
+    d1[0] = -0.5 * b * b;
+    d1[1] = 0.5 * (3.0 * a * a - 4.0 * a);
+    d1[2] = 0.5 * (-3.0 * a * a + 2.0 * a + 1.0);
+    d1[3] = 0.5 * a * a;
+    d2[0] = b;
+    d2[1] = 3.0 * a - 2.0;
+    d2[2] = 1.0 - 3.0 * a;
+    d2[3] = a;
+}
+
+void rtp_ref_eval(struct rtp_ref_volume *vol, const double p[3],
+                  unsigned what, struct rtp_ref_sample *out)
+{
+    double s[3], w[3][4], d1[3][4], d2[3][4];
+    long idx[3][4];
+    spacing_of(vol, s);
+    for (int a = 0; a < 3; a++) {
+        double u = p[a] / s[a] - 0.5;
+        double fl = floor(u);
+        bspline_weights(u - fl, w[a], d1[a], d2[a]);
+        for (int m = 0; m < 4; m++)
+            idx[a][m] = tap_index(vol, a, (long)fl - 1 + m);
+    }
+    double v = 0, g[3] = {0, 0, 0}, h[6] = {0, 0, 0, 0, 0, 0};
+    for (int k = 0; k < 4; k++)
+        for (int j = 0; j < 4; j++)
+            for (int i = 0; i < 4; i++) {
+                double f = voxel(vol, idx[0][i], idx[1][j], idx[2][k]);
+                if (what & RTP_REF_VALUE)
+                    v += w[0][i] * w[1][j] * w[2][k] * f;
+                if (what & (RTP_REF_GRAD | RTP_REF_HESS)) {
+                    g[0] += d1[0][i] * w[1][j] * w[2][k] * f;
+                    g[1] += w[0][i] * d1[1][j] * w[2][k] * f;
+                    g[2] += w[0][i] * w[1][j] * d1[2][k] * f;
+                }
+                if (what & RTP_REF_HESS) {
+                    h[0] += d2[0][i] * w[1][j] * w[2][k] * f;
+                    h[1] += d1[0][i] * d1[1][j] * w[2][k] * f;
+                    h[2] += d1[0][i] * w[1][j] * d1[2][k] * f;
+                    h[3] += w[0][i] * d2[1][j] * w[2][k] * f;
+                    h[4] += w[0][i] * d1[1][j] * d1[2][k] * f;
+                    h[5] += w[0][i] * w[1][j] * d2[2][k] * f;
+                }
+            }
+    memset(out, 0, sizeof *out);
+    out->value = v;
+    for (int a = 0; a < 3; a++)
+        out->grad[a] = g[a] / s[a];
+    const int hi[3][3] = {{0, 1, 2}, {1, 3, 4}, {2, 4, 5}};
+    for (int a = 0; a < 3; a++)
+        for (int b = 0; b < 3; b++)
+            out->hess[a * 3 + b] = h[hi[a][b]] / (s[a] * s[b]);
+}
+
+static double trilinear(struct rtp_ref_volume *vol, const double p[3])
+{
+    double s[3], w[3][2];
+    long idx[3][2];
+    spacing_of(vol, s);
+    for (int a = 0; a < 3; a++) {
+        double u = p[a] / s[a] - 0.5;
+        double fl = floor(u);
+        w[a][1] = u - fl;
+        w[a][0] = 1.0 - w[a][1];
+        idx[a][0] = tap_index(vol, a, (long)fl);
+        idx[a][1] = tap_index(vol, a, (long)fl + 1);
+    }
+    double v = 0;
+    for (int k = 0; k < 2; k++)
+        for (int j = 0; j < 2; j++)
+            for (int i = 0; i < 2; i++)
+                v += w[0][i] * w[1][j] * w[2][k] *
+                     voxel(vol, idx[0][i], idx[1][j], idx[2][k]);
+    return v;
+}
+
+double rtp_ref_value(struct rtp_ref_volume *vol, enum rtp_filter filter,
+                     const double p[3])
+{
+    if (filter == RTP_FILTER_TRILINEAR)
+        return trilinear(vol, p);
+    struct rtp_ref_sample smp;
+    rtp_ref_eval(vol, p, RTP_REF_VALUE, &smp);
+    return smp.value;
+}
+
+void rtp_ref_curvature(const double g[3], const double H[9], double n[3],
+                       double *k1, double *k2)
+{
+    double len = sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+    double nn[3] = {0, 0, 0};
+    *k1 = *k2 = 0;
+    if (len > 0) {
+        for (int a = 0; a < 3; a++)
+            nn[a] = -g[a] / len;
+        double P[3][3], PH[3][3], G[3][3];
+        for (int a = 0; a < 3; a++)
+            for (int b = 0; b < 3; b++)
+                P[a][b] = (a == b) - nn[a] * nn[b];
+        for (int a = 0; a < 3; a++)
+            for (int b = 0; b < 3; b++) {
+                PH[a][b] = 0;
+                for (int c = 0; c < 3; c++)
+                    PH[a][b] += P[a][c] * H[c * 3 + b];
+            }
+        double T = 0, F2 = 0;
+        for (int a = 0; a < 3; a++)
+            for (int b = 0; b < 3; b++) {
+                G[a][b] = 0;
+                for (int c = 0; c < 3; c++)
+                    G[a][b] += PH[a][c] * P[c][b];
+                G[a][b] *= -1.0 / len;
+                F2 += G[a][b] * G[a][b];
+            }
+        T = G[0][0] + G[1][1] + G[2][2];
+        double disc = sqrt(fmax(2.0 * F2 - T * T, 0.0));
+        *k1 = 0.5 * (T + disc);
+        *k2 = 0.5 * (T - disc);
+    }
+    if (n)
+        memcpy(n, nn, sizeof nn);
+}
+
+/* ---- camera, rays ------------------------------------------------------ */
+
+static void cross3(const double a[3], const double b[3], double c[3])
+{
+    c[0] = a[1] * b[2] - a[2] * b[1];
+    c[1] = a[2] * b[0] - a[0] * b[2];
+    c[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+static double dot3(const double a[3], const double b[3])
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+static void normalize3(double a[3])
+{
+    double l = sqrt(dot3(a, a));
+    if (l > 0)
+        for (int i = 0; i < 3; i++)
+            a[i] /= l;
+}
+
+void rtp_ref_ray(const struct rtp_ref_desc *d, double px, double py,
+                 double dir[3])
+{
+    double f[3], r[3], u[3];
+    for (int i = 0; i < 3; i++)
+        f[i] = d->cam.center[i] - d->cam.eye[i];
+    normalize3(f);
+    cross3(f, d->cam.up, r);
+    normalize3(r);
+    cross3(r, f, u);
+    double a = tan(d->cam.fov_deg * M_PI / 360.0);
+    double W = d->width, H = d->height;
+    double x = (2.0 * (px + 0.5) / W - 1.0) * (W / H) * a;
+    double y = (1.0 - 2.0 * (py + 0.5) / H) * a;
+    for (int i = 0; i < 3; i++)
+        dir[i] = f[i] + x * r[i] + y * u[i];
+    normalize3(dir);
+}
+
+/* ---- marching ---------------------------------------------------------- */
+
+struct march {
+    const struct rtp_ref_desc *d;
+    struct rtp_ref_volume *vol;
+    double s[3];
+    uint32_t ro[3], rs[3]; /* region */
+    uint32_t bo[3], bs[3]; /* owned box (the region when not a brick) */
+    uint32_t nth;
+    double step, iso;
+    enum rtp_filter filter;
+    enum rtp_shade shade;
+};
+
+static bool owns(const struct march *m, const double p[3])
+{
+    for (int a = 0; a < 3; a++) {
+        double v = p[a] / m->s[a];
+        double rlo = m->ro[a], rhi = (double)m->ro[a] + m->rs[a];
+        /* rounding may put a sample a hair outside the region box */
+        v = v < rlo ? rlo : v > rhi ? rhi : v;
+        double lo = m->bo[a], hi = (double)m->bo[a] + m->bs[a];
+        bool far = m->bo[a] + m->bs[a] == m->ro[a] + m->rs[a];
+        if (!(v >= lo && (v < hi || (far && v <= hi))))
+            return false;
+    }
+    return true;
+}
+
+static double field_at(const struct march *m, const double eye[3],
+                       const double dir[3], double t)
+{
+    double p[3];
+    for (int a = 0; a < 3; a++)
+        p[a] = eye[a] + t * dir[a];
+    return rtp_ref_value(m->vol, m->filter, p);
+}
+
+static double refine(const struct march *m, const double eye[3],
+                     const double dir[3], double ta, double fa, double tb,
+                     double fb)
+{
+    for (int it = 0; it < 4; it++) {
+        double tm = ta + (tb - ta) * (m->iso - fa) / (fb - fa);
+        double fm = field_at(m, eye, dir, tm);
+        if (fm < m->iso) {
+            ta = tm;
+            fa = fm;
+        } else {
+            tb = tm;
+            fb = fm;
+        }
+    }
+    if (fb == fa)
+        return tb;
+    return ta + (tb - ta) * (m->iso - fa) / (fb - fa);
+}
+
+static const double cmap_blue[3] = {0.23, 0.30, 0.75};
+static const double cmap_white[3] = {0.87, 0.87, 0.87};
+static const double cmap_red[3] = {0.71, 0.02, 0.15};
+
+static double clampd(double x, double lo, double hi)
+{
+    return x < lo ? lo : x > hi ? hi : x;
+}
+
+static void diverging(double x, double sf, double c[3])
+{
+    for (int i = 0; i < 3; i++) {
+        double end = x < 0 ? cmap_blue[i] : cmap_red[i];
+        double ax = fabs(x);
+        c[i] = sf * (cmap_white[i] + (end - cmap_white[i]) * ax);
+    }
+}
+
+static void shade_hit(const struct march *m, const double eye[3],
+                      const double dir[3], struct rtp_ref_hit *h)
+{
+    struct rtp_ref_sample smp;
+    for (int a = 0; a < 3; a++)
+        h->p[a] = eye[a] + h->t * dir[a];
+    rtp_ref_eval(m->vol, h->p, RTP_REF_GRAD | RTP_REF_HESS, &smp);
+    rtp_ref_curvature(smp.grad, smp.hess, h->n, &h->k1, &h->k2);
+    double V[3] = {-dir[0], -dir[1], -dir[2]};
+    double ns[3];
+    double nv = dot3(h->n, V);
+    for (int a = 0; a < 3; a++)
+        ns[a] = nv >= 0 ? h->n[a] : -h->n[a];
+    double ndl = fmax(dot3(ns, V), 0.0);
+    double c[3];
+    /* region bounding sphere and diagonal, world units */
+    double lo[3], hi[3], mid[3], diag2 = 0;
+    for (int a = 0; a < 3; a++) {
+        lo[a] = m->ro[a] * m->s[a];
+        hi[a] = ((double)m->ro[a] + m->rs[a]) * m->s[a];
+        mid[a] = 0.5 * (lo[a] + hi[a]);
+        diag2 += (hi[a] - lo[a]) * (hi[a] - lo[a]);
+    }
+    double D = 0.1 * sqrt(diag2);
+    double sf = 0.35 + 0.65 * ndl;
+    switch (m->shade) {
+    case RTP_SHADE_NORMALS:
+        for (int a = 0; a < 3; a++)
+            c[a] = 0.5 * h->n[a] + 0.5;
+        break;
+    case RTP_SHADE_DEPTH: {
+        double e[3], rho = 0.5 * sqrt(diag2);
+        for (int a = 0; a < 3; a++)
+            e[a] = mid[a] - eye[a];
+        double dist = sqrt(dot3(e, e));
+        double nearv = fmax(dist - rho, 0.0), farv = dist + rho;
+        double g = clampd(1.0 - (h->t - nearv) / (farv - nearv), 0, 1);
+        c[0] = c[1] = c[2] = g;
+        break;
+    }
+    case RTP_SHADE_CURV_MEAN:
+        diverging(clampd(D * 0.5 * (h->k1 + h->k2), -1, 1), sf, c);
+        break;
+    case RTP_SHADE_CURV_GAUSS: {
+        double K = h->k1 * h->k2;
+        double x = K > 0 ? sqrt(K) : K < 0 ? -sqrt(-K) : 0.0;
+        diverging(clampd(D * x, -1, 1), sf, c);
+        break;
+    }
+    case RTP_SHADE_CURV_2D:
+    case RTP_SHADE_CURV_RAW: {
+        double u = clampd(D * h->k1, -1, 1), v = clampd(D * h->k2, -1, 1);
+        c[0] = sf * (0.5 + 0.5 * u);
+        c[1] = sf * (0.5 + 0.5 * v);
+        c[2] = sf * (0.5 - 0.25 * (u + v));
+        break;
+    }
+    default: { /* phong */
+        const double base[3] = {0.9, 0.8, 0.7};
+        double spec = 0.25 * pow(fmax(dot3(ns, V), 0.0), 32.0);
+        for (int a = 0; a < 3; a++)
+            c[a] = 0.15 * base[a] + 0.75 * ndl * base[a] + spec;
+        break;
+    }
+    }
+    for (int a = 0; a < 3; a++)
+        h->rgb[a] = clampd(c[a], 0, 1);
+}
+
+static void march_pixel(const struct march *m, const double dir[3],
+                        struct rtp_ref_pixel *out)
+{
+    const double *eye = m->d->cam.eye;
+    memset(out, 0, sizeof *out);
+    double tin = -INFINITY, tout = INFINITY;
+    for (int a = 0; a < 3; a++) {
+        double lo = m->ro[a] * m->s[a];
+        double hi = ((double)m->ro[a] + m->rs[a]) * m->s[a];
+        if (dir[a] == 0) {
+            if (eye[a] < lo || eye[a] > hi)
+                return;
+            continue;
+        }
+        double t1 = (lo - eye[a]) / dir[a], t2 = (hi - eye[a]) / dir[a];
+        if (t1 > t2) {
+            double x = t1;
+            t1 = t2;
+            t2 = x;
+        }
+        tin = fmax(tin, t1);
+        tout = fmin(tout, t2);
+    }
+    double t0 = fmax(tin, 0.0);
+    if (!(tout > t0))
+        return;
+    double dv[3];
+    for (int a = 0; a < 3; a++)
+        dv[a] = dir[a] / m->s[a];
+    double dt = m->step / sqrt(dot3(dv, dv));
+    bool have_prev = false;
+    double fprev = 0;
+    for (uint32_t k = 0;; k++) {
+        double t = t0 + k * dt;
+        if (!(t < tout))
+            break;
+        double p[3];
+        for (int a = 0; a < 3; a++)
+            p[a] = eye[a] + t * dir[a];
+        if (m->d->brick && !owns(m, p)) {
+            have_prev = false;
+            continue;
+        }
+        double f = rtp_ref_value(m->vol, m->filter, p);
+        struct rtp_ref_hit *h = &out->hit[out->nhits];
+        bool hit = false;
+        if (k == 0) {
+            if (f >= m->iso) {
+                memset(h, 0, sizeof *h);
+                h->t = t0;
+                h->cap = true;
+                hit = true;
+            }
+        } else {
+            double tp = t0 + (k - 1) * dt;
+            if (!have_prev)
+                fprev = field_at(m, eye, dir, tp);
+            if (fprev < m->iso && f >= m->iso) {
+                memset(h, 0, sizeof *h);
+                h->t = refine(m, eye, dir, tp, fprev, t, f);
+                hit = true;
+            }
+        }
+        if (hit) {
+            h->k = k;
+            shade_hit(m, eye, dir, h);
+            if (++out->nhits == m->nth)
+                break;
+        }
+        fprev = f;
+        have_prev = true;
+    }
+}
+
+int rtp_ref_render(const struct rtp_ref_desc *d, struct rtp_ref_volume *vol,
+                   struct rtp_ref_pixel *out, struct rtp_diag *diag)
+{
+    struct march m;
+    memset(&m, 0, sizeof m);
+    m.d = d;
+    m.vol = vol;
+    spacing_of(vol, m.s);
+    m.nth = d->nth ? d->nth : 1;
+    m.step = d->step ? d->step : 0.5;
+    m.iso = d->iso;
+    m.filter = d->filter ? d->filter : RTP_FILTER_CUBIC;
+    m.shade = d->shade ? d->shade : RTP_SHADE_PHONG;
+    if (!d->width || !d->height || d->width > RTP_IMAGE_DIM_MAX ||
+        d->height > RTP_IMAGE_DIM_MAX)
+        return rtp_diag_set(diag, RTP_EINVAL, "ref: image %ux%u", d->width,
+                            d->height);
+    if (m.nth > RTP_HITS_MAX)
+        return rtp_diag_set(diag, RTP_EINVAL, "ref: nth = %u exceeds %d",
+                            m.nth, RTP_HITS_MAX);
+    if (!(m.step > 0 && m.step <= 8))
+        return rtp_diag_set(diag, RTP_EINVAL, "ref: step = %g not in (0, 8]",
+                            m.step);
+    if (!(d->cam.fov_deg > 0 && d->cam.fov_deg < 180))
+        return rtp_diag_set(diag, RTP_EINVAL, "ref: fov_deg = %g",
+                            d->cam.fov_deg);
+    bool whole = !d->region_size[0] && !d->region_size[1] &&
+                 !d->region_size[2];
+    for (int a = 0; a < 3; a++) {
+        if (vol->sizes[a] == 0)
+            return rtp_diag_set(diag, RTP_EINVAL, "ref: volume sizes[%d] = 0",
+                                a);
+        m.ro[a] = whole ? 0 : d->region_origin[a];
+        m.rs[a] = whole ? vol->sizes[a] : d->region_size[a];
+        if (m.rs[a] == 0 || (uint64_t)m.ro[a] + m.rs[a] > vol->sizes[a])
+            return rtp_diag_set(diag, RTP_EINVAL,
+                                "ref: region axis %d [%u, +%u) outside the "
+                                "volume's %u voxels", a, m.ro[a], m.rs[a],
+                                vol->sizes[a]);
+        m.bo[a] = d->brick ? d->brick_origin[a] : m.ro[a];
+        m.bs[a] = d->brick ? d->brick_size[a] : m.rs[a];
+        if (m.bs[a] == 0 || m.bo[a] < m.ro[a] ||
+            (uint64_t)m.bo[a] + m.bs[a] > (uint64_t)m.ro[a] + m.rs[a])
+            return rtp_diag_set(diag, RTP_EINVAL,
+                                "ref: brick axis %d [%u, +%u) outside the "
+                                "region [%u, +%u)", a, m.bo[a], m.bs[a],
+                                m.ro[a], m.rs[a]);
+    }
+    vol->outside = 0;
+    for (uint32_t py = 0; py < d->height; py++)
+        for (uint32_t px = 0; px < d->width; px++) {
+            double dir[3];
+            rtp_ref_ray(d, px, py, dir);
+            march_pixel(&m, dir, &out[(size_t)py * d->width + px]);
+        }
+    if (vol->outside)
+        return rtp_diag_set(diag, RTP_ERANGE,
+                            "ref: %llu voxel accesses outside the block "
+                            "given (origin %u,%u,%u dims %u,%u,%u)",
+                            (unsigned long long)vol->outside, vol->origin[0],
+                            vol->origin[1], vol->origin[2], vol->dims[0],
+                            vol->dims[1], vol->dims[2]);
+    return 0;
+}
+
+void rtp_ref_merge(const struct rtp_ref_pixel *const *bricks, size_t nbricks,
+                   size_t npixels, uint32_t nth, struct rtp_ref_pixel *out)
+{
+    if (nth == 0)
+        nth = 1;
+    if (nth > RTP_HITS_MAX)
+        nth = RTP_HITS_MAX;
+    for (size_t i = 0; i < npixels; i++) {
+        struct rtp_ref_pixel *o = &out[i];
+        memset(o, 0, sizeof *o);
+        for (size_t b = 0; b < nbricks; b++) {
+            const struct rtp_ref_pixel *p = &bricks[b][i];
+            for (uint32_t h = 0; h < p->nhits; h++) {
+                /* insert by depth, keep the first nth */
+                uint32_t pos = o->nhits;
+                while (pos > 0 && o->hit[pos - 1].t > p->hit[h].t)
+                    pos--;
+                if (pos >= nth)
+                    continue;
+                uint32_t last = o->nhits < nth ? o->nhits : nth - 1;
+                for (uint32_t q = last; q > pos; q--)
+                    o->hit[q] = o->hit[q - 1];
+                o->hit[pos] = p->hit[h];
+                if (o->nhits < nth)
+                    o->nhits++;
+            }
+        }
+    }
+}
+
+void rtp_ref_layers(const struct rtp_ref_desc *d,
+                    const struct rtp_ref_pixel *px, uint32_t nlayers,
+                    uint8_t *bgr, float *depth, float *curv)
+{
+    size_t n = (size_t)d->width * d->height;
+    uint32_t nth = d->nth ? d->nth : 1;
+    for (uint32_t l = 0; l < nlayers; l++)
+        for (size_t i = 0; i < n; i++) {
+            const struct rtp_ref_hit *h = NULL;
+            if (d->brick) {
+                if (l < px[i].nhits)
+                    h = &px[i].hit[l];
+            } else if (px[i].nhits >= nth) {
+                h = &px[i].hit[nth - 1];
+            }
+            size_t o = l * n + i;
+            for (int c = 0; c < 3; c++)
+                bgr[o * 3 + c] =
+                    h ? (uint8_t)floor(255.0 * h->rgb[2 - c] + 0.5) : 0;
+            depth[o] = h ? (float)h->t : INFINITY;
+            if (curv) {
+                curv[o * 2] = h ? (float)h->k1 : 0.0f;
+                curv[o * 2 + 1] = h ? (float)h->k2 : 0.0f;
+            }
+        }
+}
+
+int rtp_ref_desc_from_frame_req(struct rtp_ref_desc *out,
+                                const struct rtp_frame_req *fr,
+                                const struct rtp_volume_info *vi,
+                                uint32_t rank, struct rtp_diag *diag)
+{
+    memset(out, 0, sizeof *out);
+    for (int a = 0; a < 3; a++) {
+        out->cam.eye[a] = fr->eye[a];
+        out->cam.center[a] = fr->center[a];
+        out->cam.up[a] = fr->up[a];
+        out->region_origin[a] = fr->region_origin[a];
+        out->region_size[a] = fr->region_size[a];
+    }
+    out->cam.fov_deg = fr->fov_deg;
+    out->width = fr->width;
+    out->height = fr->height;
+    if (!(vi->scale != 0) || !isfinite(vi->scale))
+        return rtp_diag_set(diag, RTP_EINVAL, "ref: VOLUME_INFO scale = %g",
+                            vi->scale);
+    double iso = ((double)fr->iso - vi->offset) / vi->scale;
+    if (vi->served_type != RTP_VOXEL_F32) {
+        if (vi->served_bits < 1 || vi->served_bits > 32)
+            return rtp_diag_set(diag, RTP_EINVAL,
+                                "ref: VOLUME_INFO served_bits = %u",
+                                vi->served_bits);
+        iso /= ldexp(1.0, vi->served_bits) - 1.0;
+    }
+    out->iso = iso;
+    out->nth = fr->nth;
+    out->step = fr->step;
+    out->shade = (enum rtp_shade)fr->shade;
+    out->filter = (enum rtp_filter)fr->filter;
+    if (fr->decomp == RTP_DECOMP_OBJECT) {
+        uint32_t i;
+        for (i = 0; i < fr->nassign && i < RTP_ASSIGN_MAX; i++)
+            if (fr->assign[i].rank == rank)
+                break;
+        if (i == fr->nassign || i == RTP_ASSIGN_MAX)
+            return rtp_diag_set(diag, RTP_EINVAL,
+                                "ref: rank %u has no brick in the FRAME_REQ",
+                                rank);
+        out->brick = true;
+        for (int a = 0; a < 3; a++) {
+            out->brick_origin[a] = fr->assign[i].box[a];
+            out->brick_size[a] = fr->assign[i].box[3 + a];
+        }
+    }
+    return 0;
+}
