@@ -176,7 +176,7 @@ int rtp_rec_read(struct rtp_rec_reader *r, struct rtp_rec_entry *e, struct rtp_d
     uint8_t h[ENTRY_HEADER];
     if (r->size - r->pos < ENTRY_HEADER || fread(h, 1, sizeof h, r->f) != sizeof h)
         return rtp_diag_set(diag, RTP_ETRUNC, "%s: entry %u: header truncated at byte %llu",
-                            r->path, r->index, (unsigned long long)r->pos);
+                            r->path, r->index + 1, (unsigned long long)r->pos);
     memset(e, 0, sizeof *e);
     memcpy(&e->t_us, h, 8);
     e->dir = h[8];
@@ -187,29 +187,29 @@ int rtp_rec_read(struct rtp_rec_reader *r, struct rtp_rec_entry *e, struct rtp_d
                             r->index, (unsigned)e->dir);
     if (cl == 0 || cl > RTP_REC_CHANNEL_MAX || h[10] || h[11])
         return rtp_diag_set(diag, RTP_EFORMAT, "%s: entry %u: channel length is %u",
-                            r->path, r->index, (unsigned)cl);
+                            r->path, r->index + 1, (unsigned)cl);
     uint64_t left = r->size - r->pos - ENTRY_HEADER;
     if ((uint64_t)cl + e->len > left)
         return rtp_diag_set(diag, RTP_ETRUNC,
                             "%s: entry %u: message of %u bytes but only %llu remain",
-                            r->path, r->index, (unsigned)e->len,
+                            r->path, r->index + 1, (unsigned)e->len,
                             (unsigned long long)(left > cl ? left - cl : 0));
     if (fread(e->channel, 1, cl, r->f) != cl)
-        return rtp_diag_set(diag, RTP_EIO, "%s: entry %u: read failed", r->path, r->index);
+        return rtp_diag_set(diag, RTP_EIO, "%s: entry %u: read failed", r->path, r->index + 1);
     e->channel[cl] = '\0';
     if (memchr(e->channel, 0, cl))
         return rtp_diag_set(diag, RTP_EFORMAT, "%s: entry %u: channel has a NUL byte",
-                            r->path, r->index);
+                            r->path, r->index + 1);
     if (e->len > r->cap) {
         uint8_t *p = realloc(r->data, e->len ? e->len : 1);
         if (!p)
             return rtp_diag_set(diag, RTP_ENOMEM, "%s: entry %u: out of memory", r->path,
-                                r->index);
+                                r->index + 1);
         r->data = p;
         r->cap = e->len;
     }
     if (e->len && fread(r->data, 1, e->len, r->f) != e->len)
-        return rtp_diag_set(diag, RTP_EIO, "%s: entry %u: read failed", r->path, r->index);
+        return rtp_diag_set(diag, RTP_EIO, "%s: entry %u: read failed", r->path, r->index + 1);
     e->data = r->data;
     r->pos += ENTRY_HEADER + cl + e->len;
     r->index++;

@@ -459,7 +459,7 @@ static void test_record(void)
     r = rtp_rec_open(path, &diag);
     while (r && (rc = rtp_rec_read(r, &e, &diag)) == 1)
         ;
-    tap_ok(rc == RTP_ETRUNC && strstr(diag.msg, "entry 11"), "truncated file: %s", diag.msg);
+    tap_ok(rc == RTP_ETRUNC && strstr(diag.msg, "entry 12"), "truncated file: %s", diag.msg);
     rtp_rec_free(&r);
     f = fopen(path, "r+b");
     fwrite("XXXX", 1, 4, f);

@@ -1,0 +1,46 @@
+/* Test helper: writes a recording of three FRAMELETs (as stimuli, "in") on
+ * channel "framelet"; with --perturb the pixels of the second differ, to
+ * check that rtp-replay --check notices. */
+#include <stdio.h>
+#include <string.h>
+
+#include "proto/record.h"
+
+static uint8_t px[16 * 8 * 3], dep[16 * 8 * 4];
+
+int main(int argc, char **argv)
+{
+    if (argc < 2) {
+        fprintf(stderr, "usage: test-mkrec FILE [--perturb]\n");
+        return 2;
+    }
+    bool perturb = argc > 2 && strcmp(argv[2], "--perturb") == 0;
+    struct rtp_diag diag = {""};
+    struct rtp_rec_writer *w = rtp_rec_create(argv[1], &diag);
+    if (!w) {
+        fprintf(stderr, "%s\n", diag.msg);
+        return 1;
+    }
+    static uint8_t buf[4096];
+    for (int i = 0; i < 3; i++) {
+        for (size_t k = 0; k < sizeof px; k++)
+            px[k] = (uint8_t)((k * 7 + (size_t)i) ^ (perturb && i == 1 ? 0x0f : 0));
+        for (size_t k = 0; k < 16 * 8; k++) {
+            float d = (float)(k + (size_t)i);
+            memcpy(dep + k * 4, &d, 4);
+        }
+        struct rtp_msg m = {.type = RTP_MSG_FRAMELET};
+        m.u.framelet = (struct rtp_framelet){
+            .frame_id = (uint64_t)i + 1, .rank = 0, .decomp = RTP_DECOMP_SCREEN,
+            .nlayers = 1, .width = 16, .height = 8, .w = 16, .h = 8,
+            .render_ms = 3.0f + (float)i, .bgr = px, .depth = dep};
+        size_t len;
+        if (rtp_msg_encode(&m, buf, sizeof buf, &len, &diag) ||
+            rtp_rec_write(w, (uint64_t)i * 1000, RTP_REC_DIR_IN, "framelet", buf, len, &diag)) {
+            fprintf(stderr, "%s\n", diag.msg);
+            rtp_rec_abort(&w);
+            return 1;
+        }
+    }
+    return rtp_rec_close(&w, &diag) ? 1 : 0;
+}

@@ -1,0 +1,72 @@
+#!/usr/bin/env bash
+# rtp-record and rtp-replay over real ZeroMQ sockets: a recording played
+# into a recorder comes back intact; --check accepts it and refuses a
+# perturbed expectation; bad usage and a truncated file get clear errors.
+set -u
+T=$RTP_TMP/recrep.$$; mkdir -p "$T"
+B=$RTP_BIN
+pids=()
+cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null; done; rm -rf "$T"; }
+trap cleanup EXIT
+ok() { if [ "$1" -eq 0 ]; then echo "ok - $2"; else echo "not ok - $2"; fi; }
+
+"$B/test-mkrec" "$T/in.rtprec"; ok $? "write a recording of 3 framelets"
+"$B/test-mkrec" "$T/bad.rtprec" --perturb
+
+timeout 20 "$B/rtp-record" --out "$T/got.rtprec" --count 3 \
+    --socket "framelet=pull,bind,ipc://$T/fl" 2>"$T/rec.err" & pids+=($!)
+rpid=$!
+sleep 0.3
+timeout 20 "$B/rtp-replay" --play "$T/in.rtprec" --socket "framelet=push,connect,ipc://$T/fl"
+ok $? "replay the stimuli into the recorder"
+wait "$rpid"; ok $? "recorder exits after --count messages"
+n=$("$B/rtp-replay" --list "$T/got.rtprec" | grep -c $'\tout\tframelet\tFRAMELET')
+[ "$n" -eq 3 ]; ok $? "recording holds 3 framelets as expectations (got $n)"
+
+# --check: a replay acting as the endpoint under test pushes the stimuli;
+# the checker pulls and compares with the expectations.
+check() {
+    local expect=$1
+    timeout 20 "$B/rtp-replay" --play "$expect" --check --timeout-ms 3000 \
+        --socket "framelet=pull,bind,ipc://$T/chk" >"$T/check.out" 2>&1 & local cpid=$!
+    sleep 0.3
+    timeout 20 "$B/rtp-replay" --play "$T/in.rtprec" --socket "framelet=push,connect,ipc://$T/chk"
+    wait "$cpid"
+}
+check "$T/got.rtprec"; rc=$?
+[ $rc -eq 0 ] && [ "$(grep -c '^ok - entry' "$T/check.out")" -eq 3 ]
+ok $? "--check accepts the matching replies"
+
+# Expectations with perturbed pixels: turn the perturbed stimuli into
+# expectations by recording them.
+timeout 20 "$B/rtp-record" --out "$T/badexp.rtprec" --count 3 \
+    --socket "framelet=pull,bind,ipc://$T/fl2" 2>/dev/null & rpid=$!
+sleep 0.3
+timeout 20 "$B/rtp-replay" --play "$T/bad.rtprec" --socket "framelet=push,connect,ipc://$T/fl2"
+wait "$rpid"
+check "$T/badexp.rtprec"; rc=$?
+[ $rc -eq 1 ] && grep -q '^not ok - entry 2: FRAMELET on framelet: FRAMELET: 128 of 128 pixels differ' "$T/check.out"
+ok $? "--check refuses a perturbed frame and says which pixels ($(grep -c '^not ok' "$T/check.out") mismatch)"
+# With a colour tolerance of 50 the perturbation passes.
+timeout 20 "$B/rtp-replay" --play "$T/badexp.rtprec" --check --tolerance color=15 --timeout-ms 3000 \
+    --socket "framelet=pull,bind,ipc://$T/chk" >"$T/check.out" 2>&1 & cpid=$!
+sleep 0.3
+timeout 20 "$B/rtp-replay" --play "$T/in.rtprec" --socket "framelet=push,connect,ipc://$T/chk"
+wait "$cpid"; ok $? "--tolerance color=15 accepts it"
+
+# Nothing arrives: a timeout, not a hang.
+timeout 20 "$B/rtp-replay" --play "$T/got.rtprec" --check --timeout-ms 300 \
+    --socket "framelet=pull,bind,ipc://$T/none" >"$T/to.out" 2>&1
+rc=$?
+[ $rc -eq 1 ] && grep -q 'no FRAMELET on framelet within 300 ms' "$T/to.out"
+ok $? "missing reply times out with a clear message"
+
+"$B/rtp-replay" --play "$T/in.rtprec" --socket "framelet=shove,bind,ipc://$T/x" 2>"$T/err"
+rc=$?; [ $rc -eq 2 ] && grep -q "type 'shove' is not pub" "$T/err"; ok $? "bad socket type is named"
+"$B/rtp-replay" --play "$T/in.rtprec" --tolerance colour=2 --socket "f=push,bind,ipc://$T/x" 2>"$T/err"
+rc=$?; [ $rc -eq 2 ] && grep -q "key 'colour'" "$T/err"; ok $? "bad tolerance key is named"
+size=$(stat -c %s "$T/in.rtprec")
+head -c $((size - 7)) "$T/in.rtprec" >"$T/trunc.rtprec"
+"$B/rtp-replay" --list "$T/trunc.rtprec" >/dev/null 2>"$T/err"
+rc=$?; [ $rc -eq 1 ] && grep -q "trunc.rtprec: entry 3: message of" "$T/err"; ok $? "truncated recording: $(cat "$T/err")"
+ls "$T"/*.tmp >/dev/null 2>&1; [ $? -ne 0 ]; ok $? "no half-written .tmp files left"
