@@ -11,7 +11,7 @@ $(BIN)/rtp-replay: $(replay_OBJS) $(record_common_OBJS) $(PROTO_LIB)
 	@mkdir -p $(BIN)
 	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PROTO_LIBS)
 PROGS += $(BIN)/rtp-record $(BIN)/rtp-replay
-CHECK_SCRIPTS += tests/proto/record_replay.sh
+CHECK_SCRIPTS += tests/proto/record_replay.sh tests/proto/headers.sh
 
 mkrec_OBJS := $(call obj-of,tests/proto/mkrec.c)
 ALL_OBJS += $(mkrec_OBJS)
