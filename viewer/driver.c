@@ -1,0 +1,708 @@
+/* viewer/driver: sockets, ready handshake, VOLUME_INFO, FRAME_REQ building,
+ * frames in flight and peer liveness for rtp-snap and rtp-viewer. All work
+ * happens in rtp_driver_poll, which waits at most the time it is given. */
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "proto/net.h"
+#include "viewer/driver.h"
+
+#define HANDSHAKE_HB_US 100000u /* PUB heartbeat while waiting for peers */
+#define READY_HB_US 500000u     /* and afterwards, for late joiners */
+#define STALE_US 1000000u       /* a peer silent this long is not alive */
+#define FRAME_GRACE_MS 5000u    /* beyond its deadline a frame is lost */
+#define INFLIGHT_MAX 16
+#define LAT_N 15
+
+struct peer {
+    bool hello, bye;
+    uint64_t last_us;
+    uint32_t pid;
+};
+
+struct inflight {
+    uint64_t id;
+    uint64_t t_us;
+    uint32_t deadline_ms;
+};
+
+struct rtp_driver {
+    struct rtp_driver_desc desc;
+    void *ctx, *pub, *frames, *ctl, *loader;
+    struct rtp_buf buf;
+    enum rtp_driver_state state;
+    struct peer p_loader, p_comp, p_rc[RTP_ASSIGN_MAX];
+    bool vi_ok;
+    struct rtp_volume_info vi;
+    uint8_t hist[RTP_HIST_BINS_MAX * 4];
+    uint64_t next_hb_us, hb_seq;
+    uint64_t next_id;
+    struct inflight fl[INFLIGHT_MAX];
+    uint32_t nfl;
+    zmq_msg_t cur, in;
+    bool have_frame;
+    struct rtp_frame frame;
+    float frame_latency;
+    uint64_t last_frame_id;
+    float lat[LAT_N];
+    uint32_t nlat, lat_pos;
+    struct rtp_msg msg; /* scratch for FRAME_REQ encoding (large) */
+};
+
+static const char *role_name(int role)
+{
+    const char *n = rtp_role_name(role);
+    return n ? n : "unknown";
+}
+
+struct rtp_driver *rtp_driver_create(const struct rtp_driver_desc *desc,
+                                     struct rtp_diag *diag)
+{
+    if (!desc->pub_ep || !desc->frames_ep || !desc->ctl_ep || !desc->loader_ep) {
+        rtp_diag_set(diag, RTP_EINVAL,
+                     "the driver needs --pub, --frame-ep, --ctl and --loader");
+        return NULL;
+    }
+    struct rtp_driver *d = calloc(1, sizeof *d);
+    if (!d) {
+        rtp_diag_set(diag, RTP_ENOMEM, "no memory for the driver");
+        return NULL;
+    }
+    d->desc = *desc;
+    if (!d->desc.nraycasters)
+        d->desc.nraycasters = 1;
+    if (!d->desc.max_in_flight)
+        d->desc.max_in_flight = 2;
+    if (d->desc.max_in_flight > INFLIGHT_MAX)
+        d->desc.max_in_flight = INFLIGHT_MAX;
+    if (d->desc.nraycasters > RTP_ASSIGN_MAX) {
+        rtp_diag_set(diag, RTP_ERANGE, "raycasters %u: at most %u",
+                     d->desc.nraycasters, RTP_ASSIGN_MAX);
+        goto out_free;
+    }
+    zmq_msg_init(&d->cur);
+    zmq_msg_init(&d->in);
+    d->state = RTP_DRIVER_WAITING;
+    d->next_id = 0;
+    d->ctx = zmq_ctx_new();
+    if (!d->ctx) {
+        rtp_diag_set(diag, RTP_EZMQ, "zmq_ctx_new: %s", zmq_strerror(errno));
+        goto out_msgs;
+    }
+    struct rtp_sock_opts big = {0};
+    big.maxmsg = (int64_t)(desc->max_msg_mb ? desc->max_msg_mb : 256) << 20;
+    struct rtp_sock_opts pub_opts = {0};
+    pub_opts.hwm = 16;
+    d->pub = rtp_net_socket(d->ctx, ZMQ_PUB, desc->pub_ep, true, &pub_opts, diag);
+    if (!d->pub)
+        goto out_close;
+    d->frames = rtp_net_socket(d->ctx, ZMQ_PULL, desc->frames_ep, true, &big, diag);
+    if (!d->frames)
+        goto out_close;
+    struct rtp_sock_opts ctl_opts = {0};
+    ctl_opts.hwm = 1000;
+    d->ctl = rtp_net_socket(d->ctx, ZMQ_PULL, desc->ctl_ep, true, &ctl_opts, diag);
+    if (!d->ctl)
+        goto out_close;
+    d->loader = rtp_net_socket(d->ctx, ZMQ_REQ, desc->loader_ep, false, &big, diag);
+    if (!d->loader)
+        goto out_close;
+    struct rtp_msg m;
+    m.type = RTP_MSG_VOLUME_INFO_REQ;
+    m.u.volume_info_req.req_id = 1;
+    if (rtp_net_send(d->loader, &m, &d->buf, 0, diag))
+        goto out_close;
+    return d;
+out_close:
+    rtp_net_close(&d->loader);
+    rtp_net_close(&d->ctl);
+    rtp_net_close(&d->frames);
+    rtp_net_close(&d->pub);
+    zmq_ctx_term(d->ctx);
+out_msgs:
+    zmq_msg_close(&d->cur);
+    zmq_msg_close(&d->in);
+out_free:
+    rtp_buf_free(&d->buf);
+    free(d);
+    return NULL;
+}
+
+void rtp_driver_destroy(struct rtp_driver **dp)
+{
+    if (!dp || !*dp)
+        return;
+    struct rtp_driver *d = *dp;
+    rtp_net_close(&d->loader);
+    rtp_net_close(&d->ctl);
+    rtp_net_close(&d->frames);
+    rtp_net_close(&d->pub);
+    zmq_ctx_term(d->ctx);
+    zmq_msg_close(&d->cur);
+    zmq_msg_close(&d->in);
+    rtp_buf_free(&d->buf);
+    free(d);
+    *dp = NULL;
+}
+
+enum rtp_driver_state rtp_driver_state(const struct rtp_driver *d) { return d->state; }
+
+const struct rtp_volume_info *rtp_driver_volume(const struct rtp_driver *d)
+{
+    return d->vi_ok ? &d->vi : NULL;
+}
+
+static struct peer *peer_of(struct rtp_driver *d, int role, uint32_t rank)
+{
+    switch (role) {
+    case RTP_ROLE_LOADER: return &d->p_loader;
+    case RTP_ROLE_COMPOSITOR: return &d->p_comp;
+    case RTP_ROLE_RAYCASTER:
+        return rank < d->desc.nraycasters ? &d->p_rc[rank] : NULL;
+    default: return NULL;
+    }
+}
+
+bool rtp_driver_peer_alive(const struct rtp_driver *d, enum rtp_role role,
+                           uint32_t rank)
+{
+    struct peer *p = peer_of((struct rtp_driver *)d, role, rank);
+    if (!p || !p->hello || p->bye)
+        return false;
+    return rtp_now_us() - p->last_us < STALE_US;
+}
+
+static void update_state(struct rtp_driver *d)
+{
+    if (d->state == RTP_DRIVER_READY)
+        return;
+    if (!d->vi_ok || !d->p_comp.hello)
+        return;
+    for (uint32_t i = 0; i < d->desc.nraycasters; i++)
+        if (!d->p_rc[i].hello)
+            return;
+    d->state = RTP_DRIVER_READY;
+    if (d->desc.verbose)
+        fprintf(stderr, "driver: all %u raycasters, the compositor and the loader "
+                        "are ready\n",
+                d->desc.nraycasters);
+}
+
+static int on_ctl(struct rtp_driver *d, struct rtp_diag *diag)
+{
+    zmq_msg_t zm;
+    struct rtp_msg m;
+    struct rtp_diag dd = {{0}};
+    zmq_msg_init(&zm);
+    int rc = rtp_net_recv(d->ctl, &zm, &m, 0, &dd);
+    if (rc == RTP_ETIMEOUT || rc == RTP_EINTR) {
+        rc = 0;
+        goto out;
+    }
+    if (rc) {
+        fprintf(stderr, "driver: bad message on %s dropped: %s\n", d->desc.ctl_ep,
+                dd.msg[0] ? dd.msg : rtp_strerror(rc));
+        rc = 1;
+        goto out;
+    }
+    uint64_t now = rtp_now_us();
+    struct peer *p = NULL;
+    switch (m.type) {
+    case RTP_MSG_HELLO:
+    case RTP_MSG_BYE:
+        p = peer_of(d, m.u.hello.role, m.u.hello.rank);
+        if (!p) {
+            fprintf(stderr, "driver: %s from %s rank %u (pid %u) ignored: not "
+                            "expected (%u raycasters)\n",
+                    rtp_msg_type_name(m.type), role_name(m.u.hello.role),
+                    m.u.hello.rank, m.u.hello.pid, d->desc.nraycasters);
+            break;
+        }
+        p->last_us = now;
+        p->pid = m.u.hello.pid;
+        if (m.type == RTP_MSG_HELLO) {
+            p->hello = true;
+            p->bye = false;
+        } else {
+            p->bye = true;
+        }
+        if (d->desc.verbose)
+            fprintf(stderr, "driver: %s from %s rank %u pid %u %s\n",
+                    rtp_msg_type_name(m.type), role_name(m.u.hello.role),
+                    m.u.hello.rank, m.u.hello.pid, m.u.hello.text);
+        break;
+    case RTP_MSG_HEARTBEAT:
+        p = peer_of(d, m.u.heartbeat.role, m.u.heartbeat.rank);
+        if (p)
+            p->last_us = now;
+        break;
+    case RTP_MSG_ERROR:
+        rc = rtp_diag_set(diag, RTP_EPEER, "%s rank %u reported %s: %s",
+                          role_name(m.u.error.role), m.u.error.rank,
+                          rtp_strerror(m.u.error.code), m.u.error.text);
+        goto out;
+    default:
+        fprintf(stderr, "driver: %s on %s ignored\n", rtp_msg_type_name(m.type),
+                d->desc.ctl_ep);
+        break;
+    }
+    update_state(d);
+    rc = 1;
+out:
+    zmq_msg_close(&zm);
+    return rc;
+}
+
+static int on_loader(struct rtp_driver *d, struct rtp_diag *diag)
+{
+    zmq_msg_t zm;
+    struct rtp_msg m;
+    struct rtp_diag dd = {{0}};
+    zmq_msg_init(&zm);
+    int rc = rtp_net_recv(d->loader, &zm, &m, 0, &dd);
+    if (rc == RTP_ETIMEOUT || rc == RTP_EINTR) {
+        rc = 0;
+        goto out;
+    }
+    if (rc) {
+        rc = rtp_diag_set(diag, rc, "loader at %s: bad VOLUME_INFO: %s",
+                          d->desc.loader_ep, dd.msg[0] ? dd.msg : rtp_strerror(rc));
+        goto out;
+    }
+    if (m.type == RTP_MSG_ERROR) {
+        rc = rtp_diag_set(diag, RTP_EPEER, "loader at %s: %s", d->desc.loader_ep,
+                          m.u.error.text);
+        goto out;
+    }
+    if (m.type != RTP_MSG_VOLUME_INFO) {
+        rc = rtp_diag_set(diag, RTP_ETYPE, "loader at %s answered %s, want "
+                                           "VOLUME_INFO",
+                          d->desc.loader_ep, rtp_msg_type_name(m.type));
+        goto out;
+    }
+    d->vi = m.u.volume_info;
+    if (d->vi.nbins > RTP_HIST_BINS_MAX)
+        d->vi.nbins = 0;
+    memcpy(d->hist, m.u.volume_info.hist, (size_t)d->vi.nbins * 4);
+    d->vi.hist = d->hist;
+    d->vi_ok = true;
+    d->p_loader.hello = true;
+    d->p_loader.last_us = rtp_now_us();
+    update_state(d);
+    rc = 1;
+out:
+    zmq_msg_close(&zm);
+    return rc;
+}
+
+static int on_frame(struct rtp_driver *d, struct rtp_diag *diag)
+{
+    struct rtp_msg m;
+    struct rtp_diag dd = {{0}};
+    (void)diag;
+    int rc = rtp_net_recv(d->frames, &d->in, &m, 0, &dd);
+    if (rc == RTP_ETIMEOUT || rc == RTP_EINTR)
+        return 0;
+    if (rc || m.type != RTP_MSG_FRAME) {
+        fprintf(stderr, "driver: bad message on %s dropped: %s\n", d->desc.frames_ep,
+                rc ? (dd.msg[0] ? dd.msg : rtp_strerror(rc)) : "not a FRAME");
+        return 0;
+    }
+    uint64_t id = m.u.frame.frame_id;
+    if (d->have_frame && id <= d->last_frame_id)
+        return 0; /* older than what is shown */
+    uint64_t now = rtp_now_us();
+    float lat = 0;
+    uint32_t k = 0;
+    for (uint32_t i = 0; i < d->nfl; i++) {
+        if (d->fl[i].id == id)
+            lat = (float)(now - d->fl[i].t_us) / 1000.0f;
+        if (d->fl[i].id > id)
+            d->fl[k++] = d->fl[i]; /* frames up to id are answered or gone */
+    }
+    d->nfl = k;
+    zmq_msg_move(&d->cur, &d->in);
+    d->frame = m.u.frame;
+    d->frame_latency = lat;
+    d->have_frame = true;
+    d->last_frame_id = id;
+    if (!(m.u.frame.flags & RTP_FRAME_DEGRADED) && lat > 0) {
+        d->lat[d->lat_pos] = lat;
+        d->lat_pos = (d->lat_pos + 1) % LAT_N;
+        if (d->nlat < LAT_N)
+            d->nlat++;
+    }
+    return 1;
+}
+
+static void publish_heartbeat(struct rtp_driver *d)
+{
+    struct rtp_msg m;
+    struct rtp_diag dd = {{0}};
+    m.type = RTP_MSG_HEARTBEAT;
+    m.u.heartbeat.role = RTP_ROLE_VIEWER;
+    m.u.heartbeat.rank = 0;
+    m.u.heartbeat.seq = d->hb_seq++;
+    m.u.heartbeat.time_us = rtp_now_us();
+    rtp_net_send(d->pub, &m, &d->buf, ZMQ_DONTWAIT, &dd);
+}
+
+void rtp_driver_missing(const struct rtp_driver *d, char *buf, size_t cap)
+{
+    size_t n = 0;
+    buf[0] = 0;
+#define ADD(...)                                                                \
+    do {                                                                        \
+        if (n < cap) {                                                          \
+            int w = snprintf(buf + n, cap - n, "%s", n ? ", " : "");            \
+            n += w > 0 ? (size_t)w : 0;                                         \
+        }                                                                       \
+        if (n < cap) {                                                          \
+            int w = snprintf(buf + n, cap - n, __VA_ARGS__);                    \
+            n += w > 0 ? (size_t)w : 0;                                         \
+        }                                                                       \
+    } while (0)
+    if (!d->vi_ok)
+        ADD("loader (no VOLUME_INFO from %s)", d->desc.loader_ep);
+    if (!d->p_comp.hello)
+        ADD("compositor (no HELLO on %s)", d->desc.ctl_ep);
+    else if (!rtp_driver_peer_alive(d, RTP_ROLE_COMPOSITOR, 0))
+        ADD("compositor (%s)", d->p_comp.bye ? "said BYE" : "no heartbeat for 1 s");
+    for (uint32_t i = 0; i < d->desc.nraycasters; i++) {
+        const struct peer *p = &d->p_rc[i];
+        if (!p->hello)
+            ADD("raycaster rank %u (no HELLO)", i);
+        else if (!rtp_driver_peer_alive(d, RTP_ROLE_RAYCASTER, i))
+            ADD("raycaster rank %u (%s)", i, p->bye ? "said BYE" : "no heartbeat for 1 s");
+    }
+#undef ADD
+}
+
+int rtp_driver_poll(struct rtp_driver *d, int timeout_ms, struct rtp_diag *diag)
+{
+    uint64_t start = rtp_now_us();
+    uint64_t end = start + (uint64_t)(timeout_ms > 0 ? timeout_ms : 0) * 1000u;
+    int got_frame = 0;
+    int rc = 0;
+    for (;;) {
+        uint64_t now = rtp_now_us();
+        if (now >= d->next_hb_us) {
+            publish_heartbeat(d);
+            d->next_hb_us = now + (d->state == RTP_DRIVER_READY ? READY_HB_US
+                                                                : HANDSHAKE_HB_US);
+        }
+        if (d->nfl) {
+            const struct inflight *f = &d->fl[0];
+            uint64_t lim = f->t_us + ((uint64_t)f->deadline_ms + FRAME_GRACE_MS) * 1000u;
+            if (now > lim) {
+                char miss[512];
+                rtp_driver_missing(d, miss, sizeof miss);
+                rc = rtp_diag_set(diag, RTP_ETIMEOUT,
+                                  "no FRAME for frame %llu after %u ms on %s%s%s",
+                                  (unsigned long long)f->id,
+                                  (unsigned)((now - f->t_us) / 1000u),
+                                  d->desc.frames_ep, miss[0] ? "; missing: " : "",
+                                  miss);
+                memmove(d->fl, d->fl + 1, (d->nfl - 1) * sizeof d->fl[0]);
+                d->nfl--;
+                return rc;
+            }
+        }
+        int64_t wait_us = (int64_t)(end > now ? end - now : 0);
+        if (got_frame)
+            wait_us = 0;
+        int64_t to_hb = (int64_t)(d->next_hb_us - now);
+        if (to_hb < wait_us)
+            wait_us = to_hb;
+        zmq_pollitem_t it[3] = {
+            {d->ctl, 0, ZMQ_POLLIN, 0},
+            {d->loader, 0, ZMQ_POLLIN, 0},
+            {d->frames, 0, ZMQ_POLLIN, 0},
+        };
+        int n = zmq_poll(it, 3, (long)((wait_us + 999) / 1000));
+        if (n < 0) {
+            if (errno == EINTR)
+                return rtp_diag_set(diag, RTP_EINTR, "interrupted");
+            return rtp_diag_set(diag, RTP_EZMQ, "zmq_poll: %s", zmq_strerror(errno));
+        }
+        if (it[0].revents & ZMQ_POLLIN)
+            while ((rc = on_ctl(d, diag)) == 1)
+                ;
+        if (rc < 0)
+            return rc;
+        if (it[1].revents & ZMQ_POLLIN) {
+            rc = on_loader(d, diag);
+            if (rc < 0)
+                return rc;
+        }
+        if (it[2].revents & ZMQ_POLLIN)
+            while (on_frame(d, diag) == 1)
+                got_frame = 1;
+        if (got_frame || rtp_now_us() >= end)
+            return got_frame;
+    }
+}
+
+int rtp_driver_wait_ready(struct rtp_driver *d, int timeout_ms, struct rtp_diag *diag)
+{
+    uint64_t end = rtp_now_us() + (uint64_t)timeout_ms * 1000u;
+    while (d->state != RTP_DRIVER_READY) {
+        if (rtp_net_stop)
+            return rtp_diag_set(diag, RTP_EINTR, "interrupted while waiting for "
+                                                 "the stages");
+        uint64_t now = rtp_now_us();
+        if (now >= end) {
+            char miss[1024];
+            rtp_driver_missing(d, miss, sizeof miss);
+            return rtp_diag_set(diag, RTP_ETIMEOUT,
+                                "stages not ready after %d ms: %s", timeout_ms, miss);
+        }
+        int left = (int)((end - now) / 1000u);
+        int rc = rtp_driver_poll(d, left < 50 ? left : 50, diag);
+        if (rc < 0 && rc != RTP_EINTR)
+            return rc;
+    }
+    return 0;
+}
+
+/* Otsu's threshold over the served-value histogram, in data units. */
+static float default_iso(const struct rtp_volume_info *vi)
+{
+    double lo = vi->range[0], hi = vi->range[1];
+    float fallback = (float)(lo + 0.3 * (hi - lo));
+    if (vi->nbins < 2 || !(vi->hist_hi > vi->hist_lo))
+        return fallback;
+    double total = 0, sum = 0;
+    for (uint32_t i = 0; i < vi->nbins; i++) {
+        uint32_t c;
+        memcpy(&c, vi->hist + 4 * i, 4);
+        total += c;
+        sum += (double)i * c;
+    }
+    if (total <= 0)
+        return fallback;
+    double wb = 0, sb = 0, best = -1;
+    uint32_t bi = vi->nbins / 3;
+    for (uint32_t i = 0; i + 1 < vi->nbins; i++) {
+        uint32_t c;
+        memcpy(&c, vi->hist + 4 * i, 4);
+        wb += c;
+        sb += (double)i * c;
+        double wf = total - wb;
+        if (wb <= 0 || wf <= 0)
+            continue;
+        double mb = sb / wb, mf = (sum - sb) / wf;
+        double v = wb * wf * (mb - mf) * (mb - mf);
+        if (v > best) {
+            best = v;
+            bi = i;
+        }
+    }
+    double served = vi->hist_lo + (vi->hist_hi - vi->hist_lo) * (bi + 1.0) / vi->nbins;
+    return (float)(vi->offset + vi->scale * served);
+}
+
+static void region_of(const struct rtp_driver *d, const struct rtp_view *v,
+                      uint32_t o[3], uint32_t s[3])
+{
+    bool given = v->region_size[0] || v->region_size[1] || v->region_size[2];
+    for (int i = 0; i < 3; i++) {
+        o[i] = given ? v->region_origin[i] : 0;
+        s[i] = given ? v->region_size[i] : d->vi.expected[i];
+        if (!s[i])
+            s[i] = d->vi.sizes[i];
+    }
+}
+
+void rtp_driver_default_view(const struct rtp_driver *d, struct rtp_view *v)
+{
+    memset(v, 0, sizeof *v);
+    v->fov_deg = 45;
+    v->width = v->height = 512;
+    v->nth = 1;
+    v->shade = RTP_SHADE_PHONG;
+    v->filter = RTP_FILTER_CUBIC;
+    v->decomp = RTP_DECOMP_SCREEN;
+    v->step = 0.5f;
+    v->up[2] = 1;
+    if (!d->vi_ok)
+        return;
+    uint32_t o[3], s[3];
+    region_of(d, v, o, s);
+    double r2 = 0;
+    for (int i = 0; i < 3; i++) {
+        double sp = d->vi.spacing[i];
+        v->center[i] = (float)((o[i] + s[i] * 0.5) * sp);
+        r2 += (s[i] * sp * 0.5) * (s[i] * sp * 0.5);
+    }
+    double dist = 1.05 * sqrt(r2) / sin(v->fov_deg * M_PI / 360.0);
+    double dir[3] = {1, -2, 0.8};
+    double dl = sqrt(dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]);
+    for (int i = 0; i < 3; i++)
+        v->eye[i] = v->center[i] + (float)(dist * dir[i] / dl);
+    v->iso = default_iso(&d->vi);
+}
+
+/* Bricks by recursive bisection along the longest axis (world length). */
+static int bisect(const struct rtp_driver *d, const uint32_t o[3], const uint32_t s[3],
+                  uint32_t n, uint32_t *rank, struct rtp_frame_req *req,
+                  struct rtp_diag *diag)
+{
+    if (n == 1) {
+        struct rtp_assign *a = &req->assign[req->nassign++];
+        a->rank = (*rank)++;
+        for (int i = 0; i < 3; i++) {
+            a->box[i] = o[i];
+            a->box[3 + i] = s[i];
+        }
+        return 0;
+    }
+    int ax = 0;
+    double best = -1;
+    for (int i = 0; i < 3; i++) {
+        double len = s[i] * (double)d->vi.spacing[i];
+        if (len > best) {
+            best = len;
+            ax = i;
+        }
+    }
+    uint32_t nl = n / 2;
+    uint32_t cut = (uint32_t)llround((double)s[ax] * nl / n);
+    if (cut < 1 || cut >= s[ax])
+        return rtp_diag_set(diag, RTP_EINVAL,
+                            "region %ux%ux%u is too small for %u bricks", s[0], s[1],
+                            s[2], n);
+    uint32_t o2[3] = {o[0], o[1], o[2]}, s1[3] = {s[0], s[1], s[2]};
+    uint32_t s2[3] = {s[0], s[1], s[2]};
+    s1[ax] = cut;
+    o2[ax] = o[ax] + cut;
+    s2[ax] = s[ax] - cut;
+    int rc = bisect(d, o, s1, nl, rank, req, diag);
+    if (!rc)
+        rc = bisect(d, o2, s2, n - nl, rank, req, diag);
+    return rc;
+}
+
+int rtp_driver_build_req(const struct rtp_driver *d, const struct rtp_view *v,
+                         uint64_t frame_id, struct rtp_frame_req *req,
+                         struct rtp_diag *diag)
+{
+    memset(req, 0, sizeof *req - sizeof req->assign);
+    req->frame_id = frame_id;
+    for (int i = 0; i < 3; i++) {
+        req->eye[i] = v->eye[i];
+        req->center[i] = v->center[i];
+        req->up[i] = v->up[i];
+    }
+    req->fov_deg = v->fov_deg > 0 ? v->fov_deg : 45;
+    req->width = v->width ? v->width : 512;
+    req->height = v->height ? v->height : 512;
+    req->iso = v->iso;
+    req->nth = v->nth ? v->nth : 1;
+    req->shade = v->shade ? (uint8_t)v->shade : RTP_SHADE_PHONG;
+    req->filter = v->filter ? (uint8_t)v->filter : RTP_FILTER_CUBIC;
+    req->decomp = v->decomp ? (uint8_t)v->decomp : RTP_DECOMP_SCREEN;
+    req->flags = v->flags;
+    req->step = v->step > 0 ? v->step : 0.5f;
+    region_of(d, v, req->region_origin, req->region_size);
+    req->deadline_ms = v->deadline_ms ? v->deadline_ms : rtp_driver_deadline_ms(d);
+    uint32_t n = d->desc.nraycasters;
+    req->nassign = 0;
+    if (req->decomp == RTP_DECOMP_SCREEN) {
+        uint32_t rows = (uint32_t)lround(sqrt((double)n));
+        if (rows < 1)
+            rows = 1;
+        uint32_t rank = 0;
+        for (uint32_t r = 0; r < rows; r++) {
+            uint32_t cols = n / rows + (r < n % rows ? 1 : 0);
+            uint32_t y0 = (uint32_t)((uint64_t)req->height * r / rows);
+            uint32_t y1 = (uint32_t)((uint64_t)req->height * (r + 1) / rows);
+            for (uint32_t c = 0; c < cols; c++) {
+                uint32_t x0 = (uint32_t)((uint64_t)req->width * c / cols);
+                uint32_t x1 = (uint32_t)((uint64_t)req->width * (c + 1) / cols);
+                if (x1 <= x0 || y1 <= y0)
+                    return rtp_diag_set(diag, RTP_EINVAL,
+                                        "image %ux%u is too small for %u tiles",
+                                        req->width, req->height, n);
+                struct rtp_assign *a = &req->assign[req->nassign++];
+                memset(a, 0, sizeof *a);
+                a->rank = rank++;
+                a->box[0] = x0;
+                a->box[1] = y0;
+                a->box[2] = x1 - x0;
+                a->box[3] = y1 - y0;
+            }
+        }
+    } else {
+        uint32_t rank = 0;
+        int rc = bisect(d, req->region_origin, req->region_size, n, &rank, req, diag);
+        if (rc)
+            return rc;
+    }
+    struct rtp_msg m;
+    m.type = RTP_MSG_FRAME_REQ;
+    m.u.frame_req = *req;
+    return rtp_msg_validate(&m, diag);
+}
+
+bool rtp_driver_can_submit(const struct rtp_driver *d)
+{
+    return d->state == RTP_DRIVER_READY && d->nfl < d->desc.max_in_flight;
+}
+
+int rtp_driver_submit(struct rtp_driver *d, const struct rtp_view *v,
+                      uint64_t *frame_id, struct rtp_diag *diag)
+{
+    if (d->state != RTP_DRIVER_READY)
+        return rtp_diag_set(diag, RTP_EPEER, "stages not ready yet");
+    if (d->nfl >= d->desc.max_in_flight)
+        return RTP_ETIMEOUT;
+    struct rtp_frame_req *req = &d->msg.u.frame_req;
+    d->msg.type = RTP_MSG_FRAME_REQ;
+    int rc = rtp_driver_build_req(d, v, d->next_id, req, diag);
+    if (rc)
+        return rc;
+    rc = rtp_net_send(d->pub, &d->msg, &d->buf, 0, diag);
+    if (rc)
+        return rc;
+    d->fl[d->nfl].id = req->frame_id;
+    d->fl[d->nfl].t_us = rtp_now_us();
+    d->fl[d->nfl].deadline_ms = req->deadline_ms;
+    d->nfl++;
+    if (frame_id)
+        *frame_id = req->frame_id;
+    d->next_id++;
+    return 0;
+}
+
+const struct rtp_frame *rtp_driver_frame(const struct rtp_driver *d, float *latency_ms)
+{
+    if (!d->have_frame)
+        return NULL;
+    if (latency_ms)
+        *latency_ms = d->frame_latency;
+    return &d->frame;
+}
+
+uint32_t rtp_driver_in_flight(const struct rtp_driver *d) { return d->nfl; }
+
+static int cmp_float(const void *a, const void *b)
+{
+    float x = *(const float *)a, y = *(const float *)b;
+    return (x > y) - (x < y);
+}
+
+uint32_t rtp_driver_deadline_ms(const struct rtp_driver *d)
+{
+    if (!d->nlat)
+        return 3000;
+    float v[LAT_N];
+    memcpy(v, d->lat, d->nlat * sizeof v[0]);
+    qsort(v, d->nlat, sizeof v[0], cmp_float);
+    float med = v[d->nlat / 2];
+    uint32_t ms = (uint32_t)(med * 0.5f);
+    return ms < 40 ? 40 : ms;
+}

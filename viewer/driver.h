@@ -1,0 +1,123 @@
+/* viewer/driver: the frame driver shared by rtp-snap and rtp-viewer. Owns the
+ * viewer's sockets, the ready handshake, VOLUME_INFO, FRAME_REQ building
+ * (tiles, bricks), frames in flight and per-rank liveness. Never blocks
+ * longer than the timeout a call is given. */
+#ifndef RTP_VIEWER_DRIVER_H
+#define RTP_VIEWER_DRIVER_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "proto/proto.h"
+
+/* Zero value: defaults (endpoints are required). */
+struct rtp_driver_desc {
+    const char *pub_ep;    /* PUB bind: FRAME_REQ, HEARTBEAT */
+    const char *frames_ep; /* PULL bind: FRAME from the compositor */
+    const char *ctl_ep;    /* PULL bind: HELLO/HEARTBEAT/BYE/ERROR */
+    const char *loader_ep; /* REQ connect: VOLUME_INFO */
+    uint32_t nraycasters;  /* ranks 0..n-1 must say HELLO; 0 means 1 */
+    uint32_t max_in_flight; /* FRAME_REQs without a FRAME yet; 0 means 2 */
+    uint32_t max_msg_mb;    /* largest FRAME accepted; 0 means 256 MiB */
+    int verbose;
+};
+
+/* What the user sees; rtp_driver_submit turns it into a FRAME_REQ. */
+struct rtp_view {
+    float eye[3], center[3], up[3];
+    float fov_deg;           /* 0: 45 */
+    uint32_t width, height;  /* 0: 512 */
+    float iso;               /* data units */
+    uint32_t nth;            /* 0: 1 */
+    enum rtp_shade shade;    /* UNKNOWN: phong */
+    enum rtp_filter filter;  /* UNKNOWN: cubic */
+    enum rtp_decomp decomp;  /* UNKNOWN: screen */
+    float step;              /* voxels; 0: 0.5 */
+    uint32_t region_origin[3];
+    uint32_t region_size[3]; /* all 0: origin 0, VOLUME_INFO.expected */
+    uint32_t deadline_ms;    /* 0: adaptive (see rtp_driver_deadline_ms) */
+    uint8_t flags;           /* RTP_FRAME_LOWRES, RTP_FRAME_NO_SKIP */
+};
+
+/* Handshake progress, see rtp_driver_poll. */
+enum rtp_driver_state {
+    RTP_DRIVER_UNKNOWN = 0,
+    RTP_DRIVER_WAITING, /* peers not all ready yet */
+    RTP_DRIVER_READY,   /* every peer said HELLO and VOLUME_INFO is known */
+    RTP_DRIVER_COUNT
+};
+
+struct rtp_driver;
+
+/* Binds the viewer's sockets, connects to the loader and asks for
+ * VOLUME_INFO. NULL with diag naming the endpoint on failure. */
+struct rtp_driver *rtp_driver_create(const struct rtp_driver_desc *desc,
+                                     struct rtp_diag *diag);
+/* Sends nothing further, closes everything; NULL-safe, sets *d = NULL. */
+void rtp_driver_destroy(struct rtp_driver **d);
+
+/* Does all pending socket work, waiting at most timeout_ms (0: poll) for
+ * something to arrive: HELLO/HEARTBEAT/BYE/ERROR, VOLUME_INFO, FRAMEs, and
+ * while WAITING the 100 ms handshake heartbeat on PUB. Returns 1 when a new
+ * frame arrived (see rtp_driver_frame), 0 when not, or a negative code: a
+ * stage sent ERROR, or the frame in flight longest waited more than its
+ * deadline plus the frame timeout (diag names who is missing). */
+int rtp_driver_poll(struct rtp_driver *d, int timeout_ms, struct rtp_diag *diag);
+
+/* Polls until READY or timeout_ms; RTP_ETIMEOUT with diag naming every
+ * missing stage ("raycaster rank 1 (no HELLO)", "loader (no VOLUME_INFO)"). */
+int rtp_driver_wait_ready(struct rtp_driver *d, int timeout_ms,
+                          struct rtp_diag *diag);
+
+enum rtp_driver_state rtp_driver_state(const struct rtp_driver *d);
+
+/* The loader's VOLUME_INFO (hist points into driver memory), NULL before. */
+const struct rtp_volume_info *rtp_driver_volume(const struct rtp_driver *d);
+
+/* Fills v with defaults that frame the whole displayed region: centre =
+ * region centre, up = +Z, eye on the oblique direction (1, -2, 0.8) at
+ * 1.05·radius / sin(fov/2) from the centre (the bounding sphere fits the
+ * view), iso from the histogram (Otsu's threshold) in data units. Needs
+ * READY. */
+void rtp_driver_default_view(const struct rtp_driver *d, struct rtp_view *v);
+
+/* Builds the FRAME_REQ for v (assignment: near-square tile grid or bricks
+ * by recursive bisection of the region along its longest axis) into *req.
+ * Returns 0 or RTP_EINVAL (diag: the field and value). */
+int rtp_driver_build_req(const struct rtp_driver *d, const struct rtp_view *v,
+                         uint64_t frame_id, struct rtp_frame_req *req,
+                         struct rtp_diag *diag);
+
+/* True when a FRAME_REQ may go out now: READY and fewer than max_in_flight
+ * frames outstanding. */
+bool rtp_driver_can_submit(const struct rtp_driver *d);
+
+/* Publishes a FRAME_REQ for v. Returns 0 with *frame_id set, RTP_ETIMEOUT
+ * when the in-flight window is full (try again after a poll), or an error. */
+int rtp_driver_submit(struct rtp_driver *d, const struct rtp_view *v,
+                      uint64_t *frame_id, struct rtp_diag *diag);
+
+/* The newest frame received (never an older one after a newer). Pointers
+ * stay valid until the next rtp_driver_poll that returns 1, or destroy.
+ * NULL before the first frame. *latency_ms (may be NULL) gets submit ->
+ * receive of that frame. */
+const struct rtp_frame *rtp_driver_frame(const struct rtp_driver *d,
+                                         float *latency_ms);
+
+/* Frames submitted and not yet answered. */
+uint32_t rtp_driver_in_flight(const struct rtp_driver *d);
+
+/* The deadline the next FRAME_REQ gets when the view leaves it 0: half the
+ * median of the last complete frames' latencies, at least 40 ms, and 3000 ms
+ * until frames have come back. */
+uint32_t rtp_driver_deadline_ms(const struct rtp_driver *d);
+
+/* Liveness: true when rank's last HELLO/HEARTBEAT is under 1 s old and it has
+ * not said BYE. role RTP_ROLE_RAYCASTER takes a rank, others use 0. */
+bool rtp_driver_peer_alive(const struct rtp_driver *d, enum rtp_role role,
+                           uint32_t rank);
+
+/* Writes a comma list of missing or stale peers into buf ("" when none). */
+void rtp_driver_missing(const struct rtp_driver *d, char *buf, size_t cap);
+
+#endif

@@ -1,0 +1,348 @@
+/* viewer/snap: rtp-snap's run — handshake, an orbit of FRAME_REQs through
+ * the driver (a bounded number in flight), a PNG/PFM set per frame, stats.tsv
+ * and the summary line. */
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "proto/net.h"
+#include "viewer/snap.h"
+
+struct row {
+    float total_ms, composite_ms, interval_ms;
+    bool done;
+    uint8_t flags;
+};
+
+/* Rotates p about the axis through c along unit k by angle a (Rodrigues). */
+static void orbit(const float eye[3], const float c[3], const float up[3],
+                  double a, float out[3])
+{
+    double k[3] = {up[0], up[1], up[2]};
+    double kl = sqrt(k[0] * k[0] + k[1] * k[1] + k[2] * k[2]);
+    double v[3] = {eye[0] - c[0], eye[1] - c[1], eye[2] - c[2]};
+    if (kl <= 0) {
+        memcpy(out, eye, 3 * sizeof(float));
+        return;
+    }
+    for (int i = 0; i < 3; i++)
+        k[i] /= kl;
+    double kv[3] = {k[1] * v[2] - k[2] * v[1], k[2] * v[0] - k[0] * v[2],
+                    k[0] * v[1] - k[1] * v[0]};
+    double kd = k[0] * v[0] + k[1] * v[1] + k[2] * v[2];
+    double ca = cos(a), sa = sin(a);
+    for (int i = 0; i < 3; i++)
+        out[i] = (float)(c[i] + v[i] * ca + kv[i] * sa + k[i] * kd * (1 - ca));
+}
+
+static int cmp_float(const void *a, const void *b)
+{
+    float x = *(const float *)a, y = *(const float *)b;
+    return (x > y) - (x < y);
+}
+
+static float median(float *v, uint32_t n)
+{
+    if (!n)
+        return 0;
+    qsort(v, n, sizeof v[0], cmp_float);
+    return n % 2 ? v[n / 2] : 0.5f * (v[n / 2 - 1] + v[n / 2]);
+}
+
+struct snap {
+    const struct rtp_snap_desc *desc;
+    struct rtp_driver *drv;
+    uint32_t nranks;
+    uint8_t *rgb;
+    float *depth, *curv3;
+    struct row *rows;
+    float *render;   /* frames x nranks, NAN: missing */
+    char *missing;   /* frames x 64 chars */
+    size_t px_cap;
+};
+
+static int write_frame(struct snap *s, uint32_t idx, const struct rtp_frame *f,
+                       struct rtp_diag *diag)
+{
+    const struct rtp_snap_desc *desc = s->desc;
+    size_t px = (size_t)f->width * f->height;
+    if (px > s->px_cap)
+        return rtp_diag_set(diag, RTP_ERANGE,
+                            "frame %u from the compositor: %ux%u, asked for %zu "
+                            "pixels",
+                            idx, f->width, f->height, s->px_cap);
+    char path[4096];
+    int rc;
+    snprintf(path, sizeof path, "%s/frame-%04u.png", desc->out_dir, idx);
+    rc = rtp_snap_write_png(path, f->bgr, f->width, f->height, s->rgb, diag);
+    if (rc)
+        return rc;
+    memcpy(s->depth, f->depth, px * sizeof(float));
+    snprintf(path, sizeof path, "%s/frame-%04u.pfm", desc->out_dir, idx);
+    rc = rtp_snap_write_pfm(path, s->depth, f->width, f->height, 1, diag);
+    if (rc)
+        return rc;
+    if (desc->shade == RTP_SHADE_CURV_RAW) {
+        for (size_t i = 0; i < px; i++) {
+            float k[2] = {INFINITY, INFINITY};
+            if (f->has_curv && f->curv && isfinite(s->depth[i]))
+                memcpy(k, f->curv + 8 * i, 8);
+            s->curv3[3 * i] = k[0];
+            s->curv3[3 * i + 1] = k[1];
+            s->curv3[3 * i + 2] = isfinite(s->depth[i]) ? 0.5f * (k[0] + k[1]) : INFINITY;
+        }
+        snprintf(path, sizeof path, "%s/frame-%04u-curv.pfm", desc->out_dir, idx);
+        rc = rtp_snap_write_pfm(path, s->curv3, f->width, f->height, 3, diag);
+    }
+    return rc;
+}
+
+static int write_stats(struct snap *s, uint32_t n, struct rtp_diag *diag)
+{
+    char path[4096], tmp[4200];
+    snprintf(path, sizeof path, "%s/stats.tsv", s->desc->out_dir);
+    snprintf(tmp, sizeof tmp, "%s.tmp", path);
+    FILE *f = fopen(tmp, "w");
+    if (!f)
+        return rtp_diag_set(diag, RTP_EIO, "%s: %s", tmp, strerror(errno));
+    fprintf(f, "frame\ttotal_ms\tcomposite_ms");
+    for (uint32_t r = 0; r < s->nranks; r++)
+        fprintf(f, "\trender_ms_%u", r);
+    fprintf(f, "\tmissing\n");
+    for (uint32_t i = 0; i < n; i++) {
+        const struct row *w = &s->rows[i];
+        if (!w->done)
+            continue;
+        fprintf(f, "%u\t%.3f\t%.3f", i, w->total_ms, w->composite_ms);
+        for (uint32_t r = 0; r < s->nranks; r++) {
+            float v = s->render[(size_t)i * s->nranks + r];
+            if (isnan(v))
+                fprintf(f, "\t-");
+            else
+                fprintf(f, "\t%.3f", v);
+        }
+        const char *m = s->missing + (size_t)i * 64;
+        fprintf(f, "\t%s\n", m[0] ? m : "-");
+    }
+    int rc = 0;
+    if (fclose(f))
+        rc = rtp_diag_set(diag, RTP_EIO, "%s: %s", tmp, strerror(errno));
+    if (!rc && rename(tmp, path))
+        rc = rtp_diag_set(diag, RTP_EIO, "rename %s: %s", path, strerror(errno));
+    return rc;
+}
+
+static void record(struct snap *s, uint32_t idx, const struct rtp_frame *f,
+                   float latency, float interval)
+{
+    struct row *w = &s->rows[idx];
+    w->done = true;
+    w->total_ms = latency;
+    w->composite_ms = f->composite_ms;
+    w->interval_ms = interval;
+    w->flags = f->flags;
+    for (uint32_t r = 0; r < s->nranks; r++)
+        s->render[(size_t)idx * s->nranks + r] = NAN;
+    for (uint32_t i = 0; i < f->nranks; i++)
+        if (f->ranks[i].rank < s->nranks)
+            s->render[(size_t)idx * s->nranks + f->ranks[i].rank] = f->ranks[i].render_ms;
+    char *m = s->missing + (size_t)idx * 64;
+    size_t len = 0;
+    m[0] = 0;
+    for (uint32_t i = 0; i < f->nmissing && len + 12 < 64; i++)
+        len += (size_t)snprintf(m + len, 64 - len, "%s%u", i ? "," : "", f->missing[i]);
+}
+
+int rtp_snap_run(const struct rtp_snap_desc *desc, struct rtp_diag *diag)
+{
+    struct snap s;
+    memset(&s, 0, sizeof s);
+    s.desc = desc;
+    int rc = 0;
+    uint32_t n = desc->frames ? desc->frames : 1;
+    int timeout = desc->timeout_ms > 0 ? desc->timeout_ms : 30000;
+    if (!desc->no_files) {
+        if (!desc->out_dir)
+            return rtp_diag_set(diag, RTP_EINVAL, "--out DIR is required");
+        if (mkdir(desc->out_dir, 0755) && errno != EEXIST)
+            return rtp_diag_set(diag, RTP_EIO, "--out %s: %s", desc->out_dir,
+                                strerror(errno));
+    }
+    s.nranks = desc->drv.nraycasters ? desc->drv.nraycasters : 1;
+    uint32_t w = desc->width ? desc->width : 512, h = desc->height ? desc->height : 512;
+    s.px_cap = (size_t)w * h;
+    s.rgb = malloc(s.px_cap * 3);
+    s.depth = malloc(s.px_cap * sizeof(float));
+    s.curv3 = malloc(s.px_cap * 3 * sizeof(float));
+    s.rows = calloc(n, sizeof *s.rows);
+    s.render = calloc((size_t)n * s.nranks, sizeof(float));
+    s.missing = calloc(n, 64);
+    float *tmp = calloc(n, sizeof(float));
+    if (!s.rgb || !s.depth || !s.curv3 || !s.rows || !s.render || !s.missing || !tmp) {
+        rc = rtp_diag_set(diag, RTP_ENOMEM, "no memory for %u frames of %ux%u", n, w, h);
+        goto out_free;
+    }
+    s.drv = rtp_driver_create(&desc->drv, diag);
+    if (!s.drv) {
+        rc = RTP_EZMQ;
+        goto out_free;
+    }
+    rc = rtp_driver_wait_ready(s.drv, timeout, diag);
+    if (rc)
+        goto out_driver;
+    struct rtp_view v;
+    rtp_driver_default_view(s.drv, &v);
+    if (desc->have_region) {
+        memcpy(v.region_origin, desc->region_origin, sizeof v.region_origin);
+        memcpy(v.region_size, desc->region_size, sizeof v.region_size);
+    }
+    if (desc->fov_deg > 0)
+        v.fov_deg = desc->fov_deg;
+    if (desc->have_region || desc->fov_deg > 0) {
+        /* Re-frame for the region and fov actually used. */
+        struct rtp_view dv = v;
+        const struct rtp_volume_info *vi = rtp_driver_volume(s.drv);
+        double r2 = 0;
+        for (int i = 0; i < 3; i++) {
+            uint32_t o = v.region_size[0] ? v.region_origin[i] : 0;
+            uint32_t sz = v.region_size[0] ? v.region_size[i] : vi->expected[i];
+            dv.center[i] = (float)((o + sz * 0.5) * vi->spacing[i]);
+            r2 += (sz * 0.5 * vi->spacing[i]) * (sz * 0.5 * vi->spacing[i]);
+        }
+        double dist = 1.05 * sqrt(r2) / sin(v.fov_deg * M_PI / 360.0);
+        double dir[3] = {1, -2, 0.8}, dl = sqrt(1 + 4 + 0.64);
+        for (int i = 0; i < 3; i++) {
+            v.center[i] = dv.center[i];
+            v.eye[i] = v.center[i] + (float)(dist * dir[i] / dl);
+        }
+    }
+    if (desc->have_center)
+        memcpy(v.center, desc->center, sizeof v.center);
+    if (desc->have_eye)
+        memcpy(v.eye, desc->eye, sizeof v.eye);
+    if (desc->have_up)
+        memcpy(v.up, desc->up, sizeof v.up);
+    if (desc->have_iso)
+        v.iso = desc->iso;
+    v.width = w;
+    v.height = h;
+    if (desc->nth)
+        v.nth = desc->nth;
+    if (desc->shade)
+        v.shade = desc->shade;
+    if (desc->filter)
+        v.filter = desc->filter;
+    if (desc->decomp)
+        v.decomp = desc->decomp;
+    if (desc->step > 0)
+        v.step = desc->step;
+    v.deadline_ms = desc->deadline_ms;
+    float eye0[3];
+    memcpy(eye0, v.eye, sizeof eye0);
+    if (desc->verbose)
+        printf("snap: eye %g,%g,%g center %g,%g,%g up %g,%g,%g fov %g iso %g\n",
+               v.eye[0], v.eye[1], v.eye[2], v.center[0], v.center[1], v.center[2],
+               v.up[0], v.up[1], v.up[2], v.fov_deg, v.iso);
+    uint32_t submitted = 0, received = 0, ndegraded = 0;
+    uint64_t t_start = rtp_now_us(), t_last = 0, t_quiet = t_start;
+    while (received < n) {
+        if (rtp_net_stop) {
+            rc = rtp_diag_set(diag, RTP_EINTR, "interrupted after %u frames", received);
+            goto out_stats;
+        }
+        while (submitted < n && rtp_driver_can_submit(s.drv)) {
+            orbit(eye0, v.center, v.up, 2 * M_PI * submitted / n, v.eye);
+            uint64_t id;
+            rc = rtp_driver_submit(s.drv, &v, &id, diag);
+            if (rc)
+                goto out_stats;
+            submitted++;
+        }
+        rc = rtp_driver_poll(s.drv, 100, diag);
+        if (rc < 0)
+            goto out_stats;
+        uint64_t now = rtp_now_us();
+        if (rc == 0) {
+            if (now - t_quiet > (uint64_t)timeout * 1000u) {
+                char miss[512];
+                rtp_driver_missing(s.drv, miss, sizeof miss);
+                rc = rtp_diag_set(diag, RTP_ETIMEOUT,
+                                  "no frame for %d ms after %u frames%s%s", timeout,
+                                  received, miss[0] ? "; missing: " : "", miss);
+                goto out_stats;
+            }
+            continue;
+        }
+        t_quiet = now;
+        float lat;
+        const struct rtp_frame *f = rtp_driver_frame(s.drv, &lat);
+        if (f->frame_id >= n)
+            continue;
+        uint32_t idx = (uint32_t)f->frame_id;
+        float interval = t_last ? (float)(now - t_last) / 1000.0f : lat;
+        t_last = now;
+        record(&s, idx, f, lat, interval);
+        if (f->flags & RTP_FRAME_DEGRADED)
+            ndegraded++;
+        if (!desc->no_files) {
+            rc = write_frame(&s, idx, f, diag);
+            if (rc)
+                goto out_stats;
+        }
+        if (desc->verbose) {
+            printf("frame %u latency %.1f ms composite %.2f ms%s", idx, lat,
+                   f->composite_ms, f->flags & RTP_FRAME_DEGRADED ? " DEGRADED" : "");
+            if (f->nmissing)
+                printf(" missing %s", s.missing + (size_t)idx * 64);
+            printf("\n");
+            fflush(stdout);
+        }
+        received = idx + 1 > received ? idx + 1 : received;
+    }
+    rc = 0;
+out_stats:;
+    uint32_t ndone = 0, nint = 0;
+    for (uint32_t i = 0; i < n; i++) {
+        if (!s.rows[i].done)
+            continue;
+        ndone++;
+        if (i > 0 || n == 1)
+            tmp[nint++] = s.rows[i].interval_ms;
+    }
+    if (!desc->no_files && desc->out_dir && ndone) {
+        struct rtp_diag d2 = {{0}};
+        int rc2 = write_stats(&s, n, &d2);
+        if (rc2 && !rc)
+            rc = rtp_diag_set(diag, rc2, "%s", d2.msg);
+    }
+    if (ndone) {
+        float med = median(tmp, nint);
+        for (uint32_t i = 0, k = 0; i < n; i++)
+            if (s.rows[i].done)
+                tmp[k++] = s.rows[i].total_ms;
+        float medlat = median(tmp, ndone);
+        double secs = (double)(rtp_now_us() - t_start) / 1e6;
+        printf("rtp-snap: %u frames %ux%u %s, %u raycaster%s: median %.2f fps "
+               "(median frame latency %.1f ms, %.1f s in all), %u degraded%s%s\n",
+               ndone, w, h, rtp_decomp_name(v.decomp ? v.decomp : RTP_DECOMP_SCREEN),
+               s.nranks, s.nranks == 1 ? "" : "s", med > 0 ? 1000.0 / med : 0.0,
+               medlat, secs, ndegraded, desc->no_files ? "" : "; files in ",
+               desc->no_files ? "" : desc->out_dir);
+        fflush(stdout);
+    }
+out_driver:
+    rtp_driver_destroy(&s.drv);
+out_free:
+    free(tmp);
+    free(s.missing);
+    free(s.render);
+    free(s.rows);
+    free(s.curv3);
+    free(s.depth);
+    free(s.rgb);
+    return rc;
+}

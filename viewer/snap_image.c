@@ -1,0 +1,75 @@
+/* viewer/snap_image: PNG (libpng) and PFM writers for rtp-snap, each file
+ * written to a temporary name and renamed into place. */
+#include <errno.h>
+#include <png.h>
+#include <stdio.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "viewer/snap.h"
+
+int rtp_snap_write_png(const char *path, const uint8_t *bgr, uint32_t w,
+                       uint32_t h, uint8_t *rgb, struct rtp_diag *diag)
+{
+    char tmp[4200];
+    volatile int rc = 0;
+    snprintf(tmp, sizeof tmp, "%s.tmp", path);
+    FILE *f = fopen(tmp, "wb");
+    if (!f)
+        return rtp_diag_set(diag, RTP_EIO, "%s: %s", tmp, strerror(errno));
+    png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, NULL, NULL, NULL);
+    png_infop info = png ? png_create_info_struct(png) : NULL;
+    if (!png || !info) {
+        rc = rtp_diag_set(diag, RTP_ENOMEM, "%s: libpng setup failed", path);
+        goto out_png;
+    }
+    for (size_t i = 0; i < (size_t)w * h; i++) {
+        rgb[3 * i] = bgr[3 * i + 2];
+        rgb[3 * i + 1] = bgr[3 * i + 1];
+        rgb[3 * i + 2] = bgr[3 * i];
+    }
+    if (setjmp(png_jmpbuf(png))) {
+        rc = rtp_diag_set(diag, RTP_EIO, "%s: libpng write failed", path);
+        goto out_png;
+    }
+    png_init_io(png, f);
+    png_set_compression_level(png, 1);
+    png_set_IHDR(png, info, w, h, 8, PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE,
+                 PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+    png_write_info(png, info);
+    for (uint32_t y = 0; y < h; y++)
+        png_write_row(png, rgb + (size_t)y * w * 3);
+    png_write_end(png, NULL);
+out_png:
+    png_destroy_write_struct(png ? &png : NULL, info ? &info : NULL);
+    if (fclose(f) && !rc)
+        rc = rtp_diag_set(diag, RTP_EIO, "%s: %s", tmp, strerror(errno));
+    if (!rc && rename(tmp, path))
+        rc = rtp_diag_set(diag, RTP_EIO, "rename %s: %s", path, strerror(errno));
+    if (rc)
+        unlink(tmp);
+    return rc;
+}
+
+int rtp_snap_write_pfm(const char *path, const float *px, uint32_t w, uint32_t h,
+                       int channels, struct rtp_diag *diag)
+{
+    char tmp[4200];
+    int rc = 0;
+    snprintf(tmp, sizeof tmp, "%s.tmp", path);
+    FILE *f = fopen(tmp, "wb");
+    if (!f)
+        return rtp_diag_set(diag, RTP_EIO, "%s: %s", tmp, strerror(errno));
+    fprintf(f, "%s\n%u %u\n-1.0\n", channels == 3 ? "PF" : "Pf", w, h);
+    size_t row = (size_t)w * channels;
+    for (uint32_t y = h; y-- > 0;)
+        if (fwrite(px + y * row, sizeof(float), row, f) != row)
+            rc = rtp_diag_set(diag, RTP_EIO, "%s: %s", tmp, strerror(errno));
+    if (fclose(f) && !rc)
+        rc = rtp_diag_set(diag, RTP_EIO, "%s: %s", tmp, strerror(errno));
+    if (!rc && rename(tmp, path))
+        rc = rtp_diag_set(diag, RTP_EIO, "rename %s: %s", path, strerror(errno));
+    if (rc)
+        unlink(tmp);
+    return rc;
+}
