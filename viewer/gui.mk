@@ -1,8 +1,17 @@
 # viewer/gui.mk: rtp-viewer (the GLFW GUI) and its tests. Included at the
-# end of viewer/module.mk.
-gui_SRCS := viewer/gui_logic.c
+# end of viewer/module.mk. rtp-viewer links viewer/driver.c (the frame
+# driver shared with rtp-snap).
+gui_SRCS := viewer/gui_main.c viewer/gui_app.c viewer/gui_logic.c
 gui_OBJS := $(call obj-of,$(gui_SRCS))
 ALL_OBJS += $(gui_OBJS)
+
+ifneq ($(wildcard viewer/driver.c),)
+PROGS += $(BIN)/rtp-viewer
+$(BIN)/rtp-viewer: $(gui_OBJS) $(DRIVER_OBJS) $(PROTO_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PROTO_LIBS) $(PKG_GLFW) $(PKG_GLEW) \
+		$(PKG_PNG) $(LIBM)
+endif
 
 gui_TEST_SRCS := tests/gui/test_gui_logic.c
 ALL_OBJS += $(call obj-of,$(gui_TEST_SRCS))
