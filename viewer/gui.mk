@@ -21,3 +21,16 @@ $(BIN)/test_gui_logic: $(BUILD)/tests/gui/test_gui_logic.o \
 		$(BUILD)/viewer/gui_logic.o $(PROTO_LIB)
 	@mkdir -p $(dir $@)
 	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PROTO_LIBS)
+
+# helpers for tests/gui/gui.sh (not tests themselves)
+gui_HELPERS := $(BIN)/rtp-gui-fake-pipeline $(BIN)/rtp-gui-png
+ALL_OBJS += $(call obj-of,tests/gui/fake_pipeline.c tests/gui/png_tool.c)
+all: $(gui_HELPERS)
+
+$(BIN)/rtp-gui-fake-pipeline: $(BUILD)/tests/gui/fake_pipeline.o $(PROTO_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PROTO_LIBS)
+
+$(BIN)/rtp-gui-png: $(BUILD)/tests/gui/png_tool.o
+	@mkdir -p $(dir $@)
+	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PKG_PNG)
