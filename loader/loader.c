@@ -1,0 +1,226 @@
+/* loader/loader: the rtp-loader stage — read the file, convert it into the
+ * shared-memory segment, describe it (VOLUME_INFO), then serve bricks until
+ * SIGINT/SIGTERM; every exit path unlinks the segment. */
+#include <errno.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "loader/loader.h"
+#include "proto/net.h"
+
+/* Progress bar on stderr, redrawn when the percentage changes. */
+struct progress {
+    const char *name;
+    int last;
+};
+
+static void progress_draw(void *user, double f)
+{
+    struct progress *p = user;
+    int pct = (int)(f * 100.0 + 0.5);
+    if (pct == p->last)
+        return;
+    p->last = pct;
+    char bar[41];
+    int n = pct * 40 / 100;
+    for (int i = 0; i < 40; i++)
+        bar[i] = i < n ? '#' : '.';
+    bar[40] = 0;
+    fprintf(stderr, "\rrtp-loader: loading %s [%s] %3d%%", p->name, bar, pct);
+    if (pct >= 100)
+        fputc('\n', stderr);
+    fflush(stderr);
+}
+
+static void print_info(const struct rtp_volume *v, const double range[2],
+                       uint64_t nonfinite)
+{
+    printf("file: %s\n", v->source);
+    printf("format: %s\n", v->format);
+    printf("sizes: %u %u %u\n", v->sizes[0], v->sizes[1], v->sizes[2]);
+    printf("type: %s\n", rtp_voxel_name(v->type));
+    printf("bits: %zu\n", 8 * rtp_voxel_size(v->type));
+    printf("endian: %s\n", v->big_endian ? "big" : "little");
+    printf("spacing: %.9g %.9g %.9g\n", (double)v->spacing[0],
+           (double)v->spacing[1], (double)v->spacing[2]);
+    printf("range: %.9g %.9g\n", range[0], range[1]);
+    printf("value_scale: %.9g %.9g\n", v->slope, v->inter);
+    printf("voxels: %llu\n", (unsigned long long)rtp_volume_count(v));
+    printf("bytes: %llu\n", (unsigned long long)v->nbytes);
+    if (nonfinite)
+        printf("nonfinite: %llu\n", (unsigned long long)nonfinite);
+}
+
+static void fill_info(struct rtp_loader_state *st, const struct rtp_volume *v,
+                      const struct rtp_served *s, const uint32_t want[3])
+{
+    struct rtp_volume_info *in = &st->info;
+    memset(in, 0, sizeof *in);
+    snprintf(in->source, sizeof in->source, "%s", v->source);
+    snprintf(in->format, sizeof in->format, "%s", v->format);
+    memcpy(in->sizes, v->sizes, sizeof in->sizes);
+    rtp_loader_expected(v->sizes, want, in->expected);
+    in->orig_type = (uint8_t)v->type;
+    in->orig_bits = (uint8_t)(8 * rtp_voxel_size(v->type));
+    in->served_type = (uint8_t)s->type;
+    in->served_bits = s->bits;
+    memcpy(in->spacing, v->spacing, sizeof in->spacing);
+    in->range[0] = s->range[0];
+    in->range[1] = s->range[1];
+    in->scale = s->scale;
+    in->offset = s->offset;
+    in->nbins = RTP_LOADER_HIST_BINS;
+    in->hist_lo = s->hist_lo;
+    in->hist_hi = s->hist_hi;
+    for (int i = 0; i < RTP_LOADER_HIST_BINS; i++)
+        for (int k = 0; k < 4; k++)
+            st->hist_le[4 * i + k] = (uint8_t)(s->hist[i] >> (8 * k));
+    in->hist = st->hist_le;
+}
+
+/* Tells the driver why we stop (best effort) on the control link. */
+static void ctl_error(void *ctl, struct rtp_buf *buf, int code,
+                      const char *text)
+{
+    static struct rtp_msg m;
+    struct rtp_diag d;
+    memset(&m, 0, sizeof m);
+    m.type = RTP_MSG_ERROR;
+    m.u.error.code = code;
+    m.u.error.role = RTP_ROLE_LOADER;
+    snprintf(m.u.error.text, sizeof m.u.error.text, "%s", text);
+    rtp_net_send(ctl, &m, buf, ZMQ_DONTWAIT, &d);
+}
+
+int rtp_loader_run(const struct rtp_loader_desc *desc)
+{
+    static struct rtp_loader_state st;
+    static struct rtp_served served;
+    static struct rtp_msg hello;
+    struct rtp_volume vol = {0};
+    struct rtp_shm shm = {.fd = -1};
+    struct rtp_diag diag = {{0}};
+    struct rtp_buf ctlbuf = {0};
+    void *zctx = NULL, *rep = NULL, *ctl = NULL;
+    char session[32];
+    int rc = 0;
+
+    rtp_net_install_signals();
+    if (!desc->path) {
+        rc = rtp_diag_set(&diag, RTP_EINVAL, "no volume file given");
+        goto out;
+    }
+    if (!desc->info && !desc->load_only && !desc->bind) {
+        rc = rtp_diag_set(&diag, RTP_EINVAL,
+                          "nothing to do: give --bind EP, --info or "
+                          "--load-only");
+        goto out;
+    }
+    if (!desc->info)
+        rtp_shm_reap();
+    if (desc->ctl) {
+        zctx = zmq_ctx_new();
+        if (!zctx) {
+            rc = rtp_diag_set(&diag, RTP_EZMQ, "zmq_ctx_new: %s",
+                              zmq_strerror(errno));
+            goto out;
+        }
+        ctl = rtp_net_socket(zctx, ZMQ_PUSH, desc->ctl, false, NULL, &diag);
+        if (!ctl) {
+            rc = RTP_EZMQ;
+            goto out;
+        }
+    }
+    uint64_t t0 = rtp_now_us();
+    rc = rtp_volume_read(desc->path, &desc->read, &vol, &diag);
+    if (rc)
+        goto out;
+    if (desc->info) {
+        double range[2];
+        uint64_t nonfinite = 0;
+        rc = rtp_volume_range(&vol, range, &nonfinite, &diag);
+        if (rc)
+            goto out;
+        print_info(&vol, range, nonfinite);
+        goto out;
+    }
+    if (desc->serve.window && !(desc->serve.window_hi > desc->serve.window_lo)) {
+        rc = rtp_diag_set(&diag, RTP_EINVAL, "--window %g,%g: want LO < HI",
+                          desc->serve.window_lo, desc->serve.window_hi);
+        goto out;
+    }
+    if (desc->session) {
+        snprintf(session, sizeof session, "%s", desc->session);
+    } else {
+        snprintf(session, sizeof session, "%d", (int)getpid());
+    }
+    uint64_t generation = rtp_now_us();
+    rc = rtp_shm_create(&shm, desc->session ? desc->session : session,
+                        vol.sizes, rtp_served_type(&vol, &desc->serve),
+                        generation, &diag);
+    if (rc)
+        goto out;
+    struct progress prog = {.name = desc->path, .last = -1};
+    bool bar = desc->progress > 0 ||
+               (desc->progress == 0 && isatty(2) && vol.nbytes >= (32u << 20));
+    rc = rtp_volume_serve(&vol, &desc->serve, shm.voxels, &served,
+                          bar ? progress_draw : NULL, &prog, &rtp_net_stop,
+                          &diag);
+    if (rc)
+        goto out;
+    shm.hdr->ready = 1;
+    rtp_volume_free(&vol); /* the source is not needed any more */
+    uint64_t t1 = rtp_now_us();
+    fill_info(&st, &vol, &served, desc->expected);
+    st.shm = &shm;
+    st.voxels = shm.voxels;
+    st.generation = generation;
+    fprintf(stderr,
+            "rtp-loader: %s: %s %ux%ux%u %s -> %s in %s (%.1f ms)\n",
+            desc->path, vol.format, vol.sizes[0], vol.sizes[1], vol.sizes[2],
+            rtp_voxel_name(vol.type), rtp_voxel_name(served.type), shm.name,
+            (double)(t1 - t0) / 1000.0);
+    if (desc->load_only) {
+        printf("load_ms: %.3f\n", (double)(t1 - t0) / 1000.0);
+        printf("shm: %s\n", shm.name);
+        goto out;
+    }
+    if (!zctx && !(zctx = zmq_ctx_new())) {
+        rc = rtp_diag_set(&diag, RTP_EZMQ, "zmq_ctx_new: %s",
+                          zmq_strerror(errno));
+        goto out;
+    }
+    rep = rtp_net_socket(zctx, ZMQ_REP, desc->bind, true, NULL, &diag);
+    if (!rep) {
+        rc = RTP_EZMQ;
+        goto out;
+    }
+    if (ctl) {
+        rtp_net_hello(&hello, RTP_MSG_HELLO, RTP_ROLE_LOADER, 0, "rtp-loader");
+        rtp_net_send(ctl, &hello, &ctlbuf, ZMQ_DONTWAIT, &diag);
+    }
+    rc = rtp_loader_serve(&st, rep, ctl, &diag);
+    if (ctl) {
+        rtp_net_hello(&hello, RTP_MSG_BYE, RTP_ROLE_LOADER, 0,
+                      rc ? "error" : "stopped");
+        rtp_net_send(ctl, &hello, &ctlbuf, ZMQ_DONTWAIT, &diag);
+    }
+out:
+    if (rc && rc != RTP_EINTR) {
+        fprintf(stderr, "rtp-loader: %s\n", diag.msg);
+        if (ctl)
+            ctl_error(ctl, &ctlbuf, rc, diag.msg);
+    } else if (rc == RTP_EINTR) {
+        fprintf(stderr, "rtp-loader: interrupted while loading\n");
+    }
+    rtp_net_close(&rep);
+    rtp_net_close(&ctl);
+    if (zctx)
+        zmq_ctx_term(zctx);
+    rtp_buf_free(&ctlbuf);
+    rtp_shm_destroy(&shm);
+    rtp_volume_free(&vol);
+    return rc;
+}

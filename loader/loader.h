@@ -1,0 +1,242 @@
+/* loader: rtp-loader's modules — volume readers (seed raw, plain raw, NRRD,
+ * NIfTI), conversion to served voxels (quantization, histogram), the shared
+ * memory segment, and the REP server answering VOLUME_INFO and BRICK. */
+#ifndef RTP_LOADER_H
+#define RTP_LOADER_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "proto/proto.h"
+
+/* ---- volume readers (volume.c, volume_nrrd.c, volume_nifti.c) ---------- */
+
+enum rtp_volume_format {
+    RTP_VOLUME_FORMAT_UNKNOWN = 0, /* auto: extension and magic */
+    RTP_VOLUME_FORMAT_SEED,
+    RTP_VOLUME_FORMAT_RAW,
+    RTP_VOLUME_FORMAT_NRRD,
+    RTP_VOLUME_FORMAT_NIFTI,
+    RTP_VOLUME_FORMAT_COUNT
+};
+
+/* "seed", "raw", "nrrd", "nifti"; "auto" parses to UNKNOWN, anything else
+ * to RTP_VOLUME_FORMAT_COUNT. */
+enum rtp_volume_format rtp_volume_format_parse(const char *s);
+
+/* How to read a file; the zero value means: detect the format, seed raw is
+ * unsigned, spacing from the file (1,1,1 where it has none). */
+struct rtp_volume_read_opts {
+    enum rtp_volume_format format;
+    bool is_signed;          /* seed raw: voxels are i8 / i16 */
+    uint32_t raw_sizes[3];   /* plain raw: required */
+    enum rtp_voxel raw_type; /* plain raw: required */
+    bool raw_big_endian;     /* plain raw */
+    uint64_t raw_skip;       /* plain raw: header bytes before the voxels */
+    float spacing[3];        /* all > 0: overrides the file's spacing */
+    /* Called now and then while a compressed file is decompressed. */
+    void (*progress)(void *user, double fraction);
+    void *progress_user;
+};
+
+/* A volume as read: voxels in the file's type and byte order, x fastest. */
+struct rtp_volume {
+    char source[RTP_STR_MAX + 1]; /* the path, for messages */
+    char format[32];              /* "seed-raw", "raw", "nrrd", "nifti1", ... */
+    uint32_t sizes[3];
+    enum rtp_voxel type;
+    bool big_endian;   /* byte order of data[] */
+    float spacing[3];  /* > 0 */
+    double slope;      /* data value = slope * stored + inter (NIfTI scl_*) */
+    double inter;
+    const uint8_t *data; /* nbytes = voxel count * rtp_voxel_size(type) */
+    uint64_t nbytes;
+    void *map_;          /* owned: mmap of the file, or NULL */
+    size_t map_len_;
+    void *heap_;         /* owned: malloc'ed voxels, or NULL */
+};
+
+/* Reads path into *out (zeroed first). Checks every header field and the
+ * byte count against the file's size before anything is allocated; a
+ * gzip'd file may not claim more than deflate's 1032:1 ratio allows.
+ * Returns 0, or RTP_EIO (cannot open/read), RTP_EFORMAT (malformed or
+ * truncated), RTP_ERANGE (sizes), RTP_EUNSUP (type), RTP_ENOMEM, with diag
+ * naming the file, the field and the value. *out owns its memory: free it
+ * with rtp_volume_free, also after a failure (harmless). */
+int rtp_volume_read(const char *path, const struct rtp_volume_read_opts *opts,
+                    struct rtp_volume *out, struct rtp_diag *diag);
+void rtp_volume_free(struct rtp_volume *v);
+
+/* The format rtp_volume_read would pick for path (auto detection). */
+enum rtp_volume_format rtp_volume_detect(const char *path);
+
+/* Voxel count (sizes multiplied, no overflow up to 16384^3). */
+uint64_t rtp_volume_count(const struct rtp_volume *v);
+/* Stored value of voxel (x, y, z) as a double (byte order applied, slope
+ * not applied). The caller keeps x, y, z inside the sizes. */
+double rtp_volume_at(const struct rtp_volume *v, uint32_t x, uint32_t y,
+                     uint32_t z);
+
+/* Internal to the readers: each fills out (already zeroed, source set). */
+int rtp_volume_read_nrrd(const char *path, const struct rtp_volume_read_opts *o,
+                         struct rtp_volume *out, struct rtp_diag *diag);
+int rtp_volume_read_nifti(const char *path,
+                          const struct rtp_volume_read_opts *o,
+                          struct rtp_volume *out, struct rtp_diag *diag);
+/* Maps [offset, offset+nbytes) of path read-only into out (map_, data). */
+int rtp_volume_map(const char *path, uint64_t offset, uint64_t nbytes,
+                   struct rtp_volume *out, struct rtp_diag *diag);
+/* The same on an open descriptor (not closed); path names it. */
+int rtp_volume_map_fd(int fd, const char *path, uint64_t offset,
+                      uint64_t nbytes, struct rtp_volume *out,
+                      struct rtp_diag *diag);
+/* "12 MiB", "2.0 GiB": for messages. */
+const char *rtp_volume_bytes_str(uint64_t n, char buf[32]);
+/* Deflate's best ratio: a gzip file of n bytes inflates to at most this. */
+uint64_t rtp_volume_gzip_cap(uint64_t n);
+
+/* ---- served voxels (quantize.c) ---------------------------------------- */
+
+struct rtp_serve_opts {
+    bool keep_type;      /* -q false: serve U8/U16/F32 without quantizing */
+    bool window;         /* --window given: map [lo, hi] instead of range */
+    double window_lo;    /* data units (slope applied) */
+    double window_hi;
+};
+
+#define RTP_LOADER_HIST_BINS 256
+
+/* What conversion yields, besides the voxels. */
+struct rtp_served {
+    enum rtp_voxel type; /* U8, U16 or F32 */
+    uint8_t bits;
+    double range[2];     /* data min, max (slope applied; finite values) */
+    double scale;        /* data value = offset + scale * served */
+    double offset;
+    double hist_lo, hist_hi; /* served values the bins cover */
+    uint32_t hist[RTP_LOADER_HIST_BINS];
+    uint64_t nonfinite;  /* f32 NaN/inf voxels (served as lo) */
+};
+
+/* Data range of v (stored units, non-finite values skipped); fills
+ * range[0..1]. Returns RTP_EFORMAT when an f32 volume has no finite value. */
+int rtp_volume_range(const struct rtp_volume *v, double range[2],
+                     uint64_t *nonfinite, struct rtp_diag *diag);
+
+/* Served type of v under opts. */
+enum rtp_voxel rtp_served_type(const struct rtp_volume *v,
+                               const struct rtp_serve_opts *opts);
+
+/* Converts v into dst (capacity rtp_volume_count * served voxel size) and
+ * fills *s: quantized to U8 over the data range or window unless
+ * keep_type; served = round((value-lo)/(hi-lo)*255) clamped to [0, 255].
+ * progress, when set, gets fractions in [0, 1]. stop, when non-NULL, is
+ * polled: a non-zero value aborts with RTP_EINTR. */
+int rtp_volume_serve(const struct rtp_volume *v,
+                     const struct rtp_serve_opts *opts, void *dst,
+                     struct rtp_served *s,
+                     void (*progress)(void *user, double fraction),
+                     void *user, volatile int *stop, struct rtp_diag *diag);
+
+/* ---- shared memory (shm.c) --------------------------------------------- */
+
+/* The segment: a 4096-byte header page (struct rtp_shm_header, host byte
+ * order) followed by the served volume, x fastest. docs/LOADER.md. */
+#define RTP_SHM_MAGIC "RTPSHM01"
+#define RTP_SHM_HEADER_SIZE 4096u
+
+struct rtp_shm_header {
+    char magic[8];         /* RTP_SHM_MAGIC, no NUL */
+    uint32_t version;      /* 1 */
+    uint32_t header_size;  /* RTP_SHM_HEADER_SIZE: voxels start here */
+    uint64_t segment_size; /* whole segment, bytes */
+    uint64_t creator_pid;
+    uint64_t creator_start; /* /proc/<pid>/stat starttime, 0 if unknown */
+    uint32_t uid;
+    uint32_t type;          /* enum rtp_voxel of the voxels */
+    uint32_t sizes[3];
+    uint32_t voxel_size;
+    uint64_t stride_y;      /* bytes */
+    uint64_t stride_z;
+    uint64_t generation;
+    uint32_t ready;         /* 1 once every voxel is written */
+    uint32_t reserved;
+};
+
+struct rtp_shm {
+    char name[RTP_SHM_NAME_MAX + 1]; /* "/rtpara-<uid>-<session>" */
+    int fd;
+    uint8_t *base;   /* mapping, read-write */
+    uint64_t size;
+    struct rtp_shm_header *hdr;
+    uint8_t *voxels; /* base + header_size */
+    bool linked;     /* the name still exists and is ours to unlink */
+};
+
+/* Checks a session name ([A-Za-z0-9._-]{1,40}). */
+bool rtp_shm_session_ok(const char *session);
+/* Builds the segment name for this user and session. */
+int rtp_shm_name(const char *session, char name[RTP_SHM_NAME_MAX + 1],
+                 struct rtp_diag *diag);
+/* Unlinks this user's rtpara segments whose creator is gone, reporting
+ * each on stderr; returns how many were reaped (never fails). */
+int rtp_shm_reap(void);
+/* Creates the segment (O_CREAT|O_EXCL, 0600) for sizes/type and writes the
+ * header (ready = 0). Returns 0, RTP_EEXIST (a live one has the name) or
+ * RTP_ESHM with diag. *shm is valid for rtp_shm_destroy either way. */
+int rtp_shm_create(struct rtp_shm *shm, const char *session,
+                   const uint32_t sizes[3], enum rtp_voxel type,
+                   uint64_t generation, struct rtp_diag *diag);
+/* Unmaps, closes and (if still ours) unlinks. Safe to call twice. */
+void rtp_shm_destroy(struct rtp_shm *shm);
+
+/* ---- bricks (serve.c) -------------------------------------------------- */
+
+/* What the loader serves: the volume's description and the segment. */
+struct rtp_loader_state {
+    struct rtp_volume_info info; /* hist points at hist_le */
+    uint8_t hist_le[RTP_LOADER_HIST_BINS * 4];
+    const struct rtp_shm *shm;  /* NULL: inline only */
+    const uint8_t *voxels;      /* the served volume, x fastest */
+    uint64_t generation;
+};
+
+/* Answers a BRICK_REQ: fills *reply (BRICK, or ERROR naming the field and
+ * value). For INLINE, packs the voxels into *pack (grown as needed, kept)
+ * and points reply->voxels at it. Pure: no socket. */
+struct rtp_buf;
+void rtp_loader_brick(const struct rtp_loader_state *st,
+                      const struct rtp_brick_req *req, struct rtp_buf *pack,
+                      struct rtp_msg *reply);
+
+/* Serves requests on rep (a bound ZMQ_REP) until rtp_net_stop; pushes a
+ * HEARTBEAT on ctl (may be NULL) every 250 ms. Bad requests get an ERROR
+ * and the loop goes on. Returns 0, or RTP_EZMQ when the socket fails. */
+int rtp_loader_serve(struct rtp_loader_state *st, void *rep, void *ctl,
+                     struct rtp_diag *diag);
+
+/* Clamps expected sizes (-s) to the volume: 0 or larger means the size. */
+void rtp_loader_expected(const uint32_t sizes[3], const uint32_t want[3],
+                         uint32_t out[3]);
+
+/* ---- the stage (loader.c) ---------------------------------------------- */
+
+struct rtp_loader_desc {
+    const char *path;
+    struct rtp_volume_read_opts read;
+    struct rtp_serve_opts serve;
+    uint32_t expected[3];  /* -s; 0 = whole volume */
+    const char *session;   /* NULL: the pid */
+    const char *bind;      /* REP endpoint; NULL with info or load_only */
+    const char *ctl;       /* PUSH endpoint for HELLO/HEARTBEAT/BYE */
+    bool info;             /* print key: value lines and exit */
+    bool load_only;        /* load, print load_ms, exit */
+    int progress;          /* 0: when stderr is a tty, 1: always, -1: never */
+};
+
+/* Runs the stage; returns 0 or a negative RTP_E* code (already reported on
+ * stderr). */
+int rtp_loader_run(const struct rtp_loader_desc *desc);
+
+#endif

@@ -1,0 +1,44 @@
+# loader: rtp-loader (volume readers, quantization, shared memory, brick
+# server), its tests (tests/loader/) and the volume-format fuzz targets
+# (tests/fuzz/, see tests/fuzz/fuzz.mk).
+# nifticlib: only libnifti2 (it reads NIfTI-1 too); linking libniftiio as
+# well would give two definitions of nifti_image_read.
+
+LOADER_NIFTI := -lnifti2 -lznz -lz
+LOADER_LIBS := $(LIB_TEEM) $(LOADER_NIFTI) $(PROTO_LIBS)
+# nifti2_io.h includes <znzlib.h> without its folder
+loader_CFLAGS := -isystem /usr/include/nifti
+$(BUILD)/tests/loader/%.o: CFLAGS += -isystem /usr/include/nifti
+$(BUILD)/tests/fuzz/%.o: CFLAGS += -isystem /usr/include/nifti
+$(BUILD)/tests/bench/loader_%.o: CFLAGS += -isystem /usr/include/nifti
+
+loader_LIB_SRCS := loader/volume.c loader/volume_nrrd.c loader/volume_nifti.c \
+                   loader/quantize.c loader/shm.c loader/serve.c loader/loader.c
+loader_LIB_OBJS := $(call obj-of,$(loader_LIB_SRCS))
+LOADER_LIB := $(BUILD)/libloader.a
+ALL_OBJS += $(loader_LIB_OBJS) $(call obj-of,loader/main.c)
+
+$(LOADER_LIB): $(loader_LIB_OBJS)
+	@mkdir -p $(dir $@)
+	$(AR) rcs $@ $^
+
+PROGS += $(BIN)/rtp-loader
+$(BIN)/rtp-loader: $(call obj-of,loader/main.c) $(LOADER_LIB) $(PROTO_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(LOADER_LIBS)
+
+# C tests: each tests/loader/test_*.c is one program.
+loader_TESTS := $(sort $(wildcard tests/loader/test_*.c))
+loader_TEST_BINS := $(patsubst tests/loader/%.c,$(BIN)/loader_%,$(loader_TESTS))
+ALL_OBJS += $(call obj-of,$(loader_TESTS) tests/loader/util.c)
+CHECK_PROGS += $(loader_TEST_BINS)
+
+$(BIN)/loader_%: $(BUILD)/tests/loader/%.o $(BUILD)/tests/loader/util.o \
+                 $(LOADER_LIB) $(PROTO_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(LOADER_LIBS)
+
+CHECK_SCRIPTS += $(sort $(wildcard tests/loader/*.sh))
+BENCH_SCRIPTS += tests/bench/loader.sh
+
+-include tests/fuzz/fuzz.mk

@@ -1,0 +1,215 @@
+/* loader/volume_nrrd: NRRD through Teem. The header is read first (no data)
+ * and checked against the data file's size; raw data is then mapped
+ * directly, gzip'd data decompressed by Teem into one buffer. */
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+#include <teem/nrrd.h>
+
+#include "loader/loader.h"
+
+/* Takes Teem's accumulated error text (one line) into diag. */
+static int teem_err(struct rtp_diag *diag, int code, const char *path,
+                    const char *what)
+{
+    char *err = biffGetDone(NRRD);
+    char *s = err ? err : (char *)"";
+    /* biff lists the innermost reason last; keep the text on one line */
+    for (char *p = s; *p; p++)
+        if (*p == '\n' || *p == '\t')
+            *p = ' ';
+    size_t n = strlen(s);
+    while (n && s[n - 1] == ' ')
+        s[--n] = 0;
+    const char *tail = n > 160 ? s + n - 160 : s;
+    rtp_diag_set(diag, code, "%s: %s: %s", path, what, tail);
+    free(err);
+    return code;
+}
+
+/* Closes the data file Teem kept open for us, then frees the state. */
+static void nio_free(NrrdIoState **nio)
+{
+    if (!*nio)
+        return;
+    if ((*nio)->dataFile) {
+        fclose((*nio)->dataFile);
+        (*nio)->dataFile = NULL;
+    }
+    nrrdIoStateNix(*nio);
+    *nio = NULL;
+}
+
+static enum rtp_voxel voxel_of(int t)
+{
+    switch (t) {
+    case nrrdTypeUChar:
+        return RTP_VOXEL_U8;
+    case nrrdTypeChar:
+        return RTP_VOXEL_I8;
+    case nrrdTypeUShort:
+        return RTP_VOXEL_U16;
+    case nrrdTypeShort:
+        return RTP_VOXEL_I16;
+    case nrrdTypeFloat:
+        return RTP_VOXEL_F32;
+    default:
+        return RTP_VOXEL_UNKNOWN;
+    }
+}
+
+int rtp_volume_read_nrrd(const char *path, const struct rtp_volume_read_opts *o,
+                         struct rtp_volume *out, struct rtp_diag *diag)
+{
+    char b1[32], b2[32], b3[32];
+    int rc = 0;
+    (void)o;
+    nrrdStateVerboseIO = 0;
+    Nrrd *hn = nrrdNew();
+    NrrdIoState *nio = nrrdIoStateNew();
+    Nrrd *dn = NULL;
+    if (!hn || !nio) {
+        rc = rtp_diag_set(diag, RTP_ENOMEM, "%s: out of memory", path);
+        goto out_free;
+    }
+    nio->skipData = AIR_TRUE;
+    nio->keepNrrdDataFileOpen = AIR_TRUE;
+    if (nrrdLoad(hn, path, nio)) {
+        rc = teem_err(diag, RTP_EFORMAT, path, "NRRD header");
+        goto out_free;
+    }
+    if (hn->dim != 3) {
+        rc = rtp_diag_set(diag, RTP_EUNSUP,
+                          "%s: dimension %u unsupported: want 3", path,
+                          hn->dim);
+        goto out_free;
+    }
+    for (unsigned i = 0; i < 3; i++) {
+        size_t s = hn->axis[i].size;
+        if (s == 0 || s > RTP_VOLUME_DIM_MAX) {
+            rc = rtp_diag_set(diag, RTP_ERANGE,
+                              "%s: sizes %zux%zux%zu: axis %u size %zu is "
+                              "outside 1..%d",
+                              path, hn->axis[0].size, hn->axis[1].size,
+                              hn->axis[2].size, i, s, RTP_VOLUME_DIM_MAX);
+            goto out_free;
+        }
+        out->sizes[i] = (uint32_t)s;
+    }
+    out->type = voxel_of(hn->type);
+    if (out->type == RTP_VOXEL_UNKNOWN) {
+        rc = rtp_diag_set(diag, RTP_EUNSUP,
+                          "%s: type %s unsupported: want uchar, signed char, "
+                          "ushort, short or float",
+                          path, airEnumStr(nrrdType, hn->type));
+        goto out_free;
+    }
+    for (unsigned i = 0; i < 3; i++) {
+        double sp = 1.0;
+        double vec[NRRD_SPACE_DIM_MAX];
+        int st = nrrdSpacingCalculate(hn, i, &sp, vec);
+        if (st == nrrdSpacingStatusNone || st == nrrdSpacingStatusUnknown ||
+            !isfinite(sp) || sp == 0.0)
+            sp = 1.0;
+        out->spacing[i] = (float)fabs(sp);
+    }
+    unsigned nfiles = nio->dataFNArr ? nio->dataFNArr->len : 0;
+    if (nfiles > 1 || !nio->dataFile) {
+        rc = rtp_diag_set(diag, RTP_EUNSUP,
+                          "%s: data in %u files unsupported: want one", path,
+                          nfiles);
+        goto out_free;
+    }
+    struct stat st;
+    if (fstat(fileno(nio->dataFile), &st) != 0) {
+        rc = rtp_diag_set(diag, RTP_EIO, "%s: cannot stat the data file: %s",
+                          path, strerror(errno));
+        goto out_free;
+    }
+    uint64_t dsize = (uint64_t)st.st_size;
+    uint64_t need = rtp_volume_count(out) * rtp_voxel_size(out->type);
+    if (nio->encoding == nrrdEncodingRaw) {
+        if (nrrdLineSkip(nio->dataFile, nio) ||
+            nrrdByteSkip(nio->dataFile, hn, nio)) {
+            rc = teem_err(diag, RTP_EFORMAT, path, "NRRD data skip");
+            goto out_free;
+        }
+        long pos = ftell(nio->dataFile);
+        if (pos < 0 || (uint64_t)pos > dsize || need > dsize - (uint64_t)pos) {
+            rc = rtp_diag_set(diag, RTP_EFORMAT,
+                              "%s: sizes %ux%ux%u of %s need %s but the data "
+                              "file holds %s after offset %ld (truncated)",
+                              path, out->sizes[0], out->sizes[1],
+                              out->sizes[2], rtp_voxel_name(out->type),
+                              rtp_volume_bytes_str(need, b1),
+                              rtp_volume_bytes_str(
+                                  pos >= 0 && (uint64_t)pos < dsize
+                                      ? dsize - (uint64_t)pos
+                                      : 0,
+                                  b2),
+                              pos);
+            goto out_free;
+        }
+        out->big_endian = rtp_voxel_size(out->type) > 1 &&
+                          nio->endian == airEndianBig;
+        rc = rtp_volume_map_fd(fileno(nio->dataFile), path, (uint64_t)pos,
+                               need, out, diag);
+        if (rc)
+            goto out_free;
+    } else if (nio->encoding == nrrdEncodingGzip) {
+        if (need > rtp_volume_gzip_cap(dsize)) {
+            rc = rtp_diag_set(diag, RTP_ERANGE,
+                              "%s: sizes %ux%ux%u of %s need %s but a gzip "
+                              "stream of %s inflates to at most %s",
+                              path, out->sizes[0], out->sizes[1],
+                              out->sizes[2], rtp_voxel_name(out->type),
+                              rtp_volume_bytes_str(need, b1),
+                              rtp_volume_bytes_str(dsize, b2),
+                              rtp_volume_bytes_str(rtp_volume_gzip_cap(dsize),
+                                                   b3));
+            goto out_free;
+        }
+        nio_free(&nio);
+        dn = nrrdNew();
+        if (!dn) {
+            rc = rtp_diag_set(diag, RTP_ENOMEM, "%s: out of memory", path);
+            goto out_free;
+        }
+        /* Teem reads exactly the header's byte count and fails when the
+         * stream ends early or is corrupt. */
+        if (nrrdLoad(dn, path, NULL)) {
+            rc = teem_err(diag, RTP_EFORMAT, path, "gzip data");
+            goto out_free;
+        }
+        if (dn->dim != 3 || voxel_of(dn->type) != out->type ||
+            dn->axis[0].size != out->sizes[0] ||
+            dn->axis[1].size != out->sizes[1] ||
+            dn->axis[2].size != out->sizes[2] || !dn->data) {
+            rc = rtp_diag_set(diag, RTP_EFORMAT,
+                              "%s: file changed while it was read", path);
+            goto out_free;
+        }
+        out->heap_ = dn->data; /* Teem allocates with calloc */
+        dn->data = NULL;
+        out->data = out->heap_;
+        out->nbytes = need;
+        out->big_endian = false; /* Teem swapped it to this host's order */
+    } else {
+        rc = rtp_diag_set(diag, RTP_EUNSUP,
+                          "%s: encoding %s unsupported: want raw or gzip",
+                          path, nio->encoding ? nio->encoding->name : "?");
+        goto out_free;
+    }
+    snprintf(out->format, sizeof out->format, "nrrd");
+out_free:
+    if (dn)
+        nrrdNuke(dn);
+    nio_free(&nio);
+    if (hn)
+        nrrdNix(hn);
+    return rc;
+}
