@@ -12,4 +12,20 @@ $(TESTLIB): $(testlib_OBJS)
 	@mkdir -p $(dir $@)
 	$(AR) rcs $@ $^
 
+# tests of the reference renderer and the phantoms
+refcheck_SRCS := tests/ref/test_ref.c
+refcheck_OBJS := $(call obj-of,$(refcheck_SRCS))
+gagecheck_SRCS := tests/ref/test_gage.c
+gagecheck_OBJS := $(call obj-of,$(gagecheck_SRCS))
+ALL_OBJS += $(refcheck_OBJS) $(gagecheck_OBJS)
+CHECK_PROGS += $(BIN)/test-ref $(BIN)/test-ref-gage
+
+$(BIN)/test-ref: $(refcheck_OBJS) $(TESTLIB) $(PROTO_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PROTO_LIBS) $(LIBM)
+
+$(BIN)/test-ref-gage: $(gagecheck_OBJS) $(TESTLIB) $(PROTO_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PROTO_LIBS) $(LIB_TEEM) $(LIBM)
+
 -include tools/record/record.mk

@@ -77,7 +77,10 @@ int rtp_phantom_truth(const struct rtp_phantom_desc *desc,
             return rtp_diag_set(diag, RTP_EINVAL,
                                 "phantom: center[%d] is not finite", a);
     }
-    t->edge = desc->edge ? desc->edge : 2.0 * min3(t->spacing);
+    double smax = fmax(t->spacing[0], fmax(t->spacing[1], t->spacing[2]));
+    t->edge = desc->edge ? desc->edge
+              : desc->kind == RTP_PHANTOM_HEAD ? 2.0 * min3(t->spacing)
+                                              : 3.0 * smax;
     if (!isfinite(t->edge) || t->edge <= 0)
         return rtp_diag_set(diag, RTP_EINVAL, "phantom: edge = %g is not > 0",
                             t->edge);
