@@ -495,10 +495,31 @@ static void test_helpers(void)
            "enum names parse");
 }
 
-int main(void)
+/* test-proto --write-corpus DIR: the sample messages as fuzz seeds. */
+static int write_corpus(const char *dir)
+{
+    for (int i = 0; i < NSAMPLES; i++) {
+        struct rtp_msg m;
+        fill_sample(&m, i);
+        size_t len;
+        if (rtp_msg_encode(&m, enc, sizeof enc, &len, NULL))
+            return 1;
+        char path[512];
+        snprintf(path, sizeof path, "%s/sample-%02d-%s", dir, i, rtp_msg_type_name(m.type));
+        FILE *f = fopen(path, "wb");
+        if (!f || fwrite(enc, 1, len, f) != len)
+            return 1;
+        fclose(f);
+    }
+    return 0;
+}
+
+int main(int argc, char **argv)
 {
     for (size_t i = 0; i < sizeof pixels; i++)
         pixels[i] = (uint8_t)(i * 31 + 7);
+    if (argc == 3 && strcmp(argv[1], "--write-corpus") == 0)
+        return write_corpus(argv[2]);
     test_round_trips();
     test_malformed();
     test_mutations();
