@@ -34,3 +34,5 @@ $(BIN)/rtp-gui-fake-pipeline: $(BUILD)/tests/gui/fake_pipeline.o $(PROTO_LIB)
 $(BIN)/rtp-gui-png: $(BUILD)/tests/gui/png_tool.o
 	@mkdir -p $(dir $@)
 	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PKG_PNG)
+
+CHECK_SCRIPTS += tests/gui/gui.sh

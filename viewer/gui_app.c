@@ -1173,11 +1173,14 @@ int rtp_gui_run(const struct rtp_gui_desc *desc)
     double next = now_s(g);
     g->rate_t0_us = rtp_now_us();
     while (!glfwWindowShouldClose(g->win) && !rtp_net_stop) {
-        double wait = next - now_s(g);
-        if (wait > 0.0)
+        /* input wakes us early: handle it, redraw only on the beat */
+        for (;;) {
+            double wait = next - now_s(g);
+            if (wait <= 0.0 || glfwWindowShouldClose(g->win) || rtp_net_stop)
+                break;
             glfwWaitEventsTimeout(wait);
-        else
-            glfwPollEvents();
+        }
+        glfwPollEvents();
         next += period;
         if (next < now_s(g))
             next = now_s(g);

@@ -1,0 +1,317 @@
+#!/usr/bin/env bash
+# tests/gui/gui.sh: rtp-viewer under Xvfb, driven with real input events
+# (xdotool), against a fake pipeline (tests/gui/fake_pipeline.c): rotate,
+# sliders, navigator, keys, screenshots, resize, previews while dragging,
+# degraded and disconnected marks, redraw rate with a 1 frame/s pipeline.
+set -u
+B=${RTP_BIN:?RTP_BIN not set}
+T=${RTP_TMP:-/tmp}/gui.$$
+mkdir -p "$T"
+XVFB_PID= FAKE_PID= VIEW_PID=
+
+cleanup() {
+    for p in $VIEW_PID $FAKE_PID $XVFB_PID; do
+        kill "$p" 2>/dev/null
+    done
+    for p in $VIEW_PID $FAKE_PID $XVFB_PID; do
+        wait "$p" 2>/dev/null
+    done
+    rm -rf "$T"
+}
+trap cleanup EXIT
+
+ok() { echo "ok - $*"; }
+nok() { echo "not ok - $*"; }
+check() { # check "what" command...
+    local what=$1; shift
+    if "$@"; then ok "$what"; else nok "$what"; fi
+}
+
+for tool in Xvfb xdotool; do
+    if ! command -v $tool >/dev/null; then
+        nok "$tool is installed (Debian xvfb, xdotool)"
+        exit 1
+    fi
+done
+
+# ---- command line ----------------------------------------------------------
+out=$("$B/rtp-viewer" --help 2>&1); rc=$?
+check "--help exits 0 and lists the flags" \
+    test $rc -eq 0 -a -n "$(grep -e '--stats-file' <<<"$out")"
+err=$("$B/rtp-viewer" --pub ipc://$T/a --frame-ep ipc://$T/b --ctl ipc://$T/c \
+      --loader ipc://$T/d --nth 9 2>&1); rc=$?
+check "a bad --nth is refused naming flag and value" \
+    test $rc -ne 0 -a -n "$(grep -e "--nth '9'" <<<"$err")"
+err=$("$B/rtp-viewer" --pub ipc://$T/a 2>&1); rc=$?
+check "missing endpoints are refused" test $rc -ne 0 -a -n "$(grep required <<<"$err")"
+
+# ---- X server ----------------------------------------------------------------
+for d in $(seq 91 99) $(seq 191 199); do
+    [ -e /tmp/.X11-unix/X$d ] || [ -e /tmp/.X$d-lock ] && continue
+    Xvfb :$d -nolisten tcp -screen 0 640x480x24 >"$T/xvfb.log" 2>&1 &
+    XVFB_PID=$!
+    for _ in $(seq 50); do
+        [ -e /tmp/.X11-unix/X$d ] && break
+        kill -0 $XVFB_PID 2>/dev/null || break
+        sleep 0.1
+    done
+    if [ -e /tmp/.X11-unix/X$d ] && kill -0 $XVFB_PID 2>/dev/null; then
+        export DISPLAY=:$d
+        break
+    fi
+    wait $XVFB_PID 2>/dev/null
+    XVFB_PID=
+done
+if [ -z "$XVFB_PID" ]; then
+    nok "Xvfb started on a free display"
+    exit 1
+fi
+
+EPS="--pub ipc://$T/pub --frame-ep ipc://$T/frames --ctl ipc://$T/ctl --loader ipc://$T/loader"
+FEPS="--framereq ipc://$T/pub --frame ipc://$T/frames --ctl ipc://$T/ctl --loader ipc://$T/loader"
+ST=$T/stats
+TR=$T/trace
+
+start_fake() {
+    "$B/rtp-gui-fake-pipeline" $FEPS --ranks 2 "$@" >"$T/fake.log" 2>&1 &
+    FAKE_PID=$!
+}
+stop_fake() {
+    kill $FAKE_PID 2>/dev/null; wait $FAKE_PID 2>/dev/null; FAKE_PID=
+}
+
+stat_of() { awk -v k="$1" '$1 == k { $1 = ""; sub(/^ /, ""); print; exit }' "$ST" 2>/dev/null; }
+# waits until `stat_of KEY` satisfies the awk condition on v, e.g. "v >= 1"
+wait_stat() {
+    local key=$1 cond=$2 tries=${3:-100}
+    for _ in $(seq "$tries"); do
+        v=$(stat_of "$key")
+        [ -n "$v" ] && awk -v v="$v" "BEGIN { exit !($cond) }" && return 0
+        sleep 0.1
+    done
+    return 1
+}
+# the field KEY= of the last FRAME_REQ traced
+last_req() { tail -1 "$TR" | tr ' ' '\n' | sed -n "s/^$1=//p"; }
+# until the newest FRAME_REQ's frame is on screen and nothing is in flight
+settle() {
+    for _ in $(seq 80); do
+        sleep 0.3
+        local want; want=$(last_req frame)
+        [ "$(stat_of frame_id)" = "$want" ] && [ "$(stat_of in_flight)" = 0 ] && return 0
+    done
+    return 1
+}
+shot() { # shot NAME: the viewer's own screenshot key
+    local n; n=$(stat_of screenshots)
+    xdotool key s
+    wait_stat screenshots "v > $n" 50 || return 1
+    cp "$(stat_of last_shot)" "$T/$1.png"
+}
+pngdiff() { "$B/rtp-gui-png" diff "$@"; }
+num_close() { awk -v a="$1" -v b="$2" -v t="$3" 'BEGIN { d = a - b; if (d < 0) d = -d; exit !(d <= t) }'; }
+# eye - center, its length, yaw (about +Z) and height, from the last request
+cam_of_last() {
+    local e c
+    e=$(last_req eye); c=$(last_req center)
+    awk -v e="$e" -v c="$c" 'BEGIN { split(e, E, ","); split(c, C, ",");
+        x = E[1] - C[1]; y = E[2] - C[2]; z = E[3] - C[3];
+        printf "%.6f %.6f %.6f %.6f %.6f %.6f\n", sqrt(x*x + y*y + z*z), atan2(x, -y), E[3], C[1], C[2], C[3] }'
+}
+
+# ---- phase 1: a fast fake pipeline -------------------------------------------
+start_fake
+"$B/rtp-viewer" $EPS -r 2 -w 256x256 --stats-file "$ST" --trace-file "$TR" \
+    --screenshot-dir "$T" --timeout-ms 15000 >"$T/viewer.log" 2>&1 &
+VIEW_PID=$!
+check "the viewer shows its first frame" wait_stat frames_shown "v >= 1" 150
+WID=$(xdotool search --name '^rtp-viewer$' | head -1)
+check "the window exists (xdotool finds it)" test -n "$WID"
+xdotool windowfocus --sync "$WID" 2>/dev/null || xdotool windowfocus "$WID"
+check "the first FRAME_REQ asks for the window size 256x256" \
+    test "$(last_req w)x$(last_req h)" = 256x256
+check "the frame shown is 256x256" test "$(stat_of frame_w)x$(stat_of frame_h)" = 256x256
+check "two raycasters get two tiles" test "$(last_req nassign)" = 2
+
+# -- m hides and shows the GUI
+xdotool mousemove --window "$WID" 128 130
+settle
+shot gui_on
+xdotool key m
+wait_stat gui_visible "v == 0" 30
+shot gui_off
+xdotool key m
+wait_stat gui_visible "v == 1" 30
+shot gui_on2
+n_sl=$(pngdiff "$T/gui_on.png" "$T/gui_off.png" 0 0 160 85)
+n_nav=$(pngdiff "$T/gui_on.png" "$T/gui_off.png" 170 0 86 86)
+n_info=$(pngdiff "$T/gui_on.png" "$T/gui_off.png" 0 172 200 84)
+n_pic=$(pngdiff "$T/gui_on.png" "$T/gui_off.png" 60 100 140 65)
+check "m hides the sliders ($n_sl pixels change)" test "${n_sl:-0}" -gt 500
+check "m hides the navigator ($n_nav pixels change)" test "${n_nav:-0}" -gt 300
+check "m hides the information ($n_info pixels change)" test "${n_info:-0}" -gt 300
+check "m leaves the picture alone ($n_pic pixels change)" test "${n_pic:-1}" -eq 0
+n_back=$(pngdiff "$T/gui_on.png" "$T/gui_on2.png" 0 0 160 85)
+check "m again shows the same sliders ($n_back pixels differ)" test "${n_back:-1}" -eq 0
+
+# -- dragging rotates, with previews while dragging
+read -r d0 yaw0 ez0 _ <<<"$(cam_of_last)"
+n0=$(wc -l <"$TR")
+xdotool mousemove --window "$WID" 128 130 mousedown 1
+for x in 136 144 152 160 168 176 184 192; do
+    xdotool mousemove --window "$WID" $x 130; sleep 0.05
+done
+sleep 0.3
+xdotool mouseup 1
+settle
+read -r d1 yaw1 ez1 _ <<<"$(cam_of_last)"
+dyaw=$(awk -v a="$yaw0" -v b="$yaw1" 'BEGIN { d = b - a; pi = 3.14159265;
+    while (d > pi) d -= 2 * pi; while (d < -pi) d += 2 * pi; printf "%.4f", d }')
+check "a 64 px drag right turns the camera by -45 deg about the centre (got $dyaw rad)" \
+    num_close "$dyaw" -0.7854 0.02
+check "the drag keeps the eye's distance ($d0 -> $d1) and height ($ez0 -> $ez1)" \
+    bash -c "$(declare -f num_close); num_close $d0 $d1 0.01 && num_close $ez0 $ez1 0.01"
+during=$(tail -n +$((n0 + 1)) "$TR" | head -n -1)
+check "previews while dragging: RTP_FRAME_LOWRES at 64x64" \
+    test -n "$(grep 'flags=2' <<<"$during" | grep 'w=64 h=64')"
+check "full resolution once the drag stops" \
+    test "$(last_req flags) $(last_req w)x$(last_req h)" = "0 256x256"
+shot rotated
+n=$(pngdiff "$T/gui_on.png" "$T/rotated.png" 60 100 140 65)
+check "the picture changes after the drag ($n pixels)" test "${n:-0}" -gt 1000
+
+# -- the isovalue slider
+read -r sx sy sw sh <<<"$(stat_of slider_iso)"
+cx=$(awk -v x="$sx" -v w="$sw" 'BEGIN { printf "%d", x + 0.75 * w }')
+cy=$(awk -v y="$sy" -v h="$sh" 'BEGIN { printf "%d", y + h / 2 }')
+want=$(awk -v x="$sx" -v w="$sw" -v c="$cx" 'BEGIN { printf "%.3f", 255 * (c - x) / w }')
+xdotool mousemove --window "$WID" "$cx" "$cy" click 1
+settle
+iso=$(last_req iso)
+check "clicking the iso slider at 75% sets iso $want in the FRAME_REQ (got $iso)" \
+    num_close "$iso" "$want" 0.01
+shot iso
+n=$(pngdiff "$T/rotated.png" "$T/iso.png" 60 100 140 65)
+check "the picture changes with the isovalue ($n pixels)" test "${n:-0}" -gt 200
+iso2=$(stat_of iso)
+check "the stats file agrees with the FRAME_REQ's iso" num_close "$iso2" "$iso" 0.001
+
+# -- the navigator: drag the X axis of the blue box
+read -r ax0 ay0 ax1 ay1 alen <<<"$(stat_of nav_axis_x)"
+o0=$(last_req origin)
+read -r px py dx dy want_o <<<"$(awk -v x0="$ax0" -v y0="$ay0" -v x1="$ax1" -v y1="$ay1" \
+    -v L="$alen" -v o="${o0%%,*}" 'BEGIN {
+    vx = x1 - x0; vy = y1 - y0; l = sqrt(vx*vx + vy*vy);
+    px = int(x0 + 0.8 * vx + 0.5); py = int(y0 + 0.8 * vy + 0.5);
+    dx = int(8 * vx / l + (vx < 0 ? -0.5 : 0.5)); dy = int(8 * vy / l + (vy < 0 ? -0.5 : 0.5));
+    n = o + (dx * vx + dy * vy) / (l * l) * L; if (n > 32) n = 32; if (n < 0) n = 0;
+    printf "%d %d %d %d %d\n", px, py, dx, dy, int(n + 0.5) }')"
+xdotool mousemove --window "$WID" "$px" "$py" mousedown 1
+xdotool mousemove --window "$WID" $((px + dx / 2)) $((py + dy / 2))
+sleep 0.05
+xdotool mousemove --window "$WID" $((px + dx)) $((py + dy))
+sleep 0.2
+xdotool mouseup 1
+settle
+o1=$(last_req origin)
+check "dragging the navigator's X axis moves the region along X ($o0 -> $o1, want x=$want_o)" \
+    test "$o1" = "$want_o,${o0#*,}"
+shot nav
+n=$(pngdiff "$T/iso.png" "$T/nav.png" 60 100 140 65)
+check "the picture follows the region ($n pixels)" test "${n:-0}" -gt 200
+
+# -- X size slider and the intersection slider
+read -r sx sy sw sh <<<"$(stat_of slider_size_y)"
+cx=$(awk -v x="$sx" -v w="$sw" 'BEGIN { printf "%d", x + 0.25 * w }')
+want=$(awk -v x="$sx" -v w="$sw" -v c="$cx" 'BEGIN { printf "%d", 1 + 63 * (c - x) / w + 0.5 }')
+xdotool mousemove --window "$WID" "$cx" $(awk -v y="$sy" 'BEGIN { printf "%d", y + 4 }') click 1
+settle
+sz=$(last_req size)
+check "the Y size slider at 25% sets the region's Y size to $want (got $sz)" \
+    test "$(cut -d, -f2 <<<"$sz")" = "$want"
+read -r sx sy sw sh <<<"$(stat_of slider_nth)"
+xdotool mousemove --window "$WID" $(awk -v x="$sx" -v w="$sw" 'BEGIN { printf "%d", x + w - 1 }') \
+    $(awk -v y="$sy" 'BEGIN { printf "%d", y + 4 }') click 1
+settle
+check "the intersection slider at its end asks for the 8th hit" test "$(last_req nth)" = 8
+
+# -- keys: shading, decomposition, zoom, pan, help
+xdotool mousemove --window "$WID" 128 130
+xdotool key c
+settle
+check "c switches the shading to normals" test "$(last_req shade)" = normals
+xdotool key t
+settle
+check "t switches to object space without a restart (2 bricks)" \
+    test "$(last_req decomp) $(last_req nassign)" = "object 2"
+read -r d0 _ _ cx0 cy0 cz0 <<<"$(cam_of_last)"
+xdotool click 4
+settle
+read -r d1 _ _ <<<"$(cam_of_last)"
+ratio=$(awk -v a="$d0" -v b="$d1" 'BEGIN { printf "%.4f", b / a }')
+check "the wheel zooms in by 0.9 per click (got $ratio)" num_close "$ratio" 0.9 0.002
+xdotool mousemove --window "$WID" 128 130 mousedown 3
+xdotool mousemove --window "$WID" 138 130; sleep 0.05
+xdotool mousemove --window "$WID" 148 130; sleep 0.2
+xdotool mouseup 3
+settle
+read -r d2 _ _ cx1 cy1 cz1 <<<"$(cam_of_last)"
+moved=$(awk -v a="$cx0,$cy0,$cz0" -v b="$cx1,$cy1,$cz1" 'BEGIN { split(a, A, ","); split(b, B, ",");
+    printf "%.4f", sqrt((A[1]-B[1])^2 + (A[2]-B[2])^2 + (A[3]-B[3])^2) }')
+check "a right drag pans: the centre moves ($moved) at the same distance" \
+    bash -c "$(declare -f num_close); awk 'BEGIN { exit !($moved > 0.5) }' && num_close $d1 $d2 0.01"
+shot nohelp
+xdotool key h
+wait_stat help_visible "v == 1" 30
+shot help
+n=$(pngdiff "$T/nohelp.png" "$T/help.png" 60 100 140 65)
+check "h shows the key help over the picture ($n pixels)" test "${n:-0}" -gt 500
+xdotool key h
+wait_stat help_visible "v == 0" 30
+
+# -- resizing the window resizes the frames
+xdotool windowsize "$WID" 320 200
+wait_stat fb_w "v == 320" 50
+settle
+check "after a resize the FRAME_REQ asks for 320x200" \
+    test "$(last_req w)x$(last_req h)" = 320x200
+check "and the frame shown is 320x200" \
+    test "$(stat_of frame_w)x$(stat_of frame_h)" = 320x200
+shot resized
+check "the screenshot is a 320x200 PNG" \
+    test "$("$B/rtp-gui-png" size "$T/resized.png")" = "320 200"
+
+# ---- phase 2: pipeline gone, then a slow, degraded one ------------------------
+stop_fake
+check "the disconnected mark shows within 3.5 s" wait_stat connected "v == 0" 35
+shot disconnected
+check "the disconnected mark is a red border" \
+    test "$("$B/rtp-gui-png" pixel "$T/disconnected.png" 1 1)" = "255 50 40"
+
+start_fake --delay-ms 1000 --missing 1
+xdotool key c
+check "connected again when the pipeline is back" wait_stat connected "v == 1" 50
+check "a degraded frame is marked" wait_stat degraded "v == 1" 100
+shot degraded
+check "the degraded mark is an orange border" \
+    test "$("$B/rtp-gui-png" pixel "$T/degraded.png" 1 1)" = "255 160 0"
+
+r0=$(stat_of redraws); t0=$(stat_of elapsed_s); f0=$(stat_of frames_shown)
+for _ in 1 2 3 4 5 6; do xdotool key c; sleep 0.5; done
+sleep 0.3
+r1=$(stat_of redraws); t1=$(stat_of elapsed_s); f1=$(stat_of frames_shown)
+rate=$(awk -v a="$r0" -v b="$r1" -v s="$t0" -v e="$t1" 'BEGIN { printf "%.1f", (b - a) / (e - s) }')
+frate=$(awk -v a="$f0" -v b="$f1" -v s="$t0" -v e="$t1" 'BEGIN { printf "%.2f", (b - a) / (e - s) }')
+check "the pipeline delivers at most ~1 frame/s ($frate)" awk "BEGIN { exit !($frate <= 1.5) }"
+check "the GUI keeps >= 30 redraws/s meanwhile ($rate)" awk "BEGIN { exit !($rate >= 30) }"
+check "frames in flight stay bounded (<= 2)" test "$(stat_of in_flight)" -le 2
+
+# ---- quit ----------------------------------------------------------------------
+xdotool key q
+for _ in $(seq 30); do kill -0 $VIEW_PID 2>/dev/null || break; sleep 0.1; done
+wait $VIEW_PID; rc=$?; VIEW_PID=
+check "q quits with status 0" test $rc -eq 0
+stop_fake
+if grep -q -i 'sanitizer\|runtime error' "$T/viewer.log"; then
+    nok "no sanitizer reports"; cat "$T/viewer.log"
+fi
