@@ -15,6 +15,7 @@ int main(int argc, char **argv)
         {"ctl", required_argument, NULL, 'c'},
         {"sizes", required_argument, NULL, 'z'},
         {"spacing", required_argument, NULL, 'p'},
+        {"session", required_argument, NULL, 'S'},
         {NULL, 0, NULL, 0},
     };
     const char *bind = NULL, *ctl = NULL;
@@ -36,6 +37,7 @@ int main(int argc, char **argv)
             have_exp = true;
             break;
         case 'q': break;
+        case 'S': break;
         case 'p':
             if (rtp_parse_vec3(optarg, spacing))
                 return 2;
