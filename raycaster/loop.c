@@ -1,0 +1,442 @@
+/* raycaster/loop: the rtp-raycaster process: VOLUME_INFO from the loader,
+ * SUB to FRAME_REQ (newest first), BRICK_REQ when the region or brick
+ * changes (shared memory, inline fallback), FRAMELET out, HELLO, HEARTBEAT
+ * and BYE on ctl. */
+#include <errno.h>
+#include <fcntl.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "proto/net.h"
+#include "raycaster/raycaster.h"
+
+#define HEARTBEAT_US 250000u
+
+struct loop {
+    const struct rtp_raycaster_desc *desc;
+    void *zctx, *loader, *sub, *push, *ctl;
+    struct rtp_buf buf, ctl_buf;
+    struct rtp_rc *rc;
+    struct rtp_volume_info vi; /* hist pointer cleared */
+    uint32_t req_id;
+    bool hello_sent;
+    uint64_t hb_seq, next_hb;
+    /* the brick on the GPU */
+    bool have_brick;
+    uint32_t b_origin[3], b_size[3], b_ghost;
+    uint64_t b_generation;
+    struct rtp_frame_req pending;
+    bool have_pending;
+    zmq_msg_t zm;
+    struct rtp_msg msg; /* receive scratch (large: not on the stack) */
+};
+
+static void send_ctl(struct loop *l, enum rtp_msg_type type, const char *text)
+{
+    struct rtp_msg m;
+    struct rtp_diag d = {{0}};
+    if (type == RTP_MSG_HEARTBEAT) {
+        memset(&m, 0, sizeof m);
+        m.type = RTP_MSG_HEARTBEAT;
+        m.u.heartbeat.role = RTP_ROLE_RAYCASTER;
+        m.u.heartbeat.rank = l->desc->rank;
+        m.u.heartbeat.seq = l->hb_seq++;
+        m.u.heartbeat.time_us = rtp_now_us();
+    } else {
+        rtp_net_hello(&m, type, RTP_ROLE_RAYCASTER, l->desc->rank, text);
+    }
+    rtp_net_send(l->ctl, &m, &l->ctl_buf, ZMQ_DONTWAIT, &d);
+}
+
+static void send_error(struct loop *l, int code, const char *text)
+{
+    struct rtp_msg m;
+    struct rtp_diag d = {{0}};
+    memset(&m, 0, sizeof m);
+    m.type = RTP_MSG_ERROR;
+    m.u.error.code = code;
+    m.u.error.role = RTP_ROLE_RAYCASTER;
+    m.u.error.rank = l->desc->rank;
+    snprintf(m.u.error.text, sizeof m.u.error.text, "%s", text);
+    rtp_net_send(l->ctl, &m, &l->ctl_buf, ZMQ_DONTWAIT, &d);
+    fprintf(stderr, "rtp-raycaster %u: %s\n", l->desc->rank, text);
+}
+
+/* One request to the loader; the reply is decoded into *out (its pointers
+ * into l->zm). */
+static int loader_call(struct loop *l, const struct rtp_msg *req,
+                       enum rtp_msg_type want, struct rtp_msg *out,
+                       struct rtp_diag *diag)
+{
+    int timeout = l->desc->loader_timeout_ms > 0 ? l->desc->loader_timeout_ms
+                                                 : 5000;
+    int rc = rtp_net_send(l->loader, req, &l->ctl_buf, 0, diag);
+    if (rc)
+        return rtp_diag_set(diag, rc, "loader %s: %s: %s", l->desc->loader,
+                            rtp_msg_type_name(req->type), diag->msg);
+    for (;;) {
+        rc = rtp_net_recv(l->loader, &l->zm, out, timeout, diag);
+        if (rc == RTP_EINTR && !rtp_net_stop)
+            continue;
+        break;
+    }
+    if (rc == RTP_ETIMEOUT)
+        return rtp_diag_set(diag, rc, "loader %s: no reply to %s within %d ms",
+                            l->desc->loader, rtp_msg_type_name(req->type),
+                            timeout);
+    if (rc)
+        return rtp_diag_set(diag, rc, "loader %s: bad reply to %s: %s",
+                            l->desc->loader, rtp_msg_type_name(req->type),
+                            diag->msg);
+    if (out->type == RTP_MSG_ERROR)
+        return rtp_diag_set(diag, RTP_EPEER, "loader %s: %s refused: %s",
+                            l->desc->loader, rtp_msg_type_name(req->type),
+                            out->u.error.text);
+    if (out->type != want)
+        return rtp_diag_set(diag, RTP_ETYPE,
+                            "loader %s: reply type %s to %s, expected %s",
+                            l->desc->loader, rtp_msg_type_name(out->type),
+                            rtp_msg_type_name(req->type),
+                            rtp_msg_type_name(want));
+    return 0;
+}
+
+static int get_volume_info(struct loop *l, struct rtp_diag *diag)
+{
+    struct rtp_msg req, rep;
+    memset(&req, 0, sizeof req);
+    req.type = RTP_MSG_VOLUME_INFO_REQ;
+    req.u.volume_info_req.req_id = ++l->req_id;
+    int rc = loader_call(l, &req, RTP_MSG_VOLUME_INFO, &rep, diag);
+    if (rc)
+        return rc;
+    l->vi = rep.u.volume_info;
+    l->vi.hist = NULL;
+    l->vi.nbins = 0;
+    if (l->vi.served_type != RTP_VOXEL_U8 && l->vi.served_type != RTP_VOXEL_U16 &&
+        l->vi.served_type != RTP_VOXEL_F32 && l->vi.served_type != RTP_VOXEL_I16 &&
+        l->vi.served_type != RTP_VOXEL_I8)
+        return rtp_diag_set(diag, RTP_EUNSUP,
+                            "loader %s: VOLUME_INFO served_type %u unsupported",
+                            l->desc->loader, l->vi.served_type);
+    return 0;
+}
+
+/* Maps the brick's shared-memory segment read-only after checking owner,
+ * mode and size; uploads; unmaps. */
+static int upload_shm(struct loop *l, const struct rtp_brick *b,
+                      struct rtp_diag *diag)
+{
+    size_t vs = rtp_voxel_size((enum rtp_voxel)b->type);
+    struct stat st;
+    uint64_t need;
+    void *map;
+    int fd, rc = 0;
+
+    if (vs == 0)
+        return rtp_diag_set(diag, RTP_EUNSUP, "BRICK type %u", b->type);
+    need = b->offset + (uint64_t)(b->size[2] - 1) * b->stride_z +
+           (uint64_t)(b->size[1] - 1) * b->stride_y + (uint64_t)b->size[0] * vs;
+    if (b->stride_y < vs * b->size[0] ||
+        b->stride_z < b->stride_y * b->size[1] || need > b->shm_size)
+        return rtp_diag_set(diag, RTP_ERANGE,
+                            "BRICK %s: offset %llu strides %llu/%llu for "
+                            "%ux%ux%u need %llu bytes, shm_size %llu",
+                            b->shm_name, (unsigned long long)b->offset,
+                            (unsigned long long)b->stride_y,
+                            (unsigned long long)b->stride_z, b->size[0],
+                            b->size[1], b->size[2], (unsigned long long)need,
+                            (unsigned long long)b->shm_size);
+    fd = shm_open(b->shm_name, O_RDONLY, 0);
+    if (fd < 0)
+        return rtp_diag_set(diag, RTP_ESHM, "BRICK shm_name %s: %s",
+                            b->shm_name, strerror(errno));
+    if (fstat(fd, &st) != 0) {
+        rc = rtp_diag_set(diag, RTP_ESHM, "%s: fstat: %s", b->shm_name,
+                          strerror(errno));
+        goto out_close;
+    }
+    if (st.st_uid != getuid() || (st.st_mode & 0777) != 0600 ||
+        (uint64_t)st.st_size < b->shm_size) {
+        rc = rtp_diag_set(diag, RTP_ESHM,
+                          "%s: owner %u mode %03o size %lld; want owner %u "
+                          "mode 600 size >= shm_size %llu",
+                          b->shm_name, (unsigned)st.st_uid,
+                          (unsigned)(st.st_mode & 0777),
+                          (long long)st.st_size, (unsigned)getuid(),
+                          (unsigned long long)b->shm_size);
+        goto out_close;
+    }
+    map = mmap(NULL, b->shm_size, PROT_READ, MAP_SHARED, fd, 0);
+    if (map == MAP_FAILED) {
+        rc = rtp_diag_set(diag, RTP_ESHM, "%s: mmap %llu bytes: %s",
+                          b->shm_name, (unsigned long long)b->shm_size,
+                          strerror(errno));
+        goto out_close;
+    }
+    rc = rtp_rc_upload_strided(l->rc, (const uint8_t *)map + b->offset,
+                               (enum rtp_voxel)b->type, b->stride_y,
+                               b->stride_z, b->origin, b->size,
+                               b->inner_origin, b->inner_size, l->vi.sizes,
+                               l->vi.spacing, l->vi.scale, l->vi.offset);
+    if (rc)
+        rtp_diag_set(diag, rc, "%s: %s", b->shm_name, rtp_rc_error(l->rc));
+    munmap(map, b->shm_size);
+out_close:
+    close(fd);
+    return rc;
+}
+
+static int fetch_brick(struct loop *l, const uint32_t origin[3],
+                       const uint32_t size[3], uint32_t ghost,
+                       struct rtp_diag *diag)
+{
+    struct rtp_msg req, rep;
+    int rc;
+    for (int attempt = 0; attempt < 2; attempt++) {
+        bool shm = attempt == 0 && !l->desc->no_shm;
+        memset(&req, 0, sizeof req);
+        req.type = RTP_MSG_BRICK_REQ;
+        req.u.brick_req.req_id = ++l->req_id;
+        memcpy(req.u.brick_req.origin, origin, 12);
+        memcpy(req.u.brick_req.size, size, 12);
+        req.u.brick_req.ghost = ghost;
+        req.u.brick_req.xfer = shm ? RTP_XFER_SHM : RTP_XFER_INLINE;
+        rc = loader_call(l, &req, RTP_MSG_BRICK, &rep, diag);
+        if (rc)
+            return rc;
+        const struct rtp_brick *b = &rep.u.brick;
+        if (b->xfer == RTP_XFER_SHM) {
+            rc = upload_shm(l, b, diag);
+            if (rc && shm) {
+                fprintf(stderr, "rtp-raycaster %u: %s; asking for INLINE\n",
+                        l->desc->rank, diag->msg);
+                continue;
+            }
+        } else if (b->xfer == RTP_XFER_INLINE) {
+            size_t vs = rtp_voxel_size((enum rtp_voxel)b->type);
+            uint64_t n = (uint64_t)b->size[0] * b->size[1] * b->size[2] * vs;
+            if (vs == 0 || b->nbytes != n || !b->voxels)
+                return rtp_diag_set(diag, RTP_ELENGTH,
+                                    "loader %s: BRICK nbytes %llu for "
+                                    "%ux%ux%u voxels of type %u",
+                                    l->desc->loader,
+                                    (unsigned long long)b->nbytes, b->size[0],
+                                    b->size[1], b->size[2], b->type);
+            /* inline voxels are not aligned: copy through the renderer's
+             * repacking only when needed; R8 is byte data */
+            rc = rtp_rc_upload(l->rc, b->voxels, (enum rtp_voxel)b->type,
+                               b->origin, b->size, b->inner_origin,
+                               b->inner_size, l->vi.sizes, l->vi.spacing,
+                               l->vi.scale, l->vi.offset);
+            if (rc)
+                rtp_diag_set(diag, rc, "loader %s: BRICK: %s", l->desc->loader,
+                             rtp_rc_error(l->rc));
+        } else {
+            return rtp_diag_set(diag, RTP_ERANGE, "loader %s: BRICK xfer %u",
+                                l->desc->loader, b->xfer);
+        }
+        if (rc)
+            return rc;
+        l->have_brick = true;
+        memcpy(l->b_origin, origin, 12);
+        memcpy(l->b_size, size, 12);
+        l->b_ghost = ghost;
+        l->b_generation = b->generation;
+        return 0;
+    }
+    return rc;
+}
+
+static const struct rtp_assign *find_assign(const struct rtp_frame_req *fr,
+                                            uint32_t rank)
+{
+    for (uint32_t i = 0; i < fr->nassign && i < RTP_ASSIGN_MAX; i++)
+        if (fr->assign[i].rank == rank)
+            return &fr->assign[i];
+    return NULL;
+}
+
+static int serve_frame(struct loop *l, const struct rtp_frame_req *fr)
+{
+    const struct rtp_assign *as = find_assign(fr, l->desc->rank);
+    struct rtp_diag diag = {{0}};
+    uint32_t origin[3], size[3], ghost;
+    struct rtp_rc_out out;
+    struct rtp_msg m;
+    char text[512];
+    int rc;
+
+    if (!as)
+        return 0;
+    if (fr->decomp == RTP_DECOMP_OBJECT) {
+        memcpy(origin, as->box, 12);
+        memcpy(size, as->box + 3, 12);
+    } else {
+        memcpy(origin, fr->region_origin, 12);
+        memcpy(size, fr->region_size, 12);
+    }
+    for (int a = 0; a < 3; a++)
+        if (size[a] == 0 || origin[a] + (uint64_t)size[a] > l->vi.sizes[a]) {
+            snprintf(text, sizeof text,
+                     "FRAME_REQ %llu: box axis %d %u+%u outside volume %u",
+                     (unsigned long long)fr->frame_id, a, origin[a], size[a],
+                     l->vi.sizes[a]);
+            send_error(l, RTP_ERANGE, text);
+            return 0;
+        }
+    ghost = (uint32_t)ceilf(fr->step) + 2;
+    if (!l->have_brick || memcmp(origin, l->b_origin, 12) ||
+        memcmp(size, l->b_size, 12) || ghost > l->b_ghost) {
+        rc = fetch_brick(l, origin, size, ghost, &diag);
+        if (rc) {
+            l->have_brick = false;
+            send_error(l, rc, diag.msg);
+            return rc; /* the loader failed: fatal */
+        }
+    }
+    rc = rtp_rc_render(l->rc, fr, as, &out);
+    if (rc) {
+        snprintf(text, sizeof text, "FRAME_REQ %llu: %s",
+                 (unsigned long long)fr->frame_id, rtp_rc_error(l->rc));
+        send_error(l, rc, text);
+        return 0;
+    }
+    memset(&m, 0, sizeof m);
+    m.type = RTP_MSG_FRAMELET;
+    m.u.framelet.frame_id = fr->frame_id;
+    m.u.framelet.rank = l->desc->rank;
+    m.u.framelet.decomp = fr->decomp;
+    m.u.framelet.nlayers = (uint8_t)out.nlayers;
+    m.u.framelet.has_curv = out.has_curv;
+    m.u.framelet.width = fr->width;
+    m.u.framelet.height = fr->height;
+    m.u.framelet.x = out.x;
+    m.u.framelet.y = out.y;
+    m.u.framelet.w = out.w;
+    m.u.framelet.h = out.h;
+    m.u.framelet.render_ms = (float)(out.ms_render + out.ms_readback +
+                                     out.ms_skip);
+    m.u.framelet.bgr = out.bgr;
+    m.u.framelet.depth = (const uint8_t *)out.depth;
+    m.u.framelet.curv = out.has_curv ? (const uint8_t *)out.curv : NULL;
+    rc = rtp_net_send(l->push, &m, &l->buf, ZMQ_DONTWAIT, &diag);
+    if (rc && rc != RTP_ETIMEOUT && rc != RTP_EINTR)
+        fprintf(stderr, "rtp-raycaster %u: framelet %llu to %s: %s\n",
+                l->desc->rank, (unsigned long long)fr->frame_id,
+                l->desc->framelet, diag.msg);
+    return 0;
+}
+
+/* Receives everything waiting on SUB (waiting up to timeout_ms for the
+ * first), keeping the newest FRAME_REQ in l->pending. */
+static int drain_sub(struct loop *l, int timeout_ms)
+{
+    struct rtp_msg *m = &l->msg;
+    struct rtp_diag d = {{0}};
+    int rc, n = 0;
+    for (;;) {
+        rc = rtp_net_recv(l->sub, &l->zm, m, n == 0 ? timeout_ms : 0, &d);
+        if (rc == RTP_ETIMEOUT || rc == RTP_EINTR)
+            break;
+        n++;
+        if (!l->hello_sent) {
+            send_ctl(l, RTP_MSG_HELLO, "rtp-raycaster");
+            l->hello_sent = true;
+        }
+        if (rc) {
+            fprintf(stderr, "rtp-raycaster %u: %s: dropped message: %s\n",
+                    l->desc->rank, l->desc->framereq, d.msg);
+            continue;
+        }
+        if (m->type == RTP_MSG_FRAME_REQ) { /* the newest wins */
+            l->pending = m->u.frame_req;
+            l->have_pending = true;
+        }
+    }
+    return 0;
+}
+
+int rtp_raycaster_run(const struct rtp_raycaster_desc *desc)
+{
+    struct loop *l = calloc(1, sizeof *l);
+    struct rtp_diag diag = {{0}};
+    struct rtp_sock_opts ctl_opts = {.immediate = true};
+    struct rtp_rc_desc rcd;
+    int rc = 0;
+
+    if (!l)
+        return RTP_ENOMEM;
+    l->desc = desc;
+    zmq_msg_init(&l->zm);
+    rtp_net_install_signals();
+    l->zctx = zmq_ctx_new();
+    if (!l->zctx) {
+        fprintf(stderr, "rtp-raycaster: zmq_ctx_new failed\n");
+        rc = RTP_EZMQ;
+        goto out_free;
+    }
+    if (!(l->loader = rtp_net_socket(l->zctx, ZMQ_REQ, desc->loader, false,
+                                     NULL, &diag)) ||
+        !(l->sub = rtp_net_socket(l->zctx, ZMQ_SUB, desc->framereq, false,
+                                  NULL, &diag)) ||
+        !(l->push = rtp_net_socket(l->zctx, ZMQ_PUSH, desc->framelet, false,
+                                   NULL, &diag)) ||
+        !(l->ctl = rtp_net_socket(l->zctx, ZMQ_PUSH, desc->ctl, false,
+                                  &ctl_opts, &diag))) {
+        fprintf(stderr, "rtp-raycaster %u: %s\n", desc->rank, diag.msg);
+        rc = RTP_EZMQ;
+        goto out_sockets;
+    }
+    memset(&rcd, 0, sizeof rcd);
+    rcd.ctx = desc->ctx;
+    l->rc = rtp_rc_create(&rcd, &diag);
+    if (!l->rc) {
+        fprintf(stderr, "rtp-raycaster %u: %s\n", desc->rank, diag.msg);
+        rc = RTP_EGL;
+        goto out_sockets;
+    }
+    rc = get_volume_info(l, &diag);
+    if (rc) {
+        fprintf(stderr, "rtp-raycaster %u: %s\n", desc->rank, diag.msg);
+        send_error(l, rc, diag.msg);
+        goto out_rc;
+    }
+    l->next_hb = rtp_now_us();
+    while (!rtp_net_stop) {
+        uint64_t now = rtp_now_us();
+        if (now >= l->next_hb) {
+            send_ctl(l, RTP_MSG_HEARTBEAT, NULL);
+            l->next_hb = now + HEARTBEAT_US;
+        }
+        int wait = (int)((l->next_hb - now) / 1000) + 1;
+        drain_sub(l, wait);
+        if (rtp_net_stop)
+            break;
+        if (l->have_pending) {
+            l->have_pending = false;
+            rc = serve_frame(l, &l->pending);
+            if (rc)
+                break;
+        }
+    }
+    send_ctl(l, RTP_MSG_BYE, rc ? "error" : "stopped");
+out_rc:
+    rtp_rc_destroy(&l->rc);
+out_sockets:
+    rtp_net_close(&l->loader);
+    rtp_net_close(&l->sub);
+    rtp_net_close(&l->push);
+    rtp_net_close(&l->ctl);
+    zmq_ctx_term(l->zctx);
+out_free:
+    zmq_msg_close(&l->zm);
+    rtp_buf_free(&l->buf);
+    rtp_buf_free(&l->ctl_buf);
+    free(l);
+    return rc;
+}

@@ -1,0 +1,120 @@
+/* rtp-raycaster / rtp-raycaster-egl: parses options into a
+ * struct rtp_raycaster_desc and runs the ray-caster process (loop.c). The
+ * same file links against ctx_osmesa.c or ctx_egl.c. */
+#include <getopt.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "raycaster/raycaster.h"
+
+static void usage(FILE *out, const char *prog)
+{
+    fprintf(out,
+            "usage: %s --rank N --loader EP --framereq EP --framelet EP "
+            "--ctl EP\n"
+            "          [--gpu N] [--list-devices] [--no-shm] "
+            "[--loader-timeout MS] [--help]\n"
+            "Renders this rank's tile or brick of every FRAME_REQ from EP "
+            "--framereq\n(SUB) and pushes FRAMELETs to --framelet; bricks "
+            "come from the loader\n(REQ) by shared memory, inline with "
+            "--no-shm. GL context: %s.\n"
+            "  --gpu N            EGL device (default: SLURM_LOCALID mod "
+            "devices, else 0)\n"
+            "  --list-devices     print the usable devices and exit\n"
+            "  --loader-timeout   loader reply timeout, ms (default 5000)\n",
+            prog, rtp_ctx_kind());
+}
+
+static bool parse_u32(const char *s, uint32_t *out)
+{
+    char *end;
+    unsigned long v;
+    if (!s || !*s || *s == '-')
+        return false;
+    v = strtoul(s, &end, 10);
+    if (*end || v > 0xffffffffUL)
+        return false;
+    *out = (uint32_t)v;
+    return true;
+}
+
+int main(int argc, char **argv)
+{
+    static const struct option opts[] = {
+        {"rank", required_argument, 0, 'r'},
+        {"loader", required_argument, 0, 'l'},
+        {"framereq", required_argument, 0, 'f'},
+        {"framelet", required_argument, 0, 'o'},
+        {"ctl", required_argument, 0, 'c'},
+        {"gpu", required_argument, 0, 'g'},
+        {"list-devices", no_argument, 0, 'L'},
+        {"no-shm", no_argument, 0, 'S'},
+        {"loader-timeout", required_argument, 0, 't'},
+        {"help", no_argument, 0, 'h'},
+        {0, 0, 0, 0},
+    };
+    struct rtp_raycaster_desc d;
+    bool have_rank = false, list = false;
+    uint32_t v;
+    int c;
+
+    memset(&d, 0, sizeof d);
+    while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
+        switch (c) {
+        case 'r':
+            if (!parse_u32(optarg, &d.rank)) {
+                fprintf(stderr, "%s: --rank: '%s' is not a rank\n", argv[0],
+                        optarg);
+                return 2;
+            }
+            have_rank = true;
+            break;
+        case 'l': d.loader = optarg; break;
+        case 'f': d.framereq = optarg; break;
+        case 'o': d.framelet = optarg; break;
+        case 'c': d.ctl = optarg; break;
+        case 'g':
+            if (!parse_u32(optarg, &v) || v > 1024) {
+                fprintf(stderr, "%s: --gpu: '%s' is not a device index\n",
+                        argv[0], optarg);
+                return 2;
+            }
+            d.ctx.gpu = (int)v;
+            d.ctx.gpu_given = true;
+            break;
+        case 'L': list = true; break;
+        case 'S': d.no_shm = true; break;
+        case 't':
+            if (!parse_u32(optarg, &v) || v == 0 || v > 600000) {
+                fprintf(stderr, "%s: --loader-timeout: '%s' not in 1..600000 "
+                        "ms\n", argv[0], optarg);
+                return 2;
+            }
+            d.loader_timeout_ms = (int)v;
+            break;
+        case 'h': usage(stdout, argv[0]); return 0;
+        default: usage(stderr, argv[0]); return 2;
+        }
+    }
+    if (optind < argc) {
+        fprintf(stderr, "%s: unexpected argument '%s'\n", argv[0], argv[optind]);
+        return 2;
+    }
+    if (list) {
+        struct rtp_diag diag = {{0}};
+        if (rtp_ctx_list_devices(stdout, &diag)) {
+            fprintf(stderr, "%s: %s\n", argv[0], diag.msg);
+            return 1;
+        }
+        return 0;
+    }
+    if (!have_rank || !d.loader || !d.framereq || !d.framelet || !d.ctl) {
+        fprintf(stderr, "%s: missing %s\n", argv[0],
+                !have_rank ? "--rank" : !d.loader ? "--loader"
+                : !d.framereq ? "--framereq" : !d.framelet ? "--framelet"
+                : "--ctl");
+        usage(stderr, argv[0]);
+        return 2;
+    }
+    return rtp_raycaster_run(&d) ? 1 : 0;
+}

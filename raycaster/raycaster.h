@@ -1,0 +1,124 @@
+/* raycaster: the isosurface ray caster of rtpara (seed chapter 2 as
+ * corrected in docs/CONVENTIONS.md): an in-process renderer (rtp_rc_*) that
+ * tests and benches drive directly, the GL context modules (OSMesa or EGL)
+ * and the process loop that serves FRAME_REQs over ZeroMQ. */
+#ifndef RTP_RAYCASTER_H
+#define RTP_RAYCASTER_H
+
+#include <stdbool.h>
+#include <stdint.h>
+#include <stdio.h>
+
+#include "proto/proto.h"
+
+/* ---- GL context (ctx_osmesa.c or ctx_egl.c; one is linked) -------------- */
+
+struct rtp_ctx;
+
+struct rtp_ctx_desc {
+    bool gpu_given; /* false: SLURM_LOCALID mod ndevices, else 0 (EGL) */
+    int gpu;
+    bool force_gl33; /* ask for a 3.3 core context only (tests the fallback) */
+};
+
+/* Creates a headless core-profile context (4.5, else 3.3) and makes it
+ * current. NULL with diag set on failure. */
+struct rtp_ctx *rtp_ctx_create(const struct rtp_ctx_desc *desc,
+                               struct rtp_diag *diag);
+void rtp_ctx_destroy(struct rtp_ctx **ctx);
+/* Entry point of a GL function, NULL when absent. */
+void *rtp_ctx_getproc(struct rtp_ctx *ctx, const char *name);
+/* GLSL version the context was created for: 450 or 330. */
+int rtp_ctx_glsl_version(const struct rtp_ctx *ctx);
+/* "osmesa" or "egl". */
+const char *rtp_ctx_kind(void);
+/* Prints the devices this context module can use (one a line), 0 or error. */
+int rtp_ctx_list_devices(FILE *out, struct rtp_diag *diag);
+
+/* ---- in-process renderer ----------------------------------------------- */
+
+struct rtp_rc;
+
+struct rtp_rc_desc {
+    struct rtp_ctx_desc ctx;
+    bool count_fetches; /* make rtp_rc_out.fetches_per_pixel valid (slower) */
+    uint32_t block;     /* skip-grid block edge in voxels; 0 means 4 */
+    bool r8_textures;   /* keep u8 bricks in R8 (llvmpipe filters R8 with
+                         * 8-bit weights: hits move, curvature breaks);
+                         * default: widened to R16 on upload */
+};
+
+/* Creates the context, compiles the embedded shaders. NULL with diag set. */
+struct rtp_rc *rtp_rc_create(const struct rtp_rc_desc *desc,
+                             struct rtp_diag *diag);
+void rtp_rc_destroy(struct rtp_rc **rc);
+/* Last error text of rc (after a failed call). */
+const char *rtp_rc_error(const struct rtp_rc *rc);
+
+/* Uploads a brick: voxels of the delivered box (ghosts included, x fastest,
+ * tightly packed; box_origin/box_size in voxels of the whole volume), the
+ * inner (owned) box, the whole volume's sizes and spacing, and the served ->
+ * data value mapping (data = offset + scale * served). Types U8 and U16 go
+ * to R8/R16 UNORM textures, F32 to R32F, I8/I16 are converted to R32F.
+ * Builds the min-max skip grid. Returns 0 or a negative RTP_E* code. */
+int rtp_rc_upload(struct rtp_rc *rc, const void *voxels, enum rtp_voxel type,
+                  const uint32_t box_origin[3], const uint32_t box_size[3],
+                  const uint32_t inner_origin[3], const uint32_t inner_size[3],
+                  const uint32_t volume_sizes[3], const float spacing[3],
+                  double scale, double offset);
+/* Same, for voxels with strides in bytes between rows and slices (SHM). */
+int rtp_rc_upload_strided(struct rtp_rc *rc, const void *voxels,
+                          enum rtp_voxel type, size_t stride_y,
+                          size_t stride_z, const uint32_t box_origin[3],
+                          const uint32_t box_size[3],
+                          const uint32_t inner_origin[3],
+                          const uint32_t inner_size[3],
+                          const uint32_t volume_sizes[3],
+                          const float spacing[3], double scale, double offset);
+
+struct rtp_rc_out {
+    uint32_t x, y, w, h; /* rectangle of the image carried */
+    uint32_t nlayers;
+    bool has_curv;
+    /* rc's own buffers, valid until the next render: layer-major, rows top
+     * first; bgr nlayers*w*h*3, depth nlayers*w*h, curv nlayers*w*h*2. */
+    const uint8_t *bgr;
+    const float *depth;
+    const float *curv;
+    /* where the time went, milliseconds */
+    double ms_skip;     /* per-isovalue classification + grid upload */
+    double ms_render;   /* draw + glFinish */
+    double ms_readback; /* glReadPixels + unpacking */
+    double fetches_per_pixel; /* with rtp_rc_desc.count_fetches, else 0 */
+    double ms_upload;   /* of the last rtp_rc_upload: texture upload */
+    double ms_grid;     /* of the last rtp_rc_upload: min-max grid build */
+};
+
+/* Renders one framelet. assign: this rank's entry (screen: tile box[0..3];
+ * object: brick box, which must equal the uploaded inner box); NULL renders
+ * the whole image with the uploaded inner box as the owned box. Returns 0 or
+ * a negative RTP_E* code (rtp_rc_error says why). */
+int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
+                  const struct rtp_assign *assign, struct rtp_rc_out *out);
+
+/* Texel format of the last upload ("r16", "r16 (from u8)", "r8", "r32f"). */
+const char *rtp_rc_texture_format(const struct rtp_rc *rc);
+
+/* ---- the process (loop.c) ---------------------------------------------- */
+
+struct rtp_raycaster_desc {
+    uint32_t rank;
+    const char *loader;   /* REQ endpoint */
+    const char *framereq; /* SUB endpoint */
+    const char *framelet; /* PUSH endpoint */
+    const char *ctl;      /* PUSH endpoint */
+    struct rtp_ctx_desc ctx;
+    int loader_timeout_ms; /* 0 means 5000 */
+    bool no_shm;           /* always ask for INLINE bricks */
+};
+
+/* Runs until SIGINT/SIGTERM (returns 0) or a fatal error (negative code,
+ * message printed on stderr naming the peer, field and value). */
+int rtp_raycaster_run(const struct rtp_raycaster_desc *desc);
+
+#endif

@@ -1,0 +1,721 @@
+/* raycaster/render: the in-process renderer (rtp_rc_*): owns the GL context,
+ * the brick texture and skip grid, the layer render targets and the output
+ * buffers; turns a FRAME_REQ and an assignment into one framelet's pixels. */
+#include <math.h>
+#include <stdarg.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "raycaster/gl.h"
+#include "raycaster/skip.h"
+
+#define MAX_LAYERS RTP_HITS_MAX
+
+#define UNIFORMS(X)                                                           \
+    X(u_eye) X(u_f) X(u_ra) X(u_ua) X(u_img) X(u_tile) X(u_rlo) X(u_rhi)     \
+    X(u_blo) X(u_bhi) X(u_olo) X(u_ohi) X(u_isp) X(u_dlo) X(u_step) X(u_iso) \
+    X(u_first) X(u_nlayers) X(u_shade) X(u_cubic) X(u_skip) X(u_count)       \
+    X(u_grid) X(u_gdim) X(u_block) X(u_D) X(u_near) X(u_far) X(u_vol)       \
+    X(u_inv_dsize)
+
+struct rtp_rc {
+    struct rtp_ctx *ctx;
+    struct rtp_gl gl;
+    struct rtp_rc_desc desc;
+    char err[512];
+    GLuint prog, vao, vol_tex, grid_tex, fbo;
+    GLuint rb[MAX_LAYERS];
+    uint32_t fb_w, fb_h, fb_layers;
+    struct {
+#define U_MEMBER(n) GLint n;
+        UNIFORMS(U_MEMBER)
+#undef U_MEMBER
+    } u;
+    /* brick */
+    bool have_brick;
+    enum rtp_voxel type;
+    const char *fmt;
+    float norm; /* voxel -> texture units */
+    uint32_t dlo[3], dsize[3], ilo[3], isize[3], vsizes[3];
+    uint32_t tex_size[3];
+    GLenum tex_ifmt;
+    float spacing[3];
+    double scale, offset;
+    struct rtp_skip skip;
+    bool grid_uploaded;
+    float *conv; /* I8/I16 -> F32 and repacking; per upload, grows */
+    size_t conv_cap;
+    double ms_upload, ms_grid;
+    /* outputs */
+    uint32_t *rbuf; /* RGBA32UI readback, one layer */
+    size_t rbuf_cap;
+    uint8_t *bgr;
+    float *depth, *curv;
+    size_t out_pixels; /* capacity in pixels*layers */
+};
+
+static int fail(struct rtp_rc *rc, int code, const char *fmt, ...)
+    __attribute__((format(printf, 3, 4)));
+static int fail(struct rtp_rc *rc, int code, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(rc->err, sizeof rc->err, fmt, ap);
+    va_end(ap);
+    return code;
+}
+
+const char *rtp_rc_error(const struct rtp_rc *rc) { return rc->err; }
+
+const char *rtp_rc_texture_format(const struct rtp_rc *rc)
+{
+    return rc->fmt ? rc->fmt : "none";
+}
+
+static double ms_since(uint64_t t0)
+{
+    return (double)(rtp_now_us() - t0) / 1000.0;
+}
+
+static GLuint compile(struct rtp_rc *rc, GLenum kind, const char **parts,
+                      int nparts, const char *name, struct rtp_diag *diag)
+{
+    struct rtp_gl *gl = &rc->gl;
+    GLuint sh = gl->CreateShader(kind);
+    GLint ok = 0;
+    gl->ShaderSource(sh, nparts, parts, NULL);
+    gl->CompileShader(sh);
+    gl->GetShaderiv(sh, GL_COMPILE_STATUS, &ok);
+    if (!ok) {
+        char log[1024] = "";
+        gl->GetShaderInfoLog(sh, sizeof log, NULL, log);
+        rtp_diag_set(diag, RTP_EGL, "shader %s does not compile: %s", name,
+                     log);
+        gl->DeleteShader(sh);
+        return 0;
+    }
+    return sh;
+}
+
+static const struct rtp_shader_src *stage(const char *name)
+{
+    for (size_t i = 0; i < rtp_shader_nstages; i++)
+        if (strcmp(rtp_shader_stages[i].name, name) == 0)
+            return &rtp_shader_stages[i];
+    return NULL;
+}
+
+/* Joins "#version", the lib pieces (name order) and the stage, as
+ * scripts/check-shaders.sh does. */
+static int build_program(struct rtp_rc *rc, struct rtp_diag *diag)
+{
+    struct rtp_gl *gl = &rc->gl;
+    const struct rtp_shader_src *vs = stage("fullscreen.vert");
+    const struct rtp_shader_src *fs = stage("raycast.frag");
+    const char *parts[16];
+    char version[32];
+    GLuint v = 0, f = 0;
+    GLint ok = 0;
+    int n = 0, rcode = 0;
+
+    if (!vs || !fs || rtp_shader_nlibs + 2 > 16)
+        return rtp_diag_set(diag, RTP_EGL, "embedded shaders missing");
+    snprintf(version, sizeof version, "#version %d core\n",
+             rtp_ctx_glsl_version(rc->ctx));
+    parts[0] = version;
+    parts[1] = vs->text;
+    v = compile(rc, GL_VERTEX_SHADER, parts, 2, vs->name, diag);
+    if (!v)
+        return RTP_EGL;
+    parts[n++] = version;
+    for (size_t i = 0; i < rtp_shader_nlibs; i++)
+        parts[n++] = rtp_shader_libs[i].text;
+    parts[n++] = fs->text;
+    f = compile(rc, GL_FRAGMENT_SHADER, parts, n, fs->name, diag);
+    if (!f) {
+        rcode = RTP_EGL;
+        goto out_v;
+    }
+    rc->prog = gl->CreateProgram();
+    gl->AttachShader(rc->prog, v);
+    gl->AttachShader(rc->prog, f);
+    gl->LinkProgram(rc->prog);
+    gl->GetProgramiv(rc->prog, GL_LINK_STATUS, &ok);
+    if (!ok) {
+        char log[1024] = "";
+        gl->GetProgramInfoLog(rc->prog, sizeof log, NULL, log);
+        rcode = rtp_diag_set(diag, RTP_EGL, "shader program does not link: %s",
+                             log);
+        gl->DeleteProgram(rc->prog);
+        rc->prog = 0;
+        goto out_f;
+    }
+#define U_LOC(nm) rc->u.nm = gl->GetUniformLocation(rc->prog, #nm);
+    UNIFORMS(U_LOC)
+#undef U_LOC
+out_f:
+    gl->DeleteShader(f);
+out_v:
+    gl->DeleteShader(v);
+    return rcode;
+}
+
+struct rtp_rc *rtp_rc_create(const struct rtp_rc_desc *desc,
+                             struct rtp_diag *diag)
+{
+    struct rtp_rc *rc = calloc(1, sizeof *rc);
+    struct rtp_gl *gl;
+    if (!rc) {
+        rtp_diag_set(diag, RTP_ENOMEM, "raycaster: out of memory");
+        return NULL;
+    }
+    if (desc)
+        rc->desc = *desc;
+    if (rc->desc.block == 0)
+        rc->desc.block = 4;
+    rc->ctx = rtp_ctx_create(&rc->desc.ctx, diag);
+    if (!rc->ctx)
+        goto out_free;
+    if (rtp_gl_load(&rc->gl, rc->ctx, diag))
+        goto out_ctx;
+    gl = &rc->gl;
+    if (build_program(rc, diag))
+        goto out_ctx;
+    gl->GenVertexArrays(1, &rc->vao);
+    gl->GenTextures(1, &rc->vol_tex);
+    gl->GenTextures(1, &rc->grid_tex);
+    gl->GenFramebuffers(1, &rc->fbo);
+    gl->Disable(GL_DEPTH_TEST);
+    gl->Disable(GL_BLEND);
+    gl->Disable(GL_DITHER);
+    return rc;
+out_ctx:
+    rtp_ctx_destroy(&rc->ctx);
+out_free:
+    free(rc);
+    return NULL;
+}
+
+void rtp_rc_destroy(struct rtp_rc **rcp)
+{
+    struct rtp_rc *rc;
+    if (!rcp || !*rcp)
+        return;
+    rc = *rcp;
+    if (rc->ctx) {
+        struct rtp_gl *gl = &rc->gl;
+        if (rc->fb_layers)
+            gl->DeleteRenderbuffers((GLsizei)rc->fb_layers, rc->rb);
+        gl->DeleteFramebuffers(1, &rc->fbo);
+        gl->DeleteTextures(1, &rc->vol_tex);
+        gl->DeleteTextures(1, &rc->grid_tex);
+        gl->DeleteVertexArrays(1, &rc->vao);
+        if (rc->prog)
+            gl->DeleteProgram(rc->prog);
+        rtp_ctx_destroy(&rc->ctx);
+    }
+    rtp_skip_free(&rc->skip);
+    free(rc->conv);
+    free(rc->rbuf);
+    free(rc->bgr);
+    free(rc->depth);
+    free(rc->curv);
+    free(rc);
+    *rcp = NULL;
+}
+
+static int grow(void **p, size_t *cap, size_t need)
+{
+    void *q;
+    if (need <= *cap)
+        return 0;
+    q = realloc(*p, need);
+    if (!q)
+        return RTP_ENOMEM;
+    *p = q;
+    *cap = need;
+    return 0;
+}
+
+int rtp_rc_upload(struct rtp_rc *rc, const void *voxels, enum rtp_voxel type,
+                  const uint32_t box_origin[3], const uint32_t box_size[3],
+                  const uint32_t inner_origin[3], const uint32_t inner_size[3],
+                  const uint32_t volume_sizes[3], const float spacing[3],
+                  double scale, double offset)
+{
+    size_t vs = rtp_voxel_size(type);
+    size_t sy = vs * box_size[0], sz = sy * box_size[1];
+    return rtp_rc_upload_strided(rc, voxels, type, sy, sz, box_origin,
+                                 box_size, inner_origin, inner_size,
+                                 volume_sizes, spacing, scale, offset);
+}
+
+int rtp_rc_upload_strided(struct rtp_rc *rc, const void *voxels,
+                          enum rtp_voxel type, size_t stride_y,
+                          size_t stride_z, const uint32_t box_origin[3],
+                          const uint32_t box_size[3],
+                          const uint32_t inner_origin[3],
+                          const uint32_t inner_size[3],
+                          const uint32_t volume_sizes[3],
+                          const float spacing[3], double scale, double offset)
+{
+    struct rtp_gl *gl = &rc->gl;
+    size_t vs = rtp_voxel_size(type);
+    GLenum ifmt, fmt = GL_RED, gtype;
+    const void *src = voxels;
+    uint64_t t0;
+    float norm;
+    int r;
+
+    if (vs == 0)
+        return fail(rc, RTP_EINVAL, "brick: voxel type %d unsupported",
+                    (int)type);
+    for (int a = 0; a < 3; a++) {
+        if (box_size[a] == 0 || box_size[a] > RTP_VOLUME_DIM_MAX ||
+            inner_size[a] == 0 || !(spacing[a] > 0.0f) ||
+            !isfinite(spacing[a]))
+            return fail(rc, RTP_ERANGE,
+                        "brick: axis %d: size %u, inner size %u, spacing %g",
+                        a, box_size[a], inner_size[a], (double)spacing[a]);
+        if (inner_origin[a] < box_origin[a] ||
+            inner_origin[a] + inner_size[a] > box_origin[a] + box_size[a] ||
+            box_origin[a] + box_size[a] > volume_sizes[a])
+            return fail(rc, RTP_ERANGE,
+                        "brick: axis %d: inner box %u+%u not inside delivered "
+                        "box %u+%u inside volume %u",
+                        a, inner_origin[a], inner_size[a], box_origin[a],
+                        box_size[a], volume_sizes[a]);
+    }
+    if (stride_y < vs * box_size[0] || stride_z < stride_y * box_size[1] ||
+        stride_y % vs || stride_z % stride_y)
+        return fail(rc, RTP_EUNSUP,
+                    "brick: strides %zu, %zu for %u x %u voxels of %zu bytes",
+                    stride_y, stride_z, box_size[0], box_size[1], vs);
+    if (!(scale != 0.0) || !isfinite(scale) || !isfinite(offset))
+        return fail(rc, RTP_ERANGE, "brick: scale %g, offset %g", scale,
+                    offset);
+
+    switch (type) {
+    case RTP_VOXEL_U8:
+        /* llvmpipe filters R8 with 8-bit weights, which moves hits and
+         * ruins derivatives; GL widens u8 to R16 exactly (x * 257) */
+        ifmt = rc->desc.r8_textures ? GL_R8 : GL_R16;
+        gtype = GL_UNSIGNED_BYTE;
+        norm = 1.0f / 255.0f;
+        rc->fmt = rc->desc.r8_textures ? "r8" : "r16 (from u8)";
+        break;
+    case RTP_VOXEL_U16:
+        ifmt = GL_R16;
+        gtype = GL_UNSIGNED_SHORT;
+        norm = 1.0f / 65535.0f;
+        rc->fmt = "r16";
+        break;
+    default:
+        ifmt = GL_R32F;
+        gtype = GL_FLOAT;
+        norm = 1.0f;
+        rc->fmt = "r32f";
+        break;
+    }
+    t0 = rtp_now_us();
+    if (type == RTP_VOXEL_I8 || type == RTP_VOXEL_I16) {
+        size_t n = (size_t)box_size[0] * box_size[1] * box_size[2];
+        float *o;
+        if (grow((void **)&rc->conv, &rc->conv_cap, n * sizeof(float)))
+            return fail(rc, RTP_ENOMEM, "brick: out of memory");
+        o = rc->conv;
+        for (uint32_t z = 0; z < box_size[2]; z++)
+            for (uint32_t y = 0; y < box_size[1]; y++) {
+                const uint8_t *row =
+                    (const uint8_t *)voxels + z * stride_z + y * stride_y;
+                for (uint32_t x = 0; x < box_size[0]; x++) {
+                    if (type == RTP_VOXEL_I8) {
+                        *o++ = (float)(int8_t)row[x];
+                    } else {
+                        int16_t v;
+                        memcpy(&v, row + 2 * x, 2);
+                        *o++ = (float)v;
+                    }
+                }
+            }
+        src = rc->conv;
+        stride_y = 4 * (size_t)box_size[0];
+        stride_z = stride_y * box_size[1];
+        vs = 4;
+    }
+    gl->ActiveTexture(GL_TEXTURE0);
+    gl->BindTexture(GL_TEXTURE_3D, rc->vol_tex);
+    gl->PixelStorei(GL_UNPACK_ALIGNMENT, 1);
+    gl->PixelStorei(GL_UNPACK_ROW_LENGTH, (GLint)(stride_y / vs));
+    gl->PixelStorei(GL_UNPACK_IMAGE_HEIGHT, (GLint)(stride_z / stride_y));
+    if (rc->tex_ifmt == ifmt && memcmp(rc->tex_size, box_size,
+                                       sizeof rc->tex_size) == 0)
+        gl->TexSubImage3D(GL_TEXTURE_3D, 0, 0, 0, 0, (GLsizei)box_size[0],
+                          (GLsizei)box_size[1], (GLsizei)box_size[2], fmt,
+                          gtype, src);
+    else
+        gl->TexImage3D(GL_TEXTURE_3D, 0, (GLint)ifmt, (GLsizei)box_size[0],
+                       (GLsizei)box_size[1], (GLsizei)box_size[2], 0, fmt,
+                       gtype, src);
+    gl->PixelStorei(GL_UNPACK_ROW_LENGTH, 0);
+    gl->PixelStorei(GL_UNPACK_IMAGE_HEIGHT, 0);
+    gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+    gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+    gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+    gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+    gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_WRAP_R, GL_CLAMP_TO_EDGE);
+    gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_BASE_LEVEL, 0);
+    gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MAX_LEVEL, 0);
+    if (gl->GetError() != GL_NO_ERROR) {
+        rc->have_brick = false;
+        rc->tex_ifmt = 0;
+        return fail(rc, RTP_EGL, "brick: texture upload of %ux%ux%u %s failed",
+                    box_size[0], box_size[1], box_size[2], rc->fmt);
+    }
+    gl->Finish();
+    rc->ms_upload = ms_since(t0);
+    rc->tex_ifmt = ifmt;
+    memcpy(rc->tex_size, box_size, sizeof rc->tex_size);
+
+    t0 = rtp_now_us();
+    r = rtp_skip_build(&rc->skip, src, type == RTP_VOXEL_I8 ||
+                       type == RTP_VOXEL_I16 ? RTP_VOXEL_F32 : type,
+                       stride_y, stride_z, box_size, rc->desc.block, norm);
+    if (r) {
+        rc->have_brick = false;
+        return fail(rc, r, "brick: skip grid: out of memory");
+    }
+    rc->ms_grid = ms_since(t0);
+    rc->grid_uploaded = false;
+
+    rc->type = type;
+    rc->norm = norm;
+    memcpy(rc->dlo, box_origin, sizeof rc->dlo);
+    memcpy(rc->dsize, box_size, sizeof rc->dsize);
+    memcpy(rc->ilo, inner_origin, sizeof rc->ilo);
+    memcpy(rc->isize, inner_size, sizeof rc->isize);
+    memcpy(rc->vsizes, volume_sizes, sizeof rc->vsizes);
+    memcpy(rc->spacing, spacing, sizeof rc->spacing);
+    rc->scale = scale;
+    rc->offset = offset;
+    rc->have_brick = true;
+    return 0;
+}
+
+static int ensure_targets(struct rtp_rc *rc, uint32_t w, uint32_t h,
+                          uint32_t nlayers)
+{
+    struct rtp_gl *gl = &rc->gl;
+    size_t px = (size_t)w * h;
+    if (w > rc->fb_w || h > rc->fb_h || nlayers > rc->fb_layers) {
+        uint32_t nw = w > rc->fb_w ? w : rc->fb_w;
+        uint32_t nh = h > rc->fb_h ? h : rc->fb_h;
+        uint32_t nl = nlayers > rc->fb_layers ? nlayers : rc->fb_layers;
+        if (rc->fb_layers)
+            gl->DeleteRenderbuffers((GLsizei)rc->fb_layers, rc->rb);
+        gl->GenRenderbuffers((GLsizei)nl, rc->rb);
+        gl->BindFramebuffer(GL_FRAMEBUFFER, rc->fbo);
+        for (uint32_t l = 0; l < nl; l++) {
+            gl->BindRenderbuffer(GL_RENDERBUFFER, rc->rb[l]);
+            gl->RenderbufferStorage(GL_RENDERBUFFER, GL_RGBA32UI, (GLsizei)nw,
+                                    (GLsizei)nh);
+            gl->FramebufferRenderbuffer(GL_FRAMEBUFFER,
+                                        GL_COLOR_ATTACHMENT0 + l,
+                                        GL_RENDERBUFFER, rc->rb[l]);
+        }
+        rc->fb_w = nw;
+        rc->fb_h = nh;
+        rc->fb_layers = nl;
+        if (gl->CheckFramebufferStatus(GL_FRAMEBUFFER) !=
+            GL_FRAMEBUFFER_COMPLETE)
+            return fail(rc, RTP_EGL, "render targets %ux%u x%u incomplete",
+                        nw, nh, nl);
+    }
+    if (grow((void **)&rc->rbuf, &rc->rbuf_cap, px * 16))
+        return fail(rc, RTP_ENOMEM, "readback buffer: out of memory");
+    if (px * nlayers > rc->out_pixels) {
+        size_t n = px * nlayers;
+        uint8_t *b = realloc(rc->bgr, n * 3);
+        if (b)
+            rc->bgr = b;
+        float *d = realloc(rc->depth, n * sizeof(float));
+        if (d)
+            rc->depth = d;
+        float *c = realloc(rc->curv, n * 2 * sizeof(float));
+        if (c)
+            rc->curv = c;
+        if (!b || !d || !c)
+            return fail(rc, RTP_ENOMEM, "framelet buffers: out of memory");
+        rc->out_pixels = n;
+    }
+    return 0;
+}
+
+static void cross(const double a[3], const double b[3], double o[3])
+{
+    o[0] = a[1] * b[2] - a[2] * b[1];
+    o[1] = a[2] * b[0] - a[0] * b[2];
+    o[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+static bool normalize(double v[3])
+{
+    double l = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    if (!(l > 0.0) || !isfinite(l))
+        return false;
+    for (int i = 0; i < 3; i++)
+        v[i] /= l;
+    return true;
+}
+
+static int upload_grid(struct rtp_rc *rc, float iso_tex, double *ms)
+{
+    struct rtp_gl *gl = &rc->gl;
+    uint64_t t0 = rtp_now_us();
+    if (rc->skip.iso_valid && rc->skip.iso == iso_tex && rc->grid_uploaded) {
+        *ms = 0.0;
+        return 0;
+    }
+    rtp_skip_classify(&rc->skip, iso_tex);
+    gl->ActiveTexture(GL_TEXTURE1);
+    gl->BindTexture(GL_TEXTURE_3D, rc->grid_tex);
+    gl->PixelStorei(GL_UNPACK_ALIGNMENT, 1);
+    gl->TexImage3D(GL_TEXTURE_3D, 0, GL_R8UI, (GLsizei)rc->skip.dims[0],
+                   (GLsizei)rc->skip.dims[1], (GLsizei)rc->skip.dims[2], 0,
+                   GL_RED_INTEGER, GL_UNSIGNED_BYTE, rc->skip.cells);
+    gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+    gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_BASE_LEVEL, 0);
+    gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MAX_LEVEL, 0);
+    gl->ActiveTexture(GL_TEXTURE0);
+    if (gl->GetError() != GL_NO_ERROR)
+        return fail(rc, RTP_EGL, "skip grid upload failed");
+    rc->grid_uploaded = true;
+    *ms = ms_since(t0);
+    return 0;
+}
+
+int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
+                  const struct rtp_assign *assign, struct rtp_rc_out *out)
+{
+    struct rtp_gl *gl = &rc->gl;
+    double f[3], up[3], r[3], u[3], eye[3], a, aspect;
+    float rlo[3], rhi[3], olo[3], ohi[3], blo[3], bhi[3], isp[3];
+    uint32_t x = 0, y = 0, w, h, nlayers, first;
+    bool object = req->decomp == RTP_DECOMP_OBJECT;
+    double diag2 = 0.0, m[3], rho, dist, iso_tex;
+    uint64_t t0;
+    int rcode;
+
+    memset(out, 0, sizeof *out);
+    if (!rc->have_brick)
+        return fail(rc, RTP_EINVAL, "render: no brick uploaded");
+    if (req->width == 0 || req->height == 0 ||
+        req->width > RTP_IMAGE_DIM_MAX || req->height > RTP_IMAGE_DIM_MAX)
+        return fail(rc, RTP_ERANGE, "frame %llu: image %ux%u",
+                    (unsigned long long)req->frame_id, req->width,
+                    req->height);
+    if (req->nth < 1 || req->nth > RTP_HITS_MAX)
+        return fail(rc, RTP_ERANGE, "frame %llu: nth %u not in 1..%d",
+                    (unsigned long long)req->frame_id, req->nth, RTP_HITS_MAX);
+    if (!(req->step > 0.0f) || req->step > 8.0f)
+        return fail(rc, RTP_ERANGE, "frame %llu: step %g not in (0, 8]",
+                    (unsigned long long)req->frame_id, (double)req->step);
+    if (req->shade <= RTP_SHADE_UNKNOWN || req->shade >= RTP_SHADE_COUNT)
+        return fail(rc, RTP_ERANGE, "frame %llu: shade %u",
+                    (unsigned long long)req->frame_id, req->shade);
+    w = req->width;
+    h = req->height;
+    if (object) {
+        nlayers = req->nth;
+        first = 1;
+    } else {
+        nlayers = 1;
+        first = req->nth;
+        if (assign) {
+            x = assign->box[0];
+            y = assign->box[1];
+            w = assign->box[2];
+            h = assign->box[3];
+            if (w == 0 || h == 0 || x + w > req->width || y + h > req->height)
+                return fail(rc, RTP_ERANGE,
+                            "frame %llu: tile %u,%u %ux%u outside %ux%u",
+                            (unsigned long long)req->frame_id, x, y, w, h,
+                            req->width, req->height);
+        }
+    }
+    for (int i = 0; i < 3; i++) {
+        eye[i] = req->eye[i];
+        f[i] = (double)req->center[i] - req->eye[i];
+        up[i] = req->up[i];
+    }
+    if (!normalize(f))
+        return fail(rc, RTP_ERANGE, "frame %llu: eye equals center",
+                    (unsigned long long)req->frame_id);
+    cross(f, up, r);
+    if (!normalize(r))
+        return fail(rc, RTP_ERANGE, "frame %llu: up parallel to the view",
+                    (unsigned long long)req->frame_id);
+    cross(r, f, u);
+    if (!(req->fov_deg > 0.0f && req->fov_deg < 180.0f))
+        return fail(rc, RTP_ERANGE, "frame %llu: fov %g",
+                    (unsigned long long)req->frame_id, (double)req->fov_deg);
+    a = tan(req->fov_deg * M_PI / 360.0);
+    aspect = (double)req->width / req->height;
+
+    for (int i = 0; i < 3; i++) {
+        uint32_t ro = req->region_origin[i], rs = req->region_size[i];
+        double s = rc->spacing[i];
+        uint32_t bo, bs;
+        if (rs == 0 || ro + rs > rc->vsizes[i])
+            return fail(rc, RTP_ERANGE,
+                        "frame %llu: region axis %d %u+%u outside volume %u",
+                        (unsigned long long)req->frame_id, i, ro, rs,
+                        rc->vsizes[i]);
+        if (object && assign) {
+            bo = assign->box[i];
+            bs = assign->box[3 + i];
+        } else if (object) {
+            bo = rc->ilo[i];
+            bs = rc->isize[i];
+        } else {
+            bo = ro;
+            bs = rs;
+        }
+        if (bo < ro)
+            bs = bo + bs > ro ? bo + bs - ro : 0, bo = ro;
+        if (bo + bs > ro + rs)
+            bs = bo < ro + rs ? ro + rs - bo : 0;
+        if (bs == 0)
+            return fail(rc, RTP_ERANGE,
+                        "frame %llu: brick axis %d outside region %u+%u",
+                        (unsigned long long)req->frame_id, i, ro, rs);
+        if (bo < rc->dlo[i] || bo + bs > rc->dlo[i] + rc->dsize[i])
+            return fail(rc, RTP_ERANGE,
+                        "frame %llu: axis %d needs voxels %u+%u but the brick "
+                        "holds %u+%u", (unsigned long long)req->frame_id, i,
+                        bo, bs, rc->dlo[i], rc->dsize[i]);
+        rlo[i] = (float)(ro * s);
+        rhi[i] = (float)((ro + rs) * s);
+        blo[i] = (float)(bo * s);
+        bhi[i] = (float)((bo + bs) * s);
+        olo[i] = bo == ro ? -1e30f : (float)bo;
+        ohi[i] = bo + bs == ro + rs ? 1e30f : (float)(bo + bs);
+        isp[i] = (float)(1.0 / s);
+        m[i] = 0.5 * (rlo[i] + (double)rhi[i]);
+        diag2 += ((double)rhi[i] - rlo[i]) * ((double)rhi[i] - rlo[i]);
+    }
+    rho = 0.5 * sqrt(diag2);
+    dist = sqrt((m[0] - eye[0]) * (m[0] - eye[0]) +
+                (m[1] - eye[1]) * (m[1] - eye[1]) +
+                (m[2] - eye[2]) * (m[2] - eye[2]));
+    iso_tex = ((req->iso - rc->offset) / rc->scale) * rc->norm;
+
+    if ((rcode = ensure_targets(rc, w, h, nlayers)))
+        return rcode;
+    bool skip = !(req->flags & RTP_FRAME_NO_SKIP);
+    if (skip && (rcode = upload_grid(rc, (float)iso_tex, &out->ms_skip)))
+        return rcode;
+
+    gl->UseProgram(rc->prog);
+    gl->Uniform3f(rc->u.u_eye, (float)eye[0], (float)eye[1], (float)eye[2]);
+    gl->Uniform3f(rc->u.u_f, (float)f[0], (float)f[1], (float)f[2]);
+    gl->Uniform3f(rc->u.u_ra, (float)(r[0] * aspect * a),
+                  (float)(r[1] * aspect * a), (float)(r[2] * aspect * a));
+    gl->Uniform3f(rc->u.u_ua, (float)(u[0] * a), (float)(u[1] * a),
+                  (float)(u[2] * a));
+    gl->Uniform2i(rc->u.u_img, (GLint)req->width, (GLint)req->height);
+    gl->Uniform2i(rc->u.u_tile, (GLint)x, (GLint)y);
+    gl->Uniform3f(rc->u.u_rlo, rlo[0], rlo[1], rlo[2]);
+    gl->Uniform3f(rc->u.u_rhi, rhi[0], rhi[1], rhi[2]);
+    gl->Uniform3f(rc->u.u_blo, blo[0], blo[1], blo[2]);
+    gl->Uniform3f(rc->u.u_bhi, bhi[0], bhi[1], bhi[2]);
+    gl->Uniform3f(rc->u.u_olo, olo[0], olo[1], olo[2]);
+    gl->Uniform3f(rc->u.u_ohi, ohi[0], ohi[1], ohi[2]);
+    gl->Uniform3f(rc->u.u_isp, isp[0], isp[1], isp[2]);
+    gl->Uniform3f(rc->u.u_dlo, (float)rc->dlo[0], (float)rc->dlo[1],
+                  (float)rc->dlo[2]);
+    gl->Uniform3f(rc->u.u_inv_dsize, 1.0f / (float)rc->dsize[0],
+                  1.0f / (float)rc->dsize[1], 1.0f / (float)rc->dsize[2]);
+    gl->Uniform1f(rc->u.u_step, req->step);
+    gl->Uniform1f(rc->u.u_iso, (float)iso_tex);
+    gl->Uniform1i(rc->u.u_first, (GLint)first);
+    gl->Uniform1i(rc->u.u_nlayers, (GLint)nlayers);
+    gl->Uniform1i(rc->u.u_shade, req->shade);
+    gl->Uniform1i(rc->u.u_cubic, req->filter != RTP_FILTER_TRILINEAR);
+    gl->Uniform1i(rc->u.u_skip, skip);
+    gl->Uniform1i(rc->u.u_count, rc->desc.count_fetches);
+    gl->Uniform1i(rc->u.u_vol, 0);
+    gl->Uniform1i(rc->u.u_grid, 1);
+    gl->Uniform3i(rc->u.u_gdim, (GLint)rc->skip.dims[0],
+                  (GLint)rc->skip.dims[1], (GLint)rc->skip.dims[2]);
+    gl->Uniform1f(rc->u.u_block, (float)rc->skip.block);
+    gl->Uniform1f(rc->u.u_D, (float)(0.1 * sqrt(diag2)));
+    gl->Uniform1f(rc->u.u_near, (float)fmax(dist - rho, 0.0));
+    gl->Uniform1f(rc->u.u_far, (float)(dist + rho));
+    gl->ActiveTexture(GL_TEXTURE0);
+    gl->BindTexture(GL_TEXTURE_3D, rc->vol_tex);
+    gl->ActiveTexture(GL_TEXTURE1);
+    gl->BindTexture(GL_TEXTURE_3D, rc->grid_tex);
+    gl->ActiveTexture(GL_TEXTURE0);
+
+    GLenum bufs[MAX_LAYERS];
+    for (uint32_t l = 0; l < MAX_LAYERS; l++)
+        bufs[l] = l < nlayers ? GL_COLOR_ATTACHMENT0 + l : GL_NONE;
+    gl->BindFramebuffer(GL_FRAMEBUFFER, rc->fbo);
+    gl->DrawBuffers((GLsizei)rc->fb_layers, bufs);
+    gl->Viewport(0, 0, (GLsizei)w, (GLsizei)h);
+    gl->BindVertexArray(rc->vao);
+    t0 = rtp_now_us();
+    gl->DrawArrays(GL_TRIANGLES, 0, 3);
+    gl->Finish();
+    out->ms_render = ms_since(t0);
+    if (gl->GetError() != GL_NO_ERROR)
+        return fail(rc, RTP_EGL, "frame %llu: draw failed",
+                    (unsigned long long)req->frame_id);
+
+    t0 = rtp_now_us();
+    size_t px = (size_t)w * h;
+    bool curv = req->shade == RTP_SHADE_CURV_RAW;
+    double fetches = 0.0;
+    gl->PixelStorei(GL_PACK_ALIGNMENT, 4);
+    for (uint32_t l = 0; l < nlayers; l++) {
+        const uint32_t *p = rc->rbuf;
+        uint8_t *bgr = rc->bgr + l * px * 3;
+        float *dep = rc->depth + l * px;
+        float *cv = rc->curv + l * px * 2;
+        gl->ReadBuffer(GL_COLOR_ATTACHMENT0 + l);
+        gl->ReadPixels(0, 0, (GLsizei)w, (GLsizei)h, GL_RGBA_INTEGER,
+                       GL_UNSIGNED_INT, rc->rbuf);
+        for (size_t i = 0; i < px; i++, p += 4) {
+            uint32_t c = p[3];
+            memcpy(&dep[i], &p[0], 4);
+            bgr[3 * i] = (uint8_t)(c & 0xff);
+            bgr[3 * i + 1] = (uint8_t)(c >> 8 & 0xff);
+            bgr[3 * i + 2] = (uint8_t)(c >> 16 & 0xff);
+            if (curv) {
+                memcpy(&cv[2 * i], &p[1], 4);
+                memcpy(&cv[2 * i + 1], &p[2], 4);
+            }
+            if (rc->desc.count_fetches && l == 0)
+                fetches += p[2];
+        }
+    }
+    if (gl->GetError() != GL_NO_ERROR)
+        return fail(rc, RTP_EGL, "frame %llu: readback failed",
+                    (unsigned long long)req->frame_id);
+    out->ms_readback = ms_since(t0);
+    out->x = x;
+    out->y = y;
+    out->w = w;
+    out->h = h;
+    out->nlayers = nlayers;
+    out->has_curv = curv;
+    out->bgr = rc->bgr;
+    out->depth = rc->depth;
+    out->curv = rc->curv;
+    out->fetches_per_pixel = rc->desc.count_fetches ? fetches / (double)px : 0;
+    out->ms_upload = rc->ms_upload;
+    out->ms_grid = rc->ms_grid;
+    return 0;
+}

@@ -1,0 +1,220 @@
+/* raycaster/skip: the empty-space skipping grid. At upload, min-max over
+ * blocks of B voxels covering every voxel the cubic support of any point of
+ * the block reaches; per isovalue, classify blocks (active / below / above)
+ * and compute each inactive block's Chebyshev distance to an active one. */
+#include <float.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "raycaster/skip.h"
+
+void rtp_skip_free(struct rtp_skip *s)
+{
+    free(s->mm);
+    free(s->cells);
+    free(s->row);
+    free(s->xmm);
+    memset(s, 0, sizeof *s);
+}
+
+/* One row of voxels as texture-unit floats. */
+static void load_row(float *out, const uint8_t *src, enum rtp_voxel type,
+                     uint32_t n, float norm)
+{
+    uint32_t i;
+    switch (type) {
+    case RTP_VOXEL_U8:
+        for (i = 0; i < n; i++)
+            out[i] = (float)src[i] * norm;
+        break;
+    case RTP_VOXEL_I8:
+        for (i = 0; i < n; i++)
+            out[i] = (float)(int8_t)src[i] * norm;
+        break;
+    case RTP_VOXEL_U16:
+        for (i = 0; i < n; i++) {
+            uint16_t v;
+            memcpy(&v, src + 2 * (size_t)i, 2);
+            out[i] = (float)v * norm;
+        }
+        break;
+    case RTP_VOXEL_I16:
+        for (i = 0; i < n; i++) {
+            int16_t v;
+            memcpy(&v, src + 2 * (size_t)i, 2);
+            out[i] = (float)v * norm;
+        }
+        break;
+    case RTP_VOXEL_F32:
+        memcpy(out, src, 4 * (size_t)n);
+        if (norm != 1.0f)
+            for (i = 0; i < n; i++)
+                out[i] *= norm;
+        break;
+    default:
+        memset(out, 0, 4 * (size_t)n);
+        break;
+    }
+}
+
+static inline uint32_t lo_of(uint32_t b, uint32_t B)
+{
+    return b * B >= 2 ? b * B - 2 : 0;
+}
+
+static inline uint32_t hi_of(uint32_t b, uint32_t B, uint32_t n)
+{
+    uint32_t h = (b + 1) * B + 1; /* closed block: support reaches hi + 2 */
+    return h < n - 1 ? h : n - 1;
+}
+
+static int grow(void **p, size_t *cap, size_t need)
+{
+    void *q;
+    if (need <= *cap)
+        return 0;
+    q = realloc(*p, need);
+    if (!q)
+        return RTP_ENOMEM;
+    *p = q;
+    *cap = need;
+    return 0;
+}
+
+int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type,
+                   size_t stride_y, size_t stride_z, const uint32_t size[3],
+                   uint32_t block, float norm)
+{
+    const uint8_t *base = voxels;
+    uint32_t B = block, X = size[0], Y = size[1], Z = size[2];
+    uint32_t gx = (X + B - 1) / B, gy = (Y + B - 1) / B, gz = (Z + B - 1) / B;
+    size_t nblocks = (size_t)gx * gy * gz;
+    float gmax = 0.0f;
+    int rc;
+
+    if ((rc = grow((void **)&s->mm, &s->mm_cap, nblocks * 2 * sizeof(float))) ||
+        (rc = grow((void **)&s->cells, &s->cells_cap, nblocks)) ||
+        (rc = grow((void **)&s->row, &s->row_cap, (size_t)X * sizeof(float))) ||
+        (rc = grow((void **)&s->xmm, &s->xmm_cap,
+                   (size_t)gx * Y * 2 * sizeof(float))))
+        return rc;
+    s->block = B;
+    s->dims[0] = gx;
+    s->dims[1] = gy;
+    s->dims[2] = gz;
+    s->iso_valid = false;
+    for (size_t i = 0; i < nblocks; i++) {
+        s->mm[2 * i] = FLT_MAX;
+        s->mm[2 * i + 1] = -FLT_MAX;
+    }
+    /* separable: per slice, min-max along x over each block's reach, then
+     * along y; every slice then widens the z-range of the blocks it feeds */
+    for (uint32_t z = 0; z < Z; z++) {
+        for (uint32_t y = 0; y < Y; y++) {
+            float *r = s->row;
+            load_row(r, base + z * stride_z + y * stride_y, type, X, norm);
+            for (uint32_t bx = 0; bx < gx; bx++) {
+                float mn = FLT_MAX, mx = -FLT_MAX;
+                for (uint32_t x = lo_of(bx, B); x <= hi_of(bx, B, X); x++) {
+                    mn = r[x] < mn ? r[x] : mn;
+                    mx = r[x] > mx ? r[x] : mx;
+                }
+                s->xmm[2 * ((size_t)y * gx + bx)] = mn;
+                s->xmm[2 * ((size_t)y * gx + bx) + 1] = mx;
+                if (fabsf(mn) > gmax)
+                    gmax = fabsf(mn);
+                if (fabsf(mx) > gmax)
+                    gmax = fabsf(mx);
+            }
+        }
+        /* blocks bz whose reach includes slice z */
+        uint32_t bz1 = (z + 2) / B;
+        uint32_t bz0 = bz1 >= 3 ? bz1 - 3 : 0;
+        for (uint32_t bz = bz0; bz <= bz1 && bz < gz; bz++) {
+            if (!(lo_of(bz, B) <= z && z <= hi_of(bz, B, Z)))
+                continue;
+            for (uint32_t by = 0; by < gy; by++) {
+                uint32_t y0 = lo_of(by, B), y1 = hi_of(by, B, Y);
+                float *cell = s->mm + 2 * (((size_t)bz * gy + by) * gx);
+                for (uint32_t bx = 0; bx < gx; bx++) {
+                    float mn = cell[2 * bx], mx = cell[2 * bx + 1];
+                    for (uint32_t y = y0; y <= y1; y++) {
+                        const float *m = s->xmm + 2 * ((size_t)y * gx + bx);
+                        mn = m[0] < mn ? m[0] : mn;
+                        mx = m[1] > mx ? m[1] : mx;
+                    }
+                    cell[2 * bx] = mn;
+                    cell[2 * bx + 1] = mx;
+                }
+            }
+        }
+    }
+    s->absmax = gmax;
+    return 0;
+}
+
+#define DIST_MAX 63u
+
+int rtp_skip_classify(struct rtp_skip *s, float iso)
+{
+    uint32_t gx = s->dims[0], gy = s->dims[1], gz = s->dims[2];
+    size_t n = (size_t)gx * gy * gz;
+    uint8_t *c = s->cells;
+    /* the 8-fetch filter rounds: keep a margin so a block whose range only
+     * touches the isovalue stays active */
+    float eps = 1e-5f * (fabsf(iso) > s->absmax ? fabsf(iso) : s->absmax) +
+                FLT_MIN;
+    s->nactive = 0;
+    for (size_t i = 0; i < n; i++) {
+        float mn = s->mm[2 * i], mx = s->mm[2 * i + 1];
+        uint8_t cls = RTP_SKIP_ACTIVE;
+        if (mx < iso - eps)
+            cls = RTP_SKIP_BELOW;
+        else if (mn > iso + eps)
+            cls = RTP_SKIP_ABOVE;
+        /* distance in the high 6 bits, class in the low 2 */
+        c[i] = cls == RTP_SKIP_ACTIVE ? 0 : (uint8_t)(DIST_MAX << 2 | cls);
+        s->nactive += cls == RTP_SKIP_ACTIVE;
+    }
+    /* two-pass chamfer with the 26-neighbourhood and unit weights: exact
+     * Chebyshev distance to the nearest active block, capped at DIST_MAX */
+    for (int pass = 0; pass < 2; pass++) {
+        int dir = pass == 0 ? 1 : -1;
+        for (uint32_t zi = 0; zi < gz; zi++) {
+            int z = pass == 0 ? (int)zi : (int)(gz - 1 - zi);
+            for (uint32_t yi = 0; yi < gy; yi++) {
+                int y = pass == 0 ? (int)yi : (int)(gy - 1 - yi);
+                for (uint32_t xi = 0; xi < gx; xi++) {
+                    int x = pass == 0 ? (int)xi : (int)(gx - 1 - xi);
+                    size_t i = ((size_t)z * gy + (size_t)y) * gx + (size_t)x;
+                    uint32_t d = c[i] >> 2;
+                    if (d <= 1)
+                        continue;
+                    /* neighbours already visited in this pass's order */
+                    for (int dz = -1; dz <= 0; dz++)
+                        for (int dy = -1; dy <= 1; dy++)
+                            for (int dx = -1; dx <= 1; dx++) {
+                                if (dz == 0 && (dy > 0 || (dy == 0 && dx >= 0)))
+                                    continue;
+                                int nz = z + dir * dz, ny = y + dir * dy,
+                                    nx = x + dir * dx;
+                                if (nz < 0 || ny < 0 || nx < 0 ||
+                                    nz >= (int)gz || ny >= (int)gy ||
+                                    nx >= (int)gx)
+                                    continue;
+                                size_t j = ((size_t)nz * gy + (size_t)ny) * gx +
+                                           (size_t)nx;
+                                uint32_t dn = (uint32_t)(c[j] >> 2) + 1;
+                                if (dn < d)
+                                    d = dn;
+                            }
+                    c[i] = (uint8_t)(d << 2 | (c[i] & 3u));
+                }
+            }
+        }
+    }
+    s->iso = iso;
+    s->iso_valid = true;
+    return 0;
+}

@@ -1,0 +1,43 @@
+/* raycaster/skip: min-max block grid for empty-space skipping (skip.c).
+ * Internal to the raycaster; the shader reads cells as an R8UI texture. */
+#ifndef RTP_RAYCASTER_SKIP_H
+#define RTP_RAYCASTER_SKIP_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "proto/proto.h"
+
+enum {
+    RTP_SKIP_ACTIVE = 0, /* may contain the isovalue: evaluate */
+    RTP_SKIP_BELOW = 1,  /* every point's value < iso */
+    RTP_SKIP_ABOVE = 2,  /* every point's value >= iso */
+};
+
+struct rtp_skip {
+    uint32_t block;   /* B, voxels */
+    uint32_t dims[3]; /* blocks per axis */
+    float *mm;        /* min, max per block (texture units) */
+    size_t mm_cap;
+    uint8_t *cells;   /* (distance << 2) | class per block */
+    size_t cells_cap;
+    float *row, *xmm; /* scratch of the build */
+    size_t row_cap, xmm_cap;
+    float absmax;     /* largest |value| of the brick */
+    float iso;        /* isovalue of cells */
+    bool iso_valid;
+    size_t nactive;
+};
+
+/* Builds the min-max grid over a box of size[] voxels (strides in bytes);
+ * norm converts a voxel to texture units. Buffers grow, never shrink. */
+int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type,
+                   size_t stride_y, size_t stride_z, const uint32_t size[3],
+                   uint32_t block, float norm);
+/* Classifies every block against iso (texture units) and computes the
+ * Chebyshev distances. */
+int rtp_skip_classify(struct rtp_skip *s, float iso);
+void rtp_skip_free(struct rtp_skip *s);
+
+#endif

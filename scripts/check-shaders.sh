@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# Validates every stage shader with glslangValidator after joining it the way
+# the runtime does (raycaster/render.c): "#version 450 core" (and 330 core),
+# then for a fragment or compute stage every shaders/lib/*.glsl in name order,
+# then the stage. Prints "ok - shader X (version)" per stage and version.
+# Usage: check-shaders.sh FILE...   (lib pieces among FILEs are joined)
+set -u
+if ! command -v glslangValidator >/dev/null; then
+    echo "not ok - glslangValidator not found (Debian package glslang-tools)"
+    exit 1
+fi
+tmp=$(mktemp -d /tmp/rtp-shaders.XXXXXX)
+trap 'rm -rf "$tmp"' EXIT
+stages=(); libs=()
+for f in "$@"; do
+    case $f in
+        */lib/*.glsl) libs+=("$f") ;;
+        *.vert|*.frag|*.comp) stages+=("$f") ;;
+    esac
+done
+mapfile -t libs < <(printf '%s\n' "${libs[@]}" | sort)
+rc=0
+for f in "${stages[@]}"; do
+    ext=${f##*.}
+    for ver in 450 330; do
+        [ "$ext" = comp ] && [ $ver = 330 ] && continue
+        j=$tmp/$(basename "${f%.*}").$ver.$ext
+        { echo "#version $ver core"
+          if [ "$ext" != vert ]; then cat "${libs[@]}"; fi
+          cat "$f"; } >"$j"
+        if log=$(glslangValidator "$j" 2>&1); then
+            echo "ok - shader $f ($ver core, libs: ${#libs[@]})"
+        else
+            echo "not ok - shader $f ($ver core)"
+            echo "$log" | sed 's/^/#   /'
+            rc=1
+        fi
+    done
+done
+[ ${#stages[@]} -gt 0 ] || { echo "not ok - no stage shaders given"; rc=1; }
+exit $rc

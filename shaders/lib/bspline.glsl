@@ -1,0 +1,127 @@
+// Cubic B-spline reconstruction through trilinear fetches (Sigg & Hadwiger,
+// GPU Gems 2 ch. 20; seed 2.1.4-2.1.5): value, gradient and Hessian from 8,
+// 3x8 and 3x12+3x8 fetches. Positions q are voxel coordinates relative to the
+// delivered box (texel j has its centre at j + 0.5).
+
+uniform sampler3D u_vol;
+uniform vec3 u_inv_dsize; // 1 / delivered box size (voxels)
+
+int rtp_nfetch = 0;
+
+float rtp_tex(vec3 tc)
+{
+    rtp_nfetch++;
+    return texture(u_vol, tc).r;
+}
+
+// Plain trilinear interpolation.
+float rtp_linear(vec3 q)
+{
+    return rtp_tex(q * u_inv_dsize);
+}
+
+// Per-axis fetch positions (texture coordinates) and weights of the two
+// linear fetches that make one 4-tap kernel: value (B-spline weights) and
+// first derivative (its derivative weights; they sum to zero).
+void rtp_bs_value(vec3 i, vec3 t, out vec3 p0, out vec3 p1, out vec3 g0)
+{
+    vec3 t2 = t * t, t3 = t2 * t;
+    vec3 w0 = (1.0 - 3.0 * t + 3.0 * t2 - t3) * (1.0 / 6.0);
+    vec3 w1 = (4.0 - 6.0 * t2 + 3.0 * t3) * (1.0 / 6.0);
+    vec3 w2 = (1.0 + 3.0 * t + 3.0 * t2 - 3.0 * t3) * (1.0 / 6.0);
+    vec3 w3 = t3 * (1.0 / 6.0);
+    g0 = w0 + w1;
+    p0 = (i - 0.5 + w1 / g0) * u_inv_dsize;
+    p1 = (i + 1.5 + w3 / (w2 + w3)) * u_inv_dsize;
+}
+
+void rtp_bs_deriv(vec3 i, vec3 t, out vec3 p0, out vec3 p1, out vec3 g0)
+{
+    vec3 t2 = t * t;
+    vec3 w1 = 1.5 * t2 - 2.0 * t;      // w0' = -(1-t)^2/2
+    vec3 w3 = 0.5 * t2;                // w2' = (1 + 2t - 3t^2)/2
+    g0 = t2 - t - 0.5;                 // w0' + w1' = -(w2' + w3')
+    p0 = (i - 0.5 + w1 / g0) * u_inv_dsize;
+    p1 = (i + 1.5 + w3 / (-g0)) * u_inv_dsize;
+}
+
+// sum over the 4 corners of (u, v) of wu * wv * T; a, b: u = 0, 1 at v = 0;
+// c, d: u = 0, 1 at v = 1.
+float rtp_sum4(vec3 a, vec3 b, vec3 c, vec3 d, vec2 wu, vec2 wv)
+{
+    return wv.x * (wu.x * rtp_tex(a) + wu.y * rtp_tex(b)) +
+           wv.y * (wu.x * rtp_tex(c) + wu.y * rtp_tex(d));
+}
+
+// sum over the 8 corners (X[a], Y[b], Z[c]) weighted WX[a] WY[b] WZ[c].
+float rtp_sum8(vec2 X, vec2 Y, vec2 Z, vec2 WX, vec2 WY, vec2 WZ)
+{
+    return WZ.x * rtp_sum4(vec3(X.x, Y.x, Z.x), vec3(X.y, Y.x, Z.x),
+                           vec3(X.x, Y.y, Z.x), vec3(X.y, Y.y, Z.x), WX, WY) +
+           WZ.y * rtp_sum4(vec3(X.x, Y.x, Z.y), vec3(X.y, Y.x, Z.y),
+                           vec3(X.x, Y.y, Z.y), vec3(X.y, Y.y, Z.y), WX, WY);
+}
+
+float rtp_cubic(vec3 q)
+{
+    vec3 c = q - 0.5;
+    vec3 i = floor(c);
+    vec3 p0, p1, g0;
+    rtp_bs_value(i, c - i, p0, p1, g0);
+    // mix keeps the partition of unity exact: g1 = 1 - g0
+    float z0 = mix(mix(rtp_tex(vec3(p1.x, p1.y, p0.z)),
+                       rtp_tex(vec3(p0.x, p1.y, p0.z)), g0.x),
+                   mix(rtp_tex(vec3(p1.x, p0.y, p0.z)),
+                       rtp_tex(vec3(p0.x, p0.y, p0.z)), g0.x), g0.y);
+    float z1 = mix(mix(rtp_tex(vec3(p1.x, p1.y, p1.z)),
+                       rtp_tex(vec3(p0.x, p1.y, p1.z)), g0.x),
+                   mix(rtp_tex(vec3(p1.x, p0.y, p1.z)),
+                       rtp_tex(vec3(p0.x, p0.y, p1.z)), g0.x), g0.y);
+    return mix(z1, z0, g0.z);
+}
+
+// Gradient (voxel units) and, when want_h, the Hessian (voxel units).
+void rtp_cubic_deriv(vec3 q, bool want_h, out vec3 g, out mat3 H)
+{
+    vec3 c = q - 0.5;
+    vec3 i = floor(c);
+    vec3 t = c - i;
+    vec3 v0, v1, vg, d0, d1, dg;
+    rtp_bs_value(i, t, v0, v1, vg);
+    rtp_bs_deriv(i, t, d0, d1, dg);
+    vec2 VX = vec2(v0.x, v1.x), VY = vec2(v0.y, v1.y), VZ = vec2(v0.z, v1.z);
+    vec2 DX = vec2(d0.x, d1.x), DY = vec2(d0.y, d1.y), DZ = vec2(d0.z, d1.z);
+    vec2 WVX = vec2(vg.x, 1.0 - vg.x), WVY = vec2(vg.y, 1.0 - vg.y),
+         WVZ = vec2(vg.z, 1.0 - vg.z);
+    vec2 WDX = vec2(dg.x, -dg.x), WDY = vec2(dg.y, -dg.y),
+         WDZ = vec2(dg.z, -dg.z);
+    g = vec3(rtp_sum8(DX, VY, VZ, WDX, WVY, WVZ),
+             rtp_sum8(VX, DY, VZ, WVX, WDY, WVZ),
+             rtp_sum8(VX, VY, DZ, WVX, WVY, WDZ));
+    H = mat3(0.0);
+    if (!want_h)
+        return;
+    // second derivative along an axis: L(x-1) - 2 L(x) + L(x+1), L linear
+    // in that axis, the B-spline along the two others
+    vec3 tq = q * u_inv_dsize;
+    vec3 e = u_inv_dsize;
+    float hxx = rtp_sum8(vec2(tq.x - e.x, tq.x + e.x), VY, VZ, vec2(1.0), WVY,
+                         WVZ) -
+                2.0 * rtp_sum4(vec3(tq.x, v0.y, v0.z), vec3(tq.x, v1.y, v0.z),
+                               vec3(tq.x, v0.y, v1.z), vec3(tq.x, v1.y, v1.z),
+                               WVY, WVZ);
+    float hyy = rtp_sum8(VX, vec2(tq.y - e.y, tq.y + e.y), VZ, WVX, vec2(1.0),
+                         WVZ) -
+                2.0 * rtp_sum4(vec3(v0.x, tq.y, v0.z), vec3(v1.x, tq.y, v0.z),
+                               vec3(v0.x, tq.y, v1.z), vec3(v1.x, tq.y, v1.z),
+                               WVX, WVZ);
+    float hzz = rtp_sum8(VX, VY, vec2(tq.z - e.z, tq.z + e.z), WVX, WVY,
+                         vec2(1.0)) -
+                2.0 * rtp_sum4(vec3(v0.x, v0.y, tq.z), vec3(v1.x, v0.y, tq.z),
+                               vec3(v0.x, v1.y, tq.z), vec3(v1.x, v1.y, tq.z),
+                               WVX, WVY);
+    float hxy = rtp_sum8(DX, DY, VZ, WDX, WDY, WVZ);
+    float hxz = rtp_sum8(DX, VY, DZ, WDX, WVY, WDZ);
+    float hyz = rtp_sum8(VX, DY, DZ, WVX, WDY, WDZ);
+    H = mat3(hxx, hxy, hxz, hxy, hyy, hyz, hxz, hyz, hzz);
+}

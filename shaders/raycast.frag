@@ -1,0 +1,203 @@
+// Isosurface ray casting (seed chapter 2, docs/CONVENTIONS.md): one ray per
+// pixel, slab test against the region, march on the region's sample grid,
+// min-max empty-space skipping, n-th crossing, regula falsi, shading. Each
+// layer output packs (depth, k1, k2 as float bits; colour 0x00RRGGBB).
+
+uniform vec3 u_eye, u_f, u_ra, u_ua; // ray basis: u_ra = (W/H) a r, u_ua = a u
+uniform ivec2 u_img;                 // whole image W, H
+uniform ivec2 u_tile;                // tile origin (pixels, y down)
+uniform vec3 u_rlo, u_rhi;           // region box (world)
+uniform vec3 u_blo, u_bhi;           // owned box clamped to the region (world)
+uniform vec3 u_olo, u_ohi;           // owned box (voxels; +-1e30 on region faces)
+uniform vec3 u_isp;                  // 1 / spacing
+uniform vec3 u_dlo;                  // delivered box origin (voxels)
+uniform float u_step;                // voxels
+uniform float u_iso;                 // texture units
+uniform int u_first;                 // first crossing written (1-based)
+uniform int u_nlayers;               // crossings written, 1..8
+uniform int u_shade;
+uniform int u_cubic;
+uniform int u_skip;
+uniform int u_count;                 // write the fetch count instead of k2
+uniform usampler3D u_grid;           // (distance << 2) | class per block
+uniform ivec3 u_gdim;
+uniform float u_block;
+uniform float u_D;                   // 0.1 |region diagonal|
+uniform float u_near, u_far;
+
+layout(location = 0) out uvec4 o_layer[8];
+
+vec3 g_d;
+
+float field_q(vec3 q)
+{
+    return u_cubic != 0 ? rtp_cubic(q) : rtp_linear(q);
+}
+
+float field_t(float t)
+{
+    return field_q((u_eye + t * g_d) * u_isp - u_dlo);
+}
+
+// Exit distance of the ray from the box [lo, hi] (world).
+float slab_exit(vec3 lo, vec3 hi, vec3 inv)
+{
+    vec3 ta = (lo - u_eye) * inv, tb = (hi - u_eye) * inv;
+    vec3 m = max(ta, tb);
+    return min(min(m.x, m.y), m.z);
+}
+
+float slab_entry(vec3 lo, vec3 hi, vec3 inv)
+{
+    vec3 ta = (lo - u_eye) * inv, tb = (hi - u_eye) * inv;
+    vec3 m = min(ta, tb);
+    return max(max(m.x, m.y), m.z);
+}
+
+uint pack_rgb(vec3 c)
+{
+    uvec3 u = uvec3(floor(clamp(c, 0.0, 1.0) * 255.0 + 0.5));
+    return (u.r << 16) | (u.g << 8) | u.b;
+}
+
+uvec4 shade_hit(float t)
+{
+    vec3 q = (u_eye + t * g_d) * u_isp - u_dlo;
+    bool want_h = u_shade >= RTP_SHADE_CURV_MEAN;
+    vec3 gv;
+    mat3 Hv;
+    rtp_cubic_deriv(q, want_h, gv, Hv);
+    vec3 g = gv * u_isp; // chain rule: d/dx = (1/s) d/dv
+    float gl = length(g);
+    vec3 n = gl > 0.0 ? -g / gl : -g_d;
+    vec2 k = vec2(0.0);
+    if (want_h) {
+        mat3 S = mat3(u_isp.x, 0.0, 0.0, 0.0, u_isp.y, 0.0, 0.0, 0.0, u_isp.z);
+        k = rtp_curvatures(g, S * Hv * S);
+    }
+    vec3 c = rtp_shade(u_shade, n, g_d, t, k, u_D, u_near, u_far);
+    return uvec4(floatBitsToUint(t), floatBitsToUint(k.x),
+                 floatBitsToUint(k.y), pack_rgb(c));
+}
+
+void main()
+{
+    uvec4 res[8];
+    uvec4 none = uvec4(0x7f800000u, 0u, 0u, 0u); // +inf depth
+    for (int l = 0; l < 8; l++)
+        res[l] = none;
+
+    vec2 pix = vec2(u_tile) + floor(gl_FragCoord.xy) + 0.5;
+    vec2 ndc = vec2(2.0 * pix.x / float(u_img.x) - 1.0,
+                    1.0 - 2.0 * pix.y / float(u_img.y));
+    g_d = normalize(u_f + ndc.x * u_ra + ndc.y * u_ua);
+    vec3 dsafe = mix(g_d, vec3(1e-30), lessThan(abs(g_d), vec3(1e-30)));
+    vec3 inv = 1.0 / dsafe;
+    float t_in = slab_entry(u_rlo, u_rhi, inv);
+    float t_out = slab_exit(u_rlo, u_rhi, inv);
+    float t0 = max(t_in, 0.0);
+    int layer = 0;
+    int count = 0;
+
+    if (t_out > t0) {
+        float dt = u_step / length(g_d * u_isp);
+        float tb_in = slab_entry(u_blo, u_bhi, inv);
+        float tb_out = min(slab_exit(u_blo, u_bhi, inv), t_out);
+        int k = max(int(floor((tb_in - t0) / dt)) - 1, 0);
+        bool prev_above = false; // k = 0: virtual predecessor below
+        bool prev_known = false; // prev_f valid
+        float prev_f = 0.0;
+        if (k > 0) {
+            prev_f = field_t(t0 + float(k - 1) * dt);
+            prev_above = prev_f >= u_iso;
+            prev_known = true;
+        }
+        bool seen = false;
+        float t = t0 + float(k) * dt;
+        while (t < t_out) {
+            vec3 v = (u_eye + t * g_d) * u_isp;
+            bool owned = all(greaterThanEqual(v, u_olo)) &&
+                         all(lessThan(v, u_ohi));
+            if (!owned && (seen || t > tb_out))
+                break;
+            seen = seen || owned;
+            vec3 q = v - u_dlo;
+            uint cls = 0u;
+            float dist = 0.0;
+            vec3 b = floor(q / u_block);
+            if (u_skip != 0 && all(greaterThanEqual(b, vec3(0.0))) &&
+                all(lessThan(b, vec3(u_gdim)))) {
+                uint gv = texelFetch(u_grid, ivec3(b), 0).r;
+                cls = gv & 3u;
+                dist = float(gv >> 2);
+            }
+            bool above;
+            float fv = 0.0;
+            bool fv_known = false;
+            if (cls != 0u) {
+                above = cls == 2u;
+            } else {
+                fv = field_q(q);
+                fv_known = true;
+                above = fv >= u_iso;
+            }
+            if (above && !prev_above && owned) {
+                count++;
+                if (count >= u_first) {
+                    float th = t;
+                    if (k > 0) {
+                        float ta = t0 + float(k - 1) * dt, tb = t;
+                        float fa = prev_known ? prev_f : field_t(ta);
+                        float fb = fv_known ? fv : field_q(q);
+                        for (int i = 0; i < 4; i++) {
+                            float tm = ta + (tb - ta) * (u_iso - fa) / (fb - fa);
+                            float fm = field_t(tm);
+                            if (fm < u_iso) {
+                                ta = tm;
+                                fa = fm;
+                            } else {
+                                tb = tm;
+                                fb = fm;
+                            }
+                        }
+                        th = fb == fa ? tb
+                                      : ta + (tb - ta) * (u_iso - fa) / (fb - fa);
+                    }
+                    res[layer] = shade_hit(th);
+                    layer++;
+                    if (layer >= u_nlayers)
+                        break;
+                }
+            }
+            if (cls != 0u) {
+                // every sample inside the cube of (2 dist - 1)^3 inactive
+                // blocks around b has this sign: jump to the first sample of
+                // the same grid past it (a small margin stays inside)
+                vec3 clo = ((b - (dist - 1.0)) * u_block + u_dlo) / u_isp;
+                vec3 chi = ((b + dist) * u_block + u_dlo) / u_isp;
+                float te = slab_exit(clo, chi, inv);
+                int kn = max(int(ceil((te - t0) / dt - 0.01)), k + 1);
+                prev_known = kn == k + 1 && fv_known;
+                prev_f = fv;
+                prev_above = above;
+                k = kn;
+            } else {
+                prev_f = fv;
+                prev_known = true;
+                prev_above = above;
+                k++;
+            }
+            t = t0 + float(k) * dt;
+        }
+    }
+    if (u_count != 0)
+        res[0].z = uint(rtp_nfetch);
+    o_layer[0] = res[0];
+    o_layer[1] = res[1];
+    o_layer[2] = res[2];
+    o_layer[3] = res[3];
+    o_layer[4] = res[4];
+    o_layer[5] = res[5];
+    o_layer[6] = res[6];
+    o_layer[7] = res[7];
+}
