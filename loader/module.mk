@@ -42,3 +42,6 @@ CHECK_SCRIPTS += $(sort $(wildcard tests/loader/*.sh))
 BENCH_SCRIPTS += tests/bench/loader.sh
 
 -include tests/fuzz/fuzz.mk
+
+# keep test objects between builds (they are intermediate in the chain)
+.SECONDARY: $(call obj-of,$(loader_TESTS) tests/loader/util.c)

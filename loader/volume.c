@@ -36,7 +36,7 @@ const char *rtp_volume_bytes_str(uint64_t n, char buf[32])
     }
     if (u == 0)
         snprintf(buf, 32, "%llu bytes", (unsigned long long)n);
-    else if (v < 10.0 && v != floor(v))
+    else if (v < 10.0)
         snprintf(buf, 32, "%.1f %s", v, unit[u]);
     else
         snprintf(buf, 32, "%.0f %s", v, unit[u]);

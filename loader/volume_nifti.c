@@ -1,6 +1,7 @@
 /* loader/volume_nifti: NIfTI-1 and NIfTI-2 (.nii, .nii.gz, .hdr/.img)
  * through nifticlib. The header is read alone and checked against the
- * image file; uncompressed data is mapped, gzip'd data read by nifticlib. */
+ * image file; uncompressed data is mapped, gzip'd data inflated with zlib
+ * into one buffer of exactly the header's size. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -8,8 +9,87 @@
 #include <sys/stat.h>
 
 #include <nifti2_io.h>
+#include <zlib.h>
 
 #include "loader/loader.h"
+
+/* sizeof_hdr of a (possibly gzip'd) header file: 348, 540 or 0. */
+static int header_size(const char *path)
+{
+    uint8_t b[4];
+    gzFile g = gzopen(path, "rb");
+    if (!g)
+        return 0;
+    int n = gzread(g, b, 4);
+    gzclose(g);
+    if (n != 4)
+        return 0;
+    uint32_t le = (uint32_t)b[0] | (uint32_t)b[1] << 8 | (uint32_t)b[2] << 16 |
+                  (uint32_t)b[3] << 24;
+    uint32_t be = __builtin_bswap32(le);
+    return le == 540 || be == 540 ? 540 : le == 348 || be == 348 ? 348 : 0;
+}
+
+/* Inflates exactly nbytes after offset from a gzip'd image file into a new
+ * buffer (out->heap_), in the file's byte order. A short or corrupt stream
+ * is an error; bytes after nbytes are never read. */
+static int read_gz(const char *iname, uint64_t offset, uint64_t nbytes,
+                   const struct rtp_volume_read_opts *o,
+                   struct rtp_volume *out, struct rtp_diag *diag)
+{
+    char b1[32];
+    int rc = 0;
+    gzFile g = gzopen(iname, "rb");
+    if (!g)
+        return rtp_diag_set(diag, RTP_EIO, "%s: cannot open", iname);
+    gzbuffer(g, 1u << 17);
+    uint8_t *buf = malloc(nbytes ? (size_t)nbytes : 1);
+    if (!buf) {
+        rc = rtp_diag_set(diag, RTP_ENOMEM, "%s: no memory for %s", iname,
+                          rtp_volume_bytes_str(nbytes, b1));
+        goto out_close;
+    }
+    uint64_t skipped = 0;
+    uint8_t scratch[4096];
+    while (skipped < offset) {
+        uint64_t want = offset - skipped;
+        unsigned chunk = want > sizeof scratch ? (unsigned)sizeof scratch
+                                               : (unsigned)want;
+        int n = gzread(g, scratch, chunk);
+        if (n <= 0)
+            break;
+        skipped += (uint64_t)n;
+    }
+    uint64_t got = 0;
+    while (skipped == offset && got < nbytes) {
+        uint64_t want = nbytes - got;
+        unsigned chunk = want > (1u << 24) ? (1u << 24) : (unsigned)want;
+        int n = gzread(g, buf + got, chunk);
+        if (n <= 0)
+            break;
+        got += (uint64_t)n;
+        if (o && o->progress)
+            o->progress(o->progress_user, (double)got / (double)nbytes);
+    }
+    if (got != nbytes) {
+        int zerr = 0;
+        const char *why = gzerror(g, &zerr);
+        rc = rtp_diag_set(diag, RTP_EFORMAT,
+                          "%s: gzip data truncated or corrupt (%s): got %llu "
+                          "of %llu bytes at vox_offset %llu",
+                          iname, zerr != Z_OK && why ? why : "stream ends early",
+                          (unsigned long long)got, (unsigned long long)nbytes,
+                          (unsigned long long)offset);
+        free(buf);
+        goto out_close;
+    }
+    out->heap_ = buf;
+    out->data = buf;
+    out->nbytes = nbytes;
+out_close:
+    gzclose(g);
+    return rc;
+}
 
 static enum rtp_voxel voxel_of(int dt)
 {
@@ -125,24 +205,17 @@ int rtp_volume_read_nifti(const char *path,
                                                    b3));
             goto out_free;
         }
-        if (nifti_image_load(nim) < 0 || !nim->data) {
-            rc = rtp_diag_set(diag, RTP_EFORMAT,
-                              "%s: gzip data truncated or corrupt: wanted %s "
-                              "at vox_offset %lld",
-                              path, rtp_volume_bytes_str(need, b1),
-                              (long long)nim->iname_offset);
+        rc = read_gz(iname, (uint64_t)nim->iname_offset, need, o, out,
+                     diag);
+        if (rc)
             goto out_free;
-        }
-        out->heap_ = nim->data; /* nifticlib allocates with calloc */
-        nim->data = NULL;
-        out->data = out->heap_;
-        out->nbytes = need;
-        out->big_endian = false; /* nifticlib swapped it to this host */
+        out->big_endian = rtp_voxel_size(out->type) > 1 &&
+                          nim->byteorder == 2 /* MSB_FIRST */;
     }
     snprintf(out->format, sizeof out->format, "%s",
-             nim->nifti_type >= NIFTI_FTYPE_NIFTI2_1 ? "nifti2"
-             : nim->nifti_type == NIFTI_FTYPE_ANALYZE ? "analyze"
-                                                      : "nifti1");
+             nim->nifti_type == NIFTI_FTYPE_ANALYZE ? "analyze"
+             : header_size(path) == 540             ? "nifti2"
+                                                    : "nifti1");
 out_free:
     if (nim)
         nifti_image_free(nim);
