@@ -79,7 +79,7 @@ int rtp_phantom_truth(const struct rtp_phantom_desc *desc,
     }
     double smax = fmax(t->spacing[0], fmax(t->spacing[1], t->spacing[2]));
     t->edge = desc->edge ? desc->edge
-              : desc->kind == RTP_PHANTOM_HEAD ? 2.0 * min3(t->spacing)
+              : desc->kind == RTP_PHANTOM_HEAD ? 1.5 * min3(t->spacing)
                                               : 3.0 * smax;
     if (!isfinite(t->edge) || t->edge <= 0)
         return rtp_diag_set(diag, RTP_EINVAL, "phantom: edge = %g is not > 0",
@@ -137,13 +137,19 @@ static double inside(double d, double w)
     return 0.5 - 0.5 * tanh(d / w);
 }
 
-/* Approximate signed distance to the ellipsoid k*A around c. */
+/* Signed distance to the ellipsoid k*A around the centre, to first order:
+ * (rho - k) / |grad rho| with rho = |q / A|. */
 static double ell_dist(const double q[3], const double A[3], double k)
 {
-    double r2 = 0;
-    for (int a = 0; a < 3; a++)
+    double r2 = 0, g2 = 0;
+    for (int a = 0; a < 3; a++) {
         r2 += (q[a] / A[a]) * (q[a] / A[a]);
-    return (sqrt(r2) - k) * min3(A);
+        g2 += (q[a] / (A[a] * A[a])) * (q[a] / (A[a] * A[a]));
+    }
+    double rho = sqrt(r2);
+    if (g2 <= 0)
+        return -k * min3(A);
+    return (rho - k) * rho / sqrt(g2);
 }
 
 static double head_eval(const struct rtp_phantom_truth *t, const double p[3])
@@ -159,7 +165,7 @@ static double head_eval(const struct rtp_phantom_truth *t, const double p[3])
     double v = RTP_HEAD_AIR;
     v += inside(ell_dist(q, A, 1.00), w) * (RTP_HEAD_SKIN - RTP_HEAD_AIR);
     v += inside(ell_dist(q, A, 0.93), w) * (RTP_HEAD_BONE - RTP_HEAD_SKIN);
-    v += inside(ell_dist(q, A, 0.85), w) * (RTP_HEAD_BRAIN - RTP_HEAD_BONE);
+    v += inside(ell_dist(q, A, 0.83), w) * (RTP_HEAD_BRAIN - RTP_HEAD_BONE);
     /* two ventricles left and right of the centre */
     double V[3] = {0.08 * A[0], 0.25 * A[1], 0.12 * A[2]};
     for (int s = -1; s <= 1; s += 2) {

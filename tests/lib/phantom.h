@@ -42,7 +42,7 @@ struct rtp_phantom_desc {
                          * smallest box extent */
     double tube;        /* torus tube radius r; 0: 0.1 L */
     double edge;        /* tanh width w (world); 0: 3 * largest spacing
-                         * (head: 2 * smallest spacing). Steeper edges alias:
+                         * (head: 1.5 * smallest spacing). Steeper edges alias:
                          * at w = 2 voxels the B-spline curvature of a sphere
                          * is off by 5% along the diagonals. */
     uint32_t nshells;   /* shells; 0: 3 (at most RTP_PHANTOM_SHELLS_MAX) */

@@ -1,0 +1,406 @@
+/* rtp-phantom's writers: the seed's raw format, plain raw, NRRD (attached
+ * or detached, raw or gzip) and NIfTI-1 (nifticlib). Every file is written
+ * to a temporary name in the same folder and renamed into place. */
+#include "tools/phantom/phantom_tool.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+#include <zlib.h>
+
+#include <nifti2_io.h>
+
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
+#error "rtp-phantom writes little-endian voxels from memory as they are"
+#endif
+
+static bool ends_with(const char *s, const char *suffix)
+{
+    size_t n = strlen(s), m = strlen(suffix);
+    return n > m && strcmp(s + n - m, suffix) == 0;
+}
+
+enum rtp_phantom_format rtp_phantom_format_of(const char *path)
+{
+    if (!path)
+        return RTP_PFMT_UNKNOWN;
+    if (ends_with(path, ".dat"))
+        return RTP_PFMT_DAT;
+    if (ends_with(path, ".raw"))
+        return RTP_PFMT_RAW;
+    if (ends_with(path, ".nrrd"))
+        return RTP_PFMT_NRRD;
+    if (ends_with(path, ".nhdr"))
+        return RTP_PFMT_NHDR;
+    if (ends_with(path, ".nii.gz"))
+        return RTP_PFMT_NIIGZ;
+    if (ends_with(path, ".nii"))
+        return RTP_PFMT_NII;
+    return RTP_PFMT_UNKNOWN;
+}
+
+/* ---- atomic files ------------------------------------------------------ */
+
+struct afile {
+    char tmp[4096];
+    const char *path;
+    int fd;
+    gzFile gz;
+};
+
+/* Opens a temporary file beside path; suffix (may be "") ends its name. */
+static int afile_open(struct afile *f, const char *path, const char *suffix,
+                      struct rtp_diag *diag)
+{
+    f->path = path;
+    f->gz = NULL;
+    f->fd = -1;
+    int n = snprintf(f->tmp, sizeof f->tmp, "%s.tmp-XXXXXX%s", path, suffix);
+    if (n < 0 || (size_t)n >= sizeof f->tmp)
+        return rtp_diag_set(diag, RTP_EINVAL, "%s: path too long", path);
+    f->fd = mkstemps(f->tmp, (int)strlen(suffix));
+    if (f->fd < 0)
+        return rtp_diag_set(diag, RTP_EIO, "%s: cannot create %s: %s", path,
+                            f->tmp, strerror(errno));
+    if (fchmod(f->fd, 0644) < 0) {
+        /* harmless: the file keeps mkstemp's 0600 */
+    }
+    return 0;
+}
+
+static int afile_gzip(struct afile *f, struct rtp_diag *diag)
+{
+    int fd2 = dup(f->fd);
+    if (fd2 < 0)
+        return rtp_diag_set(diag, RTP_ESYS, "%s: dup: %s", f->path,
+                            strerror(errno));
+    f->gz = gzdopen(fd2, "wb6");
+    if (!f->gz) {
+        close(fd2);
+        return rtp_diag_set(diag, RTP_ENOMEM, "%s: gzdopen failed", f->path);
+    }
+    return 0;
+}
+
+static int afile_write(struct afile *f, const void *buf, size_t len,
+                       struct rtp_diag *diag)
+{
+    const uint8_t *p = buf;
+    while (len > 0) {
+        size_t chunk = len > ((size_t)1 << 30) ? ((size_t)1 << 30) : len;
+        if (f->gz) {
+            int w = gzwrite(f->gz, p, (unsigned)chunk);
+            if (w <= 0)
+                return rtp_diag_set(diag, RTP_EIO, "%s: gzip write failed",
+                                    f->path);
+            chunk = (size_t)w;
+        } else {
+            ssize_t w = write(f->fd, p, chunk);
+            if (w < 0 && errno == EINTR)
+                continue;
+            if (w <= 0)
+                return rtp_diag_set(diag, RTP_EIO, "%s: write: %s", f->path,
+                                    w < 0 ? strerror(errno) : "no progress");
+            chunk = (size_t)w;
+        }
+        p += chunk;
+        len -= chunk;
+    }
+    return 0;
+}
+
+/* Flushes, closes and renames into place (ok) or removes the temp file. */
+static int afile_close(struct afile *f, bool ok, struct rtp_diag *diag)
+{
+    int rc = 0;
+    if (f->gz) {
+        if (gzclose(f->gz) != Z_OK && ok)
+            rc = rtp_diag_set(diag, RTP_EIO, "%s: gzip close failed",
+                              f->path);
+        f->gz = NULL;
+    }
+    if (f->fd >= 0) {
+        if (close(f->fd) < 0 && ok && rc == 0)
+            rc = rtp_diag_set(diag, RTP_EIO, "%s: close: %s", f->path,
+                              strerror(errno));
+        f->fd = -1;
+    }
+    if (ok && rc == 0 && rename(f->tmp, f->path) < 0)
+        rc = rtp_diag_set(diag, RTP_EIO, "%s: rename from %s: %s", f->path,
+                          f->tmp, strerror(errno));
+    if (!ok || rc < 0)
+        unlink(f->tmp);
+    return rc;
+}
+
+/* ---- formats ----------------------------------------------------------- */
+
+static int write_dat(const char *path, const struct rtp_phantom_truth *t,
+                     enum rtp_voxel type, const void *vox, size_t nbytes,
+                     struct rtp_diag *diag)
+{
+    uint8_t hdr[7];
+    for (int a = 0; a < 3; a++) {
+        if (t->sizes[a] > 65535)
+            return rtp_diag_set(diag, RTP_EINVAL,
+                                "%s: sizes[%d] = %u does not fit the seed "
+                                "format's u16", path, a, t->sizes[a]);
+        hdr[2 * a] = (uint8_t)(t->sizes[a] & 0xff);
+        hdr[2 * a + 1] = (uint8_t)(t->sizes[a] >> 8);
+    }
+    hdr[6] = type == RTP_VOXEL_U8 ? 8 : 16;
+    struct afile f;
+    int rc = afile_open(&f, path, "", diag);
+    if (rc < 0)
+        return rc;
+    rc = afile_write(&f, hdr, sizeof hdr, diag);
+    if (rc == 0)
+        rc = afile_write(&f, vox, nbytes, diag);
+    int rc2 = afile_close(&f, rc == 0, diag);
+    return rc < 0 ? rc : rc2;
+}
+
+static int write_raw(const char *path, const void *vox, size_t nbytes,
+                     bool gzip, struct rtp_diag *diag)
+{
+    struct afile f;
+    int rc = afile_open(&f, path, "", diag);
+    if (rc < 0)
+        return rc;
+    if (gzip)
+        rc = afile_gzip(&f, diag);
+    if (rc == 0)
+        rc = afile_write(&f, vox, nbytes, diag);
+    int rc2 = afile_close(&f, rc == 0, diag);
+    return rc < 0 ? rc : rc2;
+}
+
+static const char *nrrd_type(enum rtp_voxel type)
+{
+    switch (type) {
+    case RTP_VOXEL_U8: return "uchar";
+    case RTP_VOXEL_U16: return "ushort";
+    case RTP_VOXEL_I16: return "short";
+    case RTP_VOXEL_F32: return "float";
+    default: return NULL;
+    }
+}
+
+static int nrrd_header(char *buf, size_t cap, const struct rtp_phantom_truth *t,
+                       enum rtp_voxel type, bool gzip, const char *datafile)
+{
+    int n = snprintf(buf, cap,
+                     "NRRD0004\n"
+                     "# rtp-phantom %s\n"
+                     "type: %s\n"
+                     "dimension: 3\n"
+                     "sizes: %u %u %u\n"
+                     "spacings: %.17g %.17g %.17g\n"
+                     "centers: cell cell cell\n"
+                     "%s"
+                     "encoding: %s\n"
+                     "%s%s%s"
+                     "\n",
+                     rtp_phantom_kind_name(t->kind), nrrd_type(type),
+                     t->sizes[0], t->sizes[1], t->sizes[2], t->spacing[0],
+                     t->spacing[1], t->spacing[2],
+                     rtp_voxel_size(type) > 1 ? "endian: little\n" : "",
+                     gzip ? "gzip" : "raw", datafile ? "data file: " : "",
+                     datafile ? datafile : "", datafile ? "\n" : "");
+    return n < 0 || (size_t)n >= cap ? -1 : n;
+}
+
+static int write_nrrd(const char *path, bool detached,
+                      const struct rtp_phantom_truth *t, enum rtp_voxel type,
+                      const void *vox, size_t nbytes, bool gzip,
+                      struct rtp_diag *diag)
+{
+    char hdr[1024], data[4096];
+    int rc = 0;
+    if (detached) {
+        /* NAME.nhdr -> NAME.raw[.gz], named relative to the header */
+        size_t stem = strlen(path) - strlen(".nhdr");
+        int n = snprintf(data, sizeof data, "%.*s.raw%s", (int)stem, path,
+                         gzip ? ".gz" : "");
+        if (n < 0 || (size_t)n >= sizeof data)
+            return rtp_diag_set(diag, RTP_EINVAL, "%s: path too long", path);
+        const char *dbase = strrchr(data, '/');
+        dbase = dbase ? dbase + 1 : data;
+        if (nrrd_header(hdr, sizeof hdr, t, type, gzip, dbase) < 0)
+            return rtp_diag_set(diag, RTP_EINVAL, "%s: header too long",
+                                path);
+        rc = write_raw(data, vox, nbytes, gzip, diag);
+        if (rc < 0)
+            return rc;
+        return write_raw(path, hdr, strlen(hdr), false, diag);
+    }
+    if (nrrd_header(hdr, sizeof hdr, t, type, gzip, NULL) < 0)
+        return rtp_diag_set(diag, RTP_EINVAL, "%s: header too long", path);
+    struct afile f;
+    rc = afile_open(&f, path, "", diag);
+    if (rc < 0)
+        return rc;
+    rc = afile_write(&f, hdr, strlen(hdr), diag);
+    if (rc == 0 && gzip)
+        rc = afile_gzip(&f, diag);
+    if (rc == 0)
+        rc = afile_write(&f, vox, nbytes, diag);
+    int rc2 = afile_close(&f, rc == 0, diag);
+    return rc < 0 ? rc : rc2;
+}
+
+static int write_nifti(const char *path, bool gz,
+                       const struct rtp_phantom_truth *t, enum rtp_voxel type,
+                       void *vox, struct rtp_diag *diag)
+{
+    int dt = type == RTP_VOXEL_U8    ? DT_UINT8
+             : type == RTP_VOXEL_U16 ? DT_UINT16
+             : type == RTP_VOXEL_I16 ? DT_INT16
+                                     : DT_FLOAT32;
+    int64_t dims[8] = {3, t->sizes[0], t->sizes[1], t->sizes[2], 1, 1, 1, 1};
+    struct afile f;
+    int rc = afile_open(&f, path, gz ? ".nii.gz" : ".nii", diag);
+    if (rc < 0)
+        return rc;
+    close(f.fd); /* nifticlib opens the name itself */
+    f.fd = -1;
+    nifti_image *nim = nifti_make_new_nim(dims, dt, 0);
+    if (!nim) {
+        rc = rtp_diag_set(diag, RTP_ENOMEM, "%s: nifti_make_new_nim failed",
+                          path);
+        goto out_tmp;
+    }
+    nim->nifti_type = NIFTI_FTYPE_NIFTI1_1;
+    nim->dx = nim->pixdim[1] = t->spacing[0];
+    nim->dy = nim->pixdim[2] = t->spacing[1];
+    nim->dz = nim->pixdim[3] = t->spacing[2];
+    nim->xyz_units = NIFTI_UNITS_MM;
+    snprintf(nim->descrip, sizeof nim->descrip, "rtp-phantom %s",
+             rtp_phantom_kind_name(t->kind));
+    if (nifti_set_filenames(nim, f.tmp, 0, 1) != 0) {
+        rc = rtp_diag_set(diag, RTP_EIO, "%s: nifti_set_filenames(%s) failed",
+                          path, f.tmp);
+        goto out_nim;
+    }
+    nim->data = vox;
+    nifti_image_write(nim);
+    nim->data = NULL;
+    struct stat st;
+    size_t want = 352 + (size_t)t->sizes[0] * t->sizes[1] * t->sizes[2] *
+                            rtp_voxel_size(type);
+    if (stat(f.tmp, &st) < 0 || (!gz && (size_t)st.st_size < want) ||
+        st.st_size == 0)
+        rc = rtp_diag_set(diag, RTP_EIO, "%s: nifticlib wrote no complete "
+                          "file %s", path, f.tmp);
+out_nim:
+    nifti_image_free(nim);
+out_tmp: {
+    int rc2 = afile_close(&f, rc == 0, diag);
+    return rc < 0 ? rc : rc2;
+}
+}
+
+/* ---- run --------------------------------------------------------------- */
+
+int rtp_phantom_tool_run(const struct rtp_phantom_tool_desc *d,
+                         struct rtp_diag *diag)
+{
+    enum rtp_voxel type = d->type ? d->type : RTP_VOXEL_U16;
+    enum rtp_phantom_format fmt = rtp_phantom_format_of(d->out);
+    struct rtp_phantom_truth t;
+    int rc;
+    if (!d->out)
+        return rtp_diag_set(diag, RTP_EINVAL, "--out is required");
+    if (fmt == RTP_PFMT_UNKNOWN)
+        return rtp_diag_set(diag, RTP_EINVAL,
+                            "%s: unknown extension (want .dat, .raw, .nrrd, "
+                            ".nhdr, .nii or .nii.gz)", d->out);
+    if (type != RTP_VOXEL_U8 && type != RTP_VOXEL_U16 &&
+        type != RTP_VOXEL_I16 && type != RTP_VOXEL_F32)
+        return rtp_diag_set(diag, RTP_EINVAL,
+                            "--type %s: want u8, u16, i16 or f32",
+                            rtp_voxel_name(type) ? rtp_voxel_name(type) : "?");
+    if (fmt == RTP_PFMT_DAT && type != RTP_VOXEL_U8 && type != RTP_VOXEL_U16)
+        return rtp_diag_set(diag, RTP_EINVAL,
+                            "%s: --type %s: the seed's raw format (.dat) "
+                            "holds u8 or u16 only", d->out,
+                            rtp_voxel_name(type));
+    if (d->gzip && fmt != RTP_PFMT_NRRD && fmt != RTP_PFMT_NHDR)
+        return rtp_diag_set(diag, RTP_EINVAL,
+                            "%s: --gzip applies to .nrrd and .nhdr (use "
+                            ".nii.gz for gzip'd NIfTI)", d->out);
+    if ((rc = rtp_phantom_truth(&d->phantom, &t, diag)) < 0)
+        return rc;
+    double lo = t.lo, hi = t.hi;
+    if (d->have_range) {
+        lo = d->range[0];
+        hi = d->range[1];
+        if (!(hi > lo) || !isfinite(lo) || !isfinite(hi))
+            return rtp_diag_set(diag, RTP_EINVAL,
+                                "--range %g,%g: want LO < HI, finite", lo, hi);
+    } else if (t.kind == RTP_PHANTOM_HEAD && type == RTP_VOXEL_U16) {
+        hi = 65535.0; /* the CT values as they are */
+    } else if (t.kind == RTP_PHANTOM_HEAD && type == RTP_VOXEL_I16) {
+        hi = 32767.0;
+    }
+    float *v = rtp_phantom_make(&d->phantom, &t, diag);
+    if (!v)
+        return RTP_ENOMEM;
+    size_t n = (size_t)t.sizes[0] * t.sizes[1] * t.sizes[2];
+    size_t nbytes = n * rtp_voxel_size(type);
+    void *vox = type == RTP_VOXEL_F32 ? (void *)v : malloc(nbytes);
+    if (!vox) {
+        rc = rtp_diag_set(diag, RTP_ENOMEM, "%s: %zu bytes of voxels",
+                          d->out, nbytes);
+        goto out_free;
+    }
+    if (type != RTP_VOXEL_F32 &&
+        (rc = rtp_phantom_convert(v, n, type, lo, hi, vox)) < 0) {
+        rtp_diag_set(diag, rc, "%s: convert to %s", d->out,
+                     rtp_voxel_name(type));
+        goto out_vox;
+    }
+    switch (fmt) {
+    case RTP_PFMT_DAT:
+        rc = write_dat(d->out, &t, type, vox, nbytes, diag);
+        break;
+    case RTP_PFMT_RAW:
+        rc = write_raw(d->out, vox, nbytes, false, diag);
+        break;
+    case RTP_PFMT_NRRD:
+    case RTP_PFMT_NHDR:
+        rc = write_nrrd(d->out, fmt == RTP_PFMT_NHDR, &t, type, vox, nbytes,
+                        d->gzip, diag);
+        break;
+    default:
+        rc = write_nifti(d->out, fmt == RTP_PFMT_NIIGZ, &t, type, vox, diag);
+        break;
+    }
+    if (rc == 0 && !d->quiet) {
+        double tmax = type == RTP_VOXEL_U8 ? 255 : type == RTP_VOXEL_U16
+                                                       ? 65535
+                                                       : 32767;
+        double k = type == RTP_VOXEL_F32 ? 1.0 : tmax / (hi - lo);
+        double o = type == RTP_VOXEL_F32 ? 0.0 : lo;
+        printf("%s: %s %ux%ux%u %s spacing %g,%g,%g; ", d->out,
+               rtp_phantom_kind_name(t.kind), t.sizes[0], t.sizes[1],
+               t.sizes[2], rtp_voxel_name(type), t.spacing[0], t.spacing[1],
+               t.spacing[2]);
+        if (t.kind == RTP_PHANTOM_HEAD)
+            printf("iso skin %g, skull %g (stored units)\n",
+                   (RTP_HEAD_ISO_SKIN - o) * k, (RTP_HEAD_ISO_SKULL - o) * k);
+        else
+            printf("iso %g (stored units)\n", (t.iso - o) * k);
+    }
+out_vox:
+    if (vox != (void *)v)
+        free(vox);
+out_free:
+    free(v);
+    return rc;
+}
