@@ -35,4 +35,4 @@ $(BIN)/rtp-gui-png: $(BUILD)/tests/gui/png_tool.o
 	@mkdir -p $(dir $@)
 	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PKG_PNG)
 
-CHECK_SCRIPTS += tests/gui/gui.sh
+CHECK_SCRIPTS += tests/gui/gui.sh tests/gui/gui_pipeline.sh

@@ -81,6 +81,9 @@ struct gui {
     uint64_t last_frame_us, last_alive_us;
     uint64_t frames_shown, reqs_sent;
     uint32_t lowres_w, lowres_h; /* size of the last preview requested */
+    struct { uint64_t id, t_us; bool lowres; } sent[16]; /* recent requests */
+    float lat_ms[2][8]; /* recent latencies: [0] full, [1] previews */
+    int nlat[2], lat_pos[2];
     char errmsg[256];
     uint64_t errmsg_us;
 
@@ -421,7 +424,6 @@ static void fill_view(const struct gui *g, struct rtp_view *v, bool lowres)
     v->step = g->d.step;
     memcpy(v->region_origin, g->origin, sizeof v->region_origin);
     memcpy(v->region_size, g->size, sizeof v->region_size);
-    v->deadline_ms = g->d.deadline_ms;
 }
 
 static void trace_req(struct gui *g, const struct rtp_view *v, uint64_t id)
@@ -451,6 +453,30 @@ static void trace_req(struct gui *g, const struct rtp_view *v, uint64_t id)
     fflush(g->trace);
 }
 
+static int cmp_f(const void *a, const void *b)
+{
+    float x = *(const float *)a, y = *(const float *)b;
+    return (x > y) - (x < y);
+}
+
+/* Compositor deadline when --deadline-ms is not given: 4x the median
+ * latency of recent frames of the same kind (preview or full), within
+ * 0.5..10 s; 3 s before any came back. A slow pipeline is not a broken
+ * one: only a missing rank should make a frame degraded. */
+static uint32_t deadline_for(const struct gui *g, bool lowres)
+{
+    int k = lowres ? 1 : 0, n = g->nlat[k];
+    float v[8];
+    if (g->d.deadline_ms)
+        return g->d.deadline_ms;
+    if (!n)
+        return 3000;
+    memcpy(v, g->lat_ms[k], (size_t)n * sizeof v[0]);
+    qsort(v, (size_t)n, sizeof v[0], cmp_f);
+    float ms = 4.0f * v[n / 2];
+    return (uint32_t)(ms < 500.0f ? 500.0f : ms > 10000.0f ? 10000.0f : ms);
+}
+
 static bool interacting(const struct gui *g, uint64_t now)
 {
     return g->drag != DRAG_NONE || now - g->last_wheel_us < 200000u;
@@ -469,6 +495,7 @@ static void maybe_submit(struct gui *g, uint64_t now)
     if (!rtp_driver_can_submit(g->drv))
         return;
     fill_view(g, &v, lowres);
+    v.deadline_ms = deadline_for(g, lowres);
     int rc = rtp_driver_submit(g->drv, &v, &id, &diag);
     if (rc == RTP_ETIMEOUT)
         return;
@@ -477,6 +504,9 @@ static void maybe_submit(struct gui *g, uint64_t now)
         g->dirty = false;
         return;
     }
+    g->sent[id % 16].id = id;
+    g->sent[id % 16].t_us = now;
+    g->sent[id % 16].lowres = lowres;
     g->reqs_sent++;
     g->dirty = false;
     g->last_lowres = lowres;
@@ -504,6 +534,15 @@ static void take_frame(struct gui *g, uint64_t now)
     } else {
         glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, (GLsizei)f->width,
                         (GLsizei)f->height, GL_BGR, GL_UNSIGNED_BYTE, f->bgr);
+    }
+    if (g->sent[f->frame_id % 16].id == f->frame_id &&
+        !(f->flags & RTP_FRAME_DEGRADED)) {
+        int k = g->sent[f->frame_id % 16].lowres ? 1 : 0;
+        g->lat_ms[k][g->lat_pos[k]] =
+            (float)(now - g->sent[f->frame_id % 16].t_us) * 1e-3f;
+        g->lat_pos[k] = (g->lat_pos[k] + 1) % 8;
+        if (g->nlat[k] < 8)
+            g->nlat[k]++;
     }
     g->have_frame = true;
     g->shown_id = f->frame_id;

@@ -16,7 +16,7 @@ cleanup() {
     for p in $VIEW_PID $FAKE_PID $XVFB_PID; do
         wait "$p" 2>/dev/null
     done
-    rm -rf "$T"
+    [ -n "${KEEP:-}" ] || rm -rf "$T"
 }
 trap cleanup EXIT
 

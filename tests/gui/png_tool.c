@@ -1,7 +1,8 @@
 /* tests/gui/png_tool: small PNG checks for the GUI tests (no imagemagick):
  *   png_tool size A            -> "W H"
  *   png_tool diff A B [X Y W H] -> pixels that differ (in the rectangle)
- *   png_tool pixel A X Y       -> "R G B" */
+ *   png_tool pixel A X Y       -> "R G B"
+ *   png_tool unlike A X Y W H  -> pixels in the rectangle unlike its first */
 #include <png.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -50,6 +51,26 @@ int main(int argc, char **argv)
         free(pa);
         return 0;
     }
+    if (argc == 7 && !strcmp(argv[1], "unlike")) {
+        if (!(pa = load(argv[2], &a)))
+            return 1;
+        long x0 = atol(argv[3]), y0 = atol(argv[4]), n = 0;
+        long x1 = x0 + atol(argv[5]), y1 = y0 + atol(argv[6]);
+        if (x0 < 0 || y0 < 0 || x1 > (long)a.width || y1 > (long)a.height || x1 <= x0 ||
+            y1 <= y0) {
+            fprintf(stderr, "png_tool: rectangle outside %ux%u\n", a.width, a.height);
+            free(pa);
+            return 1;
+        }
+        const unsigned char *ref = pa + 3 * ((size_t)y0 * a.width + (size_t)x0);
+        for (long y = y0; y < y1; y++)
+            for (long x = x0; x < x1; x++)
+                if (memcmp(pa + 3 * ((size_t)y * a.width + (size_t)x), ref, 3))
+                    n++;
+        printf("%ld\n", n);
+        free(pa);
+        return 0;
+    }
     if ((argc == 4 || argc == 8) && !strcmp(argv[1], "diff")) {
         if (!(pa = load(argv[2], &a)))
             return 1;
@@ -81,6 +102,7 @@ int main(int argc, char **argv)
         free(pb);
         return 0;
     }
-    fprintf(stderr, "usage: png_tool size A | diff A B [X Y W H] | pixel A X Y\n");
+    fprintf(stderr, "usage: png_tool size A | diff A B [X Y W H] | pixel A X Y | "
+                    "unlike A X Y W H\n");
     return 2;
 }
