@@ -101,6 +101,9 @@ struct rtp_rc_out {
 int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
                   const struct rtp_assign *assign, struct rtp_rc_out *out);
 
+/* Turns the fetch counter on or off (see rtp_rc_desc.count_fetches). */
+void rtp_rc_set_count(struct rtp_rc *rc, bool on);
+
 /* Texel format of the last upload ("r16", "r16 (from u8)", "r8", "r32f"). */
 const char *rtp_rc_texture_format(const struct rtp_rc *rc);
 

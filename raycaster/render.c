@@ -67,6 +67,11 @@ static int fail(struct rtp_rc *rc, int code, const char *fmt, ...)
 
 const char *rtp_rc_error(const struct rtp_rc *rc) { return rc->err; }
 
+void rtp_rc_set_count(struct rtp_rc *rc, bool on)
+{
+    rc->desc.count_fetches = on;
+}
+
 const char *rtp_rc_texture_format(const struct rtp_rc *rc)
 {
     return rc->fmt ? rc->fmt : "none";

@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Bench of one ray caster (in-process, OSMesa/llvmpipe): fps at 512^2 and
+# 800^2 on the 256x256x128 head phantom (u8 as the loader serves by default,
+# and u16) and on ch2.nii.gz when mricron-data is installed; Phong and
+# curvature, cubic and trilinear, with and without skipping; fetches per
+# pixel; upload / grid / render / readback; new-isovalue latency; peak RSS.
+set -u
+root=$(cd "$(dirname "$0")/../.." && pwd)
+bin=${RTP_BIN:-$root/bin}
+export RTP_TMP=${RTP_TMP:-$(mktemp -d /tmp/rtp-bench.XXXXXX)}
+args=()
+ch2=/usr/share/mricron/templates/ch2.nii.gz
+[ -r "$ch2" ] && args+=(--nifti "$ch2")
+echo "raycaster bench on $(nproc) cores, load: $(cut -d' ' -f1-3 /proc/loadavg)"
+"$bin/rc-bench" "${args[@]}"

@@ -1,0 +1,386 @@
+/* tests/bench/raycaster_bench: frames per second of the in-process ray
+ * caster on the 256x256x128 head phantom (u8 and u16) and on a NIfTI file
+ * (ch2) if given: shading, filter, skipping; fetches per pixel; where the
+ * time goes; new-isovalue latency; peak RSS of a fresh render process. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <nifti2_io.h>
+
+#include "raycaster/raycaster.h"
+#include "tests/lib/phantom.h"
+
+struct vol {
+    const char *name;
+    enum rtp_voxel type;
+    uint32_t sizes[3];
+    float spacing[3];
+    void *vox;
+    double scale, offset, iso, iso2;
+};
+
+static struct rtp_rc *make_rc(bool count)
+{
+    struct rtp_rc_desc d;
+    struct rtp_diag diag = {{0}};
+    struct rtp_rc *rc;
+    memset(&d, 0, sizeof d);
+    d.count_fetches = count;
+    rc = rtp_rc_create(&d, &diag);
+    if (!rc) {
+        fprintf(stderr, "rc-bench: %s\n", diag.msg);
+        exit(1);
+    }
+    return rc;
+}
+
+static void frame(struct rtp_frame_req *fr, const struct vol *v, uint32_t w,
+                  uint32_t h, double angle, enum rtp_shade shade,
+                  enum rtp_filter filter, bool skip, double iso)
+{
+    double c[3], ext = 0;
+    memset(fr, 0, sizeof *fr);
+    for (int a = 0; a < 3; a++) {
+        c[a] = 0.5 * v->sizes[a] * v->spacing[a];
+        ext = fmax(ext, 2 * c[a]);
+        fr->center[a] = (float)c[a];
+    }
+    /* front view (+y, where the phantom's face is), turning about z;
+     * the head fills most of the image */
+    double dist = 1.25 * ext;
+    fr->eye[0] = (float)(c[0] + dist * sin(angle));
+    fr->eye[1] = (float)(c[1] + dist * cos(angle));
+    fr->eye[2] = (float)(c[2] + 0.25 * dist);
+    fr->up[2] = 1.0f;
+    fr->fov_deg = 40.0f;
+    fr->width = w;
+    fr->height = h;
+    fr->iso = (float)iso;
+    fr->nth = 1;
+    fr->shade = (uint8_t)shade;
+    fr->filter = (uint8_t)filter;
+    fr->decomp = RTP_DECOMP_SCREEN;
+    fr->flags = skip ? 0 : RTP_FRAME_NO_SKIP;
+    fr->step = 0.5f;
+    memcpy(fr->region_size, v->sizes, sizeof fr->region_size);
+    fr->nassign = 1;
+    fr->assign[0].box[2] = w;
+    fr->assign[0].box[3] = h;
+}
+
+static int upload(struct rtp_rc *rc, const struct vol *v)
+{
+    uint32_t o[3] = {0, 0, 0};
+    int r = rtp_rc_upload(rc, v->vox, v->type, o, v->sizes, o, v->sizes,
+                          v->sizes, v->spacing, v->scale, v->offset);
+    if (r)
+        fprintf(stderr, "rc-bench: upload %s: %s\n", v->name,
+                rtp_rc_error(rc));
+    return r;
+}
+
+static void bench_case(struct rtp_rc *rc, struct rtp_rc *rcc,
+                       const struct vol *v, uint32_t size, const char *label,
+                       enum rtp_shade shade, enum rtp_filter filter, bool skip,
+                       int nframes)
+{
+    struct rtp_frame_req fr;
+    struct rtp_rc_out out;
+    double render = 0, readback = 0, fpp = 0;
+    int n = 0;
+    frame(&fr, v, size, size, 0.0, shade, filter, skip, v->iso);
+    if (rtp_rc_render(rc, &fr, NULL, &out)) { /* warm-up, grid upload */
+        fprintf(stderr, "rc-bench: %s\n", rtp_rc_error(rc));
+        return;
+    }
+    for (int i = 0; i < nframes; i++) {
+        frame(&fr, v, size, size, 0.05 * i, shade, filter, skip, v->iso);
+        if (rtp_rc_render(rc, &fr, NULL, &out))
+            break;
+        render += out.ms_render + out.ms_skip;
+        readback += out.ms_readback;
+        n++;
+    }
+    if (rcc) {
+        frame(&fr, v, size, size, 0.0, shade, filter, skip, v->iso);
+        if (rtp_rc_render(rcc, &fr, NULL, &out) == 0)
+            fpp = out.fetches_per_pixel;
+    }
+    if (n == 0)
+        return;
+    render /= n;
+    readback /= n;
+    printf("| %-10s | %4u^2 | %-22s | %7.1f | %8.2f | %6.2f | %7.1f |\n",
+           v->name, size, label, 1000.0 / (render + readback), render,
+           readback, fpp);
+    fflush(stdout);
+}
+
+static void iso_latency(struct rtp_rc *rc, const struct vol *v, uint32_t size)
+{
+    struct rtp_frame_req fr;
+    struct rtp_rc_out out;
+    double worst = 0, sum = 0, skip = 0;
+    int n = 0;
+    for (int i = 0; i < 6; i++) {
+        double iso = i % 2 ? v->iso2 : v->iso;
+        frame(&fr, v, size, size, 0.0, RTP_SHADE_PHONG, RTP_FILTER_CUBIC,
+              true, iso + 1e-3 * i * fabs(v->iso)); /* every one new */
+        uint64_t t0 = rtp_now_us();
+        if (rtp_rc_render(rc, &fr, NULL, &out))
+            return;
+        double ms = (double)(rtp_now_us() - t0) / 1000.0;
+        if (i == 0)
+            continue;
+        worst = fmax(worst, ms);
+        sum += ms;
+        skip += out.ms_skip;
+        n++;
+    }
+    printf("%s %u^2: new isovalue -> new image: mean %.1f ms, worst %.1f ms "
+           "(of which classification + grid upload %.1f ms)\n",
+           v->name, size, sum / n, worst, skip / n);
+}
+
+static void *head(enum rtp_voxel type, struct vol *v)
+{
+    struct rtp_phantom_desc pd;
+    struct rtp_phantom_truth t;
+    struct rtp_diag diag = {{0}};
+    float *f;
+    size_t n;
+    memset(&pd, 0, sizeof pd);
+    pd.kind = RTP_PHANTOM_HEAD;
+    f = rtp_phantom_make(&pd, &t, &diag);
+    if (!f) {
+        fprintf(stderr, "rc-bench: phantom: %s\n", diag.msg);
+        exit(1);
+    }
+    memset(v, 0, sizeof *v);
+    v->type = type;
+    for (int a = 0; a < 3; a++) {
+        v->sizes[a] = t.sizes[a];
+        v->spacing[a] = (float)t.spacing[a];
+    }
+    n = (size_t)v->sizes[0] * v->sizes[1] * v->sizes[2];
+    v->vox = malloc(n * rtp_voxel_size(type));
+    if (!v->vox ||
+        rtp_phantom_convert(f, n, type, t.lo, t.hi, v->vox))
+        exit(1);
+    v->scale = (t.hi - t.lo) / (type == RTP_VOXEL_U8 ? 255.0 : 65535.0);
+    v->offset = t.lo;
+    v->iso = RTP_HEAD_ISO_SKIN;
+    v->iso2 = RTP_HEAD_ISO_SKULL;
+    v->name = type == RTP_VOXEL_U8 ? "head u8" : "head u16";
+    free(f);
+    return v->vox;
+}
+
+/* ch2.nii.gz: read with nifticlib, quantized to u8 over its range. */
+static bool nifti(const char *path, struct vol *v)
+{
+    nifti_image *nim = nifti_image_read(path, 1);
+    size_t n;
+    double lo = INFINITY, hi = -INFINITY;
+    if (!nim || nim->ndim < 3) {
+        fprintf(stderr, "rc-bench: %s: not a 3D NIfTI volume\n", path);
+        return false;
+    }
+    memset(v, 0, sizeof *v);
+    v->name = "ch2 u8";
+    v->type = RTP_VOXEL_U8;
+    v->sizes[0] = (uint32_t)nim->nx;
+    v->sizes[1] = (uint32_t)nim->ny;
+    v->sizes[2] = (uint32_t)nim->nz;
+    v->spacing[0] = nim->dx > 0 ? (float)nim->dx : 1.0f;
+    v->spacing[1] = nim->dy > 0 ? (float)nim->dy : 1.0f;
+    v->spacing[2] = nim->dz > 0 ? (float)nim->dz : 1.0f;
+    n = (size_t)nim->nx * nim->ny * nim->nz;
+    double *tmp = malloc(n * sizeof(double));
+    v->vox = malloc(n);
+    if (!tmp || !v->vox)
+        exit(1);
+    for (size_t i = 0; i < n; i++) {
+        double x;
+        switch (nim->datatype) {
+        case DT_UINT8: x = ((uint8_t *)nim->data)[i]; break;
+        case DT_INT16: x = ((int16_t *)nim->data)[i]; break;
+        case DT_UINT16: x = ((uint16_t *)nim->data)[i]; break;
+        case DT_FLOAT32: x = ((float *)nim->data)[i]; break;
+        default: x = 0; break;
+        }
+        tmp[i] = x;
+        lo = fmin(lo, x);
+        hi = fmax(hi, x);
+    }
+    if (!(hi > lo))
+        hi = lo + 1;
+    for (size_t i = 0; i < n; i++)
+        ((uint8_t *)v->vox)[i] =
+            (uint8_t)lround((tmp[i] - lo) / (hi - lo) * 255.0);
+    v->scale = (hi - lo) / 255.0;
+    v->offset = lo;
+    v->iso = lo + 0.30 * (hi - lo);
+    v->iso2 = lo + 0.45 * (hi - lo);
+    free(tmp);
+    nifti_image_free(nim);
+    return true;
+}
+
+static long vm_hwm_kb(void)
+{
+    FILE *f = fopen("/proc/self/status", "r");
+    char line[256];
+    long kb = -1;
+    if (!f)
+        return -1;
+    while (fgets(line, sizeof line, f))
+        if (sscanf(line, "VmHWM: %ld", &kb) == 1)
+            break;
+    fclose(f);
+    return kb;
+}
+
+/* A fresh process that reads a raw u8/u16 file, uploads it, frees it and
+ * renders a few frames: the peak RSS of one raycaster. */
+static int rss_child(const char *path, const char *type, uint32_t X,
+                     uint32_t Y, uint32_t Z, uint32_t size)
+{
+    struct vol v;
+    FILE *f = fopen(path, "rb");
+    memset(&v, 0, sizeof v);
+    v.type = strcmp(type, "u8") == 0 ? RTP_VOXEL_U8 : RTP_VOXEL_U16;
+    v.sizes[0] = X;
+    v.sizes[1] = Y;
+    v.sizes[2] = Z;
+    v.spacing[0] = v.spacing[1] = v.spacing[2] = 1.0f;
+    size_t n = (size_t)X * Y * Z * rtp_voxel_size(v.type);
+    v.vox = malloc(n);
+    if (!f || !v.vox || fread(v.vox, 1, n, f) != n) {
+        fprintf(stderr, "rc-bench: %s: cannot read %zu bytes\n", path, n);
+        return 1;
+    }
+    fclose(f);
+    v.scale = 4095.0 / (v.type == RTP_VOXEL_U8 ? 255.0 : 65535.0);
+    v.iso = RTP_HEAD_ISO_SKIN;
+    v.name = type;
+    struct rtp_rc *rc = make_rc(false);
+    if (upload(rc, &v))
+        return 1;
+    free(v.vox);
+    struct rtp_frame_req fr;
+    struct rtp_rc_out out;
+    for (int i = 0; i < 3; i++) {
+        frame(&fr, &v, size, size, 0.1 * i,
+              i == 2 ? RTP_SHADE_CURV_RAW : RTP_SHADE_PHONG, RTP_FILTER_CUBIC,
+              true, v.iso);
+        if (rtp_rc_render(rc, &fr, NULL, &out))
+            return 1;
+    }
+    printf("peak RSS of one renderer (%s volume %ux%ux%u, %u^2, phong + "
+           "curv-raw): %.1f MB\n", type, X, Y, Z, size,
+           (double)vm_hwm_kb() / 1024.0);
+    rtp_rc_destroy(&rc);
+    return 0;
+}
+
+static void run_volume(const struct vol *v, const uint32_t *sizes,
+                       int nsizes, int nframes)
+{
+    struct rtp_rc *rc = make_rc(false), *rcc = make_rc(true);
+    struct rtp_rc_out out;
+    if (upload(rc, v) || upload(rcc, v))
+        exit(1);
+    struct rtp_frame_req fr;
+    frame(&fr, v, 64, 64, 0, RTP_SHADE_PHONG, RTP_FILTER_CUBIC, true, v->iso);
+    rtp_rc_render(rc, &fr, NULL, &out);
+    printf("%s %ux%ux%u (%s): texture upload %.1f ms, min-max grid build "
+           "%.1f ms\n", v->name, v->sizes[0], v->sizes[1], v->sizes[2],
+           rtp_rc_texture_format(rc), out.ms_upload, out.ms_grid);
+    printf("| volume     | image  | mode                   |     fps | "
+           "render ms | read ms | fetch/px |\n");
+    printf("|------------|--------|------------------------|---------|"
+           "----------|---------|----------|\n");
+    for (int s = 0; s < nsizes; s++) {
+        uint32_t z = sizes[s];
+        bench_case(rc, rcc, v, z, "phong cubic skip", RTP_SHADE_PHONG,
+                   RTP_FILTER_CUBIC, true, nframes);
+        bench_case(rc, rcc, v, z, "phong cubic noskip", RTP_SHADE_PHONG,
+                   RTP_FILTER_CUBIC, false, nframes);
+        bench_case(rc, rcc, v, z, "phong trilinear skip", RTP_SHADE_PHONG,
+                   RTP_FILTER_TRILINEAR, true, nframes);
+        bench_case(rc, rcc, v, z, "phong trilinear noskip", RTP_SHADE_PHONG,
+                   RTP_FILTER_TRILINEAR, false, nframes);
+        bench_case(rc, rcc, v, z, "curv-mean cubic skip", RTP_SHADE_CURV_MEAN,
+                   RTP_FILTER_CUBIC, true, nframes);
+        bench_case(rc, rcc, v, z, "curv-raw cubic skip", RTP_SHADE_CURV_RAW,
+                   RTP_FILTER_CUBIC, true, nframes);
+        bench_case(rc, rcc, v, z, "curv-mean cubic noskip",
+                   RTP_SHADE_CURV_MEAN, RTP_FILTER_CUBIC, false, nframes);
+    }
+    iso_latency(rc, v, sizes[0]);
+    rtp_rc_destroy(&rc);
+    rtp_rc_destroy(&rcc);
+}
+
+int main(int argc, char **argv)
+{
+    uint32_t sizes[2] = {512, 800};
+    int nsizes = 2, nframes = 5;
+    const char *nii = NULL, *quick = getenv("RTP_BENCH_QUICK");
+    struct vol v;
+
+    if (argc >= 8 && strcmp(argv[1], "--rss-child") == 0)
+        return rss_child(argv[2], argv[3], (uint32_t)atoi(argv[4]),
+                         (uint32_t)atoi(argv[5]), (uint32_t)atoi(argv[6]),
+                         (uint32_t)atoi(argv[7]));
+    for (int i = 1; i < argc; i++) {
+        if (strcmp(argv[i], "--nifti") == 0 && i + 1 < argc)
+            nii = argv[++i];
+        else if (strcmp(argv[i], "--frames") == 0 && i + 1 < argc)
+            nframes = atoi(argv[++i]);
+        else if (strcmp(argv[i], "--only512") == 0)
+            nsizes = 1;
+        else {
+            fprintf(stderr, "usage: rc-bench [--nifti FILE] [--frames N] "
+                    "[--only512] | --rss-child RAW u8|u16 X Y Z SIZE\n");
+            return 2;
+        }
+    }
+    if (quick && *quick)
+        nsizes = 1, nframes = 2;
+    for (int t = 0; t < 2; t++) {
+        head(t == 0 ? RTP_VOXEL_U8 : RTP_VOXEL_U16, &v);
+        run_volume(&v, sizes, nsizes, nframes);
+        if (t == 0) {
+            /* RSS of a fresh process with this volume */
+            char path[256], cmd[512];
+            const char *tmp = getenv("RTP_TMP");
+            snprintf(path, sizeof path, "%s/rc-bench-head.u8",
+                     tmp && *tmp ? tmp : "/tmp");
+            FILE *f = fopen(path, "wb");
+            if (f) {
+                fwrite(v.vox, 1, (size_t)v.sizes[0] * v.sizes[1] * v.sizes[2],
+                       f);
+                fclose(f);
+                snprintf(cmd, sizeof cmd, "'%s' --rss-child '%s' u8 %u %u %u 512",
+                         argv[0], path, v.sizes[0], v.sizes[1], v.sizes[2]);
+                if (system(cmd) != 0)
+                    fprintf(stderr, "rc-bench: RSS child failed\n");
+                unlink(path);
+            }
+        }
+        free(v.vox);
+    }
+    if (nii) {
+        if (nifti(nii, &v)) {
+            run_volume(&v, sizes, nsizes, nframes);
+            free(v.vox);
+        }
+    }
+    return 0;
+}
