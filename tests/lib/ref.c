@@ -578,13 +578,13 @@ int rtp_ref_desc_from_frame_req(struct rtp_ref_desc *out,
         return rtp_diag_set(diag, RTP_EINVAL, "ref: VOLUME_INFO scale = %g",
                             vi->scale);
     double iso = ((double)fr->iso - vi->offset) / vi->scale;
-    if (vi->served_type != RTP_VOXEL_F32) {
-        if (vi->served_bits < 1 || vi->served_bits > 32)
-            return rtp_diag_set(diag, RTP_EINVAL,
-                                "ref: VOLUME_INFO served_bits = %u",
-                                vi->served_bits);
-        iso /= ldexp(1.0, vi->served_bits) - 1.0;
-    }
+    enum rtp_voxel st = (enum rtp_voxel)vi->served_type;
+    double div = rtp_ref_norm_divisor(st);
+    if (div == 0)
+        return rtp_diag_set(diag, RTP_EINVAL,
+                            "ref: VOLUME_INFO served_type = %u",
+                            vi->served_type);
+    iso /= div;
     out->iso = iso;
     out->nth = fr->nth;
     out->step = fr->step;
@@ -604,6 +604,56 @@ int rtp_ref_desc_from_frame_req(struct rtp_ref_desc *out,
             out->brick_origin[a] = fr->assign[i].box[a];
             out->brick_size[a] = fr->assign[i].box[3 + a];
         }
+    }
+    return 0;
+}
+
+double rtp_ref_norm_divisor(enum rtp_voxel type)
+{
+    switch (type) {
+    case RTP_VOXEL_U8: return 255.0;
+    case RTP_VOXEL_U16: return 65535.0;
+    case RTP_VOXEL_I8: return 127.0;
+    case RTP_VOXEL_I16: return 32767.0;
+    case RTP_VOXEL_F32: return 1.0;
+    default: return 0.0;
+    }
+}
+
+int rtp_ref_normalize(const void *vox, enum rtp_voxel type, size_t n,
+                      float *out)
+{
+    double div = rtp_ref_norm_divisor(type);
+    if (div == 0)
+        return RTP_EINVAL;
+    for (size_t i = 0; i < n; i++) {
+        double v;
+        switch (type) {
+        case RTP_VOXEL_U8: v = ((const uint8_t *)vox)[i]; break;
+        case RTP_VOXEL_I8: v = ((const int8_t *)vox)[i]; break;
+        case RTP_VOXEL_U16: {
+            uint16_t x;
+            memcpy(&x, (const uint8_t *)vox + 2 * i, 2);
+            v = x;
+            break;
+        }
+        case RTP_VOXEL_I16: {
+            int16_t x;
+            memcpy(&x, (const uint8_t *)vox + 2 * i, 2);
+            v = x;
+            break;
+        }
+        default: {
+            float x;
+            memcpy(&x, (const uint8_t *)vox + 4 * i, 4);
+            v = x;
+            break;
+        }
+        }
+        v /= div;
+        if (type == RTP_VOXEL_I8 || type == RTP_VOXEL_I16)
+            v = v < -1.0 ? -1.0 : v;
+        out[i] = (float)v;
     }
     return 0;
 }

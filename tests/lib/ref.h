@@ -120,8 +120,21 @@ void rtp_ref_layers(const struct rtp_ref_desc *d,
                     const struct rtp_ref_pixel *px, uint32_t nlayers,
                     uint8_t *bgr, float *depth, float *curv);
 
+/* Served voxels (x fastest, little-endian in memory) to the floats the
+ * shaders see: u8/u16 v / (2^bits - 1) (UNORM textures), i8/i16
+ * v / (2^(bits-1) - 1) (SNORM, clamped at -1), f32 as is. Returns 0 or
+ * RTP_EINVAL for an unknown type. */
+int rtp_ref_normalize(const void *vox, enum rtp_voxel type, size_t n,
+                      float *out);
+
+/* The divisor rtp_ref_normalize uses for type: 255, 65535, 127, 32767, or
+ * 1 for f32 (0 for an unknown type). */
+double rtp_ref_norm_divisor(enum rtp_voxel type);
+
 /* A desc from a FRAME_REQ and VOLUME_INFO: camera, size, iso normalized
- * ((iso - offset)/scale, / (2^served_bits - 1) unless served f32), nth,
+ * ((iso - offset)/scale / rtp_ref_norm_divisor(served_type): what a
+ * UNORM/SNORM texture of that type gives the shader; served_bits is not
+ * used, the loader serves full-width types), nth,
  * step, shade, filter, region; for decomp object the brick of `rank` from
  * the assignment table. Returns 0 or RTP_EINVAL (rank not assigned). */
 int rtp_ref_desc_from_frame_req(struct rtp_ref_desc *out,

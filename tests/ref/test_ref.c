@@ -416,6 +416,74 @@ static void test_render_sphere(void)
     free(v);
 }
 
+/* Every shading mode at the sphere's centre pixel, against the formulas of
+ * CONVENTIONS.md with the analytic normal -d and curvature 1/R. */
+static void test_shading(void)
+{
+    struct rtp_phantom_desc pd = {.kind = RTP_PHANTOM_SPHERE,
+                                  .sizes = {40, 40, 32},
+                                  .spacing = {1.0, 1.0, 1.25},
+                                  .radius = 12.0};
+    struct rtp_phantom_truth t;
+    struct rtp_diag diag = {{0}};
+    float *v = rtp_phantom_make(&pd, &t, &diag);
+    struct rtp_ref_volume vol = volume_of(v, &t);
+    struct rtp_ref_desc d;
+    memset(&d, 0, sizeof d);
+    camera_at(&d, &t, 70, 25);
+    d.width = d.height = 33;
+    d.iso = 0.5;
+    double f[3];
+    rtp_ref_ray(&d, 16, 16, f);
+    double diag_len = sqrt(40.0 * 40 * 3), D = 0.1 * diag_len;
+    double x = D / t.radius, tt = 70 - t.radius;
+    double nearv = 70 - 0.5 * diag_len, farv = 70 + 0.5 * diag_len;
+    const double white[3] = {0.87, 0.87, 0.87}, red[3] = {0.71, 0.02, 0.15};
+    struct {
+        enum rtp_shade s;
+        double rgb[3];
+    } want[6];
+    int nw = 0;
+    want[nw].s = RTP_SHADE_NORMALS;
+    for (int a = 0; a < 3; a++)
+        want[nw].rgb[a] = 0.5 - 0.5 * f[a];
+    nw++;
+    want[nw].s = RTP_SHADE_DEPTH;
+    for (int a = 0; a < 3; a++)
+        want[nw].rgb[a] = 1 - (tt - nearv) / (farv - nearv);
+    nw++;
+    for (int m = 0; m < 2; m++, nw++) {
+        want[nw].s = m ? RTP_SHADE_CURV_GAUSS : RTP_SHADE_CURV_MEAN;
+        for (int a = 0; a < 3; a++)
+            want[nw].rgb[a] = white[a] + (red[a] - white[a]) * x;
+    }
+    for (int m = 0; m < 2; m++, nw++) {
+        want[nw].s = m ? RTP_SHADE_CURV_RAW : RTP_SHADE_CURV_2D;
+        want[nw].rgb[0] = want[nw].rgb[1] = 0.5 + 0.5 * x;
+        want[nw].rgb[2] = 0.5 - 0.5 * x;
+    }
+    struct rtp_ref_pixel *px = calloc(33 * 33, sizeof *px);
+    for (int i = 0; i < nw; i++) {
+        d.shade = want[i].s;
+        int rc = rtp_ref_render(&d, &vol, px, &diag);
+        struct rtp_ref_desc d1 = d;
+        d1.width = d1.height = 1;
+        uint8_t bgr[3];
+        float depth, curv[2];
+        rtp_ref_layers(&d1, &px[16 * 33 + 16], 1, bgr, &depth, curv);
+        int worst = 0;
+        for (int a = 0; a < 3; a++)
+            worst = fmax(worst, abs((int)bgr[2 - a] -
+                                    (int)floor(255 * want[i].rgb[a] + 0.5)));
+        tap_ok(rc == 0 && worst <= 2 && fabs(curv[0] * t.radius - 1) < 0.02,
+               "shade %s at the centre pixel: BGR %u,%u,%u (off by %d from "
+               "the formula with k = 1/R)", rtp_shade_name(want[i].s), bgr[0],
+               bgr[1], bgr[2], worst);
+    }
+    free(px);
+    free(v);
+}
+
 /* Region starting inside the sphere: the box caps the surface. */
 static void test_cap_rule(void)
 {
@@ -697,16 +765,34 @@ static void test_frame_req(void)
     fr.assign[1].box[0] = 8;
     fr.assign[1].box[3] = 16;
     vi.served_type = RTP_VOXEL_U16;
-    vi.served_bits = 12;
+    vi.served_bits = 16;
     vi.scale = 2.0;
     vi.offset = -1024.0;
     struct rtp_ref_desc d;
     struct rtp_diag diag = {{0}};
     int rc = rtp_ref_desc_from_frame_req(&d, &fr, &vi, 7, &diag);
-    tap_ok(rc == 0 && fabs(d.iso - 1012.0 / 4095.0) < 1e-12 && d.brick &&
-               d.brick_origin[0] == 8 && d.brick_size[0] == 16,
-           "from FRAME_REQ: iso (1000+1024)/2/4095 normalized, rank 7's "
-           "brick");
+    tap_ok(rc == 0 && fabs(d.iso - 1012.0 / 65535.0) < 1e-12 && d.brick &&
+               d.brick_origin[0] == 8 && d.brick_size[0] == 16 &&
+               d.nth == 2 && d.width == 64 && d.cam.fov_deg == 30,
+           "from FRAME_REQ: iso (1000+1024)/2/65535 normalized, rank 7's "
+           "brick, camera and size");
+    vi.served_type = RTP_VOXEL_I16;
+    rtp_ref_desc_from_frame_req(&d, &fr, &vi, 7, &diag);
+    tap_ok(fabs(d.iso - 1012.0 / 32767.0) < 1e-12,
+           "from FRAME_REQ: i16 served iso / 32767 (SNORM)");
+    vi.served_type = RTP_VOXEL_F32;
+    rtp_ref_desc_from_frame_req(&d, &fr, &vi, 7, &diag);
+    tap_ok(fabs(d.iso - 1012.0) < 1e-12, "from FRAME_REQ: f32 served iso "
+           "not normalized");
+    vi.served_type = RTP_VOXEL_U16;
+    const uint16_t u16[3] = {0, 32768, 65535};
+    const int16_t i16[3] = {-32768, 0, 32767};
+    float nu[3], ni[3];
+    rtp_ref_normalize(u16, RTP_VOXEL_U16, 3, nu);
+    rtp_ref_normalize(i16, RTP_VOXEL_I16, 3, ni);
+    tap_ok(nu[0] == 0 && nu[1] == (float)(32768.0 / 65535) && nu[2] == 1 &&
+               ni[0] == -1 && ni[1] == 0 && ni[2] == 1,
+           "normalize: u16 / 65535, i16 / 32767 clamped at -1");
     rc = rtp_ref_desc_from_frame_req(&d, &fr, &vi, 3, &diag);
     tap_ok(rc == RTP_EINVAL && strstr(diag.msg, "rank 3"),
            "from FRAME_REQ: an unassigned rank is refused (%s)", diag.msg);
@@ -720,6 +806,7 @@ int main(void)
     test_curvature_torus();
     test_ray_convention();
     test_render_sphere();
+    test_shading();
     test_cap_rule();
     test_shells_nth();
     test_bricks();
