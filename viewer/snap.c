@@ -157,6 +157,21 @@ static void record(struct snap *s, uint32_t idx, const struct rtp_frame *f,
         len += (size_t)snprintf(m + len, 64 - len, "%s%u", i ? "," : "", f->missing[i]);
 }
 
+/* Submits orbit frames while the in-flight window has room. */
+static int submit_more(struct snap *s, struct rtp_view *v, const float eye0[3],
+                       uint32_t n, uint32_t *submitted, struct rtp_diag *diag)
+{
+    while (*submitted < n && rtp_driver_can_submit(s->drv)) {
+        orbit(eye0, v->center, v->up, 2 * M_PI * *submitted / n, v->eye);
+        uint64_t id;
+        int rc = rtp_driver_submit(s->drv, v, &id, diag);
+        if (rc)
+            return rc;
+        (*submitted)++;
+    }
+    return 0;
+}
+
 int rtp_snap_run(const struct rtp_snap_desc *desc, struct rtp_diag *diag)
 {
     struct snap s;
@@ -254,14 +269,9 @@ int rtp_snap_run(const struct rtp_snap_desc *desc, struct rtp_diag *diag)
             rc = rtp_diag_set(diag, RTP_EINTR, "interrupted after %u frames", received);
             goto out_stats;
         }
-        while (submitted < n && rtp_driver_can_submit(s.drv)) {
-            orbit(eye0, v.center, v.up, 2 * M_PI * submitted / n, v.eye);
-            uint64_t id;
-            rc = rtp_driver_submit(s.drv, &v, &id, diag);
-            if (rc)
-                goto out_stats;
-            submitted++;
-        }
+        rc = submit_more(&s, &v, eye0, n, &submitted, diag);
+        if (rc)
+            goto out_stats;
         rc = rtp_driver_poll(s.drv, 100, diag);
         if (rc < 0)
             goto out_stats;
@@ -288,6 +298,10 @@ int rtp_snap_run(const struct rtp_snap_desc *desc, struct rtp_diag *diag)
         record(&s, idx, f, lat, interval);
         if (f->flags & RTP_FRAME_DEGRADED)
             ndegraded++;
+        /* Keep the raycasters busy while the files are written. */
+        rc = submit_more(&s, &v, eye0, n, &submitted, diag);
+        if (rc)
+            goto out_stats;
         if (!desc->no_files) {
             rc = write_frame(&s, idx, f, diag);
             if (rc)

@@ -30,7 +30,8 @@ static void usage(FILE *f)
         "                       (default: origin 0, the loader's expected sizes)\n"
         "  --decomp screen|object  (default screen)\n"
         "  --raycasters N       raycaster ranks 0..N-1 (default 1)\n"
-        "  --in-flight N        FRAME_REQs outstanding at most (default 2)\n"
+        "  --in-flight N        FRAME_REQs outstanding at most (default 1: raycasters\n"
+        "                       keep only the newest, so more would skip frames)\n"
         "  --deadline-ms MS     compositor deadline (default adaptive)\n"
         "  --timeout-ms MS      handshake / frame silence limit (default 30000)\n"
         "  --pub EP             PUB bind: FRAME_REQ to raycasters, compositor\n"
@@ -225,6 +226,8 @@ int main(int argc, char **argv)
         fprintf(stderr, "rtp-snap: --out DIR is required (or --no-files)\n");
         return 2;
     }
+    if (!d.drv.max_in_flight)
+        d.drv.max_in_flight = 1;
     rtp_net_install_signals();
     struct rtp_diag diag = {{0}};
     int rc = rtp_snap_run(&d, &diag);
