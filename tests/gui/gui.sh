@@ -45,6 +45,12 @@ check "a bad --nth is refused naming flag and value" \
 err=$("$B/rtp-viewer" --pub ipc://$T/a 2>&1); rc=$?
 check "missing endpoints are refused" test $rc -ne 0 -a -n "$(grep required <<<"$err")"
 
+err=$(env -u DISPLAY "$B/rtp-viewer" --pub ipc://$T/a --frame-ep ipc://$T/b \
+      --ctl ipc://$T/c --loader ipc://$T/d 2>&1); rc=$?
+check "without a display: a clear error, status $rc" \
+    test $rc -ne 0 -a -n "$(grep DISPLAY <<<"$err")"
+rm -f "$T"/a "$T"/b "$T"/c
+
 # ---- X server ----------------------------------------------------------------
 for d in $(seq 91 99) $(seq 191 199); do
     [ -e /tmp/.X11-unix/X$d ] || [ -e /tmp/.X$d-lock ] && continue
@@ -118,6 +124,14 @@ cam_of_last() {
         x = E[1] - C[1]; y = E[2] - C[2]; z = E[3] - C[3];
         printf "%.6f %.6f %.6f %.6f %.6f %.6f\n", sqrt(x*x + y*y + z*z), atan2(x, -y), E[3], C[1], C[2], C[3] }'
 }
+
+# ---- no pipeline: the handshake times out naming who is missing --------------
+t0=$SECONDS
+err=$(timeout 20 "$B/rtp-viewer" $EPS -r 2 -w 128x128 --timeout-ms 1500 2>&1); rc=$?
+check "no pipeline: non-zero exit ($rc) after the timeout, not a hang" \
+    test $rc -ne 0 -a $rc -ne 124 -a $((SECONDS - t0)) -lt 10
+check "and the message names the missing stages" \
+    test -n "$(grep 'not ready' <<<"$err" | grep loader | grep compositor | grep 'rank 1')"
 
 # ---- phase 1: a fast fake pipeline -------------------------------------------
 start_fake
@@ -311,6 +325,25 @@ xdotool key q
 for _ in $(seq 30); do kill -0 $VIEW_PID 2>/dev/null || break; sleep 0.1; done
 wait $VIEW_PID; rc=$?; VIEW_PID=
 check "q quits with status 0" test $rc -eq 0
+stop_fake
+
+# ---- --no-lowres: full frames even while dragging -------------------------------
+rm -f "$TR" "$ST"
+start_fake
+"$B/rtp-viewer" $EPS -r 2 -w 200x200 --no-lowres --stats-file "$ST" \
+    --trace-file "$TR" --screenshot-dir "$T" >>"$T/viewer.log" 2>&1 &
+VIEW_PID=$!
+wait_stat frames_shown "v >= 1" 150
+WID=$(xdotool search --name '^rtp-viewer$' | head -1)
+xdotool mousemove --window "$WID" 100 120 mousedown 1
+for x in 110 120 130 140; do xdotool mousemove --window "$WID" $x 120; sleep 0.05; done
+xdotool mouseup 1
+settle
+n=$(grep -c 'frame=' "$TR")
+check "--no-lowres: all $n FRAME_REQs of a drag are full size" \
+    test "$n" -gt 2 -a -z "$(grep -v 'w=200 h=200 flags=0' "$TR")"
+kill $VIEW_PID; wait $VIEW_PID; rc=$?; VIEW_PID=
+check "SIGTERM ends the viewer cleanly (status $rc)" test $rc -eq 0
 stop_fake
 if grep -q -i 'sanitizer\|runtime error' "$T/viewer.log"; then
     nok "no sanitizer reports"; cat "$T/viewer.log"
