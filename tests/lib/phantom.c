@@ -174,13 +174,17 @@ static double head_eval(const struct rtp_phantom_truth *t, const double p[3])
         v += inside(ell_dist(qv, V, 1.0), w) * (RTP_HEAD_CSF - RTP_HEAD_BRAIN);
     }
     /* eyes at the front (+y), through holes of the skull */
-    double re = 0.10 * fmin(A[0], A[1]);
+    double re = 0.14 * fmin(A[0], A[1]);
     for (int s = -1; s <= 1; s += 2) {
-        double qe[3] = {q[0] - s * 0.33 * A[0], q[1] - 0.77 * A[1],
+        double qe[3] = {q[0] - s * 0.33 * A[0], q[1] - 0.74 * A[1],
                         q[2] - 0.15 * A[2]};
         double d = sqrt(qe[0] * qe[0] + qe[1] * qe[1] + qe[2] * qe[2]) - re;
         v += inside(d, w) * (RTP_HEAD_EYE - v);
     }
+    /* a nose of soft tissue in front of the face */
+    double N[3] = {0.08 * A[0], 0.14 * A[1], 0.22 * A[2]};
+    double qn[3] = {q[0], q[1] - 0.97 * A[1], q[2] + 0.12 * A[2]};
+    v = fmax(v, inside(ell_dist(qn, N, 1.0), w) * RTP_HEAD_SKIN);
     return v;
 }
 

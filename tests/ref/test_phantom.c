@@ -81,8 +81,11 @@ static void test_values(void)
     double skin = at(&t, cx + 0.965 * ax, cy, cz);
     double vent = at(&t, cx + 0.13 * ax, cy + 0.05 * 0.9 * 128,
                      cz + 0.1 * 0.86 * 64);
-    double eye = at(&t, cx + 0.33 * ax, cy + 0.77 * 0.9 * 128,
+    double eye = at(&t, cx + 0.33 * ax, cy + 0.74 * 0.9 * 128,
                     cz + 0.15 * 0.86 * 64);
+    double nose = at(&t, cx, cy + 1.02 * 0.9 * 128, cz - 0.12 * 0.86 * 64);
+    tap_ok(fabs(nose - RTP_HEAD_SKIN) < 5, "head: a nose of soft tissue in "
+           "front of the skin ellipsoid (%.0f)", nose);
     tap_ok(fabs(brain - RTP_HEAD_BRAIN) < 1 && air < 1 &&
                fabs(bone - RTP_HEAD_BONE) < 60 &&
                fabs(bonez - RTP_HEAD_BONE) < 150 &&
