@@ -698,6 +698,14 @@ static void test_bricks(void)
                    d.step, ghost, nth, diff, nh);
         }
     }
+    d.filter = RTP_FILTER_TRILINEAR;
+    d.step = 1.3;
+    d.nth = 3;
+    int nht = 0;
+    int difft = bricks_vs_whole(&vol, &d, cut, 4, &nht);
+    tap_ok(difft == 0 && nht > 100, "bricks trilinear step 1.3 nth 3: merged "
+           "= whole exactly (%d differing pixels, %d hits)", difft, nht);
+    d.filter = RTP_FILTER_CUBIC;
     /* one voxel less of ghost than the rule is not enough */
     d.step = 1.0;
     d.nth = 1;
