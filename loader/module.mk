@@ -45,3 +45,12 @@ BENCH_SCRIPTS += tests/bench/loader.sh
 
 # keep test objects between builds (they are intermediate in the chain)
 .SECONDARY: $(call obj-of,$(loader_TESTS) tests/loader/util.c)
+
+# loader-mkrec: writes the recording tests/loader/replay.sh plays
+all: $(BIN)/loader-mkrec
+ALL_OBJS += $(call obj-of,tests/loader/mkrec.c)
+.SECONDARY: $(call obj-of,tests/loader/mkrec.c)
+$(BIN)/loader-mkrec: $(BUILD)/tests/loader/mkrec.o $(BUILD)/tests/loader/util.o \
+                     $(LOADER_LIB) $(PROTO_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(LOADER_LIBS)
