@@ -1,0 +1,21 @@
+# net: CURVE on tcp (proto/curve.c, until proto/module.mk lists it), the
+# rtp-keygen tool, and the networking and cluster tests in tests/net/.
+
+curve_OBJS := $(call obj-of,proto/curve.c)
+keygen_OBJS := $(call obj-of,tools/keygen/main.c)
+ALL_OBJS += $(curve_OBJS) $(keygen_OBJS)
+# proto/curve.o first: once libproto.a holds it too, the archive copy is
+# simply not pulled in.
+NET_CURVE := $(if $(filter proto/curve.c,$(proto_SRCS)),,$(curve_OBJS))
+
+PROGS += $(BIN)/rtp-keygen
+$(BIN)/rtp-keygen: $(keygen_OBJS) $(NET_CURVE) $(PROTO_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PROTO_LIBS) -pthread
+
+test_curve_OBJS := $(call obj-of,tests/net/test_curve.c)
+ALL_OBJS += $(test_curve_OBJS)
+CHECK_PROGS += $(BIN)/test-curve
+$(BIN)/test-curve: $(test_curve_OBJS) $(NET_CURVE) $(PROTO_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PROTO_LIBS) -pthread
