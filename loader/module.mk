@@ -54,3 +54,14 @@ $(BIN)/loader-mkrec: $(BUILD)/tests/loader/mkrec.o $(BUILD)/tests/loader/util.o 
                      $(LOADER_LIB) $(PROTO_LIB)
 	@mkdir -p $(dir $@)
 	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(LOADER_LIBS)
+
+# benchmark helpers (tests/bench/loader.sh)
+all: $(BIN)/loader-bench-mkvol $(BIN)/loader-bench-brick
+ALL_OBJS += $(call obj-of,tests/bench/loader_mkvol.c tests/bench/loader_brick.c)
+.SECONDARY: $(call obj-of,tests/bench/loader_mkvol.c tests/bench/loader_brick.c)
+$(BIN)/loader-bench-mkvol: $(BUILD)/tests/bench/loader_mkvol.o
+	@mkdir -p $(dir $@)
+	$(CC) $(LDFLAGS_ALL) -o $@ $^
+$(BIN)/loader-bench-brick: $(BUILD)/tests/bench/loader_brick.o $(PROTO_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PROTO_LIBS)

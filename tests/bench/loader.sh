@@ -1,0 +1,65 @@
+#!/usr/bin/env bash
+# rtp-loader benchmark: load a 512^3 u16 seed raw volume (256 MiB, in /tmp,
+# deleted afterwards) against `cat FILE > /dev/null` (warm cache, best of
+# 3), peak RSS, and BRICK_REQ round trips of a 256^3 brick over shm (ipc)
+# and inline (tcp loopback). Prints a table with the targets.
+set -u
+root=${RTP_ROOT:-$(cd "$(dirname "$0")/../.." && pwd)}
+B=${RTP_BIN:-$root/bin}
+N=${RTP_BENCH_LOADER_N:-512}
+BS=${RTP_BENCH_LOADER_BRICK:-256}
+T=$(mktemp -d /tmp/rtp-bench-loader.XXXXXX)
+F=$T/vol512.raw
+pids=()
+cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null; wait "$p" 2>/dev/null; done; rm -rf "$T"; }
+trap cleanup EXIT
+now() { date +%s%N; }
+
+"$B/loader-bench-mkvol" "$F" "$N" || { echo "not ok - write the volume"; exit 1; }
+fbytes=$(stat -c %s "$F")
+cat "$F" >/dev/null; cat "$F" >/dev/null
+best_cat=999999999999
+for _ in 1 2 3; do
+    t0=$(now); cat "$F" >/dev/null; t1=$(now)
+    (( t1 - t0 < best_cat )) && best_cat=$((t1 - t0))
+done
+best_load=999999999999; rss=0; load_ms=
+for i in 1 2 3; do
+    t0=$(now)
+    out=$(/usr/bin/time -f 'maxrss_kb %M' "$B/rtp-loader" --load-only --session bench$$-$i "$F" 2>"$T/time.err")
+    rc=$?; t1=$(now)
+    [ $rc -eq 0 ] || { echo "not ok - rtp-loader --load-only (rc $rc)"; cat "$T/time.err"; exit 1; }
+    (( t1 - t0 < best_load )) && best_load=$((t1 - t0)) && load_ms=$(sed -n 's/^load_ms: //p' <<<"$out")
+    r=$(sed -n 's/^maxrss_kb //p' "$T/time.err"); (( r > rss )) && rss=$r
+done
+ratio=$(awk -v a="$best_load" -v b="$best_cat" 'BEGIN{printf "%.2f", a/b}')
+rss_mib=$((rss / 1024))
+quant=$((fbytes / 2))
+rss_target=$(( (fbytes + quant) / 1048576 + 64 ))
+
+# brick round trips
+sess=benchb$$
+"$B/rtp-loader" --bind "ipc://$T/loader" --session "$sess" "$F" 2>"$T/l1.err" & pids+=($!)
+for _ in $(seq 400); do [ -S "$T/loader" ] && grep -q ' ms)' "$T/l1.err" && break; sleep 0.05; done
+shm_out=$("$B/loader-bench-brick" "ipc://$T/loader" shm "$BS" 200)
+kill "${pids[0]}"; wait "${pids[0]}" 2>/dev/null; pids=()
+port=$(( 20000 + $$ % 20000 ))
+"$B/rtp-loader" --bind "tcp://127.0.0.1:$port" --session "$sess" "$F" 2>"$T/l2.err" & pids+=($!)
+for _ in $(seq 400); do grep -q ' ms)' "$T/l2.err" && break; sleep 0.05; done
+sleep 0.2
+inl_out=$("$B/loader-bench-brick" "tcp://127.0.0.1:$port" inline "$BS" 10)
+shm_ms=$(awk '{print $2}' <<<"$shm_out"); shm_bytes=$(awk '{print $5}' <<<"$shm_out")
+inl_ms=$(awk '{print $2}' <<<"$inl_out"); inl_bytes=$(awk '{print $5}' <<<"$inl_out")
+gbs=$(awk -v b="$inl_bytes" -v m="$inl_ms" 'BEGIN{ if (m > 0) printf "%.2f", b/(m/1000)/1e9; else print "?"}')
+
+pass() { awk -v a="$1" -v b="$2" 'BEGIN{print (a <= b) ? "met" : "MISSED"}'; }
+printf '%-38s %14s %14s %s\n' "rtp-loader bench (${N}^3 u16, $(nproc) cores, load $(cut -d' ' -f1 /proc/loadavg))" value target result
+printf '%-38s %11.1f ms %14s\n' "cat FILE > /dev/null (warm, best of 3)" "$(awk -v a="$best_cat" 'BEGIN{print a/1e6}')" ""
+printf '%-38s %11.1f ms %14s\n' "rtp-loader --load-only, whole process" "$(awk -v a="$best_load" 'BEGIN{print a/1e6}')" ""
+printf '%-38s %11s ms %14s\n' "  of which read+quantize (load_ms)" "$load_ms" ""
+printf '%-38s %13sx %13s %s\n' "load / cat" "$ratio" "<= 1.3x" "$(pass "$ratio" 1.3)"
+printf '%-38s %10s MiB %10s MiB %s\n' "peak RSS" "$rss_mib" "<= $rss_target" "$(pass "$rss_mib" "$rss_target")"
+printf '%-38s %11s ms %14s %s\n' "BRICK ${BS}^3 shm round trip (median)" "$shm_ms" "<= 1 ms" "$(pass "$shm_ms" 1)"
+printf '%-38s %8s bytes %14s\n' "  shm reply size (no voxels copied)" "$shm_bytes" ""
+printf '%-38s %11s ms %14s\n' "BRICK ${BS}^3 inline tcp (median)" "$inl_ms" ""
+printf '%-38s %9s GB/s %14s\n' "  inline throughput" "$gbs" "report"
