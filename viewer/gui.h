@@ -14,31 +14,31 @@
 
 /* Everything rtp-viewer's command line sets; the zero value means defaults. */
 struct rtp_gui_desc {
-    const char *pub;       /* FRAME_REQ PUB bind endpoint (required) */
-    const char *frames_ep; /* FRAME PULL bind endpoint (required) */
-    const char *ctl;       /* ctl PULL bind endpoint (required) */
-    const char *loader;    /* loader REP endpoint (required) */
-    uint32_t raycasters;   /* expected raycaster ranks; 0: 1 */
-    uint8_t decomp;        /* enum rtp_decomp; 0: screen */
+    const char *pub;        /* FRAME_REQ PUB bind endpoint (required) */
+    const char *frames_ep;  /* FRAME PULL bind endpoint (required) */
+    const char *ctl;        /* ctl PULL bind endpoint (required) */
+    const char *loader;     /* loader REP endpoint (required) */
+    uint32_t raycasters;    /* expected raycaster ranks; 0: 1 */
+    uint8_t decomp;         /* enum rtp_decomp; 0: screen */
     uint32_t width, height; /* initial window size; 0: 512x512 */
     bool iso_set;
-    float iso;           /* data units; unset: middle of the data range */
-    uint32_t nth;        /* 0: 1 */
-    uint8_t shade;       /* enum rtp_shade; 0: phong */
-    uint8_t filter;      /* enum rtp_filter; 0: cubic */
-    float step;          /* voxels; 0: 0.5 */
-    float fov_deg;       /* 0: 30 */
+    float iso;      /* data units; unset: middle of the data range */
+    uint32_t nth;   /* 0: 1 */
+    uint8_t shade;  /* enum rtp_shade; 0: phong */
+    uint8_t filter; /* enum rtp_filter; 0: cubic */
+    float step;     /* voxels; 0: 0.5 */
+    float fov_deg;  /* 0: 30 */
     bool region_size_set;
     uint32_t region_size[3]; /* displayed region; unset: VOLUME_INFO.expected */
     bool region_origin_set;
-    uint32_t region_origin[3]; /* unset: centred in the volume */
-    uint32_t deadline_ms;      /* compositor deadline; 0: 2000 */
-    uint32_t timeout_ms;       /* handshake timeout; 0: 20000 */
-    bool no_lowres;            /* never ask for previews while dragging */
-    uint32_t lowres_div;       /* preview size divisor; 0: 4 */
-    uint32_t max_inflight;     /* frames requested but not yet shown; 0: 2 */
-    float max_fps;             /* redraw cap; 0: 60 */
-    double quit_after_s;       /* exit after this long (tests); 0: never */
+    uint32_t region_origin[3];  /* unset: centred in the volume */
+    uint32_t deadline_ms;       /* compositor deadline; 0: 2000 */
+    uint32_t timeout_ms;        /* handshake timeout; 0: 20000 */
+    bool no_lowres;             /* never ask for previews while dragging */
+    uint32_t lowres_div;        /* preview size divisor; 0: 4 */
+    uint32_t max_inflight;      /* frames requested but not yet shown; 0: 2 */
+    float max_fps;              /* redraw cap; 0: 60 */
+    double quit_after_s;        /* exit after this long (tests); 0: never */
     const char *screenshot_dir; /* 0: "." */
     const char *trace_file;     /* append a line per FRAME_REQ sent */
     const char *stats_file;     /* rewritten 4x a second: counters, layout */
@@ -61,19 +61,17 @@ struct rtp_gui_cam {
  * view, +Z up, the sphere filling about 80% of the height. */
 void rtp_gui_cam_reset(struct rtp_gui_cam *c, float radius, float fov_deg);
 /* Eye, center and up (unit, orthogonal to the view) for region centre m. */
-void rtp_gui_cam_pose(const struct rtp_gui_cam *c, const float m[3],
-                      float eye[3], float center[3], float up[3]);
+void rtp_gui_cam_pose(const struct rtp_gui_cam *c, const float m[3], float eye[3], float center[3],
+                      float up[3]);
 /* Right and up unit vectors of the view (world). */
-void rtp_gui_cam_basis(const struct rtp_gui_cam *c, float right[3],
-                       float up[3]);
+void rtp_gui_cam_basis(const struct rtp_gui_cam *c, float right[3], float up[3]);
 /* A mouse drag of (dx, dy) pixels (y down) in a window win_h tall: the
  * surface follows the mouse (dragging right turns the camera left, yaw
  * decreases; dragging down raises it, pitch increases); half the window
  * height turns 90 degrees. */
 void rtp_gui_cam_rotate(struct rtp_gui_cam *c, float dx, float dy, int win_h);
 /* Wheel: positive clicks move closer (distance x 0.9 per click). */
-void rtp_gui_cam_zoom(struct rtp_gui_cam *c, float clicks, float min_dist,
-                      float max_dist);
+void rtp_gui_cam_zoom(struct rtp_gui_cam *c, float clicks, float min_dist, float max_dist);
 /* Pan: the point under the mouse follows it (at the target's depth). */
 void rtp_gui_cam_pan(struct rtp_gui_cam *c, float dx, float dy, int win_h);
 
@@ -109,14 +107,11 @@ int rtp_gui_slider_index(enum rtp_gui_widget w);
 /* Which slider widget (or RTP_GUI_W_NAV's rectangle) contains (x, y);
  * RTP_GUI_W_NONE when none does or the GUI is hidden. A slider grabs a
  * few pixels above and below its track. */
-enum rtp_gui_widget rtp_gui_hit(const struct rtp_gui_layout *l, bool visible,
-                                float x, float y);
+enum rtp_gui_widget rtp_gui_hit(const struct rtp_gui_layout *l, bool visible, float x, float y);
 /* Slider value for mouse x over a track spanning [lo, hi], clamped. */
-double rtp_gui_slider_value(const struct rtp_gui_rect *track, double lo,
-                            double hi, float x);
+double rtp_gui_slider_value(const struct rtp_gui_rect *track, double lo, double hi, float x);
 /* Pixel x of the knob for value. */
-float rtp_gui_slider_pos(const struct rtp_gui_rect *track, double lo,
-                         double hi, double value);
+float rtp_gui_slider_pos(const struct rtp_gui_rect *track, double lo, double hi, double value);
 
 /* ---- navigator ---------------------------------------------------------- */
 
@@ -124,21 +119,20 @@ float rtp_gui_slider_pos(const struct rtp_gui_rect *track, double lo,
  * with the main camera's rotation, scaled into layout.nav; the region's blue
  * box; and three axes from the region's centre along +X, +Y, +Z. */
 struct rtp_gui_nav {
-    float corner[8][2];    /* whole volume's box, pixels; bit i of the index
-                              picks the high face on axis i */
-    float rcorner[8][2];   /* the region's box */
-    float axis0[2];        /* the axes' common start: the region centre */
-    float axis1[3][2];     /* their ends */
-    float axis_world[3];   /* each axis's length, world units */
-    float scale;           /* pixels per world unit */
+    float corner[8][2];  /* whole volume's box, pixels; bit i of the index
+                            picks the high face on axis i */
+    float rcorner[8][2]; /* the region's box */
+    float axis0[2];      /* the axes' common start: the region centre */
+    float axis1[3][2];   /* their ends */
+    float axis_world[3]; /* each axis's length, world units */
+    float scale;         /* pixels per world unit */
 };
 
 /* Projects the volume (sizes, spacing) and region (origin, size, voxels)
  * into rect with the camera's right/up vectors. */
 void rtp_gui_nav_compute(struct rtp_gui_nav *n, const struct rtp_gui_rect *rect,
-                         const float right[3], const float up[3],
-                         const uint32_t sizes[3], const float spacing[3],
-                         const uint32_t origin[3], const uint32_t size[3]);
+                         const float right[3], const float up[3], const uint32_t sizes[3],
+                         const float spacing[3], const uint32_t origin[3], const uint32_t size[3]);
 /* The axis (0, 1, 2) within tol pixels of (x, y), nearest first; -1 for
  * none. */
 int rtp_gui_nav_hit(const struct rtp_gui_nav *n, float x, float y, float tol);
@@ -146,25 +140,20 @@ int rtp_gui_nav_hit(const struct rtp_gui_nav *n, float x, float y, float tol);
  * drag that started with origin0: the mouse motion projected on the axis's
  * screen direction, in voxels, rounded, clamped to [0, sizes - size]. An
  * axis seen end-on (shorter than 4 pixels) does not move. */
-uint32_t rtp_gui_nav_drag(const struct rtp_gui_nav *n, int axis, float dx,
-                          float dy, uint32_t origin0, uint32_t size,
-                          uint32_t whole, float spacing);
+uint32_t rtp_gui_nav_drag(const struct rtp_gui_nav *n, int axis, float dx, float dy,
+                          uint32_t origin0, uint32_t size, uint32_t whole, float spacing);
 
 /* Keeps a region inside the volume: size in [1, whole], origin in
  * [0, whole - size]. */
-void rtp_gui_region_clamp(uint32_t origin[3], uint32_t size[3],
-                          const uint32_t whole[3]);
+void rtp_gui_region_clamp(uint32_t origin[3], uint32_t size[3], const uint32_t whole[3]);
 /* Changes size[axis] to new_size keeping the region's centre where it can. */
-void rtp_gui_region_resize(uint32_t origin[3], uint32_t size[3],
-                           const uint32_t whole[3], int axis,
+void rtp_gui_region_resize(uint32_t origin[3], uint32_t size[3], const uint32_t whole[3], int axis,
                            uint32_t new_size);
 
 /* Preview size for a w x h image: w/div, h/div, at least 16 (or the full
  * size when smaller). */
-void rtp_gui_lowres_size(uint32_t w, uint32_t h, uint32_t div, uint32_t *lw,
-                         uint32_t *lh);
+void rtp_gui_lowres_size(uint32_t w, uint32_t h, uint32_t div, uint32_t *lw, uint32_t *lh);
 /* Letterbox: the largest rectangle of aspect fw:fh centred in ww x wh. */
-struct rtp_gui_rect rtp_gui_letterbox(uint32_t fw, uint32_t fh, int ww,
-                                      int wh);
+struct rtp_gui_rect rtp_gui_letterbox(uint32_t fw, uint32_t fh, int ww, int wh);
 
 #endif

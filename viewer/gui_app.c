@@ -81,7 +81,10 @@ struct gui {
     uint64_t last_frame_us, last_alive_us;
     uint64_t frames_shown, reqs_sent;
     uint32_t lowres_w, lowres_h; /* size of the last preview requested */
-    struct { uint64_t id, t_us; bool lowres; } sent[16]; /* recent requests */
+    struct {
+        uint64_t id, t_us;
+        bool lowres;
+    } sent[16];         /* recent requests */
     float lat_ms[2][8]; /* recent latencies: [0] full, [1] previews */
     int nlat[2], lat_pos[2];
     char errmsg[256];
@@ -129,8 +132,7 @@ static void set_error(struct gui *g, const char *msg)
 
 /* ---- drawing primitives -------------------------------------------------- */
 
-static void push(struct gui *g, float x, float y, float u, float v,
-                 const uint8_t c[4])
+static void push(struct gui *g, float x, float y, float u, float v, const uint8_t c[4])
 {
     if (g->nverts >= MAX_VERTS)
         return;
@@ -151,15 +153,14 @@ static void quad(struct gui *g, float p[4][2], const uint8_t c[4])
         push(g, p[ix[i]][0], p[ix[i]][1], 0, 0, c);
 }
 
-static void rect(struct gui *g, float x, float y, float w, float h,
-                 const uint8_t c[4])
+static void rect(struct gui *g, float x, float y, float w, float h, const uint8_t c[4])
 {
     float p[4][2] = {{x, y}, {x + w, y}, {x + w, y + h}, {x, y + h}};
     quad(g, p, c);
 }
 
-static void frame_rect(struct gui *g, float x, float y, float w, float h,
-                       float t, const uint8_t c[4])
+static void frame_rect(struct gui *g, float x, float y, float w, float h, float t,
+                       const uint8_t c[4])
 {
     rect(g, x, y, w, t, c);
     rect(g, x, y + h - t, w, t, c);
@@ -167,16 +168,17 @@ static void frame_rect(struct gui *g, float x, float y, float w, float h,
     rect(g, x + w - t, y, t, h, c);
 }
 
-static void line(struct gui *g, const float a[2], const float b[2], float w,
-                 const uint8_t c[4])
+static void line(struct gui *g, const float a[2], const float b[2], float w, const uint8_t c[4])
 {
     float dx = b[0] - a[0], dy = b[1] - a[1];
     float l = sqrtf(dx * dx + dy * dy);
     if (l < 1e-3f)
         return;
     float nx = -dy / l * 0.5f * w, ny = dx / l * 0.5f * w;
-    float p[4][2] = {{a[0] + nx, a[1] + ny}, {b[0] + nx, b[1] + ny},
-                     {b[0] - nx, b[1] - ny}, {a[0] - nx, a[1] - ny}};
+    float p[4][2] = {{a[0] + nx, a[1] + ny},
+                     {b[0] + nx, b[1] + ny},
+                     {b[0] - nx, b[1] - ny},
+                     {a[0] - nx, a[1] - ny}};
     quad(g, p, c);
 }
 
@@ -186,11 +188,9 @@ static float text_width(const char *s)
 }
 
 /* Text at (x, y) top-left, scale s. */
-static void text(struct gui *g, float x, float y, float s, const char *str,
-                 const uint8_t c[4])
+static void text(struct gui *g, float x, float y, float s, const char *str, const uint8_t c[4])
 {
-    int nq = stb_easy_font_print(0, 0, (char *)str, NULL, g->textbuf,
-                                 (int)sizeof g->textbuf);
+    int nq = stb_easy_font_print(0, 0, (char *)str, NULL, g->textbuf, (int)sizeof g->textbuf);
     for (int q = 0; q < nq; q++) {
         float p[4][2];
         for (int k = 0; k < 4; k++) {
@@ -204,8 +204,7 @@ static void text(struct gui *g, float x, float y, float s, const char *str,
 }
 
 /* Text with a dark backdrop for legibility over the picture. */
-static void label(struct gui *g, float x, float y, const char *str,
-                  const uint8_t c[4])
+static void label(struct gui *g, float x, float y, const char *str, const uint8_t c[4])
 {
     static const uint8_t bg[4] = {0, 0, 0, 140};
     rect(g, x - 2, y - 1, text_width(str) + 4, 10, bg);
@@ -214,20 +213,19 @@ static void label(struct gui *g, float x, float y, const char *str,
 
 /* ---- GL setup ------------------------------------------------------------- */
 
-static const char *vs_src =
-    "#version 330 core\n"
-    "layout(location = 0) in vec2 a_pos;\n"
-    "layout(location = 1) in vec2 a_uv;\n"
-    "layout(location = 2) in vec4 a_col;\n"
-    "uniform vec2 u_win;\n"
-    "out vec2 v_uv;\n"
-    "out vec4 v_col;\n"
-    "void main() {\n"
-    "    v_uv = a_uv;\n"
-    "    v_col = a_col;\n"
-    "    gl_Position = vec4(2.0 * a_pos.x / u_win.x - 1.0,\n"
-    "                       1.0 - 2.0 * a_pos.y / u_win.y, 0.0, 1.0);\n"
-    "}\n";
+static const char *vs_src = "#version 330 core\n"
+                            "layout(location = 0) in vec2 a_pos;\n"
+                            "layout(location = 1) in vec2 a_uv;\n"
+                            "layout(location = 2) in vec4 a_col;\n"
+                            "uniform vec2 u_win;\n"
+                            "out vec2 v_uv;\n"
+                            "out vec4 v_col;\n"
+                            "void main() {\n"
+                            "    v_uv = a_uv;\n"
+                            "    v_col = a_col;\n"
+                            "    gl_Position = vec4(2.0 * a_pos.x / u_win.x - 1.0,\n"
+                            "                       1.0 - 2.0 * a_pos.y / u_win.y, 0.0, 1.0);\n"
+                            "}\n";
 
 static const char *fs_src =
     "#version 330 core\n"
@@ -287,14 +285,15 @@ static int gl_setup(struct gui *g, struct rtp_diag *diag)
     glBindBuffer(GL_ARRAY_BUFFER, g->vbo);
     glBufferData(GL_ARRAY_BUFFER, sizeof g->verts, NULL, GL_STREAM_DRAW);
     glEnableVertexAttribArray(0);
+    /* GL takes buffer offsets as pointers */
     glVertexAttribPointer(0, 2, GL_FLOAT, GL_FALSE, sizeof(struct vtx),
-                          (void *)offsetof(struct vtx, x));
+                          (void *)offsetof(struct vtx, x)); // NOLINT(performance-no-int-to-ptr)
     glEnableVertexAttribArray(1);
     glVertexAttribPointer(1, 2, GL_FLOAT, GL_FALSE, sizeof(struct vtx),
-                          (void *)offsetof(struct vtx, u));
+                          (void *)offsetof(struct vtx, u)); // NOLINT(performance-no-int-to-ptr)
     glEnableVertexAttribArray(2);
     glVertexAttribPointer(2, 4, GL_UNSIGNED_BYTE, GL_TRUE, sizeof(struct vtx),
-                          (void *)offsetof(struct vtx, c));
+                          (void *)offsetof(struct vtx, c)); // NOLINT(performance-no-int-to-ptr)
 
     glGenTextures(1, &g->tex);
     glBindTexture(GL_TEXTURE_2D, g->tex);
@@ -324,8 +323,7 @@ static void gl_teardown(struct gui *g)
 static void region_centre(const struct gui *g, float m[3])
 {
     for (int i = 0; i < 3; i++)
-        m[i] = ((float)g->origin[i] + 0.5f * (float)g->size[i]) *
-               g->vi.spacing[i];
+        m[i] = ((float)g->origin[i] + 0.5f * (float)g->size[i]) * g->vi.spacing[i];
 }
 
 static float region_radius(const struct gui *g)
@@ -358,8 +356,7 @@ static void reset_camera(struct gui *g)
         g->cam.yaw = atan2f(e[0], -e[1]);
         /* keep the driver's framing, scaled to our field of view */
         float fov_d = v.fov_deg > 0.0f ? v.fov_deg : 45.0f;
-        g->cam.dist = dist * sinf(fov_d * PI_F / 360.0f) /
-                      sinf(g->cam.fov_deg * PI_F / 360.0f);
+        g->cam.dist = dist * sinf(fov_d * PI_F / 360.0f) / sinf(g->cam.fov_deg * PI_F / 360.0f);
     }
 }
 
@@ -381,13 +378,10 @@ static void init_state(struct gui *g)
     g->decomp = g->d.decomp ? g->d.decomp : RTP_DECOMP_SCREEN;
     for (int i = 0; i < 3; i++) {
         g->size[i] = g->d.region_size_set ? g->d.region_size[i]
-                                          : (vi->expected[i] ? vi->expected[i]
-                                                             : vi->sizes[i]);
+                                          : (vi->expected[i] ? vi->expected[i] : vi->sizes[i]);
         g->origin[i] = g->d.region_origin_set
                            ? g->d.region_origin[i]
-                           : (g->size[i] < vi->sizes[i]
-                                  ? (vi->sizes[i] - g->size[i]) / 2
-                                  : 0);
+                           : (g->size[i] < vi->sizes[i] ? (vi->sizes[i] - g->size[i]) / 2 : 0);
     }
     rtp_gui_region_clamp(g->origin, g->size, vi->sizes);
     float r2 = 0.0f;
@@ -412,8 +406,7 @@ static void fill_view(const struct gui *g, struct rtp_view *v, bool lowres)
     v->width = (uint32_t)(g->fb_w > 0 ? g->fb_w : 1);
     v->height = (uint32_t)(g->fb_h > 0 ? g->fb_h : 1);
     if (lowres) {
-        rtp_gui_lowres_size(v->width, v->height, g->d.lowres_div, &v->width,
-                            &v->height);
+        rtp_gui_lowres_size(v->width, v->height, g->d.lowres_div, &v->width, &v->height);
         v->flags |= RTP_FRAME_LOWRES;
     }
     v->iso = g->iso;
@@ -433,8 +426,7 @@ static void trace_req(struct gui *g, const struct rtp_view *v, uint64_t id)
     if (!g->trace)
         return;
     if (rtp_driver_build_req(g->drv, v, id, r, &diag) != 0) {
-        fprintf(g->trace, "frame=%llu error=%s\n", (unsigned long long)id,
-                diag.msg);
+        fprintf(g->trace, "frame=%llu error=%s\n", (unsigned long long)id, diag.msg);
         fflush(g->trace);
         return;
     }
@@ -443,13 +435,12 @@ static void trace_req(struct gui *g, const struct rtp_view *v, uint64_t id)
             "center=%.5f,%.5f,%.5f up=%.5f,%.5f,%.5f fov=%.3f iso=%.5f nth=%u "
             "shade=%s filter=%s decomp=%s step=%.3f origin=%u,%u,%u "
             "size=%u,%u,%u deadline=%u nassign=%u\n",
-            now_s(g), (unsigned long long)id, r->width, r->height, r->flags,
-            r->eye[0], r->eye[1], r->eye[2], r->center[0], r->center[1],
-            r->center[2], r->up[0], r->up[1], r->up[2], r->fov_deg, r->iso,
-            r->nth, rtp_shade_name(r->shade), rtp_filter_name(r->filter),
-            rtp_decomp_name(r->decomp), r->step, r->region_origin[0],
-            r->region_origin[1], r->region_origin[2], r->region_size[0],
-            r->region_size[1], r->region_size[2], r->deadline_ms, r->nassign);
+            now_s(g), (unsigned long long)id, r->width, r->height, r->flags, r->eye[0], r->eye[1],
+            r->eye[2], r->center[0], r->center[1], r->center[2], r->up[0], r->up[1], r->up[2],
+            r->fov_deg, r->iso, r->nth, rtp_shade_name(r->shade), rtp_filter_name(r->filter),
+            rtp_decomp_name(r->decomp), r->step, r->region_origin[0], r->region_origin[1],
+            r->region_origin[2], r->region_size[0], r->region_size[1], r->region_size[2],
+            r->deadline_ms, r->nassign);
     fflush(g->trace);
 }
 
@@ -527,19 +518,17 @@ static void take_frame(struct gui *g, uint64_t now)
     glBindTexture(GL_TEXTURE_2D, g->tex);
     glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
     if (f->width != g->tex_w || f->height != g->tex_h) {
-        glTexImage2D(GL_TEXTURE_2D, 0, GL_RGB8, (GLsizei)f->width,
-                     (GLsizei)f->height, 0, GL_BGR, GL_UNSIGNED_BYTE, f->bgr);
+        glTexImage2D(GL_TEXTURE_2D, 0, GL_RGB8, (GLsizei)f->width, (GLsizei)f->height, 0, GL_BGR,
+                     GL_UNSIGNED_BYTE, f->bgr);
         g->tex_w = f->width;
         g->tex_h = f->height;
     } else {
-        glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, (GLsizei)f->width,
-                        (GLsizei)f->height, GL_BGR, GL_UNSIGNED_BYTE, f->bgr);
+        glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, (GLsizei)f->width, (GLsizei)f->height, GL_BGR,
+                        GL_UNSIGNED_BYTE, f->bgr);
     }
-    if (g->sent[f->frame_id % 16].id == f->frame_id &&
-        !(f->flags & RTP_FRAME_DEGRADED)) {
+    if (g->sent[f->frame_id % 16].id == f->frame_id && !(f->flags & RTP_FRAME_DEGRADED)) {
         int k = g->sent[f->frame_id % 16].lowres ? 1 : 0;
-        g->lat_ms[k][g->lat_pos[k]] =
-            (float)(now - g->sent[f->frame_id % 16].t_us) * 1e-3f;
+        g->lat_ms[k][g->lat_pos[k]] = (float)(now - g->sent[f->frame_id % 16].t_us) * 1e-3f;
         g->lat_pos[k] = (g->lat_pos[k] + 1) % 8;
         if (g->nlat[k] < 8)
             g->nlat[k]++;
@@ -589,8 +578,8 @@ static void update_nav(struct gui *g)
 {
     float r[3], u[3];
     rtp_gui_cam_basis(&g->cam, r, u);
-    rtp_gui_nav_compute(&g->nav, &g->layout.nav, r, u, g->vi.sizes,
-                        g->vi.spacing, g->origin, g->size);
+    rtp_gui_nav_compute(&g->nav, &g->layout.nav, r, u, g->vi.sizes, g->vi.spacing, g->origin,
+                        g->size);
 }
 
 static void on_button(GLFWwindow *win, int button, int action, int mods)
@@ -615,8 +604,7 @@ static void on_button(GLFWwindow *win, int button, int action, int mods)
     }
     if (button != GLFW_MOUSE_BUTTON_LEFT)
         return;
-    enum rtp_gui_widget w = rtp_gui_hit(&g->layout, g->gui_visible,
-                                        (float)g->mx, (float)g->my);
+    enum rtp_gui_widget w = rtp_gui_hit(&g->layout, g->gui_visible, (float)g->mx, (float)g->my);
     if (rtp_gui_slider_index(w) >= 0) {
         g->drag = DRAG_SLIDER;
         g->drag_widget = w;
@@ -658,10 +646,9 @@ static void on_cursor(GLFWwindow *win, double x, double y)
         break;
     case DRAG_NAV: {
         int a = g->nav_axis;
-        uint32_t o = rtp_gui_nav_drag(&g->nav, a, (float)(x - g->mx0),
-                                      (float)(y - g->my0), g->drag_origin0,
-                                      g->size[a], g->vi.sizes[a],
-                                      g->vi.spacing[a]);
+        uint32_t o =
+            rtp_gui_nav_drag(&g->nav, a, (float)(x - g->mx0), (float)(y - g->my0), g->drag_origin0,
+                             g->size[a], g->vi.sizes[a], g->vi.spacing[a]);
         if (o != g->origin[a]) {
             g->origin[a] = o;
             g->dirty = true;
@@ -684,9 +671,8 @@ static void on_scroll(GLFWwindow *win, double xoff, double yoff)
     g->dirty = true;
 }
 
-static const uint8_t shade_cycle[] = {
-    RTP_SHADE_PHONG,      RTP_SHADE_NORMALS,    RTP_SHADE_DEPTH,
-    RTP_SHADE_CURV_MEAN,  RTP_SHADE_CURV_GAUSS, RTP_SHADE_CURV_2D};
+static const uint8_t shade_cycle[] = {RTP_SHADE_PHONG,     RTP_SHADE_NORMALS,    RTP_SHADE_DEPTH,
+                                      RTP_SHADE_CURV_MEAN, RTP_SHADE_CURV_GAUSS, RTP_SHADE_CURV_2D};
 
 static void on_key(GLFWwindow *win, int key, int scancode, int action, int mods)
 {
@@ -723,8 +709,7 @@ static void on_key(GLFWwindow *win, int key, int scancode, int action, int mods)
         g->shade = shade_cycle[i % n];
         g->dirty = true;
     } else if (key == GLFW_KEY_T) {
-        g->decomp = g->decomp == RTP_DECOMP_OBJECT ? RTP_DECOMP_SCREEN
-                                                   : RTP_DECOMP_OBJECT;
+        g->decomp = g->decomp == RTP_DECOMP_OBJECT ? RTP_DECOMP_SCREEN : RTP_DECOMP_OBJECT;
         g->dirty = true;
     } else if (key == GLFW_KEY_R) {
         reset_camera(g);
@@ -762,8 +747,8 @@ static void screenshot(struct gui *g)
     glPixelStorei(GL_PACK_ALIGNMENT, 1);
     glReadBuffer(GL_BACK);
     glReadPixels(0, 0, g->fb_w, g->fb_h, GL_RGB, GL_UNSIGNED_BYTE, g->shot_buf);
-    snprintf(g->last_shot, sizeof g->last_shot, "%s/rtp-viewer-%04u.png",
-             g->d.screenshot_dir, g->shots);
+    snprintf(g->last_shot, sizeof g->last_shot, "%s/rtp-viewer-%04u.png", g->d.screenshot_dir,
+             g->shots);
     snprintf(tmp, sizeof tmp, "%s.tmp", g->last_shot);
     memset(&img, 0, sizeof img);
     img.version = PNG_IMAGE_VERSION;
@@ -771,8 +756,7 @@ static void screenshot(struct gui *g)
     img.height = (png_uint_32)g->fb_h;
     img.format = PNG_FORMAT_RGB;
     /* GL rows run bottom-up: a negative stride flips them */
-    if (!png_image_write_to_file(&img, tmp, 0, g->shot_buf,
-                                 -(png_int_32)(g->fb_w * 3), NULL)) {
+    if (!png_image_write_to_file(&img, tmp, 0, g->shot_buf, -(png_int_32)(g->fb_w * 3), NULL)) {
         char m[700];
         snprintf(m, sizeof m, "screenshot %s: %s", tmp, img.message);
         set_error(g, m);
@@ -781,8 +765,7 @@ static void screenshot(struct gui *g)
     }
     if (rename(tmp, g->last_shot) != 0) {
         char m[700];
-        snprintf(m, sizeof m, "screenshot %s: rename: %s", g->last_shot,
-                 strerror(errno));
+        snprintf(m, sizeof m, "screenshot %s: rename: %s", g->last_shot, strerror(errno));
         set_error(g, m);
         unlink(tmp);
         return;
@@ -801,8 +784,7 @@ static const uint8_t C_FILL[4] = {90, 140, 200, 230};
 static const uint8_t C_BLUE[4] = {60, 110, 255, 255};
 static const uint8_t C_RED[4] = {255, 50, 40, 255};
 static const uint8_t C_ORANGE[4] = {255, 160, 0, 255};
-static const uint8_t C_AXIS[3][4] = {
-    {255, 80, 80, 255}, {80, 230, 80, 255}, {255, 230, 60, 255}};
+static const uint8_t C_AXIS[3][4] = {{255, 80, 80, 255}, {80, 230, 80, 255}, {255, 230, 60, 255}};
 
 static void draw_sliders(struct gui *g)
 {
@@ -824,7 +806,7 @@ static void draw_sliders(struct gui *g)
             lo = 1;
             hi = g->vi.sizes[i - 1];
             v = g->size[i - 1];
-            snprintf(s, sizeof s, "%c size %u", "XYZ"[i - 1], g->size[i - 1]);
+            snprintf(s, sizeof s, "%c size %u", "XYZ"[i - 1], g -> size[i - 1]);
         }
         float kx = rtp_gui_slider_pos(t, lo, hi, v);
         rect(g, t->x, t->y, t->w, t->h, C_TRACK);
@@ -861,13 +843,11 @@ static void draw_info(struct gui *g)
     int n = 0;
     snprintf(s[n++], 96, "decomposition: %s space",
              g->decomp == RTP_DECOMP_OBJECT ? "object" : "screen");
-    snprintf(s[n++], 96, "entire volume: %u x %u x %u", g->vi.sizes[0],
-             g->vi.sizes[1], g->vi.sizes[2]);
-    snprintf(s[n++], 96, "displayed volume: %u x %u x %u at %u,%u,%u",
-             g->size[0], g->size[1], g->size[2], g->origin[0], g->origin[1],
-             g->origin[2]);
-    snprintf(s[n++], 96, "FPS: %.1f (GUI %.0f)", (double)g->fps_render,
-             (double)g->fps_redraw);
+    snprintf(s[n++], 96, "entire volume: %u x %u x %u", g->vi.sizes[0], g->vi.sizes[1],
+             g->vi.sizes[2]);
+    snprintf(s[n++], 96, "displayed volume: %u x %u x %u at %u,%u,%u", g->size[0], g->size[1],
+             g->size[2], g->origin[0], g->origin[1], g->origin[2]);
+    snprintf(s[n++], 96, "FPS: %.1f (GUI %.0f)", (double)g->fps_render, (double)g->fps_redraw);
     snprintf(s[n++], 96, "raycasters: %u", g->d.raycasters);
     snprintf(s[n++], 96, "original bits per voxel: %u", g->vi.orig_bits);
     snprintf(s[n++], 96, "displayed bits per voxel: %u", g->vi.served_bits);
@@ -907,14 +887,12 @@ static void draw_help(struct gui *g)
     rect(g, x, y, w, h, bg);
     frame_rect(g, x, y, w, h, 1.0f, C_GREY);
     for (int i = 0; i < n; i++)
-        text(g, x + 8, y + 6 + 10.0f * (float)i, 1.0f, help_lines[i],
-             i == 0 ? C_ORANGE : C_WHITE);
+        text(g, x + 8, y + 6 + 10.0f * (float)i, 1.0f, help_lines[i], i == 0 ? C_ORANGE : C_WHITE);
 }
 
 static bool disconnected(const struct gui *g, uint64_t now)
 {
-    uint64_t last = g->last_frame_us > g->last_alive_us ? g->last_frame_us
-                                                         : g->last_alive_us;
+    uint64_t last = g->last_frame_us > g->last_alive_us ? g->last_frame_us : g->last_alive_us;
     return g->ready && now - last > DISCONNECT_US;
 }
 
@@ -931,9 +909,9 @@ static void draw_marks(struct gui *g, uint64_t now)
     if (disconnected(g, now)) {
         frame_rect(g, 0, 0, W, H, 4.0f, C_RED);
         snprintf(s, sizeof s, "DISCONNECTED: no frame or heartbeat for %.1f s",
-                 (double)(now - (g->last_frame_us > g->last_alive_us
-                                     ? g->last_frame_us
-                                     : g->last_alive_us)) * 1e-6);
+                 (double)(now - (g->last_frame_us > g->last_alive_us ? g->last_frame_us
+                                                                     : g->last_alive_us)) *
+                     1e-6);
         label(g, 0.5f * (W - text_width(s)), 0.5f * H - 20.0f, s, C_RED);
     } else if (g->have_frame && (g->shown_flags & RTP_FRAME_DEGRADED)) {
         int k = snprintf(s, sizeof s, "DEGRADED: missing rank");
@@ -957,8 +935,7 @@ static void draw(struct gui *g, uint64_t now)
     g->nverts = 0;
     if (g->have_frame) {
         static const uint8_t c0[4] = {255, 255, 255, 255};
-        struct rtp_gui_rect b =
-            rtp_gui_letterbox(g->tex_w, g->tex_h, g->win_w, g->win_h);
+        struct rtp_gui_rect b = rtp_gui_letterbox(g->tex_w, g->tex_h, g->win_w, g->win_h);
         push(g, b.x, b.y, 0, 0, c0);
         push(g, b.x + b.w, b.y, 1, 0, c0);
         push(g, b.x + b.w, b.y + b.h, 1, 1, c0);
@@ -970,8 +947,7 @@ static void draw(struct gui *g, uint64_t now)
     if (g->inited && g->gui_visible) {
         if (g->drag == DRAG_NONE) {
             update_nav(g);
-            g->hover_axis = rtp_gui_nav_hit(&g->nav, (float)g->mx,
-                                            (float)g->my, 6.0f);
+            g->hover_axis = rtp_gui_nav_hit(&g->nav, (float)g->mx, (float)g->my, 6.0f);
         }
         draw_sliders(g);
         draw_nav(g);
@@ -989,8 +965,7 @@ static void draw(struct gui *g, uint64_t now)
                 (float)(g->win_h > 0 ? g->win_h : 1));
     glBindVertexArray(g->vao);
     glBindBuffer(GL_ARRAY_BUFFER, g->vbo);
-    glBufferSubData(GL_ARRAY_BUFFER, 0,
-                    (GLsizeiptr)((size_t)g->nverts * sizeof(struct vtx)),
+    glBufferSubData(GL_ARRAY_BUFFER, 0, (GLsizeiptr)((size_t)g->nverts * sizeof(struct vtx)),
                     g->verts);
     glActiveTexture(GL_TEXTURE0);
     glBindTexture(GL_TEXTURE_2D, g->tex);
@@ -1025,50 +1000,41 @@ static void write_stats(struct gui *g, uint64_t now)
     f = fopen(tmp, "w");
     if (!f)
         return;
-    fprintf(f, "elapsed_s %.3f\nredraws %llu\nredraw_fps %.1f\nrender_fps %.2f\n",
-            now_s(g), (unsigned long long)g->redraws, (double)g->fps_redraw,
-            (double)g->fps_render);
-    fprintf(f, "ready %d\nframes_shown %llu\nreqs_sent %llu\nin_flight %u\n",
-            g->ready, (unsigned long long)g->frames_shown,
-            (unsigned long long)g->reqs_sent,
+    fprintf(f, "elapsed_s %.3f\nredraws %llu\nredraw_fps %.1f\nrender_fps %.2f\n", now_s(g),
+            (unsigned long long)g->redraws, (double)g->fps_redraw, (double)g->fps_render);
+    fprintf(f, "ready %d\nframes_shown %llu\nreqs_sent %llu\nin_flight %u\n", g->ready,
+            (unsigned long long)g->frames_shown, (unsigned long long)g->reqs_sent,
             g->ready ? rtp_driver_in_flight(g->drv) : 0);
     fprintf(f, "frame_id %llu\nframe_w %u\nframe_h %u\nframe_lowres %d\n",
-            (unsigned long long)g->shown_id, g->tex_w, g->tex_h,
-            g->shown_lowres);
+            (unsigned long long)g->shown_id, g->tex_w, g->tex_h, g->shown_lowres);
     fprintf(f, "degraded %d\nconnected %d\n",
-            g->have_frame && (g->shown_flags & RTP_FRAME_DEGRADED),
-            !disconnected(g, now));
-    fprintf(f, "win_w %d\nwin_h %d\nfb_w %d\nfb_h %d\n", g->win_w, g->win_h,
-            g->fb_w, g->fb_h);
-    fprintf(f, "gui_visible %d\nhelp_visible %d\nscreenshots %u\nlast_shot %s\n",
-            g->gui_visible, g->help_visible, g->shots,
-            g->last_shot[0] ? g->last_shot : "-");
+            g->have_frame && (g->shown_flags & RTP_FRAME_DEGRADED), !disconnected(g, now));
+    fprintf(f, "win_w %d\nwin_h %d\nfb_w %d\nfb_h %d\n", g->win_w, g->win_h, g->fb_w, g->fb_h);
+    fprintf(f, "gui_visible %d\nhelp_visible %d\nscreenshots %u\nlast_shot %s\n", g->gui_visible,
+            g->help_visible, g->shots, g->last_shot[0] ? g->last_shot : "-");
     if (g->inited) {
-        static const char *names[RTP_GUI_NSLIDERS] = {"iso", "size_x", "size_y",
-                                                      "size_z", "nth"};
-        fprintf(f, "iso %.5f\nnth %u\nshade %s\ndecomp %s\n", (double)g->iso,
-                g->nth, rtp_shade_name(g->shade), rtp_decomp_name(g->decomp));
-        fprintf(f, "origin %u %u %u\nsize %u %u %u\nvolume %u %u %u\n",
-                g->origin[0], g->origin[1], g->origin[2], g->size[0],
-                g->size[1], g->size[2], g->vi.sizes[0], g->vi.sizes[1],
+        static const char *names[RTP_GUI_NSLIDERS] = {"iso", "size_x", "size_y", "size_z", "nth"};
+        fprintf(f, "iso %.5f\nnth %u\nshade %s\ndecomp %s\n", (double)g->iso, g->nth,
+                rtp_shade_name(g->shade), rtp_decomp_name(g->decomp));
+        fprintf(f, "origin %u %u %u\nsize %u %u %u\nvolume %u %u %u\n", g->origin[0], g->origin[1],
+                g->origin[2], g->size[0], g->size[1], g->size[2], g->vi.sizes[0], g->vi.sizes[1],
                 g->vi.sizes[2]);
         fprintf(f, "range %.5f %.5f\n", g->vi.range[0], g->vi.range[1]);
         for (int i = 0; i < RTP_GUI_NSLIDERS; i++) {
             const struct rtp_gui_rect *t = &g->layout.slider[i];
-            fprintf(f, "slider_%s %.1f %.1f %.1f %.1f\n", names[i],
-                    (double)t->x, (double)t->y, (double)t->w, (double)t->h);
+            fprintf(f, "slider_%s %.1f %.1f %.1f %.1f\n", names[i], (double)t->x, (double)t->y,
+                    (double)t->w, (double)t->h);
         }
         const struct rtp_gui_rect *nr = &g->layout.nav;
-        fprintf(f, "nav %.1f %.1f %.1f %.1f\n", (double)nr->x, (double)nr->y,
-                (double)nr->w, (double)nr->h);
+        fprintf(f, "nav %.1f %.1f %.1f %.1f\n", (double)nr->x, (double)nr->y, (double)nr->w,
+                (double)nr->h);
         update_nav(g);
         for (int a = 0; a < 3; a++)
             fprintf(f, "nav_axis_%c %.2f %.2f %.2f %.2f %.4f\n", "xyz"[a],
-                    (double)g->nav.axis0[0], (double)g->nav.axis0[1],
-                    (double)g->nav.axis1[a][0], (double)g->nav.axis1[a][1],
-                    (double)g->nav.axis_world[a]);
-        fprintf(f, "cam_dist %.5f\ncam_yaw %.5f\ncam_pitch %.5f\n",
-                (double)g->cam.dist, (double)g->cam.yaw, (double)g->cam.pitch);
+                    (double)g -> nav.axis0[0], (double)g->nav.axis0[1], (double)g->nav.axis1[a][0],
+                    (double)g->nav.axis1[a][1], (double)g->nav.axis_world[a]);
+        fprintf(f, "cam_dist %.5f\ncam_yaw %.5f\ncam_pitch %.5f\n", (double)g->cam.dist,
+                (double)g->cam.yaw, (double)g->cam.pitch);
     }
     if (fclose(f) == 0)
         rename(tmp, g->d.stats_file);
@@ -1081,10 +1047,8 @@ static void update_rates(struct gui *g, uint64_t now)
     uint64_t dt = now - g->rate_t0_us;
     if (dt < 1000000u)
         return;
-    g->fps_redraw = (float)((double)(g->redraws - g->rate_redraws0) * 1e6 /
-                            (double)dt);
-    g->fps_render = (float)((double)(g->frames_shown - g->rate_frames0) * 1e6 /
-                            (double)dt);
+    g->fps_redraw = (float)((double)(g->redraws - g->rate_redraws0) * 1e6 / (double)dt);
+    g->fps_render = (float)((double)(g->frames_shown - g->rate_frames0) * 1e6 / (double)dt);
     g->rate_t0_us = now;
     g->rate_redraws0 = g->redraws;
     g->rate_frames0 = g->frames_shown;
@@ -1141,8 +1105,7 @@ int rtp_gui_run(const struct rtp_gui_desc *desc)
     if (g->d.trace_file) {
         g->trace = fopen(g->d.trace_file, "a");
         if (!g->trace) {
-            fprintf(stderr, "rtp-viewer: --trace-file %s: %s\n",
-                    g->d.trace_file, strerror(errno));
+            fprintf(stderr, "rtp-viewer: --trace-file %s: %s\n", g->d.trace_file, strerror(errno));
             rc = RTP_EIO;
             goto out_free;
         }
@@ -1173,11 +1136,11 @@ int rtp_gui_run(const struct rtp_gui_desc *desc)
     glfwWindowHint(GLFW_OPENGL_PROFILE, GLFW_OPENGL_CORE_PROFILE);
     glfwWindowHint(GLFW_OPENGL_FORWARD_COMPAT, GLFW_TRUE);
     glfwWindowHint(GLFW_DOUBLEBUFFER, GLFW_TRUE);
-    g->win = glfwCreateWindow((int)g->d.width, (int)g->d.height, "rtp-viewer",
-                              NULL, NULL);
+    g->win = glfwCreateWindow((int)g->d.width, (int)g->d.height, "rtp-viewer", NULL, NULL);
     if (!g->win) {
-        fprintf(stderr, "rtp-viewer: cannot open a %ux%u window with an "
-                        "OpenGL 3.3 core context\n",
+        fprintf(stderr,
+                "rtp-viewer: cannot open a %ux%u window with an "
+                "OpenGL 3.3 core context\n",
                 g->d.width, g->d.height);
         rc = RTP_EGL;
         goto out_glfw;
@@ -1236,8 +1199,9 @@ int rtp_gui_run(const struct rtp_gui_desc *desc)
         if (!g->ready && now - g->t_start_us > (uint64_t)g->d.timeout_ms * 1000u) {
             char miss[200];
             rtp_driver_missing(g->drv, miss, sizeof miss);
-            fprintf(stderr, "rtp-viewer: pipeline not ready after %u ms: "
-                            "missing %s\n",
+            fprintf(stderr,
+                    "rtp-viewer: pipeline not ready after %u ms: "
+                    "missing %s\n",
                     g->d.timeout_ms, miss[0] ? miss : "VOLUME_INFO");
             rc = RTP_ETIMEOUT;
             break;

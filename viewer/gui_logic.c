@@ -39,8 +39,7 @@ static void cam_dir(const struct rtp_gui_cam *c, float e[3], float up[3])
     up[2] = cp;
 }
 
-void rtp_gui_cam_basis(const struct rtp_gui_cam *c, float right[3],
-                       float up[3])
+void rtp_gui_cam_basis(const struct rtp_gui_cam *c, float right[3], float up[3])
 {
     float e[3];
     cam_dir(c, e, up);
@@ -50,8 +49,8 @@ void rtp_gui_cam_basis(const struct rtp_gui_cam *c, float right[3],
     right[2] = -(e[0] * up[1] - e[1] * up[0]);
 }
 
-void rtp_gui_cam_pose(const struct rtp_gui_cam *c, const float m[3],
-                      float eye[3], float center[3], float up[3])
+void rtp_gui_cam_pose(const struct rtp_gui_cam *c, const float m[3], float eye[3], float center[3],
+                      float up[3])
 {
     float e[3];
     cam_dir(c, e, up);
@@ -71,8 +70,7 @@ void rtp_gui_cam_rotate(struct rtp_gui_cam *c, float dx, float dy, int win_h)
     c->pitch = remainderf(c->pitch, 2.0f * PI_F);
 }
 
-void rtp_gui_cam_zoom(struct rtp_gui_cam *c, float clicks, float min_dist,
-                      float max_dist)
+void rtp_gui_cam_zoom(struct rtp_gui_cam *c, float clicks, float min_dist, float max_dist)
 {
     c->dist = clampf(c->dist * powf(0.9f, clicks), min_dist, max_dist);
 }
@@ -80,8 +78,7 @@ void rtp_gui_cam_zoom(struct rtp_gui_cam *c, float clicks, float min_dist,
 void rtp_gui_cam_pan(struct rtp_gui_cam *c, float dx, float dy, int win_h)
 {
     float r[3], u[3];
-    float px = 2.0f * c->dist * tanf(c->fov_deg * PI_F / 360.0f) /
-               (float)(win_h > 1 ? win_h : 1);
+    float px = 2.0f * c->dist * tanf(c->fov_deg * PI_F / 360.0f) / (float)(win_h > 1 ? win_h : 1);
     rtp_gui_cam_basis(c, r, u);
     for (int i = 0; i < 3; i++)
         c->pan[i] += (-dx * r[i] + dy * u[i]) * px;
@@ -120,12 +117,10 @@ int rtp_gui_slider_index(enum rtp_gui_widget w)
 
 static bool in_rect(const struct rtp_gui_rect *r, float x, float y, float grow)
 {
-    return x >= r->x - grow && x < r->x + r->w + grow && y >= r->y - grow &&
-           y < r->y + r->h + grow;
+    return x >= r->x - grow && x < r->x + r->w + grow && y >= r->y - grow && y < r->y + r->h + grow;
 }
 
-enum rtp_gui_widget rtp_gui_hit(const struct rtp_gui_layout *l, bool visible,
-                                float x, float y)
+enum rtp_gui_widget rtp_gui_hit(const struct rtp_gui_layout *l, bool visible, float x, float y)
 {
     if (!visible)
         return RTP_GUI_W_NONE;
@@ -137,16 +132,14 @@ enum rtp_gui_widget rtp_gui_hit(const struct rtp_gui_layout *l, bool visible,
     return RTP_GUI_W_NONE;
 }
 
-double rtp_gui_slider_value(const struct rtp_gui_rect *track, double lo,
-                            double hi, float x)
+double rtp_gui_slider_value(const struct rtp_gui_rect *track, double lo, double hi, float x)
 {
     double t = track->w > 0.0f ? (double)(x - track->x) / track->w : 0.0;
     t = t < 0.0 ? 0.0 : t > 1.0 ? 1.0 : t;
     return lo + t * (hi - lo);
 }
 
-float rtp_gui_slider_pos(const struct rtp_gui_rect *track, double lo,
-                         double hi, double value)
+float rtp_gui_slider_pos(const struct rtp_gui_rect *track, double lo, double hi, double value)
 {
     double t = hi > lo ? (value - lo) / (hi - lo) : 0.0;
     t = t < 0.0 ? 0.0 : t > 1.0 ? 1.0 : t;
@@ -155,20 +148,17 @@ float rtp_gui_slider_pos(const struct rtp_gui_rect *track, double lo,
 
 /* ---- navigator ---------------------------------------------------------- */
 
-static void nav_point(const struct rtp_gui_nav *n, const float c[2],
-                      const float m[3], const float right[3],
-                      const float up[3], const float p[3], float out[2])
+static void nav_point(const struct rtp_gui_nav *n, const float c[2], const float m[3],
+                      const float right[3], const float up[3], const float p[3], float out[2])
 {
     float d[3] = {p[0] - m[0], p[1] - m[1], p[2] - m[2]};
-    out[0] = c[0] + n->scale * (d[0] * right[0] + d[1] * right[1] +
-                                d[2] * right[2]);
+    out[0] = c[0] + n->scale * (d[0] * right[0] + d[1] * right[1] + d[2] * right[2]);
     out[1] = c[1] - n->scale * (d[0] * up[0] + d[1] * up[1] + d[2] * up[2]);
 }
 
 void rtp_gui_nav_compute(struct rtp_gui_nav *n, const struct rtp_gui_rect *rect,
-                         const float right[3], const float up[3],
-                         const uint32_t sizes[3], const float spacing[3],
-                         const uint32_t origin[3], const uint32_t size[3])
+                         const float right[3], const float up[3], const uint32_t sizes[3],
+                         const float spacing[3], const uint32_t origin[3], const uint32_t size[3])
 {
     float ext[3], m[3], lo[3], hi[3], rc[3];
     float c[2] = {rect->x + 0.5f * rect->w, rect->y + 0.5f * rect->h};
@@ -182,9 +172,7 @@ void rtp_gui_nav_compute(struct rtp_gui_nav *n, const struct rtp_gui_rect *rect,
         rc[i] = 0.5f * (lo[i] + hi[i]);
     }
     radius = sqrtf(radius);
-    n->scale = radius > 0.0f ? 0.45f * (rect->w < rect->h ? rect->w : rect->h) /
-                                   radius
-                             : 1.0f;
+    n->scale = radius > 0.0f ? 0.45f * (rect->w < rect->h ? rect->w : rect->h) / radius : 1.0f;
     for (int k = 0; k < 8; k++) {
         float p[3], q[3];
         for (int i = 0; i < 3; i++) {
@@ -235,9 +223,8 @@ int rtp_gui_nav_hit(const struct rtp_gui_nav *n, float x, float y, float tol)
     return best;
 }
 
-uint32_t rtp_gui_nav_drag(const struct rtp_gui_nav *n, int axis, float dx,
-                          float dy, uint32_t origin0, uint32_t size,
-                          uint32_t whole, float spacing)
+uint32_t rtp_gui_nav_drag(const struct rtp_gui_nav *n, int axis, float dx, float dy,
+                          uint32_t origin0, uint32_t size, uint32_t whole, float spacing)
 {
     if (axis < 0 || axis > 2 || size >= whole || !(spacing > 0.0f))
         return size >= whole ? 0 : origin0;
@@ -253,8 +240,7 @@ uint32_t rtp_gui_nav_drag(const struct rtp_gui_nav *n, int axis, float dx,
     return (uint32_t)lroundf(clampf(o, 0.0f, maxo));
 }
 
-void rtp_gui_region_clamp(uint32_t origin[3], uint32_t size[3],
-                          const uint32_t whole[3])
+void rtp_gui_region_clamp(uint32_t origin[3], uint32_t size[3], const uint32_t whole[3])
 {
     for (int i = 0; i < 3; i++) {
         if (size[i] < 1)
@@ -266,8 +252,7 @@ void rtp_gui_region_clamp(uint32_t origin[3], uint32_t size[3],
     }
 }
 
-void rtp_gui_region_resize(uint32_t origin[3], uint32_t size[3],
-                           const uint32_t whole[3], int axis,
+void rtp_gui_region_resize(uint32_t origin[3], uint32_t size[3], const uint32_t whole[3], int axis,
                            uint32_t new_size)
 {
     if (axis < 0 || axis > 2)
@@ -287,8 +272,7 @@ void rtp_gui_region_resize(uint32_t origin[3], uint32_t size[3],
     size[axis] = new_size;
 }
 
-void rtp_gui_lowres_size(uint32_t w, uint32_t h, uint32_t div, uint32_t *lw,
-                         uint32_t *lh)
+void rtp_gui_lowres_size(uint32_t w, uint32_t h, uint32_t div, uint32_t *lw, uint32_t *lh)
 {
     if (div < 1)
         div = 1;

@@ -9,56 +9,54 @@
 
 static void usage(FILE *f)
 {
-    fputs(
-        "usage: rtp-viewer --pub EP --frame-ep EP --ctl EP --loader EP [options]\n"
-        "The rtpara GUI: a window showing the newest frame, with the seed's\n"
-        "sliders, navigator and information; drives the pipeline's frames.\n"
-        "\n"
-        "endpoints (the viewer binds the first three, connects to the loader):\n"
-        "  --pub EP               PUB for FRAME_REQs (raycasters, compositor)\n"
-        "  --frame-ep EP          PULL for FRAMEs from the compositor\n"
-        "                         (also --frames-ep, --frames EP)\n"
-        "  --ctl EP               PULL for HELLO/HEARTBEAT/BYE/ERROR\n"
-        "  --loader EP            the loader's REP (VOLUME_INFO)\n"
-        "render state:\n"
-        "  -r, --raycasters N     raycaster ranks 0..N-1 (default 1)\n"
-        "  -t, --decomp MODE      screen|object (default screen; key t)\n"
-        "  -w, --size WxH         window size (default 512x512)\n"
-        "  --iso VALUE            isovalue, data units (default: the driver's\n"
-        "                         choice from the histogram)\n"
-        "  --nth N                n-th intersection, 1..8 (default 1)\n"
-        "  --shade MODE           phong|normals|depth|curv-mean|curv-gauss|\n"
-        "                         curv-2d (default phong; key c)\n"
-        "  --filter F             cubic|trilinear (default cubic)\n"
-        "  --step S               march step, voxels (default 0.5)\n"
-        "  --fov DEG              vertical field of view (default 30)\n"
-        "  -s, --region-size XxYxZ  displayed region (default: the loader's\n"
-        "                         expected sizes)\n"
-        "  --region-origin X,Y,Z  (default: centred in the volume)\n"
-        "  --deadline-ms MS       compositor deadline (default: the driver's)\n"
-        "pacing:\n"
-        "  --no-lowres            no preview frames while dragging\n"
-        "  --lowres-div N         preview = window size / N (default 4)\n"
-        "  --max-in-flight N      frames requested, not yet shown (default 2)\n"
-        "  --max-fps F            redraw rate cap (default 60)\n"
-        "  --timeout-ms MS        give up when the pipeline is not ready\n"
-        "                         after MS (default 20000)\n"
-        "files:\n"
-        "  --screenshot-dir DIR   where s/F12 writes rtp-viewer-NNNN.png (.)\n"
-        "  --trace-file PATH      append one text line per FRAME_REQ sent\n"
-        "  --stats-file PATH      rewrite counters and widget layout 4x/s\n"
-        "  --quit-after S         exit after S seconds (tests)\n"
-        "  -h, --help             this text\n"
-        "keys: h/F1 help, m hide GUI, c shading, t decomposition, s/F12\n"
-        "screenshot, r reset view, q/Esc quit; drag rotates, right/middle or\n"
-        "shift drag pans, wheel zooms.\n",
-        f);
+    fputs("usage: rtp-viewer --pub EP --frame-ep EP --ctl EP --loader EP [options]\n"
+          "The rtpara GUI: a window showing the newest frame, with the seed's\n"
+          "sliders, navigator and information; drives the pipeline's frames.\n"
+          "\n"
+          "endpoints (the viewer binds the first three, connects to the loader):\n"
+          "  --pub EP               PUB for FRAME_REQs (raycasters, compositor)\n"
+          "  --frame-ep EP          PULL for FRAMEs from the compositor\n"
+          "                         (also --frames-ep, --frames EP)\n"
+          "  --ctl EP               PULL for HELLO/HEARTBEAT/BYE/ERROR\n"
+          "  --loader EP            the loader's REP (VOLUME_INFO)\n"
+          "render state:\n"
+          "  -r, --raycasters N     raycaster ranks 0..N-1 (default 1)\n"
+          "  -t, --decomp MODE      screen|object (default screen; key t)\n"
+          "  -w, --size WxH         window size (default 512x512)\n"
+          "  --iso VALUE            isovalue, data units (default: the driver's\n"
+          "                         choice from the histogram)\n"
+          "  --nth N                n-th intersection, 1..8 (default 1)\n"
+          "  --shade MODE           phong|normals|depth|curv-mean|curv-gauss|\n"
+          "                         curv-2d (default phong; key c)\n"
+          "  --filter F             cubic|trilinear (default cubic)\n"
+          "  --step S               march step, voxels (default 0.5)\n"
+          "  --fov DEG              vertical field of view (default 30)\n"
+          "  -s, --region-size XxYxZ  displayed region (default: the loader's\n"
+          "                         expected sizes)\n"
+          "  --region-origin X,Y,Z  (default: centred in the volume)\n"
+          "  --deadline-ms MS       compositor deadline (default: the driver's)\n"
+          "pacing:\n"
+          "  --no-lowres            no preview frames while dragging\n"
+          "  --lowres-div N         preview = window size / N (default 4)\n"
+          "  --max-in-flight N      frames requested, not yet shown (default 2)\n"
+          "  --max-fps F            redraw rate cap (default 60)\n"
+          "  --timeout-ms MS        give up when the pipeline is not ready\n"
+          "                         after MS (default 20000)\n"
+          "files:\n"
+          "  --screenshot-dir DIR   where s/F12 writes rtp-viewer-NNNN.png (.)\n"
+          "  --trace-file PATH      append one text line per FRAME_REQ sent\n"
+          "  --stats-file PATH      rewrite counters and widget layout 4x/s\n"
+          "  --quit-after S         exit after S seconds (tests)\n"
+          "  -h, --help             this text\n"
+          "keys: h/F1 help, m hide GUI, c shading, t decomposition, s/F12\n"
+          "screenshot, r reset view, q/Esc quit; drag rotates, right/middle or\n"
+          "shift drag pans, wheel zooms.\n",
+          f);
 }
 
 static int bad(const char *flag, const char *val, const char *why)
 {
-    fprintf(stderr, "rtp-viewer: %s '%s': %s (see --help)\n", flag,
-            val ? val : "", why);
+    fprintf(stderr, "rtp-viewer: %s '%s': %s (see --help)\n", flag, val ? val : "", why);
     return 2;
 }
 
@@ -106,8 +104,7 @@ int main(int argc, char **argv)
         uint32_t dims[3];
         if (!strcmp(a, "--pub"))
             d.pub = v;
-        else if (!strcmp(a, "--frame-ep") || !strcmp(a, "--frames-ep") ||
-                 !strcmp(a, "--frames")) {
+        else if (!strcmp(a, "--frame-ep") || !strcmp(a, "--frames-ep") || !strcmp(a, "--frames")) {
             if (!strstr(v, "://"))
                 return bad(a, v, "not an endpoint (ipc://... or tcp://...)");
             d.frames_ep = v;

@@ -46,15 +46,14 @@ static void render(const struct rtp_frame_req *q, uint8_t *bgr, float *depth)
             float du = u - cx, dv = v - cy;
             bool in = du * du + dv * dv < rad * rad;
             p[0] = (uint8_t)(127.5f + 127.0f * sinf(12.0f * u + 4.0f * yaw));
-            p[1] = (uint8_t)(127.5f + 127.0f * sinf(12.0f * v + 4.0f * pitch +
-                                                      (float)q->shade));
+            p[1] = (uint8_t)(127.5f + 127.0f * sinf(12.0f * v + 4.0f * pitch + (float)q->shade));
             p[2] = in ? 255 : (uint8_t)(40 * (q->nth - 1) + 20 * q->decomp);
             depth[(size_t)y * q->width + x] = in ? d : INFINITY;
         }
 }
 
-static void say(void *ctl, struct rtp_buf *buf, enum rtp_msg_type type,
-                const struct fake *f, uint64_t seq)
+static void say(void *ctl, struct rtp_buf *buf, enum rtp_msg_type type, const struct fake *f,
+                uint64_t seq)
 {
     struct rtp_msg m;
     struct rtp_diag diag;
@@ -201,7 +200,11 @@ int main(int argc, char **argv)
         }
         if (pending && now >= due) {
             size_t px = (size_t)req.width * req.height;
-            if (px > cap) {
+            if (px == 0) { /* the decoder refuses empty images; be safe */
+                pending = false;
+                continue;
+            }
+            if (px > cap || !bgr || !depth) {
                 free(bgr);
                 free(depth);
                 bgr = malloc(px * 3);
@@ -232,8 +235,8 @@ int main(int argc, char **argv)
             m.u.frame.bgr = bgr;
             m.u.frame.depth = (const uint8_t *)depth;
             if (rtp_net_send(out, &m, &fbuf, 0, &diag) != 0)
-                fprintf(stderr, "fake_pipeline: frame %llu: %s\n",
-                        (unsigned long long)req.frame_id, diag.msg);
+                fprintf(stderr, "fake_pipeline: frame %llu: %s\n", (unsigned long long)req.frame_id,
+                        diag.msg);
             pending = false;
         }
     }

@@ -56,8 +56,7 @@ int main(int argc, char **argv)
             return 1;
         long x0 = atol(argv[3]), y0 = atol(argv[4]), n = 0;
         long x1 = x0 + atol(argv[5]), y1 = y0 + atol(argv[6]);
-        if (x0 < 0 || y0 < 0 || x1 > (long)a.width || y1 > (long)a.height || x1 <= x0 ||
-            y1 <= y0) {
+        if (x0 < 0 || y0 < 0 || x1 > (long)a.width || y1 > (long)a.height || x1 <= x0 || y1 <= y0) {
             fprintf(stderr, "png_tool: rectangle outside %ux%u\n", a.width, a.height);
             free(pa);
             return 1;
@@ -65,7 +64,7 @@ int main(int argc, char **argv)
         const unsigned char *ref = pa + 3 * ((size_t)y0 * a.width + (size_t)x0);
         for (long y = y0; y < y1; y++)
             for (long x = x0; x < x1; x++)
-                if (memcmp(pa + 3 * ((size_t)y * a.width + (size_t)x), ref, 3))
+                if (memcmp(pa + 3 * ((size_t)y * a.width + (size_t)x), ref, 3) != 0)
                     n++;
         printf("%ld\n", n);
         free(pa);
@@ -94,8 +93,8 @@ int main(int argc, char **argv)
         for (long y = y0; y < y0 + h && y < (long)a.height; y++)
             for (long x = x0; x < x0 + w && x < (long)a.width; x++)
                 if (x >= 0 && y >= 0 &&
-                    memcmp(pa + 3 * ((size_t)y * a.width + x),
-                           pb + 3 * ((size_t)y * a.width + x), 3))
+                    memcmp(pa + 3 * ((size_t)y * a.width + x), pb + 3 * ((size_t)y * a.width + x),
+                           3) != 0)
                     n++;
         printf("%ld\n", n);
         free(pa);

@@ -27,7 +27,8 @@ static void test_camera(void)
         d[i] = eye[i] - ctr[i];
     tap_ok(fabsf(len3(d) - c.dist) < 1e-3f && c.dist > 55.4f * 2.0f,
            "camera: eye at distance %.2f frames the sphere", c.dist);
-    tap_ok(memcmp(ctr, m, sizeof m) == 0, "camera: looks at the region centre");
+    tap_ok(ctr[0] == m[0] && ctr[1] == m[1] && ctr[2] == m[2],
+           "camera: looks at the region centre");
     tap_ok(fabsf(len3(up) - 1.0f) < 1e-5f && fabsf(dot3(up, d)) < 1e-3f,
            "camera: up is unit and orthogonal to the view");
     tap_ok(up[2] > 0.5f, "camera: +Z is up by default");
@@ -35,8 +36,7 @@ static void test_camera(void)
     float yaw0 = c.yaw, pitch0 = c.pitch, e0[3];
     memcpy(e0, eye, sizeof e0);
     rtp_gui_cam_rotate(&c, 64.0f, 0.0f, 256);
-    tap_ok(fabsf(c.yaw - (yaw0 - 3.14159265f / 4.0f)) < 1e-4f &&
-               c.pitch == pitch0,
+    tap_ok(fabsf(c.yaw - (yaw0 - 3.14159265f / 4.0f)) < 1e-4f && c.pitch == pitch0,
            "rotate: dragging right a quarter height turns yaw by -45 deg");
     rtp_gui_cam_pose(&c, m, eye, ctr, up);
     for (int i = 0; i < 3; i++)
@@ -57,8 +57,7 @@ static void test_camera(void)
     rtp_gui_cam_basis(&c, r, u);
     rtp_gui_cam_pan(&c, 10.0f, 0.0f, 100);
     float px = 2.0f * c.dist * tanf(15.0f * 3.14159265f / 180.0f) / 100.0f;
-    tap_ok(fabsf(dot3(c.pan, r) + 10.0f * px) < 1e-3f &&
-               fabsf(dot3(c.pan, u)) < 1e-4f,
+    tap_ok(fabsf(dot3(c.pan, r) + 10.0f * px) < 1e-3f && fabsf(dot3(c.pan, u)) < 1e-4f,
            "pan: dragging right moves the target left by the pixel size");
 }
 
@@ -67,34 +66,27 @@ static void test_layout(void)
     struct rtp_gui_layout l;
     rtp_gui_layout_compute(&l, 256, 256);
     const struct rtp_gui_rect *iso = &l.slider[0];
-    tap_ok(iso->x >= 0 && iso->x + iso->w < l.nav.x,
-           "layout: sliders left of the navigator");
-    tap_ok(l.nav.x + l.nav.w <= 256 && l.nav.y < 20,
-           "layout: navigator at the upper right");
+    tap_ok(iso->x >= 0 && iso->x + iso->w < l.nav.x, "layout: sliders left of the navigator");
+    tap_ok(l.nav.x + l.nav.w <= 256 && l.nav.y < 20, "layout: navigator at the upper right");
     tap_ok(l.info.y > l.slider[4].y + 20 && l.info.y + l.info.h <= 256,
            "layout: information at the lower left");
     float cx = iso->x + iso->w / 2, cy = iso->y + iso->h / 2;
     tap_ok(rtp_gui_hit(&l, true, cx, cy) == RTP_GUI_W_ISO, "hit: iso slider");
     tap_ok(rtp_gui_hit(&l, true, cx, l.slider[4].y + 4) == RTP_GUI_W_NTH,
            "hit: intersection slider");
-    tap_ok(rtp_gui_hit(&l, true, cx, l.slider[2].y + 4) == RTP_GUI_W_SIZE_Y,
-           "hit: Y size slider");
+    tap_ok(rtp_gui_hit(&l, true, cx, l.slider[2].y + 4) == RTP_GUI_W_SIZE_Y, "hit: Y size slider");
     tap_ok(rtp_gui_hit(&l, false, cx, cy) == RTP_GUI_W_NONE,
            "hit: nothing while the GUI is hidden");
-    tap_ok(rtp_gui_hit(&l, true, 128, 150) == RTP_GUI_W_NONE,
-           "hit: the picture is no widget");
-    tap_ok(rtp_gui_hit(&l, true, l.nav.x + 5, l.nav.y + 5) == RTP_GUI_W_NAV,
-           "hit: navigator");
-    tap_ok(rtp_gui_slider_index(RTP_GUI_W_SIZE_Z) == 3 &&
-               rtp_gui_slider_index(RTP_GUI_W_NAV) == -1,
+    tap_ok(rtp_gui_hit(&l, true, 128, 150) == RTP_GUI_W_NONE, "hit: the picture is no widget");
+    tap_ok(rtp_gui_hit(&l, true, l.nav.x + 5, l.nav.y + 5) == RTP_GUI_W_NAV, "hit: navigator");
+    tap_ok(rtp_gui_slider_index(RTP_GUI_W_SIZE_Z) == 3 && rtp_gui_slider_index(RTP_GUI_W_NAV) == -1,
            "slider index");
     double v = rtp_gui_slider_value(iso, 0, 1000, iso->x + iso->w * 0.25f);
     tap_ok(fabs(v - 250.0) < 1e-3, "slider: a quarter along is 250 of 0..1000");
     tap_ok(rtp_gui_slider_value(iso, 0, 1000, -50) == 0 &&
                rtp_gui_slider_value(iso, 0, 1000, 1e4f) == 1000,
            "slider: clamped at both ends");
-    tap_ok(fabsf(rtp_gui_slider_pos(iso, 0, 1000, 250) -
-                 (iso->x + iso->w * 0.25f)) < 1e-3f,
+    tap_ok(fabsf(rtp_gui_slider_pos(iso, 0, 1000, 250) - (iso->x + iso->w * 0.25f)) < 1e-3f,
            "slider: knob position inverts the value");
     rtp_gui_layout_compute(&l, 96, 64);
     tap_ok(l.nav.x >= 0 && l.info.y >= 0, "layout: a tiny window stays on screen");
@@ -114,8 +106,7 @@ static void test_nav(void)
     rtp_gui_nav_compute(&n, &l.nav, r, u, sizes, sp, org, sz);
     bool inside = true;
     for (int k = 0; k < 8; k++)
-        inside = inside && n.corner[k][0] >= l.nav.x &&
-                 n.corner[k][0] <= l.nav.x + l.nav.w &&
+        inside = inside && n.corner[k][0] >= l.nav.x && n.corner[k][0] <= l.nav.x + l.nav.w &&
                  n.corner[k][1] >= l.nav.y && n.corner[k][1] <= l.nav.y + l.nav.h;
     tap_ok(inside, "nav: the whole box fits the navigator");
     tap_ok(fabsf(n.axis0[0] - (l.nav.x + l.nav.w / 2)) < 1e-3f,
