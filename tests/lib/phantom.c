@@ -231,7 +231,7 @@ double rtp_phantom_eval(const struct rtp_phantom_truth *t, const double p[3])
 float *rtp_phantom_make(const struct rtp_phantom_desc *desc,
                         struct rtp_phantom_truth *truth, struct rtp_diag *diag)
 {
-    struct rtp_phantom_truth local;
+    struct rtp_phantom_truth local = {0};
     struct rtp_phantom_truth *t = truth ? truth : &local;
     if (rtp_phantom_truth(desc, t, diag) < 0)
         return NULL;

@@ -71,6 +71,8 @@ static int gage_open(struct gage *g, float *v, const struct rtp_phantom_truth *t
     g->hess = gageAnswerPointer(g->ctx, g->pvl, gageSclHessian);
     g->k1 = gageAnswerPointer(g->ctx, g->pvl, gageSclK1);
     g->k2 = gageAnswerPointer(g->ctx, g->pvl, gageSclK2);
+    if (!g->val || !g->grad || !g->hess || !g->k1 || !g->k2)
+        return -1;
     return 0;
 }
 
@@ -103,7 +105,9 @@ static void compare(const char *name, const struct rtp_phantom_desc *pd,
     struct rtp_diag diag = {{0}};
     float *v = rtp_phantom_make(pd, &t, &diag);
     struct gage g;
-    if (!tap_ok(v && gage_open(&g, v, &t) == 0, "%s: gage set up", name)) {
+    bool up = v && gage_open(&g, v, &t) == 0;
+    tap_ok(up, "%s: gage set up", name);
+    if (!up) {
         free(v);
         return;
     }
@@ -117,7 +121,7 @@ static void compare(const char *name, const struct rtp_phantom_desc *pd,
     double ev = 0, eg = 0, eh = 0, ek = 0, gm = 0, hm = 0, km = 0;
     int probed = 0;
     for (int it = 0; it < npts; it++) {
-        double p[3], in[3], out[3];
+        double p[3] = {0, 0, 0}, in[3], out[3];
         /* a random segment through the surface, away from the faces */
         if (t.kind == RTP_PHANTOM_ML) {
             /* ML: along z, the field falls with z (sin term) */

@@ -512,7 +512,8 @@ static void test_cap_rule(void)
     int ok = 0;
     for (int i = 0; i < 81; i++) {
         double dir[3];
-        rtp_ref_ray(&d, i % 9, i / 9, dir);
+        int row = i / 9, col = i % 9;
+        rtp_ref_ray(&d, col, row, dir);
         double tin = (16 - 80) / dir[2];
         if (px[i].nhits == 1 && px[i].hit[0].cap && px[i].hit[0].t == tin)
             ok++;
@@ -546,8 +547,8 @@ static void test_shells_nth(void)
         double err = 0;
         for (size_t i = 0; i < np; i++) {
             double dir[3], oc[3], b = 0, cc = 0;
-            rtp_ref_ray(&d, (double)(i % d.width), (double)(i / d.width),
-                        dir);
+            size_t row = i / d.width, col = i % d.width;
+            rtp_ref_ray(&d, (double)col, (double)row, dir);
             for (int a = 0; a < 3; a++) {
                 oc[a] = t.center[a] - d.cam.eye[a];
                 b += dir[a] * oc[a];
@@ -651,8 +652,9 @@ static int bricks_vs_whole(struct rtp_ref_volume *whole,
         bool same = all[i].nhits == merged[i].nhits;
         for (uint32_t h = 0; same && h < all[i].nhits; h++) {
             const struct rtp_ref_hit *x = &all[i].hit[h], *y = &merged[i].hit[h];
-            same = x->t == y->t && x->k1 == y->k1 &&
-                   memcmp(x->rgb, y->rgb, sizeof x->rgb) == 0;
+            same = x->t == y->t && x->k1 == y->k1 && x->k2 == y->k2 &&
+                   x->rgb[0] == y->rgb[0] && x->rgb[1] == y->rgb[1] &&
+                   x->rgb[2] == y->rgb[2];
         }
         diff += !same;
     }

@@ -112,14 +112,16 @@ int main(int argc, char **argv)
         case O_OUT: d.out = optarg; break;
         case O_GZIP: d.gzip = true; break;
         case O_RANGE: {
-            double lohi[3];
+            double lohi[3] = {0, 0, 0};
             char buf[256];
             snprintf(buf, sizeof buf, "%s,0", optarg);
-            if (!parse_d3(buf, lohi) || !(lohi[1] > lohi[0]))
+            if (!parse_d3(buf, lohi) || !(lohi[1] > lohi[0])) {
                 bad = "--range", want = "LO,HI with LO < HI";
-            d.have_range = true;
-            d.range[0] = lohi[0];
-            d.range[1] = lohi[1];
+            } else {
+                d.have_range = true;
+                d.range[0] = lohi[0];
+                d.range[1] = lohi[1];
+            }
             break;
         }
         case O_RADIUS:
