@@ -19,3 +19,6 @@ CHECK_PROGS += $(BIN)/test-curve
 $(BIN)/test-curve: $(test_curve_OBJS) $(NET_CURVE) $(PROTO_LIB)
 	@mkdir -p $(dir $@)
 	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PROTO_LIBS) -pthread
+
+# cluster harness tests: real munge/SLURM, sshd, network namespaces
+CHECK_SCRIPTS += tests/net/slurm.sh tests/net/sshd.sh tests/net/netns.sh

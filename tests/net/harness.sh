@@ -1,0 +1,321 @@
+# tests/net/harness.sh: sourced by the cluster tests. Starts real munge,
+# slurmctld/slurmd, sshd and network namespaces inside $RTP_TMP, records
+# every PID and namespace, and stops and removes them all on exit.
+# shellcheck shell=bash
+
+H_PIDS=()
+H_NETNS=()
+H_DIR=
+H_TAG=
+h_failed=0
+
+ok() { echo "ok - $*"; }
+notok() { echo "not ok - $*"; h_failed=$((h_failed + 1)); }
+check() { # check "what" cmd...: ok when cmd succeeds
+    local what=$1; shift
+    if "$@"; then ok "$what"; else notok "$what"; fi
+}
+
+# h_init NAME: a private 0700 work dir under $RTP_TMP and the exit trap.
+h_init() {
+    local base=${RTP_TMP:-/tmp}
+    H_TAG=$1.$$
+    H_DIR=$(mktemp -d "$base/net-$1.XXXXXX") || exit 1
+    chmod 700 "$H_DIR"
+    trap h_cleanup EXIT
+    trap 'exit 130' INT TERM
+}
+
+# h_free_port: prints a tcp port nobody listens on now.
+h_free_port() {
+    python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])'
+}
+
+# h_bg NAME CMD...: starts CMD in the background, output to $H_DIR/NAME.log.
+h_bg() {
+    local name=$1; shift
+    "$@" >"$H_DIR/$name.log" 2>&1 &
+    local pid=$!
+    H_PIDS+=("$pid")
+    echo "$pid" >"$H_DIR/$name.pid"
+    eval "H_PID_${name//[^A-Za-z0-9_]/_}=$pid"
+}
+
+# h_wait SECONDS CMD...: retries CMD every 0.2 s; 0 once it succeeds.
+h_wait() {
+    local limit=$1; shift
+    local end=$((SECONDS + limit))
+    while [ $SECONDS -lt $end ]; do
+        "$@" >/dev/null 2>&1 && return 0
+        sleep 0.2
+    done
+    return 1
+}
+
+# h_stop_pid PID: TERM, then KILL after 3 s; reaps it.
+h_stop_pid() {
+    local pid=$1 i
+    kill -0 "$pid" 2>/dev/null || { wait "$pid" 2>/dev/null; return 0; }
+    kill -TERM "$pid" 2>/dev/null
+    for i in $(seq 30); do
+        kill -0 "$pid" 2>/dev/null || break
+        sleep 0.1
+    done
+    kill -KILL "$pid" 2>/dev/null
+    wait "$pid" 2>/dev/null
+    return 0
+}
+
+# h_children PID: PIDs of all descendants of PID (deepest last).
+h_children() {
+    local c
+    for c in $(pgrep -P "$1" 2>/dev/null); do
+        echo "$c"
+        h_children "$c"
+    done
+}
+
+# h_teardown: stops every recorded process (and its subtree), deletes the
+# namespaces and links, removes $H_DIR (kept when RTP_KEEP is set).
+h_teardown() {
+    local i pid ns c l
+    for ((i = ${#H_PIDS[@]} - 1; i >= 0; i--)); do
+        pid=${H_PIDS[i]}
+        # daemons started through `ip netns exec` or a wrapper: stop the
+        # whole subtree we started
+        for c in $(h_children "$pid"); do kill -TERM "$c" 2>/dev/null; done
+        h_stop_pid "$pid"
+    done
+    for ((i = ${#H_NETNS[@]} - 1; i >= 0; i--)); do
+        ns=${H_NETNS[i]}
+        ip netns pids "$ns" 2>/dev/null | xargs -r kill -KILL 2>/dev/null
+        ip netns del "$ns" 2>/dev/null
+    done
+    for l in "${H_LINKS[@]}"; do ip link del "$l" 2>/dev/null; done
+    for l in "${H_RMDIRS[@]}"; do rmdir "$l" 2>/dev/null; done
+    H_PIDS=(); H_NETNS=(); H_LINKS=(); H_RMDIRS=()
+    if [ -n "$H_DIR" ] && [ -z "${RTP_KEEP:-}" ]; then rm -rf "$H_DIR"; fi
+}
+
+h_cleanup() {
+    local rc=$?
+    h_teardown
+    [ "$h_failed" -gt 0 ] && [ "$rc" -eq 0 ] && rc=1
+    exit "$rc"
+}
+
+# h_need_root WHAT: true when root; otherwise prints why WHAT is skipped.
+h_need_root() {
+    [ "$(id -u)" = 0 ] && return 0
+    echo "ok - SKIP $1 needs root (daemons, namespaces)"
+    return 1
+}
+
+# h_need_cmd CMD PACKAGE...: fails the test when CMD is missing.
+h_need_cmd() {
+    local c=$1; shift
+    command -v "$c" >/dev/null 2>&1 || [ -x "/usr/sbin/$c" ] && return 0
+    notok "$c not installed (apt-get install -y $*; scripts/install-deps.sh should)"
+    return 1
+}
+
+# h_leftovers TAG: prints processes still running whose command line names
+# the harness dir or namespaces of this run (none expected after teardown).
+h_leftovers() {
+    local dir=$1 ns
+    pgrep -af -- "$dir" 2>/dev/null | grep -v -e pgrep -e "$$" || true
+    for ns in $(ip netns list 2>/dev/null | awk '{print $1}'); do
+        case $ns in *-$$) echo "netns $ns" ;; esac
+    done
+    ip -o link 2>/dev/null | grep -e "rtp0-$$" -e "rv.*-$$" || true
+}
+H_LINKS=()
+H_RMDIRS=()
+
+# h_alive PID...: all still running
+h_alive() {
+    local p
+    for p in "$@"; do kill -0 "$p" 2>/dev/null || return 1; done
+}
+
+# h_gone PID...: none running (and no zombie of ours)
+h_gone() {
+    local p
+    for p in "$@"; do
+        if kill -0 "$p" 2>/dev/null; then return 1; fi
+    done
+}
+
+# ---- munge ---------------------------------------------------------------
+
+# h_munge_start: munged with its own key, socket, pid, log and seed files.
+# Sets H_MUNGE_SOCK.
+h_munge_start() {
+    local d=$H_DIR/munge
+    mkdir -m 700 -p "$d"
+    dd if=/dev/urandom of="$d/munge.key" bs=1024 count=1 status=none
+    chmod 400 "$d/munge.key"
+    H_MUNGE_SOCK=$d/munge.socket
+    h_bg munged /usr/sbin/munged -F -f --socket="$H_MUNGE_SOCK" \
+        --key-file="$d/munge.key" --pid-file="$d/munged.pid" \
+        --log-file="$d/munged.log" --seed-file="$d/munged.seed" --num-threads=2
+    h_wait 10 bash -c "munge -n -S '$H_MUNGE_SOCK' | unmunge -S '$H_MUNGE_SOCK'"
+}
+
+# ---- SLURM ---------------------------------------------------------------
+
+# h_slurm_start [CPUS]: slurmctld and slurmd on loopback, one node
+# "localhost" with CPUS (default 8) CPUs, partition debug. Exports
+# SLURM_CONF so srun/sinfo in this shell use it. Needs h_munge_start.
+h_slurm_start() {
+    local cpus=${1:-8} d=$H_DIR/slurm
+    mkdir -p "$d/state" "$d/spool" "$d/log"
+    chmod 700 "$d"
+    local cport dport sport
+    cport=$(h_free_port); dport=$(h_free_port); sport=$(h_free_port)
+    while [ "$dport" = "$cport" ]; do dport=$(h_free_port); done
+    H_SLURM_CONF=$d/slurm.conf
+    cat >"$H_SLURM_CONF" <<EOF
+# generated by tests/net/harness.sh for one test run
+ClusterName=rtptest
+SlurmctldHost=localhost
+SlurmctldPort=$cport
+SlurmdPort=$dport
+SrunPortRange=$sport-$((sport + 50))
+SlurmUser=root
+SlurmdUser=root
+AuthType=auth/munge
+AuthInfo=socket=$H_MUNGE_SOCK
+CredType=cred/munge
+StateSaveLocation=$d/state
+SlurmdSpoolDir=$d/spool
+SlurmctldPidFile=$d/slurmctld.pid
+SlurmdPidFile=$d/slurmd.pid
+SlurmctldLogFile=$d/log/slurmctld.log
+SlurmdLogFile=$d/log/slurmd.log
+SlurmctldDebug=info
+SlurmdDebug=info
+ProctrackType=proctrack/linuxproc
+TaskPlugin=task/none
+SelectType=select/cons_tres
+SelectTypeParameters=CR_CPU
+SchedulerType=sched/builtin
+MpiDefault=none
+SwitchType=switch/none
+JobCompType=jobcomp/none
+JobAcctGatherType=jobacct_gather/none
+AccountingStorageType=accounting_storage/none
+PlugStackConfig=$d/plugstack.conf
+ReturnToService=2
+SlurmdParameters=config_overrides
+SlurmdTimeout=30
+InactiveLimit=0
+KillWait=2
+MinJobAge=10
+NodeName=localhost NodeAddr=127.0.0.1 CPUs=$cpus RealMemory=1000 State=UNKNOWN
+PartitionName=debug Nodes=localhost Default=YES MaxTime=INFINITE State=UP
+EOF
+    : >"$d/plugstack.conf"
+    export SLURM_CONF=$H_SLURM_CONF
+    h_bg slurmctld /usr/sbin/slurmctld -D -i -f "$H_SLURM_CONF"
+    h_wait 20 scontrol ping || return 1
+    h_bg slurmd /usr/sbin/slurmd -D -f "$H_SLURM_CONF" -N localhost
+    h_wait 30 bash -c "sinfo -h -n localhost -o %T | grep -Eq '^(idle|mixed|allocated)'"
+}
+
+# ---- sshd ----------------------------------------------------------------
+
+# h_sshd_start [NETNS ADDR]: sshd on a free port with its own host key and
+# a test user key authorized through AuthorizedKeysFile in $H_DIR. Without
+# NETNS it listens on 127.0.0.1. Sets H_SSH_PORT, H_SSH_KEY, H_SSH_CONFIG
+# (an ssh client config file: BatchMode, the key, the port, no host-key
+# prompts) and H_SSH_OPTS (the same as -o/-i/-p options).
+h_sshd_start() {
+    local ns=${1:-} addr=${2:-127.0.0.1}
+    local d=$H_DIR/ssh
+    mkdir -m 700 -p "$d"
+    [ -f "$d/user_key" ] || ssh-keygen -q -t ed25519 -N '' -f "$d/user_key" -C rtp-test
+    cp "$d/user_key.pub" "$d/authorized_keys"
+    chmod 600 "$d/authorized_keys"
+    local tag=${ns:-lo}
+    ssh-keygen -q -t ed25519 -N '' -f "$d/host_key_$tag" -C "rtp-test-host-$tag"
+    local port=${H_SSH_PORT:-}
+    [ -n "$port" ] || port=$(h_free_port)
+    H_SSH_PORT=$port
+    if [ ! -d /run/sshd ]; then # privilege separation dir sshd insists on
+        mkdir -m 755 /run/sshd && H_RMDIRS+=(/run/sshd)
+    fi
+    cat >"$d/sshd_config_$tag" <<EOF
+Port $port
+ListenAddress $addr
+HostKey $d/host_key_$tag
+PidFile $d/sshd_$tag.pid
+AuthorizedKeysFile $d/authorized_keys
+PasswordAuthentication no
+KbdInteractiveAuthentication no
+PubkeyAuthentication yes
+PermitRootLogin prohibit-password
+StrictModes no
+UsePAM no
+PrintMotd no
+AcceptEnv RTP_* LANG
+Subsystem sftp internal-sftp
+EOF
+    if [ -n "$ns" ]; then
+        h_bg "sshd_$tag" ip netns exec "$ns" /usr/sbin/sshd -D -e -f "$d/sshd_config_$tag"
+    else
+        h_bg "sshd_$tag" /usr/sbin/sshd -D -e -f "$d/sshd_config_$tag"
+    fi
+    H_SSH_KEY=$d/user_key
+    H_SSH_CONFIG=$d/ssh_config
+    cat >"$H_SSH_CONFIG" <<EOF
+Host *
+    Port $port
+    IdentityFile $H_SSH_KEY
+    IdentitiesOnly yes
+    BatchMode yes
+    StrictHostKeyChecking no
+    UserKnownHostsFile /dev/null
+    LogLevel ERROR
+    ConnectTimeout 5
+EOF
+    H_SSH_OPTS="-F $H_SSH_CONFIG"
+    h_wait 15 ssh -F "$H_SSH_CONFIG" "$addr" true
+}
+
+# ---- network namespaces --------------------------------------------------
+
+# h_netns_switch: a namespace rtp-sw-$$ holding bridge "br0" (the switch),
+# linked to this host as $H_NET.1/24 (H_NET is 10.77.N with N from the PID,
+# so that concurrent runs do not collide). Every h_netns_host joins the same
+# switch, so hosts reach each other and this one without IP forwarding.
+h_netns_switch() {
+    H_NET=10.77.$(($$ % 200 + 20))
+    H_SW=rtp-sw-$$
+    ip netns add "$H_SW" || return 1
+    H_NETNS+=("$H_SW")
+    ip netns exec "$H_SW" ip link add br0 type bridge &&
+        ip netns exec "$H_SW" ip link set br0 up &&
+        ip link add "rtp0-$$" type veth peer name p0 netns "$H_SW" || return 1
+    H_LINKS+=("rtp0-$$")
+    ip addr add "$H_NET.1/24" dev "rtp0-$$" &&
+        ip link set "rtp0-$$" up &&
+        ip netns exec "$H_SW" ip link set p0 master br0 &&
+        ip netns exec "$H_SW" ip link set p0 up
+}
+
+# h_netns_host INDEX: namespace rtp-hINDEX-$$ on the switch with address
+# $H_NET.(10+INDEX). Sets H_NS and H_NS_ADDR.
+h_netns_host() {
+    local idx=$1
+    H_NS=rtp-h$idx-$$
+    H_NS_ADDR=$H_NET.$((10 + idx))
+    ip netns add "$H_NS" || return 1
+    H_NETNS+=("$H_NS")
+    ip netns exec "$H_SW" ip link add "p$idx" type veth peer name eth0 netns "$H_NS" &&
+        ip netns exec "$H_SW" ip link set "p$idx" master br0 &&
+        ip netns exec "$H_SW" ip link set "p$idx" up &&
+        ip netns exec "$H_NS" ip addr add "$H_NS_ADDR/24" dev eth0 &&
+        ip netns exec "$H_NS" ip link set eth0 up &&
+        ip netns exec "$H_NS" ip link set lo up
+}
