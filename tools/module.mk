@@ -43,9 +43,10 @@ $(BIN)/test-ref-gage: $(gagecheck_OBJS) $(TESTLIB) $(PROTO_LIB)
 	@mkdir -p $(dir $@)
 	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PROTO_LIBS) $(LIB_TEEM) $(LIBM)
 
-# test-phantom runs $(RTP_BIN)/rtp-phantom, built by `all` through PROGS
-$(BIN)/test-phantom: $(phcheck_OBJS) $(TESTLIB) $(PROTO_LIB)
+# test-phantom runs $(RTP_BIN)/rtp-phantom
+$(BIN)/test-phantom: $(phcheck_OBJS) $(TESTLIB) $(PROTO_LIB) | $(BIN)/rtp-phantom
 	@mkdir -p $(dir $@)
-	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PROTO_LIBS) $(LIB_TEEM) $(LIB_NIFTI) $(LIBM)
+	$(CC) $(LDFLAGS_ALL) -o $@ $(filter-out $(BIN)/rtp-phantom,$^) $(PROTO_LIBS) \
+	    $(LIB_TEEM) $(LIB_NIFTI) $(LIBM)
 
 -include tools/record/record.mk
