@@ -91,6 +91,15 @@ int rtp_volume_map(const char *path, uint64_t offset, uint64_t nbytes,
 int rtp_volume_map_fd(int fd, const char *path, uint64_t offset,
                       uint64_t nbytes, struct rtp_volume *out,
                       struct rtp_diag *diag);
+/* Inflates a gzip stream starting at byte file_offset of the file (fd, or
+ * name opened when fd < 0; fd is not closed): skips offset decompressed
+ * bytes, then reads exactly nbytes into a new buffer (out->heap_, data).
+ * A stream that ends early or is corrupt is RTP_EFORMAT; nothing after
+ * nbytes is read. */
+int rtp_volume_inflate(const char *name, int fd, uint64_t file_offset,
+                       uint64_t offset, uint64_t nbytes,
+                       const struct rtp_volume_read_opts *o,
+                       struct rtp_volume *out, struct rtp_diag *diag);
 /* "12 MiB", "2.0 GiB": for messages. */
 const char *rtp_volume_bytes_str(uint64_t n, char buf[32]);
 /* Deflate's best ratio: a gzip file of n bytes inflates to at most this. */

@@ -65,3 +65,6 @@ $(BIN)/loader-bench-mkvol: $(BUILD)/tests/bench/loader_mkvol.o
 $(BIN)/loader-bench-brick: $(BUILD)/tests/bench/loader_brick.o $(PROTO_LIB)
 	@mkdir -p $(dir $@)
 	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PROTO_LIBS)
+
+# the two passes over every voxel vectorize at -O3
+$(BUILD)/loader/quantize.o: CFLAGS += -O3

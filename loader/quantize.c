@@ -1,10 +1,12 @@
 /* loader/quantize: turns a volume as read into the served voxels — U8
  * quantized over the data range or a window, or the original precision as
  * U8/U16/F32 — and the served-value histogram. Two passes over the source
- * (range, then a table lookup per voxel); nothing else is allocated. */
+ * (range, then a table lookup per voxel), each split over the CPUs. */
 #include <math.h>
+#include <pthread.h>
 #include <stdio.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "loader/loader.h"
 
@@ -90,41 +92,269 @@ static void f32_range(const uint8_t *p, uint64_t n, bool be, float *lo,
     *bad += nb;
 }
 
+/* Helpers for the served value and its histogram bin. */
+static inline uint8_t quant(double x, double lo, double hi)
+{
+    double t = (x - lo) * 255.0 / (hi - lo);
+    if (!(t > 0.0))
+        return 0;
+    if (t >= 255.0)
+        return 255;
+    return (uint8_t)floor(t + 0.5);
+}
+
+/* Histogram bin of an integer served value s over [lo, hi]. */
+static inline uint32_t ibin(uint32_t s, uint32_t lo, uint32_t hi)
+{
+    if (s <= lo)
+        return 0;
+    uint64_t b = (uint64_t)(s - lo) * RTP_LOADER_HIST_BINS /
+                 ((uint64_t)hi - lo + 1);
+    return b >= RTP_LOADER_HIST_BINS ? RTP_LOADER_HIST_BINS - 1 : (uint32_t)b;
+}
+
+static inline uint32_t fbin(double s, double lo, double hi)
+{
+    if (!(hi > lo))
+        return 0;
+    double b = (s - lo) / (hi - lo) * RTP_LOADER_HIST_BINS;
+    if (!(b > 0.0))
+        return 0;
+    return b >= RTP_LOADER_HIST_BINS - 1 ? RTP_LOADER_HIST_BINS - 1
+                                         : (uint32_t)b;
+}
+
+/* Tables of the integer path, indexed by key: the quantized value and the
+ * bin of a 16-bit served value. Static: one conversion at a time; the
+ * workers only read them. */
+static uint8_t lut_q8[65536];
+static uint8_t lut_bin[65536];
+
+#define MAX_THREADS 8
+
+enum job_kind { JOB_RANGE, JOB_CONVERT };
+
+/* One worker's share of a pass: voxels [begin, end). */
+struct job {
+    const struct rtp_volume *v;
+    enum job_kind kind;
+    uint64_t begin, end;
+    /* convert */
+    void *dst;
+    bool quantize;
+    double wlo, whi;  /* f32 quantize window (data units) */
+    double hlo, hhi;  /* histogram range (served units) */
+    /* range results */
+    uint32_t klo, khi;
+    float flo, fhi;
+    uint64_t bad;
+    /* convert results: bins (16-bit and f32) or served bytes (8-bit) */
+    uint64_t hist[RTP_LOADER_HIST_BINS];
+    /* control */
+    volatile int *stop;
+    void (*progress)(void *, double);
+    void *user;
+    double p0, p1; /* progress span of this pass */
+    bool stopped;
+};
+
+static void range_chunk(struct job *j, const uint8_t *p, uint64_t m)
+{
+    const struct rtp_volume *v = j->v;
+    switch (v->type) {
+    case RTP_VOXEL_U8:
+    case RTP_VOXEL_I8:
+        key_range8(p, m, v->type == RTP_VOXEL_I8 ? 0x80 : 0, &j->klo,
+                   &j->khi);
+        break;
+    case RTP_VOXEL_U16:
+    case RTP_VOXEL_I16:
+        key_range16(p, m, v->big_endian,
+                    v->type == RTP_VOXEL_I16 ? 0x8000 : 0, &j->klo, &j->khi);
+        break;
+    default:
+        f32_range(p, m, v->big_endian, &j->flo, &j->fhi, &j->bad);
+        break;
+    }
+}
+
+static void hist_bytes(const uint8_t *q, uint64_t m, uint64_t acc[256])
+{
+    uint32_t h[4][256];
+    memset(h, 0, sizeof h);
+    uint64_t i = 0;
+    for (; i + 4 <= m; i += 4) {
+        h[0][q[i]]++;
+        h[1][q[i + 1]]++;
+        h[2][q[i + 2]]++;
+        h[3][q[i + 3]]++;
+    }
+    for (; i < m; i++)
+        h[0][q[i]]++;
+    for (int b = 0; b < 256; b++)
+        acc[b] += (uint64_t)h[0][b] + h[1][b] + h[2][b] + h[3][b];
+}
+
+static void convert_chunk(struct job *j, uint64_t i, uint64_t m)
+{
+    const struct rtp_volume *v = j->v;
+    bool be = v->big_endian;
+    uint16_t flip = v->type == RTP_VOXEL_I16 ? 0x8000
+                    : v->type == RTP_VOXEL_I8 ? 0x80
+                                               : 0;
+    switch (v->type) {
+    case RTP_VOXEL_U16:
+    case RTP_VOXEL_I16: {
+        const uint8_t *p = v->data + 2 * i;
+        if (j->quantize) {
+            uint8_t *q = (uint8_t *)j->dst + i;
+            if (be)
+                for (uint64_t k = 0; k < m; k++)
+                    q[k] = lut_q8[ld16(p + 2 * k, true) ^ flip];
+            else
+                for (uint64_t k = 0; k < m; k++)
+                    q[k] = lut_q8[ld16(p + 2 * k, false) ^ flip];
+            hist_bytes(q, m, j->hist);
+        } else {
+            uint16_t *q = (uint16_t *)j->dst + i;
+            uint32_t h[4][RTP_LOADER_HIST_BINS];
+            memset(h, 0, sizeof h);
+            for (uint64_t k = 0; k < m; k++) {
+                uint16_t key = ld16(p + 2 * k, be) ^ flip;
+                q[k] = key;
+                h[k & 3][lut_bin[key]]++;
+            }
+            for (int b = 0; b < RTP_LOADER_HIST_BINS; b++)
+                j->hist[b] += (uint64_t)h[0][b] + h[1][b] + h[2][b] + h[3][b];
+        }
+        break;
+    }
+    case RTP_VOXEL_U8:
+    case RTP_VOXEL_I8: {
+        const uint8_t *p = v->data + i;
+        uint8_t *q = (uint8_t *)j->dst + i;
+        if (j->quantize)
+            for (uint64_t k = 0; k < m; k++)
+                q[k] = lut_q8[(uint8_t)(p[k] ^ flip)];
+        else
+            for (uint64_t k = 0; k < m; k++)
+                q[k] = (uint8_t)(p[k] ^ flip);
+        hist_bytes(q, m, j->hist);
+        break;
+    }
+    default: {
+        const uint8_t *p = v->data + 4 * i;
+        if (j->quantize) {
+            uint8_t *q = (uint8_t *)j->dst + i;
+            for (uint64_t k = 0; k < m; k++) {
+                float f = ldf(p + 4 * k, be);
+                double d = v->slope * f + v->inter;
+                q[k] = isfinite(f) ? quant(d, j->wlo, j->whi) : 0;
+            }
+            hist_bytes(q, m, j->hist);
+        } else {
+            float *q = (float *)j->dst + i;
+            for (uint64_t k = 0; k < m; k++) {
+                float f = ldf(p + 4 * k, be);
+                q[k] = f;
+                if (isfinite(f))
+                    j->hist[fbin(f, j->hlo, j->hhi)]++;
+            }
+        }
+        break;
+    }
+    }
+}
+
+static void *job_run(void *arg)
+{
+    struct job *j = arg;
+    size_t vs = rtp_voxel_size(j->v->type);
+    for (uint64_t i = j->begin; i < j->end; i += CHUNK) {
+        uint64_t m = j->end - i < CHUNK ? j->end - i : CHUNK;
+        if (j->kind == JOB_RANGE)
+            range_chunk(j, j->v->data + i * vs, m);
+        else
+            convert_chunk(j, i, m);
+        if (j->stop && *j->stop) {
+            j->stopped = true;
+            break;
+        }
+        if (j->progress)
+            j->progress(j->user,
+                        j->p0 + (j->p1 - j->p0) * (double)(i + m - j->begin) /
+                                    (double)(j->end - j->begin));
+    }
+    return NULL;
+}
+
+/* Threads for n voxels: one per CPU (at most MAX_THREADS), one for small
+ * volumes. */
+static int thread_count(uint64_t n)
+{
+    long c = sysconf(_SC_NPROCESSORS_ONLN);
+    if (n < 4 * CHUNK || c < 2)
+        return 1;
+    return c > MAX_THREADS ? MAX_THREADS : (int)c;
+}
+
+/* Splits [0, n) over the jobs (template t), runs them, and leaves the
+ * results in jobs[0..count). Returns the number of jobs. Worker 0 runs in
+ * the caller and reports progress; a failed thread start just means fewer
+ * threads. */
+static int run_jobs(const struct job *t, uint64_t n, struct job jobs[])
+{
+    int nt = thread_count(n);
+    pthread_t th[MAX_THREADS];
+    bool started[MAX_THREADS] = {false};
+    uint64_t per = (n / (uint64_t)nt + CHUNK - 1) / CHUNK * CHUNK;
+    for (int k = 0; k < nt; k++) {
+        jobs[k] = *t;
+        jobs[k].begin = (uint64_t)k * per < n ? (uint64_t)k * per : n;
+        jobs[k].end = (uint64_t)(k + 1) * per < n && k + 1 < nt
+                          ? (uint64_t)(k + 1) * per
+                          : n;
+        if (k > 0)
+            jobs[k].progress = NULL;
+    }
+    for (int k = 1; k < nt; k++)
+        started[k] = pthread_create(&th[k], NULL, job_run, &jobs[k]) == 0;
+    job_run(&jobs[0]);
+    for (int k = 1; k < nt; k++) {
+        if (started[k])
+            pthread_join(th[k], NULL);
+        else
+            job_run(&jobs[k]);
+    }
+    return nt;
+}
+
 /* Stored-unit range; for integer types also the key range. */
 static int stored_range(const struct rtp_volume *v, double r[2],
                         uint32_t key[2], uint64_t *nonfinite,
                         void (*progress)(void *, double), void *user,
                         volatile int *stop, struct rtp_diag *diag)
 {
+    static struct job jobs[MAX_THREADS];
     uint64_t n = rtp_volume_count(v);
-    size_t vs = rtp_voxel_size(v->type);
+    if (rtp_voxel_size(v->type) == 0)
+        return rtp_diag_set(diag, RTP_EUNSUP, "%s: voxel type %d", v->source,
+                            (int)v->type);
+    struct job t = {.v = v, .kind = JOB_RANGE, .klo = UINT32_MAX, .khi = 0,
+                    .flo = INFINITY, .fhi = -INFINITY, .stop = stop,
+                    .progress = progress, .user = user, .p0 = 0, .p1 = 0.5};
+    int nt = run_jobs(&t, n, jobs);
     uint32_t klo = UINT32_MAX, khi = 0;
     float flo = INFINITY, fhi = -INFINITY;
     uint64_t bad = 0;
-    for (uint64_t i = 0; i < n; i += CHUNK) {
-        uint64_t m = n - i < CHUNK ? n - i : CHUNK;
-        const uint8_t *p = v->data + i * vs;
-        switch (v->type) {
-        case RTP_VOXEL_U8:
-        case RTP_VOXEL_I8:
-            key_range8(p, m, v->type == RTP_VOXEL_I8 ? 0x80 : 0, &klo, &khi);
-            break;
-        case RTP_VOXEL_U16:
-        case RTP_VOXEL_I16:
-            key_range16(p, m, v->big_endian,
-                        v->type == RTP_VOXEL_I16 ? 0x8000 : 0, &klo, &khi);
-            break;
-        case RTP_VOXEL_F32:
-            f32_range(p, m, v->big_endian, &flo, &fhi, &bad);
-            break;
-        default:
-            return rtp_diag_set(diag, RTP_EUNSUP, "%s: voxel type %d",
-                                v->source, (int)v->type);
-        }
-        if (stop && *stop)
+    for (int k = 0; k < nt; k++) {
+        if (jobs[k].stopped)
             return rtp_diag_set(diag, RTP_EINTR, "%s: interrupted", v->source);
-        if (progress)
-            progress(user, 0.5 * (double)(i + m) / (double)n);
+        klo = jobs[k].klo < klo ? jobs[k].klo : klo;
+        khi = jobs[k].khi > khi ? jobs[k].khi : khi;
+        flo = jobs[k].flo < flo ? jobs[k].flo : flo;
+        fhi = jobs[k].fhi > fhi ? jobs[k].fhi : fhi;
+        bad += jobs[k].bad;
     }
     if (nonfinite)
         *nonfinite = bad;
@@ -178,164 +408,16 @@ enum rtp_voxel rtp_served_type(const struct rtp_volume *v,
     }
 }
 
-static inline uint8_t quant(double x, double lo, double hi)
-{
-    double t = (x - lo) * 255.0 / (hi - lo);
-    if (!(t > 0.0))
-        return 0;
-    if (t >= 255.0)
-        return 255;
-    return (uint8_t)floor(t + 0.5);
-}
-
-/* Histogram bin of an integer served value s over [lo, hi]. */
-static inline uint32_t ibin(uint32_t s, uint32_t lo, uint32_t hi)
-{
-    if (s <= lo)
-        return 0;
-    uint64_t b = (uint64_t)(s - lo) * RTP_LOADER_HIST_BINS /
-                 ((uint64_t)hi - lo + 1);
-    return b >= RTP_LOADER_HIST_BINS ? RTP_LOADER_HIST_BINS - 1 : (uint32_t)b;
-}
-
-static inline uint32_t fbin(float s, double lo, double hi)
-{
-    if (!(hi > lo))
-        return 0;
-    double b = ((double)s - lo) / (hi - lo) * RTP_LOADER_HIST_BINS;
-    if (!(b > 0.0))
-        return 0;
-    return b >= RTP_LOADER_HIST_BINS - 1 ? RTP_LOADER_HIST_BINS - 1
-                                         : (uint32_t)b;
-}
-
-/* Tables of the integer path: served value and bin, indexed by key. They
- * live in static storage: one loader converts one volume at a time. */
-static uint16_t lut_served[65536];
-static uint8_t lut_bin[65536];
-
-static void add_hist(uint64_t acc[RTP_LOADER_HIST_BINS],
-                     uint32_t h[4][RTP_LOADER_HIST_BINS])
-{
-    for (int j = 0; j < 4; j++)
-        for (int b = 0; b < RTP_LOADER_HIST_BINS; b++) {
-            acc[b] += h[j][b];
-            h[j][b] = 0;
-        }
-}
-
-/* Converts an integer volume through the key tables. out_size: 1 or 2. */
-static int convert_int(const struct rtp_volume *v, void *dst, int out_size,
-                       uint64_t acc[RTP_LOADER_HIST_BINS],
-                       void (*progress)(void *, double), void *user,
-                       volatile int *stop, struct rtp_diag *diag)
-{
-    static uint32_t h[4][RTP_LOADER_HIST_BINS];
-    memset(h, 0, sizeof h);
-    uint64_t n = rtp_volume_count(v);
-    bool wide = rtp_voxel_size(v->type) == 2;
-    uint16_t flip = v->type == RTP_VOXEL_I16 ? 0x8000
-                    : v->type == RTP_VOXEL_I8 ? 0x80
-                                               : 0;
-    /* chunks stay below 2^30 voxels, so u32 counts cannot overflow */
-    for (uint64_t i = 0; i < n; i += CHUNK) {
-        uint64_t m = n - i < CHUNK ? n - i : CHUNK;
-        uint64_t j = 0;
-        if (wide && out_size == 1) {
-            const uint8_t *p = v->data + 2 * i;
-            uint8_t *q = (uint8_t *)dst + i;
-            if (v->big_endian)
-                for (j = 0; j < m; j++) {
-                    uint16_t k = ld16(p + 2 * j, true) ^ flip;
-                    q[j] = (uint8_t)lut_served[k];
-                    h[j & 3][lut_bin[k]]++;
-                }
-            else
-                for (j = 0; j < m; j++) {
-                    uint16_t k = ld16(p + 2 * j, false) ^ flip;
-                    q[j] = (uint8_t)lut_served[k];
-                    h[j & 3][lut_bin[k]]++;
-                }
-        } else if (wide) {
-            const uint8_t *p = v->data + 2 * i;
-            uint16_t *q = (uint16_t *)dst + i;
-            if (v->big_endian)
-                for (j = 0; j < m; j++) {
-                    uint16_t k = ld16(p + 2 * j, true) ^ flip;
-                    q[j] = k;
-                    h[j & 3][lut_bin[k]]++;
-                }
-            else
-                for (j = 0; j < m; j++) {
-                    uint16_t k = ld16(p + 2 * j, false) ^ flip;
-                    q[j] = k;
-                    h[j & 3][lut_bin[k]]++;
-                }
-        } else {
-            const uint8_t *p = v->data + i;
-            uint8_t *q = (uint8_t *)dst + i;
-            for (j = 0; j < m; j++) {
-                uint8_t k = (uint8_t)(p[j] ^ flip);
-                q[j] = (uint8_t)lut_served[k];
-                h[j & 3][lut_bin[k]]++;
-            }
-        }
-        add_hist(acc, h);
-        if (stop && *stop)
-            return rtp_diag_set(diag, RTP_EINTR, "%s: interrupted", v->source);
-        if (progress)
-            progress(user, 0.5 + 0.5 * (double)(i + m) / (double)n);
-    }
-    return 0;
-}
-
-static int convert_f32(const struct rtp_volume *v, void *dst, bool quantize,
-                       double lo, double hi, double hlo, double hhi,
-                       uint64_t acc[RTP_LOADER_HIST_BINS],
-                       void (*progress)(void *, double), void *user,
-                       volatile int *stop, struct rtp_diag *diag)
-{
-    uint64_t n = rtp_volume_count(v);
-    for (uint64_t i = 0; i < n; i += CHUNK) {
-        uint64_t m = n - i < CHUNK ? n - i : CHUNK;
-        const uint8_t *p = v->data + 4 * i;
-        if (quantize) {
-            uint8_t *q = (uint8_t *)dst + i;
-            for (uint64_t j = 0; j < m; j++) {
-                float f = ldf(p + 4 * j, v->big_endian);
-                double d = v->slope * f + v->inter;
-                uint8_t s = isfinite(f) ? quant(d, lo, hi) : 0;
-                q[j] = s;
-                acc[ibin(s, (uint32_t)hlo, (uint32_t)hhi)]++;
-            }
-        } else {
-            float *q = (float *)dst + i;
-            for (uint64_t j = 0; j < m; j++) {
-                float f = ldf(p + 4 * j, v->big_endian);
-                q[j] = f;
-                if (isfinite(f))
-                    acc[fbin(f, hlo, hhi)]++;
-            }
-        }
-        if (stop && *stop)
-            return rtp_diag_set(diag, RTP_EINTR, "%s: interrupted", v->source);
-        if (progress)
-            progress(user, 0.5 + 0.5 * (double)(i + m) / (double)n);
-    }
-    return 0;
-}
-
 int rtp_volume_serve(const struct rtp_volume *v,
                      const struct rtp_serve_opts *opts, void *dst,
                      struct rtp_served *s,
                      void (*progress)(void *user, double fraction),
                      void *user, volatile int *stop, struct rtp_diag *diag)
 {
-    static uint64_t acc[RTP_LOADER_HIST_BINS];
+    static struct job jobs[MAX_THREADS];
     double r[2];
     uint32_t key[2];
     memset(s, 0, sizeof *s);
-    memset(acc, 0, sizeof acc);
     int rc = stored_range(v, r, key, &s->nonfinite, progress, user, stop,
                           diag);
     if (rc)
@@ -360,19 +442,25 @@ int rtp_volume_serve(const struct rtp_volume *v,
     if (v->type != RTP_VOXEL_F32) {
         int32_t bias = key_bias(v->type);
         uint32_t nkeys = rtp_voxel_size(v->type) == 2 ? 65536 : 256;
-        for (uint32_t k = 0; k < nkeys; k++) {
-            double d = v->slope * (double)((int32_t)k - bias) + v->inter;
-            lut_served[k] = quantize ? quant(d, wlo, whi) : (uint16_t)k;
+        uint32_t e0, e1;
+        if (quantize) {
+            for (uint32_t k = 0; k < nkeys; k++) {
+                double d = v->slope * (double)((int32_t)k - bias) + v->inter;
+                lut_q8[k] = quant(d, wlo, whi);
+            }
+            /* served is monotonic in the key: extremes at the ends */
+            e0 = lut_q8[key[0]];
+            e1 = lut_q8[key[1]];
+        } else {
+            e0 = key[0];
+            e1 = key[1];
         }
-        /* served is monotonic in the key: its extremes are at the ends */
-        uint32_t e0 = lut_served[key[0]], e1 = lut_served[key[1]];
-        uint32_t slo = e0 < e1 ? e0 : e1, shi = e0 < e1 ? e1 : e0;
-        for (uint32_t k = 0; k < nkeys; k++)
-            lut_bin[k] = (uint8_t)ibin(lut_served[k], slo, shi);
-        s->hist_lo = slo;
-        s->hist_hi = shi;
-        rc = convert_int(v, dst, (int)rtp_voxel_size(s->type), acc, progress,
-                         user, stop, diag);
+        s->hist_lo = e0 < e1 ? e0 : e1;
+        s->hist_hi = e0 < e1 ? e1 : e0;
+        if (!quantize && nkeys == 65536)
+            for (uint32_t k = 0; k < nkeys; k++)
+                lut_bin[k] = (uint8_t)ibin(k, (uint32_t)s->hist_lo,
+                                           (uint32_t)s->hist_hi);
     } else {
         double e0 = r[0], e1 = r[1];
         if (quantize) {
@@ -381,11 +469,23 @@ int rtp_volume_serve(const struct rtp_volume *v,
         }
         s->hist_lo = e0 < e1 ? e0 : e1;
         s->hist_hi = e0 < e1 ? e1 : e0;
-        rc = convert_f32(v, dst, quantize, wlo, whi, s->hist_lo, s->hist_hi,
-                         acc, progress, user, stop, diag);
     }
-    if (rc)
-        return rc;
+    struct job t = {.v = v, .kind = JOB_CONVERT, .dst = dst,
+                    .quantize = quantize, .wlo = wlo, .whi = whi,
+                    .hlo = s->hist_lo, .hhi = s->hist_hi, .stop = stop,
+                    .progress = progress, .user = user, .p0 = 0.5, .p1 = 1};
+    int nt = run_jobs(&t, rtp_volume_count(v), jobs);
+    uint64_t acc[RTP_LOADER_HIST_BINS] = {0};
+    /* 8-bit served values were counted per value: fold them into bins */
+    bool per_value = s->type == RTP_VOXEL_U8;
+    for (int k = 0; k < nt; k++) {
+        if (jobs[k].stopped)
+            return rtp_diag_set(diag, RTP_EINTR, "%s: interrupted", v->source);
+        for (uint32_t i = 0; i < RTP_LOADER_HIST_BINS; i++)
+            acc[per_value ? ibin(i, (uint32_t)s->hist_lo,
+                                 (uint32_t)s->hist_hi)
+                          : i] += jobs[k].hist[i];
+    }
     for (int i = 0; i < RTP_LOADER_HIST_BINS; i++)
         s->hist[i] = acc[i] > UINT32_MAX ? UINT32_MAX : (uint32_t)acc[i];
     return 0;

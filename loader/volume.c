@@ -10,6 +10,7 @@
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
+#include <zlib.h>
 
 #include "loader/loader.h"
 
@@ -140,6 +141,78 @@ int rtp_volume_map_fd(int fd, const char *path, uint64_t offset,
     out->data = (const uint8_t *)p + (offset - start);
     out->nbytes = nbytes;
 out:
+    return rc;
+}
+
+int rtp_volume_inflate(const char *name, int fd, uint64_t file_offset,
+                       uint64_t offset, uint64_t nbytes,
+                       const struct rtp_volume_read_opts *o,
+                       struct rtp_volume *out, struct rtp_diag *diag)
+{
+    char b1[32];
+    int rc = 0;
+    const char *iname = name;
+    int gfd = fd >= 0 ? dup(fd) : open(name, O_RDONLY | O_CLOEXEC);
+    if (gfd < 0)
+        return rtp_diag_set(diag, RTP_EIO, "%s: cannot open: %s", name,
+                            strerror(errno));
+    if (lseek(gfd, (off_t)file_offset, SEEK_SET) < 0) {
+        close(gfd);
+        return rtp_diag_set(diag, RTP_EIO, "%s: cannot seek to %llu", name,
+                            (unsigned long long)file_offset);
+    }
+    gzFile g = gzdopen(gfd, "rb"); /* owns gfd from here */
+    if (!g) {
+        close(gfd);
+        return rtp_diag_set(diag, RTP_ENOMEM, "%s: cannot start inflating",
+                            name);
+    }
+    gzbuffer(g, 1u << 17);
+    uint8_t *buf = malloc(nbytes ? (size_t)nbytes : 1);
+    if (!buf) {
+        rc = rtp_diag_set(diag, RTP_ENOMEM, "%s: no memory for %s", iname,
+                          rtp_volume_bytes_str(nbytes, b1));
+        goto out_close;
+    }
+    uint64_t skipped = 0;
+    uint8_t scratch[4096];
+    while (skipped < offset) {
+        uint64_t want = offset - skipped;
+        unsigned chunk = want > sizeof scratch ? (unsigned)sizeof scratch
+                                               : (unsigned)want;
+        int n = gzread(g, scratch, chunk);
+        if (n <= 0)
+            break;
+        skipped += (uint64_t)n;
+    }
+    uint64_t got = 0;
+    while (skipped == offset && got < nbytes) {
+        uint64_t want = nbytes - got;
+        unsigned chunk = want > (1u << 24) ? (1u << 24) : (unsigned)want;
+        int n = gzread(g, buf + got, chunk);
+        if (n <= 0)
+            break;
+        got += (uint64_t)n;
+        if (o && o->progress)
+            o->progress(o->progress_user, (double)got / (double)nbytes);
+    }
+    if (got != nbytes) {
+        int zerr = 0;
+        const char *why = gzerror(g, &zerr);
+        rc = rtp_diag_set(diag, RTP_EFORMAT,
+                          "%s: gzip data truncated or corrupt (%s): got %llu "
+                          "of %llu bytes after the first %llu",
+                          iname, zerr != Z_OK && why ? why : "stream ends early",
+                          (unsigned long long)got, (unsigned long long)nbytes,
+                          (unsigned long long)offset);
+        free(buf);
+        goto out_close;
+    }
+    out->heap_ = buf;
+    out->data = buf;
+    out->nbytes = nbytes;
+out_close:
+    gzclose(g);
     return rc;
 }
 

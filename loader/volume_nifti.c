@@ -30,67 +30,6 @@ static int header_size(const char *path)
     return le == 540 || be == 540 ? 540 : le == 348 || be == 348 ? 348 : 0;
 }
 
-/* Inflates exactly nbytes after offset from a gzip'd image file into a new
- * buffer (out->heap_), in the file's byte order. A short or corrupt stream
- * is an error; bytes after nbytes are never read. */
-static int read_gz(const char *iname, uint64_t offset, uint64_t nbytes,
-                   const struct rtp_volume_read_opts *o,
-                   struct rtp_volume *out, struct rtp_diag *diag)
-{
-    char b1[32];
-    int rc = 0;
-    gzFile g = gzopen(iname, "rb");
-    if (!g)
-        return rtp_diag_set(diag, RTP_EIO, "%s: cannot open", iname);
-    gzbuffer(g, 1u << 17);
-    uint8_t *buf = malloc(nbytes ? (size_t)nbytes : 1);
-    if (!buf) {
-        rc = rtp_diag_set(diag, RTP_ENOMEM, "%s: no memory for %s", iname,
-                          rtp_volume_bytes_str(nbytes, b1));
-        goto out_close;
-    }
-    uint64_t skipped = 0;
-    uint8_t scratch[4096];
-    while (skipped < offset) {
-        uint64_t want = offset - skipped;
-        unsigned chunk = want > sizeof scratch ? (unsigned)sizeof scratch
-                                               : (unsigned)want;
-        int n = gzread(g, scratch, chunk);
-        if (n <= 0)
-            break;
-        skipped += (uint64_t)n;
-    }
-    uint64_t got = 0;
-    while (skipped == offset && got < nbytes) {
-        uint64_t want = nbytes - got;
-        unsigned chunk = want > (1u << 24) ? (1u << 24) : (unsigned)want;
-        int n = gzread(g, buf + got, chunk);
-        if (n <= 0)
-            break;
-        got += (uint64_t)n;
-        if (o && o->progress)
-            o->progress(o->progress_user, (double)got / (double)nbytes);
-    }
-    if (got != nbytes) {
-        int zerr = 0;
-        const char *why = gzerror(g, &zerr);
-        rc = rtp_diag_set(diag, RTP_EFORMAT,
-                          "%s: gzip data truncated or corrupt (%s): got %llu "
-                          "of %llu bytes at vox_offset %llu",
-                          iname, zerr != Z_OK && why ? why : "stream ends early",
-                          (unsigned long long)got, (unsigned long long)nbytes,
-                          (unsigned long long)offset);
-        free(buf);
-        goto out_close;
-    }
-    out->heap_ = buf;
-    out->data = buf;
-    out->nbytes = nbytes;
-out_close:
-    gzclose(g);
-    return rc;
-}
-
 static enum rtp_voxel voxel_of(int dt)
 {
     switch (dt) {
@@ -205,8 +144,8 @@ int rtp_volume_read_nifti(const char *path,
                                                    b3));
             goto out_free;
         }
-        rc = read_gz(iname, (uint64_t)nim->iname_offset, need, o, out,
-                     diag);
+        rc = rtp_volume_inflate(iname, -1, 0, (uint64_t)nim->iname_offset,
+                                need, o, out, diag);
         if (rc)
             goto out_free;
         out->big_endian = rtp_voxel_size(out->type) > 1 &&

@@ -1,6 +1,7 @@
 /* loader/volume_nrrd: NRRD through Teem. The header is read first (no data)
  * and checked against the data file's size; raw data is then mapped
- * directly, gzip'd data decompressed by Teem into one buffer. */
+ * directly, gzip'd data inflated with zlib into one buffer of exactly the
+ * header's size (Teem leaks its gzip state on a corrupt stream). */
 #include <errno.h>
 #include <math.h>
 #include <stdio.h>
@@ -67,11 +68,9 @@ int rtp_volume_read_nrrd(const char *path, const struct rtp_volume_read_opts *o,
 {
     char b1[32], b2[32], b3[32];
     int rc = 0;
-    (void)o;
     nrrdStateVerboseIO = 0;
     Nrrd *hn = nrrdNew();
     NrrdIoState *nio = nrrdIoStateNew();
-    Nrrd *dn = NULL;
     if (!hn || !nio) {
         rc = rtp_diag_set(diag, RTP_ENOMEM, "%s: out of memory", path);
         goto out_free;
@@ -173,31 +172,25 @@ int rtp_volume_read_nrrd(const char *path, const struct rtp_volume_read_opts *o,
                                                    b3));
             goto out_free;
         }
-        nio_free(&nio);
-        dn = nrrdNew();
-        if (!dn) {
-            rc = rtp_diag_set(diag, RTP_ENOMEM, "%s: out of memory", path);
+        /* line skip counts raw lines before the stream; byte skip counts
+         * decompressed bytes (NRRD format spec) */
+        if (nrrdLineSkip(nio->dataFile, nio)) {
+            rc = teem_err(diag, RTP_EFORMAT, path, "NRRD line skip");
             goto out_free;
         }
-        /* Teem reads exactly the header's byte count and fails when the
-         * stream ends early or is corrupt. */
-        if (nrrdLoad(dn, path, NULL)) {
-            rc = teem_err(diag, RTP_EFORMAT, path, "gzip data");
+        long pos = ftell(nio->dataFile);
+        if (pos < 0 || nio->byteSkip < 0) {
+            rc = rtp_diag_set(diag, RTP_EUNSUP,
+                              "%s: byte skip %ld with gzip unsupported", path,
+                              nio->byteSkip);
             goto out_free;
         }
-        if (dn->dim != 3 || voxel_of(dn->type) != out->type ||
-            dn->axis[0].size != out->sizes[0] ||
-            dn->axis[1].size != out->sizes[1] ||
-            dn->axis[2].size != out->sizes[2] || !dn->data) {
-            rc = rtp_diag_set(diag, RTP_EFORMAT,
-                              "%s: file changed while it was read", path);
+        rc = rtp_volume_inflate(path, fileno(nio->dataFile), (uint64_t)pos,
+                                (uint64_t)nio->byteSkip, need, o, out, diag);
+        if (rc)
             goto out_free;
-        }
-        out->heap_ = dn->data; /* Teem allocates with calloc */
-        dn->data = NULL;
-        out->data = out->heap_;
-        out->nbytes = need;
-        out->big_endian = false; /* Teem swapped it to this host's order */
+        out->big_endian = rtp_voxel_size(out->type) > 1 &&
+                          nio->endian == airEndianBig;
     } else {
         rc = rtp_diag_set(diag, RTP_EUNSUP,
                           "%s: encoding %s unsupported: want raw or gzip",
@@ -206,8 +199,6 @@ int rtp_volume_read_nrrd(const char *path, const struct rtp_volume_read_opts *o,
     }
     snprintf(out->format, sizeof out->format, "nrrd");
 out_free:
-    if (dn)
-        nrrdNuke(dn);
     nio_free(&nio);
     if (hn)
         nrrdNix(hn);

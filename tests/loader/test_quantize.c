@@ -205,6 +205,52 @@ static void test_quantize(void)
            "a stop request aborts the conversion");
 }
 
+/* A volume large enough for the conversion to run on several threads. */
+static void test_threads(void)
+{
+    const uint32_t n = 256;
+    uint64_t count = (uint64_t)n * n * n;
+    uint16_t *big = malloc(count * 2);
+    uint8_t *out = malloc(count * 2);
+    if (!tap_ok(big && out, "256^3 buffers"))
+        goto out;
+    for (uint64_t i = 0; i < count; i++)
+        big[i] = (uint16_t)((i * 2654435761u) >> 20) & 0x0fff;
+    big[12345] = 5000; /* the maximum sits in one thread's share */
+    struct rtp_volume v = {0};
+    snprintf(v.source, sizeof v.source, "big");
+    v.sizes[0] = v.sizes[1] = v.sizes[2] = n;
+    v.type = RTP_VOXEL_U16;
+    v.slope = 1;
+    v.data = (const uint8_t *)big;
+    v.nbytes = count * 2;
+    struct rtp_serve_opts o = {0};
+    struct rtp_served s;
+    struct rtp_diag d;
+    int rc = rtp_volume_serve(&v, &o, out, &s, NULL, NULL, NULL, &d);
+    double lo = 1e9, hi = -1;
+    for (uint64_t i = 0; i < count; i++) {
+        lo = fmin(lo, big[i]);
+        hi = fmax(hi, big[i]);
+    }
+    uint64_t bad = 0, sum = 0;
+    for (uint64_t i = 0; i < count; i++)
+        bad += out[i] != q(big[i], lo, hi);
+    for (int i = 0; i < RTP_LOADER_HIST_BINS; i++)
+        sum += s.hist[i];
+    tap_ok(rc == 0 && bad == 0 && s.range[0] == lo && s.range[1] == 5000 &&
+               sum == count,
+           "256^3 u16 (threaded): every voxel, range, histogram sum");
+    o.keep_type = true;
+    rc = rtp_volume_serve(&v, &o, out, &s, NULL, NULL, NULL, &d);
+    tap_ok(rc == 0 && memcmp(out, big, count * 2) == 0 &&
+               s.hist[RTP_LOADER_HIST_BINS - 1] == 1,
+           "256^3 u16 -q false (threaded): identical, max alone in bin 255");
+out:
+    free(big);
+    free(out);
+}
+
 static void test_expected(void)
 {
     uint32_t sz[3] = {64, 32, 16}, out[3];
@@ -294,6 +340,7 @@ static void test_brick(void)
 int main(void)
 {
     test_quantize();
+    test_threads();
     test_expected();
     test_brick();
     return tap_done();
