@@ -12,7 +12,8 @@ OPT ?= -O2
 
 WARN := -Wall -Wextra -Wpedantic -Wshadow -Wstrict-prototypes \
         -Wmissing-prototypes -Werror
-CFLAGS_BASE := -std=c11 $(OPT) -g $(WARN) -D_GNU_SOURCE -I. -MMD -MP
+# nifticlib's headers include <znzlib.h> without their folder.
+CFLAGS_BASE := -std=c11 $(OPT) -g $(WARN) -D_GNU_SOURCE -I. -isystem /usr/include/nifti -MMD -MP
 ifneq ($(SAN),)
 CFLAGS_BASE += -fsanitize=$(SAN) -fno-omit-frame-pointer -fno-sanitize-recover=all
 LDFLAGS_BASE += -fsanitize=$(SAN)
@@ -43,6 +44,10 @@ BENCH_SCRIPTS :=
 FUZZ_TARGETS :=
 SHADERS :=
 ALL_OBJS :=
+
+# The test library (phantoms, reference renderer; tools/module.mk builds it),
+# named here so modules included before tools/ can use it.
+TESTLIB := $(BUILD)/libtestlib.a
 
 # obj-of: source files -> object files in $(BUILD)
 obj-of = $(patsubst %.c,$(BUILD)/%.o,$(1))
