@@ -46,7 +46,9 @@ struct gui {
     struct rtp_driver *drv;
     bool ready, inited;
     uint64_t t_start_us;
-    struct rtp_volume_info vi; /* copy; hist dropped */
+    struct rtp_volume_info vi; /* copy; hist points to hist_cols' source */
+    float hist_cols[256];      /* histogram per iso-slider pixel column */
+    int hist_ncols;
 
     /* render state the FRAME_REQs carry */
     struct rtp_gui_cam cam;
@@ -360,13 +362,42 @@ static void reset_camera(struct gui *g)
     }
 }
 
+/* Bins VOLUME_INFO's histogram (served values) into ncols columns over the
+ * iso slider's data range, log-scaled to 0..1. */
+static void bin_histogram(struct gui *g, const struct rtp_volume_info *vi, int ncols)
+{
+    double lo = vi->range[0], hi = vi->range[1];
+    float mx = 0.0f;
+    if (ncols > 256)
+        ncols = 256;
+    memset(g->hist_cols, 0, sizeof g->hist_cols);
+    g->hist_ncols = 0;
+    if (!vi->hist || vi->nbins == 0 || !(hi > lo) || ncols < 1)
+        return;
+    for (uint32_t b = 0; b < vi->nbins; b++) {
+        uint32_t c;
+        memcpy(&c, vi->hist + 4 * (size_t)b, 4);
+        double served = vi->hist_lo + (vi->hist_hi - vi->hist_lo) * ((double)b + 0.5) / vi->nbins;
+        double data = vi->offset + vi->scale * served;
+        int col = (int)((data - lo) / (hi - lo) * ncols);
+        if (col >= 0 && col < ncols)
+            g->hist_cols[col] += (float)c;
+    }
+    for (int i = 0; i < ncols; i++) {
+        g->hist_cols[i] = logf(1.0f + g->hist_cols[i]);
+        mx = fmaxf(mx, g->hist_cols[i]);
+    }
+    for (int i = 0; mx > 0.0f && i < ncols; i++)
+        g->hist_cols[i] /= mx;
+    g->hist_ncols = ncols;
+}
+
 static void init_state(struct gui *g)
 {
     const struct rtp_volume_info *vi = rtp_driver_volume(g->drv);
     struct rtp_view v;
     g->vi = *vi;
-    g->vi.hist = NULL;
-    g->vi.nbins = 0;
+    g->vi.hist = NULL; /* binned once into hist_cols below */
     memset(&v, 0, sizeof v);
     rtp_driver_default_view(g->drv, &v);
     g->iso = g->d.iso_set ? g->d.iso : v.iso;
@@ -392,6 +423,7 @@ static void init_state(struct gui *g)
     g->radius = sqrtf(r2);
     g->cam.fov_deg = g->d.fov_deg > 0.0f ? g->d.fov_deg : 30.0f;
     reset_camera(g);
+    bin_histogram(g, vi, 64);
     g->inited = true;
     g->dirty = true;
 }
@@ -810,6 +842,14 @@ static void draw_sliders(struct gui *g)
         }
         float kx = rtp_gui_slider_pos(t, lo, hi, v);
         rect(g, t->x, t->y, t->w, t->h, C_TRACK);
+        if (i == 0 && g->hist_ncols > 0) { /* where the data's values lie */
+            static const uint8_t c_hist[4] = {200, 200, 200, 150};
+            float cw = t->w / (float)g->hist_ncols;
+            for (int k = 0; k < g->hist_ncols; k++) {
+                float bh = (t->h + 6.0f) * g->hist_cols[k];
+                rect(g, t->x + cw * (float)k, t->y + t->h - bh, cw, bh, c_hist);
+            }
+        }
         rect(g, t->x, t->y, kx - t->x, t->h, C_FILL);
         rect(g, kx - 2, t->y - 2, 4, t->h + 4, C_WHITE);
         label(g, t->x + t->w + 6, t->y - 1, s, C_WHITE);
@@ -857,37 +897,43 @@ static void draw_info(struct gui *g)
         label(g, g->layout.info.x, y, s[i], C_WHITE);
 }
 
-static const char *help_lines[] = {
-    "rtp-viewer keys and mouse",
-    "",
-    "left drag            rotate about the region centre",
-    "right/middle drag,   pan",
-    "  shift + left drag",
-    "wheel                zoom",
-    "sliders (top left)   isovalue, X/Y/Z region size, intersection",
-    "navigator axes       drag to move the region",
-    "m                    hide / show sliders, navigator, information",
-    "c / shift+c          next / previous shading mode",
-    "t                    screen / object space decomposition",
-    "s, F12               screenshot (PNG)",
-    "r                    reset the view",
-    "h, F1                this help",
-    "q, Esc               quit",
+/* Key column, then what it does (stb_easy_font is proportional: two
+ * columns drawn apart). */
+static const char *help_lines[][2] = {
+    {"rtp-viewer keys and mouse", ""},
+    {"", ""},
+    {"left drag", "rotate about the region centre"},
+    {"right/middle drag", "pan (also shift + left drag)"},
+    {"wheel", "zoom"},
+    {"sliders (top left)", "isovalue, X/Y/Z region size, intersection"},
+    {"navigator axes", "drag to move the region"},
+    {"m", "hide / show sliders, navigator, information"},
+    {"c / shift+c", "next / previous shading mode"},
+    {"t", "screen / object space decomposition"},
+    {"s, F12", "screenshot (PNG)"},
+    {"r", "reset the view"},
+    {"h, F1", "this help"},
+    {"q, Esc", "quit"},
 };
 
 static void draw_help(struct gui *g)
 {
     static const uint8_t bg[4] = {0, 0, 0, 200};
     int n = (int)(sizeof help_lines / sizeof help_lines[0]);
-    float w = 0.0f, h = 10.0f * (float)n + 12.0f;
-    for (int i = 0; i < n; i++)
-        w = fmaxf(w, text_width(help_lines[i]));
-    w += 16.0f;
+    float kw = 0.0f, dw = 0.0f, h = 10.0f * (float)n + 12.0f;
+    for (int i = 2; i < n; i++) {
+        kw = fmaxf(kw, text_width(help_lines[i][0]));
+        dw = fmaxf(dw, text_width(help_lines[i][1]));
+    }
+    float w = fmaxf(kw + 12.0f + dw, text_width(help_lines[0][0])) + 16.0f;
     float x = 0.5f * ((float)g->win_w - w), y = 0.5f * ((float)g->win_h - h);
     rect(g, x, y, w, h, bg);
     frame_rect(g, x, y, w, h, 1.0f, C_GREY);
-    for (int i = 0; i < n; i++)
-        text(g, x + 8, y + 6 + 10.0f * (float)i, 1.0f, help_lines[i], i == 0 ? C_ORANGE : C_WHITE);
+    for (int i = 0; i < n; i++) {
+        float ty = y + 6 + 10.0f * (float)i;
+        text(g, x + 8, ty, 1.0f, help_lines[i][0], i == 0 ? C_ORANGE : C_WHITE);
+        text(g, x + 8 + kw + 12.0f, ty, 1.0f, help_lines[i][1], C_WHITE);
+    }
 }
 
 static bool disconnected(const struct gui *g, uint64_t now)
