@@ -10,8 +10,11 @@
 
 #include "loader/loader.h"
 
-/* Voxels per chunk between progress reports and stop checks. */
-#define CHUNK ((uint64_t)1 << 22)
+/* Voxels per chunk between progress reports and stop checks; small enough
+ * that a chunk's served bytes are still in cache for the histogram. */
+#define CHUNK ((uint64_t)1 << 18)
+/* Volumes from this many voxels on are split over the CPUs. */
+#define PARALLEL_MIN ((uint64_t)1 << 24)
 
 static inline uint16_t ld16(const uint8_t *p, bool be)
 {
@@ -293,7 +296,7 @@ static void *job_run(void *arg)
 static int thread_count(uint64_t n)
 {
     long c = sysconf(_SC_NPROCESSORS_ONLN);
-    if (n < 4 * CHUNK || c < 2)
+    if (n < PARALLEL_MIN || c < 2)
         return 1;
     return c > MAX_THREADS ? MAX_THREADS : (int)c;
 }
