@@ -95,6 +95,8 @@ struct rtp_gui_rect {
 
 struct rtp_gui_layout {
     int win_w, win_h;
+    float scale; /* 2 for windows 1000 pixels or more on both sides, else 1:
+                    widgets, text and lines grow with it */
     struct rtp_gui_rect slider[RTP_GUI_NSLIDERS]; /* tracks, ISO first */
     struct rtp_gui_rect nav;                      /* upper right square */
     struct rtp_gui_rect info;                     /* lower left text */

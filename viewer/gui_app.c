@@ -184,9 +184,9 @@ static void line(struct gui *g, const float a[2], const float b[2], float w, con
     quad(g, p, c);
 }
 
-static float text_width(const char *s)
+static float text_width(const struct gui *g, const char *s)
 {
-    return (float)stb_easy_font_width((char *)s);
+    return (float)stb_easy_font_width((char *)s) * g->layout.scale;
 }
 
 /* Text at (x, y) top-left, scale s. */
@@ -209,8 +209,9 @@ static void text(struct gui *g, float x, float y, float s, const char *str, cons
 static void label(struct gui *g, float x, float y, const char *str, const uint8_t c[4])
 {
     static const uint8_t bg[4] = {0, 0, 0, 140};
-    rect(g, x - 2, y - 1, text_width(str) + 4, 10, bg);
-    text(g, x, y, 1.0f, str, c);
+    float k = g->layout.scale;
+    rect(g, x - 2 * k, y - k, text_width(g, str) + 4 * k, 10 * k, bg);
+    text(g, x, y, k, str, c);
 }
 
 /* ---- GL setup ------------------------------------------------------------- */
@@ -645,7 +646,7 @@ static void on_button(GLFWwindow *win, int button, int action, int mods)
     }
     if (w == RTP_GUI_W_NAV) {
         update_nav(g);
-        int a = rtp_gui_nav_hit(&g->nav, (float)g->mx, (float)g->my, 6.0f);
+        int a = rtp_gui_nav_hit(&g->nav, (float)g->mx, (float)g->my, 6.0f * g->layout.scale);
         if (a >= 0) {
             g->drag = DRAG_NAV;
             g->nav_axis = a;
@@ -846,13 +847,14 @@ static void draw_sliders(struct gui *g)
             static const uint8_t c_hist[4] = {200, 200, 200, 150};
             float cw = t->w / (float)g->hist_ncols;
             for (int k = 0; k < g->hist_ncols; k++) {
-                float bh = (t->h + 6.0f) * g->hist_cols[k];
+                float bh = (t->h + 6.0f * g->layout.scale) * g->hist_cols[k];
                 rect(g, t->x + cw * (float)k, t->y + t->h - bh, cw, bh, c_hist);
             }
         }
         rect(g, t->x, t->y, kx - t->x, t->h, C_FILL);
-        rect(g, kx - 2, t->y - 2, 4, t->h + 4, C_WHITE);
-        label(g, t->x + t->w + 6, t->y - 1, s, C_WHITE);
+        rect(g, kx - 2 * g->layout.scale, t->y - 2 * g->layout.scale, 4 * g->layout.scale,
+             t->h + 4 * g->layout.scale, C_WHITE);
+        label(g, t->x + t->w + 6 * g->layout.scale, t->y - g->layout.scale, s, C_WHITE);
     }
 }
 
@@ -861,19 +863,20 @@ static void draw_nav(struct gui *g)
     static const uint8_t bg[4] = {0, 0, 0, 110};
     const struct rtp_gui_rect *r = &g->layout.nav;
     struct rtp_gui_nav *n = &g->nav;
+    float sc = g->layout.scale;
     update_nav(g);
     rect(g, r->x, r->y, r->w, r->h, bg);
     for (int k = 0; k < 8; k++)
         for (int i = 0; i < 3; i++)
             if (!(k & (1 << i))) {
-                line(g, n->corner[k], n->corner[k | (1 << i)], 1.0f, C_GREY);
-                line(g, n->rcorner[k], n->rcorner[k | (1 << i)], 2.0f, C_BLUE);
+                line(g, n->corner[k], n->corner[k | (1 << i)], sc, C_GREY);
+                line(g, n->rcorner[k], n->rcorner[k | (1 << i)], 2.0f * sc, C_BLUE);
             }
     int hot = g->drag == DRAG_NAV ? g->nav_axis : g->hover_axis;
     for (int a = 0; a < 3; a++) {
         char s[2] = {"XYZ"[a], 0};
-        line(g, n->axis0, n->axis1[a], a == hot ? 4.0f : 2.0f, C_AXIS[a]);
-        text(g, n->axis1[a][0] + 2, n->axis1[a][1] - 3, 1.0f, s, C_AXIS[a]);
+        line(g, n->axis0, n->axis1[a], (a == hot ? 4.0f : 2.0f) * sc, C_AXIS[a]);
+        text(g, n->axis1[a][0] + 2 * sc, n->axis1[a][1] - 3 * sc, sc, s, C_AXIS[a]);
     }
 }
 
@@ -893,7 +896,7 @@ static void draw_info(struct gui *g)
     snprintf(s[n++], 96, "displayed bits per voxel: %u", g->vi.served_bits);
     snprintf(s[n++], 96, "shading: %s  (h: help)", rtp_shade_name(g->shade));
     float y = g->layout.info.y;
-    for (int i = 0; i < n; i++, y += 10.0f)
+    for (int i = 0; i < n; i++, y += 10.0f * g->layout.scale)
         label(g, g->layout.info.x, y, s[i], C_WHITE);
 }
 
@@ -920,19 +923,20 @@ static void draw_help(struct gui *g)
 {
     static const uint8_t bg[4] = {0, 0, 0, 200};
     int n = (int)(sizeof help_lines / sizeof help_lines[0]);
-    float kw = 0.0f, dw = 0.0f, h = 10.0f * (float)n + 12.0f;
+    float sc = g->layout.scale;
+    float kw = 0.0f, dw = 0.0f, h = (10.0f * (float)n + 12.0f) * sc;
     for (int i = 2; i < n; i++) {
-        kw = fmaxf(kw, text_width(help_lines[i][0]));
-        dw = fmaxf(dw, text_width(help_lines[i][1]));
+        kw = fmaxf(kw, text_width(g, help_lines[i][0]));
+        dw = fmaxf(dw, text_width(g, help_lines[i][1]));
     }
-    float w = fmaxf(kw + 12.0f + dw, text_width(help_lines[0][0])) + 16.0f;
+    float w = fmaxf(kw + 12.0f * sc + dw, text_width(g, help_lines[0][0])) + 16.0f * sc;
     float x = 0.5f * ((float)g->win_w - w), y = 0.5f * ((float)g->win_h - h);
     rect(g, x, y, w, h, bg);
     frame_rect(g, x, y, w, h, 1.0f, C_GREY);
     for (int i = 0; i < n; i++) {
-        float ty = y + 6 + 10.0f * (float)i;
-        text(g, x + 8, ty, 1.0f, help_lines[i][0], i == 0 ? C_ORANGE : C_WHITE);
-        text(g, x + 8 + kw + 12.0f, ty, 1.0f, help_lines[i][1], C_WHITE);
+        float ty = y + (6 + 10.0f * (float)i) * sc;
+        text(g, x + 8 * sc, ty, sc, help_lines[i][0], i == 0 ? C_ORANGE : C_WHITE);
+        text(g, x + (8 + 12.0f) * sc + kw, ty, sc, help_lines[i][1], C_WHITE);
     }
 }
 
@@ -944,33 +948,33 @@ static bool disconnected(const struct gui *g, uint64_t now)
 
 static void draw_marks(struct gui *g, uint64_t now)
 {
-    float W = (float)g->win_w, H = (float)g->win_h;
+    float W = (float)g->win_w, H = (float)g->win_h, sc = g->layout.scale;
     char s[160];
     if (!g->ready) {
         char miss[128];
         rtp_driver_missing(g->drv, miss, sizeof miss);
         snprintf(s, sizeof s, "waiting for %s", miss[0] ? miss : "the pipeline");
-        label(g, 0.5f * (W - text_width(s)), 0.5f * H, s, C_ORANGE);
+        label(g, 0.5f * (W - text_width(g, s)), 0.5f * H, s, C_ORANGE);
     }
     if (disconnected(g, now)) {
-        frame_rect(g, 0, 0, W, H, 4.0f, C_RED);
+        frame_rect(g, 0, 0, W, H, 4.0f * sc, C_RED);
         snprintf(s, sizeof s, "DISCONNECTED: no frame or heartbeat for %.1f s",
                  (double)(now - (g->last_frame_us > g->last_alive_us ? g->last_frame_us
                                                                      : g->last_alive_us)) *
                      1e-6);
-        label(g, 0.5f * (W - text_width(s)), 0.5f * H - 20.0f, s, C_RED);
+        label(g, 0.5f * (W - text_width(g, s)), 0.5f * H - 20.0f * sc, s, C_RED);
     } else if (g->have_frame && (g->shown_flags & RTP_FRAME_DEGRADED)) {
         int k = snprintf(s, sizeof s, "DEGRADED: missing rank");
         for (uint32_t i = 0; i < g->shown_nmissing && i < 8 && k < 140; i++)
             k += snprintf(s + k, sizeof s - (size_t)k, " %u", g->shown_missing[i]);
-        frame_rect(g, 0, 0, W, H, 3.0f, C_ORANGE);
-        label(g, W - text_width(s) - 8, H - 14, s, C_ORANGE);
+        frame_rect(g, 0, 0, W, H, 3.0f * sc, C_ORANGE);
+        label(g, W - text_width(g, s) - 8 * sc, H - 14 * sc, s, C_ORANGE);
     }
     if (g->have_frame && g->shown_lowres && !disconnected(g, now))
-        label(g, W - text_width("preview") - 8, H - 26, "preview", C_GREY);
+        label(g, W - text_width(g, "preview") - 8 * sc, H - 26 * sc, "preview", C_GREY);
     if (g->errmsg[0] && now - g->errmsg_us < 5000000u) {
-        float y = g->layout.info.y - 14.0f;
-        label(g, 8, y > 0 ? y : 0, g->errmsg, C_RED);
+        float y = g->layout.info.y - 14.0f * sc;
+        label(g, 8 * sc, y > 0 ? y : 0, g->errmsg, C_RED);
     }
 }
 
@@ -993,7 +997,8 @@ static void draw(struct gui *g, uint64_t now)
     if (g->inited && g->gui_visible) {
         if (g->drag == DRAG_NONE) {
             update_nav(g);
-            g->hover_axis = rtp_gui_nav_hit(&g->nav, (float)g->mx, (float)g->my, 6.0f);
+            g->hover_axis =
+                rtp_gui_nav_hit(&g->nav, (float)g->mx, (float)g->my, 6.0f * g->layout.scale);
         }
         draw_sliders(g);
         draw_nav(g);

@@ -89,23 +89,25 @@ void rtp_gui_cam_pan(struct rtp_gui_cam *c, float dx, float dy, int win_h)
 void rtp_gui_layout_compute(struct rtp_gui_layout *l, int w, int h)
 {
     float fw = (float)w, fh = (float)h;
-    float tw = clampf(fw * 0.35f, 50.0f, 220.0f);
-    float side = clampf((fw < fh ? fw : fh) * 0.3f, 48.0f, 180.0f);
+    float k = (w < h ? w : h) >= 1000 ? 2.0f : 1.0f;
+    float tw = clampf(fw * 0.35f, 50.0f * k, 220.0f * k);
+    float side = clampf((fw < fh ? fw : fh) * 0.3f, 48.0f * k, 180.0f * k);
     l->win_w = w;
     l->win_h = h;
+    l->scale = k;
     for (int i = 0; i < RTP_GUI_NSLIDERS; i++) {
-        l->slider[i].x = 8.0f;
-        l->slider[i].y = 8.0f + 16.0f * (float)i;
+        l->slider[i].x = 8.0f * k;
+        l->slider[i].y = (8.0f + 16.0f * (float)i) * k;
         l->slider[i].w = tw;
-        l->slider[i].h = 8.0f;
+        l->slider[i].h = 8.0f * k;
     }
     l->nav.w = l->nav.h = side;
-    l->nav.x = fw - side - 8.0f;
-    l->nav.y = 8.0f;
-    l->info.x = 8.0f;
-    l->info.h = 8.0f * 10.0f;
-    l->info.y = clampf(fh - l->info.h - 4.0f, 0.0f, fh);
-    l->info.w = clampf(fw - 16.0f, 0.0f, 260.0f);
+    l->nav.x = fw - side - 8.0f * k;
+    l->nav.y = 8.0f * k;
+    l->info.x = 8.0f * k;
+    l->info.h = 8.0f * 10.0f * k;
+    l->info.y = clampf(fh - l->info.h - 4.0f * k, 0.0f, fh);
+    l->info.w = clampf(fw - 16.0f * k, 0.0f, 260.0f * k);
 }
 
 int rtp_gui_slider_index(enum rtp_gui_widget w)
@@ -125,7 +127,7 @@ enum rtp_gui_widget rtp_gui_hit(const struct rtp_gui_layout *l, bool visible, fl
     if (!visible)
         return RTP_GUI_W_NONE;
     for (int i = 0; i < RTP_GUI_NSLIDERS; i++)
-        if (in_rect(&l->slider[i], x, y, 3.0f))
+        if (in_rect(&l->slider[i], x, y, 3.0f * l->scale))
             return (enum rtp_gui_widget)(RTP_GUI_W_ISO + i);
     if (in_rect(&l->nav, x, y, 0.0f))
         return RTP_GUI_W_NAV;

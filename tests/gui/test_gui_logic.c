@@ -88,6 +88,14 @@ static void test_layout(void)
            "slider: clamped at both ends");
     tap_ok(fabsf(rtp_gui_slider_pos(iso, 0, 1000, 250) - (iso->x + iso->w * 0.25f)) < 1e-3f,
            "slider: knob position inverts the value");
+    tap_ok(l.scale == 1.0f, "layout: scale 1 in a small window");
+    struct rtp_gui_layout big;
+    rtp_gui_layout_compute(&big, 1600, 1200);
+    tap_ok(big.scale == 2.0f && big.slider[0].h == 2 * l.slider[0].h &&
+               big.slider[1].y == 2 * l.slider[1].y,
+           "layout: widgets double in a 1600x1200 window");
+    tap_ok(rtp_gui_hit(&big, true, big.slider[4].x + 10, big.slider[4].y + 12) == RTP_GUI_W_NTH,
+           "hit: follows the scaled layout");
     rtp_gui_layout_compute(&l, 96, 64);
     tap_ok(l.nav.x >= 0 && l.info.y >= 0, "layout: a tiny window stays on screen");
 }
