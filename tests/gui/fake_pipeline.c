@@ -15,14 +15,16 @@
 struct fake {
     const char *loader_ep, *framereq_ep, *ctl_ep, *frame_ep;
     uint32_t nranks, delay_ms, sizes[3], expected[3];
-    int missing; /* rank reported missing in every frame, -1 none */
+    int missing;            /* rank reported missing in every frame, -1 none */
+    const char *error_text; /* an ERROR on ctl after the first frame */
+    bool bad_frame;         /* junk on the frame socket after the first frame */
 };
 
 static void usage(void)
 {
     fputs("usage: fake_pipeline --loader EP --framereq EP --ctl EP --frame EP\n"
           "  [--ranks N] [--delay-ms MS] [--volume XxYxZ] [--expected XxYxZ]\n"
-          "  [--missing RANK]\n",
+          "  [--missing RANK] [--error-text TEXT] [--bad-frame 1]\n",
           stderr);
 }
 
@@ -115,7 +117,7 @@ static int answer_info(void *rep, const struct fake *f, struct rtp_buf *buf)
 
 int main(int argc, char **argv)
 {
-    struct fake f = {NULL, NULL, NULL, NULL, 1, 0, {64, 64, 64}, {32, 32, 32}, -1};
+    struct fake f = {NULL, NULL, NULL, NULL, 1, 0, {64, 64, 64}, {32, 32, 32}, -1, NULL, false};
     for (int i = 1; i + 1 < argc; i += 2) {
         const char *a = argv[i], *v = argv[i + 1];
         if (!strcmp(a, "--loader"))
@@ -132,6 +134,10 @@ int main(int argc, char **argv)
             f.delay_ms = (uint32_t)atoi(v);
         else if (!strcmp(a, "--missing"))
             f.missing = atoi(v);
+        else if (!strcmp(a, "--error-text"))
+            f.error_text = v;
+        else if (!strcmp(a, "--bad-frame") && !strcmp(v, "1"))
+            f.bad_frame = true;
         else if (!strcmp(a, "--volume"))
             rtp_parse_dims3(v, f.sizes);
         else if (!strcmp(a, "--expected"))
@@ -238,6 +244,25 @@ int main(int argc, char **argv)
                 fprintf(stderr, "fake_pipeline: frame %llu: %s\n", (unsigned long long)req.frame_id,
                         diag.msg);
             pending = false;
+            if (f.bad_frame) { /* a forged header: FRAME type, length past the end */
+                uint8_t junk[64];
+                memset(junk, 0xA5, sizeof junk);
+                uint32_t magic = RTP_MAGIC;
+                memcpy(junk, &magic, 4);
+                rtp_net_send_bytes(out, junk, sizeof junk, 0, &diag);
+                f.bad_frame = false;
+            }
+            if (f.error_text) {
+                struct rtp_msg e;
+                memset(&e, 0, sizeof e);
+                e.type = RTP_MSG_ERROR;
+                e.u.error.code = RTP_EGL;
+                e.u.error.role = RTP_ROLE_RAYCASTER;
+                e.u.error.rank = 0;
+                snprintf(e.u.error.text, sizeof e.u.error.text, "%s", f.error_text);
+                rtp_net_send(ctl, &e, &buf, 0, &diag);
+                f.error_text = NULL;
+            }
         }
     }
     if (hello)

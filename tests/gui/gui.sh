@@ -334,11 +334,11 @@ wait $VIEW_PID; rc=$?; VIEW_PID=
 check "q quits with status 0" test $rc -eq 0
 stop_fake
 
-# ---- --no-lowres: full frames even while dragging -------------------------------
+# ---- --no-lowres: full frames even while dragging; bad peers ---------------------
 rm -f "$TR" "$ST"
-start_fake
+start_fake --bad-frame 1 --error-text "shader compile failed (fake)"
 "$B/rtp-viewer" $EPS -r 2 -w 200x200 --no-lowres --stats-file "$ST" \
-    --trace-file "$TR" --screenshot-dir "$T" >>"$T/viewer.log" 2>&1 &
+    --trace-file "$TR" --screenshot-dir "$T/no/such/dir" >"$T/viewer3.log" 2>&1 &
 VIEW_PID=$!
 wait_stat frames_shown "v >= 1" 150
 WID=$(xdotool search --name '^rtp-viewer$' | head -1)
@@ -349,6 +349,15 @@ settle
 n=$(grep -c 'frame=' "$TR")
 check "--no-lowres: all $n FRAME_REQs of a drag are full size" \
     test "$n" -gt 2 -a -z "$(grep -v 'w=200 h=200 flags=0' "$TR")"
+check "a stage's ERROR is reported, naming the stage and the text" \
+    grep -q "raycaster rank 0 reported.*shader compile failed (fake)" "$T/viewer3.log"
+check "a forged FRAME is dropped with a message, the viewer lives on" \
+    bash -c "grep -q 'bad message on ipc://.*frames' '$T/viewer3.log' && kill -0 $VIEW_PID"
+xdotool key s
+sleep 0.5
+check "a screenshot into a missing folder fails with a message naming it" \
+    grep -q "screenshot $T/no/such/dir/rtp-viewer-0000.png.tmp" "$T/viewer3.log"
+check "and the viewer keeps running" kill -0 $VIEW_PID
 kill $VIEW_PID; wait $VIEW_PID; rc=$?; VIEW_PID=
 check "SIGTERM ends the viewer cleanly (status $rc)" test $rc -eq 0
 stop_fake
