@@ -199,12 +199,16 @@ int rtp_volume_inflate(const char *name, int fd, uint64_t file_offset,
     if (got != nbytes) {
         int zerr = 0;
         const char *why = gzerror(g, &zerr);
+        /* zlib names the descriptor ("<fd:4>: ..."): keep the reason */
+        if (why && strncmp(why, "<fd:", 4) == 0 && strstr(why, ": "))
+            why = strstr(why, ": ") + 2;
         rc = rtp_diag_set(diag, RTP_EFORMAT,
                           "%s: gzip data truncated or corrupt (%s): got %llu "
-                          "of %llu bytes after the first %llu",
+                          "of %llu bytes%s",
                           iname, zerr != Z_OK && why ? why : "stream ends early",
                           (unsigned long long)got, (unsigned long long)nbytes,
-                          (unsigned long long)offset);
+                          skipped < offset ? " (ended in the skipped part)"
+                                           : "");
         free(buf);
         goto out_close;
     }

@@ -69,6 +69,23 @@ int rtp_volume_read_nrrd(const char *path, const struct rtp_volume_read_opts *o,
     char b1[32], b2[32], b3[32];
     int rc = 0;
     nrrdStateVerboseIO = 0;
+    /* Teem would also parse PNM, VTK, text... (and leak on some of their
+     * errors): only NRRD files get that far */
+    char magic[8] = {0};
+    FILE *mf = fopen(path, "rb");
+    if (!mf)
+        return rtp_diag_set(diag, RTP_EIO, "%s: cannot open: %s", path,
+                            strerror(errno));
+    size_t mn = fread(magic, 1, sizeof magic, mf);
+    fclose(mf);
+    for (size_t i = 0; i < mn; i++)
+        if (magic[i] < 0x20 || magic[i] > 0x7e)
+            magic[i] = '?';
+    if (mn < 8 || memcmp(magic, "NRRD000", 7) != 0 || magic[7] < '1' ||
+        magic[7] > '9')
+        return rtp_diag_set(diag, RTP_EFORMAT,
+                            "%s: magic '%.*s' is not NRRD0001..NRRD0009",
+                            path, (int)mn, mn ? magic : "");
     Nrrd *hn = nrrdNew();
     NrrdIoState *nio = nrrdIoStateNew();
     if (!hn || !nio) {
