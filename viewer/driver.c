@@ -697,12 +697,12 @@ static int cmp_float(const void *a, const void *b)
 
 uint32_t rtp_driver_deadline_ms(const struct rtp_driver *d)
 {
-    if (!d->nlat)
-        return 3000;
+    if (d->nlat < 2)
+        return 10000; /* the first frames upload bricks and compile shaders */
     float v[LAT_N];
     memcpy(v, d->lat, d->nlat * sizeof v[0]);
     qsort(v, d->nlat, sizeof v[0], cmp_float);
     float med = v[d->nlat / 2];
-    uint32_t ms = (uint32_t)(med * 0.5f);
-    return ms < 40 ? 40 : ms;
+    uint32_t ms = (uint32_t)(med * 1.5f) + 20;
+    return ms < 50 ? 50 : ms;
 }

@@ -10,4 +10,9 @@ $(BIN)/rtp-snap: $(call obj-of,$(snap_SRCS)) $(DRIVER_OBJS) $(PROTO_LIB)
 	@mkdir -p $(dir $@)
 	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PROTO_LIBS) $(PKG_PNG)
 
+# Pipeline tests through the launcher (tests/pipeline/, helpers built in
+# compositor/module.mk).
+CHECK_SCRIPTS += tests/pipeline/e2e.sh tests/pipeline/kill.sh tests/pipeline/launcher.sh
+BENCH_SCRIPTS += tests/bench/pipeline.sh
+
 -include viewer/gui.mk

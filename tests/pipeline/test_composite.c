@@ -244,7 +244,7 @@ static void test_deadline(void)
     rtp_comp_tick(&c, 1050000);
     tap_ok(g.n == 0, "deadline: nothing sent before the deadline");
     tap_ok(rtp_comp_wait_us(&c, 1050000) == 50000,
-           "deadline: wait is 100 ms from the first framelet (%lld us left)",
+           "deadline: counted 100 ms from the FRAME_REQ (%lld us left)",
            (long long)rtp_comp_wait_us(&c, 1050000));
     rtp_comp_tick(&c, 1110000);
     tap_ok(g.n == 1 && (g.flags[0] & RTP_FRAME_DEGRADED), "deadline: frame sent degraded");

@@ -1,0 +1,83 @@
+#!/usr/bin/env bash
+# tests/pipeline/launcher.sh: scripts/rtpara's error handling and cleanup —
+# nothing left behind after SIGTERM or SIGKILL of the launcher or when a
+# stage dies; clear errors for a missing volume, bad flags, ssh/slurm, and
+# a stage that never says HELLO (handshake timeout naming it).
+set -u
+. "$(dirname "$0")/lib.sh"
+T=$TMPB/launcher.$$
+mkdir -p "$T"
+loader=$(test_loader)
+make_volume "$T/v.dat" 32 32 32
+LARGS=(--loader "$loader" --raycaster fake-raycaster -i "$T/v.dat" -s 32x32x32 -w 64x64)
+L() { "$LAUNCHER" "${LARGS[@]}" "$@"; }
+# a raycaster that takes 50 ms per frame, so a long run costs little CPU
+printf '#!/bin/sh\nexec "%s/fake-raycaster" "$@" --delay-ms 50\n' "$BIN" >"$T/slow-raycaster"
+chmod +x "$T/slow-raycaster"
+
+# --- bad input: clear message, non-zero exit, nothing started -------------
+out=$("$LAUNCHER" -i "$T/nonexistent.dat" 2>&1); st=$?
+[ $st -ne 0 ] && [[ $out == *"nonexistent.dat: no such file"* ]]
+check $? "missing volume: exit $st, '$out'"
+out=$(L -t diagonal 2>&1); st=$?
+[ $st -ne 0 ] && [[ $out == *"-t diagonal"* ]]; check $? "bad -t: '$out'"
+out=$(L -r 0 2>&1); st=$?
+[ $st -ne 0 ] && [[ $out == *"-r 0"* ]]; check $? "bad -r: '$out'"
+out=$(L --launch slurm 2>&1); st=$?
+[ $st -ne 0 ] && [[ $out == *"not supported yet"* ]]; check $? "--launch slurm rejected: '$out'"
+out=$(L --launch ssh 2>&1); st=$?
+[ $st -ne 0 ] && [[ $out == *"not supported yet"* ]]; check $? "--launch ssh rejected: '$out'"
+out=$(L --raycaster no-such-program 2>&1); st=$?
+[ $st -ne 0 ] && [[ $out == *"no-such-program"* ]]; check $? "unknown program: '$out'"
+
+# --- a stage that never says HELLO: the handshake times out naming it -----
+cat >"$T/mute-raycaster" <<'EOS'
+#!/bin/sh
+exec sleep 60
+EOS
+chmod +x "$T/mute-raycaster"
+t0=$(date +%s)
+out=$(L --run-dir "$T/run-mute" -r 2 --raycaster "$T/mute-raycaster" --grace 300 \
+    -a --out "$T/o-mute" --timeout-ms 1500 2>&1); st=$?
+t1=$(date +%s)
+[ $st -ne 0 ] && [[ $out == *"raycaster rank 0 (no HELLO)"* ]] && [[ $out == *"raycaster rank 1 (no HELLO)"* ]]
+check $? "handshake timeout names the silent ranks (exit $st): $(echo "$out" | grep -m1 'not ready')"
+[ $((t1 - t0)) -le 8 ]; check $? "and does not hang ($((t1 - t0)) s)"
+check_clean "$T/run-mute" "handshake timeout"
+
+# --- a stage dies: the launcher stops the rest -----------------------------
+out=$(L --run-dir "$T/run-die" -r 2 --compositor /bin/false -a --out "$T/o-die" 2>&1); st=$?
+[ $st -ne 0 ] && [[ $out == *"compositor"*"exited with status 1"* ]]
+check $? "a dying stage stops the pipeline (exit $st): $(echo "$out" | grep -m1 exited)"
+check_clean "$T/run-die" "dead stage"
+
+# --- SIGTERM and SIGKILL of the launcher mid-run ---------------------------
+for sig in TERM INT KILL; do
+    # job control on: a background job of a script would ignore SIGINT
+    set -m
+    "$LAUNCHER" "${LARGS[@]}" --raycaster "$T/slow-raycaster" --run-dir "$T/run-$sig" -r 2 \
+        -a --out "$T/o-$sig" --frames 2000 -v >"$T/$sig.log" 2>&1 &
+    lp=$!
+    set +m
+    for ((i = 0; i < 200; i++)); do
+        grep -q '^frame 3 ' "$T/$sig.log" 2>/dev/null && break
+        sleep 0.05
+    done
+    grep -q '^frame 3 ' "$T/$sig.log"; check $? "SIG$sig: pipeline running before the signal"
+    seg=
+    [ "$loader" = rtp-loader ] && seg=$(ls /dev/shm | grep -c "^rtpara-$(id -u)-run-$lp$")
+    t0=$(date +%s%3N)
+    kill -$sig $lp
+    wait $lp 2>/dev/null
+    # after SIGKILL the stages get SIGTERM (parent death) and the watchdog
+    # removes the run directory after the grace period
+    for ((i = 0; i < 100; i++)); do
+        [ -z "$(procs_with "$T/run-$sig")" ] && [ ! -e "$T/run-$sig" ] && break
+        sleep 0.05
+    done
+    t1=$(date +%s%3N)
+    [ $((t1 - t0)) -lt 5000 ]; check $? "SIG$sig: everything stopped $((t1 - t0)) ms after the signal"
+    [ -z "$seg" ] || { [ "$seg" -eq 1 ]; check $? "SIG$sig: the loader's segment existed while running"; }
+    check_clean "$T/run-$sig" "SIG$sig of the launcher" "$lp"
+done
+[ -n "${KEEP:-}" ] || rm -rf "$T"
