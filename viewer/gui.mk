@@ -36,3 +36,4 @@ $(BIN)/rtp-gui-png: $(BUILD)/tests/gui/png_tool.o
 	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PKG_PNG)
 
 CHECK_SCRIPTS += tests/gui/gui.sh tests/gui/gui_pipeline.sh
+BENCH_SCRIPTS += tests/gui/bench_gui.sh

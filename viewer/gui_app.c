@@ -483,21 +483,30 @@ static int cmp_f(const void *a, const void *b)
     return (x > y) - (x < y);
 }
 
+/* Median latency (submit -> shown, ms) of recent complete frames of one
+ * kind; 0 when none came back yet. */
+static float median_latency(const struct gui *g, bool lowres)
+{
+    int k = lowres ? 1 : 0, n = g->nlat[k];
+    float v[8];
+    if (!n)
+        return 0.0f;
+    memcpy(v, g->lat_ms[k], (size_t)n * sizeof v[0]);
+    qsort(v, (size_t)n, sizeof v[0], cmp_f);
+    return v[n / 2];
+}
+
 /* Compositor deadline when --deadline-ms is not given: 4x the median
  * latency of recent frames of the same kind (preview or full), within
  * 0.5..10 s; 3 s before any came back. A slow pipeline is not a broken
  * one: only a missing rank should make a frame degraded. */
 static uint32_t deadline_for(const struct gui *g, bool lowres)
 {
-    int k = lowres ? 1 : 0, n = g->nlat[k];
-    float v[8];
+    float ms = 4.0f * median_latency(g, lowres);
     if (g->d.deadline_ms)
         return g->d.deadline_ms;
-    if (!n)
+    if (ms <= 0.0f)
         return 3000;
-    memcpy(v, g->lat_ms[k], (size_t)n * sizeof v[0]);
-    qsort(v, (size_t)n, sizeof v[0], cmp_f);
-    float ms = 4.0f * v[n / 2];
     return (uint32_t)(ms < 500.0f ? 500.0f : ms > 10000.0f ? 10000.0f : ms);
 }
 
@@ -1084,6 +1093,8 @@ static void write_stats(struct gui *g, uint64_t now)
             fprintf(f, "nav_axis_%c %.2f %.2f %.2f %.2f %.4f\n", "xyz"[a],
                     (double)g -> nav.axis0[0], (double)g->nav.axis0[1], (double)g->nav.axis1[a][0],
                     (double)g->nav.axis1[a][1], (double)g->nav.axis_world[a]);
+        fprintf(f, "latency_full_ms %.1f\nlatency_preview_ms %.1f\n",
+                (double)median_latency(g, false), (double)median_latency(g, true));
         fprintf(f, "cam_dist %.5f\ncam_yaw %.5f\ncam_pitch %.5f\n", (double)g->cam.dist,
                 (double)g->cam.yaw, (double)g->cam.pitch);
     }
