@@ -71,20 +71,24 @@ int rtp_volume_read_nrrd(const char *path, const struct rtp_volume_read_opts *o,
     nrrdStateVerboseIO = 0;
     /* Teem would also parse PNM, VTK, text... (and leak on some of their
      * errors): only NRRD files get that far */
-    char magic[8] = {0};
+    char magic[9] = {0};
     FILE *mf = fopen(path, "rb");
     if (!mf)
         return rtp_diag_set(diag, RTP_EIO, "%s: cannot open: %s", path,
                             strerror(errno));
     size_t mn = fread(magic, 1, sizeof magic, mf);
     fclose(mf);
+    /* the magic alone on the first line (Teem leaks when it is not) */
+    bool ok = mn == 9 && memcmp(magic, "NRRD000", 7) == 0 &&
+              magic[7] >= '1' && magic[7] <= '9' &&
+              (magic[8] == '\n' || magic[8] == '\r');
     for (size_t i = 0; i < mn; i++)
         if (magic[i] < 0x20 || magic[i] > 0x7e)
             magic[i] = '?';
-    if (mn < 8 || memcmp(magic, "NRRD000", 7) != 0 || magic[7] < '1' ||
-        magic[7] > '9')
+    if (!ok)
         return rtp_diag_set(diag, RTP_EFORMAT,
-                            "%s: magic '%.*s' is not NRRD0001..NRRD0009",
+                            "%s: first line '%.*s' is not a NRRD magic "
+                            "NRRD0001..NRRD0009",
                             path, (int)mn, mn ? magic : "");
     Nrrd *hn = nrrdNew();
     NrrdIoState *nio = nrrdIoStateNew();

@@ -280,7 +280,7 @@ static void test_nrrd(void)
     tap_ok(rd(ps, NULL) != 0, "NRRD size 0 refused");
     tu_write(ps, "P5\n2 2\n255\nabcd", 15);
     tap_ok(rd(ps, NULL) == RTP_EFORMAT &&
-               tu_diag_has(&diag, ps, "magic 'P5?2 2?2'", NULL),
+               tu_diag_has(&diag, ps, "first line 'P5?2 2?25'", NULL),
            "a PNM named .nrrd: EFORMAT naming the magic (Teem never sees it)");
     tu_write(ps, "NRRD0004\ntype: short\ndimens", 28);
     tap_ok(rd(ps, NULL) == RTP_EFORMAT && tu_diag_has(&diag, ps, NULL),
