@@ -14,23 +14,31 @@
 #define UNIFORMS(X)                                                           \
     X(u_eye) X(u_f) X(u_ra) X(u_ua) X(u_img) X(u_tile) X(u_rlo) X(u_rhi)     \
     X(u_blo) X(u_bhi) X(u_olo) X(u_ohi) X(u_isp) X(u_dlo) X(u_step) X(u_iso) \
-    X(u_first) X(u_nlayers) X(u_shade) X(u_cubic) X(u_skip) X(u_count)       \
+    X(u_first) X(u_nlayers) X(u_shade)                                       \
     X(u_grid) X(u_gdim) X(u_block) X(u_D) X(u_near) X(u_far) X(u_vol)       \
-    X(u_inv_dsize)
+    X(u_inv_dsize) X(u_lip)
+
+/* shader variants: bits of the index */
+enum { V_CUBIC = 1, V_SKIP = 2, V_HESS = 4, V_COUNT = 8, V_NUM = 16 };
+
+struct prog {
+    GLuint id;
+    struct {
+#define U_MEMBER(n) GLint n;
+        UNIFORMS(U_MEMBER)
+#undef U_MEMBER
+    } u;
+};
 
 struct rtp_rc {
     struct rtp_ctx *ctx;
     struct rtp_gl gl;
     struct rtp_rc_desc desc;
     char err[512];
-    GLuint prog, vao, vol_tex, grid_tex, fbo;
+    struct prog prog[V_NUM];
+    GLuint vao, vol_tex, grid_tex, lip_tex, fbo;
     GLuint rb[MAX_LAYERS];
     uint32_t fb_w, fb_h, fb_layers;
-    struct {
-#define U_MEMBER(n) GLint n;
-        UNIFORMS(U_MEMBER)
-#undef U_MEMBER
-    } u;
     /* brick */
     bool have_brick;
     enum rtp_voxel type;
@@ -112,9 +120,12 @@ static const struct rtp_shader_src *stage(const char *name)
 
 /* Joins "#version", the lib pieces (name order) and the stage, as
  * scripts/check-shaders.sh does. */
-static int build_program(struct rtp_rc *rc, struct rtp_diag *diag)
+static int build_program(struct rtp_rc *rc, unsigned variant,
+                         struct rtp_diag *diag)
 {
     struct rtp_gl *gl = &rc->gl;
+    struct prog *pg = &rc->prog[variant];
+    char defines[160];
     const struct rtp_shader_src *vs = stage("fullscreen.vert");
     const struct rtp_shader_src *fs = stage("raycast.frag");
     const char *parts[16];
@@ -123,7 +134,7 @@ static int build_program(struct rtp_rc *rc, struct rtp_diag *diag)
     GLint ok = 0;
     int n = 0, rcode = 0;
 
-    if (!vs || !fs || rtp_shader_nlibs + 2 > 16)
+    if (!vs || !fs || rtp_shader_nlibs + 3 > 16)
         return rtp_diag_set(diag, RTP_EGL, "embedded shaders missing");
     snprintf(version, sizeof version, "#version %d core\n",
              rtp_ctx_glsl_version(rc->ctx));
@@ -132,7 +143,13 @@ static int build_program(struct rtp_rc *rc, struct rtp_diag *diag)
     v = compile(rc, GL_VERTEX_SHADER, parts, 2, vs->name, diag);
     if (!v)
         return RTP_EGL;
+    snprintf(defines, sizeof defines, "%s%s%s%s",
+             variant & V_CUBIC ? "#define RTP_CUBIC 1\n" : "",
+             variant & V_SKIP ? "#define RTP_SKIP 1\n" : "",
+             variant & V_HESS ? "#define RTP_HESS 1\n" : "",
+             variant & V_COUNT ? "#define RTP_COUNT 1\n" : "");
     parts[n++] = version;
+    parts[n++] = defines;
     for (size_t i = 0; i < rtp_shader_nlibs; i++)
         parts[n++] = rtp_shader_libs[i].text;
     parts[n++] = fs->text;
@@ -141,21 +158,21 @@ static int build_program(struct rtp_rc *rc, struct rtp_diag *diag)
         rcode = RTP_EGL;
         goto out_v;
     }
-    rc->prog = gl->CreateProgram();
-    gl->AttachShader(rc->prog, v);
-    gl->AttachShader(rc->prog, f);
-    gl->LinkProgram(rc->prog);
-    gl->GetProgramiv(rc->prog, GL_LINK_STATUS, &ok);
+    pg->id = gl->CreateProgram();
+    gl->AttachShader(pg->id, v);
+    gl->AttachShader(pg->id, f);
+    gl->LinkProgram(pg->id);
+    gl->GetProgramiv(pg->id, GL_LINK_STATUS, &ok);
     if (!ok) {
         char log[1024] = "";
-        gl->GetProgramInfoLog(rc->prog, sizeof log, NULL, log);
+        gl->GetProgramInfoLog(pg->id, sizeof log, NULL, log);
         rcode = rtp_diag_set(diag, RTP_EGL, "shader program does not link: %s",
                              log);
-        gl->DeleteProgram(rc->prog);
-        rc->prog = 0;
+        gl->DeleteProgram(pg->id);
+        pg->id = 0;
         goto out_f;
     }
-#define U_LOC(nm) rc->u.nm = gl->GetUniformLocation(rc->prog, #nm);
+#define U_LOC(nm) pg->u.nm = gl->GetUniformLocation(pg->id, #nm);
     UNIFORMS(U_LOC)
 #undef U_LOC
 out_f:
@@ -184,11 +201,13 @@ struct rtp_rc *rtp_rc_create(const struct rtp_rc_desc *desc,
     if (rtp_gl_load(&rc->gl, rc->ctx, diag))
         goto out_ctx;
     gl = &rc->gl;
-    if (build_program(rc, diag))
+    /* the usual variant now; the others on first use */
+    if (build_program(rc, V_CUBIC | V_SKIP, diag))
         goto out_ctx;
     gl->GenVertexArrays(1, &rc->vao);
     gl->GenTextures(1, &rc->vol_tex);
     gl->GenTextures(1, &rc->grid_tex);
+    gl->GenTextures(1, &rc->lip_tex);
     gl->GenFramebuffers(1, &rc->fbo);
     gl->Disable(GL_DEPTH_TEST);
     gl->Disable(GL_BLEND);
@@ -214,9 +233,11 @@ void rtp_rc_destroy(struct rtp_rc **rcp)
         gl->DeleteFramebuffers(1, &rc->fbo);
         gl->DeleteTextures(1, &rc->vol_tex);
         gl->DeleteTextures(1, &rc->grid_tex);
+        gl->DeleteTextures(1, &rc->lip_tex);
         gl->DeleteVertexArrays(1, &rc->vao);
-        if (rc->prog)
-            gl->DeleteProgram(rc->prog);
+        for (int i = 0; i < V_NUM; i++)
+            if (rc->prog[i].id)
+                gl->DeleteProgram(rc->prog[i].id);
         rtp_ctx_destroy(&rc->ctx);
     }
     rtp_skip_free(&rc->skip);
@@ -390,6 +411,16 @@ int rtp_rc_upload_strided(struct rtp_rc *rc, const void *voxels,
         rc->have_brick = false;
         return fail(rc, r, "brick: skip grid: out of memory");
     }
+    gl->ActiveTexture(GL_TEXTURE2);
+    gl->BindTexture(GL_TEXTURE_3D, rc->lip_tex);
+    gl->TexImage3D(GL_TEXTURE_3D, 0, GL_R32F, (GLsizei)rc->skip.dims[0],
+                   (GLsizei)rc->skip.dims[1], (GLsizei)rc->skip.dims[2], 0,
+                   GL_RED, GL_FLOAT, rc->skip.lip);
+    gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+    gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_BASE_LEVEL, 0);
+    gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MAX_LEVEL, 0);
+    gl->ActiveTexture(GL_TEXTURE0);
     rc->ms_grid = ms_since(t0);
     rc->grid_uploaded = false;
 
@@ -622,46 +653,56 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     if (skip && (rcode = upload_grid(rc, (float)iso_tex, &out->ms_skip)))
         return rcode;
 
-    gl->UseProgram(rc->prog);
-    gl->Uniform3f(rc->u.u_eye, (float)eye[0], (float)eye[1], (float)eye[2]);
-    gl->Uniform3f(rc->u.u_f, (float)f[0], (float)f[1], (float)f[2]);
-    gl->Uniform3f(rc->u.u_ra, (float)(r[0] * aspect * a),
+    unsigned variant = (req->filter != RTP_FILTER_TRILINEAR ? V_CUBIC : 0) |
+                       (skip ? V_SKIP : 0) |
+                       (req->shade >= RTP_SHADE_CURV_MEAN ? V_HESS : 0) |
+                       (rc->desc.count_fetches ? V_COUNT : 0);
+    if (!rc->prog[variant].id) {
+        struct rtp_diag d = {{0}};
+        if (build_program(rc, variant, &d))
+            return fail(rc, RTP_EGL, "%s", d.msg);
+    }
+    const struct prog *pg = &rc->prog[variant];
+    gl->UseProgram(pg->id);
+    gl->Uniform3f(pg->u.u_eye, (float)eye[0], (float)eye[1], (float)eye[2]);
+    gl->Uniform3f(pg->u.u_f, (float)f[0], (float)f[1], (float)f[2]);
+    gl->Uniform3f(pg->u.u_ra, (float)(r[0] * aspect * a),
                   (float)(r[1] * aspect * a), (float)(r[2] * aspect * a));
-    gl->Uniform3f(rc->u.u_ua, (float)(u[0] * a), (float)(u[1] * a),
+    gl->Uniform3f(pg->u.u_ua, (float)(u[0] * a), (float)(u[1] * a),
                   (float)(u[2] * a));
-    gl->Uniform2i(rc->u.u_img, (GLint)req->width, (GLint)req->height);
-    gl->Uniform2i(rc->u.u_tile, (GLint)x, (GLint)y);
-    gl->Uniform3f(rc->u.u_rlo, rlo[0], rlo[1], rlo[2]);
-    gl->Uniform3f(rc->u.u_rhi, rhi[0], rhi[1], rhi[2]);
-    gl->Uniform3f(rc->u.u_blo, blo[0], blo[1], blo[2]);
-    gl->Uniform3f(rc->u.u_bhi, bhi[0], bhi[1], bhi[2]);
-    gl->Uniform3f(rc->u.u_olo, olo[0], olo[1], olo[2]);
-    gl->Uniform3f(rc->u.u_ohi, ohi[0], ohi[1], ohi[2]);
-    gl->Uniform3f(rc->u.u_isp, isp[0], isp[1], isp[2]);
-    gl->Uniform3f(rc->u.u_dlo, (float)rc->dlo[0], (float)rc->dlo[1],
+    gl->Uniform2i(pg->u.u_img, (GLint)req->width, (GLint)req->height);
+    gl->Uniform2i(pg->u.u_tile, (GLint)x, (GLint)y);
+    gl->Uniform3f(pg->u.u_rlo, rlo[0], rlo[1], rlo[2]);
+    gl->Uniform3f(pg->u.u_rhi, rhi[0], rhi[1], rhi[2]);
+    gl->Uniform3f(pg->u.u_blo, blo[0], blo[1], blo[2]);
+    gl->Uniform3f(pg->u.u_bhi, bhi[0], bhi[1], bhi[2]);
+    gl->Uniform3f(pg->u.u_olo, olo[0], olo[1], olo[2]);
+    gl->Uniform3f(pg->u.u_ohi, ohi[0], ohi[1], ohi[2]);
+    gl->Uniform3f(pg->u.u_isp, isp[0], isp[1], isp[2]);
+    gl->Uniform3f(pg->u.u_dlo, (float)rc->dlo[0], (float)rc->dlo[1],
                   (float)rc->dlo[2]);
-    gl->Uniform3f(rc->u.u_inv_dsize, 1.0f / (float)rc->dsize[0],
+    gl->Uniform3f(pg->u.u_inv_dsize, 1.0f / (float)rc->dsize[0],
                   1.0f / (float)rc->dsize[1], 1.0f / (float)rc->dsize[2]);
-    gl->Uniform1f(rc->u.u_step, req->step);
-    gl->Uniform1f(rc->u.u_iso, (float)iso_tex);
-    gl->Uniform1i(rc->u.u_first, (GLint)first);
-    gl->Uniform1i(rc->u.u_nlayers, (GLint)nlayers);
-    gl->Uniform1i(rc->u.u_shade, req->shade);
-    gl->Uniform1i(rc->u.u_cubic, req->filter != RTP_FILTER_TRILINEAR);
-    gl->Uniform1i(rc->u.u_skip, skip);
-    gl->Uniform1i(rc->u.u_count, rc->desc.count_fetches);
-    gl->Uniform1i(rc->u.u_vol, 0);
-    gl->Uniform1i(rc->u.u_grid, 1);
-    gl->Uniform3i(rc->u.u_gdim, (GLint)rc->skip.dims[0],
+    gl->Uniform1f(pg->u.u_step, req->step);
+    gl->Uniform1f(pg->u.u_iso, (float)iso_tex);
+    gl->Uniform1i(pg->u.u_first, (GLint)first);
+    gl->Uniform1i(pg->u.u_nlayers, (GLint)nlayers);
+    gl->Uniform1i(pg->u.u_shade, req->shade);
+    gl->Uniform1i(pg->u.u_vol, 0);
+    gl->Uniform1i(pg->u.u_grid, 1);
+    gl->Uniform1i(pg->u.u_lip, 2);
+    gl->Uniform3i(pg->u.u_gdim, (GLint)rc->skip.dims[0],
                   (GLint)rc->skip.dims[1], (GLint)rc->skip.dims[2]);
-    gl->Uniform1f(rc->u.u_block, (float)rc->skip.block);
-    gl->Uniform1f(rc->u.u_D, (float)(0.1 * sqrt(diag2)));
-    gl->Uniform1f(rc->u.u_near, (float)fmax(dist - rho, 0.0));
-    gl->Uniform1f(rc->u.u_far, (float)(dist + rho));
+    gl->Uniform1f(pg->u.u_block, (float)rc->skip.block);
+    gl->Uniform1f(pg->u.u_D, (float)(0.1 * sqrt(diag2)));
+    gl->Uniform1f(pg->u.u_near, (float)fmax(dist - rho, 0.0));
+    gl->Uniform1f(pg->u.u_far, (float)(dist + rho));
     gl->ActiveTexture(GL_TEXTURE0);
     gl->BindTexture(GL_TEXTURE_3D, rc->vol_tex);
     gl->ActiveTexture(GL_TEXTURE1);
     gl->BindTexture(GL_TEXTURE_3D, rc->grid_tex);
+    gl->ActiveTexture(GL_TEXTURE2);
+    gl->BindTexture(GL_TEXTURE_3D, rc->lip_tex);
     gl->ActiveTexture(GL_TEXTURE0);
 
     GLenum bufs[MAX_LAYERS];

@@ -15,6 +15,7 @@ void rtp_skip_free(struct rtp_skip *s)
     free(s->cells);
     free(s->row);
     free(s->xmm);
+    free(s->lip);
     memset(s, 0, sizeof *s);
 }
 
@@ -93,11 +94,13 @@ int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type,
     float gmax = 0.0f;
     int rc;
 
-    if ((rc = grow((void **)&s->mm, &s->mm_cap, nblocks * 2 * sizeof(float))) ||
+    if ((rc = grow((void **)&s->mm, &s->mm_cap, nblocks * 3 * sizeof(float))) ||
         (rc = grow((void **)&s->cells, &s->cells_cap, nblocks)) ||
-        (rc = grow((void **)&s->row, &s->row_cap, (size_t)X * sizeof(float))) ||
+        (rc = grow((void **)&s->lip, &s->lip_cap, nblocks * sizeof(float))) ||
+        (rc = grow((void **)&s->row, &s->row_cap,
+                   (size_t)X * 4 * sizeof(float))) ||
         (rc = grow((void **)&s->xmm, &s->xmm_cap,
-                   (size_t)gx * Y * 2 * sizeof(float))))
+                   (size_t)gx * Y * 3 * sizeof(float))))
         return rc;
     s->block = B;
     s->dims[0] = gx;
@@ -105,23 +108,38 @@ int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type,
     s->dims[2] = gz;
     s->iso_valid = false;
     for (size_t i = 0; i < nblocks; i++) {
-        s->mm[2 * i] = FLT_MAX;
-        s->mm[2 * i + 1] = -FLT_MAX;
+        s->mm[3 * i] = FLT_MAX;
+        s->mm[3 * i + 1] = -FLT_MAX;
+        s->mm[3 * i + 2] = 0.0f;
     }
     /* separable: per slice, min-max along x over each block's reach, then
      * along y; every slice then widens the z-range of the blocks it feeds */
     for (uint32_t z = 0; z < Z; z++) {
         for (uint32_t y = 0; y < Y; y++) {
-            float *r = s->row;
+            float *r = s->row, *ry = r + X, *rz = ry + X, *d = rz + X;
+            uint32_t y1 = y + 1 < Y ? y + 1 : y, z1 = z + 1 < Z ? z + 1 : z;
             load_row(r, base + z * stride_z + y * stride_y, type, X, norm);
+            load_row(ry, base + z * stride_z + y1 * stride_y, type, X, norm);
+            load_row(rz, base + z1 * stride_z + y * stride_y, type, X, norm);
+            /* largest difference to the +x, +y, +z neighbour (clamped at
+             * the faces, where it is 0): bounds the B-spline's partial
+             * derivatives, which are splines of these differences */
+            for (uint32_t x = 0; x < X; x++) {
+                float dx = x + 1 < X ? fabsf(r[x + 1] - r[x]) : 0.0f;
+                float dy = fabsf(ry[x] - r[x]), dz = fabsf(rz[x] - r[x]);
+                float m = dx > dy ? dx : dy;
+                d[x] = m > dz ? m : dz;
+            }
             for (uint32_t bx = 0; bx < gx; bx++) {
-                float mn = FLT_MAX, mx = -FLT_MAX;
+                float mn = FLT_MAX, mx = -FLT_MAX, dm = 0.0f;
                 for (uint32_t x = lo_of(bx, B); x <= hi_of(bx, B, X); x++) {
                     mn = r[x] < mn ? r[x] : mn;
                     mx = r[x] > mx ? r[x] : mx;
+                    dm = d[x] > dm ? d[x] : dm;
                 }
-                s->xmm[2 * ((size_t)y * gx + bx)] = mn;
-                s->xmm[2 * ((size_t)y * gx + bx) + 1] = mx;
+                s->xmm[3 * ((size_t)y * gx + bx)] = mn;
+                s->xmm[3 * ((size_t)y * gx + bx) + 1] = mx;
+                s->xmm[3 * ((size_t)y * gx + bx) + 2] = dm;
                 if (fabsf(mn) > gmax)
                     gmax = fabsf(mn);
                 if (fabsf(mx) > gmax)
@@ -136,20 +154,27 @@ int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type,
                 continue;
             for (uint32_t by = 0; by < gy; by++) {
                 uint32_t y0 = lo_of(by, B), y1 = hi_of(by, B, Y);
-                float *cell = s->mm + 2 * (((size_t)bz * gy + by) * gx);
+                float *cell = s->mm + 3 * (((size_t)bz * gy + by) * gx);
                 for (uint32_t bx = 0; bx < gx; bx++) {
-                    float mn = cell[2 * bx], mx = cell[2 * bx + 1];
+                    float mn = cell[3 * bx], mx = cell[3 * bx + 1],
+                          dm = cell[3 * bx + 2];
                     for (uint32_t y = y0; y <= y1; y++) {
-                        const float *m = s->xmm + 2 * ((size_t)y * gx + bx);
+                        const float *m = s->xmm + 3 * ((size_t)y * gx + bx);
                         mn = m[0] < mn ? m[0] : mn;
                         mx = m[1] > mx ? m[1] : mx;
+                        dm = m[2] > dm ? m[2] : dm;
                     }
-                    cell[2 * bx] = mn;
-                    cell[2 * bx + 1] = mx;
+                    cell[3 * bx] = mn;
+                    cell[3 * bx + 1] = mx;
+                    cell[3 * bx + 2] = dm;
                 }
             }
         }
     }
+    /* |grad f| <= sqrt(3) max difference (voxel units), a little more
+     * for rounding */
+    for (size_t i = 0; i < nblocks; i++)
+        s->lip[i] = s->mm[3 * i + 2] * 1.7330f * 1.0001f + FLT_MIN;
     s->absmax = gmax;
     return 0;
 }
@@ -167,7 +192,7 @@ int rtp_skip_classify(struct rtp_skip *s, float iso)
                 FLT_MIN;
     s->nactive = 0;
     for (size_t i = 0; i < n; i++) {
-        float mn = s->mm[2 * i], mx = s->mm[2 * i + 1];
+        float mn = s->mm[3 * i], mx = s->mm[3 * i + 1];
         uint8_t cls = RTP_SKIP_ACTIVE;
         if (mx < iso - eps)
             cls = RTP_SKIP_BELOW;

@@ -18,9 +18,11 @@ enum {
 struct rtp_skip {
     uint32_t block;   /* B, voxels */
     uint32_t dims[3]; /* blocks per axis */
-    float *mm;        /* min, max per block (texture units) */
+    float *mm;        /* min, max, max neighbour difference per block */
     size_t mm_cap;
     uint8_t *cells;   /* (distance << 2) | class per block */
+    float *lip;       /* bound of |grad f| per block, texture units/voxel */
+    size_t lip_cap;
     size_t cells_cap;
     float *row, *xmm; /* scratch of the build */
     size_t row_cap, xmm_cap;

@@ -2,7 +2,8 @@
 # Validates every stage shader with glslangValidator after joining it the way
 # the runtime does (raycaster/render.c): "#version 450 core" (and 330 core),
 # then for a fragment or compute stage every shaders/lib/*.glsl in name order,
-# then the stage. Prints "ok - shader X (version)" per stage and version.
+# then the stage; fragment stages with no variant #define and with all of
+# RTP_CUBIC RTP_SKIP RTP_HESS RTP_COUNT. Prints "ok - shader X (version)".
 # Usage: check-shaders.sh FILE...   (lib pieces among FILEs are joined)
 set -u
 if ! command -v glslangValidator >/dev/null; then
@@ -22,19 +23,26 @@ mapfile -t libs < <(printf '%s\n' "${libs[@]}" | sort)
 rc=0
 for f in "${stages[@]}"; do
     ext=${f##*.}
+    variants=(none)
+    [ "$ext" = vert ] || variants=(none all)
     for ver in 450 330; do
+      for var in "${variants[@]}"; do
         [ "$ext" = comp ] && [ $ver = 330 ] && continue
-        j=$tmp/$(basename "${f%.*}").$ver.$ext
+        j=$tmp/$(basename "${f%.*}").$ver.$var.$ext
         { echo "#version $ver core"
+          if [ $var = all ]; then
+              printf '#define %s 1\n' RTP_CUBIC RTP_SKIP RTP_HESS RTP_COUNT
+          fi
           if [ "$ext" != vert ]; then cat "${libs[@]}"; fi
           cat "$f"; } >"$j"
         if log=$(glslangValidator "$j" 2>&1); then
-            echo "ok - shader $f ($ver core, libs: ${#libs[@]})"
+            echo "ok - shader $f ($ver core, variant $var, libs: ${#libs[@]})"
         else
-            echo "not ok - shader $f ($ver core)"
+            echo "not ok - shader $f ($ver core, variant $var)"
             echo "$log" | sed 's/^/#   /'
             rc=1
         fi
+      done
     done
 done
 [ ${#stages[@]} -gt 0 ] || { echo "not ok - no stage shaders given"; rc=1; }

@@ -16,10 +16,8 @@ uniform float u_iso;                 // texture units
 uniform int u_first;                 // first crossing written (1-based)
 uniform int u_nlayers;               // crossings written, 1..8
 uniform int u_shade;
-uniform int u_cubic;
-uniform int u_skip;
-uniform int u_count;                 // write the fetch count instead of k2
 uniform usampler3D u_grid;           // (distance << 2) | class per block
+uniform sampler3D u_lip;             // bound of |grad f| per block (per voxel)
 uniform ivec3 u_gdim;
 uniform float u_block;
 uniform float u_D;                   // 0.1 |region diagonal|
@@ -29,9 +27,18 @@ layout(location = 0) out uvec4 o_layer[8];
 
 vec3 g_d;
 
+// Variants (#defines the runtime puts after #version): RTP_CUBIC (else
+// trilinear), RTP_SKIP (empty-space skipping), RTP_HESS (curvature shading),
+// RTP_COUNT (fetch counter). llvmpipe executes both sides of every branch
+// for all 8 lanes of a SIMD group, so anything not needed is compiled out
+// and the march loop holds nothing but the march.
 float field_q(vec3 q)
 {
-    return u_cubic != 0 ? rtp_cubic(q) : rtp_linear(q);
+#ifdef RTP_CUBIC
+    return rtp_cubic(q);
+#else
+    return rtp_linear(q);
+#endif
 }
 
 float field_t(float t)
@@ -63,7 +70,11 @@ uint pack_rgb(vec3 c)
 uvec4 shade_hit(float t)
 {
     vec3 q = (u_eye + t * g_d) * u_isp - u_dlo;
-    bool want_h = u_shade >= RTP_SHADE_CURV_MEAN;
+#ifdef RTP_HESS
+    bool want_h = true;
+#else
+    bool want_h = false;
+#endif
     vec3 gv;
     mat3 Hv;
     rtp_cubic_deriv(q, want_h, gv, Hv);
@@ -96,7 +107,6 @@ void main()
     float t_in = slab_entry(u_rlo, u_rhi, inv);
     float t_out = slab_exit(u_rlo, u_rhi, inv);
     float t0 = max(t_in, 0.0);
-    int layer = 0;
     int count = 0;
 
     if (t_out > t0) {
@@ -105,7 +115,7 @@ void main()
         float tb_out = min(slab_exit(u_blo, u_bhi, inv), t_out);
         int k = max(int(floor((tb_in - t0) / dt)) - 1, 0);
         bool prev_above = false; // k = 0: virtual predecessor below
-        bool prev_known = false; // prev_f valid
+        bool prev_known = false; // prev_f is f(t_{k-1})
         float prev_f = 0.0;
         if (k > 0) {
             prev_f = field_t(t0 + float(k - 1) * dt);
@@ -113,85 +123,131 @@ void main()
             prev_known = true;
         }
         bool seen = false;
-        float t = t0 + float(k) * dt;
-        while (t < t_out) {
-            vec3 v = (u_eye + t * g_d) * u_isp;
-            bool owned = all(greaterThanEqual(v, u_olo)) &&
-                         all(lessThan(v, u_ohi));
-            if (!owned && (seen || t > tb_out))
-                break;
-            seen = seen || owned;
-            vec3 q = v - u_dlo;
-            uint cls = 0u;
-            float dist = 0.0;
-            vec3 b = floor(q / u_block);
-            if (u_skip != 0 && all(greaterThanEqual(b, vec3(0.0))) &&
-                all(lessThan(b, vec3(u_gdim)))) {
-                uint gv = texelFetch(u_grid, ivec3(b), 0).r;
-                cls = gv & 3u;
-                dist = float(gv >> 2);
-            }
-            bool above;
-            float fv = 0.0;
-            bool fv_known = false;
-            if (cls != 0u) {
-                above = cls == 2u;
-            } else {
-                fv = field_q(q);
-                fv_known = true;
-                above = fv >= u_iso;
-            }
-            if (above && !prev_above && owned) {
-                count++;
-                if (count >= u_first) {
-                    float th = t;
-                    if (k > 0) {
-                        float ta = t0 + float(k - 1) * dt, tb = t;
-                        float fa = prev_known ? prev_f : field_t(ta);
-                        float fb = fv_known ? fv : field_q(q);
-                        for (int i = 0; i < 4; i++) {
-                            float tm = ta + (tb - ta) * (u_iso - fa) / (fb - fa);
-                            float fm = field_t(tm);
-                            if (fm < u_iso) {
-                                ta = tm;
-                                fa = fm;
-                            } else {
-                                tb = tm;
-                                fb = fm;
-                            }
-                        }
-                        th = fb == fa ? tb
-                                      : ta + (tb - ta) * (u_iso - fa) / (fb - fa);
-                    }
-                    res[layer] = shade_hit(th);
-                    layer++;
-                    if (layer >= u_nlayers)
+        for (int l = 0; l < u_nlayers; l++) {
+            bool found = false;
+            bool fb_known = false;
+            float fb = 0.0;
+            // the march: find the next owned crossing (k-1 -> k) to show
+            for (;;) {
+                float t = t0 + float(k) * dt;
+                vec3 v = (u_eye + t * g_d) * u_isp;
+                bool owned = all(greaterThanEqual(v, u_olo)) &&
+                             all(lessThan(v, u_ohi));
+                bool stop = !(t < t_out) || (!owned && (seen || t > tb_out));
+#ifdef RTP_SKIP
+                // inner loop over inactive blocks (cheap: one grid fetch),
+                // so lanes that skip do not drag the others through
+                // evaluations
+                vec3 b = floor((v - u_dlo) / u_block);
+                while (!stop) {
+                    uint cell = 0u;
+                    if (all(greaterThanEqual(b, vec3(0.0))) &&
+                        all(lessThan(b, vec3(u_gdim))))
+                        cell = texelFetch(u_grid, ivec3(b), 0).r;
+                    if ((cell & 3u) == 0u)
                         break;
+                    bool up = (cell & 3u) == 2u;
+                    seen = seen || owned;
+                    if (up && !prev_above && owned) {
+                        count++;
+                        if (count >= u_first) {
+                            found = true;
+                            stop = true;
+                            break;
+                        }
+                    }
+                    // every sample inside the cube of (2 dist - 1)^3
+                    // inactive blocks around b has this sign: jump to the
+                    // first sample of the same grid past it (a small margin
+                    // keeps the skipped ones inside)
+                    float dist = float(cell >> 2);
+                    vec3 clo = ((b - (dist - 1.0)) * u_block + u_dlo) / u_isp;
+                    vec3 chi = ((b + dist) * u_block + u_dlo) / u_isp;
+                    float te = slab_exit(clo, chi, inv);
+                    k = max(int(ceil((te - t0) / dt - 0.01)), k + 1);
+                    prev_above = up;
+                    prev_known = false;
+                    t = t0 + float(k) * dt;
+                    v = (u_eye + t * g_d) * u_isp;
+                    owned = all(greaterThanEqual(v, u_olo)) &&
+                            all(lessThan(v, u_ohi));
+                    stop = !(t < t_out) || (!owned && (seen || t > tb_out));
+                    b = floor((v - u_dlo) / u_block);
                 }
-            }
-            if (cls != 0u) {
-                // every sample inside the cube of (2 dist - 1)^3 inactive
-                // blocks around b has this sign: jump to the first sample of
-                // the same grid past it (a small margin stays inside)
-                vec3 clo = ((b - (dist - 1.0)) * u_block + u_dlo) / u_isp;
-                vec3 chi = ((b + dist) * u_block + u_dlo) / u_isp;
-                float te = slab_exit(clo, chi, inv);
-                int kn = max(int(ceil((te - t0) / dt - 0.01)), k + 1);
-                prev_known = kn == k + 1 && fv_known;
-                prev_f = fv;
+#endif
+                if (stop)
+                    break;
+                seen = seen || owned;
+                float f = field_q(v - u_dlo);
+                bool above = f >= u_iso;
+                if (above && !prev_above && owned) {
+                    count++;
+                    if (count >= u_first) {
+                        found = true;
+                        fb = f;
+                        fb_known = true;
+                        break;
+                    }
+                }
                 prev_above = above;
-                k = kn;
-            } else {
-                prev_f = fv;
+                prev_f = f;
                 prev_known = true;
-                prev_above = above;
                 k++;
+#ifdef RTP_SKIP
+                // Lipschitz jump inside this active block: |grad f| <= L
+                // there, so the next m samples (m step L < |iso - f|) keep
+                // the sign of f; the margin absorbs rounding
+                float L = 1e30; // outside the grid: no jump
+                if (all(greaterThanEqual(b, vec3(0.0))) &&
+                    all(lessThan(b, vec3(u_gdim))))
+                    L = max(texelFetch(u_lip, ivec3(b), 0).r, 1e-20);
+                vec3 blo = (b * u_block + u_dlo) / u_isp;
+                float te = slab_exit(blo, blo + u_block / u_isp, inv);
+                float m = min(floor(0.99 * abs(u_iso - f) / (L * u_step)),
+                              ceil((te - t0) / dt - 0.01) - float(k));
+                if (m >= 1.0) {
+                    k += int(m);
+                    prev_known = false;
+                }
+#endif
             }
-            t = t0 + float(k) * dt;
+            if (!found)
+                break;
+            // refine (regula falsi, each point evaluated once) and shade
+            float tb = t0 + float(k) * dt;
+            float th = tb;
+            if (k > 0) {
+                float ta = t0 + float(k - 1) * dt;
+                float fa = prev_known ? prev_f : field_t(ta);
+                if (!fb_known)
+                    fb = field_t(tb);
+                fb_known = true;
+                float fb0 = fb;
+                for (int i = 0; i < 4; i++) {
+                    float tm = ta + (tb - ta) * (u_iso - fa) / (fb - fa);
+                    float fm = field_t(tm);
+                    if (fm < u_iso) {
+                        ta = tm;
+                        fa = fm;
+                    } else {
+                        tb = tm;
+                        fb = fm;
+                    }
+                }
+                th = fb == fa ? tb : ta + (tb - ta) * (u_iso - fa) / (fb - fa);
+                fb = fb0;
+            }
+            res[l] = shade_hit(th);
+            // go on after sample k, which is at or above the isovalue
+            prev_above = true;
+            prev_f = fb;
+            prev_known = fb_known;
+            k++;
         }
     }
-    if (u_count != 0)
-        res[0].z = uint(rtp_nfetch);
+#ifdef RTP_COUNT
+    res[0].z = uint(rtp_nfetch);
+#endif
     o_layer[0] = res[0];
     o_layer[1] = res[1];
     o_layer[2] = res[2];

@@ -11,7 +11,7 @@ int rtp_nfetch = 0;
 float rtp_tex(vec3 tc)
 {
     rtp_nfetch++;
-    return texture(u_vol, tc).r;
+    return textureLod(u_vol, tc, 0.0).r;
 }
 
 // Plain trilinear interpolation.

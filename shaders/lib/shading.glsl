@@ -42,6 +42,7 @@ vec3 rtp_shade(int mode, vec3 n, vec3 d, float t, vec2 k, float D,
     }
     vec3 base = vec3(0.9, 0.8, 0.7);
     // L = V: the specular term max(ns.V, 0)^32 equals the Lambert term ^32
-    float spec = pow(lambert, 32.0);
+    float s2 = lambert * lambert, s4 = s2 * s2, s8 = s4 * s4, s16 = s8 * s8;
+    float spec = s16 * s16;
     return 0.15 * base + 0.75 * lambert * base + vec3(0.25 * spec);
 }
