@@ -134,7 +134,14 @@ int rtp_loader_run(const struct rtp_loader_desc *desc)
         }
     }
     uint64_t t0 = rtp_now_us();
-    rc = rtp_volume_read(desc->path, &desc->read, &vol, &diag);
+    struct rtp_volume_read_opts ro = desc->read;
+    struct progress inflating = {.name = desc->path, .last = -1};
+    if (desc->progress > 0 || (desc->progress == 0 && isatty(2))) {
+        ro.progress = progress_draw;
+        ro.progress_user = &inflating;
+    }
+    ro.stop = &rtp_net_stop;
+    rc = rtp_volume_read(desc->path, &ro, &vol, &diag);
     if (rc)
         goto out;
     if (desc->info) {

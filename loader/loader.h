@@ -38,6 +38,8 @@ struct rtp_volume_read_opts {
     /* Called now and then while a compressed file is decompressed. */
     void (*progress)(void *user, double fraction);
     void *progress_user;
+    /* Polled while decompressing: non-zero aborts with RTP_EINTR. */
+    volatile int *stop;
 };
 
 /* A volume as read: voxels in the file's type and byte order, x fastest. */

@@ -195,6 +195,11 @@ int rtp_volume_inflate(const char *name, int fd, uint64_t file_offset,
         got += (uint64_t)n;
         if (o && o->progress)
             o->progress(o->progress_user, (double)got / (double)nbytes);
+        if (o && o->stop && *o->stop) {
+            rc = rtp_diag_set(diag, RTP_EINTR, "%s: interrupted", iname);
+            free(buf);
+            goto out_close;
+        }
     }
     if (got != nbytes) {
         int zerr = 0;
