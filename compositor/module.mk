@@ -13,9 +13,9 @@ $(BIN)/rtp-compositor: $(call obj-of,$(compositor_SRCS)) $(PROTO_LIB)
 # Pipeline tests (tests/pipeline/): the merge-core unit test, and helpers the
 # pipeline test scripts run (fake peers, image compare), built with `all`.
 CHECK_PROGS += $(BIN)/test_composite
-PIPELINE_HELPERS := $(BIN)/fake-raycaster $(BIN)/fake-loader $(BIN)/imgcmp
+PIPELINE_HELPERS := $(BIN)/fake-raycaster $(BIN)/fake-loader $(BIN)/imgcmp $(BIN)/mkcomprec
 ALL_OBJS += $(call obj-of,tests/pipeline/test_composite.c tests/pipeline/fake_raycaster.c \
-	tests/pipeline/fake_loader.c tests/pipeline/imgcmp.c)
+	tests/pipeline/fake_loader.c tests/pipeline/imgcmp.c tests/pipeline/mkcomprec.c)
 all: $(PIPELINE_HELPERS)
 
 $(BIN)/test_composite: $(call obj-of,tests/pipeline/test_composite.c) \
@@ -34,3 +34,7 @@ $(BIN)/fake-loader: $(call obj-of,tests/pipeline/fake_loader.c) $(PROTO_LIB)
 $(BIN)/imgcmp: $(call obj-of,tests/pipeline/imgcmp.c)
 	@mkdir -p $(dir $@)
 	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PKG_PNG) $(LIBM)
+
+$(BIN)/mkcomprec: $(call obj-of,tests/pipeline/mkcomprec.c) $(PROTO_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PROTO_LIBS)

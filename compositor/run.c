@@ -4,6 +4,7 @@
 #include <errno.h>
 #include <stdio.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "compositor/compositor.h"
 #include "proto/net.h"
@@ -232,7 +233,12 @@ out_close:
         rc = RTP_EZMQ;
     rtp_net_close(&r.ctl);
     rtp_net_close(&r.push);
-    rtp_net_close(&r.pull);
+    if (r.pull) {
+        rtp_net_close(&r.pull);
+        /* libzmq leaves a bound ipc:// socket file behind */
+        if (strncmp(desc->bind_ep, "ipc://", 6) == 0)
+            unlink(desc->bind_ep + 6);
+    }
     rtp_net_close(&r.sub);
     rtp_buf_free(&r.out_buf);
     rtp_buf_free(&r.ctl_buf);

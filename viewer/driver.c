@@ -6,6 +6,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "proto/net.h"
 #include "viewer/driver.h"
@@ -56,6 +57,16 @@ static const char *role_name(int role)
 {
     const char *n = rtp_role_name(role);
     return n ? n : "unknown";
+}
+
+/* libzmq leaves a bound ipc:// socket file behind: remove ours. */
+static void close_bound(void **sock, const char *ep)
+{
+    if (!*sock)
+        return;
+    rtp_net_close(sock);
+    if (ep && strncmp(ep, "ipc://", 6) == 0)
+        unlink(ep + 6);
 }
 
 struct rtp_driver *rtp_driver_create(const struct rtp_driver_desc *desc,
@@ -118,9 +129,9 @@ struct rtp_driver *rtp_driver_create(const struct rtp_driver_desc *desc,
     return d;
 out_close:
     rtp_net_close(&d->loader);
-    rtp_net_close(&d->ctl);
-    rtp_net_close(&d->frames);
-    rtp_net_close(&d->pub);
+    close_bound(&d->ctl, desc->ctl_ep);
+    close_bound(&d->frames, desc->frames_ep);
+    close_bound(&d->pub, desc->pub_ep);
     zmq_ctx_term(d->ctx);
 out_msgs:
     zmq_msg_close(&d->cur);
@@ -137,9 +148,9 @@ void rtp_driver_destroy(struct rtp_driver **dp)
         return;
     struct rtp_driver *d = *dp;
     rtp_net_close(&d->loader);
-    rtp_net_close(&d->ctl);
-    rtp_net_close(&d->frames);
-    rtp_net_close(&d->pub);
+    close_bound(&d->ctl, d->desc.ctl_ep);
+    close_bound(&d->frames, d->desc.frames_ep);
+    close_bound(&d->pub, d->desc.pub_ep);
     zmq_ctx_term(d->ctx);
     zmq_msg_close(&d->cur);
     zmq_msg_close(&d->in);

@@ -12,7 +12,8 @@ $(BIN)/rtp-snap: $(call obj-of,$(snap_SRCS)) $(DRIVER_OBJS) $(PROTO_LIB)
 
 # Pipeline tests through the launcher (tests/pipeline/, helpers built in
 # compositor/module.mk).
-CHECK_SCRIPTS += tests/pipeline/e2e.sh tests/pipeline/kill.sh tests/pipeline/launcher.sh
+CHECK_SCRIPTS += tests/pipeline/e2e.sh tests/pipeline/kill.sh tests/pipeline/launcher.sh \
+	tests/pipeline/replay.sh
 BENCH_SCRIPTS += tests/bench/pipeline.sh
 
 -include viewer/gui.mk
