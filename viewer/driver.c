@@ -528,6 +528,26 @@ static void region_of(const struct rtp_driver *d, const struct rtp_view *v,
     }
 }
 
+void rtp_driver_frame_view(const struct rtp_driver *d, struct rtp_view *v)
+{
+    if (!d->vi_ok)
+        return;
+    uint32_t o[3], s[3];
+    region_of(d, v, o, s);
+    double r2 = 0;
+    for (int i = 0; i < 3; i++) {
+        double sp = d->vi.spacing[i];
+        v->center[i] = (float)((o[i] + s[i] * 0.5) * sp);
+        r2 += (s[i] * sp * 0.5) * (s[i] * sp * 0.5);
+    }
+    float fov = v->fov_deg > 0 ? v->fov_deg : 45;
+    double dist = sqrt(r2) / sin(fov * M_PI / 360.0);
+    double dir[3] = {RTP_VIEW_DIR_X, RTP_VIEW_DIR_Y, RTP_VIEW_DIR_Z};
+    double dl = sqrt(dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]);
+    for (int i = 0; i < 3; i++)
+        v->eye[i] = v->center[i] + (float)(dist * dir[i] / dl);
+}
+
 void rtp_driver_default_view(const struct rtp_driver *d, struct rtp_view *v)
 {
     memset(v, 0, sizeof *v);
@@ -541,19 +561,7 @@ void rtp_driver_default_view(const struct rtp_driver *d, struct rtp_view *v)
     v->up[2] = 1;
     if (!d->vi_ok)
         return;
-    uint32_t o[3], s[3];
-    region_of(d, v, o, s);
-    double r2 = 0;
-    for (int i = 0; i < 3; i++) {
-        double sp = d->vi.spacing[i];
-        v->center[i] = (float)((o[i] + s[i] * 0.5) * sp);
-        r2 += (s[i] * sp * 0.5) * (s[i] * sp * 0.5);
-    }
-    double dist = 1.05 * sqrt(r2) / sin(v->fov_deg * M_PI / 360.0);
-    double dir[3] = {1, -2, 0.8};
-    double dl = sqrt(dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]);
-    for (int i = 0; i < 3; i++)
-        v->eye[i] = v->center[i] + (float)(dist * dir[i] / dl);
+    rtp_driver_frame_view(d, v);
     v->iso = default_iso(&d->vi);
 }
 

@@ -74,12 +74,23 @@ enum rtp_driver_state rtp_driver_state(const struct rtp_driver *d);
 /* The loader's VOLUME_INFO (hist points into driver memory), NULL before. */
 const struct rtp_volume_info *rtp_driver_volume(const struct rtp_driver *d);
 
-/* Fills v with defaults that frame the whole displayed region: centre =
- * region centre, up = +Z, eye on the oblique direction (1, -2, 0.8) at
- * 1.05·radius / sin(fov/2) from the centre (the bounding sphere fits the
- * view), iso from the histogram (Otsu's threshold) in data units. Needs
- * READY. */
+/* The default viewing direction, centre to eye (right, front, above for
+ * RAS-ordered scans such as NIfTI brains). */
+#define RTP_VIEW_DIR_X 1.0
+#define RTP_VIEW_DIR_Y 2.0
+#define RTP_VIEW_DIR_Z 0.5
+
+/* Fills v with defaults that frame the whole displayed region: fov 45,
+ * 512x512, phong, cubic, screen, step 0.5, nth 1, up = +Z, centre and eye
+ * as rtp_driver_frame_view, iso from the histogram (Otsu's threshold
+ * between background and object, in data units; 30% of the range without
+ * a histogram). Needs VOLUME_INFO. */
 void rtp_driver_default_view(const struct rtp_driver *d, struct rtp_view *v);
+
+/* Sets v's centre to the centre of v's region (its default when the
+ * region is 0) and the eye on RTP_VIEW_DIR at radius / sin(fov/2), so the
+ * region's bounding sphere just fits the vertical field of view. */
+void rtp_driver_frame_view(const struct rtp_driver *d, struct rtp_view *v);
 
 /* Builds the FRAME_REQ for v (assignment: near-square tile grid or bricks
  * by recursive bisection of the region along its longest axis) into *req.

@@ -157,6 +157,35 @@ static void record(struct snap *s, uint32_t idx, const struct rtp_frame *f,
         len += (size_t)snprintf(m + len, 64 - len, "%s%u", i ? "," : "", f->missing[i]);
 }
 
+/* mkdir -p: 0 or -1 with errno. */
+static int mkdir_p(const char *path)
+{
+    char buf[4096];
+    size_t n = strlen(path);
+    if (n == 0 || n >= sizeof buf) {
+        errno = ENAMETOOLONG;
+        return -1;
+    }
+    memcpy(buf, path, n + 1);
+    for (size_t i = 1; i <= n; i++) {
+        if (buf[i] != '/' && buf[i] != 0)
+            continue;
+        char c = buf[i];
+        buf[i] = 0;
+        if (mkdir(buf, 0755) && errno != EEXIST)
+            return -1;
+        buf[i] = c;
+    }
+    struct stat st;
+    if (stat(path, &st))
+        return -1;
+    if (!S_ISDIR(st.st_mode)) {
+        errno = ENOTDIR;
+        return -1;
+    }
+    return 0;
+}
+
 /* Submits orbit frames while the in-flight window has room. */
 static int submit_more(struct snap *s, struct rtp_view *v, const float eye0[3],
                        uint32_t n, uint32_t *submitted, struct rtp_diag *diag)
@@ -183,7 +212,7 @@ int rtp_snap_run(const struct rtp_snap_desc *desc, struct rtp_diag *diag)
     if (!desc->no_files) {
         if (!desc->out_dir)
             return rtp_diag_set(diag, RTP_EINVAL, "--out DIR is required");
-        if (mkdir(desc->out_dir, 0755) && errno != EEXIST)
+        if (mkdir_p(desc->out_dir))
             return rtp_diag_set(diag, RTP_EIO, "--out %s: %s", desc->out_dir,
                                 strerror(errno));
     }
@@ -217,24 +246,8 @@ int rtp_snap_run(const struct rtp_snap_desc *desc, struct rtp_diag *diag)
     }
     if (desc->fov_deg > 0)
         v.fov_deg = desc->fov_deg;
-    if (desc->have_region || desc->fov_deg > 0) {
-        /* Re-frame for the region and fov actually used. */
-        struct rtp_view dv = v;
-        const struct rtp_volume_info *vi = rtp_driver_volume(s.drv);
-        double r2 = 0;
-        for (int i = 0; i < 3; i++) {
-            uint32_t o = v.region_size[0] ? v.region_origin[i] : 0;
-            uint32_t sz = v.region_size[0] ? v.region_size[i] : vi->expected[i];
-            dv.center[i] = (float)((o + sz * 0.5) * vi->spacing[i]);
-            r2 += (sz * 0.5 * vi->spacing[i]) * (sz * 0.5 * vi->spacing[i]);
-        }
-        double dist = 1.05 * sqrt(r2) / sin(v.fov_deg * M_PI / 360.0);
-        double dir[3] = {1, -2, 0.8}, dl = sqrt(1 + 4 + 0.64);
-        for (int i = 0; i < 3; i++) {
-            v.center[i] = dv.center[i];
-            v.eye[i] = v.center[i] + (float)(dist * dir[i] / dl);
-        }
-    }
+    if (desc->have_region || desc->fov_deg > 0)
+        rtp_driver_frame_view(s.drv, &v); /* re-frame for what is used */
     if (desc->have_center)
         memcpy(v.center, desc->center, sizeof v.center);
     if (desc->have_eye)
