@@ -31,8 +31,11 @@ struct rtp_gui_desc {
     bool region_size_set;
     uint32_t region_size[3]; /* displayed region; unset: VOLUME_INFO.expected */
     bool region_origin_set;
-    uint32_t region_origin[3];  /* unset: centred in the volume */
-    uint32_t deadline_ms;       /* compositor deadline; 0: 2000 */
+    uint32_t region_origin[3]; /* unset: centred in the volume */
+    bool eye_set, center_set;
+    float eye[3];               /* first eye (world); unset: the driver's default view */
+    float center[3];            /* orbit centre; unset: the region's centre */
+    uint32_t deadline_ms;       /* compositor deadline; 0: adaptive */
     uint32_t timeout_ms;        /* handshake timeout; 0: 20000 */
     bool no_lowres;             /* never ask for previews while dragging */
     uint32_t lowres_div;        /* preview size divisor; 0: 4 */
@@ -42,6 +45,7 @@ struct rtp_gui_desc {
     const char *screenshot_dir; /* 0: "." */
     const char *trace_file;     /* append a line per FRAME_REQ sent */
     const char *stats_file;     /* rewritten 4x a second: counters, layout */
+    int verbose;                /* the driver's lines on stderr */
 };
 
 /* Runs the viewer until the window closes, `q`/Esc, a signal or

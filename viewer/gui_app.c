@@ -347,20 +347,26 @@ static void reset_camera(struct gui *g)
     memset(&v, 0, sizeof v);
     rtp_gui_cam_reset(&g->cam, region_radius(g), g->cam.fov_deg);
     rtp_driver_default_view(g->drv, &v);
-    float e[3], m[3], dist = 0.0f;
+    float e[3], m[3], c[3], dist = 0.0f;
     region_centre(g, m);
     for (int i = 0; i < 3; i++) {
-        e[i] = v.eye[i] - v.center[i];
+        c[i] = g->d.center_set ? g->d.center[i] : m[i];
+        e[i] = g->d.eye_set ? g->d.eye[i] - c[i] : v.eye[i] - v.center[i];
         dist += e[i] * e[i];
     }
     dist = sqrtf(dist);
     if (dist > 0.0f && isfinite(dist)) {
         g->cam.pitch = asinf(fmaxf(-1.0f, fminf(1.0f, e[2] / dist)));
         g->cam.yaw = atan2f(e[0], -e[1]);
-        /* keep the driver's framing, scaled to our field of view */
-        float fov_d = v.fov_deg > 0.0f ? v.fov_deg : 45.0f;
-        g->cam.dist = dist * sinf(fov_d * PI_F / 360.0f) / sinf(g->cam.fov_deg * PI_F / 360.0f);
+        if (g->d.eye_set) {
+            g->cam.dist = dist;
+        } else { /* keep the driver's framing, scaled to our field of view */
+            float fov_d = v.fov_deg > 0.0f ? v.fov_deg : 45.0f;
+            g->cam.dist = dist * sinf(fov_d * PI_F / 360.0f) / sinf(g->cam.fov_deg * PI_F / 360.0f);
+        }
     }
+    for (int i = 0; i < 3; i++)
+        g->cam.pan[i] = c[i] - m[i];
 }
 
 /* Bins VOLUME_INFO's histogram (served values) into ncols columns over the
@@ -1180,6 +1186,7 @@ int rtp_gui_run(const struct rtp_gui_desc *desc)
     dd.loader_ep = g->d.loader;
     dd.nraycasters = g->d.raycasters;
     dd.max_in_flight = g->d.max_inflight;
+    dd.verbose = g->d.verbose;
     g->drv = rtp_driver_create(&dd, &diag);
     if (!g->drv) {
         fprintf(stderr, "rtp-viewer: %s\n", diag.msg);

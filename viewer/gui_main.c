@@ -34,11 +34,17 @@ static void usage(FILE *f)
           "  -s, --region-size XxYxZ  displayed region (default: the loader's\n"
           "                         expected sizes)\n"
           "  --region-origin X,Y,Z  (default: centred in the volume)\n"
-          "  --deadline-ms MS       compositor deadline (default: the driver's)\n"
+          "  --region X,Y,Z,W,H,D   origin and size together (as rtp-snap)\n"
+          "  --eye X,Y,Z            first eye position, world units (default:\n"
+          "                         the driver's view framing the region)\n"
+          "  --center X,Y,Z         orbit centre (default: the region's centre)\n"
+          "  --deadline-ms MS       fixed compositor deadline (default: 4x the\n"
+          "                         median latency, 0.5..10 s)\n"
           "pacing:\n"
           "  --no-lowres            no preview frames while dragging\n"
           "  --lowres-div N         preview = window size / N (default 4)\n"
-          "  --max-in-flight N      frames requested, not yet shown (default 2)\n"
+          "  --max-in-flight N      frames requested, not yet shown (default 2;\n"
+          "                         also --in-flight)\n"
           "  --max-fps F            redraw rate cap (default 60)\n"
           "  --timeout-ms MS        give up when the pipeline is not ready\n"
           "                         after MS (default 20000)\n"
@@ -47,6 +53,7 @@ static void usage(FILE *f)
           "  --trace-file PATH      append one text line per FRAME_REQ sent\n"
           "  --stats-file PATH      rewrite counters and widget layout 4x/s\n"
           "  --quit-after S         exit after S seconds (tests)\n"
+          "  -v, --verbose          the driver's handshake lines on stderr\n"
           "  -h, --help             this text\n"
           "keys: h/F1 help, m hide GUI, c shading, t decomposition, s/F12\n"
           "screenshot, r reset view, q/Esc quit; drag rotates, right/middle or\n"
@@ -91,6 +98,10 @@ int main(int argc, char **argv)
         if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
             usage(stdout);
             return 0;
+        }
+        if (!strcmp(a, "-v") || !strcmp(a, "--verbose")) {
+            d.verbose = 1;
+            continue;
         }
         if (!strcmp(a, "--no-lowres")) {
             d.no_lowres = true;
@@ -159,6 +170,26 @@ int main(int argc, char **argv)
             for (int k = 0; k < 3; k++)
                 d.region_origin[k] = (uint32_t)o[k];
             d.region_origin_set = true;
+        } else if (!strcmp(a, "--region")) {
+            unsigned r[6];
+            int n = 0;
+            if (sscanf(v, "%u,%u,%u,%u,%u,%u%n", &r[0], &r[1], &r[2], &r[3], &r[4], &r[5], &n) !=
+                    6 ||
+                v[n] || strchr(v, '-') || !r[3] || !r[4] || !r[5])
+                return bad(a, v, "not X,Y,Z,W,H,D (origin and size in voxels)");
+            for (int k = 0; k < 3; k++) {
+                d.region_origin[k] = r[k];
+                d.region_size[k] = r[3 + k];
+            }
+            d.region_origin_set = d.region_size_set = true;
+        } else if (!strcmp(a, "--eye") || !strcmp(a, "--center")) {
+            bool eye = !strcmp(a, "--eye");
+            if (rtp_parse_vec3(v, eye ? d.eye : d.center) != 0)
+                return bad(a, v, "not X,Y,Z (finite, world units)");
+            if (eye)
+                d.eye_set = true;
+            else
+                d.center_set = true;
         } else if (!strcmp(a, "--deadline-ms")) {
             if (!parse_u32(v, 1, 600000, &d.deadline_ms))
                 return bad(a, v, "not in 1..600000");
@@ -168,7 +199,7 @@ int main(int argc, char **argv)
         } else if (!strcmp(a, "--lowres-div")) {
             if (!parse_u32(v, 1, 64, &d.lowres_div))
                 return bad(a, v, "not in 1..64");
-        } else if (!strcmp(a, "--max-in-flight")) {
+        } else if (!strcmp(a, "--max-in-flight") || !strcmp(a, "--in-flight")) {
             if (!parse_u32(v, 1, 16, &d.max_inflight))
                 return bad(a, v, "not in 1..16");
         } else if (!strcmp(a, "--max-fps")) {

@@ -338,9 +338,16 @@ stop_fake
 rm -f "$TR" "$ST"
 start_fake --bad-frame 1 --error-text "shader compile failed (fake)"
 "$B/rtp-viewer" $EPS -r 2 -w 200x200 --no-lowres --stats-file "$ST" \
-    --trace-file "$TR" --screenshot-dir "$T/no/such/dir" >"$T/viewer3.log" 2>&1 &
+    --trace-file "$TR" --screenshot-dir "$T/no/such/dir" \
+    --eye 100,32,30 --region 8,8,8,32,32,32 >"$T/viewer3.log" 2>&1 &
 VIEW_PID=$!
 wait_stat frames_shown "v >= 1" 150
+first=$(head -1 "$TR")
+e=$(tr ' ' '\n' <<<"$first" | sed -n 's/^eye=//p')
+check "--eye and --region (rtp-snap's forms) set the first FRAME_REQ (eye $e)" \
+    bash -c "$(declare -f num_close); IFS=, read -r x y z <<<'$e';
+        num_close \$x 100 0.01 && num_close \$y 32 0.01 && num_close \$z 30 0.01 &&
+        grep -q 'center=24.00000,24.00000,24.00000 .*origin=8,8,8 size=32,32,32' <<<'$first'"
 WID=$(xdotool search --name '^rtp-viewer$' | head -1)
 xdotool mousemove --window "$WID" 100 120 mousedown 1
 for x in 110 120 130 140; do xdotool mousemove --window "$WID" $x 120; sleep 0.05; done
