@@ -1,0 +1,198 @@
+/* tests/raycaster/test_hits: the n-th intersection on nested shells against
+ * the reference and the analytic radii; bricks with ghost voxels (2, 3 and
+ * 4 bricks, also of a sub-region) merged by nearest depth give the same
+ * hits as the whole volume, and each brick's owned hits match the
+ * reference's brick mode. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "tests/raycaster/rc_fixture.h"
+#include "tests/tap.h"
+
+#define W 72
+#define H 64
+#define MAXB 4
+
+static uint8_t wbgr[W * H * 3], rbgr[RTP_HITS_MAX * W * H * 3];
+static float wdep[W * H], rdep[RTP_HITS_MAX * W * H];
+static uint8_t bbgr[MAXB][RTP_HITS_MAX * W * H * 3];
+static float bdep[MAXB][RTP_HITS_MAX * W * H];
+static uint8_t mbgr[W * H * 3];
+static float mdep[W * H];
+
+static void nth_vs_ref(struct rtp_rc *rc, const struct rcf_vol *v)
+{
+    struct rtp_frame_req fr;
+    struct rtp_rc_out out;
+    struct rcf_cmp c;
+    const double dir[3] = {0.3, -1.0, 0.45};
+    double diag = rcf_diag(v);
+    for (uint32_t n = 1; n <= 4; n++) {
+        rcf_frame(&fr, v, W, H, dir, 1.3, 0.5, RTP_SHADE_PHONG);
+        fr.nth = n;
+        if (!tap_ok(rtp_rc_render(rc, &fr, NULL, &out) == 0, "shells nth %u "
+                    "renders", n) ||
+            rcf_ref(&fr, v, NULL, 1, rbgr, rdep, NULL))
+            continue;
+        rcf_compare(&c, out.bgr, out.depth, rbgr, rdep, W * H, 1e-3 * diag, 2);
+        tap_ok(c.both > 200 && c.hit_mismatch <= W * H / 500 &&
+               c.depth_bad == 0 && c.chan_bad <= c.chan_total / 200,
+               "shells hit %u = reference: %u hits, %u mask differences, "
+               "depth max %.1e diag, %u/%u channels off by > 2", n, c.both,
+               c.hit_mismatch, c.depth_max / diag, c.chan_bad, c.chan_total);
+    }
+    /* the centre pixel of a view through the centre: hits at the shells'
+     * radii, alternating rising (up) and falling (down) surfaces */
+    const double axis[3] = {0.0, -1.0, 0.0};
+    rcf_frame(&fr, v, 2, 2, axis, 1.3, 0.5, RTP_SHADE_PHONG);
+    fr.width = fr.height = 1;
+    fr.assign[0].box[2] = fr.assign[0].box[3] = 1;
+    double dist = 1.3 * diag;
+    for (uint32_t n = 1; n <= 2 * v->truth.nshells && n <= 6; n++) {
+        fr.nth = n;
+        if (rtp_rc_render(rc, &fr, NULL, &out))
+            continue;
+        /* crossings from below to at-or-above: going inward, a rising
+         * surface (up[]) is crossed upward; going outward after the
+         * centre, a falling one (down[]) */
+        uint32_t m = v->truth.nshells;
+        double want = n <= m ? dist - v->truth.up[n - 1]
+                             : dist + v->truth.down[2 * m - n];
+        tap_ok(fabs(out.depth[0] - want) < 0.02 * v->truth.period,
+               "ray through the centre: hit %u at %.3f, analytic %.3f", n,
+               (double)out.depth[0], want);
+    }
+}
+
+/* Renders the bricks of `boxes` (origin xyz, size xyz) in object space,
+ * merges the n-th nearest, compares with the whole. */
+static void bricks(struct rtp_rc *rc, const struct rcf_vol *v,
+                   const struct rtp_frame_req *whole_fr, const char *what,
+                   const uint32_t (*boxes)[6], int nb)
+{
+    struct rtp_frame_req fr = *whole_fr;
+    struct rtp_rc_out out;
+    uint32_t n = fr.nth, ghost = (uint32_t)ceilf(fr.step) + 2;
+    double diag = 0;
+    for (int a = 0; a < 3; a++)
+        diag += pow(fr.region_size[a] * (double)v->spacing[a], 2);
+    diag = sqrt(diag);
+    if (rcf_upload_whole(rc, v) || rtp_rc_render(rc, &fr, NULL, &out)) {
+        tap_ok(false, "%s: whole renders", what);
+        return;
+    }
+    memcpy(wbgr, out.bgr, sizeof wbgr);
+    memcpy(wdep, out.depth, sizeof wdep);
+    fr.decomp = RTP_DECOMP_OBJECT;
+    int ref_ok = 0;
+    for (int b = 0; b < nb; b++) {
+        struct rtp_assign as = {(uint32_t)b, {0}};
+        memcpy(as.box, boxes[b], sizeof as.box);
+        if (rcf_upload(rc, v, boxes[b], boxes[b] + 3, ghost) ||
+            rtp_rc_render(rc, &fr, &as, &out)) {
+            tap_ok(false, "%s: brick %d renders: %s", what, b, rtp_rc_error(rc));
+            return;
+        }
+        memcpy(bbgr[b], out.bgr, (size_t)n * W * H * 3);
+        memcpy(bdep[b], out.depth, (size_t)n * W * H * 4);
+        /* the brick's own hits against the reference's brick mode */
+        if (rcf_ref(&fr, v, boxes[b], n, rbgr, rdep, NULL) == 0) {
+            struct rcf_cmp c;
+            rcf_compare(&c, bbgr[b], bdep[b], rbgr,
+                        rdep, n * W * H, 1e-3 * diag, 2);
+            ref_ok += c.hit_mismatch <= n * W * H / 500 && c.depth_bad == 0;
+        }
+    }
+    tap_ok(ref_ok == nb, "%s: every brick's %u layers match the reference's "
+           "brick mode (%d of %d)", what, n, ref_ok, nb);
+    /* merge: per pixel the n-th nearest of all bricks' hits */
+    for (uint32_t p = 0; p < W * H; p++) {
+        float best[RTP_HITS_MAX * MAXB];
+        int who[RTP_HITS_MAX * MAXB], lay[RTP_HITS_MAX * MAXB], k = 0;
+        for (int b = 0; b < nb; b++)
+            for (uint32_t l = 0; l < n; l++)
+                if (isfinite(bdep[b][l * W * H + p])) {
+                    best[k] = bdep[b][l * W * H + p];
+                    who[k] = b;
+                    lay[k++] = (int)l;
+                }
+        for (int i = 1; i < k; i++) /* insertion sort by depth */
+            for (int j = i; j > 0 && best[j] < best[j - 1]; j--) {
+                float tf = best[j]; best[j] = best[j - 1]; best[j - 1] = tf;
+                int ti = who[j]; who[j] = who[j - 1]; who[j - 1] = ti;
+                ti = lay[j]; lay[j] = lay[j - 1]; lay[j - 1] = ti;
+            }
+        if ((uint32_t)k >= n) {
+            mdep[p] = best[n - 1];
+            memcpy(mbgr + 3 * p,
+                   bbgr[who[n - 1]] + ((size_t)lay[n - 1] * W * H + p) * 3, 3);
+        } else {
+            mdep[p] = INFINITY;
+            memset(mbgr + 3 * p, 0, 3);
+        }
+    }
+    struct rcf_cmp c;
+    rcf_compare(&c, mbgr, mdep, wbgr, wdep, W * H, 1e-4 * diag, 2);
+    tap_ok(c.both > 100 && c.hit_mismatch <= W * H / 1000 && c.depth_bad == 0 &&
+               c.chan_bad <= c.chan_total / 200,
+           "%s: %d bricks merged = whole (%u hits, %u mask differences, depth "
+           "max %.1e diag, %u channels off by > 2)", what, nb, c.both,
+           c.hit_mismatch, c.depth_max / diag, c.chan_bad);
+}
+
+int main(void)
+{
+    struct rtp_rc *rc = rcf_rc(false);
+    struct rcf_vol v;
+    struct rtp_phantom_desc pd;
+    struct rtp_frame_req fr;
+
+    memset(&pd, 0, sizeof pd);
+    pd.kind = RTP_PHANTOM_SHELLS;
+    pd.sizes[0] = pd.sizes[1] = pd.sizes[2] = 48;
+    if (rcf_make(&v, &pd, RTP_VOXEL_U16) || rcf_upload_whole(rc, &v))
+        return tap_ok(false, "shells uploaded"), 1;
+    nth_vs_ref(rc, &v);
+
+    const double dir[3] = {0.8, -1.0, 0.6};
+    rcf_frame(&fr, &v, W, H, dir, 1.3, 0.5, RTP_SHADE_PHONG);
+    const uint32_t two[2][6] = {{0, 0, 0, 24, 48, 48}, {24, 0, 0, 24, 48, 48}};
+    bricks(rc, &v, &fr, "shells 1st hit", two, 2);
+    const uint32_t four[4][6] = {{0, 0, 0, 20, 27, 48}, {20, 0, 0, 28, 27, 48},
+                                 {0, 27, 0, 20, 21, 48}, {20, 27, 0, 28, 21, 48}};
+    fr.nth = 2;
+    bricks(rc, &v, &fr, "shells 2nd hit", four, 4);
+    fr.nth = 3;
+    fr.step = 0.8f;
+    const uint32_t three[3][6] = {{0, 0, 0, 48, 48, 13}, {0, 0, 13, 48, 48, 22},
+                                  {0, 0, 35, 48, 48, 13}};
+    bricks(rc, &v, &fr, "shells 3rd hit step 0.8", three, 3);
+    /* a sub-region: the box caps the surface; bricks of the region */
+    fr.nth = 1;
+    fr.step = 0.5f;
+    fr.region_origin[0] = 8;
+    fr.region_origin[1] = 4;
+    fr.region_origin[2] = 10;
+    fr.region_size[0] = 30;
+    fr.region_size[1] = 40;
+    fr.region_size[2] = 30;
+    const uint32_t sub[2][6] = {{8, 4, 10, 30, 17, 30}, {8, 21, 10, 30, 23, 30}};
+    bricks(rc, &v, &fr, "sub-region 30x40x30 (capped)", sub, 2);
+    rcf_free(&v);
+
+    pd.kind = RTP_PHANTOM_TORUS;
+    pd.sizes[0] = 56;
+    pd.sizes[1] = 48;
+    pd.sizes[2] = 32;
+    if (rcf_make(&v, &pd, RTP_VOXEL_U8) || rcf_upload_whole(rc, &v))
+        return tap_ok(false, "torus uploaded"), 1;
+    const double dir2[3] = {0.2, 0.9, 1.0};
+    rcf_frame(&fr, &v, W, H, dir2, 1.3, 0.5, RTP_SHADE_CURV_RAW);
+    const uint32_t t2[2][6] = {{0, 0, 0, 29, 48, 32}, {29, 0, 0, 27, 48, 32}};
+    bricks(rc, &v, &fr, "torus u8 curv-raw", t2, 2);
+    rcf_free(&v);
+    rtp_rc_destroy(&rc);
+    return tap_done();
+}

@@ -1,0 +1,134 @@
+/* tests/raycaster/test_skip: empty-space skipping changes no pixel: the same
+ * FRAME_REQs with and without RTP_FRAME_NO_SKIP give bit-identical colour,
+ * depth and curvature, on several volumes, isovalues, shadings, filters,
+ * n-th hits and in object space; and skipping does save fetches. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "tests/raycaster/rc_fixture.h"
+#include "tests/tap.h"
+
+#define W 80
+#define H 64
+#define NL 3
+
+static uint8_t bgr0[NL * W * H * 3];
+static float dep0[NL * W * H], cv0[NL * W * H * 2];
+
+static void same(struct rtp_rc *rc, struct rtp_frame_req *fr,
+                 const struct rtp_assign *as, const char *what)
+{
+    struct rtp_rc_out a, b;
+    size_t n;
+    fr->flags = RTP_FRAME_NO_SKIP;
+    if (!tap_ok(rtp_rc_render(rc, fr, as, &a) == 0, "%s: renders without "
+                "skipping %s", what, rtp_rc_error(rc)))
+        return;
+    n = (size_t)a.w * a.h * a.nlayers;
+    memcpy(bgr0, a.bgr, n * 3);
+    memcpy(dep0, a.depth, n * 4);
+    memcpy(cv0, a.curv, n * 8);
+    fr->flags = 0;
+    if (!tap_ok(rtp_rc_render(rc, fr, as, &b) == 0, "%s: renders with "
+                "skipping", what))
+        return;
+    size_t hits = 0, diff = 0;
+    for (size_t i = 0; i < n; i++) {
+        hits += isfinite(dep0[i]);
+        if (memcmp(&dep0[i], &b.depth[i], 4) || memcmp(bgr0 + 3 * i, b.bgr + 3 * i, 3) ||
+            (a.has_curv && memcmp(cv0 + 2 * i, b.curv + 2 * i, 8)))
+            diff++;
+    }
+    tap_ok(hits > 0 && diff == 0,
+           "%s: skipping changes no pixel (%zu hits, %zu differ)", what, hits,
+           diff);
+}
+
+int main(void)
+{
+    struct rtp_rc *rc = rcf_rc(false);
+    struct rcf_vol v;
+    struct rtp_phantom_desc pd;
+    struct rtp_frame_req fr;
+    const double d1[3] = {1.0, 0.7, 0.4}, d2[3] = {-0.2, -1.0, 0.5};
+
+    /* head phantom: thin skin, skull, brain; several isovalues */
+    memset(&pd, 0, sizeof pd);
+    pd.kind = RTP_PHANTOM_HEAD;
+    pd.sizes[0] = 64;
+    pd.sizes[1] = 64;
+    pd.sizes[2] = 40;
+    pd.edge = 1.0;
+    if (rcf_make(&v, &pd, RTP_VOXEL_U8) || rcf_upload_whole(rc, &v))
+        return tap_ok(false, "head uploaded"), 1;
+    rcf_frame(&fr, &v, W, H, d1, 1.4, RTP_HEAD_ISO_SKIN, RTP_SHADE_PHONG);
+    same(rc, &fr, NULL, "head skin phong cubic");
+    fr.iso = (float)RTP_HEAD_ISO_SKULL;
+    same(rc, &fr, NULL, "head skull phong cubic");
+    fr.iso = 1030.0f; /* inside the brain, near CSF */
+    fr.shade = RTP_SHADE_CURV_RAW;
+    same(rc, &fr, NULL, "head brain curv-raw cubic");
+    fr.filter = RTP_FILTER_TRILINEAR;
+    fr.shade = RTP_SHADE_PHONG;
+    fr.iso = (float)RTP_HEAD_ISO_SKIN;
+    same(rc, &fr, NULL, "head skin phong trilinear");
+    fr.filter = RTP_FILTER_CUBIC;
+    fr.nth = 2;
+    fr.iso = 1050.0f; /* skin, then the inner face of the skull */
+    same(rc, &fr, NULL, "head iso 1050, 2nd hit");
+    fr.nth = 1;
+    fr.iso = (float)RTP_HEAD_ISO_SKIN;
+    fr.step = 1.7f;
+    same(rc, &fr, NULL, "head skin step 1.7");
+    rcf_free(&v);
+
+    /* shells: several crossings, object space with 3 layers, a tile */
+    pd.kind = RTP_PHANTOM_SHELLS;
+    pd.sizes[0] = pd.sizes[1] = pd.sizes[2] = 48;
+    pd.edge = 0;
+    if (rcf_make(&v, &pd, RTP_VOXEL_U16) || rcf_upload_whole(rc, &v))
+        return tap_ok(false, "shells uploaded"), 1;
+    rcf_frame(&fr, &v, W, H, d2, 1.3, 0.5, RTP_SHADE_NORMALS);
+    fr.nth = 2;
+    same(rc, &fr, NULL, "shells 2nd hit normals");
+    fr.decomp = RTP_DECOMP_OBJECT;
+    fr.nth = NL;
+    struct rtp_assign as = {0, {0, 0, 0, 48, 48, 48}};
+    same(rc, &fr, &as, "shells object space, 3 layers");
+    fr.decomp = RTP_DECOMP_SCREEN;
+    fr.nth = 1;
+    struct rtp_assign tile = {0, {17, 9, 40, 30, 0, 0}};
+    same(rc, &fr, &tile, "shells screen tile 40x30 at 17,9");
+    rcf_free(&v);
+
+    /* Marschner-Lobb: high-frequency, many active blocks; fetch savings */
+    pd.kind = RTP_PHANTOM_ML;
+    pd.sizes[0] = pd.sizes[1] = pd.sizes[2] = 41;
+    if (rcf_make(&v, &pd, RTP_VOXEL_F32) || rcf_upload_whole(rc, &v))
+        return tap_ok(false, "ml uploaded"), 1;
+    rcf_frame(&fr, &v, W, H, d1, 1.5, 0.5, RTP_SHADE_CURV_MEAN);
+    same(rc, &fr, NULL, "marschner-lobb curv-mean f32");
+    rcf_free(&v);
+
+    /* fetch counts: the sphere with and without skipping */
+    rtp_rc_set_count(rc, true);
+    pd.kind = RTP_PHANTOM_SPHERE;
+    pd.sizes[0] = pd.sizes[1] = pd.sizes[2] = 64;
+    if (rcf_make(&v, &pd, RTP_VOXEL_U8) || rcf_upload_whole(rc, &v))
+        return tap_ok(false, "sphere uploaded"), 1;
+    rcf_frame(&fr, &v, W, H, d1, 1.4, 0.5, RTP_SHADE_PHONG);
+    struct rtp_rc_out o;
+    fr.flags = RTP_FRAME_NO_SKIP;
+    rtp_rc_render(rc, &fr, NULL, &o);
+    double noskip = o.fetches_per_pixel;
+    fr.flags = 0;
+    rtp_rc_render(rc, &fr, NULL, &o);
+    tap_ok(o.fetches_per_pixel > 0 && o.fetches_per_pixel < 0.5 * noskip,
+           "skipping saves fetches on a sphere: %.1f vs %.1f per pixel",
+           o.fetches_per_pixel, noskip);
+    rcf_free(&v);
+    rtp_rc_destroy(&rc);
+    return tap_done();
+}
