@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # tests/net/netns.sh: two network namespaces on a bridge (a switch in a
-# third namespace) act as separate hosts .11 and .12 of a 10.77.N.0/24, each
-# with its own sshd (10.77.N.x, N from the PID); ssh reaches each, the hosts reach each other, and
+# third namespace) act as separate hosts .11 and .12 of a 10.77.N.0/24
+# (N from the PID), each with its own sshd; ssh reaches each, the hosts
+# reach each other, and
 # teardown leaves no namespace, link or daemon.
 set -u
 here=$(cd "$(dirname "$0")" && pwd)

@@ -1,0 +1,73 @@
+#!/usr/bin/env bash
+# tests/net/e2e-slurm.sh: `rtpara --launch slurm -p debug` under the test
+# SLURM (tests/net/harness.sh): one srun step of loader, compositor and 4
+# raycasters (--multi-prog) gives the same image and depth as local mode in
+# screen and object decomposition; the allocation, the session folder and
+# the shared-memory segment are gone afterwards.
+set -u
+here=$(cd "$(dirname "$0")" && pwd)
+source "$here/harness.sh"
+h_need_root "the SLURM end-to-end test" || exit 0
+h_need_cmd slurmctld slurm-wlm munge && h_need_cmd munged munge || exit 1
+h_init e2e-slurm
+BIN=${RTP_BIN:?run through make check}
+uid=$(id -u)
+check "launcher with ssh and slurm modes" h_launcher
+vol=$H_DIR/torus.dat
+"$BIN/rtp-phantom" --kind torus --out "$vol" --sizes 64x48x40 --type u8 --quiet
+check "test volume 64x48x40" test -s "$vol"
+check "munged up" h_munge_start
+check "slurmctld and slurmd up" h_slurm_start 8
+export RTP_SHARED_DIR=$H_DIR/shared
+
+run() {
+    local name=$1 dc=$2; shift 2
+    timeout 120 "$H_LAUNCHER" "$@" -r 4 -t "$dc" -s 64x48x40 -i "$vol" -w 128x128 \
+        -a --out "$H_DIR/o-$name" --frames 2 --timeout-ms 30000 --deadline-ms 20000 \
+        >"$H_DIR/$name.log" 2>&1
+    local st=$?
+    check "$name: launcher exits 0 ($(tail -1 "$H_DIR/$name.log"))" test $st -eq 0
+    check "$name: no frame degraded" grep -q ', 0 degraded' "$H_DIR/$name.log"
+}
+same() {
+    local f out
+    for f in 0000 0001; do
+        out=$("$BIN/imgcmp" --tol 2 --frac 0.999 "$H_DIR/o-$1/frame-$f.png" "$H_DIR/o-$2/frame-$f.png" 2>&1)
+        check "$3: frame $f colour: $out" test $? -eq 0
+        out=$("$BIN/imgcmp" --rel 1 --tol 1e-4 --frac 0.999 "$H_DIR/o-$1/frame-$f.pfm" "$H_DIR/o-$2/frame-$f.pfm" 2>&1)
+        check "$3: frame $f depth: $out" test $? -eq 0
+    done
+}
+segments() { ls /dev/shm 2>/dev/null | grep -c "^rtpara-$uid-run-.*-n[0-9]*$"; }
+
+run local-screen screen --run-dir "$H_DIR/run-local-s"
+run local-object object --run-dir "$H_DIR/run-local-o"
+segs0=$(segments)
+run slurm-screen screen --launch slurm -p debug -v
+run slurm-object object --launch slurm -p debug
+same local-screen slurm-screen "slurm, 4 tiles = local"
+same local-object slurm-object "slurm, 4 bricks = local"
+check "one srun step: 6 tasks with --multi-prog" \
+    grep -q "srun step of 6 tasks (--multi-prog): 1 loader(s), 1 compositor, 4 raycasters" "$H_DIR/slurm-screen.log"
+steps=$(grep -c "launch task StepId=" "$H_DIR/slurm/log/slurmd.log")
+check "slurmd launched one step per run ($steps)" test "$steps" -eq 2
+check "the stages stopped cleanly (no step cancelled)" bash -c "! grep -q CANCELLED '$H_DIR/slurm-screen.log' '$H_DIR/slurm-object.log'"
+check "the allocations were released" h_wait 10 bash -c '[ -z "$(squeue -h)" ]'
+check "session folders removed from RTP_SHARED_DIR" bash -c "[ -z \"\$(ls -A '$RTP_SHARED_DIR')\" ]"
+check "no shared-memory segment left" test "$(segments)" -eq "$segs0"
+
+# inside an allocation --launch slurm is the default and uses it
+out=$(timeout 120 salloc -N1 -n6 -p debug "$H_LAUNCHER" -v -r 4 -t screen -s 64x48x40 -i "$vol" \
+    -w 128x128 -a --out "$H_DIR/o-alloc" --frames 2 --timeout-ms 30000 --deadline-ms 20000 2>&1); st=$?
+check "inside salloc the default launch is slurm (exit $st)" \
+    bash -c "[ $st -eq 0 ] && grep -q 'srun step of 6 tasks' <<<\"\$1\"" _ "$out"
+same local-screen alloc "slurm inside an allocation = local"
+check "and no job is left" h_wait 10 bash -c '[ -z "$(squeue -h)" ]'
+
+pids=("${H_PIDS[@]}")
+dir=$H_DIR
+h_teardown
+check "daemons stopped" h_gone "${pids[@]}"
+left=$(h_leftovers "$dir")
+check "nothing left from this test${left:+: $left}" test -z "$left"
+exit $((h_failed > 0))

@@ -1,0 +1,104 @@
+#!/usr/bin/env bash
+# tests/net/e2e-ssh.sh: `rtpara --launch ssh` with 4 raycasters over two
+# hosts — loopback sshd (localhost,127.0.0.1) and two network namespaces
+# with their own sshd — gives the same image and depth as local mode, in
+# screen and object decomposition, with per-session CURVE keys on the hosts,
+# and leaves no process, session dir or shared-memory segment behind.
+set -u
+here=$(cd "$(dirname "$0")" && pwd)
+source "$here/harness.sh"
+h_need_root "the ssh end-to-end test" || exit 0
+h_need_cmd sshd openssh-server || exit 1
+h_init e2e-ssh
+BIN=${RTP_BIN:?run through make check}
+uid=$(id -u)
+check "launcher with ssh and slurm modes" h_launcher
+vol=$H_DIR/torus.dat
+"$BIN/rtp-phantom" --kind torus --out "$vol" --sizes 64x48x40 --type u8 --quiet
+check "test volume 64x48x40" test -s "$vol"
+
+# run NAME DECOMP [launcher options]: 2 frames of 128x128, 4 raycasters
+run() {
+    local name=$1 dc=$2; shift 2
+    timeout 120 "$H_LAUNCHER" "$@" -r 4 -t "$dc" -s 64x48x40 -i "$vol" -w 128x128 \
+        -a --out "$H_DIR/o-$name" --frames 2 --timeout-ms 30000 --deadline-ms 20000 \
+        >"$H_DIR/$name.log" 2>&1
+    local st=$?
+    check "$name: launcher exits 0 ($(grep -v -e pyenv -e '^rm: ' "$H_DIR/$name.log" | tail -1))" test $st -eq 0
+    check "$name: no frame degraded" grep -q ', 0 degraded' "$H_DIR/$name.log"
+}
+same() { # ref other what
+    local f out
+    for f in 0000 0001; do
+        out=$("$BIN/imgcmp" --tol 2 --frac 0.999 "$H_DIR/o-$1/frame-$f.png" "$H_DIR/o-$2/frame-$f.png" 2>&1)
+        check "$3: frame $f colour: $out" test $? -eq 0
+        out=$("$BIN/imgcmp" --rel 1 --tol 1e-4 --frac 0.999 "$H_DIR/o-$1/frame-$f.pfm" "$H_DIR/o-$2/frame-$f.pfm" 2>&1)
+        check "$3: frame $f depth: $out" test $? -eq 0
+    done
+}
+# sessions dirs made on the hosts (all hosts share this filesystem here)
+sessions() { ls -d /tmp/rtpara-"$uid"/ssh-* 2>/dev/null | sort; }
+segments() { ls /dev/shm 2>/dev/null | grep -c "^rtpara-$uid-run-.*-h[0-9]*$"; }
+
+run local-screen screen --run-dir "$H_DIR/run-local-s"
+run local-object object --run-dir "$H_DIR/run-local-o"
+
+# --- loopback sshd: two "hosts" on this machine -----------------------------
+check "sshd on loopback" h_sshd_start
+export RTP_SSH_OPTS="-F $H_SSH_CONFIG"
+before=$(sessions); segs0=$(segments)
+# watch the hosts' session dirs while the first run goes: keys 0700/0600
+(
+    for _ in $(seq 200); do
+        for d in /tmp/rtpara-"$uid"/ssh-*; do
+            [ -f "$d/keys/server.key" ] && [ -f "$d/loader.pid" ] || continue
+            stat -c '%a %n' "$d/keys" "$d/keys/server.key" "$d/keys/client-1.key" >"$H_DIR/modes.txt"
+            tr '\0' '\n' <"/proc/$(cat "$d/loader.pid")/environ" 2>/dev/null |
+                grep '^RTP_CURVE' >"$H_DIR/env.txt"
+            exit 0
+        done
+        sleep 0.05
+    done
+) &
+watcher=$!
+run ssh-screen screen --launch ssh --hosts localhost,127.0.0.1
+wait $watcher
+run ssh-object object --launch ssh --hosts localhost,127.0.0.1
+same local-screen ssh-screen "ssh, 2 hosts, 4 tiles = local"
+same local-object ssh-object "ssh, 2 hosts, 4 bricks = local"
+modes=$(awk '{print $1}' "$H_DIR/modes.txt" 2>/dev/null | tr '\n' ' ')
+check "session keys on the host: dir 0700, secret keys 0600 ($modes)" test "$modes" = "700 600 600 "
+check "loader on the host ran with the session's CURVE dir and its own client key ($(tr '\n' ' ' <"$H_DIR/env.txt" 2>/dev/null))" \
+    bash -c "grep -q '^RTP_CURVE_DIR=/tmp/rtpara-$uid/ssh-.*/keys\$' '$H_DIR/env.txt' && grep -q '^RTP_CURVE_CLIENT=[0-9]' '$H_DIR/env.txt'"
+check "session dirs removed from the hosts" test "$(sessions)" = "$before"
+check "no shared-memory segment left on the hosts" test "$(segments)" -eq "$segs0"
+left=$(pgrep -af -- "/tmp/rtpara-$uid/ssh-" | grep -v pgrep)
+check "no stage left running on the hosts${left:+: $left}" test -z "$left"
+
+# a host that cannot be reached: a clear error, nothing started
+out=$(timeout 60 "$H_LAUNCHER" --launch ssh --hosts localhost,nosuchhost.invalid -r 2 \
+    -i "$vol" -s 64x48x40 -w 64x64 -a --no-files 2>&1); st=$?
+check "unresolvable host refused naming it (exit $st): $(echo "$out" | tail -1)" \
+    bash -c "[ $st -ne 0 ] && grep -q 'nosuchhost.invalid' <<<\"\$1\"" _ "$out"
+check "and leaves no session dir" test "$(sessions)" = "$before"
+
+# --- two network namespaces as separate hosts --------------------------------
+if h_netns_switch && h_netns_host 1 && a1=$H_NS_ADDR && n1=$H_NS &&
+    h_sshd_start "$n1" "$a1" && h_netns_host 2 && a2=$H_NS_ADDR && n2=$H_NS &&
+    h_sshd_start "$n2" "$a2"; then
+    ok "two namespace hosts $a1 and $a2 with sshd"
+    run ns-screen screen --launch ssh --hosts "$a1,$a2"
+    run ns-object object --launch ssh --hosts "$a1,$a2"
+    same local-screen ns-screen "ssh, 2 namespace hosts, 4 tiles = local"
+    same local-object ns-object "ssh, 2 namespace hosts, 4 bricks = local"
+    check "session dirs removed after the namespace runs" test "$(sessions)" = "$before"
+else
+    notok "two namespace hosts with sshd"
+fi
+pids=("${H_PIDS[@]}")
+dir=$H_DIR
+h_teardown
+check "daemons stopped" h_gone "${pids[@]}"
+left=$(h_leftovers "$dir")
+check "nothing left from this test${left:+: $left}" test -z "$left"
+exit $((h_failed > 0))
