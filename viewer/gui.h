@@ -27,7 +27,7 @@ struct rtp_gui_desc {
     uint8_t shade;  /* enum rtp_shade; 0: phong */
     uint8_t filter; /* enum rtp_filter; 0: cubic */
     float step;     /* voxels; 0: 0.5 */
-    float fov_deg;  /* 0: 30 */
+    float fov_deg;  /* 0: 45, as rtp-snap */
     bool region_size_set;
     uint32_t region_size[3]; /* displayed region; unset: VOLUME_INFO.expected */
     bool region_origin_set;

@@ -428,7 +428,7 @@ static void init_state(struct gui *g)
         r2 += 0.25f * e * e;
     }
     g->radius = sqrtf(r2);
-    g->cam.fov_deg = g->d.fov_deg > 0.0f ? g->d.fov_deg : 30.0f;
+    g->cam.fov_deg = g->d.fov_deg > 0.0f ? g->d.fov_deg : 45.0f; /* as rtp-snap */
     reset_camera(g);
     bin_histogram(g, vi, 64);
     g->inited = true;

@@ -30,7 +30,7 @@ static void usage(FILE *f)
           "                         curv-2d (default phong; key c)\n"
           "  --filter F             cubic|trilinear (default cubic)\n"
           "  --step S               march step, voxels (default 0.5)\n"
-          "  --fov DEG              vertical field of view (default 30)\n"
+          "  --fov DEG              vertical field of view (default 45, as rtp-snap)\n"
           "  -s, --region-size XxYxZ  displayed region (default: the loader's\n"
           "                         expected sizes)\n"
           "  --region-origin X,Y,Z  (default: centred in the volume)\n"
