@@ -22,6 +22,7 @@
     X(PFNGLBINDTEXTUREPROC, BindTexture)                                      \
     X(PFNGLACTIVETEXTUREPROC, ActiveTexture)                                  \
     X(PFNGLTEXIMAGE3DPROC, TexImage3D)                                        \
+    X(PFNGLTEXIMAGE2DPROC, TexImage2D)                                        \
     X(PFNGLTEXSUBIMAGE3DPROC, TexSubImage3D)                                  \
     X(PFNGLTEXPARAMETERIPROC, TexParameteri)                                  \
     X(PFNGLPIXELSTOREIPROC, PixelStorei)                                      \

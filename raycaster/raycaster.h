@@ -101,6 +101,14 @@ struct rtp_rc_out {
 int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
                   const struct rtp_assign *assign, struct rtp_rc_out *out);
 
+/* Debug: evaluates the shaders' filter at n points (voxel coordinates of
+ * the whole volume) of the uploaded brick: out gets per point the value
+ * (fast cubic, or trilinear), the gradient and the Hessian from the fast
+ * 8-fetch derivative filters (voxel units): f gx gy gz hxx hyy hzz hxy hxz
+ * hyz. n <= RTP_IMAGE_DIM_MAX. Allocates per call (a test tool). */
+int rtp_rc_probe(struct rtp_rc *rc, const float *pts, uint32_t n,
+                 bool trilinear, float *out);
+
 /* Turns the fetch counter on or off (see rtp_rc_desc.count_fetches). */
 void rtp_rc_set_count(struct rtp_rc *rc, bool on);
 

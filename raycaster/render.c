@@ -118,16 +118,15 @@ static const struct rtp_shader_src *stage(const char *name)
     return NULL;
 }
 
-/* Joins "#version", the lib pieces (name order) and the stage, as
- * scripts/check-shaders.sh does. */
-static int build_program(struct rtp_rc *rc, unsigned variant,
-                         struct rtp_diag *diag)
+/* Joins "#version", the variant's #defines, the lib pieces (name order) and
+ * the stage, as scripts/check-shaders.sh does. */
+static int build_stage(struct rtp_rc *rc, const char *frag, unsigned variant,
+                       struct prog *pg, struct rtp_diag *diag)
 {
     struct rtp_gl *gl = &rc->gl;
-    struct prog *pg = &rc->prog[variant];
     char defines[160];
     const struct rtp_shader_src *vs = stage("fullscreen.vert");
-    const struct rtp_shader_src *fs = stage("raycast.frag");
+    const struct rtp_shader_src *fs = stage(frag);
     const char *parts[16];
     char version[32];
     GLuint v = 0, f = 0;
@@ -180,6 +179,12 @@ out_f:
 out_v:
     gl->DeleteShader(v);
     return rcode;
+}
+
+static int build_program(struct rtp_rc *rc, unsigned variant,
+                         struct rtp_diag *diag)
+{
+    return build_stage(rc, "raycast.frag", variant, &rc->prog[variant], diag);
 }
 
 struct rtp_rc *rtp_rc_create(const struct rtp_rc_desc *desc,
@@ -764,4 +769,76 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     out->ms_upload = rc->ms_upload;
     out->ms_grid = rc->ms_grid;
     return 0;
+}
+
+int rtp_rc_probe(struct rtp_rc *rc, const float *pts, uint32_t n,
+                 bool trilinear, float *out)
+{
+    struct rtp_gl *gl = &rc->gl;
+    struct rtp_diag d = {{0}};
+    struct prog pg;
+    GLuint tex = 0, prog;
+    float *p4 = NULL;
+    uint32_t *rb = NULL;
+    int r = 0;
+
+    if (!rc->have_brick || n == 0 || n > RTP_IMAGE_DIM_MAX)
+        return fail(rc, RTP_EINVAL, "probe: no brick or n = %u", n);
+    if (build_stage(rc, "probe.frag", V_CUBIC, &pg, &d))
+        return fail(rc, RTP_EGL, "%s", d.msg);
+    prog = pg.id;
+    p4 = calloc((size_t)n * 4, sizeof *p4);
+    rb = calloc((size_t)n * 4, sizeof *rb);
+    if (!p4 || !rb) {
+        r = fail(rc, RTP_ENOMEM, "probe: out of memory");
+        goto out;
+    }
+    for (uint32_t i = 0; i < n; i++)
+        memcpy(p4 + 4 * i, pts + 3 * i, 3 * sizeof *p4);
+    if ((r = ensure_targets(rc, n, 1, 3)))
+        goto out;
+    gl->GenTextures(1, &tex);
+    gl->ActiveTexture(GL_TEXTURE3);
+    gl->BindTexture(GL_TEXTURE_2D, tex);
+    gl->TexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, (GLsizei)n, 1, 0, GL_RGBA,
+                   GL_FLOAT, p4);
+    gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+    gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    gl->ActiveTexture(GL_TEXTURE0);
+    gl->BindTexture(GL_TEXTURE_3D, rc->vol_tex);
+    gl->UseProgram(prog);
+    gl->Uniform1i(gl->GetUniformLocation(prog, "u_vol"), 0);
+    gl->Uniform1i(gl->GetUniformLocation(prog, "u_pts"), 3);
+    gl->Uniform1i(gl->GetUniformLocation(prog, "u_trilinear"), trilinear);
+    gl->Uniform3f(gl->GetUniformLocation(prog, "u_dlo"), (float)rc->dlo[0],
+                  (float)rc->dlo[1], (float)rc->dlo[2]);
+    gl->Uniform3f(gl->GetUniformLocation(prog, "u_inv_dsize"),
+                  1.0f / (float)rc->dsize[0], 1.0f / (float)rc->dsize[1],
+                  1.0f / (float)rc->dsize[2]);
+    GLenum bufs[MAX_LAYERS];
+    for (uint32_t l = 0; l < MAX_LAYERS; l++)
+        bufs[l] = l < 3 ? GL_COLOR_ATTACHMENT0 + l : GL_NONE;
+    gl->BindFramebuffer(GL_FRAMEBUFFER, rc->fbo);
+    gl->DrawBuffers((GLsizei)rc->fb_layers, bufs);
+    gl->Viewport(0, 0, (GLsizei)n, 1);
+    gl->BindVertexArray(rc->vao);
+    gl->DrawArrays(GL_TRIANGLES, 0, 3);
+    for (uint32_t l = 0; l < 3; l++) {
+        gl->ReadBuffer(GL_COLOR_ATTACHMENT0 + l);
+        gl->ReadPixels(0, 0, (GLsizei)n, 1, GL_RGBA_INTEGER, GL_UNSIGNED_INT,
+                       rb);
+        for (uint32_t i = 0; i < n; i++)
+            for (uint32_t c = 0; c < 4; c++)
+                if (4 * l + c < 10)
+                    memcpy(&out[10 * i + 4 * l + c], &rb[4 * i + c], 4);
+    }
+    if (gl->GetError() != GL_NO_ERROR)
+        r = fail(rc, RTP_EGL, "probe: GL error");
+out:
+    if (tex)
+        gl->DeleteTextures(1, &tex);
+    gl->DeleteProgram(prog);
+    free(p4);
+    free(rb);
+    return r;
 }
