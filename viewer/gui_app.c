@@ -108,7 +108,7 @@ struct gui {
     /* files */
     FILE *trace;
     struct rtp_frame_req trace_req;
-    unsigned shots;
+    unsigned shots, shot_seq; /* taken; next file number to try */
     char last_shot[512];
     uint8_t *shot_buf;
     size_t shot_cap;
@@ -795,8 +795,11 @@ static void screenshot(struct gui *g)
     glPixelStorei(GL_PACK_ALIGNMENT, 1);
     glReadBuffer(GL_BACK);
     glReadPixels(0, 0, g->fb_w, g->fb_h, GL_RGB, GL_UNSIGNED_BYTE, g->shot_buf);
-    snprintf(g->last_shot, sizeof g->last_shot, "%s/rtp-viewer-%04u.png", g->d.screenshot_dir,
-             g->shots);
+    /* never overwrite an earlier run's screenshots */
+    do
+        snprintf(g->last_shot, sizeof g->last_shot, "%s/rtp-viewer-%04u.png", g->d.screenshot_dir,
+                 g->shot_seq++);
+    while (access(g->last_shot, F_OK) == 0 && g->shot_seq < 1000000u);
     snprintf(tmp, sizeof tmp, "%s.tmp", g->last_shot);
     memset(&img, 0, sizeof img);
     img.version = PNG_IMAGE_VERSION;

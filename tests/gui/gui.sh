@@ -141,6 +141,7 @@ check "and the message names the missing stages" \
     test -n "$(grep 'not ready' <<<"$err" | grep loader | grep compositor | grep 'rank 1')"
 
 # ---- phase 1: a fast fake pipeline -------------------------------------------
+echo keep >"$T/rtp-viewer-0000.png" # an earlier run's screenshot
 start_fake
 "$B/rtp-viewer" $EPS -r 2 -w 256x256 --stats-file "$ST" --trace-file "$TR" \
     --screenshot-dir "$T" --timeout-ms 15000 >"$T/viewer.log" 2>&1 &
@@ -158,6 +159,8 @@ check "two raycasters get two tiles" test "$(last_req nassign)" = 2
 xdotool mousemove --window "$WID" 128 130
 settle
 shot gui_on
+check "the first screenshot skips an earlier run's file" \
+    test "$(cat "$T/rtp-viewer-0000.png")" = keep -a "$(stat_of last_shot)" = "$T/rtp-viewer-0001.png"
 xdotool key m
 wait_stat gui_visible "v == 0" 30
 shot gui_off
