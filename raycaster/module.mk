@@ -51,6 +51,15 @@ $(RC_TEST_BINS): $(BIN)/rc_%: $(BUILD)/tests/raycaster/%.o \
 	@mkdir -p $(dir $@)
 	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(RC_LIBS_OSMESA) $(LIBM)
 
+# rc-mkcase: writes the recorded FRAME_REQ -> FRAMELET case (reference)
+ALL_OBJS += $(call obj-of,tests/raycaster/mkcase.c)
+all: $(BIN)/rc-mkcase
+$(BIN)/rc-mkcase: $(call obj-of,tests/raycaster/mkcase.c) \
+    $(call obj-of,$(RC_TEST_COMMON)) $(RC_OSMESA_OBJ) $(RC_CORE_LIB) \
+    $(BUILD)/libtestlib.a $(PROTO_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(RC_LIBS_OSMESA) $(LIBM)
+
 CHECK_SCRIPTS += tests/raycaster/shaders.sh $(sort $(wildcard tests/raycaster/t_*.sh))
 BENCH_SCRIPTS += tests/bench/raycaster.sh
 

@@ -1,0 +1,142 @@
+/* tests/raycaster/mkcase (rc-mkcase): writes a recorded ray-caster case: a
+ * sphere volume as a seed raw file (u16) and a .rtprec of FRAME_REQs
+ * ("in", channel framereq) each followed by the FRAMELET expected from
+ * rank 0 ("out", channel framelet), computed by the reference renderer:
+ * a whole image (phong), a tile (normals), a brick (curv-raw, 2 layers);
+ * one FRAME_REQ without rank 0 expects nothing.
+ * Usage: rc-mkcase VOLUME.dat CASE.rtprec */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "proto/record.h"
+#include "tests/raycaster/rc_fixture.h"
+
+#define W 64
+#define H 48
+
+static uint8_t bgr[2 * W * H * 3], buf[1 << 20];
+static float dep[2 * W * H], cv[2 * W * H * 4];
+
+static int put(struct rtp_rec_writer *w, uint64_t t, enum rtp_rec_dir dir,
+               const char *ch, const struct rtp_msg *m)
+{
+    struct rtp_diag d = {{0}};
+    size_t len;
+    if (rtp_msg_encode(m, buf, sizeof buf, &len, &d) ||
+        rtp_rec_write(w, t, dir, ch, buf, len, &d)) {
+        fprintf(stderr, "rc-mkcase: %s\n", d.msg);
+        return -1;
+    }
+    return 0;
+}
+
+int main(int argc, char **argv)
+{
+    struct rtp_phantom_desc pd;
+    struct rcf_vol v;
+    struct rtp_diag d = {{0}};
+    static struct rtp_msg m, e;
+    const double dir[3] = {0.9, 0.6, 0.4};
+    if (argc != 3) {
+        fprintf(stderr, "usage: rc-mkcase VOLUME.dat CASE.rtprec\n");
+        return 2;
+    }
+    memset(&pd, 0, sizeof pd);
+    pd.kind = RTP_PHANTOM_SPHERE;
+    pd.sizes[0] = 40;
+    pd.sizes[1] = 36;
+    pd.sizes[2] = 32;
+    if (rcf_make(&v, &pd, RTP_VOXEL_U16))
+        return 1;
+    /* seed raw: 3 x u16 sizes, one byte bits, voxels (little endian) */
+    FILE *f = fopen(argv[1], "wb");
+    uint16_t hdr[3] = {(uint16_t)v.sizes[0], (uint16_t)v.sizes[1],
+                       (uint16_t)v.sizes[2]};
+    uint8_t bits = 16;
+    size_t n = (size_t)v.sizes[0] * v.sizes[1] * v.sizes[2];
+    if (!f || fwrite(hdr, 2, 3, f) != 3 || fwrite(&bits, 1, 1, f) != 1 ||
+        fwrite(v.vox, 2, n, f) != n || fclose(f) != 0) {
+        fprintf(stderr, "rc-mkcase: cannot write %s\n", argv[1]);
+        return 1;
+    }
+    /* served as u16 unquantized: data = served, iso in those units */
+    v.scale = 1.0;
+    v.offset = 0.0;
+    struct rtp_rec_writer *w = rtp_rec_create(argv[2], &d);
+    if (!w) {
+        fprintf(stderr, "rc-mkcase: %s\n", d.msg);
+        return 1;
+    }
+    for (int c = 0; c < 4; c++) {
+        struct rtp_frame_req *fr = &m.u.frame_req;
+        m.type = RTP_MSG_FRAME_REQ;
+        rcf_frame(fr, &v, W, H, dir, 1.2, 0.5 * 65535.0,
+                  c == 0 ? RTP_SHADE_PHONG : c == 1 ? RTP_SHADE_NORMALS
+                                                    : RTP_SHADE_CURV_RAW);
+        fr->frame_id = (uint64_t)c + 1;
+        uint32_t box[6] = {0, 0, 0, 24, 36, 32};
+        if (c == 1) {
+            uint32_t tile[4] = {16, 8, 40, 28};
+            memcpy(fr->assign[0].box, tile, sizeof tile);
+        } else if (c == 2) {
+            fr->decomp = RTP_DECOMP_OBJECT;
+            fr->nth = 2;
+            fr->nassign = 2;
+            memcpy(fr->assign[0].box, box, sizeof box);
+            fr->assign[1].rank = 1;
+            uint32_t b1[6] = {24, 0, 0, 16, 36, 32};
+            memcpy(fr->assign[1].box, b1, sizeof b1);
+        } else if (c == 3) {
+            fr->assign[0].rank = 5; /* nothing for rank 0 */
+        }
+        if (put(w, (uint64_t)c * 1000, RTP_REC_DIR_IN, "framereq", &m))
+            return 1;
+        if (c == 3)
+            break;
+        uint32_t nl = c == 2 ? 2 : 1;
+        if (rcf_ref(fr, &v, c == 2 ? box : NULL, nl, bgr, dep,
+                    c == 2 ? cv : NULL))
+            return 1;
+        memset(&e, 0, sizeof e);
+        e.type = RTP_MSG_FRAMELET;
+        struct rtp_framelet *fl = &e.u.framelet;
+        fl->frame_id = fr->frame_id;
+        fl->rank = 0;
+        fl->decomp = fr->decomp;
+        fl->nlayers = (uint8_t)nl;
+        fl->has_curv = c == 2;
+        fl->width = W;
+        fl->height = H;
+        if (c == 1) { /* cut the tile out of the whole-image reference */
+            static uint8_t tb[W * H * 3];
+            static float td[W * H];
+            fl->x = 16, fl->y = 8, fl->w = 40, fl->h = 28;
+            for (uint32_t y = 0; y < fl->h; y++) {
+                memcpy(tb + (size_t)y * fl->w * 3,
+                       bgr + ((size_t)(y + fl->y) * W + fl->x) * 3,
+                       (size_t)fl->w * 3);
+                memcpy(td + (size_t)y * fl->w,
+                       dep + (size_t)(y + fl->y) * W + fl->x,
+                       (size_t)fl->w * 4);
+            }
+            fl->bgr = tb;
+            fl->depth = (const uint8_t *)td;
+        } else {
+            fl->w = W;
+            fl->h = H;
+            fl->bgr = bgr;
+            fl->depth = (const uint8_t *)dep;
+            fl->curv = c == 2 ? (const uint8_t *)cv : NULL;
+        }
+        if (put(w, (uint64_t)c * 1000 + 500, RTP_REC_DIR_OUT, "framelet", &e))
+            return 1;
+    }
+    if (rtp_rec_close(&w, &d)) {
+        fprintf(stderr, "rc-mkcase: %s\n", d.msg);
+        return 1;
+    }
+    rcf_free(&v);
+    return 0;
+}
