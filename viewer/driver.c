@@ -50,6 +50,7 @@ struct rtp_driver {
     uint64_t last_frame_id;
     float lat[LAT_N];
     uint32_t nlat, lat_pos;
+    float backoff; /* deadline factor while live ranks miss deadlines */
     struct rtp_msg msg; /* scratch for FRAME_REQ encoding (large) */
 };
 
@@ -98,6 +99,7 @@ struct rtp_driver *rtp_driver_create(const struct rtp_driver_desc *desc,
     zmq_msg_init(&d->in);
     d->state = RTP_DRIVER_WAITING;
     d->next_id = 0;
+    d->backoff = 1;
     d->ctx = zmq_ctx_new();
     if (!d->ctx) {
         rtp_diag_set(diag, RTP_EZMQ, "zmq_ctx_new: %s", zmq_strerror(errno));
@@ -340,11 +342,25 @@ static int on_frame(struct rtp_driver *d, struct rtp_diag *diag)
     d->frame_latency = lat;
     d->have_frame = true;
     d->last_frame_id = id;
-    if (!(m.u.frame.flags & RTP_FRAME_DEGRADED) && lat > 0) {
-        d->lat[d->lat_pos] = lat;
-        d->lat_pos = (d->lat_pos + 1) % LAT_N;
-        if (d->nlat < LAT_N)
-            d->nlat++;
+    if (!(m.u.frame.flags & RTP_FRAME_DEGRADED)) {
+        if (lat > 0) {
+            d->lat[d->lat_pos] = lat;
+            d->lat_pos = (d->lat_pos + 1) % LAT_N;
+            if (d->nlat < LAT_N)
+                d->nlat++;
+        }
+        d->backoff = 1;
+    } else {
+        /* A live rank missed the deadline: it is slow, not gone, so wait
+         * longer next time; ranks without heartbeats do not count. */
+        bool slow = false;
+        for (uint32_t i = 0; i < m.u.frame.nmissing; i++)
+            if (rtp_driver_peer_alive(d, RTP_ROLE_RAYCASTER, m.u.frame.missing[i]))
+                slow = true;
+        if (slow)
+            d->backoff = d->backoff * 1.5f > 8 ? 8 : d->backoff * 1.5f;
+        else
+            d->backoff = 1;
     }
     return 1;
 }
@@ -722,6 +738,6 @@ uint32_t rtp_driver_deadline_ms(const struct rtp_driver *d)
     memcpy(v, d->lat, d->nlat * sizeof v[0]);
     qsort(v, d->nlat, sizeof v[0], cmp_float);
     float med = v[d->nlat / 2];
-    uint32_t ms = (uint32_t)(med * 1.5f) + 20;
+    uint32_t ms = (uint32_t)(med * 1.5f * d->backoff) + 20;
     return ms < 50 ? 50 : ms;
 }

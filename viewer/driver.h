@@ -121,8 +121,10 @@ uint32_t rtp_driver_in_flight(const struct rtp_driver *d);
 /* The deadline the next FRAME_REQ gets when the view leaves it 0: 1.5 times
  * the median latency (submit -> FRAME) of the last 15 complete frames plus
  * 20 ms, at least 50 ms; 10000 ms until two frames have come back (the first
- * frames upload bricks and compile shaders). The compositor counts it from
- * the FRAME_REQ's arrival. */
+ * frames upload bricks and compile shaders). While frames come back
+ * degraded for want of a rank that still sends heartbeats (slow, not gone)
+ * it grows by 1.5x per frame, at most 8x, back to 1x on a complete frame.
+ * The compositor counts it from the FRAME_REQ's arrival. */
 uint32_t rtp_driver_deadline_ms(const struct rtp_driver *d);
 
 /* Liveness: true when rank's last HELLO/HEARTBEAT is under 1 s old and it has

@@ -37,7 +37,7 @@ now_ms() { date +%s%3N; }
 wait_line() { # pattern timeout_s -> 0 when the snap log has a line matching
     local i
     for ((i = 0; i < $2 * 20; i++)); do
-        grep -q -E "$1" "$T/snap.log" && return 0
+        grep -q -E "$1" "$T/snap.log" 2>/dev/null && return 0
         kill -0 $snap 2>/dev/null || { grep -q -E "$1" "$T/snap.log"; return; }
         sleep 0.05
     done
