@@ -726,6 +726,15 @@ static void on_key(GLFWwindow *win, int key, int scancode, int action, int mods)
 {
     struct gui *g = glfwGetWindowUserPointer(win);
     (void)scancode;
+    if (g->inited && action != GLFW_RELEASE && (key == GLFW_KEY_LEFT || key == GLFW_KEY_RIGHT)) {
+        /* fine isovalue steps: 1% of the range, 0.1% with shift */
+        double lo = g->vi.range[0], hi = g->vi.range[1] > lo ? g->vi.range[1] : lo + 1.0;
+        double step = (hi - lo) * ((mods & GLFW_MOD_SHIFT) ? 0.001 : 0.01);
+        double iso = g->iso + (key == GLFW_KEY_RIGHT ? step : -step);
+        g->iso = (float)(iso < lo ? lo : iso > hi ? hi : iso);
+        g->dirty = true;
+        return;
+    }
     if (action != GLFW_PRESS)
         return;
     switch (key) {
@@ -755,6 +764,11 @@ static void on_key(GLFWwindow *win, int key, int scancode, int action, int mods)
             i++;
         i = (mods & GLFW_MOD_SHIFT) ? (i + n - 1) % n : (i + 1) % n;
         g->shade = shade_cycle[i % n];
+        g->dirty = true;
+    } else if (key == GLFW_KEY_LEFT_BRACKET || key == GLFW_KEY_RIGHT_BRACKET) {
+        uint32_t n = g->nth + (key == GLFW_KEY_RIGHT_BRACKET ? 1u : 0u);
+        n = key == GLFW_KEY_LEFT_BRACKET && n > 1 ? n - 1 : n;
+        g->nth = n > RTP_HITS_MAX ? RTP_HITS_MAX : n;
         g->dirty = true;
     } else if (key == GLFW_KEY_T) {
         g->decomp = g->decomp == RTP_DECOMP_OBJECT ? RTP_DECOMP_SCREEN : RTP_DECOMP_OBJECT;
@@ -908,7 +922,8 @@ static void draw_info(struct gui *g)
              g->vi.sizes[2]);
     snprintf(s[n++], 96, "displayed volume: %u x %u x %u at %u,%u,%u", g->size[0], g->size[1],
              g->size[2], g->origin[0], g->origin[1], g->origin[2]);
-    snprintf(s[n++], 96, "FPS: %.1f (GUI %.0f)", (double)g->fps_render, (double)g->fps_redraw);
+    snprintf(s[n++], 96, "FPS: %.1f (GUI %.0f), frame %.0f ms", (double)g->fps_render,
+             (double)g->fps_redraw, (double)median_latency(g, false));
     snprintf(s[n++], 96, "raycasters: %u", g->d.raycasters);
     snprintf(s[n++], 96, "original bits per voxel: %u", g->vi.orig_bits);
     snprintf(s[n++], 96, "displayed bits per voxel: %u", g->vi.served_bits);
@@ -928,6 +943,8 @@ static const char *help_lines[][2] = {
     {"wheel", "zoom"},
     {"sliders (top left)", "isovalue, X/Y/Z region size, intersection"},
     {"navigator axes", "drag to move the region"},
+    {"left / right", "isovalue -/+ 1% of the range (shift: 0.1%)"},
+    {"[ / ]", "previous / next intersection"},
     {"m", "hide / show sliders, navigator, information"},
     {"c / shift+c", "next / previous shading mode"},
     {"t", "screen / object space decomposition"},

@@ -259,8 +259,16 @@ xdotool mousemove --window "$WID" $(awk -v x="$sx" -v w="$sw" 'BEGIN { printf "%
 settle
 check "the intersection slider at its end asks for the 8th hit" test "$(last_req nth)" = 8
 
-# -- keys: shading, decomposition, zoom, pan, help
+# -- keys: iso steps, intersection, shading, decomposition, zoom, pan, help
 xdotool mousemove --window "$WID" 128 130
+iso0=$(last_req iso)
+xdotool key Right Right Right
+settle
+check "3 x Right raises iso by 3% of the range ($iso0 -> $(last_req iso))" \
+    num_close "$(last_req iso)" "$(awk -v a="$iso0" 'BEGIN { print a + 0.03 * 255 }')" 0.01
+xdotool key bracketleft bracketleft
+settle
+check "[ twice goes from the 8th to the 6th intersection" test "$(last_req nth)" = 6
 xdotool key c
 settle
 check "c switches the shading to normals" test "$(last_req shade)" = normals
