@@ -531,6 +531,8 @@ static void maybe_submit(struct gui *g, uint64_t now)
     uint64_t id = 0;
     if (!g->ready || !(g->dirty || (g->last_lowres && !lowres)))
         return;
+    if (g->fb_w <= 0 || g->fb_h <= 0)
+        return; /* minimised: nothing to show it in */
     if (!rtp_driver_can_submit(g->drv))
         return;
     fill_view(g, &v, lowres);
