@@ -380,9 +380,17 @@ static void test_speed(void)
     }
     printf("# composite of 4 framelets 1024x1024 (object space): %.2f ms (best of 5)\n",
            best);
-    tap_ok(best < 40.0f, "speed: 4 framelets of 1024^2 composite in %.2f ms (target 10 "
-                         "ms; the test allows 40 on a loaded machine)",
-           best);
+#if defined(__SANITIZE_ADDRESS__)
+    bool timed = false; /* instrumented code: the time means nothing */
+#else
+    bool timed = !getenv("RTP_MEMCHECK");
+#endif
+    if (timed)
+        tap_ok(best < 40.0f, "speed: 4 framelets of 1024^2 composite in %.2f ms (target "
+                             "10 ms; the test allows 40 on a loaded machine)",
+               best);
+    else
+        printf("# speed not checked under a sanitizer or valgrind\n");
     free(q);
     rtp_comp_fini(&c);
     free(bgr);
