@@ -24,3 +24,12 @@ $(BIN)/test-curve: $(test_curve_OBJS) $(NET_CURVE) $(PROTO_LIB)
 CHECK_SCRIPTS += tests/net/slurm.sh tests/net/sshd.sh tests/net/netns.sh
 # launcher ssh / slurm modes end to end (same picture as local mode)
 CHECK_SCRIPTS += tests/net/e2e-ssh.sh tests/net/e2e-slurm.sh
+
+# bench (make bench): framelet throughput over tcp loopback, plain / CURVE
+netbench_OBJS := $(call obj-of,tests/bench/net_bench.c)
+ALL_OBJS += $(netbench_OBJS)
+all: $(BIN)/bench-net
+$(BIN)/bench-net: $(netbench_OBJS) $(NET_CURVE) $(PROTO_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PROTO_LIBS) -pthread
+BENCH_SCRIPTS += tests/bench/net.sh
