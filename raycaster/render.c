@@ -418,9 +418,9 @@ int rtp_rc_upload_strided(struct rtp_rc *rc, const void *voxels,
     }
     gl->ActiveTexture(GL_TEXTURE2);
     gl->BindTexture(GL_TEXTURE_3D, rc->lip_tex);
-    gl->TexImage3D(GL_TEXTURE_3D, 0, GL_R32F, (GLsizei)rc->skip.dims[0],
+    gl->TexImage3D(GL_TEXTURE_3D, 0, GL_RGBA32F, (GLsizei)rc->skip.dims[0],
                    (GLsizei)rc->skip.dims[1], (GLsizei)rc->skip.dims[2], 0,
-                   GL_RED, GL_FLOAT, rc->skip.lip);
+                   GL_RGBA, GL_FLOAT, rc->skip.lip);
     gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
     gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
     gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_BASE_LEVEL, 0);

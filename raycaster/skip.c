@@ -94,13 +94,14 @@ int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type,
     float gmax = 0.0f;
     int rc;
 
-    if ((rc = grow((void **)&s->mm, &s->mm_cap, nblocks * 3 * sizeof(float))) ||
+    if ((rc = grow((void **)&s->mm, &s->mm_cap, nblocks * 5 * sizeof(float))) ||
         (rc = grow((void **)&s->cells, &s->cells_cap, nblocks)) ||
-        (rc = grow((void **)&s->lip, &s->lip_cap, nblocks * sizeof(float))) ||
+        (rc = grow((void **)&s->lip, &s->lip_cap,
+                   nblocks * 4 * sizeof(float))) ||
         (rc = grow((void **)&s->row, &s->row_cap,
-                   (size_t)X * 4 * sizeof(float))) ||
+                   (size_t)X * 6 * sizeof(float))) ||
         (rc = grow((void **)&s->xmm, &s->xmm_cap,
-                   (size_t)gx * Y * 3 * sizeof(float))))
+                   (size_t)gx * Y * 5 * sizeof(float))))
         return rc;
     s->block = B;
     s->dims[0] = gx;
@@ -108,38 +109,43 @@ int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type,
     s->dims[2] = gz;
     s->iso_valid = false;
     for (size_t i = 0; i < nblocks; i++) {
-        s->mm[3 * i] = FLT_MAX;
-        s->mm[3 * i + 1] = -FLT_MAX;
-        s->mm[3 * i + 2] = 0.0f;
+        s->mm[5 * i] = FLT_MAX;
+        s->mm[5 * i + 1] = -FLT_MAX;
+        s->mm[5 * i + 2] = s->mm[5 * i + 3] = s->mm[5 * i + 4] = 0.0f;
     }
     /* separable: per slice, min-max along x over each block's reach, then
      * along y; every slice then widens the z-range of the blocks it feeds */
     for (uint32_t z = 0; z < Z; z++) {
         for (uint32_t y = 0; y < Y; y++) {
-            float *r = s->row, *ry = r + X, *rz = ry + X, *d = rz + X;
+            float *r = s->row, *ry = r + X, *rz = ry + X, *ddx = rz + X,
+                  *ddy = ddx + X, *ddz = ddy + X;
             uint32_t y1 = y + 1 < Y ? y + 1 : y, z1 = z + 1 < Z ? z + 1 : z;
             load_row(r, base + z * stride_z + y * stride_y, type, X, norm);
             load_row(ry, base + z * stride_z + y1 * stride_y, type, X, norm);
             load_row(rz, base + z1 * stride_z + y * stride_y, type, X, norm);
-            /* largest difference to the +x, +y, +z neighbour (clamped at
-             * the faces, where it is 0): bounds the B-spline's partial
-             * derivatives, which are splines of these differences */
+            /* differences to the +x, +y, +z neighbour (clamped at the
+             * faces, where they are 0): each partial derivative of the
+             * B-spline is a spline of these, so their maximum bounds it */
             for (uint32_t x = 0; x < X; x++) {
-                float dx = x + 1 < X ? fabsf(r[x + 1] - r[x]) : 0.0f;
-                float dy = fabsf(ry[x] - r[x]), dz = fabsf(rz[x] - r[x]);
-                float m = dx > dy ? dx : dy;
-                d[x] = m > dz ? m : dz;
+                ddx[x] = x + 1 < X ? fabsf(r[x + 1] - r[x]) : 0.0f;
+                ddy[x] = fabsf(ry[x] - r[x]);
+                ddz[x] = fabsf(rz[x] - r[x]);
             }
             for (uint32_t bx = 0; bx < gx; bx++) {
-                float mn = FLT_MAX, mx = -FLT_MAX, dm = 0.0f;
+                float mn = FLT_MAX, mx = -FLT_MAX, ax = 0, ay = 0, az = 0;
                 for (uint32_t x = lo_of(bx, B); x <= hi_of(bx, B, X); x++) {
                     mn = r[x] < mn ? r[x] : mn;
                     mx = r[x] > mx ? r[x] : mx;
-                    dm = d[x] > dm ? d[x] : dm;
+                    ax = ddx[x] > ax ? ddx[x] : ax;
+                    ay = ddy[x] > ay ? ddy[x] : ay;
+                    az = ddz[x] > az ? ddz[x] : az;
                 }
-                s->xmm[3 * ((size_t)y * gx + bx)] = mn;
-                s->xmm[3 * ((size_t)y * gx + bx) + 1] = mx;
-                s->xmm[3 * ((size_t)y * gx + bx) + 2] = dm;
+                float *o = s->xmm + 5 * ((size_t)y * gx + bx);
+                o[0] = mn;
+                o[1] = mx;
+                o[2] = ax;
+                o[3] = ay;
+                o[4] = az;
                 if (fabsf(mn) > gmax)
                     gmax = fabsf(mn);
                 if (fabsf(mx) > gmax)
@@ -154,27 +160,27 @@ int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type,
                 continue;
             for (uint32_t by = 0; by < gy; by++) {
                 uint32_t y0 = lo_of(by, B), y1 = hi_of(by, B, Y);
-                float *cell = s->mm + 3 * (((size_t)bz * gy + by) * gx);
+                float *cell = s->mm + 5 * (((size_t)bz * gy + by) * gx);
                 for (uint32_t bx = 0; bx < gx; bx++) {
-                    float mn = cell[3 * bx], mx = cell[3 * bx + 1],
-                          dm = cell[3 * bx + 2];
+                    float *c = cell + 5 * bx;
                     for (uint32_t y = y0; y <= y1; y++) {
-                        const float *m = s->xmm + 3 * ((size_t)y * gx + bx);
-                        mn = m[0] < mn ? m[0] : mn;
-                        mx = m[1] > mx ? m[1] : mx;
-                        dm = m[2] > dm ? m[2] : dm;
+                        const float *m = s->xmm + 5 * ((size_t)y * gx + bx);
+                        c[0] = m[0] < c[0] ? m[0] : c[0];
+                        c[1] = m[1] > c[1] ? m[1] : c[1];
+                        for (int a = 2; a < 5; a++)
+                            c[a] = m[a] > c[a] ? m[a] : c[a];
                     }
-                    cell[3 * bx] = mn;
-                    cell[3 * bx + 1] = mx;
-                    cell[3 * bx + 2] = dm;
                 }
             }
         }
     }
-    /* |grad f| <= sqrt(3) max difference (voxel units), a little more
-     * for rounding */
-    for (size_t i = 0; i < nblocks; i++)
-        s->lip[i] = s->mm[3 * i + 2] * 1.7330f * 1.0001f + FLT_MIN;
+    /* |df/dx_a| <= max difference along a (voxel units), a little more for
+     * rounding; the shader takes sum_a |u_a| D_a along the ray */
+    for (size_t i = 0; i < nblocks; i++) {
+        for (int a = 0; a < 3; a++)
+            s->lip[4 * i + a] = s->mm[5 * i + 2 + a] * 1.0001f + FLT_MIN;
+        s->lip[4 * i + 3] = 0.0f;
+    }
     s->absmax = gmax;
     return 0;
 }
@@ -192,7 +198,7 @@ int rtp_skip_classify(struct rtp_skip *s, float iso)
                 FLT_MIN;
     s->nactive = 0;
     for (size_t i = 0; i < n; i++) {
-        float mn = s->mm[3 * i], mx = s->mm[3 * i + 1];
+        float mn = s->mm[5 * i], mx = s->mm[5 * i + 1];
         uint8_t cls = RTP_SKIP_ACTIVE;
         if (mx < iso - eps)
             cls = RTP_SKIP_BELOW;

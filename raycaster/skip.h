@@ -18,10 +18,10 @@ enum {
 struct rtp_skip {
     uint32_t block;   /* B, voxels */
     uint32_t dims[3]; /* blocks per axis */
-    float *mm;        /* min, max, max neighbour difference per block */
+    float *mm;        /* min, max, max |difference| along x, y, z per block */
     size_t mm_cap;
     uint8_t *cells;   /* (distance << 2) | class per block */
-    float *lip;       /* bound of |grad f| per block, texture units/voxel */
+    float *lip;       /* bounds of |df/dx|, |df/dy|, |df/dz|, 0 per block */
     size_t lip_cap;
     size_t cells_cap;
     float *row, *xmm; /* scratch of the build */

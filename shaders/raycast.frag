@@ -17,7 +17,7 @@ uniform int u_first;                 // first crossing written (1-based)
 uniform int u_nlayers;               // crossings written, 1..8
 uniform int u_shade;
 uniform usampler3D u_grid;           // (distance << 2) | class per block
-uniform sampler3D u_lip;             // bound of |grad f| per block (per voxel)
+uniform sampler3D u_lip;             // bounds of |df/dx|, |df/dy|, |df/dz| per block
 uniform ivec3 u_gdim;
 uniform float u_block;
 uniform float u_D;                   // 0.1 |region diagonal|
@@ -111,6 +111,9 @@ void main()
 
     if (t_out > t0) {
         float dt = u_step / length(g_d * u_isp);
+#ifdef RTP_SKIP
+        vec3 uvox = abs(normalize(g_d * u_isp)); // ray direction, voxel space
+#endif
         float tb_in = slab_entry(u_blo, u_bhi, inv);
         float tb_out = min(slab_exit(u_blo, u_bhi, inv), t_out);
         int k = max(int(floor((tb_in - t0) / dt)) - 1, 0);
@@ -194,13 +197,15 @@ void main()
                 prev_known = true;
                 k++;
 #ifdef RTP_SKIP
-                // Lipschitz jump inside this active block: |grad f| <= L
-                // there, so the next m samples (m step L < |iso - f|) keep
-                // the sign of f; the margin absorbs rounding
+                // Lipschitz jump inside this active block: |df/dx_a| <= D_a
+                // there, so along the ray (unit u in voxel space) |df/ds|
+                // <= L = sum |u_a| D_a and the next m samples (m step L <
+                // |iso - f|) keep the sign of f; the margin absorbs rounding
                 float L = 1e30; // outside the grid: no jump
                 if (all(greaterThanEqual(b, vec3(0.0))) &&
                     all(lessThan(b, vec3(u_gdim))))
-                    L = max(texelFetch(u_lip, ivec3(b), 0).r, 1e-20);
+                    L = max(dot(texelFetch(u_lip, ivec3(b), 0).xyz, uvox),
+                            1e-20);
                 vec3 blo = (b * u_block + u_dlo) / u_isp;
                 float te = slab_exit(blo, blo + u_block / u_isp, inv);
                 float m = min(floor(0.99 * abs(u_iso - f) / (L * u_step)),
