@@ -33,3 +33,11 @@ $(BIN)/bench-net: $(netbench_OBJS) $(NET_CURVE) $(PROTO_LIB)
 	@mkdir -p $(dir $@)
 	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PROTO_LIBS) -pthread
 BENCH_SCRIPTS += tests/bench/net.sh
+
+# intruder for the end-to-end tests (wrong key, no key, forged content)
+inject_OBJS := $(call obj-of,tests/net/inject.c)
+ALL_OBJS += $(inject_OBJS)
+all: $(BIN)/net-inject
+$(BIN)/net-inject: $(inject_OBJS) $(NET_CURVE) $(PROTO_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PROTO_LIBS) -pthread

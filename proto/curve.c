@@ -32,6 +32,7 @@ struct zap {
     pthread_t thread;
     bool running;
     atomic_int stop;
+    atomic_int exited; /* the thread left (context terminated) */
     void *rep;         /* ZAP socket, owned by the thread once it runs */
     void *mon[MAX_MON];      /* monitor PAIRs the thread polls */
     char mon_ep[MAX_MON][96]; /* the monitored socket's endpoint */
@@ -422,8 +423,15 @@ static void *zap_main(void *arg)
             z->mon[i] = NULL;
         }
     }
+    pthread_mutex_lock(&zap_lock);
+    for (int p = 0; p < z->npending; p++)
+        if (z->pending[p])
+            zmq_close(z->pending[p]);
+    z->npending = 0;
+    pthread_mutex_unlock(&zap_lock);
     zmq_close(z->rep);
     z->rep = NULL;
+    atomic_store(&z->exited, 1);
     return NULL;
 }
 
@@ -435,12 +443,24 @@ static int zap_get(void *ctx, const char *dir, struct zap **out, struct rtp_diag
     struct zap *free_slot = NULL;
     int rc;
     for (int i = 0; i < MAX_CTX; i++) {
-        if (zaps[i].ctx == ctx) {
-            *out = &zaps[i];
+        struct zap *y = &zaps[i];
+        if (y->ctx && atomic_load(&y->exited)) {
+            /* its context was terminated without rtp_curve_shutdown: a new
+             * context may have the same address and must get a live
+             * handler, or CURVE would accept any key */
+            pthread_join(y->thread, NULL);
+            for (int p = 0; p < y->npending; p++)
+                if (y->pending[p])
+                    zmq_close(y->pending[p]);
+            free(y->allow);
+            memset(y, 0, sizeof *y);
+        }
+        if (y->ctx == ctx) {
+            *out = y;
             return 0;
         }
-        if (!zaps[i].ctx && !free_slot)
-            free_slot = &zaps[i];
+        if (!y->ctx && !free_slot)
+            free_slot = y;
     }
     if (!free_slot)
         return rtp_diag_set(diag, RTP_ENOMEM, "CURVE: more than %d ZeroMQ contexts",

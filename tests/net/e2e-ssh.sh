@@ -75,6 +75,50 @@ check "no shared-memory segment left on the hosts" test "$(segments)" -eq "$segs
 left=$(pgrep -af -- "/tmp/rtpara-$uid/ssh-" | grep -v pgrep)
 check "no stage left running on the hosts${left:+: $left}" test -z "$left"
 
+# --- intruders while frames render: a wrong key, no key, forged content ---
+timeout 120 "$H_LAUNCHER" --run-dir "$H_DIR/run-local-l" -r 4 -t object -s 64x48x40 -i "$vol" \
+    -w 128x128 -a --out "$H_DIR/o-local-long" --frames 60 --timeout-ms 30000 --deadline-ms 20000 \
+    >"$H_DIR/local-long.log" 2>&1
+check "local reference run of 60 frames" test -s "$H_DIR/o-local-long/frame-0059.png"
+intr() { # waits for the compositor's endpoint, then runs the 3 intruders
+    local ep= i
+    for i in $(seq 300); do
+        ep=$(grep "starting compositor" "$H_DIR/ssh-intr.log" 2>/dev/null |
+            grep -o "'--bind' 'tcp://[0-9.]*:[0-9]*'" | grep -o 'tcp://[0-9.]*:[0-9]*')
+        [ -n "$ep" ] && [ -f "$H_DIR/run-intr/keys/server.pub" ] && break
+        sleep 0.05
+    done
+    [ -n "$ep" ] || { echo "no compositor endpoint" >"$H_DIR/intr.err"; return 1; }
+    "$BIN/rtp-keygen" --dir "$H_DIR/intruder-keys" --peers 1
+    cp "$H_DIR/run-intr/keys/server.pub" "$H_DIR/intruder-keys/server.pub"
+    RTP_CURVE_DIR=$H_DIR/intruder-keys RTP_CURVE_CLIENT=0 "$BIN/net-inject" --ep "$ep" --kind good --ms 2500 >"$H_DIR/intr-wrong.log" 2>&1 &
+    "$BIN/net-inject" --ep "$ep" --kind good --no-key --ms 2500 >"$H_DIR/intr-nokey.log" 2>&1 &
+    RTP_CURVE_DIR=$H_DIR/run-intr/keys RTP_CURVE_CLIENT=0 "$BIN/net-inject" --ep "$ep" --kind forged --ms 2500 >"$H_DIR/intr-forged.log" 2>&1 &
+    wait
+}
+intr &
+intr_pid=$!
+timeout 120 "$H_LAUNCHER" -v --launch ssh --hosts localhost,127.0.0.1 --run-dir "$H_DIR/run-intr" \
+    -r 4 -t object -s 64x48x40 -i "$vol" -w 128x128 -a --out "$H_DIR/o-ssh-intr" --frames 60 \
+    --timeout-ms 30000 --deadline-ms 20000 >"$H_DIR/ssh-intr.log" 2>&1
+st=$?
+wait $intr_pid
+check "intruded run: launcher exits 0, no frame degraded" \
+    bash -c "[ $st -eq 0 ] && grep -q ', 0 degraded' '$H_DIR/ssh-intr.log'"
+check "the intruders ran ($(cat "$H_DIR"/intr-*.log 2>/dev/null | tr '\n' ' '))" \
+    bash -c "grep -q queued '$H_DIR/intr-wrong.log' && grep -q queued '$H_DIR/intr-nokey.log' && grep -q queued '$H_DIR/intr-forged.log'"
+bad=0
+for f in $(seq -f %04g 0 59); do
+    "$BIN/imgcmp" --tol 2 --frac 0.999 "$H_DIR/o-local-long/frame-$f.png" "$H_DIR/o-ssh-intr/frame-$f.png" >/dev/null 2>&1 || bad=$((bad + 1))
+done
+check "all 60 frames equal the local ones despite the intruders ($bad differ)" test $bad -eq 0
+check "wrong-key intruder refused and logged by the compositor's host" \
+    grep -q "CURVE: refused peer .* with client key" "$H_DIR/ssh-intr.log"
+check "intruder without a key refused and logged" \
+    grep -Eq "CURVE: refused a peer on .*(no CURVE key|without a CURVE key)" "$H_DIR/ssh-intr.log"
+check "forged framelets from a listed key dropped by the decoder with a reason" \
+    grep -q "rtp-compositor: bad message .* dropped: .*length" "$H_DIR/ssh-intr.log"
+
 # a host that cannot be reached: a clear error, nothing started
 out=$(timeout 60 "$H_LAUNCHER" --launch ssh --hosts localhost,nosuchhost.invalid -r 2 \
     -i "$vol" -s 64x48x40 -w 64x64 -a --no-files 2>&1); st=$?

@@ -411,6 +411,40 @@ static void test_exchange(void *ctx)
     zmq_close(srv);
 }
 
+/* A context terminated without rtp_curve_shutdown must not hang, and a
+ * later context (perhaps at the same address) still gets the allowlist. */
+static void test_ctx_reuse(void)
+{
+    struct rtp_diag d;
+    int rc;
+    char ep[256];
+    uint8_t buf[256], msg[256];
+    use_dir(dir_a, NULL);
+    for (int round = 0; round < 2; round++) {
+        void *ctx = zmq_ctx_new();
+        void *srv = open_sock(ctx, ZMQ_PULL, "tcp://127.0.0.1:*", true, &rc, &d);
+        if (!srv) {
+            tap_ok(false, "round %d: CURVE server bound (%s)", round, d.msg);
+            zmq_ctx_term(ctx);
+            return;
+        }
+        last_ep(srv, ep, sizeof ep);
+        void *cctx = zmq_ctx_new();
+        use_dir(dir_b, "0"); /* session B's key: not allowlisted */
+        void *wrong = open_sock(cctx, ZMQ_PUSH, ep, false, &rc, &d);
+        size_t len = encode_hello(msg, sizeof msg, "wrong");
+        zmq_send(wrong, msg, len, ZMQ_DONTWAIT);
+        int n = recv_within(srv, buf, sizeof buf, 800);
+        tap_ok(n < 0, "round %d: wrong key still refused in a fresh context", round);
+        zmq_close(wrong);
+        zmq_ctx_term(cctx);
+        use_dir(dir_a, NULL);
+        zmq_close(srv);
+        tap_ok(zmq_ctx_term(ctx) == 0,
+               "round %d: zmq_ctx_term without rtp_curve_shutdown returns", round);
+    }
+}
+
 /* Child mode: connect a PUSH with rtp_net_socket and idle until killed. */
 static int child_main(const char *ep)
 {
@@ -512,6 +546,9 @@ int main(int argc, char **argv)
     test_keygen();
     test_plain_refused(ctx);
     test_bad_keys(ctx);
+    capture_stderr();
+    test_ctx_reuse();
+    release_stderr();
     test_exchange(ctx);
     test_heartbeat(ctx, "/proc/self/exe");
     rtp_curve_shutdown(ctx);
