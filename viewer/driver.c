@@ -465,9 +465,10 @@ int rtp_driver_poll(struct rtp_driver *d, int timeout_ms, struct rtp_diag *diag)
             if (rc < 0)
                 return rc;
         }
+        /* One frame per call, so rtp-snap records every frame; the next
+         * call returns the next one at once. */
         if (it[2].revents & ZMQ_POLLIN)
-            while (on_frame(d, diag) == 1)
-                got_frame = 1;
+            got_frame = on_frame(d, diag);
         if (got_frame || rtp_now_us() >= end)
             return got_frame;
     }
@@ -582,12 +583,12 @@ void rtp_driver_default_view(const struct rtp_driver *d, struct rtp_view *v)
 }
 
 /* Bricks by recursive bisection along the longest axis (world length). */
-static int bisect(const struct rtp_driver *d, const uint32_t o[3], const uint32_t s[3],
-                  uint32_t n, uint32_t *rank, struct rtp_frame_req *req,
+static int bisect(const float sp[3], const uint32_t o[3], const uint32_t s[3],
+                  uint32_t n, uint32_t *rank, struct rtp_assign *out, uint32_t *nout,
                   struct rtp_diag *diag)
 {
     if (n == 1) {
-        struct rtp_assign *a = &req->assign[req->nassign++];
+        struct rtp_assign *a = &out[(*nout)++];
         a->rank = (*rank)++;
         for (int i = 0; i < 3; i++) {
             a->box[i] = o[i];
@@ -598,7 +599,7 @@ static int bisect(const struct rtp_driver *d, const uint32_t o[3], const uint32_
     int ax = 0;
     double best = -1;
     for (int i = 0; i < 3; i++) {
-        double len = s[i] * (double)d->vi.spacing[i];
+        double len = s[i] * (double)sp[i];
         if (len > best) {
             best = len;
             ax = i;
@@ -615,10 +616,55 @@ static int bisect(const struct rtp_driver *d, const uint32_t o[3], const uint32_
     s1[ax] = cut;
     o2[ax] = o[ax] + cut;
     s2[ax] = s[ax] - cut;
-    int rc = bisect(d, o, s1, nl, rank, req, diag);
+    int rc = bisect(sp, o, s1, nl, rank, out, nout, diag);
     if (!rc)
-        rc = bisect(d, o2, s2, n - nl, rank, req, diag);
+        rc = bisect(sp, o2, s2, n - nl, rank, out, nout, diag);
     return rc;
+}
+
+int rtp_driver_bricks(uint32_t n, const uint32_t origin[3], const uint32_t size[3],
+                      const float spacing[3], struct rtp_assign *out,
+                      struct rtp_diag *diag)
+{
+    if (n < 1 || n > RTP_ASSIGN_MAX)
+        return rtp_diag_set(diag, RTP_ERANGE, "%u bricks: want 1..%u", n, RTP_ASSIGN_MAX);
+    if ((uint64_t)size[0] * size[1] * size[2] < n)
+        return rtp_diag_set(diag, RTP_EINVAL, "region %ux%ux%u is too small for %u bricks",
+                            size[0], size[1], size[2], n);
+    uint32_t rank = 0, nout = 0;
+    memset(out, 0, n * sizeof *out);
+    return bisect(spacing, origin, size, n, &rank, out, &nout, diag);
+}
+
+int rtp_driver_tiles(uint32_t n, uint32_t width, uint32_t height, struct rtp_assign *out,
+                     struct rtp_diag *diag)
+{
+    if (n < 1 || n > RTP_ASSIGN_MAX)
+        return rtp_diag_set(diag, RTP_ERANGE, "%u tiles: want 1..%u", n, RTP_ASSIGN_MAX);
+    uint32_t rows = (uint32_t)lround(sqrt((double)n));
+    if (rows < 1)
+        rows = 1;
+    uint32_t k = 0;
+    for (uint32_t r = 0; r < rows; r++) {
+        uint32_t cols = n / rows + (r < n % rows ? 1 : 0);
+        uint32_t y0 = (uint32_t)((uint64_t)height * r / rows);
+        uint32_t y1 = (uint32_t)((uint64_t)height * (r + 1) / rows);
+        for (uint32_t c = 0; c < cols; c++) {
+            uint32_t x0 = (uint32_t)((uint64_t)width * c / cols);
+            uint32_t x1 = (uint32_t)((uint64_t)width * (c + 1) / cols);
+            if (x1 <= x0 || y1 <= y0)
+                return rtp_diag_set(diag, RTP_EINVAL, "image %ux%u is too small for %u tiles",
+                                    width, height, n);
+            struct rtp_assign *a = &out[k];
+            memset(a, 0, sizeof *a);
+            a->rank = k++;
+            a->box[0] = x0;
+            a->box[1] = y0;
+            a->box[2] = x1 - x0;
+            a->box[3] = y1 - y0;
+        }
+    }
+    return 0;
 }
 
 int rtp_driver_build_req(const struct rtp_driver *d, const struct rtp_view *v,
@@ -646,37 +692,13 @@ int rtp_driver_build_req(const struct rtp_driver *d, const struct rtp_view *v,
     req->deadline_ms = v->deadline_ms ? v->deadline_ms : rtp_driver_deadline_ms(d);
     uint32_t n = d->desc.nraycasters;
     req->nassign = 0;
-    if (req->decomp == RTP_DECOMP_SCREEN) {
-        uint32_t rows = (uint32_t)lround(sqrt((double)n));
-        if (rows < 1)
-            rows = 1;
-        uint32_t rank = 0;
-        for (uint32_t r = 0; r < rows; r++) {
-            uint32_t cols = n / rows + (r < n % rows ? 1 : 0);
-            uint32_t y0 = (uint32_t)((uint64_t)req->height * r / rows);
-            uint32_t y1 = (uint32_t)((uint64_t)req->height * (r + 1) / rows);
-            for (uint32_t c = 0; c < cols; c++) {
-                uint32_t x0 = (uint32_t)((uint64_t)req->width * c / cols);
-                uint32_t x1 = (uint32_t)((uint64_t)req->width * (c + 1) / cols);
-                if (x1 <= x0 || y1 <= y0)
-                    return rtp_diag_set(diag, RTP_EINVAL,
-                                        "image %ux%u is too small for %u tiles",
-                                        req->width, req->height, n);
-                struct rtp_assign *a = &req->assign[req->nassign++];
-                memset(a, 0, sizeof *a);
-                a->rank = rank++;
-                a->box[0] = x0;
-                a->box[1] = y0;
-                a->box[2] = x1 - x0;
-                a->box[3] = y1 - y0;
-            }
-        }
-    } else {
-        uint32_t rank = 0;
-        int rc = bisect(d, req->region_origin, req->region_size, n, &rank, req, diag);
-        if (rc)
-            return rc;
-    }
+    int rc = req->decomp == RTP_DECOMP_SCREEN
+                 ? rtp_driver_tiles(n, req->width, req->height, req->assign, diag)
+                 : rtp_driver_bricks(n, req->region_origin, req->region_size,
+                                     d->vi.spacing, req->assign, diag);
+    if (rc)
+        return rc;
+    req->nassign = n;
     struct rtp_msg m;
     m.type = RTP_MSG_FRAME_REQ;
     m.u.frame_req = *req;

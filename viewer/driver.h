@@ -59,7 +59,9 @@ void rtp_driver_destroy(struct rtp_driver **d);
 /* Does all pending socket work, waiting at most timeout_ms (0: poll) for
  * something to arrive: HELLO/HEARTBEAT/BYE/ERROR, VOLUME_INFO, FRAMEs, and
  * while WAITING the 100 ms handshake heartbeat on PUB. Returns 1 when a new
- * frame arrived (see rtp_driver_frame), 0 when not, or a negative code: a
+ * frame arrived (see rtp_driver_frame; one frame per call, so call again
+ * with timeout 0 to drain and show the newest), 0 when not, or a negative
+ * code: a
  * stage sent ERROR, or the frame in flight longest waited more than its
  * deadline plus the frame timeout (diag names who is missing). */
 int rtp_driver_poll(struct rtp_driver *d, int timeout_ms, struct rtp_diag *diag);
@@ -98,6 +100,19 @@ void rtp_driver_frame_view(const struct rtp_driver *d, struct rtp_view *v);
 int rtp_driver_build_req(const struct rtp_driver *d, const struct rtp_view *v,
                          uint64_t frame_id, struct rtp_frame_req *req,
                          struct rtp_diag *diag);
+
+/* The assignment tables, pure: n tiles of a width x height image (a
+ * near-square grid: round(sqrt(n)) rows, the first n % rows rows one tile
+ * wider, ranks row by row from the top left), or n bricks of the region
+ * origin/size by recursive bisection along the longest axis in world units
+ * (spacing), n/2 : n - n/2 at the proportional voxel plane. out has room for
+ * n entries. Returns 0, or RTP_EINVAL/RTP_ERANGE when the image or region
+ * is too small or n is out of 1..RTP_ASSIGN_MAX. */
+int rtp_driver_tiles(uint32_t n, uint32_t width, uint32_t height,
+                     struct rtp_assign *out, struct rtp_diag *diag);
+int rtp_driver_bricks(uint32_t n, const uint32_t origin[3], const uint32_t size[3],
+                      const float spacing[3], struct rtp_assign *out,
+                      struct rtp_diag *diag);
 
 /* True when a FRAME_REQ may go out now: READY and fewer than max_in_flight
  * frames outstanding. */

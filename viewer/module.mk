@@ -10,6 +10,13 @@ $(BIN)/rtp-snap: $(call obj-of,$(snap_SRCS)) $(DRIVER_OBJS) $(PROTO_LIB)
 	@mkdir -p $(dir $@)
 	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PROTO_LIBS) $(PKG_PNG)
 
+# The driver's assignment tables.
+CHECK_PROGS += $(BIN)/test_assign
+ALL_OBJS += $(call obj-of,tests/pipeline/test_assign.c)
+$(BIN)/test_assign: $(call obj-of,tests/pipeline/test_assign.c) $(DRIVER_OBJS) $(PROTO_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PROTO_LIBS)
+
 # Pipeline tests through the launcher (tests/pipeline/, helpers built in
 # compositor/module.mk).
 CHECK_SCRIPTS += tests/pipeline/e2e.sh tests/pipeline/kill.sh tests/pipeline/launcher.sh \
