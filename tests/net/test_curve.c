@@ -167,6 +167,8 @@ static void test_keygen(void)
     tap_ok(rtp_curve_keygen(dir_a, 3, false, &d) == RTP_EEXIST && strstr(d.msg, dir_a),
            "keygen refuses to overwrite keys without force: %s", d.msg);
     tap_ok(rtp_curve_keygen(dir_b, 1, false, &d) == 0, "second session's key directory");
+    /* session B's client knows A's server key: its handshake reaches ZAP */
+    copy_file(dir_a, dir_b, "server.pub");
 }
 
 static void test_plain_refused(void *ctx)
@@ -313,7 +315,6 @@ static void test_exchange(void *ctx)
            "listed client's HELLO arrives over CURVE (%d bytes)", n);
 
     /* wrong key: session B's client key, knowing session A's server key */
-    copy_file(dir_a, dir_b, "server.pub");
     capture_stderr();
     unsigned before = rtp_curve_refused_count(ctx);
     use_dir(dir_b, "0");
@@ -435,7 +436,8 @@ static void test_ctx_reuse(void)
         size_t len = encode_hello(msg, sizeof msg, "wrong");
         zmq_send(wrong, msg, len, ZMQ_DONTWAIT);
         int n = recv_within(srv, buf, sizeof buf, 800);
-        tap_ok(n < 0, "round %d: wrong key still refused in a fresh context", round);
+        tap_ok(n < 0 && rtp_curve_refused_count(ctx) > 0,
+               "round %d: wrong key still refused by ZAP in a fresh context", round);
         zmq_close(wrong);
         zmq_ctx_term(cctx);
         use_dir(dir_a, NULL);
