@@ -11,7 +11,7 @@ no() { echo "not ok - $*"; f=1; }
 t() { local w=$1; shift; if "$@"; then ok "$w"; else no "$w"; fi; }
 
 t "--help exits 0 and names --peers" bash -c "'$B/rtp-keygen' --help | grep -q -- --peers"
-out=$("$B/rtp-keygen" 2>&1 | head -1); st=${PIPESTATUS[0]}
+out=$("$B/rtp-keygen" 2>&1); st=$?; out=${out%%$'\n'*}
 t "no --dir: exit 2, '$out'" bash -c "[ $st -eq 2 ] && grep -q 'dir DIR is required' <<<\"\$1\"" _ "$out"
 out=$("$B/rtp-keygen" --dir "$T/k" --peers 0 2>&1); st=$?
 t "--peers 0 refused: '$out'" bash -c "[ $st -eq 2 ] && grep -q -- \"--peers '0'\" <<<\"\$1\"" _ "$out"
