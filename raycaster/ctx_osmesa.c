@@ -94,3 +94,14 @@ void *rtp_ctx_getproc(struct rtp_ctx *ctx, const char *name)
 }
 
 int rtp_ctx_glsl_version(const struct rtp_ctx *ctx) { return ctx->glsl; }
+
+/* LeakSanitizer (make check SAN=address,...): Mesa and LLVM keep a few
+ * allocations for the life of the process; only those are suppressed. */
+const char *__lsan_default_suppressions(void);
+const char *__lsan_default_suppressions(void)
+{
+    return "leak:libOSMesa.so\nleak:libEGL_mesa.so\nleak:libgallium\n"
+           "leak:libLLVM\nleak:libglapi.so\nleak:swrast_dri.so\n"
+           "leak:libEGL.so\nleak:libGLdispatch.so\nleak:libOpenGL.so\n"
+           "leak:kms_swrast_dri.so\n";
+}
