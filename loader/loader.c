@@ -96,8 +96,8 @@ static void ctl_error(void *ctl, struct rtp_buf *buf, int code,
 
 int rtp_loader_run(const struct rtp_loader_desc *desc)
 {
-    static struct rtp_loader_state st;
-    static struct rtp_served served;
+    struct rtp_loader_state st = {0};
+    struct rtp_served served = {0};
     static struct rtp_msg hello;
     struct rtp_volume vol = {0};
     struct rtp_shm shm = {.fd = -1};

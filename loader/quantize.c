@@ -140,17 +140,15 @@ enum job_kind { JOB_RANGE, JOB_CONVERT };
 /* One worker's share of a pass: voxels [begin, end). */
 struct job {
     const struct rtp_volume *v;
-    enum job_kind kind;
     uint64_t begin, end;
     /* convert */
     void *dst;
-    bool quantize;
-    double wlo, whi;  /* f32 quantize window (data units) */
-    double hlo, hhi;  /* histogram range (served units) */
+    double wlo, whi; /* f32 quantize window (data units) */
+    double hlo, hhi; /* histogram range (served units) */
     /* range results */
+    uint64_t bad;
     uint32_t klo, khi;
     float flo, fhi;
-    uint64_t bad;
     /* convert results: bins (16-bit and f32) or served bytes (8-bit) */
     uint64_t hist[RTP_LOADER_HIST_BINS];
     /* control */
@@ -158,6 +156,8 @@ struct job {
     void (*progress)(void *, double);
     void *user;
     double p0, p1; /* progress span of this pass */
+    enum job_kind kind;
+    bool quantize;
     bool stopped;
 };
 
@@ -383,8 +383,8 @@ static int stored_range(const struct rtp_volume *v, double r[2],
 int rtp_volume_range(const struct rtp_volume *v, double range[2],
                      uint64_t *nonfinite, struct rtp_diag *diag)
 {
-    uint32_t key[2];
-    double r[2];
+    uint32_t key[2] = {0, 0};
+    double r[2] = {0, 0};
     int rc = stored_range(v, r, key, nonfinite, NULL, NULL, NULL, diag);
     if (rc)
         return rc;
@@ -418,8 +418,8 @@ int rtp_volume_serve(const struct rtp_volume *v,
                      void *user, volatile int *stop, struct rtp_diag *diag)
 {
     static struct job jobs[MAX_THREADS];
-    double r[2];
-    uint32_t key[2];
+    double r[2] = {0, 0};
+    uint32_t key[2] = {0, 0};
     memset(s, 0, sizeof *s);
     int rc = stored_range(v, r, key, &s->nonfinite, progress, user, stop,
                           diag);

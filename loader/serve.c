@@ -1,7 +1,6 @@
 /* loader/serve: answering requests — BRICK_REQ turned into a BRICK (a
  * descriptor into the segment, or voxels packed inline) or an ERROR, and the
  * REP loop with its heartbeats on the control link. */
-#include <stdarg.h>
 #include <stdio.h>
 #include <string.h>
 #include <unistd.h>
@@ -16,19 +15,20 @@ void rtp_loader_expected(const uint32_t sizes[3], const uint32_t want[3],
         out[i] = want[i] == 0 || want[i] > sizes[i] ? sizes[i] : want[i];
 }
 
-static void set_error(struct rtp_msg *reply, int code, const char *fmt, ...)
-    __attribute__((format(printf, 3, 4)));
-static void set_error(struct rtp_msg *reply, int code, const char *fmt, ...)
+/* An ERROR reply from the loader (role LOADER) with printf-style text. */
+static void error_init(struct rtp_msg *reply, int code)
 {
     memset(reply, 0, sizeof *reply);
     reply->type = RTP_MSG_ERROR;
     reply->u.error.code = code;
     reply->u.error.role = RTP_ROLE_LOADER;
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(reply->u.error.text, sizeof reply->u.error.text, fmt, ap);
-    va_end(ap);
 }
+#define set_error(reply, code, ...)                                          \
+    do {                                                                     \
+        error_init((reply), (code));                                         \
+        snprintf((reply)->u.error.text, sizeof (reply)->u.error.text,        \
+                 __VA_ARGS__);                                               \
+    } while (0)
 
 void rtp_loader_brick(const struct rtp_loader_state *st,
                       const struct rtp_brick_req *req, struct rtp_buf *pack,

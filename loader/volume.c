@@ -296,7 +296,7 @@ static int check_bytes(const char *path, const uint32_t s[3],
 static int read_seed(const char *path, const struct rtp_volume_read_opts *o,
                      struct rtp_volume *out, struct rtp_diag *diag)
 {
-    uint64_t fsize;
+    uint64_t fsize = 0;
     int rc = file_size(path, &fsize, diag);
     if (rc)
         return rc;
@@ -345,7 +345,7 @@ static int read_seed(const char *path, const struct rtp_volume_read_opts *o,
 static int read_raw(const char *path, const struct rtp_volume_read_opts *o,
                     struct rtp_volume *out, struct rtp_diag *diag)
 {
-    uint64_t fsize;
+    uint64_t fsize = 0;
     uint64_t s[3] = {o->raw_sizes[0], o->raw_sizes[1], o->raw_sizes[2]};
     if (s[0] == 0 && s[1] == 0 && s[2] == 0)
         return rtp_diag_set(diag, RTP_EINVAL,
@@ -435,7 +435,7 @@ double rtp_volume_at(const struct rtp_volume *v, uint32_t x, uint32_t y,
     size_t vs = rtp_voxel_size(v->type);
     uint64_t i = ((uint64_t)z * v->sizes[1] + y) * v->sizes[0] + x;
     const uint8_t *p = v->data + i * vs;
-    uint8_t b[4];
+    uint8_t b[4] = {0, 0, 0, 0};
     for (size_t k = 0; k < vs; k++)
         b[k] = v->big_endian ? p[vs - 1 - k] : p[k];
     switch (v->type) {

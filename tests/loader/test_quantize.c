@@ -212,8 +212,10 @@ static void test_threads(void)
     uint64_t count = (uint64_t)n * n * n;
     uint16_t *big = malloc(count * 2);
     uint8_t *out = malloc(count * 2);
-    if (!tap_ok(big && out, "256^3 buffers"))
+    if (!big || !out) {
+        tap_ok(false, "256^3 buffers");
         goto out;
+    }
     for (uint64_t i = 0; i < count; i++)
         big[i] = (uint16_t)((i * 2654435761u) >> 20) & 0x0fff;
     big[12345] = 5000; /* the maximum sits in one thread's share */

@@ -97,7 +97,7 @@ static int ask(const struct rtp_msg *q, struct rtp_msg *a)
 
 static void test_requests(const char *shm_name)
 {
-    struct rtp_msg q = {0}, a;
+    static struct rtp_msg q, a;
     q.type = RTP_MSG_VOLUME_INFO_REQ;
     q.u.volume_info_req.req_id = 11;
     int rc = ask(&q, &a);
@@ -141,6 +141,7 @@ static void test_requests(const char *shm_name)
            "BRICK shm: box with ghost 3 clamped at the x and y faces");
     int fd = shm_open(b->shm_name, O_RDONLY, 0);
     struct stat st;
+    memset(&st, 0, sizeof st);
     bool fs = fd >= 0 && fstat(fd, &st) == 0 && st.st_uid == getuid() &&
               (st.st_mode & 0777) == 0600 &&
               (uint64_t)st.st_size == b->shm_size;

@@ -108,32 +108,32 @@ static void test_seed(void)
     const char *pc = tu_path("bad.raw");
     tu_write(pc, f, len - 1);
     tap_ok(rd(pc, NULL) == RTP_EFORMAT &&
-               tu_diag_has(&diag, pc, "5x4x3", "truncated", NULL),
+               tu_diag_has(&diag, pc, "5x4x3", "truncated", TU_END),
            "seed raw truncated by 1 byte: EFORMAT naming file and sizes");
     tu_write(pc, f, 5);
-    tap_ok(rd(pc, NULL) == RTP_EFORMAT && tu_diag_has(&diag, "7 bytes", NULL),
+    tap_ok(rd(pc, NULL) == RTP_EFORMAT && tu_diag_has(&diag, "7 bytes", TU_END),
            "seed raw shorter than its header: EFORMAT");
     uint8_t *g = malloc(len + 10);
     memcpy(g, f, len);
     memset(g + len, 0, 10);
     tu_write(pc, g, len + 10);
-    tap_ok(rd(pc, NULL) == RTP_EFORMAT && tu_diag_has(&diag, "need 120", NULL),
+    tap_ok(rd(pc, NULL) == RTP_EFORMAT && tu_diag_has(&diag, "need 120", TU_END),
            "seed raw with trailing bytes: EFORMAT");
     g[6] = 12;
     tu_write(pc, g, len);
     tap_ok(rd(pc, NULL) == RTP_EUNSUP &&
-               tu_diag_has(&diag, "bits per voxel 12", NULL),
+               tu_diag_has(&diag, "bits per voxel 12", TU_END),
            "seed raw 12 bits per voxel: EUNSUP naming the value");
     g[6] = 16;
     g[2] = 0;
     g[3] = 0;
     tu_write(pc, g, len);
-    tap_ok(rd(pc, NULL) == RTP_ERANGE && tu_diag_has(&diag, "y size 0", NULL),
+    tap_ok(rd(pc, NULL) == RTP_ERANGE && tu_diag_has(&diag, "y size 0", TU_END),
            "seed raw y size 0: ERANGE");
     g[2] = 0x01;
     g[3] = 0x40; /* 16385 */
     tu_write(pc, g, len);
-    tap_ok(rd(pc, NULL) == RTP_ERANGE && tu_diag_has(&diag, "16385", NULL),
+    tap_ok(rd(pc, NULL) == RTP_ERANGE && tu_diag_has(&diag, "16385", TU_END),
            "seed raw y size 16385 > limit: ERANGE");
     g[2] = 0x00;
     g[3] = 0x40; /* 16384 x: needs far more than the file */
@@ -141,10 +141,10 @@ static void test_seed(void)
     g[1] = 0x40;
     tu_write(pc, g, len);
     tap_ok(rd(pc, NULL) == RTP_EFORMAT &&
-               tu_diag_has(&diag, "16384x16384x3", "GiB", "120 bytes", NULL),
+               tu_diag_has(&diag, "16384x16384x3", "GiB", "120 bytes", TU_END),
            "seed raw sizes beyond the file: need .. GiB but holds .. bytes");
     tap_ok(rd(tu_path("missing.raw"), NULL) == RTP_EIO &&
-               tu_diag_has(&diag, "missing.raw", NULL),
+               tu_diag_has(&diag, "missing.raw", TU_END),
            "missing file: EIO naming it");
     free(f);
     free(g);
@@ -187,12 +187,12 @@ static void test_raw(void)
                    val(2 + X * (1 + Y), true) * 0.25,
            "plain raw f32 big endian (format implied by --raw-sizes)");
     tu_write(p, b, 4 * N - 2);
-    tap_ok(rd(p, &of) == RTP_EFORMAT && tu_diag_has(&diag, "truncated", NULL),
+    tap_ok(rd(p, &of) == RTP_EFORMAT && tu_diag_has(&diag, "truncated", TU_END),
            "plain raw f32 truncated: EFORMAT");
     of.raw_skip = 1000;
     tap_ok(rd(p, &of) == RTP_EFORMAT, "plain raw --skip beyond the file");
     struct rtp_volume_read_opts on = {.format = RTP_VOLUME_FORMAT_RAW};
-    tap_ok(rd(p, &on) == RTP_EINVAL && tu_diag_has(&diag, "--raw-sizes", NULL),
+    tap_ok(rd(p, &on) == RTP_EINVAL && tu_diag_has(&diag, "--raw-sizes", TU_END),
            "plain raw without sizes: EINVAL naming --raw-sizes");
 }
 
@@ -248,14 +248,14 @@ static void test_nrrd(void)
            "NRRD space directions give spacing 0.75 2 3");
     tu_write(ps, buf, (size_t)hl + sizeof s16 - 3);
     tap_ok(rd(ps, NULL) == RTP_EFORMAT &&
-               tu_diag_has(&diag, ps, "truncated", NULL),
+               tu_diag_has(&diag, ps, "truncated", TU_END),
            "NRRD raw truncated: EFORMAT");
     hl = snprintf(hdr, sizeof hdr,
                   "NRRD0004\ntype: short\ndimension: 3\nsizes: 512 512 4096\n"
                   "endian: little\nencoding: raw\n\n");
     tu_write(ps, hdr, (size_t)hl);
     tap_ok(rd(ps, NULL) == RTP_EFORMAT &&
-               tu_diag_has(&diag, "512x512x4096", "2.0 GiB", NULL),
+               tu_diag_has(&diag, "512x512x4096", "2.0 GiB", TU_END),
            "NRRD sizes 512x512x4096 need 2.0 GiB: EFORMAT");
     hl = snprintf(hdr, sizeof hdr,
                   "NRRD0004\ntype: short\ndimension: 3\nsizes: 512 512 4096\n"
@@ -264,14 +264,14 @@ static void test_nrrd(void)
     memset(buf + hl, 0, 20);
     tu_write(ps, buf, (size_t)hl + 20);
     tap_ok(rd(ps, NULL) == RTP_ERANGE &&
-               tu_diag_has(&diag, "inflates to at most", NULL),
+               tu_diag_has(&diag, "inflates to at most", TU_END),
            "NRRD gzip claiming 2 GiB from 20 bytes: ERANGE before allocating");
     hl = snprintf(hdr, sizeof hdr,
                   "NRRD0004\ntype: double\ndimension: 3\nsizes: 2 2 2\n"
                   "endian: little\nencoding: raw\n\n");
     memcpy(buf, hdr, (size_t)hl);
     tu_write(ps, buf, (size_t)hl + 64);
-    tap_ok(rd(ps, NULL) == RTP_EUNSUP && tu_diag_has(&diag, "double", NULL),
+    tap_ok(rd(ps, NULL) == RTP_EUNSUP && tu_diag_has(&diag, "double", TU_END),
            "NRRD type double: EUNSUP naming it");
     hl = snprintf(hdr, sizeof hdr,
                   "NRRD0004\ntype: short\ndimension: 3\nsizes: 2 0 2\n"
@@ -280,17 +280,17 @@ static void test_nrrd(void)
     tap_ok(rd(ps, NULL) != 0, "NRRD size 0 refused");
     tu_write(ps, "P5\n2 2\n255\nabcd", 15);
     tap_ok(rd(ps, NULL) == RTP_EFORMAT &&
-               tu_diag_has(&diag, ps, "first line 'P5?2 2?25'", NULL),
+               tu_diag_has(&diag, ps, "first line 'P5?2 2?25'", TU_END),
            "a PNM named .nrrd: EFORMAT naming the magic (Teem never sees it)");
     tu_write(ps, "NRRD0004\ntype: short\ndimens", 28);
-    tap_ok(rd(ps, NULL) == RTP_EFORMAT && tu_diag_has(&diag, ps, NULL),
+    tap_ok(rd(ps, NULL) == RTP_EFORMAT && tu_diag_has(&diag, ps, TU_END),
            "NRRD with a cut header: EFORMAT naming the file");
     /* gzip: truncated and corrupted streams */
     size_t len;
     uint8_t *f = tu_read(tu_path("b.nrrd"), &len);
     const char *pb = tu_path("bad.nrrd");
     tu_write(pb, f, len - 12);
-    tap_ok(rd(pb, NULL) == RTP_EFORMAT && tu_diag_has(&diag, "gzip", NULL),
+    tap_ok(rd(pb, NULL) == RTP_EFORMAT && tu_diag_has(&diag, "gzip", TU_END),
            "NRRD gzip stream cut short: EFORMAT");
     for (size_t i = len - 30; i < len - 8; i++)
         f[i] ^= 0x5a;
@@ -304,7 +304,7 @@ static void test_nrrd(void)
     snprintf(raw, sizeof raw, "%s", pd);
     strcpy(raw + strlen(raw) - 5, ".raw");
     tap_ok(unlink(raw) == 0 && rd(pd, NULL) == RTP_EFORMAT &&
-               tu_diag_has(&diag, pd, NULL),
+               tu_diag_has(&diag, pd, TU_END),
            "NRRD detached header without its data file: EFORMAT");
 }
 
@@ -318,7 +318,8 @@ static int save_nifti2(const char *path, int dt, const void *data, size_t vs,
     memset(h, 0, sizeof h);
     int32_t i32 = 540;
     memcpy(h, &i32, 4);
-    memcpy(h + 4, "n+2\0\r\n\032\n", 8);
+    static const uint8_t magic[8] = {'n', '+', '2', 0, '\r', '\n', 032, '\n'};
+    memcpy(h + 4, magic, sizeof magic);
     int16_t i16 = (int16_t)dt;
     memcpy(h + 12, &i16, 2);
     i16 = (int16_t)(8 * vs);
@@ -404,14 +405,14 @@ static void test_nifti(void)
     double f64[N] = {0};
     const char *pf = tu_path("f64.nii");
     save_nifti(pf, DT_FLOAT64, f64, 8, NIFTI_FTYPE_NIFTI1_1, 0, 0);
-    tap_ok(rd(pf, NULL) == RTP_EUNSUP && tu_diag_has(&diag, "datatype 64", NULL),
+    tap_ok(rd(pf, NULL) == RTP_EUNSUP && tu_diag_has(&diag, "datatype 64", TU_END),
            "NIfTI float64: EUNSUP naming the datatype");
 
     size_t len;
     uint8_t *f = tu_read(tu_path("a.nii"), &len);
     const char *pb = tu_path("bad.nii");
     tu_write(pb, f, len - 5);
-    tap_ok(rd(pb, NULL) == RTP_EFORMAT && tu_diag_has(&diag, "truncated", NULL),
+    tap_ok(rd(pb, NULL) == RTP_EFORMAT && tu_diag_has(&diag, "truncated", TU_END),
            "NIfTI-1 .nii truncated: EFORMAT");
     uint8_t *g = malloc(len);
     memcpy(g, f, len);
@@ -424,7 +425,7 @@ static void test_nifti(void)
     g[44] = 0x00;
     g[45] = 0x30;
     tu_write(pb, g, len);
-    tap_ok(rd(pb, NULL) == RTP_EFORMAT && tu_diag_has(&diag, "864 MiB", "truncated", NULL),
+    tap_ok(rd(pb, NULL) == RTP_EFORMAT && tu_diag_has(&diag, "864 MiB", "truncated", TU_END),
            "NIfTI-1 dims 12288x12288x3 beyond the file: EFORMAT");
     /* the same header gzip'd: capped by deflate's ratio before loading */
     const char *pz = tu_path("big.nii.gz");
@@ -432,18 +433,18 @@ static void test_nifti(void)
     gzwrite(gzf, g, (unsigned)len);
     gzclose(gzf);
     tap_ok(rd(pz, NULL) == RTP_ERANGE &&
-               tu_diag_has(&diag, "inflates to at most", NULL),
+               tu_diag_has(&diag, "inflates to at most", TU_END),
            "NIfTI .nii.gz claiming 864 MiB: ERANGE before allocating");
     free(g);
     free(f);
     f = tu_read(tu_path("b.nii.gz"), &len);
     const char *pg = tu_path("bad.nii.gz");
     tu_write(pg, f, len - 20);
-    tap_ok(rd(pg, NULL) == RTP_EFORMAT && tu_diag_has(&diag, "gzip", NULL),
+    tap_ok(rd(pg, NULL) == RTP_EFORMAT && tu_diag_has(&diag, "gzip", TU_END),
            "NIfTI .nii.gz cut short: EFORMAT");
     free(f);
     tu_write(pb, "this is not a NIfTI header at all", 33);
-    tap_ok(rd(pb, NULL) == RTP_EFORMAT && tu_diag_has(&diag, pb, NULL),
+    tap_ok(rd(pb, NULL) == RTP_EFORMAT && tu_diag_has(&diag, pb, TU_END),
            "garbage .nii: EFORMAT naming the file");
 }
 
@@ -479,8 +480,10 @@ static void test_ch2(void)
     if (access(ch2, R_OK) != 0 || !bin)
         return;
     nifti_image *nim = nifti_image_read(ch2, 0);
-    if (!tap_ok(nim != NULL, "nifticlib reads the ch2 header"))
+    if (!nim) {
+        tap_ok(false, "nifticlib reads the ch2 header");
         return;
+    }
     char cmd[1024], line[256];
     snprintf(cmd, sizeof cmd, "%s/rtp-loader --info %s", bin, ch2);
     FILE *p = popen(cmd, "r");

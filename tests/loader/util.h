@@ -15,7 +15,8 @@ const char *tu_path(const char *name);
 int tu_write(const char *path, const void *data, size_t len);
 /* Reads the whole file into a malloc'ed buffer; NULL on failure. */
 uint8_t *tu_read(const char *path, size_t *len);
-/* True when diag's text contains every one of the NULL-terminated strings. */
+/* True when diag's text contains every one of the strings, ended by TU_END. */
+#define TU_END ((const char *)NULL)
 bool tu_diag_has(const struct rtp_diag *diag, ...);
 /* The seed raw header followed by count voxels of vsize bytes from data. */
 int tu_write_seed(const char *path, uint16_t x, uint16_t y, uint16_t z,
