@@ -231,15 +231,16 @@ static bool nifti(const char *path, struct vol *v)
     return true;
 }
 
-static long vm_hwm_kb(void)
+static long status_kb(const char *key)
 {
     FILE *f = fopen("/proc/self/status", "r");
     char line[256];
     long kb = -1;
+    size_t n = strlen(key);
     if (!f)
         return -1;
     while (fgets(line, sizeof line, f))
-        if (sscanf(line, "VmHWM: %ld", &kb) == 1)
+        if (strncmp(line, key, n) == 0 && sscanf(line + n, ": %ld", &kb) == 1)
             break;
     fclose(f);
     return kb;
@@ -268,6 +269,7 @@ static int rss_child(const char *path, const char *type, uint32_t X,
     v.scale = 4095.0 / (v.type == RTP_VOXEL_U8 ? 255.0 : 65535.0);
     v.iso = RTP_HEAD_ISO_SKIN;
     v.name = type;
+    long base = status_kb("VmRSS");
     struct rtp_rc *rc = make_rc(false);
     if (upload(rc, &v))
         return 1;
@@ -282,8 +284,12 @@ static int rss_child(const char *path, const char *type, uint32_t X,
             return 1;
     }
     printf("peak RSS of one renderer (%s volume %ux%ux%u, %u^2, phong + "
-           "curv-raw): %.1f MB\n", type, X, Y, Z, size,
-           (double)vm_hwm_kb() / 1024.0);
+           "curv-raw): VmHWM %.1f MB (RssAnon %.1f MB private, RssFile "
+           "%.1f MB shared libraries; %.1f MB resident before the GL "
+           "context)\n", type, X, Y, Z, size,
+           (double)status_kb("VmHWM") / 1024.0,
+           (double)status_kb("RssAnon") / 1024.0,
+           (double)status_kb("RssFile") / 1024.0, (double)base / 1024.0);
     rtp_rc_destroy(&rc);
     return 0;
 }
