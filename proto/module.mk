@@ -1,5 +1,5 @@
 # proto: the library every stage links (messages, codec, sockets, records).
-proto_SRCS := proto/proto.c proto/net.c proto/record.c proto/util.c
+proto_SRCS := proto/proto.c proto/net.c proto/record.c proto/util.c proto/curve.c
 proto_OBJS := $(call obj-of,$(proto_SRCS))
 PROTO_LIB := $(BUILD)/libproto.a
 ALL_OBJS += $(proto_OBJS)
@@ -9,7 +9,7 @@ $(PROTO_LIB): $(proto_OBJS)
 	$(AR) rcs $@ $^
 
 # Stages link: $(PROTO_LIB) $(PROTO_LIBS)
-PROTO_LIBS := $(PKG_ZMQ) $(LIBM)
+PROTO_LIBS := $(PKG_ZMQ) $(LIBM) -lpthread
 
 test_proto_OBJS := $(call obj-of,tests/proto/test_proto.c)
 ALL_OBJS += $(test_proto_OBJS)

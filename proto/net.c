@@ -3,6 +3,8 @@
  * high-water marks, a maximum message size and heartbeats on every socket. */
 #include "proto/net.h"
 
+#include "proto/curve.h"
+
 #include <errno.h>
 #include <signal.h>
 #include <stdio.h>
@@ -129,6 +131,12 @@ void *rtp_net_socket(void *ctx, int type, const char *endpoint, bool bind,
     }
     if (rc) {
         rtp_diag_set(diag, RTP_EZMQ, "%s: setsockopt: %s", endpoint, zmq_strerror(errno));
+        zmq_close(s);
+        return NULL;
+    }
+    /* tcp:// links are CURVE-encrypted with the session's keys, or refused
+     * (proto/curve.h); ipc:// stays on this host and needs nothing. */
+    if (rtp_curve_apply(ctx, s, endpoint, bind, diag)) {
         zmq_close(s);
         return NULL;
     }
