@@ -92,7 +92,8 @@ void rtp_loader_brick(const struct rtp_loader_state *st,
                   (unsigned)s[2], rtp_volume_bytes_str(nbytes, b1));
         return;
     }
-    if (req->xfer == RTP_XFER_INLINE &&
+    if (req->xfer == RTP_XFER_INLINE && !(hi[0] - lo[0] == dim[0] &&
+                                          hi[1] - lo[1] == dim[1]) &&
         rtp_buf_reserve(pack, (size_t)nbytes) != 0) {
         set_error(reply, RTP_ENOMEM, "BRICK_REQ %u: no memory for %s inline",
                   (unsigned)req->req_id, rtp_volume_bytes_str(nbytes, b1));
@@ -119,6 +120,12 @@ void rtp_loader_brick(const struct rtp_loader_state *st,
         return;
     }
     const uint8_t *src = st->voxels + first;
+    b->nbytes = nbytes;
+    if (s[0] == dim[0] && s[1] == dim[1]) {
+        /* whole slices are contiguous in the volume: no packing */
+        b->voxels = src;
+        return;
+    }
     uint8_t *dst = pack->data;
     size_t row = (size_t)s[0] * vs;
     for (uint32_t z = 0; z < s[2]; z++)
@@ -126,7 +133,6 @@ void rtp_loader_brick(const struct rtp_loader_state *st,
             memcpy(dst, src + z * sz + y * sy, row);
             dst += row;
         }
-    b->nbytes = nbytes;
     b->voxels = pack->data;
 }
 

@@ -320,6 +320,14 @@ static void test_brick(void)
                strcmp(b->shm_name, "/rtpara-test") == 0 &&
                rtp_msg_validate(&m, &d) == 0,
            "shm brick: offset and strides into the whole volume");
+    struct rtp_brick_req slab = {.req_id = 8, .origin = {0, 0, 1},
+                                 .size = {NX, NY, 2}, .ghost = 1,
+                                 .xfer = RTP_XFER_INLINE};
+    rtp_loader_brick(&st, &slab, &pack, &m);
+    tap_ok(m.type == RTP_MSG_BRICK && b->origin[2] == 0 && b->size[2] == 4 &&
+               b->voxels == (const uint8_t *)vox &&
+               b->nbytes == 2u * NX * NY * 4,
+           "inline slab of whole slices points into the volume (no copy)");
     r.origin[1] = NY;
     rtp_loader_brick(&st, &r, &pack, &m);
     tap_ok(m.type == RTP_MSG_ERROR && m.u.error.code == RTP_ERANGE &&
