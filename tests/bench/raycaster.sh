@@ -12,4 +12,8 @@ args=()
 ch2=/usr/share/mricron/templates/ch2.nii.gz
 [ -r "$ch2" ] && args+=(--nifti "$ch2")
 echo "raycaster bench on $(nproc) cores, load: $(cut -d' ' -f1-3 /proc/loadavg)"
+echo "fps: mean wall-clock (draw + glFinish + readback); best: best frame;"
+echo "cpu ms: process CPU time per frame, all llvmpipe threads; fps@2:"
+echo "2000 / cpu ms, the rate if both cores were this renderer's;"
+echo "fetch/px: logical 3D texture fetches per pixel (RTP_COUNT variant)"
 "$bin/rc-bench" "${args[@]}"

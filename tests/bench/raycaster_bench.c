@@ -6,6 +6,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -22,6 +23,16 @@ struct vol {
     void *vox;
     double scale, offset, iso, iso2;
 };
+
+/* CPU time of the whole process (every llvmpipe thread), ms: less
+ * sensitive than wall time to other work on a shared machine. */
+static double cpu_ms(void)
+{
+    struct rusage r;
+    getrusage(RUSAGE_SELF, &r);
+    return (double)r.ru_utime.tv_sec * 1e3 + r.ru_utime.tv_usec / 1e3 +
+           (double)r.ru_stime.tv_sec * 1e3 + r.ru_stime.tv_usec / 1e3;
+}
 
 static struct rtp_rc *make_rc(bool count)
 {
@@ -90,7 +101,7 @@ static void bench_case(struct rtp_rc *rc, struct rtp_rc *rcc,
 {
     struct rtp_frame_req fr;
     struct rtp_rc_out out;
-    double render = 0, readback = 0, fpp = 0;
+    double render = 0, readback = 0, fpp = 0, cpu = 0, best = 1e30;
     int n = 0;
     frame(&fr, v, size, size, 0.0, shade, filter, skip, v->iso);
     if (rtp_rc_render(rc, &fr, NULL, &out)) { /* warm-up, grid upload */
@@ -99,8 +110,11 @@ static void bench_case(struct rtp_rc *rc, struct rtp_rc *rcc,
     }
     for (int i = 0; i < nframes; i++) {
         frame(&fr, v, size, size, 0.05 * i, shade, filter, skip, v->iso);
+        double c0 = cpu_ms();
         if (rtp_rc_render(rc, &fr, NULL, &out))
             break;
+        cpu += cpu_ms() - c0;
+        best = fmin(best, out.ms_render + out.ms_skip + out.ms_readback);
         render += out.ms_render + out.ms_skip;
         readback += out.ms_readback;
         n++;
@@ -114,9 +128,11 @@ static void bench_case(struct rtp_rc *rc, struct rtp_rc *rcc,
         return;
     render /= n;
     readback /= n;
-    printf("| %-10s | %4u^2 | %-22s | %7.1f | %8.2f | %6.2f | %7.1f |\n",
-           v->name, size, label, 1000.0 / (render + readback), render,
-           readback, fpp);
+    cpu /= n;
+    printf("| %-10s | %4u^2 | %-22s | %5.1f | %5.1f | %8.1f | %6.2f | %7.1f | "
+           "%5.1f | %7.1f |\n", v->name, size, label,
+           1000.0 / (render + readback), 1000.0 / best, render, readback,
+           cpu, 2000.0 / cpu, fpp);
     fflush(stdout);
 }
 
@@ -307,10 +323,10 @@ static void run_volume(const struct vol *v, const uint32_t *sizes,
     printf("%s %ux%ux%u (%s): texture upload %.1f ms, min-max grid build "
            "%.1f ms\n", v->name, v->sizes[0], v->sizes[1], v->sizes[2],
            rtp_rc_texture_format(rc), out.ms_upload, out.ms_grid);
-    printf("| volume     | image  | mode                   |     fps | "
-           "render ms | read ms | fetch/px |\n");
-    printf("|------------|--------|------------------------|---------|"
-           "----------|---------|----------|\n");
+    printf("| volume     | image  | mode                   |   fps | best  "
+           "| render ms | read ms |  cpu ms | fps@2 | fetch/px |\n");
+    printf("|------------|--------|------------------------|-------|-------"
+           "|-----------|---------|---------|-------|----------|\n");
     for (int s = 0; s < nsizes; s++) {
         uint32_t z = sizes[s];
         bench_case(rc, rcc, v, z, "phong cubic skip", RTP_SHADE_PHONG,
