@@ -158,11 +158,8 @@ int rtp_loader_run(const struct rtp_loader_desc *desc)
                           desc->serve.window_lo, desc->serve.window_hi);
         goto out;
     }
-    if (desc->session) {
-        snprintf(session, sizeof session, "%s", desc->session);
-    } else {
+    if (!desc->session)
         snprintf(session, sizeof session, "%d", (int)getpid());
-    }
     uint64_t generation = rtp_now_us();
     rc = rtp_shm_create(&shm, desc->session ? desc->session : session,
                         vol.sizes, rtp_served_type(&vol, &desc->serve),
