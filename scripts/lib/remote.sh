@@ -20,6 +20,9 @@
 #   RTP_SSH_OPTS      extra ssh options, split on blanks (e.g. "-F FILE")
 #   RTP_REMOTE_BIN    directory of the rtp-* programs on the hosts
 #                     (default: the same paths as here)
+#   RTP_REMOTE_LOADERS  ssh mode: "all" (default: a loader per host) or
+#                     "first" (only the first host; the others' raycasters
+#                     get inline bricks over tcp)
 #   RTP_VIEWER_ADDR   this host's address as the others reach it (default:
 #                     the source address of the route to the first host /
 #                     node)
@@ -171,9 +174,14 @@ EOF
 }
 
 rtp_remote_start_ssh() {
-    local nh=${#RTP_REMOTE_HOSTS[@]} i r in
+    local nh=${#RTP_REMOTE_HOSTS[@]} i r in nl=${#RTP_REMOTE_HOSTS[@]}
     in=$(realpath "$input")
-    for ((i = 0; i < nh; i++)); do
+    case ${RTP_REMOTE_LOADERS:-all} in
+    all) ;;
+    first) nl=1 ;;
+    *) rtp_remote_die "RTP_REMOTE_LOADERS=$RTP_REMOTE_LOADERS: want all or first" ;;
+    esac
+    for ((i = 0; i < nl; i++)); do
         rtp_remote_ssh_start "loader" "$i" $((1 + i)) "$(rtp_remote_prog "$loader")" \
             -q "$quant" -s "$sizes" --session "$session-h$i" \
             --bind "tcp://${RTP_REMOTE_ADDRS[i]}:${RTP_R_LOADER_PORTS[i]}" \
@@ -183,10 +191,13 @@ rtp_remote_start_ssh() {
         --framereq "$RTP_R_PUB" --bind "$RTP_R_COMP" --frame "$RTP_R_FRAMES" --ctl "$RTP_R_CTL"
     for ((r = 0; r < nrc; r++)); do
         i=$((r % nh))
-        # the loader of its own host: bricks by shared memory
+        # the loader of its own host: bricks by shared memory; a host
+        # without a loader gets inline bricks from host 0's over tcp
+        local l=$i shm=()
+        [ "$i" -ge "$nl" ] && l=0 shm=(--no-shm)
         rtp_remote_ssh_start "raycaster rank $r" "$i" $((2 + nh + r)) \
             "$(rtp_remote_prog "$raycaster")" --rank "$r" \
-            --loader "tcp://${RTP_REMOTE_ADDRS[i]}:${RTP_R_LOADER_PORTS[i]}" \
+            --loader "tcp://${RTP_REMOTE_ADDRS[l]}:${RTP_R_LOADER_PORTS[l]}" "${shm[@]}" \
             --framereq "$RTP_R_PUB" --framelet "$RTP_R_COMP" --ctl "$RTP_R_CTL"
     done
 }

@@ -12,6 +12,7 @@ h_need_cmd slurmctld slurm-wlm munge && h_need_cmd munged munge || exit 1
 h_init e2e-slurm
 BIN=${RTP_BIN:?run through make check}
 uid=$(id -u)
+h_snapshot_bin
 check "launcher with ssh and slurm modes" h_launcher
 vol=$H_DIR/torus.dat
 "$BIN/rtp-phantom" --kind torus --out "$vol" --sizes 64x48x40 --type u8 --quiet

@@ -12,6 +12,7 @@ h_need_cmd sshd openssh-server || exit 1
 h_init e2e-ssh
 BIN=${RTP_BIN:?run through make check}
 uid=$(id -u)
+h_snapshot_bin
 check "launcher with ssh and slurm modes" h_launcher
 vol=$H_DIR/torus.dat
 "$BIN/rtp-phantom" --kind torus --out "$vol" --sizes 64x48x40 --type u8 --quiet
@@ -135,6 +136,11 @@ if h_netns_switch && h_netns_host 1 && a1=$H_NS_ADDR && n1=$H_NS &&
     run ns-object object --launch ssh --hosts "$a1,$a2"
     same local-screen ns-screen "ssh, 2 namespace hosts, 4 tiles = local"
     same local-object ns-object "ssh, 2 namespace hosts, 4 bricks = local"
+    RTP_REMOTE_LOADERS=first run ns-inline object --launch ssh --hosts "$a1,$a2" -v
+    same local-object ns-inline "ssh, loader on host 1 only, host 2 gets inline bricks over tcp: 4 bricks = local"
+    check "host 2's raycasters asked host 1's loader with --no-shm" \
+        bash -c "grep 'starting raycaster rank 1 on $a2' '$H_DIR/ns-inline.log' | grep -q \"'--loader' 'tcp://$a1:[0-9]*' '--no-shm'\""
+    check "and only one loader ran" test "$(grep -c 'starting loader on' "$H_DIR/ns-inline.log")" -eq 1
     check "session dirs removed after the namespace runs" test "$(sessions)" = "$before"
 else
     notok "two namespace hosts with sshd"

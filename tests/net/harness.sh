@@ -339,3 +339,17 @@ h_launcher() {
     echo "# scripts/rtpara has no --launch ssh|slurm yet: testing it patched with tests/net/rtpara-remote.patch"
     H_LAUNCHER=$H_DIR/scripts/rtpara
 }
+
+# h_snapshot_bin: copies the stage programs from $RTP_BIN into $H_DIR/bin and
+# points RTP_BIN (and BIN) there, so that a rebuild during the test (several
+# people share one tree) cannot change the binaries between two runs.
+h_snapshot_bin() {
+    local p
+    mkdir -p "$H_DIR/bin"
+    for p in rtp-loader rtp-raycaster rtp-raycaster-egl rtp-compositor rtp-snap \
+        rtp-viewer rtp-keygen rtp-phantom net-inject imgcmp; do
+        [ -x "$RTP_BIN/$p" ] && cp "$RTP_BIN/$p" "$H_DIR/bin/$p"
+    done
+    export RTP_BIN=$H_DIR/bin
+    BIN=$RTP_BIN
+}
