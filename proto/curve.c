@@ -28,24 +28,24 @@ struct seen {
 };
 
 struct zap {
-    void *ctx;         /* NULL: slot free */
+    void *ctx; /* NULL: slot free */
+    void *rep; /* ZAP socket, owned by the thread once it runs */
+    uint8_t (*allow)[32];
     pthread_t thread;
-    bool running;
+    void *mon[MAX_MON];       /* monitor PAIRs the thread polls */
+    void *pending[MAX_MON];   /* handed over by rtp_curve_apply */
+    char mon_ep[MAX_MON][96]; /* the monitored socket's endpoint */
+    char pending_ep[MAX_MON][96];
+    char dir[PATH_MAX];
+    struct seen seen[MAX_SEEN];
+    int nmon;
+    int npending;
+    int nallow;
+    unsigned mon_serial;
+    atomic_uint refused;
     atomic_int stop;
     atomic_int exited; /* the thread left (context terminated) */
-    void *rep;         /* ZAP socket, owned by the thread once it runs */
-    void *mon[MAX_MON];      /* monitor PAIRs the thread polls */
-    char mon_ep[MAX_MON][96]; /* the monitored socket's endpoint */
-    int nmon;
-    void *pending[MAX_MON];  /* handed over by rtp_curve_apply */
-    char pending_ep[MAX_MON][96];
-    int npending;
-    char dir[PATH_MAX];
-    uint8_t (*allow)[32];
-    int nallow;
-    atomic_uint refused;
-    struct seen seen[MAX_SEEN];
-    unsigned mon_serial;
+    bool running;
 };
 
 static struct zap zaps[MAX_CTX];
@@ -98,8 +98,8 @@ static int check_dir(const char *dir, struct rtp_diag *diag)
         return rtp_diag_set(diag, RTP_EINVAL, "RTP_CURVE_DIR %s: not a directory", dir);
     if (st.st_uid != geteuid())
         return rtp_diag_set(diag, RTP_EAUTH,
-                            "RTP_CURVE_DIR %s: owned by uid %u, not by this user (uid %u)",
-                            dir, (unsigned)st.st_uid, (unsigned)geteuid());
+                            "RTP_CURVE_DIR %s: owned by uid %u, not by this user (uid %u)", dir,
+                            (unsigned)st.st_uid, (unsigned)geteuid());
     if (st.st_mode & 077)
         return rtp_diag_set(diag, RTP_EAUTH,
                             "RTP_CURVE_DIR %s: mode %04o lets group or others in; "
@@ -120,8 +120,8 @@ static bool z85_valid(const char *s, size_t n)
 
 /* Reads one Z85 key from dir/name into z85 (41 bytes) and key (32 bytes).
  * Secret keys must be regular files of this user with no group/other bits. */
-static int read_key(const char *dir, const char *name, bool secret, char z85[41],
-                    uint8_t key[32], struct rtp_diag *diag)
+static int read_key(const char *dir, const char *name, bool secret, char z85[41], uint8_t key[32],
+                    struct rtp_diag *diag)
 {
     char path[PATH_MAX];
     char text[128];
@@ -142,8 +142,8 @@ static int read_key(const char *dir, const char *name, bool secret, char z85[41]
         goto out_close;
     }
     if (secret && st.st_uid != geteuid()) {
-        rc = rtp_diag_set(diag, RTP_EAUTH, "%s: secret key owned by uid %u, not this user",
-                          path, (unsigned)st.st_uid);
+        rc = rtp_diag_set(diag, RTP_EAUTH, "%s: secret key owned by uid %u, not this user", path,
+                          (unsigned)st.st_uid);
         goto out_close;
     }
     if (secret && (st.st_mode & 077)) {
@@ -204,16 +204,14 @@ static int load_allowlist(struct zap *z, const char *dir, struct rtp_diag *diag)
         char *rest = p + n;
         rest += strspn(rest, " \t\r\n");
         if (*rest && *rest != '#') {
-            rc = rtp_diag_set(diag, RTP_EFORMAT, "%s:%u: text after the key: '%.32s'",
-                              path, lineno, rest);
+            rc = rtp_diag_set(diag, RTP_EFORMAT, "%s:%u: text after the key: '%.32s'", path, lineno,
+                              rest);
             goto out_free;
         }
         p[n] = '\0';
-        if (!z85_valid(p, n) || z->nallow >= MAX_ALLOW ||
-            !zmq_z85_decode(z->allow[z->nallow], p)) {
-            rc = rtp_diag_set(diag, RTP_EFORMAT,
-                              "%s:%u: '%.48s' is not a Z85 CURVE public key%s", path,
-                              lineno, p, z->nallow >= MAX_ALLOW ? " (too many keys)" : "");
+        if (!z85_valid(p, n) || z->nallow >= MAX_ALLOW || !zmq_z85_decode(z->allow[z->nallow], p)) {
+            rc = rtp_diag_set(diag, RTP_EFORMAT, "%s:%u: '%.48s' is not a Z85 CURVE public key%s",
+                              path, lineno, p, z->nallow >= MAX_ALLOW ? " (too many keys)" : "");
             goto out_free;
         }
         z->nallow++;
@@ -275,13 +273,13 @@ static int recv_part(void *s, char *buf, size_t cap, size_t *len, bool *more)
 
 static void zap_handle(struct zap *z)
 {
-    char part[8][128];
+    char part[8][128] = {{0}};
     size_t len[8] = {0};
     int nparts = 0;
     bool more = true;
     while (more) {
-        char scratch[128];
-        size_t l;
+        char scratch[128] = {0};
+        size_t l = 0;
         if (recv_part(z->rep, nparts < 8 ? part[nparts] : scratch, 128, &l, &more) != 0)
             return;
         if (nparts < 8)
@@ -463,8 +461,7 @@ static int zap_get(void *ctx, const char *dir, struct zap **out, struct rtp_diag
             free_slot = y;
     }
     if (!free_slot)
-        return rtp_diag_set(diag, RTP_ENOMEM, "CURVE: more than %d ZeroMQ contexts",
-                            MAX_CTX);
+        return rtp_diag_set(diag, RTP_ENOMEM, "CURVE: more than %d ZeroMQ contexts", MAX_CTX);
     struct zap *z = free_slot;
     memset(z, 0, sizeof *z);
     snprintf(z->dir, sizeof z->dir, "%s", dir);
@@ -474,8 +471,8 @@ static int zap_get(void *ctx, const char *dir, struct zap **out, struct rtp_diag
     int linger = 0;
     if (!z->rep || zmq_setsockopt(z->rep, ZMQ_LINGER, &linger, sizeof linger) != 0 ||
         zmq_bind(z->rep, ZAP_EP) != 0) {
-        rc = rtp_diag_set(diag, RTP_EZMQ, "CURVE: cannot bind the ZAP handler on %s: %s",
-                          ZAP_EP, zmq_strerror(errno));
+        rc = rtp_diag_set(diag, RTP_EZMQ, "CURVE: cannot bind the ZAP handler on %s: %s", ZAP_EP,
+                          zmq_strerror(errno));
         goto out_free;
     }
     if (pthread_create(&z->thread, NULL, zap_main, z) != 0) {
@@ -496,8 +493,7 @@ out_free:
 }
 
 /* Watches a server socket's failed handshakes from the ZAP thread. */
-static int watch(void *ctx, struct zap *z, void *sock, const char *endpoint,
-                 struct rtp_diag *diag)
+static int watch(void *ctx, struct zap *z, void *sock, const char *endpoint, struct rtp_diag *diag)
 {
     char ep[96];
     snprintf(ep, sizeof ep, "inproc://rtp-curve-mon.%p.%u", (void *)z, z->mon_serial++);
@@ -532,18 +528,17 @@ static int client_name(const char **out, struct rtp_diag *diag)
     if (!name || !*name)
         name = "0";
     size_t n = strlen(name);
-    if (n > 64 || strspn(name, "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
-                               "0123456789_.-") != n ||
+    if (n > 64 ||
+        strspn(name, "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
+                     "0123456789_.-") != n ||
         name[0] == '.')
         return rtp_diag_set(diag, RTP_EINVAL,
-                            "RTP_CURVE_CLIENT '%.64s': use letters, digits, '_', '.', '-'",
-                            name);
+                            "RTP_CURVE_CLIENT '%.64s': use letters, digits, '_', '.', '-'", name);
     *out = name;
     return 0;
 }
 
-int rtp_curve_apply(void *ctx, void *sock, const char *endpoint, bool bind,
-                    struct rtp_diag *diag)
+int rtp_curve_apply(void *ctx, void *sock, const char *endpoint, bool bind, struct rtp_diag *diag)
 {
     if (!endpoint)
         return rtp_diag_set(diag, RTP_EINVAL, "no endpoint given");
@@ -585,9 +580,9 @@ int rtp_curve_apply(void *ctx, void *sock, const char *endpoint, bool bind,
         struct zap *z = NULL;
         rc = zap_get(ctx, dir, &z, diag);
         if (!rc && strcmp(z->dir, dir) != 0)
-            rc = rtp_diag_set(diag, RTP_EINVAL,
-                              "RTP_CURVE_DIR changed from %s to %s within one process",
-                              z->dir, dir);
+            rc =
+                rtp_diag_set(diag, RTP_EINVAL,
+                             "RTP_CURVE_DIR changed from %s to %s within one process", z->dir, dir);
         if (!rc && (zmq_setsockopt(sock, ZMQ_CURVE_SERVER, &one, sizeof one) != 0 ||
                     zmq_setsockopt(sock, ZMQ_CURVE_SECRETKEY, sec, 32) != 0 ||
                     zmq_setsockopt(sock, ZMQ_ZAP_DOMAIN, "rtpara", 6) != 0))
@@ -671,13 +666,11 @@ static int write_file(const char *dir, const char *name, const char *text, mode_
     return rc;
 }
 
-static int write_pair(const char *dir, const char *stem, char pub_out[41],
-                      struct rtp_diag *diag)
+static int write_pair(const char *dir, const char *stem, char pub_out[41], struct rtp_diag *diag)
 {
     char pub[41], sec[41], name[96], line[48];
     if (zmq_curve_keypair(pub, sec) != 0)
-        return rtp_diag_set(diag, RTP_EUNSUP,
-                            "zmq_curve_keypair: %s (libzmq built without CURVE?)",
+        return rtp_diag_set(diag, RTP_EUNSUP, "zmq_curve_keypair: %s (libzmq built without CURVE?)",
                             zmq_strerror(errno));
     int rc;
     snprintf(name, sizeof name, "%s.key", stem);
@@ -698,8 +691,7 @@ int rtp_curve_keygen(const char *dir, int npeers, bool force, struct rtp_diag *d
     if (!dir || !*dir)
         return rtp_diag_set(diag, RTP_EINVAL, "no key directory given");
     if (npeers < 1 || npeers > MAX_ALLOW)
-        return rtp_diag_set(diag, RTP_ERANGE, "--peers %d: must be 1..%d", npeers,
-                            MAX_ALLOW);
+        return rtp_diag_set(diag, RTP_ERANGE, "--peers %d: must be 1..%d", npeers, MAX_ALLOW);
     if (mkdir(dir, 0700) != 0) {
         if (errno != EEXIST)
             return rtp_diag_set(diag, RTP_EIO, "%s: mkdir: %s", dir, strerror(errno));

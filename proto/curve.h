@@ -30,8 +30,7 @@
  * RTP_INSECURE=1 and the address is loopback (127.0.0.0/8, [::1],
  * localhost). Bad key files: RTP_EFORMAT / RTP_EAUTH / RTP_EIO with diag
  * naming the file and what is wrong. Returns 0 or a negative RTP_E* code. */
-int rtp_curve_apply(void *ctx, void *sock, const char *endpoint, bool bind,
-                    struct rtp_diag *diag);
+int rtp_curve_apply(void *ctx, void *sock, const char *endpoint, bool bind, struct rtp_diag *diag);
 
 /* Stops ctx's ZAP thread (if one runs) and closes its sockets; call before
  * zmq_ctx_term (which would otherwise wait for it). NULL-safe, idempotent. */

@@ -61,7 +61,8 @@ static void *send_main(void *arg)
     zmq_setsockopt(s, ZMQ_LINGER, &linger, sizeof linger);
     sd->rc = rtp_curve_apply(ctx, s, sd->ep, false, &d);
     if (sd->rc || zmq_connect(s, sd->ep) != 0) {
-        fprintf(stderr, "bench-net: sender %s: %s\n", sd->ep, d.msg[0] ? d.msg : zmq_strerror(errno));
+        fprintf(stderr, "bench-net: sender %s: %s\n", sd->ep,
+                d.msg[0] ? d.msg : zmq_strerror(errno));
         sd->rc = sd->rc ? sd->rc : RTP_EZMQ;
         goto out;
     }
@@ -122,8 +123,8 @@ static int run(const char *mode, int nranks, const uint8_t *msg, size_t len, lon
         if (zmq_msg_recv(&zm, s, 0) < 0) {
             /* a connection dropped (heartbeat timeout under backpressure,
              * libzmq 4.3.4) loses what was in flight: count it */
-            fprintf(stderr, "bench-net: %s: received %ld of %ld (%s): %ld lost\n", mode, got,
-                    want, zmq_strerror(errno), want - got);
+            fprintf(stderr, "bench-net: %s: received %ld of %ld (%s): %ld lost\n", mode, got, want,
+                    zmq_strerror(errno), want - got);
             if (got < 2)
                 rc = RTP_ETIMEOUT;
             break;
@@ -151,8 +152,7 @@ static int run(const char *mode, int nranks, const uint8_t *msg, size_t len, lon
     }
     atomic_store(&receiver_done, 1);
     if (drops)
-        fprintf(stderr, "bench-net: %s: %d connection(s) dropped during the run\n", mode,
-                drops);
+        fprintf(stderr, "bench-net: %s: %d connection(s) dropped during the run\n", mode, drops);
     zmq_socket_monitor(s, NULL, 0);
     zmq_close(mon);
     zmq_msg_close(&zm);
@@ -214,8 +214,13 @@ int main(int argc, char **argv)
     float *depth = calloc(px, sizeof(float));
     size_t cap = rtp_msg_encoded_size(&m) + 64;
     uint8_t *buf = malloc(cap);
-    if (!bgr || !depth || !buf)
-        return 1;
+    int status = 0;
+    char dir[] = "/tmp/rtp-bench-net.XXXXXX";
+    char keys[64];
+    if (!bgr || !depth || !buf) {
+        status = 1;
+        goto out_free;
+    }
     for (size_t i = 0; i < px; i++) {
         bgr[3 * i] = (uint8_t)(i * 7);
         bgr[3 * i + 1] = (uint8_t)(i >> 3);
@@ -228,18 +233,20 @@ int main(int argc, char **argv)
     struct rtp_diag d = {{0}};
     if (rtp_msg_encode(&m, buf, cap, &len, &d) != 0) {
         fprintf(stderr, "bench-net: encode: %s\n", d.msg);
-        return 1;
+        status = 1;
+        goto out_free;
     }
-    char dir[] = "/tmp/rtp-bench-net.XXXXXX";
-    if (!mkdtemp(dir))
-        return 1;
-    char keys[64];
+    if (!mkdtemp(dir)) {
+        perror(dir);
+        status = 1;
+        goto out_free;
+    }
     snprintf(keys, sizeof keys, "%s/keys", dir);
     if (rtp_curve_keygen(keys, nranks, false, &d) != 0) {
         fprintf(stderr, "bench-net: %s\n", d.msg);
-        return 1;
+        status = 1;
+        goto out_rm;
     }
-    int status = 0;
     for (int pass = 0; pass < 2; pass++) {
         const char *mode = pass ? "curve" : "plain";
         if (pass) {
@@ -269,10 +276,12 @@ int main(int argc, char **argv)
                count * nranks, lost, gbps, fms);
         fflush(stdout);
     }
+out_rm:;
     char cmd[128];
     snprintf(cmd, sizeof cmd, "rm -rf '%s'", dir);
     if (system(cmd) != 0)
         status = 1;
+out_free:
     free(bgr);
     free(depth);
     free(buf);

@@ -13,7 +13,10 @@
 #include "proto/curve.h"
 #include "proto/net.h"
 
-static uint64_t ms_now(void) { return rtp_now_us() / 1000; }
+static uint64_t ms_now(void)
+{
+    return rtp_now_us() / 1000;
+}
 
 int main(int argc, char **argv)
 {
@@ -34,7 +37,7 @@ int main(int argc, char **argv)
             return 2;
         }
     }
-    if (!ep || (strcmp(kind, "good") && strcmp(kind, "forged"))) {
+    if (!ep || (strcmp(kind, "good") != 0 && strcmp(kind, "forged") != 0)) {
         fprintf(stderr, "net-inject: need --ep and --kind good|forged\n");
         return 2;
     }

@@ -205,11 +205,16 @@ static void test_plain_refused(void *ctx)
         const char *ep;
         bool lo;
     } cases[] = {
-        {"tcp://127.0.0.1:1", true},   {"tcp://127.9.8.7:1", true},
-        {"tcp://localhost:1", true},   {"tcp://[::1]:1", true},
-        {"tcp://128.0.0.1:1", false},  {"tcp://*:1", false},
-        {"tcp://eth0:1", false},       {"tcp://10.0.0.1;127.0.0.1:1", true},
-        {"tcp://127.0.0.1;10.0.0.1:1", false}, {"ipc://127.0.0.1:1", false},
+        {"tcp://127.0.0.1:1", true},
+        {"tcp://127.9.8.7:1", true},
+        {"tcp://localhost:1", true},
+        {"tcp://[::1]:1", true},
+        {"tcp://128.0.0.1:1", false},
+        {"tcp://*:1", false},
+        {"tcp://eth0:1", false},
+        {"tcp://10.0.0.1;127.0.0.1:1", true},
+        {"tcp://127.0.0.1;10.0.0.1:1", false},
+        {"ipc://127.0.0.1:1", false},
     };
     bool all = true;
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++)
@@ -251,8 +256,8 @@ static void test_bad_keys(void *ctx)
 
     write_text(bad, "server.pub", "not a key\n", 0600);
     s = open_sock(ctx, ZMQ_PUSH, "tcp://127.0.0.1:5999", false, &rc, &d);
-    tap_ok(!s && rc == RTP_EFORMAT && strstr(d.msg, "server.pub"),
-           "malformed server.pub named: %s", d.msg);
+    tap_ok(!s && rc == RTP_EFORMAT && strstr(d.msg, "server.pub"), "malformed server.pub named: %s",
+           d.msg);
     write_text(bad, "server.pub", "0000000000000000000000000000000000000000\n", 0600);
     s = open_sock(ctx, ZMQ_PULL, "tcp://127.0.0.1:*", true, &rc, &d);
     tap_ok(!s && rc == RTP_EFORMAT && strstr(d.msg, "does not match"),
@@ -277,8 +282,8 @@ static void test_bad_keys(void *ctx)
            "malformed allowlist line named: %s", d.msg);
     write_text(bad, "allowlist", "# nothing\n", 0600);
     s = open_sock(ctx2, ZMQ_PULL, "tcp://127.0.0.1:*", true, &rc, &d);
-    tap_ok(!s && rc == RTP_EFORMAT && strstr(d.msg, "no client"),
-           "empty allowlist refused: %s", d.msg);
+    tap_ok(!s && rc == RTP_EFORMAT && strstr(d.msg, "no client"), "empty allowlist refused: %s",
+           d.msg);
     rtp_curve_shutdown(ctx2);
     zmq_ctx_term(ctx2);
     unsetenv("RTP_CURVE_CLIENT");
@@ -349,7 +354,8 @@ static void test_exchange(void *ctx)
     tap_ok(strstr(log, "refused peer 127.0.0.1") && wrong_pub[0] && strstr(log, wrong_pub),
            "wrong-key client logged with address and key prefix %s", wrong_pub);
     tap_ok(n2 < 0, "client without a key delivers nothing within 1.2 s");
-    tap_ok(after_plain > after_wrong && (strstr(log, "without a CURVE key") || strstr(log, "no CURVE key")),
+    tap_ok(after_plain > after_wrong &&
+               (strstr(log, "without a CURVE key") || strstr(log, "no CURVE key")),
            "client without a key logged (%u refusals)", after_plain);
 
     /* the listed client still works, and forged bytes from it do nothing */
@@ -358,12 +364,12 @@ static void test_exchange(void *ctx)
         size_t cut;
         int flip;
     } forged[] = {
-        {"bad magic", 0, 0}, {"bad version", 0, 4}, {"truncated", 9, -1},
+        {"bad magic", 0, 0},        {"bad version", 0, 4},  {"truncated", 9, -1},
         {"bad length field", 0, 8}, {"unknown type", 0, 6},
     };
     len = encode_hello(msg, sizeof msg, "listed");
     for (size_t i = 0; i < sizeof forged / sizeof forged[0]; i++) {
-        uint8_t fb[1024];
+        uint8_t fb[1024] = {0};
         memcpy(fb, msg, len);
         size_t flen = forged[i].cut ? forged[i].cut : len;
         if (forged[i].flip >= 0)
@@ -373,8 +379,8 @@ static void test_exchange(void *ctx)
         memset(&d, 0, sizeof d);
         rc = n >= 0 ? rtp_msg_decode(buf, (size_t)n, &m, &d) : 1;
         tap_ok(n == (int)flen && rc < 0 && d.msg[0],
-               "forged message (%s) from a listed key refused by the decoder: %s",
-               forged[i].what, d.msg);
+               "forged message (%s) from a listed key refused by the decoder: %s", forged[i].what,
+               d.msg);
     }
     struct rtp_msg fr;
     memset(&fr, 0, sizeof fr);
@@ -442,8 +448,8 @@ static void test_ctx_reuse(void)
         zmq_ctx_term(cctx);
         use_dir(dir_a, NULL);
         zmq_close(srv);
-        tap_ok(zmq_ctx_term(ctx) == 0,
-               "round %d: zmq_ctx_term without rtp_curve_shutdown returns", round);
+        tap_ok(zmq_ctx_term(ctx) == 0, "round %d: zmq_ctx_term without rtp_curve_shutdown returns",
+               round);
     }
 }
 
@@ -519,8 +525,10 @@ static void test_heartbeat(void *ctx, const char *self)
     tap_ok(up >= 0, "peer process connected over tcp (%.2f s)", up);
     kill(pid, SIGSTOP);
     double gone = wait_event(mon, ZMQ_EVENT_DISCONNECTED, 3);
-    tap_ok(gone >= 0 && gone <= 1.5, "SIGSTOP'ed peer noticed by heartbeats in %.2f s "
-           "(limit 1.5 s)", gone);
+    tap_ok(gone >= 0 && gone <= 1.5,
+           "SIGSTOP'ed peer noticed by heartbeats in %.2f s "
+           "(limit 1.5 s)",
+           gone);
     kill(pid, SIGKILL);
     kill(pid, SIGCONT);
     waitpid(pid, NULL, 0);

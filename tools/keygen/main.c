@@ -25,13 +25,12 @@ static int rtp_keygen_run(const struct rtp_keygen_desc *d)
 
 static void usage(FILE *f)
 {
-    fprintf(f,
-            "usage: rtp-keygen --dir DIR [--peers N] [--force]\n"
-            "  --dir DIR    key directory to create (mode 0700)\n"
-            "  --peers N    client keypairs client-0 .. client-(N-1), all allowlisted "
-            "(default 1)\n"
-            "  --force      replace the keys of an existing directory\n"
-            "Then run every stage with RTP_CURVE_DIR=DIR (and RTP_CURVE_CLIENT=i).\n");
+    fprintf(f, "usage: rtp-keygen --dir DIR [--peers N] [--force]\n"
+               "  --dir DIR    key directory to create (mode 0700)\n"
+               "  --peers N    client keypairs client-0 .. client-(N-1), all allowlisted "
+               "(default 1)\n"
+               "  --force      replace the keys of an existing directory\n"
+               "Then run every stage with RTP_CURVE_DIR=DIR (and RTP_CURVE_CLIENT=i).\n");
 }
 
 int main(int argc, char **argv)
@@ -70,8 +69,8 @@ int main(int argc, char **argv)
         }
     }
     if (!d.dir || optind != argc) {
-        fprintf(stderr, "rtp-keygen: %s\n", !d.dir ? "--dir DIR is required"
-                                                   : "unexpected argument");
+        fprintf(stderr, "rtp-keygen: %s\n",
+                !d.dir ? "--dir DIR is required" : "unexpected argument");
         usage(stderr);
         return 2;
     }
