@@ -2,6 +2,9 @@
 # scripts/rtpara; puts the stages on other hosts over tcp:// with CURVE
 # keys made per session, and cleans up what it started there. docs/CLUSTER.md.
 # shellcheck shell=bash
+# The launcher's variables (nrc, input, ...) are set by scripts/rtpara and
+# RTP_REMOTE_* are read there:
+# shellcheck disable=SC2154,SC2034
 #
 # The launcher calls, in this order:
 #   rtp_remote_init ssh HOST[,HOST...]  |  rtp_remote_init slurm
