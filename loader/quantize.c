@@ -444,10 +444,11 @@ int rtp_volume_serve(const struct rtp_volume *v,
     }
     if (v->type != RTP_VOXEL_F32) {
         int32_t bias = key_bias(v->type);
-        uint32_t nkeys = rtp_voxel_size(v->type) == 2 ? 65536 : 256;
+        bool wide = rtp_voxel_size(v->type) == 2;
         uint32_t e0, e1;
+        /* only keys in [key[0], key[1]] occur: fill just those */
         if (quantize) {
-            for (uint32_t k = 0; k < nkeys; k++) {
+            for (uint32_t k = key[0]; k <= key[1]; k++) {
                 double d = v->slope * (double)((int32_t)k - bias) + v->inter;
                 lut_q8[k] = quant(d, wlo, whi);
             }
@@ -460,8 +461,8 @@ int rtp_volume_serve(const struct rtp_volume *v,
         }
         s->hist_lo = e0 < e1 ? e0 : e1;
         s->hist_hi = e0 < e1 ? e1 : e0;
-        if (!quantize && nkeys == 65536)
-            for (uint32_t k = 0; k < nkeys; k++)
+        if (!quantize && wide)
+            for (uint32_t k = key[0]; k <= key[1]; k++)
                 lut_bin[k] = (uint8_t)ibin(k, (uint32_t)s->hist_lo,
                                            (uint32_t)s->hist_hi);
     } else {
