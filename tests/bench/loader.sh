@@ -11,6 +11,8 @@ BS=${RTP_BENCH_LOADER_BRICK:-256}
 T=$(mktemp -d /tmp/rtp-bench-loader.XXXXXX)
 F=$T/vol512.raw
 pids=()
+# plain tcp on loopback (proto/curve.h refuses tcp without CURVE otherwise)
+export RTP_INSECURE=1
 cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null; wait "$p" 2>/dev/null; done; rm -rf "$T"; }
 trap cleanup EXIT
 now() { date +%s%N; }
