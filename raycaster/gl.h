@@ -36,6 +36,7 @@
     X(PFNGLRENDERBUFFERSTORAGEPROC, RenderbufferStorage)                      \
     X(PFNGLFRAMEBUFFERRENDERBUFFERPROC, FramebufferRenderbuffer)              \
     X(PFNGLDRAWBUFFERSPROC, DrawBuffers)                                      \
+    X(PFNGLCLEARBUFFERUIVPROC, ClearBufferuiv)                                \
     X(PFNGLREADBUFFERPROC, ReadBuffer)                                        \
     X(PFNGLREADPIXELSPROC, ReadPixels)                                        \
     X(PFNGLCREATESHADERPROC, CreateShader)                                    \

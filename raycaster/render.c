@@ -718,6 +718,10 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     gl->Viewport(0, 0, (GLsizei)w, (GLsizei)h);
     gl->BindVertexArray(rc->vao);
     t0 = rtp_now_us();
+    /* "no hit" everywhere: the shader discards rays without a first hit */
+    const GLuint none[4] = {0x7f800000u, 0, 0, 0}; /* +inf depth, black */
+    for (uint32_t l = 0; l < nlayers; l++)
+        gl->ClearBufferuiv(GL_COLOR, (GLint)l, none);
     gl->DrawArrays(GL_TRIANGLES, 0, 3);
     gl->Finish();
     out->ms_render = ms_since(t0);

@@ -108,6 +108,8 @@ void main()
     float t_out = slab_exit(u_rlo, u_rhi, inv);
     float t0 = max(t_in, 0.0);
     int count = 0;
+    if (!(t_out > t0))
+        discard; // misses the region: stays cleared
 
     if (t_out > t0) {
         float dt = u_step / length(g_d * u_isp);
@@ -116,15 +118,14 @@ void main()
 #endif
         float tb_in = slab_entry(u_blo, u_bhi, inv);
         float tb_out = min(slab_exit(u_blo, u_bhi, inv), t_out);
-        int k = max(int(floor((tb_in - t0) / dt)) - 1, 0);
-        bool prev_above = false; // k = 0: virtual predecessor below
+        // start two samples before the owned box: the first one only gives
+        // its successor a predecessor (and is never owned); k = 0 has a
+        // virtual predecessor below the isovalue
+        int k = max(int(floor((tb_in - t0) / dt)) - 2, 0);
+        bool have_prev = k == 0;
+        bool prev_above = false;
         bool prev_known = false; // prev_f is f(t_{k-1})
         float prev_f = 0.0;
-        if (k > 0) {
-            prev_f = field_t(t0 + float(k - 1) * dt);
-            prev_above = prev_f >= u_iso;
-            prev_known = true;
-        }
         bool seen = false;
         for (int l = 0; l < u_nlayers; l++) {
             bool found = false;
@@ -151,7 +152,7 @@ void main()
                         break;
                     bool up = (cell & 3u) == 2u;
                     seen = seen || owned;
-                    if (up && !prev_above && owned) {
+                    if (up && !prev_above && owned && have_prev) {
                         count++;
                         if (count >= u_first) {
                             found = true;
@@ -170,6 +171,7 @@ void main()
                     k = max(int(ceil((te - t0) / dt - 0.01)), k + 1);
                     prev_above = up;
                     prev_known = false;
+                    have_prev = true;
                     t = t0 + float(k) * dt;
                     v = (u_eye + t * g_d) * u_isp;
                     owned = all(greaterThanEqual(v, u_olo)) &&
@@ -183,7 +185,7 @@ void main()
                 seen = seen || owned;
                 float f = field_q(v - u_dlo);
                 bool above = f >= u_iso;
-                if (above && !prev_above && owned) {
+                if (above && !prev_above && owned && have_prev) {
                     count++;
                     if (count >= u_first) {
                         found = true;
@@ -195,6 +197,7 @@ void main()
                 prev_above = above;
                 prev_f = f;
                 prev_known = true;
+                have_prev = true;
                 k++;
 #ifdef RTP_SKIP
                 // Lipschitz jump inside this active block: |df/dx_a| <= D_a
@@ -216,6 +219,11 @@ void main()
                 }
 #endif
             }
+            // llvmpipe runs every instruction a lane of the SIMD group needs;
+            // a discard of every lane skips the rest, so pixels without a
+            // first hit leave now (the targets were cleared to "no hit")
+            if (!found && l == 0)
+                discard;
             if (!found)
                 break;
             // refine (regula falsi, each point evaluated once) and shade
