@@ -12,9 +12,7 @@
 #include "viewer/driver.h"
 
 #define HANDSHAKE_HB_US 100000u /* PUB heartbeat while waiting for peers */
-#define READY_HB_US 500000u     /* and afterwards, for late joiners */
 #define STALE_US 1000000u       /* a peer silent this long is not alive */
-#define FRAME_GRACE_MS 5000u    /* beyond its deadline a frame is lost */
 #define INFLIGHT_MAX 16
 #define LAT_N 15
 
@@ -416,14 +414,18 @@ int rtp_driver_poll(struct rtp_driver *d, int timeout_ms, struct rtp_diag *diag)
     int rc = 0;
     for (;;) {
         uint64_t now = rtp_now_us();
-        if (now >= d->next_hb_us) {
+        /* Only while waiting: after READY the FRAME_REQs prove the link, and
+         * extra messages would fill a busy raycaster's SUB queue, which with
+         * ZMTP heartbeats trips libzmq 4.3.4's _input_stopped assertion
+         * (zeromq/libzmq#3937). */
+        if (d->state != RTP_DRIVER_READY && now >= d->next_hb_us) {
             publish_heartbeat(d);
-            d->next_hb_us = now + (d->state == RTP_DRIVER_READY ? READY_HB_US
-                                                                : HANDSHAKE_HB_US);
+            d->next_hb_us = now + HANDSHAKE_HB_US;
         }
         if (d->nfl) {
             const struct inflight *f = &d->fl[0];
-            uint64_t lim = f->t_us + ((uint64_t)f->deadline_ms + FRAME_GRACE_MS) * 1000u;
+            uint64_t grace = d->desc.frame_grace_ms ? d->desc.frame_grace_ms : 10000;
+            uint64_t lim = f->t_us + ((uint64_t)f->deadline_ms + grace) * 1000u;
             if (now > lim) {
                 char miss[512];
                 rtp_driver_missing(d, miss, sizeof miss);
@@ -442,8 +444,8 @@ int rtp_driver_poll(struct rtp_driver *d, int timeout_ms, struct rtp_diag *diag)
         if (got_frame)
             wait_us = 0;
         int64_t to_hb = (int64_t)(d->next_hb_us - now);
-        if (to_hb < wait_us)
-            wait_us = to_hb;
+        if (d->state != RTP_DRIVER_READY && to_hb < wait_us)
+            wait_us = to_hb > 0 ? to_hb : 0;
         zmq_pollitem_t it[3] = {
             {d->ctl, 0, ZMQ_POLLIN, 0},
             {d->loader, 0, ZMQ_POLLIN, 0},

@@ -19,6 +19,8 @@ struct rtp_driver_desc {
     uint32_t nraycasters;  /* ranks 0..n-1 must say HELLO; 0 means 1 */
     uint32_t max_in_flight; /* FRAME_REQs without a FRAME yet; 0 means 2 */
     uint32_t max_msg_mb;    /* largest FRAME accepted; 0 means 256 MiB */
+    uint32_t frame_grace_ms; /* a frame not back this long after its
+                                deadline is lost (compositor gone); 0: 10 s */
     int verbose;
 };
 
@@ -63,7 +65,8 @@ void rtp_driver_destroy(struct rtp_driver **d);
  * with timeout 0 to drain and show the newest), 0 when not, or a negative
  * code: a
  * stage sent ERROR, or the frame in flight longest waited more than its
- * deadline plus the frame timeout (diag names who is missing). */
+ * deadline plus frame_grace_ms (diag names who is missing; that frame is
+ * forgotten, so a GUI may go on). */
 int rtp_driver_poll(struct rtp_driver *d, int timeout_ms, struct rtp_diag *diag);
 
 /* Polls until READY or timeout_ms; RTP_ETIMEOUT with diag naming every

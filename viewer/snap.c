@@ -230,7 +230,10 @@ int rtp_snap_run(const struct rtp_snap_desc *desc, struct rtp_diag *diag)
         rc = rtp_diag_set(diag, RTP_ENOMEM, "no memory for %u frames of %ux%u", n, w, h);
         goto out_free;
     }
-    s.drv = rtp_driver_create(&desc->drv, diag);
+    struct rtp_driver_desc dd = desc->drv;
+    if (!dd.frame_grace_ms)
+        dd.frame_grace_ms = (uint32_t)timeout;
+    s.drv = rtp_driver_create(&dd, diag);
     if (!s.drv) {
         rc = RTP_EZMQ;
         goto out_free;

@@ -113,7 +113,7 @@ for n in 1 2; do
             w=$(awk '/^VmRSS:/ {print $2}' /proc/$p/status 2>/dev/null)
             s=$((s + ${v:-0})); srss=$((srss + ${w:-0}))
             c=$(tr '\0' ' ' </proc/$p/cmdline 2>/dev/null | awk '{n = $1; sub(".*/", "", n); print n}')
-            [ "${v:-0}" -gt "${per[$c]:-0}" ] && per[$c]=$v
+            [ -n "$c" ] && [ "${v:-0}" -gt "${per[$c]:-0}" ] && per[$c]=$v
         done
         [ $s -gt $peak ] && peak=$s
         [ $srss -gt $peak_rss ] && peak_rss=$srss
