@@ -322,6 +322,6 @@ int main(void)
     rtp_net_close(&ctl);
     zmq_ctx_term(zctx);
     rtp_buf_free(&buf);
-    unlink(file);
+    tu_cleanup();
     return tap_done();
 }

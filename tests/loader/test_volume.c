@@ -513,5 +513,6 @@ int main(void)
     test_detect();
     test_ch2();
     rtp_volume_free(&vol);
+    tu_cleanup();
     return tap_done();
 }

@@ -1,4 +1,5 @@
 /* tests/loader/util: helpers shared by the loader's tests (see util.h). */
+#include <dirent.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -16,6 +17,26 @@ const char *tu_path(const char *name)
     snprintf(b, 512, "%s/loader-%d-%s", t && *t ? t : "/tmp", (int)getpid(),
              name);
     return b;
+}
+
+void tu_cleanup(void)
+{
+    const char *t = getenv("RTP_TMP");
+    const char *dir = t && *t ? t : "/tmp";
+    char prefix[64];
+    int n = snprintf(prefix, sizeof prefix, "loader-%d-", (int)getpid());
+    DIR *d = opendir(dir);
+    if (!d)
+        return;
+    struct dirent *e;
+    while ((e = readdir(d)) != NULL) {
+        if (strncmp(e->d_name, prefix, (size_t)n) != 0)
+            continue;
+        char path[1024];
+        snprintf(path, sizeof path, "%s/%s", dir, e->d_name);
+        unlink(path);
+    }
+    closedir(d);
 }
 
 int tu_write(const char *path, const void *data, size_t len)

@@ -11,6 +11,8 @@
 
 /* "$RTP_TMP/loader-<pid>-name" (or /tmp when RTP_TMP is unset). */
 const char *tu_path(const char *name);
+/* Removes every file tu_path made for this process (call at the end). */
+void tu_cleanup(void);
 /* Writes len bytes to path; returns 0 or -1. */
 int tu_write(const char *path, const void *data, size_t len);
 /* Reads the whole file into a malloc'ed buffer; NULL on failure. */
