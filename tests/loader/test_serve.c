@@ -317,6 +317,30 @@ int main(void)
     tap_ok(!shm_exists(shm), "clean up: segment unlinked");
     child = -1;
 
+    /* a file that fails to load: exit 1 and an ERROR on ctl naming it */
+    const char *bad = tu_path("short.raw");
+    tu_write_seed(bad, SX, SY, 1, 16, vox);
+    uint8_t hdr[7] = {SX, 0, SY, 0, SZ, 0, 16};
+    FILE *bf = fopen(bad, "r+b");
+    if (bf) {
+        fwrite(hdr, 1, sizeof hdr, bf);
+        fclose(bf);
+    }
+    const char *argv3[] = {bin, "--bind", ep, "--ctl", ctlep, "--session",
+                           session, bad, NULL};
+    child = spawn(argv3, tu_path("bad.err"));
+    rc = wait_for(child, 10000);
+    struct rtp_msg m;
+    bool got = false;
+    for (int i = 0; i < 20 && !got; i++)
+        got = rtp_net_recv(ctl, &zm, &m, 100, &d) == 0 &&
+              m.type == RTP_MSG_ERROR && m.u.error.role == RTP_ROLE_LOADER &&
+              strstr(m.u.error.text, "short.raw") &&
+              strstr(m.u.error.text, "truncated");
+    tap_ok(rc == 1 && got && !shm_exists(shm),
+           "truncated file: exit 1, ERROR on ctl naming it, no segment");
+    child = -1;
+
     zmq_msg_close(&zm);
     rtp_net_close(&req);
     rtp_net_close(&ctl);
