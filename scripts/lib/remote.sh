@@ -173,6 +173,12 @@ while kill -0 $p 2>/dev/null; do
     sleep 0.2
 done
 wait $p
+st=$?
+# the last stage of this host out removes the session dir (the launcher
+# does it too, unless it was killed)
+rm -f "$d/$name.pid"
+ls "$d"/*.pid >/dev/null 2>&1 || rm -rf "$d"
+exit $st
 EOF
 }
 
@@ -339,6 +345,9 @@ trap stop TERM INT HUP
 wait \$s
 st=\$?
 kill -0 \$s 2>/dev/null && { wait \$s; st=\$?; }
+# an allocation of our own ends with the step, even if the launcher was killed
+[ -n $(rtp_remote_q "$RTP_R_OWNJOB") ] && scancel $(rtp_remote_q "$RTP_R_OWNJOB") 2>/dev/null
+rm -rf $(rtp_remote_q "$RTP_REMOTE_SHARED")
 exit \$st
 EOF
     rtp_remote_say "srun step of $((n + 1 + nrc)) tasks (--multi-prog): $n loader(s), 1 compositor, $nrc raycasters"

@@ -65,10 +65,30 @@ check "inside salloc the default launch is slurm (exit $st)" \
 same local-screen alloc "slurm inside an allocation = local"
 check "and no job is left" h_wait 10 bash -c '[ -z "$(squeue -h)" ]'
 
+# --- the launcher SIGKILLed mid-run: the step, the allocation and the folder go
+"$H_LAUNCHER" --launch slurm -p debug -r 4 -t screen -s 64x48x40 -i "$vol" \
+    -w 128x128 -a --no-files --frames 100000 -v --timeout-ms 30000 >"$H_DIR/kill.log" 2>&1 &
+lp=$!
+H_PIDS+=("$lp")
+h_wait 60 grep -q '^frame 3 ' "$H_DIR/kill.log"
+check "SIGKILL: pipeline running before the signal" grep -q '^frame 3 ' "$H_DIR/kill.log"
+kill -KILL $lp
+wait $lp 2>/dev/null
+check "SIGKILL: the job is gone within 15 s" h_wait 15 bash -c '[ -z "$(squeue -h)" ]'
+check "SIGKILL: the session folder is removed" \
+    h_wait 10 bash -c "[ -z \"\$(ls -A '$RTP_SHARED_DIR')\" ]"
+check "SIGKILL: no stage left" h_wait 10 bash -c "! pgrep -f -- '[s]lurm-run-$lp-' >/dev/null"
+check "SIGKILL: no segment left" h_wait 10 bash -c "[ \$(ls /dev/shm | grep -c '^rtpara-$uid-run-$lp-n') -eq 0 ]"
+
 pids=("${H_PIDS[@]}")
 dir=$H_DIR
 h_teardown
 check "daemons stopped" h_gone "${pids[@]}"
-left=$(h_leftovers "$dir")
+# (a SIGKILLed launcher's watchdog lingers for its grace period)
+for _ in $(seq 50); do
+    left=$(h_leftovers "$dir")
+    [ -z "$left" ] && break
+    sleep 0.2
+done
 check "nothing left from this test${left:+: $left}" test -z "$left"
 exit $((h_failed > 0))

@@ -120,12 +120,30 @@ check "intruder without a key refused and logged" \
 check "forged framelets from a listed key dropped by the decoder with a reason" \
     grep -q "rtp-compositor: bad message .* dropped: .*length" "$H_DIR/ssh-intr.log"
 
+# --- the launcher SIGKILLed mid-run: the hosts clean up by themselves ------
+"$H_LAUNCHER" --launch ssh --hosts localhost,127.0.0.1 -r 4 -t screen -s 64x48x40 \
+    -i "$vol" -w 128x128 -a --no-files --frames 100000 -v --timeout-ms 30000 >"$H_DIR/kill.log" 2>&1 &
+lp=$!
+H_PIDS+=("$lp")
+h_wait 60 grep -q '^frame 3 ' "$H_DIR/kill.log"
+check "SIGKILL: pipeline running before the signal" grep -q '^frame 3 ' "$H_DIR/kill.log"
+kill -KILL $lp
+wait $lp 2>/dev/null
+check "SIGKILL: the hosts' stages stop within 10 s" \
+    h_wait 10 bash -c "! pgrep -f -- '[/]tmp/rtpara-$uid/ssh-' >/dev/null"
+check "SIGKILL: the hosts' session dirs are removed" h_wait 10 bash -c "[ \"\$(ls -d /tmp/rtpara-$uid/ssh-* 2>/dev/null | sort)\" = '$before' ]"
+check "SIGKILL: no segment left" h_wait 10 bash -c "[ \$(ls /dev/shm | grep -c '^rtpara-$uid-run-$lp-h') -eq 0 ]"
+
 # a host that cannot be reached: a clear error, nothing started
-out=$(timeout 60 "$H_LAUNCHER" --launch ssh --hosts localhost,nosuchhost.invalid -r 2 \
+out=$(timeout 60 "$H_LAUNCHER" --launch ssh --hosts localhost,nosuchhost.invalid -r 2 --run-dir "$H_DIR/run-bad" \
     -i "$vol" -s 64x48x40 -w 64x64 -a --no-files 2>&1); st=$?
 check "unresolvable host refused naming it (exit $st): $(echo "$out" | tail -1)" \
     bash -c "[ $st -ne 0 ] && grep -q 'nosuchhost.invalid' <<<\"\$1\"" _ "$out"
 check "and leaves no session dir" test "$(sessions)" = "$before"
+check "and its run dir is removed" test ! -e "$H_DIR/run-bad"
+out=$(timeout 60 "$H_LAUNCHER" --launch ssh -r 2 -i "$vol" -s 64x48x40 -a --no-files 2>&1); st=$?
+check "--launch ssh without --hosts refused: $out" \
+    bash -c "[ $st -ne 0 ] && grep -q 'needs --hosts' <<<\"\$1\"" _ "$out"
 
 # --- two network namespaces as separate hosts --------------------------------
 if h_netns_switch && h_netns_host 1 && a1=$H_NS_ADDR && n1=$H_NS &&
@@ -149,6 +167,11 @@ pids=("${H_PIDS[@]}")
 dir=$H_DIR
 h_teardown
 check "daemons stopped" h_gone "${pids[@]}"
-left=$(h_leftovers "$dir")
+# (a SIGKILLed launcher's watchdog lingers for its grace period)
+for _ in $(seq 50); do
+    left=$(h_leftovers "$dir")
+    [ -z "$left" ] && break
+    sleep 0.2
+done
 check "nothing left from this test${left:+: $left}" test -z "$left"
 exit $((h_failed > 0))

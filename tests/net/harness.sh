@@ -79,6 +79,12 @@ h_children() {
 # namespaces and links, removes $H_DIR (kept when RTP_KEEP is set).
 h_teardown() {
     local i pid ns c l
+    # jobs of the test cluster first, while its daemons still run
+    if [ -n "${H_SLURM_CONF:-}" ] && [ -n "${H_PID_slurmctld:-}" ] &&
+        kill -0 "$H_PID_slurmctld" 2>/dev/null; then
+        SLURM_CONF=$H_SLURM_CONF scancel -u "$(id -un)" 2>/dev/null
+        h_wait 10 bash -c "[ -z \"\$(SLURM_CONF='$H_SLURM_CONF' squeue -h 2>/dev/null)\" ]"
+    fi
     for ((i = ${#H_PIDS[@]} - 1; i >= 0; i--)); do
         pid=${H_PIDS[i]}
         # daemons started through `ip netns exec` or a wrapper: stop the
@@ -219,7 +225,10 @@ EOF
     export SLURM_CONF=$H_SLURM_CONF
     h_bg slurmctld /usr/sbin/slurmctld -D -i -f "$H_SLURM_CONF"
     h_wait 20 scontrol ping || return 1
-    h_bg slurmd /usr/sbin/slurmd -D -f "$H_SLURM_CONF" -N localhost
+    # slurmd double-forks a slurmstepd per step: keep those (and the tasks)
+    # our descendants, so that teardown stops and reaps every one
+    h_bg slurmd python3 "${BASH_SOURCE[0]%/*}/reaper.py" \
+        /usr/sbin/slurmd -D -f "$H_SLURM_CONF" -N localhost
     h_wait 30 bash -c "sinfo -h -n localhost -o %T | grep -Eq '^(idle|mixed|allocated)'"
 }
 
