@@ -13,21 +13,31 @@
 
 #include "loader/loader.h"
 
-/* Takes Teem's accumulated error text (one line) into diag. */
+/* Takes Teem's innermost reason into diag: biff lists one message per
+ * line, "[nrrd] function: text", outermost first. */
 static int teem_err(struct rtp_diag *diag, int code, const char *path,
                     const char *what)
 {
     char *err = biffGetDone(NRRD);
-    char *s = err ? err : (char *)"";
-    /* biff lists the innermost reason last; keep the text on one line */
-    for (char *p = s; *p; p++)
-        if (*p == '\n' || *p == '\t')
-            *p = ' ';
-    size_t n = strlen(s);
-    while (n && s[n - 1] == ' ')
-        s[--n] = 0;
-    const char *tail = n > 160 ? s + n - 160 : s;
-    rtp_diag_set(diag, code, "%s: %s: %s", path, what, tail);
+    const char *reason = "no reason given";
+    if (err) {
+        size_t n = strlen(err);
+        while (n && (err[n - 1] == '\n' || err[n - 1] == ' '))
+            err[--n] = 0;
+        char *line = strrchr(err, '\n');
+        line = line ? line + 1 : err;
+        char *p = strstr(line, "] ");
+        if (p)
+            line = p + 2;
+        p = strstr(line, ": ");
+        if (p && p[2])
+            line = p + 2;
+        for (p = line; *p; p++)
+            if (*p == '\t')
+                *p = ' ';
+        reason = line;
+    }
+    rtp_diag_set(diag, code, "%s: %s: %s", path, what, reason);
     free(err);
     return code;
 }
