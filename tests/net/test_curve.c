@@ -560,7 +560,8 @@ int main(int argc, char **argv)
     test_ctx_reuse();
     release_stderr();
     test_exchange(ctx);
-    test_heartbeat(ctx, "/proc/self/exe");
+    /* argv[0], not /proc/self/exe, which is valgrind's under memcheck */
+    test_heartbeat(ctx, strchr(argv[0], '/') ? argv[0] : "/proc/self/exe");
     rtp_curve_shutdown(ctx);
     rtp_curve_shutdown(ctx);
     tap_ok(zmq_ctx_term(ctx) == 0, "context terminates after rtp_curve_shutdown");
