@@ -256,7 +256,8 @@ rtp_remote_init_slurm() {
         [ -n "${RTP_SLURM_PARTITION:-}" ] && opts+=(-p "$RTP_SLURM_PARTITION")
         rtp_remote_say "salloc ${opts[*]}"
         local out
-        out=$(salloc "${opts[@]}" 2>&1) ||
+        # salloc's own lines ("Pending job allocation ...") go to the user
+        out=$(set -o pipefail; salloc "${opts[@]}" 2>&1 | tee /dev/stderr) ||
             rtp_remote_die "salloc ${opts[*]} failed: $(echo "$out" | tail -1)"
         RTP_R_JOBID=$(echo "$out" | sed -n 's/.*Granted job allocation \([0-9]*\).*/\1/p' | head -1)
         [ -n "$RTP_R_JOBID" ] || rtp_remote_die "salloc: no job id in '$out'"
