@@ -35,7 +35,7 @@ rm -rf "$out"
 echo "demo: no display: rendering an orbit of $frames frames ($size) of $what with $nrc raycasters"
 log=$(mktemp)
 "$root/scripts/rtpara" -r "$nrc" -i "$data" -w "$size" --viewer rtp-snap \
-    -a --out "$out" --frames "$frames" 2>&1 | tee "$log"
+    -a --out "$out" --frames "$frames" --deadline-ms 30000 2>&1 | tee "$log"
 st=${PIPESTATUS[0]}
 if [ "$st" -ne 0 ]; then
     rm -f "$log"

@@ -762,6 +762,13 @@ uint32_t rtp_driver_deadline_ms(const struct rtp_driver *d)
     memcpy(v, d->lat, d->nlat * sizeof v[0]);
     qsort(v, d->nlat, sizeof v[0], cmp_float);
     float med = v[d->nlat / 2];
-    uint32_t ms = (uint32_t)(med * 1.5f * d->backoff) + 20;
+    /* The cost changes along an orbit: follow the last few frames too. */
+    float recent = 0;
+    for (uint32_t i = 1; i <= 3 && i <= d->nlat; i++) {
+        float x = d->lat[(d->lat_pos + LAT_N - i) % LAT_N];
+        recent = x > recent ? x : recent;
+    }
+    float base = med > recent ? med : recent;
+    uint32_t ms = (uint32_t)(base * 1.5f * d->backoff) + 20;
     return ms < 50 ? 50 : ms;
 }

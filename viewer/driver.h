@@ -137,8 +137,8 @@ const struct rtp_frame *rtp_driver_frame(const struct rtp_driver *d,
 uint32_t rtp_driver_in_flight(const struct rtp_driver *d);
 
 /* The deadline the next FRAME_REQ gets when the view leaves it 0: 1.5 times
- * the median latency (submit -> FRAME) of the last 15 complete frames plus
- * 20 ms, at least 50 ms; 10000 ms until two frames have come back (the first
+ * the larger of the median latency (submit -> FRAME) of the last 15 complete
+ * frames and the slowest of the last 3, plus 20 ms, at least 50 ms; 10000 ms until two frames have come back (the first
  * frames upload bricks and compile shaders). While frames come back
  * degraded for want of a rank that still sends heartbeats (slow, not gone)
  * it grows by 1.5x per frame, at most 8x, back to 1x on a complete frame.

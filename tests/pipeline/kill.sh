@@ -101,7 +101,8 @@ if [ -x "$BIN/rtp-raycaster" ] && [ -x "$BIN/rtp-loader" ] && [ -x "$BIN/rtp-pha
         "$BIN/rtp-raycaster" --rank "$1" --loader "$2" --framereq "$3" --framelet "$4" \
             --ctl "$5" 2>>"$T/rc.log" &
     }
-    kill_case real 256x256 # about 50-100 ms a frame on 2 cores
+    kill_case real 384x384 # about 100 ms a frame on 2 cores: the jitter of a
+    # loaded machine matters less than at a few ms
     segs=$(ls /dev/shm | grep -c "^rtpara-$(id -u)-kill$$\$")
     [ "$segs" -eq 0 ]; check $? "real: the loader's segment is gone"
 fi
