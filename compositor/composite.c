@@ -29,9 +29,7 @@ static void *grow(void *p, size_t bytes, bool *fail)
 static int slot_reserve(struct rtp_comp_slot *s, const struct rtp_frame_req *req)
 {
     size_t px = (size_t)req->width * req->height;
-    size_t list = req->decomp == RTP_DECOMP_OBJECT && req->nth > 1
-                      ? px * req->nth
-                      : 0;
+    size_t list = req->decomp == RTP_DECOMP_OBJECT && req->nth > 1 ? px * req->nth : 0;
     bool fail = false;
     if (px > s->cap_px) {
         s->bgr = grow(s->bgr, px * 3, &fail);
@@ -168,8 +166,8 @@ static int emit_slot(struct rtp_comp *c, struct rtp_comp_slot *s, uint64_t now_u
     return rc;
 }
 
-int rtp_comp_add_req(struct rtp_comp *c, const struct rtp_frame_req *req,
-                     uint64_t now_us, struct rtp_diag *diag)
+int rtp_comp_add_req(struct rtp_comp *c, const struct rtp_frame_req *req, uint64_t now_us,
+                     struct rtp_diag *diag)
 {
     if (c->sent_any && req->frame_id <= c->last_sent_id)
         return 0;
@@ -188,8 +186,7 @@ int rtp_comp_add_req(struct rtp_comp *c, const struct rtp_frame_req *req,
     int rc = slot_reserve(s, req);
     if (rc)
         return rtp_diag_set(diag, rc, "frame %llu: no memory for %ux%u pixels",
-                            (unsigned long long)req->frame_id, req->width,
-                            req->height);
+                            (unsigned long long)req->frame_id, req->width, req->height);
     s->req = *req;
     s->used = true;
     s->nreceived = 0;
@@ -208,8 +205,7 @@ int rtp_comp_add_req(struct rtp_comp *c, const struct rtp_frame_req *req,
     return 0;
 }
 
-static void place_tile(struct rtp_comp_slot *s, const struct rtp_framelet *fl,
-                       uint32_t layer)
+static void place_tile(struct rtp_comp_slot *s, const struct rtp_framelet *fl, uint32_t layer)
 {
     size_t W = s->req.width;
     size_t lpx = (size_t)fl->w * fl->h;
@@ -290,8 +286,8 @@ static void merge_lists(struct rtp_comp_slot *s, const struct rtp_framelet *fl)
     }
 }
 
-int rtp_comp_add_framelet(struct rtp_comp *c, const struct rtp_framelet *fl,
-                          uint64_t now_us, struct rtp_diag *diag)
+int rtp_comp_add_framelet(struct rtp_comp *c, const struct rtp_framelet *fl, uint64_t now_us,
+                          struct rtp_diag *diag)
 {
     if (c->sent_any && fl->frame_id <= c->last_sent_id) {
         c->n_late++;
@@ -316,38 +312,34 @@ int rtp_comp_add_framelet(struct rtp_comp *c, const struct rtp_framelet *fl,
                           "table (%u entries)",
                           (unsigned long long)fl->frame_id, fl->rank, req->nassign);
     } else if (s->got[ai]) {
-        rc = rtp_diag_set(diag, RTP_EEXIST,
-                          "framelet of frame %llu: rank %u sent it twice",
+        rc = rtp_diag_set(diag, RTP_EEXIST, "framelet of frame %llu: rank %u sent it twice",
                           (unsigned long long)fl->frame_id, fl->rank);
     } else if (fl->width != req->width || fl->height != req->height) {
         rc = rtp_diag_set(diag, RTP_ERANGE,
                           "framelet of frame %llu from rank %u: image %ux%u, the "
                           "FRAME_REQ asked for %ux%u",
-                          (unsigned long long)fl->frame_id, fl->rank, fl->width,
-                          fl->height, req->width, req->height);
+                          (unsigned long long)fl->frame_id, fl->rank, fl->width, fl->height,
+                          req->width, req->height);
     } else if (fl->decomp != req->decomp) {
         rc = rtp_diag_set(diag, RTP_ERANGE,
                           "framelet of frame %llu from rank %u: decomp %u, the "
                           "FRAME_REQ asked for %u",
-                          (unsigned long long)fl->frame_id, fl->rank, fl->decomp,
-                          req->decomp);
-    } else if (fl->nlayers < 1 || fl->w == 0 || fl->h == 0 ||
-               fl->x > req->width || fl->w > req->width - fl->x ||
-               fl->y > req->height || fl->h > req->height - fl->y) {
+                          (unsigned long long)fl->frame_id, fl->rank, fl->decomp, req->decomp);
+    } else if (fl->nlayers < 1 || fl->w == 0 || fl->h == 0 || fl->x > req->width ||
+               fl->w > req->width - fl->x || fl->y > req->height || fl->h > req->height - fl->y) {
         rc = rtp_diag_set(diag, RTP_ERANGE,
                           "framelet of frame %llu from rank %u: rectangle %u,%u "
                           "%ux%u (layers %u) outside the %ux%u image",
-                          (unsigned long long)fl->frame_id, fl->rank, fl->x, fl->y,
-                          fl->w, fl->h, fl->nlayers, req->width, req->height);
+                          (unsigned long long)fl->frame_id, fl->rank, fl->x, fl->y, fl->w, fl->h,
+                          fl->nlayers, req->width, req->height);
     } else if (req->decomp == RTP_DECOMP_SCREEN &&
                (fl->x != req->assign[ai].box[0] || fl->y != req->assign[ai].box[1] ||
                 fl->w != req->assign[ai].box[2] || fl->h != req->assign[ai].box[3])) {
         rc = rtp_diag_set(diag, RTP_ERANGE,
                           "framelet of frame %llu from rank %u: tile %u,%u %ux%u, "
                           "assigned %u,%u %ux%u",
-                          (unsigned long long)fl->frame_id, fl->rank, fl->x, fl->y,
-                          fl->w, fl->h, req->assign[ai].box[0],
-                          req->assign[ai].box[1], req->assign[ai].box[2],
+                          (unsigned long long)fl->frame_id, fl->rank, fl->x, fl->y, fl->w, fl->h,
+                          req->assign[ai].box[0], req->assign[ai].box[1], req->assign[ai].box[2],
                           req->assign[ai].box[3]);
     }
     if (rc) {
@@ -387,8 +379,7 @@ int rtp_comp_add_framelet(struct rtp_comp *c, const struct rtp_framelet *fl,
 
 static bool expired(const struct rtp_comp_slot *s, uint64_t now_us)
 {
-    return s->clock_started &&
-           now_us >= s->t_start_us + (uint64_t)s->req.deadline_ms * 1000u;
+    return s->clock_started && now_us >= s->t_start_us + (uint64_t)s->req.deadline_ms * 1000u;
 }
 
 int rtp_comp_tick(struct rtp_comp *c, uint64_t now_us)

@@ -23,8 +23,7 @@ struct rtp_compositor_desc {
 
 /* Runs until SIGINT/SIGTERM. Returns 0 or a negative RTP_E* code with diag
  * naming the endpoint and the reason. */
-int rtp_compositor_run(const struct rtp_compositor_desc *desc,
-                       struct rtp_diag *diag);
+int rtp_compositor_run(const struct rtp_compositor_desc *desc, struct rtp_diag *diag);
 
 /* ---- the merge core ---------------------------------------------------- */
 
@@ -82,16 +81,16 @@ void rtp_comp_fini(struct rtp_comp *c);
 /* Registers the FRAME_REQ of a new frame (older or repeated ids are
  * ignored). Buffers grow here when the image grows, never per frame.
  * Returns 0, RTP_ENOMEM, or the emit callback's result. */
-int rtp_comp_add_req(struct rtp_comp *c, const struct rtp_frame_req *req,
-                     uint64_t now_us, struct rtp_diag *diag);
+int rtp_comp_add_req(struct rtp_comp *c, const struct rtp_frame_req *req, uint64_t now_us,
+                     struct rtp_diag *diag);
 
 /* Merges one framelet. Returns RTP_COMP_ACCEPTED, RTP_COMP_LATE,
  * RTP_COMP_UNKNOWN, or a negative code when the framelet contradicts its
  * FRAME_REQ (diag names the rank, the field and the value). A frame that
  * becomes complete is emitted, after any older frame still waiting (those go
  * out degraded: a newer complete frame supersedes them). */
-int rtp_comp_add_framelet(struct rtp_comp *c, const struct rtp_framelet *fl,
-                          uint64_t now_us, struct rtp_diag *diag);
+int rtp_comp_add_framelet(struct rtp_comp *c, const struct rtp_framelet *fl, uint64_t now_us,
+                          struct rtp_diag *diag);
 
 /* Emits the oldest frame, degraded, when its deadline has passed (and so on
  * for the next). Returns 0 or the emit callback's result. */

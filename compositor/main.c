@@ -38,24 +38,37 @@ int main(int argc, char **argv)
     int c;
     while ((c = getopt_long(argc, argv, "vh", opts, NULL)) != -1) {
         switch (c) {
-        case 'r': desc.framereq_ep = optarg; break;
-        case 'b': desc.bind_ep = optarg; break;
-        case 'f': desc.frame_ep = optarg; break;
-        case 'c': desc.ctl_ep = optarg; break;
+        case 'r':
+            desc.framereq_ep = optarg;
+            break;
+        case 'b':
+            desc.bind_ep = optarg;
+            break;
+        case 'f':
+            desc.frame_ep = optarg;
+            break;
+        case 'c':
+            desc.ctl_ep = optarg;
+            break;
         case 'm': {
             char *end;
             unsigned long v = strtoul(optarg, &end, 10);
             if (*end || v == 0 || v > 4096) {
-                fprintf(stderr, "rtp-compositor: --max-msg-mb %s: want 1..4096\n",
-                        optarg);
+                fprintf(stderr, "rtp-compositor: --max-msg-mb %s: want 1..4096\n", optarg);
                 return 2;
             }
             desc.max_msg_mb = (uint32_t)v;
             break;
         }
-        case 'v': desc.verbose = 1; break;
-        case 'h': usage(stdout); return 0;
-        default: usage(stderr); return 2;
+        case 'v':
+            desc.verbose = 1;
+            break;
+        case 'h':
+            usage(stdout);
+            return 0;
+        default:
+            usage(stderr);
+            return 2;
         }
     }
     if (optind < argc) {

@@ -41,9 +41,8 @@ static int emit_frame(void *user, const struct rtp_frame *f)
     }
     if (r->desc->verbose) {
         fprintf(stderr, "rtp-compositor: frame %llu%s composite %.2f ms total %.2f ms",
-                (unsigned long long)f->frame_id,
-                f->flags & RTP_FRAME_DEGRADED ? " DEGRADED" : "", f->composite_ms,
-                f->total_ms);
+                (unsigned long long)f->frame_id, f->flags & RTP_FRAME_DEGRADED ? " DEGRADED" : "",
+                f->composite_ms, f->total_ms);
         for (uint32_t i = 0; i < f->nmissing; i++)
             fprintf(stderr, "%s%u", i ? "," : " missing ", f->missing[i]);
         fputc('\n', stderr);
@@ -82,8 +81,8 @@ static int on_sub(struct run *r, int timeout_ms, struct rtp_diag *diag)
         goto out;
     }
     if (rc) {
-        fprintf(stderr, "rtp-compositor: bad message from %s dropped: %s\n",
-                r->desc->framereq_ep, d.msg[0] ? d.msg : rtp_strerror(rc));
+        fprintf(stderr, "rtp-compositor: bad message from %s dropped: %s\n", r->desc->framereq_ep,
+                d.msg[0] ? d.msg : rtp_strerror(rc));
         rc = 0;
         goto out;
     }
@@ -113,8 +112,7 @@ static int on_pull(struct run *r, struct rtp_diag *diag)
         goto out;
     }
     if (rc || m.type != RTP_MSG_FRAMELET) {
-        fprintf(stderr, "rtp-compositor: bad message on %s dropped: %s\n",
-                r->desc->bind_ep,
+        fprintf(stderr, "rtp-compositor: bad message on %s dropped: %s\n", r->desc->bind_ep,
                 rc ? (d.msg[0] ? d.msg : rtp_strerror(rc)) : "not a FRAMELET");
         rc = 0;
         goto out;
@@ -130,8 +128,9 @@ static int on_pull(struct run *r, struct rtp_diag *diag)
         rc = rtp_comp_add_framelet(&r->comp, &m.u.framelet, rtp_now_us(), &d);
     }
     if (rc == RTP_COMP_UNKNOWN) {
-        fprintf(stderr, "rtp-compositor: framelet of frame %llu from rank %u "
-                        "dropped: no FRAME_REQ for it\n",
+        fprintf(stderr,
+                "rtp-compositor: framelet of frame %llu from rank %u "
+                "dropped: no FRAME_REQ for it\n",
                 (unsigned long long)m.u.framelet.frame_id, m.u.framelet.rank);
     } else if (rc == RTP_ENOMEM) {
         rtp_diag_set(diag, rc, "%s", d.msg);
@@ -139,8 +138,9 @@ static int on_pull(struct run *r, struct rtp_diag *diag)
     } else if (rc < 0) {
         fprintf(stderr, "rtp-compositor: %s: dropped\n", d.msg);
     } else if (rc == RTP_COMP_LATE && r->desc->verbose) {
-        fprintf(stderr, "rtp-compositor: late framelet of frame %llu from rank %u "
-                        "dropped\n",
+        fprintf(stderr,
+                "rtp-compositor: late framelet of frame %llu from rank %u "
+                "dropped\n",
                 (unsigned long long)m.u.framelet.frame_id, m.u.framelet.rank);
     }
     rc = 0;
@@ -156,8 +156,7 @@ int rtp_compositor_run(const struct rtp_compositor_desc *desc, struct rtp_diag *
     r.desc = desc;
     int rc = 0;
     if (!desc->framereq_ep || !desc->bind_ep || !desc->frame_ep || !desc->ctl_ep)
-        return rtp_diag_set(diag, RTP_EINVAL,
-                            "--framereq, --bind, --frame and --ctl are required");
+        return rtp_diag_set(diag, RTP_EINVAL, "--framereq, --bind, --frame and --ctl are required");
     void *ctx = zmq_ctx_new();
     if (!ctx)
         return rtp_diag_set(diag, RTP_EZMQ, "zmq_ctx_new: %s", zmq_strerror(errno));
@@ -222,10 +221,10 @@ out_comp:
     if (r.ctl)
         send_ctl(&r, RTP_MSG_BYE, rc ? "error" : "stopped");
     if (desc->verbose)
-        fprintf(stderr, "rtp-compositor: %llu frames, %llu degraded, %llu late and "
-                        "%llu bad framelets dropped\n",
-                (unsigned long long)r.comp.n_frames,
-                (unsigned long long)r.comp.n_degraded,
+        fprintf(stderr,
+                "rtp-compositor: %llu frames, %llu degraded, %llu late and "
+                "%llu bad framelets dropped\n",
+                (unsigned long long)r.comp.n_frames, (unsigned long long)r.comp.n_degraded,
                 (unsigned long long)r.comp.n_late, (unsigned long long)r.comp.n_bad);
     rtp_comp_fini(&r.comp);
 out_close:

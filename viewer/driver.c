@@ -48,7 +48,7 @@ struct rtp_driver {
     uint64_t last_frame_id;
     float lat[LAT_N];
     uint32_t nlat, lat_pos;
-    float backoff; /* deadline factor while live ranks miss deadlines */
+    float backoff;      /* deadline factor while live ranks miss deadlines */
     struct rtp_msg msg; /* scratch for FRAME_REQ encoding (large) */
 };
 
@@ -68,12 +68,10 @@ static void close_bound(void **sock, const char *ep)
         unlink(ep + 6);
 }
 
-struct rtp_driver *rtp_driver_create(const struct rtp_driver_desc *desc,
-                                     struct rtp_diag *diag)
+struct rtp_driver *rtp_driver_create(const struct rtp_driver_desc *desc, struct rtp_diag *diag)
 {
     if (!desc->pub_ep || !desc->frames_ep || !desc->ctl_ep || !desc->loader_ep) {
-        rtp_diag_set(diag, RTP_EINVAL,
-                     "the driver needs --pub, --frame-ep, --ctl and --loader");
+        rtp_diag_set(diag, RTP_EINVAL, "the driver needs --pub, --frame-ep, --ctl and --loader");
         return NULL;
     }
     struct rtp_driver *d = calloc(1, sizeof *d);
@@ -89,8 +87,8 @@ struct rtp_driver *rtp_driver_create(const struct rtp_driver_desc *desc,
     if (d->desc.max_in_flight > INFLIGHT_MAX)
         d->desc.max_in_flight = INFLIGHT_MAX;
     if (d->desc.nraycasters > RTP_ASSIGN_MAX) {
-        rtp_diag_set(diag, RTP_ERANGE, "raycasters %u: at most %u",
-                     d->desc.nraycasters, RTP_ASSIGN_MAX);
+        rtp_diag_set(diag, RTP_ERANGE, "raycasters %u: at most %u", d->desc.nraycasters,
+                     RTP_ASSIGN_MAX);
         goto out_free;
     }
     zmq_msg_init(&d->cur);
@@ -159,7 +157,10 @@ void rtp_driver_destroy(struct rtp_driver **dp)
     *dp = NULL;
 }
 
-enum rtp_driver_state rtp_driver_state(const struct rtp_driver *d) { return d->state; }
+enum rtp_driver_state rtp_driver_state(const struct rtp_driver *d)
+{
+    return d->state;
+}
 
 const struct rtp_volume_info *rtp_driver_volume(const struct rtp_driver *d)
 {
@@ -169,16 +170,18 @@ const struct rtp_volume_info *rtp_driver_volume(const struct rtp_driver *d)
 static struct peer *peer_of(struct rtp_driver *d, int role, uint32_t rank)
 {
     switch (role) {
-    case RTP_ROLE_LOADER: return &d->p_loader;
-    case RTP_ROLE_COMPOSITOR: return &d->p_comp;
+    case RTP_ROLE_LOADER:
+        return &d->p_loader;
+    case RTP_ROLE_COMPOSITOR:
+        return &d->p_comp;
     case RTP_ROLE_RAYCASTER:
         return rank < d->desc.nraycasters ? &d->p_rc[rank] : NULL;
-    default: return NULL;
+    default:
+        return NULL;
     }
 }
 
-bool rtp_driver_peer_alive(const struct rtp_driver *d, enum rtp_role role,
-                           uint32_t rank)
+bool rtp_driver_peer_alive(const struct rtp_driver *d, enum rtp_role role, uint32_t rank)
 {
     struct peer *p = peer_of((struct rtp_driver *)d, role, rank);
     if (!p || !p->hello || p->bye)
@@ -197,8 +200,9 @@ static void update_state(struct rtp_driver *d)
             return;
     d->state = RTP_DRIVER_READY;
     if (d->desc.verbose)
-        fprintf(stderr, "driver: all %u raycasters, the compositor and the loader "
-                        "are ready\n",
+        fprintf(stderr,
+                "driver: all %u raycasters, the compositor and the loader "
+                "are ready\n",
                 d->desc.nraycasters);
 }
 
@@ -226,10 +230,11 @@ static int on_ctl(struct rtp_driver *d, struct rtp_diag *diag)
     case RTP_MSG_BYE:
         p = peer_of(d, m.u.hello.role, m.u.hello.rank);
         if (!p) {
-            fprintf(stderr, "driver: %s from %s rank %u (pid %u) ignored: not "
-                            "expected (%u raycasters)\n",
-                    rtp_msg_type_name(m.type), role_name(m.u.hello.role),
-                    m.u.hello.rank, m.u.hello.pid, d->desc.nraycasters);
+            fprintf(stderr,
+                    "driver: %s from %s rank %u (pid %u) ignored: not "
+                    "expected (%u raycasters)\n",
+                    rtp_msg_type_name(m.type), role_name(m.u.hello.role), m.u.hello.rank,
+                    m.u.hello.pid, d->desc.nraycasters);
             break;
         }
         p->last_us = now;
@@ -241,9 +246,8 @@ static int on_ctl(struct rtp_driver *d, struct rtp_diag *diag)
             p->bye = true;
         }
         if (d->desc.verbose)
-            fprintf(stderr, "driver: %s from %s rank %u pid %u %s\n",
-                    rtp_msg_type_name(m.type), role_name(m.u.hello.role),
-                    m.u.hello.rank, m.u.hello.pid, m.u.hello.text);
+            fprintf(stderr, "driver: %s from %s rank %u pid %u %s\n", rtp_msg_type_name(m.type),
+                    role_name(m.u.hello.role), m.u.hello.rank, m.u.hello.pid, m.u.hello.text);
         break;
     case RTP_MSG_HEARTBEAT:
         p = peer_of(d, m.u.heartbeat.role, m.u.heartbeat.rank);
@@ -251,13 +255,11 @@ static int on_ctl(struct rtp_driver *d, struct rtp_diag *diag)
             p->last_us = now;
         break;
     case RTP_MSG_ERROR:
-        rc = rtp_diag_set(diag, RTP_EPEER, "%s rank %u reported %s: %s",
-                          role_name(m.u.error.role), m.u.error.rank,
-                          rtp_strerror(m.u.error.code), m.u.error.text);
+        rc = rtp_diag_set(diag, RTP_EPEER, "%s rank %u reported %s: %s", role_name(m.u.error.role),
+                          m.u.error.rank, rtp_strerror(m.u.error.code), m.u.error.text);
         goto out;
     default:
-        fprintf(stderr, "driver: %s on %s ignored\n", rtp_msg_type_name(m.type),
-                d->desc.ctl_ep);
+        fprintf(stderr, "driver: %s on %s ignored\n", rtp_msg_type_name(m.type), d->desc.ctl_ep);
         break;
     }
     update_state(d);
@@ -279,18 +281,18 @@ static int on_loader(struct rtp_driver *d, struct rtp_diag *diag)
         goto out;
     }
     if (rc) {
-        rc = rtp_diag_set(diag, rc, "loader at %s: bad VOLUME_INFO: %s",
-                          d->desc.loader_ep, dd.msg[0] ? dd.msg : rtp_strerror(rc));
+        rc = rtp_diag_set(diag, rc, "loader at %s: bad VOLUME_INFO: %s", d->desc.loader_ep,
+                          dd.msg[0] ? dd.msg : rtp_strerror(rc));
         goto out;
     }
     if (m.type == RTP_MSG_ERROR) {
-        rc = rtp_diag_set(diag, RTP_EPEER, "loader at %s: %s", d->desc.loader_ep,
-                          m.u.error.text);
+        rc = rtp_diag_set(diag, RTP_EPEER, "loader at %s: %s", d->desc.loader_ep, m.u.error.text);
         goto out;
     }
     if (m.type != RTP_MSG_VOLUME_INFO) {
-        rc = rtp_diag_set(diag, RTP_ETYPE, "loader at %s answered %s, want "
-                                           "VOLUME_INFO",
+        rc = rtp_diag_set(diag, RTP_ETYPE,
+                          "loader at %s answered %s, want "
+                          "VOLUME_INFO",
                           d->desc.loader_ep, rtp_msg_type_name(m.type));
         goto out;
     }
@@ -379,16 +381,16 @@ void rtp_driver_missing(const struct rtp_driver *d, char *buf, size_t cap)
 {
     size_t n = 0;
     buf[0] = 0;
-#define ADD(...)                                                                \
-    do {                                                                        \
-        if (n < cap) {                                                          \
-            int w = snprintf(buf + n, cap - n, "%s", n ? ", " : "");            \
-            n += w > 0 ? (size_t)w : 0;                                         \
-        }                                                                       \
-        if (n < cap) {                                                          \
-            int w = snprintf(buf + n, cap - n, __VA_ARGS__);                    \
-            n += w > 0 ? (size_t)w : 0;                                         \
-        }                                                                       \
+#define ADD(...)                                                                                   \
+    do {                                                                                           \
+        if (n < cap) {                                                                             \
+            int w = snprintf(buf + n, cap - n, "%s", n ? ", " : "");                               \
+            n += w > 0 ? (size_t)w : 0;                                                            \
+        }                                                                                          \
+        if (n < cap) {                                                                             \
+            int w = snprintf(buf + n, cap - n, __VA_ARGS__);                                       \
+            n += w > 0 ? (size_t)w : 0;                                                            \
+        }                                                                                          \
     } while (0)
     if (!d->vi_ok)
         ADD("loader (no VOLUME_INFO from %s)", d->desc.loader_ep);
@@ -431,10 +433,8 @@ int rtp_driver_poll(struct rtp_driver *d, int timeout_ms, struct rtp_diag *diag)
                 rtp_driver_missing(d, miss, sizeof miss);
                 rc = rtp_diag_set(diag, RTP_ETIMEOUT,
                                   "no FRAME for frame %llu after %u ms on %s%s%s",
-                                  (unsigned long long)f->id,
-                                  (unsigned)((now - f->t_us) / 1000u),
-                                  d->desc.frames_ep, miss[0] ? "; missing: " : "",
-                                  miss);
+                                  (unsigned long long)f->id, (unsigned)((now - f->t_us) / 1000u),
+                                  d->desc.frames_ep, miss[0] ? "; missing: " : "", miss);
                 memmove(d->fl, d->fl + 1, (d->nfl - 1) * sizeof d->fl[0]);
                 d->nfl--;
                 return rc;
@@ -481,14 +481,15 @@ int rtp_driver_wait_ready(struct rtp_driver *d, int timeout_ms, struct rtp_diag 
     uint64_t end = rtp_now_us() + (uint64_t)timeout_ms * 1000u;
     while (d->state != RTP_DRIVER_READY) {
         if (rtp_net_stop)
-            return rtp_diag_set(diag, RTP_EINTR, "interrupted while waiting for "
-                                                 "the stages");
+            return rtp_diag_set(diag, RTP_EINTR,
+                                "interrupted while waiting for "
+                                "the stages");
         uint64_t now = rtp_now_us();
         if (now >= end) {
             char miss[1024];
             rtp_driver_missing(d, miss, sizeof miss);
-            return rtp_diag_set(diag, RTP_ETIMEOUT,
-                                "stages not ready after %d ms: %s", timeout_ms, miss);
+            return rtp_diag_set(diag, RTP_ETIMEOUT, "stages not ready after %d ms: %s", timeout_ms,
+                                miss);
         }
         int left = (int)((end - now) / 1000u);
         int rc = rtp_driver_poll(d, left < 50 ? left : 50, diag);
@@ -535,8 +536,8 @@ static float default_iso(const struct rtp_volume_info *vi)
     return (float)(vi->offset + vi->scale * served);
 }
 
-static void region_of(const struct rtp_driver *d, const struct rtp_view *v,
-                      uint32_t o[3], uint32_t s[3])
+static void region_of(const struct rtp_driver *d, const struct rtp_view *v, uint32_t o[3],
+                      uint32_t s[3])
 {
     bool given = v->region_size[0] || v->region_size[1] || v->region_size[2];
     for (int i = 0; i < 3; i++) {
@@ -585,9 +586,8 @@ void rtp_driver_default_view(const struct rtp_driver *d, struct rtp_view *v)
 }
 
 /* Bricks by recursive bisection along the longest axis (world length). */
-static int bisect(const float sp[3], const uint32_t o[3], const uint32_t s[3],
-                  uint32_t n, uint32_t *rank, struct rtp_assign *out, uint32_t *nout,
-                  struct rtp_diag *diag)
+static int bisect(const float sp[3], const uint32_t o[3], const uint32_t s[3], uint32_t n,
+                  uint32_t *rank, struct rtp_assign *out, uint32_t *nout, struct rtp_diag *diag)
 {
     if (n == 1) {
         struct rtp_assign *a = &out[(*nout)++];
@@ -610,9 +610,8 @@ static int bisect(const float sp[3], const uint32_t o[3], const uint32_t s[3],
     uint32_t nl = n / 2;
     uint32_t cut = (uint32_t)llround((double)s[ax] * nl / n);
     if (cut < 1 || cut >= s[ax])
-        return rtp_diag_set(diag, RTP_EINVAL,
-                            "region %ux%ux%u is too small for %u bricks", s[0], s[1],
-                            s[2], n);
+        return rtp_diag_set(diag, RTP_EINVAL, "region %ux%ux%u is too small for %u bricks", s[0],
+                            s[1], s[2], n);
     uint32_t o2[3] = {o[0], o[1], o[2]}, s1[3] = {s[0], s[1], s[2]};
     uint32_t s2[3] = {s[0], s[1], s[2]};
     s1[ax] = cut;
@@ -625,14 +624,13 @@ static int bisect(const float sp[3], const uint32_t o[3], const uint32_t s[3],
 }
 
 int rtp_driver_bricks(uint32_t n, const uint32_t origin[3], const uint32_t size[3],
-                      const float spacing[3], struct rtp_assign *out,
-                      struct rtp_diag *diag)
+                      const float spacing[3], struct rtp_assign *out, struct rtp_diag *diag)
 {
     if (n < 1 || n > RTP_ASSIGN_MAX)
         return rtp_diag_set(diag, RTP_ERANGE, "%u bricks: want 1..%u", n, RTP_ASSIGN_MAX);
     if ((uint64_t)size[0] * size[1] * size[2] < n)
-        return rtp_diag_set(diag, RTP_EINVAL, "region %ux%ux%u is too small for %u bricks",
-                            size[0], size[1], size[2], n);
+        return rtp_diag_set(diag, RTP_EINVAL, "region %ux%ux%u is too small for %u bricks", size[0],
+                            size[1], size[2], n);
     uint32_t rank = 0, nout = 0;
     memset(out, 0, n * sizeof *out);
     return bisect(spacing, origin, size, n, &rank, out, &nout, diag);
@@ -669,9 +667,8 @@ int rtp_driver_tiles(uint32_t n, uint32_t width, uint32_t height, struct rtp_ass
     return 0;
 }
 
-int rtp_driver_build_req(const struct rtp_driver *d, const struct rtp_view *v,
-                         uint64_t frame_id, struct rtp_frame_req *req,
-                         struct rtp_diag *diag)
+int rtp_driver_build_req(const struct rtp_driver *d, const struct rtp_view *v, uint64_t frame_id,
+                         struct rtp_frame_req *req, struct rtp_diag *diag)
 {
     memset(req, 0, sizeof *req - sizeof req->assign);
     req->frame_id = frame_id;
@@ -696,8 +693,8 @@ int rtp_driver_build_req(const struct rtp_driver *d, const struct rtp_view *v,
     req->nassign = 0;
     int rc = req->decomp == RTP_DECOMP_SCREEN
                  ? rtp_driver_tiles(n, req->width, req->height, req->assign, diag)
-                 : rtp_driver_bricks(n, req->region_origin, req->region_size,
-                                     d->vi.spacing, req->assign, diag);
+                 : rtp_driver_bricks(n, req->region_origin, req->region_size, d->vi.spacing,
+                                     req->assign, diag);
     if (rc)
         return rc;
     req->nassign = n;
@@ -712,8 +709,8 @@ bool rtp_driver_can_submit(const struct rtp_driver *d)
     return d->state == RTP_DRIVER_READY && d->nfl < d->desc.max_in_flight;
 }
 
-int rtp_driver_submit(struct rtp_driver *d, const struct rtp_view *v,
-                      uint64_t *frame_id, struct rtp_diag *diag)
+int rtp_driver_submit(struct rtp_driver *d, const struct rtp_view *v, uint64_t *frame_id,
+                      struct rtp_diag *diag)
 {
     if (d->state != RTP_DRIVER_READY)
         return rtp_diag_set(diag, RTP_EPEER, "stages not ready yet");
@@ -746,7 +743,10 @@ const struct rtp_frame *rtp_driver_frame(const struct rtp_driver *d, float *late
     return &d->frame;
 }
 
-uint32_t rtp_driver_in_flight(const struct rtp_driver *d) { return d->nfl; }
+uint32_t rtp_driver_in_flight(const struct rtp_driver *d)
+{
+    return d->nfl;
+}
 
 static int cmp_float(const void *a, const void *b)
 {

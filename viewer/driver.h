@@ -12,13 +12,13 @@
 
 /* Zero value: defaults (endpoints are required). */
 struct rtp_driver_desc {
-    const char *pub_ep;    /* PUB bind: FRAME_REQ, HEARTBEAT */
-    const char *frames_ep; /* PULL bind: FRAME from the compositor */
-    const char *ctl_ep;    /* PULL bind: HELLO/HEARTBEAT/BYE/ERROR */
-    const char *loader_ep; /* REQ connect: VOLUME_INFO */
-    uint32_t nraycasters;  /* ranks 0..n-1 must say HELLO; 0 means 1 */
-    uint32_t max_in_flight; /* FRAME_REQs without a FRAME yet; 0 means 2 */
-    uint32_t max_msg_mb;    /* largest FRAME accepted; 0 means 256 MiB */
+    const char *pub_ep;      /* PUB bind: FRAME_REQ, HEARTBEAT */
+    const char *frames_ep;   /* PULL bind: FRAME from the compositor */
+    const char *ctl_ep;      /* PULL bind: HELLO/HEARTBEAT/BYE/ERROR */
+    const char *loader_ep;   /* REQ connect: VOLUME_INFO */
+    uint32_t nraycasters;    /* ranks 0..n-1 must say HELLO; 0 means 1 */
+    uint32_t max_in_flight;  /* FRAME_REQs without a FRAME yet; 0 means 2 */
+    uint32_t max_msg_mb;     /* largest FRAME accepted; 0 means 256 MiB */
     uint32_t frame_grace_ms; /* a frame not back this long after its
                                 deadline is lost (compositor gone); 0: 10 s */
     int verbose;
@@ -27,14 +27,14 @@ struct rtp_driver_desc {
 /* What the user sees; rtp_driver_submit turns it into a FRAME_REQ. */
 struct rtp_view {
     float eye[3], center[3], up[3];
-    float fov_deg;           /* 0: 45 */
-    uint32_t width, height;  /* 0: 512 */
-    float iso;               /* data units */
-    uint32_t nth;            /* 0: 1 */
-    enum rtp_shade shade;    /* UNKNOWN: phong */
-    enum rtp_filter filter;  /* UNKNOWN: cubic */
-    enum rtp_decomp decomp;  /* UNKNOWN: screen */
-    float step;              /* voxels; 0: 0.5 */
+    float fov_deg;          /* 0: 45 */
+    uint32_t width, height; /* 0: 512 */
+    float iso;              /* data units */
+    uint32_t nth;           /* 0: 1 */
+    enum rtp_shade shade;   /* UNKNOWN: phong */
+    enum rtp_filter filter; /* UNKNOWN: cubic */
+    enum rtp_decomp decomp; /* UNKNOWN: screen */
+    float step;             /* voxels; 0: 0.5 */
     uint32_t region_origin[3];
     uint32_t region_size[3]; /* all 0: origin 0, VOLUME_INFO.expected */
     uint32_t deadline_ms;    /* 0: adaptive (see rtp_driver_deadline_ms) */
@@ -53,8 +53,7 @@ struct rtp_driver;
 
 /* Binds the viewer's sockets, connects to the loader and asks for
  * VOLUME_INFO. NULL with diag naming the endpoint on failure. */
-struct rtp_driver *rtp_driver_create(const struct rtp_driver_desc *desc,
-                                     struct rtp_diag *diag);
+struct rtp_driver *rtp_driver_create(const struct rtp_driver_desc *desc, struct rtp_diag *diag);
 /* Sends nothing further, closes everything; NULL-safe, sets *d = NULL. */
 void rtp_driver_destroy(struct rtp_driver **d);
 
@@ -71,8 +70,7 @@ int rtp_driver_poll(struct rtp_driver *d, int timeout_ms, struct rtp_diag *diag)
 
 /* Polls until READY or timeout_ms; RTP_ETIMEOUT with diag naming every
  * missing stage ("raycaster rank 1 (no HELLO)", "loader (no VOLUME_INFO)"). */
-int rtp_driver_wait_ready(struct rtp_driver *d, int timeout_ms,
-                          struct rtp_diag *diag);
+int rtp_driver_wait_ready(struct rtp_driver *d, int timeout_ms, struct rtp_diag *diag);
 
 enum rtp_driver_state rtp_driver_state(const struct rtp_driver *d);
 
@@ -100,9 +98,8 @@ void rtp_driver_frame_view(const struct rtp_driver *d, struct rtp_view *v);
 /* Builds the FRAME_REQ for v (assignment: near-square tile grid or bricks
  * by recursive bisection of the region along its longest axis) into *req.
  * Returns 0 or RTP_EINVAL (diag: the field and value). */
-int rtp_driver_build_req(const struct rtp_driver *d, const struct rtp_view *v,
-                         uint64_t frame_id, struct rtp_frame_req *req,
-                         struct rtp_diag *diag);
+int rtp_driver_build_req(const struct rtp_driver *d, const struct rtp_view *v, uint64_t frame_id,
+                         struct rtp_frame_req *req, struct rtp_diag *diag);
 
 /* The assignment tables, pure: n tiles of a width x height image (a
  * near-square grid: round(sqrt(n)) rows, the first n % rows rows one tile
@@ -111,11 +108,10 @@ int rtp_driver_build_req(const struct rtp_driver *d, const struct rtp_view *v,
  * (spacing), n/2 : n - n/2 at the proportional voxel plane. out has room for
  * n entries. Returns 0, or RTP_EINVAL/RTP_ERANGE when the image or region
  * is too small or n is out of 1..RTP_ASSIGN_MAX. */
-int rtp_driver_tiles(uint32_t n, uint32_t width, uint32_t height,
-                     struct rtp_assign *out, struct rtp_diag *diag);
+int rtp_driver_tiles(uint32_t n, uint32_t width, uint32_t height, struct rtp_assign *out,
+                     struct rtp_diag *diag);
 int rtp_driver_bricks(uint32_t n, const uint32_t origin[3], const uint32_t size[3],
-                      const float spacing[3], struct rtp_assign *out,
-                      struct rtp_diag *diag);
+                      const float spacing[3], struct rtp_assign *out, struct rtp_diag *diag);
 
 /* True when a FRAME_REQ may go out now: READY and fewer than max_in_flight
  * frames outstanding. */
@@ -123,32 +119,30 @@ bool rtp_driver_can_submit(const struct rtp_driver *d);
 
 /* Publishes a FRAME_REQ for v. Returns 0 with *frame_id set, RTP_ETIMEOUT
  * when the in-flight window is full (try again after a poll), or an error. */
-int rtp_driver_submit(struct rtp_driver *d, const struct rtp_view *v,
-                      uint64_t *frame_id, struct rtp_diag *diag);
+int rtp_driver_submit(struct rtp_driver *d, const struct rtp_view *v, uint64_t *frame_id,
+                      struct rtp_diag *diag);
 
 /* The newest frame received (never an older one after a newer). Pointers
  * stay valid until the next rtp_driver_poll that returns 1, or destroy.
  * NULL before the first frame. *latency_ms (may be NULL) gets submit ->
  * receive of that frame. */
-const struct rtp_frame *rtp_driver_frame(const struct rtp_driver *d,
-                                         float *latency_ms);
+const struct rtp_frame *rtp_driver_frame(const struct rtp_driver *d, float *latency_ms);
 
 /* Frames submitted and not yet answered. */
 uint32_t rtp_driver_in_flight(const struct rtp_driver *d);
 
 /* The deadline the next FRAME_REQ gets when the view leaves it 0: 1.5 times
  * the larger of the median latency (submit -> FRAME) of the last 15 complete
- * frames and the slowest of the last 3, plus 20 ms, at least 50 ms; 10000 ms until two frames have come back (the first
- * frames upload bricks and compile shaders). While frames come back
- * degraded for want of a rank that still sends heartbeats (slow, not gone)
- * it grows by 1.5x per frame, at most 8x, back to 1x on a complete frame.
- * The compositor counts it from the FRAME_REQ's arrival. */
+ * frames and the slowest of the last 3, plus 20 ms, at least 50 ms; 10000 ms until two frames have
+ * come back (the first frames upload bricks and compile shaders). While frames come back degraded
+ * for want of a rank that still sends heartbeats (slow, not gone) it grows by 1.5x per frame, at
+ * most 8x, back to 1x on a complete frame. The compositor counts it from the FRAME_REQ's arrival.
+ */
 uint32_t rtp_driver_deadline_ms(const struct rtp_driver *d);
 
 /* Liveness: true when rank's last HELLO/HEARTBEAT is under 1 s old and it has
  * not said BYE. role RTP_ROLE_RAYCASTER takes a rank, others use 0. */
-bool rtp_driver_peer_alive(const struct rtp_driver *d, enum rtp_role role,
-                           uint32_t rank);
+bool rtp_driver_peer_alive(const struct rtp_driver *d, enum rtp_role role, uint32_t rank);
 
 /* Writes a comma list of missing or stale peers into buf ("" when none). */
 void rtp_driver_missing(const struct rtp_driver *d, char *buf, size_t cap);

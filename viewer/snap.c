@@ -19,8 +19,7 @@ struct row {
 };
 
 /* Rotates p about the axis through c along unit k by angle a (Rodrigues). */
-static void orbit(const float eye[3], const float c[3], const float up[3],
-                  double a, float out[3])
+static void orbit(const float eye[3], const float c[3], const float up[3], double a, float out[3])
 {
     double k[3] = {up[0], up[1], up[2]};
     double kl = sqrt(k[0] * k[0] + k[1] * k[1] + k[2] * k[2]);
@@ -60,8 +59,8 @@ struct snap {
     uint8_t *rgb;
     float *depth, *curv3;
     struct row *rows;
-    float *render;   /* frames x nranks, NAN: missing */
-    char *missing;   /* frames x 64 chars */
+    float *render; /* frames x nranks, NAN: missing */
+    char *missing; /* frames x 64 chars */
     size_t px_cap;
 };
 
@@ -136,8 +135,8 @@ static int write_stats(struct snap *s, uint32_t n, struct rtp_diag *diag)
     return rc;
 }
 
-static void record(struct snap *s, uint32_t idx, const struct rtp_frame *f,
-                   float latency, float interval)
+static void record(struct snap *s, uint32_t idx, const struct rtp_frame *f, float latency,
+                   float interval)
 {
     struct row *w = &s->rows[idx];
     w->done = true;
@@ -187,8 +186,8 @@ static int mkdir_p(const char *path)
 }
 
 /* Submits orbit frames while the in-flight window has room. */
-static int submit_more(struct snap *s, struct rtp_view *v, const float eye0[3],
-                       uint32_t n, uint32_t *submitted, struct rtp_diag *diag)
+static int submit_more(struct snap *s, struct rtp_view *v, const float eye0[3], uint32_t n,
+                       uint32_t *submitted, struct rtp_diag *diag)
 {
     while (*submitted < n && rtp_driver_can_submit(s->drv)) {
         orbit(eye0, v->center, v->up, 2 * M_PI * *submitted / n, v->eye);
@@ -213,8 +212,7 @@ int rtp_snap_run(const struct rtp_snap_desc *desc, struct rtp_diag *diag)
         if (!desc->out_dir)
             return rtp_diag_set(diag, RTP_EINVAL, "--out DIR is required");
         if (mkdir_p(desc->out_dir))
-            return rtp_diag_set(diag, RTP_EIO, "--out %s: %s", desc->out_dir,
-                                strerror(errno));
+            return rtp_diag_set(diag, RTP_EIO, "--out %s: %s", desc->out_dir, strerror(errno));
     }
     s.nranks = desc->drv.nraycasters ? desc->drv.nraycasters : 1;
     uint32_t w = desc->width ? desc->width : 512, h = desc->height ? desc->height : 512;
@@ -275,9 +273,9 @@ int rtp_snap_run(const struct rtp_snap_desc *desc, struct rtp_diag *diag)
     float eye0[3];
     memcpy(eye0, v.eye, sizeof eye0);
     if (desc->verbose)
-        printf("snap: eye %g,%g,%g center %g,%g,%g up %g,%g,%g fov %g iso %g\n",
-               v.eye[0], v.eye[1], v.eye[2], v.center[0], v.center[1], v.center[2],
-               v.up[0], v.up[1], v.up[2], v.fov_deg, v.iso);
+        printf("snap: eye %g,%g,%g center %g,%g,%g up %g,%g,%g fov %g iso %g\n", v.eye[0], v.eye[1],
+               v.eye[2], v.center[0], v.center[1], v.center[2], v.up[0], v.up[1], v.up[2],
+               v.fov_deg, v.iso);
     uint32_t submitted = 0, received = 0, ndegraded = 0;
     uint64_t t_start = rtp_now_us(), t_last = 0, t_quiet = t_start;
     while (received < n) {
@@ -296,9 +294,8 @@ int rtp_snap_run(const struct rtp_snap_desc *desc, struct rtp_diag *diag)
             if (now - t_quiet > (uint64_t)timeout * 1000u) {
                 char miss[512];
                 rtp_driver_missing(s.drv, miss, sizeof miss);
-                rc = rtp_diag_set(diag, RTP_ETIMEOUT,
-                                  "no frame for %d ms after %u frames%s%s", timeout,
-                                  received, miss[0] ? "; missing: " : "", miss);
+                rc = rtp_diag_set(diag, RTP_ETIMEOUT, "no frame for %d ms after %u frames%s%s",
+                                  timeout, received, miss[0] ? "; missing: " : "", miss);
                 goto out_stats;
             }
             continue;
@@ -324,8 +321,8 @@ int rtp_snap_run(const struct rtp_snap_desc *desc, struct rtp_diag *diag)
                 goto out_stats;
         }
         if (desc->verbose) {
-            printf("frame %u latency %.1f ms composite %.2f ms%s", idx, lat,
-                   f->composite_ms, f->flags & RTP_FRAME_DEGRADED ? " DEGRADED" : "");
+            printf("frame %u latency %.1f ms composite %.2f ms%s", idx, lat, f->composite_ms,
+                   f->flags & RTP_FRAME_DEGRADED ? " DEGRADED" : "");
             if (f->nmissing)
                 printf(" missing %s", s.missing + (size_t)idx * 64);
             printf("\n");
@@ -358,10 +355,9 @@ out_stats:;
         double secs = (double)(rtp_now_us() - t_start) / 1e6;
         printf("rtp-snap: %u frames %ux%u %s, %u raycaster%s: median %.2f fps "
                "(median frame latency %.1f ms, %.1f s in all), %u degraded%s%s\n",
-               ndone, w, h, rtp_decomp_name(v.decomp ? v.decomp : RTP_DECOMP_SCREEN),
-               s.nranks, s.nranks == 1 ? "" : "s", med > 0 ? 1000.0 / med : 0.0,
-               medlat, secs, ndegraded, desc->no_files ? "" : "; files in ",
-               desc->no_files ? "" : desc->out_dir);
+               ndone, w, h, rtp_decomp_name(v.decomp ? v.decomp : RTP_DECOMP_SCREEN), s.nranks,
+               s.nranks == 1 ? "" : "s", med > 0 ? 1000.0 / med : 0.0, medlat, secs, ndegraded,
+               desc->no_files ? "" : "; files in ", desc->no_files ? "" : desc->out_dir);
         fflush(stdout);
     }
 out_driver:

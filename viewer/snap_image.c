@@ -8,8 +8,8 @@
 
 #include "viewer/snap.h"
 
-int rtp_snap_write_png(const char *path, const uint8_t *bgr, uint32_t w,
-                       uint32_t h, uint8_t *rgb, struct rtp_diag *diag)
+int rtp_snap_write_png(const char *path, const uint8_t *bgr, uint32_t w, uint32_t h, uint8_t *rgb,
+                       struct rtp_diag *diag)
 {
     char tmp[4200];
     volatile int rc = 0;
@@ -51,8 +51,8 @@ out_png:
     return rc;
 }
 
-int rtp_snap_write_pfm(const char *path, const float *px, uint32_t w, uint32_t h,
-                       int channels, struct rtp_diag *diag)
+int rtp_snap_write_pfm(const char *path, const float *px, uint32_t w, uint32_t h, int channels,
+                       struct rtp_diag *diag)
 {
     char tmp[4200];
     int rc = 0;

@@ -10,37 +10,36 @@
 
 static void usage(FILE *f)
 {
-    fputs(
-        "usage: rtp-snap --pub EP --frame-ep EP --ctl EP --loader EP [options]\n"
-        "  --out DIR            write frame-NNNN.png/.pfm and stats.tsv here\n"
-        "  --frames N           orbit of N frames about the centre (default 1)\n"
-        "  --eye X,Y,Z          first eye position (world units)\n"
-        "  --center X,Y,Z       orbit centre (default: the region's centre)\n"
-        "  --up X,Y,Z           up vector and orbit axis (default 0,0,1)\n"
-        "  --fov DEG            vertical field of view (default 45)\n"
-        "  --iso VALUE          isovalue in the data's units (default: Otsu's\n"
-        "                       threshold of the loader's histogram)\n"
-        "  --nth N              show the N-th intersection (default 1)\n"
-        "  --shade MODE         phong normals depth curv-mean curv-gauss curv-2d\n"
-        "                       curvature-raw (default phong)\n"
-        "  --filter F           cubic|trilinear (default cubic)\n"
-        "  --step S             march step in voxels (default 0.5)\n"
-        "  --size WxH           image size (default 512x512)\n"
-        "  --region X,Y,Z,W,H,D displayed region origin and size in voxels\n"
-        "                       (default: origin 0, the loader's expected sizes)\n"
-        "  --decomp screen|object  (default screen)\n"
-        "  --raycasters N       raycaster ranks 0..N-1 (default 1)\n"
-        "  --in-flight N        FRAME_REQs outstanding at most (default 1: raycasters\n"
-        "                       keep only the newest, so more would skip frames)\n"
-        "  --deadline-ms MS     compositor deadline (default adaptive)\n"
-        "  --timeout-ms MS      handshake / frame silence limit (default 30000)\n"
-        "  --pub EP             PUB bind: FRAME_REQ to raycasters, compositor\n"
-        "  --frame-ep EP        PULL bind: FRAMEs from the compositor\n"
-        "  --ctl EP             PULL bind: HELLO/HEARTBEAT/BYE from every stage\n"
-        "  --loader EP          REQ connect: the loader\n"
-        "  --no-files           write nothing, print the summary only\n"
-        "  -v, --verbose        a line per frame\n",
-        f);
+    fputs("usage: rtp-snap --pub EP --frame-ep EP --ctl EP --loader EP [options]\n"
+          "  --out DIR            write frame-NNNN.png/.pfm and stats.tsv here\n"
+          "  --frames N           orbit of N frames about the centre (default 1)\n"
+          "  --eye X,Y,Z          first eye position (world units)\n"
+          "  --center X,Y,Z       orbit centre (default: the region's centre)\n"
+          "  --up X,Y,Z           up vector and orbit axis (default 0,0,1)\n"
+          "  --fov DEG            vertical field of view (default 45)\n"
+          "  --iso VALUE          isovalue in the data's units (default: Otsu's\n"
+          "                       threshold of the loader's histogram)\n"
+          "  --nth N              show the N-th intersection (default 1)\n"
+          "  --shade MODE         phong normals depth curv-mean curv-gauss curv-2d\n"
+          "                       curvature-raw (default phong)\n"
+          "  --filter F           cubic|trilinear (default cubic)\n"
+          "  --step S             march step in voxels (default 0.5)\n"
+          "  --size WxH           image size (default 512x512)\n"
+          "  --region X,Y,Z,W,H,D displayed region origin and size in voxels\n"
+          "                       (default: origin 0, the loader's expected sizes)\n"
+          "  --decomp screen|object  (default screen)\n"
+          "  --raycasters N       raycaster ranks 0..N-1 (default 1)\n"
+          "  --in-flight N        FRAME_REQs outstanding at most (default 1: raycasters\n"
+          "                       keep only the newest, so more would skip frames)\n"
+          "  --deadline-ms MS     compositor deadline (default adaptive)\n"
+          "  --timeout-ms MS      handshake / frame silence limit (default 30000)\n"
+          "  --pub EP             PUB bind: FRAME_REQ to raycasters, compositor\n"
+          "  --frame-ep EP        PULL bind: FRAMEs from the compositor\n"
+          "  --ctl EP             PULL bind: HELLO/HEARTBEAT/BYE from every stage\n"
+          "  --loader EP          REQ connect: the loader\n"
+          "  --no-files           write nothing, print the summary only\n"
+          "  -v, --verbose        a line per frame\n",
+          f);
 }
 
 static int bad(const char *flag, const char *val, const char *want)
@@ -51,10 +50,31 @@ static int bad(const char *flag, const char *val, const char *want)
 
 int main(int argc, char **argv)
 {
-    enum { O_OUT = 256, O_FRAMES, O_EYE, O_CENTER, O_UP, O_FOV, O_ISO, O_NTH,
-           O_SHADE, O_FILTER, O_STEP, O_SIZE, O_DECOMP, O_RC, O_PUB, O_FEP,
-           O_CTL, O_LOADER, O_TIMEOUT, O_DEADLINE, O_INFLIGHT, O_REGION,
-           O_NOFILES };
+    enum {
+        O_OUT = 256,
+        O_FRAMES,
+        O_EYE,
+        O_CENTER,
+        O_UP,
+        O_FOV,
+        O_ISO,
+        O_NTH,
+        O_SHADE,
+        O_FILTER,
+        O_STEP,
+        O_SIZE,
+        O_DECOMP,
+        O_RC,
+        O_PUB,
+        O_FEP,
+        O_CTL,
+        O_LOADER,
+        O_TIMEOUT,
+        O_DEADLINE,
+        O_INFLIGHT,
+        O_REGION,
+        O_NOFILES
+    };
     static const struct option opts[] = {
         {"out", required_argument, NULL, O_OUT},
         {"frames", required_argument, NULL, O_FRAMES},
@@ -92,7 +112,9 @@ int main(int argc, char **argv)
     while ((c = getopt_long(argc, argv, "vh", opts, NULL)) != -1) {
         const char *flag = argv[optind - 1];
         switch (c) {
-        case O_OUT: d.out_dir = optarg; break;
+        case O_OUT:
+            d.out_dir = optarg;
+            break;
         case O_FRAMES:
             u = strtoul(optarg, &end, 10);
             if (*end || u < 1 || u > 100000)
@@ -110,8 +132,7 @@ int main(int argc, char **argv)
             d.have_center = true;
             break;
         case O_UP:
-            if (rtp_parse_vec3(optarg, d.up) ||
-                (d.up[0] == 0 && d.up[1] == 0 && d.up[2] == 0))
+            if (rtp_parse_vec3(optarg, d.up) || (d.up[0] == 0 && d.up[1] == 0 && d.up[2] == 0))
                 return bad(flag, optarg, "X,Y,Z not all 0");
             d.have_up = true;
             break;
@@ -140,8 +161,9 @@ int main(int argc, char **argv)
                 d.shade = rtp_shade_parse(buf);
             }
             if (!d.shade)
-                return bad(flag, optarg, "phong|normals|depth|curv-mean|curv-gauss|"
-                                         "curv-2d|curvature-raw");
+                return bad(flag, optarg,
+                           "phong|normals|depth|curv-mean|curv-gauss|"
+                           "curv-2d|curvature-raw");
             break;
         }
         case O_FILTER:
@@ -172,10 +194,18 @@ int main(int argc, char **argv)
                 return bad(flag, optarg, "1..256");
             d.drv.nraycasters = (uint32_t)u;
             break;
-        case O_PUB: d.drv.pub_ep = optarg; break;
-        case O_FEP: d.drv.frames_ep = optarg; break;
-        case O_CTL: d.drv.ctl_ep = optarg; break;
-        case O_LOADER: d.drv.loader_ep = optarg; break;
+        case O_PUB:
+            d.drv.pub_ep = optarg;
+            break;
+        case O_FEP:
+            d.drv.frames_ep = optarg;
+            break;
+        case O_CTL:
+            d.drv.ctl_ep = optarg;
+            break;
+        case O_LOADER:
+            d.drv.loader_ep = optarg;
+            break;
         case O_TIMEOUT:
             u = strtoul(optarg, &end, 10);
             if (*end || u < 1 || u > 3600000)
@@ -197,8 +227,9 @@ int main(int argc, char **argv)
         case O_REGION: {
             unsigned a[6];
             int k = 0;
-            if (sscanf(optarg, "%u,%u,%u,%u,%u,%u%n", &a[0], &a[1], &a[2], &a[3],
-                       &a[4], &a[5], &k) != 6 || optarg[k] || !a[3] || !a[4] || !a[5])
+            if (sscanf(optarg, "%u,%u,%u,%u,%u,%u%n", &a[0], &a[1], &a[2], &a[3], &a[4], &a[5],
+                       &k) != 6 ||
+                optarg[k] || !a[3] || !a[4] || !a[5])
                 return bad(flag, optarg, "X,Y,Z,W,H,D (sizes > 0)");
             for (int i = 0; i < 3; i++) {
                 d.region_origin[i] = a[i];
@@ -207,10 +238,19 @@ int main(int argc, char **argv)
             d.have_region = true;
             break;
         }
-        case O_NOFILES: d.no_files = true; break;
-        case 'v': d.verbose = 1; d.drv.verbose = 1; break;
-        case 'h': usage(stdout); return 0;
-        default: usage(stderr); return 2;
+        case O_NOFILES:
+            d.no_files = true;
+            break;
+        case 'v':
+            d.verbose = 1;
+            d.drv.verbose = 1;
+            break;
+        case 'h':
+            usage(stdout);
+            return 0;
+        default:
+            usage(stderr);
+            return 2;
         }
     }
     if (optind < argc) {

@@ -11,12 +11,9 @@
 int main(int argc, char **argv)
 {
     static const struct option opts[] = {
-        {"bind", required_argument, NULL, 'b'},
-        {"ctl", required_argument, NULL, 'c'},
-        {"sizes", required_argument, NULL, 'z'},
-        {"spacing", required_argument, NULL, 'p'},
-        {"session", required_argument, NULL, 'S'},
-        {NULL, 0, NULL, 0},
+        {"bind", required_argument, NULL, 'b'},    {"ctl", required_argument, NULL, 'c'},
+        {"sizes", required_argument, NULL, 'z'},   {"spacing", required_argument, NULL, 'p'},
+        {"session", required_argument, NULL, 'S'}, {NULL, 0, NULL, 0},
     };
     const char *bind = NULL, *ctl = NULL;
     uint32_t sizes[3] = {64, 64, 64}, expected[3];
@@ -25,8 +22,12 @@ int main(int argc, char **argv)
     int c;
     while ((c = getopt_long(argc, argv, "s:q:", opts, NULL)) != -1) {
         switch (c) {
-        case 'b': bind = optarg; break;
-        case 'c': ctl = optarg; break;
+        case 'b':
+            bind = optarg;
+            break;
+        case 'c':
+            ctl = optarg;
+            break;
         case 'z':
             if (rtp_parse_dims3(optarg, sizes))
                 return 2;
@@ -36,13 +37,15 @@ int main(int argc, char **argv)
                 return 2;
             have_exp = true;
             break;
-        case 'q': break;
-        case 'S': break;
+        case 'q': /* accepted like rtp-loader's, ignored */
+        case 'S':
+            break;
         case 'p':
             if (rtp_parse_vec3(optarg, spacing))
                 return 2;
             break;
-        default: return 2;
+        default:
+            return 2;
         }
     }
     if (!bind) {

@@ -43,8 +43,7 @@ static void send_ctl(struct fake *f, enum rtp_msg_type type)
     } else {
         rtp_net_hello(&m, type, RTP_ROLE_RAYCASTER, (uint32_t)f->rank, "fake-raycaster");
     }
-    if (rtp_net_send(f->ctlsock, &m, &f->ctlbuf, ZMQ_DONTWAIT, &d) == 0 &&
-        type == RTP_MSG_HELLO)
+    if (rtp_net_send(f->ctlsock, &m, &f->ctlbuf, ZMQ_DONTWAIT, &d) == 0 && type == RTP_MSG_HELLO)
         f->hello = true;
 }
 
@@ -73,8 +72,8 @@ struct hit {
 };
 
 /* Renders the pixels of rect (x, y, w, h) into the framelet planes. */
-static void render(struct fake *f, const struct rtp_frame_req *q, const uint32_t *box,
-                   uint32_t x0, uint32_t y0, uint32_t w, uint32_t h, uint32_t nl)
+static void render(struct fake *f, const struct rtp_frame_req *q, const uint32_t *box, uint32_t x0,
+                   uint32_t y0, uint32_t w, uint32_t h, uint32_t nl)
 {
     struct sphere sph[2];
     scene(q, f->spacing, sph);
@@ -237,14 +236,10 @@ static int on_req(struct fake *f, const struct rtp_frame_req *q)
 int main(int argc, char **argv)
 {
     static const struct option opts[] = {
-        {"rank", required_argument, NULL, 'r'},
-        {"framereq", required_argument, NULL, 'q'},
-        {"framelet", required_argument, NULL, 'f'},
-        {"ctl", required_argument, NULL, 'c'},
-        {"loader", required_argument, NULL, 'l'},
-        {"spacing", required_argument, NULL, 's'},
-        {"delay-ms", required_argument, NULL, 'd'},
-        {NULL, 0, NULL, 0},
+        {"rank", required_argument, NULL, 'r'},     {"framereq", required_argument, NULL, 'q'},
+        {"framelet", required_argument, NULL, 'f'}, {"ctl", required_argument, NULL, 'c'},
+        {"loader", required_argument, NULL, 'l'},   {"spacing", required_argument, NULL, 's'},
+        {"delay-ms", required_argument, NULL, 'd'}, {NULL, 0, NULL, 0},
     };
     struct fake f;
     memset(&f, 0, sizeof f);
@@ -252,19 +247,31 @@ int main(int argc, char **argv)
     int c;
     while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
         switch (c) {
-        case 'r': f.rank = atoi(optarg); break;
-        case 'q': f.framereq = optarg; break;
-        case 'f': f.framelet = optarg; break;
-        case 'c': f.ctl = optarg; break;
-        case 'l': break;
+        case 'r':
+            f.rank = atoi(optarg);
+            break;
+        case 'q':
+            f.framereq = optarg;
+            break;
+        case 'f':
+            f.framelet = optarg;
+            break;
+        case 'c':
+            f.ctl = optarg;
+            break;
+        case 'l':
+            break;
         case 's':
             if (rtp_parse_vec3(optarg, f.spacing)) {
                 fprintf(stderr, "fake-raycaster: --spacing %s: want X,Y,Z\n", optarg);
                 return 2;
             }
             break;
-        case 'd': f.delay_ms = atoi(optarg); break;
-        default: return 2;
+        case 'd':
+            f.delay_ms = atoi(optarg);
+            break;
+        default:
+            return 2;
         }
     }
     if (!f.framereq || !f.framelet || !f.ctl) {

@@ -35,7 +35,7 @@ static int read_png(const char *path, struct img *im)
     im->w = p.width;
     im->h = p.height;
     im->ch = 3;
-    im->px = malloc(n * sizeof(float));
+    im->px = calloc(n, sizeof(float));
     for (size_t i = 0; im->px && i < n; i++)
         im->px[i] = b[i];
     free(b);
@@ -53,14 +53,14 @@ static int read_pfm(const char *path, struct img *im)
     float scale;
     int rc = -1;
     if (fscanf(f, "%2s %u %u %f", tag, &im->w, &im->h, &scale) != 4 || fgetc(f) != '\n' ||
-        (strcmp(tag, "Pf") && strcmp(tag, "PF")) || !im->w || !im->h ||
-        im->w > 16384 || im->h > 16384 || scale >= 0) {
+        (strcmp(tag, "Pf") != 0 && strcmp(tag, "PF") != 0) || !im->w || !im->h || im->w > 16384 ||
+        im->h > 16384 || scale >= 0) {
         fprintf(stderr, "imgcmp: %s: not a little-endian PFM header\n", path);
         goto out;
     }
     im->ch = tag[1] == 'F' ? 3 : 1;
     size_t row = (size_t)im->w * im->ch;
-    im->px = malloc(row * im->h * sizeof(float));
+    im->px = calloc(row * im->h, sizeof(float));
     if (!im->px)
         goto out;
     for (uint32_t y = im->h; y-- > 0;)
@@ -105,11 +105,15 @@ int main(int argc, char **argv)
         return 2;
     }
     struct img a = {0}, b = {0};
-    if (load(argv[i], &a) || load(argv[i + 1], &b))
+    if (load(argv[i], &a) || load(argv[i + 1], &b)) {
+        free(a.px);
+        free(b.px);
         return 2;
+    }
     if (a.w != b.w || a.h != b.h || a.ch != b.ch) {
-        printf("imgcmp: sizes differ: %ux%ux%u vs %ux%ux%u\n", a.w, a.h, a.ch, b.w,
-               b.h, b.ch);
+        printf("imgcmp: sizes differ: %ux%ux%u vs %ux%ux%u\n", a.w, a.h, a.ch, b.w, b.h, b.ch);
+        free(a.px);
+        free(b.px);
         return 1;
     }
     size_t n = (size_t)a.w * a.h, good = 0, bg_only = 0;

@@ -149,8 +149,8 @@ static int frame(uint64_t id, enum rtp_decomp dc, uint32_t n, uint32_t nth, bool
                     any = true;
                 }
             } else {
-                float all[64];
-                uint32_t who[64], lay[64], k = 0;
+                float all[64] = {0};
+                uint32_t who[64] = {0}, lay[64] = {0}, k = 0;
                 for (uint32_t r = 0; r < n; r++) {
                     if (!(present_mask & (1u << r)))
                         continue;
@@ -255,9 +255,16 @@ int main(int argc, char **argv)
         static struct rtp_msg m;
         memset(&m, 0, sizeof m);
         m.type = RTP_MSG_FRAMELET;
-        m.u.framelet = (struct rtp_framelet){.frame_id = 1, .rank = 0,
-            .decomp = RTP_DECOMP_OBJECT, .nlayers = 1, .width = W, .height = H,
-            .w = W, .h = H, .bgr = fl_bgr, .depth = (const uint8_t *)fl_depth};
+        m.u.framelet = (struct rtp_framelet){.frame_id = 1,
+                                             .rank = 0,
+                                             .decomp = RTP_DECOMP_OBJECT,
+                                             .nlayers = 1,
+                                             .width = W,
+                                             .height = H,
+                                             .w = W,
+                                             .h = H,
+                                             .bgr = fl_bgr,
+                                             .depth = (const uint8_t *)fl_depth};
         rc = rtp_msg_encode(&m, enc, enc_cap, &len, &d);
         if (!rc)
             rc = rtp_rec_write(wr, t_us, RTP_REC_DIR_IN, "framelet", enc, len / 2, &d);

@@ -82,8 +82,9 @@ static void bricks(const uint32_t o[3], const uint32_t s[3], const float sp[3])
             bal = false;
     }
     free(seen);
-    tap_ok(part, "bricks of %ux%ux%u at %u,%u,%u spacing %g,%g,%g, n = 1..16: a partition "
-                 "of the region",
+    tap_ok(part,
+           "bricks of %ux%ux%u at %u,%u,%u spacing %g,%g,%g, n = 1..16: a partition "
+           "of the region",
            s[0], s[1], s[2], o[0], o[1], o[2], sp[0], sp[1], sp[2]);
     tap_ok(ranks, "bricks: ranks 0..n-1 in order");
     tap_ok(bal, "bricks: the largest at most 2.5x the smallest");
@@ -104,15 +105,14 @@ int main(void)
     const uint32_t tiny[3] = {2, 2, 1};
     struct rtp_diag d = {{0}};
     int rc = rtp_driver_bricks(5, o0, tiny, iso, a, &d);
-    tap_ok(rc == RTP_EINVAL && strstr(d.msg, "2x2x1"), "5 bricks of a 2x2x1 region: %s",
-           d.msg);
+    tap_ok(rc == RTP_EINVAL && strstr(d.msg, "2x2x1"), "5 bricks of a 2x2x1 region: %s", d.msg);
     rc = rtp_driver_tiles(5, 2, 2, a, &d);
     tap_ok(rc == RTP_EINVAL && strstr(d.msg, "2x2"), "5 tiles of a 2x2 image: %s", d.msg);
     /* 4 bricks of the non-cubic volume: halves along x, then y (longest) */
     rtp_driver_bricks(4, o0, nc, iso, a, &d);
-    tap_ok(a[0].box[3] == 32 && a[0].box[4] == 24 && a[0].box[5] == 40 &&
-               a[3].box[0] == 32 && a[3].box[1] == 24,
-           "4 bricks of 64x48x40: 32x24x40 each (first %ux%ux%u, last at %u,%u,%u)",
-           a[0].box[3], a[0].box[4], a[0].box[5], a[3].box[0], a[3].box[1], a[3].box[2]);
+    tap_ok(a[0].box[3] == 32 && a[0].box[4] == 24 && a[0].box[5] == 40 && a[3].box[0] == 32 &&
+               a[3].box[1] == 24,
+           "4 bricks of 64x48x40: 32x24x40 each (first %ux%ux%u, last at %u,%u,%u)", a[0].box[3],
+           a[0].box[4], a[0].box[5], a[3].box[0], a[3].box[1], a[3].box[2]);
     return tap_done();
 }

@@ -44,8 +44,8 @@ static int emit(void *user, const struct rtp_frame *f)
     return 0;
 }
 
-static void req_init(struct rtp_frame_req *q, uint64_t id, enum rtp_decomp dc,
-                     uint32_t nranks, uint32_t nth)
+static void req_init(struct rtp_frame_req *q, uint64_t id, enum rtp_decomp dc, uint32_t nranks,
+                     uint32_t nth)
 {
     memset(q, 0, sizeof *q);
     q->frame_id = id;
@@ -73,9 +73,8 @@ struct planes {
     float curv[W * H * 2 * 4];
 };
 
-static void fl_init(struct rtp_framelet *fl, struct planes *p, uint64_t id,
-                    uint32_t rank, enum rtp_decomp dc, uint32_t x, uint32_t w,
-                    uint32_t nl)
+static void fl_init(struct rtp_framelet *fl, struct planes *p, uint64_t id, uint32_t rank,
+                    enum rtp_decomp dc, uint32_t x, uint32_t w, uint32_t nl)
 {
     memset(fl, 0, sizeof *fl);
     fl->frame_id = id;
@@ -113,7 +112,7 @@ static void test_screen(void)
     req_init(&q, 5, RTP_DECOMP_SCREEN, 3, 1);
     struct rtp_diag d = {{0}};
     tap_ok(rtp_comp_add_req(&c, &q, 1000, &d) == 0, "screen: FRAME_REQ registered");
-    struct planes p;
+    static struct planes p;
     for (uint32_t r = 0; r < 3; r++) {
         struct rtp_framelet fl;
         uint32_t x = q.assign[r].box[0], w = q.assign[r].box[2];
@@ -127,10 +126,10 @@ static void test_screen(void)
             p.curv[2 * i + 1] = -(float)r;
         }
         int rc = rtp_comp_add_framelet(&c, &fl, 2000 + r, &d);
-        tap_ok(rc == RTP_COMP_ACCEPTED, "screen: framelet of rank %u accepted (%d %s)", r,
-               rc, d.msg);
-        tap_ok(g.n == (r == 2 ? 1 : 0), "screen: frame out only when complete (%d after %u)",
-               g.n, r + 1);
+        tap_ok(rc == RTP_COMP_ACCEPTED, "screen: framelet of rank %u accepted (%d %s)", r, rc,
+               d.msg);
+        tap_ok(g.n == (r == 2 ? 1 : 0), "screen: frame out only when complete (%d after %u)", g.n,
+               r + 1);
     }
     bool place = true;
     for (uint32_t y = 0; y < H; y++)
@@ -165,7 +164,7 @@ static void test_object(uint32_t nth, uint32_t nbricks)
     req_init(&q, 1, RTP_DECOMP_OBJECT, nbricks, nth);
     struct rtp_diag d = {{0}};
     rtp_comp_add_req(&c, &q, 0, &d);
-    struct planes p;
+    static struct planes p;
     for (uint32_t b = 0; b < nbricks; b++) {
         struct rtp_framelet fl;
         fl_init(&fl, &p, 1, b, RTP_DECOMP_OBJECT, 0, W, nth);
@@ -211,15 +210,16 @@ static void test_object(uint32_t nth, uint32_t nbricks)
             ok = isinf(g.depth[i]) && g.bgr[3 * i] == 0 && g.bgr[3 * i + 1] == 0;
         } else {
             uint32_t k = nth - 1;
-            ok = g.depth[i] == best[k] && g.bgr[3 * i] == who[k] &&
-                 g.bgr[3 * i + 1] == lay[k] && g.curv[2 * i] == (float)(who[k] * 10 + lay[k]);
+            ok = g.depth[i] == best[k] && g.bgr[3 * i] == who[k] && g.bgr[3 * i + 1] == lay[k] &&
+                 g.curv[2 * i] == (float)(who[k] * 10 + lay[k]);
         }
         if (!ok)
             printf("# pixel %u: got depth %g bgr %u,%u\n", i, g.depth[i], g.bgr[3 * i],
                    g.bgr[3 * i + 1]);
     }
-    tap_ok(ok, "object nth %u, %u bricks: every pixel shows hit number %u of the merged "
-               "hit lists (depth, colour, curvature), background where fewer",
+    tap_ok(ok,
+           "object nth %u, %u bricks: every pixel shows hit number %u of the merged "
+           "hit lists (depth, colour, curvature), background where fewer",
            nth, nbricks, nth);
     rtp_comp_fini(&c);
 }
@@ -277,8 +277,7 @@ static void test_deadline(void)
         req_init(&q, id, RTP_DECOMP_SCREEN, 2, 1);
         rtp_comp_add_req(&c, &q, 3000000, &d);
     }
-    tap_ok(g.n == 4 && g.id[3] == 20 && (g.flags[3] & RTP_FRAME_DEGRADED) &&
-               g.nmissing[3] == 2,
+    tap_ok(g.n == 4 && g.id[3] == 20 && (g.flags[3] & RTP_FRAME_DEGRADED) && g.nmissing[3] == 2,
            "slots: a FRAME_REQ beyond %d waiting frames forces the oldest out, "
            "degraded",
            RTP_COMP_SLOTS);
@@ -314,8 +313,7 @@ static void test_bad(void)
     tap_ok(rc < 0 && strstr(d.msg, "assigned"), "bad: wrong tile rejected: %s", d.msg);
     fl_init(&fl, &p, 1, 0, RTP_DECOMP_OBJECT, 0, W / 2, 1);
     rc = rtp_comp_add_framelet(&c, &fl, 1, &d);
-    tap_ok(rc < 0 && strstr(d.msg, "decomp"), "bad: wrong decomposition rejected: %s",
-           d.msg);
+    tap_ok(rc < 0 && strstr(d.msg, "decomp"), "bad: wrong decomposition rejected: %s", d.msg);
     fl_init(&fl, &p, 1, 0, RTP_DECOMP_SCREEN, 0, W / 2, 1);
     fl.width = W * 2;
     rc = rtp_comp_add_framelet(&c, &fl, 1, &d);
@@ -337,6 +335,8 @@ static void test_speed(void)
     float *dep = malloc(px * 4);
     if (!bgr || !dep) {
         tap_ok(false, "speed: no memory");
+        free(bgr);
+        free(dep);
         return;
     }
     struct rtp_comp c;
@@ -378,16 +378,16 @@ static void test_speed(void)
         if (c.out.composite_ms < best)
             best = c.out.composite_ms;
     }
-    printf("# composite of 4 framelets 1024x1024 (object space): %.2f ms (best of 5)\n",
-           best);
+    printf("# composite of 4 framelets 1024x1024 (object space): %.2f ms (best of 5)\n", best);
 #if defined(__SANITIZE_ADDRESS__)
     bool timed = false; /* instrumented code: the time means nothing */
 #else
     bool timed = !getenv("RTP_MEMCHECK");
 #endif
     if (timed)
-        tap_ok(best < 40.0f, "speed: 4 framelets of 1024^2 composite in %.2f ms (target "
-                             "10 ms; the test allows 40 on a loaded machine)",
+        tap_ok(best < 40.0f,
+               "speed: 4 framelets of 1024^2 composite in %.2f ms (target "
+               "10 ms; the test allows 40 on a loaded machine)",
                best);
     else
         printf("# speed not checked under a sanitizer or valgrind\n");
