@@ -267,7 +267,10 @@ rtp_remote_init_slurm() {
     local node0
     node0=$(scontrol show hostnames "$nodelist" 2>/dev/null | head -1)
     [ -n "$node0" ] || rtp_remote_die "job $RTP_R_JOBID: cannot tell its nodes (nodelist '$nodelist')"
-    RTP_R_NODE0=$(rtp_remote_resolve "$node0") ||
+    # SLURM's own address of the node (NodeAddr), else its name resolved
+    local addr0
+    addr0=$(scontrol show node "$node0" -o 2>/dev/null | sed -n 's/.* NodeAddr=\([^ ]*\).*/\1/p')
+    RTP_R_NODE0=$(rtp_remote_resolve "${addr0:-$node0}") ||
         rtp_remote_die "node $node0: cannot resolve it to an IPv4 address"
     [ -n "$RTP_R_NODE0" ] || rtp_remote_die "node $node0: cannot resolve it to an IPv4 address"
     rtp_remote_keys "$RTP_REMOTE_SHARED/keys" $((2 + nodes + nrc))

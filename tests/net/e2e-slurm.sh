@@ -50,7 +50,7 @@ same local-screen slurm-screen "slurm, 4 tiles = local"
 same local-object slurm-object "slurm, 4 bricks = local"
 check "one srun step: 6 tasks with --multi-prog" \
     grep -q "srun step of 6 tasks (--multi-prog): 1 loader(s), 1 compositor, 4 raycasters" "$H_DIR/slurm-screen.log"
-steps=$(grep -c "launch task StepId=" "$H_DIR/slurm/log/slurmd.log")
+steps=$(grep -c "launch task StepId=" "$H_DIR/slurm/log/slurmd-localhost.log")
 check "slurmd launched one step per run ($steps)" test "$steps" -eq 2
 check "the stages stopped cleanly (no step cancelled)" bash -c "! grep -q CANCELLED '$H_DIR/slurm-screen.log' '$H_DIR/slurm-object.log'"
 check "the allocations were released" h_wait 10 bash -c '[ -z "$(squeue -h)" ]'
@@ -79,6 +79,36 @@ check "SIGKILL: the session folder is removed" \
     h_wait 10 bash -c "[ -z \"\$(ls -A '$RTP_SHARED_DIR')\" ]"
 check "SIGKILL: no stage left" h_wait 10 bash -c "! pgrep -f -- '[s]lurm-run-$lp-' >/dev/null"
 check "SIGKILL: no segment left" h_wait 10 bash -c "[ \$(ls /dev/shm | grep -c '^rtpara-$uid-run-$lp-n') -eq 0 ]"
+
+# --- two nodes: network namespaces with a slurmd each ----------------------
+h_teardown_slurm() { # stop this cluster's daemons, keep the rest
+    local p
+    SLURM_CONF=$H_SLURM_CONF scancel -u "$(id -un)" 2>/dev/null
+    for p in "${H_PID_slurmd:-}" "${H_PID_slurmctld:-}"; do [ -n "$p" ] && h_stop_pid "$p"; done
+}
+h_teardown_slurm
+if h_netns_switch && h_netns_host 1 && a1=$H_NS_ADDR && n1=$H_NS &&
+    h_netns_host 2 && a2=$H_NS_ADDR && n2=$H_NS &&
+    mv "$H_DIR/slurm" "$H_DIR/slurm-1node" && h_slurm_start 4 "node1=$a1@$n1" "node2=$a2@$n2"; then
+    ok "a 2-node SLURM: slurmd in namespaces $a1 and $a2"
+    got=$(timeout 60 srun -N2 -n2 bash -c 'echo $SLURMD_NODENAME=$(ip -o -4 addr show dev eth0 | awk "{print \$4}")' 2>&1 | sort | tr '\n' ' ')
+    check "each node runs its tasks in its own namespace ($got)" test "$got" = "node1=$a1/24 node2=$a2/24 "
+    RTP_SLURM_NODES=2 run slurm2-screen screen --launch slurm -p debug -v
+    RTP_SLURM_NODES=2 run slurm2-object object --launch slurm -p debug
+    same local-screen slurm2-screen "slurm, 2 nodes, 4 tiles = local"
+    same local-object slurm2-object "slurm, 2 nodes, 4 bricks = local"
+    check "one srun step: 2 loaders, 1 compositor, 4 raycasters" \
+        grep -q "srun step of 7 tasks (--multi-prog): 2 loader(s), 1 compositor, 4 raycasters" "$H_DIR/slurm2-screen.log"
+    check "the viewer reached node1 at its NodeAddr" grep -q "from node1 ($a1)" "$H_DIR/slurm2-screen.log"
+    for nd in node1 node2; do
+        c=$(grep -c "launch task StepId=" "$H_DIR/slurm/log/slurmd-$nd.log")
+        check "$nd ran the probe step and both runs ($c)" test "$c" -eq 3
+    done
+    check "the allocations were released" h_wait 10 bash -c '[ -z "$(squeue -h)" ]'
+    check "no shared-memory segment left" test "$(segments)" -eq "$segs0"
+else
+    notok "a 2-node SLURM in namespaces"
+fi
 
 pids=("${H_PIDS[@]}")
 dir=$H_DIR
