@@ -292,6 +292,45 @@ static void test_deadline(void)
     rtp_comp_fini(&c);
 }
 
+/* Object space framelets may carry only the brick's screen rectangle. */
+static void test_subrect(void)
+{
+    struct got g;
+    memset(&g, 0, sizeof g);
+    struct rtp_comp c;
+    rtp_comp_init(&c, emit, &g);
+    struct rtp_frame_req q;
+    struct rtp_diag d = {{0}};
+    req_init(&q, 1, RTP_DECOMP_OBJECT, 2, 1);
+    rtp_comp_add_req(&c, &q, 0, &d);
+    static struct planes p;
+    memset(&p, 0, sizeof p);
+    struct rtp_framelet fl;
+    /* rank 0: columns 1..4, depth 5; rank 1: columns 3..7, depth 3 */
+    fl_init(&fl, &p, 1, 0, RTP_DECOMP_OBJECT, 1, 4, 1);
+    for (uint32_t i = 0; i < 4 * H; i++) {
+        p.depth[i] = 5;
+        p.bgr[3 * i] = 10;
+    }
+    rtp_comp_add_framelet(&c, &fl, 1, &d);
+    fl_init(&fl, &p, 1, 1, RTP_DECOMP_OBJECT, 3, 5, 1);
+    for (uint32_t i = 0; i < 5 * H; i++) {
+        p.depth[i] = 3;
+        p.bgr[3 * i] = 20;
+    }
+    rtp_comp_add_framelet(&c, &fl, 2, &d);
+    bool ok = g.n == 1;
+    for (uint32_t y = 0; y < H && ok; y++)
+        for (uint32_t x = 0; x < W && ok; x++) {
+            size_t o = y * W + x;
+            float want = x >= 3 ? 3 : (x >= 1 ? 5 : INFINITY);
+            uint8_t col = x >= 3 ? 20 : (x >= 1 ? 10 : 0);
+            ok = g.depth[o] == want && g.bgr[3 * o] == col;
+        }
+    tap_ok(ok, "object space: framelets of sub-rectangles merge at their place");
+    rtp_comp_fini(&c);
+}
+
 static void test_bad(void)
 {
     struct got g;
@@ -404,6 +443,7 @@ int main(void)
     test_object(2, 3);
     test_object(3, 4);
     test_deadline();
+    test_subrect();
     test_bad();
     test_speed();
     return tap_done();
