@@ -239,13 +239,13 @@ rm -rf "$d"' </dev/null >/dev/null 2>&1 ||
 rtp_remote_init_slurm() {
     command -v srun >/dev/null || rtp_remote_die "--launch slurm: srun not found (install slurm-client or load its module)"
     local nodes=${RTP_SLURM_NODES:-${SLURM_JOB_NUM_NODES:-1}}
-    [[ $nodes =~ ^[0-9]+$ ]] && [ "$nodes" -ge 1 ] || rtp_remote_die "RTP_SLURM_NODES=$nodes: want a node count >= 1"
+    [[ $nodes =~ ^[0-9]+$ ]] && [ "$nodes" -ge 1 ] || rtp_remote_die "--launch slurm: RTP_SLURM_NODES=$nodes: want a node count >= 1"
     RTP_R_NODES=$nodes
     local base=${RTP_SHARED_DIR:-$HOME/.rtpara}
-    mkdir -p -m 700 "$base" || rtp_remote_die "$base: cannot create (RTP_SHARED_DIR)"
-    [ -O "$base" ] || rtp_remote_die "$base: not owned by you"
+    mkdir -p -m 700 "$base" || rtp_remote_die "--launch slurm: $base: cannot create (RTP_SHARED_DIR)"
+    [ -O "$base" ] || rtp_remote_die "--launch slurm: $base: not owned by you"
     RTP_REMOTE_SHARED=$(mktemp -d "$base/slurm-$session-XXXXXX") ||
-        rtp_remote_die "$base: cannot make the session folder"
+        rtp_remote_die "--launch slurm: $base: cannot make the session folder"
     chmod 700 "$RTP_REMOTE_SHARED"
     local nodelist=${SLURM_JOB_NODELIST:-}
     RTP_R_JOBID=${SLURM_JOB_ID:-}
@@ -258,27 +258,27 @@ rtp_remote_init_slurm() {
         local out
         # salloc's own lines ("Pending job allocation ...") go to the user
         out=$(set -o pipefail; salloc "${opts[@]}" 2>&1 | tee /dev/stderr) ||
-            rtp_remote_die "salloc ${opts[*]} failed: $(echo "$out" | tail -1)"
+            rtp_remote_die "--launch slurm: salloc ${opts[*]} failed: $(echo "$out" | tail -1)"
         RTP_R_JOBID=$(echo "$out" | sed -n 's/.*Granted job allocation \([0-9]*\).*/\1/p' | head -1)
-        [ -n "$RTP_R_JOBID" ] || rtp_remote_die "salloc: no job id in '$out'"
+        [ -n "$RTP_R_JOBID" ] || rtp_remote_die "--launch slurm: salloc: no job id in '$out'"
         RTP_R_OWNJOB=$RTP_R_JOBID
         nodelist=$(squeue -h -j "$RTP_R_JOBID" -o %N 2>/dev/null)
     fi
     local node0
     node0=$(scontrol show hostnames "$nodelist" 2>/dev/null | head -1)
-    [ -n "$node0" ] || rtp_remote_die "job $RTP_R_JOBID: cannot tell its nodes (nodelist '$nodelist')"
+    [ -n "$node0" ] || rtp_remote_die "--launch slurm: job $RTP_R_JOBID: cannot tell its nodes (nodelist '$nodelist')"
     # SLURM's own address of the node (NodeAddr), else its name resolved
     local addr0
     addr0=$(scontrol show node "$node0" -o 2>/dev/null | sed -n 's/.* NodeAddr=\([^ ]*\).*/\1/p')
     RTP_R_NODE0=$(rtp_remote_resolve "${addr0:-$node0}") ||
-        rtp_remote_die "node $node0: cannot resolve it to an IPv4 address"
-    [ -n "$RTP_R_NODE0" ] || rtp_remote_die "node $node0: cannot resolve it to an IPv4 address"
+        rtp_remote_die "--launch slurm: node $node0: cannot resolve it to an IPv4 address"
+    [ -n "$RTP_R_NODE0" ] || rtp_remote_die "--launch slurm: node $node0: cannot resolve it to an IPv4 address"
     rtp_remote_keys "$RTP_REMOTE_SHARED/keys" $((2 + nodes + nrc))
     # the viewer is the last client key: task ids of the step come first
     export RTP_CURVE_DIR=$RTP_REMOTE_SHARED/keys RTP_CURVE_CLIENT=$((1 + nodes + nrc))
     local vaddr=${RTP_VIEWER_ADDR:-}
     [ -n "$vaddr" ] || vaddr=$(rtp_remote_src_addr "$RTP_R_NODE0")
-    [ -n "$vaddr" ] || rtp_remote_die "cannot tell this host's address as $node0 sees it; set RTP_VIEWER_ADDR"
+    [ -n "$vaddr" ] || rtp_remote_die "--launch slurm: cannot tell this host's address as $node0 sees it; set RTP_VIEWER_ADDR"
     RTP_R_VADDR=$vaddr
     local ppub pfr pctl
     ppub=$(rtp_remote_port); pfr=$(rtp_remote_port); pctl=$(rtp_remote_port)
