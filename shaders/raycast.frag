@@ -108,8 +108,10 @@ void main()
     float t_out = slab_exit(u_rlo, u_rhi, inv);
     float t0 = max(t_in, 0.0);
     int count = 0;
+#ifndef RTP_COUNT
     if (!(t_out > t0))
         discard; // misses the region: stays cleared
+#endif
 
     if (t_out > t0) {
         float dt = u_step / length(g_d * u_isp);
@@ -222,8 +224,10 @@ void main()
             // llvmpipe runs every instruction a lane of the SIMD group needs;
             // a discard of every lane skips the rest, so pixels without a
             // first hit leave now (the targets were cleared to "no hit")
+#ifndef RTP_COUNT
             if (!found && l == 0)
                 discard;
+#endif
             if (!found)
                 break;
             // refine (regula falsi, each point evaluated once) and shade
