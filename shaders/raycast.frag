@@ -131,7 +131,7 @@ void main()
         bool seen = false;
         for (int l = 0; l < u_nlayers; l++) {
             bool found = false;
-            bool fb_known = false;
+            bool want_prev = false;
             float fb = 0.0;
             // the march: find the next owned crossing (k-1 -> k) to show
             for (;;) {
@@ -145,7 +145,7 @@ void main()
                 // so lanes that skip do not drag the others through
                 // evaluations
                 vec3 b = floor((v - u_dlo) / u_block);
-                while (!stop) {
+                while (!stop && !want_prev) {
                     uint cell = 0u;
                     if (all(greaterThanEqual(b, vec3(0.0))) &&
                         all(lessThan(b, vec3(u_gdim))))
@@ -154,14 +154,10 @@ void main()
                         break;
                     bool up = (cell & 3u) == 2u;
                     seen = seen || owned;
-                    if (up && !prev_above && owned && have_prev) {
-                        count++;
-                        if (count >= u_first) {
-                            found = true;
-                            stop = true;
-                            break;
-                        }
-                    }
+                    // a crossing into an above block: evaluate it below,
+                    // with the others (its value is needed anyway)
+                    if (up && !prev_above && owned && have_prev)
+                        break;
                     // every sample inside the cube of (2 dist - 1)^3
                     // inactive blocks around b has this sign: jump to the
                     // first sample of the same grid past it (a small margin
@@ -185,14 +181,28 @@ void main()
                 if (stop)
                     break;
                 seen = seen || owned;
-                float f = field_q(v - u_dlo);
+                // one evaluation per iteration, shared by the SIMD group:
+                // sample k, or the predecessor of a crossing at k whose
+                // value was skipped (then the crossing is complete)
+                float tp = t0 + float(k - 1) * dt;
+                vec3 ve = want_prev ? (u_eye + tp * g_d) * u_isp : v;
+                float f = field_q(ve - u_dlo);
+                if (want_prev) {
+                    prev_f = f;
+                    prev_known = true;
+                    found = true;
+                    break;
+                }
                 bool above = f >= u_iso;
                 if (above && !prev_above && owned && have_prev) {
                     count++;
                     if (count >= u_first) {
-                        found = true;
                         fb = f;
-                        fb_known = true;
+                        if (k > 0 && !prev_known) {
+                            want_prev = true;
+                            continue;
+                        }
+                        found = true;
                         break;
                     }
                 }
@@ -235,10 +245,7 @@ void main()
             float th = tb;
             if (k > 0) {
                 float ta = t0 + float(k - 1) * dt;
-                float fa = prev_known ? prev_f : field_t(ta);
-                if (!fb_known)
-                    fb = field_t(tb);
-                fb_known = true;
+                float fa = prev_f; // both ends known: no evaluation here
                 float fb0 = fb;
                 for (int i = 0; i < 4; i++) {
                     float tm = ta + (tb - ta) * (u_iso - fa) / (fb - fa);
@@ -258,7 +265,7 @@ void main()
             // go on after sample k, which is at or above the isovalue
             prev_above = true;
             prev_f = fb;
-            prev_known = fb_known;
+            prev_known = true;
             k++;
         }
     }
