@@ -21,7 +21,7 @@ $(BIN)/test-curve: $(test_curve_OBJS) $(NET_CURVE) $(PROTO_LIB)
 	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(PROTO_LIBS) -pthread
 
 # cluster harness tests: real munge/SLURM, sshd, network namespaces
-CHECK_SCRIPTS += tests/net/keygen.sh
+CHECK_SCRIPTS += tests/net/keygen.sh tests/net/stages.sh
 CHECK_SCRIPTS += tests/net/slurm.sh tests/net/sshd.sh tests/net/netns.sh
 # launcher ssh / slurm modes end to end (same picture as local mode)
 CHECK_SCRIPTS += tests/net/e2e-ssh.sh tests/net/e2e-slurm.sh
