@@ -34,8 +34,7 @@ static void progress_draw(void *user, double f)
     fflush(stderr);
 }
 
-static void print_info(const struct rtp_volume *v, const double range[2],
-                       uint64_t nonfinite)
+static void print_info(const struct rtp_volume *v, const double range[2], uint64_t nonfinite)
 {
     printf("file: %s\n", v->source);
     printf("format: %s\n", v->format);
@@ -43,8 +42,8 @@ static void print_info(const struct rtp_volume *v, const double range[2],
     printf("type: %s\n", rtp_voxel_name(v->type));
     printf("bits: %zu\n", 8 * rtp_voxel_size(v->type));
     printf("endian: %s\n", v->big_endian ? "big" : "little");
-    printf("spacing: %.9g %.9g %.9g\n", (double)v->spacing[0],
-           (double)v->spacing[1], (double)v->spacing[2]);
+    printf("spacing: %.9g %.9g %.9g\n", (double)v->spacing[0], (double)v->spacing[1],
+           (double)v->spacing[2]);
     printf("range: %.9g %.9g\n", range[0], range[1]);
     printf("value_scale: %.9g %.9g\n", v->slope, v->inter);
     printf("voxels: %llu\n", (unsigned long long)rtp_volume_count(v));
@@ -81,8 +80,7 @@ static void fill_info(struct rtp_loader_state *st, const struct rtp_volume *v,
 }
 
 /* Tells the driver why we stop (best effort) on the control link. */
-static void ctl_error(void *ctl, struct rtp_buf *buf, int code,
-                      const char *text)
+static void ctl_error(void *ctl, struct rtp_buf *buf, int code, const char *text)
 {
     static struct rtp_msg m;
     struct rtp_diag d;
@@ -123,8 +121,7 @@ int rtp_loader_run(const struct rtp_loader_desc *desc)
     if (desc->ctl) {
         zctx = zmq_ctx_new();
         if (!zctx) {
-            rc = rtp_diag_set(&diag, RTP_EZMQ, "zmq_ctx_new: %s",
-                              zmq_strerror(errno));
+            rc = rtp_diag_set(&diag, RTP_EZMQ, "zmq_ctx_new: %s", zmq_strerror(errno));
             goto out;
         }
         ctl = rtp_net_socket(zctx, ZMQ_PUSH, desc->ctl, false, NULL, &diag);
@@ -154,24 +151,22 @@ int rtp_loader_run(const struct rtp_loader_desc *desc)
         goto out;
     }
     if (desc->serve.window && !(desc->serve.window_hi > desc->serve.window_lo)) {
-        rc = rtp_diag_set(&diag, RTP_EINVAL, "--window %g,%g: want LO < HI",
-                          desc->serve.window_lo, desc->serve.window_hi);
+        rc = rtp_diag_set(&diag, RTP_EINVAL, "--window %g,%g: want LO < HI", desc->serve.window_lo,
+                          desc->serve.window_hi);
         goto out;
     }
     if (!desc->session)
         snprintf(session, sizeof session, "%d", (int)getpid());
     uint64_t generation = rtp_now_us();
-    rc = rtp_shm_create(&shm, desc->session ? desc->session : session,
-                        vol.sizes, rtp_served_type(&vol, &desc->serve),
-                        generation, &diag);
+    rc = rtp_shm_create(&shm, desc->session ? desc->session : session, vol.sizes,
+                        rtp_served_type(&vol, &desc->serve), generation, &diag);
     if (rc)
         goto out;
     struct progress prog = {.name = desc->path, .last = -1};
-    bool bar = desc->progress > 0 ||
-               (desc->progress == 0 && isatty(2) && vol.nbytes >= (32u << 20));
-    rc = rtp_volume_serve(&vol, &desc->serve, shm.voxels, &served,
-                          bar ? progress_draw : NULL, &prog, &rtp_net_stop,
-                          &diag);
+    bool bar =
+        desc->progress > 0 || (desc->progress == 0 && isatty(2) && vol.nbytes >= (32u << 20));
+    rc = rtp_volume_serve(&vol, &desc->serve, shm.voxels, &served, bar ? progress_draw : NULL,
+                          &prog, &rtp_net_stop, &diag);
     if (rc)
         goto out;
     shm.hdr->ready = 1;
@@ -181,19 +176,16 @@ int rtp_loader_run(const struct rtp_loader_desc *desc)
     st.shm = &shm;
     st.voxels = shm.voxels;
     st.generation = generation;
-    fprintf(stderr,
-            "rtp-loader: %s: %s %ux%ux%u %s -> %s in %s (%.1f ms)\n",
-            desc->path, vol.format, vol.sizes[0], vol.sizes[1], vol.sizes[2],
-            rtp_voxel_name(vol.type), rtp_voxel_name(served.type), shm.name,
-            (double)(t1 - t0) / 1000.0);
+    fprintf(stderr, "rtp-loader: %s: %s %ux%ux%u %s -> %s in %s (%.1f ms)\n", desc->path,
+            vol.format, vol.sizes[0], vol.sizes[1], vol.sizes[2], rtp_voxel_name(vol.type),
+            rtp_voxel_name(served.type), shm.name, (double)(t1 - t0) / 1000.0);
     if (desc->load_only) {
         printf("load_ms: %.3f\n", (double)(t1 - t0) / 1000.0);
         printf("shm: %s\n", shm.name);
         goto out;
     }
     if (!zctx && !(zctx = zmq_ctx_new())) {
-        rc = rtp_diag_set(&diag, RTP_EZMQ, "zmq_ctx_new: %s",
-                          zmq_strerror(errno));
+        rc = rtp_diag_set(&diag, RTP_EZMQ, "zmq_ctx_new: %s", zmq_strerror(errno));
         goto out;
     }
     rep = rtp_net_socket(zctx, ZMQ_REP, desc->bind, true, NULL, &diag);
@@ -207,8 +199,7 @@ int rtp_loader_run(const struct rtp_loader_desc *desc)
     }
     rc = rtp_loader_serve(&st, rep, ctl, &diag);
     if (ctl) {
-        rtp_net_hello(&hello, RTP_MSG_BYE, RTP_ROLE_LOADER, 0,
-                      rc ? "error" : "stopped");
+        rtp_net_hello(&hello, RTP_MSG_BYE, RTP_ROLE_LOADER, 0, rc ? "error" : "stopped");
         rtp_net_send(ctl, &hello, &ctlbuf, ZMQ_DONTWAIT, &diag);
     }
 out:

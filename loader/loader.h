@@ -48,15 +48,15 @@ struct rtp_volume {
     char format[32];              /* "seed-raw", "raw", "nrrd", "nifti1", ... */
     uint32_t sizes[3];
     enum rtp_voxel type;
-    bool big_endian;   /* byte order of data[] */
-    float spacing[3];  /* > 0 */
-    double slope;      /* data value = slope * stored + inter (NIfTI scl_*) */
+    bool big_endian;  /* byte order of data[] */
+    float spacing[3]; /* > 0 */
+    double slope;     /* data value = slope * stored + inter (NIfTI scl_*) */
     double inter;
     const uint8_t *data; /* nbytes = voxel count * rtp_voxel_size(type) */
     uint64_t nbytes;
-    void *map_;          /* owned: mmap of the file, or NULL */
+    void *map_; /* owned: mmap of the file, or NULL */
     size_t map_len_;
-    void *heap_;         /* owned: malloc'ed voxels, or NULL */
+    void *heap_; /* owned: malloc'ed voxels, or NULL */
 };
 
 /* Reads path into *out (zeroed first). Checks every header field and the
@@ -77,30 +77,26 @@ enum rtp_volume_format rtp_volume_detect(const char *path);
 uint64_t rtp_volume_count(const struct rtp_volume *v);
 /* Stored value of voxel (x, y, z) as a double (byte order applied, slope
  * not applied). The caller keeps x, y, z inside the sizes. */
-double rtp_volume_at(const struct rtp_volume *v, uint32_t x, uint32_t y,
-                     uint32_t z);
+double rtp_volume_at(const struct rtp_volume *v, uint32_t x, uint32_t y, uint32_t z);
 
 /* Internal to the readers: each fills out (already zeroed, source set). */
 int rtp_volume_read_nrrd(const char *path, const struct rtp_volume_read_opts *o,
                          struct rtp_volume *out, struct rtp_diag *diag);
-int rtp_volume_read_nifti(const char *path,
-                          const struct rtp_volume_read_opts *o,
+int rtp_volume_read_nifti(const char *path, const struct rtp_volume_read_opts *o,
                           struct rtp_volume *out, struct rtp_diag *diag);
 /* Maps [offset, offset+nbytes) of path read-only into out (map_, data). */
-int rtp_volume_map(const char *path, uint64_t offset, uint64_t nbytes,
-                   struct rtp_volume *out, struct rtp_diag *diag);
+int rtp_volume_map(const char *path, uint64_t offset, uint64_t nbytes, struct rtp_volume *out,
+                   struct rtp_diag *diag);
 /* The same on an open descriptor (not closed); path names it. */
-int rtp_volume_map_fd(int fd, const char *path, uint64_t offset,
-                      uint64_t nbytes, struct rtp_volume *out,
-                      struct rtp_diag *diag);
+int rtp_volume_map_fd(int fd, const char *path, uint64_t offset, uint64_t nbytes,
+                      struct rtp_volume *out, struct rtp_diag *diag);
 /* Inflates a gzip stream starting at byte file_offset of the file (fd, or
  * name opened when fd < 0; fd is not closed): skips offset decompressed
  * bytes, then reads exactly nbytes into a new buffer (out->heap_, data).
  * A stream that ends early or is corrupt is RTP_EFORMAT; nothing after
  * nbytes is read. */
-int rtp_volume_inflate(const char *name, int fd, uint64_t file_offset,
-                       uint64_t offset, uint64_t nbytes,
-                       const struct rtp_volume_read_opts *o,
+int rtp_volume_inflate(const char *name, int fd, uint64_t file_offset, uint64_t offset,
+                       uint64_t nbytes, const struct rtp_volume_read_opts *o,
                        struct rtp_volume *out, struct rtp_diag *diag);
 /* "12 MiB", "2.0 GiB": for messages. */
 const char *rtp_volume_bytes_str(uint64_t n, char buf[32]);
@@ -110,9 +106,9 @@ uint64_t rtp_volume_gzip_cap(uint64_t n);
 /* ---- served voxels (quantize.c) ---------------------------------------- */
 
 struct rtp_serve_opts {
-    bool keep_type;      /* -q false: serve U8/U16/F32 without quantizing */
-    bool window;         /* --window given: map [lo, hi] instead of range */
-    double window_lo;    /* data units (slope applied) */
+    bool keep_type;   /* -q false: serve U8/U16/F32 without quantizing */
+    bool window;      /* --window given: map [lo, hi] instead of range */
+    double window_lo; /* data units (slope applied) */
     double window_hi;
 };
 
@@ -122,32 +118,29 @@ struct rtp_serve_opts {
 struct rtp_served {
     enum rtp_voxel type; /* U8, U16 or F32 */
     uint8_t bits;
-    double range[2];     /* data min, max (slope applied; finite values) */
-    double scale;        /* data value = offset + scale * served */
+    double range[2]; /* data min, max (slope applied; finite values) */
+    double scale;    /* data value = offset + scale * served */
     double offset;
     double hist_lo, hist_hi; /* served values the bins cover */
     uint32_t hist[RTP_LOADER_HIST_BINS];
-    uint64_t nonfinite;  /* f32 NaN/inf voxels (served as lo) */
+    uint64_t nonfinite; /* f32 NaN/inf voxels (served as lo) */
 };
 
 /* Data range of v (stored units, non-finite values skipped); fills
  * range[0..1]. Returns RTP_EFORMAT when an f32 volume has no finite value. */
-int rtp_volume_range(const struct rtp_volume *v, double range[2],
-                     uint64_t *nonfinite, struct rtp_diag *diag);
+int rtp_volume_range(const struct rtp_volume *v, double range[2], uint64_t *nonfinite,
+                     struct rtp_diag *diag);
 
 /* Served type of v under opts. */
-enum rtp_voxel rtp_served_type(const struct rtp_volume *v,
-                               const struct rtp_serve_opts *opts);
+enum rtp_voxel rtp_served_type(const struct rtp_volume *v, const struct rtp_serve_opts *opts);
 
 /* Converts v into dst (capacity rtp_volume_count * served voxel size) and
  * fills *s: quantized to U8 over the data range or window unless
  * keep_type; served = round((value-lo)/(hi-lo)*255) clamped to [0, 255].
  * progress, when set, gets fractions in [0, 1]. stop, when non-NULL, is
  * polled: a non-zero value aborts with RTP_EINTR. */
-int rtp_volume_serve(const struct rtp_volume *v,
-                     const struct rtp_serve_opts *opts, void *dst,
-                     struct rtp_served *s,
-                     void (*progress)(void *user, double fraction),
+int rtp_volume_serve(const struct rtp_volume *v, const struct rtp_serve_opts *opts, void *dst,
+                     struct rtp_served *s, void (*progress)(void *user, double fraction),
                      void *user, volatile int *stop, struct rtp_diag *diag);
 
 /* ---- shared memory (shm.c) --------------------------------------------- */
@@ -165,20 +158,20 @@ struct rtp_shm_header {
     uint64_t creator_pid;
     uint64_t creator_start; /* /proc/<pid>/stat starttime, 0 if unknown */
     uint32_t uid;
-    uint32_t type;          /* enum rtp_voxel of the voxels */
+    uint32_t type; /* enum rtp_voxel of the voxels */
     uint32_t sizes[3];
     uint32_t voxel_size;
-    uint64_t stride_y;      /* bytes */
+    uint64_t stride_y; /* bytes */
     uint64_t stride_z;
     uint64_t generation;
-    uint32_t ready;         /* 1 once every voxel is written */
+    uint32_t ready; /* 1 once every voxel is written */
     uint32_t reserved;
 };
 
 struct rtp_shm {
     char name[RTP_SHM_NAME_MAX + 1]; /* "/rtpara-<uid>-<session>" */
     int fd;
-    uint8_t *base;   /* mapping, read-write */
+    uint8_t *base; /* mapping, read-write */
     uint64_t size;
     struct rtp_shm_header *hdr;
     uint8_t *voxels; /* base + header_size */
@@ -188,17 +181,15 @@ struct rtp_shm {
 /* Checks a session name ([A-Za-z0-9._-]{1,40}). */
 bool rtp_shm_session_ok(const char *session);
 /* Builds the segment name for this user and session. */
-int rtp_shm_name(const char *session, char name[RTP_SHM_NAME_MAX + 1],
-                 struct rtp_diag *diag);
+int rtp_shm_name(const char *session, char name[RTP_SHM_NAME_MAX + 1], struct rtp_diag *diag);
 /* Unlinks this user's rtpara segments whose creator is gone, reporting
  * each on stderr; returns how many were reaped (never fails). */
 int rtp_shm_reap(void);
 /* Creates the segment (O_CREAT|O_EXCL, 0600) for sizes/type and writes the
  * header (ready = 0). Returns 0, RTP_EEXIST (a live one has the name) or
  * RTP_ESHM with diag. *shm is valid for rtp_shm_destroy either way. */
-int rtp_shm_create(struct rtp_shm *shm, const char *session,
-                   const uint32_t sizes[3], enum rtp_voxel type,
-                   uint64_t generation, struct rtp_diag *diag);
+int rtp_shm_create(struct rtp_shm *shm, const char *session, const uint32_t sizes[3],
+                   enum rtp_voxel type, uint64_t generation, struct rtp_diag *diag);
 /* Unmaps, closes and (if still ours) unlinks. Safe to call twice. */
 void rtp_shm_destroy(struct rtp_shm *shm);
 
@@ -208,8 +199,8 @@ void rtp_shm_destroy(struct rtp_shm *shm);
 struct rtp_loader_state {
     struct rtp_volume_info info; /* hist points at hist_le */
     uint8_t hist_le[RTP_LOADER_HIST_BINS * 4];
-    const struct rtp_shm *shm;  /* NULL: inline only */
-    const uint8_t *voxels;      /* the served volume, x fastest */
+    const struct rtp_shm *shm; /* NULL: inline only */
+    const uint8_t *voxels;     /* the served volume, x fastest */
     uint64_t generation;
 };
 
@@ -217,19 +208,16 @@ struct rtp_loader_state {
  * value). For INLINE, packs the voxels into *pack (grown as needed, kept)
  * and points reply->voxels at it. Pure: no socket. */
 struct rtp_buf;
-void rtp_loader_brick(const struct rtp_loader_state *st,
-                      const struct rtp_brick_req *req, struct rtp_buf *pack,
-                      struct rtp_msg *reply);
+void rtp_loader_brick(const struct rtp_loader_state *st, const struct rtp_brick_req *req,
+                      struct rtp_buf *pack, struct rtp_msg *reply);
 
 /* Serves requests on rep (a bound ZMQ_REP) until rtp_net_stop; pushes a
  * HEARTBEAT on ctl (may be NULL) every 250 ms. Bad requests get an ERROR
  * and the loop goes on. Returns 0, or RTP_EZMQ when the socket fails. */
-int rtp_loader_serve(struct rtp_loader_state *st, void *rep, void *ctl,
-                     struct rtp_diag *diag);
+int rtp_loader_serve(struct rtp_loader_state *st, void *rep, void *ctl, struct rtp_diag *diag);
 
 /* Clamps expected sizes (-s) to the volume: 0 or larger means the size. */
-void rtp_loader_expected(const uint32_t sizes[3], const uint32_t want[3],
-                         uint32_t out[3]);
+void rtp_loader_expected(const uint32_t sizes[3], const uint32_t want[3], uint32_t out[3]);
 
 /* ---- the stage (loader.c) ---------------------------------------------- */
 
@@ -237,13 +225,13 @@ struct rtp_loader_desc {
     const char *path;
     struct rtp_volume_read_opts read;
     struct rtp_serve_opts serve;
-    uint32_t expected[3];  /* -s; 0 = whole volume */
-    const char *session;   /* NULL: the pid */
-    const char *bind;      /* REP endpoint; NULL with info or load_only */
-    const char *ctl;       /* PUSH endpoint for HELLO/HEARTBEAT/BYE */
-    bool info;             /* print key: value lines and exit */
-    bool load_only;        /* load, print load_ms, exit */
-    int progress;          /* 0: when stderr is a tty, 1: always, -1: never */
+    uint32_t expected[3]; /* -s; 0 = whole volume */
+    const char *session;  /* NULL: the pid */
+    const char *bind;     /* REP endpoint; NULL with info or load_only */
+    const char *ctl;      /* PUSH endpoint for HELLO/HEARTBEAT/BYE */
+    bool info;            /* print key: value lines and exit */
+    bool load_only;       /* load, print load_ms, exit */
+    int progress;         /* 0: when stderr is a tty, 1: always, -1: never */
 };
 
 /* Runs the stage; returns 0 or a negative RTP_E* code (already reported on

@@ -10,38 +10,37 @@
 
 static void usage(FILE *f)
 {
-    fputs(
-        "usage: rtp-loader [options] FILE\n"
-        "       rtp-loader --info [read options] FILE\n"
-        "Reads a volume (seed raw, plain raw, NRRD, NIfTI-1/2) into a shared-\n"
-        "memory segment and serves VOLUME_INFO and BRICK requests.\n"
-        "\n"
-        "Reading:\n"
-        "  --format F          auto (default), seed, raw, nrrd, nifti\n"
-        "  --signed            seed raw: voxels are signed (i8 / i16)\n"
-        "  --raw-sizes XxYxZ   plain raw: sizes (implies --format raw)\n"
-        "  --type T            plain raw: u8, i8, u16, i16, f32\n"
-        "  --endian E          plain raw: little (default) or big\n"
-        "  --skip BYTES        plain raw: header bytes before the voxels\n"
-        "  --spacing X,Y,Z     voxel spacing (overrides the file's)\n"
-        "Serving:\n"
-        "  -q, --quantize B    true (default): serve 8 bits; false: keep\n"
-        "                      precision (u8->u8, i8->u8+128, u16->u16,\n"
-        "                      i16->u16+32768, f32->f32)\n"
-        "  --window LO,HI      quantize [LO,HI] (data units), not the range\n"
-        "  -s, --sizes XxYxZ   expected (displayed) sizes, clamped to the\n"
-        "                      volume's\n"
-        "  --session NAME      shared memory /rtpara-<uid>-NAME (default:\n"
-        "                      the pid)\n"
-        "  --bind EP           REP endpoint (ipc://PATH or tcp://HOST:PORT)\n"
-        "  --ctl EP            PUSH HELLO/HEARTBEAT/BYE to the driver's EP\n"
-        "Other:\n"
-        "  --info              print key: value lines about FILE and exit\n"
-        "  --load-only         load and convert, print load_ms, exit\n"
-        "  --progress B        progress bar: auto (default: when stderr is a\n"
-        "                      terminal), true or false\n"
-        "  -h, --help          this text\n",
-        f);
+    fputs("usage: rtp-loader [options] FILE\n"
+          "       rtp-loader --info [read options] FILE\n"
+          "Reads a volume (seed raw, plain raw, NRRD, NIfTI-1/2) into a shared-\n"
+          "memory segment and serves VOLUME_INFO and BRICK requests.\n"
+          "\n"
+          "Reading:\n"
+          "  --format F          auto (default), seed, raw, nrrd, nifti\n"
+          "  --signed            seed raw: voxels are signed (i8 / i16)\n"
+          "  --raw-sizes XxYxZ   plain raw: sizes (implies --format raw)\n"
+          "  --type T            plain raw: u8, i8, u16, i16, f32\n"
+          "  --endian E          plain raw: little (default) or big\n"
+          "  --skip BYTES        plain raw: header bytes before the voxels\n"
+          "  --spacing X,Y,Z     voxel spacing (overrides the file's)\n"
+          "Serving:\n"
+          "  -q, --quantize B    true (default): serve 8 bits; false: keep\n"
+          "                      precision (u8->u8, i8->u8+128, u16->u16,\n"
+          "                      i16->u16+32768, f32->f32)\n"
+          "  --window LO,HI      quantize [LO,HI] (data units), not the range\n"
+          "  -s, --sizes XxYxZ   expected (displayed) sizes, clamped to the\n"
+          "                      volume's\n"
+          "  --session NAME      shared memory /rtpara-<uid>-NAME (default:\n"
+          "                      the pid)\n"
+          "  --bind EP           REP endpoint (ipc://PATH or tcp://HOST:PORT)\n"
+          "  --ctl EP            PUSH HELLO/HEARTBEAT/BYE to the driver's EP\n"
+          "Other:\n"
+          "  --info              print key: value lines about FILE and exit\n"
+          "  --load-only         load and convert, print load_ms, exit\n"
+          "  --progress B        progress bar: auto (default: when stderr is a\n"
+          "                      terminal), true or false\n"
+          "  -h, --help          this text\n",
+          f);
 }
 
 enum {
@@ -63,32 +62,30 @@ enum {
 
 static int bad(const char *flag, const char *value, const char *want)
 {
-    fprintf(stderr, "rtp-loader: %s '%s': want %s (see --help)\n", flag,
-            value, want);
+    fprintf(stderr, "rtp-loader: %s '%s': want %s (see --help)\n", flag, value, want);
     return 2;
 }
 
 int main(int argc, char **argv)
 {
-    static const struct option longs[] = {
-        {"format", required_argument, NULL, OPT_FORMAT},
-        {"signed", no_argument, NULL, OPT_SIGNED},
-        {"raw-sizes", required_argument, NULL, OPT_RAW_SIZES},
-        {"type", required_argument, NULL, OPT_TYPE},
-        {"endian", required_argument, NULL, OPT_ENDIAN},
-        {"skip", required_argument, NULL, OPT_SKIP},
-        {"spacing", required_argument, NULL, OPT_SPACING},
-        {"quantize", required_argument, NULL, 'q'},
-        {"window", required_argument, NULL, OPT_WINDOW},
-        {"sizes", required_argument, NULL, 's'},
-        {"session", required_argument, NULL, OPT_SESSION},
-        {"bind", required_argument, NULL, OPT_BIND},
-        {"ctl", required_argument, NULL, OPT_CTL},
-        {"info", no_argument, NULL, OPT_INFO},
-        {"load-only", no_argument, NULL, OPT_LOAD_ONLY},
-        {"progress", required_argument, NULL, OPT_PROGRESS},
-        {"help", no_argument, NULL, 'h'},
-        {NULL, 0, NULL, 0}};
+    static const struct option longs[] = {{"format", required_argument, NULL, OPT_FORMAT},
+                                          {"signed", no_argument, NULL, OPT_SIGNED},
+                                          {"raw-sizes", required_argument, NULL, OPT_RAW_SIZES},
+                                          {"type", required_argument, NULL, OPT_TYPE},
+                                          {"endian", required_argument, NULL, OPT_ENDIAN},
+                                          {"skip", required_argument, NULL, OPT_SKIP},
+                                          {"spacing", required_argument, NULL, OPT_SPACING},
+                                          {"quantize", required_argument, NULL, 'q'},
+                                          {"window", required_argument, NULL, OPT_WINDOW},
+                                          {"sizes", required_argument, NULL, 's'},
+                                          {"session", required_argument, NULL, OPT_SESSION},
+                                          {"bind", required_argument, NULL, OPT_BIND},
+                                          {"ctl", required_argument, NULL, OPT_CTL},
+                                          {"info", no_argument, NULL, OPT_INFO},
+                                          {"load-only", no_argument, NULL, OPT_LOAD_ONLY},
+                                          {"progress", required_argument, NULL, OPT_PROGRESS},
+                                          {"help", no_argument, NULL, 'h'},
+                                          {NULL, 0, NULL, 0}};
     struct rtp_loader_desc d = {0};
     bool q = true;
     int c;
@@ -130,8 +127,7 @@ int main(int argc, char **argv)
             break;
         case OPT_SPACING:
             if (rtp_parse_vec3(optarg, d.read.spacing) != 0 ||
-                !(d.read.spacing[0] > 0 && d.read.spacing[1] > 0 &&
-                  d.read.spacing[2] > 0))
+                !(d.read.spacing[0] > 0 && d.read.spacing[1] > 0 && d.read.spacing[2] > 0))
                 return bad("--spacing", optarg, "X,Y,Z, each > 0");
             break;
         case 'q':
@@ -142,8 +138,8 @@ int main(int argc, char **argv)
         case OPT_WINDOW: {
             double lo, hi;
             char tail;
-            if (sscanf(optarg, "%lf,%lf%c", &lo, &hi, &tail) != 2 ||
-                !(hi > lo) || !(hi - lo < 1e300))
+            if (sscanf(optarg, "%lf,%lf%c", &lo, &hi, &tail) != 2 || !(hi > lo) ||
+                !(hi - lo < 1e300))
                 return bad("--window", optarg, "LO,HI with LO < HI");
             d.serve.window = true;
             d.serve.window_lo = lo;
@@ -156,8 +152,7 @@ int main(int argc, char **argv)
             break;
         case OPT_SESSION:
             if (!rtp_shm_session_ok(optarg))
-                return bad("--session", optarg,
-                           "1 to 40 characters of A-Z a-z 0-9 . _ -");
+                return bad("--session", optarg, "1 to 40 characters of A-Z a-z 0-9 . _ -");
             d.session = optarg;
             break;
         case OPT_BIND:
@@ -186,26 +181,24 @@ int main(int argc, char **argv)
             usage(stdout);
             return 0;
         case ':':
-            fprintf(stderr, "rtp-loader: %s needs a value (see --help)\n",
-                    argv[optind - 1]);
+            fprintf(stderr, "rtp-loader: %s needs a value (see --help)\n", argv[optind - 1]);
             return 2;
         default:
-            fprintf(stderr, "rtp-loader: unknown option '%s' (see --help)\n",
-                    argv[optind - 1]);
+            fprintf(stderr, "rtp-loader: unknown option '%s' (see --help)\n", argv[optind - 1]);
             return 2;
         }
     }
     if (optind != argc - 1) {
-        fprintf(stderr, "rtp-loader: want exactly one volume FILE, got %d "
-                        "(see --help)\n",
+        fprintf(stderr,
+                "rtp-loader: want exactly one volume FILE, got %d "
+                "(see --help)\n",
                 argc - optind);
         return 2;
     }
     d.path = argv[optind];
     if (d.read.format == RTP_VOLUME_FORMAT_RAW &&
         (d.read.raw_sizes[0] == 0 || rtp_voxel_size(d.read.raw_type) == 0)) {
-        fprintf(stderr,
-                "rtp-loader: --format raw needs --raw-sizes XxYxZ and --type\n");
+        fprintf(stderr, "rtp-loader: --format raw needs --raw-sizes XxYxZ and --type\n");
         return 2;
     }
     if (!d.info && !d.load_only && !d.bind) {

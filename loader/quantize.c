@@ -42,8 +42,12 @@ static int32_t key_bias(enum rtp_voxel t)
     return t == RTP_VOXEL_I8 ? 128 : t == RTP_VOXEL_I16 ? 32768 : 0;
 }
 
-static void key_range8(const uint8_t *p, uint64_t n, uint8_t flip,
-                       uint32_t *lo, uint32_t *hi)
+/* The range loops vectorize; AVX2 halves their time where the CPU has it
+ * (one binary, the variant picked at load time). */
+#define RANGE_CLONES __attribute__((target_clones("avx2", "default")))
+
+RANGE_CLONES static void key_range8(const uint8_t *p, uint64_t n, uint8_t flip, uint32_t *lo,
+                                    uint32_t *hi)
 {
     uint8_t a = 255, b = 0;
     for (uint64_t i = 0; i < n; i++) {
@@ -55,8 +59,8 @@ static void key_range8(const uint8_t *p, uint64_t n, uint8_t flip,
     *hi = b > *hi ? b : *hi;
 }
 
-static void key_range16(const uint8_t *p, uint64_t n, bool be, uint16_t flip,
-                        uint32_t *lo, uint32_t *hi)
+RANGE_CLONES static void key_range16(const uint8_t *p, uint64_t n, bool be, uint16_t flip,
+                                     uint32_t *lo, uint32_t *hi)
 {
     uint16_t a = 65535, b = 0;
     if (be) {
@@ -76,8 +80,8 @@ static void key_range16(const uint8_t *p, uint64_t n, bool be, uint16_t flip,
     *hi = b > *hi ? b : *hi;
 }
 
-static void f32_range(const uint8_t *p, uint64_t n, bool be, float *lo,
-                      float *hi, uint64_t *bad)
+RANGE_CLONES static void f32_range(const uint8_t *p, uint64_t n, bool be, float *lo, float *hi,
+                                   uint64_t *bad)
 {
     float a = *lo, b = *hi;
     uint64_t nb = 0;
@@ -111,8 +115,7 @@ static inline uint32_t ibin(uint32_t s, uint32_t lo, uint32_t hi)
 {
     if (s <= lo)
         return 0;
-    uint64_t b = (uint64_t)(s - lo) * RTP_LOADER_HIST_BINS /
-                 ((uint64_t)hi - lo + 1);
+    uint64_t b = (uint64_t)(s - lo) * RTP_LOADER_HIST_BINS / ((uint64_t)hi - lo + 1);
     return b >= RTP_LOADER_HIST_BINS ? RTP_LOADER_HIST_BINS - 1 : (uint32_t)b;
 }
 
@@ -123,8 +126,7 @@ static inline uint32_t fbin(double s, double lo, double hi)
     double b = (s - lo) / (hi - lo) * RTP_LOADER_HIST_BINS;
     if (!(b > 0.0))
         return 0;
-    return b >= RTP_LOADER_HIST_BINS - 1 ? RTP_LOADER_HIST_BINS - 1
-                                         : (uint32_t)b;
+    return b >= RTP_LOADER_HIST_BINS - 1 ? RTP_LOADER_HIST_BINS - 1 : (uint32_t)b;
 }
 
 /* Tables of the integer path, indexed by key: the quantized value and the
@@ -167,13 +169,11 @@ static void range_chunk(struct job *j, const uint8_t *p, uint64_t m)
     switch (v->type) {
     case RTP_VOXEL_U8:
     case RTP_VOXEL_I8:
-        key_range8(p, m, v->type == RTP_VOXEL_I8 ? 0x80 : 0, &j->klo,
-                   &j->khi);
+        key_range8(p, m, v->type == RTP_VOXEL_I8 ? 0x80 : 0, &j->klo, &j->khi);
         break;
     case RTP_VOXEL_U16:
     case RTP_VOXEL_I16:
-        key_range16(p, m, v->big_endian,
-                    v->type == RTP_VOXEL_I16 ? 0x8000 : 0, &j->klo, &j->khi);
+        key_range16(p, m, v->big_endian, v->type == RTP_VOXEL_I16 ? 0x8000 : 0, &j->klo, &j->khi);
         break;
     default:
         f32_range(p, m, v->big_endian, &j->flo, &j->fhi, &j->bad);
@@ -202,9 +202,7 @@ static void convert_chunk(struct job *j, uint64_t i, uint64_t m)
 {
     const struct rtp_volume *v = j->v;
     bool be = v->big_endian;
-    uint16_t flip = v->type == RTP_VOXEL_I16 ? 0x8000
-                    : v->type == RTP_VOXEL_I8 ? 0x80
-                                               : 0;
+    uint16_t flip = v->type == RTP_VOXEL_I16 ? 0x8000 : v->type == RTP_VOXEL_I8 ? 0x80 : 0;
     switch (v->type) {
     case RTP_VOXEL_U16:
     case RTP_VOXEL_I16: {
@@ -284,9 +282,8 @@ static void *job_run(void *arg)
             break;
         }
         if (j->progress)
-            j->progress(j->user,
-                        j->p0 + (j->p1 - j->p0) * (double)(i + m - j->begin) /
-                                    (double)(j->end - j->begin));
+            j->progress(j->user, j->p0 + (j->p1 - j->p0) * (double)(i + m - j->begin) /
+                                             (double)(j->end - j->begin));
     }
     return NULL;
 }
@@ -314,9 +311,7 @@ static int run_jobs(const struct job *t, uint64_t n, struct job jobs[])
     for (int k = 0; k < nt; k++) {
         jobs[k] = *t;
         jobs[k].begin = (uint64_t)k * per < n ? (uint64_t)k * per : n;
-        jobs[k].end = (uint64_t)(k + 1) * per < n && k + 1 < nt
-                          ? (uint64_t)(k + 1) * per
-                          : n;
+        jobs[k].end = (uint64_t)(k + 1) * per < n && k + 1 < nt ? (uint64_t)(k + 1) * per : n;
         if (k > 0)
             jobs[k].progress = NULL;
     }
@@ -333,19 +328,25 @@ static int run_jobs(const struct job *t, uint64_t n, struct job jobs[])
 }
 
 /* Stored-unit range; for integer types also the key range. */
-static int stored_range(const struct rtp_volume *v, double r[2],
-                        uint32_t key[2], uint64_t *nonfinite,
-                        void (*progress)(void *, double), void *user,
+static int stored_range(const struct rtp_volume *v, double r[2], uint32_t key[2],
+                        uint64_t *nonfinite, void (*progress)(void *, double), void *user,
                         volatile int *stop, struct rtp_diag *diag)
 {
     static struct job jobs[MAX_THREADS];
     uint64_t n = rtp_volume_count(v);
     if (rtp_voxel_size(v->type) == 0)
-        return rtp_diag_set(diag, RTP_EUNSUP, "%s: voxel type %d", v->source,
-                            (int)v->type);
-    struct job t = {.v = v, .kind = JOB_RANGE, .klo = UINT32_MAX, .khi = 0,
-                    .flo = INFINITY, .fhi = -INFINITY, .stop = stop,
-                    .progress = progress, .user = user, .p0 = 0, .p1 = 0.5};
+        return rtp_diag_set(diag, RTP_EUNSUP, "%s: voxel type %d", v->source, (int)v->type);
+    struct job t = {.v = v,
+                    .kind = JOB_RANGE,
+                    .klo = UINT32_MAX,
+                    .khi = 0,
+                    .flo = INFINITY,
+                    .fhi = -INFINITY,
+                    .stop = stop,
+                    .progress = progress,
+                    .user = user,
+                    .p0 = 0,
+                    .p1 = 0.5};
     int nt = run_jobs(&t, n, jobs);
     uint32_t klo = UINT32_MAX, khi = 0;
     float flo = INFINITY, fhi = -INFINITY;
@@ -380,8 +381,8 @@ static int stored_range(const struct rtp_volume *v, double r[2],
     return 0;
 }
 
-int rtp_volume_range(const struct rtp_volume *v, double range[2],
-                     uint64_t *nonfinite, struct rtp_diag *diag)
+int rtp_volume_range(const struct rtp_volume *v, double range[2], uint64_t *nonfinite,
+                     struct rtp_diag *diag)
 {
     uint32_t key[2] = {0, 0};
     double r[2] = {0, 0};
@@ -394,8 +395,7 @@ int rtp_volume_range(const struct rtp_volume *v, double range[2],
     return 0;
 }
 
-enum rtp_voxel rtp_served_type(const struct rtp_volume *v,
-                               const struct rtp_serve_opts *opts)
+enum rtp_voxel rtp_served_type(const struct rtp_volume *v, const struct rtp_serve_opts *opts)
 {
     if (!opts->keep_type)
         return RTP_VOXEL_U8;
@@ -411,18 +411,15 @@ enum rtp_voxel rtp_served_type(const struct rtp_volume *v,
     }
 }
 
-int rtp_volume_serve(const struct rtp_volume *v,
-                     const struct rtp_serve_opts *opts, void *dst,
-                     struct rtp_served *s,
-                     void (*progress)(void *user, double fraction),
+int rtp_volume_serve(const struct rtp_volume *v, const struct rtp_serve_opts *opts, void *dst,
+                     struct rtp_served *s, void (*progress)(void *user, double fraction),
                      void *user, volatile int *stop, struct rtp_diag *diag)
 {
     static struct job jobs[MAX_THREADS];
     double r[2] = {0, 0};
     uint32_t key[2] = {0, 0};
     memset(s, 0, sizeof *s);
-    int rc = stored_range(v, r, key, &s->nonfinite, progress, user, stop,
-                          diag);
+    int rc = stored_range(v, r, key, &s->nonfinite, progress, user, stop, diag);
     if (rc)
         return rc;
     /* range in data units; the window arrives in data units too */
@@ -463,8 +460,7 @@ int rtp_volume_serve(const struct rtp_volume *v,
         s->hist_hi = e0 < e1 ? e1 : e0;
         if (!quantize && wide)
             for (uint32_t k = key[0]; k <= key[1]; k++)
-                lut_bin[k] = (uint8_t)ibin(k, (uint32_t)s->hist_lo,
-                                           (uint32_t)s->hist_hi);
+                lut_bin[k] = (uint8_t)ibin(k, (uint32_t)s->hist_lo, (uint32_t)s->hist_hi);
     } else {
         double e0 = r[0], e1 = r[1];
         if (quantize) {
@@ -474,10 +470,19 @@ int rtp_volume_serve(const struct rtp_volume *v,
         s->hist_lo = e0 < e1 ? e0 : e1;
         s->hist_hi = e0 < e1 ? e1 : e0;
     }
-    struct job t = {.v = v, .kind = JOB_CONVERT, .dst = dst,
-                    .quantize = quantize, .wlo = wlo, .whi = whi,
-                    .hlo = s->hist_lo, .hhi = s->hist_hi, .stop = stop,
-                    .progress = progress, .user = user, .p0 = 0.5, .p1 = 1};
+    struct job t = {.v = v,
+                    .kind = JOB_CONVERT,
+                    .dst = dst,
+                    .quantize = quantize,
+                    .wlo = wlo,
+                    .whi = whi,
+                    .hlo = s->hist_lo,
+                    .hhi = s->hist_hi,
+                    .stop = stop,
+                    .progress = progress,
+                    .user = user,
+                    .p0 = 0.5,
+                    .p1 = 1};
     int nt = run_jobs(&t, rtp_volume_count(v), jobs);
     uint64_t acc[RTP_LOADER_HIST_BINS] = {0};
     /* 8-bit served values were counted per value: fold them into bins */
@@ -486,9 +491,8 @@ int rtp_volume_serve(const struct rtp_volume *v,
         if (jobs[k].stopped)
             return rtp_diag_set(diag, RTP_EINTR, "%s: interrupted", v->source);
         for (uint32_t i = 0; i < RTP_LOADER_HIST_BINS; i++)
-            acc[per_value ? ibin(i, (uint32_t)s->hist_lo,
-                                 (uint32_t)s->hist_hi)
-                          : i] += jobs[k].hist[i];
+            acc[per_value ? ibin(i, (uint32_t)s->hist_lo, (uint32_t)s->hist_hi) : i] +=
+                jobs[k].hist[i];
     }
     for (int i = 0; i < RTP_LOADER_HIST_BINS; i++)
         s->hist[i] = acc[i] > UINT32_MAX ? UINT32_MAX : (uint32_t)acc[i];

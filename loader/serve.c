@@ -8,8 +8,7 @@
 #include "loader/loader.h"
 #include "proto/net.h"
 
-void rtp_loader_expected(const uint32_t sizes[3], const uint32_t want[3],
-                         uint32_t out[3])
+void rtp_loader_expected(const uint32_t sizes[3], const uint32_t want[3], uint32_t out[3])
 {
     for (int i = 0; i < 3; i++)
         out[i] = want[i] == 0 || want[i] > sizes[i] ? sizes[i] : want[i];
@@ -23,43 +22,37 @@ static void error_init(struct rtp_msg *reply, int code)
     reply->u.error.code = code;
     reply->u.error.role = RTP_ROLE_LOADER;
 }
-#define set_error(reply, code, ...)                                          \
-    do {                                                                     \
-        error_init((reply), (code));                                         \
-        snprintf((reply)->u.error.text, sizeof (reply)->u.error.text,        \
-                 __VA_ARGS__);                                               \
+#define set_error(reply, code, ...)                                                                \
+    do {                                                                                           \
+        error_init((reply), (code));                                                               \
+        snprintf((reply)->u.error.text, sizeof(reply)->u.error.text, __VA_ARGS__);                 \
     } while (0)
 
-void rtp_loader_brick(const struct rtp_loader_state *st,
-                      const struct rtp_brick_req *req, struct rtp_buf *pack,
-                      struct rtp_msg *reply)
+void rtp_loader_brick(const struct rtp_loader_state *st, const struct rtp_brick_req *req,
+                      struct rtp_buf *pack, struct rtp_msg *reply)
 {
     const uint32_t *dim = st->info.sizes;
     const char *axis = "xyz";
     char b1[32];
     if (req->xfer != RTP_XFER_SHM && req->xfer != RTP_XFER_INLINE) {
-        set_error(reply, RTP_EINVAL,
-                  "BRICK_REQ %u: xfer %u, want 1 (shm) or 2 (inline)",
+        set_error(reply, RTP_EINVAL, "BRICK_REQ %u: xfer %u, want 1 (shm) or 2 (inline)",
                   (unsigned)req->req_id, (unsigned)req->xfer);
         return;
     }
     if (req->xfer == RTP_XFER_SHM && !st->shm) {
-        set_error(reply, RTP_EUNSUP,
-                  "BRICK_REQ %u: xfer shm, but this loader has no segment",
+        set_error(reply, RTP_EUNSUP, "BRICK_REQ %u: xfer shm, but this loader has no segment",
                   (unsigned)req->req_id);
         return;
     }
     if (req->ghost > RTP_VOLUME_DIM_MAX) {
-        set_error(reply, RTP_ERANGE, "BRICK_REQ %u: ghost %u, at most %d",
-                  (unsigned)req->req_id, (unsigned)req->ghost,
-                  RTP_VOLUME_DIM_MAX);
+        set_error(reply, RTP_ERANGE, "BRICK_REQ %u: ghost %u, at most %d", (unsigned)req->req_id,
+                  (unsigned)req->ghost, RTP_VOLUME_DIM_MAX);
         return;
     }
     uint32_t in_o[3], in_s[3], lo[3], hi[3];
     for (int i = 0; i < 3; i++) {
         if (req->size[i] == 0) {
-            set_error(reply, RTP_ERANGE,
-                      "BRICK_REQ %u: size %c is 0, want at least 1",
+            set_error(reply, RTP_ERANGE, "BRICK_REQ %u: size %c is 0, want at least 1",
                       (unsigned)req->req_id, axis[i]);
             return;
         }
@@ -67,8 +60,7 @@ void rtp_loader_brick(const struct rtp_loader_state *st,
             set_error(reply, RTP_ERANGE,
                       "BRICK_REQ %u: origin %c %u is outside the volume "
                       "(sizes %ux%ux%u)",
-                      (unsigned)req->req_id, axis[i],
-                      (unsigned)req->origin[i], (unsigned)dim[0],
+                      (unsigned)req->req_id, axis[i], (unsigned)req->origin[i], (unsigned)dim[0],
                       (unsigned)dim[1], (unsigned)dim[2]);
             return;
         }
@@ -88,15 +80,14 @@ void rtp_loader_brick(const struct rtp_loader_state *st,
         set_error(reply, RTP_ERANGE,
                   "BRICK_REQ %u: inline box %ux%ux%u needs %s, over the "
                   "message limit: use xfer shm or smaller bricks",
-                  (unsigned)req->req_id, (unsigned)s[0], (unsigned)s[1],
-                  (unsigned)s[2], rtp_volume_bytes_str(nbytes, b1));
+                  (unsigned)req->req_id, (unsigned)s[0], (unsigned)s[1], (unsigned)s[2],
+                  rtp_volume_bytes_str(nbytes, b1));
         return;
     }
-    if (req->xfer == RTP_XFER_INLINE && !(hi[0] - lo[0] == dim[0] &&
-                                          hi[1] - lo[1] == dim[1]) &&
+    if (req->xfer == RTP_XFER_INLINE && !(hi[0] - lo[0] == dim[0] && hi[1] - lo[1] == dim[1]) &&
         rtp_buf_reserve(pack, (size_t)nbytes) != 0) {
-        set_error(reply, RTP_ENOMEM, "BRICK_REQ %u: no memory for %s inline",
-                  (unsigned)req->req_id, rtp_volume_bytes_str(nbytes, b1));
+        set_error(reply, RTP_ENOMEM, "BRICK_REQ %u: no memory for %s inline", (unsigned)req->req_id,
+                  rtp_volume_bytes_str(nbytes, b1));
         return;
     }
     memset(reply, 0, sizeof *reply);
@@ -145,8 +136,7 @@ static void ctl_push(void *ctl, const struct rtp_msg *m, struct rtp_buf *buf)
         rtp_net_send(ctl, m, buf, ZMQ_DONTWAIT, &d);
 }
 
-int rtp_loader_serve(struct rtp_loader_state *st, void *rep, void *ctl,
-                     struct rtp_diag *diag)
+int rtp_loader_serve(struct rtp_loader_state *st, void *rep, void *ctl, struct rtp_diag *diag)
 {
     struct rtp_buf out = {0}, pack = {0}, ctlbuf = {0};
     static struct rtp_msg in, reply, hb;
@@ -180,8 +170,7 @@ int rtp_loader_serve(struct rtp_loader_state *st, void *rep, void *ctl,
             break;
         }
         if (r != 0) {
-            set_error(&reply, r, "loader: malformed request refused: %s",
-                      d.msg);
+            set_error(&reply, r, "loader: malformed request refused: %s", d.msg);
         } else if (in.type == RTP_MSG_VOLUME_INFO_REQ) {
             reply.type = RTP_MSG_VOLUME_INFO;
             reply.u.volume_info = st->info;

@@ -21,24 +21,22 @@ bool rtp_shm_session_ok(const char *session)
         return false;
     for (size_t i = 0; i < n; i++) {
         char c = session[i];
-        bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') ||
-                  (c >= '0' && c <= '9') || c == '.' || c == '_' || c == '-';
+        bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
+                  c == '.' || c == '_' || c == '-';
         if (!ok)
             return false;
     }
     return true;
 }
 
-int rtp_shm_name(const char *session, char name[RTP_SHM_NAME_MAX + 1],
-                 struct rtp_diag *diag)
+int rtp_shm_name(const char *session, char name[RTP_SHM_NAME_MAX + 1], struct rtp_diag *diag)
 {
     if (!rtp_shm_session_ok(session))
         return rtp_diag_set(diag, RTP_EINVAL,
                             "--session '%s': want 1 to 40 characters of "
                             "A-Z a-z 0-9 . _ -",
                             session ? session : "");
-    snprintf(name, RTP_SHM_NAME_MAX + 1, "/rtpara-%u-%s",
-             (unsigned)getuid(), session);
+    snprintf(name, RTP_SHM_NAME_MAX + 1, "/rtpara-%u-%s", (unsigned)getuid(), session);
     return 0;
 }
 
@@ -92,8 +90,7 @@ static bool read_header(const char *name, struct rtp_shm_header *h)
     if (fd < 0)
         return false;
     struct stat st;
-    if (fstat(fd, &st) != 0 || st.st_uid != getuid() ||
-        (uint64_t)st.st_size < RTP_SHM_HEADER_SIZE)
+    if (fstat(fd, &st) != 0 || st.st_uid != getuid() || (uint64_t)st.st_size < RTP_SHM_HEADER_SIZE)
         goto out_close;
     if (pread(fd, h, sizeof *h, 0) != (ssize_t)sizeof *h)
         goto out_close;
@@ -113,8 +110,7 @@ int rtp_shm_reap(void)
         return 0;
     struct dirent *e;
     while ((e = readdir(d)) != NULL) {
-        if (strncmp(e->d_name, prefix, (size_t)n) != 0 ||
-            strlen(e->d_name) > RTP_SHM_NAME_MAX - 1)
+        if (strncmp(e->d_name, prefix, (size_t)n) != 0 || strlen(e->d_name) > RTP_SHM_NAME_MAX - 1)
             continue;
         char name[RTP_SHM_NAME_MAX + 2];
         snprintf(name, sizeof name, "/%s", e->d_name);
@@ -133,9 +129,8 @@ int rtp_shm_reap(void)
     return reaped;
 }
 
-int rtp_shm_create(struct rtp_shm *shm, const char *session,
-                   const uint32_t sizes[3], enum rtp_voxel type,
-                   uint64_t generation, struct rtp_diag *diag)
+int rtp_shm_create(struct rtp_shm *shm, const char *session, const uint32_t sizes[3],
+                   enum rtp_voxel type, uint64_t generation, struct rtp_diag *diag)
 {
     char b1[32];
     memset(shm, 0, sizeof *shm);
@@ -153,30 +148,26 @@ int rtp_shm_create(struct rtp_shm *shm, const char *session,
             return rtp_diag_set(diag, RTP_EEXIST,
                                 "shared memory %s exists and belongs to live "
                                 "pid %llu: choose another --session",
-                                shm->name,
-                                (unsigned long long)h.creator_pid);
+                                shm->name, (unsigned long long)h.creator_pid);
         if (errno == EEXIST)
             return rtp_diag_set(diag, RTP_EEXIST,
                                 "shared memory %s exists and is not a "
                                 "loader's: remove it or choose another "
                                 "--session",
                                 shm->name);
-        return rtp_diag_set(diag, RTP_ESHM, "shm_open %s: %s", shm->name,
-                            strerror(errno));
+        return rtp_diag_set(diag, RTP_ESHM, "shm_open %s: %s", shm->name, strerror(errno));
     }
     shm->linked = true;
     if (ftruncate(shm->fd, (off_t)shm->size) != 0) {
-        rc = rtp_diag_set(diag, RTP_ESHM, "shared memory %s: size %s: %s",
-                          shm->name, rtp_volume_bytes_str(shm->size, b1),
-                          strerror(errno));
+        rc = rtp_diag_set(diag, RTP_ESHM, "shared memory %s: size %s: %s", shm->name,
+                          rtp_volume_bytes_str(shm->size, b1), strerror(errno));
         goto out_destroy;
     }
-    void *p = mmap(NULL, (size_t)shm->size, PROT_READ | PROT_WRITE,
-                   MAP_SHARED | MAP_POPULATE, shm->fd, 0);
+    void *p = mmap(NULL, (size_t)shm->size, PROT_READ | PROT_WRITE, MAP_SHARED | MAP_POPULATE,
+                   shm->fd, 0);
     if (p == MAP_FAILED) {
-        rc = rtp_diag_set(diag, RTP_ESHM, "shared memory %s: map %s: %s",
-                          shm->name, rtp_volume_bytes_str(shm->size, b1),
-                          strerror(errno));
+        rc = rtp_diag_set(diag, RTP_ESHM, "shared memory %s: map %s: %s", shm->name,
+                          rtp_volume_bytes_str(shm->size, b1), strerror(errno));
         goto out_destroy;
     }
     shm->base = p;

@@ -16,8 +16,7 @@
 
 enum rtp_volume_format rtp_volume_format_parse(const char *s)
 {
-    static const char *names[RTP_VOLUME_FORMAT_COUNT] = {
-        "auto", "seed", "raw", "nrrd", "nifti"};
+    static const char *names[RTP_VOLUME_FORMAT_COUNT] = {"auto", "seed", "raw", "nrrd", "nifti"};
     if (!s)
         return RTP_VOLUME_FORMAT_COUNT;
     for (int i = 0; i < RTP_VOLUME_FORMAT_COUNT; i++)
@@ -65,8 +64,8 @@ enum rtp_volume_format rtp_volume_detect(const char *path)
 {
     if (ends_with(path, ".nrrd") || ends_with(path, ".nhdr"))
         return RTP_VOLUME_FORMAT_NRRD;
-    if (ends_with(path, ".nii") || ends_with(path, ".nii.gz") ||
-        ends_with(path, ".hdr") || ends_with(path, ".hdr.gz"))
+    if (ends_with(path, ".nii") || ends_with(path, ".nii.gz") || ends_with(path, ".hdr") ||
+        ends_with(path, ".hdr.gz"))
         return RTP_VOLUME_FORMAT_NIFTI;
     uint8_t m[4] = {0};
     int fd = open(path, O_RDONLY | O_CLOEXEC);
@@ -76,10 +75,10 @@ enum rtp_volume_format rtp_volume_detect(const char *path)
         if (n == 4 && memcmp(m, "NRRD", 4) == 0)
             return RTP_VOLUME_FORMAT_NRRD;
         if (n == 4) {
-            uint32_t le = (uint32_t)m[0] | (uint32_t)m[1] << 8 |
-                          (uint32_t)m[2] << 16 | (uint32_t)m[3] << 24;
-            uint32_t be = (uint32_t)m[3] | (uint32_t)m[2] << 8 |
-                          (uint32_t)m[1] << 16 | (uint32_t)m[0] << 24;
+            uint32_t le =
+                (uint32_t)m[0] | (uint32_t)m[1] << 8 | (uint32_t)m[2] << 16 | (uint32_t)m[3] << 24;
+            uint32_t be =
+                (uint32_t)m[3] | (uint32_t)m[2] << 8 | (uint32_t)m[1] << 16 | (uint32_t)m[0] << 24;
             if (le == 348 || le == 540 || be == 348 || be == 540)
                 return RTP_VOLUME_FORMAT_NIFTI;
         }
@@ -87,28 +86,25 @@ enum rtp_volume_format rtp_volume_detect(const char *path)
     return RTP_VOLUME_FORMAT_SEED;
 }
 
-int rtp_volume_map(const char *path, uint64_t offset, uint64_t nbytes,
-                   struct rtp_volume *out, struct rtp_diag *diag)
+int rtp_volume_map(const char *path, uint64_t offset, uint64_t nbytes, struct rtp_volume *out,
+                   struct rtp_diag *diag)
 {
     int fd = open(path, O_RDONLY | O_CLOEXEC);
     if (fd < 0)
-        return rtp_diag_set(diag, RTP_EIO, "%s: cannot open: %s", path,
-                            strerror(errno));
+        return rtp_diag_set(diag, RTP_EIO, "%s: cannot open: %s", path, strerror(errno));
     int rc = rtp_volume_map_fd(fd, path, offset, nbytes, out, diag);
     close(fd);
     return rc;
 }
 
-int rtp_volume_map_fd(int fd, const char *path, uint64_t offset,
-                      uint64_t nbytes, struct rtp_volume *out,
-                      struct rtp_diag *diag)
+int rtp_volume_map_fd(int fd, const char *path, uint64_t offset, uint64_t nbytes,
+                      struct rtp_volume *out, struct rtp_diag *diag)
 {
     char b1[32], b2[32];
     int rc = 0;
     struct stat st;
     if (fstat(fd, &st) != 0) {
-        rc = rtp_diag_set(diag, RTP_EIO, "%s: cannot stat: %s", path,
-                          strerror(errno));
+        rc = rtp_diag_set(diag, RTP_EIO, "%s: cannot stat: %s", path, strerror(errno));
         goto out;
     }
     if (!S_ISREG(st.st_mode)) {
@@ -120,16 +116,14 @@ int rtp_volume_map_fd(int fd, const char *path, uint64_t offset,
         rc = rtp_diag_set(diag, RTP_EFORMAT,
                           "%s: data of %s at offset %llu but the file holds "
                           "%s (truncated)",
-                          path, rtp_volume_bytes_str(nbytes, b1),
-                          (unsigned long long)offset,
+                          path, rtp_volume_bytes_str(nbytes, b1), (unsigned long long)offset,
                           rtp_volume_bytes_str(fsize, b2));
         goto out;
     }
     long page = sysconf(_SC_PAGESIZE);
     uint64_t start = offset - offset % (uint64_t)page;
     size_t len = (size_t)(offset - start + nbytes);
-    void *p = mmap(NULL, len, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd,
-                   (off_t)start);
+    void *p = mmap(NULL, len, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, (off_t)start);
     if (p == MAP_FAILED) {
         rc = rtp_diag_set(diag, RTP_EIO, "%s: cannot map %s: %s", path,
                           rtp_volume_bytes_str(len, b1), strerror(errno));
@@ -144,9 +138,8 @@ out:
     return rc;
 }
 
-int rtp_volume_inflate(const char *name, int fd, uint64_t file_offset,
-                       uint64_t offset, uint64_t nbytes,
-                       const struct rtp_volume_read_opts *o,
+int rtp_volume_inflate(const char *name, int fd, uint64_t file_offset, uint64_t offset,
+                       uint64_t nbytes, const struct rtp_volume_read_opts *o,
                        struct rtp_volume *out, struct rtp_diag *diag)
 {
     char b1[32];
@@ -154,8 +147,7 @@ int rtp_volume_inflate(const char *name, int fd, uint64_t file_offset,
     const char *iname = name;
     int gfd = fd >= 0 ? dup(fd) : open(name, O_RDONLY | O_CLOEXEC);
     if (gfd < 0)
-        return rtp_diag_set(diag, RTP_EIO, "%s: cannot open: %s", name,
-                            strerror(errno));
+        return rtp_diag_set(diag, RTP_EIO, "%s: cannot open: %s", name, strerror(errno));
     if (lseek(gfd, (off_t)file_offset, SEEK_SET) < 0) {
         close(gfd);
         return rtp_diag_set(diag, RTP_EIO, "%s: cannot seek to %llu", name,
@@ -164,8 +156,7 @@ int rtp_volume_inflate(const char *name, int fd, uint64_t file_offset,
     gzFile g = gzdopen(gfd, "rb"); /* owns gfd from here */
     if (!g) {
         close(gfd);
-        return rtp_diag_set(diag, RTP_ENOMEM, "%s: cannot start inflating",
-                            name);
+        return rtp_diag_set(diag, RTP_ENOMEM, "%s: cannot start inflating", name);
     }
     gzbuffer(g, 1u << 17);
     uint8_t *buf = malloc(nbytes ? (size_t)nbytes : 1);
@@ -178,8 +169,7 @@ int rtp_volume_inflate(const char *name, int fd, uint64_t file_offset,
     uint8_t scratch[4096];
     while (skipped < offset) {
         uint64_t want = offset - skipped;
-        unsigned chunk = want > sizeof scratch ? (unsigned)sizeof scratch
-                                               : (unsigned)want;
+        unsigned chunk = want > sizeof scratch ? (unsigned)sizeof scratch : (unsigned)want;
         int n = gzread(g, scratch, chunk);
         if (n <= 0)
             break;
@@ -212,8 +202,7 @@ int rtp_volume_inflate(const char *name, int fd, uint64_t file_offset,
                           "of %llu bytes%s",
                           iname, zerr != Z_OK && why ? why : "stream ends early",
                           (unsigned long long)got, (unsigned long long)nbytes,
-                          skipped < offset ? " (ended in the skipped part)"
-                                           : "");
+                          skipped < offset ? " (ended in the skipped part)" : "");
         free(buf);
         goto out_close;
     }
@@ -239,18 +228,17 @@ void rtp_volume_free(struct rtp_volume *v)
 }
 
 /* Checks sizes against the limits; names the field. */
-static int check_sizes(const char *path, const char *field,
-                       const uint64_t s[3], struct rtp_diag *diag)
+static int check_sizes(const char *path, const char *field, const uint64_t s[3],
+                       struct rtp_diag *diag)
 {
     for (int i = 0; i < 3; i++)
         if (s[i] == 0 || s[i] > RTP_VOLUME_DIM_MAX)
             return rtp_diag_set(diag, RTP_ERANGE,
                                 "%s: %s %llux%llux%llu: %c size %llu is "
                                 "outside 1..%d",
-                                path, field, (unsigned long long)s[0],
-                                (unsigned long long)s[1],
-                                (unsigned long long)s[2], "xyz"[i],
-                                (unsigned long long)s[i], RTP_VOLUME_DIM_MAX);
+                                path, field, (unsigned long long)s[0], (unsigned long long)s[1],
+                                (unsigned long long)s[2], "xyz"[i], (unsigned long long)s[i],
+                                RTP_VOLUME_DIM_MAX);
     return 0;
 }
 
@@ -258,8 +246,7 @@ static int file_size(const char *path, uint64_t *size, struct rtp_diag *diag)
 {
     struct stat st;
     if (stat(path, &st) != 0)
-        return rtp_diag_set(diag, RTP_EIO, "%s: cannot open: %s", path,
-                            strerror(errno));
+        return rtp_diag_set(diag, RTP_EIO, "%s: cannot open: %s", path, strerror(errno));
     if (!S_ISREG(st.st_mode))
         return rtp_diag_set(diag, RTP_EIO, "%s: not a regular file", path);
     *size = (uint64_t)st.st_size;
@@ -268,9 +255,8 @@ static int file_size(const char *path, uint64_t *size, struct rtp_diag *diag)
 
 /* Checks that the file holds exactly (or at least, when !exact) the bytes
  * the header asks for after offset. */
-static int check_bytes(const char *path, const uint32_t s[3],
-                       enum rtp_voxel type, uint64_t offset, uint64_t fsize,
-                       bool exact, struct rtp_diag *diag)
+static int check_bytes(const char *path, const uint32_t s[3], enum rtp_voxel type, uint64_t offset,
+                       uint64_t fsize, bool exact, struct rtp_diag *diag)
 {
     char b1[32], b2[32];
     uint64_t need = (uint64_t)s[0] * s[1] * s[2] * rtp_voxel_size(type);
@@ -280,21 +266,19 @@ static int check_bytes(const char *path, const uint32_t s[3],
                             "%s: sizes %ux%ux%u of %s need %s but the file "
                             "holds %s after its %llu-byte header (truncated)",
                             path, s[0], s[1], s[2], rtp_voxel_name(type),
-                            rtp_volume_bytes_str(need, b1),
-                            rtp_volume_bytes_str(have, b2),
+                            rtp_volume_bytes_str(need, b1), rtp_volume_bytes_str(have, b2),
                             (unsigned long long)offset);
     if (exact && have > need)
         return rtp_diag_set(diag, RTP_EFORMAT,
                             "%s: sizes %ux%ux%u of %s need %llu bytes but the "
                             "file holds %llu after its %llu-byte header",
-                            path, s[0], s[1], s[2], rtp_voxel_name(type),
-                            (unsigned long long)need, (unsigned long long)have,
-                            (unsigned long long)offset);
+                            path, s[0], s[1], s[2], rtp_voxel_name(type), (unsigned long long)need,
+                            (unsigned long long)have, (unsigned long long)offset);
     return 0;
 }
 
-static int read_seed(const char *path, const struct rtp_volume_read_opts *o,
-                     struct rtp_volume *out, struct rtp_diag *diag)
+static int read_seed(const char *path, const struct rtp_volume_read_opts *o, struct rtp_volume *out,
+                     struct rtp_diag *diag)
 {
     uint64_t fsize = 0;
     int rc = file_size(path, &fsize, diag);
@@ -308,13 +292,11 @@ static int read_seed(const char *path, const struct rtp_volume_read_opts *o,
     uint8_t h[7];
     FILE *f = fopen(path, "rb");
     if (!f)
-        return rtp_diag_set(diag, RTP_EIO, "%s: cannot open: %s", path,
-                            strerror(errno));
+        return rtp_diag_set(diag, RTP_EIO, "%s: cannot open: %s", path, strerror(errno));
     size_t got = fread(h, 1, 7, f);
     fclose(f);
     if (got != 7)
-        return rtp_diag_set(diag, RTP_EIO, "%s: cannot read the header",
-                            path);
+        return rtp_diag_set(diag, RTP_EIO, "%s: cannot read the header", path);
     uint64_t s[3];
     for (int i = 0; i < 3; i++)
         s[i] = (uint64_t)h[2 * i] | (uint64_t)h[2 * i + 1] << 8;
@@ -337,41 +319,34 @@ static int read_seed(const char *path, const struct rtp_volume_read_opts *o,
         return rc;
     snprintf(out->format, sizeof out->format, "seed-raw");
     out->big_endian = false;
-    return rtp_volume_map(path, 7, rtp_volume_count(out) *
-                                       rtp_voxel_size(out->type),
-                          out, diag);
+    return rtp_volume_map(path, 7, rtp_volume_count(out) * rtp_voxel_size(out->type), out, diag);
 }
 
-static int read_raw(const char *path, const struct rtp_volume_read_opts *o,
-                    struct rtp_volume *out, struct rtp_diag *diag)
+static int read_raw(const char *path, const struct rtp_volume_read_opts *o, struct rtp_volume *out,
+                    struct rtp_diag *diag)
 {
     uint64_t fsize = 0;
     uint64_t s[3] = {o->raw_sizes[0], o->raw_sizes[1], o->raw_sizes[2]};
     if (s[0] == 0 && s[1] == 0 && s[2] == 0)
-        return rtp_diag_set(diag, RTP_EINVAL,
-                            "%s: plain raw needs --raw-sizes XxYxZ", path);
+        return rtp_diag_set(diag, RTP_EINVAL, "%s: plain raw needs --raw-sizes XxYxZ", path);
     int rc = check_sizes(path, "--raw-sizes", s, diag);
     if (rc)
         return rc;
     if (rtp_voxel_size(o->raw_type) == 0)
-        return rtp_diag_set(diag, RTP_EINVAL,
-                            "%s: plain raw needs --type u8|i8|u16|i16|f32",
-                            path);
+        return rtp_diag_set(diag, RTP_EINVAL, "%s: plain raw needs --type u8|i8|u16|i16|f32", path);
     rc = file_size(path, &fsize, diag);
     if (rc)
         return rc;
     for (int i = 0; i < 3; i++)
         out->sizes[i] = o->raw_sizes[i];
     out->type = o->raw_type;
-    rc = check_bytes(path, out->sizes, out->type, o->raw_skip, fsize, false,
-                     diag);
+    rc = check_bytes(path, out->sizes, out->type, o->raw_skip, fsize, false, diag);
     if (rc)
         return rc;
     snprintf(out->format, sizeof out->format, "raw");
     out->big_endian = o->raw_big_endian && rtp_voxel_size(out->type) > 1;
-    return rtp_volume_map(path, o->raw_skip,
-                          rtp_volume_count(out) * rtp_voxel_size(out->type),
-                          out, diag);
+    return rtp_volume_map(path, o->raw_skip, rtp_volume_count(out) * rtp_voxel_size(out->type), out,
+                          diag);
 }
 
 int rtp_volume_read(const char *path, const struct rtp_volume_read_opts *opts,
@@ -402,8 +377,7 @@ int rtp_volume_read(const char *path, const struct rtp_volume_read_opts *opts,
         rc = rtp_volume_read_nifti(path, o, out, diag);
         break;
     default:
-        rc = rtp_diag_set(diag, RTP_EINVAL, "%s: unknown format %d", path,
-                          (int)fmt);
+        rc = rtp_diag_set(diag, RTP_EINVAL, "%s: unknown format %d", path, (int)fmt);
         break;
     }
     if (rc)
@@ -412,14 +386,12 @@ int rtp_volume_read(const char *path, const struct rtp_volume_read_opts *opts,
         memcpy(out->spacing, o->spacing, sizeof out->spacing);
     for (int i = 0; i < 3; i++)
         if (!(out->spacing[i] > 0) || !isfinite(out->spacing[i])) {
-            rc = rtp_diag_set(diag, RTP_ERANGE,
-                              "%s: spacing %c %g is not a positive number",
-                              path, "xyz"[i], (double)out->spacing[i]);
+            rc = rtp_diag_set(diag, RTP_ERANGE, "%s: spacing %c %g is not a positive number", path,
+                              "xyz"[i], (double)out -> spacing[i]);
             goto out_free;
         }
     if (!isfinite(out->slope) || out->slope == 0.0 || !isfinite(out->inter)) {
-        rc = rtp_diag_set(diag, RTP_ERANGE,
-                          "%s: value scaling slope %g inter %g unusable", path,
+        rc = rtp_diag_set(diag, RTP_ERANGE, "%s: value scaling slope %g inter %g unusable", path,
                           out->slope, out->inter);
         goto out_free;
     }
@@ -429,8 +401,7 @@ out_free:
     return rc;
 }
 
-double rtp_volume_at(const struct rtp_volume *v, uint32_t x, uint32_t y,
-                     uint32_t z)
+double rtp_volume_at(const struct rtp_volume *v, uint32_t x, uint32_t y, uint32_t z)
 {
     size_t vs = rtp_voxel_size(v->type);
     uint64_t i = ((uint64_t)z * v->sizes[1] + y) * v->sizes[0] + x;
@@ -448,8 +419,8 @@ double rtp_volume_at(const struct rtp_volume *v, uint32_t x, uint32_t y,
     case RTP_VOXEL_I16:
         return (int16_t)(uint16_t)(b[0] | b[1] << 8);
     case RTP_VOXEL_F32: {
-        uint32_t u = (uint32_t)b[0] | (uint32_t)b[1] << 8 |
-                     (uint32_t)b[2] << 16 | (uint32_t)b[3] << 24;
+        uint32_t u =
+            (uint32_t)b[0] | (uint32_t)b[1] << 8 | (uint32_t)b[2] << 16 | (uint32_t)b[3] << 24;
         float f;
         memcpy(&f, &u, 4);
         return f;

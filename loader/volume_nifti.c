@@ -24,8 +24,8 @@ static int header_size(const char *path)
     gzclose(g);
     if (n != 4)
         return 0;
-    uint32_t le = (uint32_t)b[0] | (uint32_t)b[1] << 8 | (uint32_t)b[2] << 16 |
-                  (uint32_t)b[3] << 24;
+    uint32_t le =
+        (uint32_t)b[0] | (uint32_t)b[1] << 8 | (uint32_t)b[2] << 16 | (uint32_t)b[3] << 24;
     uint32_t be = __builtin_bswap32(le);
     return le == 540 || be == 540 ? 540 : le == 348 || be == 348 ? 348 : 0;
 }
@@ -48,8 +48,7 @@ static enum rtp_voxel voxel_of(int dt)
     }
 }
 
-int rtp_volume_read_nifti(const char *path,
-                          const struct rtp_volume_read_opts *o,
+int rtp_volume_read_nifti(const char *path, const struct rtp_volume_read_opts *o,
                           struct rtp_volume *out, struct rtp_diag *diag)
 {
     char b1[32], b2[32], b3[32];
@@ -65,8 +64,7 @@ int rtp_volume_read_nifti(const char *path,
         goto out_free;
     }
     if (nim->nifti_type == NIFTI_FTYPE_ASCII) {
-        rc = rtp_diag_set(diag, RTP_EUNSUP, "%s: ASCII NIfTI unsupported",
-                          path);
+        rc = rtp_diag_set(diag, RTP_EUNSUP, "%s: ASCII NIfTI unsupported", path);
         goto out_free;
     }
     int64_t d[3] = {nim->nx, nim->ny, nim->nz};
@@ -75,9 +73,8 @@ int rtp_volume_read_nifti(const char *path,
             rc = rtp_diag_set(diag, RTP_ERANGE,
                               "%s: dim %lldx%lldx%lld: dim[%d] %lld is "
                               "outside 1..%d",
-                              path, (long long)d[0], (long long)d[1],
-                              (long long)d[2], i + 1, (long long)d[i],
-                              RTP_VOLUME_DIM_MAX);
+                              path, (long long)d[0], (long long)d[1], (long long)d[2], i + 1,
+                              (long long)d[i], RTP_VOLUME_DIM_MAX);
             goto out_free;
         }
         out->sizes[i] = (uint32_t)d[i];
@@ -92,20 +89,16 @@ int rtp_volume_read_nifti(const char *path,
             goto out_free;
         }
     out->type = voxel_of(nim->datatype);
-    if (out->type == RTP_VOXEL_UNKNOWN ||
-        (size_t)nim->nbyper != rtp_voxel_size(out->type)) {
+    if (out->type == RTP_VOXEL_UNKNOWN || (size_t)nim->nbyper != rtp_voxel_size(out->type)) {
         rc = rtp_diag_set(diag, RTP_EUNSUP,
                           "%s: datatype %d (%s) unsupported: want uint8, "
                           "int8, uint16, int16 or float32",
-                          path, nim->datatype,
-                          nifti_datatype_string(nim->datatype));
+                          path, nim->datatype, nifti_datatype_string(nim->datatype));
         goto out_free;
     }
     double px[3] = {nim->dx, nim->dy, nim->dz};
     for (int i = 0; i < 3; i++)
-        out->spacing[i] = isfinite(px[i]) && px[i] != 0.0
-                              ? (float)fabs(px[i])
-                              : 1.0f;
+        out->spacing[i] = isfinite(px[i]) && px[i] != 0.0 ? (float)fabs(px[i]) : 1.0f;
     if (isfinite(nim->scl_slope) && nim->scl_slope != 0.0) {
         out->slope = nim->scl_slope;
         out->inter = isfinite(nim->scl_inter) ? nim->scl_inter : 0.0;
@@ -113,22 +106,19 @@ int rtp_volume_read_nifti(const char *path,
     const char *iname = nim->iname ? nim->iname : path;
     struct stat st;
     if (stat(iname, &st) != 0) {
-        rc = rtp_diag_set(diag, RTP_EIO, "%s: cannot open the image file %s",
-                          path, iname);
+        rc = rtp_diag_set(diag, RTP_EIO, "%s: cannot open the image file %s", path, iname);
         goto out_free;
     }
     uint64_t isize = (uint64_t)st.st_size;
     uint64_t need = rtp_volume_count(out) * rtp_voxel_size(out->type);
     if (nim->iname_offset < 0) {
-        rc = rtp_diag_set(diag, RTP_EFORMAT, "%s: vox_offset %lld negative",
-                          path, (long long)nim->iname_offset);
+        rc = rtp_diag_set(diag, RTP_EFORMAT, "%s: vox_offset %lld negative", path,
+                          (long long)nim->iname_offset);
         goto out_free;
     }
     if (!nifti_is_gzfile(iname)) {
-        out->big_endian = rtp_voxel_size(out->type) > 1 &&
-                          nim->byteorder == 2 /* MSB_FIRST */;
-        rc = rtp_volume_map(iname, (uint64_t)nim->iname_offset, need, out,
-                            diag);
+        out->big_endian = rtp_voxel_size(out->type) > 1 && nim->byteorder == 2 /* MSB_FIRST */;
+        rc = rtp_volume_map(iname, (uint64_t)nim->iname_offset, need, out, diag);
         if (rc)
             goto out_free;
     } else {
@@ -136,20 +126,16 @@ int rtp_volume_read_nifti(const char *path,
             rc = rtp_diag_set(diag, RTP_ERANGE,
                               "%s: dim %ux%ux%u of %s need %s but a gzip "
                               "file of %s inflates to at most %s",
-                              path, out->sizes[0], out->sizes[1],
-                              out->sizes[2], rtp_voxel_name(out->type),
-                              rtp_volume_bytes_str(need, b1),
+                              path, out->sizes[0], out->sizes[1], out->sizes[2],
+                              rtp_voxel_name(out->type), rtp_volume_bytes_str(need, b1),
                               rtp_volume_bytes_str(isize, b2),
-                              rtp_volume_bytes_str(rtp_volume_gzip_cap(isize),
-                                                   b3));
+                              rtp_volume_bytes_str(rtp_volume_gzip_cap(isize), b3));
             goto out_free;
         }
-        rc = rtp_volume_inflate(iname, -1, 0, (uint64_t)nim->iname_offset,
-                                need, o, out, diag);
+        rc = rtp_volume_inflate(iname, -1, 0, (uint64_t)nim->iname_offset, need, o, out, diag);
         if (rc)
             goto out_free;
-        out->big_endian = rtp_voxel_size(out->type) > 1 &&
-                          nim->byteorder == 2 /* MSB_FIRST */;
+        out->big_endian = rtp_voxel_size(out->type) > 1 && nim->byteorder == 2 /* MSB_FIRST */;
     }
     snprintf(out->format, sizeof out->format, "%s",
              nim->nifti_type == NIFTI_FTYPE_ANALYZE ? "analyze"

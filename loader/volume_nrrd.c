@@ -15,8 +15,7 @@
 
 /* Takes Teem's innermost reason into diag: biff lists one message per
  * line, "[nrrd] function: text", outermost first. */
-static int teem_err(struct rtp_diag *diag, int code, const char *path,
-                    const char *what)
+static int teem_err(struct rtp_diag *diag, int code, const char *path, const char *what)
 {
     char *err = biffGetDone(NRRD);
     const char *reason = "no reason given";
@@ -84,13 +83,11 @@ int rtp_volume_read_nrrd(const char *path, const struct rtp_volume_read_opts *o,
     char magic[9] = {0};
     FILE *mf = fopen(path, "rb");
     if (!mf)
-        return rtp_diag_set(diag, RTP_EIO, "%s: cannot open: %s", path,
-                            strerror(errno));
+        return rtp_diag_set(diag, RTP_EIO, "%s: cannot open: %s", path, strerror(errno));
     size_t mn = fread(magic, 1, sizeof magic, mf);
     fclose(mf);
     /* the magic alone on the first line (Teem leaks when it is not) */
-    bool ok = mn == 9 && memcmp(magic, "NRRD000", 7) == 0 &&
-              magic[7] >= '1' && magic[7] <= '9' &&
+    bool ok = mn == 9 && memcmp(magic, "NRRD000", 7) == 0 && magic[7] >= '1' && magic[7] <= '9' &&
               (magic[8] == '\n' || magic[8] == '\r');
     for (size_t i = 0; i < mn; i++)
         if (magic[i] < 0x20 || magic[i] > 0x7e)
@@ -113,9 +110,7 @@ int rtp_volume_read_nrrd(const char *path, const struct rtp_volume_read_opts *o,
         goto out_free;
     }
     if (hn->dim != 3) {
-        rc = rtp_diag_set(diag, RTP_EUNSUP,
-                          "%s: dimension %u unsupported: want 3", path,
-                          hn->dim);
+        rc = rtp_diag_set(diag, RTP_EUNSUP, "%s: dimension %u unsupported: want 3", path, hn->dim);
         goto out_free;
     }
     for (unsigned i = 0; i < 3; i++) {
@@ -124,8 +119,8 @@ int rtp_volume_read_nrrd(const char *path, const struct rtp_volume_read_opts *o,
             rc = rtp_diag_set(diag, RTP_ERANGE,
                               "%s: sizes %zux%zux%zu: axis %u size %zu is "
                               "outside 1..%d",
-                              path, hn->axis[0].size, hn->axis[1].size,
-                              hn->axis[2].size, i, s, RTP_VOLUME_DIM_MAX);
+                              path, hn->axis[0].size, hn->axis[1].size, hn->axis[2].size, i, s,
+                              RTP_VOLUME_DIM_MAX);
             goto out_free;
         }
         out->sizes[i] = (uint32_t)s;
@@ -142,52 +137,45 @@ int rtp_volume_read_nrrd(const char *path, const struct rtp_volume_read_opts *o,
         double sp = 1.0;
         double vec[NRRD_SPACE_DIM_MAX];
         int st = nrrdSpacingCalculate(hn, i, &sp, vec);
-        if (st == nrrdSpacingStatusNone || st == nrrdSpacingStatusUnknown ||
-            !isfinite(sp) || sp == 0.0)
+        if (st == nrrdSpacingStatusNone || st == nrrdSpacingStatusUnknown || !isfinite(sp) ||
+            sp == 0.0)
             sp = 1.0;
         out->spacing[i] = (float)fabs(sp);
     }
     unsigned nfiles = nio->dataFNArr ? nio->dataFNArr->len : 0;
     if (nfiles > 1 || !nio->dataFile) {
-        rc = rtp_diag_set(diag, RTP_EUNSUP,
-                          "%s: data in %u files unsupported: want one", path,
+        rc = rtp_diag_set(diag, RTP_EUNSUP, "%s: data in %u files unsupported: want one", path,
                           nfiles);
         goto out_free;
     }
     struct stat st;
     if (fstat(fileno(nio->dataFile), &st) != 0) {
-        rc = rtp_diag_set(diag, RTP_EIO, "%s: cannot stat the data file: %s",
-                          path, strerror(errno));
+        rc =
+            rtp_diag_set(diag, RTP_EIO, "%s: cannot stat the data file: %s", path, strerror(errno));
         goto out_free;
     }
     uint64_t dsize = (uint64_t)st.st_size;
     uint64_t need = rtp_volume_count(out) * rtp_voxel_size(out->type);
     if (nio->encoding == nrrdEncodingRaw) {
-        if (nrrdLineSkip(nio->dataFile, nio) ||
-            nrrdByteSkip(nio->dataFile, hn, nio)) {
+        if (nrrdLineSkip(nio->dataFile, nio) || nrrdByteSkip(nio->dataFile, hn, nio)) {
             rc = teem_err(diag, RTP_EFORMAT, path, "NRRD data skip");
             goto out_free;
         }
         long pos = ftell(nio->dataFile);
         if (pos < 0 || (uint64_t)pos > dsize || need > dsize - (uint64_t)pos) {
-            rc = rtp_diag_set(diag, RTP_EFORMAT,
-                              "%s: sizes %ux%ux%u of %s need %s but the data "
-                              "file holds %s after offset %ld (truncated)",
-                              path, out->sizes[0], out->sizes[1],
-                              out->sizes[2], rtp_voxel_name(out->type),
-                              rtp_volume_bytes_str(need, b1),
-                              rtp_volume_bytes_str(
-                                  pos >= 0 && (uint64_t)pos < dsize
-                                      ? dsize - (uint64_t)pos
-                                      : 0,
-                                  b2),
-                              pos);
+            rc =
+                rtp_diag_set(diag, RTP_EFORMAT,
+                             "%s: sizes %ux%ux%u of %s need %s but the data "
+                             "file holds %s after offset %ld (truncated)",
+                             path, out->sizes[0], out->sizes[1], out->sizes[2],
+                             rtp_voxel_name(out->type), rtp_volume_bytes_str(need, b1),
+                             rtp_volume_bytes_str(
+                                 pos >= 0 && (uint64_t)pos < dsize ? dsize - (uint64_t)pos : 0, b2),
+                             pos);
             goto out_free;
         }
-        out->big_endian = rtp_voxel_size(out->type) > 1 &&
-                          nio->endian == airEndianBig;
-        rc = rtp_volume_map_fd(fileno(nio->dataFile), path, (uint64_t)pos,
-                               need, out, diag);
+        out->big_endian = rtp_voxel_size(out->type) > 1 && nio->endian == airEndianBig;
+        rc = rtp_volume_map_fd(fileno(nio->dataFile), path, (uint64_t)pos, need, out, diag);
         if (rc)
             goto out_free;
     } else if (nio->encoding == nrrdEncodingGzip) {
@@ -195,12 +183,10 @@ int rtp_volume_read_nrrd(const char *path, const struct rtp_volume_read_opts *o,
             rc = rtp_diag_set(diag, RTP_ERANGE,
                               "%s: sizes %ux%ux%u of %s need %s but a gzip "
                               "stream of %s inflates to at most %s",
-                              path, out->sizes[0], out->sizes[1],
-                              out->sizes[2], rtp_voxel_name(out->type),
-                              rtp_volume_bytes_str(need, b1),
+                              path, out->sizes[0], out->sizes[1], out->sizes[2],
+                              rtp_voxel_name(out->type), rtp_volume_bytes_str(need, b1),
                               rtp_volume_bytes_str(dsize, b2),
-                              rtp_volume_bytes_str(rtp_volume_gzip_cap(dsize),
-                                                   b3));
+                              rtp_volume_bytes_str(rtp_volume_gzip_cap(dsize), b3));
             goto out_free;
         }
         /* line skip counts raw lines before the stream; byte skip counts
@@ -211,21 +197,18 @@ int rtp_volume_read_nrrd(const char *path, const struct rtp_volume_read_opts *o,
         }
         long pos = ftell(nio->dataFile);
         if (pos < 0 || nio->byteSkip < 0) {
-            rc = rtp_diag_set(diag, RTP_EUNSUP,
-                              "%s: byte skip %ld with gzip unsupported", path,
+            rc = rtp_diag_set(diag, RTP_EUNSUP, "%s: byte skip %ld with gzip unsupported", path,
                               nio->byteSkip);
             goto out_free;
         }
-        rc = rtp_volume_inflate(path, fileno(nio->dataFile), (uint64_t)pos,
-                                (uint64_t)nio->byteSkip, need, o, out, diag);
+        rc = rtp_volume_inflate(path, fileno(nio->dataFile), (uint64_t)pos, (uint64_t)nio->byteSkip,
+                                need, o, out, diag);
         if (rc)
             goto out_free;
-        out->big_endian = rtp_voxel_size(out->type) > 1 &&
-                          nio->endian == airEndianBig;
+        out->big_endian = rtp_voxel_size(out->type) > 1 && nio->endian == airEndianBig;
     } else {
-        rc = rtp_diag_set(diag, RTP_EUNSUP,
-                          "%s: encoding %s unsupported: want raw or gzip",
-                          path, nio->encoding ? nio->encoding->name : "?");
+        rc = rtp_diag_set(diag, RTP_EUNSUP, "%s: encoding %s unsupported: want raw or gzip", path,
+                          nio->encoding ? nio->encoding->name : "?");
         goto out_free;
     }
     snprintf(out->format, sizeof out->format, "nrrd");

@@ -47,8 +47,7 @@ int main(int argc, char **argv)
             rc = rtp_net_recv(req, &zm, &a, 10000, &d);
         uint64_t t1 = rtp_now_us();
         if (!rc && a.type != RTP_MSG_BRICK) {
-            fprintf(stderr, "loader-bench-brick: reply %s: %s\n",
-                    rtp_msg_type_name(a.type),
+            fprintf(stderr, "loader-bench-brick: reply %s: %s\n", rtp_msg_type_name(a.type),
                     a.type == RTP_MSG_ERROR ? a.u.error.text : "");
             rc = 1;
         }

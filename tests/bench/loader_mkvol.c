@@ -14,9 +14,12 @@ int main(int argc, char **argv)
     FILE *f = fopen(argv[1], "wb");
     if (!f)
         return 1;
-    unsigned char h[7] = {(unsigned char)(n & 255), (unsigned char)(n >> 8),
-                          (unsigned char)(n & 255), (unsigned char)(n >> 8),
-                          (unsigned char)(n & 255), (unsigned char)(n >> 8),
+    unsigned char h[7] = {(unsigned char)(n & 255),
+                          (unsigned char)(n >> 8),
+                          (unsigned char)(n & 255),
+                          (unsigned char)(n >> 8),
+                          (unsigned char)(n & 255),
+                          (unsigned char)(n >> 8),
                           16};
     fwrite(h, 1, 7, f);
     unsigned short *row = malloc((size_t)n * 2);

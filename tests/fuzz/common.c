@@ -12,8 +12,7 @@ void rtp_fuzz_volume(const uint8_t *data, size_t size, const char *suffix,
 {
     char path[256];
     const char *t = getenv("RTP_TMP");
-    snprintf(path, sizeof path, "%s/rtp-fuzz-%d%s", t && *t ? t : "/tmp",
-             (int)getpid(), suffix);
+    snprintf(path, sizeof path, "%s/rtp-fuzz-%d%s", t && *t ? t : "/tmp", (int)getpid(), suffix);
     FILE *f = fopen(path, "wb");
     if (!f)
         return;

@@ -23,8 +23,7 @@ static uint16_t vval(uint32_t x, uint32_t y, uint32_t z)
 static uint8_t enc[1 << 20];
 static uint16_t packed[SX * SY * SZ];
 
-static int put(struct rtp_rec_writer *w, uint64_t t, enum rtp_rec_dir dir,
-               const struct rtp_msg *m)
+static int put(struct rtp_rec_writer *w, uint64_t t, enum rtp_rec_dir dir, const struct rtp_msg *m)
 {
     size_t len;
     struct rtp_diag d;
@@ -59,14 +58,16 @@ int main(int argc, char **argv)
     int rc = 0;
     /* 1: inline, ghost 2 clamped at the x max and y min faces */
     q.type = RTP_MSG_BRICK_REQ;
-    q.u.brick_req = (struct rtp_brick_req){.req_id = 1, .origin = {20, 0, 3},
-                                           .size = {10, 8, 4}, .ghost = 2,
-                                           .xfer = RTP_XFER_INLINE};
+    q.u.brick_req = (struct rtp_brick_req){
+        .req_id = 1, .origin = {20, 0, 3}, .size = {10, 8, 4}, .ghost = 2, .xfer = RTP_XFER_INLINE};
     a.type = RTP_MSG_BRICK;
     struct rtp_brick *b = &a.u.brick;
-    *b = (struct rtp_brick){.req_id = 1, .xfer = RTP_XFER_INLINE,
-                            .type = RTP_VOXEL_U16, .origin = {18, 0, 1},
-                            .size = {6, 10, 8}, .inner_origin = {20, 0, 3},
+    *b = (struct rtp_brick){.req_id = 1,
+                            .xfer = RTP_XFER_INLINE,
+                            .type = RTP_VOXEL_U16,
+                            .origin = {18, 0, 1},
+                            .size = {6, 10, 8},
+                            .inner_origin = {20, 0, 3},
                             .inner_size = {4, 8, 4}};
     size_t n = 0;
     for (uint32_t z = 1; z < 9; z++)
@@ -77,24 +78,24 @@ int main(int argc, char **argv)
     b->voxels = (const uint8_t *)packed;
     rc |= put(w, 0, RTP_REC_DIR_IN, &q) | put(w, 1, RTP_REC_DIR_OUT, &a);
     /* 2: shm descriptor into the whole volume */
-    q.u.brick_req = (struct rtp_brick_req){.req_id = 2, .origin = {0, 5, 0},
-                                           .size = {24, 5, 16}, .ghost = 3,
-                                           .xfer = RTP_XFER_SHM};
-    *b = (struct rtp_brick){.req_id = 2, .xfer = RTP_XFER_SHM,
-                            .type = RTP_VOXEL_U16, .origin = {0, 2, 0},
-                            .size = {24, 11, 16}, .inner_origin = {0, 5, 0},
+    q.u.brick_req = (struct rtp_brick_req){
+        .req_id = 2, .origin = {0, 5, 0}, .size = {24, 5, 16}, .ghost = 3, .xfer = RTP_XFER_SHM};
+    *b = (struct rtp_brick){.req_id = 2,
+                            .xfer = RTP_XFER_SHM,
+                            .type = RTP_VOXEL_U16,
+                            .origin = {0, 2, 0},
+                            .size = {24, 11, 16},
+                            .inner_origin = {0, 5, 0},
                             .inner_size = {24, 5, 16}};
-    snprintf(b->shm_name, sizeof b->shm_name, "/rtpara-%u-%s",
-             (unsigned)getuid(), argv[3]);
+    snprintf(b->shm_name, sizeof b->shm_name, "/rtpara-%u-%s", (unsigned)getuid(), argv[3]);
     b->shm_size = RTP_SHM_HEADER_SIZE + 2u * SX * SY * SZ;
     b->offset = RTP_SHM_HEADER_SIZE + 2u * SX * 2;
     b->stride_y = 2u * SX;
     b->stride_z = 2u * SX * SY;
     rc |= put(w, 2, RTP_REC_DIR_IN, &q) | put(w, 3, RTP_REC_DIR_OUT, &a);
     /* 3: outside the volume */
-    q.u.brick_req = (struct rtp_brick_req){.req_id = 3, .origin = {24, 0, 0},
-                                           .size = {1, 1, 1},
-                                           .xfer = RTP_XFER_SHM};
+    q.u.brick_req = (struct rtp_brick_req){
+        .req_id = 3, .origin = {24, 0, 0}, .size = {1, 1, 1}, .xfer = RTP_XFER_SHM};
     memset(&a, 0, sizeof a);
     a.type = RTP_MSG_ERROR;
     a.u.error.code = RTP_ERANGE;

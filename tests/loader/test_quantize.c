@@ -85,8 +85,8 @@ static void test_quantize(void)
 {
     struct rtp_diag d;
     struct rtp_served s;
-    enum rtp_voxel types[5] = {RTP_VOXEL_U8, RTP_VOXEL_I8, RTP_VOXEL_U16,
-                               RTP_VOXEL_I16, RTP_VOXEL_F32};
+    enum rtp_voxel types[5] = {RTP_VOXEL_U8, RTP_VOXEL_I8, RTP_VOXEL_U16, RTP_VOXEL_I16,
+                               RTP_VOXEL_F32};
     for (int k = 0; k < 5; k++)
         for (int be = 0; be < 2; be++) {
             enum rtp_voxel t = types[k];
@@ -104,15 +104,15 @@ static void test_quantize(void)
             int bad = 0;
             for (int i = 0; i < NV; i++)
                 bad += dst[i] != q(ival(i, t), lo, hi);
-            tap_ok(rc == 0 && s.type == RTP_VOXEL_U8 && bad == 0 &&
-                       s.range[0] == lo && s.range[1] == hi,
-                   "-q true %s %s: round((v-lo)/(hi-lo)*255), range %g..%g",
-                   rtp_voxel_name(t), be ? "BE" : "LE", lo, hi);
+            tap_ok(rc == 0 && s.type == RTP_VOXEL_U8 && bad == 0 && s.range[0] == lo &&
+                       s.range[1] == hi,
+                   "-q true %s %s: round((v-lo)/(hi-lo)*255), range %g..%g", rtp_voxel_name(t),
+                   be ? "BE" : "LE", lo, hi);
             tap_ok(fabs(s.scale - (hi - lo) / 255) < 1e-12 && s.offset == lo &&
-                       hist_sum(&s) == NV && s.hist_lo == 0 &&
-                       s.hist_hi == 255 && s.hist[0] >= 1 && s.hist[255] >= 1,
-                   "-q true %s %s: scale, offset, histogram of %d over 0..255",
-                   rtp_voxel_name(t), be ? "BE" : "LE", NV);
+                       hist_sum(&s) == NV && s.hist_lo == 0 && s.hist_hi == 255 && s.hist[0] >= 1 &&
+                       s.hist[255] >= 1,
+                   "-q true %s %s: scale, offset, histogram of %d over 0..255", rtp_voxel_name(t),
+                   be ? "BE" : "LE", NV);
             o.keep_type = true;
             rc = rtp_volume_serve(&v, &o, dst, &s, NULL, NULL, NULL, &d);
             bad = 0;
@@ -132,17 +132,14 @@ static void test_quantize(void)
                 if (s.offset + s.scale * served != ival(i, t))
                     bad++;
             }
-            enum rtp_voxel want = t == RTP_VOXEL_U8 || t == RTP_VOXEL_I8
-                                      ? RTP_VOXEL_U8
-                                  : t == RTP_VOXEL_F32 ? RTP_VOXEL_F32
-                                                       : RTP_VOXEL_U16;
-            tap_ok(rc == 0 && s.type == want && bad == 0 &&
-                       hist_sum(&s) == NV && s.hist[0] >= 1 &&
+            enum rtp_voxel want = t == RTP_VOXEL_U8 || t == RTP_VOXEL_I8 ? RTP_VOXEL_U8
+                                  : t == RTP_VOXEL_F32                   ? RTP_VOXEL_F32
+                                                                         : RTP_VOXEL_U16;
+            tap_ok(rc == 0 && s.type == want && bad == 0 && hist_sum(&s) == NV && s.hist[0] >= 1 &&
                        s.hist[255] >= 1,
                    "-q false %s %s: served %s, offset %g + scale %g * served "
                    "= value",
-                   rtp_voxel_name(t), be ? "BE" : "LE", rtp_voxel_name(want),
-                   s.offset, s.scale);
+                   rtp_voxel_name(t), be ? "BE" : "LE", rtp_voxel_name(want), s.offset, s.scale);
         }
     /* i16 -q false: served = v + 32768 */
     fill(RTP_VOXEL_I16, false);
@@ -151,22 +148,20 @@ static void test_quantize(void)
     rtp_volume_serve(&v, &keep, dst, &s, NULL, NULL, NULL, &d);
     uint16_t w0;
     memcpy(&w0, dst, 2);
-    tap_ok(w0 == (uint16_t)(-20000 + 32768) && s.offset == -32768 &&
-               s.scale == 1 && s.hist_lo == -20000 + 32768,
+    tap_ok(w0 == (uint16_t)(-20000 + 32768) && s.offset == -32768 && s.scale == 1 &&
+               s.hist_lo == -20000 + 32768,
            "i16 -q false: served v+32768, offset -32768, hist_lo in served "
            "units");
     /* window */
     fill(RTP_VOXEL_U16, false);
     v = mk(RTP_VOXEL_U16, false);
-    struct rtp_serve_opts w = {.window = true, .window_lo = 1000,
-                               .window_hi = 20000};
+    struct rtp_serve_opts w = {.window = true, .window_lo = 1000, .window_hi = 20000};
     rtp_volume_serve(&v, &w, dst, &s, NULL, NULL, NULL, &d);
     int bad = 0;
     for (int i = 0; i < NV; i++)
         bad += dst[i] != q(ival(i, RTP_VOXEL_U16), 1000, 20000);
-    tap_ok(bad == 0 && dst[0] == 0 && dst[NV - 1] == 255 &&
-               s.offset == 1000 && fabs(s.scale - 19000.0 / 255) < 1e-9 &&
-               s.range[0] == 100,
+    tap_ok(bad == 0 && dst[0] == 0 && dst[NV - 1] == 255 && s.offset == 1000 &&
+               fabs(s.scale - 19000.0 / 255) < 1e-9 && s.range[0] == 100,
            "--window 1000,20000: clamped below and above, scale 19000/255");
     /* slope and intercept (NIfTI): window and range in data units */
     v.slope = 0.5;
@@ -177,8 +172,7 @@ static void test_quantize(void)
     bad = 0;
     for (int i = 0; i < NV; i++)
         bad += dst[i] != q(0.5 * ival(i, RTP_VOXEL_U16) + 7, dlo, dhi);
-    tap_ok(bad == 0 && s.range[0] == dlo && s.range[1] == dhi &&
-               s.offset == dlo,
+    tap_ok(bad == 0 && s.range[0] == dlo && s.range[1] == dhi && s.offset == dlo,
            "scl_slope 0.5, inter 7: range and offset in data units");
     /* float with NaN: skipped in the range, served as 0 */
     fill(RTP_VOXEL_F32, false);
@@ -190,8 +184,7 @@ static void test_quantize(void)
            "f32 NaN: counted, skipped in the range, served as 0");
     for (int i = 0; i < NV; i++)
         memcpy(src + 4 * i, &nan, 4);
-    tap_ok(rtp_volume_serve(&v, &none, dst, &s, NULL, NULL, NULL, &d) ==
-               RTP_EFORMAT,
+    tap_ok(rtp_volume_serve(&v, &none, dst, &s, NULL, NULL, NULL, &d) == RTP_EFORMAT,
            "f32 all NaN: EFORMAT");
     /* constant volume: scale stays non-zero */
     memset(src, 9, NV);
@@ -200,8 +193,7 @@ static void test_quantize(void)
     tap_ok(s.scale == 1 && s.offset == 9 && dst[0] == 0 && s.hist[0] == NV,
            "constant volume: served 0, scale 1, offset 9");
     volatile int stop = 1;
-    tap_ok(rtp_volume_serve(&v, &none, dst, &s, NULL, NULL, &stop, &d) ==
-               RTP_EINTR,
+    tap_ok(rtp_volume_serve(&v, &none, dst, &s, NULL, NULL, &stop, &d) == RTP_EINTR,
            "a stop request aborts the conversion");
 }
 
@@ -240,13 +232,11 @@ static void test_threads(void)
         bad += out[i] != q(big[i], lo, hi);
     for (int i = 0; i < RTP_LOADER_HIST_BINS; i++)
         sum += s.hist[i];
-    tap_ok(rc == 0 && bad == 0 && s.range[0] == lo && s.range[1] == 5000 &&
-               sum == count,
+    tap_ok(rc == 0 && bad == 0 && s.range[0] == lo && s.range[1] == 5000 && sum == count,
            "256^3 u16 (threaded): every voxel, range, histogram sum");
     o.keep_type = true;
     rc = rtp_volume_serve(&v, &o, out, &s, NULL, NULL, NULL, &d);
-    tap_ok(rc == 0 && memcmp(out, big, count * 2) == 0 &&
-               s.hist[RTP_LOADER_HIST_BINS - 1] == 1,
+    tap_ok(rc == 0 && memcmp(out, big, count * 2) == 0 && s.hist[RTP_LOADER_HIST_BINS - 1] == 1,
            "256^3 u16 -q false (threaded): identical, max alone in bin 255");
 out:
     free(big);
@@ -280,14 +270,12 @@ static void test_brick(void)
     st.generation = 42;
     struct rtp_buf pack = {0};
     struct rtp_msg m;
-    struct rtp_brick_req r = {.req_id = 7, .origin = {1, 0, 2},
-                              .size = {3, 2, 10}, .ghost = 2,
-                              .xfer = RTP_XFER_INLINE};
+    struct rtp_brick_req r = {
+        .req_id = 7, .origin = {1, 0, 2}, .size = {3, 2, 10}, .ghost = 2, .xfer = RTP_XFER_INLINE};
     rtp_loader_brick(&st, &r, &pack, &m);
     const struct rtp_brick *b = &m.u.brick;
-    bool box = m.type == RTP_MSG_BRICK && b->inner_origin[0] == 1 &&
-               b->inner_size[0] == 3 && b->inner_size[2] == 2 &&
-               b->origin[0] == 0 && b->size[0] == 6 && b->origin[1] == 0 &&
+    bool box = m.type == RTP_MSG_BRICK && b->inner_origin[0] == 1 && b->inner_size[0] == 3 &&
+               b->inner_size[2] == 2 && b->origin[0] == 0 && b->size[0] == 6 && b->origin[1] == 0 &&
                b->size[1] == 4 && b->origin[2] == 0 && b->size[2] == 4;
     tap_ok(box, "inline brick: inner box clamped, ghost 2 clamped at faces");
     int bad = 0;
@@ -295,11 +283,8 @@ static void test_brick(void)
         for (uint32_t y = 0; y < b->size[1]; y++)
             for (uint32_t x = 0; x < b->size[0]; x++) {
                 uint16_t got;
-                memcpy(&got,
-                       b->voxels + 2 * (x + b->size[0] * (y + b->size[1] * z)),
-                       2);
-                uint32_t gx = b->origin[0] + x, gy = b->origin[1] + y,
-                         gz = b->origin[2] + z;
+                memcpy(&got, b->voxels + 2 * (x + b->size[0] * (y + b->size[1] * z)), 2);
+                uint32_t gx = b->origin[0] + x, gy = b->origin[1] + y, gz = b->origin[2] + z;
                 if (got != gx + NX * (gy + NY * gz))
                     bad++;
             }
@@ -313,37 +298,30 @@ static void test_brick(void)
     r.ghost = 1;
     rtp_loader_brick(&st, &r, &pack, &m);
     tap_ok(m.type == RTP_MSG_BRICK && b->origin[0] == 3 && b->size[0] == 3 &&
-               b->offset == RTP_SHM_HEADER_SIZE +
-                                2 * (3 + NX * (0 + NY * 1)) &&
-               b->stride_y == 2 * NX && b->stride_z == 2 * NX * NY &&
-               b->shm_size == shm.size && b->generation == 42 &&
-               strcmp(b->shm_name, "/rtpara-test") == 0 &&
+               b->offset == RTP_SHM_HEADER_SIZE + 2 * (3 + NX * (0 + NY * 1)) &&
+               b->stride_y == 2 * NX && b->stride_z == 2 * NX * NY && b->shm_size == shm.size &&
+               b->generation == 42 && strcmp(b->shm_name, "/rtpara-test") == 0 &&
                rtp_msg_validate(&m, &d) == 0,
            "shm brick: offset and strides into the whole volume");
-    struct rtp_brick_req slab = {.req_id = 8, .origin = {0, 0, 1},
-                                 .size = {NX, NY, 2}, .ghost = 1,
-                                 .xfer = RTP_XFER_INLINE};
+    struct rtp_brick_req slab = {
+        .req_id = 8, .origin = {0, 0, 1}, .size = {NX, NY, 2}, .ghost = 1, .xfer = RTP_XFER_INLINE};
     rtp_loader_brick(&st, &slab, &pack, &m);
     tap_ok(m.type == RTP_MSG_BRICK && b->origin[2] == 0 && b->size[2] == 4 &&
-               b->voxels == (const uint8_t *)vox &&
-               b->nbytes == 2u * NX * NY * 4,
+               b->voxels == (const uint8_t *)vox && b->nbytes == 2u * NX * NY * 4,
            "inline slab of whole slices points into the volume (no copy)");
     r.origin[1] = NY;
     rtp_loader_brick(&st, &r, &pack, &m);
     tap_ok(m.type == RTP_MSG_ERROR && m.u.error.code == RTP_ERANGE &&
                strstr(m.u.error.text, "origin y 5") != NULL,
-           "origin outside the volume: ERROR naming the field (%s)",
-           m.u.error.text);
+           "origin outside the volume: ERROR naming the field (%s)", m.u.error.text);
     r.origin[1] = 0;
     r.size[2] = 0;
     rtp_loader_brick(&st, &r, &pack, &m);
-    tap_ok(m.type == RTP_MSG_ERROR && strstr(m.u.error.text, "size z is 0"),
-           "zero size: ERROR");
+    tap_ok(m.type == RTP_MSG_ERROR && strstr(m.u.error.text, "size z is 0"), "zero size: ERROR");
     r.size[2] = 1;
     r.xfer = 9;
     rtp_loader_brick(&st, &r, &pack, &m);
-    tap_ok(m.type == RTP_MSG_ERROR && strstr(m.u.error.text, "xfer 9"),
-           "unknown xfer: ERROR");
+    tap_ok(m.type == RTP_MSG_ERROR && strstr(m.u.error.text, "xfer 9"), "unknown xfer: ERROR");
     rtp_buf_free(&pack);
 }
 

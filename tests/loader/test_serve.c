@@ -79,8 +79,7 @@ static bool ctl_wait(enum rtp_msg_type t, int ms, int *beats)
             continue;
         if (m.type == RTP_MSG_HEARTBEAT && beats)
             (*beats)++;
-        if (m.type == t &&
-            (t != RTP_MSG_HELLO || m.u.hello.role == RTP_ROLE_LOADER))
+        if (m.type == t && (t != RTP_MSG_HELLO || m.u.hello.role == RTP_ROLE_LOADER))
             return true;
     }
     return false;
@@ -102,21 +101,18 @@ static void test_requests(const char *shm_name)
     q.u.volume_info_req.req_id = 11;
     int rc = ask(&q, &a);
     const struct rtp_volume_info *vi = &a.u.volume_info;
-    tap_ok(rc == 0 && a.type == RTP_MSG_VOLUME_INFO && vi->req_id == 11 &&
-               vi->sizes[0] == SX && vi->sizes[1] == SY && vi->sizes[2] == SZ &&
-               vi->expected[0] == 32 && vi->expected[1] == SY &&
-               vi->expected[2] == SZ && vi->served_type == RTP_VOXEL_U16 &&
-               vi->orig_type == RTP_VOXEL_U16 && vi->served_bits == 16 &&
-               vi->scale == 1 && vi->offset == 0 &&
-               strcmp(vi->format, "seed-raw") == 0,
+    tap_ok(rc == 0 && a.type == RTP_MSG_VOLUME_INFO && vi->req_id == 11 && vi->sizes[0] == SX &&
+               vi->sizes[1] == SY && vi->sizes[2] == SZ && vi->expected[0] == 32 &&
+               vi->expected[1] == SY && vi->expected[2] == SZ && vi->served_type == RTP_VOXEL_U16 &&
+               vi->orig_type == RTP_VOXEL_U16 && vi->served_bits == 16 && vi->scale == 1 &&
+               vi->offset == 0 && strcmp(vi->format, "seed-raw") == 0,
            "VOLUME_INFO: sizes, expected -s 32x100x20 clamped, u16 served");
     uint64_t hs = 0;
     for (uint32_t i = 0; rc == 0 && i < vi->nbins; i++)
         hs += (uint32_t)vi->hist[4 * i] | (uint32_t)vi->hist[4 * i + 1] << 8 |
-              (uint32_t)vi->hist[4 * i + 2] << 16 |
-              (uint32_t)vi->hist[4 * i + 3] << 24;
-    tap_ok(rc == 0 && vi->nbins == 256 && hs == SX * SY * SZ &&
-               vi->range[0] == 0 && vi->range[1] == vval(SX - 1, SY - 1, SZ - 1),
+              (uint32_t)vi->hist[4 * i + 2] << 16 | (uint32_t)vi->hist[4 * i + 3] << 24;
+    tap_ok(rc == 0 && vi->nbins == 256 && hs == SX * SY * SZ && vi->range[0] == 0 &&
+               vi->range[1] == vval(SX - 1, SY - 1, SZ - 1),
            "VOLUME_INFO: 256-bin histogram of every voxel, range");
 
     memset(&q, 0, sizeof q);
@@ -133,9 +129,8 @@ static void test_requests(const char *shm_name)
     r->xfer = RTP_XFER_SHM;
     rc = ask(&q, &a);
     const struct rtp_brick *b = &a.u.brick;
-    bool box = rc == 0 && a.type == RTP_MSG_BRICK && b->origin[0] == 27 &&
-               b->size[0] == 13 && b->origin[1] == 0 && b->size[1] == 13 &&
-               b->origin[2] == 2 && b->size[2] == 10 &&
+    bool box = rc == 0 && a.type == RTP_MSG_BRICK && b->origin[0] == 27 && b->size[0] == 13 &&
+               b->origin[1] == 0 && b->size[1] == 13 && b->origin[2] == 2 && b->size[2] == 10 &&
                b->inner_size[0] == 10 && b->inner_origin[2] == 5;
     tap_ok(box && strcmp(b->shm_name, shm_name) == 0,
            "BRICK shm: box with ghost 3 clamped at the x and y faces");
@@ -143,35 +138,28 @@ static void test_requests(const char *shm_name)
     struct stat st;
     memset(&st, 0, sizeof st);
     bool fs = fd >= 0 && fstat(fd, &st) == 0 && st.st_uid == getuid() &&
-              (st.st_mode & 0777) == 0600 &&
-              (uint64_t)st.st_size == b->shm_size;
+              (st.st_mode & 0777) == 0600 && (uint64_t)st.st_size == b->shm_size;
     tap_ok(fs, "segment: owner is us, mode 0600, size = shm_size");
-    const uint8_t *map = fs ? mmap(NULL, (size_t)b->shm_size, PROT_READ,
-                                   MAP_SHARED, fd, 0)
-                            : MAP_FAILED;
+    const uint8_t *map =
+        fs ? mmap(NULL, (size_t)b->shm_size, PROT_READ, MAP_SHARED, fd, 0) : MAP_FAILED;
     if (fd >= 0)
         close(fd);
     if (map != MAP_FAILED) {
         const struct rtp_shm_header *h = (const void *)map;
         tap_ok(memcmp(h->magic, RTP_SHM_MAGIC, 8) == 0 && h->ready == 1 &&
                    h->creator_pid == (uint64_t)child && h->sizes[0] == SX &&
-                   h->type == RTP_VOXEL_U16 &&
-                   h->header_size == RTP_SHM_HEADER_SIZE,
+                   h->type == RTP_VOXEL_U16 && h->header_size == RTP_SHM_HEADER_SIZE,
                "segment header: magic, ready, creator pid, sizes, type");
         int bad = 0;
         for (uint32_t z = 0; box && z < b->size[2]; z++)
             for (uint32_t y = 0; y < b->size[1]; y++)
                 for (uint32_t x = 0; x < b->size[0]; x++) {
                     uint16_t v;
-                    memcpy(&v, map + b->offset + x * 2 + y * b->stride_y +
-                                   z * b->stride_z,
-                           2);
-                    if (v != vval(b->origin[0] + x, b->origin[1] + y,
-                                  b->origin[2] + z))
+                    memcpy(&v, map + b->offset + x * 2 + y * b->stride_y + z * b->stride_z, 2);
+                    if (v != vval(b->origin[0] + x, b->origin[1] + y, b->origin[2] + z))
                         bad++;
                 }
-        tap_ok(box && bad == 0,
-               "BRICK shm: every voxel of the mapped box (ghosts too)");
+        tap_ok(box && bad == 0, "BRICK shm: every voxel of the mapped box (ghosts too)");
         munmap((void *)map, (size_t)b->shm_size);
     } else {
         tap_ok(false, "segment maps read-only");
@@ -180,8 +168,7 @@ static void test_requests(const char *shm_name)
     r->req_id = 13;
     rc = ask(&q, &a);
     int bad = 0;
-    box = rc == 0 && a.type == RTP_MSG_BRICK && b->size[0] == 13 &&
-          b->nbytes == 2u * 13 * 13 * 10;
+    box = rc == 0 && a.type == RTP_MSG_BRICK && b->size[0] == 13 && b->nbytes == 2u * 13 * 13 * 10;
     for (uint32_t z = 0; box && z < b->size[2]; z++)
         for (uint32_t y = 0; y < b->size[1]; y++)
             for (uint32_t x = 0; x < b->size[0]; x++) {
@@ -194,8 +181,7 @@ static void test_requests(const char *shm_name)
 
     r->origin[2] = SZ;
     rc = ask(&q, &a);
-    tap_ok(rc == 0 && a.type == RTP_MSG_ERROR &&
-               a.u.error.code == RTP_ERANGE &&
+    tap_ok(rc == 0 && a.type == RTP_MSG_ERROR && a.u.error.code == RTP_ERANGE &&
                strstr(a.u.error.text, "origin z 20"),
            "BRICK_REQ origin outside: ERROR naming field and value");
     struct rtp_diag d;
@@ -213,18 +199,17 @@ static void test_requests(const char *shm_name)
     memset(&q, 0, sizeof q);
     q.type = RTP_MSG_VOLUME_INFO_REQ;
     rc = ask(&q, &a);
-    tap_ok(rc == 0 && a.type == RTP_MSG_VOLUME_INFO,
-           "still serving after bad requests");
+    tap_ok(rc == 0 && a.type == RTP_MSG_VOLUME_INFO, "still serving after bad requests");
 }
 
 /* Starts a loader on file with session; waits until its segment exists. */
-static pid_t start(const char *bin, const char *file, const char *session,
-                   bool with_ctl, const char *errpath)
+static pid_t start(const char *bin, const char *file, const char *session, bool with_ctl,
+                   const char *errpath)
 {
     char shm[128];
     snprintf(shm, sizeof shm, "/rtpara-%u-%s", (unsigned)getuid(), session);
-    const char *argv[16] = {bin, "--bind", ep, "--session", session, "-q",
-                            "false", "-s", "32x100x20", file, NULL};
+    const char *argv[16] = {bin,     "--bind", ep,          "--session", session, "-q",
+                            "false", "-s",     "32x100x20", file,        NULL};
     if (with_ctl) {
         argv[10] = "--ctl";
         argv[11] = ctlep;
@@ -266,8 +251,7 @@ int main(void)
     tap_ok(ctl_wait(RTP_MSG_HELLO, 10000, NULL), "HELLO (role loader) on ctl");
     req = rtp_net_socket(zctx, ZMQ_REQ, ep, false, NULL, &d);
     test_requests(shm);
-    tap_ok(ctl_wait(RTP_MSG_HEARTBEAT, 2000, &beats) && beats >= 1,
-           "HEARTBEAT on ctl");
+    tap_ok(ctl_wait(RTP_MSG_HEARTBEAT, 2000, &beats) && beats >= 1, "HEARTBEAT on ctl");
     kill(child, SIGTERM);
     int rc = wait_for(child, 5000);
     tap_ok(rc == 0, "SIGTERM: exits 0 within 5 s (status %d)", rc);
@@ -303,13 +287,11 @@ int main(void)
     free(err);
     /* a live loader's segment is not reaped, and its name is refused */
     child = start(bin, file, session, false, NULL);
-    const char *argv2[] = {bin, "--load-only", "--session", session, file,
-                           NULL};
+    const char *argv2[] = {bin, "--load-only", "--session", session, file, NULL};
     pid_t p2 = spawn(argv2, errp);
     rc = wait_for(p2, 10000);
     err = tu_read(errp, &len);
-    tap_ok(rc == 1 && shm_exists(shm) && err &&
-               memmem(err, len, "live pid", 8) != NULL,
+    tap_ok(rc == 1 && shm_exists(shm) && err && memmem(err, len, "live pid", 8) != NULL,
            "a second loader on a live session is refused, segment kept");
     free(err);
     kill(child, SIGTERM);
@@ -326,16 +308,14 @@ int main(void)
         fwrite(hdr, 1, sizeof hdr, bf);
         fclose(bf);
     }
-    const char *argv3[] = {bin, "--bind", ep, "--ctl", ctlep, "--session",
-                           session, bad, NULL};
+    const char *argv3[] = {bin, "--bind", ep, "--ctl", ctlep, "--session", session, bad, NULL};
     child = spawn(argv3, tu_path("bad.err"));
     rc = wait_for(child, 10000);
     struct rtp_msg m;
     bool got = false;
     for (int i = 0; i < 20 && !got; i++)
-        got = rtp_net_recv(ctl, &zm, &m, 100, &d) == 0 &&
-              m.type == RTP_MSG_ERROR && m.u.error.role == RTP_ROLE_LOADER &&
-              strstr(m.u.error.text, "short.raw") &&
+        got = rtp_net_recv(ctl, &zm, &m, 100, &d) == 0 && m.type == RTP_MSG_ERROR &&
+              m.u.error.role == RTP_ROLE_LOADER && strstr(m.u.error.text, "short.raw") &&
               strstr(m.u.error.text, "truncated");
     tap_ok(rc == 1 && got && !shm_exists(shm),
            "truncated file: exit 1, ERROR on ctl naming it, no segment");

@@ -37,13 +37,15 @@ static bool sizes_are(uint32_t x, uint32_t y, uint32_t z)
 
 static bool spacing_is(float x, float y, float z)
 {
-    return fabsf(vol.spacing[0] - x) < 1e-6f &&
-           fabsf(vol.spacing[1] - y) < 1e-6f &&
+    return fabsf(vol.spacing[0] - x) < 1e-6f && fabsf(vol.spacing[1] - y) < 1e-6f &&
            fabsf(vol.spacing[2] - z) < 1e-6f;
 }
 
 /* value(i) for voxel i = x + X*(y + Y*z): distinct, spans signs. */
-static double val(int i, bool sgn) { return sgn ? i * 37 - 1000 : i * 37; }
+static double val(int i, bool sgn)
+{
+    return sgn ? i * 37 - 1000 : i * 37;
+}
 
 static bool values_ok(bool sgn)
 {
@@ -52,8 +54,7 @@ static bool values_ok(bool sgn)
         for (int y = 0; y < Y; y++)
             for (int x = 0; x < X; x++) {
                 int i = x + X * (y + Y * z);
-                if (rtp_volume_at(&vol, (uint32_t)x, (uint32_t)y,
-                                  (uint32_t)z) != val(i, sgn))
+                if (rtp_volume_at(&vol, (uint32_t)x, (uint32_t)y, (uint32_t)z) != val(i, sgn))
                     bad++;
             }
     if (bad)
@@ -78,9 +79,8 @@ static void test_seed(void)
     const char *p8 = tu_path("s8.raw"), *p16 = tu_path("s16.raw");
     tu_write_seed(p8, X, Y, Z, 8, b8);
     /* 8-bit values i*37 wrap: compare against the bytes themselves */
-    tap_ok(rd(p8, NULL) == 0 && sizes_are(X, Y, Z) &&
-               vol.type == RTP_VOXEL_U8 && spacing_is(1, 1, 1) &&
-               strcmp(vol.format, "seed-raw") == 0,
+    tap_ok(rd(p8, NULL) == 0 && sizes_are(X, Y, Z) && vol.type == RTP_VOXEL_U8 &&
+               spacing_is(1, 1, 1) && strcmp(vol.format, "seed-raw") == 0,
            "seed raw 8 bit: sizes 5x4x3, u8, spacing 1");
     tap_ok(rtp_volume_at(&vol, 1, 2, 1) == b8[1 + X * (2 + Y * 1)] &&
                rtp_volume_at(&vol, 4, 3, 2) == b8[N - 1],
@@ -91,24 +91,21 @@ static void test_seed(void)
     tap_ok(rd(p16, &so) == 0 && vol.type == RTP_VOXEL_I16 && values_ok(true),
            "seed raw 16 bit --signed: i16 voxel values");
     double r[2];
-    tap_ok(rtp_volume_range(&vol, r, NULL, &diag) == 0 && r[0] == -1000 &&
-               r[1] == val(N - 1, true),
+    tap_ok(rtp_volume_range(&vol, r, NULL, &diag) == 0 && r[0] == -1000 && r[1] == val(N - 1, true),
            "seed raw 16 bit signed: range -1000..%g", val(N - 1, true));
     fill16(b16, false, false);
     tu_write_seed(p16, X, Y, Z, 16, b16);
     tap_ok(rd(p16, NULL) == 0 && vol.type == RTP_VOXEL_U16 && values_ok(false),
            "seed raw 16 bit unsigned: u16 voxel values");
     struct rtp_volume_read_opts sp = {.spacing = {0.5f, 2, 3}};
-    tap_ok(rd(p16, &sp) == 0 && spacing_is(0.5f, 2, 3),
-           "--spacing overrides the seed's 1,1,1");
+    tap_ok(rd(p16, &sp) == 0 && spacing_is(0.5f, 2, 3), "--spacing overrides the seed's 1,1,1");
 
     /* corrupt: truncated data, extra data, short header, bits, sizes */
     size_t len;
     uint8_t *f = tu_read(p16, &len);
     const char *pc = tu_path("bad.raw");
     tu_write(pc, f, len - 1);
-    tap_ok(rd(pc, NULL) == RTP_EFORMAT &&
-               tu_diag_has(&diag, pc, "5x4x3", "truncated", TU_END),
+    tap_ok(rd(pc, NULL) == RTP_EFORMAT && tu_diag_has(&diag, pc, "5x4x3", "truncated", TU_END),
            "seed raw truncated by 1 byte: EFORMAT naming file and sizes");
     tu_write(pc, f, 5);
     tap_ok(rd(pc, NULL) == RTP_EFORMAT && tu_diag_has(&diag, "7 bytes", TU_END),
@@ -121,8 +118,7 @@ static void test_seed(void)
            "seed raw with trailing bytes: EFORMAT");
     g[6] = 12;
     tu_write(pc, g, len);
-    tap_ok(rd(pc, NULL) == RTP_EUNSUP &&
-               tu_diag_has(&diag, "bits per voxel 12", TU_END),
+    tap_ok(rd(pc, NULL) == RTP_EUNSUP && tu_diag_has(&diag, "bits per voxel 12", TU_END),
            "seed raw 12 bits per voxel: EUNSUP naming the value");
     g[6] = 16;
     g[2] = 0;
@@ -143,8 +139,7 @@ static void test_seed(void)
     tap_ok(rd(pc, NULL) == RTP_EFORMAT &&
                tu_diag_has(&diag, "16384x16384x3", "GiB", "120 bytes", TU_END),
            "seed raw sizes beyond the file: need .. GiB but holds .. bytes");
-    tap_ok(rd(tu_path("missing.raw"), NULL) == RTP_EIO &&
-               tu_diag_has(&diag, "missing.raw", TU_END),
+    tap_ok(rd(tu_path("missing.raw"), NULL) == RTP_EIO && tu_diag_has(&diag, "missing.raw", TU_END),
            "missing file: EIO naming it");
     free(f);
     free(g);
@@ -162,8 +157,7 @@ static void test_raw(void)
                                      .raw_type = RTP_VOXEL_U16,
                                      .raw_big_endian = true,
                                      .raw_skip = 16};
-    tap_ok(rd(p, &o) == 0 && vol.big_endian && values_ok(false) &&
-               strcmp(vol.format, "raw") == 0,
+    tap_ok(rd(p, &o) == 0 && vol.big_endian && values_ok(false) && strcmp(vol.format, "raw") == 0,
            "plain raw u16 big endian, --skip 16: values");
     fill16(b + 16, true, false);
     tu_write(p, b, 16 + 2 * N);
@@ -179,12 +173,10 @@ static void test_raw(void)
             b[4 * i + k] = (uint8_t)(w >> (8 * (3 - k)));
     }
     tu_write(p, b, 4 * N);
-    struct rtp_volume_read_opts of = {.raw_sizes = {X, Y, Z},
-                                      .raw_type = RTP_VOXEL_F32,
-                                      .raw_big_endian = true};
+    struct rtp_volume_read_opts of = {
+        .raw_sizes = {X, Y, Z}, .raw_type = RTP_VOXEL_F32, .raw_big_endian = true};
     tap_ok(rd(p, &of) == 0 && vol.type == RTP_VOXEL_F32 &&
-               rtp_volume_at(&vol, 2, 1, 1) ==
-                   val(2 + X * (1 + Y), true) * 0.25,
+               rtp_volume_at(&vol, 2, 1, 1) == val(2 + X * (1 + Y), true) * 0.25,
            "plain raw f32 big endian (format implied by --raw-sizes)");
     tu_write(p, b, 4 * N - 2);
     tap_ok(rd(p, &of) == RTP_EFORMAT && tu_diag_has(&diag, "truncated", TU_END),
@@ -224,13 +216,12 @@ static void test_nrrd(void)
     for (int k = 0; k < 4; k++) {
         bool gz = k & 1;
         const char *p = tu_path(names[k]);
-        tap_ok(save_nrrd(p, s16, nrrdTypeShort, gz) == 0, "Teem writes %s",
-               names[k]);
-        tap_ok(rd(p, NULL) == 0 && sizes_are(X, Y, Z) &&
-                   vol.type == RTP_VOXEL_I16 && spacing_is(0.5f, 1.5f, 2.5f) &&
-                   values_ok(true) && strcmp(vol.format, "nrrd") == 0,
-               "NRRD %s %s: sizes, i16, spacing 0.5 1.5 2.5, values",
-               gz ? "gzip" : "raw", k >= 2 ? "detached" : "attached");
+        tap_ok(save_nrrd(p, s16, nrrdTypeShort, gz) == 0, "Teem writes %s", names[k]);
+        tap_ok(rd(p, NULL) == 0 && sizes_are(X, Y, Z) && vol.type == RTP_VOXEL_I16 &&
+                   spacing_is(0.5f, 1.5f, 2.5f) && values_ok(true) &&
+                   strcmp(vol.format, "nrrd") == 0,
+               "NRRD %s %s: sizes, i16, spacing 0.5 1.5 2.5, values", gz ? "gzip" : "raw",
+               k >= 2 ? "detached" : "attached");
     }
     /* space directions instead of spacings */
     char hdr[512];
@@ -247,15 +238,13 @@ static void test_nrrd(void)
     tap_ok(rd(ps, NULL) == 0 && spacing_is(0.75f, 2, 3) && values_ok(true),
            "NRRD space directions give spacing 0.75 2 3");
     tu_write(ps, buf, (size_t)hl + sizeof s16 - 3);
-    tap_ok(rd(ps, NULL) == RTP_EFORMAT &&
-               tu_diag_has(&diag, ps, "truncated", TU_END),
+    tap_ok(rd(ps, NULL) == RTP_EFORMAT && tu_diag_has(&diag, ps, "truncated", TU_END),
            "NRRD raw truncated: EFORMAT");
     hl = snprintf(hdr, sizeof hdr,
                   "NRRD0004\ntype: short\ndimension: 3\nsizes: 512 512 4096\n"
                   "endian: little\nencoding: raw\n\n");
     tu_write(ps, hdr, (size_t)hl);
-    tap_ok(rd(ps, NULL) == RTP_EFORMAT &&
-               tu_diag_has(&diag, "512x512x4096", "2.0 GiB", TU_END),
+    tap_ok(rd(ps, NULL) == RTP_EFORMAT && tu_diag_has(&diag, "512x512x4096", "2.0 GiB", TU_END),
            "NRRD sizes 512x512x4096 need 2.0 GiB: EFORMAT");
     hl = snprintf(hdr, sizeof hdr,
                   "NRRD0004\ntype: short\ndimension: 3\nsizes: 512 512 4096\n"
@@ -263,8 +252,7 @@ static void test_nrrd(void)
     memcpy(buf, hdr, (size_t)hl);
     memset(buf + hl, 0, 20);
     tu_write(ps, buf, (size_t)hl + 20);
-    tap_ok(rd(ps, NULL) == RTP_ERANGE &&
-               tu_diag_has(&diag, "inflates to at most", TU_END),
+    tap_ok(rd(ps, NULL) == RTP_ERANGE && tu_diag_has(&diag, "inflates to at most", TU_END),
            "NRRD gzip claiming 2 GiB from 20 bytes: ERANGE before allocating");
     hl = snprintf(hdr, sizeof hdr,
                   "NRRD0004\ntype: double\ndimension: 3\nsizes: 2 2 2\n"
@@ -279,8 +267,7 @@ static void test_nrrd(void)
     tu_write(ps, hdr, (size_t)hl);
     tap_ok(rd(ps, NULL) != 0, "NRRD size 0 refused");
     tu_write(ps, "P5\n2 2\n255\nabcd", 15);
-    tap_ok(rd(ps, NULL) == RTP_EFORMAT &&
-               tu_diag_has(&diag, ps, "first line 'P5?2 2?25'", TU_END),
+    tap_ok(rd(ps, NULL) == RTP_EFORMAT && tu_diag_has(&diag, ps, "first line 'P5?2 2?25'", TU_END),
            "a PNM named .nrrd: EFORMAT naming the magic (Teem never sees it)");
     tu_write(ps, "NRRD0004\ntype: short\ndimens", 28);
     tap_ok(rd(ps, NULL) == RTP_EFORMAT && tu_diag_has(&diag, ps, TU_END),
@@ -303,16 +290,15 @@ static void test_nrrd(void)
     char raw[600];
     snprintf(raw, sizeof raw, "%s", pd);
     strcpy(raw + strlen(raw) - 5, ".raw");
-    tap_ok(unlink(raw) == 0 && rd(pd, NULL) == RTP_EFORMAT &&
-               tu_diag_has(&diag, pd, TU_END),
+    tap_ok(unlink(raw) == 0 && rd(pd, NULL) == RTP_EFORMAT && tu_diag_has(&diag, pd, TU_END),
            "NRRD detached header without its data file: EFORMAT");
 }
 
 /* nifticlib 3.0's nifti_image_write drops the header of a single-file
  * NIfTI-2 (it writes the voxels over it), so NIfTI-2 is written by hand
  * from the standard's layout (540-byte header, 4 extension bytes). */
-static int save_nifti2(const char *path, int dt, const void *data, size_t vs,
-                       double slope, double inter)
+static int save_nifti2(const char *path, int dt, const void *data, size_t vs, double slope,
+                       double inter)
 {
     uint8_t h[544 + 8 * N];
     memset(h, 0, sizeof h);
@@ -345,8 +331,8 @@ static int save_nifti2(const char *path, int dt, const void *data, size_t vs,
     return tu_write(path, h, len);
 }
 
-static int save_nifti(const char *path, int dt, const void *data, size_t vs,
-                      int ftype, double slope, double inter)
+static int save_nifti(const char *path, int dt, const void *data, size_t vs, int ftype,
+                      double slope, double inter)
 {
     if (ftype == NIFTI_FTYPE_NIFTI2_1)
         return save_nifti2(path, dt, data, vs, slope, inter);
@@ -380,17 +366,15 @@ static void test_nifti(void)
     for (int k = 0; k < 4; k++) {
         int ft = k < 2 ? NIFTI_FTYPE_NIFTI1_1 : NIFTI_FTYPE_NIFTI2_1;
         const char *p = tu_path(names[k]);
-        tap_ok(save_nifti(p, DT_INT16, s16, 2, ft, 2.0, -10.0) == 0,
-               "write %s (NIfTI-%d)", names[k], k < 2 ? 1 : 2);
+        tap_ok(save_nifti(p, DT_INT16, s16, 2, ft, 2.0, -10.0) == 0, "write %s (NIfTI-%d)",
+               names[k], k < 2 ? 1 : 2);
         double r[2];
-        tap_ok(rd(p, NULL) == 0 && sizes_are(X, Y, Z) &&
-                   vol.type == RTP_VOXEL_I16 &&
+        tap_ok(rd(p, NULL) == 0 && sizes_are(X, Y, Z) && vol.type == RTP_VOXEL_I16 &&
                    spacing_is(0.8f, 1.25f, 3.0f) && values_ok(true) &&
                    strcmp(vol.format, k < 2 ? "nifti1" : "nifti2") == 0,
-               "%s: sizes, i16, spacing 0.8 1.25 3, values, format %s",
-               names[k], k < 2 ? "nifti1" : "nifti2");
-        tap_ok(rtp_volume_range(&vol, r, NULL, &diag) == 0 &&
-                   r[0] == 2.0 * -1000 - 10 &&
+               "%s: sizes, i16, spacing 0.8 1.25 3, values, format %s", names[k],
+               k < 2 ? "nifti1" : "nifti2");
+        tap_ok(rtp_volume_range(&vol, r, NULL, &diag) == 0 && r[0] == 2.0 * -1000 - 10 &&
                    r[1] == 2.0 * val(N - 1, true) - 10,
                "%s: range honours scl_slope 2, scl_inter -10", names[k]);
     }
@@ -432,8 +416,7 @@ static void test_nifti(void)
     gzFile gzf = gzopen(pz, "wb");
     gzwrite(gzf, g, (unsigned)len);
     gzclose(gzf);
-    tap_ok(rd(pz, NULL) == RTP_ERANGE &&
-               tu_diag_has(&diag, "inflates to at most", TU_END),
+    tap_ok(rd(pz, NULL) == RTP_ERANGE && tu_diag_has(&diag, "inflates to at most", TU_END),
            "NIfTI .nii.gz claiming 864 MiB: ERANGE before allocating");
     free(g);
     free(f);
@@ -451,8 +434,7 @@ static void test_nifti(void)
 static void test_detect(void)
 {
     tap_ok(rtp_volume_detect(tu_path("a.nrrd")) == RTP_VOLUME_FORMAT_NRRD &&
-               rtp_volume_detect(tu_path("b.nii.gz")) ==
-                   RTP_VOLUME_FORMAT_NIFTI &&
+               rtp_volume_detect(tu_path("b.nii.gz")) == RTP_VOLUME_FORMAT_NIFTI &&
                rtp_volume_detect(tu_path("s8.raw")) == RTP_VOLUME_FORMAT_SEED,
            "auto format from the extension");
     size_t len;
@@ -463,8 +445,7 @@ static void test_detect(void)
     tu_write(tu_path("nifti2.dat"), f, len);
     free(f);
     tap_ok(rtp_volume_detect(tu_path("nrrd.dat")) == RTP_VOLUME_FORMAT_NRRD &&
-               rtp_volume_detect(tu_path("nifti2.dat")) ==
-                   RTP_VOLUME_FORMAT_NIFTI,
+               rtp_volume_detect(tu_path("nifti2.dat")) == RTP_VOLUME_FORMAT_NIFTI,
            "auto format from the magic (NRRD, sizeof_hdr 540)");
     tap_ok(rtp_volume_format_parse("nifti") == RTP_VOLUME_FORMAT_NIFTI &&
                rtp_volume_format_parse("auto") == RTP_VOLUME_FORMAT_UNKNOWN &&

@@ -14,8 +14,7 @@ const char *tu_path(const char *name)
     static int next;
     char *b = buf[next++ % 8];
     const char *t = getenv("RTP_TMP");
-    snprintf(b, 512, "%s/loader-%d-%s", t && *t ? t : "/tmp", (int)getpid(),
-             name);
+    snprintf(b, 512, "%s/loader-%d-%s", t && *t ? t : "/tmp", (int)getpid(), name);
     return b;
 }
 
@@ -81,8 +80,8 @@ bool tu_diag_has(const struct rtp_diag *diag, ...)
     return ok;
 }
 
-int tu_write_seed(const char *path, uint16_t x, uint16_t y, uint16_t z,
-                  uint8_t bits, const void *data)
+int tu_write_seed(const char *path, uint16_t x, uint16_t y, uint16_t z, uint8_t bits,
+                  const void *data)
 {
     size_t n = (size_t)x * y * z * (bits / 8);
     uint8_t *b = malloc(7 + n);

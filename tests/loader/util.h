@@ -21,7 +21,7 @@ uint8_t *tu_read(const char *path, size_t *len);
 #define TU_END ((const char *)NULL)
 bool tu_diag_has(const struct rtp_diag *diag, ...);
 /* The seed raw header followed by count voxels of vsize bytes from data. */
-int tu_write_seed(const char *path, uint16_t x, uint16_t y, uint16_t z,
-                  uint8_t bits, const void *data);
+int tu_write_seed(const char *path, uint16_t x, uint16_t y, uint16_t z, uint8_t bits,
+                  const void *data);
 
 #endif
