@@ -195,7 +195,8 @@ void rtp_ctx_destroy(struct rtp_ctx **ctx)
     if (!ctx || !*ctx)
         return;
     c = *ctx;
-    eglMakeCurrent(c->dpy, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
+    if (eglGetCurrentContext() == c->egl)
+        eglMakeCurrent(c->dpy, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
     eglDestroyContext(c->dpy, c->egl);
     eglTerminate(c->dpy);
     free(c);
@@ -212,6 +213,15 @@ void *rtp_ctx_getproc(struct rtp_ctx *ctx, const char *name)
 }
 
 int rtp_ctx_glsl_version(const struct rtp_ctx *ctx) { return ctx->glsl; }
+
+int rtp_ctx_make_current(struct rtp_ctx *ctx)
+{
+    if (eglGetCurrentContext() == ctx->egl)
+        return 0;
+    return eglMakeCurrent(ctx->dpy, EGL_NO_SURFACE, EGL_NO_SURFACE, ctx->egl)
+               ? 0
+               : RTP_EGL;
+}
 
 /* LeakSanitizer (make check SAN=address,...): Mesa and LLVM keep a few
  * allocations for the life of the process; only those are suppressed. */

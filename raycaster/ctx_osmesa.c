@@ -76,7 +76,8 @@ void rtp_ctx_destroy(struct rtp_ctx **ctx)
 {
     if (!ctx || !*ctx)
         return;
-    OSMesaMakeCurrent(NULL, NULL, 0, 0, 0);
+    if (OSMesaGetCurrentContext() == (*ctx)->osm)
+        OSMesaMakeCurrent(NULL, NULL, 0, 0, 0);
     OSMesaDestroyContext((*ctx)->osm);
     free(*ctx);
     *ctx = NULL;
@@ -94,6 +95,15 @@ void *rtp_ctx_getproc(struct rtp_ctx *ctx, const char *name)
 }
 
 int rtp_ctx_glsl_version(const struct rtp_ctx *ctx) { return ctx->glsl; }
+
+int rtp_ctx_make_current(struct rtp_ctx *ctx)
+{
+    if (OSMesaGetCurrentContext() == ctx->osm)
+        return 0;
+    return OSMesaMakeCurrent(ctx->osm, ctx->pixel, GL_UNSIGNED_BYTE, 1, 1)
+               ? 0
+               : RTP_EGL;
+}
 
 /* LeakSanitizer (make check SAN=address,...): Mesa and LLVM keep a few
  * allocations for the life of the process; only those are suppressed. */

@@ -26,6 +26,8 @@ struct rtp_ctx_desc {
 struct rtp_ctx *rtp_ctx_create(const struct rtp_ctx_desc *desc,
                                struct rtp_diag *diag);
 void rtp_ctx_destroy(struct rtp_ctx **ctx);
+/* Makes ctx current on this thread (cheap when it already is). */
+int rtp_ctx_make_current(struct rtp_ctx *ctx);
 /* Entry point of a GL function, NULL when absent. */
 void *rtp_ctx_getproc(struct rtp_ctx *ctx, const char *name);
 /* GLSL version the context was created for: 450 or 330. */
@@ -42,7 +44,7 @@ struct rtp_rc;
 struct rtp_rc_desc {
     struct rtp_ctx_desc ctx;
     bool count_fetches; /* make rtp_rc_out.fetches_per_pixel valid (slower) */
-    uint32_t block;     /* skip-grid block edge in voxels; 0 means 4 */
+    uint32_t block;     /* skip-grid block edge in voxels; 0 means 3 */
     bool r8_textures;   /* keep u8 bricks in R8 (llvmpipe filters R8 with
                          * 8-bit weights: hits move, curvature breaks);
                          * default: widened to R16 on upload */

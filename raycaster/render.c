@@ -198,8 +198,10 @@ struct rtp_rc *rtp_rc_create(const struct rtp_rc_desc *desc,
     }
     if (desc)
         rc->desc = *desc;
+    /* 3 measured fastest on the head phantom (2: more skip iterations,
+     * 4 and 8: thicker active shells around the surface) */
     if (rc->desc.block == 0)
-        rc->desc.block = 4;
+        rc->desc.block = 3;
     rc->ctx = rtp_ctx_create(&rc->desc.ctx, diag);
     if (!rc->ctx)
         goto out_free;
@@ -231,7 +233,7 @@ void rtp_rc_destroy(struct rtp_rc **rcp)
     if (!rcp || !*rcp)
         return;
     rc = *rcp;
-    if (rc->ctx) {
+    if (rc->ctx && rtp_ctx_make_current(rc->ctx) == 0) {
         struct rtp_gl *gl = &rc->gl;
         if (rc->fb_layers)
             gl->DeleteRenderbuffers((GLsizei)rc->fb_layers, rc->rb);
@@ -243,8 +245,8 @@ void rtp_rc_destroy(struct rtp_rc **rcp)
         for (int i = 0; i < V_NUM; i++)
             if (rc->prog[i].id)
                 gl->DeleteProgram(rc->prog[i].id);
-        rtp_ctx_destroy(&rc->ctx);
     }
+    rtp_ctx_destroy(&rc->ctx);
     rtp_skip_free(&rc->skip);
     free(rc->conv);
     free(rc->rbuf);
@@ -301,6 +303,8 @@ int rtp_rc_upload_strided(struct rtp_rc *rc, const void *voxels,
     if (vs == 0)
         return fail(rc, RTP_EINVAL, "brick: voxel type %d unsupported",
                     (int)type);
+    if (rtp_ctx_make_current(rc->ctx))
+        return fail(rc, RTP_EGL, "brick: cannot make the context current");
     for (int a = 0; a < 3; a++) {
         if (box_size[a] == 0 || box_size[a] > RTP_VOLUME_DIM_MAX ||
             inner_size[a] == 0 || !(spacing[a] > 0.0f) ||
@@ -551,6 +555,8 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     memset(out, 0, sizeof *out);
     if (!rc->have_brick)
         return fail(rc, RTP_EINVAL, "render: no brick uploaded");
+    if (rtp_ctx_make_current(rc->ctx))
+        return fail(rc, RTP_EGL, "render: cannot make the context current");
     if (req->width == 0 || req->height == 0 ||
         req->width > RTP_IMAGE_DIM_MAX || req->height > RTP_IMAGE_DIM_MAX)
         return fail(rc, RTP_ERANGE, "frame %llu: image %ux%u",
@@ -788,6 +794,8 @@ int rtp_rc_probe(struct rtp_rc *rc, const float *pts, uint32_t n,
 
     if (!rc->have_brick || n == 0 || n > RTP_IMAGE_DIM_MAX)
         return fail(rc, RTP_EINVAL, "probe: no brick or n = %u", n);
+    if (rtp_ctx_make_current(rc->ctx))
+        return fail(rc, RTP_EGL, "probe: cannot make the context current");
     if (build_stage(rc, "probe.frag", V_CUBIC, &pg, &d))
         return fail(rc, RTP_EGL, "%s", d.msg);
     prog = pg.id;

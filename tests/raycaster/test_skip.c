@@ -112,6 +112,28 @@ int main(void)
     same(rc, &fr, NULL, "marschner-lobb curv-mean f32");
     rcf_free(&v);
 
+    /* another block size (5: not a divisor of the sizes) */
+    {
+        struct rtp_rc_desc d5;
+        struct rtp_diag dg = {{0}};
+        memset(&d5, 0, sizeof d5);
+        d5.block = 5;
+        struct rtp_rc *rc5 = rtp_rc_create(&d5, &dg);
+        pd.kind = RTP_PHANTOM_HEAD;
+        pd.sizes[0] = 48;
+        pd.sizes[1] = 44;
+        pd.sizes[2] = 29;
+        pd.edge = 1.0;
+        if (!rc5 || rcf_make(&v, &pd, RTP_VOXEL_U16) || rcf_upload_whole(rc5, &v))
+            return tap_ok(false, "head for block 5 uploaded"), 1;
+        rcf_frame(&fr, &v, W, H, d2, 1.4, 1050.0, RTP_SHADE_PHONG);
+        fr.nth = 2;
+        same(rc5, &fr, NULL, "block 5: head iso 1050, 2nd hit");
+        rcf_free(&v);
+        rtp_rc_destroy(&rc5);
+        memset(&pd, 0, sizeof pd);
+    }
+
     /* fetch counts: the sphere with and without skipping */
     rtp_rc_set_count(rc, true);
     pd.kind = RTP_PHANTOM_SPHERE;
