@@ -13,9 +13,9 @@
 
 #define UNIFORMS(X)                                                           \
     X(u_eye) X(u_f) X(u_ra) X(u_ua) X(u_img) X(u_tile) X(u_rlo) X(u_rhi)     \
-    X(u_blo) X(u_bhi) X(u_olo) X(u_ohi) X(u_isp) X(u_dlo) X(u_step) X(u_iso) \
+    X(u_blo) X(u_bhi) X(u_olo) X(u_ohi) X(u_isp) X(u_sp) X(u_dlo) X(u_step) X(u_iso) \
     X(u_first) X(u_nlayers) X(u_shade)                                       \
-    X(u_grid) X(u_gdim) X(u_block) X(u_D) X(u_near) X(u_far) X(u_vol)       \
+    X(u_grid) X(u_gdim) X(u_block) X(u_iblock) X(u_D) X(u_near) X(u_far) X(u_vol)       \
     X(u_inv_dsize) X(u_lip)
 
 /* shader variants: bits of the index */
@@ -705,6 +705,8 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     gl->Uniform3i(pg->u.u_gdim, (GLint)rc->skip.dims[0],
                   (GLint)rc->skip.dims[1], (GLint)rc->skip.dims[2]);
     gl->Uniform1f(pg->u.u_block, (float)rc->skip.block);
+    gl->Uniform1f(pg->u.u_iblock, 1.0f / (float)rc->skip.block);
+    gl->Uniform3f(pg->u.u_sp, rc->spacing[0], rc->spacing[1], rc->spacing[2]);
     gl->Uniform1f(pg->u.u_D, (float)(0.1 * sqrt(diag2)));
     gl->Uniform1f(pg->u.u_near, (float)fmax(dist - rho, 0.0));
     gl->Uniform1f(pg->u.u_far, (float)(dist + rho));

@@ -10,6 +10,7 @@ uniform vec3 u_rlo, u_rhi;           // region box (world)
 uniform vec3 u_blo, u_bhi;           // owned box clamped to the region (world)
 uniform vec3 u_olo, u_ohi;           // owned box (voxels; +-1e30 on region faces)
 uniform vec3 u_isp;                  // 1 / spacing
+uniform vec3 u_sp;                   // spacing
 uniform vec3 u_dlo;                  // delivered box origin (voxels)
 uniform float u_step;                // voxels
 uniform float u_iso;                 // texture units
@@ -20,6 +21,7 @@ uniform usampler3D u_grid;           // (distance << 2) | class per block
 uniform sampler3D u_lip;             // bounds of |df/dx|, |df/dy|, |df/dz| per block
 uniform ivec3 u_gdim;
 uniform float u_block;
+uniform float u_iblock;              // 1 / u_block
 uniform float u_D;                   // 0.1 |region diagonal|
 uniform float u_near, u_far;
 
@@ -123,7 +125,8 @@ void main()
         // start two samples before the owned box: the first one only gives
         // its successor a predecessor (and is never owned); k = 0 has a
         // virtual predecessor below the isovalue
-        int k = max(int(floor((tb_in - t0) / dt)) - 2, 0);
+        float idt = 1.0 / dt;
+        int k = max(int(floor((tb_in - t0) * idt)) - 2, 0);
         bool have_prev = k == 0;
         bool prev_above = false;
         bool prev_known = false; // prev_f is f(t_{k-1})
@@ -144,7 +147,7 @@ void main()
                 // inner loop over inactive blocks (cheap: one grid fetch),
                 // so lanes that skip do not drag the others through
                 // evaluations
-                vec3 b = floor((v - u_dlo) / u_block);
+                vec3 b = floor((v - u_dlo) * u_iblock);
                 while (!stop && !want_prev) {
                     uint cell = 0u;
                     if (all(greaterThanEqual(b, vec3(0.0))) &&
@@ -163,10 +166,10 @@ void main()
                     // first sample of the same grid past it (a small margin
                     // keeps the skipped ones inside)
                     float dist = float(cell >> 2);
-                    vec3 clo = ((b - (dist - 1.0)) * u_block + u_dlo) / u_isp;
-                    vec3 chi = ((b + dist) * u_block + u_dlo) / u_isp;
+                    vec3 clo = ((b - (dist - 1.0)) * u_block + u_dlo) * u_sp;
+                    vec3 chi = ((b + dist) * u_block + u_dlo) * u_sp;
                     float te = slab_exit(clo, chi, inv);
-                    k = max(int(ceil((te - t0) / dt - 0.01)), k + 1);
+                    k = max(int(ceil((te - t0) * idt - 0.01)), k + 1);
                     prev_above = up;
                     prev_known = false;
                     have_prev = true;
@@ -175,7 +178,7 @@ void main()
                     owned = all(greaterThanEqual(v, u_olo)) &&
                             all(lessThan(v, u_ohi));
                     stop = !(t < t_out) || (!owned && (seen || t > tb_out));
-                    b = floor((v - u_dlo) / u_block);
+                    b = floor((v - u_dlo) * u_iblock);
                 }
 #endif
                 if (stop)
@@ -221,10 +224,10 @@ void main()
                     all(lessThan(b, vec3(u_gdim))))
                     L = max(dot(texelFetch(u_lip, ivec3(b), 0).xyz, uvox),
                             1e-20);
-                vec3 blo = (b * u_block + u_dlo) / u_isp;
-                float te = slab_exit(blo, blo + u_block / u_isp, inv);
+                vec3 blo = (b * u_block + u_dlo) * u_sp;
+                float te = slab_exit(blo, blo + u_block * u_sp, inv);
                 float m = min(floor(0.99 * abs(u_iso - f) / (L * u_step)),
-                              ceil((te - t0) / dt - 0.01) - float(k));
+                              ceil((te - t0) * idt - 0.01) - float(k));
                 if (m >= 1.0) {
                     k += int(m);
                     prev_known = false;
