@@ -315,7 +315,7 @@ int rtp_snap_run(const struct rtp_snap_desc *desc, struct rtp_diag *diag)
         rc = submit_more(&s, &v, eye0, n, &submitted, diag);
         if (rc)
             goto out_stats;
-        if (!desc->no_files) {
+        if (!desc->no_files && !desc->no_images) {
             rc = write_frame(&s, idx, f, diag);
             if (rc)
                 goto out_stats;

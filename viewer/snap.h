@@ -29,7 +29,8 @@ struct rtp_snap_desc {
     uint32_t region_origin[3], region_size[3];
     uint32_t deadline_ms; /* 0: adaptive */
     int timeout_ms;       /* handshake and frame silence; 0: 30000 */
-    bool no_files;        /* stats only (benchmarks) */
+    bool no_files;        /* write nothing, the summary only */
+    bool no_images;       /* write stats.tsv only (benchmarks) */
     int verbose;          /* 1: a line per frame on stdout */
 };
 

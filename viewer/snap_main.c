@@ -38,6 +38,7 @@ static void usage(FILE *f)
           "  --ctl EP             PULL bind: HELLO/HEARTBEAT/BYE from every stage\n"
           "  --loader EP          REQ connect: the loader\n"
           "  --no-files           write nothing, print the summary only\n"
+          "  --no-images          write stats.tsv only (with --out)\n"
           "  -v, --verbose        a line per frame\n",
           f);
 }
@@ -73,7 +74,8 @@ int main(int argc, char **argv)
         O_DEADLINE,
         O_INFLIGHT,
         O_REGION,
-        O_NOFILES
+        O_NOFILES,
+        O_NOIMAGES
     };
     static const struct option opts[] = {
         {"out", required_argument, NULL, O_OUT},
@@ -99,6 +101,7 @@ int main(int argc, char **argv)
         {"in-flight", required_argument, NULL, O_INFLIGHT},
         {"region", required_argument, NULL, O_REGION},
         {"no-files", no_argument, NULL, O_NOFILES},
+        {"no-images", no_argument, NULL, O_NOIMAGES},
         {"verbose", no_argument, NULL, 'v'},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0},
@@ -240,6 +243,9 @@ int main(int argc, char **argv)
         }
         case O_NOFILES:
             d.no_files = true;
+            break;
+        case O_NOIMAGES:
+            d.no_images = true;
             break;
         case 'v':
             d.verbose = 1;

@@ -27,9 +27,10 @@ sizes=(512x512 800x800)
 # run NAME VOLUME QUANT DECOMP NRC SIZE -> prints "fps render_ms composite_ms interval_ms"
 run() {
     local name=$1 vol=$2 q=$3 dc=$4 n=$5 sz=$6
+    shift 6
     local out=$T/$name
     "$root/scripts/rtpara" -r "$n" -t "$dc" -q "$q" -i "$vol" -w "$sz" --run-dir "$T/run-$name" \
-        -a --out "$out" --frames "$frames" --timeout-ms 120000 >"$T/$name.log" 2>&1 || {
+        -a --out "$out" --frames "$frames" --timeout-ms 120000 "$@" >"$T/$name.log" 2>&1 || {
         echo "0 0 0 0"; return; }
     local fps
     fps=$(sed -n 's/.*median \([0-9.]*\) fps.*/\1/p' "$T/$name.log" | tail -1)
@@ -75,19 +76,27 @@ for dc in screen object; do
     done
 done
 
+# Overhead: 1 raycaster, screen, writing stats.tsv only (PNG compression in
+# the viewer would compete with llvmpipe for the two cores).
+for ds in "${datasets[@]}"; do
+    IFS=: read -r dname dvol dq <<<"$ds"
+    for sz in "${sizes[@]}"; do
+        FPS[$dname,ovh,$sz]=$(run "$dname-ovh-$sz" "$dvol" "$dq" screen 1 "$sz" --no-images)
+    done
+done
 echo
 echo "Pipeline overhead per frame against the raycaster's own render time (1 raycaster, screen):"
 printf '%-10s %-10s %12s %12s %12s %10s\n' "Data set" "Resolution" "render ms" "frame ms" "composite" "overhead"
 for ds in "${datasets[@]}"; do
     IFS=: read -r dname dvol dq <<<"$ds"
     for sz in "${sizes[@]}"; do
-        read -r fps rms cms tms <<<"${FPS[$dname,screen,$sz,1]}"
+        read -r fps rms cms tms <<<"${FPS[$dname,ovh,$sz]}"
         per=$(awk -v f="$fps" 'BEGIN { if (f > 0) printf "%.2f", 1000 / f; else print 0 }')
         ov=$(awk -v p="$per" -v r="$rms" 'BEGIN { if (r > 0) printf "%+.1f%%", 100 * (p - r) / r; else print "?" }')
         printf '%-10s %-10s %12s %12s %12s %10s\n' "$dname" "$sz" "$rms" "$per" "$cms" "$ov"
     done
 done
-echo "(frame ms = 1000 / median fps at rtp-snap; render ms = the raycaster's median render_ms;"
+echo "(frame ms = 1000 / median fps at rtp-snap, stats.tsv only; render ms = the raycaster's median render_ms;"
 echo " target: overhead <= 5% at 512x512)"
 
 echo
@@ -112,7 +121,7 @@ for n in 1 2; do
             v=$(awk '/^Pss:/ {print $2}' /proc/$p/smaps_rollup 2>/dev/null)
             w=$(awk '/^VmRSS:/ {print $2}' /proc/$p/status 2>/dev/null)
             s=$((s + ${v:-0})); srss=$((srss + ${w:-0}))
-            c=$(tr '\0' ' ' </proc/$p/cmdline 2>/dev/null | awk '{n = $1; sub(".*/", "", n); print n}')
+            c=$({ tr '\0' ' ' </proc/$p/cmdline; } 2>/dev/null | awk '{n = $1; sub(".*/", "", n); print n}')
             [ -n "$c" ] && [ "${v:-0}" -gt "${per[$c]:-0}" ] && per[$c]=$v
         done
         [ $s -gt $peak ] && peak=$s
