@@ -26,6 +26,13 @@ static void *grow(void *p, size_t bytes, bool *fail)
 }
 
 /* Sizes the planes for req; allocates only when the image or nth grows. */
+static bool want_curv(const struct rtp_frame_req *req)
+{
+    return req->shade == RTP_SHADE_CURV_RAW;
+}
+
+/* Sizes the planes for req; allocates only when the image or nth grows
+ * (curvature planes only for curvature-raw). */
 static int slot_reserve(struct rtp_comp_slot *s, const struct rtp_frame_req *req)
 {
     size_t px = (size_t)req->width * req->height;
@@ -34,7 +41,6 @@ static int slot_reserve(struct rtp_comp_slot *s, const struct rtp_frame_req *req
     if (px > s->cap_px) {
         s->bgr = grow(s->bgr, px * 3, &fail);
         s->depth = grow(s->depth, px * sizeof(float), &fail);
-        s->curv = grow(s->curv, px * 2 * sizeof(float), &fail);
         if (fail)
             return RTP_ENOMEM;
         s->cap_px = px;
@@ -42,10 +48,21 @@ static int slot_reserve(struct rtp_comp_slot *s, const struct rtp_frame_req *req
     if (list > s->cap_list) {
         s->ldepth = grow(s->ldepth, list * sizeof(float), &fail);
         s->lbgr = grow(s->lbgr, list * 3, &fail);
-        s->lcurv = grow(s->lcurv, list * 2 * sizeof(float), &fail);
         if (fail)
             return RTP_ENOMEM;
         s->cap_list = list;
+    }
+    if (want_curv(req) && px > s->cap_curv) {
+        s->curv = grow(s->curv, px * 2 * sizeof(float), &fail);
+        if (fail)
+            return RTP_ENOMEM;
+        s->cap_curv = px;
+    }
+    if (want_curv(req) && list > s->cap_lcurv) {
+        s->lcurv = grow(s->lcurv, list * 2 * sizeof(float), &fail);
+        if (fail)
+            return RTP_ENOMEM;
+        s->cap_lcurv = list;
     }
     return 0;
 }
@@ -53,16 +70,19 @@ static int slot_reserve(struct rtp_comp_slot *s, const struct rtp_frame_req *req
 static void slot_clear(struct rtp_comp_slot *s)
 {
     size_t px = (size_t)s->req.width * s->req.height;
+    bool curv = want_curv(&s->req);
     memset(s->bgr, 0, px * 3);
     for (size_t i = 0; i < px; i++)
         s->depth[i] = INFINITY;
-    memset(s->curv, 0, px * 2 * sizeof(float));
+    if (curv)
+        memset(s->curv, 0, px * 2 * sizeof(float));
     if (s->req.decomp == RTP_DECOMP_OBJECT && s->req.nth > 1) {
         size_t n = px * s->req.nth;
         for (size_t i = 0; i < n; i++)
             s->ldepth[i] = INFINITY;
         memset(s->lbgr, 0, n * 3);
-        memset(s->lcurv, 0, n * 2 * sizeof(float));
+        if (curv)
+            memset(s->lcurv, 0, n * 2 * sizeof(float));
     }
 }
 
@@ -116,8 +136,10 @@ static void pick_nth(struct rtp_comp_slot *s)
         size_t k = p * n + (n - 1);
         s->depth[p] = s->ldepth[k];
         memcpy(s->bgr + p * 3, s->lbgr + k * 3, 3);
-        s->curv[2 * p] = s->lcurv[2 * k];
-        s->curv[2 * p + 1] = s->lcurv[2 * k + 1];
+        if (want_curv(&s->req)) {
+            s->curv[2 * p] = s->lcurv[2 * k];
+            s->curv[2 * p + 1] = s->lcurv[2 * k + 1];
+        }
     }
 }
 
@@ -131,7 +153,7 @@ static int emit_slot(struct rtp_comp *c, struct rtp_comp_slot *s, uint64_t now_u
     f->frame_id = s->req.frame_id;
     f->width = s->req.width;
     f->height = s->req.height;
-    f->has_curv = s->req.shade == RTP_SHADE_CURV_RAW;
+    f->has_curv = want_curv(&s->req);
     f->nranks = 0;
     f->nmissing = 0;
     for (uint32_t i = 0; i < s->req.nassign; i++) {
@@ -211,7 +233,7 @@ static void place_tile(struct rtp_comp_slot *s, const struct rtp_framelet *fl, u
     size_t lpx = (size_t)fl->w * fl->h;
     const uint8_t *bgr = fl->bgr + layer * lpx * 3;
     const uint8_t *dep = fl->depth + layer * lpx * 4;
-    const uint8_t *cur = fl->has_curv ? fl->curv + layer * lpx * 8 : NULL;
+    const uint8_t *cur = fl->has_curv && want_curv(&s->req) ? fl->curv + layer * lpx * 8 : NULL;
     for (uint32_t y = 0; y < fl->h; y++) {
         size_t o = (fl->y + y) * W + fl->x;
         size_t i = (size_t)y * fl->w;
@@ -226,7 +248,7 @@ static void place_tile(struct rtp_comp_slot *s, const struct rtp_framelet *fl, u
 static void merge_nearest(struct rtp_comp_slot *s, const struct rtp_framelet *fl)
 {
     size_t W = s->req.width;
-    const uint8_t *cur = fl->has_curv ? fl->curv : NULL;
+    const uint8_t *cur = fl->has_curv && want_curv(&s->req) ? fl->curv : NULL;
     for (uint32_t y = 0; y < fl->h; y++) {
         size_t o = (fl->y + y) * W + fl->x;
         size_t i = (size_t)y * fl->w;
@@ -251,6 +273,7 @@ static void merge_lists(struct rtp_comp_slot *s, const struct rtp_framelet *fl)
 {
     size_t W = s->req.width;
     uint32_t n = s->req.nth;
+    bool curv = want_curv(&s->req);
     size_t lpx = (size_t)fl->w * fl->h;
     for (uint32_t y = 0; y < fl->h; y++) {
         for (uint32_t x = 0; x < fl->w; x++) {
@@ -258,7 +281,7 @@ static void merge_lists(struct rtp_comp_slot *s, const struct rtp_framelet *fl)
             size_t i = (size_t)y * fl->w + x;
             float *ld = s->ldepth + p * n;
             uint8_t *lb = s->lbgr + p * n * 3;
-            float *lc = s->lcurv + p * n * 2;
+            float *lc = curv ? s->lcurv + p * n * 2 : NULL;
             for (uint32_t l = 0; l < fl->nlayers; l++) {
                 float d;
                 size_t fi = l * lpx + i;
@@ -269,15 +292,17 @@ static void merge_lists(struct rtp_comp_slot *s, const struct rtp_framelet *fl)
                 while (k > 0 && ld[k - 1] > d) {
                     ld[k] = ld[k - 1];
                     memcpy(lb + k * 3, lb + (k - 1) * 3, 3);
-                    lc[2 * k] = lc[2 * (k - 1)];
-                    lc[2 * k + 1] = lc[2 * (k - 1) + 1];
+                    if (lc) {
+                        lc[2 * k] = lc[2 * (k - 1)];
+                        lc[2 * k + 1] = lc[2 * (k - 1) + 1];
+                    }
                     k--;
                 }
                 ld[k] = d;
                 memcpy(lb + k * 3, fl->bgr + fi * 3, 3);
-                if (fl->has_curv) {
+                if (lc && fl->has_curv) {
                     memcpy(lc + 2 * k, fl->curv + fi * 8, 8);
-                } else {
+                } else if (lc) {
                     lc[2 * k] = 0;
                     lc[2 * k + 1] = 0;
                 }

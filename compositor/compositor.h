@@ -54,8 +54,9 @@ struct rtp_comp_slot {
     float *ldepth;
     uint8_t *lbgr;
     float *lcurv;
-    size_t cap_px;   /* pixels the planes hold */
-    size_t cap_list; /* list entries the lists hold */
+    size_t cap_px;              /* pixels the planes hold */
+    size_t cap_list;            /* list entries the lists hold */
+    size_t cap_curv, cap_lcurv; /* the same for curvature (curvature-raw only) */
 };
 
 /* Called for every frame that goes out, oldest id first. f and its planes

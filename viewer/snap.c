@@ -219,12 +219,13 @@ int rtp_snap_run(const struct rtp_snap_desc *desc, struct rtp_diag *diag)
     s.px_cap = (size_t)w * h;
     s.rgb = malloc(s.px_cap * 3);
     s.depth = malloc(s.px_cap * sizeof(float));
-    s.curv3 = malloc(s.px_cap * 3 * sizeof(float));
+    bool curv = desc->shade == RTP_SHADE_CURV_RAW;
+    s.curv3 = curv ? malloc(s.px_cap * 3 * sizeof(float)) : NULL;
     s.rows = calloc(n, sizeof *s.rows);
     s.render = calloc((size_t)n * s.nranks, sizeof(float));
     s.missing = calloc(n, 64);
     float *tmp = calloc(n, sizeof(float));
-    if (!s.rgb || !s.depth || !s.curv3 || !s.rows || !s.render || !s.missing || !tmp) {
+    if (!s.rgb || !s.depth || (curv && !s.curv3) || !s.rows || !s.render || !s.missing || !tmp) {
         rc = rtp_diag_set(diag, RTP_ENOMEM, "no memory for %u frames of %ux%u", n, w, h);
         goto out_free;
     }
