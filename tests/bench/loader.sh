@@ -20,20 +20,25 @@ now() { date +%s%N; }
 "$B/loader-bench-mkvol" "$F" "$N" || { echo "not ok - write the volume"; exit 1; }
 fbytes=$(stat -c %s "$F")
 cat "$F" >/dev/null; cat "$F" >/dev/null
-best_cat=999999999999
+best_cat=999999999999; cat_cpu=
 for _ in 1 2 3; do
-    t0=$(now); cat "$F" >/dev/null; t1=$(now)
-    (( t1 - t0 < best_cat )) && best_cat=$((t1 - t0))
+    t0=$(now); /usr/bin/time -f 'cpu %U %S' -o "$T/cat.time" cat "$F" >/dev/null; t1=$(now)
+    (( t1 - t0 < best_cat )) && best_cat=$((t1 - t0)) &&
+        cat_cpu=$(awk '{printf "%.0f", ($2 + $3) * 1000}' "$T/cat.time")
 done
 best_load=999999999999; rss=0; load_ms=
 for i in 1 2 3; do
     t0=$(now)
-    out=$(/usr/bin/time -f 'maxrss_kb %M' "$B/rtp-loader" --load-only --session bench$$-$i "$F" 2>"$T/time.err")
+    out=$(/usr/bin/time -f 'maxrss_kb %M' -o "$T/time.out" "$B/rtp-loader" --load-only --session bench$$-$i "$F" 2>"$T/time.err")
     rc=$?; t1=$(now)
     [ $rc -eq 0 ] || { echo "not ok - rtp-loader --load-only (rc $rc)"; cat "$T/time.err"; exit 1; }
-    (( t1 - t0 < best_load )) && best_load=$((t1 - t0)) && load_ms=$(sed -n 's/^load_ms: //p' <<<"$out")
-    r=$(sed -n 's/^maxrss_kb //p' "$T/time.err"); (( r > rss )) && rss=$r
+    if (( t1 - t0 < best_load )); then
+        best_load=$((t1 - t0)); load_ms=$(sed -n 's/^load_ms: //p' <<<"$out")
+    fi
+    r=$(sed -n 's/^maxrss_kb //p' "$T/time.out"); (( r > rss )) && rss=$r
 done
+/usr/bin/time -f 'cpu %U %S' -o "$T/cpu.out" "$B/rtp-loader" --load-only --session bench$$-c "$F" >/dev/null 2>&1
+load_cpu=$(awk '{printf "%.0f", ($2 + $3) * 1000}' "$T/cpu.out")
 ratio=$(awk -v a="$best_load" -v b="$best_cat" 'BEGIN{printf "%.2f", a/b}')
 rss_mib=$((rss / 1024))
 quant=$((fbytes / 2))
@@ -57,7 +62,9 @@ gbs=$(awk -v b="$inl_bytes" -v m="$inl_ms" 'BEGIN{ if (m > 0) printf "%.2f", b/(
 pass() { awk -v a="$1" -v b="$2" 'BEGIN{print (a <= b) ? "met" : "MISSED"}'; }
 printf '%-38s %14s %14s %s\n' "rtp-loader bench (${N}^3 u16, $(nproc) cores, load $(cut -d' ' -f1 /proc/loadavg))" value target result
 printf '%-38s %11.1f ms %14s\n' "cat FILE > /dev/null (warm, best of 3)" "$(awk -v a="$best_cat" 'BEGIN{print a/1e6}')" ""
+printf '%-38s %11s ms %14s\n' "  cat CPU (user+sys)" "$cat_cpu" ""
 printf '%-38s %11.1f ms %14s\n' "rtp-loader --load-only, whole process" "$(awk -v a="$best_load" 'BEGIN{print a/1e6}')" ""
+printf '%-38s %11s ms %14s\n' "  loader CPU (user+sys, all threads)" "$load_cpu" ""
 printf '%-38s %11s ms %14s\n' "  of which read+quantize (load_ms)" "$load_ms" ""
 printf '%-38s %13sx %13s %s\n' "load / cat" "$ratio" "<= 1.3x" "$(pass "$ratio" 1.3)"
 printf '%-38s %10s MiB %10s MiB %s\n' "peak RSS" "$rss_mib" "<= $rss_target" "$(pass "$rss_mib" "$rss_target")"
