@@ -33,7 +33,7 @@ PKG_EGL := -lEGL -lOpenGL
 PKG_GLFW := $(shell pkg-config --libs glfw3 2>/dev/null || echo -lglfw)
 PKG_GLEW := $(shell pkg-config --libs glew 2>/dev/null || echo -lGLEW -lGL)
 LIB_TEEM := -lteem
-LIB_NIFTI := -lnifti2 -lniftiio -lznz -lz
+LIB_NIFTI := -lnifti2 -lznz -lz
 LIBM := -lm
 
 # Module fragments append to these.
