@@ -97,6 +97,36 @@ int main(void)
           RTP_FILTER_CUBIC, d1, v.truth.iso);
     check(rc, &v, "torus u8 anisotropic curv-gauss", RTP_SHADE_CURV_GAUSS,
           RTP_FILTER_CUBIC, d2, v.truth.iso);
+    /* the GL 3.3 core fallback (#version 330) gives the same image */
+    {
+        struct rtp_rc_desc d33;
+        struct rtp_diag dg = {{0}};
+        struct rtp_frame_req fr;
+        struct rtp_rc_out a, b;
+        memset(&d33, 0, sizeof d33);
+        d33.ctx.force_gl33 = true;
+        struct rtp_rc *rc33 = rtp_rc_create(&d33, &dg);
+        tap_ok(rc33 != NULL, "a 3.3 core context and #version 330 shaders "
+               "%s", dg.msg);
+        if (rc33 && rcf_upload_whole(rc33, &v) == 0 &&
+            rcf_upload_whole(rc, &v) == 0) {
+            rcf_frame(&fr, &v, W, H, d1, 1.6, v.truth.iso, RTP_SHADE_PHONG);
+            size_t n = (size_t)W * H, diff = 0;
+            if (rtp_rc_render(rc, &fr, NULL, &a) == 0) {
+                memcpy(rbgr, a.bgr, n * 3);
+                memcpy(rdepth, a.depth, n * 4);
+                if (rtp_rc_render(rc33, &fr, NULL, &b) == 0)
+                    for (size_t i = 0; i < n; i++)
+                        diff += memcmp(rbgr + 3 * i, b.bgr + 3 * i, 3) != 0 ||
+                                memcmp(&rdepth[i], &b.depth[i], 4) != 0;
+                else
+                    diff = n;
+            }
+            tap_ok(diff == 0, "GL 3.3 rendering = GL 4.5 rendering (%zu "
+                   "pixels differ)", diff);
+        }
+        rtp_rc_destroy(&rc33);
+    }
     rcf_free(&v);
     rtp_rc_destroy(&rc);
     return tap_done();
