@@ -45,6 +45,7 @@ struct rtp_driver {
     bool have_frame;
     struct rtp_frame frame;
     float frame_latency;
+    uint64_t last_rx_us; /* when the previous frame came */
     uint64_t last_frame_id;
     float lat[LAT_N];
     uint32_t nlat, lat_pos;
@@ -340,11 +341,22 @@ static int on_frame(struct rtp_driver *d, struct rtp_diag *diag)
     zmq_msg_move(&d->cur, &d->in);
     d->frame = m.u.frame;
     d->frame_latency = lat;
+    /* The deadline follows the render time: with several frames in flight
+     * the latency includes the wait in the queue, the interval between
+     * frames does not; after an idle spell the interval is long, the
+     * latency is not. The smaller of the two is what a frame costs. */
+    float cost = lat;
+    if (d->last_rx_us) {
+        float iv = (float)(now - d->last_rx_us) / 1000.0f;
+        if (iv < cost)
+            cost = iv;
+    }
+    d->last_rx_us = now;
     d->have_frame = true;
     d->last_frame_id = id;
     if (!(m.u.frame.flags & RTP_FRAME_DEGRADED)) {
-        if (lat > 0) {
-            d->lat[d->lat_pos] = lat;
+        if (cost > 0) {
+            d->lat[d->lat_pos] = cost;
             d->lat_pos = (d->lat_pos + 1) % LAT_N;
             if (d->nlat < LAT_N)
                 d->nlat++;

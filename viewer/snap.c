@@ -189,7 +189,10 @@ static int mkdir_p(const char *path)
 static int submit_more(struct snap *s, struct rtp_view *v, const float eye0[3], uint32_t n,
                        uint32_t *submitted, struct rtp_diag *diag)
 {
-    while (*submitted < n && rtp_driver_can_submit(s->drv)) {
+    /* One frame alone first: raycasters keep only the newest FRAME_REQ,
+     * so a second one queued while they upload bricks would be skipped. */
+    while (*submitted < n && rtp_driver_can_submit(s->drv) &&
+           !(*submitted >= 1 && !rtp_driver_frame(s->drv, NULL))) {
         orbit(eye0, v->center, v->up, 2 * M_PI * *submitted / n, v->eye);
         uint64_t id;
         int rc = rtp_driver_submit(s->drv, v, &id, diag);

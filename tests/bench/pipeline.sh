@@ -82,18 +82,22 @@ for ds in "${datasets[@]}"; do
     IFS=: read -r dname dvol dq <<<"$ds"
     for sz in "${sizes[@]}"; do
         FPS[$dname,ovh,$sz]=$(run "$dname-ovh-$sz" "$dvol" "$dq" screen 1 "$sz" --no-images)
+        FPS[$dname,ovh2,$sz]=$(run "$dname-ovh2-$sz" "$dvol" "$dq" screen 1 "$sz" --no-images --in-flight 2)
     done
 done
 echo
 echo "Pipeline overhead per frame against the raycaster's own render time (1 raycaster, screen):"
-printf '%-10s %-10s %12s %12s %12s %10s\n' "Data set" "Resolution" "render ms" "frame ms" "composite" "overhead"
+printf '%-10s %-10s %-9s %10s %10s %10s %9s\n' "Data set" "Resolution" "in flight" "render ms" "frame ms" "composite" "overhead"
 for ds in "${datasets[@]}"; do
     IFS=: read -r dname dvol dq <<<"$ds"
     for sz in "${sizes[@]}"; do
-        read -r fps rms cms tms <<<"${FPS[$dname,ovh,$sz]}"
-        per=$(awk -v f="$fps" 'BEGIN { if (f > 0) printf "%.2f", 1000 / f; else print 0 }')
-        ov=$(awk -v p="$per" -v r="$rms" 'BEGIN { if (r > 0) printf "%+.1f%%", 100 * (p - r) / r; else print "?" }')
-        printf '%-10s %-10s %12s %12s %12s %10s\n' "$dname" "$sz" "$rms" "$per" "$cms" "$ov"
+        for k in ovh ovh2; do
+            read -r fps rms cms tms <<<"${FPS[$dname,$k,$sz]}"
+            per=$(awk -v f="$fps" 'BEGIN { if (f > 0) printf "%.2f", 1000 / f; else print 0 }')
+            ov=$(awk -v p="$per" -v r="$rms" 'BEGIN { if (r > 0) printf "%+.1f%%", 100 * (p - r) / r; else print "?" }')
+            printf '%-10s %-10s %-9s %10s %10s %10s %9s\n' "$dname" "$sz" "$([ $k = ovh ] && echo 1 || echo 2)" \
+                "$rms" "$per" "$cms" "$ov"
+        done
     done
 done
 echo "(frame ms = 1000 / median fps at rtp-snap, stats.tsv only; render ms = the raycaster's median render_ms;"
