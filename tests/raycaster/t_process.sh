@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # tests/raycaster/t_process.sh: both executables (rtp-raycaster on OSMesa,
-# rtp-raycaster-egl on EGL_PLATFORM=surfaceless) as processes behind a real
-# rtp-loader: a recorded FRAME_REQ -> FRAMELET case (expectations from the
+# rtp-raycaster-egl on EGL_PLATFORM=surfaceless; and bricks inline with
+# --no-shm) as processes behind a real rtp-loader: a recorded FRAME_REQ -> FRAMELET case (expectations from the
 # reference renderer) replayed with rtp-replay --check (colour within 2,
 # depth within 1e-5 relative, curvature within 2e-2, at most 0.5% of the
 # pixels beyond); SIGTERM gives exit 0; a dead loader, a bad flag and an
@@ -27,11 +27,14 @@ ok $? "rc-mkcase wrote the volume and the recorded case"
 loader=$!
 pids+=("$loader")
 
-for exe in rtp-raycaster rtp-raycaster-egl; do
+for run in rtp-raycaster rtp-raycaster-egl rtp-raycaster:--no-shm; do
+    exe=${run%%:*}
+    extra=${run#"$exe"}
+    extra=${extra#:}
     for i in $(seq 50); do [ -S "$T/run/loader" ] && break; sleep 0.1; done
     EGL_PLATFORM=surfaceless "$BIN/$exe" --rank 0 --loader "$(ep loader)" \
         --framereq "$(ep pub)" --framelet "$(ep framelet)" --ctl "$(ep ctl)" \
-        2>"$T/$exe.log" &
+        $extra 2>"$T/$exe.log" &
     rc=$!
     pids+=("$rc")
     timeout 60 "$BIN/rtp-replay" --play "$T/case.rtprec" --check \
@@ -44,13 +47,13 @@ for exe in rtp-raycaster rtp-raycaster-egl; do
     sed 's/^/# /' "$T/replay-$exe.log" | head -12
     n=$(grep -c '^ok' "$T/replay-$exe.log")
     [ $st -eq 0 ] && [ "$n" -ge 3 ]
-    ok $? "$exe: recorded FRAME_REQs replay to the reference framelets (exit $st, $n ok)"
+    ok $? "$exe $extra: recorded FRAME_REQs replay to the reference framelets (exit $st, $n ok)"
     kill -TERM "$rc"
     t0=$SECONDS
     wait "$rc"
     st=$?
     [ $st -eq 0 ] && [ $((SECONDS - t0)) -le 3 ]
-    ok $? "$exe: SIGTERM -> exit 0 (status $st)"
+    ok $? "$exe $extra: SIGTERM -> exit 0 (status $st)"
     pids=("$loader")
     grep -q "error\|Error" "$T/$exe.log" && sed 's/^/# /' "$T/$exe.log" | head -5
 done
