@@ -12,6 +12,8 @@
 #include "viewer/driver.h"
 
 #define HANDSHAKE_HB_US 100000u /* PUB heartbeat while waiting for peers */
+#define READY_HB_US 1000000u    /* after READY, while a peer is silent */
+#define READY_HB_MAX 6          /* ... at most this many in a row */
 #define STALE_US 1000000u       /* a peer silent this long is not alive */
 #define INFLIGHT_MAX 16
 #define LAT_N 15
@@ -38,6 +40,8 @@ struct rtp_driver {
     struct rtp_volume_info vi;
     uint8_t hist[RTP_HIST_BINS_MAX * 4];
     uint64_t next_hb_us, hb_seq;
+    uint64_t last_pub_us; /* last FRAME_REQ or HEARTBEAT on PUB */
+    uint32_t hb_run;      /* PUB heartbeats since the last FRAME_REQ or HELLO */
     uint64_t next_id;
     struct inflight fl[INFLIGHT_MAX];
     uint32_t nfl;
@@ -243,6 +247,7 @@ static int on_ctl(struct rtp_driver *d, struct rtp_diag *diag)
         if (m.type == RTP_MSG_HELLO) {
             p->hello = true;
             p->bye = false;
+            d->hb_run = 0;
         } else {
             p->bye = true;
         }
@@ -386,6 +391,7 @@ static void publish_heartbeat(struct rtp_driver *d)
     m.u.heartbeat.rank = 0;
     m.u.heartbeat.seq = d->hb_seq++;
     m.u.heartbeat.time_us = rtp_now_us();
+    d->last_pub_us = m.u.heartbeat.time_us;
     rtp_net_send(d->pub, &m, &d->buf, ZMQ_DONTWAIT, &dd);
 }
 
@@ -428,13 +434,25 @@ int rtp_driver_poll(struct rtp_driver *d, int timeout_ms, struct rtp_diag *diag)
     int rc = 0;
     for (;;) {
         uint64_t now = rtp_now_us();
-        /* Only while waiting: after READY the FRAME_REQs prove the link, and
-         * extra messages would fill a busy raycaster's SUB queue, which with
-         * ZMTP heartbeats trips libzmq 4.3.4's _input_stopped assertion
+        /* Every 100 ms while waiting. After READY only when the PUB has
+         * been quiet for 1 s and a peer is silent (a restarted stage says
+         * HELLO once something reaches its SUB), at most READY_HB_MAX in a
+         * row: more would fill a busy raycaster's SUB queue, which with ZMTP
+         * heartbeats trips libzmq 4.3.4's _input_stopped assertion
          * (zeromq/libzmq#3937). */
-        if (d->state != RTP_DRIVER_READY && now >= d->next_hb_us) {
-            publish_heartbeat(d);
-            d->next_hb_us = now + HANDSHAKE_HB_US;
+        if (now >= d->next_hb_us) {
+            if (d->state != RTP_DRIVER_READY) {
+                publish_heartbeat(d);
+                d->next_hb_us = now + HANDSHAKE_HB_US;
+            } else {
+                char miss[8];
+                rtp_driver_missing(d, miss, sizeof miss);
+                if (miss[0] && d->hb_run < READY_HB_MAX && now - d->last_pub_us >= READY_HB_US) {
+                    publish_heartbeat(d);
+                    d->hb_run++;
+                }
+                d->next_hb_us = now + READY_HB_US;
+            }
         }
         if (d->nfl) {
             const struct inflight *f = &d->fl[0];
@@ -456,7 +474,7 @@ int rtp_driver_poll(struct rtp_driver *d, int timeout_ms, struct rtp_diag *diag)
         if (got_frame)
             wait_us = 0;
         int64_t to_hb = (int64_t)(d->next_hb_us - now);
-        if (d->state != RTP_DRIVER_READY && to_hb < wait_us)
+        if (to_hb < wait_us)
             wait_us = to_hb > 0 ? to_hb : 0;
         zmq_pollitem_t it[3] = {
             {d->ctl, 0, ZMQ_POLLIN, 0},
@@ -736,6 +754,8 @@ int rtp_driver_submit(struct rtp_driver *d, const struct rtp_view *v, uint64_t *
     rc = rtp_net_send(d->pub, &d->msg, &d->buf, 0, diag);
     if (rc)
         return rc;
+    d->last_pub_us = rtp_now_us();
+    d->hb_run = 0;
     d->fl[d->nfl].id = req->frame_id;
     d->fl[d->nfl].t_us = rtp_now_us();
     d->fl[d->nfl].deadline_ms = req->deadline_ms;

@@ -59,7 +59,9 @@ void rtp_driver_destroy(struct rtp_driver **d);
 
 /* Does all pending socket work, waiting at most timeout_ms (0: poll) for
  * something to arrive: HELLO/HEARTBEAT/BYE/ERROR, VOLUME_INFO, FRAMEs, and
- * while WAITING the 100 ms handshake heartbeat on PUB. Returns 1 when a new
+ * while WAITING the 100 ms handshake heartbeat on PUB (once READY, a PUB
+ * heartbeat a second while a peer is silent and no FRAME_REQ went out,
+ * at most 6 in a row, so a restarted stage can say HELLO). Returns 1 when a new
  * frame arrived (see rtp_driver_frame; one frame per call, so call again
  * with timeout 0 to drain and show the newest), 0 when not, or a negative
  * code: a
