@@ -61,7 +61,12 @@
     X(PFNGLGENVERTEXARRAYSPROC, GenVertexArrays)                              \
     X(PFNGLDELETEVERTEXARRAYSPROC, DeleteVertexArrays)                        \
     X(PFNGLBINDVERTEXARRAYPROC, BindVertexArray)                              \
-    X(PFNGLDRAWARRAYSPROC, DrawArrays)
+    X(PFNGLDRAWARRAYSPROC, DrawArrays)                                        \
+    X(PFNGLENABLEPROC, Enable)                                                \
+    X(PFNGLDEPTHFUNCPROC, DepthFunc)                                          \
+    X(PFNGLCLEARBUFFERFVPROC, ClearBufferfv)                                  \
+    X(PFNGLUNIFORMMATRIX4FVPROC, UniformMatrix4fv)                            \
+    X(PFNGLFRAMEBUFFERTEXTURE2DPROC, FramebufferTexture2D)
 
 struct rtp_gl {
 #define RTP_GL_MEMBER(type, name) type name;

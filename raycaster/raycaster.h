@@ -94,6 +94,8 @@ struct rtp_rc_out {
     double fetches_per_pixel; /* with rtp_rc_desc.count_fetches, else 0 */
     double ms_upload;   /* of the last rtp_rc_upload: texture upload */
     double ms_grid;     /* of the last rtp_rc_upload: min-max grid build */
+    bool proxy;         /* the march started at the proxy geometry */
+    size_t proxy_faces; /* exposed faces of non-below blocks drawn */
 };
 
 /* Renders one framelet. assign: this rank's entry (screen: tile box[0..3];
@@ -113,6 +115,10 @@ int rtp_rc_probe(struct rtp_rc *rc, const float *pts, uint32_t n,
 
 /* Turns the fetch counter on or off (see rtp_rc_desc.count_fetches). */
 void rtp_rc_set_count(struct rtp_rc *rc, bool on);
+/* Proxy geometry (on by default, with skipping): the march starts at the
+ * rasterized first non-below block of the skip grid; off: the whole DDA.
+ * Changes no pixel (tests/raycaster/test_skip.c). */
+void rtp_rc_set_proxy(struct rtp_rc *rc, bool on);
 
 /* Texel format of the last upload ("r16", "r16 (from u8)", "r8", "r32f"). */
 const char *rtp_rc_texture_format(const struct rtp_rc *rc);

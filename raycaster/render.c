@@ -1,8 +1,10 @@
 /* raycaster/render: the in-process renderer (rtp_rc_*): owns the GL context,
  * the brick texture and skip grid, the layer render targets and the output
  * buffers; turns a FRAME_REQ and an assignment into one framelet's pixels. */
+#include <float.h>
 #include <math.h>
 #include <stdarg.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -16,10 +18,15 @@
     X(u_blo) X(u_bhi) X(u_olo) X(u_ohi) X(u_isp) X(u_sp) X(u_dlo) X(u_step) X(u_iso) \
     X(u_first) X(u_nlayers) X(u_shade)                                       \
     X(u_grid) X(u_gdim) X(u_block) X(u_iblock) X(u_D) X(u_near) X(u_far) X(u_vol)       \
-    X(u_inv_dsize) X(u_lip)
+    X(u_inv_dsize) X(u_lip) X(u_proxy) X(u_quads) X(u_proj) X(u_eps) X(u_peye)
 
 /* shader variants: bits of the index */
-enum { V_CUBIC = 1, V_SKIP = 2, V_HESS = 4, V_COUNT = 8, V_NUM = 16 };
+enum { V_CUBIC = 1, V_SKIP = 2, V_HESS = 4, V_COUNT = 8, V_PROXY = 16,
+       V_NUM = 32 };
+
+/* proxy faces are widened by this many voxels (ray rounding) */
+#define PROXY_EPS 0.1f
+#define QUAD_TEX_W 4096u
 
 struct prog {
     GLuint id;
@@ -54,6 +61,14 @@ struct rtp_rc {
     float *conv; /* I8/I16 -> F32 and repacking; per upload, grows */
     size_t conv_cap;
     double ms_upload, ms_grid;
+    /* proxy geometry: exposed faces of non-below blocks per isovalue */
+    bool no_proxy;
+    struct prog proxy;
+    GLuint quad_tex, proxy_tex, proxy_depth, proxy_fbo;
+    uint32_t *quads; /* (block << 3) | face; grows per isovalue */
+    size_t quads_cap, nquads;
+    uint32_t quad_rows;  /* rows of quad_tex */
+    uint32_t px_w, px_h; /* proxy target size */
     /* outputs */
     uint32_t *rbuf; /* RGBA32UI readback, one layer */
     size_t rbuf_cap;
@@ -79,6 +94,8 @@ void rtp_rc_set_count(struct rtp_rc *rc, bool on)
 {
     rc->desc.count_fetches = on;
 }
+
+void rtp_rc_set_proxy(struct rtp_rc *rc, bool on) { rc->no_proxy = !on; }
 
 const char *rtp_rc_texture_format(const struct rtp_rc *rc)
 {
@@ -120,12 +137,13 @@ static const struct rtp_shader_src *stage(const char *name)
 
 /* Joins "#version", the variant's #defines, the lib pieces (name order) and
  * the stage, as scripts/check-shaders.sh does. */
-static int build_stage(struct rtp_rc *rc, const char *frag, unsigned variant,
-                       struct prog *pg, struct rtp_diag *diag)
+static int build_stage(struct rtp_rc *rc, const char *vert, const char *frag,
+                       unsigned variant, struct prog *pg,
+                       struct rtp_diag *diag)
 {
     struct rtp_gl *gl = &rc->gl;
-    char defines[160];
-    const struct rtp_shader_src *vs = stage("fullscreen.vert");
+    char defines[200];
+    const struct rtp_shader_src *vs = stage(vert);
     const struct rtp_shader_src *fs = stage(frag);
     const char *parts[16];
     char version[32];
@@ -142,11 +160,12 @@ static int build_stage(struct rtp_rc *rc, const char *frag, unsigned variant,
     v = compile(rc, GL_VERTEX_SHADER, parts, 2, vs->name, diag);
     if (!v)
         return RTP_EGL;
-    snprintf(defines, sizeof defines, "%s%s%s%s",
+    snprintf(defines, sizeof defines, "%s%s%s%s%s",
              variant & V_CUBIC ? "#define RTP_CUBIC 1\n" : "",
              variant & V_SKIP ? "#define RTP_SKIP 1\n" : "",
              variant & V_HESS ? "#define RTP_HESS 1\n" : "",
-             variant & V_COUNT ? "#define RTP_COUNT 1\n" : "");
+             variant & V_COUNT ? "#define RTP_COUNT 1\n" : "",
+             variant & V_PROXY ? "#define RTP_PROXY 1\n" : "");
     parts[n++] = version;
     parts[n++] = defines;
     for (size_t i = 0; i < rtp_shader_nlibs; i++)
@@ -184,7 +203,8 @@ out_v:
 static int build_program(struct rtp_rc *rc, unsigned variant,
                          struct rtp_diag *diag)
 {
-    return build_stage(rc, "raycast.frag", variant, &rc->prog[variant], diag);
+    return build_stage(rc, "fullscreen.vert", "raycast.frag", variant,
+                       &rc->prog[variant], diag);
 }
 
 struct rtp_rc *rtp_rc_create(const struct rtp_rc_desc *desc,
@@ -209,13 +229,18 @@ struct rtp_rc *rtp_rc_create(const struct rtp_rc_desc *desc,
         goto out_ctx;
     gl = &rc->gl;
     /* the usual variant now; the others on first use */
-    if (build_program(rc, V_CUBIC | V_SKIP, diag))
+    if (build_program(rc, V_CUBIC | V_SKIP | V_PROXY, diag) ||
+        build_stage(rc, "proxy.vert", "proxy.frag", 0, &rc->proxy, diag))
         goto out_ctx;
     gl->GenVertexArrays(1, &rc->vao);
     gl->GenTextures(1, &rc->vol_tex);
     gl->GenTextures(1, &rc->grid_tex);
     gl->GenTextures(1, &rc->lip_tex);
     gl->GenFramebuffers(1, &rc->fbo);
+    gl->GenTextures(1, &rc->quad_tex);
+    gl->GenTextures(1, &rc->proxy_tex);
+    gl->GenRenderbuffers(1, &rc->proxy_depth);
+    gl->GenFramebuffers(1, &rc->proxy_fbo);
     gl->Disable(GL_DEPTH_TEST);
     gl->Disable(GL_BLEND);
     gl->Disable(GL_DITHER);
@@ -242,6 +267,12 @@ void rtp_rc_destroy(struct rtp_rc **rcp)
         gl->DeleteTextures(1, &rc->grid_tex);
         gl->DeleteTextures(1, &rc->lip_tex);
         gl->DeleteVertexArrays(1, &rc->vao);
+        gl->DeleteTextures(1, &rc->quad_tex);
+        gl->DeleteTextures(1, &rc->proxy_tex);
+        gl->DeleteRenderbuffers(1, &rc->proxy_depth);
+        gl->DeleteFramebuffers(1, &rc->proxy_fbo);
+        if (rc->proxy.id)
+            gl->DeleteProgram(rc->proxy.id);
         for (int i = 0; i < V_NUM; i++)
             if (rc->prog[i].id)
                 gl->DeleteProgram(rc->prog[i].id);
@@ -249,6 +280,7 @@ void rtp_rc_destroy(struct rtp_rc **rcp)
     rtp_ctx_destroy(&rc->ctx);
     rtp_skip_free(&rc->skip);
     free(rc->conv);
+    free(rc->quads);
     free(rc->rbuf);
     free(rc->bgr);
     free(rc->depth);
@@ -513,6 +545,48 @@ static bool normalize(double v[3])
     return true;
 }
 
+/* Exposed faces of non-below blocks (towards a below block or the grid's
+ * outside), padded to whole rows of the quad texture. */
+static int build_quads(struct rtp_rc *rc)
+{
+    const struct rtp_skip *sk = &rc->skip;
+    int64_t gx = sk->dims[0], gy = sk->dims[1], gz = sk->dims[2];
+    size_t n = 0;
+    for (int pass = 0; pass < 2; pass++) {
+        for (int64_t z = 0; z < gz; z++)
+            for (int64_t y = 0; y < gy; y++)
+                for (int64_t x = 0; x < gx; x++) {
+                    size_t i = (size_t)((z * gy + y) * gx + x);
+                    if ((sk->cells[i] & 3u) == RTP_SKIP_BELOW)
+                        continue;
+                    const int64_t c[3] = {x, y, z}, d[3] = {gx, gy, gz},
+                                  st[3] = {1, gx, gx * gy};
+                    for (int f = 0; f < 6; f++) {
+                        int a = f >> 1;
+                        int64_t o = f & 1 ? 1 : -1, nc = c[a] + o;
+                        bool exposed =
+                            nc < 0 || nc >= d[a] ||
+                            (sk->cells[(int64_t)i + o * st[a]] & 3u) ==
+                                RTP_SKIP_BELOW;
+                        if (!exposed)
+                            continue;
+                        if (pass == 1)
+                            rc->quads[n] = (uint32_t)i << 3 | (uint32_t)f;
+                        n++;
+                    }
+                }
+        if (pass == 0) {
+            size_t cap = (n + QUAD_TEX_W - 1) / QUAD_TEX_W * QUAD_TEX_W;
+            if (grow((void **)&rc->quads, &rc->quads_cap,
+                     (cap ? cap : 1) * sizeof(uint32_t)))
+                return RTP_ENOMEM;
+            rc->nquads = n;
+            n = 0;
+        }
+    }
+    return 0;
+}
+
 static int upload_grid(struct rtp_rc *rc, float iso_tex, double *ms)
 {
     struct rtp_gl *gl = &rc->gl;
@@ -522,6 +596,18 @@ static int upload_grid(struct rtp_rc *rc, float iso_tex, double *ms)
         return 0;
     }
     rtp_skip_classify(&rc->skip, iso_tex);
+    if (build_quads(rc))
+        return fail(rc, RTP_ENOMEM, "proxy faces: out of memory");
+    gl->ActiveTexture(GL_TEXTURE4);
+    gl->BindTexture(GL_TEXTURE_2D, rc->quad_tex);
+    gl->PixelStorei(GL_UNPACK_ALIGNMENT, 4);
+    rc->quad_rows = (uint32_t)((rc->nquads + QUAD_TEX_W - 1) / QUAD_TEX_W);
+    if (rc->quad_rows)
+        gl->TexImage2D(GL_TEXTURE_2D, 0, GL_R32UI, (GLsizei)QUAD_TEX_W,
+                       (GLsizei)rc->quad_rows, 0, GL_RED_INTEGER,
+                       GL_UNSIGNED_INT, rc->quads);
+    gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+    gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
     gl->ActiveTexture(GL_TEXTURE1);
     gl->BindTexture(GL_TEXTURE_3D, rc->grid_tex);
     gl->PixelStorei(GL_UNPACK_ALIGNMENT, 1);
@@ -537,6 +623,120 @@ static int upload_grid(struct rtp_rc *rc, float iso_tex, double *ms)
         return fail(rc, RTP_EGL, "skip grid upload failed");
     rc->grid_uploaded = true;
     *ms = ms_since(t0);
+    return 0;
+}
+
+/* The proxy pass: per pixel of the w x h target, the distance along the
+ * pixel's ray to the nearest exposed face of a non-below block. False (no
+ * proxy this frame) when the eye is near or inside the grid. */
+static int draw_proxy(struct rtp_rc *rc, const double eye[3],
+                      const double f[3], const double ra[3],
+                      const double ua[3], const struct rtp_frame_req *req,
+                      uint32_t x, uint32_t y, uint32_t w, uint32_t h,
+                      bool *used)
+{
+    struct rtp_gl *gl = &rc->gl;
+    const struct prog *pg = &rc->proxy;
+    double lo[3], hi[3], d2 = 0.0, far2 = 0.0, ra2 = 0.0, ua2 = 0.0;
+    *used = false;
+    if (rc->no_proxy || rc->nquads == 0)
+        return 0;
+    for (int a = 0; a < 3; a++) {
+        double s = rc->spacing[a];
+        lo[a] = ((double)rc->dlo[a] - PROXY_EPS - 1.0) * s;
+        hi[a] = ((double)rc->dlo[a] + (double)rc->skip.dims[a] *
+                 rc->skip.block + PROXY_EPS + 1.0) * s;
+        double e = eye[a] < lo[a] ? lo[a] - eye[a]
+                   : eye[a] > hi[a] ? eye[a] - hi[a] : 0.0;
+        double g = fmax(fabs(eye[a] - lo[a]), fabs(eye[a] - hi[a]));
+        d2 += e * e;
+        far2 += g * g;
+        ra2 += ra[a] * ra[a];
+        ua2 += ua[a] * ua[a];
+    }
+    if (!(d2 > 0.0))
+        return 0; /* eye inside: faces behind it would be clipped */
+    if (w > rc->px_w || h > rc->px_h) {
+        uint32_t nw = w > rc->px_w ? w : rc->px_w;
+        uint32_t nh = h > rc->px_h ? h : rc->px_h;
+        gl->ActiveTexture(GL_TEXTURE3);
+        gl->BindTexture(GL_TEXTURE_2D, rc->proxy_tex);
+        gl->TexImage2D(GL_TEXTURE_2D, 0, GL_R32F, (GLsizei)nw, (GLsizei)nh, 0,
+                       GL_RED, GL_FLOAT, NULL);
+        gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+        gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+        gl->ActiveTexture(GL_TEXTURE0);
+        gl->BindRenderbuffer(GL_RENDERBUFFER, rc->proxy_depth);
+        gl->RenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT32F,
+                                (GLsizei)nw, (GLsizei)nh);
+        gl->BindFramebuffer(GL_FRAMEBUFFER, rc->proxy_fbo);
+        gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0,
+                                 GL_TEXTURE_2D, rc->proxy_tex, 0);
+        gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT,
+                                    GL_RENDERBUFFER, rc->proxy_depth);
+        rc->px_w = nw;
+        rc->px_h = nh;
+        if (gl->CheckFramebufferStatus(GL_FRAMEBUFFER) !=
+            GL_FRAMEBUFFER_COMPLETE)
+            return fail(rc, RTP_EGL, "proxy target %ux%u incomplete", nw, nh);
+    }
+    /* world -> clip: X = (p-e).ra/|ra|^2, Y = (p-e).ua/|ua|^2 and z =
+     * (p-e).f give the pixel's ndc (X/z, Y/z) of docs/CONVENTIONS.md; the
+     * viewport is the tile; near: every face point on a pixel ray is at
+     * least the distance to the box away, so z >= that times cos */
+    double nearz = 0.5 * sqrt(d2) / sqrt(1.0 + ra2 + ua2);
+    double farz = 1.01 * sqrt(far2) + 1.0;
+    double kx = (double)req->width / w, ky = (double)req->height / h;
+    double cx = kx - 2.0 * x / w - 1.0, cy = ky - 2.0 * y / h - 1.0;
+    double A = (farz + nearz) / (farz - nearz),
+           B = -2.0 * farz * nearz / (farz - nearz);
+    double row[4][4];
+    for (int a = 0; a < 3; a++) {
+        row[0][a] = kx * ra[a] / ra2 + cx * f[a];
+        row[1][a] = -ky * ua[a] / ua2 + cy * f[a];
+        row[2][a] = A * f[a];
+        row[3][a] = f[a];
+    }
+    for (int r = 0; r < 4; r++)
+        row[r][3] = -(row[r][0] * eye[0] + row[r][1] * eye[1] +
+                      row[r][2] * eye[2]);
+    row[2][3] += B;
+    GLfloat m[16]; /* column-major */
+    for (int r = 0; r < 4; r++)
+        for (int c = 0; c < 4; c++)
+            m[4 * c + r] = (GLfloat)row[r][c];
+
+    const GLfloat far_t[4] = {FLT_MAX, 0, 0, 0}, one = 1.0f;
+    const GLenum buf0 = GL_COLOR_ATTACHMENT0;
+    gl->BindFramebuffer(GL_FRAMEBUFFER, rc->proxy_fbo);
+    gl->DrawBuffers(1, &buf0);
+    gl->Viewport(0, 0, (GLsizei)w, (GLsizei)h);
+    gl->ClearBufferfv(GL_COLOR, 0, far_t);
+    gl->ClearBufferfv(GL_DEPTH, 0, &one);
+    gl->UseProgram(pg->id);
+    gl->UniformMatrix4fv(pg->u.u_proj, 1, GL_FALSE, m);
+    gl->Uniform1i(pg->u.u_quads, 4);
+    gl->Uniform3i(pg->u.u_gdim, (GLint)rc->skip.dims[0],
+                  (GLint)rc->skip.dims[1], (GLint)rc->skip.dims[2]);
+    gl->Uniform1f(pg->u.u_block, (float)rc->skip.block);
+    gl->Uniform1f(pg->u.u_eps, PROXY_EPS);
+    gl->Uniform3f(pg->u.u_dlo, (float)rc->dlo[0], (float)rc->dlo[1],
+                  (float)rc->dlo[2]);
+    gl->Uniform3f(pg->u.u_sp, rc->spacing[0], rc->spacing[1],
+                  rc->spacing[2]);
+    gl->Uniform3f(pg->u.u_peye, (float)eye[0], (float)eye[1], (float)eye[2]);
+    gl->ActiveTexture(GL_TEXTURE4);
+    gl->BindTexture(GL_TEXTURE_2D, rc->quad_tex);
+    gl->ActiveTexture(GL_TEXTURE0);
+    gl->BindVertexArray(rc->vao);
+    gl->Enable(GL_DEPTH_TEST);
+    gl->DepthFunc(GL_LESS);
+    gl->DrawArrays(GL_TRIANGLES, 0, (GLsizei)(6 * rc->nquads));
+    gl->Disable(GL_DEPTH_TEST);
+    if (gl->GetError() != GL_NO_ERROR)
+        return fail(rc, RTP_EGL, "frame %llu: proxy pass failed",
+                    (unsigned long long)req->frame_id);
+    *used = true;
     return 0;
 }
 
@@ -664,8 +864,20 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     if (skip && (rcode = upload_grid(rc, (float)iso_tex, &out->ms_skip)))
         return rcode;
 
+    bool proxy = false;
+    t0 = rtp_now_us();
+    if (skip) {
+        double ra[3], ua[3];
+        for (int i = 0; i < 3; i++) {
+            ra[i] = r[i] * aspect * a;
+            ua[i] = u[i] * a;
+        }
+        if ((rcode = draw_proxy(rc, eye, f, ra, ua, req, x, y, w, h, &proxy)))
+            return rcode;
+    }
+    double ms_proxy = ms_since(t0);
     unsigned variant = (req->filter != RTP_FILTER_TRILINEAR ? V_CUBIC : 0) |
-                       (skip ? V_SKIP : 0) |
+                       (skip ? V_SKIP : 0) | (proxy ? V_PROXY : 0) |
                        (req->shade >= RTP_SHADE_CURV_MEAN ? V_HESS : 0) |
                        (rc->desc.count_fetches ? V_COUNT : 0);
     if (!rc->prog[variant].id) {
@@ -702,6 +914,7 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     gl->Uniform1i(pg->u.u_vol, 0);
     gl->Uniform1i(pg->u.u_grid, 1);
     gl->Uniform1i(pg->u.u_lip, 2);
+    gl->Uniform1i(pg->u.u_proxy, 3);
     gl->Uniform3i(pg->u.u_gdim, (GLint)rc->skip.dims[0],
                   (GLint)rc->skip.dims[1], (GLint)rc->skip.dims[2]);
     gl->Uniform1f(pg->u.u_block, (float)rc->skip.block);
@@ -716,6 +929,8 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     gl->BindTexture(GL_TEXTURE_3D, rc->grid_tex);
     gl->ActiveTexture(GL_TEXTURE2);
     gl->BindTexture(GL_TEXTURE_3D, rc->lip_tex);
+    gl->ActiveTexture(GL_TEXTURE3);
+    gl->BindTexture(GL_TEXTURE_2D, rc->proxy_tex);
     gl->ActiveTexture(GL_TEXTURE0);
 
     GLenum bufs[MAX_LAYERS];
@@ -732,7 +947,7 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
         gl->ClearBufferuiv(GL_COLOR, (GLint)l, none);
     gl->DrawArrays(GL_TRIANGLES, 0, 3);
     gl->Finish();
-    out->ms_render = ms_since(t0);
+    out->ms_render = ms_since(t0) + ms_proxy;
     if (gl->GetError() != GL_NO_ERROR)
         return fail(rc, RTP_EGL, "frame %llu: draw failed",
                     (unsigned long long)req->frame_id);
@@ -780,6 +995,8 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     out->fetches_per_pixel = rc->desc.count_fetches ? fetches / (double)px : 0;
     out->ms_upload = rc->ms_upload;
     out->ms_grid = rc->ms_grid;
+    out->proxy = proxy;
+    out->proxy_faces = proxy ? rc->nquads : 0;
     return 0;
 }
 
@@ -798,7 +1015,7 @@ int rtp_rc_probe(struct rtp_rc *rc, const float *pts, uint32_t n,
         return fail(rc, RTP_EINVAL, "probe: no brick or n = %u", n);
     if (rtp_ctx_make_current(rc->ctx))
         return fail(rc, RTP_EGL, "probe: cannot make the context current");
-    if (build_stage(rc, "probe.frag", V_CUBIC, &pg, &d))
+    if (build_stage(rc, "fullscreen.vert", "probe.frag", V_CUBIC, &pg, &d))
         return fail(rc, RTP_EGL, "%s", d.msg);
     prog = pg.id;
     p4 = calloc((size_t)n * 4, sizeof *p4);

@@ -24,6 +24,9 @@ uniform float u_block;
 uniform float u_iblock;              // 1 / u_block
 uniform float u_D;                   // 0.1 |region diagonal|
 uniform float u_near, u_far;
+#ifdef RTP_PROXY
+uniform sampler2D u_proxy;           // distance to the first non-below block
+#endif
 
 layout(location = 0) out uvec4 o_layer[8];
 
@@ -31,7 +34,8 @@ vec3 g_d;
 
 // Variants (#defines the runtime puts after #version): RTP_CUBIC (else
 // trilinear), RTP_SKIP (empty-space skipping), RTP_HESS (curvature shading),
-// RTP_COUNT (fetch counter). llvmpipe executes both sides of every branch
+// RTP_COUNT (fetch counter), RTP_PROXY (march starts at the rasterized
+// first non-below block). llvmpipe executes both sides of every branch
 // for all 8 lanes of a SIMD group, so anything not needed is compiled out
 // and the march loop holds nothing but the march.
 float field_q(vec3 q)
@@ -130,6 +134,21 @@ void main()
         bool have_prev = k == 0;
         bool prev_above = false;
         bool prev_known = false; // prev_f is f(t_{k-1})
+#ifdef RTP_PROXY
+        // every sample before tpx lies in a below block (the proxy faces are
+        // widened, and two samples of margin absorb rounding): start there,
+        // with a predecessor below; no non-below block at all: no hit
+        float tpx = texelFetch(u_proxy, ivec2(gl_FragCoord.xy), 0).r;
+#ifndef RTP_COUNT
+        if (!(tpx - 2.0 * dt < t_out))
+            discard;
+#endif
+        int kp = int(floor((min(tpx, t_out) - t0) * idt)) - 2;
+        if (kp > k) {
+            k = kp;
+            have_prev = true;
+        }
+#endif
         float prev_f = 0.0;
         bool seen = false;
         for (int l = 0; l < u_nlayers; l++) {

@@ -80,8 +80,9 @@ float rtp_cubic(vec3 q)
     return mix(z1, z0, g0.z);
 }
 
-// Gradient (voxel units) and, when want_h, the Hessian (voxel units).
-void rtp_cubic_deriv(vec3 q, bool want_h, out vec3 g, out mat3 H)
+// Gradient and Hessian through the 8-fetch scheme (kept for reference; the
+// hit uses rtp_cubic_deriv below).
+void rtp_cubic_deriv8(vec3 q, bool want_h, out vec3 g, out mat3 H)
 {
     vec3 c = q - 0.5;
     vec3 i = floor(c);
@@ -123,5 +124,64 @@ void rtp_cubic_deriv(vec3 q, bool want_h, out vec3 g, out mat3 H)
     float hxy = rtp_sum8(DX, DY, VZ, WDX, WDY, WVZ);
     float hxz = rtp_sum8(DX, VY, DZ, WDX, WVY, WDZ);
     float hyz = rtp_sum8(VX, DY, DZ, WVX, WDY, WDZ);
+    H = mat3(hxx, hxy, hxz, hxy, hyy, hyz, hxz, hyz, hzz);
+}
+
+// Gradient (voxel units) and, when want_h, the Hessian (voxel units) at the
+// hit: the plain 64-tap sums over the 4x4x4 neighbourhood, 64 texel loads
+// shared by all derivatives (cheaper on llvmpipe than 3x8 + 6x8 filtered
+// fetches, and exact); indices clamped to the texture (clamp-to-edge).
+void rtp_cubic_deriv(vec3 q, bool want_h, out vec3 g, out mat3 H)
+{
+    vec3 c = q - 0.5;
+    vec3 fi = floor(c);
+    vec3 t = c - fi, t2 = t * t, t3 = t2 * t, u = 1.0 - t;
+    ivec3 i = ivec3(fi), hi = textureSize(u_vol, 0) - 1;
+    vec3 w0 = u * u * u * (1.0 / 6.0);
+    vec3 w1 = (4.0 - 6.0 * t2 + 3.0 * t3) * (1.0 / 6.0);
+    vec3 w2 = (1.0 + 3.0 * t + 3.0 * t2 - 3.0 * t3) * (1.0 / 6.0);
+    vec3 w3 = t3 * (1.0 / 6.0);
+    vec3 d0 = -0.5 * u * u, d1 = 1.5 * t2 - 2.0 * t;
+    vec3 d2 = 0.5 + t - 1.5 * t2, d3 = 0.5 * t2;
+    vec4 WX = vec4(w0.x, w1.x, w2.x, w3.x), DX = vec4(d0.x, d1.x, d2.x, d3.x);
+    vec4 SX = vec4(u.x, 3.0 * t.x - 2.0, 1.0 - 3.0 * t.x, t.x);
+    vec4 WY = vec4(w0.y, w1.y, w2.y, w3.y), DY = vec4(d0.y, d1.y, d2.y, d3.y);
+    vec4 SY = vec4(u.y, 3.0 * t.y - 2.0, 1.0 - 3.0 * t.y, t.y);
+    vec4 WZ = vec4(w0.z, w1.z, w2.z, w3.z), DZ = vec4(d0.z, d1.z, d2.z, d3.z);
+    vec4 SZ = vec4(u.z, 3.0 * t.z - 2.0, 1.0 - 3.0 * t.z, t.z);
+    ivec4 X = clamp(i.x + ivec4(-1, 0, 1, 2), ivec4(0), ivec4(hi.x));
+    ivec4 Y = clamp(i.y + ivec4(-1, 0, 1, 2), ivec4(0), ivec4(hi.y));
+    ivec4 Z = clamp(i.z + ivec4(-1, 0, 1, 2), ivec4(0), ivec4(hi.z));
+    // per z: sums over y of the x-sums (value, d/dx, d2/dx2) weighted by
+    // the y kernels
+    vec4 zv = vec4(0.0), zdx = vec4(0.0), zdy = vec4(0.0);
+    vec4 zxx = vec4(0.0), zyy = vec4(0.0), zxy = vec4(0.0);
+    for (int z = 0; z < 4; z++) {
+        vec4 rv, rd, rs;
+        for (int y = 0; y < 4; y++) {
+            vec4 r = vec4(texelFetch(u_vol, ivec3(X.x, Y[y], Z[z]), 0).r,
+                          texelFetch(u_vol, ivec3(X.y, Y[y], Z[z]), 0).r,
+                          texelFetch(u_vol, ivec3(X.z, Y[y], Z[z]), 0).r,
+                          texelFetch(u_vol, ivec3(X.w, Y[y], Z[z]), 0).r);
+            rv[y] = dot(r, WX);
+            rd[y] = dot(r, DX);
+            rs[y] = dot(r, SX);
+        }
+        zv[z] = dot(rv, WY);
+        zdx[z] = dot(rd, WY);
+        zdy[z] = dot(rv, DY);
+        if (want_h) {
+            zxx[z] = dot(rs, WY);
+            zyy[z] = dot(rv, SY);
+            zxy[z] = dot(rd, DY);
+        }
+    }
+    rtp_nfetch += 64;
+    g = vec3(dot(zdx, WZ), dot(zdy, WZ), dot(zv, DZ));
+    H = mat3(0.0);
+    if (!want_h)
+        return;
+    float hxx = dot(zxx, WZ), hyy = dot(zyy, WZ), hzz = dot(zv, SZ);
+    float hxy = dot(zxy, WZ), hxz = dot(zdx, DZ), hyz = dot(zdy, DZ);
     H = mat3(hxx, hxy, hxz, hxy, hyy, hyz, hxz, hyz, hzz);
 }

@@ -310,6 +310,8 @@ static int rss_child(const char *path, const char *type, uint32_t X,
     return 0;
 }
 
+static bool g_main_only; /* --main: the target case only (u8, phong cubic skip) */
+
 static void run_volume(const struct vol *v, const uint32_t *sizes,
                        int nsizes, int nframes)
 {
@@ -331,6 +333,19 @@ static void run_volume(const struct vol *v, const uint32_t *sizes,
         uint32_t z = sizes[s];
         bench_case(rc, rcc, v, z, "phong cubic skip", RTP_SHADE_PHONG,
                    RTP_FILTER_CUBIC, true, nframes);
+        if (g_main_only) {
+            rtp_rc_set_proxy(rc, false);
+            rtp_rc_set_proxy(rcc, false);
+            bench_case(rc, rcc, v, z, "phong cubic skip noproxy",
+                       RTP_SHADE_PHONG, RTP_FILTER_CUBIC, true, nframes);
+            rtp_rc_set_proxy(rc, true);
+            rtp_rc_set_proxy(rcc, true);
+            bench_case(rc, rcc, v, z, "phong cubic skip", RTP_SHADE_PHONG,
+                       RTP_FILTER_CUBIC, true, nframes);
+            bench_case(rc, rcc, v, z, "curv-mean cubic skip",
+                       RTP_SHADE_CURV_MEAN, RTP_FILTER_CUBIC, true, nframes);
+            continue;
+        }
         bench_case(rc, rcc, v, z, "phong cubic noskip", RTP_SHADE_PHONG,
                    RTP_FILTER_CUBIC, false, nframes);
         bench_case(rc, rcc, v, z, "phong trilinear skip", RTP_SHADE_PHONG,
@@ -367,15 +382,17 @@ int main(int argc, char **argv)
             nframes = atoi(argv[++i]);
         else if (strcmp(argv[i], "--only512") == 0)
             nsizes = 1;
+        else if (strcmp(argv[i], "--main") == 0)
+            g_main_only = true, nsizes = 1;
         else {
             fprintf(stderr, "usage: rc-bench [--nifti FILE] [--frames N] "
-                    "[--only512] | --rss-child RAW u8|u16 X Y Z SIZE\n");
+                    "[--only512] [--main] | --rss-child RAW u8|u16 X Y Z SIZE\n");
             return 2;
         }
     }
     if (quick && *quick)
         nsizes = 1, nframes = 2;
-    for (int t = 0; t < 2; t++) {
+    for (int t = 0; t < (g_main_only ? 1 : 2); t++) {
         head(t == 0 ? RTP_VOXEL_U8 : RTP_VOXEL_U16, &v);
         run_volume(&v, sizes, nsizes, nframes);
         if (t == 0) {
@@ -398,7 +415,7 @@ int main(int argc, char **argv)
         }
         free(v.vox);
     }
-    if (nii) {
+    if (nii && !g_main_only) {
         if (nifti(nii, &v)) {
             run_volume(&v, sizes, nsizes, nframes);
             free(v.vox);

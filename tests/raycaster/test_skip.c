@@ -16,6 +16,7 @@
 
 static uint8_t bgr0[NL * W * H * 3];
 static float dep0[NL * W * H], cv0[NL * W * H * 2];
+static int nproxy; /* cases rendered with the proxy geometry */
 
 static void same(struct rtp_rc *rc, struct rtp_frame_req *fr,
                  const struct rtp_assign *as, const char *what)
@@ -44,6 +45,24 @@ static void same(struct rtp_rc *rc, struct rtp_frame_req *fr,
     tap_ok(hits > 0 && diff == 0,
            "%s: skipping changes no pixel (%zu hits, %zu differ)", what, hits,
            diff);
+    if (!b.proxy)
+        return;
+    /* the proxy geometry (on above) moves only the start of the march */
+    size_t faces = b.proxy_faces;
+    rtp_rc_set_proxy(rc, false);
+    int r = rtp_rc_render(rc, fr, as, &b);
+    rtp_rc_set_proxy(rc, true);
+    if (!tap_ok(r == 0 && !b.proxy, "%s: renders without the proxy", what))
+        return;
+    diff = 0;
+    for (size_t i = 0; i < n; i++)
+        if (memcmp(&dep0[i], &b.depth[i], 4) || memcmp(bgr0 + 3 * i, b.bgr + 3 * i, 3) ||
+            (a.has_curv && memcmp(cv0 + 2 * i, b.curv + 2 * i, 8)))
+            diff++;
+    tap_ok(faces > 0 && diff == 0,
+           "%s: the proxy geometry (%zu faces) changes no pixel (%zu differ)",
+           what, faces, diff);
+    nproxy++;
 }
 
 int main(void)
@@ -133,6 +152,24 @@ int main(void)
         rtp_rc_destroy(&rc5);
         memset(&pd, 0, sizeof pd);
     }
+
+    /* the eye inside the volume: no proxy (faces behind the eye), same
+     * pixels; every case above with the eye outside used it */
+    tap_ok(nproxy == 11, "the proxy geometry was used in %d of 11 cases",
+           nproxy);
+    pd.kind = RTP_PHANTOM_HEAD;
+    pd.sizes[0] = 64;
+    pd.sizes[1] = 64;
+    pd.sizes[2] = 40;
+    pd.edge = 1.0;
+    if (rcf_make(&v, &pd, RTP_VOXEL_U8) || rcf_upload_whole(rc, &v))
+        return tap_ok(false, "head uploaded"), 1;
+    rcf_frame(&fr, &v, W, H, d1, 0.3, 1030.0, RTP_SHADE_PHONG);
+    nproxy = 0;
+    same(rc, &fr, NULL, "eye inside the head, iso 1030");
+    tap_ok(nproxy == 0, "eye inside the grid: no proxy geometry");
+    rcf_free(&v);
+    memset(&pd, 0, sizeof pd);
 
     /* fetch counts: the sphere with and without skipping */
     rtp_rc_set_count(rc, true);
