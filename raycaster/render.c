@@ -27,6 +27,8 @@ enum { V_CUBIC = 1, V_SKIP = 2, V_HESS = 4, V_COUNT = 8, V_PROXY = 16,
 /* proxy faces are widened by this many voxels (ray rounding) */
 #define PROXY_EPS 0.1f
 #define QUAD_TEX_W 4096u
+/* rows per glReadPixels band */
+#define RB_ROWS 32u
 
 struct prog {
     GLuint id;
@@ -415,8 +417,39 @@ int rtp_rc_upload_strided(struct rtp_rc *rc, const void *voxels,
     gl->PixelStorei(GL_UNPACK_ALIGNMENT, 1);
     gl->PixelStorei(GL_UNPACK_ROW_LENGTH, (GLint)(stride_y / vs));
     gl->PixelStorei(GL_UNPACK_IMAGE_HEIGHT, (GLint)(stride_z / stride_y));
-    if (rc->tex_ifmt == ifmt && memcmp(rc->tex_size, box_size,
-                                       sizeof rc->tex_size) == 0)
+    bool same_tex = rc->tex_ifmt == ifmt &&
+                    memcmp(rc->tex_size, box_size, sizeof rc->tex_size) == 0;
+    if (type == RTP_VOXEL_U8 && ifmt == GL_R16) {
+        /* widened here in slabs of about 1 MB (x * 257, what GL does):
+         * GL's own conversion of the whole brick goes through a temporary
+         * image of it, which set the peak RSS */
+        size_t slice = (size_t)box_size[0] * box_size[1];
+        uint32_t nz = (uint32_t)(((size_t)1 << 20) / (2 * slice));
+        nz = nz < 1 ? 1 : nz > box_size[2] ? box_size[2] : nz;
+        if (grow((void **)&rc->conv, &rc->conv_cap, 2 * slice * nz))
+            return fail(rc, RTP_ENOMEM, "brick: out of memory");
+        if (!same_tex)
+            gl->TexImage3D(GL_TEXTURE_3D, 0, (GLint)ifmt, (GLsizei)box_size[0],
+                           (GLsizei)box_size[1], (GLsizei)box_size[2], 0, fmt,
+                           GL_UNSIGNED_SHORT, NULL);
+        gl->PixelStorei(GL_UNPACK_ROW_LENGTH, 0);
+        gl->PixelStorei(GL_UNPACK_IMAGE_HEIGHT, 0);
+        gl->PixelStorei(GL_UNPACK_ALIGNMENT, 2);
+        for (uint32_t z0 = 0; z0 < box_size[2]; z0 += nz) {
+            uint32_t n = box_size[2] - z0 < nz ? box_size[2] - z0 : nz;
+            uint16_t *o = (uint16_t *)(void *)rc->conv;
+            for (uint32_t z = z0; z < z0 + n; z++)
+                for (uint32_t y = 0; y < box_size[1]; y++) {
+                    const uint8_t *row =
+                        (const uint8_t *)voxels + z * stride_z + y * stride_y;
+                    for (uint32_t x = 0; x < box_size[0]; x++)
+                        *o++ = (uint16_t)(row[x] * 257u);
+                }
+            gl->TexSubImage3D(GL_TEXTURE_3D, 0, 0, 0, (GLint)z0,
+                              (GLsizei)box_size[0], (GLsizei)box_size[1],
+                              (GLsizei)n, fmt, GL_UNSIGNED_SHORT, rc->conv);
+        }
+    } else if (same_tex)
         gl->TexSubImage3D(GL_TEXTURE_3D, 0, 0, 0, 0, (GLsizei)box_size[0],
                           (GLsizei)box_size[1], (GLsizei)box_size[2], fmt,
                           gtype, src);
@@ -424,6 +457,7 @@ int rtp_rc_upload_strided(struct rtp_rc *rc, const void *voxels,
         gl->TexImage3D(GL_TEXTURE_3D, 0, (GLint)ifmt, (GLsizei)box_size[0],
                        (GLsizei)box_size[1], (GLsizei)box_size[2], 0, fmt,
                        gtype, src);
+    gl->PixelStorei(GL_UNPACK_ALIGNMENT, 1);
     gl->PixelStorei(GL_UNPACK_ROW_LENGTH, 0);
     gl->PixelStorei(GL_UNPACK_IMAGE_HEIGHT, 0);
     gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
@@ -457,6 +491,9 @@ int rtp_rc_upload_strided(struct rtp_rc *rc, const void *voxels,
     gl->TexImage3D(GL_TEXTURE_3D, 0, GL_RGBA32F, (GLsizei)rc->skip.dims[0],
                    (GLsizei)rc->skip.dims[1], (GLsizei)rc->skip.dims[2], 0,
                    GL_RGBA, GL_FLOAT, rc->skip.lip);
+    free(rc->skip.lip); /* on the GPU now */
+    rc->skip.lip = NULL;
+    rc->skip.lip_cap = 0;
     gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
     gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
     gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_BASE_LEVEL, 0);
@@ -508,7 +545,8 @@ static int ensure_targets(struct rtp_rc *rc, uint32_t w, uint32_t h,
             return fail(rc, RTP_EGL, "render targets %ux%u x%u incomplete",
                         nw, nh, nl);
     }
-    if (grow((void **)&rc->rbuf, &rc->rbuf_cap, px * 16))
+    if (grow((void **)&rc->rbuf, &rc->rbuf_cap,
+             (size_t)w * (h < RB_ROWS ? h : RB_ROWS) * 16))
         return fail(rc, RTP_ENOMEM, "readback buffer: out of memory");
     if (px * nlayers > rc->out_pixels) {
         size_t n = px * nlayers;
@@ -957,15 +995,19 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     bool curv = req->shade == RTP_SHADE_CURV_RAW;
     double fetches = 0.0;
     gl->PixelStorei(GL_PACK_ALIGNMENT, 4);
-    for (uint32_t l = 0; l < nlayers; l++) {
+    for (uint32_t l = 0; l < nlayers; l++)
+    for (uint32_t y0 = 0; y0 < h; y0 += RB_ROWS) {
+        /* in bands of rows: the RGBA32UI staging buffer stays small */
+        uint32_t nr = h - y0 < RB_ROWS ? h - y0 : RB_ROWS;
+        size_t p0 = (size_t)y0 * w, pn = p0 + (size_t)nr * w;
         const uint32_t *p = rc->rbuf;
         uint8_t *bgr = rc->bgr + l * px * 3;
         float *dep = rc->depth + l * px;
         float *cv = rc->curv + l * px * 2;
         gl->ReadBuffer(GL_COLOR_ATTACHMENT0 + l);
-        gl->ReadPixels(0, 0, (GLsizei)w, (GLsizei)h, GL_RGBA_INTEGER,
+        gl->ReadPixels(0, (GLint)y0, (GLsizei)w, (GLsizei)nr, GL_RGBA_INTEGER,
                        GL_UNSIGNED_INT, rc->rbuf);
-        for (size_t i = 0; i < px; i++, p += 4) {
+        for (size_t i = p0; i < pn; i++, p += 4) {
             uint32_t c = p[3];
             memcpy(&dep[i], &p[0], 4);
             bgr[3 * i] = (uint8_t)(c & 0xff);

@@ -181,6 +181,22 @@ int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type,
             s->lip[4 * i + a] = s->mm[5 * i + 2 + a] * 1.0001f + FLT_MIN;
         s->lip[4 * i + 3] = 0.0f;
     }
+    /* keep min and max only (classification), and drop the scratch: the
+     * grid stays in memory for the brick's lifetime */
+    for (size_t i = 0; i < nblocks; i++) {
+        float mn = s->mm[5 * i], mx = s->mm[5 * i + 1];
+        s->mm[2 * i] = mn;
+        s->mm[2 * i + 1] = mx;
+    }
+    float *shrunk = realloc(s->mm, nblocks * 2 * sizeof(float));
+    if (shrunk) {
+        s->mm = shrunk;
+        s->mm_cap = nblocks * 2 * sizeof(float);
+    }
+    free(s->row);
+    free(s->xmm);
+    s->row = s->xmm = NULL;
+    s->row_cap = s->xmm_cap = 0;
     s->absmax = gmax;
     return 0;
 }
@@ -198,7 +214,7 @@ int rtp_skip_classify(struct rtp_skip *s, float iso)
                 FLT_MIN;
     s->nactive = 0;
     for (size_t i = 0; i < n; i++) {
-        float mn = s->mm[5 * i], mx = s->mm[5 * i + 1];
+        float mn = s->mm[2 * i], mx = s->mm[2 * i + 1];
         uint8_t cls = RTP_SKIP_ACTIVE;
         if (mx < iso - eps)
             cls = RTP_SKIP_BELOW;

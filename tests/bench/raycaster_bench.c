@@ -286,10 +286,13 @@ static int rss_child(const char *path, const char *type, uint32_t X,
     v.iso = RTP_HEAD_ISO_SKIN;
     v.name = type;
     long base = status_kb("VmRSS");
+    long anon0 = status_kb("RssAnon");
     struct rtp_rc *rc = make_rc(false);
+    long anon1 = status_kb("RssAnon");
     if (upload(rc, &v))
         return 1;
     free(v.vox);
+    long anon2 = status_kb("RssAnon"), anon3 = anon2;
     struct rtp_frame_req fr;
     struct rtp_rc_out out;
     for (int i = 0; i < 3; i++) {
@@ -298,7 +301,14 @@ static int rss_child(const char *path, const char *type, uint32_t X,
               true, v.iso);
         if (rtp_rc_render(rc, &fr, NULL, &out))
             return 1;
+        if (i == 0)
+            anon3 = status_kb("RssAnon");
     }
+    printf("private RSS (RssAnon) growth: context + first programs %.1f MB, "
+           "brick + grids %.1f MB, first frame %.1f MB, two more frames "
+           "%.1f MB\n", (double)(anon1 - anon0) / 1024.0,
+           (double)(anon2 - anon1) / 1024.0, (double)(anon3 - anon2) / 1024.0,
+           (double)(status_kb("RssAnon") - anon3) / 1024.0);
     printf("peak RSS of one renderer (%s volume %ux%ux%u, %u^2, phong + "
            "curv-raw): VmHWM %.1f MB (RssAnon %.1f MB private, RssFile "
            "%.1f MB shared libraries; %.1f MB resident before the GL "
