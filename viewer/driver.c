@@ -800,7 +800,11 @@ uint32_t rtp_driver_deadline_ms(const struct rtp_driver *d)
         float x = d->lat[(d->lat_pos + LAT_N - i) % LAT_N];
         recent = x > recent ? x : recent;
     }
+    /* ... up to 1.2x the median, so a dead rank still shows within two
+     * frame times; slower live ranks are the backoff's business. */
     float base = med > recent ? med : recent;
-    uint32_t ms = (uint32_t)(base * 1.5f * d->backoff) + 20;
+    if (base > 1.2f * med)
+        base = 1.2f * med;
+    uint32_t ms = (uint32_t)(base * 1.3f * d->backoff) + 20;
     return ms < 50 ? 50 : ms;
 }

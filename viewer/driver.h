@@ -133,9 +133,11 @@ const struct rtp_frame *rtp_driver_frame(const struct rtp_driver *d, float *late
 /* Frames submitted and not yet answered. */
 uint32_t rtp_driver_in_flight(const struct rtp_driver *d);
 
-/* The deadline the next FRAME_REQ gets when the view leaves it 0: 1.5 times
- * the larger of the median latency (submit -> FRAME) of the last 15 complete
- * frames and the slowest of the last 3, plus 20 ms, at least 50 ms; 10000 ms until two frames have
+/* The deadline the next FRAME_REQ gets when the view leaves it 0: 1.3 times
+ * the larger of the median cost of the last 15 complete frames and the
+ * slowest of the last 3 (but at most 1.2x the median), plus 20 ms, at
+ * least 50 ms; a frame's cost is the smaller of its latency (submit ->
+ * FRAME) and the interval since the previous frame; 10000 ms until two frames have
  * come back (the first frames upload bricks and compile shaders). While frames come back degraded
  * for want of a rank that still sends heartbeats (slow, not gone) it grows by 1.5x per frame, at
  * most 8x, back to 1x on a complete frame. The compositor counts it from the FRAME_REQ's arrival.

@@ -77,8 +77,8 @@ kill_case() {
     deg=$(awk -F'\t' 'NR > 1 && $NF == "1"' "$R/out/stats.tsv" | wc -l)
     full=$(awk -F'\t' 'NR > 1 && $NF == "-"' "$R/out/stats.tsv" | wc -l)
     # a loaded machine may make a live rank miss a deadline now and then
-    [ "$deg" -ge 1 ] && [ "$full" -ge 20 ] && [ $((deg + full)) -ge 67 ]
-    check $? "$name: stats.tsv: $deg frames missing rank 1, $full complete, $((70 - deg - full)) missing others (at most 3)"
+    [ "$deg" -ge 1 ] && [ "$full" -ge 20 ] && [ $((deg + full)) -ge 64 ]
+    check $? "$name: stats.tsv: $deg frames missing rank 1, $full complete, $((70 - deg - full)) missing others (at most 6)"
     cleanup
     trap - EXIT
     local left
@@ -101,7 +101,7 @@ if [ -x "$BIN/rtp-raycaster" ] && [ -x "$BIN/rtp-loader" ] && [ -x "$BIN/rtp-pha
         "$BIN/rtp-raycaster" --rank "$1" --loader "$2" --framereq "$3" --framelet "$4" \
             --ctl "$5" 2>>"$T/rc.log" &
     }
-    kill_case real 384x384 # about 100 ms a frame on 2 cores: the jitter of a
+    kill_case real 512x512 # about 150 ms a frame on 2 cores: the jitter of a
     # loaded machine matters less than at a few ms
     segs=$(ls /dev/shm | grep -c "^rtpara-$(id -u)-kill$$\$")
     [ "$segs" -eq 0 ]; check $? "real: the loader's segment is gone"
