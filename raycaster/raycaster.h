@@ -48,6 +48,8 @@ struct rtp_rc_desc {
     bool r8_textures;   /* keep u8 bricks in R8 (llvmpipe filters R8 with
                          * 8-bit weights: hits move, curvature breaks);
                          * default: widened to R16 on upload */
+    const char *defines; /* extra GLSL lines after the variant's #defines
+                          * (measurements of shader alternatives); NULL */
 };
 
 /* Creates the context, compiles the embedded shaders. NULL with diag set. */

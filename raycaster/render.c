@@ -22,7 +22,7 @@
 
 /* shader variants: bits of the index */
 enum { V_CUBIC = 1, V_SKIP = 2, V_HESS = 4, V_COUNT = 8, V_PROXY = 16,
-       V_NUM = 32 };
+       V_WHOLE = 32, V_NUM = 64 };
 
 /* proxy faces are widened by this many voxels (ray rounding) */
 #define PROXY_EPS 0.1f
@@ -153,7 +153,7 @@ static int build_stage(struct rtp_rc *rc, const char *vert, const char *frag,
     GLint ok = 0;
     int n = 0, rcode = 0;
 
-    if (!vs || !fs || rtp_shader_nlibs + 3 > 16)
+    if (!vs || !fs || rtp_shader_nlibs + 4 > 16)
         return rtp_diag_set(diag, RTP_EGL, "embedded shaders missing");
     snprintf(version, sizeof version, "#version %d core\n",
              rtp_ctx_glsl_version(rc->ctx));
@@ -162,14 +162,17 @@ static int build_stage(struct rtp_rc *rc, const char *vert, const char *frag,
     v = compile(rc, GL_VERTEX_SHADER, parts, 2, vs->name, diag);
     if (!v)
         return RTP_EGL;
-    snprintf(defines, sizeof defines, "%s%s%s%s%s",
+    snprintf(defines, sizeof defines, "%s%s%s%s%s%s",
              variant & V_CUBIC ? "#define RTP_CUBIC 1\n" : "",
              variant & V_SKIP ? "#define RTP_SKIP 1\n" : "",
              variant & V_HESS ? "#define RTP_HESS 1\n" : "",
              variant & V_COUNT ? "#define RTP_COUNT 1\n" : "",
-             variant & V_PROXY ? "#define RTP_PROXY 1\n" : "");
+             variant & V_PROXY ? "#define RTP_PROXY 1\n" : "",
+             variant & V_WHOLE ? "#define RTP_WHOLE 1\n" : "");
     parts[n++] = version;
     parts[n++] = defines;
+    if (rc->desc.defines)
+        parts[n++] = rc->desc.defines;
     for (size_t i = 0; i < rtp_shader_nlibs; i++)
         parts[n++] = rtp_shader_libs[i].text;
     parts[n++] = fs->text;
@@ -231,7 +234,7 @@ struct rtp_rc *rtp_rc_create(const struct rtp_rc_desc *desc,
         goto out_ctx;
     gl = &rc->gl;
     /* the usual variant now; the others on first use */
-    if (build_program(rc, V_CUBIC | V_SKIP | V_PROXY, diag) ||
+    if (build_program(rc, V_CUBIC | V_SKIP | V_PROXY | V_WHOLE, diag) ||
         build_stage(rc, "proxy.vert", "proxy.frag", 0, &rc->proxy, diag))
         goto out_ctx;
     gl->GenVertexArrays(1, &rc->vao);
@@ -902,7 +905,9 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     if (skip && (rcode = upload_grid(rc, (float)iso_tex, &out->ms_skip)))
         return rcode;
 
-    bool proxy = false;
+    bool proxy = false, whole = true;
+    for (int i = 0; i < 3; i++)
+        whole = whole && olo[i] == -1e30f && ohi[i] == 1e30f;
     t0 = rtp_now_us();
     if (skip) {
         double ra[3], ua[3];
@@ -916,6 +921,7 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     double ms_proxy = ms_since(t0);
     unsigned variant = (req->filter != RTP_FILTER_TRILINEAR ? V_CUBIC : 0) |
                        (skip ? V_SKIP : 0) | (proxy ? V_PROXY : 0) |
+                       (whole ? V_WHOLE : 0) |
                        (req->shade >= RTP_SHADE_CURV_MEAN ? V_HESS : 0) |
                        (rc->desc.count_fetches ? V_COUNT : 0);
     if (!rc->prog[variant].id) {

@@ -32,6 +32,14 @@ layout(location = 0) out uvec4 o_layer[8];
 
 vec3 g_d;
 
+// RTP_WHOLE: the owned box is the whole region (u_olo = -1e30, u_ohi =
+// 1e30), so every sample is owned and the tests fold away
+#ifdef RTP_WHOLE
+#define OWNED(v) true
+#else
+#define OWNED(v) (all(greaterThanEqual(v, u_olo)) && all(lessThan(v, u_ohi)))
+#endif
+
 // Variants (#defines the runtime puts after #version): RTP_CUBIC (else
 // trilinear), RTP_SKIP (empty-space skipping), RTP_HESS (curvature shading),
 // RTP_COUNT (fetch counter), RTP_PROXY (march starts at the rasterized
@@ -83,7 +91,11 @@ uvec4 shade_hit(float t)
 #endif
     vec3 gv;
     mat3 Hv;
+#ifdef RTP_DERIV8
+    rtp_cubic_deriv8(q, want_h, gv, Hv); // measurements only
+#else
     rtp_cubic_deriv(q, want_h, gv, Hv);
+#endif
     vec3 g = gv * u_isp; // chain rule: d/dx = (1/s) d/dv
     float gl = length(g);
     vec3 n = gl > 0.0 ? -g / gl : -g_d;
@@ -159,8 +171,7 @@ void main()
             for (;;) {
                 float t = t0 + float(k) * dt;
                 vec3 v = (u_eye + t * g_d) * u_isp;
-                bool owned = all(greaterThanEqual(v, u_olo)) &&
-                             all(lessThan(v, u_ohi));
+                bool owned = OWNED(v);
                 bool stop = !(t < t_out) || (!owned && (seen || t > tb_out));
 #ifdef RTP_SKIP
                 // inner loop over inactive blocks (cheap: one grid fetch),
@@ -194,8 +205,7 @@ void main()
                     have_prev = true;
                     t = t0 + float(k) * dt;
                     v = (u_eye + t * g_d) * u_isp;
-                    owned = all(greaterThanEqual(v, u_olo)) &&
-                            all(lessThan(v, u_ohi));
+                    owned = OWNED(v);
                     stop = !(t < t_out) || (!owned && (seen || t > tb_out));
                     b = floor((v - u_dlo) * u_iblock);
                 }
@@ -233,7 +243,7 @@ void main()
                 prev_known = true;
                 have_prev = true;
                 k++;
-#ifdef RTP_SKIP
+#if defined(RTP_SKIP) && !defined(RTP_NOLIP)
                 // Lipschitz jump inside this active block: |df/dx_a| <= D_a
                 // there, so along the ray (unit u in voxel space) |df/ds|
                 // <= L = sum |u_a| D_a and the next m samples (m step L <

@@ -34,19 +34,25 @@ static double cpu_ms(void)
            (double)r.ru_stime.tv_sec * 1e3 + r.ru_stime.tv_usec / 1e3;
 }
 
-static struct rtp_rc *make_rc(bool count)
+static struct rtp_rc *make_rc_defines(bool count, const char *defines)
 {
     struct rtp_rc_desc d;
     struct rtp_diag diag = {{0}};
     struct rtp_rc *rc;
     memset(&d, 0, sizeof d);
     d.count_fetches = count;
+    d.defines = defines;
     rc = rtp_rc_create(&d, &diag);
     if (!rc) {
         fprintf(stderr, "rc-bench: %s\n", diag.msg);
         exit(1);
     }
     return rc;
+}
+
+static struct rtp_rc *make_rc(bool count)
+{
+    return make_rc_defines(count, NULL);
 }
 
 static void frame(struct rtp_frame_req *fr, const struct vol *v, uint32_t w,
@@ -247,6 +253,54 @@ static bool nifti(const char *path, struct vol *v)
     return true;
 }
 
+static int cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return x < y ? -1 : x > y;
+}
+
+/* A/B: the same frames alternately on two renderers (B: proxy off when
+ * defines is empty, else with the extra GLSL defines), so that both see
+ * the same machine load; median and best CPU ms per frame. */
+static void ab(const struct vol *v, const char *defines, enum rtp_shade shade,
+               int nframes)
+{
+    struct rtp_rc *r[2] = {make_rc(false), make_rc_defines(false,
+                                                          *defines ? defines
+                                                                   : NULL)};
+    struct rtp_frame_req fr;
+    struct rtp_rc_out out;
+    double c[2][64];
+    if (nframes > 64)
+        nframes = 64;
+    if (!*defines)
+        rtp_rc_set_proxy(r[1], false);
+    for (int k = 0; k < 2; k++) {
+        if (upload(r[k], v))
+            exit(1);
+        frame(&fr, v, 512, 512, 0.0, shade, RTP_FILTER_CUBIC, true, v->iso);
+        rtp_rc_render(r[k], &fr, NULL, &out);
+    }
+    for (int i = 0; i < nframes; i++)
+        for (int k = 0; k < 2; k++) {
+            int kk = i % 2 ? 1 - k : k;
+            frame(&fr, v, 512, 512, 0.05 * i, shade, RTP_FILTER_CUBIC, true,
+                  v->iso);
+            double c0 = cpu_ms();
+            if (rtp_rc_render(r[kk], &fr, NULL, &out))
+                exit(1);
+            c[kk][i] = cpu_ms() - c0;
+        }
+    for (int k = 0; k < 2; k++) {
+        qsort(c[k], (size_t)nframes, sizeof(double), cmp_double);
+        printf("%s %s: cpu ms/frame median %.1f, best %.1f\n",
+               k ? "B" : "A", k ? (*defines ? defines : "(no proxy)")
+                                : "(default)",
+               c[k][nframes / 2], c[k][0]);
+        rtp_rc_destroy(&r[k]);
+    }
+}
+
 static long status_kb(const char *key)
 {
     FILE *f = fopen("/proc/self/status", "r");
@@ -392,11 +446,18 @@ int main(int argc, char **argv)
             nframes = atoi(argv[++i]);
         else if (strcmp(argv[i], "--only512") == 0)
             nsizes = 1;
-        else if (strcmp(argv[i], "--main") == 0)
+        else if (strcmp(argv[i], "--ab") == 0 && i + 1 < argc) {
+            head(RTP_VOXEL_U8, &v);
+            const char *sh = getenv("RC_AB_SHADE");
+            ab(&v, argv[++i], sh && *sh ? RTP_SHADE_CURV_MEAN
+                                         : RTP_SHADE_PHONG, nframes);
+            free(v.vox);
+            return 0;
+        } else if (strcmp(argv[i], "--main") == 0)
             g_main_only = true, nsizes = 1;
         else {
             fprintf(stderr, "usage: rc-bench [--nifti FILE] [--frames N] "
-                    "[--only512] [--main] | --rss-child RAW u8|u16 X Y Z SIZE\n");
+                    "[--only512] [--main] [--ab DEFINES] | --rss-child RAW u8|u16 X Y Z SIZE\n");
             return 2;
         }
     }
