@@ -6,6 +6,7 @@
 #include "proto/curve.h"
 
 #include <errno.h>
+#include <pthread.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -16,6 +17,41 @@
 #include <unistd.h>
 
 volatile int rtp_net_stop;
+
+/* ipc:// endpoints this process bound: libzmq leaves their socket files
+ * behind on close, so rtp_net_close removes them. */
+#define IPC_BOUND_MAX 32
+static struct {
+    void *sock;
+    char path[108];
+} ipc_bound[IPC_BOUND_MAX];
+static pthread_mutex_t ipc_lock = PTHREAD_MUTEX_INITIALIZER;
+
+static void ipc_remember(void *sock, const char *endpoint)
+{
+    const char *path = endpoint + strlen("ipc://");
+    pthread_mutex_lock(&ipc_lock);
+    for (int i = 0; i < IPC_BOUND_MAX; i++) {
+        if (!ipc_bound[i].sock && strlen(path) < sizeof ipc_bound[i].path) {
+            ipc_bound[i].sock = sock;
+            strcpy(ipc_bound[i].path, path);
+            break;
+        }
+    }
+    pthread_mutex_unlock(&ipc_lock);
+}
+
+static void ipc_forget(void *sock)
+{
+    pthread_mutex_lock(&ipc_lock);
+    for (int i = 0; i < IPC_BOUND_MAX; i++) {
+        if (ipc_bound[i].sock == sock) {
+            unlink(ipc_bound[i].path);
+            ipc_bound[i].sock = NULL;
+        }
+    }
+    pthread_mutex_unlock(&ipc_lock);
+}
 
 int rtp_buf_reserve(struct rtp_buf *b, size_t need)
 {
@@ -106,7 +142,11 @@ void *rtp_net_socket(void *ctx, int type, const char *endpoint, bool bind,
         rtp_diag_set(diag, RTP_EZMQ, "%s: zmq_socket: %s", endpoint, zmq_strerror(errno));
         return NULL;
     }
-    int hwm = opts->hwm > 0 ? opts->hwm : 8;
+    /* A SUB's queue must never fill: libzmq 4.3.4 aborts when a heartbeat
+     * arrives while a full pipe has stopped input (zeromq/libzmq#3937), and
+     * a busy raycaster lets FRAME_REQs and heartbeats queue up. They are
+     * small, so a deep queue costs little; the newest one wins anyway. */
+    int hwm = opts->hwm > 0 ? opts->hwm : type == ZMQ_SUB ? 1000 : 8;
     int linger = opts->linger_ms > 0 ? opts->linger_ms : opts->linger_ms < 0 ? 0 : 100;
     int64_t maxmsg = opts->maxmsg > 0 ? opts->maxmsg : (int64_t)RTP_MSG_SIZE_MAX;
     int hb = opts->heartbeat_ms > 0 ? opts->heartbeat_ms : 250;
@@ -147,6 +187,8 @@ void *rtp_net_socket(void *ctx, int type, const char *endpoint, bool bind,
         zmq_close(s);
         return NULL;
     }
+    if (bind && strncmp(endpoint, "ipc://", 6) == 0)
+        ipc_remember(s, endpoint);
     return s;
 }
 
@@ -154,6 +196,7 @@ void rtp_net_close(void **sock)
 {
     if (sock && *sock) {
         zmq_close(*sock);
+        ipc_forget(*sock);
         *sock = NULL;
     }
 }

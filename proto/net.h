@@ -37,7 +37,8 @@ struct rtp_sock_opts {
 void *rtp_net_socket(void *ctx, int type, const char *endpoint, bool bind,
                      const struct rtp_sock_opts *opts, struct rtp_diag *diag);
 
-/* Closes *sock (NULL-safe) and sets it to NULL. */
+/* Closes *sock (NULL-safe) and sets it to NULL; the socket file of an
+ * ipc:// endpoint it bound is removed. */
 void rtp_net_close(void **sock);
 
 /* Encodes m into buf and sends it as one frame. flags: 0 or ZMQ_DONTWAIT.

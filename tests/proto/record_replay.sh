@@ -20,6 +20,7 @@ sleep 0.3
 timeout 20 "$B/rtp-replay" --play "$T/in.rtprec" --socket "framelet=push,connect,ipc://$T/fl"
 ok $? "replay the stimuli into the recorder"
 wait "$rpid"; ok $? "recorder exits after --count messages"
+[ ! -e "$T/fl" ]; ok $? "the recorder removed the ipc socket file it bound"
 n=$("$B/rtp-replay" --list "$T/got.rtprec" | grep -c $'\tout\tframelet\tFRAMELET')
 [ "$n" -eq 3 ]; ok $? "recording holds 3 framelets as expectations (got $n)"
 
