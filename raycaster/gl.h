@@ -66,7 +66,9 @@
     X(PFNGLDEPTHFUNCPROC, DepthFunc)                                          \
     X(PFNGLCLEARBUFFERFVPROC, ClearBufferfv)                                  \
     X(PFNGLUNIFORMMATRIX4FVPROC, UniformMatrix4fv)                            \
-    X(PFNGLFRAMEBUFFERTEXTURE2DPROC, FramebufferTexture2D)
+    X(PFNGLFRAMEBUFFERTEXTURE2DPROC, FramebufferTexture2D)                    \
+    X(PFNGLCULLFACEPROC, CullFace)                                            \
+    X(PFNGLFRONTFACEPROC, FrontFace)
 
 struct rtp_gl {
 #define RTP_GL_MEMBER(type, name) type name;

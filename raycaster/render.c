@@ -26,6 +26,10 @@ enum { V_CUBIC = 1, V_SKIP = 2, V_HESS = 4, V_COUNT = 8, V_PROXY = 16,
 
 /* proxy faces are widened by this many voxels (ray rounding) */
 #define PROXY_EPS 0.1f
+/* winding of the faces seen from outside, after the y-mirroring projection */
+#ifndef PROXY_FRONT
+#define PROXY_FRONT GL_CW
+#endif
 #define QUAD_TEX_W 4096u
 /* rows per glReadPixels band */
 #define RB_ROWS 32u
@@ -772,7 +776,13 @@ static int draw_proxy(struct rtp_rc *rc, const double eye[3],
     gl->BindVertexArray(rc->vao);
     gl->Enable(GL_DEPTH_TEST);
     gl->DepthFunc(GL_LESS);
+    /* a ray enters the union of the (widened) non-below blocks through a
+     * face looking at it: back faces cannot be the first entry */
+    gl->Enable(GL_CULL_FACE);
+    gl->CullFace(GL_BACK);
+    gl->FrontFace(PROXY_FRONT);
     gl->DrawArrays(GL_TRIANGLES, 0, (GLsizei)(6 * rc->nquads));
+    gl->Disable(GL_CULL_FACE);
     gl->Disable(GL_DEPTH_TEST);
     if (gl->GetError() != GL_NO_ERROR)
         return fail(rc, RTP_EGL, "frame %llu: proxy pass failed",

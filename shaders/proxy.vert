@@ -22,6 +22,12 @@ void main()
     vec3 hi = vec3(b + 1) * u_block + u_eps;
     // corners of the two triangles: (0,0) (1,0) (1,1), (0,0) (1,1) (0,1)
     bool s = c == 1 || c == 2 || c == 4, t = c == 2 || c == 4 || c == 5;
+    // one winding seen from outside the block: back faces are culled
+    if ((face & 1) == 0) {
+        bool w = s;
+        s = t;
+        t = w;
+    }
     vec3 p;
     int a1 = axis == 2 ? 0 : axis + 1, a2 = axis == 0 ? 2 : axis - 1;
     p[axis] = (face & 1) != 0 ? hi[axis] : lo[axis];

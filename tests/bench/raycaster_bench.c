@@ -260,7 +260,7 @@ static int cmp_double(const void *a, const void *b)
 }
 
 /* A/B: the same frames alternately on two renderers (B: proxy off when
- * defines is empty, else with the extra GLSL defines), so that both see
+ * defines is empty or RC_AB_NOPROXY is set; the extra GLSL defines), so that both see
  * the same machine load; median and best CPU ms per frame. */
 static void ab(const struct vol *v, const char *defines, enum rtp_shade shade,
                int nframes)
@@ -273,7 +273,7 @@ static void ab(const struct vol *v, const char *defines, enum rtp_shade shade,
     double c[2][64];
     if (nframes > 64)
         nframes = 64;
-    if (!*defines)
+    if (!*defines || getenv("RC_AB_NOPROXY"))
         rtp_rc_set_proxy(r[1], false);
     for (int k = 0; k < 2; k++) {
         if (upload(r[k], v))
@@ -290,6 +290,9 @@ static void ab(const struct vol *v, const char *defines, enum rtp_shade shade,
             if (rtp_rc_render(r[kk], &fr, NULL, &out))
                 exit(1);
             c[kk][i] = cpu_ms() - c0;
+            if (getenv("RC_AB_VERBOSE"))
+                fprintf(stderr, "%c: cpu %.1f render %.1f read %.1f ms\n",
+                        'A' + kk, c[kk][i], out.ms_render, out.ms_readback);
         }
     for (int k = 0; k < 2; k++) {
         qsort(c[k], (size_t)nframes, sizeof(double), cmp_double);
