@@ -241,12 +241,6 @@ rtp_remote_init_slurm() {
     local nodes=${RTP_SLURM_NODES:-${SLURM_JOB_NUM_NODES:-1}}
     [[ $nodes =~ ^[0-9]+$ ]] && [ "$nodes" -ge 1 ] || rtp_remote_die "--launch slurm: RTP_SLURM_NODES=$nodes: want a node count >= 1"
     RTP_R_NODES=$nodes
-    local base=${RTP_SHARED_DIR:-$HOME/.rtpara}
-    mkdir -p -m 700 "$base" || rtp_remote_die "--launch slurm: $base: cannot create (RTP_SHARED_DIR)"
-    [ -O "$base" ] || rtp_remote_die "--launch slurm: $base: not owned by you"
-    RTP_REMOTE_SHARED=$(mktemp -d "$base/slurm-$session-XXXXXX") ||
-        rtp_remote_die "--launch slurm: $base: cannot make the session folder"
-    chmod 700 "$RTP_REMOTE_SHARED"
     local nodelist=${SLURM_JOB_NODELIST:-}
     RTP_R_JOBID=${SLURM_JOB_ID:-}
     RTP_R_OWNJOB=
@@ -273,6 +267,13 @@ rtp_remote_init_slurm() {
     RTP_R_NODE0=$(rtp_remote_resolve "${addr0:-$node0}") ||
         rtp_remote_die "--launch slurm: node $node0: cannot resolve it to an IPv4 address"
     [ -n "$RTP_R_NODE0" ] || rtp_remote_die "--launch slurm: node $node0: cannot resolve it to an IPv4 address"
+    # the session folder every node sees (made once there is an allocation)
+    local base=${RTP_SHARED_DIR:-$HOME/.rtpara}
+    mkdir -p -m 700 "$base" || rtp_remote_die "--launch slurm: $base: cannot create (RTP_SHARED_DIR)"
+    [ -O "$base" ] || rtp_remote_die "--launch slurm: $base: not owned by you"
+    RTP_REMOTE_SHARED=$(mktemp -d "$base/slurm-$session-XXXXXX") ||
+        rtp_remote_die "--launch slurm: $base: cannot make the session folder"
+    chmod 700 "$RTP_REMOTE_SHARED"
     rtp_remote_keys "$RTP_REMOTE_SHARED/keys" $((2 + nodes + nrc))
     # the viewer is the last client key: task ids of the step come first
     export RTP_CURVE_DIR=$RTP_REMOTE_SHARED/keys RTP_CURVE_CLIENT=$((1 + nodes + nrc))
