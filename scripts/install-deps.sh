@@ -15,6 +15,7 @@ pkgs=(
     mricron-data
     xvfb xauth xdotool x11-utils
     valgrind clang libclang-rt-14-dev clang-tidy clang-format cppcheck
+    slurm-wlm munge openssh-server openssh-client iproute2 util-linux python3
 )
 missing=()
 for p in "${pkgs[@]}"; do

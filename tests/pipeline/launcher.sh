@@ -23,10 +23,10 @@ out=$(L -t diagonal 2>&1); st=$?
 [ $st -ne 0 ] && [[ $out == *"-t diagonal"* ]]; check $? "bad -t: '$out'"
 out=$(L -r 0 2>&1); st=$?
 [ $st -ne 0 ] && [[ $out == *"-r 0"* ]]; check $? "bad -r: '$out'"
-out=$(L --launch slurm 2>&1); st=$?
-[ $st -ne 0 ] && [[ $out == *"not supported yet"* ]]; check $? "--launch slurm rejected: '$out'"
+out=$(SLURM_CONF=/dev/null L --launch slurm 2>&1); st=$?
+[ $st -ne 0 ] && [[ $out == *"--launch slurm:"* ]]; check $? "--launch slurm without a cluster fails clearly: '$out'"
 out=$(L --launch ssh 2>&1); st=$?
-[ $st -ne 0 ] && [[ $out == *"not supported yet"* ]]; check $? "--launch ssh rejected: '$out'"
+[ $st -ne 0 ] && [[ $out == *"needs --hosts"* ]]; check $? "--launch ssh without --hosts rejected: '$out'"
 out=$(L --raycaster no-such-program 2>&1); st=$?
 [ $st -ne 0 ] && [[ $out == *"no-such-program"* ]]; check $? "unknown program: '$out'"
 
