@@ -359,22 +359,12 @@ h_netns_host() {
 
 # ---- the launcher --------------------------------------------------------
 
-# h_launcher: sets H_LAUNCHER to scripts/rtpara when it has the ssh and
-# slurm modes, else to a copy in $H_DIR patched with
-# tests/net/rtpara-remote.patch (the lines proposed for scripts/rtpara),
-# next to a link to scripts/lib. Fails when neither works.
+# h_launcher: sets H_LAUNCHER to scripts/rtpara; fails when it lacks the
+# ssh and slurm modes.
 h_launcher() {
     local root=${RTP_ROOT:?run through make check}
-    if "$root/scripts/rtpara" --help 2>&1 | grep -q -- '--hosts'; then
-        H_LAUNCHER=$root/scripts/rtpara
-        return 0
-    fi
-    mkdir -p "$H_DIR/scripts"
-    cp "$root/scripts/rtpara" "$H_DIR/scripts/rtpara"
-    ln -s "$root/scripts/lib" "$H_DIR/scripts/lib"
-    patch -s -d "$H_DIR" -p1 <"$root/tests/net/rtpara-remote.patch" >/dev/null 2>&1 || return 1
-    echo "# scripts/rtpara has no --launch ssh|slurm yet: testing it patched with tests/net/rtpara-remote.patch"
-    H_LAUNCHER=$H_DIR/scripts/rtpara
+    "$root/scripts/rtpara" --help 2>&1 | grep -q -- '--hosts' || return 1
+    H_LAUNCHER=$root/scripts/rtpara
 }
 
 # h_snapshot_bin: copies the stage programs from $RTP_BIN into $H_DIR/bin and
