@@ -96,6 +96,8 @@ demo: deps
 install: all
 	install -d $(DESTDIR)$(PREFIX)/bin
 	install -m 0755 $(PROGS) scripts/rtpara $(DESTDIR)$(PREFIX)/bin/
+	install -d $(DESTDIR)$(PREFIX)/lib/rtpara
+	install -m 0644 scripts/lib/remote.sh $(DESTDIR)$(PREFIX)/lib/rtpara/
 
 clean:
 	rm -rf build build-san bin bin-san
