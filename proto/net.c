@@ -103,8 +103,8 @@ static int ipc_prepare(const char *endpoint, struct rtp_diag *diag)
     memset(&sa, 0, sizeof sa);
     sa.sun_family = AF_UNIX;
     if (strlen(path) >= sizeof sa.sun_path)
-        return rtp_diag_set(diag, RTP_EINVAL, "%s: path longer than %zu bytes",
-                            endpoint, sizeof sa.sun_path - 1);
+        return rtp_diag_set(diag, RTP_EINVAL, "%s: path longer than %zu bytes", endpoint,
+                            sizeof sa.sun_path - 1);
     strcpy(sa.sun_path, path);
     int fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
     if (fd < 0)
@@ -112,11 +112,11 @@ static int ipc_prepare(const char *endpoint, struct rtp_diag *diag)
     int live = connect(fd, (struct sockaddr *)&sa, sizeof sa) == 0;
     close(fd);
     if (live)
-        return rtp_diag_set(diag, RTP_EEXIST,
-                            "%s: another process is serving this endpoint", endpoint);
+        return rtp_diag_set(diag, RTP_EEXIST, "%s: another process is serving this endpoint",
+                            endpoint);
     if (unlink(path) != 0 && errno != ENOENT)
-        return rtp_diag_set(diag, RTP_ESYS, "%s: cannot remove stale socket: %s",
-                            endpoint, strerror(errno));
+        return rtp_diag_set(diag, RTP_ESYS, "%s: cannot remove stale socket: %s", endpoint,
+                            strerror(errno));
     return 0;
 }
 
@@ -223,8 +223,7 @@ int rtp_net_send(void *sock, const struct rtp_msg *m, struct rtp_buf *buf, int f
 {
     size_t need = rtp_msg_encoded_size(m);
     if (need == 0)
-        return rtp_diag_set(diag, RTP_EINVAL, "%s: cannot be encoded",
-                            rtp_msg_type_name(m->type));
+        return rtp_diag_set(diag, RTP_EINVAL, "%s: cannot be encoded", rtp_msg_type_name(m->type));
     if (rtp_buf_reserve(buf, need))
         return rtp_diag_set(diag, RTP_ENOMEM, "%s: cannot allocate %zu bytes",
                             rtp_msg_type_name(m->type), need);
@@ -259,14 +258,13 @@ int rtp_net_recv(void *sock, zmq_msg_t *zm, struct rtp_msg *out, int timeout_ms,
         int parts = 1;
         while (zmq_msg_more(zm) && zmq_msg_recv(zm, sock, ZMQ_DONTWAIT) >= 0)
             parts++;
-        return rtp_diag_set(diag, RTP_EFORMAT, "multipart message of %d frames refused",
-                            parts);
+        return rtp_diag_set(diag, RTP_EFORMAT, "multipart message of %d frames refused", parts);
     }
     return rtp_msg_decode(zmq_msg_data(zm), zmq_msg_size(zm), out, diag);
 }
 
-void rtp_net_hello(struct rtp_msg *m, enum rtp_msg_type type, enum rtp_role role,
-                   uint32_t rank, const char *text)
+void rtp_net_hello(struct rtp_msg *m, enum rtp_msg_type type, enum rtp_role role, uint32_t rank,
+                   const char *text)
 {
     memset(m, 0, sizeof *m);
     m->type = type;

@@ -43,24 +43,24 @@ void rtp_net_close(void **sock);
 
 /* Encodes m into buf and sends it as one frame. flags: 0 or ZMQ_DONTWAIT.
  * Returns 0, RTP_ETIMEOUT when DONTWAIT would block, or an error. */
-int rtp_net_send(void *sock, const struct rtp_msg *m, struct rtp_buf *buf,
-                 int flags, struct rtp_diag *diag);
+int rtp_net_send(void *sock, const struct rtp_msg *m, struct rtp_buf *buf, int flags,
+                 struct rtp_diag *diag);
 
 /* Sends raw, already encoded bytes as one frame. */
-int rtp_net_send_bytes(void *sock, const uint8_t *bytes, size_t len,
-                       int flags, struct rtp_diag *diag);
+int rtp_net_send_bytes(void *sock, const uint8_t *bytes, size_t len, int flags,
+                       struct rtp_diag *diag);
 
 /* Receives one message, waiting at most timeout_ms (-1: forever, 0: poll).
  * zm must be initialised by the caller (zmq_msg_init) and holds the bytes
  * that out's pointers refer to until the next call or zmq_msg_close.
  * Multipart messages are drained and rejected. Returns 0, RTP_ETIMEOUT,
  * RTP_EINTR (a signal), or the decoder's error (diag names the field). */
-int rtp_net_recv(void *sock, zmq_msg_t *zm, struct rtp_msg *out,
-                 int timeout_ms, struct rtp_diag *diag);
+int rtp_net_recv(void *sock, zmq_msg_t *zm, struct rtp_msg *out, int timeout_ms,
+                 struct rtp_diag *diag);
 
 /* Fills a HELLO/BYE message for this process. */
-void rtp_net_hello(struct rtp_msg *m, enum rtp_msg_type type,
-                   enum rtp_role role, uint32_t rank, const char *text);
+void rtp_net_hello(struct rtp_msg *m, enum rtp_msg_type type, enum rtp_role role, uint32_t rank,
+                   const char *text);
 
 /* Set by the stages' SIGINT/SIGTERM handlers; polled by their loops. */
 extern volatile int rtp_net_stop;

@@ -39,8 +39,8 @@ int rtp_diag_set(struct rtp_diag *diag, int code, const char *fmt, ...)
 /* ---- names ------------------------------------------------------------- */
 
 static const char *const type_names[RTP_MSG_COUNT] = {
-    "unknown", "HELLO", "BYE", "HEARTBEAT", "VOLUME_INFO_REQ", "VOLUME_INFO",
-    "BRICK_REQ", "BRICK", "FRAME_REQ", "FRAMELET", "FRAME", "ERROR",
+    "unknown",   "HELLO", "BYE",       "HEARTBEAT", "VOLUME_INFO_REQ", "VOLUME_INFO",
+    "BRICK_REQ", "BRICK", "FRAME_REQ", "FRAMELET",  "FRAME",           "ERROR",
 };
 static const char *const role_names[RTP_ROLE_COUNT] = {
     "unknown", "loader", "raycaster", "compositor", "viewer", "tool",
@@ -49,25 +49,45 @@ static const char *const voxel_names[RTP_VOXEL_COUNT] = {
     "unknown", "u8", "i8", "u16", "i16", "f32",
 };
 static const char *const shade_names[RTP_SHADE_COUNT] = {
-    "unknown", "phong", "normals", "depth", "curv-mean", "curv-gauss",
-    "curv-2d", "curvature-raw",
+    "unknown", "phong", "normals", "depth", "curv-mean", "curv-gauss", "curv-2d", "curvature-raw",
 };
 static const char *const filter_names[RTP_FILTER_COUNT] = {
-    "unknown", "cubic", "trilinear",
+    "unknown",
+    "cubic",
+    "trilinear",
 };
 static const char *const decomp_names[RTP_DECOMP_COUNT] = {
-    "unknown", "screen", "object",
+    "unknown",
+    "screen",
+    "object",
 };
 
-#define NAME_OF(table, count, i) \
-    ((i) >= 0 && (i) < (count) ? (table)[(i)] : NULL)
+#define NAME_OF(table, count, i) ((i) >= 0 && (i) < (count) ? (table)[(i)] : NULL)
 
-const char *rtp_msg_type_name(int t) { return NAME_OF(type_names, RTP_MSG_COUNT, t); }
-const char *rtp_role_name(int r) { return NAME_OF(role_names, RTP_ROLE_COUNT, r); }
-const char *rtp_voxel_name(int v) { return NAME_OF(voxel_names, RTP_VOXEL_COUNT, v); }
-const char *rtp_shade_name(int s) { return NAME_OF(shade_names, RTP_SHADE_COUNT, s); }
-const char *rtp_filter_name(int f) { return NAME_OF(filter_names, RTP_FILTER_COUNT, f); }
-const char *rtp_decomp_name(int d) { return NAME_OF(decomp_names, RTP_DECOMP_COUNT, d); }
+const char *rtp_msg_type_name(int t)
+{
+    return NAME_OF(type_names, RTP_MSG_COUNT, t);
+}
+const char *rtp_role_name(int r)
+{
+    return NAME_OF(role_names, RTP_ROLE_COUNT, r);
+}
+const char *rtp_voxel_name(int v)
+{
+    return NAME_OF(voxel_names, RTP_VOXEL_COUNT, v);
+}
+const char *rtp_shade_name(int s)
+{
+    return NAME_OF(shade_names, RTP_SHADE_COUNT, s);
+}
+const char *rtp_filter_name(int f)
+{
+    return NAME_OF(filter_names, RTP_FILTER_COUNT, f);
+}
+const char *rtp_decomp_name(int d)
+{
+    return NAME_OF(decomp_names, RTP_DECOMP_COUNT, d);
+}
 
 static int parse_name(const char *const *table, int count, const char *s)
 {
@@ -171,15 +191,15 @@ static void *io_take(struct io *io, size_t n, const char *field)
     }
     if (n > io->cap - io->pos) {
         if (io->mode == IO_DECODE)
-            io_fail(io, RTP_ETRUNC,
-                    "field '%s' needs %zu bytes at offset %zu but only %zu remain",
+            io_fail(io, RTP_ETRUNC, "field '%s' needs %zu bytes at offset %zu but only %zu remain",
                     field, n, io->pos + RTP_HEADER_SIZE, io->cap - io->pos);
         else
             io_fail(io, RTP_ETRUNC, "buffer too small at field '%s'", field);
         return NULL;
     }
-    void *p = io->mode == IO_DECODE ? (void *)(uintptr_t)(io->in + io->pos)
-                                    : (void *)(io->out + io->pos);
+    /* Decode hands out pointers into the caller's const input; the fields
+     * only ever read through them. */
+    void *p = io->mode == IO_DECODE ? (void *)(io->in + io->pos) : (void *)(io->out + io->pos);
     io->pos += n;
     return p;
 }
@@ -203,12 +223,30 @@ static void io_le(struct io *io, void *v, size_t n, const char *field)
 #error "rtpara's codec assumes a little-endian host"
 #endif
 
-static void io_u8(struct io *io, uint8_t *v, const char *f) { io_le(io, v, 1, f); }
-static void io_u32(struct io *io, uint32_t *v, const char *f) { io_le(io, v, 4, f); }
-static void io_i32(struct io *io, int32_t *v, const char *f) { io_le(io, v, 4, f); }
-static void io_u64(struct io *io, uint64_t *v, const char *f) { io_le(io, v, 8, f); }
-static void io_f32(struct io *io, float *v, const char *f) { io_le(io, v, 4, f); }
-static void io_f64(struct io *io, double *v, const char *f) { io_le(io, v, 8, f); }
+static void io_u8(struct io *io, uint8_t *v, const char *f)
+{
+    io_le(io, v, 1, f);
+}
+static void io_u32(struct io *io, uint32_t *v, const char *f)
+{
+    io_le(io, v, 4, f);
+}
+static void io_i32(struct io *io, int32_t *v, const char *f)
+{
+    io_le(io, v, 4, f);
+}
+static void io_u64(struct io *io, uint64_t *v, const char *f)
+{
+    io_le(io, v, 8, f);
+}
+static void io_f32(struct io *io, float *v, const char *f)
+{
+    io_le(io, v, 4, f);
+}
+static void io_f64(struct io *io, double *v, const char *f)
+{
+    io_le(io, v, 8, f);
+}
 
 static void io_u32n(struct io *io, uint32_t *v, int n, const char *f)
 {
@@ -238,8 +276,8 @@ static void io_str(struct io *io, char *s, size_t cap, const char *field)
     if (io->err)
         return;
     if (io->mode == IO_DECODE && (size_t)n >= cap) {
-        io_fail(io, RTP_ERANGE, "string '%s' has length %u, at most %zu allowed",
-                field, (unsigned)n, cap - 1);
+        io_fail(io, RTP_ERANGE, "string '%s' has length %u, at most %zu allowed", field,
+                (unsigned)n, cap - 1);
         return;
     }
     uint8_t *p = io_take(io, n, field);
@@ -278,8 +316,8 @@ static void io_count(struct io *io, uint32_t *n, uint32_t max, const char *field
 {
     io_u32(io, n, field);
     if (!io->err && *n > max)
-        io_fail(io, RTP_ERANGE, "count '%s' is %u, at most %u allowed", field,
-                (unsigned)*n, (unsigned)max);
+        io_fail(io, RTP_ERANGE, "count '%s' is %u, at most %u allowed", field, (unsigned)*n,
+                (unsigned)max);
 }
 
 /* ---- the field lists ---------------------------------------------------- */
@@ -361,8 +399,7 @@ static void io_brick(struct io *io, struct rtp_brick *m)
         }
         io_bulk(io, &m->voxels, (size_t)m->nbytes, "voxels");
     } else {
-        io_fail(io, RTP_ERANGE, "xfer is %u, not shm (1) or inline (2)",
-                (unsigned)m->xfer);
+        io_fail(io, RTP_ERANGE, "xfer is %u, not shm (1) or inline (2)", (unsigned)m->xfer);
     }
 }
 
@@ -410,8 +447,8 @@ static bool io_dims_ok(struct io *io, uint32_t w, uint32_t h, const char *what)
     if (io->err)
         return false;
     if (w == 0 || h == 0 || w > RTP_IMAGE_DIM_MAX || h > RTP_IMAGE_DIM_MAX) {
-        io_fail(io, RTP_ERANGE, "%s %ux%u outside 1..%d", what, (unsigned)w,
-                (unsigned)h, RTP_IMAGE_DIM_MAX);
+        io_fail(io, RTP_ERANGE, "%s %ux%u outside 1..%d", what, (unsigned)w, (unsigned)h,
+                RTP_IMAGE_DIM_MAX);
         return false;
     }
     return true;
@@ -434,8 +471,7 @@ static void io_framelet(struct io *io, struct rtp_framelet *m)
     if (!io_dims_ok(io, m->w, m->h, "tile size w x h"))
         return;
     if (m->nlayers < 1 || m->nlayers > RTP_HITS_MAX) {
-        io_fail(io, RTP_ERANGE, "nlayers is %u, not in 1..%d",
-                (unsigned)m->nlayers, RTP_HITS_MAX);
+        io_fail(io, RTP_ERANGE, "nlayers is %u, not in 1..%d", (unsigned)m->nlayers, RTP_HITS_MAX);
         return;
     }
     size_t px = (size_t)m->w * m->h * m->nlayers;
@@ -532,21 +568,19 @@ static int check_vol_dims(const uint32_t d[3], const char *msg, const char *fiel
 {
     for (int i = 0; i < 3; i++)
         if (d[i] == 0 || d[i] > RTP_VOLUME_DIM_MAX)
-            VFAIL("%s: %s %ux%ux%u outside 1..%d", msg, field, (unsigned)d[0],
-                  (unsigned)d[1], (unsigned)d[2], RTP_VOLUME_DIM_MAX);
+            VFAIL("%s: %s %ux%ux%u outside 1..%d", msg, field, (unsigned)d[0], (unsigned)d[1],
+                  (unsigned)d[2], RTP_VOLUME_DIM_MAX);
     return 0;
 }
 
 static int check_role(uint8_t role, const char *msg, struct rtp_diag *diag)
 {
     if (role == RTP_ROLE_UNKNOWN || role >= RTP_ROLE_COUNT)
-        VFAIL("%s: role is %u, not in 1..%d", msg, (unsigned)role,
-              RTP_ROLE_COUNT - 1);
+        VFAIL("%s: role is %u, not in 1..%d", msg, (unsigned)role, RTP_ROLE_COUNT - 1);
     return 0;
 }
 
-static int validate_volume_info(const struct rtp_volume_info *m,
-                                struct rtp_diag *diag)
+static int validate_volume_info(const struct rtp_volume_info *m, struct rtp_diag *diag)
 {
     const char *M = "VOLUME_INFO";
     int rc = check_vol_dims(m->sizes, M, "sizes", diag);
@@ -554,49 +588,41 @@ static int validate_volume_info(const struct rtp_volume_info *m,
         return rc;
     for (int i = 0; i < 3; i++)
         if (m->expected[i] == 0 || m->expected[i] > m->sizes[i])
-            VFAIL("%s: expected %ux%ux%u not within sizes %ux%ux%u", M,
-                  (unsigned)m->expected[0], (unsigned)m->expected[1],
-                  (unsigned)m->expected[2], (unsigned)m->sizes[0],
+            VFAIL("%s: expected %ux%ux%u not within sizes %ux%ux%u", M, (unsigned)m->expected[0],
+                  (unsigned)m->expected[1], (unsigned)m->expected[2], (unsigned)m->sizes[0],
                   (unsigned)m->sizes[1], (unsigned)m->sizes[2]);
     if (m->orig_type == 0 || m->orig_type >= RTP_VOXEL_COUNT)
         VFAIL("%s: orig_type is %u", M, (unsigned)m->orig_type);
     if (m->served_type != RTP_VOXEL_U8 && m->served_type != RTP_VOXEL_U16 &&
         m->served_type != RTP_VOXEL_F32)
-        VFAIL("%s: served_type is %u, not u8, u16 or f32", M,
-              (unsigned)m->served_type);
-    if (m->served_bits == 0 || m->served_bits > 32 || m->orig_bits == 0 ||
-        m->orig_bits > 32)
-        VFAIL("%s: bits are %u (original) and %u (served), not in 1..32", M,
-              (unsigned)m->orig_bits, (unsigned)m->served_bits);
+        VFAIL("%s: served_type is %u, not u8, u16 or f32", M, (unsigned)m->served_type);
+    if (m->served_bits == 0 || m->served_bits > 32 || m->orig_bits == 0 || m->orig_bits > 32)
+        VFAIL("%s: bits are %u (original) and %u (served), not in 1..32", M, (unsigned)m->orig_bits,
+              (unsigned)m->served_bits);
     for (int i = 0; i < 3; i++)
         if (!isfinite(m->spacing[i]) || m->spacing[i] <= 0)
-            VFAIL("%s: spacing %g,%g,%g is not finite and positive", M,
-                  (double)m->spacing[0], (double)m->spacing[1],
-                  (double)m->spacing[2]);
-    if (!isfinite(m->range[0]) || !isfinite(m->range[1]) ||
-        m->range[0] > m->range[1])
-        VFAIL("%s: range %g..%g is not a finite interval", M, m->range[0],
-              m->range[1]);
+            VFAIL("%s: spacing %g,%g,%g is not finite and positive", M, (double)m->spacing[0],
+                  (double)m->spacing[1], (double)m->spacing[2]);
+    if (!isfinite(m->range[0]) || !isfinite(m->range[1]) || m->range[0] > m->range[1])
+        VFAIL("%s: range %g..%g is not a finite interval", M, m->range[0], m->range[1]);
     if (!isfinite(m->scale) || m->scale == 0 || !isfinite(m->offset))
-        VFAIL("%s: scale %g, offset %g: scale must be finite and non-zero", M,
-              m->scale, m->offset);
+        VFAIL("%s: scale %g, offset %g: scale must be finite and non-zero", M, m->scale, m->offset);
     if (!isfinite(m->hist_lo) || !isfinite(m->hist_hi) || m->hist_lo > m->hist_hi)
-        VFAIL("%s: histogram range %g..%g is not a finite interval", M,
-              m->hist_lo, m->hist_hi);
+        VFAIL("%s: histogram range %g..%g is not a finite interval", M, m->hist_lo, m->hist_hi);
     return 0;
 }
 
-static int validate_box(const uint32_t o[3], const uint32_t s[3], const char *M,
-                        const char *field, struct rtp_diag *diag)
+static int validate_box(const uint32_t o[3], const uint32_t s[3], const char *M, const char *field,
+                        struct rtp_diag *diag)
 {
     int rc = check_vol_dims(s, M, field, diag);
     if (rc)
         return rc;
     for (int i = 0; i < 3; i++)
         if (o[i] > RTP_VOLUME_DIM_MAX - s[i])
-            VFAIL("%s: %s origin %u,%u,%u + size %ux%ux%u exceeds %d", M, field,
-                  (unsigned)o[0], (unsigned)o[1], (unsigned)o[2], (unsigned)s[0],
-                  (unsigned)s[1], (unsigned)s[2], RTP_VOLUME_DIM_MAX);
+            VFAIL("%s: %s origin %u,%u,%u + size %ux%ux%u exceeds %d", M, field, (unsigned)o[0],
+                  (unsigned)o[1], (unsigned)o[2], (unsigned)s[0], (unsigned)s[1], (unsigned)s[2],
+                  RTP_VOLUME_DIM_MAX);
     return 0;
 }
 
@@ -611,9 +637,8 @@ static int validate_brick(const struct rtp_brick *m, struct rtp_diag *diag)
     for (int i = 0; i < 3; i++)
         if (m->inner_origin[i] < m->origin[i] ||
             m->inner_origin[i] + m->inner_size[i] > m->origin[i] + m->size[i])
-            VFAIL("%s: inner box axis %d [%u, %u) is not inside the box [%u, %u)",
-                  M, i, (unsigned)m->inner_origin[i],
-                  (unsigned)(m->inner_origin[i] + m->inner_size[i]),
+            VFAIL("%s: inner box axis %d [%u, %u) is not inside the box [%u, %u)", M, i,
+                  (unsigned)m->inner_origin[i], (unsigned)(m->inner_origin[i] + m->inner_size[i]),
                   (unsigned)m->origin[i], (unsigned)(m->origin[i] + m->size[i]));
     size_t vs = rtp_voxel_size((enum rtp_voxel)m->type);
     if (!vs)
@@ -622,9 +647,8 @@ static int validate_brick(const struct rtp_brick *m, struct rtp_diag *diag)
     if (m->xfer == RTP_XFER_INLINE) {
         if (m->nbytes != nvox * vs)
             VFAIL("%s: nbytes is %llu but box %ux%ux%u of %s needs %llu", M,
-                  (unsigned long long)m->nbytes, (unsigned)m->size[0],
-                  (unsigned)m->size[1], (unsigned)m->size[2],
-                  rtp_voxel_name(m->type), (unsigned long long)(nvox * vs));
+                  (unsigned long long)m->nbytes, (unsigned)m->size[0], (unsigned)m->size[1],
+                  (unsigned)m->size[2], rtp_voxel_name(m->type), (unsigned long long)(nvox * vs));
     } else if (m->xfer == RTP_XFER_SHM) {
         if (m->shm_name[0] != '/')
             VFAIL("%s: shm_name '%s' does not start with '/'", M, m->shm_name);
@@ -634,16 +658,16 @@ static int validate_brick(const struct rtp_brick *m, struct rtp_diag *diag)
         uint64_t row = (uint64_t)m->size[0] * vs;
         if (m->stride_y < row || m->stride_z < m->stride_y * (m->size[1] - 1) + row)
             VFAIL("%s: strides y %llu, z %llu too small for box %ux%ux%u", M,
-                  (unsigned long long)m->stride_y,
-                  (unsigned long long)m->stride_z, (unsigned)m->size[0],
-                  (unsigned)m->size[1], (unsigned)m->size[2]);
+                  (unsigned long long)m->stride_y, (unsigned long long)m->stride_z,
+                  (unsigned)m->size[0], (unsigned)m->size[1], (unsigned)m->size[2]);
         if (m->stride_z > m->shm_size || m->offset > m->shm_size ||
             (m->size[2] - 1) > (m->shm_size - m->offset) / (m->stride_z ? m->stride_z : 1) ||
             m->offset + (uint64_t)(m->size[2] - 1) * m->stride_z +
-                    (uint64_t)(m->size[1] - 1) * m->stride_y + row > m->shm_size)
+                    (uint64_t)(m->size[1] - 1) * m->stride_y + row >
+                m->shm_size)
             VFAIL("%s: box at offset %llu with stride_z %llu overruns the "
-                  "segment of %llu bytes", M, (unsigned long long)m->offset,
-                  (unsigned long long)m->stride_z,
+                  "segment of %llu bytes",
+                  M, (unsigned long long)m->offset, (unsigned long long)m->stride_z,
                   (unsigned long long)m->shm_size);
     } else {
         VFAIL("%s: xfer is %u", M, (unsigned)m->xfer);
@@ -656,25 +680,23 @@ static int validate_frame_req(const struct rtp_frame_req *m, struct rtp_diag *di
     const char *M = "FRAME_REQ";
     if (!finite3(m->eye) || !finite3(m->center) || !finite3(m->up))
         VFAIL("%s: camera eye/center/up has a non-finite value", M);
-    float f[3] = {m->center[0] - m->eye[0], m->center[1] - m->eye[1],
-                  m->center[2] - m->eye[2]};
+    float f[3] = {m->center[0] - m->eye[0], m->center[1] - m->eye[1], m->center[2] - m->eye[2]};
     float fl = sqrtf(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
     if (!(fl > 0) || !isfinite(fl))
-        VFAIL("%s: eye equals center (%g,%g,%g)", M, (double)m->eye[0],
-              (double)m->eye[1], (double)m->eye[2]);
-    float c[3] = {f[1] * m->up[2] - f[2] * m->up[1],
-                  f[2] * m->up[0] - f[0] * m->up[2],
+        VFAIL("%s: eye equals center (%g,%g,%g)", M, (double)m->eye[0], (double)m->eye[1],
+              (double)m->eye[2]);
+    float c[3] = {f[1] * m->up[2] - f[2] * m->up[1], f[2] * m->up[0] - f[0] * m->up[2],
                   f[0] * m->up[1] - f[1] * m->up[0]};
     float cl = sqrtf(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]);
     if (!(cl > 1e-6f * fl) || !isfinite(cl))
-        VFAIL("%s: up (%g,%g,%g) is zero or parallel to the view direction", M,
-              (double)m->up[0], (double)m->up[1], (double)m->up[2]);
+        VFAIL("%s: up (%g,%g,%g) is zero or parallel to the view direction", M, (double)m->up[0],
+              (double)m->up[1], (double)m->up[2]);
     if (!isfinite(m->fov_deg) || m->fov_deg <= 0 || m->fov_deg >= 180)
         VFAIL("%s: fov_deg is %g, not in (0, 180)", M, (double)m->fov_deg);
     if (m->width == 0 || m->height == 0 || m->width > RTP_IMAGE_DIM_MAX ||
         m->height > RTP_IMAGE_DIM_MAX)
-        VFAIL("%s: image %ux%u outside 1..%d", M, (unsigned)m->width,
-              (unsigned)m->height, RTP_IMAGE_DIM_MAX);
+        VFAIL("%s: image %ux%u outside 1..%d", M, (unsigned)m->width, (unsigned)m->height,
+              RTP_IMAGE_DIM_MAX);
     if (!isfinite(m->iso))
         VFAIL("%s: iso is not finite", M);
     if (m->nth < 1 || m->nth > RTP_HITS_MAX)
@@ -694,16 +716,15 @@ static int validate_frame_req(const struct rtp_frame_req *m, struct rtp_diag *di
         const struct rtp_assign *a = &m->assign[i];
         for (uint32_t j = 0; j < i; j++)
             if (m->assign[j].rank == a->rank)
-                VFAIL("%s: assign[%u] repeats rank %u", M, (unsigned)i,
-                      (unsigned)a->rank);
+                VFAIL("%s: assign[%u] repeats rank %u", M, (unsigned)i, (unsigned)a->rank);
         if (m->decomp == RTP_DECOMP_SCREEN) {
             const uint32_t *b = a->box;
             if (b[2] == 0 || b[3] == 0 || b[0] >= m->width || b[1] >= m->height ||
                 b[2] > m->width - b[0] || b[3] > m->height - b[1])
                 VFAIL("%s: assign[%u] tile %u,%u %ux%u is not inside the %ux%u "
-                      "image", M, (unsigned)i, (unsigned)b[0], (unsigned)b[1],
-                      (unsigned)b[2], (unsigned)b[3], (unsigned)m->width,
-                      (unsigned)m->height);
+                      "image",
+                      M, (unsigned)i, (unsigned)b[0], (unsigned)b[1], (unsigned)b[2],
+                      (unsigned)b[3], (unsigned)m->width, (unsigned)m->height);
         } else {
             const uint32_t *o = a->box, *s = a->box + 3;
             for (int k = 0; k < 3; k++)
@@ -711,8 +732,9 @@ static int validate_frame_req(const struct rtp_frame_req *m, struct rtp_diag *di
                     o[k] - m->region_origin[k] > m->region_size[k] ||
                     s[k] > m->region_size[k] - (o[k] - m->region_origin[k]))
                     VFAIL("%s: assign[%u] brick axis %d [%u, %u) is not inside "
-                          "the region [%u, %u)", M, (unsigned)i, k, (unsigned)o[k],
-                          (unsigned)(o[k] + s[k]), (unsigned)m->region_origin[k],
+                          "the region [%u, %u)",
+                          M, (unsigned)i, k, (unsigned)o[k], (unsigned)(o[k] + s[k]),
+                          (unsigned)m->region_origin[k],
                           (unsigned)(m->region_origin[k] + m->region_size[k]));
         }
     }
@@ -726,13 +748,13 @@ static int validate_framelet(const struct rtp_framelet *m, struct rtp_diag *diag
         VFAIL("%s: decomp is %u", M, (unsigned)m->decomp);
     if (m->width == 0 || m->height == 0 || m->width > RTP_IMAGE_DIM_MAX ||
         m->height > RTP_IMAGE_DIM_MAX)
-        VFAIL("%s: image %ux%u outside 1..%d", M, (unsigned)m->width,
-              (unsigned)m->height, RTP_IMAGE_DIM_MAX);
-    if (m->w == 0 || m->h == 0 || m->x >= m->width || m->y >= m->height ||
-        m->w > m->width - m->x || m->h > m->height - m->y)
-        VFAIL("%s: tile %u,%u %ux%u is not inside the %ux%u image", M,
-              (unsigned)m->x, (unsigned)m->y, (unsigned)m->w, (unsigned)m->h,
-              (unsigned)m->width, (unsigned)m->height);
+        VFAIL("%s: image %ux%u outside 1..%d", M, (unsigned)m->width, (unsigned)m->height,
+              RTP_IMAGE_DIM_MAX);
+    if (m->w == 0 || m->h == 0 || m->x >= m->width || m->y >= m->height || m->w > m->width - m->x ||
+        m->h > m->height - m->y)
+        VFAIL("%s: tile %u,%u %ux%u is not inside the %ux%u image", M, (unsigned)m->x,
+              (unsigned)m->y, (unsigned)m->w, (unsigned)m->h, (unsigned)m->width,
+              (unsigned)m->height);
     if (m->nlayers < 1 || m->nlayers > RTP_HITS_MAX)
         VFAIL("%s: nlayers is %u", M, (unsigned)m->nlayers);
     if (m->has_curv > 1)
@@ -749,14 +771,12 @@ static int validate_frame(const struct rtp_frame *m, struct rtp_diag *diag)
         VFAIL("%s: has_curv is %u, not 0 or 1", M, (unsigned)m->has_curv);
     if (m->flags & ~RTP_FRAME_DEGRADED)
         VFAIL("%s: flags 0x%x has unknown bits", M, (unsigned)m->flags);
-    if (!isfinite(m->composite_ms) || m->composite_ms < 0 ||
-        !isfinite(m->total_ms) || m->total_ms < 0)
-        VFAIL("%s: composite_ms %g / total_ms %g", M, (double)m->composite_ms,
-              (double)m->total_ms);
+    if (!isfinite(m->composite_ms) || m->composite_ms < 0 || !isfinite(m->total_ms) ||
+        m->total_ms < 0)
+        VFAIL("%s: composite_ms %g / total_ms %g", M, (double)m->composite_ms, (double)m->total_ms);
     for (uint32_t i = 0; i < m->nranks; i++)
         if (!isfinite(m->ranks[i].render_ms) || m->ranks[i].render_ms < 0)
-            VFAIL("%s: ranks[%u].render_ms is %g", M, (unsigned)i,
-                  (double)m->ranks[i].render_ms);
+            VFAIL("%s: ranks[%u].render_ms is %g", M, (unsigned)i, (double)m->ranks[i].render_ms);
     if (m->nmissing && !(m->flags & RTP_FRAME_DEGRADED))
         VFAIL("%s: %u ranks missing but the frame is not marked degraded", M,
               (unsigned)m->nmissing);
@@ -783,8 +803,7 @@ int rtp_msg_validate(const struct rtp_msg *m, struct rtp_diag *diag)
         if (b->ghost > 64)
             VFAIL("BRICK_REQ: ghost is %u, at most 64", (unsigned)b->ghost);
         if (b->xfer == 0 || b->xfer >= RTP_XFER_COUNT)
-            VFAIL("BRICK_REQ: xfer is %u, not shm (1) or inline (2)",
-                  (unsigned)b->xfer);
+            VFAIL("BRICK_REQ: xfer is %u, not shm (1) or inline (2)", (unsigned)b->xfer);
         return 0;
     }
     case RTP_MSG_BRICK:
@@ -802,20 +821,19 @@ int rtp_msg_validate(const struct rtp_msg *m, struct rtp_diag *diag)
             VFAIL("ERROR: role is %u", (unsigned)m->u.error.role);
         return 0;
     default:
-        return rtp_diag_set(diag, RTP_ETYPE, "message type %d is unknown",
-                            (int)m->type);
+        return rtp_diag_set(diag, RTP_ETYPE, "message type %d is unknown", (int)m->type);
     }
 }
 
 /* ---- the entry points --------------------------------------------------- */
 
-int rtp_msg_peek(const uint8_t *buf, size_t len, enum rtp_msg_type *type,
-                 uint32_t *payload_len, struct rtp_diag *diag)
+int rtp_msg_peek(const uint8_t *buf, size_t len, enum rtp_msg_type *type, uint32_t *payload_len,
+                 struct rtp_diag *diag)
 {
     if (len < RTP_HEADER_SIZE)
         return rtp_diag_set(diag, RTP_ETRUNC,
-                            "message of %zu bytes is shorter than the %d-byte header",
-                            len, RTP_HEADER_SIZE);
+                            "message of %zu bytes is shorter than the %d-byte header", len,
+                            RTP_HEADER_SIZE);
     uint32_t magic, plen, reserved;
     uint16_t version, t;
     memcpy(&magic, buf, 4);
@@ -824,23 +842,21 @@ int rtp_msg_peek(const uint8_t *buf, size_t len, enum rtp_msg_type *type,
     memcpy(&plen, buf + 8, 4);
     memcpy(&reserved, buf + 12, 4);
     if (magic != RTP_MAGIC)
-        return rtp_diag_set(diag, RTP_EMAGIC,
-                            "magic is 0x%08x, not 0x%08x (\"RTP1\")",
+        return rtp_diag_set(diag, RTP_EMAGIC, "magic is 0x%08x, not 0x%08x (\"RTP1\")",
                             (unsigned)magic, (unsigned)RTP_MAGIC);
     if (version != RTP_VERSION)
         return rtp_diag_set(diag, RTP_EVERSION, "version is %u, this build speaks %d",
                             (unsigned)version, RTP_VERSION);
     if (t == RTP_MSG_UNKNOWN || t >= RTP_MSG_COUNT)
-        return rtp_diag_set(diag, RTP_ETYPE, "type is %u, not in 1..%d",
-                            (unsigned)t, RTP_MSG_COUNT - 1);
+        return rtp_diag_set(diag, RTP_ETYPE, "type is %u, not in 1..%d", (unsigned)t,
+                            RTP_MSG_COUNT - 1);
     if (reserved != 0)
         return rtp_diag_set(diag, RTP_EFORMAT, "%s: reserved header field is 0x%x, not 0",
                             rtp_msg_type_name(t), (unsigned)reserved);
     if ((size_t)plen != len - RTP_HEADER_SIZE)
         return rtp_diag_set(diag, RTP_ELENGTH,
                             "%s: length field says %u payload bytes but %zu were given",
-                            rtp_msg_type_name(t), (unsigned)plen,
-                            len - RTP_HEADER_SIZE);
+                            rtp_msg_type_name(t), (unsigned)plen, len - RTP_HEADER_SIZE);
     if (type)
         *type = (enum rtp_msg_type)t;
     if (payload_len)
@@ -848,10 +864,9 @@ int rtp_msg_peek(const uint8_t *buf, size_t len, enum rtp_msg_type *type,
     return 0;
 }
 
-int rtp_msg_decode(const uint8_t *buf, size_t len, struct rtp_msg *out,
-                   struct rtp_diag *diag)
+int rtp_msg_decode(const uint8_t *buf, size_t len, struct rtp_msg *out, struct rtp_diag *diag)
 {
-    enum rtp_msg_type type;
+    enum rtp_msg_type type = RTP_MSG_UNKNOWN;
     int rc = rtp_msg_peek(buf, len, &type, NULL, diag);
     if (rc)
         return rc;
@@ -876,20 +891,19 @@ int rtp_msg_decode(const uint8_t *buf, size_t len, struct rtp_msg *out,
 size_t rtp_msg_encoded_size(const struct rtp_msg *m)
 {
     struct io io = {.mode = IO_SIZE, .msg = rtp_msg_type_name(m->type)};
-    io_body(&io, (struct rtp_msg *)(uintptr_t)m);
+    io_body(&io, (struct rtp_msg *)m); /* read only in these modes */
     return io.err ? 0 : RTP_HEADER_SIZE + io.pos;
 }
 
-int rtp_msg_encode(const struct rtp_msg *m, uint8_t *buf, size_t cap,
-                   size_t *len, struct rtp_diag *diag)
+int rtp_msg_encode(const struct rtp_msg *m, uint8_t *buf, size_t cap, size_t *len,
+                   struct rtp_diag *diag)
 {
     int rc = rtp_msg_validate(m, diag);
     if (rc)
         return rc;
     size_t need = rtp_msg_encoded_size(m);
     if (need == 0)
-        return rtp_diag_set(diag, RTP_EINVAL, "%s: cannot be encoded",
-                            rtp_msg_type_name(m->type));
+        return rtp_diag_set(diag, RTP_EINVAL, "%s: cannot be encoded", rtp_msg_type_name(m->type));
     if (need > RTP_MSG_SIZE_MAX)
         return rtp_diag_set(diag, RTP_ERANGE, "%s: %zu bytes exceed the limit of %zu",
                             rtp_msg_type_name(m->type), need, RTP_MSG_SIZE_MAX);
@@ -910,7 +924,7 @@ int rtp_msg_encode(const struct rtp_msg *m, uint8_t *buf, size_t cap,
         .msg = rtp_msg_type_name(m->type),
         .diag = diag,
     };
-    io_body(&io, (struct rtp_msg *)(uintptr_t)m);
+    io_body(&io, (struct rtp_msg *)m); /* read only in these modes */
     if (io.err)
         return io.err;
     if (len)

@@ -99,12 +99,7 @@ enum rtp_filter {
     RTP_FILTER_COUNT
 };
 
-enum rtp_decomp {
-    RTP_DECOMP_UNKNOWN = 0,
-    RTP_DECOMP_SCREEN,
-    RTP_DECOMP_OBJECT,
-    RTP_DECOMP_COUNT
-};
+enum rtp_decomp { RTP_DECOMP_UNKNOWN = 0, RTP_DECOMP_SCREEN, RTP_DECOMP_OBJECT, RTP_DECOMP_COUNT };
 
 /* Names for the enums above ("phong", "screen", "u16", ...); NULL if out of
  * range. rtp_*_parse returns the UNKNOWN value for an unknown name. */
@@ -171,12 +166,12 @@ struct rtp_volume_info {
     uint8_t orig_bits;
     uint8_t served_type; /* enum rtp_voxel, as served (U8 when quantized) */
     uint8_t served_bits;
-    float spacing[3];   /* world units per voxel, > 0 */
-    double range[2];    /* data min, max in the file's units */
-    double scale;       /* data value = offset + scale * served value */
+    float spacing[3]; /* world units per voxel, > 0 */
+    double range[2];  /* data min, max in the file's units */
+    double scale;     /* data value = offset + scale * served value */
     double offset;
-    uint32_t nbins;     /* histogram of served values over [vmin, vmax] */
-    double hist_lo;     /* served-value range the bins cover */
+    uint32_t nbins; /* histogram of served values over [vmin, vmax] */
+    double hist_lo; /* served-value range the bins cover */
     double hist_hi;
     const uint8_t *hist; /* nbins little-endian u32 counts */
 };
@@ -185,19 +180,19 @@ struct rtp_brick_req {
     uint32_t req_id;
     uint32_t origin[3]; /* the inner box, voxels of the whole volume */
     uint32_t size[3];
-    uint32_t ghost;     /* extra voxels on every side, clamped at faces */
-    uint8_t xfer;       /* enum rtp_xfer wanted */
+    uint32_t ghost; /* extra voxels on every side, clamped at faces */
+    uint8_t xfer;   /* enum rtp_xfer wanted */
 };
 
 struct rtp_brick {
     uint32_t req_id;
-    uint8_t xfer;          /* enum rtp_xfer */
-    uint8_t type;          /* enum rtp_voxel of the voxels */
-    uint32_t origin[3];    /* delivered box, ghosts included, clamped */
+    uint8_t xfer;       /* enum rtp_xfer */
+    uint8_t type;       /* enum rtp_voxel of the voxels */
+    uint32_t origin[3]; /* delivered box, ghosts included, clamped */
     uint32_t size[3];
     uint32_t inner_origin[3]; /* requested box, clamped to the volume */
     uint32_t inner_size[3];
-    uint64_t generation;   /* changes when the loader reloads */
+    uint64_t generation; /* changes when the loader reloads */
     /* RTP_XFER_SHM: voxel (x,y,z) of the delivered box is at
      * offset + x*voxel_size + y*stride_y + z*stride_z in the segment. */
     char shm_name[RTP_SHM_NAME_MAX + 1];
@@ -223,18 +218,18 @@ struct rtp_assign {
 struct rtp_frame_req {
     uint64_t frame_id;
     float eye[3], center[3], up[3];
-    float fov_deg;            /* vertical, (0, 180) */
-    uint32_t width, height;   /* whole image */
-    float iso;                /* in the data's own units */
-    uint32_t nth;             /* 1..RTP_HITS_MAX */
-    uint8_t shade;            /* enum rtp_shade */
-    uint8_t filter;           /* enum rtp_filter */
-    uint8_t decomp;           /* enum rtp_decomp */
-    uint8_t flags;            /* RTP_FRAME_* */
-    float step;               /* voxels, (0, 8] */
+    float fov_deg;             /* vertical, (0, 180) */
+    uint32_t width, height;    /* whole image */
+    float iso;                 /* in the data's own units */
+    uint32_t nth;              /* 1..RTP_HITS_MAX */
+    uint8_t shade;             /* enum rtp_shade */
+    uint8_t filter;            /* enum rtp_filter */
+    uint8_t decomp;            /* enum rtp_decomp */
+    uint8_t flags;             /* RTP_FRAME_* */
+    float step;                /* voxels, (0, 8] */
     uint32_t region_origin[3]; /* displayed region, voxels */
     uint32_t region_size[3];
-    uint32_t deadline_ms;     /* compositor waits at most this long */
+    uint32_t deadline_ms; /* compositor waits at most this long */
     uint32_t nassign;
     struct rtp_assign assign[RTP_ASSIGN_MAX];
 };
@@ -309,8 +304,7 @@ struct rtp_msg {
  * given, every enum and dimension against its range, and that camera values
  * are finite. Pointers in *out point into buf. Returns 0 or a negative
  * RTP_E* code with diag saying which field had which value. */
-int rtp_msg_decode(const uint8_t *buf, size_t len, struct rtp_msg *out,
-                   struct rtp_diag *diag);
+int rtp_msg_decode(const uint8_t *buf, size_t len, struct rtp_msg *out, struct rtp_diag *diag);
 
 /* Checks a decoded or about-to-be-encoded message for consistency (ranges,
  * finite values, tiles inside the image, ...). Used by decode and encode. */
@@ -321,12 +315,12 @@ size_t rtp_msg_encoded_size(const struct rtp_msg *m);
 
 /* Encodes m into buf (capacity cap); *len gets the bytes written. Validates
  * first. Returns 0, RTP_ETRUNC when cap is too small, or RTP_EINVAL. */
-int rtp_msg_encode(const struct rtp_msg *m, uint8_t *buf, size_t cap,
-                   size_t *len, struct rtp_diag *diag);
+int rtp_msg_encode(const struct rtp_msg *m, uint8_t *buf, size_t cap, size_t *len,
+                   struct rtp_diag *diag);
 
 /* Reads only the 16-byte header: type and payload length. */
-int rtp_msg_peek(const uint8_t *buf, size_t len, enum rtp_msg_type *type,
-                 uint32_t *payload_len, struct rtp_diag *diag);
+int rtp_msg_peek(const uint8_t *buf, size_t len, enum rtp_msg_type *type, uint32_t *payload_len,
+                 struct rtp_diag *diag);
 
 /* Byte sizes of a framelet's / frame's bulk parts. */
 size_t rtp_framelet_pixels_size(const struct rtp_framelet *f);

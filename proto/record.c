@@ -43,7 +43,8 @@ struct rtp_rec_writer *rtp_rec_create(const char *path, struct rtp_diag *diag)
         goto out_free;
     }
     uint8_t head[16] = {0};
-    memcpy(head, RTP_REC_MAGIC, 8);
+    memcpy(head, RTP_REC_MAGIC,
+           8); /* NOLINT(bugprone-not-null-terminated-result): 8 bytes, no NUL on disk */
     uint32_t v = REC_VERSION;
     memcpy(head + 8, &v, 4);
     if (fwrite(head, 1, 16, w->f) != 16) {
@@ -64,13 +65,12 @@ out_nomem:
 }
 
 int rtp_rec_write(struct rtp_rec_writer *w, uint64_t t_us, enum rtp_rec_dir dir,
-                  const char *channel, const uint8_t *msg, size_t len,
-                  struct rtp_diag *diag)
+                  const char *channel, const uint8_t *msg, size_t len, struct rtp_diag *diag)
 {
     size_t cl = strlen(channel);
     if (cl == 0 || cl > RTP_REC_CHANNEL_MAX)
-        return rtp_diag_set(diag, RTP_EINVAL, "channel name '%s' must have 1..%d bytes",
-                            channel, RTP_REC_CHANNEL_MAX);
+        return rtp_diag_set(diag, RTP_EINVAL, "channel name '%s' must have 1..%d bytes", channel,
+                            RTP_REC_CHANNEL_MAX);
     if (dir == RTP_REC_DIR_UNKNOWN || dir >= RTP_REC_DIR_COUNT)
         return rtp_diag_set(diag, RTP_EINVAL, "direction %d is unknown", (int)dir);
     if (len > RTP_MSG_SIZE_MAX)
@@ -106,8 +106,7 @@ int rtp_rec_close(struct rtp_rec_writer **w, struct rtp_diag *diag)
     if (fclose((*w)->f) != 0 && !rc)
         rc = rtp_diag_set(diag, RTP_EIO, "%s: close failed", (*w)->tmp);
     if (!rc && rename((*w)->tmp, (*w)->path) != 0)
-        rc = rtp_diag_set(diag, RTP_EIO, "%s: rename failed: %s", (*w)->path,
-                          strerror(errno));
+        rc = rtp_diag_set(diag, RTP_EIO, "%s: rename failed: %s", (*w)->path, strerror(errno));
     if (rc)
         unlink((*w)->tmp);
     writer_free(w);
@@ -143,8 +142,8 @@ struct rtp_rec_reader *rtp_rec_open(const char *path, struct rtp_diag *diag)
     r->size = (uint64_t)st.st_size;
     uint8_t head[16];
     if (fread(head, 1, 16, r->f) != 16) {
-        rtp_diag_set(diag, RTP_ETRUNC, "%s: file of %llu bytes has no 16-byte header",
-                     path, (unsigned long long)r->size);
+        rtp_diag_set(diag, RTP_ETRUNC, "%s: file of %llu bytes has no 16-byte header", path,
+                     (unsigned long long)r->size);
         goto out_close;
     }
     if (memcmp(head, RTP_REC_MAGIC, 8) != 0) {
@@ -154,8 +153,8 @@ struct rtp_rec_reader *rtp_rec_open(const char *path, struct rtp_diag *diag)
     uint32_t v;
     memcpy(&v, head + 8, 4);
     if (v != REC_VERSION) {
-        rtp_diag_set(diag, RTP_EVERSION, "%s: version is %u, expected %u", path,
-                     (unsigned)v, REC_VERSION);
+        rtp_diag_set(diag, RTP_EVERSION, "%s: version is %u, expected %u", path, (unsigned)v,
+                     REC_VERSION);
         goto out_close;
     }
     r->pos = 16;
@@ -183,23 +182,22 @@ int rtp_rec_read(struct rtp_rec_reader *r, struct rtp_rec_entry *e, struct rtp_d
     uint8_t cl = h[9];
     memcpy(&e->len, h + 12, 4);
     if (e->dir == RTP_REC_DIR_UNKNOWN || e->dir >= RTP_REC_DIR_COUNT)
-        return rtp_diag_set(diag, RTP_EFORMAT, "%s: entry %u: direction is %u", r->path,
-                            r->index, (unsigned)e->dir);
+        return rtp_diag_set(diag, RTP_EFORMAT, "%s: entry %u: direction is %u", r->path, r->index,
+                            (unsigned)e->dir);
     if (cl == 0 || cl > RTP_REC_CHANNEL_MAX || h[10] || h[11])
-        return rtp_diag_set(diag, RTP_EFORMAT, "%s: entry %u: channel length is %u",
-                            r->path, r->index + 1, (unsigned)cl);
+        return rtp_diag_set(diag, RTP_EFORMAT, "%s: entry %u: channel length is %u", r->path,
+                            r->index + 1, (unsigned)cl);
     uint64_t left = r->size - r->pos - ENTRY_HEADER;
     if ((uint64_t)cl + e->len > left)
-        return rtp_diag_set(diag, RTP_ETRUNC,
-                            "%s: entry %u: message of %u bytes but only %llu remain",
-                            r->path, r->index + 1, (unsigned)e->len,
-                            (unsigned long long)(left > cl ? left - cl : 0));
+        return rtp_diag_set(
+            diag, RTP_ETRUNC, "%s: entry %u: message of %u bytes but only %llu remain", r->path,
+            r->index + 1, (unsigned)e->len, (unsigned long long)(left > cl ? left - cl : 0));
     if (fread(e->channel, 1, cl, r->f) != cl)
         return rtp_diag_set(diag, RTP_EIO, "%s: entry %u: read failed", r->path, r->index + 1);
     e->channel[cl] = '\0';
     if (memchr(e->channel, 0, cl))
-        return rtp_diag_set(diag, RTP_EFORMAT, "%s: entry %u: channel has a NUL byte",
-                            r->path, r->index + 1);
+        return rtp_diag_set(diag, RTP_EFORMAT, "%s: entry %u: channel has a NUL byte", r->path,
+                            r->index + 1);
     if (e->len > r->cap) {
         uint8_t *p = realloc(r->data, e->len ? e->len : 1);
         if (!p)

@@ -19,11 +19,11 @@ enum rtp_rec_dir {
 };
 
 struct rtp_rec_entry {
-    uint64_t t_us;    /* since the start of the recording */
-    uint8_t dir;      /* enum rtp_rec_dir */
+    uint64_t t_us;                         /* since the start of the recording */
+    uint8_t dir;                           /* enum rtp_rec_dir */
     char channel[RTP_REC_CHANNEL_MAX + 1]; /* e.g. "framereq", "brick" */
-    uint32_t len;     /* message bytes */
-    uint8_t *data;    /* owned by the reader; valid until the next read */
+    uint32_t len;                          /* message bytes */
+    uint8_t *data;                         /* owned by the reader; valid until the next read */
 };
 
 struct rtp_rec_writer;
@@ -32,8 +32,7 @@ struct rtp_rec_reader;
 /* Creates path (atomically: written to path.tmp, renamed on close). */
 struct rtp_rec_writer *rtp_rec_create(const char *path, struct rtp_diag *diag);
 int rtp_rec_write(struct rtp_rec_writer *w, uint64_t t_us, enum rtp_rec_dir dir,
-                  const char *channel, const uint8_t *msg, size_t len,
-                  struct rtp_diag *diag);
+                  const char *channel, const uint8_t *msg, size_t len, struct rtp_diag *diag);
 /* Finishes and renames the file; frees *w and sets it to NULL. */
 int rtp_rec_close(struct rtp_rec_writer **w, struct rtp_diag *diag);
 /* Drops the unfinished file; frees *w and sets it to NULL. */
@@ -42,8 +41,7 @@ void rtp_rec_abort(struct rtp_rec_writer **w);
 struct rtp_rec_reader *rtp_rec_open(const char *path, struct rtp_diag *diag);
 /* Reads the next entry. Returns 1 with *e filled, 0 at the end, or an error
  * (truncated or malformed file: diag names the file, entry and field). */
-int rtp_rec_read(struct rtp_rec_reader *r, struct rtp_rec_entry *e,
-                 struct rtp_diag *diag);
+int rtp_rec_read(struct rtp_rec_reader *r, struct rtp_rec_entry *e, struct rtp_diag *diag);
 void rtp_rec_free(struct rtp_rec_reader **r);
 
 #endif

@@ -41,8 +41,14 @@ static int parse_dims(const char *s, uint32_t *out, int n)
     return *p ? RTP_EINVAL : 0;
 }
 
-int rtp_parse_dims3(const char *s, uint32_t out[3]) { return parse_dims(s, out, 3); }
-int rtp_parse_dims2(const char *s, uint32_t out[2]) { return parse_dims(s, out, 2); }
+int rtp_parse_dims3(const char *s, uint32_t out[3])
+{
+    return parse_dims(s, out, 3);
+}
+int rtp_parse_dims2(const char *s, uint32_t out[2])
+{
+    return parse_dims(s, out, 2);
+}
 
 int rtp_parse_vec3(const char *s, float out[3])
 {

@@ -9,8 +9,8 @@ mapfile -t csrcs < <(printf '%s\n' "${srcs[@]}" | grep '\.c$')
 rc=0
 echo "== clang-format (${#srcs[@]} files)"
 if ! clang-format --dry-run --Werror "${srcs[@]}" 2>"${TMPDIR:-/tmp}/rtp-fmt.$$"; then
-    grep -c 'warning:' "${TMPDIR:-/tmp}/rtp-fmt.$$" | sed 's/^/formatting findings: /'
-    grep 'warning:' "${TMPDIR:-/tmp}/rtp-fmt.$$" | cut -d: -f1 | sort -u | sed 's/^/  /'
+    grep -c 'clang-formatted' "${TMPDIR:-/tmp}/rtp-fmt.$$" | sed 's/^/formatting findings: /'
+    grep 'clang-formatted' "${TMPDIR:-/tmp}/rtp-fmt.$$" | cut -d: -f1 | sort -u | sed 's/^/  /'
     rc=1
 fi
 rm -f "${TMPDIR:-/tmp}/rtp-fmt.$$"
@@ -22,7 +22,9 @@ checks='-*,bugprone-*,-bugprone-easily-swappable-parameters,-bugprone-reserved-i
 checks+='-bugprone-narrowing-conversions,-bugprone-implicit-widening-of-multiplication-result,'
 checks+='-bugprone-assignment-in-if-condition,clang-analyzer-*,'
 checks+='-clang-analyzer-security.insecureAPI.DeprecatedOrUnsafeBufferHandling,'
-checks+='-clang-analyzer-security.insecureAPI.strcpy,performance-*,portability-*'
+checks+='-clang-analyzer-security.insecureAPI.strcpy,performance-*,portability-*,'
+# clang-analyzer 14 reports every va_start/vsnprintf pair as uninitialized.
+checks+='-clang-analyzer-valist.Uninitialized'
 clang-tidy --quiet --warnings-as-errors='*' --checks="$checks" "${csrcs[@]}" -- \
     -std=c11 -D_GNU_SOURCE -I. -isystem /usr/include/nifti 2>/dev/null || rc=1
 [ $rc -eq 0 ] && echo "lint: clean"

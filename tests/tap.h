@@ -10,8 +10,7 @@
 static int tap_failed;
 
 /* Records one check; returns cond so callers can stop on failure. */
-static inline bool tap_ok(bool cond, const char *fmt, ...)
-    __attribute__((format(printf, 2, 3)));
+static inline bool tap_ok(bool cond, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
 static inline bool tap_ok(bool cond, const char *fmt, ...)
 {
     va_list ap;
@@ -27,6 +26,9 @@ static inline bool tap_ok(bool cond, const char *fmt, ...)
 }
 
 /* Exit status for main(). */
-static inline int tap_done(void) { return tap_failed ? 1 : 0; }
+static inline int tap_done(void)
+{
+    return tap_failed ? 1 : 0;
+}
 
 #endif

@@ -30,10 +30,17 @@ int main(int argc, char **argv)
             memcpy(dep + k * 4, &d, 4);
         }
         struct rtp_msg m = {.type = RTP_MSG_FRAMELET};
-        m.u.framelet = (struct rtp_framelet){
-            .frame_id = (uint64_t)i + 1, .rank = 0, .decomp = RTP_DECOMP_SCREEN,
-            .nlayers = 1, .width = 16, .height = 8, .w = 16, .h = 8,
-            .render_ms = 3.0f + (float)i, .bgr = px, .depth = dep};
+        m.u.framelet = (struct rtp_framelet){.frame_id = (uint64_t)i + 1,
+                                             .rank = 0,
+                                             .decomp = RTP_DECOMP_SCREEN,
+                                             .nlayers = 1,
+                                             .width = 16,
+                                             .height = 8,
+                                             .w = 16,
+                                             .h = 8,
+                                             .render_ms = 3.0f + (float)i,
+                                             .bgr = px,
+                                             .depth = dep};
         size_t len;
         if (rtp_msg_encode(&m, buf, sizeof buf, &len, &diag) ||
             rtp_rec_write(w, (uint64_t)i * 1000, RTP_REC_DIR_IN, "framelet", buf, len, &diag)) {

@@ -162,8 +162,7 @@ static void fill_others(struct rtp_msg *m, int which)
     case 4:
         m->type = RTP_MSG_BRICK_REQ;
         m->u.brick_req = (struct rtp_brick_req){
-            .req_id = 1, .origin = {1, 2, 3}, .size = {4, 5, 6}, .ghost = 3,
-            .xfer = RTP_XFER_SHM};
+            .req_id = 1, .origin = {1, 2, 3}, .size = {4, 5, 6}, .ghost = 3, .xfer = RTP_XFER_SHM};
         break;
     default:
         m->type = RTP_MSG_ERROR;
@@ -204,8 +203,7 @@ static void test_round_trips(void)
         const char *name = rtp_msg_type_name(m.type);
         size_t len = 0, len2 = 0;
         int rc = rtp_msg_encode(&m, enc, sizeof enc, &len, &diag);
-        if (!tap_ok(rc == 0 && len == rtp_msg_encoded_size(&m), "encode %s (%s)", name,
-                    diag.msg))
+        if (!tap_ok(rc == 0 && len == rtp_msg_encoded_size(&m), "encode %s (%s)", name, diag.msg))
             continue;
         rc = rtp_msg_decode(enc, len, &d, &diag);
         tap_ok(rc == 0 && d.type == m.type, "decode %s (%s)", name, diag.msg);
@@ -250,33 +248,96 @@ struct bad_case {
     const char *needle;
 };
 
-static void e_nan_eye(struct rtp_msg *m) { m->u.frame_req.eye[0] = NAN; }
-static void e_inf_fov(struct rtp_msg *m) { m->u.frame_req.fov_deg = INFINITY; }
-static void e_width0(struct rtp_msg *m) { m->u.frame_req.width = 0; }
-static void e_width_big(struct rtp_msg *m) { m->u.frame_req.width = 9000; }
-static void e_shade(struct rtp_msg *m) { m->u.frame_req.shade = 77; }
-static void e_nth(struct rtp_msg *m) { m->u.frame_req.nth = 9; }
-static void e_tile(struct rtp_msg *m) { m->u.frame_req.assign[1].box[3] = 25; }
-static void e_duprank(struct rtp_msg *m) { m->u.frame_req.assign[1].rank = 0; }
-static void e_step(struct rtp_msg *m) { m->u.frame_req.step = -1; }
+static void e_nan_eye(struct rtp_msg *m)
+{
+    m->u.frame_req.eye[0] = NAN;
+}
+static void e_inf_fov(struct rtp_msg *m)
+{
+    m->u.frame_req.fov_deg = INFINITY;
+}
+static void e_width0(struct rtp_msg *m)
+{
+    m->u.frame_req.width = 0;
+}
+static void e_width_big(struct rtp_msg *m)
+{
+    m->u.frame_req.width = 9000;
+}
+static void e_shade(struct rtp_msg *m)
+{
+    m->u.frame_req.shade = 77;
+}
+static void e_nth(struct rtp_msg *m)
+{
+    m->u.frame_req.nth = 9;
+}
+static void e_tile(struct rtp_msg *m)
+{
+    m->u.frame_req.assign[1].box[3] = 25;
+}
+static void e_duprank(struct rtp_msg *m)
+{
+    m->u.frame_req.assign[1].rank = 0;
+}
+static void e_step(struct rtp_msg *m)
+{
+    m->u.frame_req.step = -1;
+}
 static void e_upparallel(struct rtp_msg *m)
 {
     struct rtp_frame_req *r = &m->u.frame_req;
     for (int i = 0; i < 3; i++)
         r->up[i] = r->center[i] - r->eye[i];
 }
-static void e_region(struct rtp_msg *m) { m->u.frame_req.region_size[2] = 0; }
-static void e_nlayers(struct rtp_msg *m) { m->u.framelet.nlayers = 0; }
-static void e_fltile(struct rtp_msg *m) { m->u.framelet.x = 1; }
-static void e_missing(struct rtp_msg *m) { m->u.frame.flags = 0; }
-static void e_spacing(struct rtp_msg *m) { m->u.volume_info.spacing[1] = 0; }
-static void e_expected(struct rtp_msg *m) { m->u.volume_info.expected[0] = 300; }
-static void e_served(struct rtp_msg *m) { m->u.volume_info.served_type = RTP_VOXEL_I16; }
-static void e_inner(struct rtp_msg *m) { m->u.brick.inner_origin[2] = 5; }
-static void e_shmrun(struct rtp_msg *m) { m->u.brick.shm_size = 5000; }
-static void e_shmname(struct rtp_msg *m) { strcpy(m->u.brick.shm_name, "rtpara"); }
-static void e_nbytes(struct rtp_msg *m) { m->u.brick.nbytes = 10; }
-static void e_role(struct rtp_msg *m) { m->u.hello.role = 9; }
+static void e_region(struct rtp_msg *m)
+{
+    m->u.frame_req.region_size[2] = 0;
+}
+static void e_nlayers(struct rtp_msg *m)
+{
+    m->u.framelet.nlayers = 0;
+}
+static void e_fltile(struct rtp_msg *m)
+{
+    m->u.framelet.x = 1;
+}
+static void e_missing(struct rtp_msg *m)
+{
+    m->u.frame.flags = 0;
+}
+static void e_spacing(struct rtp_msg *m)
+{
+    m->u.volume_info.spacing[1] = 0;
+}
+static void e_expected(struct rtp_msg *m)
+{
+    m->u.volume_info.expected[0] = 300;
+}
+static void e_served(struct rtp_msg *m)
+{
+    m->u.volume_info.served_type = RTP_VOXEL_I16;
+}
+static void e_inner(struct rtp_msg *m)
+{
+    m->u.brick.inner_origin[2] = 5;
+}
+static void e_shmrun(struct rtp_msg *m)
+{
+    m->u.brick.shm_size = 5000;
+}
+static void e_shmname(struct rtp_msg *m)
+{
+    strcpy(m->u.brick.shm_name, "rtpara");
+}
+static void e_nbytes(struct rtp_msg *m)
+{
+    m->u.brick.nbytes = 10;
+}
+static void e_role(struct rtp_msg *m)
+{
+    m->u.hello.role = 9;
+}
 
 static const struct bad_case bad_cases[] = {
     {"wrong magic", 0, NULL, 0, 0x12345678, RTP_EMAGIC, "magic"},
@@ -284,8 +345,8 @@ static const struct bad_case bad_cases[] = {
     {"unknown type", 0, NULL, 4, 0x00630001, RTP_ETYPE, "type"},
     {"length field too large", 0, NULL, 8, 1000, RTP_ELENGTH, "length"},
     {"reserved header bits", 0, NULL, 12, 1, RTP_EFORMAT, "reserved"},
-    {"nassign too large", 6, NULL, 16 + 8 + 40 + 8 + 4 + 4 + 4 + 4 + 24 + 4, 1000,
-     RTP_ERANGE, "nassign"},
+    {"nassign too large", 6, NULL, 16 + 8 + 40 + 8 + 4 + 4 + 4 + 4 + 24 + 4, 1000, RTP_ERANGE,
+     "nassign"},
     {"NaN eye", 6, e_nan_eye, 0, 0, RTP_ERANGE, "non-finite"},
     {"infinite fov", 6, e_inf_fov, 0, 0, RTP_ERANGE, "fov_deg"},
     {"zero width", 6, e_width0, 0, 0, RTP_ERANGE, "image 0x48"},
@@ -419,8 +480,8 @@ static void test_mutations(void)
 static void test_record(void)
 {
     char path[256];
-    snprintf(path, sizeof path, "%s/proto-%d.rtprec", getenv("RTP_TMP") ? getenv("RTP_TMP") : "/tmp",
-             (int)getpid());
+    snprintf(path, sizeof path, "%s/proto-%d.rtprec",
+             getenv("RTP_TMP") ? getenv("RTP_TMP") : "/tmp", (int)getpid());
     struct rtp_diag diag = {""};
     struct rtp_rec_writer *w = rtp_rec_create(path, &diag);
     if (!tap_ok(w != NULL, "create %s (%s)", path, diag.msg))
@@ -446,8 +507,7 @@ static void test_record(void)
             same++;
         n++;
     }
-    tap_ok(n == NSAMPLES && same == NSAMPLES, "read back %d of %d entries intact", same,
-           NSAMPLES);
+    tap_ok(n == NSAMPLES && same == NSAMPLES, "read back %d of %d entries intact", same, NSAMPLES);
     rtp_rec_free(&r);
     /* Truncate in the middle of the last entry. */
     FILE *f = fopen(path, "r+b");
@@ -479,8 +539,7 @@ static void test_helpers(void)
     tap_ok(rtp_parse_dims3("5x0x1", d) != 0 && rtp_parse_dims3("5x5", d) != 0 &&
                rtp_parse_dims3("5x5x5z", d) != 0,
            "dims refuse 0, missing and trailing parts");
-    tap_ok(rtp_parse_vec3("1,-2.5,3e1", v) == 0 && v[1] == -2.5f && v[2] == 30,
-           "parse a vector");
+    tap_ok(rtp_parse_vec3("1,-2.5,3e1", v) == 0 && v[1] == -2.5f && v[2] == 30, "parse a vector");
     tap_ok(rtp_parse_vec3("1,nan,3", v) != 0, "vector refuses nan");
     tap_ok(rtp_parse_bool("TRUE", &b) == 0 && b && rtp_parse_bool("off", &b) == 0 && !b &&
                rtp_parse_bool("maybe", &b) != 0,

@@ -11,7 +11,7 @@ static const struct {
     const char *name;
     int type;
 } sock_types[] = {
-    {"pub", ZMQ_PUB}, {"sub", ZMQ_SUB}, {"push", ZMQ_PUSH},
+    {"pub", ZMQ_PUB},   {"sub", ZMQ_SUB}, {"push", ZMQ_PUSH},
     {"pull", ZMQ_PULL}, {"req", ZMQ_REQ}, {"rep", ZMQ_REP},
 };
 
@@ -26,8 +26,8 @@ int rtp_tool_parse_sock(const char *spec, struct rtp_tool_sock *out, struct rtp_
                             "socket '%s': expected name=type,bind|connect,endpoint", spec);
     size_t nl = (size_t)(eq - spec);
     if (nl == 0 || nl > RTP_REC_CHANNEL_MAX)
-        return rtp_diag_set(diag, RTP_EINVAL, "socket '%s': name must have 1..%d bytes",
-                            spec, RTP_REC_CHANNEL_MAX);
+        return rtp_diag_set(diag, RTP_EINVAL, "socket '%s': name must have 1..%d bytes", spec,
+                            RTP_REC_CHANNEL_MAX);
     memcpy(out->name, spec, nl);
     size_t tl = (size_t)(c1 - eq - 1);
     out->type = -1;
@@ -42,8 +42,8 @@ int rtp_tool_parse_sock(const char *spec, struct rtp_tool_sock *out, struct rtp_
     if (ml == 4 && strncmp(c1 + 1, "bind", 4) == 0)
         out->bind = true;
     else if (!(ml == 7 && strncmp(c1 + 1, "connect", 7) == 0))
-        return rtp_diag_set(diag, RTP_EINVAL, "socket '%s': '%.*s' is not bind or connect",
-                            spec, (int)ml, c1 + 1);
+        return rtp_diag_set(diag, RTP_EINVAL, "socket '%s': '%.*s' is not bind or connect", spec,
+                            (int)ml, c1 + 1);
     if (strlen(c2 + 1) == 0 || strlen(c2 + 1) >= sizeof out->endpoint)
         return rtp_diag_set(diag, RTP_EINVAL, "socket '%s': bad endpoint", spec);
     strcpy(out->endpoint, c2 + 1);
@@ -74,8 +74,8 @@ int rtp_tool_parse_tolerance(const char *s, struct rtp_tolerance *out, struct rt
             out->frac = v;
         else
             return rtp_diag_set(diag, RTP_EINVAL,
-                                "tolerance '%s': key '%s' is not color, depth, curv or frac",
-                                s, kv);
+                                "tolerance '%s': key '%s' is not color, depth, curv or frac", s,
+                                kv);
     }
     return 0;
 }
@@ -132,14 +132,15 @@ static int compare_pixels(const char *what, size_t n, const uint8_t *bgr_a, cons
                             "%s: %zu of %zu pixels differ (first at pixel %zu; max colour "
                             "difference %d, max depth difference %g)",
                             what, bad, n, first, max_color, max_depth);
-    rtp_diag_set(diag, 0, "%s: %zu of %zu pixels beyond tolerance; max colour difference %d, "
-                 "max depth difference %g", what, bad, n, max_color, max_depth);
+    rtp_diag_set(diag, 0,
+                 "%s: %zu of %zu pixels beyond tolerance; max colour difference %d, "
+                 "max depth difference %g",
+                 what, bad, n, max_color, max_depth);
     return 0;
 }
 
-#define DIFFER(field)                                                                   \
-    return rtp_diag_set(diag, RTP_ERANGE, "%s: field %s differs", rtp_msg_type_name(a.type), \
-                        field)
+#define DIFFER(field)                                                                              \
+    return rtp_diag_set(diag, RTP_ERANGE, "%s: field %s differs", rtp_msg_type_name(a.type), field)
 
 int rtp_tool_compare(const uint8_t *want, size_t want_len, const uint8_t *got, size_t got_len,
                      const struct rtp_tolerance *tol, struct rtp_diag *diag)
@@ -153,8 +154,8 @@ int rtp_tool_compare(const uint8_t *want, size_t want_len, const uint8_t *got, s
     if (rc)
         return rtp_diag_set(diag, rc, "received message does not decode: %s", d2.msg);
     if (a.type != b.type)
-        return rtp_diag_set(diag, RTP_ERANGE, "expected %s, received %s",
-                            rtp_msg_type_name(a.type), rtp_msg_type_name(b.type));
+        return rtp_diag_set(diag, RTP_ERANGE, "expected %s, received %s", rtp_msg_type_name(a.type),
+                            rtp_msg_type_name(b.type));
     switch (a.type) {
     case RTP_MSG_FRAMELET: {
         const struct rtp_framelet *x = &a.u.framelet, *y = &b.u.framelet;
@@ -168,8 +169,7 @@ int rtp_tool_compare(const uint8_t *want, size_t want_len, const uint8_t *got, s
             x->w != y->w || x->h != y->h)
             DIFFER("geometry");
         return compare_pixels("FRAMELET", (size_t)x->w * x->h * x->nlayers, x->bgr, y->bgr,
-                              x->depth, y->depth, x->has_curv ? x->curv : NULL, y->curv, tol,
-                              diag);
+                              x->depth, y->depth, x->has_curv ? x->curv : NULL, y->curv, tol, diag);
     }
     case RTP_MSG_FRAME: {
         const struct rtp_frame *x = &a.u.frame, *y = &b.u.frame;
@@ -185,7 +185,7 @@ int rtp_tool_compare(const uint8_t *want, size_t want_len, const uint8_t *got, s
             if (x->ranks[i].rank != y->ranks[i].rank)
                 DIFFER("ranks");
         if (x->nmissing != y->nmissing ||
-            memcmp(x->missing, y->missing, x->nmissing * sizeof x->missing[0]))
+            memcmp(x->missing, y->missing, x->nmissing * sizeof x->missing[0]) != 0)
             DIFFER("missing");
         return compare_pixels("FRAME", (size_t)x->width * x->height, x->bgr, y->bgr, x->depth,
                               y->depth, x->has_curv ? x->curv : NULL, y->curv, tol, diag);
@@ -212,17 +212,16 @@ int rtp_tool_compare(const uint8_t *want, size_t want_len, const uint8_t *got, s
     if (a.type == RTP_MSG_BRICK) {
         const struct rtp_brick *x = &a.u.brick, *y = &b.u.brick;
         if (x->req_id != y->req_id || x->xfer != y->xfer || x->type != y->type ||
-            memcmp(x->origin, y->origin, sizeof x->origin) ||
-            memcmp(x->size, y->size, sizeof x->size) ||
-            memcmp(x->inner_origin, y->inner_origin, sizeof x->inner_origin) ||
-            memcmp(x->inner_size, y->inner_size, sizeof x->inner_size))
+            memcmp(x->origin, y->origin, sizeof x->origin) != 0 ||
+            memcmp(x->size, y->size, sizeof x->size) != 0 ||
+            memcmp(x->inner_origin, y->inner_origin, sizeof x->inner_origin) != 0 ||
+            memcmp(x->inner_size, y->inner_size, sizeof x->inner_size) != 0)
             DIFFER("box");
-        if (x->xfer == RTP_XFER_SHM &&
-            (x->offset != y->offset || x->stride_y != y->stride_y ||
-             x->stride_z != y->stride_z || x->shm_size != y->shm_size))
+        if (x->xfer == RTP_XFER_SHM && (x->offset != y->offset || x->stride_y != y->stride_y ||
+                                        x->stride_z != y->stride_z || x->shm_size != y->shm_size))
             DIFFER("shm layout");
         if (x->xfer == RTP_XFER_INLINE &&
-            (x->nbytes != y->nbytes || memcmp(x->voxels, y->voxels, x->nbytes)))
+            (x->nbytes != y->nbytes || memcmp(x->voxels, y->voxels, x->nbytes) != 0))
             DIFFER("voxels");
         return rtp_diag_set(diag, 0, "BRICK matches");
     }
@@ -231,18 +230,20 @@ int rtp_tool_compare(const uint8_t *want, size_t want_len, const uint8_t *got, s
         strcpy(a.u.volume_info.source, b.u.volume_info.source);
     }
     if (a.type == RTP_MSG_ERROR) {
-        if (a.u.error.code != b.u.error.code || strcmp(a.u.error.text, b.u.error.text))
-            return rtp_diag_set(diag, RTP_ERANGE, "ERROR differs: expected %d \"%s\", got %d \"%s\"",
-                                (int)a.u.error.code, a.u.error.text, (int)b.u.error.code,
-                                b.u.error.text);
+        if (a.u.error.code != b.u.error.code || strcmp(a.u.error.text, b.u.error.text) != 0)
+            return rtp_diag_set(
+                diag, RTP_ERANGE, "ERROR differs: expected %d \"%s\", got %d \"%s\"",
+                (int)a.u.error.code, a.u.error.text, (int)b.u.error.code, b.u.error.text);
         return rtp_diag_set(diag, 0, "ERROR matches");
     }
     /* Everything else must match byte for byte after normalisation. */
     static uint8_t ea[1 << 16], eb[1 << 16];
     size_t la = 0, lb = 0;
-    if (rtp_msg_encode(&a, ea, sizeof ea, &la, NULL) || rtp_msg_encode(&b, eb, sizeof eb, &lb, NULL))
-        return rtp_diag_set(diag, RTP_EINVAL, "%s: too large to compare", rtp_msg_type_name(a.type));
-    if (la != lb || memcmp(ea, eb, la))
+    if (rtp_msg_encode(&a, ea, sizeof ea, &la, NULL) ||
+        rtp_msg_encode(&b, eb, sizeof eb, &lb, NULL))
+        return rtp_diag_set(diag, RTP_EINVAL, "%s: too large to compare",
+                            rtp_msg_type_name(a.type));
+    if (la != lb || memcmp(ea, eb, la) != 0)
         return rtp_diag_set(diag, RTP_ERANGE, "%s differs from the recording",
                             rtp_msg_type_name(a.type));
     return rtp_diag_set(diag, 0, "%s matches", rtp_msg_type_name(a.type));

@@ -9,23 +9,25 @@
 
 static void usage(FILE *f)
 {
-    fprintf(f,
-            "usage: rtp-record --out FILE --socket NAME=TYPE,bind|connect,ENDPOINT ...\n"
-            "                  [--count N] [--duration-ms MS] [--dir in|out]\n"
-            "Records every message received on the given sockets (type sub or pull,\n"
-            "or rep: each request is answered with nothing and recorded) until N\n"
-            "messages, MS milliseconds, or SIGINT/SIGTERM; the file appears whole on\n"
-            "exit (written to FILE.tmp, then renamed). --dir says how replay treats the\n"
-            "entries: out (default: expectations, what the endpoint sent) or in\n"
-            "(stimuli to play into an endpoint).\n");
+    fprintf(f, "usage: rtp-record --out FILE --socket NAME=TYPE,bind|connect,ENDPOINT ...\n"
+               "                  [--count N] [--duration-ms MS] [--dir in|out]\n"
+               "Records every message received on the given sockets (type sub or pull,\n"
+               "or rep: each request is answered with nothing and recorded) until N\n"
+               "messages, MS milliseconds, or SIGINT/SIGTERM; the file appears whole on\n"
+               "exit (written to FILE.tmp, then renamed). --dir says how replay treats the\n"
+               "entries: out (default: expectations, what the endpoint sent) or in\n"
+               "(stimuli to play into an endpoint).\n");
 }
 
 int main(int argc, char **argv)
 {
     static const struct option opts[] = {
-        {"out", required_argument, 0, 'o'},      {"socket", required_argument, 0, 's'},
-        {"count", required_argument, 0, 'n'},    {"duration-ms", required_argument, 0, 'd'},
-        {"dir", required_argument, 0, 'D'},      {"help", no_argument, 0, 'h'},
+        {"out", required_argument, 0, 'o'},
+        {"socket", required_argument, 0, 's'},
+        {"count", required_argument, 0, 'n'},
+        {"duration-ms", required_argument, 0, 'd'},
+        {"dir", required_argument, 0, 'D'},
+        {"help", no_argument, 0, 'h'},
         {0, 0, 0, 0},
     };
     struct rtp_tool_sock socks[RTP_TOOL_SOCKETS_MAX];
@@ -97,8 +99,8 @@ int main(int argc, char **argv)
             goto out_close;
         }
         struct rtp_sock_opts o = {.hwm = 1000};
-        socks[i].sock = rtp_net_socket(ctx, socks[i].type, socks[i].endpoint, socks[i].bind, &o,
-                                       &diag);
+        socks[i].sock =
+            rtp_net_socket(ctx, socks[i].type, socks[i].endpoint, socks[i].bind, &o, &diag);
         if (!socks[i].sock) {
             fprintf(stderr, "rtp-record: socket %s: %s\n", socks[i].name, diag.msg);
             goto out_close;

@@ -11,21 +11,20 @@
 
 static void usage(FILE *f)
 {
-    fprintf(f,
-            "usage: rtp-replay --play FILE --socket NAME=TYPE,bind|connect,ENDPOINT ...\n"
-            "                  [--check] [--tolerance color=N,depth=D,curv=C,frac=F]\n"
-            "                  [--timeout-ms MS] [--await-hello N --hello-channel NAME]\n"
-            "                  [--realtime] [--save FILE]\n"
-            "       rtp-replay --list FILE\n"
-            "Entries recorded as 'in' are sent on the socket named by their channel;\n"
-            "entries recorded as 'out' are expectations: with --check the next message\n"
-            "on that channel (heartbeats skipped) must match within the tolerance\n"
-            "(timing fields never count). Entries on channels without a socket are\n"
-            "skipped. --await-hello N publishes HEARTBEATs on every pub socket until N\n"
-            "HELLOs came on the hello channel (the stages' ready handshake). --save\n"
-            "records what was sent and received, to make new expectations. --list\n"
-            "prints one line per entry: index, time, direction, channel, message.\n"
-            "Exit status: 0 all expectations met, 1 a mismatch or timeout, 2 bad usage.\n");
+    fprintf(f, "usage: rtp-replay --play FILE --socket NAME=TYPE,bind|connect,ENDPOINT ...\n"
+               "                  [--check] [--tolerance color=N,depth=D,curv=C,frac=F]\n"
+               "                  [--timeout-ms MS] [--await-hello N --hello-channel NAME]\n"
+               "                  [--realtime] [--save FILE]\n"
+               "       rtp-replay --list FILE\n"
+               "Entries recorded as 'in' are sent on the socket named by their channel;\n"
+               "entries recorded as 'out' are expectations: with --check the next message\n"
+               "on that channel (heartbeats skipped) must match within the tolerance\n"
+               "(timing fields never count). Entries on channels without a socket are\n"
+               "skipped. --await-hello N publishes HEARTBEATs on every pub socket until N\n"
+               "HELLOs came on the hello channel (the stages' ready handshake). --save\n"
+               "records what was sent and received, to make new expectations. --list\n"
+               "prints one line per entry: index, time, direction, channel, message.\n"
+               "Exit status: 0 all expectations met, 1 a mismatch or timeout, 2 bad usage.\n");
 }
 
 static struct rtp_tool_sock *find_sock(struct rtp_tool_sock *s, int n, const char *name)
@@ -75,8 +74,7 @@ static int await_hello(struct rtp_tool_sock *socks, int nsocks, const char *chan
     uint64_t end = rtp_now_us() + (uint64_t)timeout_ms * 1000;
     while (seen < n) {
         if (rtp_now_us() > end || rtp_net_stop) {
-            fprintf(stderr, "rtp-replay: only %d of %d HELLOs within %d ms\n", seen, n,
-                    timeout_ms);
+            fprintf(stderr, "rtp-replay: only %d of %d HELLOs within %d ms\n", seen, n, timeout_ms);
             rc = RTP_ETIMEOUT;
             break;
         }
@@ -145,11 +143,16 @@ static int list_file(const char *path)
 int main(int argc, char **argv)
 {
     static const struct option opts[] = {
-        {"play", required_argument, 0, 'p'},      {"socket", required_argument, 0, 's'},
-        {"check", no_argument, 0, 'c'},           {"tolerance", required_argument, 0, 't'},
-        {"timeout-ms", required_argument, 0, 'T'}, {"await-hello", required_argument, 0, 'a'},
-        {"hello-channel", required_argument, 0, 'H'}, {"realtime", no_argument, 0, 'r'},
-        {"save", required_argument, 0, 'S'},      {"help", no_argument, 0, 'h'},
+        {"play", required_argument, 0, 'p'},
+        {"socket", required_argument, 0, 's'},
+        {"check", no_argument, 0, 'c'},
+        {"tolerance", required_argument, 0, 't'},
+        {"timeout-ms", required_argument, 0, 'T'},
+        {"await-hello", required_argument, 0, 'a'},
+        {"hello-channel", required_argument, 0, 'H'},
+        {"realtime", no_argument, 0, 'r'},
+        {"save", required_argument, 0, 'S'},
+        {"help", no_argument, 0, 'h'},
         {"list", required_argument, 0, 'L'},
         {0, 0, 0, 0},
     };
@@ -167,7 +170,8 @@ int main(int argc, char **argv)
             play = optarg;
             break;
         case 's':
-            if (nsocks == RTP_TOOL_SOCKETS_MAX || rtp_tool_parse_sock(optarg, &socks[nsocks], &diag)) {
+            if (nsocks == RTP_TOOL_SOCKETS_MAX ||
+                rtp_tool_parse_sock(optarg, &socks[nsocks], &diag)) {
                 fprintf(stderr, "rtp-replay: --socket: %s\n",
                         nsocks == RTP_TOOL_SOCKETS_MAX ? "too many sockets" : diag.msg);
                 return 2;
@@ -230,8 +234,8 @@ int main(int argc, char **argv)
     zmq_msg_init(&zm);
     for (int i = 0; i < nsocks; i++) {
         struct rtp_sock_opts o = {.hwm = 1000};
-        socks[i].sock = rtp_net_socket(ctx, socks[i].type, socks[i].endpoint, socks[i].bind, &o,
-                                       &diag);
+        socks[i].sock =
+            rtp_net_socket(ctx, socks[i].type, socks[i].endpoint, socks[i].bind, &o, &diag);
         if (!socks[i].sock) {
             fprintf(stderr, "rtp-replay: socket %s: %s\n", socks[i].name, diag.msg);
             goto out;
@@ -274,8 +278,7 @@ int main(int argc, char **argv)
                 goto out;
             }
             if (w)
-                rtp_rec_write(w, rtp_now_us() - t0, RTP_REC_DIR_IN, e.channel, e.data, e.len,
-                              NULL);
+                rtp_rec_write(w, rtp_now_us() - t0, RTP_REC_DIR_IN, e.channel, e.data, e.len, NULL);
             continue;
         }
         if (!check && !w)
@@ -291,10 +294,10 @@ int main(int argc, char **argv)
             rtp_rec_write(w, rtp_now_us() - t0, RTP_REC_DIR_OUT, e.channel, zmq_msg_data(&zm),
                           zmq_msg_size(&zm), NULL);
         if (check) {
-            int cmp = rtp_tool_compare(e.data, e.len, zmq_msg_data(&zm), zmq_msg_size(&zm), &tol,
-                                       &diag);
-            printf("%s - entry %d: %s on %s: %s\n", cmp ? "not ok" : "ok", index, tname,
-                   e.channel, diag.msg);
+            int cmp =
+                rtp_tool_compare(e.data, e.len, zmq_msg_data(&zm), zmq_msg_size(&zm), &tol, &diag);
+            printf("%s - entry %d: %s on %s: %s\n", cmp ? "not ok" : "ok", index, tname, e.channel,
+                   diag.msg);
             failed += cmp != 0;
             checked++;
         }

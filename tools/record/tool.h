@@ -20,8 +20,7 @@ struct rtp_tool_sock {
 
 /* Parses "name=type,bind|connect,endpoint" (type: pub sub push pull req rep).
  * Returns 0 or RTP_EINVAL with diag naming the bad part. */
-int rtp_tool_parse_sock(const char *spec, struct rtp_tool_sock *out,
-                        struct rtp_diag *diag);
+int rtp_tool_parse_sock(const char *spec, struct rtp_tool_sock *out, struct rtp_diag *diag);
 
 /* What may differ between a recorded and a new message. Timing fields
  * (render_ms, composite_ms, total_ms, heartbeat times, pids, hosts) never
@@ -37,13 +36,11 @@ struct rtp_tolerance {
 };
 
 /* Parses "color=2,depth=1e-4,curv=1e-3,frac=0.001"; missing keys are 0. */
-int rtp_tool_parse_tolerance(const char *s, struct rtp_tolerance *out,
-                             struct rtp_diag *diag);
+int rtp_tool_parse_tolerance(const char *s, struct rtp_tolerance *out, struct rtp_diag *diag);
 
 /* Compares two encoded messages. Returns 0 when they match within tol,
  * RTP_ERANGE with diag saying what differs, or a decode error. */
-int rtp_tool_compare(const uint8_t *want, size_t want_len, const uint8_t *got,
-                     size_t got_len, const struct rtp_tolerance *tol,
-                     struct rtp_diag *diag);
+int rtp_tool_compare(const uint8_t *want, size_t want_len, const uint8_t *got, size_t got_len,
+                     const struct rtp_tolerance *tol, struct rtp_diag *diag);
 
 #endif
