@@ -640,9 +640,9 @@ static int upload_grid(struct rtp_rc *rc, float iso_tex, double *ms)
         *ms = 0.0;
         return 0;
     }
-    rtp_skip_classify(&rc->skip, iso_tex);
-    if (build_quads(rc))
-        return fail(rc, RTP_ENOMEM, "proxy faces: out of memory");
+    if (rtp_skip_classify(&rc->skip, iso_tex) || build_quads(rc))
+        return fail(rc, RTP_ENOMEM,
+                    "skip grid classification: out of memory");
     gl->ActiveTexture(GL_TEXTURE4);
     gl->BindTexture(GL_TEXTURE_2D, rc->quad_tex);
     gl->PixelStorei(GL_UNPACK_ALIGNMENT, 4);

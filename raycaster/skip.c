@@ -16,6 +16,7 @@ void rtp_skip_free(struct rtp_skip *s)
     free(s->row);
     free(s->xmm);
     free(s->lip);
+    free(s->dpad);
     memset(s, 0, sizeof *s);
 }
 
@@ -225,42 +226,60 @@ int rtp_skip_classify(struct rtp_skip *s, float iso)
         s->nactive += cls == RTP_SKIP_ACTIVE;
     }
     /* two-pass chamfer with the 26-neighbourhood and unit weights: exact
-     * Chebyshev distance to the nearest active block, capped at DIST_MAX */
+     * Chebyshev distance to the nearest active block, capped at DIST_MAX;
+     * on a copy padded by one block of DIST_MAX (outside: no effect), so
+     * the 13 neighbours already visited are fixed index offsets */
+    size_t px = (size_t)gx + 2, py = (size_t)gy + 2, pz = (size_t)gz + 2;
+    if (grow((void **)&s->dpad, &s->dpad_cap, px * py * pz))
+        return RTP_ENOMEM;
+    uint8_t *dp = s->dpad;
+    memset(dp, DIST_MAX, px * py * pz);
+    for (size_t z = 0; z < gz; z++)
+        for (size_t y = 0; y < gy; y++) {
+            const uint8_t *src = c + (z * gy + y) * gx;
+            uint8_t *dst = dp + ((z + 1) * py + y + 1) * px + 1;
+            for (size_t x = 0; x < gx; x++)
+                dst[x] = (uint8_t)(src[x] >> 2);
+        }
+    ptrdiff_t off[13];
+    int no = 0;
+    for (int dz = -1; dz <= 0; dz++)
+        for (int dy = -1; dy <= 1; dy++)
+            for (int dx = -1; dx <= 1; dx++) {
+                if (dz == 0 && (dy > 0 || (dy == 0 && dx >= 0)))
+                    continue;
+                off[no++] = ((ptrdiff_t)dz * (ptrdiff_t)py + dy) *
+                                (ptrdiff_t)px + dx;
+            }
     for (int pass = 0; pass < 2; pass++) {
-        int dir = pass == 0 ? 1 : -1;
-        for (uint32_t zi = 0; zi < gz; zi++) {
-            int z = pass == 0 ? (int)zi : (int)(gz - 1 - zi);
-            for (uint32_t yi = 0; yi < gy; yi++) {
-                int y = pass == 0 ? (int)yi : (int)(gy - 1 - yi);
-                for (uint32_t xi = 0; xi < gx; xi++) {
-                    int x = pass == 0 ? (int)xi : (int)(gx - 1 - xi);
-                    size_t i = ((size_t)z * gy + (size_t)y) * gx + (size_t)x;
-                    uint32_t d = c[i] >> 2;
+        ptrdiff_t sign = pass == 0 ? 1 : -1;
+        for (size_t zi = 0; zi < gz; zi++) {
+            size_t z = pass == 0 ? zi : gz - 1 - zi;
+            for (size_t yi = 0; yi < gy; yi++) {
+                size_t y = pass == 0 ? yi : gy - 1 - yi;
+                uint8_t *row = dp + ((z + 1) * py + y + 1) * px + 1;
+                for (size_t xi = 0; xi < gx; xi++) {
+                    size_t x = pass == 0 ? xi : gx - 1 - xi;
+                    uint8_t *q = row + x;
+                    unsigned d = *q;
                     if (d <= 1)
                         continue;
-                    /* neighbours already visited in this pass's order */
-                    for (int dz = -1; dz <= 0; dz++)
-                        for (int dy = -1; dy <= 1; dy++)
-                            for (int dx = -1; dx <= 1; dx++) {
-                                if (dz == 0 && (dy > 0 || (dy == 0 && dx >= 0)))
-                                    continue;
-                                int nz = z + dir * dz, ny = y + dir * dy,
-                                    nx = x + dir * dx;
-                                if (nz < 0 || ny < 0 || nx < 0 ||
-                                    nz >= (int)gz || ny >= (int)gy ||
-                                    nx >= (int)gx)
-                                    continue;
-                                size_t j = ((size_t)nz * gy + (size_t)ny) * gx +
-                                           (size_t)nx;
-                                uint32_t dn = (uint32_t)(c[j] >> 2) + 1;
-                                if (dn < d)
-                                    d = dn;
-                            }
-                    c[i] = (uint8_t)(d << 2 | (c[i] & 3u));
+                    for (int j = 0; j < 13; j++) {
+                        unsigned dn = (unsigned)q[sign * off[j]] + 1u;
+                        d = dn < d ? dn : d;
+                    }
+                    *q = (uint8_t)d;
                 }
             }
         }
     }
+    for (size_t z = 0; z < gz; z++)
+        for (size_t y = 0; y < gy; y++) {
+            uint8_t *dst = c + (z * gy + y) * gx;
+            const uint8_t *src = dp + ((z + 1) * py + y + 1) * px + 1;
+            for (size_t x = 0; x < gx; x++)
+                dst[x] = (uint8_t)(src[x] << 2 | (dst[x] & 3u));
+        }
     s->iso = iso;
     s->iso_valid = true;
     return 0;

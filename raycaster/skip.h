@@ -28,6 +28,8 @@ struct rtp_skip {
     size_t cells_cap;
     float *row, *xmm; /* scratch of the build */
     size_t row_cap, xmm_cap;
+    uint8_t *dpad;    /* scratch of the classification: padded distances */
+    size_t dpad_cap;
     float absmax;     /* largest |value| of the brick */
     float iso;        /* isovalue of cells */
     bool iso_valid;
