@@ -35,6 +35,7 @@ run_one() {
 for p in "${progs[@]}"; do
     if [ -n "${RTP_MEMCHECK:-}" ]; then
         run_one "$p" valgrind -q --error-exitcode=99 --leak-check=full \
+            --suppressions="$root/tests/valgrind.supp" \
             --errors-for-leak-kinds=definite "$p"
     else
         run_one "$p" "$p"
