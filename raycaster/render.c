@@ -298,19 +298,6 @@ void rtp_rc_destroy(struct rtp_rc **rcp)
     *rcp = NULL;
 }
 
-static int grow(void **p, size_t *cap, size_t need)
-{
-    void *q;
-    if (need <= *cap)
-        return 0;
-    q = realloc(*p, need);
-    if (!q)
-        return RTP_ENOMEM;
-    *p = q;
-    *cap = need;
-    return 0;
-}
-
 int rtp_rc_upload(struct rtp_rc *rc, const void *voxels, enum rtp_voxel type,
                   const uint32_t box_origin[3], const uint32_t box_size[3],
                   const uint32_t inner_origin[3], const uint32_t inner_size[3],
@@ -397,7 +384,7 @@ int rtp_rc_upload_strided(struct rtp_rc *rc, const void *voxels,
     if (type == RTP_VOXEL_I8 || type == RTP_VOXEL_I16) {
         size_t n = (size_t)box_size[0] * box_size[1] * box_size[2];
         float *o;
-        if (grow((void **)&rc->conv, &rc->conv_cap, n * sizeof(float)))
+        if (rtp_skip_grow((void **)&rc->conv, &rc->conv_cap, n * sizeof(float)))
             return fail(rc, RTP_ENOMEM, "brick: out of memory");
         o = rc->conv;
         for (uint32_t z = 0; z < box_size[2]; z++)
@@ -433,7 +420,7 @@ int rtp_rc_upload_strided(struct rtp_rc *rc, const void *voxels,
         size_t slice = (size_t)box_size[0] * box_size[1];
         uint32_t nz = (uint32_t)(((size_t)1 << 20) / (2 * slice));
         nz = nz < 1 ? 1 : nz > box_size[2] ? box_size[2] : nz;
-        if (grow((void **)&rc->conv, &rc->conv_cap, 2 * slice * nz))
+        if (rtp_skip_grow((void **)&rc->conv, &rc->conv_cap, 2 * slice * nz))
             return fail(rc, RTP_ENOMEM, "brick: out of memory");
         if (!same_tex)
             gl->TexImage3D(GL_TEXTURE_3D, 0, (GLint)ifmt, (GLsizei)box_size[0],
@@ -552,7 +539,7 @@ static int ensure_targets(struct rtp_rc *rc, uint32_t w, uint32_t h,
             return fail(rc, RTP_EGL, "render targets %ux%u x%u incomplete",
                         nw, nh, nl);
     }
-    if (grow((void **)&rc->rbuf, &rc->rbuf_cap,
+    if (rtp_skip_grow((void **)&rc->rbuf, &rc->rbuf_cap,
              (size_t)w * (h < RB_ROWS ? h : RB_ROWS) * 16))
         return fail(rc, RTP_ENOMEM, "readback buffer: out of memory");
     if (px * nlayers > rc->out_pixels) {
@@ -622,7 +609,7 @@ static int build_quads(struct rtp_rc *rc)
                 }
         if (pass == 0) {
             size_t cap = (n + QUAD_TEX_W - 1) / QUAD_TEX_W * QUAD_TEX_W;
-            if (grow((void **)&rc->quads, &rc->quads_cap,
+            if (rtp_skip_grow((void **)&rc->quads, &rc->quads_cap,
                      (cap ? cap : 1) * sizeof(uint32_t)))
                 return RTP_ENOMEM;
             rc->nquads = n;

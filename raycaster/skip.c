@@ -71,7 +71,7 @@ static inline uint32_t hi_of(uint32_t b, uint32_t B, uint32_t n)
     return h < n - 1 ? h : n - 1;
 }
 
-static int grow(void **p, size_t *cap, size_t need)
+int rtp_skip_grow(void **p, size_t *cap, size_t need)
 {
     void *q;
     if (need <= *cap)
@@ -95,13 +95,13 @@ int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type,
     float gmax = 0.0f;
     int rc;
 
-    if ((rc = grow((void **)&s->mm, &s->mm_cap, nblocks * 5 * sizeof(float))) ||
-        (rc = grow((void **)&s->cells, &s->cells_cap, nblocks)) ||
-        (rc = grow((void **)&s->lip, &s->lip_cap,
+    if ((rc = rtp_skip_grow((void **)&s->mm, &s->mm_cap, nblocks * 5 * sizeof(float))) ||
+        (rc = rtp_skip_grow((void **)&s->cells, &s->cells_cap, nblocks)) ||
+        (rc = rtp_skip_grow((void **)&s->lip, &s->lip_cap,
                    nblocks * 4 * sizeof(float))) ||
-        (rc = grow((void **)&s->row, &s->row_cap,
+        (rc = rtp_skip_grow((void **)&s->row, &s->row_cap,
                    (size_t)X * 6 * sizeof(float))) ||
-        (rc = grow((void **)&s->xmm, &s->xmm_cap,
+        (rc = rtp_skip_grow((void **)&s->xmm, &s->xmm_cap,
                    (size_t)gx * Y * 5 * sizeof(float))))
         return rc;
     s->block = B;
@@ -230,7 +230,7 @@ int rtp_skip_classify(struct rtp_skip *s, float iso)
      * on a copy padded by one block of DIST_MAX (outside: no effect), so
      * the 13 neighbours already visited are fixed index offsets */
     size_t px = (size_t)gx + 2, py = (size_t)gy + 2, pz = (size_t)gz + 2;
-    if (grow((void **)&s->dpad, &s->dpad_cap, px * py * pz))
+    if (rtp_skip_grow((void **)&s->dpad, &s->dpad_cap, px * py * pz))
         return RTP_ENOMEM;
     uint8_t *dp = s->dpad;
     memset(dp, DIST_MAX, px * py * pz);
