@@ -68,7 +68,8 @@
     X(PFNGLUNIFORMMATRIX4FVPROC, UniformMatrix4fv)                            \
     X(PFNGLFRAMEBUFFERTEXTURE2DPROC, FramebufferTexture2D)                    \
     X(PFNGLCULLFACEPROC, CullFace)                                            \
-    X(PFNGLFRONTFACEPROC, FrontFace)
+    X(PFNGLFRONTFACEPROC, FrontFace)                                          \
+    X(PFNGLDEPTHMASKPROC, DepthMask)
 
 struct rtp_gl {
 #define RTP_GL_MEMBER(type, name) type name;

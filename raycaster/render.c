@@ -75,6 +75,7 @@ struct rtp_rc {
     size_t quads_cap, nquads;
     uint32_t quad_rows;  /* rows of quad_tex */
     uint32_t px_w, px_h; /* proxy target size */
+    bool fbo_depth;      /* proxy_depth attached to fbo (early rejection) */
     /* outputs */
     uint32_t *rbuf; /* RGBA32UI readback, one layer */
     size_t rbuf_cap;
@@ -977,7 +978,22 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     GLenum bufs[MAX_LAYERS];
     for (uint32_t l = 0; l < MAX_LAYERS; l++)
         bufs[l] = l < nlayers ? GL_COLOR_ATTACHMENT0 + l : GL_NONE;
+    /* early rejection: the proxy pass left depth < 1 exactly where it wrote
+     * a face distance; elsewhere the shader would discard anyway, so the
+     * full-screen triangle (at depth 1) passes GREATER only there and
+     * llvmpipe skips the shader for 4x4 blocks without a face (not with the
+     * fetch counter, which writes every pixel) */
+    bool zreject = proxy && !rc->desc.count_fetches &&
+                   !(rc->desc.defines &&
+                     strstr(rc->desc.defines, "RTP_NO_EARLYZ"));
     gl->BindFramebuffer(GL_FRAMEBUFFER, rc->fbo);
+    if (zreject != rc->fbo_depth) {
+        /* attached only while used: a smaller proxy target would clip */
+        gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT,
+                                    GL_RENDERBUFFER,
+                                    zreject ? rc->proxy_depth : 0);
+        rc->fbo_depth = zreject;
+    }
     gl->DrawBuffers((GLsizei)rc->fb_layers, bufs);
     gl->Viewport(0, 0, (GLsizei)w, (GLsizei)h);
     gl->BindVertexArray(rc->vao);
@@ -986,7 +1002,16 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     const GLuint none[4] = {0x7f800000u, 0, 0, 0}; /* +inf depth, black */
     for (uint32_t l = 0; l < nlayers; l++)
         gl->ClearBufferuiv(GL_COLOR, (GLint)l, none);
+    if (zreject) {
+        gl->Enable(GL_DEPTH_TEST);
+        gl->DepthFunc(GL_GREATER);
+        gl->DepthMask(GL_FALSE);
+    }
     gl->DrawArrays(GL_TRIANGLES, 0, 3);
+    if (zreject) {
+        gl->DepthMask(GL_TRUE);
+        gl->Disable(GL_DEPTH_TEST);
+    }
     gl->Finish();
     out->ms_render = ms_since(t0) + ms_proxy;
     if (gl->GetError() != GL_NO_ERROR)

@@ -30,6 +30,14 @@ uniform sampler2D u_proxy;           // distance to the first non-below block
 
 layout(location = 0) out uvec4 o_layer[8];
 
+// with the proxy, the runtime's depth test (GREATER against the proxy
+// pass's depth) rejects pixels without a face before the shader runs
+#if defined(RTP_PROXY) && !defined(RTP_COUNT) && !defined(RTP_NO_EARLYZ)
+#if __VERSION__ >= 420
+layout(early_fragment_tests) in;
+#endif
+#endif
+
 vec3 g_d;
 
 // RTP_WHOLE: the owned box is the whole region (u_olo = -1e30, u_ohi =
