@@ -269,8 +269,9 @@ static void ab(const struct vol *v, const char *defines, enum rtp_shade shade,
                                                           *defines ? defines
                                                                    : NULL)};
     struct rtp_frame_req fr;
-    struct rtp_rc_out out;
+    struct rtp_rc_out out, o2[2];
     double c[2][64];
+    size_t ndiff = 0, npx = 0;
     if (nframes > 64)
         nframes = 64;
     if (!*defines || getenv("RC_AB_NOPROXY"))
@@ -281,19 +282,33 @@ static void ab(const struct vol *v, const char *defines, enum rtp_shade shade,
         frame(&fr, v, 512, 512, 0.0, shade, RTP_FILTER_CUBIC, true, v->iso);
         rtp_rc_render(r[k], &fr, NULL, &out);
     }
-    for (int i = 0; i < nframes; i++)
+    for (int i = 0; i < nframes; i++) {
         for (int k = 0; k < 2; k++) {
             int kk = i % 2 ? 1 - k : k;
             frame(&fr, v, 512, 512, 0.05 * i, shade, RTP_FILTER_CUBIC, true,
                   v->iso);
             double c0 = cpu_ms();
-            if (rtp_rc_render(r[kk], &fr, NULL, &out))
+            if (rtp_rc_render(r[kk], &fr, NULL, &o2[kk]))
                 exit(1);
             c[kk][i] = cpu_ms() - c0;
+            out = o2[kk];
             if (getenv("RC_AB_VERBOSE"))
                 fprintf(stderr, "%c: cpu %.1f render %.1f read %.1f ms\n",
                         'A' + kk, c[kk][i], out.ms_render, out.ms_readback);
         }
+        /* both outputs stay valid until each renderer's next frame: the
+         * pixels (colour and depth bits) of A and B must be identical */
+        {
+            size_t n = (size_t)o2[0].w * o2[0].h;
+            npx += n;
+            for (size_t p = 0; p < n; p++)
+                ndiff += memcmp(o2[0].bgr + 3 * p, o2[1].bgr + 3 * p, 3) ||
+                         memcmp(o2[0].depth + p, o2[1].depth + p,
+                                sizeof(float));
+        }
+    }
+    printf("A/B pixels differing (colour or depth bits): %zu of %zu\n",
+           ndiff, npx);
     for (int k = 0; k < 2; k++) {
         qsort(c[k], (size_t)nframes, sizeof(double), cmp_double);
         printf("%s %s: cpu ms/frame median %.1f, best %.1f\n",
