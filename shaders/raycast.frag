@@ -30,6 +30,10 @@ uniform sampler2D u_proxy;           // distance to the first non-below block
 
 layout(location = 0) out uvec4 o_layer[8];
 
+#ifndef RTP_LIP_BLOCKS
+#define RTP_LIP_BLOCKS 3 // blocks one Lipschitz jump may cross
+#endif
+
 // with the proxy, the runtime's depth test (GREATER against the proxy
 // pass's depth) rejects pixels without a face before the shader runs
 #if defined(RTP_PROXY) && !defined(RTP_COUNT) && !defined(RTP_NO_EARLYZ)
@@ -252,21 +256,44 @@ void main()
                 have_prev = true;
                 k++;
 #if defined(RTP_SKIP) && !defined(RTP_NOLIP)
-                // Lipschitz jump inside this active block: |df/dx_a| <= D_a
-                // there, so along the ray (unit u in voxel space) |df/ds|
-                // <= L = sum |u_a| D_a and the next m samples (m step L <
-                // |iso - f|) keep the sign of f; the margin absorbs rounding
-                float L = 1e30; // outside the grid: no jump
-                if (all(greaterThanEqual(b, vec3(0.0))) &&
-                    all(lessThan(b, vec3(u_gdim))))
-                    L = max(dot(texelFetch(u_lip, ivec3(b), 0).xyz, uvox),
-                            1e-20);
-                vec3 blo = (b * u_block + u_dlo) * u_sp;
-                float te = slab_exit(blo, blo + u_block * u_sp, inv);
-                float m = min(floor(0.99 * abs(u_iso - f) / (L * u_step)),
-                              ceil((te - t0) * idt - 0.01) - float(k));
-                if (m >= 1.0) {
-                    k += int(m);
+                // Lipschitz jump from the evaluated sample ke = k - 1: in
+                // block b |df/dx_a| <= D_a, so along the ray (unit u in voxel
+                // space) |df/ds| <= L = sum |u_a| D_a; the samples reached
+                // while the summed bound (L step per sample, per block it
+                // crosses) stays under |iso - f| keep the sign of f. The ray
+                // goes on into the block it enters at b's exit (checked: its
+                // entry is that exit) for up to RTP_LIP_BLOCKS blocks; the
+                // margins absorb rounding
+                float ke = float(k - 1), s_in = ke, acc = 0.0;
+                float bud = 0.99 * abs(u_iso - f), kmax = ke;
+                vec3 bb = b;
+                for (int j = 0; j < RTP_LIP_BLOCKS; j++) {
+                    if (!(all(greaterThanEqual(bb, vec3(0.0))) &&
+                          all(lessThan(bb, vec3(u_gdim)))))
+                        break; // outside the grid: no bound
+                    float L = max(dot(texelFetch(u_lip, ivec3(bb), 0).xyz,
+                                      uvox), 1e-20);
+                    vec3 blo = (bb * u_block + u_dlo) * u_sp;
+                    vec3 bhi = blo + u_block * u_sp;
+                    float te = slab_exit(blo, bhi, inv);
+                    float se = (te - t0) * idt;
+                    float lim = s_in + (bud - acc) / (L * u_step);
+                    kmax = max(kmax, min(floor(lim), ceil(se - 0.01) - 1.0));
+                    if (!(lim >= se))
+                        break; // the bound runs out inside bb
+                    acc += L * u_step * (se - s_in);
+                    s_in = se;
+                    // the next block: the one holding the first sample past
+                    // the exit, if the ray enters it right at te
+                    float sn = ceil(se - 0.01);
+                    vec3 vn = (u_eye + (t0 + sn * dt) * g_d) * u_isp;
+                    bb = floor((vn - u_dlo) * u_iblock);
+                    vec3 nlo = (bb * u_block + u_dlo) * u_sp;
+                    if (!(slab_entry(nlo, nlo + u_block * u_sp, inv) <= te))
+                        break;
+                }
+                if (kmax >= float(k)) {
+                    k = int(kmax) + 1;
                     prev_known = false;
                 }
 #endif
