@@ -8,9 +8,8 @@
 #include <string.h>
 
 static const char *const kind_names[RTP_PHANTOM_COUNT] = {
-    [RTP_PHANTOM_SPHERE] = "sphere", [RTP_PHANTOM_TORUS] = "torus",
-    [RTP_PHANTOM_SHELLS] = "shells", [RTP_PHANTOM_ML] = "ml",
-    [RTP_PHANTOM_HEAD] = "head",
+    [RTP_PHANTOM_SPHERE] = "sphere", [RTP_PHANTOM_TORUS] = "torus", [RTP_PHANTOM_SHELLS] = "shells",
+    [RTP_PHANTOM_ML] = "ml",         [RTP_PHANTOM_HEAD] = "head",
 };
 
 enum rtp_phantom_kind rtp_phantom_kind_parse(const char *s)
@@ -33,38 +32,32 @@ static double min3(const double v[3])
     return fmin(v[0], fmin(v[1], v[2]));
 }
 
-int rtp_phantom_truth(const struct rtp_phantom_desc *desc,
-                      struct rtp_phantom_truth *t, struct rtp_diag *diag)
+int rtp_phantom_truth(const struct rtp_phantom_desc *desc, struct rtp_phantom_truth *t,
+                      struct rtp_diag *diag)
 {
     memset(t, 0, sizeof *t);
     t->kind = desc->kind;
     if (desc->kind <= RTP_PHANTOM_UNKNOWN || desc->kind >= RTP_PHANTOM_COUNT)
-        return rtp_diag_set(diag, RTP_EINVAL, "phantom: kind %d unknown",
-                            (int)desc->kind);
+        return rtp_diag_set(diag, RTP_EINVAL, "phantom: kind %d unknown", (int)desc->kind);
     bool zero_sizes = !desc->sizes[0] && !desc->sizes[1] && !desc->sizes[2];
     for (int a = 0; a < 3; a++) {
         if (zero_sizes)
-            t->sizes[a] = desc->kind == RTP_PHANTOM_HEAD
-                              ? (a == 2 ? 128u : 256u) : 64u;
+            t->sizes[a] = desc->kind == RTP_PHANTOM_HEAD ? (a == 2 ? 128u : 256u) : 64u;
         else
             t->sizes[a] = desc->sizes[a];
         if (t->sizes[a] < 2 || t->sizes[a] > RTP_VOLUME_DIM_MAX)
-            return rtp_diag_set(diag, RTP_EINVAL,
-                                "phantom: sizes[%d] = %u is outside [2, %u]",
-                                a, t->sizes[a], RTP_VOLUME_DIM_MAX);
+            return rtp_diag_set(diag, RTP_EINVAL, "phantom: sizes[%d] = %u is outside [2, %u]", a,
+                                t->sizes[a], RTP_VOLUME_DIM_MAX);
     }
     if ((double)t->sizes[0] * t->sizes[1] * t->sizes[2] > 2147483647.0)
-        return rtp_diag_set(diag, RTP_EINVAL,
-                            "phantom: sizes %ux%ux%u exceed 2^31 voxels",
+        return rtp_diag_set(diag, RTP_EINVAL, "phantom: sizes %ux%ux%u exceed 2^31 voxels",
                             t->sizes[0], t->sizes[1], t->sizes[2]);
     bool zero_sp = !desc->spacing[0] && !desc->spacing[1] && !desc->spacing[2];
     for (int a = 0; a < 3; a++) {
         t->spacing[a] = zero_sp ? 1.0 : desc->spacing[a];
-        if (!isfinite(t->spacing[a]) || t->spacing[a] <= 0 ||
-            t->spacing[a] > 1e6)
-            return rtp_diag_set(diag, RTP_EINVAL,
-                                "phantom: spacing[%d] = %g is not in (0, 1e6]",
-                                a, t->spacing[a]);
+        if (!isfinite(t->spacing[a]) || t->spacing[a] <= 0 || t->spacing[a] > 1e6)
+            return rtp_diag_set(diag, RTP_EINVAL, "phantom: spacing[%d] = %g is not in (0, 1e6]", a,
+                                t->spacing[a]);
     }
     double ext[3], L;
     for (int a = 0; a < 3; a++)
@@ -74,16 +67,14 @@ int rtp_phantom_truth(const struct rtp_phantom_desc *desc,
     for (int a = 0; a < 3; a++) {
         t->center[a] = zero_c ? 0.5 * ext[a] : desc->center[a];
         if (!isfinite(t->center[a]))
-            return rtp_diag_set(diag, RTP_EINVAL,
-                                "phantom: center[%d] is not finite", a);
+            return rtp_diag_set(diag, RTP_EINVAL, "phantom: center[%d] is not finite", a);
     }
     double smax = fmax(t->spacing[0], fmax(t->spacing[1], t->spacing[2]));
-    t->edge = desc->edge ? desc->edge
+    t->edge = desc->edge                       ? desc->edge
               : desc->kind == RTP_PHANTOM_HEAD ? 1.5 * min3(t->spacing)
-                                              : 3.0 * smax;
+                                               : 3.0 * smax;
     if (!isfinite(t->edge) || t->edge <= 0)
-        return rtp_diag_set(diag, RTP_EINVAL, "phantom: edge = %g is not > 0",
-                            t->edge);
+        return rtp_diag_set(diag, RTP_EINVAL, "phantom: edge = %g is not > 0", t->edge);
     t->iso = 0.5;
     t->lo = 0.0;
     t->hi = 1.0;
@@ -97,20 +88,21 @@ int rtp_phantom_truth(const struct rtp_phantom_desc *desc,
         if (!(t->tube > 0 && t->tube < t->radius))
             return rtp_diag_set(diag, RTP_EINVAL,
                                 "phantom: torus tube %g must be in (0, ring "
-                                "radius %g)", t->tube, t->radius);
+                                "radius %g)",
+                                t->tube, t->radius);
         break;
     case RTP_PHANTOM_SHELLS:
         t->radius = desc->radius ? desc->radius : 0.45 * L;
         t->nshells = desc->nshells ? desc->nshells : 3;
         if (t->nshells > RTP_PHANTOM_SHELLS_MAX)
-            return rtp_diag_set(diag, RTP_EINVAL,
-                                "phantom: nshells = %u exceeds %d", t->nshells,
+            return rtp_diag_set(diag, RTP_EINVAL, "phantom: nshells = %u exceeds %d", t->nshells,
                                 RTP_PHANTOM_SHELLS_MAX);
         t->period = desc->period ? desc->period : 0.4 * L / t->nshells;
         if (!(t->period > 0) || t->nshells * t->period > t->radius)
             return rtp_diag_set(diag, RTP_EINVAL,
                                 "phantom: %u shells of period %g do not fit in "
-                                "radius %g", t->nshells, t->period, t->radius);
+                                "radius %g",
+                                t->nshells, t->period, t->radius);
         for (uint32_t k = 0; k < t->nshells; k++) {
             t->up[k] = t->radius - t->period * (0.25 + k);
             t->down[k] = t->radius - t->period * (0.75 + k);
@@ -126,8 +118,7 @@ int rtp_phantom_truth(const struct rtp_phantom_desc *desc,
         break;
     }
     if (!isfinite(t->radius) || t->radius < 0)
-        return rtp_diag_set(diag, RTP_EINVAL, "phantom: radius = %g",
-                            t->radius);
+        return rtp_diag_set(diag, RTP_EINVAL, "phantom: radius = %g", t->radius);
     return 0;
 }
 
@@ -169,15 +160,13 @@ static double head_eval(const struct rtp_phantom_truth *t, const double p[3])
     /* two ventricles left and right of the centre */
     double V[3] = {0.08 * A[0], 0.25 * A[1], 0.12 * A[2]};
     for (int s = -1; s <= 1; s += 2) {
-        double qv[3] = {q[0] - s * 0.13 * A[0], q[1] - 0.05 * A[1],
-                        q[2] - 0.10 * A[2]};
+        double qv[3] = {q[0] - s * 0.13 * A[0], q[1] - 0.05 * A[1], q[2] - 0.10 * A[2]};
         v += inside(ell_dist(qv, V, 1.0), w) * (RTP_HEAD_CSF - RTP_HEAD_BRAIN);
     }
     /* eyes at the front (+y), through holes of the skull */
     double re = 0.14 * fmin(A[0], A[1]);
     for (int s = -1; s <= 1; s += 2) {
-        double qe[3] = {q[0] - s * 0.33 * A[0], q[1] - 0.74 * A[1],
-                        q[2] - 0.15 * A[2]};
+        double qe[3] = {q[0] - s * 0.33 * A[0], q[1] - 0.74 * A[1], q[2] - 0.15 * A[2]};
         double d = sqrt(qe[0] * qe[0] + qe[1] * qe[1] + qe[2] * qe[2]) - re;
         v += inside(d, w) * (RTP_HEAD_EYE - v);
     }
@@ -213,13 +202,11 @@ double rtp_phantom_eval(const struct rtp_phantom_truth *t, const double p[3])
         /* node-centred on [-1,1]: voxel 0 at -1, voxel n-1 at +1 */
         double x[3];
         for (int a = 0; a < 3; a++)
-            x[a] = -1.0 + 2.0 * (p[a] / t->spacing[a] - 0.5) /
-                              (t->sizes[a] - 1);
+            x[a] = -1.0 + 2.0 * (p[a] / t->spacing[a] - 0.5) / (t->sizes[a] - 1);
         const double alpha = 0.25, fm = 6.0;
         double rr = sqrt(x[0] * x[0] + x[1] * x[1]);
         double pr = cos(2.0 * M_PI * fm * cos(M_PI * rr / 2.0));
-        return (1.0 - sin(M_PI * x[2] / 2.0) + alpha * (1.0 + pr)) /
-               (2.0 * (1.0 + alpha));
+        return (1.0 - sin(M_PI * x[2] / 2.0) + alpha * (1.0 + pr)) / (2.0 * (1.0 + alpha));
     }
     case RTP_PHANTOM_HEAD:
         return head_eval(t, p);
@@ -228,8 +215,8 @@ double rtp_phantom_eval(const struct rtp_phantom_truth *t, const double p[3])
     }
 }
 
-float *rtp_phantom_make(const struct rtp_phantom_desc *desc,
-                        struct rtp_phantom_truth *truth, struct rtp_diag *diag)
+float *rtp_phantom_make(const struct rtp_phantom_desc *desc, struct rtp_phantom_truth *truth,
+                        struct rtp_diag *diag)
 {
     struct rtp_phantom_truth local = {0};
     struct rtp_phantom_truth *t = truth ? truth : &local;
@@ -238,33 +225,38 @@ float *rtp_phantom_make(const struct rtp_phantom_desc *desc,
     size_t nx = t->sizes[0], ny = t->sizes[1], nz = t->sizes[2];
     float *v = malloc(nx * ny * nz * sizeof *v);
     if (!v) {
-        rtp_diag_set(diag, RTP_ENOMEM, "phantom: %zux%zux%zu floats", nx, ny,
-                     nz);
+        rtp_diag_set(diag, RTP_ENOMEM, "phantom: %zux%zux%zu floats", nx, ny, nz);
         return NULL;
     }
     for (size_t k = 0; k < nz; k++)
         for (size_t j = 0; j < ny; j++)
             for (size_t i = 0; i < nx; i++) {
-                double p[3] = {(i + 0.5) * t->spacing[0],
-                               (j + 0.5) * t->spacing[1],
+                double p[3] = {(i + 0.5) * t->spacing[0], (j + 0.5) * t->spacing[1],
                                (k + 0.5) * t->spacing[2]};
                 v[(k * ny + j) * nx + i] = (float)rtp_phantom_eval(t, p);
             }
     return v;
 }
 
-int rtp_phantom_convert(const float *src, size_t n, enum rtp_voxel type,
-                        double lo, double hi, void *dst)
+int rtp_phantom_convert(const float *src, size_t n, enum rtp_voxel type, double lo, double hi,
+                        void *dst)
 {
     double max;
     switch (type) {
-    case RTP_VOXEL_U8: max = 255; break;
-    case RTP_VOXEL_U16: max = 65535; break;
-    case RTP_VOXEL_I16: max = 32767; break;
+    case RTP_VOXEL_U8:
+        max = 255;
+        break;
+    case RTP_VOXEL_U16:
+        max = 65535;
+        break;
+    case RTP_VOXEL_I16:
+        max = 32767;
+        break;
     case RTP_VOXEL_F32:
         memcpy(dst, src, n * sizeof *src);
         return 0;
-    default: return RTP_EINVAL;
+    default:
+        return RTP_EINVAL;
     }
     if (!(hi > lo) || !isfinite(lo) || !isfinite(hi))
         return RTP_EINVAL;

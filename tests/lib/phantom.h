@@ -23,30 +23,30 @@ enum rtp_phantom_kind {
 
 /* Head phantom values (CT-like units, stored as-is in u16/i16): */
 #define RTP_HEAD_AIR 0.0
-#define RTP_HEAD_SKIN 1100.0   /* skin and soft tissue */
-#define RTP_HEAD_BONE 2400.0   /* skull */
-#define RTP_HEAD_BRAIN 1040.0  /* brain, slightly below skin */
-#define RTP_HEAD_CSF 1010.0    /* ventricles */
-#define RTP_HEAD_EYE 1020.0    /* eyeballs, in holes of the skull */
-#define RTP_HEAD_ISO_SKIN 550.0  /* half way air -> skin */
+#define RTP_HEAD_SKIN 1100.0      /* skin and soft tissue */
+#define RTP_HEAD_BONE 2400.0      /* skull */
+#define RTP_HEAD_BRAIN 1040.0     /* brain, slightly below skin */
+#define RTP_HEAD_CSF 1010.0       /* ventricles */
+#define RTP_HEAD_EYE 1020.0       /* eyeballs, in holes of the skull */
+#define RTP_HEAD_ISO_SKIN 550.0   /* half way air -> skin */
 #define RTP_HEAD_ISO_SKULL 1750.0 /* half way skin -> bone */
 
 /* What to generate. The zero value of every field means its default. */
 struct rtp_phantom_desc {
     enum rtp_phantom_kind kind;
-    uint32_t sizes[3];  /* voxels; 0: 64^3, head 256x256x128 */
-    double spacing[3];  /* world units per voxel; 0: 1 */
-    double center[3];   /* world; all 0: the box centre */
-    double radius;      /* sphere R, torus R (ring), shells outer radius;
-                         * world; 0: 0.3 L, 0.25 L, 0.45 L with L the
-                         * smallest box extent */
-    double tube;        /* torus tube radius r; 0: 0.1 L */
-    double edge;        /* tanh width w (world); 0: 3 * largest spacing
-                         * (head: 1.5 * smallest spacing). Steeper edges alias:
-                         * at w = 2 voxels the B-spline curvature of a sphere
-                         * is off by 5% along the diagonals. */
-    uint32_t nshells;   /* shells; 0: 3 (at most RTP_PHANTOM_SHELLS_MAX) */
-    double period;      /* shells period (world); 0: 0.4 L / nshells */
+    uint32_t sizes[3]; /* voxels; 0: 64^3, head 256x256x128 */
+    double spacing[3]; /* world units per voxel; 0: 1 */
+    double center[3];  /* world; all 0: the box centre */
+    double radius;     /* sphere R, torus R (ring), shells outer radius;
+                        * world; 0: 0.3 L, 0.25 L, 0.45 L with L the
+                        * smallest box extent */
+    double tube;       /* torus tube radius r; 0: 0.1 L */
+    double edge;       /* tanh width w (world); 0: 3 * largest spacing
+                        * (head: 1.5 * smallest spacing). Steeper edges alias:
+                        * at w = 2 voxels the B-spline curvature of a sphere
+                        * is off by 5% along the diagonals. */
+    uint32_t nshells;  /* shells; 0: 3 (at most RTP_PHANTOM_SHELLS_MAX) */
+    double period;     /* shells period (world); 0: 0.4 L / nshells */
 };
 
 /* The analytic truth of a phantom, in world units. */
@@ -73,25 +73,23 @@ struct rtp_phantom_truth {
 /* Fills in defaults and the truth. Returns 0, or RTP_EINVAL with diag
  * naming the field and value (unknown kind, zero/huge sizes, bad spacing,
  * too many shells, a torus whose tube is not inside the ring, ...). */
-int rtp_phantom_truth(const struct rtp_phantom_desc *desc,
-                      struct rtp_phantom_truth *truth, struct rtp_diag *diag);
+int rtp_phantom_truth(const struct rtp_phantom_desc *desc, struct rtp_phantom_truth *truth,
+                      struct rtp_diag *diag);
 
 /* The continuous phantom function at world position p (the voxels are its
  * samples at voxel centres). */
-double rtp_phantom_eval(const struct rtp_phantom_truth *truth,
-                        const double p[3]);
+double rtp_phantom_eval(const struct rtp_phantom_truth *truth, const double p[3]);
 
 /* Allocates and fills sizes[0]*sizes[1]*sizes[2] floats (x fastest).
  * Returns NULL with diag set on bad desc or no memory; free() it. */
-float *rtp_phantom_make(const struct rtp_phantom_desc *desc,
-                        struct rtp_phantom_truth *truth,
+float *rtp_phantom_make(const struct rtp_phantom_desc *desc, struct rtp_phantom_truth *truth,
                         struct rtp_diag *diag);
 
 /* Converts n floats to type: dst = round((v - lo) / (hi - lo) * max),
  * clamped to [0, max], max = 255 (u8), 65535 (u16), 32767 (i16); f32
  * copies. Returns 0, or RTP_EINVAL for another type or hi <= lo. */
-int rtp_phantom_convert(const float *src, size_t n, enum rtp_voxel type,
-                        double lo, double hi, void *dst);
+int rtp_phantom_convert(const float *src, size_t n, enum rtp_voxel type, double lo, double hi,
+                        void *dst);
 
 /* Kind names "sphere", "torus", "shells", "ml", "head"; parse returns
  * RTP_PHANTOM_UNKNOWN for an unknown name; name returns NULL. */

@@ -63,8 +63,8 @@ static void bspline_weights(double a, double w[4], double d1[4], double d2[4])
     d2[3] = a;
 }
 
-void rtp_ref_eval(struct rtp_ref_volume *vol, const double p[3],
-                  unsigned what, struct rtp_ref_sample *out)
+void rtp_ref_eval(struct rtp_ref_volume *vol, const double p[3], unsigned what,
+                  struct rtp_ref_sample *out)
 {
     double s[3], w[3][4], d1[3][4], d2[3][4];
     long idx[3][4];
@@ -124,13 +124,11 @@ static double trilinear(struct rtp_ref_volume *vol, const double p[3])
     for (int k = 0; k < 2; k++)
         for (int j = 0; j < 2; j++)
             for (int i = 0; i < 2; i++)
-                v += w[0][i] * w[1][j] * w[2][k] *
-                     voxel(vol, idx[0][i], idx[1][j], idx[2][k]);
+                v += w[0][i] * w[1][j] * w[2][k] * voxel(vol, idx[0][i], idx[1][j], idx[2][k]);
     return v;
 }
 
-double rtp_ref_value(struct rtp_ref_volume *vol, enum rtp_filter filter,
-                     const double p[3])
+double rtp_ref_value(struct rtp_ref_volume *vol, enum rtp_filter filter, const double p[3])
 {
     if (filter == RTP_FILTER_TRILINEAR)
         return trilinear(vol, p);
@@ -139,8 +137,7 @@ double rtp_ref_value(struct rtp_ref_volume *vol, enum rtp_filter filter,
     return smp.value;
 }
 
-void rtp_ref_curvature(const double g[3], const double H[9], double n[3],
-                       double *k1, double *k2)
+void rtp_ref_curvature(const double g[3], const double H[9], double n[3], double *k1, double *k2)
 {
     double len = sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
     double nn[3] = {0, 0, 0};
@@ -198,8 +195,7 @@ static void normalize3(double a[3])
             a[i] /= l;
 }
 
-void rtp_ref_ray(const struct rtp_ref_desc *d, double px, double py,
-                 double dir[3])
+void rtp_ref_ray(const struct rtp_ref_desc *d, double px, double py, double dir[3])
 {
     double f[3], r[3], u[3];
     for (int i = 0; i < 3; i++)
@@ -246,8 +242,7 @@ static bool owns(const struct march *m, const double p[3])
     return true;
 }
 
-static double field_at(const struct march *m, const double eye[3],
-                       const double dir[3], double t)
+static double field_at(const struct march *m, const double eye[3], const double dir[3], double t)
 {
     double p[3];
     for (int a = 0; a < 3; a++)
@@ -255,9 +250,8 @@ static double field_at(const struct march *m, const double eye[3],
     return rtp_ref_value(m->vol, m->filter, p);
 }
 
-static double refine(const struct march *m, const double eye[3],
-                     const double dir[3], double ta, double fa, double tb,
-                     double fb)
+static double refine(const struct march *m, const double eye[3], const double dir[3], double ta,
+                     double fa, double tb, double fb)
 {
     for (int it = 0; it < 4; it++) {
         double tm = ta + (tb - ta) * (m->iso - fa) / (fb - fa);
@@ -293,8 +287,8 @@ static void diverging(double x, double sf, double c[3])
     }
 }
 
-static void shade_hit(const struct march *m, const double eye[3],
-                      const double dir[3], struct rtp_ref_hit *h)
+static void shade_hit(const struct march *m, const double eye[3], const double dir[3],
+                      struct rtp_ref_hit *h)
 {
     struct rtp_ref_sample smp;
     for (int a = 0; a < 3; a++)
@@ -362,8 +356,7 @@ static void shade_hit(const struct march *m, const double eye[3],
         h->rgb[a] = clampd(c[a], 0, 1);
 }
 
-static void march_pixel(const struct march *m, const double dir[3],
-                        struct rtp_ref_pixel *out)
+static void march_pixel(const struct march *m, const double dir[3], struct rtp_ref_pixel *out)
 {
     const double *eye = m->d->cam.eye;
     memset(out, 0, sizeof *out);
@@ -449,40 +442,33 @@ int rtp_ref_render(const struct rtp_ref_desc *d, struct rtp_ref_volume *vol,
     m.iso = d->iso;
     m.filter = d->filter ? d->filter : RTP_FILTER_CUBIC;
     m.shade = d->shade ? d->shade : RTP_SHADE_PHONG;
-    if (!d->width || !d->height || d->width > RTP_IMAGE_DIM_MAX ||
-        d->height > RTP_IMAGE_DIM_MAX)
-        return rtp_diag_set(diag, RTP_EINVAL, "ref: image %ux%u", d->width,
-                            d->height);
+    if (!d->width || !d->height || d->width > RTP_IMAGE_DIM_MAX || d->height > RTP_IMAGE_DIM_MAX)
+        return rtp_diag_set(diag, RTP_EINVAL, "ref: image %ux%u", d->width, d->height);
     if (m.nth > RTP_HITS_MAX)
-        return rtp_diag_set(diag, RTP_EINVAL, "ref: nth = %u exceeds %d",
-                            m.nth, RTP_HITS_MAX);
+        return rtp_diag_set(diag, RTP_EINVAL, "ref: nth = %u exceeds %d", m.nth, RTP_HITS_MAX);
     if (!(m.step > 0 && m.step <= 8))
-        return rtp_diag_set(diag, RTP_EINVAL, "ref: step = %g not in (0, 8]",
-                            m.step);
+        return rtp_diag_set(diag, RTP_EINVAL, "ref: step = %g not in (0, 8]", m.step);
     if (!(d->cam.fov_deg > 0 && d->cam.fov_deg < 180))
-        return rtp_diag_set(diag, RTP_EINVAL, "ref: fov_deg = %g",
-                            d->cam.fov_deg);
-    bool whole = !d->region_size[0] && !d->region_size[1] &&
-                 !d->region_size[2];
+        return rtp_diag_set(diag, RTP_EINVAL, "ref: fov_deg = %g", d->cam.fov_deg);
+    bool whole = !d->region_size[0] && !d->region_size[1] && !d->region_size[2];
     for (int a = 0; a < 3; a++) {
         if (vol->sizes[a] == 0)
-            return rtp_diag_set(diag, RTP_EINVAL, "ref: volume sizes[%d] = 0",
-                                a);
+            return rtp_diag_set(diag, RTP_EINVAL, "ref: volume sizes[%d] = 0", a);
         m.ro[a] = whole ? 0 : d->region_origin[a];
         m.rs[a] = whole ? vol->sizes[a] : d->region_size[a];
         if (m.rs[a] == 0 || (uint64_t)m.ro[a] + m.rs[a] > vol->sizes[a])
             return rtp_diag_set(diag, RTP_EINVAL,
                                 "ref: region axis %d [%u, +%u) outside the "
-                                "volume's %u voxels", a, m.ro[a], m.rs[a],
-                                vol->sizes[a]);
+                                "volume's %u voxels",
+                                a, m.ro[a], m.rs[a], vol->sizes[a]);
         m.bo[a] = d->brick ? d->brick_origin[a] : m.ro[a];
         m.bs[a] = d->brick ? d->brick_size[a] : m.rs[a];
         if (m.bs[a] == 0 || m.bo[a] < m.ro[a] ||
             (uint64_t)m.bo[a] + m.bs[a] > (uint64_t)m.ro[a] + m.rs[a])
             return rtp_diag_set(diag, RTP_EINVAL,
                                 "ref: brick axis %d [%u, +%u) outside the "
-                                "region [%u, +%u)", a, m.bo[a], m.bs[a],
-                                m.ro[a], m.rs[a]);
+                                "region [%u, +%u)",
+                                a, m.bo[a], m.bs[a], m.ro[a], m.rs[a]);
     }
     vol->outside = 0;
     for (uint32_t py = 0; py < d->height; py++)
@@ -495,14 +481,13 @@ int rtp_ref_render(const struct rtp_ref_desc *d, struct rtp_ref_volume *vol,
         return rtp_diag_set(diag, RTP_ERANGE,
                             "ref: %llu voxel accesses outside the block "
                             "given (origin %u,%u,%u dims %u,%u,%u)",
-                            (unsigned long long)vol->outside, vol->origin[0],
-                            vol->origin[1], vol->origin[2], vol->dims[0],
-                            vol->dims[1], vol->dims[2]);
+                            (unsigned long long)vol->outside, vol->origin[0], vol->origin[1],
+                            vol->origin[2], vol->dims[0], vol->dims[1], vol->dims[2]);
     return 0;
 }
 
-void rtp_ref_merge(const struct rtp_ref_pixel *const *bricks, size_t nbricks,
-                   size_t npixels, uint32_t nth, struct rtp_ref_pixel *out)
+void rtp_ref_merge(const struct rtp_ref_pixel *const *bricks, size_t nbricks, size_t npixels,
+                   uint32_t nth, struct rtp_ref_pixel *out)
 {
     if (nth == 0)
         nth = 1;
@@ -531,8 +516,7 @@ void rtp_ref_merge(const struct rtp_ref_pixel *const *bricks, size_t nbricks,
     }
 }
 
-void rtp_ref_layers(const struct rtp_ref_desc *d,
-                    const struct rtp_ref_pixel *px, uint32_t nlayers,
+void rtp_ref_layers(const struct rtp_ref_desc *d, const struct rtp_ref_pixel *px, uint32_t nlayers,
                     uint8_t *bgr, float *depth, float *curv)
 {
     size_t n = (size_t)d->width * d->height;
@@ -548,8 +532,7 @@ void rtp_ref_layers(const struct rtp_ref_desc *d,
             }
             size_t o = l * n + i;
             for (int c = 0; c < 3; c++)
-                bgr[o * 3 + c] =
-                    h ? (uint8_t)floor(255.0 * h->rgb[2 - c] + 0.5) : 0;
+                bgr[o * 3 + c] = h ? (uint8_t)floor(255.0 * h->rgb[2 - c] + 0.5) : 0;
             depth[o] = h ? (float)h->t : INFINITY;
             if (curv) {
                 curv[o * 2] = h ? (float)h->k1 : 0.0f;
@@ -558,10 +541,9 @@ void rtp_ref_layers(const struct rtp_ref_desc *d,
         }
 }
 
-int rtp_ref_desc_from_frame_req(struct rtp_ref_desc *out,
-                                const struct rtp_frame_req *fr,
-                                const struct rtp_volume_info *vi,
-                                uint32_t rank, struct rtp_diag *diag)
+int rtp_ref_desc_from_frame_req(struct rtp_ref_desc *out, const struct rtp_frame_req *fr,
+                                const struct rtp_volume_info *vi, uint32_t rank,
+                                struct rtp_diag *diag)
 {
     memset(out, 0, sizeof *out);
     for (int a = 0; a < 3; a++) {
@@ -575,15 +557,12 @@ int rtp_ref_desc_from_frame_req(struct rtp_ref_desc *out,
     out->width = fr->width;
     out->height = fr->height;
     if (!(vi->scale != 0) || !isfinite(vi->scale))
-        return rtp_diag_set(diag, RTP_EINVAL, "ref: VOLUME_INFO scale = %g",
-                            vi->scale);
+        return rtp_diag_set(diag, RTP_EINVAL, "ref: VOLUME_INFO scale = %g", vi->scale);
     double iso = ((double)fr->iso - vi->offset) / vi->scale;
     enum rtp_voxel st = (enum rtp_voxel)vi->served_type;
     double div = rtp_ref_norm_divisor(st);
     if (div == 0)
-        return rtp_diag_set(diag, RTP_EINVAL,
-                            "ref: VOLUME_INFO served_type = %u",
-                            vi->served_type);
+        return rtp_diag_set(diag, RTP_EINVAL, "ref: VOLUME_INFO served_type = %u", vi->served_type);
     iso /= div;
     out->iso = iso;
     out->nth = fr->nth;
@@ -596,8 +575,7 @@ int rtp_ref_desc_from_frame_req(struct rtp_ref_desc *out,
             if (fr->assign[i].rank == rank)
                 break;
         if (i == fr->nassign || i == RTP_ASSIGN_MAX)
-            return rtp_diag_set(diag, RTP_EINVAL,
-                                "ref: rank %u has no brick in the FRAME_REQ",
+            return rtp_diag_set(diag, RTP_EINVAL, "ref: rank %u has no brick in the FRAME_REQ",
                                 rank);
         out->brick = true;
         for (int a = 0; a < 3; a++) {
@@ -611,17 +589,22 @@ int rtp_ref_desc_from_frame_req(struct rtp_ref_desc *out,
 double rtp_ref_norm_divisor(enum rtp_voxel type)
 {
     switch (type) {
-    case RTP_VOXEL_U8: return 255.0;
-    case RTP_VOXEL_U16: return 65535.0;
-    case RTP_VOXEL_I8: return 127.0;
-    case RTP_VOXEL_I16: return 32767.0;
-    case RTP_VOXEL_F32: return 1.0;
-    default: return 0.0;
+    case RTP_VOXEL_U8:
+        return 255.0;
+    case RTP_VOXEL_U16:
+        return 65535.0;
+    case RTP_VOXEL_I8:
+        return 127.0;
+    case RTP_VOXEL_I16:
+        return 32767.0;
+    case RTP_VOXEL_F32:
+        return 1.0;
+    default:
+        return 0.0;
     }
 }
 
-int rtp_ref_normalize(const void *vox, enum rtp_voxel type, size_t n,
-                      float *out)
+int rtp_ref_normalize(const void *vox, enum rtp_voxel type, size_t n, float *out)
 {
     double div = rtp_ref_norm_divisor(type);
     if (div == 0)
@@ -629,8 +612,12 @@ int rtp_ref_normalize(const void *vox, enum rtp_voxel type, size_t n,
     for (size_t i = 0; i < n; i++) {
         double v;
         switch (type) {
-        case RTP_VOXEL_U8: v = ((const uint8_t *)vox)[i]; break;
-        case RTP_VOXEL_I8: v = ((const int8_t *)vox)[i]; break;
+        case RTP_VOXEL_U8:
+            v = ((const uint8_t *)vox)[i];
+            break;
+        case RTP_VOXEL_I8:
+            v = ((const int8_t *)vox)[i];
+            break;
         case RTP_VOXEL_U16: {
             uint16_t x;
             memcpy(&x, (const uint8_t *)vox + 2 * i, 2);

@@ -43,19 +43,17 @@ struct rtp_ref_sample {
 
 /* The field at world position p: B-spline (RTP_FILTER_CUBIC or UNKNOWN) or
  * trilinear. */
-double rtp_ref_value(struct rtp_ref_volume *vol, enum rtp_filter filter,
-                     const double p[3]);
+double rtp_ref_value(struct rtp_ref_volume *vol, enum rtp_filter filter, const double p[3]);
 
 /* Value, gradient and Hessian (what = RTP_REF_* bits) of the B-spline field
  * at world position p, from the B-spline kernel and its first and second
  * derivatives; derivatives in world units (chain rule through spacing). */
-void rtp_ref_eval(struct rtp_ref_volume *vol, const double p[3],
-                  unsigned what, struct rtp_ref_sample *out);
+void rtp_ref_eval(struct rtp_ref_volume *vol, const double p[3], unsigned what,
+                  struct rtp_ref_sample *out);
 
 /* CONVENTIONS.md curvature: n = -g/|g|, G = -PHP/|g|, k1 >= k2. n may be
  * NULL. H is row-major (sample.hess). With |g| = 0: n = 0, k1 = k2 = 0. */
-void rtp_ref_curvature(const double g[3], const double H[9], double n[3],
-                       double *k1, double *k2);
+void rtp_ref_curvature(const double g[3], const double H[9], double n[3], double *k1, double *k2);
 
 struct rtp_ref_camera {
     double eye[3], center[3], up[3];
@@ -66,11 +64,11 @@ struct rtp_ref_camera {
 struct rtp_ref_desc {
     struct rtp_ref_camera cam;
     uint32_t width, height;
-    double iso;              /* normalized served units, as the shaders */
-    uint32_t nth;            /* 1..RTP_HITS_MAX; 0: 1 */
-    double step;             /* voxels; 0: 0.5 */
-    enum rtp_shade shade;    /* UNKNOWN: phong */
-    enum rtp_filter filter;  /* UNKNOWN: cubic */
+    double iso;             /* normalized served units, as the shaders */
+    uint32_t nth;           /* 1..RTP_HITS_MAX; 0: 1 */
+    double step;            /* voxels; 0: 0.5 */
+    enum rtp_shade shade;   /* UNKNOWN: phong */
+    enum rtp_filter filter; /* UNKNOWN: cubic */
     uint32_t region_origin[3];
     uint32_t region_size[3]; /* all 0: the whole volume */
     /* Object space: render only the hits this brick owns (box in voxels of
@@ -81,13 +79,13 @@ struct rtp_ref_desc {
 };
 
 struct rtp_ref_hit {
-    double t;       /* depth: distance eye -> hit along the ray, world */
-    double p[3];    /* hit position, world */
-    double n[3];    /* outward normal -g/|g| (not flipped) */
-    double k1, k2;  /* 1/world units */
-    double rgb[3];  /* shaded colour in [0, 1] */
-    bool cap;       /* hit at the region entry by the cap rule */
-    uint32_t k;     /* index of the sample that owns the crossing */
+    double t;      /* depth: distance eye -> hit along the ray, world */
+    double p[3];   /* hit position, world */
+    double n[3];   /* outward normal -g/|g| (not flipped) */
+    double k1, k2; /* 1/world units */
+    double rgb[3]; /* shaded colour in [0, 1] */
+    bool cap;      /* hit at the region entry by the cap rule */
+    uint32_t k;    /* index of the sample that owns the crossing */
 };
 
 /* Whole image: hit[0..nhits) are the first nth crossings (the shown one is
@@ -98,8 +96,7 @@ struct rtp_ref_pixel {
 };
 
 /* Ray direction (unit) of pixel (px, py), CONVENTIONS.md. */
-void rtp_ref_ray(const struct rtp_ref_desc *d, double px, double py,
-                 double dir[3]);
+void rtp_ref_ray(const struct rtp_ref_desc *d, double px, double py, double dir[3]);
 
 /* Renders width*height pixels into out (row 0 at the top). Returns 0, or
  * RTP_EINVAL (diag says which field) for a bad desc, or RTP_ERANGE when a
@@ -109,23 +106,21 @@ int rtp_ref_render(const struct rtp_ref_desc *d, struct rtp_ref_volume *vol,
 
 /* Object-space merge: every pixel's hits of all nbricks images, sorted by
  * depth, the first nth kept. out may not alias the inputs. */
-void rtp_ref_merge(const struct rtp_ref_pixel *const *bricks, size_t nbricks,
-                   size_t npixels, uint32_t nth, struct rtp_ref_pixel *out);
+void rtp_ref_merge(const struct rtp_ref_pixel *const *bricks, size_t nbricks, size_t npixels,
+                   uint32_t nth, struct rtp_ref_pixel *out);
 
 /* Framelet layout of a rendering: nlayers layers of w*h, layer-major.
  * Whole image (nlayers 1): the nth hit; brick: hit l in layer l. bgr gets
  * round(255 c) in BGR order, depth t (+inf: none, colour 0), curv (k1, k2)
  * pairs when not NULL (0 for no hit). */
-void rtp_ref_layers(const struct rtp_ref_desc *d,
-                    const struct rtp_ref_pixel *px, uint32_t nlayers,
+void rtp_ref_layers(const struct rtp_ref_desc *d, const struct rtp_ref_pixel *px, uint32_t nlayers,
                     uint8_t *bgr, float *depth, float *curv);
 
 /* Served voxels (x fastest, little-endian in memory) to the floats the
  * shaders see: u8/u16 v / (2^bits - 1) (UNORM textures), i8/i16
  * v / (2^(bits-1) - 1) (SNORM, clamped at -1), f32 as is. Returns 0 or
  * RTP_EINVAL for an unknown type. */
-int rtp_ref_normalize(const void *vox, enum rtp_voxel type, size_t n,
-                      float *out);
+int rtp_ref_normalize(const void *vox, enum rtp_voxel type, size_t n, float *out);
 
 /* The divisor rtp_ref_normalize uses for type: 255, 65535, 127, 32767, or
  * 1 for f32 (0 for an unknown type). */
@@ -137,9 +132,8 @@ double rtp_ref_norm_divisor(enum rtp_voxel type);
  * used, the loader serves full-width types), nth,
  * step, shade, filter, region; for decomp object the brick of `rank` from
  * the assignment table. Returns 0 or RTP_EINVAL (rank not assigned). */
-int rtp_ref_desc_from_frame_req(struct rtp_ref_desc *out,
-                                const struct rtp_frame_req *fr,
-                                const struct rtp_volume_info *vi,
-                                uint32_t rank, struct rtp_diag *diag);
+int rtp_ref_desc_from_frame_req(struct rtp_ref_desc *out, const struct rtp_frame_req *fr,
+                                const struct rtp_volume_info *vi, uint32_t rank,
+                                struct rtp_diag *diag);
 
 #endif

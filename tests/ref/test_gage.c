@@ -38,13 +38,11 @@ static int gage_open(struct gage *g, float *v, const struct rtp_phantom_truth *t
     double kp[NRRD_KERNEL_PARMS_NUM] = {1.0, 1.0, 0.0};
     memset(g, 0, sizeof *g);
     g->nin = nrrdNew();
-    if (nrrdWrap_va(g->nin, v, nrrdTypeFloat, 3, (size_t)t->sizes[0],
-                    (size_t)t->sizes[1], (size_t)t->sizes[2]))
+    if (nrrdWrap_va(g->nin, v, nrrdTypeFloat, 3, (size_t)t->sizes[0], (size_t)t->sizes[1],
+                    (size_t)t->sizes[2]))
         return -1;
-    nrrdAxisInfoSet_va(g->nin, nrrdAxisInfoSpacing, t->spacing[0],
-                       t->spacing[1], t->spacing[2]);
-    nrrdAxisInfoSet_va(g->nin, nrrdAxisInfoCenter, nrrdCenterCell,
-                       nrrdCenterCell, nrrdCenterCell);
+    nrrdAxisInfoSet_va(g->nin, nrrdAxisInfoSpacing, t->spacing[0], t->spacing[1], t->spacing[2]);
+    nrrdAxisInfoSet_va(g->nin, nrrdAxisInfoCenter, nrrdCenterCell, nrrdCenterCell, nrrdCenterCell);
     g->ctx = gageContextNew();
     gageParmSet(g->ctx, gageParmRenormalize, AIR_FALSE);
     gageParmSet(g->ctx, gageParmCheckIntegrals, AIR_TRUE);
@@ -59,8 +57,8 @@ static int gage_open(struct gage *g, float *v, const struct rtp_phantom_truth *t
         gageQueryItemOn(g->ctx, g->pvl, gageSclValue) ||
         gageQueryItemOn(g->ctx, g->pvl, gageSclGradVec) ||
         gageQueryItemOn(g->ctx, g->pvl, gageSclHessian) ||
-        gageQueryItemOn(g->ctx, g->pvl, gageSclK1) ||
-        gageQueryItemOn(g->ctx, g->pvl, gageSclK2) || gageUpdate(g->ctx)) {
+        gageQueryItemOn(g->ctx, g->pvl, gageSclK1) || gageQueryItemOn(g->ctx, g->pvl, gageSclK2) ||
+        gageUpdate(g->ctx)) {
         char *err = biffGetDone(GAGE);
         printf("# gage: %s\n", err);
         free(err);
@@ -83,8 +81,8 @@ static void gage_close(struct gage *g)
 }
 
 /* Surface point of f = iso between in (f >= iso) and out. */
-static void surface_point(struct rtp_ref_volume *vol, double iso,
-                          const double in[3], const double out[3], double p[3])
+static void surface_point(struct rtp_ref_volume *vol, double iso, const double in[3],
+                          const double out[3], double p[3])
 {
     double lo = 0, hi = 1;
     for (int it = 0; it < 60; it++) {
@@ -98,8 +96,7 @@ static void surface_point(struct rtp_ref_volume *vol, double iso,
     }
 }
 
-static void compare(const char *name, const struct rtp_phantom_desc *pd,
-                    int npts)
+static void compare(const char *name, const struct rtp_phantom_desc *pd, int npts)
 {
     struct rtp_phantom_truth t;
     struct rtp_diag diag = {{0}};
@@ -159,8 +156,8 @@ static void compare(const char *name, const struct rtp_phantom_desc *pd,
         rtp_ref_eval(&vol, p, RTP_REF_VALUE | RTP_REF_GRAD | RTP_REF_HESS, &s);
         double k1, k2;
         rtp_ref_curvature(s.grad, s.hess, NULL, &k1, &k2);
-        if (gageProbe(g.ctx, p[0] / t.spacing[0] - 0.5,
-                      p[1] / t.spacing[1] - 0.5, p[2] / t.spacing[2] - 0.5))
+        if (gageProbe(g.ctx, p[0] / t.spacing[0] - 0.5, p[1] / t.spacing[1] - 0.5,
+                      p[2] / t.spacing[2] - 0.5))
             continue;
         probed++;
         ev = fmax(ev, fabs(*g.val - s.value));
@@ -175,36 +172,38 @@ static void compare(const char *name, const struct rtp_phantom_desc *pd,
         ek = fmax(ek, fmax(fabs(*g.k1 - k1), fabs(*g.k2 - k2)));
         km = fmax(km, fmax(fabs(k1), fabs(k2)));
     }
-    tap_ok(probed == npts, "%s: %d/%d surface points probed", name, probed,
-           npts);
+    tap_ok(probed == npts, "%s: %d/%d surface points probed", name, probed, npts);
     tap_ok(ev < 1e-6, "%s: value = gage's (max err %.2g)", name, ev);
-    tap_ok(eg < 1e-6 * fmax(gm, 1e-3), "%s: gradient (world) = gage's "
-           "(max err %.2g of %.2g)", name, eg, gm);
-    tap_ok(eh < 1e-6 * fmax(hm, 1e-3), "%s: Hessian (world) = gage's "
-           "(max err %.2g of %.2g)", name, eh, hm);
-    tap_ok(ek < 1e-5 * fmax(km, 1e-3), "%s: k1, k2 = gage's K1, K2 "
-           "(max err %.2g of %.2g)", name, ek, km);
+    tap_ok(eg < 1e-6 * fmax(gm, 1e-3),
+           "%s: gradient (world) = gage's "
+           "(max err %.2g of %.2g)",
+           name, eg, gm);
+    tap_ok(eh < 1e-6 * fmax(hm, 1e-3),
+           "%s: Hessian (world) = gage's "
+           "(max err %.2g of %.2g)",
+           name, eh, hm);
+    tap_ok(ek < 1e-5 * fmax(km, 1e-3),
+           "%s: k1, k2 = gage's K1, K2 "
+           "(max err %.2g of %.2g)",
+           name, ek, km);
     gage_close(&g);
     free(v);
 }
 
 int main(void)
 {
-    struct rtp_phantom_desc sph = {.kind = RTP_PHANTOM_SPHERE,
-                                   .sizes = {40, 40, 40}, .radius = 11};
+    struct rtp_phantom_desc sph = {.kind = RTP_PHANTOM_SPHERE, .sizes = {40, 40, 40}, .radius = 11};
     compare("sphere 40^3", &sph, 40);
     struct rtp_phantom_desc sph2 = {.kind = RTP_PHANTOM_SPHERE,
                                     .sizes = {40, 36, 30},
                                     .spacing = {1.0, 1.2, 1.5},
                                     .radius = 13};
     compare("sphere 40x36x30 spacing 1,1.2,1.5", &sph2, 40);
-    struct rtp_phantom_desc tor = {.kind = RTP_PHANTOM_TORUS,
-                                   .sizes = {56, 56, 32}, .radius = 16,
-                                   .tube = 6};
+    struct rtp_phantom_desc tor = {
+        .kind = RTP_PHANTOM_TORUS, .sizes = {56, 56, 32}, .radius = 16, .tube = 6};
     compare("torus 56x56x32", &tor, 40);
-    struct rtp_phantom_desc ml = {.kind = RTP_PHANTOM_ML,
-                                  .sizes = {41, 41, 41},
-                                  .spacing = {1.0, 1.0, 0.8}};
+    struct rtp_phantom_desc ml = {
+        .kind = RTP_PHANTOM_ML, .sizes = {41, 41, 41}, .spacing = {1.0, 1.0, 0.8}};
     compare("Marschner-Lobb 41^3", &ml, 40);
     return tap_done();
 }

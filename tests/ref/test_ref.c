@@ -20,8 +20,7 @@ static double rnd(void)
     return (rng_state >> 11) * (1.0 / 9007199254740992.0);
 }
 
-static struct rtp_ref_volume volume_of(const float *v,
-                                       const struct rtp_phantom_truth *t)
+static struct rtp_ref_volume volume_of(const float *v, const struct rtp_phantom_truth *t)
 {
     struct rtp_ref_volume vol;
     memset(&vol, 0, sizeof vol);
@@ -34,12 +33,10 @@ static struct rtp_ref_volume volume_of(const float *v,
 }
 
 /* Random world point at least `margin` voxels inside the volume. */
-static void rnd_point(const struct rtp_ref_volume *vol, double margin,
-                      double p[3])
+static void rnd_point(const struct rtp_ref_volume *vol, double margin, double p[3])
 {
     for (int a = 0; a < 3; a++)
-        p[a] = (margin + rnd() * (vol->sizes[a] - 2 * margin)) *
-               vol->spacing[a];
+        p[a] = (margin + rnd() * (vol->sizes[a] - 2 * margin)) * vol->spacing[a];
 }
 
 /* ---- reproduction of constant, linear and quadratic fields ------------ */
@@ -72,16 +69,14 @@ static void test_reproduction(void)
         rnd_point(&vol, 2.5, p);
         rnd_point(&vol, 0.0, pf); /* anywhere, faces included */
         vol.data = c;
-        rtp_ref_eval(&vol, pf, RTP_REF_VALUE | RTP_REF_GRAD | RTP_REF_HESS,
-                     &smp);
+        rtp_ref_eval(&vol, pf, RTP_REF_VALUE | RTP_REF_GRAD | RTP_REF_HESS, &smp);
         ec = fmax(ec, fabs(smp.value - 0.625));
         for (int q = 0; q < 9; q++)
             ecg = fmax(ecg, fabs(smp.hess[q]));
         for (int q = 0; q < 3; q++)
             ecg = fmax(ecg, fabs(smp.grad[q]));
         vol.data = lin;
-        rtp_ref_eval(&vol, p, RTP_REF_VALUE | RTP_REF_GRAD | RTP_REF_HESS,
-                     &smp);
+        rtp_ref_eval(&vol, p, RTP_REF_VALUE | RTP_REF_GRAD | RTP_REF_HESS, &smp);
         double want = a0;
         for (int q = 0; q < 3; q++)
             want += b[q] * p[q] / s[q];
@@ -90,34 +85,36 @@ static void test_reproduction(void)
             el = fmax(el, fabs(smp.grad[q] - b[q] / s[q]));
         for (int q = 0; q < 9; q++)
             el = fmax(el, fabs(smp.hess[q]));
-        elt = fmax(elt, fabs(rtp_ref_value(&vol, RTP_FILTER_TRILINEAR, p) -
-                             want));
+        elt = fmax(elt, fabs(rtp_ref_value(&vol, RTP_FILTER_TRILINEAR, p) - want));
         vol.data = quad;
-        rtp_ref_eval(&vol, p, RTP_REF_VALUE | RTP_REF_GRAD | RTP_REF_HESS,
-                     &smp);
+        rtp_ref_eval(&vol, p, RTP_REF_VALUE | RTP_REF_GRAD | RTP_REF_HESS, &smp);
         double x = p[0] / s[0];
         /* sum_i B(x - i) i^2 = x^2 + 1/3 (the B-spline's variance) */
         eq = fmax(eq, fabs(smp.value - (x * x + 1.0 / 3.0)));
         eq = fmax(eq, fabs(smp.grad[0] - 2.0 * x / s[0]));
         eq = fmax(eq, fabs(smp.hess[0] - 2.0 / (s[0] * s[0])));
-        eq = fmax(eq, fabs(smp.grad[1]) + fabs(smp.grad[2]) +
-                          fabs(smp.hess[4]) + fabs(smp.hess[1]));
+        eq =
+            fmax(eq, fabs(smp.grad[1]) + fabs(smp.grad[2]) + fabs(smp.hess[4]) + fabs(smp.hess[1]));
     }
     tap_ok(ec < 1e-12 && ecg < 1e-12,
            "constant field: value exact, derivatives 0 up to the faces "
-           "(err %.2g, %.2g)", ec, ecg);
-    tap_ok(el < 1e-5, "linear field: B-spline value, gradient exact, "
-           "Hessian 0 (max err %.2g)", el);
+           "(err %.2g, %.2g)",
+           ec, ecg);
+    tap_ok(el < 1e-5,
+           "linear field: B-spline value, gradient exact, "
+           "Hessian 0 (max err %.2g)",
+           el);
     tap_ok(elt < 1e-5, "linear field: trilinear exact (max err %.2g)", elt);
-    tap_ok(eq < 1e-5, "quadratic x^2: value x^2+1/3, gradient 2x, "
-           "Hessian 2 in world units (max err %.2g)", eq);
+    tap_ok(eq < 1e-5,
+           "quadratic x^2: value x^2+1/3, gradient 2x, "
+           "Hessian 2 in world units (max err %.2g)",
+           eq);
     /* at voxel centres trilinear returns the voxel */
     vol.data = quad;
     double ev = 0;
     for (uint32_t i = 0; i < n[0]; i++) {
         double p[3] = {(i + 0.5) * s[0], 3.5 * s[1], 7.5 * s[2]};
-        ev = fmax(ev, fabs(rtp_ref_value(&vol, RTP_FILTER_TRILINEAR, p) -
-                           (i + 0.5) * (i + 0.5)));
+        ev = fmax(ev, fabs(rtp_ref_value(&vol, RTP_FILTER_TRILINEAR, p) - (i + 0.5) * (i + 0.5)));
     }
     tap_ok(ev == 0, "trilinear at voxel centres gives the voxel values");
     free(c);
@@ -129,9 +126,8 @@ static void test_reproduction(void)
 
 static void test_finite_differences(void)
 {
-    struct rtp_phantom_desc pd = {.kind = RTP_PHANTOM_ML,
-                                  .sizes = {24, 24, 24},
-                                  .spacing = {1.0, 1.25, 0.8}};
+    struct rtp_phantom_desc pd = {
+        .kind = RTP_PHANTOM_ML, .sizes = {24, 24, 24}, .spacing = {1.0, 1.25, 0.8}};
     struct rtp_phantom_truth t;
     struct rtp_diag diag = {{0}};
     float *v = rtp_phantom_make(&pd, &t, &diag);
@@ -141,8 +137,7 @@ static void test_finite_differences(void)
         double p[3];
         struct rtp_ref_sample smp, a, b;
         rnd_point(&vol, 3, p);
-        rtp_ref_eval(&vol, p, RTP_REF_VALUE | RTP_REF_GRAD | RTP_REF_HESS,
-                     &smp);
+        rtp_ref_eval(&vol, p, RTP_REF_VALUE | RTP_REF_GRAD | RTP_REF_HESS, &smp);
         for (int q = 0; q < 3; q++) {
             double h = 1e-4, pp[3], pm[3];
             memcpy(pp, p, sizeof pp);
@@ -154,25 +149,27 @@ static void test_finite_differences(void)
             eg = fmax(eg, fabs((a.value - b.value) / (2 * h) - smp.grad[q]));
             gmax = fmax(gmax, fabs(smp.grad[q]));
             for (int r = 0; r < 3; r++) {
-                eh = fmax(eh, fabs((a.grad[r] - b.grad[r]) / (2 * h) -
-                                   smp.hess[r * 3 + q]));
+                eh = fmax(eh, fabs((a.grad[r] - b.grad[r]) / (2 * h) - smp.hess[r * 3 + q]));
                 hmax = fmax(hmax, fabs(smp.hess[r * 3 + q]));
             }
         }
     }
-    tap_ok(eg < 1e-6 * gmax, "gradient = central differences of the value "
-           "(ML, anisotropic spacing; err %.2g of %.2g)", eg, gmax);
-    tap_ok(eh < 1e-5 * hmax, "Hessian = central differences of the gradient "
-           "(err %.2g of %.2g)", eh, hmax);
+    tap_ok(eg < 1e-6 * gmax,
+           "gradient = central differences of the value "
+           "(ML, anisotropic spacing; err %.2g of %.2g)",
+           eg, gmax);
+    tap_ok(eh < 1e-5 * hmax,
+           "Hessian = central differences of the gradient "
+           "(err %.2g of %.2g)",
+           eh, hmax);
     free(v);
 }
 
 /* ---- curvature --------------------------------------------------------- */
 
 /* Surface point f = iso on the segment a (inside, f >= iso) to b (outside). */
-static void surface_point(struct rtp_ref_volume *vol, double iso,
-                          const double in[3], const double out[3],
-                          double p[3])
+static void surface_point(struct rtp_ref_volume *vol, double iso, const double in[3],
+                          const double out[3], double p[3])
 {
     double lo = 0, hi = 1; /* f(in) >= iso, f(out) < iso */
     for (int it = 0; it < 60; it++) {
@@ -186,8 +183,7 @@ static void surface_point(struct rtp_ref_volume *vol, double iso,
     }
 }
 
-static void curv_at(struct rtp_ref_volume *vol, const double p[3], double *k1,
-                    double *k2)
+static void curv_at(struct rtp_ref_volume *vol, const double p[3], double *k1, double *k2)
 {
     struct rtp_ref_sample smp;
     rtp_ref_eval(vol, p, RTP_REF_GRAD | RTP_REF_HESS, &smp);
@@ -210,8 +206,7 @@ static void test_curvature_sphere(void)
         bool signs = true;
         for (int it = 0; it < 40; it++) {
             double dir[3] = {rnd() - 0.5, rnd() - 0.5, rnd() - 0.5}, p[3];
-            double l = sqrt(dir[0] * dir[0] + dir[1] * dir[1] +
-                            dir[2] * dir[2]);
+            double l = sqrt(dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]);
             double out[3];
             for (int a = 0; a < 3; a++)
                 out[a] = t.center[a] + dir[a] / l * (t.radius + 6);
@@ -221,24 +216,25 @@ static void test_curvature_sphere(void)
                 r += (p[a] - t.center[a]) * (p[a] - t.center[a]);
             rerr = fmax(rerr, fabs(sqrt(r) - t.radius));
             curv_at(&vol, p, &k1, &k2);
-            worst = fmax(worst, fmax(fabs(k1 * t.radius - 1),
-                                     fabs(k2 * t.radius - 1)));
+            worst = fmax(worst, fmax(fabs(k1 * t.radius - 1), fabs(k2 * t.radius - 1)));
             signs = signs && k1 > 0 && k2 > 0;
         }
         tap_ok(worst < 0.05 && signs,
                "sphere R=%g (spacing 1,1,1.25): k1 = k2 = +1/R within 5%% "
-               "(worst %.2f%%)", t.radius, 100 * worst);
-        tap_ok(rerr < 0.1, "sphere R=%g: iso surface within 0.1 of R "
-               "(%.3f)", t.radius, rerr);
+               "(worst %.2f%%)",
+               t.radius, 100 * worst);
+        tap_ok(rerr < 0.1,
+               "sphere R=%g: iso surface within 0.1 of R "
+               "(%.3f)",
+               t.radius, rerr);
         free(v);
     }
 }
 
 static void test_curvature_torus(void)
 {
-    struct rtp_phantom_desc pd = {.kind = RTP_PHANTOM_TORUS,
-                                  .sizes = {64, 64, 32},
-                                  .radius = 18.0, .tube = 7.0};
+    struct rtp_phantom_desc pd = {
+        .kind = RTP_PHANTOM_TORUS, .sizes = {64, 64, 32}, .radius = 18.0, .tube = 7.0};
     struct rtp_phantom_truth t;
     struct rtp_diag diag = {{0}};
     float *v = rtp_phantom_make(&pd, &t, &diag);
@@ -268,22 +264,21 @@ static void test_curvature_torus(void)
                 worst2 = fmax(worst2, fabs(k2) * r);
             else
                 worst2 = fmax(worst2, fabs(k2 / k2want - 1));
-            signs = signs && k1 > 0 &&
-                    (w == 2 || (k2 > 0) == (k2want > 0));
+            signs = signs && k1 > 0 && (w == 2 || (k2 > 0) == (k2want > 0));
         }
         const char *names[3] = {"outer equator", "inner equator", "top"};
         tap_ok(worst1 < 0.05 && worst2 < 0.05 && signs,
                "torus R=%g r=%g %s: k1 = 1/r, k2 = %+.4f within 5%% "
-               "(worst %.2f%%, %.2f%%%s)", R, r, names[w], k2want,
-               100 * worst1, 100 * worst2, w == 2 ? " of 1/r" : "");
+               "(worst %.2f%%, %.2f%%%s)",
+               R, r, names[w], k2want, 100 * worst1, 100 * worst2, w == 2 ? " of 1/r" : "");
     }
     free(v);
 }
 
 /* ---- rendering --------------------------------------------------------- */
 
-static double ray_sphere(const double eye[3], const double d[3],
-                         const double c[3], double rho, bool *hit)
+static double ray_sphere(const double eye[3], const double d[3], const double c[3], double rho,
+                         bool *hit)
 {
     double oc[3], b = 0, cc = 0;
     for (int a = 0; a < 3; a++) {
@@ -296,8 +291,8 @@ static double ray_sphere(const double eye[3], const double d[3],
     return b - sqrt(fmax(disc, 0));
 }
 
-static void camera_at(struct rtp_ref_desc *d, const struct rtp_phantom_truth *t,
-                      double dist, double fov)
+static void camera_at(struct rtp_ref_desc *d, const struct rtp_phantom_truth *t, double dist,
+                      double fov)
 {
     for (int a = 0; a < 3; a++) {
         d->cam.center[a] = t->center[a];
@@ -327,8 +322,7 @@ static void test_ray_convention(void)
     /* f=(0,0,-1), r = f x up = (1,0,0), u = (0,1,0); a = 1:
      * x = (2*0.5/5 - 1)*(5/3) = -4/3, y = 1 - 1/3 = 2/3 */
     double l = sqrt(1 + 16.0 / 9 + 4.0 / 9);
-    tap_ok(fabs(dir[0] + 4.0 / 3 / l) < 1e-15 &&
-               fabs(dir[1] - 2.0 / 3 / l) < 1e-15 &&
+    tap_ok(fabs(dir[0] + 4.0 / 3 / l) < 1e-15 && fabs(dir[1] - 2.0 / 3 / l) < 1e-15 &&
                fabs(dir[2] + 1 / l) < 1e-15,
            "pixel (0,0) is top-left: d = normalize(f - 4/3 r + 2/3 u)");
 }
@@ -391,12 +385,16 @@ static void test_render_sphere(void)
         const char *fn = f ? "trilinear" : "cubic";
         tap_ok(rc == 0 && bad == 0 && nhit > 300,
                "%s sphere: %d pixels hit inside the silhouette, none outside "
-               "(%d wrong)", fn, nhit, bad);
+               "(%d wrong)",
+               fn, nhit, bad);
         tap_ok(edepth < (f ? 0.1 : 0.05),
                "%s sphere: eye + depth * d lies on the sphere (max radial "
-               "err %.4f world)", fn, edepth);
-        tap_ok(endot > 0.999, "%s sphere: normal = outward radial (min dot "
-               "%.5f)", fn, endot);
+               "err %.4f world)",
+               fn, edepth);
+        tap_ok(endot > 0.999,
+               "%s sphere: normal = outward radial (min dot "
+               "%.5f)",
+               fn, endot);
         if (!f) {
             /* centre pixel: ns.L = 1: phong = 0.9*base + 0.25 */
             const struct rtp_ref_pixel *c = &px[16 * d.width + 16];
@@ -409,7 +407,8 @@ static void test_render_sphere(void)
             tap_ok(c->nhits == 1 && bgr[2] == 255 && abs(bgr[1] - 247) <= 1 &&
                        abs(bgr[0] - 224) <= 1,
                    "phong at the sphere's centre pixel: BGR %u,%u,%u ~ "
-                   "224,247,255", bgr[0], bgr[1], bgr[2]);
+                   "224,247,255",
+                   bgr[0], bgr[1], bgr[2]);
         }
         free(px);
     }
@@ -473,12 +472,11 @@ static void test_shading(void)
         rtp_ref_layers(&d1, &px[16 * 33 + 16], 1, bgr, &depth, curv);
         int worst = 0;
         for (int a = 0; a < 3; a++)
-            worst = fmax(worst, abs((int)bgr[2 - a] -
-                                    (int)floor(255 * want[i].rgb[a] + 0.5)));
+            worst = fmax(worst, abs((int)bgr[2 - a] - (int)floor(255 * want[i].rgb[a] + 0.5)));
         tap_ok(rc == 0 && worst <= 2 && fabs(curv[0] * t.radius - 1) < 0.02,
                "shade %s at the centre pixel: BGR %u,%u,%u (off by %d from "
-               "the formula with k = 1/R)", rtp_shade_name(want[i].s), bgr[0],
-               bgr[1], bgr[2], worst);
+               "the formula with k = 1/R)",
+               rtp_shade_name(want[i].s), bgr[0], bgr[1], bgr[2], worst);
     }
     free(px);
     free(v);
@@ -487,8 +485,7 @@ static void test_shading(void)
 /* Region starting inside the sphere: the box caps the surface. */
 static void test_cap_rule(void)
 {
-    struct rtp_phantom_desc pd = {.kind = RTP_PHANTOM_SPHERE,
-                                  .sizes = {32, 32, 32}, .radius = 12};
+    struct rtp_phantom_desc pd = {.kind = RTP_PHANTOM_SPHERE, .sizes = {32, 32, 32}, .radius = 12};
     struct rtp_phantom_truth t;
     struct rtp_diag diag = {{0}};
     float *v = rtp_phantom_make(&pd, &t, &diag);
@@ -518,16 +515,17 @@ static void test_cap_rule(void)
         if (px[i].nhits == 1 && px[i].hit[0].cap && px[i].hit[0].t == tin)
             ok++;
     }
-    tap_ok(rc == 0 && ok == 81, "cap rule: rays entering inside the sphere "
-           "hit at t0 unrefined (%d/81)", ok);
+    tap_ok(rc == 0 && ok == 81,
+           "cap rule: rays entering inside the sphere "
+           "hit at t0 unrefined (%d/81)",
+           ok);
     free(v);
 }
 
 static void test_shells_nth(void)
 {
-    struct rtp_phantom_desc pd = {.kind = RTP_PHANTOM_SHELLS,
-                                  .sizes = {48, 48, 48}, .nshells = 2,
-                                  .radius = 21, .period = 8};
+    struct rtp_phantom_desc pd = {
+        .kind = RTP_PHANTOM_SHELLS, .sizes = {48, 48, 48}, .nshells = 2, .radius = 21, .period = 8};
     struct rtp_phantom_truth t;
     struct rtp_diag diag = {{0}};
     float *v = rtp_phantom_make(&pd, &t, &diag);
@@ -560,8 +558,7 @@ static void test_shells_nth(void)
             int nt = 0;
             bool graze = false;
             for (uint32_t k = 0; k < t.nshells; k++) {
-                graze = graze || fabs(t.up[k] - h) < 1.5 ||
-                        fabs(t.down[k] - h) < 1.5;
+                graze = graze || fabs(t.up[k] - h) < 1.5 || fabs(t.down[k] - h) < 1.5;
                 if (t.up[k] > h)
                     ts[nt++] = b - sqrt(t.up[k] * t.up[k] - h * h);
             }
@@ -583,7 +580,8 @@ static void test_shells_nth(void)
         }
         tap_ok(rc == 0 && checked > 100 && good == checked,
                "shells: hit %u at the analytic radius for %d/%d pixels "
-               "(max err %.3f)", nth, good, checked, err);
+               "(max err %.3f)",
+               nth, good, checked, err);
     }
     free(px);
     free(v);
@@ -592,15 +590,15 @@ static void test_shells_nth(void)
 /* ---- bricks ------------------------------------------------------------ */
 
 /* Copies the block [o, o+n) of the whole volume. */
-static float *cut_block(const struct rtp_ref_volume *whole,
-                        const uint32_t o[3], const uint32_t n[3])
+static float *cut_block(const struct rtp_ref_volume *whole, const uint32_t o[3],
+                        const uint32_t n[3])
 {
     float *b = malloc((size_t)n[0] * n[1] * n[2] * sizeof *b);
     for (uint32_t z = 0; z < n[2]; z++)
         for (uint32_t y = 0; y < n[1]; y++)
             memcpy(b + ((size_t)z * n[1] + y) * n[0],
-                   whole->data + (((size_t)(z + o[2]) * whole->sizes[1]) +
-                                  y + o[1]) * whole->sizes[0] + o[0],
+                   whole->data +
+                       (((size_t)(z + o[2]) * whole->sizes[1]) + y + o[1]) * whole->sizes[0] + o[0],
                    n[0] * sizeof *b);
     return b;
 }
@@ -608,10 +606,8 @@ static float *cut_block(const struct rtp_ref_volume *whole,
 /* Renders the region as 2x2x2 bricks (split at cut[]) with `ghost` voxels
  * and merges; returns the number of pixels that differ from the whole
  * image, or -1 when a brick needed voxels outside its ghost. */
-static int bricks_vs_whole(struct rtp_ref_volume *whole,
-                           const struct rtp_ref_desc *d0,
-                           const uint32_t cut[3], uint32_t ghost,
-                           int *nhits_total)
+static int bricks_vs_whole(struct rtp_ref_volume *whole, const struct rtp_ref_desc *d0,
+                           const uint32_t cut[3], uint32_t ghost, int *nhits_total)
 {
     size_t np = (size_t)d0->width * d0->height;
     struct rtp_ref_pixel *all = calloc(np, sizeof *all);
@@ -631,8 +627,7 @@ static int bricks_vs_whole(struct rtp_ref_volume *whole,
             long lo = (long)d.brick_origin[a] - ghost;
             long up = (long)d.brick_origin[a] + d.brick_size[a] + ghost;
             go[a] = lo < 0 ? 0 : (uint32_t)lo;
-            gn[a] = (uint32_t)((up > (long)whole->sizes[a]
-                                    ? (long)whole->sizes[a] : up) - go[a]);
+            gn[a] = (uint32_t)((up > (long)whole->sizes[a] ? (long)whole->sizes[a] : up) - go[a]);
         }
         float *blk = cut_block(whole, go, gn);
         struct rtp_ref_volume vb = *whole;
@@ -644,17 +639,15 @@ static int bricks_vs_whole(struct rtp_ref_volume *whole,
             outside = true;
         free(blk);
     }
-    rtp_ref_merge((const struct rtp_ref_pixel *const *)br, 8, np, d0->nth,
-                  merged);
+    rtp_ref_merge((const struct rtp_ref_pixel *const *)br, 8, np, d0->nth, merged);
     *nhits_total = 0;
     for (size_t i = 0; i < np; i++) {
         *nhits_total += (int)all[i].nhits;
         bool same = all[i].nhits == merged[i].nhits;
         for (uint32_t h = 0; same && h < all[i].nhits; h++) {
             const struct rtp_ref_hit *x = &all[i].hit[h], *y = &merged[i].hit[h];
-            same = x->t == y->t && x->k1 == y->k1 && x->k2 == y->k2 &&
-                   x->rgb[0] == y->rgb[0] && x->rgb[1] == y->rgb[1] &&
-                   x->rgb[2] == y->rgb[2];
+            same = x->t == y->t && x->k1 == y->k1 && x->k2 == y->k2 && x->rgb[0] == y->rgb[0] &&
+                   x->rgb[1] == y->rgb[1] && x->rgb[2] == y->rgb[2];
         }
         diff += !same;
     }
@@ -669,9 +662,8 @@ static int bricks_vs_whole(struct rtp_ref_volume *whole,
 
 static void test_bricks(void)
 {
-    struct rtp_phantom_desc pd = {.kind = RTP_PHANTOM_SHELLS,
-                                  .sizes = {40, 36, 44}, .nshells = 2,
-                                  .radius = 17, .period = 7};
+    struct rtp_phantom_desc pd = {
+        .kind = RTP_PHANTOM_SHELLS, .sizes = {40, 36, 44}, .nshells = 2, .radius = 17, .period = 7};
     struct rtp_phantom_truth t;
     struct rtp_diag diag = {{0}};
     float *v = rtp_phantom_make(&pd, &t, &diag);
@@ -705,16 +697,20 @@ static void test_bricks(void)
     d.nth = 3;
     int nht = 0;
     int difft = bricks_vs_whole(&vol, &d, cut, 4, &nht);
-    tap_ok(difft == 0 && nht > 100, "bricks trilinear step 1.3 nth 3: merged "
-           "= whole exactly (%d differing pixels, %d hits)", difft, nht);
+    tap_ok(difft == 0 && nht > 100,
+           "bricks trilinear step 1.3 nth 3: merged "
+           "= whole exactly (%d differing pixels, %d hits)",
+           difft, nht);
     d.filter = RTP_FILTER_CUBIC;
     /* one voxel less of ghost than the rule is not enough */
     d.step = 1.0;
     d.nth = 1;
     int nh = 0;
     int diff = bricks_vs_whole(&vol, &d, cut, 2, &nh);
-    tap_ok(diff == -1, "ghost ceil(step)+1 = 2 at step 1 reads voxels the "
-           "brick lacks (reported: %d)", diff);
+    tap_ok(diff == -1,
+           "ghost ceil(step)+1 = 2 at step 1 reads voxels the "
+           "brick lacks (reported: %d)",
+           diff);
     free(v);
 }
 
@@ -731,8 +727,7 @@ static void test_merge_and_layers(void)
     b[0].hit[1].t = 3;
     const struct rtp_ref_pixel *br[2] = {a, b};
     rtp_ref_merge(br, 2, 1, 3, m);
-    tap_ok(m[0].nhits == 3 && m[0].hit[0].t == 1 && m[0].hit[1].t == 2 &&
-               m[0].hit[2].t == 3,
+    tap_ok(m[0].nhits == 3 && m[0].hit[0].t == 1 && m[0].hit[1].t == 2 && m[0].hit[2].t == 3,
            "merge keeps the nearest nth hits of all bricks in depth order");
     struct rtp_ref_desc d;
     memset(&d, 0, sizeof d);
@@ -745,8 +740,7 @@ static void test_merge_and_layers(void)
     m[0].hit[2].rgb[2] = 0.0;
     m[0].hit[2].k1 = 0.25;
     rtp_ref_layers(&d, m, 1, bgr, &depth, curv);
-    tap_ok(bgr[0] == 0 && bgr[1] == 128 && bgr[2] == 255 && depth == 3 &&
-               curv[0] == 0.25f,
+    tap_ok(bgr[0] == 0 && bgr[1] == 128 && bgr[2] == 255 && depth == 3 && curv[0] == 0.25f,
            "layers: the nth hit, BGR order, round(255 c), depth, k1");
     d.nth = 4;
     rtp_ref_layers(&d, m, 1, bgr, &depth, curv);
@@ -781,9 +775,8 @@ static void test_frame_req(void)
     struct rtp_ref_desc d;
     struct rtp_diag diag = {{0}};
     int rc = rtp_ref_desc_from_frame_req(&d, &fr, &vi, 7, &diag);
-    tap_ok(rc == 0 && fabs(d.iso - 1012.0 / 65535.0) < 1e-12 && d.brick &&
-               d.brick_origin[0] == 8 && d.brick_size[0] == 16 &&
-               d.nth == 2 && d.width == 64 && d.cam.fov_deg == 30,
+    tap_ok(rc == 0 && fabs(d.iso - 1012.0 / 65535.0) < 1e-12 && d.brick && d.brick_origin[0] == 8 &&
+               d.brick_size[0] == 16 && d.nth == 2 && d.width == 64 && d.cam.fov_deg == 30,
            "from FRAME_REQ: iso (1000+1024)/2/65535 normalized, rank 7's "
            "brick, camera and size");
     vi.served_type = RTP_VOXEL_I16;
@@ -793,15 +786,15 @@ static void test_frame_req(void)
     vi.served_type = RTP_VOXEL_F32;
     rtp_ref_desc_from_frame_req(&d, &fr, &vi, 7, &diag);
     tap_ok(fabs(d.iso - 1012.0) < 1e-12, "from FRAME_REQ: f32 served iso "
-           "not normalized");
+                                         "not normalized");
     vi.served_type = RTP_VOXEL_U16;
     const uint16_t u16[3] = {0, 32768, 65535};
     const int16_t i16[3] = {-32768, 0, 32767};
     float nu[3], ni[3];
     rtp_ref_normalize(u16, RTP_VOXEL_U16, 3, nu);
     rtp_ref_normalize(i16, RTP_VOXEL_I16, 3, ni);
-    tap_ok(nu[0] == 0 && nu[1] == (float)(32768.0 / 65535) && nu[2] == 1 &&
-               ni[0] == -1 && ni[1] == 0 && ni[2] == 1,
+    tap_ok(nu[0] == 0 && nu[1] == (float)(32768.0 / 65535) && nu[2] == 1 && ni[0] == -1 &&
+               ni[1] == 0 && ni[2] == 1,
            "normalize: u16 / 65535, i16 / 32767 clamped at -1");
     rc = rtp_ref_desc_from_frame_req(&d, &fr, &vi, 3, &diag);
     tap_ok(rc == RTP_EINVAL && strstr(diag.msg, "rank 3"),

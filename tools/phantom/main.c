@@ -61,8 +61,22 @@ static bool parse_d(const char *s, double *out)
 
 int main(int argc, char **argv)
 {
-    enum { O_KIND = 1, O_SIZES, O_TYPE, O_SPACING, O_OUT, O_GZIP, O_RANGE,
-           O_RADIUS, O_TUBE, O_SHELLS, O_PERIOD, O_EDGE, O_QUIET, O_HELP };
+    enum {
+        O_KIND = 1,
+        O_SIZES,
+        O_TYPE,
+        O_SPACING,
+        O_OUT,
+        O_GZIP,
+        O_RANGE,
+        O_RADIUS,
+        O_TUBE,
+        O_SHELLS,
+        O_PERIOD,
+        O_EDGE,
+        O_QUIET,
+        O_HELP
+    };
     static const struct option opts[] = {
         {"kind", required_argument, NULL, O_KIND},
         {"sizes", required_argument, NULL, O_SIZES},
@@ -99,8 +113,8 @@ int main(int argc, char **argv)
             break;
         case O_TYPE:
             d.type = rtp_voxel_parse(optarg);
-            if (d.type != RTP_VOXEL_U8 && d.type != RTP_VOXEL_U16 &&
-                d.type != RTP_VOXEL_I16 && d.type != RTP_VOXEL_F32)
+            if (d.type != RTP_VOXEL_U8 && d.type != RTP_VOXEL_U16 && d.type != RTP_VOXEL_I16 &&
+                d.type != RTP_VOXEL_F32)
                 bad = "--type", want = "u8, u16, i16 or f32";
             break;
         case O_SPACING:
@@ -109,8 +123,12 @@ int main(int argc, char **argv)
             else
                 memcpy(d.phantom.spacing, r, sizeof r);
             break;
-        case O_OUT: d.out = optarg; break;
-        case O_GZIP: d.gzip = true; break;
+        case O_OUT:
+            d.out = optarg;
+            break;
+        case O_GZIP:
+            d.gzip = true;
+            break;
         case O_RANGE: {
             double lohi[3] = {0, 0, 0};
             char buf[256];
@@ -129,8 +147,10 @@ int main(int argc, char **argv)
         case O_PERIOD:
         case O_EDGE:
             if (!parse_d(optarg, &x) || !(x > 0)) {
-                bad = c == O_RADIUS ? "--radius" : c == O_TUBE ? "--tube"
-                      : c == O_PERIOD ? "--period" : "--edge";
+                bad = c == O_RADIUS   ? "--radius"
+                      : c == O_TUBE   ? "--tube"
+                      : c == O_PERIOD ? "--period"
+                                      : "--edge";
                 want = "a number > 0";
             } else if (c == O_RADIUS) {
                 d.phantom.radius = x;
@@ -143,17 +163,22 @@ int main(int argc, char **argv)
             }
             break;
         case O_SHELLS:
-            if (!parse_d(optarg, &x) || x < 1 || x > RTP_PHANTOM_SHELLS_MAX ||
-                x != floor(x))
+            if (!parse_d(optarg, &x) || x < 1 || x > RTP_PHANTOM_SHELLS_MAX || x != floor(x))
                 bad = "--shells", want = "an integer in 1..8";
             else
                 d.phantom.nshells = (uint32_t)x;
             break;
-        case O_QUIET: d.quiet = true; break;
-        case O_HELP: usage(stdout); return 0;
+        case O_QUIET:
+            d.quiet = true;
+            break;
+        case O_HELP:
+            usage(stdout);
+            return 0;
         default:
-            fprintf(stderr, "rtp-phantom: unknown or incomplete option '%s' "
-                    "(see --help)\n", argv[optind - 1]);
+            fprintf(stderr,
+                    "rtp-phantom: unknown or incomplete option '%s' "
+                    "(see --help)\n",
+                    argv[optind - 1]);
             return 2;
         }
         if (bad)
@@ -164,8 +189,7 @@ int main(int argc, char **argv)
         return 2;
     }
     if (optind < argc) {
-        fprintf(stderr, "rtp-phantom: unexpected argument '%s' (see --help)\n",
-                argv[optind]);
+        fprintf(stderr, "rtp-phantom: unexpected argument '%s' (see --help)\n", argv[optind]);
         return 2;
     }
     if (!d.phantom.kind) {
@@ -179,8 +203,7 @@ int main(int argc, char **argv)
     struct rtp_diag diag = {{0}};
     int rc = rtp_phantom_tool_run(&d, &diag);
     if (rc < 0) {
-        fprintf(stderr, "rtp-phantom: %s (%s)\n", diag.msg,
-                rtp_strerror(rc));
+        fprintf(stderr, "rtp-phantom: %s (%s)\n", diag.msg, rtp_strerror(rc));
         return 1;
     }
     return 0;

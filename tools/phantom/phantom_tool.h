@@ -22,13 +22,13 @@ enum rtp_phantom_format {
 /* Zero value: defaults (u16, range from the kind, raw encoding). */
 struct rtp_phantom_tool_desc {
     struct rtp_phantom_desc phantom;
-    enum rtp_voxel type;   /* U8, U16, I16, F32; UNKNOWN: U16 */
-    const char *out;       /* required; the extension picks the format */
-    bool gzip;             /* .nrrd/.nhdr: gzip encoding */
-    bool have_range;       /* else: [0,1], head [0,4095] for u8 and the
-                            * CT values as they are for u16/i16 */
-    double range[2];       /* value range mapped onto [0, type max] */
-    bool quiet;            /* no summary line on stdout */
+    enum rtp_voxel type; /* U8, U16, I16, F32; UNKNOWN: U16 */
+    const char *out;     /* required; the extension picks the format */
+    bool gzip;           /* .nrrd/.nhdr: gzip encoding */
+    bool have_range;     /* else: [0,1], head [0,4095] for u8 and the
+                          * CT values as they are for u16/i16 */
+    double range[2];     /* value range mapped onto [0, type max] */
+    bool quiet;          /* no summary line on stdout */
 };
 
 /* The format of a file name by its extension; UNKNOWN if none fits. */
@@ -36,7 +36,6 @@ enum rtp_phantom_format rtp_phantom_format_of(const char *path);
 
 /* Generates and writes. Returns 0 or a negative RTP_E* code with diag
  * naming the file, the field and the value. */
-int rtp_phantom_tool_run(const struct rtp_phantom_tool_desc *d,
-                         struct rtp_diag *diag);
+int rtp_phantom_tool_run(const struct rtp_phantom_tool_desc *d, struct rtp_diag *diag);
 
 #endif

@@ -54,8 +54,7 @@ struct afile {
 };
 
 /* Opens a temporary file beside path; suffix (may be "") ends its name. */
-static int afile_open(struct afile *f, const char *path, const char *suffix,
-                      struct rtp_diag *diag)
+static int afile_open(struct afile *f, const char *path, const char *suffix, struct rtp_diag *diag)
 {
     f->path = path;
     f->gz = NULL;
@@ -65,8 +64,8 @@ static int afile_open(struct afile *f, const char *path, const char *suffix,
         return rtp_diag_set(diag, RTP_EINVAL, "%s: path too long", path);
     f->fd = mkstemps(f->tmp, (int)strlen(suffix));
     if (f->fd < 0)
-        return rtp_diag_set(diag, RTP_EIO, "%s: cannot create %s: %s", path,
-                            f->tmp, strerror(errno));
+        return rtp_diag_set(diag, RTP_EIO, "%s: cannot create %s: %s", path, f->tmp,
+                            strerror(errno));
     if (fchmod(f->fd, 0644) < 0) {
         /* harmless: the file keeps mkstemp's 0600 */
     }
@@ -77,8 +76,7 @@ static int afile_gzip(struct afile *f, struct rtp_diag *diag)
 {
     int fd2 = dup(f->fd);
     if (fd2 < 0)
-        return rtp_diag_set(diag, RTP_ESYS, "%s: dup: %s", f->path,
-                            strerror(errno));
+        return rtp_diag_set(diag, RTP_ESYS, "%s: dup: %s", f->path, strerror(errno));
     f->gz = gzdopen(fd2, "wb6");
     if (!f->gz) {
         close(fd2);
@@ -87,8 +85,7 @@ static int afile_gzip(struct afile *f, struct rtp_diag *diag)
     return 0;
 }
 
-static int afile_write(struct afile *f, const void *buf, size_t len,
-                       struct rtp_diag *diag)
+static int afile_write(struct afile *f, const void *buf, size_t len, struct rtp_diag *diag)
 {
     const uint8_t *p = buf;
     while (len > 0) {
@@ -96,8 +93,7 @@ static int afile_write(struct afile *f, const void *buf, size_t len,
         if (f->gz) {
             int w = gzwrite(f->gz, p, (unsigned)chunk);
             if (w <= 0)
-                return rtp_diag_set(diag, RTP_EIO, "%s: gzip write failed",
-                                    f->path);
+                return rtp_diag_set(diag, RTP_EIO, "%s: gzip write failed", f->path);
             chunk = (size_t)w;
         } else {
             ssize_t w = write(f->fd, p, chunk);
@@ -120,19 +116,17 @@ static int afile_close(struct afile *f, bool ok, struct rtp_diag *diag)
     int rc = 0;
     if (f->gz) {
         if (gzclose(f->gz) != Z_OK && ok)
-            rc = rtp_diag_set(diag, RTP_EIO, "%s: gzip close failed",
-                              f->path);
+            rc = rtp_diag_set(diag, RTP_EIO, "%s: gzip close failed", f->path);
         f->gz = NULL;
     }
     if (f->fd >= 0) {
         if (close(f->fd) < 0 && ok && rc == 0)
-            rc = rtp_diag_set(diag, RTP_EIO, "%s: close: %s", f->path,
-                              strerror(errno));
+            rc = rtp_diag_set(diag, RTP_EIO, "%s: close: %s", f->path, strerror(errno));
         f->fd = -1;
     }
     if (ok && rc == 0 && rename(f->tmp, f->path) < 0)
-        rc = rtp_diag_set(diag, RTP_EIO, "%s: rename from %s: %s", f->path,
-                          f->tmp, strerror(errno));
+        rc =
+            rtp_diag_set(diag, RTP_EIO, "%s: rename from %s: %s", f->path, f->tmp, strerror(errno));
     if (!ok || rc < 0)
         unlink(f->tmp);
     return rc;
@@ -140,16 +134,16 @@ static int afile_close(struct afile *f, bool ok, struct rtp_diag *diag)
 
 /* ---- formats ----------------------------------------------------------- */
 
-static int write_dat(const char *path, const struct rtp_phantom_truth *t,
-                     enum rtp_voxel type, const void *vox, size_t nbytes,
-                     struct rtp_diag *diag)
+static int write_dat(const char *path, const struct rtp_phantom_truth *t, enum rtp_voxel type,
+                     const void *vox, size_t nbytes, struct rtp_diag *diag)
 {
     uint8_t hdr[7];
     for (int a = 0; a < 3; a++) {
         if (t->sizes[a] > 65535)
             return rtp_diag_set(diag, RTP_EINVAL,
                                 "%s: sizes[%d] = %u does not fit the seed "
-                                "format's u16", path, a, t->sizes[a]);
+                                "format's u16",
+                                path, a, t->sizes[a]);
         hdr[2 * a] = (uint8_t)(t->sizes[a] & 0xff);
         hdr[2 * a + 1] = (uint8_t)(t->sizes[a] >> 8);
     }
@@ -165,8 +159,8 @@ static int write_dat(const char *path, const struct rtp_phantom_truth *t,
     return rc < 0 ? rc : rc2;
 }
 
-static int write_raw(const char *path, const void *vox, size_t nbytes,
-                     bool gzip, struct rtp_diag *diag)
+static int write_raw(const char *path, const void *vox, size_t nbytes, bool gzip,
+                     struct rtp_diag *diag)
 {
     struct afile f;
     int rc = afile_open(&f, path, "", diag);
@@ -183,11 +177,16 @@ static int write_raw(const char *path, const void *vox, size_t nbytes,
 static const char *nrrd_type(enum rtp_voxel type)
 {
     switch (type) {
-    case RTP_VOXEL_U8: return "uchar";
-    case RTP_VOXEL_U16: return "ushort";
-    case RTP_VOXEL_I16: return "short";
-    case RTP_VOXEL_F32: return "float";
-    default: return NULL;
+    case RTP_VOXEL_U8:
+        return "uchar";
+    case RTP_VOXEL_U16:
+        return "ushort";
+    case RTP_VOXEL_I16:
+        return "short";
+    case RTP_VOXEL_F32:
+        return "float";
+    default:
+        return NULL;
     }
 }
 
@@ -206,18 +205,15 @@ static int nrrd_header(char *buf, size_t cap, const struct rtp_phantom_truth *t,
                      "encoding: %s\n"
                      "%s%s%s"
                      "\n",
-                     rtp_phantom_kind_name(t->kind), nrrd_type(type),
-                     t->sizes[0], t->sizes[1], t->sizes[2], t->spacing[0],
-                     t->spacing[1], t->spacing[2],
-                     rtp_voxel_size(type) > 1 ? "endian: little\n" : "",
-                     gzip ? "gzip" : "raw", datafile ? "data file: " : "",
-                     datafile ? datafile : "", datafile ? "\n" : "");
+                     rtp_phantom_kind_name(t->kind), nrrd_type(type), t->sizes[0], t->sizes[1],
+                     t->sizes[2], t->spacing[0], t->spacing[1], t->spacing[2],
+                     rtp_voxel_size(type) > 1 ? "endian: little\n" : "", gzip ? "gzip" : "raw",
+                     datafile ? "data file: " : "", datafile ? datafile : "", datafile ? "\n" : "");
     return n < 0 || (size_t)n >= cap ? -1 : n;
 }
 
-static int write_nrrd(const char *path, bool detached,
-                      const struct rtp_phantom_truth *t, enum rtp_voxel type,
-                      const void *vox, size_t nbytes, bool gzip,
+static int write_nrrd(const char *path, bool detached, const struct rtp_phantom_truth *t,
+                      enum rtp_voxel type, const void *vox, size_t nbytes, bool gzip,
                       struct rtp_diag *diag)
 {
     char hdr[1024], data[4096];
@@ -225,15 +221,13 @@ static int write_nrrd(const char *path, bool detached,
     if (detached) {
         /* NAME.nhdr -> NAME.raw[.gz], named relative to the header */
         size_t stem = strlen(path) - strlen(".nhdr");
-        int n = snprintf(data, sizeof data, "%.*s.raw%s", (int)stem, path,
-                         gzip ? ".gz" : "");
+        int n = snprintf(data, sizeof data, "%.*s.raw%s", (int)stem, path, gzip ? ".gz" : "");
         if (n < 0 || (size_t)n >= sizeof data)
             return rtp_diag_set(diag, RTP_EINVAL, "%s: path too long", path);
         const char *dbase = strrchr(data, '/');
         dbase = dbase ? dbase + 1 : data;
         if (nrrd_header(hdr, sizeof hdr, t, type, gzip, dbase) < 0)
-            return rtp_diag_set(diag, RTP_EINVAL, "%s: header too long",
-                                path);
+            return rtp_diag_set(diag, RTP_EINVAL, "%s: header too long", path);
         rc = write_raw(data, vox, nbytes, gzip, diag);
         if (rc < 0)
             return rc;
@@ -254,9 +248,8 @@ static int write_nrrd(const char *path, bool detached,
     return rc < 0 ? rc : rc2;
 }
 
-static int write_nifti(const char *path, bool gz,
-                       const struct rtp_phantom_truth *t, enum rtp_voxel type,
-                       void *vox, struct rtp_diag *diag)
+static int write_nifti(const char *path, bool gz, const struct rtp_phantom_truth *t,
+                       enum rtp_voxel type, void *vox, struct rtp_diag *diag)
 {
     int dt = type == RTP_VOXEL_U8    ? DT_UINT8
              : type == RTP_VOXEL_U16 ? DT_UINT16
@@ -271,8 +264,7 @@ static int write_nifti(const char *path, bool gz,
     f.fd = -1;
     nifti_image *nim = nifti_make_new_nim(dims, dt, 0);
     if (!nim) {
-        rc = rtp_diag_set(diag, RTP_ENOMEM, "%s: nifti_make_new_nim failed",
-                          path);
+        rc = rtp_diag_set(diag, RTP_ENOMEM, "%s: nifti_make_new_nim failed", path);
         goto out_tmp;
     }
     nim->nifti_type = NIFTI_FTYPE_NIFTI1_1;
@@ -280,26 +272,24 @@ static int write_nifti(const char *path, bool gz,
     nim->dy = nim->pixdim[2] = t->spacing[1];
     nim->dz = nim->pixdim[3] = t->spacing[2];
     nim->xyz_units = NIFTI_UNITS_MM;
-    snprintf(nim->descrip, sizeof nim->descrip, "rtp-phantom %s",
-             rtp_phantom_kind_name(t->kind));
+    snprintf(nim->descrip, sizeof nim->descrip, "rtp-phantom %s", rtp_phantom_kind_name(t->kind));
     if (nifti_set_filenames(nim, f.tmp, 0, 1) != 0) {
-        rc = rtp_diag_set(diag, RTP_EIO, "%s: nifti_set_filenames(%s) failed",
-                          path, f.tmp);
+        rc = rtp_diag_set(diag, RTP_EIO, "%s: nifti_set_filenames(%s) failed", path, f.tmp);
         goto out_nim;
     }
     nim->data = vox;
     nifti_image_write(nim);
     nim->data = NULL;
     struct stat st;
-    size_t want = 352 + (size_t)t->sizes[0] * t->sizes[1] * t->sizes[2] *
-                            rtp_voxel_size(type);
-    if (stat(f.tmp, &st) < 0 || (!gz && (size_t)st.st_size < want) ||
-        st.st_size == 0)
-        rc = rtp_diag_set(diag, RTP_EIO, "%s: nifticlib wrote no complete "
-                          "file %s", path, f.tmp);
+    size_t want = 352 + (size_t)t->sizes[0] * t->sizes[1] * t->sizes[2] * rtp_voxel_size(type);
+    if (stat(f.tmp, &st) < 0 || (!gz && (size_t)st.st_size < want) || st.st_size == 0)
+        rc = rtp_diag_set(diag, RTP_EIO,
+                          "%s: nifticlib wrote no complete "
+                          "file %s",
+                          path, f.tmp);
 out_nim:
     nifti_image_free(nim);
-out_tmp: {
+out_tmp : {
     int rc2 = afile_close(&f, rc == 0, diag);
     return rc < 0 ? rc : rc2;
 }
@@ -307,8 +297,7 @@ out_tmp: {
 
 /* ---- run --------------------------------------------------------------- */
 
-int rtp_phantom_tool_run(const struct rtp_phantom_tool_desc *d,
-                         struct rtp_diag *diag)
+int rtp_phantom_tool_run(const struct rtp_phantom_tool_desc *d, struct rtp_diag *diag)
 {
     enum rtp_voxel type = d->type ? d->type : RTP_VOXEL_U16;
     enum rtp_phantom_format fmt = rtp_phantom_format_of(d->out);
@@ -319,21 +308,22 @@ int rtp_phantom_tool_run(const struct rtp_phantom_tool_desc *d,
     if (fmt == RTP_PFMT_UNKNOWN)
         return rtp_diag_set(diag, RTP_EINVAL,
                             "%s: unknown extension (want .dat, .raw, .nrrd, "
-                            ".nhdr, .nii or .nii.gz)", d->out);
-    if (type != RTP_VOXEL_U8 && type != RTP_VOXEL_U16 &&
-        type != RTP_VOXEL_I16 && type != RTP_VOXEL_F32)
-        return rtp_diag_set(diag, RTP_EINVAL,
-                            "--type %s: want u8, u16, i16 or f32",
+                            ".nhdr, .nii or .nii.gz)",
+                            d->out);
+    if (type != RTP_VOXEL_U8 && type != RTP_VOXEL_U16 && type != RTP_VOXEL_I16 &&
+        type != RTP_VOXEL_F32)
+        return rtp_diag_set(diag, RTP_EINVAL, "--type %s: want u8, u16, i16 or f32",
                             rtp_voxel_name(type) ? rtp_voxel_name(type) : "?");
     if (fmt == RTP_PFMT_DAT && type != RTP_VOXEL_U8 && type != RTP_VOXEL_U16)
         return rtp_diag_set(diag, RTP_EINVAL,
                             "%s: --type %s: the seed's raw format (.dat) "
-                            "holds u8 or u16 only", d->out,
-                            rtp_voxel_name(type));
+                            "holds u8 or u16 only",
+                            d->out, rtp_voxel_name(type));
     if (d->gzip && fmt != RTP_PFMT_NRRD && fmt != RTP_PFMT_NHDR)
         return rtp_diag_set(diag, RTP_EINVAL,
                             "%s: --gzip applies to .nrrd and .nhdr (use "
-                            ".nii.gz for gzip'd NIfTI)", d->out);
+                            ".nii.gz for gzip'd NIfTI)",
+                            d->out);
     if ((rc = rtp_phantom_truth(&d->phantom, &t, diag)) < 0)
         return rc;
     double lo = t.lo, hi = t.hi;
@@ -341,8 +331,7 @@ int rtp_phantom_tool_run(const struct rtp_phantom_tool_desc *d,
         lo = d->range[0];
         hi = d->range[1];
         if (!(hi > lo) || !isfinite(lo) || !isfinite(hi))
-            return rtp_diag_set(diag, RTP_EINVAL,
-                                "--range %g,%g: want LO < HI, finite", lo, hi);
+            return rtp_diag_set(diag, RTP_EINVAL, "--range %g,%g: want LO < HI, finite", lo, hi);
     } else if (t.kind == RTP_PHANTOM_HEAD && type == RTP_VOXEL_U16) {
         hi = 65535.0; /* the CT values as they are */
     } else if (t.kind == RTP_PHANTOM_HEAD && type == RTP_VOXEL_I16) {
@@ -355,14 +344,11 @@ int rtp_phantom_tool_run(const struct rtp_phantom_tool_desc *d,
     size_t nbytes = n * rtp_voxel_size(type);
     void *vox = type == RTP_VOXEL_F32 ? (void *)v : malloc(nbytes);
     if (!vox) {
-        rc = rtp_diag_set(diag, RTP_ENOMEM, "%s: %zu bytes of voxels",
-                          d->out, nbytes);
+        rc = rtp_diag_set(diag, RTP_ENOMEM, "%s: %zu bytes of voxels", d->out, nbytes);
         goto out_free;
     }
-    if (type != RTP_VOXEL_F32 &&
-        (rc = rtp_phantom_convert(v, n, type, lo, hi, vox)) < 0) {
-        rtp_diag_set(diag, rc, "%s: convert to %s", d->out,
-                     rtp_voxel_name(type));
+    if (type != RTP_VOXEL_F32 && (rc = rtp_phantom_convert(v, n, type, lo, hi, vox)) < 0) {
+        rtp_diag_set(diag, rc, "%s: convert to %s", d->out, rtp_voxel_name(type));
         goto out_vox;
     }
     switch (fmt) {
@@ -374,26 +360,22 @@ int rtp_phantom_tool_run(const struct rtp_phantom_tool_desc *d,
         break;
     case RTP_PFMT_NRRD:
     case RTP_PFMT_NHDR:
-        rc = write_nrrd(d->out, fmt == RTP_PFMT_NHDR, &t, type, vox, nbytes,
-                        d->gzip, diag);
+        rc = write_nrrd(d->out, fmt == RTP_PFMT_NHDR, &t, type, vox, nbytes, d->gzip, diag);
         break;
     default:
         rc = write_nifti(d->out, fmt == RTP_PFMT_NIIGZ, &t, type, vox, diag);
         break;
     }
     if (rc == 0 && !d->quiet) {
-        double tmax = type == RTP_VOXEL_U8 ? 255 : type == RTP_VOXEL_U16
-                                                       ? 65535
-                                                       : 32767;
+        double tmax = type == RTP_VOXEL_U8 ? 255 : type == RTP_VOXEL_U16 ? 65535 : 32767;
         double k = type == RTP_VOXEL_F32 ? 1.0 : tmax / (hi - lo);
         double o = type == RTP_VOXEL_F32 ? 0.0 : lo;
-        printf("%s: %s %ux%ux%u %s spacing %g,%g,%g; ", d->out,
-               rtp_phantom_kind_name(t.kind), t.sizes[0], t.sizes[1],
-               t.sizes[2], rtp_voxel_name(type), t.spacing[0], t.spacing[1],
+        printf("%s: %s %ux%ux%u %s spacing %g,%g,%g; ", d->out, rtp_phantom_kind_name(t.kind),
+               t.sizes[0], t.sizes[1], t.sizes[2], rtp_voxel_name(type), t.spacing[0], t.spacing[1],
                t.spacing[2]);
         if (t.kind == RTP_PHANTOM_HEAD)
-            printf("iso skin %g, skull %g (stored units)\n",
-                   (RTP_HEAD_ISO_SKIN - o) * k, (RTP_HEAD_ISO_SKULL - o) * k);
+            printf("iso skin %g, skull %g (stored units)\n", (RTP_HEAD_ISO_SKIN - o) * k,
+                   (RTP_HEAD_ISO_SKULL - o) * k);
         else
             printf("iso %g (stored units)\n", (t.iso - o) * k);
     }
