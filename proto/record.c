@@ -43,8 +43,8 @@ struct rtp_rec_writer *rtp_rec_create(const char *path, struct rtp_diag *diag)
         goto out_free;
     }
     uint8_t head[16] = {0};
-    memcpy(head, RTP_REC_MAGIC,
-           8); /* NOLINT(bugprone-not-null-terminated-result): 8 bytes, no NUL on disk */
+    /* The magic's 8 bytes go to disk without their NUL. */
+    memcpy(head, RTP_REC_MAGIC, 8); // NOLINT(bugprone-not-null-terminated-result)
     uint32_t v = REC_VERSION;
     memcpy(head + 8, &v, 4);
     if (fwrite(head, 1, 16, w->f) != 16) {
