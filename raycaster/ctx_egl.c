@@ -19,7 +19,10 @@ struct rtp_ctx {
     int glsl;
 };
 
-const char *rtp_ctx_kind(void) { return "egl"; }
+const char *rtp_ctx_kind(void)
+{
+    return "egl";
+}
 
 struct egl_procs {
     PFNEGLQUERYDEVICESEXTPROC query_devices;
@@ -71,8 +74,7 @@ int rtp_ctx_list_devices(FILE *out, struct rtp_diag *diag)
     n = query_devices(&p, devs);
     for (int i = 0; i < n; i++)
         fprintf(out, "%d: %s\n", i, device_name(&p, devs[i]));
-    fprintf(out, "surfaceless: Mesa EGL_PLATFORM_SURFACELESS_MESA%s\n",
-            n ? " (fallback)" : "");
+    fprintf(out, "surfaceless: Mesa EGL_PLATFORM_SURFACELESS_MESA%s\n", n ? " (fallback)" : "");
     return 0;
 }
 
@@ -94,13 +96,16 @@ static int pick_device(const struct rtp_ctx_desc *desc, int n)
 static EGLContext make_context(EGLDisplay dpy, int major, int minor)
 {
     const EGLint attribs[] = {
-        EGL_CONTEXT_MAJOR_VERSION, major,
-        EGL_CONTEXT_MINOR_VERSION, minor,
-        EGL_CONTEXT_OPENGL_PROFILE_MASK, EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT,
+        EGL_CONTEXT_MAJOR_VERSION,
+        major,
+        EGL_CONTEXT_MINOR_VERSION,
+        minor,
+        EGL_CONTEXT_OPENGL_PROFILE_MASK,
+        EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT,
         EGL_NONE,
     };
-    const EGLint cattr[] = {EGL_SURFACE_TYPE, EGL_PBUFFER_BIT,
-                            EGL_RENDERABLE_TYPE, EGL_OPENGL_BIT, EGL_NONE};
+    const EGLint cattr[] = {EGL_SURFACE_TYPE, EGL_PBUFFER_BIT, EGL_RENDERABLE_TYPE, EGL_OPENGL_BIT,
+                            EGL_NONE};
     EGLConfig cfg = (EGLConfig)0;
     EGLint ncfg = 0;
     const char *ext = eglQueryString(dpy, EGL_EXTENSIONS);
@@ -110,8 +115,7 @@ static EGLContext make_context(EGLDisplay dpy, int major, int minor)
     return eglCreateContext(dpy, cfg, EGL_NO_CONTEXT, attribs);
 }
 
-struct rtp_ctx *rtp_ctx_create(const struct rtp_ctx_desc *desc,
-                               struct rtp_diag *diag)
+struct rtp_ctx *rtp_ctx_create(const struct rtp_ctx_desc *desc, struct rtp_diag *diag)
 {
     struct egl_procs p;
     EGLDeviceEXT devs[MAX_DEVICES];
@@ -135,24 +139,22 @@ struct rtp_ctx *rtp_ctx_create(const struct rtp_ctx_desc *desc,
         n = query_devices(&p, devs);
         gpu = pick_device(desc, n);
         if (desc && desc->gpu_given && (gpu < 0 || gpu >= n)) {
-            rtp_diag_set(diag, RTP_ERANGE,
-                         "egl: --gpu %d but %d EGL device(s) found", gpu, n);
+            rtp_diag_set(diag, RTP_ERANGE, "egl: --gpu %d but %d EGL device(s) found", gpu, n);
             goto out_free;
         }
         if (n > 0) {
-            c->dpy = p.get_platform_display(EGL_PLATFORM_DEVICE_EXT,
-                                            devs[gpu], NULL);
+            c->dpy = p.get_platform_display(EGL_PLATFORM_DEVICE_EXT, devs[gpu], NULL);
             if (c->dpy != EGL_NO_DISPLAY && !eglInitialize(c->dpy, &maj, &min))
                 c->dpy = EGL_NO_DISPLAY;
         }
     }
     if (c->dpy == EGL_NO_DISPLAY) {
-        c->dpy = p.get_platform_display(EGL_PLATFORM_SURFACELESS_MESA,
-                                        EGL_DEFAULT_DISPLAY, NULL);
+        c->dpy = p.get_platform_display(EGL_PLATFORM_SURFACELESS_MESA, EGL_DEFAULT_DISPLAY, NULL);
         if (c->dpy == EGL_NO_DISPLAY || !eglInitialize(c->dpy, &maj, &min)) {
             rtp_diag_set(diag, RTP_EGL,
                          "egl: no usable device and surfaceless platform "
-                         "failed (eglGetError 0x%x)", (unsigned)eglGetError());
+                         "failed (eglGetError 0x%x)",
+                         (unsigned)eglGetError());
             goto out_free;
         }
     }
@@ -171,12 +173,15 @@ struct rtp_ctx *rtp_ctx_create(const struct rtp_ctx_desc *desc,
     if (c->egl == EGL_NO_CONTEXT) {
         rtp_diag_set(diag, RTP_EGL,
                      "egl: eglCreateContext failed for 4.5 and 3.3 core "
-                     "(eglGetError 0x%x)", (unsigned)eglGetError());
+                     "(eglGetError 0x%x)",
+                     (unsigned)eglGetError());
         goto out_term;
     }
     if (!eglMakeCurrent(c->dpy, EGL_NO_SURFACE, EGL_NO_SURFACE, c->egl)) {
-        rtp_diag_set(diag, RTP_EGL, "egl: eglMakeCurrent without surface "
-                     "failed (eglGetError 0x%x)", (unsigned)eglGetError());
+        rtp_diag_set(diag, RTP_EGL,
+                     "egl: eglMakeCurrent without surface "
+                     "failed (eglGetError 0x%x)",
+                     (unsigned)eglGetError());
         goto out_ctx;
     }
     return c;
@@ -212,15 +217,16 @@ void *rtp_ctx_getproc(struct rtp_ctx *ctx, const char *name)
     return v;
 }
 
-int rtp_ctx_glsl_version(const struct rtp_ctx *ctx) { return ctx->glsl; }
+int rtp_ctx_glsl_version(const struct rtp_ctx *ctx)
+{
+    return ctx->glsl;
+}
 
 int rtp_ctx_make_current(struct rtp_ctx *ctx)
 {
     if (eglGetCurrentContext() == ctx->egl)
         return 0;
-    return eglMakeCurrent(ctx->dpy, EGL_NO_SURFACE, EGL_NO_SURFACE, ctx->egl)
-               ? 0
-               : RTP_EGL;
+    return eglMakeCurrent(ctx->dpy, EGL_NO_SURFACE, EGL_NO_SURFACE, ctx->egl) ? 0 : RTP_EGL;
 }
 
 /* LeakSanitizer (make check SAN=address,...): Mesa and LLVM keep a few

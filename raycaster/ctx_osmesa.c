@@ -14,7 +14,10 @@ struct rtp_ctx {
     int glsl;
 };
 
-const char *rtp_ctx_kind(void) { return "osmesa"; }
+const char *rtp_ctx_kind(void)
+{
+    return "osmesa";
+}
 
 int rtp_ctx_list_devices(FILE *out, struct rtp_diag *diag)
 {
@@ -26,20 +29,26 @@ int rtp_ctx_list_devices(FILE *out, struct rtp_diag *diag)
 static OSMesaContext create_version(int major, int minor)
 {
     const int attribs[] = {
-        OSMESA_FORMAT, OSMESA_RGBA,
-        OSMESA_DEPTH_BITS, 0,
-        OSMESA_STENCIL_BITS, 0,
-        OSMESA_ACCUM_BITS, 0,
-        OSMESA_PROFILE, OSMESA_CORE_PROFILE,
-        OSMESA_CONTEXT_MAJOR_VERSION, major,
-        OSMESA_CONTEXT_MINOR_VERSION, minor,
+        OSMESA_FORMAT,
+        OSMESA_RGBA,
+        OSMESA_DEPTH_BITS,
+        0,
+        OSMESA_STENCIL_BITS,
+        0,
+        OSMESA_ACCUM_BITS,
+        0,
+        OSMESA_PROFILE,
+        OSMESA_CORE_PROFILE,
+        OSMESA_CONTEXT_MAJOR_VERSION,
+        major,
+        OSMESA_CONTEXT_MINOR_VERSION,
+        minor,
         0,
     };
     return OSMesaCreateContextAttribs(attribs, NULL);
 }
 
-struct rtp_ctx *rtp_ctx_create(const struct rtp_ctx_desc *desc,
-                               struct rtp_diag *diag)
+struct rtp_ctx *rtp_ctx_create(const struct rtp_ctx_desc *desc, struct rtp_diag *diag)
 {
     struct rtp_ctx *c = calloc(1, sizeof *c);
     if (!c) {
@@ -94,15 +103,16 @@ void *rtp_ctx_getproc(struct rtp_ctx *ctx, const char *name)
     return v;
 }
 
-int rtp_ctx_glsl_version(const struct rtp_ctx *ctx) { return ctx->glsl; }
+int rtp_ctx_glsl_version(const struct rtp_ctx *ctx)
+{
+    return ctx->glsl;
+}
 
 int rtp_ctx_make_current(struct rtp_ctx *ctx)
 {
     if (OSMesaGetCurrentContext() == ctx->osm)
         return 0;
-    return OSMesaMakeCurrent(ctx->osm, ctx->pixel, GL_UNSIGNED_BYTE, 1, 1)
-               ? 0
-               : RTP_EGL;
+    return OSMesaMakeCurrent(ctx->osm, ctx->pixel, GL_UNSIGNED_BYTE, 1, 1) ? 0 : RTP_EGL;
 }
 
 /* LeakSanitizer (make check SAN=address,...): Mesa and LLVM keep a few

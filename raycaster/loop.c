@@ -68,12 +68,10 @@ static void send_error(struct loop *l, int code, const char *text)
 
 /* One request to the loader; the reply is decoded into *out (its pointers
  * into l->zm). */
-static int loader_call(struct loop *l, const struct rtp_msg *req,
-                       enum rtp_msg_type want, struct rtp_msg *out,
-                       struct rtp_diag *diag)
+static int loader_call(struct loop *l, const struct rtp_msg *req, enum rtp_msg_type want,
+                       struct rtp_msg *out, struct rtp_diag *diag)
 {
-    int timeout = l->desc->loader_timeout_ms > 0 ? l->desc->loader_timeout_ms
-                                                 : 5000;
+    int timeout = l->desc->loader_timeout_ms > 0 ? l->desc->loader_timeout_ms : 5000;
     int rc = rtp_net_send(l->loader, req, &l->ctl_buf, 0, diag);
     if (rc)
         return rtp_diag_set(diag, rc, "loader %s: %s: %s", l->desc->loader,
@@ -85,23 +83,18 @@ static int loader_call(struct loop *l, const struct rtp_msg *req,
         break;
     }
     if (rc == RTP_ETIMEOUT)
-        return rtp_diag_set(diag, rc, "loader %s: no reply to %s within %d ms",
-                            l->desc->loader, rtp_msg_type_name(req->type),
-                            timeout);
+        return rtp_diag_set(diag, rc, "loader %s: no reply to %s within %d ms", l->desc->loader,
+                            rtp_msg_type_name(req->type), timeout);
     if (rc)
-        return rtp_diag_set(diag, rc, "loader %s: bad reply to %s: %s",
-                            l->desc->loader, rtp_msg_type_name(req->type),
-                            diag->msg);
+        return rtp_diag_set(diag, rc, "loader %s: bad reply to %s: %s", l->desc->loader,
+                            rtp_msg_type_name(req->type), diag->msg);
     if (out->type == RTP_MSG_ERROR)
-        return rtp_diag_set(diag, RTP_EPEER, "loader %s: %s refused: %s",
-                            l->desc->loader, rtp_msg_type_name(req->type),
-                            out->u.error.text);
+        return rtp_diag_set(diag, RTP_EPEER, "loader %s: %s refused: %s", l->desc->loader,
+                            rtp_msg_type_name(req->type), out->u.error.text);
     if (out->type != want)
-        return rtp_diag_set(diag, RTP_ETYPE,
-                            "loader %s: reply type %s to %s, expected %s",
+        return rtp_diag_set(diag, RTP_ETYPE, "loader %s: reply type %s to %s, expected %s",
                             l->desc->loader, rtp_msg_type_name(out->type),
-                            rtp_msg_type_name(req->type),
-                            rtp_msg_type_name(want));
+                            rtp_msg_type_name(req->type), rtp_msg_type_name(want));
     return 0;
 }
 
@@ -120,16 +113,14 @@ static int get_volume_info(struct loop *l, struct rtp_diag *diag)
     if (l->vi.served_type != RTP_VOXEL_U8 && l->vi.served_type != RTP_VOXEL_U16 &&
         l->vi.served_type != RTP_VOXEL_F32 && l->vi.served_type != RTP_VOXEL_I16 &&
         l->vi.served_type != RTP_VOXEL_I8)
-        return rtp_diag_set(diag, RTP_EUNSUP,
-                            "loader %s: VOLUME_INFO served_type %u unsupported",
+        return rtp_diag_set(diag, RTP_EUNSUP, "loader %s: VOLUME_INFO served_type %u unsupported",
                             l->desc->loader, l->vi.served_type);
     return 0;
 }
 
 /* Maps the brick's shared-memory segment read-only after checking owner,
  * mode and size; uploads; unmaps. */
-static int upload_shm(struct loop *l, const struct rtp_brick *b,
-                      struct rtp_diag *diag)
+static int upload_shm(struct loop *l, const struct rtp_brick *b, struct rtp_diag *diag)
 {
     size_t vs = rtp_voxel_size((enum rtp_voxel)b->type);
     struct stat st;
@@ -141,23 +132,20 @@ static int upload_shm(struct loop *l, const struct rtp_brick *b,
         return rtp_diag_set(diag, RTP_EUNSUP, "BRICK type %u", b->type);
     need = b->offset + (uint64_t)(b->size[2] - 1) * b->stride_z +
            (uint64_t)(b->size[1] - 1) * b->stride_y + (uint64_t)b->size[0] * vs;
-    if (b->stride_y < vs * b->size[0] ||
-        b->stride_z < b->stride_y * b->size[1] || need > b->shm_size)
+    if (b->stride_y < vs * b->size[0] || b->stride_z < b->stride_y * b->size[1] ||
+        need > b->shm_size)
         return rtp_diag_set(diag, RTP_ERANGE,
                             "BRICK %s: offset %llu strides %llu/%llu for "
                             "%ux%ux%u need %llu bytes, shm_size %llu",
                             b->shm_name, (unsigned long long)b->offset,
-                            (unsigned long long)b->stride_y,
-                            (unsigned long long)b->stride_z, b->size[0],
-                            b->size[1], b->size[2], (unsigned long long)need,
+                            (unsigned long long)b->stride_y, (unsigned long long)b->stride_z,
+                            b->size[0], b->size[1], b->size[2], (unsigned long long)need,
                             (unsigned long long)b->shm_size);
     fd = shm_open(b->shm_name, O_RDONLY, 0);
     if (fd < 0)
-        return rtp_diag_set(diag, RTP_ESHM, "BRICK shm_name %s: %s",
-                            b->shm_name, strerror(errno));
+        return rtp_diag_set(diag, RTP_ESHM, "BRICK shm_name %s: %s", b->shm_name, strerror(errno));
     if (fstat(fd, &st) != 0) {
-        rc = rtp_diag_set(diag, RTP_ESHM, "%s: fstat: %s", b->shm_name,
-                          strerror(errno));
+        rc = rtp_diag_set(diag, RTP_ESHM, "%s: fstat: %s", b->shm_name, strerror(errno));
         goto out_close;
     }
     if (st.st_uid != getuid() || (st.st_mode & 0777) != 0600 ||
@@ -165,24 +153,21 @@ static int upload_shm(struct loop *l, const struct rtp_brick *b,
         rc = rtp_diag_set(diag, RTP_ESHM,
                           "%s: owner %u mode %03o size %lld; want owner %u "
                           "mode 600 size >= shm_size %llu",
-                          b->shm_name, (unsigned)st.st_uid,
-                          (unsigned)(st.st_mode & 0777),
+                          b->shm_name, (unsigned)st.st_uid, (unsigned)(st.st_mode & 0777),
                           (long long)st.st_size, (unsigned)getuid(),
                           (unsigned long long)b->shm_size);
         goto out_close;
     }
     map = mmap(NULL, b->shm_size, PROT_READ, MAP_SHARED, fd, 0);
     if (map == MAP_FAILED) {
-        rc = rtp_diag_set(diag, RTP_ESHM, "%s: mmap %llu bytes: %s",
-                          b->shm_name, (unsigned long long)b->shm_size,
-                          strerror(errno));
+        rc = rtp_diag_set(diag, RTP_ESHM, "%s: mmap %llu bytes: %s", b->shm_name,
+                          (unsigned long long)b->shm_size, strerror(errno));
         goto out_close;
     }
-    rc = rtp_rc_upload_strided(l->rc, (const uint8_t *)map + b->offset,
-                               (enum rtp_voxel)b->type, b->stride_y,
-                               b->stride_z, b->origin, b->size,
-                               b->inner_origin, b->inner_size, l->vi.sizes,
-                               l->vi.spacing, l->vi.scale, l->vi.offset);
+    rc =
+        rtp_rc_upload_strided(l->rc, (const uint8_t *)map + b->offset, (enum rtp_voxel)b->type,
+                              b->stride_y, b->stride_z, b->origin, b->size, b->inner_origin,
+                              b->inner_size, l->vi.sizes, l->vi.spacing, l->vi.scale, l->vi.offset);
     if (rc)
         rtp_diag_set(diag, rc, "%s: %s", b->shm_name, rtp_rc_error(l->rc));
     munmap(map, b->shm_size);
@@ -191,9 +176,8 @@ out_close:
     return rc;
 }
 
-static int fetch_brick(struct loop *l, const uint32_t origin[3],
-                       const uint32_t size[3], uint32_t ghost,
-                       struct rtp_diag *diag)
+static int fetch_brick(struct loop *l, const uint32_t origin[3], const uint32_t size[3],
+                       uint32_t ghost, struct rtp_diag *diag)
 {
     struct rtp_msg req, rep;
     int rc;
@@ -213,8 +197,8 @@ static int fetch_brick(struct loop *l, const uint32_t origin[3],
         if (b->xfer == RTP_XFER_SHM) {
             rc = upload_shm(l, b, diag);
             if (rc && shm) {
-                fprintf(stderr, "rtp-raycaster %u: %s; asking for INLINE\n",
-                        l->desc->rank, diag->msg);
+                fprintf(stderr, "rtp-raycaster %u: %s; asking for INLINE\n", l->desc->rank,
+                        diag->msg);
                 continue;
             }
         } else if (b->xfer == RTP_XFER_INLINE) {
@@ -224,21 +208,19 @@ static int fetch_brick(struct loop *l, const uint32_t origin[3],
                 return rtp_diag_set(diag, RTP_ELENGTH,
                                     "loader %s: BRICK nbytes %llu for "
                                     "%ux%ux%u voxels of type %u",
-                                    l->desc->loader,
-                                    (unsigned long long)b->nbytes, b->size[0],
+                                    l->desc->loader, (unsigned long long)b->nbytes, b->size[0],
                                     b->size[1], b->size[2], b->type);
             /* inline voxels are not aligned: copy through the renderer's
              * repacking only when needed; R8 is byte data */
-            rc = rtp_rc_upload(l->rc, b->voxels, (enum rtp_voxel)b->type,
-                               b->origin, b->size, b->inner_origin,
-                               b->inner_size, l->vi.sizes, l->vi.spacing,
+            rc = rtp_rc_upload(l->rc, b->voxels, (enum rtp_voxel)b->type, b->origin, b->size,
+                               b->inner_origin, b->inner_size, l->vi.sizes, l->vi.spacing,
                                l->vi.scale, l->vi.offset);
             if (rc)
                 rtp_diag_set(diag, rc, "loader %s: BRICK: %s", l->desc->loader,
                              rtp_rc_error(l->rc));
         } else {
-            return rtp_diag_set(diag, RTP_ERANGE, "loader %s: BRICK xfer %u",
-                                l->desc->loader, b->xfer);
+            return rtp_diag_set(diag, RTP_ERANGE, "loader %s: BRICK xfer %u", l->desc->loader,
+                                b->xfer);
         }
         if (rc)
             return rc;
@@ -252,8 +234,7 @@ static int fetch_brick(struct loop *l, const uint32_t origin[3],
     return rc;
 }
 
-static const struct rtp_assign *find_assign(const struct rtp_frame_req *fr,
-                                            uint32_t rank)
+static const struct rtp_assign *find_assign(const struct rtp_frame_req *fr, uint32_t rank)
 {
     for (uint32_t i = 0; i < fr->nassign && i < RTP_ASSIGN_MAX; i++)
         if (fr->assign[i].rank == rank)
@@ -282,16 +263,14 @@ static int serve_frame(struct loop *l, const struct rtp_frame_req *fr)
     }
     for (int a = 0; a < 3; a++)
         if (size[a] == 0 || origin[a] + (uint64_t)size[a] > l->vi.sizes[a]) {
-            snprintf(text, sizeof text,
-                     "FRAME_REQ %llu: box axis %d %u+%u outside volume %u",
-                     (unsigned long long)fr->frame_id, a, origin[a], size[a],
-                     l->vi.sizes[a]);
+            snprintf(text, sizeof text, "FRAME_REQ %llu: box axis %d %u+%u outside volume %u",
+                     (unsigned long long)fr->frame_id, a, origin[a], size[a], l->vi.sizes[a]);
             send_error(l, RTP_ERANGE, text);
             return 0;
         }
     ghost = (uint32_t)ceilf(fr->step) + 2;
-    if (!l->have_brick || memcmp(origin, l->b_origin, 12) ||
-        memcmp(size, l->b_size, 12) || ghost > l->b_ghost) {
+    if (!l->have_brick || memcmp(origin, l->b_origin, 12) || memcmp(size, l->b_size, 12) ||
+        ghost > l->b_ghost) {
         rc = fetch_brick(l, origin, size, ghost, &diag);
         if (rc) {
             l->have_brick = false;
@@ -301,8 +280,8 @@ static int serve_frame(struct loop *l, const struct rtp_frame_req *fr)
     }
     rc = rtp_rc_render(l->rc, fr, as, &out);
     if (rc) {
-        snprintf(text, sizeof text, "FRAME_REQ %llu: %s",
-                 (unsigned long long)fr->frame_id, rtp_rc_error(l->rc));
+        snprintf(text, sizeof text, "FRAME_REQ %llu: %s", (unsigned long long)fr->frame_id,
+                 rtp_rc_error(l->rc));
         send_error(l, rc, text);
         return 0;
     }
@@ -319,16 +298,14 @@ static int serve_frame(struct loop *l, const struct rtp_frame_req *fr)
     m.u.framelet.y = out.y;
     m.u.framelet.w = out.w;
     m.u.framelet.h = out.h;
-    m.u.framelet.render_ms = (float)(out.ms_render + out.ms_readback +
-                                     out.ms_skip);
+    m.u.framelet.render_ms = (float)(out.ms_render + out.ms_readback + out.ms_skip);
     m.u.framelet.bgr = out.bgr;
     m.u.framelet.depth = (const uint8_t *)out.depth;
     m.u.framelet.curv = out.has_curv ? (const uint8_t *)out.curv : NULL;
     rc = rtp_net_send(l->push, &m, &l->buf, ZMQ_DONTWAIT, &diag);
     if (rc && rc != RTP_ETIMEOUT && rc != RTP_EINTR)
-        fprintf(stderr, "rtp-raycaster %u: framelet %llu to %s: %s\n",
-                l->desc->rank, (unsigned long long)fr->frame_id,
-                l->desc->framelet, diag.msg);
+        fprintf(stderr, "rtp-raycaster %u: framelet %llu to %s: %s\n", l->desc->rank,
+                (unsigned long long)fr->frame_id, l->desc->framelet, diag.msg);
     return 0;
 }
 
@@ -349,8 +326,8 @@ static int drain_sub(struct loop *l, int timeout_ms)
             l->hello_sent = true;
         }
         if (rc) {
-            fprintf(stderr, "rtp-raycaster %u: %s: dropped message: %s\n",
-                    l->desc->rank, l->desc->framereq, d.msg);
+            fprintf(stderr, "rtp-raycaster %u: %s: dropped message: %s\n", l->desc->rank,
+                    l->desc->framereq, d.msg);
             continue;
         }
         if (m->type == RTP_MSG_FRAME_REQ) { /* the newest wins */
@@ -380,14 +357,10 @@ int rtp_raycaster_run(const struct rtp_raycaster_desc *desc)
         rc = RTP_EZMQ;
         goto out_free;
     }
-    if (!(l->loader = rtp_net_socket(l->zctx, ZMQ_REQ, desc->loader, false,
-                                     NULL, &diag)) ||
-        !(l->sub = rtp_net_socket(l->zctx, ZMQ_SUB, desc->framereq, false,
-                                  NULL, &diag)) ||
-        !(l->push = rtp_net_socket(l->zctx, ZMQ_PUSH, desc->framelet, false,
-                                   NULL, &diag)) ||
-        !(l->ctl = rtp_net_socket(l->zctx, ZMQ_PUSH, desc->ctl, false,
-                                  &ctl_opts, &diag))) {
+    if (!(l->loader = rtp_net_socket(l->zctx, ZMQ_REQ, desc->loader, false, NULL, &diag)) ||
+        !(l->sub = rtp_net_socket(l->zctx, ZMQ_SUB, desc->framereq, false, NULL, &diag)) ||
+        !(l->push = rtp_net_socket(l->zctx, ZMQ_PUSH, desc->framelet, false, NULL, &diag)) ||
+        !(l->ctl = rtp_net_socket(l->zctx, ZMQ_PUSH, desc->ctl, false, &ctl_opts, &diag))) {
         fprintf(stderr, "rtp-raycaster %u: %s\n", desc->rank, diag.msg);
         rc = RTP_EZMQ;
         goto out_sockets;

@@ -63,37 +63,53 @@ int main(int argc, char **argv)
         switch (c) {
         case 'r':
             if (!parse_u32(optarg, &d.rank)) {
-                fprintf(stderr, "%s: --rank: '%s' is not a rank\n", argv[0],
-                        optarg);
+                fprintf(stderr, "%s: --rank: '%s' is not a rank\n", argv[0], optarg);
                 return 2;
             }
             have_rank = true;
             break;
-        case 'l': d.loader = optarg; break;
-        case 'f': d.framereq = optarg; break;
-        case 'o': d.framelet = optarg; break;
-        case 'c': d.ctl = optarg; break;
+        case 'l':
+            d.loader = optarg;
+            break;
+        case 'f':
+            d.framereq = optarg;
+            break;
+        case 'o':
+            d.framelet = optarg;
+            break;
+        case 'c':
+            d.ctl = optarg;
+            break;
         case 'g':
             if (!parse_u32(optarg, &v) || v > 1024) {
-                fprintf(stderr, "%s: --gpu: '%s' is not a device index\n",
-                        argv[0], optarg);
+                fprintf(stderr, "%s: --gpu: '%s' is not a device index\n", argv[0], optarg);
                 return 2;
             }
             d.ctx.gpu = (int)v;
             d.ctx.gpu_given = true;
             break;
-        case 'L': list = true; break;
-        case 'S': d.no_shm = true; break;
+        case 'L':
+            list = true;
+            break;
+        case 'S':
+            d.no_shm = true;
+            break;
         case 't':
             if (!parse_u32(optarg, &v) || v == 0 || v > 600000) {
-                fprintf(stderr, "%s: --loader-timeout: '%s' not in 1..600000 "
-                        "ms\n", argv[0], optarg);
+                fprintf(stderr,
+                        "%s: --loader-timeout: '%s' not in 1..600000 "
+                        "ms\n",
+                        argv[0], optarg);
                 return 2;
             }
             d.loader_timeout_ms = (int)v;
             break;
-        case 'h': usage(stdout, argv[0]); return 0;
-        default: usage(stderr, argv[0]); return 2;
+        case 'h':
+            usage(stdout, argv[0]);
+            return 0;
+        default:
+            usage(stderr, argv[0]);
+            return 2;
         }
     }
     if (optind < argc) {
@@ -110,9 +126,11 @@ int main(int argc, char **argv)
     }
     if (!have_rank || !d.loader || !d.framereq || !d.framelet || !d.ctl) {
         fprintf(stderr, "%s: missing %s\n", argv[0],
-                !have_rank ? "--rank" : !d.loader ? "--loader"
-                : !d.framereq ? "--framereq" : !d.framelet ? "--framelet"
-                : "--ctl");
+                !have_rank    ? "--rank"
+                : !d.loader   ? "--loader"
+                : !d.framereq ? "--framereq"
+                : !d.framelet ? "--framelet"
+                              : "--ctl");
         usage(stderr, argv[0]);
         return 2;
     }

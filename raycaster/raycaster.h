@@ -23,8 +23,7 @@ struct rtp_ctx_desc {
 
 /* Creates a headless core-profile context (4.5, else 3.3) and makes it
  * current. NULL with diag set on failure. */
-struct rtp_ctx *rtp_ctx_create(const struct rtp_ctx_desc *desc,
-                               struct rtp_diag *diag);
+struct rtp_ctx *rtp_ctx_create(const struct rtp_ctx_desc *desc, struct rtp_diag *diag);
 void rtp_ctx_destroy(struct rtp_ctx **ctx);
 /* Makes ctx current on this thread (cheap when it already is). */
 int rtp_ctx_make_current(struct rtp_ctx *ctx);
@@ -43,18 +42,17 @@ struct rtp_rc;
 
 struct rtp_rc_desc {
     struct rtp_ctx_desc ctx;
-    bool count_fetches; /* make rtp_rc_out.fetches_per_pixel valid (slower) */
-    uint32_t block;     /* skip-grid block edge in voxels; 0 means 3 */
-    bool r8_textures;   /* keep u8 bricks in R8 (llvmpipe filters R8 with
-                         * 8-bit weights: hits move, curvature breaks);
-                         * default: widened to R16 on upload */
+    bool count_fetches;  /* make rtp_rc_out.fetches_per_pixel valid (slower) */
+    uint32_t block;      /* skip-grid block edge in voxels; 0 means 3 */
+    bool r8_textures;    /* keep u8 bricks in R8 (llvmpipe filters R8 with
+                          * 8-bit weights: hits move, curvature breaks);
+                          * default: widened to R16 on upload */
     const char *defines; /* extra GLSL lines after the variant's #defines
                           * (measurements of shader alternatives); NULL */
 };
 
 /* Creates the context, compiles the embedded shaders. NULL with diag set. */
-struct rtp_rc *rtp_rc_create(const struct rtp_rc_desc *desc,
-                             struct rtp_diag *diag);
+struct rtp_rc *rtp_rc_create(const struct rtp_rc_desc *desc, struct rtp_diag *diag);
 void rtp_rc_destroy(struct rtp_rc **rc);
 /* Last error text of rc (after a failed call). */
 const char *rtp_rc_error(const struct rtp_rc *rc);
@@ -68,16 +66,13 @@ const char *rtp_rc_error(const struct rtp_rc *rc);
 int rtp_rc_upload(struct rtp_rc *rc, const void *voxels, enum rtp_voxel type,
                   const uint32_t box_origin[3], const uint32_t box_size[3],
                   const uint32_t inner_origin[3], const uint32_t inner_size[3],
-                  const uint32_t volume_sizes[3], const float spacing[3],
-                  double scale, double offset);
+                  const uint32_t volume_sizes[3], const float spacing[3], double scale,
+                  double offset);
 /* Same, for voxels with strides in bytes between rows and slices (SHM). */
-int rtp_rc_upload_strided(struct rtp_rc *rc, const void *voxels,
-                          enum rtp_voxel type, size_t stride_y,
-                          size_t stride_z, const uint32_t box_origin[3],
-                          const uint32_t box_size[3],
-                          const uint32_t inner_origin[3],
-                          const uint32_t inner_size[3],
-                          const uint32_t volume_sizes[3],
+int rtp_rc_upload_strided(struct rtp_rc *rc, const void *voxels, enum rtp_voxel type,
+                          size_t stride_y, size_t stride_z, const uint32_t box_origin[3],
+                          const uint32_t box_size[3], const uint32_t inner_origin[3],
+                          const uint32_t inner_size[3], const uint32_t volume_sizes[3],
                           const float spacing[3], double scale, double offset);
 
 struct rtp_rc_out {
@@ -90,14 +85,14 @@ struct rtp_rc_out {
     const float *depth;
     const float *curv;
     /* where the time went, milliseconds */
-    double ms_skip;     /* per-isovalue classification + grid upload */
-    double ms_render;   /* draw + glFinish */
-    double ms_readback; /* glReadPixels + unpacking */
+    double ms_skip;           /* per-isovalue classification + grid upload */
+    double ms_render;         /* draw + glFinish */
+    double ms_readback;       /* glReadPixels + unpacking */
     double fetches_per_pixel; /* with rtp_rc_desc.count_fetches, else 0 */
-    double ms_upload;   /* of the last rtp_rc_upload: texture upload */
-    double ms_grid;     /* of the last rtp_rc_upload: min-max grid build */
-    bool proxy;         /* the march started at the proxy geometry */
-    size_t proxy_faces; /* exposed faces of non-below blocks drawn */
+    double ms_upload;         /* of the last rtp_rc_upload: texture upload */
+    double ms_grid;           /* of the last rtp_rc_upload: min-max grid build */
+    bool proxy;               /* the march started at the proxy geometry */
+    size_t proxy_faces;       /* exposed faces of non-below blocks drawn */
 };
 
 /* Renders one framelet. assign: this rank's entry (screen: tile box[0..3];
@@ -112,8 +107,7 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
  * (fast cubic, or trilinear), the gradient and the Hessian from the fast
  * 8-fetch derivative filters (voxel units): f gx gy gz hxx hyy hzz hxy hxz
  * hyz. n <= RTP_IMAGE_DIM_MAX. Allocates per call (a test tool). */
-int rtp_rc_probe(struct rtp_rc *rc, const float *pts, uint32_t n,
-                 bool trilinear, float *out);
+int rtp_rc_probe(struct rtp_rc *rc, const float *pts, uint32_t n, bool trilinear, float *out);
 
 /* Turns the fetch counter on or off (see rtp_rc_desc.count_fetches). */
 void rtp_rc_set_count(struct rtp_rc *rc, bool on);

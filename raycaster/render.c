@@ -13,16 +13,15 @@
 
 #define MAX_LAYERS RTP_HITS_MAX
 
-#define UNIFORMS(X)                                                           \
-    X(u_eye) X(u_f) X(u_ra) X(u_ua) X(u_img) X(u_tile) X(u_rlo) X(u_rhi)     \
-    X(u_blo) X(u_bhi) X(u_olo) X(u_ohi) X(u_isp) X(u_sp) X(u_dlo) X(u_step) X(u_iso) \
-    X(u_first) X(u_nlayers) X(u_shade)                                       \
-    X(u_grid) X(u_gdim) X(u_block) X(u_iblock) X(u_D) X(u_near) X(u_far) X(u_vol)       \
-    X(u_inv_dsize) X(u_lip) X(u_proxy) X(u_quads) X(u_proj) X(u_eps) X(u_peye)
+#define UNIFORMS(X)                                                                                \
+    X(u_eye)                                                                                       \
+    X(u_f) X(u_ra) X(u_ua) X(u_img) X(u_tile) X(u_rlo) X(u_rhi) X(u_blo) X(u_bhi) X(u_olo)         \
+        X(u_ohi) X(u_isp) X(u_sp) X(u_dlo) X(u_step) X(u_iso) X(u_first) X(u_nlayers) X(u_shade)   \
+            X(u_grid) X(u_gdim) X(u_block) X(u_iblock) X(u_D) X(u_near) X(u_far) X(u_vol)          \
+                X(u_inv_dsize) X(u_lip) X(u_proxy) X(u_quads) X(u_proj) X(u_eps) X(u_peye)
 
 /* shader variants: bits of the index */
-enum { V_CUBIC = 1, V_SKIP = 2, V_HESS = 4, V_COUNT = 8, V_PROXY = 16,
-       V_WHOLE = 32, V_NUM = 64 };
+enum { V_CUBIC = 1, V_SKIP = 2, V_HESS = 4, V_COUNT = 8, V_PROXY = 16, V_WHOLE = 32, V_NUM = 64 };
 
 /* proxy faces are widened by this many voxels (ray rounding) */
 #define PROXY_EPS 0.1f
@@ -95,14 +94,20 @@ static int fail(struct rtp_rc *rc, int code, const char *fmt, ...)
     return code;
 }
 
-const char *rtp_rc_error(const struct rtp_rc *rc) { return rc->err; }
+const char *rtp_rc_error(const struct rtp_rc *rc)
+{
+    return rc->err;
+}
 
 void rtp_rc_set_count(struct rtp_rc *rc, bool on)
 {
     rc->desc.count_fetches = on;
 }
 
-void rtp_rc_set_proxy(struct rtp_rc *rc, bool on) { rc->no_proxy = !on; }
+void rtp_rc_set_proxy(struct rtp_rc *rc, bool on)
+{
+    rc->no_proxy = !on;
+}
 
 const char *rtp_rc_texture_format(const struct rtp_rc *rc)
 {
@@ -114,8 +119,8 @@ static double ms_since(uint64_t t0)
     return (double)(rtp_now_us() - t0) / 1000.0;
 }
 
-static GLuint compile(struct rtp_rc *rc, GLenum kind, const char **parts,
-                      int nparts, const char *name, struct rtp_diag *diag)
+static GLuint compile(struct rtp_rc *rc, GLenum kind, const char **parts, int nparts,
+                      const char *name, struct rtp_diag *diag)
 {
     struct rtp_gl *gl = &rc->gl;
     GLuint sh = gl->CreateShader(kind);
@@ -126,8 +131,7 @@ static GLuint compile(struct rtp_rc *rc, GLenum kind, const char **parts,
     if (!ok) {
         char log[1024] = "";
         gl->GetShaderInfoLog(sh, sizeof log, NULL, log);
-        rtp_diag_set(diag, RTP_EGL, "shader %s does not compile: %s", name,
-                     log);
+        rtp_diag_set(diag, RTP_EGL, "shader %s does not compile: %s", name, log);
         gl->DeleteShader(sh);
         return 0;
     }
@@ -144,9 +148,8 @@ static const struct rtp_shader_src *stage(const char *name)
 
 /* Joins "#version", the variant's #defines, the lib pieces (name order) and
  * the stage, as scripts/check-shaders.sh does. */
-static int build_stage(struct rtp_rc *rc, const char *vert, const char *frag,
-                       unsigned variant, struct prog *pg,
-                       struct rtp_diag *diag)
+static int build_stage(struct rtp_rc *rc, const char *vert, const char *frag, unsigned variant,
+                       struct prog *pg, struct rtp_diag *diag)
 {
     struct rtp_gl *gl = &rc->gl;
     char defines[200];
@@ -160,8 +163,7 @@ static int build_stage(struct rtp_rc *rc, const char *vert, const char *frag,
 
     if (!vs || !fs || rtp_shader_nlibs + 4 > 16)
         return rtp_diag_set(diag, RTP_EGL, "embedded shaders missing");
-    snprintf(version, sizeof version, "#version %d core\n",
-             rtp_ctx_glsl_version(rc->ctx));
+    snprintf(version, sizeof version, "#version %d core\n", rtp_ctx_glsl_version(rc->ctx));
     parts[0] = version;
     parts[1] = vs->text;
     v = compile(rc, GL_VERTEX_SHADER, parts, 2, vs->name, diag);
@@ -194,8 +196,7 @@ static int build_stage(struct rtp_rc *rc, const char *vert, const char *frag,
     if (!ok) {
         char log[1024] = "";
         gl->GetProgramInfoLog(pg->id, sizeof log, NULL, log);
-        rcode = rtp_diag_set(diag, RTP_EGL, "shader program does not link: %s",
-                             log);
+        rcode = rtp_diag_set(diag, RTP_EGL, "shader program does not link: %s", log);
         gl->DeleteProgram(pg->id);
         pg->id = 0;
         goto out_f;
@@ -210,15 +211,12 @@ out_v:
     return rcode;
 }
 
-static int build_program(struct rtp_rc *rc, unsigned variant,
-                         struct rtp_diag *diag)
+static int build_program(struct rtp_rc *rc, unsigned variant, struct rtp_diag *diag)
 {
-    return build_stage(rc, "fullscreen.vert", "raycast.frag", variant,
-                       &rc->prog[variant], diag);
+    return build_stage(rc, "fullscreen.vert", "raycast.frag", variant, &rc->prog[variant], diag);
 }
 
-struct rtp_rc *rtp_rc_create(const struct rtp_rc_desc *desc,
-                             struct rtp_diag *diag)
+struct rtp_rc *rtp_rc_create(const struct rtp_rc_desc *desc, struct rtp_diag *diag)
 {
     struct rtp_rc *rc = calloc(1, sizeof *rc);
     struct rtp_gl *gl;
@@ -302,23 +300,19 @@ void rtp_rc_destroy(struct rtp_rc **rcp)
 int rtp_rc_upload(struct rtp_rc *rc, const void *voxels, enum rtp_voxel type,
                   const uint32_t box_origin[3], const uint32_t box_size[3],
                   const uint32_t inner_origin[3], const uint32_t inner_size[3],
-                  const uint32_t volume_sizes[3], const float spacing[3],
-                  double scale, double offset)
+                  const uint32_t volume_sizes[3], const float spacing[3], double scale,
+                  double offset)
 {
     size_t vs = rtp_voxel_size(type);
     size_t sy = vs * box_size[0], sz = sy * box_size[1];
-    return rtp_rc_upload_strided(rc, voxels, type, sy, sz, box_origin,
-                                 box_size, inner_origin, inner_size,
-                                 volume_sizes, spacing, scale, offset);
+    return rtp_rc_upload_strided(rc, voxels, type, sy, sz, box_origin, box_size, inner_origin,
+                                 inner_size, volume_sizes, spacing, scale, offset);
 }
 
-int rtp_rc_upload_strided(struct rtp_rc *rc, const void *voxels,
-                          enum rtp_voxel type, size_t stride_y,
-                          size_t stride_z, const uint32_t box_origin[3],
-                          const uint32_t box_size[3],
-                          const uint32_t inner_origin[3],
-                          const uint32_t inner_size[3],
-                          const uint32_t volume_sizes[3],
+int rtp_rc_upload_strided(struct rtp_rc *rc, const void *voxels, enum rtp_voxel type,
+                          size_t stride_y, size_t stride_z, const uint32_t box_origin[3],
+                          const uint32_t box_size[3], const uint32_t inner_origin[3],
+                          const uint32_t inner_size[3], const uint32_t volume_sizes[3],
                           const float spacing[3], double scale, double offset)
 {
     struct rtp_gl *gl = &rc->gl;
@@ -330,34 +324,29 @@ int rtp_rc_upload_strided(struct rtp_rc *rc, const void *voxels,
     int r;
 
     if (vs == 0)
-        return fail(rc, RTP_EINVAL, "brick: voxel type %d unsupported",
-                    (int)type);
+        return fail(rc, RTP_EINVAL, "brick: voxel type %d unsupported", (int)type);
     if (rtp_ctx_make_current(rc->ctx))
         return fail(rc, RTP_EGL, "brick: cannot make the context current");
     for (int a = 0; a < 3; a++) {
-        if (box_size[a] == 0 || box_size[a] > RTP_VOLUME_DIM_MAX ||
-            inner_size[a] == 0 || !(spacing[a] > 0.0f) ||
-            !isfinite(spacing[a]))
-            return fail(rc, RTP_ERANGE,
-                        "brick: axis %d: size %u, inner size %u, spacing %g",
-                        a, box_size[a], inner_size[a], (double)spacing[a]);
+        if (box_size[a] == 0 || box_size[a] > RTP_VOLUME_DIM_MAX || inner_size[a] == 0 ||
+            !(spacing[a] > 0.0f) || !isfinite(spacing[a]))
+            return fail(rc, RTP_ERANGE, "brick: axis %d: size %u, inner size %u, spacing %g", a,
+                        box_size[a], inner_size[a], (double)spacing[a]);
         if (inner_origin[a] < box_origin[a] ||
             inner_origin[a] + inner_size[a] > box_origin[a] + box_size[a] ||
             box_origin[a] + box_size[a] > volume_sizes[a])
             return fail(rc, RTP_ERANGE,
                         "brick: axis %d: inner box %u+%u not inside delivered "
                         "box %u+%u inside volume %u",
-                        a, inner_origin[a], inner_size[a], box_origin[a],
-                        box_size[a], volume_sizes[a]);
+                        a, inner_origin[a], inner_size[a], box_origin[a], box_size[a],
+                        volume_sizes[a]);
     }
-    if (stride_y < vs * box_size[0] || stride_z < stride_y * box_size[1] ||
-        stride_y % vs || stride_z % stride_y)
-        return fail(rc, RTP_EUNSUP,
-                    "brick: strides %zu, %zu for %u x %u voxels of %zu bytes",
+    if (stride_y < vs * box_size[0] || stride_z < stride_y * box_size[1] || stride_y % vs ||
+        stride_z % stride_y)
+        return fail(rc, RTP_EUNSUP, "brick: strides %zu, %zu for %u x %u voxels of %zu bytes",
                     stride_y, stride_z, box_size[0], box_size[1], vs);
     if (!(scale != 0.0) || !isfinite(scale) || !isfinite(offset))
-        return fail(rc, RTP_ERANGE, "brick: scale %g, offset %g", scale,
-                    offset);
+        return fail(rc, RTP_ERANGE, "brick: scale %g, offset %g", scale, offset);
 
     switch (type) {
     case RTP_VOXEL_U8:
@@ -390,8 +379,7 @@ int rtp_rc_upload_strided(struct rtp_rc *rc, const void *voxels,
         o = rc->conv;
         for (uint32_t z = 0; z < box_size[2]; z++)
             for (uint32_t y = 0; y < box_size[1]; y++) {
-                const uint8_t *row =
-                    (const uint8_t *)voxels + z * stride_z + y * stride_y;
+                const uint8_t *row = (const uint8_t *)voxels + z * stride_z + y * stride_y;
                 for (uint32_t x = 0; x < box_size[0]; x++) {
                     if (type == RTP_VOXEL_I8) {
                         *o++ = (float)(int8_t)row[x];
@@ -412,8 +400,8 @@ int rtp_rc_upload_strided(struct rtp_rc *rc, const void *voxels,
     gl->PixelStorei(GL_UNPACK_ALIGNMENT, 1);
     gl->PixelStorei(GL_UNPACK_ROW_LENGTH, (GLint)(stride_y / vs));
     gl->PixelStorei(GL_UNPACK_IMAGE_HEIGHT, (GLint)(stride_z / stride_y));
-    bool same_tex = rc->tex_ifmt == ifmt &&
-                    memcmp(rc->tex_size, box_size, sizeof rc->tex_size) == 0;
+    bool same_tex =
+        rc->tex_ifmt == ifmt && memcmp(rc->tex_size, box_size, sizeof rc->tex_size) == 0;
     if (type == RTP_VOXEL_U8 && ifmt == GL_R16) {
         /* widened here in slabs of about 1 MB (x * 257, what GL does):
          * GL's own conversion of the whole brick goes through a temporary
@@ -425,8 +413,8 @@ int rtp_rc_upload_strided(struct rtp_rc *rc, const void *voxels,
             return fail(rc, RTP_ENOMEM, "brick: out of memory");
         if (!same_tex)
             gl->TexImage3D(GL_TEXTURE_3D, 0, (GLint)ifmt, (GLsizei)box_size[0],
-                           (GLsizei)box_size[1], (GLsizei)box_size[2], 0, fmt,
-                           GL_UNSIGNED_SHORT, NULL);
+                           (GLsizei)box_size[1], (GLsizei)box_size[2], 0, fmt, GL_UNSIGNED_SHORT,
+                           NULL);
         gl->PixelStorei(GL_UNPACK_ROW_LENGTH, 0);
         gl->PixelStorei(GL_UNPACK_IMAGE_HEIGHT, 0);
         gl->PixelStorei(GL_UNPACK_ALIGNMENT, 2);
@@ -435,23 +423,19 @@ int rtp_rc_upload_strided(struct rtp_rc *rc, const void *voxels,
             uint16_t *o = (uint16_t *)(void *)rc->conv;
             for (uint32_t z = z0; z < z0 + n; z++)
                 for (uint32_t y = 0; y < box_size[1]; y++) {
-                    const uint8_t *row =
-                        (const uint8_t *)voxels + z * stride_z + y * stride_y;
+                    const uint8_t *row = (const uint8_t *)voxels + z * stride_z + y * stride_y;
                     for (uint32_t x = 0; x < box_size[0]; x++)
                         *o++ = (uint16_t)(row[x] * 257u);
                 }
-            gl->TexSubImage3D(GL_TEXTURE_3D, 0, 0, 0, (GLint)z0,
-                              (GLsizei)box_size[0], (GLsizei)box_size[1],
-                              (GLsizei)n, fmt, GL_UNSIGNED_SHORT, rc->conv);
+            gl->TexSubImage3D(GL_TEXTURE_3D, 0, 0, 0, (GLint)z0, (GLsizei)box_size[0],
+                              (GLsizei)box_size[1], (GLsizei)n, fmt, GL_UNSIGNED_SHORT, rc->conv);
         }
     } else if (same_tex)
-        gl->TexSubImage3D(GL_TEXTURE_3D, 0, 0, 0, 0, (GLsizei)box_size[0],
-                          (GLsizei)box_size[1], (GLsizei)box_size[2], fmt,
-                          gtype, src);
+        gl->TexSubImage3D(GL_TEXTURE_3D, 0, 0, 0, 0, (GLsizei)box_size[0], (GLsizei)box_size[1],
+                          (GLsizei)box_size[2], fmt, gtype, src);
     else
-        gl->TexImage3D(GL_TEXTURE_3D, 0, (GLint)ifmt, (GLsizei)box_size[0],
-                       (GLsizei)box_size[1], (GLsizei)box_size[2], 0, fmt,
-                       gtype, src);
+        gl->TexImage3D(GL_TEXTURE_3D, 0, (GLint)ifmt, (GLsizei)box_size[0], (GLsizei)box_size[1],
+                       (GLsizei)box_size[2], 0, fmt, gtype, src);
     gl->PixelStorei(GL_UNPACK_ALIGNMENT, 1);
     gl->PixelStorei(GL_UNPACK_ROW_LENGTH, 0);
     gl->PixelStorei(GL_UNPACK_IMAGE_HEIGHT, 0);
@@ -465,8 +449,8 @@ int rtp_rc_upload_strided(struct rtp_rc *rc, const void *voxels,
     if (gl->GetError() != GL_NO_ERROR) {
         rc->have_brick = false;
         rc->tex_ifmt = 0;
-        return fail(rc, RTP_EGL, "brick: texture upload of %ux%ux%u %s failed",
-                    box_size[0], box_size[1], box_size[2], rc->fmt);
+        return fail(rc, RTP_EGL, "brick: texture upload of %ux%ux%u %s failed", box_size[0],
+                    box_size[1], box_size[2], rc->fmt);
     }
     gl->Finish();
     rc->ms_upload = ms_since(t0);
@@ -474,8 +458,8 @@ int rtp_rc_upload_strided(struct rtp_rc *rc, const void *voxels,
     memcpy(rc->tex_size, box_size, sizeof rc->tex_size);
 
     t0 = rtp_now_us();
-    r = rtp_skip_build(&rc->skip, src, type == RTP_VOXEL_I8 ||
-                       type == RTP_VOXEL_I16 ? RTP_VOXEL_F32 : type,
+    r = rtp_skip_build(&rc->skip, src,
+                       type == RTP_VOXEL_I8 || type == RTP_VOXEL_I16 ? RTP_VOXEL_F32 : type,
                        stride_y, stride_z, box_size, rc->desc.block, norm);
     if (r) {
         rc->have_brick = false;
@@ -484,8 +468,8 @@ int rtp_rc_upload_strided(struct rtp_rc *rc, const void *voxels,
     gl->ActiveTexture(GL_TEXTURE2);
     gl->BindTexture(GL_TEXTURE_3D, rc->lip_tex);
     gl->TexImage3D(GL_TEXTURE_3D, 0, GL_RGBA32F, (GLsizei)rc->skip.dims[0],
-                   (GLsizei)rc->skip.dims[1], (GLsizei)rc->skip.dims[2], 0,
-                   GL_RGBA, GL_FLOAT, rc->skip.lip);
+                   (GLsizei)rc->skip.dims[1], (GLsizei)rc->skip.dims[2], 0, GL_RGBA, GL_FLOAT,
+                   rc->skip.lip);
     free(rc->skip.lip); /* on the GPU now */
     rc->skip.lip = NULL;
     rc->skip.lip_cap = 0;
@@ -511,8 +495,7 @@ int rtp_rc_upload_strided(struct rtp_rc *rc, const void *voxels,
     return 0;
 }
 
-static int ensure_targets(struct rtp_rc *rc, uint32_t w, uint32_t h,
-                          uint32_t nlayers)
+static int ensure_targets(struct rtp_rc *rc, uint32_t w, uint32_t h, uint32_t nlayers)
 {
     struct rtp_gl *gl = &rc->gl;
     size_t px = (size_t)w * h;
@@ -526,22 +509,18 @@ static int ensure_targets(struct rtp_rc *rc, uint32_t w, uint32_t h,
         gl->BindFramebuffer(GL_FRAMEBUFFER, rc->fbo);
         for (uint32_t l = 0; l < nl; l++) {
             gl->BindRenderbuffer(GL_RENDERBUFFER, rc->rb[l]);
-            gl->RenderbufferStorage(GL_RENDERBUFFER, GL_RGBA32UI, (GLsizei)nw,
-                                    (GLsizei)nh);
-            gl->FramebufferRenderbuffer(GL_FRAMEBUFFER,
-                                        GL_COLOR_ATTACHMENT0 + l,
-                                        GL_RENDERBUFFER, rc->rb[l]);
+            gl->RenderbufferStorage(GL_RENDERBUFFER, GL_RGBA32UI, (GLsizei)nw, (GLsizei)nh);
+            gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0 + l, GL_RENDERBUFFER,
+                                        rc->rb[l]);
         }
         rc->fb_w = nw;
         rc->fb_h = nh;
         rc->fb_layers = nl;
-        if (gl->CheckFramebufferStatus(GL_FRAMEBUFFER) !=
-            GL_FRAMEBUFFER_COMPLETE)
-            return fail(rc, RTP_EGL, "render targets %ux%u x%u incomplete",
-                        nw, nh, nl);
+        if (gl->CheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
+            return fail(rc, RTP_EGL, "render targets %ux%u x%u incomplete", nw, nh, nl);
     }
     if (rtp_skip_grow((void **)&rc->rbuf, &rc->rbuf_cap,
-             (size_t)w * (h < RB_ROWS ? h : RB_ROWS) * 16))
+                      (size_t)w * (h < RB_ROWS ? h : RB_ROWS) * 16))
         return fail(rc, RTP_ENOMEM, "readback buffer: out of memory");
     if (px * nlayers > rc->out_pixels) {
         size_t n = px * nlayers;
@@ -592,15 +571,12 @@ static int build_quads(struct rtp_rc *rc)
                     size_t i = (size_t)((z * gy + y) * gx + x);
                     if ((sk->cells[i] & 3u) == RTP_SKIP_BELOW)
                         continue;
-                    const int64_t c[3] = {x, y, z}, d[3] = {gx, gy, gz},
-                                  st[3] = {1, gx, gx * gy};
+                    const int64_t c[3] = {x, y, z}, d[3] = {gx, gy, gz}, st[3] = {1, gx, gx * gy};
                     for (int f = 0; f < 6; f++) {
                         int a = f >> 1;
                         int64_t o = f & 1 ? 1 : -1, nc = c[a] + o;
-                        bool exposed =
-                            nc < 0 || nc >= d[a] ||
-                            (sk->cells[(int64_t)i + o * st[a]] & 3u) ==
-                                RTP_SKIP_BELOW;
+                        bool exposed = nc < 0 || nc >= d[a] ||
+                                       (sk->cells[(int64_t)i + o * st[a]] & 3u) == RTP_SKIP_BELOW;
                         if (!exposed)
                             continue;
                         if (pass == 1)
@@ -611,7 +587,7 @@ static int build_quads(struct rtp_rc *rc)
         if (pass == 0) {
             size_t cap = (n + QUAD_TEX_W - 1) / QUAD_TEX_W * QUAD_TEX_W;
             if (rtp_skip_grow((void **)&rc->quads, &rc->quads_cap,
-                     (cap ? cap : 1) * sizeof(uint32_t)))
+                              (cap ? cap : 1) * sizeof(uint32_t)))
                 return RTP_ENOMEM;
             rc->nquads = n;
             n = 0;
@@ -629,24 +605,21 @@ static int upload_grid(struct rtp_rc *rc, float iso_tex, double *ms)
         return 0;
     }
     if (rtp_skip_classify(&rc->skip, iso_tex) || build_quads(rc))
-        return fail(rc, RTP_ENOMEM,
-                    "skip grid classification: out of memory");
+        return fail(rc, RTP_ENOMEM, "skip grid classification: out of memory");
     gl->ActiveTexture(GL_TEXTURE4);
     gl->BindTexture(GL_TEXTURE_2D, rc->quad_tex);
     gl->PixelStorei(GL_UNPACK_ALIGNMENT, 4);
     rc->quad_rows = (uint32_t)((rc->nquads + QUAD_TEX_W - 1) / QUAD_TEX_W);
     if (rc->quad_rows)
-        gl->TexImage2D(GL_TEXTURE_2D, 0, GL_R32UI, (GLsizei)QUAD_TEX_W,
-                       (GLsizei)rc->quad_rows, 0, GL_RED_INTEGER,
-                       GL_UNSIGNED_INT, rc->quads);
+        gl->TexImage2D(GL_TEXTURE_2D, 0, GL_R32UI, (GLsizei)QUAD_TEX_W, (GLsizei)rc->quad_rows, 0,
+                       GL_RED_INTEGER, GL_UNSIGNED_INT, rc->quads);
     gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
     gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
     gl->ActiveTexture(GL_TEXTURE1);
     gl->BindTexture(GL_TEXTURE_3D, rc->grid_tex);
     gl->PixelStorei(GL_UNPACK_ALIGNMENT, 1);
-    gl->TexImage3D(GL_TEXTURE_3D, 0, GL_R8UI, (GLsizei)rc->skip.dims[0],
-                   (GLsizei)rc->skip.dims[1], (GLsizei)rc->skip.dims[2], 0,
-                   GL_RED_INTEGER, GL_UNSIGNED_BYTE, rc->skip.cells);
+    gl->TexImage3D(GL_TEXTURE_3D, 0, GL_R8UI, (GLsizei)rc->skip.dims[0], (GLsizei)rc->skip.dims[1],
+                   (GLsizei)rc->skip.dims[2], 0, GL_RED_INTEGER, GL_UNSIGNED_BYTE, rc->skip.cells);
     gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
     gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
     gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_BASE_LEVEL, 0);
@@ -662,11 +635,9 @@ static int upload_grid(struct rtp_rc *rc, float iso_tex, double *ms)
 /* The proxy pass: per pixel of the w x h target, the distance along the
  * pixel's ray to the nearest exposed face of a non-below block. False (no
  * proxy this frame) when the eye is near or inside the grid. */
-static int draw_proxy(struct rtp_rc *rc, const double eye[3],
-                      const double f[3], const double ra[3],
-                      const double ua[3], const struct rtp_frame_req *req,
-                      uint32_t x, uint32_t y, uint32_t w, uint32_t h,
-                      bool *used)
+static int draw_proxy(struct rtp_rc *rc, const double eye[3], const double f[3], const double ra[3],
+                      const double ua[3], const struct rtp_frame_req *req, uint32_t x, uint32_t y,
+                      uint32_t w, uint32_t h, bool *used)
 {
     struct rtp_gl *gl = &rc->gl;
     const struct prog *pg = &rc->proxy;
@@ -677,10 +648,9 @@ static int draw_proxy(struct rtp_rc *rc, const double eye[3],
     for (int a = 0; a < 3; a++) {
         double s = rc->spacing[a];
         lo[a] = ((double)rc->dlo[a] - PROXY_EPS - 1.0) * s;
-        hi[a] = ((double)rc->dlo[a] + (double)rc->skip.dims[a] *
-                 rc->skip.block + PROXY_EPS + 1.0) * s;
-        double e = eye[a] < lo[a] ? lo[a] - eye[a]
-                   : eye[a] > hi[a] ? eye[a] - hi[a] : 0.0;
+        hi[a] =
+            ((double)rc->dlo[a] + (double)rc->skip.dims[a] * rc->skip.block + PROXY_EPS + 1.0) * s;
+        double e = eye[a] < lo[a] ? lo[a] - eye[a] : eye[a] > hi[a] ? eye[a] - hi[a] : 0.0;
         double g = fmax(fabs(eye[a] - lo[a]), fabs(eye[a] - hi[a]));
         d2 += e * e;
         far2 += g * g;
@@ -694,23 +664,21 @@ static int draw_proxy(struct rtp_rc *rc, const double eye[3],
         uint32_t nh = h > rc->px_h ? h : rc->px_h;
         gl->ActiveTexture(GL_TEXTURE3);
         gl->BindTexture(GL_TEXTURE_2D, rc->proxy_tex);
-        gl->TexImage2D(GL_TEXTURE_2D, 0, GL_R32F, (GLsizei)nw, (GLsizei)nh, 0,
-                       GL_RED, GL_FLOAT, NULL);
+        gl->TexImage2D(GL_TEXTURE_2D, 0, GL_R32F, (GLsizei)nw, (GLsizei)nh, 0, GL_RED, GL_FLOAT,
+                       NULL);
         gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
         gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
         gl->ActiveTexture(GL_TEXTURE0);
         gl->BindRenderbuffer(GL_RENDERBUFFER, rc->proxy_depth);
-        gl->RenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT32F,
-                                (GLsizei)nw, (GLsizei)nh);
+        gl->RenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT32F, (GLsizei)nw, (GLsizei)nh);
         gl->BindFramebuffer(GL_FRAMEBUFFER, rc->proxy_fbo);
-        gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0,
-                                 GL_TEXTURE_2D, rc->proxy_tex, 0);
-        gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT,
-                                    GL_RENDERBUFFER, rc->proxy_depth);
+        gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, rc->proxy_tex,
+                                 0);
+        gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER,
+                                    rc->proxy_depth);
         rc->px_w = nw;
         rc->px_h = nh;
-        if (gl->CheckFramebufferStatus(GL_FRAMEBUFFER) !=
-            GL_FRAMEBUFFER_COMPLETE)
+        if (gl->CheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
             return fail(rc, RTP_EGL, "proxy target %ux%u incomplete", nw, nh);
     }
     /* world -> clip: X = (p-e).ra/|ra|^2, Y = (p-e).ua/|ua|^2 and z =
@@ -721,8 +689,7 @@ static int draw_proxy(struct rtp_rc *rc, const double eye[3],
     double farz = 1.01 * sqrt(far2) + 1.0;
     double kx = (double)req->width / w, ky = (double)req->height / h;
     double cx = kx - 2.0 * x / w - 1.0, cy = ky - 2.0 * y / h - 1.0;
-    double A = (farz + nearz) / (farz - nearz),
-           B = -2.0 * farz * nearz / (farz - nearz);
+    double A = (farz + nearz) / (farz - nearz), B = -2.0 * farz * nearz / (farz - nearz);
     double row[4][4];
     for (int a = 0; a < 3; a++) {
         row[0][a] = kx * ra[a] / ra2 + cx * f[a];
@@ -731,8 +698,7 @@ static int draw_proxy(struct rtp_rc *rc, const double eye[3],
         row[3][a] = f[a];
     }
     for (int r = 0; r < 4; r++)
-        row[r][3] = -(row[r][0] * eye[0] + row[r][1] * eye[1] +
-                      row[r][2] * eye[2]);
+        row[r][3] = -(row[r][0] * eye[0] + row[r][1] * eye[1] + row[r][2] * eye[2]);
     row[2][3] += B;
     GLfloat m[16]; /* column-major */
     for (int r = 0; r < 4; r++)
@@ -749,14 +715,12 @@ static int draw_proxy(struct rtp_rc *rc, const double eye[3],
     gl->UseProgram(pg->id);
     gl->UniformMatrix4fv(pg->u.u_proj, 1, GL_FALSE, m);
     gl->Uniform1i(pg->u.u_quads, 4);
-    gl->Uniform3i(pg->u.u_gdim, (GLint)rc->skip.dims[0],
-                  (GLint)rc->skip.dims[1], (GLint)rc->skip.dims[2]);
+    gl->Uniform3i(pg->u.u_gdim, (GLint)rc->skip.dims[0], (GLint)rc->skip.dims[1],
+                  (GLint)rc->skip.dims[2]);
     gl->Uniform1f(pg->u.u_block, (float)rc->skip.block);
     gl->Uniform1f(pg->u.u_eps, PROXY_EPS);
-    gl->Uniform3f(pg->u.u_dlo, (float)rc->dlo[0], (float)rc->dlo[1],
-                  (float)rc->dlo[2]);
-    gl->Uniform3f(pg->u.u_sp, rc->spacing[0], rc->spacing[1],
-                  rc->spacing[2]);
+    gl->Uniform3f(pg->u.u_dlo, (float)rc->dlo[0], (float)rc->dlo[1], (float)rc->dlo[2]);
+    gl->Uniform3f(pg->u.u_sp, rc->spacing[0], rc->spacing[1], rc->spacing[2]);
     gl->Uniform3f(pg->u.u_peye, (float)eye[0], (float)eye[1], (float)eye[2]);
     gl->ActiveTexture(GL_TEXTURE4);
     gl->BindTexture(GL_TEXTURE_2D, rc->quad_tex);
@@ -796,11 +760,10 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
         return fail(rc, RTP_EINVAL, "render: no brick uploaded");
     if (rtp_ctx_make_current(rc->ctx))
         return fail(rc, RTP_EGL, "render: cannot make the context current");
-    if (req->width == 0 || req->height == 0 ||
-        req->width > RTP_IMAGE_DIM_MAX || req->height > RTP_IMAGE_DIM_MAX)
-        return fail(rc, RTP_ERANGE, "frame %llu: image %ux%u",
-                    (unsigned long long)req->frame_id, req->width,
-                    req->height);
+    if (req->width == 0 || req->height == 0 || req->width > RTP_IMAGE_DIM_MAX ||
+        req->height > RTP_IMAGE_DIM_MAX)
+        return fail(rc, RTP_ERANGE, "frame %llu: image %ux%u", (unsigned long long)req->frame_id,
+                    req->width, req->height);
     if (req->nth < 1 || req->nth > RTP_HITS_MAX)
         return fail(rc, RTP_ERANGE, "frame %llu: nth %u not in 1..%d",
                     (unsigned long long)req->frame_id, req->nth, RTP_HITS_MAX);
@@ -808,8 +771,8 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
         return fail(rc, RTP_ERANGE, "frame %llu: step %g not in (0, 8]",
                     (unsigned long long)req->frame_id, (double)req->step);
     if (req->shade <= RTP_SHADE_UNKNOWN || req->shade >= RTP_SHADE_COUNT)
-        return fail(rc, RTP_ERANGE, "frame %llu: shade %u",
-                    (unsigned long long)req->frame_id, req->shade);
+        return fail(rc, RTP_ERANGE, "frame %llu: shade %u", (unsigned long long)req->frame_id,
+                    req->shade);
     w = req->width;
     h = req->height;
     if (object) {
@@ -824,10 +787,8 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
             w = assign->box[2];
             h = assign->box[3];
             if (w == 0 || h == 0 || x + w > req->width || y + h > req->height)
-                return fail(rc, RTP_ERANGE,
-                            "frame %llu: tile %u,%u %ux%u outside %ux%u",
-                            (unsigned long long)req->frame_id, x, y, w, h,
-                            req->width, req->height);
+                return fail(rc, RTP_ERANGE, "frame %llu: tile %u,%u %ux%u outside %ux%u",
+                            (unsigned long long)req->frame_id, x, y, w, h, req->width, req->height);
         }
     }
     for (int i = 0; i < 3; i++) {
@@ -844,8 +805,8 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
                     (unsigned long long)req->frame_id);
     cross(r, f, u);
     if (!(req->fov_deg > 0.0f && req->fov_deg < 180.0f))
-        return fail(rc, RTP_ERANGE, "frame %llu: fov %g",
-                    (unsigned long long)req->frame_id, (double)req->fov_deg);
+        return fail(rc, RTP_ERANGE, "frame %llu: fov %g", (unsigned long long)req->frame_id,
+                    (double)req->fov_deg);
     a = tan(req->fov_deg * M_PI / 360.0);
     aspect = (double)req->width / req->height;
 
@@ -854,10 +815,8 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
         double s = rc->spacing[i];
         uint32_t bo, bs;
         if (rs == 0 || ro + rs > rc->vsizes[i])
-            return fail(rc, RTP_ERANGE,
-                        "frame %llu: region axis %d %u+%u outside volume %u",
-                        (unsigned long long)req->frame_id, i, ro, rs,
-                        rc->vsizes[i]);
+            return fail(rc, RTP_ERANGE, "frame %llu: region axis %d %u+%u outside volume %u",
+                        (unsigned long long)req->frame_id, i, ro, rs, rc->vsizes[i]);
         if (object && assign) {
             bo = assign->box[i];
             bs = assign->box[3 + i];
@@ -873,14 +832,13 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
         if (bo + bs > ro + rs)
             bs = bo < ro + rs ? ro + rs - bo : 0;
         if (bs == 0)
-            return fail(rc, RTP_ERANGE,
-                        "frame %llu: brick axis %d outside region %u+%u",
+            return fail(rc, RTP_ERANGE, "frame %llu: brick axis %d outside region %u+%u",
                         (unsigned long long)req->frame_id, i, ro, rs);
         if (bo < rc->dlo[i] || bo + bs > rc->dlo[i] + rc->dsize[i])
             return fail(rc, RTP_ERANGE,
                         "frame %llu: axis %d needs voxels %u+%u but the brick "
-                        "holds %u+%u", (unsigned long long)req->frame_id, i,
-                        bo, bs, rc->dlo[i], rc->dsize[i]);
+                        "holds %u+%u",
+                        (unsigned long long)req->frame_id, i, bo, bs, rc->dlo[i], rc->dsize[i]);
         rlo[i] = (float)(ro * s);
         rhi[i] = (float)((ro + rs) * s);
         blo[i] = (float)(bo * s);
@@ -892,8 +850,7 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
         diag2 += ((double)rhi[i] - rlo[i]) * ((double)rhi[i] - rlo[i]);
     }
     rho = 0.5 * sqrt(diag2);
-    dist = sqrt((m[0] - eye[0]) * (m[0] - eye[0]) +
-                (m[1] - eye[1]) * (m[1] - eye[1]) +
+    dist = sqrt((m[0] - eye[0]) * (m[0] - eye[0]) + (m[1] - eye[1]) * (m[1] - eye[1]) +
                 (m[2] - eye[2]) * (m[2] - eye[2]));
     iso_tex = ((req->iso - rc->offset) / rc->scale) * rc->norm;
 
@@ -917,9 +874,8 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
             return rcode;
     }
     double ms_proxy = ms_since(t0);
-    unsigned variant = (req->filter != RTP_FILTER_TRILINEAR ? V_CUBIC : 0) |
-                       (skip ? V_SKIP : 0) | (proxy ? V_PROXY : 0) |
-                       (whole ? V_WHOLE : 0) |
+    unsigned variant = (req->filter != RTP_FILTER_TRILINEAR ? V_CUBIC : 0) | (skip ? V_SKIP : 0) |
+                       (proxy ? V_PROXY : 0) | (whole ? V_WHOLE : 0) |
                        (req->shade >= RTP_SHADE_CURV_MEAN ? V_HESS : 0) |
                        (rc->desc.count_fetches ? V_COUNT : 0);
     if (!rc->prog[variant].id) {
@@ -931,10 +887,9 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     gl->UseProgram(pg->id);
     gl->Uniform3f(pg->u.u_eye, (float)eye[0], (float)eye[1], (float)eye[2]);
     gl->Uniform3f(pg->u.u_f, (float)f[0], (float)f[1], (float)f[2]);
-    gl->Uniform3f(pg->u.u_ra, (float)(r[0] * aspect * a),
-                  (float)(r[1] * aspect * a), (float)(r[2] * aspect * a));
-    gl->Uniform3f(pg->u.u_ua, (float)(u[0] * a), (float)(u[1] * a),
-                  (float)(u[2] * a));
+    gl->Uniform3f(pg->u.u_ra, (float)(r[0] * aspect * a), (float)(r[1] * aspect * a),
+                  (float)(r[2] * aspect * a));
+    gl->Uniform3f(pg->u.u_ua, (float)(u[0] * a), (float)(u[1] * a), (float)(u[2] * a));
     gl->Uniform2i(pg->u.u_img, (GLint)req->width, (GLint)req->height);
     gl->Uniform2i(pg->u.u_tile, (GLint)x, (GLint)y);
     gl->Uniform3f(pg->u.u_rlo, rlo[0], rlo[1], rlo[2]);
@@ -944,10 +899,9 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     gl->Uniform3f(pg->u.u_olo, olo[0], olo[1], olo[2]);
     gl->Uniform3f(pg->u.u_ohi, ohi[0], ohi[1], ohi[2]);
     gl->Uniform3f(pg->u.u_isp, isp[0], isp[1], isp[2]);
-    gl->Uniform3f(pg->u.u_dlo, (float)rc->dlo[0], (float)rc->dlo[1],
-                  (float)rc->dlo[2]);
-    gl->Uniform3f(pg->u.u_inv_dsize, 1.0f / (float)rc->dsize[0],
-                  1.0f / (float)rc->dsize[1], 1.0f / (float)rc->dsize[2]);
+    gl->Uniform3f(pg->u.u_dlo, (float)rc->dlo[0], (float)rc->dlo[1], (float)rc->dlo[2]);
+    gl->Uniform3f(pg->u.u_inv_dsize, 1.0f / (float)rc->dsize[0], 1.0f / (float)rc->dsize[1],
+                  1.0f / (float)rc->dsize[2]);
     gl->Uniform1f(pg->u.u_step, req->step);
     gl->Uniform1f(pg->u.u_iso, (float)iso_tex);
     gl->Uniform1i(pg->u.u_first, (GLint)first);
@@ -957,8 +911,8 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     gl->Uniform1i(pg->u.u_grid, 1);
     gl->Uniform1i(pg->u.u_lip, 2);
     gl->Uniform1i(pg->u.u_proxy, 3);
-    gl->Uniform3i(pg->u.u_gdim, (GLint)rc->skip.dims[0],
-                  (GLint)rc->skip.dims[1], (GLint)rc->skip.dims[2]);
+    gl->Uniform3i(pg->u.u_gdim, (GLint)rc->skip.dims[0], (GLint)rc->skip.dims[1],
+                  (GLint)rc->skip.dims[2]);
     gl->Uniform1f(pg->u.u_block, (float)rc->skip.block);
     gl->Uniform1f(pg->u.u_iblock, 1.0f / (float)rc->skip.block);
     gl->Uniform3f(pg->u.u_sp, rc->spacing[0], rc->spacing[1], rc->spacing[2]);
@@ -984,13 +938,11 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
      * llvmpipe skips the shader for 4x4 blocks without a face (not with the
      * fetch counter, which writes every pixel) */
     bool zreject = proxy && !rc->desc.count_fetches &&
-                   !(rc->desc.defines &&
-                     strstr(rc->desc.defines, "RTP_NO_EARLYZ"));
+                   !(rc->desc.defines && strstr(rc->desc.defines, "RTP_NO_EARLYZ"));
     gl->BindFramebuffer(GL_FRAMEBUFFER, rc->fbo);
     if (zreject != rc->fbo_depth) {
         /* attached only while used: a smaller proxy target would clip */
-        gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT,
-                                    GL_RENDERBUFFER,
+        gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER,
                                     zreject ? rc->proxy_depth : 0);
         rc->fbo_depth = zreject;
     }
@@ -1015,8 +967,7 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     gl->Finish();
     out->ms_render = ms_since(t0) + ms_proxy;
     if (gl->GetError() != GL_NO_ERROR)
-        return fail(rc, RTP_EGL, "frame %llu: draw failed",
-                    (unsigned long long)req->frame_id);
+        return fail(rc, RTP_EGL, "frame %llu: draw failed", (unsigned long long)req->frame_id);
 
     t0 = rtp_now_us();
     size_t px = (size_t)w * h;
@@ -1024,34 +975,33 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     double fetches = 0.0;
     gl->PixelStorei(GL_PACK_ALIGNMENT, 4);
     for (uint32_t l = 0; l < nlayers; l++)
-    for (uint32_t y0 = 0; y0 < h; y0 += RB_ROWS) {
-        /* in bands of rows: the RGBA32UI staging buffer stays small */
-        uint32_t nr = h - y0 < RB_ROWS ? h - y0 : RB_ROWS;
-        size_t p0 = (size_t)y0 * w, pn = p0 + (size_t)nr * w;
-        const uint32_t *p = rc->rbuf;
-        uint8_t *bgr = rc->bgr + l * px * 3;
-        float *dep = rc->depth + l * px;
-        float *cv = rc->curv + l * px * 2;
-        gl->ReadBuffer(GL_COLOR_ATTACHMENT0 + l);
-        gl->ReadPixels(0, (GLint)y0, (GLsizei)w, (GLsizei)nr, GL_RGBA_INTEGER,
-                       GL_UNSIGNED_INT, rc->rbuf);
-        for (size_t i = p0; i < pn; i++, p += 4) {
-            uint32_t c = p[3];
-            memcpy(&dep[i], &p[0], 4);
-            bgr[3 * i] = (uint8_t)(c & 0xff);
-            bgr[3 * i + 1] = (uint8_t)(c >> 8 & 0xff);
-            bgr[3 * i + 2] = (uint8_t)(c >> 16 & 0xff);
-            if (curv) {
-                memcpy(&cv[2 * i], &p[1], 4);
-                memcpy(&cv[2 * i + 1], &p[2], 4);
+        for (uint32_t y0 = 0; y0 < h; y0 += RB_ROWS) {
+            /* in bands of rows: the RGBA32UI staging buffer stays small */
+            uint32_t nr = h - y0 < RB_ROWS ? h - y0 : RB_ROWS;
+            size_t p0 = (size_t)y0 * w, pn = p0 + (size_t)nr * w;
+            const uint32_t *p = rc->rbuf;
+            uint8_t *bgr = rc->bgr + l * px * 3;
+            float *dep = rc->depth + l * px;
+            float *cv = rc->curv + l * px * 2;
+            gl->ReadBuffer(GL_COLOR_ATTACHMENT0 + l);
+            gl->ReadPixels(0, (GLint)y0, (GLsizei)w, (GLsizei)nr, GL_RGBA_INTEGER, GL_UNSIGNED_INT,
+                           rc->rbuf);
+            for (size_t i = p0; i < pn; i++, p += 4) {
+                uint32_t c = p[3];
+                memcpy(&dep[i], &p[0], 4);
+                bgr[3 * i] = (uint8_t)(c & 0xff);
+                bgr[3 * i + 1] = (uint8_t)(c >> 8 & 0xff);
+                bgr[3 * i + 2] = (uint8_t)(c >> 16 & 0xff);
+                if (curv) {
+                    memcpy(&cv[2 * i], &p[1], 4);
+                    memcpy(&cv[2 * i + 1], &p[2], 4);
+                }
+                if (rc->desc.count_fetches && l == 0)
+                    fetches += p[2];
             }
-            if (rc->desc.count_fetches && l == 0)
-                fetches += p[2];
         }
-    }
     if (gl->GetError() != GL_NO_ERROR)
-        return fail(rc, RTP_EGL, "frame %llu: readback failed",
-                    (unsigned long long)req->frame_id);
+        return fail(rc, RTP_EGL, "frame %llu: readback failed", (unsigned long long)req->frame_id);
     out->ms_readback = ms_since(t0);
     out->x = x;
     out->y = y;
@@ -1070,8 +1020,7 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     return 0;
 }
 
-int rtp_rc_probe(struct rtp_rc *rc, const float *pts, uint32_t n,
-                 bool trilinear, float *out)
+int rtp_rc_probe(struct rtp_rc *rc, const float *pts, uint32_t n, bool trilinear, float *out)
 {
     struct rtp_gl *gl = &rc->gl;
     struct rtp_diag d = {{0}};
@@ -1101,8 +1050,7 @@ int rtp_rc_probe(struct rtp_rc *rc, const float *pts, uint32_t n,
     gl->GenTextures(1, &tex);
     gl->ActiveTexture(GL_TEXTURE3);
     gl->BindTexture(GL_TEXTURE_2D, tex);
-    gl->TexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, (GLsizei)n, 1, 0, GL_RGBA,
-                   GL_FLOAT, p4);
+    gl->TexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, (GLsizei)n, 1, 0, GL_RGBA, GL_FLOAT, p4);
     gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
     gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
     gl->ActiveTexture(GL_TEXTURE0);
@@ -1111,11 +1059,10 @@ int rtp_rc_probe(struct rtp_rc *rc, const float *pts, uint32_t n,
     gl->Uniform1i(gl->GetUniformLocation(prog, "u_vol"), 0);
     gl->Uniform1i(gl->GetUniformLocation(prog, "u_pts"), 3);
     gl->Uniform1i(gl->GetUniformLocation(prog, "u_trilinear"), trilinear);
-    gl->Uniform3f(gl->GetUniformLocation(prog, "u_dlo"), (float)rc->dlo[0],
-                  (float)rc->dlo[1], (float)rc->dlo[2]);
-    gl->Uniform3f(gl->GetUniformLocation(prog, "u_inv_dsize"),
-                  1.0f / (float)rc->dsize[0], 1.0f / (float)rc->dsize[1],
-                  1.0f / (float)rc->dsize[2]);
+    gl->Uniform3f(gl->GetUniformLocation(prog, "u_dlo"), (float)rc->dlo[0], (float)rc->dlo[1],
+                  (float)rc->dlo[2]);
+    gl->Uniform3f(gl->GetUniformLocation(prog, "u_inv_dsize"), 1.0f / (float)rc->dsize[0],
+                  1.0f / (float)rc->dsize[1], 1.0f / (float)rc->dsize[2]);
     GLenum bufs[MAX_LAYERS];
     for (uint32_t l = 0; l < MAX_LAYERS; l++)
         bufs[l] = l < 3 ? GL_COLOR_ATTACHMENT0 + l : GL_NONE;
@@ -1126,8 +1073,7 @@ int rtp_rc_probe(struct rtp_rc *rc, const float *pts, uint32_t n,
     gl->DrawArrays(GL_TRIANGLES, 0, 3);
     for (uint32_t l = 0; l < 3; l++) {
         gl->ReadBuffer(GL_COLOR_ATTACHMENT0 + l);
-        gl->ReadPixels(0, 0, (GLsizei)n, 1, GL_RGBA_INTEGER, GL_UNSIGNED_INT,
-                       rb);
+        gl->ReadPixels(0, 0, (GLsizei)n, 1, GL_RGBA_INTEGER, GL_UNSIGNED_INT, rb);
         for (uint32_t i = 0; i < n; i++)
             for (uint32_t c = 0; c < 4; c++)
                 if (4 * l + c < 10)

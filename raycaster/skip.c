@@ -21,8 +21,7 @@ void rtp_skip_free(struct rtp_skip *s)
 }
 
 /* One row of voxels as texture-unit floats. */
-static void load_row(float *out, const uint8_t *src, enum rtp_voxel type,
-                     uint32_t n, float norm)
+static void load_row(float *out, const uint8_t *src, enum rtp_voxel type, uint32_t n, float norm)
 {
     uint32_t i;
     switch (type) {
@@ -84,9 +83,8 @@ int rtp_skip_grow(void **p, size_t *cap, size_t need)
     return 0;
 }
 
-int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type,
-                   size_t stride_y, size_t stride_z, const uint32_t size[3],
-                   uint32_t block, float norm)
+int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type, size_t stride_y,
+                   size_t stride_z, const uint32_t size[3], uint32_t block, float norm)
 {
     const uint8_t *base = voxels;
     uint32_t B = block, X = size[0], Y = size[1], Z = size[2];
@@ -97,12 +95,9 @@ int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type,
 
     if ((rc = rtp_skip_grow((void **)&s->mm, &s->mm_cap, nblocks * 5 * sizeof(float))) ||
         (rc = rtp_skip_grow((void **)&s->cells, &s->cells_cap, nblocks)) ||
-        (rc = rtp_skip_grow((void **)&s->lip, &s->lip_cap,
-                   nblocks * 4 * sizeof(float))) ||
-        (rc = rtp_skip_grow((void **)&s->row, &s->row_cap,
-                   (size_t)X * 6 * sizeof(float))) ||
-        (rc = rtp_skip_grow((void **)&s->xmm, &s->xmm_cap,
-                   (size_t)gx * Y * 5 * sizeof(float))))
+        (rc = rtp_skip_grow((void **)&s->lip, &s->lip_cap, nblocks * 4 * sizeof(float))) ||
+        (rc = rtp_skip_grow((void **)&s->row, &s->row_cap, (size_t)X * 6 * sizeof(float))) ||
+        (rc = rtp_skip_grow((void **)&s->xmm, &s->xmm_cap, (size_t)gx * Y * 5 * sizeof(float))))
         return rc;
     s->block = B;
     s->dims[0] = gx;
@@ -118,8 +113,8 @@ int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type,
      * along y; every slice then widens the z-range of the blocks it feeds */
     for (uint32_t z = 0; z < Z; z++) {
         for (uint32_t y = 0; y < Y; y++) {
-            float *r = s->row, *ry = r + X, *rz = ry + X, *ddx = rz + X,
-                  *ddy = ddx + X, *ddz = ddy + X;
+            float *r = s->row, *ry = r + X, *rz = ry + X, *ddx = rz + X, *ddy = ddx + X,
+                  *ddz = ddy + X;
             uint32_t y1 = y + 1 < Y ? y + 1 : y, z1 = z + 1 < Z ? z + 1 : z;
             load_row(r, base + z * stride_z + y * stride_y, type, X, norm);
             load_row(ry, base + z * stride_z + y1 * stride_y, type, X, norm);
@@ -211,8 +206,7 @@ int rtp_skip_classify(struct rtp_skip *s, float iso)
     uint8_t *c = s->cells;
     /* the 8-fetch filter rounds: keep a margin so a block whose range only
      * touches the isovalue stays active */
-    float eps = 1e-5f * (fabsf(iso) > s->absmax ? fabsf(iso) : s->absmax) +
-                FLT_MIN;
+    float eps = 1e-5f * (fabsf(iso) > s->absmax ? fabsf(iso) : s->absmax) + FLT_MIN;
     s->nactive = 0;
     for (size_t i = 0; i < n; i++) {
         float mn = s->mm[2 * i], mx = s->mm[2 * i + 1];
@@ -248,8 +242,7 @@ int rtp_skip_classify(struct rtp_skip *s, float iso)
             for (int dx = -1; dx <= 1; dx++) {
                 if (dz == 0 && (dy > 0 || (dy == 0 && dx >= 0)))
                     continue;
-                off[no++] = ((ptrdiff_t)dz * (ptrdiff_t)py + dy) *
-                                (ptrdiff_t)px + dx;
+                off[no++] = ((ptrdiff_t)dz * (ptrdiff_t)py + dy) * (ptrdiff_t)px + dx;
             }
     for (int pass = 0; pass < 2; pass++) {
         ptrdiff_t sign = pass == 0 ? 1 : -1;

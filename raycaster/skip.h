@@ -21,17 +21,17 @@ struct rtp_skip {
     float *mm;        /* min, max per block (during the build also the max
                        * |difference| along x, y, z: 5 floats per block) */
     size_t mm_cap;
-    uint8_t *cells;   /* (distance << 2) | class per block */
-    float *lip;       /* bounds of |df/dx|, |df/dy|, |df/dz|, 0 per block
-                       * (the raycaster frees it once uploaded) */
+    uint8_t *cells; /* (distance << 2) | class per block */
+    float *lip;     /* bounds of |df/dx|, |df/dy|, |df/dz|, 0 per block
+                     * (the raycaster frees it once uploaded) */
     size_t lip_cap;
     size_t cells_cap;
     float *row, *xmm; /* scratch of the build */
     size_t row_cap, xmm_cap;
-    uint8_t *dpad;    /* scratch of the classification: padded distances */
+    uint8_t *dpad; /* scratch of the classification: padded distances */
     size_t dpad_cap;
-    float absmax;     /* largest |value| of the brick */
-    float iso;        /* isovalue of cells */
+    float absmax; /* largest |value| of the brick */
+    float iso;    /* isovalue of cells */
     bool iso_valid;
     size_t nactive;
 };
@@ -43,9 +43,8 @@ int rtp_skip_grow(void **p, size_t *cap, size_t need);
 
 /* Builds the min-max grid over a box of size[] voxels (strides in bytes);
  * norm converts a voxel to texture units. Buffers grow, never shrink. */
-int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type,
-                   size_t stride_y, size_t stride_z, const uint32_t size[3],
-                   uint32_t block, float norm);
+int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type, size_t stride_y,
+                   size_t stride_z, const uint32_t size[3], uint32_t block, float norm);
 /* Classifies every block against iso (texture units) and computes the
  * Chebyshev distances. */
 int rtp_skip_classify(struct rtp_skip *s, float iso);

@@ -55,9 +55,8 @@ static struct rtp_rc *make_rc(bool count)
     return make_rc_defines(count, NULL);
 }
 
-static void frame(struct rtp_frame_req *fr, const struct vol *v, uint32_t w,
-                  uint32_t h, double angle, enum rtp_shade shade,
-                  enum rtp_filter filter, bool skip, double iso)
+static void frame(struct rtp_frame_req *fr, const struct vol *v, uint32_t w, uint32_t h,
+                  double angle, enum rtp_shade shade, enum rtp_filter filter, bool skip, double iso)
 {
     double c[3], ext = 0;
     memset(fr, 0, sizeof *fr);
@@ -92,17 +91,15 @@ static void frame(struct rtp_frame_req *fr, const struct vol *v, uint32_t w,
 static int upload(struct rtp_rc *rc, const struct vol *v)
 {
     uint32_t o[3] = {0, 0, 0};
-    int r = rtp_rc_upload(rc, v->vox, v->type, o, v->sizes, o, v->sizes,
-                          v->sizes, v->spacing, v->scale, v->offset);
+    int r = rtp_rc_upload(rc, v->vox, v->type, o, v->sizes, o, v->sizes, v->sizes, v->spacing,
+                          v->scale, v->offset);
     if (r)
-        fprintf(stderr, "rc-bench: upload %s: %s\n", v->name,
-                rtp_rc_error(rc));
+        fprintf(stderr, "rc-bench: upload %s: %s\n", v->name, rtp_rc_error(rc));
     return r;
 }
 
-static void bench_case(struct rtp_rc *rc, struct rtp_rc *rcc,
-                       const struct vol *v, uint32_t size, const char *label,
-                       enum rtp_shade shade, enum rtp_filter filter, bool skip,
+static void bench_case(struct rtp_rc *rc, struct rtp_rc *rcc, const struct vol *v, uint32_t size,
+                       const char *label, enum rtp_shade shade, enum rtp_filter filter, bool skip,
                        int nframes)
 {
     struct rtp_frame_req fr;
@@ -136,9 +133,9 @@ static void bench_case(struct rtp_rc *rc, struct rtp_rc *rcc,
     readback /= n;
     cpu /= n;
     printf("| %-10s | %4u^2 | %-22s | %5.1f | %5.1f | %8.1f | %6.2f | %7.1f | "
-           "%5.1f | %7.1f |\n", v->name, size, label,
-           1000.0 / (render + readback), 1000.0 / best, render, readback,
-           cpu, 2000.0 / cpu, fpp);
+           "%5.1f | %7.1f |\n",
+           v->name, size, label, 1000.0 / (render + readback), 1000.0 / best, render, readback, cpu,
+           2000.0 / cpu, fpp);
     fflush(stdout);
 }
 
@@ -150,8 +147,8 @@ static void iso_latency(struct rtp_rc *rc, const struct vol *v, uint32_t size)
     int n = 0;
     for (int i = 0; i < 6; i++) {
         double iso = i % 2 ? v->iso2 : v->iso;
-        frame(&fr, v, size, size, 0.0, RTP_SHADE_PHONG, RTP_FILTER_CUBIC,
-              true, iso + 1e-3 * i * fabs(v->iso)); /* every one new */
+        frame(&fr, v, size, size, 0.0, RTP_SHADE_PHONG, RTP_FILTER_CUBIC, true,
+              iso + 1e-3 * i * fabs(v->iso)); /* every one new */
         uint64_t t0 = rtp_now_us();
         if (rtp_rc_render(rc, &fr, NULL, &out))
             return;
@@ -190,8 +187,7 @@ static void *head(enum rtp_voxel type, struct vol *v)
     }
     n = (size_t)v->sizes[0] * v->sizes[1] * v->sizes[2];
     v->vox = malloc(n * rtp_voxel_size(type));
-    if (!v->vox ||
-        rtp_phantom_convert(f, n, type, t.lo, t.hi, v->vox))
+    if (!v->vox || rtp_phantom_convert(f, n, type, t.lo, t.hi, v->vox))
         exit(1);
     v->scale = (t.hi - t.lo) / (type == RTP_VOXEL_U8 ? 255.0 : 65535.0);
     v->offset = t.lo;
@@ -229,11 +225,21 @@ static bool nifti(const char *path, struct vol *v)
     for (size_t i = 0; i < n; i++) {
         double x;
         switch (nim->datatype) {
-        case DT_UINT8: x = ((uint8_t *)nim->data)[i]; break;
-        case DT_INT16: x = ((int16_t *)nim->data)[i]; break;
-        case DT_UINT16: x = ((uint16_t *)nim->data)[i]; break;
-        case DT_FLOAT32: x = ((float *)nim->data)[i]; break;
-        default: x = 0; break;
+        case DT_UINT8:
+            x = ((uint8_t *)nim->data)[i];
+            break;
+        case DT_INT16:
+            x = ((int16_t *)nim->data)[i];
+            break;
+        case DT_UINT16:
+            x = ((uint16_t *)nim->data)[i];
+            break;
+        case DT_FLOAT32:
+            x = ((float *)nim->data)[i];
+            break;
+        default:
+            x = 0;
+            break;
         }
         tmp[i] = x;
         lo = fmin(lo, x);
@@ -242,8 +248,7 @@ static bool nifti(const char *path, struct vol *v)
     if (!(hi > lo))
         hi = lo + 1;
     for (size_t i = 0; i < n; i++)
-        ((uint8_t *)v->vox)[i] =
-            (uint8_t)lround((tmp[i] - lo) / (hi - lo) * 255.0);
+        ((uint8_t *)v->vox)[i] = (uint8_t)lround((tmp[i] - lo) / (hi - lo) * 255.0);
     v->scale = (hi - lo) / 255.0;
     v->offset = lo;
     v->iso = lo + 0.30 * (hi - lo);
@@ -262,12 +267,9 @@ static int cmp_double(const void *a, const void *b)
 /* A/B: the same frames alternately on two renderers (B: proxy off when
  * defines is empty or RC_AB_NOPROXY is set; the extra GLSL defines), so that both see
  * the same machine load; median and best CPU ms per frame. */
-static void ab(const struct vol *v, const char *defines, enum rtp_shade shade,
-               int nframes)
+static void ab(const struct vol *v, const char *defines, enum rtp_shade shade, int nframes)
 {
-    struct rtp_rc *r[2] = {make_rc(false), make_rc_defines(false,
-                                                          *defines ? defines
-                                                                   : NULL)};
+    struct rtp_rc *r[2] = {make_rc(false), make_rc_defines(false, *defines ? defines : NULL)};
     struct rtp_frame_req fr;
     struct rtp_rc_out out, o2[2];
     double c[2][64];
@@ -285,16 +287,15 @@ static void ab(const struct vol *v, const char *defines, enum rtp_shade shade,
     for (int i = 0; i < nframes; i++) {
         for (int k = 0; k < 2; k++) {
             int kk = i % 2 ? 1 - k : k;
-            frame(&fr, v, 512, 512, 0.05 * i, shade, RTP_FILTER_CUBIC, true,
-                  v->iso);
+            frame(&fr, v, 512, 512, 0.05 * i, shade, RTP_FILTER_CUBIC, true, v->iso);
             double c0 = cpu_ms();
             if (rtp_rc_render(r[kk], &fr, NULL, &o2[kk]))
                 exit(1);
             c[kk][i] = cpu_ms() - c0;
             out = o2[kk];
             if (getenv("RC_AB_VERBOSE"))
-                fprintf(stderr, "%c: cpu %.1f render %.1f read %.1f ms\n",
-                        'A' + kk, c[kk][i], out.ms_render, out.ms_readback);
+                fprintf(stderr, "%c: cpu %.1f render %.1f read %.1f ms\n", 'A' + kk, c[kk][i],
+                        out.ms_render, out.ms_readback);
         }
         /* both outputs stay valid until each renderer's next frame: the
          * pixels (colour and depth bits) of A and B must be identical */
@@ -303,18 +304,14 @@ static void ab(const struct vol *v, const char *defines, enum rtp_shade shade,
             npx += n;
             for (size_t p = 0; p < n; p++)
                 ndiff += memcmp(o2[0].bgr + 3 * p, o2[1].bgr + 3 * p, 3) ||
-                         memcmp(o2[0].depth + p, o2[1].depth + p,
-                                sizeof(float));
+                         memcmp(o2[0].depth + p, o2[1].depth + p, sizeof(float));
         }
     }
-    printf("A/B pixels differing (colour or depth bits): %zu of %zu\n",
-           ndiff, npx);
+    printf("A/B pixels differing (colour or depth bits): %zu of %zu\n", ndiff, npx);
     for (int k = 0; k < 2; k++) {
         qsort(c[k], (size_t)nframes, sizeof(double), cmp_double);
-        printf("%s %s: cpu ms/frame median %.1f, best %.1f\n",
-               k ? "B" : "A", k ? (*defines ? defines : "(no proxy)")
-                                : "(default)",
-               c[k][nframes / 2], c[k][0]);
+        printf("%s %s: cpu ms/frame median %.1f, best %.1f\n", k ? "B" : "A",
+               k ? (*defines ? defines : "(no proxy)") : "(default)", c[k][nframes / 2], c[k][0]);
         rtp_rc_destroy(&r[k]);
     }
 }
@@ -336,8 +333,8 @@ static long status_kb(const char *key)
 
 /* A fresh process that reads a raw u8/u16 file, uploads it, frees it and
  * renders a few frames: the peak RSS of one raycaster. */
-static int rss_child(const char *path, const char *type, uint32_t X,
-                     uint32_t Y, uint32_t Z, uint32_t size)
+static int rss_child(const char *path, const char *type, uint32_t X, uint32_t Y, uint32_t Z,
+                     uint32_t size)
 {
     struct vol v;
     FILE *f = fopen(path, "rb");
@@ -368,9 +365,8 @@ static int rss_child(const char *path, const char *type, uint32_t X,
     struct rtp_frame_req fr;
     struct rtp_rc_out out;
     for (int i = 0; i < 3; i++) {
-        frame(&fr, &v, size, size, 0.1 * i,
-              i == 2 ? RTP_SHADE_CURV_RAW : RTP_SHADE_PHONG, RTP_FILTER_CUBIC,
-              true, v.iso);
+        frame(&fr, &v, size, size, 0.1 * i, i == 2 ? RTP_SHADE_CURV_RAW : RTP_SHADE_PHONG,
+              RTP_FILTER_CUBIC, true, v.iso);
         if (rtp_rc_render(rc, &fr, NULL, &out))
             return 1;
         if (i == 0)
@@ -378,24 +374,23 @@ static int rss_child(const char *path, const char *type, uint32_t X,
     }
     printf("private RSS (RssAnon) growth: context + first programs %.1f MB, "
            "brick + grids %.1f MB, first frame %.1f MB, two more frames "
-           "%.1f MB\n", (double)(anon1 - anon0) / 1024.0,
-           (double)(anon2 - anon1) / 1024.0, (double)(anon3 - anon2) / 1024.0,
-           (double)(status_kb("RssAnon") - anon3) / 1024.0);
+           "%.1f MB\n",
+           (double)(anon1 - anon0) / 1024.0, (double)(anon2 - anon1) / 1024.0,
+           (double)(anon3 - anon2) / 1024.0, (double)(status_kb("RssAnon") - anon3) / 1024.0);
     printf("peak RSS of one renderer (%s volume %ux%ux%u, %u^2, phong + "
            "curv-raw): VmHWM %.1f MB (RssAnon %.1f MB private, RssFile "
            "%.1f MB shared libraries; %.1f MB resident before the GL "
-           "context)\n", type, X, Y, Z, size,
-           (double)status_kb("VmHWM") / 1024.0,
-           (double)status_kb("RssAnon") / 1024.0,
-           (double)status_kb("RssFile") / 1024.0, (double)base / 1024.0);
+           "context)\n",
+           type, X, Y, Z, size, (double)status_kb("VmHWM") / 1024.0,
+           (double)status_kb("RssAnon") / 1024.0, (double)status_kb("RssFile") / 1024.0,
+           (double)base / 1024.0);
     rtp_rc_destroy(&rc);
     return 0;
 }
 
 static bool g_main_only; /* --main: the target case only (u8, phong cubic skip) */
 
-static void run_volume(const struct vol *v, const uint32_t *sizes,
-                       int nsizes, int nframes)
+static void run_volume(const struct vol *v, const uint32_t *sizes, int nsizes, int nframes)
 {
     struct rtp_rc *rc = make_rc(false), *rcc = make_rc(true);
     struct rtp_rc_out out;
@@ -405,41 +400,42 @@ static void run_volume(const struct vol *v, const uint32_t *sizes,
     frame(&fr, v, 64, 64, 0, RTP_SHADE_PHONG, RTP_FILTER_CUBIC, true, v->iso);
     rtp_rc_render(rc, &fr, NULL, &out);
     printf("%s %ux%ux%u (%s): texture upload %.1f ms, min-max grid build "
-           "%.1f ms\n", v->name, v->sizes[0], v->sizes[1], v->sizes[2],
-           rtp_rc_texture_format(rc), out.ms_upload, out.ms_grid);
+           "%.1f ms\n",
+           v->name, v->sizes[0], v->sizes[1], v->sizes[2], rtp_rc_texture_format(rc), out.ms_upload,
+           out.ms_grid);
     printf("| volume     | image  | mode                   |   fps | best  "
            "| render ms | read ms |  cpu ms | fps@2 | fetch/px |\n");
     printf("|------------|--------|------------------------|-------|-------"
            "|-----------|---------|---------|-------|----------|\n");
     for (int s = 0; s < nsizes; s++) {
         uint32_t z = sizes[s];
-        bench_case(rc, rcc, v, z, "phong cubic skip", RTP_SHADE_PHONG,
-                   RTP_FILTER_CUBIC, true, nframes);
+        bench_case(rc, rcc, v, z, "phong cubic skip", RTP_SHADE_PHONG, RTP_FILTER_CUBIC, true,
+                   nframes);
         if (g_main_only) {
             rtp_rc_set_proxy(rc, false);
             rtp_rc_set_proxy(rcc, false);
-            bench_case(rc, rcc, v, z, "phong cubic skip noproxy",
-                       RTP_SHADE_PHONG, RTP_FILTER_CUBIC, true, nframes);
+            bench_case(rc, rcc, v, z, "phong cubic skip noproxy", RTP_SHADE_PHONG, RTP_FILTER_CUBIC,
+                       true, nframes);
             rtp_rc_set_proxy(rc, true);
             rtp_rc_set_proxy(rcc, true);
-            bench_case(rc, rcc, v, z, "phong cubic skip", RTP_SHADE_PHONG,
-                       RTP_FILTER_CUBIC, true, nframes);
-            bench_case(rc, rcc, v, z, "curv-mean cubic skip",
-                       RTP_SHADE_CURV_MEAN, RTP_FILTER_CUBIC, true, nframes);
+            bench_case(rc, rcc, v, z, "phong cubic skip", RTP_SHADE_PHONG, RTP_FILTER_CUBIC, true,
+                       nframes);
+            bench_case(rc, rcc, v, z, "curv-mean cubic skip", RTP_SHADE_CURV_MEAN, RTP_FILTER_CUBIC,
+                       true, nframes);
             continue;
         }
-        bench_case(rc, rcc, v, z, "phong cubic noskip", RTP_SHADE_PHONG,
-                   RTP_FILTER_CUBIC, false, nframes);
-        bench_case(rc, rcc, v, z, "phong trilinear skip", RTP_SHADE_PHONG,
-                   RTP_FILTER_TRILINEAR, true, nframes);
-        bench_case(rc, rcc, v, z, "phong trilinear noskip", RTP_SHADE_PHONG,
-                   RTP_FILTER_TRILINEAR, false, nframes);
-        bench_case(rc, rcc, v, z, "curv-mean cubic skip", RTP_SHADE_CURV_MEAN,
-                   RTP_FILTER_CUBIC, true, nframes);
-        bench_case(rc, rcc, v, z, "curv-raw cubic skip", RTP_SHADE_CURV_RAW,
-                   RTP_FILTER_CUBIC, true, nframes);
-        bench_case(rc, rcc, v, z, "curv-mean cubic noskip",
-                   RTP_SHADE_CURV_MEAN, RTP_FILTER_CUBIC, false, nframes);
+        bench_case(rc, rcc, v, z, "phong cubic noskip", RTP_SHADE_PHONG, RTP_FILTER_CUBIC, false,
+                   nframes);
+        bench_case(rc, rcc, v, z, "phong trilinear skip", RTP_SHADE_PHONG, RTP_FILTER_TRILINEAR,
+                   true, nframes);
+        bench_case(rc, rcc, v, z, "phong trilinear noskip", RTP_SHADE_PHONG, RTP_FILTER_TRILINEAR,
+                   false, nframes);
+        bench_case(rc, rcc, v, z, "curv-mean cubic skip", RTP_SHADE_CURV_MEAN, RTP_FILTER_CUBIC,
+                   true, nframes);
+        bench_case(rc, rcc, v, z, "curv-raw cubic skip", RTP_SHADE_CURV_RAW, RTP_FILTER_CUBIC, true,
+                   nframes);
+        bench_case(rc, rcc, v, z, "curv-mean cubic noskip", RTP_SHADE_CURV_MEAN, RTP_FILTER_CUBIC,
+                   false, nframes);
     }
     iso_latency(rc, v, sizes[0]);
     rtp_rc_destroy(&rc);
@@ -454,9 +450,8 @@ int main(int argc, char **argv)
     struct vol v;
 
     if (argc >= 8 && strcmp(argv[1], "--rss-child") == 0)
-        return rss_child(argv[2], argv[3], (uint32_t)atoi(argv[4]),
-                         (uint32_t)atoi(argv[5]), (uint32_t)atoi(argv[6]),
-                         (uint32_t)atoi(argv[7]));
+        return rss_child(argv[2], argv[3], (uint32_t)atoi(argv[4]), (uint32_t)atoi(argv[5]),
+                         (uint32_t)atoi(argv[6]), (uint32_t)atoi(argv[7]));
     for (int i = 1; i < argc; i++) {
         if (strcmp(argv[i], "--nifti") == 0 && i + 1 < argc)
             nii = argv[++i];
@@ -467,14 +462,14 @@ int main(int argc, char **argv)
         else if (strcmp(argv[i], "--ab") == 0 && i + 1 < argc) {
             head(RTP_VOXEL_U8, &v);
             const char *sh = getenv("RC_AB_SHADE");
-            ab(&v, argv[++i], sh && *sh ? RTP_SHADE_CURV_MEAN
-                                         : RTP_SHADE_PHONG, nframes);
+            ab(&v, argv[++i], sh && *sh ? RTP_SHADE_CURV_MEAN : RTP_SHADE_PHONG, nframes);
             free(v.vox);
             return 0;
         } else if (strcmp(argv[i], "--main") == 0)
             g_main_only = true, nsizes = 1;
         else {
-            fprintf(stderr, "usage: rc-bench [--nifti FILE] [--frames N] "
+            fprintf(stderr,
+                    "usage: rc-bench [--nifti FILE] [--frames N] "
                     "[--only512] [--main] [--ab DEFINES] | --rss-child RAW u8|u16 X Y Z SIZE\n");
             return 2;
         }
@@ -488,15 +483,13 @@ int main(int argc, char **argv)
             /* RSS of a fresh process with this volume */
             char path[256], cmd[512];
             const char *tmp = getenv("RTP_TMP");
-            snprintf(path, sizeof path, "%s/rc-bench-head.u8",
-                     tmp && *tmp ? tmp : "/tmp");
+            snprintf(path, sizeof path, "%s/rc-bench-head.u8", tmp && *tmp ? tmp : "/tmp");
             FILE *f = fopen(path, "wb");
             if (f) {
-                fwrite(v.vox, 1, (size_t)v.sizes[0] * v.sizes[1] * v.sizes[2],
-                       f);
+                fwrite(v.vox, 1, (size_t)v.sizes[0] * v.sizes[1] * v.sizes[2], f);
                 fclose(f);
-                snprintf(cmd, sizeof cmd, "'%s' --rss-child '%s' u8 %u %u %u 512",
-                         argv[0], path, v.sizes[0], v.sizes[1], v.sizes[2]);
+                snprintf(cmd, sizeof cmd, "'%s' --rss-child '%s' u8 %u %u %u 512", argv[0], path,
+                         v.sizes[0], v.sizes[1], v.sizes[2]);
                 if (system(cmd) != 0)
                     fprintf(stderr, "rc-bench: RSS child failed\n");
                 unlink(path);

@@ -19,8 +19,8 @@
 static uint8_t bgr[2 * W * H * 3], buf[1 << 20];
 static float dep[2 * W * H], cv[2 * W * H * 4];
 
-static int put(struct rtp_rec_writer *w, uint64_t t, enum rtp_rec_dir dir,
-               const char *ch, const struct rtp_msg *m)
+static int put(struct rtp_rec_writer *w, uint64_t t, enum rtp_rec_dir dir, const char *ch,
+               const struct rtp_msg *m)
 {
     struct rtp_diag d = {{0}};
     size_t len;
@@ -52,8 +52,7 @@ int main(int argc, char **argv)
         return 1;
     /* seed raw: 3 x u16 sizes, one byte bits, voxels (little endian) */
     FILE *f = fopen(argv[1], "wb");
-    uint16_t hdr[3] = {(uint16_t)v.sizes[0], (uint16_t)v.sizes[1],
-                       (uint16_t)v.sizes[2]};
+    uint16_t hdr[3] = {(uint16_t)v.sizes[0], (uint16_t)v.sizes[1], (uint16_t)v.sizes[2]};
     uint8_t bits = 16;
     size_t n = (size_t)v.sizes[0] * v.sizes[1] * v.sizes[2];
     if (!f || fwrite(hdr, 2, 3, f) != 3 || fwrite(&bits, 1, 1, f) != 1 ||
@@ -73,8 +72,9 @@ int main(int argc, char **argv)
         struct rtp_frame_req *fr = &m.u.frame_req;
         m.type = RTP_MSG_FRAME_REQ;
         rcf_frame(fr, &v, W, H, dir, 1.2, 0.5 * 65535.0,
-                  c == 0 ? RTP_SHADE_PHONG : c == 1 ? RTP_SHADE_NORMALS
-                                                    : RTP_SHADE_CURV_RAW);
+                  c == 0   ? RTP_SHADE_PHONG
+                  : c == 1 ? RTP_SHADE_NORMALS
+                           : RTP_SHADE_CURV_RAW);
         fr->frame_id = (uint64_t)c + 1;
         uint32_t box[6] = {0, 0, 0, 24, 36, 32};
         if (c == 1) {
@@ -96,8 +96,7 @@ int main(int argc, char **argv)
         if (c == 3)
             break;
         uint32_t nl = c == 2 ? 2 : 1;
-        if (rcf_ref(fr, &v, c == 2 ? box : NULL, nl, bgr, dep,
-                    c == 2 ? cv : NULL))
+        if (rcf_ref(fr, &v, c == 2 ? box : NULL, nl, bgr, dep, c == 2 ? cv : NULL))
             return 1;
         memset(&e, 0, sizeof e);
         e.type = RTP_MSG_FRAMELET;
@@ -114,11 +113,9 @@ int main(int argc, char **argv)
             static float td[W * H];
             fl->x = 16, fl->y = 8, fl->w = 40, fl->h = 28;
             for (uint32_t y = 0; y < fl->h; y++) {
-                memcpy(tb + (size_t)y * fl->w * 3,
-                       bgr + ((size_t)(y + fl->y) * W + fl->x) * 3,
+                memcpy(tb + (size_t)y * fl->w * 3, bgr + ((size_t)(y + fl->y) * W + fl->x) * 3,
                        (size_t)fl->w * 3);
-                memcpy(td + (size_t)y * fl->w,
-                       dep + (size_t)(y + fl->y) * W + fl->x,
+                memcpy(td + (size_t)y * fl->w, dep + (size_t)(y + fl->y) * W + fl->x,
                        (size_t)fl->w * 4);
             }
             fl->bgr = tb;

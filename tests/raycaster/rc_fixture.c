@@ -8,8 +8,7 @@
 
 #include "tests/raycaster/rc_fixture.h"
 
-int rcf_make(struct rcf_vol *v, const struct rtp_phantom_desc *pd,
-             enum rtp_voxel type)
+int rcf_make(struct rcf_vol *v, const struct rtp_phantom_desc *pd, enum rtp_voxel type)
 {
     struct rtp_diag diag = {{0}};
     float *f;
@@ -33,8 +32,10 @@ int rcf_make(struct rcf_vol *v, const struct rtp_phantom_desc *pd,
         return -1;
     if (rtp_phantom_convert(f, n, type, v->truth.lo, v->truth.hi, v->vox))
         return -1;
-    maxv = type == RTP_VOXEL_U8 ? 255.0 : type == RTP_VOXEL_U16 ? 65535.0
-         : type == RTP_VOXEL_I16 ? 32767.0 : 1.0;
+    maxv = type == RTP_VOXEL_U8    ? 255.0
+           : type == RTP_VOXEL_U16 ? 65535.0
+           : type == RTP_VOXEL_I16 ? 32767.0
+                                   : 1.0;
     if (type == RTP_VOXEL_F32) {
         v->scale = 1.0;
         v->offset = 0.0;
@@ -45,10 +46,18 @@ int rcf_make(struct rcf_vol *v, const struct rtp_phantom_desc *pd,
     for (size_t i = 0; i < n; i++) {
         double s;
         switch (type) {
-        case RTP_VOXEL_U8: s = ((uint8_t *)v->vox)[i] / 255.0; break;
-        case RTP_VOXEL_U16: s = ((uint16_t *)v->vox)[i] / 65535.0; break;
-        case RTP_VOXEL_I16: s = ((int16_t *)v->vox)[i]; break;
-        default: s = ((float *)v->vox)[i]; break;
+        case RTP_VOXEL_U8:
+            s = ((uint8_t *)v->vox)[i] / 255.0;
+            break;
+        case RTP_VOXEL_U16:
+            s = ((uint16_t *)v->vox)[i] / 65535.0;
+            break;
+        case RTP_VOXEL_I16:
+            s = ((int16_t *)v->vox)[i];
+            break;
+        default:
+            s = ((float *)v->vox)[i];
+            break;
         }
         v->norm[i] = (float)s;
     }
@@ -63,9 +72,8 @@ void rcf_free(struct rcf_vol *v)
     memset(v, 0, sizeof *v);
 }
 
-int rcf_upload(struct rtp_rc *rc, const struct rcf_vol *v,
-               const uint32_t origin[3], const uint32_t size[3],
-               uint32_t ghost)
+int rcf_upload(struct rtp_rc *rc, const struct rcf_vol *v, const uint32_t origin[3],
+               const uint32_t size[3], uint32_t ghost)
 {
     uint32_t lo[3], hi[3], bs[3];
     size_t vs = rtp_voxel_size(v->type);
@@ -76,13 +84,12 @@ int rcf_upload(struct rtp_rc *rc, const struct rcf_vol *v,
             hi[a] = v->sizes[a];
         bs[a] = hi[a] - lo[a];
     }
-    const uint8_t *base = (const uint8_t *)v->vox +
-                          ((size_t)lo[2] * v->sizes[1] * v->sizes[0] +
-                           (size_t)lo[1] * v->sizes[0] + lo[0]) * vs;
-    int r = rtp_rc_upload_strided(rc, base, v->type, vs * v->sizes[0],
-                                  vs * v->sizes[0] * v->sizes[1], lo, bs,
-                                  origin, size, v->sizes, v->spacing,
-                                  v->scale, v->offset);
+    const uint8_t *base =
+        (const uint8_t *)v->vox +
+        ((size_t)lo[2] * v->sizes[1] * v->sizes[0] + (size_t)lo[1] * v->sizes[0] + lo[0]) * vs;
+    int r =
+        rtp_rc_upload_strided(rc, base, v->type, vs * v->sizes[0], vs * v->sizes[0] * v->sizes[1],
+                              lo, bs, origin, size, v->sizes, v->spacing, v->scale, v->offset);
     if (r)
         fprintf(stderr, "upload: %s\n", rtp_rc_error(rc));
     return r;
@@ -102,9 +109,8 @@ double rcf_diag(const struct rcf_vol *v)
     return sqrt(d2);
 }
 
-void rcf_frame(struct rtp_frame_req *fr, const struct rcf_vol *v,
-               uint32_t w, uint32_t h, const double dir[3], double dist,
-               double iso, enum rtp_shade shade)
+void rcf_frame(struct rtp_frame_req *fr, const struct rcf_vol *v, uint32_t w, uint32_t h,
+               const double dir[3], double dist, double iso, enum rtp_shade shade)
 {
     double l = sqrt(dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]);
     double diag = rcf_diag(v);
@@ -136,9 +142,8 @@ void rcf_frame(struct rtp_frame_req *fr, const struct rcf_vol *v,
     fr->assign[0].box[3] = h;
 }
 
-void rcf_compare(struct rcf_cmp *c, const uint8_t *bgr, const float *depth,
-                 const uint8_t *rbgr, const float *rdepth, uint32_t n,
-                 double depth_tol, int chan_tol)
+void rcf_compare(struct rcf_cmp *c, const uint8_t *bgr, const float *depth, const uint8_t *rbgr,
+                 const float *rdepth, uint32_t n, double depth_tol, int chan_tol)
 {
     memset(c, 0, sizeof *c);
     c->pixels = n;
@@ -167,9 +172,8 @@ void rcf_compare(struct rcf_cmp *c, const uint8_t *bgr, const float *depth,
     }
 }
 
-int rcf_ref(const struct rtp_frame_req *fr, const struct rcf_vol *v,
-            const uint32_t *brick_box, uint32_t nlayers, uint8_t *bgr,
-            float *depth, float *curv)
+int rcf_ref(const struct rtp_frame_req *fr, const struct rcf_vol *v, const uint32_t *brick_box,
+            uint32_t nlayers, uint8_t *bgr, float *depth, float *curv)
 {
     struct rtp_volume_info vi;
     struct rtp_ref_desc d;

@@ -18,8 +18,8 @@ static uint8_t rbgr[W * H * 3];
 static float rdep[W * H], rcurv[W * H * 2];
 
 /* world hit point of pixel (px, py) at depth t */
-static void hit_point(const struct rtp_frame_req *fr, uint32_t px,
-                      uint32_t py, double t, double p[3])
+static void hit_point(const struct rtp_frame_req *fr, uint32_t px, uint32_t py, double t,
+                      double p[3])
 {
     struct rtp_ref_desc d;
     double dir[3];
@@ -37,8 +37,7 @@ static void hit_point(const struct rtp_frame_req *fr, uint32_t px,
         p[a] = fr->eye[a] + t * dir[a];
 }
 
-static void check(struct rtp_rc *rc, const struct rcf_vol *v,
-                  const double dir[3], const char *what)
+static void check(struct rtp_rc *rc, const struct rcf_vol *v, const double dir[3], const char *what)
 {
     struct rtp_frame_req fr;
     struct rtp_rc_out out;
@@ -63,8 +62,7 @@ static void check(struct rtp_rc *rc, const struct rcf_vol *v,
             if (tr->kind == RTP_PHANTOM_SPHERE) {
                 k1t = k2t = 1.0 / tr->radius;
             } else {
-                double q[3] = {p[0] - tr->center[0], p[1] - tr->center[1],
-                               p[2] - tr->center[2]};
+                double q[3] = {p[0] - tr->center[0], p[1] - tr->center[1], p[2] - tr->center[2]};
                 double rho = sqrt(q[0] * q[0] + q[1] * q[1]) - tr->radius;
                 double ct = rho / sqrt(rho * rho + q[2] * q[2]);
                 double kr = ct / (tr->radius + tr->tube * ct);
@@ -76,21 +74,22 @@ static void check(struct rtp_rc *rc, const struct rcf_vol *v,
             bad += e > 0.05;
             neg += (k2t < -0.05 * scale) && !(k2 < 0);
             if (isfinite(rdep[i])) {
-                double er = fmax(fabs(k1 - rcurv[2 * i]),
-                                 fabs(k2 - rcurv[2 * i + 1])) / scale;
+                double er = fmax(fabs(k1 - rcurv[2 * i]), fabs(k2 - rcurv[2 * i + 1])) / scale;
                 ref_worst = fmax(ref_worst, er);
                 ref_bad += er > 0.01;
             }
             n++;
         }
     tap_ok(n > 300, "%s: %u hit pixels", what, n);
-    tap_ok(bad == 0, "%s: k1, k2 within 5%% of the analytic values at every "
-           "hit (worst %.2f%%)", what, 100 * worst);
-    tap_ok(neg == 0, "%s: k2 < 0 wherever the surface is saddle-shaped",
-           what);
-    tap_ok(ref_bad <= n / 200, "%s: within 1%% of the reference B-spline "
-           "curvature (worst %.2f%%, %u beyond)", what, 100 * ref_worst,
-           ref_bad);
+    tap_ok(bad == 0,
+           "%s: k1, k2 within 5%% of the analytic values at every "
+           "hit (worst %.2f%%)",
+           what, 100 * worst);
+    tap_ok(neg == 0, "%s: k2 < 0 wherever the surface is saddle-shaped", what);
+    tap_ok(ref_bad <= n / 200,
+           "%s: within 1%% of the reference B-spline "
+           "curvature (worst %.2f%%, %u beyond)",
+           what, 100 * ref_worst, ref_bad);
 }
 
 int main(void)
@@ -98,8 +97,7 @@ int main(void)
     struct rtp_rc *rc = rcf_rc(false);
     struct rcf_vol v;
     struct rtp_phantom_desc pd;
-    const double d1[3] = {0.9, 0.5, 0.3}, d2[3] = {0.3, 0.4, 1.0},
-                 d3[3] = {1.0, 0.2, 0.25};
+    const double d1[3] = {0.9, 0.5, 0.3}, d2[3] = {0.3, 0.4, 1.0}, d3[3] = {1.0, 0.2, 0.25};
 
     memset(&pd, 0, sizeof pd);
     pd.kind = RTP_PHANTOM_SPHERE;

@@ -34,8 +34,7 @@ static void run(struct rtp_rc *rc, const struct rcf_vol *v, const char *what)
     for (int i = 0; i < NP; i++)
         for (int a = 0; a < 3; a++) /* also a voxel beyond the faces */
             pts[3 * i + a] = (float)(-1.0 + rnd(&seed) * (v->sizes[a] + 2.0));
-    if (!tap_ok(rtp_rc_probe(rc, pts, NP, false, got) == 0, "%s: probe %s",
-                what, rtp_rc_error(rc)))
+    if (!tap_ok(rtp_rc_probe(rc, pts, NP, false, got) == 0, "%s: probe %s", what, rtp_rc_error(rc)))
         return;
     for (int i = 0; i < NP; i++) {
         struct rtp_ref_sample s;
@@ -59,20 +58,22 @@ static void run(struct rtp_rc *rc, const struct rcf_vol *v, const char *what)
         }
     }
     tap_ok(ev < 2e-6, "%s: value = 64-tap sum (max error %.1e)", what, ev);
-    tap_ok(eg < 1e-5 * fmax(mg, 1e-3), "%s: gradient = derivative-kernel sum "
-           "(max error %.1e of max %.2e)", what, eg, mg);
-    tap_ok(eh < 1e-4 * fmax(mh, 1e-3), "%s: Hessian = second-derivative "
-           "kernel sums (max error %.1e of max %.2e)", what, eh, mh);
+    tap_ok(eg < 1e-5 * fmax(mg, 1e-3),
+           "%s: gradient = derivative-kernel sum "
+           "(max error %.1e of max %.2e)",
+           what, eg, mg);
+    tap_ok(eh < 1e-4 * fmax(mh, 1e-3),
+           "%s: Hessian = second-derivative "
+           "kernel sums (max error %.1e of max %.2e)",
+           what, eh, mh);
     if (rtp_rc_probe(rc, pts, NP, true, got) == 0) {
         for (int i = 0; i < NP; i++) {
             double p[3];
             for (int a = 0; a < 3; a++)
                 p[a] = pts[3 * i + a] * v->spacing[a];
-            et = fmax(et, fabs(got[10 * i] -
-                               rtp_ref_value(&rv, RTP_FILTER_TRILINEAR, p)));
+            et = fmax(et, fabs(got[10 * i] - rtp_ref_value(&rv, RTP_FILTER_TRILINEAR, p)));
         }
-        tap_ok(et < 2e-6, "%s: trilinear = reference (max error %.1e)", what,
-               et);
+        tap_ok(et < 2e-6, "%s: trilinear = reference (max error %.1e)", what, et);
     }
 }
 
@@ -89,8 +90,7 @@ int main(void)
     pd.spacing[0] = 1.0;
     pd.spacing[1] = 0.7;
     pd.spacing[2] = 1.3;
-    const enum rtp_voxel types[3] = {RTP_VOXEL_U16, RTP_VOXEL_U8,
-                                     RTP_VOXEL_F32};
+    const enum rtp_voxel types[3] = {RTP_VOXEL_U16, RTP_VOXEL_U8, RTP_VOXEL_F32};
     const char *names[3] = {"marschner-lobb R16", "marschner-lobb R16 from u8",
                             "marschner-lobb R32F"};
     for (int t = 0; t < 3; t++) {

@@ -32,16 +32,18 @@ static void nth_vs_ref(struct rtp_rc *rc, const struct rcf_vol *v)
     for (uint32_t n = 1; n <= 4; n++) {
         rcf_frame(&fr, v, W, H, dir, 1.3, 0.5, RTP_SHADE_PHONG);
         fr.nth = n;
-        if (!tap_ok(rtp_rc_render(rc, &fr, NULL, &out) == 0, "shells nth %u "
-                    "renders", n) ||
+        if (!tap_ok(rtp_rc_render(rc, &fr, NULL, &out) == 0,
+                    "shells nth %u "
+                    "renders",
+                    n) ||
             rcf_ref(&fr, v, NULL, 1, rbgr, rdep, NULL))
             continue;
         rcf_compare(&c, out.bgr, out.depth, rbgr, rdep, W * H, 1e-3 * diag, 2);
-        tap_ok(c.both > 200 && c.hit_mismatch <= W * H / 500 &&
-               c.depth_bad == 0 && c.chan_bad <= c.chan_total / 200,
+        tap_ok(c.both > 200 && c.hit_mismatch <= W * H / 500 && c.depth_bad == 0 &&
+                   c.chan_bad <= c.chan_total / 200,
                "shells hit %u = reference: %u hits, %u mask differences, "
-               "depth max %.1e diag, %u/%u channels off by > 2", n, c.both,
-               c.hit_mismatch, c.depth_max / diag, c.chan_bad, c.chan_total);
+               "depth max %.1e diag, %u/%u channels off by > 2",
+               n, c.both, c.hit_mismatch, c.depth_max / diag, c.chan_bad, c.chan_total);
     }
     /* the centre pixel of a view through the centre: hits at the shells'
      * radii, alternating rising (up) and falling (down) surfaces */
@@ -58,19 +60,17 @@ static void nth_vs_ref(struct rtp_rc *rc, const struct rcf_vol *v)
          * surface (up[]) is crossed upward; going outward after the
          * centre, a falling one (down[]) */
         uint32_t m = v->truth.nshells;
-        double want = n <= m ? dist - v->truth.up[n - 1]
-                             : dist + v->truth.down[2 * m - n];
+        double want = n <= m ? dist - v->truth.up[n - 1] : dist + v->truth.down[2 * m - n];
         tap_ok(fabs(out.depth[0] - want) < 0.02 * v->truth.period,
-               "ray through the centre: hit %u at %.3f, analytic %.3f", n,
-               (double)out.depth[0], want);
+               "ray through the centre: hit %u at %.3f, analytic %.3f", n, (double)out.depth[0],
+               want);
     }
 }
 
 /* Renders the bricks of `boxes` (origin xyz, size xyz) in object space,
  * merges the n-th nearest, compares with the whole. */
-static void bricks(struct rtp_rc *rc, const struct rcf_vol *v,
-                   const struct rtp_frame_req *whole_fr, const char *what,
-                   const uint32_t (*boxes)[6], int nb)
+static void bricks(struct rtp_rc *rc, const struct rcf_vol *v, const struct rtp_frame_req *whole_fr,
+                   const char *what, const uint32_t (*boxes)[6], int nb)
 {
     struct rtp_frame_req fr = *whole_fr;
     struct rtp_rc_out out;
@@ -90,8 +90,7 @@ static void bricks(struct rtp_rc *rc, const struct rcf_vol *v,
     for (int b = 0; b < nb; b++) {
         struct rtp_assign as = {(uint32_t)b, {0}};
         memcpy(as.box, boxes[b], sizeof as.box);
-        if (rcf_upload(rc, v, boxes[b], boxes[b] + 3, ghost) ||
-            rtp_rc_render(rc, &fr, &as, &out)) {
+        if (rcf_upload(rc, v, boxes[b], boxes[b] + 3, ghost) || rtp_rc_render(rc, &fr, &as, &out)) {
             tap_ok(false, "%s: brick %d renders: %s", what, b, rtp_rc_error(rc));
             return;
         }
@@ -100,13 +99,14 @@ static void bricks(struct rtp_rc *rc, const struct rcf_vol *v,
         /* the brick's own hits against the reference's brick mode */
         if (rcf_ref(&fr, v, boxes[b], n, rbgr, rdep, NULL) == 0) {
             struct rcf_cmp c;
-            rcf_compare(&c, bbgr[b], bdep[b], rbgr,
-                        rdep, n * W * H, 1e-3 * diag, 2);
+            rcf_compare(&c, bbgr[b], bdep[b], rbgr, rdep, n * W * H, 1e-3 * diag, 2);
             ref_ok += c.hit_mismatch <= n * W * H / 500 && c.depth_bad == 0;
         }
     }
-    tap_ok(ref_ok == nb, "%s: every brick's %u layers match the reference's "
-           "brick mode (%d of %d)", what, n, ref_ok, nb);
+    tap_ok(ref_ok == nb,
+           "%s: every brick's %u layers match the reference's "
+           "brick mode (%d of %d)",
+           what, n, ref_ok, nb);
     /* merge: per pixel the n-th nearest of all bricks' hits */
     for (uint32_t p = 0; p < W * H; p++) {
         float best[RTP_HITS_MAX * MAXB];
@@ -120,14 +120,19 @@ static void bricks(struct rtp_rc *rc, const struct rcf_vol *v,
                 }
         for (int i = 1; i < k; i++) /* insertion sort by depth */
             for (int j = i; j > 0 && best[j] < best[j - 1]; j--) {
-                float tf = best[j]; best[j] = best[j - 1]; best[j - 1] = tf;
-                int ti = who[j]; who[j] = who[j - 1]; who[j - 1] = ti;
-                ti = lay[j]; lay[j] = lay[j - 1]; lay[j - 1] = ti;
+                float tf = best[j];
+                best[j] = best[j - 1];
+                best[j - 1] = tf;
+                int ti = who[j];
+                who[j] = who[j - 1];
+                who[j - 1] = ti;
+                ti = lay[j];
+                lay[j] = lay[j - 1];
+                lay[j - 1] = ti;
             }
         if ((uint32_t)k >= n) {
             mdep[p] = best[n - 1];
-            memcpy(mbgr + 3 * p,
-                   bbgr[who[n - 1]] + ((size_t)lay[n - 1] * W * H + p) * 3, 3);
+            memcpy(mbgr + 3 * p, bbgr[who[n - 1]] + ((size_t)lay[n - 1] * W * H + p) * 3, 3);
         } else {
             mdep[p] = INFINITY;
             memset(mbgr + 3 * p, 0, 3);
@@ -138,8 +143,8 @@ static void bricks(struct rtp_rc *rc, const struct rcf_vol *v,
     tap_ok(c.both > 100 && c.hit_mismatch <= W * H / 1000 && c.depth_bad == 0 &&
                c.chan_bad <= c.chan_total / 200,
            "%s: %d bricks merged = whole (%u hits, %u mask differences, depth "
-           "max %.1e diag, %u channels off by > 2)", what, nb, c.both,
-           c.hit_mismatch, c.depth_max / diag, c.chan_bad);
+           "max %.1e diag, %u channels off by > 2)",
+           what, nb, c.both, c.hit_mismatch, c.depth_max / diag, c.chan_bad);
 }
 
 int main(void)
@@ -160,14 +165,16 @@ int main(void)
     rcf_frame(&fr, &v, W, H, dir, 1.3, 0.5, RTP_SHADE_PHONG);
     const uint32_t two[2][6] = {{0, 0, 0, 24, 48, 48}, {24, 0, 0, 24, 48, 48}};
     bricks(rc, &v, &fr, "shells 1st hit", two, 2);
-    const uint32_t four[4][6] = {{0, 0, 0, 20, 27, 48}, {20, 0, 0, 28, 27, 48},
-                                 {0, 27, 0, 20, 21, 48}, {20, 27, 0, 28, 21, 48}};
+    const uint32_t four[4][6] = {{0, 0, 0, 20, 27, 48},
+                                 {20, 0, 0, 28, 27, 48},
+                                 {0, 27, 0, 20, 21, 48},
+                                 {20, 27, 0, 28, 21, 48}};
     fr.nth = 2;
     bricks(rc, &v, &fr, "shells 2nd hit", four, 4);
     fr.nth = 3;
     fr.step = 0.8f;
-    const uint32_t three[3][6] = {{0, 0, 0, 48, 48, 13}, {0, 0, 13, 48, 48, 22},
-                                  {0, 0, 35, 48, 48, 13}};
+    const uint32_t three[3][6] = {
+        {0, 0, 0, 48, 48, 13}, {0, 0, 13, 48, 48, 22}, {0, 0, 35, 48, 48, 13}};
     bricks(rc, &v, &fr, "shells 3rd hit step 0.8", three, 3);
     /* a sub-region: the box caps the surface; bricks of the region */
     fr.nth = 1;

@@ -18,22 +18,26 @@ static uint8_t bgr0[NL * W * H * 3];
 static float dep0[NL * W * H], cv0[NL * W * H * 2];
 static int nproxy; /* cases rendered with the proxy geometry */
 
-static void same(struct rtp_rc *rc, struct rtp_frame_req *fr,
-                 const struct rtp_assign *as, const char *what)
+static void same(struct rtp_rc *rc, struct rtp_frame_req *fr, const struct rtp_assign *as,
+                 const char *what)
 {
     struct rtp_rc_out a, b;
     size_t n;
     fr->flags = RTP_FRAME_NO_SKIP;
-    if (!tap_ok(rtp_rc_render(rc, fr, as, &a) == 0, "%s: renders without "
-                "skipping %s", what, rtp_rc_error(rc)))
+    if (!tap_ok(rtp_rc_render(rc, fr, as, &a) == 0,
+                "%s: renders without "
+                "skipping %s",
+                what, rtp_rc_error(rc)))
         return;
     n = (size_t)a.w * a.h * a.nlayers;
     memcpy(bgr0, a.bgr, n * 3);
     memcpy(dep0, a.depth, n * 4);
     memcpy(cv0, a.curv, n * 8);
     fr->flags = 0;
-    if (!tap_ok(rtp_rc_render(rc, fr, as, &b) == 0, "%s: renders with "
-                "skipping", what))
+    if (!tap_ok(rtp_rc_render(rc, fr, as, &b) == 0,
+                "%s: renders with "
+                "skipping",
+                what))
         return;
     size_t hits = 0, diff = 0;
     for (size_t i = 0; i < n; i++) {
@@ -42,9 +46,8 @@ static void same(struct rtp_rc *rc, struct rtp_frame_req *fr,
             (a.has_curv && memcmp(cv0 + 2 * i, b.curv + 2 * i, 8)))
             diff++;
     }
-    tap_ok(hits > 0 && diff == 0,
-           "%s: skipping changes no pixel (%zu hits, %zu differ)", what, hits,
-           diff);
+    tap_ok(hits > 0 && diff == 0, "%s: skipping changes no pixel (%zu hits, %zu differ)", what,
+           hits, diff);
     if (!b.proxy)
         return;
     /* the proxy geometry (on above) moves only the start of the march */
@@ -60,8 +63,7 @@ static void same(struct rtp_rc *rc, struct rtp_frame_req *fr,
             (a.has_curv && memcmp(cv0 + 2 * i, b.curv + 2 * i, 8)))
             diff++;
     tap_ok(faces > 0 && diff == 0,
-           "%s: the proxy geometry (%zu faces) changes no pixel (%zu differ)",
-           what, faces, diff);
+           "%s: the proxy geometry (%zu faces) changes no pixel (%zu differ)", what, faces, diff);
     nproxy++;
 }
 
@@ -155,8 +157,7 @@ int main(void)
 
     /* the eye inside the volume: no proxy (faces behind the eye), same
      * pixels; every case above with the eye outside used it */
-    tap_ok(nproxy == 11, "the proxy geometry was used in %d of 11 cases",
-           nproxy);
+    tap_ok(nproxy == 11, "the proxy geometry was used in %d of 11 cases", nproxy);
     pd.kind = RTP_PHANTOM_HEAD;
     pd.sizes[0] = 64;
     pd.sizes[1] = 64;
@@ -185,8 +186,8 @@ int main(void)
     fr.flags = 0;
     rtp_rc_render(rc, &fr, NULL, &o);
     tap_ok(o.fetches_per_pixel > 0 && o.fetches_per_pixel < 0.5 * noskip,
-           "skipping saves fetches on a sphere: %.1f vs %.1f per pixel",
-           o.fetches_per_pixel, noskip);
+           "skipping saves fetches on a sphere: %.1f vs %.1f per pixel", o.fetches_per_pixel,
+           noskip);
     rcf_free(&v);
     rtp_rc_destroy(&rc);
     return tap_done();

@@ -22,8 +22,7 @@ static int check(struct rtp_skip *s, float iso, const char *what)
                 unsigned cls = s->cells[i] & 3u, d = s->cells[i] >> 2;
                 float mn = s->mm[2 * i], mx = s->mm[2 * i + 1];
                 if ((cls == RTP_SKIP_BELOW && !(mx < iso)) ||
-                    (cls == RTP_SKIP_ABOVE && !(mn > iso)) ||
-                    (cls == RTP_SKIP_ACTIVE && d != 0))
+                    (cls == RTP_SKIP_ABOVE && !(mn > iso)) || (cls == RTP_SKIP_ACTIVE && d != 0))
                     bad_c++;
                 if (cls == RTP_SKIP_ACTIVE) {
                     nact++;
@@ -46,12 +45,13 @@ static int check(struct rtp_skip *s, float iso, const char *what)
                         }
                 bad_d += d != best;
             }
-    tap_ok(bad_c == 0, "%s: classes match the min-max ranges (%zu bad)",
-           what, bad_c);
+    tap_ok(bad_c == 0, "%s: classes match the min-max ranges (%zu bad)", what, bad_c);
     return tap_ok(nact > 0 && ninact > 0 && bad_d == 0,
                   "%s: distances are exact Chebyshev distances (%zu active, "
-                  "%zu inactive, %zu wrong)", what, nact, ninact, bad_d)
-               ? 0 : 1;
+                  "%zu inactive, %zu wrong)",
+                  what, nact, ninact, bad_d)
+               ? 0
+               : 1;
 }
 
 int main(void)
@@ -71,19 +71,18 @@ int main(void)
                 double dx = x - 20.0, dy = y - 25.0, dz = z - 18.0;
                 double r2 = dx * dx + dy * dy + dz * dz;
                 int val = (int)(255.0 * 100.0 / (100.0 + r2)) + rand() % 3;
-                v[(size_t)(z * size[1] + y) * size[0] + x] =
-                    (uint8_t)(val > 255 ? 255 : val);
+                v[(size_t)(z * size[1] + y) * size[0] + x] = (uint8_t)(val > 255 ? 255 : val);
             }
-    tap_ok(rtp_skip_build(&s, v, RTP_VOXEL_U8, size[0],
-                          (size_t)size[0] * size[1], size, 3,
-                          1.0f / 255.0f) == 0, "grid built");
+    tap_ok(rtp_skip_build(&s, v, RTP_VOXEL_U8, size[0], (size_t)size[0] * size[1], size, 3,
+                          1.0f / 255.0f) == 0,
+           "grid built");
     check(&s, 0.5f, "block 3, iso 0.5");
     check(&s, 0.05f, "block 3, iso 0.05 (far shell)");
     check(&s, 0.98f, "block 3, iso 0.98 (small core)");
     rtp_skip_free(&s);
-    tap_ok(rtp_skip_build(&s, v, RTP_VOXEL_U8, size[0],
-                          (size_t)size[0] * size[1], size, 2,
-                          1.0f / 255.0f) == 0, "grid built, block 2");
+    tap_ok(rtp_skip_build(&s, v, RTP_VOXEL_U8, size[0], (size_t)size[0] * size[1], size, 2,
+                          1.0f / 255.0f) == 0,
+           "grid built, block 2");
     check(&s, 0.3f, "block 2, iso 0.3");
     rtp_skip_free(&s);
     free(v);
