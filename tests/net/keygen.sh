@@ -25,7 +25,7 @@ t "server and 4 client keypairs" test "$(ls "$T/k" | grep -c '\.pub$')" -eq 5
 t "allowlist of the 4 client public keys" \
     test "$(grep -vc '^#' "$T/k/allowlist")" -eq 4
 t "allowlist lines are the client-N.pub keys" \
-    bash -c "for i in 0 1 2 3; do grep -qxF \"\$(cat '$T/k'/client-\$i.pub) # client-\$i\" '$T/k/allowlist' || exit 1; done"
+    bash -c "for i in 0 1 2 3; do grep -qxF -e \"\$(cat '$T/k'/client-\$i.pub) # client-\$i\" '$T/k/allowlist' || exit 1; done"
 t "keys are 40 Z85 characters" bash -c "[ \$(head -c 40 '$T/k/server.key' | wc -c) -eq 40 ] && [ \$(wc -c <'$T/k/server.key') -eq 41 ]"
 old=$(cat "$T/k/server.pub")
 out=$("$B/rtp-keygen" --dir "$T/k" 2>&1); st=$?
