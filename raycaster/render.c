@@ -13,13 +13,15 @@
 
 #define MAX_LAYERS RTP_HITS_MAX
 
-#define UNIFORMS(X)                                                                                \
-    X(u_eye)                                                                                       \
-    X(u_f)                                                                                         \
-    X(u_ra) X(u_ua) X(u_img) X(u_tile) X(u_rlo) X(u_rhi) X(u_blo) X(u_bhi) X(u_olo) X(u_ohi)       \
-        X(u_isp) X(u_sp) X(u_dlo) X(u_step) X(u_iso) X(u_first) X(u_nlayers) X(u_shade) X(u_grid)  \
-            X(u_gdim) X(u_block) X(u_iblock) X(u_D) X(u_near) X(u_far) X(u_vol) X(u_inv_dsize)     \
-                X(u_lip) X(u_proxy) X(u_quads) X(u_proj) X(u_eps) X(u_peye)
+// clang-format off
+#define UNIFORMS(X) \
+    X(u_eye) X(u_f) X(u_ra) X(u_ua) X(u_img) X(u_tile) \
+    X(u_rlo) X(u_rhi) X(u_blo) X(u_bhi) X(u_olo) X(u_ohi) \
+    X(u_isp) X(u_sp) X(u_dlo) X(u_step) X(u_iso) X(u_first) \
+    X(u_nlayers) X(u_shade) X(u_grid) X(u_gdim) X(u_block) X(u_iblock) \
+    X(u_D) X(u_near) X(u_far) X(u_vol) X(u_inv_dsize) X(u_lip) \
+    X(u_proxy) X(u_quads) X(u_proj) X(u_eps) X(u_peye)
+// clang-format on
 
 /* shader variants: bits of the index */
 enum { V_CUBIC = 1, V_SKIP = 2, V_HESS = 4, V_COUNT = 8, V_PROXY = 16, V_WHOLE = 32, V_NUM = 64 };
