@@ -269,8 +269,8 @@ static int serve_frame(struct loop *l, const struct rtp_frame_req *fr)
             return 0;
         }
     ghost = (uint32_t)ceilf(fr->step) + 2;
-    if (!l->have_brick || memcmp(origin, l->b_origin, 12) || memcmp(size, l->b_size, 12) ||
-        ghost > l->b_ghost) {
+    if (!l->have_brick || memcmp(origin, l->b_origin, 12) != 0 ||
+        memcmp(size, l->b_size, 12) != 0 || ghost > l->b_ghost) {
         rc = fetch_brick(l, origin, size, ghost, &diag);
         if (rc) {
             l->have_brick = false;

@@ -1027,7 +1027,7 @@ int rtp_rc_probe(struct rtp_rc *rc, const float *pts, uint32_t n, bool trilinear
 {
     struct rtp_gl *gl = &rc->gl;
     struct rtp_diag d = {{0}};
-    struct prog pg;
+    struct prog pg = {0};
     GLuint tex = 0, prog;
     float *p4 = NULL;
     uint32_t *rb = NULL;

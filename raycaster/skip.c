@@ -73,7 +73,7 @@ static inline uint32_t hi_of(uint32_t b, uint32_t B, uint32_t n)
 int rtp_skip_grow(void **p, size_t *cap, size_t need)
 {
     void *q;
-    if (need <= *cap)
+    if (need == 0 || need <= *cap)
         return 0;
     q = realloc(*p, need);
     if (!q)

@@ -24,7 +24,10 @@ checks+='-bugprone-assignment-in-if-condition,clang-analyzer-*,'
 checks+='-clang-analyzer-security.insecureAPI.DeprecatedOrUnsafeBufferHandling,'
 checks+='-clang-analyzer-security.insecureAPI.strcpy,performance-*,portability-*,'
 # clang-analyzer 14 reports every va_start/vsnprintf pair as uninitialized.
-checks+='-clang-analyzer-valist.Uninitialized'
+checks+='-clang-analyzer-valist.Uninitialized,'
+# The tests compare framelets bit for bit on purpose (skipping must change
+# no pixel), which this check flags for floats.
+checks+='-bugprone-suspicious-memory-comparison'
 clang-tidy --quiet --warnings-as-errors='*' --checks="$checks" "${csrcs[@]}" -- \
     -std=c11 -D_GNU_SOURCE -I. -isystem /usr/include/nifti 2>/dev/null || rc=1
 [ $rc -eq 0 ] && echo "lint: clean"

@@ -303,8 +303,8 @@ static void ab(const struct vol *v, const char *defines, enum rtp_shade shade, i
             size_t n = (size_t)o2[0].w * o2[0].h;
             npx += n;
             for (size_t p = 0; p < n; p++)
-                ndiff += memcmp(o2[0].bgr + 3 * p, o2[1].bgr + 3 * p, 3) ||
-                         memcmp(o2[0].depth + p, o2[1].depth + p, sizeof(float));
+                ndiff += memcmp(o2[0].bgr + 3 * p, o2[1].bgr + 3 * p, 3) != 0 ||
+                         memcmp(o2[0].depth + p, o2[1].depth + p, sizeof(float)) != 0;
         }
     }
     printf("A/B pixels differing (colour or depth bits): %zu of %zu\n", ndiff, npx);

@@ -42,8 +42,8 @@ static void same(struct rtp_rc *rc, struct rtp_frame_req *fr, const struct rtp_a
     size_t hits = 0, diff = 0;
     for (size_t i = 0; i < n; i++) {
         hits += isfinite(dep0[i]);
-        if (memcmp(&dep0[i], &b.depth[i], 4) || memcmp(bgr0 + 3 * i, b.bgr + 3 * i, 3) ||
-            (a.has_curv && memcmp(cv0 + 2 * i, b.curv + 2 * i, 8)))
+        if (memcmp(&dep0[i], &b.depth[i], 4) != 0 || memcmp(bgr0 + 3 * i, b.bgr + 3 * i, 3) != 0 ||
+            (a.has_curv && memcmp(cv0 + 2 * i, b.curv + 2 * i, 8) != 0))
             diff++;
     }
     tap_ok(hits > 0 && diff == 0, "%s: skipping changes no pixel (%zu hits, %zu differ)", what,
@@ -59,8 +59,8 @@ static void same(struct rtp_rc *rc, struct rtp_frame_req *fr, const struct rtp_a
         return;
     diff = 0;
     for (size_t i = 0; i < n; i++)
-        if (memcmp(&dep0[i], &b.depth[i], 4) || memcmp(bgr0 + 3 * i, b.bgr + 3 * i, 3) ||
-            (a.has_curv && memcmp(cv0 + 2 * i, b.curv + 2 * i, 8)))
+        if (memcmp(&dep0[i], &b.depth[i], 4) != 0 || memcmp(bgr0 + 3 * i, b.bgr + 3 * i, 3) != 0 ||
+            (a.has_curv && memcmp(cv0 + 2 * i, b.curv + 2 * i, 8) != 0))
             diff++;
     tap_ok(faces > 0 && diff == 0,
            "%s: the proxy geometry (%zu faces) changes no pixel (%zu differ)", what, faces, diff);
