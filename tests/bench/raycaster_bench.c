@@ -348,6 +348,9 @@ static int rss_child(const char *path, const char *type, uint32_t X, uint32_t Y,
     v.vox = malloc(n);
     if (!f || !v.vox || fread(v.vox, 1, n, f) != n) {
         fprintf(stderr, "rc-bench: %s: cannot read %zu bytes\n", path, n);
+        free(v.vox);
+        if (f)
+            fclose(f);
         return 1;
     }
     fclose(f);
