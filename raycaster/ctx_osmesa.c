@@ -114,14 +114,3 @@ int rtp_ctx_make_current(struct rtp_ctx *ctx)
         return 0;
     return OSMesaMakeCurrent(ctx->osm, ctx->pixel, GL_UNSIGNED_BYTE, 1, 1) ? 0 : RTP_EGL;
 }
-
-/* LeakSanitizer (make check SAN=address,...): Mesa and LLVM keep a few
- * allocations for the life of the process; only those are suppressed. */
-const char *__lsan_default_suppressions(void);
-const char *__lsan_default_suppressions(void)
-{
-    return "leak:libOSMesa.so\nleak:libEGL_mesa.so\nleak:libgallium\n"
-           "leak:libLLVM\nleak:libglapi.so\nleak:swrast_dri.so\n"
-           "leak:libEGL.so\nleak:libGLdispatch.so\nleak:libOpenGL.so\n"
-           "leak:kms_swrast_dri.so\n";
-}

@@ -18,3 +18,15 @@ int rtp_gl_load(struct rtp_gl *gl, struct rtp_ctx *ctx, struct rtp_diag *diag)
 #undef RTP_GL_LOAD
     return 0;
 }
+
+/* Both context modules link this file. */
+/* LeakSanitizer (make check SAN=address,...): Mesa and LLVM keep a few
+ * allocations for the life of the process; only those are suppressed. */
+const char *__lsan_default_suppressions(void);
+const char *__lsan_default_suppressions(void)
+{
+    return "leak:libOSMesa.so\nleak:libEGL_mesa.so\nleak:libgallium\n"
+           "leak:libLLVM\nleak:libglapi.so\nleak:swrast_dri.so\n"
+           "leak:libEGL.so\nleak:libGLdispatch.so\nleak:libOpenGL.so\n"
+           "leak:kms_swrast_dri.so\n";
+}
