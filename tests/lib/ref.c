@@ -644,3 +644,18 @@ int rtp_ref_normalize(const void *vox, enum rtp_voxel type, size_t n, float *out
     }
     return 0;
 }
+
+void rtp_ref_surface_point(struct rtp_ref_volume *vol, double iso, const double in[3],
+                           const double out[3], double p[3])
+{
+    double lo = 0, hi = 1; /* f(in) >= iso, f(out) < iso */
+    for (int it = 0; it < 60; it++) {
+        double m = 0.5 * (lo + hi);
+        for (int a = 0; a < 3; a++)
+            p[a] = in[a] + m * (out[a] - in[a]);
+        if (rtp_ref_value(vol, RTP_FILTER_CUBIC, p) >= iso)
+            lo = m;
+        else
+            hi = m;
+    }
+}

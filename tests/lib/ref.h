@@ -45,6 +45,11 @@ struct rtp_ref_sample {
  * trilinear. */
 double rtp_ref_value(struct rtp_ref_volume *vol, enum rtp_filter filter, const double p[3]);
 
+/* The point p where the cubic field crosses iso on the segment from in
+ * (f >= iso) to out (f < iso), by 60 bisection steps. */
+void rtp_ref_surface_point(struct rtp_ref_volume *vol, double iso, const double in[3],
+                           const double out[3], double p[3]);
+
 /* Value, gradient and Hessian (what = RTP_REF_* bits) of the B-spline field
  * at world position p, from the B-spline kernel and its first and second
  * derivatives; derivatives in world units (chain rule through spacing). */

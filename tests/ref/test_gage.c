@@ -80,22 +80,6 @@ static void gage_close(struct gage *g)
     nrrdNix(g->nin); /* wraps, does not own, the voxels */
 }
 
-/* Surface point of f = iso between in (f >= iso) and out. */
-static void surface_point(struct rtp_ref_volume *vol, double iso, const double in[3],
-                          const double out[3], double p[3])
-{
-    double lo = 0, hi = 1;
-    for (int it = 0; it < 60; it++) {
-        double m = 0.5 * (lo + hi);
-        for (int a = 0; a < 3; a++)
-            p[a] = in[a] + m * (out[a] - in[a]);
-        if (rtp_ref_value(vol, RTP_FILTER_CUBIC, p) >= iso)
-            lo = m;
-        else
-            hi = m;
-    }
-}
-
 static void compare(const char *name, const struct rtp_phantom_desc *pd, int npts)
 {
     struct rtp_phantom_truth t;
@@ -151,7 +135,7 @@ static void compare(const char *name, const struct rtp_phantom_desc *pd, int npt
                 out[1] += t.radius * sin(phi);
             }
         }
-        surface_point(&vol, t.iso, in, out, p);
+        rtp_ref_surface_point(&vol, t.iso, in, out, p);
         struct rtp_ref_sample s;
         rtp_ref_eval(&vol, p, RTP_REF_VALUE | RTP_REF_GRAD | RTP_REF_HESS, &s);
         double k1, k2;

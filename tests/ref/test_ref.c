@@ -167,22 +167,6 @@ static void test_finite_differences(void)
 
 /* ---- curvature --------------------------------------------------------- */
 
-/* Surface point f = iso on the segment a (inside, f >= iso) to b (outside). */
-static void surface_point(struct rtp_ref_volume *vol, double iso, const double in[3],
-                          const double out[3], double p[3])
-{
-    double lo = 0, hi = 1; /* f(in) >= iso, f(out) < iso */
-    for (int it = 0; it < 60; it++) {
-        double m = 0.5 * (lo + hi);
-        for (int a = 0; a < 3; a++)
-            p[a] = in[a] + m * (out[a] - in[a]);
-        if (rtp_ref_value(vol, RTP_FILTER_CUBIC, p) >= iso)
-            lo = m;
-        else
-            hi = m;
-    }
-}
-
 static void curv_at(struct rtp_ref_volume *vol, const double p[3], double *k1, double *k2)
 {
     struct rtp_ref_sample smp;
@@ -210,7 +194,7 @@ static void test_curvature_sphere(void)
             double out[3];
             for (int a = 0; a < 3; a++)
                 out[a] = t.center[a] + dir[a] / l * (t.radius + 6);
-            surface_point(&vol, 0.5, t.center, out, p);
+            rtp_ref_surface_point(&vol, 0.5, t.center, out, p);
             double r = 0, k1, k2;
             for (int a = 0; a < 3; a++)
                 r += (p[a] - t.center[a]) * (p[a] - t.center[a]);
@@ -255,7 +239,7 @@ static void test_curvature_torus(void)
             }
             in[2] = t.center[2];
             out[2] = in[2] + dz * (r + 5);
-            surface_point(&vol, 0.5, in, out, p);
+            rtp_ref_surface_point(&vol, 0.5, in, out, p);
             double k1, k2;
             curv_at(&vol, p, &k1, &k2);
             k2want = w == 0 ? 1 / (R + r) : w == 1 ? -1 / (R - r) : 0;
