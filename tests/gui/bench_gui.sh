@@ -17,14 +17,8 @@ cleanup() {
     rm -rf "$T"
 }
 trap cleanup EXIT
-for d in $(seq 71 79); do
-    [ -e /tmp/.X11-unix/X$d ] || [ -e /tmp/.X$d-lock ] && continue
-    Xvfb :$d -nolisten tcp -screen 0 800x600x24 >/dev/null 2>&1 &
-    XVFB_PID=$!
-    for _ in $(seq 50); do [ -e /tmp/.X11-unix/X$d ] && break; sleep 0.1; done
-    [ -e /tmp/.X11-unix/X$d ] && export DISPLAY=:$d && break
-    kill $XVFB_PID 2>/dev/null; wait $XVFB_PID 2>/dev/null; XVFB_PID=
-done
+. "$root/tests/gui/xvfb.sh"
+xvfb_start /dev/null 800x600x24 $(seq 71 79)
 [ -n "$XVFB_PID" ] || { echo "gui-bench: no free display" >&2; exit 1; }
 
 "$B/rtp-phantom" --kind head --type u8 --out "$T/head.dat" --quiet || exit 1

@@ -59,22 +59,8 @@ check "without a display: a clear error, status $rc" \
 rm -f "$T"/a "$T"/b "$T"/c
 
 # ---- X server ----------------------------------------------------------------
-for d in $(seq 91 99) $(seq 191 199); do
-    [ -e /tmp/.X11-unix/X$d ] || [ -e /tmp/.X$d-lock ] && continue
-    Xvfb :$d -nolisten tcp -screen 0 640x480x24 >"$T/xvfb.log" 2>&1 &
-    XVFB_PID=$!
-    for _ in $(seq 50); do
-        [ -e /tmp/.X11-unix/X$d ] && break
-        kill -0 $XVFB_PID 2>/dev/null || break
-        sleep 0.1
-    done
-    if [ -e /tmp/.X11-unix/X$d ] && kill -0 $XVFB_PID 2>/dev/null; then
-        export DISPLAY=:$d
-        break
-    fi
-    wait $XVFB_PID 2>/dev/null
-    XVFB_PID=
-done
+. "$(dirname "$0")/xvfb.sh"
+xvfb_start "$T/xvfb.log" 640x480x24 $(seq 91 99) $(seq 191 199)
 if [ -z "$XVFB_PID" ]; then
     nok "Xvfb started on a free display"
     exit 1
