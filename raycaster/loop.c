@@ -35,7 +35,10 @@ struct loop {
     struct rtp_msg msg; /* receive scratch (large: not on the stack) */
 };
 
-static void send_ctl(struct loop *l, enum rtp_msg_type type, const char *text)
+/* Sends on the viewer's ctl socket without blocking; 0 once queued. With
+ * ZMQ_IMMEDIATE a message finds no queue while the connection is still
+ * being (re)established, so a HELLO is only marked sent when this is 0. */
+static int send_ctl(struct loop *l, enum rtp_msg_type type, const char *text)
 {
     struct rtp_msg m;
     struct rtp_diag d = {{0}};
@@ -49,7 +52,7 @@ static void send_ctl(struct loop *l, enum rtp_msg_type type, const char *text)
     } else {
         rtp_net_hello(&m, type, RTP_ROLE_RAYCASTER, l->desc->rank, text);
     }
-    rtp_net_send(l->ctl, &m, &l->ctl_buf, ZMQ_DONTWAIT, &d);
+    return rtp_net_send(l->ctl, &m, &l->ctl_buf, ZMQ_DONTWAIT, &d);
 }
 
 static void send_error(struct loop *l, int code, const char *text)
@@ -321,10 +324,10 @@ static int drain_sub(struct loop *l, int timeout_ms)
         if (rc == RTP_ETIMEOUT || rc == RTP_EINTR)
             break;
         n++;
-        if (!l->hello_sent) {
-            send_ctl(l, RTP_MSG_HELLO, "rtp-raycaster");
-            l->hello_sent = true;
-        }
+        /* until a HELLO is queued, every message on the SUB (the
+         * viewer's handshake heartbeats come every 100 ms) retries it */
+        if (!l->hello_sent)
+            l->hello_sent = send_ctl(l, RTP_MSG_HELLO, "rtp-raycaster") == 0;
         if (rc) {
             fprintf(stderr, "rtp-raycaster %u: %s: dropped message: %s\n", l->desc->rank,
                     l->desc->framereq, d.msg);
