@@ -12,7 +12,9 @@ scripts=("$@")
 root=$(cd "$(dirname "$0")/.." && pwd)
 export RTP_ROOT=$root RTP_BIN=$root/$bindir
 export RTP_TMP=${RTP_TMP:-$(mktemp -d /tmp/rtp-test.XXXXXX)}
+mkdir -p "$RTP_TMP" || { echo "run-tests.sh: RTP_TMP=$RTP_TMP: cannot create it" >&2; exit 1; }
 pass=0; fail=0
+rm -f "$RTP_TMP/failures"
 filter=${RTP_TEST_FILTER:-}
 run_one() {
     local name=$1; shift
@@ -23,11 +25,12 @@ run_one() {
     local rc=$?
     local p f
     p=$(grep -c '^ok ' "$log"); f=$(grep -c '^not ok ' "$log")
-    if [ $rc -ne 0 ] && [ "$f" -eq 0 ]; then f=1; fi
+    if [ $rc -ne 0 ] && [ "$f" -eq 0 ]; then f=1; echo "not ok - $name exited with status $rc" >>"$log"; fi
     if [ "$p" -eq 0 ] && [ "$f" -eq 0 ]; then f=1; echo "not ok - $name ran no test" >>"$log"; fi
     pass=$((pass + p)); fail=$((fail + f))
     printf '%-44s %3d passed %3d failed %4ds\n' "$name" "$p" "$f" $((SECONDS - t0))
     if [ "$f" -gt 0 ]; then
+        grep '^not ok ' "$log" | cut -c1-200 | sed "s|^|$name: |" >>"$RTP_TMP/failures"
         grep -B3 -A12 '^not ok ' "$log" | head -60 | sed 's/^/    | /'
         [ $rc -ne 0 ] && tail -20 "$log" | sed 's/^/    | /'
     fi
@@ -42,5 +45,14 @@ for p in "${progs[@]}"; do
     fi
 done
 for s in "${scripts[@]}"; do run_one "$s" bash "$s"; done
+# the failed checks once more, last, where a log's tail shows them
+if [ -s "$RTP_TMP/failures" ]; then
+    echo "failed checks:"
+    head -40 "$RTP_TMP/failures" | sed 's/^/  /'
+fi
 echo "$pass passed, $fail failed"
+if [ $((pass + fail)) -eq 0 ]; then
+    echo "run-tests.sh: no test ran${filter:+ (RTP_TEST_FILTER=$filter matches none)}" >&2
+    exit 1
+fi
 [ "$fail" -eq 0 ]
