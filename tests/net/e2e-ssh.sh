@@ -80,7 +80,26 @@ check "no stage left running on the hosts${left:+: $left}" test -z "$left"
 timeout 120 "$H_LAUNCHER" --run-dir "$H_DIR/run-local-l" -r 4 -t object -s 64x48x40 -i "$vol" \
     -w 128x128 -a --out "$H_DIR/o-local-long" --frames 60 --timeout-ms 30000 --deadline-ms 20000 \
     >"$H_DIR/local-long.log" 2>&1
-check "local reference run of 60 frames" test -s "$H_DIR/o-local-long/frame-0059.png"
+check "local reference run of 60 frames ($(grep -v -e pyenv -e '^rm: ' "$H_DIR/local-long.log" | tail -1))" \
+    test -s "$H_DIR/o-local-long/frame-0059.png"
+# intruders_logged LOG: the compositor's host refused both intruders without
+# a listed key, and its decoder dropped the forged framelets
+intruders_logged() {
+    grep -q "CURVE: refused peer .* with client key" "$1" &&
+        grep -Eq "CURVE: refused a peer on .*(no CURVE key|without a CURVE key)" "$1" &&
+        grep -q "rtp-compositor: bad message .* dropped: .*length" "$1"
+}
+# The intruded run's viewer starts its frames only once all three intruders
+# are logged, so that they meet a running pipeline however fast the frames
+# come; they go on injecting while the frames render.
+gate=$H_DIR/rtp-snap-gated
+{
+    echo '#!/usr/bin/env bash'
+    declare -f intruders_logged
+    echo "for _ in \$(seq 300); do intruders_logged '$H_DIR/ssh-intr.log' && break; sleep 0.1; done"
+    echo "exec '$BIN/rtp-snap' \"\$@\""
+} >"$gate"
+chmod +x "$gate"
 intr() { # waits for the compositor's endpoint, then runs the 3 intruders
     local ep= i
     for i in $(seq 300); do
@@ -92,19 +111,20 @@ intr() { # waits for the compositor's endpoint, then runs the 3 intruders
     [ -n "$ep" ] || { echo "no compositor endpoint" >"$H_DIR/intr.err"; return 1; }
     "$BIN/rtp-keygen" --dir "$H_DIR/intruder-keys" --peers 1
     cp "$H_DIR/run-intr/keys/server.pub" "$H_DIR/intruder-keys/server.pub"
-    RTP_CURVE_DIR=$H_DIR/intruder-keys RTP_CURVE_CLIENT=0 "$BIN/net-inject" --ep "$ep" --kind good --ms 2500 >"$H_DIR/intr-wrong.log" 2>&1 &
-    "$BIN/net-inject" --ep "$ep" --kind good --no-key --ms 2500 >"$H_DIR/intr-nokey.log" 2>&1 &
-    RTP_CURVE_DIR=$H_DIR/run-intr/keys RTP_CURVE_CLIENT=0 "$BIN/net-inject" --ep "$ep" --kind forged --ms 2500 >"$H_DIR/intr-forged.log" 2>&1 &
+    RTP_CURVE_DIR=$H_DIR/intruder-keys RTP_CURVE_CLIENT=0 "$BIN/net-inject" --ep "$ep" --kind good --ms 4000 >"$H_DIR/intr-wrong.log" 2>&1 &
+    "$BIN/net-inject" --ep "$ep" --kind good --no-key --ms 4000 >"$H_DIR/intr-nokey.log" 2>&1 &
+    RTP_CURVE_DIR=$H_DIR/run-intr/keys RTP_CURVE_CLIENT=0 "$BIN/net-inject" --ep "$ep" --kind forged --ms 4000 >"$H_DIR/intr-forged.log" 2>&1 &
     wait
 }
 intr &
 intr_pid=$!
 timeout 120 "$H_LAUNCHER" -v --launch ssh --hosts localhost,127.0.0.1 --run-dir "$H_DIR/run-intr" \
+    --viewer "$gate" \
     -r 4 -t object -s 64x48x40 -i "$vol" -w 128x128 -a --out "$H_DIR/o-ssh-intr" --frames 60 \
     --timeout-ms 30000 --deadline-ms 20000 >"$H_DIR/ssh-intr.log" 2>&1
 st=$?
 wait $intr_pid
-check "intruded run: launcher exits 0, no frame degraded" \
+check "intruded run: launcher exits 0 ($st), no frame degraded ($(grep -e '^rtp-snap:' -e '^rtpara: viewer' "$H_DIR/ssh-intr.log" | tail -1))" \
     bash -c "[ $st -eq 0 ] && grep -q ', 0 degraded' '$H_DIR/ssh-intr.log'"
 check "the intruders ran ($(cat "$H_DIR"/intr-*.log 2>/dev/null | tr '\n' ' '))" \
     bash -c "grep -q queued '$H_DIR/intr-wrong.log' && grep -q queued '$H_DIR/intr-nokey.log' && grep -q queued '$H_DIR/intr-forged.log'"
