@@ -58,6 +58,26 @@ for run in rtp-raycaster rtp-raycaster-egl rtp-raycaster:--no-shm; do
     grep -q "error\|Error" "$T/$exe.log" && sed 's/^/# /' "$T/$exe.log" | head -5
 done
 
+# the SUB connects before the ctl: a first "viewer" only publishes
+# heartbeats (its ctl is elsewhere), so the raycaster's HELLO finds no
+# connection; the real one binds both later and must still get the HELLO
+EGL_PLATFORM=surfaceless "$BIN/rtp-raycaster" --rank 0 --loader "$(ep loader)" \
+    --framereq "$(ep pub4)" --framelet "$(ep framelet4)" --ctl "$(ep ctl4)" 2>"$T/late.log" &
+rc=$!
+pids+=("$rc")
+timeout 20 "$BIN/rtp-replay" --play "$T/case.rtprec" --timeout-ms 1500 \
+    --socket framereq=pub,bind,"$(ep pub4)" --socket ctl=pull,bind,"$(ep elsewhere)" \
+    --await-hello 1 --hello-channel ctl >"$T/early.log" 2>&1
+timeout 60 "$BIN/rtp-replay" --play "$T/case.rtprec" --check \
+    --tolerance color=2,depth=1e-5,curv=2e-2,frac=0.005 --timeout-ms 20000 \
+    --socket framereq=pub,bind,"$(ep pub4)" --socket framelet=pull,bind,"$(ep framelet4)" \
+    --socket ctl=pull,bind,"$(ep ctl4)" --await-hello 1 --hello-channel ctl >"$T/late-replay.log" 2>&1
+st=$?
+ok $st "HELLO retried: a viewer whose ctl binds after the SUB had heartbeats still gets it (exit $st: $(grep -v '^ok' "$T/late-replay.log" | tail -1))"
+kill -TERM "$rc"
+wait "$rc"
+pids=("$loader")
+
 # a dead loader: a clear error naming the loader, no hang
 t0=$SECONDS
 timeout 20 "$BIN/rtp-raycaster" --rank 3 --loader "$(ep nobody)" --loader-timeout 400 \
