@@ -260,37 +260,36 @@ void main()
                 // block b |df/dx_a| <= D_a, so along the ray (unit u in voxel
                 // space) |df/ds| <= L = sum |u_a| D_a; the samples reached
                 // while the summed bound (L step per sample, per block it
-                // crosses) stays under |iso - f| keep the sign of f. The ray
-                // goes on into the block it enters at b's exit (checked: its
-                // entry is that exit) for up to RTP_LIP_BLOCKS blocks; the
-                // margins absorb rounding
+                // crosses) stays under |iso - f| keep the sign of f. The
+                // blocks after b come by 3D-DDA, for up to RTP_LIP_BLOCKS:
+                // tx is where the ray leaves the current block through each
+                // axis' far face, tdel the distance across a block, and the
+                // axes whose face comes first step. The margins absorb
+                // rounding
                 float ke = float(k - 1), s_in = ke, acc = 0.0;
                 float bud = 0.99 * abs(u_iso - f), kmax = ke;
                 vec3 bb = b;
+                vec3 far = step(vec3(0.0), dsafe);
+                vec3 tx = (((bb + far) * u_block + u_dlo) * u_sp - u_eye) * inv;
+                vec3 tdel = abs(u_block * u_sp * inv);
+                vec3 bstep = 2.0 * far - 1.0;
+                float Ls;
                 for (int j = 0; j < RTP_LIP_BLOCKS; j++) {
                     if (!(all(greaterThanEqual(bb, vec3(0.0))) &&
                           all(lessThan(bb, vec3(u_gdim)))))
                         break; // outside the grid: no bound
-                    float L = max(dot(texelFetch(u_lip, ivec3(bb), 0).xyz,
-                                      uvox), 1e-20);
-                    vec3 blo = (bb * u_block + u_dlo) * u_sp;
-                    vec3 bhi = blo + u_block * u_sp;
-                    float te = slab_exit(blo, bhi, inv);
-                    float se = (te - t0) * idt;
-                    float lim = s_in + (bud - acc) / (L * u_step);
+                    Ls = u_step * max(dot(texelFetch(u_lip, ivec3(bb), 0).xyz, uvox), 1e-20);
+                    float te = min(min(tx.x, tx.y), tx.z);
+                    float se = max((te - t0) * idt, s_in);
+                    float lim = s_in + (bud - acc) / Ls;
                     kmax = max(kmax, min(floor(lim), ceil(se - 0.01) - 1.0));
                     if (!(lim >= se))
                         break; // the bound runs out inside bb
-                    acc += L * u_step * (se - s_in);
+                    acc += Ls * (se - s_in);
                     s_in = se;
-                    // the next block: the one holding the first sample past
-                    // the exit, if the ray enters it right at te
-                    float sn = ceil(se - 0.01);
-                    vec3 vn = (u_eye + (t0 + sn * dt) * g_d) * u_isp;
-                    bb = floor((vn - u_dlo) * u_iblock);
-                    vec3 nlo = (bb * u_block + u_dlo) * u_sp;
-                    if (!(slab_entry(nlo, nlo + u_block * u_sp, inv) <= te))
-                        break;
+                    vec3 adv = vec3(lessThanEqual(tx, vec3(te)));
+                    bb += adv * bstep;
+                    tx += adv * tdel;
                 }
                 if (kmax >= float(k)) {
                     k = int(kmax) + 1;
