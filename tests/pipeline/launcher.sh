@@ -53,9 +53,11 @@ check_clean "$T/run-die" "dead stage"
 
 # --- SIGTERM and SIGKILL of the launcher mid-run ---------------------------
 for sig in TERM INT KILL; do
-    # job control on: a background job of a script would ignore SIGINT
+    # job control on: a background job of a script would ignore SIGINT;
+    # and when make check itself runs as such a job (nohup ... &), SIGINT
+    # is ignored on entry, which no shell can undo: env resets it
     set -m
-    "$LAUNCHER" "${LARGS[@]}" --raycaster "$T/slow-raycaster" --run-dir "$T/run-$sig" -r 2 \
+    env --default-signal=INT "$LAUNCHER" "${LARGS[@]}" --raycaster "$T/slow-raycaster" --run-dir "$T/run-$sig" -r 2 \
         -a --out "$T/o-$sig" --frames 2000 -v >"$T/$sig.log" 2>&1 &
     lp=$!
     set +m
