@@ -147,6 +147,15 @@ void main()
         float dt = u_step / length(g_d * u_isp);
 #ifdef RTP_SKIP
         vec3 uvox = abs(normalize(g_d * u_isp)); // ray direction, voxel space
+        // per ray, for the block walks: which face of a block the ray
+        // leaves through per axis (far), a block's size in world units,
+        // the distance across one (tdel), the step between neighbours
+        vec3 far = step(vec3(0.0), dsafe);
+        vec3 bsz = u_block * u_sp;
+        vec3 tdel = abs(bsz * inv);
+        vec3 bstep = 2.0 * far - 1.0;
+        vec3 dle = u_dlo * u_sp - u_eye; // block coordinates -> eye-relative
+        vec3 faroff = far * bsz + dle;
 #endif
         float tb_in = slab_entry(u_blo, u_bhi, inv);
         float tb_out = min(slab_exit(u_blo, u_bhi, inv), t_out);
@@ -269,10 +278,7 @@ void main()
                 float ke = float(k - 1), s_in = ke, acc = 0.0;
                 float bud = 0.99 * abs(u_iso - f), kmax = ke;
                 vec3 bb = b;
-                vec3 far = step(vec3(0.0), dsafe);
-                vec3 tx = (((bb + far) * u_block + u_dlo) * u_sp - u_eye) * inv;
-                vec3 tdel = abs(u_block * u_sp * inv);
-                vec3 bstep = 2.0 * far - 1.0;
+                vec3 tx = (bb * bsz + faroff) * inv;
                 float Ls;
                 for (int j = 0; j < RTP_LIP_BLOCKS; j++) {
                     if (!(all(greaterThanEqual(bb, vec3(0.0))) &&
