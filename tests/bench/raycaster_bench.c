@@ -479,7 +479,7 @@ int main(int argc, char **argv)
     }
     if (quick && *quick)
         nsizes = 1, nframes = 2;
-    for (int t = 0; t < (g_main_only ? 1 : 2); t++) {
+    for (int t = 0; t < 2; t++) { /* u8: what -q true serves; u16: the target volume */
         head(t == 0 ? RTP_VOXEL_U8 : RTP_VOXEL_U16, &v);
         run_volume(&v, sizes, nsizes, nframes);
         if (t == 0) {
