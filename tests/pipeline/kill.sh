@@ -56,9 +56,14 @@ kill_case() {
     med=$(grep '^frame' "$R/snap.log" | head -13 | tail -10 | awk '{print $4}' | sort -n |
         awk '{a[NR]=$1} END{print a[int((NR+1)/2)]}')
     lag=$((t_deg - t_kill))
-    lim=$(awk -v m="$med" 'BEGIN{printf "%d", 2 * m + 50}')
+    # the adaptive deadline (about 2 frame times) decides; the bound is
+    # loose on purpose: the log polling and a loaded or sanitized build add
+    # their own jitter (198 ms against 2x median + 50 = 193 ms was seen),
+    # while a broken deadline (the fixed grace, the ready timeout) takes
+    # seconds
+    lim=$(awk -v m="$med" 'BEGIN{printf "%d", 4 * m + 250}')
     [ "$lag" -le "$lim" ]
-    check $? "$name: the degraded frame came ${lag} ms after the kill (median frame ${med} ms; limit 2x median + 50 ms for the log polling)"
+    check $? "$name: the degraded frame came ${lag} ms after the kill (median frame ${med} ms; limit 4x median + 250 ms)"
     sleep 1
     start_rc 1 "$(ep loader)" "$(ep pub)" "$(ep framelet)" "$(ep ctl)"; rc1=$!
     n_restart=$(grep -c '^frame ' "$R/snap.log")
