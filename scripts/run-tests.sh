@@ -11,6 +11,8 @@ while [ $# -gt 0 ] && [ "$1" != "--" ]; do progs+=("$1"); shift; done
 scripts=("$@")
 root=$(cd "$(dirname "$0")/.." && pwd)
 export RTP_ROOT=$root RTP_BIN=$root/$bindir
+own_tmp=0
+[ -z "${RTP_TMP:-}" ] && own_tmp=1
 export RTP_TMP=${RTP_TMP:-$(mktemp -d /tmp/rtp-test.XXXXXX)}
 mkdir -p "$RTP_TMP" || { echo "run-tests.sh: RTP_TMP=$RTP_TMP: cannot create it" >&2; exit 1; }
 pass=0; fail=0
@@ -55,4 +57,11 @@ if [ $((pass + fail)) -eq 0 ]; then
     echo "run-tests.sh: no test ran${filter:+ (RTP_TEST_FILTER=$filter matches none)}" >&2
     exit 1
 fi
-[ "$fail" -eq 0 ]
+# the logs stay for a failed run (named in the lines above); a passed run
+# removes the scratch dir this script made
+if [ "$fail" -eq 0 ]; then
+    [ $own_tmp -eq 1 ] && [ -z "${RTP_KEEP:-}" ] && rm -rf "$RTP_TMP"
+    exit 0
+fi
+echo "logs: $RTP_TMP" >&2
+exit 1
