@@ -3,7 +3,8 @@
 # 800^2 on the 256x256x128 head phantom (u8 as the loader serves by default,
 # and u16) and on ch2.nii.gz when mricron-data is installed; Phong and
 # curvature, cubic and trilinear, with and without skipping; fetches per
-# pixel; upload / grid / render / readback; new-isovalue latency; peak RSS.
+# pixel; upload / grid / render / readback; new-isovalue latency; peak RSS;
+# and that the proxy changes no pixel at 512^2 (exit 1 if it does).
 set -u
 root=$(cd "$(dirname "$0")/../.." && pwd)
 bin=${RTP_BIN:-$root/bin}
@@ -18,3 +19,15 @@ echo "2000 / cpu ms, the rate if both cores were this renderer's;"
 echo "fetch/px: logical 3D texture fetches per pixel (RTP_COUNT variant; the"
 echo "64-tap derivatives at the hit count 64 unfiltered texel loads)"
 "$bin/rc-bench" "${args[@]}"
+st=$?
+# exactness at the bench's size: the proxy and the early rejection must not
+# change a pixel of the head at 512^2 (the 128^2 cases of make check can
+# miss a crack of a few pixels in a million)
+out=$("$bin/rc-bench" --frames 8 --ab "" 2>&1)
+echo "$out"
+n=$(echo "$out" | sed -n 's/^A\/B pixels differing (colour or depth bits): \([0-9]*\) of.*/\1/p')
+if [ "$n" != 0 ]; then
+    echo "raycaster bench: proxy on and off differ in ${n:-?} pixels (want 0)" >&2
+    st=1
+fi
+exit $st
