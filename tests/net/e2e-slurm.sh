@@ -14,40 +14,21 @@ BIN=${RTP_BIN:?run through make check}
 uid=$(id -u)
 h_snapshot_bin
 check "launcher with ssh and slurm modes" h_launcher
-vol=$H_DIR/torus.dat
-"$BIN/rtp-phantom" --kind torus --out "$vol" --sizes 64x48x40 --type u8 --quiet
-check "test volume 64x48x40" test -s "$vol"
+h_e2e_volume
+vol=$H_VOL
 check "munged up" h_munge_start
 check "slurmctld and slurmd up" h_slurm_start 8
 export RTP_SHARED_DIR=$H_DIR/shared
 
-run() {
-    local name=$1 dc=$2; shift 2
-    timeout 120 "$H_LAUNCHER" "$@" -r 4 -t "$dc" -s 64x48x40 -i "$vol" -w 128x128 \
-        -a --out "$H_DIR/o-$name" --frames 2 --timeout-ms 30000 --deadline-ms 20000 \
-        >"$H_DIR/$name.log" 2>&1
-    local st=$?
-    check "$name: launcher exits 0 ($(tail -1 "$H_DIR/$name.log"))" test $st -eq 0
-    check "$name: no frame degraded" grep -q ', 0 degraded' "$H_DIR/$name.log"
-}
-same() {
-    local f out
-    for f in 0000 0001; do
-        out=$("$BIN/imgcmp" --tol 2 --frac 0.999 "$H_DIR/o-$1/frame-$f.png" "$H_DIR/o-$2/frame-$f.png" 2>&1)
-        check "$3: frame $f colour: $out" test $? -eq 0
-        out=$("$BIN/imgcmp" --rel 1 --tol 1e-4 --frac 0.999 "$H_DIR/o-$1/frame-$f.pfm" "$H_DIR/o-$2/frame-$f.pfm" 2>&1)
-        check "$3: frame $f depth: $out" test $? -eq 0
-    done
-}
 segments() { ls /dev/shm 2>/dev/null | grep -c "^rtpara-$uid-run-.*-n[0-9]*$"; }
 
-run local-screen screen --run-dir "$H_DIR/run-local-s"
-run local-object object --run-dir "$H_DIR/run-local-o"
+h_e2e_run local-screen screen --run-dir "$H_DIR/run-local-s"
+h_e2e_run local-object object --run-dir "$H_DIR/run-local-o"
 segs0=$(segments)
-run slurm-screen screen --launch slurm -p debug -v
-run slurm-object object --launch slurm -p debug
-same local-screen slurm-screen "slurm, 4 tiles = local"
-same local-object slurm-object "slurm, 4 bricks = local"
+h_e2e_run slurm-screen screen --launch slurm -p debug -v
+h_e2e_run slurm-object object --launch slurm -p debug
+h_e2e_same local-screen slurm-screen "slurm, 4 tiles = local"
+h_e2e_same local-object slurm-object "slurm, 4 bricks = local"
 check "one srun step: 6 tasks with --multi-prog" \
     grep -q "srun step of 6 tasks (--multi-prog): 1 loader(s), 1 compositor, 4 raycasters" "$H_DIR/slurm-screen.log"
 steps=$(grep -c "launch task StepId=" "$H_DIR/slurm/log/slurmd-localhost.log")
@@ -62,7 +43,7 @@ out=$(timeout 120 salloc -N1 -n6 -p debug "$H_LAUNCHER" -v -r 4 -t screen -s 64x
     -w 128x128 -a --out "$H_DIR/o-alloc" --frames 2 --timeout-ms 30000 --deadline-ms 20000 2>&1); st=$?
 check "inside salloc the default launch is slurm (exit $st)" \
     bash -c "[ $st -eq 0 ] && grep -q 'srun step of 6 tasks' <<<\"\$1\"" _ "$out"
-same local-screen alloc "slurm inside an allocation = local"
+h_e2e_same local-screen alloc "slurm inside an allocation = local"
 check "and no job is left" h_wait 10 bash -c '[ -z "$(squeue -h)" ]'
 
 # --- the launcher SIGKILLed mid-run: the step, the allocation and the folder go
@@ -93,10 +74,10 @@ if h_netns_switch && h_netns_host 1 && a1=$H_NS_ADDR && n1=$H_NS &&
     ok "a 2-node SLURM: slurmd in namespaces $a1 and $a2"
     got=$(timeout 60 srun -N2 -n2 bash -c 'echo $SLURMD_NODENAME=$(ip -o -4 addr show dev eth0 | awk "{print \$4}")' 2>&1 | sort | tr '\n' ' ')
     check "each node runs its tasks in its own namespace ($got)" test "$got" = "node1=$a1/24 node2=$a2/24 "
-    RTP_SLURM_NODES=2 run slurm2-screen screen --launch slurm -p debug -v
-    RTP_SLURM_NODES=2 run slurm2-object object --launch slurm -p debug
-    same local-screen slurm2-screen "slurm, 2 nodes, 4 tiles = local"
-    same local-object slurm2-object "slurm, 2 nodes, 4 bricks = local"
+    RTP_SLURM_NODES=2 h_e2e_run slurm2-screen screen --launch slurm -p debug -v
+    RTP_SLURM_NODES=2 h_e2e_run slurm2-object object --launch slurm -p debug
+    h_e2e_same local-screen slurm2-screen "slurm, 2 nodes, 4 tiles = local"
+    h_e2e_same local-object slurm2-object "slurm, 2 nodes, 4 bricks = local"
     check "one srun step: 2 loaders, 1 compositor, 4 raycasters" \
         grep -q "srun step of 7 tasks (--multi-prog): 2 loader(s), 1 compositor, 4 raycasters" "$H_DIR/slurm2-screen.log"
     check "the viewer reached node1 at its NodeAddr" grep -q "from node1 ($a1)" "$H_DIR/slurm2-screen.log"
@@ -110,15 +91,4 @@ else
     notok "a 2-node SLURM in namespaces"
 fi
 
-pids=("${H_PIDS[@]}")
-dir=$H_DIR
-h_teardown
-check "daemons stopped" h_gone "${pids[@]}"
-# (a SIGKILLed launcher's watchdog lingers for its grace period)
-for _ in $(seq 50); do
-    left=$(h_leftovers "$dir")
-    [ -z "$left" ] && break
-    sleep 0.2
-done
-check "nothing left from this test${left:+: $left}" test -z "$left"
-exit $((h_failed > 0))
+h_e2e_finish

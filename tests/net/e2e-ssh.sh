@@ -14,35 +14,15 @@ BIN=${RTP_BIN:?run through make check}
 uid=$(id -u)
 h_snapshot_bin
 check "launcher with ssh and slurm modes" h_launcher
-vol=$H_DIR/torus.dat
-"$BIN/rtp-phantom" --kind torus --out "$vol" --sizes 64x48x40 --type u8 --quiet
-check "test volume 64x48x40" test -s "$vol"
+h_e2e_volume
+vol=$H_VOL
 
-# run NAME DECOMP [launcher options]: 2 frames of 128x128, 4 raycasters
-run() {
-    local name=$1 dc=$2; shift 2
-    timeout 120 "$H_LAUNCHER" "$@" -r 4 -t "$dc" -s 64x48x40 -i "$vol" -w 128x128 \
-        -a --out "$H_DIR/o-$name" --frames 2 --timeout-ms 30000 --deadline-ms 20000 \
-        >"$H_DIR/$name.log" 2>&1
-    local st=$?
-    check "$name: launcher exits 0 ($(grep -v -e pyenv -e '^rm: ' "$H_DIR/$name.log" | tail -1))" test $st -eq 0
-    check "$name: no frame degraded" grep -q ', 0 degraded' "$H_DIR/$name.log"
-}
-same() { # ref other what
-    local f out
-    for f in 0000 0001; do
-        out=$("$BIN/imgcmp" --tol 2 --frac 0.999 "$H_DIR/o-$1/frame-$f.png" "$H_DIR/o-$2/frame-$f.png" 2>&1)
-        check "$3: frame $f colour: $out" test $? -eq 0
-        out=$("$BIN/imgcmp" --rel 1 --tol 1e-4 --frac 0.999 "$H_DIR/o-$1/frame-$f.pfm" "$H_DIR/o-$2/frame-$f.pfm" 2>&1)
-        check "$3: frame $f depth: $out" test $? -eq 0
-    done
-}
 # sessions dirs made on the hosts (all hosts share this filesystem here)
 sessions() { ls -d /tmp/rtpara-"$uid"/ssh-* 2>/dev/null | sort; }
 segments() { ls /dev/shm 2>/dev/null | grep -c "^rtpara-$uid-run-.*-h[0-9]*$"; }
 
-run local-screen screen --run-dir "$H_DIR/run-local-s"
-run local-object object --run-dir "$H_DIR/run-local-o"
+h_e2e_run local-screen screen --run-dir "$H_DIR/run-local-s"
+h_e2e_run local-object object --run-dir "$H_DIR/run-local-o"
 
 # --- loopback sshd: two "hosts" on this machine -----------------------------
 check "sshd on loopback" h_sshd_start
@@ -62,11 +42,11 @@ before=$(sessions); segs0=$(segments)
     done
 ) &
 watcher=$!
-run ssh-screen screen --launch ssh --hosts localhost,127.0.0.1
+h_e2e_run ssh-screen screen --launch ssh --hosts localhost,127.0.0.1
 wait $watcher
-run ssh-object object --launch ssh --hosts localhost,127.0.0.1
-same local-screen ssh-screen "ssh, 2 hosts, 4 tiles = local"
-same local-object ssh-object "ssh, 2 hosts, 4 bricks = local"
+h_e2e_run ssh-object object --launch ssh --hosts localhost,127.0.0.1
+h_e2e_same local-screen ssh-screen "ssh, 2 hosts, 4 tiles = local"
+h_e2e_same local-object ssh-object "ssh, 2 hosts, 4 bricks = local"
 modes=$(awk '{print $1}' "$H_DIR/modes.txt" 2>/dev/null | tr '\n' ' ')
 check "session keys on the host: dir 0700, secret keys 0600 ($modes)" test "$modes" = "700 600 600 "
 check "loader on the host ran with the session's CURVE dir and its own client key ($(tr '\n' ' ' <"$H_DIR/env.txt" 2>/dev/null))" \
@@ -170,12 +150,12 @@ if h_netns_switch && h_netns_host 1 && a1=$H_NS_ADDR && n1=$H_NS &&
     h_sshd_start "$n1" "$a1" && h_netns_host 2 && a2=$H_NS_ADDR && n2=$H_NS &&
     h_sshd_start "$n2" "$a2"; then
     ok "two namespace hosts $a1 and $a2 with sshd"
-    run ns-screen screen --launch ssh --hosts "$a1,$a2"
-    run ns-object object --launch ssh --hosts "$a1,$a2"
-    same local-screen ns-screen "ssh, 2 namespace hosts, 4 tiles = local"
-    same local-object ns-object "ssh, 2 namespace hosts, 4 bricks = local"
-    RTP_REMOTE_LOADERS=first run ns-inline object --launch ssh --hosts "$a1,$a2" -v
-    same local-object ns-inline "ssh, loader on host 1 only, host 2 gets inline bricks over tcp: 4 bricks = local"
+    h_e2e_run ns-screen screen --launch ssh --hosts "$a1,$a2"
+    h_e2e_run ns-object object --launch ssh --hosts "$a1,$a2"
+    h_e2e_same local-screen ns-screen "ssh, 2 namespace hosts, 4 tiles = local"
+    h_e2e_same local-object ns-object "ssh, 2 namespace hosts, 4 bricks = local"
+    RTP_REMOTE_LOADERS=first h_e2e_run ns-inline object --launch ssh --hosts "$a1,$a2" -v
+    h_e2e_same local-object ns-inline "ssh, loader on host 1 only, host 2 gets inline bricks over tcp: 4 bricks = local"
     check "host 2's raycasters asked host 1's loader with --no-shm" \
         bash -c "grep 'starting raycaster rank 1 on $a2' '$H_DIR/ns-inline.log' | grep -q \"'--loader' 'tcp://$a1:[0-9]*' '--no-shm'\""
     check "and only one loader ran" test "$(grep -c 'starting loader on' "$H_DIR/ns-inline.log")" -eq 1
@@ -183,15 +163,4 @@ if h_netns_switch && h_netns_host 1 && a1=$H_NS_ADDR && n1=$H_NS &&
 else
     notok "two namespace hosts with sshd"
 fi
-pids=("${H_PIDS[@]}")
-dir=$H_DIR
-h_teardown
-check "daemons stopped" h_gone "${pids[@]}"
-# (a SIGKILLed launcher's watchdog lingers for its grace period)
-for _ in $(seq 50); do
-    left=$(h_leftovers "$dir")
-    [ -z "$left" ] && break
-    sleep 0.2
-done
-check "nothing left from this test${left:+: $left}" test -z "$left"
-exit $((h_failed > 0))
+h_e2e_finish

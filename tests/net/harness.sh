@@ -380,3 +380,53 @@ h_snapshot_bin() {
     export RTP_BIN=$H_DIR/bin
     BIN=$RTP_BIN
 }
+
+# ---- end-to-end runs (e2e-ssh.sh, e2e-slurm.sh) ----------------------------
+
+# h_e2e_volume: the test volume, a 64x48x40 u8 torus, in $H_VOL (checked).
+h_e2e_volume() {
+    H_VOL=$H_DIR/torus.dat
+    "$RTP_BIN/rtp-phantom" --kind torus --out "$H_VOL" --sizes 64x48x40 --type u8 --quiet
+    check "test volume 64x48x40" test -s "$H_VOL"
+}
+
+# h_e2e_run NAME DECOMP [launcher options]: 2 frames of 128x128 of $H_VOL
+# by 4 raycasters into $H_DIR/o-NAME, the launcher's output in
+# $H_DIR/NAME.log; checks that it exits 0 with no frame degraded.
+h_e2e_run() {
+    local name=$1 dc=$2; shift 2
+    timeout 120 "$H_LAUNCHER" "$@" -r 4 -t "$dc" -s 64x48x40 -i "$H_VOL" -w 128x128 \
+        -a --out "$H_DIR/o-$name" --frames 2 --timeout-ms 30000 --deadline-ms 20000 \
+        >"$H_DIR/$name.log" 2>&1
+    local st=$?
+    check "$name: launcher exits 0 ($(grep -v -e pyenv -e '^rm: ' "$H_DIR/$name.log" | tail -1))" test $st -eq 0
+    check "$name: no frame degraded" grep -q ', 0 degraded' "$H_DIR/$name.log"
+}
+
+# h_e2e_same REF OTHER WHAT: both frames of runs REF and OTHER agree, colour
+# within 2 and depth within 1e-4 relative, on 99.9 % of the pixels.
+h_e2e_same() {
+    local f out
+    for f in 0000 0001; do
+        out=$("$RTP_BIN/imgcmp" --tol 2 --frac 0.999 "$H_DIR/o-$1/frame-$f.png" "$H_DIR/o-$2/frame-$f.png" 2>&1)
+        check "$3: frame $f colour: $out" test $? -eq 0
+        out=$("$RTP_BIN/imgcmp" --rel 1 --tol 1e-4 --frac 0.999 "$H_DIR/o-$1/frame-$f.pfm" "$H_DIR/o-$2/frame-$f.pfm" 2>&1)
+        check "$3: frame $f depth: $out" test $? -eq 0
+    done
+}
+
+# h_e2e_finish: stops everything the test started, checks that the daemons
+# are gone and nothing of this run is left, and exits with the test's status.
+h_e2e_finish() {
+    local pids=("${H_PIDS[@]}") dir=$H_DIR left
+    h_teardown
+    check "daemons stopped" h_gone "${pids[@]}"
+    # (a SIGKILLed launcher's watchdog lingers for its grace period)
+    for _ in $(seq 50); do
+        left=$(h_leftovers "$dir")
+        [ -z "$left" ] && break
+        sleep 0.2
+    done
+    check "nothing left from this test${left:+: $left}" test -z "$left"
+    exit $((h_failed > 0))
+}
