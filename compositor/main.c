@@ -7,6 +7,7 @@
 
 #include "compositor/compositor.h"
 #include "proto/net.h"
+#include "proto/proto.h"
 
 static void usage(FILE *f)
 {
@@ -50,16 +51,12 @@ int main(int argc, char **argv)
         case 'c':
             desc.ctl_ep = optarg;
             break;
-        case 'm': {
-            char *end;
-            unsigned long v = strtoul(optarg, &end, 10);
-            if (*end || v == 0 || v > 4096) {
+        case 'm':
+            if (rtp_parse_u32(optarg, 1, 4096, &desc.max_msg_mb)) {
                 fprintf(stderr, "rtp-compositor: --max-msg-mb %s: want 1..4096\n", optarg);
                 return 2;
             }
-            desc.max_msg_mb = (uint32_t)v;
             break;
-        }
         case 'v':
             desc.verbose = 1;
             break;

@@ -339,5 +339,8 @@ int rtp_parse_vec3(const char *s, float out[3]);
 int rtp_parse_dims2(const char *s, uint32_t out[2]);
 /* Parses "true|false|yes|no|1|0|on|off". */
 int rtp_parse_bool(const char *s, bool *out);
+/* Parses a decimal unsigned integer in lo..hi: digits only (no sign, no
+ * space, no suffix). Returns 0 or RTP_EINVAL. */
+int rtp_parse_u32(const char *s, uint32_t lo, uint32_t hi, uint32_t *out);
 
 #endif

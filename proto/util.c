@@ -50,6 +50,19 @@ int rtp_parse_dims2(const char *s, uint32_t out[2])
     return parse_dims(s, out, 2);
 }
 
+int rtp_parse_u32(const char *s, uint32_t lo, uint32_t hi, uint32_t *out)
+{
+    if (!s || *s < '0' || *s > '9')
+        return RTP_EINVAL;
+    errno = 0;
+    char *end;
+    unsigned long v = strtoul(s, &end, 10);
+    if (errno || *end || v < lo || v > hi)
+        return RTP_EINVAL;
+    *out = (uint32_t)v;
+    return 0;
+}
+
 int rtp_parse_vec3(const char *s, float out[3])
 {
     if (!s)

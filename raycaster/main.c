@@ -5,6 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "proto/proto.h"
 #include "raycaster/raycaster.h"
 
 static void usage(FILE *out, const char *prog)
@@ -23,19 +24,6 @@ static void usage(FILE *out, const char *prog)
             "  --list-devices     print the usable devices and exit\n"
             "  --loader-timeout   loader reply timeout, ms (default 5000)\n",
             prog, rtp_ctx_kind());
-}
-
-static bool parse_u32(const char *s, uint32_t *out)
-{
-    char *end;
-    unsigned long v;
-    if (!s || !*s || *s == '-')
-        return false;
-    v = strtoul(s, &end, 10);
-    if (*end || v > 0xffffffffUL)
-        return false;
-    *out = (uint32_t)v;
-    return true;
 }
 
 int main(int argc, char **argv)
@@ -62,7 +50,7 @@ int main(int argc, char **argv)
     while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
         switch (c) {
         case 'r':
-            if (!parse_u32(optarg, &d.rank)) {
+            if (rtp_parse_u32(optarg, 0, UINT32_MAX, &d.rank)) {
                 fprintf(stderr, "%s: --rank: '%s' is not a rank\n", argv[0], optarg);
                 return 2;
             }
@@ -81,7 +69,7 @@ int main(int argc, char **argv)
             d.ctl = optarg;
             break;
         case 'g':
-            if (!parse_u32(optarg, &v) || v > 1024) {
+            if (rtp_parse_u32(optarg, 0, 1024, &v)) {
                 fprintf(stderr, "%s: --gpu: '%s' is not a device index\n", argv[0], optarg);
                 return 2;
             }
@@ -95,7 +83,7 @@ int main(int argc, char **argv)
             d.no_shm = true;
             break;
         case 't':
-            if (!parse_u32(optarg, &v) || v == 0 || v > 600000) {
+            if (rtp_parse_u32(optarg, 1, 600000, &v)) {
                 fprintf(stderr,
                         "%s: --loader-timeout: '%s' not in 1..600000 "
                         "ms\n",

@@ -5,6 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "proto/proto.h"
 #include "viewer/gui.h"
 
 static void usage(FILE *f)
@@ -67,17 +68,6 @@ static int bad(const char *flag, const char *val, const char *why)
     return 2;
 }
 
-static bool parse_u32(const char *s, uint32_t lo, uint32_t hi, uint32_t *out)
-{
-    char *end;
-    errno = 0;
-    unsigned long v = strtoul(s, &end, 10);
-    if (errno || end == s || *end || s[0] == '-' || v < lo || v > hi)
-        return false;
-    *out = (uint32_t)v;
-    return true;
-}
-
 static bool parse_f(const char *s, float lo, float hi, float *out)
 {
     char *end;
@@ -124,7 +114,7 @@ int main(int argc, char **argv)
         else if (!strcmp(a, "--loader"))
             d.loader = v;
         else if (!strcmp(a, "-r") || !strcmp(a, "--raycasters")) {
-            if (!parse_u32(v, 1, RTP_ASSIGN_MAX, &d.raycasters))
+            if (rtp_parse_u32(v, 1, RTP_ASSIGN_MAX, &d.raycasters))
                 return bad(a, v, "not a count in 1..256");
         } else if (!strcmp(a, "-t") || !strcmp(a, "--decomp")) {
             d.decomp = (uint8_t)rtp_decomp_parse(v);
@@ -142,7 +132,7 @@ int main(int argc, char **argv)
                 return bad(a, v, "not a finite number");
             d.iso_set = true;
         } else if (!strcmp(a, "--nth")) {
-            if (!parse_u32(v, 1, RTP_HITS_MAX, &d.nth))
+            if (rtp_parse_u32(v, 1, RTP_HITS_MAX, &d.nth))
                 return bad(a, v, "not in 1..8");
         } else if (!strcmp(a, "--shade")) {
             d.shade = (uint8_t)rtp_shade_parse(v);
@@ -191,16 +181,16 @@ int main(int argc, char **argv)
             else
                 d.center_set = true;
         } else if (!strcmp(a, "--deadline-ms")) {
-            if (!parse_u32(v, 1, 600000, &d.deadline_ms))
+            if (rtp_parse_u32(v, 1, 600000, &d.deadline_ms))
                 return bad(a, v, "not in 1..600000");
         } else if (!strcmp(a, "--timeout-ms")) {
-            if (!parse_u32(v, 1, 3600000, &d.timeout_ms))
+            if (rtp_parse_u32(v, 1, 3600000, &d.timeout_ms))
                 return bad(a, v, "not in 1..3600000");
         } else if (!strcmp(a, "--lowres-div")) {
-            if (!parse_u32(v, 1, 64, &d.lowres_div))
+            if (rtp_parse_u32(v, 1, 64, &d.lowres_div))
                 return bad(a, v, "not in 1..64");
         } else if (!strcmp(a, "--max-in-flight") || !strcmp(a, "--in-flight")) {
-            if (!parse_u32(v, 1, 16, &d.max_inflight))
+            if (rtp_parse_u32(v, 1, 16, &d.max_inflight))
                 return bad(a, v, "not in 1..16");
         } else if (!strcmp(a, "--max-fps")) {
             if (!parse_f(v, 1.0f, 1000.0f, &d.max_fps))

@@ -6,6 +6,7 @@
 #include <string.h>
 
 #include "proto/net.h"
+#include "proto/proto.h"
 #include "viewer/snap.h"
 
 static void usage(FILE *f)
@@ -112,7 +113,7 @@ int main(int argc, char **argv)
     memset(&d, 0, sizeof d);
     int c;
     char *end;
-    unsigned long u;
+    uint32_t u;
     uint32_t dims[2];
     while ((c = getopt_long(argc, argv, "vh", opts, NULL)) != -1) {
         const char *flag = argv[optind - 1];
@@ -121,10 +122,8 @@ int main(int argc, char **argv)
             d.out_dir = optarg;
             break;
         case O_FRAMES:
-            u = strtoul(optarg, &end, 10);
-            if (*end || u < 1 || u > 100000)
+            if (rtp_parse_u32(optarg, 1, 100000, &d.frames))
                 return bad(flag, optarg, "1..100000");
-            d.frames = (uint32_t)u;
             break;
         case O_EYE:
             if (rtp_parse_vec3(optarg, d.eye))
@@ -153,10 +152,8 @@ int main(int argc, char **argv)
             d.have_iso = true;
             break;
         case O_NTH:
-            u = strtoul(optarg, &end, 10);
-            if (*end || u < 1 || u > RTP_HITS_MAX)
+            if (rtp_parse_u32(optarg, 1, RTP_HITS_MAX, &d.nth))
                 return bad(flag, optarg, "1..8");
-            d.nth = (uint32_t)u;
             break;
         case O_SHADE: {
             char buf[64];
@@ -194,10 +191,8 @@ int main(int argc, char **argv)
                 return bad(flag, optarg, "screen|object");
             break;
         case O_RC:
-            u = strtoul(optarg, &end, 10);
-            if (*end || u < 1 || u > RTP_ASSIGN_MAX)
+            if (rtp_parse_u32(optarg, 1, RTP_ASSIGN_MAX, &d.drv.nraycasters))
                 return bad(flag, optarg, "1..256");
-            d.drv.nraycasters = (uint32_t)u;
             break;
         case O_PUB:
             d.drv.pub_ep = optarg;
@@ -212,22 +207,17 @@ int main(int argc, char **argv)
             d.drv.loader_ep = optarg;
             break;
         case O_TIMEOUT:
-            u = strtoul(optarg, &end, 10);
-            if (*end || u < 1 || u > 3600000)
+            if (rtp_parse_u32(optarg, 1, 3600000, &u))
                 return bad(flag, optarg, "milliseconds 1..3600000");
             d.timeout_ms = (int)u;
             break;
         case O_DEADLINE:
-            u = strtoul(optarg, &end, 10);
-            if (*end || u < 1 || u > 600000)
+            if (rtp_parse_u32(optarg, 1, 600000, &d.deadline_ms))
                 return bad(flag, optarg, "milliseconds 1..600000");
-            d.deadline_ms = (uint32_t)u;
             break;
         case O_INFLIGHT:
-            u = strtoul(optarg, &end, 10);
-            if (*end || u < 1 || u > 16)
+            if (rtp_parse_u32(optarg, 1, 16, &d.drv.max_in_flight))
                 return bad(flag, optarg, "1..16");
-            d.drv.max_in_flight = (uint32_t)u;
             break;
         case O_REGION: {
             unsigned a[6];

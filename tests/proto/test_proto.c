@@ -544,6 +544,21 @@ static void test_helpers(void)
     tap_ok(rtp_parse_bool("TRUE", &b) == 0 && b && rtp_parse_bool("off", &b) == 0 && !b &&
                rtp_parse_bool("maybe", &b) != 0,
            "parse booleans");
+    {
+        uint32_t u = 7;
+        tap_ok(rtp_parse_u32("1", 1, 9, &u) == 0 && u == 1 && rtp_parse_u32("9", 1, 9, &u) == 0 &&
+                   u == 9 && rtp_parse_u32("4294967295", 0, UINT32_MAX, &u) == 0 && u == UINT32_MAX,
+               "parse u32 at the ends of its range");
+        u = 7;
+        tap_ok(rtp_parse_u32("0", 1, 9, &u) != 0 && rtp_parse_u32("10", 1, 9, &u) != 0 &&
+                   rtp_parse_u32("", 0, 9, &u) != 0 &&
+                   rtp_parse_u32("-1", 0, UINT32_MAX, &u) != 0 &&
+                   rtp_parse_u32(" 5", 0, 9, &u) != 0 && rtp_parse_u32("+5", 0, 9, &u) != 0 &&
+                   rtp_parse_u32("5ms", 0, 9, &u) != 0 &&
+                   rtp_parse_u32("4294967296", 0, UINT32_MAX, &u) != 0 && u == 7,
+               "u32 refuses out of range, empty, signs, spaces, suffixes and overflow, "
+               "leaving the output alone");
+    }
     tap_ok(strcmp(rtp_strerror(RTP_ETRUNC), "truncated") == 0 &&
                strcmp(rtp_strerror(0), "success") == 0 &&
                strcmp(rtp_strerror(-999), "unknown error") == 0,

@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "proto/curve.h"
+#include "proto/proto.h"
 
 struct rtp_keygen_desc {
     const char *dir;
@@ -45,18 +46,19 @@ int main(int argc, char **argv)
     struct rtp_keygen_desc d = {0};
     int c;
     while ((c = getopt_long(argc, argv, "d:n:fh", opts, NULL)) != -1) {
-        char *end;
         switch (c) {
         case 'd':
             d.dir = optarg;
             break;
-        case 'n':
-            d.peers = (int)strtol(optarg, &end, 10);
-            if (*end || end == optarg || d.peers < 1) {
+        case 'n': {
+            uint32_t n;
+            if (rtp_parse_u32(optarg, 1, INT32_MAX, &n)) {
                 fprintf(stderr, "rtp-keygen: --peers '%s': need a count >= 1\n", optarg);
                 return 2;
             }
+            d.peers = (int)n;
             break;
+        }
         case 'f':
             d.force = true;
             break;

@@ -5,6 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "proto/proto.h"
 #include "tools/record/tool.h"
 
 static void usage(FILE *f)
@@ -33,7 +34,7 @@ int main(int argc, char **argv)
     struct rtp_tool_sock socks[RTP_TOOL_SOCKETS_MAX];
     int nsocks = 0;
     const char *out = NULL;
-    long count = 0, duration = 0;
+    uint32_t count = 0, duration = 0;
     enum rtp_rec_dir dir = RTP_REC_DIR_OUT;
     struct rtp_diag diag = {""};
     int c;
@@ -54,15 +55,13 @@ int main(int argc, char **argv)
             nsocks++;
             break;
         case 'n':
-            count = strtol(optarg, NULL, 10);
-            if (count <= 0) {
+            if (rtp_parse_u32(optarg, 1, INT32_MAX, &count)) {
                 fprintf(stderr, "rtp-record: --count '%s' is not a positive number\n", optarg);
                 return 2;
             }
             break;
         case 'd':
-            duration = strtol(optarg, NULL, 10);
-            if (duration <= 0) {
+            if (rtp_parse_u32(optarg, 1, INT32_MAX, &duration)) {
                 fprintf(stderr, "rtp-record: --duration-ms '%s' is not positive\n", optarg);
                 return 2;
             }

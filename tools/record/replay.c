@@ -7,6 +7,7 @@
 #include <string.h>
 #include <time.h>
 
+#include "proto/proto.h"
 #include "tools/record/tool.h"
 
 static void usage(FILE *f)
@@ -158,7 +159,7 @@ int main(int argc, char **argv)
     };
     struct rtp_tool_sock socks[RTP_TOOL_SOCKETS_MAX];
     int nsocks = 0, await = 0;
-    long timeout = 5000;
+    uint32_t timeout = 5000;
     bool check = false, realtime = false;
     const char *play = NULL, *save = NULL, *hello_channel = "ctl";
     struct rtp_tolerance tol = {0};
@@ -188,8 +189,7 @@ int main(int argc, char **argv)
             }
             break;
         case 'T':
-            timeout = strtol(optarg, NULL, 10);
-            if (timeout <= 0) {
+            if (rtp_parse_u32(optarg, 1, INT32_MAX, &timeout)) {
                 fprintf(stderr, "rtp-replay: --timeout-ms '%s' is not positive\n", optarg);
                 return 2;
             }
@@ -284,7 +284,7 @@ int main(int argc, char **argv)
         if (!check && !w)
             continue;
         if (recv_expected(s->sock, &zm, type, (int)timeout)) {
-            printf("not ok - entry %d: no %s on %s within %ld ms\n", index, tname, e.channel,
+            printf("not ok - entry %d: no %s on %s within %u ms\n", index, tname, e.channel,
                    timeout);
             failed++;
             checked++;
