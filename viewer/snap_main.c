@@ -115,8 +115,12 @@ int main(int argc, char **argv)
     char *end;
     uint32_t u;
     uint32_t dims[2];
-    while ((c = getopt_long(argc, argv, "vh", opts, NULL)) != -1) {
-        const char *flag = argv[optind - 1];
+    int li;
+    char flag[40];
+    while ((li = -1, c = getopt_long(argc, argv, "vh", opts, &li)) != -1) {
+        /* the option's own name: with "--frames 0" argv[optind - 1] is the
+         * value */
+        snprintf(flag, sizeof flag, "--%s", li >= 0 ? opts[li].name : "?");
         switch (c) {
         case O_OUT:
             d.out_dir = optarg;

@@ -29,6 +29,13 @@ out=$(L --launch ssh 2>&1); st=$?
 [ $st -ne 0 ] && [[ $out == *"needs --hosts"* ]]; check $? "--launch ssh without --hosts rejected: '$out'"
 out=$(L --raycaster no-such-program 2>&1); st=$?
 [ $st -ne 0 ] && [[ $out == *"no-such-program"* ]]; check $? "unknown program: '$out'"
+# rtp-snap's own flags: the message names the flag and the value, in both
+# spellings
+for a in "--frames 0" "--frames=0"; do
+    out=$("$BIN/rtp-snap" $a 2>&1); st=$?
+    [ $st -eq 2 ] && [[ $out == *"--frames 0: want 1..100000"* ]]
+    check $? "rtp-snap $a: exit $st, '$out'"
+done
 
 # --- a stage that never says HELLO: the handshake times out naming it -----
 cat >"$T/mute-raycaster" <<'EOS'
