@@ -62,12 +62,14 @@ timeout 120 "$H_LAUNCHER" --run-dir "$H_DIR/run-local-l" -r 4 -t object -s 64x48
     >"$H_DIR/local-long.log" 2>&1
 check "local reference run of 60 frames ($(grep -v -e pyenv -e '^rm: ' "$H_DIR/local-long.log" | tail -1))" \
     test -s "$H_DIR/o-local-long/frame-0059.png"
+# what the compositor's host logs for each intruder (extended regexps)
+wrong_key_re="CURVE: refused peer .* with client key"
+no_key_re="CURVE: refused a peer on .*(no CURVE key|without a CURVE key)"
+forged_re="rtp-compositor: bad message .* dropped: .*length"
 # intruders_logged LOG: the compositor's host refused both intruders without
 # a listed key, and its decoder dropped the forged framelets
 intruders_logged() {
-    grep -q "CURVE: refused peer .* with client key" "$1" &&
-        grep -Eq "CURVE: refused a peer on .*(no CURVE key|without a CURVE key)" "$1" &&
-        grep -q "rtp-compositor: bad message .* dropped: .*length" "$1"
+    grep -Eq "$wrong_key_re" "$1" && grep -Eq "$no_key_re" "$1" && grep -Eq "$forged_re" "$1"
 }
 # The intruded run's viewer starts its frames only once all three intruders
 # are logged, so that they meet a running pipeline however fast the frames
@@ -75,6 +77,7 @@ intruders_logged() {
 gate=$H_DIR/rtp-snap-gated
 {
     echo '#!/usr/bin/env bash'
+    declare -p wrong_key_re no_key_re forged_re
     declare -f intruders_logged
     echo "for _ in \$(seq 300); do intruders_logged '$H_DIR/ssh-intr.log' && break; sleep 0.1; done"
     echo "exec '$BIN/rtp-snap' \"\$@\""
@@ -114,11 +117,11 @@ for f in $(seq -f %04g 0 59); do
 done
 check "all 60 frames equal the local ones despite the intruders ($bad differ)" test $bad -eq 0
 check "wrong-key intruder refused and logged by the compositor's host" \
-    grep -q "CURVE: refused peer .* with client key" "$H_DIR/ssh-intr.log"
+    grep -Eq "$wrong_key_re" "$H_DIR/ssh-intr.log"
 check "intruder without a key refused and logged" \
-    grep -Eq "CURVE: refused a peer on .*(no CURVE key|without a CURVE key)" "$H_DIR/ssh-intr.log"
+    grep -Eq "$no_key_re" "$H_DIR/ssh-intr.log"
 check "forged framelets from a listed key dropped by the decoder with a reason" \
-    grep -q "rtp-compositor: bad message .* dropped: .*length" "$H_DIR/ssh-intr.log"
+    grep -Eq "$forged_re" "$H_DIR/ssh-intr.log"
 
 # --- the launcher SIGKILLed mid-run: the hosts clean up by themselves ------
 "$H_LAUNCHER" --launch ssh --hosts localhost,127.0.0.1 -r 4 -t screen -s 64x48x40 \
