@@ -561,41 +561,40 @@ static bool normalize(double v[3])
 }
 
 /* Exposed faces of non-below blocks (towards a below block or the grid's
- * outside), padded to whole rows of the quad texture. */
+ * outside), in block order and faces -x +x -y +y -z +z within a block; one
+ * pass into a doubling buffer, padded to whole rows of the quad texture. */
 static int build_quads(struct rtp_rc *rc)
 {
     const struct rtp_skip *sk = &rc->skip;
-    int64_t gx = sk->dims[0], gy = sk->dims[1], gz = sk->dims[2];
-    size_t n = 0;
-    for (int pass = 0; pass < 2; pass++) {
-        for (int64_t z = 0; z < gz; z++)
-            for (int64_t y = 0; y < gy; y++)
-                for (int64_t x = 0; x < gx; x++) {
-                    size_t i = (size_t)((z * gy + y) * gx + x);
-                    if ((sk->cells[i] & 3u) == RTP_SKIP_BELOW)
-                        continue;
-                    const int64_t c[3] = {x, y, z}, d[3] = {gx, gy, gz}, st[3] = {1, gx, gx * gy};
-                    for (int f = 0; f < 6; f++) {
-                        int a = f >> 1;
-                        int64_t o = f & 1 ? 1 : -1, nc = c[a] + o;
-                        bool exposed = nc < 0 || nc >= d[a] ||
-                                       (sk->cells[(int64_t)i + o * st[a]] & 3u) == RTP_SKIP_BELOW;
-                        if (!exposed)
-                            continue;
-                        if (pass == 1)
-                            rc->quads[n] = (uint32_t)i << 3 | (uint32_t)f;
-                        n++;
-                    }
+    size_t gx = sk->dims[0], gy = sk->dims[1], gz = sk->dims[2], sz = gx * gy;
+    size_t n = 0, cap = rc->quads_cap / sizeof(uint32_t);
+#define BELOW(c) (((c) & 3u) == RTP_SKIP_BELOW)
+    for (size_t z = 0; z < gz; z++)
+        for (size_t y = 0; y < gy; y++) {
+            const uint8_t *row = sk->cells + (z * gy + y) * gx;
+            for (size_t x = 0; x < gx; x++) {
+                if (BELOW(row[x]))
+                    continue;
+                if (n + 6 > cap) {
+                    size_t nc = 2 * cap > n + 6 + QUAD_TEX_W ? 2 * cap : n + 6 + QUAD_TEX_W;
+                    nc = nc / QUAD_TEX_W * QUAD_TEX_W;
+                    if (rtp_skip_grow((void **)&rc->quads, &rc->quads_cap, nc * sizeof(uint32_t)))
+                        return RTP_ENOMEM;
+                    cap = nc;
                 }
-        if (pass == 0) {
-            size_t cap = (n + QUAD_TEX_W - 1) / QUAD_TEX_W * QUAD_TEX_W;
-            if (rtp_skip_grow((void **)&rc->quads, &rc->quads_cap,
-                              (cap ? cap : 1) * sizeof(uint32_t)))
-                return RTP_ENOMEM;
-            rc->nquads = n;
-            n = 0;
+                const bool exposed[6] = {
+                    x == 0 || BELOW(row[x - 1]),       x + 1 == gx || BELOW(row[x + 1]),
+                    y == 0 || BELOW(row[x - gx]),      y + 1 == gy || BELOW(row[x + gx]),
+                    z == 0 || BELOW(row[x - sz]),      z + 1 == gz || BELOW(row[x + sz]),
+                };
+                uint32_t code = (uint32_t)((z * gy + y) * gx + x) << 3;
+                for (uint32_t f = 0; f < 6; f++)
+                    if (exposed[f])
+                        rc->quads[n++] = code | f;
+            }
         }
-    }
+#undef BELOW
+    rc->nquads = n;
     return 0;
 }
 

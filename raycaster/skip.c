@@ -199,6 +199,48 @@ int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type, 
 
 #define DIST_MAX 63u
 
+/* 16 cells at a time (the compiler's -O2 cost model leaves the plain loop
+ * scalar, at a quarter of the speed) */
+typedef uint8_t u8x16 __attribute__((vector_size(16)));
+
+static u8x16 load16(const uint8_t *p)
+{
+    u8x16 v;
+    memcpy(&v, p, sizeof v);
+    return v;
+}
+
+/* One row of n cells of a chamfer pass (sign 1: forward, -1: backward):
+ * d = min(d, 1 + the 12 neighbours at sign * off, in rows already final),
+ * into the scratch m (whole 16-cell groups: both q's buffer and m have 16
+ * bytes of slack), then d = min(d, 1 + the in-row neighbour before it in
+ * the pass' order. */
+static void chamfer_row(uint8_t *q, uint8_t *restrict m, const ptrdiff_t *off, ptrdiff_t sign,
+                        size_t n)
+{
+    const u8x16 one = {1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1};
+    for (size_t x = 0; x < n; x += 16) {
+        u8x16 d = load16(q + x);
+        for (int j = 0; j < 12; j++) {
+            u8x16 v = load16(q + sign * off[j] + (ptrdiff_t)x) + one;
+            u8x16 lt = (u8x16)(v < d);
+            d = (v & lt) | (d & ~lt);
+        }
+        memcpy(m + x, &d, sizeof d);
+    }
+    if (sign > 0) {
+        for (size_t x = 0; x < n; x++) {
+            uint8_t v = (uint8_t)(q[(ptrdiff_t)x - 1] + 1u);
+            q[x] = v < m[x] ? v : m[x];
+        }
+    } else {
+        for (size_t x = n; x-- > 0;) {
+            uint8_t v = (uint8_t)(q[x + 1] + 1u);
+            q[x] = v < m[x] ? v : m[x];
+        }
+    }
+}
+
 int rtp_skip_classify(struct rtp_skip *s, float iso)
 {
     uint32_t gx = s->dims[0], gy = s->dims[1], gz = s->dims[2];
@@ -222,12 +264,15 @@ int rtp_skip_classify(struct rtp_skip *s, float iso)
     /* two-pass chamfer with the 26-neighbourhood and unit weights: exact
      * Chebyshev distance to the nearest active block, capped at DIST_MAX;
      * on a copy padded by one block of DIST_MAX (outside: no effect), so
-     * the 13 neighbours already visited are fixed index offsets */
+     * the neighbours already visited are fixed index offsets. A row takes
+     * its 12 neighbours in the rows before it (final: one vector pass),
+     * then its in-row neighbour (a scan): the same recursion as cell by
+     * cell, four times faster */
     size_t px = (size_t)gx + 2, py = (size_t)gy + 2, pz = (size_t)gz + 2;
-    if (rtp_skip_grow((void **)&s->dpad, &s->dpad_cap, px * py * pz))
+    if (rtp_skip_grow((void **)&s->dpad, &s->dpad_cap, px * py * pz + px + 32))
         return RTP_ENOMEM;
-    uint8_t *dp = s->dpad;
-    memset(dp, DIST_MAX, px * py * pz);
+    uint8_t *dp = s->dpad, *m = s->dpad + px * py * pz + 16;
+    memset(dp, DIST_MAX, px * py * pz + 16);
     for (size_t z = 0; z < gz; z++)
         for (size_t y = 0; y < gy; y++) {
             const uint8_t *src = c + (z * gy + y) * gx;
@@ -235,12 +280,12 @@ int rtp_skip_classify(struct rtp_skip *s, float iso)
             for (size_t x = 0; x < gx; x++)
                 dst[x] = (uint8_t)(src[x] >> 2);
         }
-    ptrdiff_t off[13];
+    ptrdiff_t off[12];
     int no = 0;
     for (int dz = -1; dz <= 0; dz++)
         for (int dy = -1; dy <= 1; dy++)
             for (int dx = -1; dx <= 1; dx++) {
-                if (dz == 0 && (dy > 0 || (dy == 0 && dx >= 0)))
+                if (dz == 0 && dy >= 0)
                     continue;
                 off[no++] = ((ptrdiff_t)dz * (ptrdiff_t)py + dy) * (ptrdiff_t)px + dx;
             }
@@ -250,19 +295,7 @@ int rtp_skip_classify(struct rtp_skip *s, float iso)
             size_t z = pass == 0 ? zi : gz - 1 - zi;
             for (size_t yi = 0; yi < gy; yi++) {
                 size_t y = pass == 0 ? yi : gy - 1 - yi;
-                uint8_t *row = dp + ((z + 1) * py + y + 1) * px + 1;
-                for (size_t xi = 0; xi < gx; xi++) {
-                    size_t x = pass == 0 ? xi : gx - 1 - xi;
-                    uint8_t *q = row + x;
-                    unsigned d = *q;
-                    if (d <= 1)
-                        continue;
-                    for (int j = 0; j < 13; j++) {
-                        unsigned dn = (unsigned)q[sign * off[j]] + 1u;
-                        d = dn < d ? dn : d;
-                    }
-                    *q = (uint8_t)d;
-                }
+                chamfer_row(dp + ((z + 1) * py + y + 1) * px + 1, m, off, sign, gx);
             }
         }
     }
