@@ -69,7 +69,11 @@
     X(PFNGLFRAMEBUFFERTEXTURE2DPROC, FramebufferTexture2D)                                         \
     X(PFNGLCULLFACEPROC, CullFace)                                                                 \
     X(PFNGLFRONTFACEPROC, FrontFace)                                                               \
-    X(PFNGLDEPTHMASKPROC, DepthMask)
+    X(PFNGLDEPTHMASKPROC, DepthMask)                                                               \
+    X(PFNGLGENSAMPLERSPROC, GenSamplers)                                                           \
+    X(PFNGLDELETESAMPLERSPROC, DeleteSamplers)                                                     \
+    X(PFNGLBINDSAMPLERPROC, BindSampler)                                                           \
+    X(PFNGLSAMPLERPARAMETERIPROC, SamplerParameteri)
 
 struct rtp_gl {
 #define RTP_GL_MEMBER(type, name) type name;

@@ -4,6 +4,7 @@
 // delivered box (texel j has its centre at j + 0.5).
 
 uniform sampler3D u_vol;
+uniform sampler3D u_voln; // the same brick through a nearest sampler
 uniform vec3 u_inv_dsize; // 1 / delivered box size (voxels)
 
 int rtp_nfetch = 0;
@@ -130,13 +131,14 @@ void rtp_cubic_deriv8(vec3 q, bool want_h, out vec3 g, out mat3 H)
 // Gradient (voxel units) and, when want_h, the Hessian (voxel units) at the
 // hit: the plain 64-tap sums over the 4x4x4 neighbourhood, 64 texel loads
 // shared by all derivatives (cheaper on llvmpipe than 3x8 + 6x8 filtered
-// fetches, and exact); indices clamped to the texture (clamp-to-edge).
+// fetches, and exact); indices clamped to the texture (clamp-to-edge). The
+// texels come through the nearest sampler at their centres: on llvmpipe
+// 1.75x faster than texelFetch, and the same values.
 void rtp_cubic_deriv(vec3 q, bool want_h, out vec3 g, out mat3 H)
 {
     vec3 c = q - 0.5;
     vec3 fi = floor(c);
     vec3 t = c - fi, t2 = t * t, t3 = t2 * t, u = 1.0 - t;
-    ivec3 i = ivec3(fi), hi = textureSize(u_vol, 0) - 1;
     vec3 w0 = u * u * u * (1.0 / 6.0);
     vec3 w1 = (4.0 - 6.0 * t2 + 3.0 * t3) * (1.0 / 6.0);
     vec3 w2 = (1.0 + 3.0 * t + 3.0 * t2 - 3.0 * t3) * (1.0 / 6.0);
@@ -149,9 +151,20 @@ void rtp_cubic_deriv(vec3 q, bool want_h, out vec3 g, out mat3 H)
     vec4 SY = vec4(u.y, 3.0 * t.y - 2.0, 1.0 - 3.0 * t.y, t.y);
     vec4 WZ = vec4(w0.z, w1.z, w2.z, w3.z), DZ = vec4(d0.z, d1.z, d2.z, d3.z);
     vec4 SZ = vec4(u.z, 3.0 * t.z - 2.0, 1.0 - 3.0 * t.z, t.z);
+#ifdef RTP_TEXELFETCH
+    ivec3 i = ivec3(fi), hi = textureSize(u_vol, 0) - 1;
     ivec4 X = clamp(i.x + ivec4(-1, 0, 1, 2), ivec4(0), ivec4(hi.x));
     ivec4 Y = clamp(i.y + ivec4(-1, 0, 1, 2), ivec4(0), ivec4(hi.y));
     ivec4 Z = clamp(i.z + ivec4(-1, 0, 1, 2), ivec4(0), ivec4(hi.z));
+#define RTP_TAP(a, b, c) texelFetch(u_vol, ivec3(a, b, c), 0).r
+#else
+    // texel centres as texture coordinates; clamp-to-edge clamps the
+    // indices outside the brick, as the texelFetch path does (measurements)
+    vec4 X = (fi.x + vec4(-0.5, 0.5, 1.5, 2.5)) * u_inv_dsize.x;
+    vec4 Y = (fi.y + vec4(-0.5, 0.5, 1.5, 2.5)) * u_inv_dsize.y;
+    vec4 Z = (fi.z + vec4(-0.5, 0.5, 1.5, 2.5)) * u_inv_dsize.z;
+#define RTP_TAP(a, b, c) textureLod(u_voln, vec3(a, b, c), 0.0).r
+#endif
     // per z: sums over y of the x-sums (value, d/dx, d2/dx2) weighted by
     // the y kernels
     vec4 zv = vec4(0.0), zdx = vec4(0.0), zdy = vec4(0.0);
@@ -159,10 +172,8 @@ void rtp_cubic_deriv(vec3 q, bool want_h, out vec3 g, out mat3 H)
     for (int z = 0; z < 4; z++) {
         vec4 rv, rd, rs;
         for (int y = 0; y < 4; y++) {
-            vec4 r = vec4(texelFetch(u_vol, ivec3(X.x, Y[y], Z[z]), 0).r,
-                          texelFetch(u_vol, ivec3(X.y, Y[y], Z[z]), 0).r,
-                          texelFetch(u_vol, ivec3(X.z, Y[y], Z[z]), 0).r,
-                          texelFetch(u_vol, ivec3(X.w, Y[y], Z[z]), 0).r);
+            vec4 r = vec4(RTP_TAP(X.x, Y[y], Z[z]), RTP_TAP(X.y, Y[y], Z[z]),
+                          RTP_TAP(X.z, Y[y], Z[z]), RTP_TAP(X.w, Y[y], Z[z]));
             rv[y] = dot(r, WX);
             rd[y] = dot(r, DX);
             rs[y] = dot(r, SX);
