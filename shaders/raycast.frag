@@ -44,6 +44,19 @@ layout(early_fragment_tests) in;
 
 vec3 g_d;
 
+// Block b's entry of the skip grid and of the derivative bounds: through
+// the textures' nearest filtering at the block's centre, which llvmpipe
+// runs at 0.55 of the cost of texelFetch's integer path (the same texel;
+// RTP_TEXELFETCH: the old path, for measurements)
+#ifdef RTP_TEXELFETCH
+#define GRID_CELL(b) texelFetch(u_grid, ivec3(b), 0).r
+#define LIP_BOUND(b) texelFetch(u_lip, ivec3(b), 0).xyz
+#else
+vec3 g_igdim; // 1 / u_gdim
+#define GRID_CELL(b) textureLod(u_grid, ((b) + 0.5) * g_igdim, 0.0).r
+#define LIP_BOUND(b) textureLod(u_lip, ((b) + 0.5) * g_igdim, 0.0).xyz
+#endif
+
 // RTP_WHOLE: the owned box is the whole region (u_olo = -1e30, u_ohi =
 // 1e30), so every sample is owned and the tests fold away
 #ifdef RTP_WHOLE
@@ -156,6 +169,9 @@ void main()
         vec3 bstep = 2.0 * far - 1.0;
         vec3 dle = u_dlo * u_sp - u_eye; // block coordinates -> eye-relative
         vec3 faroff = far * bsz + dle;
+#ifndef RTP_TEXELFETCH
+        g_igdim = 1.0 / vec3(u_gdim);
+#endif
 #endif
         float tb_in = slab_entry(u_blo, u_bhi, inv);
         float tb_out = min(slab_exit(u_blo, u_bhi, inv), t_out);
@@ -203,7 +219,7 @@ void main()
                     uint cell = 0u;
                     if (all(greaterThanEqual(b, vec3(0.0))) &&
                         all(lessThan(b, vec3(u_gdim))))
-                        cell = texelFetch(u_grid, ivec3(b), 0).r;
+                        cell = GRID_CELL(b);
                     if ((cell & 3u) == 0u)
                         break;
                     bool up = (cell & 3u) == 2u;
@@ -284,7 +300,7 @@ void main()
                     if (!(all(greaterThanEqual(bb, vec3(0.0))) &&
                           all(lessThan(bb, vec3(u_gdim)))))
                         break; // outside the grid: no bound
-                    Ls = u_step * max(dot(texelFetch(u_lip, ivec3(bb), 0).xyz, uvox), 1e-20);
+                    Ls = u_step * max(dot(LIP_BOUND(bb), uvox), 1e-20);
                     float te = min(min(tx.x, tx.y), tx.z);
                     float se = max((te - t0) * idt, s_in);
                     float lim = s_in + (bud - acc) / Ls;
