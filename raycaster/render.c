@@ -572,6 +572,11 @@ static bool normalize(double v[3])
     return true;
 }
 
+static bool below(uint8_t cell)
+{
+    return (cell & 3u) == RTP_SKIP_BELOW;
+}
+
 /* Exposed faces of non-below blocks (towards a below block or the grid's
  * outside), in block order and faces -x +x -y +y -z +z within a block; one
  * pass into a doubling buffer, padded to whole rows of the quad texture. */
@@ -580,12 +585,11 @@ static int build_quads(struct rtp_rc *rc)
     const struct rtp_skip *sk = &rc->skip;
     size_t gx = sk->dims[0], gy = sk->dims[1], gz = sk->dims[2], sz = gx * gy;
     size_t n = 0, cap = rc->quads_cap / sizeof(uint32_t);
-#define BELOW(c) (((c) & 3u) == RTP_SKIP_BELOW)
+    const uint8_t *c = sk->cells;
     for (size_t z = 0; z < gz; z++)
-        for (size_t y = 0; y < gy; y++) {
-            const uint8_t *row = sk->cells + (z * gy + y) * gx;
-            for (size_t x = 0; x < gx; x++) {
-                if (BELOW(row[x]))
+        for (size_t y = 0; y < gy; y++)
+            for (size_t x = 0, i = (z * gy + y) * gx; x < gx; x++, i++) {
+                if (below(c[i]))
                     continue;
                 if (n + 6 > cap) {
                     size_t nc = 2 * cap > n + 6 + QUAD_TEX_W ? 2 * cap : n + 6 + QUAD_TEX_W;
@@ -594,18 +598,16 @@ static int build_quads(struct rtp_rc *rc)
                         return RTP_ENOMEM;
                     cap = nc;
                 }
+                /* a neighbour's index only where it exists */
                 const bool exposed[6] = {
-                    x == 0 || BELOW(row[x - 1]),       x + 1 == gx || BELOW(row[x + 1]),
-                    y == 0 || BELOW(row[x - gx]),      y + 1 == gy || BELOW(row[x + gx]),
-                    z == 0 || BELOW(row[x - sz]),      z + 1 == gz || BELOW(row[x + sz]),
+                    x == 0 || below(c[i - 1]),  x + 1 == gx || below(c[i + 1]),
+                    y == 0 || below(c[i - gx]), y + 1 == gy || below(c[i + gx]),
+                    z == 0 || below(c[i - sz]), z + 1 == gz || below(c[i + sz]),
                 };
-                uint32_t code = (uint32_t)((z * gy + y) * gx + x) << 3;
                 for (uint32_t f = 0; f < 6; f++)
                     if (exposed[f])
-                        rc->quads[n++] = code | f;
+                        rc->quads[n++] = (uint32_t)i << 3 | f;
             }
-        }
-#undef BELOW
     rc->nquads = n;
     return 0;
 }
