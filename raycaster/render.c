@@ -18,7 +18,7 @@
     X(u_eye) X(u_f) X(u_ra) X(u_ua) X(u_img) X(u_tile) \
     X(u_rlo) X(u_rhi) X(u_blo) X(u_bhi) X(u_olo) X(u_ohi) \
     X(u_isp) X(u_sp) X(u_dlo) X(u_step) X(u_iso) X(u_first) \
-    X(u_nlayers) X(u_shade) X(u_grid) X(u_gdim) X(u_block) X(u_iblock) \
+    X(u_nlayers) X(u_shade) X(u_grid) X(u_gdim) X(u_igdim) X(u_block) X(u_iblock) \
     X(u_D) X(u_near) X(u_far) X(u_vol) X(u_voln) X(u_inv_dsize) X(u_lip) \
     X(u_proxy) X(u_quads) X(u_proj) X(u_eps) X(u_peye)
 // clang-format on
@@ -510,6 +510,17 @@ int rtp_rc_upload_strided(struct rtp_rc *rc, const void *voxels, enum rtp_voxel 
     return 0;
 }
 
+/* The brick on unit 0 (filtered: the march) and on unit 5 (the nearest
+ * sampler object: single texels), leaving unit 0 active. */
+static void bind_brick(struct rtp_rc *rc)
+{
+    struct rtp_gl *gl = &rc->gl;
+    gl->ActiveTexture(GL_TEXTURE5);
+    gl->BindTexture(GL_TEXTURE_3D, rc->vol_tex);
+    gl->ActiveTexture(GL_TEXTURE0);
+    gl->BindTexture(GL_TEXTURE_3D, rc->vol_tex);
+}
+
 static int ensure_targets(struct rtp_rc *rc, uint32_t w, uint32_t h, uint32_t nlayers)
 {
     struct rtp_gl *gl = &rc->gl;
@@ -930,16 +941,15 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     gl->Uniform1i(pg->u.u_proxy, 3);
     gl->Uniform3i(pg->u.u_gdim, (GLint)rc->skip.dims[0], (GLint)rc->skip.dims[1],
                   (GLint)rc->skip.dims[2]);
+    gl->Uniform3f(pg->u.u_igdim, 1.0f / (float)rc->skip.dims[0], 1.0f / (float)rc->skip.dims[1],
+                  1.0f / (float)rc->skip.dims[2]);
     gl->Uniform1f(pg->u.u_block, (float)rc->skip.block);
     gl->Uniform1f(pg->u.u_iblock, 1.0f / (float)rc->skip.block);
     gl->Uniform3f(pg->u.u_sp, rc->spacing[0], rc->spacing[1], rc->spacing[2]);
     gl->Uniform1f(pg->u.u_D, (float)(0.1 * sqrt(diag2)));
     gl->Uniform1f(pg->u.u_near, (float)fmax(dist - rho, 0.0));
     gl->Uniform1f(pg->u.u_far, (float)(dist + rho));
-    gl->ActiveTexture(GL_TEXTURE5);
-    gl->BindTexture(GL_TEXTURE_3D, rc->vol_tex);
-    gl->ActiveTexture(GL_TEXTURE0);
-    gl->BindTexture(GL_TEXTURE_3D, rc->vol_tex);
+    bind_brick(rc);
     gl->ActiveTexture(GL_TEXTURE1);
     gl->BindTexture(GL_TEXTURE_3D, rc->grid_tex);
     gl->ActiveTexture(GL_TEXTURE2);
@@ -1072,10 +1082,7 @@ int rtp_rc_probe(struct rtp_rc *rc, const float *pts, uint32_t n, bool trilinear
     gl->TexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, (GLsizei)n, 1, 0, GL_RGBA, GL_FLOAT, p4);
     gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
     gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
-    gl->ActiveTexture(GL_TEXTURE5);
-    gl->BindTexture(GL_TEXTURE_3D, rc->vol_tex);
-    gl->ActiveTexture(GL_TEXTURE0);
-    gl->BindTexture(GL_TEXTURE_3D, rc->vol_tex);
+    bind_brick(rc);
     gl->UseProgram(prog);
     gl->Uniform1i(gl->GetUniformLocation(prog, "u_vol"), 0);
     gl->Uniform1i(gl->GetUniformLocation(prog, "u_voln"), 5);

@@ -200,7 +200,7 @@ int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type, 
 #define DIST_MAX 63u
 
 /* 16 cells at a time (the compiler's -O2 cost model leaves the plain loop
- * scalar, at a quarter of the speed) */
+ * scalar: 7.1 ms against 2.7 on the head's grid) */
 typedef uint8_t u8x16 __attribute__((vector_size(16)));
 
 static u8x16 load16(const uint8_t *p)
@@ -267,7 +267,7 @@ int rtp_skip_classify(struct rtp_skip *s, float iso)
      * the neighbours already visited are fixed index offsets. A row takes
      * its 12 neighbours in the rows before it (final: one vector pass),
      * then its in-row neighbour (a scan): the same recursion as cell by
-     * cell, four times faster */
+     * cell, three times faster (8.1 -> 2.7 ms on the head's grid) */
     size_t px = (size_t)gx + 2, py = (size_t)gy + 2, pz = (size_t)gz + 2;
     if (rtp_skip_grow((void **)&s->dpad, &s->dpad_cap, px * py * pz + px + 32))
         return RTP_ENOMEM;

@@ -20,6 +20,7 @@ uniform int u_shade;
 uniform usampler3D u_grid;           // (distance << 2) | class per block
 uniform sampler3D u_lip;             // bounds of |df/dx|, |df/dy|, |df/dz| per block
 uniform ivec3 u_gdim;
+uniform vec3 u_igdim;                // 1 / u_gdim
 uniform float u_block;
 uniform float u_iblock;              // 1 / u_block
 uniform float u_D;                   // 0.1 |region diagonal|
@@ -52,9 +53,8 @@ vec3 g_d;
 #define GRID_CELL(b) texelFetch(u_grid, ivec3(b), 0).r
 #define LIP_BOUND(b) texelFetch(u_lip, ivec3(b), 0).xyz
 #else
-vec3 g_igdim; // 1 / u_gdim
-#define GRID_CELL(b) textureLod(u_grid, ((b) + 0.5) * g_igdim, 0.0).r
-#define LIP_BOUND(b) textureLod(u_lip, ((b) + 0.5) * g_igdim, 0.0).xyz
+#define GRID_CELL(b) textureLod(u_grid, ((b) + 0.5) * u_igdim, 0.0).r
+#define LIP_BOUND(b) textureLod(u_lip, ((b) + 0.5) * u_igdim, 0.0).xyz
 #endif
 
 // RTP_WHOLE: the owned box is the whole region (u_olo = -1e30, u_ohi =
@@ -169,9 +169,6 @@ void main()
         vec3 bstep = 2.0 * far - 1.0;
         vec3 dle = u_dlo * u_sp - u_eye; // block coordinates -> eye-relative
         vec3 faroff = far * bsz + dle;
-#ifndef RTP_TEXELFETCH
-        g_igdim = 1.0 / vec3(u_gdim);
-#endif
 #endif
         float tb_in = slab_entry(u_blo, u_bhi, inv);
         float tb_out = min(slab_exit(u_blo, u_bhi, inv), t_out);

@@ -159,7 +159,8 @@ void rtp_cubic_deriv(vec3 q, bool want_h, out vec3 g, out mat3 H)
 #define RTP_TAP(a, b, c) texelFetch(u_vol, ivec3(a, b, c), 0).r
 #else
     // texel centres as texture coordinates; clamp-to-edge clamps the
-    // indices outside the brick, as the texelFetch path does (measurements)
+    // indices outside the brick, as the RTP_TEXELFETCH path (kept for
+    // measurements) does with clamp()
     vec4 X = (fi.x + vec4(-0.5, 0.5, 1.5, 2.5)) * u_inv_dsize.x;
     vec4 Y = (fi.y + vec4(-0.5, 0.5, 1.5, 2.5)) * u_inv_dsize.y;
     vec4 Z = (fi.z + vec4(-0.5, 0.5, 1.5, 2.5)) * u_inv_dsize.z;
