@@ -100,7 +100,13 @@ h_teardown() {
     for l in "${H_LINKS[@]}"; do ip link del "$l" 2>/dev/null; done
     for l in "${H_RMDIRS[@]}"; do rmdir "$l" 2>/dev/null; done
     H_PIDS=(); H_NETNS=(); H_LINKS=(); H_RMDIRS=()
-    if [ -n "$H_DIR" ] && [ -z "${RTP_KEEP:-}" ]; then rm -rf "$H_DIR"; fi
+    # a failed run keeps its logs (under RTP_TMP, which run-tests.sh keeps
+    # then too), as RTP_KEEP does
+    if [ -n "$H_DIR" ] && [ "$h_failed" -gt 0 ]; then
+        echo "# logs kept: $H_DIR"
+    elif [ -n "$H_DIR" ] && [ -z "${RTP_KEEP:-}" ]; then
+        rm -rf "$H_DIR"
+    fi
 }
 
 h_cleanup() {
