@@ -48,11 +48,16 @@ rtp_remote_die() { echo "${prog:-rtpara}: $*" >&2; exit 2; }
 rtp_remote_say() { [ "${verbose:-0}" -eq 1 ] && echo "${prog:-rtpara}: $*" >&2; return 0; }
 
 # A tcp port that nothing on this host listens on now (a guess for the
-# others; the bind there fails loudly if it is taken).
+# others; the bind there fails loudly if it is taken), below the kernel's
+# ephemeral range: a port from inside it can become the source port of any
+# outgoing connection (ssh, a stage's connect) between this pick and the
+# stage's bind, which then fails.
 rtp_remote_port() {
-    local p i
+    local p i lo=32768
+    read -r lo _ 2>/dev/null </proc/sys/net/ipv4/ip_local_port_range || lo=32768
+    [ "${lo:-0}" -gt 12000 ] 2>/dev/null || lo=32768
     for ((i = 0; i < 100; i++)); do
-        p=$((30000 + (RANDOM * 32768 + RANDOM) % 30000))
+        p=$((10000 + (RANDOM * 32768 + RANDOM) % (lo - 10000)))
         case " ${RTP_REMOTE_USED_PORTS:-} " in *" $p "*) continue ;; esac
         if ! (exec 3<>"/dev/tcp/127.0.0.1/$p") 2>/dev/null; then
             RTP_REMOTE_USED_PORTS="${RTP_REMOTE_USED_PORTS:-} $p"
