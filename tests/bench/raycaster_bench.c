@@ -264,16 +264,52 @@ static int cmp_double(const void *a, const void *b)
     return x < y ? -1 : x > y;
 }
 
-/* A/B: the same frames alternately on two renderers (B: proxy off when
- * defines is empty or RC_AB_NOPROXY is set; the extra GLSL defines), so that both see
- * the same machine load; median and best CPU ms per frame. */
+/* How far two renderings of the same frame are apart. */
+struct ab_diff {
+    size_t ndiff, npx;  /* pixels whose colour or depth bits differ */
+    size_t nmask;       /* hit in one, no hit in the other */
+    size_t nboth, nfar; /* hit in both; depths more than 1e-3 apart */
+    double sum_dd, max_dd;
+    int max_dc; /* largest colour channel difference */
+};
+
+static void ab_compare(const struct rtp_rc_out *a, const struct rtp_rc_out *b, struct ab_diff *d)
+{
+    size_t n = (size_t)a->w * a->h;
+    d->npx += n;
+    for (size_t p = 0; p < n; p++) {
+        float da = a->depth[p], db = b->depth[p];
+        d->ndiff +=
+            memcmp(a->bgr + 3 * p, b->bgr + 3 * p, 3) != 0 || memcmp(&da, &db, sizeof da) != 0;
+        d->nmask += isfinite(da) != isfinite(db);
+        if (isfinite(da) && isfinite(db)) {
+            double e = fabs((double)da - db);
+            d->nboth++;
+            d->nfar += e > 1e-3;
+            d->sum_dd += e;
+            d->max_dd = e > d->max_dd ? e : d->max_dd;
+        }
+        for (int ch = 0; ch < 3; ch++) {
+            int e = abs((int)a->bgr[3 * p + ch] - (int)b->bgr[3 * p + ch]);
+            d->max_dc = e > d->max_dc ? e : d->max_dc;
+        }
+    }
+}
+
+/* A/B: the same frames alternately on two renderers (A: the defines of
+ * RC_AB_A, none by default; B: proxy off when defines is empty or
+ * RC_AB_NOPROXY is set; the extra GLSL defines), so that both see the same
+ * machine load; median and best CPU ms per frame, and how far the pixels
+ * are apart. */
 static void ab(const struct vol *v, const char *defines, enum rtp_shade shade, int nframes)
 {
-    struct rtp_rc *r[2] = {make_rc(false), make_rc_defines(false, *defines ? defines : NULL)};
+    const char *adef = getenv("RC_AB_A");
+    struct rtp_rc *r[2] = {make_rc_defines(false, adef && *adef ? adef : NULL),
+                           make_rc_defines(false, *defines ? defines : NULL)};
     struct rtp_frame_req fr;
     struct rtp_rc_out out, o2[2];
     double c[2][64];
-    size_t ndiff = 0, npx = 0;
+    struct ab_diff d = {0};
     if (nframes > 64)
         nframes = 64;
     if (!*defines || getenv("RC_AB_NOPROXY"))
@@ -297,21 +333,22 @@ static void ab(const struct vol *v, const char *defines, enum rtp_shade shade, i
                 fprintf(stderr, "%c: cpu %.1f render %.1f read %.1f ms\n", 'A' + kk, c[kk][i],
                         out.ms_render, out.ms_readback);
         }
-        /* both outputs stay valid until each renderer's next frame: the
-         * pixels (colour and depth bits) of A and B must be identical */
-        {
-            size_t n = (size_t)o2[0].w * o2[0].h;
-            npx += n;
-            for (size_t p = 0; p < n; p++)
-                ndiff += memcmp(o2[0].bgr + 3 * p, o2[1].bgr + 3 * p, 3) != 0 ||
-                         memcmp(o2[0].depth + p, o2[1].depth + p, sizeof(float)) != 0;
-        }
+        /* both outputs stay valid until each renderer's next frame; for
+         * a change that should keep every pixel, ndiff must be 0 */
+        ab_compare(&o2[0], &o2[1], &d);
     }
-    printf("A/B pixels differing (colour or depth bits): %zu of %zu\n", ndiff, npx);
+    printf("A/B pixels differing (colour or depth bits): %zu of %zu\n", d.ndiff, d.npx);
+    printf("A/B hit in one only: %zu; depth |A - B| over %zu common hits: mean %.3g, "
+           "max %.3g, %zu above 1e-3; largest colour difference %d/255\n",
+           d.nmask, d.nboth, d.nboth ? d.sum_dd / (double)d.nboth : 0.0, d.max_dd, d.nfar,
+           d.max_dc);
     for (int k = 0; k < 2; k++) {
         qsort(c[k], (size_t)nframes, sizeof(double), cmp_double);
         printf("%s %s: cpu ms/frame median %.1f, best %.1f\n", k ? "B" : "A",
-               k ? (*defines ? defines : "(no proxy)") : "(default)", c[k][nframes / 2], c[k][0]);
+               k               ? (*defines ? defines : "(no proxy)")
+               : adef && *adef ? adef
+                               : "(default)",
+               c[k][nframes / 2], c[k][0]);
         rtp_rc_destroy(&r[k]);
     }
 }
