@@ -1,7 +1,7 @@
 // Isosurface ray casting (seed chapter 2, docs/CONVENTIONS.md): one ray per
 // pixel, slab test against the region, march on the region's sample grid,
-// min-max empty-space skipping, n-th crossing, regula falsi, shading. Each
-// layer output packs (depth, k1, k2 as float bits; colour 0x00RRGGBB).
+// min-max empty-space skipping, n-th crossing, Illinois regula falsi,
+// shading. Each layer output packs (depth, k1, k2 as float bits; colour 0x00RRGGBB).
 
 uniform vec3 u_eye, u_f, u_ra, u_ua; // ray basis: u_ra = (W/H) a r, u_ua = a u
 uniform ivec2 u_img;                 // whole image W, H
@@ -325,22 +325,32 @@ void main()
 #endif
             if (!found)
                 break;
-            // refine (regula falsi, each point evaluated once) and shade
+            // refine (Illinois regula falsi, docs/CONVENTIONS.md; each
+            // point evaluated once) and shade
             float tb = t0 + float(k) * dt;
             float th = tb;
             if (k > 0) {
                 float ta = t0 + float(k - 1) * dt;
                 float fa = prev_f; // both ends known: no evaluation here
                 float fb0 = fb;
-                for (int i = 0; i < 4; i++) {
-                    float tm = ta + (tb - ta) * (u_iso - fa) / (fb - fa);
+                // Illinois: an end kept twice in a row has its distance to
+                // the isovalue halved (should fa round onto it, tm = ta)
+                int side = 0; // the end replaced last: -1 a, +1 b
+                for (int i = 0; i < 3; i++) {
+                    float tm = ta + (tb - ta) * (u_iso - fa) / max(fb - fa, 1e-30);
                     float fm = field_t(tm);
                     if (fm < u_iso) {
                         ta = tm;
                         fa = fm;
+                        if (side < 0)
+                            fb = u_iso + 0.5 * (fb - u_iso);
+                        side = -1;
                     } else {
                         tb = tm;
                         fb = fm;
+                        if (side > 0)
+                            fa = u_iso + 0.5 * (fa - u_iso);
+                        side = 1;
                     }
                 }
                 th = fb == fa ? tb : ta + (tb - ta) * (u_iso - fa) / (fb - fa);

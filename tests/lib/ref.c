@@ -250,18 +250,27 @@ static double field_at(const struct march *m, const double eye[3], const double 
     return rtp_ref_value(m->vol, m->filter, p);
 }
 
+/* CONVENTIONS.md: 3 Illinois regula falsi steps (an end kept twice in a
+ * row has its distance to the isovalue halved). */
 static double refine(const struct march *m, const double eye[3], const double dir[3], double ta,
                      double fa, double tb, double fb)
 {
-    for (int it = 0; it < 4; it++) {
-        double tm = ta + (tb - ta) * (m->iso - fa) / (fb - fa);
+    int side = 0; /* the end replaced last: -1 a, +1 b */
+    for (int it = 0; it < 3; it++) {
+        double tm = ta + (tb - ta) * (m->iso - fa) / fmax(fb - fa, 1e-30);
         double fm = field_at(m, eye, dir, tm);
         if (fm < m->iso) {
             ta = tm;
             fa = fm;
+            if (side < 0)
+                fb = m->iso + 0.5 * (fb - m->iso);
+            side = -1;
         } else {
             tb = tm;
             fb = fm;
+            if (side > 0)
+                fa = m->iso + 0.5 * (fa - m->iso);
+            side = 1;
         }
     }
     if (fb == fa)

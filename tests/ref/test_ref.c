@@ -290,6 +290,65 @@ static void camera_at(struct rtp_ref_desc *d, const struct rtp_phantom_truth *t,
     d->cam.fov_deg = fov;
 }
 
+/* The refinement's hit against the crossing found by 60 bisection steps
+ * on the same ray, over every hit of an image of the head's skin and of a
+ * sphere: 3 Illinois steps come within 1e-4 voxels (measured 1.6e-6 and
+ * 5.2e-6; no refinement at all is off by 0.02, 3 plain regula falsi steps
+ * by 1.7e-4). */
+static void test_refinement(void)
+{
+    static const enum rtp_phantom_kind kinds[] = {RTP_PHANTOM_HEAD, RTP_PHANTOM_SPHERE};
+    for (int c = 0; c < 2; c++) {
+        struct rtp_phantom_desc pd = {.kind = kinds[c]};
+        if (kinds[c] == RTP_PHANTOM_HEAD) {
+            pd.sizes[0] = pd.sizes[1] = 128;
+            pd.sizes[2] = 64;
+        }
+        struct rtp_phantom_truth t;
+        struct rtp_diag diag = {{0}};
+        float *v = rtp_phantom_make(&pd, &t, &diag);
+        size_t n = (size_t)t.sizes[0] * t.sizes[1] * t.sizes[2];
+        for (size_t i = 0; v && i < n; i++)
+            v[i] = (float)((v[i] - t.lo) / (t.hi - t.lo));
+        struct rtp_ref_volume vol = volume_of(v, &t);
+        struct rtp_ref_desc d;
+        memset(&d, 0, sizeof d);
+        camera_at(&d, &t, 2.0 * t.sizes[0], 40);
+        d.width = d.height = 96;
+        d.iso = (t.iso - t.lo) / (t.hi - t.lo);
+        struct rtp_ref_pixel *px = calloc((size_t)d.width * d.height, sizeof *px);
+        int rc = v && px ? rtp_ref_render(&d, &vol, px, &diag) : -1;
+        double worst = 0.0;
+        int checked = 0;
+        for (uint32_t y = 0; rc == 0 && y < d.height; y++)
+            for (uint32_t x = 0; x < d.width; x++) {
+                const struct rtp_ref_pixel *p = &px[y * d.width + x];
+                double dir[3], in[3], out[3], q[3], e = 0.0;
+                if (p->nhits == 0 || p->hit[0].cap)
+                    continue;
+                rtp_ref_ray(&d, x, y, dir);
+                for (int a = 0; a < 3; a++) {
+                    in[a] = d.cam.eye[a] + (p->hit[0].t + 0.25) * dir[a];
+                    out[a] = d.cam.eye[a] + (p->hit[0].t - 0.25) * dir[a];
+                }
+                if (!(rtp_ref_value(&vol, RTP_FILTER_CUBIC, in) >= d.iso &&
+                      rtp_ref_value(&vol, RTP_FILTER_CUBIC, out) < d.iso))
+                    continue;
+                rtp_ref_surface_point(&vol, d.iso, in, out, q);
+                for (int a = 0; a < 3; a++)
+                    e += (q[a] - d.cam.eye[a]) * dir[a];
+                worst = fmax(worst, fabs(e - p->hit[0].t));
+                checked++;
+            }
+        tap_ok(rc == 0 && checked > 1000 && worst < 1e-4,
+               "%s: the refined hit is the ray's crossing within 1e-4 voxels "
+               "(%d hits, max err %.2g)",
+               rtp_phantom_kind_name(kinds[c]), checked, worst);
+        free(px);
+        free(v);
+    }
+}
+
 static void test_ray_convention(void)
 {
     struct rtp_ref_desc d;
@@ -793,6 +852,7 @@ int main(void)
     test_curvature_torus();
     test_ray_convention();
     test_render_sphere();
+    test_refinement();
     test_shading();
     test_cap_rule();
     test_shells_nth();
