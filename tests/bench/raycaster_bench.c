@@ -417,13 +417,14 @@ static int rss_child(const char *path, const char *type, uint32_t X, uint32_t Y,
            "%.1f MB\n",
            (double)(anon1 - anon0) / 1024.0, (double)(anon2 - anon1) / 1024.0,
            (double)(anon3 - anon2) / 1024.0, (double)(status_kb("RssAnon") - anon3) / 1024.0);
+    const char *nocache = getenv("MESA_SHADER_CACHE_DISABLE");
     printf("peak RSS of one renderer (%s volume %ux%ux%u, %u^2, phong + "
-           "curv-raw): VmHWM %.1f MB (RssAnon %.1f MB private, RssFile "
+           "curv-raw, shader cache %s): VmHWM %.1f MB (RssAnon %.1f MB private, RssFile "
            "%.1f MB shared libraries; %.1f MB resident before the GL "
            "context)\n",
-           type, X, Y, Z, size, (double)status_kb("VmHWM") / 1024.0,
-           (double)status_kb("RssAnon") / 1024.0, (double)status_kb("RssFile") / 1024.0,
-           (double)base / 1024.0);
+           type, X, Y, Z, size, nocache && strcmp(nocache, "true") == 0 ? "off" : "on",
+           (double)status_kb("VmHWM") / 1024.0, (double)status_kb("RssAnon") / 1024.0,
+           (double)status_kb("RssFile") / 1024.0, (double)base / 1024.0);
     rtp_rc_destroy(&rc);
     return 0;
 }
@@ -519,19 +520,25 @@ int main(int argc, char **argv)
     for (int t = 0; t < 2; t++) { /* u8: what -q true serves; u16: the target volume */
         head(t == 0 ? RTP_VOXEL_U8 : RTP_VOXEL_U16, &v);
         run_volume(&v, sizes, nsizes, nframes);
-        if (t == 0) {
-            /* RSS of a fresh process with this volume */
-            char path[256], cmd[512];
-            const char *tmp = getenv("RTP_TMP");
-            snprintf(path, sizeof path, "%s/rc-bench-head.u8", tmp && *tmp ? tmp : "/tmp");
+        {
+            /* RSS of a fresh process with this volume: with Mesa's shader
+             * cache as it is (warm after the runs above), and for u16 also
+             * without it (a first start, or no writable cache) */
+            char path[256], cmd[700];
+            const char *tmp = getenv("RTP_TMP"), *ty = t == 0 ? "u8" : "u16";
+            size_t nb = (size_t)v.sizes[0] * v.sizes[1] * v.sizes[2] * (t == 0 ? 1 : 2);
+            snprintf(path, sizeof path, "%s/rc-bench-head.%s", tmp && *tmp ? tmp : "/tmp", ty);
             FILE *f = fopen(path, "wb");
             if (f) {
-                fwrite(v.vox, 1, (size_t)v.sizes[0] * v.sizes[1] * v.sizes[2], f);
-                fclose(f);
-                snprintf(cmd, sizeof cmd, "'%s' --rss-child '%s' u8 %u %u %u 512", argv[0], path,
-                         v.sizes[0], v.sizes[1], v.sizes[2]);
-                if (system(cmd) != 0)
-                    fprintf(stderr, "rc-bench: RSS child failed\n");
+                bool ok = fwrite(v.vox, 1, nb, f) == nb;
+                ok = fclose(f) == 0 && ok;
+                for (int cold = 0; ok && cold <= t; cold++) {
+                    snprintf(cmd, sizeof cmd, "%s'%s' --rss-child '%s' %s %u %u %u 512",
+                             cold ? "MESA_SHADER_CACHE_DISABLE=true " : "", argv[0], path, ty,
+                             v.sizes[0], v.sizes[1], v.sizes[2]);
+                    if (system(cmd) != 0)
+                        fprintf(stderr, "rc-bench: RSS child failed\n");
+                }
                 unlink(path);
             }
         }
