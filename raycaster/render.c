@@ -24,7 +24,16 @@
 // clang-format on
 
 /* shader variants: bits of the index */
-enum { V_CUBIC = 1, V_SKIP = 2, V_HESS = 4, V_COUNT = 8, V_PROXY = 16, V_WHOLE = 32, V_NUM = 64 };
+enum {
+    V_CUBIC = 1,
+    V_SKIP = 2,
+    V_HESS = 4,
+    V_COUNT = 8,
+    V_PROXY = 16,
+    V_WHOLE = 32,
+    V_ONE = 64, /* one layer: measured 3-7 % less CPU for Phong than 8 */
+    V_NUM = 128
+};
 
 /* proxy faces are widened by this many voxels (ray rounding) */
 #define PROXY_EPS 0.1f
@@ -156,7 +165,7 @@ static int build_stage(struct rtp_rc *rc, const char *vert, const char *frag, un
                        struct prog *pg, struct rtp_diag *diag)
 {
     struct rtp_gl *gl = &rc->gl;
-    char defines[200];
+    char defines[256];
     const struct rtp_shader_src *vs = stage(vert);
     const struct rtp_shader_src *fs = stage(frag);
     const char *parts[16];
@@ -173,13 +182,14 @@ static int build_stage(struct rtp_rc *rc, const char *vert, const char *frag, un
     v = compile(rc, GL_VERTEX_SHADER, parts, 2, vs->name, diag);
     if (!v)
         return RTP_EGL;
-    snprintf(defines, sizeof defines, "%s%s%s%s%s%s",
+    snprintf(defines, sizeof defines, "%s%s%s%s%s%s%s",
              variant & V_CUBIC ? "#define RTP_CUBIC 1\n" : "",
              variant & V_SKIP ? "#define RTP_SKIP 1\n" : "",
              variant & V_HESS ? "#define RTP_HESS 1\n" : "",
              variant & V_COUNT ? "#define RTP_COUNT 1\n" : "",
              variant & V_PROXY ? "#define RTP_PROXY 1\n" : "",
-             variant & V_WHOLE ? "#define RTP_WHOLE 1\n" : "");
+             variant & V_WHOLE ? "#define RTP_WHOLE 1\n" : "",
+             variant & V_ONE ? "#define RTP_ONE_LAYER 1\n" : "");
     parts[n++] = version;
     parts[n++] = defines;
     if (rc->desc.defines)
@@ -241,7 +251,7 @@ struct rtp_rc *rtp_rc_create(const struct rtp_rc_desc *desc, struct rtp_diag *di
         goto out_ctx;
     gl = &rc->gl;
     /* the usual variant now; the others on first use */
-    if (build_program(rc, V_CUBIC | V_SKIP | V_PROXY | V_WHOLE, diag) ||
+    if (build_program(rc, V_CUBIC | V_SKIP | V_PROXY | V_WHOLE | V_ONE, diag) ||
         build_stage(rc, "proxy.vert", "proxy.frag", 0, &rc->proxy, diag))
         goto out_ctx;
     gl->GenVertexArrays(1, &rc->vao);
@@ -904,7 +914,7 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     unsigned variant = (req->filter != RTP_FILTER_TRILINEAR ? V_CUBIC : 0) | (skip ? V_SKIP : 0) |
                        (proxy ? V_PROXY : 0) | (whole ? V_WHOLE : 0) |
                        (req->shade >= RTP_SHADE_CURV_MEAN ? V_HESS : 0) |
-                       (rc->desc.count_fetches ? V_COUNT : 0);
+                       (rc->desc.count_fetches ? V_COUNT : 0) | (nlayers == 1 ? V_ONE : 0);
     if (!rc->prog[variant].id) {
         struct rtp_diag d = {{0}};
         if (build_program(rc, variant, &d))

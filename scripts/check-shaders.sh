@@ -3,7 +3,8 @@
 # the runtime does (raycaster/render.c): "#version 450 core" (and 330 core),
 # then for a fragment or compute stage every shaders/lib/*.glsl in name order,
 # then the stage; fragment stages with no variant #define and with all of
-# RTP_CUBIC RTP_SKIP RTP_HESS RTP_COUNT RTP_PROXY RTP_WHOLE. Prints "ok - shader X (version)".
+# RTP_CUBIC RTP_SKIP RTP_HESS RTP_COUNT RTP_PROXY RTP_WHOLE RTP_ONE_LAYER.
+# Prints "ok - shader X (version)".
 # Usage: check-shaders.sh FILE...   (lib pieces among FILEs are joined)
 set -u
 if ! command -v glslangValidator >/dev/null; then
@@ -31,7 +32,8 @@ for f in "${stages[@]}"; do
         j=$tmp/$(basename "${f%.*}").$ver.$var.$ext
         { echo "#version $ver core"
           if [ $var = all ]; then
-              printf '#define %s 1\n' RTP_CUBIC RTP_SKIP RTP_HESS RTP_COUNT RTP_PROXY RTP_WHOLE
+              printf '#define %s 1\n' RTP_CUBIC RTP_SKIP RTP_HESS RTP_COUNT RTP_PROXY RTP_WHOLE \
+                  RTP_ONE_LAYER
           fi
           if [ "$ext" != vert ]; then cat "${libs[@]}"; fi
           cat "$f"; } >"$j"

@@ -29,7 +29,14 @@ uniform float u_near, u_far;
 uniform sampler2D u_proxy;           // distance to the first non-below block
 #endif
 
-layout(location = 0) out uvec4 o_layer[8];
+// RTP_ONE_LAYER: the framelet has one layer (nth-hit screen tiles and
+// single-hit bricks), so the shader keeps one result and writes one output
+#ifdef RTP_ONE_LAYER
+#define RTP_NL 1
+#else
+#define RTP_NL 8
+#endif
+layout(location = 0) out uvec4 o_layer[RTP_NL];
 
 #ifndef RTP_LIP_BLOCKS
 #define RTP_LIP_BLOCKS 3 // blocks one Lipschitz jump may cross
@@ -68,7 +75,7 @@ vec3 g_d;
 // Variants (#defines the runtime puts after #version): RTP_CUBIC (else
 // trilinear), RTP_SKIP (empty-space skipping), RTP_HESS (curvature shading),
 // RTP_COUNT (fetch counter), RTP_PROXY (march starts at the rasterized
-// first non-below block). llvmpipe executes both sides of every branch
+// first non-below block), RTP_WHOLE and RTP_ONE_LAYER (below and above). llvmpipe executes both sides of every branch
 // for all 8 lanes of a SIMD group, so anything not needed is compiled out
 // and the march loop holds nothing but the march.
 float field_q(vec3 q)
@@ -136,9 +143,9 @@ uvec4 shade_hit(float t)
 
 void main()
 {
-    uvec4 res[8];
+    uvec4 res[RTP_NL];
     uvec4 none = uvec4(0x7f800000u, 0u, 0u, 0u); // +inf depth
-    for (int l = 0; l < 8; l++)
+    for (int l = 0; l < RTP_NL; l++)
         res[l] = none;
 
     vec2 pix = vec2(u_tile) + floor(gl_FragCoord.xy) + 0.5;
@@ -197,7 +204,7 @@ void main()
 #endif
         float prev_f = 0.0;
         bool seen = false;
-        for (int l = 0; l < u_nlayers; l++) {
+        for (int l = 0; l < min(u_nlayers, RTP_NL); l++) {
             bool found = false;
             bool want_prev = false;
             float fb = 0.0;
@@ -367,12 +374,6 @@ void main()
 #ifdef RTP_COUNT
     res[0].z = uint(rtp_nfetch);
 #endif
-    o_layer[0] = res[0];
-    o_layer[1] = res[1];
-    o_layer[2] = res[2];
-    o_layer[3] = res[3];
-    o_layer[4] = res[4];
-    o_layer[5] = res[5];
-    o_layer[6] = res[6];
-    o_layer[7] = res[7];
+    for (int l = 0; l < RTP_NL; l++)
+        o_layer[l] = res[l];
 }
