@@ -1,7 +1,9 @@
 /* tests/raycaster/test_skip: empty-space skipping changes no pixel: the same
  * FRAME_REQs with and without RTP_FRAME_NO_SKIP give bit-identical colour,
  * depth and curvature, on several volumes, isovalues, shadings, filters,
- * n-th hits and in object space; and skipping does save fetches. */
+ * n-th hits and in object space; the proxy geometry changes none either,
+ * also on the bench's full-size head and views at 512^2; and skipping does
+ * save fetches. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -14,8 +16,10 @@
 #define H 64
 #define NL 3
 
-static uint8_t bgr0[NL * W * H * 3];
-static float dep0[NL * W * H], cv0[NL * W * H * 2];
+/* pixels (times layers) of the largest case: the head at the bench's 512^2 */
+#define MAXPX (512 * 512)
+static uint8_t bgr0[MAXPX * 3];
+static float dep0[MAXPX], cv0[MAXPX * 2];
 static int nproxy; /* cases rendered with the proxy geometry */
 
 static void same(struct rtp_rc *rc, struct rtp_frame_req *fr, const struct rtp_assign *as,
@@ -67,6 +71,51 @@ static void same(struct rtp_rc *rc, struct rtp_frame_req *fr, const struct rtp_a
     nproxy++;
 }
 
+/* The bench's head, image size and views (an orbit of 8 frames): a crack
+ * in the proxy geometry misses a few pixels in a million, which the small
+ * cases above can miss. Proxy on against off, both with skipping. */
+static void proxy_orbit(struct rtp_rc *rc, struct rtp_phantom_desc *pd)
+{
+    struct rcf_vol v;
+    struct rtp_frame_req fr;
+    const double front[3] = {0.0, 1.0, 0.25}; /* the bench's views: the face */
+    size_t n = 512 * 512, diff = 0, hits = 0;
+    pd->sizes[0] = pd->sizes[1] = 256;
+    pd->sizes[2] = 128;
+    pd->edge = 0;
+    if (!tap_ok(rcf_make(&v, pd, RTP_VOXEL_U8) == 0 && rcf_upload_whole(rc, &v) == 0,
+                "full-size head uploaded"))
+        return;
+    rcf_frame(&fr, &v, 512, 512, front, 1.0, RTP_HEAD_ISO_SKIN, RTP_SHADE_PHONG);
+    fr.fov_deg = 40.0f;
+    for (int i = 0; i < 8; i++) {
+        struct rtp_rc_out a, b;
+        double dist = 1.25 * 256.0, ang = 0.05 * i; /* 1.25 x the largest extent */
+        fr.eye[0] = (float)(fr.center[0] + dist * sin(ang));
+        fr.eye[1] = (float)(fr.center[1] + dist * cos(ang));
+        fr.eye[2] = (float)(fr.center[2] + 0.25 * dist);
+        if (rtp_rc_render(rc, &fr, NULL, &a) != 0 || !a.proxy)
+            break;
+        memcpy(bgr0, a.bgr, n * 3);
+        memcpy(dep0, a.depth, n * 4);
+        rtp_rc_set_proxy(rc, false);
+        int r = rtp_rc_render(rc, &fr, NULL, &b);
+        rtp_rc_set_proxy(rc, true);
+        if (r != 0)
+            break;
+        for (size_t p = 0; p < n; p++) {
+            hits += isfinite(dep0[p]);
+            diff += memcmp(&dep0[p], &b.depth[p], 4) != 0 ||
+                    memcmp(bgr0 + 3 * p, b.bgr + 3 * p, 3) != 0;
+        }
+        nproxy += i == 0;
+    }
+    tap_ok(hits > 500000 && diff == 0,
+           "head 256x256x128 at 512^2, 8 views: the proxy changes no pixel (%zu hits, %zu differ)",
+           hits, diff);
+    rcf_free(&v);
+}
+
 int main(void)
 {
     struct rtp_rc *rc = rcf_rc(false);
@@ -104,6 +153,8 @@ int main(void)
     fr.step = 1.7f;
     same(rc, &fr, NULL, "head skin step 1.7");
     rcf_free(&v);
+
+    proxy_orbit(rc, &pd);
 
     /* shells: several crossings, object space with 3 layers, a tile */
     pd.kind = RTP_PHANTOM_SHELLS;
@@ -157,7 +208,7 @@ int main(void)
 
     /* the eye inside the volume: no proxy (faces behind the eye), same
      * pixels; every case above with the eye outside used it */
-    tap_ok(nproxy == 11, "the proxy geometry was used in %d of 11 cases", nproxy);
+    tap_ok(nproxy == 12, "the proxy geometry was used in %d of 12 cases", nproxy);
     pd.kind = RTP_PHANTOM_HEAD;
     pd.sizes[0] = 64;
     pd.sizes[1] = 64;
