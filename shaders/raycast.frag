@@ -1,7 +1,8 @@
 // Isosurface ray casting (seed chapter 2, docs/CONVENTIONS.md): one ray per
 // pixel, slab test against the region, march on the region's sample grid,
 // min-max empty-space skipping, n-th crossing, Illinois regula falsi,
-// shading. Each layer output packs (depth, k1, k2 as float bits; colour 0x00RRGGBB).
+// shading. Each layer output packs (depth, k1, k2 as float bits; colour
+// 0x00RRGGBB).
 
 uniform vec3 u_eye, u_f, u_ra, u_ua; // ray basis: u_ra = (W/H) a r, u_ua = a u
 uniform ivec2 u_img;                 // whole image W, H
@@ -75,9 +76,10 @@ vec3 g_d;
 // Variants (#defines the runtime puts after #version): RTP_CUBIC (else
 // trilinear), RTP_SKIP (empty-space skipping), RTP_HESS (curvature shading),
 // RTP_COUNT (fetch counter), RTP_PROXY (march starts at the rasterized
-// first non-below block), RTP_WHOLE and RTP_ONE_LAYER (below and above). llvmpipe executes both sides of every branch
-// for all 8 lanes of a SIMD group, so anything not needed is compiled out
-// and the march loop holds nothing but the march.
+// first non-below block), RTP_WHOLE and RTP_ONE_LAYER (below and above).
+// llvmpipe executes both sides of every branch for all 8 lanes of a SIMD
+// group, so anything not needed is compiled out and the march loop holds
+// nothing but the march.
 float field_q(vec3 q)
 {
 #ifdef RTP_CUBIC

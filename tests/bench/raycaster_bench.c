@@ -304,7 +304,9 @@ static void ab_compare(const struct rtp_rc_out *a, const struct rtp_rc_out *b, s
 static void ab(const struct vol *v, const char *defines, enum rtp_shade shade, int nframes)
 {
     const char *adef = getenv("RC_AB_A");
-    struct rtp_rc *r[2] = {make_rc_defines(false, adef && *adef ? adef : NULL),
+    if (adef && !*adef)
+        adef = NULL;
+    struct rtp_rc *r[2] = {make_rc_defines(false, adef),
                            make_rc_defines(false, *defines ? defines : NULL)};
     struct rtp_frame_req fr;
     struct rtp_rc_out out, o2[2];
@@ -345,9 +347,9 @@ static void ab(const struct vol *v, const char *defines, enum rtp_shade shade, i
     for (int k = 0; k < 2; k++) {
         qsort(c[k], (size_t)nframes, sizeof(double), cmp_double);
         printf("%s %s: cpu ms/frame median %.1f, best %.1f\n", k ? "B" : "A",
-               k               ? (*defines ? defines : "(no proxy)")
-               : adef && *adef ? adef
-                               : "(default)",
+               k      ? (*defines ? defines : "(no proxy)")
+               : adef ? adef
+                      : "(default)",
                c[k][nframes / 2], c[k][0]);
         rtp_rc_destroy(&r[k]);
     }
@@ -526,7 +528,7 @@ int main(int argc, char **argv)
              * without it (a first start, or no writable cache) */
             char path[256], cmd[700];
             const char *tmp = getenv("RTP_TMP"), *ty = t == 0 ? "u8" : "u16";
-            size_t nb = (size_t)v.sizes[0] * v.sizes[1] * v.sizes[2] * (t == 0 ? 1 : 2);
+            size_t nb = (size_t)v.sizes[0] * v.sizes[1] * v.sizes[2] * rtp_voxel_size(v.type);
             snprintf(path, sizeof path, "%s/rc-bench-head.%s", tmp && *tmp ? tmp : "/tmp", ty);
             FILE *f = fopen(path, "wb");
             if (f) {

@@ -22,34 +22,50 @@ static uint8_t bgr0[MAXPX * 3];
 static float dep0[MAXPX], cv0[MAXPX * 2];
 static int nproxy; /* cases rendered with the proxy geometry */
 
+/* Keeps rendering a in bgr0, dep0 and cv0; returns its pixels (times
+ * layers) and adds its hits to *hits. */
+static size_t keep(const struct rtp_rc_out *a, size_t *hits)
+{
+    size_t n = (size_t)a->w * a->h * a->nlayers;
+    memcpy(bgr0, a->bgr, n * 3);
+    memcpy(dep0, a->depth, n * 4);
+    memcpy(cv0, a->curv, n * 8);
+    for (size_t i = 0; i < n; i++)
+        *hits += isfinite(dep0[i]);
+    return n;
+}
+
+/* Pixels of b whose depth, colour or (with curv) k1, k2 bits differ from
+ * the kept rendering's. */
+static size_t differ(const struct rtp_rc_out *b, size_t n, bool curv)
+{
+    size_t diff = 0;
+    for (size_t i = 0; i < n; i++)
+        diff += memcmp(&dep0[i], &b->depth[i], 4) != 0 ||
+                memcmp(bgr0 + 3 * i, b->bgr + 3 * i, 3) != 0 ||
+                (curv && memcmp(cv0 + 2 * i, b->curv + 2 * i, 8) != 0);
+    return diff;
+}
+
 static void same(struct rtp_rc *rc, struct rtp_frame_req *fr, const struct rtp_assign *as,
                  const char *what)
 {
     struct rtp_rc_out a, b;
-    size_t n;
+    size_t n, hits = 0, diff;
     fr->flags = RTP_FRAME_NO_SKIP;
     if (!tap_ok(rtp_rc_render(rc, fr, as, &a) == 0,
                 "%s: renders without "
                 "skipping %s",
                 what, rtp_rc_error(rc)))
         return;
-    n = (size_t)a.w * a.h * a.nlayers;
-    memcpy(bgr0, a.bgr, n * 3);
-    memcpy(dep0, a.depth, n * 4);
-    memcpy(cv0, a.curv, n * 8);
+    n = keep(&a, &hits);
     fr->flags = 0;
     if (!tap_ok(rtp_rc_render(rc, fr, as, &b) == 0,
                 "%s: renders with "
                 "skipping",
                 what))
         return;
-    size_t hits = 0, diff = 0;
-    for (size_t i = 0; i < n; i++) {
-        hits += isfinite(dep0[i]);
-        if (memcmp(&dep0[i], &b.depth[i], 4) != 0 || memcmp(bgr0 + 3 * i, b.bgr + 3 * i, 3) != 0 ||
-            (a.has_curv && memcmp(cv0 + 2 * i, b.curv + 2 * i, 8) != 0))
-            diff++;
-    }
+    diff = differ(&b, n, a.has_curv);
     tap_ok(hits > 0 && diff == 0, "%s: skipping changes no pixel (%zu hits, %zu differ)", what,
            hits, diff);
     if (!b.proxy)
@@ -61,11 +77,7 @@ static void same(struct rtp_rc *rc, struct rtp_frame_req *fr, const struct rtp_a
     rtp_rc_set_proxy(rc, true);
     if (!tap_ok(r == 0 && !b.proxy, "%s: renders without the proxy", what))
         return;
-    diff = 0;
-    for (size_t i = 0; i < n; i++)
-        if (memcmp(&dep0[i], &b.depth[i], 4) != 0 || memcmp(bgr0 + 3 * i, b.bgr + 3 * i, 3) != 0 ||
-            (a.has_curv && memcmp(cv0 + 2 * i, b.curv + 2 * i, 8) != 0))
-            diff++;
+    diff = differ(&b, n, a.has_curv);
     tap_ok(faces > 0 && diff == 0,
            "%s: the proxy geometry (%zu faces) changes no pixel (%zu differ)", what, faces, diff);
     nproxy++;
@@ -79,7 +91,7 @@ static void proxy_orbit(struct rtp_rc *rc, struct rtp_phantom_desc *pd)
     struct rcf_vol v;
     struct rtp_frame_req fr;
     const double front[3] = {0.0, 1.0, 0.25}; /* the bench's views: the face */
-    size_t n = 512 * 512, diff = 0, hits = 0;
+    size_t diff = 0, hits = 0;
     pd->sizes[0] = pd->sizes[1] = 256;
     pd->sizes[2] = 128;
     pd->edge = 0;
@@ -96,18 +108,13 @@ static void proxy_orbit(struct rtp_rc *rc, struct rtp_phantom_desc *pd)
         fr.eye[2] = (float)(fr.center[2] + 0.25 * dist);
         if (rtp_rc_render(rc, &fr, NULL, &a) != 0 || !a.proxy)
             break;
-        memcpy(bgr0, a.bgr, n * 3);
-        memcpy(dep0, a.depth, n * 4);
+        size_t n = keep(&a, &hits);
         rtp_rc_set_proxy(rc, false);
         int r = rtp_rc_render(rc, &fr, NULL, &b);
         rtp_rc_set_proxy(rc, true);
         if (r != 0)
             break;
-        for (size_t p = 0; p < n; p++) {
-            hits += isfinite(dep0[p]);
-            diff += memcmp(&dep0[p], &b.depth[p], 4) != 0 ||
-                    memcmp(bgr0 + 3 * p, b.bgr + 3 * p, 3) != 0;
-        }
+        diff += differ(&b, n, false);
         nproxy += i == 0;
     }
     tap_ok(hits > 500000 && diff == 0,
