@@ -1,5 +1,6 @@
-/* Minimal TAP-style assertions for rtpara's C tests: each check prints
- * "ok - what" or "not ok - what"; scripts/run-tests.sh counts those lines. */
+/* Minimal TAP assertions for rtpara's C tests: each check prints one numbered
+ * line, "ok N - what" or "not ok N - what", as tests/lib/tap.sh does for the
+ * shell tests; scripts/run-tests.sh counts those lines. */
 #ifndef RTP_TESTS_TAP_H
 #define RTP_TESTS_TAP_H
 
@@ -7,6 +8,7 @@
 #include <stdbool.h>
 #include <stdio.h>
 
+static int tap_count;
 static int tap_failed;
 
 /* Records one check; returns cond so callers can stop on failure. */
@@ -15,7 +17,7 @@ static inline bool tap_ok(bool cond, const char *fmt, ...)
 {
     va_list ap;
     va_start(ap, fmt);
-    printf("%s - ", cond ? "ok" : "not ok");
+    printf("%s %d - ", cond ? "ok" : "not ok", ++tap_count);
     vprintf(fmt, ap);
     printf("\n");
     va_end(ap);

@@ -4,6 +4,8 @@
 # 3), peak RSS, and BRICK_REQ round trips of a 256^3 brick over shm (ipc)
 # and inline (tcp loopback). Prints a table with the targets.
 set -u
+# shellcheck source=tests/lib/tap.sh
+. "$(dirname "$0")/../lib/tap.sh"
 root=${RTP_ROOT:-$(cd "$(dirname "$0")/../.." && pwd)}
 B=${RTP_BIN:-$root/bin}
 N=${RTP_BENCH_LOADER_N:-512}
@@ -17,7 +19,7 @@ cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null; wait "$p" 2>/dev/nu
 trap cleanup EXIT
 now() { date +%s%N; }
 
-"$B/loader-bench-mkvol" "$F" "$N" || { echo "not ok - write the volume"; exit 1; }
+"$B/loader-bench-mkvol" "$F" "$N" || { fail "write the volume"; exit 1; }
 fbytes=$(stat -c %s "$F")
 cat "$F" >/dev/null; cat "$F" >/dev/null
 best_cat=999999999999; cat_cpu=
@@ -31,7 +33,7 @@ for i in 1 2 3; do
     t0=$(now)
     out=$(/usr/bin/time -f 'maxrss_kb %M' -o "$T/time.out" "$B/rtp-loader" --load-only --session bench$$-$i "$F" 2>"$T/time.err")
     rc=$?; t1=$(now)
-    [ $rc -eq 0 ] || { echo "not ok - rtp-loader --load-only (rc $rc)"; cat "$T/time.err"; exit 1; }
+    [ $rc -eq 0 ] || { fail "rtp-loader --load-only (rc $rc)"; cat "$T/time.err"; exit 1; }
     if (( t1 - t0 < best_load )); then
         best_load=$((t1 - t0)); load_ms=$(sed -n 's/^load_ms: //p' <<<"$out")
     fi
@@ -59,16 +61,17 @@ shm_ms=$(awk '{print $2}' <<<"$shm_out"); shm_bytes=$(awk '{print $5}' <<<"$shm_
 inl_ms=$(awk '{print $2}' <<<"$inl_out"); inl_bytes=$(awk '{print $5}' <<<"$inl_out")
 gbs=$(awk -v b="$inl_bytes" -v m="$inl_ms" 'BEGIN{ if (m > 0) printf "%.2f", b/(m/1000)/1e9; else print "?"}')
 
-pass() { awk -v a="$1" -v b="$2" 'BEGIN{print (a <= b) ? "met" : "MISSED"}'; }
+target() { # VALUE LIMIT: "met" when VALUE <= LIMIT, else "MISSED"
+    awk -v a="$1" -v b="$2" 'BEGIN{print (a <= b) ? "met" : "MISSED"}'; }
 printf '%-38s %14s %14s %s\n' "rtp-loader bench (${N}^3 u16, $(nproc) cores, load $(cut -d' ' -f1 /proc/loadavg))" value target result
 printf '%-38s %11.1f ms %14s\n' "cat FILE > /dev/null (warm, best of 3)" "$(awk -v a="$best_cat" 'BEGIN{print a/1e6}')" ""
 printf '%-38s %11s ms %14s\n' "  cat CPU (user+sys)" "$cat_cpu" ""
 printf '%-38s %11.1f ms %14s\n' "rtp-loader --load-only, whole process" "$(awk -v a="$best_load" 'BEGIN{print a/1e6}')" ""
 printf '%-38s %11s ms %14s\n' "  loader CPU (user+sys, all threads)" "$load_cpu" ""
 printf '%-38s %11s ms %14s\n' "  of which read+quantize (load_ms)" "$load_ms" ""
-printf '%-38s %13sx %13s %s\n' "load / cat" "$ratio" "<= 1.3x" "$(pass "$ratio" 1.3)"
-printf '%-38s %10s MiB %10s MiB %s\n' "peak RSS" "$rss_mib" "<= $rss_target" "$(pass "$rss_mib" "$rss_target")"
-printf '%-38s %11s ms %14s %s\n' "BRICK ${BS}^3 shm round trip (median)" "$shm_ms" "<= 1 ms" "$(pass "$shm_ms" 1)"
+printf '%-38s %13sx %13s %s\n' "load / cat" "$ratio" "<= 1.3x" "$(target "$ratio" 1.3)"
+printf '%-38s %10s MiB %10s MiB %s\n' "peak RSS" "$rss_mib" "<= $rss_target" "$(target "$rss_mib" "$rss_target")"
+printf '%-38s %11s ms %14s %s\n' "BRICK ${BS}^3 shm round trip (median)" "$shm_ms" "<= 1 ms" "$(target "$shm_ms" 1)"
 printf '%-38s %8s bytes %14s\n' "  shm reply size (no voxels copied)" "$shm_bytes" ""
 printf '%-38s %11s ms %14s\n' "BRICK ${BS}^3 inline tcp (median)" "$inl_ms" ""
 printf '%-38s %9s GB/s %14s\n' "  inline throughput" "$gbs" "report"

@@ -7,10 +7,12 @@
 # BENCH_NET_PIPELINE=0 to skip the pipeline runs (they need root for sshd).
 # Exits non-zero only when something fails to run; targets are reported.
 set -u
+# shellcheck source=tests/lib/tap.sh
+. "$(dirname "$0")/../lib/tap.sh"
 root=${RTP_ROOT:-$(cd "$(dirname "$0")/../.." && pwd)}
 B=${RTP_BIN:-$root/bin}
 secs=${BENCH_NET_SECONDS:-2}
-[ -x "$B/bench-net" ] || { echo "not ok - $B/bench-net missing (make first)"; exit 1; }
+[ -x "$B/bench-net" ] || { fail "$B/bench-net missing (make first)"; exit 1; }
 echo "# machine: $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg) (shared with other work)"
 printf '# %-7s %-6s %9s %12s %9s %6s %10s\n' decomp mode "GB/s" "frame bytes" "ms/frame" lost "CURVE +ms"
 status=0
@@ -18,7 +20,7 @@ for dc in screen object; do
     args=(--size 512x512 --ranks 4 --seconds "$secs")
     [ "$dc" = object ] && args+=(--object)
     out=$("$B/bench-net" "${args[@]}") || {
-        echo "not ok - bench-net $dc failed"; status=1; continue; }
+        fail "bench-net $dc failed"; status=1; continue; }
     declare -A g=() f=() l=()
     fb=0
     while read -r line; do
@@ -53,7 +55,7 @@ if [ "$(id -u)" = 0 ] && [ "${BENCH_NET_PIPELINE:-1}" = 1 ] && command -v sshd >
     h_init bench-net
     h_launcher >/dev/null
     "$B/rtp-phantom" --kind torus --out "$H_DIR/v.dat" --sizes 128x128x128 --type u8 --quiet
-    h_sshd_start >/dev/null || { echo "not ok - sshd for the pipeline bench"; exit 1; }
+    h_sshd_start >/dev/null || { fail "sshd for the pipeline bench"; exit 1; }
     export RTP_SSH_OPTS="-F $H_SSH_CONFIG"
     frames=${BENCH_NET_FRAMES:-10}
     echo "# pipeline, 512x512, 4 raycasters, $frames frames (rtp-snap median fps)"
@@ -69,5 +71,7 @@ if [ "$(id -u)" = 0 ] && [ "${BENCH_NET_PIPELINE:-1}" = 1 ] && command -v sshd >
             [ -n "$fps" ] || status=1
         done
     done
+else
+    skip "pipeline runs: they need root, sshd and BENCH_NET_PIPELINE=1 (the default)"
 fi
 exit $status

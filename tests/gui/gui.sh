@@ -4,6 +4,8 @@
 # sliders, navigator, keys, screenshots, resize, previews while dragging,
 # degraded and disconnected marks, redraw rate with a 1 frame/s pipeline.
 set -u
+# shellcheck source=tests/lib/tap.sh
+. "$(dirname "$0")/../lib/tap.sh"
 B=${RTP_BIN:?RTP_BIN not set}
 T=${RTP_TMP:-/tmp}/gui.$$
 mkdir -p "$T"
@@ -20,23 +22,17 @@ cleanup() {
 }
 trap cleanup EXIT
 
-ok() { echo "ok - $*"; }
 # Mesa's DRI driver, unloaded at exit, leaks 112 bytes LeakSanitizer cannot
 # name ("<unknown module>"); under a sanitizer build keep ASan and UBSan on
 # for the viewer but leave the leak check out, and say so.
 if [[ $B == *bin-san* ]]; then
     export LSAN_OPTIONS=detect_leaks=0
-    echo "ok - SKIP LeakSanitizer for the GUI processes (Mesa DRI leak at exit); ASan/UBSan stay on"
+    skip "LeakSanitizer for the GUI processes (Mesa DRI leak at exit); ASan/UBSan stay on"
 fi
-nok() { echo "not ok - $*"; }
-check() { # check "what" command...
-    local what=$1; shift
-    if "$@"; then ok "$what"; else nok "$what"; fi
-}
 
 for tool in Xvfb xdotool; do
     if ! command -v $tool >/dev/null; then
-        nok "$tool is installed (Debian xvfb, xdotool)"
+        fail "$tool is installed (Debian xvfb, xdotool)"
         exit 1
     fi
 done
@@ -62,7 +58,7 @@ rm -f "$T"/a "$T"/b "$T"/c
 . "$(dirname "$0")/xvfb.sh"
 xvfb_start "$T/xvfb.log" 640x480x24 $(seq 91 99) $(seq 191 199)
 if [ -z "$XVFB_PID" ]; then
-    nok "Xvfb started on a free display"
+    fail "Xvfb started on a free display"
     exit 1
 fi
 
@@ -366,5 +362,5 @@ kill $VIEW_PID; wait $VIEW_PID; rc=$?; VIEW_PID=
 check "SIGTERM ends the viewer cleanly (status $rc)" test $rc -eq 0
 stop_fake
 if grep -q -i 'sanitizer\|runtime error' "$T/viewer.log"; then
-    nok "no sanitizer reports"; cat "$T/viewer.log"
+    fail "no sanitizer reports"; cat "$T/viewer.log"
 fi

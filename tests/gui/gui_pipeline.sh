@@ -4,6 +4,8 @@
 # the picture appears, a drag rotates it, the isovalue slider changes it,
 # object space renders without restarting, and nothing is left behind.
 set -u
+# shellcheck source=tests/lib/tap.sh
+. "$(dirname "$0")/../lib/tap.sh"
 B=${RTP_BIN:?RTP_BIN not set}
 T=${RTP_TMP:-/tmp}/guip.$$
 SESSION=guitest$$
@@ -18,23 +20,17 @@ cleanup() {
 }
 trap cleanup EXIT
 
-ok() { echo "ok - $*"; }
 # Mesa's DRI driver, unloaded at exit, leaks 112 bytes LeakSanitizer cannot
 # name ("<unknown module>"); under a sanitizer build keep ASan and UBSan on
 # for the viewer but leave the leak check out, and say so.
 if [[ $B == *bin-san* ]]; then
     export LSAN_OPTIONS=detect_leaks=0
-    echo "ok - SKIP LeakSanitizer for the GUI processes (Mesa DRI leak at exit); ASan/UBSan stay on"
+    skip "LeakSanitizer for the GUI processes (Mesa DRI leak at exit); ASan/UBSan stay on"
 fi
-nok() { echo "not ok - $*"; }
-check() {
-    local what=$1; shift
-    if "$@"; then ok "$what"; else nok "$what"; fi
-}
 
 for p in rtp-loader rtp-raycaster rtp-compositor rtp-phantom rtp-viewer; do
     if [ ! -x "$B/$p" ]; then
-        nok "$B/$p is built"
+        fail "$B/$p is built"
         exit 1
     fi
 done
@@ -42,7 +38,7 @@ done
 . "$(dirname "$0")/xvfb.sh"
 xvfb_start "$T/xvfb.log" 640x480x24 $(seq 81 89) $(seq 181 189)
 if [ -z "$XVFB_PID" ]; then
-    nok "Xvfb started on a free display"
+    fail "Xvfb started on a free display"
     exit 1
 fi
 

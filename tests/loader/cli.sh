@@ -3,10 +3,11 @@
 # with a clear message, --info prints the key: value lines, bad files exit
 # 1 naming the file, and the progress bar appears only when asked or on a tty.
 set -u
+# shellcheck source=tests/lib/tap.sh
+. "$(dirname "$0")/../lib/tap.sh"
 T=$RTP_TMP/loader-cli.$$; mkdir -p "$T"
 L=$RTP_BIN/rtp-loader
 trap 'rm -rf "$T"' EXIT
-ok() { if [ "$1" -eq 0 ]; then echo "ok - $2"; else echo "not ok - $2"; fi; }
 
 help=$("$L" --help); rc=$?
 miss=

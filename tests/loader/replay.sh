@@ -4,13 +4,14 @@
 # requests into a live rtp-loader and checks every reply. A perturbed
 # expectation must be refused.
 set -u
+# shellcheck source=tests/lib/tap.sh
+. "$(dirname "$0")/../lib/tap.sh"
 T=$RTP_TMP/loader-replay.$$; mkdir -p "$T"
 B=$RTP_BIN
 sess=rep$$
 lpid=
 cleanup() { [ -n "$lpid" ] && kill "$lpid" 2>/dev/null && wait "$lpid" 2>/dev/null; rm -rf "$T"; }
 trap cleanup EXIT
-ok() { if [ "$1" -eq 0 ]; then echo "ok - $2"; else echo "not ok - $2"; fi; }
 
 "$B/loader-mkrec" "$T/brick.rtprec" "$T/vol.raw" "$sess"
 ok $? "loader-mkrec writes the volume and 3 request/reply pairs"

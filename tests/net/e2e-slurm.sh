@@ -71,7 +71,7 @@ h_teardown_slurm
 if h_netns_switch && h_netns_host 1 && a1=$H_NS_ADDR && n1=$H_NS &&
     h_netns_host 2 && a2=$H_NS_ADDR && n2=$H_NS &&
     mv "$H_DIR/slurm" "$H_DIR/slurm-1node" && h_slurm_start 4 "node1=$a1@$n1" "node2=$a2@$n2"; then
-    ok "a 2-node SLURM: slurmd in namespaces $a1 and $a2"
+    pass "a 2-node SLURM: slurmd in namespaces $a1 and $a2"
     got=$(timeout 60 srun -N2 -n2 bash -c 'echo $SLURMD_NODENAME=$(ip -o -4 addr show dev eth0 | awk "{print \$4}")' 2>&1 | sort | tr '\n' ' ')
     check "each node runs its tasks in its own namespace ($got)" test "$got" = "node1=$a1/24 node2=$a2/24 "
     RTP_SLURM_NODES=2 h_e2e_run slurm2-screen screen --launch slurm -p debug -v
@@ -88,7 +88,7 @@ if h_netns_switch && h_netns_host 1 && a1=$H_NS_ADDR && n1=$H_NS &&
     check "the allocations were released" h_wait 10 bash -c '[ -z "$(squeue -h)" ]'
     check "no shared-memory segment left" test "$(segments)" -eq "$segs0"
 else
-    notok "a 2-node SLURM in namespaces"
+    fail "a 2-node SLURM in namespaces"
 fi
 
 h_e2e_finish

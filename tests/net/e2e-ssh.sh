@@ -152,7 +152,7 @@ check "--launch ssh without --hosts refused: $out" \
 if h_netns_switch && h_netns_host 1 && a1=$H_NS_ADDR && n1=$H_NS &&
     h_sshd_start "$n1" "$a1" && h_netns_host 2 && a2=$H_NS_ADDR && n2=$H_NS &&
     h_sshd_start "$n2" "$a2"; then
-    ok "two namespace hosts $a1 and $a2 with sshd"
+    pass "two namespace hosts $a1 and $a2 with sshd"
     h_e2e_run ns-screen screen --launch ssh --hosts "$a1,$a2"
     h_e2e_run ns-object object --launch ssh --hosts "$a1,$a2"
     h_e2e_same local-screen ns-screen "ssh, 2 namespace hosts, 4 tiles = local"
@@ -164,6 +164,6 @@ if h_netns_switch && h_netns_host 1 && a1=$H_NS_ADDR && n1=$H_NS &&
     check "and only one loader ran" test "$(grep -c 'starting loader on' "$H_DIR/ns-inline.log")" -eq 1
     check "session dirs removed after the namespace runs" test "$(sessions)" = "$before"
 else
-    notok "two namespace hosts with sshd"
+    fail "two namespace hosts with sshd"
 fi
 h_e2e_finish

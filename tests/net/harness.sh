@@ -3,18 +3,13 @@
 # every PID and namespace, and stops and removes them all on exit.
 # shellcheck shell=bash
 
+# shellcheck source=tests/lib/tap.sh
+. "$(dirname "${BASH_SOURCE[0]}")/../lib/tap.sh"
+
 H_PIDS=()
 H_NETNS=()
 H_DIR=
 H_TAG=
-h_failed=0
-
-ok() { echo "ok - $*"; }
-notok() { echo "not ok - $*"; h_failed=$((h_failed + 1)); }
-check() { # check "what" cmd...: ok when cmd succeeds
-    local what=$1; shift
-    if "$@"; then ok "$what"; else notok "$what"; fi
-}
 
 # h_init NAME: a private 0700 work dir under $RTP_TMP and the exit trap.
 h_init() {
@@ -102,7 +97,7 @@ h_teardown() {
     H_PIDS=(); H_NETNS=(); H_LINKS=(); H_RMDIRS=()
     # a failed run keeps its logs (under RTP_TMP, which run-tests.sh keeps
     # then too), as RTP_KEEP does
-    if [ -n "$H_DIR" ] && [ "$h_failed" -gt 0 ]; then
+    if [ -n "$H_DIR" ] && [ "$tap_failed" -gt 0 ]; then
         echo "# logs kept: $H_DIR"
     elif [ -n "$H_DIR" ] && [ -z "${RTP_KEEP:-}" ]; then
         rm -rf "$H_DIR"
@@ -112,14 +107,14 @@ h_teardown() {
 h_cleanup() {
     local rc=$?
     h_teardown
-    [ "$h_failed" -gt 0 ] && [ "$rc" -eq 0 ] && rc=1
+    [ "$tap_failed" -gt 0 ] && [ "$rc" -eq 0 ] && rc=1
     exit "$rc"
 }
 
-# h_need_root WHAT: true when root; otherwise prints why WHAT is skipped.
+# h_need_root WHAT: true when root; otherwise skips WHAT, saying why.
 h_need_root() {
     [ "$(id -u)" = 0 ] && return 0
-    echo "ok - SKIP $1 needs root (daemons, namespaces)"
+    skip "$1 needs root (daemons, namespaces)"
     return 1
 }
 
@@ -127,7 +122,7 @@ h_need_root() {
 h_need_cmd() {
     local c=$1; shift
     command -v "$c" >/dev/null 2>&1 || [ -x "/usr/sbin/$c" ] && return 0
-    notok "$c not installed (apt-get install -y $*; scripts/install-deps.sh should)"
+    fail "$c not installed (apt-get install -y $*; scripts/install-deps.sh should)"
     return 1
 }
 
@@ -434,5 +429,5 @@ h_e2e_finish() {
         sleep 0.2
     done
     check "nothing left from this test${left:+: $left}" test -z "$left"
-    exit $((h_failed > 0))
+    exit $((tap_failed > 0))
 }

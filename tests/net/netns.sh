@@ -35,4 +35,4 @@ left=$(h_leftovers "$dir")
 check "no namespace, link or process left${left:+: $left}" test -z "$left"
 check "$H_NET.1 gone from this host" bash -c "! ip -o addr | grep -qF ' $H_NET.1/'"
 check "work dir removed" test ! -e "$dir"
-exit $((h_failed > 0))
+exit $((tap_failed > 0))

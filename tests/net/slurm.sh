@@ -29,4 +29,4 @@ check "daemons stopped (${pids[*]})" h_gone "${pids[@]}"
 left=$(h_leftovers "$dir")
 check "nothing left running from $dir${left:+: $left}" test -z "$left"
 check "work dir removed" test ! -e "$dir"
-exit $((h_failed > 0))
+exit $((tap_failed > 0))

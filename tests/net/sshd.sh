@@ -20,9 +20,9 @@ ssh-keygen -q -t ed25519 -N '' -f "$H_DIR/other_key"
 if ssh -F /dev/null -o BatchMode=yes -o StrictHostKeyChecking=no \
     -o UserKnownHostsFile=/dev/null -o LogLevel=ERROR -o IdentitiesOnly=yes \
     -p "$H_SSH_PORT" -i "$H_DIR/other_key" localhost true 2>/dev/null; then
-    notok "a key not in authorized_keys is refused"
+    fail "a key not in authorized_keys is refused"
 else
-    ok "a key not in authorized_keys is refused"
+    pass "a key not in authorized_keys is refused"
 fi
 pids=("${H_PIDS[@]}")
 h_teardown
@@ -30,4 +30,4 @@ check "sshd stopped (${pids[*]})" h_gone "${pids[@]}"
 left=$(h_leftovers "$dir")
 check "nothing left running from $dir${left:+: $left}" test -z "$left"
 check "work dir removed" test ! -e "$dir"
-exit $((h_failed > 0))
+exit $((tap_failed > 0))

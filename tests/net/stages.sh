@@ -44,4 +44,4 @@ check "the loader logged the refused key" \
     grep -qF "CURVE: refused peer 127.0.0.1 with client key $(head -c 8 "$H_DIR/other/client-0.pub")" "$H_DIR/loader.log"
 check "the loader is still serving" h_alive "$H_PID_loader"
 h_teardown
-exit $((h_failed > 0))
+exit $((tap_failed > 0))

@@ -20,21 +20,21 @@ run() { # name raycaster volume sizes decomp nrc [snap args]
         -a --out "$T/$name" --frames 2 --timeout-ms 60000 --deadline-ms 20000 \
         "$@" >"$T/$name.log" 2>&1
     local st=$?
-    check $st "$name: launcher exits 0 ($(tail -1 "$T/$name.log"))"
+    ok $st "$name: launcher exits 0 ($(tail -1 "$T/$name.log"))"
     check_clean "$T/run-$name" "$name"
     [ -s "$T/$name/frame-0001.png" ] && [ -s "$T/$name/frame-0001.pfm" ] &&
         [ "$(wc -l <"$T/$name/stats.tsv")" -eq 3 ]
-    check $? "$name: 2 frames of PNG and PFM and stats.tsv written"
+    ok $? "$name: 2 frames of PNG and PFM and stats.tsv written"
     grep -q ', 0 degraded' "$T/$name.log"
-    check $? "$name: no frame degraded"
+    ok $? "$name: no frame degraded"
 }
 same() { # ref other what [imgcmp args for colour]
     local a=$1 b=$2 what=$3 f out
     for f in 0000 0001; do
         out=$("$BIN/imgcmp" --tol 2 --frac 0.999 "$T/$a/frame-$f.png" "$T/$b/frame-$f.png")
-        check $? "$what: frame $f colour: $out"
+        ok $? "$what: frame $f colour: $out"
         out=$("$BIN/imgcmp" --rel 1 --tol 1e-4 --frac 0.999 "$T/$a/frame-$f.pfm" "$T/$b/frame-$f.pfm")
-        check $? "$what: frame $f depth: $out"
+        ok $? "$what: frame $f depth: $out"
     done
 }
 
@@ -49,21 +49,21 @@ run f1n $fr "$T/v64.dat" 64x64x64 screen 1 --nth 2
 run f3bn $fr "$T/v64.dat" 64x64x64 object 3 --nth 2
 same f1n f3bn "fake: 2nd hit, 3 bricks = 1 raycaster"
 "$BIN/imgcmp" --tol 2 --frac 0.99 "$T/f1/frame-0000.png" "$T/f1n/frame-0000.png" >/dev/null
-[ $? -ne 0 ]; check $? "fake: the 2nd hit image differs from the 1st (the test can fail)"
+[ $? -ne 0 ]; ok $? "fake: the 2nd hit image differs from the 1st (the test can fail)"
 run fnc1 $fr "$T/v644840.dat" 64x48x40 screen 1
 run fnc4 $fr "$T/v644840.dat" 64x48x40 object 4
 same fnc1 fnc4 "fake: non-cubic 64x48x40, 4 bricks = 1 raycaster"
 run fc1 $fr "$T/v64.dat" 64x64x64 screen 1 --shade curvature-raw
 run fc3 $fr "$T/v64.dat" 64x64x64 object 3 --shade curvature-raw
 head -c 2 "$T/fc3/frame-0000-curv.pfm" | grep -q PF
-check $? "fake: curvature-raw writes frame-0000-curv.pfm (PF, 3 channels)"
+ok $? "fake: curvature-raw writes frame-0000-curv.pfm (PF, 3 channels)"
 out=$("$BIN/imgcmp" --rel 1 --tol 1e-5 --frac 0.999 "$T/fc1/frame-0000-curv.pfm" "$T/fc3/frame-0000-curv.pfm")
-check $? "fake: curvature 3 bricks = 1 raycaster: $out"
+ok $? "fake: curvature 3 bricks = 1 raycaster: $out"
 # k1 = k2 = 1/r of the outer sphere (r = 0.8 * 32) at its pixels.
 awk_out=$(od -A n -t f4 -v -j "$(head -3 "$T/fc1/frame-0000-curv.pfm" | wc -c)" \
     "$T/fc1/frame-0000-curv.pfm" | tr -s ' ' '\n' | grep -v -e '^$' -e inf | sort -u | head -3 | tr '\n' ' ')
-case $awk_out in *0.0390625*) ok "fake: curvature values are 1/r of the spheres ($awk_out)" ;;
-*) notok "fake: curvature values are 1/r of the spheres ($awk_out)" ;; esac
+case $awk_out in *0.0390625*) pass "fake: curvature values are 1/r of the spheres ($awk_out)" ;;
+*) fail "fake: curvature values are 1/r of the spheres ($awk_out)" ;; esac
 
 # --- the real raycaster on a phantom, where built ---------------------------
 if [ -x "$BIN/rtp-raycaster" ] && [ -x "$BIN/rtp-phantom" ] && [ -x "$BIN/rtp-loader" ]; then
@@ -87,12 +87,14 @@ if [ -x "$BIN/rtp-raycaster" ] && [ -x "$BIN/rtp-phantom" ] && [ -x "$BIN/rtp-lo
         same r1n r3bn "real: 2nd hit, 3 bricks = 1 raycaster"
         hits=$(od -A n -t f4 -v -j "$(head -3 "$T/r3bn/frame-0000.pfm" | wc -c)" "$T/r3bn/frame-0000.pfm" | tr -s ' ' '\n' | grep -c -v -e '^$' -e inf)
         [ "$hits" -gt 500 ]
-        check $? "real: the 2nd-hit image has hits ($hits pixels of 16384)"
+        ok $? "real: the 2nd-hit image has hits ($hits pixels of 16384)"
         run rnc1 $rr "$T/ph644840.nrrd" 64x48x40 screen 1
         run rnc4 $rr "$T/ph644840.nrrd" 64x48x40 object 4
         same rnc1 rnc4 "real: non-cubic 64x48x40, 4 bricks = 1 raycaster"
     else
-        notok "real: rtp-phantom did not write a head phantom ($(tail -2 "$T/ph.log" | tr '\n' ' '))"
+        fail "real: rtp-phantom did not write a head phantom ($(tail -2 "$T/ph.log" | tr '\n' ' '))"
     fi
+else
+    skip "real: rtp-raycaster, rtp-phantom and rtp-loader not all built"
 fi
 [ -n "${KEEP:-}" ] || rm -rf "$T"

@@ -45,13 +45,13 @@ kill_case() {
         return 1
     }
     wait_line '^frame 12 ' 60
-    check $? "$name: snap reached frame 12 with both raycasters"
+    ok $? "$name: snap reached frame 12 with both raycasters"
     local t_kill t_deg med lag lim n_restart ok_again i st deg full
     t_kill=$(now_ms)
     kill -KILL $rc1
     wait $rc1 2>/dev/null
     wait_line 'DEGRADED missing 1$' 20
-    check $? "$name: after SIGKILL of rank 1 a degraded frame names rank 1"
+    ok $? "$name: after SIGKILL of rank 1 a degraded frame names rank 1"
     t_deg=$(now_ms)
     med=$(grep '^frame' "$R/snap.log" | head -13 | tail -10 | awk '{print $4}' | sort -n |
         awk '{a[NR]=$1} END{print a[int((NR+1)/2)]}')
@@ -63,7 +63,7 @@ kill_case() {
     # seconds
     lim=$(awk -v m="$med" 'BEGIN{printf "%d", 4 * m + 250}')
     [ "$lag" -le "$lim" ]
-    check $? "$name: the degraded frame came ${lag} ms after the kill (median frame ${med} ms; limit 4x median + 250 ms)"
+    ok $? "$name: the degraded frame came ${lag} ms after the kill (median frame ${med} ms; limit 4x median + 250 ms)"
     sleep 1
     start_rc 1 "$(ep loader)" "$(ep pub)" "$(ep framelet)" "$(ep ctl)"; rc1=$!
     n_restart=$(grep -c '^frame ' "$R/snap.log")
@@ -75,20 +75,20 @@ kill_case() {
         kill -0 $snap 2>/dev/null || break
         sleep 0.1
     done
-    check $ok_again "$name: full frames again after rank 1 is restarted"
+    ok $ok_again "$name: full frames again after rank 1 is restarted"
     wait $snap
     st=$?
-    check $st "$name: rtp-snap finished the orbit (exit $st: $(tail -1 "$R/snap.log"))"
+    ok $st "$name: rtp-snap finished the orbit (exit $st: $(tail -1 "$R/snap.log"))"
     deg=$(awk -F'\t' 'NR > 1 && $NF == "1"' "$R/out/stats.tsv" | wc -l)
     full=$(awk -F'\t' 'NR > 1 && $NF == "-"' "$R/out/stats.tsv" | wc -l)
     # a loaded machine may make a live rank miss a deadline now and then
     [ "$deg" -ge 1 ] && [ "$full" -ge 20 ] && [ $((deg + full)) -ge 64 ]
-    check $? "$name: stats.tsv: $deg frames missing rank 1, $full complete, $((70 - deg - full)) missing others (at most 6)"
+    ok $? "$name: stats.tsv: $deg frames missing rank 1, $full complete, $((70 - deg - full)) missing others (at most 6)"
     cleanup
     trap - EXIT
     local left
     left=$(procs_with "$R/run")
-    [ -z "$left" ]; check $? "$name: no stage left running (${left:-none})"
+    [ -z "$left" ]; ok $? "$name: no stage left running (${left:-none})"
 }
 
 # --- fake raycasters (150 ms a frame) and the fake loader -------------------
@@ -109,6 +109,8 @@ if [ -x "$BIN/rtp-raycaster" ] && [ -x "$BIN/rtp-loader" ] && [ -x "$BIN/rtp-pha
     kill_case real 512x512 # about 150 ms a frame on 2 cores: the jitter of a
     # loaded machine matters less than at a few ms
     segs=$(ls /dev/shm | grep -c "^rtpara-$(id -u)-kill$$\$")
-    [ "$segs" -eq 0 ]; check $? "real: the loader's segment is gone"
+    [ "$segs" -eq 0 ]; ok $? "real: the loader's segment is gone"
+else
+    skip "real: rtp-raycaster, rtp-loader and rtp-phantom not all built"
 fi
 [ -n "${KEEP:-}" ] || rm -rf "$T"

@@ -18,23 +18,23 @@ chmod +x "$T/slow-raycaster"
 # --- bad input: clear message, non-zero exit, nothing started -------------
 out=$("$LAUNCHER" -i "$T/nonexistent.dat" 2>&1); st=$?
 [ $st -ne 0 ] && [[ $out == *"nonexistent.dat: no such file"* ]]
-check $? "missing volume: exit $st, '$out'"
+ok $? "missing volume: exit $st, '$out'"
 out=$(L -t diagonal 2>&1); st=$?
-[ $st -ne 0 ] && [[ $out == *"-t diagonal"* ]]; check $? "bad -t: '$out'"
+[ $st -ne 0 ] && [[ $out == *"-t diagonal"* ]]; ok $? "bad -t: '$out'"
 out=$(L -r 0 2>&1); st=$?
-[ $st -ne 0 ] && [[ $out == *"-r 0"* ]]; check $? "bad -r: '$out'"
+[ $st -ne 0 ] && [[ $out == *"-r 0"* ]]; ok $? "bad -r: '$out'"
 out=$(SLURM_CONF=/dev/null L --launch slurm 2>&1); st=$?
-[ $st -ne 0 ] && [[ $out == *"--launch slurm:"* ]]; check $? "--launch slurm without a cluster fails clearly: '$out'"
+[ $st -ne 0 ] && [[ $out == *"--launch slurm:"* ]]; ok $? "--launch slurm without a cluster fails clearly: '$out'"
 out=$(L --launch ssh 2>&1); st=$?
-[ $st -ne 0 ] && [[ $out == *"needs --hosts"* ]]; check $? "--launch ssh without --hosts rejected: '$out'"
+[ $st -ne 0 ] && [[ $out == *"needs --hosts"* ]]; ok $? "--launch ssh without --hosts rejected: '$out'"
 out=$(L --raycaster no-such-program 2>&1); st=$?
-[ $st -ne 0 ] && [[ $out == *"no-such-program"* ]]; check $? "unknown program: '$out'"
+[ $st -ne 0 ] && [[ $out == *"no-such-program"* ]]; ok $? "unknown program: '$out'"
 # rtp-snap's own flags: the message names the flag and the value, in both
 # spellings
 for a in "--frames 0" "--frames=0"; do
     out=$("$BIN/rtp-snap" $a 2>&1); st=$?
     [ $st -eq 2 ] && [[ $out == *"--frames 0: want 1..100000"* ]]
-    check $? "rtp-snap $a: exit $st, '$out'"
+    ok $? "rtp-snap $a: exit $st, '$out'"
 done
 
 # --- a stage that never says HELLO: the handshake times out naming it -----
@@ -48,14 +48,14 @@ out=$(L --run-dir "$T/run-mute" -r 2 --raycaster "$T/mute-raycaster" --grace 300
     -a --out "$T/o-mute" --timeout-ms 1500 2>&1); st=$?
 t1=$(date +%s)
 [ $st -ne 0 ] && [[ $out == *"raycaster rank 0 (no HELLO)"* ]] && [[ $out == *"raycaster rank 1 (no HELLO)"* ]]
-check $? "handshake timeout names the silent ranks (exit $st): $(echo "$out" | grep -m1 'not ready')"
-[ $((t1 - t0)) -le 8 ]; check $? "and does not hang ($((t1 - t0)) s)"
+ok $? "handshake timeout names the silent ranks (exit $st): $(echo "$out" | grep -m1 'not ready')"
+[ $((t1 - t0)) -le 8 ]; ok $? "and does not hang ($((t1 - t0)) s)"
 check_clean "$T/run-mute" "handshake timeout"
 
 # --- a stage dies: the launcher stops the rest -----------------------------
 out=$(L --run-dir "$T/run-die" -r 2 --compositor /bin/false -a --out "$T/o-die" 2>&1); st=$?
 [ $st -ne 0 ] && [[ $out == *"compositor"*"exited with status 1"* ]]
-check $? "a dying stage stops the pipeline (exit $st): $(echo "$out" | grep -m1 exited)"
+ok $? "a dying stage stops the pipeline (exit $st): $(echo "$out" | grep -m1 exited)"
 check_clean "$T/run-die" "dead stage"
 
 # --- SIGTERM and SIGKILL of the launcher mid-run ---------------------------
@@ -72,7 +72,7 @@ for sig in TERM INT KILL; do
         grep -q '^frame 3 ' "$T/$sig.log" 2>/dev/null && break
         sleep 0.05
     done
-    grep -q '^frame 3 ' "$T/$sig.log"; check $? "SIG$sig: pipeline running before the signal"
+    grep -q '^frame 3 ' "$T/$sig.log"; ok $? "SIG$sig: pipeline running before the signal"
     seg=
     [ "$loader" = rtp-loader ] && seg=$(ls /dev/shm | grep -c "^rtpara-$(id -u)-run-$lp$")
     t0=$(date +%s%3N)
@@ -85,8 +85,8 @@ for sig in TERM INT KILL; do
         sleep 0.05
     done
     t1=$(date +%s%3N)
-    [ $((t1 - t0)) -lt 5000 ]; check $? "SIG$sig: everything stopped $((t1 - t0)) ms after the signal"
-    [ -z "$seg" ] || { [ "$seg" -eq 1 ]; check $? "SIG$sig: the loader's segment existed while running"; }
+    [ $((t1 - t0)) -lt 5000 ]; ok $? "SIG$sig: everything stopped $((t1 - t0)) ms after the signal"
+    [ -z "$seg" ] || { [ "$seg" -eq 1 ]; ok $? "SIG$sig: the loader's segment existed while running"; }
     check_clean "$T/run-$sig" "SIG$sig of the launcher" "$lp"
 done
 [ -n "${KEEP:-}" ] || rm -rf "$T"

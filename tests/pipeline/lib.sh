@@ -1,14 +1,11 @@
 # tests/pipeline/lib.sh: helpers shared by the pipeline test scripts
-# (TAP-style ok/not ok lines, test volumes, leftover checks).
+# (test volumes, leftover checks); the TAP lines come from tests/lib/tap.sh.
+# shellcheck source=tests/lib/tap.sh
+. "$(dirname "${BASH_SOURCE[0]}")/../lib/tap.sh"
 ROOT=${RTP_ROOT:?run through make check}
 BIN=${RTP_BIN:?}
 TMPB=${RTP_TMP:?}
 LAUNCHER=$ROOT/scripts/rtpara
-ok() { echo "ok - $*"; }
-notok() { echo "not ok - $*"; }
-check() { # cond-status message
-    if [ "$1" -eq 0 ]; then ok "$2"; else notok "$2"; fi
-}
 # A seed-raw 8-bit volume of sizes X Y Z (random voxels: the fake raycaster
 # draws spheres, the loader only has to serve something).
 make_volume() { # path x y z
@@ -26,9 +23,9 @@ procs_with() { pgrep -f -- "$1" 2>/dev/null || true; }
 check_clean() { # dir what
     local dir=$1 what=$2 left
     left=$(procs_with "$dir")
-    [ -z "$left" ]; check $? "$what: no process left (${left:-none})"
-    [ ! -e "$dir" ]; check $? "$what: run directory $dir removed"
+    [ -z "$left" ]; ok $? "$what: no process left (${left:-none})"
+    [ ! -e "$dir" ]; ok $? "$what: run directory $dir removed"
     local segs
     segs=$(ls /dev/shm 2>/dev/null | grep -c "^rtpara-$(id -u)-run-${3:-none}$")
-    [ "$segs" -eq 0 ]; check $? "$what: no shared-memory segment left"
+    [ "$segs" -eq 0 ]; ok $? "$what: no shared-memory segment left"
 }

@@ -11,7 +11,7 @@ mkdir -p "$T/run"
 chmod 700 "$T/run"
 ep() { echo "ipc://$T/run/$1"; }
 "$BIN/mkcomprec" "$T/comp.rtprec"
-check $? "mkcomprec wrote the recording"
+ok $? "mkcomprec wrote the recording"
 "$BIN/rtp-compositor" --framereq "$(ep pub)" --bind "$(ep framelet)" --frame "$(ep frame)" \
     --ctl "$(ep ctl)" -v 2>"$T/comp.log" &
 comp=$!
@@ -25,13 +25,13 @@ st=$?
 sed 's/^/# /' "$T/replay.log" | head -20
 n=$(grep -c '^ok' "$T/replay.log")
 [ $st -eq 0 ] && [ "$n" -ge 7 ]
-check $? "rtp-replay: all 7 recorded frames exact (exit $st, $n ok lines)"
+ok $? "rtp-replay: all 7 recorded frames exact (exit $st, $n ok lines)"
 kill -TERM $comp; wait $comp; st=$?
 trap - EXIT
-check $st "rtp-compositor exits 0 on SIGTERM"
+ok $st "rtp-compositor exits 0 on SIGTERM"
 grep -q "bad message on .*framelet.* dropped" "$T/comp.log"
-check $? "the truncated framelet was reported and dropped: $(grep -m1 'bad message' "$T/comp.log")"
+ok $? "the truncated framelet was reported and dropped: $(grep -m1 'bad message' "$T/comp.log")"
 grep -q "7 frames, 2 degraded, 2 late" "$T/comp.log"
-check $? "compositor counted 7 frames, 2 degraded, 2 late framelets: $(tail -1 "$T/comp.log")"
-[ ! -e "$T/run/framelet" ]; check $? "the compositor removed its bound socket file"
+ok $? "compositor counted 7 frames, 2 degraded, 2 late framelets: $(tail -1 "$T/comp.log")"
+[ ! -e "$T/run/framelet" ]; ok $? "the compositor removed its bound socket file"
 [ -n "${KEEP:-}" ] || rm -rf "$T"

@@ -3,12 +3,13 @@
 # into a recorder comes back intact; --check accepts it and refuses a
 # perturbed expectation; bad usage and a truncated file get clear errors.
 set -u
+# shellcheck source=tests/lib/tap.sh
+. "$(dirname "$0")/../lib/tap.sh"
 T=$RTP_TMP/recrep.$$; mkdir -p "$T"
 B=$RTP_BIN
 pids=()
 cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null; done; rm -rf "$T"; }
 trap cleanup EXIT
-ok() { if [ "$1" -eq 0 ]; then echo "ok - $2"; else echo "not ok - $2"; fi; }
 
 "$B/test-mkrec" "$T/in.rtprec"; ok $? "write a recording of 3 framelets"
 "$B/test-mkrec" "$T/bad.rtprec" --perturb
@@ -26,7 +27,7 @@ n=$("$B/rtp-replay" --list "$T/got.rtprec" | grep -c $'\tout\tframelet\tFRAMELET
 
 # --check: a replay acting as the endpoint under test pushes the stimuli;
 # the checker pulls and compares with the expectations.
-check() {
+replay_check() { # EXPECT: in.rtprec pushed into `rtp-replay --check EXPECT`; its status
     local expect=$1
     timeout 20 "$B/rtp-replay" --play "$expect" --check --timeout-ms 3000 \
         --socket "framelet=pull,bind,ipc://$T/chk" >"$T/check.out" 2>&1 & local cpid=$!
@@ -34,7 +35,7 @@ check() {
     timeout 20 "$B/rtp-replay" --play "$T/in.rtprec" --socket "framelet=push,connect,ipc://$T/chk"
     wait "$cpid"
 }
-check "$T/got.rtprec"; rc=$?
+replay_check "$T/got.rtprec"; rc=$?
 [ $rc -eq 0 ] && [ "$(grep -c '^ok - entry' "$T/check.out")" -eq 3 ]
 ok $? "--check accepts the matching replies"
 
@@ -45,7 +46,7 @@ timeout 20 "$B/rtp-record" --out "$T/badexp.rtprec" --count 3 \
 sleep 0.3
 timeout 20 "$B/rtp-replay" --play "$T/bad.rtprec" --socket "framelet=push,connect,ipc://$T/fl2"
 wait "$rpid"
-check "$T/badexp.rtprec"; rc=$?
+replay_check "$T/badexp.rtprec"; rc=$?
 [ $rc -eq 1 ] && grep -q '^not ok - entry 2: FRAMELET on framelet: FRAMELET: 128 of 128 pixels differ' "$T/check.out"
 ok $? "--check refuses a perturbed frame and says which pixels ($(grep -c '^not ok' "$T/check.out") mismatch)"
 # With a colour tolerance of 50 the perturbation passes.

@@ -7,6 +7,8 @@
 # pixels beyond); SIGTERM gives exit 0; a dead loader, a bad flag and an
 # unknown device give clear errors and non-zero exits, never a hang.
 set -u
+# shellcheck source=tests/lib/tap.sh
+. "$(dirname "$0")/../lib/tap.sh"
 BIN=${RTP_BIN:-$(cd "$(dirname "$0")/../.." && pwd)/bin}
 T=${RTP_TMP:-/tmp}/rc-proc.$$
 mkdir -p "$T/run" && chmod 700 "$T/run"
@@ -17,7 +19,6 @@ cleanup() {
     [ -n "${KEEP:-}" ] || rm -rf "$T"
 }
 trap cleanup EXIT
-ok() { if [ "$1" -eq 0 ]; then echo "ok - $2"; else echo "not ok - $2"; fi; }
 ep() { echo "ipc://$T/run/$1"; }
 
 "$BIN/rc-mkcase" "$T/sphere.dat" "$T/case.rtprec"
