@@ -13,7 +13,8 @@ OPT ?= -O2
 WARN := -Wall -Wextra -Wpedantic -Wshadow -Wstrict-prototypes \
         -Wmissing-prototypes -Werror
 # nifticlib's headers include <znzlib.h> without their folder.
-CFLAGS_BASE := -std=c11 $(OPT) -g $(WARN) -D_GNU_SOURCE -I. -isystem /usr/include/nifti -MMD -MP
+CPPFLAGS_BASE := -D_GNU_SOURCE -I. -isystem /usr/include/nifti
+CFLAGS_BASE := -std=c11 $(OPT) -g $(WARN) $(CPPFLAGS_BASE) -MMD -MP
 ifneq ($(SAN),)
 CFLAGS_BASE += -fsanitize=$(SAN) -fno-omit-frame-pointer -fno-sanitize-recover=all
 LDFLAGS_BASE += -fsanitize=$(SAN)
@@ -25,6 +26,18 @@ BIN := bin$(if $(SAN),-san)
 CFLAGS_ALL = $(CFLAGS_BASE) $(CFLAGS)
 LDFLAGS_ALL = $(LDFLAGS_BASE) $(LDFLAGS)
 
+# Goals that compile need the build packages: name the missing ones and how
+# to install them, rather than fail later on a missing header. check,
+# memcheck, bench and demo install what is missing first (through deps).
+NO_BUILD_GOALS := clean deps lint check memcheck bench demo
+ifneq ($(filter-out $(NO_BUILD_GOALS),$(or $(MAKECMDGOALS),all)),)
+MISSING_PKGS := $(shell scripts/install-deps.sh --list-missing build)
+ifneq ($(MISSING_PKGS),)
+$(error packages needed to build are not installed: $(MISSING_PKGS). \
+Install them with scripts/install-deps.sh (as root; otherwise it prints the apt-get command))
+endif
+endif
+
 # Libraries, from pkg-config where the package ships a .pc file.
 PKG_ZMQ := $(shell pkg-config --libs libzmq 2>/dev/null || echo -lzmq)
 PKG_PNG := $(shell pkg-config --libs libpng 2>/dev/null || echo -lpng)
@@ -33,37 +46,68 @@ PKG_EGL := -lEGL -lOpenGL
 PKG_GLFW := $(shell pkg-config --libs glfw3 2>/dev/null || echo -lglfw)
 PKG_GLEW := $(shell pkg-config --libs glew 2>/dev/null || echo -lGLEW -lGL)
 LIB_TEEM := -lteem
+# nifticlib: only libnifti2 (it reads NIfTI-1 too); linking libniftiio as
+# well would give two definitions of nifti_image_read.
 LIB_NIFTI := -lnifti2 -lznz -lz
 LIBM := -lm
 
-# Module fragments append to these.
+# Module fragments append to these: PROGS (installed executables),
+# CHECK_PROGS (C test programs) and CHECK_SCRIPTS (shell tests) that make
+# check runs, HELPERS (programs those tests and the benches run, built by
+# all), BENCH_SCRIPTS, FUZZ_TARGETS, SHADERS and ALL_OBJS (every object,
+# for the dependency files).
 PROGS :=
 CHECK_PROGS :=
+HELPERS :=
 CHECK_SCRIPTS :=
 BENCH_SCRIPTS :=
 FUZZ_TARGETS :=
 SHADERS :=
 ALL_OBJS :=
 
-# The test library (phantoms, reference renderer; tools/module.mk builds it),
-# named here so modules included before tools/ can use it.
+# Libraries linked across folders, named here so that any module can link
+# them whatever the include order: libproto (proto/module.mk, every stage
+# links it), libphantom (tools/module.mk, the phantoms) and libtestlib
+# (tests/module.mk, the reference renderer).
+PROTO_LIB := $(BUILD)/libproto.a
+PHANTOM_LIB := $(BUILD)/libphantom.a
 TESTLIB := $(BUILD)/libtestlib.a
+
+# Test programs: tests/D/test_N.c builds $(BIN)/test-D-N, N without a
+# leading D (tests/proto/test_proto.c -> test-proto, tests/gui/test_gui_logic.c
+# -> test-gui-logic), so bin/test-* is what make check runs.
 
 # obj-of: source files -> object files in $(BUILD)
 obj-of = $(patsubst %.c,$(BUILD)/%.o,$(1))
 
 $(BUILD)/%.o: %.c
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_ALL) $($(firstword $(subst /, ,$<))_CFLAGS) -c $< -o $@
+	$(CC) $(CFLAGS_ALL) -c $< -o $@
 
+# $(call link,LIBS): the recipe of an executable: the objects and archives
+# among its prerequisites, in their order, then LIBS.
+define link
+@mkdir -p $(dir $@)
+$(CC) $(LDFLAGS_ALL) -o $@ $(filter %.o %.a,$^) $(1)
+endef
+
+# $(call archive): the recipe of a static library of its prerequisites.
+define archive
+@mkdir -p $(dir $@)
+$(AR) rcs $@ $^
+endef
+
+# proto first (every module links it), tests last (they link objects the
+# stage modules name).
 include proto/module.mk
-include $(filter-out proto/module.mk,$(sort $(wildcard */module.mk)))
+include $(filter-out proto/module.mk tests/module.mk,$(sort $(wildcard */module.mk)))
+include tests/module.mk
 
 -include $(ALL_OBJS:.o=.d)
 
 .PHONY: all check memcheck lint bench demo install deps clean fuzz shaders-check headers-check
 
-all: $(PROTO_LIB) $(PROGS) $(CHECK_PROGS)
+all: $(PROTO_LIB) $(PROGS) $(CHECK_PROGS) $(HELPERS)
 
 deps:
 	@scripts/install-deps.sh --check-quiet || scripts/install-deps.sh

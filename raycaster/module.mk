@@ -1,7 +1,6 @@
 # raycaster: rtp-raycaster (OSMesa) and rtp-raycaster-egl (EGL) from the same
 # sources, linked against a different context module; shaders embedded at
 # build time; tests in tests/raycaster/, bench in tests/bench/raycaster.sh.
-raycaster_NEED = proto
 
 RC_SHADER_FILES := $(sort $(wildcard shaders/*.vert shaders/*.frag shaders/lib/*.glsl))
 SHADERS += $(RC_SHADER_FILES)
@@ -26,49 +25,37 @@ RC_LIBS_OSMESA := $(PKG_OSMESA) $(PROTO_LIBS)
 RC_LIBS_EGL := $(PKG_EGL) $(PROTO_LIBS)
 
 $(RC_CORE_LIB): $(RC_CORE_OBJS)
-	@mkdir -p $(dir $@)
-	$(AR) rcs $@ $^
+	$(call archive)
 
 PROGS += $(BIN)/rtp-raycaster $(BIN)/rtp-raycaster-egl
 $(BIN)/rtp-raycaster: $(RC_MAIN_OBJ) $(RC_OSMESA_OBJ) $(RC_CORE_LIB) $(PROTO_LIB)
-	@mkdir -p $(dir $@)
-	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(RC_LIBS_OSMESA)
+	$(call link,$(RC_LIBS_OSMESA))
 
 $(BIN)/rtp-raycaster-egl: $(RC_MAIN_OBJ) $(RC_EGL_OBJ) $(RC_CORE_LIB) $(PROTO_LIB)
-	@mkdir -p $(dir $@)
-	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(RC_LIBS_EGL)
+	$(call link,$(RC_LIBS_EGL))
 
-# C tests: tests/raycaster/test_*.c, each linked with the core, OSMesa, the
-# reference renderer and phantoms (tests/lib).
+# C tests: each tests/raycaster/test_NAME.c is one program,
+# test-raycaster-NAME, linked with the core, OSMesa, the reference renderer
+# (tests/lib) and the phantoms (tools/phantom).
 RC_TEST_SRCS := $(sort $(wildcard tests/raycaster/test_*.c))
 RC_TEST_COMMON := tests/raycaster/rc_fixture.c
+RC_TEST_DEPS := $(call obj-of,$(RC_TEST_COMMON)) $(RC_OSMESA_OBJ) $(RC_CORE_LIB) \
+                $(TESTLIB) $(PHANTOM_LIB) $(PROTO_LIB)
 ALL_OBJS += $(call obj-of,$(RC_TEST_SRCS) $(RC_TEST_COMMON))
-RC_TEST_BINS := $(patsubst tests/raycaster/%.c,$(BIN)/rc_%,$(RC_TEST_SRCS))
+RC_TEST_BINS := $(patsubst tests/raycaster/test_%.c,$(BIN)/test-raycaster-%,$(RC_TEST_SRCS))
 CHECK_PROGS += $(RC_TEST_BINS)
-$(RC_TEST_BINS): $(BIN)/rc_%: $(BUILD)/tests/raycaster/%.o \
-    $(call obj-of,$(RC_TEST_COMMON)) $(RC_OSMESA_OBJ) $(RC_CORE_LIB) \
-    $(BUILD)/libtestlib.a $(PROTO_LIB)
-	@mkdir -p $(dir $@)
-	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(RC_LIBS_OSMESA) $(LIBM)
-
-# rc-mkcase: writes the recorded FRAME_REQ -> FRAMELET case (reference)
-ALL_OBJS += $(call obj-of,tests/raycaster/mkcase.c)
-all: $(BIN)/rc-mkcase
-$(BIN)/rc-mkcase: $(call obj-of,tests/raycaster/mkcase.c) \
-    $(call obj-of,$(RC_TEST_COMMON)) $(RC_OSMESA_OBJ) $(RC_CORE_LIB) \
-    $(BUILD)/libtestlib.a $(PROTO_LIB)
-	@mkdir -p $(dir $@)
-	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(RC_LIBS_OSMESA) $(LIBM)
+$(RC_TEST_BINS): $(BIN)/test-raycaster-%: $(BUILD)/tests/raycaster/test_%.o $(RC_TEST_DEPS)
+	$(call link,$(RC_LIBS_OSMESA) $(LIBM))
 
 CHECK_SCRIPTS += tests/raycaster/shaders.sh $(sort $(wildcard tests/raycaster/t_*.sh))
 BENCH_SCRIPTS += tests/bench/raycaster.sh
 
-# bench helper: renders the head phantom / ch2 in-process and prints a table
-RC_BENCH_SRCS := tests/bench/raycaster_bench.c
-ALL_OBJS += $(call obj-of,$(RC_BENCH_SRCS))
-all: $(BIN)/rc-bench
-$(BIN)/rc-bench: $(call obj-of,$(RC_BENCH_SRCS)) $(RC_OSMESA_OBJ) \
-    $(RC_CORE_LIB) $(BUILD)/libtestlib.a $(PROTO_LIB)
-	@mkdir -p $(dir $@)
-	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(RC_LIBS_OSMESA) $(LIB_NIFTI) $(LIBM)
-$(BUILD)/tests/bench/raycaster_%.o: CFLAGS += -isystem /usr/include/nifti
+# rc-mkcase: writes the recorded FRAME_REQ -> FRAMELET case (reference);
+# rc-bench: renders the head phantom / ch2 in-process and prints a table
+HELPERS += $(BIN)/rc-mkcase $(BIN)/rc-bench
+ALL_OBJS += $(call obj-of,tests/raycaster/mkcase.c tests/bench/raycaster_bench.c)
+$(BIN)/rc-mkcase: $(call obj-of,tests/raycaster/mkcase.c) $(RC_TEST_DEPS)
+	$(call link,$(RC_LIBS_OSMESA) $(LIBM))
+$(BIN)/rc-bench: $(call obj-of,tests/bench/raycaster_bench.c) $(RC_OSMESA_OBJ) \
+                 $(RC_CORE_LIB) $(TESTLIB) $(PHANTOM_LIB) $(PROTO_LIB)
+	$(call link,$(RC_LIBS_OSMESA) $(LIB_NIFTI) $(LIBM))

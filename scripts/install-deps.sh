@@ -4,19 +4,31 @@
 # apt-get; otherwise it prints the exact command to run.
 #   install-deps.sh                 install what is missing
 #   install-deps.sh --check-quiet   exit 0 when nothing is missing, 1 otherwise
+#   install-deps.sh --list-missing [build]
+#                                   print the missing packages (with build:
+#                                   of those `make` needs to build) on one
+#                                   line; nothing where dpkg cannot tell
 set -u
-pkgs=(
+# what `make` needs to compile and link every program
+build_pkgs=(
     make gcc pkg-config zlib1g-dev
     libzmq3-dev libpng-dev
     libosmesa6-dev libegl-dev libegl1-mesa-dev libopengl-dev libgl-dev libgles-dev
     libglfw3-dev libglew-dev libstb-dev
     libteem-dev libnifti2-dev
+)
+pkgs=(
+    "${build_pkgs[@]}"
     glslang-tools
     mricron-data
     xvfb xauth xdotool x11-utils
     valgrind clang libclang-rt-14-dev clang-tidy clang-format cppcheck
     slurm-wlm munge openssh-server openssh-client iproute2 util-linux python3
 )
+if [ "${1:-}" = "--list-missing" ]; then
+    [ "${2:-}" = build ] && pkgs=("${build_pkgs[@]}")
+    command -v dpkg-query >/dev/null 2>&1 || exit 0
+fi
 missing=()
 for p in "${pkgs[@]}"; do
     s=$(dpkg-query -W -f='${Status}' "$p" 2>/dev/null)
@@ -25,6 +37,10 @@ done
 if [ "${1:-}" = "--check-quiet" ]; then
     [ ${#missing[@]} -eq 0 ]
     exit
+fi
+if [ "${1:-}" = "--list-missing" ]; then
+    echo "${missing[*]}"
+    exit 0
 fi
 if [ ${#missing[@]} -eq 0 ]; then
     echo "install-deps: all ${#pkgs[@]} packages present"

@@ -12,7 +12,7 @@ frames=${BENCH_FRAMES:-12}
 maxrc=${BENCH_MAX_RC:-4}
 T=$(mktemp -d /tmp/rtp-bench-pipeline.XXXXXX)
 trap 'rm -rf "$T"' EXIT
-for p in rtp-loader rtp-raycaster rtp-compositor rtp-snap rtp-phantom test_composite; do
+for p in rtp-loader rtp-raycaster rtp-compositor rtp-snap rtp-phantom test-pipeline-composite; do
     [ -x "$bin/$p" ] || { echo "bench: $bin/$p missing (make first)"; exit 1; }
 done
 echo "# machine: $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg) (shared with other work)"
@@ -104,7 +104,7 @@ echo "(frame ms = 1000 / median fps at rtp-snap, stats.tsv only; render ms = the
 echo " target: overhead <= 5% at 512x512)"
 
 echo
-"$bin/test_composite" | grep '^# composite' | sed 's/^# /Composite time: /'
+"$bin/test-pipeline-composite" | grep '^# composite' | sed 's/^# /Composite time: /'
 echo "(target: <= 10 ms for 4 framelets of 1024x1024 on one core)"
 r=$(run comp1024 "$T/head.nrrd" false object "$maxrc" 1024x1024)
 echo "Composite time in the pipeline, $maxrc bricks at 1024x1024 (median composite_ms): $(echo "$r" | cut -d' ' -f3) ms"

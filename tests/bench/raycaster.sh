@@ -22,7 +22,7 @@ echo "64-tap derivatives at the hit count 64 unfiltered texel loads)"
 st=$?
 # exactness at the bench's size: the proxy and the early rejection must not
 # change a pixel of the head at 512^2 (a crack misses a few pixels in a
-# million; rc_test_skip in make check renders these same 8 views)
+# million; test-raycaster-skip in make check renders these same 8 views)
 out=$("$bin/rc-bench" --frames 8 --ab "" 2>&1)
 echo "$out"
 n=$(echo "$out" | sed -n 's/^A\/B pixels differing (colour or depth bits): \([0-9]*\) of.*/\1/p')

@@ -13,7 +13,7 @@
 #include <nifti2_io.h>
 
 #include "raycaster/raycaster.h"
-#include "tests/lib/phantom.h"
+#include "tools/phantom/phantom.h"
 
 struct vol {
     const char *name;

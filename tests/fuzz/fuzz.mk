@@ -11,18 +11,16 @@ FUZZ_TARGETS += $(FUZZ_NAMES)
 FUZZ_REPLAYS := $(addprefix $(BIN)/fuzz-replay-,$(FUZZ_NAMES))
 fuzz_COMMON_OBJS := $(call obj-of,tests/fuzz/replay.c tests/fuzz/common.c)
 ALL_OBJS += $(call obj-of,$(FUZZ_SRCS)) $(fuzz_COMMON_OBJS)
-.SECONDARY: $(call obj-of,$(FUZZ_SRCS)) $(fuzz_COMMON_OBJS)
 
-all: $(FUZZ_REPLAYS)
+HELPERS += $(FUZZ_REPLAYS)
 CHECK_SCRIPTS += tests/fuzz/replay.sh
 
-$(BIN)/fuzz-replay-%: $(BUILD)/tests/fuzz/fuzz_%.o $(fuzz_COMMON_OBJS) \
-                      $(LOADER_LIB) $(PROTO_LIB)
-	@mkdir -p $(dir $@)
-	$(CC) $(LDFLAGS_ALL) -o $@ $^ $(LOADER_LIBS)
+$(FUZZ_REPLAYS): $(BIN)/fuzz-replay-%: $(BUILD)/tests/fuzz/fuzz_%.o $(fuzz_COMMON_OBJS) \
+                 $(LOADER_LIB) $(PROTO_LIB)
+	$(call link,$(LOADER_LIBS))
 
 FUZZ_CC ?= clang
-FUZZ_CFLAGS := -std=c11 -g -O1 -D_GNU_SOURCE -I. -isystem /usr/include/nifti \
+FUZZ_CFLAGS := -std=c11 -g -O1 $(CPPFLAGS_BASE) \
                -fsanitize=fuzzer,address,undefined -fno-omit-frame-pointer
 fuzz: $(addprefix $(BUILD)/fuzz/,$(FUZZ_NAMES))
 

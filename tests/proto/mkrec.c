@@ -11,7 +11,7 @@ static uint8_t px[16 * 8 * 3], dep[16 * 8 * 4];
 int main(int argc, char **argv)
 {
     if (argc < 2 || argv[1][0] == '-') {
-        fprintf(stderr, "usage: test-mkrec FILE [--perturb]\n");
+        fprintf(stderr, "usage: proto-mkrec FILE [--perturb]\n");
         return 2;
     }
     bool perturb = argc > 2 && strcmp(argv[2], "--perturb") == 0;

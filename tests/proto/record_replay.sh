@@ -10,8 +10,8 @@ cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null; done; rm -rf "$T"; 
 trap cleanup EXIT
 ok() { if [ "$1" -eq 0 ]; then echo "ok - $2"; else echo "not ok - $2"; fi; }
 
-"$B/test-mkrec" "$T/in.rtprec"; ok $? "write a recording of 3 framelets"
-"$B/test-mkrec" "$T/bad.rtprec" --perturb
+"$B/proto-mkrec" "$T/in.rtprec"; ok $? "write a recording of 3 framelets"
+"$B/proto-mkrec" "$T/bad.rtprec" --perturb
 
 timeout 20 "$B/rtp-record" --out "$T/got.rtprec" --count 3 \
     --socket "framelet=pull,bind,ipc://$T/fl" 2>"$T/rec.err" & pids+=($!)

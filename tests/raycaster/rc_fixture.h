@@ -9,8 +9,8 @@
 
 #include "proto/proto.h"
 #include "raycaster/raycaster.h"
-#include "tests/lib/phantom.h"
 #include "tests/lib/ref.h"
+#include "tools/phantom/phantom.h"
 
 struct rcf_vol {
     enum rtp_voxel type;

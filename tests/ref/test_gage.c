@@ -13,9 +13,9 @@
 #include <teem/gage.h>
 #include <teem/nrrd.h>
 
-#include "tests/lib/phantom.h"
 #include "tests/lib/ref.h"
 #include "tests/tap.h"
+#include "tools/phantom/phantom.h"
 
 static uint64_t rng_state = 0x2545F4914F6CDD1Dull;
 static double rnd(void)

@@ -13,8 +13,8 @@
 #include <nifti2_io.h>
 #include <teem/nrrd.h>
 
-#include "tests/lib/phantom.h"
 #include "tests/tap.h"
+#include "tools/phantom/phantom.h"
 
 static char tmpdir[4096], bindir[4096];
 

@@ -6,9 +6,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "tests/lib/phantom.h"
 #include "tests/lib/ref.h"
 #include "tests/tap.h"
+#include "tools/phantom/phantom.h"
 
 /* deterministic uniform numbers in [0, 1) */
 static uint64_t rng_state = 0x9E3779B97F4A7C15ull;

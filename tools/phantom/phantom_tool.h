@@ -1,4 +1,4 @@
-/* rtp-phantom: writes a synthetic volume of tests/lib/phantom.h to a file
+/* rtp-phantom: writes a synthetic volume of tools/phantom/phantom.h to a file
  * (.dat seed raw, .raw, .nrrd, .nhdr, .nii, .nii.gz), atomically. */
 #ifndef RTP_TOOLS_PHANTOM_TOOL_H
 #define RTP_TOOLS_PHANTOM_TOOL_H
@@ -6,7 +6,7 @@
 #include <stdbool.h>
 
 #include "proto/proto.h"
-#include "tests/lib/phantom.h"
+#include "tools/phantom/phantom.h"
 
 enum rtp_phantom_format {
     RTP_PFMT_UNKNOWN = 0,

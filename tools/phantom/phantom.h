@@ -1,8 +1,8 @@
 /* phantom: deterministic synthetic volumes for rtpara's tests and benches
  * (sphere, torus, nested shells, Marschner-Lobb, CT-like head), their
  * analytic truth, and converters to the integer voxel types. */
-#ifndef RTP_TESTS_PHANTOM_H
-#define RTP_TESTS_PHANTOM_H
+#ifndef RTP_TOOLS_PHANTOM_H
+#define RTP_TOOLS_PHANTOM_H
 
 #include <stddef.h>
 #include <stdint.h>

@@ -1,7 +1,7 @@
-/* phantom: the synthetic volumes of tests/lib/phantom.h. Every phantom is a
+/* phantom: the synthetic volumes of tools/phantom/phantom.h. Every phantom is a
  * continuous function of the world position, sampled at voxel centres, so
  * tests can compare renderings with the analytic truth. */
-#include "tests/lib/phantom.h"
+#include "tools/phantom/phantom.h"
 
 #include <math.h>
 #include <stdlib.h>
