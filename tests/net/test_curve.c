@@ -1,4 +1,4 @@
-/* test-curve: proto/curve over real ZeroMQ tcp loopback: key directories,
+/* test-net-curve: proto/curve over real ZeroMQ tcp loopback: key directories,
  * refusal of plain tcp, allowlisted / wrong-key / no-key clients, forged
  * bytes from a valid client, bad key files, and heartbeats noticing a
  * SIGSTOP'ed peer. Run with RTP_TMP set (make check sets it). */

@@ -1,4 +1,4 @@
-/* test_assign: the driver's assignment tables — tiles cover the image once,
+/* test-pipeline-assign: the driver's assignment tables — tiles cover the image once,
  * bricks partition the region once (origin offsets, non-cubic sizes,
  * anisotropic spacing), ranks 0..n-1, sizes balanced; too many parts for a
  * tiny image or region is an error naming the sizes. */

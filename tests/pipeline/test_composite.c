@@ -1,4 +1,4 @@
-/* test_composite: the compositor's merge core on hand-made framelets — tile
+/* test-pipeline-composite: the compositor's merge core on hand-made framelets — tile
  * placement, nearest depth, the n-th hit of merged lists, deadlines that
  * send degraded frames naming the missing rank, late and superseded frames,
  * and framelets that contradict their FRAME_REQ. */
