@@ -75,7 +75,7 @@ TESTLIB := $(BUILD)/libtestlib.a
 
 # Test programs: tests/D/test_N.c builds $(BIN)/test-D-N, N without a
 # leading D (tests/proto/test_proto.c -> test-proto, tests/gui/test_gui_logic.c
-# -> test-gui-logic), so bin/test-* is what make check runs.
+# -> test-gui-logic); bin/test-* are the C tests make check runs.
 
 # obj-of: source files -> object files in $(BUILD)
 obj-of = $(patsubst %.c,$(BUILD)/%.o,$(1))
@@ -97,8 +97,8 @@ define archive
 $(AR) rcs $@ $^
 endef
 
-# proto first (every module links it), tests last (they link objects the
-# stage modules name).
+# proto first (the others use its PROTO_LIBS), tests last (they link
+# objects the stage modules name).
 include proto/module.mk
 include $(filter-out proto/module.mk tests/module.mk,$(sort $(wildcard */module.mk)))
 include tests/module.mk
