@@ -1,6 +1,7 @@
 /* viewer/driver: sockets, ready handshake, VOLUME_INFO, FRAME_REQ building,
  * frames in flight and peer liveness for rtp-snap and rtp-viewer. All work
  * happens in rtp_driver_poll, which waits at most the time it is given. */
+#include <assert.h>
 #include <errno.h>
 #include <math.h>
 #include <stdio.h>
@@ -28,6 +29,15 @@ struct inflight {
     uint64_t id;
     uint64_t t_us;
     uint32_t deadline_ms;
+    bool lowres;
+};
+
+/* The recent costs of one kind of frame (full or preview), for the
+ * deadline policy. */
+struct cost_hist {
+    float lat[LAT_N];
+    uint32_t nlat, lat_pos;
+    uint64_t last_rx_us; /* when the previous frame of this kind came */
 };
 
 struct rtp_driver {
@@ -49,10 +59,8 @@ struct rtp_driver {
     bool have_frame;
     struct rtp_frame frame;
     float frame_latency;
-    uint64_t last_rx_us; /* when the previous frame came */
     uint64_t last_frame_id;
-    float lat[LAT_N];
-    uint32_t nlat, lat_pos;
+    struct cost_hist cost[2]; /* [0] full frames, [1] previews (LOWRES) */
     float backoff;      /* deadline factor while live ranks miss deadlines */
     struct rtp_msg msg; /* scratch for FRAME_REQ encoding (large) */
 };
@@ -336,9 +344,12 @@ static int on_frame(struct rtp_driver *d, struct rtp_diag *diag)
     uint64_t now = rtp_now_us();
     float lat = 0;
     uint32_t k = 0;
+    bool lowres = false;
     for (uint32_t i = 0; i < d->nfl; i++) {
-        if (d->fl[i].id == id)
+        if (d->fl[i].id == id) {
             lat = (float)(now - d->fl[i].t_us) / 1000.0f;
+            lowres = d->fl[i].lowres;
+        }
         if (d->fl[i].id > id)
             d->fl[k++] = d->fl[i]; /* frames up to id are answered or gone */
     }
@@ -349,22 +360,24 @@ static int on_frame(struct rtp_driver *d, struct rtp_diag *diag)
     /* The deadline follows the render time: with several frames in flight
      * the latency includes the wait in the queue, the interval between
      * frames does not; after an idle spell the interval is long, the
-     * latency is not. The smaller of the two is what a frame costs. */
+     * latency is not. The smaller of the two is what a frame costs.
+     * Previews cost a fraction of a full frame: each kind has its own. */
+    struct cost_hist *h = &d->cost[lowres];
     float cost = lat;
-    if (d->last_rx_us) {
-        float iv = (float)(now - d->last_rx_us) / 1000.0f;
+    if (h->last_rx_us) {
+        float iv = (float)(now - h->last_rx_us) / 1000.0f;
         if (iv < cost)
             cost = iv;
     }
-    d->last_rx_us = now;
+    h->last_rx_us = now;
     d->have_frame = true;
     d->last_frame_id = id;
     if (!(m.u.frame.flags & RTP_FRAME_DEGRADED)) {
         if (cost > 0) {
-            d->lat[d->lat_pos] = cost;
-            d->lat_pos = (d->lat_pos + 1) % LAT_N;
-            if (d->nlat < LAT_N)
-                d->nlat++;
+            h->lat[h->lat_pos] = cost;
+            h->lat_pos = (h->lat_pos + 1) % LAT_N;
+            if (h->nlat < LAT_N)
+                h->nlat++;
         }
         d->backoff = 1;
     } else {
@@ -718,7 +731,7 @@ int rtp_driver_build_req(const struct rtp_driver *d, const struct rtp_view *v, u
     req->flags = v->flags;
     req->step = v->step > 0 ? v->step : 0.5f;
     region_of(d, v, req->region_origin, req->region_size);
-    req->deadline_ms = v->deadline_ms ? v->deadline_ms : rtp_driver_deadline_ms(d);
+    req->deadline_ms = v->deadline_ms ? v->deadline_ms : rtp_driver_deadline_ms(d, v->flags);
     uint32_t n = d->desc.nraycasters;
     req->nassign = 0;
     int rc = req->decomp == RTP_DECOMP_SCREEN
@@ -759,6 +772,7 @@ int rtp_driver_submit(struct rtp_driver *d, const struct rtp_view *v, uint64_t *
     d->fl[d->nfl].id = req->frame_id;
     d->fl[d->nfl].t_us = rtp_now_us();
     d->fl[d->nfl].deadline_ms = req->deadline_ms;
+    d->fl[d->nfl].lowres = (req->flags & RTP_FRAME_LOWRES) != 0;
     d->nfl++;
     if (frame_id)
         *frame_id = req->frame_id;
@@ -786,18 +800,27 @@ static int cmp_float(const void *a, const void *b)
     return (x > y) - (x < y);
 }
 
-uint32_t rtp_driver_deadline_ms(const struct rtp_driver *d)
+float rtp_driver_median(float *v, uint32_t n)
 {
-    if (d->nlat < 2)
+    assert(v || !n);
+    if (!n)
+        return 0;
+    qsort(v, n, sizeof v[0], cmp_float);
+    return n % 2 ? v[n / 2] : 0.5f * (v[n / 2 - 1] + v[n / 2]);
+}
+
+uint32_t rtp_driver_deadline_ms(const struct rtp_driver *d, uint8_t flags)
+{
+    const struct cost_hist *h = &d->cost[(flags & RTP_FRAME_LOWRES) != 0];
+    if (h->nlat < 2)
         return 10000; /* the first frames upload bricks and compile shaders */
     float v[LAT_N];
-    memcpy(v, d->lat, d->nlat * sizeof v[0]);
-    qsort(v, d->nlat, sizeof v[0], cmp_float);
-    float med = v[d->nlat / 2];
+    memcpy(v, h->lat, h->nlat * sizeof v[0]);
+    float med = rtp_driver_median(v, h->nlat);
     /* The cost changes along an orbit: follow the last few frames too. */
     float recent = 0;
-    for (uint32_t i = 1; i <= 3 && i <= d->nlat; i++) {
-        float x = d->lat[(d->lat_pos + LAT_N - i) % LAT_N];
+    for (uint32_t i = 1; i <= 3 && i <= h->nlat; i++) {
+        float x = h->lat[(h->lat_pos + LAT_N - i) % LAT_N];
         recent = x > recent ? x : recent;
     }
     /* ... up to 1.2x the median, so a dead rank still shows within two

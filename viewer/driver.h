@@ -133,16 +133,22 @@ const struct rtp_frame *rtp_driver_frame(const struct rtp_driver *d, float *late
 /* Frames submitted and not yet answered. */
 uint32_t rtp_driver_in_flight(const struct rtp_driver *d);
 
-/* The deadline the next FRAME_REQ gets when the view leaves it 0: 1.3 times
+/* The deadline policy, for both viewers: the deadline the next FRAME_REQ
+ * with these flags gets when the view leaves it 0: 1.3 times
  * the larger of the median cost of the last 15 complete frames and the
  * slowest of the last 3 (but at most 1.2x the median), plus 20 ms, at
  * least 50 ms; a frame's cost is the smaller of its latency (submit ->
  * FRAME) and the interval since the previous frame; 10000 ms until two frames have
- * come back (the first frames upload bricks and compile shaders). While frames come back degraded
+ * come back (the first frames upload bricks and compile shaders). Previews
+ * (RTP_FRAME_LOWRES) and full frames keep separate costs. While frames come back degraded
  * for want of a rank that still sends heartbeats (slow, not gone) it grows by 1.5x per frame, at
  * most 8x, back to 1x on a complete frame. The compositor counts it from the FRAME_REQ's arrival.
  */
-uint32_t rtp_driver_deadline_ms(const struct rtp_driver *d);
+uint32_t rtp_driver_deadline_ms(const struct rtp_driver *d, uint8_t flags);
+
+/* Sorts v[0..n-1] in place and returns its median (the mean of the two
+ * middle values when n is even), 0 when n is 0. */
+float rtp_driver_median(float *v, uint32_t n);
 
 /* Liveness: true when rank's last HELLO/HEARTBEAT is under 1 s old and it has
  * not said BYE. role RTP_ROLE_RAYCASTER takes a rank, others use 0. */

@@ -9,48 +9,36 @@
 #include <stdint.h>
 
 #include "proto/proto.h"
+#include "viewer/view.h"
 
 /* ---- options ------------------------------------------------------------ */
 
+#define RTP_GUI_IN_FLIGHT 2    /* frames requested, not yet shown: the newest
+                                  wins, so a second hides the transfer */
+#define RTP_GUI_LOWRES_DIV 4   /* preview = window size / 4 */
+#define RTP_GUI_MAX_FPS 60.0f  /* redraw cap */
+
 /* Everything rtp-viewer's command line sets; the zero value means defaults. */
 struct rtp_gui_desc {
-    const char *pub;        /* FRAME_REQ PUB bind endpoint (required) */
-    const char *frames_ep;  /* FRAME PULL bind endpoint (required) */
-    const char *ctl;        /* ctl PULL bind endpoint (required) */
-    const char *loader;     /* loader REP endpoint (required) */
-    uint32_t raycasters;    /* expected raycaster ranks; 0: 1 */
-    uint8_t decomp;         /* enum rtp_decomp; 0: screen */
-    uint32_t width, height; /* initial window size; 0: 512x512 */
-    bool iso_set;
-    float iso;      /* data units; unset: middle of the data range */
-    uint32_t nth;   /* 0: 1 */
-    uint8_t shade;  /* enum rtp_shade; 0: phong */
-    uint8_t filter; /* enum rtp_filter; 0: cubic */
-    float step;     /* voxels; 0: 0.5 */
-    float fov_deg;  /* 0: 45, as rtp-snap */
-    bool region_size_set;
-    uint32_t region_size[3]; /* displayed region; unset: VOLUME_INFO.expected */
-    bool region_origin_set;
-    uint32_t region_origin[3]; /* unset: centred in the volume */
-    bool eye_set, center_set;
-    float eye[3];               /* first eye (world); unset: the driver's default view */
-    float center[3];            /* orbit centre; unset: the region's centre */
-    uint32_t deadline_ms;       /* compositor deadline; 0: adaptive */
-    uint32_t timeout_ms;        /* handshake timeout; 0: 20000 */
+    /* the flags rtp-snap shares (viewer/view.h): endpoints (required),
+     * ranks, the first view (--size is the window's), deadline, handshake
+     * limit, frames in flight (0: RTP_GUI_IN_FLIGHT) */
+    struct rtp_view_opts view;
     bool no_lowres;             /* never ask for previews while dragging */
-    uint32_t lowres_div;        /* preview size divisor; 0: 4 */
-    uint32_t max_inflight;      /* frames requested but not yet shown; 0: 2 */
-    float max_fps;              /* redraw cap; 0: 60 */
+    uint32_t lowres_div;        /* preview size divisor; 0: RTP_GUI_LOWRES_DIV */
+    float max_fps;              /* redraw cap; 0: RTP_GUI_MAX_FPS */
     double quit_after_s;        /* exit after this long (tests); 0: never */
     const char *screenshot_dir; /* 0: "." */
     const char *trace_file;     /* append a line per FRAME_REQ sent */
     const char *stats_file;     /* rewritten 4x a second: counters, layout */
-    int verbose;                /* the driver's lines on stderr */
 };
 
 /* Runs the viewer until the window closes, `q`/Esc, a signal or
- * quit_after_s. Returns 0 or a negative RTP_E* code (message on stderr). */
-int rtp_gui_run(const struct rtp_gui_desc *desc);
+ * quit_after_s. Returns 0, or a negative RTP_E* code with diag naming the
+ * file, display or stage at fault (no display, the handshake limit passed:
+ * who is missing). Errors while running are shown and printed on stderr,
+ * not returned. */
+int rtp_gui_run(const struct rtp_gui_desc *desc, struct rtp_diag *diag);
 
 /* ---- camera (orbit about the region centre) ----------------------------- */
 

@@ -2,8 +2,8 @@
 # end of viewer/module.mk. rtp-viewer links viewer/driver.c (the frame
 # driver shared with rtp-snap).
 gui_SRCS := viewer/gui_main.c viewer/gui_app.c viewer/gui_logic.c
-gui_OBJS := $(call obj-of,$(gui_SRCS))
-ALL_OBJS += $(gui_OBJS)
+gui_OBJS := $(call obj-of,$(gui_SRCS) viewer/opts.c viewer/image.c)
+ALL_OBJS += $(call obj-of,$(gui_SRCS))
 
 ifneq ($(wildcard viewer/driver.c),)
 PROGS += $(BIN)/rtp-viewer

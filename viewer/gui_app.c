@@ -2,9 +2,9 @@
  * newest frame as a letterboxed texture, the seed's sliders, navigator and
  * information drawn with stb_easy_font, input, screenshots, trace and stats
  * files. Frames come through viewer/driver, polled without waiting. */
+#include <assert.h>
 #include <errno.h>
 #include <math.h>
-#include <png.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -28,6 +28,7 @@
 #include "proto/net.h"
 #include "viewer/driver.h"
 #include "viewer/gui.h"
+#include "viewer/view.h"
 
 #define MAX_VERTS 120000
 #define DISCONNECT_US 1500000u
@@ -41,7 +42,8 @@ struct vtx {
 enum drag_kind { DRAG_NONE = 0, DRAG_ROTATE, DRAG_PAN, DRAG_SLIDER, DRAG_NAV };
 
 struct gui {
-    struct rtp_gui_desc d;
+    struct rtp_gui_desc d;        /* defaults resolved (gui_def) */
+    const struct rtp_view_opts *o; /* &d.view: the flags rtp-snap shares */
     GLFWwindow *win;
     struct rtp_driver *drv;
     bool ready, inited;
@@ -350,15 +352,15 @@ static void reset_camera(struct gui *g)
     float e[3], m[3], c[3], dist = 0.0f;
     region_centre(g, m);
     for (int i = 0; i < 3; i++) {
-        c[i] = g->d.center_set ? g->d.center[i] : m[i];
-        e[i] = g->d.eye_set ? g->d.eye[i] - c[i] : v.eye[i] - v.center[i];
+        c[i] = g->o->have_center ? g->o->view.center[i] : m[i];
+        e[i] = g->o->have_eye ? g->o->view.eye[i] - c[i] : v.eye[i] - v.center[i];
         dist += e[i] * e[i];
     }
     dist = sqrtf(dist);
     if (dist > 0.0f && isfinite(dist)) {
         g->cam.pitch = asinf(fmaxf(-1.0f, fminf(1.0f, e[2] / dist)));
         g->cam.yaw = atan2f(e[0], -e[1]);
-        if (g->d.eye_set) {
+        if (g->o->have_eye) {
             g->cam.dist = dist;
         } else { /* keep the driver's framing, scaled to our field of view */
             float fov_d = v.fov_deg > 0.0f ? v.fov_deg : 45.0f;
@@ -405,22 +407,16 @@ static void init_state(struct gui *g)
     struct rtp_view v;
     g->vi = *vi;
     g->vi.hist = NULL; /* binned once into hist_cols below */
-    memset(&v, 0, sizeof v);
-    rtp_driver_default_view(g->drv, &v);
-    g->iso = g->d.iso_set ? g->d.iso : v.iso;
+    rtp_view_opts_view(g->o, g->drv, &v); /* the first view, as rtp-snap's */
+    g->iso = v.iso;
     if (!isfinite(g->iso))
         g->iso = (float)(0.5 * (vi->range[0] + vi->range[1]));
-    g->nth = g->d.nth ? g->d.nth : 1;
-    g->shade = g->d.shade ? g->d.shade : RTP_SHADE_PHONG;
-    g->filter = g->d.filter ? g->d.filter : RTP_FILTER_CUBIC;
-    g->decomp = g->d.decomp ? g->d.decomp : RTP_DECOMP_SCREEN;
-    for (int i = 0; i < 3; i++) {
-        g->size[i] = g->d.region_size_set ? g->d.region_size[i]
-                                          : (vi->expected[i] ? vi->expected[i] : vi->sizes[i]);
-        g->origin[i] = g->d.region_origin_set
-                           ? g->d.region_origin[i]
-                           : (g->size[i] < vi->sizes[i] ? (vi->sizes[i] - g->size[i]) / 2 : 0);
-    }
+    g->nth = v.nth;
+    g->shade = (uint8_t)v.shade;
+    g->filter = (uint8_t)v.filter;
+    g->decomp = (uint8_t)v.decomp;
+    memcpy(g->size, v.region_size, sizeof g->size);
+    memcpy(g->origin, v.region_origin, sizeof g->origin);
     rtp_gui_region_clamp(g->origin, g->size, vi->sizes);
     float r2 = 0.0f;
     for (int i = 0; i < 3; i++) {
@@ -428,7 +424,7 @@ static void init_state(struct gui *g)
         r2 += 0.25f * e * e;
     }
     g->radius = sqrtf(r2);
-    g->cam.fov_deg = g->d.fov_deg > 0.0f ? g->d.fov_deg : 45.0f; /* as rtp-snap */
+    g->cam.fov_deg = v.fov_deg;
     reset_camera(g);
     bin_histogram(g, vi, 64);
     g->inited = true;
@@ -453,7 +449,8 @@ static void fill_view(const struct gui *g, struct rtp_view *v, bool lowres)
     v->shade = (enum rtp_shade)g->shade;
     v->filter = (enum rtp_filter)g->filter;
     v->decomp = (enum rtp_decomp)g->decomp;
-    v->step = g->d.step;
+    v->step = g->o->view.step;
+    v->deadline_ms = g->o->view.deadline_ms; /* 0: the driver's policy */
     memcpy(v->region_origin, g->origin, sizeof v->region_origin);
     memcpy(v->region_size, g->size, sizeof v->region_size);
 }
@@ -483,37 +480,14 @@ static void trace_req(struct gui *g, const struct rtp_view *v, uint64_t id)
     fflush(g->trace);
 }
 
-static int cmp_f(const void *a, const void *b)
-{
-    float x = *(const float *)a, y = *(const float *)b;
-    return (x > y) - (x < y);
-}
-
 /* Median latency (submit -> shown, ms) of recent complete frames of one
  * kind; 0 when none came back yet. */
 static float median_latency(const struct gui *g, bool lowres)
 {
-    int k = lowres ? 1 : 0, n = g->nlat[k];
+    int k = lowres ? 1 : 0;
     float v[8];
-    if (!n)
-        return 0.0f;
-    memcpy(v, g->lat_ms[k], (size_t)n * sizeof v[0]);
-    qsort(v, (size_t)n, sizeof v[0], cmp_f);
-    return v[n / 2];
-}
-
-/* Compositor deadline when --deadline-ms is not given: 4x the median
- * latency of recent frames of the same kind (preview or full), within
- * 0.5..10 s; 3 s before any came back. A slow pipeline is not a broken
- * one: only a missing rank should make a frame degraded. */
-static uint32_t deadline_for(const struct gui *g, bool lowres)
-{
-    float ms = 4.0f * median_latency(g, lowres);
-    if (g->d.deadline_ms)
-        return g->d.deadline_ms;
-    if (ms <= 0.0f)
-        return 3000;
-    return (uint32_t)(ms < 500.0f ? 500.0f : ms > 10000.0f ? 10000.0f : ms);
+    memcpy(v, g->lat_ms[k], (size_t)g->nlat[k] * sizeof v[0]);
+    return rtp_driver_median(v, (uint32_t)g->nlat[k]);
 }
 
 static bool interacting(const struct gui *g, uint64_t now)
@@ -536,7 +510,6 @@ static void maybe_submit(struct gui *g, uint64_t now)
     if (!rtp_driver_can_submit(g->drv))
         return;
     fill_view(g, &v, lowres);
-    v.deadline_ms = deadline_for(g, lowres);
     int rc = rtp_driver_submit(g->drv, &v, &id, &diag);
     if (rc == RTP_ETIMEOUT)
         return;
@@ -794,9 +767,8 @@ static void on_fb_size(GLFWwindow *win, int w, int h)
 /* Reads the back buffer and writes DIR/rtp-viewer-NNNN.png atomically. */
 static void screenshot(struct gui *g)
 {
-    size_t need = (size_t)g->fb_w * (size_t)g->fb_h * 3;
-    char tmp[600];
-    png_image img;
+    size_t row = (size_t)g->fb_w * 3, need = row * (size_t)g->fb_h;
+    struct rtp_diag diag = {{0}};
     if (need == 0)
         return;
     if (need > g->shot_cap) {
@@ -816,25 +788,12 @@ static void screenshot(struct gui *g)
         snprintf(g->last_shot, sizeof g->last_shot, "%s/rtp-viewer-%04u.png", g->d.screenshot_dir,
                  g->shot_seq++);
     while (access(g->last_shot, F_OK) == 0 && g->shot_seq < 1000000u);
-    snprintf(tmp, sizeof tmp, "%s.tmp", g->last_shot);
-    memset(&img, 0, sizeof img);
-    img.version = PNG_IMAGE_VERSION;
-    img.width = (png_uint_32)g->fb_w;
-    img.height = (png_uint_32)g->fb_h;
-    img.format = PNG_FORMAT_RGB;
-    /* GL rows run bottom-up: a negative stride flips them */
-    if (!png_image_write_to_file(&img, tmp, 0, g->shot_buf, -(png_int_32)(g->fb_w * 3), NULL)) {
-        char m[700];
-        snprintf(m, sizeof m, "screenshot %s: %s", tmp, img.message);
+    /* GL rows run bottom-up: start at the last row, a negative stride */
+    if (rtp_view_write_png(g->last_shot, g->shot_buf + need - row, (uint32_t)g->fb_w,
+                           (uint32_t)g->fb_h, -(ptrdiff_t)row, &diag)) {
+        char m[300];
+        snprintf(m, sizeof m, "screenshot %s", diag.msg);
         set_error(g, m);
-        unlink(tmp);
-        return;
-    }
-    if (rename(tmp, g->last_shot) != 0) {
-        char m[700];
-        snprintf(m, sizeof m, "screenshot %s: rename: %s", g->last_shot, strerror(errno));
-        set_error(g, m);
-        unlink(tmp);
         return;
     }
     g->shots++;
@@ -926,7 +885,7 @@ static void draw_info(struct gui *g)
              g->size[2], g->origin[0], g->origin[1], g->origin[2]);
     snprintf(s[n++], 96, "FPS: %.1f (GUI %.0f), frame %.0f ms", (double)g->fps_render,
              (double)g->fps_redraw, (double)median_latency(g, false));
-    snprintf(s[n++], 96, "raycasters: %u", g->d.raycasters);
+    snprintf(s[n++], 96, "raycasters: %u", g->o->drv.nraycasters);
     snprintf(s[n++], 96, "original bits per voxel: %u", g->vi.orig_bits);
     snprintf(s[n++], 96, "displayed bits per voxel: %u", g->vi.served_bits);
     snprintf(s[n++], 96, "shading: %s  (h: help)", rtp_shade_name(g->shade));
@@ -1148,7 +1107,7 @@ static bool any_alive(const struct gui *g)
 {
     if (rtp_driver_peer_alive(g->drv, RTP_ROLE_COMPOSITOR, 0))
         return true;
-    for (uint32_t r = 0; r < g->d.raycasters; r++)
+    for (uint32_t r = 0; r < g->o->drv.nraycasters; r++)
         if (rtp_driver_peer_alive(g->drv, RTP_ROLE_RAYCASTER, r))
             return true;
     return false;
@@ -1161,96 +1120,54 @@ static void on_glfw_error(int code, const char *msg)
     fprintf(stderr, "rtp-viewer: GLFW error %d: %s\n", code, msg);
 }
 
-int rtp_gui_run(const struct rtp_gui_desc *desc)
+/* The desc with its defaults filled in, once (sokol's _sg_def). */
+static struct rtp_gui_desc gui_def(const struct rtp_gui_desc *desc)
 {
-    struct rtp_driver_desc dd;
-    struct rtp_diag diag = {{0}};
-    struct gui *g;
-    int rc = 0;
+    struct rtp_gui_desc d = *desc;
+    struct rtp_view_opts *o = &d.view;
+    if (!o->drv.nraycasters)
+        o->drv.nraycasters = 1;
+    if (!o->drv.max_in_flight)
+        o->drv.max_in_flight = RTP_GUI_IN_FLIGHT;
+    o->timeout_ms = rtp_view_opts_timeout_ms(o);
+    if (!o->view.width || !o->view.height) {
+        o->view.width = RTP_VIEW_SIZE;
+        o->view.height = RTP_VIEW_SIZE;
+    }
+    if (!d.lowres_div)
+        d.lowres_div = RTP_GUI_LOWRES_DIV;
+    if (!(d.max_fps > 0.0f))
+        d.max_fps = RTP_GUI_MAX_FPS;
+    if (!d.screenshot_dir)
+        d.screenshot_dir = ".";
+    return d;
+}
 
-    g = calloc(1, sizeof *g);
-    if (!g) {
-        fprintf(stderr, "rtp-viewer: out of memory\n");
-        return RTP_ENOMEM;
-    }
-    g->d = *desc;
-    if (!g->d.raycasters)
-        g->d.raycasters = 1;
-    if (!g->d.width || !g->d.height) {
-        g->d.width = 512;
-        g->d.height = 512;
-    }
-    if (!g->d.lowres_div)
-        g->d.lowres_div = 4;
-    if (!(g->d.max_fps > 0.0f))
-        g->d.max_fps = 60.0f;
-    if (!g->d.screenshot_dir)
-        g->d.screenshot_dir = ".";
-    if (!g->d.timeout_ms)
-        g->d.timeout_ms = 20000;
-    g->gui_visible = true;
-    g->hover_axis = -1;
-    g->t_start_us = rtp_now_us();
-
-    if (g->d.trace_file) {
-        g->trace = fopen(g->d.trace_file, "a");
-        if (!g->trace) {
-            fprintf(stderr, "rtp-viewer: --trace-file %s: %s\n", g->d.trace_file, strerror(errno));
-            rc = RTP_EIO;
-            goto out_free;
-        }
-    }
-
-    memset(&dd, 0, sizeof dd);
-    dd.pub_ep = g->d.pub;
-    dd.frames_ep = g->d.frames_ep;
-    dd.ctl_ep = g->d.ctl;
-    dd.loader_ep = g->d.loader;
-    dd.nraycasters = g->d.raycasters;
-    dd.max_in_flight = g->d.max_inflight;
-    dd.verbose = g->d.verbose;
-    g->drv = rtp_driver_create(&dd, &diag);
-    if (!g->drv) {
-        fprintf(stderr, "rtp-viewer: %s\n", diag.msg);
-        rc = RTP_EPEER;
-        goto out_trace;
-    }
-
-    glfwSetErrorCallback(on_glfw_error);
-    if (!glfwInit()) {
-        fprintf(stderr, "rtp-viewer: cannot initialise GLFW (is DISPLAY set?)\n");
-        rc = RTP_EGL;
-        goto out_driver;
-    }
+/* GLFW window, GL 3.3 core context, GLEW, our GL objects and callbacks.
+ * On failure returns RTP_EGL with diag set and leaves g->win for the
+ * caller to destroy (NULL when none opened). */
+static int open_window(struct gui *g, struct rtp_diag *diag)
+{
     glfwWindowHint(GLFW_CONTEXT_VERSION_MAJOR, 3);
     glfwWindowHint(GLFW_CONTEXT_VERSION_MINOR, 3);
     glfwWindowHint(GLFW_OPENGL_PROFILE, GLFW_OPENGL_CORE_PROFILE);
     glfwWindowHint(GLFW_OPENGL_FORWARD_COMPAT, GLFW_TRUE);
     glfwWindowHint(GLFW_DOUBLEBUFFER, GLFW_TRUE);
-    g->win = glfwCreateWindow((int)g->d.width, (int)g->d.height, "rtp-viewer", NULL, NULL);
-    if (!g->win) {
-        fprintf(stderr,
-                "rtp-viewer: cannot open a %ux%u window with an "
-                "OpenGL 3.3 core context\n",
-                g->d.width, g->d.height);
-        rc = RTP_EGL;
-        goto out_glfw;
-    }
+    const struct rtp_view *v = &g->o->view;
+    g->win = glfwCreateWindow((int)v->width, (int)v->height, "rtp-viewer", NULL, NULL);
+    if (!g->win)
+        return rtp_diag_set(diag, RTP_EGL,
+                            "cannot open a %ux%u window with an OpenGL 3.3 core context",
+                            v->width, v->height);
     glfwMakeContextCurrent(g->win);
     glewExperimental = GL_TRUE;
     GLenum ge = glewInit();
-    if (ge != GLEW_OK) {
-        fprintf(stderr, "rtp-viewer: GLEW: %s\n", glewGetErrorString(ge));
-        rc = RTP_EGL;
-        goto out_window;
-    }
+    if (ge != GLEW_OK)
+        return rtp_diag_set(diag, RTP_EGL, "GLEW: %s", (const char *)glewGetErrorString(ge));
     while (glGetError() != GL_NO_ERROR)
         ; /* glewInit leaves GL_INVALID_ENUM on core contexts */
-    if (gl_setup(g, &diag) != 0) {
-        fprintf(stderr, "rtp-viewer: %s\n", diag.msg);
-        rc = RTP_EGL;
-        goto out_gl;
-    }
+    if (gl_setup(g, diag) != 0)
+        return RTP_EGL;
     glfwSwapInterval(0); /* we pace redraws ourselves */
     glfwSetWindowUserPointer(g->win, g);
     glfwSetMouseButtonCallback(g->win, on_button);
@@ -1260,10 +1177,16 @@ int rtp_gui_run(const struct rtp_gui_desc *desc)
     glfwSetFramebufferSizeCallback(g->win, on_fb_size);
     glfwGetFramebufferSize(g->win, &g->fb_w, &g->fb_h);
     glfwGetWindowSize(g->win, &g->win_w, &g->win_h);
-    rtp_net_install_signals();
+    return 0;
+}
 
+/* Redraws at max_fps until the window closes, a signal, quit_after_s, or
+ * the handshake limit passes (RTP_ETIMEOUT, diag naming who is missing). */
+static int run_loop(struct gui *g, struct rtp_diag *diag)
+{
     double period = 1.0 / (double)g->d.max_fps;
     double next = now_s(g);
+    uint32_t timeout_ms = g->o->timeout_ms;
     g->rate_t0_us = rtp_now_us();
     while (!glfwWindowShouldClose(g->win) && !rtp_net_stop) {
         /* input wakes us early: handle it, redraw only on the beat */
@@ -1279,23 +1202,19 @@ int rtp_gui_run(const struct rtp_gui_desc *desc)
             next = now_s(g);
 
         uint64_t now = rtp_now_us();
-        int prc = rtp_driver_poll(g->drv, 0, &diag);
-        if (prc < 0)
-            set_error(g, diag.msg);
+        struct rtp_diag pd = {{0}};
+        if (rtp_driver_poll(g->drv, 0, &pd) < 0)
+            set_error(g, pd.msg);
         if (!g->ready && rtp_driver_state(g->drv) == RTP_DRIVER_READY) {
             g->ready = true;
             g->last_alive_us = now;
             init_state(g);
         }
-        if (!g->ready && now - g->t_start_us > (uint64_t)g->d.timeout_ms * 1000u) {
+        if (!g->ready && now - g->t_start_us > (uint64_t)timeout_ms * 1000u) {
             char miss[200];
             rtp_driver_missing(g->drv, miss, sizeof miss);
-            fprintf(stderr,
-                    "rtp-viewer: pipeline not ready after %u ms: "
-                    "missing %s\n",
-                    g->d.timeout_ms, miss[0] ? miss : "VOLUME_INFO");
-            rc = RTP_ETIMEOUT;
-            break;
+            return rtp_diag_set(diag, RTP_ETIMEOUT, "pipeline not ready after %u ms: missing %s",
+                                timeout_ms, miss[0] ? miss : "VOLUME_INFO");
         }
         if (g->ready) {
             if (any_alive(g))
@@ -1312,13 +1231,53 @@ int rtp_gui_run(const struct rtp_gui_desc *desc)
         if (g->d.quit_after_s > 0.0 && now_s(g) > g->d.quit_after_s)
             break;
     }
+    return 0;
+}
+
+int rtp_gui_run(const struct rtp_gui_desc *desc, struct rtp_diag *diag)
+{
+    struct gui *g;
+    int rc = 0;
+
+    assert(desc && diag);
+    g = calloc(1, sizeof *g);
+    if (!g)
+        return rtp_diag_set(diag, RTP_ENOMEM, "out of memory");
+    g->d = gui_def(desc);
+    g->o = &g->d.view;
+    g->gui_visible = true;
+    g->hover_axis = -1;
+    g->t_start_us = rtp_now_us();
+
+    if (g->d.trace_file) {
+        g->trace = fopen(g->d.trace_file, "a");
+        if (!g->trace) {
+            rc = rtp_diag_set(diag, RTP_EIO, "--trace-file %s: %s", g->d.trace_file,
+                              strerror(errno));
+            goto out_free;
+        }
+    }
+    g->drv = rtp_driver_create(&g->o->drv, diag);
+    if (!g->drv) {
+        rc = RTP_EPEER;
+        goto out_trace;
+    }
+    glfwSetErrorCallback(on_glfw_error);
+    if (!glfwInit()) {
+        rc = rtp_diag_set(diag, RTP_EGL, "cannot initialise GLFW (is DISPLAY set?)");
+        goto out_driver;
+    }
+    rc = open_window(g, diag);
+    if (rc)
+        goto out_gl;
+    rtp_net_install_signals();
+    rc = run_loop(g, diag);
     write_stats(g, rtp_now_us());
 
 out_gl:
     gl_teardown(g);
-out_window:
-    glfwDestroyWindow(g->win);
-out_glfw:
+    if (g->win)
+        glfwDestroyWindow(g->win);
     glfwTerminate();
 out_driver:
     rtp_driver_destroy(&g->drv);

@@ -1,6 +1,7 @@
 /* viewer/snap: rtp-snap's run — handshake, an orbit of FRAME_REQs through
  * the driver (a bounded number in flight), a PNG/PFM set per frame, stats.tsv
  * and the summary line. */
+#include <assert.h>
 #include <errno.h>
 #include <math.h>
 #include <stdio.h>
@@ -38,22 +39,8 @@ static void orbit(const float eye[3], const float c[3], const float up[3], doubl
         out[i] = (float)(c[i] + v[i] * ca + kv[i] * sa + k[i] * kd * (1 - ca));
 }
 
-static int cmp_float(const void *a, const void *b)
-{
-    float x = *(const float *)a, y = *(const float *)b;
-    return (x > y) - (x < y);
-}
-
-static float median(float *v, uint32_t n)
-{
-    if (!n)
-        return 0;
-    qsort(v, n, sizeof v[0], cmp_float);
-    return n % 2 ? v[n / 2] : 0.5f * (v[n / 2 - 1] + v[n / 2]);
-}
-
 struct snap {
-    const struct rtp_snap_desc *desc;
+    struct rtp_snap_desc desc; /* defaults resolved (snap_def) */
     struct rtp_driver *drv;
     uint32_t nranks;
     uint8_t *rgb;
@@ -67,7 +54,7 @@ struct snap {
 static int write_frame(struct snap *s, uint32_t idx, const struct rtp_frame *f,
                        struct rtp_diag *diag)
 {
-    const struct rtp_snap_desc *desc = s->desc;
+    const struct rtp_snap_desc *desc = &s->desc;
     size_t px = (size_t)f->width * f->height;
     if (px > s->px_cap)
         return rtp_diag_set(diag, RTP_ERANGE,
@@ -77,15 +64,20 @@ static int write_frame(struct snap *s, uint32_t idx, const struct rtp_frame *f,
     char path[4096];
     int rc;
     snprintf(path, sizeof path, "%s/frame-%04u.png", desc->out_dir, idx);
-    rc = rtp_snap_write_png(path, f->bgr, f->width, f->height, s->rgb, diag);
+    for (size_t i = 0; i < px; i++) { /* FRAME is BGR, PNG RGB */
+        s->rgb[3 * i] = f->bgr[3 * i + 2];
+        s->rgb[3 * i + 1] = f->bgr[3 * i + 1];
+        s->rgb[3 * i + 2] = f->bgr[3 * i];
+    }
+    rc = rtp_view_write_png(path, s->rgb, f->width, f->height, (ptrdiff_t)f->width * 3, diag);
     if (rc)
         return rc;
     memcpy(s->depth, f->depth, px * sizeof(float));
     snprintf(path, sizeof path, "%s/frame-%04u.pfm", desc->out_dir, idx);
-    rc = rtp_snap_write_pfm(path, s->depth, f->width, f->height, 1, diag);
+    rc = rtp_view_write_pfm(path, s->depth, f->width, f->height, 1, diag);
     if (rc)
         return rc;
-    if (desc->shade == RTP_SHADE_CURV_RAW) {
+    if (desc->view.view.shade == RTP_SHADE_CURV_RAW) {
         for (size_t i = 0; i < px; i++) {
             float k[2] = {INFINITY, INFINITY};
             if (f->has_curv && f->curv && isfinite(s->depth[i]))
@@ -95,7 +87,7 @@ static int write_frame(struct snap *s, uint32_t idx, const struct rtp_frame *f,
             s->curv3[3 * i + 2] = isfinite(s->depth[i]) ? 0.5f * (k[0] + k[1]) : INFINITY;
         }
         snprintf(path, sizeof path, "%s/frame-%04u-curv.pfm", desc->out_dir, idx);
-        rc = rtp_snap_write_pfm(path, s->curv3, f->width, f->height, 3, diag);
+        rc = rtp_view_write_pfm(path, s->curv3, f->width, f->height, 3, diag);
     }
     return rc;
 }
@@ -103,7 +95,7 @@ static int write_frame(struct snap *s, uint32_t idx, const struct rtp_frame *f,
 static int write_stats(struct snap *s, uint32_t n, struct rtp_diag *diag)
 {
     char path[4096], tmp[4200];
-    snprintf(path, sizeof path, "%s/stats.tsv", s->desc->out_dir);
+    snprintf(path, sizeof path, "%s/stats.tsv", s->desc.out_dir);
     snprintf(tmp, sizeof tmp, "%s.tmp", path);
     FILE *f = fopen(tmp, "w");
     if (!f)
@@ -203,167 +195,185 @@ static int submit_more(struct snap *s, struct rtp_view *v, const float eye0[3], 
     return 0;
 }
 
-int rtp_snap_run(const struct rtp_snap_desc *desc, struct rtp_diag *diag)
+
+/* The desc with its defaults filled in, once (sokol's _sg_def). */
+static struct rtp_snap_desc snap_def(const struct rtp_snap_desc *desc)
 {
-    struct snap s;
-    memset(&s, 0, sizeof s);
-    s.desc = desc;
-    int rc = 0;
-    uint32_t n = desc->frames ? desc->frames : 1;
-    int timeout = desc->timeout_ms > 0 ? desc->timeout_ms : 30000;
-    if (!desc->no_files) {
-        if (!desc->out_dir)
-            return rtp_diag_set(diag, RTP_EINVAL, "--out DIR is required");
-        if (mkdir_p(desc->out_dir))
-            return rtp_diag_set(diag, RTP_EIO, "--out %s: %s", desc->out_dir, strerror(errno));
+    struct rtp_snap_desc d = *desc;
+    struct rtp_view_opts *o = &d.view;
+    if (!d.frames)
+        d.frames = 1;
+    o->timeout_ms = rtp_view_opts_timeout_ms(o);
+    if (!o->drv.nraycasters)
+        o->drv.nraycasters = 1;
+    if (!o->drv.max_in_flight)
+        o->drv.max_in_flight = RTP_SNAP_IN_FLIGHT;
+    if (!o->drv.frame_grace_ms)
+        o->drv.frame_grace_ms = o->timeout_ms;
+    if (!o->view.width || !o->view.height) {
+        o->view.width = RTP_VIEW_SIZE;
+        o->view.height = RTP_VIEW_SIZE;
     }
-    s.nranks = desc->drv.nraycasters ? desc->drv.nraycasters : 1;
-    uint32_t w = desc->width ? desc->width : 512, h = desc->height ? desc->height : 512;
-    s.px_cap = (size_t)w * h;
-    s.rgb = malloc(s.px_cap * 3);
-    s.depth = malloc(s.px_cap * sizeof(float));
-    bool curv = desc->shade == RTP_SHADE_CURV_RAW;
-    s.curv3 = curv ? malloc(s.px_cap * 3 * sizeof(float)) : NULL;
-    s.rows = calloc(n, sizeof *s.rows);
-    s.render = calloc((size_t)n * s.nranks, sizeof(float));
-    s.missing = calloc(n, 64);
-    float *tmp = calloc(n, sizeof(float));
-    if (!s.rgb || !s.depth || (curv && !s.curv3) || !s.rows || !s.render || !s.missing || !tmp) {
-        rc = rtp_diag_set(diag, RTP_ENOMEM, "no memory for %u frames of %ux%u", n, w, h);
-        goto out_free;
-    }
-    struct rtp_driver_desc dd = desc->drv;
-    if (!dd.frame_grace_ms)
-        dd.frame_grace_ms = (uint32_t)timeout;
-    s.drv = rtp_driver_create(&dd, diag);
-    if (!s.drv) {
-        rc = RTP_EZMQ;
-        goto out_free;
-    }
-    rc = rtp_driver_wait_ready(s.drv, timeout, diag);
-    if (rc)
-        goto out_driver;
-    struct rtp_view v;
-    rtp_driver_default_view(s.drv, &v);
-    if (desc->have_region) {
-        memcpy(v.region_origin, desc->region_origin, sizeof v.region_origin);
-        memcpy(v.region_size, desc->region_size, sizeof v.region_size);
-    }
-    if (desc->fov_deg > 0)
-        v.fov_deg = desc->fov_deg;
-    if (desc->have_region || desc->fov_deg > 0)
-        rtp_driver_frame_view(s.drv, &v); /* re-frame for what is used */
-    if (desc->have_center)
-        memcpy(v.center, desc->center, sizeof v.center);
-    if (desc->have_eye)
-        memcpy(v.eye, desc->eye, sizeof v.eye);
-    if (desc->have_up)
-        memcpy(v.up, desc->up, sizeof v.up);
-    if (desc->have_iso)
-        v.iso = desc->iso;
-    v.width = w;
-    v.height = h;
-    if (desc->nth)
-        v.nth = desc->nth;
-    if (desc->shade)
-        v.shade = desc->shade;
-    if (desc->filter)
-        v.filter = desc->filter;
-    if (desc->decomp)
-        v.decomp = desc->decomp;
-    if (desc->step > 0)
-        v.step = desc->step;
-    v.deadline_ms = desc->deadline_ms;
+    return d;
+}
+
+/* Buffers for n frames of the desc's size, set up once. */
+static int snap_alloc(struct snap *s, float **tmp, struct rtp_diag *diag)
+{
+    const struct rtp_snap_desc *desc = &s->desc;
+    uint32_t n = desc->frames, w = desc->view.view.width, h = desc->view.view.height;
+    bool curv = desc->view.view.shade == RTP_SHADE_CURV_RAW;
+    s->nranks = desc->view.drv.nraycasters;
+    s->px_cap = (size_t)w * h;
+    s->rgb = malloc(s->px_cap * 3);
+    s->depth = malloc(s->px_cap * sizeof(float));
+    s->curv3 = curv ? malloc(s->px_cap * 3 * sizeof(float)) : NULL;
+    s->rows = calloc(n, sizeof *s->rows);
+    s->render = calloc((size_t)n * s->nranks, sizeof(float));
+    s->missing = calloc(n, 64);
+    *tmp = calloc(n, sizeof(float));
+    if (!s->rgb || !s->depth || (curv && !s->curv3) || !s->rows || !s->render || !s->missing ||
+        !*tmp)
+        return rtp_diag_set(diag, RTP_ENOMEM, "no memory for %u frames of %ux%u", n, w, h);
+    return 0;
+}
+
+/* The orbit: submits, polls, records and writes until every frame is back.
+ * *received counts the frames seen, *ndegraded the degraded ones. */
+static int snap_orbit(struct snap *s, struct rtp_view *v, uint32_t *received, uint32_t *ndegraded,
+                      struct rtp_diag *diag)
+{
+    const struct rtp_snap_desc *desc = &s->desc;
+    uint32_t n = desc->frames, submitted = 0;
+    int timeout = (int)desc->view.timeout_ms;
+    bool verbose = desc->view.drv.verbose;
     float eye0[3];
-    memcpy(eye0, v.eye, sizeof eye0);
-    if (desc->verbose)
-        printf("snap: eye %g,%g,%g center %g,%g,%g up %g,%g,%g fov %g iso %g\n", v.eye[0], v.eye[1],
-               v.eye[2], v.center[0], v.center[1], v.center[2], v.up[0], v.up[1], v.up[2],
-               v.fov_deg, v.iso);
-    uint32_t submitted = 0, received = 0, ndegraded = 0;
-    uint64_t t_start = rtp_now_us(), t_last = 0, t_quiet = t_start;
-    while (received < n) {
-        if (rtp_net_stop) {
-            rc = rtp_diag_set(diag, RTP_EINTR, "interrupted after %u frames", received);
-            goto out_stats;
-        }
-        rc = submit_more(&s, &v, eye0, n, &submitted, diag);
+    memcpy(eye0, v->eye, sizeof eye0);
+    uint64_t t_last = 0, t_quiet = rtp_now_us();
+    while (*received < n) {
+        if (rtp_net_stop)
+            return rtp_diag_set(diag, RTP_EINTR, "interrupted after %u frames", *received);
+        int rc = submit_more(s, v, eye0, n, &submitted, diag);
         if (rc)
-            goto out_stats;
-        rc = rtp_driver_poll(s.drv, 100, diag);
+            return rc;
+        rc = rtp_driver_poll(s->drv, 100, diag);
         if (rc < 0)
-            goto out_stats;
+            return rc;
         uint64_t now = rtp_now_us();
         if (rc == 0) {
             if (now - t_quiet > (uint64_t)timeout * 1000u) {
                 char miss[512];
-                rtp_driver_missing(s.drv, miss, sizeof miss);
-                rc = rtp_diag_set(diag, RTP_ETIMEOUT, "no frame for %d ms after %u frames%s%s",
-                                  timeout, received, miss[0] ? "; missing: " : "", miss);
-                goto out_stats;
+                rtp_driver_missing(s->drv, miss, sizeof miss);
+                return rtp_diag_set(diag, RTP_ETIMEOUT, "no frame for %d ms after %u frames%s%s",
+                                    timeout, *received, miss[0] ? "; missing: " : "", miss);
             }
             continue;
         }
         t_quiet = now;
         float lat;
-        const struct rtp_frame *f = rtp_driver_frame(s.drv, &lat);
+        const struct rtp_frame *f = rtp_driver_frame(s->drv, &lat);
         if (f->frame_id >= n)
             continue;
         uint32_t idx = (uint32_t)f->frame_id;
         float interval = t_last ? (float)(now - t_last) / 1000.0f : lat;
         t_last = now;
-        record(&s, idx, f, lat, interval);
+        record(s, idx, f, lat, interval);
         if (f->flags & RTP_FRAME_DEGRADED)
-            ndegraded++;
+            (*ndegraded)++;
         /* Keep the raycasters busy while the files are written. */
-        rc = submit_more(&s, &v, eye0, n, &submitted, diag);
+        rc = submit_more(s, v, eye0, n, &submitted, diag);
         if (rc)
-            goto out_stats;
+            return rc;
         if (!desc->no_files && !desc->no_images) {
-            rc = write_frame(&s, idx, f, diag);
+            rc = write_frame(s, idx, f, diag);
             if (rc)
-                goto out_stats;
+                return rc;
         }
-        if (desc->verbose) {
+        if (verbose) {
             printf("frame %u latency %.1f ms composite %.2f ms%s", idx, lat, f->composite_ms,
                    f->flags & RTP_FRAME_DEGRADED ? " DEGRADED" : "");
             if (f->nmissing)
-                printf(" missing %s", s.missing + (size_t)idx * 64);
+                printf(" missing %s", s->missing + (size_t)idx * 64);
             printf("\n");
             fflush(stdout);
         }
-        received = idx + 1 > received ? idx + 1 : received;
+        *received = idx + 1 > *received ? idx + 1 : *received;
     }
-    rc = 0;
-out_stats:;
-    uint32_t ndone = 0, nint = 0;
+    return 0;
+}
+
+/* stats.tsv and the summary line over the frames that came back; keeps rc
+ * (the orbit's result) unless it was 0 and stats.tsv fails. */
+static int snap_summary(struct snap *s, const struct rtp_view *v, float *tmp, uint32_t ndegraded,
+                        uint64_t t_start, int rc, struct rtp_diag *diag)
+{
+    const struct rtp_snap_desc *desc = &s->desc;
+    uint32_t n = desc->frames, ndone = 0, nint = 0;
     for (uint32_t i = 0; i < n; i++) {
-        if (!s.rows[i].done)
+        if (!s->rows[i].done)
             continue;
         ndone++;
         if (i > 0 || n == 1)
-            tmp[nint++] = s.rows[i].interval_ms;
+            tmp[nint++] = s->rows[i].interval_ms;
     }
     if (!desc->no_files && desc->out_dir && ndone) {
         struct rtp_diag d2 = {{0}};
-        int rc2 = write_stats(&s, n, &d2);
+        int rc2 = write_stats(s, n, &d2);
         if (rc2 && !rc)
             rc = rtp_diag_set(diag, rc2, "%s", d2.msg);
     }
     if (ndone) {
-        float med = median(tmp, nint);
+        float med = rtp_driver_median(tmp, nint);
         for (uint32_t i = 0, k = 0; i < n; i++)
-            if (s.rows[i].done)
-                tmp[k++] = s.rows[i].total_ms;
-        float medlat = median(tmp, ndone);
+            if (s->rows[i].done)
+                tmp[k++] = s->rows[i].total_ms;
+        float medlat = rtp_driver_median(tmp, ndone);
         double secs = (double)(rtp_now_us() - t_start) / 1e6;
         printf("rtp-snap: %u frames %ux%u %s, %u raycaster%s: median %.2f fps "
                "(median frame latency %.1f ms, %.1f s in all), %u degraded%s%s\n",
-               ndone, w, h, rtp_decomp_name(v.decomp ? v.decomp : RTP_DECOMP_SCREEN), s.nranks,
-               s.nranks == 1 ? "" : "s", med > 0 ? 1000.0 / med : 0.0, medlat, secs, ndegraded,
+               ndone, v->width, v->height,
+               rtp_decomp_name(v->decomp ? v->decomp : RTP_DECOMP_SCREEN), s->nranks,
+               s->nranks == 1 ? "" : "s", med > 0 ? 1000.0 / med : 0.0, medlat, secs, ndegraded,
                desc->no_files ? "" : "; files in ", desc->no_files ? "" : desc->out_dir);
         fflush(stdout);
     }
+    return rc;
+}
+
+int rtp_snap_run(const struct rtp_snap_desc *desc, struct rtp_diag *diag)
+{
+    assert(desc && diag);
+    assert((desc->out_dir || desc->no_files) && "rtp-snap needs --out DIR or --no-files");
+    struct snap s;
+    memset(&s, 0, sizeof s);
+    s.desc = snap_def(desc);
+    float *tmp = NULL;
+    int rc = 0;
+    if (!s.desc.no_files && mkdir_p(s.desc.out_dir))
+        return rtp_diag_set(diag, RTP_EIO, "--out %s: %s", s.desc.out_dir, strerror(errno));
+    rc = snap_alloc(&s, &tmp, diag);
+    if (rc)
+        goto out_free;
+    s.drv = rtp_driver_create(&s.desc.view.drv, diag);
+    if (!s.drv) {
+        rc = RTP_EZMQ;
+        goto out_free;
+    }
+    rc = rtp_driver_wait_ready(s.drv, (int)s.desc.view.timeout_ms, diag);
+    if (rc)
+        goto out_driver;
+    struct rtp_view v;
+    rtp_view_opts_view(&s.desc.view, s.drv, &v);
+    if (s.desc.have_up)
+        memcpy(v.up, s.desc.up, sizeof v.up);
+    if (s.desc.view.drv.verbose)
+        printf("snap: eye %g,%g,%g center %g,%g,%g up %g,%g,%g fov %g iso %g\n", v.eye[0], v.eye[1],
+               v.eye[2], v.center[0], v.center[1], v.center[2], v.up[0], v.up[1], v.up[2],
+               v.fov_deg, v.iso);
+    uint32_t received = 0, ndegraded = 0;
+    uint64_t t_start = rtp_now_us();
+    rc = snap_orbit(&s, &v, &received, &ndegraded, diag);
+    rc = snap_summary(&s, &v, tmp, ndegraded, t_start, rc, diag);
 out_driver:
     rtp_driver_destroy(&s.drv);
 out_free:

@@ -1,18 +1,21 @@
-/* viewer/snap_image: PNG (libpng) and PFM writers for rtp-snap, each file
- * written to a temporary name and renamed into place. */
+/* viewer/image: the PNG (libpng) writer of rtp-snap's frames and
+ * rtp-viewer's screenshots, and rtp-snap's PFM writer; each file written to
+ * a temporary name and renamed into place. */
+#include <assert.h>
 #include <errno.h>
 #include <png.h>
 #include <stdio.h>
 #include <string.h>
 #include <unistd.h>
 
-#include "viewer/snap.h"
+#include "viewer/view.h"
 
-int rtp_snap_write_png(const char *path, const uint8_t *bgr, uint32_t w, uint32_t h, uint8_t *rgb,
-                       struct rtp_diag *diag)
+int rtp_view_write_png(const char *path, const uint8_t *rgb, uint32_t w, uint32_t h,
+                       ptrdiff_t stride, struct rtp_diag *diag)
 {
     char tmp[4200];
     volatile int rc = 0;
+    assert(path && rgb && w && h);
     snprintf(tmp, sizeof tmp, "%s.tmp", path);
     FILE *f = fopen(tmp, "wb");
     if (!f)
@@ -22,11 +25,6 @@ int rtp_snap_write_png(const char *path, const uint8_t *bgr, uint32_t w, uint32_
     if (!png || !info) {
         rc = rtp_diag_set(diag, RTP_ENOMEM, "%s: libpng setup failed", path);
         goto out_png;
-    }
-    for (size_t i = 0; i < (size_t)w * h; i++) {
-        rgb[3 * i] = bgr[3 * i + 2];
-        rgb[3 * i + 1] = bgr[3 * i + 1];
-        rgb[3 * i + 2] = bgr[3 * i];
     }
     if (setjmp(png_jmpbuf(png))) {
         rc = rtp_diag_set(diag, RTP_EIO, "%s: libpng write failed", path);
@@ -38,7 +36,7 @@ int rtp_snap_write_png(const char *path, const uint8_t *bgr, uint32_t w, uint32_
                  PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
     png_write_info(png, info);
     for (uint32_t y = 0; y < h; y++)
-        png_write_row(png, rgb + (size_t)y * w * 3);
+        png_write_row(png, rgb + (ptrdiff_t)y * stride);
     png_write_end(png, NULL);
 out_png:
     png_destroy_write_struct(png ? &png : NULL, info ? &info : NULL);
@@ -51,7 +49,7 @@ out_png:
     return rc;
 }
 
-int rtp_snap_write_pfm(const char *path, const float *px, uint32_t w, uint32_t h, int channels,
+int rtp_view_write_pfm(const char *path, const float *px, uint32_t w, uint32_t h, int channels,
                        struct rtp_diag *diag)
 {
     char tmp[4200];

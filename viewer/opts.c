@@ -1,0 +1,378 @@
+/* viewer/opts: the flags rtp-snap and rtp-viewer share — endpoints, size,
+ * field of view, region, isovalue, shading, decomposition, ranks, deadline,
+ * handshake limit, frames in flight — parsed in one place, with one range
+ * and one default each, and the first view both open on. */
+#include <assert.h>
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "viewer/view.h"
+
+enum {
+    F_UNKNOWN = 0,
+    F_PUB,
+    F_FRAME_EP,
+    F_CTL,
+    F_LOADER,
+    F_RAYCASTERS,
+    F_DECOMP,
+    F_SIZE,
+    F_ISO,
+    F_NTH,
+    F_SHADE,
+    F_FILTER,
+    F_STEP,
+    F_FOV,
+    F_REGION,
+    F_REGION_SIZE,
+    F_REGION_ORIGIN,
+    F_EYE,
+    F_CENTER,
+    F_DEADLINE,
+    F_TIMEOUT,
+    F_IN_FLIGHT,
+    F_VERBOSE,
+    F_COUNT
+};
+
+static const struct rtp_view_flag shared[] = {
+    {"--pub", NULL, true, F_PUB},
+    {"--frame-ep", "--frames-ep", true, F_FRAME_EP},
+    {"--ctl", NULL, true, F_CTL},
+    {"--loader", NULL, true, F_LOADER},
+    {"--raycasters", "-r", true, F_RAYCASTERS},
+    {"--decomp", "-t", true, F_DECOMP},
+    {"--size", "-w", true, F_SIZE},
+    {"--iso", NULL, true, F_ISO},
+    {"--nth", NULL, true, F_NTH},
+    {"--shade", NULL, true, F_SHADE},
+    {"--filter", NULL, true, F_FILTER},
+    {"--step", NULL, true, F_STEP},
+    {"--fov", NULL, true, F_FOV},
+    {"--region", NULL, true, F_REGION},
+    {"--region-size", "-s", true, F_REGION_SIZE},
+    {"--region-origin", NULL, true, F_REGION_ORIGIN},
+    {"--eye", NULL, true, F_EYE},
+    {"--center", NULL, true, F_CENTER},
+    {"--deadline-ms", NULL, true, F_DEADLINE},
+    {"--timeout-ms", NULL, true, F_TIMEOUT},
+    {"--in-flight", "--max-in-flight", true, F_IN_FLIGHT},
+    {"--verbose", "-v", false, F_VERBOSE},
+};
+#define NSHARED (sizeof shared / sizeof shared[0])
+
+void rtp_view_opts_usage(FILE *f)
+{
+    fputs("endpoints (the viewer binds the first three, connects to the loader):\n"
+          "  --pub EP               PUB for FRAME_REQs (raycasters, compositor)\n"
+          "  --frame-ep EP          PULL for FRAMEs from the compositor\n"
+          "                         (also --frames-ep)\n"
+          "  --ctl EP               PULL for HELLO/HEARTBEAT/BYE/ERROR\n"
+          "  --loader EP            the loader's REP (VOLUME_INFO)\n"
+          "render state:\n"
+          "  -r, --raycasters N     raycaster ranks 0..N-1, 1..256 (default 1)\n"
+          "  -t, --decomp MODE      screen|object (default screen)\n"
+          "  -w, --size WxH         image size, each 1..8192 (default 512x512)\n"
+          "  --iso VALUE            isovalue in the data's units (default: Otsu's\n"
+          "                         threshold of the loader's histogram)\n"
+          "  --nth N                show the N-th intersection, 1..8 (default 1)\n"
+          "  --shade MODE           phong normals depth curv-mean curv-gauss curv-2d\n"
+          "                         curvature-raw (default phong)\n"
+          "  --filter F             cubic|trilinear (default cubic)\n"
+          "  --step S               march step in voxels, (0, 8] (default 0.5)\n"
+          "  --fov DEG              vertical field of view, (0, 180) (default 45)\n"
+          "  --region X,Y,Z,W,H,D   displayed region: origin and size in voxels\n"
+          "  -s, --region-size XxYxZ  its size alone (default: the loader's\n"
+          "                         expected sizes)\n"
+          "  --region-origin X,Y,Z  its origin alone (default: centred in the volume)\n"
+          "  --eye X,Y,Z            first eye position, world units (default: the\n"
+          "                         driver's view framing the region)\n"
+          "  --center X,Y,Z         orbit centre (default: the region's centre)\n"
+          "  --deadline-ms MS       fixed compositor deadline, 1..600000 (default:\n"
+          "                         adaptive, the driver's policy)\n"
+          "pacing:\n"
+          "  --in-flight N          FRAME_REQs outstanding at most, 1..16 (also\n"
+          "                         --max-in-flight; default below)\n"
+          "  --timeout-ms MS        handshake limit, 1..3600000 (default 30000)\n"
+          "  -v, --verbose          the driver's handshake lines on stderr\n",
+          f);
+}
+
+static const struct rtp_view_flag *find(const struct rtp_view_flag *t, size_t n, const char *flag)
+{
+    for (size_t i = 0; i < n; i++)
+        if (!strcmp(flag, t[i].name) || (t[i].alt && !strcmp(flag, t[i].alt)))
+            return &t[i];
+    return NULL;
+}
+
+bool rtp_view_opts_takes_value(const char *flag)
+{
+    const struct rtp_view_flag *f = find(shared, NSHARED, flag);
+    return f && f->value;
+}
+
+static int bad(struct rtp_diag *diag, const char *flag, const char *val, const char *want)
+{
+    return rtp_diag_set(diag, RTP_EINVAL, "%s '%s': want %s", flag, val, want);
+}
+
+/* A float in (lo, hi) or (lo, hi]; no suffix, finite. */
+static bool parse_f(const char *s, float lo, float hi, bool hi_in, float *out)
+{
+    char *end;
+    errno = 0;
+    float v = strtof(s, &end);
+    if (errno || end == s || *end || !isfinite(v) || !(v > lo) || !(hi_in ? v <= hi : v < hi))
+        return false;
+    *out = v;
+    return true;
+}
+
+/* n comma-separated non-negative integers, nothing else. */
+static bool parse_uints(const char *s, unsigned n, uint32_t *out)
+{
+    const char *p = s;
+    for (unsigned i = 0; i < n; i++) {
+        char *end;
+        if (*p < '0' || *p > '9')
+            return false;
+        errno = 0;
+        unsigned long v = strtoul(p, &end, 10);
+        if (errno || v > UINT32_MAX || *end != (i + 1 < n ? ',' : '\0'))
+            return false;
+        out[i] = (uint32_t)v;
+        p = end + (i + 1 < n);
+    }
+    return true;
+}
+
+static enum rtp_shade parse_shade(const char *s)
+{
+    enum rtp_shade m = rtp_shade_parse(s);
+    if (!m && strncmp(s, "curvature-", 10) == 0) {
+        char buf[64];
+        snprintf(buf, sizeof buf, "curv-%s", s + 10);
+        m = rtp_shade_parse(buf);
+    }
+    return m;
+}
+
+static int set_one(struct rtp_view_opts *o, int id, const char *flag, const char *v,
+                   struct rtp_diag *diag)
+{
+    struct rtp_view *w = &o->view;
+    uint32_t u[6];
+    switch (id) {
+    case F_PUB:
+        o->drv.pub_ep = v;
+        return 0;
+    case F_FRAME_EP:
+        if (!strstr(v, "://"))
+            return bad(diag, flag, v, "an endpoint (ipc://... or tcp://...)");
+        o->drv.frames_ep = v;
+        return 0;
+    case F_CTL:
+        o->drv.ctl_ep = v;
+        return 0;
+    case F_LOADER:
+        o->drv.loader_ep = v;
+        return 0;
+    case F_RAYCASTERS:
+        if (rtp_parse_u32(v, 1, RTP_ASSIGN_MAX, &o->drv.nraycasters))
+            return bad(diag, flag, v, "1..256");
+        return 0;
+    case F_DECOMP:
+        w->decomp = rtp_decomp_parse(v);
+        return w->decomp ? 0 : bad(diag, flag, v, "screen|object");
+    case F_SIZE:
+        if (rtp_parse_dims2(v, u) || u[0] > RTP_IMAGE_DIM_MAX || u[1] > RTP_IMAGE_DIM_MAX)
+            return bad(diag, flag, v, "WxH, each 1..8192");
+        w->width = u[0];
+        w->height = u[1];
+        return 0;
+    case F_ISO:
+        if (!parse_f(v, -INFINITY, INFINITY, false, &w->iso))
+            return bad(diag, flag, v, "a finite number");
+        o->have_iso = true;
+        return 0;
+    case F_NTH:
+        if (rtp_parse_u32(v, 1, RTP_HITS_MAX, &w->nth))
+            return bad(diag, flag, v, "1..8");
+        return 0;
+    case F_SHADE:
+        w->shade = parse_shade(v);
+        return w->shade ? 0
+                        : bad(diag, flag, v,
+                              "phong|normals|depth|curv-mean|curv-gauss|curv-2d|"
+                              "curvature-raw");
+    case F_FILTER:
+        w->filter = rtp_filter_parse(v);
+        return w->filter ? 0 : bad(diag, flag, v, "cubic|trilinear");
+    case F_STEP:
+        /* the range FRAME_REQ's validation allows */
+        if (!parse_f(v, 0, 8, true, &w->step))
+            return bad(diag, flag, v, "voxels in (0, 8]");
+        return 0;
+    case F_FOV:
+        if (!parse_f(v, 0, 180, false, &w->fov_deg))
+            return bad(diag, flag, v, "degrees in (0, 180)");
+        return 0;
+    case F_REGION:
+        if (!parse_uints(v, 6, u) || !u[3] || !u[4] || !u[5])
+            return bad(diag, flag, v, "X,Y,Z,W,H,D (origin and size in voxels, sizes > 0)");
+        memcpy(w->region_origin, u, sizeof w->region_origin);
+        memcpy(w->region_size, u + 3, sizeof w->region_size);
+        o->have_region_origin = o->have_region_size = true;
+        return 0;
+    case F_REGION_SIZE:
+        if (rtp_parse_dims3(v, u))
+            return bad(diag, flag, v, "XxYxZ (voxels, each > 0)");
+        memcpy(w->region_size, u, sizeof w->region_size);
+        o->have_region_size = true;
+        return 0;
+    case F_REGION_ORIGIN:
+        if (!parse_uints(v, 3, u))
+            return bad(diag, flag, v, "X,Y,Z (voxels >= 0)");
+        memcpy(w->region_origin, u, sizeof w->region_origin);
+        o->have_region_origin = true;
+        return 0;
+    case F_EYE:
+        if (rtp_parse_vec3(v, w->eye))
+            return bad(diag, flag, v, "X,Y,Z (finite, world units)");
+        o->have_eye = true;
+        return 0;
+    case F_CENTER:
+        if (rtp_parse_vec3(v, w->center))
+            return bad(diag, flag, v, "X,Y,Z (finite, world units)");
+        o->have_center = true;
+        return 0;
+    case F_DEADLINE:
+        if (rtp_parse_u32(v, 1, 600000, &w->deadline_ms))
+            return bad(diag, flag, v, "milliseconds 1..600000");
+        return 0;
+    case F_TIMEOUT:
+        if (rtp_parse_u32(v, 1, 3600000, &o->timeout_ms))
+            return bad(diag, flag, v, "milliseconds 1..3600000");
+        return 0;
+    case F_IN_FLIGHT:
+        if (rtp_parse_u32(v, 1, RTP_VIEW_IN_FLIGHT_MAX, &o->drv.max_in_flight))
+            return bad(diag, flag, v, "1..16");
+        return 0;
+    case F_VERBOSE:
+        o->drv.verbose = 1;
+        return 0;
+    default:
+        assert(!"a shared flag without a case");
+        return RTP_EINVAL;
+    }
+}
+
+int rtp_view_opts_set(struct rtp_view_opts *o, const char *flag, const char *val,
+                      struct rtp_diag *diag)
+{
+    assert(o && flag);
+    const struct rtp_view_flag *f = find(shared, NSHARED, flag);
+    if (!f)
+        return 1;
+    assert(!f->value || val);
+    return set_one(o, f->id, flag, val, diag);
+}
+
+int rtp_view_opts_parse(struct rtp_view_opts *o, int argc, char **argv,
+                        const struct rtp_view_flag *own, size_t nown, rtp_view_flag_fn fn,
+                        void *ctx, struct rtp_diag *diag)
+{
+    assert(o && argv && (nown == 0 || (own && fn)));
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        char name[64];
+        const char *val = NULL;
+        if (a[0] != '-' || !a[1])
+            return rtp_diag_set(diag, RTP_EINVAL, "unexpected argument '%s'", a);
+        /* "--flag=value" as well as "--flag value" */
+        const char *eq = a[1] == '-' ? strchr(a, '=') : NULL;
+        size_t len = eq ? (size_t)(eq - a) : strlen(a);
+        if (len >= sizeof name)
+            return rtp_diag_set(diag, RTP_EINVAL, "unknown flag '%.40s...'", a);
+        memcpy(name, a, len);
+        name[len] = 0;
+        const struct rtp_view_flag *f = find(shared, NSHARED, name);
+        bool mine = !f;
+        if (mine)
+            f = nown ? find(own, nown, name) : NULL;
+        if (!f)
+            return rtp_diag_set(diag, RTP_EINVAL, "unknown flag '%s'", name);
+        if (f->value) {
+            if (eq)
+                val = eq + 1;
+            else if (i + 1 < argc)
+                val = argv[++i];
+            else
+                return rtp_diag_set(diag, RTP_EINVAL, "%s needs a value", name);
+        } else if (eq) {
+            return rtp_diag_set(diag, RTP_EINVAL, "%s takes no value", name);
+        }
+        int rc = mine ? fn(ctx, f->id, name, val, diag) : set_one(o, f->id, name, val, diag);
+        if (rc)
+            return rc;
+    }
+    return 0;
+}
+
+int rtp_view_opts_check(const struct rtp_view_opts *o, struct rtp_diag *diag)
+{
+    if (!o->drv.pub_ep || !o->drv.frames_ep || !o->drv.ctl_ep || !o->drv.loader_ep)
+        return rtp_diag_set(diag, RTP_EINVAL,
+                            "--pub, --frame-ep, --ctl and --loader are required");
+    return 0;
+}
+
+uint32_t rtp_view_opts_timeout_ms(const struct rtp_view_opts *o)
+{
+    return o->timeout_ms ? o->timeout_ms : RTP_VIEW_TIMEOUT_MS;
+}
+
+void rtp_view_opts_view(const struct rtp_view_opts *o, const struct rtp_driver *d,
+                        struct rtp_view *v)
+{
+    const struct rtp_volume_info *vi = rtp_driver_volume(d);
+    const struct rtp_view *w = &o->view;
+    assert(vi && "rtp_view_opts_view needs VOLUME_INFO");
+    rtp_driver_default_view(d, v);
+    for (int i = 0; i < 3; i++) {
+        uint32_t s = o->have_region_size ? w->region_size[i]
+                                         : (vi->expected[i] ? vi->expected[i] : vi->sizes[i]);
+        v->region_size[i] = s;
+        v->region_origin[i] = o->have_region_origin ? w->region_origin[i]
+                              : s < vi->sizes[i]    ? (vi->sizes[i] - s) / 2
+                                                    : 0;
+    }
+    if (w->fov_deg > 0)
+        v->fov_deg = w->fov_deg;
+    rtp_driver_frame_view(d, v); /* for the region and fov in use */
+    if (o->have_center)
+        memcpy(v->center, w->center, sizeof v->center);
+    if (o->have_eye)
+        memcpy(v->eye, w->eye, sizeof v->eye);
+    if (o->have_iso)
+        v->iso = w->iso;
+    if (w->width && w->height) {
+        v->width = w->width;
+        v->height = w->height;
+    }
+    if (w->nth)
+        v->nth = w->nth;
+    if (w->shade)
+        v->shade = w->shade;
+    if (w->filter)
+        v->filter = w->filter;
+    if (w->decomp)
+        v->decomp = w->decomp;
+    if (w->step > 0)
+        v->step = w->step;
+    v->deadline_ms = w->deadline_ms;
+}
