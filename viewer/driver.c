@@ -35,9 +35,9 @@ struct inflight {
 /* The recent costs of one kind of frame (full or preview), for the
  * deadline policy. */
 struct cost_hist {
-    float lat[LAT_N];
-    uint32_t nlat, lat_pos;
     uint64_t last_rx_us; /* when the previous frame of this kind came */
+    float lat[LAT_N];
+    uint16_t nlat, lat_pos;
 };
 
 struct rtp_driver {
@@ -59,10 +59,10 @@ struct rtp_driver {
     bool have_frame;
     struct rtp_frame frame;
     float frame_latency;
+    float backoff; /* deadline factor while live ranks miss deadlines */
     uint64_t last_frame_id;
     struct cost_hist cost[2]; /* [0] full frames, [1] previews (LOWRES) */
-    float backoff;      /* deadline factor while live ranks miss deadlines */
-    struct rtp_msg msg; /* scratch for FRAME_REQ encoding (large) */
+    struct rtp_msg msg;       /* scratch for FRAME_REQ encoding (large) */
 };
 
 static const char *role_name(int role)
@@ -375,7 +375,7 @@ static int on_frame(struct rtp_driver *d, struct rtp_diag *diag)
     if (!(m.u.frame.flags & RTP_FRAME_DEGRADED)) {
         if (cost > 0) {
             h->lat[h->lat_pos] = cost;
-            h->lat_pos = (h->lat_pos + 1) % LAT_N;
+            h->lat_pos = (uint16_t)((h->lat_pos + 1) % LAT_N);
             if (h->nlat < LAT_N)
                 h->nlat++;
         }

@@ -13,10 +13,11 @@
 
 /* ---- options ------------------------------------------------------------ */
 
-#define RTP_GUI_IN_FLIGHT 2    /* frames requested, not yet shown: the newest
-                                  wins, so a second hides the transfer */
-#define RTP_GUI_LOWRES_DIV 4   /* preview = window size / 4 */
-#define RTP_GUI_MAX_FPS 60.0f  /* redraw cap */
+#define RTP_GUI_IN_FLIGHT                                                                          \
+    2                         /* frames requested, not yet shown: the newest                       \
+                                 wins, so a second hides the transfer */
+#define RTP_GUI_LOWRES_DIV 4  /* preview = window size / 4 */
+#define RTP_GUI_MAX_FPS 60.0f /* redraw cap */
 
 /* Everything rtp-viewer's command line sets; the zero value means defaults. */
 struct rtp_gui_desc {

@@ -42,7 +42,7 @@ struct vtx {
 enum drag_kind { DRAG_NONE = 0, DRAG_ROTATE, DRAG_PAN, DRAG_SLIDER, DRAG_NAV };
 
 struct gui {
-    struct rtp_gui_desc d;        /* defaults resolved (gui_def) */
+    struct rtp_gui_desc d;         /* defaults resolved (gui_def) */
     const struct rtp_view_opts *o; /* &d.view: the flags rtp-snap shares */
     GLFWwindow *win;
     struct rtp_driver *drv;
@@ -406,7 +406,7 @@ static void init_state(struct gui *g)
     const struct rtp_volume_info *vi = rtp_driver_volume(g->drv);
     struct rtp_view v;
     g->vi = *vi;
-    g->vi.hist = NULL; /* binned once into hist_cols below */
+    g->vi.hist = NULL;                    /* binned once into hist_cols below */
     rtp_view_opts_view(g->o, g->drv, &v); /* the first view, as rtp-snap's */
     g->iso = v.iso;
     if (!isfinite(g->iso))
@@ -1157,8 +1157,8 @@ static int open_window(struct gui *g, struct rtp_diag *diag)
     g->win = glfwCreateWindow((int)v->width, (int)v->height, "rtp-viewer", NULL, NULL);
     if (!g->win)
         return rtp_diag_set(diag, RTP_EGL,
-                            "cannot open a %ux%u window with an OpenGL 3.3 core context",
-                            v->width, v->height);
+                            "cannot open a %ux%u window with an OpenGL 3.3 core context", v->width,
+                            v->height);
     glfwMakeContextCurrent(g->win);
     glewExperimental = GL_TRUE;
     GLenum ge = glewInit();

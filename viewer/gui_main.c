@@ -119,8 +119,8 @@ int main(int argc, char **argv)
     struct rtp_gui_desc d;
     struct rtp_diag diag = {{0}};
     memset(&d, 0, sizeof d);
-    int rc = rtp_view_opts_parse(&d.view, argc, argv, own, sizeof own / sizeof own[0], own_flag,
-                                 &d, &diag);
+    int rc = rtp_view_opts_parse(&d.view, argc, argv, own, sizeof own / sizeof own[0], own_flag, &d,
+                                 &diag);
     if (rc > 0) {
         usage(stdout);
         return 0;

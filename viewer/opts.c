@@ -166,6 +166,7 @@ static int set_one(struct rtp_view_opts *o, int id, const char *flag, const char
 {
     struct rtp_view *w = &o->view;
     uint32_t u[6];
+    assert(v || id == F_VERBOSE); /* every other shared flag takes a value */
     switch (id) {
     case F_PUB:
         o->drv.pub_ep = v;
@@ -326,8 +327,7 @@ int rtp_view_opts_parse(struct rtp_view_opts *o, int argc, char **argv,
 int rtp_view_opts_check(const struct rtp_view_opts *o, struct rtp_diag *diag)
 {
     if (!o->drv.pub_ep || !o->drv.frames_ep || !o->drv.ctl_ep || !o->drv.loader_ep)
-        return rtp_diag_set(diag, RTP_EINVAL,
-                            "--pub, --frame-ep, --ctl and --loader are required");
+        return rtp_diag_set(diag, RTP_EINVAL, "--pub, --frame-ep, --ctl and --loader are required");
     return 0;
 }
 

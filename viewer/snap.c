@@ -77,7 +77,7 @@ static int write_frame(struct snap *s, uint32_t idx, const struct rtp_frame *f,
     rc = rtp_view_write_pfm(path, s->depth, f->width, f->height, 1, diag);
     if (rc)
         return rc;
-    if (desc->view.view.shade == RTP_SHADE_CURV_RAW) {
+    if (s->curv3) { /* set up for --shade curvature-raw only */
         for (size_t i = 0; i < px; i++) {
             float k[2] = {INFINITY, INFINITY};
             if (f->has_curv && f->curv && isfinite(s->depth[i]))
@@ -194,7 +194,6 @@ static int submit_more(struct snap *s, struct rtp_view *v, const float eye0[3], 
     }
     return 0;
 }
-
 
 /* The desc with its defaults filled in, once (sokol's _sg_def). */
 static struct rtp_snap_desc snap_def(const struct rtp_snap_desc *desc)

@@ -35,8 +35,8 @@ static void usage(FILE *f)
 enum { O_HELP = 1, O_OUT, O_FRAMES, O_UP, O_NOFILES, O_NOIMAGES };
 
 static const struct rtp_view_flag own[] = {
-    {"--help", "-h", false, O_HELP},   {"--out", NULL, true, O_OUT},
-    {"--frames", NULL, true, O_FRAMES}, {"--up", NULL, true, O_UP},
+    {"--help", "-h", false, O_HELP},        {"--out", NULL, true, O_OUT},
+    {"--frames", NULL, true, O_FRAMES},     {"--up", NULL, true, O_UP},
     {"--no-files", NULL, false, O_NOFILES}, {"--no-images", NULL, false, O_NOIMAGES},
 };
 
@@ -75,8 +75,8 @@ int main(int argc, char **argv)
     struct rtp_snap_desc d;
     struct rtp_diag diag = {{0}};
     memset(&d, 0, sizeof d);
-    int rc = rtp_view_opts_parse(&d.view, argc, argv, own, sizeof own / sizeof own[0], own_flag,
-                                 &d, &diag);
+    int rc = rtp_view_opts_parse(&d.view, argc, argv, own, sizeof own / sizeof own[0], own_flag, &d,
+                                 &diag);
     if (rc > 0) {
         usage(stdout);
         return 0;

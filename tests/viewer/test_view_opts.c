@@ -239,8 +239,8 @@ static void both_programs(const char *argv0)
         char a[256], b[256];
         int sa = run(snap, bad[i], a, sizeof a), sb = run(gui, bad[i], b, sizeof b);
         tap_ok(sa == 2 && sb == 2 && a[0] && !strcmp(a, b),
-               "%s: both exit 2 with one message (snap %d '%s', viewer %d '%s')", bad[i], sa, a,
-               sb, b);
+               "%s: both exit 2 with one message (snap %d '%s', viewer %d '%s')", bad[i], sa, a, sb,
+               b);
     }
     char a[256];
     int st = run(gui, "--frames 3", a, sizeof a);
