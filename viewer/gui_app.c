@@ -363,8 +363,8 @@ static void reset_camera(struct gui *g)
         if (g->o->have_eye) {
             g->cam.dist = dist;
         } else { /* keep the driver's framing, scaled to our field of view */
-            float fov_d = v.fov_deg > 0.0f ? v.fov_deg : 45.0f;
-            g->cam.dist = dist * sinf(fov_d * PI_F / 360.0f) / sinf(g->cam.fov_deg * PI_F / 360.0f);
+            g->cam.dist =
+                dist * sinf(v.fov_deg * PI_F / 360.0f) / sinf(g->cam.fov_deg * PI_F / 360.0f);
         }
     }
     for (int i = 0; i < 3; i++)
