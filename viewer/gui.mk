@@ -2,8 +2,8 @@
 # Included at the end of viewer/module.mk. rtp-viewer links viewer/driver.c
 # (the frame driver shared with rtp-snap).
 gui_SRCS := viewer/gui_main.c viewer/gui_app.c viewer/gui_logic.c
-gui_OBJS := $(call obj-of,$(gui_SRCS))
-ALL_OBJS += $(gui_OBJS)
+gui_OBJS := $(call obj-of,$(gui_SRCS) viewer/opts.c viewer/image.c)
+ALL_OBJS += $(call obj-of,$(gui_SRCS))
 PROGS += $(BIN)/rtp-viewer
 
 $(BIN)/rtp-viewer: $(gui_OBJS) $(DRIVER_OBJS) $(PROTO_LIB)
