@@ -10,7 +10,8 @@
 
 #include "proto/proto.h"
 
-/* ---- volume readers (volume.c, volume_nrrd.c, volume_nifti.c) ---------- */
+/* ---- volume readers (volume.c dispatching to volume_nrrd.c and
+ * volume_nifti.c, all on volume_io.c; their private parts: volume_int.h) */
 
 enum rtp_volume_format {
     RTP_VOLUME_FORMAT_UNKNOWN = 0, /* auto: extension and magic */
@@ -79,29 +80,8 @@ uint64_t rtp_volume_count(const struct rtp_volume *v);
  * not applied). The caller keeps x, y, z inside the sizes. */
 double rtp_volume_at(const struct rtp_volume *v, uint32_t x, uint32_t y, uint32_t z);
 
-/* Internal to the readers: each fills out (already zeroed, source set). */
-int rtp_volume_read_nrrd(const char *path, const struct rtp_volume_read_opts *o,
-                         struct rtp_volume *out, struct rtp_diag *diag);
-int rtp_volume_read_nifti(const char *path, const struct rtp_volume_read_opts *o,
-                          struct rtp_volume *out, struct rtp_diag *diag);
-/* Maps [offset, offset+nbytes) of path read-only into out (map_, data). */
-int rtp_volume_map(const char *path, uint64_t offset, uint64_t nbytes, struct rtp_volume *out,
-                   struct rtp_diag *diag);
-/* The same on an open descriptor (not closed); path names it. */
-int rtp_volume_map_fd(int fd, const char *path, uint64_t offset, uint64_t nbytes,
-                      struct rtp_volume *out, struct rtp_diag *diag);
-/* Inflates a gzip stream starting at byte file_offset of the file (fd, or
- * name opened when fd < 0; fd is not closed): skips offset decompressed
- * bytes, then reads exactly nbytes into a new buffer (out->heap_, data).
- * A stream that ends early or is corrupt is RTP_EFORMAT; nothing after
- * nbytes is read. */
-int rtp_volume_inflate(const char *name, int fd, uint64_t file_offset, uint64_t offset,
-                       uint64_t nbytes, const struct rtp_volume_read_opts *o,
-                       struct rtp_volume *out, struct rtp_diag *diag);
 /* "12 MiB", "2.0 GiB": for messages. */
 const char *rtp_volume_bytes_str(uint64_t n, char buf[32]);
-/* Deflate's best ratio: a gzip file of n bytes inflates to at most this. */
-uint64_t rtp_volume_gzip_cap(uint64_t n);
 
 /* ---- served voxels (quantize.c) ---------------------------------------- */
 

@@ -12,7 +12,7 @@ $(BUILD)/tests/loader/%.o: CFLAGS += -isystem /usr/include/nifti
 $(BUILD)/tests/fuzz/%.o: CFLAGS += -isystem /usr/include/nifti
 $(BUILD)/tests/bench/loader_%.o: CFLAGS += -isystem /usr/include/nifti
 
-loader_LIB_SRCS := loader/volume.c loader/volume_nrrd.c loader/volume_nifti.c \
+loader_LIB_SRCS := loader/volume.c loader/volume_nrrd.c loader/volume_nifti.c loader/volume_io.c \
                    loader/quantize.c loader/shm.c loader/serve.c loader/loader.c
 loader_LIB_OBJS := $(call obj-of,$(loader_LIB_SRCS))
 LOADER_LIB := $(BUILD)/libloader.a

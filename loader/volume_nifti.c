@@ -11,7 +11,7 @@
 #include <nifti2_io.h>
 #include <zlib.h>
 
-#include "loader/loader.h"
+#include "loader/volume_int.h"
 
 /* sizeof_hdr of a (possibly gzip'd) header file: 348, 540 or 0. */
 static int header_size(const char *path)

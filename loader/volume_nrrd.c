@@ -11,7 +11,7 @@
 
 #include <teem/nrrd.h>
 
-#include "loader/loader.h"
+#include "loader/volume_int.h"
 
 /* Takes Teem's innermost reason into diag: biff lists one message per
  * line, "[nrrd] function: text", outermost first. */

@@ -1,0 +1,40 @@
+/* loader/volume_int: private to the volume readers. volume.c dispatches to
+ * the format readers declared here (volume_nrrd.c, volume_nifti.c); they and
+ * the dispatcher share the io helpers of volume_io.c, which use none of them. */
+#ifndef RTP_LOADER_VOLUME_INT_H
+#define RTP_LOADER_VOLUME_INT_H
+
+#include <stdint.h>
+
+#include "loader/loader.h"
+
+/* ---- the readers (one file each), called by rtp_volume_read ------------ */
+
+/* Each fills out (already zeroed, source set, spacing 1 and slope 1) and
+ * returns 0 or an RTP_E* code with diag; rtp_volume_read frees out after a
+ * failure. */
+int rtp_volume_read_nrrd(const char *path, const struct rtp_volume_read_opts *o,
+                         struct rtp_volume *out, struct rtp_diag *diag);
+int rtp_volume_read_nifti(const char *path, const struct rtp_volume_read_opts *o,
+                          struct rtp_volume *out, struct rtp_diag *diag);
+
+/* ---- io helpers (volume_io.c) ------------------------------------------ */
+
+/* Maps [offset, offset+nbytes) of path read-only into out (map_, data). */
+int rtp_volume_map(const char *path, uint64_t offset, uint64_t nbytes, struct rtp_volume *out,
+                   struct rtp_diag *diag);
+/* The same on an open descriptor (not closed); path names it. */
+int rtp_volume_map_fd(int fd, const char *path, uint64_t offset, uint64_t nbytes,
+                      struct rtp_volume *out, struct rtp_diag *diag);
+/* Inflates a gzip stream starting at byte file_offset of the file (fd, or
+ * name opened when fd < 0; fd is not closed): skips offset decompressed
+ * bytes, then reads exactly nbytes into a new buffer (out->heap_, data).
+ * A stream that ends early or is corrupt is RTP_EFORMAT; nothing after
+ * nbytes is read. */
+int rtp_volume_inflate(const char *name, int fd, uint64_t file_offset, uint64_t offset,
+                       uint64_t nbytes, const struct rtp_volume_read_opts *o,
+                       struct rtp_volume *out, struct rtp_diag *diag);
+/* Deflate's best ratio: a gzip file of n bytes inflates to at most this. */
+uint64_t rtp_volume_gzip_cap(uint64_t n);
+
+#endif
