@@ -9,6 +9,7 @@
 #include <stdint.h>
 
 #include "proto/proto.h"
+#include "proto/shm.h"
 
 /* ---- volume readers (volume.c dispatching to volume_nrrd.c and
  * volume_nifti.c, all on volume_io.c; their private parts: volume_int.h) */
@@ -125,29 +126,8 @@ int rtp_volume_serve(const struct rtp_volume *v, const struct rtp_serve_opts *op
 
 /* ---- shared memory (shm.c) --------------------------------------------- */
 
-/* The segment: a 4096-byte header page (struct rtp_shm_header, host byte
- * order) followed by the served volume, x fastest. docs/LOADER.md. */
-#define RTP_SHM_MAGIC "RTPSHM01"
-#define RTP_SHM_HEADER_SIZE 4096u
-
-struct rtp_shm_header {
-    char magic[8];         /* RTP_SHM_MAGIC, no NUL */
-    uint32_t version;      /* 1 */
-    uint32_t header_size;  /* RTP_SHM_HEADER_SIZE: voxels start here */
-    uint64_t segment_size; /* whole segment, bytes */
-    uint64_t creator_pid;
-    uint64_t creator_start; /* /proc/<pid>/stat starttime, 0 if unknown */
-    uint32_t uid;
-    uint32_t type; /* enum rtp_voxel of the voxels */
-    uint32_t sizes[3];
-    uint32_t voxel_size;
-    uint64_t stride_y; /* bytes */
-    uint64_t stride_z;
-    uint64_t generation;
-    uint32_t ready; /* 1 once every voxel is written */
-    uint32_t reserved;
-};
-
+/* The segment's layout and header (struct rtp_shm_header, RTP_SHM_MAGIC,
+ * RTP_SHM_HEADER_SIZE) are the contract with its readers: proto/shm.h. */
 struct rtp_shm {
     char name[RTP_SHM_NAME_MAX + 1]; /* "/rtpara-<uid>-<session>" */
     int fd;

@@ -94,7 +94,7 @@ static bool read_header(const char *name, struct rtp_shm_header *h)
         goto out_close;
     if (pread(fd, h, sizeof *h, 0) != (ssize_t)sizeof *h)
         goto out_close;
-    ok = memcmp(h->magic, RTP_SHM_MAGIC, 8) == 0;
+    ok = rtp_shm_header_magic_ok(h);
 out_close:
     close(fd);
     return ok;
@@ -138,9 +138,7 @@ int rtp_shm_create(struct rtp_shm *shm, const char *session, const uint32_t size
     int rc = rtp_shm_name(session, shm->name, diag);
     if (rc)
         return rc;
-    size_t vs = rtp_voxel_size(type);
-    uint64_t nbytes = (uint64_t)sizes[0] * sizes[1] * sizes[2] * vs;
-    shm->size = RTP_SHM_HEADER_SIZE + nbytes;
+    shm->size = rtp_shm_segment_size(sizes, type);
     shm->fd = shm_open(shm->name, O_RDWR | O_CREAT | O_EXCL | O_CLOEXEC, 0600);
     if (shm->fd < 0) {
         struct rtp_shm_header h;
@@ -174,20 +172,10 @@ int rtp_shm_create(struct rtp_shm *shm, const char *session, const uint32_t size
     shm->hdr = p;
     shm->voxels = shm->base + RTP_SHM_HEADER_SIZE;
     struct rtp_shm_header *h = shm->hdr;
-    memcpy(h->magic, RTP_SHM_MAGIC, 8);
-    h->version = 1;
-    h->header_size = RTP_SHM_HEADER_SIZE;
-    h->segment_size = shm->size;
+    rtp_shm_header_init(h, sizes, type, generation); /* ready = 0 */
     h->creator_pid = (uint64_t)getpid();
     h->creator_start = proc_start(getpid());
     h->uid = (uint32_t)getuid();
-    h->type = (uint32_t)type;
-    memcpy(h->sizes, sizes, sizeof h->sizes);
-    h->voxel_size = (uint32_t)vs;
-    h->stride_y = (uint64_t)sizes[0] * vs;
-    h->stride_z = (uint64_t)sizes[0] * sizes[1] * vs;
-    h->generation = generation;
-    h->ready = 0;
     return 0;
 out_destroy:
     rtp_shm_destroy(shm);

@@ -1,5 +1,5 @@
 # proto: the library every stage links (messages, codec, sockets, records).
-proto_SRCS := proto/proto.c proto/net.c proto/record.c proto/util.c proto/curve.c
+proto_SRCS := proto/proto.c proto/net.c proto/record.c proto/util.c proto/curve.c proto/shm.c
 proto_OBJS := $(call obj-of,$(proto_SRCS))
 PROTO_LIB := $(BUILD)/libproto.a
 ALL_OBJS += $(proto_OBJS)

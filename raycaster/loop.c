@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include "proto/net.h"
+#include "proto/shm.h"
 #include "raycaster/raycaster.h"
 
 #define HEARTBEAT_US 250000u
@@ -122,7 +123,8 @@ static int get_volume_info(struct loop *l, struct rtp_diag *diag)
 }
 
 /* Maps the brick's shared-memory segment read-only after checking owner,
- * mode and size; uploads; unmaps. */
+ * mode and size; checks its header (proto/shm.h: magic, ready, sizes
+ * against VOLUME_INFO, type against the BRICK's); uploads; unmaps. */
 static int upload_shm(struct loop *l, const struct rtp_brick *b, struct rtp_diag *diag)
 {
     size_t vs = rtp_voxel_size((enum rtp_voxel)b->type);
@@ -167,12 +169,17 @@ static int upload_shm(struct loop *l, const struct rtp_brick *b, struct rtp_diag
                           (unsigned long long)b->shm_size, strerror(errno));
         goto out_close;
     }
+    rc = rtp_shm_header_check(map, b->shm_size, b->shm_name, l->vi.sizes, (enum rtp_voxel)b->type,
+                              diag);
+    if (rc)
+        goto out_unmap;
     rc =
         rtp_rc_upload_strided(l->rc, (const uint8_t *)map + b->offset, (enum rtp_voxel)b->type,
                               b->stride_y, b->stride_z, b->origin, b->size, b->inner_origin,
                               b->inner_size, l->vi.sizes, l->vi.spacing, l->vi.scale, l->vi.offset);
     if (rc)
         rtp_diag_set(diag, rc, "%s: %s", b->shm_name, rtp_rc_error(l->rc));
+out_unmap:
     munmap(map, b->shm_size);
 out_close:
     close(fd);
