@@ -1,6 +1,7 @@
 /* loader/loader: the rtp-loader stage — read the file, convert it into the
  * shared-memory segment, describe it (VOLUME_INFO), then serve bricks until
  * SIGINT/SIGTERM; every exit path unlinks the segment. */
+#include <assert.h>
 #include <errno.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -9,6 +10,32 @@
 
 #include "loader/loader.h"
 #include "proto/net.h"
+
+/* sokol's _sg_def: a zero field of the desc means the default. */
+#define DEF(val, def) ((val) == 0 ? (def) : (val))
+
+/* --progress auto draws no conversion bar for a volume smaller than this:
+ * converting it takes well under a second. */
+#define PROGRESS_AUTO_MIN_BYTES (32u << 20)
+
+/* The desc with its defaults resolved once, before any work (sokol's
+ * _sg_desc_defaults): nothing below reads a zero field as "default". */
+struct loader_cfg {
+    struct rtp_loader_desc d; /* d.session: never NULL */
+    char session[32];         /* the default session: the pid */
+    bool bar_read;            /* progress bar while inflating */
+    uint64_t bar_convert_min; /* ... while converting at least this many bytes */
+};
+
+static void cfg_resolve(struct loader_cfg *c, const struct rtp_loader_desc *desc)
+{
+    c->d = *desc;
+    snprintf(c->session, sizeof c->session, "%d", (int)getpid());
+    c->d.session = DEF(desc->session, c->session);
+    bool tty = desc->progress == 0 && isatty(2);
+    c->bar_read = desc->progress > 0 || tty;
+    c->bar_convert_min = desc->progress > 0 ? 0 : tty ? PROGRESS_AUTO_MIN_BYTES : UINT64_MAX;
+}
 
 /* Progress bar on stderr, redrawn when the percentage changes. */
 struct progress {
@@ -92,39 +119,34 @@ static void ctl_error(void *ctl, struct rtp_buf *buf, int code, const char *text
     rtp_net_send(ctl, &m, buf, ZMQ_DONTWAIT, &d);
 }
 
-int rtp_loader_run(const struct rtp_loader_desc *desc)
+int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
 {
+    assert(desc_in && diag);
+    assert(desc_in->path);
+    assert(desc_in->info || desc_in->load_only || desc_in->bind);
+    assert(!desc_in->serve.window || desc_in->serve.window_hi > desc_in->serve.window_lo);
+    struct loader_cfg cfg;
+    const struct rtp_loader_desc *desc = &cfg.d;
     struct rtp_loader_state st = {0};
     struct rtp_served served = {0};
     static struct rtp_msg hello;
     struct rtp_volume vol = {0};
     struct rtp_shm shm = {.fd = -1};
-    struct rtp_diag diag = {{0}};
     struct rtp_buf ctlbuf = {0};
     void *zctx = NULL, *rep = NULL, *ctl = NULL;
-    char session[32];
     int rc = 0;
 
+    cfg_resolve(&cfg, desc_in);
     rtp_net_install_signals();
-    if (!desc->path) {
-        rc = rtp_diag_set(&diag, RTP_EINVAL, "no volume file given");
-        goto out;
-    }
-    if (!desc->info && !desc->load_only && !desc->bind) {
-        rc = rtp_diag_set(&diag, RTP_EINVAL,
-                          "nothing to do: give --bind EP, --info or "
-                          "--load-only");
-        goto out;
-    }
     if (!desc->info)
         rtp_shm_reap();
     if (desc->ctl) {
         zctx = zmq_ctx_new();
         if (!zctx) {
-            rc = rtp_diag_set(&diag, RTP_EZMQ, "zmq_ctx_new: %s", zmq_strerror(errno));
+            rc = rtp_diag_set(diag, RTP_EZMQ, "zmq_ctx_new: %s", zmq_strerror(errno));
             goto out;
         }
-        ctl = rtp_net_socket(zctx, ZMQ_PUSH, desc->ctl, false, NULL, &diag);
+        ctl = rtp_net_socket(zctx, ZMQ_PUSH, desc->ctl, false, NULL, diag);
         if (!ctl) {
             rc = RTP_EZMQ;
             goto out;
@@ -133,40 +155,32 @@ int rtp_loader_run(const struct rtp_loader_desc *desc)
     uint64_t t0 = rtp_now_us();
     struct rtp_volume_read_opts ro = desc->read;
     struct progress inflating = {.name = desc->path, .last = -1};
-    if (desc->progress > 0 || (desc->progress == 0 && isatty(2))) {
+    if (cfg.bar_read) {
         ro.progress = progress_draw;
         ro.progress_user = &inflating;
     }
     ro.stop = &rtp_net_stop;
-    rc = rtp_volume_read(desc->path, &ro, &vol, &diag);
+    rc = rtp_volume_read(desc->path, &ro, &vol, diag);
     if (rc)
         goto out;
     if (desc->info) {
         double range[2];
         uint64_t nonfinite = 0;
-        rc = rtp_volume_range(&vol, range, &nonfinite, &diag);
+        rc = rtp_volume_range(&vol, range, &nonfinite, diag);
         if (rc)
             goto out;
         print_info(&vol, range, nonfinite);
         goto out;
     }
-    if (desc->serve.window && !(desc->serve.window_hi > desc->serve.window_lo)) {
-        rc = rtp_diag_set(&diag, RTP_EINVAL, "--window %g,%g: want LO < HI", desc->serve.window_lo,
-                          desc->serve.window_hi);
-        goto out;
-    }
-    if (!desc->session)
-        snprintf(session, sizeof session, "%d", (int)getpid());
     uint64_t generation = rtp_now_us();
-    rc = rtp_shm_create(&shm, desc->session ? desc->session : session, vol.sizes,
-                        rtp_served_type(&vol, &desc->serve), generation, &diag);
+    rc = rtp_shm_create(&shm, desc->session, vol.sizes, rtp_served_type(&vol, &desc->serve),
+                        generation, diag);
     if (rc)
         goto out;
     struct progress prog = {.name = desc->path, .last = -1};
-    bool bar =
-        desc->progress > 0 || (desc->progress == 0 && isatty(2) && vol.nbytes >= (32u << 20));
+    bool bar = vol.nbytes >= cfg.bar_convert_min;
     rc = rtp_volume_serve(&vol, &desc->serve, shm.voxels, &served, bar ? progress_draw : NULL,
-                          &prog, &rtp_net_stop, &diag);
+                          &prog, &rtp_net_stop, diag);
     if (rc)
         goto out;
     shm.hdr->ready = 1;
@@ -185,31 +199,26 @@ int rtp_loader_run(const struct rtp_loader_desc *desc)
         goto out;
     }
     if (!zctx && !(zctx = zmq_ctx_new())) {
-        rc = rtp_diag_set(&diag, RTP_EZMQ, "zmq_ctx_new: %s", zmq_strerror(errno));
+        rc = rtp_diag_set(diag, RTP_EZMQ, "zmq_ctx_new: %s", zmq_strerror(errno));
         goto out;
     }
-    rep = rtp_net_socket(zctx, ZMQ_REP, desc->bind, true, NULL, &diag);
+    rep = rtp_net_socket(zctx, ZMQ_REP, desc->bind, true, NULL, diag);
     if (!rep) {
         rc = RTP_EZMQ;
         goto out;
     }
     if (ctl) {
         rtp_net_hello(&hello, RTP_MSG_HELLO, RTP_ROLE_LOADER, 0, "rtp-loader");
-        rtp_net_send(ctl, &hello, &ctlbuf, ZMQ_DONTWAIT, &diag);
+        rtp_net_send(ctl, &hello, &ctlbuf, ZMQ_DONTWAIT, diag);
     }
-    rc = rtp_loader_serve(&st, rep, ctl, &diag);
+    rc = rtp_loader_serve(&st, rep, ctl, diag);
     if (ctl) {
         rtp_net_hello(&hello, RTP_MSG_BYE, RTP_ROLE_LOADER, 0, rc ? "error" : "stopped");
-        rtp_net_send(ctl, &hello, &ctlbuf, ZMQ_DONTWAIT, &diag);
+        rtp_net_send(ctl, &hello, &ctlbuf, ZMQ_DONTWAIT, diag);
     }
 out:
-    if (rc && rc != RTP_EINTR) {
-        fprintf(stderr, "rtp-loader: %s\n", diag.msg);
-        if (ctl)
-            ctl_error(ctl, &ctlbuf, rc, diag.msg);
-    } else if (rc == RTP_EINTR) {
-        fprintf(stderr, "rtp-loader: interrupted while loading\n");
-    }
+    if (rc && rc != RTP_EINTR && ctl)
+        ctl_error(ctl, &ctlbuf, rc, diag->msg);
     rtp_net_close(&rep);
     rtp_net_close(&ctl);
     if (zctx)

@@ -194,8 +194,16 @@ struct rtp_loader_desc {
     int progress;         /* 0: when stderr is a tty, 1: always, -1: never */
 };
 
-/* Runs the stage; returns 0 or a negative RTP_E* code (already reported on
- * stderr). */
-int rtp_loader_run(const struct rtp_loader_desc *desc);
+/* Runs the stage: reads desc->path, then prints its description (info),
+ * or loads it into the segment and exits (load_only), or serves bricks on
+ * desc->bind until SIGINT/SIGTERM. Zero fields of desc mean the defaults
+ * noted above. The caller gives a path, something to do (info, load_only
+ * or bind) and a window with lo < hi when window is set (asserted, as is a
+ * NULL desc or diag). Returns 0, RTP_EINTR (stopped while loading), or
+ * another negative RTP_E* code with diag naming the file or peer, the
+ * field and the value; the reason also went to the driver as an ERROR on
+ * ctl. Nothing is reported on stderr for the caller: that is main's. The
+ * segment is unlinked on every return. */
+int rtp_loader_run(const struct rtp_loader_desc *desc, struct rtp_diag *diag);
 
 #endif

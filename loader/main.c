@@ -206,6 +206,11 @@ int main(int argc, char **argv)
                         "--load-only); see --help\n");
         return 2;
     }
-    int rc = rtp_loader_run(&d);
+    struct rtp_diag diag = {{0}};
+    int rc = rtp_loader_run(&d, &diag);
+    if (rc == RTP_EINTR)
+        fprintf(stderr, "rtp-loader: interrupted while loading\n");
+    else if (rc)
+        fprintf(stderr, "rtp-loader: %s\n", diag.msg);
     return rc == 0 ? 0 : 1;
 }
