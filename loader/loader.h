@@ -78,7 +78,7 @@ enum rtp_volume_format rtp_volume_detect(const char *path);
 /* Voxel count (sizes multiplied, no overflow up to 16384^3). */
 uint64_t rtp_volume_count(const struct rtp_volume *v);
 /* Stored value of voxel (x, y, z) as a double (byte order applied, slope
- * not applied). The caller keeps x, y, z inside the sizes. */
+ * not applied). The caller keeps x, y, z inside the sizes (asserted). */
 double rtp_volume_at(const struct rtp_volume *v, uint32_t x, uint32_t y, uint32_t z);
 
 /* "12 MiB", "2.0 GiB": for messages. */

@@ -2,6 +2,7 @@
  * quantized over the data range or a window, or the original precision as
  * U8/U16/F32 — and the served-value histogram. Two passes over the source
  * (range, then a table lookup per voxel), each split over the CPUs. */
+#include <assert.h>
 #include <math.h>
 #include <pthread.h>
 #include <stdio.h>
@@ -384,6 +385,7 @@ static int stored_range(const struct rtp_volume *v, double r[2], uint32_t key[2]
 int rtp_volume_range(const struct rtp_volume *v, double range[2], uint64_t *nonfinite,
                      struct rtp_diag *diag)
 {
+    assert(v && range);
     uint32_t key[2] = {0, 0};
     double r[2] = {0, 0};
     int rc = stored_range(v, r, key, nonfinite, NULL, NULL, NULL, diag);
@@ -397,6 +399,7 @@ int rtp_volume_range(const struct rtp_volume *v, double range[2], uint64_t *nonf
 
 enum rtp_voxel rtp_served_type(const struct rtp_volume *v, const struct rtp_serve_opts *opts)
 {
+    assert(v && opts);
     if (!opts->keep_type)
         return RTP_VOXEL_U8;
     switch (v->type) {
@@ -415,6 +418,7 @@ int rtp_volume_serve(const struct rtp_volume *v, const struct rtp_serve_opts *op
                      struct rtp_served *s, void (*progress)(void *user, double fraction),
                      void *user, volatile int *stop, struct rtp_diag *diag)
 {
+    assert(v && opts && dst && s);
     static struct job jobs[MAX_THREADS];
     double r[2] = {0, 0};
     uint32_t key[2] = {0, 0};

@@ -1,6 +1,7 @@
 /* loader/serve: answering requests — BRICK_REQ turned into a BRICK (a
  * descriptor into the segment, or voxels packed inline) or an ERROR, and the
  * REP loop with its heartbeats on the control link. */
+#include <assert.h>
 #include <stdio.h>
 #include <string.h>
 #include <unistd.h>
@@ -10,6 +11,7 @@
 
 void rtp_loader_expected(const uint32_t sizes[3], const uint32_t want[3], uint32_t out[3])
 {
+    assert(sizes && want && out);
     for (int i = 0; i < 3; i++)
         out[i] = want[i] == 0 || want[i] > sizes[i] ? sizes[i] : want[i];
 }
@@ -31,6 +33,7 @@ static void error_init(struct rtp_msg *reply, int code)
 void rtp_loader_brick(const struct rtp_loader_state *st, const struct rtp_brick_req *req,
                       struct rtp_buf *pack, struct rtp_msg *reply)
 {
+    assert(st && req && reply);
     const uint32_t *dim = st->info.sizes;
     const char *axis = "xyz";
     char b1[32];

@@ -1,6 +1,7 @@
 /* loader/shm: the POSIX shared-memory segment holding the served volume —
  * created O_EXCL 0600 under a per-user, per-session name, with a header page
  * that lets a later loader recognise and reap segments of dead loaders. */
+#include <assert.h>
 #include <dirent.h>
 #include <errno.h>
 #include <fcntl.h>
@@ -132,6 +133,7 @@ int rtp_shm_reap(void)
 int rtp_shm_create(struct rtp_shm *shm, const char *session, const uint32_t sizes[3],
                    enum rtp_voxel type, uint64_t generation, struct rtp_diag *diag)
 {
+    assert(shm && sizes);
     char b1[32];
     memset(shm, 0, sizeof *shm);
     shm->fd = -1;

@@ -1,6 +1,7 @@
 /* loader/volume: reading a volume file — format detection, dispatch to the
  * format readers (volume_int.h), the seed's raw format and plain raw (mapped
  * read-only, never copied). Every size is checked against the file. */
+#include <assert.h>
 #include <errno.h>
 #include <fcntl.h>
 #include <math.h>
@@ -180,6 +181,7 @@ static int read_raw(const char *path, const struct rtp_volume_read_opts *o, stru
 int rtp_volume_read(const char *path, const struct rtp_volume_read_opts *opts,
                     struct rtp_volume *out, struct rtp_diag *diag)
 {
+    assert(path && out);
     static const struct rtp_volume_read_opts defaults;
     const struct rtp_volume_read_opts *o = opts ? opts : &defaults;
     memset(out, 0, sizeof *out);
@@ -231,6 +233,7 @@ out_free:
 
 double rtp_volume_at(const struct rtp_volume *v, uint32_t x, uint32_t y, uint32_t z)
 {
+    assert(v && v->data && x < v->sizes[0] && y < v->sizes[1] && z < v->sizes[2]);
     size_t vs = rtp_voxel_size(v->type);
     uint64_t i = ((uint64_t)z * v->sizes[1] + y) * v->sizes[0] + x;
     const uint8_t *p = v->data + i * vs;
