@@ -9,8 +9,10 @@
 #include <stdint.h>
 
 #include "proto/proto.h"
+#include "proto/shm.h"
 
-/* ---- volume readers (volume.c, volume_nrrd.c, volume_nifti.c) ---------- */
+/* ---- volume readers (volume.c dispatching to volume_nrrd.c and
+ * volume_nifti.c, all on volume_io.c; their private parts: volume_int.h) */
 
 enum rtp_volume_format {
     RTP_VOLUME_FORMAT_UNKNOWN = 0, /* auto: extension and magic */
@@ -76,32 +78,11 @@ enum rtp_volume_format rtp_volume_detect(const char *path);
 /* Voxel count (sizes multiplied, no overflow up to 16384^3). */
 uint64_t rtp_volume_count(const struct rtp_volume *v);
 /* Stored value of voxel (x, y, z) as a double (byte order applied, slope
- * not applied). The caller keeps x, y, z inside the sizes. */
+ * not applied). The caller keeps x, y, z inside the sizes (asserted). */
 double rtp_volume_at(const struct rtp_volume *v, uint32_t x, uint32_t y, uint32_t z);
 
-/* Internal to the readers: each fills out (already zeroed, source set). */
-int rtp_volume_read_nrrd(const char *path, const struct rtp_volume_read_opts *o,
-                         struct rtp_volume *out, struct rtp_diag *diag);
-int rtp_volume_read_nifti(const char *path, const struct rtp_volume_read_opts *o,
-                          struct rtp_volume *out, struct rtp_diag *diag);
-/* Maps [offset, offset+nbytes) of path read-only into out (map_, data). */
-int rtp_volume_map(const char *path, uint64_t offset, uint64_t nbytes, struct rtp_volume *out,
-                   struct rtp_diag *diag);
-/* The same on an open descriptor (not closed); path names it. */
-int rtp_volume_map_fd(int fd, const char *path, uint64_t offset, uint64_t nbytes,
-                      struct rtp_volume *out, struct rtp_diag *diag);
-/* Inflates a gzip stream starting at byte file_offset of the file (fd, or
- * name opened when fd < 0; fd is not closed): skips offset decompressed
- * bytes, then reads exactly nbytes into a new buffer (out->heap_, data).
- * A stream that ends early or is corrupt is RTP_EFORMAT; nothing after
- * nbytes is read. */
-int rtp_volume_inflate(const char *name, int fd, uint64_t file_offset, uint64_t offset,
-                       uint64_t nbytes, const struct rtp_volume_read_opts *o,
-                       struct rtp_volume *out, struct rtp_diag *diag);
 /* "12 MiB", "2.0 GiB": for messages. */
 const char *rtp_volume_bytes_str(uint64_t n, char buf[32]);
-/* Deflate's best ratio: a gzip file of n bytes inflates to at most this. */
-uint64_t rtp_volume_gzip_cap(uint64_t n);
 
 /* ---- served voxels (quantize.c) ---------------------------------------- */
 
@@ -145,29 +126,8 @@ int rtp_volume_serve(const struct rtp_volume *v, const struct rtp_serve_opts *op
 
 /* ---- shared memory (shm.c) --------------------------------------------- */
 
-/* The segment: a 4096-byte header page (struct rtp_shm_header, host byte
- * order) followed by the served volume, x fastest. docs/LOADER.md. */
-#define RTP_SHM_MAGIC "RTPSHM01"
-#define RTP_SHM_HEADER_SIZE 4096u
-
-struct rtp_shm_header {
-    char magic[8];         /* RTP_SHM_MAGIC, no NUL */
-    uint32_t version;      /* 1 */
-    uint32_t header_size;  /* RTP_SHM_HEADER_SIZE: voxels start here */
-    uint64_t segment_size; /* whole segment, bytes */
-    uint64_t creator_pid;
-    uint64_t creator_start; /* /proc/<pid>/stat starttime, 0 if unknown */
-    uint32_t uid;
-    uint32_t type; /* enum rtp_voxel of the voxels */
-    uint32_t sizes[3];
-    uint32_t voxel_size;
-    uint64_t stride_y; /* bytes */
-    uint64_t stride_z;
-    uint64_t generation;
-    uint32_t ready; /* 1 once every voxel is written */
-    uint32_t reserved;
-};
-
+/* The segment's layout and header (struct rtp_shm_header, RTP_SHM_MAGIC,
+ * RTP_SHM_HEADER_SIZE) are the contract with its readers: proto/shm.h. */
 struct rtp_shm {
     char name[RTP_SHM_NAME_MAX + 1]; /* "/rtpara-<uid>-<session>" */
     int fd;
@@ -234,8 +194,16 @@ struct rtp_loader_desc {
     int progress;         /* 0: when stderr is a tty, 1: always, -1: never */
 };
 
-/* Runs the stage; returns 0 or a negative RTP_E* code (already reported on
- * stderr). */
-int rtp_loader_run(const struct rtp_loader_desc *desc);
+/* Runs the stage: reads desc->path, then prints its description (info),
+ * or loads it into the segment and exits (load_only), or serves bricks on
+ * desc->bind until SIGINT/SIGTERM. Zero fields of desc mean the defaults
+ * noted above. The caller gives a path, something to do (info, load_only
+ * or bind) and a window with lo < hi when window is set (asserted, as is a
+ * NULL desc or diag). Returns 0, RTP_EINTR (stopped while loading), or
+ * another negative RTP_E* code with diag naming the file or peer, the
+ * field and the value; the reason also went to the driver as an ERROR on
+ * ctl. Nothing is reported on stderr for the caller: that is main's. The
+ * segment is unlinked on every return. */
+int rtp_loader_run(const struct rtp_loader_desc *desc, struct rtp_diag *diag);
 
 #endif
