@@ -38,29 +38,40 @@ int rtp_diag_set(struct rtp_diag *diag, int code, const char *fmt, ...)
 
 /* ---- names ------------------------------------------------------------- */
 
-static const char *const type_names[RTP_MSG_COUNT] = {
-    "unknown",   "HELLO", "BYE",       "HEARTBEAT", "VOLUME_INFO_REQ", "VOLUME_INFO",
-    "BRICK_REQ", "BRICK", "FRAME_REQ", "FRAMELET",  "FRAME",           "ERROR",
-};
-static const char *const role_names[RTP_ROLE_COUNT] = {
-    "unknown", "loader", "raycaster", "compositor", "viewer", "tool",
-};
-static const char *const voxel_names[RTP_VOXEL_COUNT] = {
-    "unknown", "u8", "i8", "u16", "i16", "f32",
-};
-static const char *const shade_names[RTP_SHADE_COUNT] = {
-    "unknown", "phong", "normals", "depth", "curv-mean", "curv-gauss", "curv-2d", "curvature-raw",
-};
-static const char *const filter_names[RTP_FILTER_COUNT] = {
-    "unknown",
-    "cubic",
-    "trilinear",
-};
-static const char *const decomp_names[RTP_DECOMP_COUNT] = {
-    "unknown",
-    "screen",
-    "object",
-};
+/* The tables come from the lists in proto.h, so a name cannot drift from its
+ * value; the asserts pin the values docs/PROTOCOL.md gives. */
+#define NAME_(name, text) text,
+#define VOXEL_NAME_(name, text, bytes) text,
+#define VOXEL_SIZE_(name, text, bytes) bytes,
+static const char *const type_names[RTP_MSG_COUNT] = {"unknown", RTP_MSG_TYPE_LIST(NAME_)};
+static const char *const role_names[RTP_ROLE_COUNT] = {"unknown", RTP_ROLE_LIST(NAME_)};
+static const char *const voxel_names[RTP_VOXEL_COUNT] = {"unknown", RTP_VOXEL_LIST(VOXEL_NAME_)};
+static const size_t voxel_sizes[RTP_VOXEL_COUNT] = {0, RTP_VOXEL_LIST(VOXEL_SIZE_)};
+static const char *const xfer_names[RTP_XFER_COUNT] = {"unknown", RTP_XFER_LIST(NAME_)};
+static const char *const shade_names[RTP_SHADE_COUNT] = {"unknown", RTP_SHADE_LIST(NAME_)};
+static const char *const filter_names[RTP_FILTER_COUNT] = {"unknown", RTP_FILTER_LIST(NAME_)};
+static const char *const decomp_names[RTP_DECOMP_COUNT] = {"unknown", RTP_DECOMP_LIST(NAME_)};
+#undef NAME_
+#undef VOXEL_NAME_
+#undef VOXEL_SIZE_
+
+_Static_assert(RTP_MSG_HELLO == 1 && RTP_MSG_HEARTBEAT == 3 && RTP_MSG_FRAME_REQ == 8 &&
+                   RTP_MSG_ERROR == 11 && RTP_MSG_COUNT == 12,
+               "message types are wire values (docs/PROTOCOL.md)");
+_Static_assert(RTP_ROLE_LOADER == 1 && RTP_ROLE_TOOL == 5 && RTP_ROLE_COUNT == 6,
+               "roles are wire values");
+_Static_assert(RTP_VOXEL_U8 == 1 && RTP_VOXEL_U16 == 3 && RTP_VOXEL_F32 == 5 &&
+                   RTP_VOXEL_COUNT == 6,
+               "voxel types are wire values");
+_Static_assert(RTP_XFER_SHM == 1 && RTP_XFER_INLINE == 2 && RTP_XFER_COUNT == 3,
+               "xfer values are wire values");
+_Static_assert(RTP_SHADE_PHONG == 1 && RTP_SHADE_CURV_MEAN == 4 && RTP_SHADE_CURV_RAW == 7 &&
+                   RTP_SHADE_COUNT == 8,
+               "shading modes are wire values");
+_Static_assert(RTP_FILTER_CUBIC == 1 && RTP_FILTER_TRILINEAR == 2 && RTP_FILTER_COUNT == 3,
+               "filters are wire values");
+_Static_assert(RTP_DECOMP_SCREEN == 1 && RTP_DECOMP_OBJECT == 2 && RTP_DECOMP_COUNT == 3,
+               "decompositions are wire values");
 
 #define NAME_OF(table, count, i) ((i) >= 0 && (i) < (count) ? (table)[(i)] : NULL)
 
@@ -75,6 +86,10 @@ const char *rtp_role_name(int r)
 const char *rtp_voxel_name(int v)
 {
     return NAME_OF(voxel_names, RTP_VOXEL_COUNT, v);
+}
+const char *rtp_xfer_name(int x)
+{
+    return NAME_OF(xfer_names, RTP_XFER_COUNT, x);
 }
 const char *rtp_shade_name(int s)
 {
@@ -133,18 +148,7 @@ enum rtp_role rtp_role_parse(const char *s)
 
 size_t rtp_voxel_size(enum rtp_voxel v)
 {
-    switch (v) {
-    case RTP_VOXEL_U8:
-    case RTP_VOXEL_I8:
-        return 1;
-    case RTP_VOXEL_U16:
-    case RTP_VOXEL_I16:
-        return 2;
-    case RTP_VOXEL_F32:
-        return 4;
-    default:
-        return 0;
-    }
+    return (int)v >= 0 && v < RTP_VOXEL_COUNT ? voxel_sizes[v] : 0;
 }
 
 /* ---- the field cursor -------------------------------------------------- */

@@ -36,76 +36,91 @@ int rtp_diag_set(struct rtp_diag *diag, int code, const char *fmt, ...)
     __attribute__((format(printf, 3, 4)));
 
 /* ---- enums ------------------------------------------------------------- */
+/* Each enum is one X-macro list, X(NAME, "name"), from which the enum (an
+ * UNKNOWN = 0 before the list, a COUNT after it) and its name table in
+ * proto.c are both generated. The position in the list is the value on the
+ * wire (docs/PROTOCOL.md): append, never reorder. */
 
-enum rtp_msg_type {
-    RTP_MSG_UNKNOWN = 0,
-    RTP_MSG_HELLO,
-    RTP_MSG_BYE,
-    RTP_MSG_HEARTBEAT,
-    RTP_MSG_VOLUME_INFO_REQ,
-    RTP_MSG_VOLUME_INFO,
-    RTP_MSG_BRICK_REQ,
-    RTP_MSG_BRICK,
-    RTP_MSG_FRAME_REQ,
-    RTP_MSG_FRAMELET,
-    RTP_MSG_FRAME,
-    RTP_MSG_ERROR,
-    RTP_MSG_COUNT
-};
+#define RTP_MSG_TYPE_LIST(X)                                                                       \
+    X(HELLO, "HELLO")                     /* 1 */                                                  \
+    X(BYE, "BYE")                         /* 2 */                                                  \
+    X(HEARTBEAT, "HEARTBEAT")             /* 3 */                                                  \
+    X(VOLUME_INFO_REQ, "VOLUME_INFO_REQ") /* 4 */                                                  \
+    X(VOLUME_INFO, "VOLUME_INFO")         /* 5 */                                                  \
+    X(BRICK_REQ, "BRICK_REQ")             /* 6 */                                                  \
+    X(BRICK, "BRICK")                     /* 7 */                                                  \
+    X(FRAME_REQ, "FRAME_REQ")             /* 8 */                                                  \
+    X(FRAMELET, "FRAMELET")               /* 9 */                                                  \
+    X(FRAME, "FRAME")                     /* 10 */                                                 \
+    X(ERROR, "ERROR")                     /* 11 */
 
-enum rtp_role {
-    RTP_ROLE_UNKNOWN = 0,
-    RTP_ROLE_LOADER,
-    RTP_ROLE_RAYCASTER,
-    RTP_ROLE_COMPOSITOR,
-    RTP_ROLE_VIEWER,
-    RTP_ROLE_TOOL,
-    RTP_ROLE_COUNT
-};
+#define RTP_ROLE_LIST(X)                                                                           \
+    X(LOADER, "loader")         /* 1 */                                                            \
+    X(RAYCASTER, "raycaster")   /* 2 */                                                            \
+    X(COMPOSITOR, "compositor") /* 3 */                                                            \
+    X(VIEWER, "viewer")         /* 4 */                                                            \
+    X(TOOL, "tool")             /* 5 */
 
-enum rtp_voxel {
-    RTP_VOXEL_UNKNOWN = 0,
-    RTP_VOXEL_U8,
-    RTP_VOXEL_I8,
-    RTP_VOXEL_U16,
-    RTP_VOXEL_I16,
-    RTP_VOXEL_F32,
-    RTP_VOXEL_COUNT
-};
+/* X(NAME, "name", bytes per voxel) */
+#define RTP_VOXEL_LIST(X)                                                                          \
+    X(U8, "u8", 1)   /* 1 */                                                                       \
+    X(I8, "i8", 1)   /* 2 */                                                                       \
+    X(U16, "u16", 2) /* 3 */                                                                       \
+    X(I16, "i16", 2) /* 4 */                                                                       \
+    X(F32, "f32", 4) /* 5 */
 
-enum rtp_xfer {
-    RTP_XFER_UNKNOWN = 0,
-    RTP_XFER_SHM,    /* descriptor into the loader's shared-memory segment */
-    RTP_XFER_INLINE, /* voxels inside the message */
-    RTP_XFER_COUNT
-};
+#define RTP_XFER_LIST(X)                                                                           \
+    X(SHM, "shm")       /* 1: descriptor into the loader's shared-memory segment */                \
+    X(INLINE, "inline") /* 2: voxels inside the message */
 
-enum rtp_shade {
-    RTP_SHADE_UNKNOWN = 0,
-    RTP_SHADE_PHONG,
-    RTP_SHADE_NORMALS,
-    RTP_SHADE_DEPTH,
-    RTP_SHADE_CURV_MEAN,
-    RTP_SHADE_CURV_GAUSS,
-    RTP_SHADE_CURV_2D,
-    RTP_SHADE_CURV_RAW, /* like CURV_2D, and the framelet carries k1, k2 */
-    RTP_SHADE_COUNT
-};
+#define RTP_SHADE_LIST(X)                                                                          \
+    X(PHONG, "phong")            /* 1 */                                                           \
+    X(NORMALS, "normals")        /* 2 */                                                           \
+    X(DEPTH, "depth")            /* 3 */                                                           \
+    X(CURV_MEAN, "curv-mean")    /* 4 */                                                           \
+    X(CURV_GAUSS, "curv-gauss")  /* 5 */                                                           \
+    X(CURV_2D, "curv-2d")        /* 6 */                                                           \
+    X(CURV_RAW, "curvature-raw") /* 7: like CURV_2D, and the framelet carries k1, k2 */
 
-enum rtp_filter {
-    RTP_FILTER_UNKNOWN = 0,
-    RTP_FILTER_CUBIC,     /* B-spline through 8 trilinear fetches */
-    RTP_FILTER_TRILINEAR, /* plain hardware trilinear */
-    RTP_FILTER_COUNT
-};
+#define RTP_FILTER_LIST(X)                                                                         \
+    X(CUBIC, "cubic")         /* 1: B-spline through 8 trilinear fetches */                        \
+    X(TRILINEAR, "trilinear") /* 2: plain hardware trilinear */
 
-enum rtp_decomp { RTP_DECOMP_UNKNOWN = 0, RTP_DECOMP_SCREEN, RTP_DECOMP_OBJECT, RTP_DECOMP_COUNT };
+#define RTP_DECOMP_LIST(X)                                                                         \
+    X(SCREEN, "screen") /* 1: tiles of the image */                                                \
+    X(OBJECT, "object") /* 2: bricks of the volume */
+
+#define RTP_MSG_MEMBER_(name, text) RTP_MSG_##name,
+#define RTP_ROLE_MEMBER_(name, text) RTP_ROLE_##name,
+#define RTP_VOXEL_MEMBER_(name, text, bytes) RTP_VOXEL_##name,
+#define RTP_XFER_MEMBER_(name, text) RTP_XFER_##name,
+#define RTP_SHADE_MEMBER_(name, text) RTP_SHADE_##name,
+#define RTP_FILTER_MEMBER_(name, text) RTP_FILTER_##name,
+#define RTP_DECOMP_MEMBER_(name, text) RTP_DECOMP_##name,
+
+enum rtp_msg_type { RTP_MSG_UNKNOWN = 0, RTP_MSG_TYPE_LIST(RTP_MSG_MEMBER_) RTP_MSG_COUNT };
+enum rtp_role { RTP_ROLE_UNKNOWN = 0, RTP_ROLE_LIST(RTP_ROLE_MEMBER_) RTP_ROLE_COUNT };
+enum rtp_voxel { RTP_VOXEL_UNKNOWN = 0, RTP_VOXEL_LIST(RTP_VOXEL_MEMBER_) RTP_VOXEL_COUNT };
+enum rtp_xfer { RTP_XFER_UNKNOWN = 0, RTP_XFER_LIST(RTP_XFER_MEMBER_) RTP_XFER_COUNT };
+enum rtp_shade { RTP_SHADE_UNKNOWN = 0, RTP_SHADE_LIST(RTP_SHADE_MEMBER_) RTP_SHADE_COUNT };
+enum rtp_filter { RTP_FILTER_UNKNOWN = 0, RTP_FILTER_LIST(RTP_FILTER_MEMBER_) RTP_FILTER_COUNT };
+enum rtp_decomp { RTP_DECOMP_UNKNOWN = 0, RTP_DECOMP_LIST(RTP_DECOMP_MEMBER_) RTP_DECOMP_COUNT };
+
+#undef RTP_MSG_MEMBER_
+#undef RTP_ROLE_MEMBER_
+#undef RTP_VOXEL_MEMBER_
+#undef RTP_XFER_MEMBER_
+#undef RTP_SHADE_MEMBER_
+#undef RTP_FILTER_MEMBER_
+#undef RTP_DECOMP_MEMBER_
 
 /* Names for the enums above ("phong", "screen", "u16", ...); NULL if out of
- * range. rtp_*_parse returns the UNKNOWN value for an unknown name. */
+ * range (0 is "unknown"). rtp_*_parse returns the UNKNOWN value for an
+ * unknown name. */
 const char *rtp_msg_type_name(int t);
 const char *rtp_role_name(int r);
 const char *rtp_voxel_name(int v);
+const char *rtp_xfer_name(int x);
 const char *rtp_shade_name(int s);
 const char *rtp_filter_name(int f);
 const char *rtp_decomp_name(int d);

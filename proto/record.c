@@ -12,6 +12,24 @@
 #define REC_VERSION 1u
 #define ENTRY_HEADER 16
 
+#define DIR_NAME_(name, text) text,
+static const char *const dir_names[RTP_REC_DIR_COUNT] = {"unknown", RTP_REC_DIR_LIST(DIR_NAME_)};
+#undef DIR_NAME_
+_Static_assert(RTP_REC_DIR_IN == 1 && RTP_REC_DIR_OUT == 2, "directions are bytes on disk");
+
+const char *rtp_rec_dir_name(int dir)
+{
+    return dir >= 0 && dir < RTP_REC_DIR_COUNT ? dir_names[dir] : NULL;
+}
+
+enum rtp_rec_dir rtp_rec_dir_parse(const char *s)
+{
+    for (int i = 1; s && i < RTP_REC_DIR_COUNT; i++)
+        if (strcmp(dir_names[i], s) == 0)
+            return (enum rtp_rec_dir)i;
+    return RTP_REC_DIR_UNKNOWN;
+}
+
 struct rtp_rec_writer {
     FILE *f;
     char *path;

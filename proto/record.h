@@ -11,12 +11,23 @@
 #define RTP_REC_MAGIC "RTPREC01"
 #define RTP_REC_CHANNEL_MAX 31
 
+/* X(NAME, "name"), as the enums of proto.h; the value is the entry's byte
+ * on disk. */
+#define RTP_REC_DIR_LIST(X)                                                                        \
+    X(IN, "in")   /* 1: the recorded endpoint received it (stimulus) */                            \
+    X(OUT, "out") /* 2: the recorded endpoint sent it (expectation) */
+
+#define RTP_REC_DIR_MEMBER_(name, text) RTP_REC_DIR_##name,
 enum rtp_rec_dir {
     RTP_REC_DIR_UNKNOWN = 0,
-    RTP_REC_DIR_IN,  /* the recorded endpoint received it (stimulus) */
-    RTP_REC_DIR_OUT, /* the recorded endpoint sent it (expectation) */
-    RTP_REC_DIR_COUNT
+    RTP_REC_DIR_LIST(RTP_REC_DIR_MEMBER_) RTP_REC_DIR_COUNT
 };
+#undef RTP_REC_DIR_MEMBER_
+
+/* "in", "out" ("unknown" for 0); NULL if out of range. */
+const char *rtp_rec_dir_name(int dir);
+/* RTP_REC_DIR_UNKNOWN for anything but "in" and "out". */
+enum rtp_rec_dir rtp_rec_dir_parse(const char *s);
 
 struct rtp_rec_entry {
     uint64_t t_us;                         /* since the start of the recording */

@@ -567,6 +567,27 @@ static void test_helpers(void)
                rtp_shade_parse("bogus") == RTP_SHADE_UNKNOWN &&
                rtp_decomp_parse("object") == RTP_DECOMP_OBJECT,
            "enum names parse");
+    /* every name generated from a list parses back to its value */
+    bool names_ok = true;
+    for (int i = 1; i < RTP_SHADE_COUNT; i++)
+        names_ok &= (int)rtp_shade_parse(rtp_shade_name(i)) == i;
+    for (int i = 1; i < RTP_ROLE_COUNT; i++)
+        names_ok &= (int)rtp_role_parse(rtp_role_name(i)) == i;
+    for (int i = 1; i < RTP_VOXEL_COUNT; i++)
+        names_ok &=
+            (int)rtp_voxel_parse(rtp_voxel_name(i)) == i && rtp_voxel_size((enum rtp_voxel)i) > 0;
+    for (int i = 1; i < RTP_FILTER_COUNT; i++)
+        names_ok &= (int)rtp_filter_parse(rtp_filter_name(i)) == i;
+    for (int i = 1; i < RTP_DECOMP_COUNT; i++)
+        names_ok &= (int)rtp_decomp_parse(rtp_decomp_name(i)) == i;
+    for (int i = 1; i < RTP_REC_DIR_COUNT; i++)
+        names_ok &= (int)rtp_rec_dir_parse(rtp_rec_dir_name(i)) == i;
+    tap_ok(names_ok && strcmp(rtp_msg_type_name(RTP_MSG_FRAME_REQ), "FRAME_REQ") == 0 &&
+               strcmp(rtp_xfer_name(RTP_XFER_INLINE), "inline") == 0 &&
+               strcmp(rtp_voxel_name(0), "unknown") == 0 && !rtp_role_name(RTP_ROLE_COUNT) &&
+               !rtp_rec_dir_name(-1) && rtp_voxel_size(RTP_VOXEL_F32) == 4 &&
+               rtp_voxel_size(RTP_VOXEL_COUNT) == 0,
+           "every enum name parses back; 0 is unknown, COUNT has none");
 }
 
 /* test-proto --write-corpus DIR: the sample messages as fuzz seeds. */

@@ -67,9 +67,8 @@ int main(int argc, char **argv)
             }
             break;
         case 'D':
-            if (strcmp(optarg, "in") == 0)
-                dir = RTP_REC_DIR_IN;
-            else if (strcmp(optarg, "out") != 0) {
+            dir = rtp_rec_dir_parse(optarg);
+            if (dir == RTP_REC_DIR_UNKNOWN) {
                 fprintf(stderr, "rtp-record: --dir '%s' is not in or out\n", optarg);
                 return 2;
             }

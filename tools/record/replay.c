@@ -108,8 +108,8 @@ static int list_file(const char *path)
     int got, index = 0;
     while ((got = rtp_rec_read(r, &e, &diag)) == 1) {
         index++;
-        printf("%d\t%.3f ms\t%s\t%s\t", index, (double)e.t_us / 1000.0,
-               e.dir == RTP_REC_DIR_IN ? "in" : "out", e.channel);
+        printf("%d\t%.3f ms\t%s\t%s\t", index, (double)e.t_us / 1000.0, rtp_rec_dir_name(e.dir),
+               e.channel);
         if (rtp_msg_decode(e.data, e.len, &m, &diag)) {
             printf("malformed (%s)\n", diag.msg);
             continue;
