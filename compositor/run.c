@@ -4,21 +4,19 @@
 #include <errno.h>
 #include <stdio.h>
 #include <string.h>
-#include <unistd.h>
 
 #include "compositor/compositor.h"
 #include "proto/net.h"
 
-#define HEARTBEAT_US 250000u
+#define HEARTBEAT_US (RTP_HEARTBEAT_MS * 1000u)
 #define UNKNOWN_WAIT_MS 50 /* how long a framelet waits for its FRAME_REQ */
 
 struct run {
     const struct rtp_compositor_desc *desc;
     void *sub, *pull, *push, *ctl;
-    struct rtp_buf out_buf, ctl_buf;
+    struct rtp_buf out_buf;
+    struct rtp_ctl me; /* HELLO/HEARTBEAT/BYE on ctl */
     struct rtp_comp comp;
-    bool hello_sent;
-    uint64_t hb_seq;
     uint64_t warned_push;
 };
 
@@ -50,24 +48,6 @@ static int emit_frame(void *user, const struct rtp_frame *f)
     return 0;
 }
 
-static void send_ctl(struct run *r, enum rtp_msg_type type, const char *text)
-{
-    struct rtp_msg m;
-    struct rtp_diag d = {{0}};
-    if (type == RTP_MSG_HEARTBEAT) {
-        m.type = RTP_MSG_HEARTBEAT;
-        m.u.heartbeat.role = RTP_ROLE_COMPOSITOR;
-        m.u.heartbeat.rank = 0;
-        m.u.heartbeat.seq = r->hb_seq++;
-        m.u.heartbeat.time_us = rtp_now_us();
-    } else {
-        rtp_net_hello(&m, type, RTP_ROLE_COMPOSITOR, 0, text);
-    }
-    int rc = rtp_net_send(r->ctl, &m, &r->ctl_buf, ZMQ_DONTWAIT, &d);
-    if (type == RTP_MSG_HELLO && rc == 0)
-        r->hello_sent = true;
-}
-
 /* Handles whatever waits on the SUB; returns after at most timeout_ms. */
 static int on_sub(struct run *r, int timeout_ms, struct rtp_diag *diag)
 {
@@ -87,8 +67,8 @@ static int on_sub(struct run *r, int timeout_ms, struct rtp_diag *diag)
         goto out;
     }
     /* Anything on the SUB proves the subscription is live. */
-    if (!r->hello_sent)
-        send_ctl(r, RTP_MSG_HELLO, "rtp-compositor");
+    if (!r->me.hello)
+        rtp_net_ctl_send(r->ctl, &r->me, RTP_MSG_HELLO, 0, "rtp-compositor", NULL);
     if (m.type == RTP_MSG_FRAME_REQ) {
         rc = rtp_comp_add_req(&r->comp, &m.u.frame_req, rtp_now_us(), diag);
         if (rc)
@@ -154,6 +134,7 @@ int rtp_compositor_run(const struct rtp_compositor_desc *desc, struct rtp_diag *
     struct run r;
     memset(&r, 0, sizeof r);
     r.desc = desc;
+    r.me.role = RTP_ROLE_COMPOSITOR;
     int rc = 0;
     if (!desc->framereq_ep || !desc->bind_ep || !desc->frame_ep || !desc->ctl_ep)
         return rtp_diag_set(diag, RTP_EINVAL, "--framereq, --bind, --frame and --ctl are required");
@@ -181,8 +162,8 @@ int rtp_compositor_run(const struct rtp_compositor_desc *desc, struct rtp_diag *
     while (!rtp_net_stop) {
         uint64_t now = rtp_now_us();
         if (now >= next_hb) {
-            if (r.hello_sent)
-                send_ctl(&r, RTP_MSG_HEARTBEAT, NULL);
+            if (r.me.hello)
+                rtp_net_ctl_send(r.ctl, &r.me, RTP_MSG_HEARTBEAT, 0, NULL, NULL);
             next_hb = now + HEARTBEAT_US;
         }
         rc = rtp_comp_tick(&r.comp, now);
@@ -219,7 +200,7 @@ int rtp_compositor_run(const struct rtp_compositor_desc *desc, struct rtp_diag *
     rc = 0;
 out_comp:
     if (r.ctl)
-        send_ctl(&r, RTP_MSG_BYE, rc ? "error" : "stopped");
+        rtp_net_ctl_send(r.ctl, &r.me, RTP_MSG_BYE, 0, rc ? "error" : "stopped", NULL);
     if (desc->verbose)
         fprintf(stderr,
                 "rtp-compositor: %llu frames, %llu degraded, %llu late and "
@@ -232,15 +213,10 @@ out_close:
         rc = RTP_EZMQ;
     rtp_net_close(&r.ctl);
     rtp_net_close(&r.push);
-    if (r.pull) {
-        rtp_net_close(&r.pull);
-        /* libzmq leaves a bound ipc:// socket file behind */
-        if (strncmp(desc->bind_ep, "ipc://", 6) == 0)
-            unlink(desc->bind_ep + 6);
-    }
+    rtp_net_close(&r.pull); /* and its ipc:// socket file */
     rtp_net_close(&r.sub);
     rtp_buf_free(&r.out_buf);
-    rtp_buf_free(&r.ctl_buf);
-    zmq_ctx_term(ctx);
+    rtp_buf_free(&r.me.buf);
+    rtp_net_ctx_term(&ctx);
     return rc;
 }

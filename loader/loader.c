@@ -79,28 +79,14 @@ static void fill_info(struct rtp_loader_state *st, const struct rtp_volume *v,
     in->hist = st->hist_le;
 }
 
-/* Tells the driver why we stop (best effort) on the control link. */
-static void ctl_error(void *ctl, struct rtp_buf *buf, int code, const char *text)
-{
-    static struct rtp_msg m;
-    struct rtp_diag d;
-    memset(&m, 0, sizeof m);
-    m.type = RTP_MSG_ERROR;
-    m.u.error.code = code;
-    m.u.error.role = RTP_ROLE_LOADER;
-    snprintf(m.u.error.text, sizeof m.u.error.text, "%s", text);
-    rtp_net_send(ctl, &m, buf, ZMQ_DONTWAIT, &d);
-}
-
 int rtp_loader_run(const struct rtp_loader_desc *desc)
 {
     struct rtp_loader_state st = {0};
     struct rtp_served served = {0};
-    static struct rtp_msg hello;
     struct rtp_volume vol = {0};
     struct rtp_shm shm = {.fd = -1};
     struct rtp_diag diag = {{0}};
-    struct rtp_buf ctlbuf = {0};
+    struct rtp_ctl me = {.role = RTP_ROLE_LOADER}; /* HELLO/BYE/ERROR on ctl */
     void *zctx = NULL, *rep = NULL, *ctl = NULL;
     char session[32];
     int rc = 0;
@@ -194,27 +180,24 @@ int rtp_loader_run(const struct rtp_loader_desc *desc)
         goto out;
     }
     if (ctl) {
-        rtp_net_hello(&hello, RTP_MSG_HELLO, RTP_ROLE_LOADER, 0, "rtp-loader");
-        rtp_net_send(ctl, &hello, &ctlbuf, ZMQ_DONTWAIT, &diag);
+        rtp_net_ctl_send(ctl, &me, RTP_MSG_HELLO, 0, "rtp-loader", &diag);
     }
     rc = rtp_loader_serve(&st, rep, ctl, &diag);
     if (ctl) {
-        rtp_net_hello(&hello, RTP_MSG_BYE, RTP_ROLE_LOADER, 0, rc ? "error" : "stopped");
-        rtp_net_send(ctl, &hello, &ctlbuf, ZMQ_DONTWAIT, &diag);
+        rtp_net_ctl_send(ctl, &me, RTP_MSG_BYE, 0, rc ? "error" : "stopped", &diag);
     }
 out:
     if (rc && rc != RTP_EINTR) {
         fprintf(stderr, "rtp-loader: %s\n", diag.msg);
-        if (ctl)
-            ctl_error(ctl, &ctlbuf, rc, diag.msg);
+        if (ctl) /* tell the driver why we stop (best effort) */
+            rtp_net_ctl_send(ctl, &me, RTP_MSG_ERROR, rc, diag.msg, NULL);
     } else if (rc == RTP_EINTR) {
         fprintf(stderr, "rtp-loader: interrupted while loading\n");
     }
     rtp_net_close(&rep);
     rtp_net_close(&ctl);
-    if (zctx)
-        zmq_ctx_term(zctx);
-    rtp_buf_free(&ctlbuf);
+    rtp_net_ctx_term(&zctx);
+    rtp_buf_free(&me.buf);
     rtp_shm_destroy(&shm);
     rtp_volume_free(&vol);
     return rc;

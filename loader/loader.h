@@ -212,7 +212,7 @@ void rtp_loader_brick(const struct rtp_loader_state *st, const struct rtp_brick_
                       struct rtp_buf *pack, struct rtp_msg *reply);
 
 /* Serves requests on rep (a bound ZMQ_REP) until rtp_net_stop; pushes a
- * HEARTBEAT on ctl (may be NULL) every 250 ms. Bad requests get an ERROR
+ * HEARTBEAT on ctl (may be NULL) every RTP_HEARTBEAT_MS. Bad requests get an ERROR
  * and the loop goes on. Returns 0, or RTP_EZMQ when the socket fails. */
 int rtp_loader_serve(struct rtp_loader_state *st, void *rep, void *ctl, struct rtp_diag *diag);
 

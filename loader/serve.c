@@ -127,34 +127,22 @@ void rtp_loader_brick(const struct rtp_loader_state *st, const struct rtp_brick_
     b->voxels = pack->data;
 }
 
-/* Pushes msg on the control link without waiting; a missing driver is not
- * an error for heartbeats (they are dropped at the high-water mark). */
-static void ctl_push(void *ctl, const struct rtp_msg *m, struct rtp_buf *buf)
-{
-    struct rtp_diag d;
-    if (ctl)
-        rtp_net_send(ctl, m, buf, ZMQ_DONTWAIT, &d);
-}
-
 int rtp_loader_serve(struct rtp_loader_state *st, void *rep, void *ctl, struct rtp_diag *diag)
 {
-    struct rtp_buf out = {0}, pack = {0}, ctlbuf = {0};
-    static struct rtp_msg in, reply, hb;
+    struct rtp_buf out = {0}, pack = {0};
+    /* a missing driver is not an error for heartbeats (they are dropped at
+     * the high-water mark) */
+    struct rtp_ctl me = {.role = RTP_ROLE_LOADER};
+    static struct rtp_msg in, reply;
     zmq_msg_t zm;
     zmq_msg_init(&zm);
     int rc = 0;
     uint64_t next_hb = rtp_now_us();
-    uint64_t seq = 0;
-    memset(&hb, 0, sizeof hb);
-    hb.type = RTP_MSG_HEARTBEAT;
-    hb.u.heartbeat.role = RTP_ROLE_LOADER;
     while (!rtp_net_stop) {
         uint64_t now = rtp_now_us();
         if (ctl && now >= next_hb) {
-            hb.u.heartbeat.seq = seq++;
-            hb.u.heartbeat.time_us = now;
-            ctl_push(ctl, &hb, &ctlbuf);
-            next_hb = now + 250000;
+            rtp_net_ctl_send(ctl, &me, RTP_MSG_HEARTBEAT, 0, NULL, NULL);
+            next_hb = now + RTP_HEARTBEAT_MS * 1000u;
         }
         int wait_ms = 100;
         if (ctl) {
@@ -196,6 +184,6 @@ int rtp_loader_serve(struct rtp_loader_state *st, void *rep, void *ctl, struct r
     zmq_msg_close(&zm);
     rtp_buf_free(&out);
     rtp_buf_free(&pack);
-    rtp_buf_free(&ctlbuf);
+    rtp_buf_free(&me.buf);
     return rc;
 }

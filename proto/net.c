@@ -5,6 +5,7 @@
 
 #include "proto/curve.h"
 
+#include <assert.h>
 #include <errno.h>
 #include <pthread.h>
 #include <signal.h>
@@ -149,7 +150,7 @@ void *rtp_net_socket(void *ctx, int type, const char *endpoint, bool bind,
     int hwm = opts->hwm > 0 ? opts->hwm : type == ZMQ_SUB ? 1000 : 8;
     int linger = opts->linger_ms > 0 ? opts->linger_ms : opts->linger_ms < 0 ? 0 : 100;
     int64_t maxmsg = opts->maxmsg > 0 ? opts->maxmsg : (int64_t)RTP_MSG_SIZE_MAX;
-    int hb = opts->heartbeat_ms > 0 ? opts->heartbeat_ms : 250;
+    int hb = opts->heartbeat_ms > 0 ? opts->heartbeat_ms : RTP_HEARTBEAT_MS;
     int rc = setopt_int(s, ZMQ_SNDHWM, hwm);
     rc |= setopt_int(s, ZMQ_RCVHWM, hwm);
     rc |= setopt_int(s, ZMQ_LINGER, linger);
@@ -274,4 +275,58 @@ void rtp_net_hello(struct rtp_msg *m, enum rtp_msg_type type, enum rtp_role role
     if (gethostname(m->u.hello.host, sizeof m->u.hello.host - 1) != 0)
         strcpy(m->u.hello.host, "?");
     snprintf(m->u.hello.text, sizeof m->u.hello.text, "%s", text ? text : "");
+}
+
+void rtp_net_ctl_msg(struct rtp_msg *out, struct rtp_ctl *c, enum rtp_msg_type type, int code,
+                     const char *text)
+{
+    assert(out && c);
+    assert(c->role > RTP_ROLE_UNKNOWN && c->role < RTP_ROLE_COUNT);
+    switch (type) {
+    case RTP_MSG_HELLO:
+    case RTP_MSG_BYE:
+        rtp_net_hello(out, type, c->role, c->rank, text);
+        break;
+    case RTP_MSG_HEARTBEAT:
+        memset(out, 0, sizeof *out);
+        out->type = RTP_MSG_HEARTBEAT;
+        out->u.heartbeat.role = (uint8_t)c->role;
+        out->u.heartbeat.rank = c->rank;
+        out->u.heartbeat.seq = c->seq++;
+        out->u.heartbeat.time_us = rtp_now_us();
+        break;
+    case RTP_MSG_ERROR:
+        memset(out, 0, sizeof *out);
+        out->type = RTP_MSG_ERROR;
+        out->u.error.code = code;
+        out->u.error.role = (uint8_t)c->role;
+        out->u.error.rank = c->rank;
+        snprintf(out->u.error.text, sizeof out->u.error.text, "%s", text ? text : "");
+        break;
+    default:
+        assert(!"rtp_net_ctl_msg: not a control message type");
+        memset(out, 0, sizeof *out);
+        break;
+    }
+}
+
+int rtp_net_ctl_send(void *sock, struct rtp_ctl *c, enum rtp_msg_type type, int code,
+                     const char *text, struct rtp_diag *diag)
+{
+    struct rtp_msg m;
+    assert(sock);
+    rtp_net_ctl_msg(&m, c, type, code, text);
+    int rc = rtp_net_send(sock, &m, &c->buf, ZMQ_DONTWAIT, diag);
+    if (rc == 0 && type == RTP_MSG_HELLO)
+        c->hello = true;
+    return rc;
+}
+
+void rtp_net_ctx_term(void **ctx)
+{
+    if (!ctx || !*ctx)
+        return;
+    rtp_curve_shutdown(*ctx);
+    zmq_ctx_term(*ctx);
+    *ctx = NULL;
 }

@@ -18,9 +18,13 @@ struct rtp_buf {
 int rtp_buf_reserve(struct rtp_buf *b, size_t need);
 void rtp_buf_free(struct rtp_buf *b);
 
+/* The heartbeat period: of ZMQ_HEARTBEAT_IVL on every socket (the timeout is
+ * 4x) and of the HEARTBEAT messages every stage sends on its control link. */
+#define RTP_HEARTBEAT_MS 250
+
 /* Options for rtp_net_socket; the zero value means rtpara's defaults:
  * HWM 8 messages, linger 100 ms, max message RTP_MSG_SIZE_MAX, heartbeat
- * every 250 ms with a 1000 ms timeout, no receive timeout. */
+ * every RTP_HEARTBEAT_MS with a 4x timeout, no receive timeout. */
 struct rtp_sock_opts {
     int hwm;          /* send and receive high-water mark, messages */
     int linger_ms;    /* 0 means 100; use -1 for "drop at once" */
@@ -61,6 +65,37 @@ int rtp_net_recv(void *sock, zmq_msg_t *zm, struct rtp_msg *out, int timeout_ms,
 /* Fills a HELLO/BYE message for this process. */
 void rtp_net_hello(struct rtp_msg *m, enum rtp_msg_type type, enum rtp_role role, uint32_t rank,
                    const char *text);
+
+/* A stage's side of the control link: who it is, its heartbeat count and an
+ * encoding buffer. Zero it, set role and rank; rtp_buf_free(&c.buf) at the
+ * end. The socket is the caller's (a PUSH to the driver's ctl, or the
+ * viewer's PUB). */
+struct rtp_ctl {
+    enum rtp_role role;
+    uint32_t rank;      /* raycaster rank; 0 for singletons */
+    uint64_t seq;       /* the next HEARTBEAT's sequence number */
+    bool hello;         /* a HELLO has been queued by rtp_net_ctl_send */
+    struct rtp_buf buf; /* owned */
+};
+
+/* Fills *out with a control message from c: HELLO or BYE (text: program
+ * name or reason), HEARTBEAT (seq, then c->seq is incremented; time now) or
+ * ERROR (code, text). Any other type is a caller mistake. */
+void rtp_net_ctl_msg(struct rtp_msg *out, struct rtp_ctl *c, enum rtp_msg_type type, int code,
+                     const char *text);
+
+/* Fills as rtp_net_ctl_msg and sends on sock without waiting (ZMQ_DONTWAIT:
+ * a missing or slow driver must not stall a stage). Returns 0 once queued
+ * (and for a HELLO sets c->hello), else rtp_net_send's error. With
+ * ZMQ_IMMEDIATE a message finds no queue while the connection is still
+ * being (re)established, so a HELLO is only sent once this returns 0. */
+int rtp_net_ctl_send(void *sock, struct rtp_ctl *c, enum rtp_msg_type type, int code,
+                     const char *text, struct rtp_diag *diag);
+
+/* Ends a ZeroMQ context: stops its CURVE ZAP handler (rtp_curve_shutdown),
+ * then zmq_ctx_term. Every socket of it must be closed. NULL-safe; sets
+ * *ctx to NULL. */
+void rtp_net_ctx_term(void **ctx);
 
 /* Set by the stages' SIGINT/SIGTERM handlers; polled by their loops. */
 extern volatile int rtp_net_stop;

@@ -14,7 +14,7 @@
 #include "proto/net.h"
 #include "raycaster/raycaster.h"
 
-#define HEARTBEAT_US 250000u
+#define HEARTBEAT_US (RTP_HEARTBEAT_MS * 1000u)
 
 struct loop {
     const struct rtp_raycaster_desc *desc;
@@ -23,8 +23,8 @@ struct loop {
     struct rtp_rc *rc;
     struct rtp_volume_info vi; /* hist pointer cleared */
     uint32_t req_id;
-    bool hello_sent;
-    uint64_t hb_seq, next_hb;
+    struct rtp_ctl me; /* HELLO/HEARTBEAT/BYE/ERROR on ctl */
+    uint64_t next_hb;
     /* the brick on the GPU */
     bool have_brick;
     uint32_t b_origin[3], b_size[3], b_ghost;
@@ -35,37 +35,9 @@ struct loop {
     struct rtp_msg msg; /* receive scratch (large: not on the stack) */
 };
 
-/* Sends on the viewer's ctl socket without blocking; 0 once queued. With
- * ZMQ_IMMEDIATE a message finds no queue while the connection is still
- * being (re)established, so a HELLO is only marked sent when this is 0. */
-static int send_ctl(struct loop *l, enum rtp_msg_type type, const char *text)
-{
-    struct rtp_msg m;
-    struct rtp_diag d = {{0}};
-    if (type == RTP_MSG_HEARTBEAT) {
-        memset(&m, 0, sizeof m);
-        m.type = RTP_MSG_HEARTBEAT;
-        m.u.heartbeat.role = RTP_ROLE_RAYCASTER;
-        m.u.heartbeat.rank = l->desc->rank;
-        m.u.heartbeat.seq = l->hb_seq++;
-        m.u.heartbeat.time_us = rtp_now_us();
-    } else {
-        rtp_net_hello(&m, type, RTP_ROLE_RAYCASTER, l->desc->rank, text);
-    }
-    return rtp_net_send(l->ctl, &m, &l->ctl_buf, ZMQ_DONTWAIT, &d);
-}
-
 static void send_error(struct loop *l, int code, const char *text)
 {
-    struct rtp_msg m;
-    struct rtp_diag d = {{0}};
-    memset(&m, 0, sizeof m);
-    m.type = RTP_MSG_ERROR;
-    m.u.error.code = code;
-    m.u.error.role = RTP_ROLE_RAYCASTER;
-    m.u.error.rank = l->desc->rank;
-    snprintf(m.u.error.text, sizeof m.u.error.text, "%s", text);
-    rtp_net_send(l->ctl, &m, &l->ctl_buf, ZMQ_DONTWAIT, &d);
+    rtp_net_ctl_send(l->ctl, &l->me, RTP_MSG_ERROR, code, text, NULL);
     fprintf(stderr, "rtp-raycaster %u: %s\n", l->desc->rank, text);
 }
 
@@ -326,8 +298,8 @@ static int drain_sub(struct loop *l, int timeout_ms)
         n++;
         /* until a HELLO is queued, every message on the SUB (the
          * viewer's handshake heartbeats come every 100 ms) retries it */
-        if (!l->hello_sent)
-            l->hello_sent = send_ctl(l, RTP_MSG_HELLO, "rtp-raycaster") == 0;
+        if (!l->me.hello)
+            rtp_net_ctl_send(l->ctl, &l->me, RTP_MSG_HELLO, 0, "rtp-raycaster", NULL);
         if (rc) {
             fprintf(stderr, "rtp-raycaster %u: %s: dropped message: %s\n", l->desc->rank,
                     l->desc->framereq, d.msg);
@@ -352,6 +324,8 @@ int rtp_raycaster_run(const struct rtp_raycaster_desc *desc)
     if (!l)
         return RTP_ENOMEM;
     l->desc = desc;
+    l->me.role = RTP_ROLE_RAYCASTER;
+    l->me.rank = desc->rank;
     zmq_msg_init(&l->zm);
     rtp_net_install_signals();
     l->zctx = zmq_ctx_new();
@@ -386,7 +360,7 @@ int rtp_raycaster_run(const struct rtp_raycaster_desc *desc)
     while (!rtp_net_stop) {
         uint64_t now = rtp_now_us();
         if (now >= l->next_hb) {
-            send_ctl(l, RTP_MSG_HEARTBEAT, NULL);
+            rtp_net_ctl_send(l->ctl, &l->me, RTP_MSG_HEARTBEAT, 0, NULL, NULL);
             l->next_hb = now + HEARTBEAT_US;
         }
         int wait = (int)((l->next_hb - now) / 1000) + 1;
@@ -400,7 +374,7 @@ int rtp_raycaster_run(const struct rtp_raycaster_desc *desc)
                 break;
         }
     }
-    send_ctl(l, RTP_MSG_BYE, rc ? "error" : "stopped");
+    rtp_net_ctl_send(l->ctl, &l->me, RTP_MSG_BYE, 0, rc ? "error" : "stopped", NULL);
 out_rc:
     rtp_rc_destroy(&l->rc);
 out_sockets:
@@ -408,11 +382,12 @@ out_sockets:
     rtp_net_close(&l->sub);
     rtp_net_close(&l->push);
     rtp_net_close(&l->ctl);
-    zmq_ctx_term(l->zctx);
+    rtp_net_ctx_term(&l->zctx);
 out_free:
     zmq_msg_close(&l->zm);
     rtp_buf_free(&l->buf);
     rtp_buf_free(&l->ctl_buf);
+    rtp_buf_free(&l->me.buf);
     free(l);
     return rc;
 }

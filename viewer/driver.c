@@ -6,7 +6,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <unistd.h>
 
 #include "proto/net.h"
 #include "viewer/driver.h"
@@ -39,7 +38,8 @@ struct rtp_driver {
     bool vi_ok;
     struct rtp_volume_info vi;
     uint8_t hist[RTP_HIST_BINS_MAX * 4];
-    uint64_t next_hb_us, hb_seq;
+    uint64_t next_hb_us;
+    struct rtp_ctl me;    /* the viewer's HEARTBEATs on PUB */
     uint64_t last_pub_us; /* last FRAME_REQ or HEARTBEAT on PUB */
     uint32_t hb_run;      /* PUB heartbeats since the last FRAME_REQ or HELLO */
     uint64_t next_id;
@@ -61,16 +61,6 @@ static const char *role_name(int role)
 {
     const char *n = rtp_role_name(role);
     return n ? n : "unknown";
-}
-
-/* libzmq leaves a bound ipc:// socket file behind: remove ours. */
-static void close_bound(void **sock, const char *ep)
-{
-    if (!*sock)
-        return;
-    rtp_net_close(sock);
-    if (ep && strncmp(ep, "ipc://", 6) == 0)
-        unlink(ep + 6);
 }
 
 struct rtp_driver *rtp_driver_create(const struct rtp_driver_desc *desc, struct rtp_diag *diag)
@@ -101,6 +91,7 @@ struct rtp_driver *rtp_driver_create(const struct rtp_driver_desc *desc, struct 
     d->state = RTP_DRIVER_WAITING;
     d->next_id = 0;
     d->backoff = 1;
+    d->me.role = RTP_ROLE_VIEWER;
     d->ctx = zmq_ctx_new();
     if (!d->ctx) {
         rtp_diag_set(diag, RTP_EZMQ, "zmq_ctx_new: %s", zmq_strerror(errno));
@@ -130,12 +121,12 @@ struct rtp_driver *rtp_driver_create(const struct rtp_driver_desc *desc, struct 
     if (rtp_net_send(d->loader, &m, &d->buf, 0, diag))
         goto out_close;
     return d;
-out_close:
+out_close: /* rtp_net_close removes the socket files of ipc:// binds */
     rtp_net_close(&d->loader);
-    close_bound(&d->ctl, desc->ctl_ep);
-    close_bound(&d->frames, desc->frames_ep);
-    close_bound(&d->pub, desc->pub_ep);
-    zmq_ctx_term(d->ctx);
+    rtp_net_close(&d->ctl);
+    rtp_net_close(&d->frames);
+    rtp_net_close(&d->pub);
+    rtp_net_ctx_term(&d->ctx);
 out_msgs:
     zmq_msg_close(&d->cur);
     zmq_msg_close(&d->in);
@@ -150,11 +141,11 @@ void rtp_driver_destroy(struct rtp_driver **dp)
     if (!dp || !*dp)
         return;
     struct rtp_driver *d = *dp;
-    rtp_net_close(&d->loader);
-    close_bound(&d->ctl, d->desc.ctl_ep);
-    close_bound(&d->frames, d->desc.frames_ep);
-    close_bound(&d->pub, d->desc.pub_ep);
-    zmq_ctx_term(d->ctx);
+    rtp_net_close(&d->loader); /* and the socket files of ipc:// binds */
+    rtp_net_close(&d->ctl);
+    rtp_net_close(&d->frames);
+    rtp_net_close(&d->pub);
+    rtp_net_ctx_term(&d->ctx);
     zmq_msg_close(&d->cur);
     zmq_msg_close(&d->in);
     rtp_buf_free(&d->buf);
@@ -367,6 +358,7 @@ static int on_frame(struct rtp_driver *d, struct rtp_diag *diag)
                 d->nlat++;
         }
         d->backoff = 1;
+        d->me.role = RTP_ROLE_VIEWER;
     } else {
         /* A live rank missed the deadline: it is slow, not gone, so wait
          * longer next time; ranks without heartbeats do not count. */
@@ -378,6 +370,7 @@ static int on_frame(struct rtp_driver *d, struct rtp_diag *diag)
             d->backoff = d->backoff * 1.5f > 8 ? 8 : d->backoff * 1.5f;
         else
             d->backoff = 1;
+        d->me.role = RTP_ROLE_VIEWER;
     }
     return 1;
 }
@@ -385,14 +378,9 @@ static int on_frame(struct rtp_driver *d, struct rtp_diag *diag)
 static void publish_heartbeat(struct rtp_driver *d)
 {
     struct rtp_msg m;
-    struct rtp_diag dd = {{0}};
-    m.type = RTP_MSG_HEARTBEAT;
-    m.u.heartbeat.role = RTP_ROLE_VIEWER;
-    m.u.heartbeat.rank = 0;
-    m.u.heartbeat.seq = d->hb_seq++;
-    m.u.heartbeat.time_us = rtp_now_us();
+    rtp_net_ctl_msg(&m, &d->me, RTP_MSG_HEARTBEAT, 0, NULL);
     d->last_pub_us = m.u.heartbeat.time_us;
-    rtp_net_send(d->pub, &m, &d->buf, ZMQ_DONTWAIT, &dd);
+    rtp_net_send(d->pub, &m, &d->buf, ZMQ_DONTWAIT, NULL);
 }
 
 void rtp_driver_missing(const struct rtp_driver *d, char *buf, size_t cap)

@@ -60,18 +60,12 @@ static void say(void *ctl, struct rtp_buf *buf, enum rtp_msg_type type, const st
     struct rtp_msg m;
     struct rtp_diag diag;
     for (uint32_t r = 0; r <= f->nranks; r++) {
-        enum rtp_role role = r < f->nranks ? RTP_ROLE_RAYCASTER : RTP_ROLE_COMPOSITOR;
-        uint32_t rank = r < f->nranks ? r : 0;
-        if (type == RTP_MSG_HEARTBEAT) {
-            memset(&m, 0, sizeof m);
-            m.type = type;
-            m.u.heartbeat.role = (uint8_t)role;
-            m.u.heartbeat.rank = rank;
-            m.u.heartbeat.seq = seq;
-            m.u.heartbeat.time_us = rtp_now_us();
-        } else {
-            rtp_net_hello(&m, type, role, rank, "fake_pipeline");
-        }
+        struct rtp_ctl who = {
+            .role = r < f->nranks ? RTP_ROLE_RAYCASTER : RTP_ROLE_COMPOSITOR,
+            .rank = r < f->nranks ? r : 0,
+            .seq = seq,
+        };
+        rtp_net_ctl_msg(&m, &who, type, 0, "fake_pipeline");
         rtp_net_send(ctl, &m, buf, ZMQ_DONTWAIT, &diag);
     }
 }
@@ -202,7 +196,7 @@ int main(int argc, char **argv)
         }
         if (hello && now >= next_hb) {
             say(ctl, &buf, RTP_MSG_HEARTBEAT, &f, seq++);
-            next_hb = now + 250000u;
+            next_hb = now + RTP_HEARTBEAT_MS * 1000u;
         }
         if (pending && now >= due) {
             size_t px = (size_t)req.width * req.height;
@@ -253,13 +247,9 @@ int main(int argc, char **argv)
                 f.bad_frame = false;
             }
             if (f.error_text) {
+                struct rtp_ctl rank0 = {.role = RTP_ROLE_RAYCASTER};
                 struct rtp_msg e;
-                memset(&e, 0, sizeof e);
-                e.type = RTP_MSG_ERROR;
-                e.u.error.code = RTP_EGL;
-                e.u.error.role = RTP_ROLE_RAYCASTER;
-                e.u.error.rank = 0;
-                snprintf(e.u.error.text, sizeof e.u.error.text, "%s", f.error_text);
+                rtp_net_ctl_msg(&e, &rank0, RTP_MSG_ERROR, RTP_EGL, f.error_text);
                 rtp_net_send(ctl, &e, &buf, 0, &diag);
                 f.error_text = NULL;
             }
@@ -274,7 +264,7 @@ out_close:
     rtp_net_close(&ctl);
     rtp_net_close(&sub);
     rtp_net_close(&rep);
-    zmq_ctx_term(ctx);
+    rtp_net_ctx_term(&ctx);
     rtp_buf_free(&buf);
     rtp_buf_free(&fbuf);
     return rc;

@@ -453,6 +453,24 @@ static void test_ctx_reuse(void)
     }
 }
 
+/* rtp_net_ctx_term stops the context's ZAP handler, then terminates it, and
+ * clears the pointer, so a second call is harmless. */
+static void test_ctx_term(void)
+{
+    struct rtp_diag d;
+    int rc;
+    use_dir(dir_a, NULL);
+    void *ctx = zmq_ctx_new();
+    void *srv = open_sock(ctx, ZMQ_PULL, "tcp://127.0.0.1:*", true, &rc, &d);
+    tap_ok(srv != NULL, "rtp_net_ctx_term: a CURVE server starts the ZAP handler (%s)",
+           srv ? "bound" : d.msg);
+    if (srv)
+        zmq_close(srv);
+    rtp_net_ctx_term(&ctx);
+    rtp_net_ctx_term(&ctx);
+    tap_ok(ctx == NULL, "rtp_net_ctx_term: returns with the handler running, clears the context");
+}
+
 /* Child mode: connect a PUSH with rtp_net_socket and idle until killed. */
 static int child_main(const char *ep)
 {
@@ -559,6 +577,7 @@ int main(int argc, char **argv)
     capture_stderr();
     test_ctx_reuse();
     release_stderr();
+    test_ctx_term();
     test_exchange(ctx);
     /* argv[0], not /proc/self/exe, which is valgrind's under memcheck */
     test_heartbeat(ctx, strchr(argv[0], '/') ? argv[0] : "/proc/self/exe");

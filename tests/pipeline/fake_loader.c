@@ -59,6 +59,7 @@ int main(int argc, char **argv)
     rtp_net_install_signals();
     struct rtp_diag d = {{0}};
     struct rtp_buf buf = {0};
+    struct rtp_ctl me = {.role = RTP_ROLE_LOADER};
     int rc = 1;
     void *ctx = zmq_ctx_new();
     struct rtp_sock_opts im = {0};
@@ -75,22 +76,12 @@ int main(int argc, char **argv)
         memcpy(hist + 4 * i, &v, 4);
     }
     struct rtp_msg m;
-    bool said = false;
-    uint64_t seq = 0, next_hb = 0;
+    uint64_t next_hb = 0;
     while (!rtp_net_stop) {
         if (cs && rtp_now_us() >= next_hb) {
-            if (!said) {
-                rtp_net_hello(&m, RTP_MSG_HELLO, RTP_ROLE_LOADER, 0, "fake-loader");
-                said = rtp_net_send(cs, &m, &buf, ZMQ_DONTWAIT, &d) == 0;
-            } else {
-                m.type = RTP_MSG_HEARTBEAT;
-                m.u.heartbeat.role = RTP_ROLE_LOADER;
-                m.u.heartbeat.rank = 0;
-                m.u.heartbeat.seq = seq++;
-                m.u.heartbeat.time_us = rtp_now_us();
-                rtp_net_send(cs, &m, &buf, ZMQ_DONTWAIT, &d);
-            }
-            next_hb = rtp_now_us() + 250000;
+            rtp_net_ctl_send(cs, &me, me.hello ? RTP_MSG_HEARTBEAT : RTP_MSG_HELLO, 0,
+                             "fake-loader", &d);
+            next_hb = rtp_now_us() + RTP_HEARTBEAT_MS * 1000u;
         }
         zmq_msg_t zm;
         zmq_msg_init(&zm);
@@ -131,17 +122,16 @@ int main(int argc, char **argv)
         if (rtp_net_send(rep, &out, &buf, 0, &d))
             fprintf(stderr, "fake-loader: send: %s\n", d.msg);
     }
-    if (cs) {
-        rtp_net_hello(&m, RTP_MSG_BYE, RTP_ROLE_LOADER, 0, "stopped");
-        rtp_net_send(cs, &m, &buf, ZMQ_DONTWAIT, &d);
-    }
+    if (cs)
+        rtp_net_ctl_send(cs, &me, RTP_MSG_BYE, 0, "stopped", &d);
     rc = 0;
 out:
     if (rc)
         fprintf(stderr, "fake-loader: %s\n", d.msg);
     rtp_net_close(&cs);
     rtp_net_close(&rep);
-    zmq_ctx_term(ctx);
+    rtp_net_ctx_term(&ctx);
     rtp_buf_free(&buf);
+    rtp_buf_free(&me.buf);
     return rc;
 }

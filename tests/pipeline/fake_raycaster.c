@@ -18,34 +18,16 @@ struct fake {
     float spacing[3];
     int delay_ms;
     void *sub, *push, *ctlsock;
-    struct rtp_buf buf, ctlbuf;
+    struct rtp_buf buf;
+    struct rtp_ctl me;
     uint8_t *bgr;
     float *depth, *curv;
     size_t cap;
-    bool hello;
-    uint64_t seq;
 };
 
 struct sphere {
     double c[3], r;
 };
-
-static void send_ctl(struct fake *f, enum rtp_msg_type type)
-{
-    struct rtp_msg m;
-    struct rtp_diag d = {{0}};
-    if (type == RTP_MSG_HEARTBEAT) {
-        m.type = type;
-        m.u.heartbeat.role = RTP_ROLE_RAYCASTER;
-        m.u.heartbeat.rank = (uint32_t)f->rank;
-        m.u.heartbeat.seq = f->seq++;
-        m.u.heartbeat.time_us = rtp_now_us();
-    } else {
-        rtp_net_hello(&m, type, RTP_ROLE_RAYCASTER, (uint32_t)f->rank, "fake-raycaster");
-    }
-    if (rtp_net_send(f->ctlsock, &m, &f->ctlbuf, ZMQ_DONTWAIT, &d) == 0 && type == RTP_MSG_HELLO)
-        f->hello = true;
-}
 
 static void scene(const struct rtp_frame_req *q, const float sp[3], struct sphere s[2])
 {
@@ -279,6 +261,8 @@ int main(int argc, char **argv)
                         "--ctl EP [--loader EP] [--spacing X,Y,Z] [--delay-ms MS]\n");
         return 2;
     }
+    f.me.role = RTP_ROLE_RAYCASTER;
+    f.me.rank = (uint32_t)f.rank;
     rtp_net_install_signals();
     struct rtp_diag d = {{0}};
     int rc = 1;
@@ -296,17 +280,17 @@ int main(int argc, char **argv)
     while (!rtp_net_stop) {
         uint64_t now = rtp_now_us();
         if (now >= next_hb) {
-            if (f.hello)
-                send_ctl(&f, RTP_MSG_HEARTBEAT);
-            next_hb = now + 250000;
+            if (f.me.hello)
+                rtp_net_ctl_send(f.ctlsock, &f.me, RTP_MSG_HEARTBEAT, 0, "fake-raycaster", NULL);
+            next_hb = now + RTP_HEARTBEAT_MS * 1000u;
         }
         zmq_msg_t zm;
         struct rtp_msg m;
         zmq_msg_init(&zm);
         int r = rtp_net_recv(f.sub, &zm, &m, 100, &d);
         if (r == 0) {
-            if (!f.hello)
-                send_ctl(&f, RTP_MSG_HELLO);
+            if (!f.me.hello)
+                rtp_net_ctl_send(f.ctlsock, &f.me, RTP_MSG_HELLO, 0, "fake-raycaster", NULL);
             if (m.type == RTP_MSG_FRAME_REQ && on_req(&f, &m.u.frame_req) < 0) {
                 zmq_msg_close(&zm);
                 goto out;
@@ -316,15 +300,15 @@ int main(int argc, char **argv)
         }
         zmq_msg_close(&zm);
     }
-    send_ctl(&f, RTP_MSG_BYE);
+    rtp_net_ctl_send(f.ctlsock, &f.me, RTP_MSG_BYE, 0, "fake-raycaster", NULL);
     rc = 0;
 out:
     rtp_net_close(&f.ctlsock);
     rtp_net_close(&f.push);
     rtp_net_close(&f.sub);
-    zmq_ctx_term(ctx);
+    rtp_net_ctx_term(&ctx);
     rtp_buf_free(&f.buf);
-    rtp_buf_free(&f.ctlbuf);
+    rtp_buf_free(&f.me.buf);
     free(f.bgr);
     free(f.depth);
     free(f.curv);

@@ -5,6 +5,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "proto/net.h"
 #include "proto/proto.h"
 #include "proto/record.h"
 #include "tests/tap.h"
@@ -590,6 +591,38 @@ static void test_helpers(void)
            "every enum name parses back; 0 is unknown, COUNT has none");
 }
 
+/* rtp_net_ctl_msg: one filler for every stage's HELLO, HEARTBEAT, BYE and
+ * ERROR; what it fills encodes. */
+static void test_ctl_msg(void)
+{
+    struct rtp_ctl c = {.role = RTP_ROLE_RAYCASTER, .rank = 3, .seq = 7};
+    struct rtp_msg m;
+    size_t len;
+    bool coded = true;
+    rtp_net_ctl_msg(&m, &c, RTP_MSG_HEARTBEAT, 0, NULL);
+    coded &= rtp_msg_encode(&m, enc, sizeof enc, &len, NULL) == 0;
+    uint64_t t0 = m.u.heartbeat.time_us;
+    bool hb = m.type == RTP_MSG_HEARTBEAT && m.u.heartbeat.role == RTP_ROLE_RAYCASTER &&
+              m.u.heartbeat.rank == 3 && m.u.heartbeat.seq == 7 && t0 > 0;
+    rtp_net_ctl_msg(&m, &c, RTP_MSG_HEARTBEAT, 0, NULL);
+    hb &= m.u.heartbeat.seq == 8 && c.seq == 9 && m.u.heartbeat.time_us >= t0;
+    tap_ok(hb && coded, "ctl: HEARTBEAT carries role, rank, a rising seq and the time");
+    rtp_net_ctl_msg(&m, &c, RTP_MSG_HELLO, 0, "rtp-raycaster");
+    coded = rtp_msg_encode(&m, enc, sizeof enc, &len, NULL) == 0;
+    bool hello = m.type == RTP_MSG_HELLO && m.u.hello.role == RTP_ROLE_RAYCASTER &&
+                 m.u.hello.rank == 3 && m.u.hello.pid == (uint32_t)getpid() &&
+                 strcmp(m.u.hello.text, "rtp-raycaster") == 0;
+    rtp_net_ctl_msg(&m, &c, RTP_MSG_BYE, 0, "stopped");
+    hello &= m.type == RTP_MSG_BYE && strcmp(m.u.hello.text, "stopped") == 0 && c.seq == 9;
+    tap_ok(hello && coded, "ctl: HELLO and BYE carry role, rank, pid and text");
+    rtp_net_ctl_msg(&m, &c, RTP_MSG_ERROR, RTP_EGL, "no context");
+    coded = rtp_msg_encode(&m, enc, sizeof enc, &len, NULL) == 0;
+    tap_ok(coded && m.type == RTP_MSG_ERROR && m.u.error.code == RTP_EGL &&
+               m.u.error.role == RTP_ROLE_RAYCASTER && m.u.error.rank == 3 &&
+               strcmp(m.u.error.text, "no context") == 0,
+           "ctl: ERROR carries code, role, rank and text");
+}
+
 /* test-proto --write-corpus DIR: the sample messages as fuzz seeds. */
 static int write_corpus(const char *dir)
 {
@@ -620,5 +653,6 @@ int main(int argc, char **argv)
     test_mutations();
     test_record();
     test_helpers();
+    test_ctl_msg();
     return tap_done();
 }

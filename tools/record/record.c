@@ -152,6 +152,6 @@ int main(int argc, char **argv)
 out_close:
     for (int i = 0; i < nsocks; i++)
         rtp_net_close(&socks[i].sock);
-    zmq_ctx_term(ctx);
+    rtp_net_ctx_term(&ctx);
     return rc;
 }

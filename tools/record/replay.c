@@ -66,9 +66,9 @@ static int await_hello(struct rtp_tool_sock *socks, int nsocks, const char *chan
         fprintf(stderr, "rtp-replay: --hello-channel '%s' names no socket\n", channel);
         return RTP_EINVAL;
     }
-    struct rtp_msg hb = {.type = RTP_MSG_HEARTBEAT};
-    hb.u.heartbeat.role = RTP_ROLE_TOOL;
-    struct rtp_buf buf = {0};
+    /* the first heartbeat's seq is 1, as it always was */
+    struct rtp_ctl me = {.role = RTP_ROLE_TOOL, .seq = 1};
+    struct rtp_msg hb;
     zmq_msg_t zm;
     zmq_msg_init(&zm);
     int seen = 0, rc = 0;
@@ -79,18 +79,17 @@ static int await_hello(struct rtp_tool_sock *socks, int nsocks, const char *chan
             rc = RTP_ETIMEOUT;
             break;
         }
-        hb.u.heartbeat.seq++;
-        hb.u.heartbeat.time_us = rtp_now_us();
+        rtp_net_ctl_msg(&hb, &me, RTP_MSG_HEARTBEAT, 0, NULL);
         for (int i = 0; i < nsocks; i++)
             if (socks[i].type == ZMQ_PUB)
-                rtp_net_send(socks[i].sock, &hb, &buf, ZMQ_DONTWAIT, NULL);
+                rtp_net_send(socks[i].sock, &hb, &me.buf, ZMQ_DONTWAIT, NULL);
         struct rtp_msg m;
         while (rtp_net_recv(h->sock, &zm, &m, seen < n ? 100 : 0, NULL) == 0)
             if (m.type == RTP_MSG_HELLO && ++seen >= n)
                 break;
     }
     zmq_msg_close(&zm);
-    rtp_buf_free(&buf);
+    rtp_buf_free(&me.buf);
     return rc;
 }
 
@@ -321,6 +320,6 @@ out:
     rtp_rec_free(&r);
     for (int i = 0; i < nsocks; i++)
         rtp_net_close(&socks[i].sock);
-    zmq_ctx_term(ctx);
+    rtp_net_ctx_term(&ctx);
     return rc;
 }
