@@ -11,17 +11,23 @@
 
 /* ---- the process ------------------------------------------------------- */
 
+#define RTP_COMPOSITOR_MSG_MB_DEFAULT 256 /* largest framelet, MiB, when 0 is given */
+#define RTP_COMPOSITOR_MSG_MB_MAX 4096
+
 /* Zero value: defaults (endpoints are required). */
 struct rtp_compositor_desc {
     const char *framereq_ep; /* SUB connect: FRAME_REQ from the viewer */
     const char *bind_ep;     /* PULL bind: FRAMELETs from the raycasters */
     const char *frame_ep;    /* PUSH connect: FRAME to the viewer */
     const char *ctl_ep;      /* PUSH connect: HELLO/HEARTBEAT/BYE */
-    uint32_t max_msg_mb;     /* largest framelet accepted; 0: 256 MiB */
+    uint32_t max_msg_mb;     /* largest framelet accepted, ..._MSG_MB_MAX at most;
+                                0: RTP_COMPOSITOR_MSG_MB_DEFAULT */
     int verbose;             /* 1: one line per frame on stderr */
 };
 
-/* Runs until SIGINT/SIGTERM. Returns 0 or a negative RTP_E* code with diag
+/* Runs until SIGINT/SIGTERM (rtp_net_stop). desc and its four endpoints
+ * must be given, max_msg_mb in range (asserted: caller mistakes); zero
+ * fields take their defaults. Returns 0 or a negative RTP_E* code with diag
  * naming the endpoint and the reason. */
 int rtp_compositor_run(const struct rtp_compositor_desc *desc, struct rtp_diag *diag);
 

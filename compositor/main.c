@@ -11,15 +11,16 @@
 
 static void usage(FILE *f)
 {
-    fputs("usage: rtp-compositor --framereq EP --bind EP --frame EP --ctl EP\n"
-          "                      [--max-msg-mb N] [-v] [--help]\n"
-          "  --framereq EP   SUB: FRAME_REQ from the viewer (connect)\n"
-          "  --bind EP       PULL: FRAMELETs from the raycasters (bind)\n"
-          "  --frame EP      PUSH: FRAMEs to the viewer (connect)\n"
-          "  --ctl EP        PUSH: HELLO/HEARTBEAT/BYE to the viewer (connect)\n"
-          "  --max-msg-mb N  largest framelet accepted, MiB (default 256)\n"
-          "  -v, --verbose   a line per frame on stderr\n",
-          f);
+    fprintf(f,
+            "usage: rtp-compositor --framereq EP --bind EP --frame EP --ctl EP\n"
+            "                      [--max-msg-mb N] [-v] [--help]\n"
+            "  --framereq EP   SUB: FRAME_REQ from the viewer (connect)\n"
+            "  --bind EP       PULL: FRAMELETs from the raycasters (bind)\n"
+            "  --frame EP      PUSH: FRAMEs to the viewer (connect)\n"
+            "  --ctl EP        PUSH: HELLO/HEARTBEAT/BYE to the viewer (connect)\n"
+            "  --max-msg-mb N  largest framelet accepted, MiB (default %d)\n"
+            "  -v, --verbose   a line per frame on stderr\n",
+            RTP_COMPOSITOR_MSG_MB_DEFAULT);
 }
 
 int main(int argc, char **argv)
@@ -52,8 +53,9 @@ int main(int argc, char **argv)
             desc.ctl_ep = optarg;
             break;
         case 'm':
-            if (rtp_parse_u32(optarg, 1, 4096, &desc.max_msg_mb)) {
-                fprintf(stderr, "rtp-compositor: --max-msg-mb %s: want 1..4096\n", optarg);
+            if (rtp_parse_u32(optarg, 1, RTP_COMPOSITOR_MSG_MB_MAX, &desc.max_msg_mb)) {
+                fprintf(stderr, "rtp-compositor: --max-msg-mb %s: want 1..%d\n", optarg,
+                        RTP_COMPOSITOR_MSG_MB_MAX);
                 return 2;
             }
             break;

@@ -1,6 +1,7 @@
 /* compositor/run: rtp-compositor's sockets and loop — SUB to FRAME_REQ, PULL
  * framelets, PUSH frames, PUSH HELLO/HEARTBEAT/BYE on ctl — around the merge
  * core of composite.c. */
+#include <assert.h>
 #include <errno.h>
 #include <stdio.h>
 #include <string.h>
@@ -12,7 +13,7 @@
 #define UNKNOWN_WAIT_MS 50 /* how long a framelet waits for its FRAME_REQ */
 
 struct run {
-    const struct rtp_compositor_desc *desc;
+    struct rtp_compositor_desc desc; /* defaults resolved */
     void *sub, *pull, *push, *ctl;
     struct rtp_buf out_buf;
     struct rtp_ctl me; /* HELLO/HEARTBEAT/BYE on ctl */
@@ -32,12 +33,12 @@ static int emit_frame(void *user, const struct rtp_frame *f)
         /* The viewer is gone or slow: drop, never block the loop. */
         if (r->warned_push++ == 0)
             fprintf(stderr, "rtp-compositor: frame %llu not sent to %s: %s\n",
-                    (unsigned long long)f->frame_id, r->desc->frame_ep,
+                    (unsigned long long)f->frame_id, r->desc.frame_ep,
                     d.msg[0] ? d.msg : rtp_strerror(rc));
     } else {
         r->warned_push = 0;
     }
-    if (r->desc->verbose) {
+    if (r->desc.verbose) {
         fprintf(stderr, "rtp-compositor: frame %llu%s composite %.2f ms total %.2f ms",
                 (unsigned long long)f->frame_id, f->flags & RTP_FRAME_DEGRADED ? " DEGRADED" : "",
                 f->composite_ms, f->total_ms);
@@ -61,7 +62,7 @@ static int on_sub(struct run *r, int timeout_ms, struct rtp_diag *diag)
         goto out;
     }
     if (rc) {
-        fprintf(stderr, "rtp-compositor: bad message from %s dropped: %s\n", r->desc->framereq_ep,
+        fprintf(stderr, "rtp-compositor: bad message from %s dropped: %s\n", r->desc.framereq_ep,
                 d.msg[0] ? d.msg : rtp_strerror(rc));
         rc = 0;
         goto out;
@@ -92,7 +93,7 @@ static int on_pull(struct run *r, struct rtp_diag *diag)
         goto out;
     }
     if (rc || m.type != RTP_MSG_FRAMELET) {
-        fprintf(stderr, "rtp-compositor: bad message on %s dropped: %s\n", r->desc->bind_ep,
+        fprintf(stderr, "rtp-compositor: bad message on %s dropped: %s\n", r->desc.bind_ep,
                 rc ? (d.msg[0] ? d.msg : rtp_strerror(rc)) : "not a FRAMELET");
         rc = 0;
         goto out;
@@ -117,7 +118,7 @@ static int on_pull(struct run *r, struct rtp_diag *diag)
         goto out;
     } else if (rc < 0) {
         fprintf(stderr, "rtp-compositor: %s: dropped\n", d.msg);
-    } else if (rc == RTP_COMP_LATE && r->desc->verbose) {
+    } else if (rc == RTP_COMP_LATE && r->desc.verbose) {
         fprintf(stderr,
                 "rtp-compositor: late framelet of frame %llu from rank %u "
                 "dropped\n",
@@ -129,79 +130,101 @@ out:
     return rc;
 }
 
-int rtp_compositor_run(const struct rtp_compositor_desc *desc, struct rtp_diag *diag)
+/* The desc with each zero field replaced by its default (sokol's _sg_def):
+ * the compositor's defaults live here and nowhere else. */
+static struct rtp_compositor_desc desc_defaults(const struct rtp_compositor_desc *desc)
 {
-    struct run r;
-    memset(&r, 0, sizeof r);
-    r.desc = desc;
-    r.me.role = RTP_ROLE_COMPOSITOR;
+    struct rtp_compositor_desc d = *desc;
+    d.max_msg_mb = RTP_DEF(d.max_msg_mb, RTP_COMPOSITOR_MSG_MB_DEFAULT);
+    return d;
+}
+
+/* Opens SUB, PULL (bound), PUSH and ctl in ctx. Returns 0 or RTP_EZMQ with
+ * diag naming the endpoint; what was opened is closed by the caller. */
+static int open_sockets(struct run *r, void *ctx, struct rtp_diag *diag)
+{
+    const struct rtp_compositor_desc *d = &r->desc;
+    struct rtp_sock_opts big = {.maxmsg = (int64_t)d->max_msg_mb << 20};
+    struct rtp_sock_opts ctl_opts = {.immediate = true};
+    if (!(r->sub = rtp_net_socket(ctx, ZMQ_SUB, d->framereq_ep, false, NULL, diag)) ||
+        !(r->pull = rtp_net_socket(ctx, ZMQ_PULL, d->bind_ep, true, &big, diag)) ||
+        !(r->push = rtp_net_socket(ctx, ZMQ_PUSH, d->frame_ep, false, NULL, diag)) ||
+        !(r->ctl = rtp_net_socket(ctx, ZMQ_PUSH, d->ctl_ep, false, &ctl_opts, diag)))
+        return RTP_EZMQ;
+    return 0;
+}
+
+/* Waits at most wait_us for the SUB or the PULL, then handles what came:
+ * FRAME_REQs first, so a framelet finds its frame. Returns 0 or a negative
+ * code. */
+static int poll_sockets(struct run *r, int64_t wait_us, struct rtp_diag *diag)
+{
+    zmq_pollitem_t items[2] = {
+        {r->sub, 0, ZMQ_POLLIN, 0},
+        {r->pull, 0, ZMQ_POLLIN, 0},
+    };
     int rc = 0;
-    if (!desc->framereq_ep || !desc->bind_ep || !desc->frame_ep || !desc->ctl_ep)
-        return rtp_diag_set(diag, RTP_EINVAL, "--framereq, --bind, --frame and --ctl are required");
-    void *ctx = zmq_ctx_new();
-    if (!ctx)
-        return rtp_diag_set(diag, RTP_EZMQ, "zmq_ctx_new: %s", zmq_strerror(errno));
-    struct rtp_sock_opts big = {0};
-    big.maxmsg = (int64_t)(desc->max_msg_mb ? desc->max_msg_mb : 256) << 20;
-    struct rtp_sock_opts ctl_opts = {0};
-    ctl_opts.immediate = true;
-    r.sub = rtp_net_socket(ctx, ZMQ_SUB, desc->framereq_ep, false, NULL, diag);
-    if (!r.sub)
-        goto out_close;
-    r.pull = rtp_net_socket(ctx, ZMQ_PULL, desc->bind_ep, true, &big, diag);
-    if (!r.pull)
-        goto out_close;
-    r.push = rtp_net_socket(ctx, ZMQ_PUSH, desc->frame_ep, false, NULL, diag);
-    if (!r.push)
-        goto out_close;
-    r.ctl = rtp_net_socket(ctx, ZMQ_PUSH, desc->ctl_ep, false, &ctl_opts, diag);
-    if (!r.ctl)
-        goto out_close;
-    rtp_comp_init(&r.comp, emit_frame, &r);
+    int n = zmq_poll(items, 2, (long)((wait_us + 999) / 1000));
+    if (n < 0)
+        return errno == EINTR ? 0
+                              : rtp_diag_set(diag, RTP_EZMQ, "zmq_poll: %s", zmq_strerror(errno));
+    if (items[0].revents & ZMQ_POLLIN) {
+        while ((rc = on_sub(r, 0, diag)) == 1)
+            ;
+        if (rc < 0)
+            return rc;
+    }
+    if (items[1].revents & ZMQ_POLLIN)
+        rc = on_pull(r, diag);
+    return rc < 0 ? rc : 0;
+}
+
+/* The loop until SIGINT/SIGTERM: a HEARTBEAT every RTP_HEARTBEAT_MS once
+ * HELLO is out, frames whose deadline passed, then the sockets. Returns 0
+ * or a negative code. */
+static int serve(struct run *r, struct rtp_diag *diag)
+{
     uint64_t next_hb = rtp_now_us() + HEARTBEAT_US;
     while (!rtp_net_stop) {
         uint64_t now = rtp_now_us();
         if (now >= next_hb) {
-            if (r.me.hello)
-                rtp_net_ctl_send(r.ctl, &r.me, RTP_MSG_HEARTBEAT, 0, NULL, NULL);
+            if (r->me.hello)
+                rtp_net_ctl_send(r->ctl, &r->me, RTP_MSG_HEARTBEAT, 0, NULL, NULL);
             next_hb = now + HEARTBEAT_US;
         }
-        rc = rtp_comp_tick(&r.comp, now);
+        int rc = rtp_comp_tick(&r->comp, now);
         if (rc)
-            goto out_comp;
+            return rc;
         int64_t wait = (int64_t)(next_hb - now);
-        int64_t dl = rtp_comp_wait_us(&r.comp, now);
+        int64_t dl = rtp_comp_wait_us(&r->comp, now);
         if (dl >= 0 && dl < wait)
             wait = dl;
-        zmq_pollitem_t items[2] = {
-            {r.sub, 0, ZMQ_POLLIN, 0},
-            {r.pull, 0, ZMQ_POLLIN, 0},
-        };
-        int n = zmq_poll(items, 2, (long)((wait + 999) / 1000));
-        if (n < 0) {
-            if (errno == EINTR)
-                continue;
-            rc = rtp_diag_set(diag, RTP_EZMQ, "zmq_poll: %s", zmq_strerror(errno));
-            goto out_comp;
-        }
-        /* FRAME_REQs first, so a framelet finds its frame. */
-        if (items[0].revents & ZMQ_POLLIN) {
-            while ((rc = on_sub(&r, 0, diag)) == 1)
-                ;
-            if (rc < 0)
-                goto out_comp;
-        }
-        if (items[1].revents & ZMQ_POLLIN) {
-            rc = on_pull(&r, diag);
-            if (rc < 0)
-                goto out_comp;
-        }
+        rc = poll_sockets(r, wait, diag);
+        if (rc)
+            return rc;
     }
-    rc = 0;
-out_comp:
-    if (r.ctl)
-        rtp_net_ctl_send(r.ctl, &r.me, RTP_MSG_BYE, 0, rc ? "error" : "stopped", NULL);
-    if (desc->verbose)
+    return 0;
+}
+
+int rtp_compositor_run(const struct rtp_compositor_desc *desc, struct rtp_diag *diag)
+{
+    assert(desc);
+    assert(desc->framereq_ep && desc->bind_ep && desc->frame_ep && desc->ctl_ep);
+    assert(desc->max_msg_mb <= RTP_COMPOSITOR_MSG_MB_MAX);
+    struct run r;
+    memset(&r, 0, sizeof r);
+    r.desc = desc_defaults(desc);
+    r.me.role = RTP_ROLE_COMPOSITOR;
+    void *ctx = zmq_ctx_new();
+    if (!ctx)
+        return rtp_diag_set(diag, RTP_EZMQ, "zmq_ctx_new: %s", zmq_strerror(errno));
+    int rc = open_sockets(&r, ctx, diag);
+    if (rc)
+        goto out_close;
+    rtp_comp_init(&r.comp, emit_frame, &r);
+    rc = serve(&r, diag);
+    rtp_net_ctl_send(r.ctl, &r.me, RTP_MSG_BYE, 0, rc ? "error" : "stopped", NULL);
+    if (r.desc.verbose)
         fprintf(stderr,
                 "rtp-compositor: %llu frames, %llu degraded, %llu late and "
                 "%llu bad framelets dropped\n",
@@ -209,8 +232,6 @@ out_comp:
                 (unsigned long long)r.comp.n_late, (unsigned long long)r.comp.n_bad);
     rtp_comp_fini(&r.comp);
 out_close:
-    if (!rc && (!r.sub || !r.pull || !r.push || !r.ctl))
-        rc = RTP_EZMQ;
     rtp_net_close(&r.ctl);
     rtp_net_close(&r.push);
     rtp_net_close(&r.pull); /* and its ipc:// socket file */

@@ -343,6 +343,10 @@ size_t rtp_frame_pixels_size(const struct rtp_frame *f);
 
 /* ---- small helpers every stage uses ------------------------------------ */
 
+/* A desc field's value, or def when it is 0: the "zero means default" of
+ * every stage's desc, resolved once per desc (sokol's _sg_def). */
+#define RTP_DEF(val, def) ((val) ? (val) : (def))
+
 /* Monotonic time in microseconds. */
 uint64_t rtp_now_us(void);
 
