@@ -84,11 +84,11 @@ struct rtp_ctl {
 void rtp_net_ctl_msg(struct rtp_msg *out, struct rtp_ctl *c, enum rtp_msg_type type, int code,
                      const char *text);
 
-/* Fills as rtp_net_ctl_msg and sends on sock without waiting (ZMQ_DONTWAIT:
- * a missing or slow driver must not stall a stage). Returns 0 once queued
- * (and for a HELLO sets c->hello), else rtp_net_send's error. With
- * ZMQ_IMMEDIATE a message finds no queue while the connection is still
- * being (re)established, so a HELLO is only sent once this returns 0. */
+/* Fills as rtp_net_ctl_msg and sends on sock (not NULL) without waiting
+ * (ZMQ_DONTWAIT: a missing or slow driver must not stall a stage). Returns
+ * 0 once queued, else rtp_net_send's error. With ZMQ_IMMEDIATE a message
+ * finds no queue while the connection is still being (re)established, so
+ * c->hello is set only when a HELLO was queued: callers retry until then. */
 int rtp_net_ctl_send(void *sock, struct rtp_ctl *c, enum rtp_msg_type type, int code,
                      const char *text, struct rtp_diag *diag);
 
