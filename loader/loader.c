@@ -12,7 +12,6 @@
 #include "proto/net.h"
 
 /* sokol's _sg_def: a zero field of the desc means the default. */
-#define DEF(val, def) ((val) == 0 ? (def) : (val))
 
 /* --progress auto draws no conversion bar for a volume smaller than this:
  * converting it takes well under a second. */
@@ -31,7 +30,7 @@ static void cfg_resolve(struct loader_cfg *c, const struct rtp_loader_desc *desc
 {
     c->d = *desc;
     snprintf(c->session, sizeof c->session, "%d", (int)getpid());
-    c->d.session = DEF(desc->session, c->session);
+    c->d.session = RTP_DEF(desc->session, c->session);
     bool tty = desc->progress == 0 && isatty(2);
     c->bar_read = desc->progress > 0 || tty;
     c->bar_convert_min = desc->progress > 0 ? 0 : tty ? PROGRESS_AUTO_MIN_BYTES : UINT64_MAX;

@@ -361,5 +361,10 @@ int rtp_parse_bool(const char *s, bool *out);
 /* Parses a decimal unsigned integer in lo..hi: digits only (no sign, no
  * space, no suffix). Returns 0 or RTP_EINVAL. */
 int rtp_parse_u32(const char *s, uint32_t lo, uint32_t hi, uint32_t *out);
+/* Parses a finite float (strtof, no suffix) in [lo, hi]; RTP_OPEN_LO and
+ * RTP_OPEN_HI in open leave that end out. Returns 0 or RTP_EINVAL. */
+#define RTP_OPEN_LO 1u
+#define RTP_OPEN_HI 2u
+int rtp_parse_f32(const char *s, float lo, float hi, unsigned open, float *out);
 
 #endif

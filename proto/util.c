@@ -63,6 +63,23 @@ int rtp_parse_u32(const char *s, uint32_t lo, uint32_t hi, uint32_t *out)
     return 0;
 }
 
+int rtp_parse_f32(const char *s, float lo, float hi, unsigned open, float *out)
+{
+    if (!s)
+        return RTP_EINVAL;
+    errno = 0;
+    char *end;
+    float v = strtof(s, &end);
+    if (errno || end == s || *end || !isfinite(v))
+        return RTP_EINVAL;
+    if ((open & RTP_OPEN_LO) ? !(v > lo) : !(v >= lo))
+        return RTP_EINVAL;
+    if ((open & RTP_OPEN_HI) ? !(v < hi) : !(v <= hi))
+        return RTP_EINVAL;
+    *out = v;
+    return 0;
+}
+
 int rtp_parse_vec3(const char *s, float out[3])
 {
     if (!s)

@@ -59,17 +59,6 @@ static const struct rtp_view_flag own[] = {
     {"--frames", NULL, true, O_FRAMES},
 };
 
-static bool parse_f(const char *s, float lo, float hi, float *out)
-{
-    char *end;
-    errno = 0;
-    float v = strtof(s, &end);
-    if (errno || end == s || *end || !(v >= lo && v <= hi))
-        return false;
-    *out = v;
-    return true;
-}
-
 static int own_flag(void *ctx, int id, const char *flag, const char *v, struct rtp_diag *diag)
 {
     struct rtp_gui_desc *d = ctx;
@@ -85,11 +74,11 @@ static int own_flag(void *ctx, int id, const char *flag, const char *v, struct r
             return rtp_diag_set(diag, RTP_EINVAL, "%s '%s': want 1..64", flag, v);
         return 0;
     case O_MAX_FPS:
-        if (!parse_f(v, 1.0f, 1000.0f, &d->max_fps))
+        if (rtp_parse_f32(v, 1.0f, 1000.0f, 0, &d->max_fps))
             return rtp_diag_set(diag, RTP_EINVAL, "%s '%s': want 1..1000", flag, v);
         return 0;
     case O_QUIT_AFTER:
-        if (!parse_f(v, 0.01f, 1e6f, &q))
+        if (rtp_parse_f32(v, 0.01f, 1e6f, 0, &q))
             return rtp_diag_set(diag, RTP_EINVAL, "%s '%s': want seconds > 0", flag, v);
         d->quit_after_s = q;
         return 0;

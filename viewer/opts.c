@@ -120,18 +120,6 @@ static int bad(struct rtp_diag *diag, const char *flag, const char *val, const c
     return rtp_diag_set(diag, RTP_EINVAL, "%s '%s': want %s", flag, val, want);
 }
 
-/* A float in (lo, hi) or (lo, hi]; no suffix, finite. */
-static bool parse_f(const char *s, float lo, float hi, bool hi_in, float *out)
-{
-    char *end;
-    errno = 0;
-    float v = strtof(s, &end);
-    if (errno || end == s || *end || !isfinite(v) || !(v > lo) || !(hi_in ? v <= hi : v < hi))
-        return false;
-    *out = v;
-    return true;
-}
-
 /* n comma-separated non-negative integers, nothing else. */
 static bool parse_uints(const char *s, unsigned n, uint32_t *out)
 {
@@ -196,7 +184,7 @@ static int set_one(struct rtp_view_opts *o, int id, const char *flag, const char
         w->height = u[1];
         return 0;
     case F_ISO:
-        if (!parse_f(v, -INFINITY, INFINITY, false, &w->iso))
+        if (rtp_parse_f32(v, -INFINITY, INFINITY, RTP_OPEN_LO | RTP_OPEN_HI, &w->iso))
             return bad(diag, flag, v, "a finite number");
         o->have_iso = true;
         return 0;
@@ -215,11 +203,11 @@ static int set_one(struct rtp_view_opts *o, int id, const char *flag, const char
         return w->filter ? 0 : bad(diag, flag, v, "cubic|trilinear");
     case F_STEP:
         /* the range FRAME_REQ's validation allows */
-        if (!parse_f(v, 0, 8, true, &w->step))
+        if (rtp_parse_f32(v, 0, 8, RTP_OPEN_LO, &w->step))
             return bad(diag, flag, v, "voxels in (0, 8]");
         return 0;
     case F_FOV:
-        if (!parse_f(v, 0, 180, false, &w->fov_deg))
+        if (rtp_parse_f32(v, 0, 180, RTP_OPEN_LO | RTP_OPEN_HI, &w->fov_deg))
             return bad(diag, flag, v, "degrees in (0, 180)");
         return 0;
     case F_REGION:
