@@ -17,12 +17,10 @@ static int find_assign(const struct rtp_frame_req *req, uint32_t rank)
 
 static void *grow(void *p, size_t bytes, bool *fail)
 {
-    void *q = realloc(p, bytes ? bytes : 1);
-    if (!q) {
+    size_t cap = 0; /* the slot keeps its capacities in pixels */
+    if (rtp_grow(&p, &cap, bytes ? bytes : 1))
         *fail = true;
-        return p;
-    }
-    return q;
+    return p;
 }
 
 /* Sizes the planes for req; allocates only when the image or nth grows. */

@@ -331,6 +331,12 @@ size_t rtp_frame_pixels_size(const struct rtp_frame *f);
 /* Monotonic time in microseconds. */
 uint64_t rtp_now_us(void);
 
+/* Grows the buffer *p of *cap bytes to at least need bytes (never shrinks:
+ * buffers are sized once and reused, not allocated per frame). need 0 or
+ * <= *cap does nothing. Returns 0 or RTP_ENOMEM, leaving *p and *cap as
+ * they were. */
+int rtp_grow(void **p, size_t *cap, size_t need);
+
 /* Parses "XxYxZ" (or "X,Y,Z") into three u32 > 0. Returns 0 or RTP_EINVAL. */
 int rtp_parse_dims3(const char *s, uint32_t out[3]);
 /* Parses "X,Y,Z" floats (finite). */

@@ -1,7 +1,9 @@
-/* proto/util: small helpers every stage uses: the clock and the parsers for
- * command-line values ("512x512x128", "1,2,3", "true"). */
+/* proto/util: small helpers every stage uses: the clock, the grow-only
+ * buffer and the parsers for command-line values ("512x512x128", "1,2,3",
+ * "true"). */
 #include "proto/proto.h"
 
+#include <assert.h>
 #include <errno.h>
 #include <math.h>
 #include <stdlib.h>
@@ -14,6 +16,20 @@ uint64_t rtp_now_us(void)
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return (uint64_t)ts.tv_sec * 1000000u + (uint64_t)ts.tv_nsec / 1000u;
+}
+
+int rtp_grow(void **p, size_t *cap, size_t need)
+{
+    void *q;
+    assert(p && cap);
+    if (need == 0 || need <= *cap)
+        return 0;
+    q = realloc(*p, need);
+    if (!q)
+        return RTP_ENOMEM;
+    *p = q;
+    *cap = need;
+    return 0;
 }
 
 /* Parses n unsigned integers > 0 separated by 'x' or ','. */

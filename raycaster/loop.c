@@ -2,6 +2,7 @@
  * SUB to FRAME_REQ (newest first), BRICK_REQ when the region or brick
  * changes (shared memory, inline fallback), FRAMELET out, HELLO, HEARTBEAT
  * and BYE on ctl. */
+#include <assert.h>
 #include <errno.h>
 #include <fcntl.h>
 #include <math.h>
@@ -74,7 +75,7 @@ static void send_error(struct loop *l, int code, const char *text)
 static int loader_call(struct loop *l, const struct rtp_msg *req, enum rtp_msg_type want,
                        struct rtp_msg *out, struct rtp_diag *diag)
 {
-    int timeout = l->desc->loader_timeout_ms > 0 ? l->desc->loader_timeout_ms : 5000;
+    int timeout = l->desc->loader_timeout_ms;
     int rc = rtp_net_send(l->loader, req, &l->ctl_buf, 0, diag);
     if (rc)
         return rtp_diag_set(diag, rc, "loader %s: %s: %s", l->desc->loader,
@@ -119,6 +120,28 @@ static int get_volume_info(struct loop *l, struct rtp_diag *diag)
         return rtp_diag_set(diag, RTP_EUNSUP, "loader %s: VOLUME_INFO served_type %u unsupported",
                             l->desc->loader, l->vi.served_type);
     return 0;
+}
+
+/* Uploads a BRICK's voxels (first voxel at voxels; strides 0: packed) with
+ * the volume's sizes, spacing and value mapping from VOLUME_INFO. */
+static int upload_brick(struct loop *l, const struct rtp_brick *b, const void *voxels,
+                        size_t stride_y, size_t stride_z, struct rtp_diag *diag)
+{
+    struct rtp_rc_brick rb = {
+        .voxels = voxels,
+        .type = (enum rtp_voxel)b->type,
+        .stride_y = stride_y,
+        .stride_z = stride_z,
+        .scale = l->vi.scale,
+        .offset = l->vi.offset,
+    };
+    memcpy(rb.origin, b->origin, sizeof rb.origin);
+    memcpy(rb.size, b->size, sizeof rb.size);
+    memcpy(rb.inner_origin, b->inner_origin, sizeof rb.inner_origin);
+    memcpy(rb.inner_size, b->inner_size, sizeof rb.inner_size);
+    memcpy(rb.volume_sizes, l->vi.sizes, sizeof rb.volume_sizes);
+    memcpy(rb.spacing, l->vi.spacing, sizeof rb.spacing);
+    return rtp_rc_upload(l->rc, &rb, diag);
 }
 
 /* Maps the brick's shared-memory segment read-only after checking owner,
@@ -167,12 +190,10 @@ static int upload_shm(struct loop *l, const struct rtp_brick *b, struct rtp_diag
                           (unsigned long long)b->shm_size, strerror(errno));
         goto out_close;
     }
-    rc =
-        rtp_rc_upload_strided(l->rc, (const uint8_t *)map + b->offset, (enum rtp_voxel)b->type,
-                              b->stride_y, b->stride_z, b->origin, b->size, b->inner_origin,
-                              b->inner_size, l->vi.sizes, l->vi.spacing, l->vi.scale, l->vi.offset);
+    struct rtp_diag rd = {{0}};
+    rc = upload_brick(l, b, (const uint8_t *)map + b->offset, b->stride_y, b->stride_z, &rd);
     if (rc)
-        rtp_diag_set(diag, rc, "%s: %s", b->shm_name, rtp_rc_error(l->rc));
+        rtp_diag_set(diag, rc, "%s: %s", b->shm_name, rd.msg);
     munmap(map, b->shm_size);
 out_close:
     close(fd);
@@ -215,12 +236,10 @@ static int fetch_brick(struct loop *l, const uint32_t origin[3], const uint32_t 
                                     b->size[1], b->size[2], b->type);
             /* inline voxels are not aligned: copy through the renderer's
              * repacking only when needed; R8 is byte data */
-            rc = rtp_rc_upload(l->rc, b->voxels, (enum rtp_voxel)b->type, b->origin, b->size,
-                               b->inner_origin, b->inner_size, l->vi.sizes, l->vi.spacing,
-                               l->vi.scale, l->vi.offset);
+            struct rtp_diag rd = {{0}};
+            rc = upload_brick(l, b, b->voxels, 0, 0, &rd);
             if (rc)
-                rtp_diag_set(diag, rc, "loader %s: BRICK: %s", l->desc->loader,
-                             rtp_rc_error(l->rc));
+                rtp_diag_set(diag, rc, "loader %s: BRICK: %s", l->desc->loader, rd.msg);
         } else {
             return rtp_diag_set(diag, RTP_ERANGE, "loader %s: BRICK xfer %u", l->desc->loader,
                                 b->xfer);
@@ -245,10 +264,12 @@ static const struct rtp_assign *find_assign(const struct rtp_frame_req *fr, uint
     return NULL;
 }
 
-static int serve_frame(struct loop *l, const struct rtp_frame_req *fr)
+/* Renders fr if it assigns work to this rank. A frame the renderer refuses
+ * is reported (ERROR) and skipped; a loader failure is fatal (returned, with
+ * diag). */
+static int serve_frame(struct loop *l, const struct rtp_frame_req *fr, struct rtp_diag *diag)
 {
     const struct rtp_assign *as = find_assign(fr, l->desc->rank);
-    struct rtp_diag diag = {{0}};
     uint32_t origin[3], size[3], ghost;
     struct rtp_rc_out out;
     struct rtp_msg m;
@@ -274,17 +295,17 @@ static int serve_frame(struct loop *l, const struct rtp_frame_req *fr)
     ghost = (uint32_t)ceilf(fr->step) + 2;
     if (!l->have_brick || memcmp(origin, l->b_origin, 12) != 0 ||
         memcmp(size, l->b_size, 12) != 0 || ghost > l->b_ghost) {
-        rc = fetch_brick(l, origin, size, ghost, &diag);
+        rc = fetch_brick(l, origin, size, ghost, diag);
         if (rc) {
             l->have_brick = false;
-            send_error(l, rc, diag.msg);
+            send_error(l, rc, diag->msg);
             return rc; /* the loader failed: fatal */
         }
     }
-    rc = rtp_rc_render(l->rc, fr, as, &out);
+    rc = rtp_rc_render(l->rc, fr, as, &out, diag);
     if (rc) {
         snprintf(text, sizeof text, "FRAME_REQ %llu: %s", (unsigned long long)fr->frame_id,
-                 rtp_rc_error(l->rc));
+                 diag->msg);
         send_error(l, rc, text);
         return 0;
     }
@@ -305,10 +326,10 @@ static int serve_frame(struct loop *l, const struct rtp_frame_req *fr)
     m.u.framelet.bgr = out.bgr;
     m.u.framelet.depth = (const uint8_t *)out.depth;
     m.u.framelet.curv = out.has_curv ? (const uint8_t *)out.curv : NULL;
-    rc = rtp_net_send(l->push, &m, &l->buf, ZMQ_DONTWAIT, &diag);
+    rc = rtp_net_send(l->push, &m, &l->buf, ZMQ_DONTWAIT, diag);
     if (rc && rc != RTP_ETIMEOUT && rc != RTP_EINTR)
         fprintf(stderr, "rtp-raycaster %u: framelet %llu to %s: %s\n", l->desc->rank,
-                (unsigned long long)fr->frame_id, l->desc->framelet, diag.msg);
+                (unsigned long long)fr->frame_id, l->desc->framelet, diag->msg);
     return 0;
 }
 
@@ -341,45 +362,53 @@ static int drain_sub(struct loop *l, int timeout_ms)
     return 0;
 }
 
-int rtp_raycaster_run(const struct rtp_raycaster_desc *desc)
+/* The desc with every zero field that has a default resolved. */
+static struct rtp_raycaster_desc desc_defaults(const struct rtp_raycaster_desc *desc)
 {
+    struct rtp_raycaster_desc d = *desc;
+    if (d.loader_timeout_ms == 0)
+        d.loader_timeout_ms = RTP_RAYCASTER_LOADER_TIMEOUT_MS;
+    return d;
+}
+
+int rtp_raycaster_run(const struct rtp_raycaster_desc *desc_in, struct rtp_diag *diag)
+{
+    assert(desc_in && diag);
+    assert(desc_in->loader && desc_in->framereq && desc_in->framelet && desc_in->ctl);
+    assert(desc_in->loader_timeout_ms >= 0);
+    const struct rtp_raycaster_desc d = desc_defaults(desc_in), *desc = &d;
     struct loop *l = calloc(1, sizeof *l);
-    struct rtp_diag diag = {{0}};
     struct rtp_sock_opts ctl_opts = {.immediate = true};
     struct rtp_rc_desc rcd;
     int rc = 0;
 
     if (!l)
-        return RTP_ENOMEM;
+        return rtp_diag_set(diag, RTP_ENOMEM, "out of memory");
     l->desc = desc;
     zmq_msg_init(&l->zm);
     rtp_net_install_signals();
     l->zctx = zmq_ctx_new();
     if (!l->zctx) {
-        fprintf(stderr, "rtp-raycaster: zmq_ctx_new failed\n");
-        rc = RTP_EZMQ;
+        rc = rtp_diag_set(diag, RTP_EZMQ, "zmq_ctx_new failed");
         goto out_free;
     }
-    if (!(l->loader = rtp_net_socket(l->zctx, ZMQ_REQ, desc->loader, false, NULL, &diag)) ||
-        !(l->sub = rtp_net_socket(l->zctx, ZMQ_SUB, desc->framereq, false, NULL, &diag)) ||
-        !(l->push = rtp_net_socket(l->zctx, ZMQ_PUSH, desc->framelet, false, NULL, &diag)) ||
-        !(l->ctl = rtp_net_socket(l->zctx, ZMQ_PUSH, desc->ctl, false, &ctl_opts, &diag))) {
-        fprintf(stderr, "rtp-raycaster %u: %s\n", desc->rank, diag.msg);
+    if (!(l->loader = rtp_net_socket(l->zctx, ZMQ_REQ, desc->loader, false, NULL, diag)) ||
+        !(l->sub = rtp_net_socket(l->zctx, ZMQ_SUB, desc->framereq, false, NULL, diag)) ||
+        !(l->push = rtp_net_socket(l->zctx, ZMQ_PUSH, desc->framelet, false, NULL, diag)) ||
+        !(l->ctl = rtp_net_socket(l->zctx, ZMQ_PUSH, desc->ctl, false, &ctl_opts, diag))) {
         rc = RTP_EZMQ;
         goto out_sockets;
     }
     memset(&rcd, 0, sizeof rcd);
     rcd.ctx = desc->ctx;
-    l->rc = rtp_rc_create(&rcd, &diag);
+    l->rc = rtp_rc_create(&rcd, diag);
     if (!l->rc) {
-        fprintf(stderr, "rtp-raycaster %u: %s\n", desc->rank, diag.msg);
         rc = RTP_EGL;
         goto out_sockets;
     }
-    rc = get_volume_info(l, &diag);
+    rc = get_volume_info(l, diag);
     if (rc) {
-        fprintf(stderr, "rtp-raycaster %u: %s\n", desc->rank, diag.msg);
-        send_error(l, rc, diag.msg);
+        send_error(l, rc, diag->msg);
         goto out_rc;
     }
     l->next_hb = rtp_now_us();
@@ -395,7 +424,7 @@ int rtp_raycaster_run(const struct rtp_raycaster_desc *desc)
             break;
         if (l->have_pending) {
             l->have_pending = false;
-            rc = serve_frame(l, &l->pending);
+            rc = serve_frame(l, &l->pending, diag);
             if (rc)
                 break;
         }

@@ -122,5 +122,10 @@ int main(int argc, char **argv)
         usage(stderr, argv[0]);
         return 2;
     }
-    return rtp_raycaster_run(&d) ? 1 : 0;
+    struct rtp_diag diag = {{0}};
+    if (rtp_raycaster_run(&d, &diag)) {
+        fprintf(stderr, "rtp-raycaster %u: %s\n", d.rank, diag.msg);
+        return 1;
+    }
+    return 0;
 }

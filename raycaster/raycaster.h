@@ -51,29 +51,29 @@ struct rtp_rc_desc {
                           * (measurements of shader alternatives); NULL */
 };
 
-/* Creates the context, compiles the embedded shaders. NULL with diag set. */
+/* Creates the context, compiles the embedded shaders (desc: zero fields
+ * mean the defaults named there). NULL with diag set. */
 struct rtp_rc *rtp_rc_create(const struct rtp_rc_desc *desc, struct rtp_diag *diag);
 void rtp_rc_destroy(struct rtp_rc **rc);
-/* Last error text of rc (after a failed call). */
-const char *rtp_rc_error(const struct rtp_rc *rc);
 
-/* Uploads a brick: voxels of the delivered box (ghosts included, x fastest,
- * tightly packed; box_origin/box_size in voxels of the whole volume), the
- * inner (owned) box, the whole volume's sizes and spacing, and the served ->
- * data value mapping (data = offset + scale * served). Types U8 and U16 go
- * to R8/R16 UNORM textures, F32 to R32F, I8/I16 are converted to R32F.
- * Builds the min-max skip grid. Returns 0 or a negative RTP_E* code. */
-int rtp_rc_upload(struct rtp_rc *rc, const void *voxels, enum rtp_voxel type,
-                  const uint32_t box_origin[3], const uint32_t box_size[3],
-                  const uint32_t inner_origin[3], const uint32_t inner_size[3],
-                  const uint32_t volume_sizes[3], const float spacing[3], double scale,
-                  double offset);
-/* Same, for voxels with strides in bytes between rows and slices (SHM). */
-int rtp_rc_upload_strided(struct rtp_rc *rc, const void *voxels, enum rtp_voxel type,
-                          size_t stride_y, size_t stride_z, const uint32_t box_origin[3],
-                          const uint32_t box_size[3], const uint32_t inner_origin[3],
-                          const uint32_t inner_size[3], const uint32_t volume_sizes[3],
-                          const float spacing[3], double scale, double offset);
+/* A brick as it comes from the loader. */
+struct rtp_rc_brick {
+    const void *voxels;        /* the delivered box's first voxel, x fastest */
+    enum rtp_voxel type;       /* served type */
+    size_t stride_y, stride_z; /* bytes between rows / slices; 0: tightly packed */
+    uint32_t origin[3], size[3]; /* delivered box (ghosts included), voxels of
+                                  * the whole volume */
+    uint32_t inner_origin[3], inner_size[3]; /* the owned box */
+    uint32_t volume_sizes[3];  /* the whole volume */
+    float spacing[3];
+    double scale, offset; /* served -> data: data = offset + scale * served */
+};
+
+/* Uploads a brick (the voxels are read during the call only). Types U8 and
+ * U16 go to R8/R16 UNORM textures, F32 to R32F, I8/I16 are converted to
+ * R32F. Builds the min-max skip grid. Returns 0 or a negative RTP_E* code
+ * with diag naming the field and value (sizes, boxes, strides, mapping). */
+int rtp_rc_upload(struct rtp_rc *rc, const struct rtp_rc_brick *brick, struct rtp_diag *diag);
 
 struct rtp_rc_out {
     uint32_t x, y, w, h; /* rectangle of the image carried */
@@ -95,19 +95,21 @@ struct rtp_rc_out {
     size_t proxy_faces;       /* exposed faces of non-below blocks drawn */
 };
 
-/* Renders one framelet. assign: this rank's entry (screen: tile box[0..3];
- * object: brick box, which must equal the uploaded inner box); NULL renders
- * the whole image with the uploaded inner box as the owned box. Returns 0 or
- * a negative RTP_E* code (rtp_rc_error says why). */
+/* Renders one framelet. req is checked with rtp_msg_validate. assign: this
+ * rank's entry (screen: tile box[0..3], inside the image; object: brick
+ * box, which must equal the uploaded inner box); NULL renders the whole
+ * image with the uploaded inner box as the owned box. Returns 0 or a
+ * negative RTP_E* code with diag saying why. */
 int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
-                  const struct rtp_assign *assign, struct rtp_rc_out *out);
+                  const struct rtp_assign *assign, struct rtp_rc_out *out, struct rtp_diag *diag);
 
 /* Debug: evaluates the shaders' filter at n points (voxel coordinates of
  * the whole volume) of the uploaded brick: out gets per point the value
  * (fast cubic, or trilinear), the gradient and the Hessian from the fast
  * 8-fetch derivative filters (voxel units): f gx gy gz hxx hyy hzz hxy hxz
  * hyz. n <= RTP_IMAGE_DIM_MAX. Allocates per call (a test tool). */
-int rtp_rc_probe(struct rtp_rc *rc, const float *pts, uint32_t n, bool trilinear, float *out);
+int rtp_rc_probe(struct rtp_rc *rc, const float *pts, uint32_t n, bool trilinear, float *out,
+                 struct rtp_diag *diag);
 
 /* Turns the fetch counter on or off (see rtp_rc_desc.count_fetches). */
 void rtp_rc_set_count(struct rtp_rc *rc, bool on);
@@ -128,12 +130,17 @@ struct rtp_raycaster_desc {
     const char *framelet; /* PUSH endpoint */
     const char *ctl;      /* PUSH endpoint */
     struct rtp_ctx_desc ctx;
-    int loader_timeout_ms; /* 0 means 5000 */
+    int loader_timeout_ms; /* 0 means RTP_RAYCASTER_LOADER_TIMEOUT_MS */
     bool no_shm;           /* always ask for INLINE bricks */
 };
 
-/* Runs until SIGINT/SIGTERM (returns 0) or a fatal error (negative code,
- * message printed on stderr naming the peer, field and value). */
-int rtp_raycaster_run(const struct rtp_raycaster_desc *desc);
+/* default of rtp_raycaster_desc.loader_timeout_ms */
+#define RTP_RAYCASTER_LOADER_TIMEOUT_MS 5000
+
+/* Runs the process for desc (rank and the four endpoints required; zero
+ * fields otherwise mean defaults) until SIGINT/SIGTERM (returns 0) or a
+ * fatal error: a negative code with diag naming the peer, field and value.
+ * Errors about single frames go to the viewer as ERROR and to stderr. */
+int rtp_raycaster_run(const struct rtp_raycaster_desc *desc, struct rtp_diag *diag);
 
 #endif

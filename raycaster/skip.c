@@ -70,19 +70,6 @@ static inline uint32_t hi_of(uint32_t b, uint32_t B, uint32_t n)
     return h < n - 1 ? h : n - 1;
 }
 
-int rtp_skip_grow(void **p, size_t *cap, size_t need)
-{
-    void *q;
-    if (need == 0 || need <= *cap)
-        return 0;
-    q = realloc(*p, need);
-    if (!q)
-        return RTP_ENOMEM;
-    *p = q;
-    *cap = need;
-    return 0;
-}
-
 int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type, size_t stride_y,
                    size_t stride_z, const uint32_t size[3], uint32_t block, float norm)
 {
@@ -93,11 +80,11 @@ int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type, 
     float gmax = 0.0f;
     int rc;
 
-    if ((rc = rtp_skip_grow((void **)&s->mm, &s->mm_cap, nblocks * 5 * sizeof(float))) ||
-        (rc = rtp_skip_grow((void **)&s->cells, &s->cells_cap, nblocks)) ||
-        (rc = rtp_skip_grow((void **)&s->lip, &s->lip_cap, nblocks * 4 * sizeof(float))) ||
-        (rc = rtp_skip_grow((void **)&s->row, &s->row_cap, (size_t)X * 6 * sizeof(float))) ||
-        (rc = rtp_skip_grow((void **)&s->xmm, &s->xmm_cap, (size_t)gx * Y * 5 * sizeof(float))))
+    if ((rc = rtp_grow((void **)&s->mm, &s->mm_cap, nblocks * 5 * sizeof(float))) ||
+        (rc = rtp_grow((void **)&s->cells, &s->cells_cap, nblocks)) ||
+        (rc = rtp_grow((void **)&s->lip, &s->lip_cap, nblocks * 4 * sizeof(float))) ||
+        (rc = rtp_grow((void **)&s->row, &s->row_cap, (size_t)X * 6 * sizeof(float))) ||
+        (rc = rtp_grow((void **)&s->xmm, &s->xmm_cap, (size_t)gx * Y * 5 * sizeof(float))))
         return rc;
     s->block = B;
     s->dims[0] = gx;
@@ -269,7 +256,7 @@ int rtp_skip_classify(struct rtp_skip *s, float iso)
      * then its in-row neighbour (a scan): the same recursion as cell by
      * cell, three times faster (8.1 -> 2.7 ms on the head's grid) */
     size_t px = (size_t)gx + 2, py = (size_t)gy + 2, pz = (size_t)gz + 2;
-    if (rtp_skip_grow((void **)&s->dpad, &s->dpad_cap, px * py * pz + px + 32))
+    if (rtp_grow((void **)&s->dpad, &s->dpad_cap, px * py * pz + px + 32))
         return RTP_ENOMEM;
     uint8_t *dp = s->dpad, *m = s->dpad + px * py * pz + 16;
     memset(dp, DIST_MAX, px * py * pz + 16);

@@ -36,11 +36,6 @@ struct rtp_skip {
     size_t nactive;
 };
 
-/* Grows the buffer *p of *cap bytes to at least need (never shrinks; the
- * raycaster's buffers are sized once and reused). Returns 0 or RTP_ENOMEM,
- * leaving *p as it was. */
-int rtp_skip_grow(void **p, size_t *cap, size_t need);
-
 /* Builds the min-max grid over a box of size[] voxels (strides in bytes);
  * norm converts a voxel to texture units. Buffers grow, never shrink. */
 int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type, size_t stride_y,

@@ -15,6 +15,9 @@
 #include "raycaster/raycaster.h"
 #include "tests/lib/phantom.h"
 
+/* why the last rtp_rc_* call failed */
+static struct rtp_diag rdiag;
+
 struct vol {
     const char *name;
     enum rtp_voxel type;
@@ -90,11 +93,14 @@ static void frame(struct rtp_frame_req *fr, const struct vol *v, uint32_t w, uin
 
 static int upload(struct rtp_rc *rc, const struct vol *v)
 {
-    uint32_t o[3] = {0, 0, 0};
-    int r = rtp_rc_upload(rc, v->vox, v->type, o, v->sizes, o, v->sizes, v->sizes, v->spacing,
-                          v->scale, v->offset);
+    struct rtp_rc_brick b = {.voxels = v->vox, .type = v->type, .scale = v->scale, .offset = v->offset};
+    memcpy(b.size, v->sizes, sizeof b.size);
+    memcpy(b.inner_size, v->sizes, sizeof b.inner_size);
+    memcpy(b.volume_sizes, v->sizes, sizeof b.volume_sizes);
+    memcpy(b.spacing, v->spacing, sizeof b.spacing);
+    int r = rtp_rc_upload(rc, &b, &rdiag);
     if (r)
-        fprintf(stderr, "rc-bench: upload %s: %s\n", v->name, rtp_rc_error(rc));
+        fprintf(stderr, "rc-bench: upload %s: %s\n", v->name, rdiag.msg);
     return r;
 }
 
@@ -107,14 +113,14 @@ static void bench_case(struct rtp_rc *rc, struct rtp_rc *rcc, const struct vol *
     double render = 0, readback = 0, fpp = 0, cpu = 0, best = 1e30;
     int n = 0;
     frame(&fr, v, size, size, 0.0, shade, filter, skip, v->iso);
-    if (rtp_rc_render(rc, &fr, NULL, &out)) { /* warm-up, grid upload */
-        fprintf(stderr, "rc-bench: %s\n", rtp_rc_error(rc));
+    if (rtp_rc_render(rc, &fr, NULL, &out, &rdiag)) { /* warm-up, grid upload */
+        fprintf(stderr, "rc-bench: %s\n", rdiag.msg);
         return;
     }
     for (int i = 0; i < nframes; i++) {
         frame(&fr, v, size, size, 0.05 * i, shade, filter, skip, v->iso);
         double c0 = cpu_ms();
-        if (rtp_rc_render(rc, &fr, NULL, &out))
+        if (rtp_rc_render(rc, &fr, NULL, &out, &rdiag))
             break;
         cpu += cpu_ms() - c0;
         best = fmin(best, out.ms_render + out.ms_skip + out.ms_readback);
@@ -124,7 +130,7 @@ static void bench_case(struct rtp_rc *rc, struct rtp_rc *rcc, const struct vol *
     }
     if (rcc) {
         frame(&fr, v, size, size, 0.0, shade, filter, skip, v->iso);
-        if (rtp_rc_render(rcc, &fr, NULL, &out) == 0)
+        if (rtp_rc_render(rcc, &fr, NULL, &out, &rdiag) == 0)
             fpp = out.fetches_per_pixel;
     }
     if (n == 0)
@@ -150,7 +156,7 @@ static void iso_latency(struct rtp_rc *rc, const struct vol *v, uint32_t size)
         frame(&fr, v, size, size, 0.0, RTP_SHADE_PHONG, RTP_FILTER_CUBIC, true,
               iso + 1e-3 * i * fabs(v->iso)); /* every one new */
         uint64_t t0 = rtp_now_us();
-        if (rtp_rc_render(rc, &fr, NULL, &out))
+        if (rtp_rc_render(rc, &fr, NULL, &out, &rdiag))
             return;
         double ms = (double)(rtp_now_us() - t0) / 1000.0;
         if (i == 0)
@@ -320,14 +326,14 @@ static void ab(const struct vol *v, const char *defines, enum rtp_shade shade, i
         if (upload(r[k], v))
             exit(1);
         frame(&fr, v, 512, 512, 0.0, shade, RTP_FILTER_CUBIC, true, v->iso);
-        rtp_rc_render(r[k], &fr, NULL, &out);
+        rtp_rc_render(r[k], &fr, NULL, &out, &rdiag);
     }
     for (int i = 0; i < nframes; i++) {
         for (int k = 0; k < 2; k++) {
             int kk = i % 2 ? 1 - k : k;
             frame(&fr, v, 512, 512, 0.05 * i, shade, RTP_FILTER_CUBIC, true, v->iso);
             double c0 = cpu_ms();
-            if (rtp_rc_render(r[kk], &fr, NULL, &o2[kk]))
+            if (rtp_rc_render(r[kk], &fr, NULL, &o2[kk], &rdiag))
                 exit(1);
             c[kk][i] = cpu_ms() - c0;
             out = o2[kk];
@@ -409,7 +415,7 @@ static int rss_child(const char *path, const char *type, uint32_t X, uint32_t Y,
     for (int i = 0; i < 3; i++) {
         frame(&fr, &v, size, size, 0.1 * i, i == 2 ? RTP_SHADE_CURV_RAW : RTP_SHADE_PHONG,
               RTP_FILTER_CUBIC, true, v.iso);
-        if (rtp_rc_render(rc, &fr, NULL, &out))
+        if (rtp_rc_render(rc, &fr, NULL, &out, &rdiag))
             return 1;
         if (i == 0)
             anon3 = status_kb("RssAnon");
@@ -441,7 +447,7 @@ static void run_volume(const struct vol *v, const uint32_t *sizes, int nsizes, i
         exit(1);
     struct rtp_frame_req fr;
     frame(&fr, v, 64, 64, 0, RTP_SHADE_PHONG, RTP_FILTER_CUBIC, true, v->iso);
-    rtp_rc_render(rc, &fr, NULL, &out);
+    rtp_rc_render(rc, &fr, NULL, &out, &rdiag);
     printf("%s %ux%ux%u (%s): texture upload %.1f ms, min-max grid build "
            "%.1f ms\n",
            v->name, v->sizes[0], v->sizes[1], v->sizes[2], rtp_rc_texture_format(rc), out.ms_upload,

@@ -87,11 +87,24 @@ int rcf_upload(struct rtp_rc *rc, const struct rcf_vol *v, const uint32_t origin
     const uint8_t *base =
         (const uint8_t *)v->vox +
         ((size_t)lo[2] * v->sizes[1] * v->sizes[0] + (size_t)lo[1] * v->sizes[0] + lo[0]) * vs;
-    int r =
-        rtp_rc_upload_strided(rc, base, v->type, vs * v->sizes[0], vs * v->sizes[0] * v->sizes[1],
-                              lo, bs, origin, size, v->sizes, v->spacing, v->scale, v->offset);
+    struct rtp_rc_brick b = {
+        .voxels = base,
+        .type = v->type,
+        .stride_y = vs * v->sizes[0],
+        .stride_z = vs * v->sizes[0] * v->sizes[1],
+        .scale = v->scale,
+        .offset = v->offset,
+    };
+    struct rtp_diag diag = {{0}};
+    memcpy(b.origin, lo, sizeof b.origin);
+    memcpy(b.size, bs, sizeof b.size);
+    memcpy(b.inner_origin, origin, sizeof b.inner_origin);
+    memcpy(b.inner_size, size, sizeof b.inner_size);
+    memcpy(b.volume_sizes, v->sizes, sizeof b.volume_sizes);
+    memcpy(b.spacing, v->spacing, sizeof b.spacing);
+    int r = rtp_rc_upload(rc, &b, &diag);
     if (r)
-        fprintf(stderr, "upload: %s\n", rtp_rc_error(rc));
+        fprintf(stderr, "upload: %s\n", diag.msg);
     return r;
 }
 

@@ -11,6 +11,9 @@
 #include "tests/raycaster/rc_fixture.h"
 #include "tests/tap.h"
 
+/* why the last rtp_rc_* call failed */
+static struct rtp_diag rdiag;
+
 #define W 64
 #define H 64
 
@@ -45,7 +48,7 @@ static void check(struct rtp_rc *rc, const struct rcf_vol *v, const double dir[3
     uint32_t n = 0, bad = 0, ref_bad = 0, neg = 0;
     double worst = 0, ref_worst = 0, scale;
     rcf_frame(&fr, v, W, H, dir, 1.2, tr->iso, RTP_SHADE_CURV_RAW);
-    if (!tap_ok(rtp_rc_render(rc, &fr, NULL, &out) == 0 && out.has_curv,
+    if (!tap_ok(rtp_rc_render(rc, &fr, NULL, &out, &rdiag) == 0 && out.has_curv,
                 "%s: renders curv-raw with curvature", what))
         return;
     if (rcf_ref(&fr, v, NULL, 1, rbgr, rdep, rcurv))

@@ -11,6 +11,9 @@
 #include "tests/raycaster/rc_fixture.h"
 #include "tests/tap.h"
 
+/* why the last rtp_rc_* call failed */
+static struct rtp_diag rdiag;
+
 #define NP 2000
 
 static float pts[NP * 3], got[NP * 10];
@@ -34,7 +37,7 @@ static void run(struct rtp_rc *rc, const struct rcf_vol *v, const char *what)
     for (int i = 0; i < NP; i++)
         for (int a = 0; a < 3; a++) /* also a voxel beyond the faces */
             pts[3 * i + a] = (float)(-1.0 + rnd(&seed) * (v->sizes[a] + 2.0));
-    if (!tap_ok(rtp_rc_probe(rc, pts, NP, false, got) == 0, "%s: probe %s", what, rtp_rc_error(rc)))
+    if (!tap_ok(rtp_rc_probe(rc, pts, NP, false, got, &rdiag) == 0, "%s: probe %s", what, rdiag.msg))
         return;
     for (int i = 0; i < NP; i++) {
         struct rtp_ref_sample s;
@@ -66,7 +69,7 @@ static void run(struct rtp_rc *rc, const struct rcf_vol *v, const char *what)
            "%s: Hessian = second-derivative "
            "kernel sums (max error %.1e of max %.2e)",
            what, eh, mh);
-    if (rtp_rc_probe(rc, pts, NP, true, got) == 0) {
+    if (rtp_rc_probe(rc, pts, NP, true, got, &rdiag) == 0) {
         for (int i = 0; i < NP; i++) {
             double p[3];
             for (int a = 0; a < 3; a++)

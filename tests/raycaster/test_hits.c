@@ -11,6 +11,9 @@
 #include "tests/raycaster/rc_fixture.h"
 #include "tests/tap.h"
 
+/* why the last rtp_rc_* call failed */
+static struct rtp_diag rdiag;
+
 #define W 72
 #define H 64
 #define MAXB 4
@@ -32,7 +35,7 @@ static void nth_vs_ref(struct rtp_rc *rc, const struct rcf_vol *v)
     for (uint32_t n = 1; n <= 4; n++) {
         rcf_frame(&fr, v, W, H, dir, 1.3, 0.5, RTP_SHADE_PHONG);
         fr.nth = n;
-        if (!tap_ok(rtp_rc_render(rc, &fr, NULL, &out) == 0,
+        if (!tap_ok(rtp_rc_render(rc, &fr, NULL, &out, &rdiag) == 0,
                     "shells nth %u "
                     "renders",
                     n) ||
@@ -54,7 +57,7 @@ static void nth_vs_ref(struct rtp_rc *rc, const struct rcf_vol *v)
     double dist = 1.3 * diag;
     for (uint32_t n = 1; n <= 2 * v->truth.nshells && n <= 6; n++) {
         fr.nth = n;
-        if (rtp_rc_render(rc, &fr, NULL, &out))
+        if (rtp_rc_render(rc, &fr, NULL, &out, &rdiag))
             continue;
         /* crossings from below to at-or-above: going inward, a rising
          * surface (up[]) is crossed upward; going outward after the
@@ -79,19 +82,20 @@ static void bricks(struct rtp_rc *rc, const struct rcf_vol *v, const struct rtp_
     for (int a = 0; a < 3; a++)
         diag += pow(fr.region_size[a] * (double)v->spacing[a], 2);
     diag = sqrt(diag);
-    if (rcf_upload_whole(rc, v) || rtp_rc_render(rc, &fr, NULL, &out)) {
+    if (rcf_upload_whole(rc, v) || rtp_rc_render(rc, &fr, NULL, &out, &rdiag)) {
         tap_ok(false, "%s: whole renders", what);
         return;
     }
     memcpy(wbgr, out.bgr, sizeof wbgr);
     memcpy(wdep, out.depth, sizeof wdep);
     fr.decomp = RTP_DECOMP_OBJECT;
+    fr.nassign = 0; /* each brick's assign is passed on its own (a valid FRAME_REQ) */
     int ref_ok = 0;
     for (int b = 0; b < nb; b++) {
         struct rtp_assign as = {(uint32_t)b, {0}};
         memcpy(as.box, boxes[b], sizeof as.box);
-        if (rcf_upload(rc, v, boxes[b], boxes[b] + 3, ghost) || rtp_rc_render(rc, &fr, &as, &out)) {
-            tap_ok(false, "%s: brick %d renders: %s", what, b, rtp_rc_error(rc));
+        if (rcf_upload(rc, v, boxes[b], boxes[b] + 3, ghost) || rtp_rc_render(rc, &fr, &as, &out, &rdiag)) {
+            tap_ok(false, "%s: brick %d renders: %s", what, b, rdiag.msg);
             return;
         }
         memcpy(bbgr[b], out.bgr, (size_t)n * W * H * 3);

@@ -10,6 +10,9 @@
 #include "tests/raycaster/rc_fixture.h"
 #include "tests/tap.h"
 
+/* why the last rtp_rc_* call failed */
+static struct rtp_diag rdiag;
+
 #define W 96
 #define H 80
 
@@ -25,8 +28,8 @@ static void check(struct rtp_rc *rc, const struct rcf_vol *v, const char *what,
     double diag = rcf_diag(v);
     rcf_frame(&fr, v, W, H, dir, 1.6, iso, shade);
     fr.filter = (uint8_t)filter;
-    if (!tap_ok(rtp_rc_render(rc, &fr, &fr.assign[0], &out) == 0, "%s: renders (%s)", what,
-                rtp_rc_error(rc)))
+    if (!tap_ok(rtp_rc_render(rc, &fr, &fr.assign[0], &out, &rdiag) == 0, "%s: renders (%s)", what,
+                rdiag.msg))
         return;
     if (!tap_ok(rcf_ref(&fr, v, NULL, 1, rbgr, rdepth, NULL) == 0, "%s: reference renders", what))
         return;
@@ -103,10 +106,10 @@ int main(void)
         if (rc33 && rcf_upload_whole(rc33, &v) == 0 && rcf_upload_whole(rc, &v) == 0) {
             rcf_frame(&fr, &v, W, H, d1, 1.6, v.truth.iso, RTP_SHADE_PHONG);
             size_t n = (size_t)W * H, diff = 0;
-            if (rtp_rc_render(rc, &fr, NULL, &a) == 0) {
+            if (rtp_rc_render(rc, &fr, NULL, &a, &rdiag) == 0) {
                 memcpy(rbgr, a.bgr, n * 3);
                 memcpy(rdepth, a.depth, n * 4);
-                if (rtp_rc_render(rc33, &fr, NULL, &b) == 0)
+                if (rtp_rc_render(rc33, &fr, NULL, &b, &rdiag) == 0)
                     for (size_t i = 0; i < n; i++)
                         diff += memcmp(rbgr + 3 * i, b.bgr + 3 * i, 3) != 0 ||
                                 memcmp(&rdepth[i], &b.depth[i], 4) != 0;

@@ -12,6 +12,9 @@
 #include "tests/raycaster/rc_fixture.h"
 #include "tests/tap.h"
 
+/* why the last rtp_rc_* call failed */
+static struct rtp_diag rdiag;
+
 #define W 80
 #define H 64
 #define NL 3
@@ -53,14 +56,14 @@ static void same(struct rtp_rc *rc, struct rtp_frame_req *fr, const struct rtp_a
     struct rtp_rc_out a, b;
     size_t n, hits = 0, diff;
     fr->flags = RTP_FRAME_NO_SKIP;
-    if (!tap_ok(rtp_rc_render(rc, fr, as, &a) == 0,
+    if (!tap_ok(rtp_rc_render(rc, fr, as, &a, &rdiag) == 0,
                 "%s: renders without "
                 "skipping %s",
-                what, rtp_rc_error(rc)))
+                what, rdiag.msg))
         return;
     n = keep(&a, &hits);
     fr->flags = 0;
-    if (!tap_ok(rtp_rc_render(rc, fr, as, &b) == 0,
+    if (!tap_ok(rtp_rc_render(rc, fr, as, &b, &rdiag) == 0,
                 "%s: renders with "
                 "skipping",
                 what))
@@ -73,7 +76,7 @@ static void same(struct rtp_rc *rc, struct rtp_frame_req *fr, const struct rtp_a
     /* the proxy geometry (on above) moves only the start of the march */
     size_t faces = b.proxy_faces;
     rtp_rc_set_proxy(rc, false);
-    int r = rtp_rc_render(rc, fr, as, &b);
+    int r = rtp_rc_render(rc, fr, as, &b, &rdiag);
     rtp_rc_set_proxy(rc, true);
     if (!tap_ok(r == 0 && !b.proxy, "%s: renders without the proxy", what))
         return;
@@ -106,11 +109,11 @@ static void proxy_orbit(struct rtp_rc *rc, struct rtp_phantom_desc *pd)
         fr.eye[0] = (float)(fr.center[0] + dist * sin(ang));
         fr.eye[1] = (float)(fr.center[1] + dist * cos(ang));
         fr.eye[2] = (float)(fr.center[2] + 0.25 * dist);
-        if (rtp_rc_render(rc, &fr, NULL, &a) != 0 || !a.proxy)
+        if (rtp_rc_render(rc, &fr, NULL, &a, &rdiag) != 0 || !a.proxy)
             break;
         size_t n = keep(&a, &hits);
         rtp_rc_set_proxy(rc, false);
-        int r = rtp_rc_render(rc, &fr, NULL, &b);
+        int r = rtp_rc_render(rc, &fr, NULL, &b, &rdiag);
         rtp_rc_set_proxy(rc, true);
         if (r != 0)
             break;
@@ -173,6 +176,7 @@ int main(void)
     fr.nth = 2;
     same(rc, &fr, NULL, "shells 2nd hit normals");
     fr.decomp = RTP_DECOMP_OBJECT;
+    fr.nassign = 0; /* the assigns are passed on their own (a valid FRAME_REQ) */
     fr.nth = NL;
     struct rtp_assign as = {0, {0, 0, 0, 48, 48, 48}};
     same(rc, &fr, &as, "shells object space, 3 layers");
@@ -239,10 +243,10 @@ int main(void)
     rcf_frame(&fr, &v, W, H, d1, 1.4, 0.5, RTP_SHADE_PHONG);
     struct rtp_rc_out o;
     fr.flags = RTP_FRAME_NO_SKIP;
-    rtp_rc_render(rc, &fr, NULL, &o);
+    rtp_rc_render(rc, &fr, NULL, &o, &rdiag);
     double noskip = o.fetches_per_pixel;
     fr.flags = 0;
-    rtp_rc_render(rc, &fr, NULL, &o);
+    rtp_rc_render(rc, &fr, NULL, &o, &rdiag);
     tap_ok(o.fetches_per_pixel > 0 && o.fetches_per_pixel < 0.5 * noskip,
            "skipping saves fetches on a sphere: %.1f vs %.1f per pixel", o.fetches_per_pixel,
            noskip);

@@ -1,0 +1,223 @@
+/* raycaster/proxy: the proxy geometry: the exposed faces of the skip grid's
+ * non-below blocks per isovalue, uploaded with the classified grid, and the
+ * pass that rasterizes them so the march starts at the first such face. */
+#include <assert.h>
+#include <float.h>
+#include <math.h>
+
+#include "raycaster/render_int.h"
+
+/* proxy faces are widened by this many voxels (ray rounding) */
+#define PROXY_EPS 0.1f
+/* winding of the faces seen from outside, after the y-mirroring projection */
+#ifndef PROXY_FRONT
+#define PROXY_FRONT GL_CW
+#endif
+#define QUAD_TEX_W 4096u
+
+static bool below(uint8_t cell)
+{
+    return (cell & 3u) == RTP_SKIP_BELOW;
+}
+
+/* Exposed faces of non-below blocks (towards a below block or the grid's
+ * outside), in block order and faces -x +x -y +y -z +z within a block; one
+ * pass into a doubling buffer, padded to whole rows of the quad texture. */
+static int build_quads(struct rtp_rc *rc)
+{
+    const struct rtp_skip *sk = &rc->skip;
+    size_t gx = sk->dims[0], gy = sk->dims[1], gz = sk->dims[2], sz = gx * gy;
+    size_t n = 0, cap = rc->quads_cap / sizeof(uint32_t);
+    const uint8_t *c = sk->cells;
+    for (size_t z = 0; z < gz; z++)
+        for (size_t y = 0; y < gy; y++)
+            for (size_t x = 0, i = (z * gy + y) * gx; x < gx; x++, i++) {
+                if (below(c[i]))
+                    continue;
+                if (n + 6 > cap) {
+                    size_t nc = 2 * cap > n + 6 + QUAD_TEX_W ? 2 * cap : n + 6 + QUAD_TEX_W;
+                    nc = nc / QUAD_TEX_W * QUAD_TEX_W;
+                    if (rtp_grow((void **)&rc->quads, &rc->quads_cap, nc * sizeof(uint32_t)))
+                        return RTP_ENOMEM;
+                    cap = nc;
+                }
+                /* a neighbour's index only where it exists */
+                const bool exposed[6] = {
+                    x == 0 || below(c[i - 1]),  x + 1 == gx || below(c[i + 1]),
+                    y == 0 || below(c[i - gx]), y + 1 == gy || below(c[i + gx]),
+                    z == 0 || below(c[i - sz]), z + 1 == gz || below(c[i + sz]),
+                };
+                for (uint32_t f = 0; f < 6; f++)
+                    if (exposed[f])
+                        rc->quads[n++] = (uint32_t)i << 3 | f;
+            }
+    rc->nquads = n;
+    return 0;
+}
+
+int rtp_rc_grid_upload(struct rtp_rc *rc, float iso_tex, double *ms, struct rtp_diag *diag)
+{
+    struct rtp_gl *gl = &rc->gl;
+    uint64_t t0 = rtp_now_us();
+    if (rc->skip.iso_valid && rc->skip.iso == iso_tex && rc->grid_uploaded) {
+        *ms = 0.0;
+        return 0;
+    }
+    if (rtp_skip_classify(&rc->skip, iso_tex) || build_quads(rc))
+        return rtp_diag_set(diag, RTP_ENOMEM, "skip grid classification: out of memory");
+    gl->ActiveTexture(GL_TEXTURE4);
+    gl->BindTexture(GL_TEXTURE_2D, rc->quad_tex);
+    gl->PixelStorei(GL_UNPACK_ALIGNMENT, 4);
+    rc->quad_rows = (uint32_t)((rc->nquads + QUAD_TEX_W - 1) / QUAD_TEX_W);
+    if (rc->quad_rows)
+        gl->TexImage2D(GL_TEXTURE_2D, 0, GL_R32UI, (GLsizei)QUAD_TEX_W, (GLsizei)rc->quad_rows, 0,
+                       GL_RED_INTEGER, GL_UNSIGNED_INT, rc->quads);
+    gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+    gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    gl->ActiveTexture(GL_TEXTURE1);
+    gl->BindTexture(GL_TEXTURE_3D, rc->grid_tex);
+    gl->PixelStorei(GL_UNPACK_ALIGNMENT, 1);
+    gl->TexImage3D(GL_TEXTURE_3D, 0, GL_R8UI, (GLsizei)rc->skip.dims[0], (GLsizei)rc->skip.dims[1],
+                   (GLsizei)rc->skip.dims[2], 0, GL_RED_INTEGER, GL_UNSIGNED_BYTE, rc->skip.cells);
+    gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+    gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_BASE_LEVEL, 0);
+    gl->TexParameteri(GL_TEXTURE_3D, GL_TEXTURE_MAX_LEVEL, 0);
+    gl->ActiveTexture(GL_TEXTURE0);
+    if (gl->GetError() != GL_NO_ERROR)
+        return rtp_diag_set(diag, RTP_EGL, "skip grid upload failed");
+    rc->grid_uploaded = true;
+    *ms = rtp_rc_ms_since(t0);
+    return 0;
+}
+
+/* The proxy target (colour: face distance, depth) grows to w x h. */
+static int ensure_target(struct rtp_rc *rc, uint32_t w, uint32_t h, struct rtp_diag *diag)
+{
+    struct rtp_gl *gl = &rc->gl;
+    if (w > rc->px_w || h > rc->px_h) {
+        uint32_t nw = w > rc->px_w ? w : rc->px_w;
+        uint32_t nh = h > rc->px_h ? h : rc->px_h;
+        gl->ActiveTexture(GL_TEXTURE3);
+        gl->BindTexture(GL_TEXTURE_2D, rc->proxy_tex);
+        gl->TexImage2D(GL_TEXTURE_2D, 0, GL_R32F, (GLsizei)nw, (GLsizei)nh, 0, GL_RED, GL_FLOAT,
+                       NULL);
+        gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+        gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+        gl->ActiveTexture(GL_TEXTURE0);
+        gl->BindRenderbuffer(GL_RENDERBUFFER, rc->proxy_depth);
+        gl->RenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT32F, (GLsizei)nw, (GLsizei)nh);
+        gl->BindFramebuffer(GL_FRAMEBUFFER, rc->proxy_fbo);
+        gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, rc->proxy_tex,
+                                 0);
+        gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER,
+                                    rc->proxy_depth);
+        rc->px_w = nw;
+        rc->px_h = nh;
+        if (gl->CheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
+            return rtp_diag_set(diag, RTP_EGL, "proxy target %ux%u incomplete", nw, nh);
+    }
+    return 0;
+}
+
+/* The world -> clip matrix of the tile x, y, w, h (column-major) for the
+ * squared distances d2 (eye to the grid's box), far2 (eye to its farthest
+ * corner) and the squared image-plane axes ra2, ua2. */
+static void projection(const struct rtp_rc_view *v, const struct rtp_frame_req *req, uint32_t x,
+                       uint32_t y, uint32_t w, uint32_t h, double d2, double far2, double ra2,
+                       double ua2, GLfloat m[16])
+{
+    const double *eye = v->eye, *f = v->f, *ra = v->ra, *ua = v->ua;
+    /* world -> clip: X = (p-e).ra/|ra|^2, Y = (p-e).ua/|ua|^2 and z =
+     * (p-e).f give the pixel's ndc (X/z, Y/z) of docs/CONVENTIONS.md; the
+     * viewport is the tile; near: every face point on a pixel ray is at
+     * least the distance to the box away, so z >= that times cos */
+    double nearz = 0.5 * sqrt(d2) / sqrt(1.0 + ra2 + ua2);
+    double farz = 1.01 * sqrt(far2) + 1.0;
+    double kx = (double)req->width / w, ky = (double)req->height / h;
+    double cx = kx - 2.0 * x / w - 1.0, cy = ky - 2.0 * y / h - 1.0;
+    double A = (farz + nearz) / (farz - nearz), B = -2.0 * farz * nearz / (farz - nearz);
+    double row[4][4];
+    for (int a = 0; a < 3; a++) {
+        row[0][a] = kx * ra[a] / ra2 + cx * f[a];
+        row[1][a] = -ky * ua[a] / ua2 + cy * f[a];
+        row[2][a] = A * f[a];
+        row[3][a] = f[a];
+    }
+    for (int r = 0; r < 4; r++)
+        row[r][3] = -(row[r][0] * eye[0] + row[r][1] * eye[1] + row[r][2] * eye[2]);
+    row[2][3] += B;
+    for (int r = 0; r < 4; r++)
+        for (int c = 0; c < 4; c++)
+            m[4 * c + r] = (GLfloat)row[r][c];
+}
+
+int rtp_rc_proxy_draw(struct rtp_rc *rc, const struct rtp_rc_view *v,
+                      const struct rtp_frame_req *req, uint32_t x, uint32_t y, uint32_t w,
+                      uint32_t h, bool *used, struct rtp_diag *diag)
+{
+    struct rtp_gl *gl = &rc->gl;
+    const struct prog *pg = &rc->proxy;
+    const double *eye = v->eye, *ra = v->ra, *ua = v->ua;
+    double lo[3], hi[3], d2 = 0.0, far2 = 0.0, ra2 = 0.0, ua2 = 0.0;
+    int r;
+    assert(rc && v && req && used);
+    *used = false;
+    if (rc->no_proxy || rc->nquads == 0)
+        return 0;
+    for (int a = 0; a < 3; a++) {
+        double s = rc->spacing[a];
+        lo[a] = ((double)rc->dlo[a] - PROXY_EPS - 1.0) * s;
+        hi[a] =
+            ((double)rc->dlo[a] + (double)rc->skip.dims[a] * rc->skip.block + PROXY_EPS + 1.0) * s;
+        double e = eye[a] < lo[a] ? lo[a] - eye[a] : eye[a] > hi[a] ? eye[a] - hi[a] : 0.0;
+        double g = fmax(fabs(eye[a] - lo[a]), fabs(eye[a] - hi[a]));
+        d2 += e * e;
+        far2 += g * g;
+        ra2 += ra[a] * ra[a];
+        ua2 += ua[a] * ua[a];
+    }
+    if (!(d2 > 0.0))
+        return 0; /* eye inside: faces behind it would be clipped */
+    if ((r = ensure_target(rc, w, h, diag)))
+        return r;
+    GLfloat m[16];
+    projection(v, req, x, y, w, h, d2, far2, ra2, ua2, m);
+
+    const GLfloat far_t[4] = {FLT_MAX, 0, 0, 0}, one = 1.0f;
+    const GLenum buf0 = GL_COLOR_ATTACHMENT0;
+    gl->BindFramebuffer(GL_FRAMEBUFFER, rc->proxy_fbo);
+    gl->DrawBuffers(1, &buf0);
+    gl->Viewport(0, 0, (GLsizei)w, (GLsizei)h);
+    gl->ClearBufferfv(GL_COLOR, 0, far_t);
+    gl->ClearBufferfv(GL_DEPTH, 0, &one);
+    gl->UseProgram(pg->id);
+    gl->UniformMatrix4fv(pg->u.u_proj, 1, GL_FALSE, m);
+    gl->Uniform1i(pg->u.u_quads, 4);
+    gl->Uniform3i(pg->u.u_gdim, (GLint)rc->skip.dims[0], (GLint)rc->skip.dims[1],
+                  (GLint)rc->skip.dims[2]);
+    gl->Uniform1f(pg->u.u_block, (float)rc->skip.block);
+    gl->Uniform1f(pg->u.u_eps, PROXY_EPS);
+    gl->Uniform3f(pg->u.u_dlo, (float)rc->dlo[0], (float)rc->dlo[1], (float)rc->dlo[2]);
+    gl->Uniform3f(pg->u.u_sp, rc->spacing[0], rc->spacing[1], rc->spacing[2]);
+    gl->Uniform3f(pg->u.u_peye, (float)eye[0], (float)eye[1], (float)eye[2]);
+    gl->ActiveTexture(GL_TEXTURE4);
+    gl->BindTexture(GL_TEXTURE_2D, rc->quad_tex);
+    gl->ActiveTexture(GL_TEXTURE0);
+    gl->BindVertexArray(rc->vao);
+    gl->Enable(GL_DEPTH_TEST);
+    gl->DepthFunc(GL_LESS);
+    /* a ray enters the union of the (widened) non-below blocks through a
+     * face looking at it: back faces cannot be the first entry */
+    gl->Enable(GL_CULL_FACE);
+    gl->CullFace(GL_BACK);
+    gl->FrontFace(PROXY_FRONT);
+    gl->DrawArrays(GL_TRIANGLES, 0, (GLsizei)(6 * rc->nquads));
+    gl->Disable(GL_CULL_FACE);
+    gl->Disable(GL_DEPTH_TEST);
+    if (gl->GetError() != GL_NO_ERROR)
+        return rtp_diag_set(diag, RTP_EGL, "frame %llu: proxy pass failed",
+                            (unsigned long long)req->frame_id);
+    *used = true;
+    return 0;
+}

@@ -1,0 +1,141 @@
+/* raycaster/render_int: the renderer's private state (struct rtp_rc) and the
+ * seams between its rooms: program.c (shader variants), upload.c (the brick
+ * texture and its skip grid), proxy.c (the proxy geometry pass) and render.c
+ * (the frame), which uses the other three; none of them uses render.c. */
+#ifndef RTP_RAYCASTER_RENDER_INT_H
+#define RTP_RAYCASTER_RENDER_INT_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "proto/proto.h"
+#include "raycaster/gl.h"
+#include "raycaster/raycaster.h"
+#include "raycaster/skip.h"
+
+#define MAX_LAYERS RTP_HITS_MAX
+
+// clang-format off
+#define UNIFORMS(X) \
+    X(u_eye) X(u_f) X(u_ra) X(u_ua) X(u_img) X(u_tile) \
+    X(u_rlo) X(u_rhi) X(u_blo) X(u_bhi) X(u_olo) X(u_ohi) \
+    X(u_isp) X(u_sp) X(u_dlo) X(u_step) X(u_iso) X(u_first) \
+    X(u_nlayers) X(u_shade) X(u_grid) X(u_gdim) X(u_igdim) X(u_block) X(u_iblock) \
+    X(u_D) X(u_near) X(u_far) X(u_vol) X(u_voln) X(u_inv_dsize) X(u_lip) \
+    X(u_proxy) X(u_quads) X(u_proj) X(u_eps) X(u_peye)
+// clang-format on
+
+/* shader variants: bits of the index */
+enum {
+    V_CUBIC = 1,
+    V_SKIP = 2,
+    V_HESS = 4,
+    V_COUNT = 8,
+    V_PROXY = 16,
+    V_WHOLE = 32,
+    V_ONE = 64, /* one layer: measured 3-7 % less CPU for Phong than 8 */
+    V_NUM = 128
+};
+
+struct prog {
+    GLuint id;
+    struct {
+#define U_MEMBER(n) GLint n;
+        UNIFORMS(U_MEMBER)
+#undef U_MEMBER
+    } u;
+};
+
+struct rtp_rc {
+    struct rtp_ctx *ctx;
+    struct rtp_gl gl;
+    struct rtp_rc_desc desc; /* defaults resolved */
+    struct prog prog[V_NUM];
+    GLuint vao, vol_tex, grid_tex, lip_tex, fbo;
+    GLuint vol_nearest; /* sampler object: the brick without filtering (unit 5) */
+    GLuint rb[MAX_LAYERS];
+    uint32_t fb_w, fb_h, fb_layers;
+    /* brick */
+    bool have_brick;
+    enum rtp_voxel type;
+    const char *fmt;
+    float norm; /* voxel -> texture units */
+    uint32_t dlo[3], dsize[3], ilo[3], isize[3], vsizes[3];
+    uint32_t tex_size[3];
+    GLenum tex_ifmt;
+    float spacing[3];
+    double scale, offset;
+    struct rtp_skip skip;
+    bool grid_uploaded;
+    float *conv; /* I8/I16 -> F32 and repacking; per upload, grows */
+    size_t conv_cap;
+    double ms_upload, ms_grid;
+    /* proxy geometry: exposed faces of non-below blocks per isovalue */
+    bool no_proxy;
+    struct prog proxy;
+    GLuint quad_tex, proxy_tex, proxy_depth, proxy_fbo;
+    uint32_t *quads; /* (block << 3) | face; grows per isovalue */
+    size_t quads_cap, nquads;
+    uint32_t quad_rows;  /* rows of quad_tex */
+    uint32_t px_w, px_h; /* proxy target size */
+    bool fbo_depth;      /* proxy_depth attached to fbo (early rejection) */
+    /* frame */
+    struct rtp_msg req_msg; /* the FRAME_REQ as a message, for rtp_msg_validate */
+    /* outputs */
+    uint32_t *rbuf; /* RGBA32UI readback, one layer */
+    size_t rbuf_cap;
+    uint8_t *bgr;
+    float *depth, *curv;
+    size_t out_pixels; /* capacity in pixels*layers */
+};
+
+/* Milliseconds since t0 (rtp_now_us). */
+static inline double rtp_rc_ms_since(uint64_t t0)
+{
+    return (double)(rtp_now_us() - t0) / 1000.0;
+}
+
+/* ---- program.c --------------------------------------------------------- */
+
+/* Compiles and links the stage pair vert + frag (embedded shader names) for
+ * the variant's #defines into *pg and looks up its uniforms. Returns 0 or
+ * RTP_EGL with diag naming the shader and its log. */
+int rtp_rc_prog_build(struct rtp_rc *rc, const char *vert, const char *frag, unsigned variant,
+                      struct prog *pg, struct rtp_diag *diag);
+/* The ray-casting program of a variant (V_* bits), built on first use and
+ * kept in rc. NULL with diag set when it does not build. */
+const struct prog *rtp_rc_prog_get(struct rtp_rc *rc, unsigned variant, struct rtp_diag *diag);
+/* Deletes every program of rc (the context must be current). */
+void rtp_rc_prog_free(struct rtp_rc *rc);
+
+/* ---- upload.c ---------------------------------------------------------- */
+
+/* The brick on unit 0 (filtered: the march) and on unit 5 (the nearest
+ * sampler object: single texels), leaving unit 0 active. */
+void rtp_rc_bind_brick(struct rtp_rc *rc);
+
+/* ---- proxy.c ----------------------------------------------------------- */
+
+/* Classifies the skip grid for iso_tex (texture units), builds the proxy
+ * faces and uploads both, unless they are already for iso_tex; *ms gets the
+ * time it took (0 when cached). Returns 0, RTP_ENOMEM or RTP_EGL. */
+int rtp_rc_grid_upload(struct rtp_rc *rc, float iso_tex, double *ms, struct rtp_diag *diag);
+
+/* The camera of a frame as the proxy pass needs it: eye, unit forward f,
+ * and the half-extents of the image plane at distance 1 along the right
+ * (ra) and up (ua) axes. */
+struct rtp_rc_view {
+    double eye[3], f[3], ra[3], ua[3];
+};
+
+/* The proxy pass for the tile x, y, w, h of req's image: per pixel, the
+ * distance along its ray to the nearest exposed face of a non-below block,
+ * into rc->proxy_tex and rc->proxy_depth. *used is false (and nothing drawn)
+ * when proxies are off, there are no faces, or the eye is inside the grid.
+ * Returns 0 or RTP_EGL. */
+int rtp_rc_proxy_draw(struct rtp_rc *rc, const struct rtp_rc_view *v,
+                      const struct rtp_frame_req *req, uint32_t x, uint32_t y, uint32_t w,
+                      uint32_t h, bool *used, struct rtp_diag *diag);
+
+#endif
