@@ -158,10 +158,10 @@ int rtp_rc_proxy_draw(struct rtp_rc *rc, const struct rtp_rc_view *v,
 {
     struct rtp_gl *gl = &rc->gl;
     const struct prog *pg = &rc->proxy;
-    const double *eye = v->eye, *ra = v->ra, *ua = v->ua;
     double lo[3], hi[3], d2 = 0.0, far2 = 0.0, ra2 = 0.0, ua2 = 0.0;
     int r;
     assert(rc && v && req && used);
+    const double *eye = v->eye, *ra = v->ra, *ua = v->ua;
     *used = false;
     if (rc->no_proxy || rc->nquads == 0)
         return 0;

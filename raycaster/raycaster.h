@@ -58,13 +58,13 @@ void rtp_rc_destroy(struct rtp_rc **rc);
 
 /* A brick as it comes from the loader. */
 struct rtp_rc_brick {
-    const void *voxels;        /* the delivered box's first voxel, x fastest */
-    enum rtp_voxel type;       /* served type */
-    size_t stride_y, stride_z; /* bytes between rows / slices; 0: tightly packed */
-    uint32_t origin[3], size[3]; /* delivered box (ghosts included), voxels of
-                                  * the whole volume */
+    const void *voxels;                      /* the delivered box's first voxel, x fastest */
+    enum rtp_voxel type;                     /* served type */
+    size_t stride_y, stride_z;               /* bytes between rows / slices; 0: tightly packed */
+    uint32_t origin[3], size[3];             /* delivered box (ghosts included), voxels of
+                                              * the whole volume */
     uint32_t inner_origin[3], inner_size[3]; /* the owned box */
-    uint32_t volume_sizes[3];  /* the whole volume */
+    uint32_t volume_sizes[3];                /* the whole volume */
     float spacing[3];
     double scale, offset; /* served -> data: data = offset + scale * served */
 };

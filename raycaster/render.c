@@ -152,8 +152,7 @@ static int ensure_targets(struct rtp_rc *rc, uint32_t w, uint32_t h, uint32_t nl
         rc->fb_h = nh;
         rc->fb_layers = nl;
         if (gl->CheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
-            return rtp_diag_set(diag, RTP_EGL, "render targets %ux%u x%u incomplete", nw, nh,
-                                nl);
+            return rtp_diag_set(diag, RTP_EGL, "render targets %ux%u x%u incomplete", nw, nh, nl);
     }
     if (rtp_grow((void **)&rc->rbuf, &rc->rbuf_cap, (size_t)w * (h < RB_ROWS ? h : RB_ROWS) * 16))
         return rtp_diag_set(diag, RTP_ENOMEM, "readback buffer: out of memory");
@@ -195,16 +194,16 @@ static bool normalize(double v[3])
 /* One frame's geometry: the camera, the tile, the layers, and per axis the
  * region, the brick's box and the owned (half-open) box in world units. */
 struct geom {
-    struct rtp_rc_view view;     /* eye, forward, image-plane axes */
-    uint32_t x, y, w, h;         /* the tile rendered */
-    uint32_t nlayers, first;     /* layers carried, first hit counted */
-    float rlo[3], rhi[3];        /* the region */
-    float blo[3], bhi[3];        /* the brick's (owned) box */
-    float olo[3], ohi[3];        /* owned box in voxels; +-1e30 at the region's faces */
-    float isp[3];                /* 1 / spacing */
-    double diag2, dist, rho;     /* region diagonal^2; eye to its centre; its radius */
-    double iso_tex;              /* the isovalue in texture units */
-    bool whole;                  /* the owned box is the whole region */
+    struct rtp_rc_view view; /* eye, forward, image-plane axes */
+    uint32_t x, y, w, h;     /* the tile rendered */
+    uint32_t nlayers, first; /* layers carried, first hit counted */
+    float rlo[3], rhi[3];    /* the region */
+    float blo[3], bhi[3];    /* the brick's (owned) box */
+    float olo[3], ohi[3];    /* owned box in voxels; +-1e30 at the region's faces */
+    float isp[3];            /* 1 / spacing */
+    double diag2, dist, rho; /* region diagonal^2; eye to its centre; its radius */
+    double iso_tex;          /* the isovalue in texture units */
+    bool whole;              /* the owned box is the whole region */
 };
 
 /* The tile and layers of req for this rank's assign (or the whole image). */
@@ -529,6 +528,7 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
 
     assert(rc && req && out);
     memset(out, 0, sizeof *out);
+    memset(&g, 0, sizeof g);
     if (!rc->have_brick)
         return rtp_diag_set(diag, RTP_EINVAL, "render: no brick uploaded");
     if (rtp_ctx_make_current(rc->ctx))

@@ -2,6 +2,7 @@
  * blocks of B voxels covering every voxel the cubic support of any point of
  * the block reaches; per isovalue, classify blocks (active / below / above)
  * and compute each inactive block's Chebyshev distance to an active one. */
+#include <assert.h>
 #include <float.h>
 #include <math.h>
 #include <stdlib.h>
@@ -80,6 +81,7 @@ int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type, 
     float gmax = 0.0f;
     int rc;
 
+    assert(nblocks > 0); /* sizes and block > 0: the raycaster checked the brick */
     if ((rc = rtp_grow((void **)&s->mm, &s->mm_cap, nblocks * 5 * sizeof(float))) ||
         (rc = rtp_grow((void **)&s->cells, &s->cells_cap, nblocks)) ||
         (rc = rtp_grow((void **)&s->lip, &s->lip_cap, nblocks * 4 * sizeof(float))) ||

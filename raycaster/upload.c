@@ -45,8 +45,9 @@ static int check_brick(const struct rtp_rc_brick *b, struct rtp_diag *diag)
     for (int a = 0; a < 3; a++) {
         if (b->size[a] == 0 || b->size[a] > RTP_VOLUME_DIM_MAX || b->inner_size[a] == 0 ||
             !(b->spacing[a] > 0.0f) || !isfinite(b->spacing[a]))
-            return rtp_diag_set(diag, RTP_ERANGE, "brick: axis %d: size %u, inner size %u, spacing %g",
-                                a, b->size[a], b->inner_size[a], (double)b->spacing[a]);
+            return rtp_diag_set(diag, RTP_ERANGE,
+                                "brick: axis %d: size %u, inner size %u, spacing %g", a, b->size[a],
+                                b->inner_size[a], (double)b->spacing[a]);
         if (b->inner_origin[a] < b->origin[a] ||
             b->inner_origin[a] + b->inner_size[a] > b->origin[a] + b->size[a] ||
             b->origin[a] + b->size[a] > b->volume_sizes[a])
@@ -168,6 +169,7 @@ static int upload_texture(struct rtp_rc *rc, const struct rtp_rc_brick *b, const
     struct rtp_gl *gl = &rc->gl;
     const uint32_t *size = b->size;
     int r;
+    assert(s->vs > 0 && s->stride_y > 0); /* check_brick saw to it */
     gl->ActiveTexture(GL_TEXTURE0);
     gl->BindTexture(GL_TEXTURE_3D, rc->vol_tex);
     gl->PixelStorei(GL_UNPACK_ALIGNMENT, 1);
@@ -272,7 +274,8 @@ int rtp_rc_upload(struct rtp_rc *rc, const struct rtp_rc_brick *brick, struct rt
     s.stride_z = b.stride_z;
 
     t0 = rtp_now_us();
-    if ((b.type == RTP_VOXEL_I8 || b.type == RTP_VOXEL_I16) && (r = convert_signed(rc, &b, &s, diag)))
+    if ((b.type == RTP_VOXEL_I8 || b.type == RTP_VOXEL_I16) &&
+        (r = convert_signed(rc, &b, &s, diag)))
         return r;
     if ((r = upload_texture(rc, &b, &s, &t, diag)))
         return r;

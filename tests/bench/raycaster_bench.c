@@ -93,7 +93,8 @@ static void frame(struct rtp_frame_req *fr, const struct vol *v, uint32_t w, uin
 
 static int upload(struct rtp_rc *rc, const struct vol *v)
 {
-    struct rtp_rc_brick b = {.voxels = v->vox, .type = v->type, .scale = v->scale, .offset = v->offset};
+    struct rtp_rc_brick b = {
+        .voxels = v->vox, .type = v->type, .scale = v->scale, .offset = v->offset};
     memcpy(b.size, v->sizes, sizeof b.size);
     memcpy(b.inner_size, v->sizes, sizeof b.inner_size);
     memcpy(b.volume_sizes, v->sizes, sizeof b.volume_sizes);

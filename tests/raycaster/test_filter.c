@@ -37,7 +37,8 @@ static void run(struct rtp_rc *rc, const struct rcf_vol *v, const char *what)
     for (int i = 0; i < NP; i++)
         for (int a = 0; a < 3; a++) /* also a voxel beyond the faces */
             pts[3 * i + a] = (float)(-1.0 + rnd(&seed) * (v->sizes[a] + 2.0));
-    if (!tap_ok(rtp_rc_probe(rc, pts, NP, false, got, &rdiag) == 0, "%s: probe %s", what, rdiag.msg))
+    if (!tap_ok(rtp_rc_probe(rc, pts, NP, false, got, &rdiag) == 0, "%s: probe %s", what,
+                rdiag.msg))
         return;
     for (int i = 0; i < NP; i++) {
         struct rtp_ref_sample s;

@@ -94,7 +94,8 @@ static void bricks(struct rtp_rc *rc, const struct rcf_vol *v, const struct rtp_
     for (int b = 0; b < nb; b++) {
         struct rtp_assign as = {(uint32_t)b, {0}};
         memcpy(as.box, boxes[b], sizeof as.box);
-        if (rcf_upload(rc, v, boxes[b], boxes[b] + 3, ghost) || rtp_rc_render(rc, &fr, &as, &out, &rdiag)) {
+        if (rcf_upload(rc, v, boxes[b], boxes[b] + 3, ghost) ||
+            rtp_rc_render(rc, &fr, &as, &out, &rdiag)) {
             tap_ok(false, "%s: brick %d renders: %s", what, b, rdiag.msg);
             return;
         }
