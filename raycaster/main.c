@@ -22,8 +22,8 @@ static void usage(FILE *out, const char *prog)
             "  --gpu N            EGL device (default: SLURM_LOCALID mod "
             "devices, else 0)\n"
             "  --list-devices     print the usable devices and exit\n"
-            "  --loader-timeout   loader reply timeout, ms (default 5000)\n",
-            prog, rtp_ctx_kind());
+            "  --loader-timeout   loader reply timeout, ms (default %d)\n",
+            prog, rtp_ctx_kind(), RTP_RAYCASTER_LOADER_TIMEOUT_MS);
 }
 
 int main(int argc, char **argv)

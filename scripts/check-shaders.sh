@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Validates every stage shader with glslangValidator after joining it the way
-# the runtime does (raycaster/render.c): "#version 450 core" (and 330 core),
+# the runtime does (raycaster/program.c): "#version 450 core" (and 330 core),
 # then for a fragment or compute stage every shaders/lib/*.glsl in name order,
 # then the stage; fragment stages with no variant #define and with all of
 # RTP_CUBIC RTP_SKIP RTP_HESS RTP_COUNT RTP_PROXY RTP_WHOLE RTP_ONE_LAYER.
