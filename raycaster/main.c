@@ -22,8 +22,8 @@ static void usage(FILE *out, const char *prog)
             "  --gpu N            EGL device (default: SLURM_LOCALID mod "
             "devices, else 0)\n"
             "  --list-devices     print the usable devices and exit\n"
-            "  --loader-timeout   loader reply timeout, ms (default 5000)\n",
-            prog, rtp_ctx_kind());
+            "  --loader-timeout   loader reply timeout, ms (default %d)\n",
+            prog, rtp_ctx_kind(), RTP_RAYCASTER_LOADER_TIMEOUT_MS);
 }
 
 int main(int argc, char **argv)
@@ -122,5 +122,10 @@ int main(int argc, char **argv)
         usage(stderr, argv[0]);
         return 2;
     }
-    return rtp_raycaster_run(&d) ? 1 : 0;
+    struct rtp_diag diag = {{0}};
+    if (rtp_raycaster_run(&d, &diag)) {
+        fprintf(stderr, "rtp-raycaster %u: %s\n", d.rank, diag.msg);
+        return 1;
+    }
+    return 0;
 }
