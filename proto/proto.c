@@ -28,10 +28,14 @@ const char *rtp_strerror(int code)
 int rtp_diag_set(struct rtp_diag *diag, int code, const char *fmt, ...)
 {
     if (diag) {
+        /* through a copy: callers wrap a message, passing diag->msg itself
+         * as an argument, and vsnprintf's output must not overlap it */
+        char msg[sizeof diag->msg];
         va_list ap;
         va_start(ap, fmt);
-        vsnprintf(diag->msg, sizeof diag->msg, fmt, ap);
+        vsnprintf(msg, sizeof msg, fmt, ap);
         va_end(ap);
+        memcpy(diag->msg, msg, sizeof msg);
     }
     return code;
 }

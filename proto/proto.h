@@ -31,7 +31,8 @@ struct rtp_diag {
     char msg[256];
 };
 
-/* printf into diag (NULL-safe); returns code so callers can `return`. */
+/* printf into diag (NULL-safe); returns code so callers can `return`. An
+ * argument may be diag->msg itself, to wrap the message with context. */
 int rtp_diag_set(struct rtp_diag *diag, int code, const char *fmt, ...)
     __attribute__((format(printf, 3, 4)));
 

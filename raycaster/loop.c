@@ -37,6 +37,8 @@ struct loop {
     struct rtp_msg msg; /* receive scratch (large: not on the stack) */
 };
 
+/* A frame's error, not fatal: told to the driver and printed. A fatal one
+ * is only told (rtp_raycaster_run's caller prints it). */
 static void send_error(struct loop *l, int code, const char *text)
 {
     rtp_net_ctl_send(l->ctl, &l->me, RTP_MSG_ERROR, code, text, NULL);
@@ -277,7 +279,7 @@ static int serve_frame(struct loop *l, const struct rtp_frame_req *fr, struct rt
         rc = fetch_brick(l, origin, size, ghost, diag);
         if (rc) {
             l->have_brick = false;
-            send_error(l, rc, diag->msg);
+            rtp_net_ctl_send(l->ctl, &l->me, RTP_MSG_ERROR, rc, diag->msg, NULL);
             return rc; /* the loader failed: fatal */
         }
     }
@@ -389,7 +391,7 @@ int rtp_raycaster_run(const struct rtp_raycaster_desc *desc_in, struct rtp_diag 
     }
     rc = get_volume_info(l, diag);
     if (rc) {
-        send_error(l, rc, diag->msg);
+        rtp_net_ctl_send(l->ctl, &l->me, RTP_MSG_ERROR, rc, diag->msg, NULL);
         goto out_rc;
     }
     l->next_hb = rtp_now_us();

@@ -10,6 +10,20 @@
 
 #include "viewer/view.h"
 
+/* Closes the temporary file and renames it into place; on any error (rc
+ * from the writer, or the close or rename failing) removes it, so a reader
+ * never sees half a file. */
+static int finish(FILE *f, const char *tmp, const char *path, int rc, struct rtp_diag *diag)
+{
+    if (fclose(f) && !rc)
+        rc = rtp_diag_set(diag, RTP_EIO, "%s: %s", tmp, strerror(errno));
+    if (!rc && rename(tmp, path))
+        rc = rtp_diag_set(diag, RTP_EIO, "rename %s: %s", path, strerror(errno));
+    if (rc)
+        unlink(tmp);
+    return rc;
+}
+
 int rtp_view_write_png(const char *path, const uint8_t *rgb, uint32_t w, uint32_t h,
                        ptrdiff_t stride, struct rtp_diag *diag)
 {
@@ -40,13 +54,7 @@ int rtp_view_write_png(const char *path, const uint8_t *rgb, uint32_t w, uint32_
     png_write_end(png, NULL);
 out_png:
     png_destroy_write_struct(png ? &png : NULL, info ? &info : NULL);
-    if (fclose(f) && !rc)
-        rc = rtp_diag_set(diag, RTP_EIO, "%s: %s", tmp, strerror(errno));
-    if (!rc && rename(tmp, path))
-        rc = rtp_diag_set(diag, RTP_EIO, "rename %s: %s", path, strerror(errno));
-    if (rc)
-        unlink(tmp);
-    return rc;
+    return finish(f, tmp, path, rc, diag);
 }
 
 int rtp_view_write_pfm(const char *path, const float *px, uint32_t w, uint32_t h, int channels,
@@ -63,11 +71,5 @@ int rtp_view_write_pfm(const char *path, const float *px, uint32_t w, uint32_t h
     for (uint32_t y = h; y-- > 0;)
         if (fwrite(px + y * row, sizeof(float), row, f) != row)
             rc = rtp_diag_set(diag, RTP_EIO, "%s: %s", tmp, strerror(errno));
-    if (fclose(f) && !rc)
-        rc = rtp_diag_set(diag, RTP_EIO, "%s: %s", tmp, strerror(errno));
-    if (!rc && rename(tmp, path))
-        rc = rtp_diag_set(diag, RTP_EIO, "rename %s: %s", path, strerror(errno));
-    if (rc)
-        unlink(tmp);
-    return rc;
+    return finish(f, tmp, path, rc, diag);
 }
