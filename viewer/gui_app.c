@@ -877,8 +877,7 @@ static void draw_info(struct gui *g)
 {
     char s[8][96];
     int n = 0;
-    snprintf(s[n++], 96, "decomposition: %s space",
-             rtp_decomp_name(g->decomp));
+    snprintf(s[n++], 96, "decomposition: %s space", rtp_decomp_name(g->decomp));
     snprintf(s[n++], 96, "entire volume: %u x %u x %u", g->vi.sizes[0], g->vi.sizes[1],
              g->vi.sizes[2]);
     snprintf(s[n++], 96, "displayed volume: %u x %u x %u at %u,%u,%u", g->size[0], g->size[1],
