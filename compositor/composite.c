@@ -156,8 +156,8 @@ static int emit_slot(struct rtp_comp *c, struct rtp_comp_slot *s, uint64_t now_u
     f->nmissing = 0;
     for (uint32_t i = 0; i < s->req.nassign; i++) {
         if (s->got[i]) {
+            f->ranks[f->nranks] = s->cost[i];
             f->ranks[f->nranks].rank = s->req.assign[i].rank;
-            f->ranks[f->nranks].render_ms = s->render_ms[i];
             f->nranks++;
         } else {
             f->missing[f->nmissing++] = s->req.assign[i].rank;
@@ -212,7 +212,7 @@ int rtp_comp_add_req(struct rtp_comp *c, const struct rtp_frame_req *req, uint64
     s->nreceived = 0;
     s->composite_ms = 0;
     memset(s->got, 0, sizeof s->got);
-    memset(s->render_ms, 0, sizeof s->render_ms);
+    memset(s->cost, 0, sizeof s->cost);
     s->clock_started = oldest(c) == s;
     s->t_start_us = now_us;
     s->t_first_us = now_us;
@@ -380,7 +380,8 @@ int rtp_comp_add_framelet(struct rtp_comp *c, const struct rtp_framelet *fl, uin
     }
     s->composite_ms += (float)(rtp_now_us() - t0) / 1000.0f;
     s->got[ai] = true;
-    s->render_ms[ai] = fl->render_ms;
+    s->cost[ai] = (struct rtp_rank_time){
+        .rank = fl->rank, .render_ms = fl->render_ms, .cpu_ms = fl->cpu_ms, .pixels = fl->pixels};
     if (s->nreceived++ == 0) {
         s->t_first_us = now_us;
         if (!s->clock_started) {

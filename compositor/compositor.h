@@ -50,7 +50,7 @@ struct rtp_comp_slot {
     uint64_t t_first_us; /* first framelet in */
     uint32_t nreceived;
     bool got[RTP_ASSIGN_MAX]; /* by assignment index */
-    float render_ms[RTP_ASSIGN_MAX];
+    struct rtp_rank_time cost[RTP_ASSIGN_MAX]; /* as the framelets reported it */
     float composite_ms;
     /* Output planes, width*height, and for object space with nth > 1 the
      * per-pixel hit lists (nth entries per pixel, nearest first). */

@@ -437,6 +437,26 @@ static void io_frame_req(struct io *io, struct rtp_frame_req *m)
     }
 }
 
+/* cpu_ms's offset in a FRAMELET: the header, frame_id, rank, decomp,
+ * nlayers, has_curv, width, height, x, y, w, h and render_ms before it
+ * (io_framelet; tests/proto/test_proto.c checks the two agree). */
+#define FRAMELET_CPU_OFFSET (RTP_HEADER_SIZE + 8 + 4 + 3 * 1 + 6 * 4 + 4)
+
+int rtp_framelet_patch_cpu(uint8_t *buf, size_t len, float cpu_ms, struct rtp_diag *diag)
+{
+    enum rtp_msg_type t = RTP_MSG_UNKNOWN;
+    int rc = rtp_msg_peek(buf, len, &t, NULL, diag);
+    if (rc)
+        return rtp_diag_set(diag, RTP_EINVAL, "patch cpu_ms: %s", diag ? diag->msg : "");
+    if (t != RTP_MSG_FRAMELET || len < FRAMELET_CPU_OFFSET + 4)
+        return rtp_diag_set(diag, RTP_EINVAL, "patch cpu_ms: a %s of %zu bytes, not a FRAMELET",
+                            rtp_msg_type_name(t), len);
+    if (!isfinite(cpu_ms) || cpu_ms < 0)
+        return rtp_diag_set(diag, RTP_EINVAL, "FRAMELET: cpu_ms is %g", (double)cpu_ms);
+    memcpy(buf + FRAMELET_CPU_OFFSET, &cpu_ms, 4);
+    return 0;
+}
+
 size_t rtp_framelet_pixels_size(const struct rtp_framelet *f)
 {
     size_t px = (size_t)f->w * f->h * f->nlayers;
@@ -476,6 +496,8 @@ static void io_framelet(struct io *io, struct rtp_framelet *m)
     io_u32(io, &m->w, "w");
     io_u32(io, &m->h, "h");
     io_f32(io, &m->render_ms, "render_ms");
+    io_f32(io, &m->cpu_ms, "cpu_ms");
+    io_u32(io, &m->pixels, "pixels");
     if (!io_dims_ok(io, m->w, m->h, "tile size w x h"))
         return;
     if (m->nlayers < 1 || m->nlayers > RTP_HITS_MAX) {
@@ -502,6 +524,8 @@ static void io_frame(struct io *io, struct rtp_frame *m)
     for (uint32_t i = 0; i < m->nranks && !io->err; i++) {
         io_u32(io, &m->ranks[i].rank, "ranks.rank");
         io_f32(io, &m->ranks[i].render_ms, "ranks.render_ms");
+        io_f32(io, &m->ranks[i].cpu_ms, "ranks.cpu_ms");
+        io_u32(io, &m->ranks[i].pixels, "ranks.pixels");
     }
     io_count(io, &m->nmissing, RTP_ASSIGN_MAX, "nmissing");
     for (uint32_t i = 0; i < m->nmissing && !io->err; i++)
@@ -769,6 +793,11 @@ static int validate_framelet(const struct rtp_framelet *m, struct rtp_diag *diag
         VFAIL("%s: has_curv is %u, not 0 or 1", M, (unsigned)m->has_curv);
     if (!isfinite(m->render_ms) || m->render_ms < 0)
         VFAIL("%s: render_ms is %g", M, (double)m->render_ms);
+    if (!isfinite(m->cpu_ms) || m->cpu_ms < 0)
+        VFAIL("%s: cpu_ms is %g", M, (double)m->cpu_ms);
+    if (m->pixels > (uint64_t)m->w * m->h)
+        VFAIL("%s: pixels is %u, more than the %ux%u rectangle holds", M, (unsigned)m->pixels,
+              (unsigned)m->w, (unsigned)m->h);
     return 0;
 }
 
@@ -785,6 +814,12 @@ static int validate_frame(const struct rtp_frame *m, struct rtp_diag *diag)
     for (uint32_t i = 0; i < m->nranks; i++)
         if (!isfinite(m->ranks[i].render_ms) || m->ranks[i].render_ms < 0)
             VFAIL("%s: ranks[%u].render_ms is %g", M, (unsigned)i, (double)m->ranks[i].render_ms);
+    for (uint32_t i = 0; i < m->nranks; i++)
+        if (!isfinite(m->ranks[i].cpu_ms) || m->ranks[i].cpu_ms < 0)
+            VFAIL("%s: ranks[%u].cpu_ms is %g", M, (unsigned)i, (double)m->ranks[i].cpu_ms);
+        else if (m->ranks[i].pixels > (uint64_t)m->width * m->height)
+            VFAIL("%s: ranks[%u].pixels is %u, more than the %ux%u image holds", M, (unsigned)i,
+                  (unsigned)m->ranks[i].pixels, (unsigned)m->width, (unsigned)m->height);
     if (m->nmissing && !(m->flags & RTP_FRAME_DEGRADED))
         VFAIL("%s: %u ranks missing but the frame is not marked degraded", M,
               (unsigned)m->nmissing);

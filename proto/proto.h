@@ -136,7 +136,7 @@ size_t rtp_voxel_size(enum rtp_voxel v);
 /* ---- limits (checked by the decoder) ----------------------------------- */
 
 #define RTP_MAGIC 0x31505452u /* bytes "RTP1" */
-#define RTP_VERSION 1
+#define RTP_VERSION 2 /* docs/PROTOCOL.md, Versions: 2 added the per-rank costs */
 #define RTP_HEADER_SIZE 16
 #define RTP_STR_MAX 255         /* a string field, bytes, no NUL inside */
 #define RTP_ERROR_TEXT_MAX 1023 /* ERROR text */
@@ -258,7 +258,9 @@ struct rtp_framelet {
     uint8_t has_curv;
     uint32_t width, height; /* whole image */
     uint32_t x, y, w, h;    /* the rectangle carried (whole image for bricks) */
-    float render_ms;
+    float render_ms;        /* wall time of the work on this frame */
+    float cpu_ms;           /* process CPU time of the same work (and encoding) */
+    uint32_t pixels;        /* rays marched: entered the owned box; <= w*h */
     /* layer-major: layer l of bgr at bgr + l*w*h*3, rows top first;
      * depth: nlayers*w*h f32 (distance eye->hit, +inf = no hit);
      * curv: nlayers*w*h*2 f32 (k1, k2) when has_curv. */
@@ -267,9 +269,12 @@ struct rtp_framelet {
     const uint8_t *curv;
 };
 
+/* A rank's costs for one frame, as its FRAMELET reported them. */
 struct rtp_rank_time {
     uint32_t rank;
     float render_ms;
+    float cpu_ms;
+    uint32_t pixels;
 };
 
 #define RTP_FRAME_DEGRADED 0x01u
@@ -337,6 +342,12 @@ int rtp_msg_encode(const struct rtp_msg *m, uint8_t *buf, size_t cap, size_t *le
 /* Reads only the 16-byte header: type and payload length. */
 int rtp_msg_peek(const uint8_t *buf, size_t len, enum rtp_msg_type *type, uint32_t *payload_len,
                  struct rtp_diag *diag);
+
+/* Overwrites cpu_ms in an encoded FRAMELET (buf, len: the whole message,
+ * as rtp_msg_encode wrote it): the one field a raycaster knows only after
+ * encoding, since the encoding is part of the CPU it reports. Returns 0, or
+ * RTP_EINVAL (not a whole FRAMELET, or cpu_ms negative or not finite). */
+int rtp_framelet_patch_cpu(uint8_t *buf, size_t len, float cpu_ms, struct rtp_diag *diag);
 
 /* Byte sizes of a framelet's / frame's bulk parts. */
 size_t rtp_framelet_pixels_size(const struct rtp_framelet *f);

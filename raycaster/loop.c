@@ -10,6 +10,7 @@
 #include <string.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "proto/net.h"
@@ -237,6 +238,15 @@ static int fetch_brick(struct loop *l, const uint32_t origin[3], const uint32_t 
     return rc;
 }
 
+/* The process's CPU time (every thread: Mesa's and libzmq's too), ms. */
+static double cpu_now_ms(void)
+{
+    struct timespec ts;
+    if (clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts))
+        return 0.0;
+    return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec / 1e6;
+}
+
 static const struct rtp_assign *find_assign(const struct rtp_frame_req *fr, uint32_t rank)
 {
     for (uint32_t i = 0; i < fr->nassign && i < RTP_ASSIGN_MAX; i++)
@@ -283,6 +293,7 @@ static int serve_frame(struct loop *l, const struct rtp_frame_req *fr, struct rt
             return rc; /* the loader failed: fatal */
         }
     }
+    double cpu0 = cpu_now_ms();
     rc = rtp_rc_render(l->rc, fr, as, &out, diag);
     if (rc) {
         snprintf(text, sizeof text, "FRAME_REQ %llu: %s", (unsigned long long)fr->frame_id,
@@ -304,10 +315,19 @@ static int serve_frame(struct loop *l, const struct rtp_frame_req *fr, struct rt
     m.u.framelet.w = out.w;
     m.u.framelet.h = out.h;
     m.u.framelet.render_ms = (float)(out.ms_render + out.ms_readback + out.ms_skip);
+    m.u.framelet.pixels = out.pixels;
     m.u.framelet.bgr = out.bgr;
     m.u.framelet.depth = (const uint8_t *)out.depth;
     m.u.framelet.curv = out.has_curv ? (const uint8_t *)out.curv : NULL;
-    rc = rtp_net_send(l->push, &m, &l->buf, ZMQ_DONTWAIT, diag);
+    /* encoded by hand, not by rtp_net_send: cpu_ms covers the render, the
+     * read-back and the encoding, and goes in last (zmq_send's copy and
+     * the I/O thread's write come after: docs/PROTOCOL.md, FRAMELET) */
+    size_t len = 0, need = rtp_msg_encoded_size(&m);
+    if (need == 0 || rtp_buf_reserve(&l->buf, need))
+        rc = rtp_diag_set(diag, RTP_ENOMEM, "cannot allocate %zu bytes", need);
+    else if (!(rc = rtp_msg_encode(&m, l->buf.data, l->buf.cap, &len, diag)) &&
+             !(rc = rtp_framelet_patch_cpu(l->buf.data, len, (float)(cpu_now_ms() - cpu0), diag)))
+        rc = rtp_net_send_bytes(l->push, l->buf.data, len, ZMQ_DONTWAIT, diag);
     if (rc && rc != RTP_ETIMEOUT && rc != RTP_EINTR)
         fprintf(stderr, "rtp-raycaster %u: framelet %llu to %s: %s\n", l->desc->rank,
                 (unsigned long long)fr->frame_id, l->desc->framelet, diag->msg);

@@ -91,6 +91,7 @@ struct rtp_rc_out {
     double fetches_per_pixel; /* with rtp_rc_desc.count_fetches, else 0 */
     double ms_upload;         /* of the last rtp_rc_upload: texture upload */
     double ms_grid;           /* of the last rtp_rc_upload: min-max grid build */
+    uint32_t pixels;          /* rays of the rectangle that enter the owned box */
     bool proxy;               /* the march started at the proxy geometry */
     size_t proxy_faces;       /* exposed faces of non-below blocks drawn */
 };

@@ -517,6 +517,39 @@ static int read_back(struct rtp_rc *rc, const struct rtp_frame_req *req, const s
     return 0;
 }
 
+/* The rays of the tile that enter the owned box in front of the eye: the
+ * pixels the shader marches (FRAMELET pixels). The shader's ray and slab
+ * test in float, so a silhouette pixel counts as it is drawn; the direction
+ * is not normalized (scaling it moves no sign of t_out - max(t_in, 0)). */
+static uint32_t count_marched(const struct rtp_frame_req *req, const struct geom *g)
+{
+    const struct rtp_rc_view *v = &g->view;
+    float e[3], f[3], ra[3], ua[3];
+    uint32_t n = 0;
+    for (int k = 0; k < 3; k++) {
+        e[k] = (float)v->eye[k];
+        f[k] = (float)v->f[k];
+        ra[k] = (float)v->ra[k];
+        ua[k] = (float)v->ua[k];
+    }
+    for (uint32_t j = 0; j < g->h; j++) {
+        float ny = 1.0f - 2.0f * ((float)(g->y + j) + 0.5f) / (float)req->height;
+        for (uint32_t i = 0; i < g->w; i++) {
+            float nx = 2.0f * ((float)(g->x + i) + 0.5f) / (float)req->width - 1.0f;
+            float tin = 0.0f, tout = INFINITY;
+            for (int k = 0; k < 3; k++) {
+                float d = f[k] + nx * ra[k] + ny * ua[k];
+                float inv = 1.0f / (fabsf(d) < 1e-30f ? 1e-30f : d);
+                float ta = (g->blo[k] - e[k]) * inv, tb = (g->bhi[k] - e[k]) * inv;
+                tin = fmaxf(tin, fminf(ta, tb));
+                tout = fminf(tout, fmaxf(ta, tb));
+            }
+            n += tout > tin;
+        }
+    }
+    return n;
+}
+
 int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
                   const struct rtp_assign *assign, struct rtp_rc_out *out, struct rtp_diag *diag)
 {
@@ -546,9 +579,11 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     if (!(pg = rtp_rc_prog_get(rc, variant_of(rc, req, &g, skip, proxy), diag)))
         return RTP_EGL;
     set_uniforms(rc, pg, req, &g);
-    if ((r = draw(rc, req, &g, proxy, ms_proxy, out, diag)))
+    if ((r = draw(rc, req, &g, proxy, ms_proxy, out, diag)) ||
+        (r = read_back(rc, req, &g, proxy, out, diag)))
         return r;
-    return read_back(rc, req, &g, proxy, out, diag);
+    out->pixels = count_marched(req, &g);
+    return 0;
 }
 
 int rtp_rc_probe(struct rtp_rc *rc, const float *pts, uint32_t n, bool trilinear, float *out,

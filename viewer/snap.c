@@ -46,7 +46,7 @@ struct snap {
     uint8_t *rgb;
     float *depth, *curv3;
     struct row *rows;
-    float *render; /* frames x nranks, NAN: missing */
+    struct rtp_rank_time *cost; /* frames x nranks; render_ms NAN: missing */
     char *missing; /* frames x 64 chars */
     size_t px_cap;
 };
@@ -102,7 +102,7 @@ static int write_stats(struct snap *s, uint32_t n, struct rtp_diag *diag)
         return rtp_diag_set(diag, RTP_EIO, "%s: %s", tmp, strerror(errno));
     fprintf(f, "frame\ttotal_ms\tcomposite_ms");
     for (uint32_t r = 0; r < s->nranks; r++)
-        fprintf(f, "\trender_ms_%u", r);
+        fprintf(f, "\trender_ms_%u\tcpu_ms_%u\tpixels_%u", r, r, r);
     fprintf(f, "\tmissing\n");
     for (uint32_t i = 0; i < n; i++) {
         const struct row *w = &s->rows[i];
@@ -110,11 +110,11 @@ static int write_stats(struct snap *s, uint32_t n, struct rtp_diag *diag)
             continue;
         fprintf(f, "%u\t%.3f\t%.3f", i, w->total_ms, w->composite_ms);
         for (uint32_t r = 0; r < s->nranks; r++) {
-            float v = s->render[(size_t)i * s->nranks + r];
-            if (isnan(v))
-                fprintf(f, "\t-");
+            const struct rtp_rank_time *c = &s->cost[(size_t)i * s->nranks + r];
+            if (isnan(c->render_ms))
+                fprintf(f, "\t-\t-\t-");
             else
-                fprintf(f, "\t%.3f", v);
+                fprintf(f, "\t%.3f\t%.3f\t%u", c->render_ms, c->cpu_ms, (unsigned)c->pixels);
         }
         const char *m = s->missing + (size_t)i * 64;
         fprintf(f, "\t%s\n", m[0] ? m : "-");
@@ -137,10 +137,10 @@ static void record(struct snap *s, uint32_t idx, const struct rtp_frame *f, floa
     w->interval_ms = interval;
     w->flags = f->flags;
     for (uint32_t r = 0; r < s->nranks; r++)
-        s->render[(size_t)idx * s->nranks + r] = NAN;
+        s->cost[(size_t)idx * s->nranks + r] = (struct rtp_rank_time){.rank = r, .render_ms = NAN};
     for (uint32_t i = 0; i < f->nranks; i++)
         if (f->ranks[i].rank < s->nranks)
-            s->render[(size_t)idx * s->nranks + f->ranks[i].rank] = f->ranks[i].render_ms;
+            s->cost[(size_t)idx * s->nranks + f->ranks[i].rank] = f->ranks[i];
     char *m = s->missing + (size_t)idx * 64;
     size_t len = 0;
     m[0] = 0;
@@ -228,10 +228,10 @@ static int snap_alloc(struct snap *s, float **tmp, struct rtp_diag *diag)
     s->depth = malloc(s->px_cap * sizeof(float));
     s->curv3 = curv ? malloc(s->px_cap * 3 * sizeof(float)) : NULL;
     s->rows = calloc(n, sizeof *s->rows);
-    s->render = calloc((size_t)n * s->nranks, sizeof(float));
+    s->cost = calloc((size_t)n * s->nranks, sizeof *s->cost);
     s->missing = calloc(n, 64);
     *tmp = calloc(n, sizeof(float));
-    if (!s->rgb || !s->depth || (curv && !s->curv3) || !s->rows || !s->render || !s->missing ||
+    if (!s->rgb || !s->depth || (curv && !s->curv3) || !s->rows || !s->cost || !s->missing ||
         !*tmp)
         return rtp_diag_set(diag, RTP_ENOMEM, "no memory for %u frames of %ux%u", n, w, h);
     return 0;
@@ -301,6 +301,28 @@ static int snap_orbit(struct snap *s, struct rtp_view *v, uint32_t *received, ui
     return 0;
 }
 
+/* The rank with the most framelet CPU over the frames that came back
+ * (*rank) and its share of all ranks' CPU, 0..1; -1 when no CPU was
+ * reported. */
+static double busiest_share(const struct snap *s, uint32_t n, uint32_t *rank)
+{
+    double total = 0, best = -1;
+    for (uint32_t r = 0; r < s->nranks; r++) {
+        double sum = 0;
+        for (uint32_t i = 0; i < n; i++) {
+            const struct rtp_rank_time *c = &s->cost[(size_t)i * s->nranks + r];
+            if (s->rows[i].done && !isnan(c->render_ms))
+                sum += c->cpu_ms;
+        }
+        total += sum;
+        if (sum > best) {
+            best = sum;
+            *rank = r;
+        }
+    }
+    return total > 0 ? best / total : -1;
+}
+
 /* stats.tsv and the summary line over the frames that came back; keeps rc
  * (the orbit's result) unless it was 0 and stats.tsv fails. */
 static int snap_summary(struct snap *s, const struct rtp_view *v, float *tmp, uint32_t ndegraded,
@@ -328,12 +350,18 @@ static int snap_summary(struct snap *s, const struct rtp_view *v, float *tmp, ui
                 tmp[k++] = s->rows[i].total_ms;
         float medlat = rtp_driver_median(tmp, ndone);
         double secs = (double)(rtp_now_us() - t_start) / 1e6;
+        uint32_t busy = 0;
+        double share = busiest_share(s, n, &busy);
+        char busiest[64] = "";
+        if (share >= 0)
+            snprintf(busiest, sizeof busiest, ", busiest rank %u: %.0f %% of CPU", busy,
+                     100.0 * share);
         printf("rtp-snap: %u frames %ux%u %s, %u raycaster%s: median %.2f fps "
-               "(median frame latency %.1f ms, %.1f s in all), %u degraded%s%s\n",
+               "(median frame latency %.1f ms, %.1f s in all), %u degraded%s%s%s\n",
                ndone, v->width, v->height,
                rtp_decomp_name(v->decomp ? v->decomp : RTP_DECOMP_SCREEN), s->nranks,
                s->nranks == 1 ? "" : "s", med > 0 ? 1000.0 / med : 0.0, medlat, secs, ndegraded,
-               desc->no_files ? "" : "; files in ", desc->no_files ? "" : desc->out_dir);
+               busiest, desc->no_files ? "" : "; files in ", desc->no_files ? "" : desc->out_dir);
         fflush(stdout);
     }
     return rc;
@@ -378,7 +406,7 @@ out_driver:
 out_free:
     free(tmp);
     free(s.missing);
-    free(s.render);
+    free(s.cost);
     free(s.rows);
     free(s.curv3);
     free(s.depth);

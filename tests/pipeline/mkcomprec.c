@@ -126,6 +126,8 @@ static int frame(uint64_t id, enum rtp_decomp dc, uint32_t n, uint32_t nth, bool
         f->w = w;
         f->h = h;
         f->render_ms = 10.0f + (float)r;
+        f->cpu_ms = 9.0f + (float)r;
+        f->pixels = w * h / 2 + r;
         f->bgr = fl_bgr;
         f->depth = (const uint8_t *)fl_depth;
         f->curv = curv ? (const uint8_t *)fl_curv : NULL;
@@ -205,6 +207,9 @@ static int frame(uint64_t id, enum rtp_decomp dc, uint32_t n, uint32_t nth, bool
         if (present_mask & (1u << r)) {
             fr->ranks[fr->nranks].rank = r;
             fr->ranks[fr->nranks].render_ms = 10.0f + (float)r;
+            fr->ranks[fr->nranks].cpu_ms = 9.0f + (float)r;
+            fr->ranks[fr->nranks].pixels =
+                (dc == RTP_DECOMP_OBJECT ? W * H : req.assign[r].box[2] * req.assign[r].box[3]) / 2 + r;
             fr->nranks++;
         } else {
             fr->missing[fr->nmissing++] = r;

@@ -17,6 +17,7 @@ struct got {
     uint64_t id[16];
     uint8_t flags[16];
     uint32_t nmissing[16], missing0[16], nranks[16];
+    struct rtp_rank_time ranks[16][4]; /* the first 4 ranks of each frame */
     uint8_t bgr[W * H * 3];
     float depth[W * H];
     float curv[W * H * 2];
@@ -32,6 +33,8 @@ static int emit(void *user, const struct rtp_frame *f)
         g->nmissing[g->n] = f->nmissing;
         g->missing0[g->n] = f->nmissing ? f->missing[0] : 9999;
         g->nranks[g->n] = f->nranks;
+        for (uint32_t i = 0; i < f->nranks && i < 4; i++)
+            g->ranks[g->n][i] = f->ranks[i];
     }
     g->n++;
     if (f->width == W && f->height == H) {
@@ -89,6 +92,8 @@ static void fl_init(struct rtp_framelet *fl, struct planes *p, uint64_t id, uint
     fl->w = w;
     fl->h = H;
     fl->render_ms = 1.5f + (float)rank;
+    fl->cpu_ms = 1.25f + (float)rank;
+    fl->pixels = 10 + rank;
     fl->bgr = p->bgr;
     fl->depth = (const uint8_t *)p->depth;
     fl->curv = (const uint8_t *)p->curv;
@@ -146,6 +151,13 @@ static void test_screen(void)
     tap_ok(place, "screen: every tile lands at its place (colour, depth, curvature)");
     tap_ok(g.flags[0] == 0 && g.nmissing[0] == 0 && g.nranks[0] == 3,
            "screen: complete frame not degraded, 3 rank times");
+    bool costs = true;
+    for (uint32_t i = 0; i < 3; i++) {
+        const struct rtp_rank_time *t = &g.ranks[0][i];
+        costs = costs && t->rank == i && t->render_ms == 1.5f + (float)i &&
+                t->cpu_ms == 1.25f + (float)i && t->pixels == 10 + i;
+    }
+    tap_ok(costs, "screen: FRAME carries each rank's render_ms, cpu_ms and pixels");
     struct rtp_framelet fl;
     fl_init(&fl, &p, 5, 0, RTP_DECOMP_SCREEN, 0, 2, 1);
     tap_ok(rtp_comp_add_framelet(&c, &fl, 3000, &d) == RTP_COMP_LATE,

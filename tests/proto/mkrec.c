@@ -39,6 +39,8 @@ int main(int argc, char **argv)
                                              .w = 16,
                                              .h = 8,
                                              .render_ms = 3.0f + (float)i,
+                                             .cpu_ms = 2.5f + (float)i,
+                                             .pixels = 100 + (uint32_t)i,
                                              .bgr = px,
                                              .depth = dep};
         size_t len;

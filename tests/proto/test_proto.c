@@ -55,6 +55,8 @@ static void fill_framelet(struct rtp_msg *m)
     f->w = 32;
     f->h = 16;
     f->render_ms = 12.5f;
+    f->cpu_ms = 11.75f;
+    f->pixels = 400;
     f->bgr = pixels;
     f->depth = pixels + 4096;
     f->curv = pixels + 16384;
@@ -72,8 +74,8 @@ static void fill_frame(struct rtp_msg *m)
     f->composite_ms = 1.5f;
     f->total_ms = 30;
     f->nranks = 2;
-    f->ranks[0] = (struct rtp_rank_time){0, 10};
-    f->ranks[1] = (struct rtp_rank_time){1, 11};
+    f->ranks[0] = (struct rtp_rank_time){0, 10, 9.5f, 120};
+    f->ranks[1] = (struct rtp_rank_time){1, 11, 10.25f, 200};
     f->nmissing = 1;
     f->missing[0] = 2;
     f->bgr = pixels;
@@ -234,6 +236,28 @@ static void test_round_trips(void)
     tap_ok(memcmp(d.u.framelet.depth, pixels + 4096, 32 * 16 * 2 * 4) == 0 &&
                memcmp(d.u.framelet.curv, pixels + 16384, 32 * 16 * 2 * 8) == 0,
            "FRAMELET pixel layers survive the round trip");
+    tap_ok(d.u.framelet.render_ms == 12.5f && d.u.framelet.cpu_ms == 11.75f &&
+               d.u.framelet.pixels == 400,
+           "FRAMELET render_ms, cpu_ms and pixels survive the round trip");
+    struct rtp_diag diag = {""};
+    int rc = rtp_framelet_patch_cpu(enc, len, 99.5f, &diag);
+    rtp_msg_decode(enc, len, &d, NULL);
+    tap_ok(rc == 0 && d.u.framelet.cpu_ms == 99.5f && d.u.framelet.render_ms == 12.5f &&
+               d.u.framelet.pixels == 400,
+           "rtp_framelet_patch_cpu writes cpu_ms where the decoder reads it (%s)", diag.msg);
+    rc = rtp_framelet_patch_cpu(enc, len, -2.0f, &diag);
+    tap_ok(rc == RTP_EINVAL && strstr(diag.msg, "cpu_ms is -2"), "patch refuses cpu_ms -2 (%s)",
+           diag.msg);
+    fill_frame(&m);
+    rtp_msg_encode(&m, enc, sizeof enc, &len, NULL);
+    rc = rtp_framelet_patch_cpu(enc, len, 1.0f, &diag);
+    tap_ok(rc == RTP_EINVAL && strstr(diag.msg, "not a FRAMELET"), "patch refuses a FRAME (%s)",
+           diag.msg);
+    rtp_msg_decode(enc, len, &d, NULL);
+    tap_ok(d.u.frame.nranks == 2 && d.u.frame.ranks[1].rank == 1 &&
+               d.u.frame.ranks[1].render_ms == 11 && d.u.frame.ranks[1].cpu_ms == 10.25f &&
+               d.u.frame.ranks[1].pixels == 200 && d.u.frame.ranks[0].pixels == 120,
+           "FRAME per-rank render_ms, cpu_ms and pixels survive the round trip");
 }
 
 /* Encodes a valid message, lets edit() damage the struct or the bytes, and
@@ -303,6 +327,22 @@ static void e_fltile(struct rtp_msg *m)
 {
     m->u.framelet.x = 1;
 }
+static void e_flcpu(struct rtp_msg *m)
+{
+    m->u.framelet.cpu_ms = -1;
+}
+static void e_flpixels(struct rtp_msg *m)
+{
+    m->u.framelet.pixels = 32 * 16 + 1;
+}
+static void e_frcpu(struct rtp_msg *m)
+{
+    m->u.frame.ranks[1].cpu_ms = NAN;
+}
+static void e_frpixels(struct rtp_msg *m)
+{
+    m->u.frame.ranks[0].pixels = 201;
+}
 static void e_missing(struct rtp_msg *m)
 {
     m->u.frame.flags = 0;
@@ -342,8 +382,9 @@ static void e_role(struct rtp_msg *m)
 
 static const struct bad_case bad_cases[] = {
     {"wrong magic", 0, NULL, 0, 0x12345678, RTP_EMAGIC, "magic"},
-    {"wrong version", 0, NULL, 4, 0x00020002, RTP_EVERSION, "version"},
-    {"unknown type", 0, NULL, 4, 0x00630001, RTP_ETYPE, "type"},
+    {"version 1 (before the per-rank costs)", 0, NULL, 4, 0x00020001, RTP_EVERSION,
+     "version is 1, this build speaks 2"},
+    {"unknown type", 0, NULL, 4, 0x00630000 | RTP_VERSION, RTP_ETYPE, "type"},
     {"length field too large", 0, NULL, 8, 1000, RTP_ELENGTH, "length"},
     {"reserved header bits", 0, NULL, 12, 1, RTP_EFORMAT, "reserved"},
     {"nassign too large", 6, NULL, 16 + 8 + 40 + 8 + 4 + 4 + 4 + 4 + 24 + 4, 1000, RTP_ERANGE,
@@ -361,6 +402,12 @@ static const struct bad_case bad_cases[] = {
     {"empty region", 6, e_region, 0, 0, RTP_ERANGE, "region"},
     {"framelet nlayers 0", 7, e_nlayers, 0, 0, RTP_ERANGE, "nlayers"},
     {"framelet tile outside", 7, e_fltile, 0, 0, RTP_ERANGE, "tile 1,0 32x16"},
+    {"framelet negative cpu_ms", 7, e_flcpu, 0, 0, RTP_ERANGE, "FRAMELET: cpu_ms is -1"},
+    {"framelet pixels beyond its rectangle", 7, e_flpixels, 0, 0, RTP_ERANGE,
+     "pixels is 513, more than the 32x16"},
+    {"frame NaN cpu_ms", 8, e_frcpu, 0, 0, RTP_ERANGE, "ranks[1].cpu_ms is nan"},
+    {"frame pixels beyond the image", 8, e_frpixels, 0, 0, RTP_ERANGE,
+     "ranks[0].pixels is 201, more than the 20x10"},
     {"missing without degraded", 8, e_missing, 0, 0, RTP_ERANGE, "degraded"},
     {"zero spacing", 9, e_spacing, 0, 0, RTP_ERANGE, "spacing"},
     {"expected beyond sizes", 9, e_expected, 0, 0, RTP_ERANGE, "expected 300"},
@@ -450,6 +497,19 @@ static void test_malformed(void)
     rc = rtp_msg_decode(enc, len - 100, &d, &diag);
     tap_ok(rc == RTP_ETRUNC && strstr(diag.msg, "curv"), "refuses short pixel arrays (%s)",
            diag.msg);
+    /* Cut inside the new fields: the diagnostic names field and offset. */
+    fill_framelet(&m);
+    rtp_msg_encode(&m, enc, sizeof enc, &len, NULL);
+    plen = 59 + 2 - RTP_HEADER_SIZE;
+    memcpy(enc + 8, &plen, 4);
+    rc = rtp_msg_decode(enc, 59 + 2, &d, &diag);
+    tap_ok(rc == RTP_ETRUNC && strstr(diag.msg, "FRAMELET: field 'cpu_ms' needs 4 bytes at offset 59"),
+           "refuses a framelet cut in cpu_ms (%s)", diag.msg);
+    plen = 63 + 1 - RTP_HEADER_SIZE;
+    memcpy(enc + 8, &plen, 4);
+    rc = rtp_msg_decode(enc, 63 + 1, &d, &diag);
+    tap_ok(rc == RTP_ETRUNC && strstr(diag.msg, "field 'pixels' needs 4 bytes at offset 63"),
+           "refuses a framelet cut in pixels (%s)", diag.msg);
     rc = rtp_msg_decode(enc, 3, &d, &diag);
     tap_ok(rc == RTP_ETRUNC && strstr(diag.msg, "header"), "refuses a 3-byte message (%s)",
            diag.msg);
