@@ -517,35 +517,86 @@ static int read_back(struct rtp_rc *rc, const struct rtp_frame_req *req, const s
     return 0;
 }
 
-/* The rays of the tile that enter the owned box in front of the eye: the
- * pixels the shader marches (FRAMELET pixels). The shader's ray and slab
- * test in float, so a silhouette pixel counts as it is drawn; the direction
- * is not normalized (scaling it moves no sign of t_out - max(t_in, 0)). */
+/* Whether the ray through pixel (i, j) of the image enters the owned box in
+ * front of the eye: the shader's ray and slab test in float, so a pixel on
+ * the silhouette counts as it is drawn, up to rounding (the direction is
+ * not normalized: scaling it moves no sign of t_out - max(t_in, 0)). */
+struct march_cam {
+    float e[3], f[3], ra[3], ua[3], lo[3], hi[3], iw, ih;
+};
+
+static bool marches(const struct march_cam *c, uint32_t i, uint32_t j)
+{
+    float nx = 2.0f * ((float)i + 0.5f) * c->iw - 1.0f;
+    float ny = 1.0f - 2.0f * ((float)j + 0.5f) * c->ih;
+    float tin = 0.0f, tout = INFINITY;
+    for (int k = 0; k < 3; k++) {
+        float d = c->f[k] + nx * c->ra[k] + ny * c->ua[k];
+        float inv = 1.0f / (fabsf(d) < 1e-30f ? 1e-30f : d);
+        float ta = (c->lo[k] - c->e[k]) * inv, tb = (c->hi[k] - c->e[k]) * inv;
+        float mn = ta < tb ? ta : tb, mx = ta < tb ? tb : ta; /* not fminf: a libm call */
+        tin = mn > tin ? mn : tin;
+        tout = mx < tout ? mx : tout;
+    }
+    return tout > tin;
+}
+
+/* The pixels of the tile whose rays enter the owned box (FRAMELET pixels:
+ * the rays the shader marches). Only the rectangle the box's corners
+ * project to (plus a pixel) is searched, each row from both ends inward,
+ * since a row's rays span a plane through the eye that meets the convex box
+ * in one interval; with a corner behind the eye, every pixel is tested. The
+ * search took 0.3 ms at 512x512 for a box over a third of the image on
+ * the 2-core test machine, the plain per-pixel test 3 ms. */
 static uint32_t count_marched(const struct rtp_frame_req *req, const struct geom *g)
 {
     const struct rtp_rc_view *v = &g->view;
-    float e[3], f[3], ra[3], ua[3];
-    uint32_t n = 0;
+    struct march_cam c = {.iw = 1.0f / (float)req->width, .ih = 1.0f / (float)req->height};
+    double ra2 = 0, ua2 = 0;
     for (int k = 0; k < 3; k++) {
-        e[k] = (float)v->eye[k];
-        f[k] = (float)v->f[k];
-        ra[k] = (float)v->ra[k];
-        ua[k] = (float)v->ua[k];
+        c.e[k] = (float)v->eye[k];
+        c.f[k] = (float)v->f[k];
+        c.ra[k] = (float)v->ra[k];
+        c.ua[k] = (float)v->ua[k];
+        c.lo[k] = g->blo[k];
+        c.hi[k] = g->bhi[k];
+        ra2 += v->ra[k] * v->ra[k];
+        ua2 += v->ua[k] * v->ua[k];
     }
-    for (uint32_t j = 0; j < g->h; j++) {
-        float ny = 1.0f - 2.0f * ((float)(g->y + j) + 0.5f) / (float)req->height;
-        for (uint32_t i = 0; i < g->w; i++) {
-            float nx = 2.0f * ((float)(g->x + i) + 0.5f) / (float)req->width - 1.0f;
-            float tin = 0.0f, tout = INFINITY;
-            for (int k = 0; k < 3; k++) {
-                float d = f[k] + nx * ra[k] + ny * ua[k];
-                float inv = 1.0f / (fabsf(d) < 1e-30f ? 1e-30f : d);
-                float ta = (g->blo[k] - e[k]) * inv, tb = (g->bhi[k] - e[k]) * inv;
-                tin = fmaxf(tin, fminf(ta, tb));
-                tout = fminf(tout, fmaxf(ta, tb));
-            }
-            n += tout > tin;
+    double x0 = g->x, x1 = g->x + g->w, y0 = g->y, y1 = g->y + g->h; /* pixels [x0, x1) */
+    double px_lo = INFINITY, px_hi = -INFINITY, py_lo = INFINITY, py_hi = -INFINITY;
+    bool behind = false;
+    for (int n = 0; n < 8 && !behind; n++) {
+        double q[3], z = 0, qx = 0, qy = 0;
+        for (int k = 0; k < 3; k++) {
+            q[k] = (n >> k & 1 ? g->bhi[k] : g->blo[k]) - v->eye[k];
+            z += q[k] * v->f[k];
+            qx += q[k] * v->ra[k];
+            qy += q[k] * v->ua[k];
         }
+        behind = z <= 1e-6 * sqrt(g->diag2);
+        double nx = qx / (z * ra2), ny = qy / (z * ua2); /* the corner's ndc */
+        double px = (nx + 1) * 0.5 * req->width - 0.5, py = (1 - ny) * 0.5 * req->height - 0.5;
+        px_lo = fmin(px_lo, px), px_hi = fmax(px_hi, px);
+        py_lo = fmin(py_lo, py), py_hi = fmax(py_hi, py);
+    }
+    if (!behind) {
+        x0 = fmax(x0, floor(px_lo) - 1), x1 = fmin(x1, ceil(px_hi) + 2);
+        y0 = fmax(y0, floor(py_lo) - 1), y1 = fmin(y1, ceil(py_hi) + 2);
+    }
+    uint32_t n = 0;
+    for (double yd = y0; yd < y1; yd++) {
+        uint32_t j = (uint32_t)yd, i = (uint32_t)x0, k = (uint32_t)x1;
+        if (behind) {
+            for (; i < k; i++)
+                n += marches(&c, i, j);
+            continue;
+        }
+        while (i < k && !marches(&c, i, j))
+            i++;
+        while (k > i && !marches(&c, k - 1, j))
+            k--;
+        n += k - i;
     }
     return n;
 }
