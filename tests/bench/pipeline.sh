@@ -36,8 +36,9 @@ run() {
     fps=$(sed -n 's/.*median \([0-9.]*\) fps.*/\1/p' "$T/$name.log" | tail -1)
     # medians over frames 2.. (frame 0 uploads bricks): slowest rank's
     # render time, composite time
-    awk -F'\t' -v fps="$fps" 'NR > 2 {
-            m = 0; for (i = 4; i < NF; i++) if ($i != "-" && $i + 0 > m) m = $i + 0
+    awk -F'\t' -v fps="$fps" 'NR == 1 { for (i = 1; i <= NF; i++) rc[i] = $i ~ /^render_ms_/ }
+        NR > 2 {
+            m = 0; for (i = 4; i < NF; i++) if (rc[i] && $i != "-" && $i + 0 > m) m = $i + 0
             r[++n] = m; c[n] = $3 + 0; t[n] = $2 + 0 }
         function med(a, n,   i, j, x) {
             for (i = 2; i <= n; i++) { x = a[i]; for (j = i - 1; j > 0 && a[j] > x; j--) a[j + 1] = a[j]; a[j + 1] = x }
