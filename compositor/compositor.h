@@ -49,7 +49,7 @@ struct rtp_comp_slot {
     bool clock_started;
     uint64_t t_first_us; /* first framelet in */
     uint32_t nreceived;
-    bool got[RTP_ASSIGN_MAX]; /* by assignment index */
+    bool got[RTP_ASSIGN_MAX];                  /* by assignment index */
     struct rtp_rank_time cost[RTP_ASSIGN_MAX]; /* as the framelets reported it */
     float composite_ms;
     /* Output planes, width*height, and for object space with nth > 1 the

@@ -136,7 +136,7 @@ size_t rtp_voxel_size(enum rtp_voxel v);
 /* ---- limits (checked by the decoder) ----------------------------------- */
 
 #define RTP_MAGIC 0x31505452u /* bytes "RTP1" */
-#define RTP_VERSION 2 /* docs/PROTOCOL.md, Versions: 2 added the per-rank costs */
+#define RTP_VERSION 2         /* docs/PROTOCOL.md, Versions: 2 added the per-rank costs */
 #define RTP_HEADER_SIZE 16
 #define RTP_STR_MAX 255         /* a string field, bytes, no NUL inside */
 #define RTP_ERROR_TEXT_MAX 1023 /* ERROR text */

@@ -47,7 +47,7 @@ struct snap {
     float *depth, *curv3;
     struct row *rows;
     struct rtp_rank_time *cost; /* frames x nranks; render_ms NAN: missing */
-    char *missing; /* frames x 64 chars */
+    char *missing;              /* frames x 64 chars */
     size_t px_cap;
 };
 
@@ -231,8 +231,7 @@ static int snap_alloc(struct snap *s, float **tmp, struct rtp_diag *diag)
     s->cost = calloc((size_t)n * s->nranks, sizeof *s->cost);
     s->missing = calloc(n, 64);
     *tmp = calloc(n, sizeof(float));
-    if (!s->rgb || !s->depth || (curv && !s->curv3) || !s->rows || !s->cost || !s->missing ||
-        !*tmp)
+    if (!s->rgb || !s->depth || (curv && !s->curv3) || !s->rows || !s->cost || !s->missing || !*tmp)
         return rtp_diag_set(diag, RTP_ENOMEM, "no memory for %u frames of %ux%u", n, w, h);
     return 0;
 }

@@ -208,8 +208,9 @@ static int frame(uint64_t id, enum rtp_decomp dc, uint32_t n, uint32_t nth, bool
             fr->ranks[fr->nranks].rank = r;
             fr->ranks[fr->nranks].render_ms = 10.0f + (float)r;
             fr->ranks[fr->nranks].cpu_ms = 9.0f + (float)r;
-            fr->ranks[fr->nranks].pixels =
-                (dc == RTP_DECOMP_OBJECT ? W * H : req.assign[r].box[2] * req.assign[r].box[3]) / 2 + r;
+            uint32_t area =
+                dc == RTP_DECOMP_OBJECT ? W * H : req.assign[r].box[2] * req.assign[r].box[3];
+            fr->ranks[fr->nranks].pixels = area / 2 + r;
             fr->nranks++;
         } else {
             fr->missing[fr->nmissing++] = r;

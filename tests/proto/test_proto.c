@@ -503,7 +503,8 @@ static void test_malformed(void)
     plen = 59 + 2 - RTP_HEADER_SIZE;
     memcpy(enc + 8, &plen, 4);
     rc = rtp_msg_decode(enc, 59 + 2, &d, &diag);
-    tap_ok(rc == RTP_ETRUNC && strstr(diag.msg, "FRAMELET: field 'cpu_ms' needs 4 bytes at offset 59"),
+    tap_ok(rc == RTP_ETRUNC &&
+               strstr(diag.msg, "FRAMELET: field 'cpu_ms' needs 4 bytes at offset 59"),
            "refuses a framelet cut in cpu_ms (%s)", diag.msg);
     plen = 63 + 1 - RTP_HEADER_SIZE;
     memcpy(enc + 8, &plen, 4);

@@ -55,8 +55,7 @@ static void check(struct rtp_rc *rc, const struct rtp_frame_req *fr, const struc
                   const double lo[3], const double hi[3], const char *what)
 {
     struct rtp_rc_out out;
-    if (!tap_ok(rtp_rc_render(rc, fr, as, &out, &rdiag) == 0, "%s renders (%s)", what,
-                rdiag.msg))
+    if (!tap_ok(rtp_rc_render(rc, fr, as, &out, &rdiag) == 0, "%s renders (%s)", what, rdiag.msg))
         return;
     uint32_t want = brute(fr, out.x, out.y, out.w, out.h, lo, hi);
     uint32_t d = out.pixels > want ? out.pixels - want : want - out.pixels;
