@@ -68,13 +68,21 @@ snap() { # out [args]
     local out=$1
     shift
     "$BIN/rtp-snap" --pub "$(ep pub)" --frame-ep "$(ep frames)" --ctl "$(ep ctl)" \
-        --loader "$(ep loader)" --raycasters 2 --out "$T/$out" --no-images \
+        --loader "$(ep loader)" --raycasters 2 --out "$T/$out" \
         --timeout-ms 30000 "$@" >"$T/$out.log" 2>&1
+}
+# hits (finite depths) in the left and right half of a 128-wide PFM
+pfm_halves() {
+    local hdr
+    hdr=$(head -c 64 "$1" | head -3 | wc -c) # "Pf\n128 128\n-1.0\n"
+    tail -c +$((hdr + 1)) "$1" | od -An -v -tf4 -w512 |
+        awk '{ for (i = 1; i <= NF; i++) if ($i !~ /inf/) { if (i <= 64) l++; else r++ } }
+            END { printf "%d %d", l, r }'
 }
 
 # --- cpu_ms against /proc ----------------------------------------------------
 start_stages
-snap orbit --size 256x256 --frames 12
+snap orbit --size 256x256 --frames 12 --no-images
 st=$?
 ok $st "accounting: rtp-snap ran a 12-frame orbit with 2 raycasters (exit $st: $(tail -1 "$T/orbit.log"))"
 grep -q -E 'busiest rank [01]: [0-9]+ % of CPU' "$T/orbit.log"
@@ -95,7 +103,7 @@ for r in 0 1; do
     # (Mesa's and libzmq's threads); cpu_ms is exact (CLOCK_PROCESS_CPUTIME_ID)
     awk -v s="$sum" -v p="$proc" 'BEGIN { exit !(s <= p + 50) }'
     ok $? "accounting: rank $r: cpu_ms sums to $sum ms <= the process's $proc ms (/proc/$pid/stat; render_ms sums to $wall)"
-    # measured 0.86 and 0.89 (2 cores shared by the whole pipeline): the
+    # measured 0.83 to 0.89 (2 cores shared by the whole pipeline): the
     # rest is startup (context, first shaders), the brick upload and the
     # idle loop
     awk -v f="$frac" 'BEGIN { exit !(f >= 0.6) }'
@@ -114,6 +122,9 @@ p0=$(col_sum "$T/empty/stats.tsv" pixels_0)
 p1=$(col_sum "$T/empty/stats.tsv" pixels_1)
 awk -v a="$p0" -v b="$p1" 'BEGIN { exit !(a > 0 && b == 0) }'
 ok $? "accounting: rank 0's tile (the head) marched $p0 pixels, rank 1's empty tile $p1"
+read -r hl hr <<<"$(pfm_halves "$T/empty/frame-0000.pfm")"
+[ "${hl:-0}" -gt 0 ] && [ "${hr:-1}" -eq 0 ]
+ok $? "accounting: the image has $hl surface pixels in rank 0's tile, ${hr:-?} in rank 1's"
 pixels_orbit=$(col_sum "$T/orbit/stats.tsv" pixels_0)
 awk -v a="$pixels_orbit" 'BEGIN { exit !(a > 0) }'
 ok $? "accounting: the orbit's rank 0 marched $pixels_orbit pixels in all"
