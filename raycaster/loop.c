@@ -247,6 +247,23 @@ static double cpu_now_ms(void)
     return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec / 1e6;
 }
 
+/* rtp_net_send for a FRAMELET, with cpu_ms: the process CPU since cpu0
+ * (render, read-back) and the encoding, written in last; zmq_send's copy
+ * and the I/O thread's write come after it (docs/PROTOCOL.md, FRAMELET). */
+static int send_framelet(struct loop *l, struct rtp_msg *m, double cpu0, struct rtp_diag *diag)
+{
+    size_t len = 0, need = rtp_msg_encoded_size(m);
+    int rc;
+    if (need == 0)
+        return rtp_diag_set(diag, RTP_EINVAL, "FRAMELET: cannot be encoded");
+    if (rtp_buf_reserve(&l->buf, need))
+        return rtp_diag_set(diag, RTP_ENOMEM, "FRAMELET: cannot allocate %zu bytes", need);
+    if ((rc = rtp_msg_encode(m, l->buf.data, l->buf.cap, &len, diag)) ||
+        (rc = rtp_framelet_patch_cpu(l->buf.data, len, (float)(cpu_now_ms() - cpu0), diag)))
+        return rc;
+    return rtp_net_send_bytes(l->push, l->buf.data, len, ZMQ_DONTWAIT, diag);
+}
+
 static const struct rtp_assign *find_assign(const struct rtp_frame_req *fr, uint32_t rank)
 {
     for (uint32_t i = 0; i < fr->nassign && i < RTP_ASSIGN_MAX; i++)
@@ -319,15 +336,7 @@ static int serve_frame(struct loop *l, const struct rtp_frame_req *fr, struct rt
     m.u.framelet.bgr = out.bgr;
     m.u.framelet.depth = (const uint8_t *)out.depth;
     m.u.framelet.curv = out.has_curv ? (const uint8_t *)out.curv : NULL;
-    /* encoded by hand, not by rtp_net_send: cpu_ms covers the render, the
-     * read-back and the encoding, and goes in last (zmq_send's copy and
-     * the I/O thread's write come after: docs/PROTOCOL.md, FRAMELET) */
-    size_t len = 0, need = rtp_msg_encoded_size(&m);
-    if (need == 0 || rtp_buf_reserve(&l->buf, need))
-        rc = rtp_diag_set(diag, RTP_ENOMEM, "cannot allocate %zu bytes", need);
-    else if (!(rc = rtp_msg_encode(&m, l->buf.data, l->buf.cap, &len, diag)) &&
-             !(rc = rtp_framelet_patch_cpu(l->buf.data, len, (float)(cpu_now_ms() - cpu0), diag)))
-        rc = rtp_net_send_bytes(l->push, l->buf.data, len, ZMQ_DONTWAIT, diag);
+    rc = send_framelet(l, &m, cpu0, diag);
     if (rc && rc != RTP_ETIMEOUT && rc != RTP_EINTR)
         fprintf(stderr, "rtp-raycaster %u: framelet %llu to %s: %s\n", l->desc->rank,
                 (unsigned long long)fr->frame_id, l->desc->framelet, diag->msg);
