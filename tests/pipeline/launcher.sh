@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # tests/pipeline/launcher.sh: scripts/rtpara's error handling and cleanup —
 # nothing left behind after SIGTERM or SIGKILL of the launcher or when a
-# stage dies; clear errors for a missing volume, bad flags, ssh/slurm, and
-# a stage that never says HELLO (handshake timeout naming it).
+# stage dies unsupervised (--no-restart, exit status 2); clear errors for a
+# missing volume, bad flags, ssh/slurm, and a stage that never says HELLO
+# (handshake timeout naming it).
 set -u
 . "$(dirname "$0")/lib.sh"
 T=$TMPB/launcher.$$
@@ -52,11 +53,23 @@ ok $? "handshake timeout names the silent ranks (exit $st): $(echo "$out" | grep
 [ $((t1 - t0)) -le 8 ]; ok $? "and does not hang ($((t1 - t0)) s)"
 check_clean "$T/run-mute" "handshake timeout"
 
-# --- a stage dies: the launcher stops the rest -----------------------------
-out=$(L --run-dir "$T/run-die" -r 2 --compositor /bin/false -a --out "$T/o-die" 2>&1); st=$?
-[ $st -ne 0 ] && [[ $out == *"compositor"*"exited with status 1"* ]]
-ok $? "a dying stage stops the pipeline (exit $st): $(echo "$out" | grep -m1 exited)"
+# --- a stage dies with --no-restart, or with status 2 (bad flags or input):
+# the launcher stops the rest (restarts: tests/pipeline/supervise.sh) -------
+out=$(L --run-dir "$T/run-die" -r 2 --no-restart --compositor /bin/false -a --out "$T/o-die" 2>&1); st=$?
+[ $st -ne 0 ] && [[ $out == *"compositor"*"exited with status 1; stopping the pipeline"* ]]
+ok $? "--no-restart: a dying stage stops the pipeline (exit $st): $(echo "$out" | grep -m1 exited)"
 check_clean "$T/run-die" "dead stage"
+printf '#!/bin/sh\necho "bad flag" >&2; exit 2\n' >"$T/exit2"
+chmod +x "$T/exit2"
+out=$(L --run-dir "$T/run-die2" -r 2 --compositor "$T/exit2" -a --out "$T/o-die2" 2>&1); st=$?
+[ $st -ne 0 ] && [[ $out == *"compositor"*"exited with status 2 (bad flags or input); not restarting it"* ]]
+ok $? "a stage exiting 2 is not restarted and stops the pipeline (exit $st): $(echo "$out" | grep -m1 exited)"
+check_clean "$T/run-die2" "stage exiting 2"
+# flags the launcher checks itself
+out=$(L --max-msg-mb 0 2>&1); st=$?
+[ $st -eq 2 ] && [[ $out == *"--max-msg-mb 0: want 1..4096"* ]]; ok $? "bad --max-msg-mb: '$out'"
+out=$(L --ready-timeout soon 2>&1); st=$?
+[ $st -eq 2 ] && [[ $out == *"--ready-timeout soon: want 1..3600000"* ]]; ok $? "bad --ready-timeout: '$out'"
 
 # --- SIGTERM and SIGKILL of the launcher mid-run ---------------------------
 for sig in TERM INT KILL; do
