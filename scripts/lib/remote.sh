@@ -127,10 +127,12 @@ rtp_remote_init_ssh() {
     for ((i = 0; i < nh; i++)); do
         h=${RTP_REMOTE_HOSTS[i]}
         local d
-        # the session dir there: 0700, under the user's own 0700 folder;
-        # the keys keep their modes (tar), so secrets stay 0600
+        # the keys keep their modes (tar), so secrets stay 0600;
+        # the session dir there: fresh (mktemp), under /tmp/rtpara-UID only
+        # when lstat shows our own 0700 directory (a planted link or another
+        # user's directory is left alone: a fresh parent of its own instead)
         d=$(tar -C "$run_dir" -cf - keys | rtp_remote_ssh "$h" \
-            'umask 077; b=/tmp/rtpara-$(id -u); mkdir -p -m 700 "$b" && [ -O "$b" ] && d=$(mktemp -d "$b/ssh-XXXXXX") && tar -C "$d" -xf - && chmod 700 "$d/keys" && echo "$d"') ||
+            'umask 077; u=$(id -u); b=/tmp/rtpara-$u; mkdir -m 700 "$b" 2>/dev/null; [ "$(stat -c %F:%u:%a -- "$b" 2>/dev/null)" = "directory:$u:700" ] || b=$(mktemp -d "/tmp/rtpara-$u.XXXXXX") && d=$(mktemp -d "$b/ssh-XXXXXX") && tar -C "$d" -xf - && chmod 700 "$d/keys" && echo "$d"') ||
             rtp_remote_die "ssh $h: cannot reach it or make the session directory (BatchMode ssh must work: ssh $h true)"
         [ -n "$d" ] || rtp_remote_die "ssh $h: no session directory made"
         RTP_REMOTE_DIRS+=("$d")
@@ -161,8 +163,9 @@ rtp_remote_ssh_start() {
 }
 
 # The wrapper run.sh NAME PROG ARGS... that the hosts run: starts PROG,
-# records its pid in the session dir, forwards TERM, and stops PROG when
-# the ssh connection goes away (the wrapper's parent changes).
+# records its pid in the session dir, forwards TERM, stops PROG when the
+# ssh connection goes away (the wrapper's parent changes), and exits with
+# PROG's status, so the launcher sees the stage die and restarts it.
 rtp_remote_wrapper() {
     cat <<'EOF'
 # rtpara ssh-mode wrapper (scripts/lib/remote.sh)
@@ -179,10 +182,14 @@ while kill -0 $p 2>/dev/null; do
 done
 wait $p
 st=$?
-# the last stage of this host out removes the session dir (the launcher
-# does it too, unless it was killed)
 rm -f "$d/$name.pid"
-ls "$d"/*.pid >/dev/null 2>&1 || rm -rf "$d"
+# a stage that died by itself leaves the dir to the launcher, which may
+# start it again; when the launcher is gone (the connection lost), the
+# last stage of this host out removes the session dir
+if [ "$(cut -d" " -f4 /proc/$$/stat)" != "$pp" ] && ! ls "$d"/*.pid >/dev/null 2>&1; then
+    rm -rf "$d"
+    case ${d%/*} in /tmp/rtpara-*.*) rmdir "${d%/*}" 2>/dev/null ;; esac
+fi
 exit $st
 EOF
 }
@@ -202,7 +209,8 @@ rtp_remote_start_ssh() {
             --ctl "$RTP_R_CTL" "$in"
     done
     rtp_remote_ssh_start "compositor" 0 $((1 + nh)) "$(rtp_remote_prog "$compositor")" \
-        --framereq "$RTP_R_PUB" --bind "$RTP_R_COMP" --frame "$RTP_R_FRAMES" --ctl "$RTP_R_CTL"
+        --framereq "$RTP_R_PUB" --bind "$RTP_R_COMP" --frame "$RTP_R_FRAMES" --ctl "$RTP_R_CTL" \
+        "${comp_extra[@]+"${comp_extra[@]}"}"
     for ((r = 0; r < nrc; r++)); do
         i=$((r % nh))
         # the loader of its own host: bricks by shared memory; a host
@@ -212,7 +220,8 @@ rtp_remote_start_ssh() {
         rtp_remote_ssh_start "raycaster rank $r" "$i" $((2 + nh + r)) \
             "$(rtp_remote_prog "$raycaster")" --rank "$r" \
             --loader "tcp://${RTP_REMOTE_ADDRS[l]}:${RTP_R_LOADER_PORTS[l]}" "${shm[@]}" \
-            --framereq "$RTP_R_PUB" --framelet "$RTP_R_COMP" --ctl "$RTP_R_CTL"
+            --framereq "$RTP_R_PUB" --framelet "$RTP_R_COMP" --ctl "$RTP_R_CTL" \
+            "${rc_extra[@]+"${rc_extra[@]}"}"
     done
 }
 
@@ -233,7 +242,8 @@ while [ $n -lt 30 ]; do
 done
 for f in "$d"/*.pid; do [ -f "$f" ] && kill -KILL "$(cat "$f")" 2>/dev/null; done
 rm -f "/dev/shm/rtpara-$(id -u)-$s"
-rm -rf "$d"' </dev/null >/dev/null 2>&1 ||
+rm -rf "$d"
+case ${d%/*} in /tmp/rtpara-*.*) rmdir "${d%/*}" 2>/dev/null ;; esac' </dev/null >/dev/null 2>&1 ||
             echo "${prog:-rtpara}: ${RTP_REMOTE_HOSTS[i]}: could not clean $d" >&2
     done
     RTP_REMOTE_DIRS=()
@@ -298,6 +308,43 @@ rtp_remote_init_slurm() {
     rtp_remote_say "slurm job $RTP_R_JOBID, $nodes node(s) from $node0 ($RTP_R_NODE0); viewer at $vaddr"
 }
 
+# The task script's supervisor, `sup NAME PROG ARGS...`: srun cannot start
+# one task of a running step again, so each task restarts its own stage
+# where it runs, with the launcher's policy (0.5 s backoff doubling to 8 s;
+# after 5 deaths in 60 s it gives up and exits 0, so that -K1 keeps the
+# rest of the step; status 2, bad flags or input, ends the task at once).
+rtp_remote_slurm_sup() {
+    cat <<'EOF'
+sup() {
+    name=$1; shift
+    p= stop=0 b=0 deaths= n=0
+    trap 'stop=1; [ -n "$p" ] && kill -INT "$p" 2>/dev/null' INT TERM HUP
+    while :; do
+        t0=$(date +%s)
+        "$@" &
+        p=$!
+        wait "$p"; st=$?
+        while kill -0 "$p" 2>/dev/null; do wait "$p"; st=$?; done
+        p=
+        [ "$stop" = 1 ] || [ "$restart" = 0 ] || [ "$st" = 0 ] || [ "$st" = 2 ] && exit "$st"
+        now=$(date +%s) kept=
+        for d in $deaths $now; do [ $((now - d)) -lt 60 ] && kept="$kept $d"; done
+        deaths=$kept
+        n=$(echo $deaths | wc -w)
+        if [ "$n" -ge 5 ]; then
+            echo "rtpara: $name on $(hostname) exited with status $st, its ${n}th death in 60 s; not restarting it again (the rest keeps running)" >&2
+            exit 0
+        fi
+        b=$((b * 2)); [ "$b" = 0 ] || [ $((now - t0)) -ge 60 ] && b=500; [ "$b" -gt 8000 ] && b=8000
+        echo "rtpara: $name on $(hostname) exited with status $st; restarting it in $((b / 1000)).$(printf %03d $((b % 1000))) s" >&2
+        sleep "$((b / 1000)).$(printf %03d $((b % 1000)))" &
+        p=$!; wait "$p"; p=
+        [ "$stop" = 1 ] && exit "$st"
+    done
+}
+EOF
+}
+
 # Writes the step's task script and --multi-prog file. Task ids: 0..N-1
 # loaders (one per node: cyclic distribution), N the compositor (node 0),
 # N+1.. raycaster ranks 0.. spread over the nodes; each raycaster reads
@@ -312,10 +359,15 @@ rtp_remote_slurm_files() {
         echo 'RTP_CURVE_CLIENT=$SLURM_PROCID; export RTP_CURVE_CLIENT'
         echo "node0=$RTP_R_NODE0"
         echo "ctl=$(rtp_remote_q "$RTP_R_CTL"); pub=$(rtp_remote_q "$RTP_R_PUB"); frames=$(rtp_remote_q "$RTP_R_FRAMES")"
+        echo "restart=${restart:-1}"
+        rtp_remote_slurm_sup
+        local ce="" re="" w
+        for w in "${comp_extra[@]+"${comp_extra[@]}"}"; do ce+=" $(rtp_remote_q "$w")"; done
+        for w in "${rc_extra[@]+"${rc_extra[@]}"}"; do re+=" $(rtp_remote_q "$w")"; done
         echo 'case $1 in'
-        echo "loader) exec $(rtp_remote_q "$(rtp_remote_prog "$loader")") -q $(rtp_remote_q "$quant") -s $(rtp_remote_q "$sizes") --session $(rtp_remote_q "$session")-n\$SLURM_NODEID --bind 'tcp://*:$RTP_R_PL' --ctl \"\$ctl\" $(rtp_remote_q "$in") ;;"
-        echo "compositor) exec $(rtp_remote_q "$(rtp_remote_prog "$compositor")") --framereq \"\$pub\" --bind 'tcp://*:$RTP_R_PC' --frame \"\$frames\" --ctl \"\$ctl\" ;;"
-        echo "raycaster) exec $(rtp_remote_q "$(rtp_remote_prog "$raycaster")") --rank \$((SLURM_PROCID - $((n + 1)))) --loader 'tcp://127.0.0.1:$RTP_R_PL' --framereq \"\$pub\" --framelet \"tcp://\$node0:$RTP_R_PC\" --ctl \"\$ctl\" ;;"
+        echo "loader) sup loader $(rtp_remote_q "$(rtp_remote_prog "$loader")") -q $(rtp_remote_q "$quant") -s $(rtp_remote_q "$sizes") --session $(rtp_remote_q "$session")-n\$SLURM_NODEID --bind 'tcp://*:$RTP_R_PL' --ctl \"\$ctl\" $(rtp_remote_q "$in") ;;"
+        echo "compositor) sup compositor $(rtp_remote_q "$(rtp_remote_prog "$compositor")") --framereq \"\$pub\" --bind 'tcp://*:$RTP_R_PC' --frame \"\$frames\" --ctl \"\$ctl\"$ce ;;"
+        echo "raycaster) r=\$((SLURM_PROCID - $((n + 1)))); sup \"raycaster rank \$r\" $(rtp_remote_q "$(rtp_remote_prog "$raycaster")") --rank \$r --loader 'tcp://127.0.0.1:$RTP_R_PL' --framereq \"\$pub\" --framelet \"tcp://\$node0:$RTP_R_PC\" --ctl \"\$ctl\"$re ;;"
         echo 'esac'
         echo 'echo "rtpara task: unknown role $1" >&2; exit 2'
     } >"$s/task.sh"
