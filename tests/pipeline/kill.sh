@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # tests/pipeline/kill.sh: a raycaster SIGKILLed mid-run gives degraded
 # frames naming it within twice the median frame time, and full frames
-# again once it is restarted. The stages are started by hand (the launcher
-# stops the whole pipeline when a stage dies, by design). Runs with the fake
+# again once it is restarted. The stages are started by hand, so that the
+# test restarts rank 1 when it chooses (the launcher's own restarts:
+# tests/pipeline/supervise.sh). Runs with the fake
 # raycaster, and with rtp-raycaster on a phantom where those are built.
 set -u
 . "$(dirname "$0")/lib.sh"
