@@ -35,7 +35,7 @@ ALL_OBJS += $(call obj-of,tests/pipeline/test_composite.c tests/pipeline/test_as
 	tests/pipeline/mkcomprec.c)
 CHECK_SCRIPTS += tests/pipeline/e2e.sh tests/pipeline/kill.sh tests/pipeline/launcher.sh \
 	tests/pipeline/replay.sh tests/pipeline/supervise.sh tests/pipeline/rundir.sh \
-	tests/pipeline/supervise-ssh.sh
+	tests/pipeline/supervise-ssh.sh tests/pipeline/supervise-slurm.sh
 BENCH_SCRIPTS += tests/bench/pipeline.sh
 
 $(BIN)/test-pipeline-composite: $(call obj-of,tests/pipeline/test_composite.c) \
