@@ -1,7 +1,9 @@
 /* rtp-loader: reads a volume file once, keeps it in shared memory and
  * serves VOLUME_INFO and bricks over ZeroMQ. This file only parses the
  * command line into a struct rtp_loader_desc; loader.c does the work. */
+#include <float.h>
 #include <getopt.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -138,9 +140,10 @@ int main(int argc, char **argv)
         case OPT_WINDOW: {
             double lo, hi;
             char tail;
+            /* floats: the viewer's isovalue lies in the window */
             if (sscanf(optarg, "%lf,%lf%c", &lo, &hi, &tail) != 2 || !(hi > lo) ||
-                !(hi - lo < 1e300))
-                return bad("--window", optarg, "LO,HI with LO < HI");
+                !(fabs(lo) <= FLT_MAX && fabs(hi) <= FLT_MAX && hi - lo <= FLT_MAX))
+                return bad("--window", optarg, "LO,HI with LO < HI, floats");
             d.serve.window = true;
             d.serve.window_lo = lo;
             d.serve.window_hi = hi;

@@ -3,6 +3,7 @@
  * U8/U16/F32 — and the served-value histogram. Two passes over the source
  * (range, then a table lookup per voxel), each split over the CPUs. */
 #include <assert.h>
+#include <float.h>
 #include <math.h>
 #include <pthread.h>
 #include <stdio.h>
@@ -382,6 +383,25 @@ static int stored_range(const struct rtp_volume *v, double r[2], uint32_t key[2]
     return 0;
 }
 
+/* The data range (stored range r scaled by slope and inter) must be float:
+ * the viewer's isovalue and the raycasters' value mapping are floats, and a
+ * NIfTI scl_slope of 3e38 would otherwise surface frames later as "iso is
+ * not finite". */
+static int scaled_range(const struct rtp_volume *v, const double r[2], double out[2],
+                        struct rtp_diag *diag)
+{
+    double a = v->slope * r[0] + v->inter, b = v->slope * r[1] + v->inter;
+    out[0] = a < b ? a : b;
+    out[1] = a < b ? b : a;
+    if (fabs(a) <= FLT_MAX && fabs(b) <= FLT_MAX)
+        return 0;
+    return rtp_diag_set(diag, RTP_ERANGE,
+                        "%s: scl_slope %g scl_inter %g scale the stored range %g..%g to "
+                        "%g..%g, beyond a float's +-%g",
+                        v->source, v->slope, v->inter, r[0], r[1], out[0], out[1],
+                        (double)FLT_MAX);
+}
+
 int rtp_volume_range(const struct rtp_volume *v, double range[2], uint64_t *nonfinite,
                      struct rtp_diag *diag)
 {
@@ -391,10 +411,7 @@ int rtp_volume_range(const struct rtp_volume *v, double range[2], uint64_t *nonf
     int rc = stored_range(v, r, key, nonfinite, NULL, NULL, NULL, diag);
     if (rc)
         return rc;
-    double a = v->slope * r[0] + v->inter, b = v->slope * r[1] + v->inter;
-    range[0] = a < b ? a : b;
-    range[1] = a < b ? b : a;
-    return 0;
+    return scaled_range(v, r, range, diag);
 }
 
 enum rtp_voxel rtp_served_type(const struct rtp_volume *v, const struct rtp_serve_opts *opts)
@@ -427,9 +444,9 @@ int rtp_volume_serve(const struct rtp_volume *v, const struct rtp_serve_opts *op
     if (rc)
         return rc;
     /* range in data units; the window arrives in data units too */
-    double a = v->slope * r[0] + v->inter, b = v->slope * r[1] + v->inter;
-    s->range[0] = a < b ? a : b;
-    s->range[1] = a < b ? b : a;
+    rc = scaled_range(v, r, s->range, diag);
+    if (rc)
+        return rc;
     s->type = rtp_served_type(v, opts);
     s->bits = (uint8_t)(8 * rtp_voxel_size(s->type));
     bool quantize = !opts->keep_type;

@@ -38,8 +38,9 @@ enum rtp_volume_format rtp_volume_detect(const char *path)
         ends_with(path, ".hdr.gz"))
         return RTP_VOLUME_FORMAT_NIFTI;
     uint8_t m[4] = {0};
-    int fd = open(path, O_RDONLY | O_CLOEXEC);
-    if (fd >= 0) {
+    int fd = -1;
+    struct rtp_diag ignored;
+    if (rtp_volume_open(path, NULL, &fd, NULL, &ignored) == 0) {
         ssize_t n = read(fd, m, sizeof m);
         close(fd);
         if (n == 4 && memcmp(m, "NRRD", 4) == 0)
@@ -73,13 +74,7 @@ static int check_sizes(const char *path, const char *field, const uint64_t s[3],
 
 static int file_size(const char *path, uint64_t *size, struct rtp_diag *diag)
 {
-    struct stat st;
-    if (stat(path, &st) != 0)
-        return rtp_diag_set(diag, RTP_EIO, "%s: cannot open: %s", path, strerror(errno));
-    if (!S_ISREG(st.st_mode))
-        return rtp_diag_set(diag, RTP_EIO, "%s: not a regular file", path);
-    *size = (uint64_t)st.st_size;
-    return 0;
+    return rtp_volume_open(path, NULL, NULL, size, diag);
 }
 
 /* Checks that the file holds exactly (or at least, when !exact) the bytes
@@ -119,11 +114,12 @@ static int read_seed(const char *path, const struct rtp_volume_read_opts *o, str
                             "raw header (7 bytes)",
                             path, (unsigned long long)fsize);
     uint8_t h[7];
-    FILE *f = fopen(path, "rb");
-    if (!f)
-        return rtp_diag_set(diag, RTP_EIO, "%s: cannot open: %s", path, strerror(errno));
-    size_t got = fread(h, 1, 7, f);
-    fclose(f);
+    int fd = -1;
+    rc = rtp_volume_open(path, NULL, &fd, NULL, diag);
+    if (rc)
+        return rc;
+    ssize_t got = pread(fd, h, 7, 0);
+    close(fd);
     if (got != 7)
         return rtp_diag_set(diag, RTP_EIO, "%s: cannot read the header", path);
     uint64_t s[3];
@@ -190,9 +186,13 @@ int rtp_volume_read(const char *path, const struct rtp_volume_read_opts *opts,
     out->slope = 1.0;
     out->inter = 0.0;
     enum rtp_volume_format fmt = o->format;
+    /* before any library opens it: a FIFO would block there forever, and
+     * "permission denied" is clearer than a reader's "not a header" */
+    int rc = rtp_volume_open(path, NULL, NULL, NULL, diag);
+    if (rc)
+        goto out_free;
     if (fmt == RTP_VOLUME_FORMAT_UNKNOWN)
         fmt = o->raw_sizes[0] ? RTP_VOLUME_FORMAT_RAW : rtp_volume_detect(path);
-    int rc;
     switch (fmt) {
     case RTP_VOLUME_FORMAT_SEED:
         rc = read_seed(path, o, out, diag);

@@ -20,6 +20,16 @@ int rtp_volume_read_nifti(const char *path, const struct rtp_volume_read_opts *o
 
 /* ---- io helpers (volume_io.c) ------------------------------------------ */
 
+/* Opens path read-only for a reader without ever blocking: stat first (a
+ * FIFO, device, directory or socket is refused by kind, never opened),
+ * then open(O_NONBLOCK) and fstat again (the same regular file). who names
+ * the file that referred to path in messages (NULL: path is the input).
+ * Returns 0 with *fd (the caller closes it) and *size, or RTP_EIO naming
+ * the file and the reason ("permission denied", "is a FIFO"). fd may be
+ * NULL: the file is checked and closed. */
+int rtp_volume_open(const char *path, const char *who, int *fd, uint64_t *size,
+                    struct rtp_diag *diag);
+
 /* Maps [offset, offset+nbytes) of path read-only into out (map_, data). */
 int rtp_volume_map(const char *path, uint64_t offset, uint64_t nbytes, struct rtp_volume *out,
                    struct rtp_diag *diag);

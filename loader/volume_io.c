@@ -42,13 +42,65 @@ uint64_t rtp_volume_count(const struct rtp_volume *v)
     return (uint64_t)v->sizes[0] * v->sizes[1] * v->sizes[2];
 }
 
+/* What a file that is not a regular one is, for messages. */
+static const char *kind_of(mode_t m)
+{
+    return S_ISFIFO(m)   ? "a FIFO"
+           : S_ISCHR(m)  ? "a character device"
+           : S_ISBLK(m)  ? "a block device"
+           : S_ISDIR(m)  ? "a directory"
+           : S_ISSOCK(m) ? "a socket"
+                         : "not a regular file";
+}
+
+/* "permission denied" and "no such file or directory" read as such. */
+static const char *why(int e)
+{
+    return e == EACCES || e == EPERM ? "permission denied" : strerror(e);
+}
+
+int rtp_volume_open(const char *path, const char *who, int *fd_out, uint64_t *size,
+                    struct rtp_diag *diag)
+{
+    /* "hdr.nhdr: data file x.raw: ..." or "x.raw: ..." */
+    char pre[2 * RTP_STR_MAX + 32];
+    if (who)
+        snprintf(pre, sizeof pre, "%s %s", who, path);
+    else
+        snprintf(pre, sizeof pre, "%s", path);
+    struct stat st, fst;
+    if (stat(path, &st) != 0)
+        return rtp_diag_set(diag, RTP_EIO, "%s: cannot open: %s", pre, why(errno));
+    /* a FIFO would block open() until a writer comes, a device may act on
+     * open: neither is opened */
+    if (!S_ISREG(st.st_mode))
+        return rtp_diag_set(diag, RTP_EIO, "%s: is %s, not a regular file: refused", pre,
+                            kind_of(st.st_mode));
+    int fd = open(path, O_RDONLY | O_NONBLOCK | O_NOCTTY | O_CLOEXEC);
+    if (fd < 0)
+        return rtp_diag_set(diag, RTP_EIO, "%s: cannot open: %s", pre, why(errno));
+    if (fstat(fd, &fst) != 0 || !S_ISREG(fst.st_mode) || fst.st_ino != st.st_ino ||
+        fst.st_dev != st.st_dev) {
+        close(fd);
+        return rtp_diag_set(diag, RTP_EIO, "%s: changed while it was opened: refused", pre);
+    }
+    if (size)
+        *size = (uint64_t)fst.st_size;
+    if (fd_out)
+        *fd_out = fd;
+    else
+        close(fd);
+    return 0;
+}
+
 int rtp_volume_map(const char *path, uint64_t offset, uint64_t nbytes, struct rtp_volume *out,
                    struct rtp_diag *diag)
 {
-    int fd = open(path, O_RDONLY | O_CLOEXEC);
-    if (fd < 0)
-        return rtp_diag_set(diag, RTP_EIO, "%s: cannot open: %s", path, strerror(errno));
-    int rc = rtp_volume_map_fd(fd, path, offset, nbytes, out, diag);
+    int fd = -1;
+    int rc = rtp_volume_open(path, NULL, &fd, NULL, diag);
+    if (rc)
+        return rc;
+    rc = rtp_volume_map_fd(fd, path, offset, nbytes, out, diag);
     close(fd);
     return rc;
 }
@@ -101,9 +153,14 @@ int rtp_volume_inflate(const char *name, int fd, uint64_t file_offset, uint64_t 
     char b1[32];
     int rc = 0;
     const char *iname = name;
-    int gfd = fd >= 0 ? dup(fd) : open(name, O_RDONLY | O_CLOEXEC);
-    if (gfd < 0)
+    int gfd = -1;
+    if (fd >= 0 && (gfd = dup(fd)) < 0)
         return rtp_diag_set(diag, RTP_EIO, "%s: cannot open: %s", name, strerror(errno));
+    if (fd < 0) {
+        rc = rtp_volume_open(name, NULL, &gfd, NULL, diag);
+        if (rc)
+            return rc;
+    }
     if (lseek(gfd, (off_t)file_offset, SEEK_SET) < 0) {
         close(gfd);
         return rtp_diag_set(diag, RTP_EIO, "%s: cannot seek to %llu", name,
@@ -130,6 +187,11 @@ int rtp_volume_inflate(const char *name, int fd, uint64_t file_offset, uint64_t 
         if (n <= 0)
             break;
         skipped += (uint64_t)n;
+        if (o && o->stop && *o->stop && skipped % (1u << 24) < sizeof scratch) {
+            rc = rtp_diag_set(diag, RTP_EINTR, "%s: interrupted", iname);
+            free(buf);
+            goto out_close;
+        }
     }
     uint64_t got = 0;
     while (skipped == offset && got < nbytes) {

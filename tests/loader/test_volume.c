@@ -1,10 +1,15 @@
 /* tests/loader/test_volume: every reader on files this test writes itself
  * (seed raw, plain raw, NRRD through Teem, NIfTI-1/-2 through nifticlib),
  * and corrupt or truncated versions of each, which must fail cleanly. */
+#include <float.h>
 #include <math.h>
+#include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <sys/un.h>
 #include <unistd.h>
 #include <zlib.h>
 
@@ -290,8 +295,9 @@ static void test_nrrd(void)
     char raw[600];
     snprintf(raw, sizeof raw, "%s", pd);
     strcpy(raw + strlen(raw) - 5, ".raw");
-    tap_ok(unlink(raw) == 0 && rd(pd, NULL) == RTP_EFORMAT && tu_diag_has(&diag, pd, TU_END),
-           "NRRD detached header without its data file: EFORMAT");
+    tap_ok(unlink(raw) == 0 && rd(pd, NULL) == RTP_EIO &&
+               tu_diag_has(&diag, pd, "data file", "No such file", TU_END),
+           "NRRD detached header without its data file: EIO naming both files");
 }
 
 /* nifticlib 3.0's nifti_image_write drops the header of a single-file
@@ -453,6 +459,187 @@ static void test_detect(void)
            "--format names");
 }
 
+/* A copy of a.nii (NIfTI-1, i16, slope 2) with n bytes at off replaced. */
+static int nifti_patch(const char *name, size_t off, const void *bytes, size_t n)
+{
+    size_t len;
+    uint8_t *f = tu_read(tu_path("a.nii"), &len);
+    if (!f || off + n > len)
+        return -1;
+    memcpy(f + off, bytes, n);
+    int rc = tu_write(tu_path(name), f, len);
+    free(f);
+    return rc;
+}
+
+static int nifti_i16(const char *name, size_t off, int16_t v)
+{
+    return nifti_patch(name, off, &v, 2);
+}
+
+static int nifti_f32(const char *name, size_t off, float v)
+{
+    return nifti_patch(name, off, &v, 4);
+}
+
+/* Headers that lie: every out-of-range or non-finite field is refused
+ * naming the file, the field and the value (issue 13). NIfTI-1 offsets:
+ * dim 40, pixdim 76, vox_offset 108, scl_slope 112, scl_inter 116, magic
+ * 344. */
+static void test_hostile_headers(void)
+{
+    const char *p = tu_path("h.nii");
+    static const struct {
+        size_t off;
+        int16_t v;
+        int code;
+        const char *want;
+    } dims[] = {
+        {42, -32, RTP_ERANGE, "dim[1] -32 is outside"},
+        {46, 0, RTP_ERANGE, "dim[3] 0 is outside"},
+        {40, 0, RTP_EFORMAT, "dim[0] 0 is outside 1..7"},
+        {40, 8, RTP_EFORMAT, "dim[0] 8 is outside 1..7"},
+    };
+    for (size_t i = 0; i < sizeof dims / sizeof dims[0]; i++) {
+        nifti_i16("h.nii", dims[i].off, dims[i].v);
+        tap_ok(rd(p, NULL) == dims[i].code && tu_diag_has(&diag, p, dims[i].want, TU_END),
+               "NIfTI %s refused (%s)", dims[i].want, diag.msg);
+    }
+    nifti_patch("h.nii", 344, "xx1", 4);
+    tap_ok(rd(p, NULL) == RTP_EFORMAT && tu_diag_has(&diag, p, "magic 'xx1'", TU_END),
+           "NIfTI magic xx1 refused (%s)", diag.msg);
+    static const struct {
+        size_t off;
+        float v;
+        const char *want;
+    } fl[] = {
+        {108, NAN, "vox_offset nan"},
+        {108, INFINITY, "vox_offset inf"},
+        {108, -16.0f, "vox_offset -16"},
+        {108, 1e9f, "vox_offset 1000000000 is past the end"},
+        {80, NAN, "pixdim[1] nan"},
+        {84, INFINITY, "pixdim[2] inf"},
+        {88, 1e30f, "pixdim[3] 1e+30"},
+        {112, NAN, "scl_slope nan"},
+        {116, -INFINITY, "scl_inter -inf"},
+    };
+    for (size_t i = 0; i < sizeof fl / sizeof fl[0]; i++) {
+        nifti_f32("h.nii", fl[i].off, fl[i].v);
+        tap_ok(rd(p, NULL) != 0 && tu_diag_has(&diag, p, fl[i].want, TU_END),
+               "NIfTI %s refused (%s)", fl[i].want, diag.msg);
+    }
+    /* finite but absurd: the scaled range leaves float */
+    nifti_f32("h.nii", 112, 3e38f);
+    double r[2];
+    tap_ok(rd(p, NULL) == 0 && rtp_volume_range(&vol, r, NULL, &diag) == RTP_ERANGE &&
+               tu_diag_has(&diag, p, "scl_slope 3e+38", "beyond a float", TU_END),
+           "NIfTI scl_slope 3e38: the range is refused at load (%s)", diag.msg);
+    /* NIfTI-2: 64-bit dims */
+    size_t len;
+    uint8_t *f = tu_read(tu_path("c.nii"), &len);
+    int64_t d64 = -32;
+    memcpy(f + 16 + 8 * 2, &d64, 8);
+    const char *p2 = tu_path("h2.nii");
+    tu_write(p2, f, len);
+    free(f);
+    tap_ok(rd(p2, NULL) == RTP_ERANGE && tu_diag_has(&diag, p2, "dim[2] -32", TU_END),
+           "NIfTI-2 dim[2] -32 refused (%s)", diag.msg);
+
+    /* NRRD: sizes that overflow, bounds on lines */
+    const char *pn = tu_path("h.nrrd");
+    char hdr[256];
+    int hl = snprintf(hdr, sizeof hdr,
+                      "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 18446744073709551617 2 2\n"
+                      "encoding: raw\n\n");
+    tu_write(pn, hdr, (size_t)hl);
+    tap_ok(rd(pn, NULL) == RTP_ERANGE &&
+               tu_diag_has(&diag, pn, "axis 0 size 18446744073709551617 is outside", TU_END),
+           "NRRD size 2^64+1 refused (%s)", diag.msg);
+    size_t cap = 5000 * 16 + 256;
+    char *big = malloc(cap);
+    size_t n = (size_t)snprintf(big, cap,
+                                "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\n"
+                                "encoding: raw\n");
+    for (int i = 0; i < 5000; i++)
+        n += (size_t)snprintf(big + n, cap - n, "k%d:=v\n", i);
+    n += (size_t)snprintf(big + n, cap - n, "\n");
+    memset(big + n, 0, 8);
+    tu_write(pn, big, n + 8);
+    free(big);
+    tap_ok(rd(pn, NULL) == RTP_ERANGE && tu_diag_has(&diag, pn, "more than 4096 lines", TU_END),
+           "NRRD with 5000 key/value lines refused before Teem (%s)", diag.msg);
+    size_t ll = 70000;
+    big = malloc(ll + 256);
+    n = (size_t)snprintf(big, 256, "NRRD0004\ntype: uchar\ndimension: 3\nk:=");
+    memset(big + n, 'x', ll);
+    n += ll;
+    n += (size_t)snprintf(big + n, 256, "\nsizes: 2 2 2\nencoding: raw\n\n");
+    tu_write(pn, big, n);
+    free(big);
+    tap_ok(rd(pn, NULL) == RTP_ERANGE && tu_diag_has(&diag, pn, "line 4 is longer", TU_END),
+           "NRRD header line of 70000 bytes refused (%s)", diag.msg);
+}
+
+/* Inputs that are not regular files are refused by kind, without blocking
+ * (a FIFO blocked open() forever); alarm() turns a hang into a failure. */
+static void test_hostile_files(void)
+{
+    alarm(20);
+    const char *fifo = tu_path("fifo.nii");
+    unlink(fifo);
+    tap_ok(mkfifo(fifo, 0600) == 0 && rd(fifo, NULL) == RTP_EIO &&
+               tu_diag_has(&diag, fifo, "is a FIFO", TU_END),
+           "FIFO input refused by kind (%s)", diag.msg);
+    const char *fraw = tu_path("fifo.raw");
+    unlink(fraw);
+    mkfifo(fraw, 0600);
+    const char *nh = tu_path("fifo.nhdr");
+    char hdr[256];
+    int hl = snprintf(hdr, sizeof hdr,
+                      "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n"
+                      "data file: %s\n",
+                      strrchr(fraw, '/') + 1);
+    tu_write(nh, hdr, (size_t)hl);
+    tap_ok(rd(nh, NULL) == RTP_EIO && tu_diag_has(&diag, nh, "data file", "is a FIFO", TU_END),
+           "NRRD detached data file that is a FIFO refused (%s)", diag.msg);
+    tap_ok(rd("/dev/null", NULL) == RTP_EIO &&
+               tu_diag_has(&diag, "/dev/null", "is a character device", TU_END),
+           "character device refused (%s)", diag.msg);
+    const char *dir = tu_path("adir.nrrd");
+    mkdir(dir, 0700);
+    tap_ok(rd(dir, NULL) == RTP_EIO && tu_diag_has(&diag, dir, "is a directory", TU_END),
+           "directory refused (%s)", diag.msg);
+    rmdir(dir);
+    const char *sp = tu_path("sock.nii");
+    unlink(sp);
+    int s = socket(AF_UNIX, SOCK_STREAM, 0);
+    struct sockaddr_un a = {.sun_family = AF_UNIX};
+    snprintf(a.sun_path, sizeof a.sun_path, "%s", sp);
+    bool bound = s >= 0 && bind(s, (struct sockaddr *)&a, sizeof a) == 0;
+    tap_ok(bound && rd(sp, NULL) == RTP_EIO && tu_diag_has(&diag, sp, "is a socket", TU_END),
+           "socket refused (%s)", diag.msg);
+    if (s >= 0)
+        close(s);
+    unlink(sp);
+    unlink(fifo);
+    unlink(fraw);
+    const char *pp = tu_path("noperm.nii");
+    size_t len;
+    uint8_t *f = tu_read(tu_path("a.nii"), &len);
+    tu_write(pp, f, len);
+    free(f);
+    chmod(pp, 0);
+    if (geteuid() == 0)
+        printf("ok %d - # SKIP permission denied: root reads a mode-0 file "
+               "(tests/loader/hostile.sh runs it as nobody)\n",
+               ++tap_count);
+    else
+        tap_ok(rd(pp, NULL) == RTP_EIO && tu_diag_has(&diag, pp, "permission denied", TU_END) &&
+                   !tu_diag_has(&diag, "NIfTI", TU_END),
+               "unreadable file: permission denied, not 'not a NIfTI header' (%s)", diag.msg);
+    alarm(0);
+}
+
 /* Debian's mricron-data brain: --info against nifticlib's own reading. */
 static void test_ch2(void)
 {
@@ -492,6 +679,8 @@ int main(void)
     test_nrrd();
     test_nifti();
     test_detect();
+    test_hostile_headers();
+    test_hostile_files();
     test_ch2();
     rtp_volume_free(&vol);
     tu_cleanup();
