@@ -6,6 +6,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "loader/loader.h"
@@ -36,15 +37,22 @@ static void cfg_resolve(struct loader_cfg *c, const struct rtp_loader_desc *desc
     c->bar_convert_min = desc->progress > 0 ? 0 : tty ? PROGRESS_AUTO_MIN_BYTES : UINT64_MAX;
 }
 
-/* Progress bar on stderr, redrawn when the percentage changes. */
+/* Progress: told to the loading responder (busy, may be NULL) and drawn
+ * as a bar on stderr (when bar), redrawn when the percentage changes. */
 struct progress {
     const char *name;
     int last;
+    bool bar;
+    struct rtp_loader_busy *busy;
+    const char *phase;
 };
 
 static void progress_draw(void *user, double f)
 {
     struct progress *p = user;
+    rtp_loader_busy_progress(p->busy, p->phase, f);
+    if (!p->bar)
+        return;
     int pct = (int)(f * 100.0 + 0.5);
     if (pct == p->last)
         return;
@@ -58,6 +66,19 @@ static void progress_draw(void *user, double f)
     if (pct >= 100)
         fputc('\n', stderr);
     fflush(stderr);
+}
+
+/* --test-delay-ms: the load takes ms longer (tests of slow inputs); the
+ * input is mapped and the segment made, so a file truncated meanwhile
+ * faults in the conversion. SIGINT/SIGTERM end it. */
+static void test_delay(int ms, struct progress *p)
+{
+    uint64_t t0 = rtp_now_us(), total = (uint64_t)ms * 1000u;
+    for (uint64_t t = 0; t < total && !rtp_net_stop; t = rtp_now_us() - t0) {
+        rtp_loader_busy_progress(p->busy, "test delay", (double)t / (double)total);
+        struct timespec ts = {0, 10 * 1000 * 1000};
+        nanosleep(&ts, NULL);
+    }
 }
 
 static void print_info(const struct rtp_volume *v, const double range[2], uint64_t nonfinite)
@@ -119,6 +140,7 @@ int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
     struct rtp_shm shm = {.fd = -1};
     struct rtp_ctl me = {.role = RTP_ROLE_LOADER}; /* HELLO/BYE/ERROR on ctl */
     void *zctx = NULL, *rep = NULL, *ctl = NULL;
+    struct rtp_loader_busy *busy = NULL; /* answers "loading" meanwhile */
     int rc = 0;
 
     cfg_resolve(&cfg, desc_in);
@@ -137,13 +159,33 @@ int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
             goto out;
         }
     }
+    if (!desc->info && !desc->load_only) {
+        /* bound before loading: clients hear "loading NN %" instead of
+         * waiting for a reply with a fixed timeout */
+        if (!zctx && !(zctx = zmq_ctx_new())) {
+            rc = rtp_diag_set(diag, RTP_EZMQ, "zmq_ctx_new: %s", zmq_strerror(errno));
+            goto out;
+        }
+        rep = rtp_net_socket(zctx, ZMQ_REP, desc->bind, true, NULL, diag);
+        if (!rep) {
+            rc = RTP_EZMQ;
+            goto out;
+        }
+        busy = rtp_loader_busy_start(rep, ctl, desc->path, diag);
+        if (!busy) {
+            rc = RTP_ESYS;
+            goto out;
+        }
+    }
     uint64_t t0 = rtp_now_us();
     struct rtp_volume_read_opts ro = desc->read;
-    struct progress inflating = {.name = desc->path, .last = -1};
-    if (cfg.bar_read) {
+    struct progress inflating = {
+        .name = desc->path, .last = -1, .bar = cfg.bar_read, .busy = busy, .phase = "reading"};
+    if (cfg.bar_read || busy) {
         ro.progress = progress_draw;
         ro.progress_user = &inflating;
     }
+    rtp_loader_busy_progress(busy, "reading", 0);
     ro.stop = &rtp_net_stop;
     rc = rtp_volume_read(desc->path, &ro, &vol, diag);
     if (rc)
@@ -158,14 +200,25 @@ int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
         goto out;
     }
     uint64_t generation = rtp_now_us();
-    rc = rtp_shm_create(&shm, desc->session, vol.sizes, rtp_served_type(&vol, &desc->serve),
-                        generation, diag);
+    enum rtp_voxel stype = rtp_served_type(&vol, &desc->serve);
+    rc = rtp_shm_create(&shm, desc->session, vol.sizes, stype, generation, diag);
+    if (rc && shm.nospace && stype != RTP_VOXEL_U8) {
+        char b1[32];
+        uint32_t one[3] = {vol.sizes[0], vol.sizes[1], vol.sizes[2]};
+        rtp_diag_set(diag, rc, "%s; or -q true serves 8 bits in %s", diag->msg,
+                     rtp_volume_bytes_str(rtp_shm_segment_size(one, RTP_VOXEL_U8), b1));
+    }
     if (rc)
         goto out;
-    struct progress prog = {.name = desc->path, .last = -1};
-    bool bar = vol.nbytes >= cfg.bar_convert_min;
-    rc = rtp_volume_serve(&vol, &desc->serve, shm.voxels, &served, bar ? progress_draw : NULL,
-                          &prog, &rtp_net_stop, diag);
+    struct progress prog = {.name = desc->path,
+                            .last = -1,
+                            .bar = vol.nbytes >= cfg.bar_convert_min,
+                            .busy = busy,
+                            .phase = "converting"};
+    if (desc->test_delay_ms > 0)
+        test_delay(desc->test_delay_ms, &prog);
+    rc = rtp_volume_serve(&vol, &desc->serve, shm.voxels, &served,
+                          prog.bar || busy ? progress_draw : NULL, &prog, &rtp_net_stop, diag);
     if (rc)
         goto out;
     shm.hdr->ready = 1;
@@ -183,15 +236,7 @@ int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
         printf("shm: %s\n", shm.name);
         goto out;
     }
-    if (!zctx && !(zctx = zmq_ctx_new())) {
-        rc = rtp_diag_set(diag, RTP_EZMQ, "zmq_ctx_new: %s", zmq_strerror(errno));
-        goto out;
-    }
-    rep = rtp_net_socket(zctx, ZMQ_REP, desc->bind, true, NULL, diag);
-    if (!rep) {
-        rc = RTP_EZMQ;
-        goto out;
-    }
+    rtp_loader_busy_stop(&busy, 0, NULL); /* rep and ctl are ours again */
     if (ctl) {
         rtp_net_ctl_send(ctl, &me, RTP_MSG_HELLO, 0, "rtp-loader", diag);
     }
@@ -201,6 +246,7 @@ int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
         rtp_net_ctl_send(ctl, &me, RTP_MSG_BYE, 0, rc ? "error" : "stopped", NULL);
     }
 out:
+    rtp_loader_busy_stop(&busy, rc == RTP_EINTR ? 0 : rc, diag->msg);
     if (rc && rc != RTP_EINTR && ctl) /* tell the driver why we stop (best effort) */
         rtp_net_ctl_send(ctl, &me, RTP_MSG_ERROR, rc, diag->msg, NULL);
     rtp_net_close(&rep);

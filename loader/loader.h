@@ -136,6 +136,7 @@ struct rtp_shm {
     struct rtp_shm_header *hdr;
     uint8_t *voxels; /* base + header_size */
     bool linked;     /* the name still exists and is ours to unlink */
+    bool nospace;    /* rtp_shm_create failed for want of space in /dev/shm */
 };
 
 /* Checks a session name ([A-Za-z0-9._-]{1,40}). */
@@ -146,8 +147,10 @@ int rtp_shm_name(const char *session, char name[RTP_SHM_NAME_MAX + 1], struct rt
  * each on stderr; returns how many were reaped (never fails). */
 int rtp_shm_reap(void);
 /* Creates the segment (O_CREAT|O_EXCL, 0600) for sizes/type and writes the
- * header (ready = 0). Returns 0, RTP_EEXIST (a live one has the name) or
- * RTP_ESHM with diag. *shm is valid for rtp_shm_destroy either way. */
+ * header (ready = 0). Checks the free space in /dev/shm first (statvfs) and
+ * allocates every page (posix_fallocate), so a full tmpfs is an error here,
+ * never a SIGBUS later. Returns 0, RTP_EEXIST (a live one has the name) or
+ * RTP_ESHM with diag (and shm->nospace set when space was short). *shm is valid for rtp_shm_destroy either way. */
 int rtp_shm_create(struct rtp_shm *shm, const char *session, const uint32_t sizes[3],
                    enum rtp_voxel type, uint64_t generation, struct rtp_diag *diag);
 /* Unmaps, closes and (if still ours) unlinks. Safe to call twice. */
@@ -176,6 +179,23 @@ void rtp_loader_brick(const struct rtp_loader_state *st, const struct rtp_brick_
  * and the loop goes on. Returns 0, or RTP_EZMQ when the socket fails. */
 int rtp_loader_serve(struct rtp_loader_state *st, void *rep, void *ctl, struct rtp_diag *diag);
 
+/* While the volume loads, a thread answers every request on rep with an
+ * ERROR RTP_EBUSY "loading FILE: PHASE NN %" (clients ask again) and pushes
+ * a HEARTBEAT on ctl (may be NULL) every RTP_HEARTBEAT_MS, so neither
+ * raycasters nor the driver need a fixed wait for a big or slow input. The
+ * sockets are the thread's until rtp_loader_busy_stop returns. */
+struct rtp_loader_busy;
+/* Starts it; NULL with diag when the thread cannot start. path: for texts. */
+struct rtp_loader_busy *rtp_loader_busy_start(void *rep, void *ctl, const char *path,
+                                              struct rtp_diag *diag);
+/* Tells it what the loader does now (phase: a static string) and how far
+ * (0..1). Called by the loading thread only. NULL-safe. */
+void rtp_loader_busy_progress(struct rtp_loader_busy *b, const char *phase, double fraction);
+/* Stops and joins it; NULL-safe, sets *b to NULL. code < 0: loading failed
+ * with why; clients that were told "loading" get ERROR code why for up to
+ * half a second first, so they report the loader's reason. */
+void rtp_loader_busy_stop(struct rtp_loader_busy **b, int code, const char *why);
+
 /* Clamps expected sizes (-s) to the volume: 0 or larger means the size. */
 void rtp_loader_expected(const uint32_t sizes[3], const uint32_t want[3], uint32_t out[3]);
 
@@ -192,11 +212,13 @@ struct rtp_loader_desc {
     bool info;            /* print key: value lines and exit */
     bool load_only;       /* load, print load_ms, exit */
     int progress;         /* 0: when stderr is a tty, 1: always, -1: never */
+    int test_delay_ms;    /* tests only: the load takes this much longer */
 };
 
 /* Runs the stage: reads desc->path, then prints its description (info),
  * or loads it into the segment and exits (load_only), or serves bricks on
- * desc->bind until SIGINT/SIGTERM. Zero fields of desc mean the defaults
+ * desc->bind until SIGINT/SIGTERM; desc->bind is bound before loading and
+ * answered with "loading" meanwhile (rtp_loader_busy_start). Zero fields of desc mean the defaults
  * noted above. The caller gives a path, something to do (info, load_only
  * or bind) and a window with lo < hi when window is set (asserted, as is a
  * NULL desc or diag). Returns 0, RTP_EINTR (stopped while loading), or

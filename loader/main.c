@@ -41,6 +41,8 @@ static void usage(FILE *f)
           "  --load-only         load and convert, print load_ms, exit\n"
           "  --progress B        progress bar: auto (default: when stderr is a\n"
           "                      terminal), true or false\n"
+          "  --test-delay-ms MS  tests only: the load takes MS ms longer (after\n"
+          "                      mapping the input, before converting it)\n"
           "  -h, --help          this text\n",
           f);
 }
@@ -59,7 +61,8 @@ enum {
     OPT_CTL,
     OPT_INFO,
     OPT_LOAD_ONLY,
-    OPT_PROGRESS
+    OPT_PROGRESS,
+    OPT_TEST_DELAY
 };
 
 static int bad(const char *flag, const char *value, const char *want)
@@ -86,6 +89,8 @@ int main(int argc, char **argv)
                                           {"info", no_argument, NULL, OPT_INFO},
                                           {"load-only", no_argument, NULL, OPT_LOAD_ONLY},
                                           {"progress", required_argument, NULL, OPT_PROGRESS},
+                                          {"test-delay-ms", required_argument, NULL,
+                                           OPT_TEST_DELAY},
                                           {"help", no_argument, NULL, 'h'},
                                           {NULL, 0, NULL, 0}};
     struct rtp_loader_desc d = {0};
@@ -178,6 +183,13 @@ int main(int argc, char **argv)
                 d.progress = b ? 1 : -1;
             else
                 return bad("--progress", optarg, "auto, true or false");
+            break;
+        }
+        case OPT_TEST_DELAY: {
+            long v = strtol(optarg, &end, 10);
+            if (!*optarg || *end || v < 0 || v > 3600000)
+                return bad("--test-delay-ms", optarg, "0..3600000 ms");
+            d.test_delay_ms = (int)v;
             break;
         }
         case 'h':

@@ -6,6 +6,9 @@
 #include <float.h>
 #include <math.h>
 #include <pthread.h>
+#include <setjmp.h>
+#include <signal.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <string.h>
 #include <unistd.h>
@@ -163,7 +166,47 @@ struct job {
     enum job_kind kind;
     bool quantize;
     bool stopped;
+    bool faulted;        /* SIGBUS: a mapping lost its pages (file truncated) */
+    uintptr_t fault_at;  /* the faulting address */
 };
+
+/* SIGBUS while a pass reads the input's mapping (the file was truncated
+ * under us) or writes the segment: the faulting thread jumps back to its
+ * job_run, which reports it, instead of the process dying with no message
+ * and leaving its segment. Chosen over read()ing the input into a buffer:
+ * that would double the memory of a big uncompressed volume (the mapping
+ * costs none: MAP_PRIVATE pages are the page cache's). Thread-local: each
+ * worker faults on its own pages. */
+static _Thread_local sigjmp_buf *bus_jmp;
+static _Thread_local uintptr_t bus_addr;
+
+static void on_sigbus(int sig, siginfo_t *si, void *uc)
+{
+    (void)uc;
+    if (!bus_jmp) {
+        /* not ours: the default action, when the instruction re-faults */
+        signal(sig, SIG_DFL);
+        return;
+    }
+    bus_addr = (uintptr_t)si->si_addr;
+    siglongjmp(*bus_jmp, 1);
+}
+
+static void sigbus_once(void)
+{
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_sigaction = on_sigbus;
+    sa.sa_flags = SA_SIGINFO;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGBUS, &sa, NULL);
+}
+
+static void sigbus_install(void)
+{
+    static pthread_once_t once = PTHREAD_ONCE_INIT;
+    pthread_once(&once, sigbus_once);
+}
 
 static void range_chunk(struct job *j, const uint8_t *p, uint64_t m)
 {
@@ -271,8 +314,16 @@ static void convert_chunk(struct job *j, uint64_t i, uint64_t m)
 
 static void *job_run(void *arg)
 {
-    struct job *j = arg;
+    struct job *const j = arg;
     size_t vs = rtp_voxel_size(j->v->type);
+    sigjmp_buf jb;
+    if (sigsetjmp(jb, 1)) {
+        bus_jmp = NULL;
+        j->faulted = true;
+        j->fault_at = bus_addr;
+        return NULL;
+    }
+    bus_jmp = &jb;
     for (uint64_t i = j->begin; i < j->end; i += CHUNK) {
         uint64_t m = j->end - i < CHUNK ? j->end - i : CHUNK;
         if (j->kind == JOB_RANGE)
@@ -287,7 +338,30 @@ static void *job_run(void *arg)
             j->progress(j->user, j->p0 + (j->p1 - j->p0) * (double)(i + m - j->begin) /
                                              (double)(j->end - j->begin));
     }
+    bus_jmp = NULL;
     return NULL;
+}
+
+/* The error for a job that took SIGBUS: on the input's mapping (the file
+ * shrank while it was read) or on dst (the segment could not hold it). */
+static int fault_error(const struct rtp_volume *v, const struct job *j, const void *dst,
+                       uint64_t dst_len, struct rtp_diag *diag)
+{
+    uintptr_t a = j->fault_at, d0 = (uintptr_t)v->data, s0 = (uintptr_t)dst;
+    if (a >= d0 && a - d0 < v->nbytes)
+        return rtp_diag_set(diag, RTP_EIO,
+                            "%s: the file shrank while it was read (SIGBUS at byte %llu of its "
+                            "%llu data bytes): was it truncated or rewritten?",
+                            v->source, (unsigned long long)(a - d0),
+                            (unsigned long long)v->nbytes);
+    if (dst && a >= s0 && a - s0 < dst_len)
+        return rtp_diag_set(diag, RTP_ESHM,
+                            "%s: SIGBUS writing the served voxels at byte %llu of %llu: the "
+                            "shared-memory segment lost its pages (shrunk, or /dev/shm full)",
+                            v->source, (unsigned long long)(a - s0),
+                            (unsigned long long)dst_len);
+    return rtp_diag_set(diag, RTP_EIO, "%s: SIGBUS at %#llx while converting", v->source,
+                        (unsigned long long)a);
 }
 
 /* Threads for n voxels: one per CPU (at most MAX_THREADS), one for small
@@ -307,6 +381,7 @@ static int thread_count(uint64_t n)
 static int run_jobs(const struct job *t, uint64_t n, struct job jobs[])
 {
     int nt = thread_count(n);
+    sigbus_install();
     pthread_t th[MAX_THREADS];
     bool started[MAX_THREADS] = {false};
     uint64_t per = (n / (uint64_t)nt + CHUNK - 1) / CHUNK * CHUNK;
@@ -353,6 +428,9 @@ static int stored_range(const struct rtp_volume *v, double r[2], uint32_t key[2]
     uint32_t klo = UINT32_MAX, khi = 0;
     float flo = INFINITY, fhi = -INFINITY;
     uint64_t bad = 0;
+    for (int k = 0; k < nt; k++)
+        if (jobs[k].faulted)
+            return fault_error(v, &jobs[k], NULL, 0, diag);
     for (int k = 0; k < nt; k++) {
         if (jobs[k].stopped)
             return rtp_diag_set(diag, RTP_EINTR, "%s: interrupted", v->source);
@@ -508,6 +586,10 @@ int rtp_volume_serve(const struct rtp_volume *v, const struct rtp_serve_opts *op
     uint64_t acc[RTP_LOADER_HIST_BINS] = {0};
     /* 8-bit served values were counted per value: fold them into bins */
     bool per_value = s->type == RTP_VOXEL_U8;
+    for (int k = 0; k < nt; k++)
+        if (jobs[k].faulted)
+            return fault_error(v, &jobs[k], dst,
+                               rtp_volume_count(v) * rtp_voxel_size(s->type), diag);
     for (int k = 0; k < nt; k++) {
         if (jobs[k].stopped)
             return rtp_diag_set(diag, RTP_EINTR, "%s: interrupted", v->source);

@@ -2,8 +2,12 @@
  * descriptor into the segment, or voxels packed inline) or an ERROR, and the
  * REP loop with its heartbeats on the control link. */
 #include <assert.h>
+#include <pthread.h>
+#include <stdatomic.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "loader/loader.h"
@@ -189,4 +193,104 @@ int rtp_loader_serve(struct rtp_loader_state *st, void *rep, void *ctl, struct r
     rtp_buf_free(&pack);
     rtp_buf_free(&me.buf);
     return rc;
+}
+
+struct rtp_loader_busy {
+    void *rep, *ctl;
+    const char *path;
+    pthread_t th;
+    _Atomic(const char *) phase;
+    atomic_int permille;
+    atomic_bool quit;
+    atomic_bool asked;   /* someone was told "loading" */
+    atomic_int fail;     /* 0, or the code loading failed with */
+    char why[RTP_ERROR_TEXT_MAX + 1]; /* written before fail is set */
+};
+
+static void *busy_run(void *arg)
+{
+    struct rtp_loader_busy *b = arg;
+    struct rtp_ctl me = {.role = RTP_ROLE_LOADER};
+    struct rtp_buf out = {0};
+    static struct rtp_msg in, reply;
+    zmq_msg_t zm;
+    zmq_msg_init(&zm);
+    uint64_t next_hb = rtp_now_us();
+    while (!atomic_load(&b->quit)) {
+        uint64_t now = rtp_now_us();
+        if (b->ctl && now >= next_hb) {
+            rtp_net_ctl_send(b->ctl, &me, RTP_MSG_HEARTBEAT, 0, NULL, NULL);
+            next_hb = now + RTP_HEARTBEAT_MS * 1000u;
+        }
+        struct rtp_diag d = {{0}};
+        int r = rtp_net_recv(b->rep, &zm, &in, 50, &d);
+        if (r == RTP_ETIMEOUT || r == RTP_EINTR)
+            continue;
+        if (r == RTP_EZMQ)
+            break;
+        int fail = atomic_load(&b->fail);
+        if (fail)
+            set_error(&reply, fail, "%s", b->why);
+        else if (r != 0)
+            set_error(&reply, r, "loader: malformed request refused: %s", d.msg);
+        else
+            set_error(&reply, RTP_EBUSY, "loading %s: %s %d %%", b->path, atomic_load(&b->phase),
+                      atomic_load(&b->permille) / 10);
+        if (rtp_net_send(b->rep, &reply, &out, 0, &d) == 0 && !fail)
+            atomic_store(&b->asked, true);
+    }
+    zmq_msg_close(&zm);
+    rtp_buf_free(&out);
+    rtp_buf_free(&me.buf);
+    return NULL;
+}
+
+struct rtp_loader_busy *rtp_loader_busy_start(void *rep, void *ctl, const char *path,
+                                              struct rtp_diag *diag)
+{
+    assert(rep && path);
+    struct rtp_loader_busy *b = calloc(1, sizeof *b);
+    if (!b) {
+        rtp_diag_set(diag, RTP_ENOMEM, "out of memory");
+        return NULL;
+    }
+    b->rep = rep;
+    b->ctl = ctl;
+    b->path = path;
+    atomic_init(&b->phase, "opening");
+    int e = pthread_create(&b->th, NULL, busy_run, b);
+    if (e != 0) {
+        rtp_diag_set(diag, RTP_ESYS, "loader: cannot start the loading responder: %s",
+                     strerror(e));
+        free(b);
+        return NULL;
+    }
+    return b;
+}
+
+void rtp_loader_busy_progress(struct rtp_loader_busy *b, const char *phase, double fraction)
+{
+    if (!b)
+        return;
+    int pm = fraction > 0 ? fraction < 1 ? (int)(fraction * 1000.0) : 1000 : 0;
+    atomic_store(&b->phase, phase);
+    atomic_store(&b->permille, pm);
+}
+
+void rtp_loader_busy_stop(struct rtp_loader_busy **bp, int code, const char *why)
+{
+    if (!bp || !*bp)
+        return;
+    struct rtp_loader_busy *b = *bp;
+    if (code < 0 && atomic_load(&b->asked)) {
+        /* clients ask again every 200 ms: 500 ms reaches each one once */
+        snprintf(b->why, sizeof b->why, "%s", why ? why : rtp_strerror(code));
+        atomic_store(&b->fail, code);
+        struct timespec ts = {0, 500 * 1000 * 1000};
+        nanosleep(&ts, NULL);
+    }
+    atomic_store(&b->quit, true);
+    pthread_join(b->th, NULL);
+    free(b);
+    *bp = NULL;
 }

@@ -11,6 +11,7 @@
 #include <string.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
+#include <sys/statvfs.h>
 #include <unistd.h>
 
 #include "loader/loader.h"
@@ -101,12 +102,15 @@ out_close:
     return ok;
 }
 
+/* Where shm_open puts segments (glibc). */
+#define SHM_DIR "/dev/shm"
+
 int rtp_shm_reap(void)
 {
     char prefix[48];
     int n = snprintf(prefix, sizeof prefix, "rtpara-%u-", (unsigned)getuid());
     int reaped = 0;
-    DIR *d = opendir("/dev/shm");
+    DIR *d = opendir(SHM_DIR);
     if (!d)
         return 0;
     struct dirent *e;
@@ -141,6 +145,25 @@ int rtp_shm_create(struct rtp_shm *shm, const char *session, const uint32_t size
     if (rc)
         return rc;
     shm->size = rtp_shm_segment_size(sizes, type);
+    /* tmpfs gives pages on first touch: a segment bigger than the free
+     * space (Docker's default /dev/shm is 64 MiB) would die of SIGBUS
+     * halfway through the conversion */
+    struct statvfs fs;
+    if (statvfs(SHM_DIR, &fs) == 0) {
+        uint64_t avail = (uint64_t)fs.f_bavail * fs.f_frsize;
+        if (avail < shm->size) {
+            char b2[32], b3[32];
+            shm->nospace = true;
+            return rtp_diag_set(diag, RTP_ESHM,
+                                "shared memory %s needs %s but %s has %s free (of %s): make "
+                                "%s larger (docker run --shm-size, or mount -o remount,size=N "
+                                "%s)",
+                                shm->name, rtp_volume_bytes_str(shm->size, b1), SHM_DIR,
+                                rtp_volume_bytes_str(avail, b2),
+                                rtp_volume_bytes_str((uint64_t)fs.f_blocks * fs.f_frsize, b3),
+                                SHM_DIR, SHM_DIR);
+        }
+    }
     shm->fd = shm_open(shm->name, O_RDWR | O_CREAT | O_EXCL | O_CLOEXEC, 0600);
     if (shm->fd < 0) {
         struct rtp_shm_header h;
@@ -161,6 +184,15 @@ int rtp_shm_create(struct rtp_shm *shm, const char *session, const uint32_t size
     if (ftruncate(shm->fd, (off_t)shm->size) != 0) {
         rc = rtp_diag_set(diag, RTP_ESHM, "shared memory %s: size %s: %s", shm->name,
                           rtp_volume_bytes_str(shm->size, b1), strerror(errno));
+        goto out_destroy;
+    }
+    /* every page now, so a full tmpfs (another writer since statvfs) is an
+     * error here and not a SIGBUS later */
+    int e = posix_fallocate(shm->fd, 0, (off_t)shm->size);
+    if (e != 0 && e != EOPNOTSUPP && e != EINVAL) {
+        shm->nospace = e == ENOSPC;
+        rc = rtp_diag_set(diag, RTP_ESHM, "shared memory %s: cannot allocate %s in %s: %s",
+                          shm->name, rtp_volume_bytes_str(shm->size, b1), SHM_DIR, strerror(e));
         goto out_destroy;
     }
     void *p = mmap(NULL, (size_t)shm->size, PROT_READ | PROT_WRITE, MAP_SHARED | MAP_POPULATE,

@@ -10,6 +10,7 @@
 #include <string.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "proto/net.h"
@@ -46,21 +47,52 @@ static void send_error(struct loop *l, int code, const char *text)
 }
 
 /* One request to the loader; the reply is decoded into *out (its pointers
- * into l->zm). */
+ * into l->zm). A loader still loading answers ERROR RTP_EBUSY ("loading
+ * FILE: PHASE NN %"): the request is sent again every LOADER_BUSY_MS, with
+ * our HEARTBEATs on ctl meanwhile, for as long as it says so (the driver's
+ * --ready-timeout bounds the start). loader_timeout_ms bounds each reply
+ * only: a live loader answers at once, loading or not. */
+#define LOADER_BUSY_MS 200
 static int loader_call(struct loop *l, const struct rtp_msg *req, enum rtp_msg_type want,
                        struct rtp_msg *out, struct rtp_diag *diag)
 {
     int timeout = l->desc->loader_timeout_ms;
-    int rc = rtp_net_send(l->loader, req, &l->ctl_buf, 0, diag);
-    if (rc)
-        return rtp_diag_set(diag, rc, "loader %s: %s: %s", l->desc->loader,
-                            rtp_msg_type_name(req->type), diag->msg);
+    int rc;
+    uint64_t t0 = rtp_now_us();
+    bool told = false;
     for (;;) {
-        rc = rtp_net_recv(l->loader, &l->zm, out, timeout, diag);
-        if (rc == RTP_EINTR && !rtp_net_stop)
-            continue;
-        break;
+        rc = rtp_net_send(l->loader, req, &l->ctl_buf, 0, diag);
+        if (rc)
+            return rtp_diag_set(diag, rc, "loader %s: %s: %s", l->desc->loader,
+                                rtp_msg_type_name(req->type), diag->msg);
+        for (;;) {
+            rc = rtp_net_recv(l->loader, &l->zm, out, timeout, diag);
+            if (rc == RTP_EINTR && !rtp_net_stop)
+                continue;
+            break;
+        }
+        if (rc || out->type != RTP_MSG_ERROR || out->u.error.code != RTP_EBUSY)
+            break;
+        if (!told)
+            fprintf(stderr, "rtp-raycaster %u: loader %s: %s; waiting\n", l->desc->rank,
+                    l->desc->loader, out->u.error.text);
+        told = true;
+        for (int t = 0; t < LOADER_BUSY_MS / 50 && !rtp_net_stop; t++) {
+            uint64_t now = rtp_now_us();
+            if (now >= l->next_hb) {
+                rtp_net_ctl_send(l->ctl, &l->me, RTP_MSG_HEARTBEAT, 0, NULL, NULL);
+                l->next_hb = now + HEARTBEAT_US;
+            }
+            struct timespec ts = {0, 50 * 1000 * 1000};
+            nanosleep(&ts, NULL);
+        }
+        if (rtp_net_stop)
+            return rtp_diag_set(diag, RTP_EINTR, "loader %s: interrupted while it loads",
+                                l->desc->loader);
     }
+    if (told && rc == 0)
+        fprintf(stderr, "rtp-raycaster %u: loader %s: ready after %.1f s\n", l->desc->rank,
+                l->desc->loader, (double)(rtp_now_us() - t0) / 1e6);
     if (rc == RTP_ETIMEOUT)
         return rtp_diag_set(diag, rc, "loader %s: no reply to %s within %d ms", l->desc->loader,
                             rtp_msg_type_name(req->type), timeout);

@@ -46,6 +46,8 @@ struct rtp_driver {
     enum rtp_driver_state state;
     struct peer p_loader, p_comp, p_rc[RTP_ASSIGN_MAX];
     bool vi_ok;
+    bool vi_again;     /* the loader said it is loading: ask again */
+    char vi_busy[128]; /* what it said */
     struct rtp_volume_info vi;
     uint8_t hist[RTP_HIST_BINS_MAX * 4];
     uint64_t next_hb_us;
@@ -290,6 +292,13 @@ static int on_loader(struct rtp_driver *d, struct rtp_diag *diag)
                           dd.msg[0] ? dd.msg : rtp_strerror(rc));
         goto out;
     }
+    if (m.type == RTP_MSG_ERROR && m.u.error.code == RTP_EBUSY) {
+        /* "loading FILE: NN %": asked again with the next handshake heartbeat */
+        snprintf(d->vi_busy, sizeof d->vi_busy, "%.120s", m.u.error.text);
+        d->vi_again = true;
+        rc = 0;
+        goto out;
+    }
     if (m.type == RTP_MSG_ERROR) {
         rc = rtp_diag_set(diag, RTP_EPEER, "loader at %s: %s", d->desc.loader_ep, m.u.error.text);
         goto out;
@@ -411,7 +420,9 @@ void rtp_driver_missing(const struct rtp_driver *d, char *buf, size_t cap)
             n += w > 0 ? (size_t)w : 0;                                                            \
         }                                                                                          \
     } while (0)
-    if (!d->vi_ok)
+    if (!d->vi_ok && d->vi_busy[0])
+        ADD("loader (%s)", d->vi_busy);
+    else if (!d->vi_ok)
         ADD("loader (no VOLUME_INFO from %s)", d->desc.loader_ep);
     if (!d->p_comp.hello)
         ADD("compositor (no HELLO on %s)", d->desc.ctl_ep);
@@ -444,6 +455,11 @@ int rtp_driver_poll(struct rtp_driver *d, int timeout_ms, struct rtp_diag *diag)
         if (now >= d->next_hb_us) {
             if (d->state != RTP_DRIVER_READY) {
                 publish_heartbeat(d);
+                if (d->vi_again) {
+                    struct rtp_msg q = {.type = RTP_MSG_VOLUME_INFO_REQ};
+                    q.u.volume_info_req.req_id = 1;
+                    d->vi_again = rtp_net_send(d->loader, &q, &d->buf, ZMQ_DONTWAIT, NULL) != 0;
+                }
                 d->next_hb_us = now + HANDSHAKE_HB_US;
             } else {
                 char miss[8];
