@@ -90,7 +90,7 @@ static int loader_call(struct loop *l, const struct rtp_msg *req, enum rtp_msg_t
             return rtp_diag_set(diag, RTP_EINTR, "loader %s: interrupted while it loads",
                                 l->desc->loader);
     }
-    if (told && rc == 0)
+    if (told && rc == 0 && out->type != RTP_MSG_ERROR)
         fprintf(stderr, "rtp-raycaster %u: loader %s: ready after %.1f s\n", l->desc->rank,
                 l->desc->loader, (double)(rtp_now_us() - t0) / 1e6);
     if (rc == RTP_ETIMEOUT)
