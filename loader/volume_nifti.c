@@ -255,7 +255,9 @@ int rtp_volume_read_nifti(const char *path, const struct rtp_volume_read_opts *o
     }
     const char *iname = nim->iname ? nim->iname : path;
     uint64_t isize = 0;
-    rc = rtp_volume_open(iname, strcmp(iname, path) ? path : NULL, NULL, &isize, diag);
+    char who[RTP_STR_MAX + 16];
+    snprintf(who, sizeof who, "%s: image file", path);
+    rc = rtp_volume_open(iname, strcmp(iname, path) ? who : NULL, NULL, &isize, diag);
     if (rc)
         goto out_free;
     uint64_t need = rtp_volume_count(out) * rtp_voxel_size(out->type);

@@ -43,6 +43,14 @@ printf 'NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\ndata f
 mkfifo "$T/in.raw"
 refused "NRRD detached data file that is a FIFO" "$T/det.nhdr" "data file .*in.raw: is a FIFO" --info
 
+# a NIfTI-1 pair whose .img is a FIFO
+{ printf '\x5c\x01\x00\x00'; head -c 36 /dev/zero
+  printf '\x03\x00\x04\x00\x04\x00\x04\x00\x01\x00\x01\x00\x01\x00\x01\x00'
+  head -c 14 /dev/zero; printf '\x02\x00\x08\x00'; head -c 270 /dev/zero; printf 'ni1\x00'
+} >"$T/pair.hdr"
+mkfifo "$T/pair.img"
+refused "NIfTI .hdr whose .img is a FIFO" "$T/pair.hdr" "image file .*pair.img: is a FIFO" --info
+
 # 200 000 key/value lines: refused before Teem sees them
 {
     printf 'NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n'
