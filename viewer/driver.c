@@ -1,5 +1,6 @@
-/* viewer/driver: sockets, ready handshake, VOLUME_INFO, FRAME_REQ building,
- * frames in flight and peer liveness for rtp-snap and rtp-viewer. All work
+/* viewer/driver: sockets, ready handshake, VOLUME_INFO, FRAME_REQ building
+ * (the ranks in the table, balanced strips), frames in flight and their
+ * re-publishing, peer liveness for rtp-snap and rtp-viewer. All work
  * happens in rtp_driver_poll, which waits at most the time it is given. */
 #include <assert.h>
 #include <errno.h>
@@ -17,11 +18,33 @@
 #define STALE_US 1000000u       /* a peer silent this long is not alive */
 #define INFLIGHT_MAX 16
 #define LAT_N 15
+#define FIRST_DEADLINE_MS 10000u /* bricks to upload, shaders to compile */
+#define PROBATION_US 500000u     /* alive this long before a rank comes back ... */
+#define PROBATION_MAX_US 8000000u /* ... doubling per exclusion up to this */
+#define STRIKE_RESET_US 30000000u /* exclusions this far apart start over */
+#define RESUME_REPUB_US 100000u   /* after the compositor's heartbeats resume */
 
 struct peer {
     bool hello, bye;
     uint64_t last_us;
     uint32_t pid;
+    uint64_t alive_since_us; /* first HELLO/HEARTBEAT after a silence */
+    /* raycasters: reassignment (see rtp_driver_out) */
+    bool out;             /* left out of the assignment table */
+    bool hello_since_out; /* said HELLO while out: its SUB is live */
+    uint32_t miss_run;    /* degraded frames in a row without its framelet */
+    uint32_t strikes;     /* exclusions, each within STRIKE_RESET_US of the last */
+    uint64_t out_us;      /* when it went out */
+};
+
+/* A screen-space split as given out: ranks[k] got strip k, boundaries b
+ * (fractions of the axis). */
+struct split {
+    bool used;
+    uint8_t axis; /* 0: x (strips side by side), 1: y */
+    uint32_t n;
+    uint32_t ranks[RTP_ASSIGN_MAX];
+    float b[RTP_ASSIGN_MAX + 1];
 };
 
 struct inflight {
@@ -29,6 +52,10 @@ struct inflight {
     uint64_t t_us;
     uint32_t deadline_ms;
     bool lowres;
+    uint64_t repub_us;    /* when it is published again if still unanswered */
+    uint32_t repub_iv_ms; /* the interval after that */
+    struct rtp_frame_req req; /* what went out, for re-publishing */
+    struct split split;
 };
 
 /* The recent costs of one kind of frame (full or preview), for the
@@ -63,6 +90,14 @@ struct rtp_driver {
     uint64_t last_frame_id;
     struct cost_hist cost[2]; /* [0] full frames, [1] previews (LOWRES) */
     struct rtp_msg msg;       /* scratch for FRAME_REQ encoding (large) */
+    /* reassignment and balance */
+    uint32_t table_gen, sub_gen; /* membership changes; the last submitted's */
+    bool joined;                 /* a rank came back since the last submit */
+    uint64_t n_reassign, n_repub;
+    struct split last_split; /* the newest split given out */
+    bool have_prof;
+    uint8_t prof_axis;
+    float prof[RTP_DRIVER_PROFILE_BINS]; /* cost along that axis */
 };
 
 static const char *role_name(int role)
@@ -193,6 +228,23 @@ bool rtp_driver_peer_alive(const struct rtp_driver *d, enum rtp_role role, uint3
     return rtp_now_us() - p->last_us < STALE_US;
 }
 
+/* A HELLO or HEARTBEAT from p. When the compositor speaks again after a
+ * silence (stopped, or its connections dropped), what was published
+ * meanwhile may be lost: re-publish what is unanswered once its
+ * connections are back (they reconnect every 100 ms). */
+static void touch(struct rtp_driver *d, struct peer *p, uint64_t now)
+{
+    if (!p->last_us || now - p->last_us >= STALE_US) {
+        p->alive_since_us = now;
+        if (p == &d->p_comp && p->last_us)
+            for (uint32_t i = 0; i < d->nfl; i++) {
+                d->fl[i].repub_us = now + RESUME_REPUB_US;
+                d->fl[i].repub_iv_ms = RESUME_REPUB_US / 1000u;
+            }
+    }
+    p->last_us = now;
+}
+
 static void update_state(struct rtp_driver *d)
 {
     if (d->state == RTP_DRIVER_READY)
@@ -241,11 +293,12 @@ static int on_ctl(struct rtp_driver *d, struct rtp_diag *diag)
                     m.u.hello.pid, d->desc.nraycasters);
             break;
         }
-        p->last_us = now;
+        touch(d, p, now);
         p->pid = m.u.hello.pid;
         if (m.type == RTP_MSG_HELLO) {
             p->hello = true;
             p->bye = false;
+            p->hello_since_out = p->out;
             d->hb_run = 0;
         } else {
             p->bye = true;
@@ -257,7 +310,7 @@ static int on_ctl(struct rtp_driver *d, struct rtp_diag *diag)
     case RTP_MSG_HEARTBEAT:
         p = peer_of(d, m.u.heartbeat.role, m.u.heartbeat.rank);
         if (p)
-            p->last_us = now;
+            touch(d, p, now);
         break;
     case RTP_MSG_ERROR:
         rc = rtp_diag_set(diag, RTP_EPEER, "%s rank %u reported %s: %s", role_name(m.u.error.role),
@@ -316,6 +369,53 @@ out:
     return rc;
 }
 
+/* The cost of the i-th rank reported in f, for the balance: its framelet's
+ * render time (render, readback and skip grid, wall clock). One place to
+ * switch to the framelet's process CPU time once FRAMELETs carry it. */
+static float framelet_cost(const struct rtp_frame *f, uint32_t i)
+{
+    return f->ranks[i].render_ms;
+}
+
+/* A complete frame rendered with split sp: its per-strip cost becomes the
+ * profile the next splits are sized from. */
+static void learn_cost(struct rtp_driver *d, const struct split *sp, const struct rtp_frame *f)
+{
+    float cost[RTP_ASSIGN_MAX];
+    if (!sp->used)
+        return;
+    for (uint32_t k = 0; k < sp->n; k++) {
+        float c = -1;
+        for (uint32_t i = 0; i < f->nranks; i++)
+            if (f->ranks[i].rank == sp->ranks[k])
+                c = framelet_cost(f, i);
+        if (!(c >= 0))
+            return; /* a strip without a cost: keep the older profile */
+        cost[k] = c;
+    }
+    if (!d->have_prof || d->prof_axis != sp->axis)
+        memset(d->prof, 0, sizeof d->prof);
+    if (rtp_driver_profile_update(d->prof, RTP_DRIVER_PROFILE_BINS, sp->b, cost, sp->n, NULL))
+        return;
+    d->have_prof = true;
+    d->prof_axis = sp->axis;
+}
+
+/* Ranks that delivered start over; ranks missing from a frame that some
+ * other rank made count one more miss (a frame nobody made says nothing
+ * about one rank). */
+static void count_misses(struct rtp_driver *d, const struct rtp_frame *f)
+{
+    for (uint32_t i = 0; i < f->nranks; i++)
+        if (f->ranks[i].rank < d->desc.nraycasters)
+            d->p_rc[f->ranks[i].rank].miss_run = 0;
+    if (!f->nranks)
+        return;
+    for (uint32_t i = 0; i < f->nmissing; i++)
+        if (f->missing[i] < d->desc.nraycasters)
+            d->p_rc[f->missing[i]].miss_run++;
+}
+
 static int on_frame(struct rtp_driver *d, struct rtp_diag *diag)
 {
     struct rtp_msg m;
@@ -340,11 +440,17 @@ static int on_frame(struct rtp_driver *d, struct rtp_diag *diag)
         if (d->fl[i].id == id) {
             lat = (float)(now - d->fl[i].t_us) / 1000.0f;
             lowres = d->fl[i].lowres;
+            if (!m.u.frame.nmissing)
+                learn_cost(d, &d->fl[i].split, &m.u.frame);
         }
-        if (d->fl[i].id > id)
-            d->fl[k++] = d->fl[i]; /* frames up to id are answered or gone */
+        if (d->fl[i].id > id) {
+            if (k != i)
+                d->fl[k] = d->fl[i]; /* frames up to id are answered or gone */
+            k++;
+        }
     }
     d->nfl = k;
+    count_misses(d, &m.u.frame);
     zmq_msg_move(&d->cur, &d->in);
     d->frame = m.u.frame;
     d->frame_latency = lat;
@@ -427,6 +533,25 @@ void rtp_driver_missing(const struct rtp_driver *d, char *buf, size_t cap)
 #undef ADD
 }
 
+/* Publishes f's FRAME_REQ again (same id and table: the compositor ignores
+ * a request it holds or answered, a raycaster renders it again) and backs
+ * off: the interval doubles up to RTP_DRIVER_REPUB_MAX_MS. */
+static void republish(struct rtp_driver *d, struct inflight *f, uint64_t now)
+{
+    d->msg.type = RTP_MSG_FRAME_REQ;
+    d->msg.u.frame_req = f->req;
+    rtp_net_send(d->pub, &d->msg, &d->buf, ZMQ_DONTWAIT, NULL);
+    d->last_pub_us = now;
+    d->hb_run = 0;
+    d->n_repub++;
+    if (d->desc.verbose)
+        fprintf(stderr, "driver: frame %llu unanswered after %u ms: published again\n",
+                (unsigned long long)f->id, (unsigned)((now - f->t_us) / 1000u));
+    f->repub_us = now + (uint64_t)f->repub_iv_ms * 1000u;
+    f->repub_iv_ms = f->repub_iv_ms * 2 > RTP_DRIVER_REPUB_MAX_MS ? RTP_DRIVER_REPUB_MAX_MS
+                                                                  : f->repub_iv_ms * 2;
+}
+
 int rtp_driver_poll(struct rtp_driver *d, int timeout_ms, struct rtp_diag *diag)
 {
     uint64_t start = rtp_now_us();
@@ -472,6 +597,13 @@ int rtp_driver_poll(struct rtp_driver *d, int timeout_ms, struct rtp_diag *diag)
             }
         }
         int64_t wait_us = (int64_t)(end > now ? end - now : 0);
+        for (uint32_t i = 0; i < d->nfl; i++) {
+            if (now >= d->fl[i].repub_us)
+                republish(d, &d->fl[i], now);
+            int64_t to_repub = (int64_t)(d->fl[i].repub_us - now);
+            if (to_repub < wait_us)
+                wait_us = to_repub > 0 ? to_repub : 0;
+        }
         if (got_frame)
             wait_us = 0;
         int64_t to_hb = (int64_t)(d->next_hb_us - now);
@@ -667,6 +799,124 @@ int rtp_driver_bricks(uint32_t n, const uint32_t origin[3], const uint32_t size[
     return bisect(spacing, origin, size, n, &rank, out, &nout, diag);
 }
 
+/* 0 when b[0] = 0 <= b[1] <= ... <= b[n] = 1, else RTP_EINVAL naming the
+ * first boundary out of order. */
+static int check_bounds(const float *b, uint32_t n, struct rtp_diag *diag)
+{
+    for (uint32_t j = 0; j <= n; j++)
+        if ((j == 0 && b[j] != 0) || (j == n && b[j] != 1) || (j && !(b[j] >= b[j - 1])))
+            return rtp_diag_set(diag, RTP_EINVAL,
+                                "strip boundary %u is %g: want 0 = b[0] <= ... <= b[%u] = 1", j,
+                                (double)b[j], n);
+    return 0;
+}
+
+int rtp_driver_profile_update(float *prof, uint32_t nbins, const float *b, const float *cost,
+                              uint32_t n, struct rtp_diag *diag)
+{
+    assert(prof && nbins >= 1 && b && cost && n >= 1);
+    int rc = check_bounds(b, n, diag);
+    if (rc)
+        return rc;
+    /* new[i] = sum over strips k of (overlap of bin i with k) * the bin's
+     * old cost * (cost_k / what the old profile predicted for k) */
+    float next[RTP_ASSIGN_MAX];
+    double pred[RTP_ASSIGN_MAX];
+    assert(nbins <= RTP_ASSIGN_MAX);
+    for (uint32_t k = 0; k < n; k++) {
+        pred[k] = 0;
+        for (uint32_t i = 0; i < nbins; i++) {
+            double lo = fmax((double)i / nbins, b[k]), hi = fmin((double)(i + 1) / nbins, b[k + 1]);
+            if (hi > lo)
+                pred[k] += prof[i] * (hi - lo) * nbins;
+        }
+    }
+    for (uint32_t i = 0; i < nbins; i++) {
+        double v = 0;
+        for (uint32_t k = 0; k < n; k++) {
+            double lo = fmax((double)i / nbins, b[k]), hi = fmin((double)(i + 1) / nbins, b[k + 1]);
+            if (!(hi > lo))
+                continue;
+            double c = isfinite(cost[k]) && cost[k] > 0 ? cost[k] : 0;
+            double w = (hi - lo) * nbins; /* share of the bin inside strip k */
+            double width = (double)b[k + 1] - b[k];
+            if (pred[k] > 0)
+                v += w * prof[i] * c / pred[k];
+            else
+                v += c * (hi - lo) / width;
+        }
+        next[i] = (float)v;
+    }
+    memcpy(prof, next, nbins * sizeof prof[0]);
+    return 0;
+}
+
+int rtp_driver_split(uint32_t n, uint32_t len, const float *mb, const float *mcost, uint32_t m,
+                     const float *prev, float damping, uint32_t *out, struct rtp_diag *diag)
+{
+    assert(out && (m == 0 || (mb && mcost)) && damping >= 0 && damping < 1);
+    if (n < 1 || n > RTP_ASSIGN_MAX)
+        return rtp_diag_set(diag, RTP_EINVAL, "%u strips: want 1..%u", n, RTP_ASSIGN_MAX);
+    if (len < n)
+        return rtp_diag_set(diag, RTP_EINVAL, "an axis of %u pixels is too small for %u strips",
+                            len, n);
+    if (m > RTP_ASSIGN_MAX)
+        return rtp_diag_set(diag, RTP_EINVAL, "%u measured strips: want 0..%u", m, RTP_ASSIGN_MAX);
+    double c[RTP_ASSIGN_MAX], total = 0;
+    int rc = m ? check_bounds(mb, m, diag) : 0;
+    if (rc)
+        return rc;
+    for (uint32_t j = 0; j < m; j++) {
+        c[j] = isfinite(mcost[j]) && mcost[j] > 0 ? mcost[j] : 0;
+        total += c[j];
+    }
+    /* The target: equal shares of the cumulative cost, the cost uniform
+     * within each measured strip, with a floor density of 2 % of the mean:
+     * a strip measured at 0 ms (timer grain, empty background) still costs
+     * something, so it cannot be given the whole image. */
+    double t[RTP_ASSIGN_MAX + 1];
+    t[0] = 0;
+    t[n] = 1;
+    if (m == 0 || !(total > 0)) {
+        for (uint32_t k = 1; k < n; k++)
+            t[k] = (double)k / n;
+    } else {
+        double floor = 0.02 * total;
+        total = 0;
+        for (uint32_t j = 0; j < m; j++) {
+            c[j] += floor * (mb[j + 1] - mb[j]);
+            total += c[j];
+        }
+        uint32_t j = 0;
+        double acc = 0; /* cost left of mb[j] */
+        for (uint32_t k = 1; k < n; k++) {
+            double goal = total * k / n;
+            while (j + 1 < m && acc + c[j] < goal) {
+                acc += c[j];
+                j++;
+            }
+            double w = mb[j + 1] - mb[j];
+            double x = c[j] > 0 ? mb[j] + w * (goal - acc) / c[j] : mb[j];
+            t[k] = x < mb[j] ? mb[j] : x > mb[j + 1] ? mb[j + 1] : x;
+        }
+    }
+    out[0] = 0;
+    for (uint32_t k = 1; k < n; k++) {
+        double f = prev ? damping * prev[k] + (1 - damping) * t[k] : t[k];
+        long px = lround(f * len);
+        out[k] = px < 0 ? 0 : px > (long)len ? len : (uint32_t)px;
+    }
+    out[n] = len;
+    /* No strip empty: at least a pixel each, from both ends. */
+    for (uint32_t k = 1; k < n; k++)
+        if (out[k] < out[k - 1] + 1)
+            out[k] = out[k - 1] + 1;
+    for (uint32_t k = n - 1; k >= 1; k--)
+        if (out[k] > out[k + 1] - 1)
+            out[k] = out[k + 1] - 1;
+    return 0;
+}
+
 int rtp_driver_tiles(uint32_t n, uint32_t width, uint32_t height, struct rtp_assign *out,
                      struct rtp_diag *diag)
 {
@@ -698,10 +948,110 @@ int rtp_driver_tiles(uint32_t n, uint32_t width, uint32_t height, struct rtp_ass
     return 0;
 }
 
-int rtp_driver_build_req(const struct rtp_driver *d, const struct rtp_view *v, uint64_t frame_id,
-                         struct rtp_frame_req *req, struct rtp_diag *diag)
+/* The ranks the table is built for, in rank order: those not out, or all
+ * when every rank is out. Returns how many. */
+static uint32_t table_ranks(const struct rtp_driver *d, uint32_t *ranks)
+{
+    uint32_t n = 0;
+    for (uint32_t i = 0; i < d->desc.nraycasters; i++)
+        if (!d->p_rc[i].out)
+            ranks[n++] = i;
+    if (!n)
+        for (uint32_t i = 0; i < d->desc.nraycasters; i++)
+            ranks[n++] = i;
+    return n;
+}
+
+/* Takes ranks out of the table and back in (see rtp_driver_out). */
+static void update_ranks(struct rtp_driver *d, uint64_t now)
+{
+    for (uint32_t i = 0; i < d->desc.nraycasters; i++) {
+        struct peer *p = &d->p_rc[i];
+        bool alive = rtp_driver_peer_alive(d, RTP_ROLE_RAYCASTER, i);
+        if (!p->out) {
+            if (alive && p->miss_run < RTP_DRIVER_MISS_OUT)
+                continue;
+            p->out = true;
+            p->hello_since_out = false;
+            if (p->out_us && now - p->out_us > STRIKE_RESET_US)
+                p->strikes = 0;
+            p->strikes++;
+            p->out_us = now;
+            d->n_reassign++;
+            d->table_gen++;
+            if (d->desc.verbose)
+                fprintf(stderr, "driver: raycaster rank %u out of the table: %s\n", i,
+                        p->bye    ? "said BYE"
+                        : !alive  ? "no heartbeat for 1 s"
+                                  : "missed 2 deadlines in a row");
+            continue;
+        }
+        uint64_t prob = PROBATION_US;
+        for (uint32_t k = 1; k < p->strikes && prob < PROBATION_MAX_US; k++)
+            prob *= 2;
+        if (prob > PROBATION_MAX_US)
+            prob = PROBATION_MAX_US;
+        uint64_t since = p->alive_since_us > p->out_us ? p->alive_since_us : p->out_us;
+        if (!alive || !(p->hello_since_out || now - since >= prob))
+            continue;
+        if (d->desc.verbose)
+            fprintf(stderr, "driver: raycaster rank %u back in the table: %s\n", i,
+                    p->hello_since_out ? "said HELLO" : "alive through its probation");
+        p->out = false;
+        p->hello_since_out = false;
+        p->miss_run = 0;
+        d->n_reassign++;
+        d->table_gen++;
+        d->joined = true;
+    }
+}
+
+/* Screen space, balanced: strips along the longer axis, sized from the
+ * newest complete frame's cost (rtp_driver_split); *sp records them. */
+static int strips(const struct rtp_driver *d, uint32_t n, const uint32_t *ranks, uint32_t w,
+                  uint32_t h, struct rtp_assign *out, struct split *sp, struct rtp_diag *diag)
+{
+    uint8_t axis = w >= h ? 0 : 1;
+    uint32_t len = axis ? h : w;
+    const struct split *ls = &d->last_split;
+    bool have = d->have_prof && d->prof_axis == axis;
+    float bins[RTP_DRIVER_PROFILE_BINS + 1];
+    for (uint32_t i = 0; i <= RTP_DRIVER_PROFILE_BINS; i++)
+        bins[i] = (float)i / RTP_DRIVER_PROFILE_BINS;
+    bool same = ls->used && ls->axis == axis && ls->n == n &&
+                !memcmp(ls->ranks, ranks, n * sizeof ranks[0]);
+    uint32_t b[RTP_ASSIGN_MAX + 1];
+    if (len < n)
+        return rtp_diag_set(diag, RTP_EINVAL, "image %ux%u is too small for %u tiles", w, h, n);
+    int rc = rtp_driver_split(n, len, have ? bins : NULL, have ? d->prof : NULL,
+                              have ? RTP_DRIVER_PROFILE_BINS : 0, same ? ls->b : NULL,
+                              RTP_DRIVER_DAMPING, b, diag);
+    if (rc)
+        return rc;
+    sp->used = true;
+    sp->axis = axis;
+    sp->n = n;
+    for (uint32_t k = 0; k < n; k++) {
+        struct rtp_assign *a = &out[k];
+        memset(a, 0, sizeof *a);
+        a->rank = ranks[k];
+        a->box[axis] = b[k];
+        a->box[2 + axis] = b[k + 1] - b[k];
+        a->box[1 - axis] = 0;
+        a->box[3 - axis] = axis ? w : h;
+        sp->ranks[k] = ranks[k];
+        sp->b[k] = (float)b[k] / (float)len;
+    }
+    sp->b[n] = 1.0f;
+    return 0;
+}
+
+/* rtp_driver_build_req, also recording a balanced split in *sp. */
+static int build(const struct rtp_driver *d, const struct rtp_view *v, uint64_t frame_id,
+                 struct rtp_frame_req *req, struct split *sp, struct rtp_diag *diag)
 {
     memset(req, 0, sizeof *req - sizeof req->assign);
+    sp->used = false;
     req->frame_id = frame_id;
     for (int i = 0; i < 3; i++) {
         req->eye[i] = v->eye[i];
@@ -720,19 +1070,39 @@ int rtp_driver_build_req(const struct rtp_driver *d, const struct rtp_view *v, u
     req->step = v->step > 0 ? v->step : 0.5f;
     region_of(d, v, req->region_origin, req->region_size);
     req->deadline_ms = v->deadline_ms ? v->deadline_ms : rtp_driver_deadline_ms(d, v->flags);
-    uint32_t n = d->desc.nraycasters;
+    bool screen = req->decomp == RTP_DECOMP_SCREEN;
+    /* A rank back in the table may be a restarted process (shaders, its
+     * brick), and new bricks are uploaded: like the first frames. */
+    if (!v->deadline_ms && d->table_gen != d->sub_gen && (d->joined || !screen) &&
+        req->deadline_ms < FIRST_DEADLINE_MS)
+        req->deadline_ms = FIRST_DEADLINE_MS;
+    uint32_t ranks[RTP_ASSIGN_MAX];
+    uint32_t n = table_ranks(d, ranks);
     req->nassign = 0;
-    int rc = req->decomp == RTP_DECOMP_SCREEN
-                 ? rtp_driver_tiles(n, req->width, req->height, req->assign, diag)
-                 : rtp_driver_bricks(n, req->region_origin, req->region_size, d->vi.spacing,
-                                     req->assign, diag);
+    int rc;
+    if (screen && !d->desc.no_balance)
+        rc = strips(d, n, ranks, req->width, req->height, req->assign, sp, diag);
+    else if (screen)
+        rc = rtp_driver_tiles(n, req->width, req->height, req->assign, diag);
+    else
+        rc = rtp_driver_bricks(n, req->region_origin, req->region_size, d->vi.spacing,
+                               req->assign, diag);
     if (rc)
         return rc;
+    for (uint32_t k = 0; k < n; k++)
+        req->assign[k].rank = ranks[k];
     req->nassign = n;
     struct rtp_msg m;
     m.type = RTP_MSG_FRAME_REQ;
     m.u.frame_req = *req;
     return rtp_msg_validate(&m, diag);
+}
+
+int rtp_driver_build_req(const struct rtp_driver *d, const struct rtp_view *v, uint64_t frame_id,
+                         struct rtp_frame_req *req, struct rtp_diag *diag)
+{
+    struct split sp;
+    return build(d, v, frame_id, req, &sp, diag);
 }
 
 bool rtp_driver_can_submit(const struct rtp_driver *d)
@@ -747,25 +1117,63 @@ int rtp_driver_submit(struct rtp_driver *d, const struct rtp_view *v, uint64_t *
         return rtp_diag_set(diag, RTP_EPEER, "stages not ready yet");
     if (d->nfl >= d->desc.max_in_flight)
         return RTP_ETIMEOUT;
-    struct rtp_frame_req *req = &d->msg.u.frame_req;
-    d->msg.type = RTP_MSG_FRAME_REQ;
-    int rc = rtp_driver_build_req(d, v, d->next_id, req, diag);
+    update_ranks(d, rtp_now_us());
+    struct inflight *f = &d->fl[d->nfl];
+    struct rtp_frame_req *req = &f->req;
+    int rc = build(d, v, d->next_id, req, &f->split, diag);
     if (rc)
         return rc;
+    d->msg.type = RTP_MSG_FRAME_REQ;
+    d->msg.u.frame_req = *req;
     rc = rtp_net_send(d->pub, &d->msg, &d->buf, 0, diag);
     if (rc)
         return rc;
-    d->last_pub_us = rtp_now_us();
+    uint64_t now = rtp_now_us();
+    d->last_pub_us = now;
     d->hb_run = 0;
-    d->fl[d->nfl].id = req->frame_id;
-    d->fl[d->nfl].t_us = rtp_now_us();
-    d->fl[d->nfl].deadline_ms = req->deadline_ms;
-    d->fl[d->nfl].lowres = (req->flags & RTP_FRAME_LOWRES) != 0;
+    f->id = req->frame_id;
+    f->t_us = now;
+    f->deadline_ms = req->deadline_ms;
+    f->lowres = (req->flags & RTP_FRAME_LOWRES) != 0;
+    /* The compositor answers at its deadline, counted from when the
+     * request reached it: give it that, the merge and the trip back. */
+    uint32_t slack = req->deadline_ms / 2 > RTP_DRIVER_REPUB_MIN_MS ? req->deadline_ms / 2
+                                                                     : RTP_DRIVER_REPUB_MIN_MS;
+    f->repub_us = now + ((uint64_t)req->deadline_ms + slack) * 1000u;
+    f->repub_iv_ms = req->deadline_ms < RTP_DRIVER_REPUB_MIN_MS   ? RTP_DRIVER_REPUB_MIN_MS
+                     : req->deadline_ms > RTP_DRIVER_REPUB_MAX_MS ? RTP_DRIVER_REPUB_MAX_MS
+                                                                  : req->deadline_ms;
+    if (f->split.used)
+        d->last_split = f->split;
+    d->sub_gen = d->table_gen;
+    d->joined = false;
     d->nfl++;
     if (frame_id)
         *frame_id = req->frame_id;
     d->next_id++;
     return 0;
+}
+
+uint32_t rtp_driver_out(const struct rtp_driver *d, uint32_t *ranks, uint32_t cap)
+{
+    uint32_t n = 0;
+    for (uint32_t i = 0; i < d->desc.nraycasters; i++)
+        if (d->p_rc[i].out) {
+            if (n < cap)
+                ranks[n] = i;
+            n++;
+        }
+    return n;
+}
+
+uint64_t rtp_driver_reassignments(const struct rtp_driver *d)
+{
+    return d->n_reassign;
+}
+
+uint64_t rtp_driver_republished(const struct rtp_driver *d)
+{
+    return d->n_repub;
 }
 
 const struct rtp_frame *rtp_driver_frame(const struct rtp_driver *d, float *latency_ms)

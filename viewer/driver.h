@@ -1,7 +1,8 @@
 /* viewer/driver: the frame driver shared by rtp-snap and rtp-viewer. Owns the
  * viewer's sockets, the ready handshake, VOLUME_INFO, FRAME_REQ building
- * (tiles, bricks), frames in flight and per-rank liveness. Never blocks
- * longer than the timeout a call is given. */
+ * (tiles, cost-balanced strips, bricks), frames in flight and their
+ * re-publishing, per-rank liveness and the ranks left out of the table.
+ * Never blocks longer than the timeout a call is given. */
 #ifndef RTP_VIEWER_DRIVER_H
 #define RTP_VIEWER_DRIVER_H
 
@@ -21,6 +22,8 @@ struct rtp_driver_desc {
     uint32_t max_msg_mb;     /* largest FRAME accepted; 0 means 256 MiB */
     uint32_t frame_grace_ms; /* a frame not back this long after its
                                 deadline is lost (compositor gone); 0: 10 s */
+    bool no_balance;         /* screen space: today's equal near-square tiles
+                                instead of strips sized from measured cost */
     int verbose;
 };
 
@@ -61,7 +64,12 @@ void rtp_driver_destroy(struct rtp_driver **d);
  * something to arrive: HELLO/HEARTBEAT/BYE/ERROR, VOLUME_INFO, FRAMEs, and
  * while WAITING the 100 ms handshake heartbeat on PUB (once READY, a PUB
  * heartbeat a second while a peer is silent and no FRAME_REQ went out,
- * at most 6 in a row, so a restarted stage can say HELLO). Returns 1 when a new
+ * at most 6 in a row, so a restarted stage can say HELLO). A FRAME_REQ
+ * still unanswered RTP_DRIVER_REPUB_MIN_MS after its deadline is published
+ * again, same frame id and table, then at doubling intervals up to
+ * RTP_DRIVER_REPUB_MAX_MS, and again 100 ms after the compositor's
+ * heartbeats resume from a silence (a stalled subscriber loses what was
+ * published while its connection was down). Returns 1 when a new
  * frame arrived (see rtp_driver_frame; one frame per call, so call again
  * with timeout 0 to drain and show the newest), 0 when not, or a negative
  * code: a
@@ -97,11 +105,19 @@ void rtp_driver_default_view(const struct rtp_driver *d, struct rtp_view *v);
  * region's bounding sphere just fits the vertical field of view. */
 void rtp_driver_frame_view(const struct rtp_driver *d, struct rtp_view *v);
 
-/* Builds the FRAME_REQ for v (assignment: near-square tile grid or bricks
- * by recursive bisection of the region along its longest axis) into *req.
- * Returns 0 or RTP_EINVAL (diag: the field and value). */
+/* Builds the FRAME_REQ for v into *req, for the ranks in the table (see
+ * rtp_driver_out): screen space, strips along the image's longer axis sized
+ * by rtp_driver_split from the newest complete frame's per-rank cost
+ * (equal strips until one came back), or with desc.no_balance the
+ * near-square tile grid; object space, bricks by recursive bisection of
+ * the region along its longest axis, one per rank in the table. Returns 0
+ * or RTP_EINVAL (diag: the field and value). */
 int rtp_driver_build_req(const struct rtp_driver *d, const struct rtp_view *v, uint64_t frame_id,
                          struct rtp_frame_req *req, struct rtp_diag *diag);
+
+/* Ranks the assignment table is built for: raycaster ranks 0..n-1 minus
+ * those out (rtp_driver_out), or all of them when every rank is out (those
+ * frames then come back degraded naming them). */
 
 /* The assignment tables, pure: n tiles of a width x height image (a
  * near-square grid: round(sqrt(n)) rows, the first n % rows rows one tile
@@ -114,6 +130,40 @@ int rtp_driver_tiles(uint32_t n, uint32_t width, uint32_t height, struct rtp_ass
                      struct rtp_diag *diag);
 int rtp_driver_bricks(uint32_t n, const uint32_t origin[3], const uint32_t size[3],
                       const float spacing[3], struct rtp_assign *out, struct rtp_diag *diag);
+
+/* Screen-space load balance, pure: splits an axis of len pixels into n
+ * strips out[0] = 0 < out[1] < ... < out[n] = len (no strip empty) so that
+ * each strip holds 1/n of the cost measured on a previous frame: m strips
+ * with boundaries mb[0] = 0 <= ... <= mb[m] = 1 (fractions of the axis)
+ * cost mcost[0..m-1] (ms; non-finite or negative count as 0), taken as
+ * uniform within each strip and at least 2 % of the mean density (a strip
+ * of background still marches its rays). m 0 or no cost: equal strips.
+ * prev (n + 1 fractions, may be NULL) is the split given out last for the
+ * same ranks: the result moves from it only (1 - damping) of the way to the
+ * target, so a noisy measurement does not make the split oscillate;
+ * damping in [0, 1). Returns 0, or RTP_EINVAL when len < n, n is out of
+ * 1..RTP_ASSIGN_MAX or mb is not monotone from 0 to 1 (diag names it). */
+int rtp_driver_split(uint32_t n, uint32_t len, const float *mb, const float *mcost, uint32_t m,
+                     const float *prev, float damping, uint32_t *out, struct rtp_diag *diag);
+
+#define RTP_DRIVER_DAMPING 0.15f /* share of the previous split kept per frame */
+
+/* The cost profile the driver keeps per axis: RTP_DRIVER_PROFILE_BINS
+ * equal bins of the axis, each the cost measured to fall in it. */
+#define RTP_DRIVER_PROFILE_BINS 128
+
+/* Folds one frame's measurement into the profile prof[0..nbins-1], pure:
+ * strips with boundaries b[0] = 0 <= ... <= b[n] = 1 (fractions) cost
+ * cost[0..n-1] (non-finite or negative count as 0). The bins under each
+ * strip are scaled so that they add up to its cost (a strip over bins that
+ * hold nothing yet spreads its cost evenly), so the profile matches the
+ * newest frame strip by strip and keeps the shape older frames saw inside
+ * each strip: as boundaries move, the profile sharpens where a single
+ * uniform-per-strip guess would make two strips trade places every frame
+ * (measured: a 2-strip split on a bump of cost oscillated by 33 of 512
+ * pixels forever). Returns 0, or RTP_EINVAL for bad b (diag names it). */
+int rtp_driver_profile_update(float *prof, uint32_t nbins, const float *b, const float *cost,
+                              uint32_t n, struct rtp_diag *diag);
 
 /* True when a FRAME_REQ may go out now: READY and fewer than max_in_flight
  * frames outstanding. */
@@ -132,6 +182,30 @@ const struct rtp_frame *rtp_driver_frame(const struct rtp_driver *d, float *late
 
 /* Frames submitted and not yet answered. */
 uint32_t rtp_driver_in_flight(const struct rtp_driver *d);
+
+/* Reassignment (the table is rebuilt for every FRAME_REQ, so moving work is
+ * a table change). A raycaster rank goes out of the table when it is not
+ * alive (BYE, no HELLO/HEARTBEAT for 1 s) or its framelet was missing from
+ * RTP_DRIVER_MISS_OUT degraded frames in a row that some other rank made;
+ * its tiles or bricks go to the live ranks (bricks: the region re-split
+ * into as many bricks as ranks are in). It comes back when it is alive and
+ * said HELLO again, or has been alive for a probation of 500 ms, doubling
+ * with each exclusion within 30 s up to 8 s. The first FRAME_REQ after a
+ * rank came back (and in object space after any change) gets the first
+ * frames' 10 s deadline unless the view fixes one: new bricks and a
+ * restarted rank's shaders take longer than a frame. */
+#define RTP_DRIVER_MISS_OUT 2
+#define RTP_DRIVER_REPUB_MIN_MS 100  /* first re-publish: deadline + max(this, deadline/2) */
+#define RTP_DRIVER_REPUB_MAX_MS 1000 /* re-publish intervals double up to this */
+
+/* Writes the ranks now out of the table into ranks (room for cap) and
+ * returns how many there are (may exceed cap). */
+uint32_t rtp_driver_out(const struct rtp_driver *d, uint32_t *ranks, uint32_t cap);
+
+/* Counters since create: rank exclusions plus returns (table membership
+ * changes), and FRAME_REQs published again. */
+uint64_t rtp_driver_reassignments(const struct rtp_driver *d);
+uint64_t rtp_driver_republished(const struct rtp_driver *d);
 
 /* The deadline policy, for both viewers: the deadline the next FRAME_REQ
  * with these flags gets when the view leaves it 0: 1.3 times

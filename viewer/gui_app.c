@@ -875,7 +875,7 @@ static void draw_nav(struct gui *g)
 
 static void draw_info(struct gui *g)
 {
-    char s[8][96];
+    char s[9][96];
     int n = 0;
     snprintf(s[n++], 96, "decomposition: %s space",
              rtp_decomp_name(g->decomp));
@@ -885,7 +885,14 @@ static void draw_info(struct gui *g)
              g->size[2], g->origin[0], g->origin[1], g->origin[2]);
     snprintf(s[n++], 96, "FPS: %.1f (GUI %.0f), frame %.0f ms", (double)g->fps_render,
              (double)g->fps_redraw, (double)median_latency(g, false));
-    snprintf(s[n++], 96, "raycasters: %u", g->o->drv.nraycasters);
+    uint32_t out[8];
+    uint32_t nout = g->ready ? rtp_driver_out(g->drv, out, 8) : 0;
+    int k = snprintf(s[n], 96, "raycasters: %u", g->o->drv.nraycasters);
+    for (uint32_t i = 0; i < nout && i < 8 && k > 0 && k < 80; i++)
+        k += snprintf(s[n] + k, 96 - (size_t)k, "%s%u", i ? "," : ", out: rank ", out[i]);
+    if (nout > 8 && k > 0 && k < 90)
+        snprintf(s[n] + k, 96 - (size_t)k, ",...");
+    n++;
     snprintf(s[n++], 96, "original bits per voxel: %u", g->vi.orig_bits);
     snprintf(s[n++], 96, "displayed bits per voxel: %u", g->vi.served_bits);
     snprintf(s[n++], 96, "shading: %s  (h: help)", rtp_shade_name(g->shade));
@@ -1056,6 +1063,7 @@ static void write_stats(struct gui *g, uint64_t now)
             (unsigned long long)g->shown_id, g->tex_w, g->tex_h, g->shown_lowres);
     fprintf(f, "degraded %d\nconnected %d\n",
             g->have_frame && (g->shown_flags & RTP_FRAME_DEGRADED), !disconnected(g, now));
+    fprintf(f, "ranks_out %u\n", g->ready ? rtp_driver_out(g->drv, NULL, 0) : 0);
     fprintf(f, "win_w %d\nwin_h %d\nfb_w %d\nfb_h %d\n", g->win_w, g->win_h, g->fb_w, g->fb_h);
     fprintf(f, "gui_visible %d\nhelp_visible %d\nscreenshots %u\nlast_shot %s\n", g->gui_visible,
             g->help_visible, g->shots, g->last_shot[0] ? g->last_shot : "-");

@@ -34,6 +34,7 @@ enum {
     F_DEADLINE,
     F_TIMEOUT,
     F_IN_FLIGHT,
+    F_BALANCE,
     F_VERBOSE,
     F_COUNT
 };
@@ -60,6 +61,7 @@ static const struct rtp_view_flag shared[] = {
     {"--deadline-ms", NULL, true, F_DEADLINE},
     {"--timeout-ms", NULL, true, F_TIMEOUT},
     {"--in-flight", "--max-in-flight", true, F_IN_FLIGHT},
+    {"--balance", NULL, true, F_BALANCE},
     {"--verbose", "-v", false, F_VERBOSE},
 };
 #define NSHARED (sizeof shared / sizeof shared[0])
@@ -97,6 +99,8 @@ void rtp_view_opts_usage(FILE *f)
           "  --in-flight N          FRAME_REQs outstanding at most, 1..16 (also\n"
           "                         --max-in-flight; default below)\n"
           "  --timeout-ms MS        handshake limit, 1..3600000 (default 30000)\n"
+          "  --balance on|off       screen space: strips sized from each rank's\n"
+          "                         measured cost (on, default) or equal tiles\n"
           "  -v, --verbose          the driver's handshake lines on stderr\n",
           f);
 }
@@ -251,6 +255,13 @@ static int set_one(struct rtp_view_opts *o, int id, const char *flag, const char
         if (rtp_parse_u32(v, 1, RTP_VIEW_IN_FLIGHT_MAX, &o->drv.max_in_flight))
             return bad(diag, flag, v, "1..16");
         return 0;
+    case F_BALANCE: {
+        bool on;
+        if (rtp_parse_bool(v, &on))
+            return bad(diag, flag, v, "on|off");
+        o->drv.no_balance = !on;
+        return 0;
+    }
     case F_VERBOSE:
         o->drv.verbose = 1;
         return 0;

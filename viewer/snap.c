@@ -48,6 +48,7 @@ struct snap {
     struct row *rows;
     float *render; /* frames x nranks, NAN: missing */
     char *missing; /* frames x 64 chars */
+    char *out;     /* frames x 64 chars: ranks not in the frame's table */
     size_t px_cap;
 };
 
@@ -103,7 +104,7 @@ static int write_stats(struct snap *s, uint32_t n, struct rtp_diag *diag)
     fprintf(f, "frame\ttotal_ms\tcomposite_ms");
     for (uint32_t r = 0; r < s->nranks; r++)
         fprintf(f, "\trender_ms_%u", r);
-    fprintf(f, "\tmissing\n");
+    fprintf(f, "\tout\tmissing\n");
     for (uint32_t i = 0; i < n; i++) {
         const struct row *w = &s->rows[i];
         if (!w->done)
@@ -116,8 +117,9 @@ static int write_stats(struct snap *s, uint32_t n, struct rtp_diag *diag)
             else
                 fprintf(f, "\t%.3f", v);
         }
+        const char *o = s->out + (size_t)i * 64;
         const char *m = s->missing + (size_t)i * 64;
-        fprintf(f, "\t%s\n", m[0] ? m : "-");
+        fprintf(f, "\t%s\t%s\n", o[0] ? o : "-", m[0] ? m : "-");
     }
     int rc = 0;
     if (fclose(f))
@@ -146,6 +148,19 @@ static void record(struct snap *s, uint32_t idx, const struct rtp_frame *f, floa
     m[0] = 0;
     for (uint32_t i = 0; i < f->nmissing && len + 12 < 64; i++)
         len += (size_t)snprintf(m + len, 64 - len, "%s%u", i ? "," : "", f->missing[i]);
+    /* The frame's table is its ranks and its missing: the rest were out. */
+    char *o = s->out + (size_t)idx * 64;
+    len = 0;
+    o[0] = 0;
+    for (uint32_t r = 0; r < s->nranks && len + 12 < 64; r++) {
+        bool in = false;
+        for (uint32_t i = 0; i < f->nranks && !in; i++)
+            in = f->ranks[i].rank == r;
+        for (uint32_t i = 0; i < f->nmissing && !in; i++)
+            in = f->missing[i] == r;
+        if (!in)
+            len += (size_t)snprintf(o + len, 64 - len, "%s%u", len ? "," : "", r);
+    }
 }
 
 /* mkdir -p: 0 or -1 with errno. */
@@ -230,8 +245,9 @@ static int snap_alloc(struct snap *s, float **tmp, struct rtp_diag *diag)
     s->rows = calloc(n, sizeof *s->rows);
     s->render = calloc((size_t)n * s->nranks, sizeof(float));
     s->missing = calloc(n, 64);
+    s->out = calloc(n, 64);
     *tmp = calloc(n, sizeof(float));
-    if (!s->rgb || !s->depth || (curv && !s->curv3) || !s->rows || !s->render || !s->missing ||
+    if (!s->rgb || !s->depth || (curv && !s->curv3) || !s->rows || !s->render || !s->missing || !s->out ||
         !*tmp)
         return rtp_diag_set(diag, RTP_ENOMEM, "no memory for %u frames of %ux%u", n, w, h);
     return 0;
@@ -293,6 +309,8 @@ static int snap_orbit(struct snap *s, struct rtp_view *v, uint32_t *received, ui
                    f->flags & RTP_FRAME_DEGRADED ? " DEGRADED" : "");
             if (f->nmissing)
                 printf(" missing %s", s->missing + (size_t)idx * 64);
+            if (s->out[(size_t)idx * 64])
+                printf(" out %s", s->out + (size_t)idx * 64);
             printf("\n");
             fflush(stdout);
         }
@@ -329,10 +347,13 @@ static int snap_summary(struct snap *s, const struct rtp_view *v, float *tmp, ui
         float medlat = rtp_driver_median(tmp, ndone);
         double secs = (double)(rtp_now_us() - t_start) / 1e6;
         printf("rtp-snap: %u frames %ux%u %s, %u raycaster%s: median %.2f fps "
-               "(median frame latency %.1f ms, %.1f s in all), %u degraded%s%s\n",
+               "(median frame latency %.1f ms, %.1f s in all), %u degraded, "
+               "%llu reassignments, %llu re-published%s%s\n",
                ndone, v->width, v->height,
                rtp_decomp_name(v->decomp ? v->decomp : RTP_DECOMP_SCREEN), s->nranks,
                s->nranks == 1 ? "" : "s", med > 0 ? 1000.0 / med : 0.0, medlat, secs, ndegraded,
+               (unsigned long long)rtp_driver_reassignments(s->drv),
+               (unsigned long long)rtp_driver_republished(s->drv),
                desc->no_files ? "" : "; files in ", desc->no_files ? "" : desc->out_dir);
         fflush(stdout);
     }
@@ -378,6 +399,7 @@ out_driver:
 out_free:
     free(tmp);
     free(s.missing);
+    free(s.out);
     free(s.render);
     free(s.rows);
     free(s.curv3);
