@@ -19,10 +19,11 @@
 #define INFLIGHT_MAX 16
 #define LAT_N 15
 #define FIRST_DEADLINE_MS 10000u /* bricks to upload, shaders to compile */
+#define JOIN_DEADLINE_MS 2000u   /* the same for a rank back in the table */
 #define PROBATION_US 500000u     /* alive this long before a rank comes back ... */
 #define PROBATION_MAX_US 8000000u /* ... doubling per exclusion up to this */
 #define STRIKE_RESET_US 30000000u /* exclusions this far apart start over */
-#define RESUME_REPUB_US 100000u   /* after the compositor's heartbeats resume */
+#define RESUME_REPUB_US 20000u    /* after the compositor's heartbeats resume */
 
 struct peer {
     bool hello, bye;
@@ -991,8 +992,12 @@ static void update_ranks(struct rtp_driver *d, uint64_t now)
             prob *= 2;
         if (prob > PROBATION_MAX_US)
             prob = PROBATION_MAX_US;
+        /* Alive is not enough: a rank stopped just after it went out still
+         * looks alive for a second. It must have been heard from a whole
+         * probation after it went out (or since it came back from a
+         * silence, whichever is later). */
         uint64_t since = p->alive_since_us > p->out_us ? p->alive_since_us : p->out_us;
-        if (!alive || !(p->hello_since_out || now - since >= prob))
+        if (!alive || !(p->hello_since_out || (now - since >= prob && p->last_us >= since + prob)))
             continue;
         if (d->desc.verbose)
             fprintf(stderr, "driver: raycaster rank %u back in the table: %s\n", i,
@@ -1074,8 +1079,8 @@ static int build(const struct rtp_driver *d, const struct rtp_view *v, uint64_t 
     /* A rank back in the table may be a restarted process (shaders, its
      * brick), and new bricks are uploaded: like the first frames. */
     if (!v->deadline_ms && d->table_gen != d->sub_gen && (d->joined || !screen) &&
-        req->deadline_ms < FIRST_DEADLINE_MS)
-        req->deadline_ms = FIRST_DEADLINE_MS;
+        req->deadline_ms < JOIN_DEADLINE_MS)
+        req->deadline_ms = JOIN_DEADLINE_MS;
     uint32_t ranks[RTP_ASSIGN_MAX];
     uint32_t n = table_ranks(d, ranks);
     req->nassign = 0;

@@ -67,7 +67,7 @@ void rtp_driver_destroy(struct rtp_driver **d);
  * at most 6 in a row, so a restarted stage can say HELLO). A FRAME_REQ
  * still unanswered RTP_DRIVER_REPUB_MIN_MS after its deadline is published
  * again, same frame id and table, then at doubling intervals up to
- * RTP_DRIVER_REPUB_MAX_MS, and again 100 ms after the compositor's
+ * RTP_DRIVER_REPUB_MAX_MS, and again 20 ms after the compositor's
  * heartbeats resume from a silence (a stalled subscriber loses what was
  * published while its connection was down). Returns 1 when a new
  * frame arrived (see rtp_driver_frame; one frame per call, so call again
@@ -190,10 +190,11 @@ uint32_t rtp_driver_in_flight(const struct rtp_driver *d);
  * its tiles or bricks go to the live ranks (bricks: the region re-split
  * into as many bricks as ranks are in). It comes back when it is alive and
  * said HELLO again, or has been alive for a probation of 500 ms, doubling
- * with each exclusion within 30 s up to 8 s. The first FRAME_REQ after a
- * rank came back (and in object space after any change) gets the first
- * frames' 10 s deadline unless the view fixes one: new bricks and a
- * restarted rank's shaders take longer than a frame. */
+ * with each exclusion within 30 s up to 8 s, counted from when it went
+ * out or from its first heartbeat after a silence, whichever is later. The
+ * first FRAME_REQ after a rank came back (and in object space after any
+ * change) gets a deadline of at least 2 s unless the view fixes one: new
+ * bricks and a restarted rank's shaders take longer than a frame. */
 #define RTP_DRIVER_MISS_OUT 2
 #define RTP_DRIVER_REPUB_MIN_MS 100  /* first re-publish: deadline + max(this, deadline/2) */
 #define RTP_DRIVER_REPUB_MAX_MS 1000 /* re-publish intervals double up to this */
