@@ -89,6 +89,7 @@ static void ranges(void)
     refused("--region-size", "8x0x8", "XxYxZ");
     refused("--eye", "1,2", "X,Y,Z");
     refused("--frame-ep", "frames", "an endpoint");
+    refused("--balance", "maybe", "on|off");
 }
 
 static void fields(void)
@@ -124,6 +125,13 @@ static void fields(void)
     tap_ok(rc == 0 && o.have_region_size && o.have_region_origin && o.view.region_size[1] == 9 &&
                o.view.region_origin[2] == 3,
            "--region-size and --region-origin apart");
+    rc = parse(&o, "", &d);
+    bool def_on = rc == 0 && !o.drv.no_balance;
+    rc = parse(&o, "--balance off", &d);
+    bool off = rc == 0 && o.drv.no_balance;
+    rc = parse(&o, "--balance=on", &d);
+    tap_ok(def_on && off && rc == 0 && !o.drv.no_balance,
+           "--balance: on by default, off, --balance=on");
     rc = parse(&o, "-s 8x9x10", &d);
     tap_ok(rc == 0 && o.have_region_size && !o.have_region_origin, "-s sets the size alone");
 
