@@ -1085,7 +1085,8 @@ static int build(const struct rtp_driver *d, const struct rtp_view *v, uint64_t 
     uint32_t n = table_ranks(d, ranks);
     req->nassign = 0;
     int rc;
-    if (screen && !d->desc.no_balance)
+    uint32_t longer = req->width > req->height ? req->width : req->height;
+    if (screen && !d->desc.no_balance && longer >= n) /* else the grid may still fit */
         rc = strips(d, n, ranks, req->width, req->height, req->assign, sp, diag);
     else if (screen)
         rc = rtp_driver_tiles(n, req->width, req->height, req->assign, diag);

@@ -37,7 +37,7 @@ run() {
     # medians over frames 2.. (frame 0 uploads bricks): slowest rank's
     # render time, composite time
     awk -F'\t' -v fps="$fps" 'NR > 2 {
-            m = 0; for (i = 4; i < NF; i++) if ($i != "-" && $i + 0 > m) m = $i + 0
+            m = 0; for (i = 4; i < NF - 1; i++) if ($i != "-" && $i + 0 > m) m = $i + 0 # up to out, missing
             r[++n] = m; c[n] = $3 + 0; t[n] = $2 + 0 }
         function med(a, n,   i, j, x) {
             for (i = 2; i <= n; i++) { x = a[i]; for (j = i - 1; j > 0 && a[j] > x; j--) a[j + 1] = a[j]; a[j + 1] = x }

@@ -5,6 +5,7 @@
 #   balance   3 ranks, cost-balanced strips: every PNG byte-identical to 1 rank's
 #   kill      SIGKILL of rank 1 of 3: frames complete again on ranks 0 and 2
 #             (rank 1 out), equal to 1 rank's, within a few frames
+#   killobj   the same in object space (2 bricks; equal within imgcmp's tolerance)
 #   stopcomp  the compositor SIGSTOPped 3 s: the FRAME_REQ is re-published
 #             and the orbit finishes
 #   pause     a raycaster SIGSTOPped 30 s: frames go on without it, and it is
@@ -128,6 +129,26 @@ same_as_ref "$R/out" $outf
 ok $? "kill: the $nout frames rendered by ranks 0 and 2 equal the 1-raycaster images"
 grep -q -E ' [1-9][0-9]* reassignments' "$R/snap.log"
 ok $? "kill: the summary counts the reassignment"
+stop
+
+# --- killobj: the same in object space: the region re-split into 2 bricks ------
+start killobj 3
+snap 3 $N --out "$R/out" --decomp object
+wait_line '^frame 6 ' 60
+ok $? "killobj: snap reached frame 6 with 3 bricks"
+kill -KILL "${rcpid[1]}"
+wait "${rcpid[1]}" 2>/dev/null
+wait $snap_pid
+ok $? "killobj: rtp-snap finished the orbit ($(tail -1 "$R/snap.log"))"
+outf=$(awk -F'\t' 'NR > 1 && $(NF-1) == "1" && $NF == "-" { print $1 }' "$R/out/stats.tsv")
+nout=$(echo $outf | wc -w)
+bad=0
+for i in $outf; do
+    f=frame-$(printf %04u "$i").png
+    "$BIN/imgcmp" --tol 2 --frac 0.999 "$T/ref/out/$f" "$R/out/$f" >/dev/null || bad=$((bad + 1))
+done
+[ "$nout" -ge 5 ] && [ $bad -eq 0 ]
+ok $? "killobj: $nout complete frames on 2 bricks after the kill, $bad unlike the 1-raycaster image (tol 2, 99.9 %)"
 stop
 
 # --- stopcomp: the compositor SIGSTOPped for 3 s -------------------------------
