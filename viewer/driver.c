@@ -18,9 +18,9 @@
 #define STALE_US 1000000u       /* a peer silent this long is not alive */
 #define INFLIGHT_MAX 16
 #define LAT_N 15
-#define FIRST_DEADLINE_MS 10000u /* bricks to upload, shaders to compile */
-#define JOIN_DEADLINE_MS 2000u   /* the same for a rank back in the table */
-#define PROBATION_US 500000u     /* alive this long before a rank comes back ... */
+#define FIRST_DEADLINE_MS 10000u  /* bricks to upload, shaders to compile */
+#define JOIN_DEADLINE_MS 2000u    /* the same for a rank back in the table */
+#define PROBATION_US 500000u      /* alive this long before a rank comes back ... */
 #define PROBATION_MAX_US 8000000u /* ... doubling per exclusion up to this */
 #define STRIKE_RESET_US 30000000u /* exclusions this far apart start over */
 #define RESUME_REPUB_US 20000u    /* after the compositor's heartbeats resume */
@@ -53,8 +53,8 @@ struct inflight {
     uint64_t t_us;
     uint32_t deadline_ms;
     bool lowres;
-    uint64_t repub_us;    /* when it is published again if still unanswered */
-    uint32_t repub_iv_ms; /* the interval after that */
+    uint64_t repub_us;        /* when it is published again if still unanswered */
+    uint32_t repub_iv_ms;     /* the interval after that */
     struct rtp_frame_req req; /* what went out, for re-publishing */
     struct split split;
 };
@@ -549,8 +549,8 @@ static void republish(struct rtp_driver *d, struct inflight *f, uint64_t now)
         fprintf(stderr, "driver: frame %llu unanswered after %u ms: published again\n",
                 (unsigned long long)f->id, (unsigned)((now - f->t_us) / 1000u));
     f->repub_us = now + (uint64_t)f->repub_iv_ms * 1000u;
-    f->repub_iv_ms = f->repub_iv_ms * 2 > RTP_DRIVER_REPUB_MAX_MS ? RTP_DRIVER_REPUB_MAX_MS
-                                                                  : f->repub_iv_ms * 2;
+    f->repub_iv_ms =
+        f->repub_iv_ms * 2 > RTP_DRIVER_REPUB_MAX_MS ? RTP_DRIVER_REPUB_MAX_MS : f->repub_iv_ms * 2;
 }
 
 int rtp_driver_poll(struct rtp_driver *d, int timeout_ms, struct rtp_diag *diag)
@@ -982,9 +982,9 @@ static void update_ranks(struct rtp_driver *d, uint64_t now)
             d->table_gen++;
             if (d->desc.verbose)
                 fprintf(stderr, "driver: raycaster rank %u out of the table: %s\n", i,
-                        p->bye    ? "said BYE"
-                        : !alive  ? "no heartbeat for 1 s"
-                                  : "missed 2 deadlines in a row");
+                        p->bye   ? "said BYE"
+                        : !alive ? "no heartbeat for 1 s"
+                                 : "missed 2 deadlines in a row");
             continue;
         }
         uint64_t prob = PROBATION_US;
@@ -1091,8 +1091,8 @@ static int build(const struct rtp_driver *d, const struct rtp_view *v, uint64_t 
     else if (screen)
         rc = rtp_driver_tiles(n, req->width, req->height, req->assign, diag);
     else
-        rc = rtp_driver_bricks(n, req->region_origin, req->region_size, d->vi.spacing,
-                               req->assign, diag);
+        rc = rtp_driver_bricks(n, req->region_origin, req->region_size, d->vi.spacing, req->assign,
+                               diag);
     if (rc)
         return rc;
     for (uint32_t k = 0; k < n; k++)
@@ -1144,7 +1144,7 @@ int rtp_driver_submit(struct rtp_driver *d, const struct rtp_view *v, uint64_t *
     /* The compositor answers at its deadline, counted from when the
      * request reached it: give it that, the merge and the trip back. */
     uint32_t slack = req->deadline_ms / 2 > RTP_DRIVER_REPUB_MIN_MS ? req->deadline_ms / 2
-                                                                     : RTP_DRIVER_REPUB_MIN_MS;
+                                                                    : RTP_DRIVER_REPUB_MIN_MS;
     f->repub_us = now + ((uint64_t)req->deadline_ms + slack) * 1000u;
     f->repub_iv_ms = req->deadline_ms < RTP_DRIVER_REPUB_MIN_MS   ? RTP_DRIVER_REPUB_MIN_MS
                      : req->deadline_ms > RTP_DRIVER_REPUB_MAX_MS ? RTP_DRIVER_REPUB_MAX_MS

@@ -247,8 +247,8 @@ static int snap_alloc(struct snap *s, float **tmp, struct rtp_diag *diag)
     s->missing = calloc(n, 64);
     s->out = calloc(n, 64);
     *tmp = calloc(n, sizeof(float));
-    if (!s->rgb || !s->depth || (curv && !s->curv3) || !s->rows || !s->render || !s->missing || !s->out ||
-        !*tmp)
+    if (!s->rgb || !s->depth || (curv && !s->curv3) || !s->rows || !s->render || !s->missing ||
+        !s->out || !*tmp)
         return rtp_diag_set(diag, RTP_ENOMEM, "no memory for %u frames of %ux%u", n, w, h);
     return 0;
 }

@@ -93,7 +93,6 @@ static void bricks(const uint32_t o[3], const uint32_t s[3], const float sp[3])
     tap_ok(bal, "bricks: the largest at most 2.5x the smallest");
 }
 
-
 /* A cost density over [0, 1): a bump in the middle plus background, like a
  * head filling the centre of the screen. Cost of [a, b) by midpoint sums. */
 static double dens(double x)
@@ -140,8 +139,8 @@ static void split(void)
     int rc = rtp_driver_split(2, 120, mb2, c2, 2, NULL, 0, b, &d);
     /* floor 2 % of 40 ms over the axis: 30.4 and 10.4; half of 40.8 */
     double want = 120 * 0.5 * (20.4 / 30.4);
-    tap_ok(rc == 0 && fabs((double)b[1] - want) <= 1, "2 strips, costs 30:10 -> boundary %u (want %.1f)",
-           b[1], want);
+    tap_ok(rc == 0 && fabs((double)b[1] - want) <= 1,
+           "2 strips, costs 30:10 -> boundary %u (want %.1f)", b[1], want);
 
     /* a strip measured at 0 ms still costs the floor: not the whole axis */
     const float c0[2] = {0, 10};
