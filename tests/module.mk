@@ -36,8 +36,9 @@ ALL_OBJS += $(call obj-of,tests/pipeline/test_composite.c tests/pipeline/test_as
 CHECK_SCRIPTS += tests/pipeline/e2e.sh tests/pipeline/kill.sh tests/pipeline/launcher.sh \
 	tests/pipeline/accounting.sh \
 	tests/pipeline/replay.sh tests/pipeline/supervise.sh tests/pipeline/rundir.sh \
-	tests/pipeline/supervise-ssh.sh tests/pipeline/supervise-slurm.sh
-BENCH_SCRIPTS += tests/bench/pipeline.sh
+	tests/pipeline/supervise-ssh.sh tests/pipeline/supervise-slurm.sh \
+	tests/pipeline/faults.sh
+BENCH_SCRIPTS += tests/bench/pipeline.sh tests/bench/balance.sh
 
 $(BIN)/test-pipeline-composite: $(call obj-of,tests/pipeline/test_composite.c) \
                                 $(COMPOSITOR_CORE_OBJS) $(PROTO_LIB)

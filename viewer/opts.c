@@ -35,6 +35,7 @@ enum {
     F_TIMEOUT,
     F_IN_FLIGHT,
     F_MAX_MSG,
+    F_BALANCE,
     F_VERBOSE,
     F_COUNT
 };
@@ -62,6 +63,7 @@ static const struct rtp_view_flag shared[] = {
     {"--timeout-ms", NULL, true, F_TIMEOUT},
     {"--in-flight", "--max-in-flight", true, F_IN_FLIGHT},
     {"--max-msg-mb", NULL, true, F_MAX_MSG},
+    {"--balance", NULL, true, F_BALANCE},
     {"--verbose", "-v", false, F_VERBOSE},
 };
 #define NSHARED (sizeof shared / sizeof shared[0])
@@ -100,6 +102,8 @@ void rtp_view_opts_usage(FILE *f)
           "                         --max-in-flight; default below)\n"
           "  --timeout-ms MS        handshake limit, 1..3600000 (default 30000)\n"
           "  --max-msg-mb N         largest FRAME accepted, MiB, 1..4096 (default 256)\n"
+          "  --balance on|off       screen space: strips sized from each rank's\n"
+          "                         measured cost (on, default) or equal tiles\n"
           "  -v, --verbose          the driver's handshake lines on stderr\n",
           f);
 }
@@ -258,6 +262,13 @@ static int set_one(struct rtp_view_opts *o, int id, const char *flag, const char
         if (rtp_parse_u32(v, 1, 4096, &o->drv.max_msg_mb))
             return bad(diag, flag, v, "MiB 1..4096");
         return 0;
+    case F_BALANCE: {
+        bool on;
+        if (rtp_parse_bool(v, &on))
+            return bad(diag, flag, v, "on|off");
+        o->drv.no_balance = !on;
+        return 0;
+    }
     case F_VERBOSE:
         o->drv.verbose = 1;
         return 0;
