@@ -50,15 +50,8 @@ kill_case() {
     [ "$name" = loader ] && loader_extra
     wait "$lp"; st=$?
     n=$(frames_written "$name")
-    if [ $st -ne 0 ] && [ "$name" = compositor ] &&
-        grep -q -E 'no frame for [0-9]+ ms|no FRAME for frame' "$T/$name.log"; then
-        # the frame in flight dies with the compositor; the driver does not
-        # re-send its FRAME_REQ yet (issue 13 item 3, the driver's part)
-        skip "$name: run exits 0 with all $N frames: the FRAME_REQ lost with the compositor is not re-sent yet ($n written; $(grep -m1 -E 'no (frame|FRAME) for' "$T/$name.log"))"
-    else
-        [ $st -eq 0 ] && [ "$n" -eq $N ]
-        ok $? "$name: the run exits 0 ($st) with all $N frame files ($n)"
-    fi
+    [ $st -eq 0 ] && [ "$n" -eq $N ]
+    ok $? "$name: the run exits 0 ($st) with all $N frame files ($n)"
     grep -q -F "rtpara: $label (pid $vp) exited with status 137 (SIGKILL); restarting it in 0.500 s (restart 1)" "$T/$name.log"
     ok $? "$name: a restart line names the stage, status and backoff: $(grep -m1 "restarting it" "$T/$name.log")"
     grep -q -E "^rtpara: restarts: (.*, )?$label: 1(,|$)" "$T/$name.log"
@@ -92,8 +85,8 @@ loader_extra() {
 kill_case raycaster "rtp-raycaster --rank 1" "raycaster rank 1" raycaster 1
 last=$(tail -1 "$T/o-raycaster/stats.tsv" | awk -F'\t' '{print $NF}')
 [ "$last" = - ]; ok $? "raycaster: the last frame is complete (missing '$last')"
-# (10 s: how long rtp-snap waits for a frame, as long as the skip below
-# waits for the lost frame)
+# (10 s: how long rtp-snap waits for a frame; the FRAME_REQ lost with the
+# compositor comes back well before, re-published by the driver)
 ready=10000 kill_case compositor "rtp-compositor" compositor compositor 0
 kill_case loader "rtp-loader" loader loader 0
 grep -q -E "^rtpara: restarts: .*raycaster rank 0: 1" "$T/loader.log"
