@@ -348,7 +348,10 @@ int rtp_comp_add_framelet(struct rtp_comp *c, const struct rtp_framelet *fl, uin
                           "framelet of frame %llu from rank %u: decomp %u, the "
                           "FRAME_REQ asked for %u",
                           (unsigned long long)fl->frame_id, fl->rank, fl->decomp, req->decomp);
-    } else if (fl->nlayers < 1 || fl->w == 0 || fl->h == 0 || fl->x > req->width ||
+    } else if (fl->nlayers < 1 ||
+               ((fl->w == 0 || fl->h == 0) &&
+                !(req->decomp == RTP_DECOMP_OBJECT && fl->w == 0 && fl->h == 0)) ||
+               fl->x > req->width ||
                fl->w > req->width - fl->x || fl->y > req->height || fl->h > req->height - fl->y) {
         rc = rtp_diag_set(diag, RTP_ERANGE,
                           "framelet of frame %llu from rank %u: rectangle %u,%u "

@@ -476,7 +476,10 @@ static void io_framelet(struct io *io, struct rtp_framelet *m)
     io_u32(io, &m->w, "w");
     io_u32(io, &m->h, "h");
     io_f32(io, &m->render_ms, "render_ms");
-    if (!io_dims_ok(io, m->w, m->h, "tile size w x h"))
+    /* an object-space framelet of 0x0 pixels: a brick no ray of the image
+     * reaches, or empty at this isovalue */
+    bool empty = m->decomp == RTP_DECOMP_OBJECT && m->w == 0 && m->h == 0;
+    if (!empty && !io_dims_ok(io, m->w, m->h, "tile size w x h"))
         return;
     if (m->nlayers < 1 || m->nlayers > RTP_HITS_MAX) {
         io_fail(io, RTP_ERANGE, "nlayers is %u, not in 1..%d", (unsigned)m->nlayers, RTP_HITS_MAX);
@@ -758,8 +761,10 @@ static int validate_framelet(const struct rtp_framelet *m, struct rtp_diag *diag
         m->height > RTP_IMAGE_DIM_MAX)
         VFAIL("%s: image %ux%u outside 1..%d", M, (unsigned)m->width, (unsigned)m->height,
               RTP_IMAGE_DIM_MAX);
-    if (m->w == 0 || m->h == 0 || m->x >= m->width || m->y >= m->height || m->w > m->width - m->x ||
-        m->h > m->height - m->y)
+    bool empty = m->decomp == RTP_DECOMP_OBJECT && m->w == 0 && m->h == 0 && m->x == 0 &&
+                 m->y == 0; /* a brick with nothing to show */
+    if (!empty && (m->w == 0 || m->h == 0 || m->x >= m->width || m->y >= m->height ||
+                   m->w > m->width - m->x || m->h > m->height - m->y))
         VFAIL("%s: tile %u,%u %ux%u is not inside the %ux%u image", M, (unsigned)m->x,
               (unsigned)m->y, (unsigned)m->w, (unsigned)m->h, (unsigned)m->width,
               (unsigned)m->height);

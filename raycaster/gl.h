@@ -15,6 +15,7 @@
     X(PFNGLGETINTEGERVPROC, GetIntegerv)                                                           \
     X(PFNGLGETERRORPROC, GetError)                                                                 \
     X(PFNGLVIEWPORTPROC, Viewport)                                                                 \
+    X(PFNGLSCISSORPROC, Scissor)                                                                   \
     X(PFNGLFINISHPROC, Finish)                                                                     \
     X(PFNGLDISABLEPROC, Disable)                                                                   \
     X(PFNGLGENTEXTURESPROC, GenTextures)                                                           \

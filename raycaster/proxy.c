@@ -189,6 +189,9 @@ int rtp_rc_proxy_draw(struct rtp_rc *rc, const struct rtp_rc_view *v,
     gl->BindFramebuffer(GL_FRAMEBUFFER, rc->proxy_fbo);
     gl->DrawBuffers(1, &buf0);
     gl->Viewport(0, 0, (GLsizei)w, (GLsizei)h);
+    /* the target keeps the largest size seen; a clear ignores the viewport */
+    gl->Scissor(0, 0, (GLsizei)w, (GLsizei)h);
+    gl->Enable(GL_SCISSOR_TEST);
     gl->ClearBufferfv(GL_COLOR, 0, far_t);
     gl->ClearBufferfv(GL_DEPTH, 0, &one);
     gl->UseProgram(pg->id);
@@ -215,6 +218,7 @@ int rtp_rc_proxy_draw(struct rtp_rc *rc, const struct rtp_rc_view *v,
     gl->DrawArrays(GL_TRIANGLES, 0, (GLsizei)(6 * rc->nquads));
     gl->Disable(GL_CULL_FACE);
     gl->Disable(GL_DEPTH_TEST);
+    gl->Disable(GL_SCISSOR_TEST);
     if (gl->GetError() != GL_NO_ERROR)
         return rtp_diag_set(diag, RTP_EGL, "frame %llu: proxy pass failed",
                             (unsigned long long)req->frame_id);

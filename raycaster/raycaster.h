@@ -98,10 +98,31 @@ struct rtp_rc_out {
 /* Renders one framelet. req is checked with rtp_msg_validate. assign: this
  * rank's entry (screen: tile box[0..3], inside the image; object: brick
  * box, which must equal the uploaded inner box); NULL renders the whole
- * image with the uploaded inner box as the owned box. Returns 0 or a
- * negative RTP_E* code with diag saying why. */
+ * image with the uploaded inner box as the owned box. With an object-space
+ * assign only the brick's footprint is rendered (rtp_rc_footprint of its
+ * box clipped to the region; out->x, y, w, h): 0x0 when no ray of the image
+ * meets the box or, with skipping, every skip block of the box lies below
+ * the isovalue. Returns 0 or a negative RTP_E* code with diag saying why. */
 int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
                   const struct rtp_assign *assign, struct rtp_rc_out *out, struct rtp_diag *diag);
+
+/* What a box covers of the image (rtp_rc_footprint). */
+enum rtp_rc_foot {
+    RTP_RC_FOOT_UNKNOWN = 0,
+    RTP_RC_FOOT_NONE, /* no ray of the image meets it: rect 0,0 0x0 */
+    RTP_RC_FOOT_SOME, /* rect is the pixels whose rays can meet it */
+    RTP_RC_FOOT_ALL,  /* rect is the whole image (also when the box holds
+                       * the eye or crosses the plane through it) */
+    RTP_RC_FOOT_COUNT
+};
+
+/* The footprint of the world box lo..hi in req's image (req validated):
+ * rect (x, y, w, h; y down from the top) holds every pixel whose ray
+ * (docs/CONVENTIONS.md) can meet the box, conservatively: the projected
+ * corners rounded outward plus one pixel, clipped to the image. Object
+ * space renders a brick's owned box only there. Pure geometry. */
+enum rtp_rc_foot rtp_rc_footprint(const struct rtp_frame_req *req, const double lo[3],
+                                  const double hi[3], uint32_t rect[4]);
 
 /* Debug: evaluates the shaders' filter at n points (voxel coordinates of
  * the whole volume) of the uploaded brick: out gets per point the value

@@ -204,6 +204,9 @@ struct geom {
     double diag2, dist, rho; /* region diagonal^2; eye to its centre; its radius */
     double iso_tex;          /* the isovalue in texture units */
     bool whole;              /* the owned box is the whole region */
+    bool footprint;          /* object space, a brick: the tile is its footprint */
+    bool empty;              /* nothing to render: a 0x0 framelet */
+    uint32_t obox[6];        /* owned box, voxels: origin, size */
 };
 
 /* The tile and layers of req for this rank's assign (or the whole image). */
@@ -301,6 +304,8 @@ static int frame_boxes(const struct rtp_rc *rc, const struct rtp_frame_req *req,
         g->rhi[i] = (float)((ro + rs) * s);
         g->blo[i] = (float)(bo * s);
         g->bhi[i] = (float)((bo + bs) * s);
+        g->obox[i] = bo;
+        g->obox[3 + i] = bs;
         g->olo[i] = bo == ro ? -1e30f : (float)bo;
         g->ohi[i] = bo + bs == ro + rs ? 1e30f : (float)(bo + bs);
         g->isp[i] = (float)(1.0 / s);
@@ -317,6 +322,27 @@ static int frame_boxes(const struct rtp_rc *rc, const struct rtp_frame_req *req,
     return 0;
 }
 
+/* Object space, a brick: the tile is the footprint of its owned box (no
+ * ghosts); a box no ray reaches makes the frame empty. Pixels outside the
+ * footprint would carry no owned hit, and a pixel's ray does not depend on
+ * the tile, so the merged picture is the whole-image one. */
+static void frame_footprint(const struct rtp_rc *rc, const struct rtp_frame_req *req,
+                            struct geom *g)
+{
+    double lo[3], hi[3];
+    uint32_t rect[4];
+    for (int i = 0; i < 3; i++) {
+        lo[i] = (double)g->obox[i] * rc->spacing[i];
+        hi[i] = ((double)g->obox[i] + g->obox[3 + i]) * rc->spacing[i];
+    }
+    g->footprint = true;
+    g->empty = rtp_rc_footprint(req, lo, hi, rect) == RTP_RC_FOOT_NONE;
+    g->x = rect[0];
+    g->y = rect[1];
+    g->w = rect[2];
+    g->h = rect[3];
+}
+
 /* The frame's geometry from req (validated) and the uploaded brick. */
 static int frame_geometry(const struct rtp_rc *rc, const struct rtp_frame_req *req,
                           const struct rtp_assign *assign, struct geom *g, struct rtp_diag *diag)
@@ -326,20 +352,46 @@ static int frame_geometry(const struct rtp_rc *rc, const struct rtp_frame_req *r
     frame_camera(req, g);
     if ((r = frame_boxes(rc, req, assign, g, diag)))
         return r;
+    if (req->decomp == RTP_DECOMP_OBJECT && assign)
+        frame_footprint(rc, req, g);
     g->iso_tex = ((req->iso - rc->offset) / rc->scale) * rc->norm;
     return 0;
 }
 
-/* Skipping: the grid classified for the isovalue, then the proxy pass
- * (timed into *ms_proxy); *proxy says whether it drew. */
+/* With the grid classified for this isovalue: whether every skip block the
+ * owned box touches (widened by a hundredth of a voxel, for samples that
+ * rounding puts a hair outside) lies below it. A crossing needs a sample
+ * at or above the isovalue inside the box, so such a brick owns no hit.
+ * (A brick above the isovalue can: its first sample after a neighbour's
+ * below one.) */
+static bool owned_below(const struct rtp_rc *rc, const struct geom *g)
+{
+    const struct rtp_skip *sk = &rc->skip;
+    uint32_t b0[3], b1[3];
+    for (int i = 0; i < 3; i++) {
+        double lo = (double)g->obox[i] - 0.01 - rc->dlo[i];
+        double hi = (double)g->obox[i] + g->obox[3 + i] + 0.01 - rc->dlo[i];
+        double n = sk->dims[i] - 1.0;
+        b0[i] = (uint32_t)fmin(fmax(floor(lo / sk->block), 0.0), n);
+        b1[i] = (uint32_t)fmin(fmax(floor(hi / sk->block), 0.0), n);
+    }
+    for (uint32_t z = b0[2]; z <= b1[2]; z++)
+        for (uint32_t y = b0[1]; y <= b1[1]; y++) {
+            const uint8_t *c = sk->cells + ((size_t)z * sk->dims[1] + y) * sk->dims[0];
+            for (uint32_t x = b0[0]; x <= b1[0]; x++)
+                if ((c[x] & 3u) != RTP_SKIP_BELOW)
+                    return false;
+        }
+    return true;
+}
+
+/* Skipping: the proxy pass over the tile (timed into *ms_proxy), the grid
+ * already classified for the isovalue; *proxy says whether it drew. */
 static int skip_pass(struct rtp_rc *rc, const struct rtp_frame_req *req, const struct geom *g,
-                     bool skip, struct rtp_rc_out *out, bool *proxy, double *ms_proxy,
-                     struct rtp_diag *diag)
+                     bool skip, bool *proxy, double *ms_proxy, struct rtp_diag *diag)
 {
     int r;
     *proxy = false;
-    if (skip && (r = rtp_rc_grid_upload(rc, (float)g->iso_tex, &out->ms_skip, diag)))
-        return r;
     uint64_t t0 = rtp_now_us();
     if (skip && (r = rtp_rc_proxy_draw(rc, &g->view, req, g->x, g->y, g->w, g->h, proxy, diag)))
         return r;
@@ -434,6 +486,9 @@ static int draw(struct rtp_rc *rc, const struct rtp_frame_req *req, const struct
     }
     gl->DrawBuffers((GLsizei)rc->fb_layers, bufs);
     gl->Viewport(0, 0, (GLsizei)g->w, (GLsizei)g->h);
+    /* the targets keep the largest size seen; a clear ignores the viewport */
+    gl->Scissor(0, 0, (GLsizei)g->w, (GLsizei)g->h);
+    gl->Enable(GL_SCISSOR_TEST);
     gl->BindVertexArray(rc->vao);
     uint64_t t0 = rtp_now_us();
     /* "no hit" everywhere: the shader discards rays without a first hit */
@@ -450,12 +505,32 @@ static int draw(struct rtp_rc *rc, const struct rtp_frame_req *req, const struct
         gl->DepthMask(GL_TRUE);
         gl->Disable(GL_DEPTH_TEST);
     }
+    gl->Disable(GL_SCISSOR_TEST);
     gl->Finish();
     out->ms_render = rtp_rc_ms_since(t0) + ms_proxy;
     if (gl->GetError() != GL_NO_ERROR)
         return rtp_diag_set(diag, RTP_EGL, "frame %llu: draw failed",
                             (unsigned long long)req->frame_id);
     return 0;
+}
+
+/* The rectangle, layers, buffers and upload times of *out. */
+static void fill_out(const struct rtp_rc *rc, const struct rtp_frame_req *req, const struct geom *g,
+                     bool proxy, struct rtp_rc_out *out)
+{
+    out->x = g->x;
+    out->y = g->y;
+    out->w = g->w;
+    out->h = g->h;
+    out->nlayers = g->nlayers;
+    out->has_curv = req->shade == RTP_SHADE_CURV_RAW;
+    out->bgr = rc->bgr;
+    out->depth = rc->depth;
+    out->curv = rc->curv;
+    out->ms_upload = rc->ms_upload;
+    out->ms_grid = rc->ms_grid;
+    out->proxy = proxy;
+    out->proxy_faces = proxy ? rc->nquads : 0;
 }
 
 /* The layers into rc's framelet buffers (depth, BGR, curvature, fetch
@@ -500,20 +575,8 @@ static int read_back(struct rtp_rc *rc, const struct rtp_frame_req *req, const s
         return rtp_diag_set(diag, RTP_EGL, "frame %llu: readback failed",
                             (unsigned long long)req->frame_id);
     out->ms_readback = rtp_rc_ms_since(t0);
-    out->x = g->x;
-    out->y = g->y;
-    out->w = w;
-    out->h = h;
-    out->nlayers = g->nlayers;
-    out->has_curv = curv;
-    out->bgr = rc->bgr;
-    out->depth = rc->depth;
-    out->curv = rc->curv;
+    fill_out(rc, req, g, proxy, out);
     out->fetches_per_pixel = rc->desc.count_fetches ? fetches / (double)px : 0;
-    out->ms_upload = rc->ms_upload;
-    out->ms_grid = rc->ms_grid;
-    out->proxy = proxy;
-    out->proxy_faces = proxy ? rc->nquads : 0;
     return 0;
 }
 
@@ -537,11 +600,21 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     rc->req_msg.u.frame_req = *req;
     if ((r = rtp_msg_validate(&rc->req_msg, diag)))
         return r;
-    if ((r = frame_geometry(rc, req, assign, &g, diag)) ||
-        (r = ensure_targets(rc, g.w, g.h, g.nlayers, diag)))
+    if ((r = frame_geometry(rc, req, assign, &g, diag)))
         return r;
     skip = !(req->flags & RTP_FRAME_NO_SKIP);
-    if ((r = skip_pass(rc, req, &g, skip, out, &proxy, &ms_proxy, diag)))
+    if (skip && !g.empty && (r = rtp_rc_grid_upload(rc, (float)g.iso_tex, &out->ms_skip, diag)))
+        return r;
+    if (g.footprint && skip && !g.empty && owned_below(rc, &g))
+        g.empty = true;
+    if (g.empty) {
+        /* a 0x0 framelet at once: no ray meets the box or none can hit in it */
+        g.x = g.y = g.w = g.h = 0;
+        fill_out(rc, req, &g, false, out);
+        return 0;
+    }
+    if ((r = ensure_targets(rc, g.w, g.h, g.nlayers, diag)) ||
+        (r = skip_pass(rc, req, &g, skip, &proxy, &ms_proxy, diag)))
         return r;
     if (!(pg = rtp_rc_prog_get(rc, variant_of(rc, req, &g, skip, proxy), diag)))
         return RTP_EGL;

@@ -2,7 +2,8 @@
  * sphere volume as a seed raw file (u16) and a .rtprec of FRAME_REQs
  * ("in", channel framereq) each followed by the FRAMELET expected from
  * rank 0 ("out", channel framelet), computed by the reference renderer:
- * a whole image (phong), a tile (normals), a brick (curv-raw, 2 layers);
+ * a whole image (phong), a tile (normals), a brick (curv-raw, 2 layers,
+ * cut to its footprint, rtp_rc_footprint);
  * one FRAME_REQ without rank 0 expects nothing.
  * Usage: rc-mkcase VOLUME.dat CASE.rtprec */
 #include <math.h>
@@ -18,6 +19,22 @@
 
 static uint8_t bgr[2 * W * H * 3], buf[1 << 20];
 static float dep[2 * W * H], cv[2 * W * H * 4];
+static uint8_t cbgr[2 * W * H * 3];
+static float cdep[2 * W * H], ccv[2 * W * H * 2];
+
+/* Cuts the rectangle r of nl whole-image layers out (layer-major). */
+static void cut(const uint32_t r[4], uint32_t nl, bool curv)
+{
+    size_t px = (size_t)W * H, fpx = (size_t)r[2] * r[3];
+    for (uint32_t l = 0; l < nl; l++)
+        for (uint32_t y = 0; y < r[3]; y++) {
+            size_t o = l * px + (size_t)(y + r[1]) * W + r[0], i = l * fpx + (size_t)y * r[2];
+            memcpy(cbgr + i * 3, bgr + o * 3, (size_t)r[2] * 3);
+            memcpy(cdep + i, dep + o, (size_t)r[2] * 4);
+            if (curv)
+                memcpy(ccv + i * 2, cv + o * 2, (size_t)r[2] * 8);
+        }
+}
 
 static int put(struct rtp_rec_writer *w, uint64_t t, enum rtp_rec_dir dir, const char *ch,
                const struct rtp_msg *m)
@@ -120,12 +137,28 @@ int main(int argc, char **argv)
             }
             fl->bgr = tb;
             fl->depth = (const uint8_t *)td;
+        } else if (c == 2) { /* the brick: its footprint */
+            double lo[3], hi[3];
+            uint32_t r[4];
+            for (int a = 0; a < 3; a++) {
+                lo[a] = box[a] * (double)v.spacing[a];
+                hi[a] = (box[a] + box[3 + a]) * (double)v.spacing[a];
+            }
+            if (rtp_rc_footprint(fr, lo, hi, r) != RTP_RC_FOOT_SOME) {
+                fprintf(stderr, "rc-mkcase: the brick should cover part of the image\n");
+                return 1;
+            }
+            cut(r, nl, true);
+            fl->x = r[0], fl->y = r[1], fl->w = r[2], fl->h = r[3];
+            fl->bgr = cbgr;
+            fl->depth = (const uint8_t *)cdep;
+            fl->curv = (const uint8_t *)ccv;
         } else {
             fl->w = W;
             fl->h = H;
             fl->bgr = bgr;
             fl->depth = (const uint8_t *)dep;
-            fl->curv = c == 2 ? (const uint8_t *)cv : NULL;
+            fl->curv = NULL;
         }
         if (put(w, (uint64_t)c * 1000 + 500, RTP_REC_DIR_OUT, "framelet", &e))
             return 1;

@@ -114,6 +114,28 @@ int rcf_upload_whole(struct rtp_rc *rc, const struct rcf_vol *v)
     return rcf_upload(rc, v, o, v->sizes, 0);
 }
 
+void rcf_paste(const struct rtp_rc_out *out, uint32_t w, uint32_t h, uint8_t *bgr, float *depth,
+               float *curv)
+{
+    size_t px = (size_t)w * h, fpx = (size_t)out->w * out->h;
+    for (uint32_t l = 0; l < out->nlayers; l++) {
+        uint8_t *b = bgr + l * px * 3;
+        float *d = depth + l * px, *c = curv ? curv + l * px * 2 : NULL;
+        memset(b, 0, px * 3);
+        for (size_t i = 0; i < px; i++)
+            d[i] = INFINITY;
+        if (c)
+            memset(c, 0, px * 2 * sizeof *c);
+        for (uint32_t y = 0; y < out->h; y++) {
+            size_t o = (size_t)(out->y + y) * w + out->x, i = l * fpx + (size_t)y * out->w;
+            memcpy(b + o * 3, out->bgr + i * 3, (size_t)out->w * 3);
+            memcpy(d + o, out->depth + i, (size_t)out->w * sizeof *d);
+            if (c && out->has_curv)
+                memcpy(c + o * 2, out->curv + i * 2, (size_t)out->w * 2 * sizeof *c);
+        }
+    }
+}
+
 double rcf_diag(const struct rcf_vol *v)
 {
     double d2 = 0;

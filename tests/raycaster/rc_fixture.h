@@ -56,6 +56,13 @@ void rcf_compare(struct rcf_cmp *c, const uint8_t *bgr, const float *depth, cons
 int rcf_ref(const struct rtp_frame_req *fr, const struct rcf_vol *v, const uint32_t *brick_box,
             uint32_t nlayers, uint8_t *bgr, float *depth, float *curv);
 
+/* Pastes the framelet rectangle of out (all its layers) into whole-image
+ * layers of w x h: bgr (w*h*3 per layer), depth (w*h per layer) and, when
+ * curv is not NULL and out has curvature, curv (w*h*2 per layer); pixels
+ * outside the rectangle get "no hit" (+inf, black, 0). */
+void rcf_paste(const struct rtp_rc_out *out, uint32_t w, uint32_t h, uint8_t *bgr, float *depth,
+               float *curv);
+
 /* |region diagonal| of a whole-volume FRAME_REQ, world units. */
 double rcf_diag(const struct rcf_vol *v);
 

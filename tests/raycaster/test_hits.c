@@ -2,7 +2,9 @@
  * the reference and the analytic radii; bricks with ghost voxels (2, 3 and
  * 4 bricks, also of a sub-region) merged by nearest depth give the same
  * hits as the whole volume, and each brick's owned hits match the
- * reference's brick mode. */
+ * reference's brick mode; each brick's footprint framelet changes no pixel
+ * (bricks cut by the image border, outside it, holding the eye, below the
+ * isovalue). */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -16,7 +18,7 @@ static struct rtp_diag rdiag;
 
 #define W 72
 #define H 64
-#define MAXB 4
+#define MAXB 8
 
 static uint8_t wbgr[W * H * 3], rbgr[RTP_HITS_MAX * W * H * 3];
 static float wdep[W * H], rdep[RTP_HITS_MAX * W * H];
@@ -24,6 +26,10 @@ static uint8_t bbgr[MAXB][RTP_HITS_MAX * W * H * 3];
 static float bdep[MAXB][RTP_HITS_MAX * W * H];
 static uint8_t mbgr[W * H * 3];
 static float mdep[W * H];
+static uint8_t fbgr[RTP_HITS_MAX * W * H * 3];
+static float fdep[RTP_HITS_MAX * W * H];
+/* footprints seen over all cases: 0x0, part of the image, the whole */
+static int n_empty, n_part, n_whole;
 
 static void nth_vs_ref(struct rtp_rc *rc, const struct rcf_vol *v)
 {
@@ -71,7 +77,9 @@ static void nth_vs_ref(struct rtp_rc *rc, const struct rcf_vol *v)
 }
 
 /* Renders the bricks of `boxes` (origin xyz, size xyz) in object space,
- * merges the n-th nearest, compares with the whole. */
+ * merges the n-th nearest, compares with the whole; each brick's footprint
+ * rendering (its assign), pasted into the image, must equal bit for bit
+ * its whole-image rendering (no assign: the same owned box everywhere). */
 static void bricks(struct rtp_rc *rc, const struct rcf_vol *v, const struct rtp_frame_req *whole_fr,
                    const char *what, const uint32_t (*boxes)[6], int nb)
 {
@@ -90,17 +98,31 @@ static void bricks(struct rtp_rc *rc, const struct rcf_vol *v, const struct rtp_
     memcpy(wdep, out.depth, sizeof wdep);
     fr.decomp = RTP_DECOMP_OBJECT;
     fr.nassign = 0; /* each brick's assign is passed on its own (a valid FRAME_REQ) */
-    int ref_ok = 0;
+    int ref_ok = 0, empty = 0;
+    size_t differ = 0, area = 0;
     for (int b = 0; b < nb; b++) {
         struct rtp_assign as = {(uint32_t)b, {0}};
         memcpy(as.box, boxes[b], sizeof as.box);
         if (rcf_upload(rc, v, boxes[b], boxes[b] + 3, ghost) ||
-            rtp_rc_render(rc, &fr, &as, &out, &rdiag)) {
+            rtp_rc_render(rc, &fr, NULL, &out, &rdiag)) {
             tap_ok(false, "%s: brick %d renders: %s", what, b, rdiag.msg);
             return;
         }
         memcpy(bbgr[b], out.bgr, (size_t)n * W * H * 3);
         memcpy(bdep[b], out.depth, (size_t)n * W * H * 4);
+        if (rtp_rc_render(rc, &fr, &as, &out, &rdiag) || out.nlayers != n) {
+            tap_ok(false, "%s: brick %d renders its footprint: %s", what, b, rdiag.msg);
+            return;
+        }
+        rcf_paste(&out, W, H, fbgr, fdep, NULL);
+        for (size_t i = 0; i < (size_t)n * W * H; i++)
+            differ += memcmp(&fdep[i], &bdep[b][i], 4) != 0 ||
+                      memcmp(fbgr + 3 * i, bbgr[b] + 3 * i, 3) != 0;
+        area += (size_t)out.w * out.h;
+        empty += out.w == 0;
+        n_empty += out.w == 0;
+        n_part += out.w > 0 && (size_t)out.w * out.h < W * H;
+        n_whole += (size_t)out.w * out.h == W * H;
         /* the brick's own hits against the reference's brick mode */
         if (rcf_ref(&fr, v, boxes[b], n, rbgr, rdep, NULL) == 0) {
             struct rcf_cmp c;
@@ -112,6 +134,10 @@ static void bricks(struct rtp_rc *rc, const struct rcf_vol *v, const struct rtp_
            "%s: every brick's %u layers match the reference's "
            "brick mode (%d of %d)",
            what, n, ref_ok, nb);
+    tap_ok(differ == 0,
+           "%s: footprints (%.0f%% of the image per brick, %d empty) change no pixel "
+           "(%zu differ)",
+           what, 100.0 * (double)area / ((double)nb * W * H), empty, differ);
     /* merge: per pixel the n-th nearest of all bricks' hits */
     for (uint32_t p = 0; p < W * H; p++) {
         float best[RTP_HITS_MAX * MAXB];
@@ -192,6 +218,52 @@ int main(void)
     fr.region_size[2] = 30;
     const uint32_t sub[2][6] = {{8, 4, 10, 30, 17, 30}, {8, 21, 10, 30, 23, 30}};
     bricks(rc, &v, &fr, "sub-region 30x40x30 (capped)", sub, 2);
+    fr.region_origin[0] = fr.region_origin[1] = fr.region_origin[2] = 0;
+    fr.region_size[0] = fr.region_size[1] = fr.region_size[2] = 48;
+    /* 8 bricks seen from close by, the view panned: the image border cuts
+     * bricks, some lie outside it */
+    const uint32_t eight[8][6] = {{0, 0, 0, 24, 24, 24},   {24, 0, 0, 24, 24, 24},
+                                  {0, 24, 0, 24, 24, 24},  {24, 24, 0, 24, 24, 24},
+                                  {0, 0, 24, 24, 24, 24},  {24, 0, 24, 24, 24, 24},
+                                  {0, 24, 24, 24, 24, 24}, {24, 24, 24, 24, 24, 24}};
+    const double dclose[3] = {0.7, -1.0, 0.4};
+    rcf_frame(&fr, &v, W, H, dclose, 0.75, 0.5, RTP_SHADE_PHONG);
+    fr.center[0] += 12.0f;
+    fr.center[2] -= 20.0f;
+    int e0 = n_empty, p0 = n_part;
+    bricks(rc, &v, &fr, "8 bricks, close and panned", eight, 8);
+    fr.nth = 2;
+    bricks(rc, &v, &fr, "8 bricks, close and panned, 2nd hit", eight, 8);
+    tap_ok(n_empty > e0 && n_part > p0,
+           "close and panned: some bricks cut by the image border (%d), some outside it (%d)",
+           n_part - p0, n_empty - e0);
+    /* the eye inside the volume (inside brick 0): that brick falls back to
+     * the whole image, the others project (or lie behind the eye) */
+    fr.nth = 1;
+    fr.eye[0] = 14.0f;
+    fr.eye[1] = 12.0f;
+    fr.eye[2] = 16.0f;
+    fr.center[0] = 40.0f;
+    fr.center[1] = 30.0f;
+    fr.center[2] = 26.0f;
+    int w0 = n_whole;
+    bricks(rc, &v, &fr, "8 bricks, the eye inside brick 0", eight, 8);
+    tap_ok(n_whole > w0, "eye inside: %d bricks rendered the whole image", n_whole - w0);
+    /* split at 8 voxels per axis: the corner brick 0..8 (with its blocks'
+     * support, 0..10) lies outside the outer shell (radius 21.6 about 24):
+     * wholly below the isovalue, in view */
+    static uint32_t uneven[8][6];
+    for (int b = 0; b < 8; b++)
+        for (int a = 0; a < 3; a++) {
+            uneven[b][a] = (b >> a & 1) ? 8 : 0;
+            uneven[b][3 + a] = (b >> a & 1) ? 40 : 8;
+        }
+    rcf_frame(&fr, &v, W, H, dir, 1.3, 0.5, RTP_SHADE_PHONG);
+    e0 = n_empty;
+    bricks(rc, &v, &fr, "8 bricks split at 8, a corner below the isovalue",
+           (const uint32_t(*)[6])uneven, 8);
+    tap_ok(n_empty == e0 + 1, "the corner brick below the isovalue sends a 0x0 framelet (%d)",
+           n_empty - e0);
     rcf_free(&v);
 
     pd.kind = RTP_PHANTOM_TORUS;
