@@ -4,7 +4,8 @@
 # and u16) and on ch2.nii.gz when mricron-data is installed; Phong and
 # curvature, cubic and trilinear, with and without skipping; fetches per
 # pixel; upload / grid / render / readback; new-isovalue latency; peak RSS;
-# and that the proxy changes no pixel at 512^2 (exit 1 if it does).
+# CPU per frame summed over 1, 4 and 8 tiles / bricks (--split); and that
+# the proxy changes no pixel at 512^2 (exit 1 if it does).
 set -u
 root=$(cd "$(dirname "$0")/../.." && pwd)
 bin=${RTP_BIN:-$root/bin}
@@ -20,6 +21,9 @@ echo "fetch/px: logical 3D texture fetches per pixel (RTP_COUNT variant; the"
 echo "64-tap derivatives at the hit count 64 unfiltered texel loads)"
 "$bin/rc-bench" "${args[@]}"
 st=$?
+# the fixed cost per framelet: the head at 512^2 as 1 framelet, 4 and 8
+# tiles, 4 and 8 bricks (footprints, and whole images as before them)
+"$bin/rc-bench" --frames 4 --split || st=1
 # exactness at the bench's size: the proxy and the early rejection must not
 # change a pixel of the head at 512^2 (a crack misses a few pixels in a
 # million; test-raycaster-skip in make check renders these same 8 views)

@@ -265,6 +265,158 @@ static bool nifti(const char *path, struct vol *v)
     return true;
 }
 
+/* ---- --split: N framelets against one whole image ------------------------ */
+
+/* n tiles of w x h as the driver cuts them (viewer/driver.h): round(sqrt(n))
+ * rows, the first n % rows rows one tile wider. */
+static void split_tiles(uint32_t n, uint32_t w, uint32_t h, struct rtp_assign *out)
+{
+    uint32_t rows = (uint32_t)lround(sqrt((double)n)), k = 0;
+    for (uint32_t r = 0; r < rows; r++) {
+        uint32_t cols = n / rows + (r < n % rows), y0 = h * r / rows, y1 = h * (r + 1) / rows;
+        for (uint32_t c = 0; c < cols; c++, k++) {
+            uint32_t x0 = w * c / cols, x1 = w * (c + 1) / cols;
+            out[k] = (struct rtp_assign){k, {x0, y0, x1 - x0, y1 - y0, 0, 0}};
+        }
+    }
+}
+
+/* n bricks of the box by recursive bisection along its longest world axis,
+ * n/2 : n - n/2 at the proportional voxel plane (as the driver does). */
+static void split_bricks(uint32_t n, const uint32_t o[3], const uint32_t sz[3], const float sp[3],
+                         struct rtp_assign *out, uint32_t *k)
+{
+    if (n == 1) {
+        out[*k] = (struct rtp_assign){*k, {o[0], o[1], o[2], sz[0], sz[1], sz[2]}};
+        (*k)++;
+        return;
+    }
+    int a = 0;
+    for (int i = 1; i < 3; i++)
+        if (sz[i] * sp[i] > sz[a] * sp[a])
+            a = i;
+    uint32_t nl = n / 2, cut = (uint32_t)((uint64_t)sz[a] * nl / n);
+    uint32_t o2[3] = {o[0], o[1], o[2]}, s1[3] = {sz[0], sz[1], sz[2]}, s2[3] = {sz[0], sz[1], sz[2]};
+    s1[a] = cut;
+    o2[a] = o[a] + cut;
+    s2[a] = sz[a] - cut;
+    split_bricks(nl, o, s1, sp, out, k);
+    split_bricks(n - nl, o2, s2, sp, out, k);
+}
+
+/* Uploads brick box (origin, size) of v with ghost voxels, clamped. */
+static int upload_brick(struct rtp_rc *rc, const struct vol *v, const uint32_t box[6],
+                        uint32_t ghost)
+{
+    size_t vs = rtp_voxel_size(v->type);
+    struct rtp_rc_brick b = {.type = v->type, .scale = v->scale, .offset = v->offset};
+    for (int a = 0; a < 3; a++) {
+        uint32_t lo = box[a] > ghost ? box[a] - ghost : 0;
+        uint32_t hi = box[a] + box[3 + a] + ghost;
+        b.origin[a] = lo;
+        b.size[a] = (hi < v->sizes[a] ? hi : v->sizes[a]) - lo;
+        b.inner_origin[a] = box[a];
+        b.inner_size[a] = box[3 + a];
+    }
+    b.stride_y = (size_t)v->sizes[0] * vs;
+    b.stride_z = b.stride_y * v->sizes[1];
+    b.voxels = (const uint8_t *)v->vox + b.origin[2] * b.stride_z + b.origin[1] * b.stride_y +
+               b.origin[0] * vs;
+    memcpy(b.volume_sizes, v->sizes, sizeof b.volume_sizes);
+    memcpy(b.spacing, v->spacing, sizeof b.spacing);
+    int r = rtp_rc_upload(rc, &b, &rdiag);
+    if (r)
+        fprintf(stderr, "rc-bench: upload brick: %s\n", rdiag.msg);
+    return r;
+}
+
+/* One row of --split: the mean over nframes of the CPU ms summed over the
+ * n framelets of a frame, and each framelet's pixel share. Tiles share one
+ * renderer (the whole volume uploaded); each brick is uploaded in turn and
+ * renders all frames (footprint: its assign; else the whole image, as
+ * before footprints). */
+static double split_row(struct rtp_rc *rc, const struct vol *v, uint32_t size, bool object,
+                        uint32_t n, bool footprint, int nframes, double whole_cpu)
+{
+    struct rtp_assign as[RTP_ASSIGN_MAX];
+    struct rtp_frame_req fr;
+    struct rtp_rc_out out;
+    const uint32_t o[3] = {0, 0, 0};
+    double cpu = 0, wall = 0, share = 0, share_max = 0;
+    uint32_t k = 0, nempty = 0;
+    if (object)
+        split_bricks(n, o, v->sizes, v->spacing, as, &k);
+    else
+        split_tiles(n, size, size, as);
+    if (!object && upload(rc, v))
+        return 0;
+    for (uint32_t b = 0; b < n; b++) {
+        frame(&fr, v, size, size, 0.0, RTP_SHADE_PHONG, RTP_FILTER_CUBIC, true, v->iso);
+        if (object) {
+            fr.decomp = RTP_DECOMP_OBJECT;
+            if (upload_brick(rc, v, as[b].box, (uint32_t)ceilf(fr.step) + 2))
+                return 0;
+        }
+        const struct rtp_assign *a = object && !footprint ? NULL : &as[b];
+        fr.nassign = 0; /* the assign is passed on its own */
+        if (rtp_rc_render(rc, &fr, a, &out, &rdiag)) { /* warm-up, grid */
+            fprintf(stderr, "rc-bench: %s\n", rdiag.msg);
+            return 0;
+        }
+        for (int i = 0; i < nframes; i++) {
+            frame(&fr, v, size, size, 0.05 * i, RTP_SHADE_PHONG, RTP_FILTER_CUBIC, true, v->iso);
+            fr.nassign = 0;
+            if (object)
+                fr.decomp = RTP_DECOMP_OBJECT;
+            double c0 = cpu_ms();
+            uint64_t t0 = rtp_now_us();
+            if (rtp_rc_render(rc, &fr, a, &out, &rdiag))
+                return 0;
+            wall += (double)(rtp_now_us() - t0) / 1000.0;
+            cpu += cpu_ms() - c0;
+            double sh = (double)out.w * out.h / ((double)size * size);
+            share += sh;
+            share_max = fmax(share_max, sh);
+            nempty += out.w == 0;
+        }
+    }
+    cpu /= nframes;
+    wall /= nframes;
+    char label[64];
+    snprintf(label, sizeof label, "%u %s%s", n, object ? "bricks" : "tiles",
+             object && !footprint ? " whole image" : "");
+    printf("| %-24s | %7.1f | %7.1f | %6.2f | %5.1f %% | %5.1f %% | %5.1f %% | %u |\n", label, cpu,
+           wall, whole_cpu > 0 ? cpu / whole_cpu : 1.0,
+           100.0 * share / ((double)n * nframes), 100.0 * share_max, 100.0 * share / nframes,
+           nempty);
+    fflush(stdout);
+    return cpu;
+}
+
+/* --split: the head at size^2 (Phong, cubic, skipping) as one whole image,
+ * 4 and 8 tiles, 4 and 8 bricks with footprints and without. */
+static void split_bench(const struct vol *v, uint32_t size, int nframes)
+{
+    struct rtp_rc *rc = make_rc(false);
+    const char *np = getenv("RC_SPLIT_NOPROXY"); /* where the tiles' overhead goes */
+    rtp_rc_set_proxy(rc, !(np && *np));
+    printf("%s %u^2, phong cubic skip%s, %d frames; cpu ms: process CPU per frame summed over "
+           "its framelets; share: a framelet's pixels / the image's (mean, max, sum)\n",
+           v->name, size, np && *np ? " noproxy" : "", nframes);
+    printf("| %-24s | cpu ms  | wall ms | x whole | share   | max     | sum     | empty |\n",
+           "framelets");
+    printf("|---|---|---|---|---|---|---|---|\n");
+    double whole = split_row(rc, v, size, false, 1, true, nframes, 0);
+    for (uint32_t n = 4; n <= 8; n += 4)
+        split_row(rc, v, size, false, n, true, nframes, whole);
+    split_row(rc, v, size, true, 1, true, nframes, whole);
+    for (uint32_t n = 4; n <= 8; n += 4) {
+        split_row(rc, v, size, true, n, true, nframes, whole);
+        split_row(rc, v, size, true, n, false, nframes, whole);
+    }
+    rtp_rc_destroy(&rc);
+}
+
 static int cmp_double(const void *a, const void *b)
 {
     double x = *(const double *)a, y = *(const double *)b;
@@ -515,12 +667,18 @@ int main(int argc, char **argv)
             ab(&v, argv[++i], sh && *sh ? RTP_SHADE_CURV_MEAN : RTP_SHADE_PHONG, nframes);
             free(v.vox);
             return 0;
+        } else if (strcmp(argv[i], "--split") == 0) {
+            head(RTP_VOXEL_U8, &v);
+            split_bench(&v, 512, nframes);
+            free(v.vox);
+            return 0;
         } else if (strcmp(argv[i], "--main") == 0)
             g_main_only = true, nsizes = 1;
         else {
             fprintf(stderr,
                     "usage: rc-bench [--nifti FILE] [--frames N] "
-                    "[--only512] [--main] [--ab DEFINES] | --rss-child RAW u8|u16 X Y Z SIZE\n");
+                    "[--only512] [--main] [--ab DEFINES] [--split] | --rss-child RAW u8|u16 X Y Z "
+                    "SIZE\n");
             return 2;
         }
     }

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # tests/pipeline/e2e.sh: end to end through scripts/rtpara — one raycaster,
 # 3 tiles, 3 bricks and 4 bricks of a non-cubic volume give the same image
-# and depth; the n-th hit in object space equals the single-raycaster one;
+# and depth, also seen from close by with the view panned (bricks cut by the
+# image border or outside it: footprint framelets) and from inside the volume; the n-th hit in object space equals the single-raycaster one;
 # curvature-raw files; nothing left behind. Uses the real loader and
 # raycaster where built (rtp-raycaster + rtp-phantom), the fake peers always.
 set -u
@@ -91,6 +92,18 @@ if [ -x "$BIN/rtp-raycaster" ] && [ -x "$BIN/rtp-phantom" ] && [ -x "$BIN/rtp-lo
         run rnc1 $rr "$T/ph644840.nrrd" 64x48x40 screen 1
         run rnc4 $rr "$T/ph644840.nrrd" 64x48x40 object 4
         same rnc1 rnc4 "real: non-cubic 64x48x40, 4 bricks = 1 raycaster"
+        # footprints: close and panned (the image border cuts bricks, some
+        # lie outside it), and the eye inside the volume (whole-image fallback)
+        close=(--eye 78,-4,46 --center 44,30,22)
+        run rc1 $rr "$T/ph64.nrrd" 64x64x64 screen 1 "${close[@]}"
+        run rc4b $rr "$T/ph64.nrrd" 64x64x64 object 4 "${close[@]}"
+        run rc8b $rr "$T/ph64.nrrd" 64x64x64 object 8 "${close[@]}"
+        same rc1 rc4b "real: close and panned, 4 bricks = 1 raycaster"
+        same rc1 rc8b "real: close and panned, 8 bricks = 1 raycaster"
+        inside=(--eye 30,26,34 --center 46,42,28)
+        run ri1 $rr "$T/ph64.nrrd" 64x64x64 screen 1 "${inside[@]}"
+        run ri4b $rr "$T/ph64.nrrd" 64x64x64 object 4 "${inside[@]}"
+        same ri1 ri4b "real: the eye inside the volume, 4 bricks = 1 raycaster"
     else
         fail "real: rtp-phantom did not write a head phantom ($(tail -2 "$T/ph.log" | tr '\n' ' '))"
     fi
