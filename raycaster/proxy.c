@@ -4,6 +4,8 @@
 #include <assert.h>
 #include <float.h>
 #include <math.h>
+#include <stdint.h>
+#include <string.h>
 
 #include "raycaster/render_int.h"
 
@@ -29,8 +31,11 @@ static int build_quads(struct rtp_rc *rc)
     size_t gx = sk->dims[0], gy = sk->dims[1], gz = sk->dims[2], sz = gx * gy;
     size_t n = 0, cap = rc->quads_cap / sizeof(uint32_t);
     const uint8_t *c = sk->cells;
+    if (rtp_grow((void **)&rc->qrow, &rc->qrow_cap, (gy * gz + 1) * sizeof(uint32_t)))
+        return RTP_ENOMEM;
     for (size_t z = 0; z < gz; z++)
-        for (size_t y = 0; y < gy; y++)
+        for (size_t y = 0; y < gy; y++) {
+            rc->qrow[z * gy + y] = (uint32_t)n;
             for (size_t x = 0, i = (z * gy + y) * gx; x < gx; x++, i++) {
                 if (below(c[i]))
                     continue;
@@ -51,6 +56,8 @@ static int build_quads(struct rtp_rc *rc)
                     if (exposed[f])
                         rc->quads[n++] = (uint32_t)i << 3 | f;
             }
+        }
+    rc->qrow[gy * gz] = (uint32_t)n;
     rc->nquads = n;
     return 0;
 }
@@ -125,7 +132,7 @@ static int ensure_target(struct rtp_rc *rc, uint32_t w, uint32_t h, struct rtp_d
  * corner) and the squared image-plane axes ra2, ua2. */
 static void projection(const struct rtp_rc_view *v, const struct rtp_frame_req *req, uint32_t x,
                        uint32_t y, uint32_t w, uint32_t h, double d2, double far2, double ra2,
-                       double ua2, GLfloat m[16])
+                       double ua2, GLfloat m[16], double row[4][4])
 {
     const double *eye = v->eye, *f = v->f, *ra = v->ra, *ua = v->ua;
     /* world -> clip: X = (p-e).ra/|ra|^2, Y = (p-e).ua/|ua|^2 and z =
@@ -137,7 +144,6 @@ static void projection(const struct rtp_rc_view *v, const struct rtp_frame_req *
     double kx = (double)req->width / w, ky = (double)req->height / h;
     double cx = kx - 2.0 * x / w - 1.0, cy = ky - 2.0 * y / h - 1.0;
     double A = (farz + nearz) / (farz - nearz), B = -2.0 * farz * nearz / (farz - nearz);
-    double row[4][4];
     for (int a = 0; a < 3; a++) {
         row[0][a] = kx * ra[a] / ra2 + cx * f[a];
         row[1][a] = -ky * ua[a] / ua2 + cy * f[a];
@@ -150,6 +156,85 @@ static void projection(const struct rtp_rc_view *v, const struct rtp_frame_req *
     for (int r = 0; r < 4; r++)
         for (int c = 0; c < 4; c++)
             m[4 * c + r] = (GLfloat)row[r][c];
+}
+
+/* Whether the world box lo..hi may cover a pixel of the tile whose clip
+ * rows are row: its corners' clip-space bounds, widened by 2 pixels, meet
+ * the tile; a box reaching behind the eye's plane counts as seen, one
+ * wholly behind it as not (the near plane clips it). */
+static bool box_seen(const double row[4][4], const double lo[3], const double hi[3], uint32_t w,
+                     uint32_t h)
+{
+    double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
+    int behind = 0;
+    for (int c = 0; c < 8; c++) {
+        double p[3] = {c & 1 ? hi[0] : lo[0], c & 2 ? hi[1] : lo[1], c & 4 ? hi[2] : lo[2]};
+        double cc[4];
+        for (int r = 0; r < 4; r++)
+            cc[r] = row[r][0] * p[0] + row[r][1] * p[1] + row[r][2] * p[2] + row[r][3];
+        if (!(cc[3] > 1e-6)) {
+            behind++;
+            continue;
+        }
+        x0 = fmin(x0, cc[0] / cc[3]);
+        x1 = fmax(x1, cc[0] / cc[3]);
+        y0 = fmin(y0, cc[1] / cc[3]);
+        y1 = fmax(y1, cc[1] / cc[3]);
+    }
+    if (behind)
+        return behind < 8;
+    double mx = 4.0 / w, my = 4.0 / h;
+    return x1 >= -1.0 - mx && x0 <= 1.0 + mx && y1 >= -1.0 - my && y0 <= 1.0 + my;
+}
+
+/* The faces of the rows of blocks (y, z) whose box the tile may see, into
+ * rc->cull_tex; returns their count. Rows, not faces: ~3.7k box tests for
+ * the head's 86x86x43 grid, against a vertex stage that costs ~3.4 ms per
+ * pass over its 17.9k faces, which every tile paid in full. */
+static size_t cull_rows(struct rtp_rc *rc, const double row[4][4], uint32_t w, uint32_t h,
+                        struct rtp_diag *diag)
+{
+    struct rtp_gl *gl = &rc->gl;
+    const struct rtp_skip *sk = &rc->skip;
+    size_t gx = sk->dims[0], gy = sk->dims[1], gz = sk->dims[2], nc = 0;
+    double B = sk->block;
+    size_t need = (rc->nquads + QUAD_TEX_W - 1) / QUAD_TEX_W * QUAD_TEX_W;
+    if (rtp_grow((void **)&rc->cull, &rc->cull_cap, (need ? need : 1) * sizeof(uint32_t))) {
+        rtp_diag_set(diag, RTP_ENOMEM, "proxy faces of the tile: out of memory");
+        return SIZE_MAX;
+    }
+    for (size_t z = 0; z < gz; z++)
+        for (size_t y = 0; y < gy; y++) {
+            uint32_t f0 = rc->qrow[z * gy + y], f1 = rc->qrow[z * gy + y + 1];
+            if (f0 == f1)
+                continue;
+            /* faces are in block order: the row's first and last blocks */
+            double bx0 = (double)((rc->quads[f0] >> 3) % gx);
+            double bx1 = (double)((rc->quads[f1 - 1] >> 3) % gx);
+            double b0[3] = {bx0, (double)y, (double)z}, b1[3] = {bx1 + 1, y + 1.0, z + 1.0};
+            double lo[3], hi[3];
+            for (int a = 0; a < 3; a++) {
+                double s = rc->spacing[a];
+                lo[a] = (rc->dlo[a] + b0[a] * B - 2.0 * PROXY_EPS) * s;
+                hi[a] = (rc->dlo[a] + b1[a] * B + 2.0 * PROXY_EPS) * s;
+            }
+            if (!box_seen(row, lo, hi, w, h))
+                continue;
+            memcpy(rc->cull + nc, rc->quads + f0, (f1 - f0) * sizeof(uint32_t));
+            nc += f1 - f0;
+        }
+    gl->ActiveTexture(GL_TEXTURE4);
+    gl->BindTexture(GL_TEXTURE_2D, rc->cull_tex);
+    if (nc) {
+        gl->PixelStorei(GL_UNPACK_ALIGNMENT, 4);
+        gl->TexImage2D(GL_TEXTURE_2D, 0, GL_R32UI, (GLsizei)QUAD_TEX_W,
+                       (GLsizei)((nc + QUAD_TEX_W - 1) / QUAD_TEX_W), 0, GL_RED_INTEGER,
+                       GL_UNSIGNED_INT, rc->cull);
+        gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+        gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    }
+    gl->ActiveTexture(GL_TEXTURE0);
+    return nc;
 }
 
 int rtp_rc_proxy_draw(struct rtp_rc *rc, const struct rtp_rc_view *v,
@@ -182,7 +267,14 @@ int rtp_rc_proxy_draw(struct rtp_rc *rc, const struct rtp_rc_view *v,
     if ((r = ensure_target(rc, w, h, diag)))
         return r;
     GLfloat m[16];
-    projection(v, req, x, y, w, h, d2, far2, ra2, ua2, m);
+    double row[4][4];
+    projection(v, req, x, y, w, h, d2, far2, ra2, ua2, m, row);
+    /* a tile draws only the faces of the block rows it may see */
+    bool cull = (w != req->width || h != req->height) &&
+                !(rc->desc.defines && strstr(rc->desc.defines, "RTP_NO_PROXY_CULL"));
+    size_t nfaces = rc->nquads;
+    if (cull && (nfaces = cull_rows(rc, (const double(*)[4])row, w, h, diag)) == SIZE_MAX)
+        return RTP_ENOMEM;
 
     const GLfloat far_t[4] = {FLT_MAX, 0, 0, 0}, one = 1.0f;
     const GLenum buf0 = GL_COLOR_ATTACHMENT0;
@@ -205,7 +297,7 @@ int rtp_rc_proxy_draw(struct rtp_rc *rc, const struct rtp_rc_view *v,
     gl->Uniform3f(pg->u.u_sp, rc->spacing[0], rc->spacing[1], rc->spacing[2]);
     gl->Uniform3f(pg->u.u_peye, (float)eye[0], (float)eye[1], (float)eye[2]);
     gl->ActiveTexture(GL_TEXTURE4);
-    gl->BindTexture(GL_TEXTURE_2D, rc->quad_tex);
+    gl->BindTexture(GL_TEXTURE_2D, cull ? rc->cull_tex : rc->quad_tex);
     gl->ActiveTexture(GL_TEXTURE0);
     gl->BindVertexArray(rc->vao);
     gl->Enable(GL_DEPTH_TEST);
@@ -215,7 +307,9 @@ int rtp_rc_proxy_draw(struct rtp_rc *rc, const struct rtp_rc_view *v,
     gl->Enable(GL_CULL_FACE);
     gl->CullFace(GL_BACK);
     gl->FrontFace(PROXY_FRONT);
-    gl->DrawArrays(GL_TRIANGLES, 0, (GLsizei)(6 * rc->nquads));
+    if (nfaces)
+        gl->DrawArrays(GL_TRIANGLES, 0, (GLsizei)(6 * nfaces));
+    rc->nfaces_drawn = nfaces;
     gl->Disable(GL_CULL_FACE);
     gl->Disable(GL_DEPTH_TEST);
     gl->Disable(GL_SCISSOR_TEST);

@@ -79,6 +79,7 @@ struct rtp_rc *rtp_rc_create(const struct rtp_rc_desc *desc, struct rtp_diag *di
     gl->GenTextures(1, &rc->lip_tex);
     gl->GenFramebuffers(1, &rc->fbo);
     gl->GenTextures(1, &rc->quad_tex);
+    gl->GenTextures(1, &rc->cull_tex);
     gl->GenTextures(1, &rc->proxy_tex);
     gl->GenRenderbuffers(1, &rc->proxy_depth);
     gl->GenFramebuffers(1, &rc->proxy_fbo);
@@ -110,6 +111,7 @@ void rtp_rc_destroy(struct rtp_rc **rcp)
         gl->DeleteTextures(1, &rc->lip_tex);
         gl->DeleteVertexArrays(1, &rc->vao);
         gl->DeleteTextures(1, &rc->quad_tex);
+        gl->DeleteTextures(1, &rc->cull_tex);
         gl->DeleteTextures(1, &rc->proxy_tex);
         gl->DeleteRenderbuffers(1, &rc->proxy_depth);
         gl->DeleteFramebuffers(1, &rc->proxy_fbo);
@@ -119,6 +121,8 @@ void rtp_rc_destroy(struct rtp_rc **rcp)
     rtp_skip_free(&rc->skip);
     free(rc->conv);
     free(rc->quads);
+    free(rc->qrow);
+    free(rc->cull);
     free(rc->rbuf);
     free(rc->bgr);
     free(rc->depth);
@@ -530,7 +534,7 @@ static void fill_out(const struct rtp_rc *rc, const struct rtp_frame_req *req, c
     out->ms_upload = rc->ms_upload;
     out->ms_grid = rc->ms_grid;
     out->proxy = proxy;
-    out->proxy_faces = proxy ? rc->nquads : 0;
+    out->proxy_faces = proxy ? rc->nfaces_drawn : 0;
 }
 
 /* The layers into rc's framelet buffers (depth, BGR, curvature, fetch

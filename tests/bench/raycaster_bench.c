@@ -265,6 +265,12 @@ static bool nifti(const char *path, struct vol *v)
     return true;
 }
 
+static int cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return x < y ? -1 : x > y;
+}
+
 /* ---- --split: N framelets against one whole image ------------------------ */
 
 /* n tiles of w x h as the driver cuts them (viewer/driver.h): round(sqrt(n))
@@ -330,98 +336,114 @@ static int upload_brick(struct rtp_rc *rc, const struct vol *v, const uint32_t b
     return r;
 }
 
-/* One row of --split: the mean over nframes of the CPU ms summed over the
- * n framelets of a frame, and each framelet's pixel share. Tiles share one
- * renderer (the whole volume uploaded); each brick is uploaded in turn and
- * renders all frames (footprint: its assign; else the whole image, as
- * before footprints). */
-static double split_row(struct rtp_rc *rc, const struct vol *v, uint32_t size, bool object,
-                        uint32_t n, bool footprint, int nframes, double whole_cpu)
+/* One framelet set of a frame: CPU ms summed over the n framelets (each on
+ * its renderer: rcs[b] for bricks, rcs[0] for every tile); share gets the
+ * framelets' pixel shares summed, *mx the largest, *ne the empty ones. */
+static double split_frame(struct rtp_rc **rcs, const struct vol *v, uint32_t size, bool object,
+                          const struct rtp_assign *as, uint32_t n, bool footprint, int i,
+                          double *share, double *mx, uint32_t *ne)
 {
-    struct rtp_assign as[RTP_ASSIGN_MAX];
     struct rtp_frame_req fr;
     struct rtp_rc_out out;
-    const uint32_t o[3] = {0, 0, 0};
-    double cpu = 0, wall = 0, share = 0, share_max = 0;
-    uint32_t k = 0, nempty = 0;
-    if (object)
-        split_bricks(n, o, v->sizes, v->spacing, as, &k);
-    else
-        split_tiles(n, size, size, as);
-    if (!object && upload(rc, v))
-        return 0;
+    double cpu = 0;
     for (uint32_t b = 0; b < n; b++) {
-        frame(&fr, v, size, size, 0.0, RTP_SHADE_PHONG, RTP_FILTER_CUBIC, true, v->iso);
-        if (object) {
-            fr.decomp = RTP_DECOMP_OBJECT;
-            if (upload_brick(rc, v, as[b].box, (uint32_t)ceilf(fr.step) + 2))
-                return 0;
-        }
-        const struct rtp_assign *a = object && !footprint ? NULL : &as[b];
+        frame(&fr, v, size, size, 0.05 * i, RTP_SHADE_PHONG, RTP_FILTER_CUBIC, true, v->iso);
         fr.nassign = 0; /* the assign is passed on its own */
-        if (rtp_rc_render(rc, &fr, a, &out, &rdiag)) { /* warm-up, grid */
+        if (object)
+            fr.decomp = RTP_DECOMP_OBJECT;
+        const struct rtp_assign *a = object && !footprint ? NULL : &as[b];
+        double c0 = cpu_ms();
+        if (rtp_rc_render(rcs[object ? b : 0], &fr, a, &out, &rdiag)) {
             fprintf(stderr, "rc-bench: %s\n", rdiag.msg);
-            return 0;
+            return -1;
         }
-        for (int i = 0; i < nframes; i++) {
-            frame(&fr, v, size, size, 0.05 * i, RTP_SHADE_PHONG, RTP_FILTER_CUBIC, true, v->iso);
-            fr.nassign = 0;
-            if (object)
-                fr.decomp = RTP_DECOMP_OBJECT;
-            double c0 = cpu_ms();
-            uint64_t t0 = rtp_now_us();
-            if (rtp_rc_render(rc, &fr, a, &out, &rdiag))
-                return 0;
-            wall += (double)(rtp_now_us() - t0) / 1000.0;
-            cpu += cpu_ms() - c0;
-            double sh = (double)out.w * out.h / ((double)size * size);
-            share += sh;
-            share_max = fmax(share_max, sh);
-            nempty += out.w == 0;
-        }
+        cpu += cpu_ms() - c0;
+        double sh = (double)out.w * out.h / ((double)size * size);
+        *share += sh;
+        *mx = fmax(*mx, sh);
+        *ne += out.w == 0;
     }
-    cpu /= nframes;
-    wall /= nframes;
-    char label[64];
-    snprintf(label, sizeof label, "%u %s%s", n, object ? "bricks" : "tiles",
-             object && !footprint ? " whole image" : "");
-    printf("| %-24s | %7.1f | %7.1f | %6.2f | %5.1f %% | %5.1f %% | %5.1f %% | %u |\n", label, cpu,
-           wall, whole_cpu > 0 ? cpu / whole_cpu : 1.0,
-           100.0 * share / ((double)n * nframes), 100.0 * share_max, 100.0 * share / nframes,
-           nempty);
-    fflush(stdout);
     return cpu;
 }
 
-/* --split: the head at size^2 (Phong, cubic, skipping) as one whole image,
- * 4 and 8 tiles, 4 and 8 bricks with footprints and without. */
+/* One row of --split: per frame the whole image on rcw and the n
+ * framelets, interleaved (the load of a shared machine hits both alike):
+ * mean CPU ms per frame summed over the framelets, the median of the
+ * per-frame ratio to the whole image, and the framelets' pixel shares.
+ * Tiles share rcw; each brick has its own renderer holding it. */
+static void split_row(struct rtp_rc *rcw, const struct vol *v, uint32_t size, bool object,
+                      uint32_t n, bool footprint, int nframes)
+{
+    struct rtp_assign as[RTP_ASSIGN_MAX];
+    struct rtp_rc *rcs[RTP_ASSIGN_MAX] = {rcw};
+    const uint32_t o[3] = {0, 0, 0};
+    double cpu = 0, wcpu = 0, share = 0, mx = 0, ratio[64], d0 = 0;
+    uint32_t k = 0, ne = 0;
+    int nr = 0;
+    if (object) {
+        split_bricks(n, o, v->sizes, v->spacing, as, &k);
+        for (uint32_t b = 0; b < n; b++)
+            if (!(rcs[b] = make_rc(false)) || upload_brick(rcs[b], v, as[b].box, 3))
+                goto out;
+    } else {
+        split_tiles(n, size, size, as);
+    }
+    struct rtp_assign whole = {0, {0, 0, size, size, 0, 0}};
+    uint32_t dn = 0;
+    /* warm-up: variants, grids */
+    if (split_frame(&rcw, v, size, false, &whole, 1, true, 0, &d0, &d0, &dn) < 0 ||
+        split_frame(rcs, v, size, object, as, n, footprint, 0, &d0, &d0, &dn) < 0)
+        goto out;
+    for (int i = 0; i < nframes && i < 64; i++) {
+        double w = split_frame(&rcw, v, size, false, &whole, 1, true, i, &d0, &d0, &dn);
+        double c = split_frame(rcs, v, size, object, as, n, footprint, i, &share, &mx, &ne);
+        if (w < 0 || c < 0)
+            goto out;
+        wcpu += w;
+        cpu += c;
+        ratio[nr++] = c / w;
+    }
+    qsort(ratio, (size_t)nr, sizeof ratio[0], cmp_double);
+    char label[64];
+    snprintf(label, sizeof label, "%u %s%s", n, object ? "bricks" : "tiles",
+             object && !footprint ? " whole image" : "");
+    printf("| %-24s | %7.1f | %7.1f | %6.2f | %5.1f %% | %5.1f %% | %5.1f %% | %u |\n", label,
+           cpu / nr, wcpu / nr, nr ? ratio[nr / 2] : 0.0, 100.0 * share / ((double)n * nr),
+           100.0 * mx, 100.0 * share / nr, ne);
+    fflush(stdout);
+out:
+    if (object)
+        for (uint32_t b = 0; b < n; b++)
+            rtp_rc_destroy(&rcs[b]);
+}
+
+/* --split: the head at size^2 (Phong, cubic, skipping) as 4 and 8 tiles,
+ * 1, 4 and 8 bricks with footprints and 4 and 8 without, each against one
+ * whole image rendered frame by frame alongside. */
 static void split_bench(const struct vol *v, uint32_t size, int nframes)
 {
     struct rtp_rc *rc = make_rc(false);
     const char *np = getenv("RC_SPLIT_NOPROXY"); /* where the tiles' overhead goes */
     rtp_rc_set_proxy(rc, !(np && *np));
     printf("%s %u^2, phong cubic skip%s, %d frames; cpu ms: process CPU per frame summed over "
-           "its framelets; share: a framelet's pixels / the image's (mean, max, sum)\n",
+           "its framelets; whole: the whole image's, frame by frame alongside; x whole: median "
+           "per-frame ratio; share: a framelet's pixels / the image's (mean, max, sum)\n",
            v->name, size, np && *np ? " noproxy" : "", nframes);
-    printf("| %-24s | cpu ms  | wall ms | x whole | share   | max     | sum     | empty |\n",
+    printf("| %-24s | cpu ms  | whole   | x whole | share   | max     | sum     | empty |\n",
            "framelets");
     printf("|---|---|---|---|---|---|---|---|\n");
-    double whole = split_row(rc, v, size, false, 1, true, nframes, 0);
-    for (uint32_t n = 4; n <= 8; n += 4)
-        split_row(rc, v, size, false, n, true, nframes, whole);
-    split_row(rc, v, size, true, 1, true, nframes, whole);
-    for (uint32_t n = 4; n <= 8; n += 4) {
-        split_row(rc, v, size, true, n, true, nframes, whole);
-        split_row(rc, v, size, true, n, false, nframes, whole);
+    if (upload(rc, v) == 0) {
+        for (uint32_t n = 4; n <= 8; n += 4)
+            split_row(rc, v, size, false, n, true, nframes);
+        split_row(rc, v, size, true, 1, true, nframes);
+        for (uint32_t n = 4; n <= 8; n += 4) {
+            split_row(rc, v, size, true, n, true, nframes);
+            split_row(rc, v, size, true, n, false, nframes);
+        }
     }
     rtp_rc_destroy(&rc);
 }
 
-static int cmp_double(const void *a, const void *b)
-{
-    double x = *(const double *)a, y = *(const double *)b;
-    return x < y ? -1 : x > y;
-}
 
 /* How far two renderings of the same frame are apart. */
 struct ab_diff {

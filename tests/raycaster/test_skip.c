@@ -94,7 +94,7 @@ static void proxy_orbit(struct rtp_rc *rc, struct rtp_phantom_desc *pd)
     struct rcf_vol v;
     struct rtp_frame_req fr;
     const double front[3] = {0.0, 1.0, 0.25}; /* the bench's views: the face */
-    size_t diff = 0, hits = 0;
+    size_t diff = 0, hits = 0, tdiff = 0, thits = 0, wfaces = 0, tfaces = 0;
     pd->sizes[0] = pd->sizes[1] = 256;
     pd->sizes[2] = 128;
     pd->edge = 0;
@@ -111,6 +111,7 @@ static void proxy_orbit(struct rtp_rc *rc, struct rtp_phantom_desc *pd)
         fr.eye[2] = (float)(fr.center[2] + 0.25 * dist);
         if (rtp_rc_render(rc, &fr, NULL, &a, &rdiag) != 0 || !a.proxy)
             break;
+        wfaces += a.proxy_faces;
         size_t n = keep(&a, &hits);
         rtp_rc_set_proxy(rc, false);
         int r = rtp_rc_render(rc, &fr, NULL, &b, &rdiag);
@@ -119,10 +120,29 @@ static void proxy_orbit(struct rtp_rc *rc, struct rtp_phantom_desc *pd)
             break;
         diff += differ(&b, n, false);
         nproxy += i == 0;
+        /* tile i of 8 (3 rows: 3, 3, 2): a tile draws only the proxy faces
+         * of the block rows it may see */
+        uint32_t row = i < 3 ? 0 : i < 6 ? 1 : 2, cols = row < 2 ? 3 : 2, col = i - 3 * row;
+        struct rtp_assign t = {0, {512 * col / cols, 512 * row / 3, 512 * (col + 1) / cols -
+                                   512 * col / cols, 512 * (row + 1) / 3 - 512 * row / 3, 0, 0}};
+        if (rtp_rc_render(rc, &fr, &t, &a, &rdiag) != 0 || !a.proxy)
+            break;
+        tfaces += a.proxy_faces;
+        n = keep(&a, &thits);
+        rtp_rc_set_proxy(rc, false);
+        r = rtp_rc_render(rc, &fr, &t, &b, &rdiag);
+        rtp_rc_set_proxy(rc, true);
+        if (r != 0)
+            break;
+        tdiff += differ(&b, n, false);
     }
     tap_ok(hits > 500000 && diff == 0,
            "head 256x256x128 at 512^2, 8 views: the proxy changes no pixel (%zu hits, %zu differ)",
            hits, diff);
+    tap_ok(thits > 50000 && tdiff == 0 && tfaces < wfaces / 2,
+           "the same views, tile k of 8 each: the tile's culled proxy faces (%.0f%% of the "
+           "image's) change no pixel (%zu hits, %zu differ)",
+           100.0 * (double)tfaces / (double)(wfaces ? wfaces : 1), thits, tdiff);
     rcf_free(&v);
 }
 
