@@ -351,8 +351,8 @@ int rtp_comp_add_framelet(struct rtp_comp *c, const struct rtp_framelet *fl, uin
     } else if (fl->nlayers < 1 ||
                ((fl->w == 0 || fl->h == 0) &&
                 !(req->decomp == RTP_DECOMP_OBJECT && fl->w == 0 && fl->h == 0)) ||
-               fl->x > req->width ||
-               fl->w > req->width - fl->x || fl->y > req->height || fl->h > req->height - fl->y) {
+               fl->x > req->width || fl->w > req->width - fl->x || fl->y > req->height ||
+               fl->h > req->height - fl->y) {
         rc = rtp_diag_set(diag, RTP_ERANGE,
                           "framelet of frame %llu from rank %u: rectangle %u,%u "
                           "%ux%u (layers %u) outside the %ux%u image",

@@ -77,12 +77,12 @@ struct rtp_rc {
     GLuint quad_tex, proxy_tex, proxy_depth, proxy_fbo;
     uint32_t *quads; /* (block << 3) | face; grows per isovalue */
     size_t quads_cap, nquads;
-    uint32_t quad_rows;  /* rows of quad_tex */
-    uint32_t *qrow;      /* first face of each (y, z) row of blocks; +1 entry */
+    uint32_t quad_rows; /* rows of quad_tex */
+    uint32_t *qrow;     /* first face of each (y, z) row of blocks; +1 entry */
     size_t qrow_cap;
     uint32_t *cull; /* the faces of the rows a tile sees, per frame */
     size_t cull_cap;
-    GLuint cull_tex; /* R32UI, like quad_tex: the culled faces */
+    GLuint cull_tex;     /* R32UI, like quad_tex: the culled faces */
     size_t nfaces_drawn; /* by the last proxy pass (a tile: its rows' faces) */
     uint32_t px_w, px_h; /* proxy target size */
     bool fbo_depth;      /* proxy_depth attached to fbo (early rejection) */

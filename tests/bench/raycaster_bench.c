@@ -302,7 +302,8 @@ static void split_bricks(uint32_t n, const uint32_t o[3], const uint32_t sz[3], 
         if (sz[i] * sp[i] > sz[a] * sp[a])
             a = i;
     uint32_t nl = n / 2, cut = (uint32_t)((uint64_t)sz[a] * nl / n);
-    uint32_t o2[3] = {o[0], o[1], o[2]}, s1[3] = {sz[0], sz[1], sz[2]}, s2[3] = {sz[0], sz[1], sz[2]};
+    uint32_t o2[3] = {o[0], o[1], o[2]}, s1[3] = {sz[0], sz[1], sz[2]},
+             s2[3] = {sz[0], sz[1], sz[2]};
     s1[a] = cut;
     o2[a] = o[a] + cut;
     s2[a] = sz[a] - cut;
@@ -443,7 +444,6 @@ static void split_bench(const struct vol *v, uint32_t size, int nframes)
     }
     rtp_rc_destroy(&rc);
 }
-
 
 /* How far two renderings of the same frame are apart. */
 struct ab_diff {

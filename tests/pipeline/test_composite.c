@@ -329,6 +329,33 @@ static void test_subrect(void)
         }
     tap_ok(ok, "object space: framelets of sub-rectangles merge at their place");
     rtp_comp_fini(&c);
+
+    /* a 0x0 framelet (a brick out of view or empty at the isovalue) counts
+     * as arrived and adds nothing; in screen space it is refused */
+    memset(&g, 0, sizeof g);
+    rtp_comp_init(&c, emit, &g);
+    req_init(&q, 2, RTP_DECOMP_OBJECT, 2, 1);
+    rtp_comp_add_req(&c, &q, 0, &d);
+    fl_init(&fl, &p, 2, 0, RTP_DECOMP_OBJECT, 0, 0, 1);
+    fl.h = 0;
+    int r0 = rtp_comp_add_framelet(&c, &fl, 1, &d);
+    fl_init(&fl, &p, 2, 1, RTP_DECOMP_OBJECT, 3, 5, 1);
+    rtp_comp_add_framelet(&c, &fl, 2, &d);
+    ok = r0 == RTP_COMP_ACCEPTED && g.n == 1 && g.nmissing[0] == 0 && g.flags[0] == 0;
+    for (uint32_t y = 0; y < H && ok; y++)
+        for (uint32_t x = 0; x < W && ok; x++)
+            ok = g.depth[y * W + x] == (x >= 3 ? 3 : INFINITY);
+    tap_ok(ok, "object space: a 0x0 framelet completes its rank and adds no pixel (%d)", r0);
+    rtp_comp_fini(&c);
+    memset(&g, 0, sizeof g);
+    rtp_comp_init(&c, emit, &g);
+    req_init(&q, 3, RTP_DECOMP_SCREEN, 2, 1);
+    rtp_comp_add_req(&c, &q, 0, &d);
+    fl_init(&fl, &p, 3, 0, RTP_DECOMP_SCREEN, 0, 0, 1);
+    fl.h = 0;
+    tap_ok(rtp_comp_add_framelet(&c, &fl, 1, &d) == RTP_ERANGE,
+           "screen space: a 0x0 tile is refused");
+    rtp_comp_fini(&c);
 }
 
 static void test_bad(void)

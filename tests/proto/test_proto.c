@@ -234,6 +234,21 @@ static void test_round_trips(void)
     tap_ok(memcmp(d.u.framelet.depth, pixels + 4096, 32 * 16 * 2 * 4) == 0 &&
                memcmp(d.u.framelet.curv, pixels + 16384, 32 * 16 * 2 * 8) == 0,
            "FRAMELET pixel layers survive the round trip");
+    /* object space: 0x0, no pixels (a brick with nothing to show) */
+    fill_framelet(&m);
+    m.u.framelet.w = m.u.framelet.h = 0;
+    int re = rtp_msg_encode(&m, enc, sizeof enc, &len, NULL);
+    int rd = re ? re : rtp_msg_decode(enc, len, &d, NULL);
+    tap_ok(re == 0 && rd == 0 && d.u.framelet.w == 0 && d.u.framelet.h == 0 &&
+               d.u.framelet.nlayers == 2,
+           "an object-space 0x0 FRAMELET round-trips (%d, %d)", re, rd);
+    m.u.framelet.decomp = RTP_DECOMP_SCREEN;
+    tap_ok(rtp_msg_encode(&m, enc, sizeof enc, &len, NULL) != 0,
+           "a screen-space 0x0 FRAMELET is refused");
+    m.u.framelet.decomp = RTP_DECOMP_OBJECT;
+    m.u.framelet.x = 3;
+    tap_ok(rtp_msg_encode(&m, enc, sizeof enc, &len, NULL) != 0,
+           "an object-space 0x0 FRAMELET at x = 3 is refused");
 }
 
 /* Encodes a valid message, lets edit() damage the struct or the bytes, and

@@ -123,8 +123,10 @@ static void proxy_orbit(struct rtp_rc *rc, struct rtp_phantom_desc *pd)
         /* tile i of 8 (3 rows: 3, 3, 2): a tile draws only the proxy faces
          * of the block rows it may see */
         uint32_t row = i < 3 ? 0 : i < 6 ? 1 : 2, cols = row < 2 ? 3 : 2, col = i - 3 * row;
-        struct rtp_assign t = {0, {512 * col / cols, 512 * row / 3, 512 * (col + 1) / cols -
-                                   512 * col / cols, 512 * (row + 1) / 3 - 512 * row / 3, 0, 0}};
+        struct rtp_assign t = {0,
+                               {512 * col / cols, 512 * row / 3,
+                                512 * (col + 1) / cols - 512 * col / cols,
+                                512 * (row + 1) / 3 - 512 * row / 3, 0, 0}};
         if (rtp_rc_render(rc, &fr, &t, &a, &rdiag) != 0 || !a.proxy)
             break;
         tfaces += a.proxy_faces;
