@@ -258,6 +258,22 @@ static void test_round_trips(void)
                d.u.frame.ranks[1].render_ms == 11 && d.u.frame.ranks[1].cpu_ms == 10.25f &&
                d.u.frame.ranks[1].pixels == 200 && d.u.frame.ranks[0].pixels == 120,
            "FRAME per-rank render_ms, cpu_ms and pixels survive the round trip");
+    /* object space: 0x0, no pixels (a brick with nothing to show) */
+    fill_framelet(&m);
+    m.u.framelet.w = m.u.framelet.h = 0;
+    m.u.framelet.pixels = 0;
+    int re = rtp_msg_encode(&m, enc, sizeof enc, &len, NULL);
+    int rd = re ? re : rtp_msg_decode(enc, len, &d, NULL);
+    tap_ok(re == 0 && rd == 0 && d.u.framelet.w == 0 && d.u.framelet.h == 0 &&
+               d.u.framelet.nlayers == 2,
+           "an object-space 0x0 FRAMELET round-trips (%d, %d)", re, rd);
+    m.u.framelet.decomp = RTP_DECOMP_SCREEN;
+    tap_ok(rtp_msg_encode(&m, enc, sizeof enc, &len, NULL) != 0,
+           "a screen-space 0x0 FRAMELET is refused");
+    m.u.framelet.decomp = RTP_DECOMP_OBJECT;
+    m.u.framelet.x = 3;
+    tap_ok(rtp_msg_encode(&m, enc, sizeof enc, &len, NULL) != 0,
+           "an object-space 0x0 FRAMELET at x = 3 is refused");
 }
 
 /* Encodes a valid message, lets edit() damage the struct or the bytes, and
