@@ -87,7 +87,7 @@ st=$?
 ok $st "accounting: rtp-snap ran a 12-frame orbit with 2 raycasters (exit $st: $(tail -1 "$T/orbit.log"))"
 grep -q -E 'busiest rank [01]: [0-9]+ % of CPU' "$T/orbit.log"
 ok $? "accounting: the summary names the busiest rank's share: $(grep -o 'busiest rank [^;]*' "$T/orbit.log")"
-head -1 "$T/orbit/stats.tsv" | grep -q -P '\trender_ms_0\tcpu_ms_0\tpixels_0\trender_ms_1\tcpu_ms_1\tpixels_1\tmissing$'
+head -1 "$T/orbit/stats.tsv" | grep -q -P '\trender_ms_0\tcpu_ms_0\tpixels_0\trender_ms_1\tcpu_ms_1\tpixels_1\tout\tmissing$'
 ok $? "accounting: stats.tsv has cpu_ms_R and pixels_R after each render_ms_R"
 for r in 0 1; do
     pid=${stages[$((r + 1))]}
