@@ -15,7 +15,7 @@ ALL_OBJS += $(phantom_OBJS)
 PROGS += $(BIN)/rtp-phantom
 
 $(BIN)/rtp-phantom: $(phantom_OBJS) $(PHANTOM_LIB) $(PROTO_LIB)
-	$(call link,$(PROTO_LIBS) $(LIB_NIFTI) $(LIBM))
+	$(call link,$(PROTO_LIBS) $(LIB_NIFTI) $(LIBM) -pthread)
 
 keygen_SRCS := tools/keygen/main.c
 keygen_OBJS := $(call obj-of,$(keygen_SRCS))

@@ -27,6 +27,8 @@ static void usage(FILE *f)
           "  --shells N        number of shells (1..8)\n"
           "  --period P        shell period (world units)\n"
           "  --edge W          width of the tanh edge (world units)\n"
+          "  --threads N       generating threads, 1..64 (default: the online\n"
+          "                    CPUs); any size streams by slabs of 16 MiB\n"
           "  --quiet           no summary line\n"
           "  --help            this text\n"
           "Head values: air 0, skin 1100, bone 2400, brain 1040, CSF 1010,\n"
@@ -75,6 +77,7 @@ int main(int argc, char **argv)
         O_PERIOD,
         O_EDGE,
         O_QUIET,
+        O_THREADS,
         O_HELP
     };
     static const struct option opts[] = {
@@ -91,6 +94,7 @@ int main(int argc, char **argv)
         {"period", required_argument, NULL, O_PERIOD},
         {"edge", required_argument, NULL, O_EDGE},
         {"quiet", no_argument, NULL, O_QUIET},
+        {"threads", required_argument, NULL, O_THREADS},
         {"help", no_argument, NULL, O_HELP},
         {NULL, 0, NULL, 0},
     };
@@ -170,6 +174,12 @@ int main(int argc, char **argv)
             break;
         case O_QUIET:
             d.quiet = true;
+            break;
+        case O_THREADS:
+            if (!parse_d(optarg, &x) || x < 1 || x > RTP_PHANTOM_THREADS_MAX || x != floor(x))
+                bad = "--threads", want = "an integer in 1..64";
+            else
+                d.threads = (unsigned)x;
             break;
         case O_HELP:
             usage(stdout);

@@ -3,7 +3,9 @@
  * tests can compare renderings with the analytic truth. */
 #include "tools/phantom/phantom.h"
 
+#include <assert.h>
 #include <math.h>
+#include <stdbool.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -122,25 +124,66 @@ int rtp_phantom_truth(const struct rtp_phantom_desc *desc, struct rtp_phantom_tr
     return 0;
 }
 
-/* 1 inside (d < 0), 0 outside, tanh edge of width w. */
+/* 1 inside (d < 0), 0 outside, tanh edge of width w. glibc's tanh returns
+ * exactly +-1 for |x| >= 22, so the cut-off changes no bit; it skips the
+ * tanh of most voxels of a big head (512^3: 35 s -> see docs/TESTDATA.md). */
 static double inside(double d, double w)
 {
-    return 0.5 - 0.5 * tanh(d / w);
+    double x = d / w;
+    if (x >= 22.0)
+        return 0.0;
+    if (x <= -22.0)
+        return 1.0;
+    return 0.5 - 0.5 * tanh(x);
 }
 
-/* Signed distance to the ellipsoid k*A around the centre, to first order:
- * (rho - k) / |grad rho| with rho = |q / A|. */
-static double ell_dist(const double q[3], const double A[3], double k)
+/* rho = |q / A| and |grad rho|^2 * rho^2 of the ellipsoids around the
+ * centre, computed once for the nested ones (same arithmetic as before). */
+struct ell {
+    double rho, g2, amin;
+};
+
+static struct ell ell_of(const double q[3], const double A[3])
 {
     double r2 = 0, g2 = 0;
     for (int a = 0; a < 3; a++) {
         r2 += (q[a] / A[a]) * (q[a] / A[a]);
         g2 += (q[a] / (A[a] * A[a])) * (q[a] / (A[a] * A[a]));
     }
-    double rho = sqrt(r2);
-    if (g2 <= 0)
-        return -k * min3(A);
-    return (rho - k) * rho / sqrt(g2);
+    struct ell e = {sqrt(r2), g2, min3(A)};
+    return e;
+}
+
+/* Signed distance to the ellipsoid k*A around the centre, to first order:
+ * (rho - k) / |grad rho| with rho = |q / A|. */
+static double ell_k(const struct ell *e, double k)
+{
+    if (e->g2 <= 0)
+        return -k * e->amin;
+    return (e->rho - k) * e->rho / sqrt(e->g2);
+}
+
+static double ell_dist(const double q[3], const double A[3], double k)
+{
+    struct ell e = ell_of(q, A);
+    return ell_k(&e, k);
+}
+
+/* far(q2, A, w): whether the ellipsoid A is so far from q (|q|^2 = q2) that
+ * inside() of its ell_dist is exactly 0: rho >= |q| / Amax and rho / |grad
+ * rho| >= Amin, so ell_dist >= (|q| / Amax - 1) * Amin, and 23 edge widths
+ * (one spare over inside's 22) give the same bits without the 9 divisions
+ * and 2 square roots (the head phantom: 3x faster). */
+static bool far_ell(double q2, const double A[3], double w)
+{
+    double amin = min3(A), amax = fmax(A[0], fmax(A[1], A[2]));
+    double t = amax * (1.0 + 23.0 * w / amin);
+    return q2 >= t * t;
+}
+
+static double norm2(const double q[3])
+{
+    return q[0] * q[0] + q[1] * q[1] + q[2] * q[2];
 }
 
 static double head_eval(const struct rtp_phantom_truth *t, const double p[3])
@@ -154,26 +197,30 @@ static double head_eval(const struct rtp_phantom_truth *t, const double p[3])
     A[1] = 0.90 * E[1];
     A[2] = 0.86 * E[2];
     double v = RTP_HEAD_AIR;
-    v += inside(ell_dist(q, A, 1.00), w) * (RTP_HEAD_SKIN - RTP_HEAD_AIR);
-    v += inside(ell_dist(q, A, 0.93), w) * (RTP_HEAD_BONE - RTP_HEAD_SKIN);
-    v += inside(ell_dist(q, A, 0.83), w) * (RTP_HEAD_BRAIN - RTP_HEAD_BONE);
+    struct ell e = ell_of(q, A);
+    v += inside(ell_k(&e, 1.00), w) * (RTP_HEAD_SKIN - RTP_HEAD_AIR);
+    v += inside(ell_k(&e, 0.93), w) * (RTP_HEAD_BONE - RTP_HEAD_SKIN);
+    v += inside(ell_k(&e, 0.83), w) * (RTP_HEAD_BRAIN - RTP_HEAD_BONE);
     /* two ventricles left and right of the centre */
     double V[3] = {0.08 * A[0], 0.25 * A[1], 0.12 * A[2]};
     for (int s = -1; s <= 1; s += 2) {
         double qv[3] = {q[0] - s * 0.13 * A[0], q[1] - 0.05 * A[1], q[2] - 0.10 * A[2]};
-        v += inside(ell_dist(qv, V, 1.0), w) * (RTP_HEAD_CSF - RTP_HEAD_BRAIN);
+        double f = far_ell(norm2(qv), V, w) ? 0.0 : inside(ell_dist(qv, V, 1.0), w);
+        v += f * (RTP_HEAD_CSF - RTP_HEAD_BRAIN);
     }
     /* eyes at the front (+y), through holes of the skull */
     double re = 0.14 * fmin(A[0], A[1]);
     for (int s = -1; s <= 1; s += 2) {
         double qe[3] = {q[0] - s * 0.33 * A[0], q[1] - 0.74 * A[1], q[2] - 0.15 * A[2]};
-        double d = sqrt(qe[0] * qe[0] + qe[1] * qe[1] + qe[2] * qe[2]) - re;
-        v += inside(d, w) * (RTP_HEAD_EYE - v);
+        double q2 = norm2(qe), rf = re + 23.0 * w;
+        double f = q2 >= rf * rf ? 0.0 : inside(sqrt(q2) - re, w);
+        v += f * (RTP_HEAD_EYE - v);
     }
     /* a nose of soft tissue in front of the face */
     double N[3] = {0.08 * A[0], 0.14 * A[1], 0.22 * A[2]};
     double qn[3] = {q[0], q[1] - 0.97 * A[1], q[2] + 0.12 * A[2]};
-    v = fmax(v, inside(ell_dist(qn, N, 1.0), w) * RTP_HEAD_SKIN);
+    double f = far_ell(norm2(qn), N, w) ? 0.0 : inside(ell_dist(qn, N, 1.0), w);
+    v = fmax(v, f * RTP_HEAD_SKIN);
     return v;
 }
 
@@ -215,6 +262,20 @@ double rtp_phantom_eval(const struct rtp_phantom_truth *t, const double p[3])
     }
 }
 
+void rtp_phantom_fill(const struct rtp_phantom_truth *t, uint32_t z0, uint32_t nz, uint32_t j0,
+                      uint32_t nj, float *out)
+{
+    size_t nx = t->sizes[0], ny = t->sizes[1];
+    assert(z0 + nz <= t->sizes[2] && j0 + nj <= ny && out);
+    for (size_t k = z0; k < (size_t)z0 + nz; k++)
+        for (size_t j = j0; j < (size_t)j0 + nj; j++)
+            for (size_t i = 0; i < nx; i++) {
+                double p[3] = {(i + 0.5) * t->spacing[0], (j + 0.5) * t->spacing[1],
+                               (k + 0.5) * t->spacing[2]};
+                out[((k - z0) * ny + j) * nx + i] = (float)rtp_phantom_eval(t, p);
+            }
+}
+
 float *rtp_phantom_make(const struct rtp_phantom_desc *desc, struct rtp_phantom_truth *truth,
                         struct rtp_diag *diag)
 {
@@ -228,13 +289,7 @@ float *rtp_phantom_make(const struct rtp_phantom_desc *desc, struct rtp_phantom_
         rtp_diag_set(diag, RTP_ENOMEM, "phantom: %zux%zux%zu floats", nx, ny, nz);
         return NULL;
     }
-    for (size_t k = 0; k < nz; k++)
-        for (size_t j = 0; j < ny; j++)
-            for (size_t i = 0; i < nx; i++) {
-                double p[3] = {(i + 0.5) * t->spacing[0], (j + 0.5) * t->spacing[1],
-                               (k + 0.5) * t->spacing[2]};
-                v[(k * ny + j) * nx + i] = (float)rtp_phantom_eval(t, p);
-            }
+    rtp_phantom_fill(t, 0, t->sizes[2], 0, t->sizes[1], v);
     return v;
 }
 

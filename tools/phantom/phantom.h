@@ -85,6 +85,14 @@ double rtp_phantom_eval(const struct rtp_phantom_truth *truth, const double p[3]
 float *rtp_phantom_make(const struct rtp_phantom_desc *desc, struct rtp_phantom_truth *truth,
                         struct rtp_diag *diag);
 
+/* Fills out with the slices z0..z0+nz-1, rows j0..j0+nj-1 of the phantom
+ * of t (filled by rtp_phantom_truth): out[((k - z0) * ny + j) * nx + i] for
+ * the rows asked for, other rows untouched; so a writer can stream a volume
+ * by slabs and split a slab's rows over threads. The range must lie in the
+ * volume (asserted). */
+void rtp_phantom_fill(const struct rtp_phantom_truth *t, uint32_t z0, uint32_t nz, uint32_t j0,
+                      uint32_t nj, float *out);
+
 /* Converts n floats to type: dst = round((v - lo) / (hi - lo) * max),
  * clamped to [0, max], max = 255 (u8), 65535 (u16), 32767 (i16); f32
  * copies. Returns 0, or RTP_EINVAL for another type or hi <= lo. */

@@ -29,7 +29,11 @@ struct rtp_phantom_tool_desc {
                           * CT values as they are for u16/i16 */
     double range[2];     /* value range mapped onto [0, type max] */
     bool quiet;          /* no summary line on stdout */
+    unsigned threads;    /* generating threads; 0: the online CPUs, at
+                          * most RTP_PHANTOM_THREADS_MAX */
 };
+
+#define RTP_PHANTOM_THREADS_MAX 64
 
 /* The format of a file name by its extension; UNKNOWN if none fits. */
 enum rtp_phantom_format rtp_phantom_format_of(const char *path);

@@ -1,11 +1,12 @@
 /* rtp-phantom's writers: the seed's raw format, plain raw, NRRD (attached
  * or detached, raw or gzip) and NIfTI-1 (nifticlib). Every file is written
- * to a temporary name in the same folder and renamed into place. */
+ * to a temporary name in the same folder and renamed into place, by slabs. */
 #include "tools/phantom/phantom_tool.h"
 
 #include <errno.h>
 #include <fcntl.h>
 #include <math.h>
+#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -132,10 +133,153 @@ static int afile_close(struct afile *f, bool ok, struct rtp_diag *diag)
     return rc;
 }
 
+/* ---- slabs ------------------------------------------------------------ */
+
+/* A volume is generated and written by slabs of whole z-slices, so a 1024^3
+ * u16 file (2 GiB) needs about 24 MiB of memory rather than 4 GiB of floats
+ * plus 2 GiB of voxels; a slab's rows are split over threads. */
+#define SLAB_BYTES ((size_t)16 << 20)
+
+struct gen {
+    const struct rtp_phantom_truth *t;
+    enum rtp_voxel type;
+    double lo, hi;
+    unsigned nthreads;
+    uint32_t slab_nz; /* z-slices per slab */
+    float *f;         /* slab_nz slices of floats */
+    void *vox;        /* the same converted (f for f32) */
+};
+
+struct fill_job {
+    const struct rtp_phantom_truth *t;
+    uint32_t z0, nz, j0, nj;
+    float *out;
+};
+
+static void *fill_thread(void *arg)
+{
+    struct fill_job *j = arg;
+    for (uint32_t k = 0; k < j->nz; k++)
+        rtp_phantom_fill(j->t, j->z0 + k, 1, j->j0, j->nj,
+                         j->out + (size_t)k * j->t->sizes[0] * j->t->sizes[1]);
+    return NULL;
+}
+
+static int gen_init(struct gen *g, const struct rtp_phantom_truth *t, enum rtp_voxel type,
+                    double lo, double hi, unsigned nthreads, const char *path,
+                    struct rtp_diag *diag)
+{
+    memset(g, 0, sizeof *g);
+    g->t = t;
+    g->type = type;
+    g->lo = lo;
+    g->hi = hi;
+    g->nthreads = nthreads ? nthreads : 1;
+    if (g->nthreads > t->sizes[1])
+        g->nthreads = t->sizes[1];
+    size_t slice = (size_t)t->sizes[0] * t->sizes[1];
+    size_t nz = SLAB_BYTES / (slice * sizeof(float));
+    g->slab_nz = (uint32_t)(nz < 1 ? 1 : nz > t->sizes[2] ? t->sizes[2] : nz);
+    size_t n = slice * g->slab_nz;
+    g->f = malloc(n * sizeof *g->f);
+    g->vox = type == RTP_VOXEL_F32 ? (void *)g->f : malloc(n * rtp_voxel_size(type));
+    if (!g->f || !g->vox) {
+        if (g->vox != (void *)g->f)
+            free(g->vox);
+        free(g->f);
+        g->f = NULL;
+        g->vox = NULL;
+        return rtp_diag_set(diag, RTP_ENOMEM, "%s: %zu voxels of slab", path, n);
+    }
+    return 0;
+}
+
+static void gen_free(struct gen *g)
+{
+    if (g->vox != (void *)g->f)
+        free(g->vox);
+    free(g->f);
+    g->f = NULL;
+    g->vox = NULL;
+}
+
+/* Generates slices z0..z0+nz-1 into g->vox; returns its byte count or a
+ * negative RTP_E* code. */
+static int gen_slab(struct gen *g, uint32_t z0, uint32_t nz, size_t *nbytes, const char *path,
+                    struct rtp_diag *diag)
+{
+    const struct rtp_phantom_truth *t = g->t;
+    struct fill_job jobs[RTP_PHANTOM_THREADS_MAX];
+    pthread_t tid[RTP_PHANTOM_THREADS_MAX];
+    unsigned started = 0;
+    uint32_t ny = t->sizes[1];
+    for (unsigned i = 0; i < g->nthreads; i++) {
+        uint32_t a = (uint32_t)((uint64_t)ny * i / g->nthreads);
+        uint32_t b = (uint32_t)((uint64_t)ny * (i + 1) / g->nthreads);
+        jobs[i] = (struct fill_job){t, z0, nz, a, b - a, g->f};
+    }
+    for (unsigned i = 1; i < g->nthreads; i++) {
+        if (pthread_create(&tid[i], NULL, fill_thread, &jobs[i]) != 0)
+            break;
+        started = i;
+    }
+    /* rows no thread took are done here */
+    for (unsigned i = started + 1; i < g->nthreads; i++)
+        fill_thread(&jobs[i]);
+    fill_thread(&jobs[0]);
+    for (unsigned i = 1; i <= started; i++)
+        pthread_join(tid[i], NULL);
+    size_t n = (size_t)t->sizes[0] * ny * nz;
+    *nbytes = n * rtp_voxel_size(g->type);
+    if (g->type == RTP_VOXEL_F32)
+        return 0;
+    int rc = rtp_phantom_convert(g->f, n, g->type, g->lo, g->hi, g->vox);
+    if (rc < 0)
+        return rtp_diag_set(diag, rc, "%s: convert to %s", path, rtp_voxel_name(g->type));
+    return 0;
+}
+
+/* Where the voxels go: an atomic file (raw or gzip) or nifticlib's stream. */
+struct sink {
+    struct afile f;
+    znzFile zf;
+};
+
+static int sink_write(struct sink *s, const void *buf, size_t len, struct rtp_diag *diag)
+{
+    if (!s->zf)
+        return afile_write(&s->f, buf, len, diag);
+    const uint8_t *p = buf;
+    while (len > 0) {
+        size_t chunk = len > ((size_t)1 << 30) ? ((size_t)1 << 30) : len;
+        if (znzwrite(p, 1, chunk, s->zf) != chunk)
+            return rtp_diag_set(diag, RTP_EIO, "%s: write of %zu voxel bytes to %s failed",
+                                s->f.path, chunk, s->f.tmp);
+        p += chunk;
+        len -= chunk;
+    }
+    return 0;
+}
+
+/* Every slab of g into s. */
+static int write_voxels(struct gen *g, struct sink *s, struct rtp_diag *diag)
+{
+    for (uint32_t z0 = 0; z0 < g->t->sizes[2]; z0 += g->slab_nz) {
+        uint32_t nz = g->t->sizes[2] - z0 < g->slab_nz ? g->t->sizes[2] - z0 : g->slab_nz;
+        size_t nb;
+        int rc = gen_slab(g, z0, nz, &nb, s->f.path, diag);
+        if (rc == 0)
+            rc = sink_write(s, g->vox, nb, diag);
+        if (rc < 0)
+            return rc;
+    }
+    return 0;
+}
+
 /* ---- formats ----------------------------------------------------------- */
 
-static int write_dat(const char *path, const struct rtp_phantom_truth *t, enum rtp_voxel type,
-                     const void *vox, size_t nbytes, struct rtp_diag *diag)
+static int write_dat(const char *path, const struct rtp_phantom_truth *t, struct gen *g,
+                     struct rtp_diag *diag)
 {
     uint8_t hdr[7];
     for (int a = 0; a < 3; a++) {
@@ -147,30 +291,31 @@ static int write_dat(const char *path, const struct rtp_phantom_truth *t, enum r
         hdr[2 * a] = (uint8_t)(t->sizes[a] & 0xff);
         hdr[2 * a + 1] = (uint8_t)(t->sizes[a] >> 8);
     }
-    hdr[6] = type == RTP_VOXEL_U8 ? 8 : 16;
-    struct afile f;
-    int rc = afile_open(&f, path, "", diag);
+    hdr[6] = g->type == RTP_VOXEL_U8 ? 8 : 16;
+    struct sink s = {.zf = NULL};
+    int rc = afile_open(&s.f, path, "", diag);
     if (rc < 0)
         return rc;
-    rc = afile_write(&f, hdr, sizeof hdr, diag);
+    rc = afile_write(&s.f, hdr, sizeof hdr, diag);
     if (rc == 0)
-        rc = afile_write(&f, vox, nbytes, diag);
-    int rc2 = afile_close(&f, rc == 0, diag);
+        rc = write_voxels(g, &s, diag);
+    int rc2 = afile_close(&s.f, rc == 0, diag);
     return rc < 0 ? rc : rc2;
 }
 
-static int write_raw(const char *path, const void *vox, size_t nbytes, bool gzip,
+/* path gets the voxels of g (g NULL: the len bytes of buf), raw or gzip. */
+static int write_raw(const char *path, struct gen *g, const void *buf, size_t len, bool gzip,
                      struct rtp_diag *diag)
 {
-    struct afile f;
-    int rc = afile_open(&f, path, "", diag);
+    struct sink s = {.zf = NULL};
+    int rc = afile_open(&s.f, path, "", diag);
     if (rc < 0)
         return rc;
     if (gzip)
-        rc = afile_gzip(&f, diag);
+        rc = afile_gzip(&s.f, diag);
     if (rc == 0)
-        rc = afile_write(&f, vox, nbytes, diag);
-    int rc2 = afile_close(&f, rc == 0, diag);
+        rc = g ? write_voxels(g, &s, diag) : afile_write(&s.f, buf, len, diag);
+    int rc2 = afile_close(&s.f, rc == 0, diag);
     return rc < 0 ? rc : rc2;
 }
 
@@ -213,8 +358,7 @@ static int nrrd_header(char *buf, size_t cap, const struct rtp_phantom_truth *t,
 }
 
 static int write_nrrd(const char *path, bool detached, const struct rtp_phantom_truth *t,
-                      enum rtp_voxel type, const void *vox, size_t nbytes, bool gzip,
-                      struct rtp_diag *diag)
+                      struct gen *g, bool gzip, struct rtp_diag *diag)
 {
     char hdr[1024], data[4096];
     int rc = 0;
@@ -226,42 +370,45 @@ static int write_nrrd(const char *path, bool detached, const struct rtp_phantom_
             return rtp_diag_set(diag, RTP_EINVAL, "%s: path too long", path);
         const char *dbase = strrchr(data, '/');
         dbase = dbase ? dbase + 1 : data;
-        if (nrrd_header(hdr, sizeof hdr, t, type, gzip, dbase) < 0)
+        if (nrrd_header(hdr, sizeof hdr, t, g->type, gzip, dbase) < 0)
             return rtp_diag_set(diag, RTP_EINVAL, "%s: header too long", path);
-        rc = write_raw(data, vox, nbytes, gzip, diag);
+        rc = write_raw(data, g, NULL, 0, gzip, diag);
         if (rc < 0)
             return rc;
-        return write_raw(path, hdr, strlen(hdr), false, diag);
+        return write_raw(path, NULL, hdr, strlen(hdr), false, diag);
     }
-    if (nrrd_header(hdr, sizeof hdr, t, type, gzip, NULL) < 0)
+    if (nrrd_header(hdr, sizeof hdr, t, g->type, gzip, NULL) < 0)
         return rtp_diag_set(diag, RTP_EINVAL, "%s: header too long", path);
-    struct afile f;
-    rc = afile_open(&f, path, "", diag);
+    struct sink s = {.zf = NULL};
+    rc = afile_open(&s.f, path, "", diag);
     if (rc < 0)
         return rc;
-    rc = afile_write(&f, hdr, strlen(hdr), diag);
+    rc = afile_write(&s.f, hdr, strlen(hdr), diag);
     if (rc == 0 && gzip)
-        rc = afile_gzip(&f, diag);
+        rc = afile_gzip(&s.f, diag);
     if (rc == 0)
-        rc = afile_write(&f, vox, nbytes, diag);
-    int rc2 = afile_close(&f, rc == 0, diag);
+        rc = write_voxels(g, &s, diag);
+    int rc2 = afile_close(&s.f, rc == 0, diag);
     return rc < 0 ? rc : rc2;
 }
 
+/* nifticlib writes the header and leaves the file open (write_data 2);
+ * the voxels follow by slabs through its znz stream. */
 static int write_nifti(const char *path, bool gz, const struct rtp_phantom_truth *t,
-                       enum rtp_voxel type, void *vox, struct rtp_diag *diag)
+                       struct gen *g, struct rtp_diag *diag)
 {
+    enum rtp_voxel type = g->type;
     int dt = type == RTP_VOXEL_U8    ? DT_UINT8
              : type == RTP_VOXEL_U16 ? DT_UINT16
              : type == RTP_VOXEL_I16 ? DT_INT16
                                      : DT_FLOAT32;
     int64_t dims[8] = {3, t->sizes[0], t->sizes[1], t->sizes[2], 1, 1, 1, 1};
-    struct afile f;
-    int rc = afile_open(&f, path, gz ? ".nii.gz" : ".nii", diag);
+    struct sink s = {.zf = NULL};
+    int rc = afile_open(&s.f, path, gz ? ".nii.gz" : ".nii", diag);
     if (rc < 0)
         return rc;
-    close(f.fd); /* nifticlib opens the name itself */
-    f.fd = -1;
+    close(s.f.fd); /* nifticlib opens the name itself */
+    s.f.fd = -1;
     nifti_image *nim = nifti_make_new_nim(dims, dt, 0);
     if (!nim) {
         rc = rtp_diag_set(diag, RTP_ENOMEM, "%s: nifti_make_new_nim failed", path);
@@ -273,29 +420,41 @@ static int write_nifti(const char *path, bool gz, const struct rtp_phantom_truth
     nim->dz = nim->pixdim[3] = t->spacing[2];
     nim->xyz_units = NIFTI_UNITS_MM;
     snprintf(nim->descrip, sizeof nim->descrip, "rtp-phantom %s", rtp_phantom_kind_name(t->kind));
-    if (nifti_set_filenames(nim, f.tmp, 0, 1) != 0) {
-        rc = rtp_diag_set(diag, RTP_EIO, "%s: nifti_set_filenames(%s) failed", path, f.tmp);
+    if (nifti_set_filenames(nim, s.f.tmp, 0, 1) != 0) {
+        rc = rtp_diag_set(diag, RTP_EIO, "%s: nifti_set_filenames(%s) failed", path, s.f.tmp);
         goto out_nim;
     }
-    nim->data = vox;
-    nifti_image_write(nim);
-    nim->data = NULL;
+    s.zf = nifti_image_write_hdr_img(nim, 2, "wb");
+    if (!s.zf) {
+        rc = rtp_diag_set(diag, RTP_EIO, "%s: nifticlib cannot write the header of %s", path,
+                          s.f.tmp);
+        goto out_nim;
+    }
+    rc = write_voxels(g, &s, diag);
+    znzclose(s.zf);
     struct stat st;
     size_t want = 352 + (size_t)t->sizes[0] * t->sizes[1] * t->sizes[2] * rtp_voxel_size(type);
-    if (stat(f.tmp, &st) < 0 || (!gz && (size_t)st.st_size < want) || st.st_size == 0)
+    if (rc == 0 &&
+        (stat(s.f.tmp, &st) < 0 || (!gz && (size_t)st.st_size != want) || st.st_size == 0))
         rc = rtp_diag_set(diag, RTP_EIO,
                           "%s: nifticlib wrote no complete "
                           "file %s",
-                          path, f.tmp);
+                          path, s.f.tmp);
 out_nim:
     nifti_image_free(nim);
 out_tmp : {
-    int rc2 = afile_close(&f, rc == 0, diag);
+    int rc2 = afile_close(&s.f, rc == 0, diag);
     return rc < 0 ? rc : rc2;
 }
 }
 
 /* ---- run --------------------------------------------------------------- */
+
+static unsigned default_threads(void)
+{
+    long n = sysconf(_SC_NPROCESSORS_ONLN);
+    return n < 1 ? 1 : n > RTP_PHANTOM_THREADS_MAX ? RTP_PHANTOM_THREADS_MAX : (unsigned)n;
+}
 
 int rtp_phantom_tool_run(const struct rtp_phantom_tool_desc *d, struct rtp_diag *diag)
 {
@@ -324,6 +483,9 @@ int rtp_phantom_tool_run(const struct rtp_phantom_tool_desc *d, struct rtp_diag 
                             "%s: --gzip applies to .nrrd and .nhdr (use "
                             ".nii.gz for gzip'd NIfTI)",
                             d->out);
+    if (d->threads > RTP_PHANTOM_THREADS_MAX)
+        return rtp_diag_set(diag, RTP_EINVAL, "--threads %u: want 1..%d", d->threads,
+                            RTP_PHANTOM_THREADS_MAX);
     if ((rc = rtp_phantom_truth(&d->phantom, &t, diag)) < 0)
         return rc;
     double lo = t.lo, hi = t.hi;
@@ -337,33 +499,24 @@ int rtp_phantom_tool_run(const struct rtp_phantom_tool_desc *d, struct rtp_diag 
     } else if (t.kind == RTP_PHANTOM_HEAD && type == RTP_VOXEL_I16) {
         hi = 32767.0;
     }
-    float *v = rtp_phantom_make(&d->phantom, &t, diag);
-    if (!v)
-        return RTP_ENOMEM;
-    size_t n = (size_t)t.sizes[0] * t.sizes[1] * t.sizes[2];
-    size_t nbytes = n * rtp_voxel_size(type);
-    void *vox = type == RTP_VOXEL_F32 ? (void *)v : malloc(nbytes);
-    if (!vox) {
-        rc = rtp_diag_set(diag, RTP_ENOMEM, "%s: %zu bytes of voxels", d->out, nbytes);
-        goto out_free;
-    }
-    if (type != RTP_VOXEL_F32 && (rc = rtp_phantom_convert(v, n, type, lo, hi, vox)) < 0) {
-        rtp_diag_set(diag, rc, "%s: convert to %s", d->out, rtp_voxel_name(type));
-        goto out_vox;
-    }
+    struct gen g;
+    rc = gen_init(&g, &t, type, lo, hi, d->threads ? d->threads : default_threads(), d->out,
+                  diag);
+    if (rc < 0)
+        return rc;
     switch (fmt) {
     case RTP_PFMT_DAT:
-        rc = write_dat(d->out, &t, type, vox, nbytes, diag);
+        rc = write_dat(d->out, &t, &g, diag);
         break;
     case RTP_PFMT_RAW:
-        rc = write_raw(d->out, vox, nbytes, false, diag);
+        rc = write_raw(d->out, &g, NULL, 0, false, diag);
         break;
     case RTP_PFMT_NRRD:
     case RTP_PFMT_NHDR:
-        rc = write_nrrd(d->out, fmt == RTP_PFMT_NHDR, &t, type, vox, nbytes, d->gzip, diag);
+        rc = write_nrrd(d->out, fmt == RTP_PFMT_NHDR, &t, &g, d->gzip, diag);
         break;
     default:
-        rc = write_nifti(d->out, fmt == RTP_PFMT_NIIGZ, &t, type, vox, diag);
+        rc = write_nifti(d->out, fmt == RTP_PFMT_NIIGZ, &t, &g, diag);
         break;
     }
     if (rc == 0 && !d->quiet) {
@@ -379,10 +532,6 @@ int rtp_phantom_tool_run(const struct rtp_phantom_tool_desc *d, struct rtp_diag 
         else
             printf("iso %g (stored units)\n", (t.iso - o) * k);
     }
-out_vox:
-    if (vox != (void *)v)
-        free(vox);
-out_free:
-    free(v);
+    gen_free(&g);
     return rc;
 }
