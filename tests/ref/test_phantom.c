@@ -240,6 +240,19 @@ static void test_dat_raw(void)
            ".raw i16 head: exactly the voxels, CT values as they are");
     free(b);
     free(want);
+    /* 5.2M voxels: several 16 MiB slabs of floats, rows over 3 threads,
+     * a last slab shorter than the others */
+    struct rtp_phantom_desc pb = {.kind = RTP_PHANTOM_HEAD, .sizes = {256, 256, 79}};
+    void *big = expect(&pb, RTP_VOXEL_U16, 0, 65535, &nb);
+    rc = run("--kind head --sizes 256x256x79 --threads 3 --out e.dat");
+    b = slurp(path_of("e.dat"), &len);
+    tap_ok(rc == 0 && b && len == 7 + nb && memcmp(b + 7, big, nb) == 0,
+           ".dat u16 head 256x256x79 by slabs over 3 threads: the voxels of one pass");
+    free(b);
+    free(big);
+    tap_ok(run("--kind sphere --threads 0 --out f.raw") != 0 &&
+               run("--kind sphere --threads 65 --out f.raw") != 0,
+           "--threads 0 and 65 refused");
     want = expect(&ph, RTP_VOXEL_F32, 0, 1, &nb);
     rc = run("--kind head --sizes 32x30x16 --type f32 --out d.raw");
     b = slurp(path_of("d.raw"), &len);
