@@ -228,6 +228,15 @@ static int fetch_brick(struct loop *l, const uint32_t origin[3], const uint32_t 
         if (rc)
             return rc;
         l->have_brick = true;
+        /* benches (tests/bench/scaling.sh) read what each rank holds */
+        if (getenv("RTP_RC_VERBOSE"))
+            fprintf(stderr,
+                    "rtp-raycaster %u: brick origin %u,%u,%u size %ux%ux%u ghost %u %s: "
+                    "%.1f MiB texture\n",
+                    l->desc->rank, origin[0], origin[1], origin[2], b->size[0], b->size[1],
+                    b->size[2], ghost, rtp_voxel_name((enum rtp_voxel)b->type),
+                    (double)b->size[0] * b->size[1] * b->size[2] *
+                        (double)rtp_voxel_size((enum rtp_voxel)b->type) / 1048576.0);
         memcpy(l->b_origin, origin, 12);
         memcpy(l->b_size, size, 12);
         l->b_ghost = ghost;

@@ -35,7 +35,7 @@ ALL_OBJS += $(call obj-of,tests/pipeline/test_composite.c tests/pipeline/test_as
 	tests/pipeline/mkcomprec.c)
 CHECK_SCRIPTS += tests/pipeline/e2e.sh tests/pipeline/kill.sh tests/pipeline/launcher.sh \
 	tests/pipeline/replay.sh
-BENCH_SCRIPTS += tests/bench/pipeline.sh
+BENCH_SCRIPTS += tests/bench/pipeline.sh tests/bench/scaling.sh tests/bench/soak.sh
 
 $(BIN)/test-pipeline-composite: $(call obj-of,tests/pipeline/test_composite.c) \
                                 $(COMPOSITOR_CORE_OBJS) $(PROTO_LIB)
