@@ -76,7 +76,7 @@ bench_phantom() {
 # when VALUE is not a number.
 bench_verdict() {
     awk -v v="$1" -v op="$2" -v t="$3" 'BEGIN {
-        if (v !~ /^[0-9.eE+-]+$/) { print "-"; exit }
+        if (v !~ /^[-+]?[0-9]*\.?[0-9]+([eE][-+]?[0-9]+)?$/) { print "-"; exit }
         ok = op == ">=" ? v + 0 >= t + 0 : v + 0 <= t + 0
         print ok ? "met" : "MISSED" }'
 }
