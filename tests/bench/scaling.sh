@@ -258,6 +258,21 @@ if [ "${BENCH_BIG:-1}" != 0 ]; then
             "texture per rank (MiB, from RTP_RC_VERBOSE): $(sed -n 's/.*tex_mib=\(.*\)$/\1/p' "$T/big-$n.res")"
     done
     echo "(the whole volume is 256 MiB; each rank should hold about 256/N MiB plus ghosts)"
+    if [ -z "$quick" ]; then
+        echo
+        echo "## 1024^3 u16 head phantom (2 GiB; object space, -q false, 512^2, 4 frames)"
+        huge=$(bench_phantom 1024) || { echo "bench: cannot write the 1024^3 phantom" >&2; exit 1; }
+        lm=$("$bin/rtp-loader" --load-only -q false --session "scal$$-h" "$huge" 2>/dev/null |
+            sed -n 's/^load_ms: //p')
+        echo "loader load time (--load-only): ${lm:-?} ms"
+        for n in 4 8; do
+            run "huge-$n" 1 "$huge" false object "$n" 512x512 4 --timeout-ms 300000
+            echo "-r $n object: status $(get "huge-$n" status), $(get "huge-$n" frames) frames," \
+                "first image $(get "huge-$n" first_ms) ms, fps $(get "huge-$n" fps);" \
+                "texture per rank (MiB): $(sed -n 's/.*tex_mib=\(.*\)$/\1/p' "$T/huge-$n.res")"
+        done
+        echo "(each rank should hold about 2048/N MiB plus ghosts)"
+    fi
     if grep -q 'loader-timeout.*5000\|default 5000' <("$bin/rtp-raycaster" --help 2>&1); then
         echo "(today the raycaster waits a fixed 5 s for VOLUME_INFO (--loader-timeout); the reliability"
         echo " helper's loader heartbeats replace it: a slower load than 5 s fails here until then)"
