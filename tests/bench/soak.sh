@@ -61,7 +61,9 @@ sample() { # RSS and PIDs of every stage now
     done < <(bench_stages "$rd")
 }
 bench_rss_kb_v() { local k v _; REPLY=; while read -r k v _; do [ "$k" = VmRSS: ] && { REPLY=$v; return; }; done 2>/dev/null <"/proc/$1/status"; }
-bench_sleep 1 # RSS after the first frames, not during the first upload
+# the start RSS after 5 s of frames (buffers sized, caches warm), before
+# the first fault at RTP_SOAK_KILL_S
+bench_sleep $((kill_s < 10 ? kill_s / 2 : 5))
 sample
 
 # ---- faults -----------------------------------------------------------------
@@ -141,10 +143,12 @@ while read -r tf kind rank _; do
     [ -n "$tn" ] || tn=$t_end
     # frames received in [tf, tn): degraded ones, and the first complete frame
     # after the last degraded one (or after tf if none was degraded)
-    read -r deg rec < <(awk -v a="$tf" -v b="$tn" '$2 == "frame" && $4 == "latency" {
+    # (a complete frame sooner than one frame time after the fault was
+    # rendered before it: it does not count)
+    read -r deg rec < <(awk -v a="$tf" -v b="$tn" -v ft="${ft/-/0}" '$2 == "frame" && $4 == "latency" {
             t = $1 / 1000; if (t < a || t >= b) next
             if ($0 ~ /DEGRADED/) { nd++; rec = ""; last = t }
-            else if (rec == "") rec = t - a }
+            else if (rec == "" && t - a >= ft) rec = t - a }
         END { printf "%d %s\n", nd, rec == "" ? "never" : sprintf("%.0f", rec) }' "$T/out.log")
     nft=$(awk -v r="$rec" -v f="$ft" 'BEGIN { if (r ~ /^[0-9]+$/ && f > 0) printf "%.1f", r / f; else print "-" }')
     # target: complete again within 2 frame times after the reassignment, which
@@ -152,6 +156,8 @@ while read -r tf kind rank _; do
     printf '%8.1f %-5s %-4s %8s %12s %12s %-8s %-6s\n' "$(awk -v a="$tf" -v b="$t0" 'BEGIN { printf "%.1f", (a - b) / 1000 }')" \
         "${kind%-none}" "$rank" "$deg" "$rec" "$nft" "<=4 ft" \
         "$([ "$rec" = never ] && echo MISSED || bench_verdict "$nft" "<=" 4)"
+    [ $ended_early -eq 1 ] && [ "$i" -eq "$nf" ] && [ "$rec" = never ] &&
+        echo "         (the run ended $((t_end - tf)) ms after this fault)"
 done <"$T/faults"
 echo "(complete ms: from the fault to the first complete frame after its degraded ones; 'never':"
 echo " no complete frame before the next fault or the end; target: 2 frame times after the"
