@@ -50,7 +50,7 @@ run() {
     local name=$1 thr=$2 vol=$3 q=$4 dc=$5 n=$6 sz=$7 nf=$8
     shift 8
     local log=$T/$name.log rd=$T/rd-$name out=$T/$name res=$T/$name.res
-    local t0 t_first="" k0=0 nseen=0 line part="" fd lp r
+    local t0 t_first="" t_full="" k0="" nseen=0 line part="" fd lp r
     local -a pid cpu0 cpul
     : >"$log"
     t0=$(bench_now_ms)
@@ -72,10 +72,11 @@ run() {
         polls=$((polls + 1))
         while IFS= read -r -u "$fd" line || { part+=$line; line=; false; }; do
             line=$part$line part=
-            case $line in "frame "*) nseen=$((nseen + 1)) ;; esac
+            case $line in "frame "*) nseen=$((nseen + 1)) && [ -n "$t_first" ] || t_first=$(bench_now_ms) ;; esac
+            case $line in "frame "*DEGRADED*) ;; "frame "*) [ -n "$t_full" ] || t_full=$(bench_now_ms) ;; esac
         done
-        if [ -z "$t_first" ] && [ $nseen -gt 0 ] && [ $found -ge "$n" ]; then
-            t_first=$(bench_now_ms) k0=$nseen
+        if [ -z "$k0" ] && [ $nseen -gt 0 ] && [ $found -ge "$n" ]; then
+            k0=$nseen
             for ((r = 0; r < n; r++)); do bench_cpu "${pid[$r]}"; cpu0[$r]=$REPLY; done
         fi
         for ((r = 0; r < found; r++)); do
@@ -92,11 +93,13 @@ run() {
     done=$(grep -c '^frame ' "$log")
     fps=$(sed -n 's/.*median \([0-9.]*\) fps.*/\1/p' "$log" | tail -1)
     {
-        echo "status=$st frames=$done fps=${fps:-0} first_ms=$(( ${t_first:-$t0} - t0 ))"
+        echo "status=$st frames=$done fps=${fps:-0} first_ms=$(( ${t_first:-$t0} - t0 ))" \
+            "full_ms=$([ -n "$t_full" ] && echo $((t_full - t0)) || echo -)" \
+            "deg_all=$(grep -c '^frame .*DEGRADED' "$log")"
         # /proc: per rank mean CPU ms per frame after the first sample
         local list="" r
         for ((r = 0; r < n; r++)); do
-            if [ -n "${cpu0[$r]:-}" ] && [ -n "${cpul[$r]:-}" ] && [ "$done" -gt "$k0" ]; then
+            if [ -n "${cpu0[$r]:-}" ] && [ -n "${cpul[$r]:-}" ] && [ "$done" -gt "${k0:-0}" ]; then
                 list+=" $(awk -v a="${cpu0[$r]}" -v b="${cpul[$r]}" -v k="$((done - k0))" \
                     'BEGIN { printf "%.2f", (b - a) / k }')"
             else
@@ -250,11 +253,12 @@ if [ "${BENCH_BIG:-1}" != 0 ]; then
     for n in 2 4; do
         run "big-$n" 1 "$big" false object "$n" 512x512 "$bigf"
     done
-    first=$(get big-2 first_ms)
-    printf 'first image after the launcher starts, -r 2: %s ms (target <= 2000: %s)\n' "$first" \
+    first=$(get big-2 full_ms)
+    printf 'first complete image after the launcher starts, -r 2: %s ms (target <= 2000: %s)\n' "$first" \
         "$(bench_verdict "$first" "<=" 2000)"
     for n in 2 4; do
-        echo "fps at 512^2, -r $n object: $(get "big-$n" fps) (report); first image $(get "big-$n" first_ms) ms;" \
+        echo "fps at 512^2, -r $n object: $(get "big-$n" fps) (report); first frame $(get "big-$n" first_ms) ms," \
+            "first complete $(get "big-$n" full_ms) ms, $(get "big-$n" deg_all) degraded;" \
             "texture per rank (MiB, from RTP_RC_VERBOSE): $(sed -n 's/.*tex_mib=\(.*\)$/\1/p' "$T/big-$n.res")"
     done
     echo "(the whole volume is 256 MiB; each rank should hold about 256/N MiB plus ghosts)"
@@ -262,13 +266,15 @@ if [ "${BENCH_BIG:-1}" != 0 ]; then
         echo
         echo "## 1024^3 u16 head phantom (2 GiB; object space, -q false, 512^2, 4 frames)"
         huge=$(bench_phantom 1024) || { echo "bench: cannot write the 1024^3 phantom" >&2; exit 1; }
+        cat "$huge" >/dev/null
         lm=$("$bin/rtp-loader" --load-only -q false --session "scal$$-h" "$huge" 2>/dev/null |
             sed -n 's/^load_ms: //p')
         echo "loader load time (--load-only): ${lm:-?} ms"
         for n in 4 8; do
-            run "huge-$n" 1 "$huge" false object "$n" 512x512 4 --timeout-ms 300000
+            run "huge-$n" 1 "$huge" false object "$n" 512x512 4 -s 1024x1024x1024 --timeout-ms 300000
             echo "-r $n object: status $(get "huge-$n" status), $(get "huge-$n" frames) frames," \
-                "first image $(get "huge-$n" first_ms) ms, fps $(get "huge-$n" fps);" \
+                "first frame $(get "huge-$n" first_ms) ms, first complete $(get "huge-$n" full_ms) ms," \
+                "$(get "huge-$n" deg_all) degraded, fps $(get "huge-$n" fps);" \
                 "texture per rank (MiB): $(sed -n 's/.*tex_mib=\(.*\)$/\1/p' "$T/huge-$n.res")"
         done
         echo "(each rank should hold about 2048/N MiB plus ghosts)"
