@@ -1,3 +1,4 @@
+# shellcheck shell=bash
 # tests/bench/benchlib.sh: helpers the pipeline benches (scaling.sh, soak.sh)
 # source: per-process CPU and RSS from /proc, the stages of one launcher run,
 # the big phantoms (cached), and met/MISSED verdicts. Not a bench itself.

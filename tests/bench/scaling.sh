@@ -70,7 +70,7 @@ run() {
             done < <(bench_stages "$rd")
         fi
         polls=$((polls + 1))
-        while IFS= read -r -u "$fd" line || { part+=$line; line=; false; }; do
+        while IFS= read -r -u "$fd" line || { part+=$line; line=""; false; }; do
             line=$part$line part=
             case $line in "frame "*) nseen=$((nseen + 1)) && [ -n "$t_first" ] || t_first=$(bench_now_ms) ;; esac
             case $line in "frame "*DEGRADED*) ;; "frame "*) [ -n "$t_full" ] || t_full=$(bench_now_ms) ;; esac
@@ -89,18 +89,18 @@ run() {
     wait "$lp"
     local st=$?
     exec {fd}<&-
-    local done fps
-    done=$(grep -c '^frame ' "$log")
+    local ndone fps
+    ndone=$(grep -c "^frame " "$log")
     fps=$(sed -n 's/.*median \([0-9.]*\) fps.*/\1/p' "$log" | tail -1)
     {
-        echo "status=$st frames=$done fps=${fps:-0} first_ms=$(( ${t_first:-$t0} - t0 ))" \
+        echo "status=$st frames=$ndone fps=${fps:-0} first_ms=$(( ${t_first:-$t0} - t0 ))" \
             "full_ms=$([ -n "$t_full" ] && echo $((t_full - t0)) || echo -)" \
             "deg_all=$(grep -c '^frame .*DEGRADED' "$log")"
         # /proc: per rank mean CPU ms per frame after the first sample
         local list="" r
         for ((r = 0; r < n; r++)); do
-            if [ -n "${cpu0[$r]:-}" ] && [ -n "${cpul[$r]:-}" ] && [ "$done" -gt "${k0:-0}" ]; then
-                list+=" $(awk -v a="${cpu0[$r]}" -v b="${cpul[$r]}" -v k="$((done - k0))" \
+            if [ -n "${cpu0[$r]:-}" ] && [ -n "${cpul[$r]:-}" ] && [ "$ndone" -gt "${k0:-0}" ]; then
+                list+=" $(awk -v a="${cpu0[$r]}" -v b="${cpul[$r]}" -v k="$((ndone - k0))" \
                     'BEGIN { printf "%.2f", (b - a) / k }')"
             else
                 list+=" -"

@@ -69,7 +69,7 @@ sample
 # ---- faults -----------------------------------------------------------------
 : >"$T/faults"
 next_kill=$((t0 + kill_s * 1000)) next_stop=$((t0 + stop_s * 1000)) end=$((t0 + dur * 1000))
-stopped= cont_at=0 last_sample=0 ended_early=0
+stopped="" cont_at=0 last_sample=0 ended_early=0
 while :; do
     now=$(bench_now_ms)
     if ! kill -0 "$lp" 2>/dev/null; then ended_early=1; break; fi

@@ -394,8 +394,8 @@ static int write_nrrd(const char *path, bool detached, const struct rtp_phantom_
 
 /* nifticlib writes the header and leaves the file open (write_data 2);
  * the voxels follow by slabs through its znz stream. */
-static int write_nifti(const char *path, bool gz, const struct rtp_phantom_truth *t,
-                       struct gen *g, struct rtp_diag *diag)
+static int write_nifti(const char *path, bool gz, const struct rtp_phantom_truth *t, struct gen *g,
+                       struct rtp_diag *diag)
 {
     enum rtp_voxel type = g->type;
     int dt = type == RTP_VOXEL_U8    ? DT_UINT8
@@ -500,8 +500,7 @@ int rtp_phantom_tool_run(const struct rtp_phantom_tool_desc *d, struct rtp_diag 
         hi = 32767.0;
     }
     struct gen g;
-    rc = gen_init(&g, &t, type, lo, hi, d->threads ? d->threads : default_threads(), d->out,
-                  diag);
+    rc = gen_init(&g, &t, type, lo, hi, d->threads ? d->threads : default_threads(), d->out, diag);
     if (rc < 0)
         return rc;
     switch (fmt) {
