@@ -9,6 +9,7 @@
 #include <errno.h>
 #include <pthread.h>
 #include <signal.h>
+#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -150,14 +151,16 @@ void *rtp_net_socket(void *ctx, int type, const char *endpoint, bool bind,
     int hwm = opts->hwm > 0 ? opts->hwm : type == ZMQ_SUB ? 1000 : 8;
     int linger = opts->linger_ms > 0 ? opts->linger_ms : opts->linger_ms < 0 ? 0 : 100;
     int64_t maxmsg = opts->maxmsg > 0 ? opts->maxmsg : (int64_t)RTP_MSG_SIZE_MAX;
-    int hb = opts->heartbeat_ms > 0 ? opts->heartbeat_ms : RTP_HEARTBEAT_MS;
+    int hb = opts->heartbeat_ms > 0 ? opts->heartbeat_ms : opts->heartbeat_ms < 0 ? 0 : RTP_HEARTBEAT_MS;
     int rc = setopt_int(s, ZMQ_SNDHWM, hwm);
     rc |= setopt_int(s, ZMQ_RCVHWM, hwm);
     rc |= setopt_int(s, ZMQ_LINGER, linger);
     rc |= zmq_setsockopt(s, ZMQ_MAXMSGSIZE, &maxmsg, sizeof maxmsg);
-    rc |= setopt_int(s, ZMQ_HEARTBEAT_IVL, hb);
-    rc |= setopt_int(s, ZMQ_HEARTBEAT_TIMEOUT, 4 * hb);
-    rc |= setopt_int(s, ZMQ_HEARTBEAT_TTL, 4 * hb);
+    if (hb > 0) {
+        rc |= setopt_int(s, ZMQ_HEARTBEAT_IVL, hb);
+        rc |= setopt_int(s, ZMQ_HEARTBEAT_TIMEOUT, 4 * hb);
+        rc |= setopt_int(s, ZMQ_HEARTBEAT_TTL, 4 * hb);
+    }
     rc |= setopt_int(s, ZMQ_HANDSHAKE_IVL, 2000);
     if (opts->immediate && type != ZMQ_PUB && type != ZMQ_SUB)
         rc |= setopt_int(s, ZMQ_IMMEDIATE, 1);
@@ -320,6 +323,29 @@ int rtp_net_ctl_send(void *sock, struct rtp_ctl *c, enum rtp_msg_type type, int 
     if (rc == 0 && type == RTP_MSG_HELLO)
         c->hello = true;
     return rc;
+}
+
+bool rtp_ratelog_printf(struct rtp_ratelog *rl, const char *fmt, ...)
+{
+    assert(rl && fmt);
+    uint64_t now = rtp_now_us();
+    if (rl->last_us && now - rl->last_us < RTP_RATELOG_US) {
+        rl->suppressed++;
+        return false;
+    }
+    char line[1024];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(line, sizeof line, fmt, ap);
+    va_end(ap);
+    if (rl->suppressed)
+        fprintf(stderr, "%s (%llu more like it in %.1f s not shown)\n", line,
+                (unsigned long long)rl->suppressed, (double)(now - rl->last_us) / 1e6);
+    else
+        fprintf(stderr, "%s\n", line);
+    rl->last_us = now;
+    rl->suppressed = 0;
+    return true;
 }
 
 void rtp_net_ctx_term(void **ctx)

@@ -29,7 +29,8 @@ struct rtp_sock_opts {
     int hwm;          /* send and receive high-water mark, messages */
     int linger_ms;    /* 0 means 100; use -1 for "drop at once" */
     int64_t maxmsg;   /* bytes */
-    int heartbeat_ms; /* ZMQ_HEARTBEAT_IVL; TIMEOUT = 4x */
+    int heartbeat_ms; /* ZMQ_HEARTBEAT_IVL; TIMEOUT = TTL = 4x; -1: none
+                         from this side (peers' PINGs are still answered) */
     bool immediate;   /* ZMQ_IMMEDIATE: queue only to live peers */
     bool conflate;    /* keep only the newest message (SUB of FRAME_REQ) */
 };
@@ -96,6 +97,21 @@ int rtp_net_ctl_send(void *sock, struct rtp_ctl *c, enum rtp_msg_type type, int 
  * then zmq_ctx_term. Every socket of it must be closed. NULL-safe; sets
  * *ctx to NULL. */
 void rtp_net_ctx_term(void **ctx);
+
+/* A rate limit for log lines that a peer can cause at will (a refused,
+ * forged or unexpected message): one struct per cause, zeroed. */
+struct rtp_ratelog {
+    uint64_t last_us;    /* when the last line of this cause was printed */
+    uint64_t suppressed; /* lines of this cause not printed since */
+};
+#define RTP_RATELOG_US 1000000u /* at most one line a second per cause */
+
+/* Prints fmt (one line, no newline needed) to stderr unless a line of the
+ * same cause (*rl) was printed within RTP_RATELOG_US; then only counts it.
+ * A printed line ends with how many were suppressed before it, if any.
+ * Returns true when the line was printed. */
+bool rtp_ratelog_printf(struct rtp_ratelog *rl, const char *fmt, ...)
+    __attribute__((format(printf, 2, 3)));
 
 /* Set by the stages' SIGINT/SIGTERM handlers; polled by their loops. */
 extern volatile int rtp_net_stop;

@@ -109,6 +109,15 @@ struct rtp_driver *rtp_driver_create(const struct rtp_driver_desc *desc, struct 
     big.maxmsg = (int64_t)(desc->max_msg_mb ? desc->max_msg_mb : 256) << 20;
     struct rtp_sock_opts pub_opts = {0};
     pub_opts.hwm = 16;
+    /* No ZMTP heartbeats from the PUB. Any process reaching it can send
+     * subscriptions, which libzmq reads only when we publish: once 16 wait,
+     * it stops reading that peer; if the peer then hangs up, the engine
+     * drops its fd (_io_error), and the next heartbeat timer's out_event
+     * aborts on !_io_error (libzmq 4.3.4 stream_engine_base.cpp:331, as
+     * in zeromq/libzmq#4364): 500 subscriptions from an XSUB killed
+     * rtp-snap 3 runs in 3 with heartbeats, 0 in 3 without. Subscribers
+     * keep theirs, and the PUB answers their PINGs. */
+    pub_opts.heartbeat_ms = -1;
     d->pub = rtp_net_socket(d->ctx, ZMQ_PUB, desc->pub_ep, true, &pub_opts, diag);
     if (!d->pub)
         goto out_close;
