@@ -62,6 +62,7 @@ struct rtp_driver {
     float backoff; /* deadline factor while live ranks miss deadlines */
     uint64_t last_frame_id;
     struct cost_hist cost[2]; /* [0] full frames, [1] previews (LOWRES) */
+    struct rtp_ratelog log_bad, log_unasked; /* refused FRAMEs and ctl messages */
     struct rtp_msg msg;       /* scratch for FRAME_REQ encoding (large) */
 };
 
@@ -231,8 +232,8 @@ static int on_ctl(struct rtp_driver *d, struct rtp_diag *diag)
         goto out;
     }
     if (rc) {
-        fprintf(stderr, "driver: bad message on %s dropped: %s\n", d->desc.ctl_ep,
-                dd.msg[0] ? dd.msg : rtp_strerror(rc));
+        rtp_ratelog_printf(&d->log_bad, "driver: bad message on %s dropped: %s", d->desc.ctl_ep,
+                           dd.msg[0] ? dd.msg : rtp_strerror(rc));
         rc = 1;
         goto out;
     }
@@ -334,13 +335,33 @@ static int on_frame(struct rtp_driver *d, struct rtp_diag *diag)
     if (rc == RTP_ETIMEOUT || rc == RTP_EINTR)
         return 0;
     if (rc || m.type != RTP_MSG_FRAME) {
-        fprintf(stderr, "driver: bad message on %s dropped: %s\n", d->desc.frames_ep,
-                rc ? (dd.msg[0] ? dd.msg : rtp_strerror(rc)) : "not a FRAME");
+        rtp_ratelog_printf(&d->log_bad, "driver: bad message on %s dropped: %s",
+                           d->desc.frames_ep,
+                           rc ? (dd.msg[0] ? dd.msg : rtp_strerror(rc)) : "not a FRAME");
         return 0;
     }
     uint64_t id = m.u.frame.frame_id;
     if (d->have_frame && id <= d->last_frame_id)
         return 0; /* older than what is shown */
+    /* Only frames asked for and not yet answered: one forged FRAME with a
+     * huge id would otherwise hide every real frame behind it. */
+    bool asked = false;
+    for (uint32_t i = 0; i < d->nfl && !asked; i++)
+        asked = d->fl[i].id == id;
+    if (!asked) {
+        if (d->nfl)
+            rtp_ratelog_printf(&d->log_unasked,
+                               "driver: FRAME %llu on %s dropped: not requested (in flight: "
+                               "%llu..%llu)",
+                               (unsigned long long)id, d->desc.frames_ep,
+                               (unsigned long long)d->fl[0].id,
+                               (unsigned long long)d->fl[d->nfl - 1].id);
+        else
+            rtp_ratelog_printf(&d->log_unasked,
+                               "driver: FRAME %llu on %s dropped: not requested (none in flight)",
+                               (unsigned long long)id, d->desc.frames_ep);
+        return 0;
+    }
     uint64_t now = rtp_now_us();
     float lat = 0;
     uint32_t k = 0;
