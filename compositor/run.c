@@ -11,6 +11,10 @@
 
 #define HEARTBEAT_US (RTP_HEARTBEAT_MS * 1000u)
 #define UNKNOWN_WAIT_MS 50 /* how long a framelet waits for its FRAME_REQ */
+/* A framelet may run ahead of its FRAME_REQ on our SUB by the frames a
+ * viewer keeps in flight (16 at most); one further ahead was never asked
+ * for and is dropped without the wait, so forged ids cannot stall us. */
+#define AHEAD_MAX 64
 
 struct run {
     struct rtp_compositor_desc desc; /* defaults resolved */
@@ -19,6 +23,10 @@ struct run {
     struct rtp_ctl me; /* HELLO/HEARTBEAT/BYE on ctl */
     struct rtp_comp comp;
     uint64_t warned_push;
+    uint64_t newest_req; /* the highest FRAME_REQ id seen, when have_req */
+    bool have_req;
+    /* log lines that peers can cause, one limit per cause */
+    struct rtp_ratelog log_sub, log_pull, log_unknown, log_bad, log_degraded;
 };
 
 static int emit_frame(void *user, const struct rtp_frame *f)
@@ -37,6 +45,24 @@ static int emit_frame(void *user, const struct rtp_frame *f)
                     d.msg[0] ? d.msg : rtp_strerror(rc));
     } else {
         r->warned_push = 0;
+    }
+    if (f->flags & RTP_FRAME_DEGRADED) {
+        /* Never silent: a framelet over --max-msg-mb is dropped by the
+         * transport with its connection, and this line is all that shows. */
+        char ranks[256];
+        size_t n = 0;
+        ranks[0] = 0;
+        for (uint32_t i = 0; i < f->nmissing && n < sizeof ranks; i++) {
+            int w = snprintf(ranks + n, sizeof ranks - n, "%s%u", i ? "," : "", f->missing[i]);
+            n += w > 0 ? (size_t)w : 0;
+        }
+        rtp_ratelog_printf(&r->log_degraded,
+                           "rtp-compositor: frame %llu degraded: %s%s before it went out (late, "
+                           "refused, or over the %u MiB --max-msg-mb and dropped by the "
+                           "transport)",
+                           (unsigned long long)f->frame_id,
+                           f->nmissing ? "no framelet from rank " : "no rank missing",
+                           ranks, r->desc.max_msg_mb);
     }
     if (r->desc.verbose) {
         fprintf(stderr, "rtp-compositor: frame %llu%s composite %.2f ms total %.2f ms",
@@ -62,8 +88,8 @@ static int on_sub(struct run *r, int timeout_ms, struct rtp_diag *diag)
         goto out;
     }
     if (rc) {
-        fprintf(stderr, "rtp-compositor: bad message from %s dropped: %s\n", r->desc.framereq_ep,
-                d.msg[0] ? d.msg : rtp_strerror(rc));
+        rtp_ratelog_printf(&r->log_sub, "rtp-compositor: bad message from %s dropped: %s",
+                           r->desc.framereq_ep, d.msg[0] ? d.msg : rtp_strerror(rc));
         rc = 0;
         goto out;
     }
@@ -71,6 +97,9 @@ static int on_sub(struct run *r, int timeout_ms, struct rtp_diag *diag)
     if (!r->me.hello)
         rtp_net_ctl_send(r->ctl, &r->me, RTP_MSG_HELLO, 0, "rtp-compositor", NULL);
     if (m.type == RTP_MSG_FRAME_REQ) {
+        if (!r->have_req || m.u.frame_req.frame_id > r->newest_req)
+            r->newest_req = m.u.frame_req.frame_id;
+        r->have_req = true;
         rc = rtp_comp_add_req(&r->comp, &m.u.frame_req, rtp_now_us(), diag);
         if (rc)
             goto out;
@@ -93,14 +122,17 @@ static int on_pull(struct run *r, struct rtp_diag *diag)
         goto out;
     }
     if (rc || m.type != RTP_MSG_FRAMELET) {
-        fprintf(stderr, "rtp-compositor: bad message on %s dropped: %s\n", r->desc.bind_ep,
-                rc ? (d.msg[0] ? d.msg : rtp_strerror(rc)) : "not a FRAMELET");
+        rtp_ratelog_printf(&r->log_pull, "rtp-compositor: bad message on %s dropped: %s",
+                           r->desc.bind_ep,
+                           rc ? (d.msg[0] ? d.msg : rtp_strerror(rc)) : "not a FRAMELET");
         rc = 0;
         goto out;
     }
     rc = rtp_comp_add_framelet(&r->comp, &m.u.framelet, rtp_now_us(), &d);
     /* Its FRAME_REQ may still wait on the SUB: read that first, once. */
-    for (int tries = 0; rc == RTP_COMP_UNKNOWN && tries < 4; tries++) {
+    uint64_t id = m.u.framelet.frame_id;
+    bool plausible = !r->have_req || id <= r->newest_req + AHEAD_MAX;
+    for (int tries = 0; rc == RTP_COMP_UNKNOWN && plausible && tries < 4; tries++) {
         int s = on_sub(r, UNKNOWN_WAIT_MS / 4, diag);
         if (s < 0) {
             rc = s;
@@ -109,15 +141,16 @@ static int on_pull(struct run *r, struct rtp_diag *diag)
         rc = rtp_comp_add_framelet(&r->comp, &m.u.framelet, rtp_now_us(), &d);
     }
     if (rc == RTP_COMP_UNKNOWN) {
-        fprintf(stderr,
-                "rtp-compositor: framelet of frame %llu from rank %u "
-                "dropped: no FRAME_REQ for it\n",
-                (unsigned long long)m.u.framelet.frame_id, m.u.framelet.rank);
+        rtp_ratelog_printf(&r->log_unknown,
+                           "rtp-compositor: framelet of frame %llu from rank %u dropped: no "
+                           "FRAME_REQ for it%s",
+                           (unsigned long long)id, m.u.framelet.rank,
+                           plausible ? "" : " (never requested: too far ahead)");
     } else if (rc == RTP_ENOMEM) {
         rtp_diag_set(diag, rc, "%s", d.msg);
         goto out;
     } else if (rc < 0) {
-        fprintf(stderr, "rtp-compositor: %s: dropped\n", d.msg);
+        rtp_ratelog_printf(&r->log_bad, "rtp-compositor: %s: dropped", d.msg);
     } else if (rc == RTP_COMP_LATE && r->desc.verbose) {
         fprintf(stderr,
                 "rtp-compositor: late framelet of frame %llu from rank %u "

@@ -307,6 +307,19 @@ static int serve_frame(struct loop *l, const struct rtp_frame_req *fr, struct rt
     m.u.framelet.bgr = out.bgr;
     m.u.framelet.depth = (const uint8_t *)out.depth;
     m.u.framelet.curv = out.has_curv ? (const uint8_t *)out.curv : NULL;
+    /* The compositor's ZMQ_MAXMSGSIZE would drop a larger framelet with
+     * the connection, unseen: the frame would only come out degraded. */
+    size_t need = rtp_msg_encoded_size(&m), lim = (size_t)l->desc->max_msg_mb << 20;
+    if (need > lim) {
+        snprintf(text, sizeof text,
+                 "framelet of frame %llu is %.1f MiB (%ux%u, %u layer%s%s), over the limit %u "
+                 "MiB (--max-msg-mb)",
+                 (unsigned long long)fr->frame_id, (double)need / (1 << 20), out.w,
+                 out.h, out.nlayers, out.nlayers == 1 ? "" : "s",
+                 out.has_curv ? ", curvature" : "", l->desc->max_msg_mb);
+        send_error(l, RTP_ERANGE, text);
+        return 0;
+    }
     rc = rtp_net_send(l->push, &m, &l->buf, ZMQ_DONTWAIT, diag);
     if (rc && rc != RTP_ETIMEOUT && rc != RTP_EINTR)
         fprintf(stderr, "rtp-raycaster %u: framelet %llu to %s: %s\n", l->desc->rank,
@@ -349,6 +362,7 @@ static struct rtp_raycaster_desc desc_defaults(const struct rtp_raycaster_desc *
     struct rtp_raycaster_desc d = *desc;
     if (d.loader_timeout_ms == 0)
         d.loader_timeout_ms = RTP_RAYCASTER_LOADER_TIMEOUT_MS;
+    d.max_msg_mb = RTP_DEF(d.max_msg_mb, RTP_RAYCASTER_MSG_MB_DEFAULT);
     return d;
 }
 

@@ -14,7 +14,7 @@ static void usage(FILE *out, const char *prog)
             "usage: %s --rank N --loader EP --framereq EP --framelet EP "
             "--ctl EP\n"
             "          [--gpu N] [--list-devices] [--no-shm] "
-            "[--loader-timeout MS] [--help]\n"
+            "[--loader-timeout MS] [--max-msg-mb N] [--help]\n"
             "Renders this rank's tile or brick of every FRAME_REQ from EP "
             "--framereq\n(SUB) and pushes FRAMELETs to --framelet; bricks "
             "come from the loader\n(REQ) by shared memory, inline with "
@@ -22,8 +22,10 @@ static void usage(FILE *out, const char *prog)
             "  --gpu N            EGL device (default: SLURM_LOCALID mod "
             "devices, else 0)\n"
             "  --list-devices     print the usable devices and exit\n"
-            "  --loader-timeout   loader reply timeout, ms (default %d)\n",
-            prog, rtp_ctx_kind(), RTP_RAYCASTER_LOADER_TIMEOUT_MS);
+            "  --loader-timeout   loader reply timeout, ms (default %d)\n"
+            "  --max-msg-mb N     the compositor's message limit, MiB: a larger "
+            "framelet is\n                     an ERROR, not sent (default %d)\n",
+            prog, rtp_ctx_kind(), RTP_RAYCASTER_LOADER_TIMEOUT_MS, RTP_RAYCASTER_MSG_MB_DEFAULT);
 }
 
 int main(int argc, char **argv)
@@ -38,6 +40,7 @@ int main(int argc, char **argv)
         {"list-devices", no_argument, 0, 'L'},
         {"no-shm", no_argument, 0, 'S'},
         {"loader-timeout", required_argument, 0, 't'},
+        {"max-msg-mb", required_argument, 0, 'm'},
         {"help", no_argument, 0, 'h'},
         {0, 0, 0, 0},
     };
@@ -91,6 +94,13 @@ int main(int argc, char **argv)
                 return 2;
             }
             d.loader_timeout_ms = (int)v;
+            break;
+        case 'm':
+            if (rtp_parse_u32(optarg, 1, RTP_RAYCASTER_MSG_MB_MAX, &d.max_msg_mb)) {
+                fprintf(stderr, "%s: --max-msg-mb: '%s' not in 1..%d MiB\n", argv[0], optarg,
+                        RTP_RAYCASTER_MSG_MB_MAX);
+                return 2;
+            }
             break;
         case 'h':
             usage(stdout, argv[0]);

@@ -132,10 +132,14 @@ struct rtp_raycaster_desc {
     struct rtp_ctx_desc ctx;
     int loader_timeout_ms; /* 0 means RTP_RAYCASTER_LOADER_TIMEOUT_MS */
     bool no_shm;           /* always ask for INLINE bricks */
+    uint32_t max_msg_mb;   /* the compositor's --max-msg-mb: a larger framelet
+                              is an ERROR; 0 means RTP_RAYCASTER_MSG_MB_DEFAULT */
 };
 
 /* default of rtp_raycaster_desc.loader_timeout_ms */
 #define RTP_RAYCASTER_LOADER_TIMEOUT_MS 5000
+#define RTP_RAYCASTER_MSG_MB_DEFAULT 256 /* as the compositor's default */
+#define RTP_RAYCASTER_MSG_MB_MAX 4096
 
 /* Runs the process for desc (rank and the four endpoints required; zero
  * fields otherwise mean defaults) until SIGINT/SIGTERM (returns 0) or a
