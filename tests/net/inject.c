@@ -3,7 +3,8 @@
  * sends what would spoil or stop the run if accepted:
  *   good|forged  PUSH white framelets of rank 0 for frame ids 0..63 (forged:
  *                with a length field that lies), for --ms
- *   framelet     PUSH --count white framelets of rank 0 for frame --id
+ *   framelet     PUSH --count white framelets of rank 0 for frame --id,
+ *                taking up to --ms to deliver them
  *   frame        PUSH --count white FRAMEs for frame --id (a viewer's PULL)
  *   subflood     XSUB: --count subscription messages to a PUB, then stays
  *                connected for --ms
@@ -192,7 +193,7 @@ int main(int argc, char **argv)
     void *ctx = zmq_ctx_new();
     void *s = zmq_socket(ctx, flood ? ZMQ_XSUB : ZMQ_PUSH);
     bool oneshot = strcmp(o.kind, "framelet") == 0 || strcmp(o.kind, "frame") == 0;
-    int linger = oneshot ? 1000 : 0;
+    int linger = oneshot ? o.ms : 0; /* one-shot kinds: --ms to deliver */
     long sent = 0;
     zmq_setsockopt(s, ZMQ_LINGER, &linger, sizeof linger);
     if (!o.nokey && rtp_curve_apply(ctx, s, o.ep, false, &d) != 0) {
