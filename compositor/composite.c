@@ -423,6 +423,17 @@ int64_t rtp_comp_wait_us(const struct rtp_comp *c, uint64_t now_us)
     return end > now_us ? (int64_t)(end - now_us) : 0;
 }
 
+void rtp_comp_shift(struct rtp_comp *c, uint64_t us)
+{
+    for (int i = 0; i < RTP_COMP_SLOTS; i++) {
+        struct rtp_comp_slot *s = &c->slot[i];
+        if (s->used) {
+            s->t_start_us += us;
+            s->t_first_us += us;
+        }
+    }
+}
+
 int rtp_comp_flush(struct rtp_comp *c)
 {
     int rc = 0;

@@ -107,6 +107,10 @@ int rtp_comp_tick(struct rtp_comp *c, uint64_t now_us);
  * when no frame is waiting. */
 int64_t rtp_comp_wait_us(const struct rtp_comp *c, uint64_t now_us);
 
+/* Moves every waiting frame's deadline clock on by us: time the process
+ * did not run (a SIGSTOP) is no framelet's fault. */
+void rtp_comp_shift(struct rtp_comp *c, uint64_t us);
+
 /* Emits every waiting frame, degraded (used on shutdown). */
 int rtp_comp_flush(struct rtp_comp *c);
 

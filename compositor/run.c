@@ -15,6 +15,10 @@
  * viewer keeps in flight (16 at most); one further ahead was never asked
  * for and is dropped without the wait, so forged ids cannot stall us. */
 #define AHEAD_MAX 64
+#define PULL_BATCH 64 /* framelets taken per poll at most */
+/* Later than this past the end of a wait, the process was not running.
+ * The loop does little besides waiting (a 512^2 composite: 2 ms). */
+#define STOPPED_US 500000u
 
 struct run {
     struct rtp_compositor_desc desc; /* defaults resolved */
@@ -110,6 +114,8 @@ out:
     return rc;
 }
 
+/* Handles one message waiting on the PULL. Returns 1 when one was taken
+ * (merged or dropped), 0 when none waited, or a negative code. */
 static int on_pull(struct run *r, struct rtp_diag *diag)
 {
     zmq_msg_t zm;
@@ -125,7 +131,7 @@ static int on_pull(struct run *r, struct rtp_diag *diag)
         rtp_ratelog_printf(&r->log_pull, "rtp-compositor: bad message on %s dropped: %s",
                            r->desc.bind_ep,
                            rc ? (d.msg[0] ? d.msg : rtp_strerror(rc)) : "not a FRAMELET");
-        rc = 0;
+        rc = 1;
         goto out;
     }
     rc = rtp_comp_add_framelet(&r->comp, &m.u.framelet, rtp_now_us(), &d);
@@ -157,7 +163,7 @@ static int on_pull(struct run *r, struct rtp_diag *diag)
                 "dropped\n",
                 (unsigned long long)m.u.framelet.frame_id, m.u.framelet.rank);
     }
-    rc = 0;
+    rc = 1;
 out:
     zmq_msg_close(&zm);
     return rc;
@@ -177,7 +183,12 @@ static struct rtp_compositor_desc desc_defaults(const struct rtp_compositor_desc
 static int open_sockets(struct run *r, void *ctx, struct rtp_diag *diag)
 {
     const struct rtp_compositor_desc *d = &r->desc;
-    struct rtp_sock_opts big = {.maxmsg = (int64_t)d->max_msg_mb << 20};
+    /* No ZMTP heartbeats on the framelet link, here or in the raycasters:
+     * after a SIGSTOP libzmq runs its expired heartbeat timers before it
+     * reads the socket, closing a connection whose framelets sit unread
+     * in the kernel (1 frame in 4 lost after a 5 s pause of ours). A dead
+     * raycaster is the driver's to see, by its ctl heartbeats. */
+    struct rtp_sock_opts big = {.maxmsg = (int64_t)d->max_msg_mb << 20, .heartbeat_ms = -1};
     struct rtp_sock_opts ctl_opts = {.immediate = true};
     if (!(r->sub = rtp_net_socket(ctx, ZMQ_SUB, d->framereq_ep, false, NULL, diag)) ||
         !(r->pull = rtp_net_socket(ctx, ZMQ_PULL, d->bind_ep, true, &big, diag)) ||
@@ -207,8 +218,10 @@ static int poll_sockets(struct run *r, int64_t wait_us, struct rtp_diag *diag)
         if (rc < 0)
             return rc;
     }
+    /* Every framelet that waits, up to a bound that keeps the SUB read. */
     if (items[1].revents & ZMQ_POLLIN)
-        rc = on_pull(r, diag);
+        for (int k = 0; k < PULL_BATCH && (rc = on_pull(r, diag)) == 1; k++)
+            ;
     return rc < 0 ? rc : 0;
 }
 
@@ -218,6 +231,7 @@ static int poll_sockets(struct run *r, int64_t wait_us, struct rtp_diag *diag)
 static int serve(struct run *r, struct rtp_diag *diag)
 {
     uint64_t next_hb = rtp_now_us() + HEARTBEAT_US;
+    uint64_t woke_by = rtp_now_us(); /* when the last wait was to end */
     while (!rtp_net_stop) {
         uint64_t now = rtp_now_us();
         if (now >= next_hb) {
@@ -225,6 +239,12 @@ static int serve(struct run *r, struct rtp_diag *diag)
                 rtp_net_ctl_send(r->ctl, &r->me, RTP_MSG_HEARTBEAT, 0, NULL, NULL);
             next_hb = now + HEARTBEAT_US;
         }
+        /* Woken far later than asked: the process was stopped (SIGSTOP)
+         * or starved. The framelets that came in time still sit in the
+         * kernel's buffers, unread by libzmq's I/O thread: give them the
+         * time we lost before judging any deadline. */
+        if (now > woke_by + STOPPED_US)
+            rtp_comp_shift(&r->comp, now - woke_by);
         int rc = rtp_comp_tick(&r->comp, now);
         if (rc)
             return rc;
@@ -232,7 +252,9 @@ static int serve(struct run *r, struct rtp_diag *diag)
         int64_t dl = rtp_comp_wait_us(&r->comp, now);
         if (dl >= 0 && dl < wait)
             wait = dl;
+        woke_by = now + (uint64_t)(wait > 0 ? wait : 0);
         rc = poll_sockets(r, wait, diag);
+        woke_by = woke_by > rtp_now_us() ? rtp_now_us() : woke_by;
         if (rc)
             return rc;
     }

@@ -374,6 +374,8 @@ int rtp_raycaster_run(const struct rtp_raycaster_desc *desc_in, struct rtp_diag 
     const struct rtp_raycaster_desc d = desc_defaults(desc_in), *desc = &d;
     struct loop *l = calloc(1, sizeof *l);
     struct rtp_sock_opts ctl_opts = {.immediate = true};
+    /* no ZMTP heartbeats on the framelet link: see compositor/run.c */
+    struct rtp_sock_opts push_opts = {.heartbeat_ms = -1};
     struct rtp_rc_desc rcd;
     int rc = 0;
 
@@ -391,7 +393,7 @@ int rtp_raycaster_run(const struct rtp_raycaster_desc *desc_in, struct rtp_diag 
     }
     if (!(l->loader = rtp_net_socket(l->zctx, ZMQ_REQ, desc->loader, false, NULL, diag)) ||
         !(l->sub = rtp_net_socket(l->zctx, ZMQ_SUB, desc->framereq, false, NULL, diag)) ||
-        !(l->push = rtp_net_socket(l->zctx, ZMQ_PUSH, desc->framelet, false, NULL, diag)) ||
+        !(l->push = rtp_net_socket(l->zctx, ZMQ_PUSH, desc->framelet, false, &push_opts, diag)) ||
         !(l->ctl = rtp_net_socket(l->zctx, ZMQ_PUSH, desc->ctl, false, &ctl_opts, diag))) {
         rc = RTP_EZMQ;
         goto out_sockets;

@@ -270,7 +270,8 @@ int main(int argc, char **argv)
     struct rtp_sock_opts im = {0};
     im.immediate = true;
     f.sub = rtp_net_socket(ctx, ZMQ_SUB, f.framereq, false, NULL, &d);
-    f.push = f.sub ? rtp_net_socket(ctx, ZMQ_PUSH, f.framelet, false, NULL, &d) : NULL;
+    struct rtp_sock_opts push_opts = {.heartbeat_ms = -1}; /* as rtp-raycaster's */
+    f.push = f.sub ? rtp_net_socket(ctx, ZMQ_PUSH, f.framelet, false, &push_opts, &d) : NULL;
     f.ctlsock = f.push ? rtp_net_socket(ctx, ZMQ_PUSH, f.ctl, false, &im, &d) : NULL;
     if (!f.ctlsock) {
         fprintf(stderr, "fake-raycaster: %s\n", d.msg);

@@ -1,0 +1,98 @@
+#!/usr/bin/env bash
+# tests/pipeline/pause.sh: a stage paused for 5 s (SIGSTOP, then SIGCONT)
+# neither crashes nor wedges: the compositor, then a raycaster, stopped in
+# the middle of an orbit; the orbit finishes and every frame after the
+# pause is complete. Stages started by hand (fake loader and raycaster, the
+# real compositor; the real raycaster where built).
+set -u
+. "$(dirname "$0")/lib.sh"
+T=$TMPB/pause.$$
+mkdir -p "$T"
+pids=()
+cleanup() {
+    local p
+    for p in "${pids[@]}"; do kill -CONT "$p" 2>/dev/null; kill -TERM "$p" 2>/dev/null; done
+    for p in "${pids[@]}"; do wait "$p" 2>/dev/null; done
+    pids=()
+}
+trap cleanup EXIT
+
+# pause_case NAME WHO RC FRAMES: an orbit at 64x64; WHO (comp or rc) is
+# stopped for 5 s once frame 10 is in; RC is fake or real. While a raycaster
+# is stopped the orbit goes on with degraded frames, so it must be long
+# enough to go on after the pause.
+pause_case() {
+    local name=$1 who=$2 kind=$3 nf=$4 R=$T/$1 comp rc snap target i st n0
+    mkdir -p "$R/run"
+    chmod 700 "$R/run"
+    ep() { echo "ipc://$R/run/$1"; }
+    if [ "$kind" = fake ]; then
+        "$BIN/fake-loader" --bind "$(ep loader)" --ctl "$(ep ctl)" --sizes 64x64x64 &
+    else
+        "$BIN/rtp-loader" --session "pause$$" --bind "$(ep loader)" --ctl "$(ep ctl)" \
+            "$T/head.nrrd" 2>"$R/loader.log" &
+    fi
+    pids+=($!)
+    "$BIN/rtp-compositor" --framereq "$(ep pub)" --bind "$(ep framelet)" \
+        --frame "$(ep frames)" --ctl "$(ep ctl)" 2>"$R/comp.log" &
+    comp=$!
+    pids+=($comp)
+    if [ "$kind" = fake ]; then
+        "$BIN/fake-raycaster" --rank 0 --framereq "$(ep pub)" --framelet "$(ep framelet)" \
+            --ctl "$(ep ctl)" --delay-ms 100 2>"$R/rc.log" &
+    else
+        "$BIN/rtp-raycaster" --rank 0 --loader "$(ep loader)" --framereq "$(ep pub)" \
+            --framelet "$(ep framelet)" --ctl "$(ep ctl)" 2>"$R/rc.log" &
+    fi
+    rc=$!
+    pids+=($rc)
+    "$BIN/rtp-snap" --pub "$(ep pub)" --frame-ep "$(ep frames)" --ctl "$(ep ctl)" \
+        --loader "$(ep loader)" --size 64x64 --frames "$nf" --out "$R/out" --no-images \
+        --timeout-ms 20000 -v >"$R/snap.log" 2>&1 &
+    snap=$!
+    pids+=($snap)
+    for ((i = 0; i < 600; i++)); do
+        grep -q '^frame 10 ' "$R/snap.log" 2>/dev/null && break
+        kill -0 $snap 2>/dev/null || break
+        sleep 0.05
+    done
+    target=$comp
+    [ "$who" = rc ] && target=$rc
+    kill -STOP $target
+    sleep 5
+    kill -CONT $target
+    n0=$(grep -c '^frame' "$R/snap.log")
+    wait $snap
+    st=$?
+    ok $st "$name: the orbit finished after the 5 s pause (exit $st: $(tail -1 "$R/snap.log"))"
+    kill -0 $comp 2>/dev/null && kill -0 $rc 2>/dev/null
+    ok $? "$name: compositor and raycaster still running"
+    # the frames in flight at SIGCONT may still be degraded: a resumed
+    # SUB's expired ZMTP heartbeat drops and re-opens its subscription,
+    # losing what was published meanwhile (4 frames seen); from the sixth
+    # on, every frame is whole
+    local after late
+    after=$(grep '^frame' "$R/snap.log" | tail -n +$((n0 + 6)) | wc -l)
+    late=$(grep '^frame' "$R/snap.log" | tail -n +$((n0 + 6)) | grep -c DEGRADED)
+    [ "$(grep -c '^frame' "$R/snap.log")" -eq "$nf" ] && [ "$after" -ge 5 ] && [ "$late" -eq 0 ]
+    ok $? "$name: $nf frames; $after from the sixth after SIGCONT on, $late of them degraded"
+    ! grep -q -i 'assert\|abort' "$R/comp.log" "$R/rc.log"
+    ok $? "$name: no assertion in the stages' logs"
+    cleanup
+}
+
+pause_case comp-fake comp fake 40
+pause_case rc-fake rc fake 150
+if [ -x "$BIN/rtp-raycaster" ] && [ -x "$BIN/rtp-loader" ] && [ -x "$BIN/rtp-phantom" ]; then
+    "$BIN/rtp-phantom" --kind head --sizes 64x64x64 --out "$T/head.nrrd" --quiet
+    pause_case rc-real rc real 250
+    segs=$(ls /dev/shm | grep -c "^rtpara-$(id -u)-pause$$\$")
+    [ "$segs" -eq 0 ]; ok $? "the loader's segment is gone"
+else
+    skip "rc-real: rtp-raycaster, rtp-loader and rtp-phantom not all built"
+fi
+left=$(procs_with "$T/")
+[ -z "$left" ]; ok $? "no stage left running (${left:-none})"
+trap - EXIT
+[ -n "${KEEP:-}" ] || rm -rf "$T"
+exit $((tap_failed > 0))
