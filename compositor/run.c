@@ -65,8 +65,8 @@ static int emit_frame(void *user, const struct rtp_frame *f)
                            "refused, or over the %u MiB --max-msg-mb and dropped by the "
                            "transport)",
                            (unsigned long long)f->frame_id,
-                           f->nmissing ? "no framelet from rank " : "no rank missing",
-                           ranks, r->desc.max_msg_mb);
+                           f->nmissing ? "no framelet from rank " : "no rank missing", ranks,
+                           r->desc.max_msg_mb);
     }
     if (r->desc.verbose) {
         fprintf(stderr, "rtp-compositor: frame %llu%s composite %.2f ms total %.2f ms",

@@ -151,7 +151,9 @@ void *rtp_net_socket(void *ctx, int type, const char *endpoint, bool bind,
     int hwm = opts->hwm > 0 ? opts->hwm : type == ZMQ_SUB ? 1000 : 8;
     int linger = opts->linger_ms > 0 ? opts->linger_ms : opts->linger_ms < 0 ? 0 : 100;
     int64_t maxmsg = opts->maxmsg > 0 ? opts->maxmsg : (int64_t)RTP_MSG_SIZE_MAX;
-    int hb = opts->heartbeat_ms > 0 ? opts->heartbeat_ms : opts->heartbeat_ms < 0 ? 0 : RTP_HEARTBEAT_MS;
+    int hb = opts->heartbeat_ms > 0   ? opts->heartbeat_ms
+             : opts->heartbeat_ms < 0 ? 0
+                                      : RTP_HEARTBEAT_MS;
     int rc = setopt_int(s, ZMQ_SNDHWM, hwm);
     rc |= setopt_int(s, ZMQ_RCVHWM, hwm);
     rc |= setopt_int(s, ZMQ_LINGER, linger);

@@ -314,9 +314,9 @@ static int serve_frame(struct loop *l, const struct rtp_frame_req *fr, struct rt
         snprintf(text, sizeof text,
                  "framelet of frame %llu is %.1f MiB (%ux%u, %u layer%s%s), over the limit %u "
                  "MiB (--max-msg-mb)",
-                 (unsigned long long)fr->frame_id, (double)need / (1 << 20), out.w,
-                 out.h, out.nlayers, out.nlayers == 1 ? "" : "s",
-                 out.has_curv ? ", curvature" : "", l->desc->max_msg_mb);
+                 (unsigned long long)fr->frame_id, (double)need / (1 << 20), out.w, out.h,
+                 out.nlayers, out.nlayers == 1 ? "" : "s", out.has_curv ? ", curvature" : "",
+                 l->desc->max_msg_mb);
         send_error(l, RTP_ERANGE, text);
         return 0;
     }
@@ -371,6 +371,7 @@ int rtp_raycaster_run(const struct rtp_raycaster_desc *desc_in, struct rtp_diag 
     assert(desc_in && diag);
     assert(desc_in->loader && desc_in->framereq && desc_in->framelet && desc_in->ctl);
     assert(desc_in->loader_timeout_ms >= 0);
+    assert(desc_in->max_msg_mb <= RTP_RAYCASTER_MSG_MB_MAX);
     const struct rtp_raycaster_desc d = desc_defaults(desc_in), *desc = &d;
     struct loop *l = calloc(1, sizeof *l);
     struct rtp_sock_opts ctl_opts = {.immediate = true};

@@ -61,9 +61,9 @@ struct rtp_driver {
     float frame_latency;
     float backoff; /* deadline factor while live ranks miss deadlines */
     uint64_t last_frame_id;
-    struct cost_hist cost[2]; /* [0] full frames, [1] previews (LOWRES) */
+    struct cost_hist cost[2];                /* [0] full frames, [1] previews (LOWRES) */
     struct rtp_ratelog log_bad, log_unasked; /* refused FRAMEs and ctl messages */
-    struct rtp_msg msg;       /* scratch for FRAME_REQ encoding (large) */
+    struct rtp_msg msg;                      /* scratch for FRAME_REQ encoding (large) */
 };
 
 static const char *role_name(int role)
@@ -335,8 +335,7 @@ static int on_frame(struct rtp_driver *d, struct rtp_diag *diag)
     if (rc == RTP_ETIMEOUT || rc == RTP_EINTR)
         return 0;
     if (rc || m.type != RTP_MSG_FRAME) {
-        rtp_ratelog_printf(&d->log_bad, "driver: bad message on %s dropped: %s",
-                           d->desc.frames_ep,
+        rtp_ratelog_printf(&d->log_bad, "driver: bad message on %s dropped: %s", d->desc.frames_ep,
                            rc ? (dd.msg[0] ? dd.msg : rtp_strerror(rc)) : "not a FRAME");
         return 0;
     }

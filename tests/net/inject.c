@@ -44,8 +44,8 @@ static void usage(void)
 
 static int parse(int argc, char **argv, struct opts *o)
 {
-    *o = (struct opts){.kind = "good", .ms = 3000, .count = 1, .id = UINT64_C(1) << 63,
-                       .w = 128, .h = 128};
+    *o = (struct opts){
+        .kind = "good", .ms = 3000, .count = 1, .id = UINT64_C(1) << 63, .w = 128, .h = 128};
     bool count_given = false;
     for (int i = 1; i < argc; i++) {
         if (strcmp(argv[i], "--ep") == 0 && i + 1 < argc)
@@ -60,8 +60,8 @@ static int parse(int argc, char **argv, struct opts *o)
         } else if (strcmp(argv[i], "--id") == 0 && i + 1 < argc)
             o->id = strtoull(argv[++i], NULL, 0);
         else if (strcmp(argv[i], "--size") == 0 && i + 1 < argc) {
-            if (sscanf(argv[++i], "%ux%u", &o->w, &o->h) != 2 || !o->w || !o->h ||
-                o->w > 4096 || o->h > 4096) {
+            if (sscanf(argv[++i], "%ux%u", &o->w, &o->h) != 2 || !o->w || !o->h || o->w > 4096 ||
+                o->h > 4096) {
                 fprintf(stderr, "net-inject: --size '%s': want WxH up to 4096\n", argv[i]);
                 return 2;
             }
@@ -208,8 +208,10 @@ int main(int argc, char **argv)
     }
     rc = flood ? sub_flood(s, &o, &sent) : push_msgs(s, &o, &sent);
     printf("net-inject: %ld %s queued to %s (%s%s)\n", sent,
-           flood ? "subscriptions" : strcmp(o.kind, "frame") == 0 ? "frames" : "framelets", o.ep,
-           o.kind, o.nokey ? ", no key" : "");
+           flood                          ? "subscriptions"
+           : strcmp(o.kind, "frame") == 0 ? "frames"
+                                          : "framelets",
+           o.ep, o.kind, o.nokey ? ", no key" : "");
 out:
     zmq_close(s);
     zmq_ctx_term(ctx);
