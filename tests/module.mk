@@ -73,6 +73,10 @@ $(BIN)/test-ref-phantom: $(call obj-of,tests/ref/test_phantom.c) $(PHANTOM_LIB) 
 # launcher's ssh and slurm modes end to end (same picture as local mode),
 # and the bench of framelet throughput over tcp loopback, plain / CURVE.
 CHECK_PROGS += $(BIN)/test-net-curve
+CHECK_PROGS += $(BIN)/test-net-ratelog
+ALL_OBJS += $(call obj-of,tests/net/test_ratelog.c)
+$(BIN)/test-net-ratelog: $(call obj-of,tests/net/test_ratelog.c) $(PROTO_LIB)
+	$(call link,$(PROTO_LIBS))
 HELPERS += $(BIN)/net-inject $(BIN)/bench-net
 ALL_OBJS += $(call obj-of,tests/net/test_curve.c tests/net/inject.c tests/bench/net_bench.c)
 CHECK_SCRIPTS += tests/net/keygen.sh tests/net/stages.sh
