@@ -11,6 +11,14 @@
 
 #define HEARTBEAT_US (RTP_HEARTBEAT_MS * 1000u)
 #define UNKNOWN_WAIT_MS 50 /* how long a framelet waits for its FRAME_REQ */
+/* A framelet may run ahead of its FRAME_REQ on our SUB by the frames a
+ * viewer keeps in flight (16 at most); one further ahead was never asked
+ * for and is dropped without the wait, so forged ids cannot stall us. */
+#define AHEAD_MAX 64
+#define PULL_BATCH 64 /* framelets taken per poll at most */
+/* Later than this past the end of a wait, the process was not running.
+ * The loop does little besides waiting (a 512^2 composite: 2 ms). */
+#define STOPPED_US 500000u
 
 struct run {
     struct rtp_compositor_desc desc; /* defaults resolved */
@@ -19,6 +27,10 @@ struct run {
     struct rtp_ctl me; /* HELLO/HEARTBEAT/BYE on ctl */
     struct rtp_comp comp;
     uint64_t warned_push;
+    uint64_t newest_req; /* the highest FRAME_REQ id seen, when have_req */
+    bool have_req;
+    /* log lines that peers can cause, one limit per cause */
+    struct rtp_ratelog log_sub, log_pull, log_unknown, log_bad, log_degraded;
 };
 
 static int emit_frame(void *user, const struct rtp_frame *f)
@@ -37,6 +49,24 @@ static int emit_frame(void *user, const struct rtp_frame *f)
                     d.msg[0] ? d.msg : rtp_strerror(rc));
     } else {
         r->warned_push = 0;
+    }
+    if (f->flags & RTP_FRAME_DEGRADED) {
+        /* Never silent: a framelet over --max-msg-mb is dropped by the
+         * transport with its connection, and this line is all that shows. */
+        char ranks[256];
+        size_t n = 0;
+        ranks[0] = 0;
+        for (uint32_t i = 0; i < f->nmissing && n < sizeof ranks; i++) {
+            int w = snprintf(ranks + n, sizeof ranks - n, "%s%u", i ? "," : "", f->missing[i]);
+            n += w > 0 ? (size_t)w : 0;
+        }
+        rtp_ratelog_printf(&r->log_degraded,
+                           "rtp-compositor: frame %llu degraded: %s%s before it went out (late, "
+                           "refused, or over the %u MiB --max-msg-mb and dropped by the "
+                           "transport)",
+                           (unsigned long long)f->frame_id,
+                           f->nmissing ? "no framelet from rank " : "no rank missing", ranks,
+                           r->desc.max_msg_mb);
     }
     if (r->desc.verbose) {
         fprintf(stderr, "rtp-compositor: frame %llu%s composite %.2f ms total %.2f ms",
@@ -62,8 +92,8 @@ static int on_sub(struct run *r, int timeout_ms, struct rtp_diag *diag)
         goto out;
     }
     if (rc) {
-        fprintf(stderr, "rtp-compositor: bad message from %s dropped: %s\n", r->desc.framereq_ep,
-                d.msg[0] ? d.msg : rtp_strerror(rc));
+        rtp_ratelog_printf(&r->log_sub, "rtp-compositor: bad message from %s dropped: %s",
+                           r->desc.framereq_ep, d.msg[0] ? d.msg : rtp_strerror(rc));
         rc = 0;
         goto out;
     }
@@ -71,6 +101,9 @@ static int on_sub(struct run *r, int timeout_ms, struct rtp_diag *diag)
     if (!r->me.hello)
         rtp_net_ctl_send(r->ctl, &r->me, RTP_MSG_HELLO, 0, "rtp-compositor", NULL);
     if (m.type == RTP_MSG_FRAME_REQ) {
+        if (!r->have_req || m.u.frame_req.frame_id > r->newest_req)
+            r->newest_req = m.u.frame_req.frame_id;
+        r->have_req = true;
         rc = rtp_comp_add_req(&r->comp, &m.u.frame_req, rtp_now_us(), diag);
         if (rc)
             goto out;
@@ -81,6 +114,8 @@ out:
     return rc;
 }
 
+/* Handles one message waiting on the PULL. Returns 1 when one was taken
+ * (merged or dropped), 0 when none waited, or a negative code. */
 static int on_pull(struct run *r, struct rtp_diag *diag)
 {
     zmq_msg_t zm;
@@ -93,14 +128,17 @@ static int on_pull(struct run *r, struct rtp_diag *diag)
         goto out;
     }
     if (rc || m.type != RTP_MSG_FRAMELET) {
-        fprintf(stderr, "rtp-compositor: bad message on %s dropped: %s\n", r->desc.bind_ep,
-                rc ? (d.msg[0] ? d.msg : rtp_strerror(rc)) : "not a FRAMELET");
-        rc = 0;
+        rtp_ratelog_printf(&r->log_pull, "rtp-compositor: bad message on %s dropped: %s",
+                           r->desc.bind_ep,
+                           rc ? (d.msg[0] ? d.msg : rtp_strerror(rc)) : "not a FRAMELET");
+        rc = 1;
         goto out;
     }
     rc = rtp_comp_add_framelet(&r->comp, &m.u.framelet, rtp_now_us(), &d);
     /* Its FRAME_REQ may still wait on the SUB: read that first, once. */
-    for (int tries = 0; rc == RTP_COMP_UNKNOWN && tries < 4; tries++) {
+    uint64_t id = m.u.framelet.frame_id;
+    bool plausible = !r->have_req || id <= r->newest_req + AHEAD_MAX;
+    for (int tries = 0; rc == RTP_COMP_UNKNOWN && plausible && tries < 4; tries++) {
         int s = on_sub(r, UNKNOWN_WAIT_MS / 4, diag);
         if (s < 0) {
             rc = s;
@@ -109,22 +147,23 @@ static int on_pull(struct run *r, struct rtp_diag *diag)
         rc = rtp_comp_add_framelet(&r->comp, &m.u.framelet, rtp_now_us(), &d);
     }
     if (rc == RTP_COMP_UNKNOWN) {
-        fprintf(stderr,
-                "rtp-compositor: framelet of frame %llu from rank %u "
-                "dropped: no FRAME_REQ for it\n",
-                (unsigned long long)m.u.framelet.frame_id, m.u.framelet.rank);
+        rtp_ratelog_printf(&r->log_unknown,
+                           "rtp-compositor: framelet of frame %llu from rank %u dropped: no "
+                           "FRAME_REQ for it%s",
+                           (unsigned long long)id, m.u.framelet.rank,
+                           plausible ? "" : " (never requested: too far ahead)");
     } else if (rc == RTP_ENOMEM) {
         rtp_diag_set(diag, rc, "%s", d.msg);
         goto out;
     } else if (rc < 0) {
-        fprintf(stderr, "rtp-compositor: %s: dropped\n", d.msg);
+        rtp_ratelog_printf(&r->log_bad, "rtp-compositor: %s: dropped", d.msg);
     } else if (rc == RTP_COMP_LATE && r->desc.verbose) {
         fprintf(stderr,
                 "rtp-compositor: late framelet of frame %llu from rank %u "
                 "dropped\n",
                 (unsigned long long)m.u.framelet.frame_id, m.u.framelet.rank);
     }
-    rc = 0;
+    rc = 1;
 out:
     zmq_msg_close(&zm);
     return rc;
@@ -144,7 +183,12 @@ static struct rtp_compositor_desc desc_defaults(const struct rtp_compositor_desc
 static int open_sockets(struct run *r, void *ctx, struct rtp_diag *diag)
 {
     const struct rtp_compositor_desc *d = &r->desc;
-    struct rtp_sock_opts big = {.maxmsg = (int64_t)d->max_msg_mb << 20};
+    /* No ZMTP heartbeats on the framelet link, here or in the raycasters:
+     * after a SIGSTOP libzmq runs its expired heartbeat timers before it
+     * reads the socket, closing a connection whose framelets sit unread
+     * in the kernel (1 frame in 4 lost after a 5 s pause of ours). A dead
+     * raycaster is the driver's to see, by its ctl heartbeats. */
+    struct rtp_sock_opts big = {.maxmsg = (int64_t)d->max_msg_mb << 20, .heartbeat_ms = -1};
     struct rtp_sock_opts ctl_opts = {.immediate = true};
     if (!(r->sub = rtp_net_socket(ctx, ZMQ_SUB, d->framereq_ep, false, NULL, diag)) ||
         !(r->pull = rtp_net_socket(ctx, ZMQ_PULL, d->bind_ep, true, &big, diag)) ||
@@ -174,8 +218,10 @@ static int poll_sockets(struct run *r, int64_t wait_us, struct rtp_diag *diag)
         if (rc < 0)
             return rc;
     }
+    /* Every framelet that waits, up to a bound that keeps the SUB read. */
     if (items[1].revents & ZMQ_POLLIN)
-        rc = on_pull(r, diag);
+        for (int k = 0; k < PULL_BATCH && (rc = on_pull(r, diag)) == 1; k++)
+            ;
     return rc < 0 ? rc : 0;
 }
 
@@ -185,6 +231,7 @@ static int poll_sockets(struct run *r, int64_t wait_us, struct rtp_diag *diag)
 static int serve(struct run *r, struct rtp_diag *diag)
 {
     uint64_t next_hb = rtp_now_us() + HEARTBEAT_US;
+    uint64_t woke_by = rtp_now_us(); /* when the last wait was to end */
     while (!rtp_net_stop) {
         uint64_t now = rtp_now_us();
         if (now >= next_hb) {
@@ -192,6 +239,12 @@ static int serve(struct run *r, struct rtp_diag *diag)
                 rtp_net_ctl_send(r->ctl, &r->me, RTP_MSG_HEARTBEAT, 0, NULL, NULL);
             next_hb = now + HEARTBEAT_US;
         }
+        /* Woken far later than asked: the process was stopped (SIGSTOP)
+         * or starved. The framelets that came in time still sit in the
+         * kernel's buffers, unread by libzmq's I/O thread: give them the
+         * time we lost before judging any deadline. */
+        if (now > woke_by + STOPPED_US)
+            rtp_comp_shift(&r->comp, now - woke_by);
         int rc = rtp_comp_tick(&r->comp, now);
         if (rc)
             return rc;
@@ -199,7 +252,9 @@ static int serve(struct run *r, struct rtp_diag *diag)
         int64_t dl = rtp_comp_wait_us(&r->comp, now);
         if (dl >= 0 && dl < wait)
             wait = dl;
+        woke_by = now + (uint64_t)(wait > 0 ? wait : 0);
         rc = poll_sockets(r, wait, diag);
+        woke_by = woke_by > rtp_now_us() ? rtp_now_us() : woke_by;
         if (rc)
             return rc;
     }

@@ -376,6 +376,19 @@ static int serve_frame(struct loop *l, const struct rtp_frame_req *fr, struct rt
     m.u.framelet.bgr = out.bgr;
     m.u.framelet.depth = (const uint8_t *)out.depth;
     m.u.framelet.curv = out.has_curv ? (const uint8_t *)out.curv : NULL;
+    /* The compositor's ZMQ_MAXMSGSIZE would drop a larger framelet with
+     * the connection, unseen: the frame would only come out degraded. */
+    size_t need = rtp_msg_encoded_size(&m), lim = (size_t)l->desc->max_msg_mb << 20;
+    if (need > lim) {
+        snprintf(text, sizeof text,
+                 "framelet of frame %llu is %.1f MiB (%ux%u, %u layer%s%s), over the limit %u "
+                 "MiB (--max-msg-mb)",
+                 (unsigned long long)fr->frame_id, (double)need / (1 << 20), out.w, out.h,
+                 out.nlayers, out.nlayers == 1 ? "" : "s", out.has_curv ? ", curvature" : "",
+                 l->desc->max_msg_mb);
+        send_error(l, RTP_ERANGE, text);
+        return 0;
+    }
     rc = send_framelet(l, &m, cpu0, diag);
     if (rc && rc != RTP_ETIMEOUT && rc != RTP_EINTR)
         fprintf(stderr, "rtp-raycaster %u: framelet %llu to %s: %s\n", l->desc->rank,
@@ -418,6 +431,7 @@ static struct rtp_raycaster_desc desc_defaults(const struct rtp_raycaster_desc *
     struct rtp_raycaster_desc d = *desc;
     if (d.loader_timeout_ms == 0)
         d.loader_timeout_ms = RTP_RAYCASTER_LOADER_TIMEOUT_MS;
+    d.max_msg_mb = RTP_DEF(d.max_msg_mb, RTP_RAYCASTER_MSG_MB_DEFAULT);
     return d;
 }
 
@@ -426,9 +440,12 @@ int rtp_raycaster_run(const struct rtp_raycaster_desc *desc_in, struct rtp_diag 
     assert(desc_in && diag);
     assert(desc_in->loader && desc_in->framereq && desc_in->framelet && desc_in->ctl);
     assert(desc_in->loader_timeout_ms >= 0);
+    assert(desc_in->max_msg_mb <= RTP_RAYCASTER_MSG_MB_MAX);
     const struct rtp_raycaster_desc d = desc_defaults(desc_in), *desc = &d;
     struct loop *l = calloc(1, sizeof *l);
     struct rtp_sock_opts ctl_opts = {.immediate = true};
+    /* no ZMTP heartbeats on the framelet link: see compositor/run.c */
+    struct rtp_sock_opts push_opts = {.heartbeat_ms = -1};
     struct rtp_rc_desc rcd;
     int rc = 0;
 
@@ -446,7 +463,7 @@ int rtp_raycaster_run(const struct rtp_raycaster_desc *desc_in, struct rtp_diag 
     }
     if (!(l->loader = rtp_net_socket(l->zctx, ZMQ_REQ, desc->loader, false, NULL, diag)) ||
         !(l->sub = rtp_net_socket(l->zctx, ZMQ_SUB, desc->framereq, false, NULL, diag)) ||
-        !(l->push = rtp_net_socket(l->zctx, ZMQ_PUSH, desc->framelet, false, NULL, diag)) ||
+        !(l->push = rtp_net_socket(l->zctx, ZMQ_PUSH, desc->framelet, false, &push_opts, diag)) ||
         !(l->ctl = rtp_net_socket(l->zctx, ZMQ_PUSH, desc->ctl, false, &ctl_opts, diag))) {
         rc = RTP_EZMQ;
         goto out_sockets;

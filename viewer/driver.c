@@ -92,6 +92,7 @@ struct rtp_driver {
     float backoff; /* deadline factor while live ranks miss deadlines */
     uint64_t last_frame_id;
     struct cost_hist cost[2]; /* [0] full frames, [1] previews (LOWRES) */
+    struct rtp_ratelog log_bad, log_unasked; /* refused FRAMEs and ctl messages */
     struct rtp_msg msg;       /* scratch for FRAME_REQ encoding (large) */
     /* reassignment and balance */
     uint32_t table_gen, sub_gen; /* membership changes; the last submitted's */
@@ -147,6 +148,15 @@ struct rtp_driver *rtp_driver_create(const struct rtp_driver_desc *desc, struct 
     big.maxmsg = (int64_t)(desc->max_msg_mb ? desc->max_msg_mb : 256) << 20;
     struct rtp_sock_opts pub_opts = {0};
     pub_opts.hwm = 16;
+    /* No ZMTP heartbeats from the PUB. Any process reaching it can send
+     * subscriptions, which libzmq reads only when we publish: once 16 wait,
+     * it stops reading that peer; if the peer then hangs up, the engine
+     * drops its fd (_io_error), and the next heartbeat timer's out_event
+     * aborts on !_io_error (libzmq 4.3.4 stream_engine_base.cpp:331, as
+     * in zeromq/libzmq#4364): 500 subscriptions from an XSUB killed
+     * rtp-snap 3 runs in 3 with heartbeats, 0 in 3 without. Subscribers
+     * keep theirs, and the PUB answers their PINGs. */
+    pub_opts.heartbeat_ms = -1;
     d->pub = rtp_net_socket(d->ctx, ZMQ_PUB, desc->pub_ep, true, &pub_opts, diag);
     if (!d->pub)
         goto out_close;
@@ -277,8 +287,8 @@ static int on_ctl(struct rtp_driver *d, struct rtp_diag *diag)
         goto out;
     }
     if (rc) {
-        fprintf(stderr, "driver: bad message on %s dropped: %s\n", d->desc.ctl_ep,
-                dd.msg[0] ? dd.msg : rtp_strerror(rc));
+        rtp_ratelog_printf(&d->log_bad, "driver: bad message on %s dropped: %s", d->desc.ctl_ep,
+                           dd.msg[0] ? dd.msg : rtp_strerror(rc));
         rc = 1;
         goto out;
     }
@@ -436,13 +446,32 @@ static int on_frame(struct rtp_driver *d, struct rtp_diag *diag)
     if (rc == RTP_ETIMEOUT || rc == RTP_EINTR)
         return 0;
     if (rc || m.type != RTP_MSG_FRAME) {
-        fprintf(stderr, "driver: bad message on %s dropped: %s\n", d->desc.frames_ep,
-                rc ? (dd.msg[0] ? dd.msg : rtp_strerror(rc)) : "not a FRAME");
+        rtp_ratelog_printf(&d->log_bad, "driver: bad message on %s dropped: %s", d->desc.frames_ep,
+                           rc ? (dd.msg[0] ? dd.msg : rtp_strerror(rc)) : "not a FRAME");
         return 0;
     }
     uint64_t id = m.u.frame.frame_id;
     if (d->have_frame && id <= d->last_frame_id)
         return 0; /* older than what is shown */
+    /* Only frames asked for and not yet answered: one forged FRAME with a
+     * huge id would otherwise hide every real frame behind it. */
+    bool asked = false;
+    for (uint32_t i = 0; i < d->nfl && !asked; i++)
+        asked = d->fl[i].id == id;
+    if (!asked) {
+        if (d->nfl)
+            rtp_ratelog_printf(&d->log_unasked,
+                               "driver: FRAME %llu on %s dropped: not requested (in flight: "
+                               "%llu..%llu)",
+                               (unsigned long long)id, d->desc.frames_ep,
+                               (unsigned long long)d->fl[0].id,
+                               (unsigned long long)d->fl[d->nfl - 1].id);
+        else
+            rtp_ratelog_printf(&d->log_unasked,
+                               "driver: FRAME %llu on %s dropped: not requested (none in flight)",
+                               (unsigned long long)id, d->desc.frames_ep);
+        return 0;
+    }
     uint64_t now = rtp_now_us();
     float lat = 0;
     uint32_t k = 0;
