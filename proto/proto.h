@@ -230,6 +230,7 @@ struct rtp_assign {
 
 #define RTP_FRAME_NO_SKIP 0x01u /* disable empty-space skipping */
 #define RTP_FRAME_LOWRES 0x02u  /* a preview while the user drags */
+#define RTP_FRAME_KEEP 0x04u    /* render even when newer ones wait (PROTOCOL.md) */
 
 struct rtp_frame_req {
     uint64_t frame_id;

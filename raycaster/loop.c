@@ -1,5 +1,5 @@
 /* raycaster/loop: the rtp-raycaster process: VOLUME_INFO from the loader,
- * SUB to FRAME_REQ (newest first), BRICK_REQ when the region or brick
+ * SUB to FRAME_REQ (queued in id order: see enqueue), BRICK_REQ when the region or brick
  * changes (shared memory, inline fallback), FRAMELET out, HELLO, HEARTBEAT
  * and BYE on ctl. */
 #include <assert.h>
@@ -17,6 +17,11 @@
 #include "raycaster/raycaster.h"
 
 #define HEARTBEAT_US (RTP_HEARTBEAT_MS * 1000u)
+/* FRAME_REQs waiting, at most: the compositor's window (RTP_COMP_SLOTS, 3
+ * frames), so a viewer with up to 3 in flight loses none, even when all of
+ * them arrive in one drain (the first frame's); a framelet further behind
+ * the newest would find its frame pushed out of that window. */
+#define QUEUE_MAX 3
 
 struct loop {
     const struct rtp_raycaster_desc *desc;
@@ -31,8 +36,9 @@ struct loop {
     bool have_brick;
     uint32_t b_origin[3], b_size[3], b_ghost;
     uint64_t b_generation;
-    struct rtp_frame_req pending;
-    bool have_pending;
+    struct rtp_frame_req queue[QUEUE_MAX]; /* waiting, oldest first */
+    uint32_t nqueue;
+    struct rtp_frame_req pending; /* the one being served */
     zmq_msg_t zm;
     struct rtp_msg msg; /* receive scratch (large: not on the stack) */
 };
@@ -314,8 +320,43 @@ static int serve_frame(struct loop *l, const struct rtp_frame_req *fr, struct rt
     return 0;
 }
 
+/* Queues fr behind the waiting requests. A waiting request without
+ * RTP_FRAME_KEEP gives way to fr (the newest wins: rtp-viewer's drags); one
+ * with it stays and renders first (rtp-snap's orbits: 2 frames in flight, none
+ * skipped). fr older than the newest waiting is stale and dropped; the same id
+ * replaces it; with QUEUE_MAX waiting, the oldest is dropped. */
+static void enqueue(struct loop *l, const struct rtp_frame_req *fr)
+{
+    uint32_t k = 0;
+    if (l->nqueue && fr->frame_id < l->queue[l->nqueue - 1].frame_id)
+        return;
+    for (uint32_t i = 0; i < l->nqueue; i++)
+        if ((l->queue[i].flags & RTP_FRAME_KEEP) && l->queue[i].frame_id < fr->frame_id) {
+            if (k != i)
+                l->queue[k] = l->queue[i];
+            k++;
+        }
+    if (k == QUEUE_MAX) {
+        memmove(&l->queue[0], &l->queue[1], (QUEUE_MAX - 1) * sizeof l->queue[0]);
+        k--;
+    }
+    l->queue[k++] = *fr;
+    l->nqueue = k;
+}
+
+/* Moves the oldest waiting request to l->pending; false when none waits. */
+static bool dequeue(struct loop *l)
+{
+    if (!l->nqueue)
+        return false;
+    l->pending = l->queue[0];
+    l->nqueue--;
+    memmove(&l->queue[0], &l->queue[1], l->nqueue * sizeof l->queue[0]);
+    return true;
+}
+
 /* Receives everything waiting on SUB (waiting up to timeout_ms for the
- * first), keeping the newest FRAME_REQ in l->pending. */
+ * first), queueing each FRAME_REQ (enqueue). */
 static int drain_sub(struct loop *l, int timeout_ms)
 {
     struct rtp_msg *m = &l->msg;
@@ -335,10 +376,8 @@ static int drain_sub(struct loop *l, int timeout_ms)
                     l->desc->framereq, d.msg);
             continue;
         }
-        if (m->type == RTP_MSG_FRAME_REQ) { /* the newest wins */
-            l->pending = m->u.frame_req;
-            l->have_pending = true;
-        }
+        if (m->type == RTP_MSG_FRAME_REQ)
+            enqueue(l, &m->u.frame_req);
     }
     return 0;
 }
@@ -402,11 +441,10 @@ int rtp_raycaster_run(const struct rtp_raycaster_desc *desc_in, struct rtp_diag 
             l->next_hb = now + HEARTBEAT_US;
         }
         int wait = (int)((l->next_hb - now) / 1000) + 1;
-        drain_sub(l, wait);
+        drain_sub(l, l->nqueue ? 0 : wait);
         if (rtp_net_stop)
             break;
-        if (l->have_pending) {
-            l->have_pending = false;
+        if (dequeue(l)) {
             rc = serve_frame(l, &l->pending, diag);
             if (rc)
                 break;

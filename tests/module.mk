@@ -34,7 +34,7 @@ ALL_OBJS += $(call obj-of,tests/pipeline/test_composite.c tests/pipeline/test_as
 	tests/pipeline/fake_raycaster.c tests/pipeline/fake_loader.c tests/pipeline/imgcmp.c \
 	tests/pipeline/mkcomprec.c)
 CHECK_SCRIPTS += tests/pipeline/e2e.sh tests/pipeline/kill.sh tests/pipeline/launcher.sh \
-	tests/pipeline/replay.sh
+	tests/pipeline/replay.sh tests/pipeline/inflight.sh
 BENCH_SCRIPTS += tests/bench/pipeline.sh
 
 $(BIN)/test-pipeline-composite: $(call obj-of,tests/pipeline/test_composite.c) \

@@ -13,9 +13,9 @@
 
 /* ---- options ------------------------------------------------------------ */
 
-#define RTP_GUI_IN_FLIGHT                                                                          \
-    2                         /* frames requested, not yet shown: the newest                       \
-                                 wins, so a second hides the transfer */
+/* frames requested, not yet shown: rtp-snap's default too; the newest wins
+ * (no RTP_FRAME_KEEP), so a second hides the transfer */
+#define RTP_GUI_IN_FLIGHT RTP_VIEW_IN_FLIGHT
 #define RTP_GUI_LOWRES_DIV 4  /* preview = window size / 4 */
 #define RTP_GUI_MAX_FPS 60.0f /* redraw cap */
 

@@ -2,7 +2,7 @@
 # the headless viewer rtp-snap. rtp-viewer lives in viewer/gui.mk; the
 # driver's tests (tests/pipeline/) are in tests/module.mk.
 DRIVER_OBJS := $(call obj-of,viewer/driver.c)
-snap_SRCS := viewer/snap_main.c viewer/snap.c viewer/image.c viewer/opts.c
+snap_SRCS := viewer/snap_main.c viewer/snap.c viewer/writer.c viewer/image.c viewer/opts.c
 PROGS += $(BIN)/rtp-snap
 ALL_OBJS += $(DRIVER_OBJS) $(call obj-of,$(snap_SRCS))
 

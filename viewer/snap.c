@@ -1,6 +1,6 @@
 /* viewer/snap: rtp-snap's run — handshake, an orbit of FRAME_REQs through
- * the driver (a bounded number in flight), a PNG/PFM set per frame, stats.tsv
- * and the summary line. */
+ * the driver (a bounded number in flight), a PNG/PFM set per frame through
+ * the writer thread (viewer/writer.c), stats.tsv and the summary line. */
 #include <assert.h>
 #include <errno.h>
 #include <math.h>
@@ -12,6 +12,7 @@
 
 #include "proto/net.h"
 #include "viewer/snap.h"
+#include "viewer/writer.h"
 
 struct row {
     float total_ms, composite_ms, interval_ms;
@@ -42,55 +43,12 @@ static void orbit(const float eye[3], const float c[3], const float up[3], doubl
 struct snap {
     struct rtp_snap_desc desc; /* defaults resolved (snap_def) */
     struct rtp_driver *drv;
+    struct rtp_writer *writer; /* NULL with --no-files or --no-images */
     uint32_t nranks;
-    uint8_t *rgb;
-    float *depth, *curv3;
     struct row *rows;
     float *render; /* frames x nranks, NAN: missing */
     char *missing; /* frames x 64 chars */
-    size_t px_cap;
 };
-
-static int write_frame(struct snap *s, uint32_t idx, const struct rtp_frame *f,
-                       struct rtp_diag *diag)
-{
-    const struct rtp_snap_desc *desc = &s->desc;
-    size_t px = (size_t)f->width * f->height;
-    if (px > s->px_cap)
-        return rtp_diag_set(diag, RTP_ERANGE,
-                            "frame %u from the compositor: %ux%u, asked for %zu "
-                            "pixels",
-                            idx, f->width, f->height, s->px_cap);
-    char path[4096];
-    int rc;
-    snprintf(path, sizeof path, "%s/frame-%04u.png", desc->out_dir, idx);
-    for (size_t i = 0; i < px; i++) { /* FRAME is BGR, PNG RGB */
-        s->rgb[3 * i] = f->bgr[3 * i + 2];
-        s->rgb[3 * i + 1] = f->bgr[3 * i + 1];
-        s->rgb[3 * i + 2] = f->bgr[3 * i];
-    }
-    rc = rtp_view_write_png(path, s->rgb, f->width, f->height, (ptrdiff_t)f->width * 3, diag);
-    if (rc)
-        return rc;
-    memcpy(s->depth, f->depth, px * sizeof(float));
-    snprintf(path, sizeof path, "%s/frame-%04u.pfm", desc->out_dir, idx);
-    rc = rtp_view_write_pfm(path, s->depth, f->width, f->height, 1, diag);
-    if (rc)
-        return rc;
-    if (s->curv3) { /* set up for --shade curvature-raw only */
-        for (size_t i = 0; i < px; i++) {
-            float k[2] = {INFINITY, INFINITY};
-            if (f->has_curv && f->curv && isfinite(s->depth[i]))
-                memcpy(k, f->curv + 8 * i, 8);
-            s->curv3[3 * i] = k[0];
-            s->curv3[3 * i + 1] = k[1];
-            s->curv3[3 * i + 2] = isfinite(s->depth[i]) ? 0.5f * (k[0] + k[1]) : INFINITY;
-        }
-        snprintf(path, sizeof path, "%s/frame-%04u-curv.pfm", desc->out_dir, idx);
-        rc = rtp_view_write_pfm(path, s->curv3, f->width, f->height, 3, diag);
-    }
-    return rc;
-}
 
 static int write_stats(struct snap *s, uint32_t n, struct rtp_diag *diag)
 {
@@ -181,10 +139,10 @@ static int mkdir_p(const char *path)
 static int submit_more(struct snap *s, struct rtp_view *v, const float eye0[3], uint32_t n,
                        uint32_t *submitted, struct rtp_diag *diag)
 {
-    /* One frame alone first: raycasters keep only the newest FRAME_REQ,
-     * so a second one queued while they upload bricks would be skipped. */
-    while (*submitted < n && rtp_driver_can_submit(s->drv) &&
-           !(*submitted >= 1 && !rtp_driver_frame(s->drv, NULL))) {
+    /* RTP_FRAME_KEEP: a raycaster renders every orbit frame in order
+     * instead of only the newest, so frames in flight skip none. */
+    v->flags |= RTP_FRAME_KEEP;
+    while (*submitted < n && rtp_driver_can_submit(s->drv)) {
         orbit(eye0, v->center, v->up, 2 * M_PI * *submitted / n, v->eye);
         uint64_t id;
         int rc = rtp_driver_submit(s->drv, v, &id, diag);
@@ -206,7 +164,7 @@ static struct rtp_snap_desc snap_def(const struct rtp_snap_desc *desc)
     if (!o->drv.nraycasters)
         o->drv.nraycasters = 1;
     if (!o->drv.max_in_flight)
-        o->drv.max_in_flight = RTP_SNAP_IN_FLIGHT;
+        o->drv.max_in_flight = RTP_VIEW_IN_FLIGHT;
     if (!o->drv.frame_grace_ms)
         o->drv.frame_grace_ms = o->timeout_ms;
     if (!o->view.width || !o->view.height) {
@@ -216,24 +174,30 @@ static struct rtp_snap_desc snap_def(const struct rtp_snap_desc *desc)
     return d;
 }
 
-/* Buffers for n frames of the desc's size, set up once. */
+/* Tables for n frames and the writer (its buffers of the desc's size),
+ * set up once. */
 static int snap_alloc(struct snap *s, float **tmp, struct rtp_diag *diag)
 {
     const struct rtp_snap_desc *desc = &s->desc;
     uint32_t n = desc->frames, w = desc->view.view.width, h = desc->view.view.height;
-    bool curv = desc->view.view.shade == RTP_SHADE_CURV_RAW;
     s->nranks = desc->view.drv.nraycasters;
-    s->px_cap = (size_t)w * h;
-    s->rgb = malloc(s->px_cap * 3);
-    s->depth = malloc(s->px_cap * sizeof(float));
-    s->curv3 = curv ? malloc(s->px_cap * 3 * sizeof(float)) : NULL;
     s->rows = calloc(n, sizeof *s->rows);
     s->render = calloc((size_t)n * s->nranks, sizeof(float));
     s->missing = calloc(n, 64);
     *tmp = calloc(n, sizeof(float));
-    if (!s->rgb || !s->depth || (curv && !s->curv3) || !s->rows || !s->render || !s->missing ||
-        !*tmp)
+    if (!s->rows || !s->render || !s->missing || !*tmp)
         return rtp_diag_set(diag, RTP_ENOMEM, "no memory for %u frames of %ux%u", n, w, h);
+    if (!desc->no_files && !desc->no_images) {
+        struct rtp_writer_desc wd = {
+            .out_dir = desc->out_dir,
+            .width = w,
+            .height = h,
+            .curv = desc->view.view.shade == RTP_SHADE_CURV_RAW,
+        };
+        s->writer = rtp_writer_create(&wd, diag);
+        if (!s->writer)
+            return RTP_ENOMEM;
+    }
     return 0;
 }
 
@@ -279,12 +243,12 @@ static int snap_orbit(struct snap *s, struct rtp_view *v, uint32_t *received, ui
         record(s, idx, f, lat, interval);
         if (f->flags & RTP_FRAME_DEGRADED)
             (*ndegraded)++;
-        /* Keep the raycasters busy while the files are written. */
+        /* The next request goes out before this frame is handed over. */
         rc = submit_more(s, v, eye0, n, &submitted, diag);
         if (rc)
             return rc;
-        if (!desc->no_files && !desc->no_images) {
-            rc = write_frame(s, idx, f, diag);
+        if (s->writer) {
+            rc = rtp_writer_put(s->writer, idx, f, diag);
             if (rc)
                 return rc;
         }
@@ -372,16 +336,19 @@ int rtp_snap_run(const struct rtp_snap_desc *desc, struct rtp_diag *diag)
     uint32_t received = 0, ndegraded = 0;
     uint64_t t_start = rtp_now_us();
     rc = snap_orbit(&s, &v, &received, &ndegraded, diag);
+    /* every file is in place before the summary says so */
+    struct rtp_diag wdiag = {{0}};
+    int wrc = rtp_writer_finish(&s.writer, &wdiag);
+    if (wrc && !rc)
+        rc = rtp_diag_set(diag, wrc, "%s", wdiag.msg);
     rc = snap_summary(&s, &v, tmp, ndegraded, t_start, rc, diag);
 out_driver:
     rtp_driver_destroy(&s.drv);
 out_free:
+    rtp_writer_finish(&s.writer, &(struct rtp_diag){{0}});
     free(tmp);
     free(s.missing);
     free(s.render);
     free(s.rows);
-    free(s.curv3);
-    free(s.depth);
-    free(s.rgb);
     return rc;
 }

@@ -11,13 +11,11 @@
 #include "viewer/driver.h"
 #include "viewer/view.h"
 
-#define RTP_SNAP_IN_FLIGHT 1 /* every orbit frame renders alone (see --in-flight) */
-
 /* Zero value: defaults (out dir and endpoints are required). */
 struct rtp_snap_desc {
     /* the flags rtp-viewer shares (viewer/view.h): endpoints, ranks, the
      * first view, deadline, handshake limit (also the longest silence
-     * between frames), frames in flight (0: RTP_SNAP_IN_FLIGHT) */
+     * between frames), frames in flight (0: RTP_VIEW_IN_FLIGHT) */
     struct rtp_view_opts view;
     const char *out_dir; /* required unless no_files */
     uint32_t frames;     /* orbit length; 0: 1 */

@@ -15,6 +15,7 @@
 /* ---- options ------------------------------------------------------------ */
 
 #define RTP_VIEW_TIMEOUT_MS 30000 /* handshake limit, both viewers */
+#define RTP_VIEW_IN_FLIGHT 2      /* --in-flight's default, both viewers */
 #define RTP_VIEW_IN_FLIGHT_MAX 16 /* --in-flight's upper bound */
 #define RTP_VIEW_SIZE 512         /* image (window) side when --size is not given */
 
