@@ -1,7 +1,7 @@
 /* raycaster/loop: the rtp-raycaster process: VOLUME_INFO from the loader,
- * SUB to FRAME_REQ (queued in id order: see enqueue), BRICK_REQ when the region or brick
- * changes (shared memory, inline fallback), FRAMELET out, HELLO, HEARTBEAT
- * and BYE on ctl. */
+ * SUB to FRAME_REQ (queued in id order, see enqueue), BRICK_REQ when the
+ * region or brick changes (shared memory, inline fallback), FRAMELET out,
+ * HELLO, HEARTBEAT and BYE on ctl. */
 #include <assert.h>
 #include <errno.h>
 #include <fcntl.h>

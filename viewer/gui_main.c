@@ -19,7 +19,7 @@ static void usage(FILE *f)
           "the decomposition, c the shading):\n",
           f);
     rtp_view_opts_usage(f);
-    fputs("  (--in-flight defaults to 2 here: the newest frame wins)\n"
+    fputs("  (in flight, the newest frame wins: raycasters skip older requests)\n"
           "the window's own:\n"
           "  --no-lowres            no preview frames while dragging\n"
           "  --lowres-div N         preview = window size / N (default 4)\n"

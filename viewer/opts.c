@@ -93,10 +93,13 @@ void rtp_view_opts_usage(FILE *f)
           "  --center X,Y,Z         orbit centre (default: the region's centre)\n"
           "  --deadline-ms MS       fixed compositor deadline, 1..600000 (default:\n"
           "                         adaptive, the driver's policy)\n"
-          "pacing:\n"
-          "  --in-flight N          FRAME_REQs outstanding at most, 1..16 (also\n"
-          "                         --max-in-flight; default below)\n"
-          "  --timeout-ms MS        handshake limit, 1..3600000 (default 30000)\n"
+          "pacing:\n",
+          f);
+    fprintf(f,
+            "  --in-flight N          FRAME_REQs outstanding at most, 1..%d (also\n"
+            "                         --max-in-flight; default %d)\n",
+            RTP_VIEW_IN_FLIGHT_MAX, RTP_VIEW_IN_FLIGHT);
+    fputs("  --timeout-ms MS        handshake limit, 1..3600000 (default 30000)\n"
           "  -v, --verbose          the driver's handshake lines on stderr\n",
           f);
 }

@@ -18,10 +18,10 @@ static void usage(FILE *f)
           "Flags shared with rtp-viewer:\n",
           f);
     rtp_view_opts_usage(f);
-    fputs("  (--in-flight defaults to 1 here; 2 hides transfer and compositing\n"
-          "   behind the next render; the first frame goes alone; raycasters keep\n"
-          "   only the newest FRAME_REQ, so more would skip frames; --timeout-ms\n"
-          "   also limits the silence between frames)\n"
+    fputs("  (in flight, every orbit frame is rendered in order, none skipped: up\n"
+          "   to 3; a second hides transfer, compositing and file writing behind\n"
+          "   the next render; --timeout-ms also limits the silence between\n"
+          "   frames)\n"
           "rtp-snap's own:\n"
           "  --out DIR            write frame-NNNN.png/.pfm and stats.tsv here\n"
           "  --frames N           orbit of N frames about the centre (default 1)\n"

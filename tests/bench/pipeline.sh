@@ -81,7 +81,7 @@ done
 for ds in "${datasets[@]}"; do
     IFS=: read -r dname dvol dq <<<"$ds"
     for sz in "${sizes[@]}"; do
-        FPS[$dname,ovh,$sz]=$(run "$dname-ovh-$sz" "$dvol" "$dq" screen 1 "$sz" --no-images)
+        FPS[$dname,ovh,$sz]=$(run "$dname-ovh-$sz" "$dvol" "$dq" screen 1 "$sz" --no-images --in-flight 1)
         FPS[$dname,ovh2,$sz]=$(run "$dname-ovh2-$sz" "$dvol" "$dq" screen 1 "$sz" --no-images --in-flight 2)
     done
 done
