@@ -9,7 +9,10 @@
 
 #include "proto/proto.h"
 
-/* Frames queued at most: one being written, one waiting. */
+/* Frames queued at most: one being written, one waiting. A 512x512 frame's
+ * PNG (zlib level 1) and depth PFM take about 14 + 5 ms here (2 cores,
+ * measured on a synthetic frame), a fifth of a frame of 2 raycasters: on
+ * the orbit's thread they held up the poll for the next frame. */
 #define RTP_WRITER_SLOTS 2
 
 /* Zero value: nothing useful; out_dir, width and height are required. */
