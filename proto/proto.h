@@ -231,6 +231,7 @@ struct rtp_assign {
 #define RTP_FRAME_NO_SKIP 0x01u /* disable empty-space skipping */
 #define RTP_FRAME_LOWRES 0x02u  /* a preview while the user drags */
 #define RTP_FRAME_KEEP 0x04u    /* render even when newer ones wait (PROTOCOL.md) */
+#define RTP_FRAME_AGAIN 0x08u   /* re-published after a compositor restart: render again */
 
 struct rtp_frame_req {
     uint64_t frame_id;
@@ -359,6 +360,17 @@ size_t rtp_frame_pixels_size(const struct rtp_frame *f);
 /* A desc field's value, or def when it is 0: the "zero means default" of
  * every stage's desc, resolved once per desc (sokol's _sg_def). */
 #define RTP_DEF(val, def) ((val) ? (val) : (def))
+
+/* The frame ids a raycaster answered last (a ring of RTP_ANSWERED_MAX): a
+ * FRAME_REQ published again for a peer that may have lost it is not
+ * rendered twice unless it carries RTP_FRAME_AGAIN. Zero value: empty. */
+#define RTP_ANSWERED_MAX 8
+struct rtp_answered {
+    uint64_t id[RTP_ANSWERED_MAX];
+    uint32_t n, next;
+};
+void rtp_answered_add(struct rtp_answered *a, uint64_t id);
+bool rtp_answered_has(const struct rtp_answered *a, uint64_t id);
 
 /* Monotonic time in microseconds. */
 uint64_t rtp_now_us(void);

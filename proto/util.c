@@ -136,3 +136,19 @@ int rtp_parse_bool(const char *s, bool *out)
     }
     return RTP_EINVAL;
 }
+
+void rtp_answered_add(struct rtp_answered *a, uint64_t id)
+{
+    a->id[a->next] = id;
+    a->next = (a->next + 1) % RTP_ANSWERED_MAX;
+    if (a->n < RTP_ANSWERED_MAX)
+        a->n++;
+}
+
+bool rtp_answered_has(const struct rtp_answered *a, uint64_t id)
+{
+    for (uint32_t i = 0; i < a->n; i++)
+        if (a->id[i] == id)
+            return true;
+    return false;
+}

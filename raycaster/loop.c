@@ -38,6 +38,7 @@ struct loop {
     uint32_t b_origin[3], b_size[3], b_ghost;
     uint64_t b_generation;
     struct rtp_frame_req queue[QUEUE_MAX]; /* waiting, oldest first */
+    struct rtp_answered answered;          /* framelets sent, by frame id */
     uint32_t nqueue;
     struct rtp_frame_req pending; /* the one being served */
     zmq_msg_t zm;
@@ -396,6 +397,8 @@ static int serve_frame(struct loop *l, const struct rtp_frame_req *fr, struct rt
         return 0;
     }
     rc = send_framelet(l, &m, cpu0, diag);
+    if (!rc)
+        rtp_answered_add(&l->answered, fr->frame_id);
     if (rc && rc != RTP_ETIMEOUT && rc != RTP_EINTR)
         fprintf(stderr, "rtp-raycaster %u: framelet %llu to %s: %s\n", l->desc->rank,
                 (unsigned long long)fr->frame_id, l->desc->framelet, diag->msg);
@@ -410,6 +413,10 @@ static int serve_frame(struct loop *l, const struct rtp_frame_req *fr, struct rt
 static void enqueue(struct loop *l, const struct rtp_frame_req *fr)
 {
     uint32_t k = 0;
+    /* published again for a peer that lost it; ours is with the compositor
+     * unless that restarted (RTP_FRAME_AGAIN) */
+    if (!(fr->flags & RTP_FRAME_AGAIN) && rtp_answered_has(&l->answered, fr->frame_id))
+        return;
     if (l->nqueue && fr->frame_id < l->queue[l->nqueue - 1].frame_id)
         return;
     for (uint32_t i = 0; i < l->nqueue; i++)

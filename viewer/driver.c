@@ -245,9 +245,11 @@ bool rtp_driver_peer_alive(const struct rtp_driver *d, enum rtp_role role, uint3
  * silence (stopped, or its connections dropped), what was published
  * meanwhile may be lost: re-publish what is unanswered once its
  * connections are back (they reconnect every 100 ms). */
-static void touch(struct rtp_driver *d, struct peer *p, uint64_t now)
+static void republish(struct rtp_driver *d, struct inflight *f, uint64_t now, bool again);
+
+static void touch(struct rtp_driver *d, struct peer *p, uint64_t now, bool fresh)
 {
-    if (!p->last_us || now - p->last_us >= STALE_US) {
+    if (!p->last_us || now - p->last_us >= STALE_US || fresh) {
         p->alive_since_us = now;
         if (p == &d->p_comp && p->last_us)
             for (uint32_t i = 0; i < d->nfl; i++) {
@@ -306,8 +308,18 @@ static int on_ctl(struct rtp_driver *d, struct rtp_diag *diag)
                     m.u.hello.pid, d->desc.nraycasters);
             break;
         }
-        touch(d, p, now);
+        /* a HELLO from a new process (restarted within STALE_US) is a
+         * fresh start too: what was published before it never reached it */
+        bool restarted = m.type == RTP_MSG_HELLO && p->pid && p->pid != m.u.hello.pid;
+        touch(d, p, now, restarted);
         p->pid = m.u.hello.pid;
+        /* A restarted compositor's HELLO proves its SUB is live (it says
+         * HELLO after the first message there): publish what is unanswered
+         * now, before a newer request it could finish first, which would
+         * leave the older frames without an answer. */
+        if (restarted && p == &d->p_comp)
+            for (uint32_t i = 0; i < d->nfl; i++)
+                republish(d, &d->fl[i], now, true);
         if (m.type == RTP_MSG_HELLO) {
             p->hello = true;
             p->bye = false;
@@ -323,7 +335,7 @@ static int on_ctl(struct rtp_driver *d, struct rtp_diag *diag)
     case RTP_MSG_HEARTBEAT:
         p = peer_of(d, m.u.heartbeat.role, m.u.heartbeat.rank);
         if (p)
-            touch(d, p, now);
+            touch(d, p, now, false);
         break;
     case RTP_MSG_ERROR:
         rc = rtp_diag_set(diag, RTP_EPEER, "%s rank %u reported %s: %s", role_name(m.u.error.role),
@@ -575,13 +587,39 @@ void rtp_driver_missing(const struct rtp_driver *d, char *buf, size_t cap)
 #undef ADD
 }
 
-/* Publishes f's FRAME_REQ again (same id and table: the compositor ignores
- * a request it holds or answered, a raycaster renders it again) and backs
- * off: the interval doubles up to RTP_DRIVER_REPUB_MAX_MS. */
-static void republish(struct rtp_driver *d, struct inflight *f, uint64_t now)
+/* Whether f's FRAME_REQ may have been lost: a subscriber (the compositor,
+ * or a raycaster in the table) is silent now, or came back from a silence
+ * or a restart after f was published (its subscription was dropped and made
+ * again). When every one was heard throughout, f is only slow: publishing
+ * it again would make a raycaster render it twice and fall further behind
+ * (measured: after a 5 s SIGSTOP of a 100 ms raycaster, every third frame
+ * stayed degraded for 15 frames while it re-rendered repeats). */
+static bool may_be_lost(const struct rtp_driver *d, const struct inflight *f, uint64_t now)
+{
+    const struct peer *c = &d->p_comp;
+    if (!c->last_us || now - c->last_us >= STALE_US || c->alive_since_us > f->t_us)
+        return true;
+    for (uint32_t i = 0; i < d->desc.nraycasters; i++) {
+        const struct peer *r = &d->p_rc[i];
+        if (r->out)
+            continue;
+        if (!r->last_us || now - r->last_us >= STALE_US || r->alive_since_us > f->t_us)
+            return true;
+    }
+    return false;
+}
+
+/* Publishes f's FRAME_REQ again, same id and table (the compositor ignores
+ * a request it holds or answered; a raycaster that sent its framelet skips
+ * it), and backs off: the interval doubles up to RTP_DRIVER_REPUB_MAX_MS.
+ * With again it carries RTP_FRAME_AGAIN: the compositor that held the
+ * framelets restarted, so the raycasters render it once more. */
+static void republish(struct rtp_driver *d, struct inflight *f, uint64_t now, bool again)
 {
     d->msg.type = RTP_MSG_FRAME_REQ;
     d->msg.u.frame_req = f->req;
+    if (again)
+        d->msg.u.frame_req.flags |= RTP_FRAME_AGAIN;
     rtp_net_send(d->pub, &d->msg, &d->buf, ZMQ_DONTWAIT, NULL);
     d->last_pub_us = now;
     d->hb_run = 0;
@@ -645,8 +683,12 @@ int rtp_driver_poll(struct rtp_driver *d, int timeout_ms, struct rtp_diag *diag)
         }
         int64_t wait_us = (int64_t)(end > now ? end - now : 0);
         for (uint32_t i = 0; i < d->nfl; i++) {
-            if (now >= d->fl[i].repub_us)
-                republish(d, &d->fl[i], now);
+            if (now >= d->fl[i].repub_us) {
+                if (may_be_lost(d, &d->fl[i], now))
+                    republish(d, &d->fl[i], now, false);
+                else /* look again after the same interval */
+                    d->fl[i].repub_us = now + (uint64_t)d->fl[i].repub_iv_ms * 1000u;
+            }
             int64_t to_repub = (int64_t)(d->fl[i].repub_us - now);
             if (to_repub < wait_us)
                 wait_us = to_repub > 0 ? to_repub : 0;

@@ -23,6 +23,7 @@ struct fake {
     uint8_t *bgr;
     float *depth, *curv;
     size_t cap;
+    struct rtp_answered answered; /* framelets sent, by frame id */
 };
 
 struct sphere {
@@ -164,6 +165,9 @@ static void render(struct fake *f, const struct rtp_frame_req *q, const uint32_t
 static int on_req(struct fake *f, const struct rtp_frame_req *q)
 {
     const struct rtp_assign *as = NULL;
+    /* as rtp-raycaster: a request published again is answered once */
+    if (!(q->flags & RTP_FRAME_AGAIN) && rtp_answered_has(&f->answered, q->frame_id))
+        return 0;
     for (uint32_t i = 0; i < q->nassign; i++)
         if (q->assign[i].rank == (uint32_t)f->rank)
             as = &q->assign[i];
@@ -212,6 +216,8 @@ static int on_req(struct fake *f, const struct rtp_frame_req *q)
     struct rtp_diag d = {{0}};
     if (rtp_net_send(f->push, &m, &f->buf, 0, &d))
         fprintf(stderr, "fake-raycaster %d: send: %s\n", f->rank, d.msg);
+    else
+        rtp_answered_add(&f->answered, q->frame_id);
     return 0;
 }
 

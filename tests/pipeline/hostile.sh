@@ -122,7 +122,7 @@ if [ -x "$BIN/rtp-raycaster" ] && [ -x "$BIN/rtp-loader" ] && [ -x "$BIN/rtp-pha
     cleanup
     [ $st -ne 0 ] && [ $st -ne 124 ]
     ok $? "framelet over --max-msg-mb 1: rtp-snap fails (exit $st)"
-    grep -q 'raycaster rank 0 reported.*framelet of frame 0 is 3\.8 MiB .*over the limit 1 MiB (--max-msg-mb)' \
+    grep -q -E 'raycaster rank 0 reported.*framelet of frame 0 is [0-9.]+ MiB \([0-9]+x[0-9]+, .*over the limit 1 MiB \(--max-msg-mb\)' \
         "$R/snap.log"
     ok $? "the error names rank, size and limit: $(tail -1 "$R/snap.log")"
     segs=$(ls /dev/shm | grep -c "^rtpara-$(id -u)-hostile$$\$")

@@ -18,7 +18,7 @@ h_e2e_volume
 check "munged up" h_munge_start
 check "slurmctld and slurmd up" h_slurm_start 8
 export RTP_SHARED_DIR=$H_DIR/shared
-N=150
+N=1000
 "$H_LAUNCHER" --launch slurm -p debug -r 2 -s 64x48x40 -i "$H_VOL" -w 128x128 \
     --ready-timeout 30000 -a --out "$H_DIR/o" --frames $N -v >"$H_DIR/run.log" 2>&1 &
 lp=$!

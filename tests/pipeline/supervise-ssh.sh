@@ -19,7 +19,7 @@ check "sshd on loopback" h_sshd_start
 export RTP_SSH_OPTS="-F $H_SSH_CONFIG"
 sessions() { ls -d /tmp/rtpara-"$uid"/ssh-* 2>/dev/null | sort; }
 before=$(sessions)
-N=150
+N=1000
 "$H_LAUNCHER" --launch ssh --hosts localhost,127.0.0.1 -r 2 -s 64x48x40 -i "$H_VOL" \
     -w 128x128 --ready-timeout 30000 -a --out "$H_DIR/o" --frames $N -v >"$H_DIR/run.log" 2>&1 &
 lp=$!
