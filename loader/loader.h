@@ -150,7 +150,8 @@ int rtp_shm_reap(void);
  * header (ready = 0). Checks the free space in /dev/shm first (statvfs) and
  * allocates every page (posix_fallocate), so a full tmpfs is an error here,
  * never a SIGBUS later. Returns 0, RTP_EEXIST (a live one has the name) or
- * RTP_ESHM with diag (and shm->nospace set when space was short). *shm is valid for rtp_shm_destroy either way. */
+ * RTP_ESHM with diag (and shm->nospace set when space was short). *shm is valid for rtp_shm_destroy
+ * either way. */
 int rtp_shm_create(struct rtp_shm *shm, const char *session, const uint32_t sizes[3],
                    enum rtp_voxel type, uint64_t generation, struct rtp_diag *diag);
 /* Unmaps, closes and (if still ours) unlinks. Safe to call twice. */

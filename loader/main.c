@@ -73,26 +73,26 @@ static int bad(const char *flag, const char *value, const char *want)
 
 int main(int argc, char **argv)
 {
-    static const struct option longs[] = {{"format", required_argument, NULL, OPT_FORMAT},
-                                          {"signed", no_argument, NULL, OPT_SIGNED},
-                                          {"raw-sizes", required_argument, NULL, OPT_RAW_SIZES},
-                                          {"type", required_argument, NULL, OPT_TYPE},
-                                          {"endian", required_argument, NULL, OPT_ENDIAN},
-                                          {"skip", required_argument, NULL, OPT_SKIP},
-                                          {"spacing", required_argument, NULL, OPT_SPACING},
-                                          {"quantize", required_argument, NULL, 'q'},
-                                          {"window", required_argument, NULL, OPT_WINDOW},
-                                          {"sizes", required_argument, NULL, 's'},
-                                          {"session", required_argument, NULL, OPT_SESSION},
-                                          {"bind", required_argument, NULL, OPT_BIND},
-                                          {"ctl", required_argument, NULL, OPT_CTL},
-                                          {"info", no_argument, NULL, OPT_INFO},
-                                          {"load-only", no_argument, NULL, OPT_LOAD_ONLY},
-                                          {"progress", required_argument, NULL, OPT_PROGRESS},
-                                          {"test-delay-ms", required_argument, NULL,
-                                           OPT_TEST_DELAY},
-                                          {"help", no_argument, NULL, 'h'},
-                                          {NULL, 0, NULL, 0}};
+    static const struct option longs[] = {
+        {"format", required_argument, NULL, OPT_FORMAT},
+        {"signed", no_argument, NULL, OPT_SIGNED},
+        {"raw-sizes", required_argument, NULL, OPT_RAW_SIZES},
+        {"type", required_argument, NULL, OPT_TYPE},
+        {"endian", required_argument, NULL, OPT_ENDIAN},
+        {"skip", required_argument, NULL, OPT_SKIP},
+        {"spacing", required_argument, NULL, OPT_SPACING},
+        {"quantize", required_argument, NULL, 'q'},
+        {"window", required_argument, NULL, OPT_WINDOW},
+        {"sizes", required_argument, NULL, 's'},
+        {"session", required_argument, NULL, OPT_SESSION},
+        {"bind", required_argument, NULL, OPT_BIND},
+        {"ctl", required_argument, NULL, OPT_CTL},
+        {"info", no_argument, NULL, OPT_INFO},
+        {"load-only", no_argument, NULL, OPT_LOAD_ONLY},
+        {"progress", required_argument, NULL, OPT_PROGRESS},
+        {"test-delay-ms", required_argument, NULL, OPT_TEST_DELAY},
+        {"help", no_argument, NULL, 'h'},
+        {NULL, 0, NULL, 0}};
     struct rtp_loader_desc d = {0};
     bool q = true;
     int c;

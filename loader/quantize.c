@@ -166,8 +166,8 @@ struct job {
     enum job_kind kind;
     bool quantize;
     bool stopped;
-    bool faulted;        /* SIGBUS: a mapping lost its pages (file truncated) */
-    uintptr_t fault_at;  /* the faulting address */
+    bool faulted;       /* SIGBUS: a mapping lost its pages (file truncated) */
+    uintptr_t fault_at; /* the faulting address */
 };
 
 /* SIGBUS while a pass reads the input's mapping (the file was truncated
@@ -352,14 +352,12 @@ static int fault_error(const struct rtp_volume *v, const struct job *j, const vo
         return rtp_diag_set(diag, RTP_EIO,
                             "%s: the file shrank while it was read (SIGBUS at byte %llu of its "
                             "%llu data bytes): was it truncated or rewritten?",
-                            v->source, (unsigned long long)(a - d0),
-                            (unsigned long long)v->nbytes);
+                            v->source, (unsigned long long)(a - d0), (unsigned long long)v->nbytes);
     if (dst && a >= s0 && a - s0 < dst_len)
         return rtp_diag_set(diag, RTP_ESHM,
                             "%s: SIGBUS writing the served voxels at byte %llu of %llu: the "
                             "shared-memory segment lost its pages (shrunk, or /dev/shm full)",
-                            v->source, (unsigned long long)(a - s0),
-                            (unsigned long long)dst_len);
+                            v->source, (unsigned long long)(a - s0), (unsigned long long)dst_len);
     return rtp_diag_set(diag, RTP_EIO, "%s: SIGBUS at %#llx while converting", v->source,
                         (unsigned long long)a);
 }
@@ -476,8 +474,7 @@ static int scaled_range(const struct rtp_volume *v, const double r[2], double ou
     return rtp_diag_set(diag, RTP_ERANGE,
                         "%s: scl_slope %g scl_inter %g scale the stored range %g..%g to "
                         "%g..%g, beyond a float's +-%g",
-                        v->source, v->slope, v->inter, r[0], r[1], out[0], out[1],
-                        (double)FLT_MAX);
+                        v->source, v->slope, v->inter, r[0], r[1], out[0], out[1], (double)FLT_MAX);
 }
 
 int rtp_volume_range(const struct rtp_volume *v, double range[2], uint64_t *nonfinite,
@@ -588,8 +585,8 @@ int rtp_volume_serve(const struct rtp_volume *v, const struct rtp_serve_opts *op
     bool per_value = s->type == RTP_VOXEL_U8;
     for (int k = 0; k < nt; k++)
         if (jobs[k].faulted)
-            return fault_error(v, &jobs[k], dst,
-                               rtp_volume_count(v) * rtp_voxel_size(s->type), diag);
+            return fault_error(v, &jobs[k], dst, rtp_volume_count(v) * rtp_voxel_size(s->type),
+                               diag);
     for (int k = 0; k < nt; k++) {
         if (jobs[k].stopped)
             return rtp_diag_set(diag, RTP_EINTR, "%s: interrupted", v->source);

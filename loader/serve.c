@@ -202,8 +202,8 @@ struct rtp_loader_busy {
     _Atomic(const char *) phase;
     atomic_int permille;
     atomic_bool quit;
-    atomic_bool asked;   /* someone was told "loading" */
-    atomic_int fail;     /* 0, or the code loading failed with */
+    atomic_bool asked;                /* someone was told "loading" */
+    atomic_int fail;                  /* 0, or the code loading failed with */
     char why[RTP_ERROR_TEXT_MAX + 1]; /* written before fail is set */
 };
 
@@ -260,8 +260,7 @@ struct rtp_loader_busy *rtp_loader_busy_start(void *rep, void *ctl, const char *
     atomic_init(&b->phase, "opening");
     int e = pthread_create(&b->th, NULL, busy_run, b);
     if (e != 0) {
-        rtp_diag_set(diag, RTP_ESYS, "loader: cannot start the loading responder: %s",
-                     strerror(e));
+        rtp_diag_set(diag, RTP_ESYS, "loader: cannot start the loading responder: %s", strerror(e));
         free(b);
         return NULL;
     }

@@ -2,13 +2,13 @@
  * through nifticlib. The header is read alone and checked against the
  * image file; uncompressed data is mapped, gzip'd data inflated with zlib
  * into one buffer of exactly the header's size. */
+#include <errno.h>
 #include <float.h>
 #include <math.h>
 #include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <errno.h>
 #include <strings.h>
 #include <sys/stat.h>
 
@@ -96,21 +96,20 @@ static int check_raw(const char *path, struct raw_hdr *rh, struct rtp_diag *diag
     int n = gzread(g, h, sizeof h);
     gzclose(g);
     if (n < 4)
-        return rtp_diag_set(diag, RTP_EFORMAT, "%s: %d bytes, too short for a NIfTI header",
-                            path, n < 0 ? 0 : n);
+        return rtp_diag_set(diag, RTP_EFORMAT, "%s: %d bytes, too short for a NIfTI header", path,
+                            n < 0 ? 0 : n);
     uint32_t le = (uint32_t)rd_u(h, 0, 4, false);
     uint32_t be = __builtin_bswap32(le);
     int v = le == 348 || be == 348 ? 1 : le == 540 || be == 540 ? 2 : 0;
     if (v == 0)
         return rtp_diag_set(diag, RTP_EFORMAT,
-                            "%s: sizeof_hdr %u is not a NIfTI-1/-2 header (348 or 540)", path,
-                            le);
+                            "%s: sizeof_hdr %u is not a NIfTI-1/-2 header (348 or 540)", path, le);
     bool swap = le != 348 && le != 540;
     if (n < (v == 1 ? 348 : 540))
         return rtp_diag_set(diag, RTP_EFORMAT, "%s: header holds %d of its %d bytes (truncated)",
                             path, n, v == 1 ? 348 : 540);
-    const char *mg = (const char *)h + (v == 1 ? offsetof(nifti_1_header, magic)
-                                               : offsetof(nifti_2_header, magic));
+    const char *mg = (const char *)h +
+                     (v == 1 ? offsetof(nifti_1_header, magic) : offsetof(nifti_2_header, magic));
     bool analyze = false;
     if (v == 1 && !(memcmp(mg, "n+1", 4) == 0 || memcmp(mg, "ni1", 4) == 0)) {
         size_t pl = strlen(path);
@@ -267,8 +266,8 @@ int rtp_volume_read_nifti(const char *path, const struct rtp_volume_read_opts *o
         goto out_free;
     }
     if (rh.vox_offset > (double)(nifti_is_gzfile(iname) ? rtp_volume_gzip_cap(isize) : isize)) {
-        rc = rtp_diag_set(diag, RTP_EFORMAT, "%s: vox_offset %.0f is past the end of %s (%s)",
-                          path, rh.vox_offset, iname, rtp_volume_bytes_str(isize, b1));
+        rc = rtp_diag_set(diag, RTP_EFORMAT, "%s: vox_offset %.0f is past the end of %s (%s)", path,
+                          rh.vox_offset, iname, rtp_volume_bytes_str(isize, b1));
         goto out_free;
     }
     if (!nifti_is_gzfile(iname)) {

@@ -75,12 +75,15 @@ static int check_sizes_field(const char *path, const char *v, struct rtp_diag *d
         while (t[len] && t[len] != ' ' && t[len] != '\t')
             len++;
         if (p == t || (*p && *p != ' ' && *p != '\t'))
-            return rtp_diag_set(diag, RTP_EFORMAT, "%s: sizes '%s': axis %d size '%.*s' is not a "
-                                "number", path, v, axis, len > 40 ? 40 : len, t);
+            return rtp_diag_set(diag, RTP_EFORMAT,
+                                "%s: sizes '%s': axis %d size '%.*s' is not a "
+                                "number",
+                                path, v, axis, len > 40 ? 40 : len, t);
         if (big || n == 0 || n > RTP_VOLUME_DIM_MAX)
-            return rtp_diag_set(diag, RTP_ERANGE, "%s: sizes '%.80s': axis %d size %.*s is "
-                                "outside 1..%d", path, v, axis, len > 40 ? 40 : len, t,
-                                RTP_VOLUME_DIM_MAX);
+            return rtp_diag_set(diag, RTP_ERANGE,
+                                "%s: sizes '%.80s': axis %d size %.*s is "
+                                "outside 1..%d",
+                                path, v, axis, len > 40 ? 40 : len, t, RTP_VOLUME_DIM_MAX);
         axis++;
     }
     return 0;
@@ -145,8 +148,8 @@ static int prescan(const char *path, const struct rtp_volume_read_opts *o, struc
             if (!end) {
                 if (len >= NRRD_LINE_MAX) {
                     rc = rtp_diag_set(diag, RTP_ERANGE,
-                                      "%s: header line %u is longer than %d bytes: refused",
-                                      path, lines + 1, NRRD_LINE_MAX);
+                                      "%s: header line %u is longer than %d bytes: refused", path,
+                                      lines + 1, NRRD_LINE_MAX);
                     goto out_free;
                 }
                 line[len++] = (char)buf[i];

@@ -960,11 +960,11 @@ int rtp_msg_encode(const struct rtp_msg *m, uint8_t *buf, size_t cap, size_t *le
                             rtp_msg_type_name(m->type), need, cap);
     uint32_t magic = RTP_MAGIC, plen = (uint32_t)(need - RTP_HEADER_SIZE), zero = 0;
     uint16_t version = RTP_VERSION, t = (uint16_t)m->type;
-    memcpy(buf, &magic, 4);
-    memcpy(buf + 4, &version, 2);
-    memcpy(buf + 6, &t, 2);
-    memcpy(buf + 8, &plen, 4);
-    memcpy(buf + 12, &zero, 4);
+    memcpy(buf, &magic, sizeof magic);
+    memcpy(buf + 4, &version, sizeof version);
+    memcpy(buf + 6, &t, sizeof t);
+    memcpy(buf + 8, &plen, sizeof plen);
+    memcpy(buf + 12, &zero, sizeof zero);
     struct io io = {
         .mode = IO_ENCODE,
         .out = buf + RTP_HEADER_SIZE,

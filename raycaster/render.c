@@ -652,8 +652,9 @@ static uint32_t count_marched(const struct rtp_frame_req *req, const struct geom
         y0 = fmax(y0, floor(py_lo) - 1), y1 = fmin(y1, ceil(py_hi) + 2);
     }
     uint32_t n = 0;
-    for (double yd = y0; yd < y1; yd++) {
-        uint32_t j = (uint32_t)yd, i = (uint32_t)x0, k = (uint32_t)x1;
+    /* the bounds are whole pixels (floor, ceil and the rectangle's edges) */
+    for (uint32_t j = (uint32_t)y0; j < (uint32_t)y1; j++) {
+        uint32_t i = (uint32_t)x0, k = (uint32_t)x1;
         if (behind) {
             for (; i < k; i++)
                 n += marches(&c, i, j);

@@ -68,40 +68,41 @@ struct cost_hist {
 };
 
 struct rtp_driver {
-    struct rtp_driver_desc desc;
+    /* (fields ordered by size: clang-tidy's padding check) */
     void *ctx, *pub, *frames, *ctl, *loader;
-    struct rtp_buf buf;
-    enum rtp_driver_state state;
-    struct peer p_loader, p_comp, p_rc[RTP_ASSIGN_MAX];
-    bool vi_ok;
-    bool vi_again;     /* the loader said it is loading: ask again */
-    char vi_busy[128]; /* what it said */
-    struct rtp_volume_info vi;
-    uint8_t hist[RTP_HIST_BINS_MAX * 4];
     uint64_t next_hb_us;
-    struct rtp_ctl me;    /* the viewer's HEARTBEATs on PUB */
     uint64_t last_pub_us; /* last FRAME_REQ or HEARTBEAT on PUB */
-    uint32_t hb_run;      /* PUB heartbeats since the last FRAME_REQ or HELLO */
     uint64_t next_id;
-    struct inflight fl[INFLIGHT_MAX];
-    uint32_t nfl;
+    uint64_t last_frame_id;
+    uint64_t n_reassign, n_repub;
+    struct rtp_buf buf;
+    struct rtp_ratelog log_bad, log_unasked; /* refused FRAMEs and ctl messages */
+    struct rtp_ctl me;                       /* the viewer's HEARTBEATs on PUB */
+    struct rtp_driver_desc desc;
+    struct peer p_loader, p_comp, p_rc[RTP_ASSIGN_MAX];
     zmq_msg_t cur, in;
-    bool have_frame;
+    struct cost_hist cost[2]; /* [0] full frames, [1] previews (LOWRES) */
+    struct rtp_volume_info vi;
     struct rtp_frame frame;
+    struct rtp_msg msg; /* scratch for FRAME_REQ encoding (large) */
+    struct inflight fl[INFLIGHT_MAX];
+    enum rtp_driver_state state;
+    uint32_t hb_run; /* PUB heartbeats since the last FRAME_REQ or HELLO */
+    uint32_t nfl;
     float frame_latency;
     float backoff; /* deadline factor while live ranks miss deadlines */
-    uint64_t last_frame_id;
-    struct cost_hist cost[2]; /* [0] full frames, [1] previews (LOWRES) */
-    struct rtp_ratelog log_bad, log_unasked; /* refused FRAMEs and ctl messages */
-    struct rtp_msg msg;       /* scratch for FRAME_REQ encoding (large) */
     /* reassignment and balance */
-    uint32_t table_gen, sub_gen; /* membership changes; the last submitted's */
-    bool joined;                 /* a rank came back since the last submit */
-    uint64_t n_reassign, n_repub;
-    struct split last_split; /* the newest split given out */
+    uint32_t table_gen, sub_gen;         /* membership changes; the last submitted's */
+    float prof[RTP_DRIVER_PROFILE_BINS]; /* cost along prof_axis */
+    struct split last_split;             /* the newest split given out */
+    bool vi_ok;
+    bool vi_again; /* the loader said it is loading: ask again */
+    bool have_frame;
+    bool joined; /* a rank came back since the last submit */
     bool have_prof;
     uint8_t prof_axis;
-    float prof[RTP_DRIVER_PROFILE_BINS]; /* cost along that axis */
+    char vi_busy[128]; /* what the loader said while loading */
+    uint8_t hist[RTP_HIST_BINS_MAX * 4];
 };
 
 static const char *role_name(int role)

@@ -513,14 +513,10 @@ static void test_hostile_headers(void)
         float v;
         const char *want;
     } fl[] = {
-        {108, NAN, "vox_offset nan"},
-        {108, INFINITY, "vox_offset inf"},
-        {108, -16.0f, "vox_offset -16"},
-        {108, 1e9f, "vox_offset 1000000000 is past the end"},
-        {80, NAN, "pixdim[1] nan"},
-        {84, INFINITY, "pixdim[2] inf"},
-        {88, 1e30f, "pixdim[3] 1e+30"},
-        {112, NAN, "scl_slope nan"},
+        {108, NAN, "vox_offset nan"},       {108, INFINITY, "vox_offset inf"},
+        {108, -16.0f, "vox_offset -16"},    {108, 1e9f, "vox_offset 1000000000 is past the end"},
+        {80, NAN, "pixdim[1] nan"},         {84, INFINITY, "pixdim[2] inf"},
+        {88, 1e30f, "pixdim[3] 1e+30"},     {112, NAN, "scl_slope nan"},
         {116, -INFINITY, "scl_inter -inf"},
     };
     for (size_t i = 0; i < sizeof fl / sizeof fl[0]; i++) {

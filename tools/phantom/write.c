@@ -3,6 +3,7 @@
  * to a temporary name in the same folder and renamed into place, by slabs. */
 #include "tools/phantom/phantom_tool.h"
 
+#include <assert.h>
 #include <errno.h>
 #include <fcntl.h>
 #include <math.h>
@@ -177,6 +178,7 @@ static int gen_init(struct gen *g, const struct rtp_phantom_truth *t, enum rtp_v
     g->nthreads = nthreads ? nthreads : 1;
     if (g->nthreads > t->sizes[1])
         g->nthreads = t->sizes[1];
+    assert(t->sizes[0] && t->sizes[1] && t->sizes[2]); /* checked by the callers */
     size_t slice = (size_t)t->sizes[0] * t->sizes[1];
     size_t nz = SLAB_BYTES / (slice * sizeof(float));
     g->slab_nz = (uint32_t)(nz < 1 ? 1 : nz > t->sizes[2] ? t->sizes[2] : nz);
