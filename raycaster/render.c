@@ -608,6 +608,12 @@ static bool marches(const struct march_cam *c, uint32_t i, uint32_t j)
     return tout > tin;
 }
 
+/* v (a whole number, or infinite, or NaN) as a pixel index in [lo, hi]. */
+static uint32_t px_clamp(double v, uint32_t lo, uint32_t hi)
+{
+    return !(v > lo) ? lo : v >= hi ? hi : (uint32_t)v;
+}
+
 /* The pixels of the tile whose rays enter the owned box (FRAMELET pixels:
  * the rays the shader marches). Only the rectangle the box's corners
  * project to (plus a pixel) is searched, each row from both ends inward,
@@ -652,9 +658,12 @@ static uint32_t count_marched(const struct rtp_frame_req *req, const struct geom
         y0 = fmax(y0, floor(py_lo) - 1), y1 = fmin(y1, ceil(py_hi) + 2);
     }
     uint32_t n = 0;
-    /* the bounds are whole pixels (floor, ceil and the rectangle's edges) */
-    for (uint32_t j = (uint32_t)y0; j < (uint32_t)y1; j++) {
-        uint32_t i = (uint32_t)x0, k = (uint32_t)x1;
+    /* whole pixels inside the rectangle (a corner's projection may be
+     * infinite, which leaves an empty range) */
+    uint32_t i0 = px_clamp(x0, g->x, g->x + g->w), i1 = px_clamp(x1, g->x, g->x + g->w);
+    uint32_t j0 = px_clamp(y0, g->y, g->y + g->h), j1 = px_clamp(y1, g->y, g->y + g->h);
+    for (uint32_t j = j0; j < j1; j++) {
+        uint32_t i = i0, k = i1;
         if (behind) {
             for (; i < k; i++)
                 n += marches(&c, i, j);
