@@ -23,6 +23,7 @@ trap cleanup EXIT
 # enough to go on after the pause.
 pause_case() {
     local name=$1 who=$2 kind=$3 nf=$4 R=$T/$1 comp rc snap target i st n0
+    shift 4 # the rest: rtp-snap flags of this case
     mkdir -p "$R/run"
     chmod 700 "$R/run"
     ep() { echo "ipc://$R/run/$1"; }
@@ -48,7 +49,7 @@ pause_case() {
     pids+=($rc)
     "$BIN/rtp-snap" --pub "$(ep pub)" --frame-ep "$(ep frames)" --ctl "$(ep ctl)" \
         --loader "$(ep loader)" --size 64x64 --frames "$nf" --out "$R/out" --no-images \
-        --timeout-ms 20000 -v >"$R/snap.log" 2>&1 &
+        --timeout-ms 20000 -v "$@" >"$R/snap.log" 2>&1 &
     snap=$!
     pids+=($snap)
     for ((i = 0; i < 600; i++)); do
@@ -85,7 +86,11 @@ pause_case comp-fake comp fake 40
 pause_case rc-fake rc fake 150
 if [ -x "$BIN/rtp-raycaster" ] && [ -x "$BIN/rtp-loader" ] && [ -x "$BIN/rtp-phantom" ]; then
     "$BIN/rtp-phantom" --kind head --sizes 64x64x64 --out "$T/head.nrrd" --quiet
-    pause_case rc-real rc real 250
+    # a fixed 2 s deadline: the real raycaster's 8 ms frames would give an
+    # adaptive deadline of about 30 ms, which a scheduling hiccup on a
+    # loaded 2-core machine misses (1 degraded frame in 122 seen); 2 s is
+    # still well inside the 5 s pause
+    pause_case rc-real rc real 250 --deadline-ms 2000
     segs=$(ls /dev/shm | grep -c "^rtpara-$(id -u)-pause$$\$")
     [ "$segs" -eq 0 ]; ok $? "the loader's segment is gone"
 else
