@@ -126,6 +126,14 @@ static void fill_info(struct rtp_loader_state *st, const struct rtp_volume *v,
     in->hist = st->hist_le;
 }
 
+/* What --smooth leaves: with -q true floats, which are quantized once;
+ * with -q false the file's type, rounded (docs/LOADER.md, "Smoothing":
+ * the rounding is measured there to change curvature noise by ...). */
+static enum rtp_voxel smooth_type(const struct rtp_volume *v, const struct rtp_serve_opts *o)
+{
+    return o->keep_type ? v->type : RTP_VOXEL_F32;
+}
+
 int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
 {
     assert(desc_in && diag);
@@ -190,6 +198,7 @@ int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
     rc = rtp_volume_read(desc->path, &ro, &vol, diag);
     if (rc)
         goto out;
+    enum rtp_voxel src_type = vol.type; /* smoothing may make it F32 */
     if (desc->info) {
         double range[2];
         uint64_t nonfinite = 0;
@@ -198,6 +207,20 @@ int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
             goto out;
         print_info(&vol, range, nonfinite);
         goto out;
+    }
+    struct rtp_smoothed sm = {.threads = 0};
+    if (desc->smooth > 0) {
+        struct progress smoothing = {.name = desc->path,
+                                     .last = -1,
+                                     .bar = vol.nbytes >= cfg.bar_convert_min,
+                                     .busy = busy,
+                                     .phase = "smoothing"};
+        rc = rtp_volume_smooth(&vol, desc->smooth, smooth_type(&vol, &desc->serve),
+                               desc->smooth_threads, &sm,
+                               smoothing.bar || busy ? progress_draw : NULL, &smoothing,
+                               &rtp_net_stop, diag);
+        if (rc)
+            goto out;
     }
     uint64_t generation = rtp_now_us();
     enum rtp_voxel stype = rtp_served_type(&vol, &desc->serve);
@@ -225,14 +248,24 @@ int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
     rtp_volume_free(&vol); /* the source is not needed any more */
     uint64_t t1 = rtp_now_us();
     fill_info(&st, &vol, &served, desc->expected);
+    st.info.orig_type = (uint8_t)src_type; /* the file's, smoothed or not */
+    st.info.orig_bits = (uint8_t)(8 * rtp_voxel_size(src_type));
     st.shm = &shm;
     st.voxels = shm.voxels;
     st.generation = generation;
-    fprintf(stderr, "rtp-loader: %s: %s %ux%ux%u %s -> %s in %s (%.1f ms)\n", desc->path,
-            vol.format, vol.sizes[0], vol.sizes[1], vol.sizes[2], rtp_voxel_name(vol.type),
-            rtp_voxel_name(served.type), shm.name, (double)(t1 - t0) / 1000.0);
+    char smoothed[160] = "";
+    if (sm.ms > 0)
+        snprintf(smoothed, sizeof smoothed,
+                 "; smoothed sigma %g = %.3g,%.3g,%.3g voxels in %.1f ms, %d threads",
+                 desc->smooth, sm.sigma_vox[0], sm.sigma_vox[1], sm.sigma_vox[2], sm.ms,
+                 sm.threads);
+    fprintf(stderr, "rtp-loader: %s: %s %ux%ux%u %s -> %s in %s (%.1f ms%s)\n", desc->path,
+            vol.format, vol.sizes[0], vol.sizes[1], vol.sizes[2], rtp_voxel_name(src_type),
+            rtp_voxel_name(served.type), shm.name, (double)(t1 - t0) / 1000.0, smoothed);
     if (desc->load_only) {
         printf("load_ms: %.3f\n", (double)(t1 - t0) / 1000.0);
+        if (sm.ms > 0)
+            printf("smooth_ms: %.3f\n", sm.ms);
         printf("shm: %s\n", shm.name);
         goto out;
     }

@@ -124,6 +124,38 @@ int rtp_volume_serve(const struct rtp_volume *v, const struct rtp_serve_opts *op
                      struct rtp_served *s, void (*progress)(void *user, double fraction),
                      void *user, volatile int *stop, struct rtp_diag *diag);
 
+/* ---- smoothing (smooth.c) --------------------------------------------- */
+
+/* An axis whose sigma is below this many voxels is left alone: the
+ * Gaussian's side taps weigh under 1e-21 there. */
+#define RTP_SMOOTH_MIN_VOXELS 0.1
+
+/* What rtp_volume_smooth did, for the load line. */
+struct rtp_smoothed {
+    double sigma_vox[3]; /* per axis, voxels; 0: the axis was left alone */
+    uint32_t radius[3];  /* taps each side of the centre (ceil(3 sigma),
+                          * at most size - 1: the rest fold into the edge) */
+    int threads;
+    double ms; /* 0 when nothing was done */
+};
+
+/* --smooth SIGMA: convolves v with a normalized Gaussian of SIGMA world
+ * units, separable, per axis sigma / spacing voxels, radius ceil(3 sigma),
+ * edges clamped (the edge voxel replicated); an axis under
+ * RTP_SMOOTH_MIN_VOXELS is left alone. Works on the stored values (slope
+ * and inter still apply); f32 NaN/inf become the finite minimum first.
+ * The result replaces v's voxels (v owns it; the file's mapping is
+ * released) in out_type: F32, or v->type rounded to nearest and clamped.
+ * threads 0: one per online CPU (at most 64); the result does not depend
+ * on it. SIGMA 0, or every axis under the minimum, leaves v untouched.
+ * Returns 0, RTP_EINVAL (SIGMA negative, not finite or more than the
+ * volume's largest extent, the message naming --smooth and the value),
+ * RTP_ENOMEM, RTP_EINTR (*stop became non-zero), with diag; v is
+ * untouched on failure. progress gets fractions in [0, 1]. */
+int rtp_volume_smooth(struct rtp_volume *v, double sigma, enum rtp_voxel out_type, int threads,
+                      struct rtp_smoothed *info, void (*progress)(void *user, double fraction),
+                      void *user, volatile int *stop, struct rtp_diag *diag);
+
 /* ---- shared memory (shm.c) --------------------------------------------- */
 
 /* The segment's layout and header (struct rtp_shm_header, RTP_SHM_MAGIC,
@@ -214,6 +246,8 @@ struct rtp_loader_desc {
     bool load_only;       /* load, print load_ms, exit */
     int progress;         /* 0: when stderr is a tty, 1: always, -1: never */
     int test_delay_ms;    /* tests only: the load takes this much longer */
+    double smooth;        /* --smooth SIGMA, world units; 0 = off */
+    int smooth_threads;   /* 0: one per online CPU */
 };
 
 /* Runs the stage: reads desc->path, then prints its description (info),

@@ -30,6 +30,10 @@ static void usage(FILE *f)
           "                      precision (u8->u8, i8->u8+128, u16->u16,\n"
           "                      i16->u16+32768, f32->f32)\n"
           "  --window LO,HI      quantize [LO,HI] (data units), not the range\n"
+          "  --smooth SIGMA      Gaussian of SIGMA world units (per axis\n"
+          "                      SIGMA/spacing voxels) applied once before\n"
+          "                      serving; 0: off (default)\n"
+          "  --smooth-threads N  its threads, 1..64 (default: the CPUs)\n"
           "  -s, --sizes XxYxZ   expected (displayed) sizes, clamped to the\n"
           "                      volume's\n"
           "  --session NAME      shared memory /rtpara-<uid>-NAME (default:\n"
@@ -62,7 +66,9 @@ enum {
     OPT_INFO,
     OPT_LOAD_ONLY,
     OPT_PROGRESS,
-    OPT_TEST_DELAY
+    OPT_TEST_DELAY,
+    OPT_SMOOTH,
+    OPT_SMOOTH_THREADS
 };
 
 static int bad(const char *flag, const char *value, const char *want)
@@ -91,6 +97,8 @@ int main(int argc, char **argv)
         {"load-only", no_argument, NULL, OPT_LOAD_ONLY},
         {"progress", required_argument, NULL, OPT_PROGRESS},
         {"test-delay-ms", required_argument, NULL, OPT_TEST_DELAY},
+        {"smooth", required_argument, NULL, OPT_SMOOTH},
+        {"smooth-threads", required_argument, NULL, OPT_SMOOTH_THREADS},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0}};
     struct rtp_loader_desc d = {0};
@@ -190,6 +198,19 @@ int main(int argc, char **argv)
             if (!*optarg || *end || v < 0 || v > 3600000)
                 return bad("--test-delay-ms", optarg, "0..3600000 ms");
             d.test_delay_ms = (int)v;
+            break;
+        }
+        case OPT_SMOOTH:
+            /* the upper bound (the volume's extent) is checked once it is read */
+            d.smooth = strtod(optarg, &end);
+            if (!*optarg || *end || !isfinite(d.smooth) || d.smooth < 0)
+                return bad("--smooth", optarg, "SIGMA >= 0 in world units (0: off)");
+            break;
+        case OPT_SMOOTH_THREADS: {
+            long v = strtol(optarg, &end, 10);
+            if (!*optarg || *end || v < 1 || v > 64)
+                return bad("--smooth-threads", optarg, "1..64");
+            d.smooth_threads = (int)v;
             break;
         }
         case 'h':
