@@ -126,14 +126,6 @@ static void fill_info(struct rtp_loader_state *st, const struct rtp_volume *v,
     in->hist = st->hist_le;
 }
 
-/* What --smooth leaves: with -q true floats, which are quantized once;
- * with -q false the file's type, rounded (docs/LOADER.md, "Smoothing":
- * the rounding is measured there to change curvature noise by ...). */
-static enum rtp_voxel smooth_type(const struct rtp_volume *v, const struct rtp_serve_opts *o)
-{
-    return o->keep_type ? v->type : RTP_VOXEL_F32;
-}
-
 int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
 {
     assert(desc_in && diag);
@@ -210,12 +202,15 @@ int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
     }
     struct rtp_smoothed sm = {.threads = 0};
     if (desc->smooth > 0) {
+        /* floats, whatever -q: rounding back to the file's u16 raised the
+         * phantom's mean-curvature noise by 24 % at SIGMA 3 and 82 % at 6
+         * (docs/LOADER.md, "Smoothing"); -q true quantizes the floats once */
         struct progress smoothing = {.name = desc->path,
                                      .last = -1,
                                      .bar = vol.nbytes >= cfg.bar_convert_min,
                                      .busy = busy,
                                      .phase = "smoothing"};
-        rc = rtp_volume_smooth(&vol, desc->smooth, smooth_type(&vol, &desc->serve),
+        rc = rtp_volume_smooth(&vol, desc->smooth, RTP_VOXEL_F32,
                                desc->smooth_threads, &sm,
                                smoothing.bar || busy ? progress_draw : NULL, &smoothing,
                                &rtp_net_stop, diag);

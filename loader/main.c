@@ -248,5 +248,7 @@ int main(int argc, char **argv)
         fprintf(stderr, "rtp-loader: interrupted while loading\n");
     else if (rc)
         fprintf(stderr, "rtp-loader: %s\n", diag.msg);
-    return rc == 0 ? 0 : 1;
+    /* 2 for a bad flag found once the file is read (--smooth beyond the
+     * volume's extent): the launcher does not restart what would fail again */
+    return rc == 0 ? 0 : rc == RTP_EINVAL ? 2 : 1;
 }

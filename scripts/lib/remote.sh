@@ -17,7 +17,7 @@
 #                         the launcher's `start NAME PROG ARGS...`
 #   rtp_remote_cleanup    after the launcher stopped its processes: stops
 #                         what is left on the hosts, removes the session dirs
-# It reads the launcher's variables nrc decomp sizes quant input loader
+# It reads the launcher's variables nrc decomp sizes quant loader_extra input loader
 # compositor raycaster session run_dir verbose prog, and these environment
 # variables:
 #   RTP_SSH_OPTS      extra ssh options, split on blanks (e.g. "-F FILE")
@@ -204,7 +204,7 @@ rtp_remote_start_ssh() {
     esac
     for ((i = 0; i < nl; i++)); do
         rtp_remote_ssh_start "loader" "$i" $((1 + i)) "$(rtp_remote_prog "$loader")" \
-            -q "$quant" -s "$sizes" --session "$session-h$i" \
+            -q "$quant" -s "$sizes" --session "$session-h$i" "${loader_extra[@]+"${loader_extra[@]}"}" \
             --bind "tcp://${RTP_REMOTE_ADDRS[i]}:${RTP_R_LOADER_PORTS[i]}" \
             --ctl "$RTP_R_CTL" "$in"
     done
@@ -361,11 +361,12 @@ rtp_remote_slurm_files() {
         echo "ctl=$(rtp_remote_q "$RTP_R_CTL"); pub=$(rtp_remote_q "$RTP_R_PUB"); frames=$(rtp_remote_q "$RTP_R_FRAMES")"
         echo "restart=${restart:-1}"
         rtp_remote_slurm_sup
-        local ce="" re="" w
+        local ce="" re="" le="" w
         for w in "${comp_extra[@]+"${comp_extra[@]}"}"; do ce+=" $(rtp_remote_q "$w")"; done
         for w in "${rc_extra[@]+"${rc_extra[@]}"}"; do re+=" $(rtp_remote_q "$w")"; done
+        for w in "${loader_extra[@]+"${loader_extra[@]}"}"; do le+=" $(rtp_remote_q "$w")"; done
         echo 'case $1 in'
-        echo "loader) sup loader $(rtp_remote_q "$(rtp_remote_prog "$loader")") -q $(rtp_remote_q "$quant") -s $(rtp_remote_q "$sizes") --session $(rtp_remote_q "$session")-n\$SLURM_NODEID --bind 'tcp://*:$RTP_R_PL' --ctl \"\$ctl\" $(rtp_remote_q "$in") ;;"
+        echo "loader) sup loader $(rtp_remote_q "$(rtp_remote_prog "$loader")") -q $(rtp_remote_q "$quant") -s $(rtp_remote_q "$sizes")$le --session $(rtp_remote_q "$session")-n\$SLURM_NODEID --bind 'tcp://*:$RTP_R_PL' --ctl \"\$ctl\" $(rtp_remote_q "$in") ;;"
         echo "compositor) sup compositor $(rtp_remote_q "$(rtp_remote_prog "$compositor")") --framereq \"\$pub\" --bind 'tcp://*:$RTP_R_PC' --frame \"\$frames\" --ctl \"\$ctl\"$ce ;;"
         echo "raycaster) r=\$((SLURM_PROCID - $((n + 1)))); sup \"raycaster rank \$r\" $(rtp_remote_q "$(rtp_remote_prog "$raycaster")") --rank \$r --loader 'tcp://127.0.0.1:$RTP_R_PL' --framereq \"\$pub\" --framelet \"tcp://\$node0:$RTP_R_PC\" --ctl \"\$ctl\"$re ;;"
         echo 'esac'
