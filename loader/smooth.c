@@ -15,6 +15,10 @@
 
 #define MAX_THREADS 64
 
+/* The tap loops vectorize; AVX2 (without FMA: the same roundings as the
+ * default build) where the CPU has it, as quantize.c's range loops. */
+#define TAP_CLONES __attribute__((target_clones("avx2", "default")))
+
 /* One axis's kernel: taps w[0..2r], w[r] the centre, normalized. */
 struct kernel {
     uint32_t r;
@@ -46,36 +50,48 @@ static inline uint32_t clampi(int64_t i, uint32_t n)
     return i < 0 ? 0 : i >= (int64_t)n ? n - 1 : (uint32_t)i;
 }
 
-/* The stored value at index i of v as a float (byte order applied). */
-static inline float load(const struct rtp_volume *v, uint64_t i, float fill)
+/* n stored values of v from index i as floats (byte order applied): the
+ * type is switched on once per row. */
+static void load_row(const struct rtp_volume *v, uint64_t i, uint32_t n, float fill, float *dst)
 {
     const uint8_t *p = v->data + i * rtp_voxel_size(v->type);
     bool be = v->big_endian;
     switch (v->type) {
     case RTP_VOXEL_U8:
-        return p[0];
+        for (uint32_t k = 0; k < n; k++)
+            dst[k] = p[k];
+        break;
     case RTP_VOXEL_I8:
-        return (int8_t)p[0];
+        for (uint32_t k = 0; k < n; k++)
+            dst[k] = (int8_t)p[k];
+        break;
     case RTP_VOXEL_U16:
     case RTP_VOXEL_I16: {
-        uint16_t w = be ? (uint16_t)(p[0] << 8 | p[1]) : (uint16_t)(p[1] << 8 | p[0]);
-        return v->type == RTP_VOXEL_I16 ? (float)(int16_t)w : (float)w;
+        bool sgn = v->type == RTP_VOXEL_I16;
+        int hi = be ? 0 : 1;
+        for (uint32_t k = 0; k < n; k++) {
+            uint16_t w = (uint16_t)(p[2 * k + hi] << 8 | p[2 * k + 1 - hi]);
+            dst[k] = sgn ? (float)(int16_t)w : (float)w;
+        }
+        break;
     }
-    default: {
-        uint32_t w;
-        memcpy(&w, p, 4);
-        if (be)
-            w = __builtin_bswap32(w);
-        float x;
-        memcpy(&x, &w, 4);
-        return isfinite(x) ? x : fill;
-    }
+    default:
+        for (uint32_t k = 0; k < n; k++) {
+            uint32_t w;
+            memcpy(&w, p + 4 * k, 4);
+            if (be)
+                w = __builtin_bswap32(w);
+            float x;
+            memcpy(&x, &w, 4);
+            dst[k] = isfinite(x) ? x : fill;
+        }
+        break;
     }
 }
 
 /* out[i] = sum_k w[k] in[i + k - r] for i in [0, n), in[] padded by r on
  * both sides; k runs in the same order for every i. */
-static void conv_line(const float *in, float *out, uint32_t n, const struct kernel *k)
+TAP_CLONES static void conv_line(const float *in, float *out, uint32_t n, const struct kernel *k)
 {
     for (uint32_t i = 0; i < n; i++)
         out[i] = 0.0f;
@@ -89,7 +105,7 @@ static void conv_line(const float *in, float *out, uint32_t n, const struct kern
 
 /* out = sum_t w[t] rows[clamp(j + t - r)], rows nx floats apart; the rows
  * are read from src (a copy), so out may be the original. */
-static void conv_rows(const float *src, size_t stride, uint32_t nrows, uint32_t j, float *out,
+TAP_CLONES static void conv_rows(const float *src, size_t stride, uint32_t nrows, uint32_t j, float *out,
                       uint32_t nx, const struct kernel *k)
 {
     for (uint32_t x = 0; x < nx; x++)
@@ -143,12 +159,14 @@ static void *job_run(void *arg)
                 uint64_t row = (uint64_t)s * slice + (uint64_t)y * nx;
                 float *dst = j->f + row;
                 if (!j->k) {
-                    for (uint32_t x = 0; x < nx; x++)
-                        dst[x] = load(j->v, row + x, j->fill);
+                    load_row(j->v, row, nx, j->fill, dst);
                     continue;
                 }
-                for (int64_t x = -(int64_t)r; x < (int64_t)nx + r; x++)
-                    pad[x + r] = load(j->v, row + clampi(x, nx), j->fill);
+                load_row(j->v, row, nx, j->fill, pad + r);
+                for (uint32_t x = 0; x < r; x++) { /* edges replicated */
+                    pad[x] = pad[r];
+                    pad[r + nx + x] = pad[r + nx - 1];
+                }
                 conv_line(pad, dst, nx, j->k);
             }
             break;
