@@ -210,8 +210,7 @@ int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
                                      .bar = vol.nbytes >= cfg.bar_convert_min,
                                      .busy = busy,
                                      .phase = "smoothing"};
-        rc = rtp_volume_smooth(&vol, desc->smooth, RTP_VOXEL_F32,
-                               desc->smooth_threads, &sm,
+        rc = rtp_volume_smooth(&vol, desc->smooth, RTP_VOXEL_F32, desc->smooth_threads, &sm,
                                smoothing.bar || busy ? progress_draw : NULL, &smoothing,
                                &rtp_net_stop, diag);
         if (rc)
@@ -251,9 +250,8 @@ int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
     char smoothed[160] = "";
     if (sm.ms > 0)
         snprintf(smoothed, sizeof smoothed,
-                 "; smoothed sigma %g = %.3g,%.3g,%.3g voxels in %.1f ms, %d threads",
-                 desc->smooth, sm.sigma_vox[0], sm.sigma_vox[1], sm.sigma_vox[2], sm.ms,
-                 sm.threads);
+                 "; smoothed sigma %g = %.3g,%.3g,%.3g voxels in %.1f ms, %d threads", desc->smooth,
+                 sm.sigma_vox[0], sm.sigma_vox[1], sm.sigma_vox[2], sm.ms, sm.threads);
     fprintf(stderr, "rtp-loader: %s: %s %ux%ux%u %s -> %s in %s (%.1f ms%s)\n", desc->path,
             vol.format, vol.sizes[0], vol.sizes[1], vol.sizes[2], rtp_voxel_name(src_type),
             rtp_voxel_name(served.type), shm.name, (double)(t1 - t0) / 1000.0, smoothed);

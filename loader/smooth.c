@@ -31,17 +31,17 @@ struct smooth_job {
     const struct rtp_volume *v; /* the source (PASS_X reads it) */
     float *f;                   /* the float copy, x fastest */
     uint8_t *out;               /* PASS_STORE: the voxels in out_type */
-    enum rtp_voxel out_type;
     const struct kernel *k;     /* this pass's axis */
     float *scratch;             /* this worker's */
-    enum pass pass;
-    uint32_t begin, end;        /* slab: z (PASS_X, PASS_Y, PASS_STORE) or y (PASS_Z) */
-    float fill;                 /* f32 sources: what a NaN or inf becomes */
     /* control: worker 0 reports progress over [p0, p1] */
     volatile int *stop;
     void (*progress)(void *, double);
     void *user;
     double p0, p1;
+    enum rtp_voxel out_type;
+    enum pass pass;
+    uint32_t begin, end; /* slab: z (PASS_X, PASS_Y, PASS_STORE) or y (PASS_Z) */
+    float fill;          /* f32 sources: what a NaN or inf becomes */
     bool stopped;
 };
 
@@ -105,8 +105,8 @@ TAP_CLONES static void conv_line(const float *in, float *out, uint32_t n, const 
 
 /* out = sum_t w[t] rows[clamp(j + t - r)], rows nx floats apart; the rows
  * are read from src (a copy), so out may be the original. */
-TAP_CLONES static void conv_rows(const float *src, size_t stride, uint32_t nrows, uint32_t j, float *out,
-                      uint32_t nx, const struct kernel *k)
+TAP_CLONES static void conv_rows(const float *src, size_t stride, uint32_t nrows, uint32_t j,
+                                 float *out, uint32_t nx, const struct kernel *k)
 {
     for (uint32_t x = 0; x < nx; x++)
         out[x] = 0.0f;
@@ -131,7 +131,8 @@ static void store(uint8_t *dst, enum rtp_voxel t, const float *f, size_t n)
         break;
     case RTP_VOXEL_U16:
     case RTP_VOXEL_I16: {
-        float lo = t == RTP_VOXEL_U16 ? 0.0f : -32768.0f, hi = t == RTP_VOXEL_U16 ? 65535.0f : 32767.0f;
+        float lo = t == RTP_VOXEL_U16 ? 0.0f : -32768.0f,
+              hi = t == RTP_VOXEL_U16 ? 65535.0f : 32767.0f;
         for (size_t i = 0; i < n; i++) {
             int32_t s = (int32_t)fminf(fmaxf(nearbyintf(f[i]), lo), hi);
             uint16_t w = (uint16_t)s;
@@ -198,9 +199,8 @@ static void *job_run(void *arg)
             break;
         }
         if (j->progress)
-            j->progress(j->user,
-                        j->p0 + (j->p1 - j->p0) * (double)(s + 1 - j->begin) /
-                                    (double)(j->end - j->begin));
+            j->progress(j->user, j->p0 + (j->p1 - j->p0) * (double)(s + 1 - j->begin) /
+                                             (double)(j->end - j->begin));
     }
     return NULL;
 }
@@ -210,22 +210,24 @@ static void *job_run(void *arg)
  * a worker saw stop. */
 static bool run_pass(const struct smooth_job *t, uint32_t n, int nt, float *const scratch[])
 {
+    assert(nt >= 1 && nt <= MAX_THREADS);
     struct smooth_job jobs[MAX_THREADS];
     pthread_t th[MAX_THREADS];
     bool started[MAX_THREADS] = {false};
-    for (int w = 0; w < nt; w++) {
+    int w = 0;
+    do { /* at least worker 0 */
         jobs[w] = *t;
         jobs[w].begin = (uint32_t)((uint64_t)n * (uint64_t)w / (uint64_t)nt);
         jobs[w].end = (uint32_t)((uint64_t)n * (uint64_t)(w + 1) / (uint64_t)nt);
         jobs[w].scratch = scratch[w];
         if (w > 0)
             jobs[w].progress = NULL;
-    }
-    for (int w = 1; w < nt; w++)
+    } while (++w < nt);
+    for (w = 1; w < nt; w++)
         started[w] = pthread_create(&th[w], NULL, job_run, &jobs[w]) == 0;
     job_run(&jobs[0]);
     bool stopped = jobs[0].stopped;
-    for (int w = 1; w < nt; w++) {
+    for (w = 1; w < nt; w++) {
         if (started[w])
             pthread_join(th[w], NULL);
         else

@@ -10,8 +10,8 @@
 #include "loader/loader.h"
 #include "tests/tap.h"
 
-static struct rtp_volume mk(const uint32_t n[3], const double sp[3], enum rtp_voxel t,
-                            bool be, const double *val)
+static struct rtp_volume mk(const uint32_t n[3], const double sp[3], enum rtp_voxel t, bool be,
+                            const double *val)
 {
     struct rtp_volume v = {0};
     snprintf(v.source, sizeof v.source, "mem");
@@ -130,15 +130,15 @@ static void test_direct(void)
     double d = rc ? INFINITY : max_diff(&v, want);
     tap_ok(rc == 0 && v.type == RTP_VOXEL_F32 && v.nbytes == 4u * 13 * 11 * 9,
            "u16 -> f32 smoothed (rc %d: %s)", rc, diag.msg);
-    tap_ok(d < 60000 * 2e-6, "anisotropic sigma 1.2, 2.4, 4.8 voxels: max |separable - direct 3D| "
-                             "%.3g of a 60000 range",
+    tap_ok(d < 60000 * 2e-6,
+           "anisotropic sigma 1.2, 2.4, 4.8 voxels: max |separable - direct 3D| "
+           "%.3g of a 60000 range",
            d);
     tap_ok(fabs(info.sigma_vox[0] - 1.2) < 1e-6 && fabs(info.sigma_vox[1] - 2.4) < 1e-6 &&
-               fabs(info.sigma_vox[2] - 4.8) < 1e-6 && info.radius[0] == 4 &&
-               info.radius[1] == 8 && info.radius[2] == 8 && info.ms > 0,
-           "info: sigma %g,%g,%g voxels, radii %u,%u,%u (z folded to size - 1)",
-           info.sigma_vox[0], info.sigma_vox[1], info.sigma_vox[2], info.radius[0],
-           info.radius[1], info.radius[2]);
+               fabs(info.sigma_vox[2] - 4.8) < 1e-6 && info.radius[0] == 4 && info.radius[1] == 8 &&
+               info.radius[2] == 8 && info.ms > 0,
+           "info: sigma %g,%g,%g voxels, radii %u,%u,%u (z folded to size - 1)", info.sigma_vox[0],
+           info.sigma_vox[1], info.sigma_vox[2], info.radius[0], info.radius[1], info.radius[2]);
     rtp_volume_free(&v);
 
     /* i16 rounded back: within half a unit of the direct result */
@@ -184,14 +184,12 @@ static void test_threads(void)
         struct rtp_volume v = mk(n, sp, RTP_VOXEL_U16, false, val);
         struct rtp_smoothed info;
         struct rtp_diag diag = {{0}};
-        int rc = rtp_volume_smooth(&v, 2.0, RTP_VOXEL_F32, counts[c], &info, NULL, NULL, NULL,
-                                   &diag);
-        if (rc || info.threads != counts[c])
-            same = false;
-        else if (!ref)
+        int rc =
+            rtp_volume_smooth(&v, 2.0, RTP_VOXEL_F32, counts[c], &info, NULL, NULL, NULL, &diag);
+        bool good = rc == 0 && info.threads == counts[c];
+        if (good && !ref)
             ref = memcpy(malloc(bytes), v.data, bytes);
-        else if (memcmp(ref, v.data, bytes) != 0)
-            same = false;
+        same = same && good && memcmp(ref, v.data, bytes) == 0;
         rtp_volume_free(&v);
     }
     tap_ok(same && ref, "threads 1, 2, 3, 7, 16, 64 give bit-identical voxels");
