@@ -223,7 +223,9 @@ static void *busy_run(void *arg)
             next_hb = now + RTP_HEARTBEAT_MS * 1000u;
         }
         struct rtp_diag d = {{0}};
-        int r = rtp_net_recv(b->rep, &zm, &in, 50, &d);
+        /* 10 ms: rtp_loader_busy_stop waits out this timeout before the
+         * loader serves, on every start's critical path */
+        int r = rtp_net_recv(b->rep, &zm, &in, 10, &d);
         if (r == RTP_ETIMEOUT || r == RTP_EINTR)
             continue;
         if (r == RTP_EZMQ)
@@ -282,7 +284,8 @@ void rtp_loader_busy_stop(struct rtp_loader_busy **bp, int code, const char *why
         return;
     struct rtp_loader_busy *b = *bp;
     if (code < 0 && atomic_load(&b->asked)) {
-        /* clients ask again every 200 ms: 500 ms reaches each one once */
+        /* raycasters ask again every 20 ms, the driver every 100 ms:
+         * 500 ms reaches each one once */
         snprintf(b->why, sizeof b->why, "%s", why ? why : rtp_strerror(code));
         atomic_store(&b->fail, code);
         struct timespec ts = {0, 500 * 1000 * 1000};

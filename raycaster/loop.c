@@ -59,7 +59,12 @@ static void send_error(struct loop *l, int code, const char *text)
  * our HEARTBEATs on ctl meanwhile, for as long as it says so (the driver's
  * --ready-timeout bounds the start). loader_timeout_ms bounds each reply
  * only: a live loader answers at once, loading or not. */
-#define LOADER_BUSY_MS 200
+/* 20 ms, not 200: every raycaster waits for the loader, so the poll's
+ * period adds to the time to the first image (on average half of it; a
+ * 512^3 u16 load lasts ~0.5 s), and a busy reply costs the loader's
+ * responder thread microseconds */
+#define LOADER_BUSY_MS 20
+#define LOADER_BUSY_SLICE_MS 10
 static int loader_call(struct loop *l, const struct rtp_msg *req, enum rtp_msg_type want,
                        struct rtp_msg *out, struct rtp_diag *diag)
 {
@@ -84,13 +89,13 @@ static int loader_call(struct loop *l, const struct rtp_msg *req, enum rtp_msg_t
             fprintf(stderr, "rtp-raycaster %u: loader %s: %s; waiting\n", l->desc->rank,
                     l->desc->loader, out->u.error.text);
         told = true;
-        for (int t = 0; t < LOADER_BUSY_MS / 50 && !rtp_net_stop; t++) {
+        for (int t = 0; t < LOADER_BUSY_MS / LOADER_BUSY_SLICE_MS && !rtp_net_stop; t++) {
             uint64_t now = rtp_now_us();
             if (now >= l->next_hb) {
                 rtp_net_ctl_send(l->ctl, &l->me, RTP_MSG_HEARTBEAT, 0, NULL, NULL);
                 l->next_hb = now + HEARTBEAT_US;
             }
-            struct timespec ts = {0, 50 * 1000 * 1000};
+            struct timespec ts = {0, LOADER_BUSY_SLICE_MS * 1000 * 1000};
             nanosleep(&ts, NULL);
         }
         if (rtp_net_stop)
@@ -134,6 +139,15 @@ static int get_volume_info(struct loop *l, struct rtp_diag *diag)
         return rtp_diag_set(diag, RTP_EUNSUP, "loader %s: VOLUME_INFO served_type %u unsupported",
                             l->desc->loader, l->vi.served_type);
     return 0;
+}
+
+/* The process's CPU time (every thread: Mesa's and libzmq's too), ms. */
+static double cpu_now_ms(void)
+{
+    struct timespec ts;
+    if (clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts))
+        return 0.0;
+    return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec / 1e6;
 }
 
 /* Uploads a BRICK's voxels (first voxel at voxels; strides 0: packed) with
@@ -234,9 +248,12 @@ static int fetch_brick(struct loop *l, const uint32_t origin[3], const uint32_t 
         memcpy(req.u.brick_req.size, size, 12);
         req.u.brick_req.ghost = ghost;
         req.u.brick_req.xfer = shm ? RTP_XFER_SHM : RTP_XFER_INLINE;
+        uint64_t t_req = rtp_now_us();
         rc = loader_call(l, &req, RTP_MSG_BRICK, &rep, diag);
         if (rc)
             return rc;
+        uint64_t t_up = rtp_now_us();
+        double c_up = cpu_now_ms();
         const struct rtp_brick *b = &rep.u.brick;
         if (b->xfer == RTP_XFER_SHM) {
             rc = upload_shm(l, b, diag);
@@ -271,11 +288,14 @@ static int fetch_brick(struct loop *l, const uint32_t origin[3], const uint32_t 
         if (getenv("RTP_RC_VERBOSE"))
             fprintf(stderr,
                     "rtp-raycaster %u: brick origin %u,%u,%u size %ux%ux%u ghost %u %s: "
-                    "%.1f MiB texture\n",
+                    "%.1f MiB texture (BRICK_REQ %.1f ms, upload and skip grid %.1f ms, %.1f ms "
+                    "CPU)\n",
                     l->desc->rank, origin[0], origin[1], origin[2], b->size[0], b->size[1],
                     b->size[2], ghost, rtp_voxel_name((enum rtp_voxel)b->type),
                     (double)b->size[0] * b->size[1] * b->size[2] *
-                        (double)rtp_voxel_size((enum rtp_voxel)b->type) / 1048576.0);
+                        (double)rtp_voxel_size((enum rtp_voxel)b->type) / 1048576.0,
+                    (double)(t_up - t_req) / 1e3, (double)(rtp_now_us() - t_up) / 1e3,
+                    cpu_now_ms() - c_up);
         memcpy(l->b_origin, origin, 12);
         memcpy(l->b_size, size, 12);
         l->b_ghost = ghost;
@@ -283,15 +303,6 @@ static int fetch_brick(struct loop *l, const uint32_t origin[3], const uint32_t 
         return 0;
     }
     return rc;
-}
-
-/* The process's CPU time (every thread: Mesa's and libzmq's too), ms. */
-static double cpu_now_ms(void)
-{
-    struct timespec ts;
-    if (clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts))
-        return 0.0;
-    return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec / 1e6;
 }
 
 /* rtp_net_send for a FRAMELET, with cpu_ms: the process CPU since cpu0
@@ -348,6 +359,7 @@ static int serve_frame(struct loop *l, const struct rtp_frame_req *fr, struct rt
             return 0;
         }
     ghost = (uint32_t)ceilf(fr->step) + 2;
+    bool fetched = false;
     if (!l->have_brick || memcmp(origin, l->b_origin, 12) != 0 ||
         memcmp(size, l->b_size, 12) != 0 || ghost > l->b_ghost) {
         rc = fetch_brick(l, origin, size, ghost, diag);
@@ -356,6 +368,7 @@ static int serve_frame(struct loop *l, const struct rtp_frame_req *fr, struct rt
             rtp_net_ctl_send(l->ctl, &l->me, RTP_MSG_ERROR, rc, diag->msg, NULL);
             return rc; /* the loader failed: fatal */
         }
+        fetched = true;
     }
     double cpu0 = cpu_now_ms();
     rc = rtp_rc_render(l->rc, fr, as, &out, diag);
@@ -365,6 +378,12 @@ static int serve_frame(struct loop *l, const struct rtp_frame_req *fr, struct rt
         send_error(l, rc, text);
         return 0;
     }
+    if (fetched && getenv("RTP_RC_VERBOSE"))
+        fprintf(stderr,
+                "rtp-raycaster %u: frame %llu after the brick: texture %.1f ms, skip grid %.1f "
+                "ms; classify %.1f ms, render %.1f ms, readback %.1f ms\n",
+                l->desc->rank, (unsigned long long)fr->frame_id, out.ms_upload, out.ms_grid,
+                out.ms_skip, out.ms_render, out.ms_readback);
     memset(&m, 0, sizeof m);
     m.type = RTP_MSG_FRAMELET;
     m.u.framelet.frame_id = fr->frame_id;

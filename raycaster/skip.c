@@ -71,6 +71,155 @@ static inline uint32_t hi_of(uint32_t b, uint32_t B, uint32_t n)
     return h < n - 1 ? h : n - 1;
 }
 
+/* Rows of the build are padded to whole vectors of LANES floats, and the
+ * element loops below work on whole vectors (GCC's vector extension, as
+ * the chamfer below): GCC's -O2 cost model leaves loops of unknown length
+ * scalar, which made this build 16 ns a voxel. */
+#define LANES 4
+typedef float f4 __attribute__((vector_size(4 * LANES)));
+typedef int32_t i4 __attribute__((vector_size(4 * LANES)));
+typedef uint16_t u16x4 __attribute__((vector_size(2 * LANES)));
+typedef uint8_t u8x4 __attribute__((vector_size(LANES)));
+
+static inline f4 ld4(const float *p)
+{
+    f4 v;
+    memcpy(&v, p, sizeof v);
+    return v;
+}
+
+/* a where keep, else b */
+static inline f4 sel(i4 keep, f4 a, f4 b)
+{
+    return (f4)(((i4)a & keep) | ((i4)b & ~keep));
+}
+
+/* acc = min(acc, src) / max(acc, src), element-wise over n (a multiple of
+ * LANES). The comparison keeps acc when src is NaN, as the per-voxel loop
+ * it replaces did. */
+static void row_min(float *acc, const float *src, size_t n)
+{
+    for (size_t i = 0; i < n; i += LANES) {
+        f4 a = ld4(acc + i), v = ld4(src + i);
+        a = sel(v < a, v, a);
+        memcpy(acc + i, &a, sizeof a);
+    }
+}
+
+static void row_max(float *acc, const float *src, size_t n)
+{
+    for (size_t i = 0; i < n; i += LANES) {
+        f4 a = ld4(acc + i), v = ld4(src + i);
+        a = sel(v > a, v, a);
+        memcpy(acc + i, &a, sizeof a);
+    }
+}
+
+/* |a - b| element-wise into out (n a multiple of LANES). */
+static void row_absdiff(float *out, const float *a, const float *b, size_t n)
+{
+    const i4 mag = (i4){0} + 0x7fffffff;
+    for (size_t i = 0; i < n; i += LANES) {
+        f4 d = ld4(a + i) - ld4(b + i);
+        d = (f4)((i4)d & mag);
+        memcpy(out + i, &d, sizeof d);
+    }
+}
+
+/* One row of n voxels as texture-unit floats into out (room for n rounded
+ * up to LANES; what lies past n is left): whole vectors for the u8 and u16
+ * the loader serves, load_row for the rest and the tail. The products are
+ * the same float operations load_row does. */
+static void load_row_fast(float *out, const uint8_t *src, enum rtp_voxel type, uint32_t n,
+                          float norm)
+{
+    uint32_t i = 0;
+    if (type == RTP_VOXEL_U16)
+        for (; i + LANES <= n; i += LANES) {
+            u16x4 u;
+            memcpy(&u, src + 2 * (size_t)i, sizeof u);
+            f4 f = __builtin_convertvector(u, f4) * norm;
+            memcpy(out + i, &f, sizeof f);
+        }
+    else if (type == RTP_VOXEL_U8)
+        for (; i + LANES <= n; i += LANES) {
+            u8x4 u;
+            memcpy(&u, src + i, sizeof u);
+            f4 f = __builtin_convertvector(u, f4) * norm;
+            memcpy(out + i, &f, sizeof f);
+        }
+    if (i < n)
+        load_row(out + i, src + (size_t)i * rtp_voxel_size(type), type, n - i, norm);
+}
+
+static void row_fill(float *out, float v, size_t n)
+{
+    const f4 f = (f4){0} + v;
+    for (size_t i = 0; i < n; i += LANES)
+        memcpy(out + i, &f, sizeof f);
+}
+
+/* The five quantities a block keeps, in this order: min and max value,
+ * max |difference| to the +x, +y, +z neighbour. */
+enum { Q_MIN, Q_MAX, Q_DX, Q_DY, Q_DZ, NQ };
+static const float q_init[NQ] = {FLT_MAX, -FLT_MAX, 0.0f, 0.0f, 0.0f};
+
+static void acc_init(float *acc, size_t xp)
+{
+    for (int q = 0; q < NQ; q++)
+        row_fill(acc + q * xp, q_init[q], xp);
+}
+
+/* acc (NQ rows of xp) op= src (NQ rows of xp). */
+static void acc_merge(float *restrict acc, const float *restrict src, size_t xp)
+{
+    row_min(acc, src, xp);
+    row_max(acc + xp, src + xp, xp);
+    for (int q = Q_DX; q < NQ; q++)
+        row_max(acc + q * xp, src + q * xp, xp);
+}
+
+/* The blocks b of edge B whose reach [lo_of(b), hi_of(b)] holds voxel v
+ * (n voxels, nb blocks): [*b0, *b1], empty when *b0 > *b1. */
+static void blocks_of(uint32_t v, uint32_t B, uint32_t n, uint32_t nb, uint32_t *b0, uint32_t *b1)
+{
+    uint32_t hi = (v + 2) / B; /* lo_of(b) <= v */
+    uint32_t lo = v >= B + 1 ? (v - B - 1 + B - 1) / B : 0; /* hi_of(b) >= v */
+    if (hi >= nb)
+        hi = nb - 1;
+    while (lo <= hi && hi_of(lo, B, n) < v)
+        lo++;
+    *b0 = lo;
+    *b1 = hi;
+}
+
+/* One block row of cells from its z- and y-reduced rows (NQ rows of xp):
+ * the x-reduction over each block's reach. Returns the largest |value|. */
+static float finish_row(float *cells, const float *acc, size_t xp, uint32_t X, uint32_t gx,
+                        uint32_t B)
+{
+    float gmax = 0.0f;
+    for (uint32_t bx = 0; bx < gx; bx++) {
+        float c[NQ];
+        memcpy(c, q_init, sizeof c);
+        uint32_t x0 = lo_of(bx, B), x1 = hi_of(bx, B, X);
+        for (uint32_t x = x0; x <= x1; x++) {
+            float v = acc[Q_MIN * xp + x];
+            c[Q_MIN] = v < c[Q_MIN] ? v : c[Q_MIN];
+            for (int q = Q_MAX; q < NQ; q++) {
+                v = acc[q * xp + x];
+                c[q] = v > c[q] ? v : c[q];
+            }
+        }
+        memcpy(cells + NQ * bx, c, sizeof c);
+        if (fabsf(c[Q_MIN]) > gmax)
+            gmax = fabsf(c[Q_MIN]);
+        if (fabsf(c[Q_MAX]) > gmax)
+            gmax = fabsf(c[Q_MAX]);
+    }
+    return gmax;
+}
+
 int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type, size_t stride_y,
                    size_t stride_z, const uint32_t size[3], uint32_t block, float norm)
 {
@@ -78,85 +227,89 @@ int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type, 
     uint32_t B = block, X = size[0], Y = size[1], Z = size[2];
     uint32_t gx = (X + B - 1) / B, gy = (Y + B - 1) / B, gz = (Z + B - 1) / B;
     size_t nblocks = (size_t)gx * gy * gz;
+    /* a row and one more float (the +x neighbour), in whole groups */
+    size_t xp = ((size_t)X + 1 + LANES - 1) / LANES * LANES;
+    /* z-blocks whose reach holds one slice at most: (B + 4) / B + 1 */
+    uint32_t nring = (B + 3) / B + 1;
     float gmax = 0.0f;
     int rc;
 
     assert(nblocks > 0); /* sizes and block > 0: the raycaster checked the brick */
-    if ((rc = rtp_grow((void **)&s->mm, &s->mm_cap, nblocks * 5 * sizeof(float))) ||
+    /* scratch (s->row): two slices of values (z and z + 1), the three
+     * difference rows, the y-reduced rows of every block row of this slice
+     * (accy) and the z-reduced rows of the open z-blocks (ring) */
+    size_t slice = (size_t)Y * xp, blockrow = NQ * xp;
+    size_t nscratch = 2 * slice + 3 * xp + (size_t)gy * blockrow * (1 + nring);
+    if ((rc = rtp_grow((void **)&s->mm, &s->mm_cap, nblocks * NQ * sizeof(float))) ||
         (rc = rtp_grow((void **)&s->cells, &s->cells_cap, nblocks)) ||
         (rc = rtp_grow((void **)&s->lip, &s->lip_cap, nblocks * 4 * sizeof(float))) ||
-        (rc = rtp_grow((void **)&s->row, &s->row_cap, (size_t)X * 6 * sizeof(float))) ||
-        (rc = rtp_grow((void **)&s->xmm, &s->xmm_cap, (size_t)gx * Y * 5 * sizeof(float))))
+        (rc = rtp_grow((void **)&s->row, &s->row_cap, nscratch * sizeof(float))))
         return rc;
     s->block = B;
     s->dims[0] = gx;
     s->dims[1] = gy;
     s->dims[2] = gz;
     s->iso_valid = false;
-    for (size_t i = 0; i < nblocks; i++) {
-        s->mm[5 * i] = FLT_MAX;
-        s->mm[5 * i + 1] = -FLT_MAX;
-        s->mm[5 * i + 2] = s->mm[5 * i + 3] = s->mm[5 * i + 4] = 0.0f;
-    }
-    /* separable: per slice, min-max along x over each block's reach, then
-     * along y; every slice then widens the z-range of the blocks it feeds */
+    float *sl[2] = {s->row, s->row + slice};
+    float *ddx = sl[1] + slice, *ddy = ddx + xp, *ddz = ddy + xp;
+    float *accy = ddz + xp, *ring = accy + (size_t)gy * blockrow;
+    /* the pad beyond X is read (as the +x neighbour, and in whole groups)
+     * but never reduced into a block: zero, so it is no NaN */
+    memset(s->row, 0, 2 * slice * sizeof(float));
+    for (uint32_t y = 0; y < Y; y++)
+        load_row_fast(sl[0] + y * xp, base + y * stride_y, type, X, norm);
+    /* separable, each pass over whole rows: per slice z and row y the
+     * values and their differences to the +x, +y, +z neighbour (0 at the
+     * faces: each partial derivative of the B-spline is a spline of them,
+     * so their maximum bounds it) go into the y-reduced rows of the block
+     * rows whose reach holds y; a finished slice goes into the z-blocks
+     * whose reach holds z; a z-block past its reach is reduced along x into
+     * its cells. Every voxel is converted once (3x before: 0.9 s of the
+     * 512^3 head's 259x512x512 brick, about 1/3 now). */
     for (uint32_t z = 0; z < Z; z++) {
+        const float *cur = sl[z & 1u], *nxt = cur;
+        if (z + 1 < Z) {
+            float *n = sl[(z + 1) & 1u];
+            for (uint32_t y = 0; y < Y; y++)
+                load_row_fast(n + y * xp, base + (z + 1) * stride_z + y * stride_y, type, X, norm);
+            nxt = n;
+        }
+        for (uint32_t by = 0; by < gy; by++)
+            acc_init(accy + by * blockrow, xp);
         for (uint32_t y = 0; y < Y; y++) {
-            float *r = s->row, *ry = r + X, *rz = ry + X, *ddx = rz + X, *ddy = ddx + X,
-                  *ddz = ddy + X;
-            uint32_t y1 = y + 1 < Y ? y + 1 : y, z1 = z + 1 < Z ? z + 1 : z;
-            load_row(r, base + z * stride_z + y * stride_y, type, X, norm);
-            load_row(ry, base + z * stride_z + y1 * stride_y, type, X, norm);
-            load_row(rz, base + z1 * stride_z + y * stride_y, type, X, norm);
-            /* differences to the +x, +y, +z neighbour (clamped at the
-             * faces, where they are 0): each partial derivative of the
-             * B-spline is a spline of these, so their maximum bounds it */
-            for (uint32_t x = 0; x < X; x++) {
-                ddx[x] = x + 1 < X ? fabsf(r[x + 1] - r[x]) : 0.0f;
-                ddy[x] = fabsf(ry[x] - r[x]);
-                ddz[x] = fabsf(rz[x] - r[x]);
-            }
-            for (uint32_t bx = 0; bx < gx; bx++) {
-                float mn = FLT_MAX, mx = -FLT_MAX, ax = 0, ay = 0, az = 0;
-                for (uint32_t x = lo_of(bx, B); x <= hi_of(bx, B, X); x++) {
-                    mn = r[x] < mn ? r[x] : mn;
-                    mx = r[x] > mx ? r[x] : mx;
-                    ax = ddx[x] > ax ? ddx[x] : ax;
-                    ay = ddy[x] > ay ? ddy[x] : ay;
-                    az = ddz[x] > az ? ddz[x] : az;
-                }
-                float *o = s->xmm + 5 * ((size_t)y * gx + bx);
-                o[0] = mn;
-                o[1] = mx;
-                o[2] = ax;
-                o[3] = ay;
-                o[4] = az;
-                if (fabsf(mn) > gmax)
-                    gmax = fabsf(mn);
-                if (fabsf(mx) > gmax)
-                    gmax = fabsf(mx);
+            const float *r = cur + y * xp, *ry = cur + (y + 1 < Y ? y + 1 : y) * xp;
+            row_absdiff(ddx, r + 1, r, xp - LANES);
+            for (size_t x = xp - LANES; x < xp; x++)
+                ddx[x] = x + 1 < xp ? fabsf(r[x + 1] - r[x]) : 0.0f;
+            ddx[X - 1] = 0.0f;
+            row_absdiff(ddy, ry, r, xp);
+            row_absdiff(ddz, nxt + y * xp, r, xp);
+            uint32_t b0, b1;
+            blocks_of(y, B, Y, gy, &b0, &b1);
+            for (uint32_t by = b0; by <= b1; by++) {
+                float *a = accy + by * blockrow;
+                row_min(a, r, xp);
+                row_max(a + xp, r, xp);
+                row_max(a + Q_DX * xp, ddx, xp);
+                row_max(a + Q_DY * xp, ddy, xp);
+                row_max(a + Q_DZ * xp, ddz, xp);
             }
         }
-        /* blocks bz whose reach includes slice z */
-        uint32_t bz1 = (z + 2) / B;
-        uint32_t bz0 = bz1 >= 3 ? bz1 - 3 : 0;
-        for (uint32_t bz = bz0; bz <= bz1 && bz < gz; bz++) {
-            if (!(lo_of(bz, B) <= z && z <= hi_of(bz, B, Z)))
-                continue;
-            for (uint32_t by = 0; by < gy; by++) {
-                uint32_t y0 = lo_of(by, B), y1 = hi_of(by, B, Y);
-                float *cell = s->mm + 5 * (((size_t)bz * gy + by) * gx);
-                for (uint32_t bx = 0; bx < gx; bx++) {
-                    float *c = cell + 5 * bx;
-                    for (uint32_t y = y0; y <= y1; y++) {
-                        const float *m = s->xmm + 5 * ((size_t)y * gx + bx);
-                        c[0] = m[0] < c[0] ? m[0] : c[0];
-                        c[1] = m[1] > c[1] ? m[1] : c[1];
-                        for (int a = 2; a < 5; a++)
-                            c[a] = m[a] > c[a] ? m[a] : c[a];
-                    }
+        uint32_t b0, b1;
+        blocks_of(z, B, Z, gz, &b0, &b1);
+        for (uint32_t bz = b0; bz <= b1; bz++) {
+            float *ra = ring + (size_t)(bz % nring) * gy * blockrow;
+            if (z == lo_of(bz, B))
+                memcpy(ra, accy, (size_t)gy * blockrow * sizeof(float));
+            else
+                for (uint32_t by = 0; by < gy; by++)
+                    acc_merge(ra + by * blockrow, accy + by * blockrow, xp);
+            if (z == hi_of(bz, B, Z))
+                for (uint32_t by = 0; by < gy; by++) {
+                    float g = finish_row(s->mm + NQ * (((size_t)bz * gy + by) * gx),
+                                         ra + by * blockrow, xp, X, gx, B);
+                    gmax = g > gmax ? g : gmax;
                 }
-            }
         }
     }
     /* |df/dx_a| <= max difference along a (voxel units), a little more for
@@ -179,9 +332,8 @@ int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type, 
         s->mm_cap = nblocks * 2 * sizeof(float);
     }
     free(s->row);
-    free(s->xmm);
-    s->row = s->xmm = NULL;
-    s->row_cap = s->xmm_cap = 0;
+    s->row = NULL;
+    s->row_cap = 0;
     s->absmax = gmax;
     return 0;
 }

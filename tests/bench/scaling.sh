@@ -131,7 +131,7 @@ run() {
         else
             echo "st_busy=- st_sum=-"; echo "rd_busy=- rd_sum=-"; echo "degraded=-"
         fi
-        echo "tex_mib=$(sed -n 's/.*: \([0-9.]*\) MiB texture$/\1/p' "$log" | tr '\n' ' ')"
+        echo "tex_mib=$(sed -n 's/.*: \([0-9.]*\) MiB texture.*/\1/p' "$log" | tr '\n' ' ')"
     } | tr '\n' ' ' >"$res"
     echo >>"$res"
     if [ "$st" -ne 0 ]; then

@@ -1,7 +1,11 @@
-/* tests/raycaster/test_skipgrid: the skip grid's per-isovalue classification
- * against brute force on a random brick: each block's class matches its
- * min-max range, and each inactive block's distance is the exact Chebyshev
- * distance (in blocks, capped at 63) to the nearest active block. */
+/* tests/raycaster/test_skipgrid: the skip grid against brute force on a
+ * random brick: each block's min, max and derivative bounds (lip) equal the
+ * definition's over the block's reach, bit for bit (u8, u16, f32 with NaN,
+ * strided rows, blocks of 1..4); each block's class matches its min-max
+ * range, and each inactive block's distance is the exact Chebyshev distance
+ * (in blocks, capped at 63) to the nearest active block. */
+#include <float.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -54,8 +58,113 @@ static int check(struct rtp_skip *s, float iso, const char *what)
                : 1;
 }
 
+/* voxel (x, y, z) in texture units, as the grid reads it */
+static float val(const uint8_t *v, enum rtp_voxel t, size_t sy, size_t sz, uint32_t x, uint32_t y,
+                 uint32_t z, float norm)
+{
+    const uint8_t *p = v + z * sz + y * sy;
+    if (t == RTP_VOXEL_U8)
+        return (float)p[x] * norm;
+    if (t == RTP_VOXEL_U16) {
+        uint16_t u;
+        memcpy(&u, p + 2 * (size_t)x, 2);
+        return (float)u * norm;
+    }
+    float f;
+    memcpy(&f, p + 4 * (size_t)x, 4);
+    return f * norm;
+}
+
+static uint32_t lo_of(uint32_t b, uint32_t B)
+{
+    return b * B >= 2 ? b * B - 2 : 0;
+}
+
+static uint32_t hi_of(uint32_t b, uint32_t B, uint32_t n)
+{
+    uint32_t h = (b + 1) * B + 1;
+    return h < n - 1 ? h : n - 1;
+}
+
+/* Builds the grid of a random brick of type t and compares every block's
+ * min, max and lip with the definition, computed voxel by voxel. */
+static void check_bounds(enum rtp_voxel t, const uint32_t size[3], uint32_t B, unsigned seed)
+{
+    size_t vs = t == RTP_VOXEL_U8 ? 1 : t == RTP_VOXEL_U16 ? 2 : 4;
+    size_t sy = vs * size[0] + 8, sz = sy * size[1] + 16; /* strided rows and slices */
+    uint8_t *v = calloc(sz * size[2], 1);
+    struct rtp_skip s;
+    memset(&s, 0, sizeof s);
+    float norm = t == RTP_VOXEL_U8 ? 1.0f / 255.0f : t == RTP_VOXEL_U16 ? 1.0f / 65535.0f : 1.0f;
+    if (!v) {
+        tap_ok(false, "memory");
+        return;
+    }
+    srand(seed);
+    for (uint32_t z = 0; z < size[2]; z++)
+        for (uint32_t y = 0; y < size[1]; y++)
+            for (uint32_t x = 0; x < size[0]; x++) {
+                uint8_t *p = v + z * sz + y * sy + vs * x;
+                int r = rand();
+                if (t == RTP_VOXEL_U8) {
+                    *p = (uint8_t)r;
+                } else if (t == RTP_VOXEL_U16) {
+                    uint16_t u = (uint16_t)(r * 7919);
+                    memcpy(p, &u, 2);
+                } else {
+                    float f = r % 97 == 0 ? NAN : (float)(r % 2001 - 1000) / 37.0f;
+                    memcpy(p, &f, 4);
+                }
+            }
+    size_t bad = 0, n = 0;
+    if (tap_ok(rtp_skip_build(&s, v, t, sy, sz, size, B, norm) == 0, "bounds %s %ux%ux%u B %u: built",
+               rtp_voxel_name(t), size[0], size[1], size[2], B)) {
+        for (uint32_t bz = 0; bz < s.dims[2]; bz++)
+            for (uint32_t by = 0; by < s.dims[1]; by++)
+                for (uint32_t bx = 0; bx < s.dims[0]; bx++) {
+                    float mn = FLT_MAX, mx = -FLT_MAX, d[3] = {0, 0, 0};
+                    for (uint32_t z = lo_of(bz, B); z <= hi_of(bz, B, size[2]); z++)
+                        for (uint32_t y = lo_of(by, B); y <= hi_of(by, B, size[1]); y++)
+                            for (uint32_t x = lo_of(bx, B); x <= hi_of(bx, B, size[0]); x++) {
+                                float f = val(v, t, sy, sz, x, y, z, norm);
+                                uint32_t x1 = x + 1 < size[0] ? x + 1 : x;
+                                uint32_t y1 = y + 1 < size[1] ? y + 1 : y;
+                                uint32_t z1 = z + 1 < size[2] ? z + 1 : z;
+                                float e[3] = {fabsf(val(v, t, sy, sz, x1, y, z, norm) - f),
+                                              fabsf(val(v, t, sy, sz, x, y1, z, norm) - f),
+                                              fabsf(val(v, t, sy, sz, x, y, z1, norm) - f)};
+                                if (x1 == x)
+                                    e[0] = 0.0f;
+                                mn = f < mn ? f : mn;
+                                mx = f > mx ? f : mx;
+                                for (int a = 0; a < 3; a++)
+                                    d[a] = e[a] > d[a] ? e[a] : d[a];
+                            }
+                    size_t i = ((size_t)bz * s.dims[1] + by) * s.dims[0] + bx;
+                    bool ok = s.mm[2 * i] == mn && s.mm[2 * i + 1] == mx;
+                    for (int a = 0; a < 3; a++)
+                        ok = ok && s.lip[4 * i + a] == d[a] * 1.0001f + FLT_MIN;
+                    bad += !ok;
+                    n++;
+                }
+    }
+    tap_ok(n > 0 && bad == 0, "bounds %s B %u: min, max and lip of %zu blocks as defined (%zu differ)",
+           rtp_voxel_name(t), B, n, bad);
+    rtp_skip_free(&s);
+    free(v);
+}
+
 int main(void)
 {
+    const uint32_t odd[3] = {23, 17, 13}, thin[3] = {9, 1, 5};
+    check_bounds(RTP_VOXEL_U8, odd, 3, 1);
+    check_bounds(RTP_VOXEL_U16, odd, 3, 2);
+    check_bounds(RTP_VOXEL_F32, odd, 3, 3);
+    check_bounds(RTP_VOXEL_U16, odd, 1, 4);
+    check_bounds(RTP_VOXEL_U8, odd, 2, 5);
+    check_bounds(RTP_VOXEL_F32, odd, 4, 6);
+    check_bounds(RTP_VOXEL_U16, thin, 3, 7);
+
     const uint32_t size[3] = {61, 47, 38};
     size_t n = (size_t)size[0] * size[1] * size[2];
     uint8_t *v = malloc(n);
