@@ -217,7 +217,11 @@ int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
                             .phase = "converting"};
     if (desc->test_delay_ms > 0)
         test_delay(desc->test_delay_ms, &prog);
-    rc = rtp_volume_serve(&vol, &desc->serve, shm.voxels, &served,
+    /* the source is read once more, by the conversion: its pages go as
+     * they are converted (peak RSS one volume, not two) */
+    struct rtp_serve_opts so = desc->serve;
+    so.release_source = true;
+    rc = rtp_volume_serve(&vol, &so, shm.voxels, &served,
                           prog.bar || busy ? progress_draw : NULL, &prog, &rtp_net_stop, diag);
     if (rc)
         goto out;

@@ -91,6 +91,11 @@ struct rtp_serve_opts {
     bool window;      /* --window given: map [lo, hi] instead of range */
     double window_lo; /* data units (slope applied) */
     double window_hi;
+    /* give the source's pages back (madvise MADV_DONTNEED) as each chunk is
+     * converted, so the process holds about one volume at its peak, not
+     * the source and the segment (4.2 -> 2.1 GB for 1024^3 u16 -q false);
+     * v->data must not be read after rtp_volume_serve then */
+    bool release_source;
 };
 
 #define RTP_LOADER_HIST_BINS 256

@@ -11,6 +11,7 @@
 #include <stdint.h>
 #include <stdio.h>
 #include <string.h>
+#include <sys/mman.h>
 #include <unistd.h>
 
 #include "loader/loader.h"
@@ -165,6 +166,7 @@ struct job {
     double p0, p1; /* progress span of this pass */
     enum job_kind kind;
     bool quantize;
+    bool release; /* convert: drop the source's pages once converted */
     bool stopped;
     bool faulted;       /* SIGBUS: a mapping lost its pages (file truncated) */
     uintptr_t fault_at; /* the faulting address */
@@ -312,6 +314,21 @@ static void convert_chunk(struct job *j, uint64_t i, uint64_t m)
     }
 }
 
+/* Below this a volume keeps its pages: they are few, and a small heap
+ * buffer may share its pages with the allocator's own data. */
+#define RELEASE_MIN ((uint64_t)64 << 20)
+
+/* The whole pages inside [p, p + n) go back to the kernel (a file
+ * mapping's stay in the page cache; a heap buffer's read as zero): the
+ * chunk was converted, nobody reads it again. */
+static void release_pages(const uint8_t *p, uint64_t n)
+{
+    uintptr_t page = (uintptr_t)sysconf(_SC_PAGESIZE);
+    uintptr_t a = ((uintptr_t)p + page - 1) / page * page, b = ((uintptr_t)p + n) / page * page;
+    if (b > a)
+        madvise((void *)a, b - a, MADV_DONTNEED);
+}
+
 static void *job_run(void *arg)
 {
     struct job *const j = arg;
@@ -328,8 +345,11 @@ static void *job_run(void *arg)
         uint64_t m = j->end - i < CHUNK ? j->end - i : CHUNK;
         if (j->kind == JOB_RANGE)
             range_chunk(j, j->v->data + i * vs, m);
-        else
+        else {
             convert_chunk(j, i, m);
+            if (j->release)
+                release_pages(j->v->data + i * vs, m * vs);
+        }
         if (j->stop && *j->stop) {
             j->stopped = true;
             break;
@@ -578,7 +598,8 @@ int rtp_volume_serve(const struct rtp_volume *v, const struct rtp_serve_opts *op
                     .progress = progress,
                     .user = user,
                     .p0 = 0.5,
-                    .p1 = 1};
+                    .p1 = 1,
+                    .release = opts->release_source && v->nbytes >= RELEASE_MIN};
     int nt = run_jobs(&t, rtp_volume_count(v), jobs);
     uint64_t acc[RTP_LOADER_HIST_BINS] = {0};
     /* 8-bit served values were counted per value: fold them into bins */

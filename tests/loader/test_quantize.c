@@ -325,8 +325,69 @@ static void test_brick(void)
     rtp_buf_free(&pack);
 }
 
+/* Resident pages of this process, in kB (/proc/self/statm), 0 if unknown. */
+static uint64_t rss_kb(void)
+{
+    unsigned long size = 0, res = 0;
+    FILE *f = fopen("/proc/self/statm", "r");
+    if (!f)
+        return 0;
+    if (fscanf(f, "%lu %lu", &size, &res) != 2)
+        res = 0;
+    fclose(f);
+    return (uint64_t)res * 4u;
+}
+
+/* release_source: a 96 MiB u16 source loses its pages as it is converted
+ * (the loader's peak RSS is one volume), and the served voxels and the
+ * histogram are those of a conversion that keeps them. */
+static void test_release(void)
+{
+    const uint32_t n[3] = {512, 512, 192};
+    uint64_t count = (uint64_t)n[0] * n[1] * n[2], bytes = 2 * count;
+    uint16_t *a = malloc(bytes), *out1 = malloc(bytes), *out2 = malloc(bytes);
+    if (!a || !out1 || !out2) {
+        tap_ok(false, "release: memory");
+        goto out;
+    }
+    for (uint64_t i = 0; i < count; i++)
+        a[i] = (uint16_t)(i * 2654435761u >> 16);
+    struct rtp_volume v = {0};
+    snprintf(v.source, sizeof v.source, "mem");
+    memcpy(v.sizes, n, sizeof v.sizes);
+    v.type = RTP_VOXEL_U16;
+    v.spacing[0] = v.spacing[1] = v.spacing[2] = 1;
+    v.slope = 1;
+    v.data = (const uint8_t *)a;
+    v.nbytes = bytes;
+    struct rtp_serve_opts keep = {.keep_type = true}, rel = {.keep_type = true, .release_source = true};
+    struct rtp_served s1, s2;
+    struct rtp_diag d = {{0}};
+    memset(out2, 0, bytes); /* resident before either conversion */
+    int r1 = rtp_volume_serve(&v, &keep, out1, &s1, NULL, NULL, NULL, &d);
+    uint64_t before = rss_kb();
+    int r2 = rtp_volume_serve(&v, &rel, out2, &s2, NULL, NULL, NULL, &d);
+    uint64_t after = rss_kb();
+    tap_ok(r1 == 0 && r2 == 0 && memcmp(out1, out2, bytes) == 0 &&
+               memcmp(s1.hist, s2.hist, sizeof s1.hist) == 0 && s1.range[0] == s2.range[0] &&
+               s1.range[1] == s2.range[1],
+           "release_source: the same voxels, range and histogram");
+    if (before == 0)
+        printf("ok %d - # SKIP release_source: /proc/self/statm unreadable\n", ++tap_count);
+    else
+        tap_ok(before > after && before - after > (bytes >> 10) * 9 / 10,
+               "release_source: the source's %llu MiB left the RSS (%llu -> %llu MiB)",
+               (unsigned long long)(bytes >> 20), (unsigned long long)(before >> 10),
+               (unsigned long long)(after >> 10));
+out:
+    free(a);
+    free(out1);
+    free(out2);
+}
+
 int main(void)
 {
+    test_release();
     test_quantize();
     test_threads();
     test_expected();
