@@ -2,11 +2,12 @@
 # tests/bench/balance.sh (make bench): screen-space load balance. The phantom
 # head (256x256x128) at 512x512, an orbit of BENCH_FRAMES (16) frames, N = 2
 # and 4 raycasters with one llvmpipe thread each, --balance on and off. Per
-# frame from frame 3 on: the busiest rank's render time over the mean of the
-# ranks' (target <= 1.10 with balance on); printed as the mean and the worst
-# over the frames, with the median fps. render_ms is wall time: on a shared
-# 2-core machine it includes waiting for a core, so read the figures with
-# the load line printed first.
+# frame from frame 3 on: the busiest rank's CPU time (cpu_ms, the cost the
+# driver balances) over the mean of the ranks' (target <= 1.10 with balance
+# on), and the same for the wall render time (render_ms: on a shared 2-core
+# machine it includes waiting for a core, so read it with the load line
+# printed first); each as the mean and the worst over the frames, with the
+# median fps.
 set -u
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 bin=${RTP_BIN:-$root/bin}
@@ -19,7 +20,7 @@ for p in rtp-loader rtp-raycaster rtp-compositor rtp-snap rtp-phantom; do
 done
 echo "# machine: $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg) (shared with other work)"
 "$bin/rtp-phantom" --kind head --out "$T/head.nrrd" --quiet || exit 1
-printf '%-4s %-8s %10s %12s %12s\n' N balance fps "busy/mean" "worst"
+printf '%-4s %-8s %8s %10s %10s %10s %10s %9s\n' N balance fps "cpu b/m" "cpu worst" "wall b/m" "wall worst" degraded
 for n in 2 4; do
     for bal in off on; do
         name=$n-$bal
@@ -28,11 +29,23 @@ for n in 2 4; do
             --timeout-ms 120000 --balance "$bal" >"$T/$name.log" 2>&1 || {
             echo "$name: failed: $(tail -1 "$T/$name.log")"; continue; }
         fps=$(sed -n 's/.*median \([0-9.]*\) fps.*/\1/p' "$T/$name.log" | tail -1)
-        awk -F'\t' -v n="$n" -v fps="$fps" -v bal="$bal" 'NR > 4 && $NF == "-" {
-                s = 0; m = 0
-                for (i = 4; i < 4 + n; i++) { s += $i; if ($i > m) m = $i }
-                r = m / (s / n); t += r; k++; if (r > w) w = r }
-            END { printf "%-4s %-8s %10s %12.3f %12.3f\n", n, bal, fps, k ? t / k : 0, w }' \
-            "$T/$name/stats.tsv"
+        # columns by name: cpu_ms_R (the cost the driver balances) and
+        # render_ms_R (wall); frames 3.. with every rank present
+        awk -F'\t' -v fps="$fps" -v bal="$bal" -v n="$n" 'NR == 1 {
+                for (i = 1; i <= NF; i++) {
+                    if ($i ~ /^cpu_ms_/) c[++nc] = i
+                    if ($i ~ /^render_ms_/) w[++nw] = i }
+                next }
+            $1 + 0 < 3 { next }
+            { for (j = 1; j <= nc; j++) if ($c[j] == "-") { deg++; next }
+              s = m = 0; for (j = 1; j <= nc; j++) { s += $c[j]; if ($c[j] > m) m = $c[j] }
+              r = m / (s / nc); ct += r; if (r > cw) cw = r
+              s = m = 0; for (j = 1; j <= nw; j++) { s += $w[j]; if ($w[j] > m) m = $w[j] }
+              r = m / (s / nw); wt += r; if (r > ww) ww = r; k++ }
+            END { printf "%-4s %-8s %8s %10.3f %10.3f %10.3f %10.3f %9d\n", n, bal, fps,
+                      k ? ct / k : 0, cw, k ? wt / k : 0, ww, deg }' "$T/$name/stats.tsv"
     done
 done
+echo "(b/m: the busiest rank's CPU (cpu_ms) or wall (render_ms) per frame over the ranks' mean,"
+echo " averaged over frames 3..; worst: the largest; target cpu b/m <= 1.10 with balance on;"
+echo " degraded: frames 3.. where a rank's framelet was missing, left out)"
