@@ -39,6 +39,14 @@ trap 'exit 130' INT TERM
 echo "# scaling bench: $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg) (shared);" \
     "${quick:+quick mode, }$frames-frame orbits, N in {${ns// /,}}"
 
+# A fixed, long compositor deadline: the bench measures how the work
+# divides. With the adaptive one, a rank that other work on these shared
+# cores keeps from a core misses two deadlines, leaves the table, and every
+# rank then uploads a new brick: the MRI brain's W(4) object read 3.2 (/proc)
+# and 4.1 (stats.tsv) with 5 reassignments in 8 frames, and the two sources
+# disagreed because stats.tsv has no cpu_ms for the frames a rank missed.
+# BENCH_DEADLINE_MS=0 keeps the adaptive deadline.
+deadline=${BENCH_DEADLINE_MS:-60000}
 balance_ok=0
 "$bin/rtp-snap" --help 2>&1 | grep -q -- '--balance' && balance_ok=1
 [ $balance_ok -eq 0 ] && echo "# rtp-snap has no --balance: screen space runs as it is (equal tiles today)"
@@ -51,12 +59,13 @@ run() {
     shift 8
     local log=$T/$name.log rd=$T/rd-$name out=$T/$name res=$T/$name.res
     local t0 t_first="" t_full="" k0="" nseen=0 line part="" fd lp r
-    local -a pid cpu0 cpul
+    local -a pid cpu0 cpul dl=()
+    [ "$deadline" != 0 ] && dl=(--deadline-ms "$deadline")
     : >"$log"
     t0=$(bench_now_ms)
     LP_NUM_THREADS=$thr RTP_RC_VERBOSE=1 "$root/scripts/rtpara" -r "$n" -t "$dc" -q "$q" -i "$vol" \
         -w "$sz" --run-dir "$rd" -a --out "$out" --no-images --frames "$nf" -v \
-        --timeout-ms 120000 "$@" >"$log" 2>&1 &
+        --timeout-ms 120000 "${dl[@]+"${dl[@]}"}" "$@" >"$log" 2>&1 &
     lp=$!
     launchers+=("$lp")
     exec {fd}<"$log"
@@ -95,7 +104,8 @@ run() {
     {
         echo "status=$st frames=$ndone fps=${fps:-0} first_ms=$(( ${t_first:-$t0} - t0 ))" \
             "full_ms=$([ -n "$t_full" ] && echo $((t_full - t0)) || echo -)" \
-            "deg_all=$(grep -c '^frame .*DEGRADED' "$log")"
+            "deg_all=$(grep -c '^frame .*DEGRADED' "$log")" \
+            "reassign=$(sed -n 's/.* \([0-9]*\) reassignments.*/\1/p' "$log" | tail -1)"
         # /proc: per rank mean CPU ms per frame after the first sample
         local list="" r
         for ((r = 0; r < n; r++)); do
@@ -162,9 +172,9 @@ fi
 # ---- S(N), W(N) --------------------------------------------------------------
 echo
 echo "## Modeled speedup and total work (LP_NUM_THREADS=1 per raycaster, CPU ms per frame)"
-printf '%-6s %-9s %-6s %-7s %2s | %8s %8s | %6s %6s %-7s %-6s | %6s %6s %-7s %-6s | %5s\n' \
+printf '%-6s %-9s %-6s %-7s %2s | %8s %8s | %6s %6s %-7s %-6s | %6s %6s %-7s %-6s | %5s %5s\n' \
     data size decomp balance N "busy/p" "busy/st" "S/proc" "S/st" target verdict "W/proc" "W/st" \
-    target verdict fps
+    target verdict fps "re/dg"
 for ds in "${datasets[@]}"; do
     IFS=: read -r dname dvol dq dsz <<<"$ds"
     for dc in screen object; do
@@ -198,16 +208,17 @@ for ds in "${datasets[@]}"; do
                 esac
                 [ "$st" != - ] && sv=$(bench_verdict "$Sv" "${st:0:2}" "${st:2}")
                 [ "$wt" != - ] && wv=$(bench_verdict "$Wv" "${wt:0:2}" "${wt:2}")
-                printf '%-6s %-9s %-6s %-7s %2s | %8s %8s | %6s %6s %-7s %-6s | %6s %6s %-7s %-6s | %5s\n' \
+                printf '%-6s %-9s %-6s %-7s %2s | %8s %8s | %6s %6s %-7s %-6s | %6s %6s %-7s %-6s | %5s %5s\n' \
                     "$dname" "$dsz" "$dc" "$bal" "$n" "$pb" "$sb" "$Sp" "$Ss" "$st" "$sv" "$Wp" "$Ws" \
-                    "$wt" "$wv" "$(get "$nm" fps)"
+                    "$wt" "$wv" "$(get "$nm" fps)" "$(get "$nm" reassign)/$(get "$nm" deg_all)"
             done
         done
     done
 done
 echo "(busy/p: the busiest rank's mean CPU ms/frame from /proc; busy/st: mean over frames of the"
 echo " busiest rank's cpu_ms from stats.tsv, '-' where rtp-snap writes no cpu_ms columns;"
-echo " fps: rtp-snap's median, 1 thread per rank on $(nproc) shared cores)"
+echo " fps: rtp-snap's median, 1 thread per rank on $(nproc) shared cores; re/dg: reassignments"
+echo " and degraded frames; compositor deadline ${deadline} ms (0: adaptive))"
 
 # ---- real wall fps and pipeline overhead (head, 512^2) ------------------------
 echo
