@@ -71,11 +71,17 @@ run() {
     exec {fd}<"$log"
     local found=0 polls=0
     while kill -0 "$lp" 2>/dev/null; do
-        # the raycasters' PIDs (found once), then their CPU every 20 ms
-        if [ $found -lt "$n" ] && [ $((polls % 10)) -eq 0 ]; then
+        # the PIDs (found once: raycasters 0..n-1, the compositor at n, the
+        # viewer at n + 1), then their CPU every 20 ms
+        if { [ $found -lt "$n" ] || [ -z "${pid[n]:-}" ] || [ -z "${pid[n + 1]:-}" ]; } &&
+            [ $((polls % 10)) -eq 0 ]; then
             found=0
             while read -r nm p; do
-                case $nm in rc*) pid[${nm#rc}]=$p; found=$((found + 1)) ;; esac
+                case $nm in
+                rc*) pid[${nm#rc}]=$p; found=$((found + 1)) ;;
+                compositor) pid[n]=$p ;;
+                viewer) pid[n + 1]=$p ;;
+                esac
             done < <(bench_stages "$rd")
         fi
         polls=$((polls + 1))
@@ -86,9 +92,9 @@ run() {
         done
         if [ -z "$k0" ] && [ $nseen -gt 0 ] && [ $found -ge "$n" ]; then
             k0=$nseen
-            for ((r = 0; r < n; r++)); do bench_cpu "${pid[$r]}"; cpu0[$r]=$REPLY; done
+            for ((r = 0; r < n + 2; r++)); do bench_cpu "${pid[$r]:-0}"; cpu0[$r]=$REPLY; done
         fi
-        for ((r = 0; r < found; r++)); do
+        for ((r = 0; r < n + 2; r++)); do
             [ -n "${pid[$r]:-}" ] || continue
             bench_cpu "${pid[$r]}"
             [ -n "$REPLY" ] && cpul[$r]=$REPLY
@@ -117,6 +123,17 @@ run() {
             fi
         done
         echo "proc_cpu=${list# }"
+        # the compositor's and the viewer's CPU per frame, the same way
+        list=""
+        for ((r = n; r < n + 2; r++)); do
+            if [ -n "${cpu0[$r]:-}" ] && [ -n "${cpul[$r]:-}" ] && [ "$ndone" -gt "${k0:-0}" ]; then
+                list+=" $(awk -v a="${cpu0[$r]}" -v b="${cpul[$r]}" -v k="$((ndone - k0))" \
+                    'BEGIN { printf "%.2f", (b - a) / k }')"
+            else
+                list+=" -"
+            fi
+        done
+        echo "proc_comp=$(cut -d' ' -f2 <<<"$list") proc_view=$(cut -d' ' -f3 <<<"$list")"
         # stats.tsv: frames 1.. ; per frame max and sum over ranks of
         # cpu_ms_R (if the columns exist) and of render_ms_R
         if [ -r "$out/stats.tsv" ]; then
@@ -154,7 +171,7 @@ run() {
 # get NAME KEY: a field of NAME's result.
 get() { sed -n "s/.*\\b$2=\\([^ ]*\\).*/\\1/p" "$T/$1.res" 2>/dev/null | head -1; }
 # busy/sum over /proc ranks
-proc_busy() { tr ' ' '\n' <<<"$(sed -n 's/.*proc_cpu=\([0-9. -]*\) st_busy.*/\1/p' "$T/$1.res")" |
+proc_busy() { tr ' ' '\n' <<<"$(sed -n 's/.*proc_cpu=\([0-9. -]*\) proc_comp.*/\1/p' "$T/$1.res")" |
     awk '$1 != "-" && $1 != "" { if ($1 > m) m = $1; s += $1; n++ } END { if (n) printf "%.2f %.2f\n", m, s; else print "- -" }'; }
 div() { awk -v a="$1" -v b="$2" 'BEGIN { if (a ~ /^[0-9.]+$/ && b ~ /^[0-9.]+$/ && b > 0) printf "%.2f", a / b; else print "-" }'; }
 
@@ -234,7 +251,8 @@ done
 echo
 echo "## Pipeline overhead: -r 1 end to end (1000 / median fps) against the raycaster alone"
 echo "##   (its own CPU ms/frame from /proc and its render_ms from stats.tsv), LP_NUM_THREADS=1"
-printf '%-9s %9s %9s %9s %9s %9s %-6s %-6s\n' size "frame ms" "rc cpu" "rc render" "ovh/cpu" "ovh/rnd" target verdict
+printf '%-9s %9s %9s %9s %9s %9s %9s %9s %-6s %-6s\n' size "frame ms" "rc cpu" "rc render" "ovh/cpu" \
+    "ovh/rnd" "comp cpu" "view cpu" target verdict
 for sz in 512x512 1024x1024; do
     [ -n "$quick" ] && [ $sz = 1024x1024 ] && continue
     run "ovh-$sz" 1 "$T/head.nrrd" false screen 1 "$sz" "$frames"
@@ -244,10 +262,15 @@ for sz in 512x512 1024x1024; do
     rr=$(get "ovh-$sz" rd_busy)
     o1=$(awk -v a="$fms" -v b="$pc" 'BEGIN { if (b > 0 && a > 0) printf "%.1f", 100 * (a - b) / b; else print "-" }')
     o2=$(awk -v a="$fms" -v b="$rr" 'BEGIN { if (b > 0 && a > 0) printf "%.1f", 100 * (a - b) / b; else print "-" }')
-    printf '%-9s %9s %9s %9s %8s%% %8s%% %-6s %-6s\n' "$sz" "$fms" "$pc" "$rr" "$o1" "$o2" "<=3%" \
-        "$(bench_verdict "$o2" "<=" 3)"
+    ccpu=$(get "ovh-$sz" proc_comp) vcpu=$(get "ovh-$sz" proc_view)
+    o3=$(awk -v a="$ccpu" -v b="$vcpu" -v c="$pc" 'BEGIN { if (c > 0 && a ~ /^[0-9.]+$/ && b ~ /^[0-9.]+$/)
+        printf "%.1f", 100 * (a + b) / c; else print "-" }')
+    printf '%-9s %9s %9s %9s %8s%% %8s%% %9s %9s %-6s %-6s\n' "$sz" "$fms" "$pc" "$rr" "$o1" "$o2" \
+        "$ccpu" "$vcpu" "<=3%" "$(bench_verdict "$o2" "<=" 3)"
+    echo "  the compositor's and the viewer's CPU per frame: $o3 % of the raycaster's (/proc)"
 done
-echo "(verdict on ovh/rnd: the frame time over the raycaster's own render_ms)"
+echo "(verdict on ovh/rnd: the frame time over the raycaster's own render_ms, wall: on shared"
+echo " cores both include waiting for a core; the CPU line says what the rest of the pipeline costs)"
 
 # ---- 512^3 u16 ---------------------------------------------------------------
 if [ "${BENCH_BIG:-1}" != 0 ]; then
