@@ -10,6 +10,10 @@
 
 #include "raycaster/skip.h"
 
+#if defined(__SSE__)
+#include <xmmintrin.h>
+#endif
+
 void rtp_skip_free(struct rtp_skip *s)
 {
     free(s->mm);
@@ -88,11 +92,35 @@ static inline f4 ld4(const float *p)
     return v;
 }
 
-/* a where keep, else b */
+/* v < a ? v : a and v > a ? v : a, lane by lane: one instruction each
+ * with SSE (minps and maxps are exactly these, NaN in v included), masks
+ * elsewhere */
+#if defined(__SSE__)
+static inline f4 vmin(f4 v, f4 a)
+{
+    return (f4)_mm_min_ps((__m128)v, (__m128)a);
+}
+
+static inline f4 vmax(f4 v, f4 a)
+{
+    return (f4)_mm_max_ps((__m128)v, (__m128)a);
+}
+#else
 static inline f4 sel(i4 keep, f4 a, f4 b)
 {
     return (f4)(((i4)a & keep) | ((i4)b & ~keep));
 }
+
+static inline f4 vmin(f4 v, f4 a)
+{
+    return sel(v < a, v, a);
+}
+
+static inline f4 vmax(f4 v, f4 a)
+{
+    return sel(v > a, v, a);
+}
+#endif
 
 /* acc = min(acc, src) / max(acc, src), element-wise over n (a multiple of
  * LANES). The comparison keeps acc when src is NaN, as the per-voxel loop
@@ -101,7 +129,7 @@ static void row_min(float *acc, const float *src, size_t n)
 {
     for (size_t i = 0; i < n; i += LANES) {
         f4 a = ld4(acc + i), v = ld4(src + i);
-        a = sel(v < a, v, a);
+        a = vmin(v, a);
         memcpy(acc + i, &a, sizeof a);
     }
 }
@@ -110,7 +138,7 @@ static void row_max(float *acc, const float *src, size_t n)
 {
     for (size_t i = 0; i < n; i += LANES) {
         f4 a = ld4(acc + i), v = ld4(src + i);
-        a = sel(v > a, v, a);
+        a = vmax(v, a);
         memcpy(acc + i, &a, sizeof a);
     }
 }
@@ -193,10 +221,13 @@ static void blocks_of(uint32_t v, uint32_t B, uint32_t n, uint32_t nb, uint32_t 
     *b1 = hi;
 }
 
-/* One block row of cells from its z- and y-reduced rows (NQ rows of xp):
- * the x-reduction over each block's reach. Returns the largest |value|. */
-static float finish_row(float *cells, const float *acc, size_t xp, uint32_t X, uint32_t gx,
-                        uint32_t B)
+/* One block row from its z- and y-reduced rows (NQ rows of xp): the
+ * x-reduction over each block's reach, into mm (min, max: 2 floats a
+ * block) and lip (4 a block). |df/dx_a| <= the max difference along a
+ * (voxel units), a little more for rounding; the shader takes sum_a |u_a|
+ * D_a along the ray. Returns the largest |value|. */
+static float finish_row(float *mm, float *lip, const float *acc, size_t xp, uint32_t X,
+                        uint32_t gx, uint32_t B)
 {
     float gmax = 0.0f;
     for (uint32_t bx = 0; bx < gx; bx++) {
@@ -211,7 +242,11 @@ static float finish_row(float *cells, const float *acc, size_t xp, uint32_t X, u
                 c[q] = v > c[q] ? v : c[q];
             }
         }
-        memcpy(cells + NQ * bx, c, sizeof c);
+        mm[2 * bx] = c[Q_MIN];
+        mm[2 * bx + 1] = c[Q_MAX];
+        for (int a = 0; a < 3; a++)
+            lip[4 * bx + a] = c[Q_DX + a] * 1.0001f + FLT_MIN;
+        lip[4 * bx + 3] = 0.0f;
         if (fabsf(c[Q_MIN]) > gmax)
             gmax = fabsf(c[Q_MIN]);
         if (fabsf(c[Q_MAX]) > gmax)
@@ -240,7 +275,7 @@ int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type, 
      * (accy) and the z-reduced rows of the open z-blocks (ring) */
     size_t slice = (size_t)Y * xp, blockrow = NQ * xp;
     size_t nscratch = 2 * slice + 3 * xp + (size_t)gy * blockrow * (1 + nring);
-    if ((rc = rtp_grow((void **)&s->mm, &s->mm_cap, nblocks * NQ * sizeof(float))) ||
+    if ((rc = rtp_grow((void **)&s->mm, &s->mm_cap, nblocks * 2 * sizeof(float))) ||
         (rc = rtp_grow((void **)&s->cells, &s->cells_cap, nblocks)) ||
         (rc = rtp_grow((void **)&s->lip, &s->lip_cap, nblocks * 4 * sizeof(float))) ||
         (rc = rtp_grow((void **)&s->row, &s->row_cap, nscratch * sizeof(float))))
@@ -306,30 +341,12 @@ int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type, 
                     acc_merge(ra + by * blockrow, accy + by * blockrow, xp);
             if (z == hi_of(bz, B, Z))
                 for (uint32_t by = 0; by < gy; by++) {
-                    float g = finish_row(s->mm + NQ * (((size_t)bz * gy + by) * gx),
-                                         ra + by * blockrow, xp, X, gx, B);
+                    size_t b0i = ((size_t)bz * gy + by) * gx;
+                    float g = finish_row(s->mm + 2 * b0i, s->lip + 4 * b0i, ra + by * blockrow, xp,
+                                         X, gx, B);
                     gmax = g > gmax ? g : gmax;
                 }
         }
-    }
-    /* |df/dx_a| <= max difference along a (voxel units), a little more for
-     * rounding; the shader takes sum_a |u_a| D_a along the ray */
-    for (size_t i = 0; i < nblocks; i++) {
-        for (int a = 0; a < 3; a++)
-            s->lip[4 * i + a] = s->mm[5 * i + 2 + a] * 1.0001f + FLT_MIN;
-        s->lip[4 * i + 3] = 0.0f;
-    }
-    /* keep min and max only (classification), and drop the scratch: the
-     * grid stays in memory for the brick's lifetime */
-    for (size_t i = 0; i < nblocks; i++) {
-        float mn = s->mm[5 * i], mx = s->mm[5 * i + 1];
-        s->mm[2 * i] = mn;
-        s->mm[2 * i + 1] = mx;
-    }
-    float *shrunk = realloc(s->mm, nblocks * 2 * sizeof(float));
-    if (shrunk) {
-        s->mm = shrunk;
-        s->mm_cap = nblocks * 2 * sizeof(float);
     }
     free(s->row);
     s->row = NULL;

@@ -18,15 +18,14 @@ enum {
 struct rtp_skip {
     uint32_t block;   /* B, voxels */
     uint32_t dims[3]; /* blocks per axis */
-    float *mm;        /* min, max per block (during the build also the max
-                       * |difference| along x, y, z: 5 floats per block) */
+    float *mm;        /* min, max per block */
     size_t mm_cap;
     uint8_t *cells; /* (distance << 2) | class per block */
     float *lip;     /* bounds of |df/dx|, |df/dy|, |df/dz|, 0 per block
                      * (the raycaster frees it once uploaded) */
     size_t lip_cap;
     size_t cells_cap;
-    float *row, *xmm; /* scratch of the build */
+    float *row, *xmm; /* scratch of the build (row; xmm unused) */
     size_t row_cap, xmm_cap;
     uint8_t *dpad; /* scratch of the classification: padded distances */
     size_t dpad_cap;
