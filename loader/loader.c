@@ -221,8 +221,8 @@ int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
      * they are converted (peak RSS one volume, not two) */
     struct rtp_serve_opts so = desc->serve;
     so.release_source = true;
-    rc = rtp_volume_serve(&vol, &so, shm.voxels, &served,
-                          prog.bar || busy ? progress_draw : NULL, &prog, &rtp_net_stop, diag);
+    rc = rtp_volume_serve(&vol, &so, shm.voxels, &served, prog.bar || busy ? progress_draw : NULL,
+                          &prog, &rtp_net_stop, diag);
     if (rc)
         goto out;
     shm.hdr->ready = 1;

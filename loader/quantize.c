@@ -324,9 +324,10 @@ static void convert_chunk(struct job *j, uint64_t i, uint64_t m)
 static void release_pages(const uint8_t *p, uint64_t n)
 {
     uintptr_t page = (uintptr_t)sysconf(_SC_PAGESIZE);
-    uintptr_t a = ((uintptr_t)p + page - 1) / page * page, b = ((uintptr_t)p + n) / page * page;
+    const uint8_t *a = p + (page - (uintptr_t)p % page) % page,
+                  *b = p + n - (uintptr_t)(p + n) % page;
     if (b > a)
-        madvise((void *)a, b - a, MADV_DONTNEED);
+        madvise((void *)a, (size_t)(b - a), MADV_DONTNEED);
 }
 
 static void *job_run(void *arg)

@@ -211,8 +211,8 @@ static void acc_merge(float *restrict acc, const float *restrict src, size_t xp)
  * (n voxels, nb blocks): [*b0, *b1], empty when *b0 > *b1. */
 static void blocks_of(uint32_t v, uint32_t B, uint32_t n, uint32_t nb, uint32_t *b0, uint32_t *b1)
 {
-    uint32_t hi = (v + 2) / B; /* lo_of(b) <= v */
-    uint32_t lo = v >= B + 1 ? (v - B - 1 + B - 1) / B : 0; /* hi_of(b) >= v */
+    uint32_t hi = (v + 2) / B;              /* lo_of(b) <= v */
+    uint32_t lo = v >= 2 ? (v - 2) / B : 0; /* (b + 1) B + 1 >= v, or about */
     if (hi >= nb)
         hi = nb - 1;
     while (lo <= hi && hi_of(lo, B, n) < v)
@@ -226,8 +226,8 @@ static void blocks_of(uint32_t v, uint32_t B, uint32_t n, uint32_t nb, uint32_t 
  * block) and lip (4 a block). |df/dx_a| <= the max difference along a
  * (voxel units), a little more for rounding; the shader takes sum_a |u_a|
  * D_a along the ray. Returns the largest |value|. */
-static float finish_row(float *mm, float *lip, const float *acc, size_t xp, uint32_t X,
-                        uint32_t gx, uint32_t B)
+static float finish_row(float *mm, float *lip, const float *acc, size_t xp, uint32_t X, uint32_t gx,
+                        uint32_t B)
 {
     float gmax = 0.0f;
     for (uint32_t bx = 0; bx < gx; bx++) {

@@ -313,8 +313,4 @@ if [ "${BENCH_BIG:-1}" != 0 ]; then
         done
         echo "(each rank should hold about 2048/N MiB plus ghosts)"
     fi
-    if grep -q 'loader-timeout.*5000\|default 5000' <("$bin/rtp-raycaster" --help 2>&1); then
-        echo "(today the raycaster waits a fixed 5 s for VOLUME_INFO (--loader-timeout); the reliability"
-        echo " helper's loader heartbeats replace it: a slower load than 5 s fails here until then)"
-    fi
 fi

@@ -360,7 +360,8 @@ static void test_release(void)
     v.slope = 1;
     v.data = (const uint8_t *)a;
     v.nbytes = bytes;
-    struct rtp_serve_opts keep = {.keep_type = true}, rel = {.keep_type = true, .release_source = true};
+    struct rtp_serve_opts keep = {.keep_type = true},
+                          rel = {.keep_type = true, .release_source = true};
     struct rtp_served s1, s2;
     struct rtp_diag d = {{0}};
     memset(out2, 0, bytes); /* resident before either conversion */

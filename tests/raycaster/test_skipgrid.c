@@ -117,8 +117,8 @@ static void check_bounds(enum rtp_voxel t, const uint32_t size[3], uint32_t B, u
                 }
             }
     size_t bad = 0, n = 0;
-    if (tap_ok(rtp_skip_build(&s, v, t, sy, sz, size, B, norm) == 0, "bounds %s %ux%ux%u B %u: built",
-               rtp_voxel_name(t), size[0], size[1], size[2], B)) {
+    if (tap_ok(rtp_skip_build(&s, v, t, sy, sz, size, B, norm) == 0,
+               "bounds %s %ux%ux%u B %u: built", rtp_voxel_name(t), size[0], size[1], size[2], B)) {
         for (uint32_t bz = 0; bz < s.dims[2]; bz++)
             for (uint32_t by = 0; by < s.dims[1]; by++)
                 for (uint32_t bx = 0; bx < s.dims[0]; bx++) {
@@ -148,7 +148,8 @@ static void check_bounds(enum rtp_voxel t, const uint32_t size[3], uint32_t B, u
                     n++;
                 }
     }
-    tap_ok(n > 0 && bad == 0, "bounds %s B %u: min, max and lip of %zu blocks as defined (%zu differ)",
+    tap_ok(n > 0 && bad == 0,
+           "bounds %s B %u: min, max and lip of %zu blocks as defined (%zu differ)",
            rtp_voxel_name(t), B, n, bad);
     rtp_skip_free(&s);
     free(v);
