@@ -39,6 +39,14 @@ trap 'exit 130' INT TERM
 echo "# scaling bench: $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg) (shared);" \
     "${quick:+quick mode, }$frames-frame orbits, N in {${ns// /,}}"
 
+# A fixed, long compositor deadline: the bench measures how the work
+# divides. With the adaptive one, a rank that other work on these shared
+# cores keeps from a core misses two deadlines, leaves the table, and every
+# rank then uploads a new brick: the MRI brain's W(4) object read 3.2 (/proc)
+# and 4.1 (stats.tsv) with 5 reassignments in 8 frames, and the two sources
+# disagreed because stats.tsv has no cpu_ms for the frames a rank missed.
+# BENCH_DEADLINE_MS=0 keeps the adaptive deadline.
+deadline=${BENCH_DEADLINE_MS:-60000}
 balance_ok=0
 "$bin/rtp-snap" --help 2>&1 | grep -q -- '--balance' && balance_ok=1
 [ $balance_ok -eq 0 ] && echo "# rtp-snap has no --balance: screen space runs as it is (equal tiles today)"
@@ -51,22 +59,29 @@ run() {
     shift 8
     local log=$T/$name.log rd=$T/rd-$name out=$T/$name res=$T/$name.res
     local t0 t_first="" t_full="" k0="" nseen=0 line part="" fd lp r
-    local -a pid cpu0 cpul
+    local -a pid cpu0 cpul dl=()
+    [ "$deadline" != 0 ] && dl=(--deadline-ms "$deadline")
     : >"$log"
     t0=$(bench_now_ms)
     LP_NUM_THREADS=$thr RTP_RC_VERBOSE=1 "$root/scripts/rtpara" -r "$n" -t "$dc" -q "$q" -i "$vol" \
         -w "$sz" --run-dir "$rd" -a --out "$out" --no-images --frames "$nf" -v \
-        --timeout-ms 120000 "$@" >"$log" 2>&1 &
+        --timeout-ms 120000 "${dl[@]+"${dl[@]}"}" "$@" >"$log" 2>&1 &
     lp=$!
     launchers+=("$lp")
     exec {fd}<"$log"
     local found=0 polls=0
     while kill -0 "$lp" 2>/dev/null; do
-        # the raycasters' PIDs (found once), then their CPU every 20 ms
-        if [ $found -lt "$n" ] && [ $((polls % 10)) -eq 0 ]; then
+        # the PIDs (found once: raycasters 0..n-1, the compositor at n, the
+        # viewer at n + 1), then their CPU every 20 ms
+        if { [ $found -lt "$n" ] || [ -z "${pid[n]:-}" ] || [ -z "${pid[n + 1]:-}" ]; } &&
+            [ $((polls % 10)) -eq 0 ]; then
             found=0
             while read -r nm p; do
-                case $nm in rc*) pid[${nm#rc}]=$p; found=$((found + 1)) ;; esac
+                case $nm in
+                rc*) pid[${nm#rc}]=$p; found=$((found + 1)) ;;
+                compositor) pid[n]=$p ;;
+                viewer) pid[n + 1]=$p ;;
+                esac
             done < <(bench_stages "$rd")
         fi
         polls=$((polls + 1))
@@ -77,9 +92,9 @@ run() {
         done
         if [ -z "$k0" ] && [ $nseen -gt 0 ] && [ $found -ge "$n" ]; then
             k0=$nseen
-            for ((r = 0; r < n; r++)); do bench_cpu "${pid[$r]}"; cpu0[$r]=$REPLY; done
+            for ((r = 0; r < n + 2; r++)); do bench_cpu "${pid[$r]:-0}"; cpu0[$r]=$REPLY; done
         fi
-        for ((r = 0; r < found; r++)); do
+        for ((r = 0; r < n + 2; r++)); do
             [ -n "${pid[$r]:-}" ] || continue
             bench_cpu "${pid[$r]}"
             [ -n "$REPLY" ] && cpul[$r]=$REPLY
@@ -95,7 +110,8 @@ run() {
     {
         echo "status=$st frames=$ndone fps=${fps:-0} first_ms=$(( ${t_first:-$t0} - t0 ))" \
             "full_ms=$([ -n "$t_full" ] && echo $((t_full - t0)) || echo -)" \
-            "deg_all=$(grep -c '^frame .*DEGRADED' "$log")"
+            "deg_all=$(grep -c '^frame .*DEGRADED' "$log")" \
+            "reassign=$(sed -n 's/.* \([0-9]*\) reassignments.*/\1/p' "$log" | tail -1)"
         # /proc: per rank mean CPU ms per frame after the first sample
         local list="" r
         for ((r = 0; r < n; r++)); do
@@ -107,6 +123,17 @@ run() {
             fi
         done
         echo "proc_cpu=${list# }"
+        # the compositor's and the viewer's CPU per frame, the same way
+        list=""
+        for ((r = n; r < n + 2; r++)); do
+            if [ -n "${cpu0[$r]:-}" ] && [ -n "${cpul[$r]:-}" ] && [ "$ndone" -gt "${k0:-0}" ]; then
+                list+=" $(awk -v a="${cpu0[$r]}" -v b="${cpul[$r]}" -v k="$((ndone - k0))" \
+                    'BEGIN { printf "%.2f", (b - a) / k }')"
+            else
+                list+=" -"
+            fi
+        done
+        echo "proc_comp=$(cut -d' ' -f2 <<<"$list") proc_view=$(cut -d' ' -f3 <<<"$list")"
         # stats.tsv: frames 1.. ; per frame max and sum over ranks of
         # cpu_ms_R (if the columns exist) and of render_ms_R
         if [ -r "$out/stats.tsv" ]; then
@@ -131,7 +158,7 @@ run() {
         else
             echo "st_busy=- st_sum=-"; echo "rd_busy=- rd_sum=-"; echo "degraded=-"
         fi
-        echo "tex_mib=$(sed -n 's/.*: \([0-9.]*\) MiB texture$/\1/p' "$log" | tr '\n' ' ')"
+        echo "tex_mib=$(sed -n 's/.*: \([0-9.]*\) MiB texture.*/\1/p' "$log" | tr '\n' ' ')"
     } | tr '\n' ' ' >"$res"
     echo >>"$res"
     if [ "$st" -ne 0 ]; then
@@ -144,7 +171,7 @@ run() {
 # get NAME KEY: a field of NAME's result.
 get() { sed -n "s/.*\\b$2=\\([^ ]*\\).*/\\1/p" "$T/$1.res" 2>/dev/null | head -1; }
 # busy/sum over /proc ranks
-proc_busy() { tr ' ' '\n' <<<"$(sed -n 's/.*proc_cpu=\([0-9. -]*\) st_busy.*/\1/p' "$T/$1.res")" |
+proc_busy() { tr ' ' '\n' <<<"$(sed -n 's/.*proc_cpu=\([0-9. -]*\) proc_comp.*/\1/p' "$T/$1.res")" |
     awk '$1 != "-" && $1 != "" { if ($1 > m) m = $1; s += $1; n++ } END { if (n) printf "%.2f %.2f\n", m, s; else print "- -" }'; }
 div() { awk -v a="$1" -v b="$2" 'BEGIN { if (a ~ /^[0-9.]+$/ && b ~ /^[0-9.]+$/ && b > 0) printf "%.2f", a / b; else print "-" }'; }
 
@@ -162,9 +189,9 @@ fi
 # ---- S(N), W(N) --------------------------------------------------------------
 echo
 echo "## Modeled speedup and total work (LP_NUM_THREADS=1 per raycaster, CPU ms per frame)"
-printf '%-6s %-9s %-6s %-7s %2s | %8s %8s | %6s %6s %-7s %-6s | %6s %6s %-7s %-6s | %5s\n' \
+printf '%-6s %-9s %-6s %-7s %2s | %8s %8s | %6s %6s %-7s %-6s | %6s %6s %-7s %-6s | %5s %5s\n' \
     data size decomp balance N "busy/p" "busy/st" "S/proc" "S/st" target verdict "W/proc" "W/st" \
-    target verdict fps
+    target verdict fps "re/dg"
 for ds in "${datasets[@]}"; do
     IFS=: read -r dname dvol dq dsz <<<"$ds"
     for dc in screen object; do
@@ -198,16 +225,17 @@ for ds in "${datasets[@]}"; do
                 esac
                 [ "$st" != - ] && sv=$(bench_verdict "$Sv" "${st:0:2}" "${st:2}")
                 [ "$wt" != - ] && wv=$(bench_verdict "$Wv" "${wt:0:2}" "${wt:2}")
-                printf '%-6s %-9s %-6s %-7s %2s | %8s %8s | %6s %6s %-7s %-6s | %6s %6s %-7s %-6s | %5s\n' \
+                printf '%-6s %-9s %-6s %-7s %2s | %8s %8s | %6s %6s %-7s %-6s | %6s %6s %-7s %-6s | %5s %5s\n' \
                     "$dname" "$dsz" "$dc" "$bal" "$n" "$pb" "$sb" "$Sp" "$Ss" "$st" "$sv" "$Wp" "$Ws" \
-                    "$wt" "$wv" "$(get "$nm" fps)"
+                    "$wt" "$wv" "$(get "$nm" fps)" "$(get "$nm" reassign)/$(get "$nm" deg_all)"
             done
         done
     done
 done
 echo "(busy/p: the busiest rank's mean CPU ms/frame from /proc; busy/st: mean over frames of the"
 echo " busiest rank's cpu_ms from stats.tsv, '-' where rtp-snap writes no cpu_ms columns;"
-echo " fps: rtp-snap's median, 1 thread per rank on $(nproc) shared cores)"
+echo " fps: rtp-snap's median, 1 thread per rank on $(nproc) shared cores; re/dg: reassignments"
+echo " and degraded frames; compositor deadline ${deadline} ms (0: adaptive))"
 
 # ---- real wall fps and pipeline overhead (head, 512^2) ------------------------
 echo
@@ -223,7 +251,8 @@ done
 echo
 echo "## Pipeline overhead: -r 1 end to end (1000 / median fps) against the raycaster alone"
 echo "##   (its own CPU ms/frame from /proc and its render_ms from stats.tsv), LP_NUM_THREADS=1"
-printf '%-9s %9s %9s %9s %9s %9s %-6s %-6s\n' size "frame ms" "rc cpu" "rc render" "ovh/cpu" "ovh/rnd" target verdict
+printf '%-9s %9s %9s %9s %9s %9s %9s %9s %-6s %-6s\n' size "frame ms" "rc cpu" "rc render" "ovh/cpu" \
+    "ovh/rnd" "comp cpu" "view cpu" target verdict
 for sz in 512x512 1024x1024; do
     [ -n "$quick" ] && [ $sz = 1024x1024 ] && continue
     run "ovh-$sz" 1 "$T/head.nrrd" false screen 1 "$sz" "$frames"
@@ -233,10 +262,15 @@ for sz in 512x512 1024x1024; do
     rr=$(get "ovh-$sz" rd_busy)
     o1=$(awk -v a="$fms" -v b="$pc" 'BEGIN { if (b > 0 && a > 0) printf "%.1f", 100 * (a - b) / b; else print "-" }')
     o2=$(awk -v a="$fms" -v b="$rr" 'BEGIN { if (b > 0 && a > 0) printf "%.1f", 100 * (a - b) / b; else print "-" }')
-    printf '%-9s %9s %9s %9s %8s%% %8s%% %-6s %-6s\n' "$sz" "$fms" "$pc" "$rr" "$o1" "$o2" "<=3%" \
-        "$(bench_verdict "$o2" "<=" 3)"
+    ccpu=$(get "ovh-$sz" proc_comp) vcpu=$(get "ovh-$sz" proc_view)
+    o3=$(awk -v a="$ccpu" -v b="$vcpu" -v c="$pc" 'BEGIN { if (c > 0 && a ~ /^[0-9.]+$/ && b ~ /^[0-9.]+$/)
+        printf "%.1f", 100 * (a + b) / c; else print "-" }')
+    printf '%-9s %9s %9s %9s %8s%% %8s%% %9s %9s %-6s %-6s\n' "$sz" "$fms" "$pc" "$rr" "$o1" "$o2" \
+        "$ccpu" "$vcpu" "<=3%" "$(bench_verdict "$o2" "<=" 3)"
+    echo "  the compositor's and the viewer's CPU per frame: $o3 % of the raycaster's (/proc)"
 done
-echo "(verdict on ovh/rnd: the frame time over the raycaster's own render_ms)"
+echo "(verdict on ovh/rnd: the frame time over the raycaster's own render_ms, wall: on shared"
+echo " cores both include waiting for a core; the CPU line says what the rest of the pipeline costs)"
 
 # ---- 512^3 u16 ---------------------------------------------------------------
 if [ "${BENCH_BIG:-1}" != 0 ]; then
@@ -278,9 +312,5 @@ if [ "${BENCH_BIG:-1}" != 0 ]; then
                 "texture per rank (MiB): $(sed -n 's/.*tex_mib=\(.*\)$/\1/p' "$T/huge-$n.res")"
         done
         echo "(each rank should hold about 2048/N MiB plus ghosts)"
-    fi
-    if grep -q 'loader-timeout.*5000\|default 5000' <("$bin/rtp-raycaster" --help 2>&1); then
-        echo "(today the raycaster waits a fixed 5 s for VOLUME_INFO (--loader-timeout); the reliability"
-        echo " helper's loader heartbeats replace it: a slower load than 5 s fails here until then)"
     fi
 fi
