@@ -190,6 +190,8 @@ int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
     rc = rtp_volume_read(desc->path, &ro, &vol, diag);
     if (rc)
         goto out;
+    if (vol.note[0])
+        fprintf(stderr, "rtp-loader: note: %s\n", vol.note);
     if (desc->info) {
         double range[2];
         uint64_t nonfinite = 0;

@@ -20,10 +20,11 @@ enum rtp_volume_format {
     RTP_VOLUME_FORMAT_RAW,
     RTP_VOLUME_FORMAT_NRRD,
     RTP_VOLUME_FORMAT_NIFTI,
+    RTP_VOLUME_FORMAT_META, /* MetaImage .mha / .mhd */
     RTP_VOLUME_FORMAT_COUNT
 };
 
-/* "seed", "raw", "nrrd", "nifti"; "auto" parses to UNKNOWN, anything else
+/* "seed", "raw", "nrrd", "nifti", "meta"; "auto" parses to UNKNOWN, anything else
  * to RTP_VOLUME_FORMAT_COUNT. */
 enum rtp_volume_format rtp_volume_format_parse(const char *s);
 
@@ -59,6 +60,7 @@ struct rtp_volume {
     void *map_; /* owned: mmap of the file, or NULL */
     size_t map_len_;
     void *heap_; /* owned: malloc'ed voxels, or NULL */
+    char note[256]; /* a reader's remark for the user (a type converted), or "" */
 };
 
 /* Reads path into *out (zeroed first). Checks every header field and the

@@ -14,11 +14,11 @@ static void usage(FILE *f)
 {
     fputs("usage: rtp-loader [options] FILE\n"
           "       rtp-loader --info [read options] FILE\n"
-          "Reads a volume (seed raw, plain raw, NRRD, NIfTI-1/2) into a shared-\n"
-          "memory segment and serves VOLUME_INFO and BRICK requests.\n"
+          "Reads a volume (seed raw, plain raw, NRRD, NIfTI-1/2, MetaImage) into a\n"
+          "shared-memory segment and serves VOLUME_INFO and BRICK requests.\n"
           "\n"
           "Reading:\n"
-          "  --format F          auto (default), seed, raw, nrrd, nifti\n"
+          "  --format F          auto (default), seed, raw, nrrd, nifti, meta\n"
           "  --signed            seed raw: voxels are signed (i8 / i16)\n"
           "  --raw-sizes XxYxZ   plain raw: sizes (implies --format raw)\n"
           "  --type T            plain raw: u8, i8, u16, i16, f32\n"
@@ -103,7 +103,7 @@ int main(int argc, char **argv)
         case OPT_FORMAT:
             d.read.format = rtp_volume_format_parse(optarg);
             if (d.read.format == RTP_VOLUME_FORMAT_COUNT)
-                return bad("--format", optarg, "auto, seed, raw, nrrd, nifti");
+                return bad("--format", optarg, "auto, seed, raw, nrrd, nifti, meta");
             break;
         case OPT_SIGNED:
             d.read.is_signed = true;

@@ -4,7 +4,7 @@
 
 LOADER_LIBS := $(LIB_TEEM) $(LIB_NIFTI) $(PROTO_LIBS)
 
-loader_LIB_SRCS := loader/volume.c loader/volume_nrrd.c loader/volume_nifti.c loader/volume_io.c \
+loader_LIB_SRCS := loader/volume.c loader/volume_nrrd.c loader/volume_nifti.c loader/volume_meta.c loader/volume_io.c \
                    loader/quantize.c loader/shm.c loader/serve.c loader/loader.c
 loader_LIB_OBJS := $(call obj-of,$(loader_LIB_SRCS))
 LOADER_LIB := $(BUILD)/libloader.a

@@ -15,7 +15,8 @@
 
 enum rtp_volume_format rtp_volume_format_parse(const char *s)
 {
-    static const char *names[RTP_VOLUME_FORMAT_COUNT] = {"auto", "seed", "raw", "nrrd", "nifti"};
+    static const char *names[RTP_VOLUME_FORMAT_COUNT] = {"auto", "seed", "raw", "nrrd", "nifti",
+                                                         "meta"};
     if (!s)
         return RTP_VOLUME_FORMAT_COUNT;
     for (int i = 0; i < RTP_VOLUME_FORMAT_COUNT; i++)
@@ -37,6 +38,8 @@ enum rtp_volume_format rtp_volume_detect(const char *path)
     if (ends_with(path, ".nii") || ends_with(path, ".nii.gz") || ends_with(path, ".hdr") ||
         ends_with(path, ".hdr.gz"))
         return RTP_VOLUME_FORMAT_NIFTI;
+    if (ends_with(path, ".mha") || ends_with(path, ".mhd"))
+        return RTP_VOLUME_FORMAT_META;
     uint8_t m[4] = {0};
     int fd = -1;
     struct rtp_diag ignored;
@@ -205,6 +208,9 @@ int rtp_volume_read(const char *path, const struct rtp_volume_read_opts *opts,
         break;
     case RTP_VOLUME_FORMAT_NIFTI:
         rc = rtp_volume_read_nifti(path, o, out, diag);
+        break;
+    case RTP_VOLUME_FORMAT_META:
+        rc = rtp_volume_read_meta(path, o, out, diag);
         break;
     default:
         rc = rtp_diag_set(diag, RTP_EINVAL, "%s: unknown format %d", path, (int)fmt);

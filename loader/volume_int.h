@@ -1,5 +1,6 @@
 /* loader/volume_int: private to the volume readers. volume.c dispatches to
- * the format readers declared here (volume_nrrd.c, volume_nifti.c); they and
+ * the format readers declared here (volume_nrrd.c, volume_nifti.c,
+ * volume_meta.c); they and
  * the dispatcher share the io helpers of volume_io.c, which use none of them. */
 #ifndef RTP_LOADER_VOLUME_INT_H
 #define RTP_LOADER_VOLUME_INT_H
@@ -17,6 +18,8 @@ int rtp_volume_read_nrrd(const char *path, const struct rtp_volume_read_opts *o,
                          struct rtp_volume *out, struct rtp_diag *diag);
 int rtp_volume_read_nifti(const char *path, const struct rtp_volume_read_opts *o,
                           struct rtp_volume *out, struct rtp_diag *diag);
+int rtp_volume_read_meta(const char *path, const struct rtp_volume_read_opts *o,
+                         struct rtp_volume *out, struct rtp_diag *diag);
 
 /* ---- io helpers (volume_io.c) ------------------------------------------ */
 

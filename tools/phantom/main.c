@@ -14,14 +14,17 @@ static void usage(FILE *f)
           "Writes a deterministic synthetic volume.\n"
           "  --kind head|sphere|torus|shells|ml   what to generate\n"
           "  --out FILE        .dat (seed raw, u8/u16), .raw, .nrrd, .nhdr,\n"
-          "                    .nii, .nii.gz; written atomically\n"
+          "                    .nii, .nii.gz, .mha, .mhd (MetaImage);\n"
+          "                    written atomically\n"
           "  --sizes XxYxZ     voxels (default 64x64x64, head 256x256x128)\n"
           "  --type T          u8|u16|i16|f32 (default u16)\n"
           "  --spacing X,Y,Z   world units per voxel (default 1,1,1)\n"
           "  --range LO,HI     values mapped onto [0, type max] (default 0,1;\n"
           "                    head: CT values as they are in u16/i16,\n"
           "                    0,4095 in u8)\n"
-          "  --gzip            gzip encoding (.nrrd, .nhdr)\n"
+          "  --gzip            gzip encoding (.nrrd, .nhdr); zlib, CompressedData\n"
+          "                    = True (.mha, .mhd)\n"
+          "  --list            .mhd: one file per z-slice (ElementDataFile = LIST)\n"
           "  --radius R        sphere / torus ring / shells outer radius\n"
           "  --tube R          torus tube radius\n"
           "  --shells N        number of shells (1..8)\n"
@@ -78,6 +81,7 @@ int main(int argc, char **argv)
         O_EDGE,
         O_QUIET,
         O_THREADS,
+        O_LIST,
         O_HELP
     };
     static const struct option opts[] = {
@@ -95,6 +99,7 @@ int main(int argc, char **argv)
         {"edge", required_argument, NULL, O_EDGE},
         {"quiet", no_argument, NULL, O_QUIET},
         {"threads", required_argument, NULL, O_THREADS},
+        {"list", no_argument, NULL, O_LIST},
         {"help", no_argument, NULL, O_HELP},
         {NULL, 0, NULL, 0},
     };
@@ -132,6 +137,9 @@ int main(int argc, char **argv)
             break;
         case O_GZIP:
             d.gzip = true;
+            break;
+        case O_LIST:
+            d.list = true;
             break;
         case O_RANGE: {
             double lohi[3] = {0, 0, 0};

@@ -1,5 +1,6 @@
 /* rtp-phantom: writes a synthetic volume of tools/phantom/phantom.h to a file
- * (.dat seed raw, .raw, .nrrd, .nhdr, .nii, .nii.gz), atomically. */
+ * (.dat seed raw, .raw, .nrrd, .nhdr, .nii, .nii.gz, MetaImage .mha and .mhd),
+ * atomically. */
 #ifndef RTP_TOOLS_PHANTOM_TOOL_H
 #define RTP_TOOLS_PHANTOM_TOOL_H
 
@@ -16,6 +17,8 @@ enum rtp_phantom_format {
     RTP_PFMT_NHDR,  /* detached header + NAME.raw[.gz] */
     RTP_PFMT_NII,   /* NIfTI-1 single file */
     RTP_PFMT_NIIGZ, /* NIfTI-1 single file, gzip'd */
+    RTP_PFMT_MHA,   /* MetaImage, attached voxels (zlib with --gzip) */
+    RTP_PFMT_MHD,   /* MetaImage header + NAME.raw (.zraw), or slice files */
     RTP_PFMT_COUNT
 };
 
@@ -24,7 +27,10 @@ struct rtp_phantom_tool_desc {
     struct rtp_phantom_desc phantom;
     enum rtp_voxel type; /* U8, U16, I16, F32; UNKNOWN: U16 */
     const char *out;     /* required; the extension picks the format */
-    bool gzip;           /* .nrrd/.nhdr: gzip encoding */
+    bool gzip;           /* .nrrd/.nhdr: gzip encoding; .mha/.mhd: zlib
+                          * (CompressedData = True) */
+    bool list;           /* .mhd: ElementDataFile = LIST, one file per
+                          * z-slice, NAME.NNNN.raw (.zraw) */
     bool have_range;     /* else: [0,1], head [0,4095] for u8 and the
                           * CT values as they are for u16/i16 */
     double range[2];     /* value range mapped onto [0, type max] */

@@ -1,5 +1,6 @@
 /* rtp-phantom's writers: the seed's raw format, plain raw, NRRD (attached
- * or detached, raw or gzip) and NIfTI-1 (nifticlib). Every file is written
+ * or detached, raw or gzip), NIfTI-1 (nifticlib) and MetaImage (attached,
+ * detached or a LIST of slices; raw or zlib). Every file is written
  * to a temporary name in the same folder and renamed into place, by slabs. */
 #include "tools/phantom/phantom_tool.h"
 
@@ -43,6 +44,10 @@ enum rtp_phantom_format rtp_phantom_format_of(const char *path)
         return RTP_PFMT_NIIGZ;
     if (ends_with(path, ".nii"))
         return RTP_PFMT_NII;
+    if (ends_with(path, ".mha"))
+        return RTP_PFMT_MHA;
+    if (ends_with(path, ".mhd"))
+        return RTP_PFMT_MHD;
     return RTP_PFMT_UNKNOWN;
 }
 
@@ -245,10 +250,47 @@ static int gen_slab(struct gen *g, uint32_t z0, uint32_t nz, size_t *nbytes, con
 struct sink {
     struct afile f;
     znzFile zf;
+    z_stream *z;     /* MetaImage CompressedData: a zlib stream into f */
+    uint64_t zbytes; /* compressed bytes written */
 };
+
+/* Deflates len bytes (flush: Z_NO_FLUSH or Z_FINISH) into s->f. */
+static int sink_deflate(struct sink *s, const void *buf, size_t len, int flush,
+                        struct rtp_diag *diag)
+{
+    uint8_t out[1 << 16];
+    s->z->next_in = (Bytef *)(uintptr_t)buf;
+    s->z->avail_in = (uInt)len;
+    int zr;
+    do {
+        s->z->next_out = out;
+        s->z->avail_out = sizeof out;
+        zr = deflate(s->z, flush);
+        if (zr == Z_STREAM_ERROR)
+            return rtp_diag_set(diag, RTP_EIO, "%s: deflate failed", s->f.path);
+        size_t n = sizeof out - s->z->avail_out;
+        s->zbytes += n;
+        int rc = afile_write(&s->f, out, n, diag);
+        if (rc < 0)
+            return rc;
+    } while (s->z->avail_out == 0 || (flush == Z_FINISH && zr != Z_STREAM_END));
+    return 0;
+}
 
 static int sink_write(struct sink *s, const void *buf, size_t len, struct rtp_diag *diag)
 {
+    if (s->z) {
+        const uint8_t *p = buf;
+        while (len > 0) {
+            size_t chunk = len > ((size_t)1 << 30) ? ((size_t)1 << 30) : len;
+            int rc = sink_deflate(s, p, chunk, Z_NO_FLUSH, diag);
+            if (rc < 0)
+                return rc;
+            p += chunk;
+            len -= chunk;
+        }
+        return 0;
+    }
     if (!s->zf)
         return afile_write(&s->f, buf, len, diag);
     const uint8_t *p = buf;
@@ -450,6 +492,170 @@ out_tmp : {
 }
 }
 
+/* ---- MetaImage --------------------------------------------------------- */
+
+static const char *meta_type(enum rtp_voxel type)
+{
+    switch (type) {
+    case RTP_VOXEL_U8:
+        return "MET_UCHAR";
+    case RTP_VOXEL_U16:
+        return "MET_USHORT";
+    case RTP_VOXEL_I16:
+        return "MET_SHORT";
+    default:
+        return "MET_FLOAT";
+    }
+}
+
+/* The header up to (not including) ElementDataFile's value, as ITK writes
+ * it; csize < 0 leaves CompressedDataSize out, csize_at gets the offset of
+ * its 20-character field (patched once the stream is written). */
+static int meta_header(char *buf, size_t cap, const struct rtp_phantom_truth *t,
+                       enum rtp_voxel type, bool z, bool csize_field, size_t *csize_at)
+{
+    int n = snprintf(buf, cap,
+                     "ObjectType = Image\n"
+                     "NDims = 3\n"
+                     "BinaryData = True\n"
+                     "BinaryDataByteOrderMSB = False\n"
+                     "CompressedData = %s\n",
+                     z ? "True" : "False");
+    if (n < 0 || (size_t)n >= cap)
+        return -1;
+    if (z && csize_field) {
+        int m = snprintf(buf + n, cap - (size_t)n, "CompressedDataSize = ");
+        if (m < 0 || (size_t)(n + m) >= cap)
+            return -1;
+        *csize_at = (size_t)(n + m);
+        m = snprintf(buf + n + m, cap - (size_t)(n + m), "%-20s\n", "0");
+        n = (int)*csize_at + m;
+    }
+    int m = snprintf(buf + n, cap - (size_t)n,
+                     "TransformMatrix = 1 0 0 0 1 0 0 0 1\n"
+                     "Offset = 0 0 0\n"
+                     "ElementSpacing = %.17g %.17g %.17g\n"
+                     "DimSize = %u %u %u\n"
+                     "ElementType = %s\n"
+                     "ElementDataFile = ",
+                     t->spacing[0], t->spacing[1], t->spacing[2], t->sizes[0], t->sizes[1],
+                     t->sizes[2], meta_type(type));
+    return m < 0 || (size_t)(n + m) >= cap ? -1 : n + m;
+}
+
+/* Ends a zlib stream started on s and frees it. */
+static int meta_zfinish(struct sink *s, int rc, struct rtp_diag *diag)
+{
+    if (rc == 0)
+        rc = sink_deflate(s, NULL, 0, Z_FINISH, diag);
+    deflateEnd(s->z);
+    s->z = NULL;
+    return rc;
+}
+
+static int meta_zstart(struct sink *s, z_stream *z, struct rtp_diag *diag)
+{
+    memset(z, 0, sizeof *z);
+    if (deflateInit(z, 6) != Z_OK)
+        return rtp_diag_set(diag, RTP_ENOMEM, "%s: deflateInit failed", s->f.path);
+    s->z = z;
+    s->zbytes = 0;
+    return 0;
+}
+
+/* One data file (the voxels of g, or slices z0..z0+nz-1 of buf) at path. */
+static int meta_data_file(const char *path, struct gen *g, const void *buf, size_t len, bool z,
+                          struct rtp_diag *diag)
+{
+    struct sink s = {.zf = NULL};
+    z_stream zs;
+    int rc = afile_open(&s.f, path, "", diag);
+    if (rc < 0)
+        return rc;
+    if (z && (rc = meta_zstart(&s, &zs, diag)) < 0)
+        goto out_close;
+    rc = g ? write_voxels(g, &s, diag) : sink_write(&s, buf, len, diag);
+    if (z)
+        rc = meta_zfinish(&s, rc, diag);
+out_close : {
+    int rc2 = afile_close(&s.f, rc == 0, diag);
+    return rc < 0 ? rc : rc2;
+}
+}
+
+static int write_meta(const char *path, bool detached, bool list, const struct rtp_phantom_truth *t,
+                      struct gen *g, bool z, struct rtp_diag *diag)
+{
+    char hdr[1024];
+    size_t csize_at = 0;
+    int rc = 0;
+    if (!detached) {
+        int n = meta_header(hdr, sizeof hdr, t, g->type, z, true, &csize_at);
+        if (n < 0 || (size_t)n + 7 >= sizeof hdr)
+            return rtp_diag_set(diag, RTP_EINVAL, "%s: header too long", path);
+        strcat(hdr, "LOCAL\n");
+        struct sink s = {.zf = NULL};
+        z_stream zs;
+        rc = afile_open(&s.f, path, "", diag);
+        if (rc < 0)
+            return rc;
+        rc = afile_write(&s.f, hdr, strlen(hdr), diag);
+        if (rc == 0 && z)
+            rc = meta_zstart(&s, &zs, diag);
+        if (rc == 0)
+            rc = write_voxels(g, &s, diag);
+        if (z && s.z)
+            rc = meta_zfinish(&s, rc, diag);
+        if (rc == 0 && z) {
+            char num[24];
+            snprintf(num, sizeof num, "%-20llu", (unsigned long long)s.zbytes);
+            if (pwrite(s.f.fd, num, 20, (off_t)csize_at) != 20)
+                rc = rtp_diag_set(diag, RTP_EIO, "%s: cannot patch CompressedDataSize: %s", path,
+                                  strerror(errno));
+        }
+        int rc2 = afile_close(&s.f, rc == 0, diag);
+        return rc < 0 ? rc : rc2;
+    }
+    /* NAME.mhd -> NAME.raw / NAME.zraw, or NAME.NNNN.raw per slice */
+    size_t stem = strlen(path) - strlen(".mhd");
+    const char *slash = strrchr(path, '/');
+    size_t base = slash ? (size_t)(slash - path) + 1 : 0;
+    const char *ext = z ? "zraw" : "raw";
+    char data[4096];
+    int n = meta_header(hdr, sizeof hdr, t, g->type, z, false, NULL);
+    if (n < 0)
+        return rtp_diag_set(diag, RTP_EINVAL, "%s: header too long", path);
+    size_t cap = (size_t)n + 16 + (size_t)t->sizes[2] * (stem - base + 24);
+    char *text = malloc(cap);
+    if (!text)
+        return rtp_diag_set(diag, RTP_ENOMEM, "%s: header of %zu bytes", path, cap);
+    memcpy(text, hdr, (size_t)n + 1);
+    size_t at = (size_t)n;
+    if (!list) {
+        snprintf(data, sizeof data, "%.*s.%s", (int)stem, path, ext);
+        at += (size_t)snprintf(text + at, cap - at, "%s\n", data + base);
+        rc = meta_data_file(data, g, NULL, 0, z, diag);
+    } else {
+        at += (size_t)snprintf(text + at, cap - at, "LIST\n");
+        size_t slice = (size_t)t->sizes[0] * t->sizes[1] * rtp_voxel_size(g->type);
+        for (uint32_t z0 = 0; z0 < t->sizes[2] && rc == 0; z0 += g->slab_nz) {
+            uint32_t nz = t->sizes[2] - z0 < g->slab_nz ? t->sizes[2] - z0 : g->slab_nz;
+            size_t nb;
+            rc = gen_slab(g, z0, nz, &nb, path, diag);
+            for (uint32_t k = 0; k < nz && rc == 0; k++) {
+                snprintf(data, sizeof data, "%.*s.%04u.%s", (int)stem, path, z0 + k, ext);
+                at += (size_t)snprintf(text + at, cap - at, "%s\n", data + base);
+                rc = meta_data_file(data, NULL, (const uint8_t *)g->vox + k * slice, slice, z,
+                                    diag);
+            }
+        }
+    }
+    if (rc == 0)
+        rc = write_raw(path, NULL, text, at, false, diag);
+    free(text);
+    return rc;
+}
+
 /* ---- run --------------------------------------------------------------- */
 
 static unsigned default_threads(void)
@@ -469,7 +675,7 @@ int rtp_phantom_tool_run(const struct rtp_phantom_tool_desc *d, struct rtp_diag 
     if (fmt == RTP_PFMT_UNKNOWN)
         return rtp_diag_set(diag, RTP_EINVAL,
                             "%s: unknown extension (want .dat, .raw, .nrrd, "
-                            ".nhdr, .nii or .nii.gz)",
+                            ".nhdr, .nii, .nii.gz, .mha or .mhd)",
                             d->out);
     if (type != RTP_VOXEL_U8 && type != RTP_VOXEL_U16 && type != RTP_VOXEL_I16 &&
         type != RTP_VOXEL_F32)
@@ -480,11 +686,14 @@ int rtp_phantom_tool_run(const struct rtp_phantom_tool_desc *d, struct rtp_diag 
                             "%s: --type %s: the seed's raw format (.dat) "
                             "holds u8 or u16 only",
                             d->out, rtp_voxel_name(type));
-    if (d->gzip && fmt != RTP_PFMT_NRRD && fmt != RTP_PFMT_NHDR)
+    if (d->gzip && fmt != RTP_PFMT_NRRD && fmt != RTP_PFMT_NHDR && fmt != RTP_PFMT_MHA &&
+        fmt != RTP_PFMT_MHD)
         return rtp_diag_set(diag, RTP_EINVAL,
-                            "%s: --gzip applies to .nrrd and .nhdr (use "
+                            "%s: --gzip applies to .nrrd, .nhdr, .mha and .mhd (use "
                             ".nii.gz for gzip'd NIfTI)",
                             d->out);
+    if (d->list && fmt != RTP_PFMT_MHD)
+        return rtp_diag_set(diag, RTP_EINVAL, "%s: --list applies to .mhd only", d->out);
     if (d->threads > RTP_PHANTOM_THREADS_MAX)
         return rtp_diag_set(diag, RTP_EINVAL, "--threads %u: want 1..%d", d->threads,
                             RTP_PHANTOM_THREADS_MAX);
@@ -515,6 +724,10 @@ int rtp_phantom_tool_run(const struct rtp_phantom_tool_desc *d, struct rtp_diag 
     case RTP_PFMT_NRRD:
     case RTP_PFMT_NHDR:
         rc = write_nrrd(d->out, fmt == RTP_PFMT_NHDR, &t, &g, d->gzip, diag);
+        break;
+    case RTP_PFMT_MHA:
+    case RTP_PFMT_MHD:
+        rc = write_meta(d->out, fmt == RTP_PFMT_MHD, d->list, &t, &g, d->gzip, diag);
         break;
     default:
         rc = write_nifti(d->out, fmt == RTP_PFMT_NIIGZ, &t, &g, diag);
