@@ -180,13 +180,15 @@ static int parse_field(const char *path, unsigned lno, const char *key, const ch
             uint64_t s = 0;
             while (*p >= '0' && *p <= '9' && s <= RTP_VOLUME_DIM_MAX)
                 s = s * 10 + (uint64_t)(*p++ - '0');
+            int tl = (int)strcspn(t, " \t");
             if (p == t || (*p && *p != ' ' && *p != '\t' && !(*p >= '0' && *p <= '9')))
-                return rtp_diag_set(diag, RTP_EFORMAT, "%s: DimSize '%.60s': '%.20s' is not a number",
-                                    path, v, t);
+                return rtp_diag_set(diag, RTP_EFORMAT, "%s: DimSize '%.60s': '%.*s' is not a number",
+                                    path, v, tl > 20 ? 20 : tl, t);
             if (s == 0 || s > RTP_VOLUME_DIM_MAX)
                 return rtp_diag_set(diag, RTP_ERANGE,
-                                    "%s: DimSize '%.60s': axis %d size %.20s is outside 1..%d",
-                                    path, v, h->ndim_tokens, t, RTP_VOLUME_DIM_MAX);
+                                    "%s: DimSize '%.60s': axis %d size %.*s is outside 1..%d",
+                                    path, v, h->ndim_tokens, tl > 20 ? 20 : tl, t,
+                                    RTP_VOLUME_DIM_MAX);
             if (h->ndim_tokens < 3)
                 h->dims[h->ndim_tokens] = s;
             if (++h->ndim_tokens > 3)
@@ -492,12 +494,11 @@ out_end:
     return rc;
 }
 
-/* Puts need bytes of one data file (path: its full name, shown as who)
- * into out (mapped) or dst (read or inflated, when dst is set). */
-static int read_data_file(const char *hpath, const char *who, int fd, uint64_t fsize,
-                          uint64_t start, const struct meta_hdr *h, uint64_t need, uint8_t *dst,
-                          const struct rtp_volume_read_opts *o, uint64_t done, uint64_t total,
-                          struct rtp_volume *out, struct rtp_diag *diag)
+/* Where need bytes of voxels lie in a data file of fsize bytes (who names
+ * it; start: the default offset): checks HeaderSize, CompressedDataSize
+ * and the sizes against the file, before anything is allocated. */
+static int locate(const char *who, uint64_t fsize, uint64_t start, const struct meta_hdr *h,
+                  uint64_t need, uint64_t *off_out, uint64_t *csize_out, struct rtp_diag *diag)
 {
     char b1[32], b2[32], b3[32];
     uint64_t off = start;
@@ -510,6 +511,7 @@ static int read_data_file(const char *hpath, const char *who, int fd, uint64_t f
                             "%s: HeaderSize %lld is beyond the file's %llu bytes (truncated)", who,
                             h->header_size, (unsigned long long)fsize);
     uint64_t have = fsize - off;
+    *off_out = off;
     if (h->compressed) {
         uint64_t csize = h->csize >= 0 ? (uint64_t)h->csize : have;
         if (csize > have)
@@ -524,7 +526,8 @@ static int read_data_file(const char *hpath, const char *who, int fd, uint64_t f
                                 "%s",
                                 who, rtp_volume_bytes_str(need, b1), rtp_volume_bytes_str(csize, b2),
                                 rtp_volume_bytes_str(rtp_volume_gzip_cap(csize), b3));
-        return inflate_at(fd, who, off, csize, dst, need, o, done, total, diag);
+        *csize_out = csize;
+        return 0;
     }
     if (have < need)
         return rtp_diag_set(diag, RTP_EFORMAT,
@@ -534,6 +537,22 @@ static int read_data_file(const char *hpath, const char *who, int fd, uint64_t f
                             (unsigned long long)h->dims[2], h->et->name,
                             rtp_volume_bytes_str(need, b1), rtp_volume_bytes_str(have, b2),
                             (unsigned long long)off);
+    return 0;
+}
+
+/* Puts need bytes of one data file (fd, who names it) into out (mapped,
+ * when dst is NULL) or dst (read or inflated); done and total: progress. */
+static int read_data_file(const char *who, int fd, uint64_t fsize, uint64_t start,
+                          const struct meta_hdr *h, uint64_t need, uint8_t *dst,
+                          const struct rtp_volume_read_opts *o, uint64_t done, uint64_t total,
+                          struct rtp_volume *out, struct rtp_diag *diag)
+{
+    uint64_t off = 0, csize = 0;
+    int rc = locate(who, fsize, start, h, need, &off, &csize, diag);
+    if (rc)
+        return rc;
+    if (h->compressed)
+        return inflate_at(fd, who, off, csize, dst, need, o, done, total, diag);
     if (!dst)
         return rtp_volume_map_fd(fd, who, off, need, out, diag);
     for (uint64_t got = 0; got < need;) {
@@ -550,7 +569,6 @@ static int read_data_file(const char *hpath, const char *who, int fd, uint64_t f
         o->progress(o->progress_user, (double)(done + need) / (double)total);
     if (o->stop && *o->stop)
         return rtp_diag_set(diag, RTP_EINTR, "%s: interrupted", who);
-    (void)hpath;
     return 0;
 }
 
@@ -669,7 +687,33 @@ int rtp_volume_read_meta(const char *path, const struct rtp_volume_read_opts *o,
         out->spacing[i] = (float)(h.have_spacing ? h.spacing[i] : h.have_esize ? h.esize[i] : 1.0);
     }
     uint64_t need = rtp_volume_count(out) * h.et->size;
+    uint64_t slice = need / h.dims[2], off = 0, csize = 0, usize = fsize;
     bool msb = h.msb > 0 && h.et->size > 1;
+    /* every file is checked against the header before the voxels' buffer
+     * is allocated: a hostile DimSize costs nothing */
+    if (h.data == META_DATA_LIST) {
+        for (uint32_t i = 0; i < h.nlist; i++) {
+            snprintf(who, sizeof who, "%s: slice %u file", path, i);
+            if ((rc = data_path(path, h.list[i], full, sizeof full, diag)) ||
+                (rc = rtp_volume_open(full, who, NULL, &usize, diag)))
+                goto out_free;
+            snprintf(who, sizeof who, "%s: slice %u file %s", path, i, h.list[i]);
+            if ((rc = locate(who, usize, 0, &h, slice, &off, &csize, diag)))
+                goto out_free;
+        }
+    } else if (h.data == META_DATA_FILE) {
+        snprintf(who, sizeof who, "%s: ElementDataFile", path);
+        if ((rc = data_path(path, h.datafile, full, sizeof full, diag)) ||
+            (rc = rtp_volume_open(full, who, &dfd, &usize, diag)))
+            goto out_free;
+        snprintf(who, sizeof who, "%s: ElementDataFile %s", path, h.datafile);
+    } else {
+        snprintf(who, sizeof who, "%s", path);
+    }
+    if (h.data != META_DATA_LIST &&
+        (rc = locate(who, usize, h.data == META_DATA_LOCAL ? h.data_off : 0, &h, need, &off,
+                     &csize, diag)))
+        goto out_free;
     if (h.data == META_DATA_LIST || h.compressed) {
         heap = malloc(need ? (size_t)need : 1);
         if (!heap) {
@@ -680,39 +724,24 @@ int rtp_volume_read_meta(const char *path, const struct rtp_volume_read_opts *o,
         }
     }
     if (h.data == META_DATA_LIST) {
-        uint64_t slice = need / h.nlist;
         for (uint32_t i = 0; i < h.nlist && !rc; i++) {
-            uint64_t dsize = 0;
             snprintf(who, sizeof who, "%s: slice %u file", path, i);
             if ((rc = data_path(path, h.list[i], full, sizeof full, diag)) ||
-                (rc = rtp_volume_open(full, who, &dfd, &dsize, diag)))
+                (rc = rtp_volume_open(full, who, &dfd, &usize, diag)))
                 break;
             snprintf(who, sizeof who, "%s: slice %u file %s", path, i, h.list[i]);
-            rc = read_data_file(path, who, dfd, dsize, 0, &h, slice, heap + i * slice, o,
-                                i * slice, need, out, diag);
+            rc = read_data_file(who, dfd, usize, 0, &h, slice, heap + i * slice, o, i * slice,
+                                need, out, diag);
             close(dfd);
             dfd = -1;
         }
-        if (rc)
-            goto out_free;
     } else {
-        int use = fd;
-        uint64_t usize = fsize, start = h.data_off;
-        const char *uname = path;
-        if (h.data == META_DATA_FILE) {
-            snprintf(who, sizeof who, "%s: ElementDataFile", path);
-            if ((rc = data_path(path, h.datafile, full, sizeof full, diag)) ||
-                (rc = rtp_volume_open(full, who, &dfd, &usize, diag)))
-                goto out_free;
-            use = dfd;
-            start = 0;
-            snprintf(who, sizeof who, "%s: ElementDataFile %s", path, h.datafile);
-            uname = who;
-        }
-        rc = read_data_file(path, uname, use, usize, start, &h, need, heap, o, 0, need, out, diag);
-        if (rc)
-            goto out_free;
+        rc = read_data_file(who, h.data == META_DATA_FILE ? dfd : fd, usize,
+                            h.data == META_DATA_LOCAL ? h.data_off : 0, &h, need, heap, o, 0,
+                            need, out, diag);
     }
+    if (rc)
+        goto out_free;
     if (heap) {
         out->heap_ = heap;
         out->data = heap;
