@@ -59,7 +59,7 @@ struct rtp_volume {
     uint64_t nbytes;
     void *map_; /* owned: mmap of the file, or NULL */
     size_t map_len_;
-    void *heap_; /* owned: malloc'ed voxels, or NULL */
+    void *heap_;    /* owned: malloc'ed voxels, or NULL */
     char note[256]; /* a reader's remark for the user (a type converted), or "" */
 };
 

@@ -15,8 +15,8 @@
 
 enum rtp_volume_format rtp_volume_format_parse(const char *s)
 {
-    static const char *names[RTP_VOLUME_FORMAT_COUNT] = {"auto", "seed", "raw", "nrrd", "nifti",
-                                                         "meta"};
+    static const char *names[RTP_VOLUME_FORMAT_COUNT] = {"auto", "seed",  "raw",
+                                                         "nrrd", "nifti", "meta"};
     if (!s)
         return RTP_VOLUME_FORMAT_COUNT;
     for (int i = 0; i < RTP_VOLUME_FORMAT_COUNT; i++)

@@ -2,6 +2,7 @@
  * a detached file or a LIST of slice files), parsed natively: a bounded
  * text header of "Key = Value" lines, every field checked, voxels mapped
  * (raw) or inflated with zlib (CompressedData); i32/u32/f64 converted. */
+#include <assert.h>
 #include <errno.h>
 #include <float.h>
 #include <math.h>
@@ -30,33 +31,33 @@ struct met_type {
 };
 
 static const struct met_type met_types[] = {
-    {"MET_UCHAR", 1, RTP_VOXEL_U8, 0},       {"MET_CHAR", 1, RTP_VOXEL_I8, 0},
-    {"MET_USHORT", 2, RTP_VOXEL_U16, 0},     {"MET_SHORT", 2, RTP_VOXEL_I16, 0},
-    {"MET_FLOAT", 4, RTP_VOXEL_F32, 0},      {"MET_UINT", 4, RTP_VOXEL_UNKNOWN, 'u'},
-    {"MET_INT", 4, RTP_VOXEL_UNKNOWN, 'i'},  {"MET_DOUBLE", 8, RTP_VOXEL_UNKNOWN, 'd'},
+    {"MET_UCHAR", 1, RTP_VOXEL_U8, 0},      {"MET_CHAR", 1, RTP_VOXEL_I8, 0},
+    {"MET_USHORT", 2, RTP_VOXEL_U16, 0},    {"MET_SHORT", 2, RTP_VOXEL_I16, 0},
+    {"MET_FLOAT", 4, RTP_VOXEL_F32, 0},     {"MET_UINT", 4, RTP_VOXEL_UNKNOWN, 'u'},
+    {"MET_INT", 4, RTP_VOXEL_UNKNOWN, 'i'}, {"MET_DOUBLE", 8, RTP_VOXEL_UNKNOWN, 'd'},
 };
 
 enum meta_data { META_DATA_NONE = 0, META_DATA_LOCAL, META_DATA_FILE, META_DATA_LIST };
 
 /* The header as parsed; -1 / 0 mean "not given" where noted. */
 struct meta_hdr {
-    long ndims;                 /* 0: not given */
+    long ndims; /* 0: not given */
     uint64_t dims[3];
-    int ndim_tokens;            /* numbers in DimSize */
-    const struct met_type *et;  /* NULL: not given */
+    int ndim_tokens;           /* numbers in DimSize */
+    const struct met_type *et; /* NULL: not given */
     double spacing[3], esize[3];
     bool have_spacing, have_esize;
-    int binary;                 /* -1 not given, else 0/1 */
-    int msb;                    /* -1 not given (little-endian) */
-    int msb2;                   /* ElementByteOrderMSB, -1 not given */
-    int compressed;             /* -1 not given */
-    long long csize;            /* CompressedDataSize, -1 not given */
-    long long header_size;      /* HeaderSize: 0 not given, -1 at the end */
-    long channels;              /* 0: not given */
+    int binary;            /* -1 not given, else 0/1 */
+    int msb;               /* -1 not given (little-endian) */
+    int msb2;              /* ElementByteOrderMSB, -1 not given */
+    int compressed;        /* -1 not given */
+    long long csize;       /* CompressedDataSize, -1 not given */
+    long long header_size; /* HeaderSize: 0 not given, -1 at the end */
+    long channels;         /* 0: not given */
     enum meta_data data;
-    const char *datafile;       /* FILE: the name (in the header buffer) */
-    uint64_t data_off;          /* LOCAL: first byte after the header */
-    const char **list;          /* LIST: dims[2] names (in the buffer) */
+    const char *datafile; /* FILE: the name (in the header buffer) */
+    uint64_t data_off;    /* LOCAL: first byte after the header */
+    const char **list;    /* LIST: dims[2] names (in the buffer) */
     uint32_t nlist;
 };
 
@@ -182,13 +183,13 @@ static int parse_field(const char *path, unsigned lno, const char *key, const ch
                 s = s * 10 + (uint64_t)(*p++ - '0');
             int tl = (int)strcspn(t, " \t");
             if (p == t || (*p && *p != ' ' && *p != '\t' && !(*p >= '0' && *p <= '9')))
-                return rtp_diag_set(diag, RTP_EFORMAT, "%s: DimSize '%.60s': '%.*s' is not a number",
-                                    path, v, tl > 20 ? 20 : tl, t);
+                return rtp_diag_set(diag, RTP_EFORMAT,
+                                    "%s: DimSize '%.60s': '%.*s' is not a number", path, v,
+                                    tl > 20 ? 20 : tl, t);
             if (s == 0 || s > RTP_VOLUME_DIM_MAX)
                 return rtp_diag_set(diag, RTP_ERANGE,
-                                    "%s: DimSize '%.60s': axis %d size %.*s is outside 1..%d",
-                                    path, v, h->ndim_tokens, tl > 20 ? 20 : tl, t,
-                                    RTP_VOLUME_DIM_MAX);
+                                    "%s: DimSize '%.60s': axis %d size %.*s is outside 1..%d", path,
+                                    v, h->ndim_tokens, tl > 20 ? 20 : tl, t, RTP_VOLUME_DIM_MAX);
             if (h->ndim_tokens < 3)
                 h->dims[h->ndim_tokens] = s;
             if (++h->ndim_tokens > 3)
@@ -217,17 +218,18 @@ static int parse_field(const char *path, unsigned lno, const char *key, const ch
             return rtp_diag_set(diag, RTP_EFORMAT, "%s: %s '%.60s': want 3 numbers", path, key, v);
         for (int i = 0; i < 3; i++)
             if (!(d[i] > 0))
-                return rtp_diag_set(diag, RTP_ERANGE, "%s: %s '%.60s': %c %g is not positive",
-                                    path, key, v, "xyz"[i], d[i]);
+                return rtp_diag_set(diag, RTP_ERANGE, "%s: %s '%.60s': %c %g is not positive", path,
+                                    key, v, "xyz"[i], d[i]);
         memcpy(sp ? h->spacing : h->esize, d, 3 * sizeof d[0]);
         *(sp ? &h->have_spacing : &h->have_esize) = true;
-    } else if (strcasecmp(key, "BinaryData") == 0 || strcasecmp(key, "BinaryDataByteOrderMSB") == 0 ||
+    } else if (strcasecmp(key, "BinaryData") == 0 ||
+               strcasecmp(key, "BinaryDataByteOrderMSB") == 0 ||
                strcasecmp(key, "ElementByteOrderMSB") == 0 ||
                strcasecmp(key, "CompressedData") == 0) {
         int *dst = strcasecmp(key, "BinaryData") == 0               ? &h->binary
                    : strcasecmp(key, "BinaryDataByteOrderMSB") == 0 ? &h->msb
                    : strcasecmp(key, "ElementByteOrderMSB") == 0    ? &h->msb2
-                                                                     : &h->compressed;
+                                                                    : &h->compressed;
         if (*dst >= 0)
             goto twice;
         if ((*dst = parse_bool(v)) < 0)
@@ -348,8 +350,8 @@ static int parse_header(const char *path, char *buf, size_t len, bool more, stru
                     lno++;
                     if (l > META_LINE_MAX)
                         return rtp_diag_set(diag, RTP_ERANGE,
-                                            "%s: header line %u is longer than %d bytes", path,
-                                            lno, META_LINE_MAX);
+                                            "%s: header line %u is longer than %d bytes", path, lno,
+                                            META_LINE_MAX);
                     if (!nl && more)
                         return rtp_diag_set(diag, RTP_ERANGE,
                                             "%s: header is longer than %u bytes (in its LIST): "
@@ -471,8 +473,8 @@ static int inflate_at(int fd, const char *who, uint64_t off, uint64_t csize, uin
         got += before - zs.avail_out;
         if (zr != Z_OK && zr != Z_STREAM_END && zr != Z_BUF_ERROR) {
             rc = rtp_diag_set(diag, RTP_EFORMAT,
-                              "%s: CompressedData corrupt (zlib: %s) after %llu of %llu bytes",
-                              who, zs.msg ? zs.msg : zError(zr), (unsigned long long)got,
+                              "%s: CompressedData corrupt (zlib: %s) after %llu of %llu bytes", who,
+                              zs.msg ? zs.msg : zError(zr), (unsigned long long)got,
                               (unsigned long long)need);
             goto out_free;
         }
@@ -485,8 +487,8 @@ static int inflate_at(int fd, const char *who, uint64_t off, uint64_t csize, uin
     }
     if (got != need)
         rc = rtp_diag_set(diag, RTP_EFORMAT,
-                          "%s: CompressedData inflates to %s but DimSize needs %s (truncated)",
-                          who, rtp_volume_bytes_str(got, b1), rtp_volume_bytes_str(need, b2));
+                          "%s: CompressedData inflates to %s but DimSize needs %s (truncated)", who,
+                          rtp_volume_bytes_str(got, b1), rtp_volume_bytes_str(need, b2));
 out_free:
     free(in);
 out_end:
@@ -518,13 +520,14 @@ static int locate(const char *who, uint64_t fsize, uint64_t start, const struct 
             return rtp_diag_set(diag, RTP_EFORMAT,
                                 "%s: CompressedDataSize %s but the file holds %s after offset "
                                 "%llu (truncated)",
-                                who, rtp_volume_bytes_str(csize, b1), rtp_volume_bytes_str(have, b2),
-                                (unsigned long long)off);
+                                who, rtp_volume_bytes_str(csize, b1),
+                                rtp_volume_bytes_str(have, b2), (unsigned long long)off);
         if (need > rtp_volume_gzip_cap(csize))
             return rtp_diag_set(diag, RTP_ERANGE,
                                 "%s: DimSize needs %s but %s of CompressedData inflate to at most "
                                 "%s",
-                                who, rtp_volume_bytes_str(need, b1), rtp_volume_bytes_str(csize, b2),
+                                who, rtp_volume_bytes_str(need, b1),
+                                rtp_volume_bytes_str(csize, b2),
                                 rtp_volume_bytes_str(rtp_volume_gzip_cap(csize), b3));
         *csize_out = csize;
         return 0;
@@ -679,8 +682,10 @@ int rtp_volume_read_meta(const char *path, const struct rtp_volume_read_opts *o,
         got += (size_t)n;
     }
     buf[len] = 0;
-    if ((rc = parse_header(path, buf, len, len < fsize, &h, diag)) || (rc = check_header(path, &h, diag)))
+    if ((rc = parse_header(path, buf, len, len < fsize, &h, diag)) ||
+        (rc = check_header(path, &h, diag)))
         goto out_free;
+    assert(h.et && h.dims[2] > 0); /* check_header's */
     for (int i = 0; i < 3; i++) {
         out->sizes[i] = (uint32_t)h.dims[i];
         /* MetaIO: ElementSize stands in for a missing ElementSpacing */
@@ -711,8 +716,8 @@ int rtp_volume_read_meta(const char *path, const struct rtp_volume_read_opts *o,
         snprintf(who, sizeof who, "%s", path);
     }
     if (h.data != META_DATA_LIST &&
-        (rc = locate(who, usize, h.data == META_DATA_LOCAL ? h.data_off : 0, &h, need, &off,
-                     &csize, diag)))
+        (rc = locate(who, usize, h.data == META_DATA_LOCAL ? h.data_off : 0, &h, need, &off, &csize,
+                     diag)))
         goto out_free;
     if (h.data == META_DATA_LIST || h.compressed) {
         heap = malloc(need ? (size_t)need : 1);
@@ -730,15 +735,15 @@ int rtp_volume_read_meta(const char *path, const struct rtp_volume_read_opts *o,
                 (rc = rtp_volume_open(full, who, &dfd, &usize, diag)))
                 break;
             snprintf(who, sizeof who, "%s: slice %u file %s", path, i, h.list[i]);
-            rc = read_data_file(who, dfd, usize, 0, &h, slice, heap + i * slice, o, i * slice,
-                                need, out, diag);
+            rc = read_data_file(who, dfd, usize, 0, &h, slice, heap + i * slice, o, i * slice, need,
+                                out, diag);
             close(dfd);
             dfd = -1;
         }
     } else {
         rc = read_data_file(who, h.data == META_DATA_FILE ? dfd : fd, usize,
-                            h.data == META_DATA_LOCAL ? h.data_off : 0, &h, need, heap, o, 0,
-                            need, out, diag);
+                            h.data == META_DATA_LOCAL ? h.data_off : 0, &h, need, heap, o, 0, need,
+                            out, diag);
     }
     if (rc)
         goto out_free;

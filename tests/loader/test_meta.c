@@ -89,16 +89,11 @@ static bool values_ok(const char *et)
  * its value instead (NULL: the line left out); extra lines before
  * ElementDataFile. */
 static const char *base_keys[][2] = {
-    {"ObjectType", "Image"},
-    {"NDims", "3"},
-    {"BinaryData", "True"},
-    {"BinaryDataByteOrderMSB", "False"},
-    {"CompressedData", "False"},
-    {"TransformMatrix", "1 0 0 0 1 0 0 0 1"},
-    {"ElementSpacing", "0.5 1.5 2"},
-    {"DimSize", "5 4 3"},
-    {"ElementType", "MET_SHORT"},
-    {"ElementDataFile", "LOCAL"},
+    {"ObjectType", "Image"},         {"NDims", "3"},
+    {"BinaryData", "True"},          {"BinaryDataByteOrderMSB", "False"},
+    {"CompressedData", "False"},     {"TransformMatrix", "1 0 0 0 1 0 0 0 1"},
+    {"ElementSpacing", "0.5 1.5 2"}, {"DimSize", "5 4 3"},
+    {"ElementType", "MET_SHORT"},    {"ElementDataFile", "LOCAL"},
 };
 
 static size_t headerv(char *buf, size_t cap, const char *const *over, const char *extra)
@@ -163,16 +158,14 @@ static void test_types(void)
             /* MSB from either key (ITK writes both) */
             const char *over[] = {"ElementType", ets[t], "BinaryDataByteOrderMSB",
                                   msb ? (t % 2 ? "True" : NULL) : "False", NULL};
-            write_mhav(p, over, msb && t % 2 == 0 ? "ElementByteOrderMSB = True\n" : NULL, d,
-                       len);
+            write_mhav(p, over, msb && t % 2 == 0 ? "ElementByteOrderMSB = True\n" : NULL, d, len);
             int rc = rd(p);
             bool conv = t >= 5; /* MET_UINT, MET_INT, MET_DOUBLE */
             tap_ok(rc == 0 && vol.type == want[t] && vol.sizes[0] == X && vol.sizes[1] == Y &&
                        vol.sizes[2] == Z && values_ok(ets[t]) &&
                        (conv ? strstr(vol.note, "converted") != NULL : vol.note[0] == 0),
                    "%s %s: read as %s, every voxel right%s (%s)", ets[t], msb ? "MSB" : "LSB",
-                   rtp_voxel_name(want[t]), conv ? ", with a note" : "",
-                   rc ? diag.msg : vol.note);
+                   rtp_voxel_name(want[t]), conv ? ", with a note" : "", rc ? diag.msg : vol.note);
         }
     /* i32 beyond 16 bits: f32, exact below 2^24 */
     size_t len = voxels("MET_INT+", false, d);
@@ -231,8 +224,8 @@ static void test_compressed(void)
     len = voxels("MET_INT", true, d);
     zl = sizeof z;
     compress2(z, &zl, d, len, 6);
-    const char *over[] = {"ElementType", "MET_INT", "CompressedData", "True",
-                          "BinaryDataByteOrderMSB", "True", NULL};
+    const char *over[] = {
+        "ElementType", "MET_INT", "CompressedData", "True", "BinaryDataByteOrderMSB", "True", NULL};
     write_mhav(p, over, NULL, z, zl);
     rc = rd(p);
     tap_ok(rc == 0 && vol.type == RTP_VOXEL_I16 && values_ok("MET_INT"),
@@ -338,8 +331,9 @@ static void test_detached(void)
             strcat(names, strrchr(sp, '/') + 1);
             strcat(names, k == 1 ? "\r\n\n" : "\n");
         }
-        const char *lover[] = {"ElementDataFile", zc ? "LIST 2D" : "LIST", "ElementType",
-                               "MET_USHORT", "CompressedData", zc ? "True" : "False", NULL};
+        const char *lover[] = {
+            "ElementDataFile", zc ? "LIST 2D" : "LIST", "ElementType", "MET_USHORT",
+            "CompressedData",  zc ? "True" : "False",   NULL};
         headerv(buf, sizeof buf, lover, NULL);
         strcat(buf, names);
         tu_write(h, buf, strlen(buf));
@@ -461,8 +455,8 @@ static void test_malformed(void)
     rc = rd(p);
     tap_ok(rc == RTP_ERANGE && tu_diag_has(&diag, "longer than 2097152 bytes", TU_END),
            "2 MiB of header without ElementDataFile: refused (%s)", diag.msg);
-    memcpy(big, "NDims = 3\nDim\0ize = 5 4 3\nElementDataFile = LOCAL\n", 50);
-    tu_write(p, big, 50);
+    static const char nul[] = "NDims = 3\nDim\0ize = 5 4 3\nElementDataFile = LOCAL\n";
+    tu_write(p, nul, sizeof nul - 1);
     rc = rd(p);
     tap_ok(rc == RTP_EFORMAT && tu_diag_has(&diag, "line 2", "not text", TU_END),
            "NUL inside a header line: EFORMAT (%s)", diag.msg);
@@ -478,9 +472,11 @@ static void test_phantom(void)
         return;
     }
     static const char *types[] = {"u8", "u16", "i16", "f32"};
-    static const char *forms[][2] = {
-        {"p.mha", ""}, {"pz.mha", "--gzip"}, {"p.mhd", ""}, {"pl.mhd", "--list"},
-        {"plz.mhd", "--list --gzip"}};
+    static const char *forms[][2] = {{"p.mha", ""},
+                                     {"pz.mha", "--gzip"},
+                                     {"p.mhd", ""},
+                                     {"pl.mhd", "--list"},
+                                     {"plz.mhd", "--list --gzip"}};
     for (size_t t = 0; t < 4; t++) {
         char cmd[2048], nrrd[512];
         snprintf(nrrd, sizeof nrrd, "%s", tu_path("p.nrrd"));
@@ -518,8 +514,7 @@ static void test_phantom(void)
                        sa.range[1] == sb.range[1];
             }
             tap_ok(same, "rtp-phantom %s %s%s%s: voxels, spacing and served bytes = NRRD's (%s)",
-                   types[t], forms[f][0], *forms[f][1] ? " " : "", forms[f][1],
-                   rc ? diag.msg : "");
+                   types[t], forms[f][0], *forms[f][1] ? " " : "", forms[f][1], rc ? diag.msg : "");
         }
         free(a);
         free(b);

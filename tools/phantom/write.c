@@ -9,6 +9,7 @@
 #include <fcntl.h>
 #include <math.h>
 #include <pthread.h>
+#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -259,7 +260,7 @@ static int sink_deflate(struct sink *s, const void *buf, size_t len, int flush,
                         struct rtp_diag *diag)
 {
     uint8_t out[1 << 16];
-    s->z->next_in = (Bytef *)(uintptr_t)buf;
+    s->z->next_in = (Bytef *)buf; /* zlib reads next_in only */
     s->z->avail_in = (uInt)len;
     int zr;
     do {
@@ -508,39 +509,51 @@ static const char *meta_type(enum rtp_voxel type)
     }
 }
 
+/* Appends to buf[*n..cap); false when it does not fit. */
+static bool put(char *buf, size_t cap, size_t *n, const char *fmt, ...)
+    __attribute__((format(printf, 4, 5)));
+static bool put(char *buf, size_t cap, size_t *n, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    int m = vsnprintf(buf + *n, cap - *n, fmt, ap);
+    va_end(ap);
+    if (m < 0 || (size_t)m >= cap - *n)
+        return false;
+    *n += (size_t)m;
+    return true;
+}
+
 /* The header up to (not including) ElementDataFile's value, as ITK writes
- * it; csize < 0 leaves CompressedDataSize out, csize_at gets the offset of
- * its 20-character field (patched once the stream is written). */
+ * it, into buf; its length, or -1 when cap is too small. csize_field: a
+ * 20-character CompressedDataSize field at *csize_at, patched once the
+ * stream is written. */
 static int meta_header(char *buf, size_t cap, const struct rtp_phantom_truth *t,
                        enum rtp_voxel type, bool z, bool csize_field, size_t *csize_at)
 {
-    int n = snprintf(buf, cap,
-                     "ObjectType = Image\n"
-                     "NDims = 3\n"
-                     "BinaryData = True\n"
-                     "BinaryDataByteOrderMSB = False\n"
-                     "CompressedData = %s\n",
-                     z ? "True" : "False");
-    if (n < 0 || (size_t)n >= cap)
-        return -1;
-    if (z && csize_field) {
-        int m = snprintf(buf + n, cap - (size_t)n, "CompressedDataSize = ");
-        if (m < 0 || (size_t)(n + m) >= cap)
-            return -1;
-        *csize_at = (size_t)(n + m);
-        m = snprintf(buf + n + m, cap - (size_t)(n + m), "%-20s\n", "0");
-        n = (int)*csize_at + m;
+    size_t n = 0;
+    bool ok = put(buf, cap, &n,
+                  "ObjectType = Image\n"
+                  "NDims = 3\n"
+                  "BinaryData = True\n"
+                  "BinaryDataByteOrderMSB = False\n"
+                  "CompressedData = %s\n",
+                  z ? "True" : "False");
+    if (ok && z && csize_field) {
+        ok = put(buf, cap, &n, "CompressedDataSize = ");
+        *csize_at = n;
+        ok = ok && put(buf, cap, &n, "%-20s\n", "0");
     }
-    int m = snprintf(buf + n, cap - (size_t)n,
-                     "TransformMatrix = 1 0 0 0 1 0 0 0 1\n"
-                     "Offset = 0 0 0\n"
-                     "ElementSpacing = %.17g %.17g %.17g\n"
-                     "DimSize = %u %u %u\n"
-                     "ElementType = %s\n"
-                     "ElementDataFile = ",
-                     t->spacing[0], t->spacing[1], t->spacing[2], t->sizes[0], t->sizes[1],
-                     t->sizes[2], meta_type(type));
-    return m < 0 || (size_t)(n + m) >= cap ? -1 : n + m;
+    ok = ok && put(buf, cap, &n,
+                   "TransformMatrix = 1 0 0 0 1 0 0 0 1\n"
+                   "Offset = 0 0 0\n"
+                   "ElementSpacing = %.17g %.17g %.17g\n"
+                   "DimSize = %u %u %u\n"
+                   "ElementType = %s\n"
+                   "ElementDataFile = ",
+                   t->spacing[0], t->spacing[1], t->spacing[2], t->sizes[0], t->sizes[1],
+                   t->sizes[2], meta_type(type));
+    return ok ? (int)n : -1;
 }
 
 /* Ends a zlib stream started on s and frees it. */
@@ -633,10 +646,10 @@ static int write_meta(const char *path, bool detached, bool list, const struct r
     size_t at = (size_t)n;
     if (!list) {
         snprintf(data, sizeof data, "%.*s.%s", (int)stem, path, ext);
-        at += (size_t)snprintf(text + at, cap - at, "%s\n", data + base);
+        put(text, cap, &at, "%s\n", data + base);
         rc = meta_data_file(data, g, NULL, 0, z, diag);
     } else {
-        at += (size_t)snprintf(text + at, cap - at, "LIST\n");
+        put(text, cap, &at, "LIST\n");
         size_t slice = (size_t)t->sizes[0] * t->sizes[1] * rtp_voxel_size(g->type);
         for (uint32_t z0 = 0; z0 < t->sizes[2] && rc == 0; z0 += g->slab_nz) {
             uint32_t nz = t->sizes[2] - z0 < g->slab_nz ? t->sizes[2] - z0 : g->slab_nz;
@@ -644,9 +657,9 @@ static int write_meta(const char *path, bool detached, bool list, const struct r
             rc = gen_slab(g, z0, nz, &nb, path, diag);
             for (uint32_t k = 0; k < nz && rc == 0; k++) {
                 snprintf(data, sizeof data, "%.*s.%04u.%s", (int)stem, path, z0 + k, ext);
-                at += (size_t)snprintf(text + at, cap - at, "%s\n", data + base);
-                rc = meta_data_file(data, NULL, (const uint8_t *)g->vox + k * slice, slice, z,
-                                    diag);
+                put(text, cap, &at, "%s\n", data + base);
+                rc =
+                    meta_data_file(data, NULL, (const uint8_t *)g->vox + k * slice, slice, z, diag);
             }
         }
     }
