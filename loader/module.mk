@@ -32,7 +32,7 @@ $(loader_TEST_BINS): $(BIN)/test-loader-%: $(BUILD)/tests/loader/test_%.o $(load
 	$(call link,$(LOADER_LIBS))
 
 CHECK_SCRIPTS += $(sort $(wildcard tests/loader/*.sh))
-BENCH_SCRIPTS += tests/bench/loader.sh
+BENCH_SCRIPTS += tests/bench/loader.sh tests/bench/meta.sh
 
 # loader-mkrec: writes the recording tests/loader/replay.sh plays;
 # benchmark helpers (tests/bench/loader.sh)

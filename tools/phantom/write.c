@@ -576,7 +576,7 @@ static int meta_zstart(struct sink *s, z_stream *z, struct rtp_diag *diag)
     return 0;
 }
 
-/* One data file (the voxels of g, or slices z0..z0+nz-1 of buf) at path. */
+/* One data file at path: every voxel of g, or (g NULL) the len bytes of buf. */
 static int meta_data_file(const char *path, struct gen *g, const void *buf, size_t len, bool z,
                           struct rtp_diag *diag)
 {
