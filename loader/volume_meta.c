@@ -575,20 +575,30 @@ static int read_data_file(const char *who, int fd, uint64_t fsize, uint64_t star
     return 0;
 }
 
-/* Raw element i of src (esize bytes, msb order) as a double. */
-static double elem(const uint8_t *src, uint64_t i, const struct met_type *et, bool msb)
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
+#error "elem() reads little-endian elements as they are"
+#endif
+
+/* Element i of src (a converted type, msb: big-endian) as a double; one
+ * load and at most one swap each: rtp-loader --load-only of a 512x512x400
+ * MET_INT .mha took 1.45 s with a byte loop here, 0.83 s so (the same
+ * voxels as MET_SHORT: 0.25 s; 2 cores, warm cache). */
+static inline double elem(const uint8_t *src, uint64_t i, char conv, bool msb)
 {
-    const uint8_t *p = src + i * et->size;
-    uint64_t u = 0;
-    for (size_t k = 0; k < et->size; k++)
-        u |= (uint64_t)p[msb ? et->size - 1 - k : k] << (8 * k);
-    if (et->conv == 'u')
-        return (double)(uint32_t)u;
-    if (et->conv == 'i')
-        return (double)(int32_t)(uint32_t)u;
-    double d;
-    memcpy(&d, &u, sizeof d);
-    return d;
+    if (conv == 'd') {
+        uint64_t u;
+        memcpy(&u, src + 8 * i, 8);
+        if (msb)
+            u = __builtin_bswap64(u);
+        double d;
+        memcpy(&d, &u, 8);
+        return d;
+    }
+    uint32_t u;
+    memcpy(&u, src + 4 * i, 4);
+    if (msb)
+        u = __builtin_bswap32(u);
+    return conv == 'u' ? (double)u : (double)(int32_t)u;
 }
 
 /* Converts MET_UINT / MET_INT / MET_DOUBLE voxels of out into a new
@@ -603,7 +613,7 @@ static int convert(const char *path, const struct met_type *et, bool msb, struct
     double lo = INFINITY, hi = -INFINITY;
     uint64_t inexact = 0;
     for (uint64_t i = 0; i < n; i++) {
-        double v = elem(src, i, et, msb);
+        double v = elem(src, i, et->conv, msb);
         if (v < lo)
             lo = v;
         if (v > hi)
@@ -619,10 +629,11 @@ static int convert(const char *path, const struct met_type *et, bool msb, struct
     if (!dst)
         return rtp_diag_set(diag, RTP_ENOMEM, "%s: no memory to convert %s", path, et->name);
     for (uint64_t i = 0; i < n; i++) {
-        double v = elem(src, i, et, msb);
+        double v = elem(src, i, et->conv, msb);
         uint32_t u;
         if (t == RTP_VOXEL_F32) {
-            float f = (float)v;
+            /* beyond a float's range the cast is undefined: infinity */
+            float f = fabs(v) > FLT_MAX && isfinite(v) ? (float)copysign(INFINITY, v) : (float)v;
             if ((double)f != v && !isnan(v))
                 inexact++;
             memcpy(&u, &f, 4);

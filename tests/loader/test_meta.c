@@ -182,6 +182,13 @@ static void test_types(void)
     rc = rd(p);
     tap_ok(rc == 0 && strstr(vol.note, "1 of 60 voxels rounded"),
            "MET_DOUBLE 1/3: the note counts 1 rounded voxel (%s)", rc ? diag.msg : vol.note);
+    double huge = -1e300;
+    memcpy(d + 8, &huge, 8);
+    write_mha(p, "ElementType", "MET_DOUBLE", NULL, d, len);
+    rc = rd(p);
+    tap_ok(rc == 0 && isinf(rtp_volume_at(&vol, 1, 0, 0)) && rtp_volume_at(&vol, 1, 0, 0) < 0 &&
+               strstr(vol.note, "2 of 60 voxels rounded"),
+           "MET_DOUBLE -1e300: -inf in f32, counted (%s)", rc ? diag.msg : vol.note);
     /* spacing: ElementSpacing, ElementSize as fallback */
     len = voxels("MET_SHORT", false, d);
     write_mha(p, NULL, NULL, NULL, d, len);
