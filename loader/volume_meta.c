@@ -1,7 +1,7 @@
 /* loader/volume_meta: MetaImage (ITK's .mha with attached voxels, .mhd with
- * a detached file or a LIST of slice files), parsed natively: a bounded
- * text header of "Key = Value" lines, every field checked, voxels mapped
- * (raw) or inflated with zlib (CompressedData); i32/u32/f64 converted. */
+ * a detached file, a LIST or a numbered pattern of slice files), natively:
+ * a bounded text header of "Key = Value" lines, every field checked, voxels
+ * mapped (raw) or inflated with zlib (CompressedData); u32/i32/f64 converted. */
 #include <assert.h>
 #include <errno.h>
 #include <float.h>
@@ -58,6 +58,7 @@ struct meta_hdr {
     const char *datafile; /* FILE: the name (in the header buffer) */
     uint64_t data_off;    /* LOCAL: first byte after the header */
     const char **list;    /* LIST: dims[2] names (in the buffer) */
+    char *names;          /* a pattern's names, which list points into */
     uint32_t nlist;
 };
 
@@ -268,6 +269,89 @@ twice:
     return rtp_diag_set(diag, RTP_EFORMAT, "%s: line %u: %s given twice", path, lno, key);
 }
 
+/* MetaIO's numbered slice files, "NAME%03d.raw MIN MAX [STEP]": one file
+ * for each number from MIN to MAX by STEP, DimSize[2] of them. The names
+ * are made here (the pattern is never a printf format): one conversion,
+ * %d with an optional 0 flag and a width up to 16. */
+static int parse_pattern(const char *path, const char *v, struct meta_hdr *h, struct rtp_diag *diag)
+{
+    char pat[META_LINE_MAX + 1];
+    long long num[3] = {0, 0, 1};
+    int n = 0;
+    const char *p = v;
+    size_t pl = strcspn(p, " \t");
+    memcpy(pat, p, pl);
+    pat[pl] = 0;
+    p += pl;
+    for (;;) {
+        while (*p == ' ' || *p == '\t')
+            p++;
+        if (!*p)
+            break;
+        char tok[32];
+        size_t tl = strcspn(p, " \t");
+        if (n == 3 || tl >= sizeof tok)
+            goto bad;
+        memcpy(tok, p, tl);
+        tok[tl] = 0;
+        if (!parse_int(tok, -1000000000, 1000000000, &num[n++]))
+            goto bad;
+        p += tl;
+    }
+    const char *pc = strchr(pat, '%');
+    if (!pc)
+        goto bad;
+    const char *q = pc + 1;
+    bool zero = *q == '0';
+    q += zero;
+    int width = 0;
+    while (*q >= '0' && *q <= '9' && width <= 16)
+        width = width * 10 + (*q++ - '0');
+    if (n < 2 || *q != 'd' || width > 16 || strchr(q, '%') || num[2] <= 0 || num[1] < num[0])
+        goto bad;
+    if (h->ndim_tokens != 3)
+        return rtp_diag_set(diag, RTP_EFORMAT,
+                            "%s: ElementDataFile pattern before DimSize has 3 sizes", path);
+    long long count = (num[1] - num[0]) / num[2] + 1;
+    if (count != (long long)h->dims[2])
+        return rtp_diag_set(diag, RTP_EFORMAT,
+                            "%s: ElementDataFile '%.60s' names %lld files but DimSize wants %llu "
+                            "slices",
+                            path, v, count, (unsigned long long)h->dims[2]);
+    size_t each = strlen(pat) + 32;
+    h->nlist = (uint32_t)count;
+    h->list = calloc(h->nlist, sizeof *h->list);
+    h->names = malloc(h->nlist * each);
+    if (!h->list || !h->names)
+        return rtp_diag_set(diag, RTP_ENOMEM, "%s: out of memory", path);
+    for (uint32_t i = 0; i < h->nlist; i++) {
+        char digits[24];
+        long long k = num[0] + (long long)i * num[2];
+        snprintf(digits, sizeof digits, "%lld", k < 0 ? -k : k);
+        int pad = width - (int)strlen(digits) - (k < 0);
+        char *out = h->names + i * each;
+        size_t o = 0;
+        memcpy(out, pat, (size_t)(pc - pat));
+        o += (size_t)(pc - pat);
+        if (k < 0 && zero)
+            out[o++] = '-';
+        for (; pad > 0; pad--)
+            out[o++] = zero ? '0' : ' ';
+        if (k < 0 && !zero)
+            out[o++] = '-';
+        strcpy(out + o, digits);
+        strcat(out + o, q + 1);
+        h->list[i] = out;
+    }
+    h->data = META_DATA_LIST;
+    return 0;
+bad:
+    return rtp_diag_set(diag, RTP_EUNSUP,
+                        "%s: ElementDataFile '%.60s': want a name pattern with one %%d (width "
+                        "up to 16), then MIN MAX [STEP > 0]",
+                        path, v);
+}
+
 /* Splits buf[0..len) into lines and parses them up to ElementDataFile (and
  * its LIST names). buf is modified: names point into it. */
 static int parse_header(const char *path, char *buf, size_t len, bool more, struct meta_hdr *h,
@@ -374,10 +458,7 @@ static int parse_header(const char *path, char *buf, size_t len, bool more, stru
                 h->list[i] = name;
             }
         } else if (strchr(v, '%')) {
-            return rtp_diag_set(diag, RTP_EUNSUP,
-                                "%s: ElementDataFile '%.60s' (a file name pattern) unsupported: "
-                                "want LOCAL, a file name or LIST",
-                                path, v);
+            return parse_pattern(path, v, h, diag);
         } else if (!*v) {
             return rtp_diag_set(diag, RTP_EFORMAT, "%s: ElementDataFile is empty", path);
         } else {
@@ -774,6 +855,7 @@ int rtp_volume_read_meta(const char *path, const struct rtp_volume_read_opts *o,
 out_free:
     free(heap);
     free(h.list);
+    free(h.names);
     free(buf);
     if (dfd >= 0)
         close(dfd);

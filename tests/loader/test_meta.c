@@ -280,8 +280,10 @@ static void test_detached(void)
 {
     uint8_t d[N * 8 + 100];
     size_t len = voxels("MET_USHORT", false, d);
-    const char *raw = tu_path("det.raw");
-    const char *h = tu_path("det.mhd");
+    /* copies: tu_path's buffers are reused after 8 calls */
+    char raw[512], h[512];
+    snprintf(raw, sizeof raw, "%s", tu_path("det.raw"));
+    snprintf(h, sizeof h, "%s", tu_path("det.mhd"));
     const char *rawname = strrchr(raw, '/') + 1;
     tu_write(raw, d, len);
     static char buf[1 << 16];
@@ -347,6 +349,34 @@ static void test_detached(void)
         rc = rd(h);
         tap_ok(rc == 0 && values_ok("MET_USHORT"), "ElementDataFile = %s: %d slice files%s (%s)",
                zc ? "LIST 2D" : "LIST", Z, zc ? ", each zlib" : "", rc ? diag.msg : "");
+    }
+    /* MetaIO's numbered pattern over the same (zlib) slice files */
+    char pat[600];
+    const char *s0 = strrchr(tu_path("slice0.raw"), '/') + 1;
+    snprintf(pat, sizeof pat, "%.*s%%d.raw 0 2", (int)(strlen(s0) - 5), s0);
+    const char *pover[] = {"ElementDataFile", pat,    "ElementType", "MET_USHORT",
+                           "CompressedData",  "True", NULL};
+    headerv(buf, sizeof buf, pover, NULL);
+    tu_write(h, buf, strlen(buf));
+    rc = rd(h);
+    tap_ok(rc == 0 && values_ok("MET_USHORT"), "ElementDataFile = %s: 3 numbered files (%s)", pat,
+           rc ? diag.msg : "");
+    snprintf(pat, sizeof pat, "%.*s%%02d.raw 0 4 2", (int)(strlen(s0) - 5), s0);
+    headerv(buf, sizeof buf, pover, NULL);
+    tu_write(h, buf, strlen(buf));
+    rc = rd(h);
+    tap_ok(rc == RTP_EIO && tu_diag_has(&diag, "slice 0", "slice00.raw", TU_END),
+           "pattern %%02d from 0 by 2: slice00.raw, named when missing (%s)", diag.msg);
+    /* the LIST written last (compressed): headerv below rebuilds it */
+    headerv(buf, sizeof buf,
+            (const char *[]){"ElementDataFile", "LIST 2D", "ElementType", "MET_USHORT",
+                             "CompressedData", "True", NULL},
+            NULL);
+    for (int k = 0; k < Z; k++) {
+        char nm[32];
+        snprintf(nm, sizeof nm, "slice%d.raw", k);
+        strcat(buf, strrchr(tu_path(nm), '/') + 1);
+        strcat(buf, "\n");
     }
     /* a LIST one name short, and one slice file missing */
     *strrchr(buf, '\n') = 0;
@@ -423,7 +453,17 @@ static void test_malformed(void)
         {"ElementDataFile", "../../etc/passwd", NULL, RTP_EUNSUP, "leaves the header's folder",
          NULL},
         {"ElementDataFile", "a/../../x.raw", NULL, RTP_EUNSUP, "leaves the header's folder", NULL},
-        {"ElementDataFile", "s%03d.raw 1 3 1", NULL, RTP_EUNSUP, "file name pattern", NULL},
+        {"ElementDataFile", "s%03d.raw 1 3 1", NULL, RTP_EIO, "slice 0 file",
+         "s001.raw: cannot open"},
+        {"ElementDataFile", "s%03d.raw 1 5", NULL, RTP_EFORMAT, "names 5 files", "DimSize wants 3"},
+        {"ElementDataFile", "s%s.raw 1 3", NULL, RTP_EUNSUP, "one %d", NULL},
+        {"ElementDataFile", "s%d%d.raw 1 3", NULL, RTP_EUNSUP, "one %d", NULL},
+        {"ElementDataFile", "s%99d.raw 1 3", NULL, RTP_EUNSUP, "width up to 16", NULL},
+        {"ElementDataFile", "s%d.raw 1", NULL, RTP_EUNSUP, "MIN MAX", NULL},
+        {"ElementDataFile", "s%d.raw 3 1", NULL, RTP_EUNSUP, "MIN MAX", NULL},
+        {"ElementDataFile", "s%d.raw 1 3 0", NULL, RTP_EUNSUP, "STEP > 0", NULL},
+        {"ElementDataFile", "x.raw %d", NULL, RTP_EUNSUP, "one %d", NULL},
+        {"ElementDataFile", "../s%d.raw 1 3", NULL, RTP_EUNSUP, "leaves the header's folder", NULL},
         {"ElementDataFile", "LIST 3D", NULL, RTP_EUNSUP, "LIST 3D", NULL},
         {"ElementDataFile", "nosuch.raw", NULL, RTP_EIO, "nosuch.raw", "cannot open"},
     };
