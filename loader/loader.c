@@ -191,6 +191,8 @@ int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
     if (rc)
         goto out;
     enum rtp_voxel src_type = vol.type; /* smoothing may make it F32 */
+    if (vol.note[0])
+        fprintf(stderr, "rtp-loader: note: %s\n", vol.note);
     if (desc->info) {
         double range[2];
         uint64_t nonfinite = 0;

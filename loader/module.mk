@@ -4,7 +4,7 @@
 
 LOADER_LIBS := $(LIB_TEEM) $(LIB_NIFTI) $(PROTO_LIBS)
 
-loader_LIB_SRCS := loader/volume.c loader/volume_nrrd.c loader/volume_nifti.c loader/volume_io.c \
+loader_LIB_SRCS := loader/volume.c loader/volume_nrrd.c loader/volume_nifti.c loader/volume_meta.c loader/volume_io.c \
                    loader/quantize.c loader/smooth.c loader/shm.c loader/serve.c loader/loader.c
 loader_LIB_OBJS := $(call obj-of,$(loader_LIB_SRCS))
 LOADER_LIB := $(BUILD)/libloader.a
@@ -32,7 +32,7 @@ $(loader_TEST_BINS): $(BIN)/test-loader-%: $(BUILD)/tests/loader/test_%.o $(load
 	$(call link,$(LOADER_LIBS))
 
 CHECK_SCRIPTS += $(sort $(wildcard tests/loader/*.sh))
-BENCH_SCRIPTS += tests/bench/loader.sh
+BENCH_SCRIPTS += tests/bench/loader.sh tests/bench/meta.sh
 
 # loader-mkrec: writes the recording tests/loader/replay.sh plays;
 # benchmark helpers (tests/bench/loader.sh)
