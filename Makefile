@@ -7,6 +7,7 @@ SHELL := /bin/bash
 
 PREFIX ?= /usr/local
 CC ?= cc
+CXX ?= c++
 SAN ?=
 OPT ?= -O2
 
@@ -15,8 +16,13 @@ WARN := -Wall -Wextra -Wpedantic -Wshadow -Wstrict-prototypes \
 # nifticlib's headers include <znzlib.h> without their folder.
 CPPFLAGS_BASE := -D_GNU_SOURCE -I. -isystem /usr/include/nifti
 CFLAGS_BASE := -std=c11 $(OPT) -g $(WARN) $(CPPFLAGS_BASE) -MMD -MP
+# C++ only where a library is C++ (GDCM: loader/volume_dicom.cpp and
+# tools/phantom/write_dicom.cpp); the C warnings that apply to C++.
+CXXFLAGS_BASE := -std=c++17 $(OPT) -g -Wall -Wextra -Wpedantic -Wshadow -Werror \
+                 $(CPPFLAGS_BASE) -MMD -MP
 ifneq ($(SAN),)
 CFLAGS_BASE += -fsanitize=$(SAN) -fno-omit-frame-pointer -fno-sanitize-recover=all
+CXXFLAGS_BASE += -fsanitize=$(SAN) -fno-omit-frame-pointer -fno-sanitize-recover=all
 LDFLAGS_BASE += -fsanitize=$(SAN)
 endif
 # Build outputs of a sanitizer build live apart so the two never mix.
@@ -24,6 +30,7 @@ BUILD := build$(if $(SAN),-san)
 BIN := bin$(if $(SAN),-san)
 
 CFLAGS_ALL = $(CFLAGS_BASE) $(CFLAGS)
+CXXFLAGS_ALL = $(CXXFLAGS_BASE) $(CXXFLAGS)
 LDFLAGS_ALL = $(LDFLAGS_BASE) $(LDFLAGS)
 
 # Goals that compile need the build packages: name the missing ones and how
@@ -50,6 +57,10 @@ LIB_TEEM := -lteem
 # well would give two definitions of nifti_image_read.
 LIB_NIFTI := -lnifti2 -lznz -lz
 LIBM := -lm
+# GDCM (DICOM), C++: linked only into the programs that read or write DICOM,
+# by $(call link-cxx,...).
+LIB_GDCM := -lgdcmMSFF -lgdcmDSED -lgdcmDICT -lgdcmIOD -lgdcmCommon
+CPPFLAGS_GDCM := -isystem /usr/include/gdcm-3.0
 
 # Module fragments append to these: PROGS (installed executables),
 # CHECK_PROGS (C test programs) and CHECK_SCRIPTS (shell tests) that make
@@ -78,17 +89,26 @@ TESTLIB := $(BUILD)/libtestlib.a
 # -> test-gui-logic); bin/test-* are the C tests make check runs.
 
 # obj-of: source files -> object files in $(BUILD)
-obj-of = $(patsubst %.c,$(BUILD)/%.o,$(1))
+obj-of = $(patsubst %.cpp,$(BUILD)/%.o,$(patsubst %.c,$(BUILD)/%.o,$(1)))
 
 $(BUILD)/%.o: %.c
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_ALL) -c $< -o $@
+
+$(BUILD)/%.o: %.cpp
+	@mkdir -p $(dir $@)
+	$(CXX) $(CXXFLAGS_ALL) $(CPPFLAGS_GDCM) -c $< -o $@
 
 # $(call link,LIBS): the recipe of an executable: the objects and archives
 # among its prerequisites, in their order, then LIBS.
 define link
 @mkdir -p $(dir $@)
 $(CC) $(LDFLAGS_ALL) -o $@ $(filter %.o %.a,$^) $(1)
+endef
+# The same for a program with C++ objects (the C++ runtime comes with CXX).
+define link-cxx
+@mkdir -p $(dir $@)
+$(CXX) $(LDFLAGS_ALL) -o $@ $(filter %.o %.a,$^) $(1)
 endef
 
 # $(call archive): the recipe of a static library of its prerequisites.

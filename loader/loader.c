@@ -97,6 +97,7 @@ static void print_info(const struct rtp_volume *v, const double range[2], uint64
     printf("bytes: %llu\n", (unsigned long long)v->nbytes);
     if (nonfinite)
         printf("nonfinite: %llu\n", (unsigned long long)nonfinite);
+    fputs(v->info_extra, stdout);
 }
 
 static void fill_info(struct rtp_loader_state *st, const struct rtp_volume *v,

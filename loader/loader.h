@@ -20,10 +20,11 @@ enum rtp_volume_format {
     RTP_VOLUME_FORMAT_RAW,
     RTP_VOLUME_FORMAT_NRRD,
     RTP_VOLUME_FORMAT_NIFTI,
+    RTP_VOLUME_FORMAT_DICOM, /* a folder, one file of a series, a multi-frame file */
     RTP_VOLUME_FORMAT_COUNT
 };
 
-/* "seed", "raw", "nrrd", "nifti"; "auto" parses to UNKNOWN, anything else
+/* "seed", "raw", "nrrd", "nifti", "dicom"; "auto" parses to UNKNOWN, anything else
  * to RTP_VOLUME_FORMAT_COUNT. */
 enum rtp_volume_format rtp_volume_format_parse(const char *s);
 
@@ -37,6 +38,8 @@ struct rtp_volume_read_opts {
     bool raw_big_endian;     /* plain raw */
     uint64_t raw_skip;       /* plain raw: header bytes before the voxels */
     float spacing[3];        /* all > 0: overrides the file's spacing */
+    const char *series;      /* DICOM: the SeriesInstanceUID to read when a
+                              * folder holds several (NULL: there must be one) */
     /* Called now and then while a compressed file is decompressed. */
     void (*progress)(void *user, double fraction);
     void *progress_user;
@@ -59,6 +62,9 @@ struct rtp_volume {
     void *map_; /* owned: mmap of the file, or NULL */
     size_t map_len_;
     void *heap_; /* owned: malloc'ed voxels, or NULL */
+    /* More "key: value\n" lines for --info from the reader (DICOM: series,
+     * modality, transfer_syntax, slices), or "" */
+    char info_extra[512];
 };
 
 /* Reads path into *out (zeroed first). Checks every header field and the

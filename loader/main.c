@@ -14,11 +14,14 @@ static void usage(FILE *f)
 {
     fputs("usage: rtp-loader [options] FILE\n"
           "       rtp-loader --info [read options] FILE\n"
-          "Reads a volume (seed raw, plain raw, NRRD, NIfTI-1/2) into a shared-\n"
-          "memory segment and serves VOLUME_INFO and BRICK requests.\n"
+          "Reads a volume (seed raw, plain raw, NRRD, NIfTI-1/2, DICOM) into a\n"
+          "shared-memory segment and serves VOLUME_INFO and BRICK requests.\n"
+          "FILE may be a folder of DICOM slices (or one file of the series).\n"
           "\n"
           "Reading:\n"
-          "  --format F          auto (default), seed, raw, nrrd, nifti\n"
+          "  --format F          auto (default), seed, raw, nrrd, nifti, dicom\n"
+          "  --series UID        DICOM: the SeriesInstanceUID to read when the\n"
+          "                      folder holds several\n"
           "  --signed            seed raw: voxels are signed (i8 / i16)\n"
           "  --raw-sizes XxYxZ   plain raw: sizes (implies --format raw)\n"
           "  --type T            plain raw: u8, i8, u16, i16, f32\n"
@@ -62,7 +65,8 @@ enum {
     OPT_INFO,
     OPT_LOAD_ONLY,
     OPT_PROGRESS,
-    OPT_TEST_DELAY
+    OPT_TEST_DELAY,
+    OPT_SERIES
 };
 
 static int bad(const char *flag, const char *value, const char *want)
@@ -91,6 +95,7 @@ int main(int argc, char **argv)
         {"load-only", no_argument, NULL, OPT_LOAD_ONLY},
         {"progress", required_argument, NULL, OPT_PROGRESS},
         {"test-delay-ms", required_argument, NULL, OPT_TEST_DELAY},
+        {"series", required_argument, NULL, OPT_SERIES},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0}};
     struct rtp_loader_desc d = {0};
@@ -103,7 +108,12 @@ int main(int argc, char **argv)
         case OPT_FORMAT:
             d.read.format = rtp_volume_format_parse(optarg);
             if (d.read.format == RTP_VOLUME_FORMAT_COUNT)
-                return bad("--format", optarg, "auto, seed, raw, nrrd, nifti");
+                return bad("--format", optarg, "auto, seed, raw, nrrd, nifti, dicom");
+            break;
+        case OPT_SERIES:
+            if (!*optarg || strlen(optarg) > 64 || strspn(optarg, "0123456789.") != strlen(optarg))
+                return bad("--series", optarg, "a SeriesInstanceUID (digits and dots)");
+            d.read.series = optarg;
             break;
         case OPT_SIGNED:
             d.read.is_signed = true;

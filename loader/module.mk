@@ -9,13 +9,17 @@ loader_LIB_SRCS := loader/volume.c loader/volume_nrrd.c loader/volume_nifti.c lo
 loader_LIB_OBJS := $(call obj-of,$(loader_LIB_SRCS))
 LOADER_LIB := $(BUILD)/libloader.a
 ALL_OBJS += $(loader_LIB_OBJS) $(call obj-of,loader/main.c)
+# DICOM (C++, GDCM) only in the programs that read it; elsewhere the reader
+# is a weak NULL (volume.c) and DICOM input is refused by name.
+LOADER_DICOM_OBJ := $(call obj-of,loader/volume_dicom.cpp)
+ALL_OBJS += $(LOADER_DICOM_OBJ)
 
 $(LOADER_LIB): $(loader_LIB_OBJS)
 	$(call archive)
 
 PROGS += $(BIN)/rtp-loader
-$(BIN)/rtp-loader: $(call obj-of,loader/main.c) $(LOADER_LIB) $(PROTO_LIB)
-	$(call link,$(LOADER_LIBS))
+$(BIN)/rtp-loader: $(call obj-of,loader/main.c) $(LOADER_DICOM_OBJ) $(LOADER_LIB) $(PROTO_LIB)
+	$(call link-cxx,$(LOADER_LIBS) $(LIB_GDCM))
 
 # the two passes over every voxel vectorize at -O3
 $(BUILD)/loader/quantize.o: CFLAGS += -O3
@@ -38,6 +42,13 @@ BENCH_SCRIPTS += tests/bench/loader.sh
 # benchmark helpers (tests/bench/loader.sh)
 HELPERS += $(BIN)/loader-mkrec $(BIN)/loader-bench-mkvol $(BIN)/loader-bench-brick
 ALL_OBJS += $(call obj-of,tests/loader/mkrec.c tests/bench/loader_mkvol.c tests/bench/loader_brick.c)
+
+# loader-volcmp: two volumes (DICOM too) compared voxel by voxel (dicom.sh)
+HELPERS += $(BIN)/loader-volcmp
+ALL_OBJS += $(call obj-of,tests/loader/volcmp.c)
+$(BIN)/loader-volcmp: $(call obj-of,tests/loader/volcmp.c) $(LOADER_DICOM_OBJ) $(LOADER_LIB) \
+                      $(PROTO_LIB)
+	$(call link-cxx,$(LOADER_LIBS) $(LIB_GDCM))
 
 $(BIN)/loader-mkrec: $(call obj-of,tests/loader/mkrec.c) $(loader_TEST_UTIL) \
                      $(LOADER_LIB) $(PROTO_LIB)

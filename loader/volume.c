@@ -13,9 +13,13 @@
 
 #include "loader/volume_int.h"
 
+/* Programs without GDCM link no volume_dicom.o: the reader is then NULL. */
+#pragma weak rtp_volume_read_dicom
+
 enum rtp_volume_format rtp_volume_format_parse(const char *s)
 {
-    static const char *names[RTP_VOLUME_FORMAT_COUNT] = {"auto", "seed", "raw", "nrrd", "nifti"};
+    static const char *names[RTP_VOLUME_FORMAT_COUNT] = {"auto", "seed", "raw", "nrrd",
+                                                            "nifti", "dicom"};
     if (!s)
         return RTP_VOLUME_FORMAT_COUNT;
     for (int i = 0; i < RTP_VOLUME_FORMAT_COUNT; i++)
@@ -37,6 +41,10 @@ enum rtp_volume_format rtp_volume_detect(const char *path)
     if (ends_with(path, ".nii") || ends_with(path, ".nii.gz") || ends_with(path, ".hdr") ||
         ends_with(path, ".hdr.gz"))
         return RTP_VOLUME_FORMAT_NIFTI;
+    struct stat st;
+    if ((stat(path, &st) == 0 && S_ISDIR(st.st_mode)) || ends_with(path, ".dcm") ||
+        rtp_volume_is_dicom(path))
+        return RTP_VOLUME_FORMAT_DICOM;
     uint8_t m[4] = {0};
     int fd = -1;
     struct rtp_diag ignored;
@@ -186,9 +194,16 @@ int rtp_volume_read(const char *path, const struct rtp_volume_read_opts *opts,
     out->slope = 1.0;
     out->inter = 0.0;
     enum rtp_volume_format fmt = o->format;
+    struct stat st;
+    /* a DICOM series is a folder: the reader checks each file it opens */
+    bool dir = stat(path, &st) == 0 && S_ISDIR(st.st_mode);
+    if (dir && fmt == RTP_VOLUME_FORMAT_UNKNOWN && !o->raw_sizes[0])
+        fmt = RTP_VOLUME_FORMAT_DICOM;
+    int rc = 0;
     /* before any library opens it: a FIFO would block there forever, and
      * "permission denied" is clearer than a reader's "not a header" */
-    int rc = rtp_volume_open(path, NULL, NULL, NULL, diag);
+    if (!(dir && fmt == RTP_VOLUME_FORMAT_DICOM))
+        rc = rtp_volume_open(path, NULL, NULL, NULL, diag);
     if (rc)
         goto out_free;
     if (fmt == RTP_VOLUME_FORMAT_UNKNOWN)
@@ -205,6 +220,15 @@ int rtp_volume_read(const char *path, const struct rtp_volume_read_opts *opts,
         break;
     case RTP_VOLUME_FORMAT_NIFTI:
         rc = rtp_volume_read_nifti(path, o, out, diag);
+        break;
+    case RTP_VOLUME_FORMAT_DICOM:
+        if (rtp_volume_read_dicom)
+            rc = rtp_volume_read_dicom(path, o, out, diag);
+        else
+            rc = rtp_diag_set(diag, RTP_EUNSUP,
+                              "%s: DICOM: this program is built without GDCM (rtp-loader "
+                              "has it)",
+                              path);
         break;
     default:
         rc = rtp_diag_set(diag, RTP_EINVAL, "%s: unknown format %d", path, (int)fmt);
@@ -229,6 +253,18 @@ int rtp_volume_read(const char *path, const struct rtp_volume_read_opts *opts,
 out_free:
     rtp_volume_free(out);
     return rc;
+}
+
+bool rtp_volume_is_dicom(const char *path)
+{
+    uint8_t m[4] = {0};
+    int fd = -1;
+    struct rtp_diag ignored;
+    if (rtp_volume_open(path, NULL, &fd, NULL, &ignored) != 0)
+        return false;
+    ssize_t n = pread(fd, m, sizeof m, 128);
+    close(fd);
+    return n == 4 && memcmp(m, "DICM", 4) == 0;
 }
 
 double rtp_volume_at(const struct rtp_volume *v, uint32_t x, uint32_t y, uint32_t z)

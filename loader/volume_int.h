@@ -4,6 +4,7 @@
 #ifndef RTP_LOADER_VOLUME_INT_H
 #define RTP_LOADER_VOLUME_INT_H
 
+#include <stdbool.h>
 #include <stdint.h>
 
 #include "loader/loader.h"
@@ -17,6 +18,13 @@ int rtp_volume_read_nrrd(const char *path, const struct rtp_volume_read_opts *o,
                          struct rtp_volume *out, struct rtp_diag *diag);
 int rtp_volume_read_nifti(const char *path, const struct rtp_volume_read_opts *o,
                           struct rtp_volume *out, struct rtp_diag *diag);
+/* DICOM through GDCM (volume_dicom.cpp, C++): path is a folder or one file
+ * of it. Only the programs that link build/loader/volume_dicom.o (and GDCM)
+ * have it; elsewhere the symbol is weak and NULL (volume.c says so). */
+int rtp_volume_read_dicom(const char *path, const struct rtp_volume_read_opts *o,
+                          struct rtp_volume *out, struct rtp_diag *diag);
+/* Whether path looks like DICOM: "DICM" at byte 128. */
+bool rtp_volume_is_dicom(const char *path);
 
 /* ---- io helpers (volume_io.c) ------------------------------------------ */
 

@@ -9,13 +9,13 @@ ALL_OBJS += $(phantom_LIB_OBJS)
 $(PHANTOM_LIB): $(phantom_LIB_OBJS)
 	$(call archive)
 
-phantom_SRCS := tools/phantom/main.c tools/phantom/write.c
+phantom_SRCS := tools/phantom/main.c tools/phantom/write.c tools/phantom/write_dicom.cpp
 phantom_OBJS := $(call obj-of,$(phantom_SRCS))
 ALL_OBJS += $(phantom_OBJS)
 PROGS += $(BIN)/rtp-phantom
 
 $(BIN)/rtp-phantom: $(phantom_OBJS) $(PHANTOM_LIB) $(PROTO_LIB)
-	$(call link,$(PROTO_LIBS) $(LIB_NIFTI) $(LIBM) -pthread)
+	$(call link-cxx,$(PROTO_LIBS) $(LIB_NIFTI) $(LIB_GDCM) $(LIBM) -pthread)
 
 keygen_SRCS := tools/keygen/main.c
 keygen_OBJS := $(call obj-of,$(keygen_SRCS))

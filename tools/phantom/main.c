@@ -14,7 +14,9 @@ static void usage(FILE *f)
           "Writes a deterministic synthetic volume.\n"
           "  --kind head|sphere|torus|shells|ml   what to generate\n"
           "  --out FILE        .dat (seed raw, u8/u16), .raw, .nrrd, .nhdr,\n"
-          "                    .nii, .nii.gz; written atomically\n"
+          "                    .nii, .nii.gz; written atomically; DIR/ (a\n"
+          "                    trailing slash): a DICOM series, one file per\n"
+          "                    slice; .dcm: one multi-frame DICOM file\n"
           "  --sizes XxYxZ     voxels (default 64x64x64, head 256x256x128)\n"
           "  --type T          u8|u16|i16|f32 (default u16)\n"
           "  --spacing X,Y,Z   world units per voxel (default 1,1,1)\n"
@@ -29,6 +31,12 @@ static void usage(FILE *f)
           "  --edge W          width of the tanh edge (world units)\n"
           "  --threads N       generating threads, 1..64 (default: the online\n"
           "                    CPUs); any size streams by slabs of 16 MiB\n"
+          "  --dicom-syntax S  DICOM transfer syntax: raw (default), rle,\n"
+          "                    jpeg-lossless, jpegls, j2k\n"
+          "  --dicom-prefix P  DICOM slice files P0000.dcm ... (default IM)\n"
+          "  --dicom-reverse   InstanceNumber counts down as z goes up\n"
+          "  --dicom-tilt DEG  gantry tilt: slices shift along y\n"
+          "  --dicom-description D  SeriesDescription\n"
           "  --quiet           no summary line\n"
           "  --help            this text\n"
           "Head values: air 0, skin 1100, bone 2400, brain 1040, CSF 1010,\n"
@@ -78,6 +86,11 @@ int main(int argc, char **argv)
         O_EDGE,
         O_QUIET,
         O_THREADS,
+        O_DSYNTAX,
+        O_DPREFIX,
+        O_DREVERSE,
+        O_DTILT,
+        O_DDESC,
         O_HELP
     };
     static const struct option opts[] = {
@@ -95,6 +108,11 @@ int main(int argc, char **argv)
         {"edge", required_argument, NULL, O_EDGE},
         {"quiet", no_argument, NULL, O_QUIET},
         {"threads", required_argument, NULL, O_THREADS},
+        {"dicom-syntax", required_argument, NULL, O_DSYNTAX},
+        {"dicom-prefix", required_argument, NULL, O_DPREFIX},
+        {"dicom-reverse", no_argument, NULL, O_DREVERSE},
+        {"dicom-tilt", required_argument, NULL, O_DTILT},
+        {"dicom-description", required_argument, NULL, O_DDESC},
         {"help", no_argument, NULL, O_HELP},
         {NULL, 0, NULL, 0},
     };
@@ -180,6 +198,27 @@ int main(int argc, char **argv)
                 bad = "--threads", want = "an integer in 1..64";
             else
                 d.threads = (unsigned)x;
+            break;
+        case O_DSYNTAX:
+            d.dicom.syntax = rtp_dicom_syntax_parse(optarg);
+            if (d.dicom.syntax == RTP_DICOM_SYNTAX_COUNT)
+                bad = "--dicom-syntax", want = "raw, rle, jpeg-lossless, jpegls or j2k";
+            break;
+        case O_DPREFIX:
+            if (!*optarg || strchr(optarg, '/'))
+                bad = "--dicom-prefix", want = "a file name prefix without '/'";
+            d.dicom.prefix = optarg;
+            break;
+        case O_DREVERSE:
+            d.dicom.reverse_numbers = true;
+            break;
+        case O_DTILT:
+            if (!parse_d(optarg, &x) || !(fabs(x) < 60))
+                bad = "--dicom-tilt", want = "degrees, -60 < DEG < 60";
+            d.dicom.tilt_deg = x;
+            break;
+        case O_DDESC:
+            d.dicom.description = optarg;
             break;
         case O_HELP:
             usage(stdout);

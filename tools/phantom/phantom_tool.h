@@ -1,11 +1,12 @@
 /* rtp-phantom: writes a synthetic volume of tools/phantom/phantom.h to a file
- * (.dat seed raw, .raw, .nrrd, .nhdr, .nii, .nii.gz), atomically. */
+ * (.dat seed raw, .raw, .nrrd, .nhdr, .nii, .nii.gz, DICOM), atomically. */
 #ifndef RTP_TOOLS_PHANTOM_TOOL_H
 #define RTP_TOOLS_PHANTOM_TOOL_H
 
 #include <stdbool.h>
 
 #include "proto/proto.h"
+#include "tools/phantom/dicom_writer.h"
 #include "tools/phantom/phantom.h"
 
 enum rtp_phantom_format {
@@ -16,6 +17,8 @@ enum rtp_phantom_format {
     RTP_PFMT_NHDR,  /* detached header + NAME.raw[.gz] */
     RTP_PFMT_NII,   /* NIfTI-1 single file */
     RTP_PFMT_NIIGZ, /* NIfTI-1 single file, gzip'd */
+    RTP_PFMT_DICOM, /* DIR/: a DICOM series, one file per slice */
+    RTP_PFMT_DCM,   /* .dcm: one multi-frame DICOM file */
     RTP_PFMT_COUNT
 };
 
@@ -31,6 +34,9 @@ struct rtp_phantom_tool_desc {
     bool quiet;          /* no summary line on stdout */
     unsigned threads;    /* generating threads; 0: the online CPUs, at
                           * most RTP_PHANTOM_THREADS_MAX */
+    /* DICOM (DIR/ or .dcm): out, multiframe, sizes, type and spacing come
+     * from the fields above; the rest from here */
+    struct rtp_dicom_write_desc dicom;
 };
 
 #define RTP_PHANTOM_THREADS_MAX 64

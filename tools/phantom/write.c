@@ -43,6 +43,10 @@ enum rtp_phantom_format rtp_phantom_format_of(const char *path)
         return RTP_PFMT_NIIGZ;
     if (ends_with(path, ".nii"))
         return RTP_PFMT_NII;
+    if (ends_with(path, ".dcm"))
+        return RTP_PFMT_DCM;
+    if (ends_with(path, "/"))
+        return RTP_PFMT_DICOM;
     return RTP_PFMT_UNKNOWN;
 }
 
@@ -452,6 +456,37 @@ out_tmp : {
 
 /* ---- run --------------------------------------------------------------- */
 
+/* A DICOM series (folder) or multi-frame file through write_dicom.cpp. */
+static int write_dicom(const struct rtp_phantom_tool_desc *d, const struct rtp_phantom_truth *t,
+                       struct gen *g, bool multiframe, struct rtp_diag *diag)
+{
+    struct rtp_dicom_write_desc dd = d->dicom;
+    char dir[4096];
+    snprintf(dir, sizeof dir, "%s", d->out);
+    size_t n = strlen(dir);
+    while (n > 1 && dir[n - 1] == '/')
+        dir[--n] = 0;
+    dd.out = dir;
+    dd.multiframe = multiframe;
+    memcpy(dd.sizes, t->sizes, sizeof dd.sizes);
+    dd.type = g->type;
+    memcpy(dd.spacing, t->spacing, sizeof dd.spacing);
+    struct rtp_dicom_writer *w = rtp_dicom_writer_open(&dd, diag);
+    if (!w)
+        return RTP_EINVAL;
+    int rc = 0;
+    size_t slice = (size_t)t->sizes[0] * t->sizes[1] * rtp_voxel_size(g->type);
+    for (uint32_t z0 = 0; rc == 0 && z0 < t->sizes[2]; z0 += g->slab_nz) {
+        uint32_t nz = t->sizes[2] - z0 < g->slab_nz ? t->sizes[2] - z0 : g->slab_nz;
+        size_t nb;
+        rc = gen_slab(g, z0, nz, &nb, d->out, diag);
+        for (uint32_t k = 0; rc == 0 && k < nz; k++)
+            rc = rtp_dicom_writer_slice(w, z0 + k, (const uint8_t *)g->vox + k * slice, diag);
+    }
+    int rc2 = rtp_dicom_writer_close(&w, rc == 0, rc ? NULL : diag);
+    return rc < 0 ? rc : rc2;
+}
+
 static unsigned default_threads(void)
 {
     long n = sysconf(_SC_NPROCESSORS_ONLN);
@@ -469,7 +504,7 @@ int rtp_phantom_tool_run(const struct rtp_phantom_tool_desc *d, struct rtp_diag 
     if (fmt == RTP_PFMT_UNKNOWN)
         return rtp_diag_set(diag, RTP_EINVAL,
                             "%s: unknown extension (want .dat, .raw, .nrrd, "
-                            ".nhdr, .nii or .nii.gz)",
+                            ".nhdr, .nii, .nii.gz, .dcm or DIR/)",
                             d->out);
     if (type != RTP_VOXEL_U8 && type != RTP_VOXEL_U16 && type != RTP_VOXEL_I16 &&
         type != RTP_VOXEL_F32)
@@ -515,6 +550,10 @@ int rtp_phantom_tool_run(const struct rtp_phantom_tool_desc *d, struct rtp_diag 
     case RTP_PFMT_NRRD:
     case RTP_PFMT_NHDR:
         rc = write_nrrd(d->out, fmt == RTP_PFMT_NHDR, &t, &g, d->gzip, diag);
+        break;
+    case RTP_PFMT_DICOM:
+    case RTP_PFMT_DCM:
+        rc = write_dicom(d, &t, &g, fmt == RTP_PFMT_DCM, diag);
         break;
     default:
         rc = write_nifti(d->out, fmt == RTP_PFMT_NIIGZ, &t, &g, diag);

@@ -1,0 +1,622 @@
+/* loader/volume_dicom: DICOM series through GDCM, the only C++ of the loader,
+ * behind the C reader interface of volume_int.h. Headers of every file are
+ * scanned first (grouping, order, spacing, refusals), then each slice of
+ * the chosen series is decoded into one buffer and rescaled. No exception
+ * leaves this file: every error is a struct rtp_diag naming file and field. */
+#define _Static_assert static_assert /* proto/shm.h's C11 spelling */
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <sys/stat.h>
+
+#include <gdcmDirectory.h>
+#include <gdcmImageReader.h>
+#include <gdcmScanner.h>
+#include <gdcmTrace.h>
+#include <gdcmUIDs.h>
+
+extern "C" {
+#include "loader/volume_int.h"
+}
+
+namespace {
+
+/* Slice positions along the normal may differ from the series' step by
+ * this fraction of it (scanners write positions with 6 significant digits
+ * or fewer; 1% is far below a missing slice, which doubles the gap). */
+constexpr double GAP_TOL = 0.01;
+/* Rows and columns of two slices are parallel within this (cosines). */
+constexpr double IOP_TOL = 1e-4;
+
+const gdcm::Tag T_SERIES(0x0020, 0x000e), T_DESC(0x0008, 0x103e), T_MODALITY(0x0008, 0x0060),
+    T_ROWS(0x0028, 0x0010), T_COLS(0x0028, 0x0011), T_IPP(0x0020, 0x0032), T_IOP(0x0020, 0x0037),
+    T_FRAMES(0x0028, 0x0008), T_SPP(0x0028, 0x0002), T_PHOTO(0x0028, 0x0004),
+    T_BITS(0x0028, 0x0100), T_PIXREP(0x0028, 0x0103), T_PIXEL(0x7fe0, 0x0010);
+
+struct slice {
+    std::string file;
+    double ipp[3];
+    double pos; /* ipp along the normal */
+};
+
+struct series {
+    std::string uid, desc, modality;
+    unsigned rows = 0, cols = 0;
+    std::vector<std::string> files;
+};
+
+const char *base(const std::string &f)
+{
+    size_t k = f.rfind('/');
+    return f.c_str() + (k == std::string::npos ? 0 : k + 1);
+}
+
+/* Trailing spaces and NULs of a DICOM string. */
+std::string trim(const char *s)
+{
+    std::string r = s ? s : "";
+    while (!r.empty() && (r.back() == ' ' || r.back() == '\0'))
+        r.pop_back();
+    size_t k = 0;
+    while (k < r.size() && r[k] == ' ')
+        k++;
+    return r.substr(k);
+}
+
+/* n backslash-separated numbers; false when fewer or not numbers. */
+bool numbers(const char *s, double *v, int n)
+{
+    if (!s)
+        return false;
+    for (int i = 0; i < n; i++) {
+        char *end;
+        v[i] = strtod(s, &end);
+        if (end == s || !std::isfinite(v[i]))
+            return false;
+        while (*end == ' ')
+            end++;
+        if (i < n - 1) {
+            if (*end != '\\')
+                return false;
+            s = end + 1;
+        }
+    }
+    return true;
+}
+
+unsigned uint_of(const char *s)
+{
+    return s ? (unsigned)strtoul(s, nullptr, 10) : 0;
+}
+
+std::string ts_name(const gdcm::TransferSyntax &ts)
+{
+    const char *uid = gdcm::TransferSyntax::GetTSString(ts);
+    gdcm::UIDs u;
+    std::string r = uid ? uid : "?";
+    if (uid && u.SetFromUID(uid) && u.GetName())
+        r += std::string(" (") + u.GetName() + ")";
+    return r;
+}
+
+/* The files to scan: those of the folder path, or of path's folder. */
+int list_files(const std::string &path, bool is_dir, std::vector<std::string> &files,
+               struct rtp_diag *diag)
+{
+    std::string dir = path;
+    if (!is_dir) {
+        size_t k = path.rfind('/');
+        dir = k == std::string::npos ? "." : k == 0 ? "/" : path.substr(0, k);
+    }
+    gdcm::Directory d;
+    d.Load(dir, false);
+    for (const std::string &f : d.GetFilenames()) {
+        struct stat st;
+        /* regular files only: a FIFO would block the scanner */
+        if (stat(f.c_str(), &st) == 0 && S_ISREG(st.st_mode))
+            files.push_back(f);
+    }
+    std::sort(files.begin(), files.end());
+    if (files.empty())
+        return rtp_diag_set(diag, RTP_EFORMAT, "%s: no files in the folder", dir.c_str());
+    return 0;
+}
+
+/* Stored value -> data value of one slice, with BitsStored and HighBit. */
+struct pixfmt {
+    unsigned bits, stored, high, pixrep;
+};
+
+template <typename T>
+void unpack(const T *src, size_t n, const pixfmt &pf, int32_t *lo, int32_t *hi, T *dst)
+{
+    unsigned shift = pf.high + 1 - pf.stored;
+    uint32_t mask = pf.stored >= 32 ? 0xffffffffu : (1u << pf.stored) - 1u;
+    uint32_t sign = 1u << (pf.stored - 1);
+    int32_t mn = INT32_MAX, mx = INT32_MIN;
+    for (size_t i = 0; i < n; i++) {
+        uint32_t u = ((uint32_t)(std::make_unsigned_t<T>)src[i] >> shift) & mask;
+        int32_t v = pf.pixrep && (u & sign) ? (int32_t)(u | ~mask) : (int32_t)u;
+        mn = v < mn ? v : mn;
+        mx = v > mx ? v : mx;
+        dst[i] = (T)v;
+    }
+    *lo = mn;
+    *hi = mx;
+}
+
+bool integral(double v)
+{
+    return v == std::floor(v) && std::fabs(v) < 1e9;
+}
+
+struct reader {
+    const char *path = nullptr;
+    const rtp_volume_read_opts *o = nullptr;
+    rtp_volume *out = nullptr;
+    rtp_diag *diag = nullptr;
+    gdcm::Scanner sc;
+    std::vector<std::string> files;
+    std::map<std::string, series> by_uid;
+    const series *ser = nullptr;
+    std::vector<slice> slices; /* sorted along the normal */
+    bool multiframe = false;
+    unsigned nz = 0;
+    double spacing[3] = {1, 1, 1};
+    std::string ts;
+};
+
+const char *get(const reader &r, const std::string &f, const gdcm::Tag &t)
+{
+    return r.sc.GetValue(f.c_str(), t);
+}
+
+/* Scans every file's header and groups the DICOM images by series; notes
+ * the files that are not DICOM images. */
+int scan(reader &r, bool is_dir)
+{
+    for (const gdcm::Tag &t : {T_SERIES, T_DESC, T_MODALITY, T_ROWS, T_COLS, T_IPP, T_IOP,
+                               T_FRAMES, T_SPP, T_PHOTO, T_BITS, T_PIXREP})
+        r.sc.AddTag(t);
+    if (!is_dir) {
+        /* a multi-frame file is the whole volume: its folder is not read */
+        r.files.assign(1, r.path);
+        if (r.sc.Scan(r.files) && r.sc.IsKey(r.path) && uint_of(get(r, r.path, T_FRAMES)) > 1 &&
+            get(r, r.path, T_SERIES)) {
+            series &s = r.by_uid[trim(get(r, r.path, T_SERIES))];
+            s.uid = trim(get(r, r.path, T_SERIES));
+            s.desc = trim(get(r, r.path, T_DESC));
+            s.modality = trim(get(r, r.path, T_MODALITY));
+            s.rows = uint_of(get(r, r.path, T_ROWS));
+            s.cols = uint_of(get(r, r.path, T_COLS));
+            s.files = r.files;
+            return 0;
+        }
+        r.files.clear();
+    }
+    int rc = list_files(r.path, is_dir, r.files, r.diag);
+    if (rc)
+        return rc;
+    /* the scanner reads each header up to the last tag asked, never the
+     * pixel data: 400 slices of 512^2 scan in a few ms */
+    if (!r.sc.Scan(r.files))
+        return rtp_diag_set(r.diag, RTP_EIO, "%s: GDCM cannot scan the folder", r.path);
+    unsigned ignored = 0;
+    std::string first_ignored;
+    for (const std::string &f : r.files) {
+        if (!r.sc.IsKey(f.c_str()) || !get(r, f, T_SERIES) || !get(r, f, T_ROWS)) {
+            if (!ignored++)
+                first_ignored = f;
+            continue;
+        }
+        series &s = r.by_uid[trim(get(r, f, T_SERIES))];
+        if (s.files.empty()) {
+            s.uid = trim(get(r, f, T_SERIES));
+            s.desc = trim(get(r, f, T_DESC));
+            s.modality = trim(get(r, f, T_MODALITY));
+            s.rows = uint_of(get(r, f, T_ROWS));
+            s.cols = uint_of(get(r, f, T_COLS));
+        }
+        s.files.push_back(f);
+    }
+    if (ignored)
+        fprintf(stderr,
+                "rtp-loader: note: %s: %u file%s not DICOM images, ignored (%s%s)\n", r.path,
+                ignored, ignored == 1 ? " is" : "s are", base(first_ignored),
+                ignored > 1 ? ", ..." : "");
+    if (r.by_uid.empty())
+        return rtp_diag_set(r.diag, RTP_EFORMAT,
+                            "%s: no DICOM image among its %zu files (no SeriesInstanceUID with "
+                            "Rows)",
+                            r.path, r.files.size());
+    return 0;
+}
+
+/* Picks the series: --series, the one of the file given, or the only one. */
+int pick(reader &r, bool is_dir)
+{
+    std::string want;
+    if (r.o->series)
+        want = r.o->series;
+    else if (!is_dir) {
+        const char *u = r.sc.IsKey(r.path) ? get(r, r.path, T_SERIES) : nullptr;
+        if (!u)
+            return rtp_diag_set(r.diag, RTP_EFORMAT, "%s: not a DICOM image (no SeriesInstanceUID)",
+                                r.path);
+        want = trim(u);
+    }
+    if (want.empty() && r.by_uid.size() == 1) {
+        r.ser = &r.by_uid.begin()->second;
+        return 0;
+    }
+    auto it = want.empty() ? r.by_uid.end() : r.by_uid.find(want);
+    if (it != r.by_uid.end()) {
+        r.ser = &it->second;
+        return 0;
+    }
+    /* the whole list on stderr; the message holds what fits */
+    std::string list;
+    for (const auto &kv : r.by_uid) {
+        const series &s = kv.second;
+        fprintf(stderr, "rtp-loader: %s: series %s '%s' %s, %zu files, %ux%u\n", r.path,
+                s.uid.c_str(), s.desc.c_str(), s.modality.c_str(), s.files.size(), s.cols,
+                s.rows);
+        list += (list.empty() ? "" : ", ") + s.uid + " (" + std::to_string(s.files.size()) + ")";
+    }
+    if (!want.empty())
+        return rtp_diag_set(r.diag, RTP_EINVAL, "%s: --series %s is not here; it holds %s",
+                            r.path, want.c_str(), list.c_str());
+    return rtp_diag_set(r.diag, RTP_EINVAL, "%s holds %zu series: pick one with --series UID: %s",
+                        r.path, r.by_uid.size(), list.c_str());
+}
+
+/* Checks what every slice of the series must share, then sorts them by
+ * ImagePositionPatient along the normal of ImageOrientationPatient and
+ * derives the slice step from the positions. */
+int order(reader &r)
+{
+    const series &s = *r.ser;
+    const std::string &f0 = s.files[0];
+    for (const std::string &f : s.files) {
+        unsigned spp = uint_of(get(r, f, T_SPP));
+        std::string photo = trim(get(r, f, T_PHOTO));
+        if (spp > 1 || photo.rfind("RGB", 0) == 0 || photo.rfind("YBR", 0) == 0 ||
+            photo == "PALETTE COLOR")
+            return rtp_diag_set(r.diag, RTP_EUNSUP,
+                                "%s: SamplesPerPixel %u, PhotometricInterpretation %s "
+                                "unsupported: want one grayscale sample (MONOCHROME1/2)",
+                                f.c_str(), spp ? spp : 1, photo.c_str());
+        unsigned rows = uint_of(get(r, f, T_ROWS)), cols = uint_of(get(r, f, T_COLS));
+        if (rows != s.rows || cols != s.cols)
+            return rtp_diag_set(r.diag, RTP_EUNSUP,
+                                "%s: Columns x Rows %ux%u, but %s of the same series has %ux%u "
+                                "(mixed sizes)",
+                                f.c_str(), cols, rows, base(f0), s.cols, s.rows);
+        unsigned bits = uint_of(get(r, f, T_BITS));
+        if (bits != 8 && bits != 16)
+            return rtp_diag_set(r.diag, RTP_EUNSUP, "%s: BitsAllocated %u unsupported: want 8 or 16",
+                                f.c_str(), bits);
+        if (bits != uint_of(get(r, f0, T_BITS)) ||
+            uint_of(get(r, f, T_PIXREP)) != uint_of(get(r, f0, T_PIXREP)))
+            return rtp_diag_set(r.diag, RTP_EUNSUP,
+                                "%s: BitsAllocated/PixelRepresentation %u/%u differ from %s's",
+                                f.c_str(), bits, uint_of(get(r, f, T_PIXREP)), base(f0));
+    }
+    if (s.rows < 1 || s.cols < 1 || s.rows > RTP_VOLUME_DIM_MAX || s.cols > RTP_VOLUME_DIM_MAX)
+        return rtp_diag_set(r.diag, RTP_ERANGE, "%s: Columns x Rows %ux%u: outside 1..%d",
+                            f0.c_str(), s.cols, s.rows, RTP_VOLUME_DIM_MAX);
+    unsigned frames = uint_of(get(r, f0, T_FRAMES));
+    if (s.files.size() == 1) {
+        /* one file: a single slice, or multi-frame (GDCM reads its
+         * spacing from the functional groups or SpacingBetweenSlices) */
+        r.multiframe = frames > 1;
+        r.nz = frames > 1 ? frames : 1;
+        r.slices.push_back({f0, {0, 0, 0}, 0});
+        return 0;
+    }
+    for (const std::string &f : s.files)
+        if (uint_of(get(r, f, T_FRAMES)) > 1)
+            return rtp_diag_set(r.diag, RTP_EUNSUP,
+                                "%s: NumberOfFrames %u in a series of %zu files: want one "
+                                "multi-frame file or single-frame slices",
+                                f.c_str(), uint_of(get(r, f, T_FRAMES)), s.files.size());
+    double iop0[6];
+    if (!numbers(get(r, f0, T_IOP), iop0, 6))
+        return rtp_diag_set(r.diag, RTP_EFORMAT,
+                            "%s: ImageOrientationPatient '%s' missing or not 6 numbers: cannot "
+                            "order the slices",
+                            f0.c_str(), trim(get(r, f0, T_IOP)).c_str());
+    double n[3] = {iop0[1] * iop0[5] - iop0[2] * iop0[4], iop0[2] * iop0[3] - iop0[0] * iop0[5],
+                   iop0[0] * iop0[4] - iop0[1] * iop0[3]};
+    double nl = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+    if (!(nl > 0.5))
+        return rtp_diag_set(r.diag, RTP_EFORMAT,
+                            "%s: ImageOrientationPatient '%s': rows and columns are not "
+                            "orthogonal unit vectors",
+                            f0.c_str(), trim(get(r, f0, T_IOP)).c_str());
+    for (double &c : n)
+        c /= nl;
+    for (const std::string &f : s.files) {
+        double iop[6];
+        if (!numbers(get(r, f, T_IOP), iop, 6))
+            return rtp_diag_set(r.diag, RTP_EFORMAT,
+                                "%s: ImageOrientationPatient '%s' missing or not 6 numbers",
+                                f.c_str(), trim(get(r, f, T_IOP)).c_str());
+        for (int k = 0; k < 6; k++)
+            if (std::fabs(iop[k] - iop0[k]) > IOP_TOL)
+                return rtp_diag_set(r.diag, RTP_EUNSUP,
+                                    "%s: ImageOrientationPatient %s differs from %s's %s (mixed "
+                                    "orientations)",
+                                    f.c_str(), trim(get(r, f, T_IOP)).c_str(), base(f0),
+                                    trim(get(r, f0, T_IOP)).c_str());
+        slice sl{f, {0, 0, 0}, 0};
+        if (!numbers(get(r, f, T_IPP), sl.ipp, 3))
+            return rtp_diag_set(r.diag, RTP_EFORMAT,
+                                "%s: ImagePositionPatient '%s' missing or not 3 numbers: cannot "
+                                "order the slices",
+                                f.c_str(), trim(get(r, f, T_IPP)).c_str());
+        sl.pos = sl.ipp[0] * n[0] + sl.ipp[1] * n[1] + sl.ipp[2] * n[2];
+        r.slices.push_back(sl);
+    }
+    std::stable_sort(r.slices.begin(), r.slices.end(),
+                     [](const slice &a, const slice &b) { return a.pos < b.pos; });
+    size_t ns = r.slices.size();
+    std::vector<double> gaps;
+    for (size_t i = 0; i + 1 < ns; i++)
+        gaps.push_back(r.slices[i + 1].pos - r.slices[i].pos);
+    std::vector<double> sorted = gaps;
+    std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+    double step = sorted[sorted.size() / 2];
+    for (size_t i = 0; i + 1 < ns; i++) {
+        const slice &a = r.slices[i], &b = r.slices[i + 1];
+        double g = gaps[i];
+        if (g <= 1e-6 * (std::fabs(step) + 1))
+            return rtp_diag_set(r.diag, RTP_EFORMAT,
+                                "%s and %s: the same ImagePositionPatient along the normal "
+                                "(%.6g mm): duplicate slices",
+                                a.file.c_str(), base(b.file), a.pos);
+        double k = std::round(g / step);
+        if (k >= 2 && std::fabs(g - k * step) <= GAP_TOL * step)
+            return rtp_diag_set(r.diag, RTP_EFORMAT,
+                                "%s: %.6g mm after slice %zu (%s) where the series steps %.6g "
+                                "mm: %.0f slice%s missing",
+                                b.file.c_str(), g, i, base(a.file), step, k - 1,
+                                k - 1 > 1 ? "s" : "");
+        if (std::fabs(g - step) > GAP_TOL * step)
+            return rtp_diag_set(r.diag, RTP_EFORMAT,
+                                "%s: gap %.6g mm after slice %zu (%s), the series steps %.6g mm "
+                                "(tolerance %g%%): non-uniform spacing",
+                                b.file.c_str(), g, i, base(a.file), step, 100 * GAP_TOL);
+        double d[3], perp = 0;
+        for (int c = 0; c < 3; c++) {
+            d[c] = b.ipp[c] - a.ipp[c] - g * n[c];
+            perp += d[c] * d[c];
+        }
+        perp = std::sqrt(perp);
+        if (perp > GAP_TOL * step)
+            return rtp_diag_set(r.diag, RTP_EUNSUP,
+                                "%s: moves %.3g mm across the slice plane per %.6g mm step (a "
+                                "gantry tilt or shear of %.2g degrees): resample it first",
+                                b.file.c_str(), perp, g, std::atan2(perp, g) * 180 / M_PI);
+    }
+    r.spacing[2] = step;
+    r.nz = (unsigned)ns;
+    if (r.nz > RTP_VOLUME_DIM_MAX)
+        return rtp_diag_set(r.diag, RTP_ERANGE, "%s: %u slices: more than %d", r.path, r.nz,
+                            RTP_VOLUME_DIM_MAX);
+    return 0;
+}
+
+struct rescale {
+    double slope, inter;
+    int32_t lo, hi; /* stored range of the slice */
+};
+
+/* Decodes every slice into one buffer of stored values (bits 8 or 16),
+ * then rescales in place or into a wider buffer. */
+int decode(reader &r)
+{
+    const series &s = *r.ser;
+    size_t nx = s.cols, ny = s.rows, per = nx * ny;
+    unsigned bits = uint_of(get(r, s.files[0], T_BITS));
+    size_t bpv = bits / 8;
+    uint64_t total = (uint64_t)per * r.nz * bpv;
+    uint8_t *buf = static_cast<uint8_t *>(malloc(total ? total : 1));
+    if (!buf) {
+        char b1[32];
+        return rtp_diag_set(r.diag, RTP_ENOMEM, "%s: %ux%ux%u slices need %s", r.path, s.cols,
+                            s.rows, r.nz, rtp_volume_bytes_str(total, b1));
+    }
+    r.out->heap_ = buf;
+    std::vector<rescale> rs(r.nz);
+    std::vector<char> tmp;
+    pixfmt pf0{};
+    for (size_t z = 0; z < r.slices.size(); z++) {
+        if (r.o->stop && *r.o->stop)
+            return RTP_EINTR;
+        const std::string &f = r.slices[z].file;
+        gdcm::ImageReader ir;
+        ir.SetFileName(f.c_str());
+        if (!ir.Read())
+            return rtp_diag_set(r.diag, RTP_EFORMAT,
+                                "%s: GDCM cannot read the image (truncated or corrupt)",
+                                f.c_str());
+        const gdcm::Image &im = ir.GetImage();
+        const gdcm::PixelFormat &px = im.GetPixelFormat();
+        pixfmt pf{px.GetBitsAllocated(), px.GetBitsStored(), px.GetHighBit(),
+                  px.GetPixelRepresentation()};
+        if (z == 0) {
+            pf0 = pf;
+            r.ts = ts_name(im.GetTransferSyntax());
+            const double *sp = im.GetSpacing();
+            r.spacing[0] = sp[0];
+            r.spacing[1] = sp[1];
+            if (r.multiframe)
+                r.spacing[2] = sp[2];
+        }
+        unsigned frames = r.multiframe ? r.nz : 1;
+        if (pf.bits != bits || pf.stored < 1 || pf.stored > pf.bits || pf.high >= pf.bits ||
+            pf.high + 1 < pf.stored || px.GetSamplesPerPixel() != 1)
+            return rtp_diag_set(r.diag, RTP_EUNSUP,
+                                "%s: BitsAllocated %u BitsStored %u HighBit %u SamplesPerPixel "
+                                "%u unsupported",
+                                f.c_str(), pf.bits, pf.stored, pf.high, px.GetSamplesPerPixel());
+        if (pf.stored != pf0.stored || pf.high != pf0.high)
+            return rtp_diag_set(r.diag, RTP_EUNSUP, "%s: BitsStored/HighBit %u/%u differ from %s's",
+                                f.c_str(), pf.stored, pf.high, base(r.slices[0].file));
+        uint64_t want = (uint64_t)per * frames * bpv;
+        if (im.GetBufferLength() != want)
+            return rtp_diag_set(r.diag, RTP_EFORMAT,
+                                "%s: pixel data of %lu bytes where %zux%zux%u of %u bits need "
+                                "%llu",
+                                f.c_str(), im.GetBufferLength(), nx, ny, frames, bits,
+                                (unsigned long long)want);
+        tmp.resize(want);
+        if (!im.GetBuffer(tmp.data()))
+            return rtp_diag_set(r.diag, RTP_EUNSUP,
+                                "%s: GDCM cannot decode its pixel data (transfer syntax %s; "
+                                "truncated, or a codec this GDCM lacks)",
+                                f.c_str(), ts_name(im.GetTransferSyntax()).c_str());
+        for (unsigned k = 0; k < frames; k++) {
+            size_t zz = z + k;
+            rescale &q = rs[zz];
+            q.slope = im.GetSlope();
+            q.inter = im.GetIntercept();
+            if (!std::isfinite(q.slope) || q.slope == 0 || !std::isfinite(q.inter))
+                return rtp_diag_set(r.diag, RTP_ERANGE,
+                                    "%s: RescaleSlope %g RescaleIntercept %g unusable", f.c_str(),
+                                    q.slope, q.inter);
+            const char *src = tmp.data() + (size_t)k * per * bpv;
+            uint8_t *dst = buf + zz * per * bpv;
+            if (bits == 8)
+                unpack(reinterpret_cast<const uint8_t *>(src), per, pf, &q.lo, &q.hi, dst);
+            else
+                unpack(reinterpret_cast<const uint16_t *>(src), per, pf, &q.lo, &q.hi,
+                       reinterpret_cast<uint16_t *>(dst));
+        }
+        if (r.o->progress)
+            r.o->progress(r.o->progress_user, (double)(z + 1) / (double)r.slices.size());
+    }
+    /* the output type: the stored one when no slice rescales; i16 (or u16)
+     * when slopes and intercepts are integers and the values fit; f32 else */
+    bool identity = true, ints = true;
+    double lo = INFINITY, hi = -INFINITY;
+    for (const rescale &q : rs) {
+        identity = identity && q.slope == 1 && q.inter == 0;
+        ints = ints && integral(q.slope) && integral(q.inter);
+        double a = q.slope * q.lo + q.inter, b = q.slope * q.hi + q.inter;
+        lo = std::min(lo, std::min(a, b));
+        hi = std::max(hi, std::max(a, b));
+    }
+    bool sgn = pf0.pixrep != 0;
+    enum rtp_voxel stored = bits == 8 ? (sgn ? RTP_VOXEL_I8 : RTP_VOXEL_U8)
+                                      : (sgn ? RTP_VOXEL_I16 : RTP_VOXEL_U16);
+    enum rtp_voxel t = stored;
+    if (!identity)
+        t = !ints                                ? RTP_VOXEL_F32
+            : lo >= INT16_MIN && hi <= INT16_MAX ? RTP_VOXEL_I16
+            : lo >= 0 && hi <= UINT16_MAX        ? RTP_VOXEL_U16
+                                                 : RTP_VOXEL_F32;
+    r.out->type = t;
+    r.out->nbytes = (uint64_t)per * r.nz * rtp_voxel_size(t);
+    if (t == stored) {
+        r.out->data = buf;
+        return 0;
+    }
+    uint8_t *dst = buf;
+    if (rtp_voxel_size(t) != bpv) {
+        dst = static_cast<uint8_t *>(malloc(r.out->nbytes));
+        if (!dst) {
+            char b1[32];
+            return rtp_diag_set(r.diag, RTP_ENOMEM, "%s: rescaled voxels need %s", r.path,
+                                rtp_volume_bytes_str(r.out->nbytes, b1));
+        }
+    }
+    for (size_t z = 0; z < r.nz; z++) {
+        const rescale &q = rs[z];
+        for (size_t i = z * per; i < (z + 1) * per; i++) {
+            double v = stored == RTP_VOXEL_U8    ? buf[i]
+                       : stored == RTP_VOXEL_I8  ? (int8_t)buf[i]
+                       : stored == RTP_VOXEL_U16 ? reinterpret_cast<uint16_t *>(buf)[i]
+                                                 : reinterpret_cast<int16_t *>(buf)[i];
+            v = q.slope * v + q.inter;
+            if (t == RTP_VOXEL_I16)
+                reinterpret_cast<int16_t *>(dst)[i] = (int16_t)v;
+            else if (t == RTP_VOXEL_U16)
+                reinterpret_cast<uint16_t *>(dst)[i] = (uint16_t)v;
+            else
+                reinterpret_cast<float *>(dst)[i] = (float)v;
+        }
+    }
+    if (dst != buf) {
+        free(buf);
+        r.out->heap_ = dst;
+    }
+    r.out->data = dst;
+    return 0;
+}
+
+int read_series(reader &r)
+{
+    struct stat st;
+    bool is_dir = stat(r.path, &st) == 0 && S_ISDIR(st.st_mode);
+    int rc = scan(r, is_dir);
+    if (!rc)
+        rc = pick(r, is_dir);
+    if (!rc)
+        rc = order(r);
+    if (!rc)
+        rc = decode(r);
+    if (rc)
+        return rc;
+    const series &s = *r.ser;
+    rtp_volume *out = r.out;
+    out->sizes[0] = s.cols;
+    out->sizes[1] = s.rows;
+    out->sizes[2] = r.nz;
+    for (int i = 0; i < 3; i++) {
+        if (!(r.spacing[i] > 0) || !std::isfinite(r.spacing[i]))
+            return rtp_diag_set(r.diag, RTP_ERANGE, "%s: %s %g is not a positive number", r.path,
+                                i < 2 ? "PixelSpacing" : "slice spacing", r.spacing[i]);
+        out->spacing[i] = (float)r.spacing[i];
+    }
+    out->big_endian = false;
+    snprintf(out->format, sizeof out->format, "dicom");
+    /* never a patient field: only what identifies the series technically */
+    snprintf(out->info_extra, sizeof out->info_extra,
+             "series: %s\nseries_description: %s\nmodality: %s\ntransfer_syntax: %s\nslices: %u\n",
+             s.uid.c_str(), s.desc.c_str(), s.modality.c_str(), r.ts.c_str(), r.nz);
+    return 0;
+}
+
+} // namespace
+
+extern "C" int rtp_volume_read_dicom(const char *path, const struct rtp_volume_read_opts *o,
+                                     struct rtp_volume *out, struct rtp_diag *diag)
+{
+    /* GDCM reports on std::cerr itself; our messages say what matters */
+    gdcm::Trace::SetWarning(false);
+    gdcm::Trace::SetDebug(false);
+    gdcm::Trace::SetError(false);
+    try {
+        reader r;
+        r.path = path;
+        r.o = o;
+        r.out = out;
+        r.diag = diag;
+        return read_series(r);
+    } catch (const std::bad_alloc &) {
+        return rtp_diag_set(diag, RTP_ENOMEM, "%s: out of memory reading DICOM", path);
+    } catch (const std::exception &e) {
+        return rtp_diag_set(diag, RTP_EFORMAT, "%s: DICOM: %s", path, e.what());
+    } catch (...) {
+        return rtp_diag_set(diag, RTP_EFORMAT, "%s: DICOM: GDCM failed", path);
+    }
+}
