@@ -11,6 +11,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <map>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -18,6 +19,7 @@
 
 #include <gdcmDirectory.h>
 #include <gdcmImageReader.h>
+#include <gdcmReader.h>
 #include <gdcmScanner.h>
 #include <gdcmTrace.h>
 #include <gdcmUIDs.h>
@@ -227,10 +229,9 @@ int scan(reader &r, bool is_dir)
         s.files.push_back(f);
     }
     if (ignored)
-        fprintf(stderr,
-                "rtp-loader: note: %s: %u file%s not DICOM images, ignored (%s%s)\n", r.path,
-                ignored, ignored == 1 ? " is" : "s are", base(first_ignored),
-                ignored > 1 ? ", ..." : "");
+        fprintf(stderr, "rtp-loader: note: %s: ignored %u file%s that %s no DICOM image (%s%s)\n",
+                r.path, ignored, ignored == 1 ? "" : "s", ignored == 1 ? "is" : "are",
+                base(first_ignored), ignored > 1 ? ", ..." : "");
     if (r.by_uid.empty())
         return rtp_diag_set(r.diag, RTP_EFORMAT,
                             "%s: no DICOM image among its %zu files (no SeriesInstanceUID with "
@@ -478,6 +479,24 @@ int decode(reader &r)
                                 "%llu",
                                 f.c_str(), im.GetBufferLength(), nx, ny, frames, bits,
                                 (unsigned long long)want);
+        const gdcm::ByteValue *bv = im.GetDataElement().GetByteValue();
+        if (bv) {
+            /* GDCM pads a truncated native pixel data element with zeros:
+             * its values must end inside the file */
+            gdcm::Reader hr;
+            hr.SetFileName(f.c_str());
+            std::set<gdcm::Tag> skip{T_PIXEL};
+            struct stat st;
+            uint64_t end = 0;
+            if (hr.ReadUpToTag(T_PIXEL, skip))
+                end = (uint64_t)hr.GetStreamCurrentPosition() + bv->GetLength();
+            if (stat(f.c_str(), &st) != 0 || end == 0 || (uint64_t)st.st_size < end)
+                return rtp_diag_set(r.diag, RTP_EFORMAT,
+                                    "%s: pixel data ends at byte %llu but the file holds %llu "
+                                    "(truncated)",
+                                    f.c_str(), (unsigned long long)end,
+                                    (unsigned long long)st.st_size);
+        }
         tmp.resize(want);
         if (!im.GetBuffer(tmp.data()))
             return rtp_diag_set(r.diag, RTP_EUNSUP,

@@ -40,6 +40,7 @@ struct rtp_dicom_write_desc {
     bool reverse_numbers; /* InstanceNumber counts down as z goes up */
     double tilt_deg;      /* gantry tilt: slice k moves k*step*tan(tilt) along y */
     const char *description; /* SeriesDescription; NULL: "rtp-phantom" */
+    const char *series_uid;  /* SeriesInstanceUID; NULL: a new one */
 };
 
 struct rtp_dicom_writer;

@@ -37,6 +37,7 @@ static void usage(FILE *f)
           "  --dicom-reverse   InstanceNumber counts down as z goes up\n"
           "  --dicom-tilt DEG  gantry tilt: slices shift along y\n"
           "  --dicom-description D  SeriesDescription\n"
+          "  --dicom-series UID  SeriesInstanceUID (default: a new one)\n"
           "  --quiet           no summary line\n"
           "  --help            this text\n"
           "Head values: air 0, skin 1100, bone 2400, brain 1040, CSF 1010,\n"
@@ -91,6 +92,7 @@ int main(int argc, char **argv)
         O_DREVERSE,
         O_DTILT,
         O_DDESC,
+        O_DSERIES,
         O_HELP
     };
     static const struct option opts[] = {
@@ -113,6 +115,7 @@ int main(int argc, char **argv)
         {"dicom-reverse", no_argument, NULL, O_DREVERSE},
         {"dicom-tilt", required_argument, NULL, O_DTILT},
         {"dicom-description", required_argument, NULL, O_DDESC},
+        {"dicom-series", required_argument, NULL, O_DSERIES},
         {"help", no_argument, NULL, O_HELP},
         {NULL, 0, NULL, 0},
     };
@@ -219,6 +222,11 @@ int main(int argc, char **argv)
             break;
         case O_DDESC:
             d.dicom.description = optarg;
+            break;
+        case O_DSERIES:
+            if (!*optarg || strlen(optarg) > 64 || strspn(optarg, "0123456789.") != strlen(optarg))
+                bad = "--dicom-series", want = "a UID: digits and dots, at most 64";
+            d.dicom.series_uid = optarg;
             break;
         case O_HELP:
             usage(stdout);

@@ -201,7 +201,7 @@ struct rtp_dicom_writer *rtp_dicom_writer_open(const struct rtp_dicom_write_desc
         w->description = d->description ? d->description : "rtp-phantom";
         gdcm::UIDGenerator uid;
         w->study_uid = uid.Generate();
-        w->series_uid = uid.Generate();
+        w->series_uid = d->series_uid ? d->series_uid : uid.Generate();
         w->frame_uid = uid.Generate();
         size_t slice = (size_t)d->sizes[0] * d->sizes[1] * stored_size(d->type);
         w->slice.resize(slice);
