@@ -195,9 +195,11 @@ int rtp_volume_read(const char *path, const struct rtp_volume_read_opts *opts,
     out->inter = 0.0;
     enum rtp_volume_format fmt = o->format;
     struct stat st;
-    /* a DICOM series is a folder: the reader checks each file it opens */
+    /* a DICOM series is a folder (the reader checks each file it opens);
+     * a folder named like another format is refused as one */
     bool dir = stat(path, &st) == 0 && S_ISDIR(st.st_mode);
-    if (dir && fmt == RTP_VOLUME_FORMAT_UNKNOWN && !o->raw_sizes[0])
+    if (dir && fmt == RTP_VOLUME_FORMAT_UNKNOWN && !o->raw_sizes[0] &&
+        rtp_volume_detect(path) == RTP_VOLUME_FORMAT_DICOM)
         fmt = RTP_VOLUME_FORMAT_DICOM;
     int rc = 0;
     /* before any library opens it: a FIFO would block there forever, and

@@ -455,7 +455,8 @@ static void test_detect(void)
            "auto format from the magic (NRRD, sizeof_hdr 540)");
     tap_ok(rtp_volume_format_parse("nifti") == RTP_VOLUME_FORMAT_NIFTI &&
                rtp_volume_format_parse("auto") == RTP_VOLUME_FORMAT_UNKNOWN &&
-               rtp_volume_format_parse("dicom") == RTP_VOLUME_FORMAT_COUNT,
+               rtp_volume_format_parse("dicom") == RTP_VOLUME_FORMAT_DICOM &&
+               rtp_volume_format_parse("bogus") == RTP_VOLUME_FORMAT_COUNT,
            "--format names");
 }
 
@@ -605,6 +606,12 @@ static void test_hostile_files(void)
     mkdir(dir, 0700);
     tap_ok(rd(dir, NULL) == RTP_EIO && tu_diag_has(&diag, dir, "is a directory", TU_END),
            "directory refused (%s)", diag.msg);
+    rmdir(dir);
+    /* a folder is a DICOM series; this program links no GDCM reader */
+    dir = tu_path("series");
+    mkdir(dir, 0700);
+    tap_ok(rd(dir, NULL) == RTP_EUNSUP && tu_diag_has(&diag, dir, "without GDCM", TU_END),
+           "a folder without the DICOM reader linked: refused by name (%s)", diag.msg);
     rmdir(dir);
     const char *sp = tu_path("sock.nii");
     unlink(sp);
