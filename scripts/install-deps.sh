@@ -11,11 +11,11 @@
 set -u
 # what `make` needs to compile and link every program
 build_pkgs=(
-    make gcc pkg-config zlib1g-dev
+    make gcc g++ pkg-config zlib1g-dev
     libzmq3-dev libpng-dev
     libosmesa6-dev libegl-dev libegl1-mesa-dev libopengl-dev libgl-dev libgles-dev
     libglfw3-dev libglew-dev libstb-dev
-    libteem-dev libnifti2-dev
+    libteem-dev libnifti2-dev libgdcm-dev
 )
 pkgs=(
     "${build_pkgs[@]}"
