@@ -23,6 +23,8 @@ $(BIN)/rtp-loader: $(call obj-of,loader/main.c) $(LOADER_DICOM_OBJ) $(LOADER_LIB
 
 # the two passes over every voxel vectorize at -O3
 $(BUILD)/loader/quantize.o: CFLAGS += -O3
+# so do DICOM's unpack and rescale loops
+$(BUILD)/loader/volume_dicom.o: CXXFLAGS += -O3
 
 # C tests: each tests/loader/test_NAME.c is one program, test-loader-NAME.
 loader_TESTS := $(sort $(wildcard tests/loader/test_*.c))
@@ -36,7 +38,7 @@ $(loader_TEST_BINS): $(BIN)/test-loader-%: $(BUILD)/tests/loader/test_%.o $(load
 	$(call link,$(LOADER_LIBS))
 
 CHECK_SCRIPTS += $(sort $(wildcard tests/loader/*.sh))
-BENCH_SCRIPTS += tests/bench/loader.sh
+BENCH_SCRIPTS += tests/bench/loader.sh tests/bench/dicom.sh
 
 # loader-mkrec: writes the recording tests/loader/replay.sh plays;
 # benchmark helpers (tests/bench/loader.sh)
