@@ -485,6 +485,11 @@ int decode(reader &r)
     }
     r.out->heap_ = buf;
     std::vector<rescale> rs(r.nz);
+    /* 16-bit slices whose integer rescale fits 16 bits whatever they hold
+     * (BitsStored bounds them) are rescaled in place while in cache: a
+     * second pass over 200 MiB cost ~40 ms of a 512x512x400 load */
+    std::vector<bool> early(r.nz, false);
+    enum rtp_voxel early_t = RTP_VOXEL_UNKNOWN;
     pixfmt pf0{};
     for (size_t z = 0; z < r.slices.size(); z++) {
         if (r.o->stop && *r.o->stop)
@@ -560,10 +565,32 @@ int decode(reader &r)
                                     "%s: RescaleSlope %g RescaleIntercept %g unusable", f.c_str(),
                                     q.slope, q.inter);
             uint8_t *dst = buf + zz * per * bpv;
-            if (bits == 8)
+            if (bits == 8) {
                 unpack(dst, per, pf, &q.lo, &q.hi);
+                continue;
+            }
+            unpack(reinterpret_cast<uint16_t *>(dst), per, pf, &q.lo, &q.hi);
+            if (q.slope == 1 && q.inter == 0)
+                continue;
+            double smin = pf.pixrep ? -std::ldexp(1.0, (int)pf.stored - 1) : 0;
+            double smax = pf.pixrep ? std::ldexp(1.0, (int)pf.stored - 1) - 1
+                                    : std::ldexp(1.0, (int)pf.stored) - 1;
+            double a = q.slope * smin + q.inter, b = q.slope * smax + q.inter;
+            double wlo = std::min(a, b), whi = std::max(a, b);
+            enum rtp_voxel fit = !integral(q.slope) || !integral(q.inter) ? RTP_VOXEL_UNKNOWN
+                                 : wlo >= INT16_MIN && whi <= INT16_MAX  ? RTP_VOXEL_I16
+                                 : wlo >= 0 && whi <= UINT16_MAX         ? RTP_VOXEL_U16
+                                                                         : RTP_VOXEL_UNKNOWN;
+            if (zz == 0)
+                early_t = fit;
+            if (fit == RTP_VOXEL_UNKNOWN || fit != early_t)
+                continue;
+            if (pf.pixrep)
+                rescale_to(reinterpret_cast<const int16_t *>(dst), per, q.slope, q.inter, fit, dst);
             else
-                unpack(reinterpret_cast<uint16_t *>(dst), per, pf, &q.lo, &q.hi);
+                rescale_to(reinterpret_cast<const uint16_t *>(dst), per, q.slope, q.inter, fit,
+                           dst);
+            early[zz] = true;
         }
         if (r.o->progress)
             r.o->progress(r.o->progress_user, (double)(z + 1) / (double)r.slices.size());
@@ -590,7 +617,7 @@ int decode(reader &r)
                                                  : RTP_VOXEL_F32;
     r.out->type = t;
     r.out->nbytes = (uint64_t)per * r.nz * rtp_voxel_size(t);
-    if (t == stored) {
+    if (identity) {
         r.out->data = buf;
         return 0;
     }
@@ -604,17 +631,21 @@ int decode(reader &r)
         }
     }
     for (size_t z = 0; z < r.nz; z++) {
-        const rescale &q = rs[z];
+        /* a slice rescaled early holds early_t data values */
+        double slope = early[z] ? 1 : rs[z].slope, inter = early[z] ? 0 : rs[z].inter;
+        enum rtp_voxel from = early[z] ? early_t : stored;
+        if (from == t && slope == 1 && inter == 0 && dst == buf)
+            continue;
         void *d = dst + z * per * rtp_voxel_size(t);
         const uint8_t *b = buf + z * per * bpv;
-        if (stored == RTP_VOXEL_U8)
-            rescale_to(b, per, q.slope, q.inter, t, d);
-        else if (stored == RTP_VOXEL_I8)
-            rescale_to(reinterpret_cast<const int8_t *>(b), per, q.slope, q.inter, t, d);
-        else if (stored == RTP_VOXEL_U16)
-            rescale_to(reinterpret_cast<const uint16_t *>(b), per, q.slope, q.inter, t, d);
+        if (from == RTP_VOXEL_U8)
+            rescale_to(b, per, slope, inter, t, d);
+        else if (from == RTP_VOXEL_I8)
+            rescale_to(reinterpret_cast<const int8_t *>(b), per, slope, inter, t, d);
+        else if (from == RTP_VOXEL_U16)
+            rescale_to(reinterpret_cast<const uint16_t *>(b), per, slope, inter, t, d);
         else
-            rescale_to(reinterpret_cast<const int16_t *>(b), per, q.slope, q.inter, t, d);
+            rescale_to(reinterpret_cast<const int16_t *>(b), per, slope, inter, t, d);
     }
     if (dst != buf) {
         free(buf);

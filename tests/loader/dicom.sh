@@ -4,7 +4,8 @@
 # file and compressed syntaxes give the same voxels, spacing and served bytes;
 # shuffled file names and InstanceNumber out of order change nothing; a second
 # series, a missing slice, a truncated slice, a tilted or mixed series are
-# refused by name; a non-DICOM file is noted and ignored; --info names series,
+# refused by name; RescaleSlope/Intercept, PixelRepresentation and BitsStored
+# are honoured; a non-DICOM file is noted and ignored; --info names series,
 # modality, transfer_syntax and slices and never the patient.
 set -u
 # shellcheck source=tests/lib/tap.sh
@@ -40,6 +41,19 @@ done
 ok $? "--info names the compressed transfer syntax"
 ph --out "$T/multi.dcm"
 same "$T/multi.dcm"; ok $? "one multi-frame file: same voxels and spacing"
+
+# stored values: signed with RescaleIntercept -1024 (CT's usual), 12 of 16
+# bits with junk above them, a non-integer slope (f32 out)
+ph --out "$T/hu/" --dicom-rescale 1,-1024
+same "$T/hu"; ok $? "PixelRepresentation 1, RescaleIntercept -1024: the same i16 values"
+ph --out "$T/b12/" --dicom-rescale 1,1000 --dicom-bits12
+same "$T/b12"; ok $? "BitsStored 12 (junk in the high bits, sign-extended): the same values"
+ph --out "$T/b12j/" --dicom-rescale 1,1000 --dicom-bits12 --dicom-syntax jpeg-lossless
+same "$T/b12j"; ok $? "BitsStored 12 through JPEG lossless: the same values"
+ph --out "$T/half/" --dicom-rescale 0.5,0
+out=$("$C" --values "$T/half" "$T/truth.nrrd" 2>/dev/null)
+[ "$out" = same ] && "$L" --info "$T/half" | grep -qx 'type: f32'
+ok $? "RescaleSlope 0.5: f32 with the same data values${out:+ ($out)}"
 
 # shuffled names: slices are ordered by position, never by name
 mkdir "$T/shuf"; i=0

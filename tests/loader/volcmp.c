@@ -1,6 +1,7 @@
 /* loader-volcmp: reads two volumes through rtp_volume_read (any formats,
  * DICOM included) and compares sizes, spacing, every voxel's data value and
- * the served bytes (8-bit quantized and full precision). Prints "same" and
+ * the served bytes (8-bit quantized and full precision; with --values the
+ * types may differ and only the 8-bit served bytes are compared). Prints "same" and
  * exits 0, or names the first difference and exits 1; 2 when one cannot be
  * read. tests/loader/dicom.sh uses it for "same voxels as the NRRD". */
 #include <math.h>
@@ -42,8 +43,13 @@ out_free:
 
 int main(int argc, char **argv)
 {
+    bool values_only = argc == 4 && strcmp(argv[1], "--values") == 0;
+    if (values_only) {
+        argv++;
+        argc--;
+    }
     if (argc != 3) {
-        fprintf(stderr, "usage: loader-volcmp A B\n");
+        fprintf(stderr, "usage: loader-volcmp [--values] A B\n");
         return 2;
     }
     struct rtp_volume a, b;
@@ -78,6 +84,13 @@ int main(int argc, char **argv)
                     goto out_b;
                 }
             }
+    if (values_only) {
+        /* the same data values in other types: the 8-bit served bytes */
+        rc = served_cmp(&a, &b, false);
+        if (rc == 0)
+            printf("same\n");
+        goto out_b;
+    }
     if (a.type != b.type) {
         printf("type %s vs %s\n", rtp_voxel_name(a.type), rtp_voxel_name(b.type));
         goto out_b;

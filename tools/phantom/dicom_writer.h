@@ -33,7 +33,7 @@ struct rtp_dicom_write_desc {
     bool multiframe;      /* one file of sizes[2] frames */
     uint32_t sizes[3];    /* columns, rows, slices */
     enum rtp_voxel type;  /* U8, U16 or I16 (stored as u16 + 32768 with
-                           * RescaleIntercept -32768) */
+                           * RescaleIntercept -32768, unless slope) */
     double spacing[3];    /* PixelSpacing (x, y) and the slice step */
     enum rtp_dicom_syntax syntax; /* UNKNOWN: RAW */
     const char *prefix;   /* slice files PREFIX%04u.dcm; NULL: "IM" */
@@ -41,6 +41,10 @@ struct rtp_dicom_write_desc {
     double tilt_deg;      /* gantry tilt: slice k moves k*step*tan(tilt) along y */
     const char *description; /* SeriesDescription; NULL: "rtp-phantom" */
     const char *series_uid;  /* SeriesInstanceUID; NULL: a new one */
+    double slope, inter;     /* slope != 0 (i16 only): stored signed (PixelRepresentation
+                              * 1) as round((v - inter) / slope), clamped */
+    unsigned bits_stored;    /* with slope: 12 stores 12-bit two's complement
+                              * with 1010 in the 4 unused high bits; 0: 16 */
 };
 
 struct rtp_dicom_writer;

@@ -38,6 +38,10 @@ static void usage(FILE *f)
           "  --dicom-tilt DEG  gantry tilt: slices shift along y\n"
           "  --dicom-description D  SeriesDescription\n"
           "  --dicom-series UID  SeriesInstanceUID (default: a new one)\n"
+          "  --dicom-rescale S,I i16: store signed round((v-I)/S) with\n"
+          "                    RescaleSlope S, RescaleIntercept I\n"
+          "  --dicom-bits12    with --dicom-rescale: BitsStored 12, junk in\n"
+          "                    the 4 high bits\n"
           "  --quiet           no summary line\n"
           "  --help            this text\n"
           "Head values: air 0, skin 1100, bone 2400, brain 1040, CSF 1010,\n"
@@ -93,6 +97,8 @@ int main(int argc, char **argv)
         O_DTILT,
         O_DDESC,
         O_DSERIES,
+        O_DRESCALE,
+        O_DBITS12,
         O_HELP
     };
     static const struct option opts[] = {
@@ -116,6 +122,8 @@ int main(int argc, char **argv)
         {"dicom-tilt", required_argument, NULL, O_DTILT},
         {"dicom-description", required_argument, NULL, O_DDESC},
         {"dicom-series", required_argument, NULL, O_DSERIES},
+        {"dicom-rescale", required_argument, NULL, O_DRESCALE},
+        {"dicom-bits12", no_argument, NULL, O_DBITS12},
         {"help", no_argument, NULL, O_HELP},
         {NULL, 0, NULL, 0},
     };
@@ -222,6 +230,19 @@ int main(int argc, char **argv)
             break;
         case O_DDESC:
             d.dicom.description = optarg;
+            break;
+        case O_DRESCALE: {
+            double si[3];
+            char buf[256];
+            snprintf(buf, sizeof buf, "%s,0", optarg);
+            if (!parse_d3(buf, si) || si[0] == 0)
+                bad = "--dicom-rescale", want = "SLOPE,INTERCEPT with SLOPE != 0";
+            d.dicom.slope = si[0];
+            d.dicom.inter = si[1];
+            break;
+        }
+        case O_DBITS12:
+            d.dicom.bits_stored = 12;
             break;
         case O_DSERIES:
             if (!*optarg || strlen(optarg) > 64 || strspn(optarg, "0123456789.") != strlen(optarg))

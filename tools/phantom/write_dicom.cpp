@@ -68,7 +68,16 @@ static size_t stored_size(enum rtp_voxel t)
 static void to_stored(const rtp_dicom_writer *w, const void *voxels, uint8_t *dst)
 {
     size_t n = (size_t)w->d.sizes[0] * w->d.sizes[1];
-    if (w->d.type == RTP_VOXEL_I16) {
+    if (w->d.type == RTP_VOXEL_I16 && w->d.slope != 0) {
+        const int16_t *s = static_cast<const int16_t *>(voxels);
+        int16_t *o = reinterpret_cast<int16_t *>(dst);
+        for (size_t i = 0; i < n; i++) {
+            double v = std::round((s[i] - w->d.inter) / w->d.slope);
+            o[i] = (int16_t)(v < INT16_MIN ? INT16_MIN : v > INT16_MAX ? INT16_MAX : v);
+            if (w->d.bits_stored == 12) /* junk above BitsStored: readers must mask it */
+                o[i] = (int16_t)(uint16_t)(((uint16_t)o[i] & 0x0fffu) | 0xa000u);
+        }
+    } else if (w->d.type == RTP_VOXEL_I16) {
         const int16_t *s = static_cast<const int16_t *>(voxels);
         uint16_t *o = reinterpret_cast<uint16_t *>(dst);
         for (size_t i = 0; i < n; i++)
@@ -105,8 +114,15 @@ static int write_file(rtp_dicom_writer *w, const std::string &name, uint32_t z, 
     im.SetDimension(1, d.sizes[1]);
     if (nframes > 1)
         im.SetDimension(2, nframes);
-    im.SetPixelFormat(d.type == RTP_VOXEL_U8 ? gdcm::PixelFormat::UINT8
-                                             : gdcm::PixelFormat::UINT16);
+    bool sgn = d.type == RTP_VOXEL_I16 && d.slope != 0;
+    gdcm::PixelFormat pxf(d.type == RTP_VOXEL_U8 ? gdcm::PixelFormat::UINT8
+                          : sgn                  ? gdcm::PixelFormat::INT16
+                                                 : gdcm::PixelFormat::UINT16);
+    if (sgn && d.bits_stored == 12) {
+        pxf.SetBitsStored(12);
+        pxf.SetHighBit(11);
+    }
+    im.SetPixelFormat(pxf);
     im.SetPhotometricInterpretation(gdcm::PhotometricInterpretation::MONOCHROME2);
     im.SetTransferSyntax(gdcm::TransferSyntax::ExplicitVRLittleEndian);
     double sp[3] = {d.spacing[0], d.spacing[1], d.spacing[2]};
@@ -117,8 +133,8 @@ static int write_file(rtp_dicom_writer *w, const std::string &name, uint32_t z, 
     im.SetOrigin(2, org[2]); /* GDCM keeps 2 of 3 for a 2-D image otherwise */
     double dc[6] = {1, 0, 0, 0, 1, 0};
     im.SetDirectionCosines(dc);
-    im.SetIntercept(d.type == RTP_VOXEL_I16 ? -32768.0 : 0.0);
-    im.SetSlope(1.0);
+    im.SetIntercept(sgn ? d.inter : d.type == RTP_VOXEL_I16 ? -32768.0 : 0.0);
+    im.SetSlope(sgn ? d.slope : 1.0);
     size_t len = (size_t)d.sizes[0] * d.sizes[1] * stored_size(d.type) * nframes;
     gdcm::DataElement px(gdcm::Tag(0x7fe0, 0x0010));
     px.SetByteValue(reinterpret_cast<const char *>(frames), (uint32_t)len);
