@@ -18,8 +18,8 @@
 
 enum rtp_volume_format rtp_volume_format_parse(const char *s)
 {
-    static const char *names[RTP_VOLUME_FORMAT_COUNT] = {"auto", "seed", "raw", "nrrd",
-                                                            "nifti", "dicom"};
+    static const char *names[RTP_VOLUME_FORMAT_COUNT] = {"auto", "seed",  "raw",
+                                                         "nrrd", "nifti", "dicom"};
     if (!s)
         return RTP_VOLUME_FORMAT_COUNT;
     for (int i = 0; i < RTP_VOLUME_FORMAT_COUNT; i++)

@@ -28,7 +28,8 @@ extern "C" {
 #include "loader/volume_int.h"
 }
 
-namespace {
+namespace
+{
 
 /* Slice positions along the normal may differ from the series' step by
  * this fraction of it (scanners write positions with 6 significant digits
@@ -139,14 +140,14 @@ struct pixfmt {
 /* The stored values of n voxels in place: shifted down by HighBit+1-
  * BitsStored, masked to BitsStored and sign-extended when signed; their
  * range into lo, hi. T is the allocated width (uint8_t, uint16_t). */
-template <typename T>
-void unpack(T *v, size_t n, const pixfmt &pf, int32_t *lo, int32_t *hi)
+template <typename T> void unpack(T *v, size_t n, const pixfmt &pf, int32_t *lo, int32_t *hi)
 {
     using S = std::make_signed_t<T>;
     int32_t mn = INT32_MAX, mx = INT32_MIN;
     if (pf.stored == pf.bits) {
         /* the usual case: nothing to mask; a loop the compiler vectorizes
-         * (the general one below took 38% of a 100-slice load) */
+         * (perf, 100 slices of 512^2: this file's loops were 38% of the
+         * load with one general loop and a double rescale, 9% after) */
         if (pf.pixrep) {
             const S *sv = reinterpret_cast<const S *>(v);
             for (size_t i = 0; i < n; i++) {
@@ -232,8 +233,8 @@ const char *get(const reader &r, const std::string &f, const gdcm::Tag &t)
  * the files that are not DICOM images. */
 int scan(reader &r, bool is_dir)
 {
-    for (const gdcm::Tag &t : {T_SERIES, T_DESC, T_MODALITY, T_ROWS, T_COLS, T_IPP, T_IOP,
-                               T_FRAMES, T_SPP, T_PHOTO, T_BITS, T_PIXREP})
+    for (const gdcm::Tag &t : {T_SERIES, T_DESC, T_MODALITY, T_ROWS, T_COLS, T_IPP, T_IOP, T_FRAMES,
+                               T_SPP, T_PHOTO, T_BITS, T_PIXREP})
         r.sc.AddTag(t);
     if (!is_dir) {
         /* a multi-frame file is the whole volume: its folder is not read */
@@ -255,7 +256,7 @@ int scan(reader &r, bool is_dir)
     if (rc)
         return rc;
     /* the scanner reads each header up to the last tag asked, never the
-     * pixel data: 400 slices of 512^2 scan in a few ms */
+     * pixel data */
     if (!r.sc.Scan(r.files))
         return rtp_diag_set(r.diag, RTP_EIO, "%s: GDCM cannot scan the folder", r.path);
     unsigned ignored = 0;
@@ -315,13 +316,12 @@ int pick(reader &r, bool is_dir)
     for (const auto &kv : r.by_uid) {
         const series &s = kv.second;
         fprintf(stderr, "rtp-loader: %s: series %s '%s' %s, %zu files, %ux%u\n", r.path,
-                s.uid.c_str(), s.desc.c_str(), s.modality.c_str(), s.files.size(), s.cols,
-                s.rows);
+                s.uid.c_str(), s.desc.c_str(), s.modality.c_str(), s.files.size(), s.cols, s.rows);
         list += (list.empty() ? "" : ", ") + s.uid + " (" + std::to_string(s.files.size()) + ")";
     }
     if (!want.empty())
-        return rtp_diag_set(r.diag, RTP_EINVAL, "%s: --series %s is not here; it holds %s",
-                            r.path, want.c_str(), list.c_str());
+        return rtp_diag_set(r.diag, RTP_EINVAL, "%s: --series %s is not here; it holds %s", r.path,
+                            want.c_str(), list.c_str());
     return rtp_diag_set(r.diag, RTP_EINVAL, "%s holds %zu series: pick one with --series UID: %s",
                         r.path, r.by_uid.size(), list.c_str());
 }
@@ -350,8 +350,8 @@ int order(reader &r)
                                 f.c_str(), cols, rows, base(f0), s.cols, s.rows);
         unsigned bits = uint_of(get(r, f, T_BITS));
         if (bits != 8 && bits != 16)
-            return rtp_diag_set(r.diag, RTP_EUNSUP, "%s: BitsAllocated %u unsupported: want 8 or 16",
-                                f.c_str(), bits);
+            return rtp_diag_set(r.diag, RTP_EUNSUP,
+                                "%s: BitsAllocated %u unsupported: want 8 or 16", f.c_str(), bits);
         if (bits != uint_of(get(r, f0, T_BITS)) ||
             uint_of(get(r, f, T_PIXREP)) != uint_of(get(r, f0, T_PIXREP)))
             return rtp_diag_set(r.diag, RTP_EUNSUP,
@@ -499,8 +499,7 @@ int decode(reader &r)
         ir.SetFileName(f.c_str());
         if (!ir.Read())
             return rtp_diag_set(r.diag, RTP_EFORMAT,
-                                "%s: GDCM cannot read the image (truncated or corrupt)",
-                                f.c_str());
+                                "%s: GDCM cannot read the image (truncated or corrupt)", f.c_str());
         const gdcm::Image &im = ir.GetImage();
         const gdcm::PixelFormat &px = im.GetPixelFormat();
         pixfmt pf{px.GetBitsAllocated(), px.GetBitsStored(), px.GetHighBit(),
@@ -578,9 +577,9 @@ int decode(reader &r)
             double a = q.slope * smin + q.inter, b = q.slope * smax + q.inter;
             double wlo = std::min(a, b), whi = std::max(a, b);
             enum rtp_voxel fit = !integral(q.slope) || !integral(q.inter) ? RTP_VOXEL_UNKNOWN
-                                 : wlo >= INT16_MIN && whi <= INT16_MAX  ? RTP_VOXEL_I16
-                                 : wlo >= 0 && whi <= UINT16_MAX         ? RTP_VOXEL_U16
-                                                                         : RTP_VOXEL_UNKNOWN;
+                                 : wlo >= INT16_MIN && whi <= INT16_MAX   ? RTP_VOXEL_I16
+                                 : wlo >= 0 && whi <= UINT16_MAX          ? RTP_VOXEL_U16
+                                                                          : RTP_VOXEL_UNKNOWN;
             if (zz == 0)
                 early_t = fit;
             if (fit == RTP_VOXEL_UNKNOWN || fit != early_t)
@@ -607,8 +606,8 @@ int decode(reader &r)
         hi = std::max(hi, std::max(a, b));
     }
     bool sgn = pf0.pixrep != 0;
-    enum rtp_voxel stored = bits == 8 ? (sgn ? RTP_VOXEL_I8 : RTP_VOXEL_U8)
-                                      : (sgn ? RTP_VOXEL_I16 : RTP_VOXEL_U16);
+    enum rtp_voxel stored =
+        bits == 8 ? (sgn ? RTP_VOXEL_I8 : RTP_VOXEL_U8) : (sgn ? RTP_VOXEL_I16 : RTP_VOXEL_U16);
     enum rtp_voxel t = stored;
     if (!identity)
         t = !ints                                ? RTP_VOXEL_F32

@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # make lint: clang-format check, cppcheck and clang-tidy over rtpara's C
-# sources. Exits non-zero on any finding.
+# sources (clang-format and clang-tidy also over its two C++ files, the GDCM
+# ones). Exits non-zero on any finding.
 set -u
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root" || exit 1
-mapfile -t srcs < <(git ls-files '*.c' '*.h' | grep -v '^tests/fuzz/corpus/')
+mapfile -t srcs < <(git ls-files '*.c' '*.h' '*.cpp' | grep -v '^tests/fuzz/corpus/')
 mapfile -t csrcs < <(printf '%s\n' "${srcs[@]}" | grep '\.c$')
 rc=0
 echo "== clang-format (${#srcs[@]} files)"
@@ -30,5 +31,9 @@ checks+='-clang-analyzer-valist.Uninitialized,'
 checks+='-bugprone-suspicious-memory-comparison'
 clang-tidy --quiet --warnings-as-errors='*' --checks="$checks" "${csrcs[@]}" -- \
     -std=c11 -D_GNU_SOURCE -I. -isystem /usr/include/nifti 2>/dev/null || rc=1
+mapfile -t cxxsrcs < <(printf '%s\n' "${srcs[@]}" | grep '\.cpp$')
+clang-tidy --quiet --warnings-as-errors='*' --checks="$checks" "${cxxsrcs[@]}" -- \
+    -std=c++17 -D_GNU_SOURCE -I. -isystem /usr/include/nifti -isystem /usr/include/gdcm-3.0 \
+    2>/dev/null || rc=1
 [ $rc -eq 0 ] && echo "lint: clean"
 exit $rc

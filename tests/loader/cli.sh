@@ -12,7 +12,7 @@ trap 'rm -rf "$T"' EXIT
 help=$("$L" --help); rc=$?
 miss=
 for f in --format --signed --raw-sizes --type --endian --skip --spacing -q --window \
-         -s --session --bind --ctl --info --load-only --progress --test-delay-ms --help; do
+         -s --session --bind --ctl --info --load-only --progress --test-delay-ms --series --help; do
     grep -q -- "$f" <<<"$help" || miss="$miss $f"
 done
 [ $rc -eq 0 ] && [ -z "$miss" ]; ok $? "--help exits 0 and lists every flag${miss:+ (missing:$miss)}"

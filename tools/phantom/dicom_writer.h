@@ -16,11 +16,11 @@ extern "C" {
 
 enum rtp_dicom_syntax {
     RTP_DICOM_SYNTAX_UNKNOWN = 0,
-    RTP_DICOM_SYNTAX_RAW,      /* explicit VR little endian */
-    RTP_DICOM_SYNTAX_RLE,      /* RLE lossless */
-    RTP_DICOM_SYNTAX_JPEG,     /* JPEG lossless, process 14 SV1 */
-    RTP_DICOM_SYNTAX_JPEGLS,   /* JPEG-LS lossless */
-    RTP_DICOM_SYNTAX_J2K,      /* JPEG 2000 lossless */
+    RTP_DICOM_SYNTAX_RAW,    /* explicit VR little endian */
+    RTP_DICOM_SYNTAX_RLE,    /* RLE lossless */
+    RTP_DICOM_SYNTAX_JPEG,   /* JPEG lossless, process 14 SV1 */
+    RTP_DICOM_SYNTAX_JPEGLS, /* JPEG-LS lossless */
+    RTP_DICOM_SYNTAX_J2K,    /* JPEG 2000 lossless */
     RTP_DICOM_SYNTAX_COUNT
 };
 
@@ -28,23 +28,23 @@ enum rtp_dicom_syntax {
 enum rtp_dicom_syntax rtp_dicom_syntax_parse(const char *s);
 
 struct rtp_dicom_write_desc {
-    const char *out;      /* a folder (made if missing; other files in it
-                           * stay) or, with multiframe, one file */
-    bool multiframe;      /* one file of sizes[2] frames */
-    uint32_t sizes[3];    /* columns, rows, slices */
-    enum rtp_voxel type;  /* U8, U16 or I16 (stored as u16 + 32768 with
-                           * RescaleIntercept -32768, unless slope) */
-    double spacing[3];    /* PixelSpacing (x, y) and the slice step */
+    const char *out;              /* a folder (made if missing; other files in it
+                                   * stay) or, with multiframe, one file */
+    bool multiframe;              /* one file of sizes[2] frames */
+    uint32_t sizes[3];            /* columns, rows, slices */
+    enum rtp_voxel type;          /* U8, U16 or I16 (stored as u16 + 32768 with
+                                   * RescaleIntercept -32768, unless slope) */
+    double spacing[3];            /* PixelSpacing (x, y) and the slice step */
     enum rtp_dicom_syntax syntax; /* UNKNOWN: RAW */
-    const char *prefix;   /* slice files PREFIX%04u.dcm; NULL: "IM" */
-    bool reverse_numbers; /* InstanceNumber counts down as z goes up */
-    double tilt_deg;      /* gantry tilt: slice k moves k*step*tan(tilt) along y */
-    const char *description; /* SeriesDescription; NULL: "rtp-phantom" */
-    const char *series_uid;  /* SeriesInstanceUID; NULL: a new one */
-    double slope, inter;     /* slope != 0 (i16 only): stored signed (PixelRepresentation
-                              * 1) as round((v - inter) / slope), clamped */
-    unsigned bits_stored;    /* with slope: 12 stores 12-bit two's complement
-                              * with 1010 in the 4 unused high bits; 0: 16 */
+    const char *prefix;           /* slice files PREFIX%04u.dcm; NULL: "IM" */
+    bool reverse_numbers;         /* InstanceNumber counts down as z goes up */
+    double tilt_deg;              /* gantry tilt: slice k moves k*step*tan(tilt) along y */
+    const char *description;      /* SeriesDescription; NULL: "rtp-phantom" */
+    const char *series_uid;       /* SeriesInstanceUID; NULL: a new one */
+    double slope, inter;          /* slope != 0 (i16 only): stored signed (PixelRepresentation
+                                   * 1) as round((v - inter) / slope), clamped */
+    unsigned bits_stored;         /* with slope: 12 stores 12-bit two's complement
+                                   * with 1010 in the 4 unused high bits; 0: 16 */
 };
 
 struct rtp_dicom_writer;

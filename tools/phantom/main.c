@@ -232,13 +232,15 @@ int main(int argc, char **argv)
             d.dicom.description = optarg;
             break;
         case O_DRESCALE: {
-            double si[3];
+            double si[3] = {0, 0, 0};
             char buf[256];
             snprintf(buf, sizeof buf, "%s,0", optarg);
-            if (!parse_d3(buf, si) || si[0] == 0)
+            if (!parse_d3(buf, si) || si[0] == 0) {
                 bad = "--dicom-rescale", want = "SLOPE,INTERCEPT with SLOPE != 0";
-            d.dicom.slope = si[0];
-            d.dicom.inter = si[1];
+            } else {
+                d.dicom.slope = si[0];
+                d.dicom.inter = si[1];
+            }
             break;
         }
         case O_DBITS12:

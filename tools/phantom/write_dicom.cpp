@@ -33,7 +33,7 @@ struct rtp_dicom_writer {
 
 enum rtp_dicom_syntax rtp_dicom_syntax_parse(const char *s)
 {
-    static const char *names[RTP_DICOM_SYNTAX_COUNT] = {"", "raw", "rle", "jpeg-lossless",
+    static const char *names[RTP_DICOM_SYNTAX_COUNT] = {"",       "raw", "rle", "jpeg-lossless",
                                                         "jpegls", "j2k"};
     for (int i = 1; s && i < RTP_DICOM_SYNTAX_COUNT; i++)
         if (strcmp(s, names[i]) == 0)
@@ -142,8 +142,9 @@ static int write_file(rtp_dicom_writer *w, const std::string &name, uint32_t z, 
 
     gdcm::DataSet &ds = wr.GetFile().GetDataSet();
     gdcm::UIDGenerator uid;
-    gdcm::MediaStorage ms(nframes > 1 ? gdcm::MediaStorage::MultiframeGrayscaleWordSecondaryCaptureImageStorage
-                                      : gdcm::MediaStorage::CTImageStorage);
+    gdcm::MediaStorage ms(
+        nframes > 1 ? gdcm::MediaStorage::MultiframeGrayscaleWordSecondaryCaptureImageStorage
+                    : gdcm::MediaStorage::CTImageStorage);
     if (nframes > 1 && d.type == RTP_VOXEL_U8)
         ms = gdcm::MediaStorage::MultiframeGrayscaleByteSecondaryCaptureImageStorage;
     put(ds, 0x0008, 0x0016, gdcm::VR::UI, ms.GetString());
