@@ -3,8 +3,8 @@
 # truth (the NRRD of the same phantom): a folder, one file of it, a multi-frame
 # file and compressed syntaxes give the same voxels, spacing and served bytes;
 # shuffled file names and InstanceNumber out of order change nothing; a second
-# series, a missing slice, a truncated slice, a tilted or mixed series are
-# refused by name; RescaleSlope/Intercept, PixelRepresentation and BitsStored
+# series, a missing slice, a truncated slice, a tilted series, mixed sizes or
+# orientations, uneven spacing and RGB are refused by name; RescaleSlope/Intercept, PixelRepresentation and BitsStored
 # are honoured; a non-DICOM file is noted and ignored; --info names series,
 # modality, transfer_syntax and slices and never the patient.
 set -u
@@ -106,6 +106,21 @@ cp -r "$T/s" "$T/mixed"
 err=$("$L" --info "$T/mixed" 2>&1)
 [ $? -eq 1 ] && grep -q 'Z0000.dcm: Columns x Rows 32x40, but IM0000.dcm of the same series has 48x40 (mixed sizes)' <<<"$err"
 ok $? "mixed sizes: refused by name${err:+ ($err)}"
+# rows and columns turned about the normal: the same voxels (an oblique
+# in-plane orientation is no tilt); one such slice among axial ones: mixed
+ph --out "$T/rot/" --dicom-rotate 30
+same "$T/rot"; ok $? "rows/columns turned 30 degrees about the normal: same voxels"
+cp -r "$T/s" "$T/mixo"; rm "$T/mixo/IM0004.dcm"
+ph --out "$T/rot2/" --dicom-rotate 30 --dicom-series "$uid"
+cp "$T/rot2/IM0004.dcm" "$T/mixo/"
+err=$("$L" --info "$T/mixo" 2>&1)
+[ $? -eq 1 ] && grep -q 'IM0004.dcm: ImageOrientationPatient .* differs from IM0000.dcm.s .* (mixed orientations)' <<<"$err"
+ok $? "mixed orientations: refused by name${err:+ ($err)}"
+# RGB
+"$P" --kind head --sizes 16x16x4 --type u8 --quiet --out "$T/rgb/" --dicom-rgb
+err=$("$L" --info "$T/rgb" 2>&1)
+[ $? -eq 1 ] && grep -q 'IM0000.dcm: SamplesPerPixel 3, PhotometricInterpretation RGB unsupported' <<<"$err"
+ok $? "RGB: refused by name${err:+ ($err)}"
 # non-uniform spacing: a slice of another step in the same series
 cp -r "$T/s" "$T/uneven"; rm "$T/uneven/IM0023.dcm"
 "$P" --kind head --sizes 48x40x24 --type i16 --spacing 0.7,0.8,1.45 --quiet --out "$T/u2/" --dicom-series "$uid"

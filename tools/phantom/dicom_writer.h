@@ -39,6 +39,9 @@ struct rtp_dicom_write_desc {
     const char *prefix;           /* slice files PREFIX%04u.dcm; NULL: "IM" */
     bool reverse_numbers;         /* InstanceNumber counts down as z goes up */
     double tilt_deg;              /* gantry tilt: slice k moves k*step*tan(tilt) along y */
+    double rotate_deg;            /* rows and columns turned about the normal (z) */
+    bool rgb;                     /* u8 only: RGB, each sample the voxel (refused by
+                                   * the loader) */
     const char *description;      /* SeriesDescription; NULL: "rtp-phantom" */
     const char *series_uid;       /* SeriesInstanceUID; NULL: a new one */
     double slope, inter;          /* slope != 0 (i16 only): stored signed (PixelRepresentation

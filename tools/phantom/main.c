@@ -36,6 +36,8 @@ static void usage(FILE *f)
           "  --dicom-prefix P  DICOM slice files P0000.dcm ... (default IM)\n"
           "  --dicom-reverse   InstanceNumber counts down as z goes up\n"
           "  --dicom-tilt DEG  gantry tilt: slices shift along y\n"
+          "  --dicom-rotate DEG  rows and columns turned about z\n"
+          "  --dicom-rgb       u8 as RGB (three equal samples)\n"
           "  --dicom-description D  SeriesDescription\n"
           "  --dicom-series UID  SeriesInstanceUID (default: a new one)\n"
           "  --dicom-rescale S,I i16: store signed round((v-I)/S) with\n"
@@ -99,6 +101,8 @@ int main(int argc, char **argv)
         O_DSERIES,
         O_DRESCALE,
         O_DBITS12,
+        O_DROTATE,
+        O_DRGB,
         O_HELP
     };
     static const struct option opts[] = {
@@ -124,6 +128,8 @@ int main(int argc, char **argv)
         {"dicom-series", required_argument, NULL, O_DSERIES},
         {"dicom-rescale", required_argument, NULL, O_DRESCALE},
         {"dicom-bits12", no_argument, NULL, O_DBITS12},
+        {"dicom-rotate", required_argument, NULL, O_DROTATE},
+        {"dicom-rgb", no_argument, NULL, O_DRGB},
         {"help", no_argument, NULL, O_HELP},
         {NULL, 0, NULL, 0},
     };
@@ -243,6 +249,14 @@ int main(int argc, char **argv)
             }
             break;
         }
+        case O_DROTATE:
+            if (!parse_d(optarg, &x))
+                bad = "--dicom-rotate", want = "degrees";
+            d.dicom.rotate_deg = x;
+            break;
+        case O_DRGB:
+            d.dicom.rgb = true;
+            break;
         case O_DBITS12:
             d.dicom.bits_stored = 12;
             break;

@@ -57,9 +57,10 @@ static gdcm::TransferSyntax::TSType ts_of(enum rtp_dicom_syntax s)
     }
 }
 
-static size_t stored_size(enum rtp_voxel t)
+/* Bytes of one stored voxel. */
+static size_t stored_size(const rtp_dicom_write_desc &d)
 {
-    return t == RTP_VOXEL_U8 ? 1 : 2;
+    return (d.type == RTP_VOXEL_U8 ? 1 : 2) * (d.rgb ? 3 : 1);
 }
 
 /* i16 goes out as u16 + 32768 with RescaleIntercept -32768, as CT often
@@ -82,8 +83,12 @@ static void to_stored(const rtp_dicom_writer *w, const void *voxels, uint8_t *ds
         uint16_t *o = reinterpret_cast<uint16_t *>(dst);
         for (size_t i = 0; i < n; i++)
             o[i] = (uint16_t)(s[i] + 32768);
+    } else if (w->d.rgb) {
+        const uint8_t *s = static_cast<const uint8_t *>(voxels);
+        for (size_t i = 0; i < n; i++)
+            dst[3 * i] = dst[3 * i + 1] = dst[3 * i + 2] = s[i];
     } else {
-        memcpy(dst, voxels, n * stored_size(w->d.type));
+        memcpy(dst, voxels, n * stored_size(w->d));
     }
 }
 
@@ -122,8 +127,11 @@ static int write_file(rtp_dicom_writer *w, const std::string &name, uint32_t z, 
         pxf.SetBitsStored(12);
         pxf.SetHighBit(11);
     }
+    if (d.rgb)
+        pxf.SetSamplesPerPixel(3);
     im.SetPixelFormat(pxf);
-    im.SetPhotometricInterpretation(gdcm::PhotometricInterpretation::MONOCHROME2);
+    im.SetPhotometricInterpretation(d.rgb ? gdcm::PhotometricInterpretation::RGB
+                                          : gdcm::PhotometricInterpretation::MONOCHROME2);
     im.SetTransferSyntax(gdcm::TransferSyntax::ExplicitVRLittleEndian);
     double sp[3] = {d.spacing[0], d.spacing[1], d.spacing[2]};
     im.SetSpacing(sp);
@@ -131,11 +139,12 @@ static int write_file(rtp_dicom_writer *w, const std::string &name, uint32_t z, 
                      (double)z * d.spacing[2]};
     im.SetOrigin(org);
     im.SetOrigin(2, org[2]); /* GDCM keeps 2 of 3 for a 2-D image otherwise */
-    double dc[6] = {1, 0, 0, 0, 1, 0};
+    double c = cos(d.rotate_deg * pi / 180.0), sn = sin(d.rotate_deg * pi / 180.0);
+    double dc[6] = {c, sn, 0, -sn, c, 0};
     im.SetDirectionCosines(dc);
     im.SetIntercept(sgn ? d.inter : d.type == RTP_VOXEL_I16 ? -32768.0 : 0.0);
     im.SetSlope(sgn ? d.slope : 1.0);
-    size_t len = (size_t)d.sizes[0] * d.sizes[1] * stored_size(d.type) * nframes;
+    size_t len = (size_t)d.sizes[0] * d.sizes[1] * stored_size(d) * nframes;
     gdcm::DataElement px(gdcm::Tag(0x7fe0, 0x0010));
     px.SetByteValue(reinterpret_cast<const char *>(frames), (uint32_t)len);
     im.SetDataElement(px);
@@ -196,6 +205,10 @@ static int write_file(rtp_dicom_writer *w, const std::string &name, uint32_t z, 
 struct rtp_dicom_writer *rtp_dicom_writer_open(const struct rtp_dicom_write_desc *d,
                                                struct rtp_diag *diag)
 {
+    if (d->rgb && d->type != RTP_VOXEL_U8) {
+        rtp_diag_set(diag, RTP_EINVAL, "%s: DICOM RGB wants --type u8", d->out);
+        return nullptr;
+    }
     if (d->type != RTP_VOXEL_U8 && d->type != RTP_VOXEL_U16 && d->type != RTP_VOXEL_I16) {
         rtp_diag_set(diag, RTP_EINVAL, "%s: DICOM --type %s: want u8, u16 or i16", d->out,
                      rtp_voxel_name(d->type) ? rtp_voxel_name(d->type) : "?");
@@ -220,7 +233,7 @@ struct rtp_dicom_writer *rtp_dicom_writer_open(const struct rtp_dicom_write_desc
         w->study_uid = uid.Generate();
         w->series_uid = d->series_uid ? d->series_uid : uid.Generate();
         w->frame_uid = uid.Generate();
-        size_t slice = (size_t)d->sizes[0] * d->sizes[1] * stored_size(d->type);
+        size_t slice = (size_t)d->sizes[0] * d->sizes[1] * stored_size(*d);
         w->slice.resize(slice);
         if (d->multiframe)
             w->frames.resize(slice * d->sizes[2]);
