@@ -296,7 +296,12 @@ int pick(reader &r, bool is_dir)
     if (r.o->series)
         want = r.o->series;
     else if (!is_dir) {
-        const char *u = r.sc.IsKey(r.path) ? get(r, r.path, T_SERIES) : nullptr;
+        /* the folder's listing names it DIR/NAME ("./NAME" for "NAME") */
+        std::string key = r.path;
+        for (const std::string &f : r.files)
+            if (strcmp(base(f), base(key)) == 0)
+                key = f;
+        const char *u = r.sc.IsKey(key.c_str()) ? get(r, key, T_SERIES) : nullptr;
         if (!u)
             return rtp_diag_set(r.diag, RTP_EFORMAT, "%s: not a DICOM image (no SeriesInstanceUID)",
                                 r.path);

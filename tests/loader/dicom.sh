@@ -21,6 +21,8 @@ ph --out "$T/s/"; ok $? "rtp-phantom writes a DICOM series (24 slice files)"
 same() { local out; out=$("$C" "$1" "$T/truth.nrrd" 2>/dev/null); [ "$out" = same ] || { echo "# $out"; return 1; }; }
 same "$T/s"; ok $? "folder: same voxels, spacing and served bytes as the NRRD"
 same "$T/s/IM0007.dcm"; ok $? "one file of the series reads the whole series"
+(cd "$T/s" && "$L" --info IM0007.dcm) | grep -qx 'slices: 24'
+ok $? "one file given without a folder (IM0007.dcm in the current folder)"
 info=$("$L" --info "$T/s" 2>"$T/err"); rc=$?
 nrrd=$("$L" --info "$T/truth.nrrd")
 keys() { grep -E '^(sizes|type|spacing|range|voxels|bytes):' <<<"$1"; }
