@@ -109,6 +109,25 @@ std::string ts_name(const gdcm::TransferSyntax &ts)
     return r;
 }
 
+/* The transfer syntax a file's meta header names, with its name when GDCM
+ * knows it; "?" when there is none. */
+std::string meta_ts(const std::string &f)
+{
+    gdcm::Reader rd;
+    rd.SetFileName(f.c_str());
+    rd.ReadUpToTag(gdcm::Tag(0x0008, 0x0005)); /* fails past the meta header: fine */
+    const gdcm::DataElement &de =
+        rd.GetFile().GetHeader().GetDataElement(gdcm::Tag(0x0002, 0x0010));
+    const gdcm::ByteValue *bv = de.GetByteValue();
+    if (!bv || !bv->GetPointer())
+        return "?";
+    std::string uid = trim(std::string(bv->GetPointer(), bv->GetLength()).c_str());
+    gdcm::UIDs u;
+    if (u.SetFromUID(uid.c_str()) && u.GetName())
+        return uid + " (" + u.GetName() + ")";
+    return uid + " (unknown to this GDCM)";
+}
+
 /* The files to scan: those of the folder path, or of path's folder. */
 int list_files(const std::string &path, bool is_dir, std::vector<std::string> &files,
                struct rtp_diag *diag)
@@ -259,9 +278,18 @@ int scan(reader &r, bool is_dir)
      * pixel data */
     if (!r.sc.Scan(r.files))
         return rtp_diag_set(r.diag, RTP_EIO, "%s: GDCM cannot scan the folder", r.path);
-    unsigned ignored = 0;
-    std::string first_ignored;
+    unsigned ignored = 0, broken = 0;
+    std::string first_ignored, first_broken, broken_ts;
     for (const std::string &f : r.files) {
+        if (!r.sc.IsKey(f.c_str()) && rtp_volume_is_dicom(f.c_str())) {
+            /* DICM at byte 128 but GDCM cannot parse it: an unknown
+             * transfer syntax, most often; the file meta header says */
+            if (!broken++) {
+                first_broken = f;
+                broken_ts = meta_ts(f);
+            }
+            continue;
+        }
         if (!r.sc.IsKey(f.c_str()) || !get(r, f, T_SERIES) || !get(r, f, T_ROWS)) {
             if (!ignored++)
                 first_ignored = f;
@@ -281,6 +309,15 @@ int scan(reader &r, bool is_dir)
         fprintf(stderr, "rtp-loader: note: %s: ignored %u file%s that %s no DICOM image (%s%s)\n",
                 r.path, ignored, ignored == 1 ? "" : "s", ignored == 1 ? "is" : "are",
                 base(first_ignored), ignored > 1 ? ", ..." : "");
+    if (broken && r.by_uid.empty())
+        return rtp_diag_set(
+            r.diag, RTP_EUNSUP, "%s: GDCM cannot parse this DICOM file (transfer syntax %s)%s",
+            first_broken.c_str(), broken_ts.c_str(), broken > 1 ? "; nor the others" : "");
+    if (broken)
+        fprintf(stderr,
+                "rtp-loader: note: %s: ignored %u DICOM file%s GDCM cannot parse (%s: transfer "
+                "syntax %s)\n",
+                r.path, broken, broken == 1 ? "" : "s", base(first_broken), broken_ts.c_str());
     if (r.by_uid.empty())
         return rtp_diag_set(r.diag, RTP_EFORMAT,
                             "%s: no DICOM image among its %zu files (no SeriesInstanceUID with "

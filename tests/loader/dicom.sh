@@ -41,6 +41,24 @@ for syn in rle jpeg-lossless; do
 done
 "$L" --info "$T/rle" | grep -q '^transfer_syntax: 1.2.840.10008.1.2.5 (RLE Lossless)'
 ok $? "--info names the compressed transfer syntax"
+# a transfer syntax GDCM does not know, and one whose codec fails on the
+# data (the JPEG-lossless files relabelled in place, same UID length)
+relabel() { # DIR FROM TO
+    python3 - "$@" <<'PY'
+import glob, sys
+for f in glob.glob(sys.argv[1] + '/*.dcm'):
+    b = open(f, 'rb').read()
+    open(f, 'wb').write(b.replace(sys.argv[2].encode(), sys.argv[3].encode()))
+PY
+}
+cp -r "$T/jpeg-lossless" "$T/tsu"; relabel "$T/tsu" 1.2.840.10008.1.2.4.70 1.2.840.10008.1.2.4.99
+err=$("$L" --info "$T/tsu" 2>&1)
+[ $? -eq 1 ] && grep -q 'GDCM cannot parse this DICOM file (transfer syntax 1.2.840.10008.1.2.4.99 (unknown to this GDCM))' <<<"$err"
+ok $? "an unknown transfer syntax: refused naming it${err:+ ($(tail -1 <<<"$err"))}"
+cp -r "$T/jpeg-lossless" "$T/tsj"; relabel "$T/tsj" 1.2.840.10008.1.2.4.70 1.2.840.10008.1.2.4.91
+err=$("$L" --info "$T/tsj" 2>&1)
+[ $? -eq 1 ] && grep -q 'cannot decode its pixel data (transfer syntax 1.2.840.10008.1.2.4.91 (JPEG 2000' <<<"$err"
+ok $? "pixel data the syntax's codec cannot decode: refused naming the syntax${err:+ ($(tail -1 <<<"$err"))}"
 ph --out "$T/multi.dcm"
 same "$T/multi.dcm"; ok $? "one multi-frame file: same voxels and spacing"
 
