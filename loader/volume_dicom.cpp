@@ -6,13 +6,17 @@
 #define _Static_assert static_assert /* proto/shm.h's C11 spelling */
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <map>
+#include <mutex>
 #include <set>
 #include <string>
+#include <system_error>
+#include <thread>
 #include <vector>
 
 #include <sys/stat.h>
@@ -512,6 +516,181 @@ struct rescale {
 
 /* Decodes every slice into one buffer of stored values (bits 8 or 16),
  * then rescales in place or into a wider buffer. */
+/* What decoding shares across slices (and threads: each slice writes only
+ * its own part of buf, rs and early). */
+struct decoding {
+    size_t per = 0, bpv = 0;
+    unsigned bits = 0;
+    uint8_t *buf = nullptr;
+    std::vector<rescale> rs;
+    /* 16-bit slices whose integer rescale fits 16 bits whatever they hold
+     * (BitsStored bounds them) are rescaled in place while in cache: a
+     * second pass over 200 MiB cost ~40 ms of a 512x512x400 load */
+    std::vector<char> early;
+    enum rtp_voxel early_t = RTP_VOXEL_UNKNOWN; /* set by slice 0, read by the others */
+    pixfmt pf0{};
+};
+
+/* Reads, checks, decodes and unpacks slice z (all frames of a multi-frame
+ * file) into its place; slice 0 first and alone: it sets pf0, the transfer
+ * syntax, the in-plane spacing and early_t. */
+int decode_slice(reader &r, decoding &dc, size_t z, struct rtp_diag *diag)
+{
+    size_t per = dc.per, bpv = dc.bpv, nx = r.ser->cols, ny = r.ser->rows;
+    unsigned bits = dc.bits;
+    uint8_t *buf = dc.buf;
+    pixfmt &pf0 = dc.pf0;
+    const std::string &f = r.slices[z].file;
+    gdcm::ImageReader ir;
+    ir.SetFileName(f.c_str());
+    if (!ir.Read())
+        return rtp_diag_set(diag, RTP_EFORMAT,
+                            "%s: GDCM cannot read the image (truncated or corrupt)", f.c_str());
+    const gdcm::Image &im = ir.GetImage();
+    const gdcm::PixelFormat &px = im.GetPixelFormat();
+    pixfmt pf{px.GetBitsAllocated(), px.GetBitsStored(), px.GetHighBit(),
+              px.GetPixelRepresentation()};
+    if (z == 0) {
+        pf0 = pf;
+        r.ts = ts_name(im.GetTransferSyntax());
+        const double *sp = im.GetSpacing();
+        r.spacing[0] = sp[0];
+        r.spacing[1] = sp[1];
+        if (r.multiframe)
+            r.spacing[2] = sp[2];
+    }
+    unsigned frames = r.multiframe ? r.nz : 1;
+    if (pf.bits != bits || pf.stored < 1 || pf.stored > pf.bits || pf.high >= pf.bits ||
+        pf.high + 1 < pf.stored || px.GetSamplesPerPixel() != 1)
+        return rtp_diag_set(diag, RTP_EUNSUP,
+                            "%s: BitsAllocated %u BitsStored %u HighBit %u SamplesPerPixel "
+                            "%u unsupported",
+                            f.c_str(), pf.bits, pf.stored, pf.high, px.GetSamplesPerPixel());
+    if (pf.stored != pf0.stored || pf.high != pf0.high)
+        return rtp_diag_set(diag, RTP_EUNSUP, "%s: BitsStored/HighBit %u/%u differ from %s's",
+                            f.c_str(), pf.stored, pf.high, base(r.slices[0].file));
+    uint64_t want = (uint64_t)per * frames * bpv;
+    if (im.GetBufferLength() != want)
+        return rtp_diag_set(diag, RTP_EFORMAT,
+                            "%s: pixel data of %lu bytes where %zux%zux%u of %u bits need "
+                            "%llu",
+                            f.c_str(), im.GetBufferLength(), nx, ny, frames, bits,
+                            (unsigned long long)want);
+    const gdcm::ByteValue *bv = im.GetDataElement().GetByteValue();
+    if (bv) {
+        /* GDCM pads a truncated native pixel data element with zeros:
+         * its values must end inside the file */
+        gdcm::Reader hr;
+        hr.SetFileName(f.c_str());
+        std::set<gdcm::Tag> skip{T_PIXEL};
+        struct stat st;
+        uint64_t end = 0;
+        if (hr.ReadUpToTag(T_PIXEL, skip))
+            end = (uint64_t)hr.GetStreamCurrentPosition() + bv->GetLength();
+        if (stat(f.c_str(), &st) != 0 || end == 0 || (uint64_t)st.st_size < end)
+            return rtp_diag_set(diag, RTP_EFORMAT,
+                                "%s: pixel data ends at byte %llu but the file holds %llu "
+                                "(truncated)",
+                                f.c_str(), (unsigned long long)end, (unsigned long long)st.st_size);
+    }
+    /* straight into the volume: one copy fewer than through a buffer */
+    if (!im.GetBuffer(reinterpret_cast<char *>(buf) + z * per * bpv))
+        return rtp_diag_set(diag, RTP_EUNSUP,
+                            "%s: GDCM cannot decode its pixel data (transfer syntax %s; "
+                            "truncated, or a codec this GDCM lacks)",
+                            f.c_str(), ts_name(im.GetTransferSyntax()).c_str());
+    for (unsigned k = 0; k < frames; k++) {
+        size_t zz = z + k;
+        rescale &q = dc.rs[zz];
+        q.slope = im.GetSlope();
+        q.inter = im.GetIntercept();
+        if (!std::isfinite(q.slope) || q.slope == 0 || !std::isfinite(q.inter))
+            return rtp_diag_set(diag, RTP_ERANGE,
+                                "%s: RescaleSlope %g RescaleIntercept %g unusable", f.c_str(),
+                                q.slope, q.inter);
+        uint8_t *dst = buf + zz * per * bpv;
+        if (bits == 8) {
+            unpack(dst, per, pf, &q.lo, &q.hi);
+            continue;
+        }
+        unpack(reinterpret_cast<uint16_t *>(dst), per, pf, &q.lo, &q.hi);
+        if (q.slope == 1 && q.inter == 0)
+            continue;
+        double smin = pf.pixrep ? -std::ldexp(1.0, (int)pf.stored - 1) : 0;
+        double smax = pf.pixrep ? std::ldexp(1.0, (int)pf.stored - 1) - 1
+                                : std::ldexp(1.0, (int)pf.stored) - 1;
+        double a = q.slope * smin + q.inter, b = q.slope * smax + q.inter;
+        double wlo = std::min(a, b), whi = std::max(a, b);
+        enum rtp_voxel fit = !integral(q.slope) || !integral(q.inter) ? RTP_VOXEL_UNKNOWN
+                             : wlo >= INT16_MIN && whi <= INT16_MAX   ? RTP_VOXEL_I16
+                             : wlo >= 0 && whi <= UINT16_MAX          ? RTP_VOXEL_U16
+                                                                      : RTP_VOXEL_UNKNOWN;
+        if (zz == 0)
+            dc.early_t = fit;
+        if (fit == RTP_VOXEL_UNKNOWN || fit != dc.early_t)
+            continue;
+        if (pf.pixrep)
+            rescale_to(reinterpret_cast<const int16_t *>(dst), per, q.slope, q.inter, fit, dst);
+        else
+            rescale_to(reinterpret_cast<const uint16_t *>(dst), per, q.slope, q.inter, fit, dst);
+        dc.early[zz] = 1;
+    }
+    return 0;
+}
+
+/* Decodes slices 1.. on up to 8 threads (JPEG and the like are CPU-bound
+ * per slice: 512x512x400 JPEG lossless took 1375 ms on one thread, 850 ms
+ * on 2 cores); the first failure by slice order is the one reported. */
+int decode_rest(reader &r, decoding &dc)
+{
+    size_t n = r.slices.size();
+    std::atomic<size_t> next{1}, done{1};
+    std::atomic<bool> failed{false};
+    std::mutex mu;
+    size_t bad_z = SIZE_MAX;
+    int bad_rc = 0;
+    struct rtp_diag bad_diag = {{0}};
+    auto work = [&](bool main_thread) {
+        struct rtp_diag d = {{0}};
+        for (size_t z; !failed && (z = next++) < n;) {
+            int rc = 0;
+            try {
+                rc = r.o->stop && *r.o->stop ? RTP_EINTR : decode_slice(r, dc, z, &d);
+            } catch (const std::exception &e) {
+                rc = rtp_diag_set(&d, RTP_ENOMEM, "%s: %s", r.slices[z].file.c_str(), e.what());
+            }
+            if (rc) {
+                std::lock_guard<std::mutex> g(mu);
+                if (z < bad_z) {
+                    bad_z = z;
+                    bad_rc = rc;
+                    bad_diag = d;
+                }
+                failed = true;
+                break;
+            }
+            size_t k = ++done;
+            if (main_thread && r.o->progress)
+                r.o->progress(r.o->progress_user, (double)k / (double)n);
+        }
+    };
+    unsigned nt = std::min(8u, std::max(1u, std::thread::hardware_concurrency()));
+    std::vector<std::thread> th;
+    for (unsigned i = 1; i < nt && i < n; i++) {
+        try {
+            th.emplace_back(work, false);
+        } catch (const std::system_error &) {
+            break; /* fewer threads: the others take the slices */
+        }
+    }
+    work(true);
+    for (std::thread &t : th)
+        t.join();
+    if (bad_rc && bad_rc != RTP_EINTR)
+        *r.diag = bad_diag;
+    return bad_rc;
+}
+
 int decode(reader &r)
 {
     const series &s = *r.ser;
@@ -526,116 +705,26 @@ int decode(reader &r)
                             s.rows, r.nz, rtp_volume_bytes_str(total, b1));
     }
     r.out->heap_ = buf;
-    std::vector<rescale> rs(r.nz);
-    /* 16-bit slices whose integer rescale fits 16 bits whatever they hold
-     * (BitsStored bounds them) are rescaled in place while in cache: a
-     * second pass over 200 MiB cost ~40 ms of a 512x512x400 load */
-    std::vector<bool> early(r.nz, false);
-    enum rtp_voxel early_t = RTP_VOXEL_UNKNOWN;
-    pixfmt pf0{};
-    for (size_t z = 0; z < r.slices.size(); z++) {
-        if (r.o->stop && *r.o->stop)
-            return RTP_EINTR;
-        const std::string &f = r.slices[z].file;
-        gdcm::ImageReader ir;
-        ir.SetFileName(f.c_str());
-        if (!ir.Read())
-            return rtp_diag_set(r.diag, RTP_EFORMAT,
-                                "%s: GDCM cannot read the image (truncated or corrupt)", f.c_str());
-        const gdcm::Image &im = ir.GetImage();
-        const gdcm::PixelFormat &px = im.GetPixelFormat();
-        pixfmt pf{px.GetBitsAllocated(), px.GetBitsStored(), px.GetHighBit(),
-                  px.GetPixelRepresentation()};
-        if (z == 0) {
-            pf0 = pf;
-            r.ts = ts_name(im.GetTransferSyntax());
-            const double *sp = im.GetSpacing();
-            r.spacing[0] = sp[0];
-            r.spacing[1] = sp[1];
-            if (r.multiframe)
-                r.spacing[2] = sp[2];
-        }
-        unsigned frames = r.multiframe ? r.nz : 1;
-        if (pf.bits != bits || pf.stored < 1 || pf.stored > pf.bits || pf.high >= pf.bits ||
-            pf.high + 1 < pf.stored || px.GetSamplesPerPixel() != 1)
-            return rtp_diag_set(r.diag, RTP_EUNSUP,
-                                "%s: BitsAllocated %u BitsStored %u HighBit %u SamplesPerPixel "
-                                "%u unsupported",
-                                f.c_str(), pf.bits, pf.stored, pf.high, px.GetSamplesPerPixel());
-        if (pf.stored != pf0.stored || pf.high != pf0.high)
-            return rtp_diag_set(r.diag, RTP_EUNSUP, "%s: BitsStored/HighBit %u/%u differ from %s's",
-                                f.c_str(), pf.stored, pf.high, base(r.slices[0].file));
-        uint64_t want = (uint64_t)per * frames * bpv;
-        if (im.GetBufferLength() != want)
-            return rtp_diag_set(r.diag, RTP_EFORMAT,
-                                "%s: pixel data of %lu bytes where %zux%zux%u of %u bits need "
-                                "%llu",
-                                f.c_str(), im.GetBufferLength(), nx, ny, frames, bits,
-                                (unsigned long long)want);
-        const gdcm::ByteValue *bv = im.GetDataElement().GetByteValue();
-        if (bv) {
-            /* GDCM pads a truncated native pixel data element with zeros:
-             * its values must end inside the file */
-            gdcm::Reader hr;
-            hr.SetFileName(f.c_str());
-            std::set<gdcm::Tag> skip{T_PIXEL};
-            struct stat st;
-            uint64_t end = 0;
-            if (hr.ReadUpToTag(T_PIXEL, skip))
-                end = (uint64_t)hr.GetStreamCurrentPosition() + bv->GetLength();
-            if (stat(f.c_str(), &st) != 0 || end == 0 || (uint64_t)st.st_size < end)
-                return rtp_diag_set(r.diag, RTP_EFORMAT,
-                                    "%s: pixel data ends at byte %llu but the file holds %llu "
-                                    "(truncated)",
-                                    f.c_str(), (unsigned long long)end,
-                                    (unsigned long long)st.st_size);
-        }
-        /* straight into the volume: one copy fewer than through a buffer */
-        if (!im.GetBuffer(reinterpret_cast<char *>(buf) + z * per * bpv))
-            return rtp_diag_set(r.diag, RTP_EUNSUP,
-                                "%s: GDCM cannot decode its pixel data (transfer syntax %s; "
-                                "truncated, or a codec this GDCM lacks)",
-                                f.c_str(), ts_name(im.GetTransferSyntax()).c_str());
-        for (unsigned k = 0; k < frames; k++) {
-            size_t zz = z + k;
-            rescale &q = rs[zz];
-            q.slope = im.GetSlope();
-            q.inter = im.GetIntercept();
-            if (!std::isfinite(q.slope) || q.slope == 0 || !std::isfinite(q.inter))
-                return rtp_diag_set(r.diag, RTP_ERANGE,
-                                    "%s: RescaleSlope %g RescaleIntercept %g unusable", f.c_str(),
-                                    q.slope, q.inter);
-            uint8_t *dst = buf + zz * per * bpv;
-            if (bits == 8) {
-                unpack(dst, per, pf, &q.lo, &q.hi);
-                continue;
-            }
-            unpack(reinterpret_cast<uint16_t *>(dst), per, pf, &q.lo, &q.hi);
-            if (q.slope == 1 && q.inter == 0)
-                continue;
-            double smin = pf.pixrep ? -std::ldexp(1.0, (int)pf.stored - 1) : 0;
-            double smax = pf.pixrep ? std::ldexp(1.0, (int)pf.stored - 1) - 1
-                                    : std::ldexp(1.0, (int)pf.stored) - 1;
-            double a = q.slope * smin + q.inter, b = q.slope * smax + q.inter;
-            double wlo = std::min(a, b), whi = std::max(a, b);
-            enum rtp_voxel fit = !integral(q.slope) || !integral(q.inter) ? RTP_VOXEL_UNKNOWN
-                                 : wlo >= INT16_MIN && whi <= INT16_MAX   ? RTP_VOXEL_I16
-                                 : wlo >= 0 && whi <= UINT16_MAX          ? RTP_VOXEL_U16
-                                                                          : RTP_VOXEL_UNKNOWN;
-            if (zz == 0)
-                early_t = fit;
-            if (fit == RTP_VOXEL_UNKNOWN || fit != early_t)
-                continue;
-            if (pf.pixrep)
-                rescale_to(reinterpret_cast<const int16_t *>(dst), per, q.slope, q.inter, fit, dst);
-            else
-                rescale_to(reinterpret_cast<const uint16_t *>(dst), per, q.slope, q.inter, fit,
-                           dst);
-            early[zz] = true;
-        }
-        if (r.o->progress)
-            r.o->progress(r.o->progress_user, (double)(z + 1) / (double)r.slices.size());
-    }
+    decoding dc;
+    dc.per = per;
+    dc.bpv = bpv;
+    dc.bits = bits;
+    dc.buf = buf;
+    dc.rs.resize(r.nz);
+    dc.early.assign(r.nz, 0);
+    if (r.o->stop && *r.o->stop)
+        return RTP_EINTR;
+    int rc = decode_slice(r, dc, 0, r.diag);
+    if (!rc)
+        rc = decode_rest(r, dc);
+    if (rc)
+        return rc;
+    if (r.o->progress)
+        r.o->progress(r.o->progress_user, 1.0);
+    const std::vector<rescale> &rs = dc.rs;
+    const std::vector<char> &early = dc.early;
+    enum rtp_voxel early_t = dc.early_t;
+    const pixfmt &pf0 = dc.pf0;
     /* the output type: the stored one when no slice rescales; i16 (or u16)
      * when slopes and intercepts are integers and the values fit; f32 else */
     bool identity = true, ints = true;
