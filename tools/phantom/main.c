@@ -14,8 +14,10 @@ static void usage(FILE *f)
           "Writes a deterministic synthetic volume.\n"
           "  --kind head|sphere|torus|shells|ml   what to generate\n"
           "  --out FILE        .dat (seed raw, u8/u16), .raw, .nrrd, .nhdr,\n"
-          "                    .nii, .nii.gz, .mha, .mhd (MetaImage);\n"
-          "                    written atomically\n"
+          "                    .nii, .nii.gz, .mha, .mhd (MetaImage); written\n"
+          "                    atomically; DIR/ (a\n"
+          "                    trailing slash): a DICOM series, one file per\n"
+          "                    slice; .dcm: one multi-frame DICOM file\n"
           "  --sizes XxYxZ     voxels (default 64x64x64, head 256x256x128)\n"
           "  --type T          u8|u16|i16|f32 (default u16)\n"
           "  --spacing X,Y,Z   world units per voxel (default 1,1,1)\n"
@@ -32,6 +34,19 @@ static void usage(FILE *f)
           "  --edge W          width of the tanh edge (world units)\n"
           "  --threads N       generating threads, 1..64 (default: the online\n"
           "                    CPUs); any size streams by slabs of 16 MiB\n"
+          "  --dicom-syntax S  DICOM transfer syntax: raw (default), rle,\n"
+          "                    jpeg-lossless, jpegls, j2k\n"
+          "  --dicom-prefix P  DICOM slice files P0000.dcm ... (default IM)\n"
+          "  --dicom-reverse   InstanceNumber counts down as z goes up\n"
+          "  --dicom-tilt DEG  gantry tilt: slices shift along y\n"
+          "  --dicom-rotate DEG  rows and columns turned about z\n"
+          "  --dicom-rgb       u8 as RGB (three equal samples)\n"
+          "  --dicom-description D  SeriesDescription\n"
+          "  --dicom-series UID  SeriesInstanceUID (default: a new one)\n"
+          "  --dicom-rescale S,I i16: store signed round((v-I)/S) with\n"
+          "                    RescaleSlope S, RescaleIntercept I\n"
+          "  --dicom-bits12    with --dicom-rescale: BitsStored 12, junk in\n"
+          "                    the 4 high bits\n"
           "  --quiet           no summary line\n"
           "  --help            this text\n"
           "Head values: air 0, skin 1100, bone 2400, brain 1040, CSF 1010,\n"
@@ -82,6 +97,16 @@ int main(int argc, char **argv)
         O_QUIET,
         O_THREADS,
         O_LIST,
+        O_DSYNTAX,
+        O_DPREFIX,
+        O_DREVERSE,
+        O_DTILT,
+        O_DDESC,
+        O_DSERIES,
+        O_DRESCALE,
+        O_DBITS12,
+        O_DROTATE,
+        O_DRGB,
         O_HELP
     };
     static const struct option opts[] = {
@@ -100,6 +125,16 @@ int main(int argc, char **argv)
         {"quiet", no_argument, NULL, O_QUIET},
         {"threads", required_argument, NULL, O_THREADS},
         {"list", no_argument, NULL, O_LIST},
+        {"dicom-syntax", required_argument, NULL, O_DSYNTAX},
+        {"dicom-prefix", required_argument, NULL, O_DPREFIX},
+        {"dicom-reverse", no_argument, NULL, O_DREVERSE},
+        {"dicom-tilt", required_argument, NULL, O_DTILT},
+        {"dicom-description", required_argument, NULL, O_DDESC},
+        {"dicom-series", required_argument, NULL, O_DSERIES},
+        {"dicom-rescale", required_argument, NULL, O_DRESCALE},
+        {"dicom-bits12", no_argument, NULL, O_DBITS12},
+        {"dicom-rotate", required_argument, NULL, O_DROTATE},
+        {"dicom-rgb", no_argument, NULL, O_DRGB},
         {"help", no_argument, NULL, O_HELP},
         {NULL, 0, NULL, 0},
     };
@@ -188,6 +223,55 @@ int main(int argc, char **argv)
                 bad = "--threads", want = "an integer in 1..64";
             else
                 d.threads = (unsigned)x;
+            break;
+        case O_DSYNTAX:
+            d.dicom.syntax = rtp_dicom_syntax_parse(optarg);
+            if (d.dicom.syntax == RTP_DICOM_SYNTAX_COUNT)
+                bad = "--dicom-syntax", want = "raw, rle, jpeg-lossless, jpegls or j2k";
+            break;
+        case O_DPREFIX:
+            if (!*optarg || strchr(optarg, '/'))
+                bad = "--dicom-prefix", want = "a file name prefix without '/'";
+            d.dicom.prefix = optarg;
+            break;
+        case O_DREVERSE:
+            d.dicom.reverse_numbers = true;
+            break;
+        case O_DTILT:
+            if (!parse_d(optarg, &x) || !(fabs(x) < 60))
+                bad = "--dicom-tilt", want = "degrees, -60 < DEG < 60";
+            d.dicom.tilt_deg = x;
+            break;
+        case O_DDESC:
+            d.dicom.description = optarg;
+            break;
+        case O_DRESCALE: {
+            double si[3] = {0, 0, 0};
+            char buf[256];
+            snprintf(buf, sizeof buf, "%s,0", optarg);
+            if (!parse_d3(buf, si) || si[0] == 0) {
+                bad = "--dicom-rescale", want = "SLOPE,INTERCEPT with SLOPE != 0";
+            } else {
+                d.dicom.slope = si[0];
+                d.dicom.inter = si[1];
+            }
+            break;
+        }
+        case O_DROTATE:
+            if (!parse_d(optarg, &x))
+                bad = "--dicom-rotate", want = "degrees";
+            d.dicom.rotate_deg = x;
+            break;
+        case O_DRGB:
+            d.dicom.rgb = true;
+            break;
+        case O_DBITS12:
+            d.dicom.bits_stored = 12;
+            break;
+        case O_DSERIES:
+            if (!*optarg || strlen(optarg) > 64 || strspn(optarg, "0123456789.") != strlen(optarg))
+                bad = "--dicom-series", want = "a UID: digits and dots, at most 64";
+            d.dicom.series_uid = optarg;
             break;
         case O_HELP:
             usage(stdout);

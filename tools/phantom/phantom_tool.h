@@ -1,12 +1,13 @@
 /* rtp-phantom: writes a synthetic volume of tools/phantom/phantom.h to a file
- * (.dat seed raw, .raw, .nrrd, .nhdr, .nii, .nii.gz, MetaImage .mha and .mhd),
- * atomically. */
+ * (.dat seed raw, .raw, .nrrd, .nhdr, .nii, .nii.gz, MetaImage .mha and .mhd,
+ * DICOM), atomically. */
 #ifndef RTP_TOOLS_PHANTOM_TOOL_H
 #define RTP_TOOLS_PHANTOM_TOOL_H
 
 #include <stdbool.h>
 
 #include "proto/proto.h"
+#include "tools/phantom/dicom_writer.h"
 #include "tools/phantom/phantom.h"
 
 enum rtp_phantom_format {
@@ -19,6 +20,8 @@ enum rtp_phantom_format {
     RTP_PFMT_NIIGZ, /* NIfTI-1 single file, gzip'd */
     RTP_PFMT_MHA,   /* MetaImage, attached voxels (zlib with --gzip) */
     RTP_PFMT_MHD,   /* MetaImage header + NAME.raw (.zraw), or slice files */
+    RTP_PFMT_DICOM, /* DIR/: a DICOM series, one file per slice */
+    RTP_PFMT_DCM,   /* .dcm: one multi-frame DICOM file */
     RTP_PFMT_COUNT
 };
 
@@ -37,6 +40,9 @@ struct rtp_phantom_tool_desc {
     bool quiet;          /* no summary line on stdout */
     unsigned threads;    /* generating threads; 0: the online CPUs, at
                           * most RTP_PHANTOM_THREADS_MAX */
+    /* DICOM (DIR/ or .dcm): out, multiframe, sizes, type and spacing come
+     * from the fields above; the rest from here */
+    struct rtp_dicom_write_desc dicom;
 };
 
 #define RTP_PHANTOM_THREADS_MAX 64
