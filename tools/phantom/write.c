@@ -723,8 +723,7 @@ int rtp_phantom_tool_run(const struct rtp_phantom_tool_desc *d, struct rtp_diag 
     if (fmt == RTP_PFMT_UNKNOWN)
         return rtp_diag_set(diag, RTP_EINVAL,
                             "%s: unknown extension (want .dat, .raw, .nrrd, "
-                            ".nhdr, .nii, .nii.gz, .mha or .mhd)",
-                            ".nhdr, .nii, .nii.gz, .dcm or DIR/)",
+                            ".nhdr, .nii, .nii.gz, .mha, .mhd, .dcm or DIR/)",
                             d->out);
     if (type != RTP_VOXEL_U8 && type != RTP_VOXEL_U16 && type != RTP_VOXEL_I16 &&
         type != RTP_VOXEL_F32)
