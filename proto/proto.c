@@ -155,6 +155,29 @@ size_t rtp_voxel_size(enum rtp_voxel v)
     return (int)v >= 0 && v < RTP_VOXEL_COUNT ? voxel_sizes[v] : 0;
 }
 
+/* ---- surfaces ---------------------------------------------------------- */
+
+const float rtp_surf_palette[RTP_SURF_MAX][3] = {
+    {0.9f, 0.8f, 0.7f},   /* bone white: the single surface of versions 1 and 2 */
+    {0.82f, 0.50f, 0.43f}, /* skin */
+    {0.45f, 0.62f, 0.85f}, /* blue */
+    {0.55f, 0.80f, 0.45f}, /* green */
+};
+
+float rtp_surf_default_opacity(uint32_t i)
+{
+    return i == 0 ? 1.0f : 0.3f;
+}
+
+void rtp_frame_req_one_surface(struct rtp_frame_req *req, float iso)
+{
+    memset(req->surf, 0, sizeof req->surf);
+    req->nsurf = 1;
+    req->surf[0].iso = iso;
+    memcpy(req->surf[0].rgb, rtp_surf_palette[0], sizeof req->surf[0].rgb);
+    req->surf[0].opacity = 1;
+}
+
 /* ---- the field cursor -------------------------------------------------- */
 
 enum io_mode { IO_SIZE, IO_ENCODE, IO_DECODE };
@@ -420,7 +443,14 @@ static void io_frame_req(struct io *io, struct rtp_frame_req *m)
     io_f32(io, &m->fov_deg, "fov_deg");
     io_u32(io, &m->width, "width");
     io_u32(io, &m->height, "height");
-    io_f32(io, &m->iso, "iso");
+    io_count(io, &m->nsurf, RTP_SURF_MAX, "nsurf");
+    if (!io->err && m->nsurf == 0)
+        io_fail(io, RTP_ERANGE, "nsurf is 0, not in 1..%d", RTP_SURF_MAX);
+    for (uint32_t i = 0; i < m->nsurf && !io->err; i++) {
+        io_f32(io, &m->surf[i].iso, "surf.iso");
+        io_f32n(io, m->surf[i].rgb, 3, "surf.rgb");
+        io_f32(io, &m->surf[i].opacity, "surf.opacity");
+    }
     io_u32(io, &m->nth, "nth");
     io_u8(io, &m->shade, "shade");
     io_u8(io, &m->filter, "filter");
@@ -460,7 +490,7 @@ int rtp_framelet_patch_cpu(uint8_t *buf, size_t len, float cpu_ms, struct rtp_di
 size_t rtp_framelet_pixels_size(const struct rtp_framelet *f)
 {
     size_t px = (size_t)f->w * f->h * f->nlayers;
-    return px * 3 + px * 4 + (f->has_curv ? px * 8 : 0);
+    return px * 3 + px * 4 + (f->has_curv ? px * 8 : 0) + (f->has_surf ? px : 0);
 }
 
 size_t rtp_frame_pixels_size(const struct rtp_frame *f)
@@ -498,6 +528,7 @@ static void io_framelet(struct io *io, struct rtp_framelet *m)
     io_f32(io, &m->render_ms, "render_ms");
     io_f32(io, &m->cpu_ms, "cpu_ms");
     io_u32(io, &m->pixels, "pixels");
+    io_u8(io, &m->has_surf, "has_surf");
     /* an object-space framelet of 0x0 pixels: a brick no ray of the image
      * reaches, or empty at this isovalue */
     bool empty = m->decomp == RTP_DECOMP_OBJECT && m->w == 0 && m->h == 0;
@@ -512,6 +543,8 @@ static void io_framelet(struct io *io, struct rtp_framelet *m)
     io_bulk(io, &m->depth, px * 4, "depth");
     if (m->has_curv)
         io_bulk(io, &m->curv, px * 8, "curv");
+    if (m->has_surf)
+        io_bulk(io, &m->surf, px, "surf");
 }
 
 static void io_frame(struct io *io, struct rtp_frame *m)
@@ -732,8 +765,19 @@ static int validate_frame_req(const struct rtp_frame_req *m, struct rtp_diag *di
         m->height > RTP_IMAGE_DIM_MAX)
         VFAIL("%s: image %ux%u outside 1..%d", M, (unsigned)m->width, (unsigned)m->height,
               RTP_IMAGE_DIM_MAX);
-    if (!isfinite(m->iso))
-        VFAIL("%s: iso is not finite", M);
+    if (m->nsurf < 1 || m->nsurf > RTP_SURF_MAX)
+        VFAIL("%s: nsurf is %u, not in 1..%d", M, (unsigned)m->nsurf, RTP_SURF_MAX);
+    for (uint32_t i = 0; i < m->nsurf; i++) {
+        const struct rtp_surface *sf = &m->surf[i];
+        if (!isfinite(sf->iso))
+            VFAIL("%s: surf[%u].iso %g is not finite", M, (unsigned)i, (double)sf->iso);
+        for (int j = 0; j < 3; j++)
+            if (!(sf->rgb[j] >= 0 && sf->rgb[j] <= 1)) /* NaN fails too */
+                VFAIL("%s: surf[%u].rgb[%d] %g not in [0, 1]", M, (unsigned)i, j,
+                      (double)sf->rgb[j]);
+        if (!(sf->opacity >= 0 && sf->opacity <= 1))
+            VFAIL("%s: surf[%u].opacity %g not in [0, 1]", M, (unsigned)i, (double)sf->opacity);
+    }
     if (m->nth < 1 || m->nth > RTP_HITS_MAX)
         VFAIL("%s: nth is %u, not in 1..%d", M, (unsigned)m->nth, RTP_HITS_MAX);
     if (m->shade == 0 || m->shade >= RTP_SHADE_COUNT)
@@ -796,6 +840,8 @@ static int validate_framelet(const struct rtp_framelet *m, struct rtp_diag *diag
         VFAIL("%s: nlayers is %u", M, (unsigned)m->nlayers);
     if (m->has_curv > 1)
         VFAIL("%s: has_curv is %u, not 0 or 1", M, (unsigned)m->has_curv);
+    if (m->has_surf > 1)
+        VFAIL("%s: has_surf is %u, not 0 or 1", M, (unsigned)m->has_surf);
     if (!isfinite(m->render_ms) || m->render_ms < 0)
         VFAIL("%s: render_ms is %g", M, (double)m->render_ms);
     if (!isfinite(m->cpu_ms) || m->cpu_ms < 0)

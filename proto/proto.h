@@ -136,7 +136,7 @@ size_t rtp_voxel_size(enum rtp_voxel v);
 /* ---- limits (checked by the decoder) ----------------------------------- */
 
 #define RTP_MAGIC 0x31505452u /* bytes "RTP1" */
-#define RTP_VERSION 2         /* docs/PROTOCOL.md, Versions: 2 added the per-rank costs */
+#define RTP_VERSION 3         /* docs/PROTOCOL.md, Versions: 3 added the surfaces */
 #define RTP_HEADER_SIZE 16
 #define RTP_STR_MAX 255         /* a string field, bytes, no NUL inside */
 #define RTP_ERROR_TEXT_MAX 1023 /* ERROR text */
@@ -144,6 +144,8 @@ size_t rtp_voxel_size(enum rtp_voxel v);
 #define RTP_IMAGE_DIM_MAX 8192
 #define RTP_ASSIGN_MAX 256
 #define RTP_HITS_MAX 8
+#define RTP_SURF_MAX 4     /* surfaces per FRAME_REQ */
+#define RTP_SURF_NONE 255u /* FRAMELET surf plane: no hit */
 #define RTP_HIST_BINS_MAX 4096
 #define RTP_MSG_SIZE_MAX ((size_t)1 << 30) /* whole message, bytes */
 #define RTP_SHM_NAME_MAX 63
@@ -233,12 +235,32 @@ struct rtp_assign {
 #define RTP_FRAME_KEEP 0x04u    /* render even when newer ones wait (PROTOCOL.md) */
 #define RTP_FRAME_AGAIN 0x08u   /* re-published after a compositor restart: render again */
 
+/* One isosurface of a frame. */
+struct rtp_surface {
+    float iso;     /* data units, finite */
+    float rgb[3];  /* base colour, each in [0, 1] */
+    float opacity; /* [0, 1] */
+};
+
+/* Default colour of surface i when none is given; [0] is the Phong base
+ * colour of a single surface (0.9 0.8 0.7). */
+extern const float rtp_surf_palette[RTP_SURF_MAX][3];
+/* Default opacity of surface i when none is given: 1 for surface 0, 0.3
+ * for the others. */
+float rtp_surf_default_opacity(uint32_t i);
+
+struct rtp_frame_req;
+/* Sets req to one opaque surface at iso (data units) in
+ * rtp_surf_palette[0]: the frame of protocol version 2. */
+void rtp_frame_req_one_surface(struct rtp_frame_req *req, float iso);
+
 struct rtp_frame_req {
     uint64_t frame_id;
     float eye[3], center[3], up[3];
     float fov_deg;             /* vertical, (0, 180) */
     uint32_t width, height;    /* whole image */
-    float iso;                 /* in the data's own units */
+    uint32_t nsurf;            /* 1..RTP_SURF_MAX */
+    struct rtp_surface surf[RTP_SURF_MAX]; /* [nsurf..] unused (zero) */
     uint32_t nth;              /* 1..RTP_HITS_MAX */
     uint8_t shade;             /* enum rtp_shade */
     uint8_t filter;            /* enum rtp_filter */
@@ -263,12 +285,16 @@ struct rtp_framelet {
     float render_ms;        /* wall time of the work on this frame */
     float cpu_ms;           /* process CPU time of the same work (and encoding) */
     uint32_t pixels;        /* rays marched: entered the owned box; <= w*h */
+    uint8_t has_surf;       /* 1: the surf plane is carried (several surfaces) */
     /* layer-major: layer l of bgr at bgr + l*w*h*3, rows top first;
      * depth: nlayers*w*h f32 (distance eye->hit, +inf = no hit);
-     * curv: nlayers*w*h*2 f32 (k1, k2) when has_curv. */
+     * curv: nlayers*w*h*2 f32 (k1, k2) when has_curv;
+     * surf: nlayers*w*h u8, the FRAME_REQ surface of each hit (its index
+     * in surf[]; RTP_SURF_NONE = no hit), when has_surf. */
     const uint8_t *bgr;
     const uint8_t *depth;
     const uint8_t *curv;
+    const uint8_t *surf;
 };
 
 /* A rank's costs for one frame, as its FRAMELET reported them. */

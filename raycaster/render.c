@@ -358,7 +358,7 @@ static int frame_geometry(const struct rtp_rc *rc, const struct rtp_frame_req *r
         return r;
     if (req->decomp == RTP_DECOMP_OBJECT && assign)
         frame_footprint(rc, req, g);
-    g->iso_tex = ((req->iso - rc->offset) / rc->scale) * rc->norm;
+    g->iso_tex = ((req->surf[0].iso - rc->offset) / rc->scale) * rc->norm;
     return 0;
 }
 

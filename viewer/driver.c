@@ -835,7 +835,10 @@ void rtp_driver_default_view(const struct rtp_driver *d, struct rtp_view *v)
     if (!d->vi_ok)
         return;
     rtp_driver_frame_view(d, v);
-    v->iso = default_iso(&d->vi);
+    v->nsurf = 1;
+    v->surf[0].iso = default_iso(&d->vi);
+    memcpy(v->surf[0].rgb, rtp_surf_palette[0], sizeof v->surf[0].rgb);
+    v->surf[0].opacity = 1;
 }
 
 /* Bricks by recursive bisection along the longest axis (world length). */
@@ -1155,7 +1158,8 @@ static int build(const struct rtp_driver *d, const struct rtp_view *v, uint64_t 
     req->fov_deg = v->fov_deg > 0 ? v->fov_deg : 45;
     req->width = v->width ? v->width : 512;
     req->height = v->height ? v->height : 512;
-    req->iso = v->iso;
+    req->nsurf = v->nsurf ? v->nsurf : 1;
+    memcpy(req->surf, v->surf, sizeof req->surf);
     req->nth = v->nth ? v->nth : 1;
     req->shade = v->shade ? (uint8_t)v->shade : RTP_SHADE_PHONG;
     req->filter = v->filter ? (uint8_t)v->filter : RTP_FILTER_CUBIC;

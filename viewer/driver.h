@@ -32,7 +32,8 @@ struct rtp_view {
     float eye[3], center[3], up[3];
     float fov_deg;          /* 0: 45 */
     uint32_t width, height; /* 0: 512 */
-    float iso;              /* data units */
+    uint32_t nsurf;         /* surfaces shown; 0 means 1: surf[0] as given */
+    struct rtp_surface surf[RTP_SURF_MAX]; /* iso in data units */
     uint32_t nth;           /* 0: 1 */
     enum rtp_shade shade;   /* UNKNOWN: phong */
     enum rtp_filter filter; /* UNKNOWN: cubic */
@@ -95,7 +96,8 @@ const struct rtp_volume_info *rtp_driver_volume(const struct rtp_driver *d);
 
 /* Fills v with defaults that frame the whole displayed region: fov 45,
  * 512x512, phong, cubic, screen, step 0.5, nth 1, up = +Z, centre and eye
- * as rtp_driver_frame_view, iso from the histogram (Otsu's threshold
+ * as rtp_driver_frame_view, one surface (nsurf 1) in rtp_surf_palette[0]
+ * at opacity 1 with its iso from the histogram (Otsu's threshold
  * between background and object, in data units; 30% of the range without
  * a histogram). Needs VOLUME_INFO. */
 void rtp_driver_default_view(const struct rtp_driver *d, struct rtp_view *v);

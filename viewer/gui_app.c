@@ -408,7 +408,7 @@ static void init_state(struct gui *g)
     g->vi = *vi;
     g->vi.hist = NULL;                    /* binned once into hist_cols below */
     rtp_view_opts_view(g->o, g->drv, &v); /* the first view, as rtp-snap's */
-    g->iso = v.iso;
+    g->iso = v.surf[0].iso;
     if (!isfinite(g->iso))
         g->iso = (float)(0.5 * (vi->range[0] + vi->range[1]));
     g->nth = v.nth;
@@ -444,7 +444,10 @@ static void fill_view(const struct gui *g, struct rtp_view *v, bool lowres)
         rtp_gui_lowres_size(v->width, v->height, g->d.lowres_div, &v->width, &v->height);
         v->flags |= RTP_FRAME_LOWRES;
     }
-    v->iso = g->iso;
+    v->nsurf = 1;
+    v->surf[0].iso = g->iso;
+    memcpy(v->surf[0].rgb, rtp_surf_palette[0], sizeof v->surf[0].rgb);
+    v->surf[0].opacity = 1;
     v->nth = g->nth;
     v->shade = (enum rtp_shade)g->shade;
     v->filter = (enum rtp_filter)g->filter;
@@ -473,7 +476,7 @@ static void trace_req(struct gui *g, const struct rtp_view *v, uint64_t id)
             "size=%u,%u,%u deadline=%u nassign=%u\n",
             now_s(g), (unsigned long long)id, r->width, r->height, r->flags, r->eye[0], r->eye[1],
             r->eye[2], r->center[0], r->center[1], r->center[2], r->up[0], r->up[1], r->up[2],
-            r->fov_deg, r->iso, r->nth, rtp_shade_name(r->shade), rtp_filter_name(r->filter),
+            r->fov_deg, r->surf[0].iso, r->nth, rtp_shade_name(r->shade), rtp_filter_name(r->filter),
             rtp_decomp_name(r->decomp), r->step, r->region_origin[0], r->region_origin[1],
             r->region_origin[2], r->region_size[0], r->region_size[1], r->region_size[2],
             r->deadline_ms, r->nassign);

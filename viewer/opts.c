@@ -194,7 +194,7 @@ static int set_one(struct rtp_view_opts *o, int id, const char *flag, const char
         w->height = u[1];
         return 0;
     case F_ISO:
-        if (rtp_parse_f32(v, -INFINITY, INFINITY, RTP_OPEN_LO | RTP_OPEN_HI, &w->iso))
+        if (rtp_parse_f32(v, -INFINITY, INFINITY, RTP_OPEN_LO | RTP_OPEN_HI, &w->surf[0].iso))
             return bad(diag, flag, v, "a finite number");
         o->have_iso = true;
         return 0;
@@ -368,7 +368,7 @@ void rtp_view_opts_view(const struct rtp_view_opts *o, const struct rtp_driver *
     if (o->have_eye)
         memcpy(v->eye, w->eye, sizeof v->eye);
     if (o->have_iso)
-        v->iso = w->iso;
+        v->surf[0].iso = w->surf[0].iso;
     if (w->width && w->height) {
         v->width = w->width;
         v->height = w->height;

@@ -381,7 +381,7 @@ int rtp_snap_run(const struct rtp_snap_desc *desc, struct rtp_diag *diag)
     if (s.desc.view.drv.verbose)
         printf("snap: eye %g,%g,%g center %g,%g,%g up %g,%g,%g fov %g iso %g\n", v.eye[0], v.eye[1],
                v.eye[2], v.center[0], v.center[1], v.center[2], v.up[0], v.up[1], v.up[2],
-               v.fov_deg, v.iso);
+               v.fov_deg, v.surf[0].iso);
     uint32_t received = 0, ndegraded = 0;
     uint64_t t_start = rtp_now_us();
     rc = snap_orbit(&s, &v, &received, &ndegraded, diag);

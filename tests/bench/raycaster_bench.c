@@ -78,7 +78,7 @@ static void frame(struct rtp_frame_req *fr, const struct vol *v, uint32_t w, uin
     fr->fov_deg = 40.0f;
     fr->width = w;
     fr->height = h;
-    fr->iso = (float)iso;
+    rtp_frame_req_one_surface(fr, (float)iso);
     fr->nth = 1;
     fr->shade = (uint8_t)shade;
     fr->filter = (uint8_t)filter;

@@ -37,7 +37,7 @@ static void render(const struct rtp_frame_req *q, uint8_t *bgr, float *depth)
     }
     d = sqrtf(d);
     float yaw = atan2f(e[0], -e[1]), pitch = asinf(e[2] / (d > 0 ? d : 1));
-    float rad = 0.05f + 0.4f * fminf(fmaxf(q->iso / 255.0f, 0.0f), 1.0f);
+    float rad = 0.05f + 0.4f * fminf(fmaxf(q->surf[0].iso / 255.0f, 0.0f), 1.0f);
     float cx = 0.3f + 0.4f * (float)q->region_origin[0] / 64.0f;
     float cy = 0.3f + 0.4f * (float)q->region_origin[1] / 64.0f;
     for (uint32_t y = 0; y < q->height; y++)

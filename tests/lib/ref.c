@@ -567,7 +567,7 @@ int rtp_ref_desc_from_frame_req(struct rtp_ref_desc *out, const struct rtp_frame
     out->height = fr->height;
     if (!(vi->scale != 0) || !isfinite(vi->scale))
         return rtp_diag_set(diag, RTP_EINVAL, "ref: VOLUME_INFO scale = %g", vi->scale);
-    double iso = ((double)fr->iso - vi->offset) / vi->scale;
+    double iso = ((double)fr->surf[0].iso - vi->offset) / vi->scale;
     enum rtp_voxel st = (enum rtp_voxel)vi->served_type;
     double div = rtp_ref_norm_divisor(st);
     if (div == 0)

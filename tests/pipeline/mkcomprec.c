@@ -68,7 +68,7 @@ static int frame(uint64_t id, enum rtp_decomp dc, uint32_t n, uint32_t nth, bool
     q->fov_deg = 40;
     q->width = W;
     q->height = H;
-    q->iso = 0.5f;
+    rtp_frame_req_one_surface(q, 0.5f);
     q->nth = nth;
     q->shade = curv ? RTP_SHADE_CURV_RAW : RTP_SHADE_PHONG;
     q->filter = RTP_FILTER_CUBIC;

@@ -26,7 +26,9 @@ static void fill_frame_req(struct rtp_msg *m)
     r->fov_deg = 30;
     r->width = 64;
     r->height = 48;
-    r->iso = 0.5f;
+    r->nsurf = 2;
+    r->surf[0] = (struct rtp_surface){.iso = 0.5f, .rgb = {0.9f, 0.8f, 0.7f}, .opacity = 1};
+    r->surf[1] = (struct rtp_surface){.iso = 0.25f, .rgb = {0.82f, 0.5f, 0.43f}, .opacity = 0.3f};
     r->nth = 2;
     r->shade = RTP_SHADE_PHONG;
     r->filter = RTP_FILTER_CUBIC;
@@ -228,7 +230,11 @@ static void test_round_trips(void)
     rtp_msg_encode(&m, enc, sizeof enc, &len, NULL);
     rtp_msg_decode(enc, len, &d, NULL);
     tap_ok(d.u.frame_req.nassign == 2 && d.u.frame_req.assign[1].box[1] == 24 &&
-               d.u.frame_req.eye[2] == 300 && d.u.frame_req.nth == 2,
+               d.u.frame_req.eye[2] == 300 && d.u.frame_req.nth == 2 &&
+               d.u.frame_req.nsurf == 2 && d.u.frame_req.surf[1].iso == 0.25f &&
+               d.u.frame_req.surf[1].opacity == 0.3f && d.u.frame_req.surf[1].rgb[2] == 0.43f &&
+               d.u.frame_req.surf[0].rgb[0] == 0.9f && len == 16 + 8 + 40 + 8 + 4 + 40 + 4 + 4 + 4 +
+                                                              24 + 4 + 4 + 2 * 28,
            "FRAME_REQ fields survive the round trip");
     fill_framelet(&m);
     rtp_msg_encode(&m, enc, sizeof enc, &len, NULL);
@@ -335,6 +341,30 @@ static void e_region(struct rtp_msg *m)
 {
     m->u.frame_req.region_size[2] = 0;
 }
+static void e_surf_opacity(struct rtp_msg *m)
+{
+    m->u.frame_req.surf[1].opacity = 1.5f;
+}
+static void e_surf_rgb(struct rtp_msg *m)
+{
+    m->u.frame_req.surf[0].rgb[2] = -0.25f;
+}
+static void e_surf_rgb_nan(struct rtp_msg *m)
+{
+    m->u.frame_req.surf[1].rgb[0] = NAN;
+}
+static void e_surf_iso(struct rtp_msg *m)
+{
+    m->u.frame_req.surf[1].iso = INFINITY;
+}
+static void e_surf_opacity_nan(struct rtp_msg *m)
+{
+    m->u.frame_req.surf[0].opacity = NAN;
+}
+static void e_nsurf0(struct rtp_msg *m)
+{
+    m->u.frame_req.nsurf = 0;
+}
 static void e_nlayers(struct rtp_msg *m)
 {
     m->u.framelet.nlayers = 0;
@@ -399,12 +429,25 @@ static void e_role(struct rtp_msg *m)
 static const struct bad_case bad_cases[] = {
     {"wrong magic", 0, NULL, 0, 0x12345678, RTP_EMAGIC, "magic"},
     {"version 1 (before the per-rank costs)", 0, NULL, 4, 0x00020001, RTP_EVERSION,
-     "version is 1, this build speaks 2"},
+     "version is 1, this build speaks 3"},
+    {"version 2 (one isovalue, no surfaces)", 0, NULL, 4, 0x00020002, RTP_EVERSION,
+     "version is 2, this build speaks 3"},
     {"unknown type", 0, NULL, 4, 0x00630000 | RTP_VERSION, RTP_ETYPE, "type"},
     {"length field too large", 0, NULL, 8, 1000, RTP_ELENGTH, "length"},
     {"reserved header bits", 0, NULL, 12, 1, RTP_EFORMAT, "reserved"},
-    {"nassign too large", 6, NULL, 16 + 8 + 40 + 8 + 4 + 4 + 4 + 4 + 24 + 4, 1000, RTP_ERANGE,
-     "nassign"},
+    {"nassign too large", 6, NULL, 16 + 8 + 40 + 8 + 4 + 2 * 20 + 4 + 4 + 4 + 24 + 4, 1000,
+     RTP_ERANGE, "nassign"},
+    {"nsurf 0 on the wire", 6, NULL, 16 + 8 + 40 + 8, 0, RTP_ERANGE, "FRAME_REQ: nsurf is 0"},
+    {"nsurf 5 on the wire", 6, NULL, 16 + 8 + 40 + 8, 5, RTP_ERANGE, "'nsurf' is 5, at most 4"},
+    {"nsurf 0", 6, e_nsurf0, 0, 0, RTP_ERANGE, "FRAME_REQ: nsurf is 0, not in 1..4"},
+    {"surface opacity 1.5", 6, e_surf_opacity, 0, 0, RTP_ERANGE,
+     "FRAME_REQ: surf[1].opacity 1.5 not in [0, 1]"},
+    {"surface opacity NaN", 6, e_surf_opacity_nan, 0, 0, RTP_ERANGE,
+     "FRAME_REQ: surf[0].opacity nan not in [0, 1]"},
+    {"surface colour below 0", 6, e_surf_rgb, 0, 0, RTP_ERANGE,
+     "FRAME_REQ: surf[0].rgb[2] -0.25 not in [0, 1]"},
+    {"surface colour NaN", 6, e_surf_rgb_nan, 0, 0, RTP_ERANGE, "surf[1].rgb[0] nan"},
+    {"surface iso infinite", 6, e_surf_iso, 0, 0, RTP_ERANGE, "surf[1].iso inf is not finite"},
     {"NaN eye", 6, e_nan_eye, 0, 0, RTP_ERANGE, "non-finite"},
     {"infinite fov", 6, e_inf_fov, 0, 0, RTP_ERANGE, "fov_deg"},
     {"zero width", 6, e_width0, 0, 0, RTP_ERANGE, "image 0x48"},

@@ -164,7 +164,7 @@ void rcf_frame(struct rtp_frame_req *fr, const struct rcf_vol *v, uint32_t w, ui
     fr->fov_deg = 30.0f;
     fr->width = w;
     fr->height = h;
-    fr->iso = (float)iso;
+    rtp_frame_req_one_surface(fr, (float)iso);
     fr->nth = 1;
     fr->shade = (uint8_t)shade;
     fr->filter = RTP_FILTER_CUBIC;

@@ -167,21 +167,21 @@ int main(void)
         return tap_ok(false, "head uploaded"), 1;
     rcf_frame(&fr, &v, W, H, d1, 1.4, RTP_HEAD_ISO_SKIN, RTP_SHADE_PHONG);
     same(rc, &fr, NULL, "head skin phong cubic");
-    fr.iso = (float)RTP_HEAD_ISO_SKULL;
+    fr.surf[0].iso = (float)RTP_HEAD_ISO_SKULL;
     same(rc, &fr, NULL, "head skull phong cubic");
-    fr.iso = 1030.0f; /* inside the brain, near CSF */
+    fr.surf[0].iso = 1030.0f; /* inside the brain, near CSF */
     fr.shade = RTP_SHADE_CURV_RAW;
     same(rc, &fr, NULL, "head brain curv-raw cubic");
     fr.filter = RTP_FILTER_TRILINEAR;
     fr.shade = RTP_SHADE_PHONG;
-    fr.iso = (float)RTP_HEAD_ISO_SKIN;
+    fr.surf[0].iso = (float)RTP_HEAD_ISO_SKIN;
     same(rc, &fr, NULL, "head skin phong trilinear");
     fr.filter = RTP_FILTER_CUBIC;
     fr.nth = 2;
-    fr.iso = 1050.0f; /* skin, then the inner face of the skull */
+    fr.surf[0].iso = 1050.0f; /* skin, then the inner face of the skull */
     same(rc, &fr, NULL, "head iso 1050, 2nd hit");
     fr.nth = 1;
-    fr.iso = (float)RTP_HEAD_ISO_SKIN;
+    fr.surf[0].iso = (float)RTP_HEAD_ISO_SKIN;
     fr.step = 1.7f;
     same(rc, &fr, NULL, "head skin step 1.7");
     rcf_free(&v);

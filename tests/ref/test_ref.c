@@ -801,7 +801,7 @@ static void test_frame_req(void)
     fr.fov_deg = 30;
     fr.width = 64;
     fr.height = 48;
-    fr.iso = 1000.0f;
+    rtp_frame_req_one_surface(&fr, 1000.0f);
     fr.nth = 2;
     fr.step = 0.5f;
     fr.shade = RTP_SHADE_PHONG;

@@ -107,7 +107,7 @@ static void fields(void)
                !strcmp(o.drv.ctl_ep, "ipc://c") && !strcmp(o.drv.loader_ep, "tcp://h:1"),
            "endpoints, --frames-ep and --flag=value (%s)", d.msg);
     tap_ok(o.drv.nraycasters == 3 && v->decomp == RTP_DECOMP_OBJECT && v->width == 64 &&
-               v->height == 32 && o.have_iso && v->iso == -2.5f && v->nth == 2 &&
+               v->height == 32 && o.have_iso && v->surf[0].iso == -2.5f && v->nth == 2 &&
                v->shade == RTP_SHADE_CURV_MEAN && v->filter == RTP_FILTER_TRILINEAR &&
                v->step == 0.25f && v->fov_deg == 30.0f,
            "render state lands in the view");
