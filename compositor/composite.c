@@ -31,10 +31,18 @@ static bool want_curv(const struct rtp_frame_req *req)
 
 /* Sizes the planes for req; allocates only when the image or nth grows
  * (curvature planes only for curvature-raw). */
-static int slot_reserve(struct rtp_comp_slot *s, const struct rtp_frame_req *req)
+/* Entries per pixel of the hit lists for req (multi: several surfaces). */
+static uint32_t list_len(const struct rtp_frame_req *req, bool multi)
+{
+    if (req->decomp != RTP_DECOMP_OBJECT)
+        return 0;
+    return multi ? RTP_HITS_MAX : req->nth > 1 ? req->nth : 0;
+}
+
+static int slot_reserve(struct rtp_comp_slot *s, const struct rtp_frame_req *req, bool multi)
 {
     size_t px = (size_t)req->width * req->height;
-    size_t list = req->decomp == RTP_DECOMP_OBJECT && req->nth > 1 ? px * req->nth : 0;
+    size_t list = px * list_len(req, multi);
     bool fail = false;
     if (px > s->cap_px) {
         s->bgr = grow(s->bgr, px * 3, &fail);
@@ -46,6 +54,7 @@ static int slot_reserve(struct rtp_comp_slot *s, const struct rtp_frame_req *req
     if (list > s->cap_list) {
         s->ldepth = grow(s->ldepth, list * sizeof(float), &fail);
         s->lbgr = grow(s->lbgr, list * 3, &fail);
+        s->lsurf = grow(s->lsurf, list, &fail);
         if (fail)
             return RTP_ENOMEM;
         s->cap_list = list;
@@ -74,11 +83,12 @@ static void slot_clear(struct rtp_comp_slot *s)
         s->depth[i] = INFINITY;
     if (curv)
         memset(s->curv, 0, px * 2 * sizeof(float));
-    if (s->req.decomp == RTP_DECOMP_OBJECT && s->req.nth > 1) {
-        size_t n = px * s->req.nth;
+    if (s->list_n) {
+        size_t n = px * s->list_n;
         for (size_t i = 0; i < n; i++)
             s->ldepth[i] = INFINITY;
         memset(s->lbgr, 0, n * 3);
+        memset(s->lsurf, RTP_SURF_NONE, n);
         if (curv)
             memset(s->lcurv, 0, n * 2 * sizeof(float));
     }
@@ -101,6 +111,7 @@ void rtp_comp_fini(struct rtp_comp *c)
         free(s->ldepth);
         free(s->lbgr);
         free(s->lcurv);
+        free(s->lsurf);
     }
     memset(c, 0, sizeof *c);
 }
@@ -141,12 +152,35 @@ static void pick_nth(struct rtp_comp_slot *s)
     }
 }
 
+/* Object space, several surfaces: each pixel's merged list blended front
+ * to back (rtp_surf_blend, as one raycaster does), the depth and curvature
+ * of the first crossing blended. */
+static void blend_lists(struct rtp_comp_slot *s)
+{
+    size_t px = (size_t)s->req.width * s->req.height;
+    uint32_t n = s->list_n;
+    bool curv = want_curv(&s->req);
+    for (size_t p = 0; p < px; p++) {
+        uint8_t c[3] = {0, 0, 0};
+        int f = rtp_surf_blend(&s->req, s->lbgr + p * n * 3, 3, s->lsurf + p * n, 1, n, c);
+        size_t k = p * n + (size_t)(f >= 0 ? f : 0);
+        memcpy(s->bgr + p * 3, c, 3);
+        s->depth[p] = f >= 0 ? s->ldepth[k] : INFINITY;
+        if (curv) {
+            s->curv[2 * p] = f >= 0 ? s->lcurv[2 * k] : 0.0f;
+            s->curv[2 * p + 1] = f >= 0 ? s->lcurv[2 * k + 1] : 0.0f;
+        }
+    }
+}
+
 /* Sends slot s (degraded when ranks are missing) and frees the slot. */
 static int emit_slot(struct rtp_comp *c, struct rtp_comp_slot *s, uint64_t now_us)
 {
     struct rtp_frame *f = &c->out;
     uint64_t t0 = rtp_now_us();
-    if (s->req.decomp == RTP_DECOMP_OBJECT && s->req.nth > 1)
+    if (s->list_n && s->multi)
+        blend_lists(s);
+    else if (s->list_n)
         pick_nth(s);
     f->frame_id = s->req.frame_id;
     f->width = s->req.width;
@@ -203,11 +237,15 @@ int rtp_comp_add_req(struct rtp_comp *c, const struct rtp_frame_req *req, uint64
         if (rc)
             return rc;
     }
-    int rc = slot_reserve(s, req);
+    struct rtp_surf_set ss;
+    rtp_frame_req_surfaces(req, &ss);
+    int rc = slot_reserve(s, req, ss.multi);
     if (rc)
         return rtp_diag_set(diag, rc, "frame %llu: no memory for %ux%u pixels",
                             (unsigned long long)req->frame_id, req->width, req->height);
     s->req = *req;
+    s->multi = ss.multi;
+    s->list_n = list_len(req, ss.multi);
     s->used = true;
     s->nreceived = 0;
     s->composite_ms = 0;
@@ -270,7 +308,7 @@ static void merge_nearest(struct rtp_comp_slot *s, const struct rtp_framelet *fl
 static void merge_lists(struct rtp_comp_slot *s, const struct rtp_framelet *fl)
 {
     size_t W = s->req.width;
-    uint32_t n = s->req.nth;
+    uint32_t n = s->list_n;
     bool curv = want_curv(&s->req);
     size_t lpx = (size_t)fl->w * fl->h;
     for (uint32_t y = 0; y < fl->h; y++) {
@@ -280,6 +318,7 @@ static void merge_lists(struct rtp_comp_slot *s, const struct rtp_framelet *fl)
             float *ld = s->ldepth + p * n;
             uint8_t *lb = s->lbgr + p * n * 3;
             float *lc = curv ? s->lcurv + p * n * 2 : NULL;
+            uint8_t *ls = s->lsurf + p * n;
             for (uint32_t l = 0; l < fl->nlayers; l++) {
                 float d;
                 size_t fi = l * lpx + i;
@@ -289,6 +328,7 @@ static void merge_lists(struct rtp_comp_slot *s, const struct rtp_framelet *fl)
                 uint32_t k = n - 1;
                 while (k > 0 && ld[k - 1] > d) {
                     ld[k] = ld[k - 1];
+                    ls[k] = ls[k - 1];
                     memcpy(lb + k * 3, lb + (k - 1) * 3, 3);
                     if (lc) {
                         lc[2 * k] = lc[2 * (k - 1)];
@@ -297,6 +337,7 @@ static void merge_lists(struct rtp_comp_slot *s, const struct rtp_framelet *fl)
                     k--;
                 }
                 ld[k] = d;
+                ls[k] = fl->has_surf ? fl->surf[fi] : 0;
                 memcpy(lb + k * 3, fl->bgr + fi * 3, 3);
                 if (lc && fl->has_curv) {
                     memcpy(lc + 2 * k, fl->curv + fi * 8, 8);
@@ -358,6 +399,11 @@ int rtp_comp_add_framelet(struct rtp_comp *c, const struct rtp_framelet *fl, uin
                           "%ux%u (layers %u) outside the %ux%u image",
                           (unsigned long long)fl->frame_id, fl->rank, fl->x, fl->y, fl->w, fl->h,
                           fl->nlayers, req->width, req->height);
+    } else if (s->multi && req->decomp == RTP_DECOMP_OBJECT && fl->w && !fl->has_surf) {
+        rc = rtp_diag_set(diag, RTP_ERANGE,
+                          "framelet of frame %llu from rank %u: has_surf 0, but a frame of "
+                          "several surfaces needs the surf plane of each hit",
+                          (unsigned long long)fl->frame_id, fl->rank);
     } else if (req->decomp == RTP_DECOMP_SCREEN &&
                (fl->x != req->assign[ai].box[0] || fl->y != req->assign[ai].box[1] ||
                 fl->w != req->assign[ai].box[2] || fl->h != req->assign[ai].box[3])) {
@@ -374,9 +420,9 @@ int rtp_comp_add_framelet(struct rtp_comp *c, const struct rtp_framelet *fl, uin
     }
     uint64_t t0 = rtp_now_us();
     if (req->decomp == RTP_DECOMP_SCREEN) {
-        uint32_t layer = req->nth > 1 && fl->nlayers >= req->nth ? req->nth - 1 : 0;
+        uint32_t layer = !s->multi && req->nth > 1 && fl->nlayers >= req->nth ? req->nth - 1 : 0;
         place_tile(s, fl, layer);
-    } else if (req->nth > 1) {
+    } else if (s->list_n) {
         merge_lists(s, fl);
     } else {
         merge_nearest(s, fl);

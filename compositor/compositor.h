@@ -52,14 +52,19 @@ struct rtp_comp_slot {
     bool got[RTP_ASSIGN_MAX];                  /* by assignment index */
     struct rtp_rank_time cost[RTP_ASSIGN_MAX]; /* as the framelets reported it */
     float composite_ms;
-    /* Output planes, width*height, and for object space with nth > 1 the
-     * per-pixel hit lists (nth entries per pixel, nearest first). */
+    /* Output planes, width*height, and for object space with nth > 1 or
+     * several surfaces the per-pixel hit lists (list_n entries per pixel,
+     * nearest first; several surfaces: RTP_HITS_MAX with the surface of
+     * each, blended when the frame goes out). */
+    bool multi;      /* rtp_surf_set.multi of req */
+    uint32_t list_n; /* entries per pixel of the lists; 0: no lists */
     uint8_t *bgr;
     float *depth;
     float *curv;
     float *ldepth;
     uint8_t *lbgr;
     float *lcurv;
+    uint8_t *lsurf;
     size_t cap_px;              /* pixels the planes hold */
     size_t cap_list;            /* list entries the lists hold */
     size_t cap_curv, cap_lcurv; /* the same for curvature (curvature-raw only) */

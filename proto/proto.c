@@ -178,6 +178,50 @@ void rtp_frame_req_one_surface(struct rtp_frame_req *req, float iso)
     req->surf[0].opacity = 1;
 }
 
+void rtp_frame_req_surfaces(const struct rtp_frame_req *req, struct rtp_surf_set *out)
+{
+    memset(out, 0, sizeof *out);
+    uint32_t ns = req->nsurf < RTP_SURF_MAX ? req->nsurf : RTP_SURF_MAX;
+    for (uint32_t i = 0; i < ns; i++) {
+        if (!(req->surf[i].opacity > 0))
+            continue;
+        uint32_t k = out->n++;
+        /* insertion by isovalue; equal ones keep their order */
+        while (k > 0 && req->surf[out->index[k - 1]].iso > req->surf[i].iso) {
+            out->index[k] = out->index[k - 1];
+            k--;
+        }
+        out->index[k] = (uint8_t)i;
+    }
+    out->multi = !(out->n == 1 && req->surf[out->index[0]].opacity == 1.0f);
+}
+
+int rtp_surf_blend(const struct rtp_frame_req *req, const uint8_t *bgr, size_t bstride,
+                   const uint8_t *surf, size_t sstride, uint32_t n, uint8_t out[3])
+{
+    float c[3] = {0, 0, 0}, a = 0;
+    int first = -1;
+    for (uint32_t i = req->nth ? req->nth - 1 : 0; i < n && a < RTP_BLEND_OPAQUE; i++) {
+        uint8_t s = surf[i * sstride];
+        if (s >= RTP_SURF_MAX || s >= req->nsurf)
+            break; /* RTP_SURF_NONE: the list ends */
+        float al = req->surf[s].opacity;
+        if (!(al > 0))
+            continue;
+        if (first < 0)
+            first = (int)i;
+        float w = (1.0f - a) * al;
+        for (int j = 0; j < 3; j++)
+            c[j] += w * ((float)bgr[i * bstride + (size_t)j] / 255.0f);
+        a += w;
+    }
+    for (int j = 0; j < 3; j++) {
+        float v = c[j] * 255.0f + 0.5f;
+        out[j] = (uint8_t)(v <= 0 ? 0 : v >= 255 ? 255 : (int)v);
+    }
+    return first;
+}
+
 /* ---- the field cursor -------------------------------------------------- */
 
 enum io_mode { IO_SIZE, IO_ENCODE, IO_DECODE };

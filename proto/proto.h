@@ -254,6 +254,30 @@ struct rtp_frame_req;
  * rtp_surf_palette[0]: the frame of protocol version 2. */
 void rtp_frame_req_one_surface(struct rtp_frame_req *req, float iso);
 
+/* The surfaces a frame shows (docs/CONVENTIONS.md, "Several surfaces"):
+ * those of opacity > 0, by isovalue ascending (ties: by index). multi is
+ * false for exactly one shown surface at opacity 1, the frame of version 2
+ * (one crossing per pixel, no blending). */
+struct rtp_surf_set {
+    uint32_t n;
+    uint8_t index[RTP_SURF_MAX]; /* into req->surf */
+    bool multi;
+};
+void rtp_frame_req_surfaces(const struct rtp_frame_req *req, struct rtp_surf_set *out);
+
+/* Front-to-back blend of one pixel's crossings (docs/CONVENTIONS.md): n
+ * crossings nearest first, crossing i with colour bgr[i * bstride ..+3]
+ * (u8 B, G, R) of surface surf[i * sstride] (an index into req->surf).
+ * The first nth - 1 are stripped; colour += (1 - A) a c, A += (1 - A) a,
+ * until A >= RTP_BLEND_OPAQUE or the crossings run out. out gets the
+ * blend over black, rounded to u8. Returns the index of the first crossing
+ * blended (the one whose depth and curvature the pixel shows), or -1. The
+ * raycaster (screen space) and the compositor (bricks) both call it, so
+ * one raycaster and N bricks round alike. */
+#define RTP_BLEND_OPAQUE 0.995f
+int rtp_surf_blend(const struct rtp_frame_req *req, const uint8_t *bgr, size_t bstride,
+                   const uint8_t *surf, size_t sstride, uint32_t n, uint8_t out[3]);
+
 struct rtp_frame_req {
     uint64_t frame_id;
     float eye[3], center[3], up[3];

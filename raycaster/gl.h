@@ -59,6 +59,9 @@
     X(PFNGLUNIFORM2IPROC, Uniform2i)                                                               \
     X(PFNGLUNIFORM3IPROC, Uniform3i)                                                               \
     X(PFNGLUNIFORM3FPROC, Uniform3f)                                                               \
+    X(PFNGLUNIFORM3FVPROC, Uniform3fv)                                                             \
+    X(PFNGLUNIFORM4FVPROC, Uniform4fv)                                                             \
+    X(PFNGLUNIFORM4IVPROC, Uniform4iv)                                                             \
     X(PFNGLGENVERTEXARRAYSPROC, GenVertexArrays)                                                   \
     X(PFNGLDELETEVERTEXARRAYSPROC, DeleteVertexArrays)                                             \
     X(PFNGLBINDVERTEXARRAYPROC, BindVertexArray)                                                   \

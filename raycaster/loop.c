@@ -383,6 +383,8 @@ static int serve_frame(struct loop *l, const struct rtp_frame_req *fr, struct rt
     m.u.framelet.bgr = out.bgr;
     m.u.framelet.depth = (const uint8_t *)out.depth;
     m.u.framelet.curv = out.has_curv ? (const uint8_t *)out.curv : NULL;
+    m.u.framelet.has_surf = out.has_surf;
+    m.u.framelet.surf = out.has_surf ? out.surf : NULL;
     /* The compositor's ZMQ_MAXMSGSIZE would drop a larger framelet with
      * the connection, unseen: the frame would only come out degraded. */
     size_t need = rtp_msg_encoded_size(&m), lim = (size_t)l->desc->max_msg_mb << 20;

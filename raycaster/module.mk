@@ -40,6 +40,7 @@ $(BIN)/rtp-raycaster-egl: $(RC_MAIN_OBJ) $(RC_EGL_OBJ) $(RC_CORE_LIB) $(PROTO_LI
 RC_TEST_SRCS := $(sort $(wildcard tests/raycaster/test_*.c))
 RC_TEST_COMMON := tests/raycaster/rc_fixture.c
 RC_TEST_DEPS := $(call obj-of,$(RC_TEST_COMMON)) $(RC_OSMESA_OBJ) $(RC_CORE_LIB) \
+                $(COMPOSITOR_CORE_OBJS) \
                 $(TESTLIB) $(PHANTOM_LIB) $(PROTO_LIB)
 ALL_OBJS += $(call obj-of,$(RC_TEST_SRCS) $(RC_TEST_COMMON))
 RC_TEST_BINS := $(patsubst tests/raycaster/test_%.c,$(BIN)/test-raycaster-%,$(RC_TEST_SRCS))

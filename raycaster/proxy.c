@@ -62,15 +62,19 @@ static int build_quads(struct rtp_rc *rc)
     return 0;
 }
 
-int rtp_rc_grid_upload(struct rtp_rc *rc, float iso_tex, double *ms, struct rtp_diag *diag)
+int rtp_rc_grid_upload(struct rtp_rc *rc, const float *iso_tex, uint32_t niso, double *ms,
+                       struct rtp_diag *diag)
 {
     struct rtp_gl *gl = &rc->gl;
     uint64_t t0 = rtp_now_us();
-    if (rc->skip.iso_valid && rc->skip.iso == iso_tex && rc->grid_uploaded) {
+    bool same = rc->skip.iso_valid && rc->grid_uploaded && rc->skip.niso == niso;
+    for (uint32_t i = 0; same && i < niso; i++)
+        same = rc->skip.isos[i] == iso_tex[i];
+    if (same) {
         *ms = 0.0;
         return 0;
     }
-    if (rtp_skip_classify(&rc->skip, iso_tex) || build_quads(rc))
+    if (rtp_skip_classify_n(&rc->skip, iso_tex, niso) || build_quads(rc))
         return rtp_diag_set(diag, RTP_ENOMEM, "skip grid classification: out of memory");
     gl->ActiveTexture(GL_TEXTURE4);
     gl->BindTexture(GL_TEXTURE_2D, rc->quad_tex);

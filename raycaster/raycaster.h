@@ -84,6 +84,10 @@ struct rtp_rc_out {
     const uint8_t *bgr;
     const float *depth;
     const float *curv;
+    /* several surfaces, object space: nlayers*w*h, the FRAME_REQ surface
+     * of each hit (RTP_SURF_NONE: none); else false and NULL */
+    bool has_surf;
+    const uint8_t *surf;
     /* where the time went, milliseconds */
     double ms_skip;           /* per-isovalue classification + grid upload */
     double ms_render;         /* draw + glFinish */

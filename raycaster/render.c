@@ -127,6 +127,7 @@ void rtp_rc_destroy(struct rtp_rc **rcp)
     free(rc->bgr);
     free(rc->depth);
     free(rc->curv);
+    free(rc->surf);
     free(rc);
     *rcp = NULL;
 }
@@ -171,7 +172,10 @@ static int ensure_targets(struct rtp_rc *rc, uint32_t w, uint32_t h, uint32_t nl
         float *c = realloc(rc->curv, n * 2 * sizeof(float));
         if (c)
             rc->curv = c;
-        if (!b || !d || !c)
+        uint8_t *sf = realloc(rc->surf, n);
+        if (sf)
+            rc->surf = sf;
+        if (!b || !d || !c || !sf)
             return rtp_diag_set(diag, RTP_ENOMEM, "framelet buffers: out of memory");
         rc->out_pixels = n;
     }
@@ -207,6 +211,12 @@ struct geom {
     float isp[3];            /* 1 / spacing */
     double diag2, dist, rho; /* region diagonal^2; eye to its centre; its radius */
     double iso_tex;          /* the isovalue in texture units */
+    float rgb[3];            /* its Phong base colour */
+    struct rtp_surf_set ss;  /* the surfaces shown */
+    bool multi;              /* several (or translucent): 8 tagged layers */
+    uint32_t nsurf;          /* multi: shown surfaces, by texture value ascending */
+    float isos_tex[RTP_SURF_MAX], alpha[RTP_SURF_MAX], srgb[RTP_SURF_MAX][3];
+    int sidx[RTP_SURF_MAX];
     bool whole;              /* the owned box is the whole region */
     bool footprint;          /* object space, a brick: the tile is its footprint */
     bool empty;              /* nothing to render: a 0x0 framelet */
@@ -220,14 +230,19 @@ static void frame_tile(const struct rtp_frame_req *req, const struct rtp_assign 
     g->x = g->y = 0;
     g->w = req->width;
     g->h = req->height;
-    if (req->decomp == RTP_DECOMP_OBJECT) {
+    if (g->multi) {
+        /* the first RTP_HITS_MAX crossings, nth stripped in the blend */
+        g->nlayers = RTP_HITS_MAX;
+        g->first = 1;
+    } else if (req->decomp == RTP_DECOMP_OBJECT) {
         g->nlayers = req->nth;
         g->first = 1;
         return;
+    } else {
+        g->nlayers = 1;
+        g->first = req->nth;
     }
-    g->nlayers = 1;
-    g->first = req->nth;
-    if (assign) {
+    if (assign && req->decomp != RTP_DECOMP_OBJECT) {
         g->x = assign->box[0];
         g->y = assign->box[1];
         g->w = assign->box[2];
@@ -352,13 +367,35 @@ static int frame_geometry(const struct rtp_rc *rc, const struct rtp_frame_req *r
                           const struct rtp_assign *assign, struct geom *g, struct rtp_diag *diag)
 {
     int r;
+    rtp_frame_req_surfaces(req, &g->ss);
+    g->multi = g->ss.multi;
     frame_tile(req, assign, g);
     frame_camera(req, g);
     if ((r = frame_boxes(rc, req, assign, g, diag)))
         return r;
     if (req->decomp == RTP_DECOMP_OBJECT && assign)
         frame_footprint(rc, req, g);
-    g->iso_tex = ((req->surf[0].iso - rc->offset) / rc->scale) * rc->norm;
+    const struct rtp_surface *s0 = &req->surf[g->ss.n ? g->ss.index[0] : 0];
+    g->iso_tex = ((s0->iso - rc->offset) / rc->scale) * rc->norm;
+    memcpy(g->rgb, s0->rgb, sizeof g->rgb);
+    g->nsurf = g->multi ? g->ss.n : 0;
+    for (uint32_t i = 0; i < g->nsurf; i++) {
+        /* by texture value: a negative scale reverses the data's order */
+        const struct rtp_surface *s = &req->surf[g->ss.index[i]];
+        float v = (float)(((s->iso - rc->offset) / rc->scale) * rc->norm);
+        uint32_t k = i;
+        while (k > 0 && g->isos_tex[k - 1] > v) {
+            g->isos_tex[k] = g->isos_tex[k - 1];
+            g->alpha[k] = g->alpha[k - 1];
+            g->sidx[k] = g->sidx[k - 1];
+            memcpy(g->srgb[k], g->srgb[k - 1], sizeof g->srgb[k]);
+            k--;
+        }
+        g->isos_tex[k] = v;
+        g->alpha[k] = s->opacity;
+        g->sidx[k] = g->ss.index[i];
+        memcpy(g->srgb[k], s->rgb, sizeof g->srgb[k]);
+    }
     return 0;
 }
 
@@ -409,7 +446,8 @@ static unsigned variant_of(const struct rtp_rc *rc, const struct rtp_frame_req *
     return (req->filter != RTP_FILTER_TRILINEAR ? V_CUBIC : 0) | (skip ? V_SKIP : 0) |
            (proxy ? V_PROXY : 0) | (g->whole ? V_WHOLE : 0) |
            (req->shade >= RTP_SHADE_CURV_MEAN ? V_HESS : 0) |
-           (rc->desc.count_fetches ? V_COUNT : 0) | (g->nlayers == 1 ? V_ONE : 0);
+           (rc->desc.count_fetches ? V_COUNT : 0) | (g->nlayers == 1 ? V_ONE : 0) |
+           (g->multi ? V_MULTI : 0);
 }
 
 static void set_uniforms(struct rtp_rc *rc, const struct prog *pg, const struct rtp_frame_req *req,
@@ -454,6 +492,23 @@ static void set_uniforms(struct rtp_rc *rc, const struct prog *pg, const struct 
     gl->Uniform1f(pg->u.u_D, (float)(0.1 * sqrt(g->diag2)));
     gl->Uniform1f(pg->u.u_near, (float)fmax(g->dist - g->rho, 0.0));
     gl->Uniform1f(pg->u.u_far, (float)(g->dist + g->rho));
+    float rgb[RTP_SURF_MAX][3] = {{0}}, isos[4], alpha[4] = {0};
+    int sidx[4] = {0};
+    memcpy(rgb[0], g->rgb, sizeof rgb[0]);
+    for (uint32_t i = 0; i < RTP_SURF_MAX; i++) {
+        isos[i] = i < g->nsurf ? g->isos_tex[i] : 3e38f; /* never crossed */
+        if (i < g->nsurf) {
+            memcpy(rgb[i], g->srgb[i], sizeof rgb[i]);
+            alpha[i] = g->alpha[i];
+            sidx[i] = g->sidx[i];
+        }
+    }
+    gl->Uniform3fv(pg->u.u_rgb, RTP_SURF_MAX, &rgb[0][0]);
+    gl->Uniform4fv(pg->u.u_isos, 1, isos);
+    gl->Uniform4fv(pg->u.u_alpha, 1, alpha);
+    gl->Uniform4iv(pg->u.u_sidx, 1, sidx);
+    gl->Uniform1i(pg->u.u_nsurf, (GLint)g->nsurf);
+    gl->Uniform1i(pg->u.u_nth, (GLint)req->nth);
 }
 
 /* The full-screen triangle into the layer targets, the brick, grid, lip
@@ -531,10 +586,41 @@ static void fill_out(const struct rtp_rc *rc, const struct rtp_frame_req *req, c
     out->bgr = rc->bgr;
     out->depth = rc->depth;
     out->curv = rc->curv;
+    out->has_surf = false;
+    out->surf = NULL;
     out->ms_upload = rc->ms_upload;
     out->ms_grid = rc->ms_grid;
     out->proxy = proxy;
     out->proxy_faces = proxy ? rc->nfaces_drawn : 0;
+}
+
+/* Several surfaces, after the read-back of nread layers: screen space
+ * blends each pixel's crossings into layer 0 (depth and curvature of the
+ * first one blended); object space sends the layers with a crossing and
+ * their surface plane, for the compositor to merge and blend. */
+static void finish_multi(struct rtp_rc *rc, const struct rtp_frame_req *req, const struct geom *g,
+                         uint32_t nread, struct rtp_rc_out *out)
+{
+    size_t px = (size_t)g->w * g->h;
+    if (req->decomp == RTP_DECOMP_OBJECT) {
+        out->nlayers = nread ? nread : 1;
+        out->has_surf = true;
+        out->surf = rc->surf;
+        return;
+    }
+    bool curv = req->shade == RTP_SHADE_CURV_RAW;
+    for (size_t i = 0; i < px; i++) {
+        uint8_t c[3];
+        int f = nread ? rtp_surf_blend(req, rc->bgr + 3 * i, px * 3, rc->surf + i, px, nread, c)
+                      : -1;
+        memcpy(rc->bgr + 3 * i, f >= 0 ? c : (const uint8_t[3]){0, 0, 0}, 3);
+        rc->depth[i] = f >= 0 ? rc->depth[(size_t)f * px + i] : INFINITY;
+        if (curv) {
+            rc->curv[2 * i] = f >= 0 ? rc->curv[2 * ((size_t)f * px + i)] : 0.0f;
+            rc->curv[2 * i + 1] = f >= 0 ? rc->curv[2 * ((size_t)f * px + i) + 1] : 0.0f;
+        }
+    }
+    out->nlayers = 1;
 }
 
 /* The layers into rc's framelet buffers (depth, BGR, curvature, fetch
@@ -549,7 +635,9 @@ static int read_back(struct rtp_rc *rc, const struct rtp_frame_req *req, const s
     bool curv = req->shade == RTP_SHADE_CURV_RAW;
     double fetches = 0.0;
     gl->PixelStorei(GL_PACK_ALIGNMENT, 4);
-    for (uint32_t l = 0; l < g->nlayers; l++)
+    uint32_t nread = g->nlayers;
+    for (uint32_t l = 0; l < g->nlayers; l++) {
+        bool any = false;
         for (uint32_t y0 = 0; y0 < h; y0 += RB_ROWS) {
             /* in bands of rows: the RGBA32UI staging buffer stays small */
             uint32_t nr = h - y0 < RB_ROWS ? h - y0 : RB_ROWS;
@@ -558,6 +646,7 @@ static int read_back(struct rtp_rc *rc, const struct rtp_frame_req *req, const s
             uint8_t *bgr = rc->bgr + l * px * 3;
             float *dep = rc->depth + l * px;
             float *cv = rc->curv + l * px * 2;
+            uint8_t *sf = rc->surf + l * px;
             gl->ReadBuffer(GL_COLOR_ATTACHMENT0 + l);
             gl->ReadPixels(0, (GLint)y0, (GLsizei)w, (GLsizei)nr, GL_RGBA_INTEGER, GL_UNSIGNED_INT,
                            rc->rbuf);
@@ -573,13 +662,27 @@ static int read_back(struct rtp_rc *rc, const struct rtp_frame_req *req, const s
                 }
                 if (rc->desc.count_fetches && l == 0)
                     fetches += p[2];
+                if (g->multi) {
+                    bool hit = p[0] != 0x7f800000u;
+                    sf[i] = hit ? (uint8_t)(c >> 24) : RTP_SURF_NONE;
+                    any = any || hit;
+                }
             }
         }
+        /* a pixel's crossings fill its layers from the first: a layer
+         * without any ends them (and what is read back) */
+        if (g->multi && !any) {
+            nread = l;
+            break;
+        }
+    }
     if (gl->GetError() != GL_NO_ERROR)
         return rtp_diag_set(diag, RTP_EGL, "frame %llu: readback failed",
                             (unsigned long long)req->frame_id);
-    out->ms_readback = rtp_rc_ms_since(t0);
     fill_out(rc, req, g, proxy, out);
+    if (g->multi)
+        finish_multi(rc, req, g, nread, out);
+    out->ms_readback = rtp_rc_ms_since(t0);
     out->fetches_per_pixel = rc->desc.count_fetches ? fetches / (double)px : 0;
     return 0;
 }
@@ -701,7 +804,10 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     if ((r = frame_geometry(rc, req, assign, &g, diag)))
         return r;
     skip = !(req->flags & RTP_FRAME_NO_SKIP);
-    if (skip && !g.empty && (r = rtp_rc_grid_upload(rc, (float)g.iso_tex, &out->ms_skip, diag)))
+    float iso1 = (float)g.iso_tex;
+    if (skip && !g.empty &&
+        (r = rtp_rc_grid_upload(rc, g.multi ? g.isos_tex : &iso1, g.multi ? g.nsurf : 1,
+                                &out->ms_skip, diag)))
         return r;
     if (g.footprint && skip && !g.empty && owned_below(rc, &g))
         g.empty = true;

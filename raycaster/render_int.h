@@ -23,7 +23,8 @@
     X(u_isp) X(u_sp) X(u_dlo) X(u_step) X(u_iso) X(u_first) \
     X(u_nlayers) X(u_shade) X(u_grid) X(u_gdim) X(u_igdim) X(u_block) X(u_iblock) \
     X(u_D) X(u_near) X(u_far) X(u_vol) X(u_voln) X(u_inv_dsize) X(u_lip) \
-    X(u_proxy) X(u_quads) X(u_proj) X(u_eps) X(u_peye)
+    X(u_proxy) X(u_quads) X(u_proj) X(u_eps) X(u_peye) \
+    X(u_rgb) X(u_isos) X(u_alpha) X(u_sidx) X(u_nsurf) X(u_nth)
 // clang-format on
 
 /* shader variants: bits of the index */
@@ -35,7 +36,8 @@ enum {
     V_PROXY = 16,
     V_WHOLE = 32,
     V_ONE = 64, /* one layer: measured 3-7 % less CPU for Phong than 8 */
-    V_NUM = 128
+    V_MULTI = 128, /* several surfaces or translucency (8 tagged layers) */
+    V_NUM = 256
 };
 
 struct prog {
@@ -93,6 +95,7 @@ struct rtp_rc {
     size_t rbuf_cap;
     uint8_t *bgr;
     float *depth, *curv;
+    uint8_t *surf;     /* several surfaces: the surface of each hit */
     size_t out_pixels; /* capacity in pixels*layers */
 };
 
@@ -123,10 +126,12 @@ void rtp_rc_bind_brick(struct rtp_rc *rc);
 
 /* ---- proxy.c ----------------------------------------------------------- */
 
-/* Classifies the skip grid for iso_tex (texture units), builds the proxy
- * faces and uploads both, unless they are already for iso_tex; *ms gets the
+/* Classifies the skip grid for the n isovalues iso_tex[] (texture units,
+ * ascending, n <= RTP_SURF_MAX; see rtp_skip_classify_n), builds the proxy
+ * faces and uploads both, unless they are already for these; *ms gets the
  * time it took (0 when cached). Returns 0, RTP_ENOMEM or RTP_EGL. */
-int rtp_rc_grid_upload(struct rtp_rc *rc, float iso_tex, double *ms, struct rtp_diag *diag);
+int rtp_rc_grid_upload(struct rtp_rc *rc, const float *iso_tex, uint32_t n, double *ms,
+                       struct rtp_diag *diag);
 
 /* The camera of a frame as the proxy pass needs it: eye, unit forward f,
  * and the half-extents of the image plane at distance 1 along the right

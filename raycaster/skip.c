@@ -232,19 +232,26 @@ static void chamfer_row(uint8_t *q, uint8_t *restrict m, const ptrdiff_t *off, p
 
 int rtp_skip_classify(struct rtp_skip *s, float iso)
 {
+    return rtp_skip_classify_n(s, &iso, 1);
+}
+
+int rtp_skip_classify_n(struct rtp_skip *s, const float *isos, uint32_t niso)
+{
     uint32_t gx = s->dims[0], gy = s->dims[1], gz = s->dims[2];
     size_t n = (size_t)gx * gy * gz;
     uint8_t *c = s->cells;
+    float lo = niso ? isos[0] : INFINITY, hi = niso ? isos[niso - 1] : INFINITY;
+    float big = niso ? fmaxf(fabsf(lo), fabsf(hi)) : 0.0f;
     /* the 8-fetch filter rounds: keep a margin so a block whose range only
      * touches the isovalue stays active */
-    float eps = 1e-5f * (fabsf(iso) > s->absmax ? fabsf(iso) : s->absmax) + FLT_MIN;
+    float eps = 1e-5f * (big > s->absmax ? big : s->absmax) + FLT_MIN;
     s->nactive = 0;
     for (size_t i = 0; i < n; i++) {
         float mn = s->mm[2 * i], mx = s->mm[2 * i + 1];
         uint8_t cls = RTP_SKIP_ACTIVE;
-        if (mx < iso - eps)
+        if (niso == 0 || mx < lo - eps)
             cls = RTP_SKIP_BELOW;
-        else if (mn > iso + eps)
+        else if (mn > hi + eps)
             cls = RTP_SKIP_ABOVE;
         /* distance in the high 6 bits, class in the low 2 */
         c[i] = cls == RTP_SKIP_ACTIVE ? 0 : (uint8_t)(DIST_MAX << 2 | cls);
@@ -295,7 +302,10 @@ int rtp_skip_classify(struct rtp_skip *s, float iso)
             for (size_t x = 0; x < gx; x++)
                 dst[x] = (uint8_t)(src[x] << 2 | (dst[x] & 3u));
         }
-    s->iso = iso;
+    s->iso = lo;
+    s->niso = niso;
+    for (uint32_t k = 0; k < RTP_SURF_MAX; k++)
+        s->isos[k] = k < niso ? isos[k] : 0.0f;
     s->iso_valid = true;
     return 0;
 }

@@ -31,7 +31,9 @@ struct rtp_skip {
     uint8_t *dpad; /* scratch of the classification: padded distances */
     size_t dpad_cap;
     float absmax; /* largest |value| of the brick */
-    float iso;    /* isovalue of cells */
+    float iso;    /* isovalue of cells (the lowest of isos) */
+    float isos[RTP_SURF_MAX]; /* the isovalues of cells, ascending */
+    uint32_t niso;
     bool iso_valid;
     size_t nactive;
 };
@@ -43,6 +45,12 @@ int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type, 
 /* Classifies every block against iso (texture units) and computes the
  * Chebyshev distances. */
 int rtp_skip_classify(struct rtp_skip *s, float iso);
+/* The same for n isovalues (ascending, n <= RTP_SURF_MAX): a block is
+ * BELOW when its max lies under the lowest, ABOVE when its min lies over
+ * the highest, else ACTIVE (also a block between two isovalues that
+ * contains neither: evaluated, never skipped, so skipping stays exact
+ * with one class per block). n 0: every block BELOW. */
+int rtp_skip_classify_n(struct rtp_skip *s, const float *isos, uint32_t n);
 void rtp_skip_free(struct rtp_skip *s);
 
 #endif

@@ -3,7 +3,8 @@
 # the runtime does (raycaster/program.c): "#version 450 core" (and 330 core),
 # then for a fragment or compute stage every shaders/lib/*.glsl in name order,
 # then the stage; fragment stages with no variant #define and with all of
-# RTP_CUBIC RTP_SKIP RTP_HESS RTP_COUNT RTP_PROXY RTP_WHOLE RTP_ONE_LAYER.
+# RTP_CUBIC RTP_SKIP RTP_HESS RTP_COUNT RTP_PROXY RTP_WHOLE RTP_ONE_LAYER, and
+# the same with RTP_MULTI for RTP_ONE_LAYER (several surfaces).
 # Prints "ok - shader X (version)".
 # Usage: check-shaders.sh FILE...   (lib pieces among FILEs are joined)
 set -u
@@ -25,7 +26,7 @@ rc=0
 for f in "${stages[@]}"; do
     ext=${f##*.}
     variants=(none)
-    [ "$ext" = vert ] || variants=(none all)
+    [ "$ext" = vert ] || variants=(none all multi)
     for ver in 450 330; do
       for var in "${variants[@]}"; do
         [ "$ext" = comp ] && [ $ver = 330 ] && continue
@@ -34,6 +35,9 @@ for f in "${stages[@]}"; do
           if [ $var = all ]; then
               printf '#define %s 1\n' RTP_CUBIC RTP_SKIP RTP_HESS RTP_COUNT RTP_PROXY RTP_WHOLE \
                   RTP_ONE_LAYER
+          elif [ $var = multi ]; then
+              printf '#define %s 1\n' RTP_CUBIC RTP_SKIP RTP_HESS RTP_COUNT RTP_PROXY RTP_WHOLE \
+                  RTP_MULTI
           fi
           if [ "$ext" != vert ]; then cat "${libs[@]}"; fi
           cat "$f"; } >"$j"

@@ -15,6 +15,16 @@ uniform vec3 u_sp;                   // spacing
 uniform vec3 u_dlo;                  // delivered box origin (voxels)
 uniform float u_step;                // voxels
 uniform float u_iso;                 // texture units
+uniform vec3 u_rgb[4];               // Phong base colours (RTP_MULTI: sorted as u_isos)
+#ifdef RTP_MULTI
+// several surfaces (docs/CONVENTIONS.md, "Several surfaces"): the shown
+// ones sorted by isovalue, unused slots at +3e38 (never crossed)
+uniform vec4 u_isos;                 // texture units
+uniform vec4 u_alpha;                // opacities
+uniform ivec4 u_sidx;                // index in the FRAME_REQ's surf[]
+uniform int u_nsurf;                 // shown surfaces, 0..4
+uniform int u_nth;                   // crossings stripped before the blend + 1
+#endif
 uniform int u_first;                 // first crossing written (1-based)
 uniform int u_nlayers;               // crossings written, 1..8
 uniform int u_shade;
@@ -28,6 +38,12 @@ uniform float u_D;                   // 0.1 |region diagonal|
 uniform float u_near, u_far;
 #ifdef RTP_PROXY
 uniform sampler2D u_proxy;           // distance to the first non-below block
+#endif
+
+// RTP_MULTI: every crossing of any isovalue, up to 8 layers, each tagged
+// with its surface (bits 24..31 of the colour word)
+#if defined(RTP_MULTI) && defined(RTP_ONE_LAYER)
+#error "RTP_MULTI writes 8 layers"
 #endif
 
 // RTP_ONE_LAYER: the framelet has one layer (nth-hit screen tiles and
@@ -115,7 +131,7 @@ uint pack_rgb(vec3 c)
     return (u.r << 16) | (u.g << 8) | u.b;
 }
 
-uvec4 shade_hit(float t)
+uvec4 shade_hit(float t, vec3 base)
 {
     vec3 q = (u_eye + t * g_d) * u_isp - u_dlo;
 #ifdef RTP_HESS
@@ -138,10 +154,51 @@ uvec4 shade_hit(float t)
         mat3 S = mat3(u_isp.x, 0.0, 0.0, 0.0, u_isp.y, 0.0, 0.0, 0.0, u_isp.z);
         k = rtp_curvatures(g, S * Hv * S);
     }
-    vec3 c = rtp_shade(u_shade, n, g_d, t, k, u_D, u_near, u_far);
+    vec3 c = rtp_shade(u_shade, n, g_d, t, k, u_D, u_near, u_far, base);
     return uvec4(floatBitsToUint(t), floatBitsToUint(k.x),
                  floatBitsToUint(k.y), pack_rgb(c));
 }
+
+#ifdef RTP_MULTI
+// How many of the shown isovalues f is at or above.
+int band_of(float f)
+{
+    return int(f >= u_isos.x) + int(f >= u_isos.y) + int(f >= u_isos.z) +
+           int(f >= u_isos.w);
+}
+
+// Distance of f to the nearest shown isovalue (unused slots: huge).
+float iso_gap(float f)
+{
+    vec4 d = abs(u_isos - vec4(f));
+    return min(min(d.x, d.y), min(d.z, d.w));
+}
+
+// The crossing of iso between (ta, fa < iso) and (tb, fb >= iso): the
+// Illinois regula falsi of the single surface, for this isovalue.
+float refine_iso(float iso, float ta, float fa, float tb, float fb)
+{
+    int side = 0;
+    for (int i = 0; i < 3; i++) {
+        float tm = ta + (tb - ta) * (iso - fa) / max(fb - fa, 1e-30);
+        float fm = field_t(tm);
+        if (fm < iso) {
+            ta = tm;
+            fa = fm;
+            if (side < 0)
+                fb = iso + 0.5 * (fb - iso);
+            side = -1;
+        } else {
+            tb = tm;
+            fb = fm;
+            if (side > 0)
+                fa = iso + 0.5 * (fa - iso);
+            side = 1;
+        }
+    }
+    return fb == fa ? tb : ta + (tb - ta) * (iso - fa) / (fb - fa);
+}
+#endif
 
 void main()
 {
@@ -206,7 +263,15 @@ void main()
 #endif
         float prev_f = 0.0;
         bool seen = false;
+#ifdef RTP_MULTI
+        int prev_band = 0; // band_of(f(t_{k-1}))
+        int cb_lo = 0, cb_hi = 0; // the bands a found step goes from, to
+        float A = 0.0;     // opacity so far of the crossings blended
+        int l = 0;
+        for (int it = 0; it < RTP_NL && l < min(u_nlayers, RTP_NL); it++) {
+#else
         for (int l = 0; l < min(u_nlayers, RTP_NL); l++) {
+#endif
             bool found = false;
             bool want_prev = false;
             float fb = 0.0;
@@ -244,6 +309,9 @@ void main()
                     float te = slab_exit(clo, chi, inv);
                     k = max(int(ceil((te - t0) * idt - 0.01)), k + 1);
                     prev_above = up;
+#ifdef RTP_MULTI
+                    prev_band = up ? u_nsurf : 0;
+#endif
                     prev_known = false;
                     have_prev = true;
                     t = t0 + float(k) * dt;
@@ -268,6 +336,22 @@ void main()
                     found = true;
                     break;
                 }
+#ifdef RTP_MULTI
+                int bnd = band_of(f);
+                bool above = bnd == u_nsurf;
+                if (bnd > prev_band && owned && have_prev) {
+                    cb_lo = prev_band;
+                    cb_hi = bnd;
+                    fb = f;
+                    if (k > 0 && !prev_known) {
+                        want_prev = true;
+                        continue;
+                    }
+                    found = true;
+                    break;
+                }
+                prev_band = bnd;
+#else
                 bool above = f >= u_iso;
                 if (above && !prev_above && owned && have_prev) {
                     count++;
@@ -281,6 +365,7 @@ void main()
                         break;
                     }
                 }
+#endif
                 prev_above = above;
                 prev_f = f;
                 prev_known = true;
@@ -298,7 +383,11 @@ void main()
                 // axes whose face comes first step. The margins absorb
                 // rounding
                 float ke = float(k - 1), s_in = ke, acc = 0.0;
+#ifdef RTP_MULTI
+                float bud = 0.99 * iso_gap(f), kmax = ke;
+#else
                 float bud = 0.99 * abs(u_iso - f), kmax = ke;
+#endif
                 vec3 bb = b;
                 vec3 tx = (bb * bsz + faroff) * inv;
                 float Ls;
@@ -334,6 +423,47 @@ void main()
 #endif
             if (!found)
                 break;
+#ifdef RTP_MULTI
+            // every isovalue the step k-1 -> k crosses upward is its own
+            // crossing: refine each, order them along the ray, keep them
+            // (tagged) until 8 are kept or the blend is opaque
+            float tb_m = t0 + float(k) * dt;
+            float th_m[4];
+            int j_m[4];
+            int nm = 0;
+            for (int j = 0; j < 4; j++) {
+                if (j < cb_lo || j >= cb_hi)
+                    continue;
+                float th = tb_m;
+                if (k > 0)
+                    th = refine_iso(u_isos[j], t0 + float(k - 1) * dt, prev_f, tb_m, fb);
+                int q = nm++;
+                while (q > 0 && th_m[q - 1] > th) {
+                    th_m[q] = th_m[q - 1];
+                    j_m[q] = j_m[q - 1];
+                    q--;
+                }
+                th_m[q] = th;
+                j_m[q] = j;
+            }
+            for (int q = 0; q < nm && l < min(u_nlayers, RTP_NL); q++) {
+                int j = j_m[q];
+                uvec4 hv = shade_hit(th_m[q], u_rgb[j]);
+                hv.w |= uint(u_sidx[j]) << 24;
+                res[l] = hv;
+                l++;
+                count++;
+                if (count >= u_nth)
+                    A += (1.0 - A) * u_alpha[j];
+            }
+            if (A >= 0.995)
+                break;
+            prev_above = cb_hi == u_nsurf;
+            prev_band = cb_hi;
+            prev_f = fb;
+            prev_known = true;
+            k++;
+#else
             // refine (Illinois regula falsi, docs/CONVENTIONS.md; each
             // point evaluated once) and shade
             float tb = t0 + float(k) * dt;
@@ -365,12 +495,13 @@ void main()
                 th = fb == fa ? tb : ta + (tb - ta) * (u_iso - fa) / (fb - fa);
                 fb = fb0;
             }
-            res[l] = shade_hit(th);
+            res[l] = shade_hit(th, u_rgb[0]);
             // go on after sample k, which is at or above the isovalue
             prev_above = true;
             prev_f = fb;
             prev_known = true;
             k++;
+#endif
         }
     }
 #ifdef RTP_COUNT

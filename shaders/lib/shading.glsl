@@ -17,9 +17,10 @@ vec3 rtp_diverging(float x)
 }
 
 // n: outward normal (unit), d: ray direction, t: hit distance, k: k1, k2,
-// D: 0.1 |region diagonal|, near/far: depth-mode range.
+// D: 0.1 |region diagonal|, near/far: depth-mode range, base: the
+// surface's Phong colour.
 vec3 rtp_shade(int mode, vec3 n, vec3 d, float t, vec2 k, float D,
-               float near, float far)
+               float near, float far, vec3 base)
 {
     vec3 V = -d;
     vec3 ns = dot(n, V) >= 0.0 ? n : -n;
@@ -40,7 +41,6 @@ vec3 rtp_shade(int mode, vec3 n, vec3 d, float t, vec2 k, float D,
         float u = clamp(D * k.x, -1.0, 1.0), v = clamp(D * k.y, -1.0, 1.0);
         return s * vec3(0.5 + 0.5 * u, 0.5 + 0.5 * v, 0.5 - 0.25 * (u + v));
     }
-    vec3 base = vec3(0.9, 0.8, 0.7);
     // L = V: the specular term max(ns.V, 0)^32 equals the Lambert term ^32
     float s2 = lambert * lambert, s4 = s2 * s2, s8 = s4 * s4, s16 = s8 * s8;
     float spec = s16 * s16;

@@ -225,6 +225,11 @@ struct march {
     double step, iso;
     enum rtp_filter filter;
     enum rtp_shade shade;
+    /* the surfaces shown, by isovalue ascending */
+    uint32_t niso;
+    double isos[RTP_SURF_MAX], rgb[RTP_SURF_MAX][3], alpha[RTP_SURF_MAX];
+    uint8_t sidx[RTP_SURF_MAX];
+    bool multi;
 };
 
 static bool owns(const struct march *m, const double p[3])
@@ -252,30 +257,39 @@ static double field_at(const struct march *m, const double eye[3], const double 
 
 /* CONVENTIONS.md: 3 Illinois regula falsi steps (an end kept twice in a
  * row has its distance to the isovalue halved). */
-static double refine(const struct march *m, const double eye[3], const double dir[3], double ta,
-                     double fa, double tb, double fb)
+static double refine(const struct march *m, double iso, const double eye[3], const double dir[3],
+                     double ta, double fa, double tb, double fb)
 {
     int side = 0; /* the end replaced last: -1 a, +1 b */
     for (int it = 0; it < 3; it++) {
-        double tm = ta + (tb - ta) * (m->iso - fa) / fmax(fb - fa, 1e-30);
+        double tm = ta + (tb - ta) * (iso - fa) / fmax(fb - fa, 1e-30);
         double fm = field_at(m, eye, dir, tm);
-        if (fm < m->iso) {
+        if (fm < iso) {
             ta = tm;
             fa = fm;
             if (side < 0)
-                fb = m->iso + 0.5 * (fb - m->iso);
+                fb = iso + 0.5 * (fb - iso);
             side = -1;
         } else {
             tb = tm;
             fb = fm;
             if (side > 0)
-                fa = m->iso + 0.5 * (fa - m->iso);
+                fa = iso + 0.5 * (fa - iso);
             side = 1;
         }
     }
     if (fb == fa)
         return tb;
-    return ta + (tb - ta) * (m->iso - fa) / (fb - fa);
+    return ta + (tb - ta) * (iso - fa) / (fb - fa);
+}
+
+/* How many of the shown isovalues f is at or above. */
+static uint32_t band_of(const struct march *m, double f)
+{
+    uint32_t b = 0;
+    for (uint32_t j = 0; j < m->niso; j++)
+        b += f >= m->isos[j];
+    return b;
 }
 
 static const double cmap_blue[3] = {0.23, 0.30, 0.75};
@@ -297,7 +311,7 @@ static void diverging(double x, double sf, double c[3])
 }
 
 static void shade_hit(const struct march *m, const double eye[3], const double dir[3],
-                      struct rtp_ref_hit *h)
+                      const double base[3], struct rtp_ref_hit *h)
 {
     struct rtp_ref_sample smp;
     for (int a = 0; a < 3; a++)
@@ -354,7 +368,6 @@ static void shade_hit(const struct march *m, const double eye[3], const double d
         break;
     }
     default: { /* phong */
-        const double base[3] = {0.9, 0.8, 0.7};
         double spec = 0.25 * pow(fmax(dot3(ns, V), 0.0), 32.0);
         for (int a = 0; a < 3; a++)
             c[a] = 0.15 * base[a] + 0.75 * ndl * base[a] + spec;
@@ -396,7 +409,12 @@ static void march_pixel(const struct march *m, const double dir[3], struct rtp_r
     double dt = m->step / sqrt(dot3(dv, dv));
     bool have_prev = false;
     double fprev = 0;
-    for (uint32_t k = 0;; k++) {
+    /* several surfaces: the first RTP_HITS_MAX crossings, until those from
+     * the nth on are opaque (A >= RTP_BLEND_OPAQUE) */
+    uint32_t cap = m->multi ? RTP_HITS_MAX : m->nth;
+    double A = 0;
+    bool done = false;
+    for (uint32_t k = 0; !done; k++) {
         double t = t0 + k * dt;
         if (!(t < tout))
             break;
@@ -408,34 +426,84 @@ static void march_pixel(const struct march *m, const double dir[3], struct rtp_r
             continue;
         }
         double f = rtp_ref_value(m->vol, m->filter, p);
-        struct rtp_ref_hit *h = &out->hit[out->nhits];
-        bool hit = false;
-        if (k == 0) {
-            if (f >= m->iso) {
-                memset(h, 0, sizeof *h);
-                h->t = t0;
-                h->cap = true;
-                hit = true;
-            }
-        } else {
-            double tp = t0 + (k - 1) * dt;
+        uint32_t band = band_of(m, f), lo = 0; /* k = 0: a virtual predecessor below all */
+        double tp = t0 + ((double)k - 1) * dt;
+        if (k > 0) {
             if (!have_prev)
                 fprev = field_at(m, eye, dir, tp);
-            if (fprev < m->iso && f >= m->iso) {
-                memset(h, 0, sizeof *h);
-                h->t = refine(m, eye, dir, tp, fprev, t, f);
-                hit = true;
-            }
+            lo = band_of(m, fprev);
         }
-        if (hit) {
+        /* each isovalue crossed upward in this step is its own crossing,
+         * refined to it; ordered along the ray */
+        double th[RTP_SURF_MAX];
+        uint32_t jj[RTP_SURF_MAX], nc = 0;
+        for (uint32_t j = lo; j < band; j++) {
+            double tj = k == 0 ? t0 : refine(m, m->isos[j], eye, dir, tp, fprev, t, f);
+            uint32_t q = nc++;
+            while (q > 0 && th[q - 1] > tj) {
+                th[q] = th[q - 1];
+                jj[q] = jj[q - 1];
+                q--;
+            }
+            th[q] = tj;
+            jj[q] = j;
+        }
+        for (uint32_t q = 0; q < nc && !done; q++) {
+            uint32_t j = jj[q];
+            struct rtp_ref_hit *h = &out->hit[out->nhits];
+            memset(h, 0, sizeof *h);
+            h->t = th[q];
+            h->cap = k == 0;
             h->k = k;
-            shade_hit(m, eye, dir, h);
-            if (++out->nhits == m->nth)
-                break;
+            h->surf = m->sidx[j];
+            shade_hit(m, eye, dir, m->rgb[j], h);
+            if (m->multi && out->nhits + 1 >= m->nth)
+                A += (1 - A) * m->alpha[j];
+            done = ++out->nhits == cap || (m->multi && A >= RTP_BLEND_OPAQUE);
         }
         fprev = f;
         have_prev = true;
     }
+}
+
+/* The surfaces d shows, into m (by isovalue ascending). */
+static void surfaces_of(const struct rtp_ref_desc *d, struct march *m)
+{
+    m->niso = 0;
+    if (d->nsurf == 0) {
+        const double base[3] = {0.9, 0.8, 0.7};
+        m->niso = 1;
+        m->isos[0] = d->iso;
+        memcpy(m->rgb[0], base, sizeof base);
+        m->alpha[0] = 1;
+        m->sidx[0] = 0;
+        m->multi = false;
+        return;
+    }
+    for (uint32_t i = 0; i < d->nsurf && i < RTP_SURF_MAX; i++) {
+        if (!(d->surf[i].opacity > 0))
+            continue;
+        uint32_t k = m->niso++;
+        while (k > 0 && m->isos[k - 1] > d->surf[i].iso) {
+            m->isos[k] = m->isos[k - 1];
+            memcpy(m->rgb[k], m->rgb[k - 1], sizeof m->rgb[k]);
+            m->alpha[k] = m->alpha[k - 1];
+            m->sidx[k] = m->sidx[k - 1];
+            k--;
+        }
+        m->isos[k] = d->surf[i].iso;
+        memcpy(m->rgb[k], d->surf[i].rgb, sizeof m->rgb[k]);
+        m->alpha[k] = d->surf[i].opacity;
+        m->sidx[k] = (uint8_t)i;
+    }
+    m->multi = !(m->niso == 1 && m->alpha[0] == 1);
+}
+
+bool rtp_ref_multi(const struct rtp_ref_desc *d)
+{
+    struct march m;
+    surfaces_of(d, &m);
+    return m.multi;
 }
 
 int rtp_ref_render(const struct rtp_ref_desc *d, struct rtp_ref_volume *vol,
@@ -449,6 +517,7 @@ int rtp_ref_render(const struct rtp_ref_desc *d, struct rtp_ref_volume *vol,
     m.nth = d->nth ? d->nth : 1;
     m.step = d->step ? d->step : 0.5;
     m.iso = d->iso;
+    surfaces_of(d, &m);
     m.filter = d->filter ? d->filter : RTP_FILTER_CUBIC;
     m.shade = d->shade ? d->shade : RTP_SHADE_PHONG;
     if (!d->width || !d->height || d->width > RTP_IMAGE_DIM_MAX || d->height > RTP_IMAGE_DIM_MAX)
@@ -528,8 +597,45 @@ void rtp_ref_merge(const struct rtp_ref_pixel *const *bricks, size_t nbricks, si
 void rtp_ref_layers(const struct rtp_ref_desc *d, const struct rtp_ref_pixel *px, uint32_t nlayers,
                     uint8_t *bgr, float *depth, float *curv)
 {
+    rtp_ref_layers_surf(d, px, nlayers, bgr, depth, curv, NULL);
+}
+
+/* Several surfaces, whole image: pixel i's blend into layer 0. */
+static void blend_pixel(const struct rtp_ref_desc *d, const struct rtp_ref_pixel *p, size_t i,
+                        uint8_t *bgr, float *depth, float *curv)
+{
+    uint32_t nth = d->nth ? d->nth : 1;
+    double C[3] = {0, 0, 0}, A = 0;
+    const struct rtp_ref_hit *first = NULL;
+    for (uint32_t h = nth - 1; h < p->nhits && A < RTP_BLEND_OPAQUE; h++) {
+        const struct rtp_ref_hit *x = &p->hit[h];
+        double a = d->surf[x->surf].opacity;
+        if (!first)
+            first = x;
+        for (int c = 0; c < 3; c++) /* each crossing's colour is u8 first */
+            C[c] += (1 - A) * a * floor(255.0 * x->rgb[2 - c] + 0.5) / 255.0;
+        A += (1 - A) * a;
+    }
+    for (int c = 0; c < 3; c++)
+        bgr[i * 3 + c] = (uint8_t)clampd(floor(255.0 * C[c] + 0.5), 0, 255);
+    depth[i] = first ? (float)first->t : INFINITY;
+    if (curv) {
+        curv[i * 2] = first ? (float)first->k1 : 0.0f;
+        curv[i * 2 + 1] = first ? (float)first->k2 : 0.0f;
+    }
+}
+
+void rtp_ref_layers_surf(const struct rtp_ref_desc *d, const struct rtp_ref_pixel *px,
+                         uint32_t nlayers, uint8_t *bgr, float *depth, float *curv, uint8_t *surf)
+{
     size_t n = (size_t)d->width * d->height;
     uint32_t nth = d->nth ? d->nth : 1;
+    bool multi = rtp_ref_multi(d);
+    if (multi && !d->brick) {
+        for (size_t i = 0; i < n; i++)
+            blend_pixel(d, &px[i], i, bgr, depth, curv);
+        return;
+    }
     for (uint32_t l = 0; l < nlayers; l++)
         for (size_t i = 0; i < n; i++) {
             const struct rtp_ref_hit *h = NULL;
@@ -543,6 +649,8 @@ void rtp_ref_layers(const struct rtp_ref_desc *d, const struct rtp_ref_pixel *px
             for (int c = 0; c < 3; c++)
                 bgr[o * 3 + c] = h ? (uint8_t)floor(255.0 * h->rgb[2 - c] + 0.5) : 0;
             depth[o] = h ? (float)h->t : INFINITY;
+            if (surf)
+                surf[o] = h ? h->surf : RTP_SURF_NONE;
             if (curv) {
                 curv[o * 2] = h ? (float)h->k1 : 0.0f;
                 curv[o * 2 + 1] = h ? (float)h->k2 : 0.0f;
@@ -574,6 +682,13 @@ int rtp_ref_desc_from_frame_req(struct rtp_ref_desc *out, const struct rtp_frame
         return rtp_diag_set(diag, RTP_EINVAL, "ref: VOLUME_INFO served_type = %u", vi->served_type);
     iso /= div;
     out->iso = iso;
+    out->nsurf = fr->nsurf;
+    for (uint32_t i = 0; i < fr->nsurf && i < RTP_SURF_MAX; i++) {
+        out->surf[i].iso = ((double)fr->surf[i].iso - vi->offset) / vi->scale / div;
+        for (int c = 0; c < 3; c++)
+            out->surf[i].rgb[c] = fr->surf[i].rgb[c];
+        out->surf[i].opacity = fr->surf[i].opacity;
+    }
     out->nth = fr->nth;
     out->step = fr->step;
     out->shade = (enum rtp_shade)fr->shade;

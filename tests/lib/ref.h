@@ -70,6 +70,17 @@ struct rtp_ref_desc {
     struct rtp_ref_camera cam;
     uint32_t width, height;
     double iso;             /* normalized served units, as the shaders */
+    /* Several surfaces (docs/CONVENTIONS.md, "Several surfaces"): nsurf 0
+     * is one opaque surface at iso in the Phong base 0.9 0.8 0.7; else
+     * surf[0..nsurf) (iso normalized like iso), those of opacity > 0
+     * shown, every crossing of any of them its own hit, blended by
+     * rtp_ref_layers (unless one surface at opacity 1 is all there is). */
+    uint32_t nsurf;
+    struct rtp_ref_surf {
+        double iso;
+        double rgb[3];
+        double opacity;
+    } surf[RTP_SURF_MAX];
     uint32_t nth;           /* 1..RTP_HITS_MAX; 0: 1 */
     double step;            /* voxels; 0: 0.5 */
     enum rtp_shade shade;   /* UNKNOWN: phong */
@@ -91,10 +102,13 @@ struct rtp_ref_hit {
     double rgb[3]; /* shaded colour in [0, 1] */
     bool cap;      /* hit at the region entry by the cap rule */
     uint32_t k;    /* index of the sample that owns the crossing */
+    uint8_t surf;  /* index into desc.surf (0 with nsurf 0) */
 };
 
 /* Whole image: hit[0..nhits) are the first nth crossings (the shown one is
- * hit[nth-1] when nhits == nth). Brick: the brick's first nth owned hits. */
+ * hit[nth-1] when nhits == nth). Brick: the brick's first nth owned hits.
+ * Several surfaces: the first RTP_HITS_MAX crossings (of the brick), or
+ * fewer where those from the nth on reach opacity RTP_BLEND_OPAQUE. */
 struct rtp_ref_pixel {
     uint32_t nhits;
     struct rtp_ref_hit hit[RTP_HITS_MAX];
@@ -117,9 +131,19 @@ void rtp_ref_merge(const struct rtp_ref_pixel *const *bricks, size_t nbricks, si
 /* Framelet layout of a rendering: nlayers layers of w*h, layer-major.
  * Whole image (nlayers 1): the nth hit; brick: hit l in layer l. bgr gets
  * round(255 c) in BGR order, depth t (+inf: none, colour 0), curv (k1, k2)
- * pairs when not NULL (0 for no hit). */
+ * pairs when not NULL (0 for no hit). Several surfaces, whole image: the
+ * front-to-back blend of the hits from the nth on, each colour rounded to
+ * u8 first (docs/CONVENTIONS.md), with the depth and curvature of the
+ * first blended. */
 void rtp_ref_layers(const struct rtp_ref_desc *d, const struct rtp_ref_pixel *px, uint32_t nlayers,
                     uint8_t *bgr, float *depth, float *curv);
+/* The same, and for a brick of several surfaces the surf plane (nlayers *
+ * w * h; RTP_SURF_NONE: no hit) when surf is not NULL. */
+void rtp_ref_layers_surf(const struct rtp_ref_desc *d, const struct rtp_ref_pixel *px,
+                         uint32_t nlayers, uint8_t *bgr, float *depth, float *curv, uint8_t *surf);
+/* Whether d shows several surfaces (or a translucent one): its hits are
+ * blended, RTP_HITS_MAX per pixel. */
+bool rtp_ref_multi(const struct rtp_ref_desc *d);
 
 /* Served voxels (x fastest, little-endian in memory) to the floats the
  * shaders see: u8/u16 v / (2^bits - 1) (UNORM textures), i8/i16

@@ -55,6 +55,7 @@ static void req_init(struct rtp_frame_req *q, uint64_t id, enum rtp_decomp dc, u
     q->width = W;
     q->height = H;
     q->nth = nth;
+    rtp_frame_req_one_surface(q, 0.5f);
     q->decomp = (uint8_t)dc;
     q->shade = RTP_SHADE_CURV_RAW;
     q->deadline_ms = 100;
