@@ -158,7 +158,7 @@ size_t rtp_voxel_size(enum rtp_voxel v)
 /* ---- surfaces ---------------------------------------------------------- */
 
 const float rtp_surf_palette[RTP_SURF_MAX][3] = {
-    {0.9f, 0.8f, 0.7f},   /* bone white: the single surface of versions 1 and 2 */
+    {0.9f, 0.8f, 0.7f},    /* bone white: the single surface of versions 1 and 2 */
     {0.82f, 0.50f, 0.43f}, /* skin */
     {0.45f, 0.62f, 0.85f}, /* blue */
     {0.55f, 0.80f, 0.45f}, /* green */

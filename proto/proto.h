@@ -281,17 +281,17 @@ int rtp_surf_blend(const struct rtp_frame_req *req, const uint8_t *bgr, size_t b
 struct rtp_frame_req {
     uint64_t frame_id;
     float eye[3], center[3], up[3];
-    float fov_deg;             /* vertical, (0, 180) */
-    uint32_t width, height;    /* whole image */
-    uint32_t nsurf;            /* 1..RTP_SURF_MAX */
+    float fov_deg;                         /* vertical, (0, 180) */
+    uint32_t width, height;                /* whole image */
+    uint32_t nsurf;                        /* 1..RTP_SURF_MAX */
     struct rtp_surface surf[RTP_SURF_MAX]; /* [nsurf..] unused (zero) */
-    uint32_t nth;              /* 1..RTP_HITS_MAX */
-    uint8_t shade;             /* enum rtp_shade */
-    uint8_t filter;            /* enum rtp_filter */
-    uint8_t decomp;            /* enum rtp_decomp */
-    uint8_t flags;             /* RTP_FRAME_* */
-    float step;                /* voxels, (0, 8] */
-    uint32_t region_origin[3]; /* displayed region, voxels */
+    uint32_t nth;                          /* 1..RTP_HITS_MAX */
+    uint8_t shade;                         /* enum rtp_shade */
+    uint8_t filter;                        /* enum rtp_filter */
+    uint8_t decomp;                        /* enum rtp_decomp */
+    uint8_t flags;                         /* RTP_FRAME_* */
+    float step;                            /* voxels, (0, 8] */
+    uint32_t region_origin[3];             /* displayed region, voxels */
     uint32_t region_size[3];
     uint32_t deadline_ms; /* compositor waits at most this long */
     uint32_t nassign;

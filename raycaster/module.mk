@@ -58,5 +58,5 @@ ALL_OBJS += $(call obj-of,tests/raycaster/mkcase.c tests/bench/raycaster_bench.c
 $(BIN)/rc-mkcase: $(call obj-of,tests/raycaster/mkcase.c) $(RC_TEST_DEPS)
 	$(call link,$(RC_LIBS_OSMESA) $(LIBM))
 $(BIN)/rc-bench: $(call obj-of,tests/bench/raycaster_bench.c) $(RC_OSMESA_OBJ) \
-                 $(RC_CORE_LIB) $(TESTLIB) $(PHANTOM_LIB) $(PROTO_LIB)
+                 $(RC_CORE_LIB) $(COMPOSITOR_CORE_OBJS) $(TESTLIB) $(PHANTOM_LIB) $(PROTO_LIB)
 	$(call link,$(RC_LIBS_OSMESA) $(LIB_NIFTI) $(LIBM))

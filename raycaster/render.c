@@ -217,10 +217,10 @@ struct geom {
     uint32_t nsurf;          /* multi: shown surfaces, by texture value ascending */
     float isos_tex[RTP_SURF_MAX], alpha[RTP_SURF_MAX], srgb[RTP_SURF_MAX][3];
     int sidx[RTP_SURF_MAX];
-    bool whole;              /* the owned box is the whole region */
-    bool footprint;          /* object space, a brick: the tile is its footprint */
-    bool empty;              /* nothing to render: a 0x0 framelet */
-    uint32_t obox[6];        /* owned box, voxels: origin, size */
+    bool whole;       /* the owned box is the whole region */
+    bool footprint;   /* object space, a brick: the tile is its footprint */
+    bool empty;       /* nothing to render: a 0x0 framelet */
+    uint32_t obox[6]; /* owned box, voxels: origin, size */
 };
 
 /* The tile and layers of req for this rank's assign (or the whole image). */
@@ -611,8 +611,8 @@ static void finish_multi(struct rtp_rc *rc, const struct rtp_frame_req *req, con
     bool curv = req->shade == RTP_SHADE_CURV_RAW;
     for (size_t i = 0; i < px; i++) {
         uint8_t c[3];
-        int f = nread ? rtp_surf_blend(req, rc->bgr + 3 * i, px * 3, rc->surf + i, px, nread, c)
-                      : -1;
+        int f =
+            nread ? rtp_surf_blend(req, rc->bgr + 3 * i, px * 3, rc->surf + i, px, nread, c) : -1;
         memcpy(rc->bgr + 3 * i, f >= 0 ? c : (const uint8_t[3]){0, 0, 0}, 3);
         rc->depth[i] = f >= 0 ? rc->depth[(size_t)f * px + i] : INFINITY;
         if (curv) {

@@ -35,7 +35,7 @@ enum {
     V_COUNT = 8,
     V_PROXY = 16,
     V_WHOLE = 32,
-    V_ONE = 64, /* one layer: measured 3-7 % less CPU for Phong than 8 */
+    V_ONE = 64,    /* one layer: measured 3-7 % less CPU for Phong than 8 */
     V_MULTI = 128, /* several surfaces or translucency (8 tagged layers) */
     V_NUM = 256
 };

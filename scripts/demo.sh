@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # scripts/demo.sh (make demo): runs the pipeline on Debian's mricron-data MRI
 # brain (else a generated head phantom): the viewer where a display exists,
-# otherwise an orbit of PNGs in ./out/demo/ and the median fps.
+# otherwise an orbit of PNGs in ./out/demo/ and the median fps, and a second
+# orbit of the head phantom with a translucent skin over the opaque skull in
+# ./out/demo-surfaces/ (several surfaces, docs/CONVENTIONS.md).
 set -u
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 bin=${RTP_BIN:-$root/bin}
@@ -47,3 +49,23 @@ rm -f "$log"
 echo
 echo "demo: $frames pictures in $(cd "$out" && pwd)/ (frame-0000.png ... frame-$(printf %04d $((frames - 1))).png,"
 echo "      depth as .pfm, frame times in stats.tsv); median ${fps:-?} fps"
+# the second orbit: skin at opacity 0.3 over the skull, on the phantom
+[ -x "$bin/rtp-phantom" ] || exit 0
+head=out/demo-head.nrrd
+if [ ! -s "$head" ]; then
+    mkdir -p out
+    "$bin/rtp-phantom" --kind head --out "$head" || { echo "demo: rtp-phantom failed" >&2; exit 1; }
+fi
+out2=out/demo-surfaces
+rm -rf "$out2"
+echo
+echo "demo: a translucent skin (opacity 0.3) over the opaque skull of $head, $frames frames"
+log=$(mktemp)
+"$root/scripts/rtpara" -r "$nrc" -i "$head" -w "$size" --viewer rtp-snap \
+    -a --out "$out2" --frames "$frames" --deadline-ms 30000 \
+    --iso 550,1750 --opacity 0.3,1 --color d1806e,e6ccb2 2>&1 | tee "$log"
+st=${PIPESTATUS[0]}
+fps=$(sed -n 's/.*median \([0-9.]*\) fps.*/\1/p' "$log" | tail -1)
+rm -f "$log"
+[ "$st" -eq 0 ] || { echo "demo: the second orbit failed (status $st)" >&2; exit "$st"; }
+echo "demo: $frames pictures in $(cd "$out2" && pwd)/; median ${fps:-?} fps"

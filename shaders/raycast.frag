@@ -295,10 +295,20 @@ void main()
                         break;
                     bool up = (cell & 3u) == 2u;
                     seen = seen || owned;
+#ifdef RTP_MULTI
+                    // the block's band: below 0, above u_nsurf, between
+                    // (class 3, two isovalues only) 1; a crossing into a
+                    // higher band is evaluated below
+                    int bband = (cell & 3u) == 1u ? 0 : up ? u_nsurf : 1;
+                    if (bband > prev_band && owned && have_prev)
+                        break;
+                    up = bband == u_nsurf;
+#else
                     // a crossing into an above block: evaluate it below,
                     // with the others (its value is needed anyway)
                     if (up && !prev_above && owned && have_prev)
                         break;
+#endif
                     // every sample inside the cube of (2 dist - 1)^3
                     // inactive blocks around b has this sign: jump to the
                     // first sample of the same grid past it (a small margin
@@ -310,7 +320,7 @@ void main()
                     k = max(int(ceil((te - t0) * idt - 0.01)), k + 1);
                     prev_above = up;
 #ifdef RTP_MULTI
-                    prev_band = up ? u_nsurf : 0;
+                    prev_band = bband;
 #endif
                     prev_known = false;
                     have_prev = true;
@@ -446,7 +456,7 @@ void main()
                 th_m[q] = th;
                 j_m[q] = j;
             }
-            for (int q = 0; q < nm && l < min(u_nlayers, RTP_NL); q++) {
+            for (int q = 0; q < nm && l < min(u_nlayers, RTP_NL) && A < 0.995; q++) {
                 int j = j_m[q];
                 uvec4 hv = shade_hit(th_m[q], u_rgb[j]);
                 hv.w |= uint(u_sidx[j]) << 24;

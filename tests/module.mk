@@ -33,7 +33,7 @@ HELPERS += $(BIN)/fake-raycaster $(BIN)/fake-loader $(BIN)/imgcmp $(BIN)/mkcompr
 ALL_OBJS += $(call obj-of,tests/pipeline/test_composite.c tests/pipeline/test_assign.c \
 	tests/pipeline/fake_raycaster.c tests/pipeline/fake_loader.c tests/pipeline/imgcmp.c \
 	tests/pipeline/mkcomprec.c)
-CHECK_SCRIPTS += tests/pipeline/hostile.sh tests/pipeline/pause.sh
+CHECK_SCRIPTS += tests/pipeline/hostile.sh tests/pipeline/pause.sh tests/pipeline/surfaces.sh
 CHECK_SCRIPTS += tests/pipeline/e2e.sh tests/pipeline/kill.sh tests/pipeline/launcher.sh \
 	tests/pipeline/accounting.sh \
 	tests/pipeline/replay.sh tests/pipeline/supervise.sh tests/pipeline/rundir.sh \

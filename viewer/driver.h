@@ -30,15 +30,15 @@ struct rtp_driver_desc {
 /* What the user sees; rtp_driver_submit turns it into a FRAME_REQ. */
 struct rtp_view {
     float eye[3], center[3], up[3];
-    float fov_deg;          /* 0: 45 */
-    uint32_t width, height; /* 0: 512 */
-    uint32_t nsurf;         /* surfaces shown; 0 means 1: surf[0] as given */
+    float fov_deg;                         /* 0: 45 */
+    uint32_t width, height;                /* 0: 512 */
+    uint32_t nsurf;                        /* surfaces shown; 0 means 1: surf[0] as given */
     struct rtp_surface surf[RTP_SURF_MAX]; /* iso in data units */
-    uint32_t nth;           /* 0: 1 */
-    enum rtp_shade shade;   /* UNKNOWN: phong */
-    enum rtp_filter filter; /* UNKNOWN: cubic */
-    enum rtp_decomp decomp; /* UNKNOWN: screen */
-    float step;             /* voxels; 0: 0.5 */
+    uint32_t nth;                          /* 0: 1 */
+    enum rtp_shade shade;                  /* UNKNOWN: phong */
+    enum rtp_filter filter;                /* UNKNOWN: cubic */
+    enum rtp_decomp decomp;                /* UNKNOWN: screen */
+    float step;                            /* voxels; 0: 0.5 */
     uint32_t region_origin[3];
     uint32_t region_size[3]; /* all 0: origin 0, VOLUME_INFO.expected */
     uint32_t deadline_ms;    /* 0: adaptive (see rtp_driver_deadline_ms) */

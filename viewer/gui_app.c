@@ -476,10 +476,10 @@ static void trace_req(struct gui *g, const struct rtp_view *v, uint64_t id)
             "size=%u,%u,%u deadline=%u nassign=%u\n",
             now_s(g), (unsigned long long)id, r->width, r->height, r->flags, r->eye[0], r->eye[1],
             r->eye[2], r->center[0], r->center[1], r->center[2], r->up[0], r->up[1], r->up[2],
-            r->fov_deg, r->surf[0].iso, r->nth, rtp_shade_name(r->shade), rtp_filter_name(r->filter),
-            rtp_decomp_name(r->decomp), r->step, r->region_origin[0], r->region_origin[1],
-            r->region_origin[2], r->region_size[0], r->region_size[1], r->region_size[2],
-            r->deadline_ms, r->nassign);
+            r->fov_deg, r->surf[0].iso, r->nth, rtp_shade_name(r->shade),
+            rtp_filter_name(r->filter), rtp_decomp_name(r->decomp), r->step, r->region_origin[0],
+            r->region_origin[1], r->region_origin[2], r->region_size[0], r->region_size[1],
+            r->region_size[2], r->deadline_ms, r->nassign);
     fflush(g->trace);
 }
 

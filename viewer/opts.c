@@ -21,6 +21,8 @@ enum {
     F_DECOMP,
     F_SIZE,
     F_ISO,
+    F_OPACITY,
+    F_COLOR,
     F_NTH,
     F_SHADE,
     F_FILTER,
@@ -49,6 +51,8 @@ static const struct rtp_view_flag shared[] = {
     {"--decomp", "-t", true, F_DECOMP},
     {"--size", "-w", true, F_SIZE},
     {"--iso", NULL, true, F_ISO},
+    {"--opacity", NULL, true, F_OPACITY},
+    {"--color", "--colour", true, F_COLOR},
     {"--nth", NULL, true, F_NTH},
     {"--shade", NULL, true, F_SHADE},
     {"--filter", NULL, true, F_FILTER},
@@ -80,8 +84,13 @@ void rtp_view_opts_usage(FILE *f)
           "  -r, --raycasters N     raycaster ranks 0..N-1, 1..256 (default 1)\n"
           "  -t, --decomp MODE      screen|object (default screen)\n"
           "  -w, --size WxH         image size, each 1..8192 (default 512x512)\n"
-          "  --iso VALUE            isovalue in the data's units (default: Otsu's\n"
-          "                         threshold of the loader's histogram)\n"
+          "  --iso V[,V...]         isovalues in the data's units, one surface each,\n"
+          "                         1..4 (default: one, Otsu's threshold of the\n"
+          "                         loader's histogram)\n"
+          "  --opacity A[,A...]     opacity per surface, each in [0, 1] (default 1\n"
+          "                         for the first, 0.3 for the others)\n"
+          "  --color RRGGBB[,...]   colour per surface, hex (also --colour; default\n"
+          "                         e6ccb2 d1806e 739ed9 8ccc73)\n"
           "  --nth N                show the N-th intersection, 1..8 (default 1)\n"
           "  --shade MODE           phong normals depth curv-mean curv-gauss curv-2d\n"
           "                         curvature-raw (default phong)\n"
@@ -159,6 +168,80 @@ static enum rtp_shade parse_shade(const char *s)
     return m;
 }
 
+/* Splits the comma list v (1..RTP_SURF_MAX non-empty entries) into ent[],
+ * each at most cap-1 bytes. Returns the count or RTP_EINVAL with diag. */
+static int split_list(const char *flag, const char *v, char ent[][32], struct rtp_diag *diag)
+{
+    uint32_t n = 0;
+    const char *p = v;
+    for (;;) {
+        const char *e = strchr(p, ',');
+        size_t len = e ? (size_t)(e - p) : strlen(p);
+        if (n == RTP_SURF_MAX)
+            return rtp_diag_set(diag, RTP_EINVAL, "%s '%s': more than %d entries (one per surface)",
+                                flag, v, RTP_SURF_MAX);
+        if (len == 0 || len >= 32)
+            return rtp_diag_set(diag, RTP_EINVAL, "%s '%s': entry %u is %s", flag, v, n + 1,
+                                len ? "too long" : "empty");
+        memcpy(ent[n], p, len);
+        ent[n][len] = '\0';
+        n++;
+        if (!e)
+            break;
+        p = e + 1;
+    }
+    return (int)n;
+}
+
+/* "RRGGBB" (or "#RRGGBB") into rgb in [0, 1]. */
+static bool parse_hex_rgb(const char *s, float rgb[3])
+{
+    if (*s == '#')
+        s++;
+    if (strlen(s) != 6)
+        return false;
+    for (int i = 0; i < 6; i++)
+        if (!strchr("0123456789abcdefABCDEF", s[i]))
+            return false;
+    unsigned long x = strtoul(s, NULL, 16);
+    for (int c = 0; c < 3; c++)
+        rgb[c] = (float)((x >> (16 - 8 * c)) & 0xffu) / 255.0f;
+    return true;
+}
+
+/* --iso, --opacity, --color: a comma list, one entry per surface. */
+static int set_surfaces(struct rtp_view_opts *o, int id, const char *flag, const char *v,
+                        struct rtp_diag *diag)
+{
+    char ent[RTP_SURF_MAX][32];
+    int n = split_list(flag, v, ent, diag);
+    if (n < 0)
+        return n;
+    struct rtp_surface *s = o->view.surf;
+    for (int i = 0; i < n; i++) {
+        if (id == F_ISO &&
+            rtp_parse_f32(ent[i], -INFINITY, INFINITY, RTP_OPEN_LO | RTP_OPEN_HI, &s[i].iso))
+            return rtp_diag_set(diag, RTP_EINVAL, "%s '%s': entry %d '%s' is not a finite number",
+                                flag, v, i + 1, ent[i]);
+        if (id == F_OPACITY && rtp_parse_f32(ent[i], 0, 1, 0, &s[i].opacity))
+            return rtp_diag_set(diag, RTP_EINVAL, "%s '%s': entry %d '%s' not in [0, 1]", flag, v,
+                                i + 1, ent[i]);
+        if (id == F_COLOR && !parse_hex_rgb(ent[i], s[i].rgb))
+            return rtp_diag_set(diag, RTP_EINVAL,
+                                "%s '%s': entry %d '%s' is not a colour RRGGBB (hex)", flag, v,
+                                i + 1, ent[i]);
+    }
+    if (id == F_ISO) {
+        o->niso = (uint32_t)n;
+        o->have_iso = true;
+    } else if (id == F_OPACITY) {
+        o->nopacity = (uint32_t)n;
+    } else {
+        o->ncolor = (uint32_t)n;
+    }
+    return 0;
+}
+
 static int set_one(struct rtp_view_opts *o, int id, const char *flag, const char *v,
                    struct rtp_diag *diag)
 {
@@ -194,10 +277,9 @@ static int set_one(struct rtp_view_opts *o, int id, const char *flag, const char
         w->height = u[1];
         return 0;
     case F_ISO:
-        if (rtp_parse_f32(v, -INFINITY, INFINITY, RTP_OPEN_LO | RTP_OPEN_HI, &w->surf[0].iso))
-            return bad(diag, flag, v, "a finite number");
-        o->have_iso = true;
-        return 0;
+    case F_OPACITY:
+    case F_COLOR:
+        return set_surfaces(o, id, flag, v, diag);
     case F_NTH:
         if (rtp_parse_u32(v, 1, RTP_HITS_MAX, &w->nth))
             return bad(diag, flag, v, "1..8");
@@ -337,6 +419,12 @@ int rtp_view_opts_check(const struct rtp_view_opts *o, struct rtp_diag *diag)
 {
     if (!o->drv.pub_ep || !o->drv.frames_ep || !o->drv.ctl_ep || !o->drv.loader_ep)
         return rtp_diag_set(diag, RTP_EINVAL, "--pub, --frame-ep, --ctl and --loader are required");
+    uint32_t ns = o->niso ? o->niso : 1;
+    if (o->nopacity > ns || o->ncolor > ns)
+        return rtp_diag_set(
+            diag, RTP_EINVAL, "%s has %u entries but there %s %u surface%s (one per --iso entry)",
+            o->nopacity > ns ? "--opacity" : "--color", o->nopacity > ns ? o->nopacity : o->ncolor,
+            ns == 1 ? "is" : "are", ns, ns == 1 ? "" : "s");
     return 0;
 }
 
@@ -367,8 +455,20 @@ void rtp_view_opts_view(const struct rtp_view_opts *o, const struct rtp_driver *
         memcpy(v->center, w->center, sizeof v->center);
     if (o->have_eye)
         memcpy(v->eye, w->eye, sizeof v->eye);
-    if (o->have_iso)
-        v->surf[0].iso = w->surf[0].iso;
+    uint32_t ns = o->niso ? o->niso : 1;
+    v->nsurf = ns;
+    for (uint32_t i = 0; i < ns; i++) {
+        struct rtp_surface *s = &v->surf[i];
+        if (i < o->niso)
+            s->iso = w->surf[i].iso;
+        else if (i > 0)
+            s->iso = v->surf[0].iso;
+        if (i < o->ncolor)
+            memcpy(s->rgb, w->surf[i].rgb, sizeof s->rgb);
+        else
+            memcpy(s->rgb, rtp_surf_palette[i], sizeof s->rgb);
+        s->opacity = i < o->nopacity ? w->surf[i].opacity : rtp_surf_default_opacity(i);
+    }
     if (w->width && w->height) {
         v->width = w->width;
         v->height = w->height;
@@ -384,4 +484,31 @@ void rtp_view_opts_view(const struct rtp_view_opts *o, const struct rtp_driver *
     if (w->step > 0)
         v->step = w->step;
     v->deadline_ms = w->deadline_ms;
+}
+
+void rtp_view_surfaces_flags(const struct rtp_view *v, char *buf, size_t cap)
+{
+    uint32_t ns = v->nsurf ? v->nsurf : 1;
+    size_t n = 0;
+    const char *names[3] = {"--iso", "--opacity", "--color"};
+    assert(cap > 0);
+    buf[0] = '\0';
+    for (int f = 0; f < 3; f++) {
+        n += (size_t)snprintf(buf + (n < cap ? n : cap - 1), n < cap ? cap - n : 1, "%s%s ",
+                              f ? " " : "", names[f]);
+        for (uint32_t i = 0; i < ns; i++) {
+            const struct rtp_surface *s = &v->surf[i];
+            char e[32];
+            if (f == 0)
+                snprintf(e, sizeof e, "%.9g", (double)s->iso);
+            else if (f == 1)
+                snprintf(e, sizeof e, "%.6g", (double)s->opacity);
+            else
+                snprintf(e, sizeof e, "%02x%02x%02x", (unsigned)lrintf(s->rgb[0] * 255.0f),
+                         (unsigned)lrintf(s->rgb[1] * 255.0f),
+                         (unsigned)lrintf(s->rgb[2] * 255.0f));
+            n += (size_t)snprintf(buf + (n < cap ? n : cap - 1), n < cap ? cap - n : 1, "%s%s",
+                                  i ? "," : "", e);
+        }
+    }
 }

@@ -51,7 +51,15 @@ struct snap {
     char *out;                  /* frames x 64 chars: ranks not in the frame's table */
 };
 
-static int write_stats(struct snap *s, uint32_t n, struct rtp_diag *diag)
+/* Whether v shows anything but the one default surface (several, or one
+ * translucent or coloured): stats.tsv then records them. */
+static bool custom_surfaces(const struct rtp_view *v)
+{
+    return v->nsurf > 1 || v->surf[0].opacity != 1.0f ||
+           memcmp(v->surf[0].rgb, rtp_surf_palette[0], sizeof v->surf[0].rgb) != 0;
+}
+
+static int write_stats(struct snap *s, const struct rtp_view *v, uint32_t n, struct rtp_diag *diag)
 {
     char path[4096], tmp[4200];
     snprintf(path, sizeof path, "%s/stats.tsv", s->desc.out_dir);
@@ -59,6 +67,13 @@ static int write_stats(struct snap *s, uint32_t n, struct rtp_diag *diag)
     FILE *f = fopen(tmp, "w");
     if (!f)
         return rtp_diag_set(diag, RTP_EIO, "%s: %s", tmp, strerror(errno));
+    if (custom_surfaces(v)) {
+        /* a header comment with the flags that reproduce the surfaces
+         * (one default surface: the file as before, header first) */
+        char flags[512];
+        rtp_view_surfaces_flags(v, flags, sizeof flags);
+        fprintf(f, "# surfaces: %s\n", flags);
+    }
     fprintf(f, "frame\ttotal_ms\tcomposite_ms");
     for (uint32_t r = 0; r < s->nranks; r++)
         fprintf(f, "\trender_ms_%u\tcpu_ms_%u\tpixels_%u", r, r, r);
@@ -321,7 +336,7 @@ static int snap_summary(struct snap *s, const struct rtp_view *v, float *tmp, ui
     }
     if (!desc->no_files && desc->out_dir && ndone) {
         struct rtp_diag d2 = {{0}};
-        int rc2 = write_stats(s, n, &d2);
+        int rc2 = write_stats(s, v, n, &d2);
         if (rc2 && !rc)
             rc = rtp_diag_set(diag, rc2, "%s", d2.msg);
     }
@@ -382,6 +397,11 @@ int rtp_snap_run(const struct rtp_snap_desc *desc, struct rtp_diag *diag)
         printf("snap: eye %g,%g,%g center %g,%g,%g up %g,%g,%g fov %g iso %g\n", v.eye[0], v.eye[1],
                v.eye[2], v.center[0], v.center[1], v.center[2], v.up[0], v.up[1], v.up[2],
                v.fov_deg, v.surf[0].iso);
+    if (s.desc.view.drv.verbose && custom_surfaces(&v)) {
+        char flags[512];
+        rtp_view_surfaces_flags(&v, flags, sizeof flags);
+        printf("snap: surfaces %s\n", flags);
+    }
     uint32_t received = 0, ndegraded = 0;
     uint64_t t_start = rtp_now_us();
     rc = snap_orbit(&s, &v, &received, &ndegraded, diag);

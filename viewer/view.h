@@ -29,6 +29,9 @@ struct rtp_view_opts {
      * driver's defaults (rtp_view_opts_view) */
     struct rtp_view view;
     bool have_eye, have_center, have_iso;
+    /* --iso, --opacity, --color: entries given (comma lists, one entry per
+     * surface; view.surf[i] holds them); the rest take the defaults */
+    uint32_t niso, nopacity, ncolor;
     bool have_region_size, have_region_origin;
     uint32_t timeout_ms; /* handshake limit; 0: RTP_VIEW_TIMEOUT_MS */
 };
@@ -69,6 +72,11 @@ bool rtp_view_opts_takes_value(const char *flag);
  * unless all four endpoints are set. */
 int rtp_view_opts_check(const struct rtp_view_opts *o, struct rtp_diag *diag);
 
+/* The --iso, --opacity and --color flags that give v's surfaces, as a
+ * user would type them ("--iso 550,1750 --opacity 0.3,1 --color
+ * d1806e,e6ccb3"), into buf (NUL-terminated, truncated to cap). */
+void rtp_view_surfaces_flags(const struct rtp_view *v, char *buf, size_t cap);
+
 /* The usage lines of the shared flags, for each program's --help. */
 void rtp_view_opts_usage(FILE *f);
 
@@ -80,7 +88,10 @@ uint32_t rtp_view_opts_timeout_ms(const struct rtp_view_opts *o);
  * VOLUME_INFO's expected sizes, else the whole volume; origin: the flags',
  * else centred in the volume), re-framed for that region and the --fov,
  * then --center, --eye, --iso, --size, --nth, --shade, --filter, --decomp,
- * --step and --deadline-ms where given. The region is not clamped. */
+ * --step and --deadline-ms where given. The region is not clamped. The
+ * surfaces: one per --iso entry (none given: one at the driver's default
+ * isovalue), colour i from --color or rtp_surf_palette[i], opacity from
+ * --opacity or rtp_surf_default_opacity(i). */
 void rtp_view_opts_view(const struct rtp_view_opts *o, const struct rtp_driver *d,
                         struct rtp_view *v);
 

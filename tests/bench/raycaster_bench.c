@@ -12,6 +12,7 @@
 
 #include <nifti2_io.h>
 
+#include "compositor/compositor.h"
 #include "raycaster/raycaster.h"
 #include "tools/phantom/phantom.h"
 
@@ -612,6 +613,123 @@ static int rss_child(const char *path, const char *type, uint32_t X, uint32_t Y,
     return 0;
 }
 
+/* The surfaces of a --surfaces case: skin over skull (opacities; 0: not
+ * shown). */
+static void set_surfaces(struct rtp_frame_req *fr, float skin, float skull)
+{
+    fr->nsurf = 0;
+    memset(fr->surf, 0, sizeof fr->surf);
+    const float a[2] = {skin, skull};
+    const double iso[2] = {RTP_HEAD_ISO_SKIN, RTP_HEAD_ISO_SKULL};
+    for (int i = 0; i < 2; i++)
+        if (a[i] > 0) {
+            struct rtp_surface *s = &fr->surf[fr->nsurf];
+            s->iso = (float)iso[i];
+            memcpy(s->rgb, rtp_surf_palette[i ? 0 : 1], sizeof s->rgb);
+            s->opacity = a[i];
+            fr->nsurf++;
+        }
+}
+
+static double composite_ms_seen;
+static int comp_emit(void *user, const struct rtp_frame *f)
+{
+    (void)user;
+    composite_ms_seen = f->composite_ms;
+    return 0;
+}
+
+/* --surfaces: the issue's bench of several surfaces on the head: CPU ms per
+ * frame (median over an orbit) of skull alone, skin alone (opaque) and skin
+ * 0.3 over skull 1, in screen space and with 4 bricks (the sum over the
+ * bricks' framelets), and the compositor core's merge + blend time of the
+ * 4 bricks' framelets. */
+static void surfaces_bench(const struct vol *v, uint32_t size, int nframes)
+{
+    struct rtp_rc *rc = make_rc(false);
+    static const struct {
+        const char *name;
+        float skin, skull;
+    } cs[3] = {
+        {"skull alone", 0, 1}, {"skin alone (opaque)", 1, 0}, {"skin 0.3 over skull 1", 0.3f, 1}};
+    double med[2][3], cmp_ms[3] = {0};
+    if (upload(rc, v))
+        exit(1);
+    uint32_t half[3] = {v->sizes[0] / 2, v->sizes[1] / 2, v->sizes[2]};
+    printf("%s %u^2, phong cubic skip, %d frames: cpu ms per frame, median\n", v->name, size,
+           nframes);
+    for (int obj = 0; obj < 2; obj++)
+        for (int c = 0; c < 3; c++) {
+            double t[64];
+            int n = nframes > 64 ? 64 : nframes;
+            for (int i = -1; i < n; i++) { /* -1: warm-up (programs, grid) */
+                struct rtp_frame_req fr;
+                struct rtp_rc_out out;
+                frame(&fr, v, size, size, 0.05 * (i < 0 ? 0 : i), RTP_SHADE_PHONG, RTP_FILTER_CUBIC,
+                      true, RTP_HEAD_ISO_SKIN);
+                set_surfaces(&fr, cs[c].skin, cs[c].skull);
+                struct rtp_comp comp;
+                if (obj) {
+                    fr.decomp = RTP_DECOMP_OBJECT;
+                    fr.nassign = 4;
+                    for (uint32_t b = 0; b < 4; b++) {
+                        fr.assign[b].rank = b;
+                        uint32_t o[3] = {(b & 1) * half[0], (b >> 1) * half[1], 0};
+                        for (int a = 0; a < 3; a++) {
+                            fr.assign[b].box[a] = o[a];
+                            fr.assign[b].box[3 + a] = o[a] ? v->sizes[a] - o[a] : half[a];
+                        }
+                    }
+                    rtp_comp_init(&comp, comp_emit, NULL);
+                    rtp_comp_add_req(&comp, &fr, rtp_now_us(), &rdiag);
+                }
+                double c0 = cpu_ms();
+                for (uint32_t b = 0; b < (obj ? 4u : 1u); b++) {
+                    if (rtp_rc_render(rc, &fr, obj ? &fr.assign[b] : NULL, &out, &rdiag)) {
+                        fprintf(stderr, "rc-bench: %s\n", rdiag.msg);
+                        exit(1);
+                    }
+                    if (obj) {
+                        struct rtp_framelet fl = {.frame_id = fr.frame_id,
+                                                  .rank = b,
+                                                  .decomp = RTP_DECOMP_OBJECT,
+                                                  .nlayers = (uint8_t)out.nlayers,
+                                                  .has_curv = 0,
+                                                  .width = size,
+                                                  .height = size,
+                                                  .x = out.x,
+                                                  .y = out.y,
+                                                  .w = out.w,
+                                                  .h = out.h,
+                                                  .has_surf = out.has_surf,
+                                                  .bgr = out.bgr,
+                                                  .depth = (const uint8_t *)out.depth,
+                                                  .surf = out.surf};
+                        double c1 = cpu_ms();
+                        rtp_comp_add_framelet(&comp, &fl, rtp_now_us(), &rdiag);
+                        c0 += cpu_ms() - c1; /* the merge is not the raycaster's */
+                    }
+                }
+                if (i >= 0)
+                    t[i] = cpu_ms() - c0;
+                if (obj) {
+                    if (i >= 0)
+                        cmp_ms[c] += composite_ms_seen / n;
+                    rtp_comp_fini(&comp);
+                }
+            }
+            qsort(t, (size_t)n, sizeof(double), cmp_double);
+            med[obj][c] = t[n / 2];
+        }
+    printf("| case | screen cpu ms | x skull | 4 bricks cpu ms (sum) | x skull | composite ms (4 "
+           "framelets, mean) |\n");
+    printf("|---|---|---|---|---|---|\n");
+    for (int c = 0; c < 3; c++)
+        printf("| %s | %.1f | %.2f | %.1f | %.2f | %.2f |\n", cs[c].name, med[0][c],
+               med[0][c] / med[0][0], med[1][c], med[1][c] / med[1][0], cmp_ms[c]);
+    rtp_rc_destroy(&rc);
+}
+
 static bool g_main_only; /* --main: the target case only (u8, phong cubic skip) */
 
 static void run_volume(const struct vol *v, const uint32_t *sizes, int nsizes, int nframes)
@@ -694,13 +812,19 @@ int main(int argc, char **argv)
             split_bench(&v, 512, nframes);
             free(v.vox);
             return 0;
+        } else if (strcmp(argv[i], "--surfaces") == 0) {
+            uint32_t sz = i + 1 < argc && atoi(argv[i + 1]) > 0 ? (uint32_t)atoi(argv[++i]) : 512;
+            head(RTP_VOXEL_U8, &v);
+            surfaces_bench(&v, sz, nframes);
+            free(v.vox);
+            return 0;
         } else if (strcmp(argv[i], "--main") == 0)
             g_main_only = true, nsizes = 1;
         else {
-            fprintf(stderr,
-                    "usage: rc-bench [--nifti FILE] [--frames N] "
-                    "[--only512] [--main] [--ab DEFINES] [--split] | --rss-child RAW u8|u16 X Y Z "
-                    "SIZE\n");
+            fprintf(stderr, "usage: rc-bench [--nifti FILE] [--frames N] "
+                            "[--only512] [--main] [--ab DEFINES] [--split] [--surfaces [SIZE]] | "
+                            "--rss-child RAW u8|u16 X Y Z "
+                            "SIZE\n");
             return 2;
         }
     }

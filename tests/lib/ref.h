@@ -69,7 +69,7 @@ struct rtp_ref_camera {
 struct rtp_ref_desc {
     struct rtp_ref_camera cam;
     uint32_t width, height;
-    double iso;             /* normalized served units, as the shaders */
+    double iso; /* normalized served units, as the shaders */
     /* Several surfaces (docs/CONVENTIONS.md, "Several surfaces"): nsurf 0
      * is one opaque surface at iso in the Phong base 0.9 0.8 0.7; else
      * surf[0..nsurf) (iso normalized like iso), those of opacity > 0

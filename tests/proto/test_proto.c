@@ -62,6 +62,8 @@ static void fill_framelet(struct rtp_msg *m)
     f->bgr = pixels;
     f->depth = pixels + 4096;
     f->curv = pixels + 16384;
+    f->has_surf = 1;
+    f->surf = pixels + 32768;
 }
 
 static void fill_frame(struct rtp_msg *m)
@@ -230,11 +232,10 @@ static void test_round_trips(void)
     rtp_msg_encode(&m, enc, sizeof enc, &len, NULL);
     rtp_msg_decode(enc, len, &d, NULL);
     tap_ok(d.u.frame_req.nassign == 2 && d.u.frame_req.assign[1].box[1] == 24 &&
-               d.u.frame_req.eye[2] == 300 && d.u.frame_req.nth == 2 &&
-               d.u.frame_req.nsurf == 2 && d.u.frame_req.surf[1].iso == 0.25f &&
-               d.u.frame_req.surf[1].opacity == 0.3f && d.u.frame_req.surf[1].rgb[2] == 0.43f &&
-               d.u.frame_req.surf[0].rgb[0] == 0.9f && len == 16 + 8 + 40 + 8 + 4 + 40 + 4 + 4 + 4 +
-                                                              24 + 4 + 4 + 2 * 28,
+               d.u.frame_req.eye[2] == 300 && d.u.frame_req.nth == 2 && d.u.frame_req.nsurf == 2 &&
+               d.u.frame_req.surf[1].iso == 0.25f && d.u.frame_req.surf[1].opacity == 0.3f &&
+               d.u.frame_req.surf[1].rgb[2] == 0.43f && d.u.frame_req.surf[0].rgb[0] == 0.9f &&
+               len == 16 + 8 + 40 + 8 + 4 + 40 + 4 + 4 + 4 + 24 + 4 + 4 + 2 * 28,
            "FRAME_REQ fields survive the round trip");
     fill_framelet(&m);
     rtp_msg_encode(&m, enc, sizeof enc, &len, NULL);
@@ -245,6 +246,10 @@ static void test_round_trips(void)
     tap_ok(d.u.framelet.render_ms == 12.5f && d.u.framelet.cpu_ms == 11.75f &&
                d.u.framelet.pixels == 400,
            "FRAMELET render_ms, cpu_ms and pixels survive the round trip");
+    tap_ok(d.u.framelet.has_surf == 1 &&
+               memcmp(d.u.framelet.surf, pixels + 32768, 32 * 16 * 2) == 0 &&
+               len == 16 + 8 + 4 + 3 + 24 + 4 + 4 + 4 + 1 + 32 * 16 * 2 * (3 + 4 + 8 + 1),
+           "FRAMELET surf plane (u8 per hit) survives the round trip, after curv");
     struct rtp_diag diag = {""};
     int rc = rtp_framelet_patch_cpu(enc, len, 99.5f, &diag);
     rtp_msg_decode(enc, len, &d, NULL);
@@ -365,6 +370,10 @@ static void e_nsurf0(struct rtp_msg *m)
 {
     m->u.frame_req.nsurf = 0;
 }
+static void e_hassurf(struct rtp_msg *m)
+{
+    m->u.framelet.has_surf = 2;
+}
 static void e_nlayers(struct rtp_msg *m)
 {
     m->u.framelet.nlayers = 0;
@@ -460,6 +469,7 @@ static const struct bad_case bad_cases[] = {
     {"up parallel to view", 6, e_upparallel, 0, 0, RTP_ERANGE, "parallel"},
     {"empty region", 6, e_region, 0, 0, RTP_ERANGE, "region"},
     {"framelet nlayers 0", 7, e_nlayers, 0, 0, RTP_ERANGE, "nlayers"},
+    {"framelet has_surf 2", 7, e_hassurf, 0, 0, RTP_ERANGE, "FRAMELET: has_surf is 2, not 0 or 1"},
     {"framelet tile outside", 7, e_fltile, 0, 0, RTP_ERANGE, "tile 1,0 32x16"},
     {"framelet negative cpu_ms", 7, e_flcpu, 0, 0, RTP_ERANGE, "FRAMELET: cpu_ms is -1"},
     {"framelet pixels beyond its rectangle", 7, e_flpixels, 0, 0, RTP_ERANGE,
@@ -551,9 +561,9 @@ static void test_malformed(void)
     /* A framelet whose pixel arrays are cut short. */
     fill_framelet(&m);
     rtp_msg_encode(&m, enc, sizeof enc, &len, NULL);
-    plen = (uint32_t)(len - 100 - RTP_HEADER_SIZE);
+    plen = (uint32_t)(len - 1100 - RTP_HEADER_SIZE); /* into curv, before surf */
     memcpy(enc + 8, &plen, 4);
-    rc = rtp_msg_decode(enc, len - 100, &d, &diag);
+    rc = rtp_msg_decode(enc, len - 1100, &d, &diag);
     tap_ok(rc == RTP_ETRUNC && strstr(diag.msg, "curv"), "refuses short pixel arrays (%s)",
            diag.msg);
     /* Cut inside the new fields: the diagnostic names field and offset. */

@@ -3,7 +3,9 @@
  * ("in", channel framereq) each followed by the FRAMELET expected from
  * rank 0 ("out", channel framelet), computed by the reference renderer:
  * a whole image (phong), a tile (normals), a brick (curv-raw, 2 layers,
- * cut to its footprint, rtp_rc_footprint);
+ * cut to its footprint, rtp_rc_footprint); two translucent surfaces, a
+ * whole image (phong, blended) and a brick (curv-raw: its crossings and
+ * their surface plane);
  * one FRAME_REQ without rank 0 expects nothing.
  * Usage: rc-mkcase VOLUME.dat CASE.rtprec */
 #include <math.h>
@@ -17,10 +19,11 @@
 #define W 64
 #define H 48
 
-static uint8_t bgr[2 * W * H * 3], buf[1 << 20];
-static float dep[2 * W * H], cv[2 * W * H * 4];
-static uint8_t cbgr[2 * W * H * 3];
-static float cdep[2 * W * H], ccv[2 * W * H * 2];
+#define NL RTP_HITS_MAX
+static uint8_t bgr[NL * W * H * 3], buf[1 << 22];
+static float dep[NL * W * H], cv[NL * W * H * 4];
+static uint8_t cbgr[NL * W * H * 3], surf[NL * W * H], csurf[NL * W * H];
+static float cdep[NL * W * H], ccv[NL * W * H * 2];
 
 /* Cuts the rectangle r of nl whole-image layers out (layer-major). */
 static void cut(const uint32_t r[4], uint32_t nl, bool curv)
@@ -33,7 +36,21 @@ static void cut(const uint32_t r[4], uint32_t nl, bool curv)
             memcpy(cdep + i, dep + o, (size_t)r[2] * 4);
             if (curv)
                 memcpy(ccv + i * 2, cv + o * 2, (size_t)r[2] * 8);
+            memcpy(csurf + i, surf + o, r[2]);
         }
+}
+
+/* Layers of the rectangle r with a hit: what the raycaster sends (1 at
+ * least). */
+static uint32_t used_layers(const uint32_t r[4])
+{
+    uint32_t nl = 1;
+    for (uint32_t l = 0; l < NL; l++)
+        for (uint32_t y = 0; y < r[3]; y++)
+            for (uint32_t x = 0; x < r[2]; x++)
+                if (isfinite(dep[(size_t)l * W * H + (size_t)(y + r[1]) * W + r[0] + x]))
+                    nl = l + 1;
+    return nl;
 }
 
 static int put(struct rtp_rec_writer *w, uint64_t t, enum rtp_rec_dir dir, const char *ch,
@@ -85,19 +102,30 @@ int main(int argc, char **argv)
         fprintf(stderr, "rc-mkcase: %s\n", d.msg);
         return 1;
     }
-    for (int c = 0; c < 4; c++) {
+    for (int c = 0; c < 6; c++) {
         struct rtp_frame_req *fr = &m.u.frame_req;
         m.type = RTP_MSG_FRAME_REQ;
         rcf_frame(fr, &v, W, H, dir, 1.2, 0.5 * 65535.0,
-                  c == 0   ? RTP_SHADE_PHONG
-                  : c == 1 ? RTP_SHADE_NORMALS
-                           : RTP_SHADE_CURV_RAW);
+                  c == 0 || c == 3 ? RTP_SHADE_PHONG
+                  : c == 1         ? RTP_SHADE_NORMALS
+                                   : RTP_SHADE_CURV_RAW);
         fr->frame_id = (uint64_t)c + 1;
         uint32_t box[6] = {0, 0, 0, 24, 36, 32};
+        bool multi = c == 3 || c == 4;
+        if (multi) { /* an outer sphere at 0.4 over an inner one */
+            fr->nsurf = 2;
+            fr->surf[0].iso = 0.25f * 65535.0f;
+            memcpy(fr->surf[0].rgb, rtp_surf_palette[1], sizeof fr->surf[0].rgb);
+            fr->surf[0].opacity = 0.4f;
+            fr->surf[1].iso = 0.75f * 65535.0f;
+            memcpy(fr->surf[1].rgb, rtp_surf_palette[0], sizeof fr->surf[1].rgb);
+            fr->surf[1].opacity = 1.0f;
+        }
+        bool brick = c == 2 || c == 4;
         if (c == 1) {
             uint32_t tile[4] = {16, 8, 40, 28};
             memcpy(fr->assign[0].box, tile, sizeof tile);
-        } else if (c == 2) {
+        } else if (brick) {
             fr->decomp = RTP_DECOMP_OBJECT;
             fr->nth = 2;
             fr->nassign = 2;
@@ -105,15 +133,15 @@ int main(int argc, char **argv)
             fr->assign[1].rank = 1;
             uint32_t b1[6] = {24, 0, 0, 16, 36, 32};
             memcpy(fr->assign[1].box, b1, sizeof b1);
-        } else if (c == 3) {
+        } else if (c == 5) {
             fr->assign[0].rank = 5; /* nothing for rank 0 */
         }
         if (put(w, (uint64_t)c * 1000, RTP_REC_DIR_IN, "framereq", &m))
             return 1;
-        if (c == 3)
+        if (c == 5)
             break;
-        uint32_t nl = c == 2 ? 2 : 1;
-        if (rcf_ref(fr, &v, c == 2 ? box : NULL, nl, bgr, dep, c == 2 ? cv : NULL))
+        uint32_t nl = c == 2 ? 2 : c == 4 ? NL : 1;
+        if (rcf_ref_surf(fr, &v, brick ? box : NULL, nl, bgr, dep, brick ? cv : NULL, surf))
             return 1;
         memset(&e, 0, sizeof e);
         e.type = RTP_MSG_FRAMELET;
@@ -122,7 +150,7 @@ int main(int argc, char **argv)
         fl->rank = 0;
         fl->decomp = fr->decomp;
         fl->nlayers = (uint8_t)nl;
-        fl->has_curv = c == 2;
+        fl->has_curv = brick;
         fl->width = W;
         fl->height = H;
         if (c == 1) { /* cut the tile out of the whole-image reference */
@@ -137,7 +165,7 @@ int main(int argc, char **argv)
             }
             fl->bgr = tb;
             fl->depth = (const uint8_t *)td;
-        } else if (c == 2) { /* the brick: its footprint */
+        } else if (brick) { /* the brick: its footprint */
             double lo[3], hi[3];
             uint32_t r[4];
             for (int a = 0; a < 3; a++) {
@@ -148,7 +176,12 @@ int main(int argc, char **argv)
                 fprintf(stderr, "rc-mkcase: the brick should cover part of the image\n");
                 return 1;
             }
+            if (multi) /* the layers with a crossing, and their surfaces */
+                nl = used_layers(r);
             cut(r, nl, true);
+            fl->nlayers = (uint8_t)nl;
+            fl->has_surf = multi;
+            fl->surf = multi ? csurf : NULL;
             fl->x = r[0], fl->y = r[1], fl->w = r[2], fl->h = r[3];
             fl->bgr = cbgr;
             fl->depth = (const uint8_t *)cdep;

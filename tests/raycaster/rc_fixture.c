@@ -210,6 +210,12 @@ void rcf_compare(struct rcf_cmp *c, const uint8_t *bgr, const float *depth, cons
 int rcf_ref(const struct rtp_frame_req *fr, const struct rcf_vol *v, const uint32_t *brick_box,
             uint32_t nlayers, uint8_t *bgr, float *depth, float *curv)
 {
+    return rcf_ref_surf(fr, v, brick_box, nlayers, bgr, depth, curv, NULL);
+}
+
+int rcf_ref_surf(const struct rtp_frame_req *fr, const struct rcf_vol *v, const uint32_t *brick_box,
+                 uint32_t nlayers, uint8_t *bgr, float *depth, float *curv, uint8_t *surf)
+{
     struct rtp_volume_info vi;
     struct rtp_ref_desc d;
     struct rtp_ref_volume rv;
@@ -249,7 +255,7 @@ int rcf_ref(const struct rtp_frame_req *fr, const struct rcf_vol *v, const uint3
     if (r)
         fprintf(stderr, "ref: %s\n", diag.msg);
     else
-        rtp_ref_layers(&d, px, nlayers, bgr, depth, curv);
+        rtp_ref_layers_surf(&d, px, nlayers, bgr, depth, curv, surf);
     free(px);
     return r;
 }

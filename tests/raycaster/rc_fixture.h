@@ -55,6 +55,10 @@ void rcf_compare(struct rcf_cmp *c, const uint8_t *bgr, const float *depth, cons
  * hits; outputs nlayers layers like a framelet. */
 int rcf_ref(const struct rtp_frame_req *fr, const struct rcf_vol *v, const uint32_t *brick_box,
             uint32_t nlayers, uint8_t *bgr, float *depth, float *curv);
+/* The same, and for a brick of several surfaces the surf plane (nlayers
+ * layers; RTP_SURF_NONE: no hit) when surf is not NULL. */
+int rcf_ref_surf(const struct rtp_frame_req *fr, const struct rcf_vol *v, const uint32_t *brick_box,
+                 uint32_t nlayers, uint8_t *bgr, float *depth, float *curv, uint8_t *surf);
 
 /* Pastes the framelet rectangle of out (all its layers) into whole-image
  * layers of w x h: bgr (w*h*3 per layer), depth (w*h per layer) and, when

@@ -47,7 +47,7 @@ for run in rtp-raycaster rtp-raycaster-egl rtp-raycaster:--no-shm; do
     st=$?
     sed 's/^/# /' "$T/replay-$exe.log" | head -12
     n=$(grep -c '^ok' "$T/replay-$exe.log")
-    [ $st -eq 0 ] && [ "$n" -ge 3 ]
+    [ $st -eq 0 ] && [ "$n" -ge 5 ]
     ok $? "$exe $extra: recorded FRAME_REQs replay to the reference framelets (exit $st, $n ok)"
     kill -TERM "$rc"
     t0=$SECONDS

@@ -39,8 +39,8 @@ static void surfaces(struct rtp_frame_req *fr, uint32_t n, const double *iso, co
 static int render(struct rtp_rc *rc, const struct rtp_frame_req *fr, uint8_t *bgr, float *depth)
 {
     struct rtp_rc_out out;
-    if (rtp_rc_render(rc, fr, &fr->assign[0], &out, &rdiag) || out.nlayers != 1 ||
-        out.w != W || out.h != H)
+    if (rtp_rc_render(rc, fr, &fr->assign[0], &out, &rdiag) || out.nlayers != 1 || out.w != W ||
+        out.h != H)
         return -1;
     memcpy(bgr, out.bgr, NPX * 3);
     memcpy(depth, out.depth, NPX * sizeof(float));
@@ -210,8 +210,10 @@ int main(void)
         skinhits += isfinite(bdep[i]);
         changed += isfinite(bdep[i]) && memcmp(abgr + 3 * i, bbgr + 3 * i, 3) != 0;
     }
-    tap_ok(changed * 2 > skinhits, "skin 0.3 over skull 1: %zu of the skin's %zu pixels differ "
-           "from the opaque skin", changed, skinhits);
+    tap_ok(changed * 2 > skinhits,
+           "skin 0.3 over skull 1: %zu of the skin's %zu pixels differ "
+           "from the opaque skin",
+           changed, skinhits);
 
     /* opacity 1 outside = the outer alone; opacity 0 = the inner alone */
     fr.nth = 1;
@@ -265,6 +267,33 @@ int main(void)
     tap_ok(render(rc, &fr, bbgr, bdep) == 0 && same(),
            "three surfaces: the proxy pass changes no pixel");
     rtp_rc_set_proxy(rc, true);
+    surfaces(&fr, 2, skin_skull, (const float[]){0.3f, 1.0f}); /* between-blocks skipped */
+    f1 = fr;
+    f1.flags |= RTP_FRAME_NO_SKIP;
+    tap_ok(render(rc, &fr, abgr, adep) == 0 && render(rc, &f1, bbgr, bdep) == 0 && same(),
+           "two surfaces (blocks between them skipped): skipping changes no pixel");
+    f1 = fr;
+    f1.nth = 2;
+    fr.nth = 2;
+    f1.flags |= RTP_FRAME_NO_SKIP;
+    tap_ok(render(rc, &fr, abgr, adep) == 0 && render(rc, &f1, bbgr, bdep) == 0 && same(),
+           "two surfaces, nth 2: skipping changes no pixel");
+    fr.nth = 1;
+    for (int k = 0; k < 2; k++) { /* from inside the head: rays start between the isovalues */
+        struct rtp_frame_req g = fr;
+        g.eye[0] = g.center[0] + 4.0f;
+        g.eye[1] = g.center[1] - 3.0f;
+        g.eye[2] = g.center[2] + 2.0f;
+        if (k)
+            g.flags |= RTP_FRAME_NO_SKIP;
+        if (render(rc, &g, k ? bbgr : abgr, k ? bdep : adep))
+            break;
+    }
+    tap_ok(same(), "two surfaces, the eye inside the head: skipping changes no pixel");
+    surfaces(&fr, 3, (const double[]){RTP_HEAD_ISO_SKIN, 1030.0, RTP_HEAD_ISO_SKULL},
+             (const float[]){0.3f, 0.5f, 1.0f});
+    f1 = fr;
+    f1.flags |= RTP_FRAME_NO_SKIP;
     fr.shade = RTP_SHADE_CURV_RAW;
     f1.shade = RTP_SHADE_CURV_RAW;
     tap_ok(render(rc, &fr, abgr, adep) == 0 && render(rc, &f1, bbgr, bdep) == 0 && same(),

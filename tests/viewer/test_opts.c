@@ -92,6 +92,51 @@ static void ranges(void)
     refused("--balance", "maybe", "on|off");
 }
 
+/* --iso, --opacity, --color: comma lists, one entry per surface. */
+static void surfaces(void)
+{
+    struct rtp_view_opts o;
+    struct rtp_diag d;
+    refused("--iso", "300,,-500", "entry 2 is empty");
+    refused("--iso", "1,2,3,4,5", "more than 4 entries");
+    refused("--iso", "300,x", "entry 2 'x' is not a finite number");
+    refused("--opacity", "1,1.5", "entry 2 '1.5' not in [0, 1]");
+    refused("--opacity", "-0.1", "entry 1 '-0.1' not in [0, 1]");
+    refused("--opacity", "nan", "entry 1 'nan' not in [0, 1]");
+    refused("--color", "e8d8c0,d0806", "entry 2 'd0806' is not a colour RRGGBB");
+    refused("--colour", "e8d8cg", "entry 1 'e8d8cg' is not a colour");
+    int rc = parse(&o, "--iso 300,-500 --opacity 1,0.3 --color e8d8c0,#d0806e", &d);
+    const struct rtp_surface *s = o.view.surf;
+    tap_ok(rc == 0 && o.niso == 2 && o.nopacity == 2 && o.ncolor == 2 && s[0].iso == 300.0f &&
+               s[1].iso == -500.0f && s[1].opacity == 0.3f && s[0].rgb[0] == 0xe8 / 255.0f &&
+               s[1].rgb[2] == 0x6e / 255.0f,
+           "--iso 300,-500 --opacity 1,0.3 --color e8d8c0,#d0806e: two surfaces (%s)", d.msg);
+    rc = parse(&o,
+               "--pub ipc://p --frame-ep ipc://f --ctl ipc://c --loader ipc://l --iso 1,2 "
+               "--opacity 1,0.5,0.2",
+               &d);
+    rc = rc ? rc : rtp_view_opts_check(&o, &d);
+    tap_ok(rc == RTP_EINVAL && strstr(d.msg, "--opacity has 3 entries but there are 2 surfaces"),
+           "more opacities than isovalues: %s", d.msg);
+    rc = parse(&o,
+               "--pub ipc://p --frame-ep ipc://f --ctl ipc://c --loader ipc://l "
+               "--color 112233,445566",
+               &d);
+    rc = rc ? rc : rtp_view_opts_check(&o, &d);
+    tap_ok(rc == RTP_EINVAL && strstr(d.msg, "--color has 2 entries but there is 1 surface"),
+           "two colours, default isovalue: %s", d.msg);
+    struct rtp_view v = {.nsurf = 3};
+    for (int i = 0; i < 3; i++) {
+        v.surf[i].iso = 100.0f * (float)(i + 1);
+        memcpy(v.surf[i].rgb, rtp_surf_palette[i], sizeof v.surf[i].rgb);
+        v.surf[i].opacity = rtp_surf_default_opacity((uint32_t)i);
+    }
+    char buf[256];
+    rtp_view_surfaces_flags(&v, buf, sizeof buf);
+    tap_ok(!strcmp(buf, "--iso 100,200,300 --opacity 1,0.3,0.3 --color e6ccb2,d1806e,739ed9"),
+           "the surfaces as flags (defaults: opacity 1, then 0.3; the palette): '%s'", buf);
+}
+
 static void fields(void)
 {
     struct rtp_view_opts o;
@@ -268,6 +313,7 @@ int main(int argc, char **argv)
     (void)argc;
     ranges();
     fields();
+    surfaces();
     own_flags();
     median();
     both_programs(argv[0]);

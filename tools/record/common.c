@@ -168,6 +168,16 @@ int rtp_tool_compare(const uint8_t *want, size_t want_len, const uint8_t *got, s
         if (x->width != y->width || x->height != y->height || x->x != y->x || x->y != y->y ||
             x->w != y->w || x->h != y->h)
             DIFFER("geometry");
+        if (x->has_surf != y->has_surf)
+            DIFFER("has_surf");
+        if (x->has_surf) { /* which surface each hit is of: within frac, like the pixels */
+            size_t n = (size_t)x->w * x->h * x->nlayers, bad = 0;
+            for (size_t i = 0; i < n; i++)
+                bad += x->surf[i] != y->surf[i];
+            if ((double)bad > tol->frac * (double)n)
+                return rtp_diag_set(diag, RTP_ERANGE,
+                                    "FRAMELET: surf plane differs at %zu of %zu hits", bad, n);
+        }
         return compare_pixels("FRAMELET", (size_t)x->w * x->h * x->nlayers, x->bgr, y->bgr,
                               x->depth, y->depth, x->has_curv ? x->curv : NULL, y->curv, tol, diag);
     }
