@@ -253,6 +253,8 @@ int rtp_skip_classify_n(struct rtp_skip *s, const float *isos, uint32_t niso)
             cls = RTP_SKIP_BELOW;
         else if (mn > hi + eps)
             cls = RTP_SKIP_ABOVE;
+        else if (niso == 2 && mn > lo + eps && mx < hi - eps)
+            cls = RTP_SKIP_BETWEEN; /* the band of one value: skipped like the others */
         /* distance in the high 6 bits, class in the low 2 */
         c[i] = cls == RTP_SKIP_ACTIVE ? 0 : (uint8_t)(DIST_MAX << 2 | cls);
         s->nactive += cls == RTP_SKIP_ACTIVE;

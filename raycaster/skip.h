@@ -13,6 +13,7 @@ enum {
     RTP_SKIP_ACTIVE = 0, /* may contain the isovalue: evaluate */
     RTP_SKIP_BELOW = 1,  /* every point's value < iso */
     RTP_SKIP_ABOVE = 2,  /* every point's value >= iso */
+    RTP_SKIP_BETWEEN = 3, /* two isovalues: every value strictly between them */
 };
 
 struct rtp_skip {
@@ -30,8 +31,8 @@ struct rtp_skip {
     size_t row_cap, xmm_cap;
     uint8_t *dpad; /* scratch of the classification: padded distances */
     size_t dpad_cap;
-    float absmax; /* largest |value| of the brick */
-    float iso;    /* isovalue of cells (the lowest of isos) */
+    float absmax;             /* largest |value| of the brick */
+    float iso;                /* isovalue of cells (the lowest of isos) */
     float isos[RTP_SURF_MAX]; /* the isovalues of cells, ascending */
     uint32_t niso;
     bool iso_valid;
@@ -47,9 +48,10 @@ int rtp_skip_build(struct rtp_skip *s, const void *voxels, enum rtp_voxel type, 
 int rtp_skip_classify(struct rtp_skip *s, float iso);
 /* The same for n isovalues (ascending, n <= RTP_SURF_MAX): a block is
  * BELOW when its max lies under the lowest, ABOVE when its min lies over
- * the highest, else ACTIVE (also a block between two isovalues that
- * contains neither: evaluated, never skipped, so skipping stays exact
- * with one class per block). n 0: every block BELOW. */
+ * the highest, with n = 2 BETWEEN when its range lies strictly between
+ * the two, else ACTIVE (with n > 2 also a block between two isovalues
+ * that contains neither: evaluated, never skipped, so skipping stays exact
+ * with two bits per block). n 0: every block BELOW. */
 int rtp_skip_classify_n(struct rtp_skip *s, const float *isos, uint32_t n);
 void rtp_skip_free(struct rtp_skip *s);
 

@@ -54,6 +54,28 @@ static int check(struct rtp_skip *s, float iso, const char *what)
                : 1;
 }
 
+/* Two isovalues: BELOW under the lower, ABOVE over the higher, BETWEEN
+ * strictly inside, ACTIVE where either may lie; three: no BETWEEN. */
+static void check2(struct rtp_skip *s, const float *iso, uint32_t niso, const char *what)
+{
+    size_t n = (size_t)s->dims[0] * s->dims[1] * s->dims[2], bad = 0, nb = 0;
+    if (!tap_ok(rtp_skip_classify_n(s, iso, niso) == 0, "%s: classified", what))
+        return;
+    for (size_t i = 0; i < n; i++) {
+        unsigned cls = s->cells[i] & 3u;
+        float mn = s->mm[2 * i], mx = s->mm[2 * i + 1], lo = iso[0], hi = iso[niso - 1];
+        bool holds = false; /* some isovalue in [mn, mx] */
+        for (uint32_t j = 0; j < niso; j++)
+            holds = holds || (mn <= iso[j] && iso[j] <= mx);
+        nb += cls == RTP_SKIP_BETWEEN;
+        bad += (cls == RTP_SKIP_BELOW && !(mx < lo)) || (cls == RTP_SKIP_ABOVE && !(mn > hi)) ||
+               (cls == RTP_SKIP_BETWEEN && (niso != 2 || !(mn > lo && mx < hi))) ||
+               (cls != RTP_SKIP_ACTIVE && holds);
+    }
+    tap_ok(bad == 0 && (niso != 2 || nb > 0),
+           "%s: no block holding an isovalue is skipped (%zu bad, %zu between)", what, bad, nb);
+}
+
 int main(void)
 {
     const uint32_t size[3] = {61, 47, 38};
@@ -79,6 +101,8 @@ int main(void)
     check(&s, 0.5f, "block 3, iso 0.5");
     check(&s, 0.05f, "block 3, iso 0.05 (far shell)");
     check(&s, 0.98f, "block 3, iso 0.98 (small core)");
+    check2(&s, (const float[]){0.05f, 0.5f}, 2, "block 3, isos 0.05 and 0.5");
+    check2(&s, (const float[]){0.05f, 0.3f, 0.5f}, 3, "block 3, isos 0.05, 0.3, 0.5");
     rtp_skip_free(&s);
     tap_ok(rtp_skip_build(&s, v, RTP_VOXEL_U8, size[0], (size_t)size[0] * size[1], size, 2,
                           1.0f / 255.0f) == 0,
