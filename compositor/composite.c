@@ -42,7 +42,9 @@ static uint32_t list_len(const struct rtp_frame_req *req, bool multi)
 static int slot_reserve(struct rtp_comp_slot *s, const struct rtp_frame_req *req, bool multi)
 {
     size_t px = (size_t)req->width * req->height;
-    size_t list = px * list_len(req, multi);
+    /* several surfaces keep their lists in lhit (curvature in lcurv) */
+    size_t list = px * (multi ? 0 : list_len(req, multi));
+    size_t clist = px * list_len(req, multi);
     bool fail = false;
     if (px > s->cap_px) {
         s->bgr = grow(s->bgr, px * 3, &fail);
@@ -59,17 +61,24 @@ static int slot_reserve(struct rtp_comp_slot *s, const struct rtp_frame_req *req
             return RTP_ENOMEM;
         s->cap_list = list;
     }
+    if (multi && px > s->cap_lcount) {
+        s->lcount = grow(s->lcount, px, &fail);
+        s->lhit = grow(s->lhit, px * RTP_HITS_MAX * sizeof *s->lhit, &fail);
+        if (fail)
+            return RTP_ENOMEM;
+        s->cap_lcount = px;
+    }
     if (want_curv(req) && px > s->cap_curv) {
         s->curv = grow(s->curv, px * 2 * sizeof(float), &fail);
         if (fail)
             return RTP_ENOMEM;
         s->cap_curv = px;
     }
-    if (want_curv(req) && list > s->cap_lcurv) {
-        s->lcurv = grow(s->lcurv, list * 2 * sizeof(float), &fail);
+    if (want_curv(req) && clist > s->cap_lcurv) {
+        s->lcurv = grow(s->lcurv, clist * 2 * sizeof(float), &fail);
         if (fail)
             return RTP_ENOMEM;
-        s->cap_lcurv = list;
+        s->cap_lcurv = clist;
     }
     return 0;
 }
@@ -78,6 +87,12 @@ static void slot_clear(struct rtp_comp_slot *s)
 {
     size_t px = (size_t)s->req.width * s->req.height;
     bool curv = want_curv(&s->req);
+    if (s->multi && s->list_n) {
+        /* the blend writes every pixel of the planes and reads only the
+         * entries counted: clearing 8 entries a pixel was 16 MB at 512^2 */
+        memset(s->lcount, 0, px);
+        return;
+    }
     memset(s->bgr, 0, px * 3);
     for (size_t i = 0; i < px; i++)
         s->depth[i] = INFINITY;
@@ -112,6 +127,8 @@ void rtp_comp_fini(struct rtp_comp *c)
         free(s->lbgr);
         free(s->lcurv);
         free(s->lsurf);
+        free(s->lcount);
+        free(s->lhit);
     }
     memset(c, 0, sizeof *c);
 }
@@ -162,10 +179,13 @@ static void blend_lists(struct rtp_comp_slot *s)
     bool curv = want_curv(&s->req);
     for (size_t p = 0; p < px; p++) {
         uint8_t c[3] = {0, 0, 0};
-        int f = rtp_surf_blend(&s->req, s->lbgr + p * n * 3, 3, s->lsurf + p * n, 1, n, c);
+        const struct rtp_comp_hit *h = s->lhit + p * n;
+        int f = s->lcount[p] ? rtp_surf_blend(&s->req, h->bgr, sizeof *h, &h->surf, sizeof *h,
+                                              s->lcount[p], c)
+                             : -1;
         size_t k = p * n + (size_t)(f >= 0 ? f : 0);
         memcpy(s->bgr + p * 3, c, 3);
-        s->depth[p] = f >= 0 ? s->ldepth[k] : INFINITY;
+        s->depth[p] = f >= 0 ? s->lhit[k].depth : INFINITY;
         if (curv) {
             s->curv[2 * p] = f >= 0 ? s->lcurv[2 * k] : 0.0f;
             s->curv[2 * p + 1] = f >= 0 ? s->lcurv[2 * k + 1] : 0.0f;
@@ -303,6 +323,48 @@ static void merge_nearest(struct rtp_comp_slot *s, const struct rtp_framelet *fl
     }
 }
 
+/* Object space, several surfaces: insert the framelet's hits (nearest
+ * first) into each pixel's list of the RTP_HITS_MAX nearest, of which
+ * lcount are used (the rest is not cleared per frame). */
+static void merge_multi(struct rtp_comp_slot *s, const struct rtp_framelet *fl)
+{
+    size_t W = s->req.width;
+    const uint32_t n = s->list_n;
+    bool curv = want_curv(&s->req);
+    size_t lpx = (size_t)fl->w * fl->h;
+    static const float zero[2] = {0, 0};
+    for (uint32_t y = 0; y < fl->h; y++) {
+        for (uint32_t x = 0; x < fl->w; x++) {
+            size_t p = (fl->y + y) * W + fl->x + x;
+            size_t i = (size_t)y * fl->w + x;
+            struct rtp_comp_hit *lh = s->lhit + p * n;
+            float *lc = curv ? s->lcurv + p * n * 2 : NULL;
+            uint32_t c = s->lcount[p];
+            for (uint32_t l = 0; l < fl->nlayers; l++) {
+                float d;
+                size_t fi = l * lpx + i;
+                memcpy(&d, fl->depth + fi * 4, 4);
+                if (!(d < INFINITY) || (c == n && !(d < lh[n - 1].depth)))
+                    break; /* layers are sorted: the rest is farther */
+                uint32_t k = c < n ? c : n - 1;
+                while (k > 0 && lh[k - 1].depth > d) {
+                    lh[k] = lh[k - 1];
+                    if (lc)
+                        memcpy(lc + 2 * k, lc + 2 * (k - 1), 8);
+                    k--;
+                }
+                lh[k].depth = d;
+                lh[k].surf = fl->surf[fi];
+                memcpy(lh[k].bgr, fl->bgr + fi * 3, 3);
+                if (lc)
+                    memcpy(lc + 2 * k, fl->has_curv ? (const void *)(fl->curv + fi * 8) : zero, 8);
+                c += c < n;
+            }
+            s->lcount[p] = (uint8_t)c;
+        }
+    }
+}
+
 /* Object space, nth > 1: insert the framelet's hits (nearest first) into
  * each pixel's list of the nth nearest. */
 static void merge_lists(struct rtp_comp_slot *s, const struct rtp_framelet *fl)
@@ -422,6 +484,8 @@ int rtp_comp_add_framelet(struct rtp_comp *c, const struct rtp_framelet *fl, uin
     if (req->decomp == RTP_DECOMP_SCREEN) {
         uint32_t layer = !s->multi && req->nth > 1 && fl->nlayers >= req->nth ? req->nth - 1 : 0;
         place_tile(s, fl, layer);
+    } else if (s->multi && s->list_n) {
+        merge_multi(s, fl);
     } else if (s->list_n) {
         merge_lists(s, fl);
     } else {

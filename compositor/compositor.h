@@ -42,6 +42,16 @@ int rtp_compositor_run(const struct rtp_compositor_desc *desc, struct rtp_diag *
 #define RTP_COMP_LATE 1    /* frame already sent: dropped by frame id */
 #define RTP_COMP_UNKNOWN 2 /* no FRAME_REQ seen for this frame id yet */
 
+/* One entry of a pixel's hit list with several surfaces: 8 bytes, so a
+ * pixel's RTP_HITS_MAX entries fill one 64-byte cache line (three arrays,
+ * depth, colour and surface apart, made the merge of 4 bricks at 1024^2
+ * 3 cache lines a pixel). */
+struct rtp_comp_hit {
+    float depth;
+    uint8_t bgr[3];
+    uint8_t surf; /* index into the FRAME_REQ's surf[] */
+};
+
 struct rtp_comp_slot {
     bool used;
     struct rtp_frame_req req;
@@ -65,6 +75,9 @@ struct rtp_comp_slot {
     uint8_t *lbgr;
     float *lcurv;
     uint8_t *lsurf;
+    struct rtp_comp_hit *lhit;  /* several surfaces: list_n entries a pixel */
+    uint8_t *lcount;            /* several surfaces: entries used per pixel */
+    size_t cap_lcount;          /* pixels lcount and lhit hold */
     size_t cap_px;              /* pixels the planes hold */
     size_t cap_list;            /* list entries the lists hold */
     size_t cap_curv, cap_lcurv; /* the same for curvature (curvature-raw only) */

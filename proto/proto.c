@@ -210,9 +210,10 @@ int rtp_surf_blend(const struct rtp_frame_req *req, const uint8_t *bgr, size_t b
             continue;
         if (first < 0)
             first = (int)i;
-        float w = (1.0f - a) * al;
+        /* w / 255 once per crossing (a division per channel cost 3x) */
+        float w = (1.0f - a) * al, w255 = w * (1.0f / 255.0f);
         for (int j = 0; j < 3; j++)
-            c[j] += w * ((float)bgr[i * bstride + (size_t)j] / 255.0f);
+            c[j] += w255 * (float)bgr[i * bstride + (size_t)j];
         a += w;
     }
     for (int j = 0; j < 3; j++) {

@@ -10,9 +10,9 @@
 #include "proto/proto.h"
 
 enum {
-    RTP_SKIP_ACTIVE = 0, /* may contain the isovalue: evaluate */
-    RTP_SKIP_BELOW = 1,  /* every point's value < iso */
-    RTP_SKIP_ABOVE = 2,  /* every point's value >= iso */
+    RTP_SKIP_ACTIVE = 0,  /* may contain the isovalue: evaluate */
+    RTP_SKIP_BELOW = 1,   /* every point's value < iso */
+    RTP_SKIP_ABOVE = 2,   /* every point's value >= iso */
     RTP_SKIP_BETWEEN = 3, /* two isovalues: every value strictly between them */
 };
 

@@ -652,7 +652,7 @@ static void surfaces_bench(const struct vol *v, uint32_t size, int nframes)
         float skin, skull;
     } cs[3] = {
         {"skull alone", 0, 1}, {"skin alone (opaque)", 1, 0}, {"skin 0.3 over skull 1", 0.3f, 1}};
-    double med[2][3], cmp_ms[3] = {0};
+    double med[2][3], cmp_ms[3] = {0}, cmp_cpu[3] = {0};
     if (upload(rc, v))
         exit(1);
     uint32_t half[3] = {v->sizes[0] / 2, v->sizes[1] / 2, v->sizes[2]};
@@ -681,8 +681,11 @@ static void surfaces_bench(const struct vol *v, uint32_t size, int nframes)
                         }
                     }
                     rtp_comp_init(&comp, comp_emit, NULL);
-                    rtp_comp_add_req(&comp, &fr, rtp_now_us(), &rdiag);
                 }
+                double ccpu = 0, c2 = cpu_ms();
+                if (obj)
+                    rtp_comp_add_req(&comp, &fr, rtp_now_us(), &rdiag);
+                ccpu += cpu_ms() - c2;
                 double c0 = cpu_ms();
                 for (uint32_t b = 0; b < (obj ? 4u : 1u); b++) {
                     if (rtp_rc_render(rc, &fr, obj ? &fr.assign[b] : NULL, &out, &rdiag)) {
@@ -708,25 +711,28 @@ static void surfaces_bench(const struct vol *v, uint32_t size, int nframes)
                         double c1 = cpu_ms();
                         rtp_comp_add_framelet(&comp, &fl, rtp_now_us(), &rdiag);
                         c0 += cpu_ms() - c1; /* the merge is not the raycaster's */
+                        ccpu += cpu_ms() - c1;
                     }
                 }
                 if (i >= 0)
                     t[i] = cpu_ms() - c0;
                 if (obj) {
-                    if (i >= 0)
+                    if (i >= 0) {
                         cmp_ms[c] += composite_ms_seen / n;
+                        cmp_cpu[c] += ccpu / n;
+                    }
                     rtp_comp_fini(&comp);
                 }
             }
             qsort(t, (size_t)n, sizeof(double), cmp_double);
             med[obj][c] = t[n / 2];
         }
-    printf("| case | screen cpu ms | x skull | 4 bricks cpu ms (sum) | x skull | composite ms (4 "
-           "framelets, mean) |\n");
-    printf("|---|---|---|---|---|---|\n");
+    printf("| case | screen cpu ms | x skull | 4 bricks cpu ms (sum) | x skull | composite ms "
+           "(4 framelets, wall, mean) | composite cpu ms |\n");
+    printf("|---|---|---|---|---|---|---|\n");
     for (int c = 0; c < 3; c++)
-        printf("| %s | %.1f | %.2f | %.1f | %.2f | %.2f |\n", cs[c].name, med[0][c],
-               med[0][c] / med[0][0], med[1][c], med[1][c] / med[1][0], cmp_ms[c]);
+        printf("| %s | %.1f | %.2f | %.1f | %.2f | %.2f | %.2f |\n", cs[c].name, med[0][c],
+               med[0][c] / med[0][0], med[1][c], med[1][c] / med[1][0], cmp_ms[c], cmp_cpu[c]);
     rtp_rc_destroy(&rc);
 }
 
