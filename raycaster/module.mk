@@ -49,7 +49,7 @@ $(RC_TEST_BINS): $(BIN)/test-raycaster-%: $(BUILD)/tests/raycaster/test_%.o $(RC
 	$(call link,$(RC_LIBS_OSMESA) $(LIBM))
 
 CHECK_SCRIPTS += tests/raycaster/shaders.sh $(sort $(wildcard tests/raycaster/t_*.sh))
-BENCH_SCRIPTS += tests/bench/raycaster.sh
+BENCH_SCRIPTS += tests/bench/raycaster.sh tests/bench/surfaces.sh
 
 # rc-mkcase: writes the recorded FRAME_REQ -> FRAMELET case (reference);
 # rc-bench: renders the head phantom / ch2 in-process and prints a table
