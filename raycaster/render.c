@@ -804,9 +804,9 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     if ((r = frame_geometry(rc, req, assign, &g, diag)))
         return r;
     skip = !(req->flags & RTP_FRAME_NO_SKIP);
-    float iso1 = (float)g.iso_tex;
+    const float iso1[RTP_SURF_MAX] = {(float)g.iso_tex};
     if (skip && !g.empty &&
-        (r = rtp_rc_grid_upload(rc, g.multi ? g.isos_tex : &iso1, g.multi ? g.nsurf : 1,
+        (r = rtp_rc_grid_upload(rc, g.multi ? g.isos_tex : iso1, g.multi ? g.nsurf : 1,
                                 &out->ms_skip, diag)))
         return r;
     if (g.footprint && skip && !g.empty && owned_below(rc, &g))

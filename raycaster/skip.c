@@ -232,7 +232,8 @@ static void chamfer_row(uint8_t *q, uint8_t *restrict m, const ptrdiff_t *off, p
 
 int rtp_skip_classify(struct rtp_skip *s, float iso)
 {
-    return rtp_skip_classify_n(s, &iso, 1);
+    const float isos[RTP_SURF_MAX] = {iso};
+    return rtp_skip_classify_n(s, isos, 1);
 }
 
 int rtp_skip_classify_n(struct rtp_skip *s, const float *isos, uint32_t niso)

@@ -660,8 +660,8 @@ static void surfaces_bench(const struct vol *v, uint32_t size, int nframes)
            nframes);
     for (int obj = 0; obj < 2; obj++)
         for (int c = 0; c < 3; c++) {
-            double t[64];
-            int n = nframes > 64 ? 64 : nframes;
+            double t[64] = {0};
+            int n = nframes < 1 ? 1 : nframes > 64 ? 64 : nframes;
             for (int i = -1; i < n; i++) { /* -1: warm-up (programs, grid) */
                 struct rtp_frame_req fr;
                 struct rtp_rc_out out;
