@@ -476,6 +476,70 @@ static void test_speed(void)
     free(dep);
 }
 
+/* Several surfaces, object space: two bricks' hit lists (with their
+ * surface planes) merged by depth and blended front to back with the
+ * FRAME_REQ's opacities; nth strips the nearest; a brick without a surface
+ * plane is refused. */
+static void test_surfaces(void)
+{
+    struct got g;
+    struct rtp_comp c;
+    struct rtp_frame_req q;
+    static struct planes p[2];
+    static uint8_t surf[2][W * H * 2];
+    struct rtp_diag d = {{0}};
+    for (uint32_t nth = 1; nth <= 2; nth++) {
+        memset(&g, 0, sizeof g);
+        rtp_comp_init(&c, emit, &g);
+        req_init(&q, 1, RTP_DECOMP_OBJECT, 2, nth);
+        q.shade = RTP_SHADE_PHONG;
+        q.nsurf = 2;
+        q.surf[1] = q.surf[0];
+        q.surf[0].opacity = 0.5f;
+        q.surf[1].opacity = 1.0f;
+        int rc = rtp_comp_add_req(&c, &q, 0, &d);
+        /* brick 0: surface 0 at depth 10 (grey 200) on every pixel; brick 1:
+         * surface 1 at depth 5 on even pixels (grey 40), 20 on odd (100) */
+        for (int b = 0; b < 2; b++)
+            for (uint32_t i = 0; i < W * H; i++) {
+                bool even = i % 2 == 0;
+                p[b].depth[i] = b == 0 ? 10.0f : even ? 5.0f : 20.0f;
+                memset(p[b].bgr + 3 * i, b == 0 ? 200 : even ? 40 : 100, 3);
+                surf[b][i] = (uint8_t)b;
+            }
+        struct rtp_framelet fl;
+        fl_init(&fl, &p[0], 1, 0, RTP_DECOMP_OBJECT, 0, W, 1);
+        fl.has_curv = 0;
+        int bad = rtp_comp_add_framelet(&c, &fl, 0, &d);
+        bool refused = bad < 0 && strstr(d.msg, "has_surf 0");
+        fl.has_surf = 1;
+        fl.surf = surf[0];
+        rc = rc ? rc : rtp_comp_add_framelet(&c, &fl, 0, &d);
+        fl_init(&fl, &p[1], 1, 1, RTP_DECOMP_OBJECT, 0, W, 1);
+        fl.has_curv = 0;
+        fl.has_surf = 1;
+        fl.surf = surf[1];
+        rc = rc ? rc : rtp_comp_add_framelet(&c, &fl, 0, &d);
+        size_t okpx = 0;
+        for (uint32_t i = 0; i < W * H; i++) {
+            bool even = i % 2 == 0;
+            /* nth 1, even: 40 opaque in front; odd: 0.5 of 200 over 100 */
+            int want = nth == 1 ? (even ? 40 : 150) : (even ? 200 : 100);
+            float wd = nth == 1 ? (even ? 5.0f : 10.0f) : (even ? 10.0f : 20.0f);
+            if (nth == 2 && even) /* 200 at 0.5 alone over black */
+                want = 100;
+            okpx += g.bgr[3 * i] == want && g.bgr[3 * i + 2] == want && g.depth[i] == wd;
+        }
+        tap_ok(refused, "several surfaces: a brick without its surface plane is refused (%s)",
+               d.msg);
+        tap_ok(rc == 0 && g.n == 1 && okpx == W * H,
+               "several surfaces, nth %u: 2 bricks' lists merged by depth and blended (%zu of %d "
+               "pixels right)",
+               nth, okpx, W * H);
+        rtp_comp_fini(&c);
+    }
+}
+
 int main(void)
 {
     test_screen();
@@ -484,6 +548,7 @@ int main(void)
     test_object(3, 4);
     test_deadline();
     test_subrect();
+    test_surfaces();
     test_bad();
     test_speed();
     return tap_done();
