@@ -40,6 +40,7 @@ $(BIN)/rtp-raycaster-egl: $(RC_MAIN_OBJ) $(RC_EGL_OBJ) $(RC_CORE_LIB) $(PROTO_LI
 RC_TEST_SRCS := $(sort $(wildcard tests/raycaster/test_*.c))
 RC_TEST_COMMON := tests/raycaster/rc_fixture.c
 RC_TEST_DEPS := $(call obj-of,$(RC_TEST_COMMON)) $(RC_OSMESA_OBJ) $(RC_CORE_LIB) \
+                $(COMPOSITOR_CORE_OBJS) \
                 $(TESTLIB) $(PHANTOM_LIB) $(PROTO_LIB)
 ALL_OBJS += $(call obj-of,$(RC_TEST_SRCS) $(RC_TEST_COMMON))
 RC_TEST_BINS := $(patsubst tests/raycaster/test_%.c,$(BIN)/test-raycaster-%,$(RC_TEST_SRCS))
@@ -48,7 +49,7 @@ $(RC_TEST_BINS): $(BIN)/test-raycaster-%: $(BUILD)/tests/raycaster/test_%.o $(RC
 	$(call link,$(RC_LIBS_OSMESA) $(LIBM))
 
 CHECK_SCRIPTS += tests/raycaster/shaders.sh $(sort $(wildcard tests/raycaster/t_*.sh))
-BENCH_SCRIPTS += tests/bench/raycaster.sh
+BENCH_SCRIPTS += tests/bench/raycaster.sh tests/bench/surfaces.sh
 
 # rc-mkcase: writes the recorded FRAME_REQ -> FRAMELET case (reference);
 # rc-bench: renders the head phantom / ch2 in-process and prints a table
@@ -57,5 +58,5 @@ ALL_OBJS += $(call obj-of,tests/raycaster/mkcase.c tests/bench/raycaster_bench.c
 $(BIN)/rc-mkcase: $(call obj-of,tests/raycaster/mkcase.c) $(RC_TEST_DEPS)
 	$(call link,$(RC_LIBS_OSMESA) $(LIBM))
 $(BIN)/rc-bench: $(call obj-of,tests/bench/raycaster_bench.c) $(RC_OSMESA_OBJ) \
-                 $(RC_CORE_LIB) $(TESTLIB) $(PHANTOM_LIB) $(PROTO_LIB)
+                 $(RC_CORE_LIB) $(COMPOSITOR_CORE_OBJS) $(TESTLIB) $(PHANTOM_LIB) $(PROTO_LIB)
 	$(call link,$(RC_LIBS_OSMESA) $(LIB_NIFTI) $(LIBM))

@@ -30,14 +30,15 @@ struct rtp_driver_desc {
 /* What the user sees; rtp_driver_submit turns it into a FRAME_REQ. */
 struct rtp_view {
     float eye[3], center[3], up[3];
-    float fov_deg;          /* 0: 45 */
-    uint32_t width, height; /* 0: 512 */
-    float iso;              /* data units */
-    uint32_t nth;           /* 0: 1 */
-    enum rtp_shade shade;   /* UNKNOWN: phong */
-    enum rtp_filter filter; /* UNKNOWN: cubic */
-    enum rtp_decomp decomp; /* UNKNOWN: screen */
-    float step;             /* voxels; 0: 0.5 */
+    float fov_deg;                         /* 0: 45 */
+    uint32_t width, height;                /* 0: 512 */
+    uint32_t nsurf;                        /* surfaces shown; 0 means 1: surf[0] as given */
+    struct rtp_surface surf[RTP_SURF_MAX]; /* iso in data units */
+    uint32_t nth;                          /* 0: 1 */
+    enum rtp_shade shade;                  /* UNKNOWN: phong */
+    enum rtp_filter filter;                /* UNKNOWN: cubic */
+    enum rtp_decomp decomp;                /* UNKNOWN: screen */
+    float step;                            /* voxels; 0: 0.5 */
     uint32_t region_origin[3];
     uint32_t region_size[3]; /* all 0: origin 0, VOLUME_INFO.expected */
     uint32_t deadline_ms;    /* 0: adaptive (see rtp_driver_deadline_ms) */
@@ -95,7 +96,8 @@ const struct rtp_volume_info *rtp_driver_volume(const struct rtp_driver *d);
 
 /* Fills v with defaults that frame the whole displayed region: fov 45,
  * 512x512, phong, cubic, screen, step 0.5, nth 1, up = +Z, centre and eye
- * as rtp_driver_frame_view, iso from the histogram (Otsu's threshold
+ * as rtp_driver_frame_view, one surface (nsurf 1) in rtp_surf_palette[0]
+ * at opacity 1 with its iso from the histogram (Otsu's threshold
  * between background and object, in data units; 30% of the range without
  * a histogram). Needs VOLUME_INFO. */
 void rtp_driver_default_view(const struct rtp_driver *d, struct rtp_view *v);

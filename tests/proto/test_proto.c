@@ -26,7 +26,9 @@ static void fill_frame_req(struct rtp_msg *m)
     r->fov_deg = 30;
     r->width = 64;
     r->height = 48;
-    r->iso = 0.5f;
+    r->nsurf = 2;
+    r->surf[0] = (struct rtp_surface){.iso = 0.5f, .rgb = {0.9f, 0.8f, 0.7f}, .opacity = 1};
+    r->surf[1] = (struct rtp_surface){.iso = 0.25f, .rgb = {0.82f, 0.5f, 0.43f}, .opacity = 0.3f};
     r->nth = 2;
     r->shade = RTP_SHADE_PHONG;
     r->filter = RTP_FILTER_CUBIC;
@@ -60,6 +62,8 @@ static void fill_framelet(struct rtp_msg *m)
     f->bgr = pixels;
     f->depth = pixels + 4096;
     f->curv = pixels + 16384;
+    f->has_surf = 1;
+    f->surf = pixels + 32768;
 }
 
 static void fill_frame(struct rtp_msg *m)
@@ -228,7 +232,10 @@ static void test_round_trips(void)
     rtp_msg_encode(&m, enc, sizeof enc, &len, NULL);
     rtp_msg_decode(enc, len, &d, NULL);
     tap_ok(d.u.frame_req.nassign == 2 && d.u.frame_req.assign[1].box[1] == 24 &&
-               d.u.frame_req.eye[2] == 300 && d.u.frame_req.nth == 2,
+               d.u.frame_req.eye[2] == 300 && d.u.frame_req.nth == 2 && d.u.frame_req.nsurf == 2 &&
+               d.u.frame_req.surf[1].iso == 0.25f && d.u.frame_req.surf[1].opacity == 0.3f &&
+               d.u.frame_req.surf[1].rgb[2] == 0.43f && d.u.frame_req.surf[0].rgb[0] == 0.9f &&
+               len == 16 + 8 + 40 + 8 + 4 + 40 + 4 + 4 + 4 + 24 + 4 + 4 + 2 * 28,
            "FRAME_REQ fields survive the round trip");
     fill_framelet(&m);
     rtp_msg_encode(&m, enc, sizeof enc, &len, NULL);
@@ -239,6 +246,10 @@ static void test_round_trips(void)
     tap_ok(d.u.framelet.render_ms == 12.5f && d.u.framelet.cpu_ms == 11.75f &&
                d.u.framelet.pixels == 400,
            "FRAMELET render_ms, cpu_ms and pixels survive the round trip");
+    tap_ok(d.u.framelet.has_surf == 1 &&
+               memcmp(d.u.framelet.surf, pixels + 32768, 32 * 16 * 2) == 0 &&
+               len == 16 + 8 + 4 + 3 + 24 + 4 + 4 + 4 + 1 + 32 * 16 * 2 * (3 + 4 + 8 + 1),
+           "FRAMELET surf plane (u8 per hit) survives the round trip, after curv");
     struct rtp_diag diag = {""};
     int rc = rtp_framelet_patch_cpu(enc, len, 99.5f, &diag);
     rtp_msg_decode(enc, len, &d, NULL);
@@ -335,6 +346,34 @@ static void e_region(struct rtp_msg *m)
 {
     m->u.frame_req.region_size[2] = 0;
 }
+static void e_surf_opacity(struct rtp_msg *m)
+{
+    m->u.frame_req.surf[1].opacity = 1.5f;
+}
+static void e_surf_rgb(struct rtp_msg *m)
+{
+    m->u.frame_req.surf[0].rgb[2] = -0.25f;
+}
+static void e_surf_rgb_nan(struct rtp_msg *m)
+{
+    m->u.frame_req.surf[1].rgb[0] = NAN;
+}
+static void e_surf_iso(struct rtp_msg *m)
+{
+    m->u.frame_req.surf[1].iso = INFINITY;
+}
+static void e_surf_opacity_nan(struct rtp_msg *m)
+{
+    m->u.frame_req.surf[0].opacity = NAN;
+}
+static void e_nsurf0(struct rtp_msg *m)
+{
+    m->u.frame_req.nsurf = 0;
+}
+static void e_hassurf(struct rtp_msg *m)
+{
+    m->u.framelet.has_surf = 2;
+}
 static void e_nlayers(struct rtp_msg *m)
 {
     m->u.framelet.nlayers = 0;
@@ -399,12 +438,25 @@ static void e_role(struct rtp_msg *m)
 static const struct bad_case bad_cases[] = {
     {"wrong magic", 0, NULL, 0, 0x12345678, RTP_EMAGIC, "magic"},
     {"version 1 (before the per-rank costs)", 0, NULL, 4, 0x00020001, RTP_EVERSION,
-     "version is 1, this build speaks 2"},
+     "version is 1, this build speaks 3"},
+    {"version 2 (one isovalue, no surfaces)", 0, NULL, 4, 0x00020002, RTP_EVERSION,
+     "version is 2, this build speaks 3"},
     {"unknown type", 0, NULL, 4, 0x00630000 | RTP_VERSION, RTP_ETYPE, "type"},
     {"length field too large", 0, NULL, 8, 1000, RTP_ELENGTH, "length"},
     {"reserved header bits", 0, NULL, 12, 1, RTP_EFORMAT, "reserved"},
-    {"nassign too large", 6, NULL, 16 + 8 + 40 + 8 + 4 + 4 + 4 + 4 + 24 + 4, 1000, RTP_ERANGE,
-     "nassign"},
+    {"nassign too large", 6, NULL, 16 + 8 + 40 + 8 + 4 + 2 * 20 + 4 + 4 + 4 + 24 + 4, 1000,
+     RTP_ERANGE, "nassign"},
+    {"nsurf 0 on the wire", 6, NULL, 16 + 8 + 40 + 8, 0, RTP_ERANGE, "FRAME_REQ: nsurf is 0"},
+    {"nsurf 5 on the wire", 6, NULL, 16 + 8 + 40 + 8, 5, RTP_ERANGE, "'nsurf' is 5, at most 4"},
+    {"nsurf 0", 6, e_nsurf0, 0, 0, RTP_ERANGE, "FRAME_REQ: nsurf is 0, not in 1..4"},
+    {"surface opacity 1.5", 6, e_surf_opacity, 0, 0, RTP_ERANGE,
+     "FRAME_REQ: surf[1].opacity 1.5 not in [0, 1]"},
+    {"surface opacity NaN", 6, e_surf_opacity_nan, 0, 0, RTP_ERANGE,
+     "FRAME_REQ: surf[0].opacity nan not in [0, 1]"},
+    {"surface colour below 0", 6, e_surf_rgb, 0, 0, RTP_ERANGE,
+     "FRAME_REQ: surf[0].rgb[2] -0.25 not in [0, 1]"},
+    {"surface colour NaN", 6, e_surf_rgb_nan, 0, 0, RTP_ERANGE, "surf[1].rgb[0] nan"},
+    {"surface iso infinite", 6, e_surf_iso, 0, 0, RTP_ERANGE, "surf[1].iso inf is not finite"},
     {"NaN eye", 6, e_nan_eye, 0, 0, RTP_ERANGE, "non-finite"},
     {"infinite fov", 6, e_inf_fov, 0, 0, RTP_ERANGE, "fov_deg"},
     {"zero width", 6, e_width0, 0, 0, RTP_ERANGE, "image 0x48"},
@@ -417,6 +469,7 @@ static const struct bad_case bad_cases[] = {
     {"up parallel to view", 6, e_upparallel, 0, 0, RTP_ERANGE, "parallel"},
     {"empty region", 6, e_region, 0, 0, RTP_ERANGE, "region"},
     {"framelet nlayers 0", 7, e_nlayers, 0, 0, RTP_ERANGE, "nlayers"},
+    {"framelet has_surf 2", 7, e_hassurf, 0, 0, RTP_ERANGE, "FRAMELET: has_surf is 2, not 0 or 1"},
     {"framelet tile outside", 7, e_fltile, 0, 0, RTP_ERANGE, "tile 1,0 32x16"},
     {"framelet negative cpu_ms", 7, e_flcpu, 0, 0, RTP_ERANGE, "FRAMELET: cpu_ms is -1"},
     {"framelet pixels beyond its rectangle", 7, e_flpixels, 0, 0, RTP_ERANGE,
@@ -508,9 +561,9 @@ static void test_malformed(void)
     /* A framelet whose pixel arrays are cut short. */
     fill_framelet(&m);
     rtp_msg_encode(&m, enc, sizeof enc, &len, NULL);
-    plen = (uint32_t)(len - 100 - RTP_HEADER_SIZE);
+    plen = (uint32_t)(len - 1100 - RTP_HEADER_SIZE); /* into curv, before surf */
     memcpy(enc + 8, &plen, 4);
-    rc = rtp_msg_decode(enc, len - 100, &d, &diag);
+    rc = rtp_msg_decode(enc, len - 1100, &d, &diag);
     tap_ok(rc == RTP_ETRUNC && strstr(diag.msg, "curv"), "refuses short pixel arrays (%s)",
            diag.msg);
     /* Cut inside the new fields: the diagnostic names field and offset. */
