@@ -12,12 +12,17 @@ sess=rep$$
 lpid=
 cleanup() { [ -n "$lpid" ] && kill "$lpid" 2>/dev/null && wait "$lpid" 2>/dev/null; rm -rf "$T"; }
 trap cleanup EXIT
+# The loader binds before it has read the file and answers RTP_EBUSY until
+# then: wait for its load line ("... in N ms"), not only for the socket.
+wait_loaded() {
+    for _ in $(seq 200); do grep -q '^rtp-loader: .* in .*ms' "$T/loader.err" 2>/dev/null && break; sleep 0.05; done
+}
 
 "$B/loader-mkrec" "$T/brick.rtprec" "$T/vol.raw" "$sess"
 ok $? "loader-mkrec writes the volume and 3 request/reply pairs"
 "$B/rtp-loader" --bind "ipc://$T/loader" --session "$sess" -q false "$T/vol.raw" 2>"$T/loader.err" &
 lpid=$!
-for _ in $(seq 100); do [ -e "/dev/shm/rtpara-$(id -u)-$sess" ] && [ -S "$T/loader" ] && break; sleep 0.05; done
+wait_loaded
 timeout 30 "$B/rtp-replay" --play "$T/brick.rtprec" --check --timeout-ms 5000 \
     --socket "loader=req,connect,ipc://$T/loader" >"$T/check.out" 2>&1
 rc=$?
@@ -28,7 +33,7 @@ ok $? "rtp-replay --check: inline BRICK, shm BRICK and ERROR match the recording
 kill "$lpid"; wait "$lpid"; lpid=
 "$B/rtp-loader" --bind "ipc://$T/loader" --session "$sess" "$T/vol.raw" 2>"$T/loader.err" &
 lpid=$!
-for _ in $(seq 100); do [ -e "/dev/shm/rtpara-$(id -u)-$sess" ] && [ -S "$T/loader" ] && break; sleep 0.05; done
+wait_loaded
 timeout 30 "$B/rtp-replay" --play "$T/brick.rtprec" --check --timeout-ms 5000 \
     --socket "loader=req,connect,ipc://$T/loader" >"$T/check2.out" 2>&1
 rc=$?
