@@ -18,10 +18,10 @@ if [ ! -r "$data" ]; then
         exit 1
     fi
     mkdir -p out
-    data=out/demo-head.nrrd
+    data=out/demo-head-1x1x2.nrrd
     what="a generated CT-like head phantom ($data)"
     if [ ! -s "$data" ]; then
-        "$bin/rtp-phantom" --kind head --out "$data" || { echo "demo: rtp-phantom failed" >&2; exit 1; }
+        "$bin/rtp-phantom" --kind head --spacing 1,1,2 --out "$data" || { echo "demo: rtp-phantom failed" >&2; exit 1; }
     fi
 fi
 display=0
@@ -51,10 +51,10 @@ echo "demo: $frames pictures in $(cd "$out" && pwd)/ (frame-0000.png ... frame-$
 echo "      depth as .pfm, frame times in stats.tsv); median ${fps:-?} fps"
 # the second orbit: skin at opacity 0.3 over the skull, on the phantom
 [ -x "$bin/rtp-phantom" ] || exit 0
-head=out/demo-head.nrrd
+head=out/demo-head-1x1x2.nrrd
 if [ ! -s "$head" ]; then
     mkdir -p out
-    "$bin/rtp-phantom" --kind head --out "$head" || { echo "demo: rtp-phantom failed" >&2; exit 1; }
+    "$bin/rtp-phantom" --kind head --spacing 1,1,2 --out "$head" || { echo "demo: rtp-phantom failed" >&2; exit 1; }
 fi
 out2=out/demo-surfaces
 rm -rf "$out2"
