@@ -93,6 +93,18 @@ void rtp_net_ctl_msg(struct rtp_msg *out, struct rtp_ctl *c, enum rtp_msg_type t
 int rtp_net_ctl_send(void *sock, struct rtp_ctl *c, enum rtp_msg_type type, int code,
                      const char *text, struct rtp_diag *diag);
 
+/* A thread that sends HEARTBEAT as (role, rank) every RTP_HEARTBEAT_MS on
+ * a PUSH socket of its own, connected to ctl, from start to stop, so a
+ * stage busy for seconds in one step still shows it runs (a stopped or
+ * dead process sends none). Signals stay blocked in it. NULL with diag on
+ * failure (socket, thread). */
+struct rtp_pulse;
+struct rtp_pulse *rtp_net_pulse_start(void *zctx, const char *ctl, enum rtp_role role,
+                                      uint32_t rank, struct rtp_diag *diag);
+/* Stops the thread (within ~10 ms), closes its socket, frees; NULL-safe,
+ * sets *p to NULL. Call it before the stage's BYE. */
+void rtp_net_pulse_stop(struct rtp_pulse **p);
+
 /* Ends a ZeroMQ context: stops its CURVE ZAP handler (rtp_curve_shutdown),
  * then zmq_ctx_term. Every socket of it must be closed. NULL-safe; sets
  * *ctx to NULL. */

@@ -17,7 +17,6 @@
 #include "proto/shm.h"
 #include "raycaster/raycaster.h"
 
-#define HEARTBEAT_US (RTP_HEARTBEAT_MS * 1000u)
 /* FRAME_REQs waiting, at most: the compositor's window (RTP_COMP_SLOTS, 3
  * frames), so a viewer with up to 3 in flight loses none, even when all of
  * them arrive in one drain (the first frame's); a framelet further behind
@@ -31,8 +30,8 @@ struct loop {
     struct rtp_rc *rc;
     struct rtp_volume_info vi; /* hist pointer cleared */
     uint32_t req_id;
-    struct rtp_ctl me; /* HELLO/HEARTBEAT/BYE/ERROR on ctl */
-    uint64_t next_hb;
+    struct rtp_ctl me;       /* HELLO/BYE/ERROR on ctl */
+    struct rtp_pulse *pulse; /* HEARTBEATs, from a thread of their own */
     /* the brick on the GPU */
     bool have_brick;
     uint32_t b_origin[3], b_size[3], b_ghost;
@@ -55,8 +54,8 @@ static void send_error(struct loop *l, int code, const char *text)
 
 /* One request to the loader; the reply is decoded into *out (its pointers
  * into l->zm). A loader still loading answers ERROR RTP_EBUSY ("loading
- * FILE: PHASE NN %"): the request is sent again every LOADER_BUSY_MS, with
- * our HEARTBEATs on ctl meanwhile, for as long as it says so (the driver's
+ * FILE: PHASE NN %"): the request is sent again every LOADER_BUSY_MS (the
+ * pulse thread's HEARTBEATs go on), for as long as it says so (the driver's
  * --ready-timeout bounds the start). loader_timeout_ms bounds each reply
  * only: a live loader answers at once, loading or not. */
 /* 20 ms, not 200: every raycaster waits for the loader, so the poll's
@@ -90,11 +89,6 @@ static int loader_call(struct loop *l, const struct rtp_msg *req, enum rtp_msg_t
                     l->desc->loader, out->u.error.text);
         told = true;
         for (int t = 0; t < LOADER_BUSY_MS / LOADER_BUSY_SLICE_MS && !rtp_net_stop; t++) {
-            uint64_t now = rtp_now_us();
-            if (now >= l->next_hb) {
-                rtp_net_ctl_send(l->ctl, &l->me, RTP_MSG_HEARTBEAT, 0, NULL, NULL);
-                l->next_hb = now + HEARTBEAT_US;
-            }
             struct timespec ts = {0, LOADER_BUSY_SLICE_MS * 1000 * 1000};
             nanosleep(&ts, NULL);
         }
@@ -370,6 +364,11 @@ static int serve_frame(struct loop *l, const struct rtp_frame_req *fr, struct rt
         }
         fetched = true;
     }
+    /* --test-delay-ms: the main thread is busy, the pulse thread is not */
+    for (uint32_t t = 0; t < l->desc->test_delay_ms / 10 && !rtp_net_stop; t++) {
+        struct timespec ts = {0, 10L * 1000L * 1000L};
+        nanosleep(&ts, NULL);
+    }
     double cpu0 = cpu_now_ms();
     rc = rtp_rc_render(l->rc, fr, as, &out, diag);
     if (rc) {
@@ -535,6 +534,13 @@ int rtp_raycaster_run(const struct rtp_raycaster_desc *desc_in, struct rtp_diag 
         rc = RTP_EZMQ;
         goto out_sockets;
     }
+    /* from here on the process shows it runs, however long one step lasts
+     * (a 1024^3 brick's upload takes seconds; the driver's STALE_US is 1 s) */
+    l->pulse = rtp_net_pulse_start(l->zctx, desc->ctl, RTP_ROLE_RAYCASTER, desc->rank, diag);
+    if (!l->pulse) {
+        rc = RTP_EZMQ;
+        goto out_sockets;
+    }
     memset(&rcd, 0, sizeof rcd);
     rcd.ctx = desc->ctx;
     l->rc = rtp_rc_create(&rcd, diag);
@@ -547,15 +553,8 @@ int rtp_raycaster_run(const struct rtp_raycaster_desc *desc_in, struct rtp_diag 
         rtp_net_ctl_send(l->ctl, &l->me, RTP_MSG_ERROR, rc, diag->msg, NULL);
         goto out_rc;
     }
-    l->next_hb = rtp_now_us();
     while (!rtp_net_stop) {
-        uint64_t now = rtp_now_us();
-        if (now >= l->next_hb) {
-            rtp_net_ctl_send(l->ctl, &l->me, RTP_MSG_HEARTBEAT, 0, NULL, NULL);
-            l->next_hb = now + HEARTBEAT_US;
-        }
-        int wait = (int)((l->next_hb - now) / 1000) + 1;
-        drain_sub(l, l->nqueue ? 0 : wait);
+        drain_sub(l, l->nqueue ? 0 : RTP_HEARTBEAT_MS);
         if (rtp_net_stop)
             break;
         if (dequeue(l)) {
@@ -564,10 +563,12 @@ int rtp_raycaster_run(const struct rtp_raycaster_desc *desc_in, struct rtp_diag 
                 break;
         }
     }
+    rtp_net_pulse_stop(&l->pulse);
     rtp_net_ctl_send(l->ctl, &l->me, RTP_MSG_BYE, 0, rc ? "error" : "stopped", NULL);
 out_rc:
     rtp_rc_destroy(&l->rc);
 out_sockets:
+    rtp_net_pulse_stop(&l->pulse);
     rtp_net_close(&l->loader);
     rtp_net_close(&l->sub);
     rtp_net_close(&l->push);

@@ -24,7 +24,8 @@ static void usage(FILE *out, const char *prog)
             "  --list-devices     print the usable devices and exit\n"
             "  --loader-timeout   loader reply timeout, ms (default %d)\n"
             "  --max-msg-mb N     the compositor's message limit, MiB: a larger "
-            "framelet is\n                     an ERROR, not sent (default %d)\n",
+            "framelet is\n                     an ERROR, not sent (default %d)\n"
+            "  --test-delay-ms N  tests only: every frame's render lasts N ms longer\n",
             prog, rtp_ctx_kind(), RTP_RAYCASTER_LOADER_TIMEOUT_MS, RTP_RAYCASTER_MSG_MB_DEFAULT);
 }
 
@@ -41,6 +42,7 @@ int main(int argc, char **argv)
         {"no-shm", no_argument, 0, 'S'},
         {"loader-timeout", required_argument, 0, 't'},
         {"max-msg-mb", required_argument, 0, 'm'},
+        {"test-delay-ms", required_argument, 0, 'D'},
         {"help", no_argument, 0, 'h'},
         {0, 0, 0, 0},
     };
@@ -99,6 +101,13 @@ int main(int argc, char **argv)
             if (rtp_parse_u32(optarg, 1, RTP_RAYCASTER_MSG_MB_MAX, &d.max_msg_mb)) {
                 fprintf(stderr, "%s: --max-msg-mb: '%s' not in 1..%d MiB\n", argv[0], optarg,
                         RTP_RAYCASTER_MSG_MB_MAX);
+                return 2;
+            }
+            break;
+        case 'D':
+            if (rtp_parse_u32(optarg, 0, 600000, &d.test_delay_ms)) {
+                fprintf(stderr, "%s: --test-delay-ms: '%s' not in 0..600000 ms\n", argv[0],
+                        optarg);
                 return 2;
             }
             break;

@@ -160,6 +160,8 @@ struct rtp_raycaster_desc {
     bool no_shm;           /* always ask for INLINE bricks */
     uint32_t max_msg_mb;   /* the compositor's --max-msg-mb: a larger framelet
                               is an ERROR; 0 means RTP_RAYCASTER_MSG_MB_DEFAULT */
+    uint32_t test_delay_ms; /* tests only: every frame's render lasts this
+                               much longer (a slow GPU, a huge image) */
 };
 
 /* default of rtp_raycaster_desc.loader_timeout_ms */
