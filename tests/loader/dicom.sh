@@ -92,7 +92,7 @@ same "$T/junk"; ok $? "... and the volume is the same"
 # two series in one folder: listed, refused, then picked with --series
 cp -r "$T/s" "$T/two"; ph --sizes 48x40x10 --out "$T/two/" --dicom-prefix B --dicom-description other
 err=$("$L" --info "$T/two" 2>&1); rc=$?
-[ $rc -eq 1 ] && grep -q 'holds 2 series: pick one with --series UID' <<<"$err" &&
+[ $rc -eq 2 ] && grep -q 'holds 2 series: pick one with --series UID' <<<"$err" &&
 [ "$(grep -c "series .* 'other' CT, 10 files, 48x40" <<<"$err")" -eq 1 ] &&
 [ "$(grep -c "series .* 'rtp-phantom' CT, 24 files, 48x40" <<<"$err")" -eq 1 ]
 ok $? "two series: refused, both listed (UID, description, slices, sizes)"
@@ -100,7 +100,7 @@ uid=$("$L" --info "$T/s" | sed -n 's/^series: //p')
 "$L" --info --series "$uid" "$T/two" | grep -qx 'slices: 24'
 ok $? "--series UID picks one"
 err=$("$L" --info --series 1.2.3 "$T/two" 2>&1)
-[ $? -eq 1 ] && grep -q -- '--series 1.2.3 is not here' <<<"$err"; ok $? "--series UID absent: refused by name"
+[ $? -eq 2 ] && grep -q -- '--series 1.2.3 is not here' <<<"$err"; ok $? "--series UID absent: refused by name"
 "$L" --info "$T/two/B0003.dcm" | grep -qx 'slices: 10'; ok $? "one file given: its own series"
 
 # a missing slice
