@@ -38,7 +38,7 @@ CHECK_SCRIPTS += tests/pipeline/e2e.sh tests/pipeline/kill.sh tests/pipeline/lau
 	tests/pipeline/accounting.sh \
 	tests/pipeline/replay.sh tests/pipeline/supervise.sh tests/pipeline/rundir.sh \
 	tests/pipeline/supervise-ssh.sh tests/pipeline/supervise-slurm.sh \
-	tests/pipeline/faults.sh tests/pipeline/inflight.sh
+	tests/pipeline/faults.sh tests/pipeline/inflight.sh tests/pipeline/sigint.sh
 BENCH_SCRIPTS += tests/bench/pipeline.sh tests/bench/balance.sh \
 	tests/bench/scaling.sh tests/bench/soak.sh
 

@@ -310,7 +310,8 @@ rtp_remote_init_slurm() {
 
 # The task script's supervisor, `sup NAME PROG ARGS...`: srun cannot start
 # one task of a running step again, so each task restarts its own stage
-# where it runs, with the launcher's policy (0.5 s backoff doubling to 8 s;
+# where it runs, with the launcher's policy (0.5 s backoff doubling to 8 s,
+# 0.5 s again after 10 s up;
 # after 5 deaths in 60 s it gives up and exits 0, so that -K1 keeps the
 # rest of the step; status 2, bad flags or input, ends the task at once).
 rtp_remote_slurm_sup() {
@@ -335,7 +336,7 @@ sup() {
             echo "rtpara: $name on $(hostname) exited with status $st, its ${n}th death in 60 s; not restarting it again (the rest keeps running)" >&2
             exit 0
         fi
-        b=$((b * 2)); [ "$b" = 0 ] || [ $((now - t0)) -ge 60 ] && b=500; [ "$b" -gt 8000 ] && b=8000
+        b=$((b * 2)); [ "$b" = 0 ] || [ $((now - t0)) -ge 10 ] && b=500; [ "$b" -gt 8000 ] && b=8000
         echo "rtpara: $name on $(hostname) exited with status $st; restarting it in $((b / 1000)).$(printf %03d $((b % 1000))) s" >&2
         sleep "$((b / 1000)).$(printf %03d $((b % 1000)))" &
         p=$!; wait "$p"; p=
