@@ -168,6 +168,14 @@ static int submit_more(struct snap *s, struct rtp_view *v, const float eye0[3], 
     return 0;
 }
 
+/* The longest wait for a frame (the silence between two, and a frame's
+ * time past its deadline) when --timeout-ms is not given. Every stage must
+ * survive a peer paused for 30 s (issue 13): the handshake's 30 s would end
+ * the orbit just as such a pause ends (the 240 s soak's rtp-snap did);
+ * 60 s holds the pause, the reconnect and the frames in flight twice over,
+ * and is what the launcher passes (its --ready-timeout default). */
+#define SNAP_FRAME_WAIT_MS 60000u
+
 /* The desc with its defaults filled in, once (sokol's _sg_def). */
 static struct rtp_snap_desc snap_def(const struct rtp_snap_desc *desc)
 {
@@ -175,13 +183,16 @@ static struct rtp_snap_desc snap_def(const struct rtp_snap_desc *desc)
     struct rtp_view_opts *o = &d.view;
     if (!d.frames)
         d.frames = 1;
+    bool timeout_given = o->timeout_ms != 0;
     o->timeout_ms = rtp_view_opts_timeout_ms(o);
+    if (!o->drv.frame_grace_ms)
+        o->drv.frame_grace_ms = timeout_given || o->timeout_ms > SNAP_FRAME_WAIT_MS
+                                    ? o->timeout_ms
+                                    : SNAP_FRAME_WAIT_MS;
     if (!o->drv.nraycasters)
         o->drv.nraycasters = 1;
     if (!o->drv.max_in_flight)
         o->drv.max_in_flight = RTP_VIEW_IN_FLIGHT;
-    if (!o->drv.frame_grace_ms)
-        o->drv.frame_grace_ms = o->timeout_ms;
     if (!o->view.width || !o->view.height) {
         o->view.width = RTP_VIEW_SIZE;
         o->view.height = RTP_VIEW_SIZE;
@@ -224,7 +235,7 @@ static int snap_orbit(struct snap *s, struct rtp_view *v, uint32_t *received, ui
 {
     const struct rtp_snap_desc *desc = &s->desc;
     uint32_t n = desc->frames, submitted = 0;
-    int timeout = (int)desc->view.timeout_ms;
+    int timeout = (int)desc->view.drv.frame_grace_ms;
     bool verbose = desc->view.drv.verbose;
     float eye0[3];
     memcpy(eye0, v->eye, sizeof eye0);

@@ -15,7 +15,8 @@
 struct rtp_snap_desc {
     /* the flags rtp-viewer shares (viewer/view.h): endpoints, ranks, the
      * first view, deadline, handshake limit (also the longest silence
-     * between frames), frames in flight (0: RTP_VIEW_IN_FLIGHT) */
+     * between frames when given; else that is 60 s), frames in flight
+     * (0: RTP_VIEW_IN_FLIGHT) */
     struct rtp_view_opts view;
     const char *out_dir; /* required unless no_files */
     uint32_t frames;     /* orbit length; 0: 1 */
