@@ -10,16 +10,11 @@
 set -u
 # shellcheck source=tests/lib/tap.sh
 . "$(dirname "$0")/../lib/tap.sh"
+# shellcheck source=tests/lib/stages.sh
+. "$(dirname "$0")/../lib/stages.sh"
 T=$RTP_TMP/loader-faults.$$; mkdir -p "$T"
 L=$RTP_BIN/rtp-loader
-pids=()
-cleanup() {
-    local p
-    for p in "${pids[@]}"; do kill -TERM "$p" 2>/dev/null; done
-    for p in "${pids[@]}"; do wait "$p" 2>/dev/null; done
-    rm -rf "$T"
-}
-trap cleanup EXIT
+stages_trap "$T"
 uid=$(id -u)
 
 # ---- /dev/shm too small ------------------------------------------------
@@ -88,4 +83,6 @@ wait "$rp"; rrc=$?
 sed 's/^/# rc: /' "$T/rc.log"
 [ $rrc -ne 0 ] && grep -q "loading .*v16.dat" "$T/rc.log" && grep -q "shrank while it was read" "$T/rc.log"
 ok $? "the waiting raycaster heard 'loading', then the loader's reason (exit $rrc)"
+stages_stop
+stages_check_left "loader faults" "$T/" "^rtpara-$uid-(sm|tr)$$" "$T/run"
 exit $((tap_failed > 0))

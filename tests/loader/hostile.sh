@@ -8,18 +8,13 @@
 set -u
 # shellcheck source=tests/lib/tap.sh
 . "$(dirname "$0")/../lib/tap.sh"
+# shellcheck source=tests/lib/stages.sh
+. "$(dirname "$0")/../lib/stages.sh"
 T=$RTP_TMP/loader-hostile.$$; mkdir -p "$T"
 L=$RTP_BIN/rtp-loader
 P=
-pids=()
-cleanup() {
-    local p
-    for p in "${pids[@]}"; do kill -TERM "$p" 2>/dev/null; done
-    for p in "${pids[@]}"; do wait "$p" 2>/dev/null; done
-    rm -rf "$T"
-    [ -n "$P" ] && rm -rf "$P"
-}
-trap cleanup EXIT
+stages_trap "$T"
+trap 'stages_on_exit; [ -n "$P" ] && rm -rf "$P"' EXIT
 
 # refused CASE FILE PATTERN [loader args...]: exits 1 within 5 s, saying PATTERN
 refused() {
@@ -103,4 +98,5 @@ ms=$((($(date +%s%N) - t0) / 1000000))
 ok $? "SIGTERM while loading: exit 1 in $ms ms, 'interrupted while loading'"
 [ ! -e "$seg" ]; ok $? "... and its segment is gone"
 [ ! -e "$T/l2" ]; ok $? "... and its socket file is gone"
+stages_check_left "loader hostile" "$T/" "^rtpara-$(id -u)-hs$$" "$T"
 exit $((tap_failed > 0))

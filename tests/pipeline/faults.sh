@@ -54,24 +54,11 @@ snap() {
     snap_pid=$!
 }
 stop() {
-    local p
-    for p in "${pids[@]}"; do kill -CONT "$p" 2>/dev/null; kill -TERM "$p" 2>/dev/null; done
-    for p in "${pids[@]}"; do wait "$p" 2>/dev/null; done
-    pids=()
-    local left
-    left=$(procs_with "$R/run")
-    [ -z "$left" ]; ok $? "$(basename "$R"): no stage left running (${left:-none})"
+    stages_stop
+    stages_check_left "$(basename "$R")" "$R/run"
 }
-trap 'for p in ${pids[@]:-} ${snap_pid:-}; do kill -CONT $p 2>/dev/null; kill -KILL $p 2>/dev/null; done' EXIT
-wait_line() { # pattern timeout_s -> 0 when the snap log has a matching line
-    local i
-    for ((i = 0; i < $2 * 50; i++)); do
-        grep -q -E "$1" "$R/snap.log" 2>/dev/null && return 0
-        kill -0 $snap_pid 2>/dev/null || { grep -q -E "$1" "$R/snap.log"; return; }
-        sleep 0.02
-    done
-    return 1
-}
+trap '[ -n "${snap_pid:-}" ] && kill -KILL "$snap_pid" 2>/dev/null; stages_on_exit' EXIT
+wait_line() { stages_wait_log "$R/snap.log" "$1" "$2" "$snap_pid"; } # ere timeout_s
 # same_as_ref DIR IDX...: frame-IDX.png in DIR byte-identical to the 1-rank one
 same_as_ref() {
     local d=$1 i bad=0
@@ -202,8 +189,7 @@ kill -TERM $snap_pid
 wait $snap_pid
 stop
 
-segs=$(ls /dev/shm | grep -c "^rtpara-$(id -u)-flt$$")
-[ "$segs" -eq 0 ]; ok $? "faults: no loader segment left"
+stages_check_left faults "$T/" "^rtpara-$(id -u)-flt$$" "$T"
 trap - EXIT
 [ -n "${KEEP:-}" ] || rm -rf "$T"
 exit $((tap_failed > 0))

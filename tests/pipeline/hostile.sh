@@ -13,14 +13,7 @@ set -u
 . "$(dirname "$0")/lib.sh"
 T=$TMPB/hostile.$$
 mkdir -p "$T"
-pids=()
-cleanup() {
-    local p
-    for p in "${pids[@]}"; do kill -TERM "$p" 2>/dev/null; done
-    for p in "${pids[@]}"; do wait "$p" 2>/dev/null; done
-    pids=()
-}
-trap cleanup EXIT
+stages_trap "$T"
 
 # run NAME INTRUDER: a 16-frame orbit at 64x64 (300 ms a frame: the PUB
 # must sit idle between FRAME_REQs for the flood to matter); INTRUDER is
@@ -41,12 +34,8 @@ run() {
     "$BIN/rtp-snap" --pub "$(ep pub)" --frame-ep "$(ep frames)" --ctl "$(ep ctl)" \
         --loader "$(ep loader)" --size 64x64 --frames 16 --out "$R/out" \
         --timeout-ms 15000 -v >"$R/snap.log" 2>&1 &
-    local snap=$! i
-    for ((i = 0; i < 300; i++)); do
-        grep -q '^frame 3 ' "$R/snap.log" 2>/dev/null && break
-        kill -0 $snap 2>/dev/null || break
-        sleep 0.05
-    done
+    local snap=$!
+    stages_wait_log "$R/snap.log" '^frame 3 ' 15 $snap
     case $kind in
     subflood) "$BIN/net-inject" --ep "$(ep pub)" --kind subflood --count 500 --ms 1500 ;;
     frame) "$BIN/net-inject" --ep "$(ep frames)" --kind frame --size 64x64 ;;
@@ -55,7 +44,7 @@ run() {
     esac >"$R/inject.log" 2>&1
     wait $snap
     echo $? >"$R/status"
-    cleanup
+    stages_stop
 }
 
 same_frames() { # NAME: the 16 frames of NAME equal those of the run without intruder
@@ -119,19 +108,14 @@ if [ -x "$BIN/rtp-raycaster" ] && [ -x "$BIN/rtp-loader" ] && [ -x "$BIN/rtp-pha
         --loader "$(ep loader)" -t object --shade curvature-raw --size 512x512 --frames 2 \
         --out "$R/out" --timeout-ms 20000 >"$R/snap.log" 2>&1
     st=$?
-    cleanup
+    stages_stop
     [ $st -ne 0 ] && [ $st -ne 124 ]
     ok $? "framelet over --max-msg-mb 1: rtp-snap fails (exit $st)"
     grep -q -E 'raycaster rank 0 reported.*framelet of frame 0 is [0-9.]+ MiB \([0-9]+x[0-9]+, .*over the limit 1 MiB \(--max-msg-mb\)' \
         "$R/snap.log"
     ok $? "the error names rank, size and limit: $(tail -1 "$R/snap.log")"
-    segs=$(ls /dev/shm | grep -c "^rtpara-$(id -u)-hostile$$\$")
-    [ "$segs" -eq 0 ]; ok $? "big: the loader's segment is gone"
 else
     skip "framelet over the limit: rtp-raycaster, rtp-loader and rtp-phantom not all built"
 fi
-left=$(procs_with "$T/")
-[ -z "$left" ]; ok $? "no stage left running (${left:-none})"
-trap - EXIT
-[ -n "${KEEP:-}" ] || rm -rf "$T"
+stages_check_left hostile "$T/" "^rtpara-$(id -u)-hostile$$\$" "$T"
 exit $((tap_failed > 0))

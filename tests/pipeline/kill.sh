@@ -20,9 +20,9 @@ kill_case() {
     ep() { echo "ipc://$R/run/$1"; }
     pids=() rc1=
     cleanup() {
-        local p
-        for p in "${pids[@]}" ${rc1:-}; do kill -TERM "$p" 2>/dev/null; done
-        for p in "${pids[@]}" ${rc1:-}; do wait "$p" 2>/dev/null; done
+        [ -n "$rc1" ] && pids+=("$rc1")
+        rc1=
+        stages_stop
     }
     trap cleanup EXIT
     start_loader "$(ep loader)" "$(ep ctl)"; pids+=($!)
@@ -36,15 +36,7 @@ kill_case() {
         --out "$R/out" --timeout-ms 30000 -v >"$R/snap.log" 2>&1 &
     snap=$!
     pids+=($snap)
-    wait_line() { # pattern timeout_s -> 0 when the snap log has a matching line
-        local i
-        for ((i = 0; i < $2 * 20; i++)); do
-            grep -q -E "$1" "$R/snap.log" 2>/dev/null && return 0
-            kill -0 $snap 2>/dev/null || { grep -q -E "$1" "$R/snap.log"; return; }
-            sleep 0.05
-        done
-        return 1
-    }
+    wait_line() { stages_wait_log "$R/snap.log" "$1" "$2" "$snap"; } # ere timeout_s
     wait_line '^frame 12 ' 60
     ok $? "$name: snap reached frame 12 with both raycasters"
     local t_kill t_deg med lag lim n_restart ok_again i st deg full
@@ -87,9 +79,7 @@ kill_case() {
     ok $? "$name: stats.tsv: $deg frames missing rank 1, $full complete, $((70 - deg - full)) missing others (at most 6)"
     cleanup
     trap - EXIT
-    local left
-    left=$(procs_with "$R/run")
-    [ -z "$left" ]; ok $? "$name: no stage left running (${left:-none})"
+    stages_check_left "$name" "$R/run" "" "$R/run"
 }
 
 # --- fake raycasters (150 ms a frame) and the fake loader -------------------
@@ -109,8 +99,7 @@ if [ -x "$BIN/rtp-raycaster" ] && [ -x "$BIN/rtp-loader" ] && [ -x "$BIN/rtp-pha
     }
     kill_case real 512x512 # about 150 ms a frame on 2 cores: the jitter of a
     # loaded machine matters less than at a few ms
-    segs=$(ls /dev/shm | grep -c "^rtpara-$(id -u)-kill$$\$")
-    [ "$segs" -eq 0 ]; ok $? "real: the loader's segment is gone"
+    stages_check_left real "$T/" "^rtpara-$(id -u)-kill$$\$"
 else
     skip "real: rtp-raycaster, rtp-loader and rtp-phantom not all built"
 fi

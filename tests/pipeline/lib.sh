@@ -2,6 +2,8 @@
 # (test volumes, leftover checks); the TAP lines come from tests/lib/tap.sh.
 # shellcheck source=tests/lib/tap.sh
 . "$(dirname "${BASH_SOURCE[0]}")/../lib/tap.sh"
+# shellcheck source=tests/lib/stages.sh
+. "$(dirname "${BASH_SOURCE[0]}")/../lib/stages.sh"
 ROOT=${RTP_ROOT:?run through make check}
 BIN=${RTP_BIN:?}
 TMPB=${RTP_TMP:?}
@@ -18,7 +20,7 @@ test_loader() {
     if [ -x "$BIN/rtp-loader" ]; then echo rtp-loader; else echo fake-loader; fi
 }
 # Prints the pids of processes whose command line mentions $1.
-procs_with() { pgrep -f -- "$1" 2>/dev/null || true; }
+procs_with() { stages_procs "$1"; }
 # Nothing left: no process mentions dir, dir is gone, no segment of session.
 check_clean() { # dir what
     local dir=$1 what=$2 left

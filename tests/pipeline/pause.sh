@@ -10,14 +10,7 @@ set -u
 . "$(dirname "$0")/lib.sh"
 T=$TMPB/pause.$$
 mkdir -p "$T"
-pids=()
-cleanup() {
-    local p
-    for p in "${pids[@]}"; do kill -CONT "$p" 2>/dev/null; kill -TERM "$p" 2>/dev/null; done
-    for p in "${pids[@]}"; do wait "$p" 2>/dev/null; done
-    pids=()
-}
-trap cleanup EXIT
+stages_trap "$T"
 
 # pause_case NAME WHO RC FRAMES SECONDS: an orbit at 64x64; WHO (comp or
 # rc) is stopped for SECONDS once frame 10 is in; RC is fake or real. While a raycaster
@@ -54,11 +47,7 @@ pause_case() {
         -v "$@" >"$R/snap.log" 2>&1 &
     snap=$!
     pids+=($snap)
-    for ((i = 0; i < 600; i++)); do
-        grep -q '^frame 10 ' "$R/snap.log" 2>/dev/null && break
-        kill -0 $snap 2>/dev/null || break
-        sleep 0.05
-    done
+    stages_wait_log "$R/snap.log" '^frame 10 ' 30 $snap
     target=$comp
     [ "$who" = rc ] && target=$rc
     kill -STOP $target
@@ -81,7 +70,8 @@ pause_case() {
     ok $? "$name: $nf frames; $after from the sixth after SIGCONT on, $late of them degraded"
     ! grep -q -i 'assert\|abort' "$R/comp.log" "$R/rc.log"
     ok $? "$name: no assertion in the stages' logs"
-    cleanup
+    stages_stop
+    stages_check_left "$name" "$R/run" "" "$R/run"
 }
 
 pause_case comp-fake comp fake 40 5 --timeout-ms 20000
@@ -96,13 +86,8 @@ if [ -x "$BIN/rtp-raycaster" ] && [ -x "$BIN/rtp-loader" ] && [ -x "$BIN/rtp-pha
     # loaded 2-core machine misses (1 degraded frame in 122 seen); 2 s is
     # still well inside the 5 s pause
     pause_case rc-real rc real 250 5 --timeout-ms 20000 --deadline-ms 2000
-    segs=$(ls /dev/shm | grep -c "^rtpara-$(id -u)-pause$$\$")
-    [ "$segs" -eq 0 ]; ok $? "the loader's segment is gone"
 else
     skip "rc-real: rtp-raycaster, rtp-loader and rtp-phantom not all built"
 fi
-left=$(procs_with "$T/")
-[ -z "$left" ]; ok $? "no stage left running (${left:-none})"
-trap - EXIT
-[ -n "${KEEP:-}" ] || rm -rf "$T"
+stages_check_left pause "$T/" "^rtpara-$(id -u)-pause$$\$"
 exit $((tap_failed > 0))
