@@ -7,6 +7,7 @@
 
 #include <assert.h>
 #include <errno.h>
+#include <malloc.h>
 #include <pthread.h>
 #include <signal.h>
 #include <stdarg.h>
@@ -80,8 +81,17 @@ static void on_stop(int sig)
     rtp_net_stop = 1;
 }
 
+/* Messages of 256 KiB and more (frames, framelets, inline bricks) are
+ * mmap'ed and given back whole when freed. glibc's default threshold moves
+ * up to the size of the first such block freed, after which every frame
+ * comes from the heap of the thread that received it (libzmq's I/O
+ * thread's arena) and is freed into it by the main thread: over the 240 s
+ * soak that fragmentation grew rtp-snap by 38 %, the compositor by 14 %. */
+#define MMAP_THRESHOLD (256 << 10)
+
 void rtp_net_install_signals(void)
 {
+    mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD); /* a fixed value: no moving up */
     struct sigaction sa;
     memset(&sa, 0, sizeof sa);
     sa.sa_handler = on_stop;

@@ -116,7 +116,9 @@ bool rtp_ratelog_printf(struct rtp_ratelog *rl, const char *fmt, ...)
 /* Set by the stages' SIGINT/SIGTERM handlers; polled by their loops. */
 extern volatile int rtp_net_stop;
 /* Installs handlers for SIGINT, SIGTERM (set rtp_net_stop) and ignores
- * SIGPIPE. */
+ * SIGPIPE; every stage calls it first, so it also fixes malloc's mmap
+ * threshold at 256 KiB (a message that large goes back to the system when
+ * freed; net.c says why). */
 void rtp_net_install_signals(void);
 
 #endif
