@@ -99,6 +99,14 @@ struct rtp_driver {
     bool vi_again; /* the loader said it is loading: ask again */
     bool have_frame;
     bool joined; /* a rank came back since the last submit */
+    /* A rank came back and no frame from join_from on is complete yet:
+     * every request gets the join deadline, not only the first one (with 2
+     * in flight the second got the adaptive ~150 ms while the restarted
+     * rank still uploaded its brick for the first, missed it, went out
+     * again and sat out a doubled probation: 3-11 s of degraded frames
+     * per kill in the soak). */
+    bool join_open;
+    uint64_t join_from;
     bool have_prof;
     uint8_t prof_axis;
     char vi_busy[128]; /* what the loader said while loading */
@@ -495,6 +503,8 @@ static int on_frame(struct rtp_driver *d, struct rtp_diag *diag)
             lowres = d->fl[i].lowres;
             if (!m.u.frame.nmissing)
                 learn_cost(d, &d->fl[i].split, &m.u.frame);
+            if (!m.u.frame.nmissing && d->join_open && id >= d->join_from)
+                d->join_open = false;
         }
         if (d->fl[i].id > id) {
             if (k != i)
@@ -1086,11 +1096,21 @@ static void update_ranks(struct rtp_driver *d, uint64_t now)
          * probation after it went out (or since it came back from a
          * silence, whichever is later). */
         uint64_t since = p->alive_since_us > p->out_us ? p->alive_since_us : p->out_us;
-        if (!alive || !(p->hello_since_out || (now - since >= prob && p->last_us >= since + prob)))
+        /* Heard again after a silence of 1 s or more since it went out
+         * (SIGSTOP then SIGCONT, a link back), on its first exclusion in
+         * STRIKE_RESET_US: back at once, the join deadline covering its
+         * first frames. The probation after SIGCONT kept a rank out for
+         * 1.4 s, 6 frame times, in the soak; a rank that keeps going out
+         * (strikes) still sits its probation out. */
+        bool resumed = p->alive_since_us > p->out_us && p->strikes <= 1;
+        if (!alive ||
+            !(p->hello_since_out || resumed || (now - since >= prob && p->last_us >= since + prob)))
             continue;
         if (d->desc.verbose)
             fprintf(stderr, "driver: raycaster rank %u back in the table: %s\n", i,
-                    p->hello_since_out ? "said HELLO" : "alive through its probation");
+                    p->hello_since_out ? "said HELLO"
+                    : resumed          ? "heard again after a silence"
+                                       : "alive through its probation");
         p->out = false;
         p->hello_since_out = false;
         p->miss_run = 0;
@@ -1167,7 +1187,8 @@ static int build(const struct rtp_driver *d, const struct rtp_view *v, uint64_t 
     bool screen = req->decomp == RTP_DECOMP_SCREEN;
     /* A rank back in the table may be a restarted process (shaders, its
      * brick), and new bricks are uploaded: like the first frames. */
-    if (!v->deadline_ms && d->table_gen != d->sub_gen && (d->joined || !screen) &&
+    if (!v->deadline_ms &&
+        ((d->table_gen != d->sub_gen && (d->joined || !screen)) || d->join_open) &&
         req->deadline_ms < JOIN_DEADLINE_MS)
         req->deadline_ms = JOIN_DEADLINE_MS;
     uint32_t ranks[RTP_ASSIGN_MAX];
@@ -1240,6 +1261,10 @@ int rtp_driver_submit(struct rtp_driver *d, const struct rtp_view *v, uint64_t *
                                                                   : req->deadline_ms;
     if (f->split.used)
         d->last_split = f->split;
+    if (d->joined && d->table_gen != d->sub_gen && !d->join_open) {
+        d->join_open = true;
+        d->join_from = req->frame_id;
+    }
     d->sub_gen = d->table_gen;
     d->joined = false;
     d->nfl++;
