@@ -3,13 +3,16 @@
 # under the launcher at 512^2 with -r 3 (256x256x128 u16 head, screen space,
 # LP_NUM_THREADS=1) where raycaster rank 0 is SIGKILLed every 20 s and rank 1
 # SIGSTOPped for 3 s every 45 s. Reports frames written, degraded frames per
-# fault, the time until frames are complete again after each fault (in ms
-# and in frame times), restarts, the RSS of every stage at start and end
+# fault, and per fault when the launcher saw the death, when the driver took
+# the rank out of the table, the first complete frame after that (in ms and
+# frame times; target: 2 frame times after the reassignment), when the rank
+# was back in the table and when frames stayed complete, then restarts, the RSS of every stage at start and end
 # (target: growth <= 5 %), and what was left behind (processes, the run
 # folder with its sockets, /dev/shm/rtpara-*). A launcher that ends the run
 # when a raycaster dies (no supervision) is reported as such.
 # Env: RTP_SOAK_S (default 600), RTP_SOAK_KILL_S (20), RTP_SOAK_STOP_S (45),
-# RTP_SOAK_STOP_LEN (3), RTP_SOAK_SIZE (512x512).
+# RTP_SOAK_STOP_LEN (3), RTP_SOAK_SIZE (512x512), RTP_SOAK_KEEP (a directory
+# that gets the run's logs, time-stamped in microseconds, and the faults).
 set -u
 # shellcheck source=tests/bench/benchlib.sh
 . "$(dirname "${BASH_SOURCE[0]}")/benchlib.sh"
@@ -24,6 +27,8 @@ cleanup() {
     [ -n "$lp" ] && kill -TERM "$lp" 2>/dev/null && wait "$lp" 2>/dev/null
     # a stage left stopped would never see TERM
     for p in $(pgrep -f -- "$rd/" 2>/dev/null); do kill -CONT "$p" 2>/dev/null; done
+    [ -n "${RTP_SOAK_KEEP:-}" ] && mkdir -p "$RTP_SOAK_KEEP" &&
+        cp "$T"/*.log "$T/faults" "$RTP_SOAK_KEEP"/ 2>/dev/null
     rm -rf "$T"
 }
 trap cleanup EXIT
@@ -132,36 +137,74 @@ awk -v f0="$(head -1 "$T/faults" | cut -d' ' -f1)" '$2 == "frame" && $4 == "late
 ft=$(cat "$T/ft")
 echo "frame time before the first fault (median interval): $ft ms"
 echo
-echo "per fault: degraded frames until the next fault, time until frames are complete again"
-printf '%8s %-5s %-4s %8s %12s %12s %-8s %-6s\n' "t (s)" fault rank degraded "complete ms" "frame times" target verdict
+echo "per fault (ms from the fault; ft: frame times):"
+echo "  seen: the launcher's exit line (kill) / out: the driver takes the rank out of the table /"
+echo "  complete: the first complete frame (a frame without the rank counts) / back: the rank is"
+echo "  back in the table / settled: the first complete frame after the interval's last degraded one"
+printf '%7s %-4s %-3s %4s %6s %6s %8s %5s %5s %-6s %6s %8s %4s\n' "t (s)" fault rk deg seen out complete ft "+ft" verdct back settled late
 nf=$(wc -l <"$T/faults")
 if [ "$nf" -eq 0 ]; then echo "  (no fault was injected)"; fi
 i=0
+: >"$T/rec"
 while read -r tf kind rank _; do
     i=$((i + 1))
     tn=$(sed -n "$((i + 1))p" "$T/faults" | cut -d' ' -f1)
     [ -n "$tn" ] || tn=$t_end
-    # frames received in [tf, tn): degraded ones, and the first complete frame
-    # after the last degraded one (or after tf if none was degraded)
-    # (a complete frame sooner than one frame time after the fault was
-    # rendered before it: it does not count)
-    read -r deg rec < <(awk -v a="$tf" -v b="$tn" -v ft="${ft/-/0}" '$2 == "frame" && $4 == "latency" {
+    r=${rank#rc}
+    # frames received in [tf, tn): degraded ones; the first complete one (a
+    # complete frame sooner than one frame time after the fault was rendered
+    # before it: it does not count); the first complete after the last
+    # degraded; the degraded ones after the first complete (live ranks late).
+    # Frames in flight at the fault arrive complete (rendered before it):
+    # "complete" is the first complete frame after the first degraded one
+    # (0 when none was degraded).
+    read -r deg rec settled late < <(awk -v a="$tf" -v b="$tn" '$2 == "frame" && $4 == "latency" {
             t = $1 / 1000; if (t < a || t >= b) next
-            if ($0 ~ /DEGRADED/) { nd++; rec = ""; last = t }
-            else if (rec == "" && t - a >= ft) rec = t - a }
-        END { printf "%d %s\n", nd, rec == "" ? "never" : sprintf("%.0f", rec) }' "$T/out.log")
+            if ($0 ~ /DEGRADED/) { nd++; st = ""; if (rec != "") nl++ }
+            else if (nd) { if (rec == "") rec = t - a; if (st == "") st = t - a } }
+        END { if (!nd) rec = st = 0
+            printf "%d %s %s %d\n", nd, rec == "" ? "never" : sprintf("%.0f", rec),
+            st == "" ? "never" : sprintf("%.0f", st), nl }' "$T/out.log")
+    # the launcher's and the driver's lines about this rank in [tf, tn)
+    read -r seen out back < <(awk -v a="$tf" -v b="$tn" -v r="$r" '{ t = $1 / 1000; if (t < a || t >= b) next }
+        $0 ~ "rtpara: raycaster rank " r " .*exited" && seen == "" { seen = t - a }
+        $0 ~ "driver: raycaster rank " r " out of the table" && out == "" { out = t - a }
+        $0 ~ "driver: raycaster rank " r " back in the table" { back = t - a }
+        END { printf "%s %s %s\n", seen == "" ? "-" : sprintf("%.0f", seen),
+            out == "" ? "-" : sprintf("%.0f", out), back == "" ? "-" : sprintf("%.0f", back) }' "$T/err.log")
     nft=$(awk -v r="$rec" -v f="$ft" 'BEGIN { if (r ~ /^[0-9]+$/ && f > 0) printf "%.1f", r / f; else print "-" }')
-    # target: complete again within 2 frame times after the reassignment, which
-    # itself waits two missed deadlines: reported against 4 frame times
-    printf '%8.1f %-5s %-4s %8s %12s %12s %-8s %-6s\n' "$(awk -v a="$tf" -v b="$t0" 'BEGIN { printf "%.1f", (a - b) / 1000 }')" \
-        "${kind%-none}" "$rank" "$deg" "$rec" "$nft" "<=4 ft" \
-        "$([ "$rec" = never ] && echo MISSED || bench_verdict "$nft" "<=" 4)"
+    # the issue's target: complete again within 2 frame times after the
+    # reassignment (+ft: frame times from "out" to "complete"; a fault that
+    # degraded nothing meets it)
+    aft=$(awk -v r="$rec" -v o="$out" -v f="$ft" 'BEGIN { if (r == "0") print "0.0"
+        else if (r ~ /^[0-9]+$/ && o ~ /^[0-9]+$/ && f > 0) printf "%.1f", (r - o) / f; else print "-" }')
+    printf '%7.1f %-4s %-3s %4s %6s %6s %8s %5s %5s %-6s %6s %8s %4s\n' \
+        "$(awk -v a="$tf" -v b="$t0" 'BEGIN { printf "%.1f", (a - b) / 1000 }')" \
+        "${kind%-none}" "$r" "$deg" "$seen" "$out" "$rec" "$nft" "$aft" \
+        "$([ "$rec" = never ] && echo MISSED || bench_verdict "$aft" "<=" 2)" "$back" "$settled" "$late"
+    echo "$kind $deg $seen $out $rec $nft $back $settled $late $aft" >>"$T/rec"
     [ $ended_early -eq 1 ] && [ "$i" -eq "$nf" ] && [ "$rec" = never ] &&
         echo "         (the run ended $((t_end - tf)) ms after this fault)"
 done <"$T/faults"
-echo "(complete ms: from the fault to the first complete frame after its degraded ones; 'never':"
-echo " no complete frame before the next fault or the end; target: 2 frame times after the"
-echo " reassignment, which follows two missed deadlines, so <= 4 frame times from the fault)"
+# per kind: the medians and the worst
+for k in kill stop; do
+    awk -v k="$k" -v ft="${ft/-/0}" '$1 == k { n++; d[n] = $2; c[n] = ($5 ~ /^[0-9]+$/) ? $5 : 1e12
+            if ($4 ~ /^[0-9]+$/) { no++; o[no] = $4 } if ($8 ~ /^[0-9]+$/) { ns++; s[ns] = $8 }
+            if ($10 ~ /^[0-9.]+$/) { na++; af[na] = $10; if ($10 <= 2) nmet++ } }
+        function med(a, m,   i, j, x) { for (i = 2; i <= m; i++) { x = a[i]; for (j = i - 1; j > 0 && a[j] > x; j--) a[j + 1] = a[j]; a[j + 1] = x }
+            return m ? a[int((m + 1) / 2)] : "-" }
+        function mx(a, m,   i, x) { x = a[1]; for (i = 2; i <= m; i++) if (a[i] > x) x = a[i]; return m ? x : "-" }
+        END { if (!n) exit
+            mc = med(c, n); xc = mx(c, n)
+            smc = (mc >= 1e12) ? "never" : mc; sxc = (xc >= 1e12) ? "never" : xc
+            fmc = (ft > 0 && mc < 1e12) ? mc / ft : 0; fxc = (ft > 0 && xc < 1e12) ? xc / ft : 0
+            printf "%s (%d): degraded median %s, max %s; out of the table median %s ms; complete median %s ms (%.1f ft), max %s ms (%.1f ft);\n",
+                k, n, med(d, n), mx(d, n), med(o, no), smc, fmc, sxc, fxc
+            printf "    complete <= 2 ft after out: %d of %d (median %s ft); settled median %s ms\n",
+                nmet, n, med(af, na), med(s, ns) }' "$T/rec"
+done
+echo "(late: degraded frames after the first complete one, a live rank missing its deadline on"
+echo " a loaded machine; never: no complete frame before the next fault or the end)"
 
 echo
 echo "restarts (distinct PIDs per stage - 1; the launcher's own lines below):"
@@ -179,6 +222,15 @@ for nm in $(printf '%s\n' "${!rss0[@]}" | sort); do
     g=$(awk -v a="$a" -v b="$b" 'BEGIN { if (a > 0 && b != "") printf "%.1f", 100 * (b - a) / a; else print "-" }')
     printf '  %-10s %9s %9s %7s%% %-7s %-6s\n' "$nm" "$a" "${b:--}" "$g" "<=5%" "$(bench_verdict "$g" "<=" 5)"
 done
+
+# rtp-snap's records of the frames (viewer/snap.c: struct row 16 B, a
+# struct rtp_rank_time of 16 B per rank, 64 + 64 B of missing and out
+# ranks, a float: 196 B at -r 3), kept for stats.tsv: the output itself
+if [ -n "${rss0[viewer]:-}" ] && [ -n "${rss1[viewer]:-}" ]; then
+    rec_kb=$((nfr * 196 / 1024))
+    echo "  (rtp-snap holds 196 B of stats.tsv record per frame: $rec_kb kB for $nfr frames; its growth" \
+        "less those: $(awk -v a="${rss0[viewer]}" -v b="${rss1[viewer]}" -v r="$rec_kb" 'BEGIN { printf "%.1f", 100 * (b - r - a) / a }') %)"
+fi
 
 echo
 left=$(bench_leftovers "$rd" "$shm_glob")
