@@ -1,7 +1,8 @@
 /* viewer/gui: rtp-viewer, the GLFW window with the seed's GUI (sliders,
  * navigator, information) that drives frames like rtp-snap. The GUI logic
- * (camera, widget layout, hit testing, slider values, navigator drag) is a
- * set of pure functions here, tested without a window (gui_logic.c). */
+ * (camera, widget layout, hit testing, slider values, navigator drag, the
+ * list of isosurfaces) is a set of pure functions here, tested without a
+ * window (gui_logic.c). */
 #ifndef RTP_VIEWER_GUI_H
 #define RTP_VIEWER_GUI_H
 
@@ -10,6 +11,15 @@
 
 #include "proto/proto.h"
 #include "viewer/view.h"
+
+#ifndef RTP_SURF_MAX /* TEMPORARY until proto v3 (branch w3-core14) is merged */
+#define RTP_GUI_PROTO_SHIM 1
+#define RTP_SURF_MAX 4
+struct rtp_surface {
+    float iso, rgb[3], opacity;
+};
+extern const float rtp_surf_palette[RTP_SURF_MAX][3];
+#endif
 
 /* ---- options ------------------------------------------------------------ */
 
@@ -70,9 +80,13 @@ void rtp_gui_cam_pan(struct rtp_gui_cam *c, float dx, float dy, int win_h);
 
 /* ---- widgets ------------------------------------------------------------ */
 
+/* The information block: 7 lines of state and one per surface. */
+#define RTP_GUI_INFO_LINES (7 + RTP_SURF_MAX)
+
 enum rtp_gui_widget {
     RTP_GUI_W_NONE = 0,
-    RTP_GUI_W_ISO,
+    RTP_GUI_W_ISO,     /* the selected surface's isovalue (one knob per surface) */
+    RTP_GUI_W_OPACITY, /* the selected surface's opacity, 0..1 */
     RTP_GUI_W_SIZE_X,
     RTP_GUI_W_SIZE_Y,
     RTP_GUI_W_SIZE_Z,
@@ -80,7 +94,7 @@ enum rtp_gui_widget {
     RTP_GUI_W_NAV, /* the navigator (an axis of the blue box, see nav_hit) */
     RTP_GUI_W_COUNT
 };
-#define RTP_GUI_NSLIDERS 5 /* ISO .. NTH */
+#define RTP_GUI_NSLIDERS 6 /* ISO .. NTH */
 
 struct rtp_gui_rect {
     float x, y, w, h; /* pixels, y down, (0, 0) top-left of the window */
@@ -92,7 +106,8 @@ struct rtp_gui_layout {
                     widgets, text and lines grow with it */
     struct rtp_gui_rect slider[RTP_GUI_NSLIDERS]; /* tracks, ISO first */
     struct rtp_gui_rect nav;                      /* upper right square */
-    struct rtp_gui_rect info;                     /* lower left text */
+    struct rtp_gui_rect info;                     /* lower left text: RTP_GUI_INFO_LINES
+                                                     lines, drawn from the bottom up */
 };
 
 /* Lays the widgets out for a window of w x h pixels. */
@@ -144,6 +159,52 @@ void rtp_gui_region_clamp(uint32_t origin[3], uint32_t size[3], const uint32_t w
 /* Changes size[axis] to new_size keeping the region's centre where it can. */
 void rtp_gui_region_resize(uint32_t origin[3], uint32_t size[3], const uint32_t whole[3], int axis,
                            uint32_t new_size);
+
+/* ---- surfaces ------------------------------------------------------------ */
+
+/* The isosurfaces a FRAME_REQ carries (1..RTP_SURF_MAX, proto/proto.h) and
+ * the one the iso and opacity sliders, the arrows and the colour key move. */
+struct rtp_gui_surfs {
+    uint32_t n;   /* 1..RTP_SURF_MAX */
+    uint32_t sel; /* 0..n-1 */
+    struct rtp_surface s[RTP_SURF_MAX];
+};
+
+/* Opacity of a surface added with rtp_gui_surfs_add (and proto's default
+ * for every surface but the first). */
+#define RTP_GUI_SURF_OPACITY 0.3f
+
+/* Takes n surfaces (0 means 1, more than RTP_SURF_MAX are cut); a
+ * non-finite isovalue becomes the middle of [lo, hi]; surface 0 selected. */
+void rtp_gui_surfs_init(struct rtp_gui_surfs *s, const struct rtp_surface *surf, uint32_t n,
+                        double lo, double hi);
+/* Adds a surface and selects it: its isovalue the middle of the widest gap
+ * between the isovalues present and the ends lo, hi; opacity
+ * RTP_GUI_SURF_OPACITY; the first palette colour no surface has. Returns
+ * its index, or -1 (nothing changed) when RTP_SURF_MAX are there. */
+int rtp_gui_surfs_add(struct rtp_gui_surfs *s, double lo, double hi);
+/* Removes the selected surface and selects the one before it (or the new
+ * first). The last surface stays: returns false then, true otherwise. */
+bool rtp_gui_surfs_remove(struct rtp_gui_surfs *s);
+/* Selects the surface `step` places on, wrapping (step may be negative). */
+void rtp_gui_surfs_select(struct rtp_gui_surfs *s, int step);
+/* Gives the selected surface the palette colour `step` places on from its
+ * own (rtp_surf_palette, wrapping); a colour not in the palette (given on
+ * the command line) goes to the first entry (step > 0) or the last. */
+void rtp_gui_surfs_color(struct rtp_gui_surfs *s, int step);
+/* Sets the selected surface's isovalue, clamped to [lo, hi]; true when it
+ * changed. */
+bool rtp_gui_surfs_set_iso(struct rtp_gui_surfs *s, double iso, double lo, double hi);
+/* Sets the selected surface's opacity, clamped to [0, 1]; true when it
+ * changed. */
+bool rtp_gui_surfs_set_opacity(struct rtp_gui_surfs *s, double opacity);
+/* The surface whose knob on the iso track (values lo..hi) is nearest to
+ * mouse x, within tol pixels; the selected one wins a tie. -1 for none. */
+int rtp_gui_surfs_pick(const struct rtp_gui_surfs *s, const struct rtp_gui_rect *track, double lo,
+                       double hi, float x, float tol);
+/* rgb in [0, 1] as six lower-case hex digits and a NUL (rtp-snap's
+ * --color form). */
+void rtp_gui_surf_hex(const float rgb[3], char out[7]);
 
 /* Preview size for a w x h image: w/div, h/div, at least 16 (or the full
  * size when smaller). */

@@ -33,6 +33,9 @@
 #define MAX_VERTS 120000
 #define DISCONNECT_US 1500000u
 #define PI_F 3.14159265358979f
+#define STR_(x) #x
+#define STR(x) STR_(x)
+#define RTP_GUI_SURF_MAX_TEXT STR(RTP_SURF_MAX)
 
 struct vtx {
     float x, y, u, v;
@@ -54,7 +57,7 @@ struct gui {
 
     /* render state the FRAME_REQs carry */
     struct rtp_gui_cam cam;
-    float iso;
+    struct rtp_gui_surfs surfs; /* isovalues, opacities, colours; the selected one */
     uint32_t nth;
     uint8_t shade, decomp, filter;
     uint32_t origin[3], size[3];
@@ -371,6 +374,13 @@ static void reset_camera(struct gui *g)
         g->cam.pan[i] = c[i] - m[i];
 }
 
+/* The iso slider's data range, never empty. */
+static void iso_range(const struct gui *g, double *lo, double *hi)
+{
+    *lo = g->vi.range[0];
+    *hi = g->vi.range[1] > *lo ? g->vi.range[1] : *lo + 1.0;
+}
+
 /* Bins VOLUME_INFO's histogram (served values) into ncols columns over the
  * iso slider's data range, log-scaled to 0..1. */
 static void bin_histogram(struct gui *g, const struct rtp_volume_info *vi, int ncols)
@@ -408,9 +418,9 @@ static void init_state(struct gui *g)
     g->vi = *vi;
     g->vi.hist = NULL;                    /* binned once into hist_cols below */
     rtp_view_opts_view(g->o, g->drv, &v); /* the first view, as rtp-snap's */
-    g->iso = v.iso;
-    if (!isfinite(g->iso))
-        g->iso = (float)(0.5 * (vi->range[0] + vi->range[1]));
+    struct rtp_surface one = {v.iso, {0}, 1.0f};
+    memcpy(one.rgb, rtp_surf_palette[0], sizeof one.rgb);
+    rtp_gui_surfs_init(&g->surfs, &one, 1, vi->range[0], vi->range[1]);
     g->nth = v.nth;
     g->shade = (uint8_t)v.shade;
     g->filter = (uint8_t)v.filter;
@@ -444,7 +454,7 @@ static void fill_view(const struct gui *g, struct rtp_view *v, bool lowres)
         rtp_gui_lowres_size(v->width, v->height, g->d.lowres_div, &v->width, &v->height);
         v->flags |= RTP_FRAME_LOWRES;
     }
-    v->iso = g->iso;
+    v->iso = g->surfs.s[g->surfs.sel].iso;
     v->nth = g->nth;
     v->shade = (enum rtp_shade)g->shade;
     v->filter = (enum rtp_filter)g->filter;
@@ -573,22 +583,21 @@ static void take_frame(struct gui *g, uint64_t now)
 static void apply_slider(struct gui *g, enum rtp_gui_widget w, float x)
 {
     int i = rtp_gui_slider_index(w);
-    const struct rtp_gui_rect *t = &g->layout.slider[i];
-    double lo = g->vi.range[0], hi = g->vi.range[1];
+    double lo, hi;
     if (i < 0)
         return;
+    const struct rtp_gui_rect *t = &g->layout.slider[i];
+    iso_range(g, &lo, &hi);
     if (w == RTP_GUI_W_ISO) {
-        if (!(hi > lo))
-            hi = lo + 1.0;
-        float iso = (float)rtp_gui_slider_value(t, lo, hi, x);
-        g->dirty |= iso != g->iso;
-        g->iso = iso;
+        g->dirty |= rtp_gui_surfs_set_iso(&g->surfs, rtp_gui_slider_value(t, lo, hi, x), lo, hi);
+    } else if (w == RTP_GUI_W_OPACITY) {
+        g->dirty |= rtp_gui_surfs_set_opacity(&g->surfs, rtp_gui_slider_value(t, 0, 1, x));
     } else if (w == RTP_GUI_W_NTH) {
         uint32_t n = (uint32_t)lround(rtp_gui_slider_value(t, 1, RTP_HITS_MAX, x));
         g->dirty |= n != g->nth;
         g->nth = n;
     } else {
-        int a = i - 1;
+        int a = i - rtp_gui_slider_index(RTP_GUI_W_SIZE_X);
         uint32_t s = (uint32_t)lround(rtp_gui_slider_value(t, 1, g->vi.sizes[a], x));
         if (s != g->size[a]) {
             rtp_gui_region_resize(g->origin, g->size, g->vi.sizes, a, s);
@@ -629,6 +638,14 @@ static void on_button(GLFWwindow *win, int button, int action, int mods)
         return;
     enum rtp_gui_widget w = rtp_gui_hit(&g->layout, g->gui_visible, (float)g->mx, (float)g->my);
     if (rtp_gui_slider_index(w) >= 0) {
+        if (w == RTP_GUI_W_ISO) { /* a knob grabbed picks its surface */
+            double lo, hi;
+            iso_range(g, &lo, &hi);
+            int k = rtp_gui_surfs_pick(&g->surfs, &g->layout.slider[0], lo, hi, (float)g->mx,
+                                       4.0f * g->layout.scale);
+            if (k >= 0)
+                g->surfs.sel = (uint32_t)k;
+        }
         g->drag = DRAG_SLIDER;
         g->drag_widget = w;
         apply_slider(g, w, (float)g->mx);
@@ -703,11 +720,18 @@ static void on_key(GLFWwindow *win, int key, int scancode, int action, int mods)
     (void)scancode;
     if (g->inited && action != GLFW_RELEASE && (key == GLFW_KEY_LEFT || key == GLFW_KEY_RIGHT)) {
         /* fine isovalue steps: 1% of the range, 0.1% with shift */
-        double lo = g->vi.range[0], hi = g->vi.range[1] > lo ? g->vi.range[1] : lo + 1.0;
+        double lo, hi;
+        iso_range(g, &lo, &hi);
         double step = (hi - lo) * ((mods & GLFW_MOD_SHIFT) ? 0.001 : 0.01);
-        double iso = g->iso + (key == GLFW_KEY_RIGHT ? step : -step);
-        g->iso = (float)(iso < lo ? lo : iso > hi ? hi : iso);
-        g->dirty = true;
+        double iso = g->surfs.s[g->surfs.sel].iso + (key == GLFW_KEY_RIGHT ? step : -step);
+        g->dirty |= rtp_gui_surfs_set_iso(&g->surfs, iso, lo, hi);
+        return;
+    }
+    if (g->inited && action != GLFW_RELEASE && (key == GLFW_KEY_UP || key == GLFW_KEY_DOWN)) {
+        /* opacity steps: 0.05, 0.01 with shift */
+        double step = (mods & GLFW_MOD_SHIFT) ? 0.01 : 0.05;
+        double op = g->surfs.s[g->surfs.sel].opacity + (key == GLFW_KEY_UP ? step : -step);
+        g->dirty |= rtp_gui_surfs_set_opacity(&g->surfs, round(op * 100.0) / 100.0);
         return;
     }
     if (action != GLFW_PRESS)
@@ -750,6 +774,22 @@ static void on_key(GLFWwindow *win, int key, int scancode, int action, int mods)
         g->dirty = true;
     } else if (key == GLFW_KEY_R) {
         reset_camera(g);
+        g->dirty = true;
+    } else if (key == GLFW_KEY_A || key == GLFW_KEY_INSERT) {
+        double lo, hi;
+        iso_range(g, &lo, &hi);
+        if (rtp_gui_surfs_add(&g->surfs, lo, hi) >= 0)
+            g->dirty = true;
+        else
+            set_error(g, "a surface more: " RTP_GUI_SURF_MAX_TEXT " is the most");
+    } else if (key == GLFW_KEY_X || key == GLFW_KEY_DELETE) {
+        g->dirty |= rtp_gui_surfs_remove(&g->surfs);
+    } else if (key == GLFW_KEY_TAB) {
+        rtp_gui_surfs_select(&g->surfs, (mods & GLFW_MOD_SHIFT) ? -1 : 1);
+    } else if (key >= GLFW_KEY_1 && key < GLFW_KEY_1 + (int)g->surfs.n) {
+        g->surfs.sel = (uint32_t)(key - GLFW_KEY_1);
+    } else if (key == GLFW_KEY_P) {
+        rtp_gui_surfs_color(&g->surfs, (mods & GLFW_MOD_SHIFT) ? -1 : 1);
         g->dirty = true;
     }
 }
@@ -812,42 +852,89 @@ static const uint8_t C_RED[4] = {255, 50, 40, 255};
 static const uint8_t C_ORANGE[4] = {255, 160, 0, 255};
 static const uint8_t C_AXIS[3][4] = {{255, 80, 80, 255}, {80, 230, 80, 255}, {255, 230, 60, 255}};
 
+/* A surface's colour as a GUI colour. */
+static void surf_color(const struct rtp_surface *sf, uint8_t alpha, uint8_t c[4])
+{
+    for (int i = 0; i < 3; i++)
+        c[i] = (uint8_t)lroundf(fminf(fmaxf(sf->rgb[i], 0.0f), 1.0f) * 255.0f);
+    c[3] = alpha;
+}
+
+/* The iso track: the histogram, then a knob per surface in its colour,
+ * the selected one on top, taller and framed in white. */
+static void draw_iso_knobs(struct gui *g, const struct rtp_gui_rect *t, double lo, double hi)
+{
+    float sc = g->layout.scale;
+    const struct rtp_gui_surfs *ss = &g->surfs;
+    for (uint32_t k = 0; k <= ss->n; k++) {
+        uint32_t i = k < ss->n ? k : ss->sel;
+        bool top = k == ss->n;
+        if (!top && i == ss->sel)
+            continue;
+        uint8_t c[4];
+        surf_color(&ss->s[i], 255, c);
+        float kx = rtp_gui_slider_pos(t, lo, hi, ss->s[i].iso);
+        float grow = top ? 3.0f * sc : 1.0f * sc;
+        if (top)
+            rect(g, kx - 3 * sc, t->y - grow - sc, 6 * sc, t->h + 2 * grow + 2 * sc, C_WHITE);
+        rect(g, kx - 2 * sc, t->y - grow, 4 * sc, t->h + 2 * grow, c);
+    }
+}
+
 static void draw_sliders(struct gui *g)
 {
     char s[64];
+    const struct rtp_surface *sel = &g->surfs.s[g->surfs.sel];
+    float sc = g->layout.scale;
     for (int i = 0; i < RTP_GUI_NSLIDERS; i++) {
         const struct rtp_gui_rect *t = &g->layout.slider[i];
+        enum rtp_gui_widget w = (enum rtp_gui_widget)(RTP_GUI_W_ISO + i);
         double lo, hi, v;
-        if (i == 0) {
-            lo = g->vi.range[0];
-            hi = g->vi.range[1] > lo ? g->vi.range[1] : lo + 1.0;
-            v = g->iso;
-            snprintf(s, sizeof s, "iso %.4g", (double)g->iso);
-        } else if (i == 4) {
+        uint8_t fill[4];
+        memcpy(fill, C_FILL, sizeof fill);
+        if (w == RTP_GUI_W_ISO) {
+            iso_range(g, &lo, &hi);
+            v = sel->iso;
+            if (g->surfs.n > 1)
+                snprintf(s, sizeof s, "iso %.4g (surface %u of %u)", (double)sel->iso,
+                         g->surfs.sel + 1, g->surfs.n);
+            else
+                snprintf(s, sizeof s, "iso %.4g", (double)sel->iso);
+        } else if (w == RTP_GUI_W_OPACITY) {
+            lo = 0;
+            hi = 1;
+            v = sel->opacity;
+            surf_color(sel, 230, fill);
+            snprintf(s, sizeof s, "opacity %.2f", (double)sel->opacity);
+        } else if (w == RTP_GUI_W_NTH) {
             lo = 1;
             hi = RTP_HITS_MAX;
             v = g->nth;
             snprintf(s, sizeof s, "intersection %u", g->nth);
         } else {
+            int a = i - rtp_gui_slider_index(RTP_GUI_W_SIZE_X);
             lo = 1;
-            hi = g->vi.sizes[i - 1];
-            v = g->size[i - 1];
-            snprintf(s, sizeof s, "%c size %u", "XYZ"[i - 1], g -> size[i - 1]);
+            hi = g->vi.sizes[a];
+            v = g->size[a];
+            snprintf(s, sizeof s, "%c size %u", "XYZ"[a], g->size[a]);
         }
         float kx = rtp_gui_slider_pos(t, lo, hi, v);
         rect(g, t->x, t->y, t->w, t->h, C_TRACK);
-        if (i == 0 && g->hist_ncols > 0) { /* where the data's values lie */
+        if (w == RTP_GUI_W_ISO && g->hist_ncols > 0) { /* where the data's values lie */
             static const uint8_t c_hist[4] = {200, 200, 200, 150};
             float cw = t->w / (float)g->hist_ncols;
             for (int k = 0; k < g->hist_ncols; k++) {
-                float bh = (t->h + 6.0f * g->layout.scale) * g->hist_cols[k];
+                float bh = (t->h + 6.0f * sc) * g->hist_cols[k];
                 rect(g, t->x + cw * (float)k, t->y + t->h - bh, cw, bh, c_hist);
             }
         }
-        rect(g, t->x, t->y, kx - t->x, t->h, C_FILL);
-        rect(g, kx - 2 * g->layout.scale, t->y - 2 * g->layout.scale, 4 * g->layout.scale,
-             t->h + 4 * g->layout.scale, C_WHITE);
-        label(g, t->x + t->w + 6 * g->layout.scale, t->y - g->layout.scale, s, C_WHITE);
+        if (w == RTP_GUI_W_ISO) {
+            draw_iso_knobs(g, t, lo, hi);
+        } else {
+            rect(g, t->x, t->y, kx - t->x, t->h, fill);
+            rect(g, kx - 2 * sc, t->y - 2 * sc, 4 * sc, t->h + 4 * sc, C_WHITE);
+        }
+        label(g, t->x + t->w + 6 * sc, t->y - sc, s, C_WHITE);
     }
 }
 
@@ -875,8 +962,9 @@ static void draw_nav(struct gui *g)
 
 static void draw_info(struct gui *g)
 {
-    char s[9][96];
+    char s[RTP_GUI_INFO_LINES][96];
     int n = 0;
+    float sc = g->layout.scale;
     snprintf(s[n++], 96, "decomposition: %s space", rtp_decomp_name(g->decomp));
     snprintf(s[n++], 96, "entire volume: %u x %u x %u", g->vi.sizes[0], g->vi.sizes[1],
              g->vi.sizes[2]);
@@ -892,12 +980,27 @@ static void draw_info(struct gui *g)
     if (nout > 8 && k > 0 && k < 90)
         snprintf(s[n] + k, 96 - (size_t)k, ",...");
     n++;
-    snprintf(s[n++], 96, "original bits per voxel: %u", g->vi.orig_bits);
-    snprintf(s[n++], 96, "displayed bits per voxel: %u", g->vi.served_bits);
+    snprintf(s[n++], 96, "bits per voxel: %u original, %u displayed", g->vi.orig_bits,
+             g->vi.served_bits);
     snprintf(s[n++], 96, "shading: %s  (h: help)", rtp_shade_name(g->shade));
-    float y = g->layout.info.y;
-    for (int i = 0; i < n; i++, y += 10.0f * g->layout.scale)
-        label(g, g->layout.info.x, y, s[i], C_WHITE);
+    int first_surf = n;
+    for (uint32_t i = 0; i < g->surfs.n; i++) {
+        const struct rtp_surface *sf = &g->surfs.s[i];
+        char hex[7];
+        rtp_gui_surf_hex(sf->rgb, hex);
+        snprintf(s[n++], 96, "%s surface %u: iso %.4g, opacity %.2f, colour %s",
+                 i == g->surfs.sel ? ">" : " ", i + 1, (double)sf->iso, (double)sf->opacity, hex);
+    }
+    /* bottom-aligned: more surfaces grow the block upwards */
+    float y = g->layout.info.y + g->layout.info.h - 10.0f * (float)n * sc;
+    for (int i = 0; i < n; i++, y += 10.0f * sc) {
+        label(g, g->layout.info.x + (i >= first_surf ? 8.0f * sc : 0.0f), y, s[i], C_WHITE);
+        if (i >= first_surf) { /* a swatch of the surface's colour */
+            uint8_t c[4];
+            surf_color(&g->surfs.s[i - first_surf], 255, c);
+            rect(g, g->layout.info.x - 2 * sc, y, 7 * sc, 7 * sc, c);
+        }
+    }
 }
 
 /* Key column, then what it does (stb_easy_font is proportional: two
@@ -908,9 +1011,15 @@ static const char *help_lines[][2] = {
     {"left drag", "rotate about the region centre"},
     {"right/middle drag", "pan (also shift + left drag)"},
     {"wheel", "zoom"},
-    {"sliders (top left)", "isovalue, X/Y/Z region size, intersection"},
+    {"sliders (top left)", "isovalue, opacity, X/Y/Z region size, intersection"},
+    {"iso slider", "a knob per surface: grab one to select and move it"},
     {"navigator axes", "drag to move the region"},
     {"left / right", "isovalue -/+ 1% of the range (shift: 0.1%)"},
+    {"up / down", "opacity +/- 0.05 (shift: 0.01)"},
+    {"a, Insert", "add a surface (up to " RTP_GUI_SURF_MAX_TEXT ")"},
+    {"x, Delete", "remove the selected surface"},
+    {"Tab / shift+Tab, 1-4", "select the next / previous / n-th surface"},
+    {"p / shift+p", "next / previous palette colour"},
     {"[ / ]", "previous / next intersection"},
     {"m", "hide / show sliders, navigator, information"},
     {"c / shift+c", "next / previous shading mode"},
@@ -1067,9 +1176,19 @@ static void write_stats(struct gui *g, uint64_t now)
     fprintf(f, "gui_visible %d\nhelp_visible %d\nscreenshots %u\nlast_shot %s\n", g->gui_visible,
             g->help_visible, g->shots, g->last_shot[0] ? g->last_shot : "-");
     if (g->inited) {
-        static const char *names[RTP_GUI_NSLIDERS] = {"iso", "size_x", "size_y", "size_z", "nth"};
-        fprintf(f, "iso %.5f\nnth %u\nshade %s\ndecomp %s\n", (double)g->iso, g->nth,
-                rtp_shade_name(g->shade), rtp_decomp_name(g->decomp));
+        static const char *names[RTP_GUI_NSLIDERS] = {"iso",    "opacity", "size_x",
+                                                      "size_y", "size_z",  "nth"};
+        const struct rtp_gui_surfs *ss = &g->surfs;
+        fprintf(f, "iso %.5f\nopacity %.4f\nnsurf %u\nsurf_sel %u\n", (double)ss->s[ss->sel].iso,
+                (double)ss->s[ss->sel].opacity, ss->n, ss->sel);
+        for (uint32_t i = 0; i < ss->n; i++) {
+            char hex[7];
+            rtp_gui_surf_hex(ss->s[i].rgb, hex);
+            fprintf(f, "surf_%u %.5f %.4f %s\n", i, (double)ss->s[i].iso, (double)ss->s[i].opacity,
+                    hex);
+        }
+        fprintf(f, "nth %u\nshade %s\ndecomp %s\n", g->nth, rtp_shade_name(g->shade),
+                rtp_decomp_name(g->decomp));
         fprintf(f, "origin %u %u %u\nsize %u %u %u\nvolume %u %u %u\n", g->origin[0], g->origin[1],
                 g->origin[2], g->size[0], g->size[1], g->size[2], g->vi.sizes[0], g->vi.sizes[1],
                 g->vi.sizes[2]);

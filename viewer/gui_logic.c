@@ -1,10 +1,18 @@
 /* viewer/gui_logic: rtp-viewer's pure GUI logic: orbit camera, widget
  * layout and hit testing, slider values, the navigator's projection and
- * drag, region clamping. No GLFW, no GL: tests/gui/test_gui_logic.c. */
+ * drag, region clamping, the list of isosurfaces. No GLFW, no GL:
+ * tests/gui/test_gui_logic.c. */
 #include <math.h>
 #include <stddef.h>
+#include <stdio.h>
+#include <string.h>
 
 #include "viewer/gui.h"
+
+#ifdef RTP_GUI_PROTO_SHIM
+const float rtp_surf_palette[RTP_SURF_MAX][3] = {
+    {0.9f, 0.8f, 0.7f}, {0.85f, 0.5f, 0.43f}, {0.5f, 0.7f, 0.9f}, {0.6f, 0.85f, 0.5f}};
+#endif
 
 #define PI_F 3.14159265358979f
 
@@ -105,7 +113,7 @@ void rtp_gui_layout_compute(struct rtp_gui_layout *l, int w, int h)
     l->nav.x = fw - side - 8.0f * k;
     l->nav.y = 8.0f * k;
     l->info.x = 8.0f * k;
-    l->info.h = 8.0f * 10.0f * k;
+    l->info.h = 10.0f * (float)RTP_GUI_INFO_LINES * k;
     l->info.y = clampf(fh - l->info.h - 4.0f * k, 0.0f, fh);
     l->info.w = clampf(fw - 16.0f * k, 0.0f, 260.0f * k);
 }
@@ -272,6 +280,142 @@ void rtp_gui_region_resize(uint32_t origin[3], uint32_t size[3], const uint32_t 
         o = (int64_t)whole[axis] - new_size;
     origin[axis] = (uint32_t)o;
     size[axis] = new_size;
+}
+
+/* ---- surfaces ------------------------------------------------------------ */
+
+void rtp_gui_surfs_init(struct rtp_gui_surfs *s, const struct rtp_surface *surf, uint32_t n,
+                        double lo, double hi)
+{
+    memset(s, 0, sizeof *s);
+    s->n = n < 1 ? 1 : n > RTP_SURF_MAX ? RTP_SURF_MAX : n;
+    memcpy(s->s, surf, s->n * sizeof *surf);
+    for (uint32_t i = 0; i < s->n; i++)
+        if (!isfinite(s->s[i].iso))
+            s->s[i].iso = (float)(0.5 * (lo + hi));
+}
+
+static bool same_rgb(const float a[3], const float b[3])
+{
+    return a[0] == b[0] && a[1] == b[1] && a[2] == b[2];
+}
+
+/* Index of rgb in the palette, -1 when it is none of its colours. */
+static int palette_index(const float rgb[3])
+{
+    for (int i = 0; i < RTP_SURF_MAX; i++)
+        if (same_rgb(rgb, rtp_surf_palette[i]))
+            return i;
+    return -1;
+}
+
+int rtp_gui_surfs_add(struct rtp_gui_surfs *s, double lo, double hi)
+{
+    double v[RTP_SURF_MAX + 2], best_lo = lo, best_w = -1.0;
+    uint32_t nv = 0;
+    if (s->n >= RTP_SURF_MAX)
+        return -1;
+    if (!(hi > lo))
+        hi = lo + 1.0;
+    v[nv++] = lo;
+    v[nv++] = hi;
+    for (uint32_t i = 0; i < s->n; i++)
+        v[nv++] = s->s[i].iso < lo ? lo : s->s[i].iso > hi ? hi : (double)s->s[i].iso;
+    for (uint32_t i = 1; i < nv; i++) /* insertion sort: at most 6 values */
+        for (uint32_t j = i; j > 0 && v[j - 1] > v[j]; j--) {
+            double t = v[j];
+            v[j] = v[j - 1];
+            v[j - 1] = t;
+        }
+    for (uint32_t i = 0; i + 1 < nv; i++)
+        if (v[i + 1] - v[i] > best_w) {
+            best_w = v[i + 1] - v[i];
+            best_lo = v[i];
+        }
+    struct rtp_surface *n = &s->s[s->n];
+    n->iso = (float)(best_lo + 0.5 * best_w);
+    n->opacity = RTP_GUI_SURF_OPACITY;
+    int c = (int)s->n % RTP_SURF_MAX;
+    for (int p = 0; p < RTP_SURF_MAX; p++) {
+        bool used = false;
+        for (uint32_t i = 0; i < s->n; i++)
+            used = used || same_rgb(s->s[i].rgb, rtp_surf_palette[p]);
+        if (!used) {
+            c = p;
+            break;
+        }
+    }
+    memcpy(n->rgb, rtp_surf_palette[c], sizeof n->rgb);
+    s->sel = s->n++;
+    return (int)s->sel;
+}
+
+bool rtp_gui_surfs_remove(struct rtp_gui_surfs *s)
+{
+    if (s->n <= 1)
+        return false;
+    memmove(&s->s[s->sel], &s->s[s->sel + 1], (s->n - s->sel - 1) * sizeof s->s[0]);
+    s->n--;
+    memset(&s->s[s->n], 0, sizeof s->s[0]);
+    if (s->sel > 0)
+        s->sel--;
+    return true;
+}
+
+void rtp_gui_surfs_select(struct rtp_gui_surfs *s, int step)
+{
+    int n = (int)s->n;
+    s->sel = (uint32_t)((((int)s->sel + step) % n + n) % n);
+}
+
+void rtp_gui_surfs_color(struct rtp_gui_surfs *s, int step)
+{
+    float *rgb = s->s[s->sel].rgb;
+    int i = palette_index(rgb), n = RTP_SURF_MAX;
+    if (i < 0)
+        i = step > 0 ? 0 : n - 1;
+    else
+        i = ((i + step) % n + n) % n;
+    memcpy(rgb, rtp_surf_palette[i], 3 * sizeof *rgb);
+}
+
+bool rtp_gui_surfs_set_iso(struct rtp_gui_surfs *s, double iso, double lo, double hi)
+{
+    float v = (float)(iso < lo ? lo : iso > hi ? hi : iso);
+    bool changed = v != s->s[s->sel].iso;
+    s->s[s->sel].iso = v;
+    return changed;
+}
+
+bool rtp_gui_surfs_set_opacity(struct rtp_gui_surfs *s, double opacity)
+{
+    float v = (float)(opacity < 0.0 ? 0.0 : opacity > 1.0 ? 1.0 : opacity);
+    bool changed = v != s->s[s->sel].opacity;
+    s->s[s->sel].opacity = v;
+    return changed;
+}
+
+int rtp_gui_surfs_pick(const struct rtp_gui_surfs *s, const struct rtp_gui_rect *track, double lo,
+                       double hi, float x, float tol)
+{
+    int best = -1;
+    float bestd = tol;
+    for (uint32_t i = 0; i < s->n; i++) {
+        float d = fabsf(rtp_gui_slider_pos(track, lo, hi, s->s[i].iso) - x);
+        if (d < bestd || (d <= bestd && (best < 0 || i == s->sel))) {
+            bestd = d;
+            best = (int)i;
+        }
+    }
+    return best;
+}
+
+void rtp_gui_surf_hex(const float rgb[3], char out[7])
+{
+    unsigned c[3];
+    for (int i = 0; i < 3; i++)
+        c[i] = (unsigned)lroundf(clampf(rgb[i], 0.0f, 1.0f) * 255.0f);
+    snprintf(out, 7, "%02x%02x%02x", c[0], c[1], c[2]);
 }
 
 void rtp_gui_lowres_size(uint32_t w, uint32_t h, uint32_t div, uint32_t *lw, uint32_t *lh)

@@ -1,6 +1,6 @@
 /* tests/gui/test_gui_logic: rtp-viewer's pure GUI logic without a window:
  * orbit camera, layout and hit testing, sliders, navigator projection and
- * drag, region clamping, preview sizes and letterboxing. */
+ * drag, region clamping, preview sizes and letterboxing, the surfaces. */
 #include <math.h>
 #include <string.h>
 
@@ -68,18 +68,21 @@ static void test_layout(void)
     const struct rtp_gui_rect *iso = &l.slider[0];
     tap_ok(iso->x >= 0 && iso->x + iso->w < l.nav.x, "layout: sliders left of the navigator");
     tap_ok(l.nav.x + l.nav.w <= 256 && l.nav.y < 20, "layout: navigator at the upper right");
-    tap_ok(l.info.y > l.slider[4].y + 20 && l.info.y + l.info.h <= 256,
+    tap_ok(l.info.y > l.slider[5].y + 20 && l.info.y + l.info.h <= 256,
            "layout: information at the lower left");
     float cx = iso->x + iso->w / 2, cy = iso->y + iso->h / 2;
     tap_ok(rtp_gui_hit(&l, true, cx, cy) == RTP_GUI_W_ISO, "hit: iso slider");
-    tap_ok(rtp_gui_hit(&l, true, cx, l.slider[4].y + 4) == RTP_GUI_W_NTH,
+    tap_ok(rtp_gui_hit(&l, true, cx, l.slider[5].y + 4) == RTP_GUI_W_NTH,
            "hit: intersection slider");
-    tap_ok(rtp_gui_hit(&l, true, cx, l.slider[2].y + 4) == RTP_GUI_W_SIZE_Y, "hit: Y size slider");
+    tap_ok(rtp_gui_hit(&l, true, cx, l.slider[3].y + 4) == RTP_GUI_W_SIZE_Y, "hit: Y size slider");
+    tap_ok(rtp_gui_hit(&l, true, cx, l.slider[1].y + 4) == RTP_GUI_W_OPACITY,
+           "hit: opacity slider, right under the iso slider");
     tap_ok(rtp_gui_hit(&l, false, cx, cy) == RTP_GUI_W_NONE,
            "hit: nothing while the GUI is hidden");
     tap_ok(rtp_gui_hit(&l, true, 128, 150) == RTP_GUI_W_NONE, "hit: the picture is no widget");
     tap_ok(rtp_gui_hit(&l, true, l.nav.x + 5, l.nav.y + 5) == RTP_GUI_W_NAV, "hit: navigator");
-    tap_ok(rtp_gui_slider_index(RTP_GUI_W_SIZE_Z) == 3 && rtp_gui_slider_index(RTP_GUI_W_NAV) == -1,
+    tap_ok(rtp_gui_slider_index(RTP_GUI_W_SIZE_Z) == 4 &&
+               rtp_gui_slider_index(RTP_GUI_W_OPACITY) == 1 && rtp_gui_slider_index(RTP_GUI_W_NAV) == -1,
            "slider index");
     double v = rtp_gui_slider_value(iso, 0, 1000, iso->x + iso->w * 0.25f);
     tap_ok(fabs(v - 250.0) < 1e-3, "slider: a quarter along is 250 of 0..1000");
@@ -94,7 +97,7 @@ static void test_layout(void)
     tap_ok(big.scale == 2.0f && big.slider[0].h == 2 * l.slider[0].h &&
                big.slider[1].y == 2 * l.slider[1].y,
            "layout: widgets double in a 1600x1200 window");
-    tap_ok(rtp_gui_hit(&big, true, big.slider[4].x + 10, big.slider[4].y + 12) == RTP_GUI_W_NTH,
+    tap_ok(rtp_gui_hit(&big, true, big.slider[5].x + 10, big.slider[5].y + 12) == RTP_GUI_W_NTH,
            "hit: follows the scaled layout");
     rtp_gui_layout_compute(&l, 96, 64);
     tap_ok(l.nav.x >= 0 && l.info.y >= 0, "layout: a tiny window stays on screen");
@@ -163,11 +166,116 @@ static void test_region(void)
            "letterbox: a wide frame in a square window");
 }
 
+static bool rgb_is(const float rgb[3], int pal)
+{
+    return memcmp(rgb, rtp_surf_palette[pal], 3 * sizeof rgb[0]) == 0;
+}
+
+static void test_surfaces(void)
+{
+    struct rtp_gui_surfs s;
+    struct rtp_surface one = {NAN, {0.9f, 0.8f, 0.7f}, 1.0f};
+    rtp_gui_surfs_init(&s, &one, 0, 0.0, 200.0);
+    tap_ok(s.n == 1 && s.sel == 0 && s.s[0].iso == 100.0f && s.s[0].opacity == 1.0f,
+           "surfaces: nsurf 0 means one; a NaN isovalue is the middle of the range");
+
+    one.iso = 150.0f;
+    rtp_gui_surfs_init(&s, &one, 1, 0.0, 200.0);
+    int k = rtp_gui_surfs_add(&s, 0.0, 200.0);
+    tap_ok(k == 1 && s.n == 2 && s.sel == 1, "add: the new surface is selected (%d of %u)", k, s.n);
+    tap_ok(s.s[1].iso == 75.0f, "add: in the middle of the widest gap, 0..150 -> %.1f",
+           (double)s.s[1].iso);
+    tap_ok(s.s[1].opacity == RTP_GUI_SURF_OPACITY && s.s[0].opacity == 1.0f,
+           "add: opacity 0.3, the first keeps 1");
+    tap_ok(rgb_is(s.s[0].rgb, 0) && rgb_is(s.s[1].rgb, 1),
+           "add: the first palette colour no surface has");
+    rtp_gui_surfs_add(&s, 0.0, 200.0);
+    rtp_gui_surfs_add(&s, 0.0, 200.0);
+    tap_ok(s.n == 4 && s.s[2].iso == 37.5f && s.s[3].iso == 112.5f,
+           "add: the widest gap, the lowest of equal ones (37.5, then 112.5)");
+    bool distinct = true;
+    for (int i = 0; i < 4; i++)
+        for (int j = 0; j < i; j++)
+            distinct = distinct && memcmp(s.s[i].rgb, s.s[j].rgb, sizeof s.s[i].rgb) != 0;
+    tap_ok(distinct, "add: four surfaces, four palette colours");
+    struct rtp_gui_surfs before = s;
+    tap_ok(rtp_gui_surfs_add(&s, 0.0, 200.0) == -1 && memcmp(&s, &before, sizeof s) == 0,
+           "add: a fifth is refused and changes nothing");
+
+    s.sel = 1;
+    tap_ok(rtp_gui_surfs_remove(&s) && s.n == 3 && s.sel == 0 && s.s[0].iso == 150.0f &&
+               s.s[1].iso == 37.5f && s.s[2].iso == 112.5f,
+           "remove: the selected one goes, the rest keep their order, the one before is selected");
+    rtp_gui_surfs_remove(&s);
+    tap_ok(s.n == 2 && s.sel == 0 && s.s[0].iso == 37.5f, "remove: the first, the new first selected");
+    rtp_gui_surfs_remove(&s);
+    tap_ok(s.n == 1 && !rtp_gui_surfs_remove(&s) && s.n == 1 && s.s[0].iso == 112.5f,
+           "remove: the last surface stays");
+    int c = rtp_gui_surfs_add(&s, 0.0, 200.0);
+    tap_ok(c == 1 && s.s[1].iso == 56.25f && rgb_is(s.s[1].rgb, 0),
+           "add after removals: the widest gap (0..112.5), the colour freed (%.2f)",
+           (double)s.s[1].iso);
+
+    rtp_gui_surfs_add(&s, 0.0, 200.0);
+    s.sel = 0;
+    rtp_gui_surfs_select(&s, 1);
+    tap_ok(s.sel == 1, "select: next");
+    rtp_gui_surfs_select(&s, 2);
+    tap_ok(s.sel == 0, "select: wraps past the last");
+    rtp_gui_surfs_select(&s, -1);
+    tap_ok(s.sel == 2, "select: previous wraps to the last");
+
+    memcpy(s.s[2].rgb, rtp_surf_palette[2], sizeof s.s[2].rgb);
+    rtp_gui_surfs_color(&s, 1);
+    tap_ok(rgb_is(s.s[2].rgb, 3), "colour: next palette entry");
+    rtp_gui_surfs_color(&s, 1);
+    tap_ok(rgb_is(s.s[2].rgb, 0), "colour: wraps to the first");
+    rtp_gui_surfs_color(&s, -1);
+    tap_ok(rgb_is(s.s[2].rgb, 3), "colour: previous wraps to the last");
+    s.s[2].rgb[0] = 0.123f;
+    rtp_gui_surfs_color(&s, 1);
+    tap_ok(rgb_is(s.s[2].rgb, 0), "colour: one not in the palette goes to its first");
+
+    tap_ok(rtp_gui_surfs_set_opacity(&s, 1.5) && s.s[2].opacity == 1.0f,
+           "opacity: clamped to 1");
+    tap_ok(rtp_gui_surfs_set_opacity(&s, -0.5) && s.s[2].opacity == 0.0f &&
+               !rtp_gui_surfs_set_opacity(&s, 0.0),
+           "opacity: clamped to 0; no change is no change");
+    tap_ok(s.s[0].opacity == RTP_GUI_SURF_OPACITY && s.s[1].opacity == RTP_GUI_SURF_OPACITY,
+           "opacity: only the selected surface's");
+    tap_ok(rtp_gui_surfs_set_iso(&s, 500.0, 0.0, 200.0) && s.s[2].iso == 200.0f &&
+               !rtp_gui_surfs_set_iso(&s, 300.0, 0.0, 200.0),
+           "iso: clamped to the range; no change is no change");
+
+    struct rtp_gui_rect t = {10.0f, 0.0f, 200.0f, 8.0f};
+    s.n = 3;
+    s.s[0].iso = 50.0f;  /* x 60 */
+    s.s[1].iso = 150.0f; /* x 160 */
+    s.s[2].iso = 154.0f; /* x 164 */
+    s.sel = 0;
+    tap_ok(rtp_gui_surfs_pick(&s, &t, 0, 200, 57.0f, 6.0f) == 0, "pick: the knob under the mouse");
+    tap_ok(rtp_gui_surfs_pick(&s, &t, 0, 200, 163.0f, 6.0f) == 2, "pick: the nearest knob");
+    tap_ok(rtp_gui_surfs_pick(&s, &t, 0, 200, 100.0f, 6.0f) == -1, "pick: none far from knobs");
+    s.s[2].iso = 150.0f;
+    s.sel = 2;
+    tap_ok(rtp_gui_surfs_pick(&s, &t, 0, 200, 161.0f, 6.0f) == 2,
+           "pick: knobs on top of each other give the selected one");
+
+    char hex[7];
+    float rgb[3] = {0.9f, 0.8f, 0.7f};
+    rtp_gui_surf_hex(rgb, hex);
+    tap_ok(strcmp(hex, "e6ccb3") == 0, "hex: 0.9 0.8 0.7 is e6ccb3 (%s)", hex);
+    float odd[3] = {-1.0f, 2.0f, 0.5f};
+    rtp_gui_surf_hex(odd, hex);
+    tap_ok(strcmp(hex, "00ff80") == 0, "hex: clamped to [0, 1] (%s)", hex);
+}
+
 int main(void)
 {
     test_camera();
     test_layout();
     test_nav();
     test_region();
+    test_surfaces();
     return tap_done();
 }
