@@ -988,8 +988,8 @@ static void draw_info(struct gui *g)
         const struct rtp_surface *sf = &g->surfs.s[i];
         char hex[7];
         rtp_gui_surf_hex(sf->rgb, hex);
-        snprintf(s[n++], 96, "%s surface %u: iso %.4g, opacity %.2f, colour %s",
-                 i == g->surfs.sel ? ">" : " ", i + 1, (double)sf->iso, (double)sf->opacity, hex);
+        snprintf(s[n++], 96, "%s%u: iso %.4g, opacity %.2f, #%s", i == g->surfs.sel ? "> " : "",
+                 i + 1, (double)sf->iso, (double)sf->opacity, hex);
     }
     /* bottom-aligned: more surfaces grow the block upwards */
     float y = g->layout.info.y + g->layout.info.h - 10.0f * (float)n * sc;
@@ -1198,6 +1198,9 @@ static void write_stats(struct gui *g, uint64_t now)
             fprintf(f, "slider_%s %.1f %.1f %.1f %.1f\n", names[i], (double)t->x, (double)t->y,
                     (double)t->w, (double)t->h);
         }
+        const struct rtp_gui_rect *ir = &g->layout.info;
+        fprintf(f, "info %.1f %.1f %.1f %.1f\n", (double)ir->x, (double)ir->y, (double)ir->w,
+                (double)ir->h);
         const struct rtp_gui_rect *nr = &g->layout.nav;
         fprintf(f, "nav %.1f %.1f %.1f %.1f\n", (double)nr->x, (double)nr->y, (double)nr->w,
                 (double)nr->h);

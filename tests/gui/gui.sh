@@ -283,6 +283,110 @@ check "h shows the key help over the picture ($n pixels)" test "${n:-0}" -gt 500
 xdotool key h
 wait_stat help_visible "v == 0" 30
 
+# -- several surfaces: a, x, Tab, 1-4, p, up/down, the opacity slider, the
+#    knobs on the iso track, the info block
+if [ -z "$(last_req nsurf)" ]; then # TEMPORARY until proto v3 is merged
+    skip "several surfaces: the FRAME_REQ has no nsurf yet (proto v3 not merged)"
+else
+xdotool mousemove --window "$WID" 128 130
+field() { tr ',' '\n' <<<"$1" | sed -n "$2p"; } # field LIST K: the K-th (1-based)
+pix() { "$B/rtp-gui-png" pixel "$@" | awk '{ printf "%02x%02x%02x\n", $1, $2, $3 }'; }
+# the swatch of surface K (1-based) of N in the info block: "x y"
+swatch_xy() {
+    read -r ix iy iw ih <<<"$(stat_of info)"
+    awk -v x="$ix" -v y="$iy" -v h="$ih" -v k="$1" -v n="$2" \
+        'BEGIN { printf "%d %d\n", x + 1, y + h - 10 * (7 + n) + 10 * (6 + k) + 3 }'
+}
+settle
+isoA=$(last_req iso); colA=$(last_req color)
+check "one surface to start with: nsurf=1, opacity 1" \
+    test "$(last_req nsurf) $(last_req opacity)" = "1 1.000"
+shot surf1
+xdotool key a
+settle
+check "a adds a surface: the FRAME_REQ carries nsurf=2" test "$(last_req nsurf)" = 2
+want=$(awk -v a="$isoA" 'BEGIN { printf "%.4f", a > 127.5 ? a / 2 : (a + 255) / 2 }')
+check "the first keeps iso $isoA and opacity 1, the new one goes into the widest gap ($want)" \
+    bash -c "$(declare -f num_close); num_close $(field "$(last_req iso)" 1) $isoA 0.0001 &&
+        num_close $(field "$(last_req iso)" 2) $want 0.01 && test $(field "$(last_req opacity)" 1) = 1.000"
+colB=$(field "$(last_req color)" 2)
+check "the new one is selected, at opacity 0.3, in another palette colour ($colA, $colB)" \
+    test "$(stat_of surf_sel) $(field "$(last_req opacity)" 2)" = "1 0.300" -a "$colB" != "$colA"
+shot surf2
+n=$(pngdiff "$T/surf1.png" "$T/surf2.png" 60 100 140 65)
+check "the picture changes with the second surface ($n pixels)" test "${n:-0}" -gt 200
+read -r wx wy <<<"$(swatch_xy 2 2)"
+check "the info block lists surface 2 with a swatch of its colour" \
+    test "$(pix "$T/surf2.png" "$wx" "$wy")" = "$colB"
+read -r sx sy sw sh <<<"$(stat_of slider_iso)"
+kx=$(awk -v x="$sx" -v w="$sw" -v v="$want" 'BEGIN { printf "%d", x + w * v / 255 }')
+check "the iso track has a knob in surface 2's colour at its isovalue" \
+    test "$(pix "$T/surf2.png" "$kx" $(awk -v y="$sy" 'BEGIN { printf "%d", y + 4 }'))" = "$colB"
+
+read -r sx sy sw sh <<<"$(stat_of slider_opacity)"
+cx=$(awk -v x="$sx" -v w="$sw" 'BEGIN { printf "%d", x + 0.5 * w }')
+want=$(awk -v x="$sx" -v w="$sw" -v c="$cx" 'BEGIN { printf "%.3f", (c - x) / w }')
+xdotool mousemove --window "$WID" "$cx" $(awk -v y="$sy" 'BEGIN { printf "%d", y + 4 }') click 1
+xdotool mousemove --window "$WID" 128 130
+settle
+check "the opacity slider at 50% sets the selected surface's opacity to $want ($(last_req opacity))" \
+    bash -c "$(declare -f num_close); num_close $(field "$(last_req opacity)" 2) $want 0.001 &&
+        test $(field "$(last_req opacity)" 1) = 1.000"
+op=$(field "$(last_req opacity)" 2)
+xdotool key Up Up
+settle
+check "2 x Up raises that opacity by 0.1 ($op -> $(field "$(last_req opacity)" 2))" \
+    num_close "$(field "$(last_req opacity)" 2)" "$(awk -v a="$op" 'BEGIN { print a + 0.1 }')" 0.006
+
+iso2=$(field "$(last_req iso)" 2)
+read -r sx sy sw sh <<<"$(stat_of slider_iso)"
+kx=$(awk -v x="$sx" -v w="$sw" -v v="$isoA" 'BEGIN { printf "%d", x + w * v / 255 + 0.5 }')
+want=$(awk -v x="$sx" -v w="$sw" -v c=$((kx + 10)) 'BEGIN { printf "%.4f", 255 * (c - x) / w }')
+ky=$(awk -v y="$sy" 'BEGIN { printf "%d", y + 4 }')
+xdotool mousemove --window "$WID" "$kx" "$ky" mousedown 1
+xdotool mousemove --window "$WID" $((kx + 5)) "$ky"; sleep 0.05
+xdotool mousemove --window "$WID" $((kx + 10)) "$ky"; sleep 0.2
+xdotool mouseup 1
+xdotool mousemove --window "$WID" 128 130
+settle
+check "grabbing surface 1's knob selects it and drags its iso to $want ($(last_req iso))" \
+    bash -c "$(declare -f num_close); test $(stat_of surf_sel) = 0 &&
+        num_close $(field "$(last_req iso)" 1) $want 0.01 && num_close $(field "$(last_req iso)" 2) $iso2 0.0001"
+isoA=$(field "$(last_req iso)" 1)
+
+xdotool key Tab
+wait_stat surf_sel "v == 1" 30
+xdotool key p
+settle
+colC=$(field "$(last_req color)" 2)
+check "Tab selects surface 2, p gives it the next palette colour ($colB -> $colC)" \
+    test "$colC" != "$colB" -a "$(field "$(last_req color)" 1)" = "$colA"
+
+xdotool key a a
+settle
+check "up to 4 surfaces" test "$(last_req nsurf)" = 4
+shot surf4
+read -r wx wy <<<"$(swatch_xy 4 4)"
+check "the info block lists all 4, the 4th with its colour's swatch" \
+    test "$(pix "$T/surf4.png" "$wx" "$wy")" = "$(field "$(last_req color)" 4)"
+n0=$(wc -l <"$TR")
+xdotool key a
+sleep 0.5
+check "a 5th is refused with a message, no FRAME_REQ" \
+    bash -c "grep -q 'the most' '$T/viewer.log' && test \$(wc -l <'$TR') = $n0 && test $(stat_of nsurf) = 4"
+before=$(last_req iso)
+xdotool key 2 x
+settle
+check "2 then x removes surface 2, the others keep their order" \
+    test "$(last_req nsurf) $(last_req iso)" = \
+    "3 $(field "$before" 1),$(field "$before" 3),$(field "$before" 4)"
+xdotool key 3 x x x
+settle
+check "3 x x x: back to surface 1 alone (the last one stays)" \
+    test "$(last_req nsurf) $(last_req iso) $(last_req opacity) $(last_req color)" = \
+    "1 $isoA 1.000 $colA"
+fi
+
 # -- resizing the window resizes the frames
 xdotool windowsize "$WID" 320 200
 wait_stat fb_w "v == 320" 50
