@@ -12,15 +12,6 @@
 #include "proto/proto.h"
 #include "viewer/view.h"
 
-#ifndef RTP_SURF_MAX /* TEMPORARY until proto v3 (branch w3-core14) is merged */
-#define RTP_GUI_PROTO_SHIM 1
-#define RTP_SURF_MAX 4
-struct rtp_surface {
-    float iso, rgb[3], opacity;
-};
-extern const float rtp_surf_palette[RTP_SURF_MAX][3];
-#endif
-
 /* ---- options ------------------------------------------------------------ */
 
 /* frames requested, not yet shown: rtp-snap's default too; the newest wins
@@ -170,17 +161,14 @@ struct rtp_gui_surfs {
     struct rtp_surface s[RTP_SURF_MAX];
 };
 
-/* Opacity of a surface added with rtp_gui_surfs_add (and proto's default
- * for every surface but the first). */
-#define RTP_GUI_SURF_OPACITY 0.3f
-
 /* Takes n surfaces (0 means 1, more than RTP_SURF_MAX are cut); a
  * non-finite isovalue becomes the middle of [lo, hi]; surface 0 selected. */
 void rtp_gui_surfs_init(struct rtp_gui_surfs *s, const struct rtp_surface *surf, uint32_t n,
                         double lo, double hi);
 /* Adds a surface and selects it: its isovalue the middle of the widest gap
- * between the isovalues present and the ends lo, hi; opacity
- * RTP_GUI_SURF_OPACITY; the first palette colour no surface has. Returns
+ * between the isovalues present and the ends lo, hi; proto's default
+ * opacity for its place (rtp_surf_default_opacity: 0.3 for all but the
+ * first); the first palette colour no surface has. Returns
  * its index, or -1 (nothing changed) when RTP_SURF_MAX are there. */
 int rtp_gui_surfs_add(struct rtp_gui_surfs *s, double lo, double hi);
 /* Removes the selected surface and selects the one before it (or the new

@@ -418,9 +418,7 @@ static void init_state(struct gui *g)
     g->vi = *vi;
     g->vi.hist = NULL;                    /* binned once into hist_cols below */
     rtp_view_opts_view(g->o, g->drv, &v); /* the first view, as rtp-snap's */
-    struct rtp_surface one = {v.iso, {0}, 1.0f};
-    memcpy(one.rgb, rtp_surf_palette[0], sizeof one.rgb);
-    rtp_gui_surfs_init(&g->surfs, &one, 1, vi->range[0], vi->range[1]);
+    rtp_gui_surfs_init(&g->surfs, v.surf, v.nsurf, vi->range[0], vi->range[1]);
     g->nth = v.nth;
     g->shade = (uint8_t)v.shade;
     g->filter = (uint8_t)v.filter;
@@ -454,7 +452,8 @@ static void fill_view(const struct gui *g, struct rtp_view *v, bool lowres)
         rtp_gui_lowres_size(v->width, v->height, g->d.lowres_div, &v->width, &v->height);
         v->flags |= RTP_FRAME_LOWRES;
     }
-    v->iso = g->surfs.s[g->surfs.sel].iso;
+    v->nsurf = g->surfs.n;
+    memcpy(v->surf, g->surfs.s, sizeof v->surf);
     v->nth = g->nth;
     v->shade = (enum rtp_shade)g->shade;
     v->filter = (enum rtp_filter)g->filter;
@@ -465,10 +464,30 @@ static void fill_view(const struct gui *g, struct rtp_view *v, bool lowres)
     memcpy(v->region_size, g->size, sizeof v->region_size);
 }
 
+/* The request's surfaces as trace fields: nsurf= and comma lists iso=,
+ * opacity=, color= (hex, rtp-snap's --color form). */
+static void trace_surfs(char *out, size_t cap, const struct rtp_frame_req *r)
+{
+    char iso[4 * RTP_SURF_MAX * 20], op[RTP_SURF_MAX * 8], col[RTP_SURF_MAX * 8];
+    size_t ni = 0, no = 0, nc = 0;
+    iso[0] = op[0] = col[0] = 0;
+    for (uint32_t i = 0; i < r->nsurf && i < RTP_SURF_MAX; i++) {
+        char hex[7];
+        rtp_gui_surf_hex(r->surf[i].rgb, hex);
+        ni += (size_t)snprintf(iso + ni, sizeof iso - ni, "%s%.5f", i ? "," : "",
+                               (double)r->surf[i].iso);
+        no += (size_t)snprintf(op + no, sizeof op - no, "%s%.3f", i ? "," : "",
+                               (double)r->surf[i].opacity);
+        nc += (size_t)snprintf(col + nc, sizeof col - nc, "%s%s", i ? "," : "", hex);
+    }
+    snprintf(out, cap, "nsurf=%u iso=%s opacity=%s color=%s", r->nsurf, iso, op, col);
+}
+
 static void trace_req(struct gui *g, const struct rtp_view *v, uint64_t id)
 {
     struct rtp_frame_req *r = &g->trace_req;
     struct rtp_diag diag;
+    char surfs[512];
     if (!g->trace)
         return;
     if (rtp_driver_build_req(g->drv, v, id, r, &diag) != 0) {
@@ -476,14 +495,15 @@ static void trace_req(struct gui *g, const struct rtp_view *v, uint64_t id)
         fflush(g->trace);
         return;
     }
+    trace_surfs(surfs, sizeof surfs, r);
     fprintf(g->trace,
             "t=%.3f frame=%llu w=%u h=%u flags=%u eye=%.5f,%.5f,%.5f "
-            "center=%.5f,%.5f,%.5f up=%.5f,%.5f,%.5f fov=%.3f iso=%.5f nth=%u "
+            "center=%.5f,%.5f,%.5f up=%.5f,%.5f,%.5f fov=%.3f %s nth=%u "
             "shade=%s filter=%s decomp=%s step=%.3f origin=%u,%u,%u "
             "size=%u,%u,%u deadline=%u nassign=%u\n",
             now_s(g), (unsigned long long)id, r->width, r->height, r->flags, r->eye[0], r->eye[1],
             r->eye[2], r->center[0], r->center[1], r->center[2], r->up[0], r->up[1], r->up[2],
-            r->fov_deg, r->iso, r->nth, rtp_shade_name(r->shade), rtp_filter_name(r->filter),
+            r->fov_deg, surfs, r->nth, rtp_shade_name(r->shade), rtp_filter_name(r->filter),
             rtp_decomp_name(r->decomp), r->step, r->region_origin[0], r->region_origin[1],
             r->region_origin[2], r->region_size[0], r->region_size[1], r->region_size[2],
             r->deadline_ms, r->nassign);

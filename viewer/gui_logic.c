@@ -9,11 +9,6 @@
 
 #include "viewer/gui.h"
 
-#ifdef RTP_GUI_PROTO_SHIM
-const float rtp_surf_palette[RTP_SURF_MAX][3] = {
-    {0.9f, 0.8f, 0.7f}, {0.85f, 0.5f, 0.43f}, {0.5f, 0.7f, 0.9f}, {0.6f, 0.85f, 0.5f}};
-#endif
-
 #define PI_F 3.14159265358979f
 
 static float clampf(float v, float lo, float hi)
@@ -334,7 +329,7 @@ int rtp_gui_surfs_add(struct rtp_gui_surfs *s, double lo, double hi)
         }
     struct rtp_surface *n = &s->s[s->n];
     n->iso = (float)(best_lo + 0.5 * best_w);
-    n->opacity = RTP_GUI_SURF_OPACITY;
+    n->opacity = rtp_surf_default_opacity(s->n);
     int c = (int)s->n % RTP_SURF_MAX;
     for (int p = 0; p < RTP_SURF_MAX; p++) {
         bool used = false;

@@ -2,7 +2,8 @@
  * for rtp-viewer's GUI tests. Answers VOLUME_INFO, says HELLO/HEARTBEAT for
  * the compositor and every rank, and answers each FRAME_REQ (the newest
  * one, after --delay-ms) with a synthetic FRAME that depends on the camera,
- * isovalue, region and shading, so a test sees the picture change. */
+ * isovalues, opacities, colours, region and shading, so a test sees the
+ * picture change. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -37,7 +38,7 @@ static void render(const struct rtp_frame_req *q, uint8_t *bgr, float *depth)
     }
     d = sqrtf(d);
     float yaw = atan2f(e[0], -e[1]), pitch = asinf(e[2] / (d > 0 ? d : 1));
-    float rad = 0.05f + 0.4f * fminf(fmaxf(q->iso / 255.0f, 0.0f), 1.0f);
+    float rad = 0.05f + 0.4f * fminf(fmaxf(q->surf[0].iso / 255.0f, 0.0f), 1.0f);
     float cx = 0.3f + 0.4f * (float)q->region_origin[0] / 64.0f;
     float cy = 0.3f + 0.4f * (float)q->region_origin[1] / 64.0f;
     for (uint32_t y = 0; y < q->height; y++)
@@ -50,6 +51,18 @@ static void render(const struct rtp_frame_req *q, uint8_t *bgr, float *depth)
             p[0] = (uint8_t)(127.5f + 127.0f * sinf(12.0f * u + 4.0f * yaw));
             p[1] = (uint8_t)(127.5f + 127.0f * sinf(12.0f * v + 4.0f * pitch + (float)q->shade));
             p[2] = in ? 255 : (uint8_t)(40 * (q->nth - 1) + 20 * q->decomp);
+            /* surfaces after the first: discs of their colour over it, as
+             * opaque as they are */
+            for (uint32_t k = 1; k < q->nsurf && k < RTP_SURF_MAX; k++) {
+                const struct rtp_surface *sf = &q->surf[k];
+                float r = 0.05f + 0.4f * fminf(fmaxf(sf->iso / 255.0f, 0.0f), 1.0f);
+                if (du * du + dv * dv >= r * r)
+                    continue;
+                for (int c = 0; c < 3; c++)
+                    p[c] = (uint8_t)lroundf((1.0f - sf->opacity) * (float)p[c] +
+                                            sf->opacity * 255.0f * sf->rgb[2 - c]);
+                in = true;
+            }
             depth[(size_t)y * q->width + x] = in ? d : INFINITY;
         }
 }

@@ -285,9 +285,6 @@ wait_stat help_visible "v == 0" 30
 
 # -- several surfaces: a, x, Tab, 1-4, p, up/down, the opacity slider, the
 #    knobs on the iso track, the info block
-if [ -z "$(last_req nsurf)" ]; then # TEMPORARY until proto v3 is merged
-    skip "several surfaces: the FRAME_REQ has no nsurf yet (proto v3 not merged)"
-else
 xdotool mousemove --window "$WID" 128 130
 field() { tr ',' '\n' <<<"$1" | sed -n "$2p"; } # field LIST K: the K-th (1-based)
 pix() { "$B/rtp-gui-png" pixel "$@" | awk '{ printf "%02x%02x%02x\n", $1, $2, $3 }'; }
@@ -305,7 +302,7 @@ shot surf1
 xdotool key a
 settle
 check "a adds a surface: the FRAME_REQ carries nsurf=2" test "$(last_req nsurf)" = 2
-want=$(awk -v a="$isoA" 'BEGIN { printf "%.4f", a > 127.5 ? a / 2 : (a + 255) / 2 }')
+want=$(awk -v a="$isoA" 'BEGIN { printf "%.4f", (a > 127.5) ? a / 2 : (a + 255) / 2 }')
 check "the first keeps iso $isoA and opacity 1, the new one goes into the widest gap ($want)" \
     bash -c "$(declare -f num_close); num_close $(field "$(last_req iso)" 1) $isoA 0.0001 &&
         num_close $(field "$(last_req iso)" 2) $want 0.01 && test $(field "$(last_req opacity)" 1) = 1.000"
@@ -385,7 +382,6 @@ settle
 check "3 x x x: back to surface 1 alone (the last one stays)" \
     test "$(last_req nsurf) $(last_req iso) $(last_req opacity) $(last_req color)" = \
     "1 $isoA 1.000 $colA"
-fi
 
 # -- resizing the window resizes the frames
 xdotool windowsize "$WID" 320 200

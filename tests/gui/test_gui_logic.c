@@ -185,7 +185,7 @@ static void test_surfaces(void)
     tap_ok(k == 1 && s.n == 2 && s.sel == 1, "add: the new surface is selected (%d of %u)", k, s.n);
     tap_ok(s.s[1].iso == 75.0f, "add: in the middle of the widest gap, 0..150 -> %.1f",
            (double)s.s[1].iso);
-    tap_ok(s.s[1].opacity == RTP_GUI_SURF_OPACITY && s.s[0].opacity == 1.0f,
+    tap_ok(s.s[1].opacity == 0.3f && s.s[0].opacity == 1.0f,
            "add: opacity 0.3, the first keeps 1");
     tap_ok(rgb_is(s.s[0].rgb, 0) && rgb_is(s.s[1].rgb, 1),
            "add: the first palette colour no surface has");
@@ -241,7 +241,7 @@ static void test_surfaces(void)
     tap_ok(rtp_gui_surfs_set_opacity(&s, -0.5) && s.s[2].opacity == 0.0f &&
                !rtp_gui_surfs_set_opacity(&s, 0.0),
            "opacity: clamped to 0; no change is no change");
-    tap_ok(s.s[0].opacity == RTP_GUI_SURF_OPACITY && s.s[1].opacity == RTP_GUI_SURF_OPACITY,
+    tap_ok(s.s[0].opacity == 0.3f && s.s[1].opacity == 0.3f,
            "opacity: only the selected surface's");
     tap_ok(rtp_gui_surfs_set_iso(&s, 500.0, 0.0, 200.0) && s.s[2].iso == 200.0f &&
                !rtp_gui_surfs_set_iso(&s, 300.0, 0.0, 200.0),
