@@ -88,6 +88,10 @@ struct gui {
     uint64_t last_frame_us, last_alive_us;
     uint64_t frames_shown, reqs_sent;
     uint32_t lowres_w, lowres_h; /* size of the last preview requested */
+    uint64_t last_req_id;        /* the newest FRAME_REQ sent */
+    bool retried;                /* a degraded frame was asked again; no
+                                    more until a complete one comes */
+    uint64_t degraded_retries;
     struct {
         uint64_t id, t_us;
         bool lowres;
@@ -552,6 +556,7 @@ static void maybe_submit(struct gui *g, uint64_t now)
     g->sent[id % 16].t_us = now;
     g->sent[id % 16].lowres = lowres;
     g->reqs_sent++;
+    g->last_req_id = id;
     g->dirty = false;
     g->last_lowres = lowres;
     if (lowres) {
@@ -596,6 +601,20 @@ static void take_frame(struct gui *g, uint64_t now)
         g->shown_missing[i] = f->missing[i];
     g->last_frame_us = now;
     g->frames_shown++;
+    /* The adaptive deadline is learnt from the recent frames, so the first
+     * frame of a costlier state can miss it: on the 64^3 head at 160x160
+     * (tests/gui/gui_pipeline.sh) the frame after adding a second surface
+     * got the 71 ms learnt from one surface, came back without its
+     * framelet, and the repeat (97 ms) was complete. Ask once more for
+     * the newest full frame when it is degraded; a pipeline that stays
+     * degraded is not asked again until it delivers a complete frame. */
+    if (!(f->flags & RTP_FRAME_DEGRADED)) {
+        g->retried = false;
+    } else if (!g->retried && f->frame_id == g->last_req_id && !g->last_lowres && !g->dirty) {
+        g->retried = true;
+        g->dirty = true;
+        g->degraded_retries++;
+    }
 }
 
 /* ---- input ------------------------------------------------------------------ */
@@ -1189,6 +1208,7 @@ static void write_stats(struct gui *g, uint64_t now)
             g->ready ? rtp_driver_in_flight(g->drv) : 0);
     fprintf(f, "frame_id %llu\nframe_w %u\nframe_h %u\nframe_lowres %d\n",
             (unsigned long long)g->shown_id, g->tex_w, g->tex_h, g->shown_lowres);
+    fprintf(f, "degraded_retries %llu\n", (unsigned long long)g->degraded_retries);
     fprintf(f, "degraded %d\nconnected %d\n",
             g->have_frame && (g->shown_flags & RTP_FRAME_DEGRADED), !disconnected(g, now));
     fprintf(f, "ranks_out %u\n", g->ready ? rtp_driver_out(g->drv, NULL, 0) : 0);

@@ -419,6 +419,8 @@ frate=$(awk -v a="$f0" -v b="$f1" -v s="$t0" -v e="$t1" 'BEGIN { printf "%.2f", 
 check "the pipeline delivers at most ~1 frame/s ($frate)" awk "BEGIN { exit !($frate <= 1.5) }"
 check "the GUI keeps >= 30 redraws/s meanwhile ($rate)" awk "BEGIN { exit !($rate >= 30) }"
 check "frames in flight stay bounded (<= 2)" test "$(stat_of in_flight)" -le 2
+check "a degraded full frame is asked for once more, not again while the pipeline stays degraded ($(stat_of degraded_retries))" \
+    test "$(stat_of degraded_retries)" = 1
 
 # ---- quit ----------------------------------------------------------------------
 xdotool key q

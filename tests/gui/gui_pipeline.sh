@@ -2,7 +2,9 @@
 # tests/gui/gui_pipeline.sh: rtp-viewer under Xvfb on the real pipeline
 # (rtp-loader + rtp-raycaster + rtp-compositor on a 64^3 head phantom):
 # the picture appears, a drag rotates it, the isovalue slider changes it,
-# object space renders without restarting, and nothing is left behind.
+# a second, translucent surface added with `a` changes it and at opacity 0
+# leaves it as before, object space renders (two surfaces) without
+# restarting, and nothing is left behind.
 set -u
 # shellcheck source=tests/lib/tap.sh
 . "$(dirname "$0")/../lib/tap.sh"
@@ -129,10 +131,33 @@ n=$("$B/rtp-gui-png" diff "$T/b.png" "$T/c.png")
 check "the iso slider (iso $iso) changes the picture ($n pixels)" test "${n:-0}" -gt 500
 check "the iso frame is complete" test "$(stat_of degraded)" = 0
 
+# a second surface from the keyboard: translucent over the first, then at
+# opacity 0 the picture of the first alone
+xdotool key a
+settle
+shot d
+n=$("$B/rtp-gui-png" diff "$T/c.png" "$T/d.png")
+check "a adds a translucent surface (nsurf $(last_req nsurf), opacity $(last_req opacity)): the picture changes ($n pixels)" \
+    test "$(last_req nsurf)" = 2 -a "${n:-0}" -gt 500
+check "the two-surface frame is complete" test "$(stat_of degraded)" = 0
+xdotool key Down Down Down Down Down Down
+settle
+shot e
+n=$("$B/rtp-gui-png" diff "$T/c.png" "$T/e.png")
+check "Down to opacity 0 ($(last_req opacity)) gives the first surface's picture again ($n pixels differ)" \
+    test "$(last_req opacity)" = "1.000,0.000" -a "${n:-1}" -eq 0
+xdotool key Up Up Up Up Up Up
+settle
+shot d2
+
 xdotool key t
 settle
 check "object space without restarting the raycaster" \
     test "$(last_req decomp) $(stat_of degraded)" = "object 0"
+shot f
+n=$("$B/rtp-gui-png" far "$T/d2.png" "$T/f.png" 2)
+check "object space shows the two surfaces as screen space does ($n pixels more than 2/255 apart)" \
+    test "$(last_req nsurf) $(last_req opacity)" = "2 1.000,0.300" -a "${n:-99}" -le 25
 
 xdotool key q
 for _ in $(seq 30); do kill -0 $VIEW_PID 2>/dev/null || break; sleep 0.1; done

@@ -2,8 +2,10 @@
  *   png_tool size A            -> "W H"
  *   png_tool diff A B [X Y W H] -> pixels that differ (in the rectangle)
  *   png_tool pixel A X Y       -> "R G B"
- *   png_tool unlike A X Y W H  -> pixels in the rectangle unlike its first */
+ *   png_tool unlike A X Y W H  -> pixels in the rectangle unlike its first
+ *   png_tool far A B TOL       -> pixels with a channel more than TOL apart */
 #include <png.h>
+#include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -70,6 +72,32 @@ int main(int argc, char **argv)
         free(pa);
         return 0;
     }
+    if (argc == 5 && !strcmp(argv[1], "far")) {
+        if (!(pa = load(argv[2], &a)))
+            return 1;
+        if (!(pb = load(argv[3], &b))) {
+            free(pa);
+            return 1;
+        }
+        int tol = atoi(argv[4]);
+        long n = 0;
+        if (a.width != b.width || a.height != b.height) {
+            printf("size %ux%u vs %ux%u\n", a.width, a.height, b.width, b.height);
+            free(pa);
+            free(pb);
+            return 1;
+        }
+        for (size_t i = 0; i < (size_t)a.width * a.height; i++) {
+            bool far = false;
+            for (int c = 0; c < 3; c++)
+                far = far || abs((int)pa[3 * i + c] - (int)pb[3 * i + c]) > tol;
+            n += far;
+        }
+        printf("%ld\n", n);
+        free(pa);
+        free(pb);
+        return 0;
+    }
     if ((argc == 4 || argc == 8) && !strcmp(argv[1], "diff")) {
         if (!(pa = load(argv[2], &a)))
             return 1;
@@ -102,6 +130,6 @@ int main(int argc, char **argv)
         return 0;
     }
     fprintf(stderr, "usage: png_tool size A | diff A B [X Y W H] | pixel A X Y | "
-                    "unlike A X Y W H\n");
+                    "unlike A X Y W H | far A B TOL\n");
     return 2;
 }
