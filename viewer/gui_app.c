@@ -955,7 +955,7 @@ static void draw_sliders(struct gui *g)
             lo = 1;
             hi = g->vi.sizes[a];
             v = g->size[a];
-            snprintf(s, sizeof s, "%c size %u", "XYZ"[a], g->size[a]);
+            snprintf(s, sizeof s, "%c size %u", "XYZ"[a], g -> size[a]);
         }
         float kx = rtp_gui_slider_pos(t, lo, hi, v);
         rect(g, t->x, t->y, t->w, t->h, C_TRACK);

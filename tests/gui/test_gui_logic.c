@@ -82,7 +82,8 @@ static void test_layout(void)
     tap_ok(rtp_gui_hit(&l, true, 128, 150) == RTP_GUI_W_NONE, "hit: the picture is no widget");
     tap_ok(rtp_gui_hit(&l, true, l.nav.x + 5, l.nav.y + 5) == RTP_GUI_W_NAV, "hit: navigator");
     tap_ok(rtp_gui_slider_index(RTP_GUI_W_SIZE_Z) == 4 &&
-               rtp_gui_slider_index(RTP_GUI_W_OPACITY) == 1 && rtp_gui_slider_index(RTP_GUI_W_NAV) == -1,
+               rtp_gui_slider_index(RTP_GUI_W_OPACITY) == 1 &&
+               rtp_gui_slider_index(RTP_GUI_W_NAV) == -1,
            "slider index");
     double v = rtp_gui_slider_value(iso, 0, 1000, iso->x + iso->w * 0.25f);
     tap_ok(fabs(v - 250.0) < 1e-3, "slider: a quarter along is 250 of 0..1000");
@@ -185,8 +186,7 @@ static void test_surfaces(void)
     tap_ok(k == 1 && s.n == 2 && s.sel == 1, "add: the new surface is selected (%d of %u)", k, s.n);
     tap_ok(s.s[1].iso == 75.0f, "add: in the middle of the widest gap, 0..150 -> %.1f",
            (double)s.s[1].iso);
-    tap_ok(s.s[1].opacity == 0.3f && s.s[0].opacity == 1.0f,
-           "add: opacity 0.3, the first keeps 1");
+    tap_ok(s.s[1].opacity == 0.3f && s.s[0].opacity == 1.0f, "add: opacity 0.3, the first keeps 1");
     tap_ok(rgb_is(s.s[0].rgb, 0) && rgb_is(s.s[1].rgb, 1),
            "add: the first palette colour no surface has");
     rtp_gui_surfs_add(&s, 0.0, 200.0);
@@ -207,7 +207,8 @@ static void test_surfaces(void)
                s.s[1].iso == 37.5f && s.s[2].iso == 112.5f,
            "remove: the selected one goes, the rest keep their order, the one before is selected");
     rtp_gui_surfs_remove(&s);
-    tap_ok(s.n == 2 && s.sel == 0 && s.s[0].iso == 37.5f, "remove: the first, the new first selected");
+    tap_ok(s.n == 2 && s.sel == 0 && s.s[0].iso == 37.5f,
+           "remove: the first, the new first selected");
     rtp_gui_surfs_remove(&s);
     tap_ok(s.n == 1 && !rtp_gui_surfs_remove(&s) && s.n == 1 && s.s[0].iso == 112.5f,
            "remove: the last surface stays");
@@ -236,8 +237,7 @@ static void test_surfaces(void)
     rtp_gui_surfs_color(&s, 1);
     tap_ok(rgb_is(s.s[2].rgb, 0), "colour: one not in the palette goes to its first");
 
-    tap_ok(rtp_gui_surfs_set_opacity(&s, 1.5) && s.s[2].opacity == 1.0f,
-           "opacity: clamped to 1");
+    tap_ok(rtp_gui_surfs_set_opacity(&s, 1.5) && s.s[2].opacity == 1.0f, "opacity: clamped to 1");
     tap_ok(rtp_gui_surfs_set_opacity(&s, -0.5) && s.s[2].opacity == 0.0f &&
                !rtp_gui_surfs_set_opacity(&s, 0.0),
            "opacity: clamped to 0; no change is no change");
