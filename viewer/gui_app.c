@@ -820,7 +820,7 @@ static void on_key(GLFWwindow *win, int key, int scancode, int action, int mods)
         if (rtp_gui_surfs_add(&g->surfs, lo, hi) >= 0)
             g->dirty = true;
         else
-            set_error(g, "a surface more: " RTP_GUI_SURF_MAX_TEXT " is the most");
+            set_error(g, "no surface added: at most " RTP_GUI_SURF_MAX_TEXT " are shown");
     } else if (key == GLFW_KEY_X || key == GLFW_KEY_DELETE) {
         g->dirty |= rtp_gui_surfs_remove(&g->surfs);
     } else if (key == GLFW_KEY_TAB) {

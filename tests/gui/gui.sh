@@ -370,7 +370,7 @@ n0=$(wc -l <"$TR")
 xdotool key a
 sleep 0.5
 check "a 5th is refused with a message, no FRAME_REQ" \
-    bash -c "grep -q 'the most' '$T/viewer.log' && test \$(wc -l <'$TR') = $n0 && test $(stat_of nsurf) = 4"
+    bash -c "grep -q 'no surface added: at most 4' '$T/viewer.log' && test \$(wc -l <'$TR') = $n0 && test $(stat_of nsurf) = 4"
 before=$(last_req iso)
 xdotool key 2 x
 settle
