@@ -158,7 +158,7 @@ size_t rtp_voxel_size(enum rtp_voxel v)
 /* ---- surfaces ---------------------------------------------------------- */
 
 const float rtp_surf_palette[RTP_SURF_MAX][3] = {
-    {0.9f, 0.8f, 0.7f},   /* bone white: the single surface of versions 1 and 2 */
+    {0.9f, 0.8f, 0.7f},    /* bone white: the single surface of versions 1 and 2 */
     {0.82f, 0.50f, 0.43f}, /* skin */
     {0.45f, 0.62f, 0.85f}, /* blue */
     {0.55f, 0.80f, 0.45f}, /* green */
@@ -210,9 +210,10 @@ int rtp_surf_blend(const struct rtp_frame_req *req, const uint8_t *bgr, size_t b
             continue;
         if (first < 0)
             first = (int)i;
-        float w = (1.0f - a) * al;
+        /* w / 255 once per crossing (a division per channel cost 3x) */
+        float w = (1.0f - a) * al, w255 = w * (1.0f / 255.0f);
         for (int j = 0; j < 3; j++)
-            c[j] += w * ((float)bgr[i * bstride + (size_t)j] / 255.0f);
+            c[j] += w255 * (float)bgr[i * bstride + (size_t)j];
         a += w;
     }
     for (int j = 0; j < 3; j++) {

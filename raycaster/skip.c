@@ -232,7 +232,8 @@ static void chamfer_row(uint8_t *q, uint8_t *restrict m, const ptrdiff_t *off, p
 
 int rtp_skip_classify(struct rtp_skip *s, float iso)
 {
-    return rtp_skip_classify_n(s, &iso, 1);
+    const float isos[RTP_SURF_MAX] = {iso};
+    return rtp_skip_classify_n(s, isos, 1);
 }
 
 int rtp_skip_classify_n(struct rtp_skip *s, const float *isos, uint32_t niso)
@@ -253,6 +254,8 @@ int rtp_skip_classify_n(struct rtp_skip *s, const float *isos, uint32_t niso)
             cls = RTP_SKIP_BELOW;
         else if (mn > hi + eps)
             cls = RTP_SKIP_ABOVE;
+        else if (niso == 2 && mn > lo + eps && mx < hi - eps)
+            cls = RTP_SKIP_BETWEEN; /* the band of one value: skipped like the others */
         /* distance in the high 6 bits, class in the low 2 */
         c[i] = cls == RTP_SKIP_ACTIVE ? 0 : (uint8_t)(DIST_MAX << 2 | cls);
         s->nactive += cls == RTP_SKIP_ACTIVE;

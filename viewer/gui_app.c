@@ -32,6 +32,7 @@
 
 #define MAX_VERTS 120000
 #define DISCONNECT_US 1500000u
+#define DEGRADED_RETRIES 3 /* asks for a degraded newest frame again (take_frame) */
 #define PI_F 3.14159265358979f
 #define STR_(x) #x
 #define STR(x) STR_(x)
@@ -89,8 +90,8 @@ struct gui {
     uint64_t frames_shown, reqs_sent;
     uint32_t lowres_w, lowres_h; /* size of the last preview requested */
     uint64_t last_req_id;        /* the newest FRAME_REQ sent */
-    bool retried;                /* a degraded frame was asked again; no
-                                    more until a complete one comes */
+    unsigned retries;            /* degraded frames asked again since the
+                                    last complete one */
     uint64_t degraded_retries;
     struct {
         uint64_t id, t_us;
@@ -605,13 +606,17 @@ static void take_frame(struct gui *g, uint64_t now)
      * frame of a costlier state can miss it: on the 64^3 head at 160x160
      * (tests/gui/gui_pipeline.sh) the frame after adding a second surface
      * got the 71 ms learnt from one surface, came back without its
-     * framelet, and the repeat (97 ms) was complete. Ask once more for
-     * the newest full frame when it is degraded; a pipeline that stays
-     * degraded is not asked again until it delivers a complete frame. */
+     * framelet, and the repeat (97 ms) was complete; with the 2 cores
+     * shared by other test runs one repeat in 5 runs came back degraded
+     * too (the driver backs its deadline off after each). Ask again for
+     * the newest full frame when it is degraded, up to DEGRADED_RETRIES
+     * times; a pipeline that stays degraded is not asked again until it
+     * delivers a complete frame. */
     if (!(f->flags & RTP_FRAME_DEGRADED)) {
-        g->retried = false;
-    } else if (!g->retried && f->frame_id == g->last_req_id && !g->last_lowres && !g->dirty) {
-        g->retried = true;
+        g->retries = 0;
+    } else if (g->retries < DEGRADED_RETRIES && f->frame_id == g->last_req_id && !g->last_lowres &&
+               !g->dirty) {
+        g->retries++;
         g->dirty = true;
         g->degraded_retries++;
     }

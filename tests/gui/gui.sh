@@ -419,8 +419,9 @@ frate=$(awk -v a="$f0" -v b="$f1" -v s="$t0" -v e="$t1" 'BEGIN { printf "%.2f", 
 check "the pipeline delivers at most ~1 frame/s ($frate)" awk "BEGIN { exit !($frate <= 1.5) }"
 check "the GUI keeps >= 30 redraws/s meanwhile ($rate)" awk "BEGIN { exit !($rate >= 30) }"
 check "frames in flight stay bounded (<= 2)" test "$(stat_of in_flight)" -le 2
-check "a degraded full frame is asked for once more, not again while the pipeline stays degraded ($(stat_of degraded_retries))" \
-    test "$(stat_of degraded_retries)" = 1
+n=$(stat_of degraded_retries)
+check "a degraded newest full frame is asked for again, at most 3 times while the pipeline stays degraded ($n)" \
+    test "${n:-0}" -ge 1 -a "${n:-9}" -le 3
 
 # ---- quit ----------------------------------------------------------------------
 xdotool key q
@@ -434,7 +435,8 @@ rm -f "$TR" "$ST"
 start_fake --bad-frame 1 --error-text "shader compile failed (fake)"
 "$B/rtp-viewer" $EPS -r 2 -w 200x200 --no-lowres --stats-file "$ST" \
     --trace-file "$TR" --screenshot-dir "$T/no/such/dir" \
-    --eye 100,32,30 --region 8,8,8,32,32,32 >"$T/viewer3.log" 2>&1 &
+    --eye 100,32,30 --region 8,8,8,32,32,32 \
+    --iso 60,200 --opacity 1,0.4 --color d1806e,123456 >"$T/viewer3.log" 2>&1 &
 VIEW_PID=$!
 wait_stat frames_shown "v >= 1" 150
 first=$(head -1 "$TR")
@@ -443,7 +445,14 @@ check "--eye and --region (rtp-snap's forms) set the first FRAME_REQ (eye $e)" \
     bash -c "$(declare -f num_close); IFS=, read -r x y z <<<'$e';
         num_close \$x 100 0.01 && num_close \$y 32 0.01 && num_close \$z 30 0.01 &&
         grep -q 'center=24.00000,24.00000,24.00000 .*origin=8,8,8 size=32,32,32' <<<'$first'"
+check "--iso, --opacity, --color (rtp-snap's lists) give the first FRAME_REQ's surfaces" \
+    grep -q 'nsurf=2 iso=60.00000,200.00000 opacity=1.000,0.400 color=d1806e,123456 ' <<<"$first"
 WID=$(xdotool search --name '^rtp-viewer$' | head -1)
+xdotool windowfocus --sync "$WID" 2>/dev/null || xdotool windowfocus "$WID"
+xdotool key Tab p
+settle
+check "p turns surface 2's colour from the command line (not in the palette) to the palette's first" \
+    test "$(last_req color)" = "d1806e,e6ccb3"
 xdotool mousemove --window "$WID" 100 120 mousedown 1
 for x in 110 120 130 140; do xdotool mousemove --window "$WID" $x 120; sleep 0.05; done
 xdotool mouseup 1
