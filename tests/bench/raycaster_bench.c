@@ -662,13 +662,19 @@ static void surfaces_bench(const struct vol *v, uint32_t size, int nframes)
         for (int c = 0; c < 3; c++) {
             double t[64] = {0};
             int n = nframes < 1 ? 1 : nframes > 64 ? 64 : nframes;
+            /* one compositor for the case, as rtp-compositor keeps its slots
+             * (and their lists) from frame to frame: a fresh one per frame
+             * measured the first touch of 64 MiB of lists at 1024^2 */
+            struct rtp_comp comp;
+            if (obj)
+                rtp_comp_init(&comp, comp_emit, NULL);
             for (int i = -1; i < n; i++) { /* -1: warm-up (programs, grid) */
                 struct rtp_frame_req fr;
                 struct rtp_rc_out out;
                 frame(&fr, v, size, size, 0.05 * (i < 0 ? 0 : i), RTP_SHADE_PHONG, RTP_FILTER_CUBIC,
                       true, RTP_HEAD_ISO_SKIN);
                 set_surfaces(&fr, cs[c].skin, cs[c].skull);
-                struct rtp_comp comp;
+                fr.frame_id = (uint64_t)(i + 1);
                 if (obj) {
                     fr.decomp = RTP_DECOMP_OBJECT;
                     fr.nassign = 4;
@@ -680,7 +686,6 @@ static void surfaces_bench(const struct vol *v, uint32_t size, int nframes)
                             fr.assign[b].box[3 + a] = o[a] ? v->sizes[a] - o[a] : half[a];
                         }
                     }
-                    rtp_comp_init(&comp, comp_emit, NULL);
                 }
                 double ccpu = 0, c2 = cpu_ms();
                 if (obj)
@@ -721,9 +726,10 @@ static void surfaces_bench(const struct vol *v, uint32_t size, int nframes)
                         cmp_ms[c] += composite_ms_seen / n;
                         cmp_cpu[c] += ccpu / n;
                     }
-                    rtp_comp_fini(&comp);
                 }
             }
+            if (obj)
+                rtp_comp_fini(&comp);
             qsort(t, (size_t)n, sizeof(double), cmp_double);
             med[obj][c] = t[n / 2];
         }
