@@ -87,6 +87,11 @@ done
 awk -v a="${sd[0]}" -v b="${sd[1.5]}" -v c="${sd[3]}" \
     'BEGIN { exit !(a != "" && b != "" && c != "" && b < 0.5 * a && c < 0.7 * b) }'
 ok $? "curvature noise drops with SIGMA: std ${sd[0]} (0) > ${sd[1.5]} (1.5) > ${sd[3]} (3)"
-procs=$(pgrep -f -- "$T/" | grep -vx "$$" || true)
-[ -z "$procs" ]; ok $? "no process left (${procs:-none})"
+# a process substitution (std above) may still be exiting: give it 3 s
+for _ in $(seq 30); do
+    procs=$(pgrep -f -- "$T/" | grep -vx "$$" || true)
+    [ -z "$procs" ] && break
+    sleep 0.1
+done
+[ -z "$procs" ]; ok $? "no process left (${procs:-none}${procs:+: $(ps -o args= -p "${procs%%$'\n'*}" 2>/dev/null)})"
 exit $((tap_failed > 0))
