@@ -106,8 +106,7 @@ int main(int argc, char **argv)
             break;
         case 'D':
             if (rtp_parse_u32(optarg, 0, 600000, &d.test_delay_ms)) {
-                fprintf(stderr, "%s: --test-delay-ms: '%s' not in 0..600000 ms\n", argv[0],
-                        optarg);
+                fprintf(stderr, "%s: --test-delay-ms: '%s' not in 0..600000 ms\n", argv[0], optarg);
                 return 2;
             }
             break;

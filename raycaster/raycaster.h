@@ -156,10 +156,10 @@ struct rtp_raycaster_desc {
     const char *framelet; /* PUSH endpoint */
     const char *ctl;      /* PUSH endpoint */
     struct rtp_ctx_desc ctx;
-    int loader_timeout_ms; /* 0 means RTP_RAYCASTER_LOADER_TIMEOUT_MS */
-    bool no_shm;           /* always ask for INLINE bricks */
-    uint32_t max_msg_mb;   /* the compositor's --max-msg-mb: a larger framelet
-                              is an ERROR; 0 means RTP_RAYCASTER_MSG_MB_DEFAULT */
+    int loader_timeout_ms;  /* 0 means RTP_RAYCASTER_LOADER_TIMEOUT_MS */
+    bool no_shm;            /* always ask for INLINE bricks */
+    uint32_t max_msg_mb;    /* the compositor's --max-msg-mb: a larger framelet
+                               is an ERROR; 0 means RTP_RAYCASTER_MSG_MB_DEFAULT */
     uint32_t test_delay_ms; /* tests only: every frame's render lasts this
                                much longer (a slow GPU, a huge image) */
 };

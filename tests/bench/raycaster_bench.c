@@ -674,7 +674,7 @@ static void surfaces_bench(const struct vol *v, uint32_t size, int nframes)
                 frame(&fr, v, size, size, 0.05 * (i < 0 ? 0 : i), RTP_SHADE_PHONG, RTP_FILTER_CUBIC,
                       true, RTP_HEAD_ISO_SKIN);
                 set_surfaces(&fr, cs[c].skin, cs[c].skull);
-                fr.frame_id = (uint64_t)(i + 1);
+                fr.frame_id = (uint64_t)i + 1;
                 if (obj) {
                     fr.decomp = RTP_DECOMP_OBJECT;
                     fr.nassign = 4;
