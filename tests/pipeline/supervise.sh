@@ -40,8 +40,8 @@ frames_written() { ls "$T/o-$1" 2>/dev/null | grep -c '^frame-[0-9]*\.png$'; }
 # kill_case NAME PATTERN LABEL ROLE RANK: SIGKILL the stage matching
 # PATTERN (its launcher name LABEL, its HELLO "ROLE rank RANK") at frame 15
 kill_case() {
-    local name=$1 pat=$2 label=$3 role=$4 rank=$5 vp st n hellos
-    start_run "$name" -a --out "$T/o-$name" --frames $N -v
+    local name=$1 pat=$2 label=$3 role=$4 rank=$5 vp st n hellos nf=${frames:-$N}
+    start_run "$name" -a --out "$T/o-$name" --frames "$nf" -v
     wait_log "$name" '^frame 15 ' 60
     ok $? "$name: the orbit is running (frame 15)" || return
     vp=$(stage_pid "$pat" "$name")
@@ -50,8 +50,8 @@ kill_case() {
     [ "$name" = loader ] && loader_extra
     wait "$lp"; st=$?
     n=$(frames_written "$name")
-    [ $st -eq 0 ] && [ "$n" -eq $N ]
-    ok $? "$name: the run exits 0 ($st) with all $N frame files ($n)"
+    [ $st -eq 0 ] && [ "$n" -eq "$nf" ]
+    ok $? "$name: the run exits 0 ($st) with all $nf frame files ($n)"
     grep -q -F "rtpara: $label (pid $vp) exited with status 137 (SIGKILL); restarting it in 0.500 s (restart 1)" "$T/$name.log"
     ok $? "$name: a restart line names the stage, status and backoff: $(grep -m1 "restarting it" "$T/$name.log")"
     grep -q -E "^rtpara: restarts: (.*, )?$label: 1(,|$)" "$T/$name.log"
@@ -80,6 +80,8 @@ loader_extra() {
     rp=$(stage_pid "rtp-raycaster --rank 0" loader)
     [ -n "$rp" ] && kill -KILL "$rp"
     ok $? "loader: raycaster rank 0 killed after the loader's restart (pid ${rp:-none})"
+    wait_log loader 'raycaster rank 0 \(pid [0-9]+\) exited .*restarting it' 10
+    ok $? "loader: the launcher restarts rank 0 while the orbit runs"
 }
 
 kill_case raycaster "rtp-raycaster --rank 1" "raycaster rank 1" raycaster 1
@@ -88,7 +90,8 @@ last=$(tail -1 "$T/o-raycaster/stats.tsv" | awk -F'\t' '{print $NF}')
 # (10 s: how long rtp-snap waits for a frame; the FRAME_REQ lost with the
 # compositor comes back well before, re-published by the driver)
 ready=10000 kill_case compositor "rtp-compositor" compositor compositor 0
-kill_case loader "rtp-loader" loader loader 0
+# (more frames: the orbit must outlast rank 0's restart after the loader's)
+frames=$((3 * N)) kill_case loader "rtp-loader" loader loader 0
 grep -q -E "^rtpara: restarts: .*raycaster rank 0: 1" "$T/loader.log"
 ok $? "loader: raycaster rank 0 restarted after it: $(grep -m1 'restarts:' "$T/loader.log")"
 last=$(tail -1 "$T/o-loader/stats.tsv" | awk -F'\t' '{print $NF}')
