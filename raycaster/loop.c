@@ -385,24 +385,7 @@ static int serve_frame(struct loop *l, const struct rtp_frame_req *fr, struct rt
                 out.ms_skip, out.ms_render, out.ms_readback);
     memset(&m, 0, sizeof m);
     m.type = RTP_MSG_FRAMELET;
-    m.u.framelet.frame_id = fr->frame_id;
-    m.u.framelet.rank = l->desc->rank;
-    m.u.framelet.decomp = fr->decomp;
-    m.u.framelet.nlayers = (uint8_t)out.nlayers;
-    m.u.framelet.has_curv = out.has_curv;
-    m.u.framelet.width = fr->width;
-    m.u.framelet.height = fr->height;
-    m.u.framelet.x = out.x;
-    m.u.framelet.y = out.y;
-    m.u.framelet.w = out.w;
-    m.u.framelet.h = out.h;
-    m.u.framelet.render_ms = (float)(out.ms_render + out.ms_readback + out.ms_skip);
-    m.u.framelet.pixels = out.pixels;
-    m.u.framelet.bgr = out.bgr;
-    m.u.framelet.depth = (const uint8_t *)out.depth;
-    m.u.framelet.curv = out.has_curv ? (const uint8_t *)out.curv : NULL;
-    m.u.framelet.has_surf = out.has_surf;
-    m.u.framelet.surf = out.has_surf ? out.surf : NULL;
+    rtp_rc_framelet(&out, fr, l->desc->rank, &m.u.framelet);
     /* The compositor's ZMQ_MAXMSGSIZE would drop a larger framelet with
      * the connection, unseen: the frame would only come out degraded. */
     size_t need = rtp_msg_encoded_size(&m), lim = (size_t)l->desc->max_msg_mb << 20;

@@ -111,6 +111,11 @@ struct rtp_rc_out {
 int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
                   const struct rtp_assign *assign, struct rtp_rc_out *out, struct rtp_diag *diag);
 
+/* The FRAMELET of out, rendered by rank for req: every field but cpu_ms
+ * (the caller's clock), its planes pointing into out (valid as out is). */
+void rtp_rc_framelet(const struct rtp_rc_out *out, const struct rtp_frame_req *req, uint32_t rank,
+                     struct rtp_framelet *fl);
+
 /* What a box covers of the image (rtp_rc_footprint). */
 enum rtp_rc_foot {
     RTP_RC_FOOT_UNKNOWN = 0,

@@ -781,6 +781,32 @@ static uint32_t count_marched(const struct rtp_frame_req *req, const struct geom
     return n;
 }
 
+void rtp_rc_framelet(const struct rtp_rc_out *out, const struct rtp_frame_req *req, uint32_t rank,
+                     struct rtp_framelet *fl)
+{
+    assert(out && req && fl);
+    *fl = (struct rtp_framelet){
+        .frame_id = req->frame_id,
+        .rank = rank,
+        .decomp = req->decomp,
+        .nlayers = (uint8_t)out->nlayers,
+        .has_curv = out->has_curv,
+        .width = req->width,
+        .height = req->height,
+        .x = out->x,
+        .y = out->y,
+        .w = out->w,
+        .h = out->h,
+        .render_ms = (float)(out->ms_render + out->ms_readback + out->ms_skip),
+        .pixels = out->pixels,
+        .bgr = out->bgr,
+        .depth = (const uint8_t *)out->depth,
+        .curv = out->has_curv ? (const uint8_t *)out->curv : NULL,
+        .has_surf = out->has_surf,
+        .surf = out->has_surf ? out->surf : NULL,
+    };
+}
+
 int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
                   const struct rtp_assign *assign, struct rtp_rc_out *out, struct rtp_diag *diag)
 {

@@ -698,21 +698,8 @@ static void surfaces_bench(const struct vol *v, uint32_t size, int nframes)
                         exit(1);
                     }
                     if (obj) {
-                        struct rtp_framelet fl = {.frame_id = fr.frame_id,
-                                                  .rank = b,
-                                                  .decomp = RTP_DECOMP_OBJECT,
-                                                  .nlayers = (uint8_t)out.nlayers,
-                                                  .has_curv = 0,
-                                                  .width = size,
-                                                  .height = size,
-                                                  .x = out.x,
-                                                  .y = out.y,
-                                                  .w = out.w,
-                                                  .h = out.h,
-                                                  .has_surf = out.has_surf,
-                                                  .bgr = out.bgr,
-                                                  .depth = (const uint8_t *)out.depth,
-                                                  .surf = out.surf};
+                        struct rtp_framelet fl;
+                        rtp_rc_framelet(&out, &fr, b, &fl);
                         double c1 = cpu_ms();
                         rtp_comp_add_framelet(&comp, &fl, rtp_now_us(), &rdiag);
                         c0 += cpu_ms() - c1; /* the merge is not the raycaster's */

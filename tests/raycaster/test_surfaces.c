@@ -117,22 +117,8 @@ static void bricks(struct rtp_rc *rc, const struct rcf_vol *v, const struct rtp_
              rtp_rc_render(rc, &fr, &fr.assign[b], &out, &rdiag) == 0;
         if (!ok)
             break;
-        struct rtp_framelet fl = {
-            .frame_id = fr.frame_id,
-            .rank = (uint32_t)b,
-            .decomp = RTP_DECOMP_OBJECT,
-            .nlayers = (uint8_t)out.nlayers,
-            .width = W,
-            .height = H,
-            .x = out.x,
-            .y = out.y,
-            .w = out.w,
-            .h = out.h,
-            .has_surf = out.has_surf,
-            .bgr = out.bgr,
-            .depth = (const uint8_t *)out.depth,
-            .surf = out.surf,
-        };
+        struct rtp_framelet fl;
+        rtp_rc_framelet(&out, &fr, (uint32_t)b, &fl);
         surf_planes += out.has_surf || out.w == 0;
         ok = rtp_comp_add_framelet(&c, &fl, rtp_now_us(), &rdiag) >= 0;
     }
