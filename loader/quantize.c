@@ -14,6 +14,7 @@
 #include <sys/mman.h>
 #include <unistd.h>
 
+#include "loader/ld.h"
 #include "loader/loader.h"
 
 /* Voxels per chunk between progress reports and stop checks; small enough
@@ -21,24 +22,6 @@
 #define CHUNK ((uint64_t)1 << 18)
 /* Volumes from this many voxels on are split over the CPUs. */
 #define PARALLEL_MIN ((uint64_t)1 << 24)
-
-static inline uint16_t ld16(const uint8_t *p, bool be)
-{
-    uint16_t w;
-    memcpy(&w, p, 2);
-    return be ? (uint16_t)(w >> 8 | w << 8) : w;
-}
-
-static inline float ldf(const uint8_t *p, bool be)
-{
-    uint32_t w;
-    memcpy(&w, p, 4);
-    if (be)
-        w = __builtin_bswap32(w);
-    float f;
-    memcpy(&f, &w, 4);
-    return f;
-}
 
 /* Integer types are handled through a "key": the stored word with the sign
  * bit flipped for signed types, so keys order like values and key = value
@@ -71,13 +54,13 @@ RANGE_CLONES static void key_range16(const uint8_t *p, uint64_t n, bool be, uint
     uint16_t a = 65535, b = 0;
     if (be) {
         for (uint64_t i = 0; i < n; i++) {
-            uint16_t k = ld16(p + 2 * i, true) ^ flip;
+            uint16_t k = rtp_ld16(p + 2 * i, true) ^ flip;
             a = k < a ? k : a;
             b = k > b ? k : b;
         }
     } else {
         for (uint64_t i = 0; i < n; i++) {
-            uint16_t k = ld16(p + 2 * i, false) ^ flip;
+            uint16_t k = rtp_ld16(p + 2 * i, false) ^ flip;
             a = k < a ? k : a;
             b = k > b ? k : b;
         }
@@ -92,7 +75,7 @@ RANGE_CLONES static void f32_range(const uint8_t *p, uint64_t n, bool be, float 
     float a = *lo, b = *hi;
     uint64_t nb = 0;
     for (uint64_t i = 0; i < n; i++) {
-        float f = ldf(p + 4 * i, be);
+        float f = rtp_ldf(p + 4 * i, be);
         if (!isfinite(f)) {
             nb++;
             continue;
@@ -258,17 +241,17 @@ static void convert_chunk(struct job *j, uint64_t i, uint64_t m)
             uint8_t *q = (uint8_t *)j->dst + i;
             if (be)
                 for (uint64_t k = 0; k < m; k++)
-                    q[k] = lut_q8[ld16(p + 2 * k, true) ^ flip];
+                    q[k] = lut_q8[rtp_ld16(p + 2 * k, true) ^ flip];
             else
                 for (uint64_t k = 0; k < m; k++)
-                    q[k] = lut_q8[ld16(p + 2 * k, false) ^ flip];
+                    q[k] = lut_q8[rtp_ld16(p + 2 * k, false) ^ flip];
             hist_bytes(q, m, j->hist);
         } else {
             uint16_t *q = (uint16_t *)j->dst + i;
             uint32_t h[4][RTP_LOADER_HIST_BINS];
             memset(h, 0, sizeof h);
             for (uint64_t k = 0; k < m; k++) {
-                uint16_t key = ld16(p + 2 * k, be) ^ flip;
+                uint16_t key = rtp_ld16(p + 2 * k, be) ^ flip;
                 q[k] = key;
                 h[k & 3][lut_bin[key]]++;
             }
@@ -295,7 +278,7 @@ static void convert_chunk(struct job *j, uint64_t i, uint64_t m)
         if (j->quantize) {
             uint8_t *q = (uint8_t *)j->dst + i;
             for (uint64_t k = 0; k < m; k++) {
-                float f = ldf(p + 4 * k, be);
+                float f = rtp_ldf(p + 4 * k, be);
                 double d = v->slope * f + v->inter;
                 q[k] = isfinite(f) ? quant(d, j->wlo, j->whi) : 0;
             }
@@ -303,7 +286,7 @@ static void convert_chunk(struct job *j, uint64_t i, uint64_t m)
         } else {
             float *q = (float *)j->dst + i;
             for (uint64_t k = 0; k < m; k++) {
-                float f = ldf(p + 4 * k, be);
+                float f = rtp_ldf(p + 4 * k, be);
                 q[k] = f;
                 if (isfinite(f))
                     j->hist[fbin(f, j->hlo, j->hhi)]++;

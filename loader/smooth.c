@@ -11,6 +11,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "loader/ld.h"
 #include "loader/loader.h"
 
 #define MAX_THREADS 64
@@ -68,21 +69,15 @@ static void load_row(const struct rtp_volume *v, uint64_t i, uint32_t n, float f
     case RTP_VOXEL_U16:
     case RTP_VOXEL_I16: {
         bool sgn = v->type == RTP_VOXEL_I16;
-        int hi = be ? 0 : 1;
         for (uint32_t k = 0; k < n; k++) {
-            uint16_t w = (uint16_t)(p[2 * k + hi] << 8 | p[2 * k + 1 - hi]);
+            uint16_t w = rtp_ld16(p + 2 * k, be);
             dst[k] = sgn ? (float)(int16_t)w : (float)w;
         }
         break;
     }
     default:
         for (uint32_t k = 0; k < n; k++) {
-            uint32_t w;
-            memcpy(&w, p + 4 * k, 4);
-            if (be)
-                w = __builtin_bswap32(w);
-            float x;
-            memcpy(&x, &w, 4);
+            float x = rtp_ldf(p + 4 * k, be);
             dst[k] = isfinite(x) ? x : fill;
         }
         break;
