@@ -2,7 +2,6 @@
  * while the stage's thread is busy in one long step (a brick upload, a
  * render of seconds), so "alive" means the process runs, and the driver's
  * deadlines alone judge whether it keeps up (docs/ARCHITECTURE.md). */
-#include <errno.h>
 #include <pthread.h>
 #include <signal.h>
 #include <stdatomic.h>

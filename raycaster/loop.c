@@ -537,6 +537,7 @@ int rtp_raycaster_run(const struct rtp_raycaster_desc *desc_in, struct rtp_diag 
         goto out_rc;
     }
     while (!rtp_net_stop) {
+        /* idle: wake now and then (a signal also ends the wait) */
         drain_sub(l, l->nqueue ? 0 : RTP_HEARTBEAT_MS);
         if (rtp_net_stop)
             break;
@@ -546,12 +547,12 @@ int rtp_raycaster_run(const struct rtp_raycaster_desc *desc_in, struct rtp_diag 
                 break;
         }
     }
-    rtp_net_pulse_stop(&l->pulse);
+    rtp_net_pulse_stop(&l->pulse); /* no HEARTBEAT after the BYE */
     rtp_net_ctl_send(l->ctl, &l->me, RTP_MSG_BYE, 0, rc ? "error" : "stopped", NULL);
 out_rc:
     rtp_rc_destroy(&l->rc);
 out_sockets:
-    rtp_net_pulse_stop(&l->pulse);
+    rtp_net_pulse_stop(&l->pulse); /* the error paths' (NULL-safe) */
     rtp_net_close(&l->loader);
     rtp_net_close(&l->sub);
     rtp_net_close(&l->push);
