@@ -1,7 +1,8 @@
 # shellcheck shell=bash
-# tests/bench/benchlib.sh: helpers the pipeline benches (scaling.sh, soak.sh)
-# source: per-process CPU and RSS from /proc, the stages of one launcher run,
-# the big phantoms (cached), and met/MISSED verdicts. Not a bench itself.
+# tests/bench/benchlib.sh: helpers the benches source (scaling.sh, soak.sh,
+# loader.sh, meta.sh, dicom.sh): per-process CPU and RSS from /proc, the
+# stages of one launcher run, the big phantoms (cached), a loader's best
+# load, and met/MISSED verdicts. Not a bench itself.
 
 BENCH_ROOT=${BENCH_ROOT:-$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)}
 BENCH_BIN=${RTP_BIN:-$BENCH_ROOT/bin}
@@ -36,6 +37,33 @@ bench_cpu() {
 # bench_sleep SECONDS: sleep without a fork (read -t on a pipe nobody writes).
 exec {BENCH_SLEEP_FD}<> <(:)
 bench_sleep() { read -r -t "$1" -u "$BENCH_SLEEP_FD" _ 2>/dev/null || :; }
+
+# bench_load PATH TMPDIR: `rtp-loader --load-only PATH`, best of 3 warm
+# runs: BENCH_LOAD_NS (the best run's whole-process time), BENCH_LOAD_MS
+# (that run's load_ms line) and BENCH_LOAD_RSS_KB (the largest peak RSS of
+# the three). A failed run returns 1 with BENCH_LOAD_ERR saying why.
+bench_load() {
+    local path=$1 tmp=$2 i t0 t1 out rc r
+    BENCH_LOAD_NS=999999999999 BENCH_LOAD_MS='' BENCH_LOAD_RSS_KB=0 BENCH_LOAD_ERR=''
+    for i in 1 2 3; do
+        t0=$(date +%s%N)
+        out=$(/usr/bin/time -f 'maxrss_kb %M' -o "$tmp/time.out" "$BENCH_BIN/rtp-loader" \
+            --load-only --session "bench$$-$i" "$path" 2>"$tmp/time.err")
+        rc=$?
+        t1=$(date +%s%N)
+        if [ $rc -ne 0 ]; then
+            BENCH_LOAD_ERR="rc $rc: $(tail -1 "$tmp/time.err")"
+            return 1
+        fi
+        if ((t1 - t0 < BENCH_LOAD_NS)); then
+            BENCH_LOAD_NS=$((t1 - t0))
+            BENCH_LOAD_MS=$(sed -n 's/^load_ms: //p' <<<"$out")
+        fi
+        r=$(sed -n 's/^maxrss_kb //p' "$tmp/time.out")
+        ((r > BENCH_LOAD_RSS_KB)) && BENCH_LOAD_RSS_KB=$r
+    done
+    return 0
+}
 
 # bench_rss_kb PID: VmRSS in kB; empty when PID is gone.
 bench_rss_kb() { awk '/^VmRSS:/ {print $2}' "/proc/$1/status" 2>/dev/null; }

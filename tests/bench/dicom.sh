@@ -8,6 +8,8 @@
 set -u
 # shellcheck source=tests/lib/tap.sh
 . "$(dirname "$0")/../lib/tap.sh"
+# shellcheck source=tests/bench/benchlib.sh
+. "$(dirname "$0")/benchlib.sh"
 root=${RTP_ROOT:-$(cd "$(dirname "$0")/../.." && pwd)}
 B=${RTP_BIN:-$root/bin}
 S=${RTP_BENCH_DICOM_SIZES:-512x512x400}
@@ -25,20 +27,12 @@ same=$("$B/loader-volcmp" "$T/raw" "$T/v.nrrd" 2>/dev/null)
 # load NAME PATH: best of 3 warm loads into best_ms[NAME] load_ms[NAME] rss_kb[NAME]
 declare -A best_ms load_ms rss_kb
 load() {
-    local name=$1 path=$2 best=999999999999 lm= rss=0 i t0 t1 out r
+    local name=$1 path=$2
     cat "$path"/* "$path" >/dev/null 2>&1
-    for i in 1 2 3; do
-        t0=$(now)
-        out=$(/usr/bin/time -f 'maxrss_kb %M' -o "$T/time.out" "$B/rtp-loader" --load-only \
-            --session benchd$$-$i "$path" 2>"$T/err")
-        rc=$?; t1=$(now)
-        [ $rc -eq 0 ] || { fail "rtp-loader --load-only $path (rc $rc: $(tail -1 "$T/err"))"; return 1; }
-        (( t1 - t0 < best )) && best=$((t1 - t0)) && lm=$(sed -n 's/^load_ms: //p' <<<"$out")
-        r=$(sed -n 's/^maxrss_kb //p' "$T/time.out"); (( r > rss )) && rss=$r
-    done
-    best_ms[$name]=$(awk -v a="$best" 'BEGIN{printf "%.1f", a/1e6}')
-    load_ms[$name]=$lm
-    rss_kb[$name]=$rss
+    bench_load "$path" "$T" || { fail "rtp-loader --load-only $path ($BENCH_LOAD_ERR)"; return 1; }
+    best_ms[$name]=$(awk -v a="$BENCH_LOAD_NS" 'BEGIN{printf "%.1f", a/1e6}')
+    load_ms[$name]=$BENCH_LOAD_MS
+    rss_kb[$name]=$BENCH_LOAD_RSS_KB
 }
 load nrrd "$T/v.nrrd" && load raw "$T/raw" && load jpg "$T/jpg" || exit 1
 ratio() { awk -v a="$1" -v b="$2" 'BEGIN{printf "%.2f", a/b}'; }

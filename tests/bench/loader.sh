@@ -6,6 +6,8 @@
 set -u
 # shellcheck source=tests/lib/tap.sh
 . "$(dirname "$0")/../lib/tap.sh"
+# shellcheck source=tests/bench/benchlib.sh
+. "$(dirname "$0")/benchlib.sh"
 root=${RTP_ROOT:-$(cd "$(dirname "$0")/../.." && pwd)}
 B=${RTP_BIN:-$root/bin}
 N=${RTP_BENCH_LOADER_N:-512}
@@ -28,17 +30,8 @@ for _ in 1 2 3; do
     (( t1 - t0 < best_cat )) && best_cat=$((t1 - t0)) &&
         cat_cpu=$(awk '{printf "%.0f", ($2 + $3) * 1000}' "$T/cat.time")
 done
-best_load=999999999999; rss=0; load_ms=
-for i in 1 2 3; do
-    t0=$(now)
-    out=$(/usr/bin/time -f 'maxrss_kb %M' -o "$T/time.out" "$B/rtp-loader" --load-only --session bench$$-$i "$F" 2>"$T/time.err")
-    rc=$?; t1=$(now)
-    [ $rc -eq 0 ] || { fail "rtp-loader --load-only (rc $rc)"; cat "$T/time.err"; exit 1; }
-    if (( t1 - t0 < best_load )); then
-        best_load=$((t1 - t0)); load_ms=$(sed -n 's/^load_ms: //p' <<<"$out")
-    fi
-    r=$(sed -n 's/^maxrss_kb //p' "$T/time.out"); (( r > rss )) && rss=$r
-done
+bench_load "$F" "$T" || { fail "rtp-loader --load-only ($BENCH_LOAD_ERR)"; cat "$T/time.err"; exit 1; }
+best_load=$BENCH_LOAD_NS load_ms=$BENCH_LOAD_MS rss=$BENCH_LOAD_RSS_KB
 /usr/bin/time -f 'cpu %U %S' -o "$T/cpu.out" "$B/rtp-loader" --load-only --session bench$$-c "$F" >/dev/null 2>&1
 load_cpu=$(awk '{printf "%.0f", ($2 + $3) * 1000}' "$T/cpu.out")
 ratio=$(awk -v a="$best_load" -v b="$best_cat" 'BEGIN{printf "%.2f", a/b}')

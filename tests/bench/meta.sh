@@ -9,6 +9,8 @@
 set -u
 # shellcheck source=tests/lib/tap.sh
 . "$(dirname "$0")/../lib/tap.sh"
+# shellcheck source=tests/bench/benchlib.sh
+. "$(dirname "$0")/benchlib.sh"
 root=${RTP_ROOT:-$(cd "$(dirname "$0")/../.." && pwd)}
 B=${RTP_BIN:-$root/bin}
 S=${RTP_BENCH_META_SIZES:-512x512x400}
@@ -21,19 +23,11 @@ ph --out "$T/v.nrrd" && ph --out "$T/v.mha" && ph --list --out "$T/vl.mhd" &&
 declare -A ms
 printf '%-10s %10s %10s %10s\n' form load_ms wall_ms rss_MiB
 for f in v.nrrd v.mha vl.mhd vz.nrrd vz.mha; do
-    best=999999999999; rss=0; lms=
     cat "$T"/"${f%.*}"* >/dev/null
-    for i in 1 2 3; do
-        t0=$(now)
-        out=$(/usr/bin/time -f 'maxrss_kb %M' -o "$T/time.out" "$B/rtp-loader" --load-only \
-            --session benchmeta$$-$i "$T/$f" 2>"$T/err")
-        rc=$?; t1=$(now)
-        [ $rc -eq 0 ] || { fail "$f: rtp-loader --load-only (rc $rc): $(tail -1 "$T/err")"; continue 2; }
-        if (( t1 - t0 < best )); then best=$((t1 - t0)); lms=$(sed -n 's/^load_ms: //p' <<<"$out"); fi
-        r=$(sed -n 's/^maxrss_kb //p' "$T/time.out"); (( r > rss )) && rss=$r
-    done
-    ms[$f]=$best
-    printf '%-10s %10s %10d %10d\n' "$f" "$lms" $((best / 1000000)) $((rss / 1024))
+    bench_load "$T/$f" "$T" || { fail "$f: rtp-loader --load-only ($BENCH_LOAD_ERR)"; continue; }
+    ms[$f]=$BENCH_LOAD_NS
+    printf '%-10s %10s %10d %10d\n' "$f" "$BENCH_LOAD_MS" $((BENCH_LOAD_NS / 1000000)) \
+        $((BENCH_LOAD_RSS_KB / 1024))
 done
 for pair in "v.mha v.nrrd 1.2" "vl.mhd v.nrrd 2.0" "vz.mha vz.nrrd 1.2"; do
     set -- $pair
