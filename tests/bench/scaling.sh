@@ -112,28 +112,25 @@ run() {
             "full_ms=$([ -n "$t_full" ] && echo $((t_full - t0)) || echo -)" \
             "deg_all=$(grep -c '^frame .*DEGRADED' "$log")" \
             "reassign=$(sed -n 's/.* \([0-9]*\) reassignments.*/\1/p' "$log" | tail -1)"
-        # /proc: per rank mean CPU ms per frame after the first sample
-        local list="" r
-        for ((r = 0; r < n; r++)); do
-            if [ -n "${cpu0[$r]:-}" ] && [ -n "${cpul[$r]:-}" ] && [ "$ndone" -gt "${k0:-0}" ]; then
-                list+=" $(awk -v a="${cpu0[$r]}" -v b="${cpul[$r]}" -v k="$((ndone - k0))" \
-                    'BEGIN { printf "%.2f", (b - a) / k }')"
-            else
-                list+=" -"
-            fi
-        done
-        echo "proc_cpu=${list# }"
-        # the compositor's and the viewer's CPU per frame, the same way
-        list=""
-        for ((r = n; r < n + 2; r++)); do
-            if [ -n "${cpu0[$r]:-}" ] && [ -n "${cpul[$r]:-}" ] && [ "$ndone" -gt "${k0:-0}" ]; then
-                list+=" $(awk -v a="${cpu0[$r]}" -v b="${cpul[$r]}" -v k="$((ndone - k0))" \
-                    'BEGIN { printf "%.2f", (b - a) / k }')"
-            else
-                list+=" -"
-            fi
-        done
-        echo "proc_comp=$(cut -d' ' -f2 <<<"$list") proc_view=$(cut -d' ' -f3 <<<"$list")"
+        # /proc: mean CPU ms per frame after the first sample of the
+        # processes FROM..TO-1 of cpu0/cpul ("-" where one is unknown)
+        per_frame() {
+            local list="" r
+            for ((r = $1; r < $2; r++)); do
+                if [ -n "${cpu0[$r]:-}" ] && [ -n "${cpul[$r]:-}" ] && [ "$ndone" -gt "${k0:-0}" ]; then
+                    list+=" $(awk -v a="${cpu0[$r]}" -v b="${cpul[$r]}" -v k="$((ndone - k0))" \
+                        'BEGIN { printf "%.2f", (b - a) / k }')"
+                else
+                    list+=" -"
+                fi
+            done
+            echo "${list# }"
+        }
+        # the raycasters (0..n-1), then the compositor's and the viewer's
+        echo "proc_cpu=$(per_frame 0 "$n")"
+        local cv
+        read -r -a cv <<<"$(per_frame "$n" $((n + 2)))"
+        echo "proc_comp=${cv[0]} proc_view=${cv[1]}"
         # stats.tsv: frames 1.. ; per frame max and sum over ranks of
         # cpu_ms_R (if the columns exist) and of render_ms_R
         if [ -r "$out/stats.tsv" ]; then
