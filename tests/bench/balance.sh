@@ -7,7 +7,8 @@
 # on), and the same for the wall render time (render_ms: on a shared 2-core
 # machine it includes waiting for a core, so read it with the load line
 # printed first); each as the mean and the worst over the frames, with the
-# median fps.
+# median fps. Env: BENCH_NS ("2 4") the rank counts; BENCH_DATA=mri the MRI
+# brain (/usr/share/mricron/templates/ch2.nii.gz, quantized) instead of the head.
 set -u
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 bin=${RTP_BIN:-$root/bin}
@@ -19,12 +20,19 @@ for p in rtp-loader rtp-raycaster rtp-compositor rtp-snap rtp-phantom; do
     [ -x "$bin/$p" ] || { echo "bench: $bin/$p missing (make first)"; exit 1; }
 done
 echo "# machine: $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg) (shared with other work)"
-"$bin/rtp-phantom" --kind head --out "$T/head.nrrd" --quiet || exit 1
+vol=$T/head.nrrd q=false
+if [ "${BENCH_DATA:-head}" = mri ]; then
+    vol=/usr/share/mricron/templates/ch2.nii.gz q=true
+    [ -r "$vol" ] || { echo "# SKIP the MRI brain: $vol missing (apt-get install mricron-data)"; exit 0; }
+else
+    "$bin/rtp-phantom" --kind head --out "$vol" --quiet || exit 1
+fi
+echo "# volume: $vol, 512x512, $frames frames"
 printf '%-4s %-8s %8s %10s %10s %10s %10s %9s\n' N balance fps "cpu b/m" "cpu worst" "wall b/m" "wall worst" degraded
-for n in 2 4; do
+for n in ${BENCH_NS:-2 4}; do
     for bal in off on; do
         name=$n-$bal
-        LP_NUM_THREADS=1 "$root/scripts/rtpara" -r "$n" -t screen -i "$T/head.nrrd" -w 512x512 \
+        LP_NUM_THREADS=1 "$root/scripts/rtpara" -r "$n" -t screen -q "$q" -i "$vol" -w 512x512 \
             --run-dir "$T/run-$name" -a --out "$T/$name" --no-images --frames "$frames" \
             --timeout-ms 120000 --balance "$bal" >"$T/$name.log" 2>&1 || {
             echo "$name: failed: $(tail -1 "$T/$name.log")"; continue; }

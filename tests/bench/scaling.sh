@@ -15,7 +15,8 @@
 #
 # Env: BENCH_QUICK=1 (N = 1, 4; 8 frames; 512^2 head and the MRI brain;
 # ~4 min) or the full run (N = 1, 2, 4, 8; 16 frames; ~15 min on 2 cores);
-# BENCH_FRAMES, BENCH_NS ("1 2 4 8") override; BENCH_BIG=0 skips 512^3.
+# BENCH_FRAMES, BENCH_NS ("1 2 4 8") override; BENCH_BIG=0 skips 512^3;
+# BENCH_DECOMP=screen (or object) runs only that decomposition's rows.
 set -u
 # shellcheck source=tests/bench/benchlib.sh
 . "$(dirname "${BASH_SOURCE[0]}")/benchlib.sh"
@@ -27,6 +28,7 @@ if [ -n "$quick" ]; then
 else
     frames=${BENCH_FRAMES:-16} ns=${BENCH_NS:-"1 2 4 8"}
 fi
+decomps=${BENCH_DECOMP:-"screen object"}
 T=$(mktemp -d /tmp/rtp-bench-scaling.XXXXXX)
 launchers=()
 cleanup() {
@@ -191,7 +193,7 @@ printf '%-6s %-9s %-6s %-7s %2s | %8s %8s | %6s %6s %-7s %-6s | %6s %6s %-7s %-6
     target verdict fps "re/dg"
 for ds in "${datasets[@]}"; do
     IFS=: read -r dname dvol dq dsz <<<"$ds"
-    for dc in screen object; do
+    for dc in $decomps; do
         bals=(on)
         [ "$dc" = screen ] && [ $balance_ok -eq 1 ] && bals=(on off)
         for bal in "${bals[@]}"; do
@@ -238,7 +240,7 @@ echo " and degraded frames; compositor deadline ${deadline} ms (0: adaptive))"
 echo
 echo "## Real wall fps on $(nproc) cores: -r 2 (LP_NUM_THREADS=1 each) against -r 1 (LP_NUM_THREADS=2)"
 printf '%-7s %8s %8s %7s %-7s %-6s\n' decomp "fps r1t2" "fps r2t1" ratio target verdict
-for dc in screen object; do
+for dc in $decomps; do
     run "wall1-$dc" 2 "$T/head.nrrd" false "$dc" 1 512x512 "$frames"
     run "wall2-$dc" 1 "$T/head.nrrd" false "$dc" 2 512x512 "$frames"
     f1=$(get "wall1-$dc" fps) f2=$(get "wall2-$dc" fps) ratio=$(div "$f2" "$f1")
