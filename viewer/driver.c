@@ -1,5 +1,5 @@
 /* viewer/driver: sockets, ready handshake, VOLUME_INFO, FRAME_REQ building
- * (the ranks in the table, balanced strips), frames in flight and their
+ * (the ranks in the table, cost-balanced kd tiles), frames in flight and their
  * re-publishing, peer liveness for rtp-snap and rtp-viewer. All work
  * happens in rtp_driver_poll, which waits at most the time it is given. */
 #include <assert.h>
@@ -38,14 +38,14 @@ struct peer {
     uint64_t out_us;      /* when it went out */
 };
 
-/* A screen-space split as given out: ranks[k] got strip k, boundaries b
- * (fractions of the axis). */
+/* A screen-space kd split as given out for a width x height image:
+ * ranks[k] got tile k (the boxes are in the request's table), made by the
+ * cuts cuts[0..n-2]. */
 struct split {
     bool used;
-    uint8_t axis; /* 0: x (strips side by side), 1: y */
-    uint32_t n;
+    uint32_t n, width, height;
     uint32_t ranks[RTP_ASSIGN_MAX];
-    float b[RTP_ASSIGN_MAX + 1];
+    struct rtp_driver_cut cuts[RTP_ASSIGN_MAX];
 };
 
 struct inflight {
@@ -93,8 +93,10 @@ struct rtp_driver {
     float backoff; /* deadline factor while live ranks miss deadlines */
     /* reassignment and balance */
     uint32_t table_gen, sub_gen;         /* membership changes; the last submitted's */
-    float prof[RTP_DRIVER_PROFILE_BINS]; /* cost along prof_axis */
-    struct split last_split;             /* the newest split given out */
+    /* the cost map (rtp_driver_map_update), learnt on map_w x map_h images */
+    float map[RTP_DRIVER_MAP_BINS * RTP_DRIVER_MAP_BINS];
+    uint32_t map_w, map_h;
+    struct split last_split; /* the newest split given out */
     bool vi_ok;
     bool vi_again; /* the loader said it is loading: ask again */
     bool have_frame;
@@ -107,8 +109,7 @@ struct rtp_driver {
      * per kill in the soak). */
     bool join_open;
     uint64_t join_from;
-    bool have_prof;
-    uint8_t prof_axis;
+    bool have_map;
     char vi_busy[128]; /* what the loader said while loading */
     uint8_t hist[RTP_HIST_BINS_MAX * 4];
 };
@@ -419,10 +420,18 @@ static float framelet_cost(const struct rtp_frame *f, uint32_t i)
     return f->ranks[i].cpu_ms > 0 ? f->ranks[i].cpu_ms : f->ranks[i].render_ms;
 }
 
-/* A complete frame rendered with split sp: its per-strip cost becomes the
- * profile the next splits are sized from. */
-static void learn_cost(struct rtp_driver *d, const struct split *sp, const struct rtp_frame *f)
+/* Whether a map learnt on mw x mh images fits a w x h one: the same
+ * aspect (a preview at a lower resolution sees the same picture). */
+static bool same_aspect(uint32_t mw, uint32_t mh, uint32_t w, uint32_t h)
 {
+    return (uint64_t)mw * h == (uint64_t)mh * w;
+}
+
+/* A complete frame rendered with fl's kd split: its per-tile cost goes
+ * into the cost map the next splits are sized from. */
+static void learn_cost(struct rtp_driver *d, const struct inflight *fl, const struct rtp_frame *f)
+{
+    const struct split *sp = &fl->split;
     float cost[RTP_ASSIGN_MAX];
     if (!sp->used)
         return;
@@ -432,15 +441,16 @@ static void learn_cost(struct rtp_driver *d, const struct split *sp, const struc
             if (f->ranks[i].rank == sp->ranks[k])
                 c = framelet_cost(f, i);
         if (!(c >= 0))
-            return; /* a strip without a cost: keep the older profile */
+            return; /* a tile without a cost: keep the older map */
         cost[k] = c;
     }
-    if (!d->have_prof || d->prof_axis != sp->axis)
-        memset(d->prof, 0, sizeof d->prof);
-    if (rtp_driver_profile_update(d->prof, RTP_DRIVER_PROFILE_BINS, sp->b, cost, sp->n, NULL))
+    if (!d->have_map || !same_aspect(d->map_w, d->map_h, sp->width, sp->height))
+        memset(d->map, 0, sizeof d->map);
+    if (rtp_driver_map_update(d->map, sp->width, sp->height, fl->req.assign, cost, sp->n, NULL))
         return;
-    d->have_prof = true;
-    d->prof_axis = sp->axis;
+    d->have_map = true;
+    d->map_w = sp->width;
+    d->map_h = sp->height;
 }
 
 /* Ranks that delivered start over; ranks missing from a frame that some
@@ -502,7 +512,7 @@ static int on_frame(struct rtp_driver *d, struct rtp_diag *diag)
             lat = (float)(now - d->fl[i].t_us) / 1000.0f;
             lowres = d->fl[i].lowres;
             if (!m.u.frame.nmissing)
-                learn_cost(d, &d->fl[i].split, &m.u.frame);
+                learn_cost(d, &d->fl[i], &m.u.frame);
             if (!m.u.frame.nmissing && d->join_open && id >= d->join_from)
                 d->join_open = false;
         }
@@ -902,121 +912,175 @@ int rtp_driver_bricks(uint32_t n, const uint32_t origin[3], const uint32_t size[
     return bisect(spacing, origin, size, n, &rank, out, &nout, diag);
 }
 
-/* 0 when b[0] = 0 <= b[1] <= ... <= b[n] = 1, else RTP_EINVAL naming the
- * first boundary out of order. */
-static int check_bounds(const float *b, uint32_t n, struct rtp_diag *diag)
+/* The extent [lo, hi) of bin i overlapping [a0, a1), both in bin units. */
+static double overlap(uint32_t i, double a0, double a1)
 {
-    for (uint32_t j = 0; j <= n; j++)
-        if ((j == 0 && b[j] != 0) || (j == n && b[j] != 1) || (j && !(b[j] >= b[j - 1])))
-            return rtp_diag_set(diag, RTP_EINVAL,
-                                "strip boundary %u is %g: want 0 = b[0] <= ... <= b[%u] = 1", j,
-                                (double)b[j], n);
-    return 0;
+    double lo = a0 > i ? a0 : i, hi = a1 < i + 1.0 ? a1 : i + 1.0;
+    return hi > lo ? hi - lo : 0;
 }
 
-int rtp_driver_profile_update(float *prof, uint32_t nbins, const float *b, const float *cost,
-                              uint32_t n, struct rtp_diag *diag)
+int rtp_driver_map_update(float *map, uint32_t width, uint32_t height,
+                          const struct rtp_assign *tiles, const float *cost, uint32_t n,
+                          struct rtp_diag *diag)
 {
-    assert(prof && nbins >= 1 && b && cost && n >= 1);
-    int rc = check_bounds(b, n, diag);
-    if (rc)
-        return rc;
-    /* new[i] = sum over strips k of (overlap of bin i with k) * the bin's
-     * old cost * (cost_k / what the old profile predicted for k) */
-    float next[RTP_ASSIGN_MAX];
-    double pred[RTP_ASSIGN_MAX];
-    assert(nbins <= RTP_ASSIGN_MAX);
+    enum { B = RTP_DRIVER_MAP_BINS };
+    assert(map && (!n || (tiles && cost)));
     for (uint32_t k = 0; k < n; k++) {
-        pred[k] = 0;
-        for (uint32_t i = 0; i < nbins; i++) {
-            double lo = fmax((double)i / nbins, b[k]), hi = fmin((double)(i + 1) / nbins, b[k + 1]);
-            if (hi > lo)
-                pred[k] += prof[i] * (hi - lo) * nbins;
-        }
+        const uint32_t *t = tiles[k].box;
+        if (!t[2] || !t[3] || t[0] > width || t[2] > width - t[0] || t[1] > height ||
+            t[3] > height - t[1])
+            return rtp_diag_set(diag, RTP_EINVAL,
+                                "tile %u (rank %u) %ux%u at %u,%u: want a non-empty box inside "
+                                "the %ux%u image",
+                                k, tiles[k].rank, t[2], t[3], t[0], t[1], width, height);
     }
-    for (uint32_t i = 0; i < nbins; i++) {
-        double v = 0;
-        for (uint32_t k = 0; k < n; k++) {
-            double lo = fmax((double)i / nbins, b[k]), hi = fmin((double)(i + 1) / nbins, b[k + 1]);
-            if (!(hi > lo))
-                continue;
-            double c = isfinite(cost[k]) && cost[k] > 0 ? cost[k] : 0;
-            double w = (hi - lo) * nbins; /* share of the bin inside strip k */
-            double width = (double)b[k + 1] - b[k];
-            if (pred[k] > 0)
-                v += w * prof[i] * c / pred[k];
-            else
-                v += c * (hi - lo) / width;
-        }
-        next[i] = (float)v;
+    /* next[b] = sum over tiles k of (the share of bin b under k) * its old
+     * cost * (cost_k / what the old map predicted for k) */
+    static_assert(B * B * sizeof(float) <= 16384, "the map is kept on the stack");
+    float next[B * B];
+    memset(next, 0, sizeof next);
+    for (uint32_t k = 0; k < n; k++) {
+        const uint32_t *t = tiles[k].box;
+        double x0 = (double)t[0] * B / width, x1 = (double)(t[0] + t[2]) * B / width;
+        double y0 = (double)t[1] * B / height, y1 = (double)(t[1] + t[3]) * B / height;
+        uint32_t i0 = (uint32_t)x0, j0 = (uint32_t)y0;
+        uint32_t i1 = (uint32_t)ceil(x1), j1 = (uint32_t)ceil(y1);
+        double pred = 0;
+        for (uint32_t j = j0; j < j1; j++)
+            for (uint32_t i = i0; i < i1; i++)
+                pred += map[j * B + i] * overlap(i, x0, x1) * overlap(j, y0, y1);
+        double c = isfinite(cost[k]) && cost[k] > 0 ? cost[k] : 0;
+        double area = (x1 - x0) * (y1 - y0);
+        for (uint32_t j = j0; j < j1; j++)
+            for (uint32_t i = i0; i < i1; i++) {
+                double w = overlap(i, x0, x1) * overlap(j, y0, y1);
+                next[j * B + i] += (float)(pred > 0 ? map[j * B + i] * w * c / pred : c * w / area);
+            }
     }
-    memcpy(prof, next, nbins * sizeof prof[0]);
+    memcpy(map, next, sizeof next);
     return 0;
 }
 
-int rtp_driver_split(uint32_t n, uint32_t len, const float *mb, const float *mcost, uint32_t m,
-                     const float *prev, float damping, uint32_t *out, struct rtp_diag *diag)
+/* A cut keeps its axis until the other extent is this much shorter. */
+#define KD_FLIP 0.75
+
+/* The recursion of rtp_driver_kd. */
+struct kd {
+    const float *map;
+    double floor; /* cost added to every bin */
+    const struct rtp_driver_cut *prev;
+    float damping;
+    uint32_t width, height;
+    struct rtp_assign *out;
+    struct rtp_driver_cut *cuts;
+    uint32_t nout, ncut;
+};
+
+/* Where along axis the cost of the pixel rectangle [x0, x1) x [y0, y1)
+ * reaches share of its total: a fraction of its extent along axis. */
+static double kd_target(const struct kd *c, const uint32_t r[4], uint8_t axis, double share)
 {
-    assert(out && (m == 0 || (mb && mcost)) && damping >= 0 && damping < 1);
+    enum { B = RTP_DRIVER_MAP_BINS };
+    double x0 = (double)r[0] * B / c->width, x1 = (double)r[2] * B / c->width;
+    double y0 = (double)r[1] * B / c->height, y1 = (double)r[3] * B / c->height;
+    double a0 = axis ? y0 : x0, a1 = axis ? y1 : x1, b0 = axis ? x0 : y0, b1 = axis ? x1 : y1;
+    uint32_t i0 = (uint32_t)a0, i1 = (uint32_t)ceil(a1);
+    uint32_t j0 = (uint32_t)b0, j1 = (uint32_t)ceil(b1);
+    double line[B], total = 0; /* the rectangle's cost per bin along axis */
+    for (uint32_t i = i0; i < i1; i++) {
+        double s = 0;
+        for (uint32_t j = j0; j < j1; j++) {
+            float v = axis ? c->map[i * B + j] : c->map[j * B + i];
+            s += ((isfinite(v) && v > 0 ? v : 0) + c->floor) * overlap(j, b0, b1);
+        }
+        line[i] = s * overlap(i, a0, a1);
+        total += line[i];
+    }
+    if (!(total > 0))
+        return share;
+    double goal = total * share, acc = 0;
+    uint32_t i = i0;
+    while (i + 1 < i1 && acc + line[i] < goal)
+        acc += line[i++];
+    double lo = a0 > i ? a0 : i, w = overlap(i, a0, a1);
+    double x = line[i] > 0 ? lo + w * (goal - acc) / line[i] : lo;
+    double t = (x - a0) / (a1 - a0);
+    return t < 0 ? 0 : t > 1 ? 1 : t;
+}
+
+/* Splits r = {x0, y0, x1, y1} (pixels) into n tiles. */
+static void kd_split(struct kd *c, const uint32_t r[4], uint32_t n)
+{
+    if (n == 1) {
+        struct rtp_assign *a = &c->out[c->nout];
+        memset(a, 0, sizeof *a);
+        a->rank = c->nout++;
+        a->box[0] = r[0];
+        a->box[1] = r[1];
+        a->box[2] = r[2] - r[0];
+        a->box[3] = r[3] - r[1];
+        return;
+    }
+    uint32_t node = c->ncut++;
+    uint32_t wx = r[2] - r[0], wy = r[3] - r[1];
+    uint8_t axis = wx >= wy ? 0 : 1;
+    /* Keep the last split's axis while the rectangle is not clearly longer
+     * the other way: near square, a flip re-cuts the tiles below it from a
+     * map that has not seen them yet (the synthetic picture of
+     * test-pipeline-assign, 5 tiles: busiest/mean 1.62 at frame 2 after a
+     * flip, 1.05 two frames later). */
+    if (c->prev && isfinite(c->prev[node].at) && c->prev[node].axis != axis) {
+        uint32_t keep = c->prev[node].axis ? wy : wx, other = c->prev[node].axis ? wx : wy;
+        if (keep >= n && (double)keep >= KD_FLIP * other)
+            axis = c->prev[node].axis;
+    }
+    uint32_t nl = n / 2, a0 = r[axis], a1 = r[2 + axis];
+    double t = c->map ? kd_target(c, r, axis, (double)nl / n) : (double)nl / n;
+    if (c->prev && c->prev[node].axis == axis && isfinite(c->prev[node].at))
+        t = c->damping * c->prev[node].at + (1 - c->damping) * t;
+    /* a pixel along axis per tile on either side: a side then has at least
+     * as many pixels along its longer axis as tiles, as r had */
+    long px = a0 + lround(t * (a1 - a0));
+    if (px < (long)(a0 + nl))
+        px = a0 + nl;
+    if (px > (long)(a1 - (n - nl)))
+        px = a1 - (n - nl);
+    if (c->cuts) {
+        c->cuts[node].at = (float)t;
+        c->cuts[node].axis = axis;
+    }
+    uint32_t lo[4] = {r[0], r[1], r[2], r[3]}, hi[4] = {r[0], r[1], r[2], r[3]};
+    lo[2 + axis] = (uint32_t)px;
+    hi[axis] = (uint32_t)px;
+    kd_split(c, lo, nl);
+    kd_split(c, hi, n - nl);
+}
+
+int rtp_driver_kd(uint32_t n, uint32_t width, uint32_t height, const float *map,
+                  const struct rtp_driver_cut *prev, float damping, struct rtp_assign *out,
+                  struct rtp_driver_cut *cuts, struct rtp_diag *diag)
+{
+    enum { B = RTP_DRIVER_MAP_BINS };
+    assert(out && damping >= 0 && damping < 1);
     if (n < 1 || n > RTP_ASSIGN_MAX)
-        return rtp_diag_set(diag, RTP_EINVAL, "%u strips: want 1..%u", n, RTP_ASSIGN_MAX);
-    if (len < n)
-        return rtp_diag_set(diag, RTP_EINVAL, "an axis of %u pixels is too small for %u strips",
-                            len, n);
-    if (m > RTP_ASSIGN_MAX)
-        return rtp_diag_set(diag, RTP_EINVAL, "%u measured strips: want 0..%u", m, RTP_ASSIGN_MAX);
-    double c[RTP_ASSIGN_MAX], total = 0;
-    int rc = m ? check_bounds(mb, m, diag) : 0;
-    if (rc)
-        return rc;
-    for (uint32_t j = 0; j < m; j++) {
-        c[j] = isfinite(mcost[j]) && mcost[j] > 0 ? mcost[j] : 0;
-        total += c[j];
+        return rtp_diag_set(diag, RTP_EINVAL, "%u tiles: want 1..%u", n, RTP_ASSIGN_MAX);
+    if ((width > height ? width : height) < n)
+        return rtp_diag_set(diag, RTP_EINVAL, "image %ux%u is too small for %u tiles", width,
+                            height, n);
+    struct kd c = {.prev = prev, .damping = damping, .width = width, .height = height,
+                   .out = out, .cuts = cuts};
+    if (map) {
+        /* The floor: a bin measured at 0 ms (timer grain, background still
+         * marching its rays) costs 2 % of the mean, so no tile is given the
+         * whole image; a map of zeros is no measurement. */
+        double total = 0;
+        for (uint32_t i = 0; i < B * B; i++)
+            total += isfinite(map[i]) && map[i] > 0 ? map[i] : 0;
+        c.map = total > 0 ? map : NULL;
+        c.floor = 0.02 * total / (B * B);
     }
-    /* The target: equal shares of the cumulative cost, the cost uniform
-     * within each measured strip, with a floor density of 2 % of the mean:
-     * a strip measured at 0 ms (timer grain, empty background) still costs
-     * something, so it cannot be given the whole image. */
-    double t[RTP_ASSIGN_MAX + 1];
-    t[0] = 0;
-    t[n] = 1;
-    if (m == 0 || !(total > 0)) {
-        for (uint32_t k = 1; k < n; k++)
-            t[k] = (double)k / n;
-    } else {
-        double floor = 0.02 * total;
-        total = 0;
-        for (uint32_t j = 0; j < m; j++) {
-            c[j] += floor * (mb[j + 1] - mb[j]);
-            total += c[j];
-        }
-        uint32_t j = 0;
-        double acc = 0; /* cost left of mb[j] */
-        for (uint32_t k = 1; k < n; k++) {
-            double goal = total * k / n;
-            while (j + 1 < m && acc + c[j] < goal) {
-                acc += c[j];
-                j++;
-            }
-            double w = mb[j + 1] - mb[j];
-            double x = c[j] > 0 ? mb[j] + w * (goal - acc) / c[j] : mb[j];
-            t[k] = x < mb[j] ? mb[j] : x > mb[j + 1] ? mb[j + 1] : x;
-        }
-    }
-    out[0] = 0;
-    for (uint32_t k = 1; k < n; k++) {
-        double f = prev ? damping * prev[k] + (1 - damping) * t[k] : t[k];
-        long px = lround(f * len);
-        out[k] = px < 0 ? 0 : px > (long)len ? len : (uint32_t)px;
-    }
-    out[n] = len;
-    /* No strip empty: at least a pixel each, from both ends. */
-    for (uint32_t k = 1; k < n; k++)
-        if (out[k] < out[k - 1] + 1)
-            out[k] = out[k - 1] + 1;
-    for (uint32_t k = n - 1; k >= 1; k--)
-        if (out[k] > out[k + 1] - 1)
-            out[k] = out[k + 1] - 1;
+    const uint32_t whole[4] = {0, 0, width, height};
+    kd_split(&c, whole, n);
     return 0;
 }
 
@@ -1123,43 +1187,25 @@ static void update_ranks(struct rtp_driver *d, uint64_t now)
     }
 }
 
-/* Screen space, balanced: strips along the longer axis, sized from the
- * newest complete frame's cost (rtp_driver_split); *sp records them. */
-static int strips(const struct rtp_driver *d, uint32_t n, const uint32_t *ranks, uint32_t w,
-                  uint32_t h, struct rtp_assign *out, struct split *sp, struct rtp_diag *diag)
+/* Screen space, balanced: the kd split of the cost map (rtp_driver_kd),
+ * damped toward the last split when it was made for the same ranks and
+ * an image of the same aspect; *sp records it. */
+static int kd_tiles(const struct rtp_driver *d, uint32_t n, const uint32_t *ranks, uint32_t w,
+                    uint32_t h, struct rtp_assign *out, struct split *sp, struct rtp_diag *diag)
 {
-    uint8_t axis = w >= h ? 0 : 1;
-    uint32_t len = axis ? h : w;
     const struct split *ls = &d->last_split;
-    bool have = d->have_prof && d->prof_axis == axis;
-    float bins[RTP_DRIVER_PROFILE_BINS + 1];
-    for (uint32_t i = 0; i <= RTP_DRIVER_PROFILE_BINS; i++)
-        bins[i] = (float)i / RTP_DRIVER_PROFILE_BINS;
-    bool same = ls->used && ls->axis == axis && ls->n == n &&
+    bool have = d->have_map && same_aspect(d->map_w, d->map_h, w, h);
+    bool same = ls->used && ls->n == n && same_aspect(ls->width, ls->height, w, h) &&
                 !memcmp(ls->ranks, ranks, n * sizeof ranks[0]);
-    uint32_t b[RTP_ASSIGN_MAX + 1];
-    if (len < n)
-        return rtp_diag_set(diag, RTP_EINVAL, "image %ux%u is too small for %u tiles", w, h, n);
-    int rc = rtp_driver_split(n, len, have ? bins : NULL, have ? d->prof : NULL,
-                              have ? RTP_DRIVER_PROFILE_BINS : 0, same ? ls->b : NULL,
-                              RTP_DRIVER_DAMPING, b, diag);
+    int rc = rtp_driver_kd(n, w, h, have ? d->map : NULL, same ? ls->cuts : NULL,
+                           RTP_DRIVER_DAMPING, out, sp->cuts, diag);
     if (rc)
         return rc;
     sp->used = true;
-    sp->axis = axis;
     sp->n = n;
-    for (uint32_t k = 0; k < n; k++) {
-        struct rtp_assign *a = &out[k];
-        memset(a, 0, sizeof *a);
-        a->rank = ranks[k];
-        a->box[axis] = b[k];
-        a->box[2 + axis] = b[k + 1] - b[k];
-        a->box[1 - axis] = 0;
-        a->box[3 - axis] = axis ? w : h;
-        sp->ranks[k] = ranks[k];
-        sp->b[k] = (float)b[k] / (float)len;
-    }
-    sp->b[n] = 1.0f;
+    sp->width = w;
+    sp->height = h;
+    memcpy(sp->ranks, ranks, n * sizeof ranks[0]);
     return 0;
 }
 
@@ -1201,7 +1247,7 @@ static int build(const struct rtp_driver *d, const struct rtp_view *v, uint64_t 
     int rc;
     uint32_t longer = req->width > req->height ? req->width : req->height;
     if (screen && !d->desc.no_balance && longer >= n) /* else the grid may still fit */
-        rc = strips(d, n, ranks, req->width, req->height, req->assign, sp, diag);
+        rc = kd_tiles(d, n, ranks, req->width, req->height, req->assign, sp, diag);
     else if (screen)
         rc = rtp_driver_tiles(n, req->width, req->height, req->assign, diag);
     else

@@ -1,6 +1,6 @@
 /* viewer/driver: the frame driver shared by rtp-snap and rtp-viewer. Owns the
  * viewer's sockets, the ready handshake, VOLUME_INFO, FRAME_REQ building
- * (tiles, cost-balanced strips, bricks), frames in flight and their
+ * (tiles, cost-balanced kd tiles, bricks), frames in flight and their
  * re-publishing, per-rank liveness and the ranks left out of the table.
  * Never blocks longer than the timeout a call is given. */
 #ifndef RTP_VIEWER_DRIVER_H
@@ -22,8 +22,8 @@ struct rtp_driver_desc {
     uint32_t max_msg_mb;     /* largest FRAME accepted; 0 means 256 MiB */
     uint32_t frame_grace_ms; /* a frame not back this long after its
                                 deadline is lost (compositor gone); 0: 10 s */
-    bool no_balance;         /* screen space: today's equal near-square tiles
-                                instead of strips sized from measured cost */
+    bool no_balance;         /* screen space: equal near-square tiles instead
+                                of a kd split sized from measured cost */
     int verbose;
 };
 
@@ -108,9 +108,9 @@ void rtp_driver_default_view(const struct rtp_driver *d, struct rtp_view *v);
 void rtp_driver_frame_view(const struct rtp_driver *d, struct rtp_view *v);
 
 /* Builds the FRAME_REQ for v into *req, for the ranks in the table (see
- * rtp_driver_out): screen space, strips along the image's longer axis sized
- * by rtp_driver_split from the newest complete frame's per-rank cost
- * (equal strips until one came back), or with desc.no_balance the
+ * rtp_driver_out): screen space, a kd split (rtp_driver_kd) sized from the
+ * cost map that every complete frame updates (uniform until one came back,
+ * or after the image's aspect changed), or with desc.no_balance the
  * near-square tile grid; object space, bricks by recursive bisection of
  * the region along its longest axis, one per rank in the table. Returns 0
  * or RTP_EINVAL (diag: the field and value). */
@@ -133,39 +133,55 @@ int rtp_driver_tiles(uint32_t n, uint32_t width, uint32_t height, struct rtp_ass
 int rtp_driver_bricks(uint32_t n, const uint32_t origin[3], const uint32_t size[3],
                       const float spacing[3], struct rtp_assign *out, struct rtp_diag *diag);
 
-/* Screen-space load balance, pure: splits an axis of len pixels into n
- * strips out[0] = 0 < out[1] < ... < out[n] = len (no strip empty) so that
- * each strip holds 1/n of the cost measured on a previous frame: m strips
- * with boundaries mb[0] = 0 <= ... <= mb[m] = 1 (fractions of the axis)
- * cost mcost[0..m-1] (ms; non-finite or negative count as 0), taken as
- * uniform within each strip and at least 2 % of the mean density (a strip
- * of background still marches its rays). m 0 or no cost: equal strips.
- * prev (n + 1 fractions, may be NULL) is the split given out last for the
- * same ranks: the result moves from it only (1 - damping) of the way to the
- * target, so a noisy measurement does not make the split oscillate;
- * damping in [0, 1). Returns 0, or RTP_EINVAL when len < n, n is out of
- * 1..RTP_ASSIGN_MAX or mb is not monotone from 0 to 1 (diag names it). */
-int rtp_driver_split(uint32_t n, uint32_t len, const float *mb, const float *mcost, uint32_t m,
-                     const float *prev, float damping, uint32_t *out, struct rtp_diag *diag);
+/* Screen-space load balance: a cost map of RTP_DRIVER_MAP_BINS x
+ * RTP_DRIVER_MAP_BINS equal bins over the image (row-major, bin (i, j) at
+ * map[j * RTP_DRIVER_MAP_BINS + i] covers the fractions [i/B, (i+1)/B) x
+ * [j/B, (j+1)/B) of width and height), each the cost measured to fall in it,
+ * and a kd split sized from it. */
+#define RTP_DRIVER_MAP_BINS 64
+#define RTP_DRIVER_DAMPING 0.15f /* share of the previous cut kept per frame */
 
-#define RTP_DRIVER_DAMPING 0.15f /* share of the previous split kept per frame */
+/* One cut of a kd split, in the split's preorder: along axis (0: x, the
+ * line x = const; 1: y), at fraction at of the parent rectangle's extent
+ * along that axis (before rounding to a pixel). */
+struct rtp_driver_cut {
+    float at;
+    uint8_t axis;
+};
 
-/* The cost profile the driver keeps per axis: RTP_DRIVER_PROFILE_BINS
- * equal bins of the axis, each the cost measured to fall in it. */
-#define RTP_DRIVER_PROFILE_BINS 128
+/* Folds one frame's measurement into the map (RTP_DRIVER_MAP_BINS^2 bins),
+ * pure: tiles[0..n-1] (pixel boxes x, y, w, h of a width x height image,
+ * a partition of it) cost cost[0..n-1] (non-finite or negative count as 0).
+ * The bins under each tile are scaled so that their share under it adds
+ * up to its cost (a tile over bins that hold nothing yet spreads its cost
+ * evenly over its area; a bin cut by a tile boundary is taken as uniform),
+ * so the map matches the newest frame tile by tile and keeps the shape
+ * older frames saw inside each tile: as boundaries move it sharpens, where
+ * a single uniform-per-tile guess makes two tiles trade places every frame
+ * (measured with 1-D strips: a 2-strip split on a bump of cost oscillated
+ * by 33 of 512 pixels forever). Returns 0, or RTP_EINVAL when a tile is
+ * empty or outside the image (diag names it). */
+int rtp_driver_map_update(float *map, uint32_t width, uint32_t height,
+                          const struct rtp_assign *tiles, const float *cost, uint32_t n,
+                          struct rtp_diag *diag);
 
-/* Folds one frame's measurement into the profile prof[0..nbins-1], pure:
- * strips with boundaries b[0] = 0 <= ... <= b[n] = 1 (fractions) cost
- * cost[0..n-1] (non-finite or negative count as 0). The bins under each
- * strip are scaled so that they add up to its cost (a strip over bins that
- * hold nothing yet spreads its cost evenly), so the profile matches the
- * newest frame strip by strip and keeps the shape older frames saw inside
- * each strip: as boundaries move, the profile sharpens where a single
- * uniform-per-strip guess would make two strips trade places every frame
- * (measured: a 2-strip split on a bump of cost oscillated by 33 of 512
- * pixels forever). Returns 0, or RTP_EINVAL for bad b (diag names it). */
-int rtp_driver_profile_update(float *prof, uint32_t nbins, const float *b, const float *cost,
-                              uint32_t n, struct rtp_diag *diag);
+/* The kd split, pure: n tiles of a width x height image, out[0..n-1] (rank
+ * k for tile k, boxes x, y, w, h), by recursive cuts of a rectangle along
+ * its longer axis (x on a tie) into a side of n/2 and one of n - n/2 tiles,
+ * at the place where the map's cost (map may be NULL: uniform; each bin at
+ * least 2 % of the mean, since background still marches its rays; cost
+ * uniform within a bin) divides in that ratio, at least one pixel per tile
+ * of a side along the cut axis. For n = 4 on a uniform map that is the
+ * 2x2 grid. prev (n - 1 cuts in preorder, may be NULL) is the split given
+ * out last for the same ranks: a cut along the same axis as prev's moves
+ * only (1 - damping) of the way from it to the target, so a noisy
+ * measurement does not make the split oscillate; damping in [0, 1).
+ * cuts (room for n - 1, may be NULL) gets the cuts made. Returns 0, or
+ * RTP_EINVAL when max(width, height) < n or n is out of 1..RTP_ASSIGN_MAX
+ * (diag names the sizes). */
+int rtp_driver_kd(uint32_t n, uint32_t width, uint32_t height, const float *map,
+                  const struct rtp_driver_cut *prev, float damping, struct rtp_assign *out,
+                  struct rtp_driver_cut *cuts, struct rtp_diag *diag);
 
 /* True when a FRAME_REQ may go out now: READY and fewer than max_in_flight
  * frames outstanding. */

@@ -1,9 +1,11 @@
 /* test-pipeline-assign: the driver's assignment tables — tiles cover the image once,
  * bricks partition the region once (origin offsets, non-cubic sizes,
  * anisotropic spacing), ranks 0..n-1, sizes balanced; too many parts for a
- * tiny image or region is an error naming the sizes; the cost-weighted
- * split (rtp_driver_split): monotone, covering, no empty strip, equal cost
- * shares, damping bounds, convergence on a skewed cost without oscillation. */
+ * tiny image or region is an error naming the sizes; the cost-balanced kd
+ * split (rtp_driver_kd, rtp_driver_map_update): a partition for any n and
+ * image, the 2x2 grid for 4 without a measurement or on a symmetric
+ * picture, degenerate maps, the map's bookkeeping, damping, convergence on
+ * a synthetic picture within 3 frames without oscillation, reassignment. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -93,152 +95,221 @@ static void bricks(const uint32_t o[3], const uint32_t s[3], const float sp[3])
     tap_ok(bal, "bricks: the largest at most 2.5x the smallest");
 }
 
-/* A cost density over [0, 1): a bump in the middle plus background, like a
- * head filling the centre of the screen. Cost of [a, b) by midpoint sums. */
-static double dens(double x)
+/* Every pixel of w x h in exactly one of the n boxes, tile k rank k. */
+static bool partition(const struct rtp_assign *a, uint32_t n, uint32_t w, uint32_t h)
 {
-    double d = (x - 0.55) / 0.15;
-    return 0.05 + exp(-d * d);
-}
-static double cost_of(double a, double b)
-{
-    double s = 0;
-    int n = 200;
-    for (int i = 0; i < n; i++)
-        s += dens(a + (b - a) * (i + 0.5) / n) * (b - a) / n;
-    return s;
-}
-
-static bool valid(const uint32_t *b, uint32_t n, uint32_t len)
-{
-    if (b[0] != 0 || b[n] != len)
-        return false;
-    for (uint32_t k = 0; k < n; k++)
-        if (b[k + 1] <= b[k])
-            return false;
-    return true;
-}
-
-static void split(void)
-{
-    struct rtp_diag d = {{0}};
-    uint32_t b[17];
-    bool ok = true;
-    /* no measurement: equal strips */
-    for (uint32_t n = 1; n <= 16; n++) {
-        ok &= rtp_driver_split(n, 128, NULL, NULL, 0, NULL, 0.3f, b, &d) == 0 && valid(b, n, 128);
-        for (uint32_t k = 0; k <= n && ok; k++)
-            ok &= b[k] == (uint32_t)lround(128.0 * k / n);
+    uint8_t *seen = calloc((size_t)w * h, 1);
+    bool ok = seen != NULL;
+    for (uint32_t k = 0; k < n && ok; k++) {
+        const uint32_t *b = a[k].box;
+        if (a[k].rank != k || !b[2] || !b[3] || b[0] + b[2] > w || b[1] + b[3] > h)
+            ok = false;
+        for (uint32_t y = b[1]; ok && y < b[1] + b[3]; y++)
+            for (uint32_t x = b[0]; x < b[0] + b[2]; x++)
+                seen[(size_t)y * w + x]++;
     }
-    tap_ok(ok, "split without a measurement: equal strips, n = 1..16");
+    for (size_t p = 0; ok && p < (size_t)w * h; p++)
+        ok = seen[p] == 1;
+    free(seen);
+    return ok;
+}
 
-    /* two strips, the left one 3x the cost: the boundary moves left to
-     * where each half costs the same (uniform within each: 1/3 of the way) */
-    const float mb2[3] = {0, 0.5f, 1};
-    const float c2[2] = {30, 10};
-    int rc = rtp_driver_split(2, 120, mb2, c2, 2, NULL, 0, b, &d);
-    /* floor 2 % of 40 ms over the axis: 30.4 and 10.4; half of 40.8 */
-    double want = 120 * 0.5 * (20.4 / 30.4);
-    tap_ok(rc == 0 && fabs((double)b[1] - want) <= 1,
-           "2 strips, costs 30:10 -> boundary %u (want %.1f)", b[1], want);
+/* A synthetic picture: per-pixel cost of a W x H image (a bump off the
+ * centre, like a head filling part of the screen, over background), and
+ * its summed-area table for the cost of any box. */
+enum { W = 256, H = 192, B = RTP_DRIVER_MAP_BINS };
+static double sat[(H + 1) * (W + 1)];
 
-    /* a strip measured at 0 ms still costs the floor: not the whole axis */
-    const float c0[2] = {0, 10};
-    rc = rtp_driver_split(2, 120, mb2, c0, 2, NULL, 0, b, &d);
-    tap_ok(rc == 0 && valid(b, 2, 120) && b[1] < 120 - 1,
-           "a 0 ms strip does not take the whole axis (boundary %u of 120)", b[1]);
-
-    /* the profile: a strip's bins add up to its cost; bins that held
-     * nothing share it evenly; bins keep their shape inside a strip */
-    float pr[4] = {0, 0, 0, 0};
-    const float pb[3] = {0, 0.5f, 1}, pc[2] = {8, 2};
-    rtp_driver_profile_update(pr, 4, pb, pc, 2, &d);
-    ok = pr[0] == 4 && pr[1] == 4 && pr[2] == 1 && pr[3] == 1;
-    const float pb2[3] = {0, 0.25f, 1}, pc2[2] = {2, 12};
-    rtp_driver_profile_update(pr, 4, pb2, pc2, 2, &d);
-    ok &= fabsf(pr[0] - 2) < 1e-5f && fabsf(pr[1] - 8) < 1e-5f && fabsf(pr[2] - 2) < 1e-5f &&
-          fabsf(pr[3] - 2) < 1e-5f;
-    tap_ok(ok, "profile: 8:2 over halves, then 2:12 over a quarter -> %g %g %g %g (want 2 8 2 2)",
-           (double)pr[0], (double)pr[1], (double)pr[2], (double)pr[3]);
-
-    /* damping: the move is (1 - damping) of the way to the target */
-    const float prev[3] = {0, 0.5f, 1};
-    uint32_t t[3];
-    rtp_driver_split(2, 120, mb2, c2, 2, NULL, 0, t, &d);
-    rtp_driver_split(2, 120, mb2, c2, 2, prev, 0.3f, b, &d);
-    double moved = 60.0 - b[1], full = 60.0 - t[1];
-    tap_ok(fabs(moved - 0.7 * full) <= 1 && moved < full,
-           "damping 0.3 moves %.0f of %.0f pixels (want 0.7 of it)", moved, full);
-
-    /* garbage costs count as 0; non-monotone boundaries are refused */
-    const float cbad[2] = {NAN, -5};
-    ok = rtp_driver_split(2, 120, mb2, cbad, 2, NULL, 0, b, &d) == 0 && b[1] == 60;
-    tap_ok(ok, "NaN and negative costs: equal strips (boundary %u)", b[1]);
-    const float mbad[3] = {0, 0.7f, 0.6f};
-    rc = rtp_driver_split(2, 120, mbad, c2, 2, NULL, 0, b, &d);
-    tap_ok(rc == RTP_EINVAL && strstr(d.msg, "boundary"), "non-monotone boundaries: %s", d.msg);
-    rc = rtp_driver_split(5, 4, NULL, NULL, 0, NULL, 0, b, &d);
-    tap_ok(rc == RTP_EINVAL && strstr(d.msg, "4 pixels"), "5 strips of 4 pixels: %s", d.msg);
-
-    /* tiny axis: every strip a pixel, none empty, whatever the cost */
-    const float mb4[5] = {0, 0.25f, 0.5f, 0.75f, 1};
-    const float c4[4] = {1000, 0, 0, 0};
-    ok = rtp_driver_split(8, 8, mb4, c4, 4, NULL, 0, b, &d) == 0 && valid(b, 8, 8);
-    ok &= rtp_driver_split(16, 17, mb4, c4, 4, NULL, 0, b, &d) == 0 && valid(b, 16, 17);
-    tap_ok(ok, "8 strips of 8 pixels, 16 of 17, skewed cost: monotone, covering, none empty");
-
-    /* closed loop on a skewed density: measure each strip's cost, split
-     * again. The busiest strip is within 10 % of the mean from the 3rd
-     * split on, and the boundaries settle (no oscillation). */
-    float bins[RTP_DRIVER_PROFILE_BINS + 1];
-    for (uint32_t i = 0; i <= RTP_DRIVER_PROFILE_BINS; i++)
-        bins[i] = (float)i / RTP_DRIVER_PROFILE_BINS;
-    for (uint32_t n = 2; n <= 8; n *= 2) {
-        float mb[9], c[8], pv[9], prof[RTP_DRIVER_PROFILE_BINS] = {0};
-        uint32_t len = 512;
-        rtp_driver_split(n, len, NULL, NULL, 0, NULL, 0, b, &d);
-        double worst_after3 = 0, late_move = 0, prev_move = 1e9;
-        bool mono = true, contracting = true;
-        for (int it = 0; it < 12; it++) {
-            double mx = 0, tot = 0;
-            for (uint32_t k = 0; k < n; k++) {
-                mb[k] = (float)b[k] / len;
-                pv[k] = mb[k];
-                c[k] = (float)cost_of((double)b[k] / len, (double)b[k + 1] / len);
-                tot += c[k];
-                mx = c[k] > mx ? c[k] : mx;
+static void picture(double cx, double cy, double r)
+{
+    for (uint32_t y = 0; y <= H; y++)
+        for (uint32_t x = 0; x <= W; x++) {
+            double v = 0;
+            if (x && y) {
+                double dx = (x - 0.5 - cx) / r, dy = (y - 0.5 - cy) / r;
+                v = 0.05 + exp(-(dx * dx + dy * dy));
+                v += sat[(y - 1) * (W + 1) + x] + sat[y * (W + 1) + x - 1] -
+                     sat[(y - 1) * (W + 1) + x - 1];
             }
-            mb[n] = pv[n] = 1;
-            if (it >= 3)
-                worst_after3 = fmax(worst_after3, mx / (tot / n));
-            uint32_t nb[9];
-            rtp_driver_profile_update(prof, RTP_DRIVER_PROFILE_BINS, mb, c, n, &d);
-            rtp_driver_split(n, len, bins, prof, RTP_DRIVER_PROFILE_BINS, pv, RTP_DRIVER_DAMPING,
-                             nb, &d);
-            mono &= valid(nb, n, len);
-            double mv = 0; /* the largest boundary move of this frame */
-            for (uint32_t k = 1; k < n; k++)
-                mv = fmax(mv, fabs((double)nb[k] - b[k]));
-            if (mv > 1 && mv > prev_move)
-                contracting = false;
-            prev_move = mv;
-            if (it >= 5)
-                late_move = fmax(late_move, mv);
-            memcpy(b, nb, (n + 1) * sizeof b[0]);
+            sat[y * (W + 1) + x] = v;
         }
-        tap_ok(mono && worst_after3 <= 1.10,
-               "closed loop, %u strips: busiest / mean %.3f from the 3rd frame on (<= 1.10)", n,
-               worst_after3);
-        tap_ok(contracting && late_move <= 1,
-               "closed loop, %u strips: no oscillation (moves shrink; from the 6th frame on at "
-               "most %.0f px, want <= 1)",
-               n, late_move);
+}
+static double box_cost(const uint32_t *b)
+{
+    uint32_t x0 = b[0], y0 = b[1], x1 = b[0] + b[2], y1 = b[1] + b[3];
+    return sat[y1 * (W + 1) + x1] - sat[y0 * (W + 1) + x1] - sat[y1 * (W + 1) + x0] +
+           sat[y0 * (W + 1) + x0];
+}
+
+/* The driver's loop on the synthetic picture: measure each tile, fold it
+ * into the map, split again (damped toward the last split). *ratio[it]:
+ * busiest / mean of frame it; *move[it]: its largest tile-edge move in
+ * pixels against the frame before. Starts from map (may be fresh). */
+static bool loop(uint32_t n, float *map, int frames, double *ratio, double *move)
+{
+    struct rtp_assign a[RTP_ASSIGN_MAX], na[RTP_ASSIGN_MAX];
+    struct rtp_driver_cut cut[RTP_ASSIGN_MAX], ncut[RTP_ASSIGN_MAX];
+    struct rtp_diag d = {{0}};
+    float c[RTP_ASSIGN_MAX];
+    bool fresh = true;
+    for (uint32_t i = 0; i < B * B; i++)
+        fresh &= map[i] == 0;
+    bool ok = rtp_driver_kd(n, W, H, fresh ? NULL : map, NULL, 0, a, cut, &d) == 0;
+    for (int it = 0; it < frames && ok; it++) {
+        double mx = 0, tot = 0;
+        for (uint32_t k = 0; k < n; k++) {
+            c[k] = (float)box_cost(a[k].box);
+            tot += c[k];
+            mx = c[k] > mx ? c[k] : mx;
+        }
+        ratio[it] = mx / (tot / n);
+        ok &= rtp_driver_map_update(map, W, H, a, c, n, &d) == 0;
+        ok &= rtp_driver_kd(n, W, H, map, cut, RTP_DRIVER_DAMPING, na, ncut, &d) == 0;
+        ok &= partition(na, n, W, H);
+        double mv = 0;
+        for (uint32_t k = 0; k < n; k++)
+            for (int e = 0; e < 4; e++)
+                mv = fmax(mv, fabs((double)na[k].box[e] - a[k].box[e]));
+        move[it] = mv;
+        memcpy(a, na, sizeof a);
+        memcpy(cut, ncut, sizeof cut);
     }
+    return ok;
+}
+
+static void kd(void)
+{
+    struct rtp_assign a[RTP_ASSIGN_MAX], b2[RTP_ASSIGN_MAX];
+    struct rtp_driver_cut cuts[RTP_ASSIGN_MAX];
+    struct rtp_diag d = {{0}};
+    static float map[B * B], zero[B * B];
+    bool ok = true;
+
+    /* no measurement: a partition for every n on odd and tiny images */
+    const uint32_t sz[][2] = {{128, 128}, {800, 600}, {17, 9}, {1, 40}, {300, 2}};
+    for (uint32_t s = 0; s < 5; s++) {
+        uint32_t w = sz[s][0], h = sz[s][1], top = w > h ? w : h;
+        for (uint32_t n = 1; n <= 16 && n <= top; n++)
+            ok &= rtp_driver_kd(n, w, h, NULL, NULL, 0, a, cuts, &d) == 0 && partition(a, n, w, h);
+    }
+    tap_ok(ok, "kd, no measurement: tiles partition 128x128, 800x600, 17x9, 1x40, 300x2 "
+               "exactly, one per rank, n = 1..16");
+
+    /* n = 4 starts as the 2x2 grid; a map of zeros is no measurement */
+    ok = rtp_driver_kd(4, 512, 512, NULL, NULL, 0, a, NULL, &d) == 0;
+    for (uint32_t k = 0; k < 4; k++)
+        ok &= a[k].box[2] == 256 && a[k].box[3] == 256;
+    ok &= rtp_driver_kd(4, 512, 512, zero, NULL, 0, b2, NULL, &d) == 0 &&
+          !memcmp(a, b2, 4 * sizeof a[0]);
+    tap_ok(ok, "kd, 4 tiles of 512x512 without a measurement (or a map of zeros): the 2x2 grid");
+
+    /* any n up to RTP_ASSIGN_MAX, with a skewed map: all cost in one bin,
+     * NaN and negative bins counting as 0 */
+    for (uint32_t i = 0; i < B * B; i++)
+        map[i] = i % 7 == 0 ? NAN : i % 5 == 0 ? -3.0f : 0;
+    map[B * 10 + 50] = 1000;
+    ok = true;
+    for (uint32_t n = 1; n <= RTP_ASSIGN_MAX; n++)
+        ok &= rtp_driver_kd(n, 512, 384, map, NULL, 0, a, NULL, &d) == 0 && partition(a, n, 512, 384);
+    tap_ok(ok, "kd, n = 1..%u of 512x384, all cost in one bin, NaN and negative bins: a "
+               "partition, no tile empty", RTP_ASSIGN_MAX);
+    ok = rtp_driver_kd(2, 512, 384, map, NULL, 0, a, NULL, &d) == 0 && a[0].box[2] > 16 &&
+         a[1].box[2] > 16;
+    tap_ok(ok, "kd, all cost in one bin: the background floor keeps both of 2 tiles wide "
+               "(%u and %u px)", a[0].box[2], a[1].box[2]);
+
+    int rc = rtp_driver_kd(5, 4, 3, NULL, NULL, 0, a, NULL, &d);
+    tap_ok(rc == RTP_EINVAL && strstr(d.msg, "4x3"), "5 tiles of 4x3: %s", d.msg);
+    rc = rtp_driver_kd(0, 64, 64, NULL, NULL, 0, a, NULL, &d);
+    tap_ok(rc == RTP_EINVAL, "0 tiles: %s", d.msg);
+    rc = rtp_driver_kd(RTP_ASSIGN_MAX + 1, 1024, 1024, NULL, NULL, 0, a, NULL, &d);
+    tap_ok(rc == RTP_EINVAL, "%u tiles: %s", RTP_ASSIGN_MAX + 1, d.msg);
+
+    /* the map: a tile's bins add up to its cost; bins that held nothing
+     * share it evenly; bins keep their shape inside a tile */
+    memset(map, 0, sizeof map);
+    struct rtp_assign t2[2] = {{.rank = 0, .box = {0, 0, 32, 64}},
+                               {.rank = 1, .box = {32, 0, 32, 64}}};
+    const float c2[2] = {8 * 64, 2 * 64};
+    ok = rtp_driver_map_update(map, 64, 64, t2, c2, 2, &d) == 0;
+    double left = 0, right = 0;
+    for (uint32_t j = 0; j < B; j++)
+        for (uint32_t i = 0; i < B; i++)
+            *(i < B / 2 ? &left : &right) += map[j * B + i];
+    ok &= fabs(left - 512) < 1e-2 && fabs(right - 128) < 1e-2 && map[5] == map[6];
+    /* then one tile over all: the 4:1 shape stays, scaled to its cost */
+    struct rtp_assign t1 = {.rank = 0, .box = {0, 0, 64, 64}};
+    const float c1 = 100;
+    ok &= rtp_driver_map_update(map, 64, 64, &t1, &c1, 1, &d) == 0;
+    ok &= fabsf(map[0] - 4 * map[B - 1]) < 1e-4f && fabsf(map[0] * B * B / 2 * 1.25f - 100) < 1e-2f;
+    tap_ok(ok, "map: 8:2 over halves, then 100 over the whole: halves hold 4:1 of 100 (%g %g)",
+           (double)map[0], (double)map[B - 1]);
+    struct rtp_assign bad = {.rank = 3, .box = {60, 0, 10, 64}};
+    rc = rtp_driver_map_update(map, 64, 64, &bad, &c1, 1, &d);
+    tap_ok(rc == RTP_EINVAL && strstr(d.msg, "rank 3") && strstr(d.msg, "64x64"),
+           "a tile outside the image: %s", d.msg);
+
+    /* damping: a cut moves (1 - damping) of the way to its target */
+    memset(map, 0, sizeof map);
+    for (uint32_t j = 0; j < B; j++)
+        for (uint32_t i = 0; i < B / 2; i++)
+            map[j * B + i] = 3; /* left half 3x the cost of ... */
+    for (uint32_t j = 0; j < B; j++)
+        for (uint32_t i = B / 2; i < B; i++)
+            map[j * B + i] = 1; /* ... the right */
+    const struct rtp_driver_cut half = {0.5f, 0};
+    struct rtp_assign full[2], damped[2];
+    rtp_driver_kd(2, 640, 480, map, NULL, 0, full, NULL, &d);
+    rtp_driver_kd(2, 640, 480, map, &half, 0.3f, damped, NULL, &d);
+    double moved = 320.0 - damped[0].box[2], want = 320.0 - full[0].box[2];
+    tap_ok(want > 50 && fabs(moved - 0.7 * want) <= 1,
+           "damping 0.3 moves the cut %.0f of %.0f pixels (want 0.7 of it)", moved, want);
+
+    /* closed loop on the synthetic picture: busiest / mean within 10 %
+     * from the 3rd frame on, the moves shrink and settle */
+    const uint32_t ns[] = {2, 3, 4, 5, 8, 16};
+    picture(W * 0.6, H * 0.45, W * 0.2);
+    for (uint32_t q = 0; q < sizeof ns / sizeof ns[0]; q++) {
+        uint32_t n = ns[q];
+        double ratio[12], move[12], worst = 0, late = 0;
+        int from = n < 16 ? 2 : 3; /* more levels of cuts to settle */
+        memset(map, 0, sizeof map);
+        ok = loop(n, map, 12, ratio, move);
+        for (int it = from; it < 12; it++)
+            worst = fmax(worst, ratio[it]);
+        for (int it = 6; it < 12; it++)
+            late = fmax(late, move[it]);
+        tap_ok(ok && worst <= 1.10, "closed loop, %u tiles: busiest / mean %.3f from frame %d on "
+                                    "(<= 1.10; frame 0: %.3f)", n, worst, from, ratio[0]);
+        tap_ok(ok && late <= 2, "closed loop, %u tiles: no oscillation (from the 7th frame on "
+                                "tile edges move at most %.0f px, want <= 2)", n, late);
+        if (n == 4) {
+            /* a rank leaves: the map is in image space, so the first split
+             * for 3 ranks is near balance already, from equal tiles it would
+             * be 1.58 (above); and one comes back */
+            double r3[4] = {0}, m3[4], r4[4] = {0}, m4[4];
+            ok = loop(3, map, 4, r3, m3) && loop(4, map, 4, r4, m4);
+            tap_ok(ok && r3[0] <= 1.20 && r4[0] <= 1.20 && r3[1] <= 1.10 && r4[1] <= 1.10,
+                   "reassignment 4 -> 3 -> 4 ranks: busiest / mean of the first two frames after "
+                   "each %.3f %.3f, %.3f %.3f (<= 1.20, then <= 1.10)", r3[0], r3[1], r4[0], r4[1]);
+        }
+    }
+
+    /* a symmetric picture: 4 tiles stay the 2x2 grid */
+    picture(W * 0.5, H * 0.5, W * 0.2);
+    memset(map, 0, sizeof map);
+    double ratio[10], move[10];
+    ok = loop(4, map, 10, ratio, move);
+    ok &= rtp_driver_kd(4, W, H, map, NULL, 0, a, NULL, &d) == 0;
+    for (uint32_t k = 0; k < 4; k++)
+        ok &= abs((int)a[k].box[2] - W / 2) <= 1 && abs((int)a[k].box[3] - H / 2) <= 1;
+    tap_ok(ok, "a symmetric picture: 4 tiles stay the 2x2 grid (tile 0 %ux%u)", a[0].box[2],
+           a[0].box[3]);
 }
 
 int main(void)
 {
-    split();
+    kd();
     tiles(128, 128);
     tiles(800, 600);
     tiles(17, 9);
