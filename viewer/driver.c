@@ -427,8 +427,10 @@ static bool same_aspect(uint32_t mw, uint32_t mh, uint32_t w, uint32_t h)
     return (uint64_t)mw * h == (uint64_t)mh * w;
 }
 
-/* A complete frame rendered with fl's kd split: its per-tile cost goes
- * into the cost map the next splits are sized from. */
+/* A complete frame rendered with fl's kd split: the map takes the shape
+ * of its picture (rtp_driver_map_model), or without depth keeps the shape
+ * it had, and each tile's cost is spread over the bins under it in that
+ * shape (rtp_driver_map_update). */
 static void learn_cost(struct rtp_driver *d, const struct inflight *fl, const struct rtp_frame *f)
 {
     const struct split *sp = &fl->split;
@@ -444,7 +446,9 @@ static void learn_cost(struct rtp_driver *d, const struct inflight *fl, const st
             return; /* a tile without a cost: keep the older map */
         cost[k] = c;
     }
-    if (!d->have_map || !same_aspect(d->map_w, d->map_h, sp->width, sp->height))
+    if (f->depth && f->width == sp->width && f->height == sp->height)
+        rtp_driver_map_model(f->depth, f->width, f->height, RTP_DRIVER_HIT_COST, d->map);
+    else if (!d->have_map || !same_aspect(d->map_w, d->map_h, sp->width, sp->height))
         memset(d->map, 0, sizeof d->map);
     if (rtp_driver_map_update(d->map, sp->width, sp->height, fl->req.assign, cost, sp->n, NULL))
         return;
@@ -961,6 +965,23 @@ int rtp_driver_map_update(float *map, uint32_t width, uint32_t height,
     return 0;
 }
 
+void rtp_driver_map_model(const uint8_t *depth, uint32_t width, uint32_t height, float hit_cost,
+                          float *map)
+{
+    enum { B = RTP_DRIVER_MAP_BINS };
+    assert(depth && map && width && height);
+    memset(map, 0, B * B * sizeof map[0]);
+    for (uint32_t y = 0; y < height; y++) {
+        float *row = map + (size_t)((uint64_t)y * B / height) * B;
+        const uint8_t *dp = depth + (size_t)y * width * 4;
+        for (uint32_t x = 0; x < width; x++) {
+            float t;
+            memcpy(&t, dp + 4 * (size_t)x, 4);
+            row[(uint64_t)x * B / width] += isfinite(t) ? hit_cost : 1.0f;
+        }
+    }
+}
+
 /* A cut keeps its axis until the other extent is this much shorter. */
 #define KD_FLIP 0.75
 
@@ -1190,15 +1211,16 @@ static void update_ranks(struct rtp_driver *d, uint64_t now)
 /* Screen space, balanced: the kd split of the cost map (rtp_driver_kd),
  * damped toward the last split when it was made for the same ranks and
  * an image of the same aspect; *sp records it. */
-static int kd_tiles(const struct rtp_driver *d, uint32_t n, const uint32_t *ranks, uint32_t w,
-                    uint32_t h, struct rtp_assign *out, struct split *sp, struct rtp_diag *diag)
+static int kd_tiles(const struct rtp_driver *d, uint32_t n, const uint32_t *ranks,
+                    struct rtp_frame_req *req, struct split *sp, struct rtp_diag *diag)
 {
     const struct split *ls = &d->last_split;
+    uint32_t w = req->width, h = req->height;
     bool have = d->have_map && same_aspect(d->map_w, d->map_h, w, h);
     bool same = ls->used && ls->n == n && same_aspect(ls->width, ls->height, w, h) &&
                 !memcmp(ls->ranks, ranks, n * sizeof ranks[0]);
-    int rc = rtp_driver_kd(n, w, h, have ? d->map : NULL, same ? ls->cuts : NULL,
-                           RTP_DRIVER_DAMPING, out, sp->cuts, diag);
+    int rc = rtp_driver_kd(n, w, h, have ? d->map : NULL, same ? ls->cuts : NULL, RTP_DRIVER_DAMPING, req->assign,
+                           sp->cuts, diag);
     if (rc)
         return rc;
     sp->used = true;
@@ -1247,7 +1269,7 @@ static int build(const struct rtp_driver *d, const struct rtp_view *v, uint64_t 
     int rc;
     uint32_t longer = req->width > req->height ? req->width : req->height;
     if (screen && !d->desc.no_balance && longer >= n) /* else the grid may still fit */
-        rc = kd_tiles(d, n, ranks, req->width, req->height, req->assign, sp, diag);
+        rc = kd_tiles(d, n, ranks, req, sp, diag);
     else if (screen)
         rc = rtp_driver_tiles(n, req->width, req->height, req->assign, diag);
     else

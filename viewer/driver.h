@@ -155,15 +155,32 @@ struct rtp_driver_cut {
  * The bins under each tile are scaled so that their share under it adds
  * up to its cost (a tile over bins that hold nothing yet spreads its cost
  * evenly over its area; a bin cut by a tile boundary is taken as uniform),
- * so the map matches the newest frame tile by tile and keeps the shape
- * older frames saw inside each tile: as boundaries move it sharpens, where
- * a single uniform-per-tile guess makes two tiles trade places every frame
- * (measured with 1-D strips: a 2-strip split on a bump of cost oscillated
+ * so the map matches the newest frame tile by tile and keeps the shape it
+ * had inside each tile (the driver's: rtp_driver_map_model of the same
+ * frame; without depth, what older frames saw, which sharpens as
+ * boundaries move, where a single uniform-per-tile guess makes two tiles
+ * trade places every frame: a 2-strip split on a bump of cost oscillated
  * by 33 of 512 pixels forever). Returns 0, or RTP_EINVAL when a tile is
  * empty or outside the image (diag names it). */
 int rtp_driver_map_update(float *map, uint32_t width, uint32_t height,
                           const struct rtp_assign *tiles, const float *cost, uint32_t n,
                           struct rtp_diag *diag);
+
+/* The shape of a frame's cost, pure: map (RTP_DRIVER_MAP_BINS^2 bins) gets
+ * per bin the number of its pixels, a pixel with a hit (finite depth;
+ * width x height f32 as a FRAME carries it) counting hit_cost. The driver
+ * rescales it tile by tile to the measured costs (rtp_driver_map_update):
+ * the newest frame's picture says where inside a tile its cost lies.
+ * Measured (104 kd tiles of the 512^2 head orbit, 4 ranks, one llvmpipe
+ * thread each; least squares of cpu_ms on the tiles' pixels): 2.7 us per
+ * pixel with a hit, 0.23 us per other pixel, correlation 0.86 (0.81 for
+ * the area alone). With the shape kept from older frames instead, cuts
+ * through the head's middle moved cost 3x faster than the map predicted
+ * and the split swung with a period of 4 frames: busiest/mean 1.18-1.25
+ * against 1.06-1.11 with this model (the 2x2 grid 1.08-1.09). */
+#define RTP_DRIVER_HIT_COST 10.0f
+void rtp_driver_map_model(const uint8_t *depth, uint32_t width, uint32_t height, float hit_cost,
+                          float *map);
 
 /* The kd split, pure: n tiles of a width x height image, out[0..n-1] (rank
  * k for tile k, boxes x, y, w, h), by recursive cuts of a rectangle along

@@ -249,6 +249,29 @@ static void kd(void)
     tap_ok(rc == RTP_EINVAL && strstr(d.msg, "rank 3") && strstr(d.msg, "64x64"),
            "a tile outside the image: %s", d.msg);
 
+    /* the model: a hit pixel counts hit_cost, any other 1; rescaled to
+     * one tile's cost it keeps that shape */
+    {
+        enum { MW = 128, MH = 64 };
+        static float depth[MW * MH];
+        for (uint32_t y = 0; y < MH; y++)
+            for (uint32_t x = 0; x < MW; x++)
+                depth[y * MW + x] = x < MW / 4 && y < MH / 2 ? 5.0f : INFINITY;
+        rtp_driver_map_model((const uint8_t *)depth, MW, MH, 10, map);
+        /* a bin is 2 x 1 pixels */
+        ok = map[0] == 20 && map[B / 4 - 1] == 20 && map[B / 4] == 2 && map[B * (B / 2)] == 2;
+        struct rtp_assign all = {.rank = 0, .box = {0, 0, MW, MH}};
+        const float c = 1000; /* 1/8 of the pixels at 10x: 10/17 of the cost */
+        ok &= rtp_driver_map_update(map, MW, MH, &all, &c, 1, &d) == 0;
+        double hit = 0;
+        for (uint32_t j = 0; j < B / 2; j++)
+            for (uint32_t i = 0; i < B / 4; i++)
+                hit += map[j * B + i];
+        ok &= fabs(hit - 1000.0 * 10 / 17) < 0.05;
+        tap_ok(ok, "model: hits 10x the other pixels; rescaled, the hit quarter holds %.1f of "
+                   "1000 (want %.1f)", hit, 1000.0 * 10 / 17);
+    }
+
     /* damping: a cut moves (1 - damping) of the way to its target */
     memset(map, 0, sizeof map);
     for (uint32_t j = 0; j < B; j++)
