@@ -36,6 +36,7 @@ ALL_OBJS += $(call obj-of,tests/pipeline/test_composite.c tests/pipeline/test_as
 CHECK_SCRIPTS += tests/pipeline/hostile.sh tests/pipeline/pause.sh tests/pipeline/dicom.sh \
 	tests/pipeline/surfaces.sh
 CHECK_SCRIPTS += tests/pipeline/e2e.sh tests/pipeline/kill.sh tests/pipeline/launcher.sh \
+	tests/pipeline/balance.sh \
 	tests/pipeline/accounting.sh \
 	tests/pipeline/replay.sh tests/pipeline/supervise.sh tests/pipeline/rundir.sh \
 	tests/pipeline/supervise-ssh.sh tests/pipeline/supervise-slurm.sh \

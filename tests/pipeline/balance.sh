@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# tests/pipeline/balance.sh: the cost-balanced kd split through scripts/rtpara.
+# A 64^3 head phantom at 128x96 (not square: cuts along both axes), a
+# 12-frame orbit through rtp-raycaster: 4 and 5 ranks with --balance on give
+# PNGs and depth byte-identical to one raycaster's, frame by frame, and the
+# tiles did move (the rays each rank marched, stats.tsv pixels_R, differ from
+# those of the equal grid of --balance off from frame 2 on, the first frame
+# sized from a measurement); nothing left behind.
+set -u
+. "$(dirname "$0")/lib.sh"
+if ! { [ -x "$BIN/rtp-raycaster" ] && [ -x "$BIN/rtp-loader" ] && [ -x "$BIN/rtp-phantom" ]; }; then
+    skip "balance: rtp-raycaster, rtp-loader and rtp-phantom not all built"
+    exit 0
+fi
+T=$TMPB/balance.$$
+mkdir -p "$T"
+"$BIN/rtp-phantom" --kind head --sizes 64x64x64 --out "$T/head.nrrd" --quiet
+N=12
+
+run() { # name nrc [rtp-snap args]
+    local name=$1 n=$2
+    shift 2
+    "$LAUNCHER" --run-dir "$T/run-$name" -r "$n" -t screen -i "$T/head.nrrd" -w 128x96 \
+        -a --out "$T/$name" --frames $N --timeout-ms 60000 --deadline-ms 20000 "$@" \
+        >"$T/$name.log" 2>&1
+    ok $? "$name: $n raycasters, launcher exits 0 ($(tail -1 "$T/$name.log"))"
+    check_clean "$T/run-$name" "$name"
+    grep -q ', 0 degraded' "$T/$name.log"
+    ok $? "$name: no frame degraded"
+}
+# same REF OTHER: every frame's PNG and PFM byte-identical
+same() {
+    local i f bad=0
+    for ((i = 0; i < N; i++)); do
+        f=frame-$(printf %04u $i)
+        cmp -s "$T/$1/$f.png" "$T/$2/$f.png" && cmp -s "$T/$1/$f.pfm" "$T/$2/$f.pfm" ||
+            bad=$((bad + 1))
+    done
+    [ $bad -eq 0 ]
+    ok $? "$2: all $N frames' PNG and depth byte-identical to $1's ($bad differ)"
+}
+# moved ON OFF: frames from 2 on where some rank's pixels_R differs
+moved() {
+    paste "$T/$1/stats.tsv" "$T/$2/stats.tsv" | awk -F'\t' 'NR == 1 { h = NF / 2
+            for (i = 1; i <= h; i++) if ($i ~ /^pixels_/) p[++n] = i; next }
+        $1 >= 2 { for (j = 1; j <= n; j++) if ($p[j] != $(p[j] + h)) { d++; break } }
+        END { print d + 0 }'
+}
+
+run ref 1
+run on4 4
+run off4 4 --balance off
+run on5 5
+same ref on4
+same ref on5
+same ref off4
+m=$(moved on4 off4)
+[ "$m" -ge $((N / 2)) ]
+ok $? "on4: the kd tiles moved off the equal grid in $m of frames 2..$((N - 1)) (want >= $((N / 2)))"
