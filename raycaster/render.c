@@ -132,29 +132,16 @@ void rtp_rc_destroy(struct rtp_rc **rcp)
     *rcp = NULL;
 }
 
-/* Room for a target side of need pixels: 1/4 more, in 64s (llvmpipe's
- * tiles), at most max. */
-static uint32_t headroom(uint32_t need, uint32_t max)
-{
-    uint64_t n = ((uint64_t)need * 5 / 4 + 63) / 64 * 64;
-    return n > max ? (max > need ? max : need) : (uint32_t)n;
-}
-
 /* The layer render targets (RGBA32UI renderbuffers on rc->fbo), the
- * readback band and the framelet buffers grow to w x h x nlayers; the
- * targets with headroom up to the image (img_w x img_h). A balanced tile
- * changes size every frame, and each growth of the targets cost that frame
- * 10-25 ms CPU more (4 kd tiles of the 512^2 head, one llvmpipe thread: a
- * tile 10 % larger than the last cost 52 ms against 26), which the balance
- * then read as the picture's cost. */
+ * readback band and the framelet buffers grow to w x h x nlayers. */
 static int ensure_targets(struct rtp_rc *rc, uint32_t w, uint32_t h, uint32_t nlayers,
-                          uint32_t img_w, uint32_t img_h, struct rtp_diag *diag)
+                          struct rtp_diag *diag)
 {
     struct rtp_gl *gl = &rc->gl;
     size_t px = (size_t)w * h;
     if (w > rc->fb_w || h > rc->fb_h || nlayers > rc->fb_layers) {
-        uint32_t nw = w > rc->fb_w ? headroom(w, img_w) : rc->fb_w;
-        uint32_t nh = h > rc->fb_h ? headroom(h, img_h) : rc->fb_h;
+        uint32_t nw = w > rc->fb_w ? w : rc->fb_w;
+        uint32_t nh = h > rc->fb_h ? h : rc->fb_h;
         uint32_t nl = nlayers > rc->fb_layers ? nlayers : rc->fb_layers;
         if (rc->fb_layers)
             gl->DeleteRenderbuffers((GLsizei)rc->fb_layers, rc->rb);
@@ -856,7 +843,7 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
         fill_out(rc, req, &g, false, out);
         return 0;
     }
-    if ((r = ensure_targets(rc, g.w, g.h, g.nlayers, req->width, req->height, diag)) ||
+    if ((r = ensure_targets(rc, g.w, g.h, g.nlayers, diag)) ||
         (r = skip_pass(rc, req, &g, skip, &proxy, &ms_proxy, diag)))
         return r;
     if (!(pg = rtp_rc_prog_get(rc, variant_of(rc, req, &g, skip, proxy), diag)))
@@ -895,7 +882,7 @@ int rtp_rc_probe(struct rtp_rc *rc, const float *pts, uint32_t n, bool trilinear
     }
     for (uint32_t i = 0; i < n; i++)
         memcpy(p4 + 4 * i, pts + 3 * i, 3 * sizeof *p4);
-    if ((r = ensure_targets(rc, n, 1, 3, n, 1, diag)))
+    if ((r = ensure_targets(rc, n, 1, 3, diag)))
         goto out;
     gl->GenTextures(1, &tex);
     gl->ActiveTexture(GL_TEXTURE3);
