@@ -92,7 +92,7 @@ struct rtp_driver {
     float frame_latency;
     float backoff; /* deadline factor while live ranks miss deadlines */
     /* reassignment and balance */
-    uint32_t table_gen, sub_gen;         /* membership changes; the last submitted's */
+    uint32_t table_gen, sub_gen; /* membership changes; the last submitted's */
     /* the cost map (rtp_driver_map_update), learnt on map_w x map_h images */
     float map[RTP_DRIVER_MAP_BINS * RTP_DRIVER_MAP_BINS];
     uint32_t map_w, map_h;
@@ -1088,8 +1088,12 @@ int rtp_driver_kd(uint32_t n, uint32_t width, uint32_t height, const float *map,
     if ((width > height ? width : height) < n)
         return rtp_diag_set(diag, RTP_EINVAL, "image %ux%u is too small for %u tiles", width,
                             height, n);
-    struct kd c = {.prev = prev, .damping = damping, .width = width, .height = height,
-                   .out = out, .cuts = cuts};
+    struct kd c = {.prev = prev,
+                   .damping = damping,
+                   .width = width,
+                   .height = height,
+                   .out = out,
+                   .cuts = cuts};
     if (map) {
         /* The floor: a bin measured at 0 ms (timer grain, background still
          * marching its rays) costs 2 % of the mean, so no tile is given the
@@ -1219,8 +1223,8 @@ static int kd_tiles(const struct rtp_driver *d, uint32_t n, const uint32_t *rank
     bool have = d->have_map && same_aspect(d->map_w, d->map_h, w, h);
     bool same = ls->used && ls->n == n && same_aspect(ls->width, ls->height, w, h) &&
                 !memcmp(ls->ranks, ranks, n * sizeof ranks[0]);
-    int rc = rtp_driver_kd(n, w, h, have ? d->map : NULL, same ? ls->cuts : NULL, RTP_DRIVER_DAMPING, req->assign,
-                           sp->cuts, diag);
+    int rc = rtp_driver_kd(n, w, h, have ? d->map : NULL, same ? ls->cuts : NULL,
+                           RTP_DRIVER_DAMPING, req->assign, sp->cuts, diag);
     if (rc)
         return rc;
     sp->used = true;

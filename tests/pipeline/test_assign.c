@@ -210,13 +210,18 @@ static void kd(void)
     map[B * 10 + 50] = 1000;
     ok = true;
     for (uint32_t n = 1; n <= RTP_ASSIGN_MAX; n++)
-        ok &= rtp_driver_kd(n, 512, 384, map, NULL, 0, a, NULL, &d) == 0 && partition(a, n, 512, 384);
-    tap_ok(ok, "kd, n = 1..%u of 512x384, all cost in one bin, NaN and negative bins: a "
-               "partition, no tile empty", RTP_ASSIGN_MAX);
+        ok &=
+            rtp_driver_kd(n, 512, 384, map, NULL, 0, a, NULL, &d) == 0 && partition(a, n, 512, 384);
+    tap_ok(ok,
+           "kd, n = 1..%u of 512x384, all cost in one bin, NaN and negative bins: a "
+           "partition, no tile empty",
+           RTP_ASSIGN_MAX);
     ok = rtp_driver_kd(2, 512, 384, map, NULL, 0, a, NULL, &d) == 0 && a[0].box[2] > 16 &&
          a[1].box[2] > 16;
-    tap_ok(ok, "kd, all cost in one bin: the background floor keeps both of 2 tiles wide "
-               "(%u and %u px)", a[0].box[2], a[1].box[2]);
+    tap_ok(ok,
+           "kd, all cost in one bin: the background floor keeps both of 2 tiles wide "
+           "(%u and %u px)",
+           a[0].box[2], a[1].box[2]);
 
     int rc = rtp_driver_kd(5, 4, 3, NULL, NULL, 0, a, NULL, &d);
     tap_ok(rc == RTP_EINVAL && strstr(d.msg, "4x3"), "5 tiles of 4x3: %s", d.msg);
@@ -268,8 +273,10 @@ static void kd(void)
             for (uint32_t i = 0; i < B / 4; i++)
                 hit += map[j * B + i];
         ok &= fabs(hit - 1000.0 * 10 / 17) < 0.05;
-        tap_ok(ok, "model: hits 10x the other pixels; rescaled, the hit quarter holds %.1f of "
-                   "1000 (want %.1f)", hit, 1000.0 * 10 / 17);
+        tap_ok(ok,
+               "model: hits 10x the other pixels; rescaled, the hit quarter holds %.1f of "
+               "1000 (want %.1f)",
+               hit, 1000.0 * 10 / 17);
     }
 
     /* damping: a cut moves (1 - damping) of the way to its target */
@@ -302,10 +309,14 @@ static void kd(void)
             worst = fmax(worst, ratio[it]);
         for (int it = 6; it < 12; it++)
             late = fmax(late, move[it]);
-        tap_ok(ok && worst <= 1.10, "closed loop, %u tiles: busiest / mean %.3f from frame %d on "
-                                    "(<= 1.10; frame 0: %.3f)", n, worst, from, ratio[0]);
-        tap_ok(ok && late <= 2, "closed loop, %u tiles: no oscillation (from the 7th frame on "
-                                "tile edges move at most %.0f px, want <= 2)", n, late);
+        tap_ok(ok && worst <= 1.10,
+               "closed loop, %u tiles: busiest / mean %.3f from frame %d on "
+               "(<= 1.10; frame 0: %.3f)",
+               n, worst, from, ratio[0]);
+        tap_ok(ok && late <= 2,
+               "closed loop, %u tiles: no oscillation (from the 7th frame on "
+               "tile edges move at most %.0f px, want <= 2)",
+               n, late);
         if (n == 4) {
             /* a rank leaves: the map is in image space, so the first split
              * for 3 ranks is near balance already, from equal tiles it would
@@ -314,7 +325,8 @@ static void kd(void)
             ok = loop(3, map, 4, r3, m3) && loop(4, map, 4, r4, m4);
             tap_ok(ok && r3[0] <= 1.20 && r4[0] <= 1.20 && r3[1] <= 1.10 && r4[1] <= 1.10,
                    "reassignment 4 -> 3 -> 4 ranks: busiest / mean of the first two frames after "
-                   "each %.3f %.3f, %.3f %.3f (<= 1.20, then <= 1.10)", r3[0], r3[1], r4[0], r4[1]);
+                   "each %.3f %.3f, %.3f %.3f (<= 1.20, then <= 1.10)",
+                   r3[0], r3[1], r4[0], r4[1]);
         }
     }
 
