@@ -16,7 +16,9 @@
 # Env: BENCH_QUICK=1 (N = 1, 4; 8 frames; 512^2 head and the MRI brain;
 # ~4 min) or the full run (N = 1, 2, 4, 8; 16 frames; ~15 min on 2 cores);
 # BENCH_FRAMES, BENCH_NS ("1 2 4 8") override; BENCH_BIG=0 skips 512^3;
-# BENCH_DECOMP=screen (or object) runs only that decomposition's rows.
+# BENCH_DECOMP=screen (or object) runs only that decomposition's rows;
+# BENCH_FROM (1) is the first frame of stats.tsv counted (3: after the
+# balance has seen a frame back).
 set -u
 # shellcheck source=tests/bench/benchlib.sh
 . "$(dirname "${BASH_SOURCE[0]}")/benchlib.sh"
@@ -136,10 +138,10 @@ run() {
         # stats.tsv: frames 1.. ; per frame max and sum over ranks of
         # cpu_ms_R (if the columns exist) and of render_ms_R
         if [ -r "$out/stats.tsv" ]; then
-            awk -F'\t' 'NR == 1 { for (i = 1; i <= NF; i++) {
+            awk -F'\t' -v from="${BENCH_FROM:-1}" 'NR == 1 { for (i = 1; i <= NF; i++) {
                     if ($i ~ /^cpu_ms_/) c[++nc] = i; if ($i ~ /^render_ms_/) w[++nw] = i }
                     next }
-                $1 + 0 < 1 { next }
+                $1 + 0 < from { next }
                 { m = s = 0; ok = nc > 0
                   for (j = 1; j <= nc; j++) { if ($c[j] == "-") { ok = 0; continue }
                       v = $c[j] + 0; s += v; if (v > m) m = v }
