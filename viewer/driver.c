@@ -95,6 +95,7 @@ struct rtp_driver {
     uint32_t table_gen, sub_gen; /* membership changes; the last submitted's */
     /* the cost map (rtp_driver_map_update), learnt on map_w x map_h images */
     float map[RTP_DRIVER_MAP_BINS * RTP_DRIVER_MAP_BINS];
+    float ratio[RTP_DRIVER_MAP_BINS * RTP_DRIVER_MAP_BINS]; /* map / its model, smoothed */
     uint32_t map_w, map_h;
     struct split last_split; /* the newest split given out */
     bool vi_ok;
@@ -110,6 +111,7 @@ struct rtp_driver {
     bool join_open;
     uint64_t join_from;
     bool have_map;
+    bool have_ratio;
     char vi_busy[128]; /* what the loader said while loading */
     uint8_t hist[RTP_HIST_BINS_MAX * 4];
 };
@@ -427,10 +429,18 @@ static bool same_aspect(uint32_t mw, uint32_t mh, uint32_t w, uint32_t h)
     return (uint64_t)mw * h == (uint64_t)mh * w;
 }
 
+/* The share of the newest frame in the map's scale over its model, bin by
+ * bin: the same tile's cpu_ms varies by about 10 % from frame to frame on
+ * shared cores. Busiest/mean over 10 paired runs (head and MRI brain, 4
+ * and 8 ranks): 1.115 on average with 0.5 against 1.132 with 1 (0.5
+ * better in 7); 0.3 was no better than 0.5. */
+#define MAP_SMOOTH 0.5f
+
 /* A complete frame rendered with fl's kd split: the map takes the shape
  * of its picture (rtp_driver_map_model), or without depth keeps the shape
  * it had, and each tile's cost is spread over the bins under it in that
- * shape (rtp_driver_map_update). */
+ * shape (rtp_driver_map_update); with the model, the scale this gives each
+ * bin over its model value is averaged with the last frames' (MAP_SMOOTH). */
 static void learn_cost(struct rtp_driver *d, const struct inflight *fl, const struct rtp_frame *f)
 {
     const struct split *sp = &fl->split;
@@ -446,12 +456,28 @@ static void learn_cost(struct rtp_driver *d, const struct inflight *fl, const st
             return; /* a tile without a cost: keep the older map */
         cost[k] = c;
     }
-    if (f->depth && f->width == sp->width && f->height == sp->height)
+    bool model = f->depth && f->width == sp->width && f->height == sp->height;
+    bool fits = d->have_map && same_aspect(d->map_w, d->map_h, sp->width, sp->height);
+    enum { NB = RTP_DRIVER_MAP_BINS * RTP_DRIVER_MAP_BINS };
+    float m0[NB];
+    if (model)
         rtp_driver_map_model(f->depth, f->width, f->height, RTP_DRIVER_HIT_COST, d->map);
-    else if (!d->have_map || !same_aspect(d->map_w, d->map_h, sp->width, sp->height))
+    else if (!fits)
         memset(d->map, 0, sizeof d->map);
+    memcpy(m0, d->map, sizeof m0);
     if (rtp_driver_map_update(d->map, sp->width, sp->height, fl->req.assign, cost, sp->n, NULL))
         return;
+    if (model) {
+        for (uint32_t i = 0; i < NB; i++) {
+            float r = m0[i] > 0 ? d->map[i] / m0[i] : 0;
+            d->ratio[i] =
+                fits && d->have_ratio ? (1 - MAP_SMOOTH) * d->ratio[i] + MAP_SMOOTH * r : r;
+            d->map[i] = m0[i] * d->ratio[i];
+        }
+        d->have_ratio = true;
+    } else {
+        d->have_ratio = false;
+    }
     d->have_map = true;
     d->map_w = sp->width;
     d->map_h = sp->height;
