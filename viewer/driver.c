@@ -444,7 +444,7 @@ static bool same_aspect(uint32_t mw, uint32_t mh, uint32_t w, uint32_t h)
 static void learn_cost(struct rtp_driver *d, const struct inflight *fl, const struct rtp_frame *f)
 {
     const struct split *sp = &fl->split;
-    float cost[RTP_ASSIGN_MAX];
+    float cost[RTP_ASSIGN_MAX] = {0};
     if (!sp->used)
         return;
     for (uint32_t k = 0; k < sp->n; k++) {
@@ -1087,11 +1087,9 @@ static void kd_split(struct kd *c, const uint32_t r[4], uint32_t n)
         t = c->damping * c->prev[node].at + (1 - c->damping) * t;
     /* a pixel along axis per tile on either side: a side then has at least
      * as many pixels along its longer axis as tiles, as r had */
-    long px = a0 + lround(t * (a1 - a0));
-    if (px < (long)(a0 + nl))
-        px = a0 + nl;
-    if (px > (long)(a1 - (n - nl)))
-        px = a1 - (n - nl);
+    long pmin = (long)a0 + (long)nl, pmax = (long)a1 - (long)(n - nl);
+    long px = (long)a0 + lround(t * (a1 - a0));
+    px = px < pmin ? pmin : px > pmax ? pmax : px;
     if (c->cuts) {
         c->cuts[node].at = (float)t;
         c->cuts[node].axis = axis;
