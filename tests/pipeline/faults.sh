@@ -2,7 +2,7 @@
 # tests/pipeline/faults.sh: the driver moves work off a dead rank and keeps
 # no request lost. Stages started by hand (no launcher restarts), a 64^3 head
 # phantom at 128x128 through rtp-raycaster:
-#   balance   3 ranks, cost-balanced strips: every PNG byte-identical to 1 rank's
+#   balance   3 ranks, cost-balanced kd tiles: every PNG byte-identical to 1 rank's
 #   kill      SIGKILL of rank 1 of 3: frames complete again on ranks 0 and 2
 #             (rank 1 out), equal to 1 rank's, within a few frames
 #   killobj   the same in object space (2 bricks; equal within imgcmp's tolerance)
@@ -78,14 +78,14 @@ wait $snap_pid
 ok $? "ref: 1 raycaster, $N frames ($(tail -1 "$R/snap.log"))"
 stop
 
-# --- balance: 3 ranks, strips sized from cost ----------------------------------
+# --- balance: 3 ranks, kd tiles sized from cost --------------------------------
 start balance 3
 snap 3 $N --out "$R/out" --balance on
 wait $snap_pid
 ok $? "balance: 3 raycasters, $N frames ($(tail -1 "$R/snap.log"))"
 same_as_ref "$R/out" $(seq 0 $((N - 1)))
 ok $? "balance: all $N PNGs byte-identical to the 1-raycaster images"
-# the strips moved: rank 1's render time share is not what equal tiles give
+# the tiles moved: rank 1's render time share is not what equal tiles give
 # (the head fills the middle) - its tile sizes come from the driver, so the
 # table is seen in the per-rank times of stats.tsv
 awk -F'\t' 'NR > 3 { for (r = 4; r <= 6; r++) { s += $r; if ($r > m) m = $r } ; w = m / (s / 3); if (w > worst) worst = w; s = 0; m = 0 } END { printf "%.3f\n", worst }' \
