@@ -60,7 +60,8 @@ static const char *const decomp_names[RTP_DECOMP_COUNT] = {"unknown", RTP_DECOMP
 #undef VOXEL_SIZE_
 
 _Static_assert(RTP_MSG_HELLO == 1 && RTP_MSG_HEARTBEAT == 3 && RTP_MSG_FRAME_REQ == 8 &&
-                   RTP_MSG_ERROR == 11 && RTP_MSG_COUNT == 12,
+                   RTP_MSG_ERROR == 11 && RTP_MSG_OCC_REQ == 12 && RTP_MSG_OCC_GRID == 13 &&
+                   RTP_MSG_COUNT == 14,
                "message types are wire values (docs/PROTOCOL.md)");
 _Static_assert(RTP_ROLE_LOADER == 1 && RTP_ROLE_TOOL == 5 && RTP_ROLE_COUNT == 6,
                "roles are wire values");
@@ -628,6 +629,46 @@ static void io_error(struct io *io, struct rtp_error_msg *m)
     io_str(io, m->text, sizeof m->text, "text");
 }
 
+static void io_occ_grid(struct io *io, struct rtp_occ_grid *m)
+{
+    io_u32(io, &m->req_id, "req_id");
+    io_u64(io, &m->generation, "generation");
+    io_u32n(io, m->sizes, 3, "sizes");
+    io_u32(io, &m->block, "block");
+    io_u32n(io, m->dims, 3, "dims");
+    io_f32(io, &m->absmax, "absmax");
+    if (io->err)
+        return;
+    /* the counts are checked before they size the bulk part */
+    if (m->block == 0 || m->block > RTP_OCC_BLOCK_MAX) {
+        io_fail(io, RTP_ERANGE, "block is %u, not in 1..%d", (unsigned)m->block, RTP_OCC_BLOCK_MAX);
+        return;
+    }
+    uint64_t n = 1;
+    for (int i = 0; i < 3; i++) {
+        if (m->sizes[i] == 0 || m->sizes[i] > RTP_VOLUME_DIM_MAX) {
+            io_fail(io, RTP_ERANGE, "sizes %ux%ux%u outside 1..%d", (unsigned)m->sizes[0],
+                    (unsigned)m->sizes[1], (unsigned)m->sizes[2], RTP_VOLUME_DIM_MAX);
+            return;
+        }
+        uint32_t want = (m->sizes[i] + m->block - 1) / m->block;
+        if (m->dims[i] != want) {
+            io_fail(io, RTP_ERANGE, "dims axis %d is %u, but sizes %u in blocks of %u need %u", i,
+                    (unsigned)m->dims[i], (unsigned)m->sizes[i], (unsigned)m->block,
+                    (unsigned)want);
+            return;
+        }
+        n *= m->dims[i];
+    }
+    if (n > RTP_OCC_CELLS_MAX) {
+        io_fail(io, RTP_ERANGE, "dims %ux%ux%u are %llu blocks, at most %u", (unsigned)m->dims[0],
+                (unsigned)m->dims[1], (unsigned)m->dims[2], (unsigned long long)n,
+                (unsigned)RTP_OCC_CELLS_MAX);
+        return;
+    }
+    io_bulk(io, &m->mins, (size_t)n * 4, "mins");
+}
+
 static void io_body(struct io *io, struct rtp_msg *m)
 {
     switch (m->type) {
@@ -661,6 +702,12 @@ static void io_body(struct io *io, struct rtp_msg *m)
         break;
     case RTP_MSG_ERROR:
         io_error(io, &m->u.error);
+        break;
+    case RTP_MSG_OCC_REQ:
+        io_u32(io, &m->u.occ_req.req_id, "req_id");
+        break;
+    case RTP_MSG_OCC_GRID:
+        io_occ_grid(io, &m->u.occ_grid);
         break;
     default:
         io_fail(io, RTP_ETYPE, "type %d is unknown", (int)m->type);
@@ -922,6 +969,30 @@ static int validate_frame(const struct rtp_frame *m, struct rtp_diag *diag)
     return 0;
 }
 
+static int validate_occ_grid(const struct rtp_occ_grid *m, struct rtp_diag *diag)
+{
+    const char *M = "OCC_GRID";
+    int rc = check_vol_dims(m->sizes, M, "sizes", diag);
+    if (rc)
+        return rc;
+    if (m->block == 0 || m->block > RTP_OCC_BLOCK_MAX)
+        VFAIL("%s: block is %u, not in 1..%d", M, (unsigned)m->block, RTP_OCC_BLOCK_MAX);
+    uint64_t n = 1;
+    for (int i = 0; i < 3; i++) {
+        if (m->dims[i] != (m->sizes[i] + m->block - 1) / m->block)
+            VFAIL("%s: dims axis %d is %u, but sizes %u in blocks of %u need %u", M, i,
+                  (unsigned)m->dims[i], (unsigned)m->sizes[i], (unsigned)m->block,
+                  (unsigned)((m->sizes[i] + m->block - 1) / m->block));
+        n *= m->dims[i];
+    }
+    if (n > RTP_OCC_CELLS_MAX)
+        VFAIL("%s: %llu blocks, at most %u", M, (unsigned long long)n,
+              (unsigned)RTP_OCC_CELLS_MAX);
+    if (!(m->absmax >= 0.0f) || !isfinite(m->absmax))
+        VFAIL("%s: absmax is %g, not finite and >= 0", M, (double)m->absmax);
+    return 0;
+}
+
 int rtp_msg_validate(const struct rtp_msg *m, struct rtp_diag *diag)
 {
     switch (m->type) {
@@ -959,6 +1030,10 @@ int rtp_msg_validate(const struct rtp_msg *m, struct rtp_diag *diag)
         if (m->u.error.role >= RTP_ROLE_COUNT)
             VFAIL("ERROR: role is %u", (unsigned)m->u.error.role);
         return 0;
+    case RTP_MSG_OCC_REQ:
+        return 0;
+    case RTP_MSG_OCC_GRID:
+        return validate_occ_grid(&m->u.occ_grid, diag);
     default:
         return rtp_diag_set(diag, RTP_ETYPE, "message type %d is unknown", (int)m->type);
     }

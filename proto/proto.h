@@ -53,7 +53,9 @@ int rtp_diag_set(struct rtp_diag *diag, int code, const char *fmt, ...)
     X(FRAME_REQ, "FRAME_REQ")             /* 8 */                                                  \
     X(FRAMELET, "FRAMELET")               /* 9 */                                                  \
     X(FRAME, "FRAME")                     /* 10 */                                                 \
-    X(ERROR, "ERROR")                     /* 11 */
+    X(ERROR, "ERROR")                     /* 11 */                                                 \
+    X(OCC_REQ, "OCC_REQ")                 /* 12 */                                                 \
+    X(OCC_GRID, "OCC_GRID")               /* 13 */
 
 #define RTP_ROLE_LIST(X)                                                                           \
     X(LOADER, "loader")         /* 1 */                                                            \
@@ -148,6 +150,8 @@ size_t rtp_voxel_size(enum rtp_voxel v);
 #define RTP_SURF_NONE 255u /* FRAMELET surf plane: no hit */
 #define RTP_HIST_BINS_MAX 4096
 #define RTP_MSG_SIZE_MAX ((size_t)1 << 30) /* whole message, bytes */
+#define RTP_OCC_BLOCK_MAX 1024              /* OCC_GRID block, voxels */
+#define RTP_OCC_CELLS_MAX ((uint32_t)1 << 22) /* OCC_GRID blocks in all */
 #define RTP_SHM_NAME_MAX 63
 
 /* ---- messages ---------------------------------------------------------- */
@@ -221,6 +225,26 @@ struct rtp_brick {
     /* RTP_XFER_INLINE: size[0]*size[1]*size[2] voxels, x fastest. */
     uint64_t nbytes;
     const uint8_t *voxels;
+};
+
+struct rtp_occ_req { /* OCC_REQ */
+    uint32_t req_id;
+};
+
+/* OCC_GRID: the loader's coarse min grid of the whole served volume
+ * (docs/PROTOCOL.md): block (bx, by, bz) covers voxels [b B, (b+1) B) per
+ * axis and holds the min over that box widened by the cubic filter's
+ * support (2 voxels below, 1 above, clamped to the volume), in served
+ * voxel units, so every filtered sample in the closed block is >= it. */
+struct rtp_occ_grid {
+    uint32_t req_id;
+    uint64_t generation; /* the BRICK generation it was made from */
+    uint32_t sizes[3];   /* the whole volume, voxels */
+    uint32_t block;      /* B, 1..RTP_OCC_BLOCK_MAX */
+    uint32_t dims[3];    /* ceil(sizes / B) per axis */
+    float absmax;        /* largest |voxel| of the volume, served units */
+    /* dims[0]*dims[1]*dims[2] little-endian f32, x fastest */
+    const uint8_t *mins;
 };
 
 struct rtp_assign {
@@ -367,6 +391,8 @@ struct rtp_msg {
         struct rtp_framelet framelet;
         struct rtp_frame frame;
         struct rtp_error_msg error;
+        struct rtp_occ_req occ_req;
+        struct rtp_occ_grid occ_grid;
     } u;
 };
 

@@ -180,10 +180,35 @@ static void fill_others(struct rtp_msg *m, int which)
     }
 }
 
-#define NSAMPLES 12
+/* an OCC_GRID of a 20x12x9 volume in blocks of 8: 3x2x2 mins */
+static void fill_occ_grid(struct rtp_msg *m)
+{
+    memset(m, 0, sizeof *m);
+    m->type = RTP_MSG_OCC_GRID;
+    struct rtp_occ_grid *o = &m->u.occ_grid;
+    o->req_id = 8;
+    o->generation = 77;
+    o->sizes[0] = 20;
+    o->sizes[1] = 12;
+    o->sizes[2] = 9;
+    o->block = 8;
+    o->dims[0] = 3;
+    o->dims[1] = 2;
+    o->dims[2] = 2;
+    o->absmax = 1000.0f;
+    o->mins = pixels;
+}
+
+#define NSAMPLES 14
 static void fill_sample(struct rtp_msg *m, int i)
 {
-    if (i < 6)
+    if (i == 12) {
+        memset(m, 0, sizeof *m);
+        m->type = RTP_MSG_OCC_REQ;
+        m->u.occ_req.req_id = 41;
+    } else if (i == 13)
+        fill_occ_grid(m);
+    else if (i < 6)
         fill_others(m, i);
     else if (i == 6)
         fill_frame_req(m);
@@ -435,6 +460,18 @@ static void e_role(struct rtp_msg *m)
     m->u.hello.role = 9;
 }
 
+static void e_occ_huge(struct rtp_msg *m)
+{
+    struct rtp_occ_grid *o = &m->u.occ_grid;
+    o->sizes[0] = o->sizes[1] = o->sizes[2] = 16384;
+    o->block = 1;
+    o->dims[0] = o->dims[1] = o->dims[2] = 16384;
+}
+static void e_occ_nan(struct rtp_msg *m)
+{
+    m->u.occ_grid.absmax = NAN;
+}
+
 static const struct bad_case bad_cases[] = {
     {"wrong magic", 0, NULL, 0, 0x12345678, RTP_EMAGIC, "magic"},
     {"version 1 (before the per-rank costs)", 0, NULL, 4, 0x00020001, RTP_EVERSION,
@@ -486,6 +523,14 @@ static const struct bad_case bad_cases[] = {
     {"shm name", 10, e_shmname, 0, 0, RTP_ERANGE, "shm_name"},
     {"inline nbytes", 11, e_nbytes, 0, 0, RTP_ERANGE, "nbytes is 10"},
     {"hello role", 0, e_role, 0, 0, RTP_ERANGE, "role is 9"},
+    /* OCC_GRID: the header is 16 bytes, then req_id 4, generation 8,
+     * sizes 12, block 4 (at 40), dims 12 (at 44), absmax 4 (at 56) */
+    {"occ block 0", 13, NULL, 40, 0, RTP_ERANGE, "block is 0"},
+    {"occ block too large", 13, NULL, 40, 4096, RTP_ERANGE, "block is 4096"},
+    {"occ dims not sizes / block", 13, NULL, 44, 4, RTP_ERANGE, "dims axis 0 is 4"},
+    {"occ sizes 0", 13, NULL, 28, 0, RTP_ERANGE, "sizes 0x12x9"},
+    {"occ huge grid", 13, e_occ_huge, 0, 0, RTP_ERANGE, "at most 4194304"},
+    {"occ absmax NaN", 13, e_occ_nan, 0, 0, RTP_ERANGE, "absmax is nan"},
 };
 
 /* Header damage is done on the bytes; field damage on the struct. The
@@ -650,7 +695,7 @@ static void test_record(void)
     r = rtp_rec_open(path, &diag);
     while (r && (rc = rtp_rec_read(r, &e, &diag)) == 1)
         ;
-    tap_ok(rc == RTP_ETRUNC && strstr(diag.msg, "entry 12"), "truncated file: %s", diag.msg);
+    tap_ok(rc == RTP_ETRUNC && strstr(diag.msg, "entry 14"), "truncated file: %s", diag.msg);
     rtp_rec_free(&r);
     f = fopen(path, "r+b");
     fwrite("XXXX", 1, 4, f);
