@@ -139,6 +139,7 @@ int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
     struct rtp_served served = {0};
     struct rtp_volume vol = {0};
     struct rtp_shm shm = {.fd = -1};
+    struct rtp_occ occ = {0};
     struct rtp_ctl me = {.role = RTP_ROLE_LOADER}; /* HELLO/BYE/ERROR on ctl */
     void *zctx = NULL, *rep = NULL, *ctl = NULL;
     struct rtp_loader_busy *busy = NULL; /* answers "loading" meanwhile */
@@ -247,6 +248,11 @@ int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
         goto out;
     shm.hdr->ready = 1;
     rtp_volume_free(&vol); /* the source is not needed any more */
+    rtp_loader_busy_progress(busy, "occlusion grid", 0);
+    rc = rtp_occ_build(&occ, shm.voxels, served.type, vol.sizes, rtp_occ_block_for(vol.sizes), 0,
+                       diag);
+    if (rc)
+        goto out;
     uint64_t t1 = rtp_now_us();
     fill_info(&st, &vol, &served, desc->expected);
     st.info.orig_type = (uint8_t)src_type; /* the file's, smoothed or not */
@@ -254,16 +260,22 @@ int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
     st.shm = &shm;
     st.voxels = shm.voxels;
     st.generation = generation;
+    st.occ = &occ;
     char smoothed[160] = "";
     if (sm.ms > 0)
         snprintf(smoothed, sizeof smoothed,
                  "; smoothed sigma %g = %.3g,%.3g,%.3g voxels in %.1f ms, %d threads", desc->smooth,
                  sm.sigma_vox[0], sm.sigma_vox[1], sm.sigma_vox[2], sm.ms, sm.threads);
-    fprintf(stderr, "rtp-loader: %s: %s %ux%ux%u %s -> %s in %s (%.1f ms%s)\n", desc->path,
-            vol.format, vol.sizes[0], vol.sizes[1], vol.sizes[2], rtp_voxel_name(src_type),
-            rtp_voxel_name(served.type), shm.name, (double)(t1 - t0) / 1000.0, smoothed);
+    fprintf(stderr,
+            "rtp-loader: %s: %s %ux%ux%u %s -> %s in %s (%.1f ms%s; occlusion grid %ux%ux%u "
+            "blocks of %u in %.1f ms)\n",
+            desc->path, vol.format, vol.sizes[0], vol.sizes[1], vol.sizes[2],
+            rtp_voxel_name(src_type), rtp_voxel_name(served.type), shm.name,
+            (double)(t1 - t0) / 1000.0, smoothed, occ.dims[0], occ.dims[1], occ.dims[2], occ.block,
+            occ.ms);
     if (desc->load_only) {
         printf("load_ms: %.3f\n", (double)(t1 - t0) / 1000.0);
+        printf("occ_ms: %.3f\n", occ.ms);
         if (sm.ms > 0)
             printf("smooth_ms: %.3f\n", sm.ms);
         printf("shm: %s\n", shm.name);
@@ -288,5 +300,6 @@ out:
     rtp_buf_free(&me.buf);
     rtp_shm_destroy(&shm);
     rtp_volume_free(&vol);
+    rtp_occ_free(&occ);
     return rc;
 }

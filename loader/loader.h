@@ -205,13 +205,45 @@ void rtp_shm_destroy(struct rtp_shm *shm);
 /* ---- bricks (serve.c) -------------------------------------------------- */
 
 /* What the loader serves: the volume's description and the segment. */
+/* ---- occlusion grid (occ.c) ------------------------------------------ */
+
+/* The coarse min grid OCC_GRID carries (struct rtp_occ_grid). */
+struct rtp_occ {
+    uint32_t block, dims[3];
+    uint8_t *mins_le; /* dims[0]*dims[1]*dims[2] little-endian f32, owned */
+    double ms;        /* the build's wall time */
+};
+
+/* Blocks per axis aimed at: the grid stays near 64^3 blocks (1 MiB). */
+#define RTP_OCC_TARGET_DIM 64
+#define RTP_OCC_BLOCK_MIN 8
+/* The block size for a volume: max(8, ceil(largest size / 64)). */
+uint32_t rtp_occ_block_for(const uint32_t sizes[3]);
+
+/* Builds *o over the served voxels (sizes, x fastest, in type): per block
+ * of `block` voxels the min over [b B - 2, (b+1) B + 1] per axis (clamped),
+ * the voxels a cubic or trilinear sample anywhere in the closed block
+ * reads. threads 0: one per online CPU (at most 16); the result does not
+ * depend on it. *o is freed first. Returns 0, RTP_ERANGE (more than
+ * RTP_OCC_CELLS_MAX blocks), RTP_EUNSUP or RTP_ENOMEM with diag. */
+int rtp_occ_build(struct rtp_occ *o, const uint8_t *voxels, enum rtp_voxel type,
+                  const uint32_t sizes[3], uint32_t block, int threads, struct rtp_diag *diag);
+/* Frees o's grid (NULL-safe); o can be built again. */
+void rtp_occ_free(struct rtp_occ *o);
+
 struct rtp_loader_state {
     struct rtp_volume_info info; /* hist points at hist_le */
     uint8_t hist_le[RTP_LOADER_HIST_BINS * 4];
     const struct rtp_shm *shm; /* NULL: inline only */
     const uint8_t *voxels;     /* the served volume, x fastest */
     uint64_t generation;
+    const struct rtp_occ *occ; /* NULL: OCC_REQ is refused */
 };
+
+/* Answers an OCC_REQ: an OCC_GRID pointing into st->occ, or an ERROR
+ * RTP_EUNSUP when st has none. Pure: no socket. */
+void rtp_loader_occ(const struct rtp_loader_state *st, const struct rtp_occ_req *req,
+                    struct rtp_msg *reply);
 
 /* Answers a BRICK_REQ: fills *reply (BRICK, or ERROR naming the field and
  * value). For INLINE, packs the voxels into *pack (grown as needed, kept)

@@ -5,7 +5,7 @@
 LOADER_LIBS := $(LIB_TEEM) $(LIB_NIFTI) $(PROTO_LIBS)
 
 loader_LIB_SRCS := loader/volume.c loader/volume_nrrd.c loader/volume_nifti.c loader/volume_meta.c loader/volume_io.c \
-                   loader/quantize.c loader/smooth.c loader/shm.c loader/serve.c loader/loader.c
+                   loader/quantize.c loader/smooth.c loader/shm.c loader/serve.c loader/occ.c loader/loader.c
 loader_LIB_OBJS := $(call obj-of,$(loader_LIB_SRCS))
 LOADER_LIB := $(BUILD)/libloader.a
 ALL_OBJS += $(loader_LIB_OBJS) $(call obj-of,loader/main.c)
@@ -22,7 +22,7 @@ $(BIN)/rtp-loader: $(call obj-of,loader/main.c) $(LOADER_DICOM_OBJ) $(LOADER_LIB
 	$(call link-cxx,$(LOADER_LIBS) $(LIB_GDCM))
 
 # the two passes over every voxel vectorize at -O3
-$(BUILD)/loader/quantize.o $(BUILD)/loader/smooth.o: CFLAGS += -O3
+$(BUILD)/loader/quantize.o $(BUILD)/loader/smooth.o $(BUILD)/loader/occ.o: CFLAGS += -O3
 # so do DICOM's unpack and rescale loops
 $(BUILD)/loader/volume_dicom.o: CXXFLAGS += -O3
 

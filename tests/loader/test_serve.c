@@ -184,6 +184,34 @@ static void test_requests(const char *shm_name)
     tap_ok(rc == 0 && a.type == RTP_MSG_ERROR && a.u.error.code == RTP_ERANGE &&
                strstr(a.u.error.text, "origin z 20"),
            "BRICK_REQ origin outside: ERROR naming field and value");
+    /* the occlusion grid: blocks of 8 (40x30x20 is small), each the min
+     * over the block widened by 2 voxels below and 1 above, clamped */
+    memset(&q, 0, sizeof q);
+    q.type = RTP_MSG_OCC_REQ;
+    q.u.occ_req.req_id = 14;
+    rc = ask(&q, &a);
+    const struct rtp_occ_grid *og = &a.u.occ_grid;
+    int wrong = 0;
+    bool shape = rc == 0 && a.type == RTP_MSG_OCC_GRID && og->req_id == 14 && og->block == 8 &&
+                 og->dims[0] == 5 && og->dims[1] == 4 && og->dims[2] == 3 &&
+                 og->absmax == (float)vval(SX - 1, SY - 1, SZ - 1);
+    for (uint32_t i = 0; shape && i < 5 * 4 * 3; i++) {
+        uint32_t bb[3] = {i % 5, i / 5 % 4, i / 20}, n[3] = {SX, SY, SZ}, lo[3], hi[3];
+        for (int k = 0; k < 3; k++) {
+            lo[k] = bb[k] * 8 >= 2 ? bb[k] * 8 - 2 : 0;
+            hi[k] = (bb[k] + 1) * 8 + 1 < n[k] - 1 ? (bb[k] + 1) * 8 + 1 : n[k] - 1;
+        }
+        uint32_t m = 1u << 30;
+        for (uint32_t z = lo[2]; z <= hi[2]; z++)
+            for (uint32_t y = lo[1]; y <= hi[1]; y++)
+                for (uint32_t x = lo[0]; x <= hi[0]; x++)
+                    m = vval(x, y, z) < m ? vval(x, y, z) : m;
+        float f;
+        memcpy(&f, og->mins + 4 * i, 4);
+        wrong += f != (float)m;
+    }
+    tap_ok(shape && wrong == 0, "OCC_GRID: 5x4x3 blocks of 8, each the min over its widened box "
+                                "(%d wrong), absmax", wrong);
     struct rtp_diag d;
     rtp_net_send_bytes(req, (const uint8_t *)"garbage bytes!!!", 16, 0, &d);
     rc = rtp_net_recv(req, &zm, &a, 5000, &d);
