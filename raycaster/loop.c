@@ -36,6 +36,7 @@ struct loop {
     bool have_brick;
     uint32_t b_origin[3], b_size[3], b_ghost;
     uint64_t b_generation;
+    uint64_t occ_refused; /* the generation whose OCC_REQ was refused */
     struct rtp_frame_req queue[QUEUE_MAX]; /* waiting, oldest first */
     struct rtp_answered answered;          /* framelets sent, by frame id */
     uint32_t nqueue;
@@ -299,6 +300,44 @@ static int fetch_brick(struct loop *l, const uint32_t origin[3], const uint32_t 
     return rc;
 }
 
+/* The loader's occlusion grid for the brick's generation, once per
+ * generation. A loader that refuses OCC_REQ (an older one answers ERROR
+ * "type is 12") leaves culling off: told once, not an error. Returns
+ * nonzero only when the loader failed outright (no reply). */
+static int fetch_occ(struct loop *l, struct rtp_diag *diag)
+{
+    struct rtp_msg req, rep;
+    if (rtp_rc_occ_has(l->rc, l->b_generation) || l->occ_refused == l->b_generation)
+        return 0;
+    memset(&req, 0, sizeof req);
+    req.type = RTP_MSG_OCC_REQ;
+    req.u.occ_req.req_id = ++l->req_id;
+    uint64_t t0 = rtp_now_us();
+    int rc = loader_call(l, &req, RTP_MSG_OCC_GRID, &rep, diag);
+    if (rc == RTP_EPEER || rc == RTP_ETYPE) {
+        fprintf(stderr, "rtp-raycaster %u: no occlusion culling: %s\n", l->desc->rank, diag->msg);
+        l->occ_refused = l->b_generation;
+        return 0;
+    }
+    if (rc)
+        return rc;
+    const struct rtp_occ_grid *g = &rep.u.occ_grid;
+    struct rtp_diag d = {{0}};
+    if (g->generation != l->b_generation || rtp_rc_occ_set(l->rc, g, &d)) {
+        fprintf(stderr, "rtp-raycaster %u: no occlusion culling: OCC_GRID generation %llu for "
+                        "brick generation %llu%s%s\n",
+                l->desc->rank, (unsigned long long)g->generation,
+                (unsigned long long)l->b_generation, d.msg[0] ? ": " : "", d.msg);
+        l->occ_refused = l->b_generation;
+        return 0;
+    }
+    if (getenv("RTP_RC_VERBOSE"))
+        fprintf(stderr, "rtp-raycaster %u: occlusion grid %ux%ux%u blocks of %u (%.1f ms)\n",
+                l->desc->rank, g->dims[0], g->dims[1], g->dims[2], g->block,
+                (double)(rtp_now_us() - t0) / 1e3);
+    return 0;
+}
+
 /* rtp_net_send for a FRAMELET, with cpu_ms: the process CPU since cpu0
  * (render, read-back) and the encoding, written in last; zmq_send's copy
  * and the I/O thread's write come after it (docs/PROTOCOL.md, FRAMELET). */
@@ -364,6 +403,11 @@ static int serve_frame(struct loop *l, const struct rtp_frame_req *fr, struct rt
         }
         fetched = true;
     }
+    if (fr->decomp == RTP_DECOMP_OBJECT && (rc = fetch_occ(l, diag))) {
+        l->have_brick = false;
+        rtp_net_ctl_send(l->ctl, &l->me, RTP_MSG_ERROR, rc, diag->msg, NULL);
+        return rc; /* the loader failed: fatal */
+    }
     /* --test-delay-ms: the main thread is busy, the pulse thread is not */
     for (uint32_t t = 0; t < l->desc->test_delay_ms / 10 && !rtp_net_stop; t++) {
         struct timespec ts = {0, 10L * 1000L * 1000L};
@@ -377,6 +421,12 @@ static int serve_frame(struct loop *l, const struct rtp_frame_req *fr, struct rt
         send_error(l, rc, text);
         return 0;
     }
+    if (out.occ && getenv("RTP_RC_VERBOSE"))
+        fprintf(stderr,
+                "rtp-raycaster %u: frame %llu: occluder pass %.2f ms, %zu faces, %u of %u rays "
+                "culled\n",
+                l->desc->rank, (unsigned long long)fr->frame_id, out.ms_occ, out.occ_faces,
+                out.occ_culled, out.pixels);
     if (fetched && getenv("RTP_RC_VERBOSE"))
         fprintf(stderr,
                 "rtp-raycaster %u: frame %llu after the brick: texture %.1f ms, skip grid %.1f "
@@ -531,6 +581,11 @@ int rtp_raycaster_run(const struct rtp_raycaster_desc *desc_in, struct rtp_diag 
         rc = RTP_EGL;
         goto out_sockets;
     }
+    /* A/B switch of the occlusion culling (docs/RAYCASTER.md) */
+    const char *no_occ = getenv("RTP_RC_NO_OCC");
+    if (no_occ && *no_occ && strcmp(no_occ, "0") != 0)
+        rtp_rc_set_occ(l->rc, false);
+    rtp_rc_set_occ_count(l->rc, getenv("RTP_RC_VERBOSE") != NULL);
     rc = get_volume_info(l, diag);
     if (rc) {
         rtp_net_ctl_send(l->ctl, &l->me, RTP_MSG_ERROR, rc, diag->msg, NULL);

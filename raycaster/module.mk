@@ -14,7 +14,7 @@ $(RC_SHADERS_C): $(RC_SHADER_FILES) scripts/embed-shaders.sh
 $(RC_SHADERS_O): $(RC_SHADERS_C)
 	$(CC) $(CFLAGS_ALL) -c $< -o $@
 
-rc_CORE_SRCS := raycaster/render.c raycaster/program.c raycaster/upload.c raycaster/proxy.c raycaster/skip.c raycaster/gl.c raycaster/loop.c raycaster/footprint.c
+rc_CORE_SRCS := raycaster/render.c raycaster/program.c raycaster/upload.c raycaster/proxy.c raycaster/occ.c raycaster/skip.c raycaster/gl.c raycaster/loop.c raycaster/footprint.c
 RC_CORE_OBJS := $(call obj-of,$(rc_CORE_SRCS)) $(RC_SHADERS_O)
 RC_CORE_LIB := $(BUILD)/librccore.a
 RC_OSMESA_OBJ := $(call obj-of,raycaster/ctx_osmesa.c)

@@ -58,7 +58,7 @@ int rtp_rc_prog_build(struct rtp_rc *rc, const char *vert, const char *frag, uns
     v = compile(rc, GL_VERTEX_SHADER, parts, 2, vs->name, diag);
     if (!v)
         return RTP_EGL;
-    snprintf(defines, sizeof defines, "%s%s%s%s%s%s%s%s",
+    snprintf(defines, sizeof defines, "%s%s%s%s%s%s%s%s%s",
              variant & V_CUBIC ? "#define RTP_CUBIC 1\n" : "",
              variant & V_SKIP ? "#define RTP_SKIP 1\n" : "",
              variant & V_HESS ? "#define RTP_HESS 1\n" : "",
@@ -66,7 +66,8 @@ int rtp_rc_prog_build(struct rtp_rc *rc, const char *vert, const char *frag, uns
              variant & V_PROXY ? "#define RTP_PROXY 1\n" : "",
              variant & V_WHOLE ? "#define RTP_WHOLE 1\n" : "",
              variant & V_ONE ? "#define RTP_ONE_LAYER 1\n" : "",
-             variant & V_MULTI ? "#define RTP_MULTI 1\n" : "");
+             variant & V_MULTI ? "#define RTP_MULTI 1\n" : "",
+             variant & V_OCC ? "#define RTP_OCC 1\n" : "");
     parts[n++] = version;
     parts[n++] = defines;
     if (rc->desc.defines)

@@ -134,7 +134,7 @@ static int ensure_target(struct rtp_rc *rc, uint32_t w, uint32_t h, struct rtp_d
 /* The world -> clip matrix of the tile x, y, w, h (column-major) for the
  * squared distances d2 (eye to the grid's box), far2 (eye to its farthest
  * corner) and the squared image-plane axes ra2, ua2. */
-static void projection(const struct rtp_rc_view *v, const struct rtp_frame_req *req, uint32_t x,
+void rtp_rc_projection(const struct rtp_rc_view *v, const struct rtp_frame_req *req, uint32_t x,
                        uint32_t y, uint32_t w, uint32_t h, double d2, double far2, double ra2,
                        double ua2, GLfloat m[16], double row[4][4])
 {
@@ -272,7 +272,7 @@ int rtp_rc_proxy_draw(struct rtp_rc *rc, const struct rtp_rc_view *v,
         return r;
     GLfloat m[16];
     double row[4][4];
-    projection(v, req, x, y, w, h, d2, far2, ra2, ua2, m, row);
+    rtp_rc_projection(v, req, x, y, w, h, d2, far2, ra2, ua2, m, row);
     /* a tile draws only the faces of the block rows it may see */
     bool cull = (w != req->width || h != req->height) &&
                 !(rc->desc.defines && strstr(rc->desc.defines, "RTP_NO_PROXY_CULL"));

@@ -98,6 +98,10 @@ struct rtp_rc_out {
     uint32_t pixels;          /* rays of the rectangle that enter the owned box */
     bool proxy;               /* the march started at the proxy geometry */
     size_t proxy_faces;       /* exposed faces of non-below blocks drawn */
+    bool occ;                 /* the occluder pass ran (its time is in ms_render) */
+    size_t occ_faces;         /* occluder faces drawn */
+    double ms_occ;            /* the occluder pass, classification included */
+    uint32_t occ_culled;      /* with rtp_rc_set_occ_count: rays culled whole */
 };
 
 /* Renders one framelet. req is checked with rtp_msg_validate. assign: this
@@ -148,6 +152,20 @@ void rtp_rc_set_count(struct rtp_rc *rc, bool on);
  * rasterized first non-below block of the skip grid; off: the whole DDA.
  * Changes no pixel (tests/raycaster/test_skip.c). */
 void rtp_rc_set_proxy(struct rtp_rc *rc, bool on);
+
+/* Occlusion culling (object space; docs/RAYCASTER.md, "Occlusion"): g is
+ * the loader's OCC_GRID, copied; its sizes must be the volume's (the
+ * uploaded brick's). Returns 0, RTP_ERANGE (other sizes) or RTP_ENOMEM. A
+ * renderer without one renders every ray, as with culling off. */
+int rtp_rc_occ_set(struct rtp_rc *rc, const struct rtp_occ_grid *g, struct rtp_diag *diag);
+/* Whether a grid of this generation is set. */
+bool rtp_rc_occ_has(const struct rtp_rc *rc, uint64_t generation);
+/* Culling on (the default, when a grid is set) or off: changes no pixel
+ * (tests/raycaster/test_occ.c). */
+void rtp_rc_set_occ(struct rtp_rc *rc, bool on);
+/* Count the culled rays into rtp_rc_out.occ_culled (a read-back of the
+ * occluder target per frame: tests and RTP_RC_VERBOSE). */
+void rtp_rc_set_occ_count(struct rtp_rc *rc, bool on);
 
 /* Texel format of the last upload ("r16", "r16 (from u8)", "r8", "r32f"). */
 const char *rtp_rc_texture_format(const struct rtp_rc *rc);

@@ -115,6 +115,7 @@ void rtp_rc_destroy(struct rtp_rc **rcp)
         gl->DeleteTextures(1, &rc->proxy_tex);
         gl->DeleteRenderbuffers(1, &rc->proxy_depth);
         gl->DeleteFramebuffers(1, &rc->proxy_fbo);
+        rtp_rc_occ_free(rc);
         rtp_rc_prog_free(rc);
     }
     rtp_ctx_destroy(&rc->ctx);
@@ -440,10 +441,31 @@ static int skip_pass(struct rtp_rc *rc, const struct rtp_frame_req *req, const s
     return 0;
 }
 
-static unsigned variant_of(const struct rtp_rc *rc, const struct rtp_frame_req *req,
-                           const struct geom *g, bool skip, bool proxy)
+/* Object space, one opaque surface, the first crossing: the occluder pass
+ * over the footprint (timed into out->ms_occ); *occ says whether it drew,
+ * *margin is the shader's. A frame of several surfaces or the n-th
+ * crossing is not culled: a rear brick's hit may show there. */
+static int occ_pass(struct rtp_rc *rc, const struct rtp_frame_req *req, const struct geom *g,
+                    bool *occ, float *margin, struct rtp_rc_out *out, struct rtp_diag *diag)
 {
-    return (req->filter != RTP_FILTER_TRILINEAR ? V_CUBIC : 0) | (skip ? V_SKIP : 0) |
+    *occ = false;
+    *margin = 0.0f;
+    if (!g->footprint || g->multi || g->nlayers != 1 || g->first != 1 || rc->desc.count_fetches)
+        return 0;
+    uint64_t t0 = rtp_now_us();
+    uint32_t region[6];
+    memcpy(region, req->region_origin, 12);
+    memcpy(region + 3, req->region_size, 12);
+    int r = rtp_rc_occ_draw(rc, &g->view, req, (float)g->iso_tex, region, g->obox, g->x, g->y,
+                            g->w, g->h, occ, margin, &out->occ_faces, diag);
+    out->ms_occ = rtp_rc_ms_since(t0);
+    return r;
+}
+
+static unsigned variant_of(const struct rtp_rc *rc, const struct rtp_frame_req *req,
+                           const struct geom *g, bool skip, bool proxy, bool occ)
+{
+    return (occ ? V_OCC : 0) | (req->filter != RTP_FILTER_TRILINEAR ? V_CUBIC : 0) | (skip ? V_SKIP : 0) |
            (proxy ? V_PROXY : 0) | (g->whole ? V_WHOLE : 0) |
            (req->shade >= RTP_SHADE_CURV_MEAN ? V_HESS : 0) |
            (rc->desc.count_fetches ? V_COUNT : 0) | (g->nlayers == 1 ? V_ONE : 0) |
@@ -509,6 +531,7 @@ static void set_uniforms(struct rtp_rc *rc, const struct prog *pg, const struct 
     gl->Uniform4iv(pg->u.u_sidx, 1, sidx);
     gl->Uniform1i(pg->u.u_nsurf, (GLint)g->nsurf);
     gl->Uniform1i(pg->u.u_nth, (GLint)req->nth);
+    gl->Uniform1i(pg->u.u_occ, 6);
 }
 
 /* The full-screen triangle into the layer targets, the brick, grid, lip
@@ -524,6 +547,8 @@ static int draw(struct rtp_rc *rc, const struct rtp_frame_req *req, const struct
     gl->BindTexture(GL_TEXTURE_3D, rc->lip_tex);
     gl->ActiveTexture(GL_TEXTURE3);
     gl->BindTexture(GL_TEXTURE_2D, rc->proxy_tex);
+    gl->ActiveTexture(GL_TEXTURE6);
+    gl->BindTexture(GL_TEXTURE_2D, rc->occ_tex);
     gl->ActiveTexture(GL_TEXTURE0);
 
     GLenum bufs[MAX_LAYERS];
@@ -781,6 +806,53 @@ static uint32_t count_marched(const struct rtp_frame_req *req, const struct geom
     return n;
 }
 
+/* The rays the occluder pass culled whole: the shader's test per pixel
+ * (tlim < tb_in, tlim = t_occ + margin + 3 dt) recomputed here in float
+ * over the read-back target, for rays that enter the owned box; up to
+ * rounding, for tests and RTP_RC_VERBOSE. */
+static int count_culled(struct rtp_rc *rc, const struct rtp_frame_req *req, const struct geom *g,
+                        float margin, struct rtp_rc_out *out, struct rtp_diag *diag)
+{
+    struct rtp_gl *gl = &rc->gl;
+    size_t px = (size_t)g->w * g->h;
+    if (rtp_grow((void **)&rc->occ_rb, &rc->occ_rb_cap, px * sizeof(float)))
+        return rtp_diag_set(diag, RTP_ENOMEM, "culled rays: out of memory");
+    gl->BindFramebuffer(GL_FRAMEBUFFER, rc->occ_fbo);
+    gl->ReadBuffer(GL_COLOR_ATTACHMENT0);
+    gl->PixelStorei(GL_PACK_ALIGNMENT, 4);
+    gl->ReadPixels(0, 0, (GLsizei)g->w, (GLsizei)g->h, GL_RED, GL_FLOAT, rc->occ_rb);
+    if (gl->GetError() != GL_NO_ERROR)
+        return rtp_diag_set(diag, RTP_EGL, "culled rays: read-back failed");
+    const struct rtp_rc_view *v = &g->view;
+    uint32_t n = 0;
+    for (uint32_t j = 0; j < g->h; j++)
+        for (uint32_t i = 0; i < g->w; i++) {
+            /* target row j is the image's row y + j (the shader's pix) */
+            float tocc = rc->occ_rb[(size_t)j * g->w + i];
+            double nx = 2.0 * (g->x + i + 0.5) / req->width - 1.0;
+            double ny = 1.0 - 2.0 * (g->y + j + 0.5) / req->height;
+            double d[3], l = 0, tin = 0, tout = INFINITY, lv = 0;
+            for (int k = 0; k < 3; k++) {
+                d[k] = v->f[k] + nx * v->ra[k] + ny * v->ua[k];
+                l += d[k] * d[k];
+            }
+            l = sqrt(l);
+            for (int k = 0; k < 3; k++) {
+                d[k] /= l;
+                lv += (d[k] * g->isp[k]) * (d[k] * g->isp[k]);
+                double inv = 1.0 / (fabs(d[k]) < 1e-30 ? 1e-30 : d[k]);
+                double ta = (g->blo[k] - v->eye[k]) * inv, tb = (g->bhi[k] - v->eye[k]) * inv;
+                tin = fmax(tin, fmin(ta, tb));
+                tout = fmin(tout, fmax(ta, tb));
+            }
+            double dt = req->step / sqrt(lv);
+            if (tout > tin && (double)tocc + margin + 3.0 * dt < tin)
+                n++;
+        }
+    out->occ_culled = n;
+    return 0;
+}
+
 void rtp_rc_framelet(const struct rtp_rc_out *out, const struct rtp_frame_req *req, uint32_t rank,
                      struct rtp_framelet *fl)
 {
@@ -811,7 +883,8 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
                   const struct rtp_assign *assign, struct rtp_rc_out *out, struct rtp_diag *diag)
 {
     struct geom g;
-    bool skip, proxy;
+    bool skip, proxy, occ;
+    float occ_margin;
     double ms_proxy = 0.0;
     const struct prog *pg;
     int r;
@@ -844,13 +917,22 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
         return 0;
     }
     if ((r = ensure_targets(rc, g.w, g.h, g.nlayers, diag)) ||
-        (r = skip_pass(rc, req, &g, skip, &proxy, &ms_proxy, diag)))
+        (r = skip_pass(rc, req, &g, skip, &proxy, &ms_proxy, diag)) ||
+        (r = occ_pass(rc, req, &g, &occ, &occ_margin, out, diag)))
         return r;
-    if (!(pg = rtp_rc_prog_get(rc, variant_of(rc, req, &g, skip, proxy), diag)))
+    if (!(pg = rtp_rc_prog_get(rc, variant_of(rc, req, &g, skip, proxy, occ), diag)))
         return RTP_EGL;
     set_uniforms(rc, pg, req, &g);
-    if ((r = draw(rc, req, &g, proxy, ms_proxy, out, diag)) ||
+    rc->gl.Uniform1f(pg->u.u_occ_margin, occ_margin);
+    double ms_occ = out->ms_occ;
+    size_t occ_faces = out->occ_faces;
+    if ((r = draw(rc, req, &g, proxy, ms_proxy + ms_occ, out, diag)) ||
         (r = read_back(rc, req, &g, proxy, out, diag)))
+        return r;
+    out->occ = occ;
+    out->ms_occ = ms_occ;
+    out->occ_faces = occ_faces;
+    if (occ && rc->occ_count && (r = count_culled(rc, req, &g, occ_margin, out, diag)))
         return r;
     out->pixels = count_marched(req, &g);
     return 0;

@@ -24,7 +24,8 @@
     X(u_nlayers) X(u_shade) X(u_grid) X(u_gdim) X(u_igdim) X(u_block) X(u_iblock) \
     X(u_D) X(u_near) X(u_far) X(u_vol) X(u_voln) X(u_inv_dsize) X(u_lip) \
     X(u_proxy) X(u_quads) X(u_proj) X(u_eps) X(u_peye) \
-    X(u_rgb) X(u_isos) X(u_alpha) X(u_sidx) X(u_nsurf) X(u_nth)
+    X(u_rgb) X(u_isos) X(u_alpha) X(u_sidx) X(u_nsurf) X(u_nth) \
+    X(u_occ) X(u_occ_margin) X(u_vrlo) X(u_vrhi)
 // clang-format on
 
 /* shader variants: bits of the index */
@@ -37,7 +38,8 @@ enum {
     V_WHOLE = 32,
     V_ONE = 64,    /* one layer: measured 3-7 % less CPU for Phong than 8 */
     V_MULTI = 128, /* several surfaces or translucency (8 tagged layers) */
-    V_NUM = 256
+    V_OCC = 256,   /* object space: the occluder pass's far limit */
+    V_NUM = 512
 };
 
 struct prog {
@@ -88,6 +90,28 @@ struct rtp_rc {
     size_t nfaces_drawn; /* by the last proxy pass (a tile: its rows' faces) */
     uint32_t px_w, px_h; /* proxy target size */
     bool fbo_depth;      /* proxy_depth attached to fbo (early rejection) */
+    /* occlusion (occ.c): the loader's coarse min grid of the whole volume */
+    bool no_occ;       /* rtp_rc_set_occ(false), RTP_RC_NO_OCC */
+    bool occ_have;     /* a grid is set */
+    bool occ_count;    /* count the culled rays (a read-back; tests, verbose) */
+    uint64_t occ_gen;  /* the generation it came with */
+    uint32_t occ_block, occ_dims[3], occ_sizes[3];
+    float *occ_min; /* served units, per block */
+    size_t occ_min_cap;
+    float occ_absmax; /* served units */
+    uint8_t *occ_above; /* per block: wholly above the frame's isovalue */
+    size_t occ_above_cap;
+    uint32_t *occ_quads; /* (block << 3) | face of the occluder faces */
+    size_t occ_quads_cap, occ_nquads;
+    bool occ_key_valid; /* occ_quads are for this key */
+    float occ_key_iso;
+    uint32_t occ_key_box[12]; /* region and owned box, voxels */
+    int occ_key_side[3];      /* the eye's side of the owned box per axis */
+    struct prog occ_prog;
+    GLuint occ_quad_tex, occ_tex, occ_depth, occ_fbo;
+    uint32_t occ_w, occ_h; /* target size */
+    float *occ_rb;         /* the target read back (occ_count) */
+    size_t occ_rb_cap;
     /* frame */
     struct rtp_msg req_msg; /* the FRAME_REQ as a message, for rtp_msg_validate */
     /* outputs */
@@ -148,5 +172,30 @@ struct rtp_rc_view {
 int rtp_rc_proxy_draw(struct rtp_rc *rc, const struct rtp_rc_view *v,
                       const struct rtp_frame_req *req, uint32_t x, uint32_t y, uint32_t w,
                       uint32_t h, bool *used, struct rtp_diag *diag);
+
+/* ---- occ.c --------------------------------------------------------------- */
+
+/* The frame's occluder pass (object space, one opaque surface, first hit):
+ * the blocks of the coarse grid wholly above iso_tex (texture units) inside
+ * the region region[6] (origin, size; voxels), their faces that may lie in
+ * front of the owned box obox[6], rasterized inset into rc->occ_tex over
+ * the tile x, y, w, h: per pixel the nearest such face's distance (FLT_MAX:
+ * none). *used is false (nothing drawn) without a grid, with culling off,
+ * or without a face; *margin gets the world distance the shader adds;
+ * *nfaces the faces drawn. Returns 0, RTP_ENOMEM or RTP_EGL. */
+int rtp_rc_occ_draw(struct rtp_rc *rc, const struct rtp_rc_view *v, const struct rtp_frame_req *req,
+                    float iso_tex, const uint32_t region[6], const uint32_t obox[6], uint32_t x,
+                    uint32_t y, uint32_t w, uint32_t h, bool *used, float *margin, size_t *nfaces,
+                    struct rtp_diag *diag);
+/* Frees occ.c's buffers and GL objects (the context current). */
+void rtp_rc_occ_free(struct rtp_rc *rc);
+
+/* proxy.c's world -> clip matrix (m, column-major; row: its rows) of the
+ * tile x, y, w, h, for the squared distances d2 (eye to the geometry's
+ * box, > 0), far2 (to its farthest corner) and the squared image-plane
+ * axes ra2, ua2. */
+void rtp_rc_projection(const struct rtp_rc_view *v, const struct rtp_frame_req *req, uint32_t x,
+                       uint32_t y, uint32_t w, uint32_t h, double d2, double far2, double ra2,
+                       double ua2, GLfloat m[16], double row[4][4]);
 
 #endif

@@ -39,6 +39,13 @@ uniform float u_near, u_far;
 #ifdef RTP_PROXY
 uniform sampler2D u_proxy;           // distance to the first non-below block
 #endif
+#ifdef RTP_OCC
+// object space (docs/RAYCASTER.md, "Occlusion"): the distance to the
+// nearest inset face of a block of the whole volume above the isovalue;
+// the ray's first crossing lies before it plus u_occ_margin
+uniform sampler2D u_occ;
+uniform float u_occ_margin;          // world
+#endif
 
 // RTP_MULTI: every crossing of any isovalue, up to 8 layers, each tagged
 // with its surface (bits 24..31 of the colour word)
@@ -92,7 +99,8 @@ vec3 g_d;
 // Variants (#defines the runtime puts after #version): RTP_CUBIC (else
 // trilinear), RTP_SKIP (empty-space skipping), RTP_HESS (curvature shading),
 // RTP_COUNT (fetch counter), RTP_PROXY (march starts at the rasterized
-// first non-below block), RTP_WHOLE and RTP_ONE_LAYER (below and above).
+// first non-below block), RTP_OCC (object space: rays behind a proven
+// crossing leave), RTP_WHOLE and RTP_ONE_LAYER (below and above).
 // llvmpipe executes both sides of every branch for all 8 lanes of a SIMD
 // group, so anything not needed is compiled out and the march loop holds
 // nothing but the march.
@@ -237,6 +245,16 @@ void main()
         vec3 faroff = far * bsz + dle;
 #endif
         float tb_in = slab_entry(u_blo, u_bhi, inv);
+#ifdef RTP_OCC
+        // the first crossing (some brick's) lies at or before tlim - 3 dt;
+        // every hit this brick owns lies at or after tb_in - dt, and one
+        // after tlim - 2 dt loses the compositor's nearest depth: rays
+        // wholly behind it leave, the others march no further
+        float tlim = texelFetch(u_occ, ivec2(gl_FragCoord.xy), 0).r + u_occ_margin + 3.0 * dt;
+        if (tlim < tb_in)
+            discard;
+        t_out = min(t_out, tlim);
+#endif
         float tb_out = min(slab_exit(u_blo, u_bhi, inv), t_out);
         // start two samples before the owned box: the first one only gives
         // its successor a predecessor (and is never owned); k = 0 has a

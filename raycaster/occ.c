@@ -1,0 +1,302 @@
+/* raycaster/occ: occlusion culling in object space (docs/RAYCASTER.md,
+ * "Occlusion"): the loader's coarse min grid of the whole volume, its
+ * blocks wholly above the frame's isovalue, and the pass that rasterizes
+ * their exposed faces (inset) in front of the brick into a per-pixel far
+ * limit, so a rear brick marches no ray whose hit would lose the depth test. */
+#include <assert.h>
+#include <float.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "raycaster/render_int.h"
+
+#define QUAD_TEX_W 4096u
+
+/* The inset (voxels): a ray through the inset face passes through the
+ * cube of half-width OCC_INSET around its crossing inside the block, a
+ * chord of at least 2 x 0.6 steps, so it holds a sample; 0.1 voxel more
+ * absorbs the rasterizer's snapping (1/256 pixel on llvmpipe, 0.01 voxel
+ * for the head phantom at 128^2) */
+static double occ_inset(float step)
+{
+    return 0.6 * step + 0.1;
+}
+
+void rtp_rc_set_occ(struct rtp_rc *rc, bool on)
+{
+    assert(rc);
+    rc->no_occ = !on;
+}
+
+void rtp_rc_set_occ_count(struct rtp_rc *rc, bool on)
+{
+    assert(rc);
+    rc->occ_count = on;
+}
+
+bool rtp_rc_occ_has(const struct rtp_rc *rc, uint64_t generation)
+{
+    assert(rc);
+    return rc->occ_have && rc->occ_gen == generation;
+}
+
+int rtp_rc_occ_set(struct rtp_rc *rc, const struct rtp_occ_grid *g, struct rtp_diag *diag)
+{
+    assert(rc && g);
+    rc->occ_have = false;
+    rc->occ_key_valid = false;
+    if (!rc->have_brick || memcmp(g->sizes, rc->vsizes, sizeof g->sizes) != 0)
+        return rtp_diag_set(diag, RTP_ERANGE,
+                            "OCC_GRID: sizes %ux%ux%u, but the volume is %ux%ux%u", g->sizes[0],
+                            g->sizes[1], g->sizes[2], rc->vsizes[0], rc->vsizes[1],
+                            rc->vsizes[2]);
+    size_t n = (size_t)g->dims[0] * g->dims[1] * g->dims[2];
+    if (rtp_grow((void **)&rc->occ_min, &rc->occ_min_cap, n * sizeof(float)) ||
+        rtp_grow((void **)&rc->occ_above, &rc->occ_above_cap, n))
+        return rtp_diag_set(diag, RTP_ENOMEM, "OCC_GRID: out of memory for %zu blocks", n);
+    for (size_t i = 0; i < n; i++) {
+        const uint8_t *p = g->mins + 4 * i;
+        uint32_t bits = (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 |
+                        (uint32_t)p[3] << 24;
+        memcpy(&rc->occ_min[i], &bits, 4);
+    }
+    rc->occ_block = g->block;
+    memcpy(rc->occ_dims, g->dims, sizeof rc->occ_dims);
+    memcpy(rc->occ_sizes, g->sizes, sizeof rc->occ_sizes);
+    rc->occ_absmax = g->absmax;
+    rc->occ_gen = g->generation;
+    rc->occ_have = true;
+    return 0;
+}
+
+void rtp_rc_occ_free(struct rtp_rc *rc)
+{
+    struct rtp_gl *gl = &rc->gl;
+    if (rc->occ_prog.id)
+        gl->DeleteProgram(rc->occ_prog.id);
+    gl->DeleteTextures(1, &rc->occ_quad_tex);
+    gl->DeleteTextures(1, &rc->occ_tex);
+    gl->DeleteRenderbuffers(1, &rc->occ_depth);
+    gl->DeleteFramebuffers(1, &rc->occ_fbo);
+    free(rc->occ_min);
+    free(rc->occ_above);
+    free(rc->occ_quads);
+    free(rc->occ_rb);
+}
+
+/* The blocks wholly above iso_tex inside the region (each clipped to it
+ * and still thicker than the inset on both sides), then the faces of those
+ * that may lie in front of the owned box towards a block that is not: a
+ * block wholly beyond the box's far face on an axis where the eye is
+ * before its near face (or inside the box) is met only after the ray
+ * entered the box, and its faces cannot cull. */
+static int build_faces(struct rtp_rc *rc, float iso_tex, const uint32_t region[6],
+                       const uint32_t obox[6], const int side[3], double inset)
+{
+    size_t gx = rc->occ_dims[0], gy = rc->occ_dims[1], gz = rc->occ_dims[2], sz = gx * gy;
+    uint32_t B = rc->occ_block;
+    /* strictly above with a margin: the filters' weights sum to 1 only up
+     * to rounding, which moves a sample by ulps of the largest value */
+    double thr = (double)iso_tex + 1e-4 * (double)rc->occ_absmax * rc->norm;
+    size_t n = 0, cap = rc->occ_quads_cap / sizeof(uint32_t);
+    for (size_t z = 0, i = 0; z < gz; z++)
+        for (size_t y = 0; y < gy; y++)
+            for (size_t x = 0; x < gx; x++, i++) {
+                size_t b[3] = {x, y, z};
+                bool ok = (double)rc->occ_min[i] * rc->norm > thr;
+                for (int a = 0; a < 3 && ok; a++) {
+                    double lo = fmax((double)b[a] * B, region[a]);
+                    double hi = fmin((double)(b[a] + 1) * B, (double)region[a] + region[3 + a]);
+                    ok = hi - lo > 2.0 * inset + 0.01;
+                }
+                rc->occ_above[i] = ok;
+            }
+    for (size_t z = 0, i = 0; z < gz; z++)
+        for (size_t y = 0; y < gy; y++)
+            for (size_t x = 0; x < gx; x++, i++) {
+                if (!rc->occ_above[i])
+                    continue;
+                size_t b[3] = {x, y, z};
+                bool skip = false, inside = true;
+                for (int a = 0; a < 3; a++) {
+                    uint64_t lo = (uint64_t)b[a] * B, hi = lo + B;
+                    skip = skip || (side[a] <= 0 && lo >= (uint64_t)obox[a] + obox[3 + a]) ||
+                           (side[a] > 0 && hi <= obox[a]);
+                    inside = inside && lo >= obox[a] && hi <= (uint64_t)obox[a] + obox[3 + a];
+                }
+                if (skip || inside)
+                    continue;
+                if (n + 6 > cap) {
+                    size_t nc = 2 * cap > n + 6 + QUAD_TEX_W ? 2 * cap : n + 6 + QUAD_TEX_W;
+                    nc = nc / QUAD_TEX_W * QUAD_TEX_W;
+                    if (rtp_grow((void **)&rc->occ_quads, &rc->occ_quads_cap,
+                                 nc * sizeof(uint32_t)))
+                        return RTP_ENOMEM;
+                    cap = nc;
+                }
+                const bool exposed[6] = {
+                    x == 0 || !rc->occ_above[i - 1],  x + 1 == gx || !rc->occ_above[i + 1],
+                    y == 0 || !rc->occ_above[i - gx], y + 1 == gy || !rc->occ_above[i + gx],
+                    z == 0 || !rc->occ_above[i - sz], z + 1 == gz || !rc->occ_above[i + sz],
+                };
+                for (uint32_t f = 0; f < 6; f++)
+                    if (exposed[f])
+                        rc->occ_quads[n++] = (uint32_t)i << 3 | f;
+            }
+    rc->occ_nquads = n;
+    return 0;
+}
+
+/* The occluder target (colour: face distance, depth) grows to w x h. */
+static int ensure_target(struct rtp_rc *rc, uint32_t w, uint32_t h, struct rtp_diag *diag)
+{
+    struct rtp_gl *gl = &rc->gl;
+    if (!rc->occ_fbo) {
+        gl->GenTextures(1, &rc->occ_quad_tex);
+        gl->GenTextures(1, &rc->occ_tex);
+        gl->GenRenderbuffers(1, &rc->occ_depth);
+        gl->GenFramebuffers(1, &rc->occ_fbo);
+    }
+    if (w > rc->occ_w || h > rc->occ_h) {
+        uint32_t nw = w > rc->occ_w ? w : rc->occ_w;
+        uint32_t nh = h > rc->occ_h ? h : rc->occ_h;
+        gl->ActiveTexture(GL_TEXTURE6);
+        gl->BindTexture(GL_TEXTURE_2D, rc->occ_tex);
+        gl->TexImage2D(GL_TEXTURE_2D, 0, GL_R32F, (GLsizei)nw, (GLsizei)nh, 0, GL_RED, GL_FLOAT,
+                       NULL);
+        gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+        gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+        gl->ActiveTexture(GL_TEXTURE0);
+        gl->BindRenderbuffer(GL_RENDERBUFFER, rc->occ_depth);
+        gl->RenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT32F, (GLsizei)nw, (GLsizei)nh);
+        gl->BindFramebuffer(GL_FRAMEBUFFER, rc->occ_fbo);
+        gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, rc->occ_tex,
+                                 0);
+        gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER,
+                                    rc->occ_depth);
+        rc->occ_w = nw;
+        rc->occ_h = nh;
+        if (gl->CheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
+            return rtp_diag_set(diag, RTP_EGL, "occluder target %ux%u incomplete", nw, nh);
+    }
+    return 0;
+}
+
+int rtp_rc_occ_draw(struct rtp_rc *rc, const struct rtp_rc_view *v, const struct rtp_frame_req *req,
+                    float iso_tex, const uint32_t region[6], const uint32_t obox[6], uint32_t x,
+                    uint32_t y, uint32_t w, uint32_t h, bool *used, float *margin, size_t *nfaces,
+                    struct rtp_diag *diag)
+{
+    struct rtp_gl *gl = &rc->gl;
+    int r;
+    assert(rc && v && req && region && obox && used && margin && nfaces);
+    *used = false;
+    *nfaces = 0;
+    if (rc->no_occ || !rc->occ_have)
+        return 0;
+    double inset = occ_inset(req->step);
+    int side[3];
+    double lo[3], hi[3], d2 = 0.0, far2 = 0.0, ra2 = 0.0, ua2 = 0.0, diag2 = 0.0, maxsp = 0.0;
+    for (int a = 0; a < 3; a++) {
+        double s = rc->spacing[a], e = v->eye[a] / s;
+        side[a] = e < obox[a] ? -1 : e > (double)obox[a] + obox[3 + a] ? 1 : 0;
+        lo[a] = region[a] * s;
+        hi[a] = ((double)region[a] + region[3 + a]) * s;
+        double dd = v->eye[a] < lo[a] ? lo[a] - v->eye[a] : v->eye[a] > hi[a] ? v->eye[a] - hi[a] : 0;
+        double g = fmax(fabs(v->eye[a] - lo[a]), fabs(v->eye[a] - hi[a]));
+        d2 += dd * dd;
+        far2 += g * g;
+        diag2 += (hi[a] - lo[a]) * (hi[a] - lo[a]);
+        ra2 += v->ra[a] * v->ra[a];
+        ua2 += v->ua[a] * v->ua[a];
+        maxsp = fmax(maxsp, s);
+    }
+    /* the eye inside the region: faces nearer than a thousandth of its
+     * diagonal are clipped (they only cull less) */
+    d2 = fmax(d2, 1e-6 * diag2);
+    bool same = rc->occ_key_valid && rc->occ_key_iso == iso_tex &&
+                memcmp(rc->occ_key_box, region, 6 * sizeof *region) == 0 &&
+                memcmp(rc->occ_key_box + 6, obox, 6 * sizeof *obox) == 0 &&
+                memcmp(rc->occ_key_side, side, sizeof side) == 0;
+    if (!same) {
+        if (build_faces(rc, iso_tex, region, obox, side, inset))
+            return rtp_diag_set(diag, RTP_ENOMEM, "occluder faces: out of memory");
+        rc->occ_key_valid = true;
+        rc->occ_key_iso = iso_tex;
+        memcpy(rc->occ_key_box, region, 6 * sizeof *region);
+        memcpy(rc->occ_key_box + 6, obox, 6 * sizeof *obox);
+        memcpy(rc->occ_key_side, side, sizeof side);
+        if (rc->occ_nquads && (r = ensure_target(rc, 1, 1, diag)))
+            return r;
+        if (rc->occ_nquads) {
+            gl->ActiveTexture(GL_TEXTURE4);
+            gl->BindTexture(GL_TEXTURE_2D, rc->occ_quad_tex);
+            gl->PixelStorei(GL_UNPACK_ALIGNMENT, 4);
+            gl->TexImage2D(GL_TEXTURE_2D, 0, GL_R32UI, (GLsizei)QUAD_TEX_W,
+                           (GLsizei)((rc->occ_nquads + QUAD_TEX_W - 1) / QUAD_TEX_W), 0,
+                           GL_RED_INTEGER, GL_UNSIGNED_INT, rc->occ_quads);
+            gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+            gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+            gl->ActiveTexture(GL_TEXTURE0);
+        }
+    }
+    if (rc->occ_nquads == 0)
+        return 0;
+    if (!rc->occ_prog.id &&
+        (r = rtp_rc_prog_build(rc, "occ.vert", "proxy.frag", 0, &rc->occ_prog, diag)))
+        return r;
+    if ((r = ensure_target(rc, w, h, diag)))
+        return r;
+    GLfloat m[16];
+    double row[4][4];
+    rtp_rc_projection(v, req, x, y, w, h, d2, far2, ra2, ua2, m, row);
+    const struct prog *pg = &rc->occ_prog;
+    const GLfloat far_t[4] = {FLT_MAX, 0, 0, 0}, one = 1.0f;
+    const GLenum buf0 = GL_COLOR_ATTACHMENT0;
+    gl->BindFramebuffer(GL_FRAMEBUFFER, rc->occ_fbo);
+    gl->DrawBuffers(1, &buf0);
+    gl->Viewport(0, 0, (GLsizei)w, (GLsizei)h);
+    gl->Scissor(0, 0, (GLsizei)w, (GLsizei)h);
+    gl->Enable(GL_SCISSOR_TEST);
+    gl->ClearBufferfv(GL_COLOR, 0, far_t);
+    gl->ClearBufferfv(GL_DEPTH, 0, &one);
+    gl->UseProgram(pg->id);
+    gl->UniformMatrix4fv(pg->u.u_proj, 1, GL_FALSE, m);
+    gl->Uniform1i(pg->u.u_quads, 4);
+    gl->Uniform3i(pg->u.u_gdim, (GLint)rc->occ_dims[0], (GLint)rc->occ_dims[1],
+                  (GLint)rc->occ_dims[2]);
+    gl->Uniform1f(pg->u.u_block, (float)rc->occ_block);
+    gl->Uniform1f(pg->u.u_eps, (float)inset);
+    gl->Uniform3f(pg->u.u_vrlo, (float)region[0], (float)region[1], (float)region[2]);
+    gl->Uniform3f(pg->u.u_vrhi, (float)(region[0] + region[3]), (float)(region[1] + region[4]),
+                  (float)(region[2] + region[5]));
+    gl->Uniform3f(pg->u.u_sp, rc->spacing[0], rc->spacing[1], rc->spacing[2]);
+    gl->Uniform3f(pg->u.u_peye, (float)v->eye[0], (float)v->eye[1], (float)v->eye[2]);
+    gl->ActiveTexture(GL_TEXTURE4);
+    gl->BindTexture(GL_TEXTURE_2D, rc->occ_quad_tex);
+    gl->ActiveTexture(GL_TEXTURE0);
+    gl->BindVertexArray(rc->vao);
+    gl->Enable(GL_DEPTH_TEST);
+    gl->DepthFunc(GL_LESS);
+    /* a ray enters the above region through a face looking at it; a back
+     * face would only bound it later */
+    gl->Enable(GL_CULL_FACE);
+    gl->CullFace(GL_BACK);
+    gl->FrontFace(GL_CW);
+    gl->DrawArrays(GL_TRIANGLES, 0, (GLsizei)(6 * rc->occ_nquads));
+    gl->Disable(GL_CULL_FACE);
+    gl->Disable(GL_DEPTH_TEST);
+    gl->Disable(GL_SCISSOR_TEST);
+    if (gl->GetError() != GL_NO_ERROR)
+        return rtp_diag_set(diag, RTP_EGL, "frame %llu: occluder pass failed",
+                            (unsigned long long)req->frame_id);
+    /* the sample the inset guarantees lies within a cube half-diagonal
+     * (sqrt 3 inset voxels) of the face along the ray; plus float rounding
+     * of distances */
+    *margin = (float)(2.0 * inset * maxsp + 1e-5 * sqrt(far2));
+    *nfaces = rc->occ_nquads;
+    *used = true;
+    return 0;
+}
