@@ -248,11 +248,16 @@ int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
         goto out;
     shm.hdr->ready = 1;
     rtp_volume_free(&vol); /* the source is not needed any more */
-    rtp_loader_busy_progress(busy, "occlusion grid", 0);
-    rc = rtp_occ_build(&occ, shm.voxels, served.type, vol.sizes, rtp_occ_block_for(vol.sizes), 0,
-                       diag);
-    if (rc)
-        goto out;
+    /* RTP_LOADER_NO_OCC=1: no grid, OCC_REQ refused as by a loader before
+     * it (tests/pipeline/occ.sh) */
+    const char *no_occ = getenv("RTP_LOADER_NO_OCC");
+    if (!(no_occ && *no_occ && strcmp(no_occ, "0") != 0)) {
+        rtp_loader_busy_progress(busy, "occlusion grid", 0);
+        rc = rtp_occ_build(&occ, shm.voxels, served.type, vol.sizes, rtp_occ_block_for(vol.sizes),
+                           0, diag);
+        if (rc)
+            goto out;
+    }
     uint64_t t1 = rtp_now_us();
     fill_info(&st, &vol, &served, desc->expected);
     st.info.orig_type = (uint8_t)src_type; /* the file's, smoothed or not */
@@ -260,7 +265,7 @@ int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
     st.shm = &shm;
     st.voxels = shm.voxels;
     st.generation = generation;
-    st.occ = &occ;
+    st.occ = occ.mins_le ? &occ : NULL;
     char smoothed[160] = "";
     if (sm.ms > 0)
         snprintf(smoothed, sizeof smoothed,

@@ -34,7 +34,7 @@ ALL_OBJS += $(call obj-of,tests/pipeline/test_composite.c tests/pipeline/test_as
 	tests/pipeline/fake_raycaster.c tests/pipeline/fake_loader.c tests/pipeline/imgcmp.c \
 	tests/pipeline/mkcomprec.c)
 CHECK_SCRIPTS += tests/pipeline/hostile.sh tests/pipeline/pause.sh tests/pipeline/dicom.sh \
-	tests/pipeline/surfaces.sh
+	tests/pipeline/surfaces.sh tests/pipeline/occ.sh
 CHECK_SCRIPTS += tests/pipeline/e2e.sh tests/pipeline/kill.sh tests/pipeline/launcher.sh \
 	tests/pipeline/accounting.sh \
 	tests/pipeline/replay.sh tests/pipeline/supervise.sh tests/pipeline/rundir.sh \
