@@ -581,7 +581,7 @@ int rtp_raycaster_run(const struct rtp_raycaster_desc *desc_in, struct rtp_diag 
         rc = RTP_EGL;
         goto out_sockets;
     }
-    /* A/B switch of the occlusion culling (docs/RAYCASTER.md) */
+    /* A/B switch of the occlusion culling (raycaster/README.md) */
     const char *no_occ = getenv("RTP_RC_NO_OCC");
     if (no_occ && *no_occ && strcmp(no_occ, "0") != 0)
         rtp_rc_set_occ(l->rc, false);

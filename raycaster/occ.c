@@ -1,4 +1,4 @@
-/* raycaster/occ: occlusion culling in object space (docs/RAYCASTER.md,
+/* raycaster/occ: occlusion culling in object space (raycaster/README.md,
  * "Occlusion"): the loader's coarse min grid of the whole volume, its
  * blocks wholly above the frame's isovalue, and the pass that rasterizes
  * their exposed faces (inset) in front of the brick into a per-pixel far

@@ -153,7 +153,7 @@ void rtp_rc_set_count(struct rtp_rc *rc, bool on);
  * Changes no pixel (tests/raycaster/test_skip.c). */
 void rtp_rc_set_proxy(struct rtp_rc *rc, bool on);
 
-/* Occlusion culling (object space; docs/RAYCASTER.md, "Occlusion"): g is
+/* Occlusion culling (object space; raycaster/README.md, "Occlusion"): g is
  * the loader's OCC_GRID, copied; its sizes must be the volume's (the
  * uploaded brick's). Returns 0, RTP_ERANGE (other sizes) or RTP_ENOMEM. A
  * renderer without one renders every ray, as with culling off. */

@@ -1,4 +1,4 @@
-// Occluder geometry (docs/RAYCASTER.md, "Occlusion"): one quad per exposed
+// Occluder geometry (raycaster/README.md, "Occlusion"): one quad per exposed
 // face of a block of the loader's coarse min grid that lies wholly above
 // the isovalue, decoded from u_quads ((block << 3) | face) like the proxy's,
 // clipped to the region and INSET by u_eps voxels: a pixel whose ray meets

@@ -40,7 +40,7 @@ uniform float u_near, u_far;
 uniform sampler2D u_proxy;           // distance to the first non-below block
 #endif
 #ifdef RTP_OCC
-// object space (docs/RAYCASTER.md, "Occlusion"): the distance to the
+// object space (raycaster/README.md, "Occlusion"): the distance to the
 // nearest inset face of a block of the whole volume above the isovalue;
 // the ray's first crossing lies before it plus u_occ_margin
 uniform sampler2D u_occ;

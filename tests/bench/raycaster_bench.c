@@ -312,6 +312,53 @@ static void split_bricks(uint32_t n, const uint32_t o[3], const uint32_t sz[3], 
     split_bricks(n - nl, o2, s2, sp, out, k);
 }
 
+/* The loader's OCC_GRID of v by its definition (docs/PROTOCOL.md): blocks
+ * of max(8, ceil(largest size / 64)), the min over [b B - 2, (b+1) B + 1]
+ * per axis clamped; *le is allocated (little-endian host). */
+static void occ_grid(const struct vol *v, struct rtp_occ_grid *g, uint8_t **le)
+{
+    uint32_t m = v->sizes[0] > v->sizes[1] ? v->sizes[0] : v->sizes[1];
+    m = m > v->sizes[2] ? m : v->sizes[2];
+    uint32_t B = (m + 63) / 64 < 8 ? 8 : (m + 63) / 64;
+    const char *eb = getenv("RC_OCC_BLOCK"); /* measurements of other sizes */
+    if (eb && atoi(eb) > 0)
+        B = (uint32_t)atoi(eb);
+    memset(g, 0, sizeof *g);
+    g->block = B;
+    for (int a = 0; a < 3; a++) {
+        g->sizes[a] = v->sizes[a];
+        g->dims[a] = (v->sizes[a] + B - 1) / B;
+    }
+    size_t n = (size_t)g->dims[0] * g->dims[1] * g->dims[2], nx = v->sizes[0], ny = v->sizes[1];
+    float *mins = malloc(n * 4), amax = 0;
+    for (uint32_t bz = 0, i = 0; mins && bz < g->dims[2]; bz++)
+        for (uint32_t by = 0; by < g->dims[1]; by++)
+            for (uint32_t bx = 0; bx < g->dims[0]; bx++, i++) {
+                uint32_t b[3] = {bx, by, bz}, lo[3], hi[3];
+                for (int a = 0; a < 3; a++) {
+                    lo[a] = b[a] * B >= 2 ? b[a] * B - 2 : 0;
+                    hi[a] = (b[a] + 1) * B + 1 < v->sizes[a] - 1 ? (b[a] + 1) * B + 1
+                                                                 : v->sizes[a] - 1;
+                }
+                float mn = INFINITY;
+                for (uint32_t z = lo[2]; z <= hi[2]; z++)
+                    for (uint32_t y = lo[1]; y <= hi[1]; y++)
+                        for (uint32_t x = lo[0]; x <= hi[0]; x++) {
+                            size_t k = (z * ny + y) * nx + x;
+                            float f = v->type == RTP_VOXEL_U8    ? ((const uint8_t *)v->vox)[k]
+                                      : v->type == RTP_VOXEL_U16 ? ((const uint16_t *)v->vox)[k]
+                                      : v->type == RTP_VOXEL_I16 ? ((const int16_t *)v->vox)[k]
+                                                                 : ((const float *)v->vox)[k];
+                            mn = f < mn ? f : mn;
+                            amax = fabsf(f) > amax ? fabsf(f) : amax;
+                        }
+                mins[i] = mn;
+            }
+    g->absmax = amax;
+    g->mins = (const uint8_t *)mins;
+    *le = (uint8_t *)mins;
+}
+
 /* Uploads brick box (origin, size) of v with ghost voxels, clamped. */
 static int upload_brick(struct rtp_rc *rc, const struct vol *v, const uint32_t box[6],
                         uint32_t ghost)
@@ -360,6 +407,8 @@ static double split_frame(struct rtp_rc **rcs, const struct vol *v, uint32_t siz
             return -1;
         }
         cpu += cpu_ms() - c0;
+        if (getenv("RC_SPLIT_COUNT") && object)
+            fprintf(stderr, "frame %d brick %u: occ %d faces %zu ms %.2f culled %u of %u marched, render %.1f\n", i, b, out.occ, out.occ_faces, out.ms_occ, out.occ_culled, out.pixels, out.ms_render);
         double sh = (double)out.w * out.h / ((double)size * size);
         *share += sh;
         *mx = fmax(*mx, sh);
@@ -374,7 +423,7 @@ static double split_frame(struct rtp_rc **rcs, const struct vol *v, uint32_t siz
  * per-frame ratio to the whole image, and the framelets' pixel shares.
  * Tiles share rcw; each brick has its own renderer holding it. */
 static void split_row(struct rtp_rc *rcw, const struct vol *v, uint32_t size, bool object,
-                      uint32_t n, bool footprint, int nframes)
+                      uint32_t n, bool footprint, int nframes, const struct rtp_occ_grid *occ)
 {
     struct rtp_assign as[RTP_ASSIGN_MAX];
     struct rtp_rc *rcs[RTP_ASSIGN_MAX] = {rcw};
@@ -385,8 +434,11 @@ static void split_row(struct rtp_rc *rcw, const struct vol *v, uint32_t size, bo
     if (object) {
         split_bricks(n, o, v->sizes, v->spacing, as, &k);
         for (uint32_t b = 0; b < n; b++)
-            if (!(rcs[b] = make_rc(false)) || upload_brick(rcs[b], v, as[b].box, 3))
+            if (!(rcs[b] = make_rc(false)) || upload_brick(rcs[b], v, as[b].box, 3) ||
+                (occ && rtp_rc_occ_set(rcs[b], occ, &rdiag)))
                 goto out;
+            else
+                rtp_rc_set_occ_count(rcs[b], getenv("RC_SPLIT_COUNT") != NULL);
     } else {
         split_tiles(n, size, size, as);
     }
@@ -407,8 +459,8 @@ static void split_row(struct rtp_rc *rcw, const struct vol *v, uint32_t size, bo
     }
     qsort(ratio, (size_t)nr, sizeof ratio[0], cmp_double);
     char label[64];
-    snprintf(label, sizeof label, "%u %s%s", n, object ? "bricks" : "tiles",
-             object && !footprint ? " whole image" : "");
+    snprintf(label, sizeof label, "%u %s%s%s", n, object ? "bricks" : "tiles",
+             object && !footprint ? " whole image" : "", occ ? " occlusion" : "");
     printf("| %-24s | %7.1f | %7.1f | %6.2f | %5.1f %% | %5.1f %% | %5.1f %% | %u |\n", label,
            cpu / nr, wcpu / nr, nr ? ratio[nr / 2] : 0.0, 100.0 * share / ((double)n * nr),
            100.0 * mx, 100.0 * share / nr, ne);
@@ -434,15 +486,25 @@ static void split_bench(const struct vol *v, uint32_t size, int nframes)
     printf("| %-24s | cpu ms  | whole   | x whole | share   | max     | sum     | empty |\n",
            "framelets");
     printf("|---|---|---|---|---|---|---|---|\n");
+    /* RC_SPLIT_OCC=1: only the bricks with occlusion culling and without */
+    const char *oc = getenv("RC_SPLIT_OCC");
+    bool occ_only = oc && *oc;
+    struct rtp_occ_grid g;
+    uint8_t *le = NULL;
+    occ_grid(v, &g, &le);
     if (upload(rc, v) == 0) {
-        for (uint32_t n = 4; n <= 8; n += 4)
-            split_row(rc, v, size, false, n, true, nframes);
-        split_row(rc, v, size, true, 1, true, nframes);
+        for (uint32_t n = 4; n <= 8 && !occ_only; n += 4)
+            split_row(rc, v, size, false, n, true, nframes, NULL);
+        split_row(rc, v, size, true, 1, true, nframes, NULL);
         for (uint32_t n = 4; n <= 8; n += 4) {
-            split_row(rc, v, size, true, n, true, nframes);
-            split_row(rc, v, size, true, n, false, nframes);
+            split_row(rc, v, size, true, n, true, nframes, NULL);
+            if (le)
+                split_row(rc, v, size, true, n, true, nframes, &g);
+            if (!occ_only)
+                split_row(rc, v, size, true, n, false, nframes, NULL);
         }
     }
+    free(le);
     rtp_rc_destroy(&rc);
 }
 
@@ -807,7 +869,8 @@ int main(int argc, char **argv)
             free(v.vox);
             return 0;
         } else if (strcmp(argv[i], "--split") == 0) {
-            head(RTP_VOXEL_U8, &v);
+            if (nii ? !nifti(nii, &v) : !head(RTP_VOXEL_U8, &v))
+                return 1;
             split_bench(&v, 512, nframes);
             free(v.vox);
             return 0;

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# tests/pipeline/occ.sh: occlusion culling end to end (docs/RAYCASTER.md,
+# tests/pipeline/occ.sh: occlusion culling end to end (raycaster/README.md,
 # "Occlusion"): the head phantom in 4 and 8 bricks through scripts/rtpara
 # gives the same bytes (PNG and depth) with culling on, off
 # (RTP_RC_NO_OCC=1) and against a loader that refuses OCC_REQ
