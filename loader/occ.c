@@ -47,7 +47,7 @@ static inline uint32_t hi_of(uint32_t b, uint32_t B, uint32_t n)
  * into one row (whole rows vectorize: pminuw and friends), then that row
  * per widened x range. Each voxel is read (B + 3) / B times. */
 #define SLICE_MIN(NAME, T)                                                                         \
-    static void NAME(const uint8_t *slice, size_t sy, uint32_t nx, uint32_t ny, uint32_t B,       \
+    static void NAME(const uint8_t *slice, size_t sy, uint32_t nx, uint32_t ny, uint32_t B,        \
                      uint32_t gx, uint32_t gy, void *scratch, float *out)                          \
     {                                                                                              \
         T *r = scratch;                                                                            \

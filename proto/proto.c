@@ -986,8 +986,7 @@ static int validate_occ_grid(const struct rtp_occ_grid *m, struct rtp_diag *diag
         n *= m->dims[i];
     }
     if (n > RTP_OCC_CELLS_MAX)
-        VFAIL("%s: %llu blocks, at most %u", M, (unsigned long long)n,
-              (unsigned)RTP_OCC_CELLS_MAX);
+        VFAIL("%s: %llu blocks, at most %u", M, (unsigned long long)n, (unsigned)RTP_OCC_CELLS_MAX);
     if (!(m->absmax >= 0.0f) || !isfinite(m->absmax))
         VFAIL("%s: absmax is %g, not finite and >= 0", M, (double)m->absmax);
     return 0;

@@ -149,8 +149,8 @@ size_t rtp_voxel_size(enum rtp_voxel v);
 #define RTP_SURF_MAX 4     /* surfaces per FRAME_REQ */
 #define RTP_SURF_NONE 255u /* FRAMELET surf plane: no hit */
 #define RTP_HIST_BINS_MAX 4096
-#define RTP_MSG_SIZE_MAX ((size_t)1 << 30) /* whole message, bytes */
-#define RTP_OCC_BLOCK_MAX 1024              /* OCC_GRID block, voxels */
+#define RTP_MSG_SIZE_MAX ((size_t)1 << 30)    /* whole message, bytes */
+#define RTP_OCC_BLOCK_MAX 1024                /* OCC_GRID block, voxels */
 #define RTP_OCC_CELLS_MAX ((uint32_t)1 << 22) /* OCC_GRID blocks in all */
 #define RTP_SHM_NAME_MAX 63
 

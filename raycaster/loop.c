@@ -36,7 +36,7 @@ struct loop {
     bool have_brick;
     uint32_t b_origin[3], b_size[3], b_ghost;
     uint64_t b_generation;
-    uint64_t occ_refused; /* the generation whose OCC_REQ was refused */
+    uint64_t occ_refused;                  /* the generation whose OCC_REQ was refused */
     struct rtp_frame_req queue[QUEUE_MAX]; /* waiting, oldest first */
     struct rtp_answered answered;          /* framelets sent, by frame id */
     uint32_t nqueue;
@@ -324,8 +324,9 @@ static int fetch_occ(struct loop *l, struct rtp_diag *diag)
     const struct rtp_occ_grid *g = &rep.u.occ_grid;
     struct rtp_diag d = {{0}};
     if (g->generation != l->b_generation || rtp_rc_occ_set(l->rc, g, &d)) {
-        fprintf(stderr, "rtp-raycaster %u: no occlusion culling: OCC_GRID generation %llu for "
-                        "brick generation %llu%s%s\n",
+        fprintf(stderr,
+                "rtp-raycaster %u: no occlusion culling: OCC_GRID generation %llu for "
+                "brick generation %llu%s%s\n",
                 l->desc->rank, (unsigned long long)g->generation,
                 (unsigned long long)l->b_generation, d.msg[0] ? ": " : "", d.msg);
         l->occ_refused = l->b_generation;

@@ -50,16 +50,15 @@ int rtp_rc_occ_set(struct rtp_rc *rc, const struct rtp_occ_grid *g, struct rtp_d
     if (!rc->have_brick || memcmp(g->sizes, rc->vsizes, sizeof g->sizes) != 0)
         return rtp_diag_set(diag, RTP_ERANGE,
                             "OCC_GRID: sizes %ux%ux%u, but the volume is %ux%ux%u", g->sizes[0],
-                            g->sizes[1], g->sizes[2], rc->vsizes[0], rc->vsizes[1],
-                            rc->vsizes[2]);
+                            g->sizes[1], g->sizes[2], rc->vsizes[0], rc->vsizes[1], rc->vsizes[2]);
     size_t n = (size_t)g->dims[0] * g->dims[1] * g->dims[2];
     if (rtp_grow((void **)&rc->occ_min, &rc->occ_min_cap, n * sizeof(float)) ||
         rtp_grow((void **)&rc->occ_above, &rc->occ_above_cap, n))
         return rtp_diag_set(diag, RTP_ENOMEM, "OCC_GRID: out of memory for %zu blocks", n);
     for (size_t i = 0; i < n; i++) {
         const uint8_t *p = g->mins + 4 * i;
-        uint32_t bits = (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 |
-                        (uint32_t)p[3] << 24;
+        uint32_t bits =
+            (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
         memcpy(&rc->occ_min[i], &bits, 4);
     }
     rc->occ_block = g->block;
@@ -204,7 +203,9 @@ int rtp_rc_occ_draw(struct rtp_rc *rc, const struct rtp_rc_view *v, const struct
         side[a] = e < obox[a] ? -1 : e > (double)obox[a] + obox[3 + a] ? 1 : 0;
         lo[a] = region[a] * s;
         hi[a] = ((double)region[a] + region[3 + a]) * s;
-        double dd = v->eye[a] < lo[a] ? lo[a] - v->eye[a] : v->eye[a] > hi[a] ? v->eye[a] - hi[a] : 0;
+        double dd = v->eye[a] < lo[a]   ? lo[a] - v->eye[a]
+                    : v->eye[a] > hi[a] ? v->eye[a] - hi[a]
+                                        : 0;
         double g = fmax(fabs(v->eye[a] - lo[a]), fabs(v->eye[a] - hi[a]));
         d2 += dd * dd;
         far2 += g * g;

@@ -456,8 +456,8 @@ static int occ_pass(struct rtp_rc *rc, const struct rtp_frame_req *req, const st
     uint32_t region[6];
     memcpy(region, req->region_origin, 12);
     memcpy(region + 3, req->region_size, 12);
-    int r = rtp_rc_occ_draw(rc, &g->view, req, (float)g->iso_tex, region, g->obox, g->x, g->y,
-                            g->w, g->h, occ, margin, &out->occ_faces, diag);
+    int r = rtp_rc_occ_draw(rc, &g->view, req, (float)g->iso_tex, region, g->obox, g->x, g->y, g->w,
+                            g->h, occ, margin, &out->occ_faces, diag);
     out->ms_occ = rtp_rc_ms_since(t0);
     return r;
 }
@@ -465,8 +465,8 @@ static int occ_pass(struct rtp_rc *rc, const struct rtp_frame_req *req, const st
 static unsigned variant_of(const struct rtp_rc *rc, const struct rtp_frame_req *req,
                            const struct geom *g, bool skip, bool proxy, bool occ)
 {
-    return (occ ? V_OCC : 0) | (req->filter != RTP_FILTER_TRILINEAR ? V_CUBIC : 0) | (skip ? V_SKIP : 0) |
-           (proxy ? V_PROXY : 0) | (g->whole ? V_WHOLE : 0) |
+    return (occ ? V_OCC : 0) | (req->filter != RTP_FILTER_TRILINEAR ? V_CUBIC : 0) |
+           (skip ? V_SKIP : 0) | (proxy ? V_PROXY : 0) | (g->whole ? V_WHOLE : 0) |
            (req->shade >= RTP_SHADE_CURV_MEAN ? V_HESS : 0) |
            (rc->desc.count_fetches ? V_COUNT : 0) | (g->nlayers == 1 ? V_ONE : 0) |
            (g->multi ? V_MULTI : 0);

@@ -91,14 +91,14 @@ struct rtp_rc {
     uint32_t px_w, px_h; /* proxy target size */
     bool fbo_depth;      /* proxy_depth attached to fbo (early rejection) */
     /* occlusion (occ.c): the loader's coarse min grid of the whole volume */
-    bool no_occ;       /* rtp_rc_set_occ(false), RTP_RC_NO_OCC */
-    bool occ_have;     /* a grid is set */
-    bool occ_count;    /* count the culled rays (a read-back; tests, verbose) */
-    uint64_t occ_gen;  /* the generation it came with */
+    bool no_occ;      /* rtp_rc_set_occ(false), RTP_RC_NO_OCC */
+    bool occ_have;    /* a grid is set */
+    bool occ_count;   /* count the culled rays (a read-back; tests, verbose) */
+    uint64_t occ_gen; /* the generation it came with */
     uint32_t occ_block, occ_dims[3], occ_sizes[3];
     float *occ_min; /* served units, per block */
     size_t occ_min_cap;
-    float occ_absmax; /* served units */
+    float occ_absmax;   /* served units */
     uint8_t *occ_above; /* per block: wholly above the frame's isovalue */
     size_t occ_above_cap;
     uint32_t *occ_quads; /* (block << 3) | face of the occluder faces */

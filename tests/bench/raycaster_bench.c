@@ -337,8 +337,8 @@ static void occ_grid(const struct vol *v, struct rtp_occ_grid *g, uint8_t **le)
                 uint32_t b[3] = {bx, by, bz}, lo[3], hi[3];
                 for (int a = 0; a < 3; a++) {
                     lo[a] = b[a] * B >= 2 ? b[a] * B - 2 : 0;
-                    hi[a] = (b[a] + 1) * B + 1 < v->sizes[a] - 1 ? (b[a] + 1) * B + 1
-                                                                 : v->sizes[a] - 1;
+                    hi[a] =
+                        (b[a] + 1) * B + 1 < v->sizes[a] - 1 ? (b[a] + 1) * B + 1 : v->sizes[a] - 1;
                 }
                 float mn = INFINITY;
                 for (uint32_t z = lo[2]; z <= hi[2]; z++)
@@ -408,7 +408,11 @@ static double split_frame(struct rtp_rc **rcs, const struct vol *v, uint32_t siz
         }
         cpu += cpu_ms() - c0;
         if (getenv("RC_SPLIT_COUNT") && object)
-            fprintf(stderr, "frame %d brick %u: occ %d faces %zu ms %.2f culled %u of %u marched, render %.1f\n", i, b, out.occ, out.occ_faces, out.ms_occ, out.occ_culled, out.pixels, out.ms_render);
+            fprintf(stderr,
+                    "frame %d brick %u: occ %d faces %zu ms %.2f culled %u of %u marched, render "
+                    "%.1f\n",
+                    i, b, out.occ, out.occ_faces, out.ms_occ, out.occ_culled, out.pixels,
+                    out.ms_render);
         double sh = (double)out.w * out.h / ((double)size * size);
         *share += sh;
         *mx = fmax(*mx, sh);

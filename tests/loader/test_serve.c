@@ -210,8 +210,10 @@ static void test_requests(const char *shm_name)
         memcpy(&f, og->mins + 4 * i, 4);
         wrong += f != (float)m;
     }
-    tap_ok(shape && wrong == 0, "OCC_GRID: 5x4x3 blocks of 8, each the min over its widened box "
-                                "(%d wrong), absmax", wrong);
+    tap_ok(shape && wrong == 0,
+           "OCC_GRID: 5x4x3 blocks of 8, each the min over its widened box "
+           "(%d wrong), absmax",
+           wrong);
     struct rtp_diag d;
     rtp_net_send_bytes(req, (const uint8_t *)"garbage bytes!!!", 16, 0, &d);
     rc = rtp_net_recv(req, &zm, &a, 5000, &d);

@@ -85,8 +85,9 @@ static void occ_grid(const struct rcf_vol *v, struct rtp_occ_grid *g)
 /* Each brick over its footprint, culling on then off, merged by nearest
  * depth (ties: the lower brick); the two merges must be the same bytes and
  * match the whole volume's rendering. Returns the rays culled. */
-static uint32_t case_run(struct rtp_rc *rc, const struct rcf_vol *v, const struct rtp_frame_req *fr0,
-                         const char *what, const uint32_t (*boxes)[6], int nb, bool want_occ)
+static uint32_t case_run(struct rtp_rc *rc, const struct rcf_vol *v,
+                         const struct rtp_frame_req *fr0, const char *what,
+                         const uint32_t (*boxes)[6], int nb, bool want_occ)
 {
     struct rtp_frame_req fr = *fr0;
     struct rtp_rc_out out;
