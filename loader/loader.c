@@ -271,13 +271,12 @@ int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
         snprintf(smoothed, sizeof smoothed,
                  "; smoothed sigma %g = %.3g,%.3g,%.3g voxels in %.1f ms, %d threads", desc->smooth,
                  sm.sigma_vox[0], sm.sigma_vox[1], sm.sigma_vox[2], sm.ms, sm.threads);
-    fprintf(stderr,
-            "rtp-loader: %s: %s %ux%ux%u %s -> %s in %s (%.1f ms%s; occlusion grid %ux%ux%u "
-            "blocks of %u in %.1f ms)\n",
-            desc->path, vol.format, vol.sizes[0], vol.sizes[1], vol.sizes[2],
-            rtp_voxel_name(src_type), rtp_voxel_name(served.type), shm.name,
-            (double)(t1 - t0) / 1000.0, smoothed, occ.dims[0], occ.dims[1], occ.dims[2], occ.block,
-            occ.ms);
+    fprintf(stderr, "rtp-loader: %s: %s %ux%ux%u %s -> %s in %s (%.1f ms%s)\n", desc->path,
+            vol.format, vol.sizes[0], vol.sizes[1], vol.sizes[2], rtp_voxel_name(src_type),
+            rtp_voxel_name(served.type), shm.name, (double)(t1 - t0) / 1000.0, smoothed);
+    if (st.occ)
+        fprintf(stderr, "rtp-loader: occlusion grid %ux%ux%u blocks of %u in %.1f ms\n",
+                occ.dims[0], occ.dims[1], occ.dims[2], occ.block, occ.ms);
     if (desc->load_only) {
         printf("load_ms: %.3f\n", (double)(t1 - t0) / 1000.0);
         printf("occ_ms: %.3f\n", occ.ms);

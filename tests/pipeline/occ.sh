@@ -4,9 +4,9 @@
 # gives the same bytes (PNG and depth) with culling on, off
 # (RTP_RC_NO_OCC=1) and against a loader that refuses OCC_REQ
 # (RTP_LOADER_NO_OCC=1, as one from before it: the raycasters say so and
-# render every ray), a sub-region (--region) included; the raycasters report
-# culled rays (RTP_RC_VERBOSE), so the test fails if culling never
-# engages; and the bricks match one raycaster.
+# render every ray), a sub-region (--region) and u16 voxels (-q false)
+# included; the raycasters report culled rays (RTP_RC_VERBOSE), so the
+# test fails if culling never engages; and the bricks match one raycaster.
 set -u
 . "$(dirname "$0")/lib.sh"
 if [ ! -x "$BIN/rtp-raycaster" ] || [ ! -x "$BIN/rtp-phantom" ] || [ ! -x "$BIN/rtp-loader" ]; then
@@ -55,6 +55,12 @@ same o8 o8off "8 bricks, culling on = off"
 run r4 object 4 --region 10,8,6,76,80,50
 RTP_RC_NO_OCC=1 run r4off object 4 --region 10,8,6,76,80,50
 same r4 r4off "4 bricks of a region, culling on = off"
+run q4 object 4 -q false
+RTP_RC_NO_OCC=1 run q4off object 4 -q false
+same q4 q4off "4 bricks of u16 voxels (-q false), culling on = off"
+n=$(culled "$T/q4.log")
+[ "${n:-0}" -gt 0 ]
+ok $? "u16: a raycaster culled rays (${n:-none})"
 run s1 screen 1
 for f in 0000 0002; do
     out=$("$BIN/imgcmp" --tol 2 --frac 0.999 "$T/s1/frame-$f.png" "$T/o4/frame-$f.png")
