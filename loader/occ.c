@@ -50,7 +50,7 @@ static inline uint32_t hi_of(uint32_t b, uint32_t B, uint32_t n)
     static void NAME(const uint8_t *slice, size_t sy, uint32_t nx, uint32_t ny, uint32_t B,        \
                      uint32_t gx, uint32_t gy, void *scratch, float *out)                          \
     {                                                                                              \
-        T *r = scratch;                                                                            \
+        T *r = scratch; /* NOLINT(bugprone-macro-parentheses): T is a type */                      \
         for (uint32_t by = 0; by < gy; by++) {                                                     \
             uint32_t a = lo_of(by, B), e = hi_of(by, B, ny);                                       \
             memcpy(r, slice + a * sy, nx * sizeof(T));                                             \
@@ -82,9 +82,9 @@ struct occ_job {
     const uint8_t *vox;
     size_t vs;
     slice_fn *fn;
-    uint32_t sizes[3], B, dims[3];
-    uint32_t z0, z1;  /* the slices this job reduces */
     float *slice_min; /* sizes[2] x dims[1] x dims[0]: x and y reduced */
+    uint32_t sizes[3], B, dims[3];
+    uint32_t z0, z1; /* the slices this job reduces */
     int fail;
 };
 
@@ -147,7 +147,9 @@ int rtp_occ_build(struct rtp_occ *o, const uint8_t *voxels, enum rtp_voxel type,
         return rtp_diag_set(diag, RTP_EUNSUP, "occlusion grid: voxel type %u", (unsigned)type);
     }
     uint32_t gx = o->dims[0], gy = o->dims[1], gz = o->dims[2];
-    slice_min = malloc((size_t)sizes[2] * gy * gx * sizeof *slice_min);
+    /* calloc: every element is written by a job, which the analyzer
+     * cannot see through the threads */
+    slice_min = calloc((size_t)sizes[2] * gy * gx, sizeof *slice_min);
     o->mins_le = malloc((size_t)n * 4);
     if (!slice_min || !o->mins_le) {
         rc = rtp_diag_set(diag, RTP_ENOMEM, "occlusion grid: out of memory");
