@@ -37,6 +37,7 @@ struct loop {
     uint32_t b_origin[3], b_size[3], b_ghost;
     uint64_t b_generation;
     uint64_t occ_refused;                  /* the generation whose OCC_REQ was refused */
+    bool no_occ;                           /* RTP_RC_NO_OCC: culling off, no OCC_REQ */
     struct rtp_frame_req queue[QUEUE_MAX]; /* waiting, oldest first */
     struct rtp_answered answered;          /* framelets sent, by frame id */
     uint32_t nqueue;
@@ -307,7 +308,7 @@ static int fetch_brick(struct loop *l, const uint32_t origin[3], const uint32_t 
 static int fetch_occ(struct loop *l, struct rtp_diag *diag)
 {
     struct rtp_msg req, rep;
-    if (rtp_rc_occ_has(l->rc, l->b_generation) || l->occ_refused == l->b_generation)
+    if (l->no_occ || rtp_rc_occ_has(l->rc, l->b_generation) || l->occ_refused == l->b_generation)
         return 0;
     memset(&req, 0, sizeof req);
     req.type = RTP_MSG_OCC_REQ;
@@ -584,8 +585,8 @@ int rtp_raycaster_run(const struct rtp_raycaster_desc *desc_in, struct rtp_diag 
     }
     /* A/B switch of the occlusion culling (raycaster/README.md) */
     const char *no_occ = getenv("RTP_RC_NO_OCC");
-    if (no_occ && *no_occ && strcmp(no_occ, "0") != 0)
-        rtp_rc_set_occ(l->rc, false);
+    l->no_occ = no_occ && *no_occ && strcmp(no_occ, "0") != 0;
+    rtp_rc_set_occ(l->rc, !l->no_occ);
     rtp_rc_set_occ_count(l->rc, getenv("RTP_RC_VERBOSE") != NULL);
     rc = get_volume_info(l, diag);
     if (rc) {
