@@ -423,12 +423,15 @@ static int serve_frame(struct loop *l, const struct rtp_frame_req *fr, struct rt
         send_error(l, rc, text);
         return 0;
     }
-    if (out.occ && getenv("RTP_RC_VERBOSE"))
+    if (out.occ && getenv("RTP_RC_OCC_COUNT"))
         fprintf(stderr,
                 "rtp-raycaster %u: frame %llu: occluder pass %.2f ms, %zu faces, %u of %u rays "
                 "culled\n",
                 l->desc->rank, (unsigned long long)fr->frame_id, out.ms_occ, out.occ_faces,
                 out.occ_culled, out.pixels);
+    else if (out.occ && getenv("RTP_RC_VERBOSE"))
+        fprintf(stderr, "rtp-raycaster %u: frame %llu: occluder pass %.2f ms, %zu faces\n",
+                l->desc->rank, (unsigned long long)fr->frame_id, out.ms_occ, out.occ_faces);
     if (fetched && getenv("RTP_RC_VERBOSE"))
         fprintf(stderr,
                 "rtp-raycaster %u: frame %llu after the brick: texture %.1f ms, skip grid %.1f "
@@ -587,7 +590,9 @@ int rtp_raycaster_run(const struct rtp_raycaster_desc *desc_in, struct rtp_diag 
     const char *no_occ = getenv("RTP_RC_NO_OCC");
     l->no_occ = no_occ && *no_occ && strcmp(no_occ, "0") != 0;
     rtp_rc_set_occ(l->rc, !l->no_occ);
-    rtp_rc_set_occ_count(l->rc, getenv("RTP_RC_VERBOSE") != NULL);
+    /* the culled rays' count reads the target back: not in RTP_RC_VERBOSE's
+     * price, which the scaling bench measures */
+    rtp_rc_set_occ_count(l->rc, getenv("RTP_RC_OCC_COUNT") != NULL);
     rc = get_volume_info(l, diag);
     if (rc) {
         rtp_net_ctl_send(l->ctl, &l->me, RTP_MSG_ERROR, rc, diag->msg, NULL);

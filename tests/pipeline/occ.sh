@@ -5,7 +5,7 @@
 # (RTP_RC_NO_OCC=1) and against a loader that refuses OCC_REQ
 # (RTP_LOADER_NO_OCC=1, as one from before it: the raycasters say so and
 # render every ray), a sub-region (--region) and u16 voxels (-q false)
-# included; the raycasters report culled rays (RTP_RC_VERBOSE), so the
+# included; the raycasters report culled rays (RTP_RC_OCC_COUNT), so the
 # test fails if culling never engages; and the bricks match one raycaster.
 set -u
 . "$(dirname "$0")/lib.sh"
@@ -20,7 +20,7 @@ ok $? "phantom head 96x96x64 written"
 run() { # name decomp n [launcher args]
     local name=$1 dc=$2 n=$3
     shift 3
-    RTP_RC_VERBOSE=1 "$LAUNCHER" --run-dir "$T/run-$name" --loader rtp-loader -r "$n" -t "$dc" \
+    RTP_RC_VERBOSE=1 RTP_RC_OCC_COUNT=1 "$LAUNCHER" --run-dir "$T/run-$name" --loader rtp-loader -r "$n" -t "$dc" \
         -i "$T/ph.nrrd" -w 128x128 -a --out "$T/$name" --frames 3 --timeout-ms 60000 \
         --deadline-ms 20000 -v "$@" >"$T/$name.log" 2>&1
     ok $? "$name: launcher exits 0 ($(grep -c '^frame ' "$T/$name.log") frames)"
