@@ -139,6 +139,7 @@ int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
     struct rtp_served served = {0};
     struct rtp_volume vol = {0};
     struct rtp_shm shm = {.fd = -1};
+    struct rtp_occ occ = {0};
     struct rtp_ctl me = {.role = RTP_ROLE_LOADER}; /* HELLO/BYE/ERROR on ctl */
     void *zctx = NULL, *rep = NULL, *ctl = NULL;
     struct rtp_loader_busy *busy = NULL; /* answers "loading" meanwhile */
@@ -247,6 +248,16 @@ int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
         goto out;
     shm.hdr->ready = 1;
     rtp_volume_free(&vol); /* the source is not needed any more */
+    /* RTP_LOADER_NO_OCC=1: no grid, OCC_REQ refused as by a loader before
+     * it (tests/pipeline/occ.sh) */
+    const char *no_occ = getenv("RTP_LOADER_NO_OCC");
+    if (!(no_occ && *no_occ && strcmp(no_occ, "0") != 0)) {
+        rtp_loader_busy_progress(busy, "occlusion grid", 0);
+        rc = rtp_occ_build(&occ, shm.voxels, served.type, vol.sizes, rtp_occ_block_for(vol.sizes),
+                           0, diag);
+        if (rc)
+            goto out;
+    }
     uint64_t t1 = rtp_now_us();
     fill_info(&st, &vol, &served, desc->expected);
     st.info.orig_type = (uint8_t)src_type; /* the file's, smoothed or not */
@@ -254,6 +265,7 @@ int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
     st.shm = &shm;
     st.voxels = shm.voxels;
     st.generation = generation;
+    st.occ = occ.mins_le ? &occ : NULL;
     char smoothed[160] = "";
     if (sm.ms > 0)
         snprintf(smoothed, sizeof smoothed,
@@ -262,8 +274,12 @@ int rtp_loader_run(const struct rtp_loader_desc *desc_in, struct rtp_diag *diag)
     fprintf(stderr, "rtp-loader: %s: %s %ux%ux%u %s -> %s in %s (%.1f ms%s)\n", desc->path,
             vol.format, vol.sizes[0], vol.sizes[1], vol.sizes[2], rtp_voxel_name(src_type),
             rtp_voxel_name(served.type), shm.name, (double)(t1 - t0) / 1000.0, smoothed);
+    if (st.occ)
+        fprintf(stderr, "rtp-loader: occlusion grid %ux%ux%u blocks of %u in %.1f ms\n",
+                occ.dims[0], occ.dims[1], occ.dims[2], occ.block, occ.ms);
     if (desc->load_only) {
         printf("load_ms: %.3f\n", (double)(t1 - t0) / 1000.0);
+        printf("occ_ms: %.3f\n", occ.ms);
         if (sm.ms > 0)
             printf("smooth_ms: %.3f\n", sm.ms);
         printf("shm: %s\n", shm.name);
@@ -288,5 +304,6 @@ out:
     rtp_buf_free(&me.buf);
     rtp_shm_destroy(&shm);
     rtp_volume_free(&vol);
+    rtp_occ_free(&occ);
     return rc;
 }
