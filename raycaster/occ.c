@@ -76,9 +76,7 @@ void rtp_rc_occ_free(struct rtp_rc *rc)
     if (rc->occ_prog.id)
         gl->DeleteProgram(rc->occ_prog.id);
     gl->DeleteTextures(1, &rc->occ_quad_tex);
-    gl->DeleteTextures(1, &rc->occ_tex);
-    gl->DeleteRenderbuffers(1, &rc->occ_depth);
-    gl->DeleteFramebuffers(1, &rc->occ_fbo);
+    rtp_rc_dtarget_free(rc, &rc->occt);
     free(rc->occ_min);
     free(rc->occ_above);
     free(rc->occ_quads);
@@ -148,41 +146,6 @@ static int build_faces(struct rtp_rc *rc, float iso_tex, const uint32_t region[6
     return 0;
 }
 
-/* The occluder target (colour: face distance, depth) grows to w x h. */
-static int ensure_target(struct rtp_rc *rc, uint32_t w, uint32_t h, struct rtp_diag *diag)
-{
-    struct rtp_gl *gl = &rc->gl;
-    if (!rc->occ_fbo) {
-        gl->GenTextures(1, &rc->occ_quad_tex);
-        gl->GenTextures(1, &rc->occ_tex);
-        gl->GenRenderbuffers(1, &rc->occ_depth);
-        gl->GenFramebuffers(1, &rc->occ_fbo);
-    }
-    if (w > rc->occ_w || h > rc->occ_h) {
-        uint32_t nw = w > rc->occ_w ? w : rc->occ_w;
-        uint32_t nh = h > rc->occ_h ? h : rc->occ_h;
-        gl->ActiveTexture(GL_TEXTURE6);
-        gl->BindTexture(GL_TEXTURE_2D, rc->occ_tex);
-        gl->TexImage2D(GL_TEXTURE_2D, 0, GL_R32F, (GLsizei)nw, (GLsizei)nh, 0, GL_RED, GL_FLOAT,
-                       NULL);
-        gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
-        gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
-        gl->ActiveTexture(GL_TEXTURE0);
-        gl->BindRenderbuffer(GL_RENDERBUFFER, rc->occ_depth);
-        gl->RenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT32F, (GLsizei)nw, (GLsizei)nh);
-        gl->BindFramebuffer(GL_FRAMEBUFFER, rc->occ_fbo);
-        gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, rc->occ_tex,
-                                 0);
-        gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER,
-                                    rc->occ_depth);
-        rc->occ_w = nw;
-        rc->occ_h = nh;
-        if (gl->CheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
-            return rtp_diag_set(diag, RTP_EGL, "occluder target %ux%u incomplete", nw, nh);
-    }
-    return 0;
-}
-
 int rtp_rc_occ_draw(struct rtp_rc *rc, const struct rtp_rc_view *v, const struct rtp_frame_req *req,
                     float iso_tex, const uint32_t region[6], const uint32_t obox[6], uint32_t x,
                     uint32_t y, uint32_t w, uint32_t h, bool *used, float *margin, size_t *nfaces,
@@ -229,9 +192,9 @@ int rtp_rc_occ_draw(struct rtp_rc *rc, const struct rtp_rc_view *v, const struct
         memcpy(rc->occ_key_box, region, 6 * sizeof *region);
         memcpy(rc->occ_key_box + 6, obox, 6 * sizeof *obox);
         memcpy(rc->occ_key_side, side, sizeof side);
-        if (rc->occ_nquads && (r = ensure_target(rc, 1, 1, diag)))
-            return r;
         if (rc->occ_nquads) {
+            if (!rc->occ_quad_tex)
+                gl->GenTextures(1, &rc->occ_quad_tex);
             gl->ActiveTexture(GL_TEXTURE4);
             gl->BindTexture(GL_TEXTURE_2D, rc->occ_quad_tex);
             gl->PixelStorei(GL_UNPACK_ALIGNMENT, 4);
@@ -248,7 +211,7 @@ int rtp_rc_occ_draw(struct rtp_rc *rc, const struct rtp_rc_view *v, const struct
     if (!rc->occ_prog.id &&
         (r = rtp_rc_prog_build(rc, "occ.vert", "proxy.frag", 0, &rc->occ_prog, diag)))
         return r;
-    if ((r = ensure_target(rc, w, h, diag)))
+    if ((r = rtp_rc_dtarget_grow(rc, &rc->occt, 6, w, h, "occluder", diag)))
         return r;
     GLfloat m[16];
     double row[4][4];
@@ -256,7 +219,7 @@ int rtp_rc_occ_draw(struct rtp_rc *rc, const struct rtp_rc_view *v, const struct
     const struct prog *pg = &rc->occ_prog;
     const GLfloat far_t[4] = {FLT_MAX, 0, 0, 0}, one = 1.0f;
     const GLenum buf0 = GL_COLOR_ATTACHMENT0;
-    gl->BindFramebuffer(GL_FRAMEBUFFER, rc->occ_fbo);
+    gl->BindFramebuffer(GL_FRAMEBUFFER, rc->occt.fbo);
     gl->DrawBuffers(1, &buf0);
     gl->Viewport(0, 0, (GLsizei)w, (GLsizei)h);
     gl->Scissor(0, 0, (GLsizei)w, (GLsizei)h);

@@ -102,33 +102,43 @@ int rtp_rc_grid_upload(struct rtp_rc *rc, const float *iso_tex, uint32_t niso, d
     return 0;
 }
 
-/* The proxy target (colour: face distance, depth) grows to w x h. */
-static int ensure_target(struct rtp_rc *rc, uint32_t w, uint32_t h, struct rtp_diag *diag)
+int rtp_rc_dtarget_grow(struct rtp_rc *rc, struct rtp_rc_dtarget *t, unsigned unit, uint32_t w,
+                        uint32_t h, const char *what, struct rtp_diag *diag)
 {
     struct rtp_gl *gl = &rc->gl;
-    if (w > rc->px_w || h > rc->px_h) {
-        uint32_t nw = w > rc->px_w ? w : rc->px_w;
-        uint32_t nh = h > rc->px_h ? h : rc->px_h;
-        gl->ActiveTexture(GL_TEXTURE3);
-        gl->BindTexture(GL_TEXTURE_2D, rc->proxy_tex);
-        gl->TexImage2D(GL_TEXTURE_2D, 0, GL_R32F, (GLsizei)nw, (GLsizei)nh, 0, GL_RED, GL_FLOAT,
-                       NULL);
-        gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
-        gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
-        gl->ActiveTexture(GL_TEXTURE0);
-        gl->BindRenderbuffer(GL_RENDERBUFFER, rc->proxy_depth);
-        gl->RenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT32F, (GLsizei)nw, (GLsizei)nh);
-        gl->BindFramebuffer(GL_FRAMEBUFFER, rc->proxy_fbo);
-        gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, rc->proxy_tex,
-                                 0);
-        gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER,
-                                    rc->proxy_depth);
-        rc->px_w = nw;
-        rc->px_h = nh;
-        if (gl->CheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
-            return rtp_diag_set(diag, RTP_EGL, "proxy target %ux%u incomplete", nw, nh);
+    if (!t->fbo) {
+        gl->GenTextures(1, &t->tex);
+        gl->GenRenderbuffers(1, &t->depth);
+        gl->GenFramebuffers(1, &t->fbo);
     }
+    if (w <= t->w && h <= t->h)
+        return 0;
+    uint32_t nw = w > t->w ? w : t->w, nh = h > t->h ? h : t->h;
+    gl->ActiveTexture(GL_TEXTURE0 + unit);
+    gl->BindTexture(GL_TEXTURE_2D, t->tex);
+    gl->TexImage2D(GL_TEXTURE_2D, 0, GL_R32F, (GLsizei)nw, (GLsizei)nh, 0, GL_RED, GL_FLOAT, NULL);
+    gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+    gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    gl->ActiveTexture(GL_TEXTURE0);
+    gl->BindRenderbuffer(GL_RENDERBUFFER, t->depth);
+    gl->RenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT32F, (GLsizei)nw, (GLsizei)nh);
+    gl->BindFramebuffer(GL_FRAMEBUFFER, t->fbo);
+    gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, t->tex, 0);
+    gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, t->depth);
+    t->w = nw;
+    t->h = nh;
+    if (gl->CheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
+        return rtp_diag_set(diag, RTP_EGL, "%s target %ux%u incomplete", what, nw, nh);
     return 0;
+}
+
+void rtp_rc_dtarget_free(struct rtp_rc *rc, struct rtp_rc_dtarget *t)
+{
+    struct rtp_gl *gl = &rc->gl;
+    gl->DeleteTextures(1, &t->tex);
+    gl->DeleteRenderbuffers(1, &t->depth);
+    gl->DeleteFramebuffers(1, &t->fbo);
+    memset(t, 0, sizeof *t);
 }
 
 /* The world -> clip matrix of the tile x, y, w, h (column-major) for the
@@ -268,7 +278,7 @@ int rtp_rc_proxy_draw(struct rtp_rc *rc, const struct rtp_rc_view *v,
     }
     if (!(d2 > 0.0))
         return 0; /* eye inside: faces behind it would be clipped */
-    if ((r = ensure_target(rc, w, h, diag)))
+    if ((r = rtp_rc_dtarget_grow(rc, &rc->px, 3, w, h, "proxy", diag)))
         return r;
     GLfloat m[16];
     double row[4][4];
@@ -282,7 +292,7 @@ int rtp_rc_proxy_draw(struct rtp_rc *rc, const struct rtp_rc_view *v,
 
     const GLfloat far_t[4] = {FLT_MAX, 0, 0, 0}, one = 1.0f;
     const GLenum buf0 = GL_COLOR_ATTACHMENT0;
-    gl->BindFramebuffer(GL_FRAMEBUFFER, rc->proxy_fbo);
+    gl->BindFramebuffer(GL_FRAMEBUFFER, rc->px.fbo);
     gl->DrawBuffers(1, &buf0);
     gl->Viewport(0, 0, (GLsizei)w, (GLsizei)h);
     /* the target keeps the largest size seen; a clear ignores the viewport */

@@ -80,9 +80,6 @@ struct rtp_rc *rtp_rc_create(const struct rtp_rc_desc *desc, struct rtp_diag *di
     gl->GenFramebuffers(1, &rc->fbo);
     gl->GenTextures(1, &rc->quad_tex);
     gl->GenTextures(1, &rc->cull_tex);
-    gl->GenTextures(1, &rc->proxy_tex);
-    gl->GenRenderbuffers(1, &rc->proxy_depth);
-    gl->GenFramebuffers(1, &rc->proxy_fbo);
     gl->Disable(GL_DEPTH_TEST);
     gl->Disable(GL_BLEND);
     gl->Disable(GL_DITHER);
@@ -112,9 +109,7 @@ void rtp_rc_destroy(struct rtp_rc **rcp)
         gl->DeleteVertexArrays(1, &rc->vao);
         gl->DeleteTextures(1, &rc->quad_tex);
         gl->DeleteTextures(1, &rc->cull_tex);
-        gl->DeleteTextures(1, &rc->proxy_tex);
-        gl->DeleteRenderbuffers(1, &rc->proxy_depth);
-        gl->DeleteFramebuffers(1, &rc->proxy_fbo);
+        rtp_rc_dtarget_free(rc, &rc->px);
         rtp_rc_occ_free(rc);
         rtp_rc_prog_free(rc);
     }
@@ -546,9 +541,9 @@ static int draw(struct rtp_rc *rc, const struct rtp_frame_req *req, const struct
     gl->ActiveTexture(GL_TEXTURE2);
     gl->BindTexture(GL_TEXTURE_3D, rc->lip_tex);
     gl->ActiveTexture(GL_TEXTURE3);
-    gl->BindTexture(GL_TEXTURE_2D, rc->proxy_tex);
+    gl->BindTexture(GL_TEXTURE_2D, rc->px.tex);
     gl->ActiveTexture(GL_TEXTURE6);
-    gl->BindTexture(GL_TEXTURE_2D, rc->occ_tex);
+    gl->BindTexture(GL_TEXTURE_2D, rc->occt.tex);
     gl->ActiveTexture(GL_TEXTURE0);
 
     GLenum bufs[MAX_LAYERS];
@@ -565,7 +560,7 @@ static int draw(struct rtp_rc *rc, const struct rtp_frame_req *req, const struct
     if (zreject != rc->fbo_depth) {
         /* attached only while used: a smaller proxy target would clip */
         gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER,
-                                    zreject ? rc->proxy_depth : 0);
+                                    zreject ? rc->px.depth : 0);
         rc->fbo_depth = zreject;
     }
     gl->DrawBuffers((GLsizei)rc->fb_layers, bufs);
@@ -817,7 +812,7 @@ static int count_culled(struct rtp_rc *rc, const struct rtp_frame_req *req, cons
     size_t px = (size_t)g->w * g->h;
     if (rtp_grow((void **)&rc->occ_rb, &rc->occ_rb_cap, px * sizeof(float)))
         return rtp_diag_set(diag, RTP_ENOMEM, "culled rays: out of memory");
-    gl->BindFramebuffer(GL_FRAMEBUFFER, rc->occ_fbo);
+    gl->BindFramebuffer(GL_FRAMEBUFFER, rc->occt.fbo);
     gl->ReadBuffer(GL_COLOR_ATTACHMENT0);
     gl->PixelStorei(GL_PACK_ALIGNMENT, 4);
     gl->ReadPixels(0, 0, (GLsizei)g->w, (GLsizei)g->h, GL_RED, GL_FLOAT, rc->occ_rb);

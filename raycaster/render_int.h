@@ -51,6 +51,14 @@ struct prog {
     } u;
 };
 
+/* A target of ray distances (proxy.c, occ.c): an R32F colour texture the
+ * ray pass samples and a depth buffer that keeps each pixel's nearest face;
+ * it keeps the largest size asked for. Zero: no GL objects yet. */
+struct rtp_rc_dtarget {
+    GLuint tex, depth, fbo;
+    uint32_t w, h;
+};
+
 struct rtp_rc {
     struct rtp_ctx *ctx;
     struct rtp_gl gl;
@@ -78,7 +86,8 @@ struct rtp_rc {
     /* proxy geometry: exposed faces of non-below blocks per isovalue */
     bool no_proxy;
     struct prog proxy;
-    GLuint quad_tex, proxy_tex, proxy_depth, proxy_fbo;
+    GLuint quad_tex;
+    struct rtp_rc_dtarget px; /* the proxy pass's target */
     uint32_t *quads; /* (block << 3) | face; grows per isovalue */
     size_t quads_cap, nquads;
     uint32_t quad_rows; /* rows of quad_tex */
@@ -88,8 +97,7 @@ struct rtp_rc {
     size_t cull_cap;
     GLuint cull_tex;     /* R32UI, like quad_tex: the culled faces */
     size_t nfaces_drawn; /* by the last proxy pass (a tile: its rows' faces) */
-    uint32_t px_w, px_h; /* proxy target size */
-    bool fbo_depth;      /* proxy_depth attached to fbo (early rejection) */
+    bool fbo_depth;      /* px.depth attached to fbo (early rejection) */
     /* occlusion (occ.c): the loader's coarse min grid of the whole volume */
     bool no_occ;      /* rtp_rc_set_occ(false), RTP_RC_NO_OCC */
     bool occ_have;    /* a grid is set */
@@ -108,8 +116,8 @@ struct rtp_rc {
     uint32_t occ_key_box[12]; /* region and owned box, voxels */
     int occ_key_side[3];      /* the eye's side of the owned box per axis */
     struct prog occ_prog;
-    GLuint occ_quad_tex, occ_tex, occ_depth, occ_fbo;
-    uint32_t occ_w, occ_h; /* target size */
+    GLuint occ_quad_tex;
+    struct rtp_rc_dtarget occt; /* the occluder pass's target */
     float *occ_rb;         /* the target read back (occ_count) */
     size_t occ_rb_cap;
     /* frame */
@@ -166,19 +174,27 @@ struct rtp_rc_view {
 
 /* The proxy pass for the tile x, y, w, h of req's image: per pixel, the
  * distance along its ray to the nearest exposed face of a non-below block,
- * into rc->proxy_tex and rc->proxy_depth. *used is false (and nothing drawn)
+ * into rc->px.tex and rc->px.depth. *used is false (and nothing drawn)
  * when proxies are off, there are no faces, or the eye is inside the grid.
  * Returns 0 or RTP_EGL. */
 int rtp_rc_proxy_draw(struct rtp_rc *rc, const struct rtp_rc_view *v,
                       const struct rtp_frame_req *req, uint32_t x, uint32_t y, uint32_t w,
                       uint32_t h, bool *used, struct rtp_diag *diag);
 
+/* Grows t to at least w x h, making its GL objects on first use (the
+ * texture is bound on texture unit `unit` meanwhile); what names the target
+ * in the error. Returns 0 or RTP_EGL. */
+int rtp_rc_dtarget_grow(struct rtp_rc *rc, struct rtp_rc_dtarget *t, unsigned unit, uint32_t w,
+                        uint32_t h, const char *what, struct rtp_diag *diag);
+/* Deletes t's GL objects (the context current) and zeroes it. */
+void rtp_rc_dtarget_free(struct rtp_rc *rc, struct rtp_rc_dtarget *t);
+
 /* ---- occ.c --------------------------------------------------------------- */
 
 /* The frame's occluder pass (object space, one opaque surface, first hit):
  * the blocks of the coarse grid wholly above iso_tex (texture units) inside
  * the region region[6] (origin, size; voxels), their faces that may lie in
- * front of the owned box obox[6], rasterized inset into rc->occ_tex over
+ * front of the owned box obox[6], rasterized inset into rc->occt.tex over
  * the tile x, y, w, h: per pixel the nearest such face's distance (FLT_MAX:
  * none). *used is false (nothing drawn) without a grid, with culling off,
  * or without a face; *margin gets the world distance the shader adds;
