@@ -88,7 +88,7 @@ struct rtp_rc {
     struct prog proxy;
     GLuint quad_tex;
     struct rtp_rc_dtarget px; /* the proxy pass's target */
-    uint32_t *quads; /* (block << 3) | face; grows per isovalue */
+    uint32_t *quads;          /* (block << 3) | face; grows per isovalue */
     size_t quads_cap, nquads;
     uint32_t quad_rows; /* rows of quad_tex */
     uint32_t *qrow;     /* first face of each (y, z) row of blocks; +1 entry */
@@ -118,7 +118,7 @@ struct rtp_rc {
     struct prog occ_prog;
     GLuint occ_quad_tex;
     struct rtp_rc_dtarget occt; /* the occluder pass's target */
-    float *occ_rb;         /* the target read back (occ_count) */
+    float *occ_rb;              /* the target read back (occ_count) */
     size_t occ_rb_cap;
     /* frame */
     struct rtp_msg req_msg; /* the FRAME_REQ as a message, for rtp_msg_validate */
