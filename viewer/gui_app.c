@@ -71,6 +71,7 @@ struct gui {
     enum rtp_gui_widget drag_widget;
     int nav_axis, hover_axis;
     double mx, my, mx0, my0;
+    bool have_cursor; /* mx, my came from a cursor event */
     uint32_t drag_origin0;
     uint64_t last_wheel_us;
     bool dirty, last_lowres, want_shot;
@@ -670,7 +671,13 @@ static void on_button(GLFWwindow *win, int button, int action, int mods)
     }
     if (g->drag != DRAG_NONE)
         return;
-    glfwGetCursorPos(win, &g->mx, &g->my);
+    /* where the press happened: the last cursor event before it, in the
+     * event order. glfwGetCursorPos asks the X server where the pointer is
+     * now, which on a busy GUI (seen under the sanitizers) is already the
+     * drag's next position: a knob grabbed and moved at once was missed
+     * and the selected surface dragged instead */
+    if (!g->have_cursor)
+        glfwGetCursorPos(win, &g->mx, &g->my);
     g->mx0 = g->mx;
     g->my0 = g->my;
     g->drag_button = button;
@@ -714,6 +721,7 @@ static void on_cursor(GLFWwindow *win, double x, double y)
     float dx = (float)(x - g->mx), dy = (float)(y - g->my);
     g->mx = x;
     g->my = y;
+    g->have_cursor = true;
     if (!g->inited)
         return;
     switch (g->drag) {
