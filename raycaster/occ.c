@@ -4,15 +4,12 @@
  * their exposed faces (inset) in front of the brick into a per-pixel far
  * limit, so a rear brick marches no ray whose hit would lose the depth test. */
 #include <assert.h>
-#include <float.h>
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "raycaster/render_int.h"
-
-#define QUAD_TEX_W 4096u
 
 /* The inset (voxels): a ray through the inset face passes through the
  * cube of half-width OCC_INSET around its crossing inside the block, a
@@ -126,8 +123,8 @@ static int build_faces(struct rtp_rc *rc, float iso_tex, const uint32_t region[6
                 if (skip || inside)
                     continue;
                 if (n + 6 > cap) {
-                    size_t nc = 2 * cap > n + 6 + QUAD_TEX_W ? 2 * cap : n + 6 + QUAD_TEX_W;
-                    nc = nc / QUAD_TEX_W * QUAD_TEX_W;
+                    size_t nc = 2 * cap > n + 6 + RTP_RC_QUAD_W ? 2 * cap : n + 6 + RTP_RC_QUAD_W;
+                    nc = nc / RTP_RC_QUAD_W * RTP_RC_QUAD_W;
                     if (rtp_grow((void **)&rc->occ_quads, &rc->occ_quads_cap,
                                  nc * sizeof(uint32_t)))
                         return RTP_ENOMEM;
@@ -195,67 +192,34 @@ int rtp_rc_occ_draw(struct rtp_rc *rc, const struct rtp_rc_view *v, const struct
         if (rc->occ_nquads) {
             if (!rc->occ_quad_tex)
                 gl->GenTextures(1, &rc->occ_quad_tex);
-            gl->ActiveTexture(GL_TEXTURE4);
-            gl->BindTexture(GL_TEXTURE_2D, rc->occ_quad_tex);
-            gl->PixelStorei(GL_UNPACK_ALIGNMENT, 4);
-            gl->TexImage2D(GL_TEXTURE_2D, 0, GL_R32UI, (GLsizei)QUAD_TEX_W,
-                           (GLsizei)((rc->occ_nquads + QUAD_TEX_W - 1) / QUAD_TEX_W), 0,
-                           GL_RED_INTEGER, GL_UNSIGNED_INT, rc->occ_quads);
-            gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
-            gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
-            gl->ActiveTexture(GL_TEXTURE0);
+            rtp_rc_quads_upload(rc, rc->occ_quad_tex, rc->occ_quads, rc->occ_nquads);
         }
     }
     if (rc->occ_nquads == 0)
         return 0;
     if (!rc->occ_prog.id &&
-        (r = rtp_rc_prog_build(rc, "occ.vert", "proxy.frag", 0, &rc->occ_prog, diag)))
+        (r = rtp_rc_prog_build(rc, "proxy.vert", "proxy.frag", 0, &rc->occ_prog, diag)))
         return r;
     if ((r = rtp_rc_dtarget_grow(rc, &rc->occt, 6, w, h, "occluder", diag)))
         return r;
     GLfloat m[16];
     double row[4][4];
     rtp_rc_projection(v, req, x, y, w, h, d2, far2, ra2, ua2, m, row);
-    const struct prog *pg = &rc->occ_prog;
-    const GLfloat far_t[4] = {FLT_MAX, 0, 0, 0}, one = 1.0f;
-    const GLenum buf0 = GL_COLOR_ATTACHMENT0;
-    gl->BindFramebuffer(GL_FRAMEBUFFER, rc->occt.fbo);
-    gl->DrawBuffers(1, &buf0);
-    gl->Viewport(0, 0, (GLsizei)w, (GLsizei)h);
-    gl->Scissor(0, 0, (GLsizei)w, (GLsizei)h);
-    gl->Enable(GL_SCISSOR_TEST);
-    gl->ClearBufferfv(GL_COLOR, 0, far_t);
-    gl->ClearBufferfv(GL_DEPTH, 0, &one);
-    gl->UseProgram(pg->id);
-    gl->UniformMatrix4fv(pg->u.u_proj, 1, GL_FALSE, m);
-    gl->Uniform1i(pg->u.u_quads, 4);
-    gl->Uniform3i(pg->u.u_gdim, (GLint)rc->occ_dims[0], (GLint)rc->occ_dims[1],
-                  (GLint)rc->occ_dims[2]);
-    gl->Uniform1f(pg->u.u_block, (float)rc->occ_block);
-    gl->Uniform1f(pg->u.u_eps, (float)inset);
-    gl->Uniform3f(pg->u.u_vrlo, (float)region[0], (float)region[1], (float)region[2]);
-    gl->Uniform3f(pg->u.u_vrhi, (float)(region[0] + region[3]), (float)(region[1] + region[4]),
-                  (float)(region[2] + region[5]));
-    gl->Uniform3f(pg->u.u_sp, rc->spacing[0], rc->spacing[1], rc->spacing[2]);
-    gl->Uniform3f(pg->u.u_peye, (float)v->eye[0], (float)v->eye[1], (float)v->eye[2]);
-    gl->ActiveTexture(GL_TEXTURE4);
-    gl->BindTexture(GL_TEXTURE_2D, rc->occ_quad_tex);
-    gl->ActiveTexture(GL_TEXTURE0);
-    gl->BindVertexArray(rc->vao);
-    gl->Enable(GL_DEPTH_TEST);
-    gl->DepthFunc(GL_LESS);
-    /* a ray enters the above region through a face looking at it; a back
-     * face would only bound it later */
-    gl->Enable(GL_CULL_FACE);
-    gl->CullFace(GL_BACK);
-    gl->FrontFace(GL_CW);
-    gl->DrawArrays(GL_TRIANGLES, 0, (GLsizei)(6 * rc->occ_nquads));
-    gl->Disable(GL_CULL_FACE);
-    gl->Disable(GL_DEPTH_TEST);
-    gl->Disable(GL_SCISSOR_TEST);
-    if (gl->GetError() != GL_NO_ERROR)
-        return rtp_diag_set(diag, RTP_EGL, "frame %llu: occluder pass failed",
-                            (unsigned long long)req->frame_id);
+    const struct rtp_rc_faces f = {
+        .prog = &rc->occ_prog,
+        .quads = rc->occ_quad_tex,
+        .nfaces = rc->occ_nquads,
+        .gdim = rc->occ_dims,
+        .block = (float)rc->occ_block,
+        .eps = (float)-inset,
+        .vrlo = {(float)region[0], (float)region[1], (float)region[2]},
+        .vrhi = {(float)(region[0] + region[3]), (float)(region[1] + region[4]),
+                 (float)(region[2] + region[5])},
+        .front = GL_CW,
+        .what = "occluder",
+    };
+    if ((r = rtp_rc_faces_draw(rc, &rc->occt, &f, req, v->eye, w, h, m, diag)))
+        return r;
     /* the sample the inset guarantees lies within a cube half-diagonal
      * (sqrt 3 inset voxels) of the face along the ray; plus float rounding
      * of distances */

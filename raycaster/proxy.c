@@ -15,7 +15,6 @@
 #ifndef PROXY_FRONT
 #define PROXY_FRONT GL_CW
 #endif
-#define QUAD_TEX_W 4096u
 
 static bool below(uint8_t cell)
 {
@@ -40,8 +39,8 @@ static int build_quads(struct rtp_rc *rc)
                 if (below(c[i]))
                     continue;
                 if (n + 6 > cap) {
-                    size_t nc = 2 * cap > n + 6 + QUAD_TEX_W ? 2 * cap : n + 6 + QUAD_TEX_W;
-                    nc = nc / QUAD_TEX_W * QUAD_TEX_W;
+                    size_t nc = 2 * cap > n + 6 + RTP_RC_QUAD_W ? 2 * cap : n + 6 + RTP_RC_QUAD_W;
+                    nc = nc / RTP_RC_QUAD_W * RTP_RC_QUAD_W;
                     if (rtp_grow((void **)&rc->quads, &rc->quads_cap, nc * sizeof(uint32_t)))
                         return RTP_ENOMEM;
                     cap = nc;
@@ -62,6 +61,22 @@ static int build_quads(struct rtp_rc *rc)
     return 0;
 }
 
+void rtp_rc_quads_upload(struct rtp_rc *rc, GLuint tex, const uint32_t *codes, size_t n)
+{
+    struct rtp_gl *gl = &rc->gl;
+    gl->ActiveTexture(GL_TEXTURE4);
+    gl->BindTexture(GL_TEXTURE_2D, tex);
+    if (n) {
+        gl->PixelStorei(GL_UNPACK_ALIGNMENT, 4);
+        gl->TexImage2D(GL_TEXTURE_2D, 0, GL_R32UI, (GLsizei)RTP_RC_QUAD_W,
+                       (GLsizei)((n + RTP_RC_QUAD_W - 1) / RTP_RC_QUAD_W), 0, GL_RED_INTEGER,
+                       GL_UNSIGNED_INT, codes);
+        gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+        gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    }
+    gl->ActiveTexture(GL_TEXTURE0);
+}
+
 int rtp_rc_grid_upload(struct rtp_rc *rc, const float *iso_tex, uint32_t niso, double *ms,
                        struct rtp_diag *diag)
 {
@@ -76,15 +91,7 @@ int rtp_rc_grid_upload(struct rtp_rc *rc, const float *iso_tex, uint32_t niso, d
     }
     if (rtp_skip_classify_n(&rc->skip, iso_tex, niso) || build_quads(rc))
         return rtp_diag_set(diag, RTP_ENOMEM, "skip grid classification: out of memory");
-    gl->ActiveTexture(GL_TEXTURE4);
-    gl->BindTexture(GL_TEXTURE_2D, rc->quad_tex);
-    gl->PixelStorei(GL_UNPACK_ALIGNMENT, 4);
-    rc->quad_rows = (uint32_t)((rc->nquads + QUAD_TEX_W - 1) / QUAD_TEX_W);
-    if (rc->quad_rows)
-        gl->TexImage2D(GL_TEXTURE_2D, 0, GL_R32UI, (GLsizei)QUAD_TEX_W, (GLsizei)rc->quad_rows, 0,
-                       GL_RED_INTEGER, GL_UNSIGNED_INT, rc->quads);
-    gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
-    gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    rtp_rc_quads_upload(rc, rc->quad_tex, rc->quads, rc->nquads);
     gl->ActiveTexture(GL_TEXTURE1);
     gl->BindTexture(GL_TEXTURE_3D, rc->grid_tex);
     gl->PixelStorei(GL_UNPACK_ALIGNMENT, 1);
@@ -139,6 +146,55 @@ void rtp_rc_dtarget_free(struct rtp_rc *rc, struct rtp_rc_dtarget *t)
     gl->DeleteRenderbuffers(1, &t->depth);
     gl->DeleteFramebuffers(1, &t->fbo);
     memset(t, 0, sizeof *t);
+}
+
+int rtp_rc_faces_draw(struct rtp_rc *rc, struct rtp_rc_dtarget *t, const struct rtp_rc_faces *f,
+                      const struct rtp_frame_req *req, const double eye[3], uint32_t w, uint32_t h,
+                      const GLfloat m[16], struct rtp_diag *diag)
+{
+    struct rtp_gl *gl = &rc->gl;
+    const struct prog *pg = f->prog;
+    const GLfloat far_t[4] = {FLT_MAX, 0, 0, 0}, one = 1.0f;
+    const GLenum buf0 = GL_COLOR_ATTACHMENT0;
+    gl->BindFramebuffer(GL_FRAMEBUFFER, t->fbo);
+    gl->DrawBuffers(1, &buf0);
+    gl->Viewport(0, 0, (GLsizei)w, (GLsizei)h);
+    /* the target keeps the largest size seen; a clear ignores the viewport */
+    gl->Scissor(0, 0, (GLsizei)w, (GLsizei)h);
+    gl->Enable(GL_SCISSOR_TEST);
+    gl->ClearBufferfv(GL_COLOR, 0, far_t);
+    gl->ClearBufferfv(GL_DEPTH, 0, &one);
+    gl->UseProgram(pg->id);
+    gl->UniformMatrix4fv(pg->u.u_proj, 1, GL_FALSE, m);
+    gl->Uniform1i(pg->u.u_quads, 4);
+    gl->Uniform3i(pg->u.u_gdim, (GLint)f->gdim[0], (GLint)f->gdim[1], (GLint)f->gdim[2]);
+    gl->Uniform1f(pg->u.u_block, f->block);
+    gl->Uniform1f(pg->u.u_eps, f->eps);
+    gl->Uniform3f(pg->u.u_vrlo, f->vrlo[0], f->vrlo[1], f->vrlo[2]);
+    gl->Uniform3f(pg->u.u_vrhi, f->vrhi[0], f->vrhi[1], f->vrhi[2]);
+    gl->Uniform3f(pg->u.u_dlo, f->dlo[0], f->dlo[1], f->dlo[2]);
+    gl->Uniform3f(pg->u.u_sp, rc->spacing[0], rc->spacing[1], rc->spacing[2]);
+    gl->Uniform3f(pg->u.u_peye, (float)eye[0], (float)eye[1], (float)eye[2]);
+    gl->ActiveTexture(GL_TEXTURE4);
+    gl->BindTexture(GL_TEXTURE_2D, f->quads);
+    gl->ActiveTexture(GL_TEXTURE0);
+    gl->BindVertexArray(rc->vao);
+    gl->Enable(GL_DEPTH_TEST);
+    gl->DepthFunc(GL_LESS);
+    /* a ray enters a union of blocks through a face looking at it: back
+     * faces cannot be its first entry */
+    gl->Enable(GL_CULL_FACE);
+    gl->CullFace(GL_BACK);
+    gl->FrontFace(f->front);
+    if (f->nfaces)
+        gl->DrawArrays(GL_TRIANGLES, 0, (GLsizei)(6 * f->nfaces));
+    gl->Disable(GL_CULL_FACE);
+    gl->Disable(GL_DEPTH_TEST);
+    gl->Disable(GL_SCISSOR_TEST);
+    if (gl->GetError() != GL_NO_ERROR)
+        return rtp_diag_set(diag, RTP_EGL, "frame %llu: %s pass failed",
+                            (unsigned long long)req->frame_id, f->what);
+    return 0;
 }
 
 /* The world -> clip matrix of the tile x, y, w, h (column-major) for the
@@ -208,11 +264,10 @@ static bool box_seen(const double row[4][4], const double lo[3], const double hi
 static size_t cull_rows(struct rtp_rc *rc, const double row[4][4], uint32_t w, uint32_t h,
                         struct rtp_diag *diag)
 {
-    struct rtp_gl *gl = &rc->gl;
     const struct rtp_skip *sk = &rc->skip;
     size_t gx = sk->dims[0], gy = sk->dims[1], gz = sk->dims[2], nc = 0;
     double B = sk->block;
-    size_t need = (rc->nquads + QUAD_TEX_W - 1) / QUAD_TEX_W * QUAD_TEX_W;
+    size_t need = (rc->nquads + RTP_RC_QUAD_W - 1) / RTP_RC_QUAD_W * RTP_RC_QUAD_W;
     if (rtp_grow((void **)&rc->cull, &rc->cull_cap, (need ? need : 1) * sizeof(uint32_t))) {
         rtp_diag_set(diag, RTP_ENOMEM, "proxy faces of the tile: out of memory");
         return SIZE_MAX;
@@ -237,17 +292,7 @@ static size_t cull_rows(struct rtp_rc *rc, const double row[4][4], uint32_t w, u
             memcpy(rc->cull + nc, rc->quads + f0, (f1 - f0) * sizeof(uint32_t));
             nc += f1 - f0;
         }
-    gl->ActiveTexture(GL_TEXTURE4);
-    gl->BindTexture(GL_TEXTURE_2D, rc->cull_tex);
-    if (nc) {
-        gl->PixelStorei(GL_UNPACK_ALIGNMENT, 4);
-        gl->TexImage2D(GL_TEXTURE_2D, 0, GL_R32UI, (GLsizei)QUAD_TEX_W,
-                       (GLsizei)((nc + QUAD_TEX_W - 1) / QUAD_TEX_W), 0, GL_RED_INTEGER,
-                       GL_UNSIGNED_INT, rc->cull);
-        gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
-        gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
-    }
-    gl->ActiveTexture(GL_TEXTURE0);
+    rtp_rc_quads_upload(rc, rc->cull_tex, rc->cull, nc);
     return nc;
 }
 
@@ -255,7 +300,6 @@ int rtp_rc_proxy_draw(struct rtp_rc *rc, const struct rtp_rc_view *v,
                       const struct rtp_frame_req *req, uint32_t x, uint32_t y, uint32_t w,
                       uint32_t h, bool *used, struct rtp_diag *diag)
 {
-    struct rtp_gl *gl = &rc->gl;
     const struct prog *pg = &rc->proxy;
     double lo[3], hi[3], d2 = 0.0, far2 = 0.0, ra2 = 0.0, ua2 = 0.0;
     int r;
@@ -290,46 +334,22 @@ int rtp_rc_proxy_draw(struct rtp_rc *rc, const struct rtp_rc_view *v,
     if (cull && (nfaces = cull_rows(rc, (const double(*)[4])row, w, h, diag)) == SIZE_MAX)
         return RTP_ENOMEM;
 
-    const GLfloat far_t[4] = {FLT_MAX, 0, 0, 0}, one = 1.0f;
-    const GLenum buf0 = GL_COLOR_ATTACHMENT0;
-    gl->BindFramebuffer(GL_FRAMEBUFFER, rc->px.fbo);
-    gl->DrawBuffers(1, &buf0);
-    gl->Viewport(0, 0, (GLsizei)w, (GLsizei)h);
-    /* the target keeps the largest size seen; a clear ignores the viewport */
-    gl->Scissor(0, 0, (GLsizei)w, (GLsizei)h);
-    gl->Enable(GL_SCISSOR_TEST);
-    gl->ClearBufferfv(GL_COLOR, 0, far_t);
-    gl->ClearBufferfv(GL_DEPTH, 0, &one);
-    gl->UseProgram(pg->id);
-    gl->UniformMatrix4fv(pg->u.u_proj, 1, GL_FALSE, m);
-    gl->Uniform1i(pg->u.u_quads, 4);
-    gl->Uniform3i(pg->u.u_gdim, (GLint)rc->skip.dims[0], (GLint)rc->skip.dims[1],
-                  (GLint)rc->skip.dims[2]);
-    gl->Uniform1f(pg->u.u_block, (float)rc->skip.block);
-    gl->Uniform1f(pg->u.u_eps, PROXY_EPS);
-    gl->Uniform3f(pg->u.u_dlo, (float)rc->dlo[0], (float)rc->dlo[1], (float)rc->dlo[2]);
-    gl->Uniform3f(pg->u.u_sp, rc->spacing[0], rc->spacing[1], rc->spacing[2]);
-    gl->Uniform3f(pg->u.u_peye, (float)eye[0], (float)eye[1], (float)eye[2]);
-    gl->ActiveTexture(GL_TEXTURE4);
-    gl->BindTexture(GL_TEXTURE_2D, cull ? rc->cull_tex : rc->quad_tex);
-    gl->ActiveTexture(GL_TEXTURE0);
-    gl->BindVertexArray(rc->vao);
-    gl->Enable(GL_DEPTH_TEST);
-    gl->DepthFunc(GL_LESS);
-    /* a ray enters the union of the (widened) non-below blocks through a
-     * face looking at it: back faces cannot be the first entry */
-    gl->Enable(GL_CULL_FACE);
-    gl->CullFace(GL_BACK);
-    gl->FrontFace(PROXY_FRONT);
-    if (nfaces)
-        gl->DrawArrays(GL_TRIANGLES, 0, (GLsizei)(6 * nfaces));
+    const struct rtp_rc_faces f = {
+        .prog = pg,
+        .quads = cull ? rc->cull_tex : rc->quad_tex,
+        .nfaces = nfaces,
+        .gdim = rc->skip.dims,
+        .block = (float)rc->skip.block,
+        .eps = PROXY_EPS,
+        .dlo = {(float)rc->dlo[0], (float)rc->dlo[1], (float)rc->dlo[2]},
+        .vrlo = {-1e30f, -1e30f, -1e30f},
+        .vrhi = {1e30f, 1e30f, 1e30f},
+        .front = PROXY_FRONT,
+        .what = "proxy",
+    };
     rc->nfaces_drawn = nfaces;
-    gl->Disable(GL_CULL_FACE);
-    gl->Disable(GL_DEPTH_TEST);
-    gl->Disable(GL_SCISSOR_TEST);
-    if (gl->GetError() != GL_NO_ERROR)
-        return rtp_diag_set(diag, RTP_EGL, "frame %llu: proxy pass failed",
-                            (unsigned long long)req->frame_id);
+    if ((r = rtp_rc_faces_draw(rc, &rc->px, &f, req, eye, w, h, m, diag)))
+        return r;
     *used = true;
     return 0;
 }

@@ -90,8 +90,7 @@ struct rtp_rc {
     struct rtp_rc_dtarget px; /* the proxy pass's target */
     uint32_t *quads;          /* (block << 3) | face; grows per isovalue */
     size_t quads_cap, nquads;
-    uint32_t quad_rows; /* rows of quad_tex */
-    uint32_t *qrow;     /* first face of each (y, z) row of blocks; +1 entry */
+    uint32_t *qrow; /* first face of each (y, z) row of blocks; +1 entry */
     size_t qrow_cap;
     uint32_t *cull; /* the faces of the rows a tile sees, per frame */
     size_t cull_cap;
@@ -188,6 +187,33 @@ int rtp_rc_dtarget_grow(struct rtp_rc *rc, struct rtp_rc_dtarget *t, unsigned un
                         uint32_t h, const char *what, struct rtp_diag *diag);
 /* Deletes t's GL objects (the context current) and zeroes it. */
 void rtp_rc_dtarget_free(struct rtp_rc *rc, struct rtp_rc_dtarget *t);
+
+/* Face codes ((block << 3) | face) travel in an R32UI texture this wide
+ * (proxy.vert reads code q at (q & 4095, q >> 12)). */
+#define RTP_RC_QUAD_W 4096u
+
+/* Uploads n face codes to tex (texture unit 4 meanwhile; nothing for n 0). */
+void rtp_rc_quads_upload(struct rtp_rc *rc, GLuint tex, const uint32_t *codes, size_t n);
+
+/* One pass of proxy.vert + proxy.frag (the proxy's and the occluder's):
+ * f->nfaces exposed faces of a block grid, clipped and widened as f says,
+ * into the distance target t over w x h (cleared to FLT_MAX first), with
+ * the world -> clip matrix m and the eye; f->what names the pass in the
+ * error. Returns 0 or RTP_EGL. */
+struct rtp_rc_faces {
+    const struct prog *prog;
+    GLuint quads; /* R32UI texture of (block << 3) | face */
+    size_t nfaces;
+    const uint32_t *gdim;   /* blocks per axis */
+    float block, eps;       /* block edge, widening (voxels; < 0: inset) */
+    float dlo[3];           /* grid origin (voxels) */
+    float vrlo[3], vrhi[3]; /* clip box (voxels; +-1e30: none) */
+    GLenum front;           /* winding of a face seen from outside */
+    const char *what;
+};
+int rtp_rc_faces_draw(struct rtp_rc *rc, struct rtp_rc_dtarget *t, const struct rtp_rc_faces *f,
+                      const struct rtp_frame_req *req, const double eye[3], uint32_t w, uint32_t h,
+                      const GLfloat m[16], struct rtp_diag *diag);
 
 /* ---- occ.c --------------------------------------------------------------- */
 

@@ -1,12 +1,18 @@
-// Proxy geometry for the first non-below block (seed 2.1.1's rasterized
-// entry on the skip grid): one quad per exposed face of a non-below block,
-// decoded from u_quads ((block << 3) | face), widened by u_eps voxels.
+// Faces of a block grid, one quad per exposed face decoded from u_quads
+// ((block << 3) | face), each clipped to u_vrlo..u_vrhi and widened by u_eps
+// voxels. Two passes draw them: the proxy (seed 2.1.1's rasterized entry on
+// the skip grid: non-below blocks, widened to cover ray rounding, no clip)
+// and the occluder (raycaster/README.md, "Occlusion": blocks of the loader's
+// coarse grid wholly above the isovalue, clipped to the region and inset,
+// u_eps < 0, so a pixel whose ray meets the quad passes through the block
+// with room for a sample on each side).
 uniform usampler2D u_quads;
 uniform mat4 u_proj;  // world -> clip, the pixel grid of the ray caster
-uniform ivec3 u_gdim; // blocks per axis
+uniform ivec3 u_gdim;         // blocks per axis
 uniform float u_block;
-uniform float u_eps;  // widening (voxels): covers ray rounding
-uniform vec3 u_dlo, u_sp;
+uniform float u_eps;          // widening (voxels); < 0: an inset
+uniform vec3 u_vrlo, u_vrhi;  // clip box (grid voxels; +-1e30: none)
+uniform vec3 u_dlo, u_sp;     // grid origin (voxels), spacing
 
 out vec3 v_pos;
 
@@ -18,8 +24,8 @@ void main()
     ivec3 b = ivec3(bi % u_gdim.x, (bi / u_gdim.x) % u_gdim.y,
                     bi / (u_gdim.x * u_gdim.y));
     int axis = face >> 1;
-    vec3 lo = vec3(b) * u_block - u_eps;
-    vec3 hi = vec3(b + 1) * u_block + u_eps;
+    vec3 lo = max(vec3(b) * u_block, u_vrlo) - u_eps;
+    vec3 hi = min(vec3(b + 1) * u_block, u_vrhi) + u_eps;
     // corners of the two triangles: (0,0) (1,0) (1,1), (0,0) (1,1) (0,1)
     bool s = c == 1 || c == 2 || c == 4, t = c == 2 || c == 4 || c == 5;
     // one winding seen from outside the block: back faces are culled
