@@ -38,15 +38,22 @@ struct peer {
     uint64_t out_us;      /* when it went out */
 };
 
-/* A screen-space kd split as given out for a width x height image:
- * ranks[k] got tile k (the boxes are in the request's table), made by the
- * cuts cuts[0..n-2]. */
+/* A balanced split as given out: ranks[k] got tile or brick k (the boxes
+ * are in the request's table); screen space, for a width x height image,
+ * made by the cuts cuts[0..n-2]; object space (object), for the region
+ * origin/size, by bcuts[0..n-2]. */
 struct split {
-    bool used;
+    bool used, object;
     uint32_t n, width, height;
+    uint32_t origin[3], size[3];
     uint32_t ranks[RTP_ASSIGN_MAX];
     struct rtp_driver_cut cuts[RTP_ASSIGN_MAX];
+    struct rtp_driver_bcut bcuts[RTP_ASSIGN_MAX];
 };
+
+/* The view directions a brick split is chosen for: the last VIEW_N
+ * submitted (an orbit's 16 frames span 180 degrees of it). */
+#define VIEW_N 8
 
 struct inflight {
     uint64_t id;
@@ -98,6 +105,12 @@ struct rtp_driver {
     float ratio[RTP_DRIVER_MAP_BINS * RTP_DRIVER_MAP_BINS]; /* map / its model, smoothed */
     uint32_t map_w, map_h;
     struct split last_split; /* the newest split given out */
+    /* object space: the volume's cost map (rtp_driver_vmap_update) and
+     * the unit view directions of the last frames submitted */
+    float *vmap;
+    float views[VIEW_N][3];
+    uint32_t nviews, view_pos;
+    bool have_vmap;
     bool vi_ok;
     bool vi_again; /* the loader said it is loading: ask again */
     bool have_frame;
@@ -217,6 +230,7 @@ void rtp_driver_destroy(struct rtp_driver **dp)
     zmq_msg_close(&d->cur);
     zmq_msg_close(&d->in);
     rtp_buf_free(&d->buf);
+    free(d->vmap);
     free(d);
     *dp = NULL;
 }
@@ -436,6 +450,35 @@ static bool same_aspect(uint32_t mw, uint32_t mh, uint32_t w, uint32_t h)
  * better in 7); 0.3 was no better than 0.5. */
 #define MAP_SMOOTH 0.5f
 
+/* A complete frame rendered with fl's brick split, cost[k] brick k's: the
+ * volume's map takes the shape of its hits (rtp_driver_vmap_model), or
+ * without depth keeps the shape it had, is scaled brick by brick to the
+ * costs (rtp_driver_vmap_update) and averaged with the last frames'
+ * (MAP_SMOOTH). */
+static void learn_brick_cost(struct rtp_driver *d, const struct inflight *fl,
+                             const struct rtp_frame *f, const float *cost)
+{
+    enum { NB = RTP_DRIVER_VMAP_BINS * RTP_DRIVER_VMAP_BINS * RTP_DRIVER_VMAP_BINS };
+    const struct split *sp = &fl->split;
+    float *m = malloc(NB * sizeof *m);
+    if (!d->vmap)
+        d->vmap = calloc(NB, sizeof *d->vmap);
+    if (!m || !d->vmap) {
+        free(m);
+        return; /* no memory: the split stays as it is */
+    }
+    if (f->depth && f->width == fl->req.width && f->height == fl->req.height)
+        rtp_driver_vmap_model(f->depth, &fl->req, d->vi.spacing, d->vi.sizes, 1.0f, m);
+    else
+        memcpy(m, d->vmap, NB * sizeof *m);
+    if (rtp_driver_vmap_update(m, d->vi.sizes, fl->req.assign, cost, sp->n, NULL) == 0) {
+        for (uint32_t i = 0; i < NB; i++)
+            d->vmap[i] = d->have_vmap ? (1 - MAP_SMOOTH) * d->vmap[i] + MAP_SMOOTH * m[i] : m[i];
+        d->have_vmap = true;
+    }
+    free(m);
+}
+
 /* A complete frame rendered with fl's kd split: the map takes the shape
  * of its picture (rtp_driver_map_model), or without depth keeps the shape
  * it had, and each tile's cost is spread over the bins under it in that
@@ -455,6 +498,10 @@ static void learn_cost(struct rtp_driver *d, const struct inflight *fl, const st
         if (!(c >= 0))
             return; /* a tile without a cost: keep the older map */
         cost[k] = c;
+    }
+    if (sp->object) {
+        learn_brick_cost(d, fl, f, cost);
+        return;
     }
     bool model = f->depth && f->width == sp->width && f->height == sp->height;
     bool fits = d->have_map && same_aspect(d->map_w, d->map_h, sp->width, sp->height);
@@ -1236,6 +1283,22 @@ static void update_ranks(struct rtp_driver *d, uint64_t now)
     }
 }
 
+/* v's unit view direction (eye to centre, world units) into dir; false
+ * when eye and centre coincide. */
+static bool view_dir(const struct rtp_view *v, float dir[3])
+{
+    double l = 0, e[3];
+    for (int a = 0; a < 3; a++) {
+        e[a] = (double)v->center[a] - v->eye[a];
+        l += e[a] * e[a];
+    }
+    if (!(l > 0))
+        return false;
+    for (int a = 0; a < 3; a++)
+        dir[a] = (float)(e[a] / sqrt(l));
+    return true;
+}
+
 /* Screen space, balanced: the kd split of the cost map (rtp_driver_kd),
  * damped toward the last split when it was made for the same ranks and
  * an image of the same aspect; *sp records it. */
@@ -1259,12 +1322,50 @@ static int kd_tiles(const struct rtp_driver *d, uint32_t n, const uint32_t *rank
     return 0;
 }
 
+/* Object space, balanced: the brick split of the volume's cost map
+ * (rtp_driver_bricks_kd) across the recent views (v's and the last
+ * VIEW_N - 1 submitted), kept near the last split when it was made for
+ * the same ranks and region; *sp records it. */
+static int kd_bricks(const struct rtp_driver *d, const struct rtp_view *v, uint32_t n,
+                     const uint32_t *ranks, struct rtp_frame_req *req, struct split *sp,
+                     struct rtp_diag *diag)
+{
+    const struct split *ls = &d->last_split;
+    bool same = ls->used && ls->object && ls->n == n &&
+                !memcmp(ls->ranks, ranks, n * sizeof ranks[0]) &&
+                !memcmp(ls->origin, req->region_origin, sizeof ls->origin) &&
+                !memcmp(ls->size, req->region_size, sizeof ls->size);
+    float w[3] = {0, 0, 0}, dir[3];
+    bool any = view_dir(v, dir);
+    for (int a = 0; a < 3 && any; a++)
+        w[a] = fabsf(dir[a]);
+    for (uint32_t i = 0; i < d->nviews && i + 1 < VIEW_N; i++) {
+        const float *p = d->views[(d->view_pos + VIEW_N - 1 - i) % VIEW_N];
+        for (int a = 0; a < 3; a++)
+            w[a] = fabsf(p[a]) > w[a] ? fabsf(p[a]) : w[a];
+        any = true;
+    }
+    for (int a = 0; a < 3 && !any; a++)
+        w[a] = 1;
+    int rc = rtp_driver_bricks_kd(n, req->region_origin, req->region_size, d->vi.spacing,
+                                  d->vi.sizes, d->have_vmap ? d->vmap : NULL, w,
+                                  same ? ls->bcuts : NULL, req->assign, sp->bcuts, diag);
+    if (rc)
+        return rc;
+    sp->used = sp->object = true;
+    sp->n = n;
+    memcpy(sp->origin, req->region_origin, sizeof sp->origin);
+    memcpy(sp->size, req->region_size, sizeof sp->size);
+    memcpy(sp->ranks, ranks, n * sizeof ranks[0]);
+    return 0;
+}
+
 /* rtp_driver_build_req, also recording a balanced split in *sp. */
 static int build(const struct rtp_driver *d, const struct rtp_view *v, uint64_t frame_id,
                  struct rtp_frame_req *req, struct split *sp, struct rtp_diag *diag)
 {
     memset(req, 0, sizeof *req - sizeof req->assign);
-    sp->used = false;
+    sp->used = sp->object = false;
     req->frame_id = frame_id;
     for (int i = 0; i < 3; i++) {
         req->eye[i] = v->eye[i];
@@ -1300,6 +1401,8 @@ static int build(const struct rtp_driver *d, const struct rtp_view *v, uint64_t 
         rc = kd_tiles(d, n, ranks, req, sp, diag);
     else if (screen)
         rc = rtp_driver_tiles(n, req->width, req->height, req->assign, diag);
+    else if (!d->desc.no_balance && n > 1)
+        rc = kd_bricks(d, v, n, ranks, req, sp, diag);
     else
         rc = rtp_driver_bricks(n, req->region_origin, req->region_size, d->vi.spacing, req->assign,
                                diag);
@@ -1361,6 +1464,10 @@ int rtp_driver_submit(struct rtp_driver *d, const struct rtp_view *v, uint64_t *
                                                                   : req->deadline_ms;
     if (f->split.used)
         d->last_split = f->split;
+    if (view_dir(v, d->views[d->view_pos])) {
+        d->view_pos = (d->view_pos + 1) % VIEW_N;
+        d->nviews += d->nviews < VIEW_N;
+    }
     if (d->joined && d->table_gen != d->sub_gen && !d->join_open) {
         d->join_open = true;
         d->join_from = req->frame_id;

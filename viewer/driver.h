@@ -200,6 +200,61 @@ int rtp_driver_kd(uint32_t n, uint32_t width, uint32_t height, const float *map,
                   const struct rtp_driver_cut *prev, float damping, struct rtp_assign *out,
                   struct rtp_driver_cut *cuts, struct rtp_diag *diag);
 
+/* Object-space load balance: a cost map of RTP_DRIVER_VMAP_BINS^3 equal
+ * bins over the volume (bin (i, j, k) at map[(k * B + j) * B + i] covers
+ * the fractions [i/B, (i+1)/B) of its x size, and so on), each the cost
+ * measured to fall in it, and a kd split of the region sized from it. */
+#define RTP_DRIVER_VMAP_BINS 32
+
+/* One cut of a brick split, in the split's preorder: across axis (0..2),
+ * at voxel plane at of the volume. */
+struct rtp_driver_bcut {
+    uint32_t at;
+    uint8_t axis;
+};
+
+/* The brick split, pure: n bricks of the region origin/size (voxels of a
+ * volume of vsize voxels, spacing), out[0..n-1] (rank k for brick k), by
+ * recursive cuts of a box into a side of n/2 and one of n - n/2 bricks.
+ * Each cut goes across the axis whose plane the views see least of: the
+ * box's cross-section (world units) times view[axis], the mean |d_axis| of
+ * the recent unit view directions (view NULL: 1, 1, 1, which is the
+ * longest axis, lowest on a tie), among the axes that leave both sides
+ * 8 voxels thick (any axis of 2 voxels or more where none does). The
+ * plane is where the map's cost (NULL: the voxel count; each bin at least
+ * 2 % of the mean) divides in the sides' ratio, at least a voxel per
+ * brick on either side. prev (n - 1 cuts, may be NULL) is the split given
+ * out last for the same ranks and region: a cut keeps its axis unless the
+ * best axis's plane is seen 30 % less, and its plane while neither side's
+ * cost is 4 % over its share. Without map and view this is
+ * rtp_driver_bricks' split. cuts (room for n - 1, may be NULL) gets the
+ * cuts made. Returns 0, or RTP_EINVAL/RTP_ERANGE as rtp_driver_bricks,
+ * RTP_ENOMEM. */
+int rtp_driver_bricks_kd(uint32_t n, const uint32_t origin[3], const uint32_t size[3],
+                         const float spacing[3], const uint32_t vsize[3], const float *map,
+                         const float view[3], const struct rtp_driver_bcut *prev,
+                         struct rtp_assign *out, struct rtp_driver_bcut *cuts,
+                         struct rtp_diag *diag);
+
+/* Folds one frame's measurement into the volume's map, pure: bricks[0..n-1]
+ * (voxel boxes inside the volume vsize) cost cost[0..n-1]; each brick's
+ * bins are scaled so that their shares inside it add up to its cost
+ * (spread by volume where the map had nothing); bins outside every brick
+ * keep theirs. Returns 0, RTP_EINVAL for an empty brick or one outside the
+ * volume (diag names it), RTP_ENOMEM. */
+int rtp_driver_vmap_update(float *map, const uint32_t vsize[3], const struct rtp_assign *bricks,
+                           const float *cost, uint32_t n, struct rtp_diag *diag);
+
+/* Where a frame's cost lies in the volume, pure: map (RTP_DRIVER_VMAP_BINS^3)
+ * gets hit_cost in the bin of each hit of the picture (depth: width x
+ * height f32 ray distances of the frame req asked for; every pixel, or
+ * every k-th each way above 64k pixels), 0 elsewhere. In object space a
+ * ray costs most in the brick that holds its hit: the bricks before it
+ * skip empty space, those behind are culled. */
+void rtp_driver_vmap_model(const uint8_t *depth, const struct rtp_frame_req *req,
+                           const float spacing[3], const uint32_t vsize[3], float hit_cost,
+                           float *map);
+
 /* True when a FRAME_REQ may go out now: READY and fewer than max_in_flight
  * frames outstanding. */
 bool rtp_driver_can_submit(const struct rtp_driver *d);

@@ -114,8 +114,9 @@ void rtp_view_opts_usage(FILE *f)
             RTP_VIEW_IN_FLIGHT_MAX, RTP_VIEW_IN_FLIGHT);
     fputs("  --timeout-ms MS        handshake limit, 1..3600000 (default 30000)\n"
           "  --max-msg-mb N         largest FRAME accepted, MiB, 1..4096 (default 256)\n"
-          "  --balance on|off       screen space: kd tiles sized from each rank's\n"
-          "                         measured cost (on, default) or equal tiles\n"
+          "  --balance on|off       kd tiles, and object space kd bricks cut along\n"
+          "                         the views, sized from each rank's measured\n"
+          "                         cost (on, default), or equal tiles and bricks\n"
           "  -v, --verbose          the driver's handshake lines on stderr\n",
           f);
 }

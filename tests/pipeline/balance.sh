@@ -5,7 +5,12 @@
 # PNGs and depth byte-identical to one raycaster's, frame by frame, and the
 # tiles did move (the rays each rank marched, stats.tsv pixels_R, differ from
 # those of the equal grid of --balance off from frame 2 on, the first frame
-# sized from a measurement); nothing left behind.
+# sized from a measurement). Object space the same way: 4 and 5 ranks with
+# --balance on give one raycaster's pictures (PNG byte-identical, depth to
+# the last bits), and the orbit around z gets
+# slabs across z (every brick fetched after frame 0 spans the whole x and y
+# of the volume) where --balance off keeps the 2x2 columns; nothing left
+# behind.
 set -u
 . "$(dirname "$0")/lib.sh"
 if ! { [ -x "$BIN/rtp-raycaster" ] && [ -x "$BIN/rtp-loader" ] && [ -x "$BIN/rtp-phantom" ]; }; then
@@ -18,9 +23,10 @@ mkdir -p "$T"
 N=12
 
 run() { # name nrc [rtp-snap args]
-    local name=$1 n=$2
+    local name=$1 n=$2 dc=screen
     shift 2
-    "$LAUNCHER" --run-dir "$T/run-$name" -r "$n" -t screen -i "$T/head.nrrd" -w 128x96 \
+    case $name in obj-*) dc=object ;; esac
+    RTP_RC_VERBOSE=1 "$LAUNCHER" --run-dir "$T/run-$name" -r "$n" -t $dc -i "$T/head.nrrd" -w 128x96 \
         -a --out "$T/$name" --frames $N --timeout-ms 60000 --deadline-ms 20000 "$@" \
         >"$T/$name.log" 2>&1
     ok $? "$name: $n raycasters, launcher exits 0 ($(tail -1 "$T/$name.log"))"
@@ -57,3 +63,45 @@ same ref off4
 m=$(moved on4 off4)
 [ "$m" -ge $((N / 2)) ]
 ok $? "on4: the kd tiles moved off the equal grid in $m of frames 2..$((N - 1)) (want >= $((N / 2)))"
+
+# slabs NAME: "all" when every brick fetched after frame 0 spans the
+# volume's x and y, else the first that does not ("none" if none fetched)
+slabs() {
+    awk 'BEGIN { r = "none" }
+        /brick origin .* size / { for (i = 1; i <= NF; i++) if ($i == "size") s = $(i + 1)
+            if (++n <= nr) next
+            split(s, d, "x"); if (r == "none") r = "all"
+            if ((d[1] != 64 || d[2] != 64) && r == "all") r = s }
+        END { print r }' nr="$2" "$T/$1.log"
+}
+run obj-ref 1
+run obj-on4 4
+run obj-off4 4 --balance off
+run obj-on5 5
+# osame REF OTHER: every frame's PNG byte-identical, its depth within 1e-5
+# relative (a brick's samples are taken at the same world points, but the
+# hit's refinement runs in the brick's texture coordinates: last-bit
+# differences, as in tests/pipeline/e2e.sh)
+osame() {
+    local i f bad=0
+    for ((i = 0; i < N; i++)); do
+        f=frame-$(printf %04u $i)
+        cmp -s "$T/$1/$f.png" "$T/$2/$f.png" &&
+            "$BIN/imgcmp" --rel 1 --tol 1e-5 --frac 1 "$T/$1/$f.pfm" "$T/$2/$f.pfm" >/dev/null ||
+            bad=$((bad + 1))
+    done
+    [ $bad -eq 0 ]
+    ok $? "$2: all $N frames' PNG byte-identical to $1's, depth within 1e-5 relative ($bad differ)"
+}
+osame obj-ref obj-on4
+osame obj-ref obj-on5
+osame obj-ref obj-off4
+sl=$(slabs obj-on4 4)
+[ "$sl" = all ]
+ok $? "obj-on4: the bricks after frame 0 are slabs across z, the whole 64x64 of x and y ($sl)"
+sl=$(slabs obj-on5 5)
+[ "$sl" = all ]
+ok $? "obj-on5: slabs across z too ($sl)"
+sl=$(slabs obj-off4 0)
+[ "$sl" != all ] && [ "$sl" != none ]
+ok $? "obj-off4: --balance off keeps the columns (a brick of $sl)"

@@ -7,6 +7,10 @@
 # render every ray), a sub-region (--region) and u16 voxels (-q false)
 # included; the raycasters report culled rays (RTP_RC_OCC_COUNT), so the
 # test fails if culling never engages; and the bricks match one raycaster.
+# The bricks stay the plain bisection (--balance off): balanced bricks follow
+# each run's own measured costs, and a brick's depth rounds in its own
+# texture coordinates, so two runs would not compare byte for byte;
+# tests/pipeline/balance.sh renders balanced bricks, culling on.
 set -u
 . "$(dirname "$0")/lib.sh"
 if [ ! -x "$BIN/rtp-raycaster" ] || [ ! -x "$BIN/rtp-phantom" ] || [ ! -x "$BIN/rtp-loader" ]; then
@@ -22,7 +26,7 @@ run() { # name decomp n [launcher args]
     shift 3
     RTP_RC_VERBOSE=1 RTP_RC_OCC_COUNT=1 "$LAUNCHER" --run-dir "$T/run-$name" --loader rtp-loader -r "$n" -t "$dc" \
         -i "$T/ph.nrrd" -w 128x128 -a --out "$T/$name" --frames 3 --timeout-ms 60000 \
-        --deadline-ms 20000 -v "$@" >"$T/$name.log" 2>&1
+        --deadline-ms 20000 -v --balance off "$@" >"$T/$name.log" 2>&1
     ok $? "$name: launcher exits 0 ($(grep -c '^frame ' "$T/$name.log") frames)"
     check_clean "$T/run-$name" "$name"
 }

@@ -5,7 +5,12 @@
  * split (rtp_driver_kd, rtp_driver_map_update): a partition for any n and
  * image, the 2x2 grid for 4 without a measurement or on a symmetric
  * picture, degenerate maps, the map's bookkeeping, damping, convergence on
- * a synthetic picture within 3 frames without oscillation, reassignment. */
+ * a synthetic picture within 3 frames without oscillation, reassignment;
+ * the object-space brick split (rtp_driver_bricks_kd, rtp_driver_vmap_*):
+ * without map and view the plain bisection, a partition for any n, slabs
+ * across an orbit's axis, no cut along a view, planes that divide the
+ * map's cost, hysteresis of axis and plane, the map's bookkeeping and the
+ * hits of a synthetic picture landing in their bins. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -342,9 +347,271 @@ static void kd(void)
            a[0].box[3]);
 }
 
+/* ---- object space ------------------------------------------------------- */
+
+enum { VB = RTP_DRIVER_VMAP_BINS };
+
+/* Every voxel of the region in exactly one of the n boxes, brick k rank k. */
+static bool bpartition(const struct rtp_assign *a, uint32_t n, const uint32_t o[3],
+                       const uint32_t s[3])
+{
+    uint64_t vol = (uint64_t)s[0] * s[1] * s[2];
+    uint8_t *seen = calloc(vol, 1);
+    bool ok = seen != NULL;
+    for (uint32_t k = 0; k < n && ok; k++) {
+        const uint32_t *b = a[k].box;
+        ok = a[k].rank == k;
+        for (int i = 0; i < 3 && ok; i++)
+            ok = b[3 + i] && b[i] >= o[i] && b[i] + b[3 + i] <= o[i] + s[i];
+        for (uint32_t z = b[2]; ok && z < b[2] + b[5]; z++)
+            for (uint32_t y = b[1]; y < b[1] + b[4]; y++)
+                for (uint32_t x = b[0]; x < b[0] + b[3]; x++)
+                    seen[((uint64_t)(z - o[2]) * s[1] + (y - o[1])) * s[0] + (x - o[0])]++;
+    }
+    for (uint64_t p = 0; ok && p < vol; p++)
+        ok = seen[p] == 1;
+    free(seen);
+    return ok;
+}
+
+/* The map's cost of a voxel box, bins uniform inside (as the driver's). */
+static double vbox_cost(const float *map, const uint32_t vs[3], const uint32_t *b)
+{
+    double sum = 0;
+    for (uint32_t k = 0; k < VB; k++)
+        for (uint32_t j = 0; j < VB; j++)
+            for (uint32_t i = 0; i < VB; i++) {
+                uint32_t ijk[3] = {i, j, k};
+                double w = 1;
+                for (int a = 0; a < 3 && w > 0; a++) {
+                    double lo = (double)vs[a] * ijk[a] / VB, hi = (double)vs[a] * (ijk[a] + 1) / VB;
+                    double l = fmax(lo, b[a]), h = fmin(hi, (double)b[a] + b[3 + a]);
+                    w *= h > l ? (h - l) / (hi - lo) : 0;
+                }
+                sum += w * map[((size_t)k * VB + j) * VB + i];
+            }
+    return sum;
+}
+
+static void bricks_kd(void)
+{
+    struct rtp_assign a[RTP_ASSIGN_MAX], b[RTP_ASSIGN_MAX];
+    struct rtp_driver_bcut cuts[RTP_ASSIGN_MAX], cuts2[RTP_ASSIGN_MAX];
+    struct rtp_diag d = {{0}};
+    const float iso[3] = {1, 1, 1}, aniso[3] = {0.5f, 0.5f, 3.0f};
+    /* without map and view: rtp_driver_bricks' split, box for box */
+    const uint32_t regs[4][6] = {
+        {0, 0, 0, 64, 64, 64}, {0, 0, 0, 64, 48, 40}, {10, 5, 3, 40, 30, 20}, {0, 0, 0, 9, 5, 3}};
+    bool same = true;
+    for (int r = 0; r < 4; r++)
+        for (uint32_t n = 1; n <= 16; n++) {
+            const float *sp = r == 2 ? aniso : iso;
+            int r1 = rtp_driver_bricks(n, regs[r], regs[r] + 3, sp, a, &d);
+            int r2 = rtp_driver_bricks_kd(n, regs[r], regs[r] + 3, sp, NULL, NULL, NULL, NULL, b,
+                                          NULL, &d);
+            if (r1 != r2 || (!r1 && memcmp(a, b, n * sizeof a[0])))
+                same = false;
+        }
+    tap_ok(same, "bricks_kd without map or view: rtp_driver_bricks' bricks for 4 regions, "
+                 "n = 1..16");
+
+    /* a partition for any n, view and map, prev or not */
+    float *map = malloc((size_t)VB * VB * VB * sizeof *map);
+    const uint32_t vs[3] = {96, 80, 72};
+    srand(7);
+    for (size_t i = 0; i < (size_t)VB * VB * VB; i++)
+        map[i] = (float)(rand() % 100) * (rand() % 4 == 0);
+    bool part = true;
+    uint32_t nbad = 0;
+    for (uint32_t n = 1; n <= 64 && part; n++)
+        for (int t = 0; t < 3; t++) {
+            uint32_t o[3] = {(uint32_t)(rand() % 8), (uint32_t)(rand() % 8), (uint32_t)(rand() % 8)};
+            uint32_t s[3] = {vs[0] - o[0] - (uint32_t)(rand() % 8),
+                             vs[1] - o[1] - (uint32_t)(rand() % 8),
+                             vs[2] - o[2] - (uint32_t)(rand() % 8)};
+            float v[3] = {(float)(rand() % 100) / 100, (float)(rand() % 100) / 100,
+                          (float)(rand() % 100) / 100};
+            int rc = rtp_driver_bricks_kd(n, o, s, aniso, vs, t ? map : NULL, v, NULL, a, cuts, &d);
+            if (rc || !bpartition(a, n, o, s)) {
+                part = false;
+                nbad = n;
+                break;
+            }
+            rc = rtp_driver_bricks_kd(n, o, s, aniso, vs, map, v, cuts, b, NULL, &d);
+            if (rc || !bpartition(b, n, o, s)) {
+                part = false;
+                nbad = n;
+            }
+        }
+    tap_ok(part, "bricks_kd: a partition of random regions for n = 1..64, any view, with and "
+                 "without map and prev (first bad n %u)", nbad);
+
+    /* an orbit around z (every view sees z at 0.22, x and y up to 0.98):
+     * slabs across z, 32 and 16 voxels thick */
+    const uint32_t o0[3] = {0, 0, 0}, head[3] = {256, 256, 128};
+    const float orbit[3] = {0.98f, 0.98f, 0.22f};
+    bool slabs = true;
+    for (uint32_t n = 2; n <= 8; n *= 2) {
+        rtp_driver_bricks_kd(n, o0, head, iso, head, NULL, orbit, NULL, a, NULL, &d);
+        for (uint32_t k = 0; k < n; k++)
+            slabs &= a[k].box[3] == 256 && a[k].box[4] == 256 && a[k].box[5] == 128 / n;
+    }
+    tap_ok(slabs, "an orbit around z: 2, 4 and 8 slabs across z of 64, 32, 16 voxels");
+    /* looking down z: no cut across z */
+    const float down[3] = {0.05f, 0.1f, 0.99f};
+    rtp_driver_bricks_kd(4, o0, head, iso, head, NULL, down, NULL, a, NULL, &d);
+    bool noz = true;
+    for (uint32_t k = 0; k < 4; k++)
+        noz &= a[k].box[5] == 128;
+    tap_ok(noz, "looking down z: 4 bricks, none cut across z (brick 0 %ux%ux%u)", a[0].box[3],
+           a[0].box[4], a[0].box[5]);
+    /* slabs stop at 8 voxels: 32 bricks of an orbit around z of 64^3 */
+    const uint32_t c64[3] = {64, 64, 64};
+    rtp_driver_bricks_kd(32, o0, c64, iso, c64, NULL, orbit, NULL, a, NULL, &d);
+    uint32_t zmin = 64;
+    for (uint32_t k = 0; k < 32; k++)
+        zmin = a[k].box[5] < zmin ? a[k].box[5] : zmin;
+    tap_ok(zmin >= 8 && bpartition(a, 32, o0, c64),
+           "32 bricks of 64^3 around z: a partition, no slab under 8 voxels (thinnest %u)", zmin);
+
+    /* planes divide the map's cost: all of it in the lower half of z,
+     * growing upward */
+    memset(map, 0, (size_t)VB * VB * VB * sizeof *map);
+    for (uint32_t k = 0; k < VB / 2; k++)
+        for (uint32_t j = 0; j < VB; j++)
+            for (uint32_t i = 0; i < VB; i++)
+                map[((size_t)k * VB + j) * VB + i] = 1.0f + (float)k;
+    rtp_driver_bricks_kd(4, o0, head, iso, head, map, orbit, NULL, a, cuts, &d);
+    double c[4], mean = 0, mx = 0;
+    for (uint32_t k = 0; k < 4; k++) {
+        c[k] = vbox_cost(map, head, a[k].box);
+        mean += c[k] / 4;
+    }
+    for (uint32_t k = 0; k < 4; k++)
+        mx = fmax(mx, c[k] / mean);
+    /* the 2 % floor gives the upper two thirds some cost: the top slab is
+     * the big empty one */
+    tap_ok(mx < 1.08 && a[3].box[5] > 64,
+           "cost in the lower half of z: 4 slabs within 8 %% of the mean cost (busiest %.3f), "
+           "the top one %u voxels thick",
+           mx, a[3].box[5]);
+    /* hysteresis: the same map again keeps every cut; a map that moved by
+     * 5 % keeps them too; the cost moved to the top third moves them */
+    rtp_driver_bricks_kd(4, o0, head, iso, head, map, orbit, cuts, b, cuts2, &d);
+    bool samecuts = true;
+    for (int k = 0; k < 3; k++)
+        samecuts &= cuts[k].at == cuts2[k].at && cuts[k].axis == cuts2[k].axis;
+    tap_ok(!memcmp(a, b, 4 * sizeof a[0]) && samecuts,
+           "the same map with its split as prev: the same bricks");
+    for (uint32_t k = 0; k < VB / 2; k++)
+        for (uint32_t j = 0; j < VB; j++)
+            for (uint32_t i = 0; i < VB; i++)
+                map[((size_t)k * VB + j) * VB + i] *= k < 4 ? 1.05f : 1.0f;
+    rtp_driver_bricks_kd(4, o0, head, iso, head, map, orbit, cuts, b, NULL, &d);
+    tap_ok(!memcmp(a, b, 4 * sizeof a[0]), "the lowest bins 5 %% dearer: the planes stay");
+    float *top = calloc((size_t)VB * VB * VB, sizeof *top);
+    for (uint32_t k = 2 * VB / 3; k < VB; k++)
+        for (uint32_t j = 0; j < VB; j++)
+            for (uint32_t i = 0; i < VB; i++)
+                top[((size_t)k * VB + j) * VB + i] = 1.0f;
+    rtp_driver_bricks_kd(4, o0, head, iso, head, top, orbit, cuts, b, NULL, &d);
+    tap_ok(b[0].box[5] > 64 && b[1].box[2] > 64,
+           "the cost moved to the top third: the planes follow (brick 0 %u thick, brick 1 at z %u)",
+           b[0].box[5], b[1].box[2]);
+    /* a plane along the views does not follow the map: looking along x
+     * (x is seen at 0.98) with an orbit's tilt, the cost in low x */
+    memset(top, 0, (size_t)VB * VB * VB * sizeof *top);
+    for (uint32_t k = 0; k < VB; k++)
+        for (uint32_t j = 0; j < VB; j++)
+            for (uint32_t i = 0; i < 4; i++)
+                top[((size_t)k * VB + j) * VB + i] = 1.0f;
+    const float alongx[3] = {0.98f, 0.6f, 0.6f};
+    const uint32_t wide[3] = {256, 64, 64};
+    rtp_driver_bricks_kd(2, o0, wide, iso, wide, top, alongx, NULL, a, NULL, &d);
+    tap_ok(a[0].box[3] == 128 && a[1].box[0] == 128,
+           "a cut along the views (x at 0.98) halves the voxels, whatever the map (cut at %u)",
+           a[1].box[0]);
+
+    /* axis hysteresis: the last split's axis stays while the best one is
+     * not 30 % better, and goes when it is */
+    /* 128x64x128: the planes across x and z are 64 x 128 each, y is seen
+     * along (0.98) */
+    const float tilt1[3] = {0.30f, 0.98f, 0.40f};
+    const uint32_t box[3] = {128, 64, 128};
+    rtp_driver_bricks_kd(2, o0, box, iso, box, NULL, tilt1, NULL, a, cuts, &d);
+    uint8_t ax0 = cuts[0].axis;
+    const float tilt2[3] = {0.36f, 0.98f, 0.33f};
+    rtp_driver_bricks_kd(2, o0, box, iso, box, NULL, tilt2, cuts, b, cuts2, &d);
+    uint8_t ax1 = cuts2[0].axis;
+    rtp_driver_bricks_kd(2, o0, box, iso, box, NULL, tilt2, NULL, b, cuts2, &d);
+    uint8_t ax1n = cuts2[0].axis;
+    const float tilt3[3] = {0.45f, 0.98f, 0.10f};
+    rtp_driver_bricks_kd(2, o0, box, iso, box, NULL, tilt3, cuts, b, cuts2, &d);
+    tap_ok(ax0 == 0 && ax1 == 0 && ax1n == 2 && cuts2[0].axis == 2,
+           "axis hysteresis: x kept when z is 8 %% better (%u; %u without prev), z taken when "
+           "it is 4.5x better (%u)",
+           ax1, ax1n, cuts2[0].axis);
+    free(top);
+
+    /* the map's bookkeeping: two bricks' bins scaled to their costs, the
+     * rest kept; an empty or outside brick is refused naming it */
+    for (size_t i = 0; i < (size_t)VB * VB * VB; i++)
+        map[i] = 1.0f;
+    struct rtp_assign two[2] = {{.rank = 0, .box = {0, 0, 0, 64, 64, 32}},
+                                {.rank = 1, .box = {0, 0, 32, 64, 64, 16}}};
+    const float cost2[2] = {300.0f, 10.0f};
+    int rc = rtp_driver_vmap_update(map, c64, two, cost2, 2, &d);
+    const uint32_t rest[6] = {0, 0, 48, 64, 64, 16};
+    double c0 = vbox_cost(map, c64, two[0].box), c1 = vbox_cost(map, c64, two[1].box);
+    double cr = vbox_cost(map, c64, rest);
+    tap_ok(rc == 0 && fabs(c0 - 300) < 1e-2 && fabs(c1 - 10) < 1e-3 &&
+               fabs(cr - VB * VB * VB / 4.0) < 1e-2,
+           "vmap_update: the bricks' bins add up to 300 and 10, the rest keep %.0f (%.3f %.3f "
+           "%.1f)",
+           VB * VB * VB / 4.0, c0, c1, cr);
+    struct rtp_assign bad = {.rank = 3, .box = {0, 0, 60, 64, 64, 8}};
+    rc = rtp_driver_vmap_update(map, c64, &bad, cost2, 1, &d);
+    tap_ok(rc == RTP_EINVAL && strstr(d.msg, "rank 3") && strstr(d.msg, "60+8"),
+           "vmap_update: a brick past the volume: %s", d.msg);
+
+    /* the model: a camera on +y looking down -y at the plane y = 11 of a
+     * 64^3 volume (inside bin 5, 2 voxels wide); every hit lands there */
+    struct rtp_frame_req req = {.width = 32, .height = 32, .fov_deg = 30};
+    const float eye[3] = {32, 100, 32}, ctr[3] = {32, 11, 32}, up[3] = {0, 0, 1};
+    memcpy(req.eye, eye, sizeof eye);
+    memcpy(req.center, ctr, sizeof ctr);
+    memcpy(req.up, up, sizeof up);
+    uint8_t depth[32 * 32 * 4];
+    for (uint32_t y = 0; y < 32; y++)
+        for (uint32_t x = 0; x < 32; x++) {
+            /* the ray distance to the plane y = 11 */
+            double ta = tan(15 * M_PI / 180), nx = 2.0 * (x + 0.5) / 32 - 1,
+                   ny = 1 - 2.0 * (y + 0.5) / 32;
+            double dl = sqrt(1 + nx * nx * ta * ta + ny * ny * ta * ta);
+            float t = (float)(89 * dl);
+            if (x == 3)
+                t = INFINITY; /* a column of background */
+            memcpy(depth + (y * 32 + x) * 4, &t, 4);
+        }
+    const float sp1[3] = {1, 1, 1};
+    rtp_driver_vmap_model(depth, &req, sp1, c64, 2.0f, map);
+    double in = 0, out = 0;
+    uint32_t by = 11 * VB / 64;
+    for (uint32_t k = 0; k < VB; k++)
+        for (uint32_t j = 0; j < VB; j++)
+            for (uint32_t i = 0; i < VB; i++)
+                *(j == by ? &in : &out) += map[((size_t)k * VB + j) * VB + i];
+    tap_ok(fabs(in - 2.0 * 31 * 32) < 1e-3 && out == 0,
+           "vmap_model: 992 hits of a plane y = 11 at 2 each in the bins of y = 11 (%.0f there, "
+           "%.0f elsewhere)",
+           in, out);
+    free(map);
+}
+
 int main(void)
 {
     kd();
+    bricks_kd();
     tiles(128, 128);
     tiles(800, 600);
     tiles(17, 9);
