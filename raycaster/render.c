@@ -915,7 +915,16 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
         (r = skip_pass(rc, req, &g, skip, &proxy, &ms_proxy, diag)) ||
         (r = occ_pass(rc, req, &g, &occ, &occ_margin, out, diag)))
         return r;
-    if (!(pg = rtp_rc_prog_get(rc, variant_of(rc, req, &g, skip, proxy, occ), diag)))
+    unsigned var = variant_of(rc, req, &g, skip, proxy, occ);
+    /* A brick that may be culled builds its twin of the other culling
+     * choice with it: whether the occluder pass finds faces in front of the
+     * brick changes as bricks and view move, and a first build mid-orbit
+     * stalls the rank (the head's balanced slabs, 4 ranks at 512^2: 450-500
+     * ms of every rank's CPU at frame 3, 320 ms of one at frame 13). */
+    bool cullable = g.footprint && !g.multi && g.nlayers == 1 && g.first == 1 &&
+                    !rc->desc.count_fetches && !rc->no_occ && rc->occ_have;
+    if ((cullable && !rtp_rc_prog_get(rc, var ^ V_OCC, diag)) ||
+        !(pg = rtp_rc_prog_get(rc, var, diag)))
         return RTP_EGL;
     set_uniforms(rc, pg, req, &g);
     rc->gl.Uniform1f(pg->u.u_occ_margin, occ_margin);

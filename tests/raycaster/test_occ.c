@@ -7,12 +7,14 @@
  * volume within test_hits' tolerance (bricks round a little differently
  * from one texture, with or without culling). Culling engages (rays culled > 0 where a front
  * brick hides a rear one) and stays off for the n-th crossing and for
- * several surfaces. */
+ * several surfaces. A culled brick's program is built with its unculled
+ * twin. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include "raycaster/render_int.h"
 #include "tests/raycaster/rc_fixture.h"
 #include "tests/tap.h"
 
@@ -303,6 +305,31 @@ int main(void)
                                {48, 48, 0, 48, 48, 48}};
     uint32_t culled = case_run(rc, &v, &fr, "head 96x96x48, 4 bricks", h4, 4, true);
     tap_ok(culled > 100, "head, 4 bricks: %u rays culled (more than 100)", culled);
+    /* a fresh raycaster whose first frame is a culled rear brick builds
+     * the unculled twin of its program with it (a first build mid-orbit
+     * stalls the rank for about 450 ms) */
+    struct rtp_rc *rc2 = rcf_rc(false);
+    struct rtp_occ_grid g2;
+    struct rtp_rc_out o2;
+    struct rtp_assign a3 = {3, {0}};
+    memcpy(a3.box, h4[3], sizeof a3.box);
+    struct rtp_frame_req fo = fr;
+    fo.decomp = RTP_DECOMP_OBJECT;
+    fo.nassign = 0;
+    occ_grid(&v, &g2);
+    bool built = rc2 && !rcf_upload(rc2, &v, h4[3], h4[3] + 3, (uint32_t)ceilf(fo.step) + 2) &&
+                 !rtp_rc_occ_set(rc2, &g2, &rdiag) && !rtp_rc_render(rc2, &fo, &a3, &o2, &rdiag);
+    uint32_t nocc = 0, ntwin = 0;
+    for (unsigned k = 0; built && k < V_NUM; k++)
+        if ((k & V_OCC) && rc2->prog[k].id) {
+            nocc++;
+            ntwin += rc2->prog[k & ~(unsigned)V_OCC].id != 0;
+        }
+    tap_ok(built && o2.occ && nocc == 1 && ntwin == 1,
+           "a fresh raycaster's first frame, a culled rear brick: its program and the unculled "
+           "twin built (culled %d, %u of %u)",
+           built && o2.occ, ntwin, nocc);
+    rtp_rc_destroy(&rc2);
     rcf_free(&v);
     rtp_rc_destroy(&rc);
     return tap_done();
