@@ -25,6 +25,12 @@ enum { VB = RTP_DRIVER_VMAP_BINS };
  * rank's cpu_ms varies by about 10 % from frame to frame on shared cores. */
 #define PLANE_TOL 0.15
 
+/* A plane that moved stays for this many splits: with 2 frames in flight
+ * the next split is sized before any frame of the new one is measured, and
+ * the MRI brain's root plane at 4 ranks, moving on each split, swung between
+ * voxels 61 and 74 every frame (33 brick fetches in 16 frames). */
+#define PLANE_HOLD 2
+
 /* A cut's plane follows the cost map only across an axis that every
  * recent view looks across (|d_axis| at most this for all of them): along
  * a view, which side costs more turns with the view (front and back trade
@@ -202,7 +208,8 @@ static int bkd_split(struct bkd *c, const uint32_t o[3], const uint32_t s[3], ui
         at = plane_at(c, o, s, ax, share, total);
         if (pv && pv->axis == ax && pv->at >= pmin && pv->at <= pmax) {
             double f = left_share(c, o, s, ax, pv->at, total);
-            if (f <= share * (1 + PLANE_TOL) && 1 - f <= (1 - share) * (1 + PLANE_TOL))
+            bool fits = f <= share * (1 + PLANE_TOL) && 1 - f <= (1 - share) * (1 + PLANE_TOL);
+            if (fits || pv->age < PLANE_HOLD || (at > pv->at ? at - pv->at : pv->at - at) < 2)
                 at = pv->at;
         }
     } else {
@@ -218,6 +225,8 @@ static int bkd_split(struct bkd *c, const uint32_t o[3], const uint32_t s[3], ui
     if (c->cuts) {
         c->cuts[node].at = at;
         c->cuts[node].axis = (uint8_t)ax;
+        c->cuts[node].age =
+            pv && pv->axis == ax && pv->at == at && pv->age < UINT16_MAX ? pv->age + 1 : 0;
     }
     uint32_t o2[3] = {o[0], o[1], o[2]}, s1[3] = {s[0], s[1], s[2]}, s2[3] = {s[0], s[1], s[2]};
     s1[ax] = at - o[ax];

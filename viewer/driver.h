@@ -207,26 +207,31 @@ int rtp_driver_kd(uint32_t n, uint32_t width, uint32_t height, const float *map,
 #define RTP_DRIVER_VMAP_BINS 32
 
 /* One cut of a brick split, in the split's preorder: across axis (0..2),
- * at voxel plane at of the volume. */
+ * at voxel plane at of the volume, unchanged for the last age splits. */
 struct rtp_driver_bcut {
     uint32_t at;
+    uint16_t age;
     uint8_t axis;
 };
 
 /* The brick split, pure: n bricks of the region origin/size (voxels of a
  * volume of vsize voxels, spacing), out[0..n-1] (rank k for brick k), by
  * recursive cuts of a box into a side of n/2 and one of n - n/2 bricks.
- * Each cut goes across the axis whose plane the views see least of: the
- * box's cross-section (world units) times view[axis], the mean |d_axis| of
- * the recent unit view directions (view NULL: 1, 1, 1, which is the
- * longest axis, lowest on a tie), among the axes that leave both sides
- * 8 voxels thick (any axis of 2 voxels or more where none does). The
- * plane is where the map's cost (NULL: the voxel count; each bin at least
- * 2 % of the mean) divides in the sides' ratio, at least a voxel per
- * brick on either side. prev (n - 1 cuts, may be NULL) is the split given
- * out last for the same ranks and region: a cut keeps its axis unless the
- * best axis's plane is seen 30 % less, and its plane while neither side's
- * cost is 4 % over its share. Without map and view this is
+ * view (NULL: none) holds per axis the largest |d_axis| of the recent unit
+ * view directions. Without it each cut goes across the longest axis (world
+ * units, the lowest on a tie), as rtp_driver_bricks'. With it, among the
+ * axes that leave both sides 8 voxels thick (any of 2 voxels or more where
+ * none does), and of those the ones every view looks across (view <= 0.5)
+ * where there are any, the cut takes the axis whose plane the views see
+ * least of: the box's cross-section (world units) times view[axis]. Across
+ * an axis looked across, or without view, the plane is where the map's
+ * cost (NULL: the voxel count; each bin at least 2 % of the mean) divides
+ * in the sides' ratio; along a view it halves the voxels; each side keeps
+ * a voxel (8 where the box is 16 long). prev (n - 1 cuts, may be NULL) is
+ * the split given out last for the same ranks and region: a cut keeps its
+ * axis unless another one's plane is seen 30 % less, and its plane while
+ * neither side's predicted cost is 15 % over its share, for 2 splits after
+ * it moved, and against moves of one voxel. Without map and view this is
  * rtp_driver_bricks' split. cuts (room for n - 1, may be NULL) gets the
  * cuts made. Returns 0, or RTP_EINVAL/RTP_ERANGE as rtp_driver_bricks,
  * RTP_ENOMEM. */

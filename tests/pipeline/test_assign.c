@@ -515,8 +515,13 @@ static void bricks_kd(void)
             for (uint32_t i = 0; i < VB; i++)
                 top[((size_t)k * VB + j) * VB + i] = 1.0f;
     rtp_driver_bricks_kd(4, o0, head, iso, head, top, orbit, cuts, b, NULL, &d);
-    tap_ok(b[0].box[5] > 64 && b[1].box[2] > 64,
-           "the cost moved to the top third: the planes follow (brick 0 %u thick, brick 1 at z %u)",
+    tap_ok(!memcmp(a, b, 4 * sizeof a[0]),
+           "the cost moved to the top third right after the planes moved: they hold");
+    for (int k = 0; k < 3; k++)
+        cuts[k].age = 2;
+    rtp_driver_bricks_kd(4, o0, head, iso, head, top, orbit, cuts, b, cuts2, &d);
+    tap_ok(b[0].box[5] > 64 && b[1].box[2] > 64 && cuts2[0].age == 0,
+           "... and 2 splits later: the planes follow (brick 0 %u thick, brick 1 at z %u)",
            b[0].box[5], b[1].box[2]);
     /* a plane along the views does not follow the map: looking along x
      * (x is seen at 0.98) with an orbit's tilt, the cost in low x */
