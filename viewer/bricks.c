@@ -31,6 +31,16 @@ enum { VB = RTP_DRIVER_VMAP_BINS };
  * voxels 61 and 74 every frame (33 brick fetches in 16 frames). */
 #define PLANE_HOLD 2
 
+/* Bricks of more voxels than this (a 512^3 volume's at 4 ranks and fewer)
+ * keep the axis and plane of the last split wherever the axis is still
+ * allowed: a new one costs seconds to map, upload and classify (the 512^3
+ * u16 head at -r 2: about 1 s of the first image's 1.47 s; 1024^3 at -r 4:
+ * 518 MiB per rank), more than a better balance wins back in an orbit. */
+#define BIG_VOXELS (16.0 * 1024 * 1024)
+
+/* Planes scored within this of the least count as tied. */
+#define TIE 0.05
+
 /* A cut's plane follows the cost map only across an axis that every
  * recent view looks across (|d_axis| at most this for all of them): along
  * a view, which side costs more turns with the view (front and back trade
@@ -157,6 +167,7 @@ static int bkd_split(struct bkd *c, const uint32_t o[3], const uint32_t s[3], ui
     /* the axes a cut may take: both sides at least MIN_THICK thick, or,
      * where no axis is that long, any with a voxel per brick */
     uint32_t thick = c->view ? MIN_THICK : 1;
+    bool big = (double)s[0] * s[1] * s[2] / n > BIG_VOXELS;
     const struct rtp_driver_bcut *pv = c->prev && use_prev ? &c->prev[node] : NULL;
     int ax = -1;
     double best = INFINITY;
@@ -184,13 +195,19 @@ static int bkd_split(struct bkd *c, const uint32_t o[3], const uint32_t s[3], ui
             any_across |= across[a] = ok[a] && c->view[a] <= ACROSS;
         for (int a = 0; a < 3 && any_across; a++)
             ok[a] = across[a];
+        /* within TIE of the least, the axis the views look more across:
+         * its plane stays across as the view turns (the 512^3 cube from
+         * RTP_VIEW_DIR: x and z tie in its halves, and z is the orbit's) */
         for (int a = 0; a < 3; a++)
-            if (ok[a] && plane_score(c, s, a) < best * (1 - 1e-9)) {
+            if (ok[a] && plane_score(c, s, a) < best)
                 best = plane_score(c, s, a);
+        for (int a = 0; a < 3; a++)
+            if (ok[a] && plane_score(c, s, a) <= best * (1 + TIE) &&
+                (ax < 0 || c->view[a] < c->view[ax]))
                 ax = a;
-            }
+        best = plane_score(c, s, ax);
         if (pv && pv->axis < 3 && pv->axis != ax && ok[pv->axis] &&
-            best >= AXIS_KEEP * plane_score(c, s, pv->axis))
+            (big || best >= AXIS_KEEP * plane_score(c, s, pv->axis)))
             ax = pv->axis;
     }
     /* the plane: each side keeps a voxel, and MIN_THICK where the box is
@@ -209,7 +226,8 @@ static int bkd_split(struct bkd *c, const uint32_t o[3], const uint32_t s[3], ui
         if (pv && pv->axis == ax && pv->at >= pmin && pv->at <= pmax) {
             double f = left_share(c, o, s, ax, pv->at, total);
             bool fits = f <= share * (1 + PLANE_TOL) && 1 - f <= (1 - share) * (1 + PLANE_TOL);
-            if (fits || pv->age < PLANE_HOLD || (at > pv->at ? at - pv->at : pv->at - at) < 2)
+            if (fits || big || pv->age < PLANE_HOLD ||
+                (at > pv->at ? at - pv->at : pv->at - at) < 2)
                 at = pv->at;
         }
     } else {

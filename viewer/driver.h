@@ -223,7 +223,8 @@ struct rtp_driver_bcut {
  * axes that leave both sides 8 voxels thick (any of 2 voxels or more where
  * none does), and of those the ones every view looks across (view <= 0.5)
  * where there are any, the cut takes the axis whose plane the views see
- * least of: the box's cross-section (world units) times view[axis]. Across
+ * least of: the box's cross-section (world units) times view[axis] (within
+ * 5 % of the least, the one with the smaller view[axis]). Across
  * an axis looked across, or without view, the plane is where the map's
  * cost (NULL: the voxel count; each bin at least 2 % of the mean) divides
  * in the sides' ratio; along a view it halves the voxels; each side keeps
@@ -231,7 +232,9 @@ struct rtp_driver_bcut {
  * the split given out last for the same ranks and region: a cut keeps its
  * axis unless another one's plane is seen 30 % less, and its plane while
  * neither side's predicted cost is 15 % over its share, for 2 splits after
- * it moved, and against moves of one voxel. Without map and view this is
+ * it moved, and against moves of one voxel; a box whose bricks hold more
+ * than 16 Mi voxels each keeps both while its axis is allowed. Without map
+ * and view this is
  * rtp_driver_bricks' split. cuts (room for n - 1, may be NULL) gets the
  * cuts made. Returns 0, or RTP_EINVAL/RTP_ERANGE as rtp_driver_bricks,
  * RTP_ENOMEM. */

@@ -556,6 +556,32 @@ static void bricks_kd(void)
            "axis hysteresis: x kept when z is 8 %% better (%u; %u without prev), z taken when "
            "it is 4.5x better (%u)",
            ax1, ax1n, cuts2[0].axis);
+
+    /* the default view (RTP_VIEW_DIR 1, 2, 0.5) of a 512^3 cube: x and z
+     * tie in its halves, and the one looked more across (z) wins: 4 slabs */
+    const uint32_t c512[3] = {512, 512, 512};
+    float dv[3] = {1, 2, 0.5f};
+    float dvl = sqrtf(dv[0] * dv[0] + dv[1] * dv[1] + dv[2] * dv[2]);
+    for (int k = 0; k < 3; k++)
+        dv[k] /= dvl;
+    rtp_driver_bricks_kd(4, o0, c512, iso, c512, NULL, dv, NULL, a, cuts, &d);
+    bool zs = true;
+    for (uint32_t k = 0; k < 4; k++)
+        zs &= a[k].box[3] == 512 && a[k].box[4] == 512 && a[k].box[5] == 128;
+    tap_ok(zs, "512^3 from the default view: 4 slabs across z (brick 0 %ux%ux%u)", a[0].box[3],
+           a[0].box[4], a[0].box[5]);
+    /* big bricks (32 Mi voxels) keep their planes whatever the map says,
+     * and their axis while it is allowed */
+    for (int k = 0; k < 3; k++)
+        cuts[k].age = 9;
+    rtp_driver_bricks_kd(4, o0, c512, iso, c512, top, dv, cuts, b, NULL, &d);
+    bool kept = !memcmp(a, b, 4 * sizeof a[0]);
+    const float xbetter[3] = {0.05f, 0.9f, 0.45f};
+    rtp_driver_bricks_kd(4, o0, c512, iso, c512, NULL, xbetter, cuts, b, cuts2, &d);
+    tap_ok(kept && cuts2[0].axis == 2,
+           "512^3 in 4 bricks: the planes stay under a map that would move them, and the axis "
+           "where x is 9x better (axis %u)",
+           cuts2[0].axis);
     free(top);
 
     /* the map's bookkeeping: two bricks' bins scaled to their costs, the
