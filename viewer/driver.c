@@ -1299,6 +1299,22 @@ static bool view_dir(const struct rtp_view *v, float dir[3])
     return true;
 }
 
+/* One more of the recent view directions (rtp_driver_bricks_kd's). */
+static void push_view(struct rtp_driver *d, const struct rtp_view *v)
+{
+    if (view_dir(v, d->views[d->view_pos])) {
+        d->view_pos = (d->view_pos + 1) % VIEW_N;
+        d->nviews += d->nviews < VIEW_N;
+    }
+}
+
+void rtp_driver_expect_views(struct rtp_driver *d, const struct rtp_view *v, uint32_t n)
+{
+    assert(d && (v || !n));
+    for (uint32_t i = 0; i < n; i++)
+        push_view(d, &v[i]);
+}
+
 /* Screen space, balanced: the kd split of the cost map (rtp_driver_kd),
  * damped toward the last split when it was made for the same ranks and
  * an image of the same aspect; *sp records it. */
@@ -1464,10 +1480,7 @@ int rtp_driver_submit(struct rtp_driver *d, const struct rtp_view *v, uint64_t *
                                                                   : req->deadline_ms;
     if (f->split.used)
         d->last_split = f->split;
-    if (view_dir(v, d->views[d->view_pos])) {
-        d->view_pos = (d->view_pos + 1) % VIEW_N;
-        d->nviews += d->nviews < VIEW_N;
-    }
+    push_view(d, v);
     if (d->joined && d->table_gen != d->sub_gen && !d->join_open) {
         d->join_open = true;
         d->join_from = req->frame_id;

@@ -263,6 +263,13 @@ void rtp_driver_vmap_model(const uint8_t *depth, const struct rtp_frame_req *req
                            const float spacing[3], const uint32_t vsize[3], float hit_cost,
                            float *map);
 
+/* Tells the driver the views to come (rtp-snap's orbit, v[0..n-1]): the
+ * object-space brick split counts them among the recent views, as if
+ * submitted, so the first frames are already cut for the path (an orbit
+ * around z gets slabs across z at its first frame, not at its second, when
+ * every rank fetches a new brick). The newest 8 count. */
+void rtp_driver_expect_views(struct rtp_driver *d, const struct rtp_view *v, uint32_t n);
+
 /* True when a FRAME_REQ may go out now: READY and fewer than max_in_flight
  * frames outstanding. */
 bool rtp_driver_can_submit(const struct rtp_driver *d);

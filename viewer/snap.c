@@ -254,6 +254,14 @@ static int snap_orbit(struct snap *s, struct rtp_view *v, uint32_t *received, ui
     bool verbose = desc->view.drv.verbose;
     float eye0[3];
     memcpy(eye0, v->eye, sizeof eye0);
+    /* the orbit's first views, for the brick split's axes */
+    struct rtp_view ahead[8];
+    uint32_t na = n < 8 ? n : 8;
+    for (uint32_t k = 0; k < na; k++) {
+        ahead[k] = *v;
+        orbit(eye0, v->center, v->up, 2 * M_PI * k / n, ahead[k].eye);
+    }
+    rtp_driver_expect_views(s->drv, ahead, na);
     uint64_t t_last = 0, t_quiet = rtp_now_us();
     while (*received < n) {
         if (rtp_net_stop)

@@ -7,10 +7,10 @@
 # those of the equal grid of --balance off from frame 2 on, the first frame
 # sized from a measurement). Object space the same way: 4 and 5 ranks with
 # --balance on give one raycaster's pictures (PNG byte-identical, depth to
-# the last bits), and the orbit around z gets
-# slabs across z (every brick fetched after frame 0 spans the whole x and y
-# of the volume) where --balance off keeps the 2x2 columns; nothing left
-# behind.
+# the last bits), and the orbit around z gets slabs across z (every brick
+# fetched spans the whole x and y of the volume, from frame 0 on: rtp-snap
+# tells the driver its orbit) where --balance off keeps the 2x2 columns;
+# nothing left behind.
 set -u
 . "$(dirname "$0")/lib.sh"
 if ! { [ -x "$BIN/rtp-raycaster" ] && [ -x "$BIN/rtp-loader" ] && [ -x "$BIN/rtp-phantom" ]; }; then
@@ -96,10 +96,12 @@ osame() {
 osame obj-ref obj-on4
 osame obj-ref obj-on5
 osame obj-ref obj-off4
-sl=$(slabs obj-on4 4)
+# rtp-snap tells the driver its orbit ahead (rtp_driver_expect_views):
+# slabs from frame 0 on
+sl=$(slabs obj-on4 0)
 [ "$sl" = all ]
-ok $? "obj-on4: the bricks after frame 0 are slabs across z, the whole 64x64 of x and y ($sl)"
-sl=$(slabs obj-on5 5)
+ok $? "obj-on4: every brick fetched, frame 0 on, a slab across z, the whole 64x64 of x and y ($sl)"
+sl=$(slabs obj-on5 0)
 [ "$sl" = all ]
 ok $? "obj-on5: slabs across z too ($sl)"
 sl=$(slabs obj-off4 0)
