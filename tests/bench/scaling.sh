@@ -115,7 +115,8 @@ run() {
         echo "status=$st frames=$ndone fps=${fps:-0} first_ms=$(( ${t_first:-$t0} - t0 ))" \
             "full_ms=$([ -n "$t_full" ] && echo $((t_full - t0)) || echo -)" \
             "deg_all=$(grep -c '^frame .*DEGRADED' "$log")" \
-            "reassign=$(sed -n 's/.* \([0-9]*\) reassignments.*/\1/p' "$log" | tail -1)"
+            "reassign=$(sed -n 's/.* \([0-9]*\) reassignments.*/\1/p' "$log" | tail -1)" \
+            "refetch=$(grep -c ': frame [1-9][0-9]* after the brick' "$log")"
         # /proc: mean CPU ms per frame after the first sample of the
         # processes FROM..TO-1 of cpu0/cpul ("-" where one is unknown)
         per_frame() {
@@ -190,14 +191,14 @@ fi
 # ---- S(N), W(N) --------------------------------------------------------------
 echo
 echo "## Modeled speedup and total work (LP_NUM_THREADS=1 per raycaster, CPU ms per frame)"
-printf '%-6s %-9s %-6s %-7s %2s | %8s %8s | %6s %6s %-7s %-6s | %6s %6s %-7s %-6s | %5s %5s\n' \
+printf '%-6s %-9s %-6s %-7s %2s | %8s %8s | %6s %6s %-7s %-6s | %6s %6s %-7s %-6s | %5s %8s\n' \
     data size decomp balance N "busy/p" "busy/st" "S/proc" "S/st" target verdict "W/proc" "W/st" \
-    target verdict fps "re/dg"
+    target verdict fps "re/dg/bf"
 for ds in "${datasets[@]}"; do
     IFS=: read -r dname dvol dq dsz <<<"$ds"
     for dc in $decomps; do
         bals=(on)
-        [ "$dc" = screen ] && [ $balance_ok -eq 1 ] && bals=(on off)
+        [ $balance_ok -eq 1 ] && bals=(on off)
         for bal in "${bals[@]}"; do
             extra=()
             [ "$bal" = off ] && extra=(--balance off)
@@ -226,17 +227,19 @@ for ds in "${datasets[@]}"; do
                 esac
                 [ "$st" != - ] && sv=$(bench_verdict "$Sv" "${st:0:2}" "${st:2}")
                 [ "$wt" != - ] && wv=$(bench_verdict "$Wv" "${wt:0:2}" "${wt:2}")
-                printf '%-6s %-9s %-6s %-7s %2s | %8s %8s | %6s %6s %-7s %-6s | %6s %6s %-7s %-6s | %5s %5s\n' \
+                printf '%-6s %-9s %-6s %-7s %2s | %8s %8s | %6s %6s %-7s %-6s | %6s %6s %-7s %-6s | %5s %8s\n' \
                     "$dname" "$dsz" "$dc" "$bal" "$n" "$pb" "$sb" "$Sp" "$Ss" "$st" "$sv" "$Wp" "$Ws" \
-                    "$wt" "$wv" "$(get "$nm" fps)" "$(get "$nm" reassign)/$(get "$nm" deg_all)"
+                    "$wt" "$wv" "$(get "$nm" fps)" \
+                    "$(get "$nm" reassign)/$(get "$nm" deg_all)/$(get "$nm" refetch)"
             done
         done
     done
 done
 echo "(busy/p: the busiest rank's mean CPU ms/frame from /proc; busy/st: mean over frames of the"
 echo " busiest rank's cpu_ms from stats.tsv, '-' where rtp-snap writes no cpu_ms columns;"
-echo " fps: rtp-snap's median, 1 thread per rank on $(nproc) shared cores; re/dg: reassignments"
-echo " and degraded frames; compositor deadline ${deadline} ms (0: adaptive))"
+echo " fps: rtp-snap's median, 1 thread per rank on $(nproc) shared cores; re/dg/bf: reassignments,"
+echo " degraded frames and bricks fetched after frame 0 (object space: the balanced split moved);"
+echo " compositor deadline ${deadline} ms (0: adaptive))"
 
 # ---- real wall fps and pipeline overhead (head, 512^2) ------------------------
 echo
