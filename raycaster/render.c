@@ -652,7 +652,10 @@ static int read_back(struct rtp_rc *rc, const struct rtp_frame_req *req, const s
     uint32_t w = g->w, h = g->h;
     uint64_t t0 = rtp_now_us();
     size_t px = (size_t)w * h;
-    bool curv = req->shade == RTP_SHADE_CURV_RAW;
+    /* RTP_STATS (measurements): the march's counters in the curvature
+     * channels, read back as their bits */
+    bool curv = req->shade == RTP_SHADE_CURV_RAW ||
+                (rc->desc.defines && strstr(rc->desc.defines, "RTP_STATS"));
     double fetches = 0.0;
     gl->PixelStorei(GL_PACK_ALIGNMENT, 4);
     uint32_t nread = g->nlayers;

@@ -74,6 +74,55 @@ layout(early_fragment_tests) in;
 #endif
 #endif
 
+// RTP_FIRST_STOP: a brick's ray (one opaque surface, the first crossing,
+// one layer) stops at its first sample at or above the isovalue that is
+// not a crossing it owns. Exact: with sample 0's virtual predecessor below
+// (docs/CONVENTIONS.md), a sample at or above the isovalue has the ray's
+// first crossing at or before it. Every sample this march passed before
+// was below, not owned, or an owned crossing (which it would have taken),
+// and the samples before the march's start are either before the owned
+// box (2 samples of margin) or in below blocks (the proxy); so the first
+// crossing belongs to another brick, whose hit is nearer than any later
+// one here (a crossing's depth lies in its step [t_{k-1}, t_k]) and wins
+// the compositor's depth test. A rear brick's ray that starts inside the
+// solid thus leaves at once instead of marching on to the head's back.
+// Several layers (nth > 1), several surfaces and the whole region keep the
+// full march; RTP_NO_FIRST_STOP (measurements only) turns it off.
+#if defined(RTP_ONE_LAYER) && !defined(RTP_WHOLE) && !defined(RTP_MULTI) && \
+    !defined(RTP_NO_FIRST_STOP)
+#define RTP_FIRST_STOP 1
+#endif
+
+// RTP_STATS (measurements only, rtp_rc_desc.defines): instead of its
+// shading, every ray writes what its march did into layer 0 (y: field
+// evaluations | after the first non-owned sample at or above the
+// isovalue << 16; z: skip iterations | after that sample << 8 | Lipschitz
+// jumps << 16 | flags << 24; w: evaluations before the owned box),
+// discarded rays too. RTP_EMPTY discards every ray at once (a framelet's
+// fixed cost), RTP_NO_HIT_WORK skips the refinement and shading of a hit
+#ifdef RTP_STATS
+uint st_pre = 0u, st_ev = 0u, st_evd = 0u, st_sk = 0u, st_skd = 0u, st_lip = 0u, st_fl = 0u;
+bool st_dead = false;
+#define ST_FL_START_ABOVE 1u // the march's first sample is at or above the isovalue
+#define ST_FL_HIT 2u         // an owned crossing was found
+#define ST_FL_DEAD 4u        // a non-owned sample at or above the isovalue was met
+#define ST_FL_CULLED 8u      // the occluder's limit discarded the ray before the march
+uvec4 st_pack(float depth)
+{
+    return uvec4(floatBitsToUint(depth), min(st_ev, 65535u) | min(st_evd, 65535u) << 16,
+                 min(st_sk, 255u) | min(st_skd, 255u) << 8 | min(st_lip, 255u) << 16 |
+                     st_fl << 24,
+                 min(st_pre, 0xffffffu));
+}
+#define LEAVE                                                                                      \
+    {                                                                                              \
+        o_layer[0] = st_pack(1.0 / 0.0);                                                           \
+        return;                                                                                    \
+    }
+#else
+#define LEAVE discard
+#endif
+
 vec3 g_d;
 
 // Block b's entry of the skip grid and of the derivative bounds: through
@@ -210,6 +259,9 @@ float refine_iso(float iso, float ta, float fa, float tb, float fb)
 
 void main()
 {
+#ifdef RTP_EMPTY
+    discard; // measurements: what a framelet costs without its rays
+#endif
     uvec4 res[RTP_NL];
     uvec4 none = uvec4(0x7f800000u, 0u, 0u, 0u); // +inf depth
     for (int l = 0; l < RTP_NL; l++)
@@ -227,7 +279,7 @@ void main()
     int count = 0;
 #ifndef RTP_COUNT
     if (!(t_out > t0))
-        discard; // misses the region: stays cleared
+        LEAVE; // misses the region: stays cleared
 #endif
 
     if (t_out > t0) {
@@ -251,8 +303,12 @@ void main()
         // after tlim - 2 dt loses the compositor's nearest depth: rays
         // wholly behind it leave, the others march no further
         float tlim = texelFetch(u_occ, ivec2(gl_FragCoord.xy), 0).r + u_occ_margin + 3.0 * dt;
-        if (tlim < tb_in)
-            discard;
+        if (tlim < tb_in) {
+#ifdef RTP_STATS
+            st_fl |= ST_FL_CULLED;
+#endif
+            LEAVE;
+        }
         t_out = min(t_out, tlim);
 #endif
         float tb_out = min(slab_exit(u_blo, u_bhi, inv), t_out);
@@ -271,7 +327,7 @@ void main()
         float tpx = texelFetch(u_proxy, ivec2(gl_FragCoord.xy), 0).r;
 #ifndef RTP_COUNT
         if (!(tpx - 2.0 * dt < t_out))
-            discard;
+            LEAVE;
 #endif
         int kp = int(floor((min(tpx, t_out) - t0) * idt)) - 2;
         if (kp > k) {
@@ -326,6 +382,23 @@ void main()
                     // with the others (its value is needed anyway)
                     if (up && !prev_above && owned && have_prev)
                         break;
+#ifdef RTP_FIRST_STOP
+                    if (up && u_first == 1) {
+                        stop = true; // see RTP_FIRST_STOP
+                        break;
+                    }
+#endif
+#ifdef RTP_STATS
+                    if (up && !st_dead) {
+                        st_dead = true;
+                        st_fl |= ST_FL_DEAD | (st_ev + st_sk == 0u ? ST_FL_START_ABOVE : 0u);
+                    }
+#endif
+#endif
+#ifdef RTP_STATS
+                    st_sk++;
+                    if (st_dead)
+                        st_skd++;
 #endif
                     // every sample inside the cube of (2 dist - 1)^3
                     // inactive blocks around b has this sign: jump to the
@@ -358,6 +431,13 @@ void main()
                 float tp = t0 + float(k - 1) * dt;
                 vec3 ve = want_prev ? (u_eye + tp * g_d) * u_isp : v;
                 float f = field_q(ve - u_dlo);
+#ifdef RTP_STATS
+                st_ev++;
+                if (!seen)
+                    st_pre++;
+                if (st_dead)
+                    st_evd++;
+#endif
                 if (want_prev) {
                     prev_f = f;
                     prev_known = true;
@@ -393,6 +473,16 @@ void main()
                         break;
                     }
                 }
+#ifdef RTP_FIRST_STOP
+                if (above && u_first == 1)
+                    break; // see RTP_FIRST_STOP: found stays false
+#endif
+#ifdef RTP_STATS
+                if (above && !st_dead) {
+                    st_dead = true;
+                    st_fl |= ST_FL_DEAD | (st_ev + st_sk == 1u ? ST_FL_START_ABOVE : 0u);
+                }
+#endif
 #endif
                 prev_above = above;
                 prev_f = f;
@@ -439,6 +529,9 @@ void main()
                 if (kmax >= float(k)) {
                     k = int(kmax) + 1;
                     prev_known = false;
+#ifdef RTP_STATS
+                    st_lip++;
+#endif
                 }
 #endif
             }
@@ -447,7 +540,7 @@ void main()
             // first hit leave now (the targets were cleared to "no hit")
 #ifndef RTP_COUNT
             if (!found && l == 0)
-                discard;
+                LEAVE;
 #endif
             if (!found)
                 break;
@@ -496,6 +589,7 @@ void main()
             // point evaluated once) and shade
             float tb = t0 + float(k) * dt;
             float th = tb;
+#ifndef RTP_NO_HIT_WORK
             if (k > 0) {
                 float ta = t0 + float(k - 1) * dt;
                 float fa = prev_f; // both ends known: no evaluation here
@@ -523,7 +617,12 @@ void main()
                 th = fb == fa ? tb : ta + (tb - ta) * (u_iso - fa) / (fb - fa);
                 fb = fb0;
             }
+#endif
+#ifdef RTP_NO_HIT_WORK
+            res[l] = uvec4(floatBitsToUint(tb), 0u, 0u, 0xffffffu); // measurements
+#else
             res[l] = shade_hit(th, u_rgb[0]);
+#endif
             // go on after sample k, which is at or above the isovalue
             prev_above = true;
             prev_f = fb;
@@ -534,6 +633,11 @@ void main()
     }
 #ifdef RTP_COUNT
     res[0].z = uint(rtp_nfetch);
+#endif
+#ifdef RTP_STATS
+    if (res[0].x != none.x)
+        st_fl |= ST_FL_HIT;
+    res[0] = st_pack(uintBitsToFloat(res[0].x));
 #endif
     for (int l = 0; l < RTP_NL; l++)
         o_layer[l] = res[l];

@@ -512,6 +512,209 @@ static void split_bench(const struct vol *v, uint32_t size, int nframes)
     rtp_rc_destroy(&rc);
 }
 
+/* ---- --causes: where a framelet's CPU goes beyond its rays ------------- */
+
+/* the shader variants of --causes (rtp_rc_desc.defines, raycast.frag) */
+enum { CV_OLD, CV_STOP, CV_EMPTY, CV_NOHIT, CV_STATS, CV_STATS_STOP, CV_NUM };
+static const char *const cv_name[CV_NUM] = {"old march", "first stop", "empty", "no hit work",
+                                            "stats", "stats stop"};
+static const char *const cv_def[CV_NUM] = {
+    "#define RTP_NO_FIRST_STOP 1\n",
+    NULL,
+    "#define RTP_EMPTY 1\n",
+    "#define RTP_NO_FIRST_STOP 1\n#define RTP_NO_HIT_WORK 1\n",
+    "#define RTP_NO_FIRST_STOP 1\n#define RTP_STATS 1\n",
+    "#define RTP_STATS 1\n"};
+
+/* What the RTP_STATS rays of one framelet did, summed. */
+struct cstats {
+    double rays, culled, ev, evd, sk, skd, lip, pre, above, dead, hits, lost, lostfar;
+};
+
+/* Sums out's RTP_STATS channels; whole (the whole image's depth, size^2)
+ * says which hits lose the compositor's depth test. */
+static void cstats_add(const struct rtp_rc_out *o, const float *whole, uint32_t size,
+                       struct cstats *s)
+{
+    for (uint32_t j = 0; j < o->h; j++)
+        for (uint32_t i = 0; i < o->w; i++) {
+            size_t p = (size_t)j * o->w + i;
+            uint32_t y, z;
+            memcpy(&y, &o->curv[2 * p], 4);
+            memcpy(&z, &o->curv[2 * p + 1], 4);
+            const uint8_t *c = o->bgr + 3 * p;
+            uint32_t pre = c[0] | (uint32_t)c[1] << 8 | (uint32_t)c[2] << 16, fl = z >> 24;
+            if (y == 0 && z == 0 && pre == 0)
+                continue; /* rejected before the shader (early z) or missed */
+            s->rays++;
+            s->culled += (fl & 8u) != 0;
+            s->ev += y & 0xffff;
+            s->evd += y >> 16;
+            s->sk += z & 0xff;
+            s->skd += z >> 8 & 0xff;
+            s->lip += z >> 16 & 0xff;
+            s->pre += pre;
+            s->above += (fl & 1u) != 0;
+            s->dead += (fl & 4u) != 0;
+            if (fl & 2u) {
+                float d = o->depth[p], w = whole[(size_t)(o->y + j) * size + o->x + i];
+                s->hits++;
+                s->lost += !(d <= w); /* another brick's nearer hit wins */
+                s->lostfar += !(d <= w + 1e-3f * fabsf(w)); /* by more than rounding */
+            }
+        }
+}
+
+static void cstats_print(const char *label, const struct cstats *s, int nf)
+{
+    printf("| %-14s | %6.0f | %6.0f | %5.1f | %5.1f | %5.1f | %5.1f | %4.1f | %4.1f | %6.0f | "
+           "%6.0f | %6.0f | %6.0f | %6.0f |\n",
+           label, s->rays / nf, s->culled / nf, s->ev / fmax(s->rays, 1), s->evd / fmax(s->rays, 1),
+           s->sk / fmax(s->rays, 1), s->skd / fmax(s->rays, 1), s->lip / fmax(s->rays, 1),
+           s->pre / fmax(s->rays, 1), s->above / nf, s->dead / nf, s->hits / nf, s->lost / nf, s->lostfar / nf);
+}
+
+/* --causes N: N bricks with occlusion culling (or, RC_CAUSES_TILES=1, N
+ * tiles) rendered frame by frame beside one whole image, each framelet by
+ * every variant above: median CPU ms per framelet and variant, and the
+ * RTP_STATS counters per framelet. */
+static void causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nframes)
+{
+    bool tiles = getenv("RC_CAUSES_TILES") && *getenv("RC_CAUSES_TILES");
+    struct rtp_assign as[RTP_ASSIGN_MAX], whole = {0, {0, 0, size, size, 0, 0}};
+    struct rtp_rc *rw[CV_NUM] = {0}, *rb[CV_NUM][RTP_ASSIGN_MAX] = {{0}};
+    const uint32_t o[3] = {0, 0, 0};
+    struct rtp_occ_grid g;
+    uint8_t *le = NULL;
+    uint32_t k = 0;
+    static double c[CV_NUM][RTP_ASSIGN_MAX + 1][64];
+    struct cstats st[2][RTP_ASSIGN_MAX + 1];
+    double nlost[2][2] = {{0}}; /* hits behind the whole image's, equal to it */
+    float *wd = malloc((size_t)size * size * sizeof(float));
+    const char *al = getenv("RC_CAUSES_ALIGN");
+    memset(st, 0, sizeof st);
+    if (nframes > 64)
+        nframes = 64;
+    occ_grid(v, &g, &le);
+    if (tiles)
+        split_tiles(n, size, size, as);
+    else
+        split_bricks(n, o, v->sizes, v->spacing, as, &k);
+    for (int cv = 0; cv < CV_NUM; cv++) {
+        rw[cv] = make_rc_defines(false, cv_def[cv]);
+        if (upload(rw[cv], v))
+            goto out;
+        for (uint32_t b = 0; b < n && !tiles; b++) {
+            uint32_t gh = 3;
+            rb[cv][b] = make_rc_defines(false, cv_def[cv]);
+            /* RC_CAUSES_ALIGN=1 (4 bricks: cuts at 128): a ghost of 5 puts
+             * the delivered origin, where the brick's skip grid starts, on
+             * the whole volume's blocks of 3 */
+            if (al && *al)
+                gh = 5;
+            if (upload_brick(rb[cv][b], v, as[b].box, gh) || rtp_rc_occ_set(rb[cv][b], &g, &rdiag))
+                goto out;
+        }
+    }
+    for (int i = -1; i < nframes; i++) { /* -1: warm-up */
+        struct rtp_frame_req fr;
+        struct rtp_rc_out out;
+        int f = i < 0 ? 0 : i;
+        frame(&fr, v, size, size, 0.05 * f, RTP_SHADE_PHONG, RTP_FILTER_CUBIC, true, v->iso);
+        fr.nassign = 0;
+        for (int cv = 0; cv < CV_NUM; cv++) {
+            /* the old march first (its depth judges the others' hits); the
+             * others' order rotates, so that the machine's load hits each
+             * alike */
+            int kk = cv == 0 ? CV_OLD : 1 + (cv - 1 + f) % (CV_NUM - 1);
+            double c0 = cpu_ms();
+            fr.decomp = RTP_DECOMP_SCREEN;
+            if (rtp_rc_render(rw[kk], &fr, &whole, &out, &rdiag))
+                goto fail;
+            if (i >= 0)
+                c[kk][n][i] = cpu_ms() - c0;
+            if (kk == CV_OLD)
+                memcpy(wd, out.depth, (size_t)size * size * sizeof(float));
+            if (i >= 0 && kk >= CV_STATS)
+                cstats_add(&out, wd, size, &st[kk - CV_STATS][n]);
+        }
+        for (int cv = 0; cv < CV_NUM; cv++) {
+            int kk = (cv + f) % CV_NUM;
+            for (uint32_t b = 0; b < n; b++) {
+                fr.decomp = tiles ? RTP_DECOMP_SCREEN : RTP_DECOMP_OBJECT;
+                double c0 = cpu_ms();
+                if (rtp_rc_render(tiles ? rw[kk] : rb[kk][b], &fr, &as[b], &out, &rdiag))
+                    goto fail;
+                if (i >= 0)
+                    c[kk][b][i] = cpu_ms() - c0;
+                if (i >= 0 && (kk == CV_OLD || kk == CV_STOP))
+                    for (uint32_t j = 0; j < out.h; j++)
+                        for (uint32_t x = 0; x < out.w; x++) {
+                            float d = out.depth[(size_t)j * out.w + x];
+                            float w = wd[(size_t)(out.y + j) * size + out.x + x];
+                            nlost[kk][0] += isfinite(d) && !(d <= w);
+                            nlost[kk][1] += isfinite(d) && d == w;
+                        }
+                if (i >= 0 && kk >= CV_STATS)
+                    cstats_add(&out, wd, size, &st[kk - CV_STATS][b]);
+            }
+        }
+    }
+    printf("%s %u^2, %u %s%s, %d frames: median CPU ms per framelet and variant\n", v->name,
+           size, n, tiles ? "tiles" : "bricks with occlusion culling",
+           al && *al ? " (aligned)" : "", nframes);
+    printf("| framelet | %s | %s | %s | %s | %s | %s |\n|---|---|---|---|---|---|---|\n",
+           cv_name[0], cv_name[1], cv_name[2], cv_name[3], cv_name[4], cv_name[5]);
+    double sum[CV_NUM] = {0};
+    for (uint32_t b = 0; b <= n; b++) {
+        char label[32];
+        snprintf(label, sizeof label, b == n ? "whole" : "%u", b);
+        printf("| %-8s |", label);
+        for (int cv = 0; cv < CV_NUM; cv++) {
+            qsort(c[cv][b], (size_t)nframes, sizeof(double), cmp_double);
+            double m = c[cv][b][nframes / 2];
+            if (b < n)
+                sum[cv] += m;
+            printf(" %6.1f |", m);
+        }
+        printf("\n");
+    }
+    printf("| sum      |");
+    for (int cv = 0; cv < CV_NUM; cv++)
+        printf(" %6.1f |", sum[cv]);
+    printf("\nhits per frame behind the whole image's / equal to it, all bricks: old march %.0f / "
+           "%.0f, first stop %.0f / %.0f\n",
+           nlost[0][0] / nframes, nlost[0][1] / nframes, nlost[1][0] / nframes,
+           nlost[1][1] / nframes);
+    printf("\nper framelet and frame: rays shaded (not rejected by early z), culled by the "
+           "occluder; per ray: evaluations, of them after the first non-owned sample at or above "
+           "the isovalue (dead), skip iterations, dead ones, Lipschitz jumps, evaluations before "
+           "the owned box; rays whose march starts at or above the isovalue, rays with a dead "
+           "part, hits, hits that lose the depth test\n");
+    for (int s = 0; s < 2; s++) {
+        printf("%s:\n| framelet | rays | culled | ev | ev dead | skip | skip dead | lip | pre | "
+               "start above | dead | hits | lost | lost by > 1e-3 |\n|---|---|---|---|---|---|---|---|---|"
+               "---|---|---|---|---|\n",
+               s ? "first stop" : "old march");
+        for (uint32_t b = 0; b <= n; b++) {
+            char label[32];
+            snprintf(label, sizeof label, b == n ? "whole" : "%u", b);
+            cstats_print(label, &st[s][b], nframes);
+        }
+    }
+    goto out;
+fail:
+    fprintf(stderr, "rc-bench: %s\n", rdiag.msg);
+out:
+    for (int cv = 0; cv < CV_NUM; cv++) {
+        rtp_rc_destroy(&rw[cv]);
+        for (uint32_t b = 0; b < n; b++)
+            rtp_rc_destroy(&rb[cv][b]);
+    }
+    free(le);
+    free(wd);
+}
+
 /* How far two renderings of the same frame are apart. */
 struct ab_diff {
     size_t ndiff, npx;  /* pixels whose colour or depth bits differ */
@@ -878,6 +1081,13 @@ int main(int argc, char **argv)
             split_bench(&v, 512, nframes);
             free(v.vox);
             return 0;
+        } else if (strcmp(argv[i], "--causes") == 0 && i + 1 < argc) {
+            uint32_t nb = (uint32_t)atoi(argv[++i]);
+            if (nb < 1 || nb > RTP_ASSIGN_MAX || !head(RTP_VOXEL_U8, &v))
+                return 1;
+            causes_bench(&v, 512, nb, nframes);
+            free(v.vox);
+            return 0;
         } else if (strcmp(argv[i], "--surfaces") == 0) {
             uint32_t sz = i + 1 < argc && atoi(argv[i + 1]) > 0 ? (uint32_t)atoi(argv[++i]) : 512;
             head(RTP_VOXEL_U8, &v);
@@ -888,7 +1098,7 @@ int main(int argc, char **argv)
             g_main_only = true, nsizes = 1;
         else {
             fprintf(stderr, "usage: rc-bench [--nifti FILE] [--frames N] "
-                            "[--only512] [--main] [--ab DEFINES] [--split] [--surfaces [SIZE]] | "
+                            "[--only512] [--main] [--ab DEFINES] [--split] [--causes N] [--surfaces [SIZE]] | "
                             "--rss-child RAW u8|u16 X Y Z "
                             "SIZE\n");
             return 2;

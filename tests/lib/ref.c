@@ -414,6 +414,22 @@ static void march_pixel(const struct march *m, const double dir[3], struct rtp_r
     uint32_t cap = m->multi ? RTP_HITS_MAX : m->nth;
     double A = 0;
     bool done = false;
+    /* a brick's first crossing of one opaque surface: from two samples
+     * before its box on, a sample at or above the isovalue that is not a
+     * crossing it owns ends the march without a hit, as the shader's
+     * RTP_FIRST_STOP does (the ray's first crossing is another brick's) */
+    bool first_stop = m->d->brick && !m->multi && m->nth == 1;
+    double kwin = 0;
+    if (first_stop) {
+        double bin = -INFINITY;
+        for (int a = 0; a < 3; a++) {
+            double lo = m->bo[a] * m->s[a], hi = ((double)m->bo[a] + m->bs[a]) * m->s[a];
+            double t1 = (lo - eye[a]) / dir[a], t2 = (hi - eye[a]) / dir[a];
+            if (dir[a] != 0)
+                bin = fmax(bin, fmin(t1, t2));
+        }
+        kwin = fmax(floor((bin - t0) / dt) - 2, 0);
+    }
     for (uint32_t k = 0; !done; k++) {
         double t = t0 + k * dt;
         if (!(t < tout))
@@ -422,6 +438,8 @@ static void march_pixel(const struct march *m, const double dir[3], struct rtp_r
         for (int a = 0; a < 3; a++)
             p[a] = eye[a] + t * dir[a];
         if (m->d->brick && !owns(m, p)) {
+            if (first_stop && k >= kwin && band_of(m, rtp_ref_value(m->vol, m->filter, p)) > 0)
+                break;
             have_prev = false;
             continue;
         }
@@ -433,6 +451,8 @@ static void march_pixel(const struct march *m, const double dir[3], struct rtp_r
                 fprev = field_at(m, eye, dir, tp);
             lo = band_of(m, fprev);
         }
+        if (first_stop && band > 0 && lo >= band)
+            break;
         /* each isovalue crossed upward in this step is its own crossing,
          * refined to it; ordered along the ray */
         double th[RTP_SURF_MAX];
