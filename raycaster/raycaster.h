@@ -101,6 +101,7 @@ struct rtp_rc_out {
     bool occ;                 /* the occluder pass ran (its time is in ms_render) */
     size_t occ_faces;         /* occluder faces drawn */
     double ms_occ;            /* the occluder pass, classification included */
+    double ms_proxy;          /* the proxy pass (its time is in ms_render) */
     uint32_t occ_culled;      /* with rtp_rc_set_occ_count: rays culled whole */
 };
 

@@ -929,6 +929,7 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
         return r;
     out->occ = occ;
     out->ms_occ = ms_occ;
+    out->ms_proxy = ms_proxy;
     out->occ_faces = occ_faces;
     if (occ && rc->occ_count && (r = count_culled(rc, req, &g, occ_margin, out, diag)))
         return r;

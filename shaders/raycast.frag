@@ -88,9 +88,10 @@ layout(early_fragment_tests) in;
 // solid thus leaves at once instead of marching on to the head's back.
 // Several layers (nth > 1), several surfaces and the whole region keep the
 // full march; RTP_NO_FIRST_STOP (measurements only) turns it off.
-#if defined(RTP_ONE_LAYER) && !defined(RTP_WHOLE) && !defined(RTP_MULTI) && \
-    !defined(RTP_NO_FIRST_STOP)
+#if defined(RTP_ONE_LAYER) && !defined(RTP_WHOLE) && !defined(RTP_MULTI)
+#ifndef RTP_NO_FIRST_STOP
 #define RTP_FIRST_STOP 1
+#endif
 #endif
 
 // RTP_STATS (measurements only, rtp_rc_desc.defines): instead of its
@@ -114,11 +115,7 @@ uvec4 st_pack(float depth)
                      st_fl << 24,
                  min(st_pre, 0xffffffu));
 }
-#define LEAVE                                                                                      \
-    {                                                                                              \
-        o_layer[0] = st_pack(1.0 / 0.0);                                                           \
-        return;                                                                                    \
-    }
+#define LEAVE { o_layer[0] = st_pack(1.0 / 0.0); return; }
 #else
 #define LEAVE discard
 #endif

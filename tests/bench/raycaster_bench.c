@@ -590,6 +590,10 @@ static void causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nfr
     static double c[CV_NUM][RTP_ASSIGN_MAX + 1][64];
     struct cstats st[2][RTP_ASSIGN_MAX + 1];
     double nlost[2][2] = {{0}}; /* hits behind the whole image's, equal to it */
+    /* [empty, first stop][framelet]: wall ms of the proxy pass, the
+     * occluder pass, clears + draw, read-back, the whole call; pixels */
+    static double stage[2][RTP_ASSIGN_MAX + 1][6];
+    memset(stage, 0, sizeof stage);
     float *wd = malloc((size_t)size * size * sizeof(float));
     const char *al = getenv("RC_CAUSES_ALIGN");
     memset(st, 0, sizeof st);
@@ -628,11 +632,21 @@ static void causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nfr
              * alike */
             int kk = cv == 0 ? CV_OLD : 1 + (cv - 1 + f) % (CV_NUM - 1);
             double c0 = cpu_ms();
+            uint64_t w0 = rtp_now_us();
             fr.decomp = RTP_DECOMP_SCREEN;
             if (rtp_rc_render(rw[kk], &fr, &whole, &out, &rdiag))
                 goto fail;
             if (i >= 0)
                 c[kk][n][i] = cpu_ms() - c0;
+            if (i >= 0 && (kk == CV_EMPTY || kk == CV_STOP)) {
+                double *t = stage[kk == CV_STOP][n];
+                t[0] += out.ms_proxy;
+                t[1] += out.ms_occ;
+                t[2] += out.ms_render - out.ms_proxy - out.ms_occ;
+                t[3] += out.ms_readback;
+                t[4] += (double)(rtp_now_us() - w0) / 1000.0;
+                t[5] += (double)out.w * out.h;
+            }
             if (kk == CV_OLD)
                 memcpy(wd, out.depth, (size_t)size * size * sizeof(float));
             if (i >= 0 && kk >= CV_STATS)
@@ -643,10 +657,20 @@ static void causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nfr
             for (uint32_t b = 0; b < n; b++) {
                 fr.decomp = tiles ? RTP_DECOMP_SCREEN : RTP_DECOMP_OBJECT;
                 double c0 = cpu_ms();
+                uint64_t w0 = rtp_now_us();
                 if (rtp_rc_render(tiles ? rw[kk] : rb[kk][b], &fr, &as[b], &out, &rdiag))
                     goto fail;
                 if (i >= 0)
                     c[kk][b][i] = cpu_ms() - c0;
+                if (i >= 0 && (kk == CV_EMPTY || kk == CV_STOP)) {
+                    double *t = stage[kk == CV_STOP][b];
+                    t[0] += out.ms_proxy;
+                    t[1] += out.ms_occ;
+                    t[2] += out.ms_render - out.ms_proxy - out.ms_occ;
+                    t[3] += out.ms_readback;
+                    t[4] += (double)(rtp_now_us() - w0) / 1000.0;
+                    t[5] += (double)out.w * out.h;
+                }
                 if (i >= 0 && (kk == CV_OLD || kk == CV_STOP))
                     for (uint32_t j = 0; j < out.h; j++)
                         for (uint32_t x = 0; x < out.w; x++) {
@@ -682,6 +706,18 @@ static void causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nfr
     printf("| sum      |");
     for (int cv = 0; cv < CV_NUM; cv++)
         printf(" %6.1f |", sum[cv]);
+    for (int e = 0; e < 2; e++) {
+        printf("\n%s, wall ms per frame: | framelet | pixels | proxy pass | occluder pass | "
+               "clears + draw | read-back | rest of the call | call |\n",
+               e ? "first stop" : "empty");
+        for (uint32_t b = 0; b <= n; b++) {
+            const double *t = stage[e][b];
+            printf("| %-8s%s | %7.0f | %5.2f | %5.2f | %6.2f | %5.2f | %5.2f | %6.2f |\n",
+                   b == n ? "whole" : "", b == n ? "" : (char[]){(char)('0' + b % 10), 0},
+                   t[5] / nframes, t[0] / nframes, t[1] / nframes, t[2] / nframes, t[3] / nframes,
+                   (t[4] - t[0] - t[1] - t[2] - t[3]) / nframes, t[4] / nframes);
+        }
+    }
     printf("\nhits per frame behind the whole image's / equal to it, all bricks: old march %.0f / "
            "%.0f, first stop %.0f / %.0f\n",
            nlost[0][0] / nframes, nlost[0][1] / nframes, nlost[1][0] / nframes,
