@@ -258,6 +258,9 @@ void main()
 {
 #ifdef RTP_EMPTY
     discard; // measurements: what a framelet costs without its rays
+#ifdef RTP_EMPTY_RETURN
+    return;
+#endif
 #endif
     uvec4 res[RTP_NL];
     uvec4 none = uvec4(0x7f800000u, 0u, 0u, 0u); // +inf depth

@@ -515,16 +515,18 @@ static void split_bench(const struct vol *v, uint32_t size, int nframes)
 /* ---- --causes: where a framelet's CPU goes beyond its rays ------------- */
 
 /* the shader variants of --causes (rtp_rc_desc.defines, raycast.frag) */
-enum { CV_OLD, CV_STOP, CV_EMPTY, CV_NOHIT, CV_STATS, CV_STATS_STOP, CV_NUM };
-static const char *const cv_name[CV_NUM] = {"old march", "first stop", "empty", "no hit work",
-                                            "stats", "stats stop"};
+enum { CV_OLD, CV_STOP, CV_EMPTY, CV_NOHIT, CV_STATS, CV_STATS_STOP, CV_NODRAW, CV_NUM };
+static const char *const cv_name[CV_NUM] = {"old march",   "first stop", "discard at once",
+                                            "no hit work", "stats",      "stats stop",
+                                            "no shader"};
 static const char *const cv_def[CV_NUM] = {
     "#define RTP_NO_FIRST_STOP 1\n",
     NULL,
     "#define RTP_EMPTY 1\n",
     "#define RTP_NO_FIRST_STOP 1\n#define RTP_NO_HIT_WORK 1\n",
     "#define RTP_NO_FIRST_STOP 1\n#define RTP_STATS 1\n",
-    "#define RTP_STATS 1\n"};
+    "#define RTP_STATS 1\n",
+    "#define RTP_EMPTY 1\n#define RTP_EMPTY_RETURN 1\n"};
 
 /* What the RTP_STATS rays of one framelet did, summed. */
 struct cstats {
@@ -591,8 +593,9 @@ static void causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nfr
     struct cstats st[2][RTP_ASSIGN_MAX + 1];
     double nlost[2][2] = {{0}}; /* hits behind the whole image's, equal to it */
     /* [empty, first stop][framelet]: wall ms of the proxy pass, the
-     * occluder pass, clears + draw, read-back, the whole call; pixels */
-    static double stage[2][RTP_ASSIGN_MAX + 1][6];
+     * occluder pass, clears + draw, read-back, the whole call; pixels,
+     * proxy and occluder faces */
+    static double stage[2][RTP_ASSIGN_MAX + 1][8];
     memset(stage, 0, sizeof stage);
     float *wd = malloc((size_t)size * size * sizeof(float));
     const char *al = getenv("RC_CAUSES_ALIGN");
@@ -604,20 +607,30 @@ static void causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nfr
         split_tiles(n, size, size, as);
     else
         split_bricks(n, o, v->sizes, v->spacing, as, &k);
+    /* RC_CAUSES_DEFS: GLSL lines added to every variant's (A/B runs) */
+    const char *extra = getenv("RC_CAUSES_DEFS");
+    static char defs[CV_NUM][512];
+    for (int cv = 0; cv < CV_NUM; cv++)
+        snprintf(defs[cv], sizeof defs[cv], "%s%s", extra ? extra : "",
+                 cv_def[cv] ? cv_def[cv] : "");
     for (int cv = 0; cv < CV_NUM; cv++) {
-        rw[cv] = make_rc_defines(false, cv_def[cv]);
+        rw[cv] = make_rc_defines(false, *defs[cv] ? defs[cv] : NULL);
         if (upload(rw[cv], v))
             goto out;
+        rtp_rc_set_proxy(rw[cv], !getenv("RC_CAUSES_NOPROXY"));
         for (uint32_t b = 0; b < n && !tiles; b++) {
             uint32_t gh = 3;
-            rb[cv][b] = make_rc_defines(false, cv_def[cv]);
+            rb[cv][b] = make_rc_defines(false, *defs[cv] ? defs[cv] : NULL);
             /* RC_CAUSES_ALIGN=1 (4 bricks: cuts at 128): a ghost of 5 puts
              * the delivered origin, where the brick's skip grid starts, on
              * the whole volume's blocks of 3 */
             if (al && *al)
                 gh = 5;
-            if (upload_brick(rb[cv][b], v, as[b].box, gh) || rtp_rc_occ_set(rb[cv][b], &g, &rdiag))
+            if (upload_brick(rb[cv][b], v, as[b].box, gh) ||
+                (!getenv("RC_CAUSES_NOOCC") && rtp_rc_occ_set(rb[cv][b], &g, &rdiag)))
                 goto out;
+            /* RC_CAUSES_NOPROXY, RC_CAUSES_NOOCC: where the fixed cost goes */
+            rtp_rc_set_proxy(rb[cv][b], !getenv("RC_CAUSES_NOPROXY"));
         }
     }
     for (int i = -1; i < nframes; i++) { /* -1: warm-up */
@@ -646,10 +659,11 @@ static void causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nfr
                 t[3] += out.ms_readback;
                 t[4] += (double)(rtp_now_us() - w0) / 1000.0;
                 t[5] += (double)out.w * out.h;
+                t[6] += (double)out.proxy_faces;
             }
             if (kk == CV_OLD)
                 memcpy(wd, out.depth, (size_t)size * size * sizeof(float));
-            if (i >= 0 && kk >= CV_STATS)
+            if (i >= 0 && (kk == CV_STATS || kk == CV_STATS_STOP))
                 cstats_add(&out, wd, size, &st[kk - CV_STATS][n]);
         }
         for (int cv = 0; cv < CV_NUM; cv++) {
@@ -670,6 +684,8 @@ static void causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nfr
                     t[3] += out.ms_readback;
                     t[4] += (double)(rtp_now_us() - w0) / 1000.0;
                     t[5] += (double)out.w * out.h;
+                    t[6] += (double)out.proxy_faces;
+                    t[7] += (double)out.occ_faces;
                 }
                 if (i >= 0 && (kk == CV_OLD || kk == CV_STOP))
                     for (uint32_t j = 0; j < out.h; j++)
@@ -679,7 +695,7 @@ static void causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nfr
                             nlost[kk][0] += isfinite(d) && !(d <= w);
                             nlost[kk][1] += isfinite(d) && d == w;
                         }
-                if (i >= 0 && kk >= CV_STATS)
+                if (i >= 0 && (kk == CV_STATS || kk == CV_STATS_STOP))
                     cstats_add(&out, wd, size, &st[kk - CV_STATS][b]);
             }
         }
@@ -687,8 +703,8 @@ static void causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nfr
     printf("%s %u^2, %u %s%s, %d frames: median CPU ms per framelet and variant\n", v->name,
            size, n, tiles ? "tiles" : "bricks with occlusion culling",
            al && *al ? " (aligned)" : "", nframes);
-    printf("| framelet | %s | %s | %s | %s | %s | %s |\n|---|---|---|---|---|---|---|\n",
-           cv_name[0], cv_name[1], cv_name[2], cv_name[3], cv_name[4], cv_name[5]);
+    printf("| framelet | %s | %s | %s | %s | %s | %s | %s |\n|---|---|---|---|---|---|---|---|\n",
+           cv_name[0], cv_name[1], cv_name[2], cv_name[3], cv_name[4], cv_name[5], cv_name[6]);
     double sum[CV_NUM] = {0};
     for (uint32_t b = 0; b <= n; b++) {
         char label[32];
@@ -708,14 +724,15 @@ static void causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nfr
         printf(" %6.1f |", sum[cv]);
     for (int e = 0; e < 2; e++) {
         printf("\n%s, wall ms per frame: | framelet | pixels | proxy pass | occluder pass | "
-               "clears + draw | read-back | rest of the call | call |\n",
+               "clears + draw | read-back | rest of the call | call | proxy faces | occluder faces |\n",
                e ? "first stop" : "empty");
         for (uint32_t b = 0; b <= n; b++) {
             const double *t = stage[e][b];
-            printf("| %-8s%s | %7.0f | %5.2f | %5.2f | %6.2f | %5.2f | %5.2f | %6.2f |\n",
+            printf("| %-8s%s | %7.0f | %5.2f | %5.2f | %6.2f | %5.2f | %5.2f | %6.2f | %6.0f | %6.0f |\n",
                    b == n ? "whole" : "", b == n ? "" : (char[]){(char)('0' + b % 10), 0},
                    t[5] / nframes, t[0] / nframes, t[1] / nframes, t[2] / nframes, t[3] / nframes,
-                   (t[4] - t[0] - t[1] - t[2] - t[3]) / nframes, t[4] / nframes);
+                   (t[4] - t[0] - t[1] - t[2] - t[3]) / nframes, t[4] / nframes, t[6] / nframes,
+                   t[7] / nframes);
         }
     }
     printf("\nhits per frame behind the whole image's / equal to it, all bricks: old march %.0f / "
