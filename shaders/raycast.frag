@@ -146,7 +146,8 @@ vec3 g_d;
 // trilinear), RTP_SKIP (empty-space skipping), RTP_HESS (curvature shading),
 // RTP_COUNT (fetch counter), RTP_PROXY (march starts at the rasterized
 // first non-below block), RTP_OCC (object space: rays behind a proven
-// crossing leave), RTP_WHOLE and RTP_ONE_LAYER (below and above).
+// crossing leave), RTP_WHOLE and RTP_ONE_LAYER (below and above); from
+// them follows RTP_FIRST_STOP (below).
 // llvmpipe executes both sides of every branch for all 8 lanes of a SIMD
 // group, so anything not needed is compiled out and the march loop holds
 // nothing but the march.

@@ -561,7 +561,7 @@ static void cstats_add(const struct rtp_rc_out *o, const float *whole, uint32_t 
             if (fl & 2u) {
                 float d = o->depth[p], w = whole[(size_t)(o->y + j) * size + o->x + i];
                 s->hits++;
-                s->lost += !(d <= w); /* another brick's nearer hit wins */
+                s->lost += !(d <= w);                       /* another brick's nearer hit wins */
                 s->lostfar += !(d <= w + 1e-3f * fabsf(w)); /* by more than rounding */
             }
         }
@@ -573,7 +573,8 @@ static void cstats_print(const char *label, const struct cstats *s, int nf)
            "%6.0f | %6.0f | %6.0f | %6.0f |\n",
            label, s->rays / nf, s->culled / nf, s->ev / fmax(s->rays, 1), s->evd / fmax(s->rays, 1),
            s->sk / fmax(s->rays, 1), s->skd / fmax(s->rays, 1), s->lip / fmax(s->rays, 1),
-           s->pre / fmax(s->rays, 1), s->above / nf, s->dead / nf, s->hits / nf, s->lost / nf, s->lostfar / nf);
+           s->pre / fmax(s->rays, 1), s->above / nf, s->dead / nf, s->hits / nf, s->lost / nf,
+           s->lostfar / nf);
 }
 
 /* --causes N: N bricks with occlusion culling (or, RC_CAUSES_TILES=1, N
@@ -700,9 +701,9 @@ static void causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nfr
             }
         }
     }
-    printf("%s %u^2, %u %s%s, %d frames: median CPU ms per framelet and variant\n", v->name,
-           size, n, tiles ? "tiles" : "bricks with occlusion culling",
-           al && *al ? " (aligned)" : "", nframes);
+    printf("%s %u^2, %u %s%s, %d frames: median CPU ms per framelet and variant\n", v->name, size,
+           n, tiles ? "tiles" : "bricks with occlusion culling", al && *al ? " (aligned)" : "",
+           nframes);
     printf("| framelet | %s | %s | %s | %s | %s | %s | %s |\n|---|---|---|---|---|---|---|---|\n",
            cv_name[0], cv_name[1], cv_name[2], cv_name[3], cv_name[4], cv_name[5], cv_name[6]);
     double sum[CV_NUM] = {0};
@@ -724,11 +725,13 @@ static void causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nfr
         printf(" %6.1f |", sum[cv]);
     for (int e = 0; e < 2; e++) {
         printf("\n%s, wall ms per frame: | framelet | pixels | proxy pass | occluder pass | "
-               "clears + draw | read-back | rest of the call | call | proxy faces | occluder faces |\n",
+               "clears + draw | read-back | rest of the call | call | proxy faces | occluder faces "
+               "|\n",
                e ? "first stop" : "empty");
         for (uint32_t b = 0; b <= n; b++) {
             const double *t = stage[e][b];
-            printf("| %-8s%s | %7.0f | %5.2f | %5.2f | %6.2f | %5.2f | %5.2f | %6.2f | %6.0f | %6.0f |\n",
+            printf("| %-8s%s | %7.0f | %5.2f | %5.2f | %6.2f | %5.2f | %5.2f | %6.2f | %6.0f | "
+                   "%6.0f |\n",
                    b == n ? "whole" : "", b == n ? "" : (char[]){(char)('0' + b % 10), 0},
                    t[5] / nframes, t[0] / nframes, t[1] / nframes, t[2] / nframes, t[3] / nframes,
                    (t[4] - t[0] - t[1] - t[2] - t[3]) / nframes, t[4] / nframes, t[6] / nframes,
@@ -746,7 +749,8 @@ static void causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nfr
            "part, hits, hits that lose the depth test\n");
     for (int s = 0; s < 2; s++) {
         printf("%s:\n| framelet | rays | culled | ev | ev dead | skip | skip dead | lip | pre | "
-               "start above | dead | hits | lost | lost by > 1e-3 |\n|---|---|---|---|---|---|---|---|---|"
+               "start above | dead | hits | lost | lost by > 1e-3 "
+               "|\n|---|---|---|---|---|---|---|---|---|"
                "---|---|---|---|---|\n",
                s ? "first stop" : "old march");
         for (uint32_t b = 0; b <= n; b++) {
@@ -1150,10 +1154,12 @@ int main(int argc, char **argv)
         } else if (strcmp(argv[i], "--main") == 0)
             g_main_only = true, nsizes = 1;
         else {
-            fprintf(stderr, "usage: rc-bench [--nifti FILE] [--frames N] "
-                            "[--only512] [--main] [--ab DEFINES] [--split] [--causes N] [--surfaces [SIZE]] | "
-                            "--rss-child RAW u8|u16 X Y Z "
-                            "SIZE\n");
+            fprintf(
+                stderr,
+                "usage: rc-bench [--nifti FILE] [--frames N] "
+                "[--only512] [--main] [--ab DEFINES] [--split] [--causes N] [--surfaces [SIZE]] | "
+                "--rss-child RAW u8|u16 X Y Z "
+                "SIZE\n");
             return 2;
         }
     }

@@ -116,8 +116,8 @@ static void case_run(const struct rcf_vol *v, const struct rtp_frame_req *fr0, c
         for (int b = 0; b < nb; b++)
             same = same && memcmp(ldep[0][b], ldep[1][b], n * sizeof(float)) == 0 &&
                    memcmp(lbgr[0][b], lbgr[1][b], n * 3) == 0;
-        tap_ok(same, "%s: nth %u, every brick's %u layers are the full march's, bit for bit",
-               what, fr.nth, fr.nth);
+        tap_ok(same, "%s: nth %u, every brick's %u layers are the full march's, bit for bit", what,
+               fr.nth, fr.nth);
         return;
     }
     uint32_t nhit = 0;
@@ -125,8 +125,7 @@ static void case_run(const struct rcf_vol *v, const struct rtp_frame_req *fr0, c
         nhit += isfinite(mdep[0][p]);
     tap_ok(memcmp(mdep[0], mdep[1], sizeof mdep[0]) == 0 &&
                memcmp(mbgr[0], mbgr[1], sizeof mbgr[0]) == 0 && nhit > 0,
-           "%s: %d bricks merged, first stop = full march, bit for bit (%u hits)", what, nb,
-           nhit);
+           "%s: %d bricks merged, first stop = full march, bit for bit (%u hits)", what, nb, nhit);
     struct rcf_cmp c;
     rcf_compare(&c, mbgr[0], mdep[0], wbgr, wdep, W * H, 1e-4 * diag, 2);
     tap_ok(c.hit_mismatch <= W * H / 1000 && c.depth_bad == 0 && c.chan_bad <= c.chan_total / 200,
@@ -137,8 +136,8 @@ static void case_run(const struct rcf_vol *v, const struct rtp_frame_req *fr0, c
         tap_ok(f0 >= 0 && f0 < 0.95 * f1, "%s: the first stop engages: %.0f fetches, full %.0f",
                what, f0, f1);
     else
-        tap_ok(f0 >= 0 && f0 <= f1, "%s: no more fetches than the full march: %.0f, %.0f", what,
-               f0, f1);
+        tap_ok(f0 >= 0 && f0 <= f1, "%s: no more fetches than the full march: %.0f, %.0f", what, f0,
+               f1);
 }
 
 /* A u8 volume n^3, voxel value from fn(x, y, z) in [0, 1]. */
