@@ -88,6 +88,16 @@ layout(early_fragment_tests) in;
 // solid thus leaves at once instead of marching on to the head's back.
 // Several layers (nth > 1), several surfaces and the whole region keep the
 // full march; RTP_NO_FIRST_STOP (measurements only) turns it off.
+//
+// Only samples whose values are exact count: those within a voxel of the
+// owned box ([tx0, tx1) along the ray), whose cubic support lies inside
+// the ghosts (at least 3 voxels, docs/CONVENTIONS.md). The march's first
+// sample, two steps before the box, and the proxy's start can lie farther
+// out, where the brick's texture clamps at its delivered box: a thin sheet
+// at that edge would look like solid there. The stop comes at such a
+// sample evaluated at or above the isovalue, or skipped in an above block
+// or by a Lipschitz jump from a value at or above it (the samples skipped
+// keep that sign), as tests/lib/ref.c's brick mode checks every sample.
 #if defined(RTP_ONE_LAYER) && !defined(RTP_WHOLE) && !defined(RTP_MULTI)
 #ifndef RTP_NO_FIRST_STOP
 #define RTP_FIRST_STOP 1
@@ -313,6 +323,10 @@ void main()
         t_out = min(t_out, tlim);
 #endif
         float tb_out = min(slab_exit(u_blo, u_bhi, inv), t_out);
+#ifdef RTP_FIRST_STOP
+        float tx0 = slab_entry(u_blo - u_sp, u_bhi + u_sp, inv);
+        float tx1 = slab_exit(u_blo - u_sp, u_bhi + u_sp, inv);
+#endif
         // start two samples before the owned box: the first one only gives
         // its successor a predecessor (and is never owned); k = 0 has a
         // virtual predecessor below the isovalue
@@ -383,12 +397,6 @@ void main()
                     // with the others (its value is needed anyway)
                     if (up && !prev_above && owned && have_prev)
                         break;
-#ifdef RTP_FIRST_STOP
-                    if (up && u_first == 1) {
-                        stop = true; // see RTP_FIRST_STOP
-                        break;
-                    }
-#endif
 #ifdef RTP_STATS
                     if (up && !st_dead) {
                         st_dead = true;
@@ -409,7 +417,15 @@ void main()
                     vec3 clo = ((b - (dist - 1.0)) * u_block + u_dlo) * u_sp;
                     vec3 chi = ((b + dist) * u_block + u_dlo) * u_sp;
                     float te = slab_exit(clo, chi, inv);
-                    k = max(int(ceil((te - t0) * idt - 0.01)), k + 1);
+                    int kn = max(int(ceil((te - t0) * idt - 0.01)), k + 1);
+#ifdef RTP_FIRST_STOP
+                    // samples k .. kn - 1 are all at or above the isovalue
+                    if (up && u_first == 1 && t < tx1 && t0 + float(kn - 1) * dt >= tx0) {
+                        stop = true;
+                        break;
+                    }
+#endif
+                    k = kn;
                     prev_above = up;
 #ifdef RTP_MULTI
                     prev_band = bband;
@@ -475,7 +491,7 @@ void main()
                     }
                 }
 #ifdef RTP_FIRST_STOP
-                if (above && u_first == 1)
+                if (above && u_first == 1 && t >= tx0 && t < tx1)
                     break; // see RTP_FIRST_STOP: found stays false
 #endif
 #ifdef RTP_STATS
@@ -528,6 +544,12 @@ void main()
                     tx += adv * tdel;
                 }
                 if (kmax >= float(k)) {
+#ifdef RTP_FIRST_STOP
+                    // samples k .. kmax keep the sign of f
+                    if (f >= u_iso && u_first == 1 && t0 + float(k) * dt < tx1 &&
+                        t0 + kmax * dt >= tx0)
+                        break;
+#endif
                     k = int(kmax) + 1;
                     prev_known = false;
 #ifdef RTP_STATS

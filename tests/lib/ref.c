@@ -378,6 +378,19 @@ static void shade_hit(const struct march *m, const double eye[3], const double d
         h->rgb[a] = clampd(c[a], 0, 1);
 }
 
+/* Whether p lies within a voxel of the owned box (any distance past a
+ * region face): the shader's RTP_FIRST_STOP trusts only such samples. */
+static bool near_box(const struct march *m, const double p[3])
+{
+    for (int a = 0; a < 3; a++) {
+        double v = p[a] / m->s[a];
+        bool lo_face = m->bo[a] == m->ro[a], hi_face = m->bo[a] + m->bs[a] == m->ro[a] + m->rs[a];
+        if ((!lo_face && v < m->bo[a] - 1.0) || (!hi_face && !(v < m->bo[a] + m->bs[a] + 1.0)))
+            return false;
+    }
+    return true;
+}
+
 static void march_pixel(const struct march *m, const double dir[3], struct rtp_ref_pixel *out)
 {
     const double *eye = m->d->cam.eye;
@@ -415,7 +428,8 @@ static void march_pixel(const struct march *m, const double dir[3], struct rtp_r
     double A = 0;
     bool done = false;
     /* a brick's first crossing of one opaque surface: from two samples
-     * before its box on, a sample at or above the isovalue that is not a
+     * before its box on, a sample within a voxel of the box (its value
+     * exact through the ghosts) at or above the isovalue that is not a
      * crossing it owns ends the march without a hit, as the shader's
      * RTP_FIRST_STOP does (the ray's first crossing is another brick's) */
     bool first_stop = m->d->brick && !m->multi && m->nth == 1;
@@ -438,7 +452,8 @@ static void march_pixel(const struct march *m, const double dir[3], struct rtp_r
         for (int a = 0; a < 3; a++)
             p[a] = eye[a] + t * dir[a];
         if (m->d->brick && !owns(m, p)) {
-            if (first_stop && k >= kwin && band_of(m, rtp_ref_value(m->vol, m->filter, p)) > 0)
+            if (first_stop && k >= kwin && near_box(m, p) &&
+                band_of(m, rtp_ref_value(m->vol, m->filter, p)) > 0)
                 break;
             have_prev = false;
             continue;
