@@ -4,7 +4,8 @@
  * bytes as with the full march (RTP_NO_FIRST_STOP), the rule does engage
  * (fewer fetches), and the hits that must stay do: the eye inside the solid
  * (the cap hit at t0), a cavity around the eye whose wall lies in other
- * bricks, a surface on a brick face, and the n-th crossing (full march). */
+ * bricks, a surface on a brick face, a thin sheet where a brick's texture
+ * clamps, and the n-th crossing (full march). */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -178,6 +179,17 @@ static double cavity(double x, double y, double z, double n)
     return inner * outer;
 }
 
+/* Air with a sheet of one voxel at x = 29 (0.8: its B-spline peaks at 0.53,
+ * over the isovalue 0.5 for a fifth of a voxel, so most rays' samples miss
+ * it) and solid for x >= 36. Split at x = 32 with ghosts of 3, the sheet is
+ * the upper brick's first delivered voxel: outside that box its texture
+ * clamps to the sheet's value, above the isovalue, where the field is air. */
+static double sheet(double x, double y, double z, double n)
+{
+    (void)y, (void)z, (void)n;
+    return x >= 36.0 ? 1.0 : floor(x) == 29.0 ? 0.8 : 0.0;
+}
+
 /* Solid (1) for z >= n/2, air below: the surface on the bricks' z face. */
 static double slab(double x, double y, double z, double n)
 {
@@ -246,6 +258,22 @@ int main(void)
     /* from outside: the cube's faces hide the cavity */
     rcf_frame(&fr, &v, W, H, dir, 1.3, 0.5, RTP_SHADE_PHONG);
     case_run(&v, &fr, "cavity cube from outside, 8 bricks", eight64, 8, true);
+    rcf_free(&v);
+
+    /* a thin sheet on the upper brick's ghost face: a sample where its
+     * texture clamps must not stop the march (the rays that miss the sheet
+     * show the solid behind it, in the upper brick) */
+    if (make_vol(&v, 64, sheet))
+        return tap_ok(false, "sheet made"), 1;
+    const double along_x[3] = {-1.0, 0.15, 0.1};
+    rcf_frame(&fr, &v, W, H, along_x, 1.3, 0.5, RTP_SHADE_PHONG);
+    const uint32_t halves[2][6] = {{0, 0, 0, 32, 64, 64}, {32, 0, 0, 32, 64, 64}};
+    /* step 1: the march's first sample lies 2-3 voxels before the box,
+     * where its support reaches past the ghosts of 3 */
+    fr.step = 1.0f;
+    case_run(&v, &fr, "a thin sheet on a brick's ghost face, step 1, 2 bricks", halves, 2, false);
+    fr.step = 1.7f;
+    case_run(&v, &fr, "a thin sheet on a brick's ghost face, step 1.7, 2 bricks", halves, 2, false);
     rcf_free(&v);
 
     /* the surface on the bricks' z face, seen from below and obliquely:
