@@ -583,7 +583,8 @@ static void cstats_print(const char *label, const struct cstats *s, int nf)
  * RTP_STATS counters per framelet. */
 static void causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nframes)
 {
-    bool tiles = getenv("RC_CAUSES_TILES") && *getenv("RC_CAUSES_TILES");
+    const char *ct = getenv("RC_CAUSES_TILES");
+    bool tiles = ct && *ct;
     struct rtp_assign as[RTP_ASSIGN_MAX], whole = {0, {0, 0, size, size, 0, 0}};
     struct rtp_rc *rw[CV_NUM] = {0}, *rb[CV_NUM][RTP_ASSIGN_MAX] = {{0}};
     const uint32_t o[3] = {0, 0, 0};
