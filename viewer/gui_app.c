@@ -33,6 +33,7 @@
 #define MAX_VERTS 120000
 #define DISCONNECT_US 1500000u
 #define DEGRADED_RETRIES 3 /* asks for a degraded newest frame again (take_frame) */
+#define DEGRADED_RETRY_US 5000000u /* ... and for this long after the first of a run */
 #define PI_F 3.14159265358979f
 #define STR_(x) #x
 #define STR(x) STR_(x)
@@ -93,6 +94,7 @@ struct gui {
     uint64_t last_req_id;        /* the newest FRAME_REQ sent */
     unsigned retries;            /* degraded frames asked again since the
                                     last complete one */
+    uint64_t retry_from_us;      /* when the first of them was asked again */
     uint64_t degraded_retries;
     struct {
         uint64_t id, t_us;
@@ -611,12 +613,18 @@ static void take_frame(struct gui *g, uint64_t now)
      * shared by other test runs one repeat in 5 runs came back degraded
      * too (the driver backs its deadline off after each). Ask again for
      * the newest full frame when it is degraded, up to DEGRADED_RETRIES
-     * times; a pipeline that stays degraded is not asked again until it
-     * delivers a complete frame. */
+     * times, and for DEGRADED_RETRY_US after the first: on a cold shader
+     * cache (a fresh install, CI) the raycaster builds the two-surface
+     * program for longer than three backed-off deadlines, and the frame
+     * stayed degraded (gui_pipeline.sh check 10 on a fresh clone with an
+     * empty MESA_SHADER_CACHE_DIR). A pipeline that stays degraded is not
+     * asked again until it delivers a complete frame. */
     if (!(f->flags & RTP_FRAME_DEGRADED)) {
         g->retries = 0;
-    } else if (g->retries < DEGRADED_RETRIES && f->frame_id == g->last_req_id && !g->last_lowres &&
-               !g->dirty) {
+    } else if ((g->retries < DEGRADED_RETRIES || now - g->retry_from_us < DEGRADED_RETRY_US) &&
+               f->frame_id == g->last_req_id && !g->last_lowres && !g->dirty) {
+        if (!g->retries)
+            g->retry_from_us = now;
         g->retries++;
         g->dirty = true;
         g->degraded_retries++;
