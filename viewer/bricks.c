@@ -25,10 +25,14 @@ enum { VB = RTP_DRIVER_VMAP_BINS };
  * rank's cpu_ms varies by about 10 % from frame to frame on shared cores. */
 #define PLANE_TOL 0.15
 
-/* A plane that moved stays for this many splits: with 2 frames in flight
- * the next split is sized before any frame of the new one is measured, and
- * the MRI brain's root plane at 4 ranks, moving on each split, swung between
- * voxels 61 and 74 every frame (33 brick fetches in 16 frames). */
+/* After a plane moved, no plane moves for this many splits, and one plane
+ * at most moves in a split (the first in preorder, nearest the root): with
+ * 2 frames in flight the next split is sized before any frame of the new
+ * one is measured, and the MRI brain's root plane at 4 ranks, moving on
+ * each split, swung between voxels 61 and 74 every frame (33 brick fetches
+ * in 16 frames); 8 ranks of the head with each cut on its own hold fetched
+ * 30 bricks in 15 frames, and the fetches' uploads and skip grids made
+ * W(8) 4.35. */
 #define PLANE_HOLD 2
 
 /* Bricks of more voxels than this (a 512^3 volume's at 4 ranks and fewer)
@@ -109,10 +113,12 @@ struct bkd {
     struct rtp_assign *out;
     struct rtp_driver_bcut *cuts;
     uint32_t nout, ncut;
+    bool hold;  /* some cut of prev moved in the last PLANE_HOLD splits */
+    bool moved; /* a plane of this split moved */
 };
 
 /* The plane's projected area as the views see it: the box's cross-section
- * across axis a (world units) times the mean |d_a| of the view directions;
+ * across axis a (world units) times the largest |d_a| of the view directions;
  * with uniform weights the least is the longest axis. */
 static double plane_score(const struct bkd *c, const uint32_t s[3], int a)
 {
@@ -226,9 +232,10 @@ static int bkd_split(struct bkd *c, const uint32_t o[3], const uint32_t s[3], ui
         if (pv && pv->axis == ax && pv->at >= pmin && pv->at <= pmax) {
             double f = left_share(c, o, s, ax, pv->at, total);
             bool fits = f <= share * (1 + PLANE_TOL) && 1 - f <= (1 - share) * (1 + PLANE_TOL);
-            if (fits || big || pv->age < PLANE_HOLD ||
-                (at > pv->at ? at - pv->at : pv->at - at) < 2)
+            if (fits || big || c->hold || c->moved || (at > pv->at ? at - pv->at : pv->at - at) < 2)
                 at = pv->at;
+            else
+                c->moved = true;
         }
     } else {
         at = o[ax] + (uint32_t)llround((double)s[ax] * nl / n);
@@ -290,6 +297,8 @@ int rtp_driver_bricks_kd(uint32_t n, const uint32_t origin[3], const uint32_t si
                     .prev = prev,
                     .out = out,
                     .cuts = cuts};
+    for (uint32_t k = 0; prev && k + 1 < n; k++)
+        c.hold |= prev[k].age < PLANE_HOLD;
     int rc = bkd_split(&c, origin, size, n, true, diag);
     free(fm);
     return rc;

@@ -231,8 +231,9 @@ struct rtp_driver_bcut {
  * a voxel (8 where the box is 16 long). prev (n - 1 cuts, may be NULL) is
  * the split given out last for the same ranks and region: a cut keeps its
  * axis unless another one's plane is seen 30 % less, and its plane while
- * neither side's predicted cost is 15 % over its share, for 2 splits after
- * it moved, and against moves of one voxel; a box whose bricks hold more
+ * neither side's predicted cost is 15 % over its share and against moves
+ * of one voxel; one plane at most moves per split (the first in preorder),
+ * none while a cut of prev is younger than 2 splits; a box whose bricks hold more
  * than 16 Mi voxels each keeps both while its axis is allowed. Without map
  * and view this is
  * rtp_driver_bricks' split. cuts (room for n - 1, may be NULL) gets the

@@ -520,9 +520,19 @@ static void bricks_kd(void)
     for (int k = 0; k < 3; k++)
         cuts[k].age = 2;
     rtp_driver_bricks_kd(4, o0, head, iso, head, top, orbit, cuts, b, cuts2, &d);
-    tap_ok(b[0].box[5] > 64 && b[1].box[2] > 64 && cuts2[0].age == 0,
-           "... and 2 splits later: the planes follow (brick 0 %u thick, brick 1 at z %u)",
-           b[0].box[5], b[1].box[2]);
+    tap_ok(cuts2[0].at > 85 && cuts2[0].age == 0 && cuts2[1].at == cuts[1].at,
+           "... 2 splits later the root plane follows (at z %u), the one below it holds (%u): "
+           "one plane moves per split",
+           cuts2[0].at, cuts2[1].at);
+    struct rtp_driver_bcut cuts3[RTP_ASSIGN_MAX];
+    rtp_driver_bricks_kd(4, o0, head, iso, head, top, orbit, cuts2, b, cuts3, &d);
+    bool held = cuts3[1].at == cuts2[1].at;
+    for (int k = 0; k < 3; k++)
+        cuts2[k].age = 2;
+    rtp_driver_bricks_kd(4, o0, head, iso, head, top, orbit, cuts2, b, cuts3, &d);
+    tap_ok(held && cuts3[1].at > 64,
+           "... the next split holds every plane, and 2 later the next one follows (at z %u)",
+           cuts3[1].at);
     /* a plane along the views does not follow the map: looking along x
      * (x is seen at 0.98) with an orbit's tilt, the cost in low x */
     memset(top, 0, (size_t)VB * VB * VB * sizeof *top);
