@@ -216,10 +216,19 @@ static int bkd_split(struct bkd *c, const uint32_t o[3], const uint32_t s[3], ui
             (big || best >= AXIS_KEEP * plane_score(c, s, pv->axis)))
             ax = pv->axis;
     }
-    /* the plane: each side keeps a voxel, and MIN_THICK where the box is
-     * long enough (the sides' own cuts may go along other axes) */
-    uint32_t m = s[ax] >= 2 * thick ? thick : 1;
-    uint32_t pmin = o[ax] + m, pmax = o[ax] + s[ax] - m;
+    /* the plane: each side keeps MIN_THICK per brick where the box is that
+     * long, so its own cuts can stay across the same axis (a plane moved by
+     * the cost left 5 ranks of the 64^3 head a 2-brick side 15 voxels
+     * thick, cut along the view: tests/pipeline/balance.sh); else
+     * MIN_THICK, else a voxel (the sides' cuts may go along other axes) */
+    uint32_t ml = 1, mr = 1;
+    if (s[ax] >= n * thick) {
+        ml = nl * thick;
+        mr = (n - nl) * thick;
+    } else if (s[ax] >= 2 * thick) {
+        ml = mr = thick;
+    }
+    uint32_t pmin = o[ax] + ml, pmax = o[ax] + s[ax] - mr;
     double share = (double)nl / n;
     double total = 0;
     if (c->map && (!c->view || c->view[ax] <= ACROSS)) {

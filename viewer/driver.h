@@ -228,7 +228,8 @@ struct rtp_driver_bcut {
  * an axis looked across, or without view, the plane is where the map's
  * cost (NULL: the voxel count; each bin at least 2 % of the mean) divides
  * in the sides' ratio; along a view it halves the voxels; each side keeps
- * a voxel (8 where the box is 16 long). prev (n - 1 cuts, may be NULL) is
+ * 8 voxels per brick where the box is 8 n long, else 8 where it is 16
+ * long, else a voxel. prev (n - 1 cuts, may be NULL) is
  * the split given out last for the same ranks and region: a cut keeps its
  * axis unless another one's plane is seen 30 % less, and its plane while
  * neither side's predicted cost is 15 % over its share and against moves

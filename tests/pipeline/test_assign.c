@@ -473,6 +473,18 @@ static void bricks_kd(void)
         zmin = a[k].box[5] < zmin ? a[k].box[5] : zmin;
     tap_ok(zmin >= 8 && bpartition(a, 32, o0, c64),
            "32 bricks of 64^3 around z: a partition, no slab under 8 voxels (thinnest %u)", zmin);
+    /* 5 bricks of 64^3 around z with all the cost in its top eighth: the
+     * planes crowd there, and each side keeps 8 voxels per brick, so every
+     * brick is still a slab */
+    for (size_t i = 0; i < (size_t)VB * VB * VB; i++)
+        map[i] = i >= (size_t)VB * VB * (VB - VB / 8) ? 1.0f : 0.0f;
+    rtp_driver_bricks_kd(5, o0, c64, iso, c64, map, orbit, NULL, a, NULL, &d);
+    bool allslab = bpartition(a, 5, o0, c64);
+    for (uint32_t k = 0; k < 5; k++)
+        allslab &= a[k].box[3] == 64 && a[k].box[4] == 64 && a[k].box[5] >= 8;
+    tap_ok(allslab, "5 bricks of 64^3 around z, the cost in the top eighth: 5 slabs of 8 voxels "
+                    "or more (the last at z %u)",
+           a[4].box[2]);
 
     /* planes divide the map's cost: all of it in the lower half of z,
      * growing upward */
