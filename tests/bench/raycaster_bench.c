@@ -577,6 +577,21 @@ static void cstats_print(const char *label, const struct cstats *s, int nf)
            s->lostfar / nf);
 }
 
+/* One framelet's stage times into t (--causes): the proxy pass, the
+ * occluder pass, the rest of the render, read-back (ms), wall since w0,
+ * pixels, proxy and occluder faces. */
+static void stage_add(double *t, const struct rtp_rc_out *out, uint64_t w0)
+{
+    t[0] += out->ms_proxy;
+    t[1] += out->ms_occ;
+    t[2] += out->ms_render - out->ms_proxy - out->ms_occ;
+    t[3] += out->ms_readback;
+    t[4] += (double)(rtp_now_us() - w0) / 1000.0;
+    t[5] += (double)out->w * out->h;
+    t[6] += (double)out->proxy_faces;
+    t[7] += (double)out->occ_faces;
+}
+
 /* --causes N: N bricks with occlusion culling (or, RC_CAUSES_TILES=1, N
  * tiles) rendered frame by frame beside one whole image, each framelet by
  * every variant above: median CPU ms per framelet and variant, and the
@@ -654,14 +669,7 @@ static void causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nfr
             if (i >= 0)
                 c[kk][n][i] = cpu_ms() - c0;
             if (i >= 0 && (kk == CV_EMPTY || kk == CV_STOP)) {
-                double *t = stage[kk == CV_STOP][n];
-                t[0] += out.ms_proxy;
-                t[1] += out.ms_occ;
-                t[2] += out.ms_render - out.ms_proxy - out.ms_occ;
-                t[3] += out.ms_readback;
-                t[4] += (double)(rtp_now_us() - w0) / 1000.0;
-                t[5] += (double)out.w * out.h;
-                t[6] += (double)out.proxy_faces;
+                stage_add(stage[kk == CV_STOP][n], &out, w0);
             }
             if (kk == CV_OLD)
                 memcpy(wd, out.depth, (size_t)size * size * sizeof(float));
@@ -679,15 +687,7 @@ static void causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nfr
                 if (i >= 0)
                     c[kk][b][i] = cpu_ms() - c0;
                 if (i >= 0 && (kk == CV_EMPTY || kk == CV_STOP)) {
-                    double *t = stage[kk == CV_STOP][b];
-                    t[0] += out.ms_proxy;
-                    t[1] += out.ms_occ;
-                    t[2] += out.ms_render - out.ms_proxy - out.ms_occ;
-                    t[3] += out.ms_readback;
-                    t[4] += (double)(rtp_now_us() - w0) / 1000.0;
-                    t[5] += (double)out.w * out.h;
-                    t[6] += (double)out.proxy_faces;
-                    t[7] += (double)out.occ_faces;
+                    stage_add(stage[kk == CV_STOP][b], &out, w0);
                 }
                 if (i >= 0 && (kk == CV_OLD || kk == CV_STOP))
                     for (uint32_t j = 0; j < out.h; j++)
