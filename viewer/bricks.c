@@ -87,8 +87,7 @@ static void bin_span(uint32_t vsize, double a, double b, uint32_t *i0, uint32_t 
 }
 
 /* The map's cost inside box o/s (voxels), bins uniform inside. */
-static double box_cost(const float *map, const uint32_t vs[3], const double o[3],
-                       const double s[3])
+static double box_cost(const float *map, const uint32_t vs[3], const double o[3], const double s[3])
 {
     uint32_t i0[3], i1[3];
     for (int a = 0; a < 3; a++)

@@ -32,7 +32,7 @@
 
 #define MAX_VERTS 120000
 #define DISCONNECT_US 1500000u
-#define DEGRADED_RETRIES 3 /* asks for a degraded newest frame again (take_frame) */
+#define DEGRADED_RETRIES 3         /* asks for a degraded newest frame again (take_frame) */
 #define DEGRADED_RETRY_US 5000000u /* ... and for this long after the first of a run */
 #define PI_F 3.14159265358979f
 #define STR_(x) #x

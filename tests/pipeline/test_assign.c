@@ -409,7 +409,7 @@ static void bricks_kd(void)
             int r1 = rtp_driver_bricks(n, regs[r], regs[r] + 3, sp, a, &d);
             int r2 = rtp_driver_bricks_kd(n, regs[r], regs[r] + 3, sp, NULL, NULL, NULL, NULL, b,
                                           NULL, &d);
-            if (r1 != r2 || (!r1 && memcmp(a, b, n * sizeof a[0])))
+            if (r1 != r2 || (!r1 && memcmp(a, b, n * sizeof a[0]) != 0))
                 same = false;
         }
     tap_ok(same, "bricks_kd without map or view: rtp_driver_bricks' bricks for 4 regions, "
@@ -425,7 +425,8 @@ static void bricks_kd(void)
     uint32_t nbad = 0;
     for (uint32_t n = 1; n <= 64 && part; n++)
         for (int t = 0; t < 3; t++) {
-            uint32_t o[3] = {(uint32_t)(rand() % 8), (uint32_t)(rand() % 8), (uint32_t)(rand() % 8)};
+            uint32_t o[3] = {(uint32_t)(rand() % 8), (uint32_t)(rand() % 8),
+                             (uint32_t)(rand() % 8)};
             uint32_t s[3] = {vs[0] - o[0] - (uint32_t)(rand() % 8),
                              vs[1] - o[1] - (uint32_t)(rand() % 8),
                              vs[2] - o[2] - (uint32_t)(rand() % 8)};
@@ -443,8 +444,10 @@ static void bricks_kd(void)
                 nbad = n;
             }
         }
-    tap_ok(part, "bricks_kd: a partition of random regions for n = 1..64, any view, with and "
-                 "without map and prev (first bad n %u)", nbad);
+    tap_ok(part,
+           "bricks_kd: a partition of random regions for n = 1..64, any view, with and "
+           "without map and prev (first bad n %u)",
+           nbad);
 
     /* an orbit around z (every view sees z at 0.22, x and y up to 0.98):
      * slabs across z, 32 and 16 voxels thick */
@@ -482,8 +485,9 @@ static void bricks_kd(void)
     bool allslab = bpartition(a, 5, o0, c64);
     for (uint32_t k = 0; k < 5; k++)
         allslab &= a[k].box[3] == 64 && a[k].box[4] == 64 && a[k].box[5] >= 8;
-    tap_ok(allslab, "5 bricks of 64^3 around z, the cost in the top eighth: 5 slabs of 8 voxels "
-                    "or more (the last at z %u)",
+    tap_ok(allslab,
+           "5 bricks of 64^3 around z, the cost in the top eighth: 5 slabs of 8 voxels "
+           "or more (the last at z %u)",
            a[4].box[2]);
 
     /* planes divide the map's cost: all of it in the lower half of z,
