@@ -15,12 +15,14 @@ fi
 ph() { "$BIN/rtp-phantom" --kind head --sizes 64x48x40 --type i16 --spacing 1,1.2,1.5 --quiet "$@"; }
 ph --out "$T/v.nrrd" && ph --out "$T/s/" && ph --out "$T/j/" --dicom-syntax jpeg-lossless
 ok $? "rtp-phantom wrote the NRRD and two DICOM series of one phantom"
+# The plain bisection (--balance off): two runs compare to the last bit, and
+# balanced bricks would follow each run's own measured costs.
 run() { # name volume [launcher args]
     local name=$1 vol=$2
     shift 2
     "$LAUNCHER" --run-dir "$T/run-$name" --loader rtp-loader -r 2 -t object -s 64x48x40 \
         -i "$vol" -w 128x128 "$@" -a --out "$T/$name" --frames 2 --iso 550 \
-        --timeout-ms 60000 --deadline-ms 20000 >"$T/$name.log" 2>&1
+        --timeout-ms 60000 --deadline-ms 20000 --balance off >"$T/$name.log" 2>&1
     ok $? "$name: launcher exits 0 ($(tail -1 "$T/$name.log"))"
     check_clean "$T/run-$name" "$name"
 }

@@ -41,8 +41,11 @@ if [ -x "$BIN/rtp-raycaster" ] && [ -x "$BIN/rtp-phantom" ] && [ -x "$BIN/rtp-lo
     ran s3 screen 3
     same s1 s2
     same s1 s3
-    ran o1 object 1
-    ran o2 object 2
+    # the plain bisection (--balance off): balanced bricks follow each run's
+    # own measured costs, and a brick's depth rounds in its own texture
+    # coordinates, so two runs would not compare byte for byte
+    ran o1 object 1 --balance off
+    ran o2 object 2 --balance off
     same o1 o2
     # The writer: frame 5's PNG cannot be renamed into place (a directory
     # holds its name); the run fails and says which file.
