@@ -436,16 +436,24 @@ static int skip_pass(struct rtp_rc *rc, const struct rtp_frame_req *req, const s
     return 0;
 }
 
-/* Object space, one opaque surface, the first crossing: the occluder pass
- * over the footprint (timed into out->ms_occ); *occ says whether it drew,
- * *margin is the shader's. A frame of several surfaces or the n-th
- * crossing is not culled: a rear brick's hit may show there. */
+/* Whether the occluder pass may cull this framelet: object space (a
+ * footprint), one opaque surface, the first crossing, culling on and the
+ * loader's grid at hand. A frame of several surfaces or the n-th crossing
+ * is not culled: a rear brick's hit may show there. */
+static bool cullable(const struct rtp_rc *rc, const struct geom *g)
+{
+    return g->footprint && !g->multi && g->nlayers == 1 && g->first == 1 &&
+           !rc->desc.count_fetches && !rc->no_occ && rc->occ_have;
+}
+
+/* The occluder pass over the footprint where cullable (timed into
+ * out->ms_occ); *occ says whether it drew, *margin is the shader's. */
 static int occ_pass(struct rtp_rc *rc, const struct rtp_frame_req *req, const struct geom *g,
                     bool *occ, float *margin, struct rtp_rc_out *out, struct rtp_diag *diag)
 {
     *occ = false;
     *margin = 0.0f;
-    if (!g->footprint || g->multi || g->nlayers != 1 || g->first != 1 || rc->desc.count_fetches)
+    if (!cullable(rc, g))
         return 0;
     uint64_t t0 = rtp_now_us();
     uint32_t region[6];
@@ -924,9 +932,7 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
      * brick changes as bricks and view move, and a first build mid-orbit
      * stalls the rank (the head's balanced slabs, 4 ranks at 512^2: 450-500
      * ms of every rank's CPU at frame 3, 320 ms of one at frame 13). */
-    bool cullable = g.footprint && !g.multi && g.nlayers == 1 && g.first == 1 &&
-                    !rc->desc.count_fetches && !rc->no_occ && rc->occ_have;
-    if ((cullable && !rtp_rc_prog_get(rc, var ^ V_OCC, diag)) ||
+    if ((cullable(rc, &g) && !rtp_rc_prog_get(rc, var ^ V_OCC, diag)) ||
         !(pg = rtp_rc_prog_get(rc, var, diag)))
         return RTP_EGL;
     set_uniforms(rc, pg, req, &g);
