@@ -938,55 +938,11 @@ void rtp_driver_default_view(const struct rtp_driver *d, struct rtp_view *v)
     v->surf[0].opacity = 1;
 }
 
-/* Bricks by recursive bisection along the longest axis (world length). */
-static int bisect(const float sp[3], const uint32_t o[3], const uint32_t s[3], uint32_t n,
-                  uint32_t *rank, struct rtp_assign *out, uint32_t *nout, struct rtp_diag *diag)
-{
-    if (n == 1) {
-        struct rtp_assign *a = &out[(*nout)++];
-        a->rank = (*rank)++;
-        for (int i = 0; i < 3; i++) {
-            a->box[i] = o[i];
-            a->box[3 + i] = s[i];
-        }
-        return 0;
-    }
-    int ax = 0;
-    double best = -1;
-    for (int i = 0; i < 3; i++) {
-        double len = s[i] * (double)sp[i];
-        if (len > best) {
-            best = len;
-            ax = i;
-        }
-    }
-    uint32_t nl = n / 2;
-    uint32_t cut = (uint32_t)llround((double)s[ax] * nl / n);
-    if (cut < 1 || cut >= s[ax])
-        return rtp_diag_set(diag, RTP_EINVAL, "region %ux%ux%u is too small for %u bricks", s[0],
-                            s[1], s[2], n);
-    uint32_t o2[3] = {o[0], o[1], o[2]}, s1[3] = {s[0], s[1], s[2]};
-    uint32_t s2[3] = {s[0], s[1], s[2]};
-    s1[ax] = cut;
-    o2[ax] = o[ax] + cut;
-    s2[ax] = s[ax] - cut;
-    int rc = bisect(sp, o, s1, nl, rank, out, nout, diag);
-    if (!rc)
-        rc = bisect(sp, o2, s2, n - nl, rank, out, nout, diag);
-    return rc;
-}
-
 int rtp_driver_bricks(uint32_t n, const uint32_t origin[3], const uint32_t size[3],
                       const float spacing[3], struct rtp_assign *out, struct rtp_diag *diag)
 {
-    if (n < 1 || n > RTP_ASSIGN_MAX)
-        return rtp_diag_set(diag, RTP_ERANGE, "%u bricks: want 1..%u", n, RTP_ASSIGN_MAX);
-    if ((uint64_t)size[0] * size[1] * size[2] < n)
-        return rtp_diag_set(diag, RTP_EINVAL, "region %ux%ux%u is too small for %u bricks", size[0],
-                            size[1], size[2], n);
-    uint32_t rank = 0, nout = 0;
-    memset(out, 0, n * sizeof *out);
-    return bisect(spacing, origin, size, n, &rank, out, &nout, diag);
+    /* without map and view, the kd split is this bisection */
+    return rtp_driver_bricks_kd(n, origin, size, spacing, NULL, NULL, NULL, NULL, out, NULL, diag);
 }
 
 /* The extent [lo, hi) of bin i overlapping [a0, a1), both in bin units. */
