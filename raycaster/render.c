@@ -922,7 +922,9 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
         fill_out(rc, req, &g, false, out);
         return 0;
     }
-    if ((r = ensure_targets(rc, g.w, g.h, g.nlayers, diag)) ||
+    /* Targets for the whole image: a tile or footprint never exceeds it,
+     * and one that grows past what it had before reallocates them */
+    if ((r = ensure_targets(rc, req->width, req->height, g.nlayers, diag)) ||
         (r = skip_pass(rc, req, &g, skip, &proxy, &ms_proxy, diag)) ||
         (r = occ_pass(rc, req, &g, &occ, &occ_margin, out, diag)))
         return r;
