@@ -64,6 +64,13 @@ struct inflight {
     uint32_t repub_iv_ms;     /* the interval after that */
     struct rtp_frame_req req; /* what went out, for re-publishing */
     struct split split;
+    /* Some rank starts on it: the first frame or a rank back in the
+     * table. Its costs hold the first draws (and, in screen space, the
+     * volume's upload), not the picture's: the head phantom's frame 0 took
+     * 47-53 ms of each of 4 ranks against 15-17 ms after it. The balance
+     * does not learn from it. A new brick's upload and skip grid come
+     * before the framelet's CPU clock starts: those frames are measured. */
+    bool settling;
 };
 
 /* The recent costs of one kind of frame (full or preview), for the
@@ -123,6 +130,10 @@ struct rtp_driver {
      * per kill in the soak). */
     bool join_open;
     uint64_t join_from;
+    /* object space: the bricks of the last request submitted, to tell a
+     * rank given a new brick (which it fetches and uploads) */
+    struct rtp_assign last_bricks[RTP_ASSIGN_MAX];
+    uint32_t nlast_bricks;
     bool have_map;
     bool have_ratio;
     char vi_busy[128]; /* what the loader said while loading */
@@ -588,7 +599,7 @@ static int on_frame(struct rtp_driver *d, struct rtp_diag *diag)
         if (d->fl[i].id == id) {
             lat = (float)(now - d->fl[i].t_us) / 1000.0f;
             lowres = d->fl[i].lowres;
-            if (!m.u.frame.nmissing)
+            if (!m.u.frame.nmissing && !d->fl[i].settling)
                 learn_cost(d, &d->fl[i], &m.u.frame);
             if (!m.u.frame.nmissing && d->join_open && id >= d->join_from)
                 d->join_open = false;
@@ -1332,6 +1343,19 @@ static int kd_bricks(const struct rtp_driver *d, const struct rtp_view *v, uint3
     return 0;
 }
 
+/* Whether req (object space) gives a rank of the last object request a
+ * different brick: that rank fetches it from the loader and uploads it
+ * before it renders, as a rank back in the table does. */
+static bool bricks_moved(const struct rtp_driver *d, const struct rtp_frame_req *req)
+{
+    for (uint32_t k = 0; k < req->nassign; k++)
+        for (uint32_t j = 0; j < d->nlast_bricks; j++)
+            if (d->last_bricks[j].rank == req->assign[k].rank &&
+                memcmp(d->last_bricks[j].box, req->assign[k].box, sizeof req->assign[k].box))
+                return true;
+    return false;
+}
+
 /* rtp_driver_build_req, also recording a balanced split in *sp. */
 static int build(const struct rtp_driver *d, const struct rtp_view *v, uint64_t frame_id,
                  struct rtp_frame_req *req, struct split *sp, struct rtp_diag *diag)
@@ -1383,6 +1407,11 @@ static int build(const struct rtp_driver *d, const struct rtp_view *v, uint64_t 
     for (uint32_t k = 0; k < n; k++)
         req->assign[k].rank = ranks[k];
     req->nassign = n;
+    /* The balance moved a plane: the ranks with a new brick upload it
+     * (a measured 2 degraded frames and 2 reassignments early in a
+     * faultless -r 4 object run on the MRI brain with the adaptive one). */
+    if (!screen && !v->deadline_ms && req->deadline_ms < JOIN_DEADLINE_MS && bricks_moved(d, req))
+        req->deadline_ms = JOIN_DEADLINE_MS;
     struct rtp_msg m;
     m.type = RTP_MSG_FRAME_REQ;
     m.u.frame_req = *req;
@@ -1440,6 +1469,19 @@ int rtp_driver_submit(struct rtp_driver *d, const struct rtp_view *v, uint64_t *
     if (d->joined && d->table_gen != d->sub_gen && !d->join_open) {
         d->join_open = true;
         d->join_from = req->frame_id;
+    }
+    f->settling = d->table_gen != d->sub_gen || req->frame_id == 0;
+    if (req->decomp != RTP_DECOMP_SCREEN) {
+        /* until a frame with the new bricks is complete, as for a join */
+        if (bricks_moved(d, req)) {
+            d->join_open = true;
+            d->join_from = req->frame_id;
+            if (d->desc.verbose)
+                fprintf(stderr, "driver: frame %llu moves bricks: deadline %u ms\n",
+                        (unsigned long long)req->frame_id, req->deadline_ms);
+        }
+        memcpy(d->last_bricks, req->assign, req->nassign * sizeof req->assign[0]);
+        d->nlast_bricks = req->nassign;
     }
     d->sub_gen = d->table_gen;
     d->joined = false;

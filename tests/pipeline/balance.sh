@@ -108,3 +108,35 @@ ok $? "obj-on5: slabs across z too ($sl)"
 sl=$(slabs obj-off4 0)
 [ "$sl" != all ] && [ "$sl" != none ]
 ok $? "obj-off4: --balance off keeps the columns (a brick of $sl)"
+
+# The adaptive deadline: a request whose balanced split gives some rank a
+# new brick (which it fetches and uploads first) goes out with the join
+# deadline, as for a rank back in the table, and so does every request
+# until a frame with the new bricks is complete. Without it, such a
+# faultless run of the MRI brain at 4 ranks had 2 degraded frames and 2
+# reassignments.
+run_ad() { # name nrc [rtp-snap args]
+    local name=$1 n=$2
+    shift 2
+    RTP_RC_VERBOSE=1 "$LAUNCHER" --run-dir "$T/run-$name" -r "$n" -t object -i "$T/head.nrrd" \
+        -w 128x96 -a --out "$T/$name" --frames $N --timeout-ms 60000 -v "$@" >"$T/$name.log" 2>&1
+    ok $? "$name: $n raycasters, adaptive deadline, launcher exits 0 ($(tail -1 "$T/$name.log"))"
+    check_clean "$T/run-$name" "$name"
+}
+run_ad obj-ad4 4
+# the frames after 0 on which some rank uploaded a new brick, and the
+# driver's word on each (its deadline, or "none")
+fetches=$(awk '/rtp-raycaster [0-9]+: frame [0-9]+ after the brick/ { f = $4; if (f > 0) print f }' \
+    "$T/obj-ad4.log" | sort -un | tr '\n' ' ')
+bad=0 nf=0
+for f in $fetches; do
+    nf=$((nf + 1))
+    dl=$(awk -v f="$f" '$1 == "driver:" && $2 == "frame" && $3 == f && $4 == "moves" { print $7 }' "$T/obj-ad4.log")
+    [ -n "$dl" ] && [ "$dl" -ge 2000 ] || bad=$((bad + 1))
+done
+if [ $nf -eq 0 ]; then
+    skip "obj-ad4: no brick moved after frame 0 in this run: the join deadline was not exercised"
+else
+    [ $bad -eq 0 ]
+    ok $? "obj-ad4: the $nf frames with a new brick (${fetches% }) went out with a deadline >= 2000 ms ($bad did not)"
+fi
