@@ -25,14 +25,18 @@ enum { VB = RTP_DRIVER_VMAP_BINS };
  * rank's cpu_ms varies by about 10 % from frame to frame on shared cores. */
 #define PLANE_TOL 0.15
 
-/* After a plane moved, no plane moves for this many splits, and one plane
- * at most moves in a split (the first in preorder, nearest the root): with
- * 2 frames in flight the next split is sized before any frame of the new
- * one is measured, and the MRI brain's root plane at 4 ranks, moving on
- * each split, swung between voxels 61 and 74 every frame (33 brick fetches
- * in 16 frames); 8 ranks of the head with each cut on its own hold fetched
- * 30 bricks in 15 frames, and the fetches' uploads and skip grids made
- * W(8) 4.35. */
+/* After a plane moved, no plane moves for this many splits (one hold for
+ * the whole split): with 2 frames in flight the next split is sized
+ * before any frame of the new one is measured, and the MRI brain's root
+ * plane at 4 ranks, moving on each split, swung between voxels 61 and 74
+ * every frame (33 brick fetches in 16 frames); 8 ranks of the head with
+ * each cut on its own hold fetched 30 bricks in 15 frames, and the
+ * fetches' uploads and skip grids made W(8) 4.35. Within a split every
+ * plane off its share may move: with one plane per split (the nearest
+ * the root) 4 ranks needed 3 moves 3 splits apart, 9 of 16 frames
+ * unbalanced; all at once, busiest/mean over the orbit went 1.22 -> 1.10
+ * (MRI, 4 ranks), 1.45 -> 1.22 (head, 8), 1.58 -> 1.22 (MRI, 8), with 20
+ * -> 16 brick fetches at 8 ranks. */
 #define PLANE_HOLD 2
 
 /* Bricks of more voxels than this (a 512^3 volume's at 4 ranks and fewer)
@@ -113,7 +117,6 @@ struct bkd {
     struct rtp_driver_bcut *cuts;
     uint32_t nout, ncut;
     bool hold;  /* some cut of prev moved in the last PLANE_HOLD splits */
-    bool moved; /* a plane of this split moved */
 };
 
 /* The plane's projected area as the views see it: the box's cross-section
@@ -240,10 +243,8 @@ static int bkd_split(struct bkd *c, const uint32_t o[3], const uint32_t s[3], ui
         if (pv && pv->axis == ax && pv->at >= pmin && pv->at <= pmax) {
             double f = left_share(c, o, s, ax, pv->at, total);
             bool fits = f <= share * (1 + PLANE_TOL) && 1 - f <= (1 - share) * (1 + PLANE_TOL);
-            if (fits || big || c->hold || c->moved || (at > pv->at ? at - pv->at : pv->at - at) < 2)
+            if (fits || big || c->hold || (at > pv->at ? at - pv->at : pv->at - at) < 2)
                 at = pv->at;
-            else
-                c->moved = true;
         }
     } else {
         at = o[ax] + (uint32_t)llround((double)s[ax] * nl / n);

@@ -536,19 +536,28 @@ static void bricks_kd(void)
     for (int k = 0; k < 3; k++)
         cuts[k].age = 2;
     rtp_driver_bricks_kd(4, o0, head, iso, head, top, orbit, cuts, b, cuts2, &d);
-    tap_ok(cuts2[0].at > 85 && cuts2[0].age == 0 && cuts2[1].at == cuts[1].at,
-           "... 2 splits later the root plane follows (at z %u), the one below it holds (%u): "
-           "one plane moves per split",
-           cuts2[0].at, cuts2[1].at);
+    tap_ok(cuts2[0].at > 85 && cuts2[0].age == 0 && cuts2[1].at != cuts[1].at &&
+               cuts2[1].age == 0,
+           "... 2 splits later the planes follow in one split: the root (at z %u) and the one "
+           "below it (at z %u, from %u)",
+           cuts2[0].at, cuts2[1].at, cuts[1].at);
     struct rtp_driver_bcut cuts3[RTP_ASSIGN_MAX];
+    memset(top, 0, (size_t)VB * VB * VB * sizeof *top);
+    for (uint32_t k = 0; k < VB / 3; k++)
+        for (uint32_t j = 0; j < VB; j++)
+            for (uint32_t i = 0; i < VB; i++)
+                top[((size_t)k * VB + j) * VB + i] = 1.0f;
     rtp_driver_bricks_kd(4, o0, head, iso, head, top, orbit, cuts2, b, cuts3, &d);
-    bool held = cuts3[1].at == cuts2[1].at;
+    bool held = true;
+    for (int k = 0; k < 3; k++)
+        held &= cuts3[k].at == cuts2[k].at;
     for (int k = 0; k < 3; k++)
         cuts2[k].age = 2;
     rtp_driver_bricks_kd(4, o0, head, iso, head, top, orbit, cuts2, b, cuts3, &d);
-    tap_ok(held && cuts3[1].at > 64,
-           "... the next split holds every plane, and 2 later the next one follows (at z %u)",
-           cuts3[1].at);
+    tap_ok(held && cuts3[0].at < cuts2[0].at,
+           "... the cost back in the lowest third: the next split holds every plane, and 2 "
+           "later the root follows (at z %u, from %u)",
+           cuts3[0].at, cuts2[0].at);
     /* a plane along the views does not follow the map: looking along x
      * (x is seen at 0.98) with an orbit's tilt, the cost in low x */
     memset(top, 0, (size_t)VB * VB * VB * sizeof *top);
