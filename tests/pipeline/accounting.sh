@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # tests/pipeline/accounting.sh: the per-rank accounting of FRAMELETs
 # (cpu_ms, pixels; docs/PROTOCOL.md) as rtp-snap's stats.tsv shows it. Two
-# rtp-raycasters started by hand on a 64^3 head phantom: over a 12-frame
+# rtp-raycasters started by hand on a 64^3 head phantom: over a 40-frame
 # orbit the cpu_ms of each rank sums to no more than the process's own CPU
 # (/proc/PID/stat utime + stime, read before it exits) and to at least a
 # fraction of it (the rest is startup, the brick upload and the idle loop);
@@ -82,9 +82,9 @@ pfm_halves() {
 
 # --- cpu_ms against /proc ----------------------------------------------------
 start_stages
-snap orbit --size 256x256 --frames 12 --no-images
+snap orbit --size 256x256 --frames 40 --no-images
 st=$?
-ok $st "accounting: rtp-snap ran a 12-frame orbit with 2 raycasters (exit $st: $(tail -1 "$T/orbit.log"))"
+ok $st "accounting: rtp-snap ran a 40-frame orbit with 2 raycasters (exit $st: $(tail -1 "$T/orbit.log"))"
 grep -q -E 'busiest rank [01]: [0-9]+ % of CPU' "$T/orbit.log"
 ok $? "accounting: the summary names the busiest rank's share: $(grep -o 'busiest rank [^;]*' "$T/orbit.log")"
 head -1 "$T/orbit/stats.tsv" | grep -q -P '\trender_ms_0\tcpu_ms_0\tpixels_0\trender_ms_1\tcpu_ms_1\tpixels_1\tout\tmissing$'
@@ -103,9 +103,10 @@ for r in 0 1; do
     # (Mesa's and libzmq's threads); cpu_ms is exact (CLOCK_PROCESS_CPUTIME_ID)
     awk -v s="$sum" -v p="$proc" 'BEGIN { exit !(s <= p + 50) }'
     ok $? "accounting: rank $r: cpu_ms sums to $sum ms <= the process's $proc ms (/proc/$pid/stat; render_ms sums to $wall)"
-    # measured 0.83 to 0.89 (2 cores shared by the whole pipeline): the
-    # rest is startup (context, first shaders), the brick upload and the
-    # idle loop
+    # measured 0.77 to 0.79 over 40 frames (2 cores shared by the whole
+    # pipeline): the rest, about 110 ms, is startup (context, first
+    # shaders), the brick upload and the idle loop. Over 12 frames it read
+    # 0.44 to 0.74, the frames' ~10 ms each hardly more than the startup.
     awk -v f="$frac" 'BEGIN { exit !(f >= 0.6) }'
     ok $? "accounting: rank $r: the framelets account for $frac of the process's CPU (at least 0.6)"
 done
