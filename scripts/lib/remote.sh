@@ -156,7 +156,9 @@ rtp_remote_init_ssh() {
 rtp_remote_ssh_start() {
     local name=$1 i=$2 client=$3; shift 3
     local d=${RTP_REMOTE_DIRS[i]} h=${RTP_REMOTE_HOSTS[i]} w cmd
-    cmd="cd / && RTP_CURVE_DIR=$(rtp_remote_q "$d/keys") RTP_CURVE_CLIENT=$client exec sh $(rtp_remote_q "$d/keys/run.sh") ${name//[^A-Za-z0-9]/_}"
+    cmd="cd / && RTP_CURVE_DIR=$(rtp_remote_q "$d/keys") RTP_CURVE_CLIENT=$client"
+    [ -n "${GLIBC_TUNABLES:-}" ] && cmd+=" GLIBC_TUNABLES=$(rtp_remote_q "$GLIBC_TUNABLES")"
+    cmd+=" exec sh $(rtp_remote_q "$d/keys/run.sh") ${name//[^A-Za-z0-9]/_}"
     for w in "$@"; do cmd+=" $(rtp_remote_q "$w")"; done
     # shellcheck disable=SC2086
     start "$name on $h" ssh ${RTP_SSH_OPTS:-} -o BatchMode=yes -T "$h" "$cmd"

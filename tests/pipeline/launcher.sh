@@ -102,4 +102,31 @@ for sig in TERM INT KILL; do
     [ -z "$seg" ] || { [ "$seg" -eq 1 ]; ok $? "SIG$sig: the loader's segment existed while running"; }
     check_clean "$T/run-$sig" "SIG$sig of the launcher" "$lp"
 done
+
+# --- the stages' environment: glibc's malloc madvises transparent huge
+# pages (glibc.malloc.hugetlb=1 added to GLIBC_TUNABLES), not with
+# RTP_HUGETLB=0; a raycaster that records what it was given -------------
+printf '#!/bin/sh\nprintf "%%s\\n" "${GLIBC_TUNABLES-unset}" >>"%s/tun.$RTP_TUN_RUN"\nexec "%s/fake-raycaster" "$@"\n' \
+    "$T" "$BIN" >"$T/tun-raycaster"
+chmod +x "$T/tun-raycaster"
+tun() { # name [env...]: one 1-frame run, then the raycaster's GLIBC_TUNABLES
+    local name=$1
+    shift
+    env "$@" RTP_TUN_RUN="$name" "$LAUNCHER" "${LARGS[@]}" --raycaster "$T/tun-raycaster" \
+        --run-dir "$T/run-tun-$name" -r 1 -a --out "$T/o-tun-$name" --frames 1 >/dev/null 2>&1
+    ok $? "GLIBC_TUNABLES ($name): the launcher exits 0"
+    got=$(head -1 "$T/tun.$name" 2>/dev/null)
+}
+tun plain -u GLIBC_TUNABLES
+[ "$got" = glibc.malloc.hugetlb=1 ]
+ok $? "the launcher gives the stages GLIBC_TUNABLES=glibc.malloc.hugetlb=1 ($got)"
+tun added GLIBC_TUNABLES=glibc.malloc.check=0
+[ "$got" = glibc.malloc.check=0:glibc.malloc.hugetlb=1 ]
+ok $? "... added to the user's tunables ($got)"
+tun own GLIBC_TUNABLES=glibc.malloc.hugetlb=0
+[ "$got" = glibc.malloc.hugetlb=0 ]
+ok $? "... and not over the user's own hugetlb ($got)"
+tun off -u GLIBC_TUNABLES RTP_HUGETLB=0
+[ "$got" = unset ]
+ok $? "RTP_HUGETLB=0: the environment as it was ($got)"
 [ -n "${KEEP:-}" ] || rm -rf "$T"
