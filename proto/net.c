@@ -89,9 +89,17 @@ static void on_stop(int sig)
  * soak that fragmentation grew rtp-snap by 38 %, the compositor by 14 %. */
 #define MMAP_THRESHOLD (256 << 10)
 
+/* A fixed M_MMAP_THRESHOLD also fixes glibc's trim threshold at 128 KiB:
+ * every frame then gave the heap's top back to the kernel and faulted it
+ * in again (llvmpipe's per-frame scene memory; one raycaster at 512^2:
+ * 1366 page faults a frame, none with this). The heap holds blocks under
+ * MMAP_THRESHOLD only, so what it keeps is their working set. */
+#define TRIM_THRESHOLD (64 << 20)
+
 void rtp_net_install_signals(void)
 {
     mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD); /* a fixed value: no moving up */
+    mallopt(M_TRIM_THRESHOLD, TRIM_THRESHOLD);
     struct sigaction sa;
     memset(&sa, 0, sizeof sa);
     sa.sa_handler = on_stop;
