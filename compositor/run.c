@@ -24,6 +24,7 @@ struct run {
     struct rtp_compositor_desc desc; /* defaults resolved */
     void *sub, *pull, *push, *ctl;
     struct rtp_buf out_buf;
+    struct rtp_txpool out_pool; /* FRAME buffers libzmq sends without a copy */
     struct rtp_ctl me; /* HELLO/HEARTBEAT/BYE on ctl */
     struct rtp_comp comp;
     uint64_t warned_push;
@@ -40,7 +41,7 @@ static int emit_frame(void *user, const struct rtp_frame *f)
     struct rtp_diag d = {{0}};
     m.type = RTP_MSG_FRAME;
     m.u.frame = *f;
-    int rc = rtp_net_send(r->push, &m, &r->out_buf, ZMQ_DONTWAIT, &d);
+    int rc = rtp_net_send_pooled(r->push, &m, &r->out_pool, &r->out_buf, ZMQ_DONTWAIT, &d);
     if (rc) {
         /* The viewer is gone or slow: drop, never block the loop. */
         if (r->warned_push++ == 0)
@@ -292,6 +293,7 @@ out_close:
     rtp_net_close(&r.pull); /* and its ipc:// socket file */
     rtp_net_close(&r.sub);
     rtp_buf_free(&r.out_buf);
+    rtp_txpool_free(&r.out_pool);
     rtp_buf_free(&r.me.buf);
     rtp_net_ctx_term(&ctx);
     return rc;

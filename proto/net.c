@@ -10,6 +10,7 @@
 #include <malloc.h>
 #include <pthread.h>
 #include <signal.h>
+#include <stdatomic.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -256,6 +257,112 @@ int rtp_net_send(void *sock, const struct rtp_msg *m, struct rtp_buf *buf, int f
     if (rc)
         return rc;
     return rtp_net_send_bytes(sock, buf->data, len, flags, diag);
+}
+
+/* A pool buffer's state: TX_BUSY from rtp_txpool_get until libzmq lets it
+ * go, TX_ORPHAN once its pool is freed; whichever of the two ends sees the
+ * other's bit gone frees it. */
+enum { TX_BUSY = 1, TX_ORPHAN = 2 };
+struct rtp_txslot {
+    atomic_int state;
+    uint8_t *data;
+    size_t cap;
+};
+
+static void tx_release(void *data, void *hint)
+{
+    (void)data;
+    struct rtp_txslot *s = hint;
+    if (atomic_fetch_and(&s->state, ~TX_BUSY) & TX_ORPHAN) {
+        free(s->data);
+        free(s);
+    }
+}
+
+void rtp_txslot_put(struct rtp_txslot *slot)
+{
+    tx_release(slot->data, slot);
+}
+
+uint8_t *rtp_txpool_get(struct rtp_txpool *p, size_t need, struct rtp_txslot **slot)
+{
+    for (int i = 0; i < RTP_TXPOOL_N; i++) {
+        struct rtp_txslot *s = p->slot[i];
+        if (!s) {
+            s = calloc(1, sizeof *s);
+            if (!s)
+                return NULL;
+            atomic_init(&s->state, 0);
+            p->slot[i] = s;
+        }
+        int idle = 0;
+        if (!atomic_compare_exchange_strong(&s->state, &idle, TX_BUSY))
+            continue;
+        if (s->cap < need) {
+            uint8_t *d = realloc(s->data, need);
+            if (!d) {
+                atomic_store(&s->state, 0);
+                return NULL;
+            }
+            s->data = d;
+            s->cap = need;
+        }
+        *slot = s;
+        return s->data;
+    }
+    return NULL;
+}
+
+int rtp_net_send_slot(void *sock, struct rtp_txslot *slot, size_t len, int flags,
+                      struct rtp_diag *diag)
+{
+    zmq_msg_t zm;
+    if (zmq_msg_init_data(&zm, slot->data, len, tx_release, slot) != 0) {
+        tx_release(slot->data, slot);
+        return rtp_diag_set(diag, RTP_EZMQ, "send: %s", zmq_strerror(errno));
+    }
+    for (;;) {
+        if (zmq_msg_send(&zm, sock, flags) >= 0)
+            return 0; /* libzmq holds the buffer now */
+        int e = errno;
+        if (e == EINTR && !rtp_net_stop)
+            continue;
+        zmq_msg_close(&zm); /* the buffer is free again */
+        if (e == EAGAIN)
+            return rtp_diag_set(diag, RTP_ETIMEOUT, "send would block (peer not keeping up)");
+        if (e == EINTR)
+            return rtp_diag_set(diag, RTP_EINTR, "send interrupted");
+        return rtp_diag_set(diag, RTP_EZMQ, "send: %s", zmq_strerror(e));
+    }
+}
+
+int rtp_net_send_pooled(void *sock, const struct rtp_msg *m, struct rtp_txpool *p,
+                        struct rtp_buf *buf, int flags, struct rtp_diag *diag)
+{
+    size_t need = rtp_msg_encoded_size(m);
+    struct rtp_txslot *slot;
+    uint8_t *data = need ? rtp_txpool_get(p, need, &slot) : NULL;
+    if (!data)
+        return rtp_net_send(sock, m, buf, flags, diag);
+    size_t len;
+    int rc = rtp_msg_encode(m, data, need, &len, diag);
+    if (rc) {
+        rtp_txslot_put(slot);
+        return rc;
+    }
+    return rtp_net_send_slot(sock, slot, len, flags, diag);
+}
+
+void rtp_txpool_free(struct rtp_txpool *p)
+{
+    for (int i = 0; i < RTP_TXPOOL_N; i++) {
+        struct rtp_txslot *s = p->slot[i];
+        p->slot[i] = NULL;
+        if (s && !(atomic_fetch_or(&s->state, TX_ORPHAN) & TX_BUSY)) {
+            free(s->data);
+            free(s);
+        }
+    }
 }
 
 int rtp_net_recv(void *sock, zmq_msg_t *zm, struct rtp_msg *out, int timeout_ms,

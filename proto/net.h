@@ -51,6 +51,37 @@ void rtp_net_close(void **sock);
 int rtp_net_send(void *sock, const struct rtp_msg *m, struct rtp_buf *buf, int flags,
                  struct rtp_diag *diag);
 
+/* Buffers handed to libzmq without a copy (zmq_msg_init_data) for the
+ * large messages a stage sends every frame (FRAMELET, FRAME): a buffer is
+ * busy from its send until libzmq has written it and lets it go (on its
+ * I/O thread), then serves a later send. Kept buffers fault in no fresh
+ * pages, where a copy into a new message of 256 KiB or more is a fresh
+ * mmap each time (MMAP_THRESHOLD, proto/net.c). At most RTP_TXPOOL_N are
+ * busy at once; beyond that rtp_txpool_get returns NULL (send a copy).
+ * One thread sends through a pool. */
+#define RTP_TXPOOL_N 4
+struct rtp_txslot;
+struct rtp_txpool {
+    struct rtp_txslot *slot[RTP_TXPOOL_N];
+};
+
+/* A free buffer of at least need bytes, busy until rtp_net_send_slot hands
+ * it on; NULL when all are busy or memory runs out. */
+uint8_t *rtp_txpool_get(struct rtp_txpool *p, size_t need, struct rtp_txslot **slot);
+/* Gives back a buffer from rtp_txpool_get that is not to be sent. */
+void rtp_txslot_put(struct rtp_txslot *slot);
+/* Sends the first len bytes of slot's buffer as one frame, without a copy
+ * (on failure the buffer is free again at once). */
+int rtp_net_send_slot(void *sock, struct rtp_txslot *slot, size_t len, int flags,
+                      struct rtp_diag *diag);
+/* rtp_net_send through p: encoded into a free buffer of p and sent
+ * without a copy, or into buf and copied when none is free. */
+int rtp_net_send_pooled(void *sock, const struct rtp_msg *m, struct rtp_txpool *p,
+                        struct rtp_buf *buf, int flags, struct rtp_diag *diag);
+/* Lets p's buffers go: those libzmq still holds are freed when it lets
+ * them go. */
+void rtp_txpool_free(struct rtp_txpool *p);
+
 /* Sends raw, already encoded bytes as one frame. */
 int rtp_net_send_bytes(void *sock, const uint8_t *bytes, size_t len, int flags,
                        struct rtp_diag *diag);

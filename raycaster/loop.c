@@ -27,6 +27,7 @@ struct loop {
     const struct rtp_raycaster_desc *desc;
     void *zctx, *loader, *sub, *push, *ctl;
     struct rtp_buf buf, ctl_buf;
+    struct rtp_txpool pool; /* FRAMELET buffers libzmq sends without a copy */
     struct rtp_rc *rc;
     struct rtp_volume_info vi; /* hist pointer cleared */
     uint32_t req_id;
@@ -341,8 +342,10 @@ static int fetch_occ(struct loop *l, struct rtp_diag *diag)
 }
 
 /* rtp_net_send for a FRAMELET, with cpu_ms: the process CPU since cpu0
- * (render, read-back) and the encoding, written in last; zmq_send's copy
- * and the I/O thread's write come after it (docs/PROTOCOL.md, FRAMELET). */
+ * (render, read-back) and the encoding, written in last; the I/O thread's
+ * write comes after it (docs/PROTOCOL.md, FRAMELET). Encoded into a buffer
+ * of l->pool, which libzmq sends without a copy (or into l->buf, copied,
+ * while all of the pool's are still queued). */
 static int send_framelet(struct loop *l, struct rtp_msg *m, double cpu0, struct rtp_diag *diag)
 {
     size_t len = 0, need = rtp_msg_encoded_size(m);
@@ -356,12 +359,22 @@ static int send_framelet(struct loop *l, struct rtp_msg *m, double cpu0, struct 
     const struct rtp_framelet *fl = &m->u.framelet;
     size_t px = (size_t)fl->w * fl->h, whole = (size_t)fl->width * fl->height;
     size_t room = px && whole > px ? need / px * whole + need % px + need : need;
-    if (rtp_buf_reserve(&l->buf, room > need ? room : need))
-        return rtp_diag_set(diag, RTP_ENOMEM, "FRAMELET: cannot allocate %zu bytes", need);
-    if ((rc = rtp_msg_encode(m, l->buf.data, l->buf.cap, &len, diag)) ||
-        (rc = rtp_framelet_patch_cpu(l->buf.data, len, (float)(cpu_now_ms() - cpu0), diag)))
+    struct rtp_txslot *slot = NULL;
+    uint8_t *data = rtp_txpool_get(&l->pool, room > need ? room : need, &slot);
+    if (!data) {
+        if (rtp_buf_reserve(&l->buf, need))
+            return rtp_diag_set(diag, RTP_ENOMEM, "FRAMELET: cannot allocate %zu bytes", need);
+        data = l->buf.data;
+    }
+    if ((rc = rtp_msg_encode(m, data, need, &len, diag)) ||
+        (rc = rtp_framelet_patch_cpu(data, len, (float)(cpu_now_ms() - cpu0), diag))) {
+        if (slot)
+            rtp_txslot_put(slot);
         return rc;
-    return rtp_net_send_bytes(l->push, l->buf.data, len, ZMQ_DONTWAIT, diag);
+    }
+    if (slot)
+        return rtp_net_send_slot(l->push, slot, len, ZMQ_DONTWAIT, diag);
+    return rtp_net_send_bytes(l->push, data, len, ZMQ_DONTWAIT, diag);
 }
 
 static const struct rtp_assign *find_assign(const struct rtp_frame_req *fr, uint32_t rank)
@@ -629,6 +642,7 @@ out_sockets:
     rtp_net_ctx_term(&l->zctx);
 out_free:
     zmq_msg_close(&l->zm);
+    rtp_txpool_free(&l->pool);
     rtp_buf_free(&l->buf);
     rtp_buf_free(&l->ctl_buf);
     rtp_buf_free(&l->me.buf);

@@ -74,7 +74,8 @@ $(BIN)/test-ref-phantom: $(call obj-of,tests/ref/test_phantom.c) $(PHANTOM_LIB) 
                          | $(BIN)/rtp-phantom
 	$(call link,$(PROTO_LIBS) $(LIB_TEEM) $(LIB_NIFTI) $(LIBM))
 
-# tests/net: CURVE over tcp loopback (test-net-curve), an intruder for the
+# tests/net: CURVE over tcp loopback (test-net-curve), the zero-copy send
+# pool (test-net-txpool), an intruder for the
 # end-to-end tests (net-inject: wrong key, no key, forged content), the
 # cluster harness tests (real munge/SLURM, sshd, network namespaces), the
 # launcher's ssh and slurm modes end to end (same picture as local mode),
@@ -83,6 +84,10 @@ CHECK_PROGS += $(BIN)/test-net-curve
 CHECK_PROGS += $(BIN)/test-net-ratelog
 ALL_OBJS += $(call obj-of,tests/net/test_ratelog.c)
 $(BIN)/test-net-ratelog: $(call obj-of,tests/net/test_ratelog.c) $(PROTO_LIB)
+	$(call link,$(PROTO_LIBS))
+CHECK_PROGS += $(BIN)/test-net-txpool
+ALL_OBJS += $(call obj-of,tests/net/test_txpool.c)
+$(BIN)/test-net-txpool: $(call obj-of,tests/net/test_txpool.c) $(PROTO_LIB)
 	$(call link,$(PROTO_LIBS))
 HELPERS += $(BIN)/net-inject $(BIN)/bench-net
 ALL_OBJS += $(call obj-of,tests/net/test_curve.c tests/net/inject.c tests/bench/net_bench.c)
