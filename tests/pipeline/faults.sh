@@ -71,7 +71,10 @@ same_as_ref() {
 }
 
 # --- the reference: one raycaster ---------------------------------------------
-N=24
+# 48 frames: at 10 ms a frame rtp-snap is some 10 frames past the one it
+# printed when a kill lands; over 24, killobj once had 2 frames left after
+# the driver took the rank out (it wants 5)
+N=48
 start ref 1
 snap 1 $N --out "$T/ref/out"
 wait $snap_pid
