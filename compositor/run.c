@@ -25,7 +25,7 @@ struct run {
     void *sub, *pull, *push, *ctl;
     struct rtp_buf out_buf;
     struct rtp_txpool out_pool; /* FRAME buffers libzmq sends without a copy */
-    struct rtp_ctl me; /* HELLO/HEARTBEAT/BYE on ctl */
+    struct rtp_ctl me;          /* HELLO/HEARTBEAT/BYE on ctl */
     struct rtp_comp comp;
     uint64_t warned_push;
     uint64_t newest_req; /* the highest FRAME_REQ id seen, when have_req */

@@ -116,7 +116,7 @@ struct bkd {
     struct rtp_assign *out;
     struct rtp_driver_bcut *cuts;
     uint32_t nout, ncut;
-    bool hold;  /* some cut of prev moved in the last PLANE_HOLD splits */
+    bool hold; /* some cut of prev moved in the last PLANE_HOLD splits */
 };
 
 /* The plane's projected area as the views see it: the box's cross-section

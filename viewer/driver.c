@@ -1351,7 +1351,7 @@ static bool bricks_moved(const struct rtp_driver *d, const struct rtp_frame_req 
     for (uint32_t k = 0; k < req->nassign; k++)
         for (uint32_t j = 0; j < d->nlast_bricks; j++)
             if (d->last_bricks[j].rank == req->assign[k].rank &&
-                memcmp(d->last_bricks[j].box, req->assign[k].box, sizeof req->assign[k].box))
+                memcmp(d->last_bricks[j].box, req->assign[k].box, sizeof req->assign[k].box) != 0)
                 return true;
     return false;
 }

@@ -536,8 +536,7 @@ static void bricks_kd(void)
     for (int k = 0; k < 3; k++)
         cuts[k].age = 2;
     rtp_driver_bricks_kd(4, o0, head, iso, head, top, orbit, cuts, b, cuts2, &d);
-    tap_ok(cuts2[0].at > 85 && cuts2[0].age == 0 && cuts2[1].at != cuts[1].at &&
-               cuts2[1].age == 0,
+    tap_ok(cuts2[0].at > 85 && cuts2[0].age == 0 && cuts2[1].at != cuts[1].at && cuts2[1].age == 0,
            "... 2 splits later the planes follow in one split: the root (at z %u) and the one "
            "below it (at z %u, from %u)",
            cuts2[0].at, cuts2[1].at, cuts[1].at);
