@@ -119,10 +119,11 @@ run_ad() { # name nrc [rtp-snap args]
     local name=$1 n=$2
     shift 2
     RTP_RC_VERBOSE=1 "$LAUNCHER" --run-dir "$T/run-$name" -r "$n" -t object -i "$T/head.nrrd" \
-        -w 128x96 -a --out "$T/$name" --frames $N --timeout-ms 60000 -v "$@" >"$T/$name.log" 2>&1
+        -w 128x96 -a --out "$T/$name" --frames $((2 * N)) --timeout-ms 60000 -v "$@" >"$T/$name.log" 2>&1
     ok $? "$name: $n raycasters, adaptive deadline, launcher exits 0 ($(tail -1 "$T/$name.log"))"
     check_clean "$T/run-$name" "$name"
 }
+# 24 frames: in 2 of 4 make check runs no plane moved in 12
 run_ad obj-ad4 4
 # the frames after 0 on which some rank uploaded a new brick, and the
 # driver's word on each (its deadline, or "none")
