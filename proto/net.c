@@ -226,20 +226,25 @@ void rtp_net_close(void **sock)
     }
 }
 
+/* What a failed zmq send with errno e means; 0 for an EINTR to retry. */
+static int send_failed(int e, struct rtp_diag *diag)
+{
+    if (e == EAGAIN)
+        return rtp_diag_set(diag, RTP_ETIMEOUT, "send would block (peer not keeping up)");
+    if (e == EINTR)
+        return rtp_net_stop ? rtp_diag_set(diag, RTP_EINTR, "send interrupted") : 0;
+    return rtp_diag_set(diag, RTP_EZMQ, "send: %s", zmq_strerror(e));
+}
+
 int rtp_net_send_bytes(void *sock, const uint8_t *bytes, size_t len, int flags,
                        struct rtp_diag *diag)
 {
     for (;;) {
         if (zmq_send(sock, bytes, len, flags) >= 0)
             return 0;
-        if (errno == EAGAIN)
-            return rtp_diag_set(diag, RTP_ETIMEOUT, "send would block (peer not keeping up)");
-        if (errno == EINTR) {
-            if (rtp_net_stop)
-                return rtp_diag_set(diag, RTP_EINTR, "send interrupted");
-            continue;
-        }
-        return rtp_diag_set(diag, RTP_EZMQ, "send: %s", zmq_strerror(errno));
+        int rc = send_failed(errno, diag);
+        if (rc)
+            return rc;
     }
 }
 
@@ -324,15 +329,11 @@ int rtp_net_send_slot(void *sock, struct rtp_txslot *slot, size_t len, int flags
     for (;;) {
         if (zmq_msg_send(&zm, sock, flags) >= 0)
             return 0; /* libzmq holds the buffer now */
-        int e = errno;
-        if (e == EINTR && !rtp_net_stop)
-            continue;
-        zmq_msg_close(&zm); /* the buffer is free again */
-        if (e == EAGAIN)
-            return rtp_diag_set(diag, RTP_ETIMEOUT, "send would block (peer not keeping up)");
-        if (e == EINTR)
-            return rtp_diag_set(diag, RTP_EINTR, "send interrupted");
-        return rtp_diag_set(diag, RTP_EZMQ, "send: %s", zmq_strerror(e));
+        int rc = send_failed(errno, diag);
+        if (rc) {
+            zmq_msg_close(&zm); /* the buffer is free again */
+            return rc;
+        }
     }
 }
 

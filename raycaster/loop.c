@@ -360,7 +360,7 @@ static int send_framelet(struct loop *l, struct rtp_msg *m, double cpu0, struct 
     size_t px = (size_t)fl->w * fl->h, whole = (size_t)fl->width * fl->height;
     size_t room = px && whole > px ? need / px * whole + need % px + need : need;
     struct rtp_txslot *slot = NULL;
-    uint8_t *data = rtp_txpool_get(&l->pool, room > need ? room : need, &slot);
+    uint8_t *data = rtp_txpool_get(&l->pool, room, &slot);
     if (!data) {
         if (rtp_buf_reserve(&l->buf, need))
             return rtp_diag_set(diag, RTP_ENOMEM, "FRAMELET: cannot allocate %zu bytes", need);

@@ -49,6 +49,7 @@ struct split {
     uint32_t ranks[RTP_ASSIGN_MAX];
     struct rtp_driver_cut cuts[RTP_ASSIGN_MAX];
     struct rtp_driver_bcut bcuts[RTP_ASSIGN_MAX];
+    bool new_bricks; /* object space: a rank's brick differs from the last request's */
 };
 
 /* The view directions a brick split is chosen for: the last VIEW_N
@@ -1361,7 +1362,7 @@ static int build(const struct rtp_driver *d, const struct rtp_view *v, uint64_t 
                  struct rtp_frame_req *req, struct split *sp, struct rtp_diag *diag)
 {
     memset(req, 0, sizeof *req - sizeof req->assign);
-    sp->used = sp->object = false;
+    sp->used = sp->object = sp->new_bricks = false;
     req->frame_id = frame_id;
     for (int i = 0; i < 3; i++) {
         req->eye[i] = v->eye[i];
@@ -1410,7 +1411,8 @@ static int build(const struct rtp_driver *d, const struct rtp_view *v, uint64_t 
     /* The balance moved a plane: the ranks with a new brick upload it
      * (a measured 2 degraded frames and 2 reassignments early in a
      * faultless -r 4 object run on the MRI brain with the adaptive one). */
-    if (!screen && !v->deadline_ms && req->deadline_ms < JOIN_DEADLINE_MS && bricks_moved(d, req))
+    sp->new_bricks = !screen && bricks_moved(d, req);
+    if (sp->new_bricks && !v->deadline_ms && req->deadline_ms < JOIN_DEADLINE_MS)
         req->deadline_ms = JOIN_DEADLINE_MS;
     struct rtp_msg m;
     m.type = RTP_MSG_FRAME_REQ;
@@ -1473,7 +1475,7 @@ int rtp_driver_submit(struct rtp_driver *d, const struct rtp_view *v, uint64_t *
     f->settling = d->table_gen != d->sub_gen || req->frame_id == 0;
     if (req->decomp != RTP_DECOMP_SCREEN) {
         /* until a frame with the new bricks is complete, as for a join */
-        if (bricks_moved(d, req)) {
+        if (f->split.new_bricks) {
             d->join_open = true;
             d->join_from = req->frame_id;
             if (d->desc.verbose)
