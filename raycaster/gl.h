@@ -77,7 +77,12 @@
     X(PFNGLGENSAMPLERSPROC, GenSamplers)                                                           \
     X(PFNGLDELETESAMPLERSPROC, DeleteSamplers)                                                     \
     X(PFNGLBINDSAMPLERPROC, BindSampler)                                                           \
-    X(PFNGLSAMPLERPARAMETERIPROC, SamplerParameteri)
+    X(PFNGLSAMPLERPARAMETERIPROC, SamplerParameteri)                                               \
+    X(PFNGLGENBUFFERSPROC, GenBuffers)                                                             \
+    X(PFNGLDELETEBUFFERSPROC, DeleteBuffers)                                                       \
+    X(PFNGLBINDBUFFERPROC, BindBuffer)                                                             \
+    X(PFNGLBUFFERDATAPROC, BufferData)                                                             \
+    X(PFNGLDRAWELEMENTSPROC, DrawElements)
 
 struct rtp_gl {
 #define RTP_GL_MEMBER(type, name) type name;

@@ -5,6 +5,7 @@
 #include <float.h>
 #include <math.h>
 #include <stdint.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "raycaster/render_int.h"
@@ -148,6 +149,35 @@ void rtp_rc_dtarget_free(struct rtp_rc *rc, struct rtp_rc_dtarget *t)
     memset(t, 0, sizeof *t);
 }
 
+/* The element buffer of n faces or more bound to rc->vao: face q's
+ * corners 4q .. 4q+3 as the triangles 0 1 2 and 0 2 3, so llvmpipe's
+ * vertex cache shades each corner once (6 vertices a face without it). */
+static int face_indices(struct rtp_rc *rc, size_t n, struct rtp_diag *diag)
+{
+    struct rtp_gl *gl = &rc->gl;
+    if (!rc->face_ibo)
+        gl->GenBuffers(1, &rc->face_ibo);
+    gl->BindBuffer(GL_ELEMENT_ARRAY_BUFFER, rc->face_ibo);
+    if (n <= rc->face_ibo_n)
+        return 0;
+    size_t nn = n > 2 * rc->face_ibo_n ? n : 2 * rc->face_ibo_n;
+    if (nn > (size_t)INT32_MAX / 6)
+        return rtp_diag_set(diag, RTP_ERANGE, "%zu faces: too many to index", nn);
+    uint32_t *ix = malloc(nn * 6 * sizeof *ix);
+    if (!ix)
+        return rtp_diag_set(diag, RTP_ENOMEM, "face indices: out of memory for %zu faces", nn);
+    static const uint32_t tri[6] = {0, 1, 2, 0, 2, 3};
+    for (size_t q = 0; q < nn; q++)
+        for (int k = 0; k < 6; k++)
+            ix[6 * q + k] = (uint32_t)(4 * q) + tri[k];
+    gl->BufferData(GL_ELEMENT_ARRAY_BUFFER, (GLsizeiptr)(nn * 6 * sizeof *ix), ix, GL_STATIC_DRAW);
+    free(ix);
+    rc->face_ibo_n = nn;
+    if (gl->GetError() != GL_NO_ERROR)
+        return rtp_diag_set(diag, RTP_EGL, "face indices: %zu faces do not fit", nn);
+    return 0;
+}
+
 int rtp_rc_faces_draw(struct rtp_rc *rc, struct rtp_rc_dtarget *t, const struct rtp_rc_faces *f,
                       const struct rtp_frame_req *req, const double eye[3], uint32_t w, uint32_t h,
                       const GLfloat m[16], struct rtp_diag *diag)
@@ -156,6 +186,10 @@ int rtp_rc_faces_draw(struct rtp_rc *rc, struct rtp_rc_dtarget *t, const struct 
     const struct prog *pg = f->prog;
     const GLfloat far_t[4] = {FLT_MAX, 0, 0, 0}, one = 1.0f;
     const GLenum buf0 = GL_COLOR_ATTACHMENT0;
+    int r;
+    gl->BindVertexArray(rc->vao);
+    if (f->nfaces && (r = face_indices(rc, f->nfaces, diag)))
+        return r;
     gl->BindFramebuffer(GL_FRAMEBUFFER, t->fbo);
     gl->DrawBuffers(1, &buf0);
     gl->Viewport(0, 0, (GLsizei)w, (GLsizei)h);
@@ -187,7 +221,7 @@ int rtp_rc_faces_draw(struct rtp_rc *rc, struct rtp_rc_dtarget *t, const struct 
     gl->CullFace(GL_BACK);
     gl->FrontFace(f->front);
     if (f->nfaces)
-        gl->DrawArrays(GL_TRIANGLES, 0, (GLsizei)(6 * f->nfaces));
+        gl->DrawElements(GL_TRIANGLES, (GLsizei)(6 * f->nfaces), GL_UNSIGNED_INT, NULL);
     gl->Disable(GL_CULL_FACE);
     gl->Disable(GL_DEPTH_TEST);
     gl->Disable(GL_SCISSOR_TEST);
@@ -257,12 +291,16 @@ static bool box_seen(const double row[4][4], const double lo[3], const double hi
     return x1 >= -1.0 - mx && x0 <= 1.0 + mx && y1 >= -1.0 - my && y0 <= 1.0 + my;
 }
 
-/* The faces of the rows of blocks (y, z) whose box the tile may see, into
- * rc->cull_tex; returns their count. Rows, not faces: ~3.7k box tests for
- * the head's 86x86x43 grid, against a vertex stage that costs ~3.4 ms per
- * pass over its 17.9k faces, which every tile paid in full. */
-static size_t cull_rows(struct rtp_rc *rc, const double row[4][4], uint32_t w, uint32_t h,
-                        struct rtp_diag *diag)
+/* The faces the pass must draw, into rc->cull_tex; returns their count.
+ * Only faces looking at the eye: the eye on a face's outer side of its
+ * (widened) plane, with a thousandth of a voxel to spare; the rasterizer
+ * would cull the others after their vertex stage (llvmpipe: ~0.1 us a face,
+ * every frame). A tile (tile true) also draws only the rows of blocks
+ * (y, z) whose box it may see: ~3.7k box tests for the head's 86x86x43
+ * grid, against a vertex stage that cost ~3.4 ms per pass over its 17.9k
+ * faces, which every tile paid in full. */
+static size_t pick_faces(struct rtp_rc *rc, const double eye[3], const double row[4][4], bool tile,
+                         uint32_t w, uint32_t h, struct rtp_diag *diag)
 {
     const struct rtp_skip *sk = &rc->skip;
     size_t gx = sk->dims[0], gy = sk->dims[1], gz = sk->dims[2], nc = 0;
@@ -272,25 +310,42 @@ static size_t cull_rows(struct rtp_rc *rc, const double row[4][4], uint32_t w, u
         rtp_diag_set(diag, RTP_ENOMEM, "proxy faces of the tile: out of memory");
         return SIZE_MAX;
     }
+    /* the eye in grid voxels: face planes lie at c B -+ PROXY_EPS */
+    double ev[3];
+    for (int a = 0; a < 3; a++)
+        ev[a] = eye[a] / rc->spacing[a] - rc->dlo[a];
+    const double tol = 1e-3;
     for (size_t z = 0; z < gz; z++)
         for (size_t y = 0; y < gy; y++) {
             uint32_t f0 = rc->qrow[z * gy + y], f1 = rc->qrow[z * gy + y + 1];
             if (f0 == f1)
                 continue;
-            /* faces are in block order: the row's first and last blocks */
-            double bx0 = (double)((rc->quads[f0] >> 3) % gx);
-            double bx1 = (double)((rc->quads[f1 - 1] >> 3) % gx);
-            double b0[3] = {bx0, (double)y, (double)z}, b1[3] = {bx1 + 1, y + 1.0, z + 1.0};
-            double lo[3], hi[3];
-            for (int a = 0; a < 3; a++) {
-                double s = rc->spacing[a];
-                lo[a] = (rc->dlo[a] + b0[a] * B - 2.0 * PROXY_EPS) * s;
-                hi[a] = (rc->dlo[a] + b1[a] * B + 2.0 * PROXY_EPS) * s;
+            size_t base = (z * gy + y) * gx;
+            if (tile) {
+                /* faces are in block order: the row's first and last blocks */
+                double bx0 = (double)((rc->quads[f0] >> 3) - base);
+                double bx1 = (double)((rc->quads[f1 - 1] >> 3) - base);
+                double b0[3] = {bx0, (double)y, (double)z}, b1[3] = {bx1 + 1, y + 1.0, z + 1.0};
+                double lo[3], hi[3];
+                for (int a = 0; a < 3; a++) {
+                    double s = rc->spacing[a];
+                    lo[a] = (rc->dlo[a] + b0[a] * B - 2.0 * PROXY_EPS) * s;
+                    hi[a] = (rc->dlo[a] + b1[a] * B + 2.0 * PROXY_EPS) * s;
+                }
+                if (!box_seen(row, lo, hi, w, h))
+                    continue;
             }
-            if (!box_seen(row, lo, hi, w, h))
-                continue;
-            memcpy(rc->cull + nc, rc->quads + f0, (f1 - f0) * sizeof(uint32_t));
-            nc += f1 - f0;
+            /* the row's y and z faces share their planes */
+            const double c[3] = {0.0, (double)y, (double)z};
+            for (uint32_t i = f0; i < f1; i++) {
+                uint32_t code = rc->quads[i], face = code & 7u;
+                int a = (int)(face >> 1);
+                double cb = a == 0 ? (double)((code >> 3) - base) : c[a];
+                bool front = face & 1u ? ev[a] > (cb + 1.0) * B + PROXY_EPS - tol
+                                       : ev[a] < cb * B - PROXY_EPS + tol;
+                if (front)
+                    rc->cull[nc++] = code;
+            }
         }
     rtp_rc_quads_upload(rc, rc->cull_tex, rc->cull, nc);
     return nc;
@@ -327,11 +382,12 @@ int rtp_rc_proxy_draw(struct rtp_rc *rc, const struct rtp_rc_view *v,
     GLfloat m[16];
     double row[4][4];
     rtp_rc_projection(v, req, x, y, w, h, d2, far2, ra2, ua2, m, row);
-    /* a tile draws only the faces of the block rows it may see */
-    bool cull = (w != req->width || h != req->height) &&
-                !(rc->desc.defines && strstr(rc->desc.defines, "RTP_NO_PROXY_CULL"));
+    /* the faces looking at the eye; a tile's, of the block rows it may see */
+    bool cull = !(rc->desc.defines && strstr(rc->desc.defines, "RTP_NO_PROXY_CULL"));
+    bool tile = w != req->width || h != req->height;
     size_t nfaces = rc->nquads;
-    if (cull && (nfaces = cull_rows(rc, (const double(*)[4])row, w, h, diag)) == SIZE_MAX)
+    if (cull &&
+        (nfaces = pick_faces(rc, eye, (const double(*)[4])row, tile, w, h, diag)) == SIZE_MAX)
         return RTP_ENOMEM;
 
     const struct rtp_rc_faces f = {

@@ -107,6 +107,7 @@ void rtp_rc_destroy(struct rtp_rc **rcp)
         gl->DeleteTextures(1, &rc->grid_tex);
         gl->DeleteTextures(1, &rc->lip_tex);
         gl->DeleteVertexArrays(1, &rc->vao);
+        gl->DeleteBuffers(1, &rc->face_ibo);
         gl->DeleteTextures(1, &rc->quad_tex);
         gl->DeleteTextures(1, &rc->cull_tex);
         rtp_rc_dtarget_free(rc, &rc->px);

@@ -97,6 +97,8 @@ struct rtp_rc {
     GLuint cull_tex;     /* R32UI, like quad_tex: the culled faces */
     size_t nfaces_drawn; /* by the last proxy pass (a tile: its rows' faces) */
     bool fbo_depth;      /* px.depth attached to fbo (early rejection) */
+    GLuint face_ibo;     /* indices of the faces' two triangles (proxy.vert) */
+    size_t face_ibo_n;   /* faces it holds */
     /* occlusion (occ.c): the loader's coarse min grid of the whole volume */
     bool no_occ;      /* rtp_rc_set_occ(false), RTP_RC_NO_OCC */
     bool occ_have;    /* a grid is set */

@@ -18,7 +18,9 @@ out vec3 v_pos;
 
 void main()
 {
-    int q = gl_VertexID / 6, c = gl_VertexID - 6 * (gl_VertexID / 6);
+    // indexed: four corners a face, (0,0) (1,0) (1,1) (0,1), two triangles
+    // 0 1 2 and 0 2 3 (raycaster/proxy.c), so each corner is shaded once
+    int q = gl_VertexID >> 2, c = gl_VertexID & 3;
     uint code = texelFetch(u_quads, ivec2(q & 4095, q >> 12), 0).r;
     int face = int(code & 7u), bi = int(code >> 3u);
     ivec3 b = ivec3(bi % u_gdim.x, (bi / u_gdim.x) % u_gdim.y,
@@ -26,8 +28,7 @@ void main()
     int axis = face >> 1;
     vec3 lo = max(vec3(b) * u_block, u_vrlo) - u_eps;
     vec3 hi = min(vec3(b + 1) * u_block, u_vrhi) + u_eps;
-    // corners of the two triangles: (0,0) (1,0) (1,1), (0,0) (1,1) (0,1)
-    bool s = c == 1 || c == 2 || c == 4, t = c == 2 || c == 4 || c == 5;
+    bool s = c == 1 || c == 2, t = c >= 2;
     // one winding seen from outside the block: back faces are culled
     if ((face & 1) == 0) {
         bool w = s;
