@@ -117,6 +117,8 @@ void rtp_rc_prog_free(struct rtp_rc *rc)
     struct rtp_gl *gl = &rc->gl;
     if (rc->proxy.id)
         gl->DeleteProgram(rc->proxy.id);
+    if (rc->rej_prog.id)
+        gl->DeleteProgram(rc->rej_prog.id);
     for (int i = 0; i < V_NUM; i++)
         if (rc->prog[i].id)
             gl->DeleteProgram(rc->prog[i].id);

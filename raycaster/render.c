@@ -102,6 +102,7 @@ void rtp_rc_destroy(struct rtp_rc **rcp)
         if (rc->fb_layers)
             gl->DeleteRenderbuffers((GLsizei)rc->fb_layers, rc->rb);
         gl->DeleteFramebuffers(1, &rc->fbo);
+        gl->DeleteFramebuffers(1, &rc->rej_fbo);
         gl->DeleteTextures(1, &rc->vol_tex);
         gl->DeleteSamplers(1, &rc->vol_nearest);
         gl->DeleteTextures(1, &rc->grid_tex);
@@ -538,6 +539,66 @@ static void set_uniforms(struct rtp_rc *rc, const struct prog *pg, const struct 
     gl->Uniform1i(pg->u.u_occ, 6);
 }
 
+/* Early rejection: the proxy pass left depth < 1 exactly where it wrote
+ * a face distance; elsewhere the shader would discard anyway, so the
+ * full-screen triangle (at depth 1) passes GREATER only there and llvmpipe
+ * skips the shader for 4x4 blocks without a face (not with the fetch
+ * counter, which writes every pixel). */
+static bool early_z(const struct rtp_rc *rc, bool proxy)
+{
+    return proxy && !rc->desc.count_fetches &&
+           !(rc->desc.defines && strstr(rc->desc.defines, "RTP_NO_EARLYZ"));
+}
+
+/* The reject pass (shaders/reject.frag) after the occluder pass: the
+ * pixels whose ray the occluder or the proxy lets raycast.frag leave at
+ * once get depth 1, so early z rejects them too. Not with RTP_STATS, whose
+ * rays count the culled ones. Its time goes to out->ms_occ. */
+static int reject_pass(struct rtp_rc *rc, const struct rtp_frame_req *req, const struct geom *g,
+                       float margin, struct rtp_rc_out *out, struct rtp_diag *diag)
+{
+    struct rtp_gl *gl = &rc->gl;
+    int r;
+    if (rc->desc.defines && strstr(rc->desc.defines, "RTP_STATS"))
+        return 0;
+    uint64_t t0 = rtp_now_us();
+    if (!rc->rej_prog.id &&
+        (r = rtp_rc_prog_build(rc, "fullscreen.vert", "reject.frag", 0, &rc->rej_prog, diag)))
+        return r;
+    if (!rc->rej_fbo) {
+        const GLenum none = GL_NONE;
+        gl->GenFramebuffers(1, &rc->rej_fbo);
+        gl->BindFramebuffer(GL_FRAMEBUFFER, rc->rej_fbo);
+        gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER,
+                                    rc->px.depth);
+        gl->DrawBuffers(1, &none);
+        if (gl->CheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
+            return rtp_diag_set(diag, RTP_EGL, "reject target incomplete");
+    }
+    set_uniforms(rc, &rc->rej_prog, req, g);
+    gl->Uniform1f(rc->rej_prog.u.u_occ_margin, margin);
+    gl->ActiveTexture(GL_TEXTURE3);
+    gl->BindTexture(GL_TEXTURE_2D, rc->px.tex);
+    gl->ActiveTexture(GL_TEXTURE6);
+    gl->BindTexture(GL_TEXTURE_2D, rc->occt.tex);
+    gl->ActiveTexture(GL_TEXTURE0);
+    gl->BindFramebuffer(GL_FRAMEBUFFER, rc->rej_fbo);
+    gl->Viewport(0, 0, (GLsizei)g->w, (GLsizei)g->h);
+    gl->BindVertexArray(rc->vao);
+    /* the triangle lies at depth 1: GREATER runs the shader only where
+     * the proxy wrote a face, and a pixel it keeps gets depth 1 */
+    gl->Enable(GL_DEPTH_TEST);
+    gl->DepthFunc(GL_GREATER);
+    gl->DepthMask(GL_TRUE);
+    gl->DrawArrays(GL_TRIANGLES, 0, 3);
+    gl->Disable(GL_DEPTH_TEST);
+    out->ms_occ += rtp_rc_ms_since(t0);
+    if (gl->GetError() != GL_NO_ERROR)
+        return rtp_diag_set(diag, RTP_EGL, "frame %llu: reject pass failed",
+                            (unsigned long long)req->frame_id);
+    return 0;
+}
+
 /* The full-screen triangle into the layer targets, the brick, grid, lip
  * and proxy textures bound; out->ms_render gets its time plus ms_proxy. */
 static int draw(struct rtp_rc *rc, const struct rtp_frame_req *req, const struct geom *g,
@@ -558,13 +619,7 @@ static int draw(struct rtp_rc *rc, const struct rtp_frame_req *req, const struct
     GLenum bufs[MAX_LAYERS];
     for (uint32_t l = 0; l < MAX_LAYERS; l++)
         bufs[l] = l < g->nlayers ? GL_COLOR_ATTACHMENT0 + l : GL_NONE;
-    /* early rejection: the proxy pass left depth < 1 exactly where it wrote
-     * a face distance; elsewhere the shader would discard anyway, so the
-     * full-screen triangle (at depth 1) passes GREATER only there and
-     * llvmpipe skips the shader for 4x4 blocks without a face (not with the
-     * fetch counter, which writes every pixel) */
-    bool zreject = proxy && !rc->desc.count_fetches &&
-                   !(rc->desc.defines && strstr(rc->desc.defines, "RTP_NO_EARLYZ"));
+    bool zreject = early_z(rc, proxy);
     gl->BindFramebuffer(GL_FRAMEBUFFER, rc->fbo);
     if (zreject != rc->fbo_depth) {
         /* attached only while used: a smaller proxy target would clip */
@@ -938,6 +993,8 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     if ((cullable(rc, &g) && !rtp_rc_prog_get(rc, var ^ V_OCC, diag)) ||
         !(pg = rtp_rc_prog_get(rc, var, diag)))
         return RTP_EGL;
+    if (occ && early_z(rc, proxy) && (r = reject_pass(rc, req, &g, occ_margin, out, diag)))
+        return r;
     set_uniforms(rc, pg, req, &g);
     rc->gl.Uniform1f(pg->u.u_occ_margin, occ_margin);
     double ms_occ = out->ms_occ;

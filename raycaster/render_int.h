@@ -119,6 +119,8 @@ struct rtp_rc {
     struct prog occ_prog;
     GLuint occ_quad_tex;
     struct rtp_rc_dtarget occt; /* the occluder pass's target */
+    struct prog rej_prog;       /* reject.frag: culled pixels to depth 1 */
+    GLuint rej_fbo;             /* px.depth alone, for the reject pass */
     float *occ_rb;              /* the target read back (occ_count) */
     size_t occ_rb_cap;
     /* frame */
