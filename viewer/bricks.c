@@ -20,10 +20,16 @@ enum { VB = RTP_DRIVER_VMAP_BINS };
 #define AXIS_KEEP 0.7
 
 /* A cut stays where it was while neither side's predicted cost is more
- * than this over its share: moving it costs both sides a new brick (a
- * 512^3 u16 brick of -r 2 is 256 MiB to map and upload), and the same
- * rank's cpu_ms varies by about 10 % from frame to frame on shared cores. */
-#define PLANE_TOL 0.15
+ * than this over its share: moving it costs both sides a new brick (big
+ * bricks keep their planes anyway, BIG_VOXELS), and the same rank's cpu_ms
+ * varies by 5-10 % from frame to frame on shared cores. At 15 % the head's
+ * orbit at 4 ranks settled with one side 9.4 % over its share for good
+ * (ranks of 14.4 and 18.4 ms beside each other), the MRI brain's 14 %. At
+ * 6 %, -r 4 -t object, 512^2, 16 frames: busiest rank 39.8 -> 35.4 ms a
+ * frame on the MRI brain, 18.95 -> 18.77 on the head (2 runs each), 10
+ * brick fetches, not 8; -r 8: head 13.7 -> 12.5 ms (19 fetches either
+ * way), MRI 25.3 -> 25.6 (24 fetches, not 16). */
+#define PLANE_TOL 0.06
 
 /* After a plane moved, no plane moves for this many splits (one hold for
  * the whole split): with 2 frames in flight the next split is sized
