@@ -262,46 +262,50 @@ void rtp_rc_projection(const struct rtp_rc_view *v, const struct rtp_frame_req *
             m[4 * c + r] = (GLfloat)row[r][c];
 }
 
-/* Whether the world box lo..hi may cover a pixel of the tile whose clip
- * rows are row: its corners' clip-space bounds, widened by 2 pixels, meet
- * the tile; a box reaching behind the eye's plane counts as seen, one
- * wholly behind it as not (the near plane clips it). */
-static bool box_seen(const double row[4][4], const double lo[3], const double hi[3], uint32_t w,
-                     uint32_t h)
+/* The tile's four side planes in world space, each as (n, d) with n.p + d
+ * >= 0 inside: clip x and y within (1 + 4 pixels) w, from the clip rows
+ * of rtp_rc_projection. Only points in front of the eye satisfy all four. */
+static void tile_planes(const double row[4][4], uint32_t w, uint32_t h, double pl[4][4])
 {
-    double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
-    int behind = 0;
-    for (int c = 0; c < 8; c++) {
-        double p[3] = {c & 1 ? hi[0] : lo[0], c & 2 ? hi[1] : lo[1], c & 4 ? hi[2] : lo[2]};
-        double cc[4];
-        for (int r = 0; r < 4; r++)
-            cc[r] = row[r][0] * p[0] + row[r][1] * p[1] + row[r][2] * p[2] + row[r][3];
-        if (!(cc[3] > 1e-6)) {
-            behind++;
-            continue;
-        }
-        x0 = fmin(x0, cc[0] / cc[3]);
-        x1 = fmax(x1, cc[0] / cc[3]);
-        y0 = fmin(y0, cc[1] / cc[3]);
-        y1 = fmax(y1, cc[1] / cc[3]);
+    double kx = 1.0 + 4.0 / w, ky = 1.0 + 4.0 / h;
+    for (int c = 0; c < 4; c++) {
+        pl[0][c] = row[0][c] + kx * row[3][c];
+        pl[1][c] = kx * row[3][c] - row[0][c];
+        pl[2][c] = row[1][c] + ky * row[3][c];
+        pl[3][c] = ky * row[3][c] - row[1][c];
     }
-    if (behind)
-        return behind < 8;
-    double mx = 4.0 / w, my = 4.0 / h;
-    return x1 >= -1.0 - mx && x0 <= 1.0 + mx && y1 >= -1.0 - my && y0 <= 1.0 + my;
+}
+
+/* Whether the world box lo..hi may cover a pixel of the tile: no side
+ * plane has the whole box outside (the corner farthest inside along each
+ * plane's normal). Conservative: a box near a corner of the frustum may
+ * pass and cover nothing, never the other way round. */
+static bool box_seen(double pl[4][4], const double lo[3], const double hi[3])
+{
+    for (int k = 0; k < 4; k++) {
+        const double *n = pl[k];
+        double v = n[3];
+        for (int a = 0; a < 3; a++)
+            v += n[a] * (n[a] > 0 ? hi[a] : lo[a]);
+        if (v < 0)
+            return false;
+    }
+    return true;
 }
 
 /* The faces the pass must draw, into rc->cull_tex; returns their count.
  * Only faces looking at the eye: the eye on a face's outer side of its
  * (widened) plane, with a thousandth of a voxel to spare; the rasterizer
  * would cull the others after their vertex stage (llvmpipe: ~0.1 us a face,
- * every frame). A tile (tile true) also draws only the rows of blocks
- * (y, z) whose box it may see: ~3.7k box tests for the head's 86x86x43
- * grid, against a vertex stage that cost ~3.4 ms per pass over its 17.9k
- * faces, which every tile paid in full. */
+ * every frame). A tile (tile true) also draws only the faces it may see:
+ * rows of blocks (y, z) whose box it cannot see are passed over whole
+ * (~3.7k rows for the head's 86x86x43 grid), then each face of a row it
+ * may see is tested alone. */
 static size_t pick_faces(struct rtp_rc *rc, const double eye[3], const double row[4][4], bool tile,
                          uint32_t w, uint32_t h, struct rtp_diag *diag)
 {
+    double pl[4][4];
+    tile_planes(row, w, h, pl);
     const struct rtp_skip *sk = &rc->skip;
     size_t gx = sk->dims[0], gy = sk->dims[1], gz = sk->dims[2], nc = 0;
     double B = sk->block;
@@ -332,7 +336,7 @@ static size_t pick_faces(struct rtp_rc *rc, const double eye[3], const double ro
                     lo[a] = (rc->dlo[a] + b0[a] * B - 2.0 * PROXY_EPS) * s;
                     hi[a] = (rc->dlo[a] + b1[a] * B + 2.0 * PROXY_EPS) * s;
                 }
-                if (!box_seen(row, lo, hi, w, h))
+                if (!box_seen(pl, lo, hi))
                     continue;
             }
             /* the row's y and z faces share their planes */
@@ -340,11 +344,28 @@ static size_t pick_faces(struct rtp_rc *rc, const double eye[3], const double ro
             for (uint32_t i = f0; i < f1; i++) {
                 uint32_t code = rc->quads[i], face = code & 7u;
                 int a = (int)(face >> 1);
-                double cb = a == 0 ? (double)((code >> 3) - base) : c[a];
+                double bx = (double)((code >> 3) - base);
+                double cb = a == 0 ? bx : c[a];
                 bool front = face & 1u ? ev[a] > (cb + 1.0) * B + PROXY_EPS - tol
                                        : ev[a] < cb * B - PROXY_EPS + tol;
-                if (front)
-                    rc->cull[nc++] = code;
+                if (!front)
+                    continue;
+                if (tile) {
+                    /* the face's own box: the block's, flat on the face's
+                     * plane, widened as the row's */
+                    const double b[3] = {bx, (double)y, (double)z};
+                    double lo[3], hi[3];
+                    for (int k = 0; k < 3; k++) {
+                        double s = rc->spacing[k], l = b[k], u = b[k] + 1.0;
+                        if (k == a)
+                            l = u = face & 1u ? u : l;
+                        lo[k] = (rc->dlo[k] + l * B - 2.0 * PROXY_EPS) * s;
+                        hi[k] = (rc->dlo[k] + u * B + 2.0 * PROXY_EPS) * s;
+                    }
+                    if (!box_seen(pl, lo, hi))
+                        continue;
+                }
+                rc->cull[nc++] = code;
             }
         }
     rtp_rc_quads_upload(rc, rc->cull_tex, rc->cull, nc);
