@@ -200,7 +200,7 @@ int rtp_rc_occ_draw(struct rtp_rc *rc, const struct rtp_rc_view *v, const struct
     if (!rc->occ_prog.id &&
         (r = rtp_rc_prog_build(rc, "proxy.vert", "proxy.frag", 0, &rc->occ_prog, diag)))
         return r;
-    if ((r = rtp_rc_dtarget_grow(rc, &rc->occt, 6, w, h, "occluder", diag)))
+    if ((r = rtp_rc_dtarget_grow(rc, &rc->occt, 6, req->width, req->height, "occluder", diag)))
         return r;
     GLfloat m[16];
     double row[4][4];

@@ -398,7 +398,7 @@ int rtp_rc_proxy_draw(struct rtp_rc *rc, const struct rtp_rc_view *v,
     }
     if (!(d2 > 0.0))
         return 0; /* eye inside: faces behind it would be clipped */
-    if ((r = rtp_rc_dtarget_grow(rc, &rc->px, 3, w, h, "proxy", diag)))
+    if ((r = rtp_rc_dtarget_grow(rc, &rc->px, 3, req->width, req->height, "proxy", diag)))
         return r;
     GLfloat m[16];
     double row[4][4];
