@@ -599,6 +599,47 @@ static int reject_pass(struct rtp_rc *rc, const struct rtp_frame_req *req, const
     return 0;
 }
 
+/* The first frame a brick may be culled draws the occluder and reject
+ * passes once, a pixel each, before the proxy pass (which clears what they
+ * wrote): llvmpipe compiles a program's fragment code at its first draw,
+ * and a rank whose brick first met occluder faces mid-orbit paid 12-18 ms
+ * of the two at that frame (the head at 4 ranks, frame 3: 30-32 ms CPU
+ * against 17), which the balance then learnt as the brick's cost. */
+static int warm_culling(struct rtp_rc *rc, const struct rtp_frame_req *req, const struct geom *g,
+                        struct rtp_diag *diag)
+{
+    int r;
+    if (rc->occ_warm || !cullable(rc, g) || rc->nquads == 0)
+        return 0;
+    rc->occ_warm = true;
+    if ((r = rtp_rc_dtarget_grow(rc, &rc->px, 3, req->width, req->height, "proxy", diag)) ||
+        (r = rtp_rc_dtarget_grow(rc, &rc->occt, 6, req->width, req->height, "occluder", diag)))
+        return r;
+    if (!rc->occ_prog.id &&
+        (r = rtp_rc_prog_build(rc, "proxy.vert", "proxy.frag", 0, &rc->occ_prog, diag)))
+        return r;
+    /* one face of the proxy's list through the occluder's program */
+    const GLfloat m[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+    const struct rtp_rc_faces f = {
+        .prog = &rc->occ_prog,
+        .quads = rc->quad_tex,
+        .nfaces = 1,
+        .gdim = rc->skip.dims,
+        .block = (float)rc->skip.block,
+        .vrlo = {-1e30f, -1e30f, -1e30f},
+        .vrhi = {1e30f, 1e30f, 1e30f},
+        .front = GL_CW,
+        .what = "occluder warm-up",
+    };
+    if ((r = rtp_rc_faces_draw(rc, &rc->occt, &f, req, g->view.eye, 1, 1, m, diag)))
+        return r;
+    struct geom g1 = *g;
+    struct rtp_rc_out tmp;
+    g1.w = g1.h = 1;
+    memset(&tmp, 0, sizeof tmp);
+    return reject_pass(rc, req, &g1, 0.0f, &tmp, diag);
+}
+
 /* The full-screen triangle into the layer targets, the brick, grid, lip
  * and proxy textures bound; out->ms_render gets its time plus ms_proxy. */
 static int draw(struct rtp_rc *rc, const struct rtp_frame_req *req, const struct geom *g,
@@ -981,6 +1022,7 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
     /* Targets for the whole image: a tile or footprint never exceeds it,
      * and one that grows past what it had before reallocates them */
     if ((r = ensure_targets(rc, req->width, req->height, g.nlayers, diag)) ||
+        (skip && (r = warm_culling(rc, req, &g, diag))) ||
         (r = skip_pass(rc, req, &g, skip, &proxy, &ms_proxy, diag)) ||
         (r = occ_pass(rc, req, &g, &occ, &occ_margin, out, diag)))
         return r;

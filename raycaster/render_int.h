@@ -120,6 +120,7 @@ struct rtp_rc {
     GLuint occ_quad_tex;
     struct rtp_rc_dtarget occt; /* the occluder pass's target */
     struct prog rej_prog;       /* reject.frag: culled pixels to depth 1 */
+    bool occ_warm;              /* occluder and reject passes drawn once */
     GLuint rej_fbo;             /* px.depth alone, for the reject pass */
     float *occ_rb;              /* the target read back (occ_count) */
     size_t occ_rb_cap;
