@@ -491,6 +491,29 @@ static void learn_brick_cost(struct rtp_driver *d, const struct inflight *fl,
     free(m);
 }
 
+/* Frame 0 of screen tiles, complete: its cost is the first draws'
+ * (struct inflight, settling), but its picture says where the next
+ * frames' cost lies; frame 1 waits for it (rtp_driver_can_submit). The map
+ * takes its shape alone (rtp_driver_map_model), which the first measured
+ * frame scales. Frames 1 and 2 used to go out sized from nothing: equal
+ * tiles of 8 on the 512^2 head gave 4 ranks 1 ms of a frame's 50
+ * (busiest/mean 2.0). Object space does not wait: its planes hold for
+ * PLANE_HOLD splits after the first, and a first move sized from hits
+ * alone, tried, made the planes move every third frame (busiest rank of
+ * the MRI brain at 4 ranks 35 -> 44-53 ms). */
+static void learn_shape(struct rtp_driver *d, const struct inflight *fl, const struct rtp_frame *f)
+{
+    const struct split *sp = &fl->split;
+    if (!sp->used || sp->object || !f->depth || f->width != fl->req.width ||
+        f->height != fl->req.height)
+        return;
+    rtp_driver_map_model(f->depth, f->width, f->height, RTP_DRIVER_HIT_COST, d->map);
+    d->have_map = true;
+    d->have_ratio = false;
+    d->map_w = f->width;
+    d->map_h = f->height;
+}
+
 /* A complete frame rendered with fl's kd split: the map takes the shape
  * of its picture (rtp_driver_map_model), or without depth keeps the shape
  * it had, and each tile's cost is spread over the bins under it in that
@@ -602,6 +625,8 @@ static int on_frame(struct rtp_driver *d, struct rtp_diag *diag)
             lowres = d->fl[i].lowres;
             if (!m.u.frame.nmissing && !d->fl[i].settling)
                 learn_cost(d, &d->fl[i], &m.u.frame);
+            else if (!m.u.frame.nmissing && id == 0)
+                learn_shape(d, &d->fl[i], &m.u.frame);
             if (!m.u.frame.nmissing && d->join_open && id >= d->join_from)
                 d->join_open = false;
         }
@@ -1023,6 +1048,59 @@ void rtp_driver_map_model(const uint8_t *depth, uint32_t width, uint32_t height,
     }
 }
 
+void rtp_driver_map_prior(const struct rtp_frame_req *req, const float spacing[3], float hit_cost,
+                          float *map)
+{
+    enum { B = RTP_DRIVER_MAP_BINS };
+    assert(req && spacing && map);
+    double f[3], r[3], u[3], lo[3], hi[3], fl = 0, rl = 0;
+    float px = (float)((double)req->width * req->height / (B * B));
+    for (int i = 0; i < 3; i++) {
+        f[i] = (double)req->center[i] - req->eye[i];
+        fl += f[i] * f[i];
+        lo[i] = (double)req->region_origin[i] * spacing[i];
+        hi[i] = ((double)req->region_origin[i] + req->region_size[i]) * spacing[i];
+    }
+    r[0] = f[1] * req->up[2] - f[2] * req->up[1];
+    r[1] = f[2] * req->up[0] - f[0] * req->up[2];
+    r[2] = f[0] * req->up[1] - f[1] * req->up[0];
+    for (int i = 0; i < 3; i++)
+        rl += r[i] * r[i];
+    bool inside = true;
+    for (int i = 0; i < 3; i++)
+        inside = inside && req->eye[i] >= lo[i] && req->eye[i] <= hi[i];
+    for (size_t i = 0; i < (size_t)B * B; i++)
+        map[i] = px;
+    if (inside || !(fl > 0) || !(rl > 0) || !req->width || !req->height)
+        return;
+    for (int i = 0; i < 3; i++) {
+        f[i] /= sqrt(fl);
+        r[i] /= sqrt(rl);
+    }
+    u[0] = r[1] * f[2] - r[2] * f[1];
+    u[1] = r[2] * f[0] - r[0] * f[2];
+    u[2] = r[0] * f[1] - r[1] * f[0];
+    double a = tan(req->fov_deg * M_PI / 360.0), asp = (double)req->width / req->height;
+    for (uint32_t j = 0; j < B; j++)
+        for (uint32_t k = 0; k < B; k++) {
+            double nx = 2.0 * (k + 0.5) / B - 1, ny = 1 - 2.0 * (j + 0.5) / B;
+            double t0 = 0, t1 = INFINITY;
+            for (int i = 0; i < 3; i++) {
+                double d = f[i] + nx * r[i] * asp * a + ny * u[i] * a;
+                if (fabs(d) < 1e-30) {
+                    if (req->eye[i] < lo[i] || req->eye[i] > hi[i])
+                        t1 = -1;
+                    continue;
+                }
+                double ta = (lo[i] - req->eye[i]) / d, tb = (hi[i] - req->eye[i]) / d;
+                t0 = fmax(t0, fmin(ta, tb));
+                t1 = fmin(t1, fmax(ta, tb));
+            }
+            if (t1 > t0)
+                map[j * B + k] = px * hit_cost;
+        }
+}
+
 /* A cut keeps its axis until the other extent is this much shorter. */
 #define KD_FLIP 0.75
 
@@ -1294,7 +1372,11 @@ static int kd_tiles(const struct rtp_driver *d, uint32_t n, const uint32_t *rank
     bool have = d->have_map && same_aspect(d->map_w, d->map_h, w, h);
     bool same = ls->used && ls->n == n && same_aspect(ls->width, ls->height, w, h) &&
                 !memcmp(ls->ranks, ranks, n * sizeof ranks[0]);
-    int rc = rtp_driver_kd(n, w, h, have ? d->map : NULL, same ? ls->cuts : NULL,
+    /* nothing measured yet: the region's footprint (rtp_driver_map_prior) */
+    float prior[RTP_DRIVER_MAP_BINS * RTP_DRIVER_MAP_BINS];
+    if (!have)
+        rtp_driver_map_prior(req, d->vi.spacing, RTP_DRIVER_HIT_COST, prior);
+    int rc = rtp_driver_kd(n, w, h, have ? d->map : prior, same ? ls->cuts : NULL,
                            RTP_DRIVER_DAMPING, req->assign, sp->cuts, diag);
     if (rc)
         return rc;
@@ -1429,6 +1511,11 @@ int rtp_driver_build_req(const struct rtp_driver *d, const struct rtp_view *v, u
 
 bool rtp_driver_can_submit(const struct rtp_driver *d)
 {
+    /* balanced screen tiles: the second frame waits for the first's
+     * picture, all the split of the next one has to go on (learn_shape) */
+    if (!d->desc.no_balance && !d->have_frame && d->nfl > 0 && d->last_split.used &&
+        !d->last_split.object)
+        return false;
     return d->state == RTP_DRIVER_READY && d->nfl < d->desc.max_in_flight;
 }
 

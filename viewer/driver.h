@@ -182,6 +182,16 @@ int rtp_driver_map_update(float *map, uint32_t width, uint32_t height,
 void rtp_driver_map_model(const uint8_t *depth, uint32_t width, uint32_t height, float hit_cost,
                           float *map);
 
+/* The map before any frame is measured, pure: per bin its pixels, those
+ * whose ray (the bin's centre, docs/CONVENTIONS.md) meets req's region box
+ * (voxels times spacing) counting hit_cost, as rtp_driver_map_model counts
+ * a hit. Pixels beside the volume cost next to nothing (the proxy pass
+ * rejects them before the shader), so equal tiles of 8 gave 4 ranks 1 ms
+ * of a frame's 50 (the head at 512^2); a box holding the eye or behind it
+ * gives a uniform map. */
+void rtp_driver_map_prior(const struct rtp_frame_req *req, const float spacing[3], float hit_cost,
+                          float *map);
+
 /* The kd split, pure: n tiles of a width x height image, out[0..n-1] (rank
  * k for tile k, boxes x, y, w, h), by recursive cuts of a rectangle along
  * its longer axis (x on a tie) into a side of n/2 and one of n - n/2 tiles,
@@ -273,7 +283,8 @@ void rtp_driver_vmap_model(const uint8_t *depth, const struct rtp_frame_req *req
 void rtp_driver_expect_views(struct rtp_driver *d, const struct rtp_view *v, uint32_t n);
 
 /* True when a FRAME_REQ may go out now: READY and fewer than max_in_flight
- * frames outstanding. */
+ * frames outstanding; with balanced screen tiles, the second waits until
+ * the first has come back (its picture sizes the next split). */
 bool rtp_driver_can_submit(const struct rtp_driver *d);
 
 /* Publishes a FRAME_REQ for v. Returns 0 with *frame_id set, RTP_ETIMEOUT

@@ -673,9 +673,64 @@ static void bricks_kd(void)
     free(map);
 }
 
+/* rtp_driver_map_prior: a 64^3 region seen from +y at distance 168 from
+ * its centre, fov 30: the front face (y = 64, 136 away) spans ndc
+ * +-tan(atan(32/136))/tan(15 deg) = +-0.878, so bins 4..59 each way (the
+ * bin centres within it) meet the box, the others not; eye inside: all
+ * alike. */
+static void prior(void)
+{
+    static float map[B * B];
+    struct rtp_frame_req req = {.width = 512, .height = 512, .fov_deg = 30};
+    const float eye[3] = {32, 200, 32}, ctr[3] = {32, 32, 32}, up[3] = {0, 0, 1}, sp[3] = {1, 1, 1};
+    memcpy(req.eye, eye, sizeof eye);
+    memcpy(req.center, ctr, sizeof ctr);
+    memcpy(req.up, up, sizeof up);
+    for (int a = 0; a < 3; a++)
+        req.region_size[a] = 64;
+    rtp_driver_map_prior(&req, sp, 10.0f, map);
+    uint32_t hit = 0, other = 0, wrong = 0;
+    for (uint32_t j = 0; j < B; j++)
+        for (uint32_t i = 0; i < B; i++) {
+            bool in = i >= 4 && i <= 59 && j >= 4 && j <= 59;
+            float v = map[j * B + i];
+            hit += v == 640.0f;
+            other += v == 64.0f;
+            wrong += v != (in ? 640.0f : 64.0f);
+        }
+    tap_ok(hit == 56 * 56 && other == B * B - 56 * 56 && wrong == 0,
+           "map_prior: the box's footprint, bins 4..59 each way, at 10x a pixel (%u there, %u "
+           "beside, %u wrong)",
+           hit, other, wrong);
+    /* 8 tiles from it: each holds an eighth of the footprint's cost, so
+     * none lies beside the box (equal tiles of 8: see rtp_driver_tiles) */
+    struct rtp_assign a[8];
+    struct rtp_diag d = {{0}};
+    bool ok = rtp_driver_kd(8, 512, 512, map, NULL, 0, a, NULL, &d) == 0;
+    double cmin = INFINITY, cmax = 0;
+    for (uint32_t k = 0; ok && k < 8; k++) {
+        double c = 0;
+        for (uint32_t y = a[k].box[1]; y < a[k].box[1] + a[k].box[3]; y++)
+            for (uint32_t x = a[k].box[0]; x < a[k].box[0] + a[k].box[2]; x++)
+                c += map[(y * B / 512) * B + x * B / 512] / 64.0;
+        cmin = fmin(cmin, c);
+        cmax = fmax(cmax, c);
+    }
+    tap_ok(ok && cmax < 1.1 * cmin, "map_prior: 8 kd tiles of it cost alike (%.0f..%.0f)", cmin,
+           cmax);
+    const float in_eye[3] = {32, 40, 32};
+    memcpy(req.eye, in_eye, sizeof in_eye);
+    rtp_driver_map_prior(&req, sp, 10.0f, map);
+    wrong = 0;
+    for (uint32_t i = 0; i < B * B; i++)
+        wrong += map[i] != 64.0f;
+    tap_ok(wrong == 0, "map_prior: the eye inside the region: uniform (%u bins not)", wrong);
+}
+
 int main(void)
 {
     kd();
+    prior();
     bricks_kd();
     tiles(128, 128);
     tiles(800, 600);
