@@ -113,10 +113,12 @@ done
 
 # --- pixels: the head in the left tile, nothing in the right one ------------
 # eye and centre 60 voxels to the right of the head's middle (32,32,32),
-# looking along +y: the head spans ndc x from below -1 to about -0.3
+# looking along +y: the head spans ndc x from below -1 to about -0.3; the
+# equal halves (--balance off: the balanced first frame is sized from the
+# region's footprint, which would hand the right tile part of the box)
 stop_stages
 start_stages
-snap empty --size 128x128 --frames 1 --eye 92,-150,32 --center 92,32,32
+snap empty --size 128x128 --frames 1 --eye 92,-150,32 --center 92,32,32 --balance off
 st=$?
 ok $st "accounting: rtp-snap rendered the off-centre view (exit $st)"
 p0=$(col_sum "$T/empty/stats.tsv" pixels_0)
