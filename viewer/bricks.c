@@ -380,27 +380,9 @@ void rtp_driver_vmap_model(const uint8_t *depth, const struct rtp_frame_req *req
 {
     assert(depth && req && spacing && vsize && map);
     memset(map, 0, (size_t)VB * VB * VB * sizeof *map);
-    double f[3], up[3], r[3], u[3], fl = 0, rl = 0;
-    for (int i = 0; i < 3; i++) {
-        f[i] = (double)req->center[i] - req->eye[i];
-        up[i] = req->up[i];
-        fl += f[i] * f[i];
-    }
-    r[0] = f[1] * up[2] - f[2] * up[1];
-    r[1] = f[2] * up[0] - f[0] * up[2];
-    r[2] = f[0] * up[1] - f[1] * up[0];
-    for (int i = 0; i < 3; i++)
-        rl += r[i] * r[i];
-    if (!(fl > 0) || !(rl > 0) || !req->width || !req->height)
+    double f[3], ra[3], ua[3];
+    if (!rtp_driver_ray_basis(req, f, ra, ua))
         return;
-    for (int i = 0; i < 3; i++) {
-        f[i] /= sqrt(fl);
-        r[i] /= sqrt(rl);
-    }
-    u[0] = r[1] * f[2] - r[2] * f[1];
-    u[1] = r[2] * f[0] - r[0] * f[2];
-    u[2] = r[0] * f[1] - r[1] * f[0];
-    double a = tan(req->fov_deg * M_PI / 360.0), asp = (double)req->width / req->height;
     /* every stride-th pixel each way: about 64k rays of the picture */
     uint32_t stride = 1;
     while ((uint64_t)req->width * req->height / ((uint64_t)stride * stride) > 65536)
@@ -414,7 +396,7 @@ void rtp_driver_vmap_model(const uint8_t *depth, const struct rtp_frame_req *req
             double nx = 2.0 * (x + 0.5) / req->width - 1, ny = 1 - 2.0 * (y + 0.5) / req->height;
             double d[3], dl = 0;
             for (int i = 0; i < 3; i++) {
-                d[i] = f[i] + nx * r[i] * asp * a + ny * u[i] * a;
+                d[i] = f[i] + nx * ra[i] + ny * ua[i];
                 dl += d[i] * d[i];
             }
             size_t idx = 0;

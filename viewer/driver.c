@@ -1048,31 +1048,20 @@ void rtp_driver_map_model(const uint8_t *depth, uint32_t width, uint32_t height,
     }
 }
 
-void rtp_driver_map_prior(const struct rtp_frame_req *req, const float spacing[3], float hit_cost,
-                          float *map)
+bool rtp_driver_ray_basis(const struct rtp_frame_req *req, double f[3], double ra[3], double ua[3])
 {
-    enum { B = RTP_DRIVER_MAP_BINS };
-    assert(req && spacing && map);
-    double f[3], r[3], u[3], lo[3], hi[3], fl = 0, rl = 0;
-    float px = (float)((double)req->width * req->height / (B * B));
+    double r[3], u[3], fl = 0, rl = 0;
     for (int i = 0; i < 3; i++) {
         f[i] = (double)req->center[i] - req->eye[i];
         fl += f[i] * f[i];
-        lo[i] = (double)req->region_origin[i] * spacing[i];
-        hi[i] = ((double)req->region_origin[i] + req->region_size[i]) * spacing[i];
     }
     r[0] = f[1] * req->up[2] - f[2] * req->up[1];
     r[1] = f[2] * req->up[0] - f[0] * req->up[2];
     r[2] = f[0] * req->up[1] - f[1] * req->up[0];
     for (int i = 0; i < 3; i++)
         rl += r[i] * r[i];
-    bool inside = true;
-    for (int i = 0; i < 3; i++)
-        inside = inside && req->eye[i] >= lo[i] && req->eye[i] <= hi[i];
-    for (size_t i = 0; i < (size_t)B * B; i++)
-        map[i] = px;
-    if (inside || !(fl > 0) || !(rl > 0) || !req->width || !req->height)
-        return;
+    if (!(fl > 0) || !(rl > 0) || !req->width || !req->height)
+        return false;
     for (int i = 0; i < 3; i++) {
         f[i] /= sqrt(fl);
         r[i] /= sqrt(rl);
@@ -1081,12 +1070,36 @@ void rtp_driver_map_prior(const struct rtp_frame_req *req, const float spacing[3
     u[1] = r[2] * f[0] - r[0] * f[2];
     u[2] = r[0] * f[1] - r[1] * f[0];
     double a = tan(req->fov_deg * M_PI / 360.0), asp = (double)req->width / req->height;
+    for (int i = 0; i < 3; i++) {
+        ra[i] = r[i] * asp * a;
+        ua[i] = u[i] * a;
+    }
+    return true;
+}
+
+void rtp_driver_map_prior(const struct rtp_frame_req *req, const float spacing[3], float hit_cost,
+                          float *map)
+{
+    enum { B = RTP_DRIVER_MAP_BINS };
+    assert(req && spacing && map);
+    double f[3], ra[3], ua[3], lo[3], hi[3];
+    float px = (float)((double)req->width * req->height / (B * B));
+    bool inside = true;
+    for (int i = 0; i < 3; i++) {
+        lo[i] = (double)req->region_origin[i] * spacing[i];
+        hi[i] = ((double)req->region_origin[i] + req->region_size[i]) * spacing[i];
+        inside = inside && req->eye[i] >= lo[i] && req->eye[i] <= hi[i];
+    }
+    for (size_t i = 0; i < (size_t)B * B; i++)
+        map[i] = px;
+    if (inside || !rtp_driver_ray_basis(req, f, ra, ua))
+        return;
     for (uint32_t j = 0; j < B; j++)
         for (uint32_t k = 0; k < B; k++) {
             double nx = 2.0 * (k + 0.5) / B - 1, ny = 1 - 2.0 * (j + 0.5) / B;
             double t0 = 0, t1 = INFINITY;
             for (int i = 0; i < 3; i++) {
-                double d = f[i] + nx * r[i] * asp * a + ny * u[i] * a;
+                double d = f[i] + nx * ra[i] + ny * ua[i];
                 if (fabs(d) < 1e-30) {
                     if (req->eye[i] < lo[i] || req->eye[i] > hi[i])
                         t1 = -1;

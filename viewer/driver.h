@@ -182,6 +182,12 @@ int rtp_driver_map_update(float *map, uint32_t width, uint32_t height,
 void rtp_driver_map_model(const uint8_t *depth, uint32_t width, uint32_t height, float hit_cost,
                           float *map);
 
+/* The pixel-ray basis of req (docs/CONVENTIONS.md): the ray of the pixel
+ * at ndc (nx, ny) runs along f + nx ra + ny ua from req's eye (f the unit
+ * view direction, ra and ua the image plane's axes scaled by the aspect
+ * and tan(fov / 2)). False for a degenerate camera or an empty image. */
+bool rtp_driver_ray_basis(const struct rtp_frame_req *req, double f[3], double ra[3], double ua[3]);
+
 /* The map before any frame is measured, pure: per bin its pixels, those
  * whose ray (the bin's centre, docs/CONVENTIONS.md) meets req's region box
  * (voxels times spacing) counting hit_cost, as rtp_driver_map_model counts
