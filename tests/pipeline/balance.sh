@@ -63,16 +63,19 @@ same ref off4
 m=$(moved on4 off4)
 [ "$m" -ge $((N / 2)) ]
 ok $? "on4: the kd tiles moved off the equal grid in $m of frames 2..$((N - 1)) (want >= $((N / 2)))"
-# before any measurement: frame 0 from the region's footprint
-# (rtp_driver_map_prior), frame 1 from frame 0's picture, which it waits
-# for; the 64^3 head seen whole leaves the image's rim empty, so neither
-# is the equal grid
-first=$(paste "$T/on4/stats.tsv" "$T/off4/stats.tsv" | awk -F'\t' 'NR == 1 { h = NF / 2
-        for (i = 1; i <= h; i++) if ($i ~ /^pixels_/) p[++n] = i; next }
-    $1 <= 1 { for (j = 1; j <= n; j++) if ($p[j] != $(p[j] + h)) { d++; break } }
-    END { print d + 0 }')
-[ "$first" -eq 2 ]
-ok $? "on4: frames 0 and 1, sized before any cost came back, are not the equal grid ($first of 2)"
+# before any measurement, frame 0 is sized from the region's footprint
+# (rtp_driver_map_prior): the rays each rank marched, which enter the
+# region's box, come out within 20 % of each other; the equal grid of
+# --balance off, on the same view, spreads them wider
+spread() { # name: max/min of frame 0's pixels_R
+    awk -F'\t' 'NR == 1 { for (i = 1; i <= NF; i++) if ($i ~ /^pixels_/) p[++n] = i; next }
+        $1 == 0 { lo = hi = $p[1]; for (j = 2; j <= n; j++) { v = $p[j]
+            if (v < lo) lo = v; if (v > hi) hi = v }
+            printf "%.3f", (lo > 0 ? hi / lo : 99) }' "$T/$1/stats.tsv"
+}
+s_on=$(spread on4) s_off=$(spread off4)
+awk -v a="$s_on" -v b="$s_off" 'BEGIN { exit !(a <= 1.2 && a < b) }'
+ok $? "on4: frame 0's rays marched per rank within 20 % (max/min $s_on; equal grid $s_off)"
 
 # slabs NAME: "all" when every brick fetched after frame 0 spans the
 # volume's x and y, else the first that does not ("none" if none fetched)
