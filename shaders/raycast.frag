@@ -4,9 +4,7 @@
 // shading. Each layer output packs (depth, k1, k2 as float bits; colour
 // 0x00RRGGBB).
 
-uniform vec3 u_eye, u_f, u_ra, u_ua; // ray basis: u_ra = (W/H) a r, u_ua = a u
-uniform ivec2 u_img;                 // whole image W, H
-uniform ivec2 u_tile;                // tile origin (pixels, y down)
+// (the ray basis u_eye, u_f, u_ra, u_ua, u_img, u_tile: lib/ray.glsl)
 uniform vec3 u_rlo, u_rhi;           // region box (world)
 uniform vec3 u_blo, u_bhi;           // owned box clamped to the region (world)
 uniform vec3 u_olo, u_ohi;           // owned box (voxels; +-1e30 on region faces)
@@ -175,21 +173,6 @@ float field_t(float t)
     return field_q((u_eye + t * g_d) * u_isp - u_dlo);
 }
 
-// Exit distance of the ray from the box [lo, hi] (world).
-float slab_exit(vec3 lo, vec3 hi, vec3 inv)
-{
-    vec3 ta = (lo - u_eye) * inv, tb = (hi - u_eye) * inv;
-    vec3 m = max(ta, tb);
-    return min(min(m.x, m.y), m.z);
-}
-
-float slab_entry(vec3 lo, vec3 hi, vec3 inv)
-{
-    vec3 ta = (lo - u_eye) * inv, tb = (hi - u_eye) * inv;
-    vec3 m = min(ta, tb);
-    return max(max(m.x, m.y), m.z);
-}
-
 uint pack_rgb(vec3 c)
 {
     uvec3 u = uvec3(floor(clamp(c, 0.0, 1.0) * 255.0 + 0.5));
@@ -278,11 +261,8 @@ void main()
     for (int l = 0; l < RTP_NL; l++)
         res[l] = none;
 
-    vec2 pix = vec2(u_tile) + floor(gl_FragCoord.xy) + 0.5;
-    vec2 ndc = vec2(2.0 * pix.x / float(u_img.x) - 1.0,
-                    1.0 - 2.0 * pix.y / float(u_img.y));
-    g_d = normalize(u_f + ndc.x * u_ra + ndc.y * u_ua);
-    vec3 dsafe = mix(g_d, vec3(1e-30), lessThan(abs(g_d), vec3(1e-30)));
+    g_d = pixel_dir();
+    vec3 dsafe = dir_nonzero(g_d);
     vec3 inv = 1.0 / dsafe;
     float t_in = slab_entry(u_rlo, u_rhi, inv);
     float t_out = slab_exit(u_rlo, u_rhi, inv);

@@ -6,11 +6,11 @@
 // them before its shader runs. A rejected pixel costs llvmpipe nothing; one
 // that reaches raycast.frag and leaves at once still runs all of its code
 // outside loops under an empty mask (rc-bench --causes: "discard at once").
-// The tests are raycast.frag's, on the same inputs, so the picture is the
-// same; raycast.frag keeps them for the pixels that pass.
+// The tests are raycast.frag's, on the same inputs (the ray from
+// lib/ray.glsl), so the picture is the same; raycast.frag keeps them for
+// the pixels that pass.
 
-uniform vec3 u_eye, u_f, u_ra, u_ua;
-uniform ivec2 u_img, u_tile;
+// (the ray basis and the slab test: lib/ray.glsl)
 uniform vec3 u_rlo, u_rhi, u_blo, u_bhi;
 uniform vec3 u_isp;
 uniform float u_step;
@@ -18,27 +18,10 @@ uniform sampler2D u_proxy; // distance to the first non-below block
 uniform sampler2D u_occ;   // distance to the nearest occluder face
 uniform float u_occ_margin;
 
-float slab_exit(vec3 lo, vec3 hi, vec3 inv)
-{
-    vec3 ta = (lo - u_eye) * inv, tb = (hi - u_eye) * inv;
-    vec3 m = max(ta, tb);
-    return min(min(m.x, m.y), m.z);
-}
-
-float slab_entry(vec3 lo, vec3 hi, vec3 inv)
-{
-    vec3 ta = (lo - u_eye) * inv, tb = (hi - u_eye) * inv;
-    vec3 m = min(ta, tb);
-    return max(max(m.x, m.y), m.z);
-}
-
 void main()
 {
-    vec2 pix = vec2(u_tile) + floor(gl_FragCoord.xy) + 0.5;
-    vec2 ndc = vec2(2.0 * pix.x / float(u_img.x) - 1.0, 1.0 - 2.0 * pix.y / float(u_img.y));
-    vec3 d = normalize(u_f + ndc.x * u_ra + ndc.y * u_ua);
-    vec3 dsafe = mix(d, vec3(1e-30), lessThan(abs(d), vec3(1e-30)));
-    vec3 inv = 1.0 / dsafe;
+    vec3 d = pixel_dir();
+    vec3 inv = 1.0 / dir_nonzero(d);
     float t_in = slab_entry(u_rlo, u_rhi, inv);
     float t_out = slab_exit(u_rlo, u_rhi, inv);
     float t0 = max(t_in, 0.0);
