@@ -143,6 +143,16 @@ static int build_faces(struct rtp_rc *rc, float iso_tex, const uint32_t region[6
     return 0;
 }
 
+int rtp_rc_occ_ready(struct rtp_rc *rc, const struct rtp_frame_req *req, struct rtp_diag *diag)
+{
+    if (!rc->occ_prog.id) {
+        int r = rtp_rc_prog_build(rc, "proxy.vert", "proxy.frag", 0, &rc->occ_prog, diag);
+        if (r)
+            return r;
+    }
+    return rtp_rc_dtarget_grow(rc, &rc->occt, 6, req->width, req->height, "occluder", diag);
+}
+
 int rtp_rc_occ_draw(struct rtp_rc *rc, const struct rtp_rc_view *v, const struct rtp_frame_req *req,
                     float iso_tex, const uint32_t region[6], const uint32_t obox[6], uint32_t x,
                     uint32_t y, uint32_t w, uint32_t h, bool *used, float *margin, size_t *nfaces,
@@ -197,10 +207,7 @@ int rtp_rc_occ_draw(struct rtp_rc *rc, const struct rtp_rc_view *v, const struct
     }
     if (rc->occ_nquads == 0)
         return 0;
-    if (!rc->occ_prog.id &&
-        (r = rtp_rc_prog_build(rc, "proxy.vert", "proxy.frag", 0, &rc->occ_prog, diag)))
-        return r;
-    if ((r = rtp_rc_dtarget_grow(rc, &rc->occt, 6, req->width, req->height, "occluder", diag)))
+    if ((r = rtp_rc_occ_ready(rc, req, diag)))
         return r;
     GLfloat m[16];
     double row[4][4];

@@ -293,6 +293,20 @@ static bool box_seen(double pl[4][4], const double lo[3], const double hi[3])
     return true;
 }
 
+/* The world box of grid blocks b0 .. b1 (block coordinates, b1 past the
+ * last; equal on an axis for a flat face), widened by twice the faces'
+ * widening as the tile tests take it. */
+static void grid_box(const struct rtp_rc *rc, const double b0[3], const double b1[3], double lo[3],
+                     double hi[3])
+{
+    double B = rc->skip.block;
+    for (int a = 0; a < 3; a++) {
+        double s = rc->spacing[a];
+        lo[a] = (rc->dlo[a] + b0[a] * B - 2.0 * PROXY_EPS) * s;
+        hi[a] = (rc->dlo[a] + b1[a] * B + 2.0 * PROXY_EPS) * s;
+    }
+}
+
 /* The faces the pass must draw, into rc->cull_tex; returns their count.
  * Only faces looking at the eye: the eye on a face's outer side of its
  * (widened) plane, with a thousandth of a voxel to spare; the rasterizer
@@ -331,11 +345,7 @@ static size_t pick_faces(struct rtp_rc *rc, const double eye[3], const double ro
                 double bx1 = (double)((rc->quads[f1 - 1] >> 3) - base);
                 double b0[3] = {bx0, (double)y, (double)z}, b1[3] = {bx1 + 1, y + 1.0, z + 1.0};
                 double lo[3], hi[3];
-                for (int a = 0; a < 3; a++) {
-                    double s = rc->spacing[a];
-                    lo[a] = (rc->dlo[a] + b0[a] * B - 2.0 * PROXY_EPS) * s;
-                    hi[a] = (rc->dlo[a] + b1[a] * B + 2.0 * PROXY_EPS) * s;
-                }
+                grid_box(rc, b0, b1, lo, hi);
                 if (!box_seen(pl, lo, hi))
                     continue;
             }
@@ -353,15 +363,13 @@ static size_t pick_faces(struct rtp_rc *rc, const double eye[3], const double ro
                 if (tile) {
                     /* the face's own box: the block's, flat on the face's
                      * plane, widened as the row's */
-                    const double b[3] = {bx, (double)y, (double)z};
+                    double b0[3] = {bx, (double)y, (double)z}, b1[3] = {bx + 1, y + 1.0, z + 1.0};
                     double lo[3], hi[3];
-                    for (int k = 0; k < 3; k++) {
-                        double s = rc->spacing[k], l = b[k], u = b[k] + 1.0;
-                        if (k == a)
-                            l = u = face & 1u ? u : l;
-                        lo[k] = (rc->dlo[k] + l * B - 2.0 * PROXY_EPS) * s;
-                        hi[k] = (rc->dlo[k] + u * B + 2.0 * PROXY_EPS) * s;
-                    }
+                    if (face & 1u)
+                        b0[a] = b1[a];
+                    else
+                        b1[a] = b0[a];
+                    grid_box(rc, b0, b1, lo, hi);
                     if (!box_seen(pl, lo, hi))
                         continue;
                 }
@@ -403,7 +411,7 @@ int rtp_rc_proxy_draw(struct rtp_rc *rc, const struct rtp_rc_view *v,
     GLfloat m[16];
     double row[4][4];
     rtp_rc_projection(v, req, x, y, w, h, d2, far2, ra2, ua2, m, row);
-    /* the faces looking at the eye; a tile's, of the block rows it may see */
+    /* the faces looking at the eye; a tile's, only those it may see */
     bool cull = !(rc->desc.defines && strstr(rc->desc.defines, "RTP_NO_PROXY_CULL"));
     bool tile = w != req->width || h != req->height;
     size_t nfaces = rc->nquads;

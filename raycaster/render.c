@@ -613,10 +613,7 @@ static int warm_culling(struct rtp_rc *rc, const struct rtp_frame_req *req, cons
         return 0;
     rc->occ_warm = true;
     if ((r = rtp_rc_dtarget_grow(rc, &rc->px, 3, req->width, req->height, "proxy", diag)) ||
-        (r = rtp_rc_dtarget_grow(rc, &rc->occt, 6, req->width, req->height, "occluder", diag)))
-        return r;
-    if (!rc->occ_prog.id &&
-        (r = rtp_rc_prog_build(rc, "proxy.vert", "proxy.frag", 0, &rc->occ_prog, diag)))
+        (r = rtp_rc_occ_ready(rc, req, diag)))
         return r;
     /* one face of the proxy's list through the occluder's program */
     const GLfloat m[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};

@@ -234,6 +234,9 @@ int rtp_rc_occ_draw(struct rtp_rc *rc, const struct rtp_rc_view *v, const struct
                     float iso_tex, const uint32_t region[6], const uint32_t obox[6], uint32_t x,
                     uint32_t y, uint32_t w, uint32_t h, bool *used, float *margin, size_t *nfaces,
                     struct rtp_diag *diag);
+/* The occluder pass's program and its target (sized for req's whole
+ * image), made on first use; RTP_EGL with diag when either fails. */
+int rtp_rc_occ_ready(struct rtp_rc *rc, const struct rtp_frame_req *req, struct rtp_diag *diag);
 /* Frees occ.c's buffers and GL objects (the context current). */
 void rtp_rc_occ_free(struct rtp_rc *rc);
 
