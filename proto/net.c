@@ -337,21 +337,42 @@ int rtp_net_send_slot(void *sock, struct rtp_txslot *slot, size_t len, int flags
     }
 }
 
+int rtp_net_encode_pooled(const struct rtp_msg *m, struct rtp_txpool *p, size_t room,
+                          struct rtp_buf *buf, uint8_t **data, size_t *len,
+                          struct rtp_txslot **slot, struct rtp_diag *diag)
+{
+    size_t need = rtp_msg_encoded_size(m);
+    if (need == 0)
+        return rtp_diag_set(diag, RTP_EINVAL, "%s: cannot be encoded", rtp_msg_type_name(m->type));
+    *slot = NULL;
+    *data = rtp_txpool_get(p, room > need ? room : need, slot);
+    if (!*data) {
+        if (rtp_buf_reserve(buf, need))
+            return rtp_diag_set(diag, RTP_ENOMEM, "%s: cannot allocate %zu bytes",
+                                rtp_msg_type_name(m->type), need);
+        *data = buf->data;
+    }
+    int rc = rtp_msg_encode(m, *data, need, len, diag);
+    if (rc && *slot)
+        rtp_txslot_put(*slot);
+    return rc;
+}
+
+int rtp_net_send_encoded(void *sock, uint8_t *data, size_t len, struct rtp_txslot *slot, int flags,
+                         struct rtp_diag *diag)
+{
+    return slot ? rtp_net_send_slot(sock, slot, len, flags, diag)
+                : rtp_net_send_bytes(sock, data, len, flags, diag);
+}
+
 int rtp_net_send_pooled(void *sock, const struct rtp_msg *m, struct rtp_txpool *p,
                         struct rtp_buf *buf, int flags, struct rtp_diag *diag)
 {
-    size_t need = rtp_msg_encoded_size(m);
-    struct rtp_txslot *slot;
-    uint8_t *data = need ? rtp_txpool_get(p, need, &slot) : NULL;
-    if (!data)
-        return rtp_net_send(sock, m, buf, flags, diag);
+    uint8_t *data;
     size_t len;
-    int rc = rtp_msg_encode(m, data, need, &len, diag);
-    if (rc) {
-        rtp_txslot_put(slot);
-        return rc;
-    }
-    return rtp_net_send_slot(sock, slot, len, flags, diag);
+    struct rtp_txslot *slot;
+    int rc = rtp_net_encode_pooled(m, p, 0, buf, &data, &len, &slot, diag);
+    return rc ? rc : rtp_net_send_encoded(sock, data, len, slot, flags, diag);
 }
 
 void rtp_txpool_free(struct rtp_txpool *p)

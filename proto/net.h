@@ -74,6 +74,18 @@ void rtp_txslot_put(struct rtp_txslot *slot);
  * (on failure the buffer is free again at once). */
 int rtp_net_send_slot(void *sock, struct rtp_txslot *slot, size_t len, int flags,
                       struct rtp_diag *diag);
+/* m encoded for a send through p: into a free buffer of p of at least room
+ * bytes (0, or less than m's encoded size: that size), else into buf. On
+ * success *data and *len hold the bytes and *slot the pool's buffer (NULL:
+ * buf's); send them with rtp_net_send_encoded, or give *slot back with
+ * rtp_txslot_put. On failure nothing is held. */
+int rtp_net_encode_pooled(const struct rtp_msg *m, struct rtp_txpool *p, size_t room,
+                          struct rtp_buf *buf, uint8_t **data, size_t *len,
+                          struct rtp_txslot **slot, struct rtp_diag *diag);
+/* Sends what rtp_net_encode_pooled gave: slot's buffer without a copy, or
+ * (slot NULL) the bytes copied. */
+int rtp_net_send_encoded(void *sock, uint8_t *data, size_t len, struct rtp_txslot *slot, int flags,
+                         struct rtp_diag *diag);
 /* rtp_net_send through p: encoded into a free buffer of p and sent
  * without a copy, or into buf and copied when none is free. */
 int rtp_net_send_pooled(void *sock, const struct rtp_msg *m, struct rtp_txpool *p,

@@ -350,8 +350,6 @@ static int send_framelet(struct loop *l, struct rtp_msg *m, double cpu0, struct 
 {
     size_t len = 0, need = rtp_msg_encoded_size(m);
     int rc;
-    if (need == 0)
-        return rtp_diag_set(diag, RTP_EINVAL, "FRAMELET: cannot be encoded");
     /* Room for a framelet of the whole image at once: balanced tiles and
      * footprints change size every frame, and a buffer grown to each new
      * largest one faults in fresh pages on the frame (with the render
@@ -359,22 +357,16 @@ static int send_framelet(struct loop *l, struct rtp_msg *m, double cpu0, struct 
     const struct rtp_framelet *fl = &m->u.framelet;
     size_t px = (size_t)fl->w * fl->h, whole = (size_t)fl->width * fl->height;
     size_t room = px && whole > px ? need / px * whole + need % px + need : need;
-    struct rtp_txslot *slot = NULL;
-    uint8_t *data = rtp_txpool_get(&l->pool, room, &slot);
-    if (!data) {
-        if (rtp_buf_reserve(&l->buf, need))
-            return rtp_diag_set(diag, RTP_ENOMEM, "FRAMELET: cannot allocate %zu bytes", need);
-        data = l->buf.data;
-    }
-    if ((rc = rtp_msg_encode(m, data, need, &len, diag)) ||
-        (rc = rtp_framelet_patch_cpu(data, len, (float)(cpu_now_ms() - cpu0), diag))) {
+    struct rtp_txslot *slot;
+    uint8_t *data;
+    if ((rc = rtp_net_encode_pooled(m, &l->pool, room, &l->buf, &data, &len, &slot, diag)))
+        return rc;
+    if ((rc = rtp_framelet_patch_cpu(data, len, (float)(cpu_now_ms() - cpu0), diag))) {
         if (slot)
             rtp_txslot_put(slot);
         return rc;
     }
-    if (slot)
-        return rtp_net_send_slot(l->push, slot, len, ZMQ_DONTWAIT, diag);
-    return rtp_net_send_bytes(l->push, data, len, ZMQ_DONTWAIT, diag);
+    return rtp_net_send_encoded(l->push, data, len, slot, ZMQ_DONTWAIT, diag);
 }
 
 static const struct rtp_assign *find_assign(const struct rtp_frame_req *fr, uint32_t rank)
