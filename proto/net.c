@@ -342,9 +342,11 @@ int rtp_net_encode_pooled(const struct rtp_msg *m, struct rtp_txpool *p, size_t 
                           struct rtp_txslot **slot, struct rtp_diag *diag)
 {
     size_t need = rtp_msg_encoded_size(m);
+    *data = NULL;
+    *len = 0;
+    *slot = NULL;
     if (need == 0)
         return rtp_diag_set(diag, RTP_EINVAL, "%s: cannot be encoded", rtp_msg_type_name(m->type));
-    *slot = NULL;
     *data = rtp_txpool_get(p, room > need ? room : need, slot);
     if (!*data) {
         if (rtp_buf_reserve(buf, need))
