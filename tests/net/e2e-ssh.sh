@@ -79,7 +79,7 @@ gate=$H_DIR/rtp-snap-gated
     echo '#!/usr/bin/env bash'
     declare -p wrong_key_re no_key_re forged_re
     declare -f intruders_logged
-    echo "for _ in \$(seq 300); do intruders_logged '$H_DIR/ssh-intr.log' && break; sleep 0.1; done"
+    echo "for _ in \$(seq 600); do intruders_logged '$H_DIR/ssh-intr.log' && break; sleep 0.1; done"
     echo "exec '$BIN/rtp-snap' \"\$@\""
 } >"$gate"
 chmod +x "$gate"
@@ -94,11 +94,15 @@ intr() { # waits for the compositor's endpoint, then runs the 3 intruders
     [ -n "$ep" ] || { echo "no compositor endpoint" >"$H_DIR/intr.err"; return 1; }
     "$BIN/rtp-keygen" --dir "$H_DIR/intruder-keys" --peers 1
     cp "$H_DIR/run-intr/keys/server.pub" "$H_DIR/intruder-keys/server.pub"
-    RTP_CURVE_DIR=$H_DIR/intruder-keys RTP_CURVE_CLIENT=0 "$BIN/net-inject" --ep "$ep" --kind good --ms 4000 >"$H_DIR/intr-wrong.log" 2>&1 &
-    "$BIN/net-inject" --ep "$ep" --kind good --no-key --ms 4000 >"$H_DIR/intr-nokey.log" 2>&1 &
-    RTP_CURVE_DIR=$H_DIR/run-intr/keys RTP_CURVE_CLIENT=0 "$BIN/net-inject" --ep "$ep" --kind forged --ms 4000 >"$H_DIR/intr-forged.log" 2>&1 &
+    local run="--ms 120000 --until $H_DIR/intr.stop"
+    RTP_CURVE_DIR=$H_DIR/intruder-keys RTP_CURVE_CLIENT=0 "$BIN/net-inject" --ep "$ep" --kind good $run >"$H_DIR/intr-wrong.log" 2>&1 &
+    "$BIN/net-inject" --ep "$ep" --kind good --no-key $run >"$H_DIR/intr-nokey.log" 2>&1 &
+    RTP_CURVE_DIR=$H_DIR/run-intr/keys RTP_CURVE_CLIENT=0 "$BIN/net-inject" --ep "$ep" --kind forged $run >"$H_DIR/intr-forged.log" 2>&1 &
     wait
 }
+# The intruders inject until the intruded run has ended, not for a fixed
+# time: on a busy machine the compositor may bind seconds after the
+# launcher says it starts it.
 intr &
 intr_pid=$!
 timeout 120 "$H_LAUNCHER" -v --launch ssh --hosts localhost,127.0.0.1 --run-dir "$H_DIR/run-intr" \
@@ -106,6 +110,7 @@ timeout 120 "$H_LAUNCHER" -v --launch ssh --hosts localhost,127.0.0.1 --run-dir 
     -r 4 -t object -s 64x48x40 -i "$vol" -w 128x128 -a --out "$H_DIR/o-ssh-intr" --frames 60 \
     --timeout-ms 30000 --deadline-ms 20000 >"$H_DIR/ssh-intr.log" 2>&1
 st=$?
+touch "$H_DIR/intr.stop"
 wait $intr_pid
 check "intruded run: launcher exits 0 ($st), no frame degraded ($(grep -e '^rtp-snap:' -e '^rtpara: viewer' "$H_DIR/ssh-intr.log" | tail -1))" \
     bash -c "[ $st -eq 0 ] && grep -q ', 0 degraded' '$H_DIR/ssh-intr.log'"

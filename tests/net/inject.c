@@ -2,14 +2,15 @@
  * whatever RTP_CURVE_DIR / RTP_CURVE_CLIENT say, or with no key at all) and
  * sends what would spoil or stop the run if accepted:
  *   good|forged  PUSH white framelets of rank 0 for frame ids 0..63 (forged:
- *                with a length field that lies), for --ms
+ *                with a length field that lies), for --ms or until the
+ *                file --until names exists, whichever comes first
  *   framelet     PUSH --count white framelets of rank 0 for frame --id,
  *                taking up to --ms to deliver them
  *   frame        PUSH --count white FRAMEs for frame --id (a viewer's PULL)
  *   subflood     XSUB: --count subscription messages to a PUB, then stays
  *                connected for --ms
- * Usage: net-inject --ep EP --kind KIND [--no-key] [--ms N] [--count N]
- *                   [--id N] [--size WxH] */
+ * Usage: net-inject --ep EP --kind KIND [--no-key] [--ms N] [--until FILE]
+ *                   [--count N] [--id N] [--size WxH] */
 #include <errno.h>
 #include <inttypes.h>
 #include <stdio.h>
@@ -28,7 +29,7 @@ static uint64_t ms_now(void)
 }
 
 struct opts {
-    const char *ep, *kind;
+    const char *ep, *kind, *until;
     bool nokey;
     int ms;
     long count;
@@ -39,7 +40,7 @@ struct opts {
 static void usage(void)
 {
     fprintf(stderr, "usage: net-inject --ep EP --kind good|forged|framelet|frame|subflood "
-                    "[--no-key] [--ms N] [--count N] [--id N] [--size WxH]\n");
+                    "[--no-key] [--ms N] [--until FILE] [--count N] [--id N] [--size WxH]\n");
 }
 
 static int parse(int argc, char **argv, struct opts *o)
@@ -54,6 +55,8 @@ static int parse(int argc, char **argv, struct opts *o)
             o->kind = argv[++i];
         else if (strcmp(argv[i], "--ms") == 0 && i + 1 < argc)
             o->ms = atoi(argv[++i]);
+        else if (strcmp(argv[i], "--until") == 0 && i + 1 < argc)
+            o->until = argv[++i];
         else if (strcmp(argv[i], "--count") == 0 && i + 1 < argc) {
             o->count = atol(argv[++i]);
             count_given = true;
@@ -139,7 +142,7 @@ static int push_msgs(void *s, const struct opts *o, long *sent)
         goto out_free;
     }
     uint64_t end = ms_now() + (uint64_t)o->ms;
-    while (ms_now() < end) {
+    while (ms_now() < end && !(o->until && access(o->until, F_OK) == 0)) {
         for (uint32_t id = 0; id < 64; id++) {
             m.u.framelet.frame_id = id;
             if (rtp_msg_encode(&m, buf, cap, &len, &d) != 0) {
