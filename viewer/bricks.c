@@ -12,11 +12,11 @@
 
 enum { VB = RTP_DRIVER_VMAP_BINS };
 
-/* A cut keeps the last split's axis unless another one's plane is seen
- * this much less (projected area x view weight): a flip makes every rank
- * below the cut fetch a new brick, and near ties are common (the
- * 256x256x128 head phantom from the default view, RTP_VIEW_DIR: the planes
- * across x and across z are seen exactly alike). */
+/* A cut chosen afresh (its last plane off its share) keeps the last
+ * split's axis unless another one's plane is seen this much less (projected area x view weight): a
+ * flip makes every rank below the cut fetch a new brick, and near ties are common (the 256x256x128
+ * head phantom from the default view, RTP_VIEW_DIR: the planes across x and across z are seen
+ * exactly alike). */
 #define AXIS_KEEP 0.7
 
 /* A cut stays where it was while neither side's predicted cost is more
@@ -164,6 +164,28 @@ static uint32_t plane_at(const struct bkd *c, const uint32_t o[3], const uint32_
     return t - fl <= fh - t ? lo : hi;
 }
 
+/* The planes [*pmin, *pmax] a cut of box o/s across axis ax may take
+ * with nl of its n bricks on the low side: each side keeps MIN_THICK
+ * (thick) per brick where the box is that long, so its own cuts can stay
+ * across the same axis (a plane moved by the cost left 5 ranks of the
+ * 64^3 head a 2-brick side 15 voxels thick, cut along the view:
+ * tests/pipeline/balance.sh); else thick, else a voxel (the sides' cuts
+ * may go along other axes). False where no plane fits. */
+static bool cut_range(const uint32_t o[3], const uint32_t s[3], uint32_t n, uint32_t nl,
+                      uint32_t thick, int ax, uint32_t *pmin, uint32_t *pmax)
+{
+    uint32_t ml = 1, mr = 1;
+    if (s[ax] >= n * thick) {
+        ml = nl * thick;
+        mr = (n - nl) * thick;
+    } else if (s[ax] >= 2 * thick) {
+        ml = mr = thick;
+    }
+    *pmin = o[ax] + ml;
+    *pmax = o[ax] + s[ax] - mr;
+    return *pmin <= *pmax;
+}
+
 static int bkd_split(struct bkd *c, const uint32_t o[3], const uint32_t s[3], uint32_t n,
                      bool use_prev, struct rtp_diag *diag)
 {
@@ -185,7 +207,7 @@ static int bkd_split(struct bkd *c, const uint32_t o[3], const uint32_t s[3], ui
     const struct rtp_driver_bcut *pv = c->prev && use_prev ? &c->prev[node] : NULL;
     int ax = -1;
     double best = INFINITY;
-    bool ok[3];
+    bool ok[3], fit[3] = {false, false, false};
     if (!c->view) {
         /* rtp_driver_bricks' axis: the longest (world), the lowest on a tie */
         for (int a = 0; a < 3; a++)
@@ -199,6 +221,7 @@ static int bkd_split(struct bkd *c, const uint32_t o[3], const uint32_t s[3], ui
             any |= ok[a] = s[a] >= 2 * thick && s[a] >= n;
         for (int a = 0; a < 3 && !any; a++)
             any |= ok[a] = s[a] >= 2;
+        memcpy(fit, ok, sizeof fit);
         if (!any)
             return rtp_diag_set(diag, RTP_EINVAL, "region %ux%ux%u is too small for %u bricks",
                                 s[0], s[1], s[2], n);
@@ -224,27 +247,37 @@ static int bkd_split(struct bkd *c, const uint32_t o[3], const uint32_t s[3], ui
             (big || best >= AXIS_KEEP * plane_score(c, s, pv->axis)))
             ax = pv->axis;
     }
-    /* the plane: each side keeps MIN_THICK per brick where the box is that
-     * long, so its own cuts can stay across the same axis (a plane moved by
-     * the cost left 5 ranks of the 64^3 head a 2-brick side 15 voxels
-     * thick, cut along the view: tests/pipeline/balance.sh); else
-     * MIN_THICK, else a voxel (the sides' cuts may go along other axes) */
-    uint32_t ml = 1, mr = 1;
-    if (s[ax] >= n * thick) {
-        ml = nl * thick;
-        mr = (n - nl) * thick;
-    } else if (s[ax] >= 2 * thick) {
-        ml = mr = thick;
-    }
-    uint32_t pmin = o[ax] + ml, pmax = o[ax] + s[ax] - mr;
+    /* The last split's cut stays, axis and plane, while it still divides
+     * the map's cost within PLANE_TOL (or planes hold, or the bricks are
+     * big), even where the views now favour another axis or no longer
+     * look across its own: a new axis or plane here makes every rank below
+     * fetch a new brick, and a slow orbit (200 frames of 1.8 deg) turns the
+     * favourite axis every few dozen frames. There, at 4 ranks: the head
+     * 204 -> 142 fetches (3 runs each), busiest rank 19.3 -> 18.9 ms; the
+     * MRI brain 146 -> 52 fetches, busiest/mean 1.115 -> 1.078 (2 runs).
+     * Only a cut off its share is chosen afresh, with AXIS_KEEP. */
     double share = (double)nl / n;
+    uint32_t pmin, pmax, at;
+    bool keep = pv && pv->axis < 3 && fit[pv->axis] && c->map &&
+                cut_range(o, s, n, nl, thick, pv->axis, &pmin, &pmax) && pv->at >= pmin &&
+                pv->at <= pmax;
+    if (keep && !c->hold && !big) {
+        double bo[3] = {o[0], o[1], o[2]}, bs[3] = {s[0], s[1], s[2]};
+        double all = box_cost(c->map, c->vs, bo, bs);
+        double f = left_share(c, o, s, pv->axis, pv->at, all);
+        keep = all > 0 && f <= share * (1 + PLANE_TOL) && 1 - f <= (1 - share) * (1 + PLANE_TOL);
+    }
+    if (keep)
+        ax = pv->axis;
+    cut_range(o, s, n, nl, thick, ax, &pmin, &pmax);
     double total = 0;
-    if (c->map && (!c->view || c->view[ax] <= ACROSS)) {
+    if (!keep && c->map && (!c->view || c->view[ax] <= ACROSS)) {
         double bo[3] = {o[0], o[1], o[2]}, bs[3] = {s[0], s[1], s[2]};
         total = box_cost(c->map, c->vs, bo, bs);
     }
-    uint32_t at;
-    if (total > 0) {
+    if (keep) {
+        at = pv->at;
+    } else if (total > 0) {
         at = plane_at(c, o, s, ax, share, total);
         if (pv && pv->axis == ax && pv->at >= pmin && pv->at <= pmax) {
             double f = left_share(c, o, s, ax, pv->at, total);

@@ -571,6 +571,35 @@ static void bricks_kd(void)
            "a cut along the views (x at 0.98) halves the voxels, whatever the map (cut at %u)",
            a[1].box[0]);
 
+    /* the last split's cut stays while it still divides the map's cost,
+     * even where the views now favour another axis: a 128^3 cube, cut
+     * across z (the only axis looked across), then looked at from above
+     * (only x across): uniform cost keeps z at 64; cost in low z moves
+     * the cut to x, as a split without prev gives */
+    const uint32_t cube[3] = {128, 128, 128};
+    const float side[3] = {0.6f, 0.6f, 0.2f}, above[3] = {0.1f, 0.6f, 0.8f};
+    for (size_t i = 0; i < (size_t)VB * VB * VB; i++)
+        top[i] = 1.0f;
+    rtp_driver_bricks_kd(2, o0, cube, iso, cube, top, side, NULL, a, cuts, &d);
+    uint8_t kax0 = cuts[0].axis;
+    uint32_t kat0 = cuts[0].at;
+    cuts[0].age = 2;
+    rtp_driver_bricks_kd(2, o0, cube, iso, cube, top, above, cuts, b, cuts2, &d);
+    uint8_t kax1 = cuts2[0].axis;
+    uint32_t kat1 = cuts2[0].at;
+    bool kax_kept = kax1 == kax0 && kat1 == kat0 && !memcmp(a, b, 2 * sizeof a[0]);
+    rtp_driver_bricks_kd(2, o0, cube, iso, cube, top, above, NULL, b, cuts3, &d);
+    uint8_t fresh = cuts3[0].axis;
+    for (uint32_t k = 0; k < VB; k++)
+        for (uint32_t j = 0; j < VB; j++)
+            for (uint32_t i = 0; i < VB; i++)
+                top[((size_t)k * VB + j) * VB + i] = k < VB / 4 ? 1.0f : 0.0f;
+    rtp_driver_bricks_kd(2, o0, cube, iso, cube, top, above, cuts, b, cuts2, &d);
+    tap_ok(kax0 == 2 && kat0 == 64 && kax_kept && fresh == 0 && cuts2[0].axis == 0,
+           "a cut that still divides the cost stays when the views turn: axis %u at %u, then "
+           "%u at %u; without prev axis %u; once the cost is in low z, axis %u",
+           kax0, kat0, kax1, kat1, fresh, cuts2[0].axis);
+
     /* axis hysteresis: the last split's axis stays while the best one is
      * not 30 % better, and goes when it is */
     /* 128x64x128: the planes across x and z are 64 x 128 each, y is seen
