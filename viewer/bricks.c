@@ -13,10 +13,11 @@
 enum { VB = RTP_DRIVER_VMAP_BINS };
 
 /* A cut chosen afresh (its last plane off its share) keeps the last
- * split's axis unless another one's plane is seen this much less (projected area x view weight): a
- * flip makes every rank below the cut fetch a new brick, and near ties are common (the 256x256x128
- * head phantom from the default view, RTP_VIEW_DIR: the planes across x and across z are seen
- * exactly alike). */
+ * split's axis unless another one's plane is seen this much less
+ * (projected area x view weight): a flip makes every rank below the cut
+ * fetch a new brick, and near ties are common (the 256x256x128 head
+ * phantom from the default view, RTP_VIEW_DIR: the planes across x and
+ * across z are seen exactly alike). */
 #define AXIS_KEEP 0.7
 
 /* A cut stays where it was while neither side's predicted cost is more
@@ -164,6 +165,13 @@ static uint32_t plane_at(const struct bkd *c, const uint32_t o[3], const uint32_
     return t - fl <= fh - t ? lo : hi;
 }
 
+/* Whether a cut with the share f of its box's cost on the low side, for
+ * the share `share` wanted there, leaves neither side PLANE_TOL over. */
+static bool fits_share(double f, double share)
+{
+    return f <= share * (1 + PLANE_TOL) && 1 - f <= (1 - share) * (1 + PLANE_TOL);
+}
+
 /* The planes [*pmin, *pmax] a cut of box o/s across axis ax may take
  * with nl of its n bricks on the low side: each side keeps MIN_THICK
  * (thick) per brick where the box is that long, so its own cuts can stay
@@ -207,6 +215,8 @@ static int bkd_split(struct bkd *c, const uint32_t o[3], const uint32_t s[3], ui
     const struct rtp_driver_bcut *pv = c->prev && use_prev ? &c->prev[node] : NULL;
     int ax = -1;
     double best = INFINITY;
+    /* ok: the axes this cut may take; fit: those its size allows, before
+     * the views narrow ok (a kept cut needs only that) */
     bool ok[3], fit[3] = {false, false, false};
     if (!c->view) {
         /* rtp_driver_bricks' axis: the longest (world), the lowest on a tie */
@@ -256,32 +266,27 @@ static int bkd_split(struct bkd *c, const uint32_t o[3], const uint32_t s[3], ui
      * 204 -> 142 fetches (3 runs each), busiest rank 19.3 -> 18.9 ms; the
      * MRI brain 146 -> 52 fetches, busiest/mean 1.115 -> 1.078 (2 runs).
      * Only a cut off its share is chosen afresh, with AXIS_KEEP. */
-    double share = (double)nl / n;
-    uint32_t pmin, pmax, at;
-    bool keep = pv && pv->axis < 3 && fit[pv->axis] && c->map &&
-                cut_range(o, s, n, nl, thick, pv->axis, &pmin, &pmax) && pv->at >= pmin &&
-                pv->at <= pmax;
-    if (keep && !c->hold && !big) {
+    double share = (double)nl / n, all = 0;
+    if (c->map) {
         double bo[3] = {o[0], o[1], o[2]}, bs[3] = {s[0], s[1], s[2]};
-        double all = box_cost(c->map, c->vs, bo, bs);
-        double f = left_share(c, o, s, pv->axis, pv->at, all);
-        keep = all > 0 && f <= share * (1 + PLANE_TOL) && 1 - f <= (1 - share) * (1 + PLANE_TOL);
+        all = box_cost(c->map, c->vs, bo, bs);
     }
+    uint32_t pmin, pmax, at;
+    bool keep = pv && pv->axis < 3 && fit[pv->axis] && all > 0 &&
+                cut_range(o, s, n, nl, thick, pv->axis, &pmin, &pmax) && pv->at >= pmin &&
+                pv->at <= pmax &&
+                (c->hold || big || fits_share(left_share(c, o, s, pv->axis, pv->at, all), share));
     if (keep)
         ax = pv->axis;
     cut_range(o, s, n, nl, thick, ax, &pmin, &pmax);
-    double total = 0;
-    if (!keep && c->map && (!c->view || c->view[ax] <= ACROSS)) {
-        double bo[3] = {o[0], o[1], o[2]}, bs[3] = {s[0], s[1], s[2]};
-        total = box_cost(c->map, c->vs, bo, bs);
-    }
+    /* the map places the plane only across an axis the views look across */
+    double total = !c->view || c->view[ax] <= ACROSS ? all : 0;
     if (keep) {
         at = pv->at;
     } else if (total > 0) {
         at = plane_at(c, o, s, ax, share, total);
         if (pv && pv->axis == ax && pv->at >= pmin && pv->at <= pmax) {
-            double f = left_share(c, o, s, ax, pv->at, total);
-            bool fits = f <= share * (1 + PLANE_TOL) && 1 - f <= (1 - share) * (1 + PLANE_TOL);
+            bool fits = fits_share(left_share(c, o, s, ax, pv->at, total), share);
             if (fits || big || c->hold || (at > pv->at ? at - pv->at : pv->at - at) < 2)
                 at = pv->at;
         }
