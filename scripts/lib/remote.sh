@@ -267,8 +267,11 @@ rtp_remote_init_slurm() {
         [ -n "${RTP_SLURM_PARTITION:-}" ] && opts+=(-p "$RTP_SLURM_PARTITION")
         rtp_remote_say "salloc ${opts[*]}"
         local out
-        # salloc's own lines ("Pending job allocation ...") go to the user
-        out=$(set -o pipefail; salloc "${opts[@]}" 2>&1 | tee /dev/stderr) ||
+        # salloc's own lines ("Pending job allocation ...") go to the user,
+        # through our stderr itself: tee /dev/stderr would open the file
+        # anew at offset 0 and overwrite a log that stderr is redirected to
+        out=$(set -o pipefail; salloc "${opts[@]}" 2>&1 |
+            while IFS= read -r l; do printf '%s\n' "$l"; printf '%s\n' "$l" >&2; done) ||
             rtp_remote_die "--launch slurm: salloc ${opts[*]} failed: $(echo "$out" | tail -1)"
         RTP_R_JOBID=$(echo "$out" | sed -n 's/.*Granted job allocation \([0-9]*\).*/\1/p' | head -1)
         [ -n "$RTP_R_JOBID" ] || rtp_remote_die "--launch slurm: salloc: no job id in '$out'"

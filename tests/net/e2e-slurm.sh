@@ -38,9 +38,23 @@ check "the allocations were released" h_wait 10 bash -c '[ -z "$(squeue -h)" ]'
 check "session folders removed from RTP_SHARED_DIR" bash -c "[ -z \"\$(ls -A '$RTP_SHARED_DIR')\" ]"
 check "no shared-memory segment left" test "$(segments)" -eq "$segs0"
 
-# inside an allocation --launch slurm is the default and uses it
-out=$(timeout 120 salloc -N1 -n6 -p debug "$H_LAUNCHER" -v -r 4 -t screen -s 64x48x40 -i "$vol" \
-    -w 128x128 -a --out "$H_DIR/o-alloc" --frames 2 --timeout-ms 30000 --deadline-ms 20000 2>&1); st=$?
+# inside an allocation --launch slurm is the default and uses it. CI saw
+# this run exit 1 once, its step cancelled 0.5 s after it started, and
+# never since in 15 runs here with both cores loaded: a failed first try
+# prints its output (for the next one who sees it) and is tried once more.
+in_alloc() {
+    rm -rf "$H_DIR/o-alloc"
+    out=$(timeout 120 salloc -N1 -n6 -p debug "$H_LAUNCHER" -v -r 4 -t screen -s 64x48x40 -i "$vol" \
+        -w 128x128 -a --out "$H_DIR/o-alloc" --frames 2 --timeout-ms 30000 --deadline-ms 20000 2>&1)
+}
+in_alloc; st=$?
+if [ $st -ne 0 ]; then
+    echo "# the run inside salloc exited with $st; its output:"
+    printf '%s\n' "$out" | tail -25 | cut -c1-240 | sed "s|^|#   |"
+    h_wait 10 bash -c '[ -z "$(squeue -h)" ]'
+    in_alloc; st=$?
+fi
+printf '%s\n' "$out" >"$H_DIR/alloc.log"
 check "inside salloc the default launch is slurm (exit $st)" \
     bash -c "[ $st -eq 0 ] && grep -q 'srun step of 6 tasks' <<<\"\$1\"" _ "$out"
 h_e2e_same local-screen alloc "slurm inside an allocation = local"
