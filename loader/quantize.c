@@ -313,6 +313,22 @@ static void release_pages(const uint8_t *p, uint64_t n)
         madvise((void *)a, (size_t)(b - a), MADV_DONTNEED);
 }
 
+/* The pages of [p, p + n) mapped writable in one call, not one fault a
+ * page as the conversion writes them (a no-op where the kernel lacks
+ * MADV_POPULATE_WRITE: the faults then come as before). */
+static void prefault(void *p, uint64_t n)
+{
+#ifdef MADV_POPULATE_WRITE
+    uintptr_t page = (uintptr_t)sysconf(_SC_PAGESIZE);
+    uintptr_t a = (uintptr_t)p - (uintptr_t)p % page, b = (uintptr_t)p + n;
+    if (b > a)
+        madvise((void *)a, (size_t)(b - a), MADV_POPULATE_WRITE);
+#else
+    (void)p;
+    (void)n;
+#endif
+}
+
 static void *job_run(void *arg)
 {
     struct job *const j = arg;
@@ -330,6 +346,8 @@ static void *job_run(void *arg)
         if (j->kind == JOB_RANGE)
             range_chunk(j, j->v->data + i * vs, m);
         else {
+            size_t ds = j->quantize ? 1 : vs;
+            prefault((uint8_t *)j->dst + i * ds, m * ds);
             convert_chunk(j, i, m);
             if (j->release)
                 release_pages(j->v->data + i * vs, m * vs);

@@ -195,9 +195,10 @@ int rtp_shm_create(struct rtp_shm *shm, const char *session, const uint32_t size
                           shm->name, rtp_volume_bytes_str(shm->size, b1), SHM_DIR, strerror(e));
         goto out_destroy;
     }
-    /* no MAP_POPULATE: mapped page by page as the conversion writes, so
-     * the loader's RSS grows with the segment while the source's pages go
-     * (rtp_serve_opts.release_source): one volume at the peak, not two */
+    /* no MAP_POPULATE: mapped a chunk at a time as the conversion writes
+     * (loader/quantize.c, prefault), so the loader's RSS grows with the
+     * segment while the source's pages go (rtp_serve_opts.release_source):
+     * one volume at the peak, not two */
     void *p = mmap(NULL, (size_t)shm->size, PROT_READ | PROT_WRITE, MAP_SHARED, shm->fd, 0);
     if (p == MAP_FAILED) {
         rc = rtp_diag_set(diag, RTP_ESHM, "shared memory %s: map %s: %s", shm->name,
