@@ -65,6 +65,17 @@ out=$(L --run-dir "$T/run-die2" -r 2 --compositor "$T/exit2" -a --out "$T/o-die2
 [ $st -ne 0 ] && [[ $out == *"compositor"*"exited with status 2 (bad flags or input); not restarting it"* ]]
 ok $? "a stage exiting 2 is not restarted and stops the pipeline (exit $st): $(echo "$out" | grep -m1 exited)"
 check_clean "$T/run-die2" "stage exiting 2"
+# --- a stage that is a wrapper running the program as its child (not by
+# exec): the end of the run stops the child too, not just the wrapper ----
+printf '#!/bin/sh\n"%s/fake-raycaster" "$@" --delay-ms 20\n' "$BIN" >"$T/wrap-raycaster"
+chmod +x "$T/wrap-raycaster"
+# (into a file: a child left running would hold a $(...) pipe open)
+L --run-dir "$T/run-wrap" -r 2 --raycaster "$T/wrap-raycaster" -a --out "$T/o-wrap" --frames 3 \
+    >"$T/wrap.log" 2>&1
+ok $? "a wrapper raycaster: the run ends with exit 0 ($(tail -1 "$T/wrap.log" | cut -c1-80))"
+for ((i = 0; i < 40; i++)); do [ -z "$(procs_with "$T/run-wrap")" ] && break; sleep 0.05; done
+check_clean "$T/run-wrap" "a wrapper raycaster"
+procs_with "$T/run-wrap" | xargs -r kill -KILL 2>/dev/null
 # flags the launcher checks itself
 out=$(L --max-msg-mb 0 2>&1); st=$?
 [ $st -eq 2 ] && [[ $out == *"--max-msg-mb 0: want 1..4096"* ]]; ok $? "bad --max-msg-mb: '$out'"
