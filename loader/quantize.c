@@ -320,9 +320,9 @@ static void prefault(void *p, uint64_t n)
 {
 #ifdef MADV_POPULATE_WRITE
     uintptr_t page = (uintptr_t)sysconf(_SC_PAGESIZE);
-    uintptr_t a = (uintptr_t)p - (uintptr_t)p % page, b = (uintptr_t)p + n;
-    if (b > a)
-        madvise((void *)a, (size_t)(b - a), MADV_POPULATE_WRITE);
+    uint8_t *a = (uint8_t *)p - (uintptr_t)p % page;
+    if (n > 0)
+        madvise(a, (size_t)((uint8_t *)p + n - a), MADV_POPULATE_WRITE);
 #else
     (void)p;
     (void)n;
