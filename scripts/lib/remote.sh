@@ -271,7 +271,7 @@ rtp_remote_init_slurm() {
         # through our stderr itself: tee /dev/stderr would open the file
         # anew at offset 0 and overwrite a log that stderr is redirected to
         out=$(set -o pipefail; salloc "${opts[@]}" 2>&1 |
-            while IFS= read -r l; do printf '%s\n' "$l"; printf '%s\n' "$l" >&2; done) ||
+            while IFS= read -r l || [ -n "$l" ]; do printf '%s\n' "$l"; printf '%s\n' "$l" >&2; done) ||
             rtp_remote_die "--launch slurm: salloc ${opts[*]} failed: $(echo "$out" | tail -1)"
         RTP_R_JOBID=$(echo "$out" | sed -n 's/.*Granted job allocation \([0-9]*\).*/\1/p' | head -1)
         [ -n "$RTP_R_JOBID" ] || rtp_remote_die "--launch slurm: salloc: no job id in '$out'"
