@@ -313,22 +313,6 @@ static void release_pages(const uint8_t *p, uint64_t n)
         madvise((void *)a, (size_t)(b - a), MADV_DONTNEED);
 }
 
-/* The pages of [p, p + n) mapped writable in one call, not one fault a
- * page as the conversion writes them (a no-op where the kernel lacks
- * MADV_POPULATE_WRITE: the faults then come as before). */
-static void prefault(void *p, uint64_t n)
-{
-#ifdef MADV_POPULATE_WRITE
-    uintptr_t page = (uintptr_t)sysconf(_SC_PAGESIZE);
-    uint8_t *a = (uint8_t *)p - (uintptr_t)p % page;
-    if (n > 0)
-        madvise(a, (size_t)((uint8_t *)p + n - a), MADV_POPULATE_WRITE);
-#else
-    (void)p;
-    (void)n;
-#endif
-}
-
 static void *job_run(void *arg)
 {
     struct job *const j = arg;
@@ -347,7 +331,9 @@ static void *job_run(void *arg)
             range_chunk(j, j->v->data + i * vs, m);
         else {
             size_t ds = j->quantize ? 1 : vs;
-            prefault((uint8_t *)j->dst + i * ds, m * ds);
+            /* the chunk's pages of dst (the segment's already, from
+             * posix_fallocate) mapped in one call */
+            rtp_prefault((uint8_t *)j->dst + i * ds, m * ds, true);
             convert_chunk(j, i, m);
             if (j->release)
                 release_pages(j->v->data + i * vs, m * vs);

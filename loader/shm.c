@@ -196,7 +196,7 @@ int rtp_shm_create(struct rtp_shm *shm, const char *session, const uint32_t size
         goto out_destroy;
     }
     /* no MAP_POPULATE: mapped a chunk at a time as the conversion writes
-     * (loader/quantize.c, prefault), so the loader's RSS grows with the
+     * (loader/quantize.c, rtp_prefault), so the loader's RSS grows with the
      * segment while the source's pages go (rtp_serve_opts.release_source):
      * one volume at the peak, not two */
     void *p = mmap(NULL, (size_t)shm->size, PROT_READ | PROT_WRITE, MAP_SHARED, shm->fd, 0);

@@ -457,6 +457,13 @@ uint64_t rtp_now_us(void);
  * they were. */
 int rtp_grow(void **p, size_t *cap, size_t need);
 
+/* Maps the pages of [p, p + n) in one call (madvise MADV_POPULATE_WRITE
+ * when write, else MADV_POPULATE_READ), not one fault a page as they are
+ * first touched: faults are dear on a virtual machine. Best effort: where
+ * the kernel lacks it, or the range is not all mapped, the pages fault in
+ * as they would have. */
+void rtp_prefault(const void *p, size_t n, bool write);
+
 /* Parses "XxYxZ" (or "X,Y,Z") into three u32 > 0. Returns 0 or RTP_EINVAL. */
 int rtp_parse_dims3(const char *s, uint32_t out[3]);
 /* Parses "X,Y,Z" floats (finite). */

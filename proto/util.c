@@ -9,13 +9,31 @@
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
+#include <sys/mman.h>
 #include <time.h>
+#include <unistd.h>
 
 uint64_t rtp_now_us(void)
 {
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return (uint64_t)ts.tv_sec * 1000000u + (uint64_t)ts.tv_nsec / 1000u;
+}
+
+void rtp_prefault(const void *p, size_t n, bool write)
+{
+    if (n == 0)
+        return;
+    uintptr_t page = (uintptr_t)sysconf(_SC_PAGESIZE);
+    uint8_t *a = (uint8_t *)p - (uintptr_t)p % page;
+    size_t len = (size_t)((const uint8_t *)p + n - a);
+#if defined(MADV_POPULATE_WRITE) && defined(MADV_POPULATE_READ)
+    madvise(a, len, write ? MADV_POPULATE_WRITE : MADV_POPULATE_READ);
+#else
+    (void)a;
+    (void)len;
+    (void)write;
+#endif
 }
 
 int rtp_grow(void **p, size_t *cap, size_t need)

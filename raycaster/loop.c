@@ -232,15 +232,9 @@ static int upload_shm(struct loop *l, const struct rtp_brick *b, struct rtp_diag
                               diag);
     if (rc)
         goto out_unmap;
-#ifdef MADV_POPULATE_READ
-    {
-        /* the brick's pages mapped in one call, not one fault a page as
-         * the upload and the skip grid read them */
-        uintptr_t page = (uintptr_t)sysconf(_SC_PAGESIZE), off = (uintptr_t)b->offset;
-        off -= off % page;
-        madvise((uint8_t *)map + off, (size_t)(need - off), MADV_POPULATE_READ);
-    }
-#endif
+    /* the brick's pages mapped in one call, not one fault a page as the
+     * upload and the skip grid read them */
+    rtp_prefault((const uint8_t *)map + b->offset, (size_t)(need - b->offset), false);
     struct rtp_diag rd = {{0}};
     rc = upload_brick(l, b, (const uint8_t *)map + b->offset, b->stride_y, b->stride_z, &rd);
     if (rc)
