@@ -94,7 +94,6 @@ static int build_faces(struct rtp_rc *rc, float iso_tex, const uint32_t region[6
     /* strictly above with a margin: the filters' weights sum to 1 only up
      * to rounding, which moves a sample by ulps of the largest value */
     double thr = (double)iso_tex + 1e-4 * (double)rc->occ_absmax * rc->norm;
-    size_t n = 0, cap = rc->occ_quads_cap / sizeof(uint32_t);
     for (size_t z = 0, i = 0; z < gz; z++)
         for (size_t y = 0; y < gy; y++)
             for (size_t x = 0; x < gx; x++, i++) {
@@ -107,6 +106,10 @@ static int build_faces(struct rtp_rc *rc, float iso_tex, const uint32_t region[6
                 }
                 rc->occ_above[i] = ok;
             }
+    struct rtp_rc_runs runs;
+    rc->occ_nquads = 0;
+    if (rtp_rc_runs_begin(rc, &runs, &rc->occ_quads, &rc->occ_quads_cap, rc->occ_dims))
+        return RTP_ENOMEM;
     for (size_t z = 0, i = 0; z < gz; z++)
         for (size_t y = 0; y < gy; y++)
             for (size_t x = 0; x < gx; x++, i++) {
@@ -122,24 +125,16 @@ static int build_faces(struct rtp_rc *rc, float iso_tex, const uint32_t region[6
                 }
                 if (skip || inside)
                     continue;
-                if (n + 6 > cap) {
-                    size_t nc = 2 * cap > n + 6 + RTP_RC_QUAD_W ? 2 * cap : n + 6 + RTP_RC_QUAD_W;
-                    nc = nc / RTP_RC_QUAD_W * RTP_RC_QUAD_W;
-                    if (rtp_grow((void **)&rc->occ_quads, &rc->occ_quads_cap,
-                                 nc * sizeof(uint32_t)))
-                        return RTP_ENOMEM;
-                    cap = nc;
-                }
                 const bool exposed[6] = {
                     x == 0 || !rc->occ_above[i - 1],  x + 1 == gx || !rc->occ_above[i + 1],
                     y == 0 || !rc->occ_above[i - gx], y + 1 == gy || !rc->occ_above[i + gx],
                     z == 0 || !rc->occ_above[i - sz], z + 1 == gz || !rc->occ_above[i + sz],
                 };
                 for (uint32_t f = 0; f < 6; f++)
-                    if (exposed[f])
-                        rc->occ_quads[n++] = (uint32_t)i << 3 | f;
+                    if (exposed[f] && rtp_rc_runs_add(&runs, i, x, y, z, f))
+                        return RTP_ENOMEM;
             }
-    rc->occ_nquads = n;
+    rc->occ_nquads = runs.n;
     return 0;
 }
 
@@ -192,6 +187,7 @@ int rtp_rc_occ_draw(struct rtp_rc *rc, const struct rtp_rc_view *v, const struct
                 memcmp(rc->occ_key_box + 6, obox, 6 * sizeof *obox) == 0 &&
                 memcmp(rc->occ_key_side, side, sizeof side) == 0;
     if (!same) {
+        rc->occ_key_valid = false; /* until the faces are whole */
         if (build_faces(rc, iso_tex, region, obox, side, inset))
             return rtp_diag_set(diag, RTP_ENOMEM, "occluder faces: out of memory");
         rc->occ_key_valid = true;

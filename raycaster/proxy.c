@@ -62,20 +62,85 @@ static int build_quads(struct rtp_rc *rc)
     return 0;
 }
 
-void rtp_rc_quads_upload(struct rtp_rc *rc, GLuint tex, const uint32_t *codes, size_t n)
+void rtp_rc_quads_upload(struct rtp_rc *rc, GLuint tex, const uint32_t *runs, size_t n)
 {
     struct rtp_gl *gl = &rc->gl;
     gl->ActiveTexture(GL_TEXTURE4);
     gl->BindTexture(GL_TEXTURE_2D, tex);
     if (n) {
         gl->PixelStorei(GL_UNPACK_ALIGNMENT, 4);
-        gl->TexImage2D(GL_TEXTURE_2D, 0, GL_R32UI, (GLsizei)RTP_RC_QUAD_W,
-                       (GLsizei)((n + RTP_RC_QUAD_W - 1) / RTP_RC_QUAD_W), 0, GL_RED_INTEGER,
-                       GL_UNSIGNED_INT, codes);
+        gl->TexImage2D(GL_TEXTURE_2D, 0, GL_RG32UI, (GLsizei)RTP_RC_QUAD_W,
+                       (GLsizei)((n + RTP_RC_QUAD_W - 1) / RTP_RC_QUAD_W), 0, GL_RG_INTEGER,
+                       GL_UNSIGNED_INT, runs);
         gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
         gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
     }
     gl->ActiveTexture(GL_TEXTURE0);
+}
+
+/* bytes for n runs, in whole rows of the quad texture */
+static size_t runs_bytes(size_t n)
+{
+    return (n + RTP_RC_QUAD_W - 1) / RTP_RC_QUAD_W * RTP_RC_QUAD_W * 2 * sizeof(uint32_t);
+}
+
+int rtp_rc_runs_begin(struct rtp_rc *rc, struct rtp_rc_runs *m, uint32_t **buf, size_t *cap,
+                      const uint32_t dims[3])
+{
+    size_t gx = dims[0];
+    if (rtp_grow((void **)&rc->run_col, &rc->run_col_cap, 2 * gx * sizeof(size_t)))
+        return RTP_ENOMEM;
+    memset(m, 0, sizeof *m);
+    m->buf = buf;
+    m->cap = cap;
+    m->gx = gx;
+    m->sz = gx * dims[1];
+    m->col = rc->run_col;
+    memset(m->col, 0, 2 * gx * sizeof(size_t));
+    return 0;
+}
+
+int rtp_rc_runs_add(struct rtp_rc_runs *m, size_t i, size_t x, size_t y, size_t z, uint32_t f)
+{
+    assert(x < m->gx);
+    if (f >= 6)
+        return RTP_EINVAL;
+    size_t *slot = f >= 2 ? &m->last[f] : &m->col[f * m->gx + x];
+    if (*slot) {
+        uint32_t *e = *m->buf + 2 * (*slot - 1);
+        size_t b = e[0] >> 3, len = e[1];
+        /* a y or z face: the run's last block is the one before i in its
+         * row; an x face: the run's last row is y - 1 in this slice */
+        bool next =
+            f >= 2 ? x > 0 && b + len == i : b / m->sz == z && (b % m->sz) / m->gx + len == y;
+        if (next) {
+            e[1]++;
+            return 0;
+        }
+    }
+    if (runs_bytes(m->n + 1) > *m->cap) {
+        size_t nc = runs_bytes(2 * m->n + 1);
+        if (rtp_grow((void **)m->buf, m->cap, nc))
+            return RTP_ENOMEM;
+    }
+    uint32_t *e = *m->buf + 2 * m->n;
+    e[0] = (uint32_t)i << 3 | f;
+    e[1] = 1;
+    *slot = ++m->n;
+    return 0;
+}
+
+/* The faces one at a time, as runs of 1, into tex (rc->cull as scratch) */
+static int upload_singles(struct rtp_rc *rc, GLuint tex, const uint32_t *codes, size_t n)
+{
+    if (rtp_grow((void **)&rc->cull, &rc->cull_cap, runs_bytes(n ? n : 1)))
+        return RTP_ENOMEM;
+    for (size_t q = 0; q < n; q++) {
+        rc->cull[2 * q] = codes[q];
+        rc->cull[2 * q + 1] = 1;
+    }
+    rtp_rc_quads_upload(rc, tex, rc->cull, n);
+    return 0;
 }
 
 int rtp_rc_grid_upload(struct rtp_rc *rc, const float *iso_tex, uint32_t niso, double *ms,
@@ -90,9 +155,9 @@ int rtp_rc_grid_upload(struct rtp_rc *rc, const float *iso_tex, uint32_t niso, d
         *ms = 0.0;
         return 0;
     }
-    if (rtp_skip_classify_n(&rc->skip, iso_tex, niso) || build_quads(rc))
+    if (rtp_skip_classify_n(&rc->skip, iso_tex, niso) || build_quads(rc) ||
+        upload_singles(rc, rc->quad_tex, rc->quads, rc->nquads))
         return rtp_diag_set(diag, RTP_ENOMEM, "skip grid classification: out of memory");
-    rtp_rc_quads_upload(rc, rc->quad_tex, rc->quads, rc->nquads);
     gl->ActiveTexture(GL_TEXTURE1);
     gl->BindTexture(GL_TEXTURE_3D, rc->grid_tex);
     gl->PixelStorei(GL_UNPACK_ALIGNMENT, 1);
@@ -307,7 +372,7 @@ static void grid_box(const struct rtp_rc *rc, const double b0[3], const double b
     }
 }
 
-/* The faces the pass must draw, into rc->cull_tex; returns their count.
+/* The faces the pass must draw, as runs into rc->cull_tex; returns the runs.
  * Only faces looking at the eye: the eye on a face's outer side of its
  * (widened) plane, with a thousandth of a voxel to spare; the rasterizer
  * would cull the others after their vertex stage (llvmpipe: ~0.1 us a face,
@@ -321,10 +386,12 @@ static size_t pick_faces(struct rtp_rc *rc, const double eye[3], const double ro
     double pl[4][4];
     tile_planes(row, w, h, pl);
     const struct rtp_skip *sk = &rc->skip;
-    size_t gx = sk->dims[0], gy = sk->dims[1], gz = sk->dims[2], nc = 0;
+    size_t gx = sk->dims[0], gy = sk->dims[1], gz = sk->dims[2];
     double B = sk->block;
-    size_t need = (rc->nquads + RTP_RC_QUAD_W - 1) / RTP_RC_QUAD_W * RTP_RC_QUAD_W;
-    if (rtp_grow((void **)&rc->cull, &rc->cull_cap, (need ? need : 1) * sizeof(uint32_t))) {
+    struct rtp_rc_runs runs;
+    /* sized for every face as a run of its own: adding never fails */
+    if (rtp_grow((void **)&rc->cull, &rc->cull_cap, runs_bytes(rc->nquads ? rc->nquads : 1)) ||
+        rtp_rc_runs_begin(rc, &runs, &rc->cull, &rc->cull_cap, sk->dims)) {
         rtp_diag_set(diag, RTP_ENOMEM, "proxy faces of the tile: out of memory");
         return SIZE_MAX;
     }
@@ -373,11 +440,12 @@ static size_t pick_faces(struct rtp_rc *rc, const double eye[3], const double ro
                     if (!box_seen(pl, lo, hi))
                         continue;
                 }
-                rc->cull[nc++] = code;
+                size_t bi = code >> 3;
+                (void)rtp_rc_runs_add(&runs, bi, bi - base, y, z, face);
             }
         }
-    rtp_rc_quads_upload(rc, rc->cull_tex, rc->cull, nc);
-    return nc;
+    rtp_rc_quads_upload(rc, rc->cull_tex, rc->cull, runs.n);
+    return runs.n;
 }
 
 int rtp_rc_proxy_draw(struct rtp_rc *rc, const struct rtp_rc_view *v,

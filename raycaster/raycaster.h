@@ -97,9 +97,9 @@ struct rtp_rc_out {
     double ms_grid;           /* of the last rtp_rc_upload: min-max grid build */
     uint32_t pixels;          /* rays of the rectangle that enter the owned box */
     bool proxy;               /* the march started at the proxy geometry */
-    size_t proxy_faces;       /* exposed faces of non-below blocks drawn */
+    size_t proxy_faces;       /* runs of exposed faces of non-below blocks drawn */
     bool occ;                 /* the occluder pass ran (its time is in ms_render) */
-    size_t occ_faces;         /* occluder faces drawn */
+    size_t occ_faces;         /* occluder runs drawn (merged faces) */
     double ms_occ;            /* the occluder pass, classification included */
     double ms_proxy;          /* the proxy pass (its time is in ms_render) */
     uint32_t occ_culled;      /* with rtp_rc_set_occ_count: rays culled whole */

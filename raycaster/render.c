@@ -121,6 +121,7 @@ void rtp_rc_destroy(struct rtp_rc **rcp)
     free(rc->quads);
     free(rc->qrow);
     free(rc->cull);
+    free(rc->run_col);
     free(rc->rbuf);
     free(rc->bgr);
     free(rc->depth);

@@ -92,13 +92,15 @@ struct rtp_rc {
     size_t quads_cap, nquads;
     uint32_t *qrow; /* first face of each (y, z) row of blocks; +1 entry */
     size_t qrow_cap;
-    uint32_t *cull; /* the faces of the rows a tile sees, per frame */
+    uint32_t *cull; /* runs of the faces the pass draws, per frame */
     size_t cull_cap;
-    GLuint cull_tex;     /* R32UI, like quad_tex: the culled faces */
-    size_t nfaces_drawn; /* by the last proxy pass (a tile: its rows' faces) */
-    bool fbo_depth;      /* px.depth attached to fbo (early rejection) */
-    GLuint face_ibo;     /* indices of the faces' two triangles (proxy.vert) */
-    size_t face_ibo_n;   /* faces it holds */
+    GLuint cull_tex;     /* RG32UI, like quad_tex: those runs */
+    size_t nfaces_drawn; /* runs drawn by the last proxy pass */
+    size_t *run_col;     /* rtp_rc_runs scratch: 2 x blocks in x */
+    size_t run_col_cap;
+    bool fbo_depth;    /* px.depth attached to fbo (early rejection) */
+    GLuint face_ibo;   /* indices of the faces' two triangles (proxy.vert) */
+    size_t face_ibo_n; /* faces it holds */
     /* occlusion (occ.c): the loader's coarse min grid of the whole volume */
     bool no_occ;      /* rtp_rc_set_occ(false), RTP_RC_NO_OCC */
     bool occ_have;    /* a grid is set */
@@ -110,7 +112,7 @@ struct rtp_rc {
     float occ_absmax;   /* served units */
     uint8_t *occ_above; /* per block: wholly above the frame's isovalue */
     size_t occ_above_cap;
-    uint32_t *occ_quads; /* (block << 3) | face of the occluder faces */
+    uint32_t *occ_quads; /* runs of the occluder faces (rtp_rc_runs) */
     size_t occ_quads_cap, occ_nquads;
     bool occ_key_valid; /* occ_quads are for this key */
     float occ_key_iso;
@@ -193,22 +195,49 @@ int rtp_rc_dtarget_grow(struct rtp_rc *rc, struct rtp_rc_dtarget *t, unsigned un
 /* Deletes t's GL objects (the context current) and zeroes it. */
 void rtp_rc_dtarget_free(struct rtp_rc *rc, struct rtp_rc_dtarget *t);
 
-/* Face codes ((block << 3) | face) travel in an R32UI texture this wide
- * (proxy.vert reads code q at (q & 4095, q >> 12)). */
+/* Faces travel as runs, pairs ((first block << 3) | face, blocks in the
+ * run), in an RG32UI texture this wide (proxy.vert reads run q at (q &
+ * 4095, q >> 12)); a buffer of runs is padded to whole rows of it. */
 #define RTP_RC_QUAD_W 4096u
 
-/* Uploads n face codes to tex (texture unit 4 meanwhile; nothing for n 0). */
-void rtp_rc_quads_upload(struct rtp_rc *rc, GLuint tex, const uint32_t *codes, size_t n);
+/* Uploads n runs to tex (texture unit 4 meanwhile; nothing for n 0). */
+void rtp_rc_quads_upload(struct rtp_rc *rc, GLuint tex, const uint32_t *runs, size_t n);
+
+/* Exposed faces of a block grid merged into runs as they are visited in
+ * block order (z, then y, then x): a y or z face extends the run of the
+ * same face that ends at the block before it in x, an x face the run of
+ * the same face and column that ends at the row before it in y (same z).
+ * A run is one quad, so the faces' triangles drop from 2 a face to 2 a
+ * run (for the head's 4 slabs at 512^2, 21.3k proxy faces -> 8.2k runs):
+ * llvmpipe pays ~0.4 us a quad for its vertex stage and setup. The union
+ * of a run's widened (or inset) faces and the run's widened (inset) quad
+ * cover the same pixels but the seams between an inset run's blocks, which
+ * lie inside the run's union of blocks (occ.c's inset argument holds). */
+struct rtp_rc_runs {
+    uint32_t **buf; /* the runs, grown in whole rows of RTP_RC_QUAD_W */
+    size_t *cap;    /* bytes */
+    size_t n;       /* runs so far */
+    size_t gx, sz;  /* blocks in x, in an xy slice */
+    size_t last[6]; /* per y or z face: the run to extend + 1, 0: none */
+    size_t *col;    /* per x face and column: the run to extend + 1 */
+};
+/* Starts runs into *buf (*cap bytes) for a grid of dims blocks; returns 0
+ * or RTP_ENOMEM. */
+int rtp_rc_runs_begin(struct rtp_rc *rc, struct rtp_rc_runs *m, uint32_t **buf, size_t *cap,
+                      const uint32_t dims[3]);
+/* Adds face f (0..5: -x +x -y +y -z +z) of block i at x, y, z; returns 0,
+ * RTP_EINVAL (f > 5) or RTP_ENOMEM (the runs so far stay). */
+int rtp_rc_runs_add(struct rtp_rc_runs *m, size_t i, size_t x, size_t y, size_t z, uint32_t f);
 
 /* One pass of proxy.vert + proxy.frag (the proxy's and the occluder's):
- * f->nfaces exposed faces of a block grid, clipped and widened as f says,
+ * f->nfaces runs of exposed faces of a block grid, clipped and widened as f says,
  * into the distance target t over w x h (cleared to FLT_MAX first), with
  * the world -> clip matrix m and the eye; f->what names the pass in the
  * error. Returns 0 or RTP_EGL. */
 struct rtp_rc_faces {
     const struct prog *prog;
-    GLuint quads; /* R32UI texture of (block << 3) | face */
-    size_t nfaces;
+    GLuint quads;           /* RG32UI texture of runs (rtp_rc_quads_upload) */
+    size_t nfaces;          /* runs */
     const uint32_t *gdim;   /* blocks per axis */
     float block, eps;       /* block edge, widening (voxels; < 0: inset) */
     float dlo[3];           /* grid origin (voxels) */

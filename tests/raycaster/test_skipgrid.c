@@ -3,13 +3,16 @@
  * definition's over the block's reach, bit for bit (u8, u16, f32 with NaN,
  * strided rows, blocks of 1..4); each block's class matches its min-max
  * range, and each inactive block's distance is the exact Chebyshev distance
- * (in blocks, capped at 63) to the nearest active block. */
+ * (in blocks, capped at 63) to the nearest active block. The proxy's and
+ * the occluder's faces merge into runs (rtp_rc_runs) only along a row or a
+ * column of one slice. */
 #include <float.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include "raycaster/render_int.h"
 #include "raycaster/skip.h"
 #include "tests/tap.h"
 
@@ -177,8 +180,77 @@ static void check2(struct rtp_skip *s, const float *iso, uint32_t niso, const ch
            "%s: no block holding an isovalue is skipped (%zu bad, %zu between)", what, bad, nb);
 }
 
+/* One run of buf: its first block, face and length */
+static bool run_is(const uint32_t *buf, size_t q, size_t blk, uint32_t f, uint32_t len)
+{
+    return buf[2 * q] == ((uint32_t)blk << 3 | f) && buf[2 * q + 1] == len;
+}
+
+/* rtp_rc_runs on a 4 x 3 x 2 grid: y and z faces merge along x within a
+ * row, x faces along y within a column of a slice, and nothing else */
+static void runs(void)
+{
+    struct rtp_rc *rc = calloc(1, sizeof *rc);
+    uint32_t *buf = NULL;
+    size_t cap = 0;
+    const uint32_t dims[3] = {4, 3, 2};
+    struct rtp_rc_runs m;
+    if (!rc || rtp_rc_runs_begin(rc, &m, &buf, &cap, dims)) {
+        tap_ok(false, "runs: begun");
+        free(rc);
+        return;
+    }
+#define ADD(x, y, z, f) rtp_rc_runs_add(&m, ((size_t)(z)*3 + (y)) * 4 + (x), x, y, z, f)
+    bool ok = true;
+    /* row (y 0, z 0): -y faces of x 0, 1, 2 (one run), then x 3 has none */
+    for (int x = 0; x < 3; x++)
+        ok = ok && ADD(x, 0, 0, 2) == 0;
+    /* row (y 1, z 0): +z faces of x 0 and x 2 (a gap: two runs) */
+    ok = ok && ADD(0, 1, 0, 5) == 0 && ADD(2, 1, 0, 5) == 0;
+    /* -y of x 3 at row y 1 and of x 0 at row y 2: adjacent indices, other rows */
+    ok = ok && ADD(3, 1, 0, 2) == 0 && ADD(0, 2, 0, 2) == 0;
+    /* -x faces of column x 1 in rows y 0..2 of slice z 0, then row y 0 of slice z 1 */
+    for (int y = 0; y < 3; y++)
+        ok = ok && ADD(1, y, 0, 0) == 0;
+    ok = ok && ADD(1, 0, 1, 0) == 0;
+    /* +x faces of column 1 at rows 0 and 2 (a gap) */
+    ok = ok && ADD(1, 0, 1, 1) == 0 && ADD(1, 2, 1, 1) == 0;
+    tap_ok(ok && rtp_rc_runs_add(&m, 0, 0, 0, 0, 6) == RTP_EINVAL,
+           "runs: faces added, face 6 refused");
+    /* in the order each run began */
+    tap_ok(m.n == 9, "runs: 9 runs of 13 faces (%zu)", m.n);
+    tap_ok(run_is(buf, 0, 0, 2, 3), "runs: the -y faces of a row are one run of 3");
+    tap_ok(run_is(buf, 1, 4, 5, 1) && run_is(buf, 2, 6, 5, 1), "runs: a gap in x splits a run");
+    tap_ok(run_is(buf, 3, 7, 2, 1) && run_is(buf, 4, 8, 2, 1),
+           "runs: the end of one row and the start of the next stay apart");
+    /* the -x run of column 1 began at (1, 0, 0) = block 1, after the -y run of row 2 */
+    bool col = false;
+    for (size_t q = 0; q < m.n; q++)
+        col = col || run_is(buf, q, 1, 0, 3);
+    tap_ok(col, "runs: the -x faces of a column of a slice are one run of 3");
+    tap_ok(m.n >= 3 && run_is(buf, m.n - 3, 13, 0, 1) && run_is(buf, m.n - 2, 13, 1, 1) &&
+               run_is(buf, m.n - 1, 21, 1, 1),
+           "runs: a new slice and a gap in y start new runs");
+    tap_ok(cap % (RTP_RC_QUAD_W * 2 * sizeof(uint32_t)) == 0 && cap > 0,
+           "runs: the buffer holds whole rows of the quad texture (%zu bytes)", cap);
+    /* more runs than a row: -z faces of alternate blocks of a long grid */
+    const uint32_t long_dims[3] = {3 * RTP_RC_QUAD_W, 1, 1};
+    ok = rtp_rc_runs_begin(rc, &m, &buf, &cap, long_dims) == 0;
+    for (size_t x = 0; ok && x < long_dims[0]; x += 2)
+        ok = rtp_rc_runs_add(&m, x, x, 0, 0, 4) == 0;
+    tap_ok(ok && m.n == long_dims[0] / 2 && cap >= 2 * RTP_RC_QUAD_W * 2 * sizeof(uint32_t) &&
+               cap % (RTP_RC_QUAD_W * 2 * sizeof(uint32_t)) == 0 &&
+               run_is(buf, m.n - 1, long_dims[0] - 2, 4, 1),
+           "runs: %zu runs grow the buffer in whole rows (%zu bytes)", m.n, cap);
+#undef ADD
+    free(buf);
+    free(rc->run_col);
+    free(rc);
+}
+
 int main(void)
 {
+    runs();
     const uint32_t odd[3] = {23, 17, 13}, thin[3] = {9, 1, 5};
     check_bounds(RTP_VOXEL_U8, odd, 3, 1);
     check_bounds(RTP_VOXEL_U16, odd, 3, 2);
