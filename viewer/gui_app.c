@@ -1461,6 +1461,7 @@ int rtp_gui_run(const struct rtp_gui_desc *desc, struct rtp_diag *diag)
     if (rc)
         goto out_gl;
     rtp_net_install_signals();
+    rtp_net_heap_keep(); /* each FRAME reuses the last one's pages */
     rc = run_loop(g, diag);
     write_stats(g, rtp_now_us());
 

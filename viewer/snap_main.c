@@ -90,6 +90,7 @@ int main(int argc, char **argv)
         return 2;
     }
     rtp_net_install_signals();
+    rtp_net_heap_keep(); /* each FRAME reuses the last one's pages */
     rc = rtp_snap_run(&d, &diag);
     if (rc) {
         fprintf(stderr, "rtp-snap: %s\n", diag.msg[0] ? diag.msg : rtp_strerror(rc));
