@@ -82,6 +82,7 @@ int main(int argc, char **argv)
         return 2;
     }
     rtp_net_install_signals();
+    rtp_net_heap_keep(); /* each frame's FRAMELETs reuse the last ones' pages */
     struct rtp_diag diag = {{0}};
     int rc = rtp_compositor_run(&desc, &diag);
     if (rc) {

@@ -99,15 +99,15 @@ static void on_stop(int sig)
 
 /* Each message of 256 KiB or more libzmq receives is a fresh mmap, and its
  * pages are faulted in (and cleared) as the socket data is copied in; on a
- * virtual machine that is dear. A viewer's FRAMEs all have the image's
- * size, so the heap serves each from the last one's pages: the head at
- * 512^2, -r 2, 1 llvmpipe thread a raycaster, 2 cores: rtp-snap's CPU a
- * frame 6.5 -> 1.1 ms, median fps 31.3 -> 34.2 (screen) and 31.4 -> 32.8
- * (object). The compositor would gain more (its CPU a frame 4.9 -> 1.0
- * ms; 41.6 and 38.0 fps with both), but its FRAMELETs change size with
- * every split and fault, and the heap fragments: in the 300 s soak it
- * ended 21.6 % (3.3 MiB) over its start, against 17.3 % at 150 s, where
- * the fresh mappings end below it. So it keeps them. */
+ * virtual machine that is dear. Kept in the heap, a frame's messages are
+ * received into the last frame's pages. The head at 512^2, -r 2, 1
+ * llvmpipe thread a raycaster, 2 cores: the compositor's CPU a frame 4.9
+ * -> 1.0 ms, rtp-snap's 6.5 -> 1.1 ms, median fps 31.3 -> 41.6 (screen)
+ * and 31.4 -> 38.0 (object); the viewer alone kept: 34.2 and 32.8. The
+ * soak (150 s with faults) ends with the compositor 14-20 % over its start
+ * RSS and rtp-snap 4-17 % (less its stats records) with the heap kept or
+ * without it: the FRAMELETs' changing sizes leave no more behind there
+ * than the fresh mappings did. */
 void rtp_net_heap_keep(void)
 {
     mallopt(M_MMAP_THRESHOLD, (int)RTP_NET_HEAP_KEEP);

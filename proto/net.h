@@ -175,11 +175,11 @@ extern volatile int rtp_net_stop;
  * threshold at 256 KiB (a message that large goes back to the system when
  * freed; net.c says why). */
 void rtp_net_install_signals(void);
-/* After rtp_net_install_signals, in a stage whose large blocks come back
- * in the same sizes (a viewer's FRAMEs; a raycaster's brick memory): blocks
- * up to RTP_NET_HEAP_KEEP come from the heap and stay there when freed,
- * for the next ones, instead of fresh pages each time (net.c says what
- * that costs, and why the compositor does not). */
+/* After rtp_net_install_signals, in a stage that receives frames or
+ * framelets every frame (compositor, viewers) or refetches bricks
+ * (raycaster): blocks up to RTP_NET_HEAP_KEEP come from the heap and stay
+ * there when freed, for the next ones, instead of fresh pages each time
+ * (net.c says what that costs). */
 #define RTP_NET_HEAP_KEEP (32u << 20)
 void rtp_net_heap_keep(void);
 
