@@ -23,16 +23,6 @@
  * the newest would find its frame pushed out of that window. */
 #define QUEUE_MAX 3
 
-/* The raycaster keeps blocks up to RTP_NET_HEAP_KEEP in the heap
- * (rtp_net_heap_keep; trim threshold 64 MiB, proto/net.c) for the next
- * brick, instead of the 256 KiB every stage sets: a brick's fetch frees
- * and allocates again Mesa's texture storage and the skip grid's scratch,
- * and pages fresh from the kernel are dear on a virtual machine. The head
- * at -r 4 -t object, 200-frame orbit (2 runs each): a fetch's texture 19.3
- * -> 9.1 ms, skip grid 27.4 -> 17.2 ms; peak RSS 137-145 -> 156-157 MiB.
- * The allocations of this process that libzmq's I/O thread makes are the
- * inline BRICKs, one at a time. */
-
 struct loop {
     const struct rtp_raycaster_desc *desc;
     void *zctx, *loader, *sub, *push, *ctl;
@@ -585,6 +575,13 @@ int rtp_raycaster_run(const struct rtp_raycaster_desc *desc_in, struct rtp_diag 
     l->me.rank = desc->rank;
     zmq_msg_init(&l->zm);
     rtp_net_install_signals();
+    /* blocks up to RTP_NET_HEAP_KEEP stay in the heap (trim threshold 64
+     * MiB, proto/net.c) for the next brick: a fetch frees and allocates
+     * again Mesa's texture storage and the skip grid's scratch, and pages
+     * fresh from the kernel are dear on a virtual machine. The head at -r 4
+     * -t object, 200-frame orbit (2 runs each): a fetch's texture 19.3 ->
+     * 9.1 ms, skip grid 27.4 -> 17.2 ms; peak RSS 137-145 -> 156-157 MiB.
+     * What libzmq's I/O thread allocates here is the inline BRICKs. */
     rtp_net_heap_keep();
     l->zctx = zmq_ctx_new();
     if (!l->zctx) {

@@ -1,9 +1,9 @@
 // Faces of a block grid, one quad per run of exposed faces decoded from
 // u_quads ((first block << 3) | face, blocks in the run: along y for an x
 // face, along x for the others), each clipped to u_vrlo..u_vrhi and
-// widened by u_eps voxels. Two passes draw them: the proxy (seed 2.1.1's rasterized entry on
-// the skip grid: non-below blocks, widened to cover ray rounding, no clip)
-// and the occluder (raycaster/README.md, "Occlusion": blocks of the loader's
+// widened by u_eps voxels. Two passes draw them: the proxy (seed 2.1.1's
+// rasterized entry on the skip grid: non-below blocks, widened to cover
+// ray rounding, no clip) and the occluder (raycaster/README.md, "Occlusion": blocks of the loader's
 // coarse grid wholly above the isovalue, clipped to the region and inset,
 // u_eps < 0, so a pixel whose ray meets the quad passes through the block
 // with room for a sample on each side).
