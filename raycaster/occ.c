@@ -77,6 +77,7 @@ void rtp_rc_occ_free(struct rtp_rc *rc)
     free(rc->occ_min);
     free(rc->occ_above);
     free(rc->occ_quads);
+    free(rc->occ_vis);
     free(rc->occ_rb);
 }
 
@@ -138,6 +139,83 @@ static int build_faces(struct rtp_rc *rc, float iso_tex, const uint32_t region[6
     return 0;
 }
 
+/* Whether the segment from e to p meets the closed box lo..hi (voxels). */
+static bool seg_meets(const double e[3], const double p[3], const double lo[3], const double hi[3])
+{
+    double t0 = 0.0, t1 = 1.0;
+    for (int a = 0; a < 3; a++) {
+        double d = p[a] - e[a];
+        if (d == 0.0) {
+            if (e[a] < lo[a] || e[a] > hi[a])
+                return false;
+            continue;
+        }
+        double ta = (lo[a] - e[a]) / d, tb = (hi[a] - e[a]) / d;
+        t0 = fmax(t0, fmin(ta, tb));
+        t1 = fmin(t1, fmax(ta, tb));
+        if (t0 > t1)
+            return false;
+    }
+    return true;
+}
+
+/* The runs of rc->occ_quads that may cull for the eye e (voxels) into
+ * rc->occ_vis; returns how many, or SIZE_MAX without memory. A ray through
+ * a point P of a face whose segment from the eye meets the owned box has
+ * entered the box before P, so P's limit (its distance plus the margin)
+ * lies past the box's entry and culls nothing. The points whose segment
+ * meets a convex box form a convex set (the box's shadow), so a run's
+ * rectangle lies in it when its 4 corners do: such a run is left out.
+ * Leaving one out only raises the limit where it was the nearest, which
+ * culled nothing there; the rays beyond it stop at their first sample in
+ * the solid anyway (RTP_FIRST_STOP). The balanced slabs' nearest brick
+ * drew 52-92 occluder runs a frame, every one in its shadow, and culled
+ * no ray (RTP_RC_OCC_COUNT), yet paid the occluder and reject passes. */
+static size_t visible_runs(struct rtp_rc *rc, const double e[3], const uint32_t region[6],
+                           const uint32_t obox[6], double inset)
+{
+    size_t gx = rc->occ_dims[0], gy = rc->occ_dims[1], n = 0;
+    double B = rc->occ_block, blo[3], bhi[3], rlo[3], rhi[3];
+    for (int a = 0; a < 3; a++) {
+        blo[a] = obox[a];
+        bhi[a] = (double)obox[a] + obox[3 + a];
+        rlo[a] = region[a];
+        rhi[a] = (double)region[a] + region[3 + a];
+    }
+    if (rtp_grow((void **)&rc->occ_vis, &rc->occ_vis_cap,
+                 (rc->occ_nquads + RTP_RC_QUAD_W) * 2 * sizeof(uint32_t)))
+        return SIZE_MAX;
+    for (size_t q = 0; q < rc->occ_nquads; q++) {
+        uint32_t code = rc->occ_quads[2 * q], len = rc->occ_quads[2 * q + 1];
+        uint32_t f = code & 7u;
+        size_t i = code >> 3;
+        size_t bx = i % gx, by = i / gx % gy, bz = i / gx / gy;
+        double b[3] = {(double)bx, (double)by, (double)bz};
+        int axis = (int)(f >> 1), a1 = axis == 2 ? 0 : axis + 1, a2 = axis == 0 ? 2 : axis - 1;
+        int along = axis == 0 ? 1 : 0; /* as proxy.vert decodes a run */
+        double lo[3], hi[3];
+        for (int a = 0; a < 3; a++) {
+            double b1 = b[a] + 1.0 + (a == along ? len - 1.0 : 0.0);
+            lo[a] = fmax(b[a] * B, rlo[a]) + inset;
+            hi[a] = fmin(b1 * B, rhi[a]) - inset;
+        }
+        double p[3];
+        p[axis] = f & 1u ? hi[axis] : lo[axis];
+        bool shadowed = true;
+        for (int c = 0; c < 4 && shadowed; c++) {
+            p[a1] = c & 1 ? hi[a1] : lo[a1];
+            p[a2] = c & 2 ? hi[a2] : lo[a2];
+            shadowed = seg_meets(e, p, blo, bhi);
+        }
+        if (!shadowed || rc->occ_keep_shadowed) {
+            rc->occ_vis[2 * n] = code;
+            rc->occ_vis[2 * n + 1] = len;
+            n++;
+        }
+    }
+    return n;
+}
+
 int rtp_rc_occ_ready(struct rtp_rc *rc, const struct rtp_frame_req *req, struct rtp_diag *diag)
 {
     if (!rc->occ_prog.id) {
@@ -195,14 +273,17 @@ int rtp_rc_occ_draw(struct rtp_rc *rc, const struct rtp_rc_view *v, const struct
         memcpy(rc->occ_key_box, region, 6 * sizeof *region);
         memcpy(rc->occ_key_box + 6, obox, 6 * sizeof *obox);
         memcpy(rc->occ_key_side, side, sizeof side);
-        if (rc->occ_nquads) {
-            if (!rc->occ_quad_tex)
-                gl->GenTextures(1, &rc->occ_quad_tex);
-            rtp_rc_quads_upload(rc, rc->occ_quad_tex, rc->occ_quads, rc->occ_nquads);
-        }
     }
-    if (rc->occ_nquads == 0)
+    const double ev[3] = {v->eye[0] / rc->spacing[0], v->eye[1] / rc->spacing[1],
+                          v->eye[2] / rc->spacing[2]};
+    size_t nvis = visible_runs(rc, ev, region, obox, inset);
+    if (nvis == SIZE_MAX)
+        return rtp_diag_set(diag, RTP_ENOMEM, "occluder faces: out of memory");
+    if (nvis == 0)
         return 0;
+    if (!rc->occ_quad_tex)
+        gl->GenTextures(1, &rc->occ_quad_tex);
+    rtp_rc_quads_upload(rc, rc->occ_quad_tex, rc->occ_vis, nvis);
     if ((r = rtp_rc_occ_ready(rc, req, diag)))
         return r;
     GLfloat m[16];
@@ -211,7 +292,7 @@ int rtp_rc_occ_draw(struct rtp_rc *rc, const struct rtp_rc_view *v, const struct
     const struct rtp_rc_faces f = {
         .prog = &rc->occ_prog,
         .quads = rc->occ_quad_tex,
-        .nfaces = rc->occ_nquads,
+        .nfaces = nvis,
         .gdim = rc->occ_dims,
         .block = (float)rc->occ_block,
         .eps = (float)-inset,
@@ -227,7 +308,7 @@ int rtp_rc_occ_draw(struct rtp_rc *rc, const struct rtp_rc_view *v, const struct
      * (sqrt 3 inset voxels) of the face along the ray; plus float rounding
      * of distances */
     *margin = (float)(2.0 * inset * maxsp + 1e-5 * sqrt(far2));
-    *nfaces = rc->occ_nquads;
+    *nfaces = nvis;
     *used = true;
     return 0;
 }

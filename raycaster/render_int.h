@@ -114,7 +114,10 @@ struct rtp_rc {
     size_t occ_above_cap;
     uint32_t *occ_quads; /* runs of the occluder faces (rtp_rc_runs) */
     size_t occ_quads_cap, occ_nquads;
-    bool occ_key_valid; /* occ_quads are for this key */
+    uint32_t *occ_vis; /* those not in the owned box's shadow this frame */
+    size_t occ_vis_cap;
+    bool occ_keep_shadowed; /* tests: draw the shadowed runs too */
+    bool occ_key_valid;     /* occ_quads are for this key */
     float occ_key_iso;
     uint32_t occ_key_box[12]; /* region and owned box, voxels */
     int occ_key_side[3];      /* the eye's side of the owned box per axis */

@@ -8,7 +8,9 @@
  * from one texture, with or without culling). Culling engages (rays culled > 0 where a front
  * brick hides a rear one) and stays off for the n-th crossing and for
  * several surfaces. A culled brick's program is built with its unculled
- * twin. */
+ * twin. The occluder runs in a brick's shadow, left out, cull no ray: each
+ * brick drawn again with them culls as many, and the near slab seen from
+ * above draws no occluder pass. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -84,6 +86,37 @@ static void occ_grid(const struct rcf_vol *v, struct rtp_occ_grid *g)
     g->mins = occ_le;
 }
 
+/* Occluder runs drawn (all cases): [0] those the shadow test keeps, [1]
+ * all of them. */
+static size_t n_runs[2];
+
+/* The brick of *out (culling on) again with the runs in its shadow drawn
+ * too (occ_keep_shadowed): the same rays culled, and no fewer runs.
+ * Returns same (1 or 0) and 0 where they differ, -1 if it fails. */
+static int shadow_check(struct rtp_rc *rc, const struct rtp_frame_req *fr,
+                        const struct rtp_assign *as, const struct rtp_rc_out *out, int same)
+{
+    struct rtp_rc_out all;
+    uint32_t culled = out->occ_culled;
+    size_t runs = out->occ ? out->occ_faces : 0;
+    rc->occ_keep_shadowed = true;
+    int r = rtp_rc_render(rc, fr, as, &all, &rdiag);
+    rc->occ_keep_shadowed = false;
+    if (r) {
+        tap_ok(false, "brick %u renders with its shadowed runs: %s", as->rank, rdiag.msg);
+        return -1;
+    }
+    size_t runs_all = all.occ ? all.occ_faces : 0;
+    n_runs[1] += runs_all;
+    if (all.occ_culled != culled || runs_all < runs) {
+        printf("# brick %u: %u rays culled without the shadowed runs, %u with them; runs %zu "
+               "of %zu\n",
+               as->rank, culled, all.occ_culled, runs, runs_all);
+        return 0;
+    }
+    return same;
+}
+
 /* Each brick over its footprint, culling on then off, merged by nearest
  * depth (ties: the lower brick); the two merges must be the same bytes and
  * match the whole volume's rendering. Returns the rays culled. */
@@ -95,7 +128,7 @@ static uint32_t case_run(struct rtp_rc *rc, const struct rcf_vol *v,
     struct rtp_rc_out out;
     struct rtp_occ_grid g;
     uint32_t ghost = (uint32_t)ceilf(fr.step) + 2, culled = 0;
-    int engaged = 0;
+    int engaged = 0, shadow_same = 1;
     double diag = 0;
     for (int a = 0; a < 3; a++)
         diag += pow(fr.region_size[a] * (double)v->spacing[a], 2);
@@ -130,8 +163,11 @@ static uint32_t case_run(struct rtp_rc *rc, const struct rcf_vol *v,
             if (k == 0) {
                 engaged += out.occ;
                 culled += out.occ_culled;
+                n_runs[0] += out.occ ? out.occ_faces : 0;
             }
             rcf_paste(&out, W, H, fbgr, fdep, NULL);
+            if (k == 0 && (shadow_same = shadow_check(rc, &fr, &as, &out, shadow_same)) < 0)
+                return 0;
             for (size_t p = 0; p < W * H; p++)
                 if (fdep[p] < mdep[k][p]) {
                     mdep[k][p] = fdep[p];
@@ -140,6 +176,9 @@ static uint32_t case_run(struct rtp_rc *rc, const struct rcf_vol *v,
         }
     }
     rtp_rc_set_occ(rc, true);
+    tap_ok(shadow_same == 1,
+           "%s: the runs in a brick's shadow cull no ray (each brick culls as many with them)",
+           what);
     tap_ok(memcmp(mdep[0], mdep[1], sizeof mdep[0]) == 0 &&
                memcmp(mbgr[0], mbgr[1], sizeof mbgr[0]) == 0,
            "%s: %d bricks merged, culling on = off, bit for bit (%u rays culled, %d bricks "
@@ -210,6 +249,40 @@ int main(void)
     sphere_cases(rc, RTP_VOXEL_U8, "u8");
     sphere_cases(rc, RTP_VOXEL_F32, "f32");
     tap_ok(n_engaged >= 9, "culling engaged in %u of 12 sphere cases", n_engaged);
+    /* the 2 slabs seen from above z: the near one's runs all lie in its
+     * shadow, so it draws no occluder pass at all */
+    {
+        struct rtp_phantom_desc sd = {.kind = RTP_PHANTOM_SPHERE, .sizes = {64, 64, 64}};
+        struct rcf_vol sv;
+        struct rtp_frame_req sf;
+        struct rtp_occ_grid sg;
+        struct rtp_rc_out so;
+        const double above[3] = {0.3, -0.4, 1.0};
+        const uint32_t near[6] = {0, 0, 34, 64, 64, 30};
+        struct rtp_assign sa = {1, {0}};
+        memcpy(sa.box, near, sizeof sa.box);
+        memset(&so, 0, sizeof so);
+        bool made = !rcf_make(&sv, &sd, RTP_VOXEL_U16), ok = made;
+        if (ok) {
+            rcf_frame(&sf, &sv, W, H, above, 1.3, 0.5, RTP_SHADE_PHONG);
+            sf.decomp = RTP_DECOMP_OBJECT;
+            sf.nassign = 0;
+            occ_grid(&sv, &sg);
+            ok = !rcf_upload(rc, &sv, near, near + 3, (uint32_t)ceilf(sf.step) + 2) &&
+                 !rtp_rc_occ_set(rc, &sg, &rdiag) && !rtp_rc_render(rc, &sf, &sa, &so, &rdiag);
+        }
+        bool off = ok && !so.occ;
+        rc->occ_keep_shadowed = true;
+        ok = ok && !rtp_rc_render(rc, &sf, &sa, &so, &rdiag);
+        rc->occ_keep_shadowed = false;
+        size_t all = ok && so.occ ? so.occ_faces : 0;
+        tap_ok(ok && off && all > 0,
+               "the near slab seen from above: no occluder pass (its %zu runs are all in its "
+               "shadow)",
+               all);
+        if (made)
+            rcf_free(&sv);
+    }
 
     memset(&pd, 0, sizeof pd);
     pd.kind = RTP_PHANTOM_SPHERE;
@@ -330,6 +403,8 @@ int main(void)
            "twin built (culled %d, %u of %u)",
            built && o2.occ, ntwin, nocc);
     rtp_rc_destroy(&rc2);
+    tap_ok(n_runs[0] < n_runs[1], "the shadow test leaves out runs: %zu drawn of %zu", n_runs[0],
+           n_runs[1]);
     rcf_free(&v);
     rtp_rc_destroy(&rc);
     return tap_done();
