@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # rtp-record and rtp-replay over real ZeroMQ sockets: a recording played
 # into a recorder comes back intact; --check accepts it and refuses a
-# perturbed expectation; bad usage and a truncated file get clear errors.
+# perturbed expectation, accepts an object-space framelet cut tighter to
+# its hits and refuses one cut past them; bad usage and a truncated file
+# get clear errors.
 set -u
 # shellcheck source=tests/lib/tap.sh
 . "$(dirname "$0")/../lib/tap.sh"
@@ -55,6 +57,31 @@ timeout 20 "$B/rtp-replay" --play "$T/badexp.rtprec" --check --tolerance color=1
 sleep 0.3
 timeout 20 "$B/rtp-replay" --play "$T/in.rtprec" --socket "framelet=push,connect,ipc://$T/chk"
 wait "$cpid"; ok $? "--tolerance color=15 accepts it"
+
+# Object space: a FRAMELET may carry any rectangle that holds its hits
+# (docs/PROTOCOL.md), so --check compares two object-space rectangles over
+# their union, pixels outside one without a hit; screen space's must match.
+for m in full tight cut screen; do "$B/proto-mkrec" "$T/o$m.rtprec" --rect $m; done
+timeout 20 "$B/rtp-record" --out "$T/oexp.rtprec" --count 3 \
+    --socket "framelet=pull,bind,ipc://$T/fl3" 2>/dev/null & rpid=$!
+sleep 0.3
+timeout 20 "$B/rtp-replay" --play "$T/ofull.rtprec" --socket "framelet=push,connect,ipc://$T/fl3"
+wait "$rpid"
+rect_check() { # EXPECT STIMULI: STIMULI pushed into `rtp-replay --check EXPECT`; its status
+    timeout 20 "$B/rtp-replay" --play "$1" --check --timeout-ms 3000 \
+        --socket "framelet=pull,bind,ipc://$T/chk" >"$T/check.out" 2>&1 & local cpid=$!
+    sleep 0.3
+    timeout 20 "$B/rtp-replay" --play "$2" --socket "framelet=push,connect,ipc://$T/chk"
+    wait "$cpid"
+}
+rect_check "$T/oexp.rtprec" "$T/otight.rtprec"
+ok $? "--check accepts an object-space framelet cut to its hits (columns 4-15 of 16)"
+rect_check "$T/oexp.rtprec" "$T/ocut.rtprec"; rc=$?
+[ $rc -eq 1 ] && grep -q '^not ok - entry 1: FRAMELET on framelet: FRAMELET: 8 of 128 pixels differ' "$T/check.out"
+ok $? "--check refuses one cut past its hits: $(grep -m1 '^not ok' "$T/check.out")"
+rect_check "$T/got.rtprec" "$T/oscreen.rtprec"; rc=$?
+[ $rc -eq 1 ] && grep -q '^not ok - entry 1: FRAMELET on framelet: FRAMELET: field geometry differs' "$T/check.out"
+ok $? "--check refuses a screen-space framelet of another rectangle: $(grep -m1 '^not ok' "$T/check.out")"
 
 # Nothing arrives: a timeout, not a hang.
 timeout 20 "$B/rtp-replay" --play "$T/got.rtprec" --check --timeout-ms 300 \

@@ -139,6 +139,94 @@ static int compare_pixels(const char *what, size_t n, const uint8_t *bgr_a, cons
     return 0;
 }
 
+/* A FRAMELET's planes over a rectangle that holds its own. */
+struct planes {
+    uint8_t *bgr, *dep, *curv, *surf;
+};
+
+static void planes_free(struct planes *p)
+{
+    free(p->bgr);
+    free(p->dep);
+    free(p->curv);
+    free(p->surf);
+}
+
+/* f's planes over the rectangle ux, uy, uw x uh (which holds f's): its own
+ * pixels copied in, the others without a hit (depth +inf, black, curvature
+ * 0, RTP_SURF_NONE), as docs/PROTOCOL.md has the pixels outside an
+ * object-space framelet's rectangle. Returns 0 or RTP_ENOMEM. */
+static int planes_widen(const struct rtp_framelet *f, uint32_t ux, uint32_t uy, uint32_t uw,
+                        uint32_t uh, struct planes *p)
+{
+    size_t n = (size_t)uw * uh * f->nlayers, fn = (size_t)f->w * f->h;
+    p->bgr = calloc(n, 3);
+    p->dep = malloc(n * 4);
+    p->curv = calloc(n, 8);
+    p->surf = malloc(n);
+    if (!p->bgr || !p->dep || !p->curv || !p->surf)
+        return RTP_ENOMEM;
+    const float inf = INFINITY;
+    for (size_t i = 0; i < n; i++)
+        memcpy(p->dep + 4 * i, &inf, 4);
+    memset(p->surf, RTP_SURF_NONE, n);
+    for (uint32_t l = 0; l < f->nlayers; l++)
+        for (uint32_t j = 0; j < f->h; j++) {
+            size_t src = l * fn + (size_t)j * f->w;
+            size_t dst = (size_t)l * uw * uh + (size_t)(f->y - uy + j) * uw + (f->x - ux);
+            memcpy(p->bgr + 3 * dst, f->bgr + 3 * src, (size_t)f->w * 3);
+            memcpy(p->dep + 4 * dst, f->depth + 4 * src, (size_t)f->w * 4);
+            if (f->has_curv)
+                memcpy(p->curv + 8 * dst, f->curv + 8 * src, (size_t)f->w * 8);
+            if (f->has_surf)
+                memcpy(p->surf + dst, f->surf + src, f->w);
+        }
+    return 0;
+}
+
+/* Two object-space FRAMELETs of one frame with different rectangles
+ * (docs/PROTOCOL.md: any rectangle, no hit outside it; a raycaster may cut
+ * its brick's footprint tighter than the recording's): compared over the
+ * union of the two, as compare_pixels does. */
+static int compare_widened(const struct rtp_framelet *x, const struct rtp_framelet *y,
+                           const struct rtp_tolerance *tol, struct rtp_diag *diag)
+{
+    const struct rtp_framelet *f[2] = {x, y};
+    uint32_t x0 = UINT32_MAX, y0 = UINT32_MAX, x1 = 0, y1 = 0;
+    for (int k = 0; k < 2; k++)
+        if (f[k]->w && f[k]->h) {
+            x0 = f[k]->x < x0 ? f[k]->x : x0;
+            y0 = f[k]->y < y0 ? f[k]->y : y0;
+            x1 = f[k]->x + f[k]->w > x1 ? f[k]->x + f[k]->w : x1;
+            y1 = f[k]->y + f[k]->h > y1 ? f[k]->y + f[k]->h : y1;
+        }
+    if (x0 == UINT32_MAX)
+        return rtp_diag_set(diag, 0, "FRAMELET: both without pixels");
+    struct planes a = {0}, b = {0};
+    int rc = RTP_ENOMEM;
+    if (planes_widen(x, x0, y0, x1 - x0, y1 - y0, &a) ||
+        planes_widen(y, x0, y0, x1 - x0, y1 - y0, &b)) {
+        rtp_diag_set(diag, rc, "FRAMELET: out of memory for a %ux%u comparison", x1 - x0, y1 - y0);
+        goto out;
+    }
+    size_t n = (size_t)(x1 - x0) * (y1 - y0) * x->nlayers, bad = 0;
+    if (x->has_surf) {
+        for (size_t i = 0; i < n; i++)
+            bad += a.surf[i] != b.surf[i];
+        if ((double)bad > tol->frac * (double)n) {
+            rc = rtp_diag_set(diag, RTP_ERANGE, "FRAMELET: surf plane differs at %zu of %zu hits",
+                              bad, n);
+            goto out;
+        }
+    }
+    rc = compare_pixels("FRAMELET", n, a.bgr, b.bgr, a.dep, b.dep, x->has_curv ? a.curv : NULL,
+                        b.curv, tol, diag);
+out:
+    planes_free(&a);
+    planes_free(&b);
+    return rc;
+}
+
 #define DIFFER(field)                                                                              \
     return rtp_diag_set(diag, RTP_ERANGE, "%s: field %s differs", rtp_msg_type_name(a.type), field)
 
@@ -165,11 +253,14 @@ int rtp_tool_compare(const uint8_t *want, size_t want_len, const uint8_t *got, s
             DIFFER("rank");
         if (x->decomp != y->decomp || x->nlayers != y->nlayers || x->has_curv != y->has_curv)
             DIFFER("decomp/nlayers/has_curv");
-        if (x->width != y->width || x->height != y->height || x->x != y->x || x->y != y->y ||
-            x->w != y->w || x->h != y->h)
+        bool same_rect = x->x == y->x && x->y == y->y && x->w == y->w && x->h == y->h;
+        if (x->width != y->width || x->height != y->height ||
+            (!same_rect && x->decomp != RTP_DECOMP_OBJECT))
             DIFFER("geometry");
         if (x->has_surf != y->has_surf)
             DIFFER("has_surf");
+        if (!same_rect)
+            return compare_widened(x, y, tol, diag);
         if (x->has_surf) { /* which surface each hit is of: within frac, like the pixels */
             size_t n = (size_t)x->w * x->h * x->nlayers, bad = 0;
             for (size_t i = 0; i < n; i++)
