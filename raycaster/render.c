@@ -398,31 +398,79 @@ static int frame_geometry(const struct rtp_rc *rc, const struct rtp_frame_req *r
     return 0;
 }
 
-/* With the grid classified for this isovalue: whether every skip block the
+/* With the grid classified for this isovalue: whether a skip block the
  * owned box touches (widened by a hundredth of a voxel, for samples that
- * rounding puts a hair outside) lies below it. A crossing needs a sample
- * at or above the isovalue inside the box, so such a brick owns no hit.
- * (A brick above the isovalue can: its first sample after a neighbour's
- * below one.) */
-static bool owned_below(const struct rtp_rc *rc, const struct geom *g)
+ * rounding puts a hair outside) is not below it, and the box of those
+ * blocks' extent clipped to that widened box into lo, hi (voxels). A
+ * crossing needs a sample at or above the isovalue inside the owned box,
+ * and such a sample lies in a block that is not below, so the brick owns
+ * no hit outside lo..hi, and none at all without such a block. (A brick
+ * above the isovalue can: its first sample after a neighbour's below one.) */
+static bool owned_active(const struct rtp_rc *rc, const struct geom *g, double lo[3], double hi[3])
 {
     const struct rtp_skip *sk = &rc->skip;
-    uint32_t b0[3], b1[3];
+    uint32_t b0[3], b1[3], m0[3], m1[3] = {0, 0, 0};
+    double olo[3], ohi[3];
     for (int i = 0; i < 3; i++) {
-        double lo = (double)g->obox[i] - 0.01 - rc->dlo[i];
-        double hi = (double)g->obox[i] + g->obox[3 + i] + 0.01 - rc->dlo[i];
+        olo[i] = (double)g->obox[i] - 0.01 - rc->dlo[i];
+        ohi[i] = (double)g->obox[i] + g->obox[3 + i] + 0.01 - rc->dlo[i];
         double n = sk->dims[i] - 1.0;
-        b0[i] = (uint32_t)fmin(fmax(floor(lo / sk->block), 0.0), n);
-        b1[i] = (uint32_t)fmin(fmax(floor(hi / sk->block), 0.0), n);
+        b0[i] = (uint32_t)fmin(fmax(floor(olo[i] / sk->block), 0.0), n);
+        b1[i] = (uint32_t)fmin(fmax(floor(ohi[i] / sk->block), 0.0), n);
+        m0[i] = UINT32_MAX;
     }
+    /* each row from both ends: its first and last block not below */
     for (uint32_t z = b0[2]; z <= b1[2]; z++)
         for (uint32_t y = b0[1]; y <= b1[1]; y++) {
             const uint8_t *c = sk->cells + ((size_t)z * sk->dims[1] + y) * sk->dims[0];
-            for (uint32_t x = b0[0]; x <= b1[0]; x++)
-                if ((c[x] & 3u) != RTP_SKIP_BELOW)
-                    return false;
+            uint32_t x0 = b0[0], x1 = b1[0];
+            while (x0 <= x1 && (c[x0] & 3u) == RTP_SKIP_BELOW)
+                x0++;
+            if (x0 > x1)
+                continue;
+            while ((c[x1] & 3u) == RTP_SKIP_BELOW)
+                x1--;
+            const uint32_t lo_b[3] = {x0, y, z}, hi_b[3] = {x1, y, z};
+            for (int i = 0; i < 3; i++) {
+                m0[i] = lo_b[i] < m0[i] ? lo_b[i] : m0[i];
+                m1[i] = hi_b[i] > m1[i] ? hi_b[i] : m1[i];
+            }
         }
+    if (m0[0] == UINT32_MAX)
+        return false;
+    for (int i = 0; i < 3; i++) {
+        lo[i] = fmax((double)m0[i] * sk->block, olo[i]) + rc->dlo[i];
+        hi[i] = fmin(((double)m1[i] + 1.0) * sk->block, ohi[i]) + rc->dlo[i];
+    }
     return true;
+}
+
+/* Object space, skipping: the footprint of the owned box's blocks that are
+ * not below the isovalue (owned_active) instead of the whole box's, or an
+ * empty frame without one. Pixels outside it carry no owned hit, as
+ * outside the box's (frame_footprint). Returns whether the frame is empty. */
+static bool active_footprint(const struct rtp_rc *rc, const struct rtp_frame_req *req,
+                             struct geom *g)
+{
+    double lo[3], hi[3];
+    uint32_t rect[4];
+    if (!owned_active(rc, g, lo, hi))
+        return true;
+    for (int i = 0; i < 3; i++) {
+        lo[i] *= rc->spacing[i];
+        hi[i] *= rc->spacing[i];
+    }
+    if (rtp_rc_footprint(req, lo, hi, rect) == RTP_RC_FOOT_NONE)
+        return true;
+    /* the eye in the active box can give the whole image: keep the box's
+     * rectangle where it is the smaller (both hold every owned hit) */
+    if ((uint64_t)rect[2] * rect[3] < (uint64_t)g->w * g->h) {
+        g->x = rect[0];
+        g->y = rect[1];
+        g->w = rect[2];
+        g->h = rect[3];
+    }
+    return false;
 }
 
 /* Skipping: the proxy pass over the tile (timed into *ms_proxy), the grid
@@ -1009,7 +1057,7 @@ int rtp_rc_render(struct rtp_rc *rc, const struct rtp_frame_req *req,
         (r = rtp_rc_grid_upload(rc, g.multi ? g.isos_tex : iso1, g.multi ? g.nsurf : 1,
                                 &out->ms_skip, diag)))
         return r;
-    if (g.footprint && skip && !g.empty && owned_below(rc, &g))
+    if (g.footprint && skip && !g.empty && active_footprint(rc, req, &g))
         g.empty = true;
     if (g.empty) {
         /* a 0x0 framelet at once: no ray meets the box or none can hit in it */

@@ -624,6 +624,21 @@ static void causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nfr
         split_tiles(n, size, size, as);
     else
         split_bricks(n, o, v->sizes, v->spacing, as, &k);
+    /* RC_CAUSES_BOXES="x,y,z,w,h,d/..." (n of them): the bricks as given,
+     * e.g. the balanced split a pipeline run printed (RTP_RC_VERBOSE) */
+    const char *bx = getenv("RC_CAUSES_BOXES");
+    for (uint32_t b = 0; bx && *bx && !tiles && b < n; b++) {
+        uint32_t *bb = as[b].box;
+        int used = 0;
+        if (sscanf(bx, "%u,%u,%u,%u,%u,%u%n", &bb[0], &bb[1], &bb[2], &bb[3], &bb[4], &bb[5],
+                   &used) != 6) {
+            fprintf(stderr, "rc-bench: RC_CAUSES_BOXES: brick %u of %u unreadable at \"%s\"\n", b,
+                    n, bx);
+            free(wd);
+            return;
+        }
+        bx += used + (bx[used] == '/');
+    }
     /* RC_CAUSES_DEFS: GLSL lines added to every variant's (A/B runs) */
     const char *extra = getenv("RC_CAUSES_DEFS");
     static char defs[CV_NUM][512];

@@ -4,7 +4,8 @@
  * hits as the whole volume, and each brick's owned hits match the
  * reference's brick mode; each brick's footprint framelet changes no pixel
  * (bricks cut by the image border, outside it, holding the eye, below the
- * isovalue). */
+ * isovalue), also where it is cut to the box's blocks not below the
+ * isovalue. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -28,8 +29,9 @@ static uint8_t mbgr[W * H * 3];
 static float mdep[W * H];
 static uint8_t fbgr[RTP_HITS_MAX * W * H * 3];
 static float fdep[RTP_HITS_MAX * W * H];
-/* footprints seen over all cases: 0x0, part of the image, the whole */
-static int n_empty, n_part, n_whole;
+/* footprints seen over all cases: 0x0, part of the image, the whole;
+ * smaller than the owned box's (its blocks not below span less) */
+static int n_empty, n_part, n_whole, n_tight;
 
 static void nth_vs_ref(struct rtp_rc *rc, const struct rcf_vol *v)
 {
@@ -119,6 +121,14 @@ static void bricks(struct rtp_rc *rc, const struct rcf_vol *v, const struct rtp_
             differ += memcmp(&fdep[i], &bdep[b][i], 4) != 0 ||
                       memcmp(fbgr + 3 * i, bbgr[b] + 3 * i, 3) != 0;
         area += (size_t)out.w * out.h;
+        double blo[3], bhi[3];
+        uint32_t br[4];
+        for (int a = 0; a < 3; a++) {
+            blo[a] = boxes[b][a] * (double)v->spacing[a];
+            bhi[a] = (boxes[b][a] + boxes[b][3 + a]) * (double)v->spacing[a];
+        }
+        rtp_rc_footprint(&fr, blo, bhi, br);
+        n_tight += out.w > 0 && (uint64_t)out.w * out.h < (uint64_t)br[2] * br[3];
         empty += out.w == 0;
         n_empty += out.w == 0;
         n_part += out.w > 0 && (size_t)out.w * out.h < W * H;
@@ -277,6 +287,10 @@ int main(void)
     const uint32_t t2[2][6] = {{0, 0, 0, 29, 48, 32}, {29, 0, 0, 27, 48, 32}};
     bricks(rc, &v, &fr, "torus u8 curv-raw", t2, 2);
     rcf_free(&v);
+    /* the footprints that change no pixel above: those of a box's blocks
+     * not below the isovalue, smaller than the whole box's in some */
+    tap_ok(n_tight > 0, "%d footprints cut to the blocks not below, smaller than their box's",
+           n_tight);
     rtp_rc_destroy(&rc);
     return tap_done();
 }
