@@ -445,9 +445,9 @@ static bool owned_active(const struct rtp_rc *rc, const struct geom *g, double l
     return true;
 }
 
-/* Object space, skipping: the footprint of the owned box's blocks that are
- * not below the isovalue (owned_active) instead of the whole box's, or an
- * empty frame without one. Pixels outside it carry no owned hit, as
+/* Object space, skipping: the footprint cut to that of the owned box's
+ * blocks that are not below the isovalue (owned_active), or an empty frame
+ * without one. Pixels outside it carry no owned hit, as
  * outside the box's (frame_footprint). Returns whether the frame is empty. */
 static bool active_footprint(const struct rtp_rc *rc, const struct rtp_frame_req *req,
                              struct geom *g)
@@ -462,14 +462,18 @@ static bool active_footprint(const struct rtp_rc *rc, const struct rtp_frame_req
     }
     if (rtp_rc_footprint(req, lo, hi, rect) == RTP_RC_FOOT_NONE)
         return true;
-    /* the eye in the active box can give the whole image: keep the box's
-     * rectangle where it is the smaller (both hold every owned hit) */
-    if ((uint64_t)rect[2] * rect[3] < (uint64_t)g->w * g->h) {
-        g->x = rect[0];
-        g->y = rect[1];
-        g->w = rect[2];
-        g->h = rect[3];
-    }
+    /* both rectangles hold every pixel with an owned hit, so their
+     * intersection does (the eye inside one box makes its rectangle the
+     * whole image) */
+    uint32_t x0 = rect[0] > g->x ? rect[0] : g->x, y0 = rect[1] > g->y ? rect[1] : g->y;
+    uint32_t x1 = rect[0] + rect[2] < g->x + g->w ? rect[0] + rect[2] : g->x + g->w;
+    uint32_t y1 = rect[1] + rect[3] < g->y + g->h ? rect[1] + rect[3] : g->y + g->h;
+    if (x0 >= x1 || y0 >= y1)
+        return true;
+    g->x = x0;
+    g->y = y0;
+    g->w = x1 - x0;
+    g->h = y1 - y0;
     return false;
 }
 
