@@ -91,8 +91,9 @@ static void occ_grid(const struct rcf_vol *v, struct rtp_occ_grid *g)
 static size_t n_runs[2];
 
 /* The brick of *out (culling on) again with the runs in its shadow drawn
- * too (occ_keep_shadowed): the same rays culled, and no fewer runs.
- * Returns same (1 or 0) and 0 where they differ, -1 if it fails. */
+ * too (occ_keep_shadowed), which must cull the same rays with no fewer
+ * runs. Returns same (the verdict so far, 1 or 0) where they do, 0 where
+ * they do not, -1 if the render fails. */
 static int shadow_check(struct rtp_rc *rc, const struct rtp_frame_req *fr,
                         const struct rtp_assign *as, const struct rtp_rc_out *out, int same)
 {
