@@ -182,8 +182,7 @@ static size_t visible_runs(struct rtp_rc *rc, const double e[3], const uint32_t 
         rlo[a] = region[a];
         rhi[a] = (double)region[a] + region[3 + a];
     }
-    if (rtp_grow((void **)&rc->occ_vis, &rc->occ_vis_cap,
-                 (rc->occ_nquads + RTP_RC_QUAD_W) * 2 * sizeof(uint32_t)))
+    if (rtp_grow((void **)&rc->occ_vis, &rc->occ_vis_cap, rtp_rc_runs_bytes(rc->occ_nquads)))
         return SIZE_MAX;
     for (size_t q = 0; q < rc->occ_nquads; q++) {
         uint32_t code = rc->occ_quads[2 * q], len = rc->occ_quads[2 * q + 1];

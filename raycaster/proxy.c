@@ -78,8 +78,7 @@ void rtp_rc_quads_upload(struct rtp_rc *rc, GLuint tex, const uint32_t *runs, si
     gl->ActiveTexture(GL_TEXTURE0);
 }
 
-/* bytes for n runs, in whole rows of the quad texture */
-static size_t runs_bytes(size_t n)
+size_t rtp_rc_runs_bytes(size_t n)
 {
     return (n + RTP_RC_QUAD_W - 1) / RTP_RC_QUAD_W * RTP_RC_QUAD_W * 2 * sizeof(uint32_t);
 }
@@ -118,8 +117,8 @@ int rtp_rc_runs_add(struct rtp_rc_runs *m, size_t i, size_t x, size_t y, size_t 
             return 0;
         }
     }
-    if (runs_bytes(m->n + 1) > *m->cap) {
-        size_t nc = runs_bytes(2 * m->n + 1);
+    if (rtp_rc_runs_bytes(m->n + 1) > *m->cap) {
+        size_t nc = rtp_rc_runs_bytes(2 * m->n + 1);
         if (rtp_grow((void **)m->buf, m->cap, nc))
             return RTP_ENOMEM;
     }
@@ -133,7 +132,7 @@ int rtp_rc_runs_add(struct rtp_rc_runs *m, size_t i, size_t x, size_t y, size_t 
 /* The faces one at a time, as runs of 1, into tex (rc->cull as scratch) */
 static int upload_singles(struct rtp_rc *rc, GLuint tex, const uint32_t *codes, size_t n)
 {
-    if (rtp_grow((void **)&rc->cull, &rc->cull_cap, runs_bytes(n ? n : 1)))
+    if (rtp_grow((void **)&rc->cull, &rc->cull_cap, rtp_rc_runs_bytes(n ? n : 1)))
         return RTP_ENOMEM;
     for (size_t q = 0; q < n; q++) {
         rc->cull[2 * q] = codes[q];
@@ -390,7 +389,8 @@ static size_t pick_faces(struct rtp_rc *rc, const double eye[3], const double ro
     double B = sk->block;
     struct rtp_rc_runs runs;
     /* sized for every face as a run of its own: adding never fails */
-    if (rtp_grow((void **)&rc->cull, &rc->cull_cap, runs_bytes(rc->nquads ? rc->nquads : 1)) ||
+    if (rtp_grow((void **)&rc->cull, &rc->cull_cap,
+                 rtp_rc_runs_bytes(rc->nquads ? rc->nquads : 1)) ||
         rtp_rc_runs_begin(rc, &runs, &rc->cull, &rc->cull_cap, sk->dims)) {
         rtp_diag_set(diag, RTP_ENOMEM, "proxy faces of the tile: out of memory");
         return SIZE_MAX;

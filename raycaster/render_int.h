@@ -205,6 +205,9 @@ void rtp_rc_dtarget_free(struct rtp_rc *rc, struct rtp_rc_dtarget *t);
 
 /* Uploads n runs to tex (texture unit 4 meanwhile; nothing for n 0). */
 void rtp_rc_quads_upload(struct rtp_rc *rc, GLuint tex, const uint32_t *runs, size_t n);
+/* Bytes for n runs in whole rows of the quad texture (what
+ * rtp_rc_quads_upload reads). */
+size_t rtp_rc_runs_bytes(size_t n);
 
 /* Exposed faces of a block grid merged into runs as they are visited in
  * block order (z, then y, then x): a y or z face extends the run of the
