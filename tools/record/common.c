@@ -139,6 +139,20 @@ static int compare_pixels(const char *what, size_t n, const uint8_t *bgr_a, cons
     return 0;
 }
 
+/* Which surface each of n hits is of (FRAMELET surf planes): within frac,
+ * like the pixels. Returns 0 or RTP_ERANGE. */
+static int compare_surf(size_t n, const uint8_t *a, const uint8_t *b,
+                        const struct rtp_tolerance *tol, struct rtp_diag *diag)
+{
+    size_t bad = 0;
+    for (size_t i = 0; i < n; i++)
+        bad += a[i] != b[i];
+    if ((double)bad > tol->frac * (double)n)
+        return rtp_diag_set(diag, RTP_ERANGE, "FRAMELET: surf plane differs at %zu of %zu hits",
+                            bad, n);
+    return 0;
+}
+
 /* A FRAMELET's planes over a rectangle that holds its own. */
 struct planes {
     uint8_t *bgr, *dep, *curv, *surf;
@@ -209,18 +223,10 @@ static int compare_widened(const struct rtp_framelet *x, const struct rtp_framel
         rtp_diag_set(diag, rc, "FRAMELET: out of memory for a %ux%u comparison", x1 - x0, y1 - y0);
         goto out;
     }
-    size_t n = (size_t)(x1 - x0) * (y1 - y0) * x->nlayers, bad = 0;
-    if (x->has_surf) {
-        for (size_t i = 0; i < n; i++)
-            bad += a.surf[i] != b.surf[i];
-        if ((double)bad > tol->frac * (double)n) {
-            rc = rtp_diag_set(diag, RTP_ERANGE, "FRAMELET: surf plane differs at %zu of %zu hits",
-                              bad, n);
-            goto out;
-        }
-    }
-    rc = compare_pixels("FRAMELET", n, a.bgr, b.bgr, a.dep, b.dep, x->has_curv ? a.curv : NULL,
-                        b.curv, tol, diag);
+    size_t n = (size_t)(x1 - x0) * (y1 - y0) * x->nlayers;
+    if (!(x->has_surf && (rc = compare_surf(n, a.surf, b.surf, tol, diag))))
+        rc = compare_pixels("FRAMELET", n, a.bgr, b.bgr, a.dep, b.dep, x->has_curv ? a.curv : NULL,
+                            b.curv, tol, diag);
 out:
     planes_free(&a);
     planes_free(&b);
@@ -261,14 +267,9 @@ int rtp_tool_compare(const uint8_t *want, size_t want_len, const uint8_t *got, s
             DIFFER("has_surf");
         if (!same_rect)
             return compare_widened(x, y, tol, diag);
-        if (x->has_surf) { /* which surface each hit is of: within frac, like the pixels */
-            size_t n = (size_t)x->w * x->h * x->nlayers, bad = 0;
-            for (size_t i = 0; i < n; i++)
-                bad += x->surf[i] != y->surf[i];
-            if ((double)bad > tol->frac * (double)n)
-                return rtp_diag_set(diag, RTP_ERANGE,
-                                    "FRAMELET: surf plane differs at %zu of %zu hits", bad, n);
-        }
+        if (x->has_surf &&
+            (rc = compare_surf((size_t)x->w * x->h * x->nlayers, x->surf, y->surf, tol, diag)))
+            return rc;
         return compare_pixels("FRAMELET", (size_t)x->w * x->h * x->nlayers, x->bgr, y->bgr,
                               x->depth, y->depth, x->has_curv ? x->curv : NULL, y->curv, tol, diag);
     }
