@@ -207,10 +207,11 @@ void rtp_shm_destroy(struct rtp_shm *shm);
 /* What the loader serves: the volume's description and the segment. */
 /* ---- occlusion grid (occ.c) ------------------------------------------ */
 
-/* The coarse min grid OCC_GRID carries (struct rtp_occ_grid). */
+/* The coarse min and max grids OCC_GRID carries (struct rtp_occ_grid). */
 struct rtp_occ {
     uint32_t block, dims[3];
     uint8_t *mins_le; /* dims[0]*dims[1]*dims[2] little-endian f32, owned */
+    uint8_t *maxs_le; /* the same of maxima, owned */
     double ms;        /* the build's wall time */
 };
 
@@ -221,7 +222,8 @@ struct rtp_occ {
 uint32_t rtp_occ_block_for(const uint32_t sizes[3]);
 
 /* Builds *o over the served voxels (sizes, x fastest, in type): per block
- * of `block` voxels the min over [b B - 2, (b+1) B + 1] per axis (clamped),
+ * of `block` voxels the min and the max over [b B - 2, (b+1) B + 1] per
+ * axis (clamped),
  * the voxels a cubic or trilinear sample anywhere in the closed block
  * reads. threads 0: one per online CPU (at most 16); the result does not
  * depend on it. *o is freed first. Returns 0, RTP_ERANGE (more than
@@ -237,12 +239,13 @@ struct rtp_loader_state {
     const struct rtp_shm *shm; /* NULL: inline only */
     const uint8_t *voxels;     /* the served volume, x fastest */
     uint64_t generation;
-    const struct rtp_occ *occ; /* NULL: OCC_REQ is refused */
+    const struct rtp_occ *occ; /* NULL: OCC_REQ and OCC_MAX_REQ are refused */
 };
 
-/* Answers an OCC_REQ: an OCC_GRID pointing into st->occ, or an ERROR
- * RTP_EUNSUP when st has none. Pure: no socket. */
-void rtp_loader_occ(const struct rtp_loader_state *st, const struct rtp_occ_req *req,
+/* Answers an OCC_REQ (max false: the mins) or an OCC_MAX_REQ (max true:
+ * the maxes): an OCC_GRID pointing into st->occ, or an ERROR RTP_EUNSUP
+ * when st has none. Pure: no socket. */
+void rtp_loader_occ(const struct rtp_loader_state *st, const struct rtp_occ_req *req, bool max,
                     struct rtp_msg *reply);
 
 /* Answers a BRICK_REQ: fills *reply (BRICK, or ERROR naming the field and

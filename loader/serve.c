@@ -172,12 +172,12 @@ int rtp_loader_serve(struct rtp_loader_state *st, void *rep, void *ctl, struct r
             reply.u.volume_info.req_id = in.u.volume_info_req.req_id;
         } else if (in.type == RTP_MSG_BRICK_REQ) {
             rtp_loader_brick(st, &in.u.brick_req, &pack, &reply);
-        } else if (in.type == RTP_MSG_OCC_REQ) {
-            rtp_loader_occ(st, &in.u.occ_req, &reply);
+        } else if (in.type == RTP_MSG_OCC_REQ || in.type == RTP_MSG_OCC_MAX_REQ) {
+            rtp_loader_occ(st, &in.u.occ_req, in.type == RTP_MSG_OCC_MAX_REQ, &reply);
         } else {
             set_error(&reply, RTP_ETYPE,
                       "loader: message type %s unexpected: want "
-                      "VOLUME_INFO_REQ, BRICK_REQ or OCC_REQ",
+                      "VOLUME_INFO_REQ, BRICK_REQ, OCC_REQ or OCC_MAX_REQ",
                       rtp_msg_type_name(in.type));
         }
         r = rtp_net_send(rep, &reply, &out, 0, &d);

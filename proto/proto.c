@@ -61,7 +61,7 @@ static const char *const decomp_names[RTP_DECOMP_COUNT] = {"unknown", RTP_DECOMP
 
 _Static_assert(RTP_MSG_HELLO == 1 && RTP_MSG_HEARTBEAT == 3 && RTP_MSG_FRAME_REQ == 8 &&
                    RTP_MSG_ERROR == 11 && RTP_MSG_OCC_REQ == 12 && RTP_MSG_OCC_GRID == 13 &&
-                   RTP_MSG_COUNT == 14,
+                   RTP_MSG_OCC_MAX_REQ == 14 && RTP_MSG_COUNT == 15,
                "message types are wire values (docs/PROTOCOL.md)");
 _Static_assert(RTP_ROLE_LOADER == 1 && RTP_ROLE_TOOL == 5 && RTP_ROLE_COUNT == 6,
                "roles are wire values");
@@ -666,7 +666,7 @@ static void io_occ_grid(struct io *io, struct rtp_occ_grid *m)
                 (unsigned)RTP_OCC_CELLS_MAX);
         return;
     }
-    io_bulk(io, &m->mins, (size_t)n * 4, "mins");
+    io_bulk(io, &m->values, (size_t)n * 4, "values");
 }
 
 static void io_body(struct io *io, struct rtp_msg *m)
@@ -704,6 +704,7 @@ static void io_body(struct io *io, struct rtp_msg *m)
         io_error(io, &m->u.error);
         break;
     case RTP_MSG_OCC_REQ:
+    case RTP_MSG_OCC_MAX_REQ:
         io_u32(io, &m->u.occ_req.req_id, "req_id");
         break;
     case RTP_MSG_OCC_GRID:
@@ -1030,6 +1031,7 @@ int rtp_msg_validate(const struct rtp_msg *m, struct rtp_diag *diag)
             VFAIL("ERROR: role is %u", (unsigned)m->u.error.role);
         return 0;
     case RTP_MSG_OCC_REQ:
+    case RTP_MSG_OCC_MAX_REQ:
         return 0;
     case RTP_MSG_OCC_GRID:
         return validate_occ_grid(&m->u.occ_grid, diag);

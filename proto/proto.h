@@ -55,7 +55,8 @@ int rtp_diag_set(struct rtp_diag *diag, int code, const char *fmt, ...)
     X(FRAME, "FRAME")                     /* 10 */                                                 \
     X(ERROR, "ERROR")                     /* 11 */                                                 \
     X(OCC_REQ, "OCC_REQ")                 /* 12 */                                                 \
-    X(OCC_GRID, "OCC_GRID")               /* 13 */
+    X(OCC_GRID, "OCC_GRID")               /* 13 */                                                 \
+    X(OCC_MAX_REQ, "OCC_MAX_REQ")         /* 14 */
 
 #define RTP_ROLE_LIST(X)                                                                           \
     X(LOADER, "loader")         /* 1 */                                                            \
@@ -227,15 +228,16 @@ struct rtp_brick {
     const uint8_t *voxels;
 };
 
-struct rtp_occ_req { /* OCC_REQ */
+struct rtp_occ_req { /* OCC_REQ and OCC_MAX_REQ */
     uint32_t req_id;
 };
 
-/* OCC_GRID: the loader's coarse min grid of the whole served volume
- * (docs/PROTOCOL.md): block (bx, by, bz) covers voxels [b B, (b+1) B) per
- * axis and holds the min over that box widened by the cubic filter's
- * support (2 voxels below, 1 above, clamped to the volume), in served
- * voxel units, so every filtered sample in the closed block is >= it. */
+/* OCC_GRID: the loader's coarse min grid (the answer to OCC_REQ) or max
+ * grid (to OCC_MAX_REQ) of the whole served volume (docs/PROTOCOL.md):
+ * block (bx, by, bz) covers voxels [b B, (b+1) B) per axis and holds the
+ * min (the max) over that box widened by the cubic filter's support (2
+ * voxels below, 1 above, clamped to the volume), in served voxel units, so
+ * every filtered sample in the closed block is >= it (<= it). */
 struct rtp_occ_grid {
     uint32_t req_id;
     uint64_t generation; /* the BRICK generation it was made from */
@@ -244,7 +246,7 @@ struct rtp_occ_grid {
     uint32_t dims[3];    /* ceil(sizes / B) per axis */
     float absmax;        /* largest |voxel| of the volume, served units */
     /* dims[0]*dims[1]*dims[2] little-endian f32, x fastest */
-    const uint8_t *mins;
+    const uint8_t *values;
 };
 
 struct rtp_assign {

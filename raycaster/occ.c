@@ -53,7 +53,7 @@ int rtp_rc_occ_set(struct rtp_rc *rc, const struct rtp_occ_grid *g, struct rtp_d
         rtp_grow((void **)&rc->occ_above, &rc->occ_above_cap, n))
         return rtp_diag_set(diag, RTP_ENOMEM, "OCC_GRID: out of memory for %zu blocks", n);
     for (size_t i = 0; i < n; i++) {
-        const uint8_t *p = g->mins + 4 * i;
+        const uint8_t *p = g->values + 4 * i;
         uint32_t bits =
             (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
         memcpy(&rc->occ_min[i], &bits, 4);

@@ -116,11 +116,16 @@ struct rtp_driver {
     /* object space: the volume's cost map (rtp_driver_vmap_update) and
      * the unit view directions of the last frames submitted */
     float *vmap;
+    /* screen space: the loader's max grid (OCC_GRID for OCC_MAX_REQ), for
+     * the cost map of each view before it is rendered (rtp_driver_map_geo) */
+    float *grid_maxs;
+    struct rtp_driver_grid grid;
     float views[VIEW_N][3];
     uint32_t nviews, view_pos;
     bool have_vmap;
     bool vi_ok;
-    bool vi_again; /* the loader said it is loading: ask again */
+    bool vi_again;  /* the loader said it is loading: ask again */
+    bool occ_asked; /* OCC_MAX_REQ sent, its answer not yet in */
     bool have_frame;
     bool joined; /* a rank came back since the last submit */
     /* A rank came back and no frame from join_from on is complete yet:
@@ -243,6 +248,7 @@ void rtp_driver_destroy(struct rtp_driver **dp)
     zmq_msg_close(&d->in);
     rtp_buf_free(&d->buf);
     free(d->vmap);
+    free(d->grid_maxs);
     free(d);
     *dp = NULL;
 }
@@ -390,6 +396,37 @@ out:
     return rc;
 }
 
+/* The loader's answer to OCC_MAX_REQ: an OCC_GRID of this volume is copied
+ * (m's values point into the message); anything else (an ERROR from a
+ * loader before OCC_MAX_REQ, or one without grids) leaves no grid. */
+static void keep_grid(struct rtp_driver *d, const struct rtp_msg *m)
+{
+    const char *why = NULL;
+    if (m->type != RTP_MSG_OCC_GRID)
+        why = m->type == RTP_MSG_ERROR ? m->u.error.text : rtp_msg_type_name(m->type);
+    else if (memcmp(m->u.occ_grid.sizes, d->vi.sizes, sizeof d->vi.sizes) != 0)
+        why = "OCC_GRID sizes differ from VOLUME_INFO's";
+    if (why) {
+        if (d->desc.verbose)
+            fprintf(stderr, "driver: no max grid from the loader: %s\n", why);
+        return;
+    }
+    const struct rtp_occ_grid *g = &m->u.occ_grid;
+    size_t n = (size_t)g->dims[0] * g->dims[1] * g->dims[2];
+    float *maxs = malloc(n * sizeof *maxs);
+    if (!maxs)
+        return;
+    memcpy(maxs, g->values, n * sizeof *maxs); /* little-endian f32, as the host's */
+    free(d->grid_maxs);
+    d->grid_maxs = maxs;
+    d->grid.block = g->block;
+    memcpy(d->grid.dims, g->dims, sizeof d->grid.dims);
+    d->grid.maxs = maxs;
+    if (d->desc.verbose)
+        fprintf(stderr, "driver: max grid %ux%ux%u blocks of %u: screen tiles sized per view\n",
+                g->dims[0], g->dims[1], g->dims[2], g->block);
+}
+
 static int on_loader(struct rtp_driver *d, struct rtp_diag *diag)
 {
     zmq_msg_t zm;
@@ -398,6 +435,18 @@ static int on_loader(struct rtp_driver *d, struct rtp_diag *diag)
     zmq_msg_init(&zm);
     int rc = rtp_net_recv(d->loader, &zm, &m, 0, &dd);
     if (rc == RTP_ETIMEOUT || rc == RTP_EINTR) {
+        rc = 0;
+        goto out;
+    }
+    if (d->occ_asked) {
+        /* the answer to OCC_MAX_REQ: never fatal; without a grid the tiles
+         * are sized from the frames' pictures */
+        d->occ_asked = false;
+        if (!rc)
+            keep_grid(d, &m);
+        else if (d->desc.verbose)
+            fprintf(stderr, "driver: no max grid from the loader: %s\n",
+                    dd.msg[0] ? dd.msg : rtp_strerror(rc));
         rc = 0;
         goto out;
     }
@@ -433,6 +482,11 @@ static int on_loader(struct rtp_driver *d, struct rtp_diag *diag)
     d->p_loader.hello = true;
     d->p_loader.last_us = rtp_now_us();
     update_state(d);
+    if (!d->desc.no_balance) {
+        struct rtp_msg q = {.type = RTP_MSG_OCC_MAX_REQ};
+        q.u.occ_req.req_id = 2;
+        d->occ_asked = rtp_net_send(d->loader, &q, &d->buf, ZMQ_DONTWAIT, NULL) == 0;
+    }
     rc = 1;
 out:
     zmq_msg_close(&zm);
@@ -1377,6 +1431,22 @@ void rtp_driver_expect_views(struct rtp_driver *d, const struct rtp_view *v, uin
 /* Screen space, balanced: the kd split of the cost map (rtp_driver_kd),
  * damped toward the last split when it was made for the same ranks and
  * an image of the same aspect; *sp records it. */
+/* rtp_driver_map_geo of req into map, with the loader's max grid, at the
+ * served value of req's lowest shown surface (the outermost, where the
+ * values rise inward). False without a grid, or where the data's order is
+ * reversed (scale <= 0: a max does not bound the data values from above). */
+static bool geo_map(const struct rtp_driver *d, const struct rtp_frame_req *req, float *map)
+{
+    struct rtp_surf_set set;
+    if (!d->grid.maxs || !(d->vi.scale > 0))
+        return false;
+    rtp_frame_req_surfaces(req, &set);
+    if (!set.n)
+        return false;
+    double thr = (req->surf[set.index[0]].iso - d->vi.offset) / d->vi.scale;
+    return rtp_driver_map_geo(req, d->vi.spacing, &d->grid, (float)thr, map);
+}
+
 static int kd_tiles(const struct rtp_driver *d, uint32_t n, const uint32_t *ranks,
                     struct rtp_frame_req *req, struct split *sp, struct rtp_diag *diag)
 {
@@ -1385,9 +1455,14 @@ static int kd_tiles(const struct rtp_driver *d, uint32_t n, const uint32_t *rank
     bool have = d->have_map && same_aspect(d->map_w, d->map_h, w, h);
     bool same = ls->used && ls->n == n && same_aspect(ls->width, ls->height, w, h) &&
                 !memcmp(ls->ranks, ranks, n * sizeof ranks[0]);
-    /* nothing measured yet: the region's footprint (rtp_driver_map_prior) */
+    /* with the loader's min grid, the view about to be rendered
+     * (rtp_driver_map_geo); else the last pictures' map, scaled to the
+     * ranks' cost, or before any, the region's footprint
+     * (rtp_driver_map_prior) */
     float prior[RTP_DRIVER_MAP_BINS * RTP_DRIVER_MAP_BINS];
-    if (!have)
+    if (geo_map(d, req, prior))
+        have = false;
+    else if (!have)
         rtp_driver_map_prior(req, d->vi.spacing, RTP_DRIVER_HIT_COST, prior);
     int rc = rtp_driver_kd(n, w, h, have ? d->map : prior, same ? ls->cuts : NULL,
                            RTP_DRIVER_DAMPING, req->assign, sp->cuts, diag);
@@ -1524,10 +1599,11 @@ int rtp_driver_build_req(const struct rtp_driver *d, const struct rtp_view *v, u
 
 bool rtp_driver_can_submit(const struct rtp_driver *d)
 {
-    /* balanced screen tiles: the second frame waits for the first's
-     * picture, all the split of the next one has to go on (learn_shape) */
+    /* balanced screen tiles without the loader's grid: the second frame
+     * waits for the first's picture, all the split of the next one has to
+     * go on (learn_shape) */
     if (!d->desc.no_balance && !d->have_frame && d->nfl > 0 && d->last_split.used &&
-        !d->last_split.object)
+        !d->last_split.object && !d->grid.maxs)
         return false;
     return d->state == RTP_DRIVER_READY && d->nfl < d->desc.max_in_flight;
 }

@@ -198,6 +198,41 @@ bool rtp_driver_ray_basis(const struct rtp_frame_req *req, double f[3], double r
 void rtp_driver_map_prior(const struct rtp_frame_req *req, const float spacing[3], float hit_cost,
                           float *map);
 
+/* The loader's coarse max grid of the whole volume (OCC_GRID for
+ * OCC_MAX_REQ, docs/PROTOCOL.md): block (bx, by, bz) covers voxels
+ * [b B, (b + 1) B) per axis, and no value a sample inside it reads is above
+ * its max (served units). */
+struct rtp_driver_grid {
+    uint32_t block;    /* B, voxels */
+    uint32_t dims[3];  /* blocks per axis */
+    const float *maxs; /* dims[0] * dims[1] * dims[2], x fastest */
+};
+
+/* The cost map of req's view before it is rendered, pure (viewer/geomap.c):
+ * RTP_DRIVER_GEO_RAYS^2 rays per bin (docs/CONVENTIONS.md's pixel rays),
+ * each standing for its share of the bin's pixels, cost
+ * RTP_DRIVER_GEO_PX, plus RTP_DRIVER_GEO_BOX where it meets req's region
+ * box (voxels times spacing), plus RTP_DRIVER_GEO_ACTIVE where inside the
+ * box it meets a block of g whose max is at or above thr (the served value
+ * of the surface: a block the surface may pass through, where the ray
+ * hits it or marches on past the skipped blocks). Unlike a frame's picture
+ * (rtp_driver_map_model) it is the view about to be rendered, not one 1-2
+ * frames old: 22.5-45 degrees on a 16-frame orbit. The weights are least
+ * squares of cpu_ms over 840 kd tiles of the 512^2 head orbit (2, 4 and 8
+ * ranks, one llvmpipe thread each): 0.162 us per pixel whose ray meets the
+ * box, 0.751 more where it meets such a block, and 1.2 ms per framelet
+ * (which equal shares of the rank count divide alike); mean error 7 % a
+ * tile, where the same tile's cpu_ms varies by 2-8 % from frame to frame
+ * on these shared cores. A pixel beside the box costs next to nothing (the
+ * proxy pass rejects it), but not nothing. False (map untouched) for a
+ * degenerate camera, an empty grid or a non-finite thr. */
+#define RTP_DRIVER_GEO_RAYS 2
+#define RTP_DRIVER_GEO_PX 0.08f
+#define RTP_DRIVER_GEO_BOX 1.0f
+#define RTP_DRIVER_GEO_ACTIVE 4.6f
+bool rtp_driver_map_geo(const struct rtp_frame_req *req, const float spacing[3],
+                        const struct rtp_driver_grid *g, float thr, float *map);
+
 /* The kd split, pure: n tiles of a width x height image, out[0..n-1] (rank
  * k for tile k, boxes x, y, w, h), by recursive cuts of a rectangle along
  * its longer axis (x on a tie) into a side of n/2 and one of n - n/2 tiles,

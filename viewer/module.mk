@@ -1,7 +1,7 @@
 # viewer: the frame driver (driver.c, shared by rtp-snap and rtp-viewer) and
 # the headless viewer rtp-snap. rtp-viewer lives in viewer/gui.mk; the
 # driver's tests (tests/pipeline/) are in tests/module.mk.
-DRIVER_OBJS := $(call obj-of,viewer/driver.c viewer/bricks.c)
+DRIVER_OBJS := $(call obj-of,viewer/driver.c viewer/bricks.c viewer/geomap.c)
 snap_SRCS := viewer/snap_main.c viewer/snap.c viewer/writer.c viewer/image.c viewer/opts.c
 PROGS += $(BIN)/rtp-snap
 ALL_OBJS += $(DRIVER_OBJS) $(call obj-of,$(snap_SRCS))

@@ -355,7 +355,7 @@ static void occ_grid(const struct vol *v, struct rtp_occ_grid *g, uint8_t **le)
                 mins[i] = mn;
             }
     g->absmax = amax;
-    g->mins = (const uint8_t *)mins;
+    g->values = (const uint8_t *)mins;
     *le = (uint8_t *)mins;
 }
 

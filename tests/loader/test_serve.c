@@ -207,12 +207,38 @@ static void test_requests(const char *shm_name)
                 for (uint32_t x = lo[0]; x <= hi[0]; x++)
                     m = vval(x, y, z) < m ? vval(x, y, z) : m;
         float f;
-        memcpy(&f, og->mins + 4 * i, 4);
+        memcpy(&f, og->values + 4 * i, 4);
         wrong += f != (float)m;
     }
     tap_ok(shape && wrong == 0,
            "OCC_GRID: 5x4x3 blocks of 8, each the min over its widened box "
            "(%d wrong), absmax",
+           wrong);
+    /* OCC_MAX_REQ: the same blocks, each the max over its widened box */
+    q.type = RTP_MSG_OCC_MAX_REQ;
+    q.u.occ_req.req_id = 15;
+    rc = ask(&q, &a);
+    wrong = 0;
+    shape = rc == 0 && a.type == RTP_MSG_OCC_GRID && og->req_id == 15 && og->block == 8 &&
+            og->dims[0] == 5 && og->dims[1] == 4 && og->dims[2] == 3;
+    for (uint32_t i = 0; shape && i < 5 * 4 * 3; i++) {
+        uint32_t bb[3] = {i % 5, i / 5 % 4, i / 20}, n[3] = {SX, SY, SZ}, lo[3], hi[3];
+        for (int k = 0; k < 3; k++) {
+            lo[k] = bb[k] * 8 >= 2 ? bb[k] * 8 - 2 : 0;
+            hi[k] = (bb[k] + 1) * 8 + 1 < n[k] - 1 ? (bb[k] + 1) * 8 + 1 : n[k] - 1;
+        }
+        uint32_t m = 0;
+        for (uint32_t z = lo[2]; z <= hi[2]; z++)
+            for (uint32_t y = lo[1]; y <= hi[1]; y++)
+                for (uint32_t x = lo[0]; x <= hi[0]; x++)
+                    m = vval(x, y, z) > m ? vval(x, y, z) : m;
+        float f;
+        memcpy(&f, og->values + 4 * i, 4);
+        wrong += f != (float)m;
+    }
+    tap_ok(shape && wrong == 0,
+           "OCC_MAX_REQ: an OCC_GRID of 5x4x3 blocks of 8, each the max over its widened box "
+           "(%d wrong)",
            wrong);
     struct rtp_diag d;
     rtp_net_send_bytes(req, (const uint8_t *)"garbage bytes!!!", 16, 0, &d);

@@ -5,7 +5,8 @@
 # PNGs and depth byte-identical to one raycaster's, frame by frame, and the
 # tiles did move (the rays each rank marched, stats.tsv pixels_R, differ from
 # those of the equal grid of --balance off from frame 2 on, the first frame
-# sized from a measurement). Object space the same way: 4 and 5 ranks with
+# sized from a measurement), sized from the loader's max grid per view and,
+# against a loader without one, from the pictures. Object space the same way: 4 and 5 ranks with
 # --balance on give one raycaster's pictures (to the last bits of colour
 # and depth), and the orbit around z gets slabs across z (every brick
 # fetched spans the whole x and y of the volume, from frame 0 on: rtp-snap
@@ -54,28 +55,45 @@ moved() {
 }
 
 run ref 1
-run on4 4
+run on4 4 -v
 run off4 4 --balance off
 run on5 5
+# a loader from before OCC_MAX_REQ (one without grids answers it with an
+# ERROR, as such a loader does): the tiles are sized from the pictures
+RTP_LOADER_NO_OCC=1 run old4 4 -v
 same ref on4
 same ref on5
 same ref off4
+same ref old4
 m=$(moved on4 off4)
 [ "$m" -ge $((N / 2)) ]
 ok $? "on4: the kd tiles moved off the equal grid in $m of frames 2..$((N - 1)) (want >= $((N / 2)))"
-# before any measurement, frame 0 is sized from the region's footprint
-# (rtp_driver_map_prior): the rays each rank marched, which enter the
-# region's box, come out within 20 % of each other; the equal grid of
-# --balance off, on the same view, spreads them wider
+grep -q "driver: max grid .* screen tiles sized per view" "$T/on4.log"
+ok $? "on4: the driver sizes the tiles from the loader's max grid ($(grep -m1 'driver: .*max grid' "$T/on4.log"))"
+grep -q "driver: no max grid from the loader: .*no occlusion grid" "$T/old4.log"
+ok $? "old4: without the loader's grid the driver says so ($(grep -m1 'driver: .*max grid' "$T/old4.log"))"
+m=$(moved old4 off4)
+[ "$m" -ge $((N / 2)) ]
+ok $? "old4: the tiles, sized from the pictures, moved off the equal grid in $m frames"
+# before any measurement, frame 0 is sized from the view's cost map
+# (rtp_driver_map_geo), or without the loader's grid from the region's
+# footprint (rtp_driver_map_prior): with the footprint, the rays each rank
+# marched, which enter the region's box, come out within 20 % of each
+# other; the cost map weighs the rays that meet the blocks the surface may
+# pass through 5.6 times those that only meet the box, so it spreads the
+# rays wider, but less than the equal grid of --balance off on the same
+# view
 spread() { # name: max/min of frame 0's pixels_R
     awk -F'\t' 'NR == 1 { for (i = 1; i <= NF; i++) if ($i ~ /^pixels_/) p[++n] = i; next }
         $1 == 0 { lo = hi = $p[1]; for (j = 2; j <= n; j++) { v = $p[j]
             if (v < lo) lo = v; if (v > hi) hi = v }
             printf "%.3f", (lo > 0 ? hi / lo : 99) }' "$T/$1/stats.tsv"
 }
-s_on=$(spread on4) s_off=$(spread off4)
-awk -v a="$s_on" -v b="$s_off" 'BEGIN { exit !(a <= 1.2 && a < b) }'
-ok $? "on4: frame 0's rays marched per rank within 20 % (max/min $s_on; equal grid $s_off)"
+s_on=$(spread on4) s_old=$(spread old4) s_off=$(spread off4)
+awk -v a="$s_old" -v b="$s_off" 'BEGIN { exit !(a <= 1.2 && a < b) }'
+ok $? "old4: frame 0's rays marched per rank within 20 % (max/min $s_old; equal grid $s_off)"
+awk -v a="$s_on" -v b="$s_off" 'BEGIN { exit !(a < b) }'
+ok $? "on4: frame 0's rays marched per rank closer than the equal grid's (max/min $s_on; $s_off)"
 
 # slabs NAME: "all" when every brick fetched after frame 0 spans the
 # volume's x and y, else the first that does not ("none" if none fetched)

@@ -756,10 +756,134 @@ static void prior(void)
     tap_ok(wrong == 0, "map_prior: the eye inside the region: uniform (%u bins not)", wrong);
 }
 
+/* The oracle of geo(): where the ray eye + t d, t >= 0, meets the box
+ * [lo, hi) (t0 < t1), analytically. */
+static bool ray_box(const double eye[3], const double d[3], const double lo[3], const double hi[3])
+{
+    double t0 = 0, t1 = INFINITY;
+    for (int i = 0; i < 3; i++) {
+        if (d[i] == 0) {
+            if (eye[i] < lo[i] || eye[i] > hi[i])
+                return false;
+            continue;
+        }
+        double ta = (lo[i] - eye[i]) / d[i], tb = (hi[i] - eye[i]) / d[i];
+        t0 = fmax(t0, fmin(ta, tb));
+        t1 = fmin(t1, fmax(ta, tb));
+    }
+    return t1 > t0;
+}
+
+/* geo_case: rtp_driver_map_geo of req over a 64^3 volume in blocks of 8
+ * whose only blocks at or above 100 are those of [24, 40)^3 (voxels),
+ * against the same rays cast at boxes: PX each, BOX where the ray meets the
+ * region, ACTIVE where it meets [24, 40)^3 inside the region. Returns the
+ * bins more than 1e-5 off (relative) and counts the rays meeting each. */
+static uint32_t geo_case(const struct rtp_frame_req *req, uint32_t *nbox, uint32_t *nact)
+{
+    enum { G = 8, S = RTP_DRIVER_GEO_RAYS };
+    static float maxs[G * G * G], map[B * B];
+    for (uint32_t z = 0; z < G; z++)
+        for (uint32_t y = 0; y < G; y++)
+            for (uint32_t x = 0; x < G; x++) {
+                bool in = x >= 3 && x < 5 && y >= 3 && y < 5 && z >= 3 && z < 5;
+                maxs[(z * G + y) * G + x] = in ? 150.0f : 99.0f;
+            }
+    const struct rtp_driver_grid g = {.block = 8, .dims = {G, G, G}, .maxs = maxs};
+    const float sp[3] = {1, 1, 1};
+    if (!rtp_driver_map_geo(req, sp, &g, 100.0f, map))
+        return B * B;
+    double f[3], ra[3], ua[3], eye[3], rlo[3], rhi[3], alo[3], ahi[3];
+    rtp_driver_ray_basis(req, f, ra, ua);
+    for (int i = 0; i < 3; i++) {
+        eye[i] = req->eye[i];
+        rlo[i] = req->region_origin[i];
+        rhi[i] = (double)req->region_origin[i] + req->region_size[i];
+        alo[i] = fmax(24, rlo[i]);
+        ahi[i] = fmin(40, rhi[i]);
+    }
+    double w = (double)req->width * req->height / ((double)B * B * S * S);
+    uint32_t wrong = 0;
+    *nbox = *nact = 0;
+    for (uint32_t j = 0; j < B; j++)
+        for (uint32_t k = 0; k < B; k++) {
+            double c = 0;
+            for (uint32_t sj = 0; sj < S; sj++)
+                for (uint32_t sk = 0; sk < S; sk++) {
+                    double nx = 2.0 * (k + (sk + 0.5) / S) / B - 1;
+                    double ny = 1 - 2.0 * (j + (sj + 0.5) / S) / B, d[3];
+                    for (int i = 0; i < 3; i++)
+                        d[i] = f[i] + nx * ra[i] + ny * ua[i];
+                    bool box = ray_box(eye, d, rlo, rhi);
+                    bool act = box && alo[0] < ahi[0] && alo[1] < ahi[1] && alo[2] < ahi[2] &&
+                               ray_box(eye, d, alo, ahi);
+                    *nbox += box;
+                    *nact += act;
+                    c += RTP_DRIVER_GEO_PX + (box ? RTP_DRIVER_GEO_BOX : 0) +
+                         (act ? RTP_DRIVER_GEO_ACTIVE : 0);
+                }
+            c *= w;
+            wrong += fabs(map[j * B + k] - c) > 1e-5 * c;
+        }
+    return wrong;
+}
+
+/* rtp_driver_map_geo: the view's cost from the loader's max grid (see
+ * geo_case), from outside the region, from inside it, and with regions
+ * that cut the active blocks or miss them. */
+static void geo(void)
+{
+    struct rtp_frame_req req = {.width = 512, .height = 384, .fov_deg = 30};
+    const float eye[3] = {40, 200, 50}, ctr[3] = {32, 32, 32}, up[3] = {0, 0, 1};
+    memcpy(req.eye, eye, sizeof eye);
+    memcpy(req.center, ctr, sizeof ctr);
+    memcpy(req.up, up, sizeof up);
+    for (int a = 0; a < 3; a++)
+        req.region_size[a] = 64;
+    uint32_t nb, na, wrong = geo_case(&req, &nb, &na);
+    tap_ok(wrong == 0 && na > 100 && nb > 4 * na && nb < 4 * B * B,
+           "map_geo: each bin the cost of its 4 rays: %u meet the region, %u the active blocks "
+           "(%u bins wrong)",
+           nb, na, wrong);
+    req.region_size[2] = 32; /* z in [0, 32): half the active blocks */
+    uint32_t na2;
+    wrong = geo_case(&req, &nb, &na2);
+    tap_ok(wrong == 0 && na2 > 0 && na2 < na,
+           "map_geo: a region holding half the active blocks: %u rays meet them (%u bins wrong)",
+           na2, wrong);
+    req.region_size[2] = 20; /* none of them */
+    wrong = geo_case(&req, &nb, &na2);
+    tap_ok(wrong == 0 && na2 == 0 && nb > 0,
+           "map_geo: a region beside the active blocks: none met, %u the region (%u bins wrong)",
+           nb, wrong);
+    req.region_size[2] = 64;
+    req.region_origin[1] = 44; /* y in [44, 64): before them, which lie behind */
+    req.region_size[1] = 20;
+    wrong = geo_case(&req, &nb, &na2);
+    tap_ok(wrong == 0 && na2 == 0 && nb > 0,
+           "map_geo: a region before the active blocks: none met, %u the region (%u bins wrong)",
+           nb, wrong);
+    req.region_origin[1] = 0;
+    req.region_size[1] = 64;
+    const float in_eye[3] = {10, 63, 55}; /* inside the region, the blocks ahead */
+    memcpy(req.eye, in_eye, sizeof in_eye);
+    wrong = geo_case(&req, &nb, &na2);
+    tap_ok(wrong == 0 && nb == 4 * B * B && na2 > 0,
+           "map_geo: the eye inside the region: every ray meets it, %u the blocks (%u bins wrong)",
+           na2, wrong);
+    static float map[B * B];
+    map[0] = -1;
+    const struct rtp_driver_grid empty = {.block = 8, .dims = {8, 8, 8}, .maxs = NULL};
+    const float sp[3] = {1, 1, 1};
+    tap_ok(!rtp_driver_map_geo(&req, sp, &empty, 100, map) && map[0] == -1,
+           "map_geo: no grid: false, the map untouched");
+}
+
 int main(void)
 {
     kd();
     prior();
+    geo();
     bricks_kd();
     tiles(128, 128);
     tiles(800, 600);

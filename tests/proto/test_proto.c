@@ -196,16 +196,16 @@ static void fill_occ_grid(struct rtp_msg *m)
     o->dims[1] = 2;
     o->dims[2] = 2;
     o->absmax = 1000.0f;
-    o->mins = pixels;
+    o->values = pixels;
 }
 
-#define NSAMPLES 14
+#define NSAMPLES 15
 static void fill_sample(struct rtp_msg *m, int i)
 {
-    if (i == 12) {
+    if (i == 12 || i == 14) {
         memset(m, 0, sizeof *m);
-        m->type = RTP_MSG_OCC_REQ;
-        m->u.occ_req.req_id = 41;
+        m->type = i == 12 ? RTP_MSG_OCC_REQ : RTP_MSG_OCC_MAX_REQ;
+        m->u.occ_req.req_id = 41 + (uint32_t)i;
     } else if (i == 13)
         fill_occ_grid(m);
     else if (i < 6)
@@ -695,7 +695,9 @@ static void test_record(void)
     r = rtp_rec_open(path, &diag);
     while (r && (rc = rtp_rec_read(r, &e, &diag)) == 1)
         ;
-    tap_ok(rc == RTP_ETRUNC && strstr(diag.msg, "entry 14"), "truncated file: %s", diag.msg);
+    char last[32];
+    snprintf(last, sizeof last, "entry %d:", NSAMPLES); /* counted from 1 */
+    tap_ok(rc == RTP_ETRUNC && strstr(diag.msg, last), "truncated file: %s", diag.msg);
     rtp_rec_free(&r);
     f = fopen(path, "r+b");
     fwrite("XXXX", 1, 4, f);

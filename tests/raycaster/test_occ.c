@@ -83,7 +83,7 @@ static void occ_grid(const struct rcf_vol *v, struct rtp_occ_grid *g)
                 memcpy(occ_le + 4 * (size_t)i, &m, 4); /* the test host is little-endian */
             }
     g->absmax = amax;
-    g->mins = occ_le;
+    g->values = occ_le;
 }
 
 /* Occluder runs drawn (all cases): [0] those the shadow test keeps, [1]

@@ -1,0 +1,103 @@
+/* viewer/geomap: the screen-space cost map of a view from the loader's
+ * coarse max grid, pure. Rays through each bin of the image meet the
+ * region's box, and maybe a block the surface may pass through; what a
+ * pixel costs follows from which (rtp_driver_map_geo in viewer/driver.h). */
+#include <assert.h>
+#include <math.h>
+#include <string.h>
+
+#include "viewer/driver.h"
+
+/* Whether the ray eye + t dir, t in [t0, t1), meets a block of g whose max
+ * is at or above thr: a 3-D DDA over the blocks (world size block x
+ * spacing per axis) from the ray's point at t0, which lies in the volume. */
+static bool meets_active(const struct rtp_driver_grid *g, const float spacing[3],
+                         const double eye[3], const double dir[3], double t0, double t1, float thr)
+{
+    long c[3], step[3];
+    double tmax[3], tdel[3];
+    for (int i = 0; i < 3; i++) {
+        double bw = (double)g->block * spacing[i];
+        /* a hair inside: a ray entering at a block boundary starts in the
+         * block past it */
+        double p = eye[i] + (t0 + 1e-6 * (t1 - t0)) * dir[i];
+        long ci = (long)floor(p / bw);
+        if (ci < 0)
+            ci = 0;
+        if (ci >= (long)g->dims[i])
+            ci = (long)g->dims[i] - 1;
+        c[i] = ci;
+        if (dir[i] > 0) {
+            step[i] = 1;
+            tmax[i] = ((double)(ci + 1) * bw - eye[i]) / dir[i];
+            tdel[i] = bw / dir[i];
+        } else if (dir[i] < 0) {
+            step[i] = -1;
+            tmax[i] = ((double)ci * bw - eye[i]) / dir[i];
+            tdel[i] = -bw / dir[i];
+        } else {
+            step[i] = 0;
+            tmax[i] = tdel[i] = INFINITY;
+        }
+    }
+    double t = t0;
+    while (t < t1) {
+        size_t b = ((size_t)c[2] * g->dims[1] + (size_t)c[1]) * g->dims[0] + (size_t)c[0];
+        if (g->maxs[b] >= thr)
+            return true;
+        int a = tmax[0] < tmax[1] ? (tmax[0] < tmax[2] ? 0 : 2) : (tmax[1] < tmax[2] ? 1 : 2);
+        t = tmax[a];
+        c[a] += step[a];
+        if (c[a] < 0 || c[a] >= (long)g->dims[a])
+            return false;
+        tmax[a] += tdel[a];
+    }
+    return false;
+}
+
+bool rtp_driver_map_geo(const struct rtp_frame_req *req, const float spacing[3],
+                        const struct rtp_driver_grid *g, float thr, float *map)
+{
+    enum { B = RTP_DRIVER_MAP_BINS, S = RTP_DRIVER_GEO_RAYS };
+    assert(req && spacing && g && map);
+    double f[3], ra[3], ua[3], lo[3], hi[3], eye[3];
+    if (!g->maxs || !g->block || !g->dims[0] || !g->dims[1] || !g->dims[2] || !isfinite(thr) ||
+        !rtp_driver_ray_basis(req, f, ra, ua))
+        return false;
+    for (int i = 0; i < 3; i++) {
+        lo[i] = (double)req->region_origin[i] * spacing[i];
+        hi[i] = ((double)req->region_origin[i] + req->region_size[i]) * spacing[i];
+        eye[i] = req->eye[i];
+    }
+    /* each of a bin's S x S rays stands for its share of the bin's pixels */
+    double w = (double)req->width * req->height / ((double)B * B * S * S);
+    for (uint32_t j = 0; j < B; j++)
+        for (uint32_t k = 0; k < B; k++) {
+            double cost = 0;
+            for (uint32_t sj = 0; sj < S; sj++)
+                for (uint32_t sk = 0; sk < S; sk++) {
+                    double nx = 2.0 * (k + (sk + 0.5) / S) / B - 1;
+                    double ny = 1 - 2.0 * (j + (sj + 0.5) / S) / B;
+                    double d[3], t0 = 0, t1 = INFINITY;
+                    cost += RTP_DRIVER_GEO_PX;
+                    for (int i = 0; i < 3; i++) {
+                        d[i] = f[i] + nx * ra[i] + ny * ua[i];
+                        if (d[i] == 0) {
+                            if (eye[i] < lo[i] || eye[i] > hi[i])
+                                t1 = -1;
+                            continue;
+                        }
+                        double ta = (lo[i] - eye[i]) / d[i], tb = (hi[i] - eye[i]) / d[i];
+                        t0 = fmax(t0, fmin(ta, tb));
+                        t1 = fmin(t1, fmax(ta, tb));
+                    }
+                    if (!(t1 > t0))
+                        continue;
+                    cost += RTP_DRIVER_GEO_BOX;
+                    if (meets_active(g, spacing, eye, d, t0, t1, thr))
+                        cost += RTP_DRIVER_GEO_ACTIVE;
+                }
+            map[j * B + k] = (float)(cost * w);
+        }
+    return true;
+}
