@@ -18,7 +18,8 @@
 # BENCH_FRAMES, BENCH_NS ("1 2 4 8") override; BENCH_BIG=0 skips 512^3;
 # BENCH_DECOMP=screen (or object) runs only that decomposition's rows;
 # BENCH_FROM (1) is the first frame of stats.tsv counted (3: after the
-# balance has seen a frame back).
+# balance has seen a frame back); BENCH_STILL_FRAMES (360; 0 skips, as
+# BENCH_QUICK does) is the length of the near-still orbit of N = 1, 4, 8.
 set -u
 # shellcheck source=tests/bench/benchlib.sh
 . "$(dirname "${BASH_SOURCE[0]}")/benchlib.sh"
@@ -240,6 +241,40 @@ echo " busiest rank's cpu_ms from stats.tsv, '-' where rtp-snap writes no cpu_ms
 echo " fps: rtp-snap's median, 1 thread per rank on $(nproc) shared cores; re/dg/bf: reassignments,"
 echo " degraded frames and bricks fetched after frame 0 (object space: the balanced split moved);"
 echo " compositor deadline ${deadline} ms (0: adaptive))"
+
+# ---- the same at a near-still orbit (head, 512^2) -----------------------------
+# What this machine allows, apart from the balancer's lag: on a 16-frame
+# orbit the split is sized from a picture 22.5-45 degrees away; here the view
+# moves 1 degree a frame, so what is left over is the work that adding ranks
+# adds (W) and the noise of each rank's CPU (busiest/mean with the lag
+# gone). Reported, no target: the table above holds the verdicts.
+still=${BENCH_STILL_FRAMES:-360}
+if [ -z "$quick" ] && [ "$still" != 0 ]; then
+    echo
+    echo "## Near-still orbit: $still frames (360/$still degrees a frame), head 512^2, balance on"
+    printf '%-6s %2s | %8s %8s | %6s %6s %10s | %6s %6s\n' decomp N "busy/st" "sum/st" S W \
+        "busy/mean" "S($frames)" "W($frames)"
+    for dc in $decomps; do
+        for n in 1 4 8; do
+            case " $ns " in *" $n "*) ;; *) continue ;; esac
+            run "still-$dc-$n" 1 "$T/head.nrrd" false "$dc" "$n" 512x512 "$still"
+        done
+        for n in 1 4 8; do
+            case " $ns " in *" $n "*) ;; *) continue ;; esac
+            sb=$(get "still-$dc-$n" st_busy) ss=$(get "still-$dc-$n" st_sum)
+            s1=$(get "still-$dc-1" st_busy)
+            o=head-512x512-$dc-on
+            printf '%-6s %2s | %8s %8s | %6s %6s %10s | %6s %6s\n' "$dc" "$n" "$sb" "$ss" \
+                "$(div "$s1" "$sb")" "$(div "$ss" "$s1")" \
+                "$(awk -v b="$sb" -v s="$ss" -v n="$n" 'BEGIN { if (b ~ /^[0-9.]+$/ && s > 0)
+                    printf "%.3f", b * n / s; else print "-" }')" \
+                "$(div "$(get "$o-1" st_busy)" "$(get "$o-$n" st_busy)")" \
+                "$(div "$(get "$o-$n" st_sum)" "$(get "$o-1" st_sum)")"
+        done
+    done
+    echo "(stats.tsv cpu_ms from frame ${BENCH_FROM:-1}; S($frames), W($frames): the $frames-frame orbit's, from the"
+    echo " table above; a balancer without lag reaches at most N / (W x busy/mean) of the still rows)"
+fi
 
 # ---- real wall fps and pipeline overhead (head, 512^2) ------------------------
 echo
