@@ -209,9 +209,17 @@ struct rtp_driver_grid {
 };
 
 /* The cost map of req's view before it is rendered, pure (viewer/geomap.c):
- * RTP_DRIVER_GEO_RAYS^2 rays per bin (docs/CONVENTIONS.md's pixel rays),
- * each standing for its share of the bin's pixels, cost
- * RTP_DRIVER_GEO_PX, plus RTP_DRIVER_GEO_BOX where it meets req's region
+ * the rays through the bins' corners (docs/CONVENTIONS.md's pixel rays at
+ * ndc x = 2 k / B - 1, y = 1 - 2 j / B for k, j in 0..B); a bin whose 4
+ * corners cost alike gets its pixels times that, one where they differ (on
+ * an edge of the box or of the blocks below) the mean of 2x2 rays inside
+ * it (at x = 2 (k + 1/4 or 3/4) / B - 1, y likewise). Against 2x2 rays
+ * in every bin (busiest/mean of 8 ranks on the 512^2 head, 3 runs each):
+ * the corners alone 1.145 against 1.119, with the edge bins refined 1.156
+ * against 1.143 and 4 ranks 1.057 against 1.073 (alike, within the runs'
+ * spread), in 0.4-0.5 ms of the driver's time a frame against 1.0-1.3. A
+ * ray costs RTP_DRIVER_GEO_PX, plus
+ * RTP_DRIVER_GEO_BOX where it meets req's region
  * box (voxels times spacing), plus RTP_DRIVER_GEO_ACTIVE where inside the
  * box it meets a block of g whose max is at or above thr (the served value
  * of the surface: a block the surface may pass through, where the ray
@@ -226,7 +234,6 @@ struct rtp_driver_grid {
  * on these shared cores. A pixel beside the box costs next to nothing (the
  * proxy pass rejects it), but not nothing. False (map untouched) for a
  * degenerate camera, an empty grid or a non-finite thr. */
-#define RTP_DRIVER_GEO_RAYS 2
 #define RTP_DRIVER_GEO_PX 0.08f
 #define RTP_DRIVER_GEO_BOX 1.0f
 #define RTP_DRIVER_GEO_ACTIVE 4.6f

@@ -55,10 +55,36 @@ static bool meets_active(const struct rtp_driver_grid *g, const float spacing[3]
     return false;
 }
 
+/* The cost of the ray of ndc (nx, ny): RTP_DRIVER_GEO_PX, plus
+ * RTP_DRIVER_GEO_BOX where it meets the box [lo, hi], plus
+ * RTP_DRIVER_GEO_ACTIVE where inside it it meets an active block. */
+static float ray_cost(const struct rtp_driver_grid *g, const float spacing[3], const double eye[3],
+                      const double f[3], const double ra[3], const double ua[3], const double lo[3],
+                      const double hi[3], double nx, double ny, float thr)
+{
+    double d[3], t0 = 0, t1 = INFINITY;
+    for (int i = 0; i < 3; i++) {
+        d[i] = f[i] + nx * ra[i] + ny * ua[i];
+        if (d[i] == 0) {
+            if (eye[i] < lo[i] || eye[i] > hi[i])
+                t1 = -1;
+            continue;
+        }
+        double ta = (lo[i] - eye[i]) / d[i], tb = (hi[i] - eye[i]) / d[i];
+        t0 = fmax(t0, fmin(ta, tb));
+        t1 = fmin(t1, fmax(ta, tb));
+    }
+    if (!(t1 > t0))
+        return RTP_DRIVER_GEO_PX;
+    if (!meets_active(g, spacing, eye, d, t0, t1, thr))
+        return RTP_DRIVER_GEO_PX + RTP_DRIVER_GEO_BOX;
+    return RTP_DRIVER_GEO_PX + RTP_DRIVER_GEO_BOX + RTP_DRIVER_GEO_ACTIVE;
+}
+
 bool rtp_driver_map_geo(const struct rtp_frame_req *req, const float spacing[3],
                         const struct rtp_driver_grid *g, float thr, float *map)
 {
-    enum { B = RTP_DRIVER_MAP_BINS, S = RTP_DRIVER_GEO_RAYS };
+    enum { B = RTP_DRIVER_MAP_BINS, C = RTP_DRIVER_MAP_BINS + 1 };
     assert(req && spacing && g && map);
     double f[3], ra[3], ua[3], lo[3], hi[3], eye[3];
     if (!g->maxs || !g->block || !g->dims[0] || !g->dims[1] || !g->dims[2] || !isfinite(thr) ||
@@ -69,35 +95,29 @@ bool rtp_driver_map_geo(const struct rtp_frame_req *req, const float spacing[3],
         hi[i] = ((double)req->region_origin[i] + req->region_size[i]) * spacing[i];
         eye[i] = req->eye[i];
     }
-    /* each of a bin's S x S rays stands for its share of the bin's pixels */
-    double w = (double)req->width * req->height / ((double)B * B * S * S);
+    /* the rays through the bins' corners, each shared by up to 4 bins */
+    static_assert(C * C * sizeof(float) <= 20000, "the corners are kept on the stack");
+    float corner[C * C];
+    for (uint32_t j = 0; j < C; j++)
+        for (uint32_t k = 0; k < C; k++)
+            corner[j * C + k] =
+                ray_cost(g, spacing, eye, f, ra, ua, lo, hi, 2.0 * k / B - 1, 1 - 2.0 * j / B, thr);
+    /* a bin whose corners agree costs theirs a pixel; one on an edge (of
+     * the box or of the active blocks) the mean of 2 x 2 rays inside it */
+    double px = (double)req->width * req->height / ((double)B * B);
     for (uint32_t j = 0; j < B; j++)
         for (uint32_t k = 0; k < B; k++) {
-            double cost = 0;
-            for (uint32_t sj = 0; sj < S; sj++)
-                for (uint32_t sk = 0; sk < S; sk++) {
-                    double nx = 2.0 * (k + (sk + 0.5) / S) / B - 1;
-                    double ny = 1 - 2.0 * (j + (sj + 0.5) / S) / B;
-                    double d[3], t0 = 0, t1 = INFINITY;
-                    cost += RTP_DRIVER_GEO_PX;
-                    for (int i = 0; i < 3; i++) {
-                        d[i] = f[i] + nx * ra[i] + ny * ua[i];
-                        if (d[i] == 0) {
-                            if (eye[i] < lo[i] || eye[i] > hi[i])
-                                t1 = -1;
-                            continue;
-                        }
-                        double ta = (lo[i] - eye[i]) / d[i], tb = (hi[i] - eye[i]) / d[i];
-                        t0 = fmax(t0, fmin(ta, tb));
-                        t1 = fmin(t1, fmax(ta, tb));
-                    }
-                    if (!(t1 > t0))
-                        continue;
-                    cost += RTP_DRIVER_GEO_BOX;
-                    if (meets_active(g, spacing, eye, d, t0, t1, thr))
-                        cost += RTP_DRIVER_GEO_ACTIVE;
-                }
-            map[j * B + k] = (float)(cost * w);
+            const float *c = corner + j * C + k;
+            double v = c[0];
+            if (c[1] != c[0] || c[C] != c[0] || c[C + 1] != c[0]) {
+                v = 0;
+                for (uint32_t s = 0; s < 4; s++)
+                    v += ray_cost(g, spacing, eye, f, ra, ua, lo, hi,
+                                  2.0 * (k + 0.25 + 0.5 * (s & 1)) / B - 1,
+                                  1 - 2.0 * (j + 0.25 + 0.5 * (s >> 1)) / B, thr);
+                v /= 4;
+            }
+            map[j * B + k] = (float)(px * v);
         }
     return true;
 }

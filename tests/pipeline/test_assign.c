@@ -774,15 +774,37 @@ static bool ray_box(const double eye[3], const double d[3], const double lo[3], 
     return t1 > t0;
 }
 
+/* geo_ray: the oracle's cost of one ray (ndc nx, ny) of geo_case: PX, BOX
+ * where it meets the region [rlo, rhi), ACTIVE where it meets [alo, ahi)
+ * inside it, by ray-box intersection; counts into *nbox and *nact. */
+static double geo_ray(const double eye[3], const double f[3], const double ra[3],
+                      const double ua[3], const double rlo[3], const double rhi[3],
+                      const double alo[3], const double ahi[3], double nx, double ny,
+                      uint32_t *nbox, uint32_t *nact)
+{
+    double d[3];
+    for (int i = 0; i < 3; i++)
+        d[i] = f[i] + nx * ra[i] + ny * ua[i];
+    bool box = ray_box(eye, d, rlo, rhi);
+    bool act =
+        box && alo[0] < ahi[0] && alo[1] < ahi[1] && alo[2] < ahi[2] && ray_box(eye, d, alo, ahi);
+    *nbox += box;
+    *nact += act;
+    return RTP_DRIVER_GEO_PX + (box ? RTP_DRIVER_GEO_BOX : 0) + (act ? RTP_DRIVER_GEO_ACTIVE : 0);
+}
+
 /* geo_case: rtp_driver_map_geo of req over a 64^3 volume in blocks of 8
  * whose only blocks at or above 100 are those of [24, 40)^3 (voxels),
- * against the same rays cast at boxes: PX each, BOX where the ray meets the
- * region, ACTIVE where it meets [24, 40)^3 inside the region. Returns the
- * bins more than 1e-5 off (relative) and counts the rays meeting each. */
-static uint32_t geo_case(const struct rtp_frame_req *req, uint32_t *nbox, uint32_t *nact)
+ * against the same rays cast at boxes (geo_ray): through the bins'
+ * corners, and where a bin's corners differ 2x2 inside it. Returns the
+ * bins more than 1e-5 off (relative), counts the corner rays meeting the
+ * region and the blocks, and the bins on an edge. */
+static uint32_t geo_case(const struct rtp_frame_req *req, uint32_t *nbox, uint32_t *nact,
+                         uint32_t *nedge)
 {
-    enum { G = 8, S = RTP_DRIVER_GEO_RAYS };
+    enum { G = 8, C = B + 1 };
     static float maxs[G * G * G], map[B * B];
+    static double corner[C * C];
     for (uint32_t z = 0; z < G; z++)
         for (uint32_t y = 0; y < G; y++)
             for (uint32_t x = 0; x < G; x++) {
@@ -802,28 +824,28 @@ static uint32_t geo_case(const struct rtp_frame_req *req, uint32_t *nbox, uint32
         alo[i] = fmax(24, rlo[i]);
         ahi[i] = fmin(40, rhi[i]);
     }
-    double w = (double)req->width * req->height / ((double)B * B * S * S);
-    uint32_t wrong = 0;
-    *nbox = *nact = 0;
+    *nbox = *nact = *nedge = 0;
+    for (uint32_t j = 0; j < C; j++)
+        for (uint32_t k = 0; k < C; k++)
+            corner[j * C + k] = geo_ray(eye, f, ra, ua, rlo, rhi, alo, ahi, 2.0 * k / B - 1,
+                                        1 - 2.0 * j / B, nbox, nact);
+    double px = (double)req->width * req->height / ((double)B * B);
+    uint32_t wrong = 0, nb2 = 0, na2 = 0;
     for (uint32_t j = 0; j < B; j++)
         for (uint32_t k = 0; k < B; k++) {
-            double c = 0;
-            for (uint32_t sj = 0; sj < S; sj++)
-                for (uint32_t sk = 0; sk < S; sk++) {
-                    double nx = 2.0 * (k + (sk + 0.5) / S) / B - 1;
-                    double ny = 1 - 2.0 * (j + (sj + 0.5) / S) / B, d[3];
-                    for (int i = 0; i < 3; i++)
-                        d[i] = f[i] + nx * ra[i] + ny * ua[i];
-                    bool box = ray_box(eye, d, rlo, rhi);
-                    bool act = box && alo[0] < ahi[0] && alo[1] < ahi[1] && alo[2] < ahi[2] &&
-                               ray_box(eye, d, alo, ahi);
-                    *nbox += box;
-                    *nact += act;
-                    c += RTP_DRIVER_GEO_PX + (box ? RTP_DRIVER_GEO_BOX : 0) +
-                         (act ? RTP_DRIVER_GEO_ACTIVE : 0);
-                }
-            c *= w;
-            wrong += fabs(map[j * B + k] - c) > 1e-5 * c;
+            const double *c = corner + j * C + k;
+            double v = c[0];
+            if (c[1] != v || c[C] != v || c[C + 1] != v) {
+                (*nedge)++;
+                v = 0;
+                for (int sy = 0; sy < 2; sy++)
+                    for (int sx = 0; sx < 2; sx++)
+                        v += geo_ray(eye, f, ra, ua, rlo, rhi, alo, ahi,
+                                     2.0 * (k + 0.25 + 0.5 * sx) / B - 1,
+                                     1 - 2.0 * (j + 0.25 + 0.5 * sy) / B, &nb2, &na2) /
+                             4;
+            }
+            wrong += fabs(map[j * B + k] - px * v) > 1e-5 * px * v;
         }
     return wrong;
 }
@@ -840,26 +862,26 @@ static void geo(void)
     memcpy(req.up, up, sizeof up);
     for (int a = 0; a < 3; a++)
         req.region_size[a] = 64;
-    uint32_t nb, na, wrong = geo_case(&req, &nb, &na);
-    tap_ok(wrong == 0 && na > 100 && nb > 4 * na && nb < 4 * B * B,
-           "map_geo: each bin the cost of its 4 rays: %u meet the region, %u the active blocks "
-           "(%u bins wrong)",
-           nb, na, wrong);
+    uint32_t nb, na, ne, wrong = geo_case(&req, &nb, &na, &ne);
+    tap_ok(wrong == 0 && na > 25 && nb > 4 * na && nb < (B + 1) * (B + 1) && ne > 20,
+           "map_geo: each bin its corners' rays' cost, or 2x2 rays' on %u edge bins: %u corner "
+           "rays meet the region, %u the active blocks (%u bins wrong)",
+           ne, nb, na, wrong);
     req.region_size[2] = 32; /* z in [0, 32): half the active blocks */
     uint32_t na2;
-    wrong = geo_case(&req, &nb, &na2);
+    wrong = geo_case(&req, &nb, &na2, &ne);
     tap_ok(wrong == 0 && na2 > 0 && na2 < na,
            "map_geo: a region holding half the active blocks: %u rays meet them (%u bins wrong)",
            na2, wrong);
     req.region_size[2] = 20; /* none of them */
-    wrong = geo_case(&req, &nb, &na2);
+    wrong = geo_case(&req, &nb, &na2, &ne);
     tap_ok(wrong == 0 && na2 == 0 && nb > 0,
            "map_geo: a region beside the active blocks: none met, %u the region (%u bins wrong)",
            nb, wrong);
     req.region_size[2] = 64;
     req.region_origin[1] = 44; /* y in [44, 64): before them, which lie behind */
     req.region_size[1] = 20;
-    wrong = geo_case(&req, &nb, &na2);
+    wrong = geo_case(&req, &nb, &na2, &ne);
     tap_ok(wrong == 0 && na2 == 0 && nb > 0,
            "map_geo: a region before the active blocks: none met, %u the region (%u bins wrong)",
            nb, wrong);
@@ -867,8 +889,8 @@ static void geo(void)
     req.region_size[1] = 64;
     const float in_eye[3] = {10, 63, 55}; /* inside the region, the blocks ahead */
     memcpy(req.eye, in_eye, sizeof in_eye);
-    wrong = geo_case(&req, &nb, &na2);
-    tap_ok(wrong == 0 && nb == 4 * B * B && na2 > 0,
+    wrong = geo_case(&req, &nb, &na2, &ne);
+    tap_ok(wrong == 0 && nb == (B + 1) * (B + 1) && na2 > 0,
            "map_geo: the eye inside the region: every ray meets it, %u the blocks (%u bins wrong)",
            na2, wrong);
     static float map[B * B];
