@@ -1428,9 +1428,6 @@ void rtp_driver_expect_views(struct rtp_driver *d, const struct rtp_view *v, uin
         push_view(d, &v[i]);
 }
 
-/* Screen space, balanced: the kd split of the cost map (rtp_driver_kd),
- * damped toward the last split when it was made for the same ranks and
- * an image of the same aspect; *sp records it. */
 /* rtp_driver_map_geo of req into map, with the loader's max grid, at the
  * served value of req's lowest shown surface (the outermost, where the
  * values rise inward). False without a grid, or where the data's order is
@@ -1447,6 +1444,9 @@ static bool geo_map(const struct rtp_driver *d, const struct rtp_frame_req *req,
     return rtp_driver_map_geo(req, d->vi.spacing, &d->grid, (float)thr, map);
 }
 
+/* Screen space, balanced: the kd split of the cost map (rtp_driver_kd),
+ * damped toward the last split when it was made for the same ranks and
+ * an image of the same aspect; *sp records it. */
 static int kd_tiles(const struct rtp_driver *d, uint32_t n, const uint32_t *ranks,
                     struct rtp_frame_req *req, struct split *sp, struct rtp_diag *diag)
 {
@@ -1455,7 +1455,7 @@ static int kd_tiles(const struct rtp_driver *d, uint32_t n, const uint32_t *rank
     bool have = d->have_map && same_aspect(d->map_w, d->map_h, w, h);
     bool same = ls->used && ls->n == n && same_aspect(ls->width, ls->height, w, h) &&
                 !memcmp(ls->ranks, ranks, n * sizeof ranks[0]);
-    /* with the loader's min grid, the view about to be rendered
+    /* with the loader's max grid, the view about to be rendered
      * (rtp_driver_map_geo); else the last pictures' map, scaled to the
      * ranks' cost, or before any, the region's footprint
      * (rtp_driver_map_prior) */

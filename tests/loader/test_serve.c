@@ -33,6 +33,34 @@ static uint16_t vval(uint32_t x, uint32_t y, uint32_t z)
     return (uint16_t)((x * 3 + y * 5 + z * 7) % 4096);
 }
 
+/* The blocks of og (8 voxels, the SX x SY x SZ volume of vval) whose
+ * value is not the min (max: the max) of vval over the block widened by 2
+ * voxels below and 1 above, clamped to the volume. */
+static int grid_wrong(const struct rtp_occ_grid *og, bool max)
+{
+    int wrong = 0;
+    for (uint32_t i = 0; i < og->dims[0] * og->dims[1] * og->dims[2]; i++) {
+        uint32_t bb[3] = {i % og->dims[0], i / og->dims[0] % og->dims[1],
+                          i / (og->dims[0] * og->dims[1])};
+        uint32_t n[3] = {SX, SY, SZ}, lo[3], hi[3];
+        for (int k = 0; k < 3; k++) {
+            lo[k] = bb[k] * 8 >= 2 ? bb[k] * 8 - 2 : 0;
+            hi[k] = (bb[k] + 1) * 8 + 1 < n[k] - 1 ? (bb[k] + 1) * 8 + 1 : n[k] - 1;
+        }
+        uint32_t m = max ? 0 : 1u << 30;
+        for (uint32_t z = lo[2]; z <= hi[2]; z++)
+            for (uint32_t y = lo[1]; y <= hi[1]; y++)
+                for (uint32_t x = lo[0]; x <= hi[0]; x++) {
+                    uint32_t v = vval(x, y, z);
+                    m = max ? (v > m ? v : m) : (v < m ? v : m);
+                }
+        float f;
+        memcpy(&f, og->values + 4 * i, 4);
+        wrong += f != (float)m;
+    }
+    return wrong;
+}
+
 static pid_t spawn(const char *const *argv, const char *errpath)
 {
     pid_t p = fork();
@@ -191,25 +219,10 @@ static void test_requests(const char *shm_name)
     q.u.occ_req.req_id = 14;
     rc = ask(&q, &a);
     const struct rtp_occ_grid *og = &a.u.occ_grid;
-    int wrong = 0;
     bool shape = rc == 0 && a.type == RTP_MSG_OCC_GRID && og->req_id == 14 && og->block == 8 &&
                  og->dims[0] == 5 && og->dims[1] == 4 && og->dims[2] == 3 &&
                  og->absmax == (float)vval(SX - 1, SY - 1, SZ - 1);
-    for (uint32_t i = 0; shape && i < 5 * 4 * 3; i++) {
-        uint32_t bb[3] = {i % 5, i / 5 % 4, i / 20}, n[3] = {SX, SY, SZ}, lo[3], hi[3];
-        for (int k = 0; k < 3; k++) {
-            lo[k] = bb[k] * 8 >= 2 ? bb[k] * 8 - 2 : 0;
-            hi[k] = (bb[k] + 1) * 8 + 1 < n[k] - 1 ? (bb[k] + 1) * 8 + 1 : n[k] - 1;
-        }
-        uint32_t m = 1u << 30;
-        for (uint32_t z = lo[2]; z <= hi[2]; z++)
-            for (uint32_t y = lo[1]; y <= hi[1]; y++)
-                for (uint32_t x = lo[0]; x <= hi[0]; x++)
-                    m = vval(x, y, z) < m ? vval(x, y, z) : m;
-        float f;
-        memcpy(&f, og->values + 4 * i, 4);
-        wrong += f != (float)m;
-    }
+    int wrong = shape ? grid_wrong(og, false) : -1;
     tap_ok(shape && wrong == 0,
            "OCC_GRID: 5x4x3 blocks of 8, each the min over its widened box "
            "(%d wrong), absmax",
@@ -218,24 +231,9 @@ static void test_requests(const char *shm_name)
     q.type = RTP_MSG_OCC_MAX_REQ;
     q.u.occ_req.req_id = 15;
     rc = ask(&q, &a);
-    wrong = 0;
     shape = rc == 0 && a.type == RTP_MSG_OCC_GRID && og->req_id == 15 && og->block == 8 &&
             og->dims[0] == 5 && og->dims[1] == 4 && og->dims[2] == 3;
-    for (uint32_t i = 0; shape && i < 5 * 4 * 3; i++) {
-        uint32_t bb[3] = {i % 5, i / 5 % 4, i / 20}, n[3] = {SX, SY, SZ}, lo[3], hi[3];
-        for (int k = 0; k < 3; k++) {
-            lo[k] = bb[k] * 8 >= 2 ? bb[k] * 8 - 2 : 0;
-            hi[k] = (bb[k] + 1) * 8 + 1 < n[k] - 1 ? (bb[k] + 1) * 8 + 1 : n[k] - 1;
-        }
-        uint32_t m = 0;
-        for (uint32_t z = lo[2]; z <= hi[2]; z++)
-            for (uint32_t y = lo[1]; y <= hi[1]; y++)
-                for (uint32_t x = lo[0]; x <= hi[0]; x++)
-                    m = vval(x, y, z) > m ? vval(x, y, z) : m;
-        float f;
-        memcpy(&f, og->values + 4 * i, 4);
-        wrong += f != (float)m;
-    }
+    wrong = shape ? grid_wrong(og, true) : -1;
     tap_ok(shape && wrong == 0,
            "OCC_MAX_REQ: an OCC_GRID of 5x4x3 blocks of 8, each the max over its widened box "
            "(%d wrong)",
