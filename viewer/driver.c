@@ -1131,43 +1131,6 @@ bool rtp_driver_ray_basis(const struct rtp_frame_req *req, double f[3], double r
     return true;
 }
 
-void rtp_driver_map_prior(const struct rtp_frame_req *req, const float spacing[3], float hit_cost,
-                          float *map)
-{
-    enum { B = RTP_DRIVER_MAP_BINS };
-    assert(req && spacing && map);
-    double f[3], ra[3], ua[3], lo[3], hi[3];
-    float px = (float)((double)req->width * req->height / (B * B));
-    bool inside = true;
-    for (int i = 0; i < 3; i++) {
-        lo[i] = (double)req->region_origin[i] * spacing[i];
-        hi[i] = ((double)req->region_origin[i] + req->region_size[i]) * spacing[i];
-        inside = inside && req->eye[i] >= lo[i] && req->eye[i] <= hi[i];
-    }
-    for (size_t i = 0; i < (size_t)B * B; i++)
-        map[i] = px;
-    if (inside || !rtp_driver_ray_basis(req, f, ra, ua))
-        return;
-    for (uint32_t j = 0; j < B; j++)
-        for (uint32_t k = 0; k < B; k++) {
-            double nx = 2.0 * (k + 0.5) / B - 1, ny = 1 - 2.0 * (j + 0.5) / B;
-            double t0 = 0, t1 = INFINITY;
-            for (int i = 0; i < 3; i++) {
-                double d = f[i] + nx * ra[i] + ny * ua[i];
-                if (fabs(d) < 1e-30) {
-                    if (req->eye[i] < lo[i] || req->eye[i] > hi[i])
-                        t1 = -1;
-                    continue;
-                }
-                double ta = (lo[i] - req->eye[i]) / d, tb = (hi[i] - req->eye[i]) / d;
-                t0 = fmax(t0, fmin(ta, tb));
-                t1 = fmin(t1, fmax(ta, tb));
-            }
-            if (t1 > t0)
-                map[j * B + k] = px * hit_cost;
-        }
-}
-
 /* A cut keeps its axis until the other extent is this much shorter. */
 #define KD_FLIP 0.75
 

@@ -1,12 +1,44 @@
-/* viewer/geomap: the screen-space cost map of a view from the loader's
- * coarse max grid, pure. Rays through each bin of the image meet the
- * region's box, and maybe a block the surface may pass through; what a
- * pixel costs follows from which (rtp_driver_map_geo in viewer/driver.h). */
+/* viewer/geomap: the screen-space cost maps of a view from its geometry,
+ * pure. Rays through each bin of the image meet the region's box, and
+ * maybe a block the surface may pass through; what a pixel costs follows
+ * from which: from the box alone (rtp_driver_map_prior) or with the
+ * loader's coarse max grid (rtp_driver_map_geo in viewer/driver.h). */
 #include <assert.h>
 #include <math.h>
-#include <string.h>
 
 #include "viewer/driver.h"
+
+/* req's region box in world units (voxels times spacing). */
+static void region_box(const struct rtp_frame_req *req, const float spacing[3], double lo[3],
+                       double hi[3])
+{
+    for (int i = 0; i < 3; i++) {
+        lo[i] = (double)req->region_origin[i] * spacing[i];
+        hi[i] = ((double)req->region_origin[i] + req->region_size[i]) * spacing[i];
+    }
+}
+
+/* Where the ray eye + t d, t >= 0, lies in the box lo..hi: [*t0, *t1),
+ * false where it misses (a direction under 1e-30 along an axis counts as
+ * parallel to it). */
+static bool clip_ray(const double eye[3], const double d[3], const double lo[3], const double hi[3],
+                     double *t0, double *t1)
+{
+    double a = 0, b = INFINITY;
+    for (int i = 0; i < 3; i++) {
+        if (fabs(d[i]) < 1e-30) {
+            if (eye[i] < lo[i] || eye[i] > hi[i])
+                return false;
+            continue;
+        }
+        double ta = (lo[i] - eye[i]) / d[i], tb = (hi[i] - eye[i]) / d[i];
+        a = fmax(a, fmin(ta, tb));
+        b = fmin(b, fmax(ta, tb));
+    }
+    *t0 = a;
+    *t1 = b;
+    return b > a;
+}
 
 /* Whether the ray eye + t dir, t in [t0, t1), meets a block of g whose max
  * is at or above thr: a 3-D DDA over the blocks (world size block x
@@ -62,23 +94,41 @@ static float ray_cost(const struct rtp_driver_grid *g, const float spacing[3], c
                       const double f[3], const double ra[3], const double ua[3], const double lo[3],
                       const double hi[3], double nx, double ny, float thr)
 {
-    double d[3], t0 = 0, t1 = INFINITY;
-    for (int i = 0; i < 3; i++) {
+    double d[3], t0, t1;
+    for (int i = 0; i < 3; i++)
         d[i] = f[i] + nx * ra[i] + ny * ua[i];
-        if (d[i] == 0) {
-            if (eye[i] < lo[i] || eye[i] > hi[i])
-                t1 = -1;
-            continue;
-        }
-        double ta = (lo[i] - eye[i]) / d[i], tb = (hi[i] - eye[i]) / d[i];
-        t0 = fmax(t0, fmin(ta, tb));
-        t1 = fmin(t1, fmax(ta, tb));
-    }
-    if (!(t1 > t0))
+    if (!clip_ray(eye, d, lo, hi, &t0, &t1))
         return RTP_DRIVER_GEO_PX;
     if (!meets_active(g, spacing, eye, d, t0, t1, thr))
         return RTP_DRIVER_GEO_PX + RTP_DRIVER_GEO_BOX;
     return RTP_DRIVER_GEO_PX + RTP_DRIVER_GEO_BOX + RTP_DRIVER_GEO_ACTIVE;
+}
+
+void rtp_driver_map_prior(const struct rtp_frame_req *req, const float spacing[3], float hit_cost,
+                          float *map)
+{
+    enum { B = RTP_DRIVER_MAP_BINS };
+    assert(req && spacing && map);
+    double f[3], ra[3], ua[3], lo[3], hi[3], eye[3];
+    float px = (float)((double)req->width * req->height / (B * B));
+    bool inside = true;
+    region_box(req, spacing, lo, hi);
+    for (int i = 0; i < 3; i++) {
+        eye[i] = req->eye[i];
+        inside = inside && eye[i] >= lo[i] && eye[i] <= hi[i];
+    }
+    for (size_t i = 0; i < (size_t)B * B; i++)
+        map[i] = px;
+    if (inside || !rtp_driver_ray_basis(req, f, ra, ua))
+        return;
+    for (uint32_t j = 0; j < B; j++)
+        for (uint32_t k = 0; k < B; k++) {
+            double nx = 2.0 * (k + 0.5) / B - 1, ny = 1 - 2.0 * (j + 0.5) / B, d[3], t0, t1;
+            for (int i = 0; i < 3; i++)
+                d[i] = f[i] + nx * ra[i] + ny * ua[i];
+            if (clip_ray(eye, d, lo, hi, &t0, &t1))
+                map[j * B + k] = px * hit_cost;
+        }
 }
 
 bool rtp_driver_map_geo(const struct rtp_frame_req *req, const float spacing[3],
@@ -90,11 +140,9 @@ bool rtp_driver_map_geo(const struct rtp_frame_req *req, const float spacing[3],
     if (!g->maxs || !g->block || !g->dims[0] || !g->dims[1] || !g->dims[2] || !isfinite(thr) ||
         !rtp_driver_ray_basis(req, f, ra, ua))
         return false;
-    for (int i = 0; i < 3; i++) {
-        lo[i] = (double)req->region_origin[i] * spacing[i];
-        hi[i] = ((double)req->region_origin[i] + req->region_size[i]) * spacing[i];
+    region_box(req, spacing, lo, hi);
+    for (int i = 0; i < 3; i++)
         eye[i] = req->eye[i];
-    }
     /* the rays through the bins' corners, each shared by up to 4 bins */
     static_assert(C * C * sizeof(float) <= 20000, "the corners are kept on the stack");
     float corner[C * C];
