@@ -545,6 +545,17 @@ static void learn_brick_cost(struct rtp_driver *d, const struct inflight *fl,
     free(m);
 }
 
+/* Whether screen tiles are sized from each view's own cost map (the
+ * loader's max grid is in, and a max bounds the data values: scale > 0;
+ * geo_map). Then the frames' pictures are not learnt: rtp_driver_map_model
+ * alone took 1.0 ms of the driver a frame at 512^2, 4.0 at 1024^2, for a
+ * map nothing read. (A frame that shows no surface, which geo_map cannot
+ * size, gets the region's footprint, rtp_driver_map_prior.) */
+static bool geo_ready(const struct rtp_driver *d)
+{
+    return d->grid.maxs && d->vi.scale > 0;
+}
+
 /* Frame 0 of screen tiles, complete: its cost is the first draws'
  * (struct inflight, settling), but its picture says where the next
  * frames' cost lies; frame 1 waits for it (rtp_driver_can_submit). The map
@@ -558,7 +569,7 @@ static void learn_brick_cost(struct rtp_driver *d, const struct inflight *fl,
 static void learn_shape(struct rtp_driver *d, const struct inflight *fl, const struct rtp_frame *f)
 {
     const struct split *sp = &fl->split;
-    if (!sp->used || sp->object || !f->depth || f->width != fl->req.width ||
+    if (!sp->used || sp->object || geo_ready(d) || !f->depth || f->width != fl->req.width ||
         f->height != fl->req.height)
         return;
     rtp_driver_map_model(f->depth, f->width, f->height, RTP_DRIVER_HIT_COST, d->map);
@@ -577,7 +588,7 @@ static void learn_cost(struct rtp_driver *d, const struct inflight *fl, const st
 {
     const struct split *sp = &fl->split;
     float cost[RTP_ASSIGN_MAX] = {0};
-    if (!sp->used)
+    if (!sp->used || (!sp->object && geo_ready(d)))
         return;
     for (uint32_t k = 0; k < sp->n; k++) {
         float c = -1;
@@ -1398,7 +1409,7 @@ void rtp_driver_expect_views(struct rtp_driver *d, const struct rtp_view *v, uin
 static bool geo_map(const struct rtp_driver *d, const struct rtp_frame_req *req, float *map)
 {
     struct rtp_surf_set set;
-    if (!d->grid.maxs || !(d->vi.scale > 0))
+    if (!geo_ready(d))
         return false;
     rtp_frame_req_surfaces(req, &set);
     if (!set.n)
@@ -1566,7 +1577,7 @@ bool rtp_driver_can_submit(const struct rtp_driver *d)
      * waits for the first's picture, all the split of the next one has to
      * go on (learn_shape) */
     if (!d->desc.no_balance && !d->have_frame && d->nfl > 0 && d->last_split.used &&
-        !d->last_split.object && !d->grid.maxs)
+        !d->last_split.object && !geo_ready(d))
         return false;
     return d->state == RTP_DRIVER_READY && d->nfl < d->desc.max_in_flight;
 }
