@@ -218,12 +218,11 @@ struct rtp_driver_grid {
  * the corners alone 1.145 against 1.119, with the edge bins refined 1.156
  * against 1.143 and 4 ranks 1.057 against 1.073 (alike, within the runs'
  * spread), in 0.4-0.5 ms of the driver's time a frame against 1.0-1.3. A
- * ray costs RTP_DRIVER_GEO_PX, plus
- * RTP_DRIVER_GEO_BOX where it meets req's region
- * box (voxels times spacing), plus RTP_DRIVER_GEO_ACTIVE where inside the
- * box it meets a block of g whose max is at or above thr (the served value
- * of the surface: a block the surface may pass through, where the ray
- * hits it or marches on past the skipped blocks). Unlike a frame's picture
+ * ray costs RTP_DRIVER_GEO_PX, plus RTP_DRIVER_GEO_BOX where it meets
+ * req's region box (voxels times spacing), plus RTP_DRIVER_GEO_ACTIVE
+ * where inside the box it meets a block of g whose max is at or above thr
+ * (the served value of the surface: a block the surface may pass through,
+ * where the ray hits it or marches on past the skipped blocks). Unlike a frame's picture
  * (rtp_driver_map_model) it is the view about to be rendered, not one 1-2
  * frames old: 22.5-45 degrees on a 16-frame orbit. The weights are least
  * squares of cpu_ms over 840 kd tiles of the 512^2 head orbit (2, 4 and 8

@@ -254,15 +254,17 @@ if [ -z "$quick" ] && [ "$still" != 0 ]; then
     echo "## Near-still orbit: $still frames (360/$still degrees a frame), head 512^2, balance on"
     printf '%-6s %2s | %8s %8s | %6s %6s %10s | %6s %6s\n' decomp N "busy/st" "sum/st" S W \
         "busy/mean" "S($frames)" "W($frames)"
+    sns=""
+    for n in 1 4 8; do
+        case " $ns " in *" $n "*) sns+=" $n" ;; esac
+    done
     for dc in $decomps; do
-        for n in 1 4 8; do
-            case " $ns " in *" $n "*) ;; *) continue ;; esac
+        for n in $sns; do
             run "still-$dc-$n" 1 "$T/head.nrrd" false "$dc" "$n" 512x512 "$still"
         done
-        for n in 1 4 8; do
-            case " $ns " in *" $n "*) ;; *) continue ;; esac
+        s1=$(get "still-$dc-1" st_busy)
+        for n in $sns; do
             sb=$(get "still-$dc-$n" st_busy) ss=$(get "still-$dc-$n" st_sum)
-            s1=$(get "still-$dc-1" st_busy)
             o=head-512x512-$dc-on
             printf '%-6s %2s | %8s %8s | %6s %6s %10s | %6s %6s\n' "$dc" "$n" "$sb" "$ss" \
                 "$(div "$s1" "$sb")" "$(div "$ss" "$s1")" \
