@@ -4,8 +4,9 @@
 # and u16) and on ch2.nii.gz when mricron-data is installed; Phong and
 # curvature, cubic and trilinear, with and without skipping; fetches per
 # pixel; upload / grid / render / readback; new-isovalue latency; peak RSS;
-# CPU per frame summed over 1, 4 and 8 tiles / bricks (--split); and that
-# the proxy changes no pixel at 512^2 (exit 1 if it does).
+# CPU per frame summed over 1, 4 and 8 tiles / bricks (--split); where 4
+# bricks' extra CPU goes (--causes: the march against llvmpipe's fixed
+# costs); and that the proxy changes no pixel at 512^2 (exit 1 if it does).
 set -u
 root=$(cd "$(dirname "$0")/../.." && pwd)
 bin=${RTP_BIN:-$root/bin}
@@ -24,6 +25,15 @@ st=$?
 # the fixed cost per framelet: the head at 512^2 as 1 framelet, 4 and 8
 # tiles, 4 and 8 bricks (footprints, and whole images as before them)
 "$bin/rc-bench" --frames 4 --split || st=1
+# where object space's extra CPU goes (issue 12's W(4)): 4 bricks of the
+# head in the balanced slabs a 4-rank orbit settles on (RTP_RC_VERBOSE's
+# boxes, ghosts off), seen from rtp-snap's distance (502 voxels, 1.96 times
+# the head's extent), part by part against one whole image: the march and
+# its hits divide among the bricks, llvmpipe's price per fragment and per
+# framelet does not
+out=$(RC_CAUSES_BOXES="0,0,0,256,256,46/0,0,46,256,256,25/0,0,71,256,256,23/0,0,94,256,256,34" \
+    RC_CAUSES_DIST=1.96 LP_NUM_THREADS=1 "$bin/rc-bench" --frames 4 --causes 4) || st=1
+echo "$out" | sed -n '1,10p'
 # exactness at the bench's size: the proxy and the early rejection must not
 # change a pixel of the head at 512^2 (a crack misses a few pixels in a
 # million; test-raycaster-skip in make check renders these same 8 views)

@@ -59,6 +59,10 @@ static struct rtp_rc *make_rc(bool count)
     return make_rc_defines(count, NULL);
 }
 
+/* the eye's distance from the centre over the largest extent (--causes:
+ * RC_CAUSES_DIST, e.g. 1.96 for rtp-snap's orbit, whose head is smaller) */
+static double view_dist = 1.25;
+
 static void frame(struct rtp_frame_req *fr, const struct vol *v, uint32_t w, uint32_t h,
                   double angle, enum rtp_shade shade, enum rtp_filter filter, bool skip, double iso)
 {
@@ -71,7 +75,7 @@ static void frame(struct rtp_frame_req *fr, const struct vol *v, uint32_t w, uin
     }
     /* front view (+y, where the phantom's face is), turning about z;
      * the head fills most of the image */
-    double dist = 1.25 * ext;
+    double dist = view_dist * ext;
     fr->eye[0] = (float)(c[0] + dist * sin(angle));
     fr->eye[1] = (float)(c[1] + dist * cos(angle));
     fr->eye[2] = (float)(c[2] + 0.25 * dist);
@@ -592,6 +596,35 @@ static void stage_add(double *t, const struct rtp_rc_out *out, uint64_t w0)
     t[7] += (double)out->occ_faces;
 }
 
+/* The sum over the framelets against the whole image, part by part:
+ * the march and its hits (first stop less discard at once), the shader's
+ * dispatch and the code it runs outside its loops under an empty mask
+ * (discard at once less no shader), and the passes, clears, read-back and
+ * a trivial shader's dispatch (no shader). The first part's ratio is what
+ * the sum would be if the other two cost nothing, as they nearly do on a
+ * GPU; the other two are llvmpipe's price per framelet and fragment. */
+static void causes_ratios(const double *sum, double c[][RTP_ASSIGN_MAX + 1][64], uint32_t n,
+                          int nframes, bool tiles)
+{
+    double w[CV_NUM];
+    for (int cv = 0; cv < CV_NUM; cv++)
+        w[cv] = c[cv][n][nframes / 2]; /* sorted by the table */
+    const double parts[3][2] = {
+        {sum[CV_STOP] - sum[CV_EMPTY], w[CV_STOP] - w[CV_EMPTY]},
+        {sum[CV_EMPTY] - sum[CV_NODRAW], w[CV_EMPTY] - w[CV_NODRAW]},
+        {sum[CV_NODRAW], w[CV_NODRAW]},
+    };
+    const char *name[3] = {"march and hits", "shader dispatch, straight-line code",
+                           "passes, clears, read-back"};
+    printf("\n%u %s against the whole image, CPU ms (sum / whole = ratio):", n,
+           tiles ? "tiles" : "bricks");
+    for (int k = 0; k < 3; k++)
+        printf(" %s %.1f / %.1f = %.2f;", name[k], parts[k][0], parts[k][1],
+               parts[k][1] > 0 ? parts[k][0] / parts[k][1] : 0.0);
+    printf(" all %.1f / %.1f = %.2f\n", sum[CV_STOP], w[CV_STOP],
+           w[CV_STOP] > 0 ? sum[CV_STOP] / w[CV_STOP] : 0.0);
+}
+
 /* --causes N: N bricks with occlusion culling (or, RC_CAUSES_TILES=1, N
  * tiles) rendered frame by frame beside one whole image, each framelet by
  * every variant above: median CPU ms per framelet and variant, and the
@@ -638,6 +671,20 @@ static void causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nfr
             return;
         }
         bx += used + (bx[used] == '/');
+    }
+    const char *dv = getenv("RC_CAUSES_DIST");
+    if (dv && *dv) {
+        char *end;
+        double d = strtod(dv, &end);
+        if (*end || !(d >= 0.6 && d <= 100)) {
+            fprintf(stderr,
+                    "rc-bench: RC_CAUSES_DIST \"%s\": want a distance over the volume's "
+                    "largest extent in [0.6, 100]\n",
+                    dv);
+            free(wd);
+            return;
+        }
+        view_dist = d;
     }
     /* RC_CAUSES_DEFS: GLSL lines added to every variant's (A/B runs) */
     const char *extra = getenv("RC_CAUSES_DEFS");
@@ -739,6 +786,7 @@ static void causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nfr
     printf("| sum      |");
     for (int cv = 0; cv < CV_NUM; cv++)
         printf(" %6.1f |", sum[cv]);
+    causes_ratios(sum, c, n, nframes, tiles);
     for (int e = 0; e < 2; e++) {
         printf("\n%s, wall ms per frame: | framelet | pixels | proxy pass | occluder pass | "
                "clears + draw | read-back | rest of the call | call | proxy faces | occluder faces "
