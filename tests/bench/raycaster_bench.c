@@ -629,8 +629,9 @@ static void causes_ratios(const double *sum, double c[][RTP_ASSIGN_MAX + 1][64],
  * tiles) rendered frame by frame beside one whole image, each framelet by
  * every variant above: median CPU ms per framelet and variant, and the
  * RTP_STATS counters per framelet. */
-static void causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nframes)
+static int causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nframes)
 {
+    int rc = 1;
     const char *ct = getenv("RC_CAUSES_TILES");
     bool tiles = ct && *ct;
     struct rtp_assign as[RTP_ASSIGN_MAX], whole = {0, {0, 0, size, size, 0, 0}};
@@ -668,7 +669,7 @@ static void causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nfr
             fprintf(stderr, "rc-bench: RC_CAUSES_BOXES: brick %u of %u unreadable at \"%s\"\n", b,
                     n, bx);
             free(wd);
-            return;
+            return 1;
         }
         bx += used + (bx[used] == '/');
     }
@@ -682,7 +683,7 @@ static void causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nfr
                     "largest extent in [0.6, 100]\n",
                     dv);
             free(wd);
-            return;
+            return 1;
         }
         view_dist = d;
     }
@@ -823,6 +824,7 @@ static void causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nfr
             cstats_print(label, &st[s][b], nframes);
         }
     }
+    rc = 0;
     goto out;
 fail:
     fprintf(stderr, "rc-bench: %s\n", rdiag.msg);
@@ -834,6 +836,7 @@ out:
     }
     free(le);
     free(wd);
+    return rc;
 }
 
 /* How far two renderings of the same frame are apart. */
@@ -1206,9 +1209,9 @@ int main(int argc, char **argv)
             uint32_t nb = (uint32_t)atoi(argv[++i]);
             if (nb < 1 || nb > RTP_ASSIGN_MAX || !head(RTP_VOXEL_U8, &v))
                 return 1;
-            causes_bench(&v, 512, nb, nframes);
+            int rc = causes_bench(&v, 512, nb, nframes);
             free(v.vox);
-            return 0;
+            return rc;
         } else if (strcmp(argv[i], "--surfaces") == 0) {
             uint32_t sz = i + 1 < argc && atoi(argv[i + 1]) > 0 ? (uint32_t)atoi(argv[++i]) : 512;
             head(RTP_VOXEL_U8, &v);
