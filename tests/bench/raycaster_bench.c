@@ -596,19 +596,16 @@ static void stage_add(double *t, const struct rtp_rc_out *out, uint64_t w0)
     t[7] += (double)out->occ_faces;
 }
 
-/* The sum over the framelets against the whole image, part by part:
- * the march and its hits (first stop less discard at once), the shader's
- * dispatch and the code it runs outside its loops under an empty mask
- * (discard at once less no shader), and the passes, clears, read-back and
- * a trivial shader's dispatch (no shader). The first part's ratio is what
- * the sum would be if the other two cost nothing, as they nearly do on a
- * GPU; the other two are llvmpipe's price per framelet and fragment. */
-static void causes_ratios(const double *sum, double c[][RTP_ASSIGN_MAX + 1][64], uint32_t n,
-                          int nframes, bool tiles)
+/* The framelets' median CPU summed (sum, per variant) against the whole
+ * image's (w), part by part: the march and its hits (first stop less
+ * discard at once), the shader's dispatch and the code it runs outside its
+ * loops under an empty mask (discard at once less no shader), and the
+ * passes, clears, read-back and a trivial shader's dispatch (no shader).
+ * The first part's ratio is what the sum would be if the other two cost
+ * nothing, as on a GPU they cost little (not measured here); the other two
+ * are llvmpipe's price per fragment and per framelet. */
+static void causes_ratios(const double *sum, const double *w, uint32_t n, bool tiles)
 {
-    double w[CV_NUM];
-    for (int cv = 0; cv < CV_NUM; cv++)
-        w[cv] = c[cv][n][nframes / 2]; /* sorted by the table */
     const double parts[3][2] = {
         {sum[CV_STOP] - sum[CV_EMPTY], w[CV_STOP] - w[CV_EMPTY]},
         {sum[CV_EMPTY] - sum[CV_NODRAW], w[CV_EMPTY] - w[CV_NODRAW]},
@@ -770,7 +767,7 @@ static int causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nfra
            nframes);
     printf("| framelet | %s | %s | %s | %s | %s | %s | %s |\n|---|---|---|---|---|---|---|---|\n",
            cv_name[0], cv_name[1], cv_name[2], cv_name[3], cv_name[4], cv_name[5], cv_name[6]);
-    double sum[CV_NUM] = {0};
+    double sum[CV_NUM] = {0}, whole_ms[CV_NUM] = {0};
     for (uint32_t b = 0; b <= n; b++) {
         char label[32];
         snprintf(label, sizeof label, b == n ? "whole" : "%u", b);
@@ -780,6 +777,8 @@ static int causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nfra
             double m = c[cv][b][nframes / 2];
             if (b < n)
                 sum[cv] += m;
+            else
+                whole_ms[cv] = m;
             printf(" %6.1f |", m);
         }
         printf("\n");
@@ -787,7 +786,7 @@ static int causes_bench(const struct vol *v, uint32_t size, uint32_t n, int nfra
     printf("| sum      |");
     for (int cv = 0; cv < CV_NUM; cv++)
         printf(" %6.1f |", sum[cv]);
-    causes_ratios(sum, c, n, nframes, tiles);
+    causes_ratios(sum, whole_ms, n, tiles);
     for (int e = 0; e < 2; e++) {
         printf("\n%s, wall ms per frame: | framelet | pixels | proxy pass | occluder pass | "
                "clears + draw | read-back | rest of the call | call | proxy faces | occluder faces "

@@ -6,9 +6,10 @@
 # tiles did move (the rays each rank marched, stats.tsv pixels_R, differ from
 # those of the equal grid of --balance off from frame 2 on, the first frame
 # sized from a measurement), sized from the loader's max grid per view and,
-# against a loader without one, from the pictures. Object space the same way: 4 and 5 ranks with
-# --balance on give one raycaster's pictures (to the last bits of colour
-# and depth), and the orbit around z gets slabs across z (every brick
+# against a loader without one, from the pictures. Object space the same
+# way: 4 and 5 ranks with --balance on give one raycaster's pictures (to
+# the last bits of colour and depth), and the orbit around z gets slabs
+# across z (every brick
 # fetched spans the whole x and y of the volume, from frame 0 on: rtp-snap
 # tells the driver its orbit) where --balance off keeps the 2x2 columns;
 # nothing left behind.
